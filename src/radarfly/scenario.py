@@ -1,0 +1,413 @@
+"""Scenario files: TOML validated by pydantic into a typed :class:`Scenario`.
+
+Every field, its unit and its default is documented in ``docs/scenario.md``. Bad input raises
+:class:`~radarfly.errors.ScenarioError` whose ``field`` is the dotted path of the offending key
+(``"radars[2].range"``) and whose message says what was expected.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from radarfly.errors import ScenarioError
+
+#: Largest magnitude accepted for a length in a scenario file, m. Anything larger is a unit mistake
+#: (or 1e300) rather than a world: it would also overflow the (R/r)^4 radar law.
+MAX_LENGTH_M = 1.0e6
+
+Length = Annotated[float, Field(ge=-MAX_LENGTH_M, le=MAX_LENGTH_M)]
+PositiveLength = Annotated[float, Field(gt=0.0, le=MAX_LENGTH_M)]
+NonNegLength = Annotated[float, Field(ge=0.0, le=MAX_LENGTH_M)]
+
+
+class _Model(BaseModel):
+    """Base: unknown keys are errors, NaN/inf are errors, assignment re-validates."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, validate_assignment=True, frozen=False)
+
+
+class WorldConfig(_Model):
+    """The flight volume."""
+
+    bounds: tuple[tuple[Length, Length], tuple[Length, Length], tuple[Length, Length]]
+    """[[xmin, xmax], [ymin, ymax], [zmin, zmax]], m (inertial frame, z up)."""
+
+    @field_validator("bounds")
+    @classmethod
+    def _ordered(cls, v: tuple[tuple[float, float], ...]) -> tuple[tuple[float, float], ...]:
+        for axis, (lo, hi) in zip("xyz", v, strict=True):
+            if not lo < hi:
+                raise ValueError(f"{axis} range must have min < max, got [{lo}, {hi}]")
+        return v
+
+    def as_array(self) -> np.ndarray:
+        """Bounds as a (3, 2) float array."""
+        return np.asarray(self.bounds, dtype=float)
+
+
+class Hill(_Model):
+    """One Gaussian bump: height * exp(-((x-x0)^2 + (y-y0)^2) / (2 sigma^2))."""
+
+    x: Length
+    """Centre x, m."""
+    y: Length
+    """Centre y, m."""
+    height: Annotated[float, Field(ge=-1.0e4, le=1.0e4)]
+    """Peak height above the base elevation, m."""
+    sigma: PositiveLength
+    """Standard deviation of the bump, m."""
+
+
+class TerrainConfig(_Model):
+    """Terrain height field: ``flat``, ``hills`` (sum of Gaussians on a base) or ``dem`` (file)."""
+
+    kind: Literal["flat", "hills", "dem"] = "flat"
+    """Which terrain model."""
+    elevation: Annotated[float, Field(ge=-1.0e4, le=1.0e4)] = 0.0
+    """Base elevation, m (flat ground height; added under the hills)."""
+    hills: list[Hill] = Field(default_factory=list)
+    """Gaussian bumps for ``kind = "hills"``."""
+    file: str | None = None
+    """DEM file for ``kind = "dem"``: .npz with ``elevation``, ``dx``, ``dy`` or a GeoTIFF (needs rasterio).
+    Relative paths are relative to the scenario file; the loader stores the absolute path."""
+    crop: tuple[tuple[int, int], tuple[int, int]] | None = None
+    """[[row0, row1], [col0, col1]] half-open cell ranges of the DEM array to use; None: all."""
+    cell_size: Annotated[float, Field(gt=0.0, le=1.0e4)] | None = None
+    """Metres per DEM cell; None: the file's own spacing."""
+    subtract_min: bool = True
+    """Shift the DEM so its lowest (cropped) cell is at 0 m."""
+
+    @model_validator(mode="after")
+    def _kind_fields(self) -> TerrainConfig:
+        if self.kind == "dem" and not self.file:
+            raise ValueError("kind 'dem' needs 'file' (path to a .npz or GeoTIFF DEM)")
+        if self.kind == "hills" and not self.hills:
+            raise ValueError("kind 'hills' needs at least one entry in 'hills'")
+        return self
+
+
+class RadarConfig(_Model):
+    """A ground radar; its antenna sits at terrain height + mast."""
+
+    name: str = ""
+    """Label used in tables and plots (default ``R<index+1>``)."""
+    position: tuple[Length, Length]
+    """[x, y] of the station, m."""
+    mast: NonNegLength = 10.0
+    """Antenna height above the terrain, m."""
+    range: PositiveLength
+    """Coverage radius R, m: detection probability equals ``pd_at_range`` there."""
+    pd_at_range: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.9
+    """Detection probability at the coverage radius."""
+    pfa: Annotated[float, Field(gt=0.0, lt=0.5)] = 1e-6
+    """False-alarm probability."""
+
+
+class MissionConfig(_Model):
+    """Where to go and what to keep away from."""
+
+    start: tuple[Length, Length, NonNegLength]
+    """[x, y, z above ground level], m."""
+    goal: tuple[Length, Length, NonNegLength]
+    """[x, y, z above ground level], m."""
+    clearance: NonNegLength = 10.0
+    """Minimum height above the terrain, m."""
+    margin: NonNegLength = 10.0
+    """Distance kept outside every radar's coverage sphere, m."""
+    goal_tolerance: PositiveLength = 3.0
+    """Distance to the goal at the end of the flight that counts as reached, m."""
+
+
+class PlannerConfig(_Model):
+    """The global planner (exposure-field RRT* by default)."""
+
+    backend: Literal["rrtstar", "ompl", "grid"] = "rrtstar"
+    """radarfly's RRT*, OMPL (extra ``radarfly[ompl]``) or the grid reference (Dijkstra + taut string)."""
+    ompl_planner: Literal["RRTstar", "InformedRRTstar"] = "InformedRRTstar"
+    """OMPL planner when ``backend = "ompl"``."""
+    exposure_weight: Annotated[float, Field(ge=0.0, le=1.0e9)] = 0.0
+    """Edge cost = length + exposure_weight x integral of exposure along the edge (m per unit exposure-m)."""
+    time_budget_s: Annotated[float, Field(gt=0.0, le=3600.0)] = 1.0
+    """Wall-clock budget, s."""
+    max_iterations: Annotated[int, Field(gt=0, le=10_000_000)] = 200_000
+    """Sample budget."""
+    goal_bias: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.05
+    """Probability of sampling the goal."""
+    step_size: PositiveLength = 60.0
+    """Steering distance (longest new edge), m."""
+    edge_resolution: Annotated[float, Field(gt=0.0, le=2.0)] = 2.0
+    """Spacing of validity checks along an edge, m (at most 2 m)."""
+    grid_resolution: PositiveLength = 10.0
+    """Voxel size of the ``grid`` backend, m."""
+
+
+class TrajectoryConfig(_Model):
+    """Time parameterisation of the smoothed path."""
+
+    v_max: Annotated[float, Field(gt=0.0, le=100.0)] = 8.0
+    """Speed limit along the whole curve, m/s."""
+    a_max: Annotated[float, Field(gt=0.0, le=100.0)] = 2.0
+    """Acceleration limit along the whole curve, m/s^2."""
+    yaw: Literal["velocity", "fixed"] = "fixed"
+    """Yaw reference: along the horizontal velocity, or the constant ``yaw_fixed``."""
+    yaw_fixed: Annotated[float, Field(ge=-10.0, le=10.0)] = 0.0
+    """Yaw reference when ``yaw = "fixed"``, rad."""
+
+
+class VehicleConfig(_Model):
+    """Overrides of :class:`radarfly.vehicle.VehicleParams` (None: the reference airframe)."""
+
+    mass: Annotated[float, Field(gt=0.0, le=1.0e3)] | None = None
+    """Mass, kg."""
+    Ixx: Annotated[float, Field(gt=0.0, le=1.0e3)] | None = None  # noqa: N815 - the field's name in the field
+    """Roll moment of inertia, kg m^2."""
+    Iyy: Annotated[float, Field(gt=0.0, le=1.0e3)] | None = None  # noqa: N815
+    """Pitch moment of inertia, kg m^2."""
+    Izz: Annotated[float, Field(gt=0.0, le=1.0e3)] | None = None  # noqa: N815
+    """Yaw moment of inertia, kg m^2."""
+    ct: Annotated[float, Field(gt=0.0, le=1.0)] | None = None
+    """Thrust coefficient, N s^2 (thrust = ct omega^2)."""
+    cq: Annotated[float, Field(gt=0.0, le=1.0)] | None = None
+    """Yaw-moment coefficient, N m s^2."""
+    arm: Annotated[float, Field(gt=0.0, le=10.0)] | None = None
+    """Arm length (rotor to centre), m."""
+    rotor_inertia: Annotated[float, Field(ge=0.0, le=1.0)] | None = None
+    """Rotor + propeller inertia J_TP, kg m^2."""
+    omega_min: Annotated[float, Field(ge=0.0, le=1.0e5)] | None = None
+    """Lowest motor speed, rad/s."""
+    omega_max: Annotated[float, Field(gt=0.0, le=1.0e5)] | None = None
+    """Highest motor speed, rad/s."""
+    motor_tau: Annotated[float, Field(ge=0.0, le=10.0)] | None = None
+    """First-order motor time constant, s (0: no lag, the paper's model)."""
+
+    def overrides(self) -> dict[str, float]:
+        """The fields that are set, as keyword arguments of VehicleParams."""
+        return {k: v for k, v in self.model_dump().items() if v is not None}
+
+
+class SimConfig(_Model):
+    """The closed-loop simulation."""
+
+    plant_dt: Annotated[float, Field(gt=0.0, le=0.1)] = 0.005
+    """Plant integration step, s (independent of the controller's rates)."""
+    integrator: Literal["rk4", "euler"] = "rk4"
+    """RK4 (default) or explicit Euler (the paper's)."""
+    extra_time_s: Annotated[float, Field(ge=0.0, le=600.0)] = 3.0
+    """Time flown after the trajectory ends (hover at the goal), s."""
+    max_time_s: Annotated[float, Field(gt=0.0, le=1.0e5)] = 1200.0
+    """Hard cap on simulated time, s."""
+
+
+class DisturbanceConfig(_Model):
+    """Disturbances the flight turns on; all zero by default (the paper's nominal plant)."""
+
+    wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Constant wind velocity, inertial frame, m/s."""
+    gust_std: Annotated[float, Field(ge=0.0, le=50.0)] = 0.0
+    """Standard deviation of each gust component (first-order Gauss-Markov process), m/s."""
+    gust_tau: Annotated[float, Field(gt=0.0, le=1000.0)] = 2.0
+    """Correlation time of the gusts, s."""
+    drag: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Linear drag coefficients on the air-relative velocity, inertial axes, N s/m."""
+    force: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Constant external force, inertial frame, N."""
+    mass_scale: Annotated[float, Field(gt=0.0, le=10.0)] = 1.0
+    """Plant mass / controller's nominal mass."""
+    inertia_scale: Annotated[float, Field(gt=0.0, le=10.0)] = 1.0
+    """Plant inertia / controller's nominal inertia."""
+    noise_pos_std: Annotated[float, Field(ge=0.0, le=100.0)] = 0.0
+    """Position measurement noise, m (1 sigma)."""
+    noise_vel_std: Annotated[float, Field(ge=0.0, le=100.0)] = 0.0
+    """Velocity measurement noise, m/s (1 sigma)."""
+    noise_att_std: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
+    """Euler-angle measurement noise, rad (1 sigma)."""
+    noise_rate_std: Annotated[float, Field(ge=0.0, le=10.0)] = 0.0
+    """Body-rate measurement noise, rad/s (1 sigma)."""
+
+    @field_validator("wind", "drag", "force")
+    @classmethod
+    def _finite_small(cls, v: tuple[float, float, float]) -> tuple[float, float, float]:
+        if any(not math.isfinite(c) or abs(c) > 1.0e4 for c in v):
+            raise ValueError(f"components must be finite and |.| <= 1e4, got {list(v)}")
+        return v
+
+    @model_validator(mode="after")
+    def _drag_needed(self) -> DisturbanceConfig:
+        has_wind = any(c != 0.0 for c in self.wind) or self.gust_std > 0.0
+        if has_wind and all(c == 0.0 for c in self.drag):
+            raise ValueError("wind and gusts act through linear drag: set 'drag' > 0 (e.g. [0.25, 0.25, 0.25])")
+        if any(c < 0.0 for c in self.drag):
+            raise ValueError(f"'drag' coefficients must be >= 0, got {list(self.drag)}")
+        return self
+
+    def is_nominal(self) -> bool:
+        """True when every disturbance is off."""
+        return self == DisturbanceConfig()
+
+
+class ControllerConfig(_Model):
+    """The controller and its settings; sub-tables are validated by the control layer."""
+
+    model_config = ConfigDict(extra="allow", allow_inf_nan=False)
+
+    name: str = "lpv-mpc-itasmc"
+    """Registered controller name: ``lpv-mpc-itasmc``, ``pid``, ``lqr``."""
+
+
+class Scenario(_Model):
+    """A validated scenario. Build with :func:`load_scenario` or :meth:`from_dict`."""
+
+    name: str = "scenario"
+    """Label used in reports."""
+    seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
+    """Seed of every random draw of a flight (disturbances, noise, planner unless overridden)."""
+    world: WorldConfig
+    terrain: TerrainConfig = Field(default_factory=TerrainConfig)
+    radars: list[RadarConfig] = Field(min_length=1)
+    mission: MissionConfig
+    planner: PlannerConfig = Field(default_factory=PlannerConfig)
+    trajectory: TrajectoryConfig = Field(default_factory=TrajectoryConfig)
+    vehicle: VehicleConfig = Field(default_factory=VehicleConfig)
+    controller: ControllerConfig = Field(default_factory=ControllerConfig)
+    disturbance: DisturbanceConfig = Field(default_factory=DisturbanceConfig)
+    sim: SimConfig = Field(default_factory=SimConfig)
+    source: str | None = Field(default=None, exclude=True)
+    """Path of the file this scenario came from (not a TOML key)."""
+
+    @model_validator(mode="after")
+    def _names(self) -> Scenario:
+        for i, r in enumerate(self.radars):
+            if not r.name:
+                r.name = f"R{i + 1}"
+        return self
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], *, base_dir: Path | None = None, check_world: bool = True) -> Scenario:
+        """Validate a parsed TOML document; raise :class:`ScenarioError` naming the field."""
+        if not isinstance(data, dict):
+            raise ScenarioError("<root>", f"expected a table, got {type(data).__name__}")
+        if "source" in data:
+            raise ScenarioError("source", "unknown key")
+        try:
+            scn = cls.model_validate(data)
+        except ValidationError as exc:
+            raise _to_scenario_error(exc) from None
+        if scn.terrain.kind == "dem" and scn.terrain.file is not None:
+            path = Path(scn.terrain.file)
+            if not path.is_absolute():
+                path = (base_dir or Path.cwd()) / path
+            scn.terrain.file = str(path.resolve())
+        if check_world:
+            check_scenario_world(scn)
+        return scn
+
+    def with_updates(self, **sections: dict[str, Any]) -> Scenario:
+        """A copy with some sections' keys replaced, re-validated (e.g. ``disturbance={"wind": ...}``)."""
+        data = self.model_dump()
+        for key, upd in sections.items():
+            if isinstance(upd, dict) and isinstance(data.get(key), dict):
+                data[key] = {**data[key], **upd}
+            else:
+                data[key] = upd
+        scn = Scenario.from_dict(data, check_world=True)
+        scn.source = self.source
+        return scn
+
+    def start_goal_absolute(self) -> tuple[np.ndarray, np.ndarray]:
+        """Start and goal with z converted from AGL to absolute height, m (needs the terrain)."""
+        from radarfly.world import Terrain
+
+        terrain = Terrain.from_config(self.terrain)
+        out = []
+        for p in (self.mission.start, self.mission.goal):
+            x, y, agl = p
+            out.append(np.array([x, y, float(terrain.height(x, y)) + agl]))
+        return out[0], out[1]
+
+
+def _loc_to_field(loc: tuple[int | str, ...]) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            # pydantic tags union/annotated branches with names like 'function-after[...]'
+            if "[" in str(part) or str(part) in {"tuple", "list", "float", "int"}:
+                continue
+            out += ("." if out else "") + str(part)
+    return out or "<root>"
+
+
+def _to_scenario_error(exc: ValidationError) -> ScenarioError:
+    err = exc.errors()[0]
+    field = _loc_to_field(tuple(err["loc"]))
+    msg = err["msg"]
+    if err["type"] == "extra_forbidden":
+        msg = "unknown key"
+    elif err["type"] == "missing":
+        msg = "required key is missing"
+    if "input" in err and err["type"] not in ("missing",):
+        shown = repr(err["input"])
+        if len(shown) > 60:
+            shown = shown[:57] + "..."
+        msg += f" (got {shown})"
+    return ScenarioError(field, msg)
+
+
+def check_scenario_world(scn: Scenario) -> None:
+    """Checks that need the terrain and radars: bounds, clearance and detection at start and goal."""
+    from radarfly.world import World  # the world needs the terrain section already validated
+
+    bounds = scn.world.as_array()
+    for i, r in enumerate(scn.radars):
+        x, y = r.position
+        if not (bounds[0, 0] <= x <= bounds[0, 1] and bounds[1, 0] <= y <= bounds[1, 1]):
+            # A radar outside the flight area is legitimate (it looks in from outside) - only warn-level.
+            pass
+        if r.range > 10.0 * float(np.max(bounds[:, 1] - bounds[:, 0])):
+            raise ScenarioError(f"radars[{i}].range", f"{r.range} m is far larger than the world (check the unit)")
+    world = World.from_scenario(scn)
+    for key in ("start", "goal"):
+        x, y, agl = getattr(scn.mission, key)
+        field = f"mission.{key}"
+        if not (bounds[0, 0] <= x <= bounds[0, 1] and bounds[1, 0] <= y <= bounds[1, 1]):
+            raise ScenarioError(field, f"[{x}, {y}] is outside world.bounds x/y")
+        ground = float(world.terrain.height(x, y))
+        z = ground + agl
+        if agl < scn.mission.clearance:
+            raise ScenarioError(
+                field, f"z = {agl} m above ground is below mission.clearance = {scn.mission.clearance} m"
+            )
+        if not bounds[2, 0] <= z <= bounds[2, 1]:
+            raise ScenarioError(field, f"absolute z = {z:.1f} m (ground {ground:.1f} + {agl}) is outside world.bounds z")
+        p = np.array([[x, y, z]])
+        if bool(world.detected(p, margin=scn.mission.margin)[0]):
+            raise ScenarioError(field, "is inside a radar's coverage (plus mission.margin) and in its line of sight")
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario TOML file.
+
+    Raises
+    ------
+    ScenarioError
+        When the file is missing, is not valid TOML, or any field is invalid.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise ScenarioError("<file>", f"scenario file not found: {p}")
+    try:
+        data = tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError("<file>", f"not valid TOML ({exc})") from None
+    except UnicodeDecodeError:
+        raise ScenarioError("<file>", "not a UTF-8 text file") from None
+    scn = Scenario.from_dict(data, base_dir=p.parent)
+    scn.source = str(p)
+    return scn

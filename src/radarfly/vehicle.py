@@ -1,0 +1,365 @@
+"""The quadrotor plant: parameters, state, the corrected Newton-Euler model, the mixer, integrators.
+
+The model is the paper's (section II), with the typos corrected as listed in ``docs/model.md``:
+
+* body-frame translation (2)-(4): ``u' = v r - w q + g sin(theta)``,
+  ``v' = w p - u r - g cos(theta) sin(phi)``, ``w' = u q - v p - g cos(theta) cos(phi) + U1/m``;
+* rotation (5)-(7) with the rotor-gyroscopic term, ``Omega = w1 - w2 + w3 - w4``:
+  ``p' = ((Iyy-Izz) q r - J q Omega + U2)/Ixx``, ``q' = ((Izz-Ixx) p r + J p Omega + U3)/Iyy``,
+  ``r' = ((Ixx-Iyy) p q + U4)/Izz``;
+* kinematics: position from the body velocity rotated by R = Rz(psi) Ry(theta) Rx(phi) (Z-Y-X), Euler
+  rates from body rates.
+
+The integrated state is inertial ``[pos, vel, euler, omega]`` (the public :class:`QuadState`); the derivative
+is computed through the body-frame equations: ``vel' = R (v_b' + omega x v_b)`` with ``v_b = R^T vel``, which is
+the same physics written where the paper writes it. Scalars are plain Python floats on purpose: for 12 states
+``math`` is several times faster than small numpy arrays, and the plant runs at hundreds of Hz.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Literal
+
+import numpy as np
+
+#: Gravitational acceleration, m/s^2 (the teaching example's value; the paper writes 9.8).
+G = 9.81
+
+_RPM_TO_RADS = 60.0 / (2.0 * math.pi)
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """Physical parameters of the quadrotor; defaults are the reference airframe of DESIGN.md."""
+
+    mass: float = 0.698
+    """Mass, kg."""
+    Ixx: float = 0.0034  # noqa: N815 - the field's own symbol
+    """Moment of inertia about body x (roll), kg m^2."""
+    Iyy: float = 0.0034  # noqa: N815
+    """Moment of inertia about body y (pitch), kg m^2."""
+    Izz: float = 0.006  # noqa: N815
+    """Moment of inertia about body z (yaw), kg m^2."""
+    ct: float = 7.6184e-8 * _RPM_TO_RADS**2
+    """Thrust coefficient: rotor thrust = ct omega^2, N s^2 (~6.947e-6)."""
+    cq: float = 2.6839e-9 * _RPM_TO_RADS**2
+    """Yaw-moment (drag torque) coefficient: rotor torque = cq omega^2, N m s^2 (~2.447e-7)."""
+    arm: float = 0.171
+    """Distance from the centre of mass to each rotor, m."""
+    rotor_inertia: float = 1.302e-6
+    """Moment of inertia of one rotor + propeller about its axis (J_TP), kg m^2."""
+    omega_min: float = 110.0 * math.pi / 3.0
+    """Lowest motor speed, rad/s (1,100 rpm)."""
+    omega_max: float = 860.0 * math.pi / 3.0
+    """Highest motor speed, rad/s (8,600 rpm)."""
+    motor_tau: float = 0.0
+    """First-order motor time constant, s; 0 means the motors follow their command instantly (the paper)."""
+    g: float = G
+    """Gravitational acceleration, m/s^2."""
+
+    def __post_init__(self) -> None:
+        for name in ("mass", "Ixx", "Iyy", "Izz", "ct", "cq", "arm", "omega_max"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0.0):
+                raise ValueError(f"VehicleParams.{name} must be a finite number > 0, got {v!r}")
+        if not (0.0 <= self.omega_min < self.omega_max):
+            raise ValueError(
+                f"VehicleParams.omega_min must be in [0, omega_max), got {self.omega_min!r} (max {self.omega_max!r})"
+            )
+        if self.rotor_inertia < 0.0 or self.motor_tau < 0.0:
+            raise ValueError("VehicleParams.rotor_inertia and motor_tau must be >= 0")
+        if 4.0 * self.ct * self.omega_max**2 <= self.mass * self.g:
+            raise ValueError(
+                f"VehicleParams: max thrust 4 ct omega_max^2 = {4 * self.ct * self.omega_max**2:.3f} N cannot "
+                f"lift m g = {self.mass * self.g:.3f} N"
+            )
+
+    @property
+    def inertia(self) -> np.ndarray:
+        """Diagonal inertia (Ixx, Iyy, Izz), kg m^2."""
+        return np.array([self.Ixx, self.Iyy, self.Izz])
+
+    @property
+    def hover_thrust(self) -> float:
+        """U1 that balances gravity, N."""
+        return self.mass * self.g
+
+    @property
+    def hover_speed(self) -> float:
+        """Motor speed at hover (all four equal), rad/s."""
+        return math.sqrt(self.hover_thrust / (4.0 * self.ct))
+
+    def input_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of (U1, U2, U3, U4) implied by the motor-speed bounds, each attained by some speeds.
+
+        U4 = cq(-w1^2 + w2^2 - w3^2 + w4^2) is largest with w2, w4 at omega_max and w1, w3 at omega_min:
+        ``U4_max = 2 cq (omega_max^2 - omega_min^2)`` (the paper prints this bound wrongly).
+        """
+        lo2, hi2 = self.omega_min**2, self.omega_max**2
+        span = hi2 - lo2
+        hi = np.array([4 * self.ct * hi2, self.ct * self.arm * span, self.ct * self.arm * span, 2 * self.cq * span])
+        lo = np.array([4 * self.ct * lo2, -hi[1], -hi[2], -hi[3]])
+        return lo, hi
+
+    def scaled(self, mass_scale: float = 1.0, inertia_scale: float = 1.0) -> VehicleParams:
+        """A copy with mass and inertia multiplied (a plant that differs from the controller's model)."""
+        return replace(
+            self,
+            mass=self.mass * mass_scale,
+            Ixx=self.Ixx * inertia_scale,
+            Iyy=self.Iyy * inertia_scale,
+            Izz=self.Izz * inertia_scale,
+        )
+
+
+@dataclass
+class QuadState:
+    """Full state of the quadrotor."""
+
+    pos: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    """Position of the centre of mass, inertial frame (z up), m."""
+    vel: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    """Velocity, inertial frame, m/s."""
+    euler: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    """(roll phi, pitch theta, yaw psi), Z-Y-X convention, rad."""
+    omega: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    """Body rates (p, q, r), body frame, rad/s."""
+    motor_speeds: np.ndarray | None = None
+    """Actual rotor speeds (w1..w4), rad/s; only tracked when the plant has motor lag (else None)."""
+
+    def __post_init__(self) -> None:
+        for name in ("pos", "vel", "euler", "omega"):
+            arr = np.asarray(getattr(self, name), dtype=float).reshape(-1)
+            if arr.shape != (3,):
+                raise ValueError(f"QuadState.{name} must have 3 components, got shape {arr.shape}")
+            setattr(self, name, arr)
+        if self.motor_speeds is not None:
+            self.motor_speeds = np.asarray(self.motor_speeds, dtype=float).reshape(4)
+
+    def as_vector(self) -> np.ndarray:
+        """[pos, vel, euler, omega] as one (12,) array."""
+        return np.concatenate([self.pos, self.vel, self.euler, self.omega])
+
+    @classmethod
+    def from_vector(cls, x: np.ndarray, motor_speeds: np.ndarray | None = None) -> QuadState:
+        """Inverse of :meth:`as_vector`."""
+        x = np.asarray(x, dtype=float)
+        return cls(x[0:3].copy(), x[3:6].copy(), x[6:9].copy(), x[9:12].copy(), motor_speeds)
+
+    def copy(self) -> QuadState:
+        """Deep copy."""
+        ms = None if self.motor_speeds is None else self.motor_speeds.copy()
+        return QuadState(self.pos.copy(), self.vel.copy(), self.euler.copy(), self.omega.copy(), ms)
+
+
+@dataclass(frozen=True)
+class ExternalInput:
+    """Disturbances acting on the plant during one step (held constant over it)."""
+
+    force: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """External force, inertial frame, N."""
+    wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Wind velocity, inertial frame, m/s."""
+    drag: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Linear drag coefficients on the air-relative velocity, inertial axes, N s/m."""
+
+
+_NO_INPUT = ExternalInput()
+
+
+def rotation_matrix(euler: np.ndarray) -> np.ndarray:
+    """Body-to-inertial rotation R = Rz(psi) Ry(theta) Rx(phi)."""
+    phi, theta, psi = (float(a) for a in euler)
+    cf, sf, ct_, st, cp, sp = (
+        math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta), math.cos(psi), math.sin(psi)
+    )
+    return np.array([
+        [cp * ct_, cp * st * sf - sp * cf, cp * st * cf + sp * sf],
+        [sp * ct_, sp * st * sf + cp * cf, sp * st * cf - cp * sf],
+        [-st, ct_ * sf, ct_ * cf],
+    ])
+
+
+def mixer_matrix(params: VehicleParams) -> np.ndarray:
+    """M with (U1, U2, U3, U4) = M (w1^2, w2^2, w3^2, w4^2), eq. (1) as corrected in DESIGN.md."""
+    ct, cq, arm = params.ct, params.cq, params.arm
+    return np.array([
+        [ct, ct, ct, ct],
+        [0.0, ct * arm, 0.0, -ct * arm],
+        [-ct * arm, 0.0, ct * arm, 0.0],
+        [-cq, cq, -cq, cq],
+    ])
+
+
+def mix(motor_speeds: np.ndarray, params: VehicleParams) -> np.ndarray:
+    """Eq. (1): motor speeds (rad/s) -> (U1 N, U2 N m, U3 N m, U4 N m)."""
+    w2 = np.square(np.asarray(motor_speeds, dtype=float))
+    return mixer_matrix(params) @ w2
+
+
+def unmix(inputs: np.ndarray, params: VehicleParams, *, clamp: bool = True) -> np.ndarray:
+    """Inverse of eq. (1): (U1..U4) -> motor speeds, rad/s.
+
+    The squared speeds are solved exactly from the 4x4 mixer; with ``clamp`` they are clipped to
+    [omega_min^2, omega_max^2] first (so an unreachable command saturates instead of giving NaN).
+    """
+    u1, u2, u3, u4 = (float(v) for v in inputs)
+    ct, cq, arm = params.ct, params.cq, params.arm
+    a, b, c = u1 / (4.0 * ct), u2 / (2.0 * ct * arm), u3 / (2.0 * ct * arm)
+    d = u4 / (4.0 * cq)
+    w2 = np.array([a - c - d, a + b + d, a + c - d, a - b + d])
+    if clamp:
+        w2 = np.clip(w2, params.omega_min**2, params.omega_max**2)
+    elif np.any(w2 < 0.0):
+        raise ValueError(f"inputs {list(inputs)} need negative squared rotor speeds {w2.tolist()}")
+    return np.sqrt(w2)
+
+
+def clamp_motor_speeds(motor_speeds: np.ndarray, params: VehicleParams) -> np.ndarray:
+    """Clip motor speeds to [omega_min, omega_max], rad/s."""
+    return np.clip(np.asarray(motor_speeds, dtype=float), params.omega_min, params.omega_max)
+
+
+def derivative(
+    x: np.ndarray | list[float],
+    motor_speeds: np.ndarray | list[float],
+    *,
+    params: VehicleParams,
+    ext: ExternalInput = _NO_INPUT,
+) -> list[float]:
+    """Time derivative of the inertial state ``[pos, vel, euler, omega]`` (12 floats).
+
+    Computed through the body-frame equations (2)-(7) as corrected in DESIGN.md; drag acts on the
+    air-relative velocity ``vel - wind`` and, like the external force, is applied in the inertial frame.
+    """
+    _, _, _, vx, vy, vz, phi, theta, psi, p, q, r = (float(v) for v in x)
+    w1, w2, w3, w4 = (float(w) for w in motor_speeds)
+    m, g = params.mass, params.g
+    ct, cq, arm = params.ct, params.cq, params.arm
+    s1, s2, s3, s4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
+    u1 = ct * (s1 + s2 + s3 + s4)
+    u2 = ct * arm * (s2 - s4)
+    u3 = ct * arm * (s3 - s1)
+    u4 = cq * (-s1 + s2 - s3 + s4)
+    big_omega = w1 - w2 + w3 - w4  # signed rotor speed sum, rotors 1 and 3 spin about +z_body
+
+    cf, sf = math.cos(phi), math.sin(phi)
+    cth, sth = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    # R = Rz(psi) Ry(theta) Rx(phi), rows r_ij
+    r11, r12, r13 = cp * cth, cp * sth * sf - sp * cf, cp * sth * cf + sp * sf
+    r21, r22, r23 = sp * cth, sp * sth * sf + cp * cf, sp * sth * cf - cp * sf
+    r31, r32, r33 = -sth, cth * sf, cth * cf
+
+    # body velocity v_b = R^T vel
+    ub = r11 * vx + r21 * vy + r31 * vz
+    vb = r12 * vx + r22 * vy + r32 * vz
+    wb = r13 * vx + r23 * vy + r33 * vz
+
+    # external force (inertial) -> body, per unit mass
+    fx, fy, fz = ext.force
+    wx, wy, wz = ext.wind
+    dx, dy, dz = ext.drag
+    fx -= dx * (vx - wx)
+    fy -= dy * (vy - wy)
+    fz -= dz * (vz - wz)
+    fbx = (r11 * fx + r21 * fy + r31 * fz) / m
+    fby = (r12 * fx + r22 * fy + r32 * fz) / m
+    fbz = (r13 * fx + r23 * fy + r33 * fz) / m
+
+    # eqs. (2)-(4), corrected
+    du = vb * r - wb * q + g * sth + fbx
+    dv = wb * p - ub * r - g * cth * sf + fby
+    dw = ub * q - vb * p - g * cth * cf + u1 / m + fbz
+    # inertial acceleration: d/dt (R v_b) = R (v_b' + omega x v_b)
+    ax_b = du + (q * wb - r * vb)
+    ay_b = dv + (r * ub - p * wb)
+    az_b = dw + (p * vb - q * ub)
+    ax = r11 * ax_b + r12 * ay_b + r13 * az_b
+    ay = r21 * ax_b + r22 * ay_b + r23 * az_b
+    az = r31 * ax_b + r32 * ay_b + r33 * az_b
+
+    # Euler-angle kinematics (Z-Y-X)
+    tth = sth / cth
+    dphi = p + (sf * q + cf * r) * tth
+    dtheta = cf * q - sf * r
+    dpsi = (sf * q + cf * r) / cth
+
+    # eqs. (5)-(7), rotor-gyroscopic term -omega x (0, 0, J Omega)
+    jtp = params.rotor_inertia
+    ixx, iyy, izz = params.Ixx, params.Iyy, params.Izz
+    dp = ((iyy - izz) * q * r - jtp * q * big_omega + u2) / ixx
+    dq = ((izz - ixx) * p * r + jtp * p * big_omega + u3) / iyy
+    dr = ((ixx - iyy) * p * q + u4) / izz
+    return [vx, vy, vz, ax, ay, az, dphi, dtheta, dpsi, dp, dq, dr]
+
+
+class Quadrotor:
+    """The plant: integrates :func:`derivative` with RK4 (default) or explicit Euler (the paper's).
+
+    Parameters
+    ----------
+    params
+        The plant's physical parameters (may differ from the controller's model).
+    integrator
+        ``"rk4"`` or ``"euler"``.
+    """
+
+    def __init__(self, params: VehicleParams | None = None, integrator: Literal["rk4", "euler"] = "rk4") -> None:
+        if integrator not in ("rk4", "euler"):
+            raise ValueError(f"integrator must be 'rk4' or 'euler', got {integrator!r}")
+        self.params = params or VehicleParams()
+        self.integrator = integrator
+
+    def step(
+        self,
+        state: QuadState,
+        motor_speeds: np.ndarray,
+        dt: float,
+        disturbance: ExternalInput | None = None,
+    ) -> QuadState:
+        """Advance ``state`` by ``dt`` seconds with the commanded motor speeds (clamped to the bounds).
+
+        With ``params.motor_tau > 0`` the actual speeds follow the command through a first-order lag,
+        integrated exactly over the step; otherwise they equal the (clamped) command.
+        """
+        p = self.params
+        cmd = clamp_motor_speeds(motor_speeds, p)
+        ext = disturbance or _NO_INPUT
+        motors_next: np.ndarray | None = None
+        if p.motor_tau > 0.0:
+            now = cmd if state.motor_speeds is None else state.motor_speeds
+            alpha = math.exp(-dt / p.motor_tau)
+            motors_next = cmd + (now - cmd) * alpha
+            speeds = 0.5 * (now + motors_next)  # mid-step speed: second-order accurate in dt
+        else:
+            speeds = cmd
+        xn = self.step_vector(state.as_vector().tolist(), speeds.tolist(), dt, ext)
+        return QuadState.from_vector(np.asarray(xn), motors_next)
+
+    def step_vector(
+        self, x: list[float], motor_speeds: list[float], dt: float, ext: ExternalInput = _NO_INPUT
+    ) -> list[float]:
+        """Fast path of :meth:`step` on a plain list state, speeds already clamped and lag-free.
+
+        The simulator uses it for the plant sub-steps between two controller calls.
+        """
+        if self.integrator == "euler":
+            k1 = derivative(x, motor_speeds, params=self.params, ext=ext)
+            return [a + dt * b for a, b in zip(x, k1, strict=True)]
+        return rk4_step(x, motor_speeds, dt, params=self.params, ext=ext)
+
+
+def rk4_step(
+    x: list[float], w: list[float], dt: float, *, params: VehicleParams, ext: ExternalInput = _NO_INPUT
+) -> list[float]:
+    """One classical Runge-Kutta step of :func:`derivative` with inputs held over ``dt``."""
+    h2 = 0.5 * dt
+    k1 = derivative(x, w, params=params, ext=ext)
+    k2 = derivative([a + h2 * b for a, b in zip(x, k1, strict=True)], w, params=params, ext=ext)
+    k3 = derivative([a + h2 * b for a, b in zip(x, k2, strict=True)], w, params=params, ext=ext)
+    k4 = derivative([a + dt * b for a, b in zip(x, k3, strict=True)], w, params=params, ext=ext)
+    s = dt / 6.0
+    return [a + s * (b + 2.0 * c + 2.0 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)]
