@@ -1,0 +1,56 @@
+"""``radarfly check SCENARIO``: validate, print the world and radars, write a top-view PNG."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+from radarfly.scenario import load_scenario
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """Add the ``check`` parser."""
+    p = sub.add_parser("check", help="validate a scenario and draw its top view")
+    p.add_argument("scenario", help="scenario TOML file")
+    p.add_argument("--out", default=None, help="output folder for the PNG (default out/<name>)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Validate, tabulate, draw."""
+    from radarfly.report.topview import top_view_figure
+    from radarfly.world import World
+
+    scn = load_scenario(args.scenario)
+    world = World.from_scenario(scn)
+    console = Console()
+    b = world.bounds
+    start, goal = scn.start_goal_absolute()
+    t = Table(title=f"scenario '{scn.name}' ({args.scenario})")
+    t.add_column("item")
+    t.add_column("value")
+    t.add_row("bounds [m]", f"x {b[0].tolist()}  y {b[1].tolist()}  z {b[2].tolist()}")
+    t.add_row("terrain", f"{scn.terrain.kind}, max height {world.terrain.max_height():.1f} m")
+    t.add_row("start (abs) [m]", np.array2string(start, precision=1))
+    t.add_row("goal (abs) [m]", np.array2string(goal, precision=1))
+    t.add_row("straight-line distance [m]", f"{np.linalg.norm(goal - start):.1f}")
+    t.add_row("clearance / margin [m]", f"{scn.mission.clearance} / {scn.mission.margin}")
+    console.print(t)
+    rt = Table(title="radars")
+    for col in ("name", "x [m]", "y [m]", "antenna z [m]", "range [m]", "Pd at range", "Pfa", "SNR at range [dB]"):
+        rt.add_column(col)
+    for r in world.radars:
+        ax, ay, az = r.antenna
+        rt.add_row(r.name, f"{ax:.1f}", f"{ay:.1f}", f"{az:.1f}", f"{r.coverage_radius:.1f}",
+                   f"{r.pd_at_range:.3f}", f"{r.pfa:.1e}", f"{10 * np.log10(r.snr_at_range):.2f}")
+    console.print(rt)
+    out = Path(args.out) if args.out else Path("out") / scn.name
+    out.mkdir(parents=True, exist_ok=True)
+    png = out / f"{scn.name}_top.png"
+    top_view_figure(world, scn, str(png))
+    console.print(f"[green]valid[/green]; top view written to {png}")
+    return 0

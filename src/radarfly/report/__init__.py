@@ -1,0 +1,1 @@
+"""Figures (matplotlib PNG) and the interactive HTML report (plotly)."""
