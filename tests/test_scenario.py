@@ -166,3 +166,15 @@ def test_cli_check_writes_top_view(tmp_path: Path) -> None:
     png = out / "ridge_top.png"
     assert png.stat().st_size > 20_000
     assert "R5" in proc.stdout
+
+
+def test_every_field_documented_and_doc_current() -> None:
+    from radarfly import scenario_doc
+
+    for title, model in scenario_doc.SECTIONS:
+        for name, f in model.model_fields.items():
+            if not f.exclude:
+                assert f.description, f"{title}.{name} has no docstring"
+    assert (ROOT / "docs" / "scenario.md").read_text() == scenario_doc.render(), (
+        "docs/scenario.md is stale: run python -m radarfly.scenario_doc > docs/scenario.md"
+    )

@@ -29,7 +29,9 @@ NonNegLength = Annotated[float, Field(ge=0.0, le=MAX_LENGTH_M)]
 class _Model(BaseModel):
     """Base: unknown keys are errors, NaN/inf are errors, assignment re-validates."""
 
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, validate_assignment=True, frozen=False)
+    model_config = ConfigDict(
+        extra="forbid", allow_inf_nan=False, validate_assignment=True, use_attribute_docstrings=True
+    )
 
 
 class WorldConfig(_Model):
@@ -254,7 +256,7 @@ class DisturbanceConfig(_Model):
 class ControllerConfig(_Model):
     """The controller and its settings; sub-tables are validated by the control layer."""
 
-    model_config = ConfigDict(extra="allow", allow_inf_nan=False)
+    model_config = ConfigDict(extra="allow", allow_inf_nan=False, use_attribute_docstrings=True)
 
     name: str = "lpv-mpc-itasmc"
     """Registered controller name: ``lpv-mpc-itasmc``, ``pid``, ``lqr``."""
@@ -268,15 +270,25 @@ class Scenario(_Model):
     seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
     """Seed of every random draw of a flight (disturbances, noise, planner unless overridden)."""
     world: WorldConfig
+    """The flight volume (required)."""
     terrain: TerrainConfig = Field(default_factory=TerrainConfig)
+    """The ground (default: flat at 0 m)."""
     radars: list[RadarConfig] = Field(min_length=1)
+    """The radars, one ``[[radars]]`` table each (required, at least one)."""
     mission: MissionConfig
+    """Start, goal and the distances to keep (required)."""
     planner: PlannerConfig = Field(default_factory=PlannerConfig)
+    """The global planner."""
     trajectory: TrajectoryConfig = Field(default_factory=TrajectoryConfig)
+    """The time-parameterised spline."""
     vehicle: VehicleConfig = Field(default_factory=VehicleConfig)
+    """Airframe overrides (default: the reference airframe)."""
     controller: ControllerConfig = Field(default_factory=ControllerConfig)
+    """The controller and its settings (see docs/control.md)."""
     disturbance: DisturbanceConfig = Field(default_factory=DisturbanceConfig)
+    """Disturbances (default: none, the paper's nominal plant)."""
     sim: SimConfig = Field(default_factory=SimConfig)
+    """The closed-loop simulation."""
     source: str | None = Field(default=None, exclude=True)
     """Path of the file this scenario came from (not a TOML key)."""
 

@@ -1,0 +1,114 @@
+"""Generate ``docs/scenario.md`` from the pydantic models, so the reference never drifts from the code.
+
+Run ``python -m radarfly.scenario_doc > docs/scenario.md``; a test checks the file is current.
+"""
+
+from __future__ import annotations
+
+import types
+import typing
+from typing import Any
+
+from pydantic import BaseModel
+from pydantic_core import PydanticUndefined
+
+from radarfly import scenario as s
+
+_INTRO = """# Scenario files
+
+A scenario is a TOML file validated by pydantic (`radarfly.load_scenario`). Sections `world`, `radars` and
+`mission` are required; every other key has the default shown. Unknown keys, wrong types, NaN/inf, values
+out of range and impossible missions (start or goal outside the bounds, below terrain + clearance, or
+detected by a radar) raise `radarfly.ScenarioError` naming the field, e.g. `radars[2].range: Input should be
+greater than 0 (got -5.0)`; the CLI prints that one line and exits with code 2.
+
+Units: SI (m, s, rad, kg, N). `mission.start` / `mission.goal` z values are heights above ground level;
+all other heights are absolute. Lengths are limited to |x| <= 1e6 m: anything larger is a unit mistake.
+
+Decisions named here:
+- `radars` needs at least one radar: a radar-avoidance scenario without radars is almost always a mistake
+  (an open-field tracking test sets a radar far away).
+- Wind and gusts act only through linear drag (`disturbance.drag`, N s/m on the air-relative velocity);
+  wind with zero drag is rejected rather than silently doing nothing.
+- A DEM (`terrain.kind = "dem"`) is a `.npz` with `elevation` (2-D), `dx`, `dy`, or a GeoTIFF (extra
+  `radarfly[dem]`); `crop` selects cells, `cell_size` gives metres per cell (geographic DEMs, such as
+  matplotlib's `jacksboro_fault_dem.npz` in degrees, need it), `subtract_min` puts the lowest cell at 0 m.
+- The `[controller]` table is passed to the controller as a dict; its keys are validated by the controller
+  (see `docs/control.md`), the `[controller.cbf]` sub-table by the safety filter (`docs/cbf.md`).
+
+Generated from `src/radarfly/scenario.py` by `python -m radarfly.scenario_doc`.
+"""
+
+
+def _type_name(tp: Any) -> str:
+    origin = typing.get_origin(tp)
+    if origin is typing.Annotated:
+        return _type_name(typing.get_args(tp)[0])
+    if origin in (typing.Union, types.UnionType):
+        return " or ".join(_type_name(a) for a in typing.get_args(tp))
+    if origin is typing.Literal:
+        return " / ".join(f'"{a}"' for a in typing.get_args(tp))
+    if origin in (list, tuple):
+        args = [a for a in typing.get_args(tp) if a is not Ellipsis]
+        inner = ", ".join(_type_name(a) for a in args)
+        return f"[{inner}]"
+    if isinstance(tp, type) and issubclass(tp, BaseModel):
+        return "table"
+    return getattr(tp, "__name__", str(tp)).replace("NoneType", "none")
+
+
+def _default(field: Any) -> str:
+    if field.is_required():
+        return "**required**"
+    if field.default_factory is not None:
+        v = field.default_factory()
+        return "(table)" if isinstance(v, BaseModel) else f"`{v!r}`"
+    if field.default is PydanticUndefined:
+        return ""
+    return f"`{field.default!r}`"
+
+
+def _constraints(field: Any) -> str:
+    parts = []
+    for m in field.metadata:
+        for key, sym in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<=")):
+            v = getattr(m, key, None)
+            if v is not None:
+                parts.append(f"{sym} {v:g}")
+    return ", ".join(parts)
+
+
+def _section(title: str, model: type[BaseModel]) -> str:
+    lines = [f"## `{title}`", "", (model.__doc__ or "").strip().splitlines()[0], "",
+             "| key | type | default | limits | meaning |", "|---|---|---|---|---|"]
+    for name, f in model.model_fields.items():
+        if f.exclude:
+            continue
+        desc = (f.description or "").replace("\n", " ").replace("|", "\\|")
+        lines.append(f"| `{name}` | {_type_name(f.annotation)} | {_default(f)} | {_constraints(f)} | {desc} |")
+    return "\n".join(lines) + "\n"
+
+
+SECTIONS: list[tuple[str, type[BaseModel]]] = [
+    ("(top level)", s.Scenario),
+    ("world", s.WorldConfig),
+    ("terrain", s.TerrainConfig),
+    ("terrain.hills[]", s.Hill),
+    ("radars[]", s.RadarConfig),
+    ("mission", s.MissionConfig),
+    ("planner", s.PlannerConfig),
+    ("trajectory", s.TrajectoryConfig),
+    ("vehicle", s.VehicleConfig),
+    ("controller", s.ControllerConfig),
+    ("disturbance", s.DisturbanceConfig),
+    ("sim", s.SimConfig),
+]
+
+
+def render() -> str:
+    """The whole of docs/scenario.md."""
+    return _INTRO + "\n" + "\n".join(_section(t, m) for t, m in SECTIONS)
+
+
+if __name__ == "__main__":
+    print(render(), end="")
