@@ -16,6 +16,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from radarfly.errors import ScenarioError
+from radarfly.vehicle import VehicleParams
 
 #: Largest magnitude accepted for a length in a scenario file, m. Anything larger is a unit mistake
 #: (or 1e300) rather than a world: it would also overflow the (R/r)^4 radar law.
@@ -384,6 +385,7 @@ def check_scenario_world(scn: Scenario) -> None:
             pass
         if r.range > 10.0 * float(np.max(bounds[:, 1] - bounds[:, 0])):
             raise ScenarioError(f"radars[{i}].range", f"{r.range} m is far larger than the world (check the unit)")
+    vehicle_params(scn)  # raises ScenarioError("vehicle", ...) for an airframe that cannot fly
     world = World.from_scenario(scn)
     for key in ("start", "goal"):
         x, y, agl = getattr(scn.mission, key)
@@ -401,6 +403,14 @@ def check_scenario_world(scn: Scenario) -> None:
         p = np.array([[x, y, z]])
         if bool(world.detected(p, margin=scn.mission.margin)[0]):
             raise ScenarioError(field, "is inside a radar's coverage (plus mission.margin) and in its line of sight")
+
+
+def vehicle_params(scn: Scenario) -> VehicleParams:
+    """The controller's model of the vehicle: the reference airframe with the scenario's overrides."""
+    try:
+        return VehicleParams(**scn.vehicle.overrides())
+    except ValueError as exc:
+        raise ScenarioError("vehicle", str(exc).removeprefix("VehicleParams")) from None
 
 
 def load_scenario(path: str | Path) -> Scenario:
