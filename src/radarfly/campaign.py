@@ -1,0 +1,349 @@
+"""Monte Carlo campaigns: many seeded random missions, run on local processes or a Dask cluster.
+
+Each flight ``i`` of a campaign with seed ``S`` draws its whole mission (radar layout, terrain, start/goal,
+wind and gusts, mass and inertia mismatch, sensor noise) from ``numpy.random.default_rng([S, i])``, so a
+flight is reproducible on its own, on any worker, in any order.
+
+Results stream to ``OUT/flights/flight-<i>.parquet`` (one row, written to a temporary name and renamed, so a
+file that exists is complete). A campaign interrupted at any point resumes by skipping the flights whose file
+exists; ``OUT/campaign.parquet`` is the consolidated table, rewritten at the end of every run.
+
+Failures are data: a planning failure, a NaN, a flyaway, a QP infeasibility, a terrain collision is a row
+with ``status`` and ``reason``; an exception inside a flight is caught in the worker and recorded as
+``status = "error"`` with its type and message (counted as an unhandled exception: the target is zero).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+import time
+import tomllib
+import traceback
+from collections.abc import Callable, Iterable
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from radarfly.errors import PlanningError, ScenarioError
+from radarfly.scenario import Scenario
+
+#: Metrics stored per flight (the FlightResult.metrics names of DESIGN.md).
+METRIC_KEYS = (
+    "rmse_pos_m", "max_err_pos_m", "detected_steps", "min_radar_margin_m", "min_terrain_clearance_m",
+    "exposure_integral", "control_effort", "cbf_active_fraction", "qp_infeasible_steps",
+    "step_time_median_us", "step_time_p99_us", "realtime_factor", "flight_time_s", "reached_goal",
+)
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    """What a campaign varies; the defaults are a hard but honest mix of missions."""
+
+    n_radars: tuple[int, int] = (2, 5)
+    """Inclusive range of the number of radars."""
+    radar_range: tuple[float, float] = (90.0, 160.0)
+    """Coverage radius range, m."""
+    size: float = 700.0
+    """Side of the square world, m."""
+    ceiling: float = 160.0
+    """World ceiling, m."""
+    n_hills: tuple[int, int] = (0, 3)
+    """Inclusive range of the number of Gaussian hills."""
+    hill_height: tuple[float, float] = (20.0, 80.0)
+    """Hill height range, m."""
+    wind_max: float = 3.0
+    """Largest constant wind speed, m/s (horizontal, random direction)."""
+    gust_std_max: float = 0.5
+    """Largest gust standard deviation, m/s."""
+    mass_scale: tuple[float, float] = (0.9, 1.2)
+    """Plant mass / nominal mass range."""
+    inertia_scale: tuple[float, float] = (0.9, 1.1)
+    """Plant inertia / nominal inertia range."""
+    noise_pos_std_max: float = 0.01
+    """Largest position noise, m."""
+    drag: float = 0.25
+    """Linear drag coefficient used with the wind, N s/m."""
+
+
+def flight_rng(seed: int, index: int) -> np.random.Generator:
+    """The generator of flight ``index`` of campaign ``seed`` (independent streams via SeedSequence)."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), int(index)]))
+
+
+def random_scenario(
+    seed: int, index: int, spec: CampaignSpec | None = None, template: dict[str, Any] | None = None
+) -> tuple[dict[str, Any], dict[str, float]]:
+    """Draw flight ``index``'s scenario (as a dict) and the parameters that describe it (for the table)."""
+    spec = spec or CampaignSpec()
+    rng = flight_rng(seed, index)
+    if template is not None:
+        d = copy.deepcopy(template)
+        d.pop("source", None)
+    else:
+        d = _random_world(rng, spec)
+    wind_speed = float(rng.uniform(0.0, spec.wind_max))
+    wind_dir = float(rng.uniform(0.0, 2.0 * math.pi))
+    gust = float(rng.uniform(0.0, spec.gust_std_max))
+    mass_scale = float(rng.uniform(*spec.mass_scale))
+    inertia_scale = float(rng.uniform(*spec.inertia_scale))
+    noise = float(rng.uniform(0.0, spec.noise_pos_std_max))
+    d["disturbance"] = {
+        "wind": [wind_speed * math.cos(wind_dir), wind_speed * math.sin(wind_dir), 0.0],
+        "gust_std": gust,
+        "drag": [spec.drag] * 3,
+        "mass_scale": mass_scale,
+        "inertia_scale": inertia_scale,
+        "noise_pos_std": noise,
+    }
+    d["seed"] = int(rng.integers(0, 2**31 - 1))
+    d["name"] = f"campaign-{seed}-{index}"
+    params = {
+        "n_radars": float(len(d["radars"])),
+        "wind_speed": wind_speed,
+        "gust_std": gust,
+        "mass_scale": mass_scale,
+        "inertia_scale": inertia_scale,
+        "noise_pos_std": noise,
+        "flight_seed": float(d["seed"]),
+    }
+    return d, params
+
+
+def _random_world(rng: np.random.Generator, spec: CampaignSpec) -> dict[str, Any]:
+    s = spec.size
+    hills = [
+        {"x": float(rng.uniform(0.15 * s, 0.85 * s)), "y": float(rng.uniform(0.15 * s, 0.85 * s)),
+         "height": float(rng.uniform(*spec.hill_height)), "sigma": float(rng.uniform(0.06 * s, 0.15 * s))}
+        for _ in range(int(rng.integers(spec.n_hills[0], spec.n_hills[1] + 1)))
+    ]
+    terrain: dict[str, Any] = {"kind": "hills", "hills": hills} if hills else {"kind": "flat"}
+    # Start and goal in opposite corners (random which), radars in the middle band so they matter.
+    corner = int(rng.integers(0, 4))
+    a = np.array([0.07 * s, 0.07 * s])
+    b = np.array([0.93 * s, 0.93 * s])
+    if corner % 2:
+        a[0], b[0] = b[0], a[0]
+    if corner >= 2:
+        a, b = b, a
+    radars = []
+    for i in range(int(rng.integers(spec.n_radars[0], spec.n_radars[1] + 1))):
+        rr = float(rng.uniform(*spec.radar_range))
+        for _ in range(50):
+            xy = rng.uniform(0.2 * s, 0.8 * s, 2)
+            if min(np.linalg.norm(xy - a), np.linalg.norm(xy - b)) > rr + 60.0:
+                break
+        radars.append({"name": f"R{i + 1}", "position": [float(xy[0]), float(xy[1])], "range": rr})
+    return {
+        "world": {"bounds": [[0.0, s], [0.0, s], [0.0, spec.ceiling + (max((h["height"] for h in hills), default=0.0))]]},
+        "terrain": terrain,
+        "radars": radars,
+        "mission": {"start": [float(a[0]), float(a[1]), 20.0], "goal": [float(b[0]), float(b[1]), 20.0],
+                    "clearance": 10.0, "margin": 10.0},
+        "planner": {"time_budget_s": 1.0},
+    }
+
+
+def run_one(seed: int, index: int, controller: str = "lpv-mpc-itasmc",
+            template: dict[str, Any] | None = None, spec: CampaignSpec | None = None) -> dict[str, Any]:
+    """Fly flight ``index``; always returns a row (failures included), never raises."""
+    import radarfly as rf
+
+    t0 = time.perf_counter()
+    row: dict[str, Any] = {"index": int(index), "campaign_seed": int(seed), "controller": controller}
+    try:
+        d, params = random_scenario(seed, index, spec, template)
+        row.update(params)
+        try:
+            scn = Scenario.from_dict(d)
+        except ScenarioError as exc:
+            return _finish(row, "invalid_scenario", str(exc), t0)
+        result = rf.fly(scn, controller=controller, seed=scn.seed)
+        row.update({k: _scalar(result.metrics.get(k)) for k in METRIC_KEYS})
+        status = getattr(result, "status", "ok")
+        return _finish(row, "ok" if status == "ok" else "failed", "" if status == "ok" else str(status), t0)
+    except PlanningError as exc:
+        return _finish(row, "planning_failed", exc.reason, t0)
+    except Exception as exc:  # noqa: BLE001 - failures are data: record, never crash the campaign
+        tb = traceback.format_exc(limit=3).strip().splitlines()[-1]
+        return _finish(row, "error", f"{type(exc).__name__}: {exc} [{tb}]", t0)
+
+
+def _scalar(v: Any) -> Any:
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def _finish(row: dict[str, Any], status: str, reason: str, t0: float) -> dict[str, Any]:
+    row["status"] = status
+    row["reason"] = reason
+    row["wall_time_s"] = time.perf_counter() - t0
+    for k in METRIC_KEYS:
+        row.setdefault(k, None)
+    return row
+
+
+def _row_path(out: Path, index: int) -> Path:
+    return out / "flights" / f"flight-{index:06d}.parquet"
+
+
+def write_row(out: Path, row: dict[str, Any]) -> None:
+    """Write one flight's row atomically (tmp + rename): an existing file is always complete."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    path = _row_path(out, int(row["index"]))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    clean = {k: [_arrow_value(v)] for k, v in row.items()}
+    pq.write_table(pa.table(clean), tmp)
+    os.replace(tmp, path)
+
+
+def _arrow_value(v: Any) -> Any:
+    if isinstance(v, bool) or v is None or isinstance(v, str):
+        return v
+    if isinstance(v, int | float | np.number):
+        f = float(v)
+        return f if math.isfinite(f) else None
+    return str(v)
+
+
+def done_indices(out: Path) -> set[int]:
+    """Indices of the flights already on disk."""
+    folder = out / "flights"
+    if not folder.is_dir():
+        return set()
+    return {int(p.stem.split("-")[1]) for p in folder.glob("flight-*.parquet")}
+
+
+def consolidate(out: Path) -> Any:
+    """Read every flight file into one pyarrow Table sorted by index and write ``OUT/campaign.parquet``."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    files = sorted((out / "flights").glob("flight-*.parquet"))
+    if not files:
+        return pa.table({})
+    tables = [pq.read_table(f) for f in files]
+    table = pa.concat_tables(tables, promote_options="permissive").sort_by("index")
+    pq.write_table(table, out / "campaign.parquet")
+    return table
+
+
+def run_campaign(
+    n: int,
+    seed: int,
+    out: str | Path,
+    *,
+    controller: str = "lpv-mpc-itasmc",
+    template: str | Path | None = None,
+    workers: int = 1,
+    dask_address: str | None = None,
+    dask_client: Any = None,
+    spec: CampaignSpec | None = None,
+    progress: Callable[[int, int, dict[str, Any]], None] | None = None,
+) -> Any:
+    """Run (or resume) a campaign of ``n`` flights; returns the consolidated pyarrow Table.
+
+    ``workers`` local processes (1: in this process), or a Dask cluster: an existing ``dask_client`` or the
+    scheduler at ``dask_address``.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    tmpl = _load_template(template)
+    todo = [i for i in range(n) if i not in done_indices(out)]
+    total, finished = n, n - len(todo)
+    if dask_client is not None or dask_address is not None:
+        rows = _run_dask(todo, seed, controller, tmpl, spec, dask_client, dask_address)
+    elif workers > 1:
+        rows = _run_processes(todo, seed, controller, tmpl, spec, workers)
+    else:
+        rows = (run_one(seed, i, controller, tmpl, spec) for i in todo)
+    try:
+        for row in rows:
+            write_row(out, row)
+            finished += 1
+            if progress is not None:
+                progress(finished, total, row)
+    finally:
+        table = consolidate(out)
+    return table
+
+
+def _load_template(template: str | Path | None) -> dict[str, Any] | None:
+    if template is None:
+        return None
+    from radarfly.scenario import load_scenario
+
+    scn = load_scenario(template)  # validates; the dict keeps the absolute DEM path
+    data = tomllib.loads(Path(template).read_text())
+    if scn.terrain.kind == "dem":
+        data["terrain"]["file"] = scn.terrain.file
+    return data
+
+
+def _run_processes(todo: list[int], seed: int, controller: str, tmpl: dict[str, Any] | None,
+                   spec: CampaignSpec | None, workers: int) -> Iterable[dict[str, Any]]:
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures: list[Future[dict[str, Any]]] = [
+            pool.submit(run_one, seed, i, controller, tmpl, spec) for i in todo
+        ]
+        try:
+            for fut in as_completed(futures):
+                yield fut.result()
+        finally:
+            for fut in futures:
+                fut.cancel()
+
+
+def _run_dask(todo: list[int], seed: int, controller: str, tmpl: dict[str, Any] | None,
+              spec: CampaignSpec | None, client: Any, address: str | None) -> Iterable[dict[str, Any]]:
+    from distributed import Client, as_completed as dask_completed
+
+    own = client is None
+    if own:
+        client = Client(address, timeout="10s")
+    try:
+        futures = client.map(run_one, [seed] * len(todo), todo, controller=controller, template=tmpl,
+                             spec=spec, pure=False)
+        for fut in dask_completed(futures):
+            yield fut.result()
+    finally:
+        if own:
+            client.close()
+
+
+def summarize(table: Any) -> dict[str, Any]:
+    """Counts and distributions of a campaign table (for the summary and the benchmark)."""
+    rows = table.to_pylist()
+    status: dict[str, int] = {}
+    for r in rows:
+        status[r["status"]] = status.get(r["status"], 0) + 1
+    ok = [r for r in rows if r["status"] == "ok"]
+
+    def dist(key: str) -> dict[str, float]:
+        vals = np.array([r[key] for r in ok if r.get(key) is not None], dtype=float)
+        if vals.size == 0:
+            return {}
+        return {"min": float(vals.min()), "p5": float(np.percentile(vals, 5)), "median": float(np.median(vals)),
+                "p95": float(np.percentile(vals, 95)), "max": float(vals.max())}
+
+    flown = [r for r in rows if r.get("detected_steps") is not None]
+    return {
+        "flights": len(rows),
+        "status": status,
+        "detected_steps_total": int(sum(r["detected_steps"] or 0 for r in flown)),
+        "flights_detected": int(sum(1 for r in flown if (r["detected_steps"] or 0) > 0)),
+        "terrain_collisions": int(sum(1 for r in rows if "terrain" in (r.get("reason") or "").lower())),
+        "unhandled_exceptions": status.get("error", 0),
+        "reached_goal": int(sum(1 for r in ok if r.get("reached_goal"))),
+        "min_radar_margin_m": dist("min_radar_margin_m"),
+        "rmse_pos_m": dist("rmse_pos_m"),
+        "exposure_integral": dist("exposure_integral"),
+    }

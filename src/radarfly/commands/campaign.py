@@ -1,0 +1,96 @@
+"""``radarfly campaign``: Monte Carlo over random missions on local processes or Dask, resumable."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.table import Table
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """Add the ``campaign`` parser."""
+    p = sub.add_parser("campaign", help="Monte Carlo campaign of random missions (resumable)")
+    p.add_argument("--n", type=int, required=True, help="number of flights")
+    p.add_argument("--seed", type=int, default=0, help="campaign seed; flight i uses (seed, i)")
+    p.add_argument("--template", default=None, help="scenario whose world is kept (default: random worlds)")
+    p.add_argument("--controller", default="lpv-mpc-itasmc")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, default=1, help="local worker processes")
+    g.add_argument("--dask", default=None, metavar="ADDRESS", help="address of a running Dask scheduler")
+    p.add_argument("--out", required=True, help="output folder (resumes what is there)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the campaign with a progress bar, then print the summary and write the plots."""
+    from radarfly.campaign import run_campaign, summarize
+    from radarfly.errors import ScenarioError
+
+    if args.n <= 0:
+        raise ScenarioError("--n", f"must be a positive number of flights, got {args.n}")
+    if args.workers <= 0:
+        raise ScenarioError("--workers", f"must be >= 1, got {args.workers}")
+    console = Console()
+    out = Path(args.out)
+    with Progress(TextColumn("[bold]campaign"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                  TextColumn("{task.fields[last]}"), console=console) as bar:
+        task = bar.add_task("flights", total=args.n, last="")
+
+        def progress(done: int, total: int, row: dict[str, Any]) -> None:
+            bar.update(task, completed=done, last=f"#{row['index']} {row['status']}")
+
+        table = run_campaign(args.n, args.seed, out, controller=args.controller, template=args.template,
+                             workers=args.workers, dask_address=args.dask, progress=progress)
+    summary = summarize(table)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    _print_summary(console, summary, out)
+    _plots(table, out)
+    return 0 if summary["unhandled_exceptions"] == 0 else 1
+
+
+def _print_summary(console: Console, s: dict[str, Any], out: Path) -> None:
+    t = Table(title=f"campaign summary ({s['flights']} flights)")
+    t.add_column("quantity")
+    t.add_column("value")
+    for k, v in s["status"].items():
+        t.add_row(f"status {k}", str(v))
+    t.add_row("flights detected / detected steps", f"{s['flights_detected']} / {s['detected_steps_total']}")
+    t.add_row("terrain collisions", str(s["terrain_collisions"]))
+    t.add_row("unhandled exceptions", str(s["unhandled_exceptions"]))
+    t.add_row("reached goal", str(s["reached_goal"]))
+    for key in ("min_radar_margin_m", "rmse_pos_m", "exposure_integral"):
+        d = s[key]
+        if d:
+            t.add_row(key, f"min {d['min']:.3g}  p5 {d['p5']:.3g}  median {d['median']:.3g}  max {d['max']:.3g}")
+    console.print(t)
+    console.print(f"results: {out / 'campaign.parquet'}  plots: {out / 'distributions.png'}")
+
+
+def _plots(table: Any, out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    rows = [r for r in table.to_pylist() if r["status"] == "ok"]
+    if not rows:
+        return
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.5), dpi=110)
+    for ax, key, label in zip(axes, ("min_radar_margin_m", "rmse_pos_m", "exposure_integral"),
+                              ("min radar margin [m]", "position RMSE [m]", "exposure integral [s]"), strict=True):
+        vals = np.array([r[key] for r in rows if r.get(key) is not None], dtype=float)
+        ax.hist(vals, bins=min(30, max(5, len(vals) // 5)), color="steelblue", edgecolor="k")
+        ax.set_xlabel(label)
+        ax.set_ylabel("flights")
+        if key == "min_radar_margin_m":
+            ax.axvline(0.0, color="r", ls="--", label="coverage boundary")
+            ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "distributions.png")
+    plt.close(fig)
