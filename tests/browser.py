@@ -1,0 +1,64 @@
+"""Open a page in Debian's headless chromium (driven by Playwright) and report what a person would see.
+
+Chromium comes from the system (``/usr/bin/chromium``, installed by ``.ci/run``); Playwright never downloads
+a browser of its own here. WebGL renders through SwiftShader (software), so the 3-D view needs no GPU.
+"""
+
+from __future__ import annotations
+
+import io
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+CHROMIUM_ARGS = [
+    "--no-sandbox", "--disable-quic", "--no-first-run", "--disable-background-networking",
+    "--disable-component-update", "--disable-sync", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+    "--ignore-gpu-blocklist",
+]
+
+
+@dataclass
+class PageCheck:
+    errors: list[str]
+    webgl_renderer: str | None
+    screenshot: np.ndarray  # (h, w, 3) float in [0, 1]
+    requests: list[str]
+
+
+def chromium_path() -> str:
+    path = shutil.which("chromium") or shutil.which("chromium-browser")
+    if path is None:
+        raise RuntimeError("chromium is not installed: `apt-get install chromium` (.ci/run does it)")
+    return path
+
+
+def open_page(html_path: Path, selector: str = "#scene3d") -> PageCheck:
+    import matplotlib.image as mpimg
+    from playwright.sync_api import sync_playwright
+
+    errors: list[str] = []
+    requests: list[str] = []
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=chromium_path(), args=CHROMIUM_ARGS, headless=True)
+        try:
+            page = browser.new_page(viewport={"width": 1280, "height": 900})
+            page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.on("request", lambda r: requests.append(r.url))
+            page.goto(html_path.resolve().as_uri())
+            page.wait_for_selector(f"{selector} canvas", timeout=60_000)
+            page.wait_for_timeout(1500)
+            renderer = page.evaluate(
+                """(sel) => { const c = document.querySelector(sel + ' canvas');
+                   const g = c && (c.getContext('webgl') || c.getContext('webgl2'));
+                   return g ? g.getParameter(g.RENDERER) : null; }""",
+                selector,
+            )
+            png = page.locator(selector).screenshot()
+        finally:
+            browser.close()
+    img = mpimg.imread(io.BytesIO(png))[..., :3]
+    return PageCheck(errors, renderer, img, requests)
