@@ -58,7 +58,7 @@ def _set(d: dict[str, Any], path: str, value: Any) -> dict[str, Any]:
     keys = path.replace("]", "").replace("[", ".").split(".")
     node: Any = d
     for k in keys[:-1]:
-        node = node[int(k)] if k.isdigit() else node[k]
+        node = node[int(k)] if k.isdigit() else node.setdefault(k, {})
     last = keys[-1]
     if value is _DELETE:
         del node[last]
@@ -79,7 +79,7 @@ BAD_CASES = [
     ("radars[0].range", "far", "radars[0].range", "number"),
     ("radars[0].pd_at_range", 1.5, "radars[0].pd_at_range", "less than 1"),
     ("radars[0].pfa", 0.0, "radars[0].pfa", "greater than 0"),
-    ("radars[0].position", [1.0], "radars[0].position", ""),
+    ("radars[0].position", [1.0], "radars[0].position", "too few values"),
     ("radars[0].colour", "red", "radars[0].colour", "unknown key"),
     ("radars", [], "radars", "at least 1"),
     ("mission.start", _DELETE, "mission.start", "required"),

@@ -359,12 +359,17 @@ def _loc_to_field(loc: tuple[int | str, ...]) -> str:
 
 def _to_scenario_error(exc: ValidationError) -> ScenarioError:
     err = exc.errors()[0]
-    field = _loc_to_field(tuple(err["loc"]))
+    loc = tuple(err["loc"])
     msg = err["msg"]
-    if err["type"] == "extra_forbidden":
+    if err["type"] == "missing" and loc and isinstance(loc[-1], int):
+        # a fixed-length list that is too short: name the list, not the absent element
+        loc = loc[:-1]
+        msg = "has too few values"
+    elif err["type"] == "extra_forbidden":
         msg = "unknown key"
     elif err["type"] == "missing":
         msg = "required key is missing"
+    field = _loc_to_field(loc)
     if "input" in err and err["type"] not in ("missing",):
         shown = repr(err["input"])
         if len(shown) > 60:

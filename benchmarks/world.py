@@ -1,0 +1,127 @@
+"""World queries: points per second of ``detected`` and ``exposure`` against the exact ray-march LOS.
+
+Setup: a synthetic 200 x 200 DEM (5 m cells, 1 km square, seeded Gaussian hills plus 1 m roughness), five
+radars with ranges 200-250 m, 1e5 random points from the ground to 120 m above it. ``detected`` and
+``exposure`` use the radars' horizon tables; the baseline answers ``detected`` with the exact ray march
+(:func:`radarfly.world.line_of_sight`, samples every min(2 m, cell/4)) for the same radars, on a subset.
+
+Run: ``.venv/bin/python benchmarks/world.py`` (writes the "world" section of docs/BENCHMARKS.md).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # for _report when run as a script
+
+from _report import time_call, write_section  # noqa: E402
+from radarfly.world import Radar, Terrain, World, line_of_sight  # noqa: E402
+
+N_POINTS = 100_000
+N_EXACT = 5_000  # the ray march is far slower: time it on a subset
+REPEATS = 7
+
+
+def synthetic_dem(seed: int = 0, n: int = 200, cell: float = 5.0) -> Terrain:
+    rng = np.random.default_rng(seed)
+    gx, gy = np.meshgrid(np.arange(n) * cell, np.arange(n) * cell)
+    z = rng.normal(0.0, 1.0, gx.shape)
+    for _ in range(14):
+        x0, y0 = rng.uniform(0.0, n * cell, 2)
+        z += rng.uniform(30.0, 100.0) * np.exp(
+            -((gx - x0) ** 2 + (gy - y0) ** 2) / (2 * rng.uniform(30, 90) ** 2)
+        )
+    return Terrain.from_grid(z - z.min(), cell)
+
+
+def build_world(seed: int = 0) -> World:
+    rng = np.random.default_rng(seed + 1)
+    radars = [
+        Radar(f"R{i + 1}", *rng.uniform(150.0, 850.0, 2), coverage_radius=float(rng.uniform(200.0, 250.0)))
+        for i in range(5)
+    ]
+    return World(synthetic_dem(seed), radars, [[0.0, 1000.0], [0.0, 1000.0], [0.0, 250.0]])
+
+
+def random_points(world: World, n: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    x, y = rng.uniform(0.0, 1000.0, n), rng.uniform(0.0, 1000.0, n)
+    return np.column_stack([x, y, world.terrain.height(x, y) + rng.uniform(0.0, 120.0, n)])
+
+
+def detected_exact(world: World, points: np.ndarray) -> np.ndarray:
+    """``World.detected`` with the exact ray march in place of the horizon tables."""
+    out = np.zeros(len(points), dtype=bool)
+    for radar in world.radars:
+        idx = np.flatnonzero(~out & (radar.distance(points) <= radar.coverage_radius))
+        out[idx] = line_of_sight(world.terrain, radar.antenna, points[idx])
+    return out
+
+
+def main() -> None:
+    t0 = time.perf_counter()
+    world = build_world()
+    for radar in world.radars:
+        assert radar.horizon is not None
+        _ = radar.horizon.slope  # build the tables now, outside the timed queries
+    build_s = time.perf_counter() - t0
+    table_shape = world.radars[0].horizon.slope.shape if world.radars[0].horizon is not None else None
+
+    points = random_points(world, N_POINTS, seed=2)
+    subset = points[:N_EXACT]
+    no_masking = world.with_masking(False)
+    t_det = float(np.median(time_call(lambda: world.detected(points), repeats=REPEATS)))
+    t_exp = float(np.median(time_call(lambda: world.exposure(points), repeats=REPEATS)))
+    t_open = float(np.median(time_call(lambda: no_masking.detected(points), repeats=REPEATS)))
+    t_fast_sub = float(np.median(time_call(lambda: world.detected(subset), repeats=REPEATS)))
+    t_exact_sub = float(np.median(time_call(lambda: detected_exact(world, subset), repeats=3)))
+    agree = float(np.mean(world.detected(subset) == detected_exact(world, subset)))
+    # Line of sight alone, for every (point, radar) pair within the exposure range (the table's reach).
+    pairs = [(r, subset[r.distance(subset) <= r.exposure_range]) for r in world.radars]
+    n_pairs = sum(len(p) for _r, p in pairs)
+    t_los_table = float(np.median(time_call(lambda: [r.visible(p) for r, p in pairs], repeats=REPEATS)))
+    t_los_exact = float(
+        np.median(
+            time_call(lambda: [line_of_sight(world.terrain, r.antenna, p) for r, p in pairs], repeats=3)
+        )
+    )
+    same = [r.visible(p) == line_of_sight(world.terrain, r.antenna, p) for r, p in pairs]
+    los_agree = float(np.concatenate(same).mean())
+
+    rate = {
+        "detected": N_POINTS / t_det,
+        "exposure": N_POINTS / t_exp,
+        "detected, no masking": N_POINTS / t_open,
+        "detected, exact ray march": N_EXACT / t_exact_sub,
+    }
+    ratio = t_exact_sub / t_fast_sub
+    los_ratio = t_los_exact / t_los_table
+    rows = "\n".join(f"| `{name}` | {r:,.0f} |" for name, r in rate.items())
+    md = f"""## World queries (`benchmarks/world.py`)
+
+Synthetic 200 x 200 DEM (5 m cells, 1 km square), 5 radars with ranges 200-250 m, {N_POINTS:,} random
+points from the ground to 120 m above it; medians of {REPEATS} repeats. The exact ray march runs on
+{N_EXACT:,} of the points. Horizon tables ({table_shape[0]} azimuths x {table_shape[1]} ranges per radar)
+and the world were built in {build_s:.2f} s in total.
+
+| query | points / s |
+|---|---|
+{rows}
+
+Target: >= 1e5 points/s for `detected` and `exposure`.
+
+- `detected` by horizon tables vs by the exact ray march (same points, same run; both test line of sight
+  only inside a coverage sphere): **{ratio:.0f}x faster**, agreeing on {100 * agree:.2f} % of the points.
+- Line of sight alone, for the {n_pairs:,} (point, radar) pairs within 2.5 R (the exposure range):
+  tables {n_pairs / t_los_table:,.0f} pairs/s, ray march {n_pairs / t_los_exact:,.0f} pairs/s:
+  **{los_ratio:.0f}x faster**, agreeing on {100 * los_agree:.2f} % of the pairs."""
+    print(md)
+    write_section("world", md)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,184 @@
+"""The world: a terrain, the radars on it, and the flight volume; vectorised detection and exposure queries.
+
+Every query takes points of shape (..., 3) (a single point (3,) too) in metres and returns arrays of the
+leading shape (with a trailing radar axis for the per-radar queries). Points are processed in chunks so
+memory stays bounded for any number of points.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from radarfly.world.radar import Radar
+from radarfly.world.terrain import Terrain
+
+_CHUNK = 65_536
+
+
+class World:
+    """Terrain + radars + bounds.
+
+    Parameters
+    ----------
+    terrain
+        The height field.
+    radars
+        Radar specifications (or radars already bound to ``terrain``); each is bound on construction.
+    bounds
+        ``[[xmin, xmax], [ymin, ymax], [zmin, zmax]]``, m.
+    terrain_masking
+        When False every radar sees everywhere (no line-of-sight test): for ablations and baselines.
+
+    Attributes
+    ----------
+    terrain : Terrain
+    radars : tuple[Radar, ...]
+        Bound radars (antenna position and horizon table set).
+    bounds : numpy.ndarray
+        (3, 2) flight volume, m.
+    terrain_masking : bool
+    """
+
+    def __init__(
+        self,
+        terrain: Terrain,
+        radars: Sequence[Radar],
+        bounds: ArrayLike,
+        *,
+        terrain_masking: bool = True,
+    ) -> None:
+        b = np.asarray(bounds, dtype=float)
+        if b.shape != (3, 2) or not np.all(np.isfinite(b)) or np.any(b[:, 0] >= b[:, 1]):
+            raise ValueError(
+                f"bounds must be [[xmin, xmax], [ymin, ymax], [zmin, zmax]] with min < max, got {b}"
+            )
+        self.terrain = terrain
+        self.bounds = b
+        self.terrain_masking = bool(terrain_masking)
+        self.radars: tuple[Radar, ...] = tuple(r if r.terrain is terrain else r.bind(terrain) for r in radars)
+
+    @classmethod
+    def from_scenario(cls, scn: Any, *, terrain_masking: bool = True) -> World:
+        """Build from a validated :class:`~radarfly.scenario.Scenario` (its world, terrain, radars)."""
+        terrain = Terrain.from_config(scn.terrain)
+        radars = [Radar.from_config(r, i) for i, r in enumerate(scn.radars)]
+        return cls(terrain, radars, scn.world.bounds, terrain_masking=terrain_masking)
+
+    def with_masking(self, enabled: bool) -> World:
+        """Return the same world with terrain masking on or off (sharing the terrain and bound radars)."""
+        return World(self.terrain, self.radars, self.bounds, terrain_masking=enabled)
+
+    def __repr__(self) -> str:
+        names = ", ".join(r.name for r in self.radars)
+        return f"World({self.terrain!r}, radars=[{names}], masking={self.terrain_masking})"
+
+    @property
+    def radar_names(self) -> list[str]:
+        """Names of the radars, in the order of the per-radar columns."""
+        return [r.name for r in self.radars]
+
+    # ---- queries ------------------------------------------------------------------------------------
+
+    def clearance(self, points: ArrayLike) -> np.ndarray:
+        """Height above the terrain, m: ``z - h(x, y)`` (negative = underground)."""
+        p = np.asarray(points, dtype=float)
+        return p[..., 2] - self.terrain.height(p[..., 0], p[..., 1])
+
+    def radar_margin(self, points: ArrayLike) -> np.ndarray:
+        """Distance outside each radar's coverage sphere, m, (..., n_radars): ``|p - antenna| - R``.
+
+        Positive outside, negative inside; masking is not considered.
+        """
+        return self._map(points, self._margin_chunk, float)
+
+    def visible(self, points: ArrayLike) -> np.ndarray:
+        """Line of sight from each radar's antenna (bool, (..., n_radars)), regardless of range."""
+        return self._map(points, self._visible_chunk, bool)
+
+    def per_radar_pd(self, points: ArrayLike) -> np.ndarray:
+        """Return the detection probability of each radar, (..., n_radars), in [0, 1].
+
+        The single-pulse Swerling-0 Pd at the slant range, zero where the terrain masks the radar and
+        beyond ``radar.exposure_range`` (2.5 R).
+        """
+        return self._map(points, self._pd_chunk, float)
+
+    def exposure(self, points: ArrayLike) -> np.ndarray:
+        """Probability that at least one radar detects the point: ``1 - prod_i (1 - Pd_i)``, (...)."""
+        pd = self.per_radar_pd(points)
+        return 1.0 - np.prod(1.0 - pd, axis=-1)
+
+    def detected(self, points: ArrayLike, margin: float = 0.0) -> np.ndarray:
+        """Inside some radar's coverage sphere (radius R + ``margin``, m) and in its line of sight, (...)."""
+        p = np.asarray(points, dtype=float)
+        if p.shape[-1:] != (3,):
+            raise ValueError(f"points must have shape (..., 3), got {p.shape}")
+        flat = p.reshape(-1, 3)
+        out = np.empty(len(flat), dtype=bool)
+        for s in range(0, len(flat), _CHUNK):
+            out[s : s + _CHUNK] = self._detected_chunk(flat[s : s + _CHUNK], float(margin))
+        return out.reshape(p.shape[:-1])
+
+    # ---- chunk kernels (points (n, 3)) ---------------------------------------------------------------
+
+    def _map(
+        self, points: ArrayLike, kernel: Callable[[np.ndarray], np.ndarray], dtype: type[np.generic] | type
+    ) -> np.ndarray:
+        """Apply a per-radar kernel chunk by chunk; output (..., n_radars)."""
+        p = np.asarray(points, dtype=float)
+        if p.shape[-1:] != (3,):
+            raise ValueError(f"points must have shape (..., 3), got {p.shape}")
+        flat = p.reshape(-1, 3)
+        out = np.empty((len(flat), len(self.radars)), dtype=dtype)
+        for s in range(0, len(flat), _CHUNK):
+            out[s : s + _CHUNK] = kernel(flat[s : s + _CHUNK])
+        return out.reshape(*p.shape[:-1], len(self.radars))
+
+    def _above_ground(self, p: np.ndarray) -> np.ndarray:
+        # The horizon table tests the masking ray only; a buried point is never visible (as in the exact
+        # ray march, whose last sample is the point itself).
+        return p[:, 2] > self.terrain.height(p[:, 0], p[:, 1])
+
+    def _sees(self, radar: Radar, p: np.ndarray, above: np.ndarray) -> np.ndarray:
+        """Line of sight of ``radar`` to the points ``p`` (bool (n,)), given their above-ground flags."""
+        if not self.terrain_masking:
+            return np.ones(len(p), dtype=bool)
+        assert radar.horizon is not None  # bound in __init__
+        return above & radar.horizon.visible(p)
+
+    def _margin_chunk(self, p: np.ndarray) -> np.ndarray:
+        return np.stack([r.distance(p) - r.coverage_radius for r in self.radars], axis=-1)
+
+    def _visible_chunk(self, p: np.ndarray) -> np.ndarray:
+        above = self._above_ground(p)
+        return np.stack([self._sees(r, p, above) for r in self.radars], axis=-1)
+
+    def _pd_chunk(self, p: np.ndarray) -> np.ndarray:
+        out = np.zeros((len(p), len(self.radars)))
+        above = self._above_ground(p) if self.terrain_masking else None
+        for k, radar in enumerate(self.radars):
+            rng = radar.distance(p)
+            # Distance prefilter: only points within the radar's exposure range reach the horizon table.
+            idx = np.flatnonzero(rng <= radar.exposure_range)
+            if idx.size == 0:
+                continue
+            pd = radar.pd(rng[idx])
+            if above is not None:
+                pd = np.where(self._sees(radar, p[idx], above[idx]), pd, 0.0)
+            out[idx, k] = pd
+        return out
+
+    def _detected_chunk(self, p: np.ndarray, margin: float) -> np.ndarray:
+        out: np.ndarray = np.zeros(len(p), dtype=bool)
+        above = self._above_ground(p) if self.terrain_masking else np.ones(len(p), dtype=bool)
+        for radar in self.radars:
+            # Only points not yet detected and inside this radar's (inflated) sphere are tested for LOS.
+            inside = ~out & (radar.distance(p) <= radar.coverage_radius + margin)
+            idx = np.flatnonzero(inside)
+            if idx.size:
+                out[idx] = self._sees(radar, p[idx], above[idx])
+        return out
