@@ -1,0 +1,1009 @@
+"""Inner loop: the LPV-MPC attitude controller of the paper's section 3.2, eqs. (14)-(20).
+
+State ``x = [phi, phi', theta, theta', psi, psi']`` (Z-Y-X Euler angles, rad, and Euler-angle rates, rad/s),
+input ``u = [U2, U3, U4]`` (body moments, N m), output ``y = [phi, theta, psi]``. Every step:
+
+1. the measured body rates (p, q, r) are converted to Euler rates for ``x``;
+2. ``A(sigma)``, ``B(sigma)`` are scheduled on ``sigma = (phi, theta, p, q, r, Omega)``, with
+   ``Omega = w1 - w2 + w3 - w4`` the signed rotor-speed sum of the gyroscopic term, eqs. (14)-(17);
+3. the model is discretised (zero-order hold by default, forward Euler in the ``paper`` preset) and
+   augmented with the previous input so that the decision variables are the increments ``du``, eq. (18);
+4. the tracking cost (19) over the horizon is condensed into the QP (20),
+   ``min 1/2 dU' H dU + f' dU  s.t.  du bounds, b_lower <= A dU <= b_upper``, solved by DAQP;
+5. only the first increment is applied (receding horizon).
+
+The derivation, the matrices and every deviation from the paper are in ``docs/attitude_mpc.md``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, fields, replace
+from typing import Any, Literal
+
+import daqp
+import numpy as np
+import scipy.linalg
+
+from radarfly.errors import ScenarioError
+from radarfly.vehicle import QuadState, VehicleParams
+
+Vec3 = tuple[float, float, float]
+
+#: Indices of the angles and of the Euler rates in the 6-state ``x`` (and in the 9-state augmented one).
+ANGLES = np.array([0, 2, 4])
+RATES = np.array([1, 3, 5])
+#: Index of the previous input ``u_{k-1}`` in the augmented state of eq. (18).
+INPUTS = np.array([6, 7, 8])
+N_STATE, N_INPUT, N_AUG = 6, 3, 9
+
+_UNIT_ROUNDOFF = 2.0**-53
+#: Above this 1-norm of ``M dt`` the truncated series hands over to scipy's scaling-and-squaring expm.
+_SERIES_NORM_LIMIT = 0.5
+_SERIES_MAX_ORDER = 24
+
+_DAQP_STATUS = {
+    1: "optimal",
+    2: "soft optimal",
+    -1: "infeasible",
+    -2: "cycling",
+    -3: "unbounded",
+    -4: "iteration limit",
+    -5: "nonconvex",
+    -6: "overdetermined initial working set",
+}
+
+
+# --------------------------------------------------------------------------------------------- config
+
+
+@dataclass(frozen=True)
+class MPCConfig:
+    """Settings of :class:`AttitudeMPC`; build from a scenario table with :meth:`from_dict`.
+
+    With ``weight_scaling="vehicle"`` the weights are dimensionless (see :meth:`AttitudeMPC.weights`):
+    ``Q = diag(q)`` per rad^2 of attitude error and ``R_i = r_i (tau_i / dt)^2 / Umax_i^2`` per (N m)^2 of
+    increment, ``tau_i = sqrt(I_i / Umax_i)`` the axis' attitude time constant; with ``"none"`` they are
+    used as given (the teaching example's raw numbers).
+    """
+
+    horizon: int = 4
+    """Prediction horizon N, steps (never shrinks, eq. (19))."""
+    dt: float = 0.01
+    """Sampling period Ts of the inner loop, s."""
+    q: Vec3 = (10.0, 10.0, 10.0)
+    """Stage weight on the (roll, pitch, yaw) error, eq. (19) ``Q``."""
+    s: Vec3 | None = None
+    """Terminal weight on the (roll, pitch, yaw) error ``Q_f``; None: the discrete Riccati terminal cost."""
+    r: Vec3 = (1.0, 1.0, 1.0)
+    """Weight on the increments (dU2, dU3, dU4), eq. (19) ``R``."""
+    du_max: Vec3 | None = None
+    """Bound on |du| per step, N m; None: twice the moment bound (never binding, implied by the box)."""
+    discretisation: Literal["zoh", "euler"] = "zoh"
+    """Zero-order hold (exact for inputs held over Ts) or forward Euler (the paper's eq. (17))."""
+    kinematics: Literal["exact", "small_angle"] = "exact"
+    """Euler-angle model of eq. (17): exact Z-Y-X kinematics in A, B(sigma), or the paper's phi''=p'."""
+    weight_scaling: Literal["vehicle", "none"] = "vehicle"
+    """Scale Q, S, R from the vehicle parameters (dimensionless weights) or use them raw."""
+    moment_constraint: Literal["motors", "box"] = "motors"
+    """``motors``: the exact motor-speed set at the commanded U1; ``box``: ``input_bounds()`` of U2..U4."""
+    moment_reserve: float = 0.1
+    """Fraction of the squared-speed span kept for moments when U1 is near its limits (``motors`` only)."""
+    warm_start: bool = True
+    """Start DAQP from the previous step's active set (shifted by one step)."""
+    max_iter: int = 200
+    """DAQP iteration limit per step."""
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+    @classmethod
+    def preset(cls, name: str = "default") -> MPCConfig:
+        """Return the preset ``"default"`` (100 Hz, ZOH, Riccati terminal) or ``"paper"``.
+
+        ``paper`` (the teaching example): Ts = 0.1 s, N = 4, Q = 10 I, S = 20 I, R = 10 I raw, forward
+        Euler, small-angle kinematics, box bounds.
+        """
+        if name == "default":
+            return cls()
+        if name == "paper":
+            return cls(
+                horizon=4,
+                dt=0.1,
+                q=(10.0, 10.0, 10.0),
+                s=(20.0, 20.0, 20.0),
+                r=(10.0, 10.0, 10.0),
+                du_max=None,
+                discretisation="euler",
+                kinematics="small_angle",
+                weight_scaling="none",
+                moment_constraint="box",
+            )
+        raise ScenarioError("controller.mpc.preset", f"unknown preset {name!r}; expected 'default', 'paper'")
+
+    @classmethod
+    def from_dict(
+        cls, d: dict[str, Any] | None, params: VehicleParams | None = None, preset: str = "default"
+    ) -> MPCConfig:
+        """Build from the scenario's ``[controller.mpc]`` table, over the preset (``d["preset"]`` wins).
+
+        Raises
+        ------
+        ScenarioError
+            ``controller.mpc.<key>`` for an unknown key or a bad value.
+        """
+        d = dict(d or {})
+        base = cls.preset(str(d.pop("preset", preset)))
+        known = {f.name for f in fields(cls)}
+        for key in d:
+            if key not in known:
+                raise ScenarioError(f"controller.mpc.{key}", f"unknown key; expected one of {sorted(known)}")
+        values = {key: _coerce(key, value) for key, value in d.items()}
+        cfg = replace(base, **values)
+        if params is not None:
+            cfg.check_vehicle(params)
+        return cfg
+
+    def check_vehicle(self, params: VehicleParams) -> None:
+        """Raise ScenarioError if ``moment_reserve`` leaves no thrust range that contains hover."""
+        if self.moment_constraint != "motors":
+            return
+        lo2, hi2 = params.omega_min**2, params.omega_max**2
+        hover2 = params.hover_speed**2
+        margin = self.moment_reserve * (hi2 - lo2)
+        if not lo2 + margin < hover2 < hi2 - margin:
+            raise ScenarioError(
+                "controller.mpc.moment_reserve",
+                f"{self.moment_reserve} of the squared-speed span leaves no moment authority at hover (hover "
+                f"speed {params.hover_speed:.1f} rad/s in [{params.omega_min:.1f}, {params.omega_max:.1f}])",
+            )
+
+
+def _coerce(key: str, value: Any) -> Any:
+    """Turn TOML values (lists) into the field types; bad types raise ScenarioError naming the key."""
+    if key in ("q", "s", "r", "du_max"):
+        if value is None and key in ("s", "du_max"):
+            return None
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            value = (value, value, value)
+        if not isinstance(value, list | tuple) or len(value) != 3:
+            raise ScenarioError(f"controller.mpc.{key}", f"must be 3 numbers (roll, pitch, yaw), got {value}")
+        if any(isinstance(v, bool) or not isinstance(v, int | float) for v in value):
+            raise ScenarioError(f"controller.mpc.{key}", f"must be 3 numbers, got {value!r}")
+        return tuple(float(v) for v in value)
+    if key in ("horizon", "max_iter"):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ScenarioError(f"controller.mpc.{key}", f"must be an integer, got {value!r}")
+        return value
+    if key in ("dt", "moment_reserve"):
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ScenarioError(f"controller.mpc.{key}", f"must be a number, got {value!r}")
+        return float(value)
+    if key == "warm_start" and not isinstance(value, bool):
+        raise ScenarioError("controller.mpc.warm_start", f"must be true or false, got {value!r}")
+    return value
+
+
+def _validate(cfg: MPCConfig) -> None:
+    """Check every field; raise ScenarioError ``controller.mpc.<field>`` with what was expected."""
+
+    def bad(key: str, msg: str) -> ScenarioError:
+        return ScenarioError(f"controller.mpc.{key}", msg)
+
+    if isinstance(cfg.horizon, bool) or not isinstance(cfg.horizon, int) or not 1 <= cfg.horizon <= 100:
+        raise bad("horizon", f"must be an integer in [1, 100], got {cfg.horizon!r}")
+    if not (isinstance(cfg.dt, float | int) and math.isfinite(cfg.dt) and 0.0 < cfg.dt <= 1.0):
+        raise bad("dt", f"must be a number in (0, 1] s, got {cfg.dt!r}")
+    for key, strict in (("q", False), ("s", False), ("r", True), ("du_max", True)):
+        v = getattr(cfg, key)
+        if v is None and key in ("s", "du_max"):
+            continue
+        ok = isinstance(v, tuple) and len(v) == 3
+        ok = ok and all(isinstance(c, float | int) and math.isfinite(c) for c in v)
+        if not ok or any(c < 0.0 or (strict and c == 0.0) for c in v):
+            need = "> 0" if strict else ">= 0"
+            raise bad(key, f"must be 3 finite numbers {need} (roll, pitch, yaw), got {v!r}")
+    if not any(c > 0.0 for c in cfg.q) and (cfg.s is None or not any(c > 0.0 for c in cfg.s)):
+        raise bad("q", "q and s are all zero: nothing to track")
+    if cfg.discretisation not in ("zoh", "euler"):
+        raise bad("discretisation", f"must be 'zoh' or 'euler', got {cfg.discretisation!r}")
+    if cfg.kinematics not in ("exact", "small_angle"):
+        raise bad("kinematics", f"must be 'exact' or 'small_angle', got {cfg.kinematics!r}")
+    if cfg.weight_scaling not in ("vehicle", "none"):
+        raise bad("weight_scaling", f"must be 'vehicle' or 'none', got {cfg.weight_scaling!r}")
+    if cfg.moment_constraint not in ("motors", "box"):
+        raise bad("moment_constraint", f"must be 'motors' or 'box', got {cfg.moment_constraint!r}")
+    if not (isinstance(cfg.moment_reserve, float | int) and 0.0 < cfg.moment_reserve <= 0.5):
+        raise bad("moment_reserve", f"must be a number in (0, 0.5], got {cfg.moment_reserve!r}")
+    if not isinstance(cfg.warm_start, bool):
+        raise bad("warm_start", f"must be a bool, got {cfg.warm_start!r}")
+    if isinstance(cfg.max_iter, bool) or not isinstance(cfg.max_iter, int) or cfg.max_iter < 1:
+        raise bad("max_iter", f"must be an integer >= 1, got {cfg.max_iter!r}")
+
+
+# --------------------------------------------------------------------------------------------- model
+
+
+#: Any valid airframe: :func:`euler_rates` needs only the kinematics of :func:`rate_model`.
+_UNIT_AIRFRAME = VehicleParams()
+
+
+def euler_rates(euler: np.ndarray, body_rates: np.ndarray) -> tuple[float, float, float]:
+    """Z-Y-X Euler-angle rates (phi', theta', psi') in rad/s from body rates (p, q, r) in rad/s.
+
+    ``phi' = p + (sin phi q + cos phi r) tan theta``, ``theta' = cos phi q - sin phi r``,
+    ``psi' = (sin phi q + cos phi r) / cos theta`` (cos theta kept away from 0 near the singularity).
+    """
+    phi, theta, psi = (float(v) for v in euler)
+    rates = rate_model(np.array([phi, theta, psi]), np.asarray(body_rates, dtype=float), 0.0, _UNIT_AIRFRAME,
+                       "small_angle")[0]
+    return float(rates[0]), float(rates[1]), float(rates[2])
+
+
+def rate_coupling(body_rates: np.ndarray, big_omega: float, params: VehicleParams) -> np.ndarray:
+    """Return the body-frame coupling ``M_b(sigma)`` (3x3): ``omega' = M_b omega + I^-1 u``, eqs. (11)-(13).
+
+    Rows (p', q', r'), columns (p, q, r). The plant's ``p' = ((Iyy-Izz) q r - J q Omega + U2)/Ixx``,
+    ``q' = ((Izz-Ixx) p r + J p Omega + U3)/Iyy``, ``r' = ((Ixx-Iyy) p q + U4)/Izz`` factor as:
+
+    * ``M_b[0,1] = -J Omega / Ixx``, ``M_b[0,2] = q (Iyy-Izz)/Ixx``;
+    * ``M_b[1,0] = +J Omega / Iyy``, ``M_b[1,2] = p (Izz-Ixx)/Iyy``;
+    * ``M_b[2,0] = (q/2)(Ixx-Iyy)/Izz``, ``M_b[2,1] = (p/2)(Ixx-Iyy)/Izz`` (the p q product split evenly).
+
+    The gyroscopic signs come from the rotor torque ``-omega x (0, 0, J Omega)`` (rotors 1 and 3 spin about
+    +z_body): the paper's eq. (6)/(12) prints ``-J p Omega``, the physics (and the plant) has ``+``.
+    """
+    return rate_model(np.zeros(3), body_rates, big_omega, params, "small_angle")[1]
+
+
+def _inertia_terms(params: VehicleParams) -> tuple[float, float, float, float, float]:
+    """(J/Ixx, J/Iyy, (Iyy-Izz)/Ixx, (Izz-Ixx)/Iyy, (Ixx-Iyy)/(2 Izz)), the constants of M_b(sigma)."""
+    ixx, iyy, izz, j = params.Ixx, params.Iyy, params.Izz, params.rotor_inertia
+    return j / ixx, j / iyy, (iyy - izz) / ixx, (izz - ixx) / iyy, 0.5 * (ixx - iyy) / izz
+
+
+def rate_model(
+    euler: np.ndarray,
+    body_rates: np.ndarray,
+    big_omega: float,
+    params: VehicleParams,
+    kinematics: str = "exact",
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return the rate rows of eq. (17): ``eta'' = M(sigma) eta' + B(sigma) u`` on the Euler rates eta'.
+
+    Returns ``(eta', M, B)``: the Euler rates (3,) rad/s of the measured state, and the 3x3 blocks.
+
+    * ``kinematics="small_angle"`` (the paper's eqs. (14)-(16), ``phi'' = p'`` etc.): ``M = M_b``,
+      ``B = I^-1``; exact at level attitude for the body accelerations.
+    * ``kinematics="exact"``: with ``eta' = W(eta) omega`` (Z-Y-X), ``eta'' = W omega' + W' omega``, so
+      ``M = (W M_b + W') W^-1`` and ``B = W I^-1``; at the scheduling point ``M eta' + B u`` is exactly
+      the plant's Euler-angle acceleration, at any attitude (|theta| < 90 deg).
+
+    Parameters
+    ----------
+    euler
+        Scheduling attitude (phi, theta, psi), rad.
+    body_rates
+        Scheduling body rates (p, q, r), rad/s.
+    big_omega
+        Signed rotor-speed sum ``w1 - w2 + w3 - w4``, rad/s.
+    params
+        The vehicle.
+    kinematics
+        ``"exact"`` or ``"small_angle"``.
+    """
+    return _rate_model(
+        float(euler[0]), float(euler[1]), body_rates.tolist() if isinstance(body_rates, np.ndarray)
+        else [float(v) for v in body_rates], float(big_omega), _inertia_terms(params), 1.0 / params.inertia,
+        kinematics == "exact",
+    )
+
+
+def _rate_model(
+    phi: float,
+    theta: float,
+    rates: list[float],
+    big_omega: float,
+    c: tuple[float, float, float, float, float],
+    inv_inertia: np.ndarray,
+    exact: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    p, q, r = rates
+    jx, jy, a1, a2, a3h = c
+    gyro_x, gyro_y = jx * big_omega, jy * big_omega
+    m_body = np.array(((0.0, -gyro_x, a1 * q), (gyro_y, 0.0, a2 * p), (a3h * q, a3h * p, 0.0)))
+    sf, cf = math.sin(phi), math.cos(phi)
+    sth, cth = math.sin(theta), math.cos(theta)
+    if abs(cth) < 1e-6:
+        cth = math.copysign(1e-6, cth)
+    sec = 1.0 / cth
+    tth = sth * sec
+    yaw_part = sf * q + cf * r
+    dphi, dtheta, dpsi = p + yaw_part * tth, cf * q - sf * r, yaw_part * sec
+    eta_dot = np.array((dphi, dtheta, dpsi))
+    if not exact:
+        return eta_dot, m_body, np.diag(inv_inertia)
+    w = np.array(((1.0, sf * tth, cf * tth), (0.0, cf, -sf), (0.0, sf * sec, cf * sec)))
+    w_inv = np.array(((1.0, 0.0, -sth), (0.0, cf, sf * cth), (0.0, -sf, cf * cth)))
+    sec2 = sec * sec
+    w_dot = np.array((
+        (0.0, dphi * cf * tth + dtheta * sf * sec2, -dphi * sf * tth + dtheta * cf * sec2),
+        (0.0, -dphi * sf, -dphi * cf),
+        (0.0, dphi * cf * sec + dtheta * sf * sth * sec2, -dphi * sf * sec + dtheta * cf * sth * sec2),
+    ))
+    m_eta = np.dot(np.dot(w, m_body) + w_dot, w_inv)
+    return eta_dot, m_eta, w * inv_inertia
+
+
+def lpv_matrices(
+    euler: np.ndarray,
+    body_rates: np.ndarray,
+    big_omega: float,
+    params: VehicleParams,
+    kinematics: str = "exact",
+) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous ``A(sigma)`` (6x6), ``B(sigma)`` (6x3) of eq. (17) on ``x = [phi, phi', ..., psi']``.
+
+    ``A`` has 1 from each rate to its angle and the block ``M`` of :func:`rate_model` on the rates; ``B`` has
+    the block ``B`` of :func:`rate_model` on the rate rows. Arguments as :func:`rate_model`.
+    """
+    _, m, b_r = rate_model(euler, body_rates, big_omega, params, kinematics)
+    a = np.zeros((N_STATE, N_STATE))
+    a[ANGLES, RATES] = 1.0
+    a[np.ix_(RATES, RATES)] = m
+    b = np.zeros((N_STATE, N_INPUT))
+    b[RATES] = b_r
+    return a, b
+
+
+def discretise(a: np.ndarray, b: np.ndarray, dt: float, method: str = "zoh") -> tuple[np.ndarray, np.ndarray]:
+    """Discretise ``x' = A x + B u`` over ``dt`` s: ``"zoh"`` (``expm([[A, B], [0, 0]] dt)``) or ``"euler"``.
+
+    This is the reference implementation (scipy's expm); :class:`AttitudeMPC` uses the equivalent
+    block-structured series of :func:`phi_functions` per step.
+    """
+    n, m = b.shape
+    if method == "euler":
+        return np.eye(n) + dt * a, dt * b
+    if method != "zoh":
+        raise ValueError(f"method must be 'zoh' or 'euler', got {method!r}")
+    aug = np.zeros((n + m, n + m))
+    aug[:n, :n], aug[:n, n:] = a, b
+    e = scipy.linalg.expm(aug * dt)
+    return e[:n, :n], e[:n, n:]
+
+
+def series_order(norm: float) -> int:
+    """Smallest K with ``norm^(K+1) / (K+1)! / (1 - norm/(K+2)) <= 2^-53``: the series' truncation order.
+
+    That bound dominates the remainder of each ``sum_k X^k / (k+j)!`` (j = 0, 1, 2), so the truncated
+    series equals the exact phi-functions to the unit roundoff (for ``norm < 1``).
+    """
+    term, k = 1.0, 0
+    while k < _SERIES_MAX_ORDER:
+        nxt = term * norm / (k + 1)
+        if nxt / (1.0 - norm / (k + 2)) <= _UNIT_ROUNDOFF:
+            return k
+        term, k = nxt, k + 1
+    return k
+
+
+def phi_functions(m: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(e^{M dt}, int_0^dt e^{M s} ds, int_0^dt int_0^s e^{M v} dv ds)`` for the 3x3 rate block M.
+
+    Because ``A = [[0, I], [0, M]]`` (angles, rates), ``expm([[A, B], [0, 0]] dt)`` is built from these
+    three matrices only: ``Ad = [[I, phi1], [0, phi0]]``, ``Bd = [[phi2 B_r], [phi1 B_r]]``. Each is the
+    series ``dt^j sum_k (M dt)^k / (k+j)!`` truncated at :func:`series_order` (exact to the unit roundoff);
+    for ``||M dt||_1 > 0.5`` the 9x9 augmented matrix goes to ``scipy.linalg.expm`` instead.
+    """
+    x = m * dt
+    norm = float(np.abs(x).sum(axis=0).max())
+    if norm > _SERIES_NORM_LIMIT:
+        aug = np.zeros((9, 9))
+        aug[0:3, 3:6] = np.eye(3)
+        aug[3:6, 3:6] = m
+        aug[3:6, 6:9] = np.eye(3)
+        e = scipy.linalg.expm(aug * dt)
+        return e[3:6, 3:6], e[0:3, 3:6], e[0:3, 6:9]
+    order = series_order(norm)
+    powers = np.empty((order + 1, 3, 3))
+    powers[0] = np.eye(3)
+    for k in range(1, order + 1):
+        np.matmul(powers[k - 1], x, out=powers[k])
+    coeffs = _SERIES_COEFFS[:, : order + 1] * _dt_powers(dt)
+    phi = (coeffs @ powers.reshape(order + 1, 9)).reshape(3, 3, 3)
+    return phi[0], phi[1], phi[2]
+
+
+def _dt_powers(dt: float) -> np.ndarray:
+    return np.array([[1.0], [dt], [dt * dt]])
+
+
+#: ``1 / (k + j)!`` for j = 0, 1, 2 (rows) and k = 0.._SERIES_MAX_ORDER (columns).
+_SERIES_COEFFS = np.array(
+    [[1.0 / math.factorial(k + j) for k in range(_SERIES_MAX_ORDER + 1)] for j in range(3)]
+)
+
+
+# --------------------------------------------------------------------------------------------- constraints
+
+
+def motor_rows(params: VehicleParams) -> np.ndarray:
+    """Rows ``T`` (4x3) with ``w_i^2 = U1/(4 ct) + Delta (T u)_i``, ``u = (U2, U3, U4)``, ``Delta`` the span.
+
+    From the inverse of eq. (1): ``w1^2 = a - c - d``, ``w2^2 = a + b + d``, ``w3^2 = a + c - d``,
+    ``w4^2 = a - b + d`` with ``a = U1/(4 ct)``, ``b = U2/(2 ct l)``, ``c = U3/(2 ct l)``, ``d = U4/(4 cq)``;
+    the rows are divided by ``Delta = omega_max^2 - omega_min^2`` so the constraints are O(1).
+    """
+    kb = 1.0 / (2.0 * params.ct * params.arm)
+    kd = 1.0 / (4.0 * params.cq)
+    span = params.omega_max**2 - params.omega_min**2
+    return np.array([
+        [0.0, -kb, -kd],
+        [kb, 0.0, kd],
+        [0.0, kb, -kd],
+        [-kb, 0.0, kd],
+    ]) / span
+
+
+def moment_set(params: VehicleParams, thrust: float, reserve: float) -> tuple[float, float, float]:
+    """Return the motor-speed set of the moments at thrust U1: ``lower <= T u <= upper`` (see motor_rows).
+
+    ``a = U1/(4 ct)`` is clamped into ``[omega_min^2 + reserve Delta, omega_max^2 - reserve Delta]`` so the
+    moments always keep some authority (attitude has priority over thrust: the mixer must then realise the
+    clamped thrust). Returns ``(lower, upper, thrust_used)`` with thrust_used in N.
+    """
+    lo2, hi2 = params.omega_min**2, params.omega_max**2
+    span = hi2 - lo2
+    a = thrust / (4.0 * params.ct) if math.isfinite(thrust) else 0.5 * (lo2 + hi2)
+    a = min(max(a, lo2 + reserve * span), hi2 - reserve * span)
+    return (lo2 - a) / span, (hi2 - a) / span, 4.0 * params.ct * a
+
+
+def signed_rotor_sum(params: VehicleParams, thrust: float, moments: np.ndarray) -> float:
+    """``Omega = w1 - w2 + w3 - w4`` (rad/s) of the motor speeds that realise (U1, U2, U3, U4), clamped."""
+    u2, u3, u4 = moments.tolist() if isinstance(moments, np.ndarray) else (float(v) for v in moments)
+    ct, cq, arm = params.ct, params.cq, params.arm
+    a, b = thrust / (4.0 * ct), u2 / (2.0 * ct * arm)
+    c, d = u3 / (2.0 * ct * arm), u4 / (4.0 * cq)
+    lo2, hi2 = params.omega_min**2, params.omega_max**2
+    sqrt = math.sqrt
+    return (
+        sqrt(min(max(a - c - d, lo2), hi2))
+        - sqrt(min(max(a + b + d, lo2), hi2))
+        + sqrt(min(max(a + c - d, lo2), hi2))
+        - sqrt(min(max(a - b + d, lo2), hi2))
+    )
+
+
+# --------------------------------------------------------------------------------------------- QP data
+
+
+@dataclass
+class QPData:
+    """The condensed QP (20) of one step and the model it came from.
+
+    ``min_dU 1/2 dU' H dU + f' dU`` s.t. ``du_lower <= dU <= du_upper`` and ``b_lower <= A dU <= b_upper``,
+    ``dU = [du_0; ...; du_{N-1}]`` (3N,), N m. ``1/2 dU' H dU + f' dU`` equals the cost (19) up to a
+    constant. The bounds are stored as DAQP takes them: the 3N simple bounds first, then the rows of A.
+    """
+
+    H: np.ndarray  # noqa: N815 - the QP's own symbol
+    """Hessian (3N, 3N), symmetric positive definite."""
+    f: np.ndarray
+    """Linear term (3N,)."""
+    A: np.ndarray  # noqa: N815
+    """General constraint matrix (m, 3N) on the absolute moments over the horizon (sigma-independent)."""
+    bounds_upper: np.ndarray
+    """``[du_upper (3N,); b_upper (m,)]``: DAQP's ``bupper``."""
+    bounds_lower: np.ndarray
+    """``[du_lower (3N,); b_lower (m,)]``: DAQP's ``blower``."""
+    a_aug: np.ndarray
+    """Augmented discrete ``A~(sigma)`` (9, 9) of eq. (18)."""
+    x0: np.ndarray
+    """Augmented initial state ``[phi, phi', theta, theta', psi, psi', U2, U3, U4 (previous)]`` (9,)."""
+    y_ref: np.ndarray
+    """Output references for k = 1..N (N, 3), rad, yaw moved next to the measured yaw."""
+    moment_rows: np.ndarray
+    """Constraint rows on one absolute ``u`` (A is ``kron(L, moment_rows)``, L lower-triangular ones)."""
+    moment_lower: np.ndarray
+    """Lower bounds of ``moment_rows @ u_k`` for every k."""
+    moment_upper: np.ndarray
+    """Upper bounds of ``moment_rows @ u_k`` for every k."""
+    thrust_used: float
+    """The thrust U1 whose motor-speed set the moment constraints describe, N."""
+    big_omega: float
+    """The scheduling signed rotor-speed sum, rad/s."""
+
+    @property
+    def n_du(self) -> int:
+        """Number of decision variables, 3N."""
+        return self.f.shape[0]
+
+    @property
+    def b_aug(self) -> np.ndarray:
+        """Augmented discrete ``B~(sigma)`` (9, 3) of eq. (18): ``[Bd; I]``, the last 3 columns of A~."""
+        return self.a_aug[:, INPUTS]
+
+    @property
+    def du_upper(self) -> np.ndarray:
+        """Upper bounds of dU (3N,), N m."""
+        return self.bounds_upper[: self.n_du]
+
+    @property
+    def du_lower(self) -> np.ndarray:
+        """Lower bounds of dU (3N,), N m."""
+        return self.bounds_lower[: self.n_du]
+
+    @property
+    def b_upper(self) -> np.ndarray:
+        """Upper bounds of ``A dU`` (m,)."""
+        return self.bounds_upper[self.n_du :]
+
+    @property
+    def b_lower(self) -> np.ndarray:
+        """Lower bounds of ``A dU`` (m,)."""
+        return self.bounds_lower[self.n_du :]
+
+
+# --------------------------------------------------------------------------------------------- controller
+
+
+class AttitudeMPC:
+    """LPV-MPC attitude controller (paper section 3.2): Euler references -> body moments (U2, U3, U4).
+
+    Parameters
+    ----------
+    params
+        The controller's model of the vehicle.
+    config
+        Settings (None: :meth:`MPCConfig.preset` ``"default"``).
+
+    Attributes
+    ----------
+    dt
+        Sampling period, s: call :meth:`step` at this rate.
+    horizon
+        Prediction horizon N, steps.
+    qp_infeasible_steps
+        Steps at which the QP failed and the clipped unconstrained solution was used.
+    stage_weight, terminal_weight, du_weight
+        Q (3x3, outputs), terminal (9x9, augmented state) and R (3x3) of eq. (19), see :meth:`weights`.
+    """
+
+    def __init__(self, params: VehicleParams, config: MPCConfig | None = None) -> None:
+        self.params = params
+        self.config = config or MPCConfig()
+        self.config.check_vehicle(params)
+        self.dt = float(self.config.dt)
+        self.horizon = int(self.config.horizon)
+        self.qp_infeasible_steps = 0
+        self.moment_bound = params.input_bounds()[1][1:].copy()
+        self._inertia_c = _inertia_terms(params)
+        self._precompute_model()
+        self.stage_weight, self.terminal_weight, self.du_weight = self.weights()
+        self._precompute_qp()
+        self.reset()
+
+    # ---------------------------------------------------------------- set-up (sigma-independent)
+
+    def weights(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(Q 3x3 on outputs, terminal 9x9 on the augmented state, R 3x3 on du) of eq. (19).
+
+        ``vehicle`` scaling: ``Q = diag(q)`` (per rad^2), ``R = diag(r_i (tau_i/dt)^2 / Umax_i^2)`` with
+        ``tau_i = sqrt(I_i / Umax_i)`` (s) and ``Umax`` from ``input_bounds()``: an increment is measured
+        against the change of moment that sweeps the full bound in one attitude time constant, so the same
+        q, r give the same closed-loop shape (bandwidth ~ 1/tau) on any airframe and at any dt.
+        Terminal: ``C' diag(s) C``, or for ``s=None`` the solution P of the discrete algebraic Riccati
+        equation (scipy ``solve_discrete_are``) of the augmented model (18) at sigma = 0 with stage cost
+        ``C' Q C`` and ``R``: the infinite-horizon cost-to-go from step N.
+        """
+        cfg = self.config
+        q = np.diag(np.asarray(cfg.q, dtype=float))
+        r = np.asarray(cfg.r, dtype=float)
+        if cfg.weight_scaling == "vehicle":
+            tau = np.sqrt(self.params.inertia / self.moment_bound)
+            r = r * (tau / cfg.dt) ** 2 / self.moment_bound**2
+        r_mat = np.diag(r)
+        c_out = np.zeros((3, N_AUG))
+        c_out[[0, 1, 2], ANGLES] = 1.0
+        if cfg.s is not None:
+            return q, c_out.T @ np.diag(np.asarray(cfg.s, dtype=float)) @ c_out, r_mat
+        a_aug = self.augmented_model(np.zeros(3), np.zeros(3), 0.0)
+        terminal = scipy.linalg.solve_discrete_are(a_aug, a_aug[:, INPUTS], c_out.T @ q @ c_out, r_mat)
+        return q, 0.5 * (terminal + terminal.T), r_mat
+
+    def _precompute_model(self) -> None:
+        """Series coefficients and the flat positions of the sigma-dependent blocks of A~ (9x9)."""
+        h = self.dt
+        if self.config.discretisation == "zoh":
+            # rows: phi1, phi0, phi2, phi1 -> blocks (angles, rates), (rates, rates), (angles, u), (rates, u)
+            c = _SERIES_COEFFS * _dt_powers(h)
+            self._coeffs = np.ascontiguousarray(c[[1, 0, 2, 1]])
+        else:  # forward Euler (17): phi0 = I + h M, phi1 = h I, phi2 = 0, on the powers (I, h M)
+            self._coeffs = np.array([[h, 0.0], [1.0, 1.0], [0.0, 0.0], [h, 0.0]])
+        self._inv_inertia = 1.0 / self.params.inertia
+        self._exact = self.config.kinematics == "exact"
+        self._powers = np.empty((_SERIES_MAX_ORDER + 1, 3, 3))
+        self._powers[0] = np.eye(3)
+        self._a_template = np.eye(N_AUG)
+        self._a_flat_index = np.concatenate([
+            (ANGLES[:, None] * N_AUG + RATES[None, :]).ravel(),
+            (RATES[:, None] * N_AUG + RATES[None, :]).ravel(),
+            (ANGLES[:, None] * N_AUG + INPUTS[None, :]).ravel(),
+            (RATES[:, None] * N_AUG + INPUTS[None, :]).ravel(),
+        ])
+
+    def _precompute_qp(self) -> None:
+        """Everything of the QP that does not depend on sigma: weight factors, gathers, constraint rows."""
+        n = self.horizon
+        # sqrt(2) W^(1/2): rows k = 1..N-1 pick sqrt(Q) y_k, the last block is P^(1/2) x~_N, so that
+        # H = E'E + 2 R_bar and f = E' e0 with E = W^(1/2) Gamma, e0 = W^(1/2) (free response - reference)
+        stage = np.zeros((3, N_AUG))
+        stage[[0, 1, 2], ANGLES] = np.sqrt(np.diag(self.stage_weight))
+        term_sqrt = _psd_sqrt(self.terminal_weight)
+        w_sqrt = np.zeros((3 * (n - 1) + term_sqrt.shape[0], N_AUG * n))
+        for k in range(n - 1):
+            w_sqrt[3 * k : 3 * k + 3, N_AUG * k : N_AUG * (k + 1)] = stage
+        w_sqrt[3 * (n - 1) :, N_AUG * (n - 1) :] = term_sqrt
+        self._w_sqrt = math.sqrt(2.0) * w_sqrt
+        self._r_bar2 = 2.0 * np.kron(np.eye(n), self.du_weight)
+        self._precompute_gathers()
+        self._precompute_constraints()
+
+    def _precompute_constraints(self) -> None:
+        """Constant constraint matrix, du bounds, DAQP's sense array and the warm-start shift."""
+        n = self.horizon
+        # absolute inputs u_k = u_prev + sum_{j<=k} du_j: constraint matrix kron(L, T), sigma-independent
+        rows = motor_rows(self.params) if self.config.moment_constraint == "motors" else np.eye(3)
+        self.moment_rows = rows
+        self._a_ineq = np.ascontiguousarray(np.kron(np.tril(np.ones((n, n))), rows))
+        self._rows_tiled = np.ascontiguousarray(np.tile(rows, (n, 1)))
+        cfg_du = self.config.du_max
+        du_max = 2.0 * self.moment_bound if cfg_du is None else np.asarray(cfg_du, dtype=float)
+        self._du_upper: np.ndarray = np.tile(du_max, n)
+        self._n_du = 3 * n
+        n_rows = rows.shape[0]
+        self._rows_index = np.tile(np.arange(n_rows), n)
+        self._bounds_template = np.concatenate([self._du_upper, np.zeros(n * n_rows)])
+        self._sense = np.zeros(3 * n + self._a_ineq.shape[0], dtype=np.int32)
+        shift = np.minimum(np.arange(n) + 1, n - 1)
+        self._dual_shift = np.concatenate([
+            (3 * shift[:, None] + np.arange(3)).ravel(),
+            3 * n + (n_rows * shift[:, None] + np.arange(n_rows)).ravel(),
+        ])
+
+    def _precompute_gathers(self) -> None:
+        """Flat gathers from the prediction buffer (Z_k = A~^k [B~, x~0], k = 0..N, + one 0) into Gamma."""
+        n = self.horizon
+        width = N_INPUT + 1
+        size = (n + 1) * N_AUG * width
+        self._z_buffer = np.zeros(size + 1)  # the last element stays 0: the upper blocks of Gamma
+        self._z = self._z_buffer[:size].reshape(n + 1, N_AUG, width)
+        row_blk, col_blk = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+        k_idx, j_idx = np.repeat(row_blk, N_AUG, 0), np.repeat(col_blk, N_AUG, 0)
+        k_idx, j_idx = np.repeat(k_idx, N_INPUT, 1), np.repeat(j_idx, N_INPUT, 1)
+        a_idx = np.tile(np.arange(N_AUG)[:, None], (n, 3 * n))
+        b_idx = np.tile(np.arange(N_INPUT)[None, :], (N_AUG * n, n))
+        # block (k, j) of Gamma (prediction k+1, increment j) is A~^(k-j) B~ for k >= j, else 0
+        flat = ((k_idx - j_idx) * N_AUG + a_idx) * width + b_idx
+        self._gamma_index = np.where(k_idx >= j_idx, flat, size)
+        steps = np.arange(1, n + 1)[:, None]
+        self._free_index = ((steps * N_AUG + np.arange(N_AUG)) * width + N_INPUT).ravel()
+        self._ref_index = (N_AUG * np.arange(n)[:, None] + ANGLES[None, :]).ravel()
+
+    def reset(self, moments: np.ndarray | None = None) -> None:
+        """Forget the previous input (zero moments, or ``moments`` N m for a bumpless start) and warm data."""
+        self._u_prev = np.zeros(3) if moments is None else np.asarray(moments, dtype=float).reshape(3).copy()
+        self._dual_prev: np.ndarray | None = None
+
+    @property
+    def previous_moments(self) -> np.ndarray:
+        """The moments (U2, U3, U4) commanded at the last step, N m (last block of the augmented state)."""
+        return self._u_prev.copy()
+
+    # ---------------------------------------------------------------- model (sigma-dependent, per step)
+
+    def augmented_model(self, euler: np.ndarray, body_rates: np.ndarray, big_omega: float) -> np.ndarray:
+        """Discrete augmented ``A~(sigma)`` (9x9) of eq. (18) at sigma = (phi, theta, p, q, r, Omega).
+
+        ``B~ = A~[:, 6:9]``. Arguments as :func:`rate_model` (rad, rad/s).
+        """
+        _, m, b_r = self._schedule(euler, body_rates, big_omega)
+        return self._discrete(m, b_r)
+
+    def _schedule(
+        self, euler: np.ndarray, body_rates: np.ndarray, big_omega: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(Euler rates, M, B) of :func:`rate_model` with this controller's constants."""
+        return _rate_model(
+            float(euler[0]), float(euler[1]), body_rates.tolist(), big_omega, self._inertia_c,
+            self._inv_inertia, self._exact,
+        )
+
+    def _discrete(self, m: np.ndarray, b_r: np.ndarray) -> np.ndarray:
+        """Discretise M, B into ``A~ = [[Ad, Bd], [0, I]]`` of eq. (18).
+
+        ``Ad = [[I, phi1], [0, phi0]]``, ``Bd = [[phi2 B], [phi1 B]]`` in (angles, rates) blocks.
+        ZOH: the phi-functions of ``M dt`` by the truncated series of :func:`phi_functions` (powers by
+        doubling, order from :func:`series_order` on the bound ``||X||_1 <= sqrt(3) ||X||_F``); forward
+        Euler: ``phi0 = I + M dt``, ``phi1 = dt I``, ``phi2 = 0``.
+        """
+        powers = self._powers
+        x = np.multiply(m, self.dt, out=powers[1])
+        if self.config.discretisation == "zoh":
+            norm = math.sqrt(3.0 * float(np.dot(x.reshape(-1), x.reshape(-1))))
+            if norm > _SERIES_NORM_LIMIT:
+                return self._discrete_expm(m, b_r)
+            order = series_order(norm)
+            top = 1
+            while top < order:  # doubling: X^(top+1..2 top) = X^top [X..X^top], one batched product each
+                width = min(top, order - top)
+                np.matmul(powers[top], powers[1 : width + 1], out=powers[top + 1 : top + width + 1])
+                top += width
+            blocks = np.dot(self._coeffs[:, : order + 1], powers[: order + 1].reshape(order + 1, 9))
+        else:
+            blocks = np.dot(self._coeffs, powers[:2].reshape(2, 9))
+        a_aug = self._a_template.copy()
+        flat = a_aug.reshape(-1)
+        flat[self._a_flat_index[:18]] = blocks[:2].reshape(-1)
+        flat[self._a_flat_index[18:]] = np.matmul(blocks[2:].reshape(2, 3, 3), b_r).reshape(-1)
+        return a_aug
+
+    def _discrete_expm(self, m: np.ndarray, b_r: np.ndarray) -> np.ndarray:
+        """Large ``||M dt||``: the same blocks from scipy's expm (scaling and squaring)."""
+        phi0, phi1, phi2 = phi_functions(m, self.dt)
+        blocks = np.concatenate([phi1.ravel(), phi0.ravel(), (phi2 @ b_r).ravel(), (phi1 @ b_r).ravel()])
+        a_aug = self._a_template.copy()
+        a_aug.reshape(-1)[self._a_flat_index] = blocks
+        return a_aug
+
+    def measured_state(self, state: QuadState) -> np.ndarray:
+        """``x = [phi, phi', theta, theta', psi, psi']`` (rad, rad/s) from the measured QuadState."""
+        e = state.euler
+        eta_dot = self._schedule(e, state.omega, 0.0)[0]
+        x = np.empty(N_STATE)
+        x[ANGLES], x[RATES] = e, eta_dot
+        return x
+
+    def reference_horizon(self, euler_ref: np.ndarray, psi_now: float) -> np.ndarray:
+        """Return the N output references (N, 3), rad, from one (held) or (M <= N, 3) (last one held).
+
+        The yaw references are moved by multiples of 2 pi next to the measured yaw so that the yaw error
+        of the prediction lies in (-pi, pi] (eq. (19) on a circle). The horizon never shrinks: more than
+        N rows, or a bad shape, raises ValueError.
+        """
+        ref = np.asarray(euler_ref, dtype=float)
+        n = self.horizon
+        out = np.empty((n, 3))
+        if ref.shape == (3,):
+            out[:] = ref
+            out[:, 2] = psi_now - _wrap_scalar(psi_now - float(ref[2]))
+            return out
+        if ref.ndim != 2 or ref.shape[1] != 3 or not 1 <= ref.shape[0] <= n:
+            raise ValueError(f"euler_ref_horizon must have shape (3,) or (M<={n}, 3), got {ref.shape}")
+        out[: ref.shape[0]] = ref
+        out[ref.shape[0] :] = ref[-1]
+        out[:, 2] = psi_now - _wrap_pi(psi_now - out[:, 2])
+        return out
+
+    # ---------------------------------------------------------------- the QP (20)
+
+    def build_qp(
+        self,
+        state: QuadState,
+        euler_ref_horizon: np.ndarray,
+        thrust: float,
+        big_omega: float | None = None,
+    ) -> QPData:
+        """Condense eqs. (18)-(19) at the measured state into the QP (20) (the model is not advanced).
+
+        Parameters
+        ----------
+        state
+            Measured state (Euler angles rad, body rates rad/s).
+        euler_ref_horizon
+            (roll, pitch, yaw) references for k = 1..N, rad: shape (3,) (held) or (M <= N, 3).
+        thrust
+            Commanded collective thrust U1, N (sets the motor-speed set of the moments).
+        big_omega
+            Signed rotor-speed sum ``w1 - w2 + w3 - w4``, rad/s; None: from the last moments and ``thrust``.
+        """
+        euler = state.euler
+        y_ref = self.reference_horizon(euler_ref_horizon, float(euler[2]))
+        thrust = float(thrust)
+        if big_omega is None:
+            big_omega = signed_rotor_sum(self.params, thrust, self._u_prev)
+        big_omega = float(big_omega)
+        eta_dot, m, b_r = self._schedule(euler, state.omega, big_omega)
+        return self._condense(euler, eta_dot, self._discrete(m, b_r), y_ref, thrust, big_omega)
+
+    def _condense(
+        self, euler: np.ndarray, eta_dot: np.ndarray, a_aug: np.ndarray, y_ref: np.ndarray, thrust: float,
+        big_omega: float,
+    ) -> QPData:
+        """Eq. (20): ``H = 2 (Gamma' W Gamma + R_bar)``, ``f = 2 Gamma' W (Phi x~0 - Y_ref)``, constraints."""
+        z = self._z
+        z[0, :, :N_INPUT] = a_aug[:, N_STATE:]
+        z[0, ANGLES, N_INPUT] = euler
+        z[0, RATES, N_INPUT] = eta_dot
+        z[0, N_STATE:, N_INPUT] = self._u_prev
+        for k in range(self.horizon):
+            np.dot(a_aug, z[k], out=z[k + 1])
+        gamma = self._z_buffer[self._gamma_index]
+        free = self._z_buffer[self._free_index]
+        free[self._ref_index] -= y_ref.reshape(-1)
+        e_mat = np.dot(self._w_sqrt, gamma)
+        e_mat_t = e_mat.T
+        hess = np.dot(e_mat_t, e_mat)
+        hess += self._r_bar2
+        lin = np.dot(e_mat_t, np.dot(self._w_sqrt, free))
+        lower, upper, thrust_used = self._moment_limits(thrust)
+        offset = np.dot(self._rows_tiled, self._u_prev)
+        nd = self._n_du
+        b_up = self._bounds_template.copy()
+        b_lo = -b_up
+        if self.config.moment_constraint == "motors":  # the same bound on every motor row
+            np.subtract(float(upper[0]), offset, out=b_up[nd:])
+            np.subtract(float(lower[0]), offset, out=b_lo[nd:])
+        else:
+            np.subtract(upper[self._rows_index], offset, out=b_up[nd:])
+            np.subtract(lower[self._rows_index], offset, out=b_lo[nd:])
+        return QPData(
+            H=hess, f=lin, A=self._a_ineq, bounds_upper=b_up, bounds_lower=b_lo, a_aug=a_aug,
+            x0=z[0, :, N_INPUT].copy(), y_ref=y_ref, moment_rows=self.moment_rows, moment_lower=lower,
+            moment_upper=upper, thrust_used=thrust_used, big_omega=big_omega,
+        )
+
+    def _moment_limits(self, thrust: float) -> tuple[np.ndarray, np.ndarray, float]:
+        """Bounds of ``moment_rows @ u`` (one step) at thrust U1 (N): the motor-speed set, or the box."""
+        if self.config.moment_constraint == "box":
+            return -self.moment_bound, self.moment_bound.copy(), thrust
+        lo, hi, used = moment_set(self.params, thrust, self.config.moment_reserve)
+        return np.array((lo, lo, lo, lo)), np.array((hi, hi, hi, hi)), used
+
+    # ---------------------------------------------------------------- the step
+
+    def step(
+        self,
+        state: QuadState,
+        euler_ref: np.ndarray,
+        *,
+        thrust: float,
+        big_omega: float | None = None,
+        euler_ref_horizon: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """One receding-horizon step: build the QP (20), solve it with DAQP, apply the first increment.
+
+        Parameters
+        ----------
+        state
+            Measured state (Euler angles rad, body rates rad/s).
+        euler_ref
+            (roll, pitch, yaw) reference, rad; held over the horizon unless ``euler_ref_horizon`` is given.
+        thrust
+            Commanded collective thrust U1, N.
+        big_omega
+            Signed rotor-speed sum of the motor speeds last commanded, rad/s; None: from the last moments.
+        euler_ref_horizon
+            (M <= N, 3) references for k = 1..N, rad (the last one held).
+
+        Returns
+        -------
+        moments
+            (U2, U3, U4), N m, inside the constraint set (or clipped into it when the QP failed).
+        info
+            ``qp_status`` (DAQP exit flag; 0: exception or NaN), ``qp_status_text``, ``iterations``,
+            ``fallback`` (bool), ``solve_time_s`` (build + solve, s), ``big_omega`` (rad/s),
+            ``thrust_used`` (N, see :func:`moment_set`), ``active`` (number of active constraints).
+        """
+        t0 = time.perf_counter()
+        refs = euler_ref if euler_ref_horizon is None else euler_ref_horizon
+        qp = self.build_qp(state, refs, thrust, big_omega)
+        du, status, iterations, active = self._solve(qp)
+        if du is None:
+            self.qp_infeasible_steps += 1
+            moments = self._fallback(qp)
+        else:
+            moments = self._u_prev + du[:3]
+        self._u_prev = moments
+        info = {
+            "qp_status": status,
+            "qp_status_text": _DAQP_STATUS.get(status, "exception or non-finite data"),
+            "iterations": iterations,
+            "fallback": du is None,
+            "solve_time_s": time.perf_counter() - t0,
+            "big_omega": qp.big_omega,
+            "thrust_used": qp.thrust_used,
+            "active": active,
+        }
+        return moments.copy(), info
+
+    def _solve(self, qp: QPData) -> tuple[np.ndarray | None, int, int, int]:
+        """DAQP on the QP: (dU or None on failure, exit flag, iterations, number of active constraints)."""
+        dual = self._dual_prev
+        try:
+            if dual is None:
+                x, _, status, info = daqp.solve(
+                    qp.H, qp.f, qp.A, qp.bounds_upper, qp.bounds_lower, self._sense,
+                    iter_limit=self.config.max_iter,
+                )
+            else:
+                x, _, status, info = daqp.solve(
+                    qp.H, qp.f, qp.A, qp.bounds_upper, qp.bounds_lower, self._sense,
+                    iter_limit=self.config.max_iter, dual_start=dual,
+                )
+        except Exception:  # noqa: BLE001 - a solver failure must never stop the flight
+            self._dual_prev = None
+            return None, 0, 0, 0
+        finite = math.isfinite(float(np.dot(x, x)))
+        if status < 1 or not finite:
+            self._dual_prev = None
+            return None, int(status) if finite else 0, int(info.get("iterations", 0)), 0
+        lam = info["lam"]
+        active = int(np.count_nonzero(lam))
+        # receding-horizon shift of the multipliers (step k+1's become step k's) as the next warm start
+        self._dual_prev = lam[self._dual_shift] if (self.config.warm_start and active) else None
+        return x, int(status), int(info["iterations"]), active
+
+    def _fallback(self, qp: QPData) -> np.ndarray:
+        """Clipped unconstrained solution: ``du = -H^-1 f``, clipped to the du bounds, then into the set.
+
+        Non-finite data (a NaN state) holds the previous moments instead. The result is always finite and
+        inside ``input_bounds()`` and, for ``motors``, the motor-speed set at ``thrust_used``.
+        """
+        try:
+            du = -np.linalg.solve(qp.H, qp.f)[:3]
+        except (np.linalg.LinAlgError, ValueError):
+            du = np.zeros(3)
+        if not np.all(np.isfinite(du)):
+            du = np.zeros(3)
+        du = np.clip(du, qp.du_lower[:3], qp.du_upper[:3])
+        u = np.clip(self._u_prev + du, -self.moment_bound, self.moment_bound)
+        return self._into_moment_set(u, qp)
+
+    def _into_moment_set(self, u: np.ndarray, qp: QPData) -> np.ndarray:
+        """Scale u towards 0 (which is inside the set) until ``moment_lower <= T u <= moment_upper``."""
+        rows = qp.moment_rows.shape[0]
+        t_u = qp.moment_rows @ u
+        scale = 1.0
+        for value, lo, hi in zip(t_u, qp.moment_lower[:rows], qp.moment_upper[:rows], strict=True):
+            if value > hi > 0.0:
+                scale = min(scale, hi / value)
+            elif value < lo < 0.0:
+                scale = min(scale, lo / value)
+        return u * scale
+
+
+def _psd_sqrt(w: np.ndarray) -> np.ndarray:
+    """Factor a symmetric positive semi-definite w as ``L' L`` (rows of zero weight dropped)."""
+    vals, vecs = np.linalg.eigh(0.5 * (w + w.T))
+    keep = vals > 1e-12 * max(float(vals.max()), 1e-300)
+    return (vecs[:, keep] * np.sqrt(vals[keep])).T
+
+
+def _wrap_pi(angle: np.ndarray) -> np.ndarray:
+    """Wrap angles (rad) into (-pi, pi]."""
+    return np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
+
+
+def _wrap_scalar(angle: float) -> float:
+    """Wrap one angle (rad) into (-pi, pi]."""
+    return math.pi - (math.pi - angle) % (2.0 * math.pi)
+
+
+__all__ = [
+    "AttitudeMPC",
+    "MPCConfig",
+    "QPData",
+    "discretise",
+    "euler_rates",
+    "lpv_matrices",
+    "moment_set",
+    "motor_rows",
+    "phi_functions",
+    "rate_coupling",
+    "series_order",
+    "signed_rotor_sum",
+]

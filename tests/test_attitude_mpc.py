@@ -1,0 +1,469 @@
+"""LPV-MPC attitude loop (paper section 3.2): model vs plant, condensed QP vs a direct cvxpy twin, flights.
+
+The stated closed-loop figures (docs/attitude_mpc.md) are asserted here, on the nonlinear plant (RK4, two
+sub-steps per 10 ms control period, thrust held at hover, motors from unmix of [U1, U2, U3, U4]).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import cvxpy as cp
+import daqp
+import numpy as np
+import pytest
+
+from radarfly.control.attitude import (
+    ANGLES,
+    RATES,
+    AttitudeMPC,
+    MPCConfig,
+    QPData,
+    discretise,
+    euler_rates,
+    lpv_matrices,
+    moment_set,
+    phi_functions,
+    signed_rotor_sum,
+)
+from radarfly.errors import ScenarioError
+from radarfly.vehicle import Quadrotor, QuadState, VehicleParams, derivative, mix, unmix
+
+P = VehicleParams()
+DEG = math.pi / 180.0
+
+
+def scaled_airframe(mass: float) -> VehicleParams:
+    """Geometric scaling of the reference airframe: length ~ m^(1/3), inertia ~ m^(5/3).
+
+    Thrust coefficient ~ m (same motor-speed range, same hover speed), yaw coefficient ~ m^(4/3)
+    (torque ~ thrust x propeller size), rotor inertia ~ m^(5/3).
+    """
+    s = mass / P.mass
+    return VehicleParams(
+        mass=mass,
+        Ixx=P.Ixx * s ** (5 / 3),
+        Iyy=P.Iyy * s ** (5 / 3),
+        Izz=P.Izz * s ** (5 / 3),
+        ct=P.ct * s,
+        cq=P.cq * s ** (4 / 3),
+        arm=P.arm * s ** (1 / 3),
+        rotor_inertia=P.rotor_inertia * s ** (5 / 3),
+    )
+
+
+# ----------------------------------------------------------------------------------------- closed loop
+
+
+@dataclass
+class Flight:
+    t: np.ndarray  # (n+1,) s
+    euler: np.ndarray  # (n+1, 3) rad
+    moments: np.ndarray  # (n, 3) N m
+    speeds_unclamped: np.ndarray  # (n, 4) rad/s (NaN where a square would be negative)
+    fallbacks: int
+
+
+def fly(
+    mpc: AttitudeMPC, params: VehicleParams, ref: np.ndarray, duration: float, substeps: int = 2
+) -> Flight:
+    """Hold U1 at hover, close the loop on the RK4 plant; big_omega from the motors last commanded."""
+    quad = Quadrotor(params)
+    x = QuadState(pos=[0.0, 0.0, 50.0]).as_vector().tolist()
+    n = int(round(duration / mpc.dt))
+    u1 = params.hover_thrust
+    euler, moments, speeds = np.zeros((n + 1, 3)), np.zeros((n, 3)), np.zeros((n, 4))
+    big_omega = 0.0
+    for k in range(n):
+        state = QuadState.from_vector(np.asarray(x))
+        u, _ = mpc.step(state, ref, thrust=u1, big_omega=big_omega)
+        w = unmix(np.r_[u1, u], params)
+        big_omega = float(w[0] - w[1] + w[2] - w[3])
+        w2 = _squared_speeds(np.r_[u1, u], params)
+        speeds[k] = np.sqrt(np.where(w2 >= 0.0, w2, np.nan))
+        moments[k] = u
+        for _ in range(substeps):
+            x = quad.step_vector(x, w.tolist(), mpc.dt / substeps)
+        euler[k + 1] = x[6:9]
+    return Flight(np.arange(n + 1) * mpc.dt, euler, moments, speeds, mpc.qp_infeasible_steps)
+
+
+def _squared_speeds(inputs: np.ndarray, params: VehicleParams) -> np.ndarray:
+    ct, cq, arm = params.ct, params.cq, params.arm
+    a, b, c, d = (
+        inputs[0] / (4 * ct),
+        inputs[1] / (2 * ct * arm),
+        inputs[2] / (2 * ct * arm),
+        inputs[3] / (4 * cq),
+    )
+    return np.array([a - c - d, a + b + d, a + c - d, a - b + d])
+
+
+def settling_and_overshoot(
+    t: np.ndarray, y: np.ndarray, target: float, band: float = 0.02
+) -> tuple[float, float]:
+    """(2% settling time s, overshoot % of the step) of a step response from y[0] to target."""
+    step = target - y[0]
+    outside = np.nonzero(np.abs(y - target) > band * abs(step))[0]
+    if outside.size and outside[-1] == y.size - 1:
+        settle = math.inf
+    else:
+        settle = float(t[outside[-1] + 1]) if outside.size else 0.0
+    overshoot = max(0.0, float(np.max((y - target) * np.sign(step)))) / abs(step) * 100.0
+    return settle, overshoot
+
+
+# ----------------------------------------------------------------------------------------- model
+
+
+def test_lpv_model_small_angle_equals_plant_body_accelerations() -> None:
+    # A(sigma) x + B u with x's rates = the scheduling body rates reproduces p', q', r' of the plant exactly,
+    # gyroscopic term included: Omega and u come from the same random motor speeds.
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        w = rng.uniform(P.omega_min, P.omega_max, 4)
+        u = mix(w, P)[1:]
+        big_omega = w[0] - w[1] + w[2] - w[3]
+        euler, rates = rng.uniform(-0.8, 0.8, 3), rng.normal(0.0, 3.0, 3)
+        plant = derivative(np.r_[np.zeros(6), euler, rates], w, params=P)
+        a, b = lpv_matrices(euler, rates, big_omega, P, kinematics="small_angle")
+        x = np.zeros(6)
+        x[ANGLES], x[RATES] = euler, rates
+        np.testing.assert_allclose((a @ x + b @ u)[RATES], plant[9:12], rtol=1e-10, atol=1e-9)
+
+
+def test_lpv_model_exact_equals_plant_euler_accelerations() -> None:
+    # With exact kinematics, A(sigma) x + B(sigma) u is the plant's Euler-angle acceleration
+    # d/dt W(eta) omega, computed here independently by a central difference along the plant's derivative.
+    rng = np.random.default_rng(2)
+    h = 1e-6
+    for _ in range(50):
+        w = rng.uniform(P.omega_min, P.omega_max, 4)
+        u = mix(w, P)[1:]
+        big_omega = w[0] - w[1] + w[2] - w[3]
+        euler, rates = rng.uniform(-1.2, 1.2, 3), rng.normal(0.0, 3.0, 3)
+        plant = np.asarray(derivative(np.r_[np.zeros(6), euler, rates], w, params=P))
+        d_euler, d_rates = plant[6:9], plant[9:12]
+        ahead = np.array(euler_rates(euler + h * d_euler, rates + h * d_rates))
+        behind = np.array(euler_rates(euler - h * d_euler, rates - h * d_rates))
+        euler_acc = (ahead - behind) / (2 * h)
+        a, b = lpv_matrices(euler, rates, big_omega, P, kinematics="exact")
+        x = np.zeros(6)
+        x[ANGLES], x[RATES] = euler, euler_rates(euler, rates)
+        xdot = a @ x + b @ u
+        np.testing.assert_allclose(xdot[ANGLES], d_euler, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(xdot[RATES], euler_acc, rtol=1e-6, atol=1e-5)
+
+
+def test_gyroscopic_signs_follow_the_plant_not_the_teaching_example() -> None:
+    # p' has -J q Omega / Ixx and q' has +J p Omega / Iyy (the teaching example's copies print the opposite).
+    a, _ = lpv_matrices(np.zeros(3), np.zeros(3), 700.0, P)
+    assert a[1, 3] == pytest.approx(-P.rotor_inertia * 700.0 / P.Ixx, rel=1e-12)
+    assert a[3, 1] == pytest.approx(+P.rotor_inertia * 700.0 / P.Iyy, rel=1e-12)
+    w = np.array([600.0, 400.0, 600.0, 400.0])  # Omega = +400 rad/s, no moments
+    plant = derivative([0, 0, 0, 0, 0, 0, 0, 0, 0, 0.0, 2.0, 0.0], w, params=P)
+    assert plant[9] == pytest.approx(-P.rotor_inertia * 2.0 * 400.0 / P.Ixx, rel=1e-12)
+
+
+@pytest.mark.parametrize("kinematics", ["exact", "small_angle"])
+def test_zoh_series_equals_scipy_expm(kinematics: str) -> None:
+    # The per-step truncated phi-function series (and its expm hand-over for large ||M dt||) equals
+    # expm([[A, B], [0, 0]] dt) to machine precision; forward Euler is I + dt A, dt B exactly.
+    rng = np.random.default_rng(3)
+    zoh = AttitudeMPC(P, MPCConfig(kinematics=kinematics))
+    euler_mpc = AttitudeMPC(P, MPCConfig(kinematics=kinematics, discretisation="euler"))
+    for i in range(60):
+        euler, rates = rng.uniform(-1.0, 1.0, 3), rng.normal(0.0, 4.0, 3) * (30.0 if i % 5 == 0 else 1.0)
+        big_omega = rng.uniform(-1500.0, 1500.0)
+        a, b = lpv_matrices(euler, rates, big_omega, P, kinematics)
+        for mpc, method in ((zoh, "zoh"), (euler_mpc, "euler")):
+            ad, bd = discretise(a, b, 0.01, method)
+            a_aug = mpc.augmented_model(euler, rates, big_omega)
+            np.testing.assert_allclose(a_aug[:6, :6], ad, rtol=0, atol=4e-15 * np.abs(ad).max())
+            np.testing.assert_allclose(a_aug[:6, 6:], bd, rtol=0, atol=4e-15 * np.abs(bd).max())
+            np.testing.assert_array_equal(a_aug[6:], np.c_[np.zeros((3, 6)), np.eye(3)])
+
+
+def test_phi_functions_are_the_integrals_of_the_exponential() -> None:
+    m = np.array([[0.0, -0.3, 2.0], [0.3, 0.0, -1.0], [0.5, 0.4, 0.0]])
+    for dt in (0.01, 0.1, 1.0):  # the last one takes the expm branch
+        phi0, phi1, phi2 = phi_functions(m, dt)
+        s = np.linspace(0.0, dt, 2001)
+        import scipy.linalg
+
+        exps = np.array([scipy.linalg.expm(m * v) for v in s])
+        np.testing.assert_allclose(phi0, exps[-1], atol=1e-14)
+        np.testing.assert_allclose(phi1, np.trapezoid(exps, s, axis=0), atol=1e-7 * dt)
+        inner = np.array([np.trapezoid(exps[: i + 1], s[: i + 1], axis=0) for i in range(s.size)])
+        np.testing.assert_allclose(phi2, np.trapezoid(inner, s, axis=0), atol=1e-7 * dt**2)
+
+
+# ----------------------------------------------------------------------------------------- condensed QP
+
+
+def direct_solution(mpc: AttitudeMPC, qp: QPData) -> np.ndarray:
+    """The same problem, not condensed: states and increments as variables, dynamics as equalities."""
+    n = mpc.horizon
+    x = cp.Variable((9, n + 1))
+    du = cp.Variable((3, n))
+    sqrt_q = np.sqrt(np.diag(mpc.stage_weight))
+    vals, vecs = np.linalg.eigh(mpc.terminal_weight)
+    sqrt_terminal = (vecs * np.sqrt(np.clip(vals, 0.0, None))).T
+    terminal_ref = np.zeros(9)
+    terminal_ref[ANGLES] = qp.y_ref[-1]
+    cons = [x[:, 0] == qp.x0]
+    cost = cp.sum_squares(sqrt_terminal @ (x[:, n] - terminal_ref))
+    for k in range(n):
+        cons += [x[:, k + 1] == qp.a_aug @ x[:, k] + qp.b_aug @ du[:, k]]
+        cons += [du[:, k] <= qp.du_upper[3 * k : 3 * k + 3], du[:, k] >= qp.du_lower[3 * k : 3 * k + 3]]
+        cons += [qp.moment_rows @ x[6:9, k + 1] <= qp.moment_upper]
+        cons += [qp.moment_rows @ x[6:9, k + 1] >= qp.moment_lower]
+        cost += cp.quad_form(du[:, k], mpc.du_weight)
+        if k >= 1:
+            cost += cp.sum_squares(cp.multiply(sqrt_q, x[ANGLES, k] - qp.y_ref[k - 1]))
+    prob = cp.Problem(cp.Minimize(cost), cons)
+    # Interior point: x is accurate to ~sqrt(gap / curvature), so the gap must be far below 1e-12 for 1e-6
+    # in dU; at these tolerances Clarabel sometimes reports "inaccurate" with a solution good to ~1e-8.
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        prob.solve(solver=cp.CLARABEL, tol_gap_abs=1e-15, tol_gap_rel=1e-15, tol_feas=1e-14, max_iter=1000)
+    assert prob.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
+    return np.asarray(du.value).T.reshape(-1)
+
+
+CONFIGS = {
+    "default": MPCConfig(),
+    "du_bounds": MPCConfig(du_max=(0.02, 0.02, 0.01), horizon=6),
+    "paper": MPCConfig.preset("paper"),
+    "terminal_s": MPCConfig(s=(50.0, 50.0, 20.0), discretisation="euler"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(CONFIGS))
+def test_condensed_qp_equals_direct_cvxpy_problem(name: str) -> None:
+    rng = np.random.default_rng(4)
+    mpc = AttitudeMPC(P, CONFIGS[name])
+    n_active = 0
+    for i in range(20):
+        euler = np.r_[rng.uniform(-0.6, 0.6, 2), rng.uniform(-math.pi, math.pi)]
+        state = QuadState(euler=euler, omega=rng.normal(0.0, 2.0, 3))
+        refs = euler + rng.uniform(-1.0, 1.0, (mpc.horizon, 3)) * (3.0 if i % 2 else 0.3)
+        thrust = P.hover_thrust * rng.uniform(0.6, 1.5)
+        u_prev = 0.15 * mpc.moment_bound * rng.uniform(-1.0, 1.0, 3)  # inside the motor set at that thrust
+        mpc.reset(moments=u_prev)
+        qp = mpc.build_qp(state, refs, thrust, big_omega=rng.uniform(-800.0, 800.0))
+        du, _, status, info = daqp.solve(qp.H, qp.f, qp.A, qp.bounds_upper, qp.bounds_lower)
+        assert status == 1
+        n_active += bool(np.any(info["lam"] != 0.0))
+        direct = direct_solution(mpc, qp)
+        np.testing.assert_allclose(du, direct, atol=1e-6)
+        cost = 0.5 * du @ qp.H @ du + qp.f @ du
+        assert cost <= 0.5 * direct @ qp.H @ direct + qp.f @ direct + 1e-9  # DAQP's is the better optimum
+        # and step() applies the first increment of that solution
+        moments, step_info = mpc.step(
+            state, refs[0], thrust=thrust, big_omega=qp.big_omega, euler_ref_horizon=refs
+        )
+        np.testing.assert_allclose(moments, u_prev + du[:3], atol=1e-9)
+        assert not step_info["fallback"]
+    assert n_active >= 5, f"only {n_active} of 20 cases had active constraints"
+
+
+def test_hessian_is_symmetric_positive_definite_and_constraints_constant() -> None:
+    mpc = AttitudeMPC(P)
+    state = QuadState(euler=[0.2, -0.1, 1.0], omega=[1.0, -2.0, 0.5])
+    qp1 = mpc.build_qp(state, np.array([0.3, 0.0, 0.5]), P.hover_thrust)
+    qp2 = mpc.build_qp(QuadState(omega=[-3.0, 0.0, 2.0]), np.zeros(3), 1.3 * P.hover_thrust, 300.0)
+    np.testing.assert_allclose(qp1.H, qp1.H.T, atol=1e-12 * np.abs(qp1.H).max())
+    assert np.linalg.eigvalsh(qp1.H).min() > 0.0
+    assert qp1.A is qp2.A  # sigma-independent: built once
+    assert qp1.H.shape == (12, 12) and qp1.A.shape == (16, 12) and qp1.bounds_upper.shape == (28,)
+
+
+# ----------------------------------------------------------------------------------------- flights
+
+# Stated figures (docs/attitude_mpc.md), default config, 100 Hz, N = 4, Riccati terminal cost:
+ROLL_PITCH_SETTLE_S = 0.30  # measured 0.27 s for 10 deg
+YAW_SETTLE_S = 0.60  # measured 0.56 s for 30 deg
+# measured 8.1-8.2 %: the third-order Butterworth pattern of the LQ on a triple integrator
+OVERSHOOT_PCT = 9.0
+SATURATED_OVERSHOOT_PCT = 15.0  # 80 deg roll/pitch/yaw: 7.3 / 7.3 / 6.8 %; -170 deg yaw: 13.4 %
+FAMILY_ROLL_SETTLE_S, FAMILY_YAW_SETTLE_S = 0.35, 0.70  # 0.5 / 0.7 / 1.5 kg: 0.26-0.31 s and 0.53-0.64 s
+
+
+@pytest.mark.parametrize(
+    ("axis", "amplitude_deg", "settle_s"),
+    [(0, 10.0, ROLL_PITCH_SETTLE_S), (1, 10.0, ROLL_PITCH_SETTLE_S), (2, 30.0, YAW_SETTLE_S)],
+)
+def test_step_response_settles_with_stated_overshoot(
+    axis: int, amplitude_deg: float, settle_s: float
+) -> None:
+    mpc = AttitudeMPC(P)
+    ref = np.zeros(3)
+    ref[axis] = amplitude_deg * DEG
+    flight = fly(mpc, P, ref, 2.0)
+    settle, overshoot = settling_and_overshoot(flight.t, flight.euler[:, axis], ref[axis])
+    assert settle <= settle_s
+    assert overshoot <= OVERSHOOT_PCT
+    others = np.delete(flight.euler, axis, axis=1)
+    assert np.abs(others).max() < 0.05 * DEG
+    assert flight.fallbacks == 0
+
+
+@pytest.mark.parametrize(("axis", "amplitude_deg"), [(0, 80.0), (1, -80.0), (2, 80.0), (2, -170.0)])
+def test_moments_stay_in_bounds_when_the_reference_demands_more(axis: int, amplitude_deg: float) -> None:
+    mpc = AttitudeMPC(P)
+    ref = np.zeros(3)
+    ref[axis] = amplitude_deg * DEG
+    flight = fly(mpc, P, ref, 2.5)
+    lo, hi = P.input_bounds()
+    assert np.all(flight.moments <= hi[1:] + 1e-9) and np.all(flight.moments >= lo[1:] - 1e-9)
+    # the motor-speed set at the commanded U1: the mixer never has to clip
+    assert not np.any(np.isnan(flight.speeds_unclamped))
+    assert flight.speeds_unclamped.min() >= P.omega_min - 1e-6
+    assert flight.speeds_unclamped.max() <= P.omega_max + 1e-6
+    # the constraint was active: the demanded step needs more than the motors give
+    assert np.abs(flight.moments).max(axis=0)[axis] > 0.5 * hi[1 + axis]
+    settle, overshoot = settling_and_overshoot(flight.t, flight.euler[:, axis], ref[axis])
+    assert settle <= (0.35 if axis < 2 else 0.9)
+    # a long saturation (-170 deg of yaw) is not seen by the 4-step horizon: 13.4 % (N = 16: 6.6 %)
+    assert overshoot <= (OVERSHOOT_PCT if abs(amplitude_deg) < 100.0 else SATURATED_OVERSHOOT_PCT)
+    assert flight.fallbacks == 0
+
+
+@pytest.mark.parametrize("mass", [0.5, 0.698, 1.5])
+def test_airframe_family_tracks_within_the_same_band_without_retuning(mass: float) -> None:
+    params = scaled_airframe(mass)
+    for axis, amplitude, settle_s in ((0, 10.0, FAMILY_ROLL_SETTLE_S), (2, 30.0, FAMILY_YAW_SETTLE_S)):
+        mpc = AttitudeMPC(params)
+        ref = np.zeros(3)
+        ref[axis] = amplitude * DEG
+        flight = fly(mpc, params, ref, 2.0)
+        settle, overshoot = settling_and_overshoot(flight.t, flight.euler[:, axis], ref[axis])
+        assert settle <= settle_s and overshoot <= OVERSHOOT_PCT
+
+
+def test_paper_preset_flies_at_its_own_rate() -> None:
+    # Ts 0.1 s, forward Euler, raw Q = 10 I, S = 20 I, R = 10 I: measured 0.7 s, no overshoot (10 deg roll).
+    mpc = AttitudeMPC(P, MPCConfig.preset("paper"))
+    assert mpc.dt == 0.1 and mpc.horizon == 4
+    ref = np.array([10.0 * DEG, 0.0, 0.0])
+    flight = fly(mpc, P, ref, 4.0, substeps=20)
+    settle, overshoot = settling_and_overshoot(flight.t, flight.euler[:, 0], ref[0])
+    assert settle <= 0.8 and overshoot <= 1.0
+
+
+# ----------------------------------------------------------------------------------------- failures
+
+
+def test_infeasible_qp_falls_back_to_clipped_moments_and_counts() -> None:
+    # previous moments far outside the motor set at this thrust, increments too small to get back in
+    mpc = AttitudeMPC(P, MPCConfig(du_max=(1e-4, 1e-4, 1e-4)))
+    mpc.reset(moments=np.array([0.9, -0.9, 0.38]))
+    state = QuadState(euler=[0.1, 0.0, 0.0])
+    moments, info = mpc.step(state, np.zeros(3), thrust=P.hover_thrust)
+    assert info["fallback"] and info["qp_status"] == -1
+    assert mpc.qp_infeasible_steps == 1
+    assert np.all(np.isfinite(moments))
+    lo, hi = P.input_bounds()
+    assert np.all(np.abs(moments) <= hi[1:] + 1e-12)
+    w2 = _squared_speeds(np.r_[info["thrust_used"], moments], P)
+    assert w2.min() >= P.omega_min**2 * (1 - 1e-9) and w2.max() <= P.omega_max**2 * (1 + 1e-9)
+
+
+def test_nan_state_never_crashes_and_holds_finite_moments() -> None:
+    mpc = AttitudeMPC(P)
+    mpc.reset(moments=np.array([0.1, 0.0, 0.0]))
+    moments, info = mpc.step(QuadState(euler=[np.nan, 0.0, 0.0]), np.zeros(3), thrust=P.hover_thrust)
+    assert info["fallback"] and mpc.qp_infeasible_steps == 1
+    np.testing.assert_allclose(moments, [0.1, 0.0, 0.0])
+    moments, info = mpc.step(QuadState(), np.zeros(3), thrust=math.nan)
+    assert info["fallback"] and info["qp_status"] == 0 and mpc.qp_infeasible_steps == 2
+    assert np.all(np.isfinite(moments))
+
+
+# ----------------------------------------------------------------------------------------- interface
+
+
+def test_reference_horizon_is_held_never_shrunk_and_yaw_is_wrapped() -> None:
+    mpc = AttitudeMPC(P)
+    one = mpc.reference_horizon(np.array([0.1, 0.2, 0.3]), 0.0)
+    assert one.shape == (4, 3) and np.all(one == one[0])
+    two = mpc.reference_horizon(np.array([[0.1, 0.0, 0.0], [0.2, 0.0, 0.0]]), 0.0)
+    np.testing.assert_array_equal(two[:, 0], [0.1, 0.2, 0.2, 0.2])
+    with pytest.raises(ValueError, match="shape"):
+        mpc.reference_horizon(np.zeros((5, 3)), 0.0)
+    # measured yaw -179 deg, reference +179 deg: the error is 2 deg, not 358
+    wrapped = mpc.reference_horizon(np.array([0.0, 0.0, 179.0 * DEG]), -179.0 * DEG)
+    assert wrapped[0, 2] == pytest.approx(-181.0 * DEG)
+    moments, _ = mpc.step(
+        QuadState(euler=[0.0, 0.0, -179.0 * DEG]), np.array([0.0, 0.0, 179.0 * DEG]), thrust=P.hover_thrust
+    )
+    assert moments[2] < 0.0  # turns the short way (negative yaw)
+
+
+def test_big_omega_none_uses_the_last_moments_through_unmix() -> None:
+    mpc = AttitudeMPC(P)
+    mpc.reset(moments=np.array([0.05, -0.02, 0.1]))
+    w = unmix(np.array([P.hover_thrust, 0.05, -0.02, 0.1]), P)
+    expected = w[0] - w[1] + w[2] - w[3]
+    assert signed_rotor_sum(P, P.hover_thrust, np.array([0.05, -0.02, 0.1])) == pytest.approx(
+        expected, rel=1e-12
+    )
+    _, info = mpc.step(QuadState(), np.zeros(3), thrust=P.hover_thrust)
+    assert info["big_omega"] == pytest.approx(expected, rel=1e-12)
+
+
+def test_moment_set_keeps_a_reserve_when_thrust_is_saturated() -> None:
+    lo, hi, used = moment_set(P, 100.0, 0.1)  # far above U1 max
+    span = P.omega_max**2 - P.omega_min**2
+    assert used == pytest.approx(4 * P.ct * (P.omega_max**2 - 0.1 * span))
+    assert hi == pytest.approx(0.1) and lo < 0.0
+    mpc = AttitudeMPC(P)
+    _, info = mpc.step(QuadState(), np.array([0.5, 0.0, 0.0]), thrust=100.0)
+    assert info["thrust_used"] == pytest.approx(used) and not info["fallback"]
+
+
+def test_warm_start_does_not_change_the_solution() -> None:
+    ref = np.array([70.0 * DEG, -40.0 * DEG, 60.0 * DEG])
+    warm = fly(AttitudeMPC(P, MPCConfig(warm_start=True)), P, ref, 0.6)
+    cold = fly(AttitudeMPC(P, MPCConfig(warm_start=False)), P, ref, 0.6)
+    np.testing.assert_allclose(warm.moments, cold.moments, atol=1e-9)
+
+
+def test_weights_are_scaled_from_the_vehicle() -> None:
+    for mass in (0.5, 1.5):
+        params = scaled_airframe(mass)
+        mpc = AttitudeMPC(params)
+        umax = params.input_bounds()[1][1:]
+        tau = np.sqrt(params.inertia / umax)
+        np.testing.assert_allclose(np.diag(mpc.du_weight), (tau / 0.01) ** 2 / umax**2, rtol=1e-12)
+        np.testing.assert_allclose(np.diag(mpc.stage_weight), [10.0, 10.0, 10.0])
+    paper = AttitudeMPC(P, MPCConfig.preset("paper"))
+    np.testing.assert_allclose(np.diag(paper.du_weight), [10.0, 10.0, 10.0])
+    np.testing.assert_allclose(paper.terminal_weight[np.ix_(ANGLES, ANGLES)], 20.0 * np.eye(3))
+
+
+def test_config_from_dict_validates_and_names_the_key() -> None:
+    cfg = MPCConfig.from_dict({"horizon": 6, "q": [1, 2, 3], "du_max": 0.1}, P)
+    assert cfg.horizon == 6 and cfg.q == (1.0, 2.0, 3.0) and cfg.du_max == (0.1, 0.1, 0.1)
+    paper = MPCConfig.from_dict({"preset": "paper", "horizon": 5}, P)
+    assert paper.dt == 0.1 and paper.discretisation == "euler" and paper.horizon == 5
+    assert MPCConfig.from_dict(None, P, preset="paper") == MPCConfig.preset("paper")
+    bad = [
+        ({"horizn": 4}, "controller.mpc.horizn"),
+        ({"horizon": 0}, "controller.mpc.horizon"),
+        ({"horizon": 2.5}, "controller.mpc.horizon"),
+        ({"dt": -0.01}, "controller.mpc.dt"),
+        ({"q": [1, 2]}, "controller.mpc.q"),
+        ({"r": [1, 0, 1]}, "controller.mpc.r"),
+        ({"discretisation": "rk4"}, "controller.mpc.discretisation"),
+        ({"kinematics": "full"}, "controller.mpc.kinematics"),
+        ({"preset": "fast"}, "controller.mpc.preset"),
+        ({"moment_reserve": 0.45}, "controller.mpc.moment_reserve"),  # no authority left at hover
+    ]
+    for table, field in bad:
+        with pytest.raises(ScenarioError) as err:
+            MPCConfig.from_dict(table, P)
+        assert err.value.field == field
