@@ -1,0 +1,280 @@
+"""The LPV attitude model of the inner loop: scheduled A(sigma), B(sigma), its discretisation, the motor set.
+
+Split from :mod:`radarfly.control.attitude` (the MPC itself) so the model can be read, tested and reused on
+its own: eqs. (14)-(17) of the paper with exact Z-Y-X Euler kinematics, the zero-order hold computed by a
+truncated phi-function series (scipy's expm above a norm limit), and the motor-speed polytope of the
+moments at a given collective thrust. See ``docs/attitude_mpc.md``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg
+
+from radarfly.vehicle import VehicleParams
+
+#: Indices of the angles and of the Euler rates in the 6-state ``x`` (and in the 9-state augmented one).
+ANGLES = np.array([0, 2, 4])
+RATES = np.array([1, 3, 5])
+#: Index of the previous input ``u_{k-1}`` in the augmented state of eq. (18).
+INPUTS = np.array([6, 7, 8])
+N_STATE, N_INPUT, N_AUG = 6, 3, 9
+
+_UNIT_ROUNDOFF = 2.0**-53
+#: Above this 1-norm of ``M dt`` the truncated series hands over to scipy's scaling-and-squaring expm.
+_SERIES_NORM_LIMIT = 0.5
+_SERIES_MAX_ORDER = 24
+
+
+#: Any valid airframe: :func:`euler_rates` needs only the kinematics of :func:`rate_model`.
+_UNIT_AIRFRAME = VehicleParams()
+
+
+def euler_rates(euler: np.ndarray, body_rates: np.ndarray) -> tuple[float, float, float]:
+    """Z-Y-X Euler-angle rates (phi', theta', psi') in rad/s from body rates (p, q, r) in rad/s.
+
+    ``phi' = p + (sin phi q + cos phi r) tan theta``, ``theta' = cos phi q - sin phi r``,
+    ``psi' = (sin phi q + cos phi r) / cos theta`` (cos theta kept away from 0 near the singularity).
+    """
+    phi, theta, psi = (float(v) for v in euler)
+    rates = rate_model(np.array([phi, theta, psi]), np.asarray(body_rates, dtype=float), 0.0, _UNIT_AIRFRAME,
+                       "small_angle")[0]
+    return float(rates[0]), float(rates[1]), float(rates[2])
+
+
+def rate_coupling(body_rates: np.ndarray, big_omega: float, params: VehicleParams) -> np.ndarray:
+    """Return the body-frame coupling ``M_b(sigma)`` (3x3): ``omega' = M_b omega + I^-1 u``, eqs. (11)-(13).
+
+    Rows (p', q', r'), columns (p, q, r). The plant's ``p' = ((Iyy-Izz) q r - J q Omega + U2)/Ixx``,
+    ``q' = ((Izz-Ixx) p r + J p Omega + U3)/Iyy``, ``r' = ((Ixx-Iyy) p q + U4)/Izz`` factor as:
+
+    * ``M_b[0,1] = -J Omega / Ixx``, ``M_b[0,2] = q (Iyy-Izz)/Ixx``;
+    * ``M_b[1,0] = +J Omega / Iyy``, ``M_b[1,2] = p (Izz-Ixx)/Iyy``;
+    * ``M_b[2,0] = (q/2)(Ixx-Iyy)/Izz``, ``M_b[2,1] = (p/2)(Ixx-Iyy)/Izz`` (the p q product split evenly).
+
+    The gyroscopic signs come from the rotor torque ``-omega x (0, 0, J Omega)`` (rotors 1 and 3 spin about
+    +z_body): the paper's eq. (6)/(12) prints ``-J p Omega``, the physics (and the plant) has ``+``.
+    """
+    return rate_model(np.zeros(3), body_rates, big_omega, params, "small_angle")[1]
+
+
+def _inertia_terms(params: VehicleParams) -> tuple[float, float, float, float, float]:
+    """(J/Ixx, J/Iyy, (Iyy-Izz)/Ixx, (Izz-Ixx)/Iyy, (Ixx-Iyy)/(2 Izz)), the constants of M_b(sigma)."""
+    ixx, iyy, izz, j = params.Ixx, params.Iyy, params.Izz, params.rotor_inertia
+    return j / ixx, j / iyy, (iyy - izz) / ixx, (izz - ixx) / iyy, 0.5 * (ixx - iyy) / izz
+
+
+def rate_model(
+    euler: np.ndarray,
+    body_rates: np.ndarray,
+    big_omega: float,
+    params: VehicleParams,
+    kinematics: str = "exact",
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return the rate rows of eq. (17): ``eta'' = M(sigma) eta' + B(sigma) u`` on the Euler rates eta'.
+
+    Returns ``(eta', M, B)``: the Euler rates (3,) rad/s of the measured state, and the 3x3 blocks.
+
+    * ``kinematics="small_angle"`` (the paper's eqs. (14)-(16), ``phi'' = p'`` etc.): ``M = M_b``,
+      ``B = I^-1``; exact at level attitude for the body accelerations.
+    * ``kinematics="exact"``: with ``eta' = W(eta) omega`` (Z-Y-X), ``eta'' = W omega' + W' omega``, so
+      ``M = (W M_b + W') W^-1`` and ``B = W I^-1``; at the scheduling point ``M eta' + B u`` is exactly
+      the plant's Euler-angle acceleration, at any attitude (|theta| < 90 deg).
+
+    Parameters
+    ----------
+    euler
+        Scheduling attitude (phi, theta, psi), rad.
+    body_rates
+        Scheduling body rates (p, q, r), rad/s.
+    big_omega
+        Signed rotor-speed sum ``w1 - w2 + w3 - w4``, rad/s.
+    params
+        The vehicle.
+    kinematics
+        ``"exact"`` or ``"small_angle"``.
+    """
+    return _rate_model(
+        float(euler[0]), float(euler[1]), body_rates.tolist() if isinstance(body_rates, np.ndarray)
+        else [float(v) for v in body_rates], float(big_omega), _inertia_terms(params), 1.0 / params.inertia,
+        kinematics == "exact",
+    )
+
+
+def _rate_model(
+    phi: float,
+    theta: float,
+    rates: list[float],
+    big_omega: float,
+    c: tuple[float, float, float, float, float],
+    inv_inertia: np.ndarray,
+    exact: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    p, q, r = rates
+    jx, jy, a1, a2, a3h = c
+    gyro_x, gyro_y = jx * big_omega, jy * big_omega
+    m_body = np.array(((0.0, -gyro_x, a1 * q), (gyro_y, 0.0, a2 * p), (a3h * q, a3h * p, 0.0)))
+    sf, cf = math.sin(phi), math.cos(phi)
+    sth, cth = math.sin(theta), math.cos(theta)
+    if abs(cth) < 1e-6:
+        cth = math.copysign(1e-6, cth)
+    sec = 1.0 / cth
+    tth = sth * sec
+    yaw_part = sf * q + cf * r
+    dphi, dtheta, dpsi = p + yaw_part * tth, cf * q - sf * r, yaw_part * sec
+    eta_dot = np.array((dphi, dtheta, dpsi))
+    if not exact:
+        return eta_dot, m_body, np.diag(inv_inertia)
+    w = np.array(((1.0, sf * tth, cf * tth), (0.0, cf, -sf), (0.0, sf * sec, cf * sec)))
+    w_inv = np.array(((1.0, 0.0, -sth), (0.0, cf, sf * cth), (0.0, -sf, cf * cth)))
+    sec2 = sec * sec
+    w_dot = np.array((
+        (0.0, dphi * cf * tth + dtheta * sf * sec2, -dphi * sf * tth + dtheta * cf * sec2),
+        (0.0, -dphi * sf, -dphi * cf),
+        (0.0, dphi * cf * sec + dtheta * sf * sth * sec2, -dphi * sf * sec + dtheta * cf * sth * sec2),
+    ))
+    m_eta = np.dot(np.dot(w, m_body) + w_dot, w_inv)
+    return eta_dot, m_eta, w * inv_inertia
+
+
+def lpv_matrices(
+    euler: np.ndarray,
+    body_rates: np.ndarray,
+    big_omega: float,
+    params: VehicleParams,
+    kinematics: str = "exact",
+) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous ``A(sigma)`` (6x6), ``B(sigma)`` (6x3) of eq. (17) on ``x = [phi, phi', ..., psi']``.
+
+    ``A`` has 1 from each rate to its angle and the block ``M`` of :func:`rate_model` on the rates; ``B`` has
+    the block ``B`` of :func:`rate_model` on the rate rows. Arguments as :func:`rate_model`.
+    """
+    _, m, b_r = rate_model(euler, body_rates, big_omega, params, kinematics)
+    a = np.zeros((N_STATE, N_STATE))
+    a[ANGLES, RATES] = 1.0
+    a[np.ix_(RATES, RATES)] = m
+    b = np.zeros((N_STATE, N_INPUT))
+    b[RATES] = b_r
+    return a, b
+
+
+def discretise(a: np.ndarray, b: np.ndarray, dt: float, method: str = "zoh") -> tuple[np.ndarray, np.ndarray]:
+    """Discretise ``x' = A x + B u`` over ``dt`` s: ``"zoh"`` (``expm([[A, B], [0, 0]] dt)``) or ``"euler"``.
+
+    This is the reference implementation (scipy's expm); :class:`AttitudeMPC` uses the equivalent
+    block-structured series of :func:`phi_functions` per step.
+    """
+    n, m = b.shape
+    if method == "euler":
+        return np.eye(n) + dt * a, dt * b
+    if method != "zoh":
+        raise ValueError(f"method must be 'zoh' or 'euler', got {method!r}")
+    aug = np.zeros((n + m, n + m))
+    aug[:n, :n], aug[:n, n:] = a, b
+    e = scipy.linalg.expm(aug * dt)
+    return e[:n, :n], e[:n, n:]
+
+
+def series_order(norm: float) -> int:
+    """Smallest K with ``norm^(K+1) / (K+1)! / (1 - norm/(K+2)) <= 2^-53``: the series' truncation order.
+
+    That bound dominates the remainder of each ``sum_k X^k / (k+j)!`` (j = 0, 1, 2), so the truncated
+    series equals the exact phi-functions to the unit roundoff (for ``norm < 1``).
+    """
+    term, k = 1.0, 0
+    while k < _SERIES_MAX_ORDER:
+        nxt = term * norm / (k + 1)
+        if nxt / (1.0 - norm / (k + 2)) <= _UNIT_ROUNDOFF:
+            return k
+        term, k = nxt, k + 1
+    return k
+
+
+def phi_functions(m: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(e^{M dt}, int_0^dt e^{M s} ds, int_0^dt int_0^s e^{M v} dv ds)`` for the 3x3 rate block M.
+
+    Because ``A = [[0, I], [0, M]]`` (angles, rates), ``expm([[A, B], [0, 0]] dt)`` is built from these
+    three matrices only: ``Ad = [[I, phi1], [0, phi0]]``, ``Bd = [[phi2 B_r], [phi1 B_r]]``. Each is the
+    series ``dt^j sum_k (M dt)^k / (k+j)!`` truncated at :func:`series_order` (exact to the unit roundoff);
+    for ``||M dt||_1 > 0.5`` the 9x9 augmented matrix goes to ``scipy.linalg.expm`` instead.
+    """
+    x = m * dt
+    norm = float(np.abs(x).sum(axis=0).max())
+    if norm > _SERIES_NORM_LIMIT:
+        aug = np.zeros((9, 9))
+        aug[0:3, 3:6] = np.eye(3)
+        aug[3:6, 3:6] = m
+        aug[3:6, 6:9] = np.eye(3)
+        e = scipy.linalg.expm(aug * dt)
+        return e[3:6, 3:6], e[0:3, 3:6], e[0:3, 6:9]
+    order = series_order(norm)
+    powers = np.empty((order + 1, 3, 3))
+    powers[0] = np.eye(3)
+    for k in range(1, order + 1):
+        np.matmul(powers[k - 1], x, out=powers[k])
+    coeffs = _SERIES_COEFFS[:, : order + 1] * _dt_powers(dt)
+    phi = (coeffs @ powers.reshape(order + 1, 9)).reshape(3, 3, 3)
+    return phi[0], phi[1], phi[2]
+
+
+def _dt_powers(dt: float) -> np.ndarray:
+    return np.array([[1.0], [dt], [dt * dt]])
+
+
+#: ``1 / (k + j)!`` for j = 0, 1, 2 (rows) and k = 0.._SERIES_MAX_ORDER (columns).
+_SERIES_COEFFS = np.array(
+    [[1.0 / math.factorial(k + j) for k in range(_SERIES_MAX_ORDER + 1)] for j in range(3)]
+)
+
+
+# --------------------------------------------------------------------------------------------- constraints
+
+
+def motor_rows(params: VehicleParams) -> np.ndarray:
+    """Rows ``T`` (4x3) with ``w_i^2 = U1/(4 ct) + Delta (T u)_i``, ``u = (U2, U3, U4)``, ``Delta`` the span.
+
+    From the inverse of eq. (1): ``w1^2 = a - c - d``, ``w2^2 = a + b + d``, ``w3^2 = a + c - d``,
+    ``w4^2 = a - b + d`` with ``a = U1/(4 ct)``, ``b = U2/(2 ct l)``, ``c = U3/(2 ct l)``, ``d = U4/(4 cq)``;
+    the rows are divided by ``Delta = omega_max^2 - omega_min^2`` so the constraints are O(1).
+    """
+    kb = 1.0 / (2.0 * params.ct * params.arm)
+    kd = 1.0 / (4.0 * params.cq)
+    span = params.omega_max**2 - params.omega_min**2
+    return np.array([
+        [0.0, -kb, -kd],
+        [kb, 0.0, kd],
+        [0.0, kb, -kd],
+        [-kb, 0.0, kd],
+    ]) / span
+
+
+def moment_set(params: VehicleParams, thrust: float, reserve: float) -> tuple[float, float, float]:
+    """Return the motor-speed set of the moments at thrust U1: ``lower <= T u <= upper`` (see motor_rows).
+
+    ``a = U1/(4 ct)`` is clamped into ``[omega_min^2 + reserve Delta, omega_max^2 - reserve Delta]`` so the
+    moments always keep some authority (attitude has priority over thrust: the mixer must then realise the
+    clamped thrust). Returns ``(lower, upper, thrust_used)`` with thrust_used in N.
+    """
+    lo2, hi2 = params.omega_min**2, params.omega_max**2
+    span = hi2 - lo2
+    a = thrust / (4.0 * params.ct) if math.isfinite(thrust) else 0.5 * (lo2 + hi2)
+    a = min(max(a, lo2 + reserve * span), hi2 - reserve * span)
+    return (lo2 - a) / span, (hi2 - a) / span, 4.0 * params.ct * a
+
+
+def signed_rotor_sum(params: VehicleParams, thrust: float, moments: np.ndarray) -> float:
+    """``Omega = w1 - w2 + w3 - w4`` (rad/s) of the motor speeds that realise (U1, U2, U3, U4), clamped."""
+    u2, u3, u4 = moments.tolist() if isinstance(moments, np.ndarray) else (float(v) for v in moments)
+    ct, cq, arm = params.ct, params.cq, params.arm
+    a, b = thrust / (4.0 * ct), u2 / (2.0 * ct * arm)
+    c, d = u3 / (2.0 * ct * arm), u4 / (4.0 * cq)
+    lo2, hi2 = params.omega_min**2, params.omega_max**2
+    sqrt = math.sqrt
+    return (
+        sqrt(min(max(a - c - d, lo2), hi2))
+        - sqrt(min(max(a + b + d, lo2), hi2))
+        + sqrt(min(max(a + c - d, lo2), hi2))
+        - sqrt(min(max(a - b + d, lo2), hi2))
+    )
