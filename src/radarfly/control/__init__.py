@@ -53,11 +53,17 @@ def make_controller(
     return _REGISTRY[name](params or VehicleParams(), world, dict(config or {}))
 
 
+_BUILTIN_LOADED = False
+
+
 def _load_builtin() -> None:
     # Imported here, not at module import, so the registry fills itself on first use.
-    if _REGISTRY:
+    global _BUILTIN_LOADED
+    if _BUILTIN_LOADED:
         return
     from radarfly.control import baselines, cascade  # noqa: F401  (registration side effects)
+
+    _BUILTIN_LOADED = True
 
 
 __all__ = ["Command", "Controller", "Reference", "available_controllers", "make_controller", "register_controller"]

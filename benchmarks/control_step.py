@@ -1,0 +1,157 @@
+"""Controller step time (lpv-mpc-itasmc, pid, lqr), the same MPC QP through cvxpy + OSQP, and the realtime
+factor of a 60 s helix flight with the plant.
+
+Run ``python benchmarks/control_step.py`` (``--rounds N``, ``--cvxpy-steps N``, ``--no-write``). Everything is
+measured side by side in one run:
+
+1. each controller flies the 60 s helix (radius 5 m, 3 m/s, climbing 0.2 m/s, nominal plant, RK4 at 5 ms)
+   ``rounds`` times, interleaved; the simulator times every ``ctrl.step`` (``step_time_s`` of the log) and
+   the whole loop (``realtime_factor``: simulated s / wall s of plant + controller + logging);
+2. the attitude QPs of the first ``cvxpy_steps`` steps of the cascade's flight are replayed through
+   ``AttitudeMPC.step`` (numpy build + DAQP) and through the same QP written in cvxpy and solved by OSQP
+   (``benchmarks/mpc_qp.py``; parameters set per step, the problem compiled once), interleaved.
+
+Figures: medians over rounds of each round's median / 99th percentile; ratios of medians from the same run.
+Writes section ``control_step`` of docs/BENCHMARKS.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+from _report import write_section  # noqa: E402
+from radarfly.control import make_controller  # noqa: E402
+from radarfly.references import Helix  # noqa: E402
+from radarfly.sim import simulate  # noqa: E402
+from radarfly.vehicle import VehicleParams  # noqa: E402
+
+CONTROLLERS = ("lpv-mpc-itasmc", "pid", "lqr")
+TARGET_STEP_US = 100.0
+TARGET_CVXPY_RATIO = 20.0
+TARGET_RTF = 50.0
+
+
+def fly_rounds(rounds: int, duration: float) -> dict[str, dict[str, list[float]]]:
+    """Per controller: per round median and p99 step time (us) and realtime factor."""
+    params = VehicleParams()
+    helix = Helix(radius=5.0, speed=3.0, climb_rate=0.2, duration=duration)
+    out: dict[str, dict[str, list[float]]] = {
+        n: {"median": [], "p99": [], "rtf": [], "rmse": []} for n in CONTROLLERS
+    }
+    for _ in range(rounds):
+        for name in CONTROLLERS:
+            res = simulate(make_controller(name, params), helix, params=params)
+            assert res.ok, res.status
+            st = res.log.step_time_s * 1e6
+            out[name]["median"].append(float(np.median(st)))
+            out[name]["p99"].append(float(np.percentile(st, 99)))
+            out[name]["rtf"].append(float(res.metrics["realtime_factor"]))
+            out[name]["rmse"].append(float(res.metrics["rmse_pos_m"]))
+    return out
+
+
+def record_mpc_inputs(n_steps: int) -> list[Any]:
+    """The (state, reference horizon, thrust, Omega) the cascade passes to its MPC on the helix, n_steps."""
+    from mpc_qp import StepInput
+
+    params = VehicleParams()
+    ctrl = make_controller("lpv-mpc-itasmc", params)
+    mpc = ctrl.mpc
+    inner = mpc.step
+    seq: list[StepInput] = []
+
+    def recording_step(state: Any, euler_ref: Any, **kw: Any) -> Any:
+        moments, info = inner(state, euler_ref, **kw)
+        horizon = kw.get("euler_ref_horizon")
+        ref = np.array(euler_ref if horizon is None else horizon, dtype=float)
+        seq.append(StepInput(state, ref, float(kw["thrust"]), float(info["big_omega"])))
+        return moments, info
+
+    mpc.step = recording_step  # type: ignore[method-assign]
+    simulate(ctrl, Helix(duration=n_steps * ctrl.dt), params=params)
+    return seq[:n_steps]
+
+
+def cvxpy_comparison(n_steps: int, rounds: int) -> dict[str, float]:
+    """Median per-step time (us) of AttitudeMPC.step and of the cvxpy + OSQP twin on the same QPs."""
+    from mpc_qp import time_cvxpy_steps, time_mpc_steps
+    from radarfly.control.attitude import AttitudeMPC
+
+    params = VehicleParams()
+    cfg = make_controller("lpv-mpc-itasmc", params).mpc.config
+    seq = record_mpc_inputs(n_steps)
+    daqp_med, cvx_med, max_diff = [], [], 0.0
+    for _ in range(rounds):
+        t_d, m_d = time_mpc_steps(AttitudeMPC(params, cfg), seq)
+        t_c, m_c = time_cvxpy_steps(AttitudeMPC(params, cfg), seq)
+        daqp_med.append(float(np.median(t_d)) * 1e6)
+        cvx_med.append(float(np.median(t_c)) * 1e6)
+        max_diff = max(max_diff, float(np.max(np.abs(m_d - m_c))))
+    return {"mpc_us": float(np.median(daqp_med)), "cvxpy_us": float(np.median(cvx_med)), "max_diff": max_diff}
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Measure, print, and write section ``control_step`` of docs/BENCHMARKS.md."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=3, help="interleaved flights per controller")
+    parser.add_argument("--duration", type=float, default=60.0, help="helix length, s")
+    parser.add_argument("--cvxpy-steps", type=int, default=1000, help="QPs replayed through cvxpy")
+    parser.add_argument("--no-write", action="store_true", help="print only")
+    args = parser.parse_args(argv)
+
+    flights = fly_rounds(args.rounds, args.duration)
+    cvx = cvxpy_comparison(args.cvxpy_steps, max(1, args.rounds - 1))
+    casc = flights["lpv-mpc-itasmc"]
+    casc_med = float(np.median(casc["median"]))
+    ratio = cvx["cvxpy_us"] / casc_med
+    rtf = float(np.median(casc["rtf"]))
+
+    lines = [
+        f"60 s helix (radius 5 m, 3 m/s, climb 0.2 m/s), nominal plant, RK4 at 5 ms; {args.rounds} "
+        "interleaved flights per controller; per-step wall time of `ctrl.step` as the simulator records it.",
+        "",
+        "| controller | step median [us] | step p99 [us] | realtime factor | RMSE [m] |",
+        "|---|---:|---:|---:|---:|",
+    ]
+    for name in CONTROLLERS:
+        f = flights[name]
+        lines.append(
+            f"| `{name}` | {np.median(f['median']):.1f} | {np.median(f['p99']):.1f} | "
+            f"{np.median(f['rtf']):.1f} | {np.median(f['rmse']):.4f} |"
+        )
+    lines += [
+        "",
+        f"Same attitude QPs ({args.cvxpy_steps} steps of the cascade's flight), replayed side by side:",
+        "",
+        "| pipeline | step median [us] |",
+        "|---|---:|",
+        f"| `AttitudeMPC.step` (numpy build + DAQP) | {cvx['mpc_us']:.1f} |",
+        f"| cvxpy + OSQP (parametrised, compiled once; build + set + solve) | {cvx['cvxpy_us']:.1f} |",
+        "",
+        f"- `lpv-mpc-itasmc` full step (outer loop + MPC build + QP) median: **{casc_med:.1f} us** "
+        f"(target <= {TARGET_STEP_US:.0f}: {'met' if casc_med <= TARGET_STEP_US else 'NOT met'})",
+        f"- cvxpy + OSQP / full cascade step: **{ratio:.1f}x** "
+        f"(target >= {TARGET_CVXPY_RATIO:.0f}: {'met' if ratio >= TARGET_CVXPY_RATIO else 'NOT met'}); "
+        f"cvxpy / MPC step alone: {cvx['cvxpy_us'] / cvx['mpc_us']:.1f}x; largest |first move difference| "
+        f"{cvx['max_diff']:.2e} N m (OSQP's tolerance)",
+        f"- realtime factor of the 60 s helix with the cascade: **{rtf:.1f}** "
+        f"(target >= {TARGET_RTF:.0f}: {'met' if rtf >= TARGET_RTF else 'NOT met'})",
+    ]
+    load = os.getloadavg()
+    lines.append(f"- load average during the run (1/5/15 min): {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f}")
+    text = "## control_step: controller step time, cvxpy comparison, realtime factor\n\n" + "\n".join(lines)
+    print(text)
+    if not args.no_write:
+        write_section("control_step", text)
+
+
+if __name__ == "__main__":
+    main()

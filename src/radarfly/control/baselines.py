@@ -1,0 +1,440 @@
+"""Baselines a reader can accept as fair: ``pid`` (position PID -> attitude PID) and ``lqr`` (hover LQR).
+
+Both use the same limits as the cascade (tilt limit, lift floor, motor bounds through the same inversion
+and mixer) and the same rates (``dt``, ``outer_divisor`` of :mod:`radarfly.control.config`), and both are
+tuned by a stated procedure from :class:`~radarfly.vehicle.VehicleParams`, at the bandwidths the cascade is
+designed for (:func:`~radarfly.control.config.design_bandwidths`):
+
+* ``pid``: pole placement. Position (after feedback linearisation, per inertial axis) ``v = a_ref - kd e' -
+  kp e - ki z`` with the triple pole ``(s + omega_pos)^3`` - the characteristic polynomial of the IT-ASMC law
+  at rest -, run every ``outer_divisor`` steps; attitude (per Euler axis) ``M = I (kp e + ki z + kd e')``
+  with the triple pole ``(s + omega_att)^3`` (``omega_yaw`` for yaw), the derivative from the measured body
+  rates (Euler rates by the exact kinematics), run every step.
+* ``lqr``: the hover-linearised 12-state model with integral states on x, y, z (15 states), discretised by
+  zero-order hold at ``dt`` and solved with :func:`scipy.linalg.solve_discrete_are`. Weights by Bryson's rule
+  ``Q_ii = 1/x_i,max^2``, ``R_jj = 1/u_j,max^2``, with the input allowances the motor bounds and the state
+  allowances ``e_pos, omega_pos e_pos, e_pos / omega_pos`` (position, velocity, integral) and
+  ``e_att, omega_att e_att`` (angle, rate); the two scalars ``e_pos``, ``e_att`` are solved for so the
+  closed-loop poles have the design bandwidths (geometric mean of the three slow poles of a horizontal
+  channel = omega_pos, of the two fast ones = omega_att). It runs entirely at ``dt``. Errors are expressed in
+  the heading (yaw) frame, so the hover linearisation holds at any yaw, and the thrust is divided by
+  ``cos phi cos theta``; the reference acceleration enters as feed-forward through the trimmed attitude.
+
+See ``docs/control.md`` for the derivations and the resulting gains.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+import scipy.optimize
+
+from radarfly.control import register_controller
+from radarfly.control.config import (
+    CommonConfig,
+    check_keys,
+    clamp_error,
+    design_bandwidths,
+    number,
+    position_error_limit,
+)
+from radarfly.control.position import InversionLimits, thrust_and_attitude
+from radarfly.control.types import Command, Reference
+from radarfly.errors import ScenarioError
+from radarfly.vehicle import QuadState, VehicleParams, unmix
+
+
+def wrap_angle(a: float) -> float:
+    """Wrap ``a`` (rad) to [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def euler_rates(euler: np.ndarray, omega: np.ndarray) -> tuple[float, float, float]:
+    """Z-Y-X Euler-angle rates (rad/s) from the body rates ``(p, q, r)`` at attitude ``euler``."""
+    phi, theta = float(euler[0]), float(euler[1])
+    p, q, r = float(omega[0]), float(omega[1]), float(omega[2])
+    sf, cf = math.sin(phi), math.cos(phi)
+    ct = math.cos(theta)
+    tt = math.sin(theta) / ct
+    return p + (sf * q + cf * r) * tt, cf * q - sf * r, (sf * q + cf * r) / ct
+
+
+def discrete_pid_gains(omega: float, period: float) -> tuple[float, float, float]:
+    """``(kp, kd, ki)`` placing the triple pole ``z = exp(-omega T)`` of a double integrator sampled at ``T``.
+
+    The loop is ``x'' = u`` with u held over T (zero-order hold), the integral ``z_{k+1} = z_k + T e_k`` and
+    ``u = -(kp e + kd e' + ki z)`` (position and rate measured): Ackermann's formula on the 3-state discrete
+    model. For ``omega T -> 0`` this is the continuous ``(s + omega)^3`` design
+    ``(3 omega^2, 3 omega, omega^3)``.
+    """
+    t = period
+    a = np.array([[1.0, t, 0.0], [0.0, 1.0, 0.0], [t, 0.0, 1.0]])
+    b = np.array([[0.5 * t * t], [t], [0.0]])
+    ctrb = np.hstack([b, a @ b, a @ a @ b])
+    p = math.exp(-omega * t)
+    eye = np.eye(3)
+    phi = (a - p * eye) @ (a - p * eye) @ (a - p * eye)
+    k = np.linalg.solve(ctrb, eye)[2] @ phi
+    return float(k[0]), float(k[1]), float(k[2])
+
+
+def _bandwidth_overrides(table: dict[str, Any], prefix: str, bw: Any) -> tuple[float, float, float]:
+    pos = number(table.get("bandwidth_position", bw.position), f"{prefix}.bandwidth_position", lo=0.0, hi=1e3)
+    att = number(table.get("bandwidth_attitude", bw.attitude), f"{prefix}.bandwidth_attitude", lo=0.0, hi=1e4)
+    yaw = number(table.get("bandwidth_yaw", bw.yaw), f"{prefix}.bandwidth_yaw", lo=0.0, hi=1e4)
+    return pos, att, yaw
+
+
+class PIDController:
+    """Position PID -> attitude PID with rate feedback (see the module docstring for the tuning).
+
+    Parameters
+    ----------
+    params
+        The controller's model of the vehicle.
+    config
+        The ``[controller]`` table; sub-table ``pid`` accepts ``bandwidth_position``, ``bandwidth_attitude``,
+        ``bandwidth_yaw`` (rad/s) overriding the derived ones.
+    """
+
+    name = "pid"
+
+    def __init__(self, params: VehicleParams, config: dict[str, Any] | None = None) -> None:
+        common = CommonConfig.from_dict(config, params)
+        table = common.pid
+        check_keys(table, {"bandwidth_position", "bandwidth_attitude", "bandwidth_yaw"}, "controller.pid")
+        w_pos, w_att, w_yaw = _bandwidth_overrides(table, "pid", design_bandwidths(params, common))
+        self.params = params
+        self.common = common
+        self.dt = common.dt
+        self.outer_divisor = common.outer_divisor
+        self.limits = InversionLimits.from_params(
+            params, common.tilt_max, common.min_lift_acc or 0.1 * params.g
+        )
+        # triple poles (s + w)^3, placed in discrete time at each loop's period (kp, kd, ki)
+        self.pos_gains = discrete_pid_gains(w_pos, common.outer_dt)
+        self.att_gains = [discrete_pid_gains(w, common.dt) for w in (w_att, w_att, w_yaw)]
+        self.inertia = (params.Ixx, params.Iyy, params.Izz)
+        # integral clamps: |ki z| at most 0.5 g (position) and kp (tilt_max + 20 deg) (attitude: the integral
+        # also carries the (1 - b) kp r the setpoint weight leaves out)
+        self.pos_int_max = 0.5 * params.g / self.pos_gains[2]
+        self.att_int_max = [(common.tilt_max + math.radians(20.0)) * g[0] / g[2] for g in self.att_gains]
+        self.bandwidths = (w_pos, w_att, w_yaw)
+        self.position_error_max = position_error_limit(params, common, w_pos)
+        # b = ki / (w kp): 1/3 for the continuous triple pole; yaw has its rate feed-forward, b = 1
+        self.setpoint_weight = [
+            g[2] / (w * g[0]) for g, w in zip(self.att_gains[:2], (w_att, w_att), strict=True)
+        ]
+        self.setpoint_weight.append(1.0)
+        self.qp_infeasible_steps = 0
+        self.reset()
+
+    def reset(self) -> None:
+        """Zero the integrators and the held outer-loop output."""
+        self._k = 0
+        self._zpos = [0.0, 0.0, 0.0]
+        self._zatt = [0.0, 0.0, 0.0]
+        self._freeze = (False, False, False)
+        self._held = (self.params.hover_thrust, 0.0, 0.0, 0.0)  # U1, phi_ref, theta_ref, yaw
+        self._v = (0.0, 0.0, 0.0)
+
+    def _outer(self, state: QuadState, ref: Reference) -> None:
+        kp, kd, ki = self.pos_gains
+        dt_o = self.dt * self.outer_divisor
+        err = (state.pos - ref.pos).tolist()
+        err_c, clamped = clamp_error((err[0], err[1], err[2]), self.position_error_max)
+        v = [0.0, 0.0, 0.0]
+        for i in range(3):
+            e = err_c[i]
+            de = float(state.vel[i] - ref.vel[i])
+            v[i] = float(ref.acc[i]) - kd * de - kp * e - ki * self._zpos[i]
+            if not (self._freeze[i] or clamped):
+                self._zpos[i] = min(max(self._zpos[i] + e * dt_o, -self.pos_int_max), self.pos_int_max)
+        yaw = float(state.euler[2])
+        u1, phi_r, theta_r, lim_h, lim_v = thrust_and_attitude((v[0], v[1], v[2]), yaw, self.limits)
+        self._freeze = (lim_h, lim_h, lim_v)
+        yaw_r = yaw + wrap_angle(float(ref.yaw) - yaw)
+        self._held = (u1, phi_r, theta_r, yaw_r)
+        self._v = (v[0], v[1], v[2])
+
+    def step(self, t: float, state: QuadState, ref: Reference) -> Command:
+        """One control step (position PID on every ``outer_divisor``-th call, attitude PID every call)."""
+        if self._k % self.outer_divisor == 0:
+            self._outer(state, ref)
+        u1, phi_r, theta_r, yaw_r = self._held
+        ang_ref = (phi_r, theta_r, yaw_r)
+        if self._k == 0:  # bumpless start: the integrators hold what the setpoint weight leaves out
+            for i in range(2):
+                kp, _, ki = self.att_gains[i]
+                z0 = kp * (1.0 - self.setpoint_weight[i]) * ang_ref[i] / ki
+                self._zatt[i] = min(max(z0, -self.att_int_max[i]), self.att_int_max[i])
+        self._k += 1
+        rates = euler_rates(state.euler, state.omega)
+        rate_ref = (0.0, 0.0, float(ref.yaw_rate))
+        m = [0.0, 0.0, 0.0]
+        for i in range(3):
+            kp, kd, ki = self.att_gains[i]
+            e = ang_ref[i] - float(state.euler[i])
+            de = rate_ref[i] - rates[i]
+            zi = self._zatt[i]
+            # setpoint weight b on the proportional term (2-DOF PID): feedback unchanged, the zero of the
+            # reference path at -ki / (b kp) = -w cancels one pole (no overshoot on attitude steps)
+            e_p = self.setpoint_weight[i] * ang_ref[i] - float(state.euler[i])
+            m[i] = self.inertia[i] * (kp * e_p + kd * de + ki * zi)
+            self._zatt[i] = min(max(zi + e * self.dt, -self.att_int_max[i]), self.att_int_max[i])
+        moments = np.array(m)
+        speeds = unmix(np.array([u1, m[0], m[1], m[2]]), self.params)
+        info = {"euler_ref": np.array(ang_ref), "v_des": np.array(self._v)}
+        return Command(u1, moments, speeds, info)
+
+
+def _zoh(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Zero-order-hold discretisation of ``x' = A x + B u`` (matrix exponential of the block matrix)."""
+    n, m = b.shape
+    blk = np.zeros((n + m, n + m))
+    blk[:n, :n], blk[:n, n:] = a, b
+    e = scipy.linalg.expm(blk * dt)
+    return e[:n, :n], e[:n, n:]
+
+
+def _dlqr(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
+    p = scipy.linalg.solve_discrete_are(a, b, q, r)
+    return np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a)
+
+
+def _continuous_pole_magnitudes(a: np.ndarray, b: np.ndarray, k: np.ndarray, dt: float) -> np.ndarray:
+    z = np.linalg.eigvals(a - b @ k)
+    return np.sort(np.abs(np.log(z.astype(complex)) / dt))
+
+
+def _horizontal_channel(g: float, inertia: float, integral: bool) -> tuple[np.ndarray, np.ndarray]:
+    """x-channel of the hover model: states (x, vx, theta, q[, ix]), input U3: x'' = g theta, q' = U3/Iyy."""
+    n = 5 if integral else 4
+    a = np.zeros((n, n))
+    a[0, 1], a[1, 2], a[2, 3] = 1.0, g, 1.0
+    if integral:
+        a[4, 0] = 1.0
+    b = np.zeros((n, 1))
+    b[3, 0] = 1.0 / inertia
+    return a, b
+
+
+@functools.lru_cache(maxsize=64)
+def lqr_design(
+    params: VehicleParams, dt: float, w_pos: float, w_att: float, w_yaw: float, integral: bool
+) -> dict[str, Any]:
+    """Design the per-channel discrete LQR gains of the 15-state (12 + 3 integrals) hover model.
+
+    Bryson-weighted and matched to the design bandwidths (see the module docstring). Cached: the design is a
+    pure function.
+
+    Returns a dict with the gain rows ``kx`` (x, vx, theta, q[, ix]) -> U3, ``ky`` (the same for y with
+    phi, p -> U2, signs folded in), ``kz`` (z, vz[, iz]) -> delta U1, ``kyaw`` (psi, r) -> U4, the allowances
+    and the closed-loop pole magnitudes (rad/s).
+    """
+    lo, hi = params.input_bounds()
+    g = params.g
+    ax, bx = _horizontal_channel(g, params.Iyy, integral)
+    axd, bxd = _zoh(ax, bx, dt)
+
+    def weights(e_pos: float, e_att: float) -> np.ndarray:
+        allow = [e_pos, w_pos * e_pos, e_att, w_att * e_att] + ([e_pos / w_pos] if integral else [])
+        return np.diag(1.0 / np.square(allow))
+
+    r3 = np.array([[1.0 / hi[2] ** 2]])
+    n_slow = 3 if integral else 2
+
+    def residual(logs: np.ndarray) -> np.ndarray:
+        e_pos, e_att = math.exp(logs[0]), math.exp(logs[1])
+        k = _dlqr(axd, bxd, weights(e_pos, e_att), r3)
+        mags = _continuous_pole_magnitudes(axd, bxd, k, dt)
+        slow = math.exp(np.mean(np.log(mags[:n_slow])))
+        fast = math.exp(np.mean(np.log(mags[n_slow:])))
+        return np.array([math.log(slow / w_pos), math.log(fast / w_att)])
+
+    sol = scipy.optimize.fsolve(residual, np.log([0.1, 0.05]), full_output=True, xtol=1e-8)
+    logs = sol[0]
+    e_pos, e_att = math.exp(logs[0]), math.exp(logs[1])
+    kx = _dlqr(axd, bxd, weights(e_pos, e_att), r3)[0]
+    poles_x = _continuous_pole_magnitudes(axd, bxd, kx[None, :], dt)
+
+    # y channel: y'' = -g phi, p' = U2/Ixx. With phi' = -theta' the channel is the x channel with the
+    # attitude sign flipped; design it with its own inertia and fold the sign into the angle/rate gains.
+    ay, by = _horizontal_channel(g, params.Ixx, integral)
+    ayd, byd = _zoh(ay, by, dt)
+    r2 = np.array([[1.0 / hi[1] ** 2]])
+    ky = _dlqr(ayd, byd, weights(e_pos, e_att), r2)[0]
+
+    # z channel: z'' = dU1/m, states (z, vz[, iz]); Bryson with the same e_pos, fitted so the geometric mean
+    # of its poles is omega_pos.
+    nz = 3 if integral else 2
+    az = np.zeros((nz, nz))
+    az[0, 1] = 1.0
+    if integral:
+        az[2, 0] = 1.0
+    bz = np.zeros((nz, 1))
+    bz[1, 0] = 1.0 / params.mass
+    azd, bzd = _zoh(az, bz, dt)
+    du1 = float(hi[0] - params.hover_thrust)
+
+    def z_weights(e: float) -> np.ndarray:
+        allow = [e, w_pos * e] + ([e / w_pos] if integral else [])
+        return np.diag(1.0 / np.square(allow))
+
+    def z_res(loge: float) -> float:
+        k = _dlqr(azd, bzd, z_weights(math.exp(loge)), np.array([[1.0 / du1**2]]))
+        mags = _continuous_pole_magnitudes(azd, bzd, k, dt)
+        return math.log(math.exp(np.mean(np.log(mags))) / w_pos)
+
+    ez = math.exp(scipy.optimize.brentq(z_res, math.log(1e-6), math.log(1e3)))
+    kz = _dlqr(azd, bzd, z_weights(ez), np.array([[1.0 / du1**2]]))[0]
+
+    # yaw channel: psi' = r, r' = U4/Izz
+    ayaw = np.array([[0.0, 1.0], [0.0, 0.0]])
+    byaw = np.array([[0.0], [1.0 / params.Izz]])
+    ayd_, byd_ = _zoh(ayaw, byaw, dt)
+    r4 = np.array([[1.0 / hi[3] ** 2]])
+
+    def yaw_weights(e: float) -> np.ndarray:
+        return np.diag(1.0 / np.square([e, w_yaw * e]))
+
+    def yaw_res(loge: float) -> float:
+        k = _dlqr(ayd_, byd_, yaw_weights(math.exp(loge)), r4)
+        mags = _continuous_pole_magnitudes(ayd_, byd_, k, dt)
+        return math.log(math.exp(np.mean(np.log(mags))) / w_yaw)
+
+    eyaw = math.exp(scipy.optimize.brentq(yaw_res, math.log(1e-8), math.log(1e3)))
+    kyaw = _dlqr(ayd_, byd_, yaw_weights(eyaw), r4)[0]
+    return {
+        "kx": kx,
+        "ky": ky,
+        "kz": kz,
+        "kyaw": kyaw,
+        "e_pos": e_pos,
+        "e_att": e_att,
+        "e_z": ez,
+        "e_yaw": eyaw,
+        "poles_x": poles_x,
+        "converged": int(sol[2]) == 1,
+    }
+
+
+class LQRController:
+    """Discrete LQR on the hover-linearised model with integral action (see the module docstring).
+
+    The position part of each channel's gain row is applied as a desired acceleration, e.g.
+    ``a_x = a_ref,x - g (k_x e_x + k_v e_v + k_i z_x) / k_theta`` (heading frame), turned into
+    ``(U1, phi_cmd, theta_cmd)`` by the cascade's inversion (same tilt, lift and thrust limits), and the
+    attitude part acts on the commanded attitude: ``U3 = -k_theta (theta - theta_cmd) - k_q theta'``. Near
+    hover (``theta = a_x / g``) this is exactly the linear LQR law; away from it, it saturates like the
+    cascade.
+
+    Parameters
+    ----------
+    params
+        The controller's model of the vehicle.
+    config
+        The ``[controller]`` table; sub-table ``lqr`` accepts ``integral`` (bool, default True) and
+        ``bandwidth_position``, ``bandwidth_attitude``, ``bandwidth_yaw`` (rad/s).
+    """
+
+    name = "lqr"
+
+    def __init__(self, params: VehicleParams, config: dict[str, Any] | None = None) -> None:
+        common = CommonConfig.from_dict(config, params)
+        table = common.lqr
+        check_keys(
+            table, {"integral", "bandwidth_position", "bandwidth_attitude", "bandwidth_yaw"}, "controller.lqr"
+        )
+        integral = table.get("integral", True)
+        if not isinstance(integral, bool):
+            raise ScenarioError("controller.lqr.integral", f"must be true or false, got {integral!r}")
+        w_pos, w_att, w_yaw = _bandwidth_overrides(table, "lqr", design_bandwidths(params, common))
+        self.params = params
+        self.common = common
+        self.dt = common.dt
+        self.integral = integral
+        self.limits = InversionLimits.from_params(
+            params, common.tilt_max, common.min_lift_acc or 0.1 * params.g
+        )
+        self.design = lqr_design(params, common.dt, w_pos, w_att, w_yaw, integral)
+        self.bandwidths = (w_pos, w_att, w_yaw)
+        self.position_error_max = position_error_limit(params, common, w_pos)
+        # integral clamps: the integral alone may command at most 0.5 rad of tilt / 0.5 g vertically
+        if integral:
+            kx, kz = self.design["kx"], self.design["kz"]
+            zxy = 0.5 * abs(kx[2]) / max(abs(kx[4]), 1e-12)
+            zz = 0.5 * params.g * params.mass / max(abs(kz[2]), 1e-12)
+            self.int_max = (zxy, zxy, zz)
+        else:
+            self.int_max = (0.0, 0.0, 0.0)
+        self.qp_infeasible_steps = 0
+        self.reset()
+
+    def reset(self) -> None:
+        """Zero the integrators."""
+        self._z = [0.0, 0.0, 0.0]
+        self._freeze = (False, False, False)
+
+    def step(self, t: float, state: QuadState, ref: Reference) -> Command:
+        """One LQR step at ``dt``."""
+        p = self.params
+        d = self.design
+        kx, ky, kz, kyaw = d["kx"], d["ky"], d["kz"], d["kyaw"]
+        yaw = float(state.euler[2])
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        err = (state.pos - ref.pos).tolist()
+        e, clamped = clamp_error((err[0], err[1], err[2]), self.position_error_max)
+        ev = (state.vel - ref.vel).tolist()
+        if self.integral:
+            for i in range(3):
+                if not (self._freeze[i] or clamped):
+                    lim = self.int_max[i]
+                    self._z[i] = min(max(self._z[i] + e[i] * self.dt, -lim), lim)
+        z = self._z
+        # heading-frame errors (rotate by -yaw)
+        ex_h, ey_h = cy * e[0] + sy * e[1], -sy * e[0] + cy * e[1]
+        vx_h, vy_h = cy * ev[0] + sy * ev[1], -sy * ev[0] + cy * ev[1]
+        zx_h, zy_h = cy * z[0] + sy * z[1], -sy * z[0] + cy * z[1]
+        # The LQR's position part as a desired acceleration (hover linearisation: theta = a_x / g,
+        # phi = -a_y / g, dU1 = m a_z), fed forward with the reference acceleration through the same inversion
+        # and limits as the cascade; the attitude part then acts on the commanded attitude.
+        g = p.g
+        ix = kx[4] * zx_h if self.integral else 0.0
+        iy = ky[4] * zy_h if self.integral else 0.0
+        iz = kz[2] * z[2] if self.integral else 0.0
+        dax = -g * (kx[0] * ex_h + kx[1] * vx_h + ix) / kx[2]
+        day = -g * (ky[0] * ey_h + ky[1] * vy_h + iy) / ky[2]
+        daz = -(kz[0] * e[2] + kz[1] * ev[2] + iz) / p.mass
+        v = (
+            float(ref.acc[0]) + cy * dax - sy * day,
+            float(ref.acc[1]) + sy * dax + cy * day,
+            float(ref.acc[2]) + daz,
+        )
+        u1, phi_c, theta_c, lim_h, lim_v = thrust_and_attitude(v, yaw, self.limits)
+        self._freeze = (lim_h, lim_h, lim_v)
+        rates = euler_rates(state.euler, state.omega)
+        u2 = -ky[2] * (float(state.euler[0]) - phi_c) - ky[3] * rates[0]
+        u3 = -kx[2] * (float(state.euler[1]) - theta_c) - kx[3] * rates[1]
+        yaw_r = yaw + wrap_angle(float(ref.yaw) - yaw)
+        u4 = -kyaw[0] * (yaw - yaw_r) - kyaw[1] * (rates[2] - float(ref.yaw_rate))
+        moments = np.array([u2, u3, u4])
+        speeds = unmix(np.array([u1, u2, u3, u4]), p)
+        info = {"euler_ref": np.array([phi_c, theta_c, yaw_r])}
+        return Command(u1, moments, speeds, info)
+
+
+def _make_pid(params: VehicleParams, world: Any, config: dict[str, Any]) -> PIDController:
+    return PIDController(params, config)
+
+
+def _make_lqr(params: VehicleParams, world: Any, config: dict[str, Any]) -> LQRController:
+    return LQRController(params, config)
+
+
+register_controller("pid", _make_pid)
+register_controller("lqr", _make_lqr)

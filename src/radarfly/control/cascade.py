@@ -1,0 +1,280 @@
+"""The paper's controller ``lpv-mpc-itasmc``: the whole cascade behind one ``step``.
+
+FL + IT-ASMC position loop -> CBF safety filter -> inversion to thrust and attitude references -> LPV-MPC
+attitude loop -> mixer.
+
+Rates: the attitude MPC runs every call (``ctrl.dt``, default 0.01 s = 100 Hz); the position loop runs on
+every ``outer_divisor``-th call (default 2: 50 Hz) and its thrust and attitude references are held in
+between. The ``paper`` preset (``{"preset": "paper"}``) reproduces the teaching example: MPC at 0.1 s with
+its weights, position loop every 0.4 s, and the position gains at its poles (-1, -2).
+
+With a world and ``cbf.enabled`` (default true) the desired acceleration ``v`` passes through
+``radarfly.control.cbf.SafetyFilter`` before the inversion. See ``docs/control.md``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from radarfly.control import register_controller
+from radarfly.control.config import CommonConfig, clamp_error, design_bandwidths, position_error_limit
+from radarfly.control.position import (
+    InversionLimits,
+    ITASMCGains,
+    ITASMCState,
+    PDGains,
+    itasmc_step,
+    pd_step,
+    position_law_from_dict,
+    thrust_and_attitude,
+)
+from radarfly.control.types import Command, Reference
+from radarfly.errors import ScenarioError
+from radarfly.vehicle import QuadState, VehicleParams, mixer_matrix
+
+#: Position bandwidth of the ``paper`` preset: the IT-ASMC sliding dynamics get the teaching example's
+#: poles -1 and -2 (lambda = 3, k = 2), i.e. the geometric mean sqrt(2) rad/s.
+PAPER_POSITION_POLES = (1.0, 2.0)
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class LpvMpcItasmc:
+    """The cascade (see the module docstring).
+
+    Parameters
+    ----------
+    params
+        The controller's model of the vehicle.
+    world
+        A :class:`radarfly.World` for the CBF safety filter, or None (no filter).
+    config
+        The scenario's ``[controller]`` table (see :mod:`radarfly.control.config`).
+
+    Attributes
+    ----------
+    dt : float
+        Inner-loop period, s.
+    outer_dt : float
+        Position-loop period, s.
+    gains : ITASMCGains | PDGains
+        The position law's gains.
+    mpc : radarfly.control.attitude.AttitudeMPC
+        The attitude loop.
+    safety_filter
+        The CBF filter, or None.
+    """
+
+    name = "lpv-mpc-itasmc"
+
+    def __init__(
+        self, params: VehicleParams, world: Any = None, config: dict[str, Any] | None = None
+    ) -> None:
+        from radarfly.control.attitude import AttitudeMPC, MPCConfig
+
+        common = CommonConfig.from_dict(config, params)
+        mpc_table = dict(common.mpc)
+        if "dt" in mpc_table and float(mpc_table["dt"]) != common.dt:
+            raise ScenarioError(
+                "controller.mpc.dt", f"conflicts with controller.dt = {common.dt}; set only one"
+            )
+        mpc_table["dt"] = common.dt
+        mpc_cfg = MPCConfig.from_dict(mpc_table, params, preset=common.preset)
+        self.params = params
+        self.common = common
+        self.mpc = AttitudeMPC(params, mpc_cfg)
+        self.dt = float(self.mpc.dt)
+        self.outer_divisor = common.outer_divisor
+        self.outer_dt = common.outer_dt
+        self.bandwidths = design_bandwidths(params, common)
+        law, bw = position_law_from_dict(common.position)
+        self.law = law
+        omega = bw if bw is not None else self.bandwidths.position
+        if common.preset == "paper" and bw is None:
+            p1, p2 = PAPER_POSITION_POLES
+            omega = math.sqrt(p1 * p2)
+        self.position_bandwidth = omega
+        self.position_error_max = position_error_limit(params, common, omega)
+        if law == "itasmc":
+            gains = ITASMCGains.from_dict(common.position, omega, params, common.tilt_max, common.outer_dt)
+            if common.preset == "paper":
+                p1, p2 = PAPER_POSITION_POLES
+                upd = {}
+                if "lambda" not in common.position:
+                    upd["lambda"] = p1 + p2
+                if "k" not in common.position:
+                    upd["k"] = p1 * p2
+                if upd:
+                    gains = ITASMCGains.from_dict(
+                        {**common.position, **upd}, omega, params, common.tilt_max, common.outer_dt
+                    )
+            self.gains: ITASMCGains | PDGains = gains
+        else:
+            if common.preset == "paper":
+                p1, p2 = PAPER_POSITION_POLES
+                self.gains = PDGains(p1 * p2, p1 + p2)
+            else:
+                self.gains = PDGains.design(omega)
+        self.limits = InversionLimits.from_params(
+            params, common.tilt_max, common.min_lift_acc or 0.1 * params.g
+        )
+        self._itasmc = isinstance(self.gains, ITASMCGains)
+        self._motor_map = _MotorMap(params)
+        cbf_table = dict(common.cbf)
+        cbf_table.setdefault(
+            "tilt_max_deg", common.tilt_max_deg
+        )  # the filter asks for what the inversion allows
+        self.safety_filter = self._make_filter(world, params, cbf_table)
+        self.reset()
+
+    @staticmethod
+    def _make_filter(world: Any, params: VehicleParams, table: dict[str, Any]) -> Any:
+        enabled = table.get("enabled", True)
+        if not isinstance(enabled, bool):
+            raise ScenarioError("controller.cbf.enabled", f"must be true or false, got {enabled!r}")
+        if world is None or not enabled:
+            return None
+        from radarfly.control.cbf import SafetyFilter  # imported only when a world asks for it
+
+        return SafetyFilter.from_config(world, params, table)
+
+    @property
+    def qp_infeasible_steps(self) -> int:
+        """Steps at which the attitude QP failed (clipped unconstrained fallback used)."""
+        return int(self.mpc.qp_infeasible_steps)
+
+    def reset(self) -> None:
+        """Forget the integrals, adaptive gains, held references, the MPC's previous input and the filter."""
+        self.mpc.reset()
+        self.mpc.qp_infeasible_steps = 0
+        if isinstance(self.gains, ITASMCGains):
+            self.law_state = ITASMCState.initial(self.gains)
+        else:
+            self.law_state = ITASMCState()
+        self._k = 0
+        self._freeze = (False, False, False)
+        self._thrust = self.params.hover_thrust
+        self._phi_r = self._theta_r = 0.0
+        self._v = (0.0, 0.0, 0.0)
+        self._v_safe = (0.0, 0.0, 0.0)
+        self._s = (0.0, 0.0, 0.0)
+        self._cbf = (False, 0.0, False)
+        self._big_omega = 0.0
+        n = int(self.mpc.horizon)
+        self._horizon_ref = np.zeros((n, 3))
+        self._preview_times = self.dt * np.arange(1, n + 1)
+        if self.safety_filter is not None:
+            self.safety_filter.reset()
+
+    # ---------------------------------------------------------------- outer loop
+
+    def _outer(self, t: float, state: QuadState, ref: Reference) -> None:
+        px, py, pz = state.pos.tolist()
+        vx, vy, vz = state.vel.tolist()
+        rx, ry, rz = ref.pos.tolist()
+        rvx, rvy, rvz = ref.vel.tolist()
+        acc = tuple(ref.acc.tolist())
+        e, clamped = clamp_error((px - rx, py - ry, pz - rz), self.position_error_max)
+        de = (vx - rvx, vy - rvy, vz - rvz)
+        if self._itasmc:
+            freeze = (True, True, True) if clamped else self._freeze
+            gains: ITASMCGains = self.gains  # type: ignore[assignment]
+            v, s, self.law_state = itasmc_step(
+                e, de, acc, self.law_state, gains, self.outer_dt, freeze=freeze
+            )
+            self._s = s
+        else:
+            v = pd_step(e, de, acc, self.gains)  # type: ignore[arg-type]
+        self._v = v
+        if self.safety_filter is not None:
+            v_safe, info = self.safety_filter.filter(t, state.pos, state.vel, np.array(v))
+            v = (float(v_safe[0]), float(v_safe[1]), float(v_safe[2]))
+            self._cbf = (
+                bool(info.get("active", False)),
+                float(info.get("slack", 0.0)),
+                bool(info.get("infeasible", False)),
+            )
+        self._v_safe = v
+        u1, phi_r, theta_r, lim_h, lim_v = thrust_and_attitude(v, float(state.euler[2]), self.limits)
+        self._freeze = (lim_h, lim_h, lim_v)
+        self._thrust = u1
+        self._phi_r, self._theta_r = phi_r, theta_r
+        self._horizon_ref[:, 0] = phi_r
+        self._horizon_ref[:, 1] = theta_r
+
+    # ---------------------------------------------------------------- the step
+
+    def step(self, t: float, state: QuadState, ref: Reference) -> Command:
+        """One inner step at ``t`` (s); the position loop runs first on every ``outer_divisor``-th call."""
+        if self._k % self.outer_divisor == 0:
+            self._outer(t, state, ref)
+        self._k += 1
+        u1 = self._thrust
+        # roll/pitch references held from the position loop; the yaw reference is refreshed every inner step
+        # and previewed over the horizon with the reference yaw rate (the MPC tracks a yaw ramp without lag)
+        yaw = float(state.euler[2])
+        yaw_r = yaw + _wrap(float(ref.yaw) - yaw)
+        yaw_rate = float(ref.yaw_rate)
+        # gyroscopic scheduling: the signed rotor-speed sum of the speeds the rotors turn at (last command)
+        ms = state.motor_speeds
+        big_omega = self._big_omega if ms is None else float(ms[0] - ms[1] + ms[2] - ms[3])
+        if yaw_rate == 0.0:
+            moments, qp = self.mpc.step(
+                state, np.array([self._phi_r, self._theta_r, yaw_r]), thrust=u1, big_omega=big_omega
+            )
+        else:
+            horizon = self._horizon_ref
+            horizon[:, 2] = self._preview_times * yaw_rate + yaw_r
+            moments, qp = self.mpc.step(
+                state, horizon[0], thrust=u1, big_omega=big_omega, euler_ref_horizon=horizon
+            )
+        m2, m3, m4 = moments.tolist()
+        w = self._motor_map(u1, m2, m3, m4)
+        self._big_omega = w[0] - w[1] + w[2] - w[3]
+        speeds = np.array(w)
+        info = {
+            "euler_ref": (self._phi_r, self._theta_r, yaw_r),
+            "v_des": self._v,
+            "v_safe": self._v_safe,
+            "sliding": self._s,
+            "K": self.law_state.K,
+            "cbf_active": self._cbf[0],
+            "cbf_slack": self._cbf[1],
+            "cbf_infeasible": self._cbf[2],
+            "qp_status": qp["qp_status"],
+            "qp_fallback": qp["fallback"],
+        }
+        return Command(u1, moments, speeds, info)
+
+
+class _MotorMap:
+    """(U1, U2, U3, U4) -> clamped motor speeds through the inverse of :func:`radarfly.vehicle.mixer_matrix`.
+
+    The same map as :func:`radarfly.vehicle.unmix` (tested equal), in plain floats: it runs every step.
+    """
+
+    def __init__(self, params: VehicleParams) -> None:
+        self.rows = np.linalg.inv(mixer_matrix(params)).tolist()
+        self.lo, self.hi = params.omega_min**2, params.omega_max**2
+
+    def __call__(self, u1: float, u2: float, u3: float, u4: float) -> list[float]:
+        lo, hi, sqrt = self.lo, self.hi, math.sqrt
+        out = []
+        for r0, r1, r2, r3 in self.rows:
+            w2 = r0 * u1 + r1 * u2 + r2 * u3 + r3 * u4
+            out.append(sqrt(lo if w2 < lo else (hi if w2 > hi else w2)))
+        return out
+
+
+def _make(params: VehicleParams, world: Any, config: dict[str, Any]) -> LpvMpcItasmc:
+    return LpvMpcItasmc(params, world, config)
+
+
+register_controller("lpv-mpc-itasmc", _make)
+
+__all__ = ["LpvMpcItasmc"]

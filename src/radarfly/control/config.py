@@ -1,0 +1,235 @@
+"""Controller configuration shared by the cascade and the baselines: rates, presets, limits, bandwidths.
+
+A controller's ``config`` is the scenario's ``[controller]`` table as a dict. Every controller accepts the
+same top-level keys (so one scenario can be flown with any controller); each validates only its own sub-table:
+
+=================  ==============================================================================  =========
+key                meaning                                                                          default
+=================  ==============================================================================  =========
+``name``           registered controller name (consumed by the scenario / ``make_controller``)        --
+``preset``         ``"default"`` (fast rates) or ``"paper"`` (the teaching example's rates/weights)   default
+``dt``             inner (attitude) period = ``ctrl.dt``, s                                          0.01
+``outer_divisor``  the position loop runs every ``outer_divisor`` inner steps                         2
+``tilt_max_deg``   largest tilt (angle between body z and inertial z) the outer loop commands, deg    35
+``min_lift_acc``   lower bound of ``v3 + g`` (commanded vertical specific force), m/s^2              0.1 g
+``position_error_max``  clamp of the position error the position laws see, m (a large step becomes a
+                   bounded-speed approach instead of a saturated overshoot)               g tan(tilt)/w^2
+``position``       sub-table of the cascade's FL + IT-ASMC law (``position.ITASMCGains``)
+``mpc``            sub-table of the LPV-MPC attitude loop (``radarfly.control.attitude.MPCConfig``)
+``cbf``            sub-table of the CBF safety filter (``enabled`` plus ``radarfly.control.cbf`` keys)
+``pid``, ``lqr``   sub-tables of the baselines
+=================  ==============================================================================  =========
+
+The ``paper`` preset sets ``dt = 0.1`` s and ``outer_divisor = 4`` (position loop every 0.4 s), the
+teaching example's rates; explicit keys override a preset's values.
+
+Bandwidths (:func:`design_bandwidths`) are derived from :class:`~radarfly.vehicle.VehicleParams` and the
+rates, never tuned for one airframe; the cascade and both baselines use the same ones, so their comparison
+is fair.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from radarfly.errors import ScenarioError
+from radarfly.vehicle import VehicleParams
+
+#: Top-level keys every controller accepts.
+COMMON_KEYS = frozenset(
+    {
+        "name",
+        "preset",
+        "dt",
+        "outer_divisor",
+        "tilt_max_deg",
+        "min_lift_acc",
+        "position_error_max",
+        "position",
+        "mpc",
+        "cbf",
+        "pid",
+        "lqr",
+    }
+)
+
+#: Rates of each preset: inner period (s) and outer divisor.
+PRESETS: dict[str, dict[str, float | int]] = {
+    "default": {"dt": 0.01, "outer_divisor": 2},
+    "paper": {"dt": 0.1, "outer_divisor": 4},
+}
+
+#: Attitude bandwidth rule: the angular acceleration a tilt-sized attitude error asks for,
+#: ``omega_att^2 * tilt_max``, is at most this fraction of the moment authority ``U2_max / Ixx``.
+ATTITUDE_AUTHORITY_FRACTION = 0.5
+#: Sampling rule: a loop's bandwidth is at most ``2 pi / (SAMPLES_PER_PERIOD * period)``, i.e. at least
+#: this many samples per closed-loop period.
+SAMPLES_PER_PERIOD = 10.0
+#: Time-scale separation of the cascade: position bandwidth = attitude bandwidth / this.
+TIMESCALE_SEPARATION = 5.0
+#: The position bandwidth is at most 1 / (this x the mean zero-order-hold delay of the two loops).
+HOLD_DELAY_FACTOR = 8.0
+
+
+def number(
+    value: Any, key: str, *, lo: float | None = None, hi: float | None = None, lo_open: bool = True
+) -> float:
+    """Return ``value`` as a finite float within bounds, else raise ``ScenarioError("controller.<key>")``."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ScenarioError(f"controller.{key}", f"must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ScenarioError(f"controller.{key}", f"must be finite, got {value!r}")
+    if lo is not None and (v <= lo if lo_open else v < lo):
+        raise ScenarioError(f"controller.{key}", f"must be {'>' if lo_open else '>='} {lo}, got {value!r}")
+    if hi is not None and v > hi:
+        raise ScenarioError(f"controller.{key}", f"must be <= {hi}, got {value!r}")
+    return v
+
+
+def sub_table(cfg: dict[str, Any], key: str) -> dict[str, Any]:
+    """``cfg[key]`` as a dict (missing: empty); a non-table value is a :class:`ScenarioError`."""
+    val = cfg.get(key, {})
+    if val is None:
+        return {}
+    if not isinstance(val, dict):
+        raise ScenarioError(f"controller.{key}", f"must be a table, got {type(val).__name__}")
+    return dict(val)
+
+
+def check_keys(table: dict[str, Any], allowed: set[str] | frozenset[str], prefix: str) -> None:
+    """Reject unknown keys: ``ScenarioError("<prefix>.<key>", "unknown key ...")``."""
+    for key in table:
+        if key not in allowed:
+            raise ScenarioError(f"{prefix}.{key}", f"unknown key; expected one of {sorted(allowed)}")
+
+
+@dataclass(frozen=True)
+class CommonConfig:
+    """The validated top-level controller settings."""
+
+    preset: str = "default"
+    """``"default"`` or ``"paper"``."""
+    dt: float = 0.01
+    """Inner-loop (attitude) period, s; the controller's ``dt``."""
+    outer_divisor: int = 2
+    """Position-loop period = ``outer_divisor * dt``."""
+    tilt_max_deg: float = 35.0
+    """Tilt limit of the commanded attitude, deg."""
+    min_lift_acc: float | None = None
+    """Lower bound of ``v3 + g``, m/s^2; None: ``0.1 g`` (set by :meth:`from_dict`)."""
+    position_error_max: float | None = None
+    """Clamp of |position error| fed to the position laws, m; None: ``g tan(tilt_max) / omega_pos^2``, the
+    error whose proportional demand alone is the tilt-limited acceleration (:func:`position_error_limit`)."""
+    position: dict[str, Any] = field(default_factory=dict)
+    """The cascade's position-loop sub-table (validated by the position module)."""
+    mpc: dict[str, Any] = field(default_factory=dict)
+    """The LPV-MPC sub-table (validated by ``MPCConfig.from_dict``)."""
+    cbf: dict[str, Any] = field(default_factory=dict)
+    """The safety-filter sub-table."""
+    pid: dict[str, Any] = field(default_factory=dict)
+    """The PID baseline's sub-table."""
+    lqr: dict[str, Any] = field(default_factory=dict)
+    """The LQR baseline's sub-table."""
+
+    @property
+    def outer_dt(self) -> float:
+        """Position-loop period, s."""
+        return self.dt * self.outer_divisor
+
+    @property
+    def tilt_max(self) -> float:
+        """Tilt limit, rad."""
+        return math.radians(self.tilt_max_deg)
+
+    @classmethod
+    def from_dict(cls, cfg: dict[str, Any] | None, params: VehicleParams) -> CommonConfig:
+        """Validate the top-level keys of a ``[controller]`` table (sub-tables: checked by their owners)."""
+        cfg = dict(cfg or {})
+        check_keys(cfg, COMMON_KEYS, "controller")
+        preset = cfg.get("preset", "default")
+        if preset not in PRESETS:
+            raise ScenarioError("controller.preset", f"must be one of {sorted(PRESETS)}, got {preset!r}")
+        base = PRESETS[preset]
+        dt = number(cfg.get("dt", base["dt"]), "dt", lo=0.0, hi=1.0)
+        div_raw = cfg.get("outer_divisor", base["outer_divisor"])
+        if isinstance(div_raw, bool) or not isinstance(div_raw, int) or not 1 <= div_raw <= 1000:
+            raise ScenarioError(
+                "controller.outer_divisor", f"must be an integer in [1, 1000], got {div_raw!r}"
+            )
+        tilt = number(cfg.get("tilt_max_deg", 35.0), "tilt_max_deg", lo=0.0, hi=80.0)
+        lift = number(cfg.get("min_lift_acc", 0.1 * params.g), "min_lift_acc", lo=0.0, hi=params.g)
+        emax_raw = cfg.get("position_error_max")
+        emax = None if emax_raw is None else number(emax_raw, "position_error_max", lo=0.0, hi=1.0e6)
+        return cls(
+            preset=str(preset),
+            dt=dt,
+            outer_divisor=int(div_raw),
+            tilt_max_deg=tilt,
+            min_lift_acc=lift,
+            position_error_max=emax,
+            position=sub_table(cfg, "position"),
+            mpc=sub_table(cfg, "mpc"),
+            cbf=sub_table(cfg, "cbf"),
+            pid=sub_table(cfg, "pid"),
+            lqr=sub_table(cfg, "lqr"),
+        )
+
+
+@dataclass(frozen=True)
+class Bandwidths:
+    """Closed-loop design bandwidths shared by every controller, rad/s."""
+
+    attitude: float
+    """Attitude loop (roll, pitch)."""
+    yaw: float
+    """Yaw loop."""
+    position: float
+    """Position loop (per axis, after feedback linearisation)."""
+
+
+def design_bandwidths(params: VehicleParams, common: CommonConfig) -> Bandwidths:
+    """Bandwidths derived from the airframe and the rates (documented in ``docs/control.md``).
+
+    * attitude: ``omega_att = min(sqrt(f * alpha_max / tilt_max), 2 pi / (10 dt))`` where
+      ``alpha_max = min(U2_max / Ixx, U3_max / Iyy)`` is the angular-acceleration authority and ``f = 0.5``:
+      a tilt-sized error then asks for at most half the available moment;
+    * yaw: the same rule with ``U4_max / Izz`` and a tilt-sized yaw error;
+    * position: ``omega_pos = min(omega_att / 5, 2 pi / (10 outer_dt), 1 / (8 tau_hold))`` (time-scale
+      separation 5), ``tau_hold = (outer_dt + dt) / 2`` the mean delay of the two zero-order holds: only
+      binding at slow rates (the ``paper`` preset: 0.5 rad/s, where a faster loop was measured to oscillate).
+
+    For the reference airframe at the default rates: attitude 15.1 rad/s, yaw 7.3 rad/s, position 3.02 rad/s.
+    """
+    _, hi = params.input_bounds()
+    alpha_rp = min(hi[1] / params.Ixx, hi[2] / params.Iyy)
+    alpha_yaw = hi[3] / params.Izz
+    tilt = common.tilt_max
+    sample_limit = 2.0 * math.pi / (SAMPLES_PER_PERIOD * common.dt)
+    att = min(math.sqrt(ATTITUDE_AUTHORITY_FRACTION * alpha_rp / tilt), sample_limit)
+    yaw = min(math.sqrt(ATTITUDE_AUTHORITY_FRACTION * alpha_yaw / tilt), sample_limit)
+    hold_delay = 0.5 * (common.outer_dt + common.dt)
+    pos = min(
+        att / TIMESCALE_SEPARATION,
+        2.0 * math.pi / (SAMPLES_PER_PERIOD * common.outer_dt),
+        1.0 / (HOLD_DELAY_FACTOR * hold_delay),
+    )
+    return Bandwidths(attitude=att, yaw=yaw, position=pos)
+
+
+def position_error_limit(params: VehicleParams, common: CommonConfig, omega_pos: float) -> float:
+    """Return the position-error clamp, m: ``position_error_max`` or ``g tan(tilt_max) / omega_pos^2``."""
+    if common.position_error_max is not None:
+        return common.position_error_max
+    return params.g * math.tan(common.tilt_max) / (omega_pos * omega_pos)
+
+
+def clamp_error(e: tuple[float, float, float], limit: float) -> tuple[tuple[float, float, float], bool]:
+    """``e`` scaled to norm ``limit`` when longer (direction kept); and whether it was clamped."""
+    n = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+    if n <= limit:
+        return e, False
+    f = limit / n
+    return (e[0] * f, e[1] * f, e[2] * f), True
