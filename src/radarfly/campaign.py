@@ -68,6 +68,8 @@ class CampaignSpec:
     """Largest position noise, m."""
     drag: float = 0.25
     """Linear drag coefficient used with the wind, N s/m."""
+    planner_iterations: int = 3000
+    """RRT* sample budget of each flight (deterministic, unlike a time budget)."""
 
 
 def flight_rng(seed: int, index: int) -> np.random.Generator:
@@ -84,6 +86,7 @@ def random_scenario(
     if template is not None:
         d = copy.deepcopy(template)
         d.pop("source", None)
+        d["planner"] = {**d.get("planner", {}), "time_budget_s": 600.0, "max_iterations": spec.planner_iterations}
     else:
         d = _random_world(rng, spec)
     wind_speed = float(rng.uniform(0.0, spec.wind_max))
@@ -144,7 +147,9 @@ def _random_world(rng: np.random.Generator, spec: CampaignSpec) -> dict[str, Any
         "radars": radars,
         "mission": {"start": [float(a[0]), float(a[1]), 20.0], "goal": [float(b[0]), float(b[1]), 20.0],
                     "clearance": 10.0, "margin": 10.0},
-        "planner": {"time_budget_s": 1.0},
+        # An iteration budget, not a time budget: a flight must not depend on how loaded its worker is
+        # (the same campaign seed gives the same metrics on any machine, local or Dask).
+        "planner": {"time_budget_s": 600.0, "max_iterations": spec.planner_iterations},
     }
 
 

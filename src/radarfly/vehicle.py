@@ -234,8 +234,9 @@ def derivative(
     Computed through the body-frame equations (2)-(7) as corrected in DESIGN.md; drag acts on the
     air-relative velocity ``vel - wind`` and, like the external force, is applied in the inertial frame.
     """
-    _, _, _, vx, vy, vz, phi, theta, psi, p, q, r = (float(v) for v in x)
-    w1, w2, w3, w4 = (float(w) for w in motor_speeds)
+    # plain unpacking: the simulator passes lists of floats (numpy scalars work too, only slower)
+    _, _, _, vx, vy, vz, phi, theta, psi, p, q, r = x
+    w1, w2, w3, w4 = motor_speeds
     m, g = params.mass, params.g
     ct, cq, arm = params.ct, params.cq, params.arm
     s1, s2, s3, s4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
