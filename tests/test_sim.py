@@ -15,7 +15,7 @@ from radarfly.cli import main
 from radarfly.control import make_controller
 from radarfly.control.types import Command
 from radarfly.disturbance import DisturbanceModel
-from radarfly.metrics import METRIC_NAMES, UNBOUNDED_M
+from radarfly.metrics import EXTRA_METRIC_NAMES, METRIC_NAMES, UNBOUNDED_M
 from radarfly.references import Figure8, Helix, Hover, Step, builtin_reference
 from radarfly.scenario import DisturbanceConfig
 from radarfly.sim import FlightLog, fly, simulate
@@ -34,7 +34,7 @@ def open_scn() -> rf.Scenario:
 def test_metric_keys_all_present_finite_and_json(name: str, open_scn: rf.Scenario) -> None:
     res = fly(open_scn, name, seed=0, trajectory=Helix(duration=4.0))
     assert res.ok and res.controller == name
-    assert tuple(res.metrics) == METRIC_NAMES
+    assert tuple(res.metrics) == METRIC_NAMES + EXTRA_METRIC_NAMES
     for key, value in res.metrics.items():
         assert isinstance(value, bool | int | float), key
         assert math.isfinite(float(value)), key

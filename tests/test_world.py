@@ -209,3 +209,15 @@ def test_world_on_the_jacksboro_dem():
     p[:, 2] = world.terrain.height(p[:, 0], p[:, 1]) + 40.0
     seen = world.visible(p)
     assert 0.05 < seen.mean() < 0.95  # real relief hides a good share of low-flying points
+
+
+def test_world_without_radars_has_empty_radar_axis() -> None:
+    import numpy as np
+
+    from radarfly.world import Terrain, World
+
+    w = World(Terrain.flat(0.0), [], [[0, 100], [0, 100], [0, 50]])
+    pts = np.array([[10.0, 10.0, 5.0], [20.0, 30.0, 8.0]])
+    assert w.radar_margin(pts).shape == (2, 0) and w.visible(pts).shape == (2, 0)
+    assert not w.detected(pts).any()
+    np.testing.assert_array_equal(w.exposure(pts), [0.0, 0.0])

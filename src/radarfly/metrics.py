@@ -14,6 +14,7 @@ metric                     definition
                            normalised by the nominal hover speed (1 per second of hover; non-finite
                            commands of a failing controller are skipped)
 ``cbf_active_fraction``    fraction of logged steps at which the CBF filter changed v (0 without a filter)
+``cbf_slack_steps``        steps at which the CBF filter used its slack (infeasible safety QP, barrier softened)
 ``qp_infeasible_steps``    attitude QP failures (the controller's counter; 0 for the baselines)
 ``step_time_median_us``    median wall time of ``ctrl.step``, us
 ``step_time_p99_us``       99th percentile of the same, us
@@ -56,6 +57,9 @@ METRIC_NAMES = (
     "flight_time_s",
     "reached_goal",
 )
+
+#: Further metrics radarfly reports beyond DESIGN.md's list.
+EXTRA_METRIC_NAMES = ("cbf_slack_steps",)
 
 
 def world_series(world: Any, pos: np.ndarray) -> dict[str, np.ndarray]:
@@ -148,6 +152,9 @@ def compute_metrics(
         "realtime_factor": float(flight_time / wall_time_s) if wall_time_s > 0 else 0.0,
         "flight_time_s": flight_time,
         "reached_goal": reached,
+        # steps at which the safety filter had to soften a barrier (its QP was infeasible): the guarantee
+        # was relaxed there, so a user must see it
+        "cbf_slack_steps": int(np.count_nonzero(log.cbf_slack > 0.0)) if n else 0,
     }
     for key in ("rmse_pos_m", "max_err_pos_m"):
         if not np.isfinite(metrics[key]):

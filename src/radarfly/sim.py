@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -29,6 +30,10 @@ from radarfly.vehicle import ExternalInput, Quadrotor, QuadState, VehicleParams
 FLYAWAY_MARGIN_M = 100.0
 #: The terrain is tested in the loop every this many controller steps; the log is then cut at the exact step.
 TERRAIN_CHECK_EVERY = 5
+#: The progress callback is considered every this many controller steps (a bit mask: a power of two - 1) ...
+PROGRESS_CHECK_MASK = 31
+#: ... and called at most once per this many seconds of wall time.
+PROGRESS_PERIOD_S = 0.1
 
 _VEC3 = {
     "pos": ("x", "y", "z"),
@@ -254,6 +259,7 @@ def simulate(
     goal: np.ndarray | None = None,
     goal_tolerance: float = 3.0,
     controller_name: str = "",
+    progress: Callable[[float, float], None] | None = None,
 ) -> FlightResult:
     """Fly ``controller`` along ``reference`` on the plant and return the log, metrics and status.
 
@@ -283,6 +289,9 @@ def simulate(
         Goal position (m; None: the reference's end) and the distance that counts as reached (m).
     controller_name
         Label stored in the result.
+    progress
+        Called as ``progress(t, duration)`` (simulated seconds) at most every ``PROGRESS_PERIOD_S`` of wall
+        time during the flight, and once at its end; None: no calls (the loop pays one test per step).
     """
     dt = float(controller.dt)
     if duration is None:
@@ -366,6 +375,7 @@ def simulate(
     perf = time.perf_counter
     status = "ok"
     wall0 = perf()
+    next_report = wall0 + PROGRESS_PERIOD_S
     pre = None
     if hasattr(reference, "sample_many"):  # a spline trajectory: sample every step at once (vectorised)
         pre = reference.sample_many(dt * np.arange(n_steps))
@@ -373,6 +383,11 @@ def simulate(
         pre_yaw, pre_rate = pre[3].tolist(), pre[4].tolist()
     for k in range(n_steps):
         t = k * dt
+        if progress is not None and not k & PROGRESS_CHECK_MASK:
+            now = perf()
+            if now >= next_report:
+                progress(t, duration)
+                next_report = now + PROGRESS_PERIOD_S
         if k:
             state = QuadState.from_vector(np.asarray(x), np.asarray(motors) if lag else None)
         meas = measure(state) if measure is not None else state
@@ -427,6 +442,8 @@ def simulate(
             break
     wall = perf() - wall0
     k_done = len(xs)
+    if progress is not None:
+        progress(k_done * dt, duration)
     if k_done:
         states = np.array(xs)
         log.t[:k_done] = dt * np.arange(k_done)
@@ -475,6 +492,7 @@ def fly(
     initial_state: QuadState | None = None,
     time_budget_s: float | None = None,
     plan: Any = None,
+    progress: Callable[[float, float], None] | None = None,
 ) -> FlightResult:
     """Fly a scenario: ``rf.fly(scn, controller="lpv-mpc-itasmc", seed=0) -> FlightResult``.
 
@@ -507,6 +525,8 @@ def fly(
         An ``rf.Plan`` already made for ``scn`` (e.g. one plan flown by several controllers): the flight is
         then the mission (its goal, ``sim.extra_time_s``, the scenario's world) along ``trajectory`` or, if
         None, the spline through the plan's waypoints.
+    progress
+        ``progress(t, duration)`` during the flight (see :func:`simulate`), e.g. for a progress bar.
     """
     import radarfly.control as control
     from radarfly.disturbance import DisturbanceModel
@@ -532,6 +552,9 @@ def fly(
                     "no trajectory given and the planner (radarfly.planning) is not available"
                 ) from exc
             plan = plan_mission(scn, seed=seed, time_budget_s=time_budget_s, world=world)
+        if trajectory is None and hasattr(plan, "trajectory"):
+            # the planner's own spline of its plan: the one `radarfly plan` draws and `radarfly fly` flies
+            trajectory = plan.trajectory(scn, world)
         if trajectory is None:
             from radarfly.planning.trajectory import Trajectory
 
@@ -555,6 +578,7 @@ def fly(
         cbf = dict(ctrl_cfg.get("cbf") or {})
         cbf.setdefault("margin", float(scn.mission.margin))
         cbf.setdefault("clearance", float(scn.mission.clearance))
+        cbf.setdefault("speed_limit", 1.5 * float(scn.trajectory.v_max))
         ctrl_cfg["cbf"] = cbf
     if isinstance(controller, str) or controller is None:
         name = controller or scn.controller.name
@@ -580,6 +604,7 @@ def fly(
         goal=goal,
         goal_tolerance=goal_tol,
         controller_name=str(name),
+        progress=progress,
     )
     res.info.update(info)
     res.info["seed"] = seed

@@ -201,7 +201,10 @@ class LpvMpcItasmc:
             )
         self._v_safe = v
         u1, phi_r, theta_r, lim_h, lim_v = thrust_and_attitude(v, float(state.euler[2]), self.limits)
-        self._freeze = (lim_h, lim_h, lim_v)
+        # Anti-windup: while the safety filter holds the vehicle back, the error integral must not grow
+        # (it would wind up to the huge v_nom that makes the filter's intervention brutal when it lets go).
+        held = self._cbf[0] if self.safety_filter is not None else False
+        self._freeze = (lim_h or held, lim_h or held, lim_v or held)
         self._thrust = u1
         self._phi_r, self._theta_r = phi_r, theta_r
         self._horizon_ref[:, 0] = phi_r

@@ -151,9 +151,13 @@ class World:
         return above & radar.horizon.visible(p)
 
     def _margin_chunk(self, p: np.ndarray) -> np.ndarray:
+        if not self.radars:  # a world without radars has an empty radar axis, not an error
+            return np.zeros((len(p), 0))
         return np.stack([r.distance(p) - r.coverage_radius for r in self.radars], axis=-1)
 
     def _visible_chunk(self, p: np.ndarray) -> np.ndarray:
+        if not self.radars:
+            return np.zeros((len(p), 0), dtype=bool)
         above = self._above_ground(p)
         return np.stack([self._sees(r, p, above) for r in self.radars], axis=-1)
 
