@@ -1,0 +1,281 @@
+"""Planner benchmark on scenarios/ridge.toml: radarfly's RRT* against OMPL and the grid reference REF.
+
+For exposure weight 0 (shortest undetected path) and a weight > 0, and budgets 0.5 / 1 / 2 / 5 s x 5 seeds,
+all in one run on the same world and the same validity checker (same constraints, same 2 m edge checks,
+same edge cost):
+
+* ``radarfly``: ``rf.plan`` with the default ``rrtstar`` backend (lattice warm start, batched RRT*,
+  polish), the budget covering search and post-processing;
+* ``radarfly, no warm start``: the same without the lattice (the bidirectional RRT finds the first path);
+* ``OMPL RRTstar`` / ``OMPL InformedRRTstar``: OMPL's planners for the whole budget, their raw path
+  (what the planner returns); ``+ polish`` rows give the same paths after radarfly's polish, whose time
+  is *not* in the budget (its median is listed);
+* ``REF``: the grid backend (Dijkstra on a 10 m 26-connected voxel graph, then the taut-string polish).
+
+Figures are medians over the seeds of: path length (weight 0) or cost (weight > 0) and its excess over REF,
+exposure integral, time to the first solution. Writes section ``planner`` of docs/BENCHMARKS.md and the
+cost-vs-time plot docs/img/planner_cost_vs_time.png. Run ``python benchmarks/planner.py`` (``--quick``
+for a smoke run with fewer budgets and seeds, ``--no-write`` to only print).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+import matplotlib  # noqa: E402
+import matplotlib.ticker  # noqa: E402
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+import radarfly as rf  # noqa: E402
+from _report import ROOT, write_section  # noqa: E402
+from radarfly.errors import PlanningError  # noqa: E402
+from radarfly.planning.api import make_problem  # noqa: E402
+from radarfly.planning.shortcut import polish  # noqa: E402
+from radarfly.planning.validity import path_length  # noqa: E402
+
+BUDGETS = (0.5, 1.0, 2.0, 5.0)
+SEEDS = tuple(range(5))
+WEIGHTS = (0.0, 1.0)
+SCENARIO = ROOT / "scenarios" / "ridge.toml"
+IMG = ROOT / "docs" / "img" / "planner_cost_vs_time.png"
+
+RADARFLY, PURE = "radarfly", "radarfly, no warm start"
+OMPL = ("RRTstar", "InformedRRTstar")
+
+
+def metrics(problem, path: np.ndarray) -> dict[str, float]:  # noqa: ANN001 - a Problem
+    """Length, exposure (1 m samples) and cost of a path."""
+    return {
+        "length": path_length(path),
+        "exposure": problem.checker.path_exposure(path),
+        "cost": problem.cost.path(path),
+    }
+
+
+def run_radarfly(scn, world, seed: int, budget: float, warm: bool) -> dict[str, float]:  # noqa: ANN001
+    """One ``rf.plan`` call; the warm start is switched through the planner options."""
+    from radarfly.planning import backends
+
+    original = backends.rrtstar_options
+
+    def options(problem):  # noqa: ANN001, ANN202
+        opt = original(problem)
+        return type(opt)(**{**opt.__dict__, "warm_start": warm})
+
+    backends.rrtstar_options = options
+    try:
+        plan = rf.plan(scn, seed=seed, time_budget_s=budget, world=world)
+    finally:
+        backends.rrtstar_options = original
+    return {
+        "length": plan.length,
+        "exposure": plan.exposure,
+        "cost": plan.cost,
+        "first_ms": 1e3 * plan.first_solution_time_s,
+        "time_s": plan.planning_time_s,
+    }
+
+
+def run_ompl(problem, planner: str, seed: int, budget: float) -> tuple[dict[str, float], dict[str, float]]:  # noqa: ANN001
+    """OMPL for the whole budget: (raw path metrics, metrics after radarfly's polish + its time)."""
+    from radarfly.planning.ompl_backend import solve_ompl
+
+    cfg = problem.scn.planner
+    out = solve_ompl(
+        problem.checker,
+        problem.cost,
+        problem.start,
+        problem.goal,
+        planner=planner,
+        budget_s=budget,
+        step_size=cfg.step_size,
+        goal_bias=cfg.goal_bias,
+        seed=seed,
+    )
+    raw = {**metrics(problem, out["path"]), "first_ms": 1e3 * out["first_solution_time_s"], "time_s": budget}
+    t0 = time.perf_counter()
+    smooth = polish(out["path"], problem.checker, problem.cost)
+    polished = {**metrics(problem, smooth), "first_ms": raw["first_ms"], "polish_s": time.perf_counter() - t0}
+    return raw, polished
+
+
+def reference(scn, world) -> dict[str, float]:  # noqa: ANN001
+    """REF: the grid backend's polished path."""
+    plan = rf.plan(scn.with_updates(planner={"backend": "grid"}), seed=0, world=world)
+    return {
+        "length": plan.length,
+        "exposure": plan.exposure,
+        "cost": plan.cost,
+        "time_s": plan.planning_time_s,
+    }
+
+
+def run_weight(scn, world, weight: float, budgets, seeds) -> dict:  # noqa: ANN001
+    """All planners at one exposure weight; returns ``results[planner][budget] = list of runs`` and REF."""
+    scn_w = scn.with_updates(planner={"exposure_weight": weight})
+    print(f"\n== exposure weight {weight}: REF (grid) ...", flush=True)
+    ref = reference(scn_w, world)
+    print(
+        f"   REF length {ref['length']:.1f} m, cost {ref['cost']:.1f} m ({ref['time_s']:.1f} s)", flush=True
+    )
+    results: dict[str, dict[float, list[dict[str, float]]]] = defaultdict(lambda: defaultdict(list))
+    problem = make_problem(scn_w, 0, 1.0, world)
+    for budget in budgets:
+        for seed in seeds:
+            for name, warm in ((RADARFLY, True), (PURE, False)):
+                try:
+                    results[name][budget].append(run_radarfly(scn_w, world, seed, budget, warm))
+                except PlanningError:
+                    results[name][budget].append({"failed": 1.0})
+            for planner in OMPL:
+                try:
+                    raw, polished = run_ompl(problem, planner, seed, budget)
+                    results[f"OMPL {planner}"][budget].append(raw)
+                    results[f"OMPL {planner} + polish"][budget].append(polished)
+                except PlanningError:
+                    results[f"OMPL {planner}"][budget].append({"failed": 1.0})
+                    results[f"OMPL {planner} + polish"][budget].append({"failed": 1.0})
+        line = ", ".join(
+            f"{k}: {summary(v[budget], ref, weight)['excess']:+.2f} %" for k, v in results.items()
+        )
+        print(f"   budget {budget:g} s -> {line}", flush=True)
+    return {"ref": ref, "results": results}
+
+
+def summary(runs: list[dict[str, float]], ref: dict[str, float], weight: float) -> dict[str, float]:
+    """Medians over the seeds (failed runs count as infinitely costly)."""
+    key = "length" if weight == 0.0 else "cost"
+    ok = [r for r in runs if "failed" not in r]
+    value = np.median([r[key] for r in ok] + [np.inf] * (len(runs) - len(ok))) if runs else np.nan
+    out = {
+        "value": float(value),
+        "excess": 100.0 * (float(value) / ref[key] - 1.0),
+        "exposure": float(np.median([r["exposure"] for r in ok])) if ok else np.nan,
+        "first_ms": float(np.median([r["first_ms"] for r in ok])) if ok else np.nan,
+        "failed": len(runs) - len(ok),
+    }
+    if ok and "polish_s" in ok[0]:
+        out["polish_s"] = float(np.median([r["polish_s"] for r in ok]))
+    return out
+
+
+def table(block: dict, weight: float, budgets) -> str:  # noqa: ANN001
+    """Markdown table of one weight."""
+    ref = block["ref"]
+    key = "length" if weight == 0.0 else "cost"
+    head = "| planner | first solution [ms] | " + " | ".join(f"{b:g} s" for b in budgets) + " |"
+    rows = [head, "|" + "---|" * (len(budgets) + 2)]
+    for name, per_budget in block["results"].items():
+        cells, firsts = [], []
+        for b in budgets:
+            s = summary(per_budget[b], ref, weight)
+            firsts.append(s["first_ms"])
+            cell = f"{s['excess']:+.2f} % ({s['value']:.0f} m, exp {s['exposure']:.0f})"
+            if s.get("polish_s") is not None:
+                cell += f", polish {s['polish_s']:.2f} s"
+            if s["failed"]:
+                cell += f", {s['failed']} failed"
+            cells.append(cell)
+        rows.append(f"| {name} | {np.nanmedian(firsts):.1f} | " + " | ".join(cells) + " |")
+    ref_cell = f"{ref[key]:.1f} m, exp {ref['exposure']:.0f} (in {ref['time_s']:.1f} s)"
+    rows.append("| REF (grid: 10 m voxels + polish) | - | " + " | ".join([ref_cell] * len(budgets)) + " |")
+    return "\n".join(rows)
+
+
+def plot(blocks: dict[float, dict], budgets, path: Path) -> None:  # noqa: ANN001
+    """Median excess over REF against the budget, one panel per weight."""
+    fig, axes = plt.subplots(1, len(blocks), figsize=(6.0 * len(blocks), 4.2), dpi=110, squeeze=False)
+    for ax, (weight, block) in zip(axes[0], blocks.items(), strict=True):
+        for name, per_budget in block["results"].items():
+            ys = [summary(per_budget[b], block["ref"], weight)["excess"] for b in budgets]
+            style = "-o" if name.startswith("radarfly") else ("--s" if "polish" in name else "-^")
+            ax.plot(budgets, ys, style, label=name, ms=4)
+        ax.axhline(1.0, color="0.5", lw=0.8, ls=":", label="1 % over REF")
+        ax.set_xscale("log")
+        ax.set_yscale("symlog", linthresh=1.0)
+        ax.set_xticks(list(budgets), [f"{b:g}" for b in budgets])
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.set_xlabel("time budget [s]")
+        ax.set_ylabel("median " + ("length" if weight == 0 else "cost") + " over REF [%]")
+        ax.set_title(f"ridge, exposure weight {weight:g}")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def jacksboro(seeds) -> str:  # noqa: ANN001
+    """Plan the real-DEM scenario with its own budget: planning time, first solution, length."""
+    t0 = time.perf_counter()
+    scn = rf.load_scenario(ROOT / "scenarios" / "jacksboro.toml")
+    world = rf.World.from_scenario(scn)
+    t_world = time.perf_counter() - t0
+    runs = [rf.plan(scn, seed=s, world=world) for s in seeds]
+    total = [r.planning_time_s for r in runs]
+    first = [1e3 * r.first_solution_time_s for r in runs]
+    length = [r.length for r in runs]
+    return (
+        f"### jacksboro.toml (real DEM, 3.2 km x 3.2 km, budget {scn.planner.time_budget_s:g} s)\n\n"
+        f"Planning time median {np.median(total):.2f} s (max {np.max(total):.2f} s), first solution median "
+        f"{np.median(first):.1f} ms, length median {np.median(length):.0f} m over {len(runs)} seeds; "
+        f"loading the scenario and building its world (DEM, horizon tables) took {t_world:.2f} s once, "
+        "not included."
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="budgets 0.5 and 1 s, 2 seeds, weight 0 only")
+    parser.add_argument("--no-write", action="store_true", help="print only; do not touch docs/")
+    args = parser.parse_args()
+    budgets = BUDGETS[:2] if args.quick else BUDGETS
+    seeds = SEEDS[:2] if args.quick else SEEDS
+    weights = WEIGHTS[:1] if args.quick else WEIGHTS
+    scn = rf.load_scenario(SCENARIO)
+    world = rf.World.from_scenario(scn)
+    blocks = {w: run_weight(scn, world, w, budgets, seeds) for w in weights}
+    md = [
+        "## Planner (ridge.toml)",
+        "",
+        "`python benchmarks/planner.py`. Same world, validity checker (bounds, clearance, margin, masking, "
+        "0.5 m smoothing buffer, edges checked every 2 m) and edge cost for every planner; medians over "
+        f"{len(seeds)} seeds. Each cell: median excess over REF, (median length or cost, median exposure "
+        "integral in m). OMPL rows are the planners' own paths for the whole budget; `+ polish` rows add "
+        "radarfly's shortcut + taut-string polish after the budget (its median time shown). First-solution "
+        "times are medians over all budgets and seeds.",
+        "",
+    ]
+    for w, block in blocks.items():
+        md += [
+            f"### Exposure weight {w:g}"
+            + (
+                " (shortest undetected path, % of length)"
+                if w == 0
+                else " (cost = length + weight x exposure, % of cost)"
+            ),
+            "",
+            table(block, w, budgets),
+            "",
+        ]
+    md += [jacksboro(seeds), "", f"![median excess over REF against the budget](img/{IMG.name})"]
+    text = "\n".join(md)
+    print("\n" + text)
+    if not args.no_write:
+        plot(blocks, budgets, IMG)
+        write_section("planner", text)
+
+
+if __name__ == "__main__":
+    main()

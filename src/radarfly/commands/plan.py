@@ -1,0 +1,134 @@
+"""``radarfly plan SCENARIO [--out DIR] [--seed N] [--budget S] [--backend NAME]``: plan, smooth, plot.
+
+Writes into ``DIR`` (default ``out/<scenario>/plan``): ``plan_top.png`` (the paper's Figure 4),
+``plan_side.png`` (altitude along the path), ``waypoints.csv`` (the smoothed polyline) and
+``trajectory.csv`` (the time-parameterised spline sampled at 10 Hz), and prints a summary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+from rich.console import Console
+from rich.markup import escape
+from rich.table import Table
+
+from radarfly.errors import ScenarioError
+
+if TYPE_CHECKING:
+    from radarfly.planning.api import Plan
+    from radarfly.planning.trajectory import Trajectory
+    from radarfly.world import World
+
+#: Sample period of ``trajectory.csv``, s.
+CSV_PERIOD = 0.1
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """Add the ``plan`` parser."""
+    p = sub.add_parser(
+        "plan", help="plan a scenario's mission, smooth it into a trajectory and plot it (Fig. 4)"
+    )
+    p.add_argument("scenario", help="scenario TOML file")
+    p.add_argument("--out", default=None, help="output folder (default out/<name>/plan)")
+    p.add_argument("--seed", type=int, default=None, help="planner seed (default: the scenario's)")
+    p.add_argument(
+        "--budget", type=float, default=None, help="planning time budget, s (default: the scenario's)"
+    )
+    p.add_argument(
+        "--backend",
+        choices=("rrtstar", "ompl", "grid"),
+        default=None,
+        help="planner backend (default: the scenario's planner.backend)",
+    )
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Plan, write the files, print the summary; 0 on success (planning failures raise PlanningError)."""
+    from radarfly.planning import plan
+    from radarfly.scenario import load_scenario
+    from radarfly.world import World
+
+    if args.budget is not None and not (math.isfinite(args.budget) and 0.0 < args.budget <= 3600.0):
+        raise ScenarioError("--budget", f"must be a number of seconds in (0, 3600], got {args.budget}")
+    if args.seed is not None and args.seed < 0:
+        raise ScenarioError("--seed", f"must be >= 0, got {args.seed}")
+    scn = load_scenario(args.scenario)
+    if args.backend is not None:
+        scn = scn.with_updates(planner={"backend": args.backend})
+    world = World.from_scenario(scn)
+    result = plan(scn, seed=args.seed, time_budget_s=args.budget, world=world)
+    traj = result.trajectory(scn, world)
+    out = Path(args.out) if args.out else Path("out") / scn.name / "plan"
+    out.mkdir(parents=True, exist_ok=True)
+    files = [
+        write_waypoints(result.waypoints, out / "waypoints.csv"),
+        write_trajectory(traj, out / "trajectory.csv"),
+    ]
+    if not args.no_figures:
+        from radarfly.report.plan_figures import plan_figures
+
+        files += plan_figures(world, scn, result, traj, out)
+    print_summary(Console(), scn.name, result, traj, world, files)
+    return 0
+
+
+def write_waypoints(waypoints: np.ndarray, path: Path) -> Path:
+    """``s_m,x_m,y_m,z_m`` per waypoint (``s`` the distance along the polyline)."""
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(waypoints, axis=0), axis=1))]
+    np.savetxt(
+        path,
+        np.column_stack([s, waypoints]),
+        delimiter=",",
+        header="s_m,x_m,y_m,z_m",
+        comments="",
+        fmt="%.4f",
+    )
+    return path
+
+
+def write_trajectory(traj: Trajectory, path: Path, period: float = CSV_PERIOD) -> Path:
+    """Write the trajectory every ``period`` s (and at its end): time, position, velocity, accel, yaw."""
+    ts = np.r_[np.arange(0.0, traj.duration, period), traj.duration]
+    pos, vel, acc, yaw, rate = traj.sample_many(ts)
+    header = "t_s,x_m,y_m,z_m,vx_mps,vy_mps,vz_mps,ax_mps2,ay_mps2,az_mps2,yaw_rad,yaw_rate_radps"
+    data = np.column_stack([ts, pos, vel, acc, yaw, rate])
+    np.savetxt(path, data, delimiter=",", header=header, comments="", fmt="%.6g")
+    return path
+
+
+def print_summary(
+    console: Console, name: str, plan: Plan, traj: Trajectory, world: World, files: list[Path]
+) -> None:
+    """Print a short table of the plan and its trajectory."""
+    pts = traj.positions(1.0)
+    ts = np.linspace(0.0, traj.duration, 20_001)
+    _pos, vel, acc, _yaw, _rate = traj.sample_many(ts)
+    t = Table(title=f"plan '{name}' ({plan.backend}, seed {plan.seed})")
+    t.add_column("item")
+    t.add_column("value", justify="right")
+    rows = [
+        ("planning time [s]", f"{plan.planning_time_s:.3f}"),
+        ("first solution [ms]", f"{1e3 * plan.first_solution_time_s:.1f}"),
+        ("length raw -> smoothed [m]", f"{plan.raw_length:.1f} -> {plan.length:.1f}"),
+        ("exposure integral [m] (mean)", f"{plan.exposure:.1f} ({plan.mean_exposure:.3f})"),
+        ("cost [m]", f"{plan.cost:.1f}"),
+        ("waypoints / tree nodes", f"{len(plan.waypoints)} / {len(plan.tree)}"),
+        ("trajectory duration [s]", f"{traj.duration:.1f}"),
+        (
+            "max speed [m/s] / accel [m/s^2]",
+            f"{np.linalg.norm(vel, axis=1).max():.2f} / {np.linalg.norm(acc, axis=1).max():.2f}",
+        ),
+        ("detected samples (1 m)", f"{int(world.detected(pts).sum())}"),
+        ("min terrain clearance [m]", f"{float(world.clearance(pts).min()):.1f}"),
+    ]
+    for k, v in rows:
+        t.add_row(escape(k), v)
+    console.print(t)
+    console.print("wrote " + ", ".join(str(f) for f in files))

@@ -1,0 +1,51 @@
+"""The ``rrtstar`` backend: radarfly's RRT* search followed by the constraint-keeping polish."""
+
+from __future__ import annotations
+
+import time
+
+from radarfly.planning.api import BackendResult, Problem
+from radarfly.planning.rrt_star import RRTStar, RRTStarOptions
+from radarfly.planning.shortcut import polish
+
+#: Share of the budget kept for the final polish (at least 20 ms, at most 0.5 s). The tree's best path
+#: already contains the polished injected chain, so the final polish mostly re-tightens a taut path.
+POLISH_SHARE = 0.1
+
+
+def rrtstar_options(problem: Problem) -> RRTStarOptions:
+    """Read the search settings from the scenario's ``[planner]`` table."""
+    cfg = problem.scn.planner
+    return RRTStarOptions(
+        time_budget_s=problem.budget_s,
+        max_iterations=cfg.max_iterations,
+        step_size=cfg.step_size,
+        goal_bias=cfg.goal_bias,
+        warm_start=bool(getattr(cfg, "warm_start", True)),
+    )
+
+
+def run_rrtstar(problem: Problem, t0: float) -> BackendResult:
+    """Search until the budget minus the polish reserve, then polish the best path until the budget."""
+    opts = rrtstar_options(problem)
+    reserve = min(max(POLISH_SHARE * problem.budget_s, 0.02), 0.5)
+    end = t0 + problem.budget_s
+    planner = RRTStar(problem.checker, problem.cost, problem.start, problem.goal, opts, problem.rng)
+    found = planner.solve(deadline=end - reserve)
+    if planner.polished is not None and planner.polished[0] <= found.cost + 1e-9:
+        smooth = planner.polished[1]  # no better path since the last injection: it is already polished
+    else:
+        smooth = polish(found.path, problem.checker, problem.cost, min_segment=opts.min_segment, deadline=end)
+    return BackendResult(
+        waypoints=smooth,
+        raw_waypoints=found.path,
+        first_solution_time_s=found.first_solution_time_s + (planner.t_start - t0),
+        tree=found.tree,
+        iterations=found.iterations,
+        history=[(t + planner.t_start - t0, c) for t, c in found.history],
+        info={
+            "tree_nodes": len(found.tree),
+            "raw_cost": found.cost,
+            "search_end_s": time.perf_counter() - t0,
+        },
+    )
