@@ -39,6 +39,7 @@ from radarfly.control.config import (
     check_keys,
     clamp_error,
     design_bandwidths,
+    make_safety_filter,
     number,
     position_error_limit,
 )
@@ -89,7 +90,32 @@ def _bandwidth_overrides(table: dict[str, Any], prefix: str, bw: Any) -> tuple[f
     return pos, att, yaw
 
 
-class PIDController:
+class _Filtered:
+    """The CBF safety filter on a baseline's desired acceleration, exactly as the cascade applies it.
+
+    With a world (and ``controller.cbf.enabled``, the default) every controller is filtered, so a
+    comparison differs in the tracking law only, never in the safety layer.
+    """
+
+    safety_filter: Any
+    _cbf: tuple[bool, float, bool]
+
+    def _filter(
+        self, t: float, state: QuadState, v: tuple[float, float, float]
+    ) -> tuple[float, float, float]:
+        if self.safety_filter is None:
+            return v
+        v_safe, info = self.safety_filter.filter(t, state.pos, state.vel, np.array(v))
+        self._cbf = (bool(info.get("active", False)), float(info.get("slack", 0.0)),
+                     bool(info.get("infeasible", False)))
+        return (float(v_safe[0]), float(v_safe[1]), float(v_safe[2]))
+
+    def _cbf_info(self) -> dict[str, Any]:
+        a, s, i = self._cbf
+        return {"cbf_active": a, "cbf_slack": s, "cbf_infeasible": i}
+
+
+class PIDController(_Filtered):
     """Position PID -> attitude PID with rate feedback (see the module docstring for the tuning).
 
     Parameters
@@ -103,7 +129,9 @@ class PIDController:
 
     name = "pid"
 
-    def __init__(self, params: VehicleParams, config: dict[str, Any] | None = None) -> None:
+    def __init__(
+        self, params: VehicleParams, config: dict[str, Any] | None = None, world: Any = None
+    ) -> None:
         common = CommonConfig.from_dict(config, params)
         table = common.pid
         check_keys(table, {"bandwidth_position", "bandwidth_attitude", "bandwidth_yaw"}, "controller.pid")
@@ -131,6 +159,7 @@ class PIDController:
         ]
         self.setpoint_weight.append(1.0)
         self.qp_infeasible_steps = 0
+        self.safety_filter = make_safety_filter(world, params, common)
         self.reset()
 
     def reset(self) -> None:
@@ -141,8 +170,11 @@ class PIDController:
         self._freeze = (False, False, False)
         self._held = (self.params.hover_thrust, 0.0, 0.0, 0.0)  # U1, phi_ref, theta_ref, yaw
         self._v = (0.0, 0.0, 0.0)
+        self._cbf = (False, 0.0, False)
+        if self.safety_filter is not None:
+            self.safety_filter.reset()
 
-    def _outer(self, state: QuadState, ref: Reference) -> None:
+    def _outer(self, t: float, state: QuadState, ref: Reference) -> None:
         kp, kd, ki = self.pos_gains
         dt_o = self.dt * self.outer_divisor
         err = (state.pos - ref.pos).tolist()
@@ -155,8 +187,10 @@ class PIDController:
             if not (self._freeze[i] or clamped):
                 self._zpos[i] = min(max(self._zpos[i] + e * dt_o, -self.pos_int_max), self.pos_int_max)
         yaw = float(state.euler[2])
-        u1, phi_r, theta_r, lim_h, lim_v = thrust_and_attitude((v[0], v[1], v[2]), yaw, self.limits)
-        self._freeze = (lim_h, lim_h, lim_v)
+        v_safe = self._filter(t, state, (v[0], v[1], v[2]))
+        u1, phi_r, theta_r, lim_h, lim_v = thrust_and_attitude(v_safe, yaw, self.limits)
+        held = self._cbf[0]  # anti-windup while the filter holds the vehicle back, as in the cascade
+        self._freeze = (lim_h or held, lim_h or held, lim_v or held)
         yaw_r = yaw + wrap_angle(float(ref.yaw) - yaw)
         self._held = (u1, phi_r, theta_r, yaw_r)
         self._v = (v[0], v[1], v[2])
@@ -164,7 +198,7 @@ class PIDController:
     def step(self, t: float, state: QuadState, ref: Reference) -> Command:
         """One control step (position PID on every ``outer_divisor``-th call, attitude PID every call)."""
         if self._k % self.outer_divisor == 0:
-            self._outer(state, ref)
+            self._outer(t, state, ref)
         u1, phi_r, theta_r, yaw_r = self._held
         ang_ref = (phi_r, theta_r, yaw_r)
         if self._k == 0:  # bumpless start: the integrators hold what the setpoint weight leaves out
@@ -188,7 +222,7 @@ class PIDController:
             self._zatt[i] = min(max(zi + e * self.dt, -self.att_int_max[i]), self.att_int_max[i])
         moments = np.array(m)
         speeds = unmix(np.array([u1, m[0], m[1], m[2]]), self.params)
-        info = {"euler_ref": np.array(ang_ref), "v_des": np.array(self._v)}
+        info = {"euler_ref": np.array(ang_ref), "v_des": np.array(self._v), **self._cbf_info()}
         return Command(u1, moments, speeds, info)
 
 
@@ -323,7 +357,7 @@ def lqr_design(
     }
 
 
-class LQRController:
+class LQRController(_Filtered):
     """Discrete LQR on the hover-linearised model with integral action (see the module docstring).
 
     The position part of each channel's gain row is applied as a desired acceleration, e.g.
@@ -344,7 +378,9 @@ class LQRController:
 
     name = "lqr"
 
-    def __init__(self, params: VehicleParams, config: dict[str, Any] | None = None) -> None:
+    def __init__(
+        self, params: VehicleParams, config: dict[str, Any] | None = None, world: Any = None
+    ) -> None:
         common = CommonConfig.from_dict(config, params)
         table = common.lqr
         check_keys(
@@ -373,12 +409,16 @@ class LQRController:
         else:
             self.int_max = (0.0, 0.0, 0.0)
         self.qp_infeasible_steps = 0
+        self.safety_filter = make_safety_filter(world, params, common)
         self.reset()
 
     def reset(self) -> None:
         """Zero the integrators."""
         self._z = [0.0, 0.0, 0.0]
         self._freeze = (False, False, False)
+        self._cbf = (False, 0.0, False)
+        if self.safety_filter is not None:
+            self.safety_filter.reset()
 
     def step(self, t: float, state: QuadState, ref: Reference) -> Command:
         """One LQR step at ``dt``."""
@@ -415,8 +455,10 @@ class LQRController:
             float(ref.acc[1]) + sy * dax + cy * day,
             float(ref.acc[2]) + daz,
         )
+        v = self._filter(t, state, v)
         u1, phi_c, theta_c, lim_h, lim_v = thrust_and_attitude(v, yaw, self.limits)
-        self._freeze = (lim_h, lim_h, lim_v)
+        held = self._cbf[0]
+        self._freeze = (lim_h or held, lim_h or held, lim_v or held)
         rates = euler_rates(state.euler, state.omega)
         u2 = -ky[2] * (float(state.euler[0]) - phi_c) - ky[3] * rates[0]
         u3 = -kx[2] * (float(state.euler[1]) - theta_c) - kx[3] * rates[1]
@@ -424,16 +466,16 @@ class LQRController:
         u4 = -kyaw[0] * (yaw - yaw_r) - kyaw[1] * (rates[2] - float(ref.yaw_rate))
         moments = np.array([u2, u3, u4])
         speeds = unmix(np.array([u1, u2, u3, u4]), p)
-        info = {"euler_ref": np.array([phi_c, theta_c, yaw_r])}
+        info = {"euler_ref": np.array([phi_c, theta_c, yaw_r]), **self._cbf_info()}
         return Command(u1, moments, speeds, info)
 
 
 def _make_pid(params: VehicleParams, world: Any, config: dict[str, Any]) -> PIDController:
-    return PIDController(params, config)
+    return PIDController(params, config, world)
 
 
 def _make_lqr(params: VehicleParams, world: Any, config: dict[str, Any]) -> LQRController:
-    return LQRController(params, config)
+    return LQRController(params, config, world)
 
 
 register_controller("pid", _make_pid)

@@ -20,7 +20,13 @@ from typing import Any
 import numpy as np
 
 from radarfly.control import register_controller
-from radarfly.control.config import CommonConfig, clamp_error, design_bandwidths, position_error_limit
+from radarfly.control.config import (
+    CommonConfig,
+    clamp_error,
+    design_bandwidths,
+    make_safety_filter,
+    position_error_limit,
+)
 from radarfly.control.position import (
     InversionLimits,
     ITASMCGains,
@@ -125,23 +131,8 @@ class LpvMpcItasmc:
         )
         self._itasmc = isinstance(self.gains, ITASMCGains)
         self._motor_map = _MotorMap(params)
-        cbf_table = dict(common.cbf)
-        cbf_table.setdefault(
-            "tilt_max_deg", common.tilt_max_deg
-        )  # the filter asks for what the inversion allows
-        self.safety_filter = self._make_filter(world, params, cbf_table)
+        self.safety_filter = make_safety_filter(world, params, common)
         self.reset()
-
-    @staticmethod
-    def _make_filter(world: Any, params: VehicleParams, table: dict[str, Any]) -> Any:
-        enabled = table.get("enabled", True)
-        if not isinstance(enabled, bool):
-            raise ScenarioError("controller.cbf.enabled", f"must be true or false, got {enabled!r}")
-        if world is None or not enabled:
-            return None
-        from radarfly.control.cbf import SafetyFilter  # imported only when a world asks for it
-
-        return SafetyFilter.from_config(world, params, table)
 
     @property
     def qp_infeasible_steps(self) -> int:

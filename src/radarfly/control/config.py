@@ -233,3 +233,22 @@ def clamp_error(e: tuple[float, float, float], limit: float) -> tuple[tuple[floa
         return e, False
     f = limit / n
     return (e[0] * f, e[1] * f, e[2] * f), True
+
+
+def make_safety_filter(world: Any, params: VehicleParams, common: CommonConfig) -> Any:
+    """Build the CBF safety filter every controller puts on its desired acceleration, or None.
+
+    None without a world or with ``controller.cbf.enabled = false``. The filter is told the tilt limit the
+    controller's inversion allows, so it never asks for an acceleration the inversion would clip.
+    """
+    table = dict(common.cbf)
+    enabled = table.get("enabled", True)
+    if not isinstance(enabled, bool):
+        raise ScenarioError("controller.cbf.enabled", f"must be true or false, got {enabled!r}")
+    if world is None or not enabled:
+        return None
+    table.setdefault("tilt_max_deg", common.tilt_max_deg)
+    from radarfly.control.cbf import SafetyFilter  # imported only when a world asks for it
+
+    return SafetyFilter.from_config(world, params, table)
+
