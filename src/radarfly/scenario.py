@@ -148,6 +148,15 @@ class PlannerConfig(_Model):
     """Spacing of validity checks along an edge, m (at most 2 m)."""
     grid_resolution: PositiveLength = 10.0
     """Voxel size of the ``grid`` backend, m."""
+    safety_band: NonNegLength = 2.0
+    """Extra distance the plan keeps from every barrier (coverage spheres + margin, clearance, walls,
+    ceiling), m, on top of a 0.5 m smoothing buffer: room for the CBF
+    filter's robust band, so a nominal flight tracks the plan without the filter pushing it."""
+    shadow_depth: NonNegLength = 6.0
+    """Depth below a radar's masking ray a planned point inside its coverage keeps, m (the CBF's default
+    shadow margin of 5 m plus its smooth-maximum gap)."""
+    warm_start: bool = True
+    """Seed RRT* with a coarse lattice search (a fast first solution); False: pure RRT* sampling."""
 
 
 class TrajectoryConfig(_Model):

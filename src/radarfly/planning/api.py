@@ -141,7 +141,12 @@ def make_problem(
         clearance=scn.mission.clearance,
         margin=scn.mission.margin,
         resolution=scn.planner.edge_resolution,
-        buffer=SMOOTHING_BUFFER,
+        # Keep the plan out of the safety filter's robust band (its rows act within about
+        # accel_error_bound / rate^2 = 1.5 m of each barrier: spheres, walls, ceiling, clearance) and deep
+        # enough in a shadow for its shadow barrier (5 m + the smooth maximum's ln 2 gap): a nominal
+        # flight then tracks the plan instead of being pushed by the filter (docs/planner.md).
+        buffer=SMOOTHING_BUFFER + scn.planner.safety_band,
+        shadow_buffer=max(SMOOTHING_BUFFER, scn.planner.shadow_depth),
     )
     exact = ValidityChecker(world, clearance=scn.mission.clearance, margin=scn.mission.margin)
     start, goal = endpoints(scn, world)

@@ -353,7 +353,9 @@ class RRTStar:
             reach.append((spread, name, t.n))
         (s_small, name_small, n_small), (s_big, _name_big, _n_big) = sorted(reach)
         hint = ""
-        if s_small < 0.2 * max(s_big, 1e-9) or n_small <= 1:
+        # A heuristic, hence "looks": the enclosed end's tree stalls - it reaches less than half as far and
+        # holds less than half as many nodes as the other (one whose every extension fails stays at 1 node).
+        if (s_small < 0.5 * max(s_big, 1e-9) and n_small < 0.5 * _n_big) or n_small <= 1:
             hint = (
                 f"; the {name_small} looks enclosed: its tree has {n_small} nodes reaching only "
                 f"{s_small:.0f} m from it (radar coverage + margin, terrain + clearance or the bounds "

@@ -133,13 +133,27 @@ class ValidityChecker:
     """
 
     def __init__(
-        self, world: World, *, clearance: float, margin: float, resolution: float = 2.0, buffer: float = 0.0
+        self,
+        world: World,
+        *,
+        clearance: float,
+        margin: float,
+        resolution: float = 2.0,
+        buffer: float = 0.0,
+        sphere_buffer: float | None = None,
+        shadow_buffer: float | None = None,
     ) -> None:
         if not 0.0 < resolution <= 2.0:
             raise ValueError(f"resolution must be in (0, 2] m, got {resolution}")
         if not buffer >= 0.0:
             raise ValueError(f"buffer must be >= 0 m, got {buffer}")
         self.buffer = float(buffer)
+        #: Buffers of the radar constraints alone (default ``buffer``): the sphere's radius + margin is
+        #: inflated by ``sphere_buffer``, a point in a shadow must be ``shadow_buffer`` below the masking ray.
+        self.sphere_buffer = self.buffer if sphere_buffer is None else float(sphere_buffer)
+        self.shadow_buffer = self.buffer if shadow_buffer is None else float(shadow_buffer)
+        if not (self.sphere_buffer >= 0.0 and self.shadow_buffer >= 0.0):
+            raise ValueError("sphere_buffer and shadow_buffer must be >= 0 m")
         self.world = world
         self.clearance = float(clearance)
         self.margin = float(margin)
@@ -151,7 +165,7 @@ class ValidityChecker:
         self.radars = world.radars
         self.masking = bool(world.terrain_masking)
         self.antennas = np.array([r.antenna for r in world.radars]).reshape(-1, 3)
-        self.reach = np.array([r.coverage_radius + self.margin + self.buffer for r in world.radars])
+        self.reach = np.array([r.coverage_radius + self.margin + self.sphere_buffer for r in world.radars])
         self.exposure_reach = np.array([r.exposure_range for r in world.radars])
         self.n_point_checks = 0
         self._tables = _stack_tables(world) if self.masking and world.radars else {}
@@ -185,7 +199,7 @@ class ValidityChecker:
         if self.masking:
             keep = z[pi] > ground[pi]
             pi, ki = pi[keep], ki[keep]
-            seen = self._line_of_sight(ki, dx[pi, ki], dy[pi, ki], z[pi], self.buffer)
+            seen = self._line_of_sight(ki, dx[pi, ki], dy[pi, ki], z[pi], self.shadow_buffer)
             bad[pi[seen]] = True
         else:
             bad[pi] = True
