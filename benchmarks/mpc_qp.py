@@ -96,7 +96,9 @@ def build_cvxpy_problem(mpc: AttitudeMPC, state: QuadState, ref: np.ndarray) -> 
 
     Variables: augmented states ``x~_0..x~_N`` (9, N+1) and increments ``du`` (3, N); the dynamics (18)
     are equality constraints, the cost is (19) with the controller's Q, terminal weight and R, the
-    constraints are the du bounds and the per-step moment rows. Every step-dependent quantity is a
+    constraints are the du bounds and the per-step moment rows; the terminal cost is taken around
+    ``QPData.terminal_ref`` (the trim trajectory at step N: reference angles, reference Euler rates and the
+    trim moments ``u_ss``). Every step-dependent quantity is a
     named Parameter (``a_aug``, ``b_aug``, ``x0``, ``y_ref``, ``terminal_ref``, ``moment_lower``,
     ``moment_upper``), so the problem is canonicalised once and each step only sets values
     (:func:`set_cvxpy_parameters`). ``state``/``ref`` give the first values (thrust at hover).
@@ -134,9 +136,7 @@ def set_cvxpy_parameters(problem: cp.Problem, qp: QPData) -> None:
     p["b_aug"].value = qp.b_aug
     p["x0"].value = qp.x0
     p["y_ref"].value = qp.y_ref
-    terminal = np.zeros(9)
-    terminal[ANGLES] = qp.y_ref[-1]
-    p["terminal_ref"].value = terminal
+    p["terminal_ref"].value = qp.terminal_ref  # angles at N, reference rates, trim moments u_ss
     p["moment_lower"].value = qp.moment_lower
     p["moment_upper"].value = qp.moment_upper
 

@@ -17,6 +17,7 @@ import pytest
 
 from radarfly.control.attitude import (
     ANGLES,
+    INPUTS,
     RATES,
     AttitudeMPC,
     MPCConfig,
@@ -211,8 +212,9 @@ def direct_solution(mpc: AttitudeMPC, qp: QPData) -> np.ndarray:
     sqrt_q = np.sqrt(np.diag(mpc.stage_weight))
     vals, vecs = np.linalg.eigh(mpc.terminal_weight)
     sqrt_terminal = (vecs * np.sqrt(np.clip(vals, 0.0, None))).T
+    # the terminal target: reference angles at N, reference Euler rates and the trim moments u_ss
     terminal_ref = np.zeros(9)
-    terminal_ref[ANGLES] = qp.y_ref[-1]
+    terminal_ref[ANGLES], terminal_ref[RATES], terminal_ref[INPUTS] = qp.y_ref[-1], qp.rates_ref, qp.u_ss
     cons = [x[:, 0] == qp.x0]
     cost = cp.sum_squares(sqrt_terminal @ (x[:, n] - terminal_ref))
     for k in range(n):
@@ -226,9 +228,17 @@ def direct_solution(mpc: AttitudeMPC, qp: QPData) -> np.ndarray:
     prob = cp.Problem(cp.Minimize(cost), cons)
     # Interior point: x is accurate to ~sqrt(gap / curvature), so the gap must be far below 1e-12 for 1e-6
     # in dU; at these tolerances Clarabel sometimes reports "inaccurate" with a solution good to ~1e-8.
+    # Rarely Clarabel cannot reach 1e-15 and raises; 1e-13 then still gives dU to ~1e-12.
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
-        prob.solve(solver=cp.CLARABEL, tol_gap_abs=1e-15, tol_gap_rel=1e-15, tol_feas=1e-14, max_iter=1000)
+        try:
+            prob.solve(
+                solver=cp.CLARABEL, tol_gap_abs=1e-15, tol_gap_rel=1e-15, tol_feas=1e-14, max_iter=1000
+            )
+        except cp.error.SolverError:
+            prob.solve(
+                solver=cp.CLARABEL, tol_gap_abs=1e-13, tol_gap_rel=1e-13, tol_feas=1e-12, max_iter=1000
+            )
     assert prob.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
     return np.asarray(du.value).T.reshape(-1)
 
@@ -243,17 +253,30 @@ CONFIGS = {
 
 @pytest.mark.parametrize("name", sorted(CONFIGS))
 def test_condensed_qp_equals_direct_cvxpy_problem(name: str) -> None:
-    rng = np.random.default_rng(4)
+    rng, rng_rates = np.random.default_rng(4), np.random.default_rng(5)
     mpc = AttitudeMPC(P, CONFIGS[name])
     n_active = 0
     for i in range(20):
         euler = np.r_[rng.uniform(-0.6, 0.6, 2), rng.uniform(-math.pi, math.pi)]
         state = QuadState(euler=euler, omega=rng.normal(0.0, 2.0, 3))
         refs = euler + rng.uniform(-1.0, 1.0, (mpc.horizon, 3)) * (3.0 if i % 2 else 0.3)
+        # reference rates of the terminal target: explicit zeros (set-point changes: a jump in the last row is
+        # no ramp), explicit random ones, or None: the finite differences of a previewed ramp (a turn)
+        rate_refs = (np.zeros(3), np.zeros(3), rng_rates.normal(0.0, 1.0, (mpc.horizon, 3)), None)[i % 4]
+        if rate_refs is None:
+            rates = rng_rates.normal(0.0, 1.5, 3)
+            refs = refs[0] + np.outer(np.arange(mpc.horizon), rates) * mpc.dt
         thrust = P.hover_thrust * rng.uniform(0.6, 1.5)
         u_prev = 0.15 * mpc.moment_bound * rng.uniform(-1.0, 1.0, 3)  # inside the motor set at that thrust
         mpc.reset(moments=u_prev)
-        qp = mpc.build_qp(state, refs, thrust, big_omega=rng.uniform(-800.0, 800.0))
+        qp = mpc.build_qp(
+            state, refs, thrust, big_omega=rng.uniform(-800.0, 800.0), euler_rate_ref_horizon=rate_refs
+        )
+        if rate_refs is None:
+            np.testing.assert_allclose(qp.rates_ref, rates, rtol=1e-9, atol=1e-9)
+            assert np.abs(qp.u_ss).max() > 0.0
+        else:
+            np.testing.assert_array_equal(qp.rates_ref, np.reshape(rate_refs, (-1, 3))[-1])
         du, _, status, info = daqp.solve(qp.H, qp.f, qp.A, qp.bounds_upper, qp.bounds_lower)
         assert status == 1
         n_active += bool(np.any(info["lam"] != 0.0))
@@ -263,7 +286,12 @@ def test_condensed_qp_equals_direct_cvxpy_problem(name: str) -> None:
         assert cost <= 0.5 * direct @ qp.H @ direct + qp.f @ direct + 1e-9  # DAQP's is the better optimum
         # and step() applies the first increment of that solution
         moments, step_info = mpc.step(
-            state, refs[0], thrust=thrust, big_omega=qp.big_omega, euler_ref_horizon=refs
+            state,
+            refs[0],
+            thrust=thrust,
+            big_omega=qp.big_omega,
+            euler_ref_horizon=refs,
+            euler_rate_ref_horizon=rate_refs,
         )
         np.testing.assert_allclose(moments, u_prev + du[:3], atol=1e-9)
         assert not step_info["fallback"]
@@ -352,6 +380,159 @@ def test_paper_preset_flies_at_its_own_rate() -> None:
     flight = fly(mpc, P, ref, 4.0, substeps=20)
     settle, overshoot = settling_and_overshoot(flight.t, flight.euler[:, 0], ref[0])
     assert settle <= 0.8 and overshoot <= 1.0
+
+
+# ----------------------------------------------------------------------------------------- steady turns
+
+#: The cascade's 30 s helix (r 5 m, 3 m/s): its bank (rad) and yaw rate (rad/s).
+TURN_BANK, TURN_YAW_RATE = -0.18, 0.6
+
+
+def fly_turn(
+    mpc: AttitudeMPC, params: VehicleParams, bank: float, yaw_rate: float, duration: float, **step_kw: object
+) -> np.ndarray:
+    """A coordinated turn as the cascade commands it: bank held, the yaw ramp previewed over the horizon.
+
+    Starts on the turn (trimmed attitude and body rates, zero previous moments); thrust tilt-compensated.
+    Returns the attitude error (n, 3) rad, measured minus reference, after each step.
+    """
+    quad = Quadrotor(params)
+    omega = [0.0, math.sin(bank) * yaw_rate, math.cos(bank) * yaw_rate]  # W^-1 (0, 0, psi') at theta = 0
+    x = QuadState(pos=[0.0, 0.0, 50.0], euler=[bank, 0.0, 0.0], omega=omega).as_vector().tolist()
+    n, u1, big_omega = int(round(duration / mpc.dt)), params.hover_thrust / math.cos(bank), 0.0
+    preview = np.arange(1, mpc.horizon + 1) * mpc.dt
+    err = np.zeros((n, 3))
+    for k in range(n):
+        t = k * mpc.dt
+        horizon = np.column_stack(
+            [np.full(mpc.horizon, bank), np.zeros(mpc.horizon), yaw_rate * (t + preview)]
+        )
+        state = QuadState.from_vector(np.asarray(x))
+        u, _ = mpc.step(
+            state, horizon[0], thrust=u1, big_omega=big_omega, euler_ref_horizon=horizon, **step_kw
+        )
+        w = unmix(np.r_[u1, u], params)
+        big_omega = float(w[0] - w[1] + w[2] - w[3])
+        for _ in range(2):
+            x = quad.step_vector(x, w.tolist(), mpc.dt / 2)
+        err[k] = np.asarray(x[6:9]) - (bank, 0.0, yaw_rate * (t + mpc.dt))
+    return err
+
+
+@pytest.mark.parametrize("mass", [0.5, 0.698, 1.5])
+def test_steady_turn_has_no_yaw_lag_and_no_pitch_offset(mass: float) -> None:
+    # The trim-trajectory terminal target (reference rates + u_ss): measured |error| < 1e-10 rad after 2 s.
+    # The former zero target (rates and moments penalised around 0) held the measured bias of the cascade's
+    # helix: 0.071 / 0.077 / 0.091 rad of yaw lag and -0.50 / -0.54 / -0.62 deg of pitch (0.5 / 0.7 / 1.5 kg).
+    params = scaled_airframe(mass)
+    err = fly_turn(AttitudeMPC(params), params, TURN_BANK, TURN_YAW_RATE, 3.0)
+    assert np.abs(err[-100:]).max() < 1e-6
+    old = fly_turn(
+        AttitudeMPC(params, MPCConfig(terminal_target="zero")), params, TURN_BANK, TURN_YAW_RATE, 3.0
+    )
+    assert -0.1 < old[-100:, 2].mean() < -0.06 and -0.012 < old[-100:, 1].mean() < -0.008
+    # the rates given explicitly instead of by finite differences of the horizon: the same flight
+    explicit = fly_turn(
+        AttitudeMPC(params),
+        params,
+        TURN_BANK,
+        TURN_YAW_RATE,
+        3.0,
+        euler_rate_ref_horizon=np.array([0.0, 0.0, TURN_YAW_RATE]),
+    )
+    np.testing.assert_allclose(explicit, err, atol=1e-9)
+
+
+def test_fast_turn_is_tracked_without_bias() -> None:
+    # 30 deg bank at 2 rad/s of yaw: the zero target lags 0.24 rad and drops 4.8 deg of pitch.
+    err = fly_turn(AttitudeMPC(P), P, -0.5, 2.0, 3.0)
+    assert np.abs(err[-100:]).max() < 1e-6
+
+
+@pytest.mark.parametrize("kinematics", ["exact", "small_angle"])
+def test_trim_input_holds_the_reference_rates(kinematics: str) -> None:
+    rng = np.random.default_rng(6)
+    mpc = AttitudeMPC(P, MPCConfig(kinematics=kinematics))
+    for _ in range(30):
+        euler, body_rates = rng.uniform(-0.8, 0.8, 3), rng.normal(0.0, 2.0, 3)
+        big_omega, eta_r = rng.uniform(-800.0, 800.0), rng.normal(0.0, 2.0, 3)
+        u_ss = mpc.trim_input(euler, body_rates, big_omega, eta_r)
+        # the frozen model holds the rates: M eta'_r + B u_ss = 0 ...
+        a, b = lpv_matrices(euler, body_rates, big_omega, P, kinematics)
+        x = np.zeros(6)
+        x[RATES] = eta_r
+        np.testing.assert_allclose((a @ x + b @ u_ss)[RATES], 0.0, atol=1e-12)
+        # ... so the trim trajectory (angles ramping at eta'_r, u_ss held) solves the augmented model (18)
+        target = np.zeros(9)
+        target[ANGLES], target[RATES], target[INPUTS] = euler, eta_r, u_ss
+        a_aug = mpc.augmented_model(euler, body_rates, big_omega)
+        shifted = target.copy()
+        shifted[ANGLES] += eta_r * mpc.dt
+        np.testing.assert_allclose(a_aug @ target, shifted, atol=1e-12)
+
+
+def test_trim_input_is_the_plants_steady_turn_moment() -> None:
+    # A turn at constant bank and pitch (only psi' != 0) has constant body rates: with u_ss the plant's body
+    # accelerations vanish (Coriolis omega x I omega, rotor gyroscope with Omega from the same motor speeds).
+    rng = np.random.default_rng(7)
+    mpc = AttitudeMPC(P)
+    for _ in range(20):
+        phi, theta, yaw_rate = rng.uniform(-0.6, 0.6), rng.uniform(-0.6, 0.6), rng.uniform(-3.0, 3.0)
+        euler = np.array([phi, theta, rng.uniform(-math.pi, math.pi)])
+        omega = yaw_rate * np.array(
+            [-math.sin(theta), math.sin(phi) * math.cos(theta), math.cos(phi) * math.cos(theta)]
+        )
+        big_omega, w = 0.0, np.zeros(4)
+        for _ in range(20):  # Omega depends on u_ss through the motor speeds: fixed point
+            u_ss = mpc.trim_input(euler, omega, big_omega, np.array([0.0, 0.0, yaw_rate]))
+            w = unmix(np.r_[P.hover_thrust, u_ss], P)
+            big_omega = float(w[0] - w[1] + w[2] - w[3])
+        plant = derivative(np.r_[np.zeros(6), euler, omega], w, params=P)
+        np.testing.assert_allclose(plant[9:12], 0.0, atol=1e-9)
+        assert plant[8] == pytest.approx(yaw_rate, rel=1e-12)
+
+
+def test_reference_rates_from_the_horizon_or_given() -> None:
+    mpc = AttitudeMPC(P)
+    ramp = np.outer(np.arange(1, 5), [0.1, -0.2, 0.6]) * mpc.dt + [0.05, 0.0, 1.0]
+    np.testing.assert_allclose(mpc.reference_rates(ramp), [0.1, -0.2, 0.6], rtol=1e-9)
+    # a yaw ramp through +-pi: the difference is wrapped
+    across = np.column_stack([np.zeros(4), np.zeros(4), _wrap(math.pi - 0.025 + 0.01 * np.arange(4))])
+    np.testing.assert_allclose(mpc.reference_rates(across), [0.0, 0.0, 1.0], rtol=1e-9)
+    np.testing.assert_array_equal(mpc.reference_rates(np.array([0.1, 0.2, 0.3])), 0.0)  # one held reference
+    np.testing.assert_array_equal(mpc.reference_rates(ramp[:3]), 0.0)  # fewer rows: the last one is held
+    np.testing.assert_array_equal(mpc.reference_rates(ramp, np.array([0.0, 0.0, 0.2])), [0.0, 0.0, 0.2])
+    np.testing.assert_array_equal(mpc.reference_rates(ramp, np.zeros((2, 3))), 0.0)
+    with pytest.raises(ValueError, match="euler_rate_ref_horizon"):
+        mpc.reference_rates(ramp, np.zeros((5, 3)))
+    state = QuadState(euler=[0.05, 0.0, 1.0], omega=[0.0, 0.0, 0.6])
+    qp = mpc.build_qp(state, ramp, P.hover_thrust, 0.0)
+    np.testing.assert_allclose(qp.terminal_ref[RATES], [0.1, -0.2, 0.6], rtol=1e-9)
+    np.testing.assert_allclose(
+        qp.terminal_ref[INPUTS], mpc.trim_input(state.euler, state.omega, 0.0, qp.rates_ref), rtol=1e-12
+    )
+    # no rates in the reference: the terminal target is the angles alone, as for a set-point
+    held = mpc.build_qp(state, ramp[0], P.hover_thrust, 0.0)
+    np.testing.assert_array_equal(held.terminal_ref[np.r_[RATES, INPUTS]], 0.0)
+    zero = AttitudeMPC(P, MPCConfig(terminal_target="zero")).build_qp(state, ramp, P.hover_thrust, 0.0)
+    np.testing.assert_array_equal(zero.terminal_ref[np.r_[RATES, INPUTS]], 0.0)
+
+
+def test_cascade_helix_is_tracked_without_turn_bias() -> None:
+    # the cascade engineer's case: 30 s helix (r 5 m, 3 m/s, 0.2 m/s climb), nominal plant, reference
+    # airframe; measured 0.0003 mm RMSE and 4e-7 rad of yaw error (zero target: 1.54 mm, 0.077 rad yaw lag)
+    from radarfly.control import make_controller
+    from radarfly.references import Helix
+    from radarfly.sim import simulate
+
+    res = simulate(make_controller("lpv-mpc-itasmc", P), Helix(duration=30.0), params=P)
+    assert res.ok and res.metrics["rmse_pos_m"] < 1e-4
+    yaw_err = _wrap(res.log.euler[:, 2] - res.log.ref_yaw)
+    assert np.abs(yaw_err).max() < 1e-3
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return np.remainder(np.asarray(a) + math.pi, 2.0 * math.pi) - math.pi
 
 
 # ----------------------------------------------------------------------------------------- failures
@@ -460,6 +641,7 @@ def test_config_from_dict_validates_and_names_the_key() -> None:
         ({"r": [1, 0, 1]}, "controller.mpc.r"),
         ({"discretisation": "rk4"}, "controller.mpc.discretisation"),
         ({"kinematics": "full"}, "controller.mpc.kinematics"),
+        ({"terminal_target": "reference"}, "controller.mpc.terminal_target"),
         ({"preset": "fast"}, "controller.mpc.preset"),
         ({"moment_reserve": 0.45}, "controller.mpc.moment_reserve"),  # no authority left at hover
     ]

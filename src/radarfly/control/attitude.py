@@ -8,7 +8,9 @@ input ``u = [U2, U3, U4]`` (body moments, N m), output ``y = [phi, theta, psi]``
    ``Omega = w1 - w2 + w3 - w4`` the signed rotor-speed sum of the gyroscopic term, eqs. (14)-(17);
 3. the model is discretised (zero-order hold by default, forward Euler in the ``paper`` preset) and
    augmented with the previous input so that the decision variables are the increments ``du``, eq. (18);
-4. the tracking cost (19) over the horizon is condensed into the QP (20),
+4. the tracking cost (19) over the horizon, its Riccati terminal cost centred on the reference's trim
+   trajectory (reference angles and Euler rates at step N, the moments ``u_ss`` that hold those rates),
+   is condensed into the QP (20),
    ``min 1/2 dU' H dU + f' dU  s.t.  du bounds, b_lower <= A dU <= b_upper``, solved by DAQP;
 5. only the first increment is applied (receding horizon).
 
@@ -55,6 +57,10 @@ from radarfly.vehicle import QuadState, VehicleParams
 
 Vec3 = tuple[float, float, float]
 
+#: The terminal offset of a reference without rates: no rates, no trim moments (read-only, shared).
+_NO_OFFSET = np.zeros(9)
+_NO_OFFSET.flags.writeable = False
+
 
 
 _DAQP_STATUS = {
@@ -90,6 +96,11 @@ class MPCConfig:
     """Stage weight on the (roll, pitch, yaw) error, eq. (19) ``Q``."""
     s: Vec3 | None = None
     """Terminal weight on the (roll, pitch, yaw) error ``Q_f``; None: the discrete Riccati terminal cost."""
+    terminal_target: Literal["trim", "zero"] = "trim"
+    """What the Riccati terminal cost penalises the augmented state around: ``trim`` (the reference's trim
+    trajectory at step N: reference angles, reference Euler rates and the steady-state moments ``u_ss``
+    that hold them) or ``zero`` (reference angles, zero rates, zero moments: the former formulation,
+    biased in a turn)."""
     r: Vec3 = (1.0, 1.0, 1.0)
     """Weight on the increments (dU2, dU3, dU4), eq. (19) ``R``."""
     du_max: Vec3 | None = None
@@ -220,6 +231,8 @@ def _validate(cfg: MPCConfig) -> None:
             raise bad(key, f"must be 3 finite numbers {need} (roll, pitch, yaw), got {v!r}")
     if not any(c > 0.0 for c in cfg.q) and (cfg.s is None or not any(c > 0.0 for c in cfg.s)):
         raise bad("q", "q and s are all zero: nothing to track")
+    if cfg.terminal_target not in ("trim", "zero"):
+        raise bad("terminal_target", f"must be 'trim' or 'zero', got {cfg.terminal_target!r}")
     if cfg.discretisation not in ("zoh", "euler"):
         raise bad("discretisation", f"must be 'zoh' or 'euler', got {cfg.discretisation!r}")
     if cfg.kinematics not in ("exact", "small_angle"):
@@ -264,6 +277,11 @@ class QPData:
     """Augmented initial state ``[phi, phi', theta, theta', psi, psi', U2, U3, U4 (previous)]`` (9,)."""
     y_ref: np.ndarray
     """Output references for k = 1..N (N, 3), rad, yaw moved next to the measured yaw."""
+    terminal_offset: np.ndarray
+    """The terminal target without its angles (9,): ``[0, phi'_r, 0, theta'_r, 0, psi'_r, u_ss]``, the
+    reference Euler rates at step N (rad/s, :meth:`AttitudeMPC.reference_rates`) and the trim moments
+    (N m, :meth:`AttitudeMPC.trim_input`); zeros for a reference without rates and for
+    ``terminal_target="zero"``."""
     moment_rows: np.ndarray
     """Constraint rows on one absolute ``u`` (A is ``kron(L, moment_rows)``, L lower-triangular ones)."""
     moment_lower: np.ndarray
@@ -274,6 +292,26 @@ class QPData:
     """The thrust U1 whose motor-speed set the moment constraints describe, N."""
     big_omega: float
     """The scheduling signed rotor-speed sum, rad/s."""
+
+    @property
+    def terminal_ref(self) -> np.ndarray:
+        """Target of the terminal cost ``(x~_N - terminal_ref)' P (x~_N - terminal_ref)`` (9,).
+
+        ``[phi_N, phi'_r, theta_N, theta'_r, psi_N, psi'_r, u_ss]``: the trim trajectory's state at step N.
+        """
+        out = self.terminal_offset.copy()
+        out[ANGLES] = self.y_ref[-1]
+        return out
+
+    @property
+    def rates_ref(self) -> np.ndarray:
+        """Reference Euler rates (phi', theta', psi') at step N of the terminal target (3,), rad/s."""
+        return self.terminal_offset[RATES].copy()
+
+    @property
+    def u_ss(self) -> np.ndarray:
+        """Trim moments (U2, U3, U4) of the terminal target (3,), N m: they hold ``rates_ref``."""
+        return self.terminal_offset[INPUTS].copy()
 
     @property
     def n_du(self) -> int:
@@ -383,6 +421,8 @@ class AttitudeMPC:
         else:  # forward Euler (17): phi0 = I + h M, phi1 = h I, phi2 = 0, on the powers (I, h M)
             self._coeffs = np.array([[h, 0.0], [1.0, 1.0], [0.0, 0.0], [h, 0.0]])
         self._inv_inertia = 1.0 / self.params.inertia
+        self._inertia = tuple(float(v) for v in self.params.inertia)
+        self._trim_target = self.config.terminal_target == "trim"
         self._exact = self.config.kinematics == "exact"
         self._powers = np.empty((_SERIES_MAX_ORDER + 1, 3, 3))
         self._powers[0] = np.eye(3)
@@ -451,6 +491,7 @@ class AttitudeMPC:
         steps = np.arange(1, n + 1)[:, None]
         self._free_index = ((steps * N_AUG + np.arange(N_AUG)) * width + N_INPUT).ravel()
         self._ref_index = (N_AUG * np.arange(n)[:, None] + ANGLES[None, :]).ravel()
+        self._terminal_slice = slice(N_AUG * (n - 1), N_AUG * n)  # the last block, x~_N of the terminal cost
 
     def reset(self, moments: np.ndarray | None = None) -> None:
         """Forget the previous input (zero moments, or ``moments`` N m for a bumpless start) and warm data."""
@@ -533,21 +574,95 @@ class AttitudeMPC:
         of the prediction lies in (-pi, pi] (eq. (19) on a circle). The horizon never shrinks: more than
         N rows, or a bad shape, raises ValueError.
         """
-        ref = np.asarray(euler_ref, dtype=float)
+        return self._horizon(np.asarray(euler_ref, dtype=float), psi_now)[0]
+
+    def _horizon(self, ref: np.ndarray, psi_now: float) -> tuple[np.ndarray, list[list[float]] | None]:
+        """:meth:`reference_horizon` and, for a (M, 3) horizon, its N raw rows padded (floats), else None."""
         n = self.horizon
-        out = np.empty((n, 3))
         if ref.shape == (3,):
+            out = np.empty((n, 3))
             out[:] = ref
             out[:, 2] = psi_now - _wrap_scalar(psi_now - float(ref[2]))
-            return out
+            return out, None
         if ref.ndim != 2 or ref.shape[1] != 3 or not 1 <= ref.shape[0] <= n:
             raise ValueError(f"euler_ref_horizon must have shape (3,) or (M<={n}, 3), got {ref.shape}")
-        out[: ref.shape[0]] = ref
-        out[ref.shape[0] :] = ref[-1]
-        out[:, 2] = psi_now - _wrap_pi(psi_now - out[:, 2])
-        return out
+        rows = ref.tolist()
+        if len(rows) < n:  # the last one held
+            rows += [rows[-1]] * (n - len(rows))
+        wrap = _wrap_scalar
+        return np.array([(a, b, psi_now - wrap(psi_now - c)) for a, b, c in rows]), rows
 
     # ---------------------------------------------------------------- the QP (20)
+
+    def reference_rates(
+        self, euler_ref_horizon: np.ndarray, euler_rate_ref_horizon: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Return the reference Euler rates (phi', theta', psi') at step N, rad/s, for the terminal target.
+
+        ``euler_rate_ref_horizon`` given: its last row (shape (3,) or (M <= N, 3) for k = 1..N, the last
+        row held). Otherwise the backward difference of the reference horizon at N,
+        ``(r_N - r_{N-1}) / Ts`` (the yaw difference wrapped into (-pi, pi]): exact for a ramp such as the
+        cascade's previewed yaw; zero for one reference held over the horizon, for fewer than N rows (the
+        last one is held) and for N = 1.
+        """
+        rows = self._horizon(np.asarray(euler_ref_horizon, dtype=float), 0.0)[1]
+        rates = self._rate_target(rows, euler_rate_ref_horizon)
+        return np.zeros(3) if rates is None else np.array(rates)
+
+    def _rate_target(
+        self, rows: list[list[float]] | None, rate_ref: np.ndarray | None
+    ) -> tuple[float, float, float] | None:
+        """:meth:`reference_rates` in floats from the padded raw rows of :meth:`_horizon`; None if all 0."""
+        n = self.horizon
+        if rate_ref is not None:
+            rates = np.asarray(rate_ref, dtype=float)
+            bad = rates.ndim != 2 or rates.shape[1] != 3 or not 1 <= rates.shape[0] <= n
+            if rates.shape != (3,) and bad:
+                raise ValueError(
+                    f"euler_rate_ref_horizon must have shape (3,) or (M<={n}, 3), got {rates.shape}"
+                )
+            r0, r1, r2 = rates.reshape(-1)[-3:].tolist()
+        elif rows is not None and n >= 2:  # rows padded with the last one held: zero for M < N
+            (p0, p1, p2), (l0, l1, l2) = rows[n - 2], rows[n - 1]
+            inv_dt = 1.0 / self.dt
+            r0, r1, r2 = (l0 - p0) * inv_dt, (l1 - p1) * inv_dt, _wrap_scalar(l2 - p2) * inv_dt
+        else:
+            return None
+        if r0 == 0.0 and r1 == 0.0 and r2 == 0.0:
+            return None
+        return r0, r1, r2
+
+    def trim_input(
+        self, euler: np.ndarray, body_rates: np.ndarray, big_omega: float, euler_rates_ref: np.ndarray
+    ) -> np.ndarray:
+        """Steady-state moments ``u_ss`` (N m) that hold the Euler rates ``euler_rates_ref`` in the model.
+
+        The trim trajectory ``angles(t) = angles_N + eta'_r t``, ``eta' = eta'_r`` (constant Euler rates)
+        solves the frozen model (17) iff ``M(sigma) eta'_r + B(sigma) u_ss = 0``, so
+        ``u_ss = -B(sigma)^-1 M(sigma) eta'_r`` (B is 3x3 and invertible: ``W I^-1``, or ``I^-1`` with
+        small-angle kinematics). It carries the Coriolis (``omega x I omega``) and rotor-gyroscopic
+        moments of the turn. sigma = (phi, theta, p, q, r, Omega) as :func:`rate_model` (rad, rad/s).
+        """
+        _, m, _ = self._schedule(euler, np.asarray(body_rates, dtype=float), float(big_omega))
+        r0, r1, r2 = np.asarray(euler_rates_ref, dtype=float).tolist()
+        return np.array(self._trim(float(euler[0]), float(euler[1]), m, (r0, r1, r2)))
+
+    def _trim(
+        self, phi: float, theta: float, m: np.ndarray, rates: tuple[float, float, float]
+    ) -> list[float]:
+        """``u_ss = -B^-1 M eta'_r``, ``B^-1 = diag(I) W^-1`` (``diag(I)`` for small angles), in floats."""
+        r0, r1, r2 = rates
+        (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = m.tolist()
+        v0 = m00 * r0 + m01 * r1 + m02 * r2
+        v1 = m10 * r0 + m11 * r1 + m12 * r2
+        v2 = m20 * r0 + m21 * r1 + m22 * r2
+        if self._exact:  # W^-1 = [[1, 0, -s(th)], [0, c(ph), s(ph) c(th)], [0, -s(ph), c(ph) c(th)]]
+            sf, cf, sth, cth = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
+            if abs(cth) < 1e-6:  # as in rate_model, so that W^-1 is the inverse of the W used in B
+                cth = math.copysign(1e-6, cth)
+            v0, v1, v2 = v0 - sth * v2, cf * v1 + sf * cth * v2, cf * cth * v2 - sf * v1
+        ix, iy, iz = self._inertia
+        return [-ix * v0, -iy * v1, -iz * v2]
 
     def build_qp(
         self,
@@ -555,6 +670,7 @@ class AttitudeMPC:
         euler_ref_horizon: np.ndarray,
         thrust: float,
         big_omega: float | None = None,
+        euler_rate_ref_horizon: np.ndarray | None = None,
     ) -> QPData:
         """Condense eqs. (18)-(19) at the measured state into the QP (20) (the model is not advanced).
 
@@ -568,21 +684,36 @@ class AttitudeMPC:
             Commanded collective thrust U1, N (sets the motor-speed set of the moments).
         big_omega
             Signed rotor-speed sum ``w1 - w2 + w3 - w4``, rad/s; None: from the last moments and ``thrust``.
+        euler_rate_ref_horizon
+            Reference Euler rates (phi', theta', psi') for k = 1..N, rad/s, shape (3,) or (M <= N, 3); only
+            the one at N is used (terminal target, :meth:`reference_rates`). None: finite differences of
+            ``euler_ref_horizon``.
         """
         euler = state.euler
-        y_ref = self.reference_horizon(euler_ref_horizon, float(euler[2]))
+        y_ref, rows = self._horizon(np.asarray(euler_ref_horizon, dtype=float), float(euler[2]))
         thrust = float(thrust)
         if big_omega is None:
             big_omega = signed_rotor_sum(self.params, thrust, self._u_prev)
         big_omega = float(big_omega)
         eta_dot, m, b_r = self._schedule(euler, state.omega, big_omega)
-        return self._condense(euler, eta_dot, self._discrete(m, b_r), y_ref, thrust, big_omega)
+        target = _NO_OFFSET  # the terminal target's rates and u_ss (none for a reference without rates)
+        if self._trim_target and (rows is not None or euler_rate_ref_horizon is not None):
+            rates = self._rate_target(rows, euler_rate_ref_horizon)
+            if rates is not None:
+                r0, r1, r2 = rates
+                e0, e1, _ = euler.tolist()
+                target = np.array((0.0, r0, 0.0, r1, 0.0, r2, *self._trim(e0, e1, m, rates)))
+        return self._condense(euler, eta_dot, self._discrete(m, b_r), y_ref, thrust, big_omega, target)
 
     def _condense(
         self, euler: np.ndarray, eta_dot: np.ndarray, a_aug: np.ndarray, y_ref: np.ndarray, thrust: float,
-        big_omega: float,
+        big_omega: float, target: np.ndarray = _NO_OFFSET,
     ) -> QPData:
-        """Eq. (20): ``H = 2 (Gamma' W Gamma + R_bar)``, ``f = 2 Gamma' W (Phi x~0 - Y_ref)``, constraints."""
+        """Eq. (20): ``H = 2 (Gamma' W Gamma + R_bar)``, ``f = 2 Gamma' W (Phi x~0 - X_ref)``, constraints.
+
+        ``X_ref`` has the output references on the angles of every step and, in the last block (the
+        terminal cost), the reference rates and the trim moments ``u_ss`` (zero unless the reference turns).
+        """
         z = self._z
         z[0, :, :N_INPUT] = a_aug[:, N_STATE:]
         z[0, ANGLES, N_INPUT] = euler
@@ -593,6 +724,8 @@ class AttitudeMPC:
         gamma = self._z_buffer[self._gamma_index]
         free = self._z_buffer[self._free_index]
         free[self._ref_index] -= y_ref.reshape(-1)
+        if target is not _NO_OFFSET:  # the last block: the angles are in _ref_index, target has 0 there
+            free[self._terminal_slice] -= target
         e_mat = np.dot(self._w_sqrt, gamma)
         e_mat_t = e_mat.T
         hess = np.dot(e_mat_t, e_mat)
@@ -611,8 +744,9 @@ class AttitudeMPC:
             np.subtract(lower[self._rows_index], offset, out=b_lo[nd:])
         return QPData(
             H=hess, f=lin, A=self._a_ineq, bounds_upper=b_up, bounds_lower=b_lo, a_aug=a_aug,
-            x0=z[0, :, N_INPUT].copy(), y_ref=y_ref, moment_rows=self.moment_rows, moment_lower=lower,
-            moment_upper=upper, thrust_used=thrust_used, big_omega=big_omega,
+            x0=z[0, :, N_INPUT].copy(), y_ref=y_ref, terminal_offset=target,
+            moment_rows=self.moment_rows, moment_lower=lower, moment_upper=upper, thrust_used=thrust_used,
+            big_omega=big_omega,
         )
 
     def _moment_limits(self, thrust: float) -> tuple[np.ndarray, np.ndarray, float]:
@@ -632,6 +766,7 @@ class AttitudeMPC:
         thrust: float,
         big_omega: float | None = None,
         euler_ref_horizon: np.ndarray | None = None,
+        euler_rate_ref_horizon: np.ndarray | None = None,
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """One receding-horizon step: build the QP (20), solve it with DAQP, apply the first increment.
 
@@ -647,6 +782,9 @@ class AttitudeMPC:
             Signed rotor-speed sum of the motor speeds last commanded, rad/s; None: from the last moments.
         euler_ref_horizon
             (M <= N, 3) references for k = 1..N, rad (the last one held).
+        euler_rate_ref_horizon
+            Reference Euler rates for k = 1..N, rad/s ((3,) or (M <= N, 3)); the one at N sets the terminal
+            target. None: the backward difference of ``euler_ref_horizon`` at N (zero for a held reference).
 
         Returns
         -------
@@ -659,7 +797,7 @@ class AttitudeMPC:
         """
         t0 = time.perf_counter()
         refs = euler_ref if euler_ref_horizon is None else euler_ref_horizon
-        qp = self.build_qp(state, refs, thrust, big_omega)
+        qp = self.build_qp(state, refs, thrust, big_omega, euler_rate_ref_horizon)
         du, status, iterations, active = self._solve(qp)
         if du is None:
             self.qp_infeasible_steps += 1
@@ -740,11 +878,6 @@ def _psd_sqrt(w: np.ndarray) -> np.ndarray:
     vals, vecs = np.linalg.eigh(0.5 * (w + w.T))
     keep = vals > 1e-12 * max(float(vals.max()), 1e-300)
     return (vecs[:, keep] * np.sqrt(vals[keep])).T
-
-
-def _wrap_pi(angle: np.ndarray) -> np.ndarray:
-    """Wrap angles (rad) into (-pi, pi]."""
-    return np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
 
 
 def _wrap_scalar(angle: float) -> float:
