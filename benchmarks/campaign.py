@@ -39,8 +39,13 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=200)
     ap.add_argument("--n-throughput", type=int, default=16)
     ap.add_argument("--seed", type=int, default=2026)
+    ap.add_argument("--throughput-only", action="store_true",
+                    help="measure only the 1- vs 2-worker throughput (section campaign_throughput)")
     args = ap.parse_args()
     spec = CampaignSpec()
+    if args.throughput_only:
+        throughput(args.n_throughput, args.seed + 1, spec)
+        return
 
     # throughput: the same flights with 1 and 2 workers, measured back to back
     wall1, t1 = timed_campaign(args.n_throughput, args.seed + 1, 1, spec)
@@ -91,6 +96,25 @@ def main() -> None:
     write_section("campaign", "\n".join(line for line in md if line is not None))
     print("\n".join(md))
     _ = t1, t2
+
+
+def throughput(n: int, seed: int, spec: CampaignSpec, repeats: int = 3) -> None:
+    """Median flights/min over ``repeats`` alternating 1- and 2-worker runs of the same ``n`` flights."""
+    w1, w2 = [], []
+    for _ in range(repeats):
+        w1.append(timed_campaign(n, seed, 1, spec)[0])
+        w2.append(timed_campaign(n, seed, 2, spec)[0])
+    f1, f2 = 60.0 * n / float(np.median(w1)), 60.0 * n / float(np.median(w2))
+    load = os.getloadavg()
+    md = (
+        "## campaign_throughput: 1 vs 2 local workers\n\n"
+        f"`python benchmarks/campaign.py --throughput-only`: the same {n} flights, alternating 1-worker and "
+        f"2-worker runs, {repeats} of each, medians: 1 worker **{f1:.1f}** flights/min, 2 workers **{f2:.1f}** "
+        f"flights/min: **{f2 / f1:.2f}x** (target >= 1.7x). Load average at the end {load[0]:.2f} / "
+        f"{load[1]:.2f} / {load[2]:.2f} (1/5/15 min)."
+    )
+    write_section("campaign_throughput", md)
+    print(md)
 
 
 def _plot(margins: np.ndarray, path: Path) -> None:
