@@ -22,6 +22,7 @@ venv: $(STAMP)
 
 demo: $(VENV)/.installed-demo
 	$(BIN)/radarfly fly scenarios/ridge.toml --out out/ridge
+	@echo "report: $(CURDIR)/out/ridge/report.html"
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

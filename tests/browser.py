@@ -8,14 +8,21 @@ from __future__ import annotations
 
 import io
 import shutil
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 CHROMIUM_ARGS = [
-    "--no-sandbox", "--disable-quic", "--no-first-run", "--disable-background-networking",
-    "--disable-component-update", "--disable-sync", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+    "--no-sandbox",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
     "--ignore-gpu-blocklist",
 ]
 
@@ -26,6 +33,8 @@ class PageCheck:
     webgl_renderer: str | None
     screenshot: np.ndarray  # (h, w, 3) float in [0, 1]
     requests: list[str]
+    traces: list[str] = field(default_factory=list)  # names of the plotly traces drawn in the selector's div
+    found: dict[str, int] = field(default_factory=dict)  # extra selector -> number of matching elements
 
 
 def chromium_path() -> str:
@@ -35,7 +44,8 @@ def chromium_path() -> str:
     return path
 
 
-def open_page(html_path: Path, selector: str = "#scene3d") -> PageCheck:
+def open_page(html_path: Path, selector: str = "#scene3d", wait_for: Sequence[str] = ()) -> PageCheck:
+    """Load ``html_path`` from disk; wait for the WebGL canvas in ``selector`` and each of ``wait_for``."""
     import matplotlib.image as mpimg
     from playwright.sync_api import sync_playwright
 
@@ -50,7 +60,15 @@ def open_page(html_path: Path, selector: str = "#scene3d") -> PageCheck:
             page.on("request", lambda r: requests.append(r.url))
             page.goto(html_path.resolve().as_uri())
             page.wait_for_selector(f"{selector} canvas", timeout=60_000)
+            for extra in wait_for:
+                page.wait_for_selector(extra, timeout=60_000)
             page.wait_for_timeout(1500)
+            traces = page.evaluate(
+                """(sel) => { const d = document.querySelector(sel);
+                   return d && d.data ? d.data.map(t => String(t.name || '')) : []; }""",
+                selector,
+            )
+            found = {extra: page.locator(extra).count() for extra in wait_for}
             renderer = page.evaluate(
                 """(sel) => { const c = document.querySelector(sel + ' canvas');
                    const g = c && (c.getContext('webgl') || c.getContext('webgl2'));
@@ -61,4 +79,4 @@ def open_page(html_path: Path, selector: str = "#scene3d") -> PageCheck:
         finally:
             browser.close()
     img = mpimg.imread(io.BytesIO(png))[..., :3]
-    return PageCheck(errors, renderer, img, requests)
+    return PageCheck(errors, renderer, img, requests, list(traces), found)

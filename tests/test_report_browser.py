@@ -1,4 +1,8 @@
-"""report.html in a real browser: loads offline from disk, no console errors, a non-blank WebGL 3-D view."""
+"""report.html in a real browser: loads offline from disk, no console errors, a non-blank WebGL 3-D view.
+
+Two pages: a hand-made report of a helix flight, and the report `radarfly fly` writes for a planned mission
+(the small world of tests/test_mission.py) with its time series, tables and embedded figures.
+"""
 
 from __future__ import annotations
 
@@ -8,10 +12,12 @@ import numpy as np
 import pytest
 
 import radarfly as rf
+from radarfly.mission import fly_mission, write_mission_report
 from radarfly.references import builtin_reference
 from radarfly.report.html import write_report
 
-from .browser import open_page
+from .browser import PageCheck, open_page
+from .test_mission import SMALL_SCENARIO
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -24,21 +30,33 @@ def report(tmp_path_factory: pytest.TempPathFactory) -> Path:
     result = rf.fly(scn, controller="pid", trajectory=ref, world=world)
     start, goal = scn.start_goal_absolute()
     out = tmp_path_factory.mktemp("report") / "report.html"
-    write_report(out, world=world, log=result.log, metrics=result.metrics, planned=result.log.ref_pos,
-                 start=start, goal=goal, title="browser test")
+    write_report(
+        out,
+        world=world,
+        log=result.log,
+        metrics=result.metrics,
+        planned=result.log.ref_pos,
+        start=start,
+        goal=goal,
+        title="browser test",
+    )
     return out
 
 
 def test_report_is_self_contained(report: Path) -> None:
     text = report.read_text()
-    assert "<script src=\"http" not in text and "cdn.plot.ly" not in text.split("plotly.js v")[0][:5000]
+    assert '<script src="http' not in text and "cdn.plot.ly" not in text.split("plotly.js v")[0][:5000]
     assert "Plotly.newPlot" in text and len(text) > 1_000_000  # plotly.js inlined
     assert "rmse_pos_m" in text
 
 
 @pytest.mark.browser
 def test_report_renders_webgl_without_errors(report: Path) -> None:
-    page = open_page(report, "#scene3d")
+    _assert_rendered(open_page(report, "#scene3d"))
+
+
+def _assert_rendered(page: PageCheck) -> None:
+    """No console error, nothing fetched from the network, a WebGL canvas showing the terrain."""
     assert page.errors == [], page.errors
     assert page.webgl_renderer is not None, "no WebGL context on the 3-D canvas"
     assert all(u.startswith(("file:", "data:", "blob:", "about:")) for u in page.requests), page.requests
@@ -50,3 +68,37 @@ def test_report_renders_webgl_without_errors(report: Path) -> None:
     # the terrain's green-brown colour scale is on screen (the surface rendered, not just axes)
     greenish = np.mean((img[..., 1] > img[..., 2] + 0.05) & (img[..., 1] > 0.3))
     assert greenish > 0.05, f"terrain surface not visible ({greenish:.1%} terrain-coloured pixels)"
+
+
+@pytest.fixture(scope="module")
+def mission_report(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    scn = rf.Scenario.from_dict(SMALL_SCENARIO)
+    mission = fly_mission(scn, "lpv-mpc-itasmc", seed=0)
+    assert mission.ok and mission.result.metrics["detected_steps"] == 0
+    out = tmp_path_factory.mktemp("mission_report") / "report.html"
+    return write_mission_report(mission, out)
+
+
+@pytest.mark.browser
+def test_mission_report_renders_scene_series_and_tables(mission_report: Path) -> None:
+    page = open_page(mission_report, "#scene3d", wait_for=("#series .main-svg", "table.metrics"))
+    _assert_rendered(page)
+    # the 3-D scene holds the terrain, each radar's visible coverage, both paths and the endpoints
+    for name in (
+        "terrain",
+        "A coverage (visible)",
+        "B coverage (visible)",
+        "planned (colour: exposure)",
+        "flown (colour: exposure)",
+        "start",
+        "goal",
+    ):
+        assert name in page.traces, (name, page.traces)
+    assert page.found["#series .main-svg"] >= 1  # the time series drew (SVG)
+    assert page.found["table.metrics"] == 2  # metrics and plan facts
+    # the flown path is coloured (an exposure colour scale, not plain black): orange-red pixels on screen
+    img = page.screenshot
+    orange = np.mean(
+        (img[..., 0] > 0.85) & (img[..., 1] > 0.35) & (img[..., 1] < 0.75) & (img[..., 2] < 0.35)
+    )
+    assert orange > 0.0005, f"no exposure-coloured path on screen ({orange:.3%})"

@@ -1,12 +1,21 @@
 """A fair comparison of controllers on one mission: the same plan, the same seeded disturbances.
 
-The mission is planned once (``rf.plan``) and timed once (``rf.Trajectory.from_waypoints``); every
-controller then flies that same trajectory with the same seed, so the disturbance and noise draws are
-identical. Ablations fly the paper's cascade with one part switched off:
+The mission is planned once (``rf.plan``) and timed once (the planner's spline, ``Plan.trajectory``); every
+controller then flies that same trajectory object with the same seed, so the disturbance and noise draws
+are identical (:meth:`Comparison.check_same_plan` asserts it). Ablations fly the paper's cascade with one
+part switched off:
 
-* ``cbf``: no safety filter (``controller.cbf.enabled = false``) - does the CBF earn its keep?
+* ``cbf``: no safety filter (``controller.cbf.enabled = false``) - does the CBF earn its keep? It also
+  separates tracking from the filter: with the filter on, the reference is what the *planner* wanted and the
+  filter may deliberately leave it.
 * ``adaptation``: the IT-ASMC switching gain held fixed at ``K_max`` (``alpha = sigma = 0``) - a
   conventional integral-terminal SMC; does the adaptive law (30) earn its keep?
+
+Every controller given a world flies through the same CBF safety filter (the baselines apply it to their
+desired acceleration exactly as the cascade does), so with the filter on the rows differ in the tracking law
+only. Whether each flight was filtered is read from the flight (``result.info["safety_filter"]``) and
+stated in the tables; the ``cbf`` ablation (or :func:`without_cbf` for every controller) takes the filter
+out, which separates tracking from the deviations the filter makes on purpose.
 """
 
 from __future__ import annotations
@@ -28,12 +37,44 @@ ABLATIONS: dict[str, dict[str, Any]] = {
     "adaptation": {"position": {"alpha": 0.0, "sigma": 0.0}},
 }
 
+#: The "disturbed" condition of ``radarfly compare --disturbed`` and ``radarfly paper``: 3 m/s wind from the
+#: west with 0.5 m/s gusts (tau 2 s) acting through linear drag 0.25 N s/m per axis, a plant 20 % heavier
+#: than the controllers' model (inertia +20 %), and measurement noise of a good GNSS/INS (1 cm, 2 cm/s,
+#: 0.1 deg, 0.3 deg/s, 1 sigma).
+DISTURBED: dict[str, Any] = {
+    "wind": (3.0, 0.0, 0.0),
+    "gust_std": 0.5,
+    "gust_tau": 2.0,
+    "drag": (0.25, 0.25, 0.25),
+    "mass_scale": 1.2,
+    "inertia_scale": 1.2,
+    "noise_pos_std": 0.01,
+    "noise_vel_std": 0.02,
+    "noise_att_std": 0.00175,
+    "noise_rate_std": 0.005,
+}
+
 #: Metric columns of the comparison table, in order (DESIGN.md names).
 COLUMNS = (
-    "rmse_pos_m", "max_err_pos_m", "detected_steps", "min_radar_margin_m", "min_terrain_clearance_m",
-    "exposure_integral", "control_effort", "cbf_active_fraction", "qp_infeasible_steps",
-    "step_time_median_us", "step_time_p99_us", "realtime_factor", "flight_time_s", "reached_goal",
+    "rmse_pos_m",
+    "max_err_pos_m",
+    "detected_steps",
+    "min_radar_margin_m",
+    "min_terrain_clearance_m",
+    "exposure_integral",
+    "control_effort",
+    "cbf_active_fraction",
+    "cbf_slack_steps",
+    "qp_infeasible_steps",
+    "step_time_median_us",
+    "step_time_p99_us",
+    "realtime_factor",
+    "flight_time_s",
+    "reached_goal",
 )
+
+#: ``progress(label)`` is called before each flight; it may return a ``(t, duration)`` flight callback.
+ProgressHook = Callable[[str], "Callable[[float, float], None] | None"]
 
 
 @dataclass
@@ -48,6 +89,8 @@ class Entry:
     """Controller configuration overrides."""
     result: Any
     """The :class:`~radarfly.sim.FlightResult`."""
+    cbf: bool = False
+    """The flight went through the CBF safety filter."""
 
 
 @dataclass
@@ -55,26 +98,86 @@ class Comparison:
     """The outcome of :func:`compare`."""
 
     plan: Any
+    """The one plan every entry flew."""
     trajectory: Any
+    """The one trajectory object every entry flew."""
     world: Any
+    scenario: Any = None
+    seed: int = 0
+    """The one seed of every flight (planner and disturbances)."""
     entries: list[Entry] = field(default_factory=list)
 
     def rows(self) -> list[dict[str, Any]]:
-        """One dict per entry: label, status and every metric."""
+        """One dict per entry: label, status, CBF and every metric."""
         out = []
         for e in self.entries:
-            row: dict[str, Any] = {"controller": e.label, "status": e.result.status}
+            row: dict[str, Any] = {"controller": e.label, "status": e.result.status, "cbf": e.cbf}
             row.update({k: e.result.metrics.get(k) for k in COLUMNS})
             out.append(row)
         return out
 
+    def check_same_plan(self) -> None:
+        """Raise ``AssertionError`` unless every entry flew this plan, this trajectory and this seed."""
+        for e in self.entries:
+            if e.result.info.get("plan") is not self.plan:
+                raise AssertionError(f"{e.label} flew another plan")
+            if e.result.reference is not self.trajectory:
+                raise AssertionError(f"{e.label} flew another trajectory")
+            if e.result.info.get("seed") != self.seed:
+                raise AssertionError(f"{e.label} flew with seed {e.result.info.get('seed')}, not {self.seed}")
 
-def parse_entries(controllers: Sequence[str], ablations: Sequence[str]) -> list[tuple[str, str, dict[str, Any]]]:
+    def notes(self) -> list[str]:
+        """Facts a reader of the table needs."""
+        out = [
+            f"every row flew the same plan ({len(self.plan.waypoints)} waypoints, {self.plan.length:.1f} m, "
+            f"{self.plan.backend} seed {self.plan.seed}), the same trajectory "
+            f"({self.trajectory.duration:.1f} s) "
+            f"and the same seed ({self.seed}: identical disturbance and noise draws)"
+        ]
+        no_cbf = [e.label for e in self.entries if not e.cbf]
+        with_cbf = [e.label for e in self.entries if e.cbf]
+        if with_cbf:
+            out.append(
+                f"through the CBF safety filter: {', '.join(with_cbf)}; their tracking error includes the "
+                "deviations the filter makes on purpose"
+            )
+        if no_cbf:
+            out.append(
+                f"without a CBF safety filter: {', '.join(no_cbf)} (only the plan keeps them out of "
+                "coverage; their error is the tracking law's alone)"
+            )
+        if self.scenario is not None:
+            from radarfly.mission import disturbance_text
+
+            d = self.scenario.disturbance
+            out.append(
+                "disturbance: none (the paper's nominal plant)"
+                if d.is_nominal()
+                else f"disturbance: {disturbance_text(d)}"
+            )
+        return out
+
+
+def with_disturbance(scn: Any, disturbance: dict[str, Any] | None = None) -> Any:
+    """``scn`` with its ``[disturbance]`` section replaced by ``disturbance`` (default: :data:`DISTURBED`)."""
+    return scn.with_updates(disturbance=dict(DISTURBED if disturbance is None else disturbance))
+
+
+def without_cbf(controllers: Sequence[str]) -> list[tuple[str, str, dict[str, Any]]]:
+    """Entries ``(f"{name} -cbf", name, {"cbf": {"enabled": False}})``: each controller without the filter."""
+    return [(f"{name} -cbf", name, dict(ABLATIONS["cbf"])) for name in controllers]
+
+
+def parse_entries(
+    controllers: Sequence[str], ablations: Sequence[str]
+) -> list[tuple[str, str, dict[str, Any]]]:
     """(label, controller, config) for each controller and each ablation of the paper's cascade."""
     from radarfly.control import available_controllers
 
     known = available_controllers()
     out: list[tuple[str, str, dict[str, Any]]] = []
+    if not controllers and not ablations:
+        raise ScenarioError("--controllers", "name at least one controller")
     for name in controllers:
         if name not in known:
             raise ScenarioError("--controllers", f"unknown controller {name!r}; expected some of {known}")
@@ -93,36 +196,63 @@ def compare(
     ablations: Sequence[str] = (),
     seed: int | None = None,
     plan: Any = None,
-    progress: Callable[[str], None] | None = None,
+    world: Any = None,
+    trajectory: Any = None,
+    duration: float | None = None,
+    progress: ProgressHook | None = None,
+    entries: Sequence[tuple[str, str, dict[str, Any]]] | None = None,
 ) -> Comparison:
-    """Plan once, then fly every controller (and ablation) on that plan with the same seed."""
+    """Plan once, then fly every controller (and ablation) on that plan with the same seed.
+
+    Parameters
+    ----------
+    scn
+        The scenario (its ``[disturbance]`` applies to every flight).
+    controllers, ablations
+        Registered names, and ablations of the cascade (:data:`ABLATIONS`).
+    seed
+        Planner and flight seed (None: ``scn.seed``).
+    plan, world, trajectory
+        Reuse a plan / world / trajectory made for ``scn`` (e.g. the same plan under another disturbance).
+    duration
+        Simulated time of each flight, s (None: the trajectory + ``sim.extra_time_s``).
+    progress
+        Called with each row's label before its flight; may return a ``progress(t, duration)`` callback.
+    entries
+        ``(label, controller, config)`` rows instead of ``controllers`` and ``ablations``.
+    """
     import radarfly as rf
+    from radarfly.mission import flew_with_cbf
     from radarfly.sim import fly
 
     seed = int(scn.seed if seed is None else seed)
-    entries = parse_entries(controllers, ablations)
-    world = rf.World.from_scenario(scn)
+    rows = list(entries) if entries is not None else parse_entries(controllers, ablations)
+    world = rf.World.from_scenario(scn) if world is None else world
     if plan is None:
-        plan = rf.plan(scn, seed=seed)
-    traj = trajectory_for(scn, plan, world)
-    comp = Comparison(plan=plan, trajectory=traj, world=world)
-    for label, name, cfg in entries:
-        if progress is not None:
-            progress(label)
-        result = fly(scn, controller=name, seed=seed, plan=plan, trajectory=traj, world=world, config=cfg)
-        comp.entries.append(Entry(label, name, cfg, result))
+        plan = rf.plan(scn, seed=seed, world=world)
+    traj = trajectory_for(scn, plan, world) if trajectory is None else trajectory
+    comp = Comparison(plan=plan, trajectory=traj, world=world, scenario=scn, seed=seed)
+    for label, name, cfg in rows:
+        hook = progress(label) if progress is not None else None
+        result = fly(
+            scn,
+            controller=name,
+            seed=seed,
+            plan=plan,
+            trajectory=traj,
+            world=world,
+            config=cfg,
+            duration=duration,
+            progress=hook,
+        )
+        comp.entries.append(Entry(label, name, cfg, result, cbf=flew_with_cbf(result)))
+    comp.check_same_plan()
     return comp
 
 
 def trajectory_for(scn: Any, plan: Any, world: Any) -> Any:
-    """The scenario's time-parameterised spline through the plan's waypoints, re-checked against the world."""
-    import radarfly as rf
-
-    t = scn.trajectory
-    return rf.Trajectory.from_waypoints(
-        plan.waypoints, v_max=t.v_max, a_max=t.a_max, yaw=t.yaw, yaw_fixed=t.yaw_fixed,
-        world=world, margin=scn.mission.margin, clearance=scn.mission.clearance,
-    )
+    """Return the planner's spline through the plan (scenario settings), re-checked against the world."""
+    return plan.trajectory(scn, world)
 
 
 def _fmt(v: Any) -> str:
@@ -133,21 +263,29 @@ def _fmt(v: Any) -> str:
     if isinstance(v, float):
         if not math.isfinite(v):
             return str(v)
+        from radarfly.metrics import UNBOUNDED_M
+
+        if v >= UNBOUNDED_M:
+            return "none in sight"
         return f"{v:.4g}"
     return "" if v is None else str(v)
 
 
 def write_tables(comp: Comparison, out: Path) -> tuple[Path, Path]:
-    """``comparison.md`` and ``comparison.csv`` in ``out``."""
+    """``comparison.md`` and ``comparison.csv`` in ``out`` (every metric, one row per entry)."""
     rows = comp.rows()
-    cols = ["controller", "status", *COLUMNS]
+    cols = ["controller", "status", "cbf", *COLUMNS]
     md = out / "comparison.md"
-    lines = [
-        f"Plan: {len(comp.plan.waypoints)} waypoints, length {comp.plan.length:.1f} m, "
-        f"trajectory {comp.trajectory.duration:.1f} s; the same plan and seed for every row.", "",
-        "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols),
-    ]
+    name = comp.scenario.name if comp.scenario is not None else "mission"
+    lines = [f"# Comparison: {name}", ""]
+    lines += [f"- {n}" for n in comp.notes()]
+    lines += ["", "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     lines += ["| " + " | ".join(_fmt(r[c]) for c in cols) + " |" for r in rows]
+    lines += [
+        "",
+        "Metric definitions: docs/control.md (section Metrics); `min_radar_margin_m` counts only radars "
+        "in line of sight (`none in sight`: the vehicle stayed in terrain shadow the whole flight).",
+    ]
     md.write_text("\n".join(lines) + "\n")
     path_csv = out / "comparison.csv"
     with path_csv.open("w", newline="") as fh:
@@ -158,27 +296,53 @@ def write_tables(comp: Comparison, out: Path) -> tuple[Path, Path]:
     return md, path_csv
 
 
-def overlay_figure(comp: Comparison, path: Path) -> Path:
-    """Tracking error |p - p_ref| of every entry against time, one figure."""
+def overlay_figure(comp: Comparison, path: Path, *, title: str | None = None) -> Path:
+    """Tracking error |p - p_ref| and radar margin of every entry against time, one figure."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), dpi=120, sharex=True)
-    for e in comp.entries:
+    for i, e in enumerate(comp.entries):
         log = e.result.log
+        if len(log) == 0:
+            continue
         err = np.linalg.norm(log.pos - log.ref_pos, axis=1)
-        axes[0].plot(log.t, err, label=e.label, lw=1.0)
-        axes[1].plot(log.t, np.where(np.isfinite(log.radar_margin), log.radar_margin, np.nan), label=e.label, lw=1.0)
+        style = "-" if e.cbf or e.controller != "lpv-mpc-itasmc" else "--"
+        axes[0].plot(log.t, np.maximum(err, 1e-5), style, color=f"C{i}", label=e.label, lw=1.0)
+        margin = np.where(np.isfinite(log.radar_margin), log.radar_margin, np.nan)
+        axes[1].plot(log.t, margin, style, color=f"C{i}", label=e.label, lw=1.0)
     axes[0].set_ylabel("|p - p_ref| [m]")
     axes[0].set_yscale("log")
     axes[0].legend(fontsize=8)
-    axes[1].axhline(0.0, color="r", ls="--", lw=0.8)
-    axes[1].set_ylabel("radar margin [m]")
+    axes[0].grid(alpha=0.3, which="both")
+    if comp.scenario is not None:
+        axes[1].axhline(
+            float(comp.scenario.mission.margin), color="k", ls="--", lw=0.8, label="mission margin"
+        )
+    axes[1].axhline(0.0, color="r", ls=":", lw=0.8)
+    axes[1].set_ylabel("radar margin [m]\n(radars in sight)")
     axes[1].set_xlabel("t [s]")
-    axes[0].set_title("tracking error and radar margin, same plan and disturbances")
+    axes[1].grid(alpha=0.3)
+    axes[0].set_title(title or "tracking error and radar margin: same plan, same seeded disturbances")
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+__all__ = [
+    "ABLATIONS",
+    "COLUMNS",
+    "DISTURBED",
+    "Comparison",
+    "Entry",
+    "compare",
+    "overlay_figure",
+    "parse_entries",
+    "trajectory_for",
+    "with_disturbance",
+    "without_cbf",
+    "write_tables",
+]

@@ -608,6 +608,8 @@ def fly(
     )
     res.info.update(info)
     res.info["seed"] = seed
+    # whether the flight went through a CBF safety filter (reports and comparisons state it)
+    res.info["safety_filter"] = getattr(ctrl, "safety_filter", None) is not None
     return res
 
 

@@ -1,8 +1,14 @@
-"""``radarfly fly SCENARIO [--controller NAME] [--trajectory helix|figure8|step|hover]``: fly, log, plot.
+"""``radarfly fly SCENARIO [--controller NAME] [--out DIR] [--trajectory helix|figure8|step|hover]``.
 
-Writes ``DIR/log.csv`` (or ``log.parquet`` with ``--format parquet``), ``DIR/metrics.json`` and the paper's
-figures 7-11 as PNG into ``DIR`` (default ``out/<scenario>/<controller>-<trajectory>``), and prints a summary.
-Without ``--trajectory`` the mission is planned (``rf.plan``) and flown through the CBF filter.
+Without ``--trajectory``: the mission (:mod:`radarfly.mission`) - plan, trajectory, closed loop through the
+CBF, metrics - and into ``DIR`` (default ``out/<scenario>/<controller>-mission``): ``log.csv`` (or
+``log.parquet``), ``metrics.json``, ``waypoints.csv``, ``trajectory.csv``, the paper's Figures 4-11 and a
+safety figure as PNG, and ``report.html``. With ``--trajectory``: a built-in reference flown without a world
+(no plan, no CBF): log, metrics and Figures 7-11. Either way a one-screen summary ends the run.
+
+Exit codes: 0 when the flight ran to its end (warnings are printed, e.g. detection or a missed goal), 1 when
+it failed (its log and metrics are still written) or when planning failed (one line with the reason), 2 on
+invalid input.
 """
 
 from __future__ import annotations
@@ -11,8 +17,10 @@ import argparse
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from radarfly.errors import ScenarioError
@@ -23,7 +31,7 @@ _TRAJECTORIES = ("helix", "figure8", "step", "hover")
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add the ``fly`` parser."""
     p = sub.add_parser(
-        "fly", help="fly a scenario (planned mission or a built-in reference), log and plot it"
+        "fly", help="plan and fly a scenario's mission (or a built-in reference), log, plot and report it"
     )
     p.add_argument("scenario", help="scenario TOML file (vehicle, controller, disturbance and sim sections)")
     p.add_argument("--controller", default=None, help="lpv-mpc-itasmc, pid, lqr (default: the scenario's)")
@@ -35,28 +43,145 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     )
     p.add_argument("--duration", type=float, default=None, help="length of the built-in reference, s")
     p.add_argument("--seed", type=int, default=None, help="seed of disturbances, noise and planner")
+    p.add_argument(
+        "--budget", type=float, default=None, help="planning time budget, s (default: the scenario's)"
+    )
     p.add_argument("--out", default=None, help="output folder")
     p.add_argument("--format", choices=("csv", "parquet"), default="csv", help="log file format")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--no-report", action="store_true", help="skip report.html")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Fly and write the outputs; exit code 0 when the flight is ok, 1 when it failed."""
-    from radarfly.references import builtin_reference
-    from radarfly.report.flight_figures import flight_figures
     from radarfly.scenario import load_scenario
-    from radarfly.sim import fly
 
     scn = load_scenario(args.scenario)
     if args.duration is not None and not (math.isfinite(args.duration) and 0.0 < args.duration <= 1.0e4):
         raise ScenarioError("--duration", f"must be a number of seconds in (0, 1e4], got {args.duration}")
     if args.duration is not None and args.trajectory is None:
         raise ScenarioError("--duration", "only applies to a built-in --trajectory")
+    if args.budget is not None and not (math.isfinite(args.budget) and 0.0 < args.budget <= 3600.0):
+        raise ScenarioError("--budget", f"must be a number of seconds in (0, 3600], got {args.budget}")
+    if args.seed is not None and args.seed < 0:
+        raise ScenarioError("--seed", f"must be >= 0, got {args.seed}")
     controller = args.controller or scn.controller.name
-    traj = builtin_reference(args.trajectory, args.duration) if args.trajectory else None
-    result = fly(scn, controller, seed=args.seed, trajectory=traj)
-    label = f"{controller}-{args.trajectory or 'mission'}"
+    from radarfly.control import available_controllers
+
+    if controller not in available_controllers():
+        raise ScenarioError(
+            "--controller", f"unknown controller {controller!r}; expected one of {available_controllers()}"
+        )
+    console = Console()
+    if args.trajectory:
+        return _run_reference(args, scn, controller, console)
+    return _run_mission(args, scn, controller, console)
+
+
+def _run_mission(args: argparse.Namespace, scn: Any, controller: str, console: Console) -> int:
+    import radarfly as rf
+    from radarfly.commands._console import RunProgress
+    from radarfly.mission import fly_mission, write_outputs
+
+    out = Path(args.out) if args.out else Path("out") / scn.name / f"{controller}-mission"
+    world = rf.World.from_scenario(scn)
+    budget = float(scn.planner.time_budget_s if args.budget is None else args.budget)
+    with RunProgress(console) as bar:
+        with bar.planning(scn.name, scn.planner.backend, budget):
+            plan = rf.plan(scn, seed=args.seed, time_budget_s=budget, world=world)  # PlanningError: exit 1
+        mission = fly_mission(
+            scn, controller, seed=args.seed, world=world, plan=plan, progress=bar.flight(controller)
+        )
+    with console.status("writing the log, figures and report..."):
+        files = write_outputs(
+            mission, out, log_format=args.format, figures=not args.no_figures, report=not args.no_report
+        )
+    print_mission_summary(console, mission, out, files)
+    return 0 if mission.ok else 1
+
+
+def print_mission_summary(console: Console, mission: Any, out: Path, files: dict[str, Path]) -> None:
+    """One screen: where the outputs are, the key metrics, the warnings."""
+    r, m, plan, traj, scn = (
+        mission.result,
+        mission.result.metrics,
+        mission.plan,
+        mission.trajectory,
+        mission.scenario,
+    )
+    verdict = "[green]ok[/green]" if r.ok else f"[red]FAILED[/red]: {escape(r.status)}"
+    goal = "goal reached" if m["reached_goal"] else "[yellow]goal NOT reached[/yellow]"
+    wall = m["flight_time_s"] / m["realtime_factor"] if m["realtime_factor"] > 0 else math.nan
+    grid = Table.grid(padding=(0, 2))
+    grid.add_column(style="bold")
+    grid.add_column()
+    grid.add_row(
+        "mission",
+        f"{escape(scn.name)} with {escape(mission.controller)}, seed {mission.seed}: {verdict}, {goal}",
+    )
+    grid.add_row(
+        "plan",
+        f"{plan.backend}: {plan.length:.0f} m (raw {plan.raw_length:.0f} m), "
+        f"{len(plan.waypoints)} waypoints, {len(plan.tree)} tree nodes, {plan.planning_time_s:.2f} s; "
+        f"trajectory {traj.duration:.1f} s",
+    )
+    grid.add_row(
+        "flight",
+        f"{m['flight_time_s']:.1f} s simulated in {wall:.1f} s ({m['realtime_factor']:.1f}x real time)",
+    )
+    grid.add_row("tracking", f"RMSE {m['rmse_pos_m']:.3g} m, max {m['max_err_pos_m']:.3g} m")
+    det = m["detected_steps"]
+    det_txt = "[green]0 detected steps[/green]" if det == 0 else f"[red]{det} DETECTED steps[/red]"
+    grid.add_row(
+        "safety",
+        f"{det_txt}; min radar margin {_margin(m['min_radar_margin_m'])} "
+        f"(mission {scn.mission.margin:g} m); min clearance {m['min_terrain_clearance_m']:.1f} m "
+        f"(mission {scn.mission.clearance:g} m)",
+    )
+    slack_steps = int((r.log.cbf_slack > 0).sum())
+    grid.add_row(
+        "",
+        f"exposure {m['exposure_integral']:.3g} s; CBF active {100 * m['cbf_active_fraction']:.1f} % "
+        f"of steps, slack on {slack_steps}; QP infeasible {m['qp_infeasible_steps']}",
+    )
+    grid.add_row(
+        "effort",
+        f"{m['control_effort']:.4g} (hover = 1 per s); step time median "
+        f"{m['step_time_median_us']:.0f} us, p99 {m['step_time_p99_us']:.0f} us",
+    )
+    for w in mission.warnings:
+        grid.add_row("[yellow]warning[/yellow]", escape(w))
+    for n in mission.notes:
+        grid.add_row("note", escape(n))
+    figs = sorted(p.name for k, p in files.items() if k.startswith("fig"))
+    listing = ", ".join(p.name for k, p in files.items() if not k.startswith("fig") and k != "report")
+    grid.add_row(
+        "outputs",
+        f"{escape(str(out))}/: {listing}; {len(figs)} figures"
+        + (f" ({figs[0]} ... {figs[-1]})" if figs else ""),
+    )
+    if "report" in files:
+        grid.add_row("report", escape(str(files["report"].resolve())))
+    console.print(grid)
+
+
+def _margin(v: float) -> str:
+    from radarfly.metrics import UNBOUNDED_M
+
+    return "none in sight" if v >= UNBOUNDED_M else f"{v:.1f} m"
+
+
+def _run_reference(args: argparse.Namespace, scn: Any, controller: str, console: Console) -> int:
+    from radarfly.commands._console import RunProgress
+    from radarfly.references import builtin_reference
+    from radarfly.report.flight_figures import flight_figures
+    from radarfly.sim import fly
+
+    traj = builtin_reference(args.trajectory, args.duration)
+    with RunProgress(console) as bar:
+        result = fly(scn, controller, seed=args.seed, trajectory=traj, progress=bar.flight(controller))
+    label = f"{controller}-{args.trajectory}"
     out = Path(args.out) if args.out else Path("out") / scn.name / label
     out.mkdir(parents=True, exist_ok=True)
     log_path = result.log.save(out / f"log.{args.format}")
@@ -64,17 +189,18 @@ def run(args: argparse.Namespace) -> int:
         json.dumps({"status": result.status, "controller": controller, **result.metrics}, indent=2) + "\n"
     )
     figures = [] if args.no_figures or len(result.log) < 2 else flight_figures(result.log, out, label=label)
-
-    console = Console()
-    table = Table(title=f"{scn.name}: {label} ({result.status})")
+    table = Table(title=f"{scn.name}: {label} ({escape(result.status)})")
     table.add_column("metric")
     table.add_column("value", justify="right")
     for key, value in result.metrics.items():
         shown = f"{value:.4g}" if isinstance(value, float) else str(value)
         table.add_row(key, shown)
     console.print(table)
-    console.print(f"log: {log_path}; metrics: {out / 'metrics.json'}; {len(figures)} figures in {out}")
+    console.print(
+        f"log: {log_path}; metrics: {out / 'metrics.json'}; {len(figures)} figures in {out} "
+        "(a built-in reference flies without a world: no plan, no CBF, no report)"
+    )
     if not result.ok:
-        console.print(f"[red]flight failed:[/red] {result.status}")
+        console.print(f"[red]flight failed:[/red] {escape(result.status)}")
         return 1
     return 0

@@ -1,4 +1,4 @@
-"""The top view every figure builds on: hillshaded terrain, radar coverage (visible vs terrain-masked), start/goal.
+"""The top view every figure builds on: hillshaded terrain, coverage (visible vs terrain-masked), start/goal.
 
 Coverage is drawn at a constant height above ground (``agl``, default the mission's cruise AGL): each radar's
 range circle, the part of its coverage it actually sees shaded in red, the part hidden behind terrain shaded
@@ -41,10 +41,22 @@ def draw_top_view(
     inside = np.stack([r.distance(pts) <= r.coverage_radius for r in world.radars], axis=1)
     seen = world.detected(pts).reshape(gx.shape)
     masked = (inside.any(axis=1).reshape(gx.shape)) & ~seen
-    ax.imshow(np.where(seen, 1.0, np.nan), origin="lower", extent=extent, cmap=ListedColormap(["red"]),
-              alpha=0.35, interpolation="nearest")
-    ax.imshow(np.where(masked, 1.0, np.nan), origin="lower", extent=extent, cmap=ListedColormap(["royalblue"]),
-              alpha=0.25, interpolation="nearest")
+    ax.imshow(
+        np.where(seen, 1.0, np.nan),
+        origin="lower",
+        extent=extent,
+        cmap=ListedColormap(["red"]),
+        alpha=0.35,
+        interpolation="nearest",
+    )
+    ax.imshow(
+        np.where(masked, 1.0, np.nan),
+        origin="lower",
+        extent=extent,
+        cmap=ListedColormap(["royalblue"]),
+        alpha=0.25,
+        interpolation="nearest",
+    )
     for r in world.radars:
         x, y = r.antenna[:2]
         ax.add_patch(Circle((x, y), r.coverage_radius, fill=False, ec="darkred", lw=1.0, ls="--"))
@@ -63,7 +75,9 @@ def draw_top_view(
         Patch(color="red", alpha=0.35, label=f"coverage, visible ({agl:.0f} m AGL)"),
         Patch(color="royalblue", alpha=0.25, label="coverage, terrain-masked"),
     ]
-    ax.legend(handles=handles + ax.get_legend_handles_labels()[0], loc="upper left", fontsize=7, framealpha=0.8)
+    ax.legend(
+        handles=handles + ax.get_legend_handles_labels()[0], loc="upper left", fontsize=7, framealpha=0.8
+    )
 
 
 def top_view_figure(world: Any, scn: Any, path: str, *, title: str | None = None) -> None:

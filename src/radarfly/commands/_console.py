@@ -1,0 +1,138 @@
+"""Terminal feedback shared by ``fly``, ``compare`` and ``paper``: progress for planning and flights (rich).
+
+Planning has no progress callback (``rf.plan`` is one call); the anytime RRT* usually runs to its time budget,
+so its bar fills against the budget's wall time and a spinner shows it is alive. A flight reports
+``progress(t, duration)`` from the simulator (:func:`radarfly.sim.simulate`, at most ten times per second);
+its bar appears only once the flight has taken more than :data:`SHOW_FLIGHT_AFTER_S` of wall time, so
+short flights do not flash a bar. On a console that is not a terminal rich draws nothing live.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from types import TracebackType
+
+from rich.console import Console
+from rich.progress import (
+    Progress,
+    ProgressColumn,
+    SpinnerColumn,
+    Task,
+    TaskID,
+    TextColumn,
+    TimeElapsedColumn,
+)
+from rich.progress_bar import ProgressBar
+from rich.text import Text
+
+#: A flight's bar is shown once it has run for this long (wall time), s.
+SHOW_FLIGHT_AFTER_S = 1.0
+
+
+class _BudgetBar(ProgressColumn):
+    """A bar filled by the task's elapsed wall time against its budget (``task.fields['budget']``, s)."""
+
+    def render(self, task: Task) -> ProgressBar | Text:
+        budget = task.fields.get("budget")
+        if budget is None:
+            return ProgressBar(total=task.total, completed=task.completed, width=30)
+        return ProgressBar(
+            total=float(budget), completed=min(float(task.elapsed or 0.0), float(budget)), width=30
+        )
+
+
+class _Detail(ProgressColumn):
+    """The task's ``detail`` field (simulated time, etc.)."""
+
+    def render(self, task: Task) -> Text:
+        return Text(str(task.fields.get("detail", "")), style="progress.data.speed")
+
+
+class RunProgress:
+    """Progress display of a command: planning, flights and an optional overall count.
+
+    Use as a context manager; ``planning(...)`` is itself a context manager around ``rf.plan``, and
+    ``flight(label)`` returns the callback to pass to ``rf.fly(..., progress=...)``.
+    """
+
+    def __init__(self, console: Console) -> None:
+        self.console = console
+        self.progress = Progress(
+            SpinnerColumn(),
+            TextColumn("[progress.description]{task.description}"),
+            _BudgetBar(),
+            _Detail(),
+            TimeElapsedColumn(),
+            console=console,
+            transient=True,
+        )
+        self._overall: TaskID | None = None
+        self._flight: TaskID | None = None
+        self._done = self._total = 0
+
+    def __enter__(self) -> RunProgress:
+        self.progress.start()
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.end_flight()
+        self.progress.stop()
+
+    # ---- overall -----------------------------------------------------------------------------------
+
+    def overall(self, total: int, description: str) -> None:
+        """Show an overall bar of ``total`` items."""
+        self._overall = self.progress.add_task(description, total=total, detail=f"0 / {total}")
+        self._done, self._total = 0, total
+
+    def advance(self, detail: str = "") -> None:
+        """One more item of the overall bar done."""
+        if self._overall is not None:
+            self._done += 1
+            self.progress.update(
+                self._overall, completed=self._done, detail=f"{self._done} / {self._total} {detail}".rstrip()
+            )
+
+    # ---- planning ----------------------------------------------------------------------------------
+
+    @contextmanager
+    def planning(self, name: str, backend: str, budget_s: float) -> Iterator[None]:
+        """Show a bar over the planner's time budget while the block runs."""
+        task = self.progress.add_task(
+            f"planning {name} ({backend})", total=None, budget=budget_s, detail=f"budget {budget_s:g} s"
+        )
+        try:
+            yield
+        finally:
+            self.progress.remove_task(task)
+
+    # ---- flights -----------------------------------------------------------------------------------
+
+    def flight(self, label: str) -> Callable[[float, float], None]:
+        """Return the progress callback of one flight (its bar appears after ``SHOW_FLIGHT_AFTER_S``)."""
+        self.end_flight()
+        started = time.perf_counter()
+
+        def report(t: float, duration: float) -> None:
+            if self._flight is None:
+                if time.perf_counter() - started < SHOW_FLIGHT_AFTER_S:
+                    return
+                self._flight = self.progress.add_task(f"flying {label}", total=duration)
+            self.progress.update(
+                self._flight, completed=t, total=duration, detail=f"t = {t:.1f} / {duration:.1f} s"
+            )
+
+        return report
+
+    def end_flight(self) -> None:
+        """Remove the current flight's bar."""
+        if self._flight is not None:
+            self.progress.remove_task(self._flight)
+            self._flight = None
+
+
+__all__ = ["SHOW_FLIGHT_AFTER_S", "RunProgress"]

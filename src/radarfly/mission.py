@@ -1,0 +1,321 @@
+"""The mission end to end, the library behind ``radarfly fly SCENARIO``.
+
+plan (``rf.plan``) -> trajectory (the planner's spline, ``Plan.trajectory``) -> closed loop with the CBF
+(``rf.fly``) -> metrics -> warnings -> outputs::
+
+    import radarfly as rf
+    from radarfly.mission import fly_mission, write_outputs
+    m = fly_mission(rf.load_scenario("scenarios/ridge.toml"), "lpv-mpc-itasmc", seed=0)
+    files = write_outputs(m, "out/ridge")      # log.csv, metrics.json, fig04..fig12, report.html, ...
+
+A planning failure raises :class:`radarfly.PlanningError` (nothing is flown). A flight that fails returns
+normally with ``m.result.status`` saying why; its log and metrics are written like any other.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: A margin or clearance this much under the mission's is reported (numerical noise is not).
+REPORT_TOLERANCE_M = 0.05
+#: Output file names.
+LOG_NAME = "log"
+METRICS_FILE = "metrics.json"
+REPORT_FILE = "report.html"
+WAYPOINTS_FILE = "waypoints.csv"
+TRAJECTORY_FILE = "trajectory.csv"
+
+
+@dataclass
+class Mission:
+    """A planned and flown mission."""
+
+    scenario: Any
+    """The :class:`~radarfly.scenario.Scenario` flown."""
+    world: Any
+    """Its :class:`~radarfly.world.World`."""
+    plan: Any
+    """The :class:`~radarfly.planning.Plan`."""
+    trajectory: Any
+    """The time-parameterised spline flown (:class:`~radarfly.planning.Trajectory`)."""
+    result: Any
+    """The :class:`~radarfly.sim.FlightResult`."""
+    controller: str
+    """Registered controller name."""
+    seed: int
+    """Seed of the planner and of the flight's disturbances."""
+    warnings: list[str] = field(default_factory=list)
+    """What a reader must not miss (detection, goal not reached, QP infeasibility, CBF slack, ...)."""
+    notes: list[str] = field(default_factory=list)
+    """Facts that qualify the numbers (e.g. a baseline flies without the CBF)."""
+
+    @property
+    def ok(self) -> bool:
+        """The flight ran to its end."""
+        return bool(self.result.ok)
+
+    @property
+    def label(self) -> str:
+        """``<scenario>: <controller>``."""
+        return f"{self.scenario.name}: {self.controller}"
+
+
+def flew_with_cbf(result: Any) -> bool:
+    """Tell whether the flight went through a CBF safety filter (``result.info["safety_filter"]``)."""
+    return bool(result.info.get("safety_filter", False))
+
+
+def fly_mission(
+    scn: Any,
+    controller: str | None = None,
+    seed: int | None = None,
+    *,
+    world: Any = None,
+    plan: Any = None,
+    trajectory: Any = None,
+    config: dict[str, Any] | None = None,
+    time_budget_s: float | None = None,
+    duration: float | None = None,
+    progress: Callable[[float, float], None] | None = None,
+) -> Mission:
+    """Plan (unless ``plan`` is given), time the spline, fly it through the CBF and collect the warnings.
+
+    Parameters
+    ----------
+    scn
+        The validated scenario.
+    controller
+        Registered name (None: ``scn.controller.name``).
+    seed
+        Planner and disturbance seed (None: ``scn.seed``).
+    world, plan, trajectory
+        Reuse what was already built for ``scn`` (None: build / plan / ``plan.trajectory(scn, world)``).
+    config
+        Controller settings merged over ``scn.controller``.
+    time_budget_s
+        Planner budget, s (None: the scenario's).
+    duration
+        Simulated time, s (None: the trajectory + ``sim.extra_time_s``).
+    progress
+        ``progress(t, duration)`` during the flight.
+    """
+    import radarfly as rf
+    from radarfly.sim import fly
+
+    seed = int(scn.seed if seed is None else seed)
+    name = controller or scn.controller.name
+    world = rf.World.from_scenario(scn) if world is None else world
+    if plan is None:
+        plan = rf.plan(scn, seed=seed, time_budget_s=time_budget_s, world=world)
+    if trajectory is None:
+        trajectory = plan.trajectory(scn, world)
+    result = fly(
+        scn,
+        controller=name,
+        seed=seed,
+        plan=plan,
+        trajectory=trajectory,
+        world=world,
+        config=config,
+        duration=duration,
+        progress=progress,
+    )
+    mission = Mission(scn, world, plan, trajectory, result, name, seed)
+    mission.warnings = mission_warnings(scn, result)
+    if not flew_with_cbf(result):
+        mission.notes.append(
+            f"{name} flew without a CBF safety filter: only the plan kept it out of radar coverage"
+        )
+    return mission
+
+
+def mission_warnings(scn: Any, result: Any) -> list[str]:
+    """List the warnings of a flight: failure, detection, goal, QP infeasibility, CBF slack, margins."""
+    m, log = result.metrics, result.log
+    out: list[str] = []
+    if not result.ok:
+        out.append(f"flight failed: {result.status}")
+    n_det = int(m["detected_steps"])
+    if n_det:
+        first = float(log.t[np.flatnonzero(log.detected)[0]])
+        out.append(f"DETECTED on {n_det} steps ({n_det * log.dt:.2f} s), first at t = {first:.2f} s")
+    if result.ok and not m["reached_goal"]:
+        _, goal = scn.start_goal_absolute()
+        dist = float(np.linalg.norm(log.pos[-1] - goal)) if len(log) else math.inf
+        out.append(
+            f"did not reach the goal: {dist:.1f} m from it at the end "
+            f"(tolerance {scn.mission.goal_tolerance:g} m)"
+        )
+    if int(m["qp_infeasible_steps"]):
+        out.append(f"attitude QP infeasible on {m['qp_infeasible_steps']} steps (clipped fallback used)")
+    slack = np.asarray(log.cbf_slack, float)
+    n_slack = int(np.count_nonzero(slack > 0.0))
+    if n_slack:
+        out.append(
+            f"CBF slack used on {n_slack} steps (max {float(slack.max()):.3g} m/s^2): the hard barrier "
+            "constraints had no solution there"
+        )
+    margin = float(m["min_radar_margin_m"])
+    if not n_det and margin < float(scn.mission.margin) - REPORT_TOLERANCE_M:
+        out.append(
+            f"came within {margin:.2f} m of a radar's coverage (mission margin {scn.mission.margin:g} m)"
+        )
+    clearance = float(m["min_terrain_clearance_m"])
+    if clearance < float(scn.mission.clearance) - REPORT_TOLERANCE_M:
+        out.append(
+            f"flew {clearance:.2f} m above the terrain, under the mission clearance "
+            f"{scn.mission.clearance:g} m"
+        )
+    return out
+
+
+def plan_facts(plan: Any, trajectory: Any) -> dict[str, Any]:
+    """Describe the plan and its trajectory in a few numbers (JSON-ready)."""
+    return {
+        "backend": plan.backend,
+        "seed": int(plan.seed),
+        "planning_time_s": float(plan.planning_time_s),
+        "first_solution_time_s": float(plan.first_solution_time_s),
+        "length_m": float(plan.length),
+        "raw_length_m": float(plan.raw_length),
+        "exposure_m": float(plan.exposure),
+        "waypoints": len(plan.waypoints),
+        "tree_nodes": len(plan.tree),
+        "trajectory_length_m": float(trajectory.length),
+        "trajectory_duration_s": float(trajectory.duration),
+    }
+
+
+def metrics_document(mission: Mission) -> dict[str, Any]:
+    """Build the content of ``metrics.json``: the DESIGN metrics at the top level, then the context."""
+    r = mission.result
+    return {
+        "scenario": mission.scenario.name,
+        "controller": mission.controller,
+        "seed": mission.seed,
+        "status": r.status,
+        **r.metrics,
+        "warnings": list(mission.warnings),
+        "notes": list(mission.notes),
+        "plan": plan_facts(mission.plan, mission.trajectory),
+    }
+
+
+def write_outputs(
+    mission: Mission,
+    out: str | Path,
+    *,
+    log_format: str = "csv",
+    figures: bool = True,
+    report: bool = True,
+) -> dict[str, Path]:
+    """Write the mission's files into ``out`` (created); returns them by name.
+
+    ``log.<format>``, ``metrics.json``, ``waypoints.csv`` and ``trajectory.csv`` (the plan), the figures
+    ``fig04_plan.png`` ... ``fig12_safety.png`` (:func:`radarfly.report.mission_figures.mission_figures`)
+    and ``report.html`` (needs the ``report`` extra, plotly; skipped with a note when it is missing).
+    """
+    from radarfly.commands.plan import write_trajectory, write_waypoints
+
+    d = Path(out)
+    d.mkdir(parents=True, exist_ok=True)
+    r = mission.result
+    files: dict[str, Path] = {}
+    if report:
+        try:
+            import plotly  # noqa: F401
+        except ImportError:
+            report = False
+            mission.notes.append(
+                "report.html skipped: install the report extra (pip install radarfly[report])"
+            )
+    files["log"] = r.log.save(d / f"{LOG_NAME}.{log_format}")
+    files["metrics"] = d / METRICS_FILE
+    files["metrics"].write_text(json.dumps(metrics_document(mission), indent=2) + "\n")
+    files["waypoints"] = write_waypoints(mission.plan.waypoints, d / WAYPOINTS_FILE)
+    files["trajectory"] = write_trajectory(mission.trajectory, d / TRAJECTORY_FILE)
+    images: list[Path] = []
+    if figures:
+        from radarfly.report.mission_figures import mission_figures
+
+        images = mission_figures(
+            mission.world,
+            mission.scenario,
+            mission.plan,
+            mission.trajectory,
+            r.log,
+            d,
+            label=mission.controller,
+        )
+        files.update({p.stem: p for p in images})
+    if report and len(r.log):
+        files["report"] = write_mission_report(mission, d / REPORT_FILE, images=images)
+    return files
+
+
+def write_mission_report(mission: Mission, path: Path, *, images: list[Path] | None = None) -> Path:
+    """``report.html`` of the mission (3-D scene, time series, metrics, plan facts, embedded figures)."""
+    from radarfly.report.html import write_report
+
+    scn, r = mission.scenario, mission.result
+    start, goal = scn.start_goal_absolute()
+    facts: dict[str, Any] = {
+        "scenario": scn.name,
+        "controller": mission.controller,
+        "seed": mission.seed,
+        "status": r.status,
+    }
+    facts.update({f"plan {k}": v for k, v in plan_facts(mission.plan, mission.trajectory).items()})
+    facts["mission margin [m]"] = float(scn.mission.margin)
+    facts["mission clearance [m]"] = float(scn.mission.clearance)
+    facts["disturbance"] = (
+        "none (nominal plant)" if scn.disturbance.is_nominal() else disturbance_text(scn.disturbance)
+    )
+    for i, note in enumerate(mission.notes):
+        facts[f"note {i + 1}"] = note
+    return write_report(
+        path,
+        world=mission.world,
+        log=r.log,
+        metrics=r.metrics,
+        planned=mission.trajectory.positions(2.0),
+        start=start,
+        goal=goal,
+        title=f"radarfly: {scn.name}, {mission.controller}",
+        subtitle=(
+            f"Plan {mission.plan.length:.0f} m ({mission.plan.backend}, seed {mission.plan.seed}), "
+            f"trajectory {mission.trajectory.duration:.1f} s, flown {r.metrics['flight_time_s']:.1f} s: "
+            f"{r.status}"
+        ),
+        warnings=list(mission.warnings),
+        facts=facts,
+        margin=float(scn.mission.margin),
+        clearance=float(scn.mission.clearance),
+        images=images or [],
+    )
+
+
+def disturbance_text(d: Any) -> str:
+    """Format the non-default keys of a ``[disturbance]`` section as ``key = value`` pairs."""
+    default = type(d)()
+    return ", ".join(f"{k} = {v}" for k, v in d.model_dump().items() if v != getattr(default, k))
+
+
+__all__ = [
+    "Mission",
+    "disturbance_text",
+    "flew_with_cbf",
+    "fly_mission",
+    "metrics_document",
+    "mission_warnings",
+    "plan_facts",
+    "write_mission_report",
+    "write_outputs",
+]
