@@ -20,7 +20,6 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _report import ROOT, write_section  # noqa: E402
-
 from radarfly.campaign import CampaignSpec, run_campaign, summarize  # noqa: E402
 
 
@@ -39,8 +38,11 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=200)
     ap.add_argument("--n-throughput", type=int, default=16)
     ap.add_argument("--seed", type=int, default=2026)
-    ap.add_argument("--throughput-only", action="store_true",
-                    help="measure only the 1- vs 2-worker throughput (section campaign_throughput)")
+    ap.add_argument(
+        "--throughput-only",
+        action="store_true",
+        help="measure only the 1- vs 2-worker throughput (section campaign_throughput)",
+    )
     args = ap.parse_args()
     spec = CampaignSpec()
     if args.throughput_only:
@@ -58,7 +60,9 @@ def main() -> None:
     s = summarize(table)
     rows = table.to_pylist()
     margins = np.array([r["min_radar_margin_m"] for r in rows if r["min_radar_margin_m"] is not None], float)
-    clear = np.array([r["min_terrain_clearance_m"] for r in rows if r["min_terrain_clearance_m"] is not None], float)
+    clear = np.array(
+        [r["min_terrain_clearance_m"] for r in rows if r["min_terrain_clearance_m"] is not None], float
+    )
     _plot(margins, ROOT / "docs" / "img" / "campaign_margins.png")
     failures = [r for r in rows if r["status"] != "ok"]
     pct = np.percentile(margins, [0, 5, 50, 95, 100]) if margins.size else [np.nan] * 5
@@ -81,7 +85,9 @@ def main() -> None:
         f"| unhandled exceptions | **{s['unhandled_exceptions']}** |",
         f"| reached goal | {s['reached_goal']} |",
         f"| min radar margin [m]: min / p5 / median / p95 / max | {' / '.join(f'{v:.2f}' for v in pct)} |",
-        f"| min terrain clearance [m]: min / median | {clear.min():.2f} / {np.median(clear):.2f} |" if clear.size else "",
+        f"| min terrain clearance [m]: min / median | {clear.min():.2f} / {np.median(clear):.2f} |"
+        if clear.size
+        else "",
         f"| wall time, 2 workers | {wall:.0f} s ({60 * s['flights'] / wall:.1f} flights/min) |",
         "",
         f"Throughput on the same {args.n_throughput} flights, back to back: 1 worker **{fpm1:.1f}** flights/min, "

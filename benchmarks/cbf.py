@@ -85,8 +85,13 @@ def time_filter(filt: SafetyFilter, samples: Samples) -> dict[str, Any]:
         solved += info["active"]
         in_qp.append(info["n_radars"])
         reach = filt.lookahead(float(np.linalg.norm(vel)))
-        evaluated.append(sum(1 for a, rho, _s in filt._candidates(*pos.tolist(), reach) if
-                             np.linalg.norm(pos - a) < rho + reach))
+        evaluated.append(
+            sum(
+                1
+                for a, rho, _s in filt._candidates(*pos.tolist(), reach)
+                if np.linalg.norm(pos - a) < rho + reach
+            )
+        )
     us = np.asarray(times) * 1e6
     return {
         "median_us": float(np.median(us)),
@@ -182,8 +187,9 @@ def fly_encounters(n: int, wind_speed: float | None, accel_error_bound: float) -
         record: dict[int, tuple[np.ndarray, bool]] = {}
         inner = filt.filter
 
-        def recording(t: float, p: np.ndarray, v: np.ndarray, vn: np.ndarray, inner=inner, record=record,
-                      dt=ctrl.dt):
+        def recording(
+            t: float, p: np.ndarray, v: np.ndarray, vn: np.ndarray, inner=inner, record=record, dt=ctrl.dt
+        ):
             out, info = inner(t, p, v, vn)
             record[round(t / dt)] = (np.array(out, float), bool(info["active"]))
             return out, info
@@ -222,8 +228,11 @@ def fly_encounters(n: int, wind_speed: float | None, accel_error_bound: float) -
 def robustness_tables(n: int) -> tuple[str, str, dict[str, float]]:
     lag = []
     key: dict[str, float] = {}
-    for label, wind_speed in (("no drag, no wind (the paper's plant)", None), ("drag, no wind", 0.0),
-                              ("drag, 3 m/s wind", 3.0)):
+    for label, wind_speed in (
+        ("no drag, no wind (the paper's plant)", None),
+        ("drag, no wind", 0.0),
+        ("drag, 3 m/s wind", 3.0),
+    ):
         r = fly_encounters(n, wind_speed, 1.5)
         lag.append(
             f"| {label} | {r['e_min']:+.3f} | {r['e_p1']:+.3f} | {r['e_p50']:+.3f} | "
@@ -282,8 +291,13 @@ def shadow_figure(path: Path) -> Path:
     ax1.plot(ys, radar.horizon.mask_height(np.full_like(ys, x0), ys), color="#1f5fa8", lw=1.5)
     ax1.fill_between(ys, 0.0, ground, color="#8c7b6a")
     ax1.plot([240.0], [float(world.terrain.height(x0, 240.0)) + 20.0], "o", color="#2a9d3a")
-    ax1.set(xlim=(0, 300), ylim=(0, 200), xlabel="y, m (north)", ylabel="z, m",
-            title=f"Section x = {x0:.0f} m: R1 at y = 40 m, ridge crest at y = 130 m")
+    ax1.set(
+        xlim=(0, 300),
+        ylim=(0, 200),
+        xlabel="y, m (north)",
+        ylabel="z, m",
+        title=f"Section x = {x0:.0f} m: R1 at y = 40 m, ridge crest at y = 130 m",
+    )
     ax1.legend(
         handles=[
             plt.Rectangle((0, 0), 1, 1, color="#f4a3a3"),
@@ -292,16 +306,30 @@ def shadow_figure(path: Path) -> Path:
             plt.Line2D([], [], color="k", ls="--"),
             plt.Line2D([], [], color="#2a9d3a", marker="o", ls=""),
         ],
-        labels=["detected (in range, in line of sight)", "coverage radius", "masking ray z_mask",
-                "filter barrier h = 0 (smooth max)", "planned path"],
-        loc="lower right", bbox_to_anchor=(1.0, 0.14), fontsize=7.5,
+        labels=[
+            "detected (in range, in line of sight)",
+            "coverage radius",
+            "masking ray z_mask",
+            "filter barrier h = 0 (smooth max)",
+            "planned path",
+        ],
+        loc="lower right",
+        bbox_to_anchor=(1.0, 0.14),
+        fontsize=7.5,
     )
 
     path_plan = plan(scn, seed=0)
     ref = Polyline(path_plan.waypoints, scn.trajectory.v_max)
     bounds = world.bounds
-    ax2.imshow(world.terrain.hillshade(bounds, (150, 500)), cmap="gray", origin="lower", alpha=0.6,
-               extent=(bounds[0, 0], bounds[0, 1], bounds[1, 0], bounds[1, 1]), vmin=0.0, vmax=1.0)
+    ax2.imshow(
+        world.terrain.hillshade(bounds, (150, 500)),
+        cmap="gray",
+        origin="lower",
+        alpha=0.6,
+        extent=(bounds[0, 0], bounds[0, 1], bounds[1, 0], bounds[1, 1]),
+        vmin=0.0,
+        vmax=1.0,
+    )
     z_path = float(np.mean(path_plan.waypoints[:, 2]))
     angle = np.linspace(0.0, 2.0 * np.pi, 400)
     for radius, style in ((radar.coverage_radius, "-"), (radar.coverage_radius + MISSION["margin"], ":")):
@@ -319,9 +347,14 @@ def shadow_figure(path: Path) -> Path:
             f"{res.metrics['detected_steps']} detected steps, ends at x = {pos[-1, 0]:.0f} m"
         )
         ax2.plot(pos[:, 0], pos[:, 1], color=colour, lw=2.5 if masking else 1.5, label=label)
-    ax2.set(xlim=tuple(bounds[0]), ylim=tuple(bounds[1]), aspect="equal", xlabel="x, m (east)",
-            ylabel="y, m (north)",
-            title=f"Plan view at z = {z_path:.0f} m: coverage (solid) and keep-out (dotted) circles of R1")
+    ax2.set(
+        xlim=tuple(bounds[0]),
+        ylim=tuple(bounds[1]),
+        aspect="equal",
+        xlabel="x, m (east)",
+        ylabel="y, m (north)",
+        title=f"Plan view at z = {z_path:.0f} m: coverage (solid) and keep-out (dotted) circles of R1",
+    )
     ax2.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), fontsize=8, ncol=1)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -14,8 +14,9 @@ from radarfly.campaign import CampaignSpec, random_scenario, run_campaign, run_o
 from radarfly.scenario import Scenario
 
 #: Small, quick missions (seconds each) that still have radars, hills, wind, gusts, mismatch and noise.
-SMALL = CampaignSpec(size=300.0, radar_range=(50.0, 80.0), ceiling=100.0, hill_height=(10.0, 40.0),
-                     planner_iterations=1500)
+SMALL = CampaignSpec(
+    size=300.0, radar_range=(50.0, 80.0), ceiling=100.0, hill_height=(10.0, 40.0), planner_iterations=1500
+)
 TIMING = {"step_time_median_us", "step_time_p99_us", "realtime_factor", "wall_time_s"}
 
 
@@ -39,8 +40,10 @@ def test_local_processes_and_dask_give_identical_metrics(tmp_path: Path) -> None
 
     n = 4
     local = run_campaign(n, 7, tmp_path / "local", workers=2, spec=SMALL)
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
-            Client(cluster) as client:
+    with (
+        LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster,
+        Client(cluster) as client,
+    ):
         dask = run_campaign(n, 7, tmp_path / "dask", dask_client=client, spec=SMALL)
     rows_l, rows_d = local.to_pylist(), dask.to_pylist()
     assert [r["index"] for r in rows_l] == list(range(n))
@@ -83,7 +86,12 @@ def test_failures_are_rows_not_crashes(tmp_path: Path, monkeypatch: pytest.Monke
         "world": {"bounds": [[0.0, 300.0], [0.0, 300.0], [0.0, 40.0]]},
         "terrain": {"kind": "flat"},
         "radars": [{"position": [x, y], "range": 60.0} for x in (150.0, 250.0) for y in (150.0, 250.0)],
-        "mission": {"start": [30.0, 30.0, 20.0], "goal": [200.0, 200.0, 20.0], "clearance": 10.0, "margin": 5.0},
+        "mission": {
+            "start": [30.0, 30.0, 20.0],
+            "goal": [200.0, 200.0, 20.0],
+            "clearance": 10.0,
+            "margin": 5.0,
+        },
     }
     rf.World.from_scenario(Scenario.from_dict(walled))
     row = run_one(0, 0, template=walled, spec=CampaignSpec(planner_iterations=400))

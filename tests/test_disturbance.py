@@ -51,7 +51,9 @@ def test_noise_off_returns_state_itself_and_on_has_std() -> None:
 
 
 def test_plant_params_scaled() -> None:
-    d = DisturbanceModel.from_config(DisturbanceConfig(mass_scale=1.2, inertia_scale=0.9), np.random.default_rng(0))
+    d = DisturbanceModel.from_config(
+        DisturbanceConfig(mass_scale=1.2, inertia_scale=0.9), np.random.default_rng(0)
+    )
     p = d.plant_params(VehicleParams())
     assert p.mass == pytest.approx(0.698 * 1.2) and p.Izz == pytest.approx(0.006 * 0.9)
     assert p.ct == VehicleParams().ct

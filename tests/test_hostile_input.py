@@ -1,4 +1,4 @@
-"""A corpus of malformed scenario files: each is rejected naming its field, and the CLI exits 2 in one line."""
+"""Malformed scenario files: each is rejected naming its field; the CLI exits 2 with one line."""
 
 from __future__ import annotations
 

@@ -20,14 +20,21 @@ BASE: dict[str, Any] = tomllib.loads((ROOT / "scenarios" / "ridge.toml").read_te
 P = VehicleParams()
 
 anything = st.one_of(
-    st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**30, 10**30), st.text(max_size=5),
-    st.booleans(), st.none(), st.lists(st.floats(), max_size=4),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(-(10**30), 10**30),
+    st.text(max_size=5),
+    st.booleans(),
+    st.none(),
+    st.lists(st.floats(), max_size=4),
 )
 
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(index=st.integers(0, 4), key=st.sampled_from(["range", "mast", "pd_at_range", "pfa", "position"]),
-       value=anything)
+@given(
+    index=st.integers(0, 4),
+    key=st.sampled_from(["range", "mast", "pd_at_range", "pfa", "position"]),
+    value=anything,
+)
 def test_scenario_validation_accepts_valid_or_names_the_radar_field(index: int, key: str, value: Any) -> None:
     d = copy.deepcopy(BASE)
     d["radars"][index][key] = value
@@ -42,8 +49,11 @@ def test_scenario_validation_accepts_valid_or_names_the_radar_field(index: int, 
 
 
 @settings(max_examples=100, deadline=None)
-@given(section=st.sampled_from(["mission", "world", "terrain", "planner", "trajectory", "disturbance", "sim"]),
-       key=st.text(alphabet="abcdefghijklmnopqrstuvwxyz_", min_size=1, max_size=12), value=anything)
+@given(
+    section=st.sampled_from(["mission", "world", "terrain", "planner", "trajectory", "disturbance", "sim"]),
+    key=st.text(alphabet="abcdefghijklmnopqrstuvwxyz_", min_size=1, max_size=12),
+    value=anything,
+)
 def test_unknown_or_bad_keys_never_escape_as_other_exceptions(section: str, key: str, value: Any) -> None:
     d = copy.deepcopy(BASE)
     d.setdefault(section, {})[key] = value

@@ -27,10 +27,16 @@ def test_ridge_is_the_design_world() -> None:
     scn = rf.load_scenario(RIDGE)
     assert scn.world.as_array().tolist() == [[0, 1000], [0, 1000], [0, 200]]
     assert [(h.x, h.y, h.height, h.sigma) for h in scn.terrain.hills] == [
-        (300, 600, 120, 120), (650, 350, 100, 100), (700, 750, 80, 90)
+        (300, 600, 120, 120),
+        (650, 350, 100, 100),
+        (700, 750, 80, 90),
     ]
     assert [(r.position[0], r.position[1], r.range) for r in scn.radars] == [
-        (250, 250, 220), (500, 550, 250), (800, 200, 200), (450, 850, 180), (850, 650, 200)
+        (250, 250, 220),
+        (500, 550, 250),
+        (800, 200, 200),
+        (450, 850, 180),
+        (850, 650, 200),
     ]
     assert all(r.mast == 10 and r.pd_at_range == 0.9 and r.pfa == 1e-6 for r in scn.radars)
     assert scn.mission.start == (50, 50, 20) and scn.mission.goal == (950, 950, 20)
@@ -97,7 +103,9 @@ BAD_CASES = [
 ]
 
 
-@pytest.mark.parametrize(("path", "value", "field", "words"), BAD_CASES, ids=[c[0] + "=" + repr(c[1])[:12] for c in BAD_CASES])
+@pytest.mark.parametrize(
+    ("path", "value", "field", "words"), BAD_CASES, ids=[c[0] + "=" + repr(c[1])[:12] for c in BAD_CASES]
+)
 def test_bad_values_name_their_field(path: str, value: Any, field: str, words: str) -> None:
     with pytest.raises(rf.ScenarioError) as info:
         Scenario.from_dict(_set(ridge_dict(), path, value))
@@ -149,7 +157,9 @@ def test_cli_check_bad_file_one_line_exit_2(tmp_path: Path) -> None:
     bad = tmp_path / "bad.toml"
     d = RIDGE.read_text().replace("range = 220.0", "range = -220.0")
     bad.write_text(d)
-    proc = subprocess.run([sys.executable, "-m", "radarfly.cli", "check", str(bad)], capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "radarfly.cli", "check", str(bad)], capture_output=True, text=True
+    )
     assert proc.returncode == 2
     lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and "radars[0].range" in lines[0], proc.stderr
@@ -160,7 +170,8 @@ def test_cli_check_writes_top_view(tmp_path: Path) -> None:
     out = tmp_path / "check"
     proc = subprocess.run(
         [sys.executable, "-m", "radarfly.cli", "check", str(RIDGE), "--out", str(out)],
-        capture_output=True, text=True,
+        capture_output=True,
+        text=True,
     )
     assert proc.returncode == 0, proc.stderr
     png = out / "ridge_top.png"

@@ -10,8 +10,8 @@ from scipy.spatial.transform import Rotation
 
 from radarfly.vehicle import (
     ExternalInput,
-    QuadState,
     Quadrotor,
+    QuadState,
     VehicleParams,
     derivative,
     mix,
@@ -102,9 +102,9 @@ def test_unmix_saturates_instead_of_nan() -> None:
 
 
 def _random_state(rng: np.random.Generator) -> np.ndarray:
-    return np.concatenate([
-        rng.uniform(-10, 10, 3), rng.uniform(-5, 5, 3), rng.uniform(-0.6, 0.6, 3), rng.uniform(-2, 2, 3)
-    ])
+    return np.concatenate(
+        [rng.uniform(-10, 10, 3), rng.uniform(-5, 5, 3), rng.uniform(-0.6, 0.6, 3), rng.uniform(-2, 2, 3)]
+    )
 
 
 def test_rk4_error_falls_16x_when_dt_halves() -> None:
@@ -166,11 +166,13 @@ def _independent_derivative(x: np.ndarray, w: np.ndarray, p: VehicleParams, ext:
     h_rotor = np.array([0, 0, p.rotor_inertia * (spin * w).sum()])
     omega_dot = np.linalg.solve(inertia, tau - np.cross(omega, inertia @ omega + h_rotor))
     phi, th = euler[0], euler[1]
-    w_mat = np.array([
-        [1, math.sin(phi) * math.tan(th), math.cos(phi) * math.tan(th)],
-        [0, math.cos(phi), -math.sin(phi)],
-        [0, math.sin(phi) / math.cos(th), math.cos(phi) / math.cos(th)],
-    ])
+    w_mat = np.array(
+        [
+            [1, math.sin(phi) * math.tan(th), math.cos(phi) * math.tan(th)],
+            [0, math.cos(phi), -math.sin(phi)],
+            [0, math.sin(phi) / math.cos(th), math.cos(phi) / math.cos(th)],
+        ]
+    )
     return np.concatenate([vel, acc, w_mat @ omega, omega_dot])
 
 
@@ -180,17 +182,22 @@ def test_derivative_matches_independent_formulation() -> None:
         x = _random_state(rng)
         w = rng.uniform(P.omega_min, P.omega_max, 4)
         ext = ExternalInput(
-            force=tuple(rng.normal(0, 1, 3)), wind=tuple(rng.normal(0, 3, 3)), drag=tuple(rng.uniform(0, 0.5, 3))
+            force=tuple(rng.normal(0, 1, 3)),
+            wind=tuple(rng.normal(0, 3, 3)),
+            drag=tuple(rng.uniform(0, 0.5, 3)),
         )
-        np.testing.assert_allclose(derivative(x, w, params=P, ext=ext), _independent_derivative(x, w, P, ext),
-                                   rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(
+            derivative(x, w, params=P, ext=ext), _independent_derivative(x, w, P, ext), rtol=1e-9, atol=1e-9
+        )
 
 
 def test_rotation_matrix_matches_scipy() -> None:
     rng = np.random.default_rng(5)
     for _ in range(20):
         e = rng.uniform(-1, 1, 3)
-        np.testing.assert_allclose(rotation_matrix(e), Rotation.from_euler("ZYX", e[::-1]).as_matrix(), atol=1e-12)
+        np.testing.assert_allclose(
+            rotation_matrix(e), Rotation.from_euler("ZYX", e[::-1]).as_matrix(), atol=1e-12
+        )
 
 
 def test_drag_gives_terminal_velocity_in_wind() -> None:

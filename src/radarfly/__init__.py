@@ -18,7 +18,7 @@ from typing import Any
 
 from radarfly.errors import FlightError, PlanningError, RadarflyError, ScenarioError
 from radarfly.scenario import Scenario, load_scenario
-from radarfly.vehicle import ExternalInput, QuadState, Quadrotor, VehicleParams, mix, unmix
+from radarfly.vehicle import ExternalInput, Quadrotor, QuadState, VehicleParams, mix, unmix
 
 __version__ = "0.1.0"
 

@@ -35,9 +35,20 @@ from radarfly.scenario import Scenario
 #: Metrics stored per flight (the FlightResult.metrics names of DESIGN.md).
 METRIC_KEYS = (
     "cbf_slack_steps",
-    "rmse_pos_m", "max_err_pos_m", "detected_steps", "min_radar_margin_m", "min_terrain_clearance_m",
-    "exposure_integral", "control_effort", "cbf_active_fraction", "qp_infeasible_steps",
-    "step_time_median_us", "step_time_p99_us", "realtime_factor", "flight_time_s", "reached_goal",
+    "rmse_pos_m",
+    "max_err_pos_m",
+    "detected_steps",
+    "min_radar_margin_m",
+    "min_terrain_clearance_m",
+    "exposure_integral",
+    "control_effort",
+    "cbf_active_fraction",
+    "qp_infeasible_steps",
+    "step_time_median_us",
+    "step_time_p99_us",
+    "realtime_factor",
+    "flight_time_s",
+    "reached_goal",
 )
 
 
@@ -87,7 +98,11 @@ def random_scenario(
     if template is not None:
         d = copy.deepcopy(template)
         d.pop("source", None)
-        d["planner"] = {**d.get("planner", {}), "time_budget_s": 600.0, "max_iterations": spec.planner_iterations}
+        d["planner"] = {
+            **d.get("planner", {}),
+            "time_budget_s": 600.0,
+            "max_iterations": spec.planner_iterations,
+        }
     else:
         d = _random_world(rng, spec)
     wind_speed = float(rng.uniform(0.0, spec.wind_max))
@@ -121,8 +136,12 @@ def random_scenario(
 def _random_world(rng: np.random.Generator, spec: CampaignSpec) -> dict[str, Any]:
     s = spec.size
     hills = [
-        {"x": float(rng.uniform(0.15 * s, 0.85 * s)), "y": float(rng.uniform(0.15 * s, 0.85 * s)),
-         "height": float(rng.uniform(*spec.hill_height)), "sigma": float(rng.uniform(0.06 * s, 0.15 * s))}
+        {
+            "x": float(rng.uniform(0.15 * s, 0.85 * s)),
+            "y": float(rng.uniform(0.15 * s, 0.85 * s)),
+            "height": float(rng.uniform(*spec.hill_height)),
+            "sigma": float(rng.uniform(0.06 * s, 0.15 * s)),
+        }
         for _ in range(int(rng.integers(spec.n_hills[0], spec.n_hills[1] + 1)))
     ]
     terrain: dict[str, Any] = {"kind": "hills", "hills": hills} if hills else {"kind": "flat"}
@@ -143,19 +162,34 @@ def _random_world(rng: np.random.Generator, spec: CampaignSpec) -> dict[str, Any
                 break
         radars.append({"name": f"R{i + 1}", "position": [float(xy[0]), float(xy[1])], "range": rr})
     return {
-        "world": {"bounds": [[0.0, s], [0.0, s], [0.0, spec.ceiling + (max((h["height"] for h in hills), default=0.0))]]},
+        "world": {
+            "bounds": [
+                [0.0, s],
+                [0.0, s],
+                [0.0, spec.ceiling + (max((h["height"] for h in hills), default=0.0))],
+            ]
+        },
         "terrain": terrain,
         "radars": radars,
-        "mission": {"start": [float(a[0]), float(a[1]), 20.0], "goal": [float(b[0]), float(b[1]), 20.0],
-                    "clearance": 10.0, "margin": 10.0},
+        "mission": {
+            "start": [float(a[0]), float(a[1]), 20.0],
+            "goal": [float(b[0]), float(b[1]), 20.0],
+            "clearance": 10.0,
+            "margin": 10.0,
+        },
         # An iteration budget, not a time budget: a flight must not depend on how loaded its worker is
         # (the same campaign seed gives the same metrics on any machine, local or Dask).
         "planner": {"time_budget_s": 600.0, "max_iterations": spec.planner_iterations},
     }
 
 
-def run_one(seed: int, index: int, controller: str = "lpv-mpc-itasmc",
-            template: dict[str, Any] | None = None, spec: CampaignSpec | None = None) -> dict[str, Any]:
+def run_one(
+    seed: int,
+    index: int,
+    controller: str = "lpv-mpc-itasmc",
+    template: dict[str, Any] | None = None,
+    spec: CampaignSpec | None = None,
+) -> dict[str, Any]:
     """Fly flight ``index``; always returns a row (failures included), never raises."""
     import radarfly as rf
 
@@ -294,8 +328,14 @@ def _load_template(template: str | Path | None) -> dict[str, Any] | None:
     return data
 
 
-def _run_processes(todo: list[int], seed: int, controller: str, tmpl: dict[str, Any] | None,
-                   spec: CampaignSpec | None, workers: int) -> Iterable[dict[str, Any]]:
+def _run_processes(
+    todo: list[int],
+    seed: int,
+    controller: str,
+    tmpl: dict[str, Any] | None,
+    spec: CampaignSpec | None,
+    workers: int,
+) -> Iterable[dict[str, Any]]:
     with ProcessPoolExecutor(max_workers=workers) as pool:
         futures: list[Future[dict[str, Any]]] = [
             pool.submit(run_one, seed, i, controller, tmpl, spec) for i in todo
@@ -308,16 +348,25 @@ def _run_processes(todo: list[int], seed: int, controller: str, tmpl: dict[str, 
                 fut.cancel()
 
 
-def _run_dask(todo: list[int], seed: int, controller: str, tmpl: dict[str, Any] | None,
-              spec: CampaignSpec | None, client: Any, address: str | None) -> Iterable[dict[str, Any]]:
-    from distributed import Client, as_completed as dask_completed
+def _run_dask(
+    todo: list[int],
+    seed: int,
+    controller: str,
+    tmpl: dict[str, Any] | None,
+    spec: CampaignSpec | None,
+    client: Any,
+    address: str | None,
+) -> Iterable[dict[str, Any]]:
+    from distributed import Client
+    from distributed import as_completed as dask_completed
 
     own = client is None
     if own:
         client = Client(address, timeout="10s")
     try:
-        futures = client.map(run_one, [seed] * len(todo), todo, controller=controller, template=tmpl,
-                             spec=spec, pure=False)
+        futures = client.map(
+            run_one, [seed] * len(todo), todo, controller=controller, template=tmpl, spec=spec, pure=False
+        )
         for fut in dask_completed(futures):
             yield fut.result()
     finally:
@@ -337,8 +386,13 @@ def summarize(table: Any) -> dict[str, Any]:
         vals = np.array([r[key] for r in ok if r.get(key) is not None], dtype=float)
         if vals.size == 0:
             return {}
-        return {"min": float(vals.min()), "p5": float(np.percentile(vals, 5)), "median": float(np.median(vals)),
-                "p95": float(np.percentile(vals, 95)), "max": float(vals.max())}
+        return {
+            "min": float(vals.min()),
+            "p5": float(np.percentile(vals, 5)),
+            "median": float(np.median(vals)),
+            "p95": float(np.percentile(vals, 95)),
+            "max": float(vals.max()),
+        }
 
     flown = [r for r in rows if r.get("detected_steps") is not None]
     return {

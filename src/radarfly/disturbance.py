@@ -1,5 +1,7 @@
-"""Disturbances of a flight: wind and gusts through linear drag, an external force, a plant that differs
-from the controller's model, and measurement noise. All randomness comes from one seeded Generator.
+"""Disturbances of a flight: wind and gusts through drag, a force, a mismatched plant, measurement noise.
+
+Wind and gusts act through linear drag; the plant may differ from the controller's model (mass, inertia);
+all randomness comes from one seeded Generator.
 
 Gusts are a first-order Gauss-Markov process per axis (an Ornstein-Uhlenbeck process, the simplest
 coloured-noise gust model; a Dryden filter is the aerospace refinement), discretised exactly:
@@ -60,7 +62,7 @@ class DisturbanceModel:
         return c.noise_pos_std > 0 or c.noise_vel_std > 0 or c.noise_att_std > 0 or c.noise_rate_std > 0
 
     def measure(self, state: QuadState) -> QuadState:
-        """What the controller sees: ``state`` plus seeded Gaussian noise (the state itself when noise is off)."""
+        """What the controller sees: ``state`` plus seeded Gaussian noise (``state`` itself without noise)."""
         if not self.has_noise:
             return state
         c, n = self.cfg, self.rng.standard_normal(12)

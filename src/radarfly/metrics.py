@@ -14,7 +14,7 @@ metric                     definition
                            normalised by the nominal hover speed (1 per second of hover; non-finite
                            commands of a failing controller are skipped)
 ``cbf_active_fraction``    fraction of logged steps at which the CBF filter changed v (0 without a filter)
-``cbf_slack_steps``        steps at which the CBF filter used its slack (infeasible safety QP, barrier softened)
+``cbf_slack_steps``        steps at which the CBF filter used its slack (safety QP infeasible, softened)
 ``qp_infeasible_steps``    attitude QP failures (the controller's counter; 0 for the baselines)
 ``step_time_median_us``    median wall time of ``ctrl.step``, us
 ``step_time_p99_us``       99th percentile of the same, us

@@ -915,6 +915,10 @@ def _headline(run: PaperRun) -> list[str]:
         pid_better = any(ratio(a, b) < 1.0 for a, b in zip(dis["pid"], dis[CASCADE], strict=True))
         if z_share > 0.7 and pid_better:
             text += f" {100 * z_share:.0f} % of the cascade's squared error is vertical. {K_MAX_DIAGNOSIS}"
+        elif pid_better:
+            text += (
+                f" {100 * z_share:.0f} % of the cascade's squared error is vertical (mean over its flights)."
+            )
         out.append(text)
     if run.sensitivity:
         single: list[tuple[str, float]] = []
@@ -931,6 +935,15 @@ def _headline(run: PaperRun) -> list[str]:
             )
             if combo:
                 text += f"; combined: {_ratio_text(combo)}"
+                pair = [r for r in run.sensitivity if r.condition == COMBINED[0] and r.controller == CASCADE]
+                if pair and dict(combo).get(COMBINED[0], math.inf) < 1.0:
+                    ax = pair[0].rmse_axes
+                    share = ax[2] ** 2 / max(sum(a * a for a in ax), 1e-18)
+                    if share > 0.7:
+                        text += (
+                            f". Under {COMBINED[0]} {100 * share:.0f} % of the cascade's squared error is "
+                            f"vertical (z RMSE {_cm(ax[2])}). {K_MAX_DIAGNOSIS[:-1]}"
+                        )
             verdict = (
                 "the paper's disturbance-rejection claim holds one disturbance at a time, "
                 "not for their combination"

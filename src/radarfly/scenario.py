@@ -253,7 +253,9 @@ class DisturbanceConfig(_Model):
     def _drag_needed(self) -> DisturbanceConfig:
         has_wind = any(c != 0.0 for c in self.wind) or self.gust_std > 0.0
         if has_wind and all(c == 0.0 for c in self.drag):
-            raise ValueError("wind and gusts act through linear drag: set 'drag' > 0 (e.g. [0.25, 0.25, 0.25])")
+            raise ValueError(
+                "wind and gusts act through linear drag: set 'drag' > 0 (e.g. [0.25, 0.25, 0.25])"
+            )
         if any(c < 0.0 for c in self.drag):
             raise ValueError(f"'drag' coefficients must be >= 0, got {list(self.drag)}")
         return self
@@ -310,7 +312,9 @@ class Scenario(_Model):
         return self
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any], *, base_dir: Path | None = None, check_world: bool = True) -> Scenario:
+    def from_dict(
+        cls, data: dict[str, Any], *, base_dir: Path | None = None, check_world: bool = True
+    ) -> Scenario:
         """Validate a parsed TOML document; raise :class:`ScenarioError` naming the field."""
         if not isinstance(data, dict):
             raise ScenarioError("<root>", f"expected a table, got {type(data).__name__}")
@@ -398,7 +402,9 @@ def check_scenario_world(scn: Scenario) -> None:
             # A radar outside the flight area is legitimate (it looks in from outside) - only warn-level.
             pass
         if r.range > 10.0 * float(np.max(bounds[:, 1] - bounds[:, 0])):
-            raise ScenarioError(f"radars[{i}].range", f"{r.range} m is far larger than the world (check the unit)")
+            raise ScenarioError(
+                f"radars[{i}].range", f"{r.range} m is far larger than the world (check the unit)"
+            )
     vehicle_params(scn)  # raises ScenarioError("vehicle", ...) for an airframe that cannot fly
     world = World.from_scenario(scn)
     for key in ("start", "goal"):
@@ -413,10 +419,14 @@ def check_scenario_world(scn: Scenario) -> None:
                 field, f"z = {agl} m above ground is below mission.clearance = {scn.mission.clearance} m"
             )
         if not bounds[2, 0] <= z <= bounds[2, 1]:
-            raise ScenarioError(field, f"absolute z = {z:.1f} m (ground {ground:.1f} + {agl}) is outside world.bounds z")
+            raise ScenarioError(
+                field, f"absolute z = {z:.1f} m (ground {ground:.1f} + {agl}) is outside world.bounds z"
+            )
         p = np.array([[x, y, z]])
         if bool(world.detected(p, margin=scn.mission.margin)[0]):
-            raise ScenarioError(field, "is inside a radar's coverage (plus mission.margin) and in its line of sight")
+            raise ScenarioError(
+                field, "is inside a radar's coverage (plus mission.margin) and in its line of sight"
+            )
 
 
 def vehicle_params(scn: Scenario) -> VehicleParams:

@@ -79,13 +79,21 @@ def _constraints(field: Any) -> str:
 
 
 def _section(title: str, model: type[BaseModel]) -> str:
-    lines = [f"## `{title}`", "", (model.__doc__ or "").strip().splitlines()[0], "",
-             "| key | type | default | limits | meaning |", "|---|---|---|---|---|"]
+    lines = [
+        f"## `{title}`",
+        "",
+        (model.__doc__ or "").strip().splitlines()[0],
+        "",
+        "| key | type | default | limits | meaning |",
+        "|---|---|---|---|---|",
+    ]
     for name, f in model.model_fields.items():
         if f.exclude:
             continue
         desc = (f.description or "").replace("\n", " ").replace("|", "\\|")
-        lines.append(f"| `{name}` | {_type_name(f.annotation)} | {_default(f)} | {_constraints(f)} | {desc} |")
+        lines.append(
+            f"| `{name}` | {_type_name(f.annotation)} | {_default(f)} | {_constraints(f)} | {desc} |"
+        )
     return "\n".join(lines) + "\n"
 
 

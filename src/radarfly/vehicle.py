@@ -11,7 +11,7 @@ The model is the paper's (section II), with the typos corrected as listed in ``d
   rates from body rates.
 
 The integrated state is inertial ``[pos, vel, euler, omega]`` (the public :class:`QuadState`); the derivative
-is computed through the body-frame equations: ``vel' = R (v_b' + omega x v_b)`` with ``v_b = R^T vel``, which is
+is computed through the body-frame equations: ``vel' = R (v_b' + omega x v_b)``, ``v_b = R^T vel``, which is
 the same physics written where the paper writes it. Scalars are plain Python floats on purpose: for 12 states
 ``math`` is several times faster than small numpy arrays, and the plant runs at hundreds of Hz.
 """
@@ -66,13 +66,15 @@ class VehicleParams:
                 raise ValueError(f"VehicleParams.{name} must be a finite number > 0, got {v!r}")
         if not (0.0 <= self.omega_min < self.omega_max):
             raise ValueError(
-                f"VehicleParams.omega_min must be in [0, omega_max), got {self.omega_min!r} (max {self.omega_max!r})"
+                f"VehicleParams.omega_min must be in [0, omega_max), got {self.omega_min!r} "
+                f"(max {self.omega_max!r})"
             )
         if self.rotor_inertia < 0.0 or self.motor_tau < 0.0:
             raise ValueError("VehicleParams.rotor_inertia and motor_tau must be >= 0")
         if 4.0 * self.ct * self.omega_max**2 <= self.mass * self.g:
             raise ValueError(
-                f"VehicleParams: max thrust 4 ct omega_max^2 = {4 * self.ct * self.omega_max**2:.3f} N cannot "
+                f"VehicleParams: max thrust 4 ct omega_max^2 = {4 * self.ct * self.omega_max**2:.3f} N "
+                "cannot "
                 f"lift m g = {self.mass * self.g:.3f} N"
             )
 
@@ -99,7 +101,9 @@ class VehicleParams:
         """
         lo2, hi2 = self.omega_min**2, self.omega_max**2
         span = hi2 - lo2
-        hi = np.array([4 * self.ct * hi2, self.ct * self.arm * span, self.ct * self.arm * span, 2 * self.cq * span])
+        hi = np.array(
+            [4 * self.ct * hi2, self.ct * self.arm * span, self.ct * self.arm * span, 2 * self.cq * span]
+        )
         lo = np.array([4 * self.ct * lo2, -hi[1], -hi[2], -hi[3]])
         return lo, hi
 
@@ -173,24 +177,33 @@ def rotation_matrix(euler: np.ndarray) -> np.ndarray:
     """Body-to-inertial rotation R = Rz(psi) Ry(theta) Rx(phi)."""
     phi, theta, psi = (float(a) for a in euler)
     cf, sf, ct_, st, cp, sp = (
-        math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta), math.cos(psi), math.sin(psi)
+        math.cos(phi),
+        math.sin(phi),
+        math.cos(theta),
+        math.sin(theta),
+        math.cos(psi),
+        math.sin(psi),
     )
-    return np.array([
-        [cp * ct_, cp * st * sf - sp * cf, cp * st * cf + sp * sf],
-        [sp * ct_, sp * st * sf + cp * cf, sp * st * cf - cp * sf],
-        [-st, ct_ * sf, ct_ * cf],
-    ])
+    return np.array(
+        [
+            [cp * ct_, cp * st * sf - sp * cf, cp * st * cf + sp * sf],
+            [sp * ct_, sp * st * sf + cp * cf, sp * st * cf - cp * sf],
+            [-st, ct_ * sf, ct_ * cf],
+        ]
+    )
 
 
 def mixer_matrix(params: VehicleParams) -> np.ndarray:
     """M with (U1, U2, U3, U4) = M (w1^2, w2^2, w3^2, w4^2), eq. (1) as corrected in DESIGN.md."""
     ct, cq, arm = params.ct, params.cq, params.arm
-    return np.array([
-        [ct, ct, ct, ct],
-        [0.0, ct * arm, 0.0, -ct * arm],
-        [-ct * arm, 0.0, ct * arm, 0.0],
-        [-cq, cq, -cq, cq],
-    ])
+    return np.array(
+        [
+            [ct, ct, ct, ct],
+            [0.0, ct * arm, 0.0, -ct * arm],
+            [-ct * arm, 0.0, ct * arm, 0.0],
+            [-cq, cq, -cq, cq],
+        ]
+    )
 
 
 def mix(motor_speeds: np.ndarray, params: VehicleParams) -> np.ndarray:
@@ -308,7 +321,9 @@ class Quadrotor:
         ``"rk4"`` or ``"euler"``.
     """
 
-    def __init__(self, params: VehicleParams | None = None, integrator: Literal["rk4", "euler"] = "rk4") -> None:
+    def __init__(
+        self, params: VehicleParams | None = None, integrator: Literal["rk4", "euler"] = "rk4"
+    ) -> None:
         if integrator not in ("rk4", "euler"):
             raise ValueError(f"integrator must be 'rk4' or 'euler', got {integrator!r}")
         self.params = params or VehicleParams()

@@ -37,15 +37,29 @@ def run(args: argparse.Namespace) -> int:
         raise ScenarioError("--workers", f"must be >= 1, got {args.workers}")
     console = Console()
     out = Path(args.out)
-    with Progress(TextColumn("[bold]campaign"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-                  TextColumn("{task.fields[last]}"), console=console) as bar:
+    with Progress(
+        TextColumn("[bold]campaign"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeRemainingColumn(),
+        TextColumn("{task.fields[last]}"),
+        console=console,
+    ) as bar:
         task = bar.add_task("flights", total=args.n, last="")
 
         def progress(done: int, total: int, row: dict[str, Any]) -> None:
             bar.update(task, completed=done, last=f"#{row['index']} {row['status']}")
 
-        table = run_campaign(args.n, args.seed, out, controller=args.controller, template=args.template,
-                             workers=args.workers, dask_address=args.dask, progress=progress)
+        table = run_campaign(
+            args.n,
+            args.seed,
+            out,
+            controller=args.controller,
+            template=args.template,
+            workers=args.workers,
+            dask_address=args.dask,
+            progress=progress,
+        )
     summary = summarize(table)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     _print_summary(console, summary, out)
@@ -66,7 +80,9 @@ def _print_summary(console: Console, s: dict[str, Any], out: Path) -> None:
     for key in ("min_radar_margin_m", "rmse_pos_m", "exposure_integral"):
         d = s[key]
         if d:
-            t.add_row(key, f"min {d['min']:.3g}  p5 {d['p5']:.3g}  median {d['median']:.3g}  max {d['max']:.3g}")
+            t.add_row(
+                key, f"min {d['min']:.3g}  p5 {d['p5']:.3g}  median {d['median']:.3g}  max {d['max']:.3g}"
+            )
     console.print(t)
     console.print(f"results: {out / 'campaign.parquet'}  plots: {out / 'distributions.png'}")
 
@@ -82,8 +98,12 @@ def _plots(table: Any, out: Path) -> None:
     if not rows:
         return
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.5), dpi=110)
-    for ax, key, label in zip(axes, ("min_radar_margin_m", "rmse_pos_m", "exposure_integral"),
-                              ("min radar margin [m]", "position RMSE [m]", "exposure integral [s]"), strict=True):
+    for ax, key, label in zip(
+        axes,
+        ("min_radar_margin_m", "rmse_pos_m", "exposure_integral"),
+        ("min radar margin [m]", "position RMSE [m]", "exposure integral [s]"),
+        strict=True,
+    ):
         vals = np.array([r[key] for r in rows if r.get(key) is not None], dtype=float)
         ax.hist(vals, bins=min(30, max(5, len(vals) // 5)), color="steelblue", edgecolor="k")
         ax.set_xlabel(label)

@@ -41,12 +41,29 @@ def run(args: argparse.Namespace) -> int:
     t.add_row("clearance / margin [m]", f"{scn.mission.clearance} / {scn.mission.margin}")
     console.print(t)
     rt = Table(title="radars")
-    for col in ("name", "x [m]", "y [m]", "antenna z [m]", "range [m]", "Pd at range", "Pfa", "SNR at range [dB]"):
+    for col in (
+        "name",
+        "x [m]",
+        "y [m]",
+        "antenna z [m]",
+        "range [m]",
+        "Pd at range",
+        "Pfa",
+        "SNR at range [dB]",
+    ):
         rt.add_column(col)
     for r in world.radars:
         ax, ay, az = r.antenna
-        rt.add_row(r.name, f"{ax:.1f}", f"{ay:.1f}", f"{az:.1f}", f"{r.coverage_radius:.1f}",
-                   f"{r.pd_at_range:.3f}", f"{r.pfa:.1e}", f"{10 * np.log10(r.snr_at_range):.2f}")
+        rt.add_row(
+            r.name,
+            f"{ax:.1f}",
+            f"{ay:.1f}",
+            f"{az:.1f}",
+            f"{r.coverage_radius:.1f}",
+            f"{r.pd_at_range:.3f}",
+            f"{r.pfa:.1e}",
+            f"{10 * np.log10(r.snr_at_range):.2f}",
+        )
     console.print(rt)
     out = Path(args.out) if args.out else Path("out") / scn.name
     out.mkdir(parents=True, exist_ok=True)

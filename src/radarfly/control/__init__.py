@@ -49,7 +49,9 @@ def make_controller(
     """
     _load_builtin()
     if name not in _REGISTRY:
-        raise ScenarioError("controller.name", f"unknown controller {name!r}; expected one of {sorted(_REGISTRY)}")
+        raise ScenarioError(
+            "controller.name", f"unknown controller {name!r}; expected one of {sorted(_REGISTRY)}"
+        )
     return _REGISTRY[name](params or VehicleParams(), world, dict(config or {}))
 
 
@@ -66,4 +68,11 @@ def _load_builtin() -> None:
     _BUILTIN_LOADED = True
 
 
-__all__ = ["Command", "Controller", "Reference", "available_controllers", "make_controller", "register_controller"]
+__all__ = [
+    "Command",
+    "Controller",
+    "Reference",
+    "available_controllers",
+    "make_controller",
+    "register_controller",
+]

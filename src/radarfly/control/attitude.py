@@ -62,7 +62,6 @@ _NO_OFFSET = np.zeros(9)
 _NO_OFFSET.flags.writeable = False
 
 
-
 _DAQP_STATUS = {
     1: "optimal",
     2: "soft optimal",
@@ -427,12 +426,14 @@ class AttitudeMPC:
         self._powers = np.empty((_SERIES_MAX_ORDER + 1, 3, 3))
         self._powers[0] = np.eye(3)
         self._a_template = np.eye(N_AUG)
-        self._a_flat_index = np.concatenate([
-            (ANGLES[:, None] * N_AUG + RATES[None, :]).ravel(),
-            (RATES[:, None] * N_AUG + RATES[None, :]).ravel(),
-            (ANGLES[:, None] * N_AUG + INPUTS[None, :]).ravel(),
-            (RATES[:, None] * N_AUG + INPUTS[None, :]).ravel(),
-        ])
+        self._a_flat_index = np.concatenate(
+            [
+                (ANGLES[:, None] * N_AUG + RATES[None, :]).ravel(),
+                (RATES[:, None] * N_AUG + RATES[None, :]).ravel(),
+                (ANGLES[:, None] * N_AUG + INPUTS[None, :]).ravel(),
+                (RATES[:, None] * N_AUG + INPUTS[None, :]).ravel(),
+            ]
+        )
 
     def _precompute_qp(self) -> None:
         """Everything of the QP that does not depend on sigma: weight factors, gathers, constraint rows."""
@@ -468,10 +469,12 @@ class AttitudeMPC:
         self._bounds_template = np.concatenate([self._du_upper, np.zeros(n * n_rows)])
         self._sense = np.zeros(3 * n + self._a_ineq.shape[0], dtype=np.int32)
         shift = np.minimum(np.arange(n) + 1, n - 1)
-        self._dual_shift = np.concatenate([
-            (3 * shift[:, None] + np.arange(3)).ravel(),
-            3 * n + (n_rows * shift[:, None] + np.arange(n_rows)).ravel(),
-        ])
+        self._dual_shift = np.concatenate(
+            [
+                (3 * shift[:, None] + np.arange(3)).ravel(),
+                3 * n + (n_rows * shift[:, None] + np.arange(n_rows)).ravel(),
+            ]
+        )
 
     def _precompute_gathers(self) -> None:
         """Flat gathers from the prediction buffer (Z_k = A~^k [B~, x~0], k = 0..N, + one 0) into Gamma."""
@@ -518,8 +521,13 @@ class AttitudeMPC:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(Euler rates, M, B) of :func:`rate_model` with this controller's constants."""
         return _rate_model(
-            float(euler[0]), float(euler[1]), body_rates.tolist(), big_omega, self._inertia_c,
-            self._inv_inertia, self._exact,
+            float(euler[0]),
+            float(euler[1]),
+            body_rates.tolist(),
+            big_omega,
+            self._inertia_c,
+            self._inv_inertia,
+            self._exact,
         )
 
     def _discrete(self, m: np.ndarray, b_r: np.ndarray) -> np.ndarray:
@@ -706,8 +714,14 @@ class AttitudeMPC:
         return self._condense(euler, eta_dot, self._discrete(m, b_r), y_ref, thrust, big_omega, target)
 
     def _condense(
-        self, euler: np.ndarray, eta_dot: np.ndarray, a_aug: np.ndarray, y_ref: np.ndarray, thrust: float,
-        big_omega: float, target: np.ndarray = _NO_OFFSET,
+        self,
+        euler: np.ndarray,
+        eta_dot: np.ndarray,
+        a_aug: np.ndarray,
+        y_ref: np.ndarray,
+        thrust: float,
+        big_omega: float,
+        target: np.ndarray = _NO_OFFSET,
     ) -> QPData:
         """Eq. (20): ``H = 2 (Gamma' W Gamma + R_bar)``, ``f = 2 Gamma' W (Phi x~0 - X_ref)``, constraints.
 
@@ -743,9 +757,19 @@ class AttitudeMPC:
             np.subtract(upper[self._rows_index], offset, out=b_up[nd:])
             np.subtract(lower[self._rows_index], offset, out=b_lo[nd:])
         return QPData(
-            H=hess, f=lin, A=self._a_ineq, bounds_upper=b_up, bounds_lower=b_lo, a_aug=a_aug,
-            x0=z[0, :, N_INPUT].copy(), y_ref=y_ref, terminal_offset=target,
-            moment_rows=self.moment_rows, moment_lower=lower, moment_upper=upper, thrust_used=thrust_used,
+            H=hess,
+            f=lin,
+            A=self._a_ineq,
+            bounds_upper=b_up,
+            bounds_lower=b_lo,
+            a_aug=a_aug,
+            x0=z[0, :, N_INPUT].copy(),
+            y_ref=y_ref,
+            terminal_offset=target,
+            moment_rows=self.moment_rows,
+            moment_lower=lower,
+            moment_upper=upper,
+            thrust_used=thrust_used,
             big_omega=big_omega,
         )
 
@@ -823,13 +847,24 @@ class AttitudeMPC:
         try:
             if dual is None:
                 x, _, status, info = daqp.solve(
-                    qp.H, qp.f, qp.A, qp.bounds_upper, qp.bounds_lower, self._sense,
+                    qp.H,
+                    qp.f,
+                    qp.A,
+                    qp.bounds_upper,
+                    qp.bounds_lower,
+                    self._sense,
                     iter_limit=self.config.max_iter,
                 )
             else:
                 x, _, status, info = daqp.solve(
-                    qp.H, qp.f, qp.A, qp.bounds_upper, qp.bounds_lower, self._sense,
-                    iter_limit=self.config.max_iter, dual_start=dual,
+                    qp.H,
+                    qp.f,
+                    qp.A,
+                    qp.bounds_upper,
+                    qp.bounds_lower,
+                    self._sense,
+                    iter_limit=self.config.max_iter,
+                    dual_start=dual,
                 )
         except Exception:  # noqa: BLE001 - a solver failure must never stop the flight
             self._dual_prev = None

@@ -106,8 +106,11 @@ class _Filtered:
         if self.safety_filter is None:
             return v
         v_safe, info = self.safety_filter.filter(t, state.pos, state.vel, np.array(v))
-        self._cbf = (bool(info.get("active", False)), float(info.get("slack", 0.0)),
-                     bool(info.get("infeasible", False)))
+        self._cbf = (
+            bool(info.get("active", False)),
+            float(info.get("slack", 0.0)),
+            bool(info.get("infeasible", False)),
+        )
         return (float(v_safe[0]), float(v_safe[1]), float(v_safe[2]))
 
     def _cbf_info(self) -> dict[str, Any]:

@@ -682,8 +682,14 @@ class SafetyFilter:
 
 
 def _info(
-    active: bool, slack: float, infeasible: bool, n_rows: int, min_barrier: float, n_radars: int,
-    fast_path: bool, exitflag: int,
+    active: bool,
+    slack: float,
+    infeasible: bool,
+    n_rows: int,
+    min_barrier: float,
+    n_radars: int,
+    fast_path: bool,
+    exitflag: int,
 ) -> dict[str, Any]:
     return {
         "active": active,

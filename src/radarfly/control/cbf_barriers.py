@@ -358,7 +358,13 @@ def shadow_term(
 
 
 def terrain_term(
-    surface: GridSurface | FlatSurface, clearance: float, x: float, y: float, z: float, vx: float, vy: float,
+    surface: GridSurface | FlatSurface,
+    clearance: float,
+    x: float,
+    y: float,
+    z: float,
+    vx: float,
+    vy: float,
     vz: float,
 ) -> Term:
     """Terrain barrier ``h = z - terrain(x, y) - clearance - surface.error`` (m)."""

@@ -251,4 +251,3 @@ def make_safety_filter(world: Any, params: VehicleParams, common: CommonConfig) 
     from radarfly.control.cbf import SafetyFilter  # imported only when a world asks for it
 
     return SafetyFilter.from_config(world, params, table)
-

@@ -39,8 +39,9 @@ def euler_rates(euler: np.ndarray, body_rates: np.ndarray) -> tuple[float, float
     ``psi' = (sin phi q + cos phi r) / cos theta`` (cos theta kept away from 0 near the singularity).
     """
     phi, theta, psi = (float(v) for v in euler)
-    rates = rate_model(np.array([phi, theta, psi]), np.asarray(body_rates, dtype=float), 0.0, _UNIT_AIRFRAME,
-                       "small_angle")[0]
+    rates = rate_model(
+        np.array([phi, theta, psi]), np.asarray(body_rates, dtype=float), 0.0, _UNIT_AIRFRAME, "small_angle"
+    )[0]
     return float(rates[0]), float(rates[1]), float(rates[2])
 
 
@@ -97,8 +98,12 @@ def rate_model(
         ``"exact"`` or ``"small_angle"``.
     """
     return _rate_model(
-        float(euler[0]), float(euler[1]), body_rates.tolist() if isinstance(body_rates, np.ndarray)
-        else [float(v) for v in body_rates], float(big_omega), _inertia_terms(params), 1.0 / params.inertia,
+        float(euler[0]),
+        float(euler[1]),
+        body_rates.tolist() if isinstance(body_rates, np.ndarray) else [float(v) for v in body_rates],
+        float(big_omega),
+        _inertia_terms(params),
+        1.0 / params.inertia,
         kinematics == "exact",
     )
 
@@ -130,11 +135,13 @@ def _rate_model(
     w = np.array(((1.0, sf * tth, cf * tth), (0.0, cf, -sf), (0.0, sf * sec, cf * sec)))
     w_inv = np.array(((1.0, 0.0, -sth), (0.0, cf, sf * cth), (0.0, -sf, cf * cth)))
     sec2 = sec * sec
-    w_dot = np.array((
-        (0.0, dphi * cf * tth + dtheta * sf * sec2, -dphi * sf * tth + dtheta * cf * sec2),
-        (0.0, -dphi * sf, -dphi * cf),
-        (0.0, dphi * cf * sec + dtheta * sf * sth * sec2, -dphi * sf * sec + dtheta * cf * sth * sec2),
-    ))
+    w_dot = np.array(
+        (
+            (0.0, dphi * cf * tth + dtheta * sf * sec2, -dphi * sf * tth + dtheta * cf * sec2),
+            (0.0, -dphi * sf, -dphi * cf),
+            (0.0, dphi * cf * sec + dtheta * sf * sth * sec2, -dphi * sf * sec + dtheta * cf * sth * sec2),
+        )
+    )
     m_eta = np.dot(np.dot(w, m_body) + w_dot, w_inv)
     return eta_dot, m_eta, w * inv_inertia
 
@@ -242,12 +249,17 @@ def motor_rows(params: VehicleParams) -> np.ndarray:
     kb = 1.0 / (2.0 * params.ct * params.arm)
     kd = 1.0 / (4.0 * params.cq)
     span = params.omega_max**2 - params.omega_min**2
-    return np.array([
-        [0.0, -kb, -kd],
-        [kb, 0.0, kd],
-        [0.0, kb, -kd],
-        [-kb, 0.0, kd],
-    ]) / span
+    return (
+        np.array(
+            [
+                [0.0, -kb, -kd],
+                [kb, 0.0, kd],
+                [0.0, kb, -kd],
+                [-kb, 0.0, kd],
+            ]
+        )
+        / span
+    )
 
 
 def moment_set(params: VehicleParams, thrust: float, reserve: float) -> tuple[float, float, float]:
