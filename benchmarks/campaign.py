@@ -38,6 +38,7 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=200)
     ap.add_argument("--n-throughput", type=int, default=16)
     ap.add_argument("--seed", type=int, default=2026)
+    ap.add_argument("--repeats", type=int, default=3, help="alternating throughput rounds")
     ap.add_argument(
         "--throughput-only",
         action="store_true",
@@ -46,7 +47,7 @@ def main() -> None:
     args = ap.parse_args()
     spec = CampaignSpec()
     if args.throughput_only:
-        throughput(args.n_throughput, args.seed + 1, spec)
+        throughput(args.n_throughput, args.seed + 1, spec, args.repeats)
         return
 
     # throughput: the same flights with 1 and 2 workers, measured back to back
