@@ -250,7 +250,8 @@ def main() -> None:
         "## Planner (ridge.toml)",
         "",
         "`python benchmarks/planner.py`. Same world, validity checker (bounds, clearance, margin, masking, "
-        "0.5 m smoothing buffer, edges checked every 2 m) and edge cost for every planner; medians over "
+        "the 0.5 m smoothing buffer plus the 2 m safety band beyond every barrier and 6 m shadow depth "
+        "(docs/planner.md), edges checked every 2 m) and edge cost for every planner; medians over "
         f"{len(seeds)} seeds. Each cell: median excess over REF, (median length or cost, median exposure "
         "integral in m). OMPL rows are the planners' own paths for the whole budget; `+ polish` rows add "
         "radarfly's shortcut + taut-string polish after the budget (its median time shown). First-solution "
