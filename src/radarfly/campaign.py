@@ -30,26 +30,11 @@ from typing import Any
 import numpy as np
 
 from radarfly.errors import PlanningError, ScenarioError
+from radarfly.metrics import EXTRA_METRIC_NAMES, METRIC_NAMES
 from radarfly.scenario import Scenario
 
 #: Metrics stored per flight (the FlightResult.metrics names of DESIGN.md).
-METRIC_KEYS = (
-    "cbf_slack_steps",
-    "rmse_pos_m",
-    "max_err_pos_m",
-    "detected_steps",
-    "min_radar_margin_m",
-    "min_terrain_clearance_m",
-    "exposure_integral",
-    "control_effort",
-    "cbf_active_fraction",
-    "qp_infeasible_steps",
-    "step_time_median_us",
-    "step_time_p99_us",
-    "realtime_factor",
-    "flight_time_s",
-    "reached_goal",
-)
+METRIC_KEYS = METRIC_NAMES + EXTRA_METRIC_NAMES
 
 
 @dataclass(frozen=True)

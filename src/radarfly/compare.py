@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from radarfly.errors import ScenarioError
+from radarfly.metrics import EXTRA_METRIC_NAMES, METRIC_NAMES
 
 #: Configuration overrides of each ablation of the paper's cascade.
 ABLATIONS: dict[str, dict[str, Any]] = {
@@ -55,23 +56,7 @@ DISTURBED: dict[str, Any] = {
 }
 
 #: Metric columns of the comparison table, in order (DESIGN.md names).
-COLUMNS = (
-    "rmse_pos_m",
-    "max_err_pos_m",
-    "detected_steps",
-    "min_radar_margin_m",
-    "min_terrain_clearance_m",
-    "exposure_integral",
-    "control_effort",
-    "cbf_active_fraction",
-    "cbf_slack_steps",
-    "qp_infeasible_steps",
-    "step_time_median_us",
-    "step_time_p99_us",
-    "realtime_factor",
-    "flight_time_s",
-    "reached_goal",
-)
+COLUMNS = METRIC_NAMES + EXTRA_METRIC_NAMES
 
 #: ``progress(label)`` is called before each flight; it may return a ``(t, duration)`` flight callback.
 ProgressHook = Callable[[str], "Callable[[float, float], None] | None"]
