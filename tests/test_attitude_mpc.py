@@ -15,6 +15,7 @@ import daqp
 import numpy as np
 import pytest
 
+from radarfly.control import lpv_model
 from radarfly.control.attitude import (
     ANGLES,
     INPUTS,
@@ -307,6 +308,37 @@ def test_hessian_is_symmetric_positive_definite_and_constraints_constant() -> No
     assert np.linalg.eigvalsh(qp1.H).min() > 0.0
     assert qp1.A is qp2.A  # sigma-independent: built once
     assert qp1.H.shape == (12, 12) and qp1.A.shape == (16, 12) and qp1.bounds_upper.shape == (28,)
+
+
+def test_qp_data_is_a_copy_not_the_controllers_step_buffers() -> None:
+    """The per-step path assembles into persistent buffers; a QPData must not change with the next build."""
+    mpc = AttitudeMPC(P)
+    state = QuadState(euler=[0.2, -0.1, 1.0], omega=[1.0, -2.0, 0.5])
+    ramp = np.array([[0.3, 0.0, 0.5 + 0.01 * k] for k in range(1, 5)])
+    qp1 = mpc.build_qp(state, ramp, P.hover_thrust, 40.0)
+    kept = {
+        name: np.array(getattr(qp1, name))
+        for name in ("H", "f", "bounds_upper", "bounds_lower", "a_aug", "x0", "y_ref")
+    }
+    mpc.build_qp(QuadState(omega=[-3.0, 0.0, 2.0]), np.zeros(3), 1.3 * P.hover_thrust, 300.0)
+    mpc.step(QuadState(euler=[-0.3, 0.2, -2.0]), np.array([0.1, 0.1, 0.1]), thrust=0.7 * P.hover_thrust)
+    for name, value in kept.items():
+        np.testing.assert_array_equal(getattr(qp1, name), value, err_msg=name)
+    # and building the same QP again gives the same numbers (no state leaks from the buffers but u_prev)
+    mpc.reset()
+    again = AttitudeMPC(P).build_qp(state, ramp, P.hover_thrust, 40.0)
+    np.testing.assert_allclose(mpc.build_qp(state, ramp, P.hover_thrust, 40.0).H, again.H, rtol=1e-13)
+
+
+def test_series_order_table_equals_the_series_bound() -> None:
+    """The per-step look-up of the truncation order is the loop of series_order, at its step points too."""
+    rng = np.random.default_rng(7)
+    norms = np.r_[rng.uniform(0.0, 0.5, 20_000), 10.0 ** rng.uniform(-18, -0.31, 20_000), 0.0]
+    limits = np.array(lpv_model._ORDER_LIMITS)
+    limits = limits[limits <= 0.5]
+    norms = np.r_[norms, limits, np.nextafter(limits, 1.0), np.nextafter(limits, 0.0)]
+    for x in norms.tolist():
+        assert lpv_model.series_order_lookup(x) == lpv_model.series_order(x), x
 
 
 # ----------------------------------------------------------------------------------------- flights

@@ -38,6 +38,7 @@ from radarfly.control.lpv_model import (  # noqa: F401 - re-exported: the model 
     N_INPUT,
     N_STATE,
     RATES,
+    Mat3,
     _dt_powers,
     _inertia_terms,
     _rate_model,
@@ -49,7 +50,9 @@ from radarfly.control.lpv_model import (  # noqa: F401 - re-exported: the model 
     phi_functions,
     rate_coupling,
     rate_model,
+    rate_model_floats,
     series_order,
+    series_order_lookup,
     signed_rotor_sum,
 )
 from radarfly.errors import ScenarioError
@@ -60,6 +63,11 @@ Vec3 = tuple[float, float, float]
 #: The terminal offset of a reference without rates: no rates, no trim moments (read-only, shared).
 _NO_OFFSET = np.zeros(9)
 _NO_OFFSET.flags.writeable = False
+
+
+#: What :meth:`AttitudeMPC._assemble` returns beside its buffers: (y_ref, terminal offset, moment-row lower
+#: and upper bounds, thrust_used, big_omega).
+_StepData = tuple[np.ndarray, np.ndarray, tuple[float, ...], tuple[float, ...], float, float]
 
 
 _DAQP_STATUS = {
@@ -411,21 +419,44 @@ class AttitudeMPC:
         return q, 0.5 * (terminal + terminal.T), r_mat
 
     def _precompute_model(self) -> None:
-        """Series coefficients and the flat positions of the sigma-dependent blocks of A~ (9x9)."""
+        """Per-order series coefficients, the flat positions of the sigma-dependent blocks of A~, buffers.
+
+        The per-step model lives in persistent buffers (no allocation per step): ``_powers`` holds
+        ``X^0..X^K`` (``X = M dt``) followed by ``X^0 B..X^K B``, and one product with ``_series[K]``
+        (4 x 2(K+1)) gives the four blocks ``phi1, phi0, phi2 B, phi1 B`` of A~ at once.
+        """
         h = self.dt
+        self._series: list[np.ndarray] = []
         if self.config.discretisation == "zoh":
-            # rows: phi1, phi0, phi2, phi1 -> blocks (angles, rates), (rates, rates), (angles, u), (rates, u)
-            c = _SERIES_COEFFS * _dt_powers(h)
-            self._coeffs = np.ascontiguousarray(c[[1, 0, 2, 1]])
-        else:  # forward Euler (17): phi0 = I + h M, phi1 = h I, phi2 = 0, on the powers (I, h M)
-            self._coeffs = np.array([[h, 0.0], [1.0, 1.0], [0.0, 0.0], [h, 0.0]])
+            c = _SERIES_COEFFS * _dt_powers(h)  # rows j = 0, 1, 2: h^j / (k + j)!
+            for order in range(_SERIES_MAX_ORDER + 1):
+                s = np.zeros((4, 2 * (order + 1)))
+                s[0, : order + 1] = c[1, : order + 1]  # phi1 = h sum X^k / (k+1)!
+                s[1, : order + 1] = c[0, : order + 1]  # phi0 = sum X^k / k!
+                s[2, order + 1 :] = c[2, : order + 1]  # phi2 B = h^2 sum X^k B / (k+2)!
+                s[3, order + 1 :] = c[1, : order + 1]  # phi1 B
+                self._series.append(s)
+        else:  # forward Euler (17) on the powers (I, X): phi1 = h I, phi0 = I + X, phi2 = 0
+            euler = [[h, 0.0, 0.0, 0.0], [1.0, 1.0, 0.0, 0.0], [0.0] * 4, [0.0, 0.0, h, 0.0]]
+            self._series.append(np.array(euler))
         self._inv_inertia = 1.0 / self.params.inertia
+        self._inv_inertia_f = (
+            float(self._inv_inertia[0]),
+            float(self._inv_inertia[1]),
+            float(self._inv_inertia[2]),
+        )
         self._inertia = tuple(float(v) for v in self.params.inertia)
         self._trim_target = self.config.terminal_target == "trim"
         self._exact = self.config.kinematics == "exact"
-        self._powers = np.empty((_SERIES_MAX_ORDER + 1, 3, 3))
-        self._powers[0] = np.eye(3)
-        self._a_template = np.eye(N_AUG)
+        self._zoh = self.config.discretisation == "zoh"
+        self._powers = np.zeros((2 * (_SERIES_MAX_ORDER + 1), 9))
+        self._powers[0] = np.eye(3).reshape(-1)
+        self._powers3 = self._powers.reshape(-1, 3, 3)
+        self._powers_rows = self._powers.reshape(-1, 3)
+        self._b_r = np.zeros((3, 3))
+        self._b_flat = self._b_r.reshape(-1)
+        self._a_aug = np.eye(N_AUG)  # the current step's A~ (the blocks below are overwritten per step)
+        self._a_aug_flat = self._a_aug.reshape(-1)
         self._a_flat_index = np.concatenate(
             [
                 (ANGLES[:, None] * N_AUG + RATES[None, :]).ravel(),
@@ -436,10 +467,14 @@ class AttitudeMPC:
         )
 
     def _precompute_qp(self) -> None:
-        """Everything of the QP that does not depend on sigma: weight factors, gathers, constraint rows."""
+        """Everything of the QP that does not depend on sigma: weight factors, gathers, constraint rows.
+
+        ``H = E' E`` and ``f = E' e0`` with ``E = [sqrt(2) W^(1/2) Gamma; (2 R_bar)^(1/2)]`` and
+        ``e0 = [sqrt(2) W^(1/2) (free response - reference); 0]``: the second block of E is constant, so the
+        per-step work is one product ``W^(1/2) [Gamma, free]`` into the top rows and two products with E'.
+        """
         n = self.horizon
-        # sqrt(2) W^(1/2): rows k = 1..N-1 pick sqrt(Q) y_k, the last block is P^(1/2) x~_N, so that
-        # H = E'E + 2 R_bar and f = E' e0 with E = W^(1/2) Gamma, e0 = W^(1/2) (free response - reference)
+        # rows k = 1..N-1 pick sqrt(Q) y_k, the last block is P^(1/2) x~_N of the terminal cost
         stage = np.zeros((3, N_AUG))
         stage[[0, 1, 2], ANGLES] = np.sqrt(np.diag(self.stage_weight))
         term_sqrt = _psd_sqrt(self.terminal_weight)
@@ -449,24 +484,43 @@ class AttitudeMPC:
         w_sqrt[3 * (n - 1) :, N_AUG * (n - 1) :] = term_sqrt
         self._w_sqrt = math.sqrt(2.0) * w_sqrt
         self._r_bar2 = 2.0 * np.kron(np.eye(n), self.du_weight)
+        n_w, n_du = self._w_sqrt.shape[0], 3 * n
+        self._ef = np.zeros((n_w + n_du, n_du + 1))
+        self._ef[n_w:, :n_du] = _psd_sqrt(self._r_bar2)
+        self._ef_top = self._ef[:n_w]
+        self._e_mat = self._ef[:, :n_du]
+        self._e_mat_t = self._e_mat.T
+        self._e0 = self._ef[:, n_du]
+        self._hess = np.zeros((n_du, n_du))
+        self._lin = np.zeros(n_du)
         self._precompute_gathers()
         self._precompute_constraints()
 
     def _precompute_constraints(self) -> None:
-        """Constant constraint matrix, du bounds, DAQP's sense array and the warm-start shift."""
+        """Constant constraint matrix, bound buffers, DAQP's sense array and the warm-start shift."""
         n = self.horizon
         # absolute inputs u_k = u_prev + sum_{j<=k} du_j: constraint matrix kron(L, T), sigma-independent
         rows = motor_rows(self.params) if self.config.moment_constraint == "motors" else np.eye(3)
         self.moment_rows = rows
-        self._a_ineq = np.ascontiguousarray(np.kron(np.tril(np.ones((n, n))), rows))
+        self._n_rows = rows.shape[0]
+        self._motors = self.config.moment_constraint == "motors"
+        self._box = tuple(float(v) for v in self.moment_bound)
+        self._box_tiled = np.tile(self.moment_bound, n)
         self._rows_tiled = np.ascontiguousarray(np.tile(rows, (n, 1)))
+        self._offsets = np.zeros(self._rows_tiled.shape[0])
+        # moment_set's constants: clamp range of a = U1/(4 ct), 4 ct, the squared-speed bounds, their span
+        lo2, hi2 = self.params.omega_min**2, self.params.omega_max**2
+        span = hi2 - lo2
+        reserve = self.config.moment_reserve
+        four_ct = 4.0 * self.params.ct
+        self._motor_set = (lo2 + reserve * span, hi2 - reserve * span, four_ct, lo2, hi2, span)
+        self._a_ineq = np.ascontiguousarray(np.kron(np.tril(np.ones((n, n))), rows))
         cfg_du = self.config.du_max
         du_max = 2.0 * self.moment_bound if cfg_du is None else np.asarray(cfg_du, dtype=float)
-        self._du_upper: np.ndarray = np.tile(du_max, n)
         self._n_du = 3 * n
         n_rows = rows.shape[0]
-        self._rows_index = np.tile(np.arange(n_rows), n)
-        self._bounds_template = np.concatenate([self._du_upper, np.zeros(n * n_rows)])
+        self._bounds_upper = np.concatenate([np.tile(du_max, n), np.zeros(n * n_rows)])
+        self._bounds_lower = -self._bounds_upper
         self._sense = np.zeros(3 * n + self._a_ineq.shape[0], dtype=np.int32)
         shift = np.minimum(np.arange(n) + 1, n - 1)
         self._dual_shift = np.concatenate(
@@ -477,34 +531,48 @@ class AttitudeMPC:
         )
 
     def _precompute_gathers(self) -> None:
-        """Flat gathers from the prediction buffer (Z_k = A~^k [B~, x~0], k = 0..N, + one 0) into Gamma."""
+        """One flat gather from the prediction buffer into ``[Gamma, free response]`` (9N, 3N + 1).
+
+        The buffer holds ``Z_k = A~^k [B~, x~0]``, k = 0..N (9 x 4 each), and one trailing 0 for the upper
+        blocks of Gamma. Block (k, j) of Gamma (prediction k+1, increment j) is ``A~^(k-j) B~`` for k >= j,
+        else 0; the last column is the free response ``A~^(k+1) x~0``.
+        """
         n = self.horizon
         width = N_INPUT + 1
         size = (n + 1) * N_AUG * width
         self._z_buffer = np.zeros(size + 1)  # the last element stays 0: the upper blocks of Gamma
         self._z = self._z_buffer[:size].reshape(n + 1, N_AUG, width)
+        self._z_steps = [(self._z[k], self._z[k + 1]) for k in range(n)]
+        self._y_ref = np.zeros((n, 3))  # the output references of the current step
+        self._y_ref_flat = self._y_ref.reshape(-1)
+        self._z0_b = self._z[0, :, :N_INPUT]
+        self._x0 = self._z[0, :, N_INPUT]
         row_blk, col_blk = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
         k_idx, j_idx = np.repeat(row_blk, N_AUG, 0), np.repeat(col_blk, N_AUG, 0)
         k_idx, j_idx = np.repeat(k_idx, N_INPUT, 1), np.repeat(j_idx, N_INPUT, 1)
         a_idx = np.tile(np.arange(N_AUG)[:, None], (n, 3 * n))
         b_idx = np.tile(np.arange(N_INPUT)[None, :], (N_AUG * n, n))
-        # block (k, j) of Gamma (prediction k+1, increment j) is A~^(k-j) B~ for k >= j, else 0
         flat = ((k_idx - j_idx) * N_AUG + a_idx) * width + b_idx
-        self._gamma_index = np.where(k_idx >= j_idx, flat, size)
+        gamma_index = np.where(k_idx >= j_idx, flat, size)
         steps = np.arange(1, n + 1)[:, None]
-        self._free_index = ((steps * N_AUG + np.arange(N_AUG)) * width + N_INPUT).ravel()
-        self._ref_index = (N_AUG * np.arange(n)[:, None] + ANGLES[None, :]).ravel()
-        self._terminal_slice = slice(N_AUG * (n - 1), N_AUG * n)  # the last block, x~_N of the terminal cost
+        free_index = ((steps * N_AUG + np.arange(N_AUG)) * width + N_INPUT).reshape(-1, 1)
+        self._gather_index = np.hstack([gamma_index, free_index])
+        cols = 3 * n + 1
+        # flat positions in the gathered (9N, 3N+1) matrix of the references (angles of every step) and of
+        # the terminal target (the whole last block), both in the free-response column
+        self._ref_flat = ((N_AUG * np.arange(n)[:, None] + ANGLES[None, :]) * cols + 3 * n).ravel()
+        self._terminal_flat = (N_AUG * (n - 1) + np.arange(N_AUG)) * cols + 3 * n
 
     def reset(self, moments: np.ndarray | None = None) -> None:
         """Forget the previous input (zero moments, or ``moments`` N m for a bumpless start) and warm data."""
-        self._u_prev = np.zeros(3) if moments is None else np.asarray(moments, dtype=float).reshape(3).copy()
+        u = (0.0, 0.0, 0.0) if moments is None else np.asarray(moments, dtype=float).reshape(3).tolist()
+        self._u: tuple[float, float, float] = (float(u[0]), float(u[1]), float(u[2]))
         self._dual_prev: np.ndarray | None = None
 
     @property
     def previous_moments(self) -> np.ndarray:
         """The moments (U2, U3, U4) commanded at the last step, N m (last block of the augmented state)."""
-        return self._u_prev.copy()
+        return np.array(self._u)
 
     # ---------------------------------------------------------------- model (sigma-dependent, per step)
 
@@ -513,13 +581,22 @@ class AttitudeMPC:
 
         ``B~ = A~[:, 6:9]``. Arguments as :func:`rate_model` (rad, rad/s).
         """
-        _, m, b_r = self._schedule(euler, body_rates, big_omega)
-        return self._discrete(m, b_r)
+        p, q, r = (float(v) for v in body_rates)
+        _, m, b_r = self._model(float(euler[0]), float(euler[1]), p, q, r, float(big_omega))
+        return self._discrete(m, b_r).copy()
+
+    def _model(
+        self, phi: float, theta: float, p: float, q: float, r: float, big_omega: float
+    ) -> tuple[tuple[float, float, float], Mat3, Mat3]:
+        """(Euler rates, M, B) of :func:`rate_model` in floats with this controller's constants."""
+        return rate_model_floats(
+            phi, theta, p, q, r, big_omega, self._inertia_c, self._inv_inertia_f, self._exact
+        )
 
     def _schedule(
         self, euler: np.ndarray, body_rates: np.ndarray, big_omega: float
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(Euler rates, M, B) of :func:`rate_model` with this controller's constants."""
+        """(Euler rates, M, B) of :func:`rate_model` as arrays, with this controller's constants."""
         return _rate_model(
             float(euler[0]),
             float(euler[1]),
@@ -530,42 +607,46 @@ class AttitudeMPC:
             self._exact,
         )
 
-    def _discrete(self, m: np.ndarray, b_r: np.ndarray) -> np.ndarray:
-        """Discretise M, B into ``A~ = [[Ad, Bd], [0, I]]`` of eq. (18).
+    def _discrete(self, m: Mat3, b_r: Mat3) -> np.ndarray:
+        """Discretise M, B (row-major floats) into ``A~ = [[Ad, Bd], [0, I]]`` of eq. (18), in place.
 
         ``Ad = [[I, phi1], [0, phi0]]``, ``Bd = [[phi2 B], [phi1 B]]`` in (angles, rates) blocks.
-        ZOH: the phi-functions of ``M dt`` by the truncated series of :func:`phi_functions` (powers by
-        doubling, order from :func:`series_order` on the bound ``||X||_1 <= sqrt(3) ||X||_F``); forward
-        Euler: ``phi0 = I + M dt``, ``phi1 = dt I``, ``phi2 = 0``.
+        ZOH: the phi-functions of ``X = M dt`` by the truncated series of :func:`phi_functions` (order
+        from :func:`series_order` on the bound ``||X||_1 <= sqrt(3) ||X||_F``, scipy's expm above the
+        norm limit); forward Euler: ``phi0 = I + X``, ``phi1 = dt I``, ``phi2 = 0``. Returns the
+        controller's A~ buffer (valid until the next call; copy to keep it).
         """
-        powers = self._powers
-        x = np.multiply(m, self.dt, out=powers[1])
-        if self.config.discretisation == "zoh":
-            norm = math.sqrt(3.0 * float(np.dot(x.reshape(-1), x.reshape(-1))))
-            if norm > _SERIES_NORM_LIMIT:
+        h = self.dt
+        x = [v * h for v in m]
+        order = 1
+        if self._zoh:
+            norm = math.sqrt(3.0 * sum([v * v for v in x]))
+            if not norm <= _SERIES_NORM_LIMIT:  # also NaN: expm carries it into A~ (the QP then fails)
                 return self._discrete_expm(m, b_r)
-            order = series_order(norm)
-            top = 1
-            while top < order:  # doubling: X^(top+1..2 top) = X^top [X..X^top], one batched product each
-                width = min(top, order - top)
-                np.matmul(powers[top], powers[1 : width + 1], out=powers[top + 1 : top + width + 1])
-                top += width
-            blocks = np.dot(self._coeffs[:, : order + 1], powers[: order + 1].reshape(order + 1, 9))
-        else:
-            blocks = np.dot(self._coeffs, powers[:2].reshape(2, 9))
-        a_aug = self._a_template.copy()
-        flat = a_aug.reshape(-1)
-        flat[self._a_flat_index[:18]] = blocks[:2].reshape(-1)
-        flat[self._a_flat_index[18:]] = np.matmul(blocks[2:].reshape(2, 3, 3), b_r).reshape(-1)
-        return a_aug
+            order = series_order_lookup(norm)
+        powers, powers3 = self._powers, self._powers3
+        powers[1] = x
+        for k in range(2, order + 1):  # X^k = X^(k-1) X (np.dot: a third of matmul's call overhead here)
+            np.dot(powers3[k - 1], powers3[1], out=powers3[k])
+        self._b_flat[:] = b_r
+        # X^k B for k = 0..K in one product of the stacked powers (3(K+1), 3) with B
+        np.dot(
+            self._powers_rows[: 3 * order + 3],
+            self._b_r,
+            out=self._powers_rows[3 * order + 3 : 6 * order + 6],
+        )
+        series = self._series[order if self._zoh else 0]
+        blocks = np.dot(series, powers[: 2 * order + 2])
+        self._a_aug_flat[self._a_flat_index] = blocks.reshape(-1)
+        return self._a_aug
 
-    def _discrete_expm(self, m: np.ndarray, b_r: np.ndarray) -> np.ndarray:
+    def _discrete_expm(self, m: Mat3, b_r: Mat3) -> np.ndarray:
         """Large ``||M dt||``: the same blocks from scipy's expm (scaling and squaring)."""
-        phi0, phi1, phi2 = phi_functions(m, self.dt)
-        blocks = np.concatenate([phi1.ravel(), phi0.ravel(), (phi2 @ b_r).ravel(), (phi1 @ b_r).ravel()])
-        a_aug = self._a_template.copy()
-        a_aug.reshape(-1)[self._a_flat_index] = blocks
-        return a_aug
+        b_mat = np.array(b_r).reshape(3, 3)
+        phi0, phi1, phi2 = phi_functions(np.array(m).reshape(3, 3), self.dt)
+        blocks = np.concatenate([phi1.ravel(), phi0.ravel(), (phi2 @ b_mat).ravel(), (phi1 @ b_mat).ravel()])
+        self._a_aug_flat[self._a_flat_index] = blocks
+        return self._a_aug
 
     def measured_state(self, state: QuadState) -> np.ndarray:
         """``x = [phi, phi', theta, theta', psi, psi']`` (rad, rad/s) from the measured QuadState."""
@@ -582,23 +663,30 @@ class AttitudeMPC:
         of the prediction lies in (-pi, pi] (eq. (19) on a circle). The horizon never shrinks: more than
         N rows, or a bad shape, raises ValueError.
         """
-        return self._horizon(np.asarray(euler_ref, dtype=float), psi_now)[0]
+        return self._horizon(np.asarray(euler_ref, dtype=float), psi_now)[0].copy()
 
     def _horizon(self, ref: np.ndarray, psi_now: float) -> tuple[np.ndarray, list[list[float]] | None]:
-        """:meth:`reference_horizon` and, for a (M, 3) horizon, its N raw rows padded (floats), else None."""
+        """:meth:`reference_horizon` into the controller's (N, 3) buffer, and the raw rows.
+
+        The buffer is valid until the next call. The rows: for a (M, 3) horizon its N rows padded with the
+        last one (floats), for a (3,) reference None.
+        """
         n = self.horizon
+        wrap = _wrap_scalar
         if ref.shape == (3,):
-            out = np.empty((n, 3))
-            out[:] = ref
-            out[:, 2] = psi_now - _wrap_scalar(psi_now - float(ref[2]))
-            return out, None
+            a, b, c = ref.tolist()
+            self._y_ref_flat[:] = [a, b, psi_now - wrap(psi_now - c)] * n
+            return self._y_ref, None
         if ref.ndim != 2 or ref.shape[1] != 3 or not 1 <= ref.shape[0] <= n:
             raise ValueError(f"euler_ref_horizon must have shape (3,) or (M<={n}, 3), got {ref.shape}")
         rows = ref.tolist()
         if len(rows) < n:  # the last one held
             rows += [rows[-1]] * (n - len(rows))
-        wrap = _wrap_scalar
-        return np.array([(a, b, psi_now - wrap(psi_now - c)) for a, b, c in rows]), rows
+        flat: list[float] = []
+        for a, b, c in rows:
+            flat += (a, b, psi_now - wrap(psi_now - c))
+        self._y_ref_flat[:] = flat
+        return self._y_ref, rows
 
     # ---------------------------------------------------------------- the QP (20)
 
@@ -651,16 +739,16 @@ class AttitudeMPC:
         small-angle kinematics). It carries the Coriolis (``omega x I omega``) and rotor-gyroscopic
         moments of the turn. sigma = (phi, theta, p, q, r, Omega) as :func:`rate_model` (rad, rad/s).
         """
-        _, m, _ = self._schedule(euler, np.asarray(body_rates, dtype=float), float(big_omega))
+        phi, theta = float(euler[0]), float(euler[1])
+        p, q, r = (float(v) for v in body_rates)
+        _, m, _ = self._model(phi, theta, p, q, r, float(big_omega))
         r0, r1, r2 = np.asarray(euler_rates_ref, dtype=float).tolist()
-        return np.array(self._trim(float(euler[0]), float(euler[1]), m, (r0, r1, r2)))
+        return np.array(self._trim(phi, theta, m, (r0, r1, r2)))
 
-    def _trim(
-        self, phi: float, theta: float, m: np.ndarray, rates: tuple[float, float, float]
-    ) -> list[float]:
+    def _trim(self, phi: float, theta: float, m: Mat3, rates: tuple[float, float, float]) -> list[float]:
         """``u_ss = -B^-1 M eta'_r``, ``B^-1 = diag(I) W^-1`` (``diag(I)`` for small angles), in floats."""
         r0, r1, r2 = rates
-        (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = m.tolist()
+        m00, m01, m02, m10, m11, m12, m20, m21, m22 = m
         v0 = m00 * r0 + m01 * r1 + m02 * r2
         v1 = m10 * r0 + m11 * r1 + m12 * r2
         v2 = m20 * r0 + m21 * r1 + m22 * r2
@@ -697,88 +785,105 @@ class AttitudeMPC:
             the one at N is used (terminal target, :meth:`reference_rates`). None: finite differences of
             ``euler_ref_horizon``.
         """
-        euler = state.euler
-        y_ref, rows = self._horizon(np.asarray(euler_ref_horizon, dtype=float), float(euler[2]))
+        data = self._assemble(state, euler_ref_horizon, thrust, big_omega, euler_rate_ref_horizon)
+        return self._qp_data(data)
+
+    def _assemble(
+        self,
+        state: QuadState,
+        euler_ref_horizon: np.ndarray,
+        thrust: float,
+        big_omega: float | None,
+        euler_rate_ref_horizon: np.ndarray | None,
+    ) -> _StepData:
+        """:meth:`build_qp` into the controller's buffers (``_hess``, ``_lin``, bounds, ``_a_aug``, ``_x0``).
+
+        Returns what the buffers do not hold. The buffers are overwritten by the next call: the per-step
+        path solves from them directly, :meth:`build_qp` copies them into a :class:`QPData`.
+        """
+        phi, theta, psi = state.euler.tolist()
+        p, q, r = state.omega.tolist()
+        y_ref, rows = self._horizon(np.asarray(euler_ref_horizon, dtype=float), psi)
         thrust = float(thrust)
         if big_omega is None:
-            big_omega = signed_rotor_sum(self.params, thrust, self._u_prev)
+            big_omega = signed_rotor_sum(self.params, thrust, self._u)
         big_omega = float(big_omega)
-        eta_dot, m, b_r = self._schedule(euler, state.omega, big_omega)
+        eta_dot, m, b_r = self._model(phi, theta, p, q, r, big_omega)
         target = _NO_OFFSET  # the terminal target's rates and u_ss (none for a reference without rates)
         if self._trim_target and (rows is not None or euler_rate_ref_horizon is not None):
             rates = self._rate_target(rows, euler_rate_ref_horizon)
             if rates is not None:
                 r0, r1, r2 = rates
-                e0, e1, _ = euler.tolist()
-                target = np.array((0.0, r0, 0.0, r1, 0.0, r2, *self._trim(e0, e1, m, rates)))
-        return self._condense(euler, eta_dot, self._discrete(m, b_r), y_ref, thrust, big_omega, target)
+                target = np.array((0.0, r0, 0.0, r1, 0.0, r2, *self._trim(phi, theta, m, rates)))
+        d0, d1, d2 = eta_dot
+        self._condense((phi, d0, theta, d1, psi, d2, *self._u), self._discrete(m, b_r), y_ref, target)
+        lower, upper, thrust_used = self._bounds(thrust)
+        return y_ref, target, lower, upper, thrust_used, big_omega
 
     def _condense(
-        self,
-        euler: np.ndarray,
-        eta_dot: np.ndarray,
-        a_aug: np.ndarray,
-        y_ref: np.ndarray,
-        thrust: float,
-        big_omega: float,
-        target: np.ndarray = _NO_OFFSET,
-    ) -> QPData:
-        """Eq. (20): ``H = 2 (Gamma' W Gamma + R_bar)``, ``f = 2 Gamma' W (Phi x~0 - X_ref)``, constraints.
+        self, x0: tuple[float, ...], a_aug: np.ndarray, y_ref: np.ndarray, target: np.ndarray
+    ) -> None:
+        """Eq. (20) into ``_hess``, ``_lin`` from x~0 (``x0``, 9 floats) and A~ (``a_aug``).
 
-        ``X_ref`` has the output references on the angles of every step and, in the last block (the
-        terminal cost), the reference rates and the trim moments ``u_ss`` (zero unless the reference turns).
+        ``H = 2 (Gamma' W Gamma + R_bar)``, ``f = 2 Gamma' W (Phi x~0 - X_ref)``; ``X_ref`` has the output
+        references on the angles of every step and, in the last block (the terminal cost), the reference
+        rates and the trim moments ``u_ss`` (zero unless the reference turns).
         """
-        z = self._z
-        z[0, :, :N_INPUT] = a_aug[:, N_STATE:]
-        z[0, ANGLES, N_INPUT] = euler
-        z[0, RATES, N_INPUT] = eta_dot
-        z[0, N_STATE:, N_INPUT] = self._u_prev
-        for k in range(self.horizon):
-            np.dot(a_aug, z[k], out=z[k + 1])
-        gamma = self._z_buffer[self._gamma_index]
-        free = self._z_buffer[self._free_index]
-        free[self._ref_index] -= y_ref.reshape(-1)
-        if target is not _NO_OFFSET:  # the last block: the angles are in _ref_index, target has 0 there
-            free[self._terminal_slice] -= target
-        e_mat = np.dot(self._w_sqrt, gamma)
-        e_mat_t = e_mat.T
-        hess = np.dot(e_mat_t, e_mat)
-        hess += self._r_bar2
-        lin = np.dot(e_mat_t, np.dot(self._w_sqrt, free))
-        lower, upper, thrust_used = self._moment_limits(thrust)
-        offset = np.dot(self._rows_tiled, self._u_prev)
+        self._z0_b[...] = a_aug[:, N_STATE:]
+        self._x0[...] = x0
+        for z_k, z_next in self._z_steps:
+            np.dot(a_aug, z_k, out=z_next)
+        gathered = self._z_buffer[self._gather_index]  # [Gamma, free response] (9N, 3N+1)
+        flat = gathered.reshape(-1)
+        flat[self._ref_flat] -= y_ref.reshape(-1)
+        if target is not _NO_OFFSET:  # the last block: the angles are in _ref_flat, target has 0 there
+            flat[self._terminal_flat] -= target
+        np.dot(self._w_sqrt, gathered, out=self._ef_top)
+        np.dot(self._e_mat_t, self._e_mat, out=self._hess)
+        np.dot(self._e_mat_t, self._e0, out=self._lin)
+
+    def _bounds(self, thrust: float) -> tuple[tuple[float, ...], tuple[float, ...], float]:
+        """Write the bounds of ``A dU`` for thrust U1 (N); return the bounds of ``moment_rows @ u`` per row.
+
+        ``motors``: the motor-speed set of :func:`moment_set` (inlined here), the same bound on every row;
+        ``box``: ``input_bounds()`` of U2..U4. The rows bound ``T (u_prev + sum du)``, hence the offset
+        ``T u_prev`` on every step of the horizon.
+        """
+        offsets = self._offsets
+        np.dot(self._rows_tiled, self._u, out=offsets)
         nd = self._n_du
-        b_up = self._bounds_template.copy()
-        b_lo = -b_up
-        if self.config.moment_constraint == "motors":  # the same bound on every motor row
-            np.subtract(float(upper[0]), offset, out=b_up[nd:])
-            np.subtract(float(lower[0]), offset, out=b_lo[nd:])
-        else:
-            np.subtract(upper[self._rows_index], offset, out=b_up[nd:])
-            np.subtract(lower[self._rows_index], offset, out=b_lo[nd:])
+        if self._motors:
+            a_min, a_max, four_ct, lo2, hi2, span = self._motor_set
+            a = thrust / four_ct if math.isfinite(thrust) else 0.5 * (lo2 + hi2)
+            a = a_min if a < a_min else (a_max if a > a_max else a)
+            lo, hi = (lo2 - a) / span, (hi2 - a) / span
+            np.subtract(hi, offsets, out=self._bounds_upper[nd:])
+            np.subtract(lo, offsets, out=self._bounds_lower[nd:])
+            rows = self._n_rows
+            return (lo,) * rows, (hi,) * rows, four_ct * a
+        np.subtract(self._box_tiled, offsets, out=self._bounds_upper[nd:])
+        np.subtract(-self._box_tiled, offsets, out=self._bounds_lower[nd:])
+        return tuple(-v for v in self._box), self._box, thrust
+
+    def _qp_data(self, data: _StepData) -> QPData:
+        """A :class:`QPData` with copies of the buffers :meth:`_assemble` just wrote."""
+        y_ref, target, lower, upper, thrust_used, big_omega = data
         return QPData(
-            H=hess,
-            f=lin,
+            H=self._hess.copy(),
+            f=self._lin.copy(),
             A=self._a_ineq,
-            bounds_upper=b_up,
-            bounds_lower=b_lo,
-            a_aug=a_aug,
-            x0=z[0, :, N_INPUT].copy(),
-            y_ref=y_ref,
+            bounds_upper=self._bounds_upper.copy(),
+            bounds_lower=self._bounds_lower.copy(),
+            a_aug=self._a_aug.copy(),
+            x0=self._x0.copy(),
+            y_ref=y_ref.copy(),
             terminal_offset=target,
             moment_rows=self.moment_rows,
-            moment_lower=lower,
-            moment_upper=upper,
+            moment_lower=np.array(lower),
+            moment_upper=np.array(upper),
             thrust_used=thrust_used,
             big_omega=big_omega,
         )
-
-    def _moment_limits(self, thrust: float) -> tuple[np.ndarray, np.ndarray, float]:
-        """Bounds of ``moment_rows @ u`` (one step) at thrust U1 (N): the motor-speed set, or the box."""
-        if self.config.moment_constraint == "box":
-            return -self.moment_bound, self.moment_bound.copy(), thrust
-        lo, hi, used = moment_set(self.params, thrust, self.config.moment_reserve)
-        return np.array((lo, lo, lo, lo)), np.array((hi, hi, hi, hi)), used
 
     # ---------------------------------------------------------------- the step
 
@@ -821,47 +926,48 @@ class AttitudeMPC:
         """
         t0 = time.perf_counter()
         refs = euler_ref if euler_ref_horizon is None else euler_ref_horizon
-        qp = self.build_qp(state, refs, thrust, big_omega, euler_rate_ref_horizon)
-        du, status, iterations, active = self._solve(qp)
+        data = self._assemble(state, refs, thrust, big_omega, euler_rate_ref_horizon)
+        du, status, iterations, active = self._solve()
         if du is None:
             self.qp_infeasible_steps += 1
-            moments = self._fallback(qp)
+            u0, u1, u2 = self._fallback(self._qp_data(data)).tolist()
         else:
-            moments = self._u_prev + du[:3]
-        self._u_prev = moments
+            u0, u1, u2 = self._u
+            u0, u1, u2 = u0 + du[0], u1 + du[1], u2 + du[2]
+        self._u = (u0, u1, u2)
         info = {
             "qp_status": status,
             "qp_status_text": _DAQP_STATUS.get(status, "exception or non-finite data"),
             "iterations": iterations,
             "fallback": du is None,
             "solve_time_s": time.perf_counter() - t0,
-            "big_omega": qp.big_omega,
-            "thrust_used": qp.thrust_used,
+            "big_omega": data[5],
+            "thrust_used": data[4],
             "active": active,
         }
-        return moments.copy(), info
+        return np.array(self._u), info
 
-    def _solve(self, qp: QPData) -> tuple[np.ndarray | None, int, int, int]:
-        """DAQP on the QP: (dU or None on failure, exit flag, iterations, number of active constraints)."""
+    def _solve(self) -> tuple[list[float] | None, int, int, int]:
+        """DAQP on the assembled QP: (first move du_0 or None on failure, exit flag, iterations, active)."""
         dual = self._dual_prev
         try:
             if dual is None:
                 x, _, status, info = daqp.solve(
-                    qp.H,
-                    qp.f,
-                    qp.A,
-                    qp.bounds_upper,
-                    qp.bounds_lower,
+                    self._hess,
+                    self._lin,
+                    self._a_ineq,
+                    self._bounds_upper,
+                    self._bounds_lower,
                     self._sense,
                     iter_limit=self.config.max_iter,
                 )
             else:
                 x, _, status, info = daqp.solve(
-                    qp.H,
-                    qp.f,
-                    qp.A,
-                    qp.bounds_upper,
-                    qp.bounds_lower,
+                    self._hess,
+                    self._lin,
+                    self._a_ineq,
+                    self._bounds_upper,
+                    self._bounds_lower,
                     self._sense,
                     iter_limit=self.config.max_iter,
                     dual_start=dual,
@@ -869,7 +975,7 @@ class AttitudeMPC:
         except Exception:  # noqa: BLE001 - a solver failure must never stop the flight
             self._dual_prev = None
             return None, 0, 0, 0
-        finite = math.isfinite(float(np.dot(x, x)))
+        finite = math.isfinite(float(np.dot(x, x)))  # the whole of x: NaN data can leave du_0 finite
         if status < 1 or not finite:
             self._dual_prev = None
             return None, int(status) if finite else 0, int(info.get("iterations", 0)), 0
@@ -877,7 +983,7 @@ class AttitudeMPC:
         active = int(np.count_nonzero(lam))
         # receding-horizon shift of the multipliers (step k+1's become step k's) as the next warm start
         self._dual_prev = lam[self._dual_shift] if (self.config.warm_start and active) else None
-        return x, int(status), int(info["iterations"]), active
+        return x[:3].tolist(), int(status), int(info["iterations"]), active
 
     def _fallback(self, qp: QPData) -> np.ndarray:
         """Clipped unconstrained solution: ``du = -H^-1 f``, clipped to the du bounds, then into the set.
@@ -892,7 +998,7 @@ class AttitudeMPC:
         if not np.all(np.isfinite(du)):
             du = np.zeros(3)
         du = np.clip(du, qp.du_lower[:3], qp.du_upper[:3])
-        u = np.clip(self._u_prev + du, -self.moment_bound, self.moment_bound)
+        u = np.clip(np.array(self._u) + du, -self.moment_bound, self.moment_bound)
         return self._into_moment_set(u, qp)
 
     def _into_moment_set(self, u: np.ndarray, qp: QPData) -> np.ndarray:

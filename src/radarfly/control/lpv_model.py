@@ -8,6 +8,7 @@ moments at a given collective thrust. See ``docs/attitude_mpc.md``.
 
 from __future__ import annotations
 
+import bisect
 import math
 
 import numpy as np
@@ -117,10 +118,36 @@ def _rate_model(
     inv_inertia: np.ndarray,
     exact: bool,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`rate_model` as arrays ``(eta' (3,), M (3, 3), B (3, 3))`` from :func:`rate_model_floats`."""
     p, q, r = rates
+    i0, i1, i2 = (float(v) for v in inv_inertia)
+    eta_dot, m, b = rate_model_floats(phi, theta, p, q, r, big_omega, c, (i0, i1, i2), exact)
+    return np.array(eta_dot), np.array(m).reshape(3, 3), np.array(b).reshape(3, 3)
+
+
+Mat3 = tuple[float, float, float, float, float, float, float, float, float]
+"""A 3x3 matrix as 9 floats, row-major (the per-step model is computed in plain floats: cheaper than numpy
+calls at this size)."""
+
+
+def rate_model_floats(
+    phi: float,
+    theta: float,
+    p: float,
+    q: float,
+    r: float,
+    big_omega: float,
+    c: tuple[float, float, float, float, float],
+    inv_inertia: tuple[float, float, float],
+    exact: bool,
+) -> tuple[tuple[float, float, float], Mat3, Mat3]:
+    """:func:`rate_model` in floats: ``(eta', M, B)`` with M and B as row-major 9-tuples.
+
+    ``c`` is :func:`_inertia_terms`, ``inv_inertia`` = (1/Ixx, 1/Iyy, 1/Izz). Near theta = +-90 deg cos
+    theta is kept at +-1e-6.
+    """
     jx, jy, a1, a2, a3h = c
-    gyro_x, gyro_y = jx * big_omega, jy * big_omega
-    m_body = np.array(((0.0, -gyro_x, a1 * q), (gyro_y, 0.0, a2 * p), (a3h * q, a3h * p, 0.0)))
+    m_body = (0.0, -jx * big_omega, a1 * q, jy * big_omega, 0.0, a2 * p, a3h * q, a3h * p, 0.0)
     sf, cf = math.sin(phi), math.cos(phi)
     sth, cth = math.sin(theta), math.cos(theta)
     if abs(cth) < 1e-6:
@@ -129,21 +156,44 @@ def _rate_model(
     tth = sth * sec
     yaw_part = sf * q + cf * r
     dphi, dtheta, dpsi = p + yaw_part * tth, cf * q - sf * r, yaw_part * sec
-    eta_dot = np.array((dphi, dtheta, dpsi))
+    i0, i1, i2 = inv_inertia
     if not exact:
-        return eta_dot, m_body, np.diag(inv_inertia)
-    w = np.array(((1.0, sf * tth, cf * tth), (0.0, cf, -sf), (0.0, sf * sec, cf * sec)))
-    w_inv = np.array(((1.0, 0.0, -sth), (0.0, cf, sf * cth), (0.0, -sf, cf * cth)))
+        return (dphi, dtheta, dpsi), m_body, (i0, 0.0, 0.0, 0.0, i1, 0.0, 0.0, 0.0, i2)
+    w = (1.0, sf * tth, cf * tth, 0.0, cf, -sf, 0.0, sf * sec, cf * sec)
+    w_inv = (1.0, 0.0, -sth, 0.0, cf, sf * cth, 0.0, -sf, cf * cth)
     sec2 = sec * sec
-    w_dot = np.array(
-        (
-            (0.0, dphi * cf * tth + dtheta * sf * sec2, -dphi * sf * tth + dtheta * cf * sec2),
-            (0.0, -dphi * sf, -dphi * cf),
-            (0.0, dphi * cf * sec + dtheta * sf * sth * sec2, -dphi * sf * sec + dtheta * cf * sth * sec2),
-        )
+    w_dot = (
+        0.0,
+        dphi * cf * tth + dtheta * sf * sec2,
+        -dphi * sf * tth + dtheta * cf * sec2,
+        0.0,
+        -dphi * sf,
+        -dphi * cf,
+        0.0,
+        dphi * cf * sec + dtheta * sf * sth * sec2,
+        -dphi * sf * sec + dtheta * cf * sth * sec2,
     )
-    m_eta = np.dot(np.dot(w, m_body) + w_dot, w_inv)
-    return eta_dot, m_eta, w * inv_inertia
+    wm = mat3_mul(w, m_body)
+    m_eta = mat3_mul(tuple(a + b for a, b in zip(wm, w_dot, strict=True)), w_inv)  # type: ignore[arg-type]
+    b_eta = (w[0] * i0, w[1] * i1, w[2] * i2, 0.0, w[4] * i1, w[5] * i2, 0.0, w[7] * i1, w[8] * i2)
+    return (dphi, dtheta, dpsi), m_eta, b_eta
+
+
+def mat3_mul(a: Mat3, b: Mat3) -> Mat3:
+    """Product of two 3x3 matrices given as row-major 9-tuples."""
+    a0, a1, a2, a3, a4, a5, a6, a7, a8 = a
+    b0, b1, b2, b3, b4, b5, b6, b7, b8 = b
+    return (
+        a0 * b0 + a1 * b3 + a2 * b6,
+        a0 * b1 + a1 * b4 + a2 * b7,
+        a0 * b2 + a1 * b5 + a2 * b8,
+        a3 * b0 + a4 * b3 + a5 * b6,
+        a3 * b1 + a4 * b4 + a5 * b7,
+        a3 * b2 + a4 * b5 + a5 * b8,
+        a6 * b0 + a7 * b3 + a8 * b6,
+        a6 * b1 + a7 * b4 + a8 * b7,
+        a6 * b2 + a7 * b5 + a8 * b8,
+    )
 
 
 def lpv_matrices(
@@ -197,6 +247,36 @@ def series_order(norm: float) -> int:
             return k
         term, k = nxt, k + 1
     return k
+
+
+def _order_limits() -> list[float]:
+    """``limits[k]``: the largest norm whose :func:`series_order` is at most k (bisected to a float)."""
+    limits = []
+    for k in range(_SERIES_MAX_ORDER):
+        lo, hi = 0.0, 1.5 * _SERIES_NORM_LIMIT  # the series is used up to the limit only
+        if series_order(hi) <= k:
+            limits.append(hi)
+            continue
+        while True:
+            mid = 0.5 * (lo + hi)
+            if mid in (lo, hi):
+                break
+            if series_order(mid) <= k:
+                lo = mid
+            else:
+                hi = mid
+        limits.append(lo)
+    return limits
+
+
+#: The norms at which :func:`series_order` steps up: ``series_order(x) == bisect_left(_ORDER_LIMITS, x)``
+#: (tested), a table look-up for the per-step path instead of the loop.
+_ORDER_LIMITS = _order_limits()
+
+
+def series_order_lookup(norm: float) -> int:
+    """:func:`series_order` by bisection in the precomputed table of its step points (same result)."""
+    return bisect.bisect_left(_ORDER_LIMITS, norm)
 
 
 def phi_functions(m: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -276,7 +356,9 @@ def moment_set(params: VehicleParams, thrust: float, reserve: float) -> tuple[fl
     return (lo2 - a) / span, (hi2 - a) / span, 4.0 * params.ct * a
 
 
-def signed_rotor_sum(params: VehicleParams, thrust: float, moments: np.ndarray) -> float:
+def signed_rotor_sum(
+    params: VehicleParams, thrust: float, moments: np.ndarray | tuple[float, float, float]
+) -> float:
     """``Omega = w1 - w2 + w3 - w4`` (rad/s) of the motor speeds that realise (U1, U2, U3, U4), clamped."""
     u2, u3, u4 = moments.tolist() if isinstance(moments, np.ndarray) else (float(v) for v in moments)
     ct, cq, arm = params.ct, params.cq, params.arm
