@@ -65,17 +65,20 @@ def record_mpc_inputs(n_steps: int) -> list[Any]:
     params = VehicleParams()
     ctrl = make_controller("lpv-mpc-itasmc", params)
     mpc = ctrl.mpc
-    inner = mpc.step
+    inner = mpc.step_ramp
     seq: list[StepInput] = []
+    preview = mpc.dt * np.arange(1, mpc.horizon + 1)
 
-    def recording_step(state: Any, euler_ref: Any, **kw: Any) -> Any:
-        moments, info = inner(state, euler_ref, **kw)
-        horizon = kw.get("euler_ref_horizon")
-        ref = np.array(euler_ref if horizon is None else horizon, dtype=float)
+    def recording_step(state: Any, roll: float, pitch: float, yaw: float, yaw_rate: float, **kw: Any) -> Any:
+        moments, info = inner(state, roll, pitch, yaw, yaw_rate, **kw)
+        # the same references as rows of an (N, 3) horizon (the replay's terminal rates are their difference)
+        ref = np.column_stack(
+            [np.full(mpc.horizon, roll), np.full(mpc.horizon, pitch), yaw + preview * yaw_rate]
+        )
         seq.append(StepInput(state, ref, float(kw["thrust"]), float(info["big_omega"])))
         return moments, info
 
-    mpc.step = recording_step  # type: ignore[method-assign]
+    mpc.step_ramp = recording_step  # type: ignore[method-assign]
     simulate(ctrl, Helix(duration=n_steps * ctrl.dt), params=params)
     return seq[:n_steps]
 

@@ -330,6 +330,31 @@ def test_qp_data_is_a_copy_not_the_controllers_step_buffers() -> None:
     np.testing.assert_allclose(mpc.build_qp(state, ramp, P.hover_thrust, 40.0).H, again.H, rtol=1e-13)
 
 
+@pytest.mark.parametrize("yaw_rate", [0.0, 0.6, -2.5])
+def test_step_ramp_equals_step_with_the_explicit_horizon(yaw_rate: float) -> None:
+    """The cascade's entry point is step() on the ramp horizon with the ramp's rate as terminal rate."""
+    ramp, full = AttitudeMPC(P), AttitudeMPC(P)
+    rng = np.random.default_rng(3)
+    for _ in range(30):
+        state = QuadState(euler=rng.uniform(-0.4, 0.4, 3) + [0.0, 0.0, 3.0], omega=rng.uniform(-1.0, 1.0, 3))
+        roll, pitch, yaw = rng.uniform(-0.3, 0.3, 3).tolist()
+        yaw -= 3.2  # across +-pi from the measured yaw: the wrap is exercised
+        thrust = float(rng.uniform(0.8, 1.2) * P.hover_thrust)
+        u_ramp, info_ramp = ramp.step_ramp(state, roll, pitch, yaw, yaw_rate, thrust=thrust, big_omega=20.0)
+        rows = np.array([(roll, pitch, yaw + k * ramp.dt * yaw_rate) for k in range(1, ramp.horizon + 1)])
+        rates = None if yaw_rate == 0.0 else np.array([0.0, 0.0, yaw_rate])
+        u_full, info_full = full.step(
+            state,
+            rows[0],
+            thrust=thrust,
+            big_omega=20.0,
+            euler_ref_horizon=rows,
+            euler_rate_ref_horizon=rates,
+        )
+        np.testing.assert_allclose(u_ramp, u_full, rtol=1e-12, atol=1e-15)
+        assert info_ramp["qp_status"] == info_full["qp_status"]
+
+
 def test_series_order_table_equals_the_series_bound() -> None:
     """The per-step look-up of the truncation order is the loop of series_order, at its step points too."""
     rng = np.random.default_rng(7)

@@ -18,6 +18,7 @@ the same physics written where the paper writes it. Scalars are plain Python flo
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, replace
 from typing import Literal
@@ -149,8 +150,15 @@ class QuadState:
     @classmethod
     def from_vector(cls, x: np.ndarray, motor_speeds: np.ndarray | None = None) -> QuadState:
         """Inverse of :meth:`as_vector`."""
-        x = np.asarray(x, dtype=float)
-        return cls(x[0:3].copy(), x[3:6].copy(), x[6:9].copy(), x[9:12].copy(), motor_speeds)
+        arr = np.array(x, dtype=float)  # a copy: the state does not alias x
+        if arr.shape != (12,):
+            raise ValueError(f"QuadState.from_vector needs 12 components, got shape {arr.shape}")
+        state = cls.__new__(cls)  # the fields are valid by construction: skip __post_init__ (per step)
+        state.pos, state.vel, state.euler, state.omega = arr[0:3], arr[3:6], arr[6:9], arr[9:12]
+        state.motor_speeds = (
+            None if motor_speeds is None else np.asarray(motor_speeds, dtype=float).reshape(4)
+        )
+        return state
 
     def copy(self) -> QuadState:
         """Deep copy."""
@@ -247,17 +255,62 @@ def derivative(
     Computed through the body-frame equations (2)-(7) as corrected in DESIGN.md; drag acts on the
     air-relative velocity ``vel - wind`` and, like the external force, is applied in the inertial frame.
     """
+    consts = _plant_constants(params)
+    return _state_derivative(x, _motor_terms(motor_speeds, consts), consts, _external_terms(ext))
+
+
+_PlantConstants = tuple[float, float, float, float, float, float, float, float, float]
+
+
+@functools.lru_cache(maxsize=64)
+def _plant_constants(params: VehicleParams) -> _PlantConstants:
+    """What :func:`_state_derivative` reads, once per airframe: (m, g, ct, ct l, cq, J, Ixx, Iyy, Izz)."""
+    return (
+        params.mass,
+        params.g,
+        params.ct,
+        params.ct * params.arm,
+        params.cq,
+        params.rotor_inertia,
+        params.Ixx,
+        params.Iyy,
+        params.Izz,
+    )
+
+
+def _motor_terms(
+    motor_speeds: np.ndarray | list[float], consts: _PlantConstants
+) -> tuple[float, float, float, float, float]:
+    """(U1, U2, U3, U4, Omega) of the rotor speeds, eq. (1): constant over an integration step."""
+    w1, w2, w3, w4 = motor_speeds
+    _, _, ct, ct_arm, cq, _, _, _, _ = consts
+    s1, s2, s3, s4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
+    return (
+        ct * (s1 + s2 + s3 + s4),
+        ct_arm * (s2 - s4),
+        ct_arm * (s3 - s1),
+        cq * (-s1 + s2 - s3 + s4),
+        w1 - w2 + w3 - w4,  # signed rotor speed sum, rotors 1 and 3 spin about +z_body
+    )
+
+
+def _external_terms(ext: ExternalInput) -> tuple[float, ...]:
+    """The disturbance as 9 floats (force, wind, drag): constant over an integration step."""
+    return (*ext.force, *ext.wind, *ext.drag)
+
+
+def _state_derivative(
+    x: np.ndarray | list[float],
+    motor: tuple[float, float, float, float, float],
+    consts: _PlantConstants,
+    ext: tuple[float, ...],
+) -> list[float]:
+    """:func:`derivative` with the motor terms, the constants and the disturbance already unpacked."""
     # plain unpacking: the simulator passes lists of floats (numpy scalars work too, only slower)
     _, _, _, vx, vy, vz, phi, theta, psi, p, q, r = x
-    w1, w2, w3, w4 = motor_speeds
-    m, g = params.mass, params.g
-    ct, cq, arm = params.ct, params.cq, params.arm
-    s1, s2, s3, s4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
-    u1 = ct * (s1 + s2 + s3 + s4)
-    u2 = ct * arm * (s2 - s4)
-    u3 = ct * arm * (s3 - s1)
-    u4 = cq * (-s1 + s2 - s3 + s4)
-    big_omega = w1 - w2 + w3 - w4  # signed rotor speed sum, rotors 1 and 3 spin about +z_body
+    u1, u2, u3, u4, big_omega = motor
+    m, g, _, _, _, jtp, ixx, iyy, izz = consts
+    fx, fy, fz, wx, wy, wz, dx, dy, dz = ext
 
     cf, sf = math.cos(phi), math.sin(phi)
     cth, sth = math.cos(theta), math.sin(theta)
@@ -273,9 +326,6 @@ def derivative(
     wb = r13 * vx + r23 * vy + r33 * vz
 
     # external force (inertial) -> body, per unit mass
-    fx, fy, fz = ext.force
-    wx, wy, wz = ext.wind
-    dx, dy, dz = ext.drag
     fx -= dx * (vx - wx)
     fy -= dy * (vy - wy)
     fz -= dz * (vz - wz)
@@ -302,8 +352,6 @@ def derivative(
     dpsi = (sf * q + cf * r) / cth
 
     # eqs. (5)-(7), rotor-gyroscopic term -omega x (0, 0, J Omega)
-    jtp = params.rotor_inertia
-    ixx, iyy, izz = params.Ixx, params.Iyy, params.Izz
     dp = ((iyy - izz) * q * r - jtp * q * big_omega + u2) / ixx
     dq = ((izz - ixx) * p * r + jtp * p * big_omega + u3) / iyy
     dr = ((ixx - iyy) * p * q + u4) / izz
@@ -372,10 +420,13 @@ def rk4_step(
     x: list[float], w: list[float], dt: float, *, params: VehicleParams, ext: ExternalInput = _NO_INPUT
 ) -> list[float]:
     """One classical Runge-Kutta step of :func:`derivative` with inputs held over ``dt``."""
+    consts = _plant_constants(params)
+    motor, dist = _motor_terms(w, consts), _external_terms(ext)
+    f = _state_derivative
     h2 = 0.5 * dt
-    k1 = derivative(x, w, params=params, ext=ext)
-    k2 = derivative([a + h2 * b for a, b in zip(x, k1, strict=True)], w, params=params, ext=ext)
-    k3 = derivative([a + h2 * b for a, b in zip(x, k2, strict=True)], w, params=params, ext=ext)
-    k4 = derivative([a + dt * b for a, b in zip(x, k3, strict=True)], w, params=params, ext=ext)
+    k1 = f(x, motor, consts, dist)
+    k2 = f([a + h2 * b for a, b in zip(x, k1, strict=True)], motor, consts, dist)
+    k3 = f([a + h2 * b for a, b in zip(x, k2, strict=True)], motor, consts, dist)
+    k4 = f([a + dt * b for a, b in zip(x, k3, strict=True)], motor, consts, dist)
     s = dt / 6.0
     return [a + s * (b + 2.0 * c + 2.0 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)]

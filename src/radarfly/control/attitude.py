@@ -544,6 +544,7 @@ class AttitudeMPC:
         self._z = self._z_buffer[:size].reshape(n + 1, N_AUG, width)
         self._z_steps = [(self._z[k], self._z[k + 1]) for k in range(n)]
         self._y_ref = np.zeros((n, 3))  # the output references of the current step
+        self._preview_times = (self.dt * np.arange(1, n + 1)).tolist()  # t_k = k Ts, s
         self._y_ref_flat = self._y_ref.reshape(-1)
         self._z0_b = self._z[0, :, :N_INPUT]
         self._x0 = self._z[0, :, N_INPUT]
@@ -801,20 +802,31 @@ class AttitudeMPC:
         Returns what the buffers do not hold. The buffers are overwritten by the next call: the per-step
         path solves from them directly, :meth:`build_qp` copies them into a :class:`QPData`.
         """
+        y_ref, rows = self._horizon(np.asarray(euler_ref_horizon, dtype=float), float(state.euler[2]))
+        rates = None
+        if self._trim_target and (rows is not None or euler_rate_ref_horizon is not None):
+            rates = self._rate_target(rows, euler_rate_ref_horizon)
+        return self._assemble_at(state, y_ref, rates, float(thrust), big_omega)
+
+    def _assemble_at(
+        self,
+        state: QuadState,
+        y_ref: np.ndarray,
+        rates: tuple[float, float, float] | None,
+        thrust: float,
+        big_omega: float | None,
+    ) -> _StepData:
+        """:meth:`_assemble` from the references ``y_ref`` (N, 3) and the terminal rates (or None)."""
         phi, theta, psi = state.euler.tolist()
         p, q, r = state.omega.tolist()
-        y_ref, rows = self._horizon(np.asarray(euler_ref_horizon, dtype=float), psi)
-        thrust = float(thrust)
         if big_omega is None:
             big_omega = signed_rotor_sum(self.params, thrust, self._u)
         big_omega = float(big_omega)
         eta_dot, m, b_r = self._model(phi, theta, p, q, r, big_omega)
         target = _NO_OFFSET  # the terminal target's rates and u_ss (none for a reference without rates)
-        if self._trim_target and (rows is not None or euler_rate_ref_horizon is not None):
-            rates = self._rate_target(rows, euler_rate_ref_horizon)
-            if rates is not None:
-                r0, r1, r2 = rates
-                target = np.array((0.0, r0, 0.0, r1, 0.0, r2, *self._trim(phi, theta, m, rates)))
+        if rates is not None:
+            r0, r1, r2 = rates
+            target = np.array((0.0, r0, 0.0, r1, 0.0, r2, *self._trim(phi, theta, m, rates)))
         d0, d1, d2 = eta_dot
         self._condense((phi, d0, theta, d1, psi, d2, *self._u), self._discrete(m, b_r), y_ref, target)
         lower, upper, thrust_used = self._bounds(thrust)
@@ -927,6 +939,42 @@ class AttitudeMPC:
         t0 = time.perf_counter()
         refs = euler_ref if euler_ref_horizon is None else euler_ref_horizon
         data = self._assemble(state, refs, thrust, big_omega, euler_rate_ref_horizon)
+        return np.array(self._advance(data, t0)), self._info
+
+    def step_ramp(
+        self,
+        state: QuadState,
+        roll: float,
+        pitch: float,
+        yaw: float,
+        yaw_rate: float,
+        *,
+        thrust: float,
+        big_omega: float | None = None,
+    ) -> tuple[tuple[float, float, float], dict[str, Any]]:
+        """:meth:`step` for the cascade's reference: roll and pitch held, yaw previewed as a ramp.
+
+        The same as ``step(state, ..., euler_ref_horizon=[(roll, pitch, yaw + k Ts yaw_rate), k = 1..N],
+        euler_rate_ref_horizon=(0, 0, yaw_rate))`` (tested), without building the arrays: angles in rad,
+        ``yaw_rate`` in rad/s (0: one reference held, no terminal rates). Returns the moments as floats.
+        """
+        t0 = time.perf_counter()
+        wrap = _wrap_scalar
+        psi = float(state.euler[2])
+        if yaw_rate == 0.0:
+            self._y_ref_flat[:] = [roll, pitch, psi - wrap(psi - yaw)] * self.horizon
+            rates = None
+        else:
+            flat: list[float] = []
+            for t_k in self._preview_times:
+                flat += (roll, pitch, psi - wrap(psi - (t_k * yaw_rate + yaw)))
+            self._y_ref_flat[:] = flat
+            rates = (0.0, 0.0, yaw_rate) if self._trim_target else None
+        data = self._assemble_at(state, self._y_ref, rates, float(thrust), big_omega)
+        return self._advance(data, t0), self._info
+
+    def _advance(self, data: _StepData, t0: float) -> tuple[float, float, float]:
+        """Solve the assembled QP, apply the first increment (or the fallback); set ``_info``."""
         du, status, iterations, active = self._solve()
         if du is None:
             self.qp_infeasible_steps += 1
@@ -935,7 +983,7 @@ class AttitudeMPC:
             u0, u1, u2 = self._u
             u0, u1, u2 = u0 + du[0], u1 + du[1], u2 + du[2]
         self._u = (u0, u1, u2)
-        info = {
+        self._info = {
             "qp_status": status,
             "qp_status_text": _DAQP_STATUS.get(status, "exception or non-finite data"),
             "iterations": iterations,
@@ -945,7 +993,7 @@ class AttitudeMPC:
             "thrust_used": data[4],
             "active": active,
         }
-        return np.array(self._u), info
+        return self._u
 
     def _solve(self) -> tuple[list[float] | None, int, int, int]:
         """DAQP on the assembled QP: (first move du_0 or None on failure, exit flag, iterations, active)."""

@@ -156,9 +156,6 @@ class LpvMpcItasmc:
         self._s = (0.0, 0.0, 0.0)
         self._cbf = (False, 0.0, False)
         self._big_omega = 0.0
-        n = int(self.mpc.horizon)
-        self._horizon_ref = np.zeros((n, 3))
-        self._preview_times = self.dt * np.arange(1, n + 1)
         if self.safety_filter is not None:
             self.safety_filter.reset()
 
@@ -198,8 +195,6 @@ class LpvMpcItasmc:
         self._freeze = (lim_h or held, lim_h or held, lim_v or held)
         self._thrust = u1
         self._phi_r, self._theta_r = phi_r, theta_r
-        self._horizon_ref[:, 0] = phi_r
-        self._horizon_ref[:, 1] = theta_r
 
     # ---------------------------------------------------------------- the step
 
@@ -217,17 +212,10 @@ class LpvMpcItasmc:
         # gyroscopic scheduling: the signed rotor-speed sum of the speeds the rotors turn at (last command)
         ms = state.motor_speeds
         big_omega = self._big_omega if ms is None else float(ms[0] - ms[1] + ms[2] - ms[3])
-        if yaw_rate == 0.0:
-            moments, qp = self.mpc.step(
-                state, np.array([self._phi_r, self._theta_r, yaw_r]), thrust=u1, big_omega=big_omega
-            )
-        else:
-            horizon = self._horizon_ref
-            horizon[:, 2] = self._preview_times * yaw_rate + yaw_r
-            moments, qp = self.mpc.step(
-                state, horizon[0], thrust=u1, big_omega=big_omega, euler_ref_horizon=horizon
-            )
-        m2, m3, m4 = moments.tolist()
+        (m2, m3, m4), qp = self.mpc.step_ramp(
+            state, self._phi_r, self._theta_r, yaw_r, yaw_rate, thrust=u1, big_omega=big_omega
+        )
+        moments = np.array((m2, m3, m4))
         w = self._motor_map(u1, m2, m3, m4)
         self._big_omega = w[0] - w[1] + w[2] - w[3]
         speeds = np.array(w)
