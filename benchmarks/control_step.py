@@ -11,7 +11,8 @@ measured side by side in one run:
    ``AttitudeMPC.step`` (numpy build + DAQP) and through the same QP written in cvxpy and solved by OSQP
    (``benchmarks/mpc_qp.py``; parameters set per step, the problem compiled once), interleaved.
 
-Figures: medians over rounds of each round's median / 99th percentile; ratios of medians from the same run.
+Figures: medians over rounds of each round's median / 99th percentile, with the range over rounds; ratios
+of medians from the same run.
 Writes section ``control_step`` of docs/BENCHMARKS.md.
 """
 
@@ -104,7 +105,7 @@ def cvxpy_comparison(n_steps: int, rounds: int) -> dict[str, float]:
 def main(argv: list[str] | None = None) -> None:
     """Measure, print, and write section ``control_step`` of docs/BENCHMARKS.md."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--rounds", type=int, default=3, help="interleaved flights per controller")
+    parser.add_argument("--rounds", type=int, default=5, help="interleaved flights per controller")
     parser.add_argument("--duration", type=float, default=60.0, help="helix length, s")
     parser.add_argument("--cvxpy-steps", type=int, default=1000, help="QPs replayed through cvxpy")
     parser.add_argument("--no-write", action="store_true", help="print only")
@@ -140,13 +141,17 @@ def main(argv: list[str] | None = None) -> None:
         f"| cvxpy + OSQP (parametrised, compiled once; build + set + solve) | {cvx['cvxpy_us']:.1f} |",
         "",
         f"- `lpv-mpc-itasmc` full step (outer loop + MPC build + QP) median: **{casc_med:.1f} us** "
-        f"(target <= {TARGET_STEP_US:.0f}: {'met' if casc_med <= TARGET_STEP_US else 'NOT met'})",
+        f"(target <= {TARGET_STEP_US:.0f}: {'met' if casc_med <= TARGET_STEP_US else 'NOT met'}); "
+        f"per-round medians {min(casc['median']):.1f}-{max(casc['median']):.1f} us; "
+        f"{casc_med / float(np.median(flights['pid']['median'])):.2f}x the `pid` step of the same run "
+        "(a figure that does not depend on the machine's speed of the moment)",
         f"- cvxpy + OSQP / full cascade step: **{ratio:.1f}x** "
         f"(target >= {TARGET_CVXPY_RATIO:.0f}: {'met' if ratio >= TARGET_CVXPY_RATIO else 'NOT met'}); "
         f"cvxpy / MPC step alone: {cvx['cvxpy_us'] / cvx['mpc_us']:.1f}x; largest |first move difference| "
         f"{cvx['max_diff']:.2e} N m (OSQP's tolerance)",
         f"- realtime factor of the 60 s helix with the cascade: **{rtf:.1f}** "
-        f"(target >= {TARGET_RTF:.0f}: {'met' if rtf >= TARGET_RTF else 'NOT met'})",
+        f"(target >= {TARGET_RTF:.0f}: {'met' if rtf >= TARGET_RTF else 'NOT met'}); "
+        f"per round {min(casc['rtf']):.1f}-{max(casc['rtf']):.1f}",
     ]
     load = os.getloadavg()
     lines.append(f"- load average during the run (1/5/15 min): {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f}")
