@@ -1,7 +1,7 @@
 """Campaign benchmark: 200 random missions with disturbances (safety counts, margin distribution) and the
 throughput with 1 and 2 local workers on the same flights.
 
-    .venv/bin/python benchmarks/campaign.py [--n 200] [--n-throughput 16]
+    .venv/bin/python benchmarks/campaign.py [--n 200] [--n-throughput 16] [--repeats 3] [--throughput-only]
 
 Writes section "campaign" of docs/BENCHMARKS.md and docs/img/campaign_margins.png.
 """
@@ -50,11 +50,8 @@ def main() -> None:
         throughput(args.n_throughput, args.seed + 1, spec, args.repeats)
         return
 
-    # throughput: the same flights with 1 and 2 workers, measured back to back
-    wall1, t1 = timed_campaign(args.n_throughput, args.seed + 1, 1, spec)
-    wall2, t2 = timed_campaign(args.n_throughput, args.seed + 1, 2, spec)
-    fpm1, fpm2 = 60.0 * args.n_throughput / wall1, 60.0 * args.n_throughput / wall2
-    load = os.getloadavg()
+    # throughput: the same flights with 1 and 2 workers, alternating (its own section)
+    throughput(args.n_throughput, args.seed + 1, spec, args.repeats)
 
     # safety: n missions on 2 workers
     wall, table = timed_campaign(args.n, args.seed, 2, spec)
@@ -91,9 +88,7 @@ def main() -> None:
         else "",
         f"| wall time, 2 workers | {wall:.0f} s ({60 * s['flights'] / wall:.1f} flights/min) |",
         "",
-        f"Throughput on the same {args.n_throughput} flights, back to back: 1 worker **{fpm1:.1f}** flights/min, "
-        f"2 workers **{fpm2:.1f}** flights/min: **{fpm2 / fpm1:.2f}x** (target >= 1.7x; load average after the pair "
-        f"{load[0]:.2f}).",
+        "Throughput with 1 and 2 workers: section `campaign_throughput`.",
         "",
         "![min radar margin per flight](img/campaign_margins.png)",
     ]
@@ -102,7 +97,6 @@ def main() -> None:
         md += [f"- #{r['index']}: {r['status']}: {r['reason'][:160]}" for r in failures[:20]]
     write_section("campaign", "\n".join(line for line in md if line is not None))
     print("\n".join(md))
-    _ = t1, t2
 
 
 def throughput(n: int, seed: int, spec: CampaignSpec, repeats: int = 3) -> None:

@@ -31,6 +31,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from radarfly.compare import ABLATIONS, DISTURBED, compare, with_disturbance
+from radarfly.control.position import DISTURBANCE_BOUND_G
 from radarfly.metrics import UNBOUNDED_M
 
 
@@ -863,10 +864,11 @@ def _rmse_text(spans: dict[str, list[float]]) -> str:
 #: Why the cascade loses to PID under the combined disturbance (found by instrumenting it on ridge); printed
 #: only when the measured pattern (the error mostly vertical, PID better) is there.
 K_MAX_DIAGNOSIS = (
-    "Instrumenting the controller on ridge shows why: the IT-ASMC's switching gain is bounded by "
-    "K_max = 0.3 g (control/position.py), and +20 % mass together with the drag of climbing in wind needs "
-    "more than that in z, so K saturates at K_max, the error integral runs into its clamp and the sliding "
-    "mode is lost. PID's integrator has no such bound."
+    "The likely cause (found by instrumenting the controller on ridge with the first design's "
+    "K_max = 0.3 g): the IT-ASMC's switching gain is bounded by K_max (design bound "
+    f"{DISTURBANCE_BOUND_G} g, control/position.py); where the disturbance needs more than that in z, "
+    "K saturates at K_max, the error integral runs into its clamp and the sliding mode is lost. "
+    "PID's integrator has no such bound."
 )
 
 

@@ -61,6 +61,12 @@ POSITION_KEYS = frozenset(
 )
 
 
+#: The matched disturbance (in g) the IT-ASMC design rejects, K_max (:meth:`ITASMCGains.design`). The first
+#: design's 0.3 g was below the paper's own disturbed conditions while climbing (+20 % mass with 3 m/s of wind
+#: through 0.25 N s/m of drag needs ~0.31 g at 5 m/s of climb): K saturated and the sliding mode was lost.
+DISTURBANCE_BOUND_G = 0.5
+
+
 @dataclass(frozen=True)
 class ITASMCGains:
     """Gains of the IT-ASMC law, the same on the three axes.
@@ -109,8 +115,13 @@ class ITASMCGains:
 
         The rules (derivation in ``docs/control.md``):
 
-        * ``K_max = 0.3 g``: the largest matched disturbance rejected (sliding mode needs ``K >= |d|``);
-          ``K_min = 0.1 g``: what is rejected without adapting (adaptation range 3);
+        * ``K_max``: the largest matched disturbance rejected (sliding mode needs ``K >= |d|``; with the
+          boundary layer, ``K sat(s / Phi)`` is the law's only authority against a constant ``d``). The design
+          bound is ``DISTURBANCE_BOUND_G = 0.5 g``: a 25 % mass mismatch (0.2 g at hover, more while
+          accelerating upwards) plus 0.3 g of unmodelled force (drag, wind, gusts: 0.25 N s/m at 8 m/s of air
+          speed on the 0.7 kg reference airframe is 0.29 g), capped by the axis authority the inversion has:
+          ``min(0.5 g, g tan(tilt_max), U1_max / m - g)``. ``K_min = K_max / 3``: what is rejected without
+          adapting (adaptation range 3);
         * ``Phi = K_max / r_max`` with ``r_max = min(3 omega, 0.4 / outer_dt)``: inside the layer ``s`` decays
           at ``K / Phi``, at most ``r_max`` (with K at K_max) and ``r_max / 3`` at rest, i.e. ``omega`` unless
           the outer loop is sampled too slowly for it (the ``paper`` preset's 0.4 s);
@@ -127,7 +138,9 @@ class ITASMCGains:
           K settles at K_max, and it follows |s| within about ``1 / omega`` s.
         """
         g = params.g
-        k_min, k_max = 0.1 * g, 0.3 * g
+        authority = min(g * math.tan(tilt_max), params.input_bounds()[1][0] / params.mass - g)
+        k_max = min(DISTURBANCE_BOUND_G * g, authority)
+        k_min = k_max / 3.0
         phi = k_max / min(3.0 * omega, 0.4 / outer_dt)
         k = omega * omega
         lam = omega
