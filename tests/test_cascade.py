@@ -74,6 +74,37 @@ def test_helix_disturbed_within_10_cm_and_at_least_2x_better_than_pid_and_lqr(di
     assert disturbed_rmse["lqr"] >= 2.0 * ours, disturbed_rmse
 
 
+def test_fast_climb_under_mass_and_wind_keeps_the_sliding_mode() -> None:
+    """+20 % mass and 3 m/s of wind through drag on a 5 m/s climb need ~0.3 g of matched rejection in z.
+
+    The first design's K_max = 0.3 g lost the sliding mode there (8.9 cm RMSE, PID 3.8 cm); the stated
+    0.5 g bound keeps it (measured 1.6 cm): the cascade must stay within 3 cm and at least 2x better than PID.
+    """
+    climb = Helix(radius=5.0, speed=3.0, climb_rate=5.0, duration=20.0)
+    dist = DisturbanceConfig(wind=(3.0, 0.0, 0.0), drag=(0.25, 0.25, 0.25), mass_scale=1.2)
+    rmse: dict[str, float] = {}
+    sliding: list[float] = []
+    cascade = make_controller("lpv-mpc-itasmc", P0)
+    inner = cascade.step
+
+    def recording_step(t: float, state: object, ref: object) -> object:
+        cmd = inner(t, state, ref)  # type: ignore[arg-type]
+        if t > 2.0:  # after the take-off transient
+            sliding.append(abs(cmd.info["sliding"][2]))
+        return cmd
+
+    cascade.step = recording_step  # type: ignore[method-assign]
+    for name, ctrl in (("lpv-mpc-itasmc", cascade), ("pid", make_controller("pid", P0))):
+        model = DisturbanceModel.from_config(dist, np.random.default_rng(0))
+        res = simulate(ctrl, climb, params=P0, disturbance=model)
+        assert res.ok, res.status
+        rmse[name] = res.metrics["rmse_pos_m"]
+    assert rmse["lpv-mpc-itasmc"] <= 0.03, rmse
+    assert rmse["pid"] >= 2.0 * rmse["lpv-mpc-itasmc"], rmse
+    # the sliding mode holds: the vertical sliding variable stays in the boundary layer |s| <= Phi
+    assert max(sliding) <= cascade.gains.phi, (max(sliding), cascade.gains.phi)
+
+
 @pytest.mark.parametrize("mass", [0.5, 1.5])
 def test_other_airframes_fly_the_helix_with_the_same_code(mass: float) -> None:
     params = airframe(mass)
