@@ -10,7 +10,8 @@ docs/BENCHMARKS.md:
    <= 30 us with 10 radars in range.
 2. **Tracking error of the real loop.** Random encounters flown by the full cascade on the nonlinear plant
    (the generator of ``tests/test_cbf_cascade.py``), with and without 3 m/s wind: the component of
-   (flown acceleration - filtered v) along the radar's outward normal on the steps where the filter acted.
+   (flown acceleration - the filter's model of it, v + d_hat) along the radar's outward normal on the steps
+   where the filter acted, with the disturbance observer on and off.
    Its most negative value is what the robustness term ``accel_error_bound`` must cover.
 3. **The margin it buys.** The same encounters in wind for several ``accel_error_bound``: the least
    distance outside the keep-out sphere (coverage + mission margin) and the detected steps (target 0).
@@ -167,10 +168,14 @@ def fast_path_time(n_samples: int) -> float:
 # ---- 2./3. the real loop ----------------------------------------------------------------------------------
 
 
-def fly_encounters(n: int, wind_speed: float | None, accel_error_bound: float) -> dict[str, float]:
+def fly_encounters(
+    n: int, wind_speed: float | None, accel_error_bound: float, observer: bool = True
+) -> dict[str, float]:
     """Fly ``n`` seeded encounters; tracking-error and margin statistics.
 
     ``wind_speed`` None: the paper's nominal plant (no drag, no wind); else that wind through 0.25 N s/m drag.
+    ``observer``: the filter's disturbance observer on (the default) or off; the error is measured against
+    the filter's own model of the flown acceleration, ``v + d_hat`` (``v`` with the observer off).
     """
     from tests.test_cbf_cascade import encounter, wind  # the tests' generator: the same encounters
 
@@ -181,17 +186,26 @@ def fly_encounters(n: int, wind_speed: float | None, accel_error_bound: float) -
     normal_err, worst_h, detected, slack = [], np.inf, 0, 0.0
     for k in range(n):
         world, ref, heading = encounter(rng)
-        cfg = {**MISSION, "accel_error_bound": accel_error_bound}
+        cfg = {**MISSION, "accel_error_bound": accel_error_bound, "disturbance_observer": observer}
         ctrl = make_controller("lpv-mpc-itasmc", PARAMS, world=world, config={"cbf": cfg})
         filt = ctrl.safety_filter
         record: dict[int, tuple[np.ndarray, bool]] = {}
         inner = filt.filter
 
         def recording(
-            t: float, p: np.ndarray, v: np.ndarray, vn: np.ndarray, inner=inner, record=record, dt=ctrl.dt
+            t: float,
+            p: np.ndarray,
+            v: np.ndarray,
+            vn: np.ndarray,
+            inner=inner,
+            record=record,
+            dt=ctrl.dt,
+            filt=filt,
         ):
             out, info = inner(t, p, v, vn)
-            record[round(t / dt)] = (np.array(out, float), bool(info["active"]))
+            # the filter's model of the acceleration this output will fly: v + d_hat
+            model = np.array(out, float) + np.array(filt.disturbance_estimate)
+            record[round(t / dt)] = (model, bool(info["active"]))
             return out, info
 
         filt.filter = recording
@@ -233,24 +247,29 @@ def robustness_tables(n: int) -> tuple[str, str, dict[str, float]]:
         ("drag, no wind", 0.0),
         ("drag, 3 m/s wind", 3.0),
     ):
-        r = fly_encounters(n, wind_speed, 1.5)
-        lag.append(
-            f"| {label} | {r['e_min']:+.3f} | {r['e_p1']:+.3f} | {r['e_p50']:+.3f} | "
-            f"{r['worst_h']:+.2f} | {r['detected']} |"
-        )
-        key[f"e_min_{label}"] = r["e_min"]
+        for observer in (True, False):
+            r = fly_encounters(n, wind_speed, 1.5, observer)
+            lag.append(
+                f"| {label} | {'on' if observer else 'off'} | {r['e_min']:+.3f} | {r['e_p1']:+.3f} | "
+                f"{r['e_p50']:+.3f} | {r['worst_h']:+.2f} | {r['detected']} |"
+            )
+            key[f"e_min_{label}_{'obs' if observer else 'noobs'}"] = r["e_min"]
     lag_table = (
-        "| plant | min e_n (m/s^2) | 1st percentile | median | least h (m) | detected steps |\n"
-        "|---|---|---|---|---|---|\n" + "\n".join(lag)
+        "| plant | observer | min e_n (m/s^2) | 1st percentile | median | least h (m) | detected steps |\n"
+        "|---|---|---|---|---|---|---|\n" + "\n".join(lag)
     )
     sweep = []
     for bound in (0.0, 0.5, 1.0, 1.5):
-        r = fly_encounters(n, 3.0, bound)
-        sweep.append(f"| {bound:.1f} | {r['worst_h']:+.2f} | {r['detected']} | {r['radar_slack']:.2f} |")
-        key[f"worst_h_eps{bound:.1f}"] = r["worst_h"]
+        cells = []
+        for observer in (True, False):
+            r = fly_encounters(n, 3.0, bound, observer)
+            cells.append(f"{r['worst_h']:+.2f} | {r['detected']} | {r['radar_slack']:.2f}")
+            key[f"worst_h_eps{bound:.1f}_{'obs' if observer else 'noobs'}"] = r["worst_h"]
+        sweep.append(f"| {bound:.1f} | " + " | ".join(cells) + " |")
     sweep_table = (
-        "| accel_error_bound (m/s^2) | least distance outside the keep-out sphere (m) | detected steps | "
-        "largest radar slack (m/s^2) |\n|---|---|---|---|\n" + "\n".join(sweep)
+        "| accel_error_bound (m/s^2) | least h outside the keep-out sphere (m), observer on | detected | "
+        "largest radar slack (m/s^2) | least h, observer off | detected | largest radar slack |\n"
+        "|---|---|---|---|---|---|---|\n" + "\n".join(sweep)
     )
     return lag_table, sweep_table, key
 
@@ -385,7 +404,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         f"{step_table}\n\nTarget: median <= 30 us with 10 radars in range.\n\n"
         f"### Tracking error of the cascade along the barrier normal ({n_flights} encounters each, "
         "filter active steps)\n\n"
-        "e_n = (flown acceleration - filtered v) . outward normal of the radar's sphere; negative pushes "
+        "e_n = (flown acceleration - the filter's model of it) . outward normal of the radar's sphere; the "
+        "model is v + d_hat with the disturbance observer (the default), v without it; negative pushes "
         "towards the radar. Flown with `accel_error_bound` = 1.5 m/s^2 (the default).\n\n"
         f"{lag_table}\n\n"
         f"### Margin bought by `accel_error_bound` ({n_flights} encounters, 3 m/s wind, drag 0.25 N s/m)\n\n"

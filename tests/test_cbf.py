@@ -419,12 +419,37 @@ def test_robust_term_absorbs_a_bounded_push_towards_the_radar():
     start, velocity = np.array([-300.0, 0.0, 50.0]), np.array([6.0, 0.0, 0.0])
     push = np.array([1.0, 0.0, 0.0])  # an unmodelled 1 m/s^2 towards the radar
     antenna = world.radars[0].antenna
-    plain = SafetyFilter.from_config(world, PARAMS, {**MISSION, "accel_error_bound": 0.0})
-    robust = SafetyFilter.from_config(world, PARAMS, {**MISSION, "accel_error_bound": 1.0})
+    no_obs = {**MISSION, "disturbance_observer": False}
+    plain = SafetyFilter.from_config(world, PARAMS, {**no_obs, "accel_error_bound": 0.0})
+    robust = SafetyFilter.from_config(world, PARAMS, {**no_obs, "accel_error_bound": 1.0})
+    observed = SafetyFilter.from_config(world, PARAMS, {**MISSION, "accel_error_bound": 0.0})
     h_plain = fly_double_integrator(plain, start, velocity, 80.0, disturbance=push) - antenna
     h_robust = fly_double_integrator(robust, start, velocity, 80.0, disturbance=push) - antenna
+    h_observed = fly_double_integrator(observed, start, velocity, 80.0, disturbance=push) - antenna
     assert np.linalg.norm(h_plain, axis=1).min() - 210.0 < -0.5  # eaten into the margin: k1 k2 h = -1 at rest
     assert np.linalg.norm(h_robust, axis=1).min() - 210.0 >= -0.05
+    # the observer estimates the push (long before the sphere is reached): no robust term needed for it
+    assert np.linalg.norm(h_observed, axis=1).min() - 210.0 >= -0.05
+    np.testing.assert_allclose(observed.disturbance_estimate, push, atol=1e-6)
+
+
+def test_observer_estimates_a_constant_disturbance_and_ignores_isolated_calls():
+    world = flat_world([Radar("far", 1900.0, 1900.0, 20.0)])
+    filt = SafetyFilter.from_config(world, PARAMS, MISSION)
+    d = np.array([0.4, -0.3, -1.6])
+    fly_double_integrator(filt, np.array([0.0, 0.0, 100.0]), np.array([3.0, 1.0, 0.0]), 3.0, disturbance=d)
+    # first-order low pass, tau = 1 s: after 3 s the error is e^-3 of d, to the Euler step's discretisation
+    np.testing.assert_allclose(filt.disturbance_estimate, d * (1.0 - (1.0 / 1.01) ** 299), rtol=1e-9)
+    fly_double_integrator(filt, np.array([0.0, 0.0, 100.0]), np.array([3.0, 1.0, 0.0]), 10.0, disturbance=d)
+    np.testing.assert_allclose(filt.disturbance_estimate, d, atol=1e-4)
+    before = filt.disturbance_estimate
+    filt.filter(0.0, np.zeros(3) + 50.0, np.array([100.0, 0.0, 0.0]), np.zeros(3))  # time went back: held
+    assert filt.disturbance_estimate == before
+    filt.reset()
+    assert filt.disturbance_estimate == (0.0, 0.0, 0.0)
+    big = SafetyFilter.from_config(world, PARAMS, {**MISSION, "observer_bound": 1.0})
+    fly_double_integrator(big, np.array([0.0, 0.0, 100.0]), np.array([3.0, 1.0, 0.0]), 10.0, disturbance=d)
+    assert np.linalg.norm(big.disturbance_estimate) == pytest.approx(1.0)  # clipped to the bound
 
 
 # ---- infeasibility and bad input: never crash -----------------------------------------------------------

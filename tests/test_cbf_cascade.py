@@ -229,3 +229,35 @@ def test_shadow_mission_flown_end_to_end():
     assert res.metrics["detected_steps"] == 0
     assert res.metrics["reached_goal"]
     assert res.metrics["cbf_active_fraction"] == 0.0  # the filter let the planned shadow through untouched
+
+
+# ---- the disturbance observer: the rows are written on the acceleration the vehicle will fly ---------------
+
+
+def test_extra_mass_under_the_ceiling_is_not_mistaken_for_a_climb():
+    """+20 % mass: the loop commands ~+2 m/s^2 in z just to hold altitude (the plant is heavier than its
+    model). On v alone the ceiling row, 3 m above, reads that as a climb and pulls the vehicle down (44 cm
+    RMSE, the filter active 99 % of the flight); on v + d_hat it sees the level flight it is."""
+    world = World(
+        Terrain.flat(0.0), [Radar("far", 1900.0, 1900.0, 20.0)], [[0.0, 2000.0], [0.0, 2000.0], [0.0, 100.0]]
+    )
+    ref = line([100.0, 100.0, 97.0], [6.0, 0.0, 0.0], 30.0)
+    heavy = DisturbanceConfig(mass_scale=1.2, wind=(3.0, 0.0, 0.0), drag=(0.25, 0.25, 0.25))
+    out = {}
+    for observer in (True, False):
+        dist = DisturbanceModel.from_config(heavy, np.random.default_rng(0))
+        res, filt = fly(world, ref, {**MISSION, "disturbance_observer": observer}, disturbance=dist)
+        assert res.ok, res.status
+        assert res.log.pos[:, 2].max() <= 100.0  # the ceiling holds either way
+        out[observer] = (
+            res.metrics["rmse_pos_m"],
+            res.metrics["cbf_active_fraction"],
+            filt.disturbance_estimate,
+        )
+    rmse, active, d_hat = out[True]
+    assert rmse <= 0.02 and active <= 0.05, out[True]
+    # the estimate is the plant's: at v = -d_hat the heavier plant holds a = 0, i.e. (v + g) / 1.2 = g in z,
+    # and in x the thrust's share v / 1.2 balances the drag of 3 m/s air speed: v = -1.2 F / (1.2 m) = -F / m
+    assert d_hat[2] == pytest.approx(-(1.0 - 1.0 / 1.2) * (PARAMS.g - d_hat[2]), rel=0.02)
+    assert d_hat[0] == pytest.approx(-0.25 * (6.0 - 3.0) / PARAMS.mass, rel=0.05)
+    assert out[False][0] >= 0.2 and out[False][1] >= 0.5, out[False]

@@ -965,10 +965,19 @@ def _headline(run: PaperRun) -> list[str]:
             else f" ({_cbf_context(on_dis)})."
         )
         ceiling = _near_share(on_dis, "ceiling")
-        if ceiling > 0.5:
+        off_dis = run.select(cbf=False, condition="disturbed")
+        on_mean = float(np.mean(_rmses(on_dis)))
+        off_mean = float(np.mean(_rmses(off_dis))) if off_dis else math.inf
+        if on_mean > 2.0 * off_mean and ceiling > 0.5:
             text += (
                 " Where the plan runs a few metres under the world's ceiling, the filter's bounds barrier, "
                 "with its robustness allowance, pulls the disturbed vehicle down off the reference."
+            )
+        elif on_mean <= 2.0 * off_mean:
+            text += (
+                f" Mean RMSE through the CBF {_cm(on_mean)}, of the tracking law alone {_cm(off_mean)}: the "
+                "filter costs the disturbed flights little (its rows are written on v + d_hat, the "
+                "disturbance observer's estimate of the flown acceleration; docs/cbf.md)."
             )
         out.append(text)
     return out

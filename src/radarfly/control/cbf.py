@@ -117,6 +117,13 @@ class CBFConfig:
     bounds_slack_weight: float = 1.0e3
     """Weight of the squared slack on the bound and speed rows (soften first: never being detected outranks
     staying inside the flight volume)."""
+    disturbance_observer: bool = True
+    """Write every row on the acceleration the vehicle will fly, ``v + d_hat``, with ``d_hat`` the matched
+    disturbance estimated from the measured velocity (False: on v itself, the paper's filter)."""
+    observer_tau: float = 1.0
+    """Time constant of the observer's low-pass filter, s."""
+    observer_bound: float = 4.9
+    """Largest |d_hat| the observer reports, m/s^2 (0.5 g, the IT-ASMC's design bound)."""
 
     @classmethod
     def from_dict(cls, cfg: dict[str, Any] | None) -> CBFConfig:
@@ -158,13 +165,15 @@ _RULES: dict[str, tuple[str, float, bool, float]] = {
     "terrain_slack_weight": ("float", 0.0, False, 1e12),
     "radar_slack_weight": ("float", 0.0, False, 1e12),
     "bounds_slack_weight": ("float", 0.0, False, 1e12),
+    "observer_tau": ("float", 0.0, False, 1e4),
+    "observer_bound": ("float", 0.0, True, 100.0),
 }
 
 
 def _check(key: str, value: Any) -> Any:
     """One validated config value (ScenarioError naming ``controller.cbf.<key>`` otherwise)."""
     field = f"controller.cbf.{key}"
-    if key in ("enabled", "terrain_masking"):
+    if key in ("enabled", "terrain_masking", "disturbance_observer"):
         if not isinstance(value, bool):
             raise ScenarioError(field, f"must be true or false, got {value!r}")
         return value
@@ -216,6 +225,9 @@ class SafetyFilter:
         self.params = params
         self.k1, self.k2 = config.gains
         self.robust = config.accel_error_bound
+        self._observe = config.disturbance_observer
+        #: |d_hat| at most this: the row tests that skip far barriers add it to the robust term (still exact)
+        self._d_max = config.observer_bound if self._observe else 0.0
         self.limits = _limits(params, config)
         self.terrain_model = terrain_surface(world.terrain, world.bounds)
         radars = tuple(world.radars)
@@ -226,7 +238,9 @@ class SafetyFilter:
         k1, k2 = self.k1, self.k2
         if config.lookahead == "auto":
             self._look_slope = (k1 + k2) / (k1 * k2)
-            self._look_offset = (self.robust + self.limits.max_norm) / (k1 * k2) + self._lse_gap + 1.0
+            self._look_offset = (
+                (self.robust + self._d_max + self.limits.max_norm) / (k1 * k2) + self._lse_gap + 1.0
+            )
         else:
             self._look_slope, self._look_offset = 0.0, float(config.lookahead)
         self._max_lookahead = self.lookahead(max(config.speed_max, 0.0))
@@ -281,7 +295,7 @@ class SafetyFilter:
         # + (robust + the largest |support|) / (k1 k2); one test then skips all six.
         kprod = self.k1 * self.k2
         self._wall_slope = (self.k1 + self.k2) / kprod
-        self._wall_offset = (self.robust + max(-w[3] for w in self._walls)) / kprod
+        self._wall_offset = (self.robust + self._d_max + max(-w[3] for w in self._walls)) / kprod
 
     def _qp_setup(self) -> None:
         """Preallocate the QP data: the limit rows come first, so a step only writes its barrier rows."""
@@ -320,6 +334,42 @@ class SafetyFilter:
         self.slack_steps = 0
         self.max_slack = 0.0
         self.max_radar_slack = 0.0
+        self._d = (0.0, 0.0, 0.0)
+        self._obs_prev: tuple[float, float, float, float] | None = None
+        self._v_out: tuple[float, float, float] | None = None
+
+    @property
+    def disturbance_estimate(self) -> tuple[float, float, float]:
+        """The observer's matched-disturbance estimate d_hat, inertial frame, m/s^2 (zeros when off)."""
+        return self._d
+
+    def _update_observer(self, t: float, vx: float, vy: float, vz: float) -> None:
+        """``d_hat <- d_hat + w ((vel - vel_prev) / dt - v_prev - d_hat)``, ``w = dt / (tau + dt)``.
+
+        The measured acceleration over the last period minus the filtered v commanded then is what the
+        loop does not model (mass and thrust mismatch, drag, wind, attitude lag), low-passed with
+        ``observer_tau`` and clipped to ``observer_bound``. A time step that is not in (0, 0.5] s (a new
+        flight, isolated calls) or a non-finite value leaves the estimate unchanged.
+        """
+        prev, self._obs_prev = self._obs_prev, (t, vx, vy, vz)
+        v_out = self._v_out
+        if prev is None or v_out is None:
+            return
+        dt = t - prev[0]
+        if not 0.0 < dt <= 0.5:
+            return
+        w, d0, d1, d2 = dt / (self.config.observer_tau + dt), *self._d
+        inv = 1.0 / dt
+        d0 += w * ((vx - prev[1]) * inv - v_out[0] - d0)
+        d1 += w * ((vy - prev[2]) * inv - v_out[1] - d1)
+        d2 += w * ((vz - prev[3]) * inv - v_out[2] - d2)
+        norm = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        if not math.isfinite(norm):
+            return
+        if norm > self._d_max:
+            scale = self._d_max / norm
+            d0, d1, d2 = d0 * scale, d1 * scale, d2 * scale
+        self._d = (d0, d1, d2)
 
     @property
     def stats(self) -> dict[str, float]:
@@ -374,7 +424,8 @@ class SafetyFilter:
 
         Radar rows first, then the terrain row, then the bound and speed rows; the second value of the
         tuple returned is (number of radar rows, number of terrain rows). The limit polytope
-        (:attr:`limits`) comes on top.
+        (:attr:`limits`) comes on top. With the disturbance observer the current estimate is folded into
+        the bounds: ``lb = lb(v + d_hat) - G . d_hat``.
         """
         x, y, z = (float(c) for c in pos)
         vx, vy, vz = (float(c) for c in vel)
@@ -412,6 +463,18 @@ class SafetyFilter:
             return vn, _info(False, 0.0, False, 0, math.inf, 0, True, 0)
         x, y, z = pos.tolist() if type(pos) is np.ndarray else (float(c) for c in pos)
         vx, vy, vz = vel.tolist() if type(vel) is np.ndarray else (float(c) for c in vel)
+        if self._observe:
+            self._update_observer(t, vx, vy, vz)
+            out, info = self._filter(vn, x, y, z, vx, vy, vz)
+            o0, o1, o2 = out.tolist()
+            self._v_out = (o0, o1, o2)
+            return out, info
+        return self._filter(vn, x, y, z, vx, vy, vz)
+
+    def _filter(
+        self, vn: np.ndarray, x: float, y: float, z: float, vx: float, vy: float, vz: float
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """:meth:`filter` once the arguments are floats (and the observer updated)."""
         a0, a1, a2 = vn.tolist()
         if not math.isfinite(x + y + z + vx + vy + vz + a0 + a1 + a2):
             return self._fallback(vn, math.nan, 0, 0)
@@ -455,7 +518,9 @@ class SafetyFilter:
         """
         h, gx, gy, gz, hd, c = term
         norm = math.sqrt(gx * gx + gy * gy + gz * gz)
+        d0, d1, d2 = self._d
         lb = -(self.k1 + self.k2) * hd - self.k1 * self.k2 * h - c + self.robust * norm
+        lb -= gx * d0 + gy * d1 + gz * d2  # the row on v + d_hat (d_hat = 0 without the observer)
         if lb > self._support(gx, gy, gz):
             rows += (gx, gy, gz, lb)
 
@@ -482,6 +547,7 @@ class SafetyFilter:
         filter's hot path.
         """
         ksum, kprod, robust = self.k1 + self.k2, self.k1 * self.k2, self.robust
+        d0, d1, d2 = self._d
         lim, stretch = self.limits, self._stretch_tan
         lo, hi, lift_lo, lift_hi = lim.v3_min, lim.v3_max, lim.v3_min + lim.g, lim.v3_max + lim.g
         vv = vx * vx + vy * vy + vz * vz
@@ -503,7 +569,7 @@ class SafetyFilter:
                 norm = math.sqrt(gx * gx + gy * gy + gz * gz)
             if h < min_h:
                 min_h = h
-            lb = -ksum * hd - kprod * h - c + robust * norm
+            lb = -ksum * hd - kprod * h - c + robust * norm - (gx * d0 + gy * d1 + gz * d2)
             sxy = math.sqrt(gx * gx + gy * gy) * stretch
             if lb > gz * lo - sxy * lift_lo or lb > gz * hi - sxy * lift_hi:
                 rows += (gx, gy, gz, lb)
@@ -559,7 +625,7 @@ class SafetyFilter:
             else:
                 p, v = z, vz
             h = sign * p - offset
-            lb = -ksum * sign * v - kprod * h + robust
+            lb = -ksum * sign * v - kprod * h + robust - sign * self._d[axis]
             if lb > support:
                 if axis == 0:
                     rows += (sign, 0.0, 0.0, lb)
@@ -574,7 +640,9 @@ class SafetyFilter:
     ) -> float:
         """Append the speed-limit row if it can bind; pass ``min_h`` through."""
         cfg = self.config
+        d0, d1, d2 = self._d
         lb = -0.5 * cfg.speed_rate * (cfg.speed_limit * cfg.speed_limit - speed * speed) + self.robust * speed
+        lb += vx * d0 + vy * d1 + vz * d2  # G = -p': the row on v + d_hat
         if speed > 0.0 and lb > self._support(-vx, -vy, -vz):
             rows += (-vx, -vy, -vz, lb)
         return min_h
