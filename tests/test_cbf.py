@@ -371,15 +371,19 @@ def test_lookahead_drops_only_rows_that_cannot_bind():
     auto = SafetyFilter.from_config(world, PARAMS, MISSION)
     everything = SafetyFilter.from_config(world, PARAMS, {**MISSION, "lookahead": 1.0e5})
     differing = 0
-    for _ in range(400):
+    for k in range(400):
         p = np.array([*rng.uniform(-1500, 1500, 2), rng.uniform(20, 150)])
         v, v_nom = rng.normal(size=3) * 6.0, rng.normal(size=3) * 6.0
-        a, ia = auto.filter(0.0, p, v, v_nom)
-        b, ib = everything.filter(0.0, p, v, v_nom)
+        # half the states with a disturbance estimate (rows shifted by G . d_hat, the look-ahead grown by it)
+        d_hat = tuple(rng.normal(size=3) * 2.0) if k % 2 else (0.0, 0.0, 0.0)
+        for filt in (auto, everything):
+            filt._d, filt._d_norm = d_hat, float(np.linalg.norm(d_hat))
+        a, ia = auto._filter(v_nom, *p.tolist(), *v.tolist())
+        b, ib = everything._filter(v_nom, *p.tolist(), *v.tolist())
         np.testing.assert_allclose(a, b, atol=1e-9)
         assert ia["n_radars"] == ib["n_radars"]
-        considered = len(auto._candidates(*p.tolist(), auto.lookahead(float(np.linalg.norm(v)))))
-        differing += considered < len(radars)
+        reach = auto.lookahead(float(np.linalg.norm(v)), auto._d_norm)
+        differing += len(auto._candidates(*p.tolist(), reach)) < len(radars)
     assert differing == 400  # the look-ahead kept most radars out of every step
 
 

@@ -226,7 +226,8 @@ class SafetyFilter:
         self.k1, self.k2 = config.gains
         self.robust = config.accel_error_bound
         self._observe = config.disturbance_observer
-        #: |d_hat| at most this: the row tests that skip far barriers add it to the robust term (still exact)
+        #: |d_hat| at most this (the candidate cache is sized for it); the row tests that skip far barriers
+        #: add the current |d_hat| to the robust term, so they stay exact
         self._d_max = config.observer_bound if self._observe else 0.0
         self.limits = _limits(params, config)
         self.terrain_model = terrain_surface(world.terrain, world.bounds)
@@ -238,12 +239,11 @@ class SafetyFilter:
         k1, k2 = self.k1, self.k2
         if config.lookahead == "auto":
             self._look_slope = (k1 + k2) / (k1 * k2)
-            self._look_offset = (
-                (self.robust + self._d_max + self.limits.max_norm) / (k1 * k2) + self._lse_gap + 1.0
-            )
+            self._look_offset = (self.robust + self.limits.max_norm) / (k1 * k2) + self._lse_gap + 1.0
+            self._look_d = 1.0 / (k1 * k2)  # per m/s^2 of |d_hat|
         else:
-            self._look_slope, self._look_offset = 0.0, float(config.lookahead)
-        self._max_lookahead = self.lookahead(max(config.speed_max, 0.0))
+            self._look_slope, self._look_offset, self._look_d = 0.0, float(config.lookahead), 0.0
+        self._max_lookahead = self.lookahead(max(config.speed_max, 0.0), self._d_max)
         self.shadows: list[GridSurface | None] = [None] * len(radars)
         if self.masking:
             # 2 m: the space between horizon-table nodes
@@ -295,7 +295,7 @@ class SafetyFilter:
         # + (robust + the largest |support|) / (k1 k2); one test then skips all six.
         kprod = self.k1 * self.k2
         self._wall_slope = (self.k1 + self.k2) / kprod
-        self._wall_offset = (self.robust + self._d_max + max(-w[3] for w in self._walls)) / kprod
+        self._wall_offset = (self.robust + max(-w[3] for w in self._walls)) / kprod
 
     def _qp_setup(self) -> None:
         """Preallocate the QP data: the limit rows come first, so a step only writes its barrier rows."""
@@ -335,6 +335,7 @@ class SafetyFilter:
         self.max_slack = 0.0
         self.max_radar_slack = 0.0
         self._d = (0.0, 0.0, 0.0)
+        self._d_norm = 0.0
         self._obs_prev: tuple[float, float, float, float] | None = None
         self._v_out: tuple[float, float, float] | None = None
 
@@ -368,8 +369,9 @@ class SafetyFilter:
             return
         if norm > self._d_max:
             scale = self._d_max / norm
-            d0, d1, d2 = d0 * scale, d1 * scale, d2 * scale
+            d0, d1, d2, norm = d0 * scale, d1 * scale, d2 * scale, self._d_max
         self._d = (d0, d1, d2)
+        self._d_norm = norm
 
     @property
     def stats(self) -> dict[str, float]:
@@ -384,15 +386,16 @@ class SafetyFilter:
             "active_fraction": self.active_steps / self.steps if self.steps else 0.0,
         }
 
-    def lookahead(self, speed: float) -> float:
+    def lookahead(self, speed: float, d_norm: float = 0.0) -> float:
         """Distance to a keep-out sphere beyond which its row cannot bind at ``speed`` (m/s), m.
 
-        "auto": a sphere row ``n . v >= -(k1+k2) h' - k1 k2 h - c + robust`` with ``h' >= -speed``, ``c >= 0``
-        holds for every admissible v (|v| <= the polytope's largest norm) once ``h`` exceeds
-        ``((k1+k2) speed + robust + max|v|) / (k1 k2)``; returned with ln(2)/k (the smooth maximum's gap) and
-        1 m added. Otherwise the configured constant.
+        "auto": a sphere row ``n . v >= -(k1+k2) h' - k1 k2 h - c + robust - n . d_hat`` with
+        ``h' >= -speed``, ``c >= 0`` holds for every admissible v (|v| <= the polytope's largest norm)
+        once ``h`` exceeds ``((k1+k2) speed + robust + |d_hat| + max|v|) / (k1 k2)``, ``d_norm = |d_hat|``
+        (m/s^2); returned with ln(2)/k (the smooth maximum's gap) and 1 m added. Otherwise the configured
+        constant.
         """
-        return self._look_slope * speed + self._look_offset
+        return self._look_slope * speed + self._look_offset + self._look_d * d_norm
 
     # ---- diagnostics --------------------------------------------------------------------------------
 
@@ -496,7 +499,7 @@ class SafetyFilter:
         """
         rows: list[float] = []
         speed = math.sqrt(vx * vx + vy * vy + vz * vz)
-        min_radar = self._radar_rows(rows, x, y, z, vx, vy, vz, self.lookahead(speed))
+        min_radar = self._radar_rows(rows, x, y, z, vx, vy, vz, self.lookahead(speed, self._d_norm))
         n_radar = len(rows) // 4
         min_terrain = self._terrain_row(rows, x, y, z, vx, vy, vz)
         n_terrain = len(rows) // 4 - n_radar
@@ -615,7 +618,7 @@ class SafetyFilter:
         ksum, kprod, robust = self.k1 + self.k2, self.k1 * self.k2, self.robust
         xlo, xhi, ylo, yhi, zlo, zhi = self._box
         min_h = min(x - xlo, xhi - x, y - ylo, yhi - y, z - zlo, zhi - z)
-        if min_h >= self._wall_slope * speed + self._wall_offset:
+        if min_h >= self._wall_slope * speed + self._wall_offset + self._d_norm / kprod:
             return self._speed_row(rows, vx, vy, vz, speed, min_h)
         for axis, sign, offset, support in self._walls:
             if axis == 0:
