@@ -1,7 +1,7 @@
 """Campaign benchmark: 200 random missions with disturbances (safety counts, margin distribution) and the
 throughput with 1 and 2 local workers on the same flights.
 
-    .venv/bin/python benchmarks/campaign.py [--n 200] [--n-throughput 16] [--repeats 3] [--throughput-only]
+    .venv/bin/python benchmarks/campaign.py [--n 200] [--n-throughput 40] [--repeats 2] [--throughput-only]
 
 Writes section "campaign" of docs/BENCHMARKS.md and docs/img/campaign_margins.png.
 """
@@ -36,9 +36,14 @@ def timed_campaign(n: int, seed: int, workers: int, spec: CampaignSpec) -> tuple
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=200)
-    ap.add_argument("--n-throughput", type=int, default=16)
+    ap.add_argument(
+        "--n-throughput",
+        type=int,
+        default=40,
+        help="flights of the throughput pair (a flight takes ~3 s: fewer are dominated by the pool start)",
+    )
     ap.add_argument("--seed", type=int, default=2026)
-    ap.add_argument("--repeats", type=int, default=3, help="alternating throughput rounds")
+    ap.add_argument("--repeats", type=int, default=2, help="alternating throughput rounds")
     ap.add_argument(
         "--throughput-only",
         action="store_true",
@@ -109,7 +114,7 @@ def throughput(n: int, seed: int, spec: CampaignSpec, repeats: int = 3) -> None:
     load = os.getloadavg()
     md = (
         "## campaign_throughput: 1 vs 2 local workers\n\n"
-        f"`python benchmarks/campaign.py --throughput-only`: the same {n} flights, alternating 1-worker and "
+        f"`python benchmarks/campaign.py [--throughput-only]`: the same {n} flights, alternating 1-worker and "
         f"2-worker runs, {repeats} of each, medians: 1 worker **{f1:.1f}** flights/min, 2 workers **{f2:.1f}** "
         f"flights/min: **{f2 / f1:.2f}x** (target >= 1.7x). Load average at the end {load[0]:.2f} / "
         f"{load[1]:.2f} / {load[2]:.2f} (1/5/15 min)."
