@@ -997,29 +997,19 @@ class AttitudeMPC:
 
     def _solve(self) -> tuple[list[float] | None, int, int, int]:
         """DAQP on the assembled QP: (first move du_0 or None on failure, exit flag, iterations, active)."""
-        dual = self._dual_prev
+        options: dict[str, Any] = {"iter_limit": self.config.max_iter}
+        if self._dual_prev is not None:
+            options["dual_start"] = self._dual_prev
         try:
-            if dual is None:
-                x, _, status, info = daqp.solve(
-                    self._hess,
-                    self._lin,
-                    self._a_ineq,
-                    self._bounds_upper,
-                    self._bounds_lower,
-                    self._sense,
-                    iter_limit=self.config.max_iter,
-                )
-            else:
-                x, _, status, info = daqp.solve(
-                    self._hess,
-                    self._lin,
-                    self._a_ineq,
-                    self._bounds_upper,
-                    self._bounds_lower,
-                    self._sense,
-                    iter_limit=self.config.max_iter,
-                    dual_start=dual,
-                )
+            x, _, status, info = daqp.solve(
+                self._hess,
+                self._lin,
+                self._a_ineq,
+                self._bounds_upper,
+                self._bounds_lower,
+                self._sense,
+                **options,
+            )
         except Exception:  # noqa: BLE001 - a solver failure must never stop the flight
             self._dual_prev = None
             return None, 0, 0, 0
