@@ -22,7 +22,8 @@ import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 from matplotlib.colors import LightSource, ListedColormap  # noqa: E402
-from matplotlib.patches import Patch  # noqa: E402
+
+from radarfly.report.topview import finish_map  # noqa: E402
 
 if TYPE_CHECKING:
     from radarfly.planning.api import Plan
@@ -131,17 +132,13 @@ def top_view(ax: Axes, world: World, scn: Scenario, plan: Plan, traj: Trajectory
     ax.figure.colorbar(line, ax=ax, shrink=0.6, pad=0.02, label="altitude of the smoothed path [m]")
     ax.plot(*plan.waypoints[0, :2], "o", color="limegreen", mec="k", ms=9, label="start")
     ax.plot(*plan.waypoints[-1, :2], "*", color="gold", mec="k", ms=14, label="goal")
-    ax.set_xlim(extent[0], extent[1])
-    ax.set_ylim(extent[2], extent[3])
-    ax.set_aspect("equal")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    handles = [
-        Patch(color="red", alpha=0.35, label=f"coverage seen at z = {altitude:.0f} m"),
-        Patch(color="royalblue", alpha=0.30, label="coverage masked by terrain"),
-    ]
-    ax.legend(
-        handles=handles + ax.get_legend_handles_labels()[0], loc="upper left", fontsize=7, framealpha=0.85
+    finish_map(
+        ax,
+        extent,
+        f"coverage seen at z = {altitude:.0f} m",
+        "coverage masked by terrain",
+        masked_alpha=0.30,
+        framealpha=0.85,
     )
     return altitude
 

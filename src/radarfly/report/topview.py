@@ -66,17 +66,37 @@ def draw_top_view(
         ax.plot(start[0], start[1], "o", color="limegreen", mec="k", ms=9, label="start")
     if goal is not None:
         ax.plot(goal[0], goal[1], "*", color="gold", mec="k", ms=14, label="goal")
+    finish_map(ax, extent, f"coverage, visible ({agl:.0f} m AGL)", "coverage, terrain-masked")
+
+
+def finish_map(
+    ax: Axes,
+    extent: tuple[float, float, float, float],
+    visible_label: str,
+    masked_label: str,
+    *,
+    masked_alpha: float = 0.25,
+    framealpha: float = 0.8,
+) -> None:
+    """Limits (``extent`` = x0, x1, y0, y1 in m), equal aspect, axis labels and the legend of a map view.
+
+    The legend lists the two coverage shades (visible red, terrain-masked blue) first, then whatever the
+    axes already carry a label for (start, goal, paths).
+    """
     ax.set_xlim(extent[0], extent[1])
     ax.set_ylim(extent[2], extent[3])
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     handles = [
-        Patch(color="red", alpha=0.35, label=f"coverage, visible ({agl:.0f} m AGL)"),
-        Patch(color="royalblue", alpha=0.25, label="coverage, terrain-masked"),
+        Patch(color="red", alpha=0.35, label=visible_label),
+        Patch(color="royalblue", alpha=masked_alpha, label=masked_label),
     ]
     ax.legend(
-        handles=handles + ax.get_legend_handles_labels()[0], loc="upper left", fontsize=7, framealpha=0.8
+        handles=handles + ax.get_legend_handles_labels()[0],
+        loc="upper left",
+        fontsize=7,
+        framealpha=framealpha,
     )
 
 
