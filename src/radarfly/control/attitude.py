@@ -41,7 +41,6 @@ from radarfly.control.lpv_model import (  # noqa: F401 - re-exported: the model 
     Mat3,
     _dt_powers,
     _inertia_terms,
-    _rate_model,
     discretise,
     euler_rates,
     lpv_matrices,
@@ -439,12 +438,8 @@ class AttitudeMPC:
         else:  # forward Euler (17) on the powers (I, X): phi1 = h I, phi0 = I + X, phi2 = 0
             euler = [[h, 0.0, 0.0, 0.0], [1.0, 1.0, 0.0, 0.0], [0.0] * 4, [0.0, 0.0, h, 0.0]]
             self._series.append(np.array(euler))
-        self._inv_inertia = 1.0 / self.params.inertia
-        self._inv_inertia_f = (
-            float(self._inv_inertia[0]),
-            float(self._inv_inertia[1]),
-            float(self._inv_inertia[2]),
-        )
+        ixx, iyy, izz = (float(v) for v in self.params.inertia)
+        self._inv_inertia = (1.0 / ixx, 1.0 / iyy, 1.0 / izz)
         self._inertia = tuple(float(v) for v in self.params.inertia)
         self._trim_target = self.config.terminal_target == "trim"
         self._exact = self.config.kinematics == "exact"
@@ -591,21 +586,7 @@ class AttitudeMPC:
     ) -> tuple[tuple[float, float, float], Mat3, Mat3]:
         """(Euler rates, M, B) of :func:`rate_model` in floats with this controller's constants."""
         return rate_model_floats(
-            phi, theta, p, q, r, big_omega, self._inertia_c, self._inv_inertia_f, self._exact
-        )
-
-    def _schedule(
-        self, euler: np.ndarray, body_rates: np.ndarray, big_omega: float
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(Euler rates, M, B) of :func:`rate_model` as arrays, with this controller's constants."""
-        return _rate_model(
-            float(euler[0]),
-            float(euler[1]),
-            body_rates.tolist(),
-            big_omega,
-            self._inertia_c,
-            self._inv_inertia,
-            self._exact,
+            phi, theta, p, q, r, big_omega, self._inertia_c, self._inv_inertia, self._exact
         )
 
     def _discrete(self, m: Mat3, b_r: Mat3) -> np.ndarray:
@@ -652,7 +633,8 @@ class AttitudeMPC:
     def measured_state(self, state: QuadState) -> np.ndarray:
         """``x = [phi, phi', theta, theta', psi, psi']`` (rad, rad/s) from the measured QuadState."""
         e = state.euler
-        eta_dot = self._schedule(e, state.omega, 0.0)[0]
+        p, q, r = state.omega.tolist()
+        eta_dot = self._model(float(e[0]), float(e[1]), p, q, r, 0.0)[0]
         x = np.empty(N_STATE)
         x[ANGLES], x[RATES] = e, eta_dot
         return x

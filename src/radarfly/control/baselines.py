@@ -42,16 +42,12 @@ from radarfly.control.config import (
     make_safety_filter,
     number,
     position_error_limit,
+    wrap_angle,
 )
 from radarfly.control.position import InversionLimits, thrust_and_attitude
 from radarfly.control.types import Command, Reference
 from radarfly.errors import ScenarioError
 from radarfly.vehicle import QuadState, VehicleParams, unmix
-
-
-def wrap_angle(a: float) -> float:
-    """Wrap ``a`` (rad) to [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def euler_rates(euler: np.ndarray, omega: np.ndarray) -> tuple[float, float, float]:

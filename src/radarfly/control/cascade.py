@@ -26,6 +26,7 @@ from radarfly.control.config import (
     design_bandwidths,
     make_safety_filter,
     position_error_limit,
+    wrap_angle,
 )
 from radarfly.control.position import (
     InversionLimits,
@@ -44,10 +45,6 @@ from radarfly.vehicle import QuadState, VehicleParams, mixer_matrix
 #: Position bandwidth of the ``paper`` preset: the IT-ASMC sliding dynamics get the teaching example's
 #: poles -1 and -2 (lambda = 3, k = 2), i.e. the geometric mean sqrt(2) rad/s.
 PAPER_POSITION_POLES = (1.0, 2.0)
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 class LpvMpcItasmc:
@@ -207,7 +204,7 @@ class LpvMpcItasmc:
         # roll/pitch references held from the position loop; the yaw reference is refreshed every inner step
         # and previewed over the horizon with the reference yaw rate (the MPC tracks a yaw ramp without lag)
         yaw = float(state.euler[2])
-        yaw_r = yaw + _wrap(float(ref.yaw) - yaw)
+        yaw_r = yaw + wrap_angle(float(ref.yaw) - yaw)
         yaw_rate = float(ref.yaw_rate)
         # gyroscopic scheduling: the signed rotor-speed sum of the speeds the rotors turn at (last command)
         ms = state.motor_speeds

@@ -251,3 +251,8 @@ def make_safety_filter(world: Any, params: VehicleParams, common: CommonConfig) 
     from radarfly.control.cbf import SafetyFilter  # imported only when a world asks for it
 
     return SafetyFilter.from_config(world, params, table)
+
+
+def wrap_angle(a: float) -> float:
+    """Wrap ``a`` (rad) to [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
