@@ -1,0 +1,140 @@
+"""Tracking figures the docs quote: the issue's disturbed helix over seeds, the adaptation ablation, the fast
+climb under +20 % mass and wind, and level flight under the ceiling with the CBF's disturbance observer on
+and off. Not a speed benchmark: each figure here is an RMSE or a fraction, deterministic for its seed.
+
+Run ``python benchmarks/tracking.py`` (``--no-write``: print only). Writes section ``tracking`` of
+docs/BENCHMARKS.md. The tests assert thresholds on the same flights (tests/test_cascade.py,
+tests/test_cbf_cascade.py); this script prints the numbers themselves.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from _report import write_section  # noqa: E402
+from radarfly.control import make_controller  # noqa: E402
+from radarfly.disturbance import DisturbanceModel  # noqa: E402
+from radarfly.references import Helix  # noqa: E402
+from radarfly.scenario import DisturbanceConfig  # noqa: E402
+from radarfly.sim import simulate  # noqa: E402
+from radarfly.vehicle import VehicleParams  # noqa: E402
+from radarfly.world import Radar, Terrain, World  # noqa: E402
+
+P = VehicleParams()
+HELIX = Helix(radius=5.0, speed=3.0, climb_rate=0.2, duration=30.0)
+#: The issue's disturbed case (tests/test_cascade.py): 3 m/s wind through drag, +20 % mass, 1 cm noise.
+DISTURBED = DisturbanceConfig(
+    wind=(3.0, 0.0, 0.0), drag=(0.25, 0.25, 0.25), mass_scale=1.2, noise_pos_std=0.01
+)
+HEAVY_WIND = DisturbanceConfig(wind=(3.0, 0.0, 0.0), drag=(0.25, 0.25, 0.25), mass_scale=1.2)
+CONTROLLERS = ("lpv-mpc-itasmc", "pid", "lqr")
+
+
+def rmse_cm(
+    name: str,
+    ref: object,
+    dist: DisturbanceConfig | None,
+    seed: int = 0,
+    config: dict | None = None,
+    world: World | None = None,
+) -> tuple[float, float]:
+    """(position RMSE in cm, CBF active fraction) of one flight on the reference airframe."""
+    ctrl = make_controller(name, P, world=world, config=config or {})
+    model = DisturbanceModel.from_config(dist, np.random.default_rng(seed)) if dist is not None else None
+    res = simulate(ctrl, ref, params=P, world=world, disturbance=model)
+    assert res.ok, res.status
+    return 100.0 * float(res.metrics["rmse_pos_m"]), float(res.metrics.get("cbf_active_fraction", 0.0))
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--no-write", action="store_true", help="print only")
+    args = parser.parse_args(argv)
+    lines = ["## tracking: the RMSE figures the docs quote", ""]
+
+    seeds = range(5)
+    g = make_controller("lpv-mpc-itasmc", P).gains
+    # the first design: K_max = 0.3 g, K_min = 0.1 g, the boundary layer in proportion
+    former = {"position": {"k_max": 0.3 * P.g, "k_min": 0.1 * P.g, "boundary_layer": g.phi * 0.3 / 0.5}}
+    helix = {n: [rmse_cm(n, HELIX, DISTURBED, s)[0] for s in seeds] for n in CONTROLLERS}
+    helix["lpv-mpc-itasmc, K_max 0.3 g"] = [
+        rmse_cm("lpv-mpc-itasmc", HELIX, DISTURBED, s, config=former)[0] for s in seeds
+    ]
+    ours = np.array(helix["lpv-mpc-itasmc"])
+    lines += [
+        "The issue's disturbed helix (radius 5 m, 3 m/s, climb 0.2 m/s; 3 m/s wind through 0.25 N s/m of drag, "
+        "+20 % mass, 1 cm position noise), seeds 0-4, RMSE [cm]:",
+        "",
+        "| controller | " + " | ".join(f"seed {s}" for s in seeds) + " | ratio to the cascade |",
+        "|---|" + "---:|" * (len(seeds) + 1),
+    ]
+    for n in helix:
+        r = np.array(helix[n]) / ours
+        lines.append(
+            f"| `{n}` | " + " | ".join(f"{v:.2f}" for v in helix[n]) + f" | {r.min():.2f}-{r.max():.2f} |"
+        )
+
+    fixed = {"position": {"alpha": 0.0, "sigma": 0.0, "k_init": g.k_max}}
+    noise = DisturbanceConfig(noise_pos_std=0.01)
+    adaptive_d, adaptive_n = (
+        rmse_cm("lpv-mpc-itasmc", HELIX, DISTURBED)[0],
+        rmse_cm("lpv-mpc-itasmc", HELIX, noise)[0],
+    )
+    fixed_d, fixed_n = (
+        rmse_cm("lpv-mpc-itasmc", HELIX, DISTURBED, config=fixed)[0],
+        rmse_cm("lpv-mpc-itasmc", HELIX, noise, config=fixed)[0],
+    )
+    noise_pid, noise_lqr = rmse_cm("pid", HELIX, noise)[0], rmse_cm("lqr", HELIX, noise)[0]
+    lines += [
+        "",
+        f"Adaptation ablation (K held at K_max = {g.k_max:.2f} m/s^2), seed 0, RMSE [cm]: disturbed "
+        f"{fixed_d:.2f} (adaptive {adaptive_d:.2f}); 1 cm position noise alone {fixed_n:.2f} (adaptive "
+        f"{adaptive_n:.2f}, pid {noise_pid:.2f}, lqr {noise_lqr:.2f}).",
+    ]
+
+    climb = Helix(radius=5.0, speed=3.0, climb_rate=5.0, duration=20.0)
+    c_new, c_old = (
+        rmse_cm("lpv-mpc-itasmc", climb, HEAVY_WIND)[0],
+        rmse_cm("lpv-mpc-itasmc", climb, HEAVY_WIND, config=former)[0],
+    )
+    c_pid = rmse_cm("pid", climb, HEAVY_WIND)[0]
+    lines += [
+        "",
+        "Fast climb (helix climbing 5 m/s, 20 s; +20 % mass, 3 m/s wind through drag), seed 0, RMSE [cm]: "
+        f"cascade {c_new:.2f}, with the first design's K_max = 0.3 g {c_old:.2f}, pid {c_pid:.2f}.",
+    ]
+
+    world = World(
+        Terrain.flat(0.0), [Radar("far", 1900.0, 1900.0, 20.0)], [[0.0, 2000.0], [0.0, 2000.0], [0.0, 100.0]]
+    )
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+    from test_cbf_cascade import MISSION, line  # the test's reference and mission margins
+
+    level = line([100.0, 100.0, 97.0], [6.0, 0.0, 0.0], 30.0)
+    row = []
+    for observer in (True, False):
+        cfg = {"cbf": {**MISSION, "disturbance_observer": observer}}
+        rm, active = rmse_cm("lpv-mpc-itasmc", level, HEAVY_WIND, config=cfg, world=world)
+        row.append(
+            f"observer {'on' if observer else 'off'}: RMSE {rm:.2f} cm, filter active {100 * active:.1f} %"
+        )
+    lines += [
+        "",
+        "Level flight 3 m under the ceiling at 6 m/s, 30 s, +20 % mass and 3 m/s wind, cascade through the CBF "
+        "filter: " + "; ".join(row) + ".",
+    ]
+    text = "\n".join(lines)
+    print(text)
+    if not args.no_write:
+        write_section("tracking", text)
+
+
+if __name__ == "__main__":
+    main()
