@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-test
 
-.PHONY: demo test lint bench clean venv
+.PHONY: demo test lint bench clean venv system-packages
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -24,7 +24,10 @@ demo: $(VENV)/.installed-demo
 	$(BIN)/radarfly fly scenarios/ridge.toml --out out/ridge
 	@echo "report: $(CURDIR)/out/ridge/report.html"
 
-test: $(STAMP)
+system-packages:
+	scripts/install-system-packages
+
+test: $(STAMP) system-packages
 	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)

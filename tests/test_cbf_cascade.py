@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import radarfly as rf
-from radarfly.control.types import Reference
+from radarfly.interfaces import Reference
 from radarfly.disturbance import DisturbanceModel
 from radarfly.references import Helix
 from radarfly.scenario import DisturbanceConfig

@@ -13,7 +13,7 @@ import pytest
 import radarfly as rf
 from radarfly.cli import main
 from radarfly.control import make_controller
-from radarfly.control.types import Command
+from radarfly.interfaces import Command
 from radarfly.disturbance import DisturbanceModel
 from radarfly.metrics import EXTRA_METRIC_NAMES, METRIC_NAMES, UNBOUNDED_M
 from radarfly.references import Figure8, Helix, Hover, Step, builtin_reference

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
 
-from radarfly.control.types import Reference
-from radarfly.planning.trajectory import Trajectory, TrajectoryLike, fit_geometry, simplify_polyline
+from radarfly.interfaces import Reference
+from radarfly.interfaces import TrajectoryLike
+from radarfly.planning.trajectory import Trajectory, fit_geometry, simplify_polyline
 from radarfly.world import Radar, Terrain, World
 
 ZIGZAG = np.array(

@@ -19,7 +19,7 @@ from typing import Any, Literal, Protocol
 
 import numpy as np
 
-from radarfly.control.types import Reference
+from radarfly.interfaces import Reference
 from radarfly.errors import ScenarioError
 from radarfly.vehicle import QuadState, VehicleParams
 

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from radarfly.control.types import Controller, Reference
+from radarfly.interfaces import Controller, Reference
 from radarfly.errors import FlightError, ScenarioError
 from radarfly.metrics import compute_metrics, world_series
 from radarfly.vehicle import ExternalInput, Quadrotor, QuadState, VehicleParams

@@ -9,7 +9,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from radarfly.control.types import Command, Controller, Reference
+from radarfly.interfaces import Command, Controller, Reference
 from radarfly.errors import ScenarioError
 from radarfly.vehicle import VehicleParams
 

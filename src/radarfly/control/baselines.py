@@ -45,7 +45,7 @@ from radarfly.control.config import (
     wrap_angle,
 )
 from radarfly.control.position import InversionLimits, thrust_and_attitude
-from radarfly.control.types import Command, Reference
+from radarfly.interfaces import Command, Reference
 from radarfly.errors import ScenarioError
 from radarfly.vehicle import QuadState, VehicleParams, unmix
 

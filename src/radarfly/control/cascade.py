@@ -38,7 +38,7 @@ from radarfly.control.position import (
     position_law_from_dict,
     thrust_and_attitude,
 )
-from radarfly.control.types import Command, Reference
+from radarfly.interfaces import Command, Reference
 from radarfly.errors import ScenarioError
 from radarfly.vehicle import QuadState, VehicleParams, mixer_matrix
 

@@ -7,7 +7,8 @@
 
 from radarfly.errors import PlanningError
 from radarfly.planning.api import Plan, plan
-from radarfly.planning.trajectory import Trajectory, TrajectoryLike
+from radarfly.interfaces import TrajectoryLike
+from radarfly.planning.trajectory import Trajectory
 from radarfly.planning.tree import Tree
 
 __all__ = ["Plan", "PlanningError", "Trajectory", "TrajectoryLike", "Tree", "plan"]

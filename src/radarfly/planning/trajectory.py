@@ -41,12 +41,12 @@ Anything with ``duration`` and ``sample(t)`` can be flown (:class:`TrajectoryLik
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from radarfly.control.types import Reference
+from radarfly.interfaces import Reference
 from radarfly.errors import PlanningError
 
 if TYPE_CHECKING:
@@ -68,20 +68,6 @@ _SMOOTH = 2.0
 
 #: Limits used by the time-optimal pass, as fractions of v_max and a_max (room for the smoothing).
 _V_SHARE, _A_SHARE = 0.95, 0.9
-
-
-@runtime_checkable
-class TrajectoryLike(Protocol):
-    """What the simulator needs of a reference: anything with these two members can be flown."""
-
-    @property
-    def duration(self) -> float:
-        """Time from the start to the end of the reference, s (it holds its last point after)."""
-        ...
-
-    def sample(self, t: float) -> Reference:
-        """Return the reference at time ``t`` (s), clamped to ``[0, duration]``."""
-        ...
 
 
 @dataclass(frozen=True)

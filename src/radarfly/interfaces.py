@@ -1,0 +1,118 @@
+"""The types passed between layers: the bottom of the import graph (imports only :mod:`radarfly.vehicle`).
+
+The trajectory layer produces :class:`Reference` points through a :class:`TrajectoryLike`; the control layer
+turns them into :class:`Command` s through a :class:`Controller`; the simulator flies any pair. Planning and
+control both import this module and never each other.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from radarfly.vehicle import QuadState
+
+
+@dataclass(frozen=True)
+class Reference:
+    """A point of the reference trajectory at one instant."""
+
+    pos: np.ndarray
+    """Desired position, inertial frame, m."""
+    vel: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    """Desired velocity, inertial frame, m/s."""
+    acc: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    """Desired acceleration (feed-forward), inertial frame, m/s^2."""
+    yaw: float = 0.0
+    """Desired yaw psi, rad."""
+    yaw_rate: float = 0.0
+    """Desired yaw rate, rad/s."""
+
+    @classmethod
+    def hover(cls, pos: np.ndarray | list[float], yaw: float = 0.0) -> Reference:
+        """Hold position ``pos`` with yaw ``yaw``."""
+        return cls(np.asarray(pos, dtype=float), np.zeros(3), np.zeros(3), float(yaw), 0.0)
+
+
+@dataclass
+class Command:
+    """What a controller asks of the vehicle at one step."""
+
+    thrust: float
+    """Collective thrust U1 wanted, before motor saturation, N."""
+    moments: np.ndarray
+    """Body moments (U2, U3, U4) wanted, before motor saturation, N m."""
+    motor_speeds: np.ndarray
+    """Motor speeds (w1..w4) after mixing and clamping to [omega_min, omega_max], rad/s."""
+    info: dict[str, Any] = field(default_factory=dict)
+    """Diagnostics for the log (attitude references, desired acceleration, CBF slack, QP status...)."""
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """The binding contract of a controller: ``dt``, ``reset()``, ``step()``.
+
+    Register new ones with ``register_controller``. The simulator also reads the members of
+    :class:`FlownController`; a controller without them is flown through :func:`radarfly.sim.as_flown`, which
+    gives them their neutral values (no name but the class's, no QP, no safety filter).
+    """
+
+    dt: float
+    """Period at which :meth:`step` must be called (the inner-loop period), s."""
+
+    def reset(self) -> None:
+        """Forget all internal state (integrators, adaptive gains, previous inputs)."""
+
+    def step(self, t: float, state: QuadState, ref: Reference) -> Command:
+        """One control step at time ``t`` (s) from the measured ``state`` towards ``ref``."""
+        ...
+
+
+@runtime_checkable
+class SafetyFilterLike(Protocol):
+    """What the simulator and the reports read of a controller's safety filter."""
+
+    def reset(self) -> None:
+        """Forget the filter's state (observer, last active set)."""
+
+    def stats(self) -> dict[str, float]:
+        """Counters of the flight so far (active steps, slack steps, ...)."""
+        ...
+
+
+@runtime_checkable
+class FlownController(Controller, Protocol):
+    """Everything the simulator reads of a controller: :class:`Controller` plus its diagnostics."""
+
+    name: str
+    """The registered name (or the class name of an unregistered controller)."""
+    qp_infeasible_steps: int
+    """Steps whose QP (if any) was infeasible and a fallback was used; 0 for a controller without a QP."""
+    safety_filter: SafetyFilterLike | None
+    """The CBF safety filter the controller's commands pass through, or None."""
+
+
+@runtime_checkable
+class TrajectoryLike(Protocol):
+    """What the simulator needs of a reference: anything with these two members can be flown."""
+
+    @property
+    def duration(self) -> float:
+        """Time from the start to the end of the reference, s (it holds its last point after)."""
+        ...
+
+    def sample(self, t: float) -> Reference:
+        """Return the reference at time ``t`` (s), clamped to ``[0, duration]``."""
+        ...
+
+
+__all__ = [
+    "Command",
+    "Controller",
+    "FlownController",
+    "Reference",
+    "SafetyFilterLike",
+    "TrajectoryLike",
+]
