@@ -11,7 +11,7 @@ import pytest
 import radarfly as rf
 from radarfly.errors import PlanningError
 from radarfly.planning import plan
-from radarfly.planning.api import make_problem
+from radarfly.planning.problem import make_problem
 from radarfly.planning.validity import SMOOTHING_BUFFER, ValidityChecker, sample_segments
 from radarfly.scenario import Scenario
 from radarfly.world import World

@@ -1,4 +1,8 @@
-"""``rf.plan``: plan a radar-avoiding path for a scenario with the configured backend."""
+"""``rf.plan``: plan a radar-avoiding path for a scenario with the configured backend.
+
+Dependencies point one way: ``api`` -> ``registry`` -> the backends -> ``problem``; ``api`` ->
+``trajectory`` (:meth:`Plan.trajectory`), which knows nothing of plans.
+"""
 
 from __future__ import annotations
 
@@ -9,18 +13,14 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from radarfly.errors import PlanningError
+from radarfly.planning.problem import BackendResult, Problem, make_problem
+from radarfly.planning.registry import planner_backend
+from radarfly.planning.trajectory import PLAN_SIMPLIFY, Trajectory
 from radarfly.planning.tree import Tree
-from radarfly.planning.validity import (
-    REPORT_RESOLUTION,
-    SMOOTHING_BUFFER,
-    EdgeCost,
-    ValidityChecker,
-    path_length,
-)
+from radarfly.planning.validity import REPORT_RESOLUTION, path_length
 from radarfly.world import World
 
 if TYPE_CHECKING:
-    from radarfly.planning.trajectory import Trajectory
     from radarfly.scenario import Scenario
 
 
@@ -49,7 +49,7 @@ class Plan:
     raw_waypoints
         (K', 3) the path as the search found it, before shortcutting and polishing, m.
     backend
-        ``"rrtstar"``, ``"ompl"`` or ``"grid"``.
+        ``"rrtstar"``, ``"ompl"``, ``"grid"`` or the name of a registered backend.
     seed
         Seed of the generator the search drew from.
     iterations
@@ -90,100 +90,16 @@ class Plan:
         It is re-checked against ``world`` (default: built from ``scn``) with the mission's margin and
         clearance.
         """
-        from radarfly.planning.trajectory import trajectory_for_plan
-
         return trajectory_for_plan(self, scn, world)
 
 
-@dataclass(frozen=True)
-class Problem:
-    """Everything a backend needs: constraints, cost, endpoints, settings and the generator."""
-
-    world: World
-    checker: ValidityChecker
-    cost: EdgeCost
-    start: np.ndarray
-    goal: np.ndarray
-    scn: Scenario
-    budget_s: float
-    seed: int
-    rng: np.random.Generator
-
-
-@dataclass
-class BackendResult:
-    """What a backend returns to :func:`plan` (before metrics are computed)."""
-
-    waypoints: np.ndarray
-    raw_waypoints: np.ndarray
-    first_solution_time_s: float
-    tree: Tree
-    iterations: int
-    history: list[tuple[float, float]]
-    info: dict[str, Any]
-
-
-def endpoints(scn: Scenario, world: World) -> tuple[np.ndarray, np.ndarray]:
-    """Start and goal with z converted from above-ground to absolute on ``world``'s terrain, m."""
-    out = []
-    for x, y, agl in (scn.mission.start, scn.mission.goal):
-        out.append(np.array([x, y, float(world.terrain.height(x, y)) + agl]))
-    return out[0], out[1]
-
-
-def make_problem(
-    scn: Scenario, seed: int | None, time_budget_s: float | None, world: World | None
-) -> Problem:
-    """Assemble a :class:`Problem`; raise :class:`PlanningError` if the start or goal is invalid."""
-    world = World.from_scenario(scn) if world is None else world
-    checker = ValidityChecker(
-        world,
-        clearance=scn.mission.clearance,
-        margin=scn.mission.margin,
-        resolution=scn.planner.edge_resolution,
-        # Keep the plan out of the safety filter's robust band (its rows act within about
-        # accel_error_bound / rate^2 = 1.5 m of each barrier: spheres, walls, ceiling, clearance) and deep
-        # enough in a shadow for its shadow barrier (5 m + the smooth maximum's ln 2 gap): a nominal
-        # flight then tracks the plan instead of being pushed by the filter (docs/planner.md).
-        buffer=SMOOTHING_BUFFER + scn.planner.safety_band,
-        shadow_buffer=max(SMOOTHING_BUFFER, scn.planner.shadow_depth),
-    )
-    exact = ValidityChecker(world, clearance=scn.mission.clearance, margin=scn.mission.margin)
-    start, goal = endpoints(scn, world)
-    for name, p in (("start", start), ("goal", goal)):
-        if not exact.is_valid(p):
-            raise PlanningError(
-                f"the mission's {name} {np.round(p, 1).tolist()} is not valid: {_why(exact, p)}"
-            )
-    budget = scn.planner.time_budget_s if time_budget_s is None else float(time_budget_s)
-    if not budget > 0.0:
-        raise ValueError(f"time_budget_s must be > 0, got {time_budget_s}")
-    seed = scn.seed if seed is None else int(seed)
-    return Problem(
-        world=world,
-        checker=checker,
-        cost=EdgeCost(checker, scn.planner.exposure_weight),
-        start=start,
-        goal=goal,
-        scn=scn,
-        budget_s=budget,
-        seed=seed,
-        rng=np.random.default_rng(seed),
-    )
-
-
-def _why(checker: ValidityChecker, p: np.ndarray) -> str:
-    b = checker.bounds
-    if np.any(p < b[:, 0]) or np.any(p > b[:, 1]):
-        return "outside world.bounds"
-    agl = float(p[2] - checker.terrain.height(p[0], p[1]))
-    if agl < checker.clearance:
-        return f"{agl:.1f} m above the terrain, below mission.clearance = {checker.clearance} m"
-    return f"detected by a radar (coverage + mission.margin = {checker.margin} m, in line of sight)"
-
-
 def plan(
-    scn: Scenario, seed: int | None = 0, time_budget_s: float | None = None, *, world: World | None = None
+    scn: Scenario,
+    seed: int | None = 0,
+    time_budget_s: float | None = None,
+    *,
+    world: World | None = None,
+    backend: str | None = None,
 ) -> Plan:
     """Plan a path from the mission's start to its goal that no radar detects.
 
@@ -199,6 +115,9 @@ def plan(
         Wall-clock budget of search and post-processing, s (None: ``scn.planner.time_budget_s``).
     world
         A world built from ``scn`` to reuse (default: built here; its construction is not timed).
+    backend
+        A backend name to use instead of ``scn.planner.backend``: a built-in or one registered with
+        :func:`~radarfly.planning.registry.register_planner_backend`.
 
     Returns
     -------
@@ -208,26 +127,16 @@ def plan(
     ------
     PlanningError
         When the start or goal is invalid, or no path is found within the budget (``reason`` says why).
+    ValueError
+        When the backend name is not registered.
     """
+    name = scn.planner.backend if backend is None else backend
+    runner = planner_backend(name)
     problem = make_problem(scn, seed, time_budget_s, world)
-    backend = scn.planner.backend
     t0 = time.perf_counter()
-    if backend == "rrtstar":
-        from radarfly.planning.backends import run_rrtstar
-
-        result = run_rrtstar(problem, t0)
-    elif backend == "grid":
-        from radarfly.planning.grid import run_grid
-
-        result = run_grid(problem, t0)
-    elif backend == "ompl":
-        from radarfly.planning.ompl_backend import run_ompl
-
-        result = run_ompl(problem, t0)
-    else:  # pragma: no cover - the scenario model restricts the names
-        raise ValueError(f"unknown planner backend {backend!r}")
+    result = runner(problem, t0)
     elapsed = time.perf_counter() - t0
-    return _finish(problem, result, backend, elapsed)
+    return _finish(problem, result, name, elapsed)
 
 
 def _finish(problem: Problem, result: BackendResult, backend: str, elapsed: float) -> Plan:
@@ -252,4 +161,25 @@ def _finish(problem: Problem, result: BackendResult, backend: str, elapsed: floa
         iterations=result.iterations,
         history=np.array(result.history, dtype=float).reshape(-1, 2),
         info=info,
+    )
+
+
+def trajectory_for_plan(plan: Plan, scn: Scenario, world: World | None = None) -> Trajectory:
+    """Build the trajectory of a plan with the scenario's ``[trajectory]`` settings.
+
+    It is re-checked against the world (default: built from ``scn``) with the mission's margin and
+    clearance, after the :data:`~radarfly.planning.trajectory.PLAN_SIMPLIFY` simplification.
+    """
+    world = World.from_scenario(scn) if world is None else world
+    cfg = scn.trajectory
+    return Trajectory.from_waypoints(
+        plan.waypoints,
+        cfg.v_max,
+        cfg.a_max,
+        yaw=cfg.yaw,
+        yaw_fixed=cfg.yaw_fixed,
+        world=world,
+        margin=scn.mission.margin,
+        clearance=scn.mission.clearance,
+        simplify=PLAN_SIMPLIFY,
     )

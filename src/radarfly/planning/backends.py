@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 
-from radarfly.planning.api import BackendResult, Problem
+from radarfly.planning.problem import BackendResult, Problem
 from radarfly.planning.rrt_star import RRTStar, RRTStarOptions
 from radarfly.planning.shortcut import polish
 

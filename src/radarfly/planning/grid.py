@@ -24,8 +24,8 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from radarfly.errors import PlanningError
-from radarfly.planning.api import BackendResult, Problem
 from radarfly.planning.lattice import neighbour_pairs
+from radarfly.planning.problem import BackendResult, Problem
 from radarfly.planning.shortcut import polish
 from radarfly.planning.tree import Tree
 from radarfly.planning.validity import EdgeCost, ValidityChecker, densify

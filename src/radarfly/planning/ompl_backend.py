@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from radarfly.errors import PlanningError
-from radarfly.planning.api import BackendResult, Problem
+from radarfly.planning.problem import BackendResult, Problem
 from radarfly.planning.shortcut import polish
 from radarfly.planning.tree import Tree
 from radarfly.planning.validity import EdgeCost, ValidityChecker
