@@ -25,6 +25,8 @@ from typing import Literal
 
 import numpy as np
 
+from radarfly.kinematics import euler_rates_from_trig
+
 #: Gravitational acceleration, m/s^2 (the teaching example's value; the paper writes 9.8).
 G = 9.81
 
@@ -346,10 +348,7 @@ def _state_derivative(
     az = r31 * ax_b + r32 * ay_b + r33 * az_b
 
     # Euler-angle kinematics (Z-Y-X)
-    tth = sth / cth
-    dphi = p + (sf * q + cf * r) * tth
-    dtheta = cf * q - sf * r
-    dpsi = (sf * q + cf * r) / cth
+    dphi, dtheta, dpsi = euler_rates_from_trig(sf, cf, sth, cth, p, q, r)
 
     # eqs. (5)-(7), rotor-gyroscopic term -omega x (0, 0, J Omega)
     dp = ((iyy - izz) * q * r - jtp * q * big_omega + u2) / ixx

@@ -47,17 +47,8 @@ from radarfly.control.config import (
 from radarfly.control.position import InversionLimits, thrust_and_attitude
 from radarfly.interfaces import Command, Reference
 from radarfly.errors import ScenarioError
+from radarfly.kinematics import euler_rates
 from radarfly.vehicle import QuadState, VehicleParams, unmix
-
-
-def euler_rates(euler: np.ndarray, omega: np.ndarray) -> tuple[float, float, float]:
-    """Z-Y-X Euler-angle rates (rad/s) from the body rates ``(p, q, r)`` at attitude ``euler``."""
-    phi, theta = float(euler[0]), float(euler[1])
-    p, q, r = float(omega[0]), float(omega[1]), float(omega[2])
-    sf, cf = math.sin(phi), math.cos(phi)
-    ct = math.cos(theta)
-    tt = math.sin(theta) / ct
-    return p + (sf * q + cf * r) * tt, cf * q - sf * r, (sf * q + cf * r) / ct
 
 
 def discrete_pid_gains(omega: float, period: float) -> tuple[float, float, float]:
