@@ -330,6 +330,11 @@ class Scenario(_Model):
                 path = (base_dir or Path.cwd()) / path
             scn.terrain.file = str(path.resolve())
         if check_world:
+            check_scenario_alone(scn)
+            # The endpoint checks build the world, a layer above this one: imported here, not at module
+            # level, so radarfly.scenario is importable (and `import radarfly` cheap) without the world layer.
+            from radarfly.world.checks import check_scenario_world
+
             check_scenario_world(scn)
         return scn
 
@@ -391,42 +396,18 @@ def _to_scenario_error(exc: ValidationError) -> ScenarioError:
     return ScenarioError(field, msg)
 
 
-def check_scenario_world(scn: Scenario) -> None:
-    """Checks that need the terrain and radars: bounds, clearance and detection at start and goal."""
-    from radarfly.world import World  # the world needs the terrain section already validated
+def check_scenario_alone(scn: Scenario) -> None:
+    """Cross-field checks that need no world: radar ranges against the world's size, a flyable airframe.
 
+    A radar outside the flight area is legitimate (it looks in from outside) and passes.
+    """
     bounds = scn.world.as_array()
     for i, r in enumerate(scn.radars):
-        x, y = r.position
-        if not (bounds[0, 0] <= x <= bounds[0, 1] and bounds[1, 0] <= y <= bounds[1, 1]):
-            # A radar outside the flight area is legitimate (it looks in from outside) - only warn-level.
-            pass
         if r.range > 10.0 * float(np.max(bounds[:, 1] - bounds[:, 0])):
             raise ScenarioError(
                 f"radars[{i}].range", f"{r.range} m is far larger than the world (check the unit)"
             )
     vehicle_params(scn)  # raises ScenarioError("vehicle", ...) for an airframe that cannot fly
-    world = World.from_scenario(scn)
-    for key in ("start", "goal"):
-        x, y, agl = getattr(scn.mission, key)
-        field = f"mission.{key}"
-        if not (bounds[0, 0] <= x <= bounds[0, 1] and bounds[1, 0] <= y <= bounds[1, 1]):
-            raise ScenarioError(field, f"[{x}, {y}] is outside world.bounds x/y")
-        ground = float(world.terrain.height(x, y))
-        z = ground + agl
-        if agl < scn.mission.clearance:
-            raise ScenarioError(
-                field, f"z = {agl} m above ground is below mission.clearance = {scn.mission.clearance} m"
-            )
-        if not bounds[2, 0] <= z <= bounds[2, 1]:
-            raise ScenarioError(
-                field, f"absolute z = {z:.1f} m (ground {ground:.1f} + {agl}) is outside world.bounds z"
-            )
-        p = np.array([[x, y, z]])
-        if bool(world.detected(p, margin=scn.mission.margin)[0]):
-            raise ScenarioError(
-                field, "is inside a radar's coverage (plus mission.margin) and in its line of sight"
-            )
 
 
 def vehicle_params(scn: Scenario) -> VehicleParams:
