@@ -11,6 +11,8 @@ it is not added (a package's ``__init__`` importing its own submodules is the no
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -43,7 +45,11 @@ def _resolve_relative(module: str, is_package: bool, level: int, target: str | N
 def imports_of(module: str, path: Path, modules: set[str]) -> set[str]:
     """The package modules ``module`` imports anywhere in its source."""
     tree = ast.parse(path.read_text(), filename=str(path))
-    is_package = path.name == "__init__.py"
+    return imports_in(tree, module, path.name == "__init__.py", modules)
+
+
+def imports_in(tree: ast.AST, module: str, is_package: bool, modules: set[str]) -> set[str]:
+    """The package modules the import statements anywhere in ``tree`` name."""
     found: set[str] = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
@@ -165,7 +171,14 @@ def test_imports_of_counts_function_level_and_type_checking_imports(tmp_path: Pa
         "    from radarfly.sub import leaf\n"
         "    from radarfly import sub\n"
     )
-    modules = {"radarfly", "radarfly.sub", "radarfly.sub.leaf", "radarfly.other", "radarfly.third", "radarfly.main"}
+    modules = {
+        "radarfly",
+        "radarfly.sub",
+        "radarfly.sub.leaf",
+        "radarfly.other",
+        "radarfly.third",
+        "radarfly.main",
+    }
     got = imports_of("radarfly.main", pkg / "main.py", modules)
     assert got == {"radarfly.other", "radarfly.third", "radarfly.sub.leaf", "radarfly.sub"}
     assert imports_of("radarfly.sub", pkg / "sub" / "__init__.py", modules) == {"radarfly.sub.leaf"}
@@ -190,9 +203,27 @@ def test_no_import_cycle_between_radarfly_modules() -> None:
     assert not cycles, "import cycles (each a strongly connected set; one loop shown):\n" + "\n".join(shown)
 
 
-def test_scenario_does_not_import_the_world_layer() -> None:
-    graph = import_graph()
-    assert not {m for m in graph["radarfly.scenario"] if m.startswith("radarfly.world")}
+def module_level_imports_of(module: str, path: Path, modules: set[str]) -> set[str]:
+    """The package modules ``module`` imports when it is imported (statements outside any function)."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+            node.body = []
+    return imports_in(tree, module, path.name == "__init__.py", modules)
+
+
+def test_scenario_imports_the_world_layer_only_inside_functions() -> None:
+    # The scenario is the layer below the world: its world-dependent checks live in world/checks.py and are
+    # called from a function (Scenario.from_dict), so importing radarfly.scenario does not load the world.
+    files = module_files()
+    top = module_level_imports_of("radarfly.scenario", files["radarfly.scenario"], set(files))
+    assert not {m for m in top if m.startswith("radarfly.world")}
+    code = (
+        "import sys, radarfly.scenario\n"
+        "print(sorted(m for m in sys.modules if m.startswith('radarfly.world')))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
 
 
 @pytest.mark.parametrize("module", sorted(module_files()))
