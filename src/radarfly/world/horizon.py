@@ -1,0 +1,320 @@
+"""Terrain masking seen from an antenna: the exact ray march and the per-radar horizon tables.
+
+:func:`line_of_sight` marches along the segment antenna -> point (the exact reference);
+:class:`HorizonTable` holds, per azimuth, the steepest terrain slope up to each range, the fast path every
+query of the world uses (docs/world.md, "Line of sight"). :class:`~radarfly.world.Radar` builds one table
+per antenna.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from radarfly.world.terrain import Terrain
+
+#: Upper limits on a horizon table's size, to bound its memory (8 bytes x 4096 x 2048 = 64 MiB).
+MAX_AZIMUTH_BINS = 4096
+MAX_RANGE_BINS = 2048
+MIN_AZIMUTH_BINS = 720
+
+#: Points evaluated together by the vectorised kernels (and ray-march samples per batch).
+_CHUNK = 65_536
+_RAY_SAMPLES_PER_BATCH = 2_000_000
+
+
+# ---- exact line of sight ------------------------------------------------------------------------------
+
+
+def default_ray_step(terrain: Terrain) -> float:
+    """Sample spacing of the exact ray march: a quarter of the terrain's feature size, at most 2 m."""
+    return float(min(2.0, terrain.feature_size / 4.0))
+
+
+def line_of_sight(
+    terrain: Terrain, antenna: ArrayLike, points: ArrayLike, step: float | None = None
+) -> np.ndarray:
+    """Tell whether the segment antenna -> point stays above the terrain: the exact reference.
+
+    The segment is sampled at ``n = ceil(length / step)`` (or more) equal intervals, excluding the
+    antenna and including the point; it is clear iff every sample is strictly above the terrain. The
+    Earth's curvature and refraction are ignored (0.06 m at 1 km with the 4/3-Earth model).
+
+    Parameters
+    ----------
+    terrain
+        The height field.
+    antenna
+        Antenna position (3,), m.
+    points
+        Targets (N, 3), m.
+    step
+        Longest sample spacing, m; default :func:`default_ray_step`.
+
+    Returns
+    -------
+    numpy.ndarray
+        Bool (N,): True where the point is visible from the antenna.
+    """
+    a = np.asarray(antenna, dtype=float).reshape(3)
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    step = default_ray_step(terrain) if step is None else float(step)
+    d = p - a
+    n = np.maximum(np.ceil(np.linalg.norm(d, axis=1) / step).astype(np.intp), 1)
+    # Sorting by sample count lets each batch share one count without oversampling short rays much.
+    order = np.argsort(n, kind="stable")
+    n_sorted = n[order]
+    out = np.empty(len(p), dtype=bool)
+    start = 0
+    while start < len(p):
+        count = max(1, _RAY_SAMPLES_PER_BATCH // int(n_sorted[start]))
+        end = min(start + count, len(p))
+        while end - start > 1 and (end - start) * int(n_sorted[end - 1]) > _RAY_SAMPLES_PER_BATCH:
+            end = start + (end - start) // 2
+        idx = order[start:end]
+        m = int(n_sorted[end - 1])
+        t = np.arange(1, m + 1) / m
+        sx = a[0] + t[None, :] * d[idx, 0:1]
+        sy = a[1] + t[None, :] * d[idx, 1:2]
+        sz = a[2] + t[None, :] * d[idx, 2:3]
+        out[idx] = np.all(sz > terrain.height(sx, sy), axis=1)
+        start = end
+    return out
+
+
+# ---- horizon (masking) table --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class HorizonTable:
+    """Terrain masking seen from one antenna: the steepest terrain slope up to each range, per azimuth.
+
+    ``slope[k, j]`` is ``max over 0 < r' <= ranges[j] of (h(a + r' u_k) - a_z) / r'`` along the ray of
+    azimuth ``azimuths[k]`` (u_k the horizontal unit vector), i.e. the tangent of the terrain's masking
+    (horizon) elevation angle. A point at horizontal range r and azimuth az is visible iff it lies above
+    the masking ray, ``z > a_z + r * slope(az, r)``, with the slope interpolated bilinearly in azimuth
+    (periodic) and range. Beyond the last range bin the last column is used: the true mask can only be
+    higher there, so the table errs towards *visible*, the safe side for an avoidance planner. Inside,
+    the shadow boundary it gives is within about 0.6 m (vertically) of the exact one on the test DEMs
+    (docs/world.md, "Horizon tables").
+
+    The table is computed on first use and cached, so building a world with many radars costs nothing
+    until a query needs a radar's line of sight.
+    """
+
+    terrain: Terrain = field(repr=False)
+    """The height field the table samples."""
+    antenna: np.ndarray
+    """Antenna position (3,), m."""
+    azimuths: np.ndarray
+    """Ray azimuths (n_az,), rad, counter-clockwise from +x: ``k * 2 pi / n_az``."""
+    ranges: np.ndarray
+    """Horizontal ranges (n_r,), m: ``j * range_step``, from 0 to at least the table's maximum range."""
+
+    @classmethod
+    def build(
+        cls,
+        terrain: Terrain,
+        antenna: ArrayLike,
+        max_range: float,
+        *,
+        n_azimuth: int | None = None,
+        range_step: float | None = None,
+    ) -> HorizonTable:
+        """Lay out ``n_azimuth`` rays sampled every ``range_step`` out to ``max_range`` (m).
+
+        Defaults (:func:`_default_resolution`): range step min(2 m, feature/2) on analytic terrain and
+        min(4 m, cell/4) on grids, coarsened to keep <= 2048 bins; azimuth bins so that neighbouring rays
+        are at most min(4 m, feature/2) apart at ``max_range``, within [720, 4096].
+        """
+        step, arc = _default_resolution(terrain)
+        dr = float(range_step) if range_step is not None else max(step, max_range / (MAX_RANGE_BINS - 1))
+        if not (np.isfinite(dr) and dr > 0.0 and max_range > 0.0):
+            raise ValueError(f"need range_step > 0 and max_range > 0, got {dr} and {max_range}")
+        n_r = int(np.ceil(max_range / dr)) + 1
+        if n_azimuth is None:
+            n_azimuth = int(
+                np.clip(np.ceil(2.0 * np.pi * max_range / arc), MIN_AZIMUTH_BINS, MAX_AZIMUTH_BINS)
+            )
+        return cls(
+            terrain=terrain,
+            antenna=np.asarray(antenna, dtype=float).reshape(3),
+            azimuths=np.arange(n_azimuth) * (2.0 * np.pi / n_azimuth),
+            ranges=np.arange(max(n_r, 2)) * dr,
+        )
+
+    @cached_property
+    def slope(self) -> np.ndarray:
+        """Masking slope (n_az, n_r), tan(rad); non-decreasing along each row. Column 0 copies column 1."""
+        slope = np.empty((len(self.azimuths), len(self.ranges)))
+        rows = max(1, _CHUNK * 8 // len(self.ranges))
+        for k0 in range(0, len(self.azimuths), rows):
+            slope[k0 : k0 + rows, 1:] = np.maximum.accumulate(
+                self._ray_slopes(self.azimuths[k0 : k0 + rows]), axis=1
+            )
+        slope[:, 0] = slope[:, 1]  # the slope is undefined at r = 0
+        return slope
+
+    def _ray_slopes(self, az: np.ndarray) -> np.ndarray:
+        """Return the steepest terrain slope in each range bin (r_{j-1}, r_j], j >= 1, of rays ``az``.
+
+        Shape (m, n_r - 1). Regular samples every range step; on smooth (analytic) terrain crests between
+        samples are refined by a parabola, on grid terrain every crossing of a grid line is sampled too,
+        where the bilinear surface has its kinks (ridges on a DEM are mostly such kinks, which regular
+        sampling would clip).
+        """
+        a, r = self.antenna, self.ranges[1:]
+        cos, sin = np.cos(az)[:, None], np.sin(az)[:, None]
+        h = self.terrain.height(a[0] + r * cos, a[1] + r * sin)
+        grid = self.terrain.grid
+        if grid is None:
+            return _refine_peaks((h - a[2]) / r)
+        # No parabola on grids: a crest there is mostly a kink, over which a parabola overshoots; the kinks
+        # are sampled exactly below, and between them the profile is a gentle in-cell quadratic.
+        out = (h - a[2]) / r
+        _z, cell, origin = grid
+        for direction, start, org in ((cos[:, 0], a[0], origin[0]), (sin[:, 0], a[1], origin[1])):
+            rc = _grid_crossings(direction, start, org, cell, r[-1], max_count=len(r))
+            if rc is None:  # cells finer than the range step: the regular samples already resolve them
+                continue
+            row, col = np.nonzero(np.isfinite(rc))
+            rho = rc[row, col]
+            hc = self.terrain.height(a[0] + rho * cos[row, 0], a[1] + rho * sin[row, 0])
+            j = np.clip(np.ceil(rho / self.range_step).astype(np.intp) - 1, 0, len(r) - 1)
+            np.maximum.at(out, (row, j), (hc - a[2]) / rho)
+        return out
+
+    @property
+    def range_step(self) -> float:
+        """Spacing of the range bins, m."""
+        return float(self.ranges[1] - self.ranges[0])
+
+    @property
+    def max_range(self) -> float:
+        """Last range bin, m; beyond it the mask is held constant (errs towards visible)."""
+        return float(self.ranges[-1])
+
+    def _interp(self, az: np.ndarray, rng: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Bilinear masking slope at (azimuth rad, horizontal range m) and its partials d/daz, d/drange."""
+        n_az, n_r = self.slope.shape
+        daz = 2.0 * np.pi / n_az
+        fa = np.mod(az, 2.0 * np.pi) / daz
+        # NaN positions index bin 0 but keep NaN weights, so their results are NaN (never visible).
+        k0 = np.floor(np.nan_to_num(fa)).astype(np.intp)
+        wa = fa - k0
+        k0 %= n_az
+        k1 = (k0 + 1) % n_az
+        fr = np.clip(rng / self.range_step, 0.0, n_r - 1)
+        j0 = np.minimum(np.nan_to_num(fr).astype(np.intp), n_r - 2)
+        wr = fr - j0
+        flat = self.slope.ravel()
+        s0 = flat[k0 * n_r + j0] * (1.0 - wr) + flat[k0 * n_r + j0 + 1] * wr
+        s1 = flat[k1 * n_r + j0] * (1.0 - wr) + flat[k1 * n_r + j0 + 1] * wr
+        value = s0 + wa * (s1 - s0)
+        d_az = (s1 - s0) / daz
+        row0 = flat[k0 * n_r + j0 + 1] - flat[k0 * n_r + j0]
+        row1 = flat[k1 * n_r + j0 + 1] - flat[k1 * n_r + j0]
+        beyond = rng >= self.ranges[-1]  # held constant there
+        d_r = np.where(beyond, 0.0, (row0 + wa * (row1 - row0)) / self.range_step)
+        return value, d_az, d_r
+
+    def _polar(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        dx, dy = x - self.antenna[0], y - self.antenna[1]
+        return np.arctan2(dy, dx), np.hypot(dx, dy), dx, dy
+
+    def mask_slope(self, az: ArrayLike, rng: ArrayLike) -> np.ndarray:
+        """Tangent of the masking elevation angle at azimuth ``az`` (rad) and horizontal range ``rng`` (m)."""
+        return self._interp(np.asarray(az, dtype=float), np.asarray(rng, dtype=float))[0]
+
+    def mask_angle(self, az: ArrayLike, rng: ArrayLike) -> np.ndarray:
+        """Masking (horizon) elevation angle, rad, at azimuth ``az`` (rad) and horizontal range ``rng``, m."""
+        return np.arctan(self.mask_slope(az, rng))
+
+    def mask_height(self, x: ArrayLike, y: ArrayLike) -> np.ndarray:
+        """Height of the masking ray above (x, y), m: ``a_z + r * slope(az, r)``; visible above it."""
+        az, rng, _dx, _dy = self._polar(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        return self.antenna[2] + rng * self._interp(az, rng)[0]
+
+    def shadow_margin(self, points: ArrayLike) -> np.ndarray:
+        """Height of points above the masking ray, m (..., from (..., 3)): positive = in line of sight.
+
+        Continuous in position (the table is interpolated bilinearly), piecewise smooth; its gradient is
+        :meth:`shadow_margin_gradient`. Suited to a barrier function ``b(p) = -shadow_margin(p)`` (stay
+        in the shadow) or ``shadow_margin(p)`` (stay visible).
+        """
+        p = np.asarray(points, dtype=float)
+        return p[..., 2] - self.mask_height(p[..., 0], p[..., 1])
+
+    def shadow_margin_gradient(self, points: ArrayLike) -> np.ndarray:
+        """Gradient of :meth:`shadow_margin` with respect to (x, y, z), (..., 3), m/m.
+
+        Exact for the bilinear interpolant away from bin edges; at the antenna's own (x, y) the
+        horizontal part is set to zero.
+        """
+        p = np.asarray(points, dtype=float)
+        az, rng, dx, dy = self._polar(p[..., 0], p[..., 1])
+        s, ds_daz, ds_dr = self._interp(az, rng)
+        # z_mask = a_z + r s(az, r): d/dr = s + r ds/dr, d/daz = r ds/daz; chain through r and az.
+        dz_dr = s + rng * ds_dr
+        safe = np.where(rng > 0.0, rng, 1.0)
+        gx = np.where(rng > 0.0, dz_dr * dx / safe - ds_daz * dy / safe, 0.0)
+        gy = np.where(rng > 0.0, dz_dr * dy / safe + ds_daz * dx / safe, 0.0)
+        return np.stack([-gx, -gy, np.ones_like(gx)], axis=-1)
+
+    def visible(self, points: ArrayLike) -> np.ndarray:
+        """Tell where points are above the masking ray (bool, (...) from (..., 3))."""
+        return self.shadow_margin(points) > 0.0
+
+
+def _default_resolution(terrain: Terrain) -> tuple[float, float]:
+    """Return the default range step and ray spacing (at the table's reach) of a horizon table, m.
+
+    Grids can be sampled more coarsely along the rays because their kinks, where the crests are, are
+    sampled exactly at the grid-line crossings; analytic crests are only found by sampling. These
+    defaults keep the shadow boundary within ~0.6 m of the exact one on the test terrains
+    (tests/test_radar.py); finer steps gain little there.
+    """
+    feature = terrain.feature_size
+    step = min(4.0, feature / 4.0) if terrain.grid is not None else min(2.0, feature / 2.0)
+    return step, min(4.0, feature / 2.0)
+
+
+def _grid_crossings(
+    direction: np.ndarray, start: float, origin: float, cell: float, max_range: float, max_count: int
+) -> np.ndarray | None:
+    """Return the ranges (m, Q) where rays cross the grid lines ``origin + k * cell`` of one axis.
+
+    The rays leave ``start`` with direction cosines ``direction`` along that axis; only crossings in
+    (0, max_range] count, NaN pads the rest. None when a ray would cross more than ``max_count`` lines.
+    """
+    count = int(np.ceil(max_range / cell)) + 1
+    if count > max_count:
+        return None
+    u0 = (start - origin) / cell
+    sign = np.sign(direction)
+    first = np.where(direction > 0.0, np.floor(u0) + 1.0, np.ceil(u0) - 1.0)  # first line strictly ahead
+    lines = first[:, None] + sign[:, None] * np.arange(count)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rc = (origin + lines * cell - start) / direction[:, None]
+    return np.where((direction[:, None] != 0.0) & (rc > 0.0) & (rc <= max_range), rc, np.nan)
+
+
+def _refine_peaks(s: np.ndarray) -> np.ndarray:
+    """Raise each interior local maximum of the rows of ``s`` to the vertex of its parabola.
+
+    The parabola is the one through the maximum and its two neighbours. Sampling every ``range_step``
+    misses the top of a crest that falls between samples, which makes the table optimistic (visible
+    where the crest hides); the parabolic vertex recovers most of it for smooth crests. The rise is at
+    most 1/8 of the drop to the neighbours. Used on analytic terrain only: over a kink (a DEM's ridge)
+    a parabola overshoots.
+    """
+    mid, left, right = s[:, 1:-1], s[:, :-2], s[:, 2:]
+    d1, d2 = mid - left, mid - right
+    peak = (d1 >= 0.0) & (d2 >= 0.0) & (d1 + d2 > 0.0)
+    rise = np.where(peak, (d1 - d2) ** 2 / (8.0 * np.where(peak, d1 + d2, 1.0)), 0.0)
+    out = s.copy()
+    out[:, 1:-1] += rise
+    return out
