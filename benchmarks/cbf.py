@@ -111,9 +111,9 @@ def time_daqp_alone(filt: SafetyFilter, samples: Samples) -> float:
         if len(lb) == 0:
             continue
         rows = [*np.column_stack([grad, lb]).ravel().tolist()]
-        a, upper, lower, sense = filt._qp_data(rows)
+        a, upper, lower, sense = filt.qp.data(rows)
         t0 = perf()
-        daqp.solve(filt._h_eye, -v_nom, a, upper, lower, sense)
+        daqp.solve(filt.qp.hessian, -v_nom, a, upper, lower, sense)
         out.append(perf() - t0)
     return float(np.median(out) * 1e6) if out else float("nan")
 

@@ -12,7 +12,7 @@ import cvxpy as cp
 import numpy as np
 import pytest
 
-from radarfly.control.cbf import CBFConfig, SafetyFilter
+from radarfly.control.cbf import SafetyFilter
 from radarfly.control.cbf_barriers import (
     NO_SHADOW_Z,
     AccelerationLimits,
@@ -21,6 +21,7 @@ from radarfly.control.cbf_barriers import (
     smooth_max,
     terrain_surface,
 )
+from radarfly.control.cbf_config import CBFConfig
 from radarfly.errors import ScenarioError
 from radarfly.vehicle import VehicleParams
 from radarfly.world import Radar, Terrain, World
