@@ -99,7 +99,9 @@ def test_failures_are_rows_not_crashes(tmp_path: Path, monkeypatch: pytest.Monke
     assert row["rmse_pos_m"] is None
 
     calls = {"n": 0}
-    real_fly = rf.fly
+    from radarfly import pipeline
+
+    real_fly = pipeline.fly_prepared
 
     def flaky_fly(*args: Any, **kwargs: Any) -> Any:
         calls["n"] += 1
@@ -107,7 +109,7 @@ def test_failures_are_rows_not_crashes(tmp_path: Path, monkeypatch: pytest.Monke
             raise RuntimeError("injected failure")
         return real_fly(*args, **kwargs)
 
-    monkeypatch.setattr("radarfly.sim.fly", flaky_fly)
+    monkeypatch.setattr("radarfly.pipeline.fly_prepared", flaky_fly)
     table = run_campaign(3, 1, tmp_path / "f", spec=SMALL)
     rows = table.to_pylist()
     assert [r["status"] for r in rows].count("error") == 1

@@ -17,7 +17,8 @@ from radarfly.cli import main
 from radarfly.metrics import METRIC_NAMES
 from radarfly.mission import fly_mission, mission_warnings
 from radarfly.references import builtin_reference
-from radarfly.sim import FlightLog, simulate
+from radarfly.flightlog import FlightLog
+from radarfly.sim import simulate
 
 #: 300 m x 300 m, one hill between two radars, a 370 m mission (~60 s simulated, a few seconds of wall time).
 SMALL_SCENARIO: dict[str, Any] = {

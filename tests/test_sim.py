@@ -18,7 +18,9 @@ from radarfly.disturbance import DisturbanceModel
 from radarfly.metrics import EXTRA_METRIC_NAMES, METRIC_NAMES, UNBOUNDED_M
 from radarfly.references import Figure8, Helix, Hover, Step, builtin_reference
 from radarfly.scenario import DisturbanceConfig
-from radarfly.sim import FlightLog, fly, simulate
+from radarfly.flightlog import FlightLog
+from radarfly.pipeline import fly
+from radarfly.sim import simulate
 from radarfly.vehicle import QuadState, VehicleParams
 
 P = VehicleParams()

@@ -35,9 +35,9 @@ _LAZY = {
     "Command": "radarfly.interfaces",
     "make_controller": "radarfly.control",
     "register_controller": "radarfly.control",
-    "fly": "radarfly.sim",
-    "FlightResult": "radarfly.sim",
-    "FlightLog": "radarfly.sim",
+    "fly": "radarfly.pipeline",
+    "FlightResult": "radarfly.flightlog",
+    "FlightLog": "radarfly.flightlog",
 }
 
 

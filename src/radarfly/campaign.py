@@ -176,7 +176,7 @@ def run_one(
     spec: CampaignSpec | None = None,
 ) -> dict[str, Any]:
     """Fly flight ``index``; always returns a row (failures included), never raises."""
-    import radarfly as rf
+    from radarfly import pipeline
 
     t0 = time.perf_counter()
     row: dict[str, Any] = {"index": int(index), "campaign_seed": int(seed), "controller": controller}
@@ -187,7 +187,7 @@ def run_one(
             scn = Scenario.from_dict(d)
         except ScenarioError as exc:
             return _finish(row, "invalid_scenario", str(exc), t0)
-        result = rf.fly(scn, controller=controller, seed=scn.seed)
+        result = pipeline.fly_prepared(pipeline.prepare_mission(scn, scn.seed), controller)
         row.update({k: _scalar(result.metrics.get(k)) for k in METRIC_KEYS})
         status = getattr(result, "status", "ok")
         return _finish(row, "ok" if status == "ok" else "failed", "" if status == "ok" else str(status), t0)

@@ -73,7 +73,7 @@ class Entry:
     config: dict[str, Any]
     """Controller configuration overrides."""
     result: Any
-    """The :class:`~radarfly.sim.FlightResult`."""
+    """The :class:`~radarfly.flightlog.FlightResult`."""
     cbf: bool = False
     """The flight went through the CBF safety filter."""
 
@@ -206,38 +206,22 @@ def compare(
     entries
         ``(label, controller, config)`` rows instead of ``controllers`` and ``ablations``.
     """
-    import radarfly as rf
     from radarfly.mission import flew_with_cbf
-    from radarfly.sim import fly
+    from radarfly.pipeline import fly_prepared, prepare_mission
 
-    seed = int(scn.seed if seed is None else seed)
     rows = list(entries) if entries is not None else parse_entries(controllers, ablations)
-    world = rf.World.from_scenario(scn) if world is None else world
-    if plan is None:
-        plan = rf.plan(scn, seed=seed, world=world)
-    traj = trajectory_for(scn, plan, world) if trajectory is None else trajectory
-    comp = Comparison(plan=plan, trajectory=traj, world=world, scenario=scn, seed=seed)
+    prep = prepare_mission(
+        scn, seed, world=world, plan=plan, trajectory=trajectory, duration=duration, mission=True
+    )
+    comp = Comparison(
+        plan=prep.plan, trajectory=prep.trajectory, world=prep.world, scenario=scn, seed=prep.seed
+    )
     for label, name, cfg in rows:
         hook = progress(label) if progress is not None else None
-        result = fly(
-            scn,
-            controller=name,
-            seed=seed,
-            plan=plan,
-            trajectory=traj,
-            world=world,
-            config=cfg,
-            duration=duration,
-            progress=hook,
-        )
+        result = fly_prepared(prep.with_config(cfg), name, progress=hook)
         comp.entries.append(Entry(label, name, cfg, result, cbf=flew_with_cbf(result)))
     comp.check_same_plan()
     return comp
-
-
-def trajectory_for(scn: Any, plan: Any, world: Any) -> Any:
-    """Return the planner's spline through the plan (scenario settings), re-checked against the world."""
-    return plan.trajectory(scn, world)
 
 
 def _fmt(v: Any) -> str:
@@ -326,7 +310,6 @@ __all__ = [
     "compare",
     "overlay_figure",
     "parse_entries",
-    "trajectory_for",
     "with_disturbance",
     "without_cbf",
     "write_tables",

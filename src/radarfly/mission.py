@@ -1,7 +1,8 @@
 """The mission end to end, the library behind ``radarfly fly SCENARIO``.
 
 plan (``rf.plan``) -> trajectory (the planner's spline, ``Plan.trajectory``) -> closed loop with the CBF
-(``rf.fly``) -> metrics -> warnings -> outputs::
+(:func:`radarfly.pipeline.prepare_mission`, then :func:`~radarfly.pipeline.fly_prepared`, as ``rf.fly``) ->
+metrics -> warnings -> outputs::
 
     import radarfly as rf
     from radarfly.mission import fly_mission, write_outputs
@@ -46,7 +47,7 @@ class Mission:
     trajectory: Any
     """The time-parameterised spline flown (:class:`~radarfly.planning.Trajectory`)."""
     result: Any
-    """The :class:`~radarfly.sim.FlightResult`."""
+    """The :class:`~radarfly.flightlog.FlightResult`."""
     controller: str
     """Registered controller name."""
     seed: int
@@ -106,28 +107,22 @@ def fly_mission(
     progress
         ``progress(t, duration)`` during the flight.
     """
-    import radarfly as rf
-    from radarfly.sim import fly
+    from radarfly.pipeline import fly_prepared, prepare_mission
 
-    seed = int(scn.seed if seed is None else seed)
-    name = controller or scn.controller.name
-    world = rf.World.from_scenario(scn) if world is None else world
-    if plan is None:
-        plan = rf.plan(scn, seed=seed, time_budget_s=time_budget_s, world=world)
-    if trajectory is None:
-        trajectory = plan.trajectory(scn, world)
-    result = fly(
+    prep = prepare_mission(
         scn,
-        controller=name,
-        seed=seed,
+        seed,
+        world=world,
         plan=plan,
         trajectory=trajectory,
-        world=world,
         config=config,
+        time_budget_s=time_budget_s,
         duration=duration,
-        progress=progress,
+        mission=True,
     )
-    mission = Mission(scn, world, plan, trajectory, result, name, seed)
+    name = controller or scn.controller.name
+    result = fly_prepared(prep, name, progress=progress)
+    mission = Mission(scn, prep.world, prep.plan, prep.trajectory, result, name, prep.seed)
     mission.warnings = mission_warnings(scn, result)
     if not flew_with_cbf(result):
         mission.notes.append(

@@ -1,4 +1,7 @@
-"""The closed loop: plant, controller and disturbances at their rates; the flight log; ``rf.fly``.
+"""The closed loop: plant, controller and disturbances at their rates, filling the flight log.
+
+``rf.fly`` (which prepares the mission, then calls :func:`simulate`) is :mod:`radarfly.pipeline`; the log
+and the result types are :mod:`radarfly.flightlog`.
 
 One controller step every ``ctrl.dt``; between two steps the plant is integrated over ``n_sub =
 round(ctrl.dt / plant_dt)`` sub-steps of ``ctrl.dt / n_sub`` (RK4 or Euler, :meth:`Quadrotor.step_vector`)
@@ -15,14 +18,13 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from radarfly.interfaces import Controller, Reference
-from radarfly.errors import FlightError, ScenarioError
+from radarfly.errors import FlightError
+from radarfly.flightlog import FlightLog, FlightResult
+from radarfly.interfaces import Controller, FlownController, Reference, SafetyFilterLike
 from radarfly.metrics import compute_metrics, world_series
 from radarfly.vehicle import ExternalInput, Quadrotor, QuadState, VehicleParams
 
@@ -35,201 +37,30 @@ PROGRESS_CHECK_MASK = 31
 #: ... and called at most once per this many seconds of wall time.
 PROGRESS_PERIOD_S = 0.1
 
-_VEC3 = {
-    "pos": ("x", "y", "z"),
-    "vel": ("x", "y", "z"),
-    "euler": ("phi", "theta", "psi"),
-    "omega": ("p", "q", "r"),
-    "ref_pos": ("x", "y", "z"),
-    "ref_vel": ("x", "y", "z"),
-    "euler_ref": ("phi", "theta", "psi"),
-    "moments": ("u2", "u3", "u4"),
-    "motor_speeds": ("w1", "w2", "w3", "w4"),
-}
-_SCALAR = (
-    "t",
-    "ref_yaw",
-    "thrust",
-    "step_time_s",
-    "cbf_active",
-    "cbf_slack",
-    "exposure",
-    "detected",
-    "radar_margin",
-    "terrain_clearance",
-)
-_BOOL = ("cbf_active", "detected")
+
+class _Minimal:
+    """A minimal :class:`Controller` seen as a :class:`FlownController` with the neutral diagnostics."""
+
+    qp_infeasible_steps = 0
+    safety_filter: SafetyFilterLike | None = None
+
+    def __init__(self, inner: Controller) -> None:
+        self.inner = inner
+        self.name = type(inner).__name__
+        self.dt = inner.dt
+        self.reset = inner.reset  # bound methods: no extra call per step
+        self.step = inner.step
 
 
-@dataclass
-class FlightLog:
-    """Time series of one flight at the controller rate (SI units, inertial frame, z up).
+def as_flown(ctrl: Controller) -> FlownController:
+    """Return ``ctrl`` as the simulator reads it: a :class:`~radarfly.interfaces.FlownController`.
 
-    Vector fields are (n, 3) (``motor_speeds`` (n, 4)); the others (n,). ``exposure``, ``detected``,
-    ``radar_margin`` (min over the radars in line of sight, m) and ``terrain_clearance`` (m) are computed
-    vectorised after the flight (+inf margins / zeros without a world).
+    A controller that has ``name``, ``qp_infeasible_steps`` and ``safety_filter`` is returned as it is. A
+    minimal one (only ``dt``, ``reset``, ``step``: the binding contract) is wrapped with the neutral values:
+    ``name`` its class name, ``qp_infeasible_steps`` 0 (no QP), ``safety_filter`` None (no CBF filter).
+    Partial diagnostics count as none: a controller reports them all through the protocol or not at all.
     """
-
-    dt: float
-    """Controller period, s."""
-    t: np.ndarray
-    """Time of each sample, s."""
-    pos: np.ndarray
-    """True position, m."""
-    vel: np.ndarray
-    """True velocity, m/s."""
-    euler: np.ndarray
-    """True (roll, pitch, yaw), rad."""
-    omega: np.ndarray
-    """True body rates (p, q, r), rad/s."""
-    ref_pos: np.ndarray
-    """Reference position, m."""
-    ref_vel: np.ndarray
-    """Reference velocity, m/s."""
-    ref_yaw: np.ndarray
-    """Reference yaw, rad."""
-    euler_ref: np.ndarray
-    """Attitude references the controller produced (roll, pitch, yaw), rad (NaN if it reports none)."""
-    thrust: np.ndarray
-    """U1 wanted, N."""
-    moments: np.ndarray
-    """(U2, U3, U4) wanted, N m."""
-    motor_speeds: np.ndarray
-    """Motor speeds commanded (after mixing and clamping), rad/s."""
-    step_time_s: np.ndarray
-    """Wall time of each ``ctrl.step``, s."""
-    cbf_active: np.ndarray
-    """The CBF filter changed v at this step."""
-    cbf_slack: np.ndarray
-    """CBF slack (0 when inactive / no filter)."""
-    exposure: np.ndarray
-    """Radar exposure (probability some radar detects), in [0, 1]."""
-    detected: np.ndarray
-    """``world.detected(pos)``."""
-    radar_margin: np.ndarray
-    """Smallest ``|p - antenna| - R`` over the radars in line of sight, m (+inf: none)."""
-    terrain_clearance: np.ndarray
-    """Height above the terrain, m (+inf without a world)."""
-
-    @classmethod
-    def empty(cls, n: int, dt: float) -> FlightLog:
-        """Allocate a log with room for ``n`` samples (filled by the simulator, then :meth:`truncated`)."""
-        arrays: dict[str, np.ndarray] = {}
-        for name, comps in _VEC3.items():
-            arrays[name] = np.full((n, len(comps)), np.nan)
-        for name in _SCALAR:
-            arrays[name] = np.zeros(n, bool) if name in _BOOL else np.zeros(n)
-        arrays["radar_margin"][:] = np.inf
-        arrays["terrain_clearance"][:] = np.inf
-        return cls(dt=float(dt), **arrays)
-
-    def __len__(self) -> int:
-        return int(self.t.shape[0])
-
-    def truncated(self, n: int) -> FlightLog:
-        """Return the first ``n`` samples (copies)."""
-        arrays = {name: getattr(self, name)[:n].copy() for name in (*_VEC3, *_SCALAR)}
-        return FlightLog(dt=self.dt, **arrays)
-
-    def columns(self) -> dict[str, np.ndarray]:
-        """Return flat named columns (``pos_x``, ``euler_phi``, ``motor_speeds_w1``...) for CSV / Parquet."""
-        cols: dict[str, np.ndarray] = {"t": self.t}
-        for name, comps in _VEC3.items():
-            arr = getattr(self, name)
-            for i, c in enumerate(comps):
-                cols[f"{name}_{c}"] = arr[:, i]
-        for name in _SCALAR[1:]:
-            cols[name] = getattr(self, name)
-        return cols
-
-    @classmethod
-    def from_columns(cls, cols: dict[str, np.ndarray], dt: float | None = None) -> FlightLog:
-        """Inverse of :meth:`columns`."""
-        arrays: dict[str, np.ndarray] = {}
-        for name, comps in _VEC3.items():
-            arrays[name] = np.column_stack([np.asarray(cols[f"{name}_{c}"], float) for c in comps])
-        for name in _SCALAR:
-            v = np.asarray(cols[name])
-            arrays[name] = v.astype(bool) if name in _BOOL else v.astype(float)
-        t = arrays["t"]
-        if dt is None:
-            dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
-        return cls(dt=float(dt), **arrays)
-
-    def save(self, path: str | Path) -> Path:
-        """Write the log by suffix: ``.csv`` or ``.parquet``.
-
-        CSV: a ``# dt = ...`` comment line, a header of column names, then the rows; Parquet: dt in the schema
-        metadata.
-        """
-        p = Path(path)
-        cols = self.columns()
-        if p.suffix == ".csv":
-            names = list(cols)
-            data = (
-                np.column_stack([np.asarray(cols[k], float) for k in names])
-                if len(self)
-                else np.zeros((0, len(names)))
-            )
-            with p.open("w") as fh:
-                fh.write(f"# radarfly flight log; dt = {self.dt!r}\n")
-                fh.write(",".join(names) + "\n")
-                np.savetxt(fh, data, delimiter=",", fmt="%.17g")
-        elif p.suffix == ".parquet":
-            import pyarrow as pa
-            import pyarrow.parquet as pq
-
-            table = pa.table({k: np.asarray(v) for k, v in cols.items()})
-            table = table.replace_schema_metadata({b"radarfly.dt": repr(self.dt).encode()})
-            pq.write_table(table, p)
-        else:
-            raise ValueError(f"unknown log format {p.suffix!r}: use .csv or .parquet")
-        return p
-
-    @classmethod
-    def load(cls, path: str | Path) -> FlightLog:
-        """Read a log written by :meth:`save`."""
-        p = Path(path)
-        if p.suffix == ".csv":
-            with p.open() as fh:
-                first = fh.readline()
-                header = fh.readline().strip().split(",")
-                data = np.loadtxt(fh, delimiter=",", ndmin=2)
-            dt = float(first.split("dt =")[1]) if "dt =" in first else None
-            if data.size == 0:
-                data = np.zeros((0, len(header)))
-            return cls.from_columns({k: data[:, i] for i, k in enumerate(header)}, dt)
-        if p.suffix == ".parquet":
-            import pyarrow.parquet as pq
-
-            table = pq.read_table(p)
-            meta = table.schema.metadata or {}
-            dt = float(meta[b"radarfly.dt"]) if b"radarfly.dt" in meta else None
-            return cls.from_columns({k: table.column(k).to_numpy() for k in table.column_names}, dt)
-        raise ValueError(f"unknown log format {p.suffix!r}: use .csv or .parquet")
-
-
-@dataclass
-class FlightResult:
-    """Outcome of one flight."""
-
-    log: FlightLog
-    """Time series at the controller rate."""
-    metrics: dict[str, Any]
-    """The DESIGN.md metrics (see :mod:`radarfly.metrics`)."""
-    status: str
-    """``"ok"`` or the reason the flight stopped."""
-    reference: Any
-    """The reference trajectory flown (``duration``, ``sample``)."""
-    controller: str = ""
-    """Name of the controller."""
-    info: dict[str, Any] = field(default_factory=dict)
-    """Extra facts: plant parameters, rates, the plan (when planned)."""
-
-    @property
-    def ok(self) -> bool:
-        """True when the flight ran to its end."""
-        return self.status == "ok"
+    return ctrl if isinstance(ctrl, FlownController) else _Minimal(ctrl)
 
 
 def _flight_bounds(world: Any, bounds: np.ndarray | None, reference: Any, duration: float) -> np.ndarray:
@@ -266,7 +97,8 @@ def simulate(
     Parameters
     ----------
     controller
-        Object with ``dt``, ``reset()``, ``step(t, state, ref) -> Command`` (reset before the flight).
+        A :class:`~radarfly.interfaces.Controller` (``dt``, ``reset()``, ``step(t, state, ref) -> Command``;
+        reset before the flight), read through :func:`as_flown` (its QP failures and safety filter).
     reference
         Object with ``duration`` (s) and ``sample(t) -> Reference``.
     params
@@ -293,7 +125,8 @@ def simulate(
         Called as ``progress(t, duration)`` (simulated seconds) at most every ``PROGRESS_PERIOD_S`` of wall
         time during the flight, and once at its end; None: no calls (the loop pays one test per step).
     """
-    dt = float(controller.dt)
+    ctrl = as_flown(controller)
+    dt = float(ctrl.dt)
     if duration is None:
         duration = float(reference.duration)
     if not (dt > 0.0 and math.isfinite(duration) and duration > 0.0):
@@ -302,7 +135,13 @@ def simulate(
     n_sub = max(1, int(round(dt / plant_dt)))
     h = dt / n_sub
     log = FlightLog.empty(n_steps, dt)
-    info: dict[str, Any] = {"ctrl_dt": dt, "plant_dt": h, "n_sub": n_sub}
+    # whether the flight went through a CBF safety filter (reports and comparisons state it)
+    info: dict[str, Any] = {
+        "ctrl_dt": dt,
+        "plant_dt": h,
+        "n_sub": n_sub,
+        "safety_filter": ctrl.safety_filter is not None,
+    }
 
     def result(k_done: int, status: str, wall: float) -> FlightResult:
         lg = log.truncated(k_done)
@@ -323,7 +162,7 @@ def simulate(
             lg,
             hover_speed=params.hover_speed,
             wall_time_s=wall,
-            qp_infeasible_steps=int(getattr(controller, "qp_infeasible_steps", 0)),
+            qp_infeasible_steps=int(ctrl.qp_infeasible_steps),
             goal=goal,
             goal_tolerance=goal_tolerance,
             status=status,
@@ -359,7 +198,7 @@ def simulate(
 
     x = initial_state.as_vector().tolist()
     state = initial_state
-    controller.reset()
+    ctrl.reset()
     # the hot loop appends plain Python objects; the log arrays are filled once at the end
     xs: list[list[float]] = []
     r_pos: list[np.ndarray] = []
@@ -397,7 +236,7 @@ def simulate(
             ref = Reference(pre_pos[k], pre_vel[k], pre_acc[k], pre_yaw[k], pre_rate[k])
         t0 = perf()
         try:
-            cmd = controller.step(t, meas, ref)
+            cmd = ctrl.step(t, meas, ref)
         except Exception as exc:  # noqa: BLE001 - a failing controller ends the flight, it does not crash it
             status = f"controller error at t = {t:.2f} s: {type(exc).__name__}: {exc}"
             break
@@ -465,152 +304,4 @@ def simulate(
     return result(k_done, status, wall)
 
 
-def _vehicle_params(scn: Any) -> VehicleParams:
-    try:
-        return VehicleParams(**scn.vehicle.overrides())
-    except ValueError as exc:
-        raise ScenarioError("vehicle", str(exc)) from None
-
-
-def _controller_config(scn: Any, config: dict[str, Any] | None) -> dict[str, Any]:
-    base = scn.controller.model_dump()
-    base.pop("name", None)
-    merged = {**base, **(config or {})}
-    return merged
-
-
-def fly(
-    scn: Any,
-    controller: str | Controller | None = None,
-    seed: int | None = None,
-    *,
-    trajectory: Any = None,
-    world: Any = None,
-    config: dict[str, Any] | None = None,
-    duration: float | None = None,
-    params: VehicleParams | None = None,
-    initial_state: QuadState | None = None,
-    time_budget_s: float | None = None,
-    plan: Any = None,
-    progress: Callable[[float, float], None] | None = None,
-) -> FlightResult:
-    """Fly a scenario: ``rf.fly(scn, controller="lpv-mpc-itasmc", seed=0) -> FlightResult``.
-
-    Parameters
-    ----------
-    scn
-        A validated :class:`~radarfly.scenario.Scenario` (vehicle, controller, disturbance, sim sections).
-    controller
-        A registered name (None: ``scn.controller.name``) or a controller object.
-    seed
-        Seed of the flight's random stream (disturbances, noise) and of the planner; None: ``scn.seed``.
-    trajectory
-        A reference with ``duration``/``sample`` (e.g. :mod:`radarfly.references`); None: plan the mission
-        with
-        ``rf.plan`` and time it with ``rf.Trajectory.from_waypoints`` (needs :mod:`radarfly.planning`).
-    world
-        The world for the CBF filter and the radar/terrain metrics; None: ``World.from_scenario(scn)`` for a
-        planned flight, no world for a given ``trajectory``.
-    config
-        Controller settings merged over ``scn.controller``.
-    duration
-        Simulated time, s; None: the trajectory's duration (+ ``sim.extra_time_s`` for a planned flight).
-    params
-        The nominal vehicle; None: the reference airframe with ``scn.vehicle`` overrides.
-    initial_state
-        None: the trajectory's start (on it, trimmed) or hovering at the mission start.
-    time_budget_s
-        Planner budget (None: the scenario's).
-    plan
-        An ``rf.Plan`` already made for ``scn`` (e.g. one plan flown by several controllers): the flight is
-        then the mission (its goal, ``sim.extra_time_s``, the scenario's world) along ``trajectory`` or, if
-        None, the spline through the plan's waypoints.
-    progress
-        ``progress(t, duration)`` during the flight (see :func:`simulate`), e.g. for a progress bar.
-    """
-    import radarfly.control as control
-    from radarfly.disturbance import DisturbanceModel
-
-    params = params or _vehicle_params(scn)
-    seed = int(scn.seed if seed is None else seed)
-    ctrl_cfg = _controller_config(scn, config)
-    goal = None
-    goal_tol = float(scn.mission.goal_tolerance)
-    extra_time = 0.0
-    info: dict[str, Any] = {}
-    mission = trajectory is None or plan is not None
-    if mission:  # fly the scenario's mission: planned (or the given plan), through its world and the CBF
-        if world is None:
-            from radarfly.world import World
-
-            world = World.from_scenario(scn)
-        if plan is None:
-            try:
-                from radarfly.planning import plan as plan_mission
-            except ImportError as exc:
-                raise FlightError(
-                    "no trajectory given and the planner (radarfly.planning) is not available"
-                ) from exc
-            plan = plan_mission(scn, seed=seed, time_budget_s=time_budget_s, world=world)
-        if trajectory is None and hasattr(plan, "trajectory"):
-            # the planner's own spline of its plan: the one `radarfly plan` draws and `radarfly fly` flies
-            trajectory = plan.trajectory(scn, world)
-        if trajectory is None:
-            from radarfly.planning.trajectory import Trajectory
-
-            tcfg = scn.trajectory
-            trajectory = Trajectory.from_waypoints(
-                plan.waypoints,
-                v_max=tcfg.v_max,
-                a_max=tcfg.a_max,
-                yaw=tcfg.yaw,
-                yaw_fixed=tcfg.yaw_fixed,
-                world=world,
-                margin=float(scn.mission.margin),
-                clearance=float(scn.mission.clearance),
-            )
-        info["plan"] = plan
-        _, goal = scn.start_goal_absolute()
-        extra_time = float(scn.sim.extra_time_s)
-    if (
-        world is not None
-    ):  # the CBF keeps the mission's margin and clearance unless the scenario says otherwise
-        cbf = dict(ctrl_cfg.get("cbf") or {})
-        cbf.setdefault("margin", float(scn.mission.margin))
-        cbf.setdefault("clearance", float(scn.mission.clearance))
-        cbf.setdefault("speed_limit", 1.5 * float(scn.trajectory.v_max))
-        ctrl_cfg["cbf"] = cbf
-    if isinstance(controller, str) or controller is None:
-        name = controller or scn.controller.name
-        ctrl = control.make_controller(name, params, world=world, config=ctrl_cfg)
-    else:
-        ctrl, name = controller, getattr(controller, "name", type(controller).__name__)
-    if duration is None:
-        duration = float(trajectory.duration) + extra_time
-    duration = min(float(duration), float(scn.sim.max_time_s))
-    rng = np.random.default_rng(seed)
-    # a nominal disturbance section is the paper's plant: skip the model's per-step calls entirely
-    dist = None if scn.disturbance.is_nominal() else DisturbanceModel.from_config(scn.disturbance, rng)
-    res = simulate(
-        ctrl,
-        trajectory,
-        params=params,
-        duration=duration,
-        initial_state=initial_state,
-        disturbance=dist,
-        plant_dt=float(scn.sim.plant_dt),
-        integrator=scn.sim.integrator,
-        world=world,
-        goal=goal,
-        goal_tolerance=goal_tol,
-        controller_name=str(name),
-        progress=progress,
-    )
-    res.info.update(info)
-    res.info["seed"] = seed
-    # whether the flight went through a CBF safety filter (reports and comparisons state it)
-    res.info["safety_filter"] = getattr(ctrl, "safety_filter", None) is not None
-    return res
-
-
-__all__ = ["FlightLog", "FlightResult", "fly", "simulate"]
+__all__ = ["FlightLog", "FlightResult", "as_flown", "simulate"]

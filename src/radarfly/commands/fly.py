@@ -176,7 +176,7 @@ def _run_reference(args: argparse.Namespace, scn: Any, controller: str, console:
     from radarfly.commands._console import RunProgress
     from radarfly.references import builtin_reference
     from radarfly.report.flight_figures import flight_figures
-    from radarfly.sim import fly
+    from radarfly.pipeline import fly
 
     traj = builtin_reference(args.trajectory, args.duration)
     with RunProgress(console) as bar:
