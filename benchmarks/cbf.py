@@ -34,6 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from _report import write_section  # noqa: E402
 from radarfly import VehicleParams  # noqa: E402
 from radarfly.control.cbf import SafetyFilter  # noqa: E402
+from radarfly.report.shading import hillshade  # noqa: E402
 from radarfly.world import Radar, Terrain, World  # noqa: E402
 
 PARAMS = VehicleParams()
@@ -341,7 +342,7 @@ def shadow_figure(path: Path) -> Path:
     ref = Polyline(path_plan.waypoints, scn.trajectory.v_max)
     bounds = world.bounds
     ax2.imshow(
-        world.terrain.hillshade(bounds, (150, 500)),
+        hillshade(world.terrain, bounds, (150, 500)),
         cmap="gray",
         origin="lower",
         alpha=0.6,

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from radarfly.errors import ScenarioError
+from radarfly.report.shading import hillshade
 from radarfly.world import Terrain
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -306,9 +307,27 @@ def test_sample_and_hillshade_are_north_up_images():
     assert gy[0, 0] == 0.0 and gy[-1, 0] == 100.0  # row 0 at ymin
     peak = np.unravel_index(np.argmax(h), h.shape)
     assert (gx[peak], gy[peak]) == (50.0, 80.0)
-    shade = t.hillshade(bounds, (51, 101), azimuth_deg=270.0, altitude_deg=30.0)
+    shade = hillshade(t, bounds, (51, 101), azimuth_deg=270.0, altitude_deg=30.0)
     assert shade.shape == (51, 101) and shade.min() >= 0.0 and shade.max() <= 1.0
     # Light from the west: the hill's west flank is brighter than its east flank.
     assert shade[40, 45] > shade[40, 55]
-    flat = Terrain.flat(0.0).hillshade(bounds, (4, 4), altitude_deg=30.0)
+    # Light from the north: the hill's north flank (larger y, higher rows) is brighter than its south flank.
+    north = hillshade(t, bounds, (51, 101), azimuth_deg=0.0, altitude_deg=30.0)
+    assert north[45, 50] > north[35, 50]
+    flat = hillshade(Terrain.flat(0.0), bounds, (4, 4), altitude_deg=30.0)
     np.testing.assert_allclose(flat, 0.5)  # sin(30 deg) on level ground
+
+
+@pytest.mark.parametrize("slope", [0.3, -0.5, 1.0])
+def test_hillshade_of_a_plane_is_lamberts_law(slope):
+    # A plane h = slope * x has the normal (-slope, 0, 1) / sqrt(1 + slope^2); light from the west at
+    # altitude alt comes along (-cos alt, 0, sin alt) (x east), so
+    # n . l = (slope cos alt + sin alt) / sqrt(1 + slope^2).
+    # A uniform image is not contrast-stretched, so the closed form holds everywhere.
+    xs = np.arange(0.0, 101.0, 10.0)
+    plane = Terrain.from_grid(np.tile(slope * xs, (6, 1)), cell_size=10.0)
+    bounds = [[0.0, 100.0], [0.0, 50.0]]
+    alt = np.radians(40.0)
+    shade = hillshade(plane, bounds, (6, 11), azimuth_deg=270.0, altitude_deg=40.0)
+    expected = (slope * np.cos(alt) + np.sin(alt)) / np.sqrt(1.0 + slope * slope)
+    np.testing.assert_allclose(shade, np.clip(expected, 0.0, 1.0), atol=1e-12)

@@ -21,8 +21,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
-from matplotlib.colors import LightSource, ListedColormap  # noqa: E402
+from matplotlib.colors import ListedColormap  # noqa: E402
 
+from radarfly.report.shading import hillshade as shade_terrain  # noqa: E402
 from radarfly.report.topview import finish_map  # noqa: E402
 
 if TYPE_CHECKING:
@@ -40,15 +41,8 @@ def hillshade(world: World, resolution: int = 300) -> tuple[np.ndarray, np.ndarr
 
     Returns ``(shade (ny, nx) in [0, 1], x (nx,) m, y (ny,) m, height (ny, nx) m)``.
     """
-    b = world.bounds
-    xs = np.linspace(b[0, 0], b[0, 1], resolution)
-    ys = np.linspace(b[1, 0], b[1, 1], resolution)
-    gx, gy = np.meshgrid(xs, ys)
-    h = world.terrain.height(gx, gy)
-    light = LightSource(azdeg=315, altdeg=45)
-    # LightSource expects row 0 at the top (north); the grid has row 0 at ymin, so flip around the call.
-    shade = light.hillshade(h[::-1], vert_exag=1.0, dx=xs[1] - xs[0], dy=ys[1] - ys[0])[::-1]
-    return shade, xs, ys, h
+    gx, gy, h = world.terrain.sample(world.bounds, (resolution, resolution))
+    return shade_terrain(world.terrain, world.bounds, (resolution, resolution)), gx[0], gy[:, 0], h
 
 
 def draw_coverage(ax: Axes, world: World, altitude: float, margin: float, resolution: int = 240) -> None:

@@ -18,6 +18,8 @@ from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.colors import ListedColormap  # noqa: E402
 from matplotlib.patches import Circle, Patch  # noqa: E402
 
+from radarfly.report.shading import hillshade  # noqa: E402
+
 
 def draw_top_view(
     ax: Axes,
@@ -31,7 +33,7 @@ def draw_top_view(
     """Draw the terrain, the radars' coverage at ``agl`` m above ground, start and goal on ``ax``."""
     b = world.bounds
     extent = (b[0, 0], b[0, 1], b[1, 0], b[1, 1])
-    shade = world.terrain.hillshade(b, (resolution, resolution))
+    shade = hillshade(world.terrain, b, (resolution, resolution))
     ax.imshow(shade, origin="lower", extent=extent, cmap="gray", vmin=0.0, vmax=1.2, interpolation="bilinear")
     gx, gy = np.meshgrid(np.linspace(b[0, 0], b[0, 1], resolution), np.linspace(b[1, 0], b[1, 1], resolution))
     gz = world.terrain.height(gx, gy)

@@ -347,40 +347,6 @@ class Terrain:
         gx, gy = np.meshgrid(xs, ys)
         return gx, gy, self.height(gx, gy)
 
-    def hillshade(
-        self,
-        bounds: ArrayLike,
-        shape: tuple[int, int] = (256, 256),
-        *,
-        azimuth_deg: float = 315.0,
-        altitude_deg: float = 45.0,
-        vert_exag: float = 1.0,
-    ) -> np.ndarray:
-        """Lambertian shading in [0, 1] on the grid of :meth:`sample`, for ``imshow(origin="lower")``.
-
-        Parameters
-        ----------
-        bounds
-            ``[[xmin, xmax], [ymin, ymax], ...]``, m.
-        shape
-            Output (ny, nx).
-        azimuth_deg
-            Direction the light comes from, degrees clockwise from north (315: north-west, the
-            cartographic convention, as matplotlib's ``LightSource``).
-        altitude_deg
-            Light elevation above the horizon, degrees.
-        vert_exag
-            Factor on the slopes (exaggerates relief).
-        """
-        gx, gy, _h = self.sample(bounds, shape)
-        sx, sy = self.gradient(gx, gy)
-        az, alt = np.radians(azimuth_deg), np.radians(altitude_deg)
-        light = np.array([np.sin(az) * np.cos(alt), np.cos(az) * np.cos(alt), np.sin(alt)])
-        # The unnormalised surface normal of z = h(x, y) is (-h_x, -h_y, 1).
-        nx, ny = -vert_exag * sx, -vert_exag * sy
-        shade = (nx * light[0] + ny * light[1] + light[2]) / np.sqrt(nx * nx + ny * ny + 1.0)
-        return np.clip(shade, 0.0, 1.0)
-
 
 def _get(cfg: Any, name: str, default: Any = ...) -> Any:
     """Read ``name`` from a pydantic model / object or a mapping; missing without default is an error."""
