@@ -39,7 +39,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import radarfly as rf  # noqa: E402
 from _report import ROOT, write_section  # noqa: E402
 from radarfly.errors import PlanningError  # noqa: E402
-from radarfly.planning.api import make_problem  # noqa: E402
+from radarfly.planning.problem import make_problem  # noqa: E402
 from radarfly.planning.shortcut import polish  # noqa: E402
 from radarfly.planning.validity import path_length  # noqa: E402
 

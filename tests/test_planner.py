@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+import typing
 from typing import Any
 
 import numpy as np
@@ -10,10 +11,14 @@ import pytest
 
 import radarfly as rf
 from radarfly.errors import PlanningError
-from radarfly.planning import plan
-from radarfly.planning.problem import make_problem
+from radarfly.planning import available_planner_backends, plan, register_planner_backend, registry
+from radarfly.planning.backends import run_rrtstar
+from radarfly.planning.grid import run_grid
+from radarfly.planning.ompl_backend import run_ompl
+from radarfly.planning.problem import BackendResult, Problem, make_problem
+from radarfly.planning.tree import Tree
 from radarfly.planning.validity import SMOOTHING_BUFFER, ValidityChecker, sample_segments
-from radarfly.scenario import Scenario
+from radarfly.scenario import PlannerConfig, Scenario
 from radarfly.world import World
 
 
@@ -233,3 +238,63 @@ def test_exposure_weight_lowers_the_exposure():
     problem = make_problem(exposure_corridor(3.0), 0, None, world)
     straight = problem.cost.path(np.array([problem.start, problem.goal]))
     assert careful.cost < straight - 10.0
+
+
+# ---- the backend registry ---------------------------------------------------------------------------------
+
+
+def test_the_built_in_backends_are_the_names_the_scenario_accepts():
+    names = set(typing.get_args(PlannerConfig.model_fields["backend"].annotation))
+    assert names == {"rrtstar", "grid", "ompl"}
+    assert names <= set(available_planner_backends())
+    runners = {"rrtstar": run_rrtstar, "grid": run_grid, "ompl": run_ompl}
+    for name, runner in runners.items():
+        assert registry.planner_backend(name) is runner
+
+
+@pytest.fixture
+def own_registry(monkeypatch):
+    """The registry with the built-ins, restored after the test."""
+    available_planner_backends()  # loads the built-ins into the real registry first
+    monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
+    return registry._REGISTRY
+
+
+def straight_line(problem: Problem, t0: float) -> BackendResult:
+    """A backend that proposes the straight segment from start to goal."""
+    line = np.array([problem.start, problem.goal])
+    return BackendResult(line, line, 0.0, Tree.empty(), 1, [(0.0, problem.cost.path(line))], {"mine": True})
+
+
+def test_plan_dispatches_to_a_registered_backend(own_registry):
+    scn = scenario(
+        radars=[{"position": [300.0, 380.0], "range": 40.0}],
+        terrain={"kind": "flat"},
+        mission={"start": [30.0, 30.0, 15.0], "goal": [570.0, 200.0, 15.0]},
+    )
+    register_planner_backend("straight", straight_line)
+    assert "straight" in available_planner_backends()
+    result = plan(scn, seed=3, backend="straight")
+    start, goal = np.array([30.0, 30.0, 15.0]), np.array([570.0, 200.0, 15.0])  # flat ground at 0
+    np.testing.assert_array_equal(result.waypoints, [start, goal])
+    assert result.backend == "straight" and result.seed == 3 and result.iterations == 1
+    assert result.length == pytest.approx(float(np.linalg.norm(goal - start)), rel=1e-12)
+    assert result.info["mine"] and result.info["point_checks"] > 0
+    # the scenario's backend is used when none is given
+    assert plan(scn, seed=0).backend == "rrtstar"
+
+
+def test_a_backend_path_that_breaks_a_constraint_is_refused(own_registry):
+    scn = scenario()  # the straight line crosses the hills' radars
+    register_planner_backend("straight", straight_line)
+    with pytest.raises(PlanningError, match="fails the validity check"):
+        plan(scn, seed=0, backend="straight")
+
+
+def test_unknown_backend_and_bad_registration_are_refused(own_registry):
+    with pytest.raises(ValueError, match=r"unknown planner backend 'nope'; expected one of \['grid', 'ompl'"):
+        plan(scenario(), backend="nope")
+    with pytest.raises(ValueError, match="non-empty string"):
+        register_planner_backend("", straight_line)
+    with pytest.raises(TypeError, match="callable"):
+        register_planner_backend("x", "not a function")  # type: ignore[arg-type]

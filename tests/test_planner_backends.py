@@ -40,7 +40,7 @@ def test_grid_reports_an_enclosed_goal():
 def test_lattice_alternatives_take_other_ways_round():
     scn = scenario()
     world = World.from_scenario(scn)
-    from radarfly.planning.api import make_problem
+    from radarfly.planning.problem import make_problem
 
     problem = make_problem(scn, 0, 1.0, world)
     paths = LazyLattice(problem.checker, 4000).paths(
