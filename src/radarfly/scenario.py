@@ -266,7 +266,7 @@ class DisturbanceConfig(_Model):
 
 
 class ControllerConfig(_Model):
-    """The controller and its settings; sub-tables are validated by the control layer."""
+    """The controller and its settings; the other keys are checked by the controller's registered schema."""
 
     model_config = ConfigDict(extra="allow", allow_inf_nan=False, use_attribute_docstrings=True)
 
@@ -336,6 +336,7 @@ class Scenario(_Model):
             from radarfly.world.checks import check_scenario_world
 
             check_scenario_world(scn)
+        check_controller(scn)
         return scn
 
     def with_updates(self, **sections: dict[str, Any]) -> Scenario:
@@ -408,6 +409,21 @@ def check_scenario_alone(scn: Scenario) -> None:
                 f"radars[{i}].range", f"{r.range} m is far larger than the world (check the unit)"
             )
     vehicle_params(scn)  # raises ScenarioError("vehicle", ...) for an airframe that cannot fly
+
+
+def check_controller(scn: Scenario) -> None:
+    """Validate the ``[controller]`` table for the controller it names, by its registered schema.
+
+    The named controller checks the common keys, ``cbf`` and its own sub-tables; a sub-table of another
+    registered controller (a scenario is flown by every controller in ``radarfly compare``) is checked by
+    its owner's schema; any other key is unknown (:func:`radarfly.control.validate_controller_config`).
+    Raises :class:`ScenarioError` naming the full path, e.g. ``controller.mpc.horizon``.
+    """
+    # The control layer sits above this one: imported here, not at module level (no import cycle, and
+    # radarfly.scenario stays importable without it).
+    from radarfly.control import validate_controller_config
+
+    validate_controller_config(scn.controller.name, scn.controller.model_dump(), vehicle_params(scn))
 
 
 def vehicle_params(scn: Scenario) -> VehicleParams:

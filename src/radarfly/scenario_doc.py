@@ -33,8 +33,14 @@ Decisions named here:
 - A DEM (`terrain.kind = "dem"`) is a `.npz` with `elevation` (2-D), `dx`, `dy`, or a GeoTIFF (extra
   `radarfly[dem]`); `crop` selects cells, `cell_size` gives metres per cell (geographic DEMs, such as
   matplotlib's `jacksboro_fault_dem.npz` in degrees, need it), `subtract_min` puts the lowest cell at 0 m.
-- The `[controller]` table is passed to the controller as a dict; its keys are validated by the controller
-  (see `docs/control.md`), the `[controller.cbf]` sub-table by the safety filter (`docs/cbf.md`).
+- The `[controller]` table is checked at load (`load_scenario`, hence `radarfly check`, exit 2) by the
+  settings schema the named controller (`controller.name`) registered with its factory: the common keys
+  (`docs/control.md`), its own sub-tables (`position` and `mpc` for `lpv-mpc-itasmc`, `pid`, `lqr`) and
+  `[controller.cbf]` (`docs/cbf.md`), each by the controller's own config class, the error naming the full
+  path (`controller.mpc.horizon: must be an integer in [1, 100], got -1`). One scenario is flown by every
+  controller (`radarfly compare`, the paper's experiments), so a sub-table of another registered controller
+  is allowed and checked by its owner's schema (`[controller.mpc]` is checked even when `pid` is named);
+  a sub-table no registered controller owns is an unknown key. `make_controller` applies the same check.
 
 Generated from `src/radarfly/scenario.py` by `python -m radarfly.scenario_doc`.
 """

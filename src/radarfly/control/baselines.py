@@ -33,20 +33,19 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from radarfly.control import register_controller
 from radarfly.control.config import (
+    BaselineConfig,
     CommonConfig,
-    check_keys,
+    cbf_config,
     clamp_error,
     design_bandwidths,
     make_safety_filter,
-    number,
     position_error_limit,
     wrap_angle,
 )
 from radarfly.control.position import InversionLimits, thrust_and_attitude
+from radarfly.control.registry import ControllerSettings, register_controller
 from radarfly.interfaces import Command, Reference
-from radarfly.errors import ScenarioError
 from radarfly.kinematics import euler_rates
 from radarfly.vehicle import QuadState, VehicleParams, unmix
 
@@ -68,13 +67,6 @@ def discrete_pid_gains(omega: float, period: float) -> tuple[float, float, float
     phi = (a - p * eye) @ (a - p * eye) @ (a - p * eye)
     k = np.linalg.solve(ctrb, eye)[2] @ phi
     return float(k[0]), float(k[1]), float(k[2])
-
-
-def _bandwidth_overrides(table: dict[str, Any], prefix: str, bw: Any) -> tuple[float, float, float]:
-    pos = number(table.get("bandwidth_position", bw.position), f"{prefix}.bandwidth_position", lo=0.0, hi=1e3)
-    att = number(table.get("bandwidth_attitude", bw.attitude), f"{prefix}.bandwidth_attitude", lo=0.0, hi=1e4)
-    yaw = number(table.get("bandwidth_yaw", bw.yaw), f"{prefix}.bandwidth_yaw", lo=0.0, hi=1e4)
-    return pos, att, yaw
 
 
 class _Filtered:
@@ -123,9 +115,9 @@ class PIDController(_Filtered):
         self, params: VehicleParams, config: dict[str, Any] | None = None, world: Any = None
     ) -> None:
         common = CommonConfig.from_dict(config, params)
-        table = common.pid
-        check_keys(table, {"bandwidth_position", "bandwidth_attitude", "bandwidth_yaw"}, "controller.pid")
-        w_pos, w_att, w_yaw = _bandwidth_overrides(table, "pid", design_bandwidths(params, common))
+        w_pos, w_att, w_yaw = BaselineConfig.from_dict("pid", common.pid).bandwidths(
+            design_bandwidths(params, common)
+        )
         self.params = params
         self.common = common
         self.dt = common.dt
@@ -372,14 +364,9 @@ class LQRController(_Filtered):
         self, params: VehicleParams, config: dict[str, Any] | None = None, world: Any = None
     ) -> None:
         common = CommonConfig.from_dict(config, params)
-        table = common.lqr
-        check_keys(
-            table, {"integral", "bandwidth_position", "bandwidth_attitude", "bandwidth_yaw"}, "controller.lqr"
-        )
-        integral = table.get("integral", True)
-        if not isinstance(integral, bool):
-            raise ScenarioError("controller.lqr.integral", f"must be true or false, got {integral!r}")
-        w_pos, w_att, w_yaw = _bandwidth_overrides(table, "lqr", design_bandwidths(params, common))
+        table = BaselineConfig.from_dict("lqr", common.lqr)
+        integral = table.integral
+        w_pos, w_att, w_yaw = table.bandwidths(design_bandwidths(params, common))
         self.params = params
         self.common = common
         self.dt = common.dt
@@ -468,5 +455,16 @@ def _make_lqr(params: VehicleParams, world: Any, config: dict[str, Any]) -> LQRC
     return LQRController(params, config, world)
 
 
-register_controller("pid", _make_pid)
-register_controller("lqr", _make_lqr)
+def _settings(table: str) -> ControllerSettings:
+    """A baseline's settings schema: the common keys, its sub-table ``table`` and ``cbf``."""
+
+    def check(config: dict[str, Any], params: VehicleParams) -> None:
+        common = CommonConfig.from_dict(config, params)
+        BaselineConfig.from_dict(table, getattr(common, table))
+        cbf_config(params, common)
+
+    return ControllerSettings(tables=(table,), check=check)
+
+
+register_controller("pid", _make_pid, settings=_settings("pid"))
+register_controller("lqr", _make_lqr, settings=_settings("lqr"))

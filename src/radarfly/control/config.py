@@ -1,7 +1,11 @@
 """Controller configuration shared by the cascade and the baselines: rates, presets, limits, bandwidths.
 
 A controller's ``config`` is the scenario's ``[controller]`` table as a dict. Every controller accepts the
-same top-level keys (so one scenario can be flown with any controller); each validates only its own sub-table:
+same top-level keys (so one scenario can be flown with any controller): the keys below and the sub-table of
+every registered controller. Each controller's registered schema
+(:class:`~radarfly.control.ControllerSettings`) checks the common keys, ``cbf`` and its own sub-tables; a
+sub-table of another controller is checked by its owner's schema
+(:func:`radarfly.control.validate_controller_config`):
 
 =================  ==============================================================================  =========
 key                meaning                                                                          default
@@ -17,7 +21,7 @@ key                meaning                                                      
 ``position``       sub-table of the cascade's FL + IT-ASMC law (``position.ITASMCGains``)
 ``mpc``            sub-table of the LPV-MPC attitude loop (``radarfly.control.attitude.MPCConfig``)
 ``cbf``            sub-table of the CBF safety filter (``enabled`` plus ``radarfly.control.cbf`` keys)
-``pid``, ``lqr``   sub-tables of the baselines
+``pid``, ``lqr``   sub-tables of the baselines (:class:`BaselineConfig`)
 =================  ==============================================================================  =========
 
 The ``paper`` preset sets ``dt = 0.1`` s and ``outer_divisor = 4`` (position loop every 0.4 s), the
@@ -34,10 +38,12 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from radarfly.control.cbf_config import CBFConfig, acceleration_limits
+from radarfly.control.registry import owned_tables
 from radarfly.errors import ScenarioError
 from radarfly.vehicle import VehicleParams
 
-#: Top-level keys every controller accepts.
+#: Top-level keys every controller accepts (with the sub-tables of controllers registered from outside).
 COMMON_KEYS = frozenset(
     {
         "name",
@@ -148,7 +154,7 @@ class CommonConfig:
     def from_dict(cls, cfg: dict[str, Any] | None, params: VehicleParams) -> CommonConfig:
         """Validate the top-level keys of a ``[controller]`` table (sub-tables: checked by their owners)."""
         cfg = dict(cfg or {})
-        check_keys(cfg, COMMON_KEYS, "controller")
+        check_keys(cfg, COMMON_KEYS | owned_tables().keys(), "controller")
         preset = cfg.get("preset", "default")
         if preset not in PRESETS:
             raise ScenarioError("controller.preset", f"must be one of {sorted(PRESETS)}, got {preset!r}")
@@ -235,22 +241,86 @@ def clamp_error(e: tuple[float, float, float], limit: float) -> tuple[tuple[floa
     return (e[0] * f, e[1] * f, e[2] * f), True
 
 
+def cbf_config(params: VehicleParams, common: CommonConfig) -> CBFConfig:
+    """Return the validated ``[controller.cbf]`` table (ScenarioError ``controller.cbf.<key>`` otherwise).
+
+    Its tilt limit defaults to the controller's ``tilt_max_deg`` (the filter never asks for an acceleration
+    the inversion would clip); its thrust and tilt limits must leave the airframe ``params`` an
+    acceleration polytope.
+    """
+    table = dict(common.cbf)
+    table.setdefault("tilt_max_deg", common.tilt_max_deg)
+    cfg = CBFConfig.from_dict(table)
+    acceleration_limits(params, cfg)
+    return cfg
+
+
 def make_safety_filter(world: Any, params: VehicleParams, common: CommonConfig) -> Any:
     """Build the CBF safety filter every controller puts on its desired acceleration, or None.
 
-    None without a world or with ``controller.cbf.enabled = false``. The filter is told the tilt limit the
-    controller's inversion allows, so it never asks for an acceleration the inversion would clip.
+    None without a world or with ``controller.cbf.enabled = false``; the table is validated either way
+    (:func:`cbf_config`).
     """
-    table = dict(common.cbf)
-    enabled = table.get("enabled", True)
-    if not isinstance(enabled, bool):
-        raise ScenarioError("controller.cbf.enabled", f"must be true or false, got {enabled!r}")
-    if world is None or not enabled:
+    cfg = cbf_config(params, common)
+    if world is None or not cfg.enabled:
         return None
-    table.setdefault("tilt_max_deg", common.tilt_max_deg)
     from radarfly.control.cbf import SafetyFilter  # imported only when a world asks for it
 
-    return SafetyFilter.from_config(world, params, table)
+    return SafetyFilter(world, params, cfg)
+
+
+#: Keys of the baselines' sub-tables.
+BASELINE_KEYS: dict[str, frozenset[str]] = {
+    "pid": frozenset({"bandwidth_position", "bandwidth_attitude", "bandwidth_yaw"}),
+    "lqr": frozenset({"bandwidth_position", "bandwidth_attitude", "bandwidth_yaw", "integral"}),
+}
+
+
+@dataclass(frozen=True)
+class BaselineConfig:
+    """A baseline's sub-table, ``[controller.pid]`` or ``[controller.lqr]``, validated when built."""
+
+    table: str = "pid"
+    """Which sub-table (``"pid"`` or ``"lqr"``): the prefix of the fields in errors."""
+    bandwidth_position: float | None = None
+    """Position bandwidth, rad/s, in (0, 1e3]; None: :func:`design_bandwidths`."""
+    bandwidth_attitude: float | None = None
+    """Roll/pitch bandwidth, rad/s, in (0, 1e4]; None: derived."""
+    bandwidth_yaw: float | None = None
+    """Yaw bandwidth, rad/s, in (0, 1e4]; None: derived."""
+    integral: bool = True
+    """``lqr`` only: integral states on x, y, z."""
+
+    def __post_init__(self) -> None:
+        if self.table not in BASELINE_KEYS:
+            raise ScenarioError("controller", f"no baseline sub-table {self.table!r}")
+        for key, hi in (
+            ("bandwidth_position", 1.0e3),
+            ("bandwidth_attitude", 1.0e4),
+            ("bandwidth_yaw", 1.0e4),
+        ):
+            value = getattr(self, key)
+            if value is not None:
+                object.__setattr__(self, key, number(value, f"{self.table}.{key}", lo=0.0, hi=hi))
+        if not isinstance(self.integral, bool):
+            raise ScenarioError(
+                f"controller.{self.table}.integral", f"must be true or false, got {self.integral!r}"
+            )
+
+    @classmethod
+    def from_dict(cls, table: str, values: dict[str, Any]) -> BaselineConfig:
+        """Validate the sub-table ``values`` of the baseline ``table`` (unknown keys are errors)."""
+        check_keys(values, BASELINE_KEYS[table], f"controller.{table}")
+        return cls(table, **values)
+
+    def bandwidths(self, derived: Bandwidths) -> tuple[float, float, float]:
+        """(position, attitude, yaw) bandwidths, rad/s: the overrides, else ``derived``'s."""
+        pos, att, yaw = self.bandwidth_position, self.bandwidth_attitude, self.bandwidth_yaw
+        return (
+            derived.position if pos is None else pos,
+            derived.attitude if att is None else att,
+            derived.yaw if yaw is None else yaw,
+        )
 
 
 def wrap_angle(a: float) -> float:

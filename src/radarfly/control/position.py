@@ -100,6 +100,24 @@ class ITASMCGains:
     k_init: float
     """K at the start of a flight, m/s^2 (default K_max: full robustness until adaptation has seen |s|)."""
 
+    def __post_init__(self) -> None:
+        # every gain checked (and made a float) when built: by design(), from_dict() or directly
+        for attr, (key, lo_open) in _GAIN_RULES.items():
+            object.__setattr__(
+                self, attr, number(getattr(self, attr), f"position.{key}", lo=0.0, lo_open=lo_open, hi=1.0e6)
+            )
+        if not 0.0 < self.mu < 1.0:
+            raise ScenarioError("controller.position.mu", f"must be in (0, 1), got {self.mu!r}")
+        if self.k_max < self.k_min:
+            raise ScenarioError(
+                "controller.position.k_max", f"must be >= k_min = {self.k_min!r}, got {self.k_max!r}"
+            )
+        if not self.k_min <= self.k_init <= self.k_max:
+            raise ScenarioError(
+                "controller.position.k_init",
+                f"must be in [k_min, k_max] = [{self.k_min!r}, {self.k_max!r}], got {self.k_init!r}",
+            )
+
     @property
     def eps_mu(self) -> float:
         """eps^mu, the shift that makes T_eps(0) = 0."""
@@ -166,39 +184,32 @@ class ITASMCGains:
         ``ScenarioError("controller.position.<key>")``.
         """
         gains = cls.design(omega, params, tilt_max, outer_dt)
-        names = {
-            "lambda": "lam",
-            "k": "k",
-            "beta": "beta",
-            "mu": "mu",
-            "eps": "eps",
-            "boundary_layer": "phi",
-            "alpha": "alpha",
-            "sigma": "sigma",
-            "k_min": "k_min",
-            "k_max": "k_max",
-            "k_init": "k_init",
+        upd = {
+            attr: table[key]
+            for attr, (key, _open) in _GAIN_RULES.items()
+            if key in table and key in POSITION_KEYS
         }
-        upd: dict[str, float] = {}
-        for key, attr in names.items():
-            if key in table:
-                lo_open = key not in ("beta", "alpha", "sigma", "k_min", "k_init")
-                upd[attr] = number(table[key], f"position.{key}", lo=0.0, lo_open=lo_open, hi=1.0e6)
         if "k_max" in upd and "k_init" not in upd:
             upd["k_init"] = upd["k_max"]
-        gains = replace(gains, **upd)
-        if not 0.0 < gains.mu < 1.0:
-            raise ScenarioError("controller.position.mu", f"must be in (0, 1), got {gains.mu!r}")
-        if gains.k_max < gains.k_min:
-            raise ScenarioError(
-                "controller.position.k_max", f"must be >= k_min = {gains.k_min!r}, got {gains.k_max!r}"
-            )
-        if not gains.k_min <= gains.k_init <= gains.k_max:
-            raise ScenarioError(
-                "controller.position.k_init",
-                f"must be in [k_min, k_max] = [{gains.k_min!r}, {gains.k_max!r}], got {gains.k_init!r}",
-            )
-        return gains
+        return replace(gains, **upd)  # validated by __post_init__
+
+
+#: ITASMCGains attribute -> (its ``[controller.position]`` key, whether 0 is excluded); each is a finite
+#: number in [0, 1e6] (z_max, derived, has no key: its field is named after the attribute).
+_GAIN_RULES: dict[str, tuple[str, bool]] = {
+    "lam": ("lambda", True),
+    "k": ("k", True),
+    "beta": ("beta", False),
+    "mu": ("mu", True),
+    "eps": ("eps", True),
+    "phi": ("boundary_layer", True),
+    "alpha": ("alpha", False),
+    "sigma": ("sigma", False),
+    "k_min": ("k_min", False),
+    "k_max": ("k_max", True),
+    "z_max": ("z_max", True),
+    "k_init": ("k_init", False),
+}
 
 
 @dataclass(frozen=True)
