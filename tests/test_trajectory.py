@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
 
-from radarfly.interfaces import Reference
-from radarfly.interfaces import TrajectoryLike
+from radarfly.interfaces import Reference, TrajectoryLike
 from radarfly.planning.trajectory import Trajectory, fit_geometry, simplify_polyline
 from radarfly.world import Radar, Terrain, World
 
