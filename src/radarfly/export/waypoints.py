@@ -1,0 +1,91 @@
+"""MAVLink mission text, ``QGC WPL 110``: what QGroundControl, Mission Planner and MAVProxy load.
+
+The format (mavlink.io, "File Formats", Mission Plain-Text File Format): the first line is ``QGC WPL 110``;
+each further line is one mission item, twelve tab-separated fields::
+
+    INDEX CURRENT_WP COORD_FRAME COMMAND PARAM1 PARAM2 PARAM3 PARAM4
+    X/LATITUDE Y/LONGITUDE Z/ALTITUDE AUTOCONTINUE          (all on one line)
+
+Row 0 is home: the route's home (its start unless given), ``current`` 1, frame MAV_FRAME_GLOBAL (0),
+command MAV_CMD_NAV_WAYPOINT (16), altitude AMSL. Rows 1.. are :func:`radarfly.export.route.mission_items`:
+NAV_WAYPOINT (16) in MAV_FRAME_GLOBAL_RELATIVE_ALT (3, altitude relative to home) or MAV_FRAME_GLOBAL
+(0), and MAV_CMD_DO_CHANGE_SPEED (178) where the planned speed changes. Numbers are written with
+``repr`` (the shortest text that reads back to the same double); NaN is ``nan``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from radarfly.export.route import (
+    MAV_CMD_NAV_WAYPOINT,
+    MAV_FRAME_GLOBAL,
+    MAV_FRAME_GLOBAL_RELATIVE_ALT,
+    MissionItem,
+    Route,
+    mission_items,
+)
+
+#: The first line of the format.
+HEADER = "QGC WPL 110"
+
+
+def _number(value: float) -> str:
+    value = float(value)
+    if value != value:
+        return "nan"
+    if value == int(value) and abs(value) < 1e15:
+        return str(int(value))
+    return repr(value)
+
+
+def _row(index: int, current: bool, item: MissionItem) -> str:
+    fields = [str(index), "1" if current else "0", str(item.frame), str(item.command)]
+    fields += [_number(p) for p in item.params]
+    fields.append("1" if item.autocontinue else "0")
+    return "\t".join(fields)
+
+
+def format_waypoints(
+    route: Route,
+    frame: int = MAV_FRAME_GLOBAL_RELATIVE_ALT,
+    *,
+    acceptance_radius_m: float = 0.0,
+    yaw_deg: float | None = None,
+    speed_tolerance: float = 0.05,
+) -> str:
+    """The ``QGC WPL 110`` text of ``route`` (see the module docstring); ends with a newline."""
+    lat, lon, alt = route.home_position
+    home = MissionItem(MAV_CMD_NAV_WAYPOINT, MAV_FRAME_GLOBAL, (0.0, 0.0, 0.0, 0.0, lat, lon, alt))
+    items = mission_items(
+        route,
+        frame,
+        acceptance_radius_m=acceptance_radius_m,
+        yaw_deg=yaw_deg,
+        speed_tolerance=speed_tolerance,
+    )
+    lines = [HEADER, _row(0, True, home)]
+    lines += [_row(i, False, item) for i, item in enumerate(items, start=1)]
+    return "\n".join(lines) + "\n"
+
+
+def write_waypoints(
+    route: Route,
+    path: str | Path,
+    frame: int = MAV_FRAME_GLOBAL_RELATIVE_ALT,
+    *,
+    acceptance_radius_m: float = 0.0,
+    yaw_deg: float | None = None,
+    speed_tolerance: float = 0.05,
+) -> Path:
+    """Write :func:`format_waypoints` to ``path`` (conventionally ``*.waypoints``); returns the path."""
+    out = Path(path)
+    text = format_waypoints(
+        route,
+        frame,
+        acceptance_radius_m=acceptance_radius_m,
+        yaw_deg=yaw_deg,
+        speed_tolerance=speed_tolerance,
+    )
+    out.write_text(text, encoding="ascii")
+    return out
