@@ -1,13 +1,35 @@
-"""Malformed scenario files: each is rejected naming its field; the CLI exits 2 with one line."""
+"""Malformed scenario files: each is rejected naming its field; the CLI exits 2 with one line.
+
+The ``controller_*`` files are bad controller settings, checked at load by the settings schema the named
+controller registered (``radarfly.control.validate_controller_config``).
+"""
 
 from __future__ import annotations
 
+import dataclasses
+import math
+import tomllib
 from pathlib import Path
+from typing import Any
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import radarfly as rf
 from radarfly.cli import main
+from radarfly.control import (
+    ControllerSettings,
+    available_controllers,
+    make_controller,
+    register_controller,
+    validate_controller_config,
+)
+from radarfly.control.cbf_config import CBFConfig
+from radarfly.control.config import BaselineConfig
+from radarfly.control.position import ITASMCGains
+from radarfly.control.registry import REGISTRY
+from radarfly.vehicle import VehicleParams
 
 HOSTILE = Path(__file__).parent / "hostile"
 FILES = sorted(HOSTILE.glob("*.toml"))
@@ -39,3 +61,148 @@ def test_cli_exit_2_one_line(path: Path, capsys: pytest.CaptureFixture[str]) -> 
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert len(lines) == 1 and expected_field(path) in lines[0], err
     assert not (path.parent / "_unused").exists()
+
+
+# ---- controller settings: checked at load by the named controller's registered schema ----------------------
+
+CONTROLLER_FILES = [p for p in FILES if p.stem.startswith("controller_")]
+RIDGE = Path(__file__).resolve().parents[1] / "scenarios" / "ridge.toml"
+
+
+def test_controller_corpus_is_large() -> None:
+    assert len(CONTROLLER_FILES) >= 10
+
+
+def _ridge_with(controller: dict[str, Any]) -> dict[str, Any]:
+    data = tomllib.loads(RIDGE.read_text())
+    data["controller"] = controller
+    return data
+
+
+@pytest.mark.parametrize("path", CONTROLLER_FILES, ids=[p.stem for p in CONTROLLER_FILES])
+def test_controller_setting_message_has_the_full_path(path: Path) -> None:
+    with pytest.raises(rf.ScenarioError) as info:
+        rf.load_scenario(path)
+    assert str(info.value).startswith(expected_field(path) + ": "), str(info.value)
+
+
+def test_the_issue_example_exits_2_naming_the_horizon(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    text = RIDGE.read_text() + "\n[controller.mpc]\nhorizon = -1\n"
+    path = tmp_path / "ridge_bad_horizon.toml"
+    path.write_text(text)
+    assert main(["check", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "radarfly: invalid scenario: controller.mpc.horizon: must be an integer in [1, 100], got -1"
+
+
+@pytest.mark.parametrize("name", ["pid", "lqr", "lpv-mpc-itasmc"])
+def test_make_controller_checks_another_controllers_table(name: str) -> None:
+    with pytest.raises(rf.ScenarioError) as info:
+        make_controller(name, VehicleParams(), config={"mpc": {"horizon": -1}})
+    assert info.value.field == "controller.mpc.horizon"
+
+
+def test_shared_tables_of_every_controller_are_accepted_when_valid() -> None:
+    # one scenario flown by each controller (radarfly compare): every owner's valid table passes for any name
+    table = {
+        "position": {"mu": 0.6},
+        "mpc": {"horizon": 6},
+        "pid": {"bandwidth_position": 2.0},
+        "lqr": {"integral": False},
+        "cbf": {"margin": 12.0},
+    }
+    for name in available_controllers():
+        scn = rf.Scenario.from_dict(_ridge_with({"name": name, **table}))
+        assert scn.controller.name == name
+        validate_controller_config(name, table)
+
+
+def test_the_schema_is_the_config_classes_own_rule() -> None:
+    # the same rule, the same message, through the class and through the schema (one implementation)
+    with pytest.raises(rf.ScenarioError) as direct:
+        CBFConfig(margin=-1.0)
+    with pytest.raises(rf.ScenarioError) as schema:
+        validate_controller_config("pid", {"cbf": {"margin": -1.0}})
+    assert str(direct.value) == str(schema.value)
+    assert direct.value.field == "controller.cbf.margin"
+    gains = ITASMCGains.design(3.0, VehicleParams(), math.radians(35.0), 0.02)
+    with pytest.raises(rf.ScenarioError) as info:
+        dataclasses.replace(gains, mu=1.0)
+    assert info.value.field == "controller.position.mu"
+    with pytest.raises(rf.ScenarioError) as info:
+        dataclasses.replace(gains, k_min=gains.k_max + 1.0)
+    assert info.value.field == "controller.position.k_max"
+    with pytest.raises(rf.ScenarioError) as info:
+        BaselineConfig("lqr", integral=1)  # type: ignore[arg-type]
+    assert info.value.field == "controller.lqr.integral"
+
+
+def test_register_controller_keeps_its_positional_form_and_takes_a_schema() -> None:
+    def check(config: dict[str, Any], params: VehicleParams) -> None:
+        gain = dict(config.get("toy") or {}).get("gain", 1.0)
+        if not isinstance(gain, float) or gain <= 0.0:
+            raise rf.ScenarioError("controller.toy.gain", f"must be a float > 0, got {gain!r}")
+
+    available_controllers()  # the built-ins first
+    try:
+        register_controller("toy-unchecked", lambda p, w, c: make_controller("pid", p, w, {}))
+        register_controller(
+            "toy",
+            lambda p, w, c: make_controller("pid", p, w, {}),
+            settings=ControllerSettings(("toy",), check),
+        )
+        assert make_controller("toy-unchecked").dt == pytest.approx(0.01)
+        # the toy's table is known to every controller now, and checked by the toy's schema
+        validate_controller_config("pid", {"toy": {"gain": 2.0}})
+        with pytest.raises(rf.ScenarioError) as info:
+            validate_controller_config("lqr", {"toy": {"gain": -2.0}})
+        assert info.value.field == "controller.toy.gain"
+        with pytest.raises(rf.ScenarioError) as info:
+            rf.Scenario.from_dict(_ridge_with({"name": "pid", "toy": {"gain": "big"}}))
+        assert info.value.field == "controller.toy.gain"
+    finally:
+        REGISTRY.pop("toy", None)
+        REGISTRY.pop("toy-unchecked", None)
+    with pytest.raises(rf.ScenarioError) as info:
+        validate_controller_config("pid", {"toy": {"gain": 2.0}})
+    assert info.value.field == "controller.toy"
+    assert "mpc" in info.value.message  # the allowed names are listed
+
+
+_SUBTABLE_KEYS = {
+    "mpc": ["horizon", "q", "r", "s", "du_max", "discretisation", "moment_reserve", "warm_start", "max_iter"],
+    "position": ["law", "bandwidth", "lambda", "k", "mu", "eps", "k_min", "k_max", "k_init", "alpha"],
+    "cbf": ["margin", "rate", "k1", "tilt_facets", "lookahead", "enabled", "speed_limit", "observer_tau"],
+    "pid": ["bandwidth_position", "bandwidth_yaw", "kp"],
+    "lqr": ["integral", "bandwidth_attitude"],
+}
+_ANY = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(-(10**6), 10**6),
+    st.text(max_size=5),
+    st.booleans(),
+    st.lists(st.floats(-1e3, 1e3), max_size=4),
+    st.dictionaries(st.text(max_size=3), st.integers(), max_size=2),
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    name=st.sampled_from(["lpv-mpc-itasmc", "pid", "lqr"]),
+    table=st.sampled_from(sorted(_SUBTABLE_KEYS)),
+    data=st.data(),
+    value=_ANY,
+)
+def test_bad_controller_values_never_escape_as_other_exceptions(
+    name: str, table: str, data: st.DataObject, value: Any
+) -> None:
+    key = data.draw(st.sampled_from(_SUBTABLE_KEYS[table]))
+    try:
+        validate_controller_config(name, {table: {key: value}})
+    except rf.ScenarioError as exc:
+        assert exc.field.startswith(f"controller.{table}"), str(exc)
+        return
+    # accepted: the controller can then be built from it (the check and the constructor agree)
+    make_controller(name, VehicleParams(), config={table: {key: value}})
