@@ -1,4 +1,10 @@
-"""``radarfly check SCENARIO``: validate, print the world and radars, write a top-view PNG."""
+"""``radarfly check SCENARIO``: validate, print the world and radars, write a top-view PNG.
+
+Validation is :func:`radarfly.load_scenario`'s, the ``[controller]`` table included: it is checked against
+the controller the scenario names (its registered settings schema; a sub-table of another registered
+controller by that controller's schema), so a scenario that passes ``check`` builds its controller.
+Errors: one line, exit 2.
+"""
 
 from __future__ import annotations
 
@@ -39,6 +45,9 @@ def run(args: argparse.Namespace) -> int:
     t.add_row("goal (abs) [m]", np.array2string(goal, precision=1))
     t.add_row("straight-line distance [m]", f"{np.linalg.norm(goal - start):.1f}")
     t.add_row("clearance / margin [m]", f"{scn.mission.clearance} / {scn.mission.margin}")
+    # load_scenario checked [controller] by the named controller's schema (and each other table by its owner)
+    tables = sorted(k for k, v in scn.controller.model_dump().items() if isinstance(v, dict))
+    t.add_row("controller", f"{scn.controller.name}, settings checked ({', '.join(tables) or 'defaults'})")
     console.print(t)
     rt = Table(title="radars")
     for col in (
