@@ -89,7 +89,9 @@ def leg_samples(a: ArrayLike, b: ArrayLike, max_spacing: float) -> FloatArray:
     b_ = np.asarray(b, dtype=float)
     n = max(1, math.ceil(float(np.linalg.norm(b_ - a_)) / max_spacing))
     t = np.linspace(0.0, 1.0, n + 1)[:, None]
-    return np.asarray(a_ + t * (b_ - a_), dtype=float)
+    out = np.asarray(a_ + t * (b_ - a_), dtype=float)
+    out[-1] = b_  # the waypoint itself, not a rounding of it
+    return out
 
 
 def _split_index(p: FloatArray, i: int, j: int) -> int:

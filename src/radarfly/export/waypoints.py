@@ -9,8 +9,8 @@ each further line is one mission item, twelve tab-separated fields::
 Row 0 is home: the route's home (its start unless given), ``current`` 1, frame MAV_FRAME_GLOBAL (0),
 command MAV_CMD_NAV_WAYPOINT (16), altitude AMSL. Rows 1.. are :func:`radarfly.export.route.mission_items`:
 NAV_WAYPOINT (16) in MAV_FRAME_GLOBAL_RELATIVE_ALT (3, altitude relative to home) or MAV_FRAME_GLOBAL
-(0), and MAV_CMD_DO_CHANGE_SPEED (178) where the planned speed changes. Numbers are written with
-``repr`` (the shortest text that reads back to the same double); NaN is ``nan``.
+(0), and MAV_CMD_DO_CHANGE_SPEED (178) where the planned speed changes. Numbers are written in fixed
+point to 0.1 mm (:data:`DECIMALS`), trailing zeros dropped; NaN (param4, yaw: unchanged) is ``nan``.
 """
 
 from __future__ import annotations
@@ -30,18 +30,22 @@ from radarfly.export.route import (
 HEADER = "QGC WPL 110"
 
 
-def _number(value: float) -> str:
+#: Decimals written: params 1-4 and the altitude to 0.1 mm, latitude and longitude to 1e-9 degree
+#: (0.1 mm; the MAVLink upload, MISSION_ITEM_INT, carries 1e-7 degree, about 1 cm).
+DECIMALS = (4, 4, 4, 4, 9, 9, 4)
+
+
+def _number(value: float, decimals: int) -> str:
     value = float(value)
     if value != value:
         return "nan"
-    if value == int(value) and abs(value) < 1e15:
-        return str(int(value))
-    return repr(value)
+    text = f"{value:.{decimals}f}".rstrip("0").rstrip(".")
+    return "0" if text in ("", "-0") else text
 
 
 def _row(index: int, current: bool, item: MissionItem) -> str:
     fields = [str(index), "1" if current else "0", str(item.frame), str(item.command)]
-    fields += [_number(p) for p in item.params]
+    fields += [_number(p, d) for p, d in zip(item.params, DECIMALS, strict=True)]
     fields.append("1" if item.autocontinue else "0")
     return "\t".join(fields)
 
