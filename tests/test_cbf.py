@@ -21,7 +21,8 @@ from radarfly.control.cbf_barriers import (
     smooth_max,
     terrain_surface,
 )
-from radarfly.control.cbf_config import CBFConfig
+from radarfly.control.cbf_config import CBFConfig, acceleration_limits
+from radarfly.control.cbf_qp import FilterQP
 from radarfly.errors import ScenarioError
 from radarfly.vehicle import VehicleParams
 from radarfly.world import Radar, Terrain, World
@@ -522,3 +523,53 @@ def test_disabled_filter_passes_everything_through():
     filt = SafetyFilter.from_config(flat_world([Radar("R", 0.0, 0.0, 200.0)]), PARAMS, {"enabled": False})
     v_nom = np.array([100.0, 0.0, 0.0])
     assert filt.filter(0.0, np.array([0.0, 0.0, 50.0]), np.zeros(3), v_nom)[0] is v_nom
+
+
+def test_slack_qp_matches_cvxpy():
+    """FilterQP's relaxation against the same problem written independently (one slack per row group)."""
+    limits = acceleration_limits(PARAMS, CBFConfig())
+    weights = (100.0, 1000.0, 10.0)  # radar, terrain, bounds/speed (moderate: a well-conditioned check)
+    qp = FilterQP(limits, weights)
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        # x >= 30 (radar: beyond the tilt limit), z >= 1 (terrain), x <= -5 (a wall): they conflict
+        rows = [1.0, 0.0, 0.0, 30.0, 0.0, 0.0, 1.0, 1.0, -1.0, rng.uniform(-0.3, 0.3), 0.0, 5.0]
+        target = rng.normal(size=3)
+        v, flag, slacks = qp.solve(target, rows, (1, 1))
+        assert v is not None and slacks is not None and flag > 0
+        g = np.array(rows).reshape(-1, 4)
+        x, s = cp.Variable(3), cp.Variable(3, nonneg=True)
+        cons = [
+            g[0, :3] @ x + s[0] >= g[0, 3],
+            g[1, :3] @ x + s[1] >= g[1, 3],
+            g[2, :3] @ x + s[2] >= g[2, 3],
+            limits.rows @ x <= limits.rhs,
+            x[2] >= limits.v3_min,
+            x[2] <= limits.v3_max,
+        ]
+        cost = cp.sum_squares(x - target) + sum(w * cp.square(s[i]) for i, w in enumerate(weights))
+        best = cp.Problem(cp.Minimize(cost), cons).solve(solver=cp.CLARABEL)
+        np.testing.assert_allclose(v, x.value, atol=1e-5)
+        # the slacks to the interior-point solver's accuracy (its objective is ~1e4 here), the cost exactly
+        np.testing.assert_allclose(slacks, s.value, atol=1e-3)
+        ours = float(
+            np.sum((v - target) ** 2) + sum(w * sl * sl for w, sl in zip(weights, slacks, strict=True))
+        )
+        assert ours == pytest.approx(best, rel=1e-7)
+    # a feasible problem is solved without slacks, to the clipped-target projection
+    v, flag, slacks = qp.solve(np.array([0.0, 0.0, 0.0]), [1.0, 0.0, 0.0, 1.0], (1, 0))
+    assert slacks is None and v is not None
+    np.testing.assert_allclose(v, [1.0, 0.0, 0.0], atol=1e-9)
+
+
+def test_config_validates_when_built_directly():
+    with pytest.raises(ScenarioError) as err:
+        CBFConfig(rate=-1.0)
+    assert err.value.field == "controller.cbf.rate"
+    with pytest.raises(ScenarioError) as err:
+        CBFConfig(margin="10 m")  # type: ignore[arg-type]
+    assert err.value.field == "controller.cbf.margin"
+    cfg = CBFConfig(margin=5, tilt_facets=12)
+    assert type(cfg.margin) is float and cfg.margin == 5.0 and cfg.tilt_facets == 12
+    assert CBFConfig(k1=None).gains == (1.0, 1.0)  # None: derived from rate
+    assert CBFConfig.from_dict({"margin": 5}) == cfg.__class__(margin=5.0)
