@@ -3,6 +3,7 @@ thrust and attitude, and the constant-force rejection of the full cascade agains
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -200,3 +201,25 @@ def test_position_config_is_validated() -> None:
     assert exc.value.field == "controller.mpc.horizon"
     ctrl = make_controller("lpv-mpc-itasmc", P, config={"position": {"lambda": 4.0, "k_max": 4.0}})
     assert ctrl.gains.lam == 4.0 and ctrl.gains.k_max == 4.0 and ctrl.gains.k_init == 4.0
+
+
+def test_itasmc_gains_validate_when_built() -> None:
+    """The rules live in ITASMCGains.__post_init__: design(), from_dict() and direct builds share it."""
+    g = ITASMCGains.design(3.0, P, math.radians(35.0), 0.02)
+    assert all(type(getattr(g, f.name)) is float for f in dataclasses.fields(g))
+    for attr, value, field in [
+        ("mu", 0.0, "controller.position.mu"),
+        ("mu", 1.0, "controller.position.mu"),
+        ("lam", -1.0, "controller.position.lambda"),
+        ("phi", 0.0, "controller.position.boundary_layer"),
+        ("alpha", math.nan, "controller.position.alpha"),
+        ("k_min", "1", "controller.position.k_min"),
+        ("k_init", 100.0, "controller.position.k_init"),
+        ("k_min", g.k_max + 1.0, "controller.position.k_max"),
+    ]:
+        with pytest.raises(ScenarioError) as exc:
+            dataclasses.replace(g, **{attr: value})
+        assert exc.value.field == field, (attr, value, str(exc.value))
+    # an override that keeps the design valid passes; ints become floats
+    h = ITASMCGains.from_dict({"lambda": 4, "k_max": 4}, 3.0, P, math.radians(35.0), 0.02)
+    assert (h.lam, h.k_max, h.k_init) == (4.0, 4.0, 4.0) and type(h.lam) is float
