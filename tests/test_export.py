@@ -349,6 +349,30 @@ def test_a_path_through_the_forbidden_disc_is_reported() -> None:
         refine_legs(path, _valid_with_margin)
 
 
+def test_time_aware_validity_sees_each_sample_at_its_interpolated_time() -> None:
+    x = np.linspace(-60.0, 60.0, 241)
+    path = np.stack([x, np.zeros_like(x), np.full_like(x, 5.0)], axis=-1)
+    times = (x + 60.0) / 2.0  # 2 m/s: the centre is crossed at t = 30 s
+    seen: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def disc_from(t_on: float):
+        def valid(points: np.ndarray, t: np.ndarray) -> np.ndarray:
+            seen.append((points.copy(), t.copy()))
+            return (t < t_on) | _valid_with_margin(points)
+
+        return valid
+
+    # the disc (with its margin, x in [-21, 21], passed at t <= 40.5 s) comes on after the crossing
+    assert np.array_equal(refine_legs(path, disc_from(45.0), times=times, tolerance=100.0), [0, 240])
+    points, t = seen[0]
+    assert np.allclose(t, (points[:, 0] + 60.0) / 2.0)  # each sample at its own time on the leg
+    # on before the crossing: the path itself crosses it
+    with pytest.raises(LegRefinementError):
+        refine_legs(path, disc_from(20.0), times=times)
+    with pytest.raises(ValueError, match="times"):
+        refine_legs(path, disc_from(20.0), times=times[:-1])
+
+
 def test_leg_samples_and_douglas_peucker_closed_forms() -> None:
     s = leg_samples([0.0, 0.0, 0.0], [10.0, 0.0, 0.0], 2.0)
     assert np.allclose(s[:, 0], [0.0, 2.0, 4.0, 6.0, 8.0, 10.0], atol=1e-12) and s[-1, 0] == 10.0

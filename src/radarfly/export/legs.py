@@ -29,8 +29,9 @@ from numpy.typing import ArrayLike, NDArray
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-#: The validity test: points (M, 3) -> bool (M,), True where a point is acceptable.
-Validity = Callable[[FloatArray], ArrayLike]
+#: The validity test: points (M, 3) -> bool (M,), True where a point is acceptable; with ``times``
+#: given to :func:`refine_legs`, points (M, 3), times (M,) -> bool (M,) (moving or appearing radars).
+Validity = Callable[..., ArrayLike]
 
 
 class LegRefinementError(ValueError):
@@ -107,16 +108,22 @@ def refine_legs(
     valid: Validity,
     max_spacing: float = 2.0,
     tolerance: float = 0.5,
+    times: ArrayLike | None = None,
 ) -> IntArray:
     """Indices into ``path`` (N, 3) of waypoints whose straight legs all pass ``valid``.
 
     ``valid``: points (M, 3) -> bool (M,); ``max_spacing``: the largest distance between two tested
     points of a leg (m); ``tolerance``: the Douglas-Peucker tolerance of the starting simplification (m).
-    The result is sorted and holds 0 and N - 1. See the module docstring for the algorithm.
+    ``times``: optional (N,) planned passing times of the path's points; then ``valid`` is called as
+    ``valid(points, t)`` with each sample's time interpolated linearly along its leg between the two
+    waypoints' times. The result is sorted and holds 0 and N - 1. See the module docstring.
     """
     p = _as_path(path)
     if not max_spacing > 0.0:
         raise ValueError(f"max_spacing must be > 0, got {max_spacing}")
+    tp = None if times is None else np.asarray(times, dtype=float).reshape(-1)
+    if tp is not None and (tp.shape != (len(p),) or not np.all(np.isfinite(tp))):
+        raise ValueError(f"times must be {len(p)} finite values, one per path point")
     chosen = set(douglas_peucker(p, tolerance).tolist())
     verified: set[tuple[int, int]] = set()
     while True:
@@ -125,7 +132,14 @@ def refine_legs(
         if not pending:
             return np.asarray(order, dtype=np.int64)
         samples = [leg_samples(p[i], p[j], max_spacing) for i, j in pending]
-        ok = np.asarray(valid(np.concatenate(samples)), dtype=bool).reshape(-1)
+        if tp is None:
+            ok = np.asarray(valid(np.concatenate(samples)), dtype=bool).reshape(-1)
+        else:
+            t = [
+                tp[i] + np.linspace(0.0, 1.0, len(s)) * (tp[j] - tp[i])
+                for (i, j), s in zip(pending, samples, strict=True)
+            ]
+            ok = np.asarray(valid(np.concatenate(samples), np.concatenate(t)), dtype=bool).reshape(-1)
         total = sum(len(s) for s in samples)
         if ok.shape != (total,):
             raise ValueError(f"the validity test returned {ok.shape[0]} values for {total} points")
