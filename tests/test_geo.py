@@ -24,6 +24,8 @@ from radarfly.geo import (
     geodetic_to_ecef,
     geodetic_to_enu_closed_form,
     radio_horizon,
+    refracted_ray_lift,
+    refraction_lift,
     slant_range,
     tangent_plane_drop,
 )
@@ -175,6 +177,22 @@ def test_bulge_at_10_km_is_5_9_m() -> None:
     assert float(effective_height(100.0, 10_000.0)) == pytest.approx(100.0 - h)
     with pytest.raises(ValueError):
         curvature_drop(1.0, k=0.0)
+
+
+def test_refraction_in_the_enu_frame_completes_the_geometric_drop_to_the_4_3_earth() -> None:
+    d = np.array([1000.0, 10_000.0, 30_000.0])
+    # the ENU terrain falls by the geometric drop; the refracted ray lifts; together: the 4/3-Earth drop
+    # (to d^4 / 8 R^3: the drop is the exact sphere, the other two are the quadratic closed forms)
+    assert np.allclose(tangent_plane_drop(d) - refraction_lift(d), curvature_drop(d), atol=1e-3)
+    assert float(refraction_lift(10_000.0)) == pytest.approx(1.962, abs=1e-3)
+    assert np.allclose(earth_bulge(d, d, k=1.0) - refracted_ray_lift(d, d), earth_bulge(d, d), rtol=1e-12)
+    # against the exact sagitta of a circular arc of curvature (1 - 1/k) / R over a chord of length c
+    rho = EARTH_RADIUS_M / (1.0 - 3.0 / 4.0)
+    c = 20_000.0
+    sagitta = rho - math.sqrt(rho * rho - c * c / 4.0)
+    assert float(refracted_ray_lift(c / 2, c / 2)) == pytest.approx(sagitta, abs=1e-6)
+    # no refraction (k = 1): rays are straight in the true geometry
+    assert float(refraction_lift(10_000.0, k=1.0)) == 0.0
 
 
 def test_radio_horizon_inverts_the_drop() -> None:

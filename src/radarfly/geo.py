@@ -27,8 +27,11 @@ Two independent implementations of geodetic <-> local:
 The 4/3-Earth model. Standard atmospheric refraction bends radar rays down with about a quarter of the
 Earth's curvature; drawing the rays straight over an Earth of effective radius ``k R_e`` with k = 4/3
 accounts for it. :func:`curvature_drop` (``d^2 / (2 k R_e)``, 5.9 m at 10 km), :func:`earth_bulge`,
-:func:`effective_height`, :func:`radio_horizon` and :func:`slant_range` are the closed forms the world's
-line of sight and range will use (the integration into the world is not in this module).
+:func:`effective_height`, :func:`radio_horizon` and :func:`slant_range` are its closed forms for heights
+above the curved Earth (a flattened frame, the radar engineer's convention). In the ENU frame itself,
+which is true geometry, the Earth's curvature is already in the coordinates and only refraction is left:
+:func:`refraction_lift` and :func:`refracted_ray_lift`, and the range is the Euclidean distance. The
+world's line of sight does not use any of these yet (docs/geo.md, "Not wired in yet").
 """
 
 from __future__ import annotations
@@ -309,6 +312,32 @@ def effective_height(
     refracted ray of the 4/3-Earth model is the straight segment of the flat frame.
     """
     return _f(height_m) - curvature_drop(distance_m, k, radius_m)
+
+
+def refraction_lift(
+    distance_m: ArrayLike, k: float = STANDARD_REFRACTION_K, radius_m: float = EARTH_RADIUS_M
+) -> FloatArray:
+    """In the true-geometry (ENU) frame: the height shift d^2 (1 - 1/k) / (2 R_e) that straightens rays.
+
+    The ENU frame already holds the Earth's curvature (the terrain falls by :func:`tangent_plane_drop`),
+    so only refraction is left: a refracted ray curves down with curvature (1 - 1/k) / R_e (1 / (4 R_e)
+    for k = 4/3). Raising every height (terrain and target) by this amount at its ground distance d from
+    the radar makes that ray the straight segment; 1.96 m at 10 km. Drop (7.85 m) minus this lift is the
+    4/3-Earth :func:`curvature_drop` (5.89 m).
+    """
+    d = _f(distance_m)
+    return d * d * (1.0 - 1.0 / float(k)) / (2.0 * float(radius_m))
+
+
+def refracted_ray_lift(
+    d1_m: ArrayLike, d2_m: ArrayLike, k: float = STANDARD_REFRACTION_K, radius_m: float = EARTH_RADIUS_M
+) -> FloatArray:
+    """How far a refracted ray lies above the straight chord, in the true-geometry (ENU) frame.
+
+    ``d1 d2 (1 - 1/k) / (2 R_e)`` at a point d1 from one end and d2 from the other (the sagitta of the
+    ray's arc of curvature (1 - 1/k) / R_e; 1.96 m in the middle of a 20 km path for k = 4/3).
+    """
+    return _f(d1_m) * _f(d2_m) * (1.0 - 1.0 / float(k)) / (2.0 * float(radius_m))
 
 
 def radio_horizon(
