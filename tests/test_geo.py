@@ -219,6 +219,23 @@ def test_slant_range_against_coordinates_on_the_effective_sphere() -> None:
     assert float(slant_range(30.0, 10.0, 50.0)) == pytest.approx(50.0, abs=1e-3)  # the flat limit
 
 
+def test_ortho_crs_is_the_enu_plane_at_height_zero() -> None:
+    pyproj = pytest.importorskip("pyproj")
+    lat0, lon0 = 35.96, -83.92
+    frame0 = GeoFrame(lat0, lon0, 0.0)
+    to_ortho = pyproj.Transformer.from_crs("EPSG:4326", frame0.ortho_crs, always_xy=True)
+    ground_points = _square()[::3] * np.array([1.0, 1.0, 0.0])  # the 20 km square at z = 0
+    lat, lon, _ = frame0.to_geodetic(ground_points)
+    x, y = to_ortho.transform(lon, lat)
+    ground = frame0.to_local(lat, lon, 0.0)
+    assert np.max(np.abs(np.stack([x, y], axis=-1) - ground[:, :2])) <= 1e-3
+    # a frame at 300 m AMSL and points at 300 m: offsets larger by ~ h / R
+    high = GeoFrame(lat0, lon0, 300.0).to_local(lat, lon, 300.0)
+    far = np.hypot(x, y) > 5000.0
+    ratio = np.hypot(high[far, 0], high[far, 1]) / np.hypot(x[far], y[far])
+    assert np.allclose(ratio, 1.0 + 300.0 / 6.37e6, atol=2e-6)
+
+
 def test_frame_rejects_bad_origins() -> None:
     with pytest.raises(ValueError, match="origin"):
         GeoFrame.from_origin([35.0, -83.0])

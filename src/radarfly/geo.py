@@ -215,6 +215,20 @@ class GeoFrame:
             f" +lon_0={float(self.lon_deg)!r} +h_0={self.ellipsoidal_height_m!r}"
         )
 
+    @property
+    def ortho_crs(self) -> str:
+        """The PROJ string of the ellipsoidal orthographic projection at the origin (EPSG method 9840).
+
+        Its (x, y) of a point on the ellipsoid (height 0) are that point's east and north in the ENU
+        frame of the same origin at height 0; a frame and points at height h see horizontal offsets
+        larger by about h / R (0.47 m at 10 km for h = 300 m), see docs/geo.md. A CRS that rasterio's
+        reprojection accepts, for a terrain grid aligned with the local x, y.
+        """
+        return (
+            f"+proj=ortho +lat_0={float(self.lat_deg)!r} +lon_0={float(self.lon_deg)!r}"
+            " +ellps=WGS84 +units=m +no_defs"
+        )
+
     def _transformer(self) -> Any:
         return _transformer_for(self.pipeline)
 
