@@ -5,7 +5,7 @@ east-north-up (x east, y north, z up), a Cartesian frame whose x-y plane is **ta
 ellipsoid** at the origin, lifted to the origin's altitude: local (0, 0, 0) is the origin, and local z is
 the coordinate along the ellipsoid normal at the origin, not a height along the curved Earth. A point at
 local (x, y, 0) lies *above* the curved surface of constant altitude through the origin by the tangent
-plane's "drop", about d^2 / (2 R) for d = hypot(x, y) (7.8 m at 10 km, 0.79 m at 3.2 km, 8 cm at 1 km);
+plane's "drop", about d^2 / (2 R) for d = hypot(x, y) (7.85 m at 10 km, 0.80 m at 3.2 km, 8 cm at 1 km);
 :func:`tangent_plane_drop` is that closed form and :meth:`GeoFrame.to_geodetic` the exact altitude.
 
 Altitudes. ``alt`` everywhere in this module is the altitude above mean sea level (AMSL) that the scenario
