@@ -14,6 +14,7 @@ import pytest
 
 from radarfly.export import (
     LegRefinementError,
+    MissionOptions,
     RadarSite,
     Route,
     douglas_peucker,
@@ -75,7 +76,7 @@ def _expected_rows(route: Route, frame: int) -> list[tuple[int, int, tuple[float
 def test_pymavlink_loads_every_item_of_the_mission_text(tmp_path: Path, frame: int) -> None:
     mavwp = pytest.importorskip("pymavlink.mavwp")
     route = _route()
-    path = write_waypoints(route, tmp_path / "mission.waypoints", frame)
+    path = write_waypoints(route, tmp_path / "mission.waypoints", MissionOptions(frame=frame))
     lines = path.read_text().splitlines()
     assert lines[0] == "QGC WPL 110"
     assert all(line.count("\t") == 11 for line in lines[1:])  # twelve tab-separated fields
@@ -122,7 +123,10 @@ def test_route_rejects_bad_input() -> None:
     with pytest.raises(ValueError, match="alt"):
         Route.from_arrays([1.0, 1.1], [2.0, 2.0], [3.0], 1.0)
     with pytest.raises(ValueError, match="frame"):
-        mission_items(_route(), frame=10)
+        MissionOptions(frame=10)
+    with pytest.raises(ValueError, match="acceptance"):
+        MissionOptions(acceptance_radius_m=-1.0)
+    assert mission_items(_route()) == mission_items(_route(), MissionOptions(frame=3))
 
 
 # ---------------------------------------------------------------------------------------------- .plan
@@ -182,7 +186,7 @@ def check_plan(plan: dict[str, Any]) -> None:
 @pytest.mark.parametrize("frame", [3, 0])
 def test_plan_file_has_every_documented_field(tmp_path: Path, frame: int) -> None:
     route = _route()
-    path = write_plan(route, tmp_path / "mission.plan", frame, firmware="ardupilot")
+    path = write_plan(route, tmp_path / "mission.plan", MissionOptions(frame=frame, firmware="ardupilot"))
 
     def no_constants(name: str) -> None:
         raise AssertionError(f"the plan holds {name}, which is not JSON")
@@ -210,7 +214,7 @@ def test_plan_file_has_every_documented_field(tmp_path: Path, frame: int) -> Non
 
 def test_plan_rejects_an_unknown_firmware() -> None:
     with pytest.raises(ValueError, match="firmware"):
-        plan_dict(_route(), firmware="betaflight")
+        plan_dict(_route(), MissionOptions(firmware="betaflight"))
 
 
 # ---------------------------------------------------------------------------------------------- maps
@@ -399,7 +403,7 @@ def test_export_end_to_end_legs_stay_valid_in_the_file(tmp_path: Path) -> None:
     lat, lon, alt = FRAME.to_geodetic(path[indices])
     route = Route.from_arrays(lat, lon, alt, 4.0)
     loader = mavwp.MAVWPLoader()
-    loader.load(str(write_waypoints(route, tmp_path / "m.waypoints", 0)))
+    loader.load(str(write_waypoints(route, tmp_path / "m.waypoints", MissionOptions(frame=0))))
     nav = [loader.wp(i) for i in range(1, loader.count()) if loader.wp(i).command == 16]
     back = FRAME.to_local([w.x for w in nav], [w.y for w in nav], [w.z for w in nav])
     bad, least = _independent_check(back, np.arange(len(back)))

@@ -15,12 +15,21 @@ from radarfly.export.geojson import geojson_dict, write_geojson
 from radarfly.export.kml import kml_tree, write_kml
 from radarfly.export.legs import LegRefinementError, douglas_peucker, leg_samples, refine_legs
 from radarfly.export.plan import plan_dict, write_plan
-from radarfly.export.route import MissionItem, RadarSite, Route, coverage_ring, mission_items, speed_changes
+from radarfly.export.route import (
+    MissionItem,
+    MissionOptions,
+    RadarSite,
+    Route,
+    coverage_ring,
+    mission_items,
+    speed_changes,
+)
 from radarfly.export.waypoints import format_waypoints, write_waypoints
 
 __all__ = [
     "LegRefinementError",
     "MissionItem",
+    "MissionOptions",
     "RadarSite",
     "Route",
     "coverage_ring",

@@ -31,6 +31,7 @@ from radarfly.export.route import (
     MAV_FRAME_GLOBAL,
     MAV_FRAME_GLOBAL_RELATIVE_ALT,
     MAV_TYPE_QUADROTOR,
+    MissionOptions,
     Route,
     mission_items,
 )
@@ -43,25 +44,11 @@ def _param(value: float) -> float | None:
     return None if math.isnan(value) else float(value)
 
 
-def plan_dict(
-    route: Route,
-    frame: int = MAV_FRAME_GLOBAL_RELATIVE_ALT,
-    *,
-    firmware: str = "px4",
-    ground_station: str = "radarfly",
-    acceptance_radius_m: float = 0.0,
-    yaw_deg: float | None = None,
-    speed_tolerance: float = 0.05,
-) -> dict[str, Any]:
+def plan_dict(route: Route, options: MissionOptions | None = None) -> dict[str, Any]:
     """The plan of ``route`` as the JSON object (see the module docstring for its fields)."""
-    if firmware not in FIRMWARE_TYPES:
-        raise ValueError(f"firmware must be one of {sorted(FIRMWARE_TYPES)}, got {firmware!r}")
+    opt = MissionOptions() if options is None else options
     items = []
-    for jump_id, item in enumerate(
-        mission_items(route, frame, acceptance_radius_m=acceptance_radius_m, yaw_deg=yaw_deg,
-                      speed_tolerance=speed_tolerance),
-        start=1,
-    ):  # fmt: skip
+    for jump_id, item in enumerate(mission_items(route, opt), start=1):
         entry: dict[str, Any] = {}
         if item.command == MAV_CMD_NAV_WAYPOINT:
             entry["AMSLAltAboveTerrain"] = None
@@ -79,8 +66,8 @@ def plan_dict(
     speed = float(route.speed[0])
     mission = {
         "cruiseSpeed": speed,
-        "firmwareType": FIRMWARE_TYPES[firmware],
-        "globalPlanAltitudeMode": ALTITUDE_MODE[frame],
+        "firmwareType": FIRMWARE_TYPES[opt.firmware],
+        "globalPlanAltitudeMode": ALTITUDE_MODE[opt.frame],
         "hoverSpeed": speed,
         "items": items,
         "plannedHomePosition": [float(v) for v in route.home_position],
@@ -90,29 +77,15 @@ def plan_dict(
     return {
         "fileType": "Plan",
         "geoFence": {"circles": [], "polygons": [], "version": 2},
-        "groundStation": ground_station,
+        "groundStation": opt.ground_station,
         "mission": mission,
         "rallyPoints": {"points": [], "version": 2},
         "version": 1,
     }
 
 
-def write_plan(
-    route: Route,
-    path: str | Path,
-    frame: int = MAV_FRAME_GLOBAL_RELATIVE_ALT,
-    *,
-    firmware: str = "px4",
-    ground_station: str = "radarfly",
-    acceptance_radius_m: float = 0.0,
-    yaw_deg: float | None = None,
-    speed_tolerance: float = 0.05,
-) -> Path:
+def write_plan(route: Route, path: str | Path, options: MissionOptions | None = None) -> Path:
     """Write :func:`plan_dict` as indented JSON to ``path`` (conventionally ``*.plan``); returns it."""
-    plan = plan_dict(
-        route, frame, firmware=firmware, ground_station=ground_station,
-        acceptance_radius_m=acceptance_radius_m, yaw_deg=yaw_deg, speed_tolerance=speed_tolerance,
-    )  # fmt: skip
     out = Path(path)
-    out.write_text(json.dumps(plan, indent=4, allow_nan=False) + "\n", encoding="utf-8")
+    out.write_text(json.dumps(plan_dict(route, options), indent=4, allow_nan=False) + "\n", encoding="utf-8")
     return out

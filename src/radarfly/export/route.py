@@ -160,33 +160,54 @@ def speed_changes(speed: ArrayLike, tolerance: float = 0.05) -> list[tuple[int, 
     return out
 
 
-def mission_items(
-    route: Route,
-    frame: int = MAV_FRAME_GLOBAL_RELATIVE_ALT,
-    *,
-    acceptance_radius_m: float = 0.0,
-    yaw_deg: float | None = None,
-    speed_tolerance: float = 0.05,
-) -> list[MissionItem]:
+@dataclass(frozen=True)
+class MissionOptions:
+    """How a route becomes mission items and files (every writer takes one; the defaults are fine).
+
+    ``frame``: MAV_FRAME_GLOBAL_RELATIVE_ALT (3, altitudes relative to home) or MAV_FRAME_GLOBAL (0, AMSL);
+    ``acceptance_radius_m``: NAV_WAYPOINT param2 (0: the autopilot's default); ``yaw_deg``: param4
+    (``None``: NaN, the autopilot keeps its yaw behaviour); ``speed_tolerance``: m/s, see
+    :func:`speed_changes`; ``firmware`` (``.plan`` ``firmwareType``): "px4", "ardupilot" or "generic";
+    ``ground_station``: the ``.plan``'s ``groundStation``.
+    """
+
+    frame: int = MAV_FRAME_GLOBAL_RELATIVE_ALT
+    acceptance_radius_m: float = 0.0
+    yaw_deg: float | None = None
+    speed_tolerance: float = 0.05
+    firmware: str = "px4"
+    ground_station: str = "radarfly"
+
+    def __post_init__(self) -> None:
+        if self.frame not in (MAV_FRAME_GLOBAL, MAV_FRAME_GLOBAL_RELATIVE_ALT):
+            raise ValueError(
+                f"waypoint frame must be {MAV_FRAME_GLOBAL} (AMSL) or "
+                f"{MAV_FRAME_GLOBAL_RELATIVE_ALT} (relative), got {self.frame}"
+            )
+        if self.firmware not in FIRMWARE_TYPES:
+            raise ValueError(f"firmware must be one of {sorted(FIRMWARE_TYPES)}, got {self.firmware!r}")
+        if not (math.isfinite(self.acceptance_radius_m) and self.acceptance_radius_m >= 0.0):
+            raise ValueError(f"acceptance_radius_m must be >= 0, got {self.acceptance_radius_m}")
+        if not self.speed_tolerance >= 0.0:
+            raise ValueError(f"speed_tolerance must be >= 0, got {self.speed_tolerance}")
+
+
+def mission_items(route: Route, options: MissionOptions | None = None) -> list[MissionItem]:
     """The mission items of ``route`` after home: a NAV_WAYPOINT per waypoint, DO_CHANGE_SPEED between.
 
     The first item is the start (waypoint 0), so the vehicle is at the route's first point before the
     first leg. A DO_CHANGE_SPEED (param1 ground speed, param2 m/s, param3 -1 = throttle unchanged) comes
     right after the waypoint a leg starts from, as autopilots run DO_ commands after reaching the NAV item
-    before them. ``frame``: MAV_FRAME_GLOBAL_RELATIVE_ALT (altitudes relative to home) or MAV_FRAME_GLOBAL
-    (AMSL). ``acceptance_radius_m``: NAV_WAYPOINT param2 (0: the autopilot's default); ``yaw_deg``: param4
-    (``None``: NaN, the autopilot keeps its yaw behaviour).
+    before them. ``options``: the frame, acceptance radius, yaw and speed tolerance (:class:`MissionOptions`).
     """
-    if frame not in (MAV_FRAME_GLOBAL, MAV_FRAME_GLOBAL_RELATIVE_ALT):
-        raise ValueError(
-            f"waypoint frame must be {MAV_FRAME_GLOBAL} or {MAV_FRAME_GLOBAL_RELATIVE_ALT}, got {frame}"
-        )
+    opt = MissionOptions() if options is None else options
+    frame = opt.frame
     base = route.home_position[2] if frame == MAV_FRAME_GLOBAL_RELATIVE_ALT else 0.0
-    yaw = math.nan if yaw_deg is None else float(yaw_deg)
-    changes = dict(speed_changes(route.speed, speed_tolerance))
+    yaw = math.nan if opt.yaw_deg is None else float(opt.yaw_deg)
+    changes = dict(speed_changes(route.speed, opt.speed_tolerance))
     items: list[MissionItem] = []
     for i in range(len(route)):
-        params = (0.0, float(acceptance_radius_m), 0.0, yaw,
+        params = (0.0, float(opt.acceptance_radius_m), 0.0, yaw,
                   float(route.lat[i]), float(route.lon[i]), float(route.alt[i]) - base)  # fmt: skip
         items.append(MissionItem(MAV_CMD_NAV_WAYPOINT, frame, params))
         if i in changes:

@@ -20,8 +20,8 @@ from pathlib import Path
 from radarfly.export.route import (
     MAV_CMD_NAV_WAYPOINT,
     MAV_FRAME_GLOBAL,
-    MAV_FRAME_GLOBAL_RELATIVE_ALT,
     MissionItem,
+    MissionOptions,
     Route,
     mission_items,
 )
@@ -50,46 +50,17 @@ def _row(index: int, current: bool, item: MissionItem) -> str:
     return "\t".join(fields)
 
 
-def format_waypoints(
-    route: Route,
-    frame: int = MAV_FRAME_GLOBAL_RELATIVE_ALT,
-    *,
-    acceptance_radius_m: float = 0.0,
-    yaw_deg: float | None = None,
-    speed_tolerance: float = 0.05,
-) -> str:
+def format_waypoints(route: Route, options: MissionOptions | None = None) -> str:
     """The ``QGC WPL 110`` text of ``route`` (see the module docstring); ends with a newline."""
     lat, lon, alt = route.home_position
     home = MissionItem(MAV_CMD_NAV_WAYPOINT, MAV_FRAME_GLOBAL, (0.0, 0.0, 0.0, 0.0, lat, lon, alt))
-    items = mission_items(
-        route,
-        frame,
-        acceptance_radius_m=acceptance_radius_m,
-        yaw_deg=yaw_deg,
-        speed_tolerance=speed_tolerance,
-    )
     lines = [HEADER, _row(0, True, home)]
-    lines += [_row(i, False, item) for i, item in enumerate(items, start=1)]
+    lines += [_row(i, False, item) for i, item in enumerate(mission_items(route, options), start=1)]
     return "\n".join(lines) + "\n"
 
 
-def write_waypoints(
-    route: Route,
-    path: str | Path,
-    frame: int = MAV_FRAME_GLOBAL_RELATIVE_ALT,
-    *,
-    acceptance_radius_m: float = 0.0,
-    yaw_deg: float | None = None,
-    speed_tolerance: float = 0.05,
-) -> Path:
+def write_waypoints(route: Route, path: str | Path, options: MissionOptions | None = None) -> Path:
     """Write :func:`format_waypoints` to ``path`` (conventionally ``*.waypoints``); returns the path."""
     out = Path(path)
-    text = format_waypoints(
-        route,
-        frame,
-        acceptance_radius_m=acceptance_radius_m,
-        yaw_deg=yaw_deg,
-        speed_tolerance=speed_tolerance,
-    )
-    out.write_text(text, encoding="ascii")
+    out.write_text(format_waypoints(route, options), encoding="ascii")
     return out
