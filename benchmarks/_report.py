@@ -7,15 +7,14 @@ replaces only its own section.
 
 from __future__ import annotations
 
-import os
-import platform
 import re
-import subprocess
 import time
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+
+from radarfly import provenance
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCH_MD = ROOT / "docs" / "BENCHMARKS.md"
@@ -28,32 +27,15 @@ HEADER = (
 
 
 def machine_description() -> str:
-    """One line describing the machine: CPU model, cores, memory, Python and numpy versions."""
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    mem = ""
-    try:
-        with open("/proc/meminfo") as fh:
-            kb = int(fh.readline().split()[1])
-            mem = f", {kb / 2**20:.0f} GiB RAM"
-    except (OSError, ValueError, IndexError):
-        pass
-    try:
-        commit = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=False
-        ).stdout.strip()
-    except OSError:
-        commit = "?"
+    """One line: the machine, the commit and the time.
+
+    The machine is :func:`radarfly.provenance.machine_description` (with its RAM), the commit
+    :func:`radarfly.provenance.commit_description` (marked when the checkout has uncommitted changes): the
+    same description as the header of ``docs/results.md``.
+    """
     return (
-        f"{cpu}, {os.cpu_count()} cores{mem}; Python {platform.python_version()}, numpy {np.__version__}; "
-        f"commit {commit or '?'}; {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}"
+        f"{provenance.machine_description(memory=True)}; commit {provenance.commit_description(ROOT)}; "
+        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}"
     )
 
 

@@ -16,13 +16,13 @@ with ``status`` and ``reason``; an exception inside a flight is caught in the wo
 from __future__ import annotations
 
 import copy
+import functools
 import math
 import os
 import time
 import tomllib
 import traceback
 from collections.abc import Callable, Iterable
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -31,6 +31,7 @@ import numpy as np
 
 from radarfly.errors import PlanningError, ScenarioError
 from radarfly.metrics import EXTRA_METRIC_NAMES, METRIC_NAMES
+from radarfly.parallel import process_map
 from radarfly.scenario import Scenario
 
 #: Metrics stored per flight (the FlightResult.metrics names of DESIGN.md).
@@ -321,16 +322,9 @@ def _run_processes(
     spec: CampaignSpec | None,
     workers: int,
 ) -> Iterable[dict[str, Any]]:
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures: list[Future[dict[str, Any]]] = [
-            pool.submit(run_one, seed, i, controller, tmpl, spec) for i in todo
-        ]
-        try:
-            for fut in as_completed(futures):
-                yield fut.result()
-        finally:
-            for fut in futures:
-                fut.cancel()
+    fly = functools.partial(run_one, seed, controller=controller, template=tmpl, spec=spec)
+    # as they complete (each row is written on arrival); closing the stream cancels the flights not started
+    return process_map(fly, todo, workers=workers, ordered=False)
 
 
 def _run_dask(

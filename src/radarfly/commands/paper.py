@@ -1,7 +1,8 @@
 """``radarfly paper [--quick] [--out docs/results.md] [--img DIR] [--seeds N] [--jobs N]``.
 
 Regenerates ``docs/results.md`` and its figures (``docs/img/paper_*``): the paper's simulation section
-measured on three radar layouts (:mod:`radarfly.paper`). The full run takes several minutes; ``--quick``
+measured on three radar layouts (:mod:`radarfly.experiments`, written by
+:mod:`radarfly.report.results_md`). The full run takes several minutes; ``--quick``
 cuts every flight to a few seconds (a test of the pipeline, written to ``out/paper-quick/`` by default).
 """
 
@@ -36,7 +37,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 def run(args: argparse.Namespace) -> int:
     """Run the experiment, write the document, print the headline."""
     from radarfly.commands._console import RunProgress
-    from radarfly.paper import LAYOUTS, run_paper, summarise, write_results
+    from radarfly.experiments import CONDITIONS, CONTROLLERS, LAYOUTS, run_paper, summarise
+    from radarfly.report.results_md import write_results
 
     if not 1 <= args.seeds <= 100:
         raise ScenarioError("--seeds", f"must be in [1, 100], got {args.seeds}")
@@ -62,13 +64,13 @@ def run(args: argparse.Namespace) -> int:
     t.add_column("layout")
     t.add_column("condition")
     for cbf in (True, False):
-        for name in ("lpv-mpc-itasmc", "pid", "lqr"):
+        for name in CONTROLLERS:
             t.add_column(f"{name}{'' if cbf else ' -cbf'}", justify="right")
     for lr in result.layouts:
-        for cond in ("nominal", "disturbed"):
+        for cond in CONDITIONS:
             cells = []
             for cbf in (True, False):
-                for name in ("lpv-mpc-itasmc", "pid", "lqr"):
+                for name in CONTROLLERS:
                     s = summarise(
                         result.select(layout=lr.layout.name, condition=cond, controller=name, cbf=cbf)
                     )
