@@ -12,13 +12,15 @@ import math
 import numpy as np
 import pytest
 from scipy.integrate import quad
-from scipy.special import gammaincc, gammaln, i0e
+from scipy.special import gammainc, gammaincc, gammaln, i0e, logsumexp
 from scipy.stats import ncx2
 
 from radarfly.world.detection import (
+    LOG_MISS_FLOOR,
     PFA_NORTH_MAX,
     PFA_NORTH_MIN,
     LookModel,
+    Swerling0Table,
     cumulative_over_time,
     cumulative_probability,
     db_to_linear,
@@ -52,6 +54,15 @@ def marcum_series(snr: float, pfa: float) -> float:
     j = np.arange(int(snr + 12.0 * math.sqrt(snr) + 60.0))
     log_w = j * math.log(snr) - snr - gammaln(j + 1.0)
     return float(np.sum(np.exp(log_w) * gammaincc(j + 1.0, y)))
+
+
+def log_miss_series(snr: float, pfa: float) -> float:
+    """log(1 - Pd) of a steady target in the log domain: logsumexp_j [log Pois(j; s) + log P(j + 1, Y)]."""
+    y = -math.log(pfa)
+    j = np.arange(int(snr + 12.0 * math.sqrt(snr) + 60.0))
+    with np.errstate(divide="ignore"):
+        terms = j * math.log(snr) - snr - gammaln(j + 1.0) + np.log(gammainc(j + 1.0, y))
+    return float(logsumexp(terms))
 
 
 def rice_quadrature(snr: float, pfa: float) -> float:
@@ -191,6 +202,17 @@ def test_fast_path_uses_north_inside_and_exact_outside() -> None:
         assert np.max(np.abs(pd_swerling0_fast(snr, p) - pd_swerling0(snr, p))) <= 0.01
 
 
+def test_swerling0_table_against_the_exact_path() -> None:
+    rng = np.random.default_rng(11)
+    snr = np.concatenate([[0.0, np.inf], db_to_linear(rng.uniform(-90.0, 70.0, 100_000))])
+    for pfa in (1e-12, 1e-8, 1e-6, 1e-3, 0.1):
+        table = Swerling0Table(pfa)
+        assert np.max(np.abs(table.pd(snr) - pd_swerling0(snr, pfa))) < 5e-7
+        exact = log_miss_single_look(snr, pfa, 0)
+        np.testing.assert_allclose(table.log_miss(snr), exact, rtol=2e-4, atol=1e-12)
+        np.testing.assert_allclose(table.pd(linear_to_db(snr[2:]), db=True), table.pd(snr[2:]), atol=1e-15)
+
+
 # ---- inverse and calibration --------------------------------------------------------------------------
 
 
@@ -214,9 +236,13 @@ def test_look_model_keeps_the_meaning_of_range(swerling: int) -> None:
     r, rcs = np.array([110.0, 220.0, 440.0]), np.array([0.05, 0.0333, 0.01])
     expect = m.snr_ref * (rcs / 0.0333) * (220.0 / r) ** 4
     np.testing.assert_allclose(m.snr(r, rcs), expect, rtol=1e-14)
-    np.testing.assert_allclose(m.pd(r, rcs), pd_single_look(expect, 1e-6, swerling), rtol=1e-14)
+    tol = 5e-7 if swerling == 0 else 1e-14  # Swerling 0 looks up its table by default
+    np.testing.assert_allclose(m.pd(r, rcs), pd_single_look(expect, 1e-6, swerling), rtol=0, atol=tol)
     np.testing.assert_array_equal(m.pd(r, rcs, visible=[True, False, True])[1], 0.0)
     assert float(m.pd(0.0, 0.0333)) == 1.0  # at the antenna
+    exact = LookModel(220.0, 0.0333, pfa=1e-6, swerling=swerling, tabulated=False)
+    np.testing.assert_allclose(exact.pd(r, rcs), pd_single_look(expect, 1e-6, swerling), rtol=1e-14)
+    np.testing.assert_allclose(exact.risk(r, rcs), -log_miss_single_look(expect, 1e-6, swerling), rtol=1e-14)
 
 
 def test_look_model_reference_snr_depends_on_the_case() -> None:
@@ -283,10 +309,17 @@ def test_risk_is_additive_and_accurate() -> None:
         s = db_to_linear(np.arange(-5.0, 12.0, 1.0))
         ref = np.log1p(-pd_single_look(s, 1e-6, k))
         np.testing.assert_allclose(log_miss_single_look(s, 1e-6, k), ref, rtol=1e-9)
+    # Swerling 0 against the log-domain series, down to the floor (1 - Pd ~ 1e-43)
+    for pfa in (1e-8, 1e-6, 1e-3):
+        for s_db in (-5.0, 5.0, 13.0, 17.0, 20.0, 22.0):
+            s = float(db_to_linear(s_db))
+            ref = max(log_miss_series(s, pfa), LOG_MISS_FLOOR)
+            assert float(log_miss_single_look(s, pfa, 0)) == pytest.approx(ref, rel=1e-8)
+    assert float(log_miss_single_look(db_to_linear(28.0), 1e-6, 0)) == LOG_MISS_FLOOR  # floored, not -inf
+    assert float(log_miss_single_look(np.inf, 1e-6, 1)) == LOG_MISS_FLOOR
     # where 1 - Pd cancels in double precision the log form keeps its value: SW1 at 60 dB, by series
     s, y = 1e6, -math.log(1e-6)
     assert float(log_miss_single_look(s, 1e-6, 1)) == pytest.approx(math.log(-math.expm1(-y / (1 + s))))
-    assert math.isfinite(float(log_miss_single_look(200.0, 1e-6, 0)))
     m = LookModel(220.0, 0.03, swerling=3)
     np.testing.assert_allclose(
         m.risk([300.0, 220.0], 0.03), risk_from_pd(m.pd([300.0, 220.0], 0.03)), rtol=1e-9

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -35,6 +36,9 @@ SWERLING_CASES = (0, 1, 3)
 #: error, 0.0098, is at pfa = 5e-3 and SNR ~ 0.6 dB, and it grows past 0.01 from pfa ~ 5.4e-3).
 PFA_NORTH_MAX = 5e-3
 PFA_NORTH_MIN = 1e-12
+
+#: Floor of ``log(1 - Pd)`` (a cap of 100 on the risk of one look): see :func:`log_miss_single_look`.
+LOG_MISS_FLOOR = -100.0
 
 
 def db_to_linear(db: ArrayLike) -> np.ndarray:
@@ -154,14 +158,20 @@ def log_miss_single_look(
 ) -> np.ndarray:
     """``log(1 - Pd)`` of one look, computed without forming ``1 - Pd`` where that would cancel.
 
-    Case 0 through the noncentral chi-square log-CDF, case 1 as ``log(-expm1(-Y / (1 + s)))``, case 3 as
-    ``log(-expm1(-u) - v exp(-u))`` from its closed form. ``-inf`` where the miss probability underflows.
+    Case 0 through the noncentral chi-square CDF (``log1p(-sf)`` where the CDF is above 1/2), case 1 as
+    ``log(-expm1(-Y / (1 + s)))``, case 3 as ``log(-expm1(-u) - v exp(-u))`` from its closed form.
+    Floored at :data:`LOG_MISS_FLOOR` (-100, a miss probability of 4e-44): scipy's noncentral chi-square
+    CDF underflows to 0 below about e^-215 at pfa 1e-6 (e^-119 at pfa 0.9), so the floor keeps the
+    function continuous; a risk ``-log(1 - Pd)`` is capped at 100 per look (certain detection).
     """
     s = _snr(snr, db)
     y = _threshold(pfa)
     with np.errstate(divide="ignore", invalid="ignore"):
-        if swerling == 0:
-            out = ncx2.logcdf(2.0 * y, 2.0, 2.0 * s)
+        if swerling == 0:  # log of the CDF (direct, no cancellation); log1p(-sf) where the CDF is near 1
+            s, y = np.broadcast_arrays(s, y)
+            out = np.array(np.log(np.asarray(ncx2.cdf(2.0 * y, 2.0, 2.0 * s), dtype=float)))
+            near_one = out > -0.7
+            out[near_one] = np.log1p(-ncx2.sf(2.0 * y[near_one], 2.0, 2.0 * s[near_one]))
         elif swerling == 1:
             out = np.log(-np.expm1(-y / (1.0 + s)))
         elif swerling == 3:
@@ -169,7 +179,39 @@ def log_miss_single_look(
             out = np.log(-np.expm1(-u) - v * np.exp(-u))
         else:
             raise ValueError(f"swerling must be one of {SWERLING_CASES}, got {swerling!r}")
-    return np.where(np.isinf(s), -np.inf, out)
+    return np.where(np.isinf(s) | ~(out > LOG_MISS_FLOOR), LOG_MISS_FLOOR, out)
+
+
+class Swerling0Table:
+    """The exact steady-target Pd and ``log(1 - Pd)`` at one ``pfa``, tabulated for fast lookup.
+
+    Knots every ``step_db`` (0.0025 dB) over [-80, 60] dB of SNR, linear interpolation in dB: within 5e-7
+    of :func:`pd_swerling0` at every SNR >= 0 (tests/test_detection.py), ~10x faster. Below -80 dB the
+    first knot (Pd - pfa < pfa * 1e-8 * 14 there); above 60 dB Pd = 1 (1 - Pd underflows from ~26 dB).
+    ``log(1 - Pd)`` as :func:`log_miss_single_look`, floored at -100. ``extra_knots_db`` adds knots (a
+    radar's calibration SNR, so that the table is exact there).
+    """
+
+    LO_DB, HI_DB = -80.0, 60.0
+
+    def __init__(self, pfa: float, step_db: float = 0.0025, extra_knots_db: Sequence[float] = ()) -> None:
+        self.pfa = float(pfa)
+        grid = np.arange(self.LO_DB, self.HI_DB + 0.5 * step_db, step_db)
+        self.snr_db = np.unique(np.concatenate([grid, np.asarray(extra_knots_db, dtype=float)]))
+        s = db_to_linear(self.snr_db)
+        self.pd_knots = pd_swerling0(s, self.pfa)
+        self.log_miss_knots = log_miss_single_look(s, self.pfa, 0)
+
+    def _db(self, snr: ArrayLike, db: bool) -> np.ndarray:
+        return np.asarray(snr, dtype=float) if db else linear_to_db(_snr(snr, False))
+
+    def pd(self, snr: ArrayLike, *, db: bool = False) -> np.ndarray:
+        """Pd of one look (linear ``snr``, or dB with ``db=True``)."""
+        return np.interp(self._db(snr, db), self.snr_db, self.pd_knots)
+
+    def log_miss(self, snr: ArrayLike, *, db: bool = False) -> np.ndarray:
+        """``log(1 - Pd)`` of one look, >= -100."""
+        return np.interp(self._db(snr, db), self.snr_db, self.log_miss_knots)
 
 
 # ---- inverse and calibration --------------------------------------------------------------------------
@@ -214,6 +256,10 @@ class LookModel:
     One look at a target of ``rcs_reference`` (m^2) at ``range`` (m) has ``Pd = pd_at_range`` under the
     radar's own case, so the reference SNR depends on the case; then
     ``SNR(r, rcs) = snr_ref * (rcs / rcs_reference) * (range / r) ** 4``.
+
+    ``tabulated`` (default): Swerling 0 looks up a :class:`Swerling0Table` (within 5e-7 of the exact Pd,
+    ~10x faster, built on first use in ~0.1 s); ``False`` evaluates the Marcum Q every time. The closed
+    forms of cases 1 and 3 are always evaluated directly.
     """
 
     range: float
@@ -221,6 +267,7 @@ class LookModel:
     pd_at_range: float = 0.9
     pfa: float = 1e-6
     swerling: int = 0
+    tabulated: bool = True
     snr_ref: float = field(init=False)
 
     def __post_init__(self) -> None:
@@ -236,14 +283,27 @@ class LookModel:
         with np.errstate(divide="ignore"):
             return self.snr_ref * (np.asarray(rcs, dtype=float) / self.rcs_reference) * (self.range / r) ** 4
 
+    @cached_property
+    def table(self) -> Swerling0Table:
+        """The Swerling-0 lookup table at this radar's ``pfa``, exact at ``snr_ref`` (built on first use)."""
+        return Swerling0Table(self.pfa, extra_knots_db=[float(linear_to_db(self.snr_ref))])
+
     def pd(self, distance: ArrayLike, rcs: ArrayLike, visible: ArrayLike | None = None) -> np.ndarray:
         """Pd of one look; a look without line of sight (``visible`` False) has Pd 0."""
-        pd = pd_single_look(self.snr(distance, rcs), self.pfa, self.swerling)
+        snr = self.snr(distance, rcs)
+        if self.swerling == 0 and self.tabulated:
+            pd = self.table.pd(snr)
+        else:
+            pd = pd_single_look(snr, self.pfa, self.swerling)
         return pd if visible is None else np.where(np.asarray(visible, dtype=bool), pd, 0.0)
 
     def risk(self, distance: ArrayLike, rcs: ArrayLike, visible: ArrayLike | None = None) -> np.ndarray:
         """``-log(1 - Pd)`` of one look, accurate near Pd = 1; 0 without line of sight."""
-        r = -log_miss_single_look(self.snr(distance, rcs), self.pfa, self.swerling)
+        snr = self.snr(distance, rcs)
+        if self.swerling == 0 and self.tabulated:
+            r = -self.table.log_miss(snr)
+        else:
+            r = -log_miss_single_look(snr, self.pfa, self.swerling)
         return r if visible is None else np.where(np.asarray(visible, dtype=bool), r, 0.0)
 
 
@@ -298,12 +358,14 @@ def _masked(pd: ArrayLike, visible: ArrayLike | None) -> np.ndarray:
 
 def cumulative_probability(pd: ArrayLike, visible: ArrayLike | None = None, axis: int = -1) -> np.ndarray:
     """``1 - prod_k (1 - Pd_k)`` along ``axis``, as ``-expm1(sum log1p(-Pd))``; masked looks count zero."""
-    return -np.expm1(np.sum(np.log1p(-_masked(pd, visible)), axis=axis))
+    with np.errstate(divide="ignore"):  # a look with Pd = 1: log1p(-1) = -inf, P = 1
+        return -np.expm1(np.sum(np.log1p(-_masked(pd, visible)), axis=axis))
 
 
 def cumulative_over_time(pd: ArrayLike, visible: ArrayLike | None = None, axis: int = -1) -> np.ndarray:
     """Probability of at least one detection by each look (running :func:`cumulative_probability`)."""
-    return -np.expm1(np.cumsum(np.log1p(-_masked(pd, visible)), axis=axis))
+    with np.errstate(divide="ignore"):
+        return -np.expm1(np.cumsum(np.log1p(-_masked(pd, visible)), axis=axis))
 
 
 def detection_probability(
@@ -318,16 +380,19 @@ def detection_probability(
     vis = visible_per_radar if visible_per_radar is not None else [None] * len(pd_per_radar)
     if len(vis) != len(pd_per_radar):
         raise ValueError("visible_per_radar must have one entry per radar")
-    logs = [float(np.sum(np.log1p(-_masked(p, v)))) for p, v in zip(pd_per_radar, vis, strict=True)]
+    with np.errstate(divide="ignore"):
+        logs = [float(np.sum(np.log1p(-_masked(p, v)))) for p, v in zip(pd_per_radar, vis, strict=True)]
     per_radar = [float(-math.expm1(s)) for s in logs]
     return float(-math.expm1(sum(logs))), per_radar
 
 
 __all__ = [
+    "LOG_MISS_FLOOR",
     "PFA_NORTH_MAX",
     "PFA_NORTH_MIN",
     "SWERLING_CASES",
     "LookModel",
+    "Swerling0Table",
     "cumulative_over_time",
     "cumulative_probability",
     "db_to_linear",
