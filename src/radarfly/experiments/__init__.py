@@ -17,6 +17,9 @@ as data, thresholds as named constants). The document and its figures are writte
 """
 
 from radarfly.experiments.claims import Claim, check_claims
+
+# the package's public names: this import list resembles run.py's (`duplicates` pairs them) because both
+# name the same definitions; it is a re-export, not a copy of logic
 from radarfly.experiments.definitions import (
     CASCADE,
     CONDITIONS,
