@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 import pytest
-from scipy.integrate import quad
+from scipy.integrate import quad, quad_vec
 from scipy.special import gammainc, gammaincc, gammaln, i0e, logsumexp
 from scipy.stats import ncx2
 
@@ -78,18 +78,23 @@ def rice_quadrature(snr: float, pfa: float) -> float:
     return a + b
 
 
-def fluctuating_by_quadrature(snr: float, pfa: float, dof: int) -> float:
-    """Pd of a chi-square(dof) RCS target: the steady Pd (series) averaged over the RCS density, mean snr."""
-    k = dof / 2.0  # Gamma(k, theta = snr / k)
+def fluctuating_by_quadrature(snr: np.ndarray, pfa: np.ndarray, dof: int) -> np.ndarray:
+    """Pd of a chi-square(dof) RCS target: the steady Pd (ncx2) averaged over the RCS density, mean snr.
 
-    def integrand(u: float) -> float:  # u = rcs / mean, Gamma(k, 1/k) density
-        return marcum_series(snr * u, pfa) * math.exp(
-            k * math.log(k) + (k - 1) * math.log(u) - k * u - gammaln(k)
-        )
+    Vectorised over (snr, pfa) pairs with quad_vec; u = rcs / mean has the Gamma(k, 1/k) density, k = dof/2.
+    """
+    k = dof / 2.0
+    y = -np.log(pfa)
 
-    return quad(integrand, 0.0, 60.0 / k, epsabs=1e-11, epsrel=1e-10, limit=400, points=[0.5, 1.0, 2.0, 5.0])[
-        0
-    ]
+    def integrand(u: float) -> np.ndarray:
+        if u == 0.0:
+            return np.zeros_like(snr) if k > 1 else pfa * k
+        density = math.exp(k * math.log(k) + (k - 1) * math.log(u) - k * u - gammaln(k))
+        return ncx2.sf(2.0 * y, 2.0, 2.0 * snr * u) * density
+
+    return quad_vec(
+        integrand, 0.0, 60.0 / k, epsabs=1e-11, epsrel=1e-10, limit=2000, points=[0.5, 1.0, 2.0, 5.0]
+    )[0]
 
 
 # ---- published figures --------------------------------------------------------------------------------
@@ -133,13 +138,9 @@ def test_swerling0_limits() -> None:
 
 @pytest.mark.parametrize(("swerling", "dof"), [(1, 2), (3, 4)])
 def test_closed_forms_match_quadrature_over_the_rcs_density(swerling: int, dof: int) -> None:
-    worst = 0.0
-    for pfa in (1e-8, 1e-6, 1e-4, 1e-3):
-        for s_db in np.arange(-5.0, 30.1, 2.5):
-            s = float(db_to_linear(s_db))
-            ref = fluctuating_by_quadrature(s, pfa, dof)
-            worst = max(worst, abs(float(pd_single_look(s, pfa, swerling)) - ref))
-    assert worst < 1e-6
+    s_grid, pfa_grid = np.meshgrid(db_to_linear(np.arange(-5.0, 30.1, 1.25)), np.logspace(-8, -3, 6))
+    ref = fluctuating_by_quadrature(s_grid.ravel(), pfa_grid.ravel(), dof)
+    assert np.max(np.abs(pd_single_look(s_grid.ravel(), pfa_grid.ravel(), swerling) - ref)) < 1e-6
 
 
 def test_closed_forms_on_the_full_grid_against_their_textbook_expressions() -> None:
@@ -210,7 +211,14 @@ def test_swerling0_table_against_the_exact_path() -> None:
         assert np.max(np.abs(table.pd(snr) - pd_swerling0(snr, pfa))) < 5e-7
         exact = log_miss_single_look(snr, pfa, 0)
         np.testing.assert_allclose(table.log_miss(snr), exact, rtol=2e-4, atol=1e-12)
-        np.testing.assert_allclose(table.pd(linear_to_db(snr[2:]), db=True), table.pd(snr[2:]), atol=1e-15)
+        np.testing.assert_allclose(table.pd(linear_to_db(snr[2:]), db=True), table.pd(snr[2:]), atol=1e-12)
+    anchored = Swerling0Table(1e-6, anchor_db=13.18349)  # a knot at the anchor: exact there
+    assert float(anchored.pd(13.18349, db=True)) == pytest.approx(
+        float(pd_swerling0(13.18349, 1e-6, db=True)), abs=1e-12
+    )
+    assert float(anchored.pd(db_to_linear(13.18349))) == pytest.approx(
+        float(anchored.pd(13.18349, db=True)), abs=1e-12
+    )
 
 
 # ---- inverse and calibration --------------------------------------------------------------------------

@@ -185,33 +185,50 @@ def log_miss_single_look(
 class Swerling0Table:
     """The exact steady-target Pd and ``log(1 - Pd)`` at one ``pfa``, tabulated for fast lookup.
 
-    Knots every ``step_db`` (0.0025 dB) over [-80, 60] dB of SNR, linear interpolation in dB: within 5e-7
-    of :func:`pd_swerling0` at every SNR >= 0 (tests/test_detection.py), ~10x faster. Below -80 dB the
-    first knot (Pd - pfa < pfa * 1e-8 * 14 there); above 60 dB Pd = 1 (1 - Pd underflows from ~26 dB).
-    ``log(1 - Pd)`` as :func:`log_miss_single_look`, floored at -100. ``extra_knots_db`` adds knots (a
-    radar's calibration SNR, so that the table is exact there).
+    Knots every ``step_db`` (0.0025 dB) over [-80, 60] dB of SNR, one of them at ``anchor_db`` (a radar's
+    calibration SNR, so the table is exact there), linear interpolation in dB on the uniform grid (direct
+    indexing, no search): within 5e-7 of :func:`pd_swerling0` at every SNR >= 0 (tests/test_detection.py).
+    Below -80 dB the first knot (Pd - pfa < 14 pfa 1e-8 there); above 60 dB the last (Pd = 1; 1 - Pd
+    underflows from ~26 dB). ``log(1 - Pd)`` as :func:`log_miss_single_look`, floored at -100.
     """
 
     LO_DB, HI_DB = -80.0, 60.0
 
-    def __init__(self, pfa: float, step_db: float = 0.0025, extra_knots_db: Sequence[float] = ()) -> None:
+    def __init__(self, pfa: float, step_db: float = 0.0025, anchor_db: float = 0.0) -> None:
         self.pfa = float(pfa)
-        grid = np.arange(self.LO_DB, self.HI_DB + 0.5 * step_db, step_db)
-        self.snr_db = np.unique(np.concatenate([grid, np.asarray(extra_knots_db, dtype=float)]))
+        k0 = math.ceil((self.LO_DB - anchor_db) / step_db)
+        k1 = math.floor((self.HI_DB - anchor_db) / step_db)
+        self.snr_db = anchor_db + np.arange(k0, k1 + 1) * step_db
         s = db_to_linear(self.snr_db)
         self.pd_knots = pd_swerling0(s, self.pfa)
         self.log_miss_knots = log_miss_single_look(s, self.pfa, 0)
+        self._db0, self._step_db = float(self.snr_db[0]), float(step_db)
+        self._pd_slope = np.append(np.diff(self.pd_knots), 0.0)
+        self._log_miss_slope = np.append(np.diff(self.log_miss_knots), 0.0)
 
-    def _db(self, snr: ArrayLike, db: bool) -> np.ndarray:
-        return np.asarray(snr, dtype=float) if db else linear_to_db(_snr(snr, False))
+    def _locate(self, snr: ArrayLike, db: bool) -> tuple[np.ndarray, np.ndarray]:
+        """Knot index and fraction of the way to the next knot (clamped to the table's ends)."""
+        if db:
+            u = (np.asarray(snr, dtype=float) - self._db0) / self._step_db
+        else:
+            with np.errstate(divide="ignore"):  # SNR 0 -> -inf -> the first knot
+                u = (np.log(_snr(snr, False)) * _DB_PER_NEPER - self._db0) / self._step_db
+        u = np.clip(u, 0.0, self.snr_db.size - 1.0)
+        i = u.astype(np.intp)
+        return i, u - i
 
     def pd(self, snr: ArrayLike, *, db: bool = False) -> np.ndarray:
         """Pd of one look (linear ``snr``, or dB with ``db=True``)."""
-        return np.interp(self._db(snr, db), self.snr_db, self.pd_knots)
+        i, f = self._locate(snr, db)
+        return self.pd_knots[i] + f * self._pd_slope[i]
 
     def log_miss(self, snr: ArrayLike, *, db: bool = False) -> np.ndarray:
         """``log(1 - Pd)`` of one look, >= -100."""
-        return np.interp(self._db(snr, db), self.snr_db, self.log_miss_knots)
+        i, f = self._locate(snr, db)
+        return self.log_miss_knots[i] + f * self._log_miss_slope[i]
+
+
+_DB_PER_NEPER = 10.0 / math.log(10.0)  # 10 log10 x = ln x * 10 / ln 10
 
 
 # ---- inverse and calibration --------------------------------------------------------------------------
@@ -258,7 +275,7 @@ class LookModel:
     ``SNR(r, rcs) = snr_ref * (rcs / rcs_reference) * (range / r) ** 4``.
 
     ``tabulated`` (default): Swerling 0 looks up a :class:`Swerling0Table` (within 5e-7 of the exact Pd,
-    ~10x faster, built on first use in ~0.1 s); ``False`` evaluates the Marcum Q every time. The closed
+    ~15x faster, built on first use in ~0.3 s); ``False`` evaluates the Marcum Q every time. The closed
     forms of cases 1 and 3 are always evaluated directly.
     """
 
@@ -286,7 +303,7 @@ class LookModel:
     @cached_property
     def table(self) -> Swerling0Table:
         """The Swerling-0 lookup table at this radar's ``pfa``, exact at ``snr_ref`` (built on first use)."""
-        return Swerling0Table(self.pfa, extra_knots_db=[float(linear_to_db(self.snr_ref))])
+        return Swerling0Table(self.pfa, anchor_db=float(linear_to_db(self.snr_ref)))
 
     def pd(self, distance: ArrayLike, rcs: ArrayLike, visible: ArrayLike | None = None) -> np.ndarray:
         """Pd of one look; a look without line of sight (``visible`` False) has Pd 0."""
