@@ -66,12 +66,14 @@ def record_mpc_inputs(n_steps: int) -> list[Any]:
     params = VehicleParams()
     ctrl = make_controller("lpv-mpc-itasmc", params)
     mpc = ctrl.mpc
-    inner = mpc.step_ramp
+    inner = mpc.step
     seq: list[StepInput] = []
     preview = mpc.dt * np.arange(1, mpc.horizon + 1)
 
-    def recording_step(state: Any, roll: float, pitch: float, yaw: float, yaw_rate: float, **kw: Any) -> Any:
-        moments, info = inner(state, roll, pitch, yaw, yaw_rate, **kw)
+    def recording_step(state: Any, euler_ref: Any, **kw: Any) -> Any:
+        moments, info = inner(state, euler_ref, **kw)
+        roll, pitch, yaw = euler_ref
+        yaw_rate = kw["yaw_rate"]
         # the same references as rows of an (N, 3) horizon (the replay's terminal rates are their difference)
         ref = np.column_stack(
             [np.full(mpc.horizon, roll), np.full(mpc.horizon, pitch), yaw + preview * yaw_rate]
@@ -79,7 +81,7 @@ def record_mpc_inputs(n_steps: int) -> list[Any]:
         seq.append(StepInput(state, ref, float(kw["thrust"]), float(info["big_omega"])))
         return moments, info
 
-    mpc.step_ramp = recording_step  # type: ignore[method-assign]
+    mpc.step = recording_step  # type: ignore[method-assign]
     simulate(ctrl, Helix(duration=n_steps * ctrl.dt), params=params)
     return seq[:n_steps]
 
@@ -87,7 +89,7 @@ def record_mpc_inputs(n_steps: int) -> list[Any]:
 def cvxpy_comparison(n_steps: int, rounds: int) -> dict[str, float]:
     """Median per-step time (us) of AttitudeMPC.step and of the cvxpy + OSQP twin on the same QPs."""
     from mpc_qp import time_cvxpy_steps, time_mpc_steps
-    from radarfly.control.attitude import AttitudeMPC
+    from radarfly.control.mpc import AttitudeMPC
 
     params = VehicleParams()
     cfg = make_controller("lpv-mpc-itasmc", params).mpc.config

@@ -30,7 +30,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 
 from _report import write_section  # noqa: E402
-from radarfly.control.attitude import ANGLES, AttitudeMPC, MPCConfig, QPData  # noqa: E402
+from radarfly.control.mpc import AttitudeMPC, MPCConfig, QPData  # noqa: E402
+from radarfly.control.mpc.model import ANGLES  # noqa: E402
 from radarfly.vehicle import Quadrotor, QuadState, VehicleParams, unmix  # noqa: E402
 
 DEG = math.pi / 180.0

@@ -15,22 +15,12 @@ import daqp
 import numpy as np
 import pytest
 
-from radarfly.control import lpv_model
-from radarfly.control.attitude import (
-    ANGLES,
-    INPUTS,
-    RATES,
-    AttitudeMPC,
-    MPCConfig,
-    QPData,
-    discretise,
-    euler_rates,
-    lpv_matrices,
-    moment_set,
-    phi_functions,
-    signed_rotor_sum,
-)
+from radarfly.control.mpc import AttitudeMPC, MPCConfig, QPData
+from radarfly.control.mpc import discretise as disc
+from radarfly.control.mpc.discretise import discretise, phi_functions
+from radarfly.control.mpc.model import ANGLES, INPUTS, RATES, lpv_matrices, moment_set, signed_rotor_sum
 from radarfly.errors import ScenarioError
+from radarfly.kinematics import euler_rates
 from radarfly.vehicle import Quadrotor, QuadState, VehicleParams, derivative, mix, unmix
 
 P = VehicleParams()
@@ -331,8 +321,8 @@ def test_qp_data_is_a_copy_not_the_controllers_step_buffers() -> None:
 
 
 @pytest.mark.parametrize("yaw_rate", [0.0, 0.6, -2.5])
-def test_step_ramp_equals_step_with_the_explicit_horizon(yaw_rate: float) -> None:
-    """The cascade's entry point is step() on the ramp horizon with the ramp's rate as terminal rate."""
+def test_step_ramp_form_equals_step_with_the_explicit_horizon(yaw_rate: float) -> None:
+    """The cascade's form step(yaw_rate=...) is step() on the ramp horizon, the ramp's rate as terminal."""
     ramp, full = AttitudeMPC(P), AttitudeMPC(P)
     rng = np.random.default_rng(3)
     for _ in range(30):
@@ -340,7 +330,9 @@ def test_step_ramp_equals_step_with_the_explicit_horizon(yaw_rate: float) -> Non
         roll, pitch, yaw = rng.uniform(-0.3, 0.3, 3).tolist()
         yaw -= 3.2  # across +-pi from the measured yaw: the wrap is exercised
         thrust = float(rng.uniform(0.8, 1.2) * P.hover_thrust)
-        u_ramp, info_ramp = ramp.step_ramp(state, roll, pitch, yaw, yaw_rate, thrust=thrust, big_omega=20.0)
+        u_ramp, info_ramp = ramp.step(
+            state, (roll, pitch, yaw), thrust=thrust, big_omega=20.0, yaw_rate=yaw_rate
+        )
         rows = np.array([(roll, pitch, yaw + k * ramp.dt * yaw_rate) for k in range(1, ramp.horizon + 1)])
         rates = None if yaw_rate == 0.0 else np.array([0.0, 0.0, yaw_rate])
         u_full, info_full = full.step(
@@ -353,17 +345,19 @@ def test_step_ramp_equals_step_with_the_explicit_horizon(yaw_rate: float) -> Non
         )
         np.testing.assert_allclose(u_ramp, u_full, rtol=1e-12, atol=1e-15)
         assert info_ramp["qp_status"] == info_full["qp_status"]
+    with pytest.raises(ValueError, match="not both"):
+        ramp.step(QuadState(), (0.0, 0.0, 0.0), thrust=P.hover_thrust, yaw_rate=0.1, euler_ref_horizon=rows)
 
 
 def test_series_order_table_equals_the_series_bound() -> None:
     """The per-step look-up of the truncation order is the loop of series_order, at its step points too."""
     rng = np.random.default_rng(7)
     norms = np.r_[rng.uniform(0.0, 0.5, 20_000), 10.0 ** rng.uniform(-18, -0.31, 20_000), 0.0]
-    limits = np.array(lpv_model._ORDER_LIMITS)
+    limits = np.array(disc.ORDER_LIMITS)
     limits = limits[limits <= 0.5]
     norms = np.r_[norms, limits, np.nextafter(limits, 1.0), np.nextafter(limits, 0.0)]
     for x in norms.tolist():
-        assert lpv_model.series_order_lookup(x) == lpv_model.series_order(x), x
+        assert disc.series_order_lookup(x) == disc.series_order(x), x
 
 
 # ----------------------------------------------------------------------------------------- flights

@@ -67,7 +67,7 @@ class LpvMpcItasmc:
         Position-loop period, s.
     gains : ITASMCGains | PDGains
         The position law's gains.
-    mpc : radarfly.control.attitude.AttitudeMPC
+    mpc : radarfly.control.mpc.AttitudeMPC
         The attitude loop.
     safety_filter
         The CBF filter, or None.
@@ -78,7 +78,7 @@ class LpvMpcItasmc:
     def __init__(
         self, params: VehicleParams, world: Any = None, config: dict[str, Any] | None = None
     ) -> None:
-        from radarfly.control.attitude import AttitudeMPC, MPCConfig
+        from radarfly.control.mpc import AttitudeMPC, MPCConfig
 
         common = CommonConfig.from_dict(config, params)
         mpc_table = dict(common.mpc)
@@ -209,10 +209,10 @@ class LpvMpcItasmc:
         # gyroscopic scheduling: the signed rotor-speed sum of the speeds the rotors turn at (last command)
         ms = state.motor_speeds
         big_omega = self._big_omega if ms is None else float(ms[0] - ms[1] + ms[2] - ms[3])
-        (m2, m3, m4), qp = self.mpc.step_ramp(
-            state, self._phi_r, self._theta_r, yaw_r, yaw_rate, thrust=u1, big_omega=big_omega
+        moments, qp = self.mpc.step(
+            state, (self._phi_r, self._theta_r, yaw_r), thrust=u1, big_omega=big_omega, yaw_rate=yaw_rate
         )
-        moments = np.array((m2, m3, m4))
+        m2, m3, m4 = moments.tolist()
         w = self._motor_map(u1, m2, m3, m4)
         self._big_omega = w[0] - w[1] + w[2] - w[3]
         speeds = np.array(w)

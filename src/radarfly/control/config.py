@@ -19,7 +19,7 @@ key                meaning                                                      
 ``position_error_max``  clamp of the position error the position laws see, m (a large step becomes a
                    bounded-speed approach instead of a saturated overshoot)               g tan(tilt)/w^2
 ``position``       sub-table of the cascade's FL + IT-ASMC law (``position.ITASMCGains``)
-``mpc``            sub-table of the LPV-MPC attitude loop (``radarfly.control.attitude.MPCConfig``)
+``mpc``            sub-table of the LPV-MPC attitude loop (``radarfly.control.mpc.MPCConfig``)
 ``cbf``            sub-table of the CBF safety filter (``enabled`` plus ``radarfly.control.cbf`` keys)
 ``pid``, ``lqr``   sub-tables of the baselines (:class:`BaselineConfig`)
 =================  ==============================================================================  =========

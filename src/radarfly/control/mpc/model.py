@@ -1,19 +1,18 @@
-"""The LPV attitude model of the inner loop: scheduled A(sigma), B(sigma), its discretisation, the motor set.
+"""The LPV attitude model of the inner loop: scheduled A(sigma), B(sigma), the motor-speed set of the moments.
 
-Split from :mod:`radarfly.control.attitude` (the MPC itself) so the model can be read, tested and reused on
-its own: eqs. (14)-(17) of the paper with exact Z-Y-X Euler kinematics, the zero-order hold computed by a
-truncated phi-function series (scipy's expm above a norm limit), and the motor-speed polytope of the
-moments at a given collective thrust. See ``docs/attitude_mpc.md``.
+Eqs. (14)-(17) of the paper with exact Z-Y-X Euler kinematics (the Euler rates themselves come from
+:mod:`radarfly.kinematics`, shared with the plant), the state layout of eq. (18) and the motor-speed polytope
+of the moments at a given collective thrust. The discretisation is in :mod:`radarfly.control.mpc.discretise`.
+See ``docs/attitude_mpc.md``.
 """
 
 from __future__ import annotations
 
-import bisect
 import math
 
 import numpy as np
-import scipy.linalg
 
+from radarfly.kinematics import euler_rates_from_trig
 from radarfly.vehicle import VehicleParams
 
 #: Indices of the angles and of the Euler rates in the 6-state ``x`` (and in the 9-state augmented one).
@@ -22,28 +21,10 @@ RATES = np.array([1, 3, 5])
 #: Index of the previous input ``u_{k-1}`` in the augmented state of eq. (18).
 INPUTS = np.array([6, 7, 8])
 N_STATE, N_INPUT, N_AUG = 6, 3, 9
-
-_UNIT_ROUNDOFF = 2.0**-53
-#: Above this 1-norm of ``M dt`` the truncated series hands over to scipy's scaling-and-squaring expm.
-_SERIES_NORM_LIMIT = 0.5
-_SERIES_MAX_ORDER = 24
-
-
-#: Any valid airframe: :func:`euler_rates` needs only the kinematics of :func:`rate_model`.
-_UNIT_AIRFRAME = VehicleParams()
-
-
-def euler_rates(euler: np.ndarray, body_rates: np.ndarray) -> tuple[float, float, float]:
-    """Z-Y-X Euler-angle rates (phi', theta', psi') in rad/s from body rates (p, q, r) in rad/s.
-
-    ``phi' = p + (sin phi q + cos phi r) tan theta``, ``theta' = cos phi q - sin phi r``,
-    ``psi' = (sin phi q + cos phi r) / cos theta`` (cos theta kept away from 0 near the singularity).
-    """
-    phi, theta, psi = (float(v) for v in euler)
-    rates = rate_model(
-        np.array([phi, theta, psi]), np.asarray(body_rates, dtype=float), 0.0, _UNIT_AIRFRAME, "small_angle"
-    )[0]
-    return float(rates[0]), float(rates[1]), float(rates[2])
+#: The output map ``y = C x~`` (3x9) of eq. (18): the angles (phi, theta, psi) of the augmented state.
+OUTPUT = np.zeros((3, N_AUG))
+OUTPUT[[0, 1, 2], ANGLES] = 1.0
+OUTPUT.flags.writeable = False
 
 
 def rate_coupling(body_rates: np.ndarray, big_omega: float, params: VehicleParams) -> np.ndarray:
@@ -62,7 +43,7 @@ def rate_coupling(body_rates: np.ndarray, big_omega: float, params: VehicleParam
     return rate_model(np.zeros(3), body_rates, big_omega, params, "small_angle")[1]
 
 
-def _inertia_terms(params: VehicleParams) -> tuple[float, float, float, float, float]:
+def inertia_terms(params: VehicleParams) -> tuple[float, float, float, float, float]:
     """(J/Ixx, J/Iyy, (Iyy-Izz)/Ixx, (Izz-Ixx)/Iyy, (Ixx-Iyy)/(2 Izz)), the constants of M_b(sigma)."""
     ixx, iyy, izz, j = params.Ixx, params.Iyy, params.Izz, params.rotor_inertia
     return j / ixx, j / iyy, (iyy - izz) / ixx, (izz - ixx) / iyy, 0.5 * (ixx - iyy) / izz
@@ -103,7 +84,7 @@ def rate_model(
         float(euler[1]),
         body_rates.tolist() if isinstance(body_rates, np.ndarray) else [float(v) for v in body_rates],
         float(big_omega),
-        _inertia_terms(params),
+        inertia_terms(params),
         1.0 / params.inertia,
         kinematics == "exact",
     )
@@ -143,7 +124,7 @@ def rate_model_floats(
 ) -> tuple[tuple[float, float, float], Mat3, Mat3]:
     """:func:`rate_model` in floats: ``(eta', M, B)`` with M and B as row-major 9-tuples.
 
-    ``c`` is :func:`_inertia_terms`, ``inv_inertia`` = (1/Ixx, 1/Iyy, 1/Izz). Near theta = +-90 deg cos
+    ``c`` is :func:`inertia_terms`, ``inv_inertia`` = (1/Ixx, 1/Iyy, 1/Izz). Near theta = +-90 deg cos
     theta is kept at +-1e-6.
     """
     jx, jy, a1, a2, a3h = c
@@ -154,8 +135,8 @@ def rate_model_floats(
         cth = math.copysign(1e-6, cth)
     sec = 1.0 / cth
     tth = sth * sec
-    yaw_part = sf * q + cf * r
-    dphi, dtheta, dpsi = p + yaw_part * tth, cf * q - sf * r, yaw_part * sec
+    # the Euler rates from the one kinematics of radarfly.kinematics; W below is the same map as a matrix
+    dphi, dtheta, dpsi = euler_rates_from_trig(sf, cf, sth, cth, p, q, r)
     i0, i1, i2 = inv_inertia
     if not exact:
         return (dphi, dtheta, dpsi), m_body, (i0, 0.0, 0.0, 0.0, i1, 0.0, 0.0, 0.0, i2)
@@ -215,105 +196,6 @@ def lpv_matrices(
     b = np.zeros((N_STATE, N_INPUT))
     b[RATES] = b_r
     return a, b
-
-
-def discretise(a: np.ndarray, b: np.ndarray, dt: float, method: str = "zoh") -> tuple[np.ndarray, np.ndarray]:
-    """Discretise ``x' = A x + B u`` over ``dt`` s: ``"zoh"`` (``expm([[A, B], [0, 0]] dt)``) or ``"euler"``.
-
-    This is the reference implementation (scipy's expm); :class:`AttitudeMPC` uses the equivalent
-    block-structured series of :func:`phi_functions` per step.
-    """
-    n, m = b.shape
-    if method == "euler":
-        return np.eye(n) + dt * a, dt * b
-    if method != "zoh":
-        raise ValueError(f"method must be 'zoh' or 'euler', got {method!r}")
-    aug = np.zeros((n + m, n + m))
-    aug[:n, :n], aug[:n, n:] = a, b
-    e = scipy.linalg.expm(aug * dt)
-    return e[:n, :n], e[:n, n:]
-
-
-def series_order(norm: float) -> int:
-    """Smallest K with ``norm^(K+1) / (K+1)! / (1 - norm/(K+2)) <= 2^-53``: the series' truncation order.
-
-    That bound dominates the remainder of each ``sum_k X^k / (k+j)!`` (j = 0, 1, 2), so the truncated
-    series equals the exact phi-functions to the unit roundoff (for ``norm < 1``).
-    """
-    term, k = 1.0, 0
-    while k < _SERIES_MAX_ORDER:
-        nxt = term * norm / (k + 1)
-        if nxt / (1.0 - norm / (k + 2)) <= _UNIT_ROUNDOFF:
-            return k
-        term, k = nxt, k + 1
-    return k
-
-
-def _order_limits() -> list[float]:
-    """``limits[k]``: the largest norm whose :func:`series_order` is at most k (bisected to a float)."""
-    limits = []
-    for k in range(_SERIES_MAX_ORDER):
-        lo, hi = 0.0, 1.5 * _SERIES_NORM_LIMIT  # the series is used up to the limit only
-        if series_order(hi) <= k:
-            limits.append(hi)
-            continue
-        while True:
-            mid = 0.5 * (lo + hi)
-            if mid in (lo, hi):
-                break
-            if series_order(mid) <= k:
-                lo = mid
-            else:
-                hi = mid
-        limits.append(lo)
-    return limits
-
-
-#: The norms at which :func:`series_order` steps up: ``series_order(x) == bisect_left(_ORDER_LIMITS, x)``
-#: (tested), a table look-up for the per-step path instead of the loop.
-_ORDER_LIMITS = _order_limits()
-
-
-def series_order_lookup(norm: float) -> int:
-    """:func:`series_order` by bisection in the precomputed table of its step points (same result)."""
-    return bisect.bisect_left(_ORDER_LIMITS, norm)
-
-
-def phi_functions(m: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(e^{M dt}, int_0^dt e^{M s} ds, int_0^dt int_0^s e^{M v} dv ds)`` for the 3x3 rate block M.
-
-    Because ``A = [[0, I], [0, M]]`` (angles, rates), ``expm([[A, B], [0, 0]] dt)`` is built from these
-    three matrices only: ``Ad = [[I, phi1], [0, phi0]]``, ``Bd = [[phi2 B_r], [phi1 B_r]]``. Each is the
-    series ``dt^j sum_k (M dt)^k / (k+j)!`` truncated at :func:`series_order` (exact to the unit roundoff);
-    for ``||M dt||_1 > 0.5`` the 9x9 augmented matrix goes to ``scipy.linalg.expm`` instead.
-    """
-    x = m * dt
-    norm = float(np.abs(x).sum(axis=0).max())
-    if norm > _SERIES_NORM_LIMIT:
-        aug = np.zeros((9, 9))
-        aug[0:3, 3:6] = np.eye(3)
-        aug[3:6, 3:6] = m
-        aug[3:6, 6:9] = np.eye(3)
-        e = scipy.linalg.expm(aug * dt)
-        return e[3:6, 3:6], e[0:3, 3:6], e[0:3, 6:9]
-    order = series_order(norm)
-    powers = np.empty((order + 1, 3, 3))
-    powers[0] = np.eye(3)
-    for k in range(1, order + 1):
-        np.matmul(powers[k - 1], x, out=powers[k])
-    coeffs = _SERIES_COEFFS[:, : order + 1] * _dt_powers(dt)
-    phi = (coeffs @ powers.reshape(order + 1, 9)).reshape(3, 3, 3)
-    return phi[0], phi[1], phi[2]
-
-
-def _dt_powers(dt: float) -> np.ndarray:
-    return np.array([[1.0], [dt], [dt * dt]])
-
-
-#: ``1 / (k + j)!`` for j = 0, 1, 2 (rows) and k = 0.._SERIES_MAX_ORDER (columns).
-_SERIES_COEFFS = np.array(
-    [[1.0 / math.factorial(k + j) for k in range(_SERIES_MAX_ORDER + 1)] for j in range(3)]
-)
 
 
 # --------------------------------------------------------------------------------------------- constraints

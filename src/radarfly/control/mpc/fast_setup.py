@@ -1,0 +1,291 @@
+"""The sigma-independent part of the fast MPC path and its per-step discrete model, in persistent buffers.
+
+:class:`FastSetup` precomputes, once per controller, everything of the condensed QP (20) that does not depend
+on the scheduling point: the series tables of the ZOH, the factors of the weights of the cost (19) (taken
+from their one definition, :func:`radarfly.control.mpc.spec.cost_weights`), the gather indices that turn
+the predicted states into ``[Gamma, free response]``, the constraint matrix and DAQP's bound buffers. Its
+:meth:`FastSetup.augmented_model` writes ``A~(sigma)`` of eq. (18) into a buffer every step (no allocation).
+:class:`radarfly.control.mpc.fast.FastQP` condenses from these buffers; the readable twin of all of it is
+:mod:`radarfly.control.mpc.spec`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from radarfly.control.mpc.config import MPCConfig
+from radarfly.control.mpc.discretise import (
+    SERIES_COEFFS,
+    SERIES_MAX_ORDER,
+    SERIES_NORM_LIMIT,
+    dt_powers,
+    phi_functions,
+    series_order_lookup,
+)
+from radarfly.control.mpc.model import (
+    ANGLES,
+    INPUTS,
+    N_AUG,
+    N_INPUT,
+    OUTPUT,
+    RATES,
+    Mat3,
+    inertia_terms,
+    motor_rows,
+    rate_model_floats,
+)
+from radarfly.control.mpc.spec import cost_weights
+from radarfly.vehicle import VehicleParams
+
+
+class FastSetup:
+    """The constant buffers of the fast path and the per-step ``A~(sigma)`` (base of :class:`AttitudeMPC`).
+
+    Parameters
+    ----------
+    params
+        The controller's model of the vehicle.
+    config
+        Settings (None: :meth:`MPCConfig.preset` ``"default"``).
+    """
+
+    def __init__(self, params: VehicleParams, config: MPCConfig | None = None) -> None:
+        self.params = params
+        self.config = config or MPCConfig()
+        self.config.check_vehicle(params)
+        self.dt = float(self.config.dt)
+        self.horizon = int(self.config.horizon)
+        self.moment_bound = params.input_bounds()[1][1:].copy()
+        self._inertia_c = inertia_terms(params)
+        self._precompute_model()
+        self.stage_weight, self.terminal_weight, self.du_weight = self.weights()
+        self._precompute_qp()
+
+    def weights(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(Q 3x3 on outputs, terminal 9x9 on the augmented state, R 3x3 on du) of eq. (19).
+
+        :func:`radarfly.control.mpc.spec.cost_weights` (the one definition of the cost) with this
+        controller's ``A~`` at sigma = 0 for the Riccati terminal cost.
+        """
+        return cost_weights(self.config, self.params, self.augmented_model(np.zeros(3), np.zeros(3), 0.0))
+
+    def _precompute_model(self) -> None:
+        """Per-order series coefficients, the flat positions of the sigma-dependent blocks of A~, buffers.
+
+        The per-step model lives in persistent buffers (no allocation per step): ``_powers`` holds
+        ``X^0..X^K`` (``X = M dt``) followed by ``X^0 B..X^K B``, and one product with ``_series[K]``
+        (4 x 2(K+1)) gives the four blocks ``phi1, phi0, phi2 B, phi1 B`` of A~ at once.
+        """
+        h = self.dt
+        self._series: list[np.ndarray] = []
+        if self.config.discretisation == "zoh":
+            c = SERIES_COEFFS * dt_powers(h)  # rows j = 0, 1, 2: h^j / (k + j)!
+            for order in range(SERIES_MAX_ORDER + 1):
+                s = np.zeros((4, 2 * (order + 1)))
+                s[0, : order + 1] = c[1, : order + 1]  # phi1 = h sum X^k / (k+1)!
+                s[1, : order + 1] = c[0, : order + 1]  # phi0 = sum X^k / k!
+                s[2, order + 1 :] = c[2, : order + 1]  # phi2 B = h^2 sum X^k B / (k+2)!
+                s[3, order + 1 :] = c[1, : order + 1]  # phi1 B
+                self._series.append(s)
+        else:  # forward Euler (17) on the powers (I, X): phi1 = h I, phi0 = I + X, phi2 = 0
+            euler = [[h, 0.0, 0.0, 0.0], [1.0, 1.0, 0.0, 0.0], [0.0] * 4, [0.0, 0.0, h, 0.0]]
+            self._series.append(np.array(euler))
+        ixx, iyy, izz = (float(v) for v in self.params.inertia)
+        self._inv_inertia = (1.0 / ixx, 1.0 / iyy, 1.0 / izz)
+        self._inertia = tuple(float(v) for v in self.params.inertia)
+        self._trim_target = self.config.terminal_target == "trim"
+        self._exact = self.config.kinematics == "exact"
+        self._zoh = self.config.discretisation == "zoh"
+        self._powers = np.zeros((2 * (SERIES_MAX_ORDER + 1), 9))
+        self._powers[0] = np.eye(3).reshape(-1)
+        self._powers3 = self._powers.reshape(-1, 3, 3)
+        self._powers_rows = self._powers.reshape(-1, 3)
+        self._b_r = np.zeros((3, 3))
+        self._b_flat = self._b_r.reshape(-1)
+        self._a_aug = np.eye(N_AUG)  # the current step's A~ (the blocks below are overwritten per step)
+        self._a_aug_flat = self._a_aug.reshape(-1)
+        self._a_flat_index = np.concatenate(
+            [
+                (ANGLES[:, None] * N_AUG + RATES[None, :]).ravel(),
+                (RATES[:, None] * N_AUG + RATES[None, :]).ravel(),
+                (ANGLES[:, None] * N_AUG + INPUTS[None, :]).ravel(),
+                (RATES[:, None] * N_AUG + INPUTS[None, :]).ravel(),
+            ]
+        )
+
+    def _precompute_qp(self) -> None:
+        """Everything of the QP that does not depend on sigma: weight factors, gathers, constraint rows.
+
+        ``H = E' E`` and ``f = E' e0`` with ``E = [sqrt(2) W^(1/2) Gamma; (2 R_bar)^(1/2)]`` and
+        ``e0 = [sqrt(2) W^(1/2) (free response - reference); 0]``: the second block of E is constant, so the
+        per-step work is one product ``W^(1/2) [Gamma, free]`` into the top rows and two products with E'.
+        """
+        n = self.horizon
+        # rows k = 1..N-1 pick sqrt(Q) y_k, the last block is P^(1/2) x~_N of the terminal cost
+        stage = _weight_sqrt(self.stage_weight) @ OUTPUT
+        term_sqrt = _psd_sqrt(self.terminal_weight)
+        rows = stage.shape[0]
+        w_sqrt = np.zeros((rows * (n - 1) + term_sqrt.shape[0], N_AUG * n))
+        for k in range(n - 1):
+            w_sqrt[rows * k : rows * (k + 1), N_AUG * k : N_AUG * (k + 1)] = stage
+        w_sqrt[rows * (n - 1) :, N_AUG * (n - 1) :] = term_sqrt
+        self._w_sqrt = math.sqrt(2.0) * w_sqrt
+        self._r_bar2 = 2.0 * np.kron(np.eye(n), self.du_weight)
+        n_w, n_du = self._w_sqrt.shape[0], 3 * n
+        self._ef = np.zeros((n_w + n_du, n_du + 1))
+        self._ef[n_w:, :n_du] = _psd_sqrt(self._r_bar2)
+        self._ef_top = self._ef[:n_w]
+        self._e_mat = self._ef[:, :n_du]
+        self._e_mat_t = self._e_mat.T
+        self._e0 = self._ef[:, n_du]
+        self._hess = np.zeros((n_du, n_du))
+        self._lin = np.zeros(n_du)
+        self._precompute_gathers()
+        self._precompute_constraints()
+
+    def _precompute_constraints(self) -> None:
+        """Constant constraint matrix, bound buffers, DAQP's sense array and the warm-start shift."""
+        n = self.horizon
+        # absolute inputs u_k = u_prev + sum_{j<=k} du_j: constraint matrix kron(L, T), sigma-independent
+        rows = motor_rows(self.params) if self.config.moment_constraint == "motors" else np.eye(3)
+        self.moment_rows = rows
+        self._n_rows = rows.shape[0]
+        self._motors = self.config.moment_constraint == "motors"
+        self._box = tuple(float(v) for v in self.moment_bound)
+        self._box_tiled = np.tile(self.moment_bound, n)
+        self._rows_tiled = np.ascontiguousarray(np.tile(rows, (n, 1)))
+        self._offsets = np.zeros(self._rows_tiled.shape[0])
+        # moment_set's constants: clamp range of a = U1/(4 ct), 4 ct, the squared-speed bounds, their span
+        lo2, hi2 = self.params.omega_min**2, self.params.omega_max**2
+        span = hi2 - lo2
+        reserve = self.config.moment_reserve
+        four_ct = 4.0 * self.params.ct
+        self._motor_set = (lo2 + reserve * span, hi2 - reserve * span, four_ct, lo2, hi2, span)
+        self._a_ineq = np.ascontiguousarray(np.kron(np.tril(np.ones((n, n))), rows))
+        cfg_du = self.config.du_max
+        du_max = 2.0 * self.moment_bound if cfg_du is None else np.asarray(cfg_du, dtype=float)
+        self._n_du = 3 * n
+        n_rows = rows.shape[0]
+        self._bounds_upper = np.concatenate([np.tile(du_max, n), np.zeros(n * n_rows)])
+        self._bounds_lower = -self._bounds_upper
+        self._sense = np.zeros(3 * n + self._a_ineq.shape[0], dtype=np.int32)
+        shift = np.minimum(np.arange(n) + 1, n - 1)
+        self._dual_shift = np.concatenate(
+            [
+                (3 * shift[:, None] + np.arange(3)).ravel(),
+                3 * n + (n_rows * shift[:, None] + np.arange(n_rows)).ravel(),
+            ]
+        )
+
+    def _precompute_gathers(self) -> None:
+        """One flat gather from the prediction buffer into ``[Gamma, free response]`` (9N, 3N + 1).
+
+        The buffer holds ``Z_k = A~^k [B~, x~0]``, k = 0..N (9 x 4 each), and one trailing 0 for the upper
+        blocks of Gamma. Block (k, j) of Gamma (prediction k+1, increment j) is ``A~^(k-j) B~`` for k >= j,
+        else 0; the last column is the free response ``A~^(k+1) x~0``.
+        """
+        n = self.horizon
+        width = N_INPUT + 1
+        size = (n + 1) * N_AUG * width
+        self._z_buffer = np.zeros(size + 1)  # the last element stays 0: the upper blocks of Gamma
+        self._z = self._z_buffer[:size].reshape(n + 1, N_AUG, width)
+        self._z_steps = [(self._z[k], self._z[k + 1]) for k in range(n)]
+        self._y_ref = np.zeros((n, 3))  # the output references of the current step
+        self._preview_times = (self.dt * np.arange(1, n + 1)).tolist()  # t_k = k Ts, s
+        self._y_ref_flat = self._y_ref.reshape(-1)
+        self._z0_b = self._z[0, :, :N_INPUT]
+        self._x0 = self._z[0, :, N_INPUT]
+        row_blk, col_blk = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+        k_idx, j_idx = np.repeat(row_blk, N_AUG, 0), np.repeat(col_blk, N_AUG, 0)
+        k_idx, j_idx = np.repeat(k_idx, N_INPUT, 1), np.repeat(j_idx, N_INPUT, 1)
+        a_idx = np.tile(np.arange(N_AUG)[:, None], (n, 3 * n))
+        b_idx = np.tile(np.arange(N_INPUT)[None, :], (N_AUG * n, n))
+        flat = ((k_idx - j_idx) * N_AUG + a_idx) * width + b_idx
+        gamma_index = np.where(k_idx >= j_idx, flat, size)
+        steps = np.arange(1, n + 1)[:, None]
+        free_index = ((steps * N_AUG + np.arange(N_AUG)) * width + N_INPUT).reshape(-1, 1)
+        self._gather_index = np.hstack([gamma_index, free_index])
+        cols = 3 * n + 1
+        # flat positions in the gathered (9N, 3N+1) matrix of the references (angles of every step) and of
+        # the terminal target (the whole last block), both in the free-response column
+        self._ref_flat = ((N_AUG * np.arange(n)[:, None] + ANGLES[None, :]) * cols + 3 * n).ravel()
+        self._terminal_flat = (N_AUG * (n - 1) + np.arange(N_AUG)) * cols + 3 * n
+
+    # ---------------------------------------------------------------- model (sigma-dependent, per step)
+
+    def augmented_model(self, euler: np.ndarray, body_rates: np.ndarray, big_omega: float) -> np.ndarray:
+        """Discrete augmented ``A~(sigma)`` (9x9) of eq. (18) at sigma = (phi, theta, p, q, r, Omega).
+
+        ``B~ = A~[:, 6:9]``. Arguments as :func:`rate_model` (rad, rad/s).
+        """
+        p, q, r = (float(v) for v in body_rates)
+        _, m, b_r = self._model(float(euler[0]), float(euler[1]), p, q, r, float(big_omega))
+        return self._discrete(m, b_r).copy()
+
+    def _model(
+        self, phi: float, theta: float, p: float, q: float, r: float, big_omega: float
+    ) -> tuple[tuple[float, float, float], Mat3, Mat3]:
+        """(Euler rates, M, B) of :func:`rate_model` in floats with this controller's constants."""
+        return rate_model_floats(
+            phi, theta, p, q, r, big_omega, self._inertia_c, self._inv_inertia, self._exact
+        )
+
+    def _discrete(self, m: Mat3, b_r: Mat3) -> np.ndarray:
+        """Discretise M, B (row-major floats) into ``A~ = [[Ad, Bd], [0, I]]`` of eq. (18), in place.
+
+        ``Ad = [[I, phi1], [0, phi0]]``, ``Bd = [[phi2 B], [phi1 B]]`` in (angles, rates) blocks.
+        ZOH: the phi-functions of ``X = M dt`` by the truncated series of :func:`phi_functions` (order
+        from :func:`series_order` on the bound ``||X||_1 <= sqrt(3) ||X||_F``, scipy's expm above the
+        norm limit); forward Euler: ``phi0 = I + X``, ``phi1 = dt I``, ``phi2 = 0``. Returns the
+        controller's A~ buffer (valid until the next call; copy to keep it).
+        """
+        h = self.dt
+        x = [v * h for v in m]
+        order = 1
+        if self._zoh:
+            norm = math.sqrt(3.0 * sum([v * v for v in x]))
+            if not norm <= SERIES_NORM_LIMIT:  # also NaN: expm carries it into A~ (the QP then fails)
+                return self._discrete_expm(m, b_r)
+            order = series_order_lookup(norm)
+        powers, powers3 = self._powers, self._powers3
+        powers[1] = x
+        for k in range(2, order + 1):  # X^k = X^(k-1) X (np.dot: a third of matmul's call overhead here)
+            np.dot(powers3[k - 1], powers3[1], out=powers3[k])
+        self._b_flat[:] = b_r
+        # X^k B for k = 0..K in one product of the stacked powers (3(K+1), 3) with B
+        np.dot(
+            self._powers_rows[: 3 * order + 3],
+            self._b_r,
+            out=self._powers_rows[3 * order + 3 : 6 * order + 6],
+        )
+        series = self._series[order if self._zoh else 0]
+        blocks = np.dot(series, powers[: 2 * order + 2])
+        self._a_aug_flat[self._a_flat_index] = blocks.reshape(-1)
+        return self._a_aug
+
+    def _discrete_expm(self, m: Mat3, b_r: Mat3) -> np.ndarray:
+        """Large ``||M dt||``: the same blocks from scipy's expm (scaling and squaring)."""
+        b_mat = np.array(b_r).reshape(3, 3)
+        phi0, phi1, phi2 = phi_functions(np.array(m).reshape(3, 3), self.dt)
+        blocks = np.concatenate([phi1.ravel(), phi0.ravel(), (phi2 @ b_mat).ravel(), (phi1 @ b_mat).ravel()])
+        self._a_aug_flat[self._a_flat_index] = blocks
+        return self._a_aug
+
+
+def _psd_sqrt(w: np.ndarray) -> np.ndarray:
+    """Factor a symmetric positive semi-definite w as ``L' L`` (rows of zero weight dropped)."""
+    vals, vecs = np.linalg.eigh(0.5 * (w + w.T))
+    keep = vals > 1e-12 * max(float(vals.max()), 1e-300)
+    return (vecs[:, keep] * np.sqrt(vals[keep])).T
+
+
+def _weight_sqrt(w: np.ndarray) -> np.ndarray:
+    """``L`` with ``L' L = w``: ``diag(sqrt(w_ii))`` for a diagonal w (all rows kept), else by eigh."""
+    if np.count_nonzero(w - np.diag(np.diag(w))) == 0:
+        return np.diag(np.sqrt(np.diag(w)))
+    return _psd_sqrt(w)
+
+
+__all__ = ["FastSetup"]

@@ -1,0 +1,216 @@
+"""The fast per-step MPC path equals the readable spec (eqs. (18)-(20) in plain numpy) on recorded flights.
+
+A short seeded cascade flight (a turning helix, started tilted and flown through gusts and sensor noise so
+that the trim target and the motor-speed constraints both take part) records what the cascade hands its MPC
+at every step. Each step's QP is then rebuilt twice, by :meth:`AttitudeMPC.build_qp` (the fast path's
+buffers) and by :func:`radarfly.control.mpc.spec.condensed_qp` (every matrix built explicitly, the
+discretisation by scipy's expm), and the two are compared entry by entry to 1e-12 of each matrix's scale,
+together with their solutions and the moments the flight actually applied.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+import pytest
+
+from radarfly.control import make_controller
+from radarfly.control.mpc import AttitudeMPC, MPCConfig, QPData, spec
+from radarfly.disturbance import DisturbanceModel
+from radarfly.references import Helix
+from radarfly.scenario import DisturbanceConfig
+from radarfly.sim import simulate
+from radarfly.vehicle import QuadState, VehicleParams
+
+P = VehicleParams()
+TOL = 1e-12
+
+
+@dataclass(frozen=True)
+class Recorded:
+    """What the cascade passed to its MPC at one step, and what the MPC answered."""
+
+    state: QuadState
+    euler_ref: tuple[float, float, float]
+    yaw_rate: float
+    thrust: float
+    big_omega: float
+    u_prev: np.ndarray
+    moments: np.ndarray
+    active: int
+
+
+def record_flight(seed: int, config: dict[str, Any] | None = None, duration: float = 1.5) -> list[Recorded]:
+    """Fly the cascade on a helix (gusts, noise, a tilted start) and record every call of its MPC."""
+    ctrl = make_controller("lpv-mpc-itasmc", P, config=config)
+    mpc = ctrl.mpc  # type: ignore[attr-defined]
+    inner = mpc.step
+    seq: list[Recorded] = []
+
+    def recording_step(state: QuadState, euler_ref: Any, **kw: Any) -> Any:
+        u_prev = mpc.previous_moments
+        moments, info = inner(state, euler_ref, **kw)
+        snapshot = QuadState(pos=state.pos, vel=state.vel, euler=state.euler.copy(), omega=state.omega.copy())
+        seq.append(
+            Recorded(
+                snapshot,
+                tuple(float(v) for v in euler_ref),  # type: ignore[arg-type]
+                float(kw["yaw_rate"]),
+                float(kw["thrust"]),
+                float(kw["big_omega"]),
+                u_prev,
+                moments.copy(),
+                int(info["active"]),
+            )
+        )
+        return moments, info
+
+    mpc.step = recording_step
+    helix = Helix(duration=duration, radius=4.0, speed=4.0)
+    start = helix.initial_state(P)
+    start = QuadState(pos=start.pos, vel=start.vel, euler=start.euler + [0.9, -0.6, 0.0], omega=start.omega)
+    dist = DisturbanceConfig(
+        gust_std=1.5, gust_tau=0.5, drag=(0.3, 0.3, 0.3), noise_att_std=0.003, noise_rate_std=0.02
+    )
+    rng = np.random.default_rng(seed)
+    simulate(ctrl, helix, params=P, initial_state=start, disturbance=DisturbanceModel.from_config(dist, rng))
+    return seq
+
+
+def ramp_rows(rec: Recorded, dt: float, horizon: int) -> np.ndarray:
+    """The cascade's reference as (N, 3) rows: roll, pitch held, yaw ``yaw + k dt yaw_rate`` (k = 1..N)."""
+    roll, pitch, yaw = rec.euler_ref
+    return np.array([(roll, pitch, yaw + k * dt * rec.yaw_rate) for k in range(1, horizon + 1)])
+
+
+def rates_ref(rec: Recorded) -> np.ndarray | None:
+    """The ramp's terminal Euler rates (0, 0, yaw_rate) rad/s; None for a held yaw."""
+    return None if rec.yaw_rate == 0.0 else np.array([0.0, 0.0, rec.yaw_rate])
+
+
+def spec_qp(rec: Recorded, cfg: MPCConfig, weights: Any = None) -> QPData:
+    """The spec's QP of a recorded step; the yaw references moved next to the measured yaw by this test."""
+    rows = ramp_rows(rec, cfg.dt, cfg.horizon)
+    psi = float(rec.state.euler[2])
+    rows[:, 2] = psi + (np.mod(rows[:, 2] - psi + math.pi, 2.0 * math.pi) - math.pi)
+    return spec.condensed_qp(
+        rec.state, rows, rates_ref(rec), rec.u_prev, rec.thrust, rec.big_omega, P, cfg, weights
+    )
+
+
+def fast_qp(rec: Recorded, mpc: AttitudeMPC) -> QPData:
+    """The fast path's QP of a recorded step (its previous input set to the recorded one)."""
+    mpc.reset(rec.u_prev)
+    rows = ramp_rows(rec, mpc.dt, mpc.horizon)
+    return mpc.build_qp(rec.state, rows, rec.thrust, rec.big_omega, rates_ref(rec))
+
+
+def assert_close(fast: np.ndarray, ref: np.ndarray, name: str) -> None:
+    """Equal to TOL of the reference's scale (entries that should be 0 are 0 to that scale as well)."""
+    scale = max(float(np.max(np.abs(ref))), 1e-300)
+    np.testing.assert_allclose(fast, ref, rtol=TOL, atol=TOL * scale, err_msg=name)
+
+
+#: The flights and the number of their steps on which a constraint must bind (0: none required).
+FLIGHTS: dict[str, tuple[dict[str, Any] | None, int]] = {
+    "default": (None, 5),  # motor-speed set active in the tilted start
+    "zero-target-du": ({"mpc": {"terminal_target": "zero", "du_max": [0.08, 0.08, 0.02]}}, 20),
+    "paper": ({"preset": "paper"}, 0),  # forward Euler, small angles, box, raw weights, S = 20 I, Ts = 0.1 s
+}
+
+
+@pytest.fixture(scope="module", params=sorted(FLIGHTS))
+def flight(request: pytest.FixtureRequest) -> tuple[MPCConfig, list[Recorded]]:
+    config, binding = FLIGHTS[request.param]
+    seq = record_flight(seed=5, config=config)
+    cfg = make_controller("lpv-mpc-itasmc", P, config=config).mpc.config  # type: ignore[attr-defined]
+    # the flight is what it should be: whole (no early end), turning (the trim target is used), and with
+    # constraints binding on some steps of the tilted start where asked
+    assert len(seq) == round(1.5 / cfg.dt)
+    assert all(r.yaw_rate != 0.0 for r in seq)
+    assert sum(r.active > 0 for r in seq) >= binding
+    return cfg, seq
+
+
+def test_fast_qp_and_its_solution_equal_the_spec_on_the_recorded_flight(
+    flight: tuple[MPCConfig, list[Recorded]],
+) -> None:
+    """Every matrix of the QP (20), then the solutions: the spec's DAQP solution (cold start) against the
+    fast QP's and against the moments the flight applied (warm-started from the previous active set)."""
+    cfg, seq = flight
+    mpc = AttitudeMPC(P, cfg)
+    level = spec.augmented_model(np.zeros(3), np.zeros(3), 0.0, P, cfg)
+    weights = spec.cost_weights(cfg, P, level)  # the spec's own (expm) A~ for the Riccati terminal cost
+    for k, rec in enumerate(seq):
+        fast, ref = fast_qp(rec, mpc), spec_qp(rec, cfg, weights)
+        for name in (
+            "H",
+            "f",
+            "A",
+            "bounds_upper",
+            "bounds_lower",
+            "a_aug",
+            "x0",
+            "y_ref",
+            "terminal_offset",
+        ):
+            assert_close(getattr(fast, name), getattr(ref, name), f"step {k}: {name}")
+        assert_close(fast.moment_rows, ref.moment_rows, f"step {k}: moment_rows")
+        assert_close(fast.moment_lower, ref.moment_lower, f"step {k}: moment_lower")
+        assert_close(fast.moment_upper, ref.moment_upper, f"step {k}: moment_upper")
+        assert fast.thrust_used == pytest.approx(ref.thrust_used, rel=TOL)
+        assert fast.big_omega == ref.big_omega
+        du_spec, du_fast = spec.solve(ref), spec.solve(fast)
+        scale = max(float(np.max(np.abs(du_spec))), 1e-3 * float(np.max(P.input_bounds()[1][1:])))
+        np.testing.assert_allclose(du_fast, du_spec, rtol=0.0, atol=TOL * scale, err_msg=f"step {k}")
+        np.testing.assert_allclose(
+            rec.moments, rec.u_prev + du_spec[:3], rtol=0.0, atol=TOL * scale, err_msg=f"step {k}"
+        )
+
+
+def test_the_cost_has_one_definition() -> None:
+    """The fast path's weights are spec.cost_weights' (Riccati terminal from its own A~ at sigma = 0)."""
+    for cfg in (MPCConfig(), MPCConfig.preset("paper"), MPCConfig(s=(5.0, 6.0, 7.0), r=(2.0, 3.0, 4.0))):
+        mpc = AttitudeMPC(P, cfg)
+        q, terminal, r = spec.cost_weights(cfg, P, mpc.augmented_model(np.zeros(3), np.zeros(3), 0.0))
+        np.testing.assert_array_equal(mpc.stage_weight, q)
+        np.testing.assert_array_equal(mpc.terminal_weight, terminal)
+        np.testing.assert_array_equal(mpc.du_weight, r)
+        # and the spec's own A~ (scipy expm) gives the same terminal weight to round-off
+        level = spec.augmented_model(np.zeros(3), np.zeros(3), 0.0, P, cfg)
+        assert_close(spec.cost_weights(cfg, P, level)[1], terminal, "terminal weight")
+
+
+def test_a_non_diagonal_stage_weight_reaches_the_fast_path(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Changing the cost in the spec alone changes the fast path too, and they still agree."""
+    original = spec.cost_weights
+
+    def coupled(cfg: MPCConfig, params: VehicleParams, a_level: np.ndarray) -> Any:
+        q, terminal, r = original(cfg, params, a_level)
+        q = q + np.array([[0.0, 3.0, 0.0], [3.0, 0.0, 0.0], [0.0, 0.0, 0.0]])  # roll-pitch coupling
+        return q, terminal, r
+
+    import radarfly.control.mpc.fast_setup as fast_setup
+
+    monkeypatch.setattr(spec, "cost_weights", coupled)
+    monkeypatch.setattr(fast_setup, "cost_weights", coupled)
+    cfg = replace(MPCConfig(), s=(20.0, 20.0, 20.0))
+    rec = Recorded(
+        QuadState(euler=[0.2, -0.1, 0.3], omega=[0.5, -0.3, 0.2]),
+        (0.1, 0.05, 0.4),
+        0.7,
+        P.hover_thrust,
+        30.0,
+        np.array([0.01, -0.02, 0.003]),
+        np.zeros(3),
+        0,
+    )
+    fast, ref = fast_qp(rec, AttitudeMPC(P, cfg)), spec_qp(rec, cfg)
+    assert_close(fast.H, ref.H, "H")
+    assert_close(fast.f, ref.f, "f")
+    monkeypatch.undo()
+    uncoupled = fast_qp(rec, AttitudeMPC(P, cfg))
+    assert np.max(np.abs(uncoupled.H - fast.H)) > 1e-2  # the coupling moved H: 0.12 on the roll-pitch terms
