@@ -189,3 +189,33 @@ def test_every_field_documented_and_doc_current() -> None:
     assert (ROOT / "docs" / "scenario.md").read_text() == scenario_doc.render(), (
         "docs/scenario.md is stale: run python -m radarfly.scenario_doc > docs/scenario.md"
     )
+
+
+def test_controller_table_is_checked_by_from_dict_and_with_updates() -> None:
+    d = ridge_dict()
+    d["controller"] = {"name": "lqr", "lqr": {"bandwidth_position": 1.5}, "mpc": {"horizon": 6}}
+    scn = Scenario.from_dict(d)
+    assert scn.controller.model_dump()["lqr"] == {"bandwidth_position": 1.5}
+    # a later update is checked too, by the same schemas
+    with pytest.raises(rf.ScenarioError) as info:
+        scn.with_updates(controller={"mpc": {"horizon": 0}})
+    assert info.value.field == "controller.mpc.horizon"
+    with pytest.raises(rf.ScenarioError) as info:
+        scn.with_updates(controller={"name": "pid", "lqr": {"bandwidth_position": -1.0}})
+    assert info.value.field == "controller.lqr.bandwidth_position"
+
+
+def test_cli_check_bad_controller_setting_one_line_exit_2(tmp_path: Path) -> None:
+    bad = tmp_path / "bad_controller.toml"
+    bad.write_text(RIDGE.read_text() + '\n[controller]\nname = "pid"\n\n[controller.cbf]\nmargin = "10"\n')
+    proc = subprocess.run(
+        [sys.executable, "-m", "radarfly.cli", "check", str(bad), "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 2, proc.stdout
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert lines == ["radarfly: invalid scenario: controller.cbf.margin: must be a number, got '10'"], (
+        proc.stderr
+    )
+    assert not (tmp_path / "o").exists()
