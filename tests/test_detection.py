@@ -39,6 +39,7 @@ from radarfly.world.detection import (
     risk_from_pd,
     risk_rate,
     snr_required,
+    snr_required_north,
 )
 from radarfly.world.radar import pd_from_snr
 
@@ -344,3 +345,21 @@ def test_input_validation() -> None:
         pd_single_look(1.0, 1e-6, 2)
     assert float(pd_swerling3(10.0, 1e-6, db=True)) == pytest.approx(float(pd_swerling3(10.0**1.0, 1e-6)))
     assert float(ncx2.sf(-2 * math.log(1e-6), 2, 0.0)) == pytest.approx(1e-6)  # the threshold convention
+
+
+def test_north_look_model_is_todays_radar_bit_for_bit() -> None:
+    from radarfly.world.radar import Radar, snr_for_pd
+
+    for pd_at, pfa in ((0.9, 1e-6), (0.5, 1e-4), (0.99, 1e-3)):
+        assert snr_required_north(pd_at, pfa) == snr_for_pd(pd_at, pfa)
+        radar = Radar("R", 0.0, 0.0, coverage_radius=220.0, pd_at_range=pd_at, pfa=pfa)
+        model = LookModel(220.0, 0.0333, pd_at_range=pd_at, pfa=pfa, north=True)
+        r = np.array([1.0, 50.0, 219.9, 220.0, 400.0, 550.0])
+        np.testing.assert_array_equal(model.snr(r, 0.0333), radar.snr(r))
+        np.testing.assert_array_equal(model.pd(r, 0.0333), radar.pd(r))
+        np.testing.assert_allclose(model.risk(r[2:], 0.0333), risk_from_pd(radar.pd(r[2:])), rtol=1e-12)
+        assert float(model.risk(50.0, 0.0333)) == -LOG_MISS_FLOOR  # capped where Pd rounds to 1
+    with pytest.raises(ValueError, match="north"):
+        LookModel(220.0, 0.03, pfa=1e-2, north=True)
+    with pytest.raises(ValueError, match="north"):
+        LookModel(220.0, 0.03, swerling=1, north=True)

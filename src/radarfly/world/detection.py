@@ -25,7 +25,7 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.optimize import brentq
-from scipy.special import erfc
+from scipy.special import erfc, erfcinv
 from scipy.stats import ncx2
 
 #: The Swerling cases this module implements.
@@ -113,6 +113,20 @@ def pd_north(snr: ArrayLike, pfa: ArrayLike, *, db: bool = False) -> np.ndarray:
     """
     s = _snr(snr, db)
     return 0.5 * erfc(np.sqrt(_threshold(pfa)) - np.sqrt(s + 0.5))
+
+
+def snr_required_north(pd: ArrayLike, pfa: float) -> np.ndarray:
+    """Closed-form inverse of :func:`pd_north`: ``(sqrt(-ln pfa) - erfcinv(2 pd))^2 - 0.5``.
+
+    The same arithmetic as :func:`radarfly.world.radar.snr_for_pd` (a test checks they agree bit for bit;
+    kept here for the reason given in :func:`pd_north`), so a :class:`LookModel` with ``north=True``
+    reproduces today's calibration exactly.
+    """
+    p = np.asarray(pd, dtype=float)
+    root = np.sqrt(-np.log(pfa)) - erfcinv(2.0 * p)  # = sqrt(snr + 0.5)
+    if np.any(~np.isfinite(root)) or np.any(root < np.sqrt(0.5)):
+        raise ValueError(f"pd must lie in ({float(pd_north(0.0, pfa)):.3g}, 1) for pfa={pfa:g}, got {pd!r}")
+    return root * root - 0.5
 
 
 def north_within_tolerance(pfa: ArrayLike) -> np.ndarray:
@@ -274,9 +288,11 @@ class LookModel:
     radar's own case, so the reference SNR depends on the case; then
     ``SNR(r, rcs) = snr_ref * (rcs / rcs_reference) * (range / r) ** 4``.
 
-    ``tabulated`` (default): Swerling 0 looks up a :class:`Swerling0Table` (within 5e-7 of the exact Pd,
-    ~15x faster, built on first use in ~0.3 s); ``False`` evaluates the Marcum Q every time. The closed
-    forms of cases 1 and 3 are always evaluated directly.
+    ``north=True`` (Swerling 0 only, and only inside :func:`north_within_tolerance`): North's approximation
+    for both the calibration and the looks, bit for bit today's model (``Radar.snr`` / ``Radar.pd``) when
+    ``rcs == rcs_reference``. Otherwise ``tabulated`` (default): Swerling 0 looks up a
+    :class:`Swerling0Table` (within 5e-7 of the exact Pd, ~15x faster, built on first use in ~0.3 s);
+    ``False`` evaluates the Marcum Q every time. The closed forms of cases 1 and 3 are always direct.
     """
 
     range: float
@@ -285,6 +301,7 @@ class LookModel:
     pfa: float = 1e-6
     swerling: int = 0
     tabulated: bool = True
+    north: bool = False
     snr_ref: float = field(init=False)
 
     def __post_init__(self) -> None:
@@ -292,7 +309,14 @@ class LookModel:
             raise ValueError("range and rcs_reference must be > 0")
         if self.swerling not in SWERLING_CASES:
             raise ValueError(f"swerling must be one of {SWERLING_CASES}, got {self.swerling!r}")
-        object.__setattr__(self, "snr_ref", float(snr_required(self.pd_at_range, self.pfa, self.swerling)))
+        if self.north and not (self.swerling == 0 and bool(north_within_tolerance(self.pfa))):
+            raise ValueError(
+                f"north=True needs swerling 0 and {PFA_NORTH_MIN:g} <= pfa <= {PFA_NORTH_MAX:g} (within 0.01)"
+            )
+        inverse = snr_required_north(self.pd_at_range, self.pfa) if self.north else None
+        if inverse is None:
+            inverse = snr_required(self.pd_at_range, self.pfa, self.swerling)
+        object.__setattr__(self, "snr_ref", float(inverse))
 
     def snr(self, distance: ArrayLike, rcs: ArrayLike) -> np.ndarray:
         """Linear SNR of one look at ``distance`` (m) from the antenna for a cross-section ``rcs`` (m^2)."""
@@ -308,7 +332,9 @@ class LookModel:
     def pd(self, distance: ArrayLike, rcs: ArrayLike, visible: ArrayLike | None = None) -> np.ndarray:
         """Pd of one look; a look without line of sight (``visible`` False) has Pd 0."""
         snr = self.snr(distance, rcs)
-        if self.swerling == 0 and self.tabulated:
+        if self.north:
+            pd = pd_north(snr, self.pfa)
+        elif self.swerling == 0 and self.tabulated:
             pd = self.table.pd(snr)
         else:
             pd = pd_single_look(snr, self.pfa, self.swerling)
@@ -317,7 +343,10 @@ class LookModel:
     def risk(self, distance: ArrayLike, rcs: ArrayLike, visible: ArrayLike | None = None) -> np.ndarray:
         """``-log(1 - Pd)`` of one look, accurate near Pd = 1; 0 without line of sight."""
         snr = self.snr(distance, rcs)
-        if self.swerling == 0 and self.tabulated:
+        if self.north:
+            with np.errstate(divide="ignore"):
+                r = np.minimum(-np.log1p(-pd_north(snr, self.pfa)), -LOG_MISS_FLOOR)
+        elif self.swerling == 0 and self.tabulated:
             r = -self.table.log_miss(snr)
         else:
             r = -log_miss_single_look(snr, self.pfa, self.swerling)
@@ -428,4 +457,5 @@ __all__ = [
     "risk_from_pd",
     "risk_rate",
     "snr_required",
+    "snr_required_north",
 ]
