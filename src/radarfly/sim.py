@@ -4,7 +4,7 @@
 and the result types are :mod:`radarfly.flightlog`.
 
 One controller step every ``ctrl.dt``; between two steps the plant is integrated over ``n_sub =
-round(ctrl.dt / plant_dt)`` sub-steps of ``ctrl.dt / n_sub`` (RK4 or Euler, :meth:`Quadrotor.step_vector`)
+round(ctrl.dt / plant_dt)`` sub-steps of ``ctrl.dt / n_sub`` (RK4 or Euler, :meth:`Quadrotor.step_lists`)
 with the motor speeds held, the disturbance model advanced at every sub-step (gusts at the plant rate) and
 measurement noise added to what the controller sees. The log holds the true state at the controller rate.
 
@@ -175,6 +175,7 @@ def simulate(
         return result(0, f"plant cannot fly: {exc}", 0.0)
     info["plant_params"] = plant_params
     quad = Quadrotor(plant_params, integrator)  # type: ignore[arg-type]
+    step_plant = quad.step_lists
     if initial_state is None:
         if hasattr(reference, "initial_state"):
             initial_state = reference.initial_state(params)
@@ -184,14 +185,15 @@ def simulate(
     lo_b, hi_b = _flight_bounds(world, bounds, reference, duration).T
     lo_b, hi_b = lo_b.tolist(), hi_b.tolist()
     terrain = world.terrain if world is not None else None
-    w_min, w_max = plant_params.omega_min, plant_params.omega_max
     lag = plant_params.motor_tau > 0.0
-    lag_alpha = math.exp(-h / plant_params.motor_tau) if lag else 0.0
-    motors = (
-        [plant_params.hover_speed] * 4
-        if initial_state.motor_speeds is None
-        else list(initial_state.motor_speeds)
-    )
+    # actual rotor speeds (lag only): the initial state's, else hovering
+    motors: list[float] | None = None
+    if lag:
+        motors = (
+            [plant_params.hover_speed] * 4
+            if initial_state.motor_speeds is None
+            else list(initial_state.motor_speeds)
+        )
     no_input = ExternalInput()
     measure = disturbance.measure if disturbance is not None else None
     external = disturbance.external if disturbance is not None else None
@@ -228,7 +230,7 @@ def simulate(
                 progress(t, duration)
                 next_report = now + PROGRESS_PERIOD_S
         if k:
-            state = QuadState.from_vector(np.asarray(x), np.asarray(motors) if lag else None)
+            state = QuadState.from_vector(np.asarray(x), None if motors is None else np.asarray(motors))
         meas = measure(state) if measure is not None else state
         if pre is None:
             ref: Reference = reference.sample(t)
@@ -256,15 +258,10 @@ def simulate(
                 cbf_rows.append((k, float(cinfo.get("cbf_slack", 0.0))))
         else:
             c_er.append(nan3)
-        w = [min(max(v, w_min), w_max) if v == v else v for v in speeds.tolist()]
-        for j in range(n_sub):
+        w = speeds.tolist()
+        for j in range(n_sub):  # the plant's own step (clamp, motor lag, integration), speeds held
             ext = external(t + j * h, h) if external is not None else no_input
-            if lag:
-                nxt = [c + (m - c) * lag_alpha for c, m in zip(w, motors, strict=True)]
-                x = quad.step_vector(x, [0.5 * (a + b) for a, b in zip(motors, nxt, strict=True)], h, ext)
-                motors = nxt
-            else:
-                x = quad.step_vector(x, w, h, ext)
+            x, motors = step_plant(x, w, h, ext, motors)
         t_next = t + dt
         total = sum(x)
         if total != total or total in (math.inf, -math.inf):

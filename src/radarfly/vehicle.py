@@ -375,6 +375,7 @@ class Quadrotor:
             raise ValueError(f"integrator must be 'rk4' or 'euler', got {integrator!r}")
         self.params = params or VehicleParams()
         self.integrator = integrator
+        self._lag_key, self._lag_alpha = (math.nan, math.nan), 0.0
 
     def step(
         self,
@@ -388,19 +389,38 @@ class Quadrotor:
         With ``params.motor_tau > 0`` the actual speeds follow the command through a first-order lag,
         integrated exactly over the step; otherwise they equal the (clamped) command.
         """
+        now = None if state.motor_speeds is None else state.motor_speeds.tolist()
+        cmd = np.asarray(motor_speeds, dtype=float).reshape(4).tolist()
+        xn, motors_next = self.step_lists(state.as_vector().tolist(), cmd, dt, disturbance or _NO_INPUT, now)
+        return QuadState.from_vector(np.asarray(xn), None if motors_next is None else np.asarray(motors_next))
+
+    def step_lists(
+        self,
+        x: list[float],
+        motor_speeds: list[float],
+        dt: float,
+        ext: ExternalInput = _NO_INPUT,
+        motors: list[float] | None = None,
+    ) -> tuple[list[float], list[float] | None]:
+        """:meth:`step` on plain lists (the simulator's plant sub-step): clamp, motor lag, integrate.
+
+        ``x`` is the (12,) state as a list, ``motor_speeds`` the command, ``motors`` the actual speeds at
+        the start (lag only; None: the clamped command). Returns the next state and, with lag, the actual
+        speeds at the end (None without lag).
+        """
         p = self.params
-        cmd = clamp_motor_speeds(motor_speeds, p)
-        ext = disturbance or _NO_INPUT
-        motors_next: np.ndarray | None = None
-        if p.motor_tau > 0.0:
-            now = cmd if state.motor_speeds is None else state.motor_speeds
-            alpha = math.exp(-dt / p.motor_tau)
-            motors_next = cmd + (now - cmd) * alpha
-            speeds = 0.5 * (now + motors_next)  # mid-step speed: second-order accurate in dt
-        else:
-            speeds = cmd
-        xn = self.step_vector(state.as_vector().tolist(), speeds.tolist(), dt, ext)
-        return QuadState.from_vector(np.asarray(xn), motors_next)
+        lo, hi = p.omega_min, p.omega_max
+        cmd = [lo if v < lo else hi if v > hi else v for v in motor_speeds]  # NaN stays NaN, as np.clip
+        if p.motor_tau <= 0.0:
+            return self.step_vector(x, cmd, dt, ext), None
+        now = cmd if motors is None else motors
+        if (dt, p.motor_tau) != self._lag_key:  # exp(-dt / tau) once per step length, not per call
+            self._lag_key, self._lag_alpha = (dt, p.motor_tau), math.exp(-dt / p.motor_tau)
+        alpha = self._lag_alpha
+        nxt = [c + (m - c) * alpha for c, m in zip(cmd, now, strict=True)]
+        # mid-step speed: second-order accurate in dt
+        mid = [0.5 * (a + b) for a, b in zip(now, nxt, strict=True)]
+        return self.step_vector(x, mid, dt, ext), nxt
 
     def step_vector(
         self, x: list[float], motor_speeds: list[float], dt: float, ext: ExternalInput = _NO_INPUT
