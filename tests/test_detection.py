@@ -363,3 +363,13 @@ def test_north_look_model_is_todays_radar_bit_for_bit() -> None:
         LookModel(220.0, 0.03, pfa=1e-2, north=True)
     with pytest.raises(ValueError, match="north"):
         LookModel(220.0, 0.03, swerling=1, north=True)
+
+
+@pytest.mark.parametrize("swerling", [0, 1, 3])
+def test_range_at_pd_inverts_the_range_equation(swerling: int) -> None:
+    m = LookModel(220.0, 0.0333, swerling=swerling, tabulated=False)
+    assert m.range_at_pd(0.9) == pytest.approx(220.0, rel=1e-12)
+    for pd, rcs in ((1e-4, None), (0.5, 0.05), (0.99, 0.012)):
+        r = m.range_at_pd(pd, rcs)
+        assert float(m.pd(r, 0.0333 if rcs is None else rcs)) == pytest.approx(pd, rel=1e-9)
+    assert m.range_at_pd(0.9, 0.0333 * 16.0) == pytest.approx(440.0, rel=1e-12)  # rcs x16 -> range x2

@@ -324,6 +324,16 @@ class LookModel:
         with np.errstate(divide="ignore"):
             return self.snr_ref * (np.asarray(rcs, dtype=float) / self.rcs_reference) * (self.range / r) ** 4
 
+    def range_at_pd(self, pd: float, rcs: float | None = None) -> float:
+        """Distance (m) at which one look at ``rcs`` (default ``rcs_reference``) has Pd ``pd``.
+
+        ``range * (snr_ref / SNR(pd) * rcs / rcs_reference) ** (1/4)``: e.g. the exposure cut-off, which
+        the fluctuating cases push out (Pd 1e-4 at 2.2 R for Swerling 0 but 4.0 R for Swerling 1).
+        """
+        need = snr_required_north(pd, self.pfa) if self.north else snr_required(pd, self.pfa, self.swerling)
+        ratio = 1.0 if rcs is None else rcs / self.rcs_reference
+        return float(self.range * (self.snr_ref * ratio / float(need)) ** 0.25)
+
     @cached_property
     def table(self) -> Swerling0Table:
         """The Swerling-0 lookup table at this radar's ``pfa``, exact at ``snr_ref`` (built on first use)."""
