@@ -19,15 +19,16 @@ from typing import Any
 
 import numpy as np
 
-from radarfly.control import register_controller
 from radarfly.control.config import (
     CommonConfig,
+    cbf_config,
     clamp_error,
     design_bandwidths,
     make_safety_filter,
     position_error_limit,
     wrap_angle,
 )
+from radarfly.control.mpc.config import MPCConfig
 from radarfly.control.position import (
     InversionLimits,
     ITASMCGains,
@@ -38,8 +39,9 @@ from radarfly.control.position import (
     position_law_from_dict,
     thrust_and_attitude,
 )
-from radarfly.interfaces import Command, Reference
+from radarfly.control.registry import ControllerSettings, register_controller
 from radarfly.errors import ScenarioError
+from radarfly.interfaces import Command, Reference
 from radarfly.vehicle import QuadState, VehicleParams, mixer_matrix
 
 #: Position bandwidth of the ``paper`` preset: the IT-ASMC sliding dynamics get the teaching example's
@@ -78,16 +80,10 @@ class LpvMpcItasmc:
     def __init__(
         self, params: VehicleParams, world: Any = None, config: dict[str, Any] | None = None
     ) -> None:
-        from radarfly.control.mpc import AttitudeMPC, MPCConfig
+        from radarfly.control.mpc import AttitudeMPC
 
         common = CommonConfig.from_dict(config, params)
-        mpc_table = dict(common.mpc)
-        if "dt" in mpc_table and float(mpc_table["dt"]) != common.dt:
-            raise ScenarioError(
-                "controller.mpc.dt", f"conflicts with controller.dt = {common.dt}; set only one"
-            )
-        mpc_table["dt"] = common.dt
-        mpc_cfg = MPCConfig.from_dict(mpc_table, params, preset=common.preset)
+        mpc_cfg = mpc_settings(params, common)
         self.params = params
         self.common = common
         self.mpc = AttitudeMPC(params, mpc_cfg)
@@ -95,34 +91,9 @@ class LpvMpcItasmc:
         self.outer_divisor = common.outer_divisor
         self.outer_dt = common.outer_dt
         self.bandwidths = design_bandwidths(params, common)
-        law, bw = position_law_from_dict(common.position)
-        self.law = law
-        omega = bw if bw is not None else self.bandwidths.position
-        if common.preset == "paper" and bw is None:
-            p1, p2 = PAPER_POSITION_POLES
-            omega = math.sqrt(p1 * p2)
+        self.law, omega, self.gains = position_settings(params, common)
         self.position_bandwidth = omega
         self.position_error_max = position_error_limit(params, common, omega)
-        if law == "itasmc":
-            gains = ITASMCGains.from_dict(common.position, omega, params, common.tilt_max, common.outer_dt)
-            if common.preset == "paper":
-                p1, p2 = PAPER_POSITION_POLES
-                upd = {}
-                if "lambda" not in common.position:
-                    upd["lambda"] = p1 + p2
-                if "k" not in common.position:
-                    upd["k"] = p1 * p2
-                if upd:
-                    gains = ITASMCGains.from_dict(
-                        {**common.position, **upd}, omega, params, common.tilt_max, common.outer_dt
-                    )
-            self.gains: ITASMCGains | PDGains = gains
-        else:
-            if common.preset == "paper":
-                p1, p2 = PAPER_POSITION_POLES
-                self.gains = PDGains(p1 * p2, p1 + p2)
-            else:
-                self.gains = PDGains.design(omega)
         self.limits = InversionLimits.from_params(
             params, common.tilt_max, common.min_lift_acc or 0.1 * params.g
         )
@@ -250,10 +221,57 @@ class _MotorMap:
         return out
 
 
+def mpc_settings(params: VehicleParams, common: CommonConfig) -> MPCConfig:
+    """The validated ``[controller.mpc]`` table at the controller's rate (``mpc.dt`` may only repeat it)."""
+    table = dict(common.mpc)
+    if "dt" in table and table["dt"] != common.dt:
+        raise ScenarioError("controller.mpc.dt", f"conflicts with controller.dt = {common.dt}; set only one")
+    table["dt"] = common.dt
+    return MPCConfig.from_dict(table, params, preset=common.preset)
+
+
+def position_settings(
+    params: VehicleParams, common: CommonConfig
+) -> tuple[str, float, ITASMCGains | PDGains]:
+    """``(law, bandwidth rad/s, gains)`` of the position loop from the validated ``[controller.position]``.
+
+    The bandwidth is ``position.bandwidth``, else the derived one (:func:`design_bandwidths`), else, with
+    the ``paper`` preset, the teaching example's poles (:data:`PAPER_POSITION_POLES`), which also set
+    ``lambda`` and ``k`` (IT-ASMC) or the PD gains unless the table gives them.
+    """
+    table = common.position
+    law, bw = position_law_from_dict(table)
+    omega = bw if bw is not None else design_bandwidths(params, common).position
+    paper = common.preset == "paper"
+    p1, p2 = PAPER_POSITION_POLES
+    if paper and bw is None:
+        omega = math.sqrt(p1 * p2)
+    if law == "itasmc":
+        upd = {}
+        if paper:
+            if "lambda" not in table:
+                upd["lambda"] = p1 + p2
+            if "k" not in table:
+                upd["k"] = p1 * p2
+        gains = ITASMCGains.from_dict({**table, **upd}, omega, params, common.tilt_max, common.outer_dt)
+        return law, omega, gains
+    return law, omega, PDGains(p1 * p2, p1 + p2) if paper else PDGains.design(omega)
+
+
+def check_settings(config: dict[str, Any], params: VehicleParams) -> None:
+    """The cascade's settings schema: the common keys, ``position``, ``mpc`` and ``cbf``, nothing built."""
+    common = CommonConfig.from_dict(config, params)
+    mpc_settings(params, common)
+    position_settings(params, common)
+    cbf_config(params, common)
+
+
 def _make(params: VehicleParams, world: Any, config: dict[str, Any]) -> LpvMpcItasmc:
     return LpvMpcItasmc(params, world, config)
 
 
-register_controller("lpv-mpc-itasmc", _make)
+register_controller(
+    "lpv-mpc-itasmc", _make, settings=ControllerSettings(tables=("position", "mpc"), check=check_settings)
+)
 
 __all__ = ["LpvMpcItasmc"]
