@@ -20,7 +20,7 @@ key                meaning                                                      
                    bounded-speed approach instead of a saturated overshoot)               g tan(tilt)/w^2
 ``position``       sub-table of the cascade's FL + IT-ASMC law (``position.ITASMCGains``)
 ``mpc``            sub-table of the LPV-MPC attitude loop (``radarfly.control.mpc.MPCConfig``)
-``cbf``            sub-table of the CBF safety filter (``enabled`` plus ``radarfly.control.cbf`` keys)
+``cbf``            sub-table of the CBF safety filter (``radarfly.control.cbf_config.CBFConfig``)
 ``pid``, ``lqr``   sub-tables of the baselines (:class:`BaselineConfig`)
 =================  ==============================================================================  =========
 
