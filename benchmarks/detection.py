@@ -36,7 +36,7 @@ from radarfly.world.detection import (  # noqa: E402
 from radarfly.world.rcs import DEFAULT_RCS  # noqa: E402
 
 N = 100_000
-REPEATS = 7
+REPEATS = 15
 PFA = 1e-6
 TARGET = 1e5  # points/s that world.exposure and the risk cost must keep (issue 16)
 EXACT = "Swerling 0 exact (Marcum Q, `ncx2.sf`)"
