@@ -48,7 +48,7 @@ class FastQP(FastSetup):
         """Return the N output references (N, 3), rad, from one (held) or (M <= N, 3) (last one held).
 
         The yaw references are moved by multiples of 2 pi next to the measured yaw so that the yaw error
-        of the prediction lies in (-pi, pi] (eq. (19) on a circle). The horizon never shrinks: more than
+        of the prediction lies in [-pi, pi) (eq. (19) on a circle). The horizon never shrinks: more than
         N rows, or a bad shape, raises ValueError.
         """
         return self._horizon(np.asarray(euler_ref, dtype=float), psi_now)[0].copy()
@@ -85,7 +85,7 @@ class FastQP(FastSetup):
 
         ``euler_rate_ref_horizon`` given: its last row (shape (3,) or (M <= N, 3) for k = 1..N, the last
         row held). Otherwise the backward difference of the reference horizon at N,
-        ``(r_N - r_{N-1}) / Ts`` (the yaw difference wrapped into (-pi, pi]): exact for a ramp such as the
+        ``(r_N - r_{N-1}) / Ts`` (the yaw difference wrapped into [-pi, pi)): exact for a ramp such as the
         cascade's previewed yaw; zero for one reference held over the horizon, for fewer than N rows (the
         last one is held) and for N = 1.
         """
