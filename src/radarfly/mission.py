@@ -217,7 +217,7 @@ def write_outputs(
     ``fig04_plan.png`` ... ``fig12_safety.png`` (:func:`radarfly.report.mission_figures.mission_figures`)
     and ``report.html`` (needs the ``report`` extra, plotly; skipped with a note when it is missing).
     """
-    from radarfly.commands.plan import write_trajectory, write_waypoints
+    from radarfly.report.plan_files import write_trajectory_csv, write_waypoints_csv
 
     d = Path(out)
     d.mkdir(parents=True, exist_ok=True)
@@ -234,8 +234,8 @@ def write_outputs(
     files["log"] = r.log.save(d / f"{LOG_NAME}.{log_format}")
     files["metrics"] = d / METRICS_FILE
     files["metrics"].write_text(json.dumps(metrics_document(mission), indent=2) + "\n")
-    files["waypoints"] = write_waypoints(mission.plan.waypoints, d / WAYPOINTS_FILE)
-    files["trajectory"] = write_trajectory(mission.trajectory, d / TRAJECTORY_FILE)
+    files["waypoints"] = write_waypoints_csv(mission.plan.waypoints, d / WAYPOINTS_FILE)
+    files["trajectory"] = write_trajectory_csv(mission.trajectory, d / TRAJECTORY_FILE)
     images: list[Path] = []
     if figures:
         from radarfly.report.mission_figures import mission_figures

@@ -24,9 +24,6 @@ if TYPE_CHECKING:
     from radarfly.planning.trajectory import Trajectory
     from radarfly.world import World
 
-#: Sample period of ``trajectory.csv``, s.
-CSV_PERIOD = 0.1
-
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add the ``plan`` parser."""
@@ -52,6 +49,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 def run(args: argparse.Namespace) -> int:
     """Plan, write the files, print the summary; 0 on success (planning failures raise PlanningError)."""
     from radarfly.planning import plan
+    from radarfly.report.plan_files import write_trajectory_csv, write_waypoints_csv
     from radarfly.scenario import load_scenario
     from radarfly.world import World
 
@@ -68,8 +66,8 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("out") / scn.name / "plan"
     out.mkdir(parents=True, exist_ok=True)
     files = [
-        write_waypoints(result.waypoints, out / "waypoints.csv"),
-        write_trajectory(traj, out / "trajectory.csv"),
+        write_waypoints_csv(result.waypoints, out / "waypoints.csv"),
+        write_trajectory_csv(traj, out / "trajectory.csv"),
     ]
     if not args.no_figures:
         from radarfly.report.plan_figures import plan_figures
@@ -77,30 +75,6 @@ def run(args: argparse.Namespace) -> int:
         files += plan_figures(world, scn, result, traj, out)
     print_summary(Console(), scn.name, result, traj, world, files)
     return 0
-
-
-def write_waypoints(waypoints: np.ndarray, path: Path) -> Path:
-    """``s_m,x_m,y_m,z_m`` per waypoint (``s`` the distance along the polyline)."""
-    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(waypoints, axis=0), axis=1))]
-    np.savetxt(
-        path,
-        np.column_stack([s, waypoints]),
-        delimiter=",",
-        header="s_m,x_m,y_m,z_m",
-        comments="",
-        fmt="%.4f",
-    )
-    return path
-
-
-def write_trajectory(traj: Trajectory, path: Path, period: float = CSV_PERIOD) -> Path:
-    """Write the trajectory every ``period`` s (and at its end): time, position, velocity, accel, yaw."""
-    ts = np.r_[np.arange(0.0, traj.duration, period), traj.duration]
-    pos, vel, acc, yaw, rate = traj.sample_many(ts)
-    header = "t_s,x_m,y_m,z_m,vx_mps,vy_mps,vz_mps,ax_mps2,ay_mps2,az_mps2,yaw_rad,yaw_rate_radps"
-    data = np.column_stack([ts, pos, vel, acc, yaw, rate])
-    np.savetxt(path, data, delimiter=",", header=header, comments="", fmt="%.6g")
-    return path
 
 
 def print_summary(
