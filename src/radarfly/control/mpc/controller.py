@@ -52,7 +52,7 @@ class AttitudeMPC(FastQP):
     Parameters
     ----------
     params
-        The controller's model of the vehicle.
+        The vehicle model the MPC predicts with (inertia, rotor and motor coefficients, speed limits).
     config
         Settings (None: :meth:`MPCConfig.preset` ``"default"``).
 

@@ -43,12 +43,7 @@ from radarfly.vehicle import VehicleParams
 class FastSetup:
     """The constant buffers of the fast path and the per-step ``A~(sigma)`` (base of :class:`AttitudeMPC`).
 
-    Parameters
-    ----------
-    params
-        The controller's model of the vehicle.
-    config
-        Settings (None: :meth:`MPCConfig.preset` ``"default"``).
+    Built from the controller's vehicle model ``params`` and its ``config`` (None: the ``"default"`` preset).
     """
 
     def __init__(self, params: VehicleParams, config: MPCConfig | None = None) -> None:

@@ -177,7 +177,7 @@ def condensed_qp(
     Parameters
     ----------
     state
-        Measured state (Euler angles rad, body rates rad/s).
+        The measured QuadState; its Euler angles (rad) and body rates (rad/s) are the scheduling point.
     y_ref
         Output references (roll, pitch, yaw) for k = 1..N, (N, 3) rad, yaw already next to the measured yaw.
     rates_ref
