@@ -210,7 +210,7 @@ def run_paper(
                 for _ in group.entries:
                     feedback.advance(group.layout)
 
-        # spawn: a fresh interpreter per worker (no forked copy of this process's matplotlib/threads)
+        # spawn, as paper.py had it: each worker starts from a fresh interpreter, not a fork of this one
         results = list(process_map(fly_group, every, workers=jobs, progress=advance, start_method="spawn"))
     return PaperRun(
         runs,
