@@ -9,7 +9,7 @@ Conventions (docs/detection.md):
   a steady target of SNR ``s`` has noncentrality ``2 s``: ``Pd = Q1(sqrt(2 s), sqrt(2 Y))`` (Marcum).
 - SNR is the linear power ratio of the look (mean SNR for the fluctuating cases); ``*_db`` helpers convert.
 - Swerling 1: exponential RCS (chi-square, 2 dof); Swerling 3: chi-square with 4 dof. Both are scan-to-scan
-  fluctuations, so the looks of a scan are independent draws, as the cumulative probability assumes.
+  fluctuations: successive looks (scans) see independent draws, as the cumulative probability assumes.
 
 Nothing here knows scenarios or radars: :class:`LookModel` is the calibration ``range`` / ``pd_at_range`` /
 ``rcs_reference`` the radar will hold once issue 16 is wired in.
