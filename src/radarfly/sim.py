@@ -75,6 +75,68 @@ def _flight_bounds(world: Any, bounds: np.ndarray | None, reference: Any, durati
     return b + np.array([-FLYAWAY_MARGIN_M, FLYAWAY_MARGIN_M])
 
 
+def _initial_state(reference: Any, params: VehicleParams) -> QuadState:
+    """The reference's own start (``initial_state``, on it and trimmed) or hovering at ``sample(0)``."""
+    if hasattr(reference, "initial_state"):
+        return reference.initial_state(params)  # type: ignore[no-any-return]
+    r0 = reference.sample(0.0)
+    return QuadState(pos=np.array(r0.pos, float), euler=np.array([0.0, 0.0, float(r0.yaw)]))
+
+
+def _world_columns(lg: FlightLog, world: Any, status: str) -> tuple[FlightLog, str]:
+    """Fill the world columns of a log (vectorised); with a world, cut it at the first sample underground."""
+    k_done = len(lg)
+    ws = world_series(world, lg.pos)
+    if world is not None and k_done:
+        below = np.flatnonzero(ws["clearance"] < 0.0)
+        if below.size:  # cut at the first logged sample below the terrain
+            cut = int(below[0])
+            if status == "ok" or cut < k_done - 1:
+                status = f"terrain collision at t = {lg.t[cut]:.2f} s"
+            lg = lg.truncated(cut + 1)
+            ws = {k: v[: cut + 1] for k, v in ws.items()}
+    lg.detected[:] = ws["detected"]
+    lg.exposure[:] = ws["exposure"]
+    lg.radar_margin[:] = ws["margin"]
+    lg.terrain_clearance[:] = ws["clearance"]
+    return lg, status
+
+
+def _fill_log(
+    log: FlightLog,
+    dt: float,
+    xs: list[list[float]],
+    r_pos: list[np.ndarray],
+    r_vel: list[np.ndarray],
+    r_yaw: list[float],
+    c_er: list[Any],
+    c_u1: list[float],
+    c_m: list[np.ndarray],
+    c_w: list[np.ndarray],
+    c_st: list[float],
+    cbf_rows: list[tuple[int, float]],
+) -> None:
+    """Copy the rows the loop appended (states, references, commands, step times, CBF) into the log."""
+    n = len(xs)
+    states = np.array(xs)
+    log.t[:n] = dt * np.arange(n)
+    log.pos[:n] = states[:, 0:3]
+    log.vel[:n] = states[:, 3:6]
+    log.euler[:n] = states[:, 6:9]
+    log.omega[:n] = states[:, 9:12]
+    log.ref_pos[:n] = np.array(r_pos)
+    log.ref_vel[:n] = np.array(r_vel)
+    log.ref_yaw[:n] = r_yaw
+    log.euler_ref[:n] = np.array(c_er, dtype=float)
+    log.thrust[:n] = c_u1
+    log.moments[:n] = np.array(c_m)
+    log.motor_speeds[:n] = np.array(c_w)
+    log.step_time_s[:n] = c_st
+    for k, slack in cbf_rows:
+        log.cbf_active[k] = True
+        log.cbf_slack[k] = slack
+
+
 def simulate(
     controller: Controller,
     reference: Any,
@@ -144,20 +206,7 @@ def simulate(
     }
 
     def result(k_done: int, status: str, wall: float) -> FlightResult:
-        lg = log.truncated(k_done)
-        ws = world_series(world, lg.pos)
-        if world is not None and k_done:
-            below = np.flatnonzero(ws["clearance"] < 0.0)
-            if below.size:  # cut at the first logged sample below the terrain
-                cut = int(below[0])
-                if status == "ok" or cut < k_done - 1:
-                    status = f"terrain collision at t = {lg.t[cut]:.2f} s"
-                lg = lg.truncated(cut + 1)
-                ws = {k: v[: cut + 1] for k, v in ws.items()}
-        lg.detected[:] = ws["detected"]
-        lg.exposure[:] = ws["exposure"]
-        lg.radar_margin[:] = ws["margin"]
-        lg.terrain_clearance[:] = ws["clearance"]
+        lg, status = _world_columns(log.truncated(k_done), world, status)
         metrics = compute_metrics(
             lg,
             hover_speed=params.hover_speed,
@@ -177,11 +226,7 @@ def simulate(
     quad = Quadrotor(plant_params, integrator)  # type: ignore[arg-type]
     step_plant = quad.step_lists
     if initial_state is None:
-        if hasattr(reference, "initial_state"):
-            initial_state = reference.initial_state(params)
-        else:
-            r0 = reference.sample(0.0)
-            initial_state = QuadState(pos=np.array(r0.pos, float), euler=np.array([0.0, 0.0, float(r0.yaw)]))
+        initial_state = _initial_state(reference, params)
     lo_b, hi_b = _flight_bounds(world, bounds, reference, duration).T
     lo_b, hi_b = lo_b.tolist(), hi_b.tolist()
     terrain = world.terrain if world is not None else None
@@ -281,23 +326,7 @@ def simulate(
     if progress is not None:
         progress(k_done * dt, duration)
     if k_done:
-        states = np.array(xs)
-        log.t[:k_done] = dt * np.arange(k_done)
-        log.pos[:k_done] = states[:, 0:3]
-        log.vel[:k_done] = states[:, 3:6]
-        log.euler[:k_done] = states[:, 6:9]
-        log.omega[:k_done] = states[:, 9:12]
-        log.ref_pos[:k_done] = np.array(r_pos)
-        log.ref_vel[:k_done] = np.array(r_vel)
-        log.ref_yaw[:k_done] = r_yaw
-        log.euler_ref[:k_done] = np.array(c_er, dtype=float)
-        log.thrust[:k_done] = c_u1
-        log.moments[:k_done] = np.array(c_m)
-        log.motor_speeds[:k_done] = np.array(c_w)
-        log.step_time_s[:k_done] = c_st
-        for k, slack in cbf_rows:
-            log.cbf_active[k] = True
-            log.cbf_slack[k] = slack
+        _fill_log(log, dt, xs, r_pos, r_vel, r_yaw, c_er, c_u1, c_m, c_w, c_st, cbf_rows)
     return result(k_done, status, wall)
 
 
