@@ -109,6 +109,7 @@ def fly_mission(
     """
     from radarfly.pipeline import fly_prepared, prepare_mission
 
+    # the keywords of rf.fly's mission form, passed through by name (the same call shape as pipeline.fly's)
     prep = prepare_mission(
         scn,
         seed,

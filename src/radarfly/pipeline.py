@@ -295,6 +295,8 @@ def fly(
     progress
         ``progress(t, duration)`` during the flight (see :func:`radarfly.sim.simulate`).
     """
+    # rf.fly's keywords (binding, DESIGN.md) pass through to prepare_mission by name: the two signatures (and
+    # mission.fly_mission's call) share their shape on purpose, there is one implementation behind them
     prep = prepare_mission(
         scn,
         seed,

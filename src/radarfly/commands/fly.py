@@ -174,9 +174,9 @@ def _margin(v: float) -> str:
 
 def _run_reference(args: argparse.Namespace, scn: Any, controller: str, console: Console) -> int:
     from radarfly.commands._console import RunProgress
+    from radarfly.pipeline import fly
     from radarfly.references import builtin_reference
     from radarfly.report.flight_figures import flight_figures
-    from radarfly.pipeline import fly
 
     traj = builtin_reference(args.trajectory, args.duration)
     with RunProgress(console) as bar:
