@@ -604,3 +604,15 @@ def test_config_from_dict_validates_and_names_the_key() -> None:
         with pytest.raises(ScenarioError) as err:
             MPCConfig.from_dict(table, P)
         assert err.value.field == field
+
+
+def test_weights_at_their_bounds_build_and_beyond_are_rejected_naming_the_field() -> None:
+    from radarfly.control.mpc.config import WEIGHT_MAX, WEIGHT_MIN_R
+
+    for q, r, scaling, dt in [(WEIGHT_MAX, WEIGHT_MIN_R, "vehicle", 0.01), (1e-6, WEIGHT_MAX, "none", 1.0)]:
+        mpc = AttitudeMPC(P, MPCConfig(q=(q, q, q), r=(r, r, r), weight_scaling=scaling, dt=dt))
+        assert np.all(np.isfinite(mpc.terminal_weight))  # the Riccati terminal cost is solved
+    for key, value in [("q", 2 * WEIGHT_MAX), ("s", 2 * WEIGHT_MAX), ("r", 2 * WEIGHT_MAX), ("r", 1e-9)]:
+        with pytest.raises(ScenarioError) as err:
+            MPCConfig.from_dict({key: value})
+        assert err.value.field == f"controller.mpc.{key}"

@@ -218,12 +218,9 @@ def _plausible(value: Any) -> bool:
     return True
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="MPCConfig (control/mpc/config.py) bounds the weights below only: r = 1e12 passes the check and "
-    "the MPC's Riccati terminal cost then fails at make_controller (found by the property test above)",
-)
 def test_absurd_mpc_weights_are_rejected_at_load() -> None:
+    # found by the property test above: r = 1e12 passed the check and the Riccati terminal cost then failed
+    # at make_controller; MPCConfig now bounds the weights (control/mpc/config.py, WEIGHT_MAX)
     with pytest.raises(rf.ScenarioError) as info:
         validate_controller_config("lpv-mpc-itasmc", {"mpc": {"r": 1.0e12}})
     assert info.value.field == "controller.mpc.r"

@@ -16,6 +16,11 @@ from radarfly.vehicle import VehicleParams
 
 Vec3 = tuple[float, float, float]
 
+#: Largest weight q, s or r accepted, and smallest r: the Riccati terminal cost is solved on every airframe,
+#: dt and scaling within these (tested at the corners).
+WEIGHT_MAX = 1.0e6
+WEIGHT_MIN_R = 1.0e-6
+
 
 @dataclass(frozen=True)
 class MPCConfig:
@@ -168,6 +173,11 @@ def _validate(cfg: MPCConfig) -> None:
         if not ok or any(c < 0.0 or (strict and c == 0.0) for c in v):
             need = "> 0" if strict else ">= 0"
             raise bad(key, f"must be 3 finite numbers {need} (roll, pitch, yaw), got {v!r}")
+        # the weights are dimensionless (or the teaching example's O(10) raw numbers): beyond these bounds
+        # the Riccati terminal cost of spec.cost_weights becomes ill-posed (r = 1e12 fails to solve)
+        if key != "du_max" and any(c > WEIGHT_MAX or (key == "r" and c < WEIGHT_MIN_R) for c in v):
+            need = f"in [{WEIGHT_MIN_R:g}, {WEIGHT_MAX:g}]" if key == "r" else f"<= {WEIGHT_MAX:g}"
+            raise bad(key, f"weights must be {need} (roll, pitch, yaw), got {v!r}")
     if not any(c > 0.0 for c in cfg.q) and (cfg.s is None or not any(c > 0.0 for c in cfg.s)):
         raise bad("q", "q and s are all zero: nothing to track")
     if cfg.terminal_target not in ("trim", "zero"):
