@@ -1,7 +1,8 @@
 """Open a page in Debian's headless chromium (driven by Playwright) and report what a person would see.
 
-Chromium comes from the system (``/usr/bin/chromium``, installed by ``scripts/install-system-packages``, which ``make test`` runs); Playwright never downloads
-a browser of its own here. WebGL renders through SwiftShader (software), so the 3-D view needs no GPU.
+Chromium comes from the system (``/usr/bin/chromium``, installed by ``scripts/install-system-packages``,
+which ``make test`` runs); Playwright never downloads a browser of its own here. WebGL renders through
+SwiftShader (software), so the 3-D view needs no GPU.
 """
 
 from __future__ import annotations
@@ -40,7 +41,9 @@ class PageCheck:
 def chromium_path() -> str:
     path = shutil.which("chromium") or shutil.which("chromium-browser")
     if path is None:
-        raise RuntimeError("chromium is not installed: run scripts/install-system-packages as root (`make test` does it)")
+        raise RuntimeError(
+            "chromium is not installed: run scripts/install-system-packages as root (`make test` does it)"
+        )
     return path
 
 

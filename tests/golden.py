@@ -1,8 +1,8 @@
 """Golden flights: one seeded 20 s mission per controller, recorded so that a restructuring can prove that it
 changed nothing.
 
-The "mission" case plans the ridge mission with an iteration-capped planner (so the plan does not depend on the
-machine's speed: 400 samples, a budget far beyond what they need) and flies its first 20 s with every
+The "mission" case plans the ridge mission with an iteration-capped planner (so the plan does not depend on
+the machine's speed: 400 samples, a budget far beyond what they need) and flies its first 20 s with every
 disturbance on (wind through drag, gusts, +20 % mass, sensor noise) through the CBF filter. The stored log is
 decimated to every 20th controller step (0.2 s) and holds the states, the commands and the metrics that do not
 measure wall time. The "cbf" case flies a helix whose seaward side reaches into R1's coverage + margin, so the
@@ -74,7 +74,9 @@ def _columns(key: str, result: Any) -> dict[str, np.ndarray]:
     return out
 
 
-def fly_case(case: str, controller: str, scn: Any, plan: Any = None, world: Any = None) -> dict[str, np.ndarray]:
+def fly_case(
+    case: str, controller: str, scn: Any, plan: Any = None, world: Any = None
+) -> dict[str, np.ndarray]:
     """Fly one golden case; its decimated columns and metrics, keyed ``<case>/<controller>/<name>``."""
     if case == "mission":
         result = rf.fly(scn, controller=controller, seed=SEED, plan=plan, duration=DURATION_S)

@@ -30,8 +30,8 @@ def test_readme_snippet_runs_and_flies_the_mission_unseen() -> None:
         os.chdir(cwd)
     world, plan, result, scn = ns["world"], ns["plan"], ns["result"], ns["scn"]
     lines = out.getvalue().splitlines()
-    # line 1: the exposure of the point, a probability, equal to 1 - prod(1 - Pd_i) over the radars that see it
-    # (numpy prints 8 significant digits)
+    # line 1: the exposure of the point, a probability, equal to 1 - prod(1 - Pd_i) over the radars that
+    # see it (numpy prints 8 significant digits)
     p = np.array([[500.0, 100.0, 40.0]])
     unseen = [1.0 - float(r.pd(r.distance(p))[0]) * bool(r.visible(p)[0]) for r in world.radars]
     expected = 1.0 - float(np.prod(unseen))

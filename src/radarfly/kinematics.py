@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+import numpy as np
+
 
 def euler_rates_from_trig(
     sin_phi: float, cos_phi: float, sin_theta: float, cos_theta: float, p: float, q: float, r: float
@@ -26,7 +28,9 @@ def euler_rates_from_trig(
     return p + yaw_part * tan_theta, cos_phi * q - sin_phi * r, yaw_part / cos_theta
 
 
-def euler_rates(euler: Sequence[float], body_rates: Sequence[float]) -> tuple[float, float, float]:
+def euler_rates(
+    euler: Sequence[float] | np.ndarray, body_rates: Sequence[float] | np.ndarray
+) -> tuple[float, float, float]:
     """Euler rates (phi', theta', psi') in rad/s at the attitude ``euler`` (phi, theta, psi) rad.
 
     :func:`euler_rates_from_trig` with the sines and cosines of ``euler``; ``body_rates`` (p, q, r) rad/s.

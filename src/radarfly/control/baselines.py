@@ -45,6 +45,7 @@ from radarfly.control.config import (
 )
 from radarfly.control.position import InversionLimits, thrust_and_attitude
 from radarfly.control.registry import ControllerSettings, register_controller
+from radarfly.errors import ScenarioError
 from radarfly.interfaces import Command, Reference
 from radarfly.kinematics import euler_rates
 from radarfly.vehicle import QuadState, VehicleParams, unmix
@@ -239,6 +240,30 @@ def _horizontal_channel(g: float, inertia: float, integral: bool) -> tuple[np.nd
     return a, b
 
 
+#: Largest |log(pole magnitude / bandwidth)| accepted from the weight fit of :func:`lqr_design` (0.1 %).
+POLE_FIT_TOLERANCE = 1e-3
+
+
+def checked_lqr_design(
+    params: VehicleParams, dt: float, w_pos: float, w_att: float, w_yaw: float, integral: bool
+) -> dict[str, Any]:
+    """:func:`lqr_design`, with a design that no weights reach refused as a :class:`ScenarioError`.
+
+    Not every pair of bandwidths has Bryson weights that place the horizontal channel's poles there: with the
+    attitude bandwidth too close to (or below) the position bandwidth the Riccati equation has no stabilising
+    solution or the fit ends away from the targets. The settings check and the constructor both call this, so
+    a table accepted at load builds.
+    """
+    try:
+        return lqr_design(params, dt, w_pos, w_att, w_yaw, integral)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise ScenarioError(
+            "controller.lqr.bandwidth_attitude",
+            f"no LQR design places the poles at position {w_pos:.4g} / attitude {w_att:.4g} / yaw "
+            f"{w_yaw:.4g} rad/s ({exc}); keep bandwidth_attitude several times above bandwidth_position",
+        ) from None
+
+
 @functools.lru_cache(maxsize=64)
 def lqr_design(
     params: VehicleParams, dt: float, w_pos: float, w_att: float, w_yaw: float, integral: bool
@@ -274,6 +299,8 @@ def lqr_design(
 
     sol = scipy.optimize.fsolve(residual, np.log([0.1, 0.05]), full_output=True, xtol=1e-8)
     logs = sol[0]
+    if not np.all(np.abs(residual(logs)) < POLE_FIT_TOLERANCE):
+        raise np.linalg.LinAlgError("the Bryson weights found place the poles away from the bandwidths")
     e_pos, e_att = math.exp(logs[0]), math.exp(logs[1])
     kx = _dlqr(axd, bxd, weights(e_pos, e_att), r3)[0]
     poles_x = _continuous_pole_magnitudes(axd, bxd, kx[None, :], dt)
@@ -374,7 +401,7 @@ class LQRController(_Filtered):
         self.limits = InversionLimits.from_params(
             params, common.tilt_max, common.min_lift_acc or 0.1 * params.g
         )
-        self.design = lqr_design(params, common.dt, w_pos, w_att, w_yaw, integral)
+        self.design = checked_lqr_design(params, common.dt, w_pos, w_att, w_yaw, integral)
         self.bandwidths = (w_pos, w_att, w_yaw)
         self.position_error_max = position_error_limit(params, common, w_pos)
         # integral clamps: the integral alone may command at most 0.5 rad of tilt / 0.5 g vertically
@@ -460,8 +487,11 @@ def _settings(table: str) -> ControllerSettings:
 
     def check(config: dict[str, Any], params: VehicleParams) -> None:
         common = CommonConfig.from_dict(config, params)
-        BaselineConfig.from_dict(table, getattr(common, table))
+        cfg = BaselineConfig.from_dict(table, getattr(common, table))
         cbf_config(params, common)
+        if table == "lqr":  # the weight fit must reach the bandwidths (cached: the constructor reuses it)
+            w_pos, w_att, w_yaw = cfg.bandwidths(design_bandwidths(params, common))
+            checked_lqr_design(params, common.dt, w_pos, w_att, w_yaw, cfg.integral)
 
     return ControllerSettings(tables=(table,), check=check)
 
