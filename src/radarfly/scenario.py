@@ -15,7 +15,9 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from radarfly.airframes import PRESET_NAMES
 from radarfly.errors import ScenarioError
+from radarfly.scenario_geo import GeoConfig, Latitude, Longitude, resolve_latlon
 from radarfly.vehicle import VehicleParams
 
 #: Largest magnitude accepted for a length in a scenario file, m. Anything larger is a unit mistake
@@ -101,7 +103,9 @@ class RadarConfig(_Model):
     name: str = ""
     """Label used in tables and plots (default ``R<index+1>``)."""
     position: tuple[Length, Length]
-    """[x, y] of the station, m."""
+    """[x, y] of the station, m (with [geo]: or give latlon)."""
+    latlon: tuple[Latitude, Longitude] | None = None
+    """[lat, lon] of the station, degrees WGS84, instead of position (needs [geo]; converted at load)."""
     mast: NonNegLength = 10.0
     """Antenna height above the terrain, m."""
     range: PositiveLength
@@ -119,6 +123,10 @@ class MissionConfig(_Model):
     """[x, y, z above ground level], m."""
     goal: tuple[Length, Length, NonNegLength]
     """[x, y, z above ground level], m."""
+    start_latlon: tuple[Latitude, Longitude, NonNegLength] | None = None
+    """[lat, lon, z above ground level] (deg, deg, m) instead of start (needs [geo]; converted at load)."""
+    goal_latlon: tuple[Latitude, Longitude, NonNegLength] | None = None
+    """[lat, lon, z above ground level] (deg, deg, m) instead of goal (needs [geo]; converted at load)."""
     clearance: NonNegLength = 10.0
     """Minimum height above the terrain, m."""
     margin: NonNegLength = 10.0
@@ -197,10 +205,23 @@ class VehicleConfig(_Model):
     """Highest motor speed, rad/s."""
     motor_tau: Annotated[float, Field(ge=0.0, le=10.0)] | None = None
     """First-order motor time constant, s (0: no lag, the paper's model)."""
+    input_delay: Annotated[float, Field(ge=0.0, le=1.0)] | None = None
+    """Transport delay from command to motors, s (0: none)."""
+    frame: Literal["+", "x"] | None = None
+    """Rotor layout: "+" (rotor 1 on the body x axis) or "x" (rotors at 45 degrees to it)."""
+    preset: str | None = None
+    """A bundled airframe (reference, crazyflie2, hummingbird, f450); the explicit fields override it."""
 
-    def overrides(self) -> dict[str, float]:
-        """The fields that are set, as keyword arguments of VehicleParams."""
-        return {k: v for k, v in self.model_dump().items() if v is not None}
+    @field_validator("preset")
+    @classmethod
+    def _known_preset(cls, v: str | None) -> str | None:
+        if v is not None and v not in PRESET_NAMES:
+            raise ValueError(f"unknown airframe preset {v!r}; known: {', '.join(PRESET_NAMES)}")
+        return v
+
+    def overrides(self) -> dict[str, float | str]:
+        """The fields that are set, as keyword arguments of VehicleParams (the preset's name excluded)."""
+        return {k: v for k, v in self.model_dump().items() if v is not None and k != "preset"}
 
 
 class SimConfig(_Model):
@@ -301,8 +322,16 @@ class Scenario(_Model):
     """Disturbances (default: none, the paper's nominal plant)."""
     sim: SimConfig = Field(default_factory=SimConfig)
     """The closed-loop simulation."""
+    geo: GeoConfig | None = None
+    """The scenario on the globe (optional; docs/geo.md): [geo] origin = [lat_deg, lon_deg, alt_m]."""
     source: str | None = Field(default=None, exclude=True)
     """Path of the file this scenario came from (not a TOML key)."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _latlon(cls, data: Any) -> Any:
+        # positions given in degrees become local x, y before any field is validated (scenario_geo.py)
+        return resolve_latlon(data)
 
     @model_validator(mode="after")
     def _names(self) -> Scenario:
@@ -424,12 +453,12 @@ def check_controller(scn: Scenario) -> None:
     from radarfly.control import validate_controller_config
 
     validate_controller_config(scn.controller.name, scn.controller.model_dump(), vehicle_params(scn))
-
+    """The controller's model of the vehicle: its preset (default "reference"), explicit fields over it."""
 
 def vehicle_params(scn: Scenario) -> VehicleParams:
-    """The controller's model of the vehicle: the reference airframe with the scenario's overrides."""
+    """The controller's model of the vehicle: its preset (default "reference") with the explicit fields over it."""
     try:
-        return VehicleParams(**scn.vehicle.overrides())
+        return VehicleParams.preset(scn.vehicle.preset or "reference", **scn.vehicle.overrides())
     except ValueError as exc:
         raise ScenarioError("vehicle", str(exc).removeprefix("VehicleParams")) from None
 

@@ -25,6 +25,7 @@ from typing import Literal
 
 import numpy as np
 
+from radarfly.airframes import preset_fields
 from radarfly.kinematics import euler_rates_from_trig
 
 #: Gravitational acceleration, m/s^2 (the teaching example's value; the paper writes 9.8).
@@ -61,6 +62,10 @@ class VehicleParams:
     """First-order motor time constant, s; 0 means the motors follow their command instantly (the paper)."""
     g: float = G
     """Gravitational acceleration, m/s^2."""
+    input_delay: float = 0.0
+    """Transport delay from command to motors, s (0: none; the plant's semantics are the simulator's)."""
+    frame: Literal["+", "x"] = "+"
+    """Rotor layout: ``"+"`` (rotor 1 on +x, the paper's) or ``"x"`` (rotor 1 at 45 degrees, front-left)."""
 
     def __post_init__(self) -> None:
         for name in ("mass", "Ixx", "Iyy", "Izz", "ct", "cq", "arm", "omega_max"):
@@ -72,14 +77,26 @@ class VehicleParams:
                 f"VehicleParams.omega_min must be in [0, omega_max), got {self.omega_min!r} "
                 f"(max {self.omega_max!r})"
             )
-        if self.rotor_inertia < 0.0 or self.motor_tau < 0.0:
-            raise ValueError("VehicleParams.rotor_inertia and motor_tau must be >= 0")
+        for name in ("rotor_inertia", "motor_tau", "input_delay"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"VehicleParams.{name} must be a finite number >= 0, got {v!r}")
+        if self.frame not in ("+", "x"):
+            raise ValueError(f"VehicleParams.frame must be '+' or 'x', got {self.frame!r}")
         if 4.0 * self.ct * self.omega_max**2 <= self.mass * self.g:
             raise ValueError(
                 f"VehicleParams: max thrust 4 ct omega_max^2 = {4 * self.ct * self.omega_max**2:.3f} N "
                 "cannot "
                 f"lift m g = {self.mass * self.g:.3f} N"
             )
+
+    @classmethod
+    def preset(cls, name: str, **overrides: float | str) -> VehicleParams:
+        """A bundled airframe (``reference``, ``crazyflie2``, ``hummingbird``, ``f450``; docs/model.md).
+
+        Keyword arguments override the preset's fields (as the scenario's explicit ``[vehicle]`` fields do).
+        """
+        return cls(**{**preset_fields(name), **overrides})  # type: ignore[arg-type]
 
     @property
     def inertia(self) -> np.ndarray:
