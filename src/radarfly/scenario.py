@@ -455,8 +455,9 @@ def check_controller(scn: Scenario) -> None:
     validate_controller_config(scn.controller.name, scn.controller.model_dump(), vehicle_params(scn))
     """The controller's model of the vehicle: its preset (default "reference"), explicit fields over it."""
 
+
 def vehicle_params(scn: Scenario) -> VehicleParams:
-    """The controller's model of the vehicle: its preset (default "reference") with the explicit fields over it."""
+    """The controller's model of the vehicle: its preset (default "reference"), explicit fields over it."""
     try:
         return VehicleParams.preset(scn.vehicle.preset or "reference", **scn.vehicle.overrides())
     except ValueError as exc:
