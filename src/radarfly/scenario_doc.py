@@ -41,6 +41,12 @@ Decisions named here:
   controller (`radarfly compare`, the paper's experiments), so a sub-table of another registered controller
   is allowed and checked by its owner's schema (`[controller.mpc]` is checked even when `pid` is named);
   a sub-table no registered controller owns is an unknown key. `make_controller` applies the same check.
+- `[geo] origin = [lat_deg, lon_deg, alt_m]` places the local frame (x east, y north, z up) on the WGS84
+  globe (docs/geo.md). With it, a radar may give `latlon = [lat, lon]` instead of `position`, and the
+  mission `start_latlon` / `goal_latlon = [lat, lon, z above ground level]` instead of `start` / `goal`.
+  They are converted to local x, y at load (the point at the origin's altitude), so everything downstream
+  sees metres; the `*_latlon` keys stay as a record. Without `[geo]` a `latlon` is an error naming it;
+  giving both forms of one position is accepted only when they agree to 1 mm (a dumped scenario has both).
 
 Generated from `src/radarfly/scenario.py` by `python -m radarfly.scenario_doc`.
 """
@@ -116,6 +122,7 @@ SECTIONS: list[tuple[str, type[BaseModel]]] = [
     ("controller", s.ControllerConfig),
     ("disturbance", s.DisturbanceConfig),
     ("sim", s.SimConfig),
+    ("geo", s.GeoConfig),
 ]
 
 
