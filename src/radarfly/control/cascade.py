@@ -198,6 +198,7 @@ class LpvMpcItasmc:
             "cbf_infeasible": self._cbf[2],
             "qp_status": qp["qp_status"],
             "qp_fallback": qp["fallback"],
+            "qp_active": qp["active"],  # active QP constraints (the agile set reports their share)
         }
         return Command(u1, moments, speeds, info)
 
