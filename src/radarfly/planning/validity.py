@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from radarfly.world import World
+from radarfly.world.table_build import TableBuildStats
 
 #: Spacing of exposure samples along an edge for the planner's edge cost, m. Exposure is smooth except
 #: at shadow boundaries, so a coarser spacing than the validity check costs little accuracy; reported
@@ -168,7 +169,12 @@ class ValidityChecker:
         self.reach = np.array([r.coverage_radius + self.margin + self.sphere_buffer for r in world.radars])
         self.exposure_reach = np.array([r.exposure_range for r in world.radars])
         self.n_point_checks = 0
-        self._tables = _stack_tables(world) if self.masking and world.radars else {}
+        #: How the horizon tables were obtained (in memory, disk cache, computed; seconds), or None.
+        self.table_stats: TableBuildStats | None = None
+        self._tables: dict[str, np.ndarray] = {}
+        if self.masking and world.radars:
+            extra = self.margin + self.sphere_buffer
+            self._tables, self.table_stats = _stack_tables(world, extra)
 
     @property
     def inner_bounds(self) -> np.ndarray:
@@ -375,30 +381,45 @@ class ValidityChecker:
         return box * max(frac, 0.01)
 
 
-def _stack_tables(world: World) -> dict[str, np.ndarray]:
-    """Concatenate the radars' horizon tables, with per-radar shape, spacing and antenna arrays."""
-    tables = []
+def _stack_tables(world: World, extra: float) -> tuple[dict[str, np.ndarray], TableBuildStats]:
+    """Concatenate the radars' horizon tables, with per-radar shape, spacing and antenna arrays.
+
+    Only the radars reaching the bounds (:meth:`World.radars_reaching`, ``extra`` m beyond the coverage
+    radius) have their tables built (from the disk cache, else in parallel: :meth:`World.prepare_tables`).
+    Each other radar gets a 2 x 2 table of slope -inf, i.e. it sees everything: it can only be asked
+    about points outside the bounds (which are invalid anyway), and there the answer errs towards
+    *seen*, the safe side.
+    """
     for r in world.radars:
         if r.horizon is None:
             raise ValueError("the world's radars must be bound to its terrain (World binds them)")
-        tables.append(r.horizon)
-    shapes = np.array([h.slope.shape for h in tables], dtype=np.intp)
+    stats = world.prepare_tables(extra=extra)
+    reaching = set(world.radars_reaching(extra).tolist())
+    placeholder = np.full((2, 2), -np.inf)
+    slopes, steps = [], []
+    for k, r in enumerate(world.radars):
+        assert r.horizon is not None
+        slopes.append(r.horizon.slope if k in reaching else placeholder)
+        steps.append(r.horizon.range_step if k in reaching else 1.0)
+    shapes = np.array([s.shape for s in slopes], dtype=np.intp)
     sizes = shapes[:, 0] * shapes[:, 1]
-    return {
-        "env_max": np.concatenate([h.slope.max(axis=0) for h in tables]),
-        "env_min": np.concatenate([h.slope.min(axis=0) for h in tables]),
+    antennas = np.array([r.antenna for r in world.radars], dtype=float)
+    tables = {
+        "env_max": np.concatenate([s.max(axis=0) for s in slopes]),
+        "env_min": np.concatenate([s.min(axis=0) for s in slopes]),
         "env_offset": np.cumsum(shapes[:, 1]) - shapes[:, 1],
-        "slope": np.concatenate([h.slope.ravel() for h in tables]),
+        "slope": np.concatenate([s.ravel() for s in slopes]),
         "offset": np.cumsum(sizes) - sizes,
         "n_az_i": shapes[:, 0],
         "n_r_i": shapes[:, 1],
         "n_az": shapes[:, 0].astype(float),
         "n_r": shapes[:, 1].astype(float),
-        "range_step": np.array([h.range_step for h in tables]),
-        "ax": np.array([h.antenna[0] for h in tables], dtype=float),
-        "ay": np.array([h.antenna[1] for h in tables], dtype=float),
-        "az_z": np.array([h.antenna[2] for h in tables], dtype=float),
+        "range_step": np.array(steps, dtype=float),
+        "ax": antennas[:, 0].copy(),
+        "ay": antennas[:, 1].copy(),
+        "az_z": antennas[:, 2].copy(),
     }
+    return tables, stats
 
 
 def densify(path: np.ndarray, spacing: float) -> np.ndarray:

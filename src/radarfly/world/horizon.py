@@ -8,18 +8,23 @@ per antenna.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from radarfly.world import table_cache
 from radarfly.world.terrain import Terrain
 
 #: Upper limits on a horizon table's size, to bound its memory (8 bytes x 4096 x 2048 = 64 MiB).
 MAX_AZIMUTH_BINS = 4096
 MAX_RANGE_BINS = 2048
 MIN_AZIMUTH_BINS = 720
+
+#: Finest bin of a horizon table on hills, as a fraction of the narrowest hill's sigma.
+INFO_FRACTION = 1.0 / 48.0
 
 #: Points evaluated together by the vectorised kernels (and ray-march samples per batch).
 _CHUNK = 65_536
@@ -126,11 +131,11 @@ class HorizonTable:
     ) -> HorizonTable:
         """Lay out ``n_azimuth`` rays sampled every ``range_step`` out to ``max_range`` (m).
 
-        Defaults (:func:`_default_resolution`): range step min(2 m, feature/2) on analytic terrain and
-        min(4 m, cell/4) on grids, coarsened to keep <= 2048 bins; azimuth bins so that neighbouring rays
-        are at most min(4 m, feature/2) apart at ``max_range``, within [720, 4096].
+        Defaults (:func:`_default_resolution`, which states the rule): from the terrain's own resolution
+        (a grid's cell, the narrowest hill's sigma) and the reach, coarsened to keep <= 2048 range bins;
+        azimuth bins from the ray spacing at ``max_range``, within [720, 4096].
         """
-        step, arc = _default_resolution(terrain)
+        step, arc = _default_resolution(terrain, float(max_range))
         dr = float(range_step) if range_step is not None else max(step, max_range / (MAX_RANGE_BINS - 1))
         if not (np.isfinite(dr) and dr > 0.0 and max_range > 0.0):
             raise ValueError(f"need range_step > 0 and max_range > 0, got {dr} and {max_range}")
@@ -148,44 +153,45 @@ class HorizonTable:
 
     @cached_property
     def slope(self) -> np.ndarray:
-        """Masking slope (n_az, n_r), tan(rad); non-decreasing along each row. Column 0 copies column 1."""
-        slope = np.empty((len(self.azimuths), len(self.ranges)))
-        rows = max(1, _CHUNK * 8 // len(self.ranges))
-        for k0 in range(0, len(self.azimuths), rows):
-            slope[k0 : k0 + rows, 1:] = np.maximum.accumulate(
-                self._ray_slopes(self.azimuths[k0 : k0 + rows]), axis=1
-            )
-        slope[:, 0] = slope[:, 1]  # the slope is undefined at r = 0
+        """Masking slope (n_az, n_r), tan(rad); non-decreasing along each row. Column 0 copies column 1.
+
+        Read from the on-disk cache (:mod:`radarfly.world.table_cache`) when a table of the same key is
+        there, else computed by :func:`compute_slope` and stored;
+        :func:`radarfly.world.table_build.build_tables` fills many tables at once, in parallel.
+        """
+        key = self.cache_key
+        cached = table_cache.load(key, self.shape)
+        if cached is not None:
+            return cached
+        slope = compute_slope(self.terrain, self.antenna, self.azimuths, self.ranges)
+        table_cache.store(key, slope)
         return slope
 
-    def _ray_slopes(self, az: np.ndarray) -> np.ndarray:
-        """Return the steepest terrain slope in each range bin (r_{j-1}, r_j], j >= 1, of rays ``az``.
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(n_az, n_r)``, the shape of :attr:`slope` (known before it is built)."""
+        return len(self.azimuths), len(self.ranges)
 
-        Shape (m, n_r - 1). Regular samples every range step; on smooth (analytic) terrain crests between
-        samples are refined by a parabola, on grid terrain every crossing of a grid line is sampled too,
-        where the bilinear surface has its kinks (ridges on a DEM are mostly such kinks, which regular
-        sampling would clip).
-        """
-        a, r = self.antenna, self.ranges[1:]
-        cos, sin = np.cos(az)[:, None], np.sin(az)[:, None]
-        h = self.terrain.height(a[0] + r * cos, a[1] + r * sin)
-        grid = self.terrain.grid
-        if grid is None:
-            return _refine_peaks((h - a[2]) / r)
-        # No parabola on grids: a crest there is mostly a kink, over which a parabola overshoots; the kinks
-        # are sampled exactly below, and between them the profile is a gentle in-cell quadratic.
-        out = (h - a[2]) / r
-        _z, cell, origin = grid
-        for direction, start, org in ((cos[:, 0], a[0], origin[0]), (sin[:, 0], a[1], origin[1])):
-            rc = _grid_crossings(direction, start, org, cell, r[-1], max_count=len(r))
-            if rc is None:  # cells finer than the range step: the regular samples already resolve them
-                continue
-            row, col = np.nonzero(np.isfinite(rc))
-            rho = rc[row, col]
-            hc = self.terrain.height(a[0] + rho * cos[row, 0], a[1] + rho * sin[row, 0])
-            j = np.clip(np.ceil(rho / self.range_step).astype(np.intp) - 1, 0, len(r) - 1)
-            np.maximum.at(out, (row, j), (hc - a[2]) / rho)
-        return out
+    @property
+    def is_built(self) -> bool:
+        """Whether :attr:`slope` is in memory already (built, loaded or set)."""
+        return "slope" in self.__dict__
+
+    def set_slope(self, slope: np.ndarray) -> None:
+        """Install a slope array computed elsewhere (a worker process); its shape must be the table's."""
+        if slope.shape != self.shape:
+            raise ValueError(f"slope of shape {slope.shape} for a table of shape {self.shape}")
+        self.__dict__["slope"] = slope  # what cached_property itself does (works on a frozen dataclass)
+
+    @property
+    def cache_key(self) -> str:
+        """Key of the table in the disk cache: a hash of the terrain, the antenna and the layout."""
+        h = hashlib.blake2b(f"horizon-v{table_cache.TABLE_FORMAT}".encode(), digest_size=20)
+        h.update(self.terrain.fingerprint.encode())
+        h.update(np.asarray(self.antenna, dtype=float).tobytes())
+        h.update(np.array(self.shape, dtype=np.int64).tobytes())
+        h.update(np.array([self.range_step], dtype=float).tobytes())
+        return h.hexdigest()
 
     @property
     def range_step(self) -> float:
@@ -269,17 +275,81 @@ class HorizonTable:
         return self.shadow_margin(points) > 0.0
 
 
-def _default_resolution(terrain: Terrain) -> tuple[float, float]:
-    """Return the default range step and ray spacing (at the table's reach) of a horizon table, m.
+def compute_slope(
+    terrain: Terrain, antenna: np.ndarray, azimuths: np.ndarray, ranges: np.ndarray
+) -> np.ndarray:
+    """Masking slope table (n_az, n_r) of the antenna's rays (the contents of :attr:`HorizonTable.slope`).
 
-    Grids can be sampled more coarsely along the rays because their kinks, where the crests are, are
-    sampled exactly at the grid-line crossings; analytic crests are only found by sampling. These
-    defaults keep the shadow boundary within ~0.6 m of the exact one on the test terrains
-    (tests/test_radar.py); finer steps gain little there.
+    Vectorised over blocks of rays (each block one array operation over rays x range bins, about
+    :data:`_CHUNK` x 8 samples, so memory stays bounded for any table); a pure function of its
+    arguments, so worker processes compute it for :func:`radarfly.world.table_build.build_tables`.
+    """
+    a = np.asarray(antenna, dtype=float).reshape(3)
+    slope = np.empty((len(azimuths), len(ranges)))
+    rows = max(1, _CHUNK * 8 // len(ranges))
+    for k0 in range(0, len(azimuths), rows):
+        slope[k0 : k0 + rows, 1:] = np.maximum.accumulate(
+            _ray_slopes(terrain, a, ranges, azimuths[k0 : k0 + rows]), axis=1
+        )
+    slope[:, 0] = slope[:, 1]  # the slope is undefined at r = 0
+    return slope
+
+
+def _ray_slopes(terrain: Terrain, a: np.ndarray, ranges: np.ndarray, az: np.ndarray) -> np.ndarray:
+    """Return the steepest terrain slope in each range bin (r_{j-1}, r_j], j >= 1, of rays ``az``.
+
+    Shape (m, n_r - 1). Regular samples every range step; on smooth (analytic) terrain crests between
+    samples are refined by a parabola, on grid terrain every crossing of a grid line is sampled too,
+    where the bilinear surface has its kinks (ridges on a DEM are mostly such kinks, which regular
+    sampling would clip).
+    """
+    r = ranges[1:]
+    range_step = float(ranges[1] - ranges[0])
+    cos, sin = np.cos(az)[:, None], np.sin(az)[:, None]
+    h = terrain.height(a[0] + r * cos, a[1] + r * sin)
+    grid = terrain.grid
+    if grid is None:
+        return _refine_peaks((h - a[2]) / r)
+    # No parabola on grids: a crest there is mostly a kink, over which a parabola overshoots; the kinks
+    # are sampled exactly below, and between them the profile is a gentle in-cell quadratic.
+    out = (h - a[2]) / r
+    _z, cell, origin = grid
+    for direction, start, org in ((cos[:, 0], a[0], origin[0]), (sin[:, 0], a[1], origin[1])):
+        rc = _grid_crossings(direction, start, org, cell, r[-1], max_count=len(r))
+        if rc is None:  # cells finer than the range step: the regular samples already resolve them
+            continue
+        row, col = np.nonzero(np.isfinite(rc))
+        rho = rc[row, col]
+        hc = terrain.height(a[0] + rho * cos[row, 0], a[1] + rho * sin[row, 0])
+        j = np.clip(np.ceil(rho / range_step).astype(np.intp) - 1, 0, len(r) - 1)
+        np.maximum.at(out, (row, j), (hc - a[2]) / rho)
+    return out
+
+
+def _default_resolution(terrain: Terrain, max_range: float) -> tuple[float, float]:
+    """Return the default range step and ray spacing (at the table's reach ``max_range``) of a table, m.
+
+    The rule (docs/world.md, "Horizon tables"): no bin finer than the terrain has information for.
+
+    - Grids (DEMs): a quarter of a cell along the rays, half a cell between rays at the reach. Their
+      kinks, where the crests are, are sampled exactly at the grid-line crossings besides; between two
+      crossings the bilinear profile is a gentle quadratic.
+    - Hills: min(2 m, sigma/2) along and min(4 m, sigma/2) across, but never finer than sigma / 48
+      (:data:`INFO_FRACTION`) of the narrowest hill: a Gaussian of sigma has no detail on a finer scale,
+      and crests between samples are refined by a parabola.
+    - Flat ground: the mask is the ground itself, identical in every direction; 2 m along the rays (no
+      finer than 1/512 of the reach) and the fewest rays (:data:`MIN_AZIMUTH_BINS`).
+
+    The range step is then coarsened to keep <= :data:`MAX_RANGE_BINS` bins (each radar's range sets it).
+    On the bundled worlds (hills of sigma >= 45 m) this is the earlier rule, bit for bit.
     """
     feature = terrain.feature_size
-    step = min(4.0, feature / 4.0) if terrain.grid is not None else min(2.0, feature / 2.0)
-    return step, min(4.0, feature / 2.0)
+    if terrain.grid is not None:
+        return feature / 4.0, feature / 2.0
+    if not np.isfinite(feature):
+        return max(2.0, max_range / 512.0), np.inf
+    floor = feature * INFO_FRACTION
+    return max(min(2.0, feature / 2.0), floor), max(min(4.0, feature / 2.0), floor)
 
 
 def _grid_crossings(

@@ -7,6 +7,8 @@ conventions of DEM files (north-up, bilinear inside, clamped outside).
 
 from __future__ import annotations
 
+import hashlib
+import os
 import zipfile
 import zlib
 from collections.abc import Iterator, Mapping, Sequence
@@ -326,6 +328,33 @@ class Terrain:
         sampling and the radars' horizon tables choose their resolution from it.
         """
         return self._surface.feature_size
+
+    @property
+    def fingerprint(self) -> str:
+        """Hex digest (BLAKE2b, 128 bits) of what ``height`` depends on: the kind of surface and its numbers.
+
+        Flat: the elevation; hills: the (K, 4) hill array and the base; grids: the elevation array, cell
+        size and origin. Two terrains with equal fingerprints give equal heights everywhere, so it keys the
+        on-disk horizon-table cache (:mod:`radarfly.world.table_cache`). Computed once per terrain.
+        """
+        cached = self.__dict__.get("_fingerprint")
+        if cached is None:
+            s = self._surface
+            h = hashlib.blake2b(type(s).__name__.encode(), digest_size=16)
+            if isinstance(s, _Flat):
+                h.update(np.float64(s.elevation).tobytes())
+            elif isinstance(s, _Hills):
+                h.update(np.ascontiguousarray(s.hills, dtype=float).tobytes())
+                h.update(np.float64(s.base).tobytes())
+            elif isinstance(s, _Grid):
+                z = np.ascontiguousarray(s.elevation, dtype=float)
+                h.update(np.array(z.shape, dtype=np.int64).tobytes())
+                h.update(z.tobytes())
+                h.update(np.array([s.cell_size, *s.origin], dtype=float).tobytes())
+            else:  # an unknown surface: no stable key, so a random one (never a cache hit)
+                h.update(os.urandom(16))
+            cached = self.__dict__["_fingerprint"] = h.hexdigest()
+        return str(cached)
 
     @property
     def grid(self) -> tuple[np.ndarray, float, tuple[float, float]] | None:

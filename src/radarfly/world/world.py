@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from radarfly.world.radar import Radar
+from radarfly.world.table_build import TableBuildStats, build_tables
 from radarfly.world.terrain import Terrain
 
 _CHUNK = 65_536
@@ -80,6 +81,38 @@ class World:
     def radar_names(self) -> list[str]:
         """Names of the radars, in the order of the per-radar columns."""
         return [r.name for r in self.radars]
+
+    # ---- horizon tables -----------------------------------------------------------------------------
+
+    def radars_reaching(self, extra: float = 0.0) -> np.ndarray:
+        """Indices of the radars whose reach touches the bounds: only their tables can matter.
+
+        A radar's reach is the larger of its exposure range (2.5 R, beyond which its Pd is zero) and its
+        coverage radius + ``extra`` (m, the mission's margin and buffers), measured from the antenna to the
+        nearest point of the bounds box. A radar farther than that from the whole flight volume can
+        neither detect nor expose a point inside it.
+        """
+        if not self.radars:
+            return np.zeros(0, dtype=np.intp)
+        a = np.array([r.antenna for r in self.radars])
+        reach = np.array([max(r.exposure_range, r.coverage_radius + extra) for r in self.radars])
+        nearest = np.clip(a, self.bounds[:, 0], self.bounds[:, 1])
+        return np.flatnonzero(np.linalg.norm(a - nearest, axis=1) <= reach)
+
+    def prepare_tables(
+        self, *, extra: float = 0.0, workers: int | None = None, dask: Any = None
+    ) -> TableBuildStats:
+        """Build (or load from the disk cache) the horizon tables of the radars reaching the bounds.
+
+        Queries build a radar's table on first use anyway; this builds them all at once, in parallel on
+        ``workers`` local processes (None: all cores when worth it) or on a Dask cluster (``dask``: a
+        scheduler address or a ``distributed.Client``). See :func:`radarfly.world.table_build.build_tables`.
+        Without terrain masking no table is needed and nothing is built.
+        """
+        if not self.terrain_masking:
+            return build_tables([])
+        tables = [self.radars[i].horizon for i in self.radars_reaching(extra)]
+        return build_tables([t for t in tables if t is not None], workers=workers, dask=dask)
 
     # ---- queries ------------------------------------------------------------------------------------
 

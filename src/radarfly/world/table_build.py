@@ -1,0 +1,174 @@
+"""Building many horizon tables at once: from the disk cache, else in parallel over radars.
+
+:func:`build_tables` fills the :attr:`~radarfly.world.HorizonTable.slope` of every table not yet in memory:
+first from the disk cache (:mod:`radarfly.world.table_cache`), then by computing the rest, spread over
+local processes (:func:`radarfly.parallel.process_map`) or a Dask cluster (``dask=`` an address such as
+``"tcp://10.0.0.5:8786"`` or a ``distributed.Client``), and stores what it computed in the cache. The
+tables are shared out in groups of about equal cost (rays x range bins), one group per worker, so the
+terrain is sent to each worker once. Each table is computed by :func:`~radarfly.world.horizon.compute_slope`,
+vectorised over blocks of rays, so the result is the same whichever way it is built (tested).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from radarfly.parallel import process_map
+from radarfly.world import table_cache
+from radarfly.world.horizon import HorizonTable, compute_slope
+from radarfly.world.terrain import Terrain
+
+#: Below this many samples (rays x range bins) in all the tables to compute, local building stays in this
+#: process: starting worker processes costs more than it saves (about 0.1 s of samples on 2 cores).
+PARALLEL_MIN_SAMPLES = 2_000_000
+
+
+@dataclass(frozen=True)
+class TableBuildStats:
+    """What :func:`build_tables` did."""
+
+    tables: int
+    """Tables asked for."""
+    in_memory: int
+    """Already built (nothing done)."""
+    from_cache: int
+    """Loaded from the disk cache."""
+    computed: int
+    """Computed now (and stored in the cache when it is on)."""
+    samples: int
+    """Rays x range bins computed now."""
+    workers: int
+    """Processes or Dask tasks the computation was spread over (1: this process)."""
+    seconds: float
+    """Wall time of the whole call, s."""
+
+
+def build_tables(
+    tables: Sequence[HorizonTable], *, workers: int | None = None, dask: Any = None
+) -> TableBuildStats:
+    """Make every table's slope available in memory: cached ones loaded, the others computed and cached.
+
+    Parameters
+    ----------
+    tables
+        Horizon tables, typically of the radars that can reach the mission volume
+        (:meth:`radarfly.world.World.prepare_tables`).
+    workers
+        Local processes; None: all cores (``os.cpu_count()``) when there are at least
+        :data:`PARALLEL_MIN_SAMPLES` samples to compute, else 1 (this process).
+    dask
+        None, a Dask scheduler address, or a ``distributed.Client``: compute on that cluster instead
+        (one task per worker thread, the terrain scattered to every worker once).
+    """
+    t0 = time.perf_counter()
+    todo: list[HorizonTable] = []
+    in_memory = from_cache = 0
+    for t in tables:
+        if t.is_built:
+            in_memory += 1
+            continue
+        cached = table_cache.load(t.cache_key, t.shape)
+        if cached is not None:
+            t.set_slope(cached)
+            from_cache += 1
+        else:
+            todo.append(t)
+    samples = int(sum(t.shape[0] * t.shape[1] for t in todo))
+    used = 1
+    for terrain, group in _by_terrain(todo):
+        if dask is not None:
+            slopes, used = _compute_dask(terrain, group, dask)
+        else:
+            n = workers if workers is not None else (os.cpu_count() or 1)
+            if workers is None and samples < PARALLEL_MIN_SAMPLES:
+                n = 1
+            n = max(1, min(n, len(group)))
+            slopes = _compute_local(terrain, group, n)
+            used = max(used, n)
+        for t, s in zip(group, slopes, strict=True):
+            t.set_slope(s)
+            table_cache.store(t.cache_key, s)
+    return TableBuildStats(
+        tables=len(tables),
+        in_memory=in_memory,
+        from_cache=from_cache,
+        computed=len(todo),
+        samples=samples,
+        workers=used,
+        seconds=time.perf_counter() - t0,
+    )
+
+
+_Spec = tuple[np.ndarray, np.ndarray, np.ndarray]  # antenna, azimuths, ranges
+
+
+def _by_terrain(tables: list[HorizonTable]) -> list[tuple[Terrain, list[HorizonTable]]]:
+    groups: dict[int, tuple[Terrain, list[HorizonTable]]] = {}
+    for t in tables:
+        groups.setdefault(id(t.terrain), (t.terrain, []))[1].append(t)
+    return list(groups.values())
+
+
+def _balanced(costs: Sequence[int], n: int) -> list[list[int]]:
+    """Indices split into ``n`` groups of about equal total cost (largest first, onto the lightest group)."""
+    bins: list[list[int]] = [[] for _ in range(n)]
+    load = [0] * n
+    for i in sorted(range(len(costs)), key=lambda i: -costs[i]):
+        k = load.index(min(load))
+        bins[k].append(i)
+        load[k] += costs[i]
+    return [b for b in bins if b]
+
+
+def _compute_group(task: tuple[Terrain, list[_Spec]]) -> list[np.ndarray]:
+    """Worker: the slope tables of a group of antennas on one terrain."""
+    terrain, specs = task
+    return [compute_slope(terrain, a, az, r) for a, az, r in specs]
+
+
+def _compute_group_on(specs: list[_Spec], terrain: Terrain) -> list[np.ndarray]:
+    return _compute_group((terrain, specs))
+
+
+def _specs(group: list[HorizonTable], idx: list[int]) -> list[_Spec]:
+    return [(group[i].antenna, group[i].azimuths, group[i].ranges) for i in idx]
+
+
+def _compute_local(terrain: Terrain, group: list[HorizonTable], n: int) -> list[np.ndarray]:
+    parts = _balanced([t.shape[0] * t.shape[1] for t in group], n)
+    out: list[np.ndarray | None] = [None] * len(group)
+    tasks = [(terrain, _specs(group, idx)) for idx in parts]
+    for idx, slopes in zip(parts, process_map(_compute_group, tasks, workers=n), strict=True):
+        for i, s in zip(idx, slopes, strict=True):
+            out[i] = s
+    return [s for s in out if s is not None]
+
+
+def _compute_dask(terrain: Terrain, group: list[HorizonTable], dask: Any) -> tuple[list[np.ndarray], int]:
+    from distributed import Client  # optional: only when a cluster is given
+
+    client = dask if isinstance(dask, Client) else Client(dask)
+    try:
+        threads = max(1, sum(client.nthreads().values()))
+        parts = _balanced([t.shape[0] * t.shape[1] for t in group], min(threads, len(group)))
+        [terrain_f] = client.scatter([terrain], broadcast=True)
+        futures = client.map(
+            _compute_group_on, [_specs(group, idx) for idx in parts], terrain=terrain_f, pure=False
+        )
+        out: list[np.ndarray | None] = [None] * len(group)
+        for idx, slopes in zip(parts, client.gather(futures), strict=True):
+            for i, s in zip(idx, slopes, strict=True):
+                out[i] = s
+        return [s for s in out if s is not None], len(parts)
+    finally:
+        if client is not dask:
+            client.close()
+
+
+__all__ = ["PARALLEL_MIN_SAMPLES", "TableBuildStats", "build_tables"]
