@@ -41,17 +41,24 @@ class Recorded:
     u_prev: np.ndarray
     moments: np.ndarray
     active: int
+    acting: np.ndarray | None = None
 
 
-def record_flight(seed: int, config: dict[str, Any] | None = None, duration: float = 1.5) -> list[Recorded]:
+#: The lagged airframe of the motor-lag flights (the acting moments as states of the model).
+LAGGED = replace(P, motor_tau=0.04)
+
+
+def record_flight(
+    seed: int, config: dict[str, Any] | None = None, duration: float = 1.5, params: VehicleParams = P
+) -> list[Recorded]:
     """Fly the cascade on a helix (gusts, noise, a tilted start) and record every call of its MPC."""
-    ctrl = make_controller("lpv-mpc-itasmc", P, config=config)
+    ctrl = make_controller("lpv-mpc-itasmc", params, config=config)
     mpc = ctrl.mpc  # type: ignore[attr-defined]
     inner = mpc.step
     seq: list[Recorded] = []
 
     def recording_step(state: QuadState, euler_ref: Any, **kw: Any) -> Any:
-        u_prev = mpc.previous_moments
+        u_prev, acting = mpc.previous_moments, mpc.acting_moments
         moments, info = inner(state, euler_ref, **kw)
         snapshot = QuadState(pos=state.pos, vel=state.vel, euler=state.euler.copy(), omega=state.omega.copy())
         seq.append(
@@ -64,19 +71,22 @@ def record_flight(seed: int, config: dict[str, Any] | None = None, duration: flo
                 u_prev,
                 moments.copy(),
                 int(info["active"]),
+                acting,
             )
         )
         return moments, info
 
     mpc.step = recording_step
     helix = Helix(duration=duration, radius=4.0, speed=4.0)
-    start = helix.initial_state(P)
+    start = helix.initial_state(params)
     start = QuadState(pos=start.pos, vel=start.vel, euler=start.euler + [0.9, -0.6, 0.0], omega=start.omega)
     dist = DisturbanceConfig(
         gust_std=1.5, gust_tau=0.5, drag=(0.3, 0.3, 0.3), noise_att_std=0.003, noise_rate_std=0.02
     )
     rng = np.random.default_rng(seed)
-    simulate(ctrl, helix, params=P, initial_state=start, disturbance=DisturbanceModel.from_config(dist, rng))
+    simulate(
+        ctrl, helix, params=params, initial_state=start, disturbance=DisturbanceModel.from_config(dist, rng)
+    )
     return seq
 
 
@@ -91,19 +101,28 @@ def rates_ref(rec: Recorded) -> np.ndarray | None:
     return None if rec.yaw_rate == 0.0 else np.array([0.0, 0.0, rec.yaw_rate])
 
 
-def spec_qp(rec: Recorded, cfg: MPCConfig, weights: Any = None) -> QPData:
+def spec_qp(rec: Recorded, cfg: MPCConfig, weights: Any = None, params: VehicleParams = P) -> QPData:
     """The spec's QP of a recorded step; the yaw references moved next to the measured yaw by this test."""
     rows = ramp_rows(rec, cfg.dt, cfg.horizon)
     psi = float(rec.state.euler[2])
     rows[:, 2] = psi + (np.mod(rows[:, 2] - psi + math.pi, 2.0 * math.pi) - math.pi)
     return spec.condensed_qp(
-        rec.state, rows, rates_ref(rec), rec.u_prev, rec.thrust, rec.big_omega, P, cfg, weights
+        rec.state,
+        rows,
+        rates_ref(rec),
+        rec.u_prev,
+        rec.thrust,
+        rec.big_omega,
+        params,
+        cfg,
+        weights,
+        rec.acting,
     )
 
 
 def fast_qp(rec: Recorded, mpc: AttitudeMPC) -> QPData:
     """The fast path's QP of a recorded step (its previous input set to the recorded one)."""
-    mpc.reset(rec.u_prev)
+    mpc.reset(rec.u_prev, rec.acting)
     rows = ramp_rows(rec, mpc.dt, mpc.horizon)
     return mpc.build_qp(rec.state, rows, rec.thrust, rec.big_omega, rates_ref(rec))
 
@@ -114,38 +133,49 @@ def assert_close(fast: np.ndarray, ref: np.ndarray, name: str) -> None:
     np.testing.assert_allclose(fast, ref, rtol=TOL, atol=TOL * scale, err_msg=name)
 
 
-#: The flights and the number of their steps on which a constraint must bind (0: none required).
-FLIGHTS: dict[str, tuple[dict[str, Any] | None, int]] = {
-    "default": (None, 5),  # motor-speed set active in the tilted start
-    "zero-target-du": ({"mpc": {"terminal_target": "zero", "du_max": [0.08, 0.08, 0.02]}}, 20),
-    "paper": ({"preset": "paper"}, 0),  # forward Euler, small angles, box, raw weights, S = 20 I, Ts = 0.1 s
+#: The flights, the number of their steps on which a constraint must bind (0: none required), the airframe.
+FLIGHTS: dict[str, tuple[dict[str, Any] | None, int, VehicleParams]] = {
+    "default": (None, 5, P),  # motor-speed set active in the tilted start
+    "zero-target-du": ({"mpc": {"terminal_target": "zero", "du_max": [0.08, 0.08, 0.02]}}, 20, P),
+    "paper": (
+        {"preset": "paper"},
+        0,
+        P,
+    ),  # forward Euler, small angles, box, raw weights, S = 20 I, Ts = 0.1 s
+    # the motor lag in the model (12-state A~): ZOH at 10 ms (dt/tau = 0.25, the backward gamma recursion)
+    # and the paper's forward Euler at 0.1 s (dt/tau = 2.5)
+    "lag-40ms": (None, 5, LAGGED),
+    "lag-40ms-paper": ({"preset": "paper"}, 0, LAGGED),
 }
 
 
 @pytest.fixture(scope="module", params=sorted(FLIGHTS))
-def flight(request: pytest.FixtureRequest) -> tuple[MPCConfig, list[Recorded]]:
-    config, binding = FLIGHTS[request.param]
-    seq = record_flight(seed=5, config=config)
-    cfg = make_controller("lpv-mpc-itasmc", P, config=config).mpc.config  # type: ignore[attr-defined]
+def flight(request: pytest.FixtureRequest) -> tuple[MPCConfig, list[Recorded], VehicleParams]:
+    config, binding, params = FLIGHTS[request.param]
+    seq = record_flight(seed=5, config=config, params=params)
+    cfg = make_controller("lpv-mpc-itasmc", params, config=config).mpc.config  # type: ignore[attr-defined]
     # the flight is what it should be: whole (no early end), turning (the trim target is used), and with
     # constraints binding on some steps of the tilted start where asked
     assert len(seq) == round(1.5 / cfg.dt)
     assert all(r.yaw_rate != 0.0 for r in seq)
     assert sum(r.active > 0 for r in seq) >= binding
-    return cfg, seq
+    if params.motor_tau > 0.0:  # the acting moments estimated, not the command
+        assert max(float(np.max(np.abs(r.acting - r.u_prev))) for r in seq) > 1e-3  # type: ignore[operator]
+    return cfg, seq, params
 
 
 def test_fast_qp_and_its_solution_equal_the_spec_on_the_recorded_flight(
-    flight: tuple[MPCConfig, list[Recorded]],
+    flight: tuple[MPCConfig, list[Recorded], VehicleParams],
 ) -> None:
     """Every matrix of the QP (20), then the solutions: the spec's DAQP solution (cold start) against the
     fast QP's and against the moments the flight applied (warm-started from the previous active set)."""
-    cfg, seq = flight
-    mpc = AttitudeMPC(P, cfg)
-    level = spec.augmented_model(np.zeros(3), np.zeros(3), 0.0, P, cfg)
-    weights = spec.cost_weights(cfg, P, level)  # the spec's own (expm) A~ for the Riccati terminal cost
+    cfg, seq, params = flight
+    mpc = AttitudeMPC(params, cfg)
+    assert mpc.n_aug == (12 if params.motor_tau > 0.0 else 9)
+    level = spec.augmented_model(np.zeros(3), np.zeros(3), 0.0, params, cfg)
+    weights = spec.cost_weights(cfg, params, level)  # the spec's own (expm) A~ for the Riccati terminal cost
     for k, rec in enumerate(seq):
-        fast, ref = fast_qp(rec, mpc), spec_qp(rec, cfg, weights)
+        fast, ref = fast_qp(rec, mpc), spec_qp(rec, cfg, weights, params)
         for name in (
             "H",
             "f",

@@ -73,16 +73,33 @@ class AttitudeMPC(FastQP):
         self.qp_infeasible_steps = 0
         self.reset()
 
-    def reset(self, moments: np.ndarray | None = None) -> None:
-        """Forget the previous input (zero moments, or ``moments`` N m for a bumpless start) and warm data."""
+    def reset(self, moments: np.ndarray | None = None, acting: np.ndarray | None = None) -> None:
+        """Forget the previous input (zero moments, or ``moments`` N m for a bumpless start) and warm data.
+
+        ``acting``: with the motor lag, the acting moments (N m) to start from; None: ``moments`` (at rest).
+        """
         u = (0.0, 0.0, 0.0) if moments is None else np.asarray(moments, dtype=float).reshape(3).tolist()
         self._u = (float(u[0]), float(u[1]), float(u[2]))
+        m = self._u if acting is None else np.asarray(acting, dtype=float).reshape(3).tolist()
+        self._acting = (float(m[0]), float(m[1]), float(m[2]))
         self._dual_prev: np.ndarray | None = None
+        # the estimator of the acting moments: the plant's lag, exact over a step of held command
+        self._acting_alpha = math.exp(-self.dt / self.layout.tau) if self._lag else 0.0
 
     @property
     def previous_moments(self) -> np.ndarray:
         """The moments (U2, U3, U4) commanded at the last step, N m (last block of the augmented state)."""
         return np.array(self._u)
+
+    @property
+    def acting_moments(self) -> np.ndarray:
+        """The estimated acting moments (U2, U3, U4), N m, at the next step (with the motor lag).
+
+        Without lag: the last command. Not measured: the first-order lag run on the commands,
+        ``M_act+ = alpha M_act + (1 - alpha) u`` with ``alpha = e^{-dt/tau}`` (exact for a command held over
+        the step).
+        """
+        return np.array(self._acting if self._lag else self._u)
 
     # ---------------------------------------------------------------- the step
 
@@ -182,6 +199,10 @@ class AttitudeMPC(FastQP):
             u0, u1, u2 = self._u
             u0, u1, u2 = u0 + du[0], u1 + du[1], u2 + du[2]
         self._u = (u0, u1, u2)
+        if self._lag:
+            al = self._acting_alpha
+            a0, a1, a2 = self._acting
+            self._acting = (u0 + (a0 - u0) * al, u1 + (a1 - u1) * al, u2 + (a2 - u2) * al)
         self._info = {
             "qp_status": status,
             "qp_status_text": _DAQP_STATUS.get(status, "exception or non-finite data"),

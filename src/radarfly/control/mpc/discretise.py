@@ -119,3 +119,41 @@ def dt_powers(dt: float) -> np.ndarray:
 SERIES_COEFFS = np.array(
     [[1.0 / math.factorial(k + j) for k in range(SERIES_MAX_ORDER + 1)] for j in range(3)]
 )
+
+
+def lag_gammas(x: float, count: int) -> np.ndarray:
+    """``gamma_k(x) = int_0^1 w^k / k! e^{-x (1 - w)} dw`` for k = 0..count-1 (``x = dt / tau``).
+
+    By parts ``gamma_k = 1/(k+1)! - x gamma_{k+1}``, ``gamma_0 = (1 - e^{-x}) / x``. The recursion is run in
+    its stable direction: forward (``gamma_{k+1} = (1/(k+1)! - gamma_k) / x``, errors divided by x) for
+    x > 1, backward from 40 orders further with ``gamma = 0`` there (errors multiplied by x <= 1) otherwise;
+    the absolute error is a few units of roundoff of ``gamma_0`` either way.
+    """
+    out = np.empty(count)
+    if x > 1.0:
+        g = -math.expm1(-x) / x
+        for k in range(count):
+            out[k] = g
+            g = (1.0 / math.factorial(k + 1) - g) / x
+        return out
+    g = 0.0
+    for k in range(count + 40, -1, -1):
+        g = 1.0 / math.factorial(k + 1) - x * g
+        if k < count:
+            out[k] = g
+    return out
+
+
+def lag_series_coefficients(dt: float, tau: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """The ZOH of the motor lag on the powers ``X^k B`` (``X = M dt``): ``(c_ang, c_rate, alpha)``.
+
+    With the acting moment ``m(s) = u + (m0 - u) e^{-s/tau}`` over a step of constant command u, the
+    rates and angles of eq. (17) gain ``E (m0 - u)`` on top of the held-input response ``Bd u``:
+    ``E_rate = int_0^dt e^{M (dt-s)} B e^{-s/tau} ds = sum_k dt gamma_k X^k B`` and
+    ``E_ang = sum_k dt^2 gamma_{k+1} X^k B`` (:func:`lag_gammas` at ``x = dt / tau``), and
+    ``m1 = alpha m0 + (1 - alpha) u``, ``alpha = e^{-dt/tau}``. ``gamma_k <= 1/(k+1)!``: the series
+    truncates at the same order as the phi-functions (:func:`series_order`).
+    """
+    x = dt / tau
+    g = lag_gammas(x, SERIES_MAX_ORDER + 2)
+    return dt * dt * g[1:], dt * g[:-1], math.exp(-x)

@@ -21,6 +21,8 @@ from radarfly.vehicle import QuadState
 #: The terminal offset of a reference without rates: no rates, no trim moments (read-only, shared).
 _NO_OFFSET = np.zeros(9)
 _NO_OFFSET.flags.writeable = False
+_NO_OFFSET_LAG = np.zeros(12)
+_NO_OFFSET_LAG.flags.writeable = False
 
 
 #: What :meth:`FastQP.assemble` returns beside its buffers: (y_ref, terminal offset, moment-row lower
@@ -34,6 +36,14 @@ class FastQP(FastSetup):
     _u: tuple[float, float, float]
     """The moments (U2, U3, U4) applied at the last step, N m: the previous input of the augmented state (18)
     (kept by :class:`radarfly.control.mpc.AttitudeMPC`)."""
+    _acting: tuple[float, float, float]
+    """With the motor lag: the estimated acting moments, N m (the lag model run on the commands, kept by
+    :class:`radarfly.control.mpc.AttitudeMPC`); unused without lag."""
+
+    @property
+    def _no_offset(self) -> np.ndarray:
+        """The terminal offset of a reference without rates (read-only zeros of the layout's size)."""
+        return _NO_OFFSET if not self._lag else _NO_OFFSET_LAG
 
     def measured_state(self, state: QuadState) -> np.ndarray:
         """``x = [phi, phi', theta, theta', psi, psi']`` (rad, rad/s) from the measured QuadState."""
@@ -210,12 +220,19 @@ class FastQP(FastSetup):
             big_omega = signed_rotor_sum(self.params, thrust, self._u)
         big_omega = float(big_omega)
         eta_dot, m, b_r = self._model(phi, theta, p, q, r, big_omega)
-        target = _NO_OFFSET  # the terminal target's rates and u_ss (none for a reference without rates)
+        target = self._no_offset  # the terminal target's rates and u_ss (none for a reference without rates)
         if rates is not None:
             r0, r1, r2 = rates
-            target = np.array((0.0, r0, 0.0, r1, 0.0, r2, *self._trim(phi, theta, m, rates)))
+            u_ss = self._trim(phi, theta, m, rates)
+            # with the motor lag the acting moments equal the command at trim
+            target = np.array((0.0, r0, 0.0, r1, 0.0, r2, *(u_ss * 2 if self._lag else u_ss)))
         d0, d1, d2 = eta_dot
-        self._condense((phi, d0, theta, d1, psi, d2, *self._u), self._discrete(m, b_r), y_ref, target)
+        x0 = (
+            (phi, d0, theta, d1, psi, d2, *self._acting, *self._u)
+            if self._lag
+            else (phi, d0, theta, d1, psi, d2, *self._u)
+        )
+        self._condense(x0, self._discrete(m, b_r), y_ref, target)
         lower, upper, thrust_used = self._bounds(thrust)
         return y_ref, target, lower, upper, thrust_used, big_omega
 
@@ -228,14 +245,14 @@ class FastQP(FastSetup):
         references on the angles of every step and, in the last block (the terminal cost), the reference
         rates and the trim moments ``u_ss`` (zero unless the reference turns).
         """
-        self._z0_b[...] = a_aug[:, N_STATE:]
+        self._z0_b[...] = a_aug[:, -3:]
         self._x0[...] = x0
         for z_k, z_next in self._z_steps:
             np.dot(a_aug, z_k, out=z_next)
         gathered = self._z_buffer[self._gather_index]  # [Gamma, free response] (9N, 3N+1)
         flat = gathered.reshape(-1)
         flat[self._ref_flat] -= y_ref.reshape(-1)
-        if target is not _NO_OFFSET:  # the last block: the angles are in _ref_flat, target has 0 there
+        if target is not self._no_offset:  # the last block: the angles are in _ref_flat, target has 0 there
             flat[self._terminal_flat] -= target
         np.dot(self._w_sqrt, gathered, out=self._ef_top)
         np.dot(self._e_mat_t, self._e_mat, out=self._hess)

@@ -20,19 +20,21 @@ from radarfly.control.mpc.discretise import (
     SERIES_COEFFS,
     SERIES_MAX_ORDER,
     SERIES_NORM_LIMIT,
+    discretise,
     dt_powers,
+    lag_series_coefficients,
     phi_functions,
     series_order_lookup,
 )
 from radarfly.control.mpc.model import (
     ANGLES,
-    INPUTS,
-    N_AUG,
     N_INPUT,
-    OUTPUT,
+    N_STATE,
     RATES,
     Mat3,
     inertia_terms,
+    lagged_matrices,
+    layout,
     motor_rows,
     rate_model_floats,
 )
@@ -53,6 +55,9 @@ class FastSetup:
         self.dt = float(self.config.dt)
         self.horizon = int(self.config.horizon)
         self.moment_bound = params.input_bounds()[1][1:].copy()
+        self.layout = layout(params)
+        self.n_aug = self.layout.n_aug
+        self._lag = self.layout.acting is not None
         self._inertia_c = inertia_terms(params)
         self._precompute_model()
         self.stage_weight, self.terminal_weight, self.du_weight = self.weights()
@@ -75,6 +80,7 @@ class FastSetup:
         """
         h = self.dt
         self._series: list[np.ndarray] = []
+        lag_rows = self._lag_series() if self._lag else None
         if self.config.discretisation == "zoh":
             c = SERIES_COEFFS * dt_powers(h)  # rows j = 0, 1, 2: h^j / (k + j)!
             for order in range(SERIES_MAX_ORDER + 1):
@@ -83,9 +89,15 @@ class FastSetup:
                 s[1, : order + 1] = c[0, : order + 1]  # phi0 = sum X^k / k!
                 s[2, order + 1 :] = c[2, : order + 1]  # phi2 B = h^2 sum X^k B / (k+2)!
                 s[3, order + 1 :] = c[1, : order + 1]  # phi1 B
+                if lag_rows is not None:  # rows E_ang, E_rate, phi2 B - E_ang, phi1 B - E_rate
+                    e = np.zeros((2, 2 * (order + 1)))
+                    e[:, order + 1 :] = lag_rows[:, : order + 1]
+                    s = np.vstack([s[:2], e, s[2:] - e])
                 self._series.append(s)
         else:  # forward Euler (17) on the powers (I, X): phi1 = h I, phi0 = I + X, phi2 = 0
             euler = [[h, 0.0, 0.0, 0.0], [1.0, 1.0, 0.0, 0.0], [0.0] * 4, [0.0, 0.0, h, 0.0]]
+            if lag_rows is not None:  # Euler of the lagged model: the rates see the acting moment only
+                euler = euler[:2] + [[0.0] * 4, [0.0, 0.0, h, 0.0], [0.0] * 4, [0.0] * 4]
             self._series.append(np.array(euler))
         ixx, iyy, izz = (float(v) for v in self.params.inertia)
         self._inv_inertia = (1.0 / ixx, 1.0 / iyy, 1.0 / izz)
@@ -99,16 +111,29 @@ class FastSetup:
         self._powers_rows = self._powers.reshape(-1, 3)
         self._b_r = np.zeros((3, 3))
         self._b_flat = self._b_r.reshape(-1)
-        self._a_aug = np.eye(N_AUG)  # the current step's A~ (the blocks below are overwritten per step)
+        n_aug, lay = self.n_aug, self.layout
+        self._a_aug = np.eye(n_aug)  # the current step's A~ (the blocks below are overwritten per step)
         self._a_aug_flat = self._a_aug.reshape(-1)
+        columns = [RATES, RATES] + ([lay.acting, lay.acting] if lay.acting is not None else [])
+        columns += [lay.inputs, lay.inputs]
         self._a_flat_index = np.concatenate(
             [
-                (ANGLES[:, None] * N_AUG + RATES[None, :]).ravel(),
-                (RATES[:, None] * N_AUG + RATES[None, :]).ravel(),
-                (ANGLES[:, None] * N_AUG + INPUTS[None, :]).ravel(),
-                (RATES[:, None] * N_AUG + INPUTS[None, :]).ravel(),
+                (rows[:, None] * n_aug + cols[None, :]).ravel()
+                for rows, cols in zip([ANGLES, RATES] * (len(columns) // 2), columns, strict=True)
             ]
         )
+        if lay.acting is not None:  # the lag block, sigma-independent: M_act+ = alpha M_act + (1-alpha) u
+            self._a_aug[lay.acting, lay.acting] = self._lag_alpha
+            self._a_aug[lay.acting, lay.inputs] = 1.0 - self._lag_alpha
+
+    def _lag_series(self) -> np.ndarray:
+        """The rows (2, K+1) of E_ang, E_rate on ``X^k B`` (:func:`lag_series_coefficients`); sets alpha.
+
+        Forward Euler: ``alpha = 1 - dt/tau`` (the rows are then set by :meth:`_precompute_model`).
+        """
+        c_ang, c_rate, alpha = lag_series_coefficients(self.dt, self.layout.tau)
+        self._lag_alpha = alpha if self.config.discretisation == "zoh" else 1.0 - self.dt / self.layout.tau
+        return np.vstack([c_ang, c_rate])
 
     def _precompute_qp(self) -> None:
         """Everything of the QP that does not depend on sigma: weight factors, gathers, constraint rows.
@@ -119,13 +144,14 @@ class FastSetup:
         """
         n = self.horizon
         # rows k = 1..N-1 pick sqrt(Q) y_k, the last block is P^(1/2) x~_N of the terminal cost
-        stage = _weight_sqrt(self.stage_weight) @ OUTPUT
+        n_aug = self.n_aug
+        stage = _weight_sqrt(self.stage_weight) @ self.layout.output
         term_sqrt = _psd_sqrt(self.terminal_weight)
         rows = stage.shape[0]
-        w_sqrt = np.zeros((rows * (n - 1) + term_sqrt.shape[0], N_AUG * n))
+        w_sqrt = np.zeros((rows * (n - 1) + term_sqrt.shape[0], n_aug * n))
         for k in range(n - 1):
-            w_sqrt[rows * k : rows * (k + 1), N_AUG * k : N_AUG * (k + 1)] = stage
-        w_sqrt[rows * (n - 1) :, N_AUG * (n - 1) :] = term_sqrt
+            w_sqrt[rows * k : rows * (k + 1), n_aug * k : n_aug * (k + 1)] = stage
+        w_sqrt[rows * (n - 1) :, n_aug * (n - 1) :] = term_sqrt
         self._w_sqrt = math.sqrt(2.0) * w_sqrt
         self._r_bar2 = 2.0 * np.kron(np.eye(n), self.du_weight)
         n_w, n_du = self._w_sqrt.shape[0], 3 * n
@@ -182,10 +208,11 @@ class FastSetup:
         else 0; the last column is the free response ``A~^(k+1) x~0``.
         """
         n = self.horizon
+        n_aug = self.n_aug
         width = N_INPUT + 1
-        size = (n + 1) * N_AUG * width
+        size = (n + 1) * n_aug * width
         self._z_buffer = np.zeros(size + 1)  # the last element stays 0: the upper blocks of Gamma
-        self._z = self._z_buffer[:size].reshape(n + 1, N_AUG, width)
+        self._z = self._z_buffer[:size].reshape(n + 1, n_aug, width)
         self._z_steps = [(self._z[k], self._z[k + 1]) for k in range(n)]
         self._y_ref = np.zeros((n, 3))  # the output references of the current step
         self._preview_times = (self.dt * np.arange(1, n + 1)).tolist()  # t_k = k Ts, s
@@ -193,20 +220,20 @@ class FastSetup:
         self._z0_b = self._z[0, :, :N_INPUT]
         self._x0 = self._z[0, :, N_INPUT]
         row_blk, col_blk = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
-        k_idx, j_idx = np.repeat(row_blk, N_AUG, 0), np.repeat(col_blk, N_AUG, 0)
+        k_idx, j_idx = np.repeat(row_blk, n_aug, 0), np.repeat(col_blk, n_aug, 0)
         k_idx, j_idx = np.repeat(k_idx, N_INPUT, 1), np.repeat(j_idx, N_INPUT, 1)
-        a_idx = np.tile(np.arange(N_AUG)[:, None], (n, 3 * n))
-        b_idx = np.tile(np.arange(N_INPUT)[None, :], (N_AUG * n, n))
-        flat = ((k_idx - j_idx) * N_AUG + a_idx) * width + b_idx
+        a_idx = np.tile(np.arange(n_aug)[:, None], (n, 3 * n))
+        b_idx = np.tile(np.arange(N_INPUT)[None, :], (n_aug * n, n))
+        flat = ((k_idx - j_idx) * n_aug + a_idx) * width + b_idx
         gamma_index = np.where(k_idx >= j_idx, flat, size)
         steps = np.arange(1, n + 1)[:, None]
-        free_index = ((steps * N_AUG + np.arange(N_AUG)) * width + N_INPUT).reshape(-1, 1)
+        free_index = ((steps * n_aug + np.arange(n_aug)) * width + N_INPUT).reshape(-1, 1)
         self._gather_index = np.hstack([gamma_index, free_index])
         cols = 3 * n + 1
         # flat positions in the gathered (9N, 3N+1) matrix of the references (angles of every step) and of
         # the terminal target (the whole last block), both in the free-response column
-        self._ref_flat = ((N_AUG * np.arange(n)[:, None] + ANGLES[None, :]) * cols + 3 * n).ravel()
-        self._terminal_flat = (N_AUG * (n - 1) + np.arange(N_AUG)) * cols + 3 * n
+        self._ref_flat = ((n_aug * np.arange(n)[:, None] + ANGLES[None, :]) * cols + 3 * n).ravel()
+        self._terminal_flat = (n_aug * (n - 1) + np.arange(n_aug)) * cols + 3 * n
 
     # ---------------------------------------------------------------- model (sigma-dependent, per step)
 
@@ -263,6 +290,16 @@ class FastSetup:
     def _discrete_expm(self, m: Mat3, b_r: Mat3) -> np.ndarray:
         """Large ``||M dt||``: the same blocks from scipy's expm (scaling and squaring)."""
         b_mat = np.array(b_r).reshape(3, 3)
+        if self._lag:  # the lagged model (9 states + the command) through scipy's expm, as the spec
+            a = np.zeros((N_STATE, N_STATE))
+            a[ANGLES, RATES] = 1.0
+            a[np.ix_(RATES, RATES)] = np.array(m).reshape(3, 3)
+            b = np.zeros((N_STATE, N_INPUT))
+            b[RATES] = b_mat
+            a_d, b_d = discretise(*lagged_matrices(a, b, self.layout.tau), self.dt)
+            self._a_aug[: a_d.shape[0], : a_d.shape[0]] = a_d
+            self._a_aug[: a_d.shape[0], a_d.shape[0] :] = b_d
+            return self._a_aug
         phi0, phi1, phi2 = phi_functions(np.array(m).reshape(3, 3), self.dt)
         blocks = np.concatenate([phi1.ravel(), phi0.ravel(), (phi2 @ b_mat).ravel(), (phi1 @ b_mat).ravel()])
         self._a_aug_flat[self._a_flat_index] = blocks

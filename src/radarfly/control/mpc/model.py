@@ -9,11 +9,12 @@ See ``docs/attitude_mpc.md``.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from radarfly.kinematics import euler_rates_from_trig
-from radarfly.vehicle import VehicleParams
+from radarfly.vehicle import VehicleParams, squared_speeds
 
 #: Indices of the angles and of the Euler rates in the 6-state ``x`` (and in the 9-state augmented one).
 ANGLES = np.array([0, 2, 4])
@@ -25,6 +26,54 @@ N_STATE, N_INPUT, N_AUG = 6, 3, 9
 OUTPUT = np.zeros((3, N_AUG))
 OUTPUT[[0, 1, 2], ANGLES] = 1.0
 OUTPUT.flags.writeable = False
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where the parts of the augmented state sit: eq. (18) as printed, or with the motor lag.
+
+    Without lag (``vehicle.motor_tau == 0``, the paper): ``x~ = [x (6); u_{k-1} (3)]``, 9 states. With lag:
+    ``x~ = [x (6); M_act (3); u_{k-1} (3)]``, 12 states, the acting moments ``M_act`` following the
+    commanded ones through ``M_act' = (u - M_act) / tau`` (section 2.3 of ``docs/attitude_mpc.md``).
+    """
+
+    n_aug: int
+    """Size of the augmented state, 9 or 12."""
+    inputs: np.ndarray
+    """Indices of the previous command ``u_{k-1}`` (the columns of ``B~`` in ``A~``)."""
+    acting: np.ndarray | None
+    """Indices of the acting moments, None without lag."""
+    output: np.ndarray
+    """The output map ``C`` (3, n_aug): the angles."""
+    tau: float
+    """The motor time constant of the model, s (0: no lag)."""
+
+
+def layout(params: VehicleParams) -> Layout:
+    """The augmented-state layout of the controller's vehicle model: with the motor lag iff motor_tau > 0."""
+    tau = float(params.motor_tau)
+    if tau <= 0.0:
+        return Layout(N_AUG, INPUTS, None, OUTPUT, 0.0)
+    out = np.zeros((3, N_AUG + 3))
+    out[[0, 1, 2], ANGLES] = 1.0
+    out.flags.writeable = False
+    return Layout(N_AUG + 3, INPUTS + 3, INPUTS.copy(), out, tau)
+
+
+def lagged_matrices(a: np.ndarray, b: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous model with the motor lag: ``[x; M_act]' = [[A, B], [0, -I/tau]] [x; M_act] + [0; I/tau] u``.
+
+    ``a`` (6x6), ``b`` (6x3) of :func:`lpv_matrices`; returns (9x9, 9x3). The plant's lag acts on each motor
+    speed, the moments on squared speeds: ``d(w^2)/dt = 2 w (w_c - w) / tau = (w_c^2 - w^2) / tau`` up to
+    the relative term ``(w_c - w) / (2 w)``, so near the operating point the moments (linear in the squared
+    speeds) follow their command with the same tau.
+    """
+    a_l = np.zeros((N_AUG, N_AUG))
+    a_l[:N_STATE, :N_STATE], a_l[:N_STATE, N_STATE:] = a, b
+    a_l[N_STATE:, N_STATE:] = -np.eye(N_INPUT) / tau
+    b_l = np.zeros((N_AUG, N_INPUT))
+    b_l[N_STATE:] = np.eye(N_INPUT) / tau
+    return a_l, b_l
 
 
 def rate_coupling(body_rates: np.ndarray, big_omega: float, params: VehicleParams) -> np.ndarray:
@@ -204,24 +253,14 @@ def lpv_matrices(
 def motor_rows(params: VehicleParams) -> np.ndarray:
     """Rows ``T`` (4x3) with ``w_i^2 = U1/(4 ct) + Delta (T u)_i``, ``u = (U2, U3, U4)``, ``Delta`` the span.
 
-    From the inverse of eq. (1): ``w1^2 = a - c - d``, ``w2^2 = a + b + d``, ``w3^2 = a + c - d``,
+    The moment columns of the mixer's inverse (:func:`radarfly.vehicle.squared_speeds`, which follows
+    ``params.frame``); + frame: ``w1^2 = a - c - d``, ``w2^2 = a + b + d``, ``w3^2 = a + c - d``,
     ``w4^2 = a - b + d`` with ``a = U1/(4 ct)``, ``b = U2/(2 ct l)``, ``c = U3/(2 ct l)``, ``d = U4/(4 cq)``;
     the rows are divided by ``Delta = omega_max^2 - omega_min^2`` so the constraints are O(1).
     """
-    kb = 1.0 / (2.0 * params.ct * params.arm)
-    kd = 1.0 / (4.0 * params.cq)
     span = params.omega_max**2 - params.omega_min**2
-    return (
-        np.array(
-            [
-                [0.0, -kb, -kd],
-                [kb, 0.0, kd],
-                [0.0, kb, -kd],
-                [-kb, 0.0, kd],
-            ]
-        )
-        / span
-    )
+    cols = [squared_speeds(0.0, *e, params) for e in ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))]
+    return np.array(cols).T / span
 
 
 def moment_set(params: VehicleParams, thrust: float, reserve: float) -> tuple[float, float, float]:
@@ -243,14 +282,12 @@ def signed_rotor_sum(
 ) -> float:
     """``Omega = w1 - w2 + w3 - w4`` (rad/s) of the motor speeds that realise (U1, U2, U3, U4), clamped."""
     u2, u3, u4 = moments.tolist() if isinstance(moments, np.ndarray) else (float(v) for v in moments)
-    ct, cq, arm = params.ct, params.cq, params.arm
-    a, b = thrust / (4.0 * ct), u2 / (2.0 * ct * arm)
-    c, d = u3 / (2.0 * ct * arm), u4 / (4.0 * cq)
+    s1, s2, s3, s4 = squared_speeds(thrust, u2, u3, u4, params)  # the frame's mixer inverse
     lo2, hi2 = params.omega_min**2, params.omega_max**2
     sqrt = math.sqrt
     return (
-        sqrt(min(max(a - c - d, lo2), hi2))
-        - sqrt(min(max(a + b + d, lo2), hi2))
-        + sqrt(min(max(a + c - d, lo2), hi2))
-        - sqrt(min(max(a - b + d, lo2), hi2))
+        sqrt(min(max(s1, lo2), hi2))
+        - sqrt(min(max(s2, lo2), hi2))
+        + sqrt(min(max(s3, lo2), hi2))
+        - sqrt(min(max(s4, lo2), hi2))
     )

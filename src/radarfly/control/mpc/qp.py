@@ -29,9 +29,10 @@ class QPData:
     bounds_lower: np.ndarray
     """``[du_lower (3N,); b_lower (m,)]``: DAQP's ``blower``."""
     a_aug: np.ndarray
-    """Augmented discrete ``A~(sigma)`` (9, 9) of eq. (18)."""
+    """Augmented discrete ``A~(sigma)`` (9, 9) of eq. (18); (12, 12) with the motor lag."""
     x0: np.ndarray
-    """Augmented initial state ``[phi, phi', theta, theta', psi, psi', U2, U3, U4 (previous)]`` (9,)."""
+    """Augmented initial state ``[phi, phi', theta, theta', psi, psi', U2, U3, U4 (previous)]`` (9,); with the
+    motor lag ``[..., acting U2..U4, previous U2..U4]`` (12,)."""
     y_ref: np.ndarray
     """Output references for k = 1..N (N, 3), rad, yaw moved next to the measured yaw."""
     terminal_offset: np.ndarray
@@ -67,7 +68,11 @@ class QPData:
 
     @property
     def u_ss(self) -> np.ndarray:
-        """Trim moments (U2, U3, U4) of the terminal target (3,), N m: they hold ``rates_ref``."""
+        """Trim moments (U2, U3, U4) of the terminal target (3,), N m: they hold ``rates_ref``.
+
+        Indices 6:9 of the offset: the previous command without lag, the acting moments with it (equal at
+        trim).
+        """
         return self.terminal_offset[INPUTS].copy()
 
     @property
@@ -77,8 +82,11 @@ class QPData:
 
     @property
     def b_aug(self) -> np.ndarray:
-        """Augmented discrete ``B~(sigma)`` (9, 3) of eq. (18): ``[Bd; I]``, the last 3 columns of A~."""
-        return self.a_aug[:, INPUTS]
+        """Augmented discrete ``B~(sigma)`` (9, 3) of eq. (18): ``[Bd; I]``, the last 3 columns of A~.
+
+        Also with the motor lag, whose 12-state A~ ends with the previous command.
+        """
+        return self.a_aug[:, -3:]
 
     @property
     def du_upper(self) -> np.ndarray:

@@ -28,12 +28,10 @@ from radarfly.control.mpc.config import MPCConfig
 from radarfly.control.mpc.discretise import discretise
 from radarfly.control.mpc.model import (
     ANGLES,
-    INPUTS,
-    N_AUG,
     N_INPUT,
-    N_STATE,
-    OUTPUT,
     RATES,
+    lagged_matrices,
+    layout,
     lpv_matrices,
     moment_set,
     motor_rows,
@@ -74,11 +72,12 @@ def cost_weights(
         tau = np.sqrt(params.inertia / moment_bound)
         r = r * (tau / config.dt) ** 2 / moment_bound**2
     r_mat = np.diag(r)
-    c_out = OUTPUT
+    lay = layout(params)
+    c_out = lay.output
     if config.s is not None:
         return q, c_out.T @ np.diag(np.asarray(config.s, dtype=float)) @ c_out, r_mat
     terminal = scipy.linalg.solve_discrete_are(
-        a_aug_level, a_aug_level[:, INPUTS], c_out.T @ q @ c_out, r_mat
+        a_aug_level, a_aug_level[:, lay.inputs], c_out.T @ q @ c_out, r_mat
     )
     return q, 0.5 * (terminal + terminal.T), r_mat
 
@@ -89,13 +88,19 @@ def augmented_model(
     """``A~(sigma)`` (9x9) of eq. (18) from eq. (17) discretised over Ts: ``[[Ad, Bd], [0, I]]``.
 
     ``x~_{k+1} = A~ x~_k + B~ du_k`` with ``B~ = [Bd; I]`` (the last three columns of A~), because
-    ``u_k = u_{k-1} + du_k``. sigma = (phi, theta, p, q, r, Omega) in rad, rad/s.
+    ``u_k = u_{k-1} + du_k``. sigma = (phi, theta, p, q, r, Omega) in rad, rad/s. With the motor lag
+    (``params.motor_tau > 0``) the model discretised is :func:`lagged_matrices` (12x12 A~: the acting
+    moments between x and ``u_{k-1}``).
     """
     a, b = lpv_matrices(euler, body_rates, big_omega, params, config.kinematics)  # eq. (17)
+    lay = layout(params)
+    if lay.acting is not None:  # the acting moments as states (motor lag), the command as input
+        a, b = lagged_matrices(a, b, lay.tau)
+    n = a.shape[0]
     a_d, b_d = discretise(a, b, config.dt, config.discretisation)
-    a_aug = np.eye(N_AUG)
-    a_aug[:N_STATE, :N_STATE] = a_d
-    a_aug[:N_STATE, N_STATE:] = b_d
+    a_aug = np.eye(lay.n_aug)
+    a_aug[:n, :n] = a_d
+    a_aug[:n, n:] = b_d
     return a_aug
 
 
@@ -105,15 +110,16 @@ def prediction_matrices(a_aug: np.ndarray, horizon: int) -> tuple[np.ndarray, np
     Block k of Phi is ``A~^k``; block (k, j) of Gamma is ``A~^(k-1-j) B~`` for j < k, else 0 (k = 1..N,
     j = 0..N-1).
     """
-    b_aug = a_aug[:, INPUTS]
-    powers = [np.eye(N_AUG)]
+    n_aug = a_aug.shape[0]
+    b_aug = a_aug[:, n_aug - N_INPUT :]
+    powers = [np.eye(n_aug)]
     for _ in range(horizon):
         powers.append(powers[-1] @ a_aug)
     phi = np.vstack(powers[1:])
-    gamma = np.zeros((N_AUG * horizon, N_INPUT * horizon))
+    gamma = np.zeros((n_aug * horizon, N_INPUT * horizon))
     for k in range(1, horizon + 1):
         for j in range(k):
-            gamma[N_AUG * (k - 1) : N_AUG * k, N_INPUT * j : N_INPUT * (j + 1)] = powers[k - 1 - j] @ b_aug
+            gamma[n_aug * (k - 1) : n_aug * k, N_INPUT * j : N_INPUT * (j + 1)] = powers[k - 1 - j] @ b_aug
     return phi, gamma
 
 
@@ -126,7 +132,10 @@ def stacked_weights(
     + sum_{k=0}^{N-1} du_k' R du_k = (X - X_ref)' W (X - X_ref) + dU' R_bar dU``: W is block-diagonal with
     ``C' Q C`` for k < N and P at k = N, ``R_bar = I_N (x) R``.
     """
-    stage = OUTPUT.T @ q @ OUTPUT
+    n_aug = terminal.shape[0]
+    output = np.zeros((3, n_aug))
+    output[[0, 1, 2], ANGLES] = 1.0
+    stage = output.T @ q @ output
     w = scipy.linalg.block_diag(*([stage] * (horizon - 1)), terminal)
     return w, np.kron(np.eye(horizon), r)
 
@@ -155,7 +164,7 @@ def reference_trajectory(y_ref: np.ndarray, terminal_offset: np.ndarray) -> np.n
     its rates and moments (zeros for a reference without rates).
     """
     horizon = y_ref.shape[0]
-    x_ref = np.zeros((horizon, N_AUG))
+    x_ref = np.zeros((horizon, terminal_offset.shape[0]))
     x_ref[:, ANGLES] = y_ref
     x_ref[-1] += terminal_offset
     return x_ref.reshape(-1)
@@ -171,6 +180,7 @@ def condensed_qp(
     params: VehicleParams,
     config: MPCConfig,
     weights: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    acting: np.ndarray | None = None,
 ) -> QPData:
     """The QP (20) of one step, built as the paper writes it.
 
@@ -193,6 +203,9 @@ def condensed_qp(
     weights
         ``cost_weights(config, params, augmented_model at sigma = 0)`` if already computed (they do not
         depend on the step); None: computed here.
+    acting
+        With the motor lag: the estimated acting moments (3,), N m (the controller runs the lag model on its
+        commands); None: ``u_prev`` (at rest). Ignored without lag.
     """
     n = config.horizon
     euler, body_rates = np.asarray(state.euler, dtype=float), np.asarray(state.omega, dtype=float)
@@ -202,13 +215,19 @@ def condensed_qp(
     if weights is None:
         weights = cost_weights(config, params, augmented_model(np.zeros(3), np.zeros(3), 0.0, params, config))
     q, terminal, r = weights
-    x0 = np.zeros(N_AUG)
-    x0[ANGLES], x0[RATES], x0[INPUTS] = euler, eta_dot, u_prev
-    # the terminal target: the trim trajectory of the reference rates (zero without rates)
-    offset = np.zeros(N_AUG)
+    lay = layout(params)
+    x0 = np.zeros(lay.n_aug)
+    x0[ANGLES], x0[RATES], x0[lay.inputs] = euler, eta_dot, u_prev
+    if lay.acting is not None:
+        x0[lay.acting] = u_prev if acting is None else acting
+    # the terminal target: the trim trajectory of the reference rates (zero without rates); with lag the
+    # acting moments equal the command at trim
+    offset = np.zeros(lay.n_aug)
     if rates_ref is not None and config.terminal_target == "trim" and np.any(np.asarray(rates_ref) != 0.0):
         offset[RATES] = rates_ref
-        offset[INPUTS] = trim_moments(euler, body_rates, big_omega, rates_ref, params, config)
+        offset[lay.inputs] = trim_moments(euler, body_rates, big_omega, rates_ref, params, config)
+        if lay.acting is not None:
+            offset[lay.acting] = offset[lay.inputs]
     # eqs. (19) -> (20)
     phi, gamma = prediction_matrices(a_aug, n)
     w, r_bar = stacked_weights(q, terminal, r, n)
