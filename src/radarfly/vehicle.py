@@ -20,13 +20,14 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
 
 from radarfly.airframes import preset_fields
 from radarfly.kinematics import euler_rates_from_trig
+from radarfly.vehicle_state import ExternalInput, QuadState  # public here too (their first home)
 
 #: Gravitational acceleration, m/s^2 (the teaching example's value; the paper writes 9.8).
 G = 9.81
@@ -113,17 +114,23 @@ class VehicleParams:
         """Motor speed at hover (all four equal), rad/s."""
         return math.sqrt(self.hover_thrust / (4.0 * self.ct))
 
+    @property
+    def moment_arm(self) -> float:
+        """Lever of one rotor about the roll and pitch axes, m: ``arm`` (+ frame) or ``arm / sqrt(2)`` (x)."""
+        return self.arm if self.frame == "+" else self.arm * math.sqrt(0.5)
+
     def input_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Bounds of (U1, U2, U3, U4) implied by the motor-speed bounds, each attained by some speeds.
 
         U4 = cq(-w1^2 + w2^2 - w3^2 + w4^2) is largest with w2, w4 at omega_max and w1, w3 at omega_min:
-        ``U4_max = 2 cq (omega_max^2 - omega_min^2)`` (the paper prints this bound wrongly).
+        ``U4_max = 2 cq (omega_max^2 - omega_min^2)`` (the paper prints this bound wrongly). Roll and pitch:
+        one rotor pair differs (+ frame, ``ct l span``) or two pairs do (x frame, ``2 ct (l/sqrt 2) span``).
         """
         lo2, hi2 = self.omega_min**2, self.omega_max**2
         span = hi2 - lo2
-        hi = np.array(
-            [4 * self.ct * hi2, self.ct * self.arm * span, self.ct * self.arm * span, 2 * self.cq * span]
-        )
+        pairs = 1.0 if self.frame == "+" else 2.0
+        rp = pairs * self.ct * self.moment_arm * span
+        hi = np.array([4 * self.ct * hi2, rp, rp, 2 * self.cq * span])
         lo = np.array([4 * self.ct * lo2, -hi[1], -hi[2], -hi[3]])
         return lo, hi
 
@@ -136,65 +143,6 @@ class VehicleParams:
             Iyy=self.Iyy * inertia_scale,
             Izz=self.Izz * inertia_scale,
         )
-
-
-@dataclass
-class QuadState:
-    """Full state of the quadrotor."""
-
-    pos: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    """Position of the centre of mass, inertial frame (z up), m."""
-    vel: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    """Velocity, inertial frame, m/s."""
-    euler: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    """(roll phi, pitch theta, yaw psi), Z-Y-X convention, rad."""
-    omega: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    """Body rates (p, q, r), body frame, rad/s."""
-    motor_speeds: np.ndarray | None = None
-    """Actual rotor speeds (w1..w4), rad/s; only tracked when the plant has motor lag (else None)."""
-
-    def __post_init__(self) -> None:
-        for name in ("pos", "vel", "euler", "omega"):
-            arr = np.asarray(getattr(self, name), dtype=float).reshape(-1)
-            if arr.shape != (3,):
-                raise ValueError(f"QuadState.{name} must have 3 components, got shape {arr.shape}")
-            setattr(self, name, arr)
-        if self.motor_speeds is not None:
-            self.motor_speeds = np.asarray(self.motor_speeds, dtype=float).reshape(4)
-
-    def as_vector(self) -> np.ndarray:
-        """[pos, vel, euler, omega] as one (12,) array."""
-        return np.concatenate([self.pos, self.vel, self.euler, self.omega])
-
-    @classmethod
-    def from_vector(cls, x: np.ndarray, motor_speeds: np.ndarray | None = None) -> QuadState:
-        """Inverse of :meth:`as_vector`."""
-        arr = np.array(x, dtype=float)  # a copy: the state does not alias x
-        if arr.shape != (12,):
-            raise ValueError(f"QuadState.from_vector needs 12 components, got shape {arr.shape}")
-        state = cls.__new__(cls)  # the fields are valid by construction: skip __post_init__ (per step)
-        state.pos, state.vel, state.euler, state.omega = arr[0:3], arr[3:6], arr[6:9], arr[9:12]
-        state.motor_speeds = (
-            None if motor_speeds is None else np.asarray(motor_speeds, dtype=float).reshape(4)
-        )
-        return state
-
-    def copy(self) -> QuadState:
-        """Deep copy."""
-        ms = None if self.motor_speeds is None else self.motor_speeds.copy()
-        return QuadState(self.pos.copy(), self.vel.copy(), self.euler.copy(), self.omega.copy(), ms)
-
-
-@dataclass(frozen=True)
-class ExternalInput:
-    """Disturbances acting on the plant during one step (held constant over it)."""
-
-    force: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    """External force, inertial frame, N."""
-    wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    """Wind velocity, inertial frame, m/s."""
-    drag: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    """Linear drag coefficients on the air-relative velocity, inertial axes, N s/m."""
 
 
 _NO_INPUT = ExternalInput()
@@ -220,14 +168,28 @@ def rotation_matrix(euler: np.ndarray) -> np.ndarray:
     )
 
 
+#: Rotor positions in units of the moment arm (x, y), per frame: + has rotor 1 on +x, 2 on +y, 3 on -x,
+#: 4 on -y; x turns that by 45 degrees (1 front-left, 2 back-left, 3 back-right, 4 front-right). Rotors 1
+#: and 3 spin alike (reaction torque -cq w^2 about z_body), so the yaw row is the same in both frames.
+ROTOR_LAYOUT: dict[str, tuple[tuple[float, float], ...]] = {
+    "+": ((1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0)),
+    "x": ((1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)),
+}
+
+
 def mixer_matrix(params: VehicleParams) -> np.ndarray:
-    """M with (U1, U2, U3, U4) = M (w1^2, w2^2, w3^2, w4^2), eq. (1) as corrected in DESIGN.md."""
-    ct, cq, arm = params.ct, params.cq, params.arm
+    """M with (U1, U2, U3, U4) = M (w1^2, w2^2, w3^2, w4^2), eq. (1) as corrected in DESIGN.md.
+
+    Roll moment ``U2 = sum ct y_i w_i^2``, pitch ``U3 = -sum ct x_i w_i^2`` with the rotor positions of
+    :data:`ROTOR_LAYOUT` times :attr:`VehicleParams.moment_arm`.
+    """
+    ct, cq, lever = params.ct, params.cq, params.moment_arm
+    layout = ROTOR_LAYOUT[params.frame]
     return np.array(
         [
             [ct, ct, ct, ct],
-            [0.0, ct * arm, 0.0, -ct * arm],
-            [-ct * arm, 0.0, ct * arm, 0.0],
+            [ct * lever * y for _, y in layout],
+            [-ct * lever * x for x, _ in layout],
             [-cq, cq, -cq, cq],
         ]
     )
@@ -239,17 +201,34 @@ def mix(motor_speeds: np.ndarray, params: VehicleParams) -> np.ndarray:
     return mixer_matrix(params) @ w2
 
 
+def squared_speeds(
+    u1: float, u2: float, u3: float, u4: float, params: VehicleParams
+) -> tuple[float, float, float, float]:
+    """The exact inverse of the mixer: the squared rotor speeds (unclamped) that give (U1, U2, U3, U4).
+
+    With ``a = U1/(4 ct)``, ``d = U4/(4 cq)``: + frame ``b = U2/(2 ct l)``, ``c = U3/(2 ct l)``,
+    ``w^2 = (a - c - d, a + b + d, a + c - d, a - b + d)``; x frame ``b = U2/(4 ct l')``,
+    ``c = U3/(4 ct l')`` with ``l' = l/sqrt 2``, ``w^2 = (a + b - c - d, a + b + c + d, a - b + c - d,
+    a - b - c + d)``.
+    """
+    ct = params.ct
+    a, d = u1 / (4.0 * ct), u4 / (4.0 * params.cq)
+    if params.frame == "+":
+        b, c = u2 / (2.0 * ct * params.arm), u3 / (2.0 * ct * params.arm)
+        return a - c - d, a + b + d, a + c - d, a - b + d
+    k = 4.0 * ct * params.moment_arm
+    b, c = u2 / k, u3 / k
+    return a + b - c - d, a + b + c + d, a - b + c - d, a - b - c + d
+
+
 def unmix(inputs: np.ndarray, params: VehicleParams, *, clamp: bool = True) -> np.ndarray:
-    """Inverse of eq. (1): (U1..U4) -> motor speeds, rad/s.
+    """Inverse of eq. (1): (U1..U4) -> motor speeds, rad/s (:func:`squared_speeds`).
 
     The squared speeds are solved exactly from the 4x4 mixer; with ``clamp`` they are clipped to
     [omega_min^2, omega_max^2] first (so an unreachable command saturates instead of giving NaN).
     """
     u1, u2, u3, u4 = (float(v) for v in inputs)
-    ct, cq, arm = params.ct, params.cq, params.arm
-    a, b, c = u1 / (4.0 * ct), u2 / (2.0 * ct * arm), u3 / (2.0 * ct * arm)
-    d = u4 / (4.0 * cq)
-    w2 = np.array([a - c - d, a + b + d, a + c - d, a - b + d])
+    w2 = np.array(squared_speeds(u1, u2, u3, u4, params))
     if clamp:
         w2 = np.clip(w2, params.omega_min**2, params.omega_max**2)
     elif np.any(w2 < 0.0):
@@ -278,22 +257,23 @@ def derivative(
     return _state_derivative(x, _motor_terms(motor_speeds, consts), consts, _external_terms(ext))
 
 
-_PlantConstants = tuple[float, float, float, float, float, float, float, float, float]
+_PlantConstants = tuple[float, float, float, float, float, float, float, float, float, bool]
 
 
 @functools.lru_cache(maxsize=64)
 def _plant_constants(params: VehicleParams) -> _PlantConstants:
-    """What :func:`_state_derivative` reads, once per airframe: (m, g, ct, ct l, cq, J, Ixx, Iyy, Izz)."""
+    """What :func:`_state_derivative` reads, once per airframe: (m, g, ct, ct l', cq, J, Ixx, Iyy, Izz, x)."""
     return (
         params.mass,
         params.g,
         params.ct,
-        params.ct * params.arm,
+        params.ct * params.moment_arm,
         params.cq,
         params.rotor_inertia,
         params.Ixx,
         params.Iyy,
         params.Izz,
+        params.frame == "x",
     )
 
 
@@ -302,12 +282,12 @@ def _motor_terms(
 ) -> tuple[float, float, float, float, float]:
     """(U1, U2, U3, U4, Omega) of the rotor speeds, eq. (1): constant over an integration step."""
     w1, w2, w3, w4 = motor_speeds
-    _, _, ct, ct_arm, cq, _, _, _, _ = consts
+    _, _, ct, ct_arm, cq, _, _, _, _, x_frame = consts
     s1, s2, s3, s4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
     return (
         ct * (s1 + s2 + s3 + s4),
-        ct_arm * (s2 - s4),
-        ct_arm * (s3 - s1),
+        ct_arm * (s1 + s2 - s3 - s4) if x_frame else ct_arm * (s2 - s4),
+        ct_arm * (s2 + s3 - s1 - s4) if x_frame else ct_arm * (s3 - s1),
         cq * (-s1 + s2 - s3 + s4),
         w1 - w2 + w3 - w4,  # signed rotor speed sum, rotors 1 and 3 spin about +z_body
     )
@@ -328,7 +308,7 @@ def _state_derivative(
     # plain unpacking: the simulator passes lists of floats (numpy scalars work too, only slower)
     _, _, _, vx, vy, vz, phi, theta, psi, p, q, r = x
     u1, u2, u3, u4, big_omega = motor
-    m, g, _, _, _, jtp, ixx, iyy, izz = consts
+    m, g, _, _, _, jtp, ixx, iyy, izz, _ = consts
     fx, fy, fz, wx, wy, wz, dx, dy, dz = ext
 
     cf, sf = math.cos(phi), math.sin(phi)
