@@ -9,6 +9,7 @@ See ``docs/attitude_mpc.md``.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -25,6 +26,54 @@ N_STATE, N_INPUT, N_AUG = 6, 3, 9
 OUTPUT = np.zeros((3, N_AUG))
 OUTPUT[[0, 1, 2], ANGLES] = 1.0
 OUTPUT.flags.writeable = False
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where the parts of the augmented state sit: eq. (18) as printed, or with the motor lag.
+
+    Without lag (``vehicle.motor_tau == 0``, the paper): ``x~ = [x (6); u_{k-1} (3)]``, 9 states. With lag:
+    ``x~ = [x (6); M_act (3); u_{k-1} (3)]``, 12 states, the acting moments ``M_act`` following the
+    commanded ones through ``M_act' = (u - M_act) / tau`` (section 2.3 of ``docs/attitude_mpc.md``).
+    """
+
+    n_aug: int
+    """Size of the augmented state, 9 or 12."""
+    inputs: np.ndarray
+    """Indices of the previous command ``u_{k-1}`` (the columns of ``B~`` in ``A~``)."""
+    acting: np.ndarray | None
+    """Indices of the acting moments, None without lag."""
+    output: np.ndarray
+    """The output map ``C`` (3, n_aug): the angles."""
+    tau: float
+    """The motor time constant of the model, s (0: no lag)."""
+
+
+def layout(params: VehicleParams) -> Layout:
+    """The augmented-state layout of the controller's vehicle model: with the motor lag iff motor_tau > 0."""
+    tau = float(params.motor_tau)
+    if tau <= 0.0:
+        return Layout(N_AUG, INPUTS, None, OUTPUT, 0.0)
+    out = np.zeros((3, N_AUG + 3))
+    out[[0, 1, 2], ANGLES] = 1.0
+    out.flags.writeable = False
+    return Layout(N_AUG + 3, INPUTS + 3, INPUTS.copy(), out, tau)
+
+
+def lagged_matrices(a: np.ndarray, b: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous model with the motor lag: ``[x; M_act]' = [[A, B], [0, -I/tau]] [x; M_act] + [0; I/tau] u``.
+
+    ``a`` (6x6), ``b`` (6x3) of :func:`lpv_matrices`; returns (9x9, 9x3). The plant's lag acts on each motor
+    speed, the moments on squared speeds: ``d(w^2)/dt = 2 w (w_c - w) / tau = (w_c^2 - w^2) / tau`` up to
+    the relative term ``(w_c - w) / (2 w)``, so near the operating point the moments (linear in the squared
+    speeds) follow their command with the same tau.
+    """
+    a_l = np.zeros((N_AUG, N_AUG))
+    a_l[:N_STATE, :N_STATE], a_l[:N_STATE, N_STATE:] = a, b
+    a_l[N_STATE:, N_STATE:] = -np.eye(N_INPUT) / tau
+    b_l = np.zeros((N_AUG, N_INPUT))
+    b_l[N_STATE:] = np.eye(N_INPUT) / tau
+    return a_l, b_l
 
 
 def rate_coupling(body_rates: np.ndarray, big_omega: float, params: VehicleParams) -> np.ndarray:
