@@ -556,7 +556,7 @@ def test_moment_set_keeps_a_reserve_when_thrust_is_saturated() -> None:
     span = P.omega_max**2 - P.omega_min**2
     assert used == pytest.approx(4 * P.ct * (P.omega_max**2 - 0.1 * span))
     assert hi == pytest.approx(0.1) and lo < 0.0
-    mpc = AttitudeMPC(P)
+    mpc = AttitudeMPC(P, MPCConfig(moment_reserve=0.1))  # the default is the airframe's own (test_airframes)
     _, info = mpc.step(QuadState(), np.array([0.5, 0.0, 0.0]), thrust=100.0)
     assert info["thrust_used"] == pytest.approx(used) and not info["fallback"]
 

@@ -57,8 +57,9 @@ class MPCConfig:
     """Scale Q, S, R from the vehicle parameters (dimensionless weights) or use them raw."""
     moment_constraint: Literal["motors", "box"] = "motors"
     """``motors``: the exact motor-speed set at the commanded U1; ``box``: ``input_bounds()`` of U2..U4."""
-    moment_reserve: float = 0.1
-    """Fraction of the squared-speed span kept for moments when U1 is near its limits (``motors`` only)."""
+    moment_reserve: float | None = None
+    """Fraction of the squared-speed span kept for moments when U1 is near its limits (``motors`` only);
+    None: derived from the airframe, :func:`derived_moment_reserve` (see :meth:`reserve`)."""
     warm_start: bool = True
     """Start DAQP from the previous step's active set (shifted by one step)."""
     max_iter: int = 200
@@ -114,19 +115,56 @@ class MPCConfig:
             cfg.check_vehicle(params)
         return cfg
 
+    def reserve(self, params: VehicleParams) -> float:
+        """The moment reserve in use on ``params``: ``moment_reserve`` if set, else the airframe's own."""
+        return derived_moment_reserve(params) if self.moment_reserve is None else float(self.moment_reserve)
+
     def check_vehicle(self, params: VehicleParams) -> None:
-        """Raise ScenarioError if ``moment_reserve`` leaves no thrust range that contains hover."""
+        """Raise ScenarioError if ``moment_reserve`` leaves no thrust range that contains hover.
+
+        The derived reserve (None) always leaves one: it is a share of the headroom at hover.
+        """
         if self.moment_constraint != "motors":
             return
         lo2, hi2 = params.omega_min**2, params.omega_max**2
         hover2 = params.hover_speed**2
-        margin = self.moment_reserve * (hi2 - lo2)
+        reserve = self.reserve(params)
+        margin = reserve * (hi2 - lo2)
         if not lo2 + margin < hover2 < hi2 - margin:
             raise ScenarioError(
                 "controller.mpc.moment_reserve",
-                f"{self.moment_reserve} of the squared-speed span leaves no moment authority at hover (hover "
-                f"speed {params.hover_speed:.1f} rad/s in [{params.omega_min:.1f}, {params.omega_max:.1f}])",
+                f"{reserve} of the squared-speed span leaves no moment authority at hover (hover "
+                f"speed {params.hover_speed:.1f} rad/s in [{params.omega_min:.1f}, {params.omega_max:.1f}]; "
+                f"unset it for the airframe's own, {derived_moment_reserve(params):.3g})",
             )
+
+
+#: Share of the squared-speed headroom at hover (on the tighter side) that the derived reserve keeps.
+RESERVE_HEADROOM_SHARE = 1.0 / 3.0
+
+
+def hover_headroom(params: VehicleParams) -> float:
+    """Squared-speed headroom at hover on the tighter side, as a share of the span, in (0, 0.5].
+
+    ``h = (w_hover^2 - w_min^2) / (w_max^2 - w_min^2)``; returns ``min(h, 1 - h)``: how far every motor can
+    move from hover, down or up, before one of them reaches its limit. With ``omega_min = 0`` it is
+    ``min(1 / TW, 1 - 1 / TW)``, TW the thrust-to-weight ratio.
+    """
+    lo2, hi2 = params.omega_min**2, params.omega_max**2
+    h = (params.hover_speed**2 - lo2) / (hi2 - lo2)
+    return min(h, 1.0 - h)
+
+
+def derived_moment_reserve(params: VehicleParams) -> float:
+    """The default ``moment_reserve``: :data:`RESERVE_HEADROOM_SHARE` of :func:`hover_headroom`.
+
+    The clamp of ``U1/(4 ct)`` into ``[w_min^2 + r span, w_max^2 - r span]`` then always contains hover,
+    wherever hover sits in the motor range (any thrust-to-weight, ``omega_min = 0`` included), and keeps at
+    least a third of the hover headroom for moments when the thrust command runs to a limit. For the
+    reference airframe (hover at 29 % of the span) it is 0.097; for a thrust-to-weight 10 airframe with
+    ``omega_min = 0``, 0.033.
+    """
+    return RESERVE_HEADROOM_SHARE * hover_headroom(params)
 
 
 def _coerce(key: str, value: Any) -> Any:
@@ -190,12 +228,14 @@ def _validate(cfg: MPCConfig) -> None:
         raise bad("weight_scaling", f"must be 'vehicle' or 'none', got {cfg.weight_scaling!r}")
     if cfg.moment_constraint not in ("motors", "box"):
         raise bad("moment_constraint", f"must be 'motors' or 'box', got {cfg.moment_constraint!r}")
-    if not (isinstance(cfg.moment_reserve, float | int) and 0.0 < cfg.moment_reserve <= 0.5):
-        raise bad("moment_reserve", f"must be a number in (0, 0.5], got {cfg.moment_reserve!r}")
+    if cfg.moment_reserve is not None and not (
+        isinstance(cfg.moment_reserve, float | int) and 0.0 < cfg.moment_reserve <= 0.5
+    ):
+        raise bad("moment_reserve", f"must be a number in (0, 0.5] or unset, got {cfg.moment_reserve!r}")
     if not isinstance(cfg.warm_start, bool):
         raise bad("warm_start", f"must be a bool, got {cfg.warm_start!r}")
     if isinstance(cfg.max_iter, bool) or not isinstance(cfg.max_iter, int) or cfg.max_iter < 1:
         raise bad("max_iter", f"must be an integer >= 1, got {cfg.max_iter!r}")
 
 
-__all__ = ["MPCConfig"]
+__all__ = ["MPCConfig", "derived_moment_reserve", "hover_headroom"]

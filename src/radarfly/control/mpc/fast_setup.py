@@ -181,7 +181,7 @@ class FastSetup:
         # moment_set's constants: clamp range of a = U1/(4 ct), 4 ct, the squared-speed bounds, their span
         lo2, hi2 = self.params.omega_min**2, self.params.omega_max**2
         span = hi2 - lo2
-        reserve = self.config.moment_reserve
+        reserve = self.config.reserve(self.params)
         four_ct = 4.0 * self.params.ct
         self._motor_set = (lo2 + reserve * span, hi2 - reserve * span, four_ct, lo2, hi2, span)
         self._a_ineq = np.ascontiguousarray(np.kron(np.tril(np.ones((n, n))), rows))

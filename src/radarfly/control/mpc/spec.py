@@ -239,7 +239,7 @@ def condensed_qp(
     du_max = 2.0 * moment_bound if config.du_max is None else np.asarray(config.du_max, dtype=float)
     if config.moment_constraint == "motors":
         rows = motor_rows(params)
-        lo, hi, thrust_used = moment_set(params, thrust, config.moment_reserve)
+        lo, hi, thrust_used = moment_set(params, thrust, config.reserve(params))
         lower, upper = np.full(rows.shape[0], lo), np.full(rows.shape[0], hi)
     else:
         rows, lower, upper, thrust_used = np.eye(3), -moment_bound, moment_bound.copy(), thrust
