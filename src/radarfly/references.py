@@ -1,4 +1,4 @@
-"""Built-in reference trajectories: ``helix``, ``figure8``, ``step``, ``hover``.
+"""Built-in reference trajectories: ``helix``, ``figure8``, ``step``, ``hover``, ``steps``, ``climb``.
 
 Each has ``duration`` (s), ``sample(t) -> Reference`` (position, velocity, acceleration feed-forward, yaw and
 yaw rate, inertial frame, z up) and ``initial_state(params) -> QuadState``: the vehicle on the reference at
@@ -7,7 +7,9 @@ yaw rate, so a flight starts without a transient ("starting on the trajectory").
 reference holds its final point.
 
 They mirror the teaching example's test trajectories (helices, yaw along the velocity); the planner's
-``radarfly.Trajectory`` has the same ``duration`` / ``sample`` interface.
+``radarfly.Trajectory`` has the same ``duration`` / ``sample`` interface. The agile set of the experiments
+(:mod:`radarfly.experiments.agile`) adds a fast figure-eight (:meth:`Figure8.for_speed`), a sequence of
+10 m position steps (:class:`Steps`) and a vertical climb at the motors' limit (:meth:`Climb.at_motor_limit`).
 """
 
 from __future__ import annotations
@@ -19,8 +21,8 @@ from typing import Any, Literal, Protocol
 
 import numpy as np
 
-from radarfly.interfaces import Reference
 from radarfly.errors import ScenarioError
+from radarfly.interfaces import Reference
 from radarfly.vehicle import QuadState, VehicleParams
 
 YawMode = Literal["velocity", "fixed"]
@@ -162,6 +164,19 @@ class Figure8:
     yaw_fixed: float = 0.0
     """Yaw when ``yaw="fixed"``, rad."""
 
+    @classmethod
+    def for_speed(cls, speed: float, size: float, **kwargs: Any) -> Figure8:
+        """The figure-eight of half-width ``size`` (m) flown at the RMS speed ``speed`` (m/s).
+
+        ``|v|^2 = a^2 w^2 (cos^2 wt + cos^2 2wt)`` averages ``a^2 w^2`` over a period, so ``w = speed / a``
+        (``period = 2 pi / w``); the speed ranges over ``[sqrt(7/16), sqrt(2)] x speed`` (the minimum at
+        ``cos^2 wt = 3/8``, the maximum at the crossing).
+        """
+        _positive(speed, "speed")
+        _positive(size, "size")
+        w = speed / size
+        return cls(size=size, period=2.0 * math.pi / w, **kwargs)
+
     def __post_init__(self) -> None:
         _positive(self.size, "size")
         _positive(self.period, "period")
@@ -250,11 +265,139 @@ class Hover:
         return QuadState(pos=np.array(self.pos, float), euler=np.array([0.0, 0.0, self.yaw]))
 
 
-BUILTIN: dict[str, Callable[..., Any]] = {"helix": Helix, "figure8": Figure8, "step": Step, "hover": Hover}
+@dataclass
+class Steps:
+    """Hover at ``start``; every ``hold`` s the position reference jumps by the next of ``steps``.
+
+    The reference is ``start + sum(steps[:j])`` on ``[j hold, (j + 1) hold)``, ``j = 0 .. len(steps)``;
+    velocity and acceleration references stay zero (setpoint changes). ``duration`` None:
+    ``(len(steps) + 1) hold``.
+    """
+
+    start: tuple[float, float, float] = (0.0, 0.0, 10.0)
+    """Initial hover point, m."""
+    steps: tuple[tuple[float, float, float], ...] = (
+        (10.0, 0.0, 0.0),
+        (0.0, 10.0, 0.0),
+        (-10.0, 0.0, 0.0),
+        (0.0, -10.0, 0.0),
+    )
+    """The jumps, m, in order."""
+    hold: float = 5.0
+    """Time between jumps, s (the first at ``hold``)."""
+    duration: float | None = None
+    """Length, s."""
+    yaw: float = 0.0
+    """Yaw reference, rad."""
+
+    def __post_init__(self) -> None:
+        _positive(self.hold, "hold")
+        self.steps = tuple(tuple(float(c) for c in st) for st in self.steps)  # type: ignore[misc]
+        if self.duration is None:
+            self.duration = (len(self.steps) + 1) * self.hold
+        _positive(self.duration, "duration")
+        self._points = np.cumsum(np.vstack([np.array(self.start, float), *self.steps]), axis=0)
+
+    def sample(self, t: float) -> Reference:
+        """Return the reference at ``t`` s."""
+        j = min(max(int(math.floor(float(t) / self.hold)), 0), len(self.steps))
+        return Reference.hover(self._points[j].copy(), self.yaw)
+
+    def initial_state(self, params: VehicleParams) -> QuadState:
+        """Hovering at ``start``."""
+        return QuadState(pos=np.array(self.start, float), euler=np.array([0.0, 0.0, self.yaw]))
+
+
+@dataclass
+class Climb:
+    """A vertical climb from hover: accelerate, coast, brake, hover (a trapezoidal speed profile).
+
+    ``z'' = accel_up`` until the speed is ``speed`` (``t1 = speed / accel_up``), then ``z' = speed`` for
+    ``coast_s``, then ``z'' = -accel_down`` to rest (``t3 = speed / accel_down``); the height gained is
+    ``speed^2 / (2 accel_up) + speed coast_s + speed^2 / (2 accel_down)``. The position, velocity and
+    acceleration references are exact (the acceleration is the feed-forward).
+    """
+
+    start: tuple[float, float, float] = (0.0, 0.0, 10.0)
+    """Initial hover point, m."""
+    accel_up: float = 10.0
+    """Upward acceleration of the first phase, m/s^2."""
+    accel_down: float = 5.0
+    """Deceleration of the braking phase, m/s^2 (at most g: below it the thrust would be negative)."""
+    speed: float = 8.0
+    """Climb speed, m/s."""
+    coast_s: float = 1.0
+    """Time at ``speed``, s."""
+    t_start: float = 1.0
+    """Hover before the climb, s."""
+    duration: float = 8.0
+    """Length, s."""
+    yaw: float = 0.0
+    """Yaw reference, rad."""
+
+    def __post_init__(self) -> None:
+        for name in ("accel_up", "accel_down", "speed", "duration"):
+            _positive(getattr(self, name), name)
+        for name in ("coast_s", "t_start"):
+            _finite(getattr(self, name), name)
+
+    @classmethod
+    def at_motor_limit(cls, params: VehicleParams, share: float = 0.95, **kwargs: Any) -> Climb:
+        """The climb whose accelerations are ``share`` of what the motors can give.
+
+        Up: ``share (4 ct omega_max^2 / m - g)`` (all rotors at full speed); braking:
+        ``share (g - 4 ct omega_min^2 / m)`` (all rotors at their slowest).
+        """
+        up = 4.0 * params.ct * params.omega_max**2 / params.mass - params.g
+        down = params.g - 4.0 * params.ct * params.omega_min**2 / params.mass
+        return cls(accel_up=share * up, accel_down=share * down, **kwargs)
+
+    @property
+    def phases(self) -> tuple[float, float, float, float]:
+        """Start times of the acceleration, coast, braking and final hover, s."""
+        t1 = self.t_start + self.speed / self.accel_up
+        t2 = t1 + self.coast_s
+        return self.t_start, t1, t2, t2 + self.speed / self.accel_down
+
+    def sample(self, t: float) -> Reference:
+        """Return the reference at ``t`` s."""
+        t = float(t)
+        t0, t1, t2, t3 = self.phases
+        v, au, ad = self.speed, self.accel_up, self.accel_down
+        if t < t0:
+            z, vz, az = 0.0, 0.0, 0.0
+        elif t < t1:
+            tau = t - t0
+            z, vz, az = 0.5 * au * tau * tau, au * tau, au
+        elif t < t2:
+            z, vz, az = v * v / (2.0 * au) + v * (t - t1), v, 0.0
+        elif t < t3:
+            tau = t - t2
+            z = v * v / (2.0 * au) + v * self.coast_s + v * tau - 0.5 * ad * tau * tau
+            vz, az = v - ad * tau, -ad
+        else:
+            z, vz, az = v * v / (2.0 * au) + v * self.coast_s + v * v / (2.0 * ad), 0.0, 0.0
+        x0, y0, z0 = self.start
+        pos = np.array([x0, y0, z0 + z])
+        return Reference(pos, np.array([0.0, 0.0, vz]), np.array([0.0, 0.0, az]), self.yaw, 0.0)
+
+    def initial_state(self, params: VehicleParams) -> QuadState:
+        """Hovering at ``start``."""
+        return QuadState(pos=np.array(self.start, float), euler=np.array([0.0, 0.0, self.yaw]))
+
+
+BUILTIN: dict[str, Callable[..., Any]] = {
+    "helix": Helix,
+    "figure8": Figure8,
+    "step": Step,
+    "hover": Hover,
+    "steps": Steps,
+    "climb": Climb,
+}
 
 
 def builtin_reference(name: str, duration: float | None = None, **kwargs: Any) -> Any:
-    """Build a built-in reference by name (``helix``, ``figure8``, ``step``, ``hover``).
+    """Build a built-in reference by name (``helix``, ``figure8``, ``step``, ``hover``, ``steps``, ``climb``).
 
     ``duration`` None keeps the reference's default length.
     """

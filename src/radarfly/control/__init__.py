@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from radarfly.control.gains import resolve_gains
 from radarfly.control.registry import (
     REGISTRY,
     ControllerFactory,
@@ -62,7 +63,7 @@ def validate_controller_config(
         (``controller.mpc.horizon``).
     """
     reg = _lookup(name)
-    table = dict(config or {})
+    table = resolve_gains(name, dict(config or {}))  # `gains = "<preset>"` expanded (control/gains)
     params = params or VehicleParams()
     checked = set()
     if reg.settings is not None:
@@ -100,7 +101,7 @@ def make_controller(
     """
     reg = _lookup(name)
     params = params or VehicleParams()
-    table = dict(config or {})
+    table = resolve_gains(name, dict(config or {}))  # `gains = "<preset>"` expanded (control/gains)
     validate_controller_config(name, table, params)
     return reg.factory(params, world, table)
 

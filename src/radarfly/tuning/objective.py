@@ -1,0 +1,233 @@
+"""The tuning objective: fly a candidate on a set of references and disturbance draws, under shared limits.
+
+One evaluation flies the candidate's ``[controller]`` table on every reference of a :class:`TrainingSet`
+under :data:`radarfly.compare.DISTURBED` (each flight its own seeded draw), plus one hover under the sensor
+noise alone, and measures (definitions in ``docs/control.md``, section "Tuning"):
+
+* ``rmse``: the geometric mean over the references of the position RMSE, m (the quantity minimised; the
+  geometric mean weighs a relative gain on each reference alike, so a step's large RMSE does not drown the
+  curves');
+* ``tilt_deg``: the largest true tilt ``acos(cos phi cos theta)`` of any flight, deg;
+* ``saturation``: the share of steps at which some commanded motor speed sits on a bound
+  (``omega_min`` or ``omega_max``), over every flight;
+* ``effort``: RMS of ``(w_i - w_hover) / w_hover`` over the motors and steps of the disturbed flights;
+* ``jitter``: RMS of the step-to-step change of the commanded motor speeds, ``(w_i,k - w_i,k-1) / w_hover``,
+  on the noise-only hover: the motor-speed chatter that the sensor noise causes.
+
+The same :class:`Limits` hold for every controller; each exceeded limit multiplies the cost by
+``1 + PENALTY x (value / limit - 1)``, a flight that fails (tilt beyond 90 deg, flyaway, controller error)
+costs :data:`FAILED_COST` m.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from radarfly.compare import DISTURBED
+from radarfly.errors import ScenarioError
+from radarfly.references import Figure8, Helix, Hover, Step
+from radarfly.vehicle import VehicleParams
+
+#: Cost of a candidate whose flight failed, m (far above any flown RMSE).
+FAILED_COST = 100.0
+#: Weight of a relative limit excess in the cost.
+PENALTY = 10.0
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The limits every controller is tuned under (the same for all)."""
+
+    tilt_deg: float = 40.0
+    """Largest true tilt, deg (the controllers command at most ``tilt_max_deg`` = 35; 5 deg of overshoot)."""
+    saturation: float = 0.02
+    """Largest share of steps with a commanded motor speed on a bound."""
+    jitter: float = 0.03
+    """Largest RMS step-to-step motor-speed change under sensor noise alone, in hover speeds (3 % of the
+    hover speed per control step: the untuned designs measure 0.022-0.035 on the reference airframe)."""
+
+
+def training_references(duration: float = 10.0) -> list[tuple[str, Any]]:
+    """The training references: a helix, a figure-eight and a 3-axis step (``duration`` s each).
+
+    The step is small (0.5 m, 0.5 m, 0.25 m): its response stays inside the tilt limit, so it measures the
+    tuned loop and not the tilt-limited approach every design shares (the agile set flies 10 m steps).
+    """
+    return [
+        ("helix", Helix(radius=5.0, speed=3.0, climb_rate=0.2, duration=duration)),
+        ("figure8", Figure8(size=5.0, period=10.0, duration=duration)),
+        ("step", Step(step=(0.5, 0.5, 0.25), t_step=1.0, duration=duration)),
+    ]
+
+
+@dataclass(frozen=True)
+class TrainingSet:
+    """References, disturbance draws and limits of a tuning run."""
+
+    references: tuple[tuple[str, Any], ...] = field(default_factory=lambda: tuple(training_references()))
+    """``(label, reference)`` flown by each candidate."""
+    seed: int = 0
+    """Base seed: flight ``i`` draws its disturbance from ``default_rng([seed, i])``."""
+    disturbance: dict[str, Any] = field(default_factory=lambda: dict(DISTURBED))
+    """The ``[disturbance]`` keys of the training flights."""
+    hover_s: float = 3.0
+    """Length of the noise-only hover that measures the jitter, s."""
+    limits: Limits = field(default_factory=Limits)
+    """The shared limits."""
+
+    @classmethod
+    def quick(cls, seed: int = 0, duration: float = 2.0) -> TrainingSet:
+        """A tiny set (short flights) for tests."""
+        return cls(tuple(training_references(duration)), seed, hover_s=duration)
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """What one candidate did on the training set."""
+
+    cost: float
+    """The penalised cost, m."""
+    rmse: float
+    """Geometric mean of the position RMSEs over the references, m (FAILED_COST when a flight failed)."""
+    tilt_deg: float
+    """Largest true tilt, deg."""
+    saturation: float
+    """Share of steps with a motor on a bound."""
+    effort: float
+    """RMS motor-speed deviation from hover, in hover speeds."""
+    jitter: float
+    """RMS step-to-step motor-speed change under noise alone, in hover speeds."""
+    failed: str = ""
+    """The first failure's status ('' when every flight flew)."""
+
+
+def tilt_deg(log: Any) -> float:
+    """Largest true tilt of a flight log, deg."""
+    e = np.asarray(log.euler)
+    if e.size == 0:
+        return 0.0
+    c = np.clip(np.cos(e[:, 0]) * np.cos(e[:, 1]), -1.0, 1.0)
+    return float(np.degrees(np.max(np.arccos(c))))
+
+
+def saturated_steps(log: Any, params: VehicleParams) -> np.ndarray:
+    """Per step: some commanded motor speed on ``omega_min`` or ``omega_max`` (relative tolerance 1e-9)."""
+    w = np.asarray(log.motor_speeds)
+    tol = 1e-9 * params.omega_max
+    return np.any((w <= params.omega_min + tol) | (w >= params.omega_max - tol), axis=1)
+
+
+def effort(log: Any, params: VehicleParams) -> float:
+    """RMS of ``(w - w_hover) / w_hover`` over the motors and steps."""
+    w = np.asarray(log.motor_speeds) / params.hover_speed
+    return float(np.sqrt(np.mean((w - 1.0) ** 2))) if w.size else 0.0
+
+
+def jitter(log: Any, params: VehicleParams) -> float:
+    """RMS of the step-to-step change of the commanded motor speeds, in hover speeds."""
+    w = np.asarray(log.motor_speeds) / params.hover_speed
+    return float(np.sqrt(np.mean(np.diff(w, axis=0) ** 2))) if len(w) > 1 else 0.0
+
+
+def _disturbance(keys: dict[str, Any], seed: int, index: int) -> Any:
+    from radarfly.disturbance import DisturbanceModel
+    from radarfly.scenario import DisturbanceConfig
+
+    return DisturbanceModel.from_config(DisturbanceConfig(**keys), np.random.default_rng([seed, index]))
+
+
+def fly(
+    controller: str, table: dict[str, Any], params: VehicleParams, reference: Any, disturbance: Any
+) -> Any:
+    """One flight of ``controller`` (built from ``table``) on ``reference``: the :class:`FlightResult`."""
+    from radarfly.control import make_controller
+    from radarfly.sim import simulate
+
+    ctrl = make_controller(controller, params, config=table)
+    return simulate(ctrl, reference, params=params, disturbance=disturbance, controller_name=controller)
+
+
+def refused(controller: str, table: dict[str, Any], params: VehicleParams) -> str:
+    """Why the controller's settings schema refuses ``table`` ('' when it accepts it)."""
+    from radarfly.control import validate_controller_config
+
+    try:
+        validate_controller_config(controller, table, params)
+    except ScenarioError as exc:
+        return f"refused by the settings schema: {exc}"
+    return ""
+
+
+def noise_only(disturbance: dict[str, Any]) -> dict[str, Any]:
+    """The sensor-noise keys of a ``[disturbance]`` table alone."""
+    return {k: v for k, v in disturbance.items() if k.startswith("noise")}
+
+
+def evaluate(
+    controller: str, table: dict[str, Any], params: VehicleParams, training: TrainingSet
+) -> Evaluation:
+    """Fly ``table`` on the training set and return its measured :class:`Evaluation` (deterministic)."""
+    why = refused(controller, table, params)
+    if why:  # a point the schema refuses (e.g. an LQR pair no Bryson weights reach) is a failed candidate
+        return Evaluation(FAILED_COST, FAILED_COST, math.nan, math.nan, math.nan, math.nan, why)
+    rmses, tilts, sat, eff = [], [], [], []
+    failed = ""
+    for i, (_label, ref) in enumerate(training.references):
+        res = fly(controller, table, params, ref, _disturbance(training.disturbance, training.seed, i))
+        if not res.ok and not failed:
+            failed = res.status
+        rmses.append(float(res.metrics["rmse_pos_m"]))
+        tilts.append(tilt_deg(res.log))
+        sat.append(saturated_steps(res.log, params))
+        eff.append(effort(res.log, params))
+    hover = Hover(duration=training.hover_s)
+    noise = _disturbance(noise_only(training.disturbance), training.seed, len(training.references))
+    res = fly(controller, table, params, hover, noise)
+    if not res.ok and not failed:
+        failed = res.status
+    jit = jitter(res.log, params)
+    steps = np.concatenate(sat) if sat else np.zeros(0, bool)
+    ev = dict(
+        rmse=float(np.exp(np.mean(np.log(np.maximum(rmses, 1e-9))))),
+        tilt_deg=float(max(tilts)),
+        saturation=float(np.mean(steps)) if steps.size else 0.0,
+        effort=float(np.mean(eff)),
+        jitter=jit,
+    )
+    if failed or not math.isfinite(ev["rmse"]):
+        return Evaluation(
+            FAILED_COST, FAILED_COST, ev["tilt_deg"], ev["saturation"], ev["effort"], jit, failed
+        )
+    lim = training.limits
+    excess = sum(
+        max(0.0, value / limit - 1.0)
+        for value, limit in (
+            (ev["tilt_deg"], lim.tilt_deg),
+            (ev["saturation"], lim.saturation),
+            (jit, lim.jitter),
+        )
+    )
+    cost = ev["rmse"] * (1.0 + PENALTY * excess)
+    return Evaluation(cost, ev["rmse"], ev["tilt_deg"], ev["saturation"], ev["effort"], jit)
+
+
+__all__ = [
+    "FAILED_COST",
+    "refused",
+    "PENALTY",
+    "Evaluation",
+    "Limits",
+    "TrainingSet",
+    "effort",
+    "evaluate",
+    "fly",
+    "jitter",
+    "noise_only",
+    "saturated_steps",
+    "tilt_deg",
+    "training_references",
+]

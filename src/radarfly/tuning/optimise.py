@@ -1,0 +1,194 @@
+"""``tune``: a seeded, bounded differential evolution over a controller's knobs on a training set.
+
+:func:`scipy.optimize.differential_evolution` with ``seed=``, Latin-hypercube initialisation, the untuned
+design as one member of the first population (``x0``; so the result is never worse than the untuned design
+on the training set), no polishing, ``updating="immediate"`` and one worker: for a seed, a controller and
+a training set the candidates, their order and the result are the same on every run (the flights are
+seeded; ``tests/test_tuning.py`` asserts it). The budget is a number of candidate evaluations: the
+population is ``popsize x dims`` and the generations ``budget // population - 1``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import scipy.optimize
+
+from radarfly.tuning.objective import Evaluation, TrainingSet, evaluate
+from radarfly.tuning.space import TuningSpace, tuning_space
+from radarfly.vehicle import VehicleParams
+
+#: Population of the differential evolution per knob.
+POPSIZE = 4
+#: Default number of candidate evaluations of ``radarfly tune``.
+DEFAULT_BUDGET = 48
+
+
+@dataclass(frozen=True)
+class TuneResult:
+    """The outcome of :func:`tune`."""
+
+    controller: str
+    """Tuned controller."""
+    space: TuningSpace
+    """Its knobs."""
+    x: tuple[float, ...]
+    """The best point."""
+    best: Evaluation
+    """Its evaluation on the training set."""
+    untuned: Evaluation
+    """The untuned design's evaluation on the same set."""
+    table: dict[str, Any]
+    """The ``[controller]`` table to fly: the base table with the tuned sub-tables merged in."""
+    evaluations: int
+    """Candidates flown."""
+    seed: int
+    """The optimiser's and the training set's seed."""
+    history: list[tuple[tuple[float, ...], Evaluation]] = field(default_factory=list)
+    """Every candidate in evaluation order."""
+
+
+def merged(base: dict[str, Any], tuned: dict[str, Any]) -> dict[str, Any]:
+    """``base`` with the tuned sub-tables merged in key by key."""
+    from radarfly.control.gains import merge_tables
+
+    return merge_tables(base, tuned)
+
+
+def tune(
+    controller: str,
+    *,
+    params: VehicleParams | None = None,
+    base: dict[str, Any] | None = None,
+    seed: int = 0,
+    budget: int = DEFAULT_BUDGET,
+    training: TrainingSet | None = None,
+    progress: Callable[[int, int, Evaluation, Evaluation], None] | None = None,
+) -> TuneResult:
+    """Tune ``controller``'s knobs (:func:`tuning_space`) on ``training`` with a seeded optimiser.
+
+    Parameters
+    ----------
+    controller
+        ``"lpv-mpc-itasmc"``, ``"pid"`` or ``"lqr"``.
+    params
+        The airframe (None: the reference airframe); the plant of the training flights is its disturbed copy.
+    base
+        The scenario's ``[controller]`` table (rates, preset, cbf...); the tuned keys override its own.
+    seed
+        Seed of the optimiser and of the training set's disturbance draws (``training.seed`` is replaced).
+    budget
+        Candidate evaluations (at least one population, ``POPSIZE x dims``).
+    training
+        References, disturbances and limits (None: :class:`TrainingSet` defaults).
+    progress
+        Called as ``progress(done, budget, latest, best)`` after each candidate.
+    """
+    params = params or VehicleParams()
+    base = {k: v for k, v in dict(base or {}).items() if k != "name"}
+    training = TrainingSet(
+        **{**(training or TrainingSet()).__dict__, "seed": int(seed)}  # type: ignore[arg-type]
+    )
+    space = tuning_space(controller, params, base)
+    dims = len(space.knobs)
+    pop = POPSIZE * dims
+    budget = max(int(budget), pop)
+    maxiter = max(0, budget // pop - 1)
+    cache: dict[tuple[float, ...], Evaluation] = {}
+    history: list[tuple[tuple[float, ...], Evaluation]] = []
+    best: list[Evaluation] = []
+
+    def run(x: tuple[float, ...]) -> Evaluation:
+        if x not in cache:
+            table = merged(base, space.to_table(x))
+            cache[x] = ev = evaluate(controller, table, params, training)
+            history.append((x, ev))
+            if not best or ev.cost < best[0].cost:
+                best[:] = [ev]
+            if progress is not None:
+                progress(len(history), (maxiter + 1) * pop, ev, best[0])
+        return cache[x]
+
+    def cost(xv: np.ndarray) -> float:
+        return run(tuple(float(v) for v in xv)).cost
+
+    x0 = np.array(space.default)
+    res = scipy.optimize.differential_evolution(
+        cost,
+        space.bounds,
+        seed=np.random.default_rng(seed),
+        maxiter=maxiter,
+        popsize=POPSIZE,
+        init="latinhypercube",
+        x0=x0,
+        polish=False,
+        tol=0.0,
+        atol=0.0,
+        updating="immediate",
+        workers=1,
+    )
+    x_best = min(history, key=lambda h: h[1].cost)[0] if history else tuple(float(v) for v in res.x)
+    untuned = run(space.default)
+    return TuneResult(
+        controller,
+        space,
+        x_best,
+        cache[x_best],
+        untuned,
+        merged(base, space.to_table(x_best)),
+        len(history),
+        int(seed),
+        history,
+    )
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int | float):
+        return repr(float(v)) if isinstance(v, float) and math.isfinite(v) else repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} as TOML")
+
+
+def gains_toml(result: TuneResult, comment: str = "") -> str:
+    """The ``[controller]`` table of ``result`` as TOML, with the training figures as comments."""
+    b, u = result.best, result.untuned
+    lines = [
+        f"# radarfly tune --controller {result.controller} --seed {result.seed}: "
+        f"{result.evaluations} candidates",
+        *(f"# {line}" for line in comment.splitlines() if line),
+        "# knobs: "
+        + ", ".join(f"{k.name} = {v:.4g}" for k, v in zip(result.space.knobs, result.x, strict=True)),
+        f"# training cost {b.cost:.4g} m (untuned {u.cost:.4g}); "
+        f"RMSE {b.rmse:.4g} m (untuned {u.rmse:.4g}); "
+        f"tilt {b.tilt_deg:.3g} deg; saturation {b.saturation:.3g}; "
+        f"jitter {b.jitter:.3g}; effort {b.effort:.3g}",
+        "[controller]",
+        f"name = {_toml_value(result.controller)}",
+    ]
+    subs = {k: v for k, v in result.table.items() if isinstance(v, dict)}
+    lines += [f"{k} = {_toml_value(v)}" for k, v in result.table.items() if not isinstance(v, dict)]
+    for key, sub in subs.items():
+        lines += ["", f"[controller.{key}]"]
+        lines += [f"{k} = {_toml_value(v)}" for k, v in sub.items()]
+    return "\n".join(lines) + "\n"
+
+
+def write_gains(result: TuneResult, path: str | Path, comment: str = "") -> Path:
+    """Write :func:`gains_toml` to ``path`` (parents created); return the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(gains_toml(result, comment), encoding="utf-8")
+    return path
+
+
+__all__ = ["DEFAULT_BUDGET", "POPSIZE", "TuneResult", "gains_toml", "tune", "write_gains"]
