@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-test
 
-.PHONY: demo test lint bench clean venv system-packages
+.PHONY: demo test lint bench clean venv system-packages golden
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -29,6 +29,10 @@ system-packages:
 
 test: $(STAMP) system-packages
 	$(BIN)/python -m pytest -q
+
+# the golden-flight reference of tests/test_golden.py, after a deliberate change of behaviour
+golden: $(STAMP)
+	$(BIN)/python -m tests.golden
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
