@@ -4,6 +4,7 @@ no detected point, the clearance kept, inside the bounds."""
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import tomllib
@@ -14,18 +15,18 @@ import numpy as np
 import pytest
 
 from radarfly.cli import main
+from radarfly.errors import PlanningError
 from radarfly.geo import geodetic_to_enu_closed_form
 from radarfly.pipeline import prepare_mission
 from radarfly.scenario import Scenario
+from radarfly.world import World
 
 pytest.importorskip("pyproj")
 mavwp = pytest.importorskip("pymavlink.mavwp")
 
 ROOT = Path(__file__).resolve().parents[1]
-# small planner budgets (the legs, not the plan's quality, are under test) that still cover the set-up
-# of the line-of-sight tables (~0.7 s for ridge's five radars on this loaded machine)
+# a small planner budget: the legs, not the plan's quality, are under test
 BUDGET_S = 1.0
-BUDGETS = {"ridge": BUDGET_S, "jacksboro": 1.2, "shadow": BUDGET_S}
 
 #: where each world is placed: ridge at DESIGN.md's Knoxville origin; jacksboro at the south-west cell of
 #: its crop from the npz's own metadata (lon -84.41375 + 32/1200, lat 36.73292 - 183/1200) at the crop's
@@ -41,7 +42,21 @@ def _placed(name: str) -> Scenario:
     path = ROOT / "scenarios" / f"{name}.toml"
     data = tomllib.loads(path.read_text())
     data["geo"] = {"origin": list(PLACES[name])}
+    data["planner"] = {**data.get("planner", {}), "time_budget_s": BUDGET_S}
     return Scenario.from_dict(data, base_dir=path.parent)
+
+
+@functools.cache
+def _prepared(name: str) -> Any:
+    """The mission of the placed world, planned once for the tests that share it."""
+    scn = _placed(name)
+    world = World.from_scenario(scn)
+    try:
+        return prepare_mission(scn, seed=0, world=world)
+    except PlanningError:
+        # the set-up of the line-of-sight tables counts in the budget and can eat it on a loaded machine;
+        # a second plan on the same world reuses them (the planner's own advice)
+        return prepare_mission(scn, seed=0, world=world)
 
 
 def _read_back(path: Path, origin: tuple[float, float, float]) -> tuple[np.ndarray, Any]:
@@ -77,8 +92,8 @@ def _recheck(scn: Scenario, world: Any, local: np.ndarray) -> None:
 def test_every_exported_leg_passes_an_independent_recheck_at_1_m(name: str, tmp_path: Path) -> None:
     from radarfly.export.planned import planned_route, write_route
 
-    scn = _placed(name)
-    prep = prepare_mission(scn, seed=0, time_budget_s=BUDGETS[name])
+    prep = _prepared(name)
+    scn = prep.scenario
     planned = planned_route(prep)
     path = write_route(planned, "waypoints", tmp_path / f"{name}.waypoints")
     local, loader = _read_back(path, PLACES[name])
@@ -112,15 +127,16 @@ def test_every_exported_leg_passes_an_independent_recheck_at_1_m(name: str, tmp_
 def test_the_export_command_writes_a_valid_mission_and_refuses_a_plain_scenario(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    geo = ROOT / "scenarios" / "ridge_geo.toml"
+    geo = tmp_path / "ridge_geo.toml"  # the bundled file with the tests' budget
+    geo.write_text(
+        (ROOT / "scenarios" / "ridge_geo.toml").read_text() + f"\n[planner]\ntime_budget_s = {BUDGET_S}\n"
+    )
     out = tmp_path / "m.waypoints"
-    args = ["export", str(geo), "--out", str(out), "--seed", "0", "--budget", str(BUDGET_S)]
+    args = ["export", str(geo), "--out", str(out), "--seed", "0", "--budget", "2.0"]  # room for the set-up
     assert main([*args, "--format", "waypoints"]) == 0
     scn = Scenario.from_dict(tomllib.loads(geo.read_text()))
     assert scn.geo is not None
     local, _ = _read_back(out, scn.geo.origin)
-    from radarfly.world import World
-
     _recheck(scn, World.from_scenario(scn), local)
     capsys.readouterr()
     plain = ROOT / "scenarios" / "ridge.toml"
@@ -128,3 +144,41 @@ def test_the_export_command_writes_a_valid_mission_and_refuses_a_plain_scenario(
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "[geo]" in err and "geo" in err.split(":")[2]
     assert not (tmp_path / "x.kml").exists()
+
+
+def test_a_geographic_flight_logs_lat_lon_alt_and_writes_mission_geojson(tmp_path: Path) -> None:
+    from radarfly.export.flight import geo_log_columns
+    from radarfly.flightlog import FlightLog
+    from radarfly.mission import fly_mission, write_outputs
+
+    prep = _prepared("ridge")
+    scn = prep.scenario
+    mission = fly_mission(
+        scn, "pid", seed=0, world=prep.world, plan=prep.plan, duration=3.0
+    )  # a short flight
+    files = write_outputs(mission, tmp_path, figures=False, report=False)
+    header = (tmp_path / "log.csv").read_text().splitlines()[1].split(",")
+    assert header[-3:] == ["lat_deg", "lon_deg", "alt_amsl_m"]
+    data = np.loadtxt(tmp_path / "log.csv", delimiter=",", skiprows=2, ndmin=2)
+    col = {k: data[:, i] for i, k in enumerate(header)}
+    back = geodetic_to_enu_closed_form(col["lat_deg"], col["lon_deg"], col["alt_amsl_m"], *PLACES["ridge"])
+    pos = np.column_stack([col["pos_x"], col["pos_y"], col["pos_z"]])
+    assert len(pos) > 100 and np.max(np.abs(back - pos)) < 0.01  # the closed form agrees to 1 cm
+    # the log still loads, and equals the flight's own log
+    loaded = FlightLog.load(files["log"])
+    np.testing.assert_array_equal(loaded.pos, mission.result.log.pos)
+    # mission.geojson: the flown track (thinned, on the logged positions), the plan, the radars
+    doc = json.loads((tmp_path / "mission.geojson").read_text())
+    kinds = [f["properties"]["kind"] for f in doc["features"]]
+    assert kinds[:2] == ["route", "plan"] and kinds.count("radar") == kinds.count("coverage") == 5
+    lon, lat, alt = np.array(doc["features"][0]["geometry"]["coordinates"]).T
+    track = geodetic_to_enu_closed_form(lat, lon, alt, *PLACES["ridge"])
+    dist = np.min(np.linalg.norm(track[:, None, :] - pos[None, :, :], axis=2), axis=1)
+    assert np.max(dist) < 0.01 and np.linalg.norm(track[0] - pos[0]) < 0.01
+    assert np.all(np.linalg.norm(np.diff(track, axis=0), axis=1)[:-1] >= 1.0 - 0.01)  # a point per metre
+    plon, plat, palt = np.array(doc["features"][1]["geometry"]["coordinates"]).T
+    planned = geodetic_to_enu_closed_form(plat, plon, palt, *PLACES["ridge"])
+    assert np.max(np.abs(planned - np.asarray(mission.plan.waypoints))) < 0.01
+    # a plain scenario's log gets no geographic columns
+    plain = Scenario.from_dict(tomllib.loads((ROOT / "scenarios" / "ridge.toml").read_text()))
+    assert geo_log_columns(plain, pos) == {}

@@ -136,14 +136,20 @@ class FlightLog:
             dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
         return cls(dt=float(dt), **arrays)
 
-    def save(self, path: str | Path) -> Path:
+    def save(self, path: str | Path, extra: dict[str, np.ndarray] | None = None) -> Path:
         """Write the log by suffix: ``.csv`` or ``.parquet``.
 
         CSV: a ``# dt = ...`` comment line, a header of column names, then the rows; Parquet: dt in the schema
-        metadata.
+        metadata. ``extra``: more columns of one value per sample after the log's own (e.g. the
+        geographic ``lat_deg``, ``lon_deg``, ``alt_amsl_m`` of radarfly.export.flight); :meth:`load`
+        ignores them.
         """
         p = Path(path)
         cols = self.columns()
+        for name, values in (extra or {}).items():
+            if name in cols or np.shape(values) != (len(self),):
+                raise ValueError(f"extra log column {name!r}: a new name with {len(self)} values")
+            cols[name] = np.asarray(values)
         if p.suffix == ".csv":
             names = list(cols)
             data = (

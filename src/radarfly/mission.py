@@ -32,6 +32,7 @@ METRICS_FILE = "metrics.json"
 REPORT_FILE = "report.html"
 WAYPOINTS_FILE = "waypoints.csv"
 TRAJECTORY_FILE = "trajectory.csv"
+GEOJSON_FILE = "mission.geojson"
 
 
 @dataclass
@@ -216,8 +217,10 @@ def write_outputs(
 
     ``log.<format>``, ``metrics.json``, ``waypoints.csv`` and ``trajectory.csv`` (the plan), the figures
     ``fig04_plan.png`` ... ``fig12_safety.png`` (:func:`radarfly.report.mission_figures.mission_figures`)
-    and ``report.html`` (needs the ``report`` extra, plotly; skipped with a note when it is missing).
+    and ``report.html`` (needs the ``report`` extra, plotly; skipped with a note when it is missing). With
+    ``[geo]``: the log's ``lat_deg``, ``lon_deg``, ``alt_amsl_m`` columns and ``mission.geojson``.
     """
+    from radarfly.export.flight import geo_log_columns, write_mission_geojson
     from radarfly.report.plan_files import write_trajectory_csv, write_waypoints_csv
 
     d = Path(out)
@@ -232,7 +235,12 @@ def write_outputs(
             mission.notes.append(
                 "report.html skipped: install the report extra (pip install radarfly[report])"
             )
-    files["log"] = r.log.save(d / f"{LOG_NAME}.{log_format}")
+    # a geographic scenario ([geo]) also logs lat / lon / alt AMSL and writes mission.geojson
+    files["log"] = r.log.save(
+        d / f"{LOG_NAME}.{log_format}", extra=geo_log_columns(mission.scenario, r.log.pos)
+    )
+    if mission.scenario.geo is not None:
+        files["geojson"] = write_mission_geojson(mission, d / GEOJSON_FILE)
     files["metrics"] = d / METRICS_FILE
     files["metrics"].write_text(json.dumps(metrics_document(mission), indent=2) + "\n")
     files["waypoints"] = write_waypoints_csv(mission.plan.waypoints, d / WAYPOINTS_FILE)
