@@ -11,12 +11,17 @@ measurement noise added to what the controller sees. The log holds the true stat
 A flight that fails stops at once, sets ``status`` to the reason and keeps what it logged (the call returns
 normally): a non-finite state, a flyaway beyond the bounds + 100 m, a tilt beyond 90 deg, a terrain collision
 (with a world), a controller exception, or a plant that cannot fly (e.g. a mass its motors cannot lift).
+
+With ``input_delay > 0`` (the plant's :class:`VehicleParams`) every commanded motor speed reaches the
+motors ``round(input_delay / h)`` plant sub-steps later (``h`` the sub-step: the delay is quantised to it;
+``info["input_delay_steps"]`` records the count); before t = input_delay the motors get the start's speeds.
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from collections.abc import Callable
 from typing import Any
 
@@ -239,6 +244,15 @@ def simulate(
             if initial_state.motor_speeds is None
             else list(initial_state.motor_speeds)
         )
+    # the transport delay: the commanded speeds wait in a FIFO of round(input_delay / h) plant sub-steps (the
+    # delay quantised to the plant step), filled with the start's speeds (a hover's commands before t = 0)
+    n_delay = int(round(plant_params.input_delay / h))
+    fifo: deque[list[float]] | None = None
+    if n_delay:
+        start = initial_state.motor_speeds
+        w0 = [plant_params.hover_speed] * 4 if start is None else [float(v) for v in start]
+        fifo = deque([w0] * n_delay)
+    info["input_delay_steps"] = n_delay
     no_input = ExternalInput()
     measure = disturbance.measure if disturbance is not None else None
     external = disturbance.external if disturbance is not None else None
@@ -306,7 +320,11 @@ def simulate(
         w = speeds.tolist()
         for j in range(n_sub):  # the plant's own step (clamp, motor lag, integration), speeds held
             ext = external(t + j * h, h) if external is not None else no_input
-            x, motors = step_plant(x, w, h, ext, motors)
+            if fifo is None:
+                x, motors = step_plant(x, w, h, ext, motors)
+            else:  # the command issued n_delay sub-steps ago
+                fifo.append(w)
+                x, motors = step_plant(x, fifo.popleft(), h, ext, motors)
         t_next = t + dt
         total = sum(x)
         if total != total or total in (math.inf, -math.inf):

@@ -28,12 +28,14 @@ from radarfly.control.config import (
     position_error_limit,
     wrap_angle,
 )
+from radarfly.control.delay import DelayPredictor, lag_position_bandwidth
 from radarfly.control.mpc.config import MPCConfig
 from radarfly.control.position import (
     InversionLimits,
     ITASMCGains,
     ITASMCState,
     PDGains,
+    ThrustLead,
     itasmc_step,
     pd_step,
     position_law_from_dict,
@@ -98,8 +100,13 @@ class LpvMpcItasmc:
             params, common.tilt_max, common.min_lift_acc or 0.1 * params.g
         )
         self._itasmc = isinstance(self.gains, ITASMCGains)
+        # the thrust lag: the command that brings the acting thrust to U1 in two position-loop periods
+        self.thrust_lead = ThrustLead(
+            params.motor_tau, self.dt, 2.0 * self.outer_dt, self.limits.u1_min, self.limits.u1_max
+        )
         self._motor_map = _MotorMap(params)
         self.safety_filter = make_safety_filter(world, params, common)
+        self.delay = DelayPredictor(params, self.dt)  # vehicle.input_delay: act on the state at t + D
         self.reset()
 
     @property
@@ -118,6 +125,8 @@ class LpvMpcItasmc:
         self._k = 0
         self._freeze = (False, False, False)
         self._thrust = self.params.hover_thrust
+        self.thrust_lead.reset(self._thrust)
+        self.delay.reset()
         self._phi_r = self._theta_r = 0.0
         self._v = (0.0, 0.0, 0.0)
         self._v_safe = (0.0, 0.0, 0.0)
@@ -168,10 +177,14 @@ class LpvMpcItasmc:
 
     def step(self, t: float, state: QuadState, ref: Reference) -> Command:
         """One inner step at ``t`` (s); the position loop runs first on every ``outer_divisor``-th call."""
+        delay = self.delay
+        if delay.on:  # the state the commands of this step will meet (at t + input_delay)
+            state, ref = delay.predict(state), delay.reference_ahead(ref)
         if self._k % self.outer_divisor == 0:
             self._outer(t, state, ref)
         self._k += 1
-        u1 = self._thrust
+        lead = self.thrust_lead
+        u1 = lead.command(self._thrust) if lead.on else self._thrust
         # roll/pitch references held from the position loop; the yaw reference is refreshed every inner step
         # and previewed over the horizon with the reference yaw rate (the MPC tracks a yaw ramp without lag)
         yaw = float(state.euler[2])
@@ -184,7 +197,11 @@ class LpvMpcItasmc:
             state, (self._phi_r, self._theta_r, yaw_r), thrust=u1, big_omega=big_omega, yaw_rate=yaw_rate
         )
         m2, m3, m4 = moments.tolist()
+        if lead.on:
+            lead.advance(u1)
         w = self._motor_map(u1, m2, m3, m4)
+        if delay.on:
+            delay.record(w)
         self._big_omega = w[0] - w[1] + w[2] - w[3]
         speeds = np.array(w)
         info = {
@@ -242,7 +259,11 @@ def position_settings(
     """
     table = common.position
     law, bw = position_law_from_dict(table)
-    omega = bw if bw is not None else design_bandwidths(params, common).position
+    if bw is not None:
+        omega = bw
+    else:
+        derived = design_bandwidths(params, common)
+        omega = lag_position_bandwidth(derived.position, derived.attitude, params)
     paper = common.preset == "paper"
     p1, p2 = PAPER_POSITION_POLES
     if paper and bw is None:

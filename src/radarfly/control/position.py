@@ -350,6 +350,40 @@ def pd_step(
     )
 
 
+class ThrustLead:
+    """Compensation of the thrust lag: the command that brings the acting thrust to U1 in ``lead_time``.
+
+    The motors (time constant ``tau``) act ``a' = (u - a) / tau`` on the collective thrust (the same
+    near-the-operating-point approximation as the attitude model's lag on the moments). The acting thrust
+    ``a`` is not measured: it is the lag run on the commands (:meth:`advance` every inner step of ``dt``).
+    Holding ``u`` over ``T = lead_time`` gives ``a(T) = u + (a - u) beta``, ``beta = e^{-T/tau}``, so the
+    command ``u = (U1 - beta a) / (1 - beta)`` reaches U1 at T (clipped to the motor bounds). Without lag
+    (tau = 0) the command is U1 itself.
+    """
+
+    def __init__(self, tau: float, dt: float, lead_time: float, u1_min: float, u1_max: float) -> None:
+        self.on = tau > 0.0
+        self.alpha = math.exp(-dt / tau) if self.on else 0.0
+        self.beta = math.exp(-lead_time / tau) if self.on else 0.0
+        self.u1_min, self.u1_max = u1_min, u1_max
+        self.acting = 0.0
+
+    def reset(self, thrust: float) -> None:
+        """Start at rest: the acting thrust equals ``thrust`` (N)."""
+        self.acting = thrust
+
+    def command(self, u1: float) -> float:
+        """The thrust to command (N) for the desired acting thrust ``u1`` (N)."""
+        if not self.on:
+            return u1
+        u = (u1 - self.beta * self.acting) / (1.0 - self.beta)
+        return self.u1_min if u < self.u1_min else (self.u1_max if u > self.u1_max else u)
+
+    def advance(self, command: float) -> None:
+        """The acting thrust after one inner step of the command ``command`` (N)."""
+        self.acting = command + (self.acting - command) * self.alpha
+
+
 @dataclass(frozen=True)
 class InversionLimits:
     """Limits applied when turning a desired acceleration into thrust and attitude references."""
