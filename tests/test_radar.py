@@ -209,7 +209,10 @@ def test_horizon_table_layout_and_mask_angle():
     terrain = Terrain.hills(HILLS)
     table = HorizonTable.build(terrain, (500.0, 500.0, 30.0), 400.0)
     n_az, n_r = table.slope.shape
-    assert 720 <= n_az <= 4096 and table.ranges[-1] >= 400.0 and table.range_step <= 2.0
+    # Rays 4 m apart at the reach, but never fewer than min(720, rays sigma/24 apart at the reach).
+    lowest = min(720, int(np.ceil(2.0 * np.pi * 400.0 / (90.0 / 24.0))))
+    assert n_az == max(lowest, int(np.ceil(2.0 * np.pi * 400.0 / 4.0))) == 671
+    assert table.ranges[-1] >= 400.0 and table.range_step == 2.0
     assert np.all(np.diff(table.slope, axis=1) >= 0.0)  # a cumulative maximum along every ray
     az, r = table.azimuths[5], table.ranges[40]
     assert float(table.mask_angle(az, r)) == pytest.approx(np.arctan(table.slope[5, 40]))

@@ -22,6 +22,7 @@ azimuth instead of the full table lookup.
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -381,6 +382,12 @@ class ValidityChecker:
         return box * max(frac, 0.01)
 
 
+#: Stacked tables per world and set of reaching radars (dropped with the world).
+_STACKED: weakref.WeakKeyDictionary[World, dict[tuple[int, ...], dict[str, np.ndarray]]] = (
+    weakref.WeakKeyDictionary()
+)
+
+
 def _stack_tables(world: World, extra: float) -> tuple[dict[str, np.ndarray], TableBuildStats]:
     """Concatenate the radars' horizon tables, with per-radar shape, spacing and antenna arrays.
 
@@ -395,6 +402,10 @@ def _stack_tables(world: World, extra: float) -> tuple[dict[str, np.ndarray], Ta
             raise ValueError("the world's radars must be bound to its terrain (World binds them)")
     stats = world.prepare_tables(extra=extra)
     reaching = set(world.radars_reaching(extra).tolist())
+    key = tuple(sorted(reaching))
+    known = _STACKED.setdefault(world, {})
+    if key in known:  # a second checker on the same world (the planner makes two): no second copy
+        return known[key], stats
     placeholder = np.full((2, 2), -np.inf)
     slopes, steps = [], []
     for k, r in enumerate(world.radars):
@@ -419,6 +430,12 @@ def _stack_tables(world: World, extra: float) -> tuple[dict[str, np.ndarray], Ta
         "ay": antennas[:, 1].copy(),
         "az_z": antennas[:, 2].copy(),
     }
+    # The radars' tables become views of the stacked array: one copy of the tables in memory, not two.
+    for k, r in enumerate(world.radars):
+        if k in reaching and r.horizon is not None:
+            o, (n_az, n_r) = int(tables["offset"][k]), shapes[k]
+            r.horizon.set_slope(tables["slope"][o : o + n_az * n_r].reshape(n_az, n_r))
+    known[key] = tables
     return tables, stats
 
 

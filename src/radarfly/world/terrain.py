@@ -79,9 +79,22 @@ class _Hills:
             yield dx, dy, s, h * np.exp(-(dx * dx + dy * dy) / (2.0 * s * s))
 
     def height(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        out = np.full(np.broadcast(x, y).shape, self.base)
-        for _dx, _dy, _s, bump in self._bumps(x, y):
-            out += bump
+        # The operations of _bumps (same order, same rounding: bit for bit) in two reused buffers, which
+        # halves the time of the large evaluations the horizon tables make.
+        shape = np.broadcast(x, y).shape
+        out = np.full(shape, self.base)
+        t1, t2 = np.empty(shape), np.empty(shape)
+        for x0, y0, h, s in self.hills:
+            np.subtract(x, x0, out=t1)
+            np.multiply(t1, t1, out=t1)
+            np.subtract(y, y0, out=t2)
+            np.multiply(t2, t2, out=t2)
+            t1 += t2
+            t1 /= 2.0 * s * s
+            np.negative(t1, out=t1)
+            np.exp(t1, out=t1)
+            t1 *= h
+            out += t1
         return out
 
     def gradient(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
