@@ -224,3 +224,98 @@ def test_absurd_mpc_weights_are_rejected_at_load() -> None:
     with pytest.raises(rf.ScenarioError) as info:
         validate_controller_config("lpv-mpc-itasmc", {"mpc": {"r": 1.0e12}})
     assert info.value.field == "controller.mpc.r"
+
+
+# ---- hostile but valid: scale (issue 15) ------------------------------------------------------------------
+# Each file of tests/hostile/scale (made by its make_cases.py) is refused at load in one line naming the
+# field and the estimate, or runs within a stated bound; none may end in a traceback.
+
+SCALE = sorted((HOSTILE / "scale").glob("*.toml"))
+SCALE_REFUSED = [p for p in SCALE if not expected_field(p).startswith("bounded")]
+SCALE_BOUNDED = [p for p in SCALE if expected_field(p) == "bounded"]
+SCALE_SLOW = [p for p in SCALE if expected_field(p) == "bounded-slow"]
+#: The budget the test gives a bounded case's plan (its own may be an hour), s.
+SCALE_BUDGET_S = 0.3
+
+
+def test_scale_corpus_is_large() -> None:
+    assert len(SCALE) >= 10 and len(SCALE_REFUSED) >= 5 and len(SCALE_BOUNDED) >= 4
+
+
+@pytest.mark.parametrize("path", SCALE_REFUSED, ids=[p.stem for p in SCALE_REFUSED])
+def test_scale_refused_in_one_line_naming_field_and_estimate(
+    path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code = main(["check", str(path), "--out", str(path.parent / "_unused")])
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert code == 2 and len(lines) == 1, err
+    assert lines[0].startswith(f"radarfly: invalid scenario: {expected_field(path)}: "), err
+    assert not (path.parent / "_unused").exists()
+
+
+def test_scale_refusals_state_their_estimates() -> None:
+    from radarfly import estimates as est
+
+    def refusal(name: str) -> str:
+        with pytest.raises(rf.ScenarioError) as info:
+            rf.load_scenario(HOSTILE / "scale" / f"{name}.toml")
+        return str(info.value)
+
+    # 5 cm voxels over 1 km x 1 km x 200 m: 20,001 x 20,001 x 4,001 lattice points, each GRID_VOXEL_BYTES
+    msg = refusal("grid_resolution_tiny")
+    assert "grid of 20,001 x 20,001 x 4,001 voxels" in msg and "raise planner.grid_resolution" in msg
+    assert f"{20_001 * 20_001 * 4_001 * est.GRID_VOXEL_BYTES / 2**50:.3g} PiB" in msg
+    # the ridge's 1,272.8 m at 8 m/s + 3 s, in 10,000 sub-steps of each 10 ms controller step
+    msg = refusal("plant_dt_1us")
+    assert msg.startswith("sim.plant_dt: ") and f"{(1272.79 / 8.0 + 3.0) / 1e-6:.3g} plant steps" in msg
+    # the DEM's shape comes from its header (the 400 MB array is never read): 20,000^2 cells x 24 B
+    msg = refusal("dem_20000_cells")
+    assert "DEM of 20,000 x 20,000 cells needs " + est.human_bytes(4e8 * est.DEM_CELL_BYTES) in msg
+    # 700,000 samples of the 1,414 km diagonal x (80 + 40 x 3,000) bytes
+    diag = math.hypot(1e6, 1e6, 200.0)
+    msg = refusal("bounds_1000km_3000_radars")
+    assert est.human_bytes((diag / 2.0 + 1.0) * (80 + 40 * 3000)) in msg and msg.startswith("world.bounds")
+    assert refusal("radars_600_long_range").startswith("radars: line-of-sight tables of 600 radars")
+
+
+@pytest.mark.parametrize("path", SCALE_BOUNDED, ids=[p.stem for p in SCALE_BOUNDED])
+def test_scale_bounded_run(path: Path) -> None:
+    import time
+
+    from radarfly import estimates as est
+    from radarfly.planning.registry import planner_backend
+    from radarfly.world import World
+
+    scn = rf.load_scenario(path)
+    assert est.plant_steps(scn) <= est.MAX_PLANT_STEPS
+    # the flight is the trajectory (>= the straight line at v_max) + extra, never more than max_time_s
+    assert est.flight_time(scn) == pytest.approx(
+        min(est.mission_distance(scn) / scn.trajectory.v_max + scn.sim.extra_time_s, scn.sim.max_time_s)
+    )
+    world = World.from_scenario(scn)
+    plan = rf.plan  # the planning modules are imported on first use: not part of any budget
+    planner_backend(scn.planner.backend)
+    t0 = time.perf_counter()
+    try:
+        result = plan(scn, time_budget_s=SCALE_BUDGET_S, world=world)
+    except rf.PlanningError as exc:  # a clean failure that says what happened
+        assert "within" in exc.reason and "set-up took" in exc.reason, exc.reason
+    else:
+        assert result.info["setup_s"] <= result.planning_time_s
+    wall = time.perf_counter() - t0
+    assert wall <= 1.1 * SCALE_BUDGET_S + 0.25, wall  # the budget holds (+ the metrics of the result)
+
+
+@pytest.mark.parametrize("path", SCALE_SLOW, ids=[p.stem for p in SCALE_SLOW])
+def test_scale_slow_cases_load_and_state_their_bound(path: Path) -> None:
+    from radarfly import estimates as est
+    from radarfly.world import World
+
+    scn = rf.load_scenario(path)
+    world = World.from_scenario(scn)
+    e = est.estimate(scn, world)
+    cells = sum(len(r.horizon.azimuths) * len(r.horizon.ranges) for r in world.radars)
+    assert e.table_cells == cells
+    assert e.table_build_s == pytest.approx(cells * est.TABLE_CELL_S + len(world.radars) * est.TABLE_S)
+    assert e.table_build_s > 5.0  # why the test does not plan it: a cold build takes that long

@@ -17,7 +17,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from radarfly.airframes import PRESET_NAMES
 from radarfly.errors import ScenarioError
-from radarfly.scenario_geo import GeoConfig, Latitude, Longitude, resolve_latlon
+from radarfly.estimates import check_estimates
+from radarfly.scenario_geo import GeoConfig, Latitude, Longitude, place_terrain, resolve_latlon
 from radarfly.vehicle import VehicleParams
 
 #: Largest magnitude accepted for a length in a scenario file, m. Anything larger is a unit mistake
@@ -86,6 +87,9 @@ class TerrainConfig(_Model):
     cell_size: Annotated[float, Field(gt=0.0, le=1.0e4)] | None = None
     """Metres per DEM cell; None: the file's own spacing."""
     subtract_min: bool = True
+    resolution: PositiveLength | None = None
+    """GeoTIFF only: reproject it (bilinear, any CRS) onto a local grid of this spacing, m (docs/geo.md)."""
+    _placement: Any = None  # the [geo] origin and the x-y extent to cover, set at load (place_terrain)
     """Shift the DEM so its lowest (cropped) cell is at 0 m."""
 
     @model_validator(mode="after")
@@ -338,6 +342,7 @@ class Scenario(_Model):
         for i, r in enumerate(self.radars):
             if not r.name:
                 r.name = f"R{i + 1}"
+        place_terrain(self)  # a reprojected GeoTIFF learns the [geo] origin and the extent to cover
         return self
 
     @classmethod
@@ -427,9 +432,10 @@ def _to_scenario_error(exc: ValidationError) -> ScenarioError:
 
 
 def check_scenario_alone(scn: Scenario) -> None:
-    """Cross-field checks that need no world: radar ranges against the world's size, a flyable airframe.
+    """Cross-field checks that need no world: radar ranges, a flyable airframe, the estimates.
 
-    A radar outside the flight area is legitimate (it looks in from outside) and passes.
+    The estimates are :func:`radarfly.estimates.check_estimates`'s. A radar outside the flight area is
+    legitimate (it looks in from outside) and passes.
     """
     bounds = scn.world.as_array()
     for i, r in enumerate(scn.radars):
@@ -438,6 +444,9 @@ def check_scenario_alone(scn: Scenario) -> None:
                 f"radars[{i}].range", f"{r.range} m is far larger than the world (check the unit)"
             )
     vehicle_params(scn)  # raises ScenarioError("vehicle", ...) for an airframe that cannot fly
+    # Inputs beyond the machine's means (a DEM or voxel grid that cannot fit, a flight of hours): refused
+    # here, before the world is built, naming the field and the estimate (radarfly.estimates).
+    check_estimates(scn)
 
 
 def check_controller(scn: Scenario) -> None:

@@ -1,4 +1,8 @@
-"""``radarfly check SCENARIO``: validate, print the world and radars, write a top-view PNG.
+"""``radarfly check SCENARIO``: validate, print the world, the estimates and the radars, write a top view.
+
+The estimates (:func:`radarfly.estimates.estimate`): planning memory, the time to build the line-of-sight
+tables from cold and the flight's plant steps and wall time; an input beyond the machine's means is
+refused by the loader in one line naming the field and its estimate.
 
 Validation is :func:`radarfly.load_scenario`'s, the ``[controller]`` table included: it is checked against
 the controller the scenario names (its registered settings schema; a sub-table of another registered
@@ -15,6 +19,7 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from radarfly.estimates import estimate
 from radarfly.scenario import load_scenario
 
 
@@ -48,6 +53,9 @@ def run(args: argparse.Namespace) -> int:
     # load_scenario checked [controller] by the named controller's schema (and each other table by its owner)
     tables = sorted(k for k, v in scn.controller.model_dump().items() if isinstance(v, dict))
     t.add_row("controller", f"{scn.controller.name}, settings checked ({', '.join(tables) or 'defaults'})")
+    # Estimates from stated per-unit costs (radarfly.estimates; docs/planner.md, "Estimates and refusals")
+    for item, value in estimate(scn, world).lines():
+        t.add_row(item, value)
     console.print(t)
     rt = Table(title="radars")
     for col in (

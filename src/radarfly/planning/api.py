@@ -41,9 +41,11 @@ class Plan:
         Integral of exposure along ``waypoints`` (exposure in [0, 1] per metre of path, sampled every
         1 m), m; ``mean_exposure`` is it divided by the length.
     planning_time_s
-        Wall-clock seconds of the search and post-processing (building the world is not included).
+        Wall-clock seconds of everything :func:`plan` does after the world exists: the set-up (validity
+        checker, line-of-sight tables), the search and the polish; ``info["setup_s"]`` is the set-up alone.
+        The time budget covers all of it.
     first_solution_time_s
-        Seconds from the start of the search to the first valid path.
+        Seconds from the start of :func:`plan` (set-up included) to the first valid path.
     tree
         The search tree (nodes and parent indices) for plots; empty for the grid backend.
     raw_waypoints
@@ -57,7 +59,8 @@ class Plan:
     history
         (H, 2) ``[seconds, best raw cost m]`` at each improvement of the search's solution.
     info
-        Backend-specific diagnostics (planner name, tree size, point checks...).
+        Diagnostics: ``setup_s`` (set-up time, s), ``budget_s`` (the budget), ``point_checks`` and the
+        backend's own (planner name, tree size, ``search_end_s``...).
     """
 
     waypoints: np.ndarray
@@ -112,7 +115,11 @@ def plan(
         Seed of the planner's ``numpy.random.Generator`` (None: ``scn.seed``); the same seed gives the same
         path when the search is limited by ``planner.max_iterations`` rather than by time.
     time_budget_s
-        Wall-clock budget of search and post-processing, s (None: ``scn.planner.time_budget_s``).
+        Wall-clock budget of everything after the world exists, s (None: ``scn.planner.time_budget_s``):
+        the set-up (checker, line-of-sight tables), the search and the polish (which keeps its own share,
+        :data:`~radarfly.planning.backends.POLISH_SHARE`). The ``rrtstar`` backend returns within 1.1x the
+        budget plus the polish; the set-up itself is not interrupted (a cold table build longer than the
+        budget ends the plan right after it, with a :class:`PlanningError` that says so).
     world
         A world built from ``scn`` to reuse (default: built here; its construction is not timed).
     backend
@@ -132,14 +139,37 @@ def plan(
     """
     name = scn.planner.backend if backend is None else backend
     runner = planner_backend(name)
-    problem = make_problem(scn, seed, time_budget_s, world)
+    world = World.from_scenario(scn) if world is None else world
+    # The budget starts here, once the world exists: the set-up (checker, line-of-sight tables) counts.
     t0 = time.perf_counter()
-    result = runner(problem, t0)
+    problem = make_problem(scn, seed, time_budget_s, world)
+    setup = time.perf_counter() - t0
+    if setup >= problem.budget_s:
+        raise PlanningError(
+            f"no sample drawn within the budget: set-up took {setup:.2f} s of the {problem.budget_s:g} s "
+            f"budget ({_setup_detail(problem)}); raise planner.time_budget_s (a second plan on the same "
+            "world reuses the tables)"
+        )
+    try:
+        result = runner(problem, t0)
+    except PlanningError as exc:
+        raise PlanningError(f"{exc.reason} [set-up took {setup:.2f} s]", partial=exc.partial) from None
     elapsed = time.perf_counter() - t0
-    return _finish(problem, result, name, elapsed)
+    return _finish(problem, result, name, elapsed, setup)
 
 
-def _finish(problem: Problem, result: BackendResult, backend: str, elapsed: float) -> Plan:
+def _setup_detail(problem: Problem) -> str:
+    """What the set-up did: the radars' line-of-sight tables (how many, how obtained)."""
+    stats = getattr(problem.checker, "table_stats", None)
+    if stats is None:
+        return f"line-of-sight tables of {len(problem.world.radars)} radars"
+    return (
+        f"line-of-sight tables of {stats.tables} radars: {stats.computed} computed, {stats.from_cache} "
+        f"from the disk cache, {stats.in_memory} in memory"
+    )
+
+
+def _finish(problem: Problem, result: BackendResult, backend: str, elapsed: float, setup: float) -> Plan:
     wp = np.asarray(result.waypoints, dtype=float)
     if not problem.checker.path_valid(wp):
         raise PlanningError(
@@ -147,6 +177,8 @@ def _finish(problem: Problem, result: BackendResult, backend: str, elapsed: floa
         )
     info = dict(result.info)
     info["point_checks"] = problem.checker.n_point_checks
+    info["setup_s"] = setup
+    info["budget_s"] = problem.budget_s
     return Plan(
         waypoints=wp,
         cost=problem.cost.path(wp),

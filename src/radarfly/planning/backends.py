@@ -8,9 +8,19 @@ from radarfly.planning.problem import BackendResult, Problem
 from radarfly.planning.rrt_star import RRTStar, RRTStarOptions
 from radarfly.planning.shortcut import polish
 
-#: Share of the budget kept for the final polish (at least 20 ms, at most 0.5 s). The tree's best path
-#: already contains the polished injected chain, so the final polish mostly re-tightens a taut path.
+#: Share of the budget kept for the final polish: ``clip(POLISH_SHARE x budget, POLISH_MIN_S,
+#: POLISH_MAX_S)`` s at the end of the budget, which the search leaves alone. The tree's best path already
+#: contains the polished injected chain, so the final polish mostly re-tightens a taut path.
 POLISH_SHARE = 0.1
+#: Shortest polish reserve, s.
+POLISH_MIN_S = 0.02
+#: Longest polish reserve, s.
+POLISH_MAX_S = 0.5
+
+
+def polish_reserve(budget_s: float) -> float:
+    """Seconds at the end of a budget of ``budget_s`` kept for the final polish (:data:`POLISH_SHARE`)."""
+    return min(max(POLISH_SHARE * budget_s, POLISH_MIN_S), POLISH_MAX_S)
 
 
 def rrtstar_options(problem: Problem) -> RRTStarOptions:
@@ -26,12 +36,17 @@ def rrtstar_options(problem: Problem) -> RRTStarOptions:
 
 
 def run_rrtstar(problem: Problem, t0: float) -> BackendResult:
-    """Search until the budget minus the polish reserve, then polish the best path until the budget."""
+    """Search until the budget minus the polish reserve, then polish the best path until the budget.
+
+    ``t0`` is when :func:`~radarfly.planning.plan` started (before the set-up), so the set-up's time is
+    taken from the search's share, not added to the budget.
+    """
     opts = rrtstar_options(problem)
-    reserve = min(max(POLISH_SHARE * problem.budget_s, 0.02), 0.5)
+    reserve = polish_reserve(problem.budget_s)
     end = t0 + problem.budget_s
     planner = RRTStar(problem.checker, problem.cost, problem.start, problem.goal, opts, problem.rng)
     found = planner.solve(deadline=end - reserve)
+    search_end = time.perf_counter() - t0
     if planner.polished is not None and planner.polished[0] <= found.cost + 1e-9:
         smooth = planner.polished[1]  # no better path since the last injection: it is already polished
     else:
@@ -46,6 +61,7 @@ def run_rrtstar(problem: Problem, t0: float) -> BackendResult:
         info={
             "tree_nodes": len(found.tree),
             "raw_cost": found.cost,
-            "search_end_s": time.perf_counter() - t0,
+            "search_end_s": search_end,
+            "polish_reserve_s": reserve,
         },
     )

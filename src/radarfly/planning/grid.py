@@ -24,6 +24,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from radarfly.errors import PlanningError
+from radarfly.estimates import check_grid
 from radarfly.planning.lattice import neighbour_pairs
 from radarfly.planning.problem import BackendResult, Problem
 from radarfly.planning.shortcut import polish
@@ -184,7 +185,12 @@ def reference_path(
 
 
 def run_grid(problem: Problem, t0: float) -> BackendResult:
-    """Run the ``grid`` backend of :func:`radarfly.planning.plan` (to the end: it ignores the budget)."""
+    """Run the ``grid`` backend of :func:`radarfly.planning.plan` (to the end: it ignores the budget).
+
+    A voxel grid that cannot fit in memory is refused first (:func:`radarfly.estimates.check_grid`, the
+    check ``load_scenario`` makes when the scenario names this backend; here for ``plan(backend="grid")``).
+    """
+    check_grid(problem.scn)
     cfg = problem.scn.planner
     smooth, lattice, info = reference_path(
         problem.checker, problem.cost, problem.start, problem.goal, cfg.grid_resolution

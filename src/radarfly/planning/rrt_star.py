@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from radarfly.errors import PlanningError
+from radarfly.planning.budget import lattice_fits, straight_line_valid
 from radarfly.planning.lattice import LatticeSearch, LazyLattice
 from radarfly.planning.sampling import Sampler
 from radarfly.planning.shortcut import polish
@@ -185,11 +186,11 @@ class RRTStar:
 
     def _first_solution(self, deadline: float) -> tuple[SearchTree, int]:
         s, g = self.start[None, :], self.goal[None, :]
-        if self.checker.edges_valid(s, g)[0]:
+        if straight_line_valid(self.checker, self.start, self.goal, deadline):
             tree = SearchTree(self.start)
             tree.add(g, np.array([0]), self.cost(s, g))
             return tree, 1
-        if self.opt.warm_start:
+        if self.opt.warm_start and lattice_fits(self.checker, deadline - time.perf_counter()):
             until = time.perf_counter() + self.opt.warm_start_share * (deadline - time.perf_counter())
             self._lattice = LazyLattice(self.checker).search(self.start, self.goal, self.cost.weight)
             path = self._lattice.shortest(until)
@@ -347,6 +348,11 @@ class RRTStar:
     def _failure_reason(self, trees: list[SearchTree], deadline: float) -> str:
         elapsed = time.perf_counter() - self.t_start
         why = "time budget" if time.perf_counter() >= deadline else "iteration budget"
+        if self.iterations == 0:  # nothing was searched: no tree says anything about the ends
+            return (
+                f"no sample drawn within the {why}: the search had {elapsed:.2f} s after the set-up "
+                "(the straight line and the lattice took it)"
+            )
         reach = []
         for name, t, root in (("start", trees[0], self.start), ("goal", trees[1], self.goal)):
             spread = float(np.max(np.linalg.norm(t.pos[: t.n] - root, axis=1))) if t.n > 1 else 0.0

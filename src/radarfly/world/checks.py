@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from radarfly.errors import ScenarioError
+from radarfly.estimates import check_world_estimates
 from radarfly.world.world import World
 
 
@@ -26,6 +27,7 @@ def check_scenario_world(scn: Any) -> None:
     """
     bounds = scn.world.as_array()
     world = World.from_scenario(scn)
+    check_world_estimates(scn, world)  # tables that cannot fit: refused before one is built
     for key in ("start", "goal"):
         x, y, agl = getattr(scn.mission, key)
         field = f"mission.{key}"

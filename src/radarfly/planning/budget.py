@@ -1,0 +1,63 @@
+"""Keeping the planner's time budget where one call could take seconds: the straight line, the lattice.
+
+A straight start -> goal edge across a huge world (1,000 km at 2 m: 700,000 samples) takes seconds in one
+vectorised call, past any budget; :func:`straight_line_valid` checks it in pieces with the deadline
+checked between them. The warm-start lattice aims at 8,000 vertices, but a flat world (1,000 km x 200 m)
+keeps two layers and so holds 30x more: :func:`lattice_fits` says whether it can be built in the time left
+(docs/planner.md, "The time budget").
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from radarfly.planning.lattice import lattice_axes
+from radarfly.planning.validity import ValidityChecker
+
+#: Samples per call of the straight-line check: 100 km at the 2 m edge resolution.
+STRAIGHT_PIECE_SAMPLES = 50_000
+#: Vertices the warm-start lattice aims at (``LazyLattice``'s default ``target_points``).
+LATTICE_TARGET = 8_000
+#: Wall time per lattice vertex of building the lattice and its first search, s (measured 2.8 us on a
+#: 235,000-vertex lattice, 1,000 km x 1,000 km x 200 m, 5 radars).
+LATTICE_VERTEX_S = 3.0e-6
+
+
+def lattice_fits(checker: ValidityChecker, time_left: float) -> bool:
+    """Whether the warm-start lattice can be built in ``time_left`` s.
+
+    Always True for a lattice of at most 4x its target size (every ordinary world: its cost there is a few
+    tens of ms, and the warm start is the planner's default behaviour); a larger one must fit its estimate
+    (:data:`LATTICE_VERTEX_S` per vertex).
+    """
+    n = math.prod(len(a) for a in lattice_axes(checker.inner_bounds, LATTICE_TARGET))
+    return n <= 4 * LATTICE_TARGET or n * LATTICE_VERTEX_S < time_left
+
+
+def straight_line_valid(
+    checker: ValidityChecker, start: np.ndarray, goal: np.ndarray, deadline: float
+) -> bool:
+    """Whether the straight edge ``start -> goal`` is valid; False when ``deadline`` passes first.
+
+    Checked in pieces of at most :data:`STRAIGHT_PIECE_SAMPLES` samples. The pieces start at multiples of
+    the check resolution from ``start``, so their samples are the whole edge's (nested,
+    :func:`~radarfly.planning.validity.sample_segments`); an edge of one piece is the one call it always was
+    (bit for bit). ``deadline`` is a ``time.perf_counter()`` value.
+    """
+    start, goal = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
+    length = float(np.linalg.norm(goal - start))
+    piece = checker.resolution * STRAIGHT_PIECE_SAMPLES
+    if length <= piece:
+        return bool(checker.edges_valid(start[None, :], goal[None, :])[0])
+    u = (goal - start) / length
+    for k in range(math.ceil(length / piece)):
+        if time.perf_counter() >= deadline:
+            return False
+        a = start + u * (k * piece)
+        b = goal if (k + 1) * piece >= length else start + u * ((k + 1) * piece)
+        if not checker.edges_valid(a[None, :], b[None, :])[0]:
+            return False
+    return True
