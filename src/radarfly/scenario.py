@@ -87,10 +87,10 @@ class TerrainConfig(_Model):
     cell_size: Annotated[float, Field(gt=0.0, le=1.0e4)] | None = None
     """Metres per DEM cell; None: the file's own spacing."""
     subtract_min: bool = True
+    """Shift the DEM so its lowest (cropped) cell is at 0 m."""
     resolution: PositiveLength | None = None
     """GeoTIFF only: reproject it (bilinear, any CRS) onto a local grid of this spacing, m (docs/geo.md)."""
     _placement: Any = None  # the [geo] origin and the x-y extent to cover, set at load (place_terrain)
-    """Shift the DEM so its lowest (cropped) cell is at 0 m."""
 
     @model_validator(mode="after")
     def _kind_fields(self) -> TerrainConfig:

@@ -149,3 +149,20 @@ def resolve_latlon(data: Any) -> Any:
         table[key] = values
         table[target] = converted
     return data
+
+
+def place_terrain(scn: Any) -> None:
+    """Tell a reprojected GeoTIFF terrain (``terrain.resolution`` set) where the scenario is.
+
+    Sets ``scn.terrain._placement``: the ``[geo]`` origin (None: the raster's centre) and the x-y extent
+    the grid must cover (the world's bounds and every radar station), read by
+    :func:`radarfly.world.geotiff.reproject_dem`. Called at load by the scenario's validator.
+    """
+    terrain = scn.terrain
+    if terrain.kind != "dem" or getattr(terrain, "resolution", None) is None:
+        return
+    bounds = scn.world.as_array()
+    xs = [float(bounds[0, 0]), float(bounds[0, 1]), *(float(r.position[0]) for r in scn.radars)]
+    ys = [float(bounds[1, 0]), float(bounds[1, 1]), *(float(r.position[1]) for r in scn.radars)]
+    origin = None if scn.geo is None else tuple(scn.geo.origin)
+    terrain._placement = {"origin": origin, "extent": (min(xs), max(xs), min(ys), max(ys))}

@@ -306,6 +306,10 @@ class Terrain:
             ]
             return cls.hills(hills, base=elevation)
         if kind == "dem":
+            if _get(cfg, "resolution", None) is not None:  # a GeoTIFF reprojected onto the local frame
+                from radarfly.world.geotiff import reproject_dem
+
+                return cls("dem", _Grid(*reproject_dem(cfg)))
             return cls.from_dem_file(
                 _get(cfg, "file"),
                 crop=_get(cfg, "crop", None),
