@@ -3,7 +3,9 @@ climb under +20 % mass and wind, and level flight under the ceiling with the CBF
 and off. Not a speed benchmark: each figure here is an RMSE or a fraction, deterministic for its seed.
 
 Run ``python benchmarks/tracking.py`` (``--no-write``: print only). Writes section ``tracking`` of
-docs/BENCHMARKS.md. The tests assert thresholds on the same flights (tests/test_cascade.py,
+docs/BENCHMARKS.md. ``--lag``: the motor-lag and input-delay study instead (issue 12, item 5), section
+``lag`` of docs/BENCHMARKS.md: the disturbed helix and a disturbed figure-eight at motor_tau 0-80 ms and with
+a 10 ms input delay, the three controllers, RMSE, max error and whether the vehicle kept attitude. The tests assert thresholds on the same flights (tests/test_cascade.py,
 tests/test_cbf_cascade.py); this script prints the numbers themselves.
 """
 
@@ -11,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from _report import write_section  # noqa: E402
 from radarfly.control import make_controller  # noqa: E402
 from radarfly.disturbance import DisturbanceModel  # noqa: E402
-from radarfly.references import Helix  # noqa: E402
+from radarfly.references import Figure8, Helix  # noqa: E402
 from radarfly.scenario import DisturbanceConfig  # noqa: E402
 from radarfly.sim import simulate  # noqa: E402
 from radarfly.vehicle import VehicleParams  # noqa: E402
@@ -53,10 +56,65 @@ def rmse_cm(
     return 100.0 * float(res.metrics["rmse_pos_m"]), float(res.metrics.get("cbf_active_fraction", 0.0))
 
 
+#: The lag study's conditions: (label, motor_tau s, input_delay s).
+LAG_CONDITIONS = [(f"tau {1000 * t:.0f} ms", t, 0.0) for t in (0.0, 0.02, 0.04, 0.06, 0.08)] + [
+    ("delay 10 ms", 0.0, 0.01)
+]
+#: The figure-eight of the study: half-width 5 m at 3 m/s RMS (as fast as the helix), two laps.
+FIGURE8 = Figure8.for_speed(3.0, 5.0, duration=2 * 2 * np.pi * 5.0 / 3.0)
+
+
+def lag_flight(name: str, ref: object, tau: float, delay: float, seed: int = 0) -> tuple[float, float, str]:
+    """(RMSE cm, max error cm, status) of one disturbed flight with the lag/delay in plant and model."""
+    params = replace(P, motor_tau=tau, input_delay=delay)
+    model = DisturbanceModel.from_config(DISTURBED, np.random.default_rng(seed))
+    res = simulate(make_controller(name, params), ref, params=params, disturbance=model)
+    err = np.linalg.norm(res.log.pos - res.log.ref_pos, axis=1)
+    return 100.0 * float(res.metrics["rmse_pos_m"]), 100.0 * float(err.max()), res.status
+
+
+def lag_study() -> str:
+    """The lag and delay study as a markdown section (one table per reference)."""
+    lines = [
+        "## lag: motor lag and input delay (issue 12)",
+        "",
+        "`python benchmarks/tracking.py --lag`. Plant and controller model share `motor_tau` and "
+        "`input_delay`; disturbance of the tracking section (3 m/s wind through 0.25 N s/m of drag, +20 % "
+        "mass, 1 cm position noise), seed 0. Kept attitude: the flight ran to its end (no tilt beyond 90 deg; "
+        "otherwise the status and the error up to it).",
+    ]
+    for title, ref in (("disturbed helix (radius 5 m, 3 m/s, 30 s)", HELIX), ("figure-eight", FIGURE8)):
+        if ref is FIGURE8:
+            title = f"disturbed figure-eight (half-width 5 m, 3 m/s RMS, {FIGURE8.duration:.0f} s)"
+        lines += [
+            "",
+            f"{title}:",
+            "",
+            "| condition | controller | RMSE [cm] | max error [cm] | kept attitude |",
+        ]
+        lines.append("|---|---|---:|---:|---|")
+        for label, tau, delay in LAG_CONDITIONS:
+            for name in CONTROLLERS:
+                rmse, emax, status = lag_flight(name, ref, tau, delay)
+                kept = "yes" if status == "ok" else f"no: {status}"
+                lines.append(f"| {label} | `{name}` | {rmse:.2f} | {emax:.2f} | {kept} |")
+                print(lines[-1], flush=True)
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--no-write", action="store_true", help="print only")
+    parser.add_argument(
+        "--lag", action="store_true", help="the motor-lag and input-delay study (section lag)"
+    )
     args = parser.parse_args(argv)
+    if args.lag:
+        text = lag_study()
+        print(text)
+        if not args.no_write:
+            write_section("lag", text)
+        return
     lines = ["## tracking: the RMSE figures the docs quote", ""]
 
     seeds = range(5)

@@ -43,6 +43,7 @@ from radarfly.control.config import (
     position_error_limit,
     wrap_angle,
 )
+from radarfly.control.delay import DelayCompensated, lag_bandwidths
 from radarfly.control.position import InversionLimits, thrust_and_attitude
 from radarfly.control.registry import ControllerSettings, register_controller
 from radarfly.errors import ScenarioError
@@ -116,9 +117,8 @@ class PIDController(_Filtered):
         self, params: VehicleParams, config: dict[str, Any] | None = None, world: Any = None
     ) -> None:
         common = CommonConfig.from_dict(config, params)
-        w_pos, w_att, w_yaw = BaselineConfig.from_dict("pid", common.pid).bandwidths(
-            design_bandwidths(params, common)
-        )
+        derived = lag_bandwidths(design_bandwidths(params, common), params)  # = derived without lag/delay
+        w_pos, w_att, w_yaw = BaselineConfig.from_dict("pid", common.pid).bandwidths(derived)
         self.params = params
         self.common = common
         self.dt = common.dt
@@ -393,7 +393,7 @@ class LQRController(_Filtered):
         common = CommonConfig.from_dict(config, params)
         table = BaselineConfig.from_dict("lqr", common.lqr)
         integral = table.integral
-        w_pos, w_att, w_yaw = table.bandwidths(design_bandwidths(params, common))
+        w_pos, w_att, w_yaw = table.bandwidths(lag_bandwidths(design_bandwidths(params, common), params))
         self.params = params
         self.common = common
         self.dt = common.dt
@@ -474,12 +474,12 @@ class LQRController(_Filtered):
         return Command(u1, moments, speeds, info)
 
 
-def _make_pid(params: VehicleParams, world: Any, config: dict[str, Any]) -> PIDController:
-    return PIDController(params, config, world)
+def _factory(cls: type[PIDController] | type[LQRController]) -> Any:
+    def make(params: VehicleParams, world: Any, config: dict[str, Any]) -> Any:
+        ctrl = cls(params, config, world)  # with an input delay: on the state predicted over it
+        return DelayCompensated(ctrl, params) if params.input_delay > 0.0 else ctrl
 
-
-def _make_lqr(params: VehicleParams, world: Any, config: dict[str, Any]) -> LQRController:
-    return LQRController(params, config, world)
+    return make
 
 
 def _settings(table: str) -> ControllerSettings:
@@ -490,11 +490,11 @@ def _settings(table: str) -> ControllerSettings:
         cfg = BaselineConfig.from_dict(table, getattr(common, table))
         cbf_config(params, common)
         if table == "lqr":  # the weight fit must reach the bandwidths (cached: the constructor reuses it)
-            w_pos, w_att, w_yaw = cfg.bandwidths(design_bandwidths(params, common))
+            w_pos, w_att, w_yaw = cfg.bandwidths(lag_bandwidths(design_bandwidths(params, common), params))
             checked_lqr_design(params, common.dt, w_pos, w_att, w_yaw, cfg.integral)
 
     return ControllerSettings(tables=(table,), check=check)
 
 
-register_controller("pid", _make_pid, settings=_settings("pid"))
-register_controller("lqr", _make_lqr, settings=_settings("lqr"))
+register_controller("pid", _factory(PIDController), settings=_settings("pid"))
+register_controller("lqr", _factory(LQRController), settings=_settings("lqr"))

@@ -13,10 +13,12 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from typing import Any
 
 import numpy as np
 
-from radarfly.interfaces import Reference
+from radarfly.control.config import TIMESCALE_SEPARATION, Bandwidths
+from radarfly.interfaces import Command, Reference
 from radarfly.vehicle import Quadrotor, QuadState, VehicleParams
 
 #: The predictor's integration step at most, s (RK4, as the plant's default).
@@ -42,6 +44,64 @@ def lag_position_bandwidth(omega_pos: float, omega_att: float, params: VehiclePa
     if lag <= 0.0:
         return omega_pos
     return min(omega_pos, 1.0 / (LAG_SEPARATION * (1.0 / omega_att + lag)))
+
+
+#: The phase the motor lag and delay may take at a baseline's attitude crossover (30 deg).
+LAG_PHASE = math.radians(30.0)
+
+
+def lag_bandwidths(bw: Bandwidths, params: VehicleParams) -> Bandwidths:
+    """The PID/LQR design bandwidths for a lagged, delayed actuator (``bw`` itself without either).
+
+    The loop-shaping rule of a lag in the loop: at the attitude crossover the lag costs ``atan(omega tau)``
+    of phase margin (and the delay ``omega D``); the attitude and yaw bandwidths are derated so that the two
+    together take at most :data:`LAG_PHASE`, then the position bandwidth follows the attitude's as
+    :func:`lag_position_bandwidth` (the cascade's rule, time-scale separation 5 kept).
+    """
+    tau, delay = float(params.motor_tau), float(params.input_delay)
+    if tau <= 0.0 and delay <= 0.0:
+        return bw
+
+    def derate(omega: float) -> float:
+        # atan(w tau) + w D is increasing in w: bisect for the largest w within LAG_PHASE
+        if math.atan(omega * tau) + omega * delay <= LAG_PHASE:
+            return omega
+        lo, hi = 0.0, omega
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if math.atan(mid * tau) + mid * delay <= LAG_PHASE else (lo, mid)
+        return lo
+
+    att, yaw = derate(bw.attitude), derate(bw.yaw)
+    pos = lag_position_bandwidth(min(bw.position, att / TIMESCALE_SEPARATION), att, params)
+    return Bandwidths(attitude=att, yaw=yaw, position=pos)
+
+
+class DelayCompensated:
+    """A controller acting on the state predicted over ``vehicle.input_delay`` (the baselines' wrapper).
+
+    ``step`` predicts the state at t + D (:class:`DelayPredictor`), takes the reference at t + D, calls the
+    inner controller and records its motor speeds as in flight; every other attribute is the inner one's.
+    """
+
+    def __init__(self, inner: Any, params: VehicleParams) -> None:
+        self.inner = inner
+        self.predictor = DelayPredictor(params, inner.dt)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
+
+    def reset(self) -> None:
+        """Reset the inner controller and forget the commands in flight."""
+        self.inner.reset()
+        self.predictor.reset()
+
+    def step(self, t: float, state: QuadState, ref: Reference) -> Command:
+        """The inner step on the predicted state and the reference at t + D."""
+        pred = self.predictor
+        cmd: Command = self.inner.step(t, pred.predict(state), pred.reference_ahead(ref))
+        pred.record(np.asarray(cmd.motor_speeds, dtype=float).tolist())
+        return cmd
 
 
 class DelayPredictor:
@@ -105,4 +165,11 @@ class DelayPredictor:
         return QuadState.from_vector(np.asarray(x), None if motors is None else np.asarray(motors))
 
 
-__all__ = ["LAG_SEPARATION", "DelayPredictor", "lag_position_bandwidth"]
+__all__ = [
+    "LAG_PHASE",
+    "LAG_SEPARATION",
+    "DelayCompensated",
+    "DelayPredictor",
+    "lag_bandwidths",
+    "lag_position_bandwidth",
+]
