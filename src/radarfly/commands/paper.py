@@ -31,6 +31,14 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--scenarios", default="scenarios", help="folder of the layouts' scenario files")
     p.add_argument("--seeds", type=int, default=3, help="seeds of the disturbed condition (default 3)")
     p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1: cleanest step times)")
+    p.add_argument(
+        "--no-tuned",
+        action="store_true",
+        help="skip the tuned/untuned evaluation and the agile set (radarfly.experiments.tuned / .agile)",
+    )
+    p.add_argument(
+        "--eval-seeds", type=int, default=None, help="seeds of the tuned evaluation (default 20; quick 2)"
+    )
     p.set_defaults(func=run)
 
 
@@ -42,6 +50,8 @@ def run(args: argparse.Namespace) -> int:
 
     if not 1 <= args.seeds <= 100:
         raise ScenarioError("--seeds", f"must be in [1, 100], got {args.seeds}")
+    if args.eval_seeds is not None and not 2 <= args.eval_seeds <= 1000:
+        raise ScenarioError("--eval-seeds", f"must be in [2, 1000], got {args.eval_seeds}")
     if not 1 <= args.jobs <= 64:
         raise ScenarioError("--jobs", f"must be in [1, 64], got {args.jobs}")
     folder = Path(args.scenarios)
@@ -55,7 +65,15 @@ def run(args: argparse.Namespace) -> int:
     )
     console = Console()
     with RunProgress(console) as bar:
-        result = run_paper(folder, quick=args.quick, seeds=args.seeds, jobs=args.jobs, feedback=bar)
+        result = run_paper(
+            folder,
+            quick=args.quick,
+            seeds=args.seeds,
+            jobs=args.jobs,
+            feedback=bar,
+            tuned=not args.no_tuned,
+            eval_seeds=args.eval_seeds,
+        )
     with console.status("writing figures and results..."):
         files = write_results(result, out, args.img)
     t = Table(

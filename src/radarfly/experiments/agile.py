@@ -1,9 +1,10 @@
 """The agile set: flights that make the cascade's mechanisms act, flown by the three controllers.
 
 A figure-eight at an RMS speed of 9 m/s (:meth:`~radarfly.references.Figure8.for_speed`, 20 m half-width:
-6.0-12.7 m/s and up to ~8.3 m/s^2, beyond the 35 deg tilt limit's 6.9 m/s^2), 10 m position steps (:class:`~radarfly.references.Steps`) and a
-vertical climb at 95 % of the motors' limit (:meth:`~radarfly.references.Climb.at_motor_limit`), each at
-``motor_tau`` 0 and 40 ms, on the nominal plant (deterministic; the controllers' model is the plant).
+6.0-12.7 m/s and up to ~8.3 m/s^2, beyond the 35 deg tilt limit's 6.9 m/s^2), 10 m position steps
+(:class:`~radarfly.references.Steps`) and a vertical climb at 95 % of the motors' limit
+(:meth:`~radarfly.references.Climb.at_motor_limit`), each at ``motor_tau`` 0 and 40 ms, on the nominal
+plant (deterministic; the controllers' model is the plant).
 
 Per flight (:class:`AgileRecord`): the status, the position RMSE and maximum error, the share of steps with
 a commanded motor speed on a bound (every controller: the baselines clip after the fact), and for the
@@ -36,7 +37,7 @@ AGILE_STEP_M = 10.0
 #: Share of the motors' acceleration authority the climb asks for.
 AGILE_CLIMB_SHARE = 0.95
 #: Simulated seconds of each agile flight in quick mode.
-AGILE_QUICK_S = 3.0
+AGILE_QUICK_S = 2.0
 
 
 def agile_references(params: VehicleParams, quick: bool = False) -> list[tuple[str, Any]]:
@@ -46,7 +47,14 @@ def agile_references(params: VehicleParams, quick: bool = False) -> list[tuple[s
     steps = ((d, 0.0, 0.0), (0.0, d, 0.0), (-d, 0.0, 0.0), (0.0, -d, 0.0))
     return [
         ("figure8 9 m/s", Figure8.for_speed(speed, size, duration=AGILE_QUICK_S if quick else 20.0)),
-        ("steps 10 m", Steps(steps=steps, hold=5.0, duration=AGILE_QUICK_S if quick else None)),
+        (
+            "steps 10 m",
+            Steps(
+                steps=steps,
+                hold=AGILE_QUICK_S / 2 if quick else 5.0,
+                duration=AGILE_QUICK_S if quick else None,
+            ),
+        ),
         (
             "climb at the motor limit",
             Climb.at_motor_limit(

@@ -11,6 +11,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import partial
+from typing import Any
 
 import numpy as np
 
@@ -257,6 +258,81 @@ def _finite(pick: Callable[[list[float]], float], values: Sequence[float]) -> fl
     return pick(finite) if finite else math.nan
 
 
+def tuned_verdicts(tuned: Any) -> list[tuple[str, str, str]]:
+    """``(baseline, verdict, sentence)`` per tuned baseline against the tuned cascade (held-out, disturbed).
+
+    ``"baseline wins"`` when the baseline's 95 % interval of the mean RMSE lies wholly below the
+    cascade's, ``"cascade wins"`` when wholly above, else ``"tie"`` (the intervals overlap).
+    """
+    from radarfly.experiments.tuned import summaries
+
+    summ = {(s.controller, s.variant): s for s in summaries(tuned)}
+    casc = summ.get((CASCADE, "tuned"))
+    out: list[tuple[str, str, str]] = []
+    if casc is None:
+        return out
+    for name in CONTROLLERS:
+        b = summ.get((name, "tuned"))
+        if name == CASCADE or b is None:
+            continue
+        if b.rmse.hi < casc.rmse.lo:
+            verdict = "baseline wins"
+        elif b.rmse.lo > casc.rmse.hi:
+            verdict = "cascade wins"
+        else:
+            verdict = "tie"
+        text = {
+            "baseline wins": f"the tuned {name} beats the tuned cascade",
+            "cascade wins": f"the tuned cascade beats the tuned {name}",
+            "tie": f"the tuned {name} and the tuned cascade are not separated (intervals overlap)",
+        }[verdict]
+        out.append(
+            (
+                name,
+                verdict,
+                f"{text}: held-out mean RMSE {cm_text(b.rmse.mean)} [{cm_text(b.rmse.lo)}, "
+                f"{cm_text(b.rmse.hi)}] against {cm_text(casc.rmse.mean)} [{cm_text(casc.rmse.lo)}, "
+                f"{cm_text(casc.rmse.hi)}] ({tuned.seeds} seeds, 95 % bootstrap intervals)",
+            )
+        )
+    return out
+
+
+def tuned_advantage(run: PaperRun) -> Claim | None:
+    """The claim of clear advantages over PID and LQR once every controller is tuned under the same limits."""
+    tuned = getattr(run, "tuned", None)
+    if tuned is None:
+        return None
+    verdicts = tuned_verdicts(tuned)
+    if not verdicts:
+        return None
+    from radarfly.experiments.tuned import summaries
+
+    summ = {(s.controller, s.variant): s for s in summaries(tuned)}
+    casc = summ[(CASCADE, "tuned")].rmse.mean
+    ratios = [summ[(name, "tuned")].rmse.mean / casc for name, _, _ in verdicts if casc > 0]
+    worst = _finite(min, ratios)
+    winners = [name for name, v, _ in verdicts if v == "baseline wins"]
+    if winners:
+        verdict = f"does not hold: the tuned {' and '.join(winners)} win{'s' if len(winners) == 1 else ''}"
+    elif all(v == "cascade wins" for _, v, _ in verdicts):
+        verdict = (
+            "holds"
+            if worst > CLAIM_ADVANTAGE_RATIO_MIN
+            else "partly (the cascade wins, by less than the threshold)"
+        )
+    else:
+        verdict = "does not hold: no separation from every tuned baseline"
+    return Claim(
+        "clear advantages over PID and LQR, every controller tuned (radarfly tune, same limits), held-out",
+        "smallest tuned-baseline / tuned-cascade mean RMSE ratio",
+        worst,
+        CLAIM_ADVANTAGE_RATIO_MIN,
+        verdict,
+        "; ".join(text for _, _, text in verdicts) + ".",
+    )
+
+
 #: The checks, in the order of the claims table.
 CHECKS: tuple[Callable[[PaperRun], Claim | None], ...] = (
     radar_evasion,
@@ -265,6 +341,7 @@ CHECKS: tuple[Callable[[PaperRun], Claim | None], ...] = (
     disturbance_rejection,
     terrain_occlusion,
     real_time,
+    tuned_advantage,
 )
 
 
@@ -294,4 +371,6 @@ __all__ = [
     "radar_evasion",
     "real_time",
     "terrain_occlusion",
+    "tuned_advantage",
+    "tuned_verdicts",
 ]

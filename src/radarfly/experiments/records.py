@@ -58,6 +58,10 @@ class PaperRun:
     started: str = ""
     jobs: int = 1
     machine: str = ""
+    tuned: Any = None
+    """The tuned/untuned evaluation (:class:`radarfly.experiments.tuned.TunedRun`), or None: not flown."""
+    agile: Any = None
+    """The agile set (a list of :class:`radarfly.experiments.agile.AgileRecord`), or None: not flown."""
 
     def select(
         self,

@@ -144,6 +144,8 @@ def run_paper(
     jobs: int = 1,
     layouts: Sequence[Layout] = LAYOUTS,
     feedback: Feedback | None = None,
+    tuned: bool = True,
+    eval_seeds: int | None = None,
 ) -> PaperRun:
     """Plan each layout once and fly every controller, condition, seed and CBF setting on it.
 
@@ -162,6 +164,12 @@ def run_paper(
         The layouts (default :data:`LAYOUTS`).
     feedback
         Progress display (planning, flights).
+    tuned
+        Also fly the tuned/untuned evaluation (:func:`radarfly.experiments.tuned.run_tuned`: held-out
+        references, randomised seeds, the Pareto sweep) and the agile set
+        (:func:`radarfly.experiments.agile.run_agile`); reduced in ``quick`` mode.
+    eval_seeds
+        Seeds of the tuned evaluation (None: :data:`radarfly.experiments.tuned.EVAL_SEEDS`, quick: 2).
     """
     t0 = time.perf_counter()
     started = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
@@ -212,6 +220,9 @@ def run_paper(
 
         # spawn, as paper.py had it: each worker starts from a fresh interpreter, not a fork of this one
         results = list(process_map(fly_group, every, workers=jobs, progress=advance, start_method="spawn"))
+    tuned_run = agile = None
+    if tuned:
+        tuned_run, agile = run_tuned_and_agile(quick, eval_seeds, jobs)
     return PaperRun(
         runs,
         [r for res in results[: len(groups)] for r in res],
@@ -223,7 +234,17 @@ def run_paper(
         started,
         jobs,
         machine_description(),
+        tuned_run,
+        agile,
     )
 
 
-__all__ = ["Feedback", "FlightGroup", "fly_group", "prepare_layout", "run_paper"]
+def run_tuned_and_agile(quick: bool, eval_seeds: int | None, jobs: int) -> tuple[Any, Any]:
+    """The tuned/untuned evaluation and the agile set (on the reference airframe, without a world)."""
+    from radarfly.experiments.agile import run_agile
+    from radarfly.experiments.tuned import run_tuned
+
+    return run_tuned(quick=quick, seeds=eval_seeds, jobs=jobs), run_agile(quick=quick, jobs=jobs)
+
+
+__all__ = ["Feedback", "FlightGroup", "fly_group", "prepare_layout", "run_paper", "run_tuned_and_agile"]

@@ -59,6 +59,7 @@ from radarfly.experiments.text import (
 )
 from radarfly.provenance import commit_description
 from radarfly.report.paper_figures import write_figures
+from radarfly.report.tuning_figures import tuning_lines, write_tuning_figures
 
 
 def _rel(path: Path, base: Path) -> str:
@@ -357,6 +358,7 @@ def results_markdown(run: PaperRun, figures: dict[str, Path], md_dir: Path) -> s
     if ridge_figs:
         lines += ["", f"## The paper's Figures 7-11 (ridge, {CASCADE}, nominal, through the CBF)", ""]
         lines += [f"![{p.stem}]({_rel(p, md_dir)})" for p in ridge_figs]
+    lines += ["", *tuning_lines(run, figures, md_dir)]  # tuned/untuned and agile sections (issue 12)
     lines += ["", "## Failures and warnings", ""]
     bad = [
         r
@@ -399,6 +401,7 @@ def write_results(run: PaperRun, md_path: str | Path, img_dir: str | Path | None
     md.parent.mkdir(parents=True, exist_ok=True)
     img = Path(img_dir) if img_dir is not None else md.parent / "img"
     figures = write_figures(run, img)
+    figures.update(write_tuning_figures(run, img))
     md.write_text(results_markdown(run, figures, md.parent))
     return [md, *figures.values()]
 

@@ -89,8 +89,11 @@ def tune(
     progress
         Called as ``progress(done, budget, latest, best)`` after each candidate.
     """
+    from radarfly.control.gains import resolve_gains
+
     params = params or VehicleParams()
-    base = {k: v for k, v in dict(base or {}).items() if k != "name"}
+    # the scenario's table with any `gains = "<preset>"` expanded: the tuned keys go on top of it
+    base = resolve_gains(controller, {k: v for k, v in dict(base or {}).items() if k != "name"})
     training = TrainingSet(
         **{**(training or TrainingSet()).__dict__, "seed": int(seed)}  # type: ignore[arg-type]
     )

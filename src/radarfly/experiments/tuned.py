@@ -1,0 +1,304 @@
+"""Tuned against untuned: every controller with its shipped ``tuned`` gains and with its design gains.
+
+Flown on held-out references (:data:`HELD_OUT`: none of them is in the tuning's training set) under
+:data:`radarfly.compare.DISTURBED` with :data:`EVAL_SEEDS` randomised disturbance seeds (seed streams
+distinct from the training's), plus one noise-only hover per seed for the motor-speed jitter. Each
+statistic is a mean with its 95 % bootstrap interval over the seeds
+(:func:`radarfly.experiments.stats.bootstrap_ci`).
+
+The Pareto sweep (in :func:`run_tuned`) flies each controller's tuned table with its position bandwidth (its
+first tuning knob) scaled by :data:`PARETO_FACTORS`: RMSE against control effort and noise jitter, the
+trade each controller's tuning parameter moves along (figure ``paper_pareto.png``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from radarfly.compare import DISTURBED
+from radarfly.experiments.definitions import CASCADE, CONTROLLERS
+from radarfly.experiments.stats import Interval, bootstrap_ci
+from radarfly.references import Figure8, Helix, Hover, Step
+from radarfly.tuning.objective import effort, jitter, noise_only, refused, saturated_steps, tilt_deg
+from radarfly.vehicle import VehicleParams
+
+#: Randomised disturbance seeds of the evaluation (and of ``--quick``).
+EVAL_SEEDS = 20
+QUICK_EVAL_SEEDS = 2
+#: First seed of the evaluation's streams (the training uses seed 0's).
+EVAL_SEED_BASE = 1000
+#: Variants flown: the shipped tuned gains and the design ("untuned").
+VARIANTS = {"tuned": {"gains": "tuned"}, "untuned": {}}
+#: Position-bandwidth factors of the Pareto sweep, and its seeds.
+PARETO_FACTORS = (0.5, 0.7, 1.0, 1.4, 2.0)
+QUICK_PARETO_FACTORS = (0.7, 1.4)
+PARETO_SEEDS = 3
+#: Simulated seconds of each evaluation flight (quick mode).
+EVAL_S = 15.0
+QUICK_EVAL_S = 1.5
+#: Noise-only hover of each seed, s.
+HOVER_S = 5.0
+
+
+def held_out(duration: float = EVAL_S) -> list[tuple[str, Any]]:
+    """The held-out references (not in :func:`radarfly.tuning.objective.training_references`)."""
+    return [
+        ("helix r8 4 m/s", Helix(radius=8.0, speed=4.0, climb_rate=0.3, phase=1.0, duration=duration)),
+        ("figure8 yaw", Figure8(size=6.0, period=9.0, yaw="velocity", duration=duration)),
+        ("step 1.3 m", Step(step=(-1.0, 0.6, -0.4), t_step=1.0, duration=duration)),
+    ]
+
+
+@dataclass(frozen=True)
+class EvalRecord:
+    """One evaluation flight."""
+
+    controller: str
+    variant: str
+    """``tuned``, ``untuned`` or ``pareto x<factor>``."""
+    reference: str
+    """Reference label (``hover`` for the noise-only flight)."""
+    seed: int
+    status: str
+    rmse: float
+    max_err: float
+    effort: float
+    jitter: float
+    tilt_deg: float
+    saturation: float
+    bandwidth: float = float("nan")
+    """Position bandwidth of the flown table, rad/s (the Pareto sweep's parameter)."""
+
+
+def _disturbance(keys: dict[str, Any], seed: int, index: int) -> Any:
+    from radarfly.disturbance import DisturbanceModel
+    from radarfly.scenario import DisturbanceConfig
+
+    rng = np.random.default_rng([EVAL_SEED_BASE + seed, index])
+    return DisturbanceModel.from_config(DisturbanceConfig(**keys), rng)
+
+
+def position_bandwidth(controller: str, table: dict[str, Any], params: VehicleParams) -> float:
+    """The position bandwidth a table flies ``controller`` at, rad/s."""
+    from radarfly.control.config import BaselineConfig, CommonConfig, design_bandwidths
+    from radarfly.control.gains import resolve_gains
+
+    t = resolve_gains(controller, dict(table))
+    common = CommonConfig.from_dict(t, params)
+    if controller == CASCADE:
+        bw = dict(t.get("position", {})).get("bandwidth")
+        return float(bw) if bw is not None else design_bandwidths(params, common).position
+    sub = dict(t.get(controller, {}))
+    return BaselineConfig.from_dict(controller, sub).bandwidths(design_bandwidths(params, common))[0]
+
+
+def fly_eval(task: tuple[str, str, dict[str, Any], str, Any, int, int, VehicleParams]) -> EvalRecord:
+    """Fly one ``(controller, variant, table, label, reference, seed, index, params)`` task (workers)."""
+    from radarfly.control import make_controller
+    from radarfly.sim import simulate
+
+    name, variant, table, label, ref, seed, index, params = task
+    bw = position_bandwidth(name, table, params)
+    why = refused(name, table, params)
+    if why:
+        nan = float("nan")
+        return EvalRecord(name, variant, label, seed, why, nan, nan, nan, nan, nan, nan, bw)
+    keys = noise_only(DISTURBED) if label == "hover" else dict(DISTURBED)
+    res = simulate(
+        make_controller(name, params, config=table),
+        ref,
+        params=params,
+        disturbance=_disturbance(keys, seed, index),
+        controller_name=name,
+    )
+    sat = saturated_steps(res.log, params)
+    return EvalRecord(
+        name,
+        variant,
+        label,
+        seed,
+        res.status,
+        float(res.metrics["rmse_pos_m"]),
+        float(res.metrics["max_err_pos_m"]),
+        effort(res.log, params),
+        jitter(res.log, params),
+        tilt_deg(res.log),
+        float(np.mean(sat)) if sat.size else 0.0,
+        bw,
+    )
+
+
+def _tasks(
+    tables: dict[tuple[str, str], dict[str, Any]], seeds: int, duration: float, params: VehicleParams
+) -> list[tuple[str, str, dict[str, Any], str, Any, int, int, VehicleParams]]:
+    refs = held_out(duration)
+    out = []
+    for (name, variant), table in tables.items():
+        for s in range(seeds):
+            for i, (label, ref) in enumerate(refs):
+                out.append((name, variant, table, label, ref, s, i, params))
+            out.append(
+                (name, variant, table, "hover", Hover(duration=min(HOVER_S, duration)), s, len(refs), params)
+            )
+    return out
+
+
+@dataclass
+class TunedRun:
+    """The tuned/untuned evaluation and the Pareto sweep."""
+
+    records: list[EvalRecord]
+    pareto: list[EvalRecord] = field(default_factory=list)
+    seeds: int = EVAL_SEEDS
+    duration_s: float = EVAL_S
+
+    def select(self, **match: Any) -> list[EvalRecord]:
+        """Records whose fields equal every given value."""
+        return [r for r in self.records if all(getattr(r, k) == v for k, v in match.items())]
+
+
+def pareto_table(controller: str, factor: float, params: VehicleParams) -> dict[str, Any]:
+    """The tuned table of ``controller`` with its position bandwidth scaled by ``factor``.
+
+    The cascade keeps its tuned boundary-layer ratio (``Phi`` scales with its design value at the new
+    bandwidth); the baselines keep their tuned attitude bandwidth.
+    """
+    from radarfly.control.config import CommonConfig
+    from radarfly.control.gains import resolve_gains
+    from radarfly.control.position import ITASMCGains
+
+    tuned = resolve_gains(controller, dict(VARIANTS["tuned"]))
+    omega = position_bandwidth(controller, tuned, params)
+    new = factor * omega
+    if controller == CASCADE:
+        pos = dict(tuned.get("position", {}))
+        common = CommonConfig.from_dict(tuned, params)
+        if "boundary_layer" in pos:
+            phi0 = ITASMCGains.design(omega, params, common.tilt_max, common.outer_dt).phi
+            phi1 = ITASMCGains.design(new, params, common.tilt_max, common.outer_dt).phi
+            pos["boundary_layer"] = float(pos["boundary_layer"]) * phi1 / phi0
+        pos["bandwidth"] = new
+        return {**tuned, "position": pos}
+    return {**tuned, controller: {**dict(tuned.get(controller, {})), "bandwidth_position": new}}
+
+
+def run_tuned(
+    *, quick: bool = False, seeds: int | None = None, jobs: int = 1, params: VehicleParams | None = None
+) -> TunedRun:
+    """Fly every controller tuned and untuned on the held-out references, then the Pareto sweep."""
+    from radarfly.control.gains import available_gain_presets
+    from radarfly.parallel import process_map
+
+    params = params or VehicleParams()
+    n = (QUICK_EVAL_SEEDS if quick else EVAL_SEEDS) if seeds is None else int(seeds)
+    duration = QUICK_EVAL_S if quick else EVAL_S
+    have = available_gain_presets().get("tuned", [])
+    tables = {
+        (name, variant): table
+        for name in CONTROLLERS
+        for variant, table in VARIANTS.items()
+        if variant != "tuned" or name in have
+    }
+    records = list(process_map(fly_eval, _tasks(tables, n, duration, params), workers=jobs))
+    factors = QUICK_PARETO_FACTORS if quick else PARETO_FACTORS
+    sweep = {
+        (name, f"pareto x{f:g}"): pareto_table(name, f, params)
+        for name in CONTROLLERS
+        if name in have
+        for f in factors
+    }
+    pareto = list(
+        process_map(fly_eval, _tasks(sweep, 1 if quick else PARETO_SEEDS, duration, params), workers=jobs)
+    )
+    return TunedRun(records, pareto, n, duration)
+
+
+@dataclass(frozen=True)
+class VariantSummary:
+    """A controller variant over the held-out references: means with 95 % bootstrap intervals over seeds."""
+
+    controller: str
+    variant: str
+    rmse: Interval
+    """Per seed: the geometric mean over the references of the position RMSE, m (as the tuning's objective:
+    a step's large RMSE does not drown the curves')."""
+    effort: Interval
+    """Per seed: the mean over the references of the RMS motor-speed deviation, hover speeds."""
+    jitter: Interval
+    """Per seed: the noise-only hover's jitter, hover speeds."""
+    failed: int
+    """Flights that did not fly to their end."""
+    by_reference: dict[str, Interval]
+    """Per reference: the RMSE over the seeds, m."""
+    bandwidth: float = float("nan")
+    """Position bandwidth, rad/s."""
+
+
+def summarise_variant(records: list[EvalRecord], controller: str, variant: str) -> VariantSummary | None:
+    """The :class:`VariantSummary` of one controller variant (None: not flown)."""
+    recs = [r for r in records if r.controller == controller and r.variant == variant]
+    if not recs:
+        return None
+    flights = [r for r in recs if r.reference != "hover"]
+    seeds = sorted({r.seed for r in recs})
+    labels = sorted({r.reference for r in flights})
+
+    def per_seed(attr: str, geometric: bool = False) -> list[float]:
+        out = []
+        for s in seeds:
+            v = np.array([getattr(r, attr) for r in flights if r.seed == s], dtype=float)
+            out.append(
+                float(np.exp(np.mean(np.log(np.maximum(v, 1e-9))))) if geometric else float(np.mean(v))
+            )
+        return out
+
+    hover = [r.jitter for r in recs if r.reference == "hover"]
+    return VariantSummary(
+        controller,
+        variant,
+        bootstrap_ci(per_seed("rmse", geometric=True)),
+        bootstrap_ci(per_seed("effort")),
+        bootstrap_ci(hover),
+        sum(r.status != "ok" for r in recs),
+        {lab: bootstrap_ci([r.rmse for r in flights if r.reference == lab]) for lab in labels},
+        float(recs[0].bandwidth),
+    )
+
+
+def summaries(run: TunedRun) -> list[VariantSummary]:
+    """Every controller variant flown, tuned first."""
+    out = []
+    for name in CONTROLLERS:
+        for variant in VARIANTS:
+            s = summarise_variant(run.records, name, variant)
+            if s is not None:
+                out.append(s)
+    return out
+
+
+def pareto_points(run: TunedRun, controller: str) -> list[VariantSummary]:
+    """The Pareto sweep of ``controller``, by increasing bandwidth."""
+    variants = sorted({r.variant for r in run.pareto if r.controller == controller})
+    pts = [summarise_variant(run.pareto, controller, v) for v in variants]
+    return sorted((p for p in pts if p is not None), key=lambda p: p.bandwidth)
+
+
+__all__ = [
+    "EVAL_SEEDS",
+    "PARETO_FACTORS",
+    "VARIANTS",
+    "EvalRecord",
+    "TunedRun",
+    "VariantSummary",
+    "fly_eval",
+    "held_out",
+    "pareto_points",
+    "pareto_table",
+    "position_bandwidth",
+    "run_tuned",
+    "summaries",
+    "summarise_variant",
+]
