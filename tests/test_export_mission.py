@@ -28,12 +28,12 @@ ROOT = Path(__file__).resolve().parents[1]
 # a small planner budget: the legs, not the plan's quality, are under test
 BUDGET_S = 1.0
 
-#: where each world is placed: ridge at DESIGN.md's Knoxville origin; jacksboro at the south-west cell of
-#: its crop from the npz's own metadata (lon -84.41375 + 32/1200, lat 36.73292 - 183/1200) at the crop's
-#: lowest cell (369 m: subtract_min puts it at z = 0); shadow in the southern hemisphere, near Sydney
+#: where each world is placed: ridge at DESIGN.md's Knoxville origin; shadow in the southern hemisphere,
+#: near Sydney; jacksboro_geo is the bundled geographic Jacksboro (its real GeoTIFF reprojected, its own
+#: [geo] origin, radars and endpoints given as latlon)
 PLACES = {
     "ridge": (35.96, -83.92, 270.0),
-    "jacksboro": (36.58042, -84.38708, 369.0),
+    "jacksboro_geo": (36.58, -84.386666667, 369.0),
     "shadow": (-33.87, 151.21, 50.0),
 }
 
@@ -41,7 +41,8 @@ PLACES = {
 def _placed(name: str) -> Scenario:
     path = ROOT / "scenarios" / f"{name}.toml"
     data = tomllib.loads(path.read_text())
-    data["geo"] = {"origin": list(PLACES[name])}
+    data.setdefault("geo", {"origin": list(PLACES[name])})
+    assert tuple(data["geo"]["origin"]) == PLACES[name]
     data["planner"] = {**data.get("planner", {}), "time_budget_s": BUDGET_S}
     return Scenario.from_dict(data, base_dir=path.parent)
 

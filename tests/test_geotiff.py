@@ -119,3 +119,42 @@ def test_reprojection_settings_that_do_not_apply_are_refused(tmp_path: Path) -> 
         with pytest.raises(ScenarioError) as info:
             World.from_scenario(scenario(tif, **extra))
         assert info.value.field == field
+
+
+def test_the_bundled_jacksboro_geotiff_is_the_npz_at_its_true_extent() -> None:
+    root = Path(__file__).resolve().parents[1]
+    with np.load(root / "scenarios" / "data" / "jacksboro_fault_dem.npz") as d:
+        z = np.asarray(d["elevation"])
+        meta = {k: float(d[k]) for k in ("xmin", "xmax", "ymin", "ymax", "dx")}
+    with rasterio.open(root / "scenarios" / "data" / "jacksboro_fault_dem.tif") as src:
+        np.testing.assert_array_equal(src.read(1), z)
+        assert src.crs.to_epsg() == 4326
+        b = src.bounds  # the npz's ymin is its northern edge (row 0 is north)
+        assert (b.left, b.right, b.top, b.bottom) == pytest.approx(
+            (meta["xmin"], meta["xmax"], meta["ymin"], meta["ymax"]), abs=1e-9
+        )
+        assert src.res == pytest.approx((meta["dx"], meta["dx"]), rel=1e-12)
+
+
+def test_jacksboro_geo_reads_the_geotiff_through_the_reprojection(tmp_path: Path) -> None:
+    from radarfly.scenario import load_scenario
+    from radarfly.world import Terrain
+
+    scn = load_scenario(Path(__file__).resolve().parents[1] / "scenarios" / "jacksboro_geo.toml")
+    assert scn.geo is not None and scn.terrain.resolution == 50.0
+    # finer than the source (10 m), the reprojected heights at the source's pixel centres are the source's
+    fine = Terrain.from_config(scn.terrain.model_copy(update={"resolution": 10.0}))  # keeps _placement
+    with np.load(Path(scn.terrain.file).with_suffix(".npz")) as d:
+        z = np.asarray(d["elevation"], dtype=float)[150:178, 38:66]  # inside the crop, off its edges
+    rows, cols = np.mgrid[150:178, 38:66]
+    lat = 36.73291666666667 - (rows + 0.5) / 1200.0
+    lon = -84.41375 + (cols + 0.5) / 1200.0
+    p = scn.geo.frame().to_local(lat, lon, z)
+    err = fine.height(p[..., 0], p[..., 1]) - p[..., 2]
+    assert np.median(np.abs(err)) < 0.5 and np.max(np.abs(err)) < 2.0, (
+        np.median(np.abs(err)),
+        np.max(np.abs(err)),
+    )
+    # the true proportions: the crop is 2.91 km east-west by 3.61 km north-south, not 3.24 km square
+    assert p[0, -1, 0] - p[0, 0, 0] == pytest.approx(27 * 74.5, rel=0.01)
+    assert p[-1, 0, 1] - p[0, 0, 1] == pytest.approx(-27 * 92.5, rel=0.01)
