@@ -6,7 +6,7 @@ What the controller decides at t therefore acts on the state at t + D, which the
 model over D from the measured state with those commands, and the controller then acts on the predicted
 state. With the motor lag, the motor speeds at t are those the measured state carries (the simulator's, as a
 speed-controller telemetry would give them), else the first command in flight; the model's lag then carries
-them to t + D. See section 11 of ``docs/control.md``.
+them to t + D. See section 12 of ``docs/control.md``.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ def lag_position_bandwidth(omega_pos: float, omega_att: float, params: VehiclePa
     measured, not derived: on the disturbed helix the cascade's position loop at 3.0 rad/s loses its
     margin at tau = 40 ms (a 50-degree attitude limit cycle), 2.8 rad/s flies (1.85 cm), and at 80 ms
     2.5 rad/s oscillates, 2.1 rad/s flies; ``omega_eff / 3.3`` is 2.85 and 2.06 rad/s there
-    (docs/control.md, section 11). The rule binds from tau ~ 25 ms on the reference airframe.
+    (docs/control.md, section 12). The rule binds from tau ~ 25 ms on the reference airframe.
     """
     lag = float(params.motor_tau) + float(params.input_delay)
     if lag <= 0.0:

@@ -34,7 +34,7 @@ class Layout:
 
     Without lag (``vehicle.motor_tau == 0``, the paper): ``x~ = [x (6); u_{k-1} (3)]``, 9 states. With lag:
     ``x~ = [x (6); M_act (3); u_{k-1} (3)]``, 12 states, the acting moments ``M_act`` following the
-    commanded ones through ``M_act' = (u - M_act) / tau`` (section 2.3 of ``docs/attitude_mpc.md``).
+    commanded ones through ``M_act' = (u - M_act) / tau`` (section 3.1 of ``docs/attitude_mpc.md``).
     """
 
     n_aug: int
