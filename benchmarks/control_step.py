@@ -11,6 +11,8 @@ measured side by side in one run:
    ``AttitudeMPC.step`` (numpy build + DAQP) and through the same QP written in cvxpy and solved by OSQP
    (``benchmarks/mpc_qp.py``; parameters set per step, the problem compiled once), interleaved.
 
+3. the same flights with the motor model on (plant and controllers at ``motor_tau`` = 40 ms).
+
 Figures: medians over rounds of each round's median / 99th percentile, with the range over rounds; ratios
 of medians from the same run.
 Writes section ``control_step`` of docs/BENCHMARKS.md.
@@ -21,6 +23,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -38,11 +41,17 @@ CONTROLLERS = ("lpv-mpc-itasmc", "pid", "lqr")
 TARGET_STEP_US = 100.0
 TARGET_CVXPY_RATIO = 20.0
 TARGET_RTF = 50.0
+#: The step-time target with the motor model on (issue 12) and the motor time constant it is measured at, s.
+TARGET_LAG_STEP_US = 80.0
+LAG_TAU = 0.04
 
 
-def fly_rounds(rounds: int, duration: float) -> dict[str, dict[str, list[float]]]:
-    """Per controller: per round median and p99 step time (us) and realtime factor."""
-    params = VehicleParams()
+def fly_rounds(
+    rounds: int, duration: float, params: VehicleParams | None = None
+) -> dict[str, dict[str, list[float]]]:
+    """Per controller: per round median and p99 step time (us) and realtime factor (params: the plant and
+    the controllers' model, None: the reference airframe)."""
+    params = params or VehicleParams()
     helix = Helix(radius=5.0, speed=3.0, climb_rate=0.2, duration=duration)
     out: dict[str, dict[str, list[float]]] = {
         n: {"median": [], "p99": [], "rtf": [], "rmse": []} for n in CONTROLLERS
@@ -114,6 +123,10 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
 
     flights = fly_rounds(args.rounds, args.duration)
+    # the motor model on (12-state attitude model, thrust lead): plant and model at motor_tau = LAG_TAU
+    lagged = fly_rounds(args.rounds, args.duration, replace(VehicleParams(), motor_tau=LAG_TAU))
+    lag_med = float(np.median(lagged["lpv-mpc-itasmc"]["median"]))
+    lag_pid = float(np.median(lagged["pid"]["median"]))
     cvx = cvxpy_comparison(args.cvxpy_steps, max(1, args.rounds - 1))
     casc = flights["lpv-mpc-itasmc"]
     casc_med = float(np.median(casc["median"]))
@@ -127,12 +140,13 @@ def main(argv: list[str] | None = None) -> None:
         "| controller | step median [us] | step p99 [us] | realtime factor | RMSE [m] |",
         "|---|---:|---:|---:|---:|",
     ]
-    for name in CONTROLLERS:
-        f = flights[name]
-        lines.append(
-            f"| `{name}` | {np.median(f['median']):.1f} | {np.median(f['p99']):.1f} | "
-            f"{np.median(f['rtf']):.1f} | {np.median(f['rmse']):.4f} |"
-        )
+    for label, runs in (("", flights), (f", motor_tau {1000 * LAG_TAU:.0f} ms", lagged)):
+        for name in CONTROLLERS:
+            f = runs[name]
+            lines.append(
+                f"| `{name}`{label} | {np.median(f['median']):.1f} | {np.median(f['p99']):.1f} | "
+                f"{np.median(f['rtf']):.1f} | {np.median(f['rmse']):.4f} |"
+            )
     lines += [
         "",
         f"Same attitude QPs ({args.cvxpy_steps} steps of the cascade's flight), replayed side by side:",
@@ -147,6 +161,11 @@ def main(argv: list[str] | None = None) -> None:
         f"per-round medians {min(casc['median']):.1f}-{max(casc['median']):.1f} us; "
         f"{casc_med / float(np.median(flights['pid']['median'])):.2f}x the `pid` step of the same run "
         "(a figure that does not depend on the machine's speed of the moment)",
+        f"- with the motor model on (plant and model at motor_tau = {1000 * LAG_TAU:.0f} ms: the 12-state "
+        f"attitude model, the thrust lead): cascade step median **{lag_med:.1f} us** (target <= "
+        f"{TARGET_LAG_STEP_US:.0f}: {'met' if lag_med <= TARGET_LAG_STEP_US else 'NOT met'}), "
+        f"{lag_med / lag_pid:.2f}x the `pid` step of the same flights, {lag_med / casc_med:.2f}x the "
+        "cascade without it",
         f"- cvxpy + OSQP / full cascade step: **{ratio:.1f}x** "
         f"(target >= {TARGET_CVXPY_RATIO:.0f}: {'met' if ratio >= TARGET_CVXPY_RATIO else 'NOT met'}); "
         f"cvxpy / MPC step alone: {cvx['cvxpy_us'] / cvx['mpc_us']:.1f}x; largest |first move difference| "
