@@ -14,7 +14,7 @@ key                meaning                                                      
 ``preset``         ``"default"`` (fast rates) or ``"paper"`` (the teaching example's rates/weights)   default
 ``dt``             inner (attitude) period = ``ctrl.dt``, s                                          0.01
 ``outer_divisor``  the position loop runs every ``outer_divisor`` inner steps                         2
-``tilt_max_deg``   largest tilt (angle between body z and inertial z) the outer loop commands, deg    35
+``tilt_max_deg``   largest tilt (angle between body z and inertial z) the outer loop commands, deg    35 [#]
 ``min_lift_acc``   lower bound of ``v3 + g`` (commanded vertical specific force), m/s^2              0.1 g
 ``position_error_max``  clamp of the position error the position laws see, m (a large step becomes a
                    bounded-speed approach instead of a saturated overshoot)               g tan(tilt)/w^2
@@ -23,6 +23,8 @@ key                meaning                                                      
 ``cbf``            sub-table of the CBF safety filter (``radarfly.control.cbf_config.CBFConfig``)
 ``pid``, ``lqr``   sub-tables of the baselines (:class:`BaselineConfig`)
 =================  ==============================================================================  =========
+
+[#] or less on an airframe whose thrust cannot hold altitude at 35 degrees (:func:`default_tilt_max_deg`).
 
 The ``paper`` preset sets ``dt = 0.1`` s and ``outer_divisor = 4`` (position loop every 0.4 s), the
 teaching example's rates; explicit keys override a preset's values.
@@ -66,6 +68,12 @@ PRESETS: dict[str, dict[str, float | int]] = {
     "default": {"dt": 0.01, "outer_divisor": 2},
     "paper": {"dt": 0.1, "outer_divisor": 4},
 }
+
+#: Least thrust margin a controller is built for: ``T_max >= MIN_THRUST_MARGIN m g`` (below it the thrust
+#: left over at hover cannot hold altitude at more than ~33 degrees of tilt nor climb at 0.2 g) and
+#: ``T_min <= m g / MIN_THRUST_MARGIN`` (the idle thrust must leave as much room to descend and to take
+#: thrust off a rotor). Physical limits, the same for every controller (:func:`check_airframe`).
+MIN_THRUST_MARGIN = 1.2
 
 #: Attitude bandwidth rule: the angular acceleration a tilt-sized attitude error asks for,
 #: ``omega_att^2 * tilt_max``, is at most this fraction of the moment authority ``U2_max / Ixx``.
@@ -112,6 +120,47 @@ def check_keys(table: dict[str, Any], allowed: set[str] | frozenset[str], prefix
             raise ScenarioError(f"{prefix}.{key}", f"unknown key; expected one of {sorted(allowed)}")
 
 
+def check_airframe(params: VehicleParams) -> None:
+    """Refuse, naming the physical reason, an airframe no controller can fly (:data:`MIN_THRUST_MARGIN`).
+
+    Raises ``ScenarioError("vehicle", ...)``: thrust-to-weight ``4 ct w_max^2 / (m g)`` below the margin,
+    or idle thrust ``4 ct w_min^2`` above ``m g`` / margin. Everything else (any hover point in the motor
+    range, ``omega_min = 0``, either frame, any mass) is flown with settings derived from the airframe.
+    """
+    weight = params.hover_thrust
+    t_max, t_min = 4.0 * params.ct * params.omega_max**2, 4.0 * params.ct * params.omega_min**2
+    if t_max < MIN_THRUST_MARGIN * weight:
+        raise ScenarioError(
+            "vehicle",
+            f"thrust-to-weight {t_max / weight:.2f} is below {MIN_THRUST_MARGIN}: no thrust left at hover "
+            "to tilt and hold altitude (raise omega_max or ct, or lower the mass)",
+        )
+    if MIN_THRUST_MARGIN * t_min > weight:
+        raise ScenarioError(
+            "vehicle",
+            f"idle thrust 4 ct omega_min^2 = {t_min:.3g} N is {t_min / weight:.2f} of the weight, above "
+            f"1/{MIN_THRUST_MARGIN}: no room below hover to descend or take thrust off a rotor "
+            "(lower omega_min)",
+        )
+
+
+#: Default tilt limit, deg (:func:`default_tilt_max_deg`).
+TILT_MAX_DEG = 35.0
+
+
+def default_tilt_max_deg(params: VehicleParams) -> float:
+    """The default ``tilt_max_deg``: 35 degrees, or less where the thrust cannot hold altitude at 35.
+
+    The safety filter keeps ``thrust_max_fraction`` (0.9) of the thrust: at tilt ``t`` it holds altitude
+    while ``0.9 T_max cos(t) > m g``. The default is ``min(35, acos(1.05 m g / (0.9 T_max)))``: 5 % of
+    vertical thrust to spare at the limit. Only airframes with thrust-to-weight below 1.43 get less than 35
+    (1.2: 13.6 degrees); the reference airframe (3.3) keeps 35.
+    """
+    t_max = 4.0 * params.ct * params.omega_max**2
+    ratio = 1.05 * params.hover_thrust / (CBFConfig().thrust_max_fraction * t_max)
+    return min(TILT_MAX_DEG, math.degrees(math.acos(min(1.0, ratio))))
+
+
 @dataclass(frozen=True)
 class CommonConfig:
     """The validated top-level controller settings."""
@@ -154,6 +203,7 @@ class CommonConfig:
     def from_dict(cls, cfg: dict[str, Any] | None, params: VehicleParams) -> CommonConfig:
         """Validate the top-level keys of a ``[controller]`` table (sub-tables: checked by their owners)."""
         cfg = dict(cfg or {})
+        check_airframe(params)
         check_keys(cfg, COMMON_KEYS | owned_tables().keys(), "controller")
         preset = cfg.get("preset", "default")
         if preset not in PRESETS:
@@ -165,7 +215,7 @@ class CommonConfig:
             raise ScenarioError(
                 "controller.outer_divisor", f"must be an integer in [1, 1000], got {div_raw!r}"
             )
-        tilt = number(cfg.get("tilt_max_deg", 35.0), "tilt_max_deg", lo=0.0, hi=80.0)
+        tilt = number(cfg.get("tilt_max_deg", default_tilt_max_deg(params)), "tilt_max_deg", lo=0.0, hi=80.0)
         lift = number(cfg.get("min_lift_acc", 0.1 * params.g), "min_lift_acc", lo=0.0, hi=params.g)
         emax_raw = cfg.get("position_error_max")
         emax = None if emax_raw is None else number(emax_raw, "position_error_max", lo=0.0, hi=1.0e6)
