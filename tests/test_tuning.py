@@ -1,0 +1,125 @@
+"""radarfly tune (seeded, deterministic), the bootstrap interval against closed forms, the gain presets."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from importlib import resources
+
+import numpy as np
+import pytest
+
+from radarfly.control import make_controller, validate_controller_config
+from radarfly.control.gains import available_gain_presets, gain_preset, resolve_gains
+from radarfly.errors import ScenarioError
+from radarfly.experiments.stats import bootstrap_ci
+from radarfly.tuning.objective import TrainingSet, jitter, saturated_steps
+from radarfly.tuning.optimise import gains_toml, tune
+from radarfly.vehicle import VehicleParams
+
+
+def _tiny(seed: int):
+    return tune("pid", seed=seed, budget=8, training=TrainingSet.quick(duration=0.6))
+
+
+def test_tune_is_deterministic_for_a_seed() -> None:
+    a, b = _tiny(5), _tiny(5)
+    assert a.x == b.x
+    assert [h[0] for h in a.history] == [h[0] for h in b.history]
+    assert [h[1] for h in a.history] == [h[1] for h in b.history]
+    assert gains_toml(a) == gains_toml(b)
+    # within the bounds; the untuned design is one candidate, so the best is no worse than it
+    for v, (lo, hi) in zip(a.x, a.space.bounds, strict=True):
+        assert lo <= v <= hi
+    assert a.best.cost <= a.untuned.cost
+    assert a.best.cost == min(h[1].cost for h in a.history)
+    # the written table is a [controller] table the controller's schema accepts and builds
+    table = tomllib.loads(gains_toml(a))["controller"]
+    assert table["name"] == "pid"
+    assert table["pid"]["bandwidth_position"] == pytest.approx(a.x[0], rel=1e-5)
+    make_controller("pid", VehicleParams(), config={k: v for k, v in table.items() if k != "name"})
+
+
+def test_bootstrap_interval_of_normal_data_matches_the_closed_form() -> None:
+    rng = np.random.default_rng(7)
+    x = rng.normal(3.0, 2.0, 400)
+    ci = bootstrap_ci(x)
+    half = 1.959964 * x.std(ddof=1) / math.sqrt(x.size)  # normal-theory 95 % interval of the mean
+    assert ci.mean == pytest.approx(x.mean())
+    assert ci.lo == pytest.approx(x.mean() - half, abs=0.1 * half)
+    assert ci.hi == pytest.approx(x.mean() + half, abs=0.1 * half)
+    assert bootstrap_ci(x) == ci  # seeded
+    assert bootstrap_ci([1.0, math.nan, 3.0]).n == 2
+
+
+def test_bootstrap_interval_covers_a_known_mean_about_95_percent() -> None:
+    rng = np.random.default_rng(11)
+    hits = 0
+    trials = 300
+    for k in range(trials):
+        ci = bootstrap_ci(rng.normal(1.0, 1.0, 40), resamples=800, seed=k)
+        hits += ci.lo <= 1.0 <= ci.hi
+    # binomial sd at 0.95 over 300 trials: 1.3 %; the percentile bootstrap runs slightly narrow at n = 40
+    assert 0.90 <= hits / trials <= 0.985
+
+
+def test_jitter_and_saturation_against_hand_computed_logs() -> None:
+    params = VehicleParams()
+    w_h = params.hover_speed
+
+    class Log:
+        motor_speeds = np.array([[w_h] * 4, [1.1 * w_h] * 4, [w_h] * 4, [params.omega_max, w_h, w_h, w_h]])
+
+    # step changes: 0.1, -0.1 (all motors), then (omega_max / w_h - 1, 0, 0, 0)
+    big = params.omega_max / w_h - 1.0
+    expected = math.sqrt((4 * 0.01 + 4 * 0.01 + big**2) / 12.0)
+    assert jitter(Log, params) == pytest.approx(expected, rel=1e-12)
+    assert saturated_steps(Log, params).tolist() == [False, False, False, True]
+
+
+def test_gains_key_design_is_the_default_and_an_unknown_preset_is_refused() -> None:
+    assert resolve_gains("pid", {"gains": "design", "dt": 0.01}) == {"dt": 0.01}
+    assert resolve_gains("pid", {"dt": 0.01}) == {"dt": 0.01}
+    with pytest.raises(ScenarioError) as err:
+        validate_controller_config("pid", {"gains": "no-such-preset"})
+    assert err.value.field == "controller.gains"
+
+
+@pytest.mark.parametrize("controller", ["lpv-mpc-itasmc", "pid", "lqr"])
+def test_tuned_preset_ships_and_explicit_keys_win(controller: str) -> None:
+    assert controller in available_gain_presets()["tuned"]
+    path = resources.files("radarfly.control.gains").joinpath(f"tuned-{controller}.toml")
+    stored = tomllib.loads(path.read_text(encoding="utf-8"))["controller"]
+    assert stored["name"] == controller
+    table = resolve_gains(controller, {"gains": "tuned"})
+    assert table == {k: v for k, v in stored.items() if k != "name"}
+    assert gain_preset("tuned", controller) == table
+    sub, values = next((k, v) for k, v in table.items() if isinstance(v, dict))
+    key = next(iter(values))
+    over = resolve_gains(controller, {"gains": "tuned", sub: {key: 1.2345}})
+    assert over[sub][key] == 1.2345
+    assert {k: v for k, v in over[sub].items() if k != key} == {k: v for k, v in values.items() if k != key}
+    make_controller(controller, VehicleParams(), config={"gains": "tuned"})
+
+
+def test_agile_recording_flies_the_controller_unchanged_and_reads_its_info() -> None:
+    from radarfly.experiments.agile import Recording, fly_agile
+    from radarfly.references import Climb
+    from radarfly.sim import simulate
+
+    params = VehicleParams()
+    ref = Climb.at_motor_limit(params, 0.95, speed=12.0, coast_s=0.2, duration=1.0)
+    bare = simulate(make_controller("lpv-mpc-itasmc", params), ref, params=params)
+    inner = make_controller("lpv-mpc-itasmc", params)
+    rec = Recording(inner)
+    wrapped = simulate(rec, ref, params=params)
+    np.testing.assert_array_equal(bare.log.pos, wrapped.log.pos)
+    assert len(rec.infos) == len(wrapped.log)
+    # the record's layer statistics are max_i |s_i| / Phi of the logged sliding variables
+    ratio = np.array([max(abs(v) for v in i["sliding"]) for i in rec.infos]) / inner.gains.phi
+    out = fly_agile(("climb", ref, "lpv-mpc-itasmc", {}, params, 0.0))
+    assert out.rmse == pytest.approx(bare.metrics["rmse_pos_m"], rel=1e-12)
+    assert out.s_over_phi == pytest.approx(ratio.max(), rel=1e-12)
+    assert out.outside_layer == pytest.approx(np.mean(ratio > 1.0))
+    assert out.qp_active == pytest.approx(np.mean([i["qp_active"] > 0 for i in rec.infos]))
+    assert math.isnan(fly_agile(("climb", ref, "pid", {}, params, 0.0)).qp_active)
