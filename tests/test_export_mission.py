@@ -21,6 +21,8 @@ from radarfly.pipeline import prepare_mission
 from radarfly.scenario import Scenario
 from radarfly.world import World
 
+from .test_export import check_plan
+
 pytest.importorskip("pyproj")
 mavwp = pytest.importorskip("pymavlink.mavwp")
 
@@ -114,7 +116,8 @@ def test_every_exported_leg_passes_an_independent_recheck_at_1_m(name: str, tmp_
     assert 0.0 < min(speeds) and max(speeds) <= scn.trajectory.v_max + 1e-6
     # the other formats of the same route
     doc = json.loads(write_route(planned, "plan", tmp_path / "m.plan").read_text())
-    assert doc["fileType"] == "Plan" and doc["mission"]["items"][0]["command"] == 16
+    check_plan(doc)  # every field QGroundControl's plan-file documentation requires
+    assert doc["mission"]["items"][0]["command"] == 16
     assert doc["mission"]["plannedHomePosition"] == pytest.approx([home.x, home.y, home.z], abs=1e-4)
     kinds = [
         f["properties"]["kind"]
