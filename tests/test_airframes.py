@@ -224,3 +224,33 @@ def test_feasibility_against_closed_forms() -> None:
     assert h.thrust_available / w == pytest.approx(1.15, rel=1e-9)
     m = mission_feasibility(p, {"name": "pid", "tilt_max_deg": 20.0}, 8.0, 2.0, DisturbanceConfig())
     assert m.tilt_available_deg == 20.0
+
+
+def test_cli_check_says_whether_the_airframe_flies_the_trajectory_limits(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    ridge = (Path(__file__).resolve().parents[1] / "scenarios" / "ridge.toml").read_text()
+    scn = tmp_path / "cf.toml"
+    # a Crazyflie asked for 9 m/s^2: atan(9 / 9.81) = 42.5 deg of tilt, more than the 35 it may use
+    scn.write_text(ridge + '\n[vehicle]\npreset = "crazyflie2"\n')
+    text = scn.read_text()
+    text = (
+        text.replace("[trajectory]\n", "[trajectory]\na_max = 9.0\n")
+        if "[trajectory]" in text
+        else (text + "\n[trajectory]\na_max = 9.0\n")
+    )
+    scn.write_text(text)
+    proc = subprocess.run(
+        [sys.executable, "-m", "radarfly.cli", "check", str(scn), "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+        env={"COLUMNS": "200", "PATH": "/usr/bin:/bin"},
+    )
+    assert proc.returncode == 0, proc.stderr
+    tilt = next(ln for ln in proc.stdout.splitlines() if "tilt needed / available" in ln)
+    assert "42.5 / 35.0" in tilt and "NOT flyable" in tilt
+    thrust = next(ln for ln in proc.stdout.splitlines() if "thrust needed / available" in ln)
+    assert "TW" not in thrust and "thrust-to-weight 1.95" in thrust and ": ok" in thrust
+    assert "crazyflie2, x frame, 0.03 kg" in proc.stdout

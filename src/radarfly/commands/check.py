@@ -1,5 +1,8 @@
 """``radarfly check SCENARIO``: validate, print the world, the estimates and the radars, write a top view.
 
+Whether the airframe can fly the trajectory's ``v_max`` / ``a_max``: the tilt and thrust needed against
+those available (:func:`radarfly.control.feasibility.mission_feasibility`), one line each.
+
 The estimates (:func:`radarfly.estimates.estimate`): planning memory, the time to build the line-of-sight
 tables from cold and the flight's plant steps and wall time; an input beyond the machine's means is
 refused by the loader in one line naming the field and its estimate.
@@ -19,8 +22,9 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from radarfly.control.feasibility import mission_feasibility
 from radarfly.estimates import estimate
-from radarfly.scenario import load_scenario
+from radarfly.scenario import load_scenario, vehicle_params
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -53,6 +57,18 @@ def run(args: argparse.Namespace) -> int:
     # load_scenario checked [controller] by the named controller's schema (and each other table by its owner)
     tables = sorted(k for k, v in scn.controller.model_dump().items() if isinstance(v, dict))
     t.add_row("controller", f"{scn.controller.name}, settings checked ({', '.join(tables) or 'defaults'})")
+    # Can the airframe fly the trajectory limits: tilt and thrust needed against available (one line each)
+    params = vehicle_params(scn)
+    feas = mission_feasibility(
+        params, scn.controller.model_dump(), scn.trajectory.v_max, scn.trajectory.a_max, scn.disturbance
+    )
+    tw = 4.0 * params.ct * params.omega_max**2 / params.hover_thrust
+    t.add_row(
+        "airframe",
+        f"{scn.vehicle.preset or 'reference'}, {params.frame} frame, {params.mass:g} kg, TW {tw:.2f}",
+    )
+    for item, value in feas.lines():
+        t.add_row(item, value)
     # Estimates from stated per-unit costs (radarfly.estimates; docs/planner.md, "Estimates and refusals")
     for item, value in estimate(scn, world).lines():
         t.add_row(item, value)
