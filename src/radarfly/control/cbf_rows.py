@@ -91,9 +91,18 @@ class BarrierRows:
             # The shadow only matters where the sphere barrier is small: out to the look-ahead (<= 100 m).
             reach = self._radii + min(self._max_lookahead, 100.0) + config.refresh_distance
             cell = config.shadow_grid_step
+            # The planner's tables (disk cache, built in parallel), only for the radars that can reach the
+            # bounds; a radar out of reach has no shadow barrier: its sphere alone is the stricter one.
+            extra = float(np.max(reach - self._radii)) + config.margin
+            near = set(range(len(radars)))
+            if hasattr(world, "prepare_tables") and world.terrain.kind != "flat":  # flat: no shadows
+                world.prepare_tables(extra=extra)
+                near = set(world.radars_reaching(extra).tolist())
             self.shadows = [
                 shadow_surface(r, world.terrain, world.bounds, float(d), cell=cell, floor=floor)
-                for r, d in zip(radars, reach, strict=True)
+                if k in near
+                else None
+                for k, (r, d) in enumerate(zip(radars, reach, strict=True))
             ]
         self._radar_data: list[_Candidate] = [
             ((float(a[0]), float(a[1]), float(a[2])), float(rho), surface)

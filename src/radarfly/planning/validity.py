@@ -22,13 +22,12 @@ azimuth instead of the full table lookup.
 from __future__ import annotations
 
 import math
-import weakref
 from dataclasses import dataclass
 
 import numpy as np
 
 from radarfly.world import World
-from radarfly.world.table_build import TableBuildStats
+from radarfly.world.table_build import TableBuildStats, stack_tables
 
 #: Spacing of exposure samples along an edge for the planner's edge cost, m. Exposure is smooth except
 #: at shadow boundaries, so a coarser spacing than the validity check costs little accuracy; reported
@@ -175,7 +174,7 @@ class ValidityChecker:
         self._tables: dict[str, np.ndarray] = {}
         if self.masking and world.radars:
             extra = self.margin + self.sphere_buffer
-            self._tables, self.table_stats = _stack_tables(world, extra)
+            self._tables, self.table_stats = stack_tables(world, extra)
 
     @property
     def inner_bounds(self) -> np.ndarray:
@@ -185,8 +184,18 @@ class ValidityChecker:
     # ---- states ---------------------------------------------------------------------------------------
 
     def invalid(self, points: np.ndarray) -> np.ndarray:
-        """Flag the points that violate a constraint, (N,) from (N, 3)."""
+        """Flag the points that violate a constraint, (N,) from (N, 3).
+
+        Chunked so that the (points x radars) work arrays stay under :data:`_PAIRS_PER_CHUNK` entries
+        (memory bounded for any number of points and radars); the answer does not depend on the chunks.
+        """
         p = np.asarray(points, dtype=float).reshape(-1, 3)
+        step = max(1, _PAIRS_PER_CHUNK // max(1, len(self.radars)))
+        if len(p) <= step:
+            return self._invalid_chunk(p)
+        return np.concatenate([self._invalid_chunk(p[s : s + step]) for s in range(0, len(p), step)])
+
+    def _invalid_chunk(self, p: np.ndarray) -> np.ndarray:
         self.n_point_checks += len(p)
         b = self._inner
         x, y, z = p[:, 0], p[:, 1], p[:, 2]
@@ -278,6 +287,17 @@ class ValidityChecker:
         return bool(~self.invalid(np.asarray(point, dtype=float).reshape(1, 3))[0])
 
     def exposure(self, points: np.ndarray) -> np.ndarray:
+        """Exposure ``1 - prod_i (1 - Pd_i)`` at points (N, 3), exactly as ``world.exposure`` computes it.
+
+        Chunked like :meth:`invalid`; see :meth:`_exposure_chunk`.
+        """
+        p = np.asarray(points, dtype=float).reshape(-1, 3)
+        step = max(1, _PAIRS_PER_CHUNK // max(1, len(self.radars)))
+        if len(p) <= step:
+            return self._exposure_chunk(p)
+        return np.concatenate([self._exposure_chunk(p[s : s + step]) for s in range(0, len(p), step)])
+
+    def _exposure_chunk(self, points: np.ndarray) -> np.ndarray:
         """Exposure ``1 - prod_i (1 - Pd_i)`` at points (N, 3), exactly as ``world.exposure`` computes it.
 
         Each radar's ``pd`` is evaluated on the points within its ``exposure_range``, zero where the
@@ -382,61 +402,8 @@ class ValidityChecker:
         return box * max(frac, 0.01)
 
 
-#: Stacked tables per world and set of reaching radars (dropped with the world).
-_STACKED: weakref.WeakKeyDictionary[World, dict[tuple[int, ...], dict[str, np.ndarray]]] = (
-    weakref.WeakKeyDictionary()
-)
-
-
-def _stack_tables(world: World, extra: float) -> tuple[dict[str, np.ndarray], TableBuildStats]:
-    """Concatenate the radars' horizon tables, with per-radar shape, spacing and antenna arrays.
-
-    Only the radars reaching the bounds (:meth:`World.radars_reaching`, ``extra`` m beyond the coverage
-    radius) have their tables built (from the disk cache, else in parallel: :meth:`World.prepare_tables`).
-    Each other radar gets a 2 x 2 table of slope -inf, i.e. it sees everything: it can only be asked
-    about points outside the bounds (which are invalid anyway), and there the answer errs towards
-    *seen*, the safe side.
-    """
-    for r in world.radars:
-        if r.horizon is None:
-            raise ValueError("the world's radars must be bound to its terrain (World binds them)")
-    stats = world.prepare_tables(extra=extra)
-    reaching = set(world.radars_reaching(extra).tolist())
-    key = tuple(sorted(reaching))
-    known = _STACKED.setdefault(world, {})
-    if key in known:  # a second checker on the same world (the planner makes two): no second copy
-        return known[key], stats
-    placeholder = np.full((2, 2), -np.inf)
-    slopes, steps = [], []
-    for k, r in enumerate(world.radars):
-        assert r.horizon is not None
-        slopes.append(r.horizon.slope if k in reaching else placeholder)
-        steps.append(r.horizon.range_step if k in reaching else 1.0)
-    shapes = np.array([s.shape for s in slopes], dtype=np.intp)
-    sizes = shapes[:, 0] * shapes[:, 1]
-    antennas = np.array([r.antenna for r in world.radars], dtype=float)
-    tables = {
-        "env_max": np.concatenate([s.max(axis=0) for s in slopes]),
-        "env_min": np.concatenate([s.min(axis=0) for s in slopes]),
-        "env_offset": np.cumsum(shapes[:, 1]) - shapes[:, 1],
-        "slope": np.concatenate([s.ravel() for s in slopes]),
-        "offset": np.cumsum(sizes) - sizes,
-        "n_az_i": shapes[:, 0],
-        "n_r_i": shapes[:, 1],
-        "n_az": shapes[:, 0].astype(float),
-        "n_r": shapes[:, 1].astype(float),
-        "range_step": np.array(steps, dtype=float),
-        "ax": antennas[:, 0].copy(),
-        "ay": antennas[:, 1].copy(),
-        "az_z": antennas[:, 2].copy(),
-    }
-    # The radars' tables become views of the stacked array: one copy of the tables in memory, not two.
-    for k, r in enumerate(world.radars):
-        if k in reaching and r.horizon is not None:
-            o, (n_az, n_r) = int(tables["offset"][k]), shapes[k]
-            r.horizon.set_slope(tables["slope"][o : o + n_az * n_r].reshape(n_az, n_r))
-    known[key] = tables
-    return tables, stats
+#: Largest (points x radars) work array of one chunk of :meth:`ValidityChecker.invalid` (32 MiB of float64).
+_PAIRS_PER_CHUNK = 4_000_000
 
 
 def densify(path: np.ndarray, spacing: float) -> np.ndarray:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import os
 import time
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -171,4 +172,63 @@ def _compute_dask(terrain: Terrain, group: list[HorizonTable], dask: Any) -> tup
             client.close()
 
 
-__all__ = ["PARALLEL_MIN_SAMPLES", "TableBuildStats", "build_tables"]
+#: Stacked tables per world and set of reaching radars (dropped with the world).
+_STACKED: weakref.WeakKeyDictionary[Any, dict[tuple[int, ...], dict[str, np.ndarray]]] = (
+    weakref.WeakKeyDictionary()
+)
+
+
+def stack_tables(world: Any, extra: float) -> tuple[dict[str, np.ndarray], TableBuildStats]:
+    """Concatenate the radars' horizon tables, with per-radar shape, spacing and antenna arrays.
+
+    The layout :class:`radarfly.planning.validity.ValidityChecker` indexes (its kernel's one gather).
+
+    Only the radars reaching the bounds (:meth:`World.radars_reaching`, ``extra`` m beyond the coverage
+    radius) have their tables built (from the disk cache, else in parallel: :meth:`World.prepare_tables`).
+    Each other radar gets a 2 x 2 table of slope -inf, i.e. it sees everything: it can only be asked
+    about points outside the bounds (which are invalid anyway), and there the answer errs towards
+    *seen*, the safe side.
+    """
+    for r in world.radars:
+        if r.horizon is None:
+            raise ValueError("the world's radars must be bound to its terrain (World binds them)")
+    stats = world.prepare_tables(extra=extra)
+    reaching = set(world.radars_reaching(extra).tolist())
+    key = tuple(sorted(reaching))
+    known = _STACKED.setdefault(world, {})
+    if key in known:  # a second checker on the same world (the planner makes two): no second copy
+        return known[key], stats
+    placeholder = np.full((2, 2), -np.inf)
+    slopes, steps = [], []
+    for k, r in enumerate(world.radars):
+        assert r.horizon is not None
+        slopes.append(r.horizon.slope if k in reaching else placeholder)
+        steps.append(r.horizon.range_step if k in reaching else 1.0)
+    shapes = np.array([s.shape for s in slopes], dtype=np.intp)
+    sizes = shapes[:, 0] * shapes[:, 1]
+    antennas = np.array([r.antenna for r in world.radars], dtype=float)
+    tables = {
+        "env_max": np.concatenate([s.max(axis=0) for s in slopes]),
+        "env_min": np.concatenate([s.min(axis=0) for s in slopes]),
+        "env_offset": np.cumsum(shapes[:, 1]) - shapes[:, 1],
+        "slope": np.concatenate([s.ravel() for s in slopes]),
+        "offset": np.cumsum(sizes) - sizes,
+        "n_az_i": shapes[:, 0],
+        "n_r_i": shapes[:, 1],
+        "n_az": shapes[:, 0].astype(float),
+        "n_r": shapes[:, 1].astype(float),
+        "range_step": np.array(steps, dtype=float),
+        "ax": antennas[:, 0].copy(),
+        "ay": antennas[:, 1].copy(),
+        "az_z": antennas[:, 2].copy(),
+    }
+    # The radars' tables become views of the stacked array: one copy of the tables in memory, not two.
+    for k, r in enumerate(world.radars):
+        if k in reaching and r.horizon is not None:
+            o, (n_az, n_r) = int(tables["offset"][k]), shapes[k]
+            r.horizon.set_slope(tables["slope"][o : o + n_az * n_r].reshape(n_az, n_r))
+    known[key] = tables
+    return tables, stats
+
+
+__all__ = ["PARALLEL_MIN_SAMPLES", "TableBuildStats", "build_tables", "stack_tables"]

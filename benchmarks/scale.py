@@ -1,0 +1,288 @@
+"""Theatre scale: planning time (set-up and search) and peak memory against world size and radar count.
+
+Synthetic hilly worlds made from a seed (:func:`scale_scenario`): a square of side L with 8 Gaussian hills
+(heights 40-150 m, sigma 4-10 % of L), a 300 m ceiling, radars placed uniformly at random (none within
+R + 100 m of the start or the goal), the mission corner to corner at 20 m above the ground, the default
+RRT* planner. Each case runs in a fresh child process (``python benchmarks/scale.py --case ...``) with its
+own empty table cache (cold), then once more on the same cache (warm); the child reports ``rf.plan``'s
+set-up time (``Plan.info["setup_s"]``: validity checkers and line-of-sight tables), its time to the first
+valid path (set-up included) and its peak resident memory (``ru_maxrss``, interpreter and imports included).
+
+Sweeps: world size 1, 3, 10, 30 km with 50 radars of range 1.5-4.5 % of L; radar count 5, 50, 200, 1,000
+on 10 km with ranges 150-450 m. The set-up time's growth exponent is fitted on each sweep (log-log least
+squares). The targets: 20 km with 100 radars of 0.5-1.5 km (cold and warm), 50 km with 200 radars of
+0.5-1.5 km (cold, peak memory). Table building alone: local processes 1 vs 2 and a Dask LocalCluster of
+1 vs 2 workers on the 20 km world's tables (cache off).
+
+Run: ``.venv/bin/python benchmarks/scale.py`` (~10 min here; writes docs/img/scale.png and the "scale"
+section of docs/BENCHMARKS.md). ``--quick`` runs smaller sweeps.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # for _report when run as a script
+
+from _report import ROOT, write_section  # noqa: E402
+
+PY = sys.executable
+FIG = ROOT / "docs" / "img" / "scale.png"
+
+
+def scale_scenario(
+    side: float, n_radars: int, r_lo: float, r_hi: float, seed: int = 1, budget_s: float = 30.0
+) -> dict[str, Any]:
+    """The scenario table of a synthetic hilly world of side ``side`` m with ``n_radars`` radars."""
+    rng = np.random.default_rng(seed)
+    hills = [
+        {
+            "x": float(rng.uniform(0, side)),
+            "y": float(rng.uniform(0, side)),
+            "height": float(rng.uniform(40.0, 150.0)),
+            "sigma": float(rng.uniform(0.04, 0.10) * side),
+        }
+        for _ in range(8)
+    ]
+    start, goal = np.array([0.03, 0.03]) * side, np.array([0.97, 0.97]) * side
+    radars: list[dict[str, Any]] = []
+    while len(radars) < n_radars:
+        p, r = rng.uniform(0, side, 2), float(rng.uniform(r_lo, r_hi))
+        if min(np.linalg.norm(p - start), np.linalg.norm(p - goal)) < r + 100.0:
+            continue
+        radars.append({"name": f"R{len(radars) + 1}", "position": [float(p[0]), float(p[1])], "range": r})
+    return {
+        "name": f"scale-{side / 1000:g}km-{n_radars}",
+        "seed": seed,
+        "world": {"bounds": [[0.0, side], [0.0, side], [0.0, 300.0]]},
+        "terrain": {"kind": "hills", "hills": hills},
+        "radars": radars,
+        "mission": {
+            "start": [*map(float, start), 20.0],
+            "goal": [*map(float, goal), 20.0],
+            "clearance": 10.0,
+            "margin": 10.0,
+        },
+        "planner": {"time_budget_s": budget_s, "max_iterations": 4000},
+    }
+
+
+# ---- one case, in a child process -------------------------------------------------------------------
+
+
+def run_case(side: float, n: int, r_lo: float, r_hi: float, seed: int, budget_s: float) -> dict[str, Any]:
+    """Plan once in this process (the child): set-up, first path, totals, peak memory."""
+    import radarfly as rf
+    from radarfly.errors import PlanningError
+    from radarfly.scenario import Scenario
+
+    scn = Scenario.from_dict(scale_scenario(side, n, r_lo, r_hi, seed, budget_s))
+    world = rf.World.from_scenario(scn)
+    out: dict[str, Any] = {"side": side, "radars": n}
+    t0 = time.perf_counter()
+    try:
+        plan = rf.plan(scn, world=world)
+        out.update(found=True, setup_s=plan.info["setup_s"], first_s=plan.first_solution_time_s)
+    except PlanningError as exc:
+        m = re.search(r"set-up took ([0-9.]+) s", str(exc))
+        out.update(found=False, setup_s=float(m.group(1)) if m else float("nan"), first_s=float("nan"))
+        out["error"] = str(exc)[:160]
+    out["plan_s"] = time.perf_counter() - t0
+    tables = [r.horizon for r in world.radars if r.horizon is not None and r.horizon.is_built]
+    out["tables"] = len(tables)
+    out["table_mib"] = sum(t.slope.nbytes for t in tables) / 2**20
+    out["peak_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return out
+
+
+def child(side: float, n: int, r_lo: float, r_hi: float, cache: Path, seed: int = 1, budget: float = 30.0) -> dict:
+    """Run :func:`run_case` in a fresh interpreter with the table cache at ``cache``."""
+    env = {**os.environ, "RADARFLY_CACHE_DIR": str(cache), "PYTHONPATH": str(ROOT / "src")}
+    args = [PY, __file__, "--case", *(str(v) for v in (side, n, r_lo, r_hi, seed, budget))]
+    done = subprocess.run(args, env=env, capture_output=True, text=True, timeout=1800, check=False)
+    lines = [ln for ln in done.stdout.splitlines() if ln.startswith("{")]
+    if not lines:
+        return {"side": side, "radars": n, "found": False, "error": done.stderr[-300:]}
+    return dict(json.loads(lines[-1]))
+
+
+def cold_and_warm(side: float, n: int, r_lo: float, r_hi: float, **kw: Any) -> tuple[dict, dict]:
+    with tempfile.TemporaryDirectory(prefix="radarfly-scale-") as tmp:
+        cold = child(side, n, r_lo, r_hi, Path(tmp), **kw)
+        warm = child(side, n, r_lo, r_hi, Path(tmp), **kw)
+    print(f"  {side / 1000:g} km, {n} radars: cold {cold}\n    warm {warm}", flush=True)
+    return cold, warm
+
+
+# ---- table building alone: local processes and Dask -------------------------------------------------
+
+
+def table_building(side: float, n: int, r_lo: float, r_hi: float) -> dict[str, float]:
+    """Seconds to build the world's tables (cache off) on 1 and 2 local processes and Dask workers."""
+    os.environ["RADARFLY_CACHE_DIR"] = "off"
+    import radarfly as rf
+    from radarfly.scenario import Scenario
+
+    scn = Scenario.from_dict(scale_scenario(side, n, r_lo, r_hi))
+
+    def fresh() -> Any:
+        return rf.World.from_scenario(scn)
+
+    out: dict[str, float] = {}
+    for w in (1, 2):
+        out[f"local {w}"] = fresh().prepare_tables(workers=w).seconds
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        return out
+    for w in (1, 2):
+        with LocalCluster(n_workers=w, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+            with Client(cl) as client:
+                client.run(lambda: os.environ.__setitem__("RADARFLY_CACHE_DIR", "off"))
+                out[f"dask {w}"] = fresh().prepare_tables(dask=client).seconds
+    print(f"  table building: {out}", flush=True)
+    return out
+
+
+# ---- the report -------------------------------------------------------------------------------------
+
+
+def exponent(x: list[float], y: list[float]) -> float:
+    ok = [(a, b) for a, b in zip(x, y, strict=True) if np.isfinite(b) and b > 0]
+    if len(ok) < 2:
+        return float("nan")
+    lx, ly = np.log([a for a, _ in ok]), np.log([b for _, b in ok])
+    return float(np.polyfit(lx, ly, 1)[0])
+
+
+def figure(size_rows: list[dict], count_rows: list[dict], k_size: float, k_count: float) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for ax, rows, key, label, k in (
+        (axes[0], size_rows, "side", "world side, km", k_size),
+        (axes[1], count_rows, "radars", "radars", k_count),
+    ):
+        x = [r[key] / (1000.0 if key == "side" else 1.0) for r in rows]
+        ax.loglog(x, [r.get("setup_s", np.nan) for r in rows], "o-", label=f"set-up, cold (slope {k:.2f})")
+        ax.loglog(x, [r.get("first_s", np.nan) for r in rows], "s--", label="first valid path, cold")
+        ax.loglog(x, [r.get("warm_setup_s", np.nan) for r in rows], "^:", label="set-up, warm cache")
+        ax2 = ax.twinx()
+        ax2.semilogx(x, [r.get("peak_mib", np.nan) for r in rows], "k.-", alpha=0.4)
+        ax2.set_ylabel("peak memory, MiB (grey)")
+        ax.set_xlabel(label)
+        ax.set_ylabel("seconds")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7, loc="upper left")
+    axes[0].set_title("50 radars, ranges 1.5-4.5 % of the side")
+    axes[1].set_title("10 km, ranges 150-450 m")
+    fig.tight_layout()
+    FIG.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(FIG, dpi=110)
+
+
+def fmt(v: Any, spec: str = ".2f") -> str:
+    return "-" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, spec)
+
+
+def table_rows(rows: list[dict]) -> str:
+    out = []
+    for r in rows:
+        out.append(
+            f"| {r['side'] / 1000:g} km | {r['radars']} | {r.get('tables', '-')} | {fmt(r.get('setup_s'))} | "
+            f"{fmt(r.get('first_s'))} | {fmt(r.get('warm_setup_s'))} | {fmt(r.get('warm_first_s'))} | "
+            f"{fmt(r.get('peak_mib'), '.0f')} | {fmt(r.get('table_mib'), '.1f')} | "
+            f"{'yes' if r.get('found') else 'no'} |"
+        )
+    return "\n".join(out)
+
+
+def merged(side: float, n: int, r_lo: float, r_hi: float, **kw: Any) -> dict:
+    cold, warm = cold_and_warm(side, n, r_lo, r_hi, **kw)
+    return {**cold, "warm_setup_s": warm.get("setup_s"), "warm_first_s": warm.get("first_s")}
+
+
+def main(quick: bool = False) -> None:
+    load0 = os.getloadavg()
+    t_start = time.perf_counter()
+    sides = [1000.0, 3000.0, 10000.0] if quick else [1000.0, 3000.0, 10000.0, 30000.0]
+    counts = [5, 50, 200] if quick else [5, 50, 200, 1000]
+    print("size sweep", flush=True)
+    size_rows = [merged(L, 50, 0.015 * L, 0.045 * L) for L in sides]
+    print("count sweep", flush=True)
+    count_rows = [merged(10000.0, n, 150.0, 450.0) for n in counts]
+    print("targets", flush=True)
+    t20 = merged(20000.0, 100, 500.0, 1500.0)
+    t50 = merged(50000.0, 200, 500.0, 1500.0, budget=90.0) if not quick else {}
+    build = table_building(20000.0, 100, 500.0, 1500.0)
+    k_size = exponent([r["side"] for r in size_rows], [r.get("setup_s", np.nan) for r in size_rows])
+    k_count = exponent([r["radars"] for r in count_rows], [r.get("setup_s", np.nan) for r in count_rows])
+    figure(size_rows, count_rows, k_size, k_count)
+    load1 = os.getloadavg()
+    head = (
+        "| world | radars | tables built | set-up cold s | first path cold s | set-up warm s | "
+        "first path warm s | peak MiB | tables MiB | path found |\n|---|---|---|---|---|---|---|---|---|---|"
+    )
+    local = build.get("local 1", np.nan) / build.get("local 2", np.nan)
+    dask = build.get("dask 1", np.nan) / build.get("dask 2", np.nan) if "dask 2" in build else float("nan")
+    bt = ", ".join(f"{k}: {v:.2f} s" for k, v in build.items())
+    md = f"""## Theatre scale (`benchmarks/scale.py`)
+
+Synthetic hilly worlds from a seed (8 Gaussian hills of 40-150 m, sigma 4-10 % of the side, ceiling 300 m,
+radars uniformly at random), mission corner to corner, the default RRT* (max_iterations 4000). Each case is
+a fresh process on an empty horizon-table cache (cold), then a second process on the same cache (warm).
+Set-up = `Plan.info["setup_s"]` (checkers and line-of-sight tables); first path = `first_solution_time_s`
+(set-up included); peak = the child's `ru_maxrss` (interpreter and imports, ~150 MiB, included).
+Load average {load0[0]:.1f} at the start and {load1[0]:.1f} at the end, on 2 cores: the machine is shared
+and loaded, so the absolute times are pessimistic; compare within the run. Whole run {time.perf_counter() - t_start:.0f} s.
+
+World size (50 radars, ranges 1.5-4.5 % of the side): set-up grows as **side^{k_size:.2f}**.
+
+{head}
+{table_rows(size_rows)}
+
+Radar count (10 km, ranges 150-450 m): set-up grows as **count^{k_count:.2f}**.
+
+{head}
+{table_rows(count_rows)}
+
+Targets (ranges 0.5-1.5 km):
+
+{head}
+{table_rows([r for r in (t20, t50) if r])}
+
+- 20 km, 100 radars: first valid path cold {fmt(t20.get("first_s"))} s (target <= 10 s), warm
+  {fmt(t20.get("warm_first_s"))} s (target <= 2 s); set-up cold {fmt(t20.get("setup_s"))} s, warm
+  {fmt(t20.get("warm_setup_s"))} s.
+- 50 km, 200 radars: first valid path cold {fmt(t50.get("first_s"))} s (target <= 60 s), peak
+  {fmt(t50.get("peak_mib"), ".0f")} MiB (target <= 4096 MiB).
+- Table building of the 20 km world ({t20.get("tables", "-")} tables, cache off): {bt}. Speed-up on 2 of
+  1: local processes **{local:.2f}x**, Dask LocalCluster **{dask:.2f}x** (target >= 1.7x; 2 cores shared
+  with the other jobs of the machine).
+
+![scale](img/scale.png)"""
+    print(md)
+    write_section("scale", md)
+
+
+if __name__ == "__main__":
+    if len(sys.argv) > 1 and sys.argv[1] == "--case":
+        side, n, r_lo, r_hi, seed, budget = sys.argv[2:8]
+        res = run_case(float(side), int(n), float(r_lo), float(r_hi), int(seed), float(budget))
+        print(json.dumps(res))
+    else:
+        main(quick="--quick" in sys.argv)
