@@ -90,8 +90,9 @@ def _run_mission(args: argparse.Namespace, scn: Any, controller: str, console: C
     with RunProgress(console) as bar:
         with bar.planning(scn.name, scn.planner.backend, budget):
             plan = rf.plan(scn, seed=args.seed, time_budget_s=budget, world=world)  # PlanningError: exit 1
+        label = f"{controller} (est. {flight_estimate(console, scn, plan.length)})"
         mission = fly_mission(
-            scn, controller, seed=args.seed, world=world, plan=plan, progress=bar.flight(controller)
+            scn, controller, seed=args.seed, world=world, plan=plan, progress=bar.flight(label)
         )
     with console.status("writing the log, figures and report..."):
         files = write_outputs(
@@ -99,6 +100,32 @@ def _run_mission(args: argparse.Namespace, scn: Any, controller: str, console: C
         )
     print_mission_summary(console, mission, out, files)
     return 0 if mission.ok else 1
+
+
+def flight_estimate(console: Console, scn: Any, path_length: float) -> str:
+    """Estimate the flight's wall time from the plan (:mod:`radarfly.estimates`), warn when it is long.
+
+    The simulated time is at least the path at ``trajectory.v_max`` + ``sim.extra_time_s`` (capped by
+    ``sim.max_time_s``, with a warning when the cap cuts the flight short). Returns the estimate as text
+    for the flight's progress bar.
+    """
+    from radarfly import estimates as est
+
+    trajectory = path_length / float(scn.trajectory.v_max)
+    sim_time = est.flight_time(scn, trajectory)
+    wall = est.flight_wall_s(scn, sim_time)
+    if trajectory + float(scn.sim.extra_time_s) > float(scn.sim.max_time_s):
+        console.print(
+            f"[yellow]warning[/yellow]: the trajectory takes >= {trajectory:.0f} s; the flight is cut at "
+            f"sim.max_time_s = {scn.sim.max_time_s:g} s before the goal"
+        )
+    if wall > est.LONG_FLIGHT_S:
+        console.print(
+            f"[yellow]warning[/yellow]: the flight ({sim_time:.0f} s simulated, "
+            f"{est.plant_steps(scn, sim_time):,.0f} plant steps) is estimated to take "
+            f"{est.human_seconds(wall)} of wall time (raise sim.plant_dt or shorten the mission)"
+        )
+    return f"{est.human_seconds(wall)} wall"
 
 
 def print_mission_summary(console: Console, mission: Any, out: Path, files: dict[str, Path]) -> None:
@@ -123,7 +150,8 @@ def print_mission_summary(console: Console, mission: Any, out: Path, files: dict
     grid.add_row(
         "plan",
         f"{plan.backend}: {plan.length:.0f} m (raw {plan.raw_length:.0f} m), "
-        f"{len(plan.waypoints)} waypoints, {len(plan.tree)} tree nodes, {plan.planning_time_s:.2f} s; "
+        f"{len(plan.waypoints)} waypoints, {len(plan.tree)} tree nodes, {plan.planning_time_s:.2f} s "
+        f"(set-up {plan.info.get('setup_s', 0.0):.2f} s); "
         f"trajectory {traj.duration:.1f} s",
     )
     grid.add_row(

@@ -88,7 +88,8 @@ def print_summary(
     t.add_column("item")
     t.add_column("value", justify="right")
     rows = [
-        ("planning time [s]", f"{plan.planning_time_s:.3f}"),
+        ("planning time [s] (set-up + search + polish)", f"{plan.planning_time_s:.3f}"),
+        ("set-up [s] (checker, line-of-sight tables)", f"{float(plan.info.get('setup_s', 0.0)):.3f}"),
         ("first solution [ms]", f"{1e3 * plan.first_solution_time_s:.1f}"),
         ("length raw -> smoothed [m]", f"{plan.raw_length:.1f} -> {plan.length:.1f}"),
         ("exposure integral [m] (mean)", f"{plan.exposure:.1f} ({plan.mean_exposure:.3f})"),

@@ -24,6 +24,13 @@ from radarfly.report.coverage import coverage_shell
 MAX_SERIES_POINTS = 4000
 #: Most samples of the flown path in the 3-D view.
 MAX_PATH_POINTS = 3000
+#: Most vertices of all the coverage shells of the 3-D view together (the page's meshes are decimated to
+#: it: each radar's shell gets ``MAX_MESH_VERTICES / radars`` of its 48 x 24 azimuth x elevation grid,
+#: at least 12 x 6), so a theatre of 50-100 radars keeps a page that rotates smoothly.
+MAX_MESH_VERTICES = 24_000
+#: Above this many radars, their shells are drawn as one mesh trace (and their markers as one), so the
+#: legend and plotly's per-trace work stay small.
+MAX_MESH_TRACES = 12
 #: The exposure colour scale of both paths (plotly's YlOrRd without its palest shades).
 EXPOSURE_SCALE = [[0.0, "#feb24c"], [0.35, "#fd8d3c"], [0.6, "#f03b20"], [1.0, "#800026"]]
 
@@ -117,6 +124,66 @@ def _coverage_mesh(world: Any, radar: Any, n_az: int = 48, n_el: int = 24) -> An
     )
 
 
+def mesh_resolution(n_radars: int) -> tuple[int, int]:
+    """Azimuth x elevation vertices of each coverage shell: 48 x 24, fewer when the radars are many.
+
+    The total stays within :data:`MAX_MESH_VERTICES` (the 2:1 aspect kept), never below 12 x 6.
+    """
+    per = MAX_MESH_VERTICES / max(n_radars, 1)
+    scale = min(1.0, math.sqrt(per / (48 * 24)))
+    return max(12, int(48 * scale)), max(6, int(24 * scale))
+
+
+def _merged_radars(world: Any, n_az: int, n_el: int) -> list[Any]:
+    """One mesh of every radar's visible coverage and one marker trace of all the antennas."""
+    import plotly.graph_objects as go
+
+    xs, ys, zs, tris, offset = [], [], [], [], 0
+    for radar in world.radars:
+        mesh = _coverage_mesh(world, radar, n_az, n_el)
+        if mesh is None:
+            continue
+        xs.append(np.asarray(mesh.x))
+        ys.append(np.asarray(mesh.y))
+        zs.append(np.asarray(mesh.z))
+        tris.append(np.column_stack([mesh.i, mesh.j, mesh.k]) + offset)
+        offset += len(mesh.x)
+    out: list[Any] = []
+    if tris:
+        tri = np.vstack(tris)
+        out.append(
+            go.Mesh3d(
+                x=np.concatenate(xs),
+                y=np.concatenate(ys),
+                z=np.concatenate(zs),
+                i=tri[:, 0],
+                j=tri[:, 1],
+                k=tri[:, 2],
+                color="red",
+                opacity=0.18,
+                name=f"coverage (visible) of {len(tris)} radars",
+                showlegend=True,
+                hoverinfo="name",
+                flatshading=True,
+            )
+        )
+    a = np.array([r.antenna for r in world.radars])
+    out.append(
+        go.Scatter3d(
+            x=a[:, 0],
+            y=a[:, 1],
+            z=a[:, 2],
+            mode="markers",
+            text=[r.name for r in world.radars],
+            hoverinfo="text",
+            marker={"size": 4, "color": "darkred", "symbol": "diamond"},
+            name="radars",
+            showlegend=False,
+        )
+    )
+    return out
+
+
 def _path_trace(
     p: np.ndarray, e: np.ndarray, name: str, width: int, cmax: float, *, colorbar: bool, dash: str = "solid"
 ) -> Any:
@@ -156,8 +223,11 @@ def scene_figure(
     import plotly.graph_objects as go
 
     traces: list[Any] = [_terrain_surface(world)]
-    for radar in world.radars:
-        mesh = _coverage_mesh(world, radar)
+    n_az, n_el = mesh_resolution(len(world.radars))
+    if len(world.radars) > MAX_MESH_TRACES:
+        traces += _merged_radars(world, n_az, n_el)
+    for radar in world.radars if len(world.radars) <= MAX_MESH_TRACES else ():
+        mesh = _coverage_mesh(world, radar, n_az, n_el)
         if mesh is not None:
             traces.append(mesh)
         traces.append(
