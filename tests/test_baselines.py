@@ -10,8 +10,10 @@ import pytest
 import scipy.linalg
 
 from radarfly.control import available_controllers, make_controller
-from radarfly.control.baselines import LQRController, PIDController, _zoh, discrete_pid_gains, lqr_design
+from radarfly.control.baselines import LQRController, PIDController, discrete_pid_gains
 from radarfly.control.config import CommonConfig, design_bandwidths
+from radarfly.control.lqr_design import lqr_design
+from radarfly.control.lqr_design import zoh as _zoh
 from radarfly.errors import ScenarioError
 from radarfly.references import Helix, Step
 from radarfly.sim import simulate

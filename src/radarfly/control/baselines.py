@@ -25,13 +25,10 @@ See ``docs/control.md`` for the derivations and the resulting gains.
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import Any
 
 import numpy as np
-import scipy.linalg
-import scipy.optimize
 
 from radarfly.control.config import (
     BaselineConfig,
@@ -44,9 +41,9 @@ from radarfly.control.config import (
     wrap_angle,
 )
 from radarfly.control.delay import DelayCompensated, lag_bandwidths
+from radarfly.control.lqr_design import checked_lqr_design
 from radarfly.control.position import InversionLimits, thrust_and_attitude
 from radarfly.control.registry import ControllerSettings, register_controller
-from radarfly.errors import ScenarioError
 from radarfly.interfaces import Command, Reference
 from radarfly.kinematics import euler_rates
 from radarfly.vehicle import QuadState, VehicleParams, unmix
@@ -209,163 +206,6 @@ class PIDController(_Filtered):
         return Command(u1, moments, speeds, info)
 
 
-def _zoh(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Zero-order-hold discretisation of ``x' = A x + B u`` (matrix exponential of the block matrix)."""
-    n, m = b.shape
-    blk = np.zeros((n + m, n + m))
-    blk[:n, :n], blk[:n, n:] = a, b
-    e = scipy.linalg.expm(blk * dt)
-    return e[:n, :n], e[:n, n:]
-
-
-def _dlqr(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
-    p = scipy.linalg.solve_discrete_are(a, b, q, r)
-    return np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a)
-
-
-def _continuous_pole_magnitudes(a: np.ndarray, b: np.ndarray, k: np.ndarray, dt: float) -> np.ndarray:
-    z = np.linalg.eigvals(a - b @ k)
-    return np.sort(np.abs(np.log(z.astype(complex)) / dt))
-
-
-def _horizontal_channel(g: float, inertia: float, integral: bool) -> tuple[np.ndarray, np.ndarray]:
-    """x-channel of the hover model: states (x, vx, theta, q[, ix]), input U3: x'' = g theta, q' = U3/Iyy."""
-    n = 5 if integral else 4
-    a = np.zeros((n, n))
-    a[0, 1], a[1, 2], a[2, 3] = 1.0, g, 1.0
-    if integral:
-        a[4, 0] = 1.0
-    b = np.zeros((n, 1))
-    b[3, 0] = 1.0 / inertia
-    return a, b
-
-
-#: Largest |log(pole magnitude / bandwidth)| accepted from the weight fit of :func:`lqr_design` (0.1 %).
-POLE_FIT_TOLERANCE = 1e-3
-
-
-def checked_lqr_design(
-    params: VehicleParams, dt: float, w_pos: float, w_att: float, w_yaw: float, integral: bool
-) -> dict[str, Any]:
-    """:func:`lqr_design`, with a design that no weights reach refused as a :class:`ScenarioError`.
-
-    Not every pair of bandwidths has Bryson weights that place the horizontal channel's poles there: with the
-    attitude bandwidth too close to (or below) the position bandwidth the Riccati equation has no stabilising
-    solution or the fit ends away from the targets. The settings check and the constructor both call this, so
-    a table accepted at load builds.
-    """
-    try:
-        return lqr_design(params, dt, w_pos, w_att, w_yaw, integral)
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise ScenarioError(
-            "controller.lqr.bandwidth_attitude",
-            f"no LQR design places the poles at position {w_pos:.4g} / attitude {w_att:.4g} / yaw "
-            f"{w_yaw:.4g} rad/s ({exc}); keep bandwidth_attitude several times above bandwidth_position",
-        ) from None
-
-
-@functools.lru_cache(maxsize=64)
-def lqr_design(
-    params: VehicleParams, dt: float, w_pos: float, w_att: float, w_yaw: float, integral: bool
-) -> dict[str, Any]:
-    """Design the per-channel discrete LQR gains of the 15-state (12 + 3 integrals) hover model.
-
-    Bryson-weighted and matched to the design bandwidths (see the module docstring). Cached: the design is a
-    pure function.
-
-    Returns a dict with the gain rows ``kx`` (x, vx, theta, q[, ix]) -> U3, ``ky`` (the same for y with
-    phi, p -> U2, signs folded in), ``kz`` (z, vz[, iz]) -> delta U1, ``kyaw`` (psi, r) -> U4, the allowances
-    and the closed-loop pole magnitudes (rad/s).
-    """
-    lo, hi = params.input_bounds()
-    g = params.g
-    ax, bx = _horizontal_channel(g, params.Iyy, integral)
-    axd, bxd = _zoh(ax, bx, dt)
-
-    def weights(e_pos: float, e_att: float) -> np.ndarray:
-        allow = [e_pos, w_pos * e_pos, e_att, w_att * e_att] + ([e_pos / w_pos] if integral else [])
-        return np.diag(1.0 / np.square(allow))
-
-    r3 = np.array([[1.0 / hi[2] ** 2]])
-    n_slow = 3 if integral else 2
-
-    def residual(logs: np.ndarray) -> np.ndarray:
-        e_pos, e_att = math.exp(logs[0]), math.exp(logs[1])
-        k = _dlqr(axd, bxd, weights(e_pos, e_att), r3)
-        mags = _continuous_pole_magnitudes(axd, bxd, k, dt)
-        slow = math.exp(np.mean(np.log(mags[:n_slow])))
-        fast = math.exp(np.mean(np.log(mags[n_slow:])))
-        return np.array([math.log(slow / w_pos), math.log(fast / w_att)])
-
-    sol = scipy.optimize.fsolve(residual, np.log([0.1, 0.05]), full_output=True, xtol=1e-8)
-    logs = sol[0]
-    if not np.all(np.abs(residual(logs)) < POLE_FIT_TOLERANCE):
-        raise np.linalg.LinAlgError("the Bryson weights found place the poles away from the bandwidths")
-    e_pos, e_att = math.exp(logs[0]), math.exp(logs[1])
-    kx = _dlqr(axd, bxd, weights(e_pos, e_att), r3)[0]
-    poles_x = _continuous_pole_magnitudes(axd, bxd, kx[None, :], dt)
-
-    # y channel: y'' = -g phi, p' = U2/Ixx. With phi' = -theta' the channel is the x channel with the
-    # attitude sign flipped; design it with its own inertia and fold the sign into the angle/rate gains.
-    ay, by = _horizontal_channel(g, params.Ixx, integral)
-    ayd, byd = _zoh(ay, by, dt)
-    r2 = np.array([[1.0 / hi[1] ** 2]])
-    ky = _dlqr(ayd, byd, weights(e_pos, e_att), r2)[0]
-
-    # z channel: z'' = dU1/m, states (z, vz[, iz]); Bryson with the same e_pos, fitted so the geometric mean
-    # of its poles is omega_pos.
-    nz = 3 if integral else 2
-    az = np.zeros((nz, nz))
-    az[0, 1] = 1.0
-    if integral:
-        az[2, 0] = 1.0
-    bz = np.zeros((nz, 1))
-    bz[1, 0] = 1.0 / params.mass
-    azd, bzd = _zoh(az, bz, dt)
-    du1 = float(hi[0] - params.hover_thrust)
-
-    def z_weights(e: float) -> np.ndarray:
-        allow = [e, w_pos * e] + ([e / w_pos] if integral else [])
-        return np.diag(1.0 / np.square(allow))
-
-    def z_res(loge: float) -> float:
-        k = _dlqr(azd, bzd, z_weights(math.exp(loge)), np.array([[1.0 / du1**2]]))
-        mags = _continuous_pole_magnitudes(azd, bzd, k, dt)
-        return math.log(math.exp(np.mean(np.log(mags))) / w_pos)
-
-    ez = math.exp(scipy.optimize.brentq(z_res, math.log(1e-6), math.log(1e3)))
-    kz = _dlqr(azd, bzd, z_weights(ez), np.array([[1.0 / du1**2]]))[0]
-
-    # yaw channel: psi' = r, r' = U4/Izz
-    ayaw = np.array([[0.0, 1.0], [0.0, 0.0]])
-    byaw = np.array([[0.0], [1.0 / params.Izz]])
-    ayd_, byd_ = _zoh(ayaw, byaw, dt)
-    r4 = np.array([[1.0 / hi[3] ** 2]])
-
-    def yaw_weights(e: float) -> np.ndarray:
-        return np.diag(1.0 / np.square([e, w_yaw * e]))
-
-    def yaw_res(loge: float) -> float:
-        k = _dlqr(ayd_, byd_, yaw_weights(math.exp(loge)), r4)
-        mags = _continuous_pole_magnitudes(ayd_, byd_, k, dt)
-        return math.log(math.exp(np.mean(np.log(mags))) / w_yaw)
-
-    eyaw = math.exp(scipy.optimize.brentq(yaw_res, math.log(1e-8), math.log(1e3)))
-    kyaw = _dlqr(ayd_, byd_, yaw_weights(eyaw), r4)[0]
-    return {
-        "kx": kx,
-        "ky": ky,
-        "kz": kz,
-        "kyaw": kyaw,
-        "e_pos": e_pos,
-        "e_att": e_att,
-        "e_z": ez,
-        "e_yaw": eyaw,
-        "poles_x": poles_x,
-        "converged": int(sol[2]) == 1,
-    }
-
-
 class LQRController(_Filtered):
     """Discrete LQR on the hover-linearised model with integral action (see the module docstring).
 
@@ -393,7 +233,8 @@ class LQRController(_Filtered):
         common = CommonConfig.from_dict(config, params)
         table = BaselineConfig.from_dict("lqr", common.lqr)
         integral = table.integral
-        w_pos, w_att, w_yaw = table.bandwidths(lag_bandwidths(design_bandwidths(params, common), params))
+        # the lag is in the LQR's model (augmented channels, lqr_design): no derating of its bandwidths
+        w_pos, w_att, w_yaw = table.bandwidths(design_bandwidths(params, common))
         self.params = params
         self.common = common
         self.dt = common.dt
@@ -414,10 +255,15 @@ class LQRController(_Filtered):
             self.int_max = (0.0, 0.0, 0.0)
         self.qp_infeasible_steps = 0
         self.safety_filter = make_safety_filter(world, params, common)
+        # motor lag: the gains act on the acting thrust and moments too, estimated by the lag run on the
+        # commands (exact for a command held over the step), as the cascade's MPC does
+        self._lag = params.motor_tau > 0.0
+        self._alpha = math.exp(-self.dt / params.motor_tau) if self._lag else 0.0
         self.reset()
 
     def reset(self) -> None:
-        """Zero the integrators."""
+        """Zero the integrators (and, with motor lag, start the actuators at hover)."""
+        self._acting = [self.params.hover_thrust, 0.0, 0.0, 0.0]
         self._z = [0.0, 0.0, 0.0]
         self._freeze = (False, False, False)
         self._cbf = (False, 0.0, False)
@@ -453,7 +299,8 @@ class LQRController(_Filtered):
         iz = kz[2] * z[2] if self.integral else 0.0
         dax = -g * (kx[0] * ex_h + kx[1] * vx_h + ix) / kx[2]
         day = -g * (ky[0] * ey_h + ky[1] * vy_h + iy) / ky[2]
-        daz = -(kz[0] * e[2] + kz[1] * ev[2] + iz) / p.mass
+        lag_z = kz[-1] * (self._acting[0] - p.hover_thrust) if self._lag else 0.0
+        daz = -(kz[0] * e[2] + kz[1] * ev[2] + iz + lag_z) / p.mass
         v = (
             float(ref.acc[0]) + cy * dax - sy * day,
             float(ref.acc[1]) + sy * dax + cy * day,
@@ -468,6 +315,10 @@ class LQRController(_Filtered):
         u3 = -kx[2] * (float(state.euler[1]) - theta_c) - kx[3] * rates[1]
         yaw_r = yaw + wrap_angle(float(ref.yaw) - yaw)
         u4 = -kyaw[0] * (yaw - yaw_r) - kyaw[1] * (rates[2] - float(ref.yaw_rate))
+        if self._lag:
+            act, al = self._acting, self._alpha
+            u2, u3, u4 = u2 - ky[-1] * act[1], u3 - kx[-1] * act[2], u4 - kyaw[-1] * act[3]
+            self._acting = [c + (a - c) * al for c, a in zip((u1, u2, u3, u4), act, strict=True)]
         moments = np.array([u2, u3, u4])
         speeds = unmix(np.array([u1, u2, u3, u4]), p)
         info = {"euler_ref": np.array([phi_c, theta_c, yaw_r]), **self._cbf_info()}
@@ -490,7 +341,8 @@ def _settings(table: str) -> ControllerSettings:
         cfg = BaselineConfig.from_dict(table, getattr(common, table))
         cbf_config(params, common)
         if table == "lqr":  # the weight fit must reach the bandwidths (cached: the constructor reuses it)
-            w_pos, w_att, w_yaw = cfg.bandwidths(lag_bandwidths(design_bandwidths(params, common), params))
+            derived = design_bandwidths(params, common)
+            w_pos, w_att, w_yaw = cfg.bandwidths(derived)
             checked_lqr_design(params, common.dt, w_pos, w_att, w_yaw, cfg.integral)
 
     return ControllerSettings(tables=(table,), check=check)
