@@ -10,9 +10,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import scipy.integrate
+import scipy.linalg
 
 from radarfly.control import make_controller
+from radarfly.control.config import CommonConfig, design_bandwidths
 from radarfly.control.delay import DelayPredictor
+from radarfly.control.lqr_design import lqr_design
 from radarfly.control.mpc import AttitudeMPC, spec
 from radarfly.control.mpc.discretise import lag_gammas
 from radarfly.disturbance import DisturbanceModel
@@ -173,3 +176,33 @@ def test_a_lagged_plant_flown_by_the_cascade_keeps_attitude() -> None:
     tilt = np.degrees(np.arccos(np.cos(res.log.euler[:, 0]) * np.cos(res.log.euler[:, 1])))
     assert tilt.max() < 45.0
     assert res.metrics["rmse_pos_m"] < 0.05
+
+
+def test_the_lagged_lqr_places_its_poles_on_the_augmented_model() -> None:
+    """The LQR for a lagged actuator: its x-channel gain, applied to the augmented model built here by hand
+    (x, vx, theta, q, ix, m with q' = m/Iyy, m' = (U3 - m)/tau; ZOH by scipy's expm), gives a stable loop
+    whose three slow poles have the geometric mean omega_pos and the next two omega_att (0.1 %)."""
+    params = replace(P, motor_tau=TAU)
+    common = CommonConfig.from_dict({}, params)
+    bw = design_bandwidths(params, common)
+    d = lqr_design(params, common.dt, bw.position, bw.attitude, bw.yaw, True, TAU)
+    assert (len(d["kx"]), len(d["ky"]), len(d["kz"]), len(d["kyaw"])) == (6, 6, 4, 3)
+    a = np.zeros((6, 6))
+    a[0, 1], a[1, 2], a[2, 3], a[4, 0], a[3, 5], a[5, 5] = (
+        1.0,
+        params.g,
+        1.0,
+        1.0,
+        1.0 / params.Iyy,
+        -1.0 / TAU,
+    )
+    b = np.zeros((6, 1))
+    b[5, 0] = 1.0 / TAU
+    blk = np.zeros((7, 7))
+    blk[:6, :6], blk[:6, 6:] = a, b
+    e = scipy.linalg.expm(blk * common.dt)
+    z = np.linalg.eigvals(e[:6, :6] - e[:6, 6:] @ d["kx"][None, :])
+    assert np.max(np.abs(z)) < 1.0
+    mags = np.sort(np.abs(np.log(z.astype(complex))) / common.dt)
+    assert math.exp(np.mean(np.log(mags[:3]))) == pytest.approx(bw.position, rel=1e-3)
+    assert math.exp(np.mean(np.log(mags[3:5]))) == pytest.approx(bw.attitude, rel=1e-3)
