@@ -186,3 +186,22 @@ def test_a_geographic_flight_logs_lat_lon_alt_and_writes_mission_geojson(tmp_pat
     # a plain scenario's log gets no geographic columns
     plain = Scenario.from_dict(tomllib.loads((ROOT / "scenarios" / "ridge.toml").read_text()))
     assert geo_log_columns(plain, pos) == {}
+
+
+@pytest.mark.parametrize("name", ["ridge", "jacksboro_geo"])  # shadow's plan is one straight leg
+def test_legs_that_cut_through_coverage_are_refined_until_they_pass(name: str) -> None:
+    from radarfly.export.legs import douglas_peucker
+    from radarfly.export.planned import dense_path, planned_route
+
+    prep = _prepared(name)
+    # a Douglas-Peucker start of 300 m keeps almost nothing: its legs cut corners through coverage and
+    # terrain, and the refinement must split them until every one passes
+    path, _ = dense_path(prep.trajectory)
+    start = douglas_peucker(path, 300.0)
+    coarse = planned_route(prep, tolerance=300.0)
+    assert len(coarse.route) > len(start)  # legs were split
+    _recheck(prep.scenario, prep.world, coarse.local)
+    # the waypoints are points of the planned spline, not new ones
+    spline = prep.trajectory.positions(0.25)
+    nearest = np.min(np.linalg.norm(coarse.local[:, None, :] - spline[None, :, :], axis=2), axis=1)
+    assert np.max(nearest) < 0.5
