@@ -144,3 +144,20 @@ def test_checker_with_a_radar_out_of_reach_matches_the_world(cache: Path) -> Non
     np.testing.assert_array_equal(checker.valid(p), want)
     np.testing.assert_array_equal(checker.exposure(p), w.exposure(p))
     assert not w.radars[1].horizon.is_built
+
+
+def test_build_tables_on_a_dask_cluster_equals_serial(cache: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    w = small_world(3, seed=4)
+    serial = [
+        compute_slope(t.terrain, t.antenna, t.azimuths, t.ranges) for t in (r.horizon for r in w.radars) if t
+    ]
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cl:
+        with distributed.Client(cl) as client:
+            stats = w.prepare_tables(dask=client)
+    assert stats.computed == 3 and stats.workers == 2
+    for r, s in zip(w.radars, serial, strict=True):
+        assert r.horizon is not None
+        np.testing.assert_array_equal(r.horizon.slope, s)
