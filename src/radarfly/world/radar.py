@@ -9,7 +9,8 @@ and the radar range equation SNR(r) = SNR_R (R / r)^4, SNR_R chosen so that Pd(R
 
 Terrain masking (:mod:`radarfly.world.horizon`) has two implementations: :func:`line_of_sight`, an exact
 reference that marches along the segment antenna -> point, and :class:`HorizonTable`, the fast path every
-query of the world uses; a :class:`Radar` builds its table on binding.
+query of the world uses; a :class:`Radar` lays its table out on binding, and the table is filled on first
+use (from the disk cache when it is there: :mod:`radarfly.world.table_cache`).
 """
 
 from __future__ import annotations
