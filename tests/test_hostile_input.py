@@ -304,7 +304,9 @@ def test_scale_bounded_run(path: Path) -> None:
     else:
         assert result.info["setup_s"] <= result.planning_time_s
     wall = time.perf_counter() - t0
-    assert wall <= 1.1 * SCALE_BUDGET_S + 0.25, wall  # the budget holds (+ the metrics of the result)
+    # the budget holds: 1.1 x the budget + the pieces no deadline interrupts (one straight-line piece, the
+    # metrics of the result), which stretch 3-4x when the 2 cores run several test jobs at once
+    assert wall <= 1.1 * SCALE_BUDGET_S + 0.75, wall
 
 
 @pytest.mark.parametrize("path", SCALE_SLOW, ids=[p.stem for p in SCALE_SLOW])

@@ -13,13 +13,19 @@ from radarfly.world import World
 
 from .test_planner import NO_VIOLATIONS, violations
 
-SCENARIOS = sorted((Path(__file__).resolve().parents[1] / "scenarios").glob("*.toml"))
+# The theatre (20 km, 60 radars) has its own test (tests/test_theatre.py): its cold tables take minutes.
+SCENARIOS = sorted(
+    p for p in (Path(__file__).resolve().parents[1] / "scenarios").glob("*.toml") if p.stem != "theatre"
+)
 
 
 @pytest.fixture(scope="module", params=[p.stem for p in SCENARIOS])
 def bundled(request) -> tuple[rf.Scenario, World]:
     scn = rf.load_scenario(next(p for p in SCENARIOS if p.stem == request.param))
-    return scn, World.from_scenario(scn)
+    world = World.from_scenario(scn)
+    for r in world.radars:  # the tables built with the world: the 0.5 s budget (set-up included) searches
+        assert r.horizon is not None and r.horizon.slope.size > 0
+    return scn, world
 
 
 def test_there_are_bundled_scenarios():

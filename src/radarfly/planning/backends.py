@@ -49,6 +49,10 @@ def run_rrtstar(problem: Problem, t0: float) -> BackendResult:
     search_end = time.perf_counter() - t0
     if planner.polished is not None and planner.polished[0] <= found.cost + 1e-9:
         smooth = planner.polished[1]  # no better path since the last injection: it is already polished
+    elif len(found.path) == 2 and problem.cost.weight == 0.0:
+        # The valid straight line is the shortest path: nothing to polish (and the polish's subdivision of
+        # a 50 km line into 5 m pieces would take longer than a small budget).
+        smooth = found.path
     else:
         smooth = polish(found.path, problem.checker, problem.cost, min_segment=opts.min_segment, deadline=end)
     return BackendResult(

@@ -153,9 +153,10 @@ def _merged_radars(world: Any, n_az: int, n_el: int) -> list[Any]:
         tri = np.vstack(tris)
         out.append(
             go.Mesh3d(
-                x=np.concatenate(xs),
-                y=np.concatenate(ys),
-                z=np.concatenate(zs),
+                # 0.1 m is finer than a pixel of the view and halves the page's bytes for these vertices
+                x=np.round(np.concatenate(xs), 1),
+                y=np.round(np.concatenate(ys), 1),
+                z=np.round(np.concatenate(zs), 1),
                 i=tri[:, 0],
                 j=tri[:, 1],
                 k=tri[:, 2],
