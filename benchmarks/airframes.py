@@ -4,7 +4,7 @@ Not a speed benchmark: each figure is an RMSE, deterministic for its seed. The h
 airframe: radius 30 arm lengths (the reference airframe's 0.171 m arm gives 5.1 m, the issue's 5 m helix),
 speed ``sqrt(1.8 m/s^2 x radius)`` (the reference helix's centripetal acceleration, 1.8 m/s^2), climb
 0.2 m/s per 3 m/s of speed, 30 s. The disturbance is the issue's, per unit mass: 3 m/s wind through drag
-0.358 m (N s/m per kg, the reference's 0.25 N s/m on 0.698 kg), +20 % mass, 1 cm position noise. Each
+0.358 N s/m per kg (the reference's 0.25 N s/m on 0.698 kg), +20 % mass, 1 cm position noise. Each
 preset is flown with motor_tau = 0 (the paper's model) and with its own published motor time constant.
 
 Run ``python benchmarks/airframes.py`` (``--no-write``: print only; ``--seeds N``). Writes section
@@ -53,9 +53,16 @@ def disturbance(p: VehicleParams) -> DisturbanceConfig:
     return DisturbanceConfig(wind=(3.0, 0.0, 0.0), drag=(d, d, d), mass_scale=1.2, noise_pos_std=0.01)
 
 
-def flight(name: str, p: VehicleParams, seed: int) -> tuple[float, str]:
-    """(RMSE cm, status) of one flight of controller ``name`` at its defaults on airframe ``p``."""
-    ctrl = make_controller(name, p)
+#: What the table shows of the F450 (measured; see docs/model.md).
+NOTE = "The F450's cascade failure at its defaults: its yaw axis is slow (sqrt(Izz / U4_max) = 0.36 s, the reference's 0.12 s) against the attitude MPC's default horizon of 4 steps (40 ms), and a roll/pitch oscillation grows until the flight ends (nominal plant too). A horizon of 9 steps, about a quarter of that time constant, flies it within 3 cm at motor_tau 0 (last rows); the default horizon is not yet derived from the airframe (the MPC's settings are issue 12's item 2)."
+
+#: Rows flown with one setting changed (not the defaults): label, preset, controller table.
+EXTRA = [("f450, controller.mpc.horizon = 9", "f450", {"mpc": {"horizon": 9}})]
+
+
+def flight(name: str, p: VehicleParams, seed: int, config: dict | None = None) -> tuple[float, str]:
+    """(RMSE cm, status) of one flight of controller ``name`` (defaults, or ``config``) on airframe ``p``."""
+    ctrl = make_controller(name, p, config=config or {})
     model = DisturbanceModel.from_config(disturbance(p), np.random.default_rng(seed))
     res = simulate(ctrl, scaled_helix(p), params=p, disturbance=model)
     return 100.0 * float(res.metrics["rmse_pos_m"]), res.status
@@ -79,7 +86,8 @@ def main(argv: list[str] | None = None) -> None:
         + " |",
         "|---|---|---|---:|" + "---|" * len(CONTROLLERS),
     ]
-    for preset in PRESET_NAMES:
+    rows = [(preset, preset, None) for preset in PRESET_NAMES] + EXTRA
+    for label, preset, config in rows:
         base = VehicleParams.preset(preset)
         tw = 4.0 * base.ct * base.omega_max**2 / base.hover_thrust
         h = scaled_helix(base)
@@ -87,15 +95,19 @@ def main(argv: list[str] | None = None) -> None:
             p = replace(base, motor_tau=tau)
             cells = []
             for c in CONTROLLERS:
-                runs = [flight(c, p, s) for s in seeds]
+                if config is not None and c != "lpv-mpc-itasmc":
+                    cells.append("(as above)")
+                    continue
+                runs = [flight(c, p, s, config) for s in seeds]
                 bad = [st for _, st in runs if st != "ok"]
                 worst = max(r for r, _ in runs)
                 cells.append(f"{worst:.2f}" if not bad else f"fails ({bad[0]})")
-                print(preset, tau, c, [f"{r:.2f} {st}" for r, st in runs], flush=True)
+                print(label, tau, c, [f"{r:.2f} {st}" for r, st in runs], flush=True)
             lines.append(
-                f"| {preset} | {base.frame}, {base.mass:g} kg, {tw:.1f} | R {h.radius:.2f} m, "
+                f"| {label} | {base.frame}, {base.mass:g} kg, {tw:.1f} | R {h.radius:.2f} m, "
                 f"{h.speed:.2f} m/s | {1000 * tau:.1f} ms | " + " | ".join(cells) + " |"
             )
+    lines += ["", NOTE]
     md = "\n".join(lines) + "\n"
     print(md)
     if not args.no_write:
