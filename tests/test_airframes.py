@@ -99,6 +99,9 @@ def test_presets_build_with_their_published_values() -> None:
         p = VehicleParams.preset(name)
         tw = 4 * p.ct * p.omega_max**2 / p.hover_thrust
         assert 1.5 <= tw <= 12.0, name
+        for ctrl in ("lpv-mpc-itasmc", "pid", "lqr"):  # every controller builds on every preset
+            cmd = make_controller(ctrl, p).step(0.0, QuadState(), Reference(pos=np.zeros(3)))
+            np.testing.assert_allclose(cmd.motor_speeds, p.hover_speed, rtol=1e-6, err_msg=f"{ctrl} {name}")
     with pytest.raises(ValueError, match="known: reference, crazyflie2"):
         VehicleParams.preset("dji-mavic")
 
