@@ -59,8 +59,9 @@ class Plan:
     history
         (H, 2) ``[seconds, best raw cost m]`` at each improvement of the search's solution.
     info
-        Diagnostics: ``setup_s`` (set-up time, s), ``budget_s`` (the budget), ``point_checks`` and the
-        backend's own (planner name, tree size, ``search_end_s``...).
+        Diagnostics: ``setup_s`` (set-up time, s), ``budget_s`` (the budget), ``metrics_s`` (the cost and
+        exposure of the result, computed after the budget, s), ``point_checks`` and the backend's own
+        (planner name, tree size, ``search_end_s``, ``polish_reserve_s``...).
     """
 
     waypoints: np.ndarray
@@ -179,11 +180,14 @@ def _finish(problem: Problem, result: BackendResult, backend: str, elapsed: floa
     info["point_checks"] = problem.checker.n_point_checks
     info["setup_s"] = setup
     info["budget_s"] = problem.budget_s
+    t = time.perf_counter()
+    cost, exposure = problem.cost.path(wp), problem.checker.path_exposure(wp, REPORT_RESOLUTION)
+    info["metrics_s"] = time.perf_counter() - t  # after the budget: the plan's cost and exposure at 1 m
     return Plan(
         waypoints=wp,
-        cost=problem.cost.path(wp),
+        cost=cost,
         length=path_length(wp),
-        exposure=problem.checker.path_exposure(wp, REPORT_RESOLUTION),
+        exposure=exposure,
         planning_time_s=elapsed,
         first_solution_time_s=result.first_solution_time_s,
         tree=result.tree,
