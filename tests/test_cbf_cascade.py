@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 import radarfly as rf
-from radarfly.interfaces import Reference
 from radarfly.disturbance import DisturbanceModel
+from radarfly.interfaces import Reference
 from radarfly.references import Helix
 from radarfly.scenario import DisturbanceConfig
 from radarfly.sim import FlightResult, simulate

@@ -111,6 +111,7 @@ def controller_settings(
     return merged
 
 
+# its keywords are rf.fly's (binding) plus the pipeline's own: the two signatures share their shape on purpose
 def prepare_mission(
     scn: Scenario,
     seed: int | None = None,
@@ -244,6 +245,7 @@ def fly_prepared(
     return res
 
 
+# rf.fly (binding): its keywords are prepare_mission's plus the flight's own, alike in shape on purpose
 def fly(
     scn: Scenario,
     controller: str | Controller | None = None,

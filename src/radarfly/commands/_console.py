@@ -13,6 +13,7 @@ import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from types import TracebackType
+from typing import Any
 
 from rich.console import Console
 from rich.progress import (
@@ -136,3 +137,16 @@ class RunProgress:
 
 
 __all__ = ["SHOW_FLIGHT_AFTER_S", "RunProgress"]
+
+
+def check_budget_and_seed(args: Any) -> None:
+    """The ``--budget`` / ``--seed`` checks every planning command shares (one line and exit 2 when bad)."""
+    import math
+
+    from radarfly.errors import ScenarioError
+
+    budget = getattr(args, "budget", None)
+    if budget is not None and not (math.isfinite(budget) and 0.0 < budget <= 3600.0):
+        raise ScenarioError("--budget", f"must be a number of seconds in (0, 3600], got {budget}")
+    if args.seed is not None and args.seed < 0:
+        raise ScenarioError("--seed", f"must be >= 0, got {args.seed}")

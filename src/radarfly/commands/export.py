@@ -17,11 +17,10 @@ itself fails the leg test somewhere (one line naming the place).
 from __future__ import annotations
 
 import argparse
-import math
 import time
 from pathlib import Path
 
-from radarfly.errors import RadarflyError, ScenarioError
+from radarfly.errors import RadarflyError
 
 FORMATS = ("waypoints", "plan", "kml", "geojson")  # radarfly.export.planned.FORMATS, without importing it
 
@@ -47,15 +46,13 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 def run(args: argparse.Namespace) -> int:
     """Plan, refine the legs, write the file, print one summary line; 0 on success."""
+    from radarfly.commands._console import check_budget_and_seed
     from radarfly.export import LegRefinementError
     from radarfly.export.planned import planned_route, require_geo, write_route
     from radarfly.pipeline import prepare_mission
     from radarfly.scenario import load_scenario
 
-    if args.budget is not None and not (math.isfinite(args.budget) and 0.0 < args.budget <= 3600.0):
-        raise ScenarioError("--budget", f"must be a number of seconds in (0, 3600], got {args.budget}")
-    if args.seed is not None and args.seed < 0:
-        raise ScenarioError("--seed", f"must be >= 0, got {args.seed}")
+    check_budget_and_seed(args)
     scn = load_scenario(args.scenario)
     require_geo(scn)  # before planning: a plain scenario fails at once
     t0 = time.perf_counter()

@@ -55,6 +55,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 def run(args: argparse.Namespace) -> int:
     """Fly and write the outputs; exit code 0 when the flight is ok, 1 when it failed."""
+    from radarfly.commands._console import check_budget_and_seed
     from radarfly.scenario import load_scenario
 
     scn = load_scenario(args.scenario)
@@ -62,10 +63,7 @@ def run(args: argparse.Namespace) -> int:
         raise ScenarioError("--duration", f"must be a number of seconds in (0, 1e4], got {args.duration}")
     if args.duration is not None and args.trajectory is None:
         raise ScenarioError("--duration", "only applies to a built-in --trajectory")
-    if args.budget is not None and not (math.isfinite(args.budget) and 0.0 < args.budget <= 3600.0):
-        raise ScenarioError("--budget", f"must be a number of seconds in (0, 3600], got {args.budget}")
-    if args.seed is not None and args.seed < 0:
-        raise ScenarioError("--seed", f"must be >= 0, got {args.seed}")
+    check_budget_and_seed(args)
     controller = args.controller or scn.controller.name
     from radarfly.control import available_controllers
 

@@ -8,7 +8,6 @@ Writes into ``DIR`` (default ``out/<scenario>/plan``): ``plan_top.png`` (the pap
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -16,8 +15,6 @@ import numpy as np
 from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
-
-from radarfly.errors import ScenarioError
 
 if TYPE_CHECKING:
     from radarfly.planning.api import Plan
@@ -48,15 +45,13 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 def run(args: argparse.Namespace) -> int:
     """Plan, write the files, print the summary; 0 on success (planning failures raise PlanningError)."""
+    from radarfly.commands._console import check_budget_and_seed
     from radarfly.planning import plan
     from radarfly.report.plan_files import write_trajectory_csv, write_waypoints_csv
     from radarfly.scenario import load_scenario
     from radarfly.world import World
 
-    if args.budget is not None and not (math.isfinite(args.budget) and 0.0 < args.budget <= 3600.0):
-        raise ScenarioError("--budget", f"must be a number of seconds in (0, 3600], got {args.budget}")
-    if args.seed is not None and args.seed < 0:
-        raise ScenarioError("--seed", f"must be >= 0, got {args.seed}")
+    check_budget_and_seed(args)
     scn = load_scenario(args.scenario)
     if args.backend is not None:
         scn = scn.with_updates(planner={"backend": args.backend})

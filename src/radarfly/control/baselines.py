@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+# the shared control settings; the cascade imports the same names (one implementation, two users)
 from radarfly.control.config import (
     BaselineConfig,
     CommonConfig,

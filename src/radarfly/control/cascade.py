@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+# the shared control settings; the baselines import the same names (one implementation, two users)
 from radarfly.control.config import (
     CommonConfig,
     cbf_config,

@@ -50,26 +50,11 @@ class SafetyFilter(BarrierRows):
     (:class:`~radarfly.control.cbf_qp.FilterQP`); this class adds the disturbance observer, the fast
     paths, the counters and the fallback.
 
-    Parameters
-    ----------
-    world
-        The :class:`radarfly.World` (terrain, bound radars, bounds).
-    params
-        The controller's vehicle model (mass, thrust bounds, g).
-    config
-        Validated settings.
+    Parameters and the barrier attributes (``config``, ``limits``, ``terrain_model``, ``masking``,
+    ``shadows``) are :class:`~radarfly.control.cbf_rows.BarrierRows`'.
 
     Attributes
     ----------
-    config : CBFConfig
-    limits : AccelerationLimits
-        The polytope of admissible v.
-    terrain_model : GridSurface or FlatSurface
-        The terrain as evaluated by the filter (its ``error`` is added to the clearance).
-    masking : bool
-        Whether shadow barriers are used (config and the world's own masking both on).
-    shadows : list of GridSurface or None
-        Per radar, its masking-ray height surface; None for a radar without a shadow (or masking off).
     qp : FilterQP
         The QP's preallocated DAQP data and its solves.
     """

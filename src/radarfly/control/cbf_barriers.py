@@ -357,6 +357,7 @@ def shadow_term(
     return zm - z - depth - surface.error, mgx, mgy, -1.0, mgx * vx + mgy * vy - vz, mc
 
 
+# every barrier term takes the state (x, y, z, vx, vy, vz) as floats: alike signatures, different barriers
 def terrain_term(
     surface: GridSurface | FlatSurface,
     clearance: float,

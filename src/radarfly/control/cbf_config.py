@@ -19,6 +19,7 @@ from radarfly.vehicle import VehicleParams
 _OPTIONAL = frozenset({"k1", "k2", "thrust_accel_min"})
 
 
+# typed fields with docstrings (the project's dataclass style): alike in shape only
 @dataclass(frozen=True)
 class CBFConfig:
     """Settings of the safety filter: the scenario's ``[controller.cbf]`` table plus the mission's margins."""

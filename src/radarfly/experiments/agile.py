@@ -134,6 +134,7 @@ def fly_agile(
         ratio = np.array([max(abs(float(v)) for v in i["sliding"]) for i in infos]) / float(phi)
         outside, peak = float(np.mean(ratio > 1.0)), float(np.max(ratio))
     sat = saturated_steps(res.log, p)
+    # a record of the flight's metrics, field by field (EvalRecord in tuned.py has its own fields)
     return AgileRecord(
         label,
         name,

@@ -105,6 +105,7 @@ def fly_eval(task: tuple[str, str, dict[str, Any], str, Any, int, int, VehiclePa
     why = refused(name, table, params)
     if why:
         nan = float("nan")
+        # a record of the flight's metrics, field by field (AgileRecord in agile.py has its own fields)
         return EvalRecord(name, variant, label, seed, why, nan, nan, nan, nan, nan, nan, bw)
     keys = noise_only(DISTURBED) if label == "hover" else dict(DISTURBED)
     res = simulate(

@@ -34,6 +34,7 @@ def _deadline_passed(deadline: float | None) -> bool:
     return deadline is not None and time.perf_counter() >= deadline
 
 
+# shortcut and taut share the numpy-doc parameters of a polyline pass (path, checker, cost, deadline)
 def shortcut(
     path: np.ndarray, checker: ValidityChecker, cost: EdgeCost, deadline: float | None = None
 ) -> np.ndarray:

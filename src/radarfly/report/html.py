@@ -94,8 +94,6 @@ def _terrain_surface(world: Any, n: int = 90) -> Any:
 
 def _coverage_mesh(world: Any, radar: Any, n_az: int = 48, n_el: int = 24) -> Any | None:
     """Mesh the part of ``radar``'s coverage sphere it sees (triangles whose three vertices are visible)."""
-    import plotly.graph_objects as go
-
     shell = coverage_shell(world, radar, n_az=n_az, n_el=n_el)
     pts = shell.points.reshape(-1, 3)
     keep = shell.visible.reshape(-1)
@@ -108,6 +106,13 @@ def _coverage_mesh(world: Any, radar: Any, n_az: int = 48, n_el: int = 24) -> An
     tri = tri[keep[tri].all(axis=1)]
     if len(tri) == 0:
         return None
+    return _coverage_trace(pts, tri, f"{radar.name} coverage (visible)")
+
+
+def _coverage_trace(pts: np.ndarray, tri: np.ndarray, name: str) -> Any:
+    """The plotly mesh of visible coverage: vertices ``pts`` (N, 3), triangles ``tri`` (M, 3) into them."""
+    import plotly.graph_objects as go
+
     return go.Mesh3d(
         x=pts[:, 0],
         y=pts[:, 1],
@@ -117,7 +122,7 @@ def _coverage_mesh(world: Any, radar: Any, n_az: int = 48, n_el: int = 24) -> An
         k=tri[:, 2],
         color="red",
         opacity=0.18,
-        name=f"{radar.name} coverage (visible)",
+        name=name,
         showlegend=True,
         hoverinfo="name",
         flatshading=True,
@@ -151,23 +156,9 @@ def _merged_radars(world: Any, n_az: int, n_el: int) -> list[Any]:
     out: list[Any] = []
     if tris:
         tri = np.vstack(tris)
-        out.append(
-            go.Mesh3d(
-                # 0.1 m is finer than a pixel of the view and halves the page's bytes for these vertices
-                x=np.round(np.concatenate(xs), 1),
-                y=np.round(np.concatenate(ys), 1),
-                z=np.round(np.concatenate(zs), 1),
-                i=tri[:, 0],
-                j=tri[:, 1],
-                k=tri[:, 2],
-                color="red",
-                opacity=0.18,
-                name=f"coverage (visible) of {len(tris)} radars",
-                showlegend=True,
-                hoverinfo="name",
-                flatshading=True,
-            )
-        )
+        # 0.1 m is finer than a pixel of the view and halves the page's bytes for these vertices
+        pts = np.round(np.column_stack([np.concatenate(xs), np.concatenate(ys), np.concatenate(zs)]), 1)
+        out.append(_coverage_trace(pts, tri, f"coverage (visible) of {len(tris)} radars"))
     a = np.array([r.antenna for r in world.radars])
     out.append(
         go.Scatter3d(

@@ -59,6 +59,7 @@ def draw_coverage(ax: Axes, world: World, altitude: float, margin: float, resolu
     seen = world.detected(pts).reshape(gx.shape)
     masked = in_sphere & ~seen & (altitude > ground)
     extent = (b[0, 0], b[0, 1], b[1, 0], b[1, 1])
+    # the coverage layers of a top view, as report/topview.py draws them for radarfly check (other masks)
     for mask, colour, alpha in ((seen, "red", 0.35), (masked, "royalblue", 0.30)):
         ax.imshow(
             np.where(mask, 1.0, np.nan),

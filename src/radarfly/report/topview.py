@@ -43,22 +43,16 @@ def draw_top_view(
     inside = np.stack([r.distance(pts) <= r.coverage_radius for r in world.radars], axis=1)
     seen = world.detected(pts).reshape(gx.shape)
     masked = (inside.any(axis=1).reshape(gx.shape)) & ~seen
-    ax.imshow(
-        np.where(seen, 1.0, np.nan),
-        origin="lower",
-        extent=extent,
-        cmap=ListedColormap(["red"]),
-        alpha=0.35,
-        interpolation="nearest",
-    )
-    ax.imshow(
-        np.where(masked, 1.0, np.nan),
-        origin="lower",
-        extent=extent,
-        cmap=ListedColormap(["royalblue"]),
-        alpha=0.25,
-        interpolation="nearest",
-    )
+    # the coverage layers, as report/plan_figures.py draws them for the plan figure (other masks)
+    for layer, colour, alpha in ((seen, "red", 0.35), (masked, "royalblue", 0.25)):
+        ax.imshow(
+            np.where(layer, 1.0, np.nan),
+            origin="lower",
+            extent=extent,
+            cmap=ListedColormap([colour]),
+            alpha=alpha,
+            interpolation="nearest",
+        )
     for r in world.radars:
         x, y = r.antenna[:2]
         ax.add_patch(Circle((x, y), r.coverage_radius, fill=False, ec="darkred", lw=1.0, ls="--"))
