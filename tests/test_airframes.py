@@ -257,3 +257,19 @@ def test_cli_check_says_whether_the_airframe_flies_the_trajectory_limits(tmp_pat
     thrust = next(ln for ln in proc.stdout.splitlines() if "thrust needed / available" in ln)
     assert "TW" not in thrust and "thrust-to-weight 1.95" in thrust and ": ok" in thrust
     assert "crazyflie2, x frame, 0.03 kg" in proc.stdout
+
+
+def test_feasibility_reads_a_tuned_gains_table_as_make_controller_does() -> None:
+    # `[controller] gains = "tuned"` is a valid table (control/gains); the feasibility check of `radarfly
+    # check` must expand it before reading tilt_max_deg, not refuse `gains` as an unknown key
+    from radarfly.control.config import CommonConfig
+    from radarfly.control.feasibility import mission_feasibility
+    from radarfly.control.gains import resolve_gains
+    from radarfly.scenario import DisturbanceConfig
+
+    params = VehicleParams()
+    table = {"name": "lqr", "gains": "tuned"}
+    f = mission_feasibility(params, table, 8.0, 2.0, DisturbanceConfig())
+    expected_tilt = CommonConfig.from_dict(resolve_gains("lqr", dict(table)), params).tilt_max_deg
+    assert f.tilt_available_deg <= expected_tilt + 1e-12
+    assert f.thrust_available > f.weight

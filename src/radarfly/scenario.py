@@ -462,7 +462,6 @@ def check_controller(scn: Scenario) -> None:
     from radarfly.control import validate_controller_config
 
     validate_controller_config(scn.controller.name, scn.controller.model_dump(), vehicle_params(scn))
-    """The controller's model of the vehicle: its preset (default "reference"), explicit fields over it."""
 
 
 def vehicle_params(scn: Scenario) -> VehicleParams:

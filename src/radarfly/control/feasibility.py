@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from radarfly.control.config import CommonConfig
+from radarfly.control.gains import resolve_gains
 from radarfly.vehicle import VehicleParams
 
 
@@ -107,7 +108,10 @@ def mission_feasibility(
 
     ``disturbance`` is the ``[disturbance]`` table (drag, wind, force, mass_scale; any object with those).
     """
-    tilt = CommonConfig.from_dict(controller, params).tilt_max_deg
+    name = str(controller.get("name", "lpv-mpc-itasmc"))
+    # a `gains = "<preset>"` key expanded first, as make_controller does (control/gains)
+    table = resolve_gains(name, dict(controller))
+    tilt = CommonConfig.from_dict(table, params).tilt_max_deg
     return feasibility(
         params,
         v_max,
