@@ -58,6 +58,8 @@ class PaperRun:
     started: str = ""
     jobs: int = 1
     machine: str = ""
+    commit: str = ""
+    """The commit the run flew, described when it started (before it wrote any figure into the checkout)."""
     tuned: Any = None
     """The tuned/untuned evaluation (:class:`radarfly.experiments.tuned.TunedRun`), or None: not flown."""
     agile: Any = None

@@ -36,7 +36,7 @@ from radarfly.experiments.records import (
 )
 from radarfly.parallel import process_map
 from radarfly.pipeline import prepare_mission
-from radarfly.provenance import machine_description
+from radarfly.provenance import commit_description, machine_description
 
 
 class Feedback(Protocol):
@@ -173,6 +173,8 @@ def run_paper(
     """
     t0 = time.perf_counter()
     started = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
+    # the checkout as it stands now: the figures this run writes into docs/ must not mark it dirty
+    commit = commit_description()
     seeds = 1 if quick else max(1, int(seeds))
     duration = QUICK_DURATION_S if quick else None
     rows = tuple(entries())
@@ -234,6 +236,7 @@ def run_paper(
         started,
         jobs,
         machine_description(),
+        commit,
         tuned_run,
         agile,
     )
