@@ -109,6 +109,7 @@ def _section(title: str, model: type[BaseModel]) -> str:
     return "\n".join(lines) + "\n"
 
 
+# (heading, model) pairs, one per scenario section: data, alike in shape line by line
 SECTIONS: list[tuple[str, type[BaseModel]]] = [
     ("(top level)", s.Scenario),
     ("world", s.WorldConfig),

@@ -19,6 +19,7 @@ from rich.table import Table
 from radarfly.errors import ScenarioError
 
 #: (header, metric, format) of the terminal table; the files hold every metric.
+# (header, metric, format) rows of the comparison table: a list of data, alike in shape line by line
 _TABLE = (
     ("RMSE [m]", "rmse_pos_m", "{:.3g}"),
     ("max error [m]", "max_err_pos_m", "{:.3g}"),

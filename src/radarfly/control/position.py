@@ -196,6 +196,7 @@ class ITASMCGains:
 
 #: ITASMCGains attribute -> (its ``[controller.position]`` key, whether 0 is excluded); each is a finite
 #: number in [0, 1e6] (z_max, derived, has no key: its field is named after the attribute).
+# (field, rule) per gain: data, alike in shape line by line
 _GAIN_RULES: dict[str, tuple[str, bool]] = {
     "lam": ("lambda", True),
     "k": ("k", True),

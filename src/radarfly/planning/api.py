@@ -97,6 +97,7 @@ class Plan:
         return trajectory_for_plan(self, scn, world)
 
 
+# rf.plan (binding): its keywords are the planner's; prepare_mission's signature has the same shape on purpose
 def plan(
     scn: Scenario,
     seed: int | None = 0,

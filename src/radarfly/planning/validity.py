@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -189,11 +190,15 @@ class ValidityChecker:
         Chunked so that the (points x radars) work arrays stay under :data:`_PAIRS_PER_CHUNK` entries
         (memory bounded for any number of points and radars); the answer does not depend on the chunks.
         """
+        return self._chunked(points, self._invalid_chunk)
+
+    def _chunked(self, points: np.ndarray, fn: Any) -> np.ndarray:
+        """``fn`` over (N, 3) ``points`` in chunks of at most :data:`_PAIRS_PER_CHUNK` point-radar pairs."""
         p = np.asarray(points, dtype=float).reshape(-1, 3)
         step = max(1, _PAIRS_PER_CHUNK // max(1, len(self.radars)))
         if len(p) <= step:
-            return self._invalid_chunk(p)
-        return np.concatenate([self._invalid_chunk(p[s : s + step]) for s in range(0, len(p), step)])
+            return np.asarray(fn(p))
+        return np.concatenate([fn(p[s : s + step]) for s in range(0, len(p), step)])
 
     def _invalid_chunk(self, p: np.ndarray) -> np.ndarray:
         self.n_point_checks += len(p)
@@ -291,11 +296,7 @@ class ValidityChecker:
 
         Chunked like :meth:`invalid`; see :meth:`_exposure_chunk`.
         """
-        p = np.asarray(points, dtype=float).reshape(-1, 3)
-        step = max(1, _PAIRS_PER_CHUNK // max(1, len(self.radars)))
-        if len(p) <= step:
-            return self._exposure_chunk(p)
-        return np.concatenate([self._exposure_chunk(p[s : s + step]) for s in range(0, len(p), step)])
+        return self._chunked(points, self._exposure_chunk)
 
     def _exposure_chunk(self, points: np.ndarray) -> np.ndarray:
         """Exposure ``1 - prod_i (1 - Pd_i)`` at points (N, 3), exactly as ``world.exposure`` computes it.
