@@ -13,29 +13,18 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from radarfly.airframes import PRESET_NAMES
 from radarfly.errors import ScenarioError
 from radarfly.estimates import check_estimates
+from radarfly.scenario_base import Length, NonNegLength, PositiveLength, StrictModel
 from radarfly.scenario_geo import GeoConfig, Latitude, Longitude, place_terrain, resolve_latlon
+from radarfly.scenario_radar import RadarConfig, RCSConfig
 from radarfly.vehicle import VehicleParams
 
-#: Largest magnitude accepted for a length in a scenario file, m. Anything larger is a unit mistake
-#: (or 1e300) rather than a world: it would also overflow the (R/r)^4 radar law.
-MAX_LENGTH_M = 1.0e6
-
-Length = Annotated[float, Field(ge=-MAX_LENGTH_M, le=MAX_LENGTH_M)]
-PositiveLength = Annotated[float, Field(gt=0.0, le=MAX_LENGTH_M)]
-NonNegLength = Annotated[float, Field(ge=0.0, le=MAX_LENGTH_M)]
-
-
-class _Model(BaseModel):
-    """Base: unknown keys are errors, NaN/inf are errors, assignment re-validates."""
-
-    model_config = ConfigDict(
-        extra="forbid", allow_inf_nan=False, validate_assignment=True, use_attribute_docstrings=True
-    )
+# the shared base and number types (scenario_base.py); _Model is this module's name for the base
+_Model = StrictModel
 
 
 class WorldConfig(_Model):
@@ -99,25 +88,6 @@ class TerrainConfig(_Model):
         if self.kind == "hills" and not self.hills:
             raise ValueError("kind 'hills' needs at least one entry in 'hills'")
         return self
-
-
-class RadarConfig(_Model):
-    """A ground radar; its antenna sits at terrain height + mast."""
-
-    name: str = ""
-    """Label used in tables and plots (default ``R<index+1>``)."""
-    position: tuple[Length, Length]
-    """[x, y] of the station, m (with [geo]: or give latlon)."""
-    latlon: tuple[Latitude, Longitude] | None = None
-    """[lat, lon] of the station, degrees WGS84, instead of position (needs [geo]; converted at load)."""
-    mast: NonNegLength = 10.0
-    """Antenna height above the terrain, m."""
-    range: PositiveLength
-    """Coverage radius R, m: detection probability equals ``pd_at_range`` there."""
-    pd_at_range: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.9
-    """Detection probability at the coverage radius."""
-    pfa: Annotated[float, Field(gt=0.0, lt=0.5)] = 1e-6
-    """False-alarm probability."""
 
 
 class MissionConfig(_Model):
@@ -211,6 +181,8 @@ class VehicleConfig(_Model):
     """First-order motor time constant, s (0: no lag, the paper's model)."""
     input_delay: Annotated[float, Field(ge=0.0, le=1.0)] | None = None
     """Transport delay from command to motors, s (0: none)."""
+    rcs: RCSConfig = Field(default_factory=RCSConfig)
+    """Radar cross-section by aspect, m^2 (docs/detection.md); the default is a small quadrotor at X band."""
     frame: Literal["+", "x"] | None = None
     """Rotor layout: "+" (rotor 1 on the body x axis) or "x" (rotors at 45 degrees to it)."""
     preset: str | None = None
@@ -225,7 +197,7 @@ class VehicleConfig(_Model):
 
     def overrides(self) -> dict[str, float | str]:
         """The fields that are set, as keyword arguments of VehicleParams (the preset's name excluded)."""
-        return {k: v for k, v in self.model_dump().items() if v is not None and k != "preset"}
+        return {k: v for k, v in self.model_dump().items() if v is not None and k not in ("preset", "rcs")}
 
 
 class SimConfig(_Model):

@@ -48,6 +48,12 @@ Decisions named here:
   sees metres; the `*_latlon` keys stay as a record. Without `[geo]` a `latlon` is an error naming it;
   giving both forms of one position is accepted only when they agree to 1 mm (a dumped scenario has both).
 
+- Threats that appear and move: `radars[].appears_at` (s) and `radars[].velocity = [vx, vy]` (m/s).
+  Detection as a probability: `radars[].scan_period`, `swerling`, `rcs_reference` and
+  `[vehicle] rcs = {front, side, top, bottom}` (docs/detection.md). Every one of them defaults to the
+  first round's model (on from take-off, still, a continuous look at a steady target of the vehicle's
+  mean cross-section). The radar and cross-section tables live in `src/radarfly/scenario_radar.py`.
+
 Generated from `src/radarfly/scenario.py` by `python -m radarfly.scenario_doc`.
 """
 
@@ -120,6 +126,7 @@ SECTIONS: list[tuple[str, type[BaseModel]]] = [
     ("planner", s.PlannerConfig),
     ("trajectory", s.TrajectoryConfig),
     ("vehicle", s.VehicleConfig),
+    ("vehicle.rcs", s.RCSConfig),
     ("controller", s.ControllerConfig),
     ("disturbance", s.DisturbanceConfig),
     ("sim", s.SimConfig),

@@ -95,6 +95,16 @@ class Radar:
     """Detection probability at the coverage radius, in (0, 1)."""
     pfa: float = 1e-6
     """False-alarm probability, in (0, 0.5)."""
+    appears_at: float = 0.0
+    """Time the radar switches on, s (0: on from take-off)."""
+    velocity: tuple[float, float] = (0.0, 0.0)
+    """Ground velocity [vx, vy] from t = 0, m/s ((0, 0): a fixed station)."""
+    scan_period: float = 0.0
+    """Time between two looks, s (0: a continuous look)."""
+    swerling: int = 0
+    """Echo fluctuation case: 0, 1 or 3 (:mod:`radarfly.world.detection`)."""
+    rcs_reference: float | None = None
+    """Cross-section for which ``pd_at_range`` holds at the coverage radius, m^2 (None: the vehicle mean)."""
     antenna_z: float | None = field(default=None, kw_only=True, compare=False)
     """Absolute antenna height, m (terrain + mast); set by :meth:`bind`, None before."""
     horizon: HorizonTable | None = field(default=None, kw_only=True, repr=False, compare=False)
@@ -109,6 +119,12 @@ class Radar:
             "pfa": 0.0 < self.pfa < 0.5,
             "x": np.isfinite(self.x),
             "y": np.isfinite(self.y),
+            "appears_at": np.isfinite(self.appears_at) and self.appears_at >= 0.0,
+            "velocity": len(self.velocity) == 2 and bool(np.all(np.isfinite(self.velocity))),
+            "scan_period": np.isfinite(self.scan_period) and self.scan_period >= 0.0,
+            "swerling": self.swerling in (0, 1, 3),
+            "rcs_reference": self.rcs_reference is None
+            or (np.isfinite(self.rcs_reference) and self.rcs_reference > 0.0),
         }
         for name, ok in checks.items():
             if not ok:
@@ -134,6 +150,11 @@ class Radar:
             mast=float(get("mast", 10.0)),
             pd_at_range=float(get("pd_at_range", 0.9)),
             pfa=float(get("pfa", 1e-6)),
+            appears_at=float(get("appears_at", 0.0)),
+            velocity=tuple(float(v) for v in get("velocity", (0.0, 0.0))),  # type: ignore[arg-type]
+            scan_period=float(get("scan_period", 0.0)),
+            swerling=int(get("swerling", 0)),
+            rcs_reference=None if get("rcs_reference") is None else float(get("rcs_reference")),
         )
 
     # ---- binding --------------------------------------------------------------------------------------
