@@ -191,6 +191,52 @@ class Radar:
             raise ValueError(f"Radar {self.name!r} is not bound to a terrain: call radar.bind(terrain)")
         return np.array([self.x, self.y, self.antenna_z])
 
+    # ---- threats that appear and move (issue 13) ------------------------------------------------------
+
+    @property
+    def is_moving(self) -> bool:
+        """Whether the radar has a non-zero ground velocity."""
+        return self.velocity[0] != 0.0 or self.velocity[1] != 0.0
+
+    def on_at(self, t: ArrayLike) -> np.ndarray:
+        """Whether the radar is on (and known to the vehicle) at time(s) ``t``, s: ``t >= appears_at``."""
+        return np.asarray(t, dtype=float) >= self.appears_at
+
+    def stop_time(self, bounds_xy: ArrayLike | None) -> float:
+        """Time at which a moving radar reaches the edge of ``bounds_xy`` and stops, s.
+
+        ``bounds_xy`` is ``[[xmin, xmax], [ymin, ymax]]`` (a world's bounds; a third row is ignored).
+        ``inf`` for a still radar or without bounds. A radar that starts outside the bounds with a velocity
+        is refused (ValueError naming it): it would never be stopped by them.
+        """
+        if not self.is_moving or bounds_xy is None:
+            return float("inf")
+        b = np.asarray(bounds_xy, dtype=float)[:2]
+        t_stop = float("inf")
+        for axis, (p, v) in enumerate(zip((self.x, self.y), self.velocity, strict=True)):
+            lo, hi = b[axis]
+            if not lo <= p <= hi:
+                raise ValueError(f"Radar {self.name!r}: a moving radar must start inside the world's bounds")
+            if v > 0.0:
+                t_stop = min(t_stop, (hi - p) / v)
+            elif v < 0.0:
+                t_stop = min(t_stop, (lo - p) / v)
+        return t_stop
+
+    def xy_at(self, t: ArrayLike, bounds_xy: ArrayLike | None = None) -> np.ndarray:
+        """Station (x, y) at time(s) ``t`` (s), shape ``t.shape + (2,)``: ``position + velocity * t``.
+
+        The radar is held where it meets ``bounds_xy`` (see :meth:`stop_time`); times before 0 give the
+        t = 0 position.
+        """
+        tt = np.clip(np.asarray(t, dtype=float), 0.0, self.stop_time(bounds_xy))
+        return np.stack([self.x + self.velocity[0] * tt, self.y + self.velocity[1] * tt], axis=-1)
+
+    def velocity_at(self, t: ArrayLike, bounds_xy: ArrayLike | None = None) -> np.ndarray:
+        """Ground velocity (vx, vy) at time(s) ``t``: the radar's ``velocity`` until it stops, then 0."""
+        moving = (np.asarray(t, dtype=float) < self.stop_time(bounds_xy))[..., None]
+        return np.where(moving, np.asarray(self.velocity, dtype=float), 0.0)
+
     # ---- detection ------------------------------------------------------------------------------------
 
     @property
