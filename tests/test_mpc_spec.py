@@ -103,7 +103,7 @@ def rates_ref(rec: Recorded) -> np.ndarray | None:
 
 def spec_qp(rec: Recorded, cfg: MPCConfig, weights: Any = None, params: VehicleParams = P) -> QPData:
     """The spec's QP of a recorded step; the yaw references moved next to the measured yaw by this test."""
-    rows = ramp_rows(rec, cfg.dt, cfg.horizon)
+    rows = ramp_rows(rec, cfg.dt, cfg.steps(params))
     psi = float(rec.state.euler[2])
     rows[:, 2] = psi + (np.mod(rows[:, 2] - psi + math.pi, 2.0 * math.pi) - math.pi)
     return spec.condensed_qp(

@@ -32,8 +32,9 @@ class MPCConfig:
     axis' attitude time constant; with ``"none"`` they are used as given (the teaching example's raw numbers).
     """
 
-    horizon: int = 4
-    """Prediction horizon N, steps (never shrinks, eq. (19))."""
+    horizon: int | None = None
+    """Prediction horizon N, steps (never shrinks, eq. (19)); None: derived from the airframe,
+    :func:`derived_horizon` (4 on the reference airframe; see :meth:`steps`)."""
     dt: float = 0.01
     """Sampling period Ts of the inner loop, s."""
     q: Vec3 = (10.0, 10.0, 10.0)
@@ -115,6 +116,10 @@ class MPCConfig:
             cfg.check_vehicle(params)
         return cfg
 
+    def steps(self, params: VehicleParams) -> int:
+        """The horizon in use on ``params``: ``horizon`` if set, else the airframe's own."""
+        return derived_horizon(params, self) if self.horizon is None else int(self.horizon)
+
     def reserve(self, params: VehicleParams) -> float:
         """The moment reserve in use on ``params``: ``moment_reserve`` if set, else the airframe's own."""
         return derived_moment_reserve(params) if self.moment_reserve is None else float(self.moment_reserve)
@@ -167,6 +172,56 @@ def derived_moment_reserve(params: VehicleParams) -> float:
     return RESERVE_HEADROOM_SHARE * hover_headroom(params)
 
 
+#: The shortest derived horizon, steps: the teaching example's N = 4 (the reference airframe keeps it).
+HORIZON_MIN = 4
+#: Share of the slowest axis' closed-loop time constant that the derived horizon covers. Measured, not
+#: derived (docs/attitude_mpc.md, section "The horizon"): the F450 preset needs N dt >= 0.37 T (horizon 10
+#: at its 13.6 ms motor lag; 9 tracks 5.8-8.8 cm, 6 diverges), and the reference airframe keeps N = 4 up to
+#: 0.47 T; 0.4 lies in that band.
+HORIZON_SHARE = 0.4
+
+
+def closed_loop_time_constants(params: VehicleParams, cfg: MPCConfig) -> tuple[float, float, float]:
+    """The (roll, pitch, yaw) closed-loop time constants ``1 / w_i`` (s) of the MPC's cost on ``params``.
+
+    At sigma = 0 each axis is a triple integrator (angle, rate, moment; the increments are the input). With
+    the ``vehicle`` scaling of :func:`radarfly.control.mpc.spec.cost_weights` (``tau_i = sqrt(I_i / Umax_i)``,
+    ``R_i = r_i (tau_i / dt)^2 / Umax_i^2``) its dimensionless form in time ``t / tau_i`` and moment rate
+    ``v = tau_i (du/dt) / Umax_i`` has the cost ``q_i e^2 + r_i v^2``, whose LQ optimum places the poles on
+    the Butterworth pattern of radius ``(q_i / r_i)^(1/6)``: ``w_i = (q_i / r_i)^(1/6) / tau_i``. It matches
+    the poles of the discrete Riccati loop at 100 Hz to 0.5 % (tests/test_attitude_mpc.py); with
+    ``weight_scaling = "none"`` the raw ``r`` is first turned into its dimensionless equivalent. An axis
+    with ``q_i = 0`` has no tracking loop: 0.
+    """
+    umax = params.input_bounds()[1][1:]
+    out = []
+    for inertia, bound, q, r in zip(params.inertia, umax, cfg.q, cfg.r, strict=True):
+        tau = math.sqrt(float(inertia) / float(bound))
+        if cfg.weight_scaling != "vehicle":  # raw R = r: the dimensionless r is R Umax^2 (dt / tau)^2
+            r = r * float(bound) ** 2 * (cfg.dt / tau) ** 2
+        out.append(0.0 if q <= 0.0 else tau * (r / q) ** (1.0 / 6.0))
+    return (out[0], out[1], out[2])
+
+
+def derived_horizon(params: VehicleParams, cfg: MPCConfig) -> int:
+    """The default horizon, steps: ``max(4, ceil(0.4 T / dt))``, T the slowest closed-loop time constant.
+
+    ``T = max_i (r_i / q_i)^(1/6) sqrt(I_i / Umax_i)`` (:func:`closed_loop_time_constants`): the attitude
+    loop the cost (19) makes of this airframe, whose slowest axis (the yaw on every preset) sets it. Why the
+    horizon must cover a share of T although the Riccati terminal cost is the infinite-horizon cost-to-go:
+    that cost is solved at sigma = 0, where the axes decouple; tilted, the exact kinematics couple the
+    roll/pitch moments into the yaw angle (``psi' = (q sin phi + r cos phi) / cos theta``), and on an airframe
+    whose yaw authority is small against its roll/pitch authority (the F450's is 1/25) a short horizon spends
+    pitch moment on yaw at a cost the decoupled terminal cost does not see: a roll/pitch oscillation grows.
+    A horizon covering :data:`HORIZON_SHARE` of T leaves the coupled stage costs in charge. Reference
+    airframe 4 (T = 84 ms), F450 10 (T = 243 ms); at most 100 (the field's bound).
+    """
+    slowest = max(closed_loop_time_constants(params, cfg))
+    if slowest <= 0.0:
+        return HORIZON_MIN
+    return min(100, max(HORIZON_MIN, math.ceil(HORIZON_SHARE * slowest / cfg.dt - 1e-9)))
+
+
 def _coerce(key: str, value: Any) -> Any:
     """Turn TOML values (lists) into the field types; bad types raise ScenarioError naming the key."""
     if key in ("q", "s", "r", "du_max"):
@@ -198,7 +253,9 @@ def _validate(cfg: MPCConfig) -> None:
     def bad(key: str, msg: str) -> ScenarioError:
         return ScenarioError(f"controller.mpc.{key}", msg)
 
-    if isinstance(cfg.horizon, bool) or not isinstance(cfg.horizon, int) or not 1 <= cfg.horizon <= 100:
+    if cfg.horizon is not None and (
+        isinstance(cfg.horizon, bool) or not isinstance(cfg.horizon, int) or not 1 <= cfg.horizon <= 100
+    ):
         raise bad("horizon", f"must be an integer in [1, 100], got {cfg.horizon!r}")
     if not (isinstance(cfg.dt, float | int) and math.isfinite(cfg.dt) and 0.0 < cfg.dt <= 1.0):
         raise bad("dt", f"must be a number in (0, 1] s, got {cfg.dt!r}")
@@ -238,4 +295,10 @@ def _validate(cfg: MPCConfig) -> None:
         raise bad("max_iter", f"must be an integer >= 1, got {cfg.max_iter!r}")
 
 
-__all__ = ["MPCConfig", "derived_moment_reserve", "hover_headroom"]
+__all__ = [
+    "MPCConfig",
+    "closed_loop_time_constants",
+    "derived_horizon",
+    "derived_moment_reserve",
+    "hover_headroom",
+]

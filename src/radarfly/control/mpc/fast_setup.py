@@ -53,7 +53,7 @@ class FastSetup:
         self.config = config or MPCConfig()
         self.config.check_vehicle(params)
         self.dt = float(self.config.dt)
-        self.horizon = int(self.config.horizon)
+        self.horizon = self.config.steps(params)
         self.moment_bound = params.input_bounds()[1][1:].copy()
         self.layout = layout(params)
         self.n_aug = self.layout.n_aug

@@ -207,7 +207,7 @@ def condensed_qp(
         With the motor lag: the estimated acting moments (3,), N m (the controller runs the lag model on its
         commands); None: ``u_prev`` (at rest). Ignored without lag.
     """
-    n = config.horizon
+    n = config.steps(params)
     euler, body_rates = np.asarray(state.euler, dtype=float), np.asarray(state.omega, dtype=float)
     # eq. (17) at sigma, discretised, augmented (18); the cost's weights (19) from their one definition
     eta_dot, _, _ = rate_model(euler, body_rates, big_omega, params, config.kinematics)
