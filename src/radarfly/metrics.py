@@ -5,7 +5,7 @@ metric                     definition
 =========================  ================================================================================
 ``rmse_pos_m``             sqrt(mean_k |p_k - p_ref,k|^2) over the logged (controller-rate) steps, m
 ``max_err_pos_m``          max_k |p_k - p_ref,k|, m
-``detected_steps``         number of logged steps with ``world.detected(p_k)`` (0 without a world)
+``detected_steps``         number of logged steps with ``world.detected(p_k, t_k)`` (0 without a world)
 ``min_radar_margin_m``     min over steps and over the radars with line of sight of ``|p - antenna| - R``, m
                            (negative = inside a coverage sphere)
 ``min_terrain_clearance_m``  min_k ``world.clearance(p_k)``, m
@@ -62,11 +62,13 @@ METRIC_NAMES = (
 EXTRA_METRIC_NAMES = ("cbf_slack_steps",)
 
 
-def world_series(world: Any, pos: np.ndarray) -> dict[str, np.ndarray]:
-    """Compute the per-step world quantities for positions (n, 3), vectorised.
+def world_series(world: Any, pos: np.ndarray, t: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """Compute the per-step world quantities for positions (n, 3) at times ``t`` (n,) s, vectorised.
 
     ``detected``, ``exposure``, ``margin`` (min over the radars in line of sight, +inf when none),
-    ``clearance``; without a world: neutral values.
+    ``clearance``; without a world: neutral values. ``t`` (the log's times) counts only the radars on at
+    each step, where they are then (issue 13); None: the radars on at 0 where they stand at 0. A world of
+    still radars on from take-off gives the same values whatever ``t``.
     """
     n = len(pos)
     if world is None or n == 0:
@@ -76,10 +78,12 @@ def world_series(world: Any, pos: np.ndarray) -> dict[str, np.ndarray]:
             "margin": np.full(n, np.inf),
             "clearance": np.full(n, np.inf),
         }
-    detected = np.asarray(world.detected(pos), bool)
-    exposure = np.asarray(world.exposure(pos), float)
-    margins = np.asarray(world.radar_margin(pos), float)
-    visible = np.asarray(world.visible(pos), bool)
+    # t only for a world whose radars depend on it (a duck-typed world of still radars need not take it)
+    at = (pos,) if t is None or not getattr(world, "has_timed_radars", False) else (pos, t)
+    detected = np.asarray(world.detected(*at), bool)
+    exposure = np.asarray(world.exposure(*at), float)
+    margins = np.asarray(world.radar_margin(*at), float)
+    visible = np.asarray(world.visible(*at), bool)
     margin = np.where(visible, margins, np.inf).min(axis=-1) if margins.shape[-1] else np.full(n, np.inf)
     clearance = np.asarray(world.clearance(pos), float)
     return {"detected": detected, "exposure": exposure, "margin": margin, "clearance": clearance}

@@ -91,7 +91,7 @@ def _initial_state(reference: Any, params: VehicleParams) -> QuadState:
 def _world_columns(lg: FlightLog, world: Any, status: str) -> tuple[FlightLog, str]:
     """Fill the world columns of a log (vectorised); with a world, cut it at the first sample underground."""
     k_done = len(lg)
-    ws = world_series(world, lg.pos)
+    ws = world_series(world, lg.pos, lg.t)  # each step at its own time (radars that appear or move)
     if world is not None and k_done:
         below = np.flatnonzero(ws["clearance"] < 0.0)
         if below.size:  # cut at the first logged sample below the terrain

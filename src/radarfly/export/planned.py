@@ -95,8 +95,8 @@ def leg_validity(world: Any, scn: Any, guard: float = 1.0) -> Callable[[FloatArr
         p = np.asarray(points, dtype=float)
         ok = np.all((p >= bounds[:, 0]) & (p <= bounds[:, 1]), axis=1)
         ok &= world.clearance(p) >= clearance
-        ok &= ~world.detected(p, margin)
-        ok &= ~world.detected(p + lift, margin)
+        ok &= ~world.detected(p, margin=margin)
+        ok &= ~world.detected(p + lift, margin=margin)
         return np.asarray(ok, dtype=bool)
 
     return valid

@@ -22,11 +22,22 @@ def check_scenario_world(scn: Any) -> None:
     """Check the mission's start and goal on the scenario's world; raise :class:`ScenarioError` if not valid.
 
     Each endpoint must be inside ``world.bounds`` (x, y and the absolute z), at least ``mission.clearance``
-    above the ground, and not detected by a radar (coverage plus ``mission.margin``, in line of sight).
-    ``scn`` is a validated :class:`radarfly.Scenario` (its terrain section already checked).
+    above the ground, and not detected by a radar on at t = 0 (coverage plus ``mission.margin``, in line
+    of sight, the radar where it stands at 0). A radar that appears later may appear on top of either
+    endpoint (the flight reports it: issue 13). A moving radar must start inside ``world.bounds`` x/y (it
+    stops at them): ``radars[i].velocity`` otherwise. ``scn`` is a validated :class:`radarfly.Scenario`
+    (its terrain section already checked).
     """
     bounds = scn.world.as_array()
     world = World.from_scenario(scn)
+    for i, radar in enumerate(world.radars):
+        try:
+            radar.stop_time(bounds)
+        except ValueError:
+            raise ScenarioError(
+                f"radars[{i}].velocity",
+                f"a moving radar must start inside world.bounds x/y; position [{radar.x}, {radar.y}] is not",
+            ) from None
     check_world_estimates(scn, world)  # tables that cannot fit: refused before one is built
     for key in ("start", "goal"):
         x, y, agl = getattr(scn.mission, key)
@@ -44,7 +55,8 @@ def check_scenario_world(scn: Any) -> None:
                 field, f"absolute z = {z:.1f} m (ground {ground:.1f} + {agl}) is outside world.bounds z"
             )
         p = np.array([[x, y, z]])
-        if bool(world.detected(p, margin=scn.mission.margin)[0]):
+        if bool(world.detected(p, None, margin=scn.mission.margin)[0]):  # None: the radars on at t = 0
             raise ScenarioError(
-                field, "is inside a radar's coverage (plus mission.margin) and in its line of sight"
+                field,
+                "is inside the coverage (plus mission.margin) of a radar on at t = 0, in its line of sight",
             )

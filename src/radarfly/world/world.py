@@ -3,6 +3,11 @@
 Every query takes points of shape (..., 3) (a single point (3,) too) in metres and returns arrays of the
 leading shape (with a trailing radar axis for the per-radar queries). Points are processed in chunks so
 memory stays bounded for any number of points.
+
+Time (issue 13): ``detected``, ``exposure``, ``per_radar_pd``, ``radar_margin`` and ``visible`` take ``t``
+(s, a scalar or one per point; None: the radars on at 0, where they stand at 0) and count only the radars on
+at ``t``, at their positions at ``t``. A world with a radar that appears or moves answers them in
+:mod:`radarfly.world.threats`; any other world as before (``t`` changes nothing there).
 """
 
 from __future__ import annotations
@@ -13,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from radarfly.world.earth import FLAT, EarthModel, earth_model_for
+from radarfly.world import threats
 from radarfly.world.radar import Radar
 from radarfly.world.table_build import TableBuildStats, build_tables
 from radarfly.world.terrain import Terrain
@@ -34,9 +39,6 @@ class World:
         ``[[xmin, xmax], [ymin, ymax], [zmin, zmax]]``, m.
     terrain_masking
         When False every radar sees everywhere (no line-of-sight test): for ablations and baselines.
-    earth
-        Earth curvature and refraction in the line of sight and range (:mod:`radarfly.world.earth`);
-        default a flat Earth (the paper's local worlds). Radars bound with another model are rebound.
 
     Attributes
     ----------
@@ -46,7 +48,6 @@ class World:
     bounds : numpy.ndarray
         (3, 2) flight volume, m.
     terrain_masking : bool
-    earth : EarthModel
     """
 
     def __init__(
@@ -56,7 +57,6 @@ class World:
         bounds: ArrayLike,
         *,
         terrain_masking: bool = True,
-        earth: EarthModel = FLAT,
     ) -> None:
         b = np.asarray(bounds, dtype=float)
         if b.shape != (3, 2) or not np.all(np.isfinite(b)) or np.any(b[:, 0] >= b[:, 1]):
@@ -66,26 +66,18 @@ class World:
         self.terrain = terrain
         self.bounds = b
         self.terrain_masking = bool(terrain_masking)
-        self.earth = earth
-        self.radars: tuple[Radar, ...] = tuple(
-            r if r.terrain is terrain and r.earth == earth else r.bind(terrain, earth=earth) for r in radars
-        )
+        self.radars: tuple[Radar, ...] = tuple(r if r.terrain is terrain else r.bind(terrain) for r in radars)
 
     @classmethod
     def from_scenario(cls, scn: Any, *, terrain_masking: bool = True) -> World:
-        """Build from a validated :class:`~radarfly.scenario.Scenario` (its world, terrain, radars).
-
-        The Earth model is :func:`~radarfly.world.earth.earth_model_for`: ``[world] earth_curvature``,
-        by default the 4/3-Earth model when ``[geo]`` is present and a flat Earth otherwise.
-        """
+        """Build from a validated :class:`~radarfly.scenario.Scenario` (its world, terrain, radars)."""
         terrain = Terrain.from_config(scn.terrain)
         radars = [Radar.from_config(r, i) for i, r in enumerate(scn.radars)]
-        earth = earth_model_for(scn)
-        return cls(terrain, radars, scn.world.bounds, terrain_masking=terrain_masking, earth=earth)
+        return cls(terrain, radars, scn.world.bounds, terrain_masking=terrain_masking)
 
     def with_masking(self, enabled: bool) -> World:
         """Return the same world with terrain masking on or off (sharing the terrain and bound radars)."""
-        return World(self.terrain, self.radars, self.bounds, terrain_masking=enabled, earth=self.earth)
+        return World(self.terrain, self.radars, self.bounds, terrain_masking=enabled)
 
     def __repr__(self) -> str:
         names = ", ".join(r.name for r in self.radars)
@@ -135,32 +127,52 @@ class World:
         p = np.asarray(points, dtype=float)
         return p[..., 2] - self.terrain.height(p[..., 0], p[..., 1])
 
-    def radar_margin(self, points: ArrayLike) -> np.ndarray:
+    @property
+    def has_timed_radars(self) -> bool:
+        """Whether a radar appears after take-off or moves (then the queries depend on ``t``)."""
+        return threats.has_timed(self.radars)
+
+    def radar_margin(self, points: ArrayLike, t: ArrayLike | None = None) -> np.ndarray:
         """Distance outside each radar's coverage sphere, m, (..., n_radars): ``|p - antenna| - R``.
 
-        Positive outside, negative inside; masking is not considered.
+        Positive outside, negative inside; masking is not considered. ``t``: see the module docstring (a
+        radar not on at ``t`` has +inf).
         """
+        if self.has_timed_radars:
+            return threats.radar_margin(self, points, t)
         return self._map(points, self._margin_chunk, float)
 
-    def visible(self, points: ArrayLike) -> np.ndarray:
-        """Line of sight from each radar's antenna (bool, (..., n_radars)), regardless of range."""
+    def visible(self, points: ArrayLike, t: ArrayLike | None = None) -> np.ndarray:
+        """Line of sight from each radar's antenna (bool, (..., n_radars)), regardless of range.
+
+        ``t``: see the module docstring (a radar not on at ``t`` sees nothing).
+        """
+        if self.has_timed_radars:
+            return threats.visible(self, points, t)
         return self._map(points, self._visible_chunk, bool)
 
-    def per_radar_pd(self, points: ArrayLike) -> np.ndarray:
+    def per_radar_pd(self, points: ArrayLike, t: ArrayLike | None = None) -> np.ndarray:
         """Return the detection probability of each radar, (..., n_radars), in [0, 1].
 
         The single-pulse Swerling-0 Pd at the slant range, zero where the terrain masks the radar and
-        beyond ``radar.exposure_range`` (2.5 R).
+        beyond ``radar.exposure_range`` (2.5 R). ``t``: see the module docstring (zero for a radar off).
         """
+        if self.has_timed_radars:
+            return threats.per_radar_pd(self, points, t)
         return self._map(points, self._pd_chunk, float)
 
-    def exposure(self, points: ArrayLike) -> np.ndarray:
-        """Probability that at least one radar detects the point: ``1 - prod_i (1 - Pd_i)``, (...)."""
-        pd = self.per_radar_pd(points)
+    def exposure(self, points: ArrayLike, t: ArrayLike | None = None) -> np.ndarray:
+        """Probability that at least one radar on at ``t`` detects the point: ``1 - prod_i (1 - Pd_i)``."""
+        pd = self.per_radar_pd(points, t)
         return 1.0 - np.prod(1.0 - pd, axis=-1)
 
-    def detected(self, points: ArrayLike, margin: float = 0.0) -> np.ndarray:
-        """Inside some radar's coverage sphere (radius R + ``margin``, m) and in its line of sight, (...)."""
+    def detected(self, points: ArrayLike, t: ArrayLike | None = None, *, margin: float = 0.0) -> np.ndarray:
+        """Inside some radar's coverage sphere (radius R + ``margin``, m) and in its line of sight, (...).
+
+        ``t`` (s): only the radars on at ``t``, at their positions at ``t`` (module docstring).
+        """
+        if self.has_timed_radars:
+            return threats.detected(self, points, t, float(margin))
         p = np.asarray(points, dtype=float)
         if p.shape[-1:] != (3,):
             raise ValueError(f"points must have shape (..., 3), got {p.shape}")
