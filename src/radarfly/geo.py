@@ -31,7 +31,8 @@ accounts for it. :func:`curvature_drop` (``d^2 / (2 k R_e)``, 5.9 m at 10 km), :
 above the curved Earth (a flattened frame, the radar engineer's convention). In the ENU frame itself,
 which is true geometry, the Earth's curvature is already in the coordinates and only refraction is left:
 :func:`refraction_lift` and :func:`refracted_ray_lift`, and the range is the Euclidean distance. The
-world's line of sight does not use any of these yet (docs/geo.md, "Not wired in yet").
+world's line of sight and range use them through :mod:`radarfly.world.earth` (docs/geo.md, "Earth
+curvature in the line of sight and range").
 """
 
 from __future__ import annotations

@@ -32,6 +32,8 @@ class WorldConfig(_Model):
 
     bounds: tuple[tuple[Length, Length], tuple[Length, Length], tuple[Length, Length]]
     """[[xmin, xmax], [ymin, ymax], [zmin, zmax]], m (inertial frame, z up)."""
+    earth_curvature: bool | None = None
+    """4/3-Earth curvature and refraction in line of sight and range; default: on iff [geo] (docs/geo.md)."""
 
     @field_validator("bounds")
     @classmethod

@@ -279,7 +279,8 @@ def _table_has_shadow(radar: Radar, terrain: Terrain, reach: float, hole: float,
     for start in range(0, len(cos), 256):  # bounded memory for big tables
         part = slice(start, start + 256)
         ground = terrain.height(radar.x + cos[part] * rng, radar.y + sin[part] * rng)
-        if np.any(table.antenna[2] + rng * slope[part] - ground > floor):
+        # the mask's height in the local frame: with the Earth's curvature it bends by lowering * r^2
+        if np.any(table.antenna[2] + rng * slope[part] + table.lowering * rng * rng - ground > floor):
             return True
     return False
 

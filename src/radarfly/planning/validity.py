@@ -170,6 +170,7 @@ class ValidityChecker:
         self.reach = np.array([r.coverage_radius + self.margin + self.sphere_buffer for r in world.radars])
         self.exposure_reach = np.array([r.exposure_range for r in world.radars])
         self.n_point_checks = 0
+        self.earth = world.earth  # curvature and refraction in range and line of sight (world/earth.py)
         #: How the horizon tables were obtained (in memory, disk cache, computed; seconds), or None.
         self.table_stats: TableBuildStats | None = None
         self._tables: dict[str, np.ndarray] = {}
@@ -213,18 +214,30 @@ class ValidityChecker:
         dx = x[:, None] - self.antennas[None, :, 0]
         dy = y[:, None] - self.antennas[None, :, 1]
         dz = z[:, None] - self.antennas[None, :, 2]
-        inside = (np.sqrt(dx * dx + dy * dy + dz * dz) <= self.reach[None, :]) & ~bad[:, None]
+        inside = (self._range(dx, dy, dz, z) <= self.reach[None, :]) & ~bad[:, None]
         pi, ki = np.nonzero(inside)
         if pi.size == 0:
             return bad
         if self.masking:
             keep = z[pi] > ground[pi]
             pi, ki = pi[keep], ki[keep]
-            seen = self._line_of_sight(ki, dx[pi, ki], dy[pi, ki], z[pi], self.shadow_buffer)
+            zs = self._lowered(z[pi], dx[pi, ki], dy[pi, ki])
+            seen = self._line_of_sight(ki, dx[pi, ki], dy[pi, ki], zs, self.shadow_buffer)
             bad[pi[seen]] = True
         else:
             bad[pi] = True
         return bad
+
+    def _range(self, dx: np.ndarray, dy: np.ndarray, dz: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """Radar.distance of the (point, radar) pairs: Euclidean, or the Earth model's slant range."""
+        if self.earth.is_flat:
+            return np.sqrt(dx * dx + dy * dy + dz * dz)
+        return self.earth.slant_range(dx, dy, self.antennas[None, :, 2], z[:, None])
+
+    def _lowered(self, z: np.ndarray, dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
+        """Heights as the line of sight sees them (as HorizonTable.shadow_margin lowers them)."""
+        c = self.earth.lowering
+        return z - c * (dx * dx + dy * dy) if c else z
 
     def _line_of_sight(
         self, ki: np.ndarray, dx: np.ndarray, dy: np.ndarray, z: np.ndarray, buffer: float
@@ -313,7 +326,7 @@ class ValidityChecker:
         dx = x[:, None] - self.antennas[None, :, 0]
         dy = y[:, None] - self.antennas[None, :, 1]
         dz = z[:, None] - self.antennas[None, :, 2]
-        dist = np.sqrt(dx * dx + dy * dy + dz * dz)
+        dist = self._range(dx, dy, dz, z)
         ground = self.terrain.height(x, y) if self.masking else None
         for k, radar in enumerate(self.radars):
             idx = np.flatnonzero(dist[:, k] <= self.exposure_reach[k])
@@ -322,7 +335,8 @@ class ValidityChecker:
             pd = radar.pd(dist[idx, k])
             if ground is not None:
                 ki = np.full(idx.size, k)
-                seen = (z[idx] > ground[idx]) & self._line_of_sight(ki, dx[idx, k], dy[idx, k], z[idx], 0.0)
+                zs = self._lowered(z[idx], dx[idx, k], dy[idx, k])
+                seen = (z[idx] > ground[idx]) & self._line_of_sight(ki, dx[idx, k], dy[idx, k], zs, 0.0)
                 pd = np.where(seen, pd, 0.0)
             out[idx, k] = pd
         return 1.0 - np.prod(1.0 - out, axis=-1)

@@ -45,13 +45,21 @@ def default_ray_step(terrain: Terrain) -> float:
 
 
 def line_of_sight(
-    terrain: Terrain, antenna: ArrayLike, points: ArrayLike, step: float | None = None
+    terrain: Terrain,
+    antenna: ArrayLike,
+    points: ArrayLike,
+    step: float | None = None,
+    *,
+    lowering: float = 0.0,
 ) -> np.ndarray:
     """Tell whether the segment antenna -> point stays above the terrain: the exact reference.
 
     The segment is sampled at ``n = ceil(length / step)`` (or more) equal intervals, excluding the
-    antenna and including the point; it is clear iff every sample is strictly above the terrain. The
-    Earth's curvature and refraction are ignored (0.06 m at 1 km with the 4/3-Earth model).
+    antenna and including the point; it is clear iff every sample is strictly above the terrain. With
+    ``lowering`` (an :class:`~radarfly.world.earth.EarthModel`'s, 1/m) the Earth's curvature and
+    refraction are in: the point and every terrain sample are lowered by ``lowering * d^2`` at their
+    horizontal distance d from the antenna and the ray is straight between the lowered ends; 0 (the
+    default): a flat Earth (the 4/3-Earth model would lower by 0.06 m at 1 km).
 
     Parameters
     ----------
@@ -63,6 +71,8 @@ def line_of_sight(
         Targets (N, 3), m.
     step
         Longest sample spacing, m; default :func:`default_ray_step`.
+    lowering
+        The Earth model's lowering, 1/m (:attr:`HorizonTable.lowering`); 0: a flat Earth.
 
     Returns
     -------
@@ -89,8 +99,13 @@ def line_of_sight(
         t = np.arange(1, m + 1) / m
         sx = a[0] + t[None, :] * d[idx, 0:1]
         sy = a[1] + t[None, :] * d[idx, 1:2]
-        sz = a[2] + t[None, :] * d[idx, 2:3]
-        out[idx] = np.all(sz > terrain.height(sx, sy), axis=1)
+        if lowering:
+            dh2 = d[idx, 0:1] ** 2 + d[idx, 1:2] ** 2  # the point's horizontal distance, squared
+            sz = a[2] + t[None, :] * (d[idx, 2:3] - lowering * dh2)
+            out[idx] = np.all(sz > terrain.height(sx, sy) - lowering * (t * t)[None, :] * dh2, axis=1)
+        else:
+            sz = a[2] + t[None, :] * d[idx, 2:3]
+            out[idx] = np.all(sz > terrain.height(sx, sy), axis=1)
         start = end
     return out
 
@@ -123,6 +138,10 @@ class HorizonTable:
     """Ray azimuths (n_az,), rad, counter-clockwise from +x: ``k * 2 pi / n_az``."""
     ranges: np.ndarray
     """Horizontal ranges (n_r,), m: ``j * range_step``, from 0 to at least the table's maximum range."""
+    lowering: float = 0.0
+    """Earth curvature and refraction (:class:`~radarfly.world.earth.EarthModel`, 1/m): every height at
+    horizontal range r from the antenna, terrain and point, is lowered by ``lowering * r^2`` before the
+    slopes are taken; 0: a flat Earth."""
 
     @classmethod
     def build(
@@ -133,6 +152,7 @@ class HorizonTable:
         *,
         n_azimuth: int | None = None,
         range_step: float | None = None,
+        lowering: float = 0.0,
     ) -> HorizonTable:
         """Lay out ``n_azimuth`` rays sampled every ``range_step`` out to ``max_range`` (m).
 
@@ -152,6 +172,7 @@ class HorizonTable:
             antenna=np.asarray(antenna, dtype=float).reshape(3),
             azimuths=np.arange(n_azimuth) * (2.0 * np.pi / n_azimuth),
             ranges=np.arange(max(n_r, 2)) * dr,
+            lowering=float(lowering),
         )
 
     @cached_property
@@ -166,7 +187,7 @@ class HorizonTable:
         cached = table_cache.load(key, self.shape)
         if cached is not None:
             return cached
-        slope = compute_slope(self.terrain, self.antenna, self.azimuths, self.ranges)
+        slope = compute_slope(self.terrain, self.antenna, self.azimuths, self.ranges, self.lowering)
         table_cache.store(key, slope)
         return slope
 
@@ -188,12 +209,19 @@ class HorizonTable:
 
     @property
     def cache_key(self) -> str:
-        """Key of the table in the disk cache: a hash of the terrain, the antenna and the layout."""
+        """Key of the table in the disk cache: a hash of the terrain, the antenna, the layout, the Earth.
+
+        The Earth model's lowering enters only when it is not 0, so a flat world's keys are those of the
+        tables cached before the model existed.
+        """
         h = hashlib.blake2b(f"horizon-v{table_cache.TABLE_FORMAT}".encode(), digest_size=20)
         h.update(self.terrain.fingerprint.encode())
         h.update(np.asarray(self.antenna, dtype=float).tobytes())
         h.update(np.array(self.shape, dtype=np.int64).tobytes())
         h.update(np.array([self.range_step], dtype=float).tobytes())
+        if self.lowering:
+            h.update(b"lowering")
+            h.update(np.array([self.lowering], dtype=float).tobytes())
         return h.hexdigest()
 
     @property
@@ -243,8 +271,13 @@ class HorizonTable:
         return np.arctan(self.mask_slope(az, rng))
 
     def mask_height(self, x: ArrayLike, y: ArrayLike) -> np.ndarray:
-        """Height of the masking ray above (x, y), m: ``a_z + r * slope(az, r)``; visible above it."""
-        az, rng, _dx, _dy = self._polar(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        """Height of the masking ray above (x, y), m: ``a_z + r * slope(az, r)``; visible above it.
+
+        With the Earth's curvature (:attr:`lowering`) the ray bends: ``+ lowering * r^2``.
+        """
+        az, rng, dx, dy = self._polar(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        if self.lowering:
+            return self.antenna[2] + rng * self._interp(az, rng)[0] + self.lowering * (dx * dx + dy * dy)
         return self.antenna[2] + rng * self._interp(az, rng)[0]
 
     def shadow_margin(self, points: ArrayLike) -> np.ndarray:
@@ -255,7 +288,12 @@ class HorizonTable:
         in the shadow) or ``shadow_margin(p)`` (stay visible).
         """
         p = np.asarray(points, dtype=float)
-        return p[..., 2] - self.mask_height(p[..., 0], p[..., 1])
+        if not self.lowering:
+            return p[..., 2] - self.mask_height(p[..., 0], p[..., 1])
+        # the point lowered first, as the planner's checker does (same operations: the same bits)
+        az, rng, dx, dy = self._polar(p[..., 0], p[..., 1])
+        z = p[..., 2] - self.lowering * (dx * dx + dy * dy)
+        return z - (self.antenna[2] + rng * self._interp(az, rng)[0])
 
     def shadow_margin_gradient(self, points: ArrayLike) -> np.ndarray:
         """Gradient of :meth:`shadow_margin` with respect to (x, y, z), (..., 3), m/m.
@@ -267,7 +305,7 @@ class HorizonTable:
         az, rng, dx, dy = self._polar(p[..., 0], p[..., 1])
         s, ds_daz, ds_dr = self._interp(az, rng)
         # z_mask = a_z + r s(az, r): d/dr = s + r ds/dr, d/daz = r ds/daz; chain through r and az.
-        dz_dr = s + rng * ds_dr
+        dz_dr = s + rng * ds_dr + 2.0 * self.lowering * rng
         safe = np.where(rng > 0.0, rng, 1.0)
         gx = np.where(rng > 0.0, dz_dr * dx / safe - ds_daz * dy / safe, 0.0)
         gy = np.where(rng > 0.0, dz_dr * dy / safe + ds_daz * dx / safe, 0.0)
@@ -279,26 +317,29 @@ class HorizonTable:
 
 
 def compute_slope(
-    terrain: Terrain, antenna: np.ndarray, azimuths: np.ndarray, ranges: np.ndarray
+    terrain: Terrain, antenna: np.ndarray, azimuths: np.ndarray, ranges: np.ndarray, lowering: float = 0.0
 ) -> np.ndarray:
     """Masking slope table (n_az, n_r) of the antenna's rays (the contents of :attr:`HorizonTable.slope`).
 
     Vectorised over blocks of rays (each block one array operation over rays x range bins, about
     :data:`_CHUNK` x 8 samples, so memory stays bounded for any table); a pure function of its
     arguments, so worker processes compute it for :func:`radarfly.world.table_build.build_tables`.
+    ``lowering``: :attr:`HorizonTable.lowering` (terrain heights lowered by ``lowering * r^2``).
     """
     a = np.asarray(antenna, dtype=float).reshape(3)
     slope = np.empty((len(azimuths), len(ranges)))
     rows = max(1, _CHUNK * 8 // len(ranges))
     for k0 in range(0, len(azimuths), rows):
         slope[k0 : k0 + rows, 1:] = np.maximum.accumulate(
-            _ray_slopes(terrain, a, ranges, azimuths[k0 : k0 + rows]), axis=1
+            _ray_slopes(terrain, a, ranges, azimuths[k0 : k0 + rows], lowering), axis=1
         )
     slope[:, 0] = slope[:, 1]  # the slope is undefined at r = 0
     return slope
 
 
-def _ray_slopes(terrain: Terrain, a: np.ndarray, ranges: np.ndarray, az: np.ndarray) -> np.ndarray:
+def _ray_slopes(
+    terrain: Terrain, a: np.ndarray, ranges: np.ndarray, az: np.ndarray, lowering: float = 0.0
+) -> np.ndarray:
     """Return the steepest terrain slope in each range bin (r_{j-1}, r_j], j >= 1, of rays ``az``.
 
     Shape (m, n_r - 1). Regular samples every range step; on smooth (analytic) terrain crests between
@@ -310,6 +351,8 @@ def _ray_slopes(terrain: Terrain, a: np.ndarray, ranges: np.ndarray, az: np.ndar
     range_step = float(ranges[1] - ranges[0])
     cos, sin = np.cos(az)[:, None], np.sin(az)[:, None]
     h = terrain.height(a[0] + r * cos, a[1] + r * sin)
+    if lowering:
+        h = h - lowering * (r * r)
     grid = terrain.grid
     if grid is None:
         return _refine_peaks((h - a[2]) / r)
@@ -324,6 +367,8 @@ def _ray_slopes(terrain: Terrain, a: np.ndarray, ranges: np.ndarray, az: np.ndar
         row, col = np.nonzero(np.isfinite(rc))
         rho = rc[row, col]
         hc = terrain.height(a[0] + rho * cos[row, 0], a[1] + rho * sin[row, 0])
+        if lowering:
+            hc = hc - lowering * (rho * rho)
         j = np.clip(np.ceil(rho / range_step).astype(np.intp) - 1, 0, len(r) - 1)
         np.maximum.at(out, (row, j), (hc - a[2]) / rho)
     return out

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.special import erfc, erfcinv
 
+from radarfly.world.earth import FLAT, EarthModel
 from radarfly.world.horizon import HorizonTable
 from radarfly.world.terrain import Terrain
 
@@ -111,6 +112,8 @@ class Radar:
     """Masking table of the bound radar; set by :meth:`bind`, None before."""
     terrain: Terrain | None = field(default=None, kw_only=True, repr=False, compare=False)
     """The terrain the radar is bound to; None before :meth:`bind`."""
+    earth: EarthModel = field(default=FLAT, kw_only=True, repr=False, compare=False)
+    """Earth curvature and refraction in the line of sight and range (set by :meth:`bind`; flat)."""
 
     def __post_init__(self) -> None:
         checks = {
@@ -166,18 +169,25 @@ class Radar:
         max_range: float | None = None,
         n_azimuth: int | None = None,
         range_step: float | None = None,
+        earth: EarthModel = FLAT,
     ) -> Radar:
         """Return a copy placed on ``terrain``: antenna at terrain height + mast, horizon table laid out.
 
         ``max_range`` (default :attr:`exposure_range`) is how far the table reaches, m; see
-        :meth:`HorizonTable.build` for the resolution defaults.
+        :meth:`HorizonTable.build` for the resolution defaults. ``earth``: the Earth model of the line of
+        sight and the range (:mod:`radarfly.world.earth`; default a flat Earth).
         """
         z = float(terrain.height(self.x, self.y)) + self.mast
         reach = self.exposure_range if max_range is None else float(max_range)
         table = HorizonTable.build(
-            terrain, (self.x, self.y, z), reach, n_azimuth=n_azimuth, range_step=range_step
+            terrain,
+            (self.x, self.y, z),
+            reach,
+            n_azimuth=n_azimuth,
+            range_step=range_step,
+            lowering=earth.lowering,
         )
-        return dataclasses.replace(self, antenna_z=z, horizon=table, terrain=terrain)
+        return dataclasses.replace(self, antenna_z=z, horizon=table, terrain=terrain, earth=earth)
 
     @property
     def is_bound(self) -> bool:
@@ -260,8 +270,16 @@ class Radar:
         return pd_from_snr(self.snr(rng), self.pfa)
 
     def distance(self, points: ArrayLike) -> np.ndarray:
-        """Slant range from the antenna to points (..., 3), m."""
-        return np.linalg.norm(np.asarray(points, dtype=float) - self.antenna, axis=-1)
+        """Slant range from the antenna to points (..., 3), m.
+
+        Euclidean on a flat Earth; with the Earth's curvature the chord in the curved geometry
+        (:meth:`EarthModel.slant_range`).
+        """
+        if self.earth.is_flat:
+            return np.linalg.norm(np.asarray(points, dtype=float) - self.antenna, axis=-1)
+        p = np.asarray(points, dtype=float)
+        a = self.antenna
+        return self.earth.slant_range(p[..., 0] - a[0], p[..., 1] - a[1], a[2], p[..., 2])
 
     def visible(self, points: ArrayLike) -> np.ndarray:
         """Line of sight from the antenna by the horizon table (bool, (...) from (..., 3)).

@@ -106,7 +106,7 @@ def build_tables(
     )
 
 
-_Spec = tuple[np.ndarray, np.ndarray, np.ndarray]  # antenna, azimuths, ranges
+_Spec = tuple[np.ndarray, np.ndarray, np.ndarray, float]  # antenna, azimuths, ranges, lowering
 
 
 def _by_terrain(tables: list[HorizonTable]) -> list[tuple[Terrain, list[HorizonTable]]]:
@@ -130,7 +130,7 @@ def _balanced(costs: Sequence[int], n: int) -> list[list[int]]:
 def _compute_group(task: tuple[Terrain, list[_Spec]]) -> list[np.ndarray]:
     """Worker: the slope tables of a group of antennas on one terrain."""
     terrain, specs = task
-    return [compute_slope(terrain, a, az, r) for a, az, r in specs]
+    return [compute_slope(terrain, a, az, r, lw) for a, az, r, lw in specs]
 
 
 def _compute_group_on(specs: list[_Spec], terrain: Terrain) -> list[np.ndarray]:
@@ -138,7 +138,7 @@ def _compute_group_on(specs: list[_Spec], terrain: Terrain) -> list[np.ndarray]:
 
 
 def _specs(group: list[HorizonTable], idx: list[int]) -> list[_Spec]:
-    return [(group[i].antenna, group[i].azimuths, group[i].ranges) for i in idx]
+    return [(group[i].antenna, group[i].azimuths, group[i].ranges, group[i].lowering) for i in idx]
 
 
 def _compute_local(terrain: Terrain, group: list[HorizonTable], n: int) -> list[np.ndarray]:

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from radarfly.world.earth import FLAT, EarthModel, earth_model_for
 from radarfly.world import threats
 from radarfly.world.radar import Radar
 from radarfly.world.table_build import TableBuildStats, build_tables
@@ -39,6 +40,9 @@ class World:
         ``[[xmin, xmax], [ymin, ymax], [zmin, zmax]]``, m.
     terrain_masking
         When False every radar sees everywhere (no line-of-sight test): for ablations and baselines.
+    earth
+        Earth curvature and refraction in the line of sight and range (:mod:`radarfly.world.earth`);
+        default a flat Earth (the paper's local worlds). Radars bound with another model are rebound.
 
     Attributes
     ----------
@@ -48,6 +52,7 @@ class World:
     bounds : numpy.ndarray
         (3, 2) flight volume, m.
     terrain_masking : bool
+    earth : EarthModel
     """
 
     def __init__(
@@ -57,6 +62,7 @@ class World:
         bounds: ArrayLike,
         *,
         terrain_masking: bool = True,
+        earth: EarthModel = FLAT,
     ) -> None:
         b = np.asarray(bounds, dtype=float)
         if b.shape != (3, 2) or not np.all(np.isfinite(b)) or np.any(b[:, 0] >= b[:, 1]):
@@ -66,18 +72,26 @@ class World:
         self.terrain = terrain
         self.bounds = b
         self.terrain_masking = bool(terrain_masking)
-        self.radars: tuple[Radar, ...] = tuple(r if r.terrain is terrain else r.bind(terrain) for r in radars)
+        self.earth = earth
+        self.radars: tuple[Radar, ...] = tuple(
+            r if r.terrain is terrain and r.earth == earth else r.bind(terrain, earth=earth) for r in radars
+        )
 
     @classmethod
     def from_scenario(cls, scn: Any, *, terrain_masking: bool = True) -> World:
-        """Build from a validated :class:`~radarfly.scenario.Scenario` (its world, terrain, radars)."""
+        """Build from a validated :class:`~radarfly.scenario.Scenario` (its world, terrain, radars).
+
+        The Earth model is :func:`~radarfly.world.earth.earth_model_for`: ``[world] earth_curvature``,
+        by default the 4/3-Earth model when ``[geo]`` is present and a flat Earth otherwise.
+        """
         terrain = Terrain.from_config(scn.terrain)
         radars = [Radar.from_config(r, i) for i, r in enumerate(scn.radars)]
-        return cls(terrain, radars, scn.world.bounds, terrain_masking=terrain_masking)
+        earth = earth_model_for(scn)
+        return cls(terrain, radars, scn.world.bounds, terrain_masking=terrain_masking, earth=earth)
 
     def with_masking(self, enabled: bool) -> World:
         """Return the same world with terrain masking on or off (sharing the terrain and bound radars)."""
-        return World(self.terrain, self.radars, self.bounds, terrain_masking=enabled)
+        return World(self.terrain, self.radars, self.bounds, terrain_masking=enabled, earth=self.earth)
 
     def __repr__(self) -> str:
         names = ", ".join(r.name for r in self.radars)
