@@ -38,10 +38,14 @@ def test_metric_keys_all_present_finite_and_json(name: str, open_scn: rf.Scenari
     assert res.ok and res.controller == name
     assert tuple(res.metrics) == METRIC_NAMES + EXTRA_METRIC_NAMES
     for key, value in res.metrics.items():
+        if key == "detection_probability_per_radar":  # a list, one value per radar (none without a world)
+            assert value == [], key
+            continue
         assert isinstance(value, bool | int | float), key
         assert math.isfinite(float(value)), key
     json.dumps(res.metrics)
     m = res.metrics
+    assert m["detection_probability"] == 0.0
     assert m["detected_steps"] == 0 and m["exposure_integral"] == 0.0
     assert m["min_radar_margin_m"] == UNBOUNDED_M and m["min_terrain_clearance_m"] == UNBOUNDED_M
     assert m["flight_time_s"] == pytest.approx(4.0)
@@ -116,7 +120,7 @@ def test_nan_injected_stops_the_flight_and_keeps_the_log() -> None:
     assert len(res.log) == 101 and np.all(np.isfinite(res.log.pos))
     assert res.metrics["flight_time_s"] == pytest.approx(1.01)
     assert res.metrics["reached_goal"] is False
-    assert all(math.isfinite(float(v)) for v in res.metrics.values())
+    assert all(math.isfinite(float(v)) for v in res.metrics.values() if not isinstance(v, list))
 
 
 def test_a_plant_too_heavy_to_lift_is_a_status_not_an_exception() -> None:

@@ -234,6 +234,8 @@ def write_row(out: Path, row: dict[str, Any]) -> None:
 def _arrow_value(v: Any) -> Any:
     if isinstance(v, bool) or v is None or isinstance(v, str):
         return v
+    if isinstance(v, list):  # detection_probability_per_radar: its values, space-separated
+        return " ".join(f"{float(x):.6g}" for x in v)
     if isinstance(v, int | float | np.number):
         f = float(v)
         return f if math.isfinite(f) else None
@@ -385,4 +387,5 @@ def summarize(table: Any) -> dict[str, Any]:
         "min_radar_margin_m": dist("min_radar_margin_m"),
         "rmse_pos_m": dist("rmse_pos_m"),
         "exposure_integral": dist("exposure_integral"),
+        "detection_probability": dist("detection_probability"),
     }

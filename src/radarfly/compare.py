@@ -237,6 +237,8 @@ def _fmt(v: Any) -> str:
         if v >= UNBOUNDED_M:
             return "none in sight"
         return f"{v:.4g}"
+    if isinstance(v, list):  # a per-radar metric (detection_probability_per_radar)
+        return " ".join(_fmt(x) for x in v)
     return "" if v is None else str(v)
 
 

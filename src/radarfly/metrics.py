@@ -21,6 +21,9 @@ metric                     definition
 ``realtime_factor``        simulated seconds per wall second of the whole loop (plant + controller + log)
 ``flight_time_s``          simulated time flown (less than planned when the flight failed), s
 ``reached_goal``           the flight status is ``ok`` and the final position is within the goal tolerance
+``detection_probability``  P(seen at least once by any radar) over the flight: ``1 - prod (1 - Pd)`` over
+                           every radar's looks (:mod:`radarfly.world.flight_detection`; 0 without a world)
+``detection_probability_per_radar``  the same per radar, a list in scenario order
 =========================  ================================================================================
 
 Without a world (or when no radar ever has line of sight) the margin metrics have no finite value; they are
@@ -58,8 +61,9 @@ METRIC_NAMES = (
     "reached_goal",
 )
 
-#: Further metrics radarfly reports beyond DESIGN.md's list.
-EXTRA_METRIC_NAMES = ("cbf_slack_steps",)
+#: Further metrics radarfly reports beyond DESIGN.md's list (the detection probabilities of issue 16 are
+#: binding names of DESIGN.md's second round; :mod:`radarfly.world.flight_detection` computes them).
+EXTRA_METRIC_NAMES = ("cbf_slack_steps", "detection_probability", "detection_probability_per_radar")
 
 
 def world_series(world: Any, pos: np.ndarray, t: np.ndarray | None = None) -> dict[str, np.ndarray]:

@@ -32,6 +32,7 @@ from radarfly.flightlog import FlightLog, FlightResult
 from radarfly.interfaces import Controller, FlownController, Reference, SafetyFilterLike
 from radarfly.metrics import compute_metrics, world_series
 from radarfly.vehicle import ExternalInput, Quadrotor, QuadState, VehicleParams
+from radarfly.world.flight_detection import detection_metrics
 
 #: Margin added to the flight bounds before a flight counts as a flyaway, m.
 FLYAWAY_MARGIN_M = 100.0
@@ -221,6 +222,7 @@ def simulate(
             goal_tolerance=goal_tolerance,
             status=status,
         )
+        metrics.update(detection_metrics(world, lg))  # issue 16: P(seen at least once), all and per radar
         return FlightResult(lg, metrics, status, reference, controller_name, info)
 
     try:

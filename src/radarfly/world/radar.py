@@ -18,7 +18,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -27,6 +27,9 @@ from scipy.special import erfc, erfcinv
 from radarfly.world.earth import FLAT, EarthModel
 from radarfly.world.horizon import HorizonTable
 from radarfly.world.terrain import Terrain
+
+if TYPE_CHECKING:
+    from radarfly.world.looks import PointLook
 
 #: Exposure is counted out to this multiple of the coverage radius and is zero beyond (the radar is not
 #: evaluated there at all): with the defaults pd_at_range = 0.9, pfa = 1e-6, Pd(2.5 R) = 7e-5.
@@ -114,6 +117,9 @@ class Radar:
     """The terrain the radar is bound to; None before :meth:`bind`."""
     earth: EarthModel = field(default=FLAT, kw_only=True, repr=False, compare=False)
     """Earth curvature and refraction in the line of sight and range (set by :meth:`bind`; flat)."""
+    point_look: PointLook | None = field(default=None, kw_only=True, repr=False, compare=False)
+    """Pd at a point and cut-off of a radar with a new look (issue 16: :mod:`radarfly.world.looks`, set by
+    the world); None: today's model (North's Pd, cut off at 2.5 R)."""
 
     def __post_init__(self) -> None:
         checks = {
@@ -256,7 +262,13 @@ class Radar:
 
     @property
     def exposure_range(self) -> float:
-        """Range beyond which the radar's Pd is taken as zero, m (``EXPOSURE_RANGE_FACTOR`` x R = 2.5 R)."""
+        """Range beyond which the radar's Pd is taken as zero, m.
+
+        ``EXPOSURE_RANGE_FACTOR`` x R = 2.5 R, or the point look's reach
+        (:func:`radarfly.world.looks.exposure_reach`).
+        """
+        if self.point_look is not None:
+            return self.point_look.reach
         return EXPOSURE_RANGE_FACTOR * self.coverage_radius
 
     def snr(self, rng: ArrayLike) -> np.ndarray:
@@ -266,7 +278,13 @@ class Radar:
             return self.snr_at_range * (self.coverage_radius / r) ** 4
 
     def pd(self, rng: ArrayLike) -> np.ndarray:
-        """Return the free-space detection probability at slant range ``rng``, m: no masking, no cut-off."""
+        """Return the free-space detection probability at slant range ``rng``, m: no masking, no cut-off.
+
+        Today's model (North) unless the world attached a :attr:`point_look` (issue 16: the exact Pd of the
+        radar's Swerling case for the vehicle's mean cross-section).
+        """
+        if self.point_look is not None:
+            return self.point_look.pd(rng)
         return pd_from_snr(self.snr(rng), self.pfa)
 
     def distance(self, points: ArrayLike) -> np.ndarray:

@@ -12,6 +12,7 @@ at ``t``, at their positions at ``t``. A world with a radar that appears or move
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -20,7 +21,9 @@ from numpy.typing import ArrayLike
 
 from radarfly.world.earth import FLAT, EarthModel, earth_model_for
 from radarfly.world import threats
+from radarfly.world.looks import point_look, rcs_from_config
 from radarfly.world.radar import Radar
+from radarfly.world.rcs import DEFAULT_RCS, AspectRCS
 from radarfly.world.table_build import TableBuildStats, build_tables
 from radarfly.world.terrain import Terrain
 
@@ -43,6 +46,10 @@ class World:
     earth
         Earth curvature and refraction in the line of sight and range (:mod:`radarfly.world.earth`);
         default a flat Earth (the paper's local worlds). Radars bound with another model are rebound.
+    rcs
+        The vehicle's cross-section by aspect (issue 16; None: :data:`~radarfly.world.rcs.DEFAULT_RCS`).
+        Each radar gets its point look (:func:`radarfly.world.looks.point_look`): None, today's model, when
+        every issue-16 field is at its default.
 
     Attributes
     ----------
@@ -53,6 +60,7 @@ class World:
         (3, 2) flight volume, m.
     terrain_masking : bool
     earth : EarthModel
+    rcs : AspectRCS
     """
 
     def __init__(
@@ -63,6 +71,7 @@ class World:
         *,
         terrain_masking: bool = True,
         earth: EarthModel = FLAT,
+        rcs: AspectRCS | None = None,
     ) -> None:
         b = np.asarray(bounds, dtype=float)
         if b.shape != (3, 2) or not np.all(np.isfinite(b)) or np.any(b[:, 0] >= b[:, 1]):
@@ -73,9 +82,16 @@ class World:
         self.bounds = b
         self.terrain_masking = bool(terrain_masking)
         self.earth = earth
-        self.radars: tuple[Radar, ...] = tuple(
-            r if r.terrain is terrain and r.earth == earth else r.bind(terrain, earth=earth) for r in radars
-        )
+        self.rcs = DEFAULT_RCS if rcs is None else rcs
+        self.radars: tuple[Radar, ...] = tuple(self._placed(r) for r in radars)
+
+    def _placed(self, radar: Radar) -> Radar:
+        """``radar`` with this world's point look, bound to its terrain and Earth (as given if already)."""
+        look = point_look(radar, self.rcs)
+        if radar.terrain is self.terrain and radar.earth == self.earth and radar.point_look == look:
+            return radar
+        # the look is attached before binding: its exposure reach sets how far the horizon table reaches
+        return dataclasses.replace(radar, point_look=look).bind(self.terrain, earth=self.earth)
 
     @classmethod
     def from_scenario(cls, scn: Any, *, terrain_masking: bool = True) -> World:
@@ -87,11 +103,14 @@ class World:
         terrain = Terrain.from_config(scn.terrain)
         radars = [Radar.from_config(r, i) for i, r in enumerate(scn.radars)]
         earth = earth_model_for(scn)
-        return cls(terrain, radars, scn.world.bounds, terrain_masking=terrain_masking, earth=earth)
+        rcs = rcs_from_config(scn.vehicle.rcs)
+        return cls(terrain, radars, scn.world.bounds, terrain_masking=terrain_masking, earth=earth, rcs=rcs)
 
     def with_masking(self, enabled: bool) -> World:
         """Return the same world with terrain masking on or off (sharing the terrain and bound radars)."""
-        return World(self.terrain, self.radars, self.bounds, terrain_masking=enabled, earth=self.earth)
+        return World(
+            self.terrain, self.radars, self.bounds, terrain_masking=enabled, earth=self.earth, rcs=self.rcs
+        )
 
     def __repr__(self) -> str:
         names = ", ".join(r.name for r in self.radars)

@@ -1,0 +1,131 @@
+"""The probability that the radars detect the vehicle at least once along a flown track (issue 16).
+
+For each radar, in scenario order (docs/detection.md, "Along a flight"):
+
+* **looks** at ``0, T, 2T, ...`` up to the flight's last logged time for ``scan_period`` T > 0; for T = 0
+  (a continuous look, the first round's model) **one look per logged step** (the controller period
+  ``log.dt``). A look's state is the logged sample nearest its time (T > 0: within dt / 2);
+* **one look's Pd**: the radar's exact :func:`~radarfly.world.looks.look_model` (the Swerling-0 table or the
+  Swerling 1 / 3 closed forms, never North) at the slant range, for the cross-section of the aspect the
+  flown attitude presents to the antenna (:meth:`AspectRCS.seen_from` with the logged Euler angles);
+* **a masked look counts zero**: no line of sight (terrain), beyond the radar's exposure cut-off, or the
+  radar not on yet (``appears_at``; the world's timed queries give the distance and the line of sight of a
+  radar that appears or moves, at the look's time);
+* ``P_radar = 1 - prod_k (1 - Pd_k)`` and over the radars ``P = 1 - prod_i (1 - P_i)``
+  (:func:`~radarfly.world.detection.detection_probability`, in the log domain).
+
+The metrics ``detection_probability`` and ``detection_probability_per_radar`` (binding names) are
+:func:`detection_metrics`; :meth:`FlightDetection.over_time` is the curve the figures draw.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from radarfly.world.detection import detection_probability, look_times
+from radarfly.world.looks import look_model
+from radarfly.world.rcs import DEFAULT_RCS
+
+
+@dataclass(frozen=True)
+class FlightDetection:
+    """The looks of every radar along one flight and their detection probabilities."""
+
+    names: list[str]
+    """The radars, in scenario order."""
+    look_index: list[np.ndarray]
+    """Per radar: the logged sample of each look."""
+    pd: list[np.ndarray]
+    """Per radar: Pd of each look (0 for a masked look)."""
+    n_steps: int
+    """Number of logged steps."""
+
+    @property
+    def probabilities(self) -> tuple[float, list[float]]:
+        """``(P over all radars, [P per radar])``."""
+        return detection_probability(self.pd)
+
+    def over_time(self) -> tuple[np.ndarray, np.ndarray]:
+        """Probability of at least one detection by each logged step: over all radars (n,), per radar (n, K).
+
+        A radar's curve steps up at its looks and is flat in between.
+        """
+        k = len(self.pd)
+        logs = np.zeros((self.n_steps, k))
+        for j, (idx, pd) in enumerate(zip(self.look_index, self.pd, strict=True)):
+            with np.errstate(divide="ignore"):
+                step = np.zeros(self.n_steps)
+                np.add.at(step, idx, np.log1p(-pd))
+            logs[:, j] = np.cumsum(step)
+        return -np.expm1(logs.sum(axis=1)), -np.expm1(logs)
+
+
+def _look_samples(t: np.ndarray, dt: float, scan_period: float) -> np.ndarray:
+    """Logged sample of each look: every step when continuous, else the nearest to ``0, T, 2T, ...``."""
+    n = len(t)
+    if scan_period == 0.0:
+        return np.arange(n)
+    times = look_times(float(t[-1] - t[0]), scan_period, dt) + float(t[0])
+    return np.clip(np.rint((times - t[0]) / dt).astype(np.intp), 0, n - 1)
+
+
+def flight_detection(
+    world: Any, t: np.ndarray, pos: np.ndarray, euler: np.ndarray, dt: float
+) -> FlightDetection:
+    """The looks of every radar of ``world`` along a logged track.
+
+    ``t`` (n,) s, ``pos`` and ``euler`` (n, 3), logged every ``dt`` s.
+    """
+    t = np.asarray(t, dtype=float)
+    pos = np.asarray(pos, dtype=float)
+    euler = np.asarray(euler, dtype=float)
+    n = len(t)
+    names = [r.name for r in world.radars]
+    if n == 0 or not world.radars:
+        empty = [np.zeros(0, dtype=np.intp) for _ in names]
+        return FlightDetection(names, empty, [np.zeros(0) for _ in names], n)
+    ok = np.all(np.isfinite(pos), axis=1) & np.all(np.isfinite(euler), axis=1)
+    safe_pos = np.where(ok[:, None], pos, world.bounds[:, 0])  # a failed flight's last NaN sample: no look
+    timed = bool(getattr(world, "has_timed_radars", False))
+    at = (safe_pos, t) if timed else (safe_pos,)
+    dist = np.asarray(world.radar_margin(*at), float) + np.array([r.coverage_radius for r in world.radars])
+    seen = np.asarray(world.visible(*at), bool)
+    vehicle = getattr(world, "rcs", DEFAULT_RCS)
+    index, pds = [], []
+    for k, radar in enumerate(world.radars):
+        idx = _look_samples(t, dt, float(radar.scan_period))
+        d = dist[idx, k]
+        counted = seen[idx, k] & ok[idx] & (d <= radar.exposure_range)  # +inf distance: the radar is off
+        antenna = _antenna(world, radar, t[idx])
+        rcs = vehicle.seen_from(antenna, safe_pos[idx], np.where(ok[idx, None], euler[idx], 0.0))
+        pd = look_model(radar, vehicle).pd(np.where(counted, d, radar.coverage_radius), rcs, counted)
+        index.append(idx)
+        pds.append(np.asarray(pd, dtype=float))
+    return FlightDetection(names, index, pds, n)
+
+
+def _antenna(world: Any, radar: Any, t: np.ndarray) -> np.ndarray:
+    """Antenna position(s): fixed, or (a moving radar) where the station is at ``t``, terrain + mast."""
+    if not radar.is_moving:
+        return np.asarray(radar.antenna, dtype=float)
+    xy = radar.xy_at(t, world.bounds)
+    z = world.terrain.height(xy[:, 0], xy[:, 1]) + radar.mast
+    return np.column_stack([xy, z])
+
+
+def detection_metrics(world: Any, log: Any) -> dict[str, Any]:
+    """``detection_probability`` and ``detection_probability_per_radar`` of a log (0, [] without a world)."""
+    if world is None:
+        return {"detection_probability": 0.0, "detection_probability_per_radar": []}
+    p_all, per_radar = flight_detection(world, log.t, log.pos, log.euler, float(log.dt)).probabilities
+    # + 0.0: no look at all gives -expm1(0) = -0.0, reported as 0.0
+    return {
+        "detection_probability": p_all + 0.0,
+        "detection_probability_per_radar": [p + 0.0 for p in per_radar],
+    }
+
+
+__all__ = ["FlightDetection", "detection_metrics", "flight_detection"]
