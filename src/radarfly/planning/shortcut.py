@@ -24,10 +24,14 @@ import time
 
 import numpy as np
 
+from radarfly.planning.edge_screen import edges_valid
 from radarfly.planning.validity import EdgeCost, ValidityChecker
 
 #: Relaxation step fractions tried for each vertex, largest first.
 _STEPS = np.array([1.0, 0.5, 0.25, 0.125, 0.0625, 0.03125, 0.015625])
+#: Seconds the taut string may spend after its deadline removing the vertices its subdivision left (its
+#: checks are cut into pieces, :func:`~radarfly.planning.edge_screen.piece_samples`: one piece more at most).
+CLEANUP_S = 0.02
 
 
 def _deadline_passed(deadline: float | None) -> bool:
@@ -55,12 +59,18 @@ def shortcut(
         (K', 3) valid polyline, K' <= K, cost not greater.
     """
     p = np.asarray(path, dtype=float)
-    p = _jump_dp(p, checker, cost)
+    p = _jump_dp(p, checker, cost, deadline)
     return remove_vertices(p, checker, cost, deadline)
 
 
-def _jump_dp(p: np.ndarray, checker: ValidityChecker, cost: EdgeCost) -> np.ndarray:
-    """Cheapest subsequence using the path's own edges and the valid jumps ``i -> i + 2^m``, ``i -> K-1``."""
+def _jump_dp(
+    p: np.ndarray, checker: ValidityChecker, cost: EdgeCost, deadline: float | None = None
+) -> np.ndarray:
+    """Cheapest subsequence using the path's own edges and the valid jumps ``i -> i + 2^m``, ``i -> K-1``.
+
+    The jumps are checked shortest first (:func:`~radarfly.planning.edge_screen.edges_valid`: screened,
+    with the deadline); those not decided by ``deadline`` count as invalid (the path's own edges stay).
+    """
     k = len(p)
     if k <= 2:
         return p
@@ -74,7 +84,10 @@ def _jump_dp(p: np.ndarray, checker: ValidityChecker, cost: EdgeCost) -> np.ndar
     ij = np.array(sorted(pairs), dtype=np.intp)
     jump = ij[:, 1] - ij[:, 0] > 1
     ok = np.ones(len(ij), dtype=bool)
-    ok[jump] = checker.edges_valid(p[ij[jump, 0]], p[ij[jump, 1]])
+    jumps = np.flatnonzero(jump)
+    a, b = p[ij[jumps, 0]], p[ij[jumps, 1]]
+    by_length = np.argsort(np.einsum("ij,ij->i", b - a, b - a), kind="stable")
+    ok[jumps[by_length]] = edges_valid(checker, a[by_length], b[by_length], deadline=deadline)
     ij = ij[ok]
     c = cost(p[ij[:, 0]], p[ij[:, 1]])
     best = np.full(k, np.inf)
@@ -107,7 +120,7 @@ def remove_vertices(
             if idx.size == 0:
                 continue
             a, m, b = p[idx - 1], p[idx], p[idx + 1]
-            ok = checker.edges_valid(a, b)
+            ok = edges_valid(checker, a, b, deadline=deadline)
             if cost.weight > 0.0 and ok.any():
                 sel = np.flatnonzero(ok)
                 direct = cost(a[sel], b[sel])
@@ -119,8 +132,13 @@ def remove_vertices(
     return p
 
 
-def subdivide(path: np.ndarray, checker: ValidityChecker, max_segment: float) -> np.ndarray:
-    """Split segments longer than ``max_segment`` into equal parts (kept only if all parts are valid)."""
+def subdivide(
+    path: np.ndarray, checker: ValidityChecker, max_segment: float, deadline: float | None = None
+) -> np.ndarray:
+    """Split segments longer than ``max_segment`` into equal parts (kept only if all parts are valid).
+
+    Parts not checked by ``deadline`` count as invalid (their segment stays whole).
+    """
     p = np.asarray(path, dtype=float)
     seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
     parts = np.maximum(np.ceil(seg / max_segment - 1e-9).astype(np.intp), 1)
@@ -133,7 +151,7 @@ def subdivide(path: np.ndarray, checker: ValidityChecker, max_segment: float) ->
         pieces_a.append(q[:-1])
         pieces_b.append(q[1:])
         owner.extend([k] * int(parts[k]))
-    ok_parts = checker.edges_valid(np.vstack(pieces_a), np.vstack(pieces_b))
+    ok_parts = edges_valid(checker, np.vstack(pieces_a), np.vstack(pieces_b), deadline=deadline)
     owner_arr = np.array(owner)
     bad_segments = set(owner_arr[~ok_parts].tolist())
     out = [p[0]]
@@ -146,8 +164,16 @@ def subdivide(path: np.ndarray, checker: ValidityChecker, max_segment: float) ->
     return np.array(out)
 
 
-def _relax_sweep(p: np.ndarray, checker: ValidityChecker, cost: EdgeCost, active: np.ndarray) -> np.ndarray:
-    """One red-black sweep of vertex moves towards the neighbours' chord; returns which vertices moved."""
+def _relax_sweep(
+    p: np.ndarray, checker: ValidityChecker, cost: EdgeCost, active: np.ndarray, deadline: float | None = None
+) -> np.ndarray:
+    """One red-black sweep of vertex moves towards the neighbours' chord; returns which vertices moved.
+
+    Each vertex takes the largest step of :data:`_STEPS` whose two edges are valid (and, with an exposure
+    weight, lower its local cost). The steps are tried largest first and a smaller one only for the vertices
+    the larger did not suit, which picks the same step as trying all at once for a fraction of the checks.
+    A vertex whose edges are not decided by ``deadline`` stays where it is.
+    """
     moved = np.zeros(len(p), dtype=bool)
     for parity in (1, 2):
         idx = np.arange(parity, len(p) - 1, 2)
@@ -166,21 +192,23 @@ def _relax_sweep(p: np.ndarray, checker: ValidityChecker, cost: EdgeCost, active
         idx, a, v, b, delta = idx[far], a[far], v[far], b[far], delta[far]
         if idx.size == 0:
             continue
-        ns = len(_STEPS)
-        cand = (v[:, None, :] + _STEPS[None, :, None] * delta[:, None, :]).reshape(-1, 3)
-        aa = np.repeat(a, ns, axis=0)
-        bb = np.repeat(b, ns, axis=0)
-        ok = checker.edges_valid(np.vstack([aa, cand]), np.vstack([cand, bb]), check_start=False)
-        ok = (ok[: len(cand)] & ok[len(cand) :]).reshape(-1, ns)
-        if cost.weight > 0.0:
-            old = cost(a, v) + cost(v, b)
-            new = (cost(aa, cand) + cost(cand, bb)).reshape(-1, ns)
-            ok &= new < old[:, None]
-        has = ok.any(axis=1)
-        first = np.argmax(ok, axis=1)
-        rows = np.flatnonzero(has)
-        p[idx[rows]] = cand.reshape(-1, ns, 3)[rows, first[rows]]
-        moved[idx[rows]] = True
+        old = cost(a, v) + cost(v, b) if cost.weight > 0.0 else None
+        todo = np.arange(len(idx))
+        for step in _STEPS:
+            if todo.size == 0:
+                break
+            ra, rb = a[todo], b[todo]
+            cand = v[todo] + step * delta[todo]
+            both = edges_valid(checker, np.vstack([ra, cand]), np.vstack([cand, rb]), deadline=deadline)
+            ok = both[: len(cand)] & both[len(cand) :]
+            if old is not None:
+                sel = np.flatnonzero(ok)
+                ok[sel] = cost(ra[sel], cand[sel]) + cost(cand[sel], rb[sel]) < old[todo[sel]]
+            p[idx[todo[ok]]] = cand[ok]
+            moved[idx[todo[ok]]] = True
+            todo = todo[~ok]
+            if _deadline_passed(deadline):
+                break
     return moved
 
 
@@ -221,13 +249,14 @@ def taut_string(
     length = float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
     level = max(min_segment, min(80.0, length / 8.0))
     while True:
-        p = subdivide(p, checker, level)
+        p = subdivide(p, checker, level, deadline)
         prev_cost = cost.path(p)
         active = np.ones(len(p), dtype=bool)
         for _ in range(max_sweeps):
             if _deadline_passed(deadline):
-                return remove_vertices(p, checker, cost)
-            moved = _relax_sweep(p, checker, cost, active)
+                # Past the deadline: drop the redundant subdivision vertices for at most CLEANUP_S more.
+                return remove_vertices(p, checker, cost, time.perf_counter() + CLEANUP_S)
+            moved = _relax_sweep(p, checker, cost, active, deadline)
             # A vertex is worth another try if it or a neighbour moved.
             active = moved.copy()
             active[1:] |= moved[:-1]
@@ -285,13 +314,13 @@ def descend(
     local cost. Sweeps repeat until the cost falls by less than ``tol`` (relative). The segments are
     subdivided to at most 20 m first so the path can bend where it pays.
     """
-    p = subdivide(np.array(path, dtype=float), checker, 20.0)
+    p = subdivide(np.array(path, dtype=float), checker, 20.0, deadline)
     prev = cost.path(p)
     for _ in range(max_sweeps):
         if _deadline_passed(deadline):
             break
         for parity in (1, 2):
-            _descent_step(p, np.arange(parity, len(p) - 1, 2), checker, cost)
+            _descent_step(p, np.arange(parity, len(p) - 1, 2), checker, cost, deadline)
         now = cost.path(p)
         if prev - now < tol * prev:
             break
@@ -299,8 +328,13 @@ def descend(
     return remove_vertices(p, checker, cost, deadline)
 
 
-def _descent_step(p: np.ndarray, idx: np.ndarray, checker: ValidityChecker, cost: EdgeCost) -> None:
-    """Move the vertices ``idx`` (no two adjacent) one step down their local cost, in place."""
+def _descent_step(
+    p: np.ndarray, idx: np.ndarray, checker: ValidityChecker, cost: EdgeCost, deadline: float | None = None
+) -> None:
+    """Move the vertices ``idx`` (no two adjacent) one step down their local cost, in place.
+
+    A vertex whose edges are not decided by ``deadline`` stays where it is.
+    """
     if idx.size == 0:
         return
     a, v, b = p[idx - 1], p[idx], p[idx + 1]
@@ -317,7 +351,7 @@ def _descent_step(p: np.ndarray, idx: np.ndarray, checker: ValidityChecker, cost
     ns = len(_DESCENT_STEPS)
     cand = (v[:, None, :] + _DESCENT_STEPS[None, :, None] * direction[:, None, :]).reshape(-1, 3)
     aa, bb = np.repeat(a, ns, axis=0), np.repeat(b, ns, axis=0)
-    ok = checker.edges_valid(np.vstack([aa, cand]), np.vstack([cand, bb]))
+    ok = edges_valid(checker, np.vstack([aa, cand]), np.vstack([cand, bb]), deadline=deadline)
     ok = (ok[: len(cand)] & ok[len(cand) :]).reshape(-1, ns)
     new = np.full(ok.shape, np.inf)
     rows, cols = np.nonzero(ok)
