@@ -21,6 +21,13 @@ Two kinds of flight (``prepare_mission(..., mission=...)``; by default ``rf.fly`
   (None: no world, no CBF, no radar metrics), no goal, the flight lasts the trajectory.
 
 Either way the duration is capped by ``sim.max_time_s``.
+
+Threats that appear and move (issue 13): when some radar of the world has ``appears_at > 0`` or a
+``velocity``, a mission is planned against the radars known at take-off only
+(:func:`radarfly.planning.repair.initial_plan`) and flown with the online replanner
+(:class:`radarfly.planning.replan.Replanner`, ``PreparedMission.replan``; ``prepare_mission(...,
+replan=False)`` or :meth:`PreparedMission.with_replan` turns it off for the experiments). Every other
+mission is planned and flown exactly as before (no replanner exists).
 """
 
 from __future__ import annotations
@@ -77,11 +84,22 @@ class PreparedMission:
     duration: float
     """Simulated time, s: the trajectory (+ ``sim.extra_time_s`` for a mission) or the one asked for,
     capped by ``sim.max_time_s``."""
+    replan: Any = None
+    """The online replanner's :class:`~radarfly.planning.replan.ReplanSettings` (a mission in a world
+    with threats that appear or move), or None: the trajectory is flown as it is."""
 
     @property
     def is_mission(self) -> bool:
         """A planned mission (True) or a reference flight (False)."""
         return self.plan is not None
+
+    def with_replan(self, enabled: bool) -> PreparedMission:
+        """The same mission with the online replanner on (its default settings) or off."""
+        if not enabled:
+            return dataclasses.replace(self, replan=None)
+        from radarfly.planning.replan import ReplanSettings
+
+        return dataclasses.replace(self, replan=self.replan or ReplanSettings())
 
     def with_config(self, config: dict[str, Any] | None) -> PreparedMission:
         """The same mission (same world, plan, trajectory, seed) with other controller overrides."""
@@ -124,6 +142,7 @@ def prepare_mission(
     duration: float | None = None,
     params: VehicleParams | None = None,
     mission: bool | None = None,
+    replan: Any = None,
 ) -> PreparedMission:
     """Prepare a flight of ``scn`` with ``seed``: world, plan, trajectory, vehicle and controller settings.
 
@@ -149,6 +168,10 @@ def prepare_mission(
         True: a mission even with a ``trajectory`` and no ``plan`` (it is planned; ``radarfly fly`` /
         ``compare`` always fly the mission); None: ``rf.fly``'s rule, a mission unless a ``trajectory`` is
         given without a ``plan``; False: a reference flight (``plan`` must be None).
+    replan
+        The online replanner of a mission in a world with threats that appear or move: None or True its
+        default :class:`~radarfly.planning.replan.ReplanSettings`, a ``ReplanSettings``, or False (off).
+        Ignored (no replanner) in a world without such threats and for a reference flight.
 
     Raises
     ------
@@ -163,11 +186,18 @@ def prepare_mission(
         mission = trajectory is None or plan is not None
     if not mission and (plan is not None or trajectory is None):
         raise ValueError("a reference flight (mission=False) needs a trajectory and no plan")
+    settings = None
     if mission:  # planned (or the given plan), in its world, towards its goal
         if world is None:
             from radarfly.world import World
 
             world = World.from_scenario(scn)
+        from radarfly.planning.timed import threats_present
+
+        if threats_present(world):
+            plan, trajectory, settings = _threat_mission(
+                scn, world, seed, time_budget_s, plan, trajectory, replan
+            )
         if plan is None:
             try:
                 from radarfly.planning import plan as plan_mission
@@ -195,7 +225,26 @@ def prepare_mission(
         goal=goal,
         goal_tolerance=float(scn.mission.goal_tolerance),
         duration=min(float(duration), float(scn.sim.max_time_s)),
+        replan=settings,
     )
+
+
+def _threat_mission(
+    scn: Scenario, world: Any, seed: int, budget: float | None, plan: Any, trajectory: Any, replan: Any
+) -> tuple[Any, Any, Any]:
+    """Plan, spline and replanner settings of a mission with threats that appear or move (module doc)."""
+    from radarfly.planning.repair import initial_plan
+    from radarfly.planning.replan import ReplanSettings
+    from radarfly.planning.timed import known_world
+
+    still = known_world(world, 0.0)
+    if plan is None:
+        plan, still = initial_plan(scn, world, seed, budget)
+    if trajectory is None:
+        trajectory = plan.trajectory(scn, still)  # checked against the radars known at take-off
+    if replan is False:
+        return plan, trajectory, None
+    return plan, trajectory, replan if isinstance(replan, ReplanSettings) else ReplanSettings()
 
 
 def fly_prepared(
@@ -222,6 +271,20 @@ def fly_prepared(
     else:
         ctrl = as_flown(controller)
     rng = np.random.default_rng(prep.seed)
+    replanner = None
+    if prep.replan is not None and prep.is_mission and prep.world is not None:
+        from radarfly.planning.replan import Replanner
+
+        replanner = Replanner(
+            scn,
+            prep.world,
+            prep.plan.waypoints,
+            prep.trajectory,
+            prep.replan,
+            seed=prep.seed,
+            extra_time=float(scn.sim.extra_time_s),
+            max_time=float(scn.sim.max_time_s),
+        )
     # a nominal disturbance section is the paper's plant: skip the model's per-step calls entirely
     dist = None if scn.disturbance.is_nominal() else DisturbanceModel.from_config(scn.disturbance, rng)
     res = simulate(
@@ -238,6 +301,7 @@ def fly_prepared(
         goal_tolerance=prep.goal_tolerance,
         controller_name=str(ctrl.name),
         progress=progress,
+        replanner=replanner,
     )
     if prep.is_mission:
         res.info["plan"] = prep.plan

@@ -159,6 +159,7 @@ def simulate(
     goal_tolerance: float = 3.0,
     controller_name: str = "",
     progress: Callable[[float, float], None] | None = None,
+    replanner: Any = None,
 ) -> FlightResult:
     """Fly ``controller`` along ``reference`` on the plant and return the log, metrics and status.
 
@@ -192,6 +193,12 @@ def simulate(
     progress
         Called as ``progress(t, duration)`` (simulated seconds) at most every ``PROGRESS_PERIOD_S`` of wall
         time during the flight, and once at its end; None: no calls (the loop pays one test per step).
+    replanner
+        A :class:`radarfly.planning.replan.Replanner` (None: the reference is flown as given). The loop
+        calls its ``poll(t)`` at the control steps at or after its ``next_check``; a new reference it
+        returns is flown from that step on (re-sampled from there), and the flight then lasts
+        ``replanner.duration()`` (room for up to ``replanner.max_time`` is allocated); its events go to
+        ``info["replans"]``.
     """
     ctrl = as_flown(controller)
     dt = float(ctrl.dt)
@@ -202,7 +209,9 @@ def simulate(
     n_steps = max(1, int(round(duration / dt)))
     n_sub = max(1, int(round(dt / plant_dt)))
     h = dt / n_sub
-    log = FlightLog.empty(n_steps, dt)
+    # with a replanner the reference (hence the flight) may grow: room for its cap; else exactly n_steps
+    n_alloc = n_steps if replanner is None else max(n_steps, int(round(replanner.max_time / dt)))
+    log = FlightLog.empty(n_alloc, dt)
     # whether the flight went through a CBF safety filter (reports and comparisons state it)
     info: dict[str, Any] = {
         "ctrl_dt": dt,
@@ -283,8 +292,24 @@ def simulate(
         pre = reference.sample_many(dt * np.arange(n_steps))
         pre_pos, pre_vel, pre_acc = pre[0], pre[1], pre[2]
         pre_yaw, pre_rate = pre[3].tolist(), pre[4].tolist()
-    for k in range(n_steps):
+    next_poll = math.inf if replanner is None else replanner.next_check
+    for k in range(n_alloc):
+        if k >= n_steps:
+            break
         t = k * dt
+        if t >= next_poll:  # a replan's reference is flown from this step on
+            new_ref = replanner.poll(t)
+            next_poll = replanner.next_check
+            if new_ref is not None:
+                reference = new_ref
+                n_steps = max(k + 1, min(n_alloc, int(round(replanner.duration() / dt))))
+                if pre is not None:
+                    part = reference.sample_many(dt * np.arange(k, n_steps))
+                    pre_pos = np.concatenate([pre_pos[:k], part[0]])
+                    pre_vel = np.concatenate([pre_vel[:k], part[1]])
+                    pre_acc = np.concatenate([pre_acc[:k], part[2]])
+                    pre_yaw = pre_yaw[:k] + part[3].tolist()
+                    pre_rate = pre_rate[:k] + part[4].tolist()
         if progress is not None and not k & PROGRESS_CHECK_MASK:
             now = perf()
             if now >= next_report:
@@ -343,6 +368,8 @@ def simulate(
             break
     wall = perf() - wall0
     k_done = len(xs)
+    if replanner is not None:
+        info["replans"] = replanner.records()
     if progress is not None:
         progress(k_done * dt, duration)
     if k_done:

@@ -202,6 +202,27 @@ class Trajectory:
         out.append(self.duration)
         return np.array(out)
 
+    def knot_time(self, i: int) -> float:
+        """The time at which the trajectory passes waypoint ``i``, s (one entry of :meth:`knot_times`).
+
+        By bisection on the monotonic time law (to 1e-12 of the duration) rather than :meth:`knot_times`'
+        root finding over the whole law: the replanner needs one knot in a few microseconds.
+        """
+        x = self._geometry.x
+        u = float(x[i])
+        if i <= 0 or u <= 0.0:
+            return 0.0
+        if i >= len(x) - 1:
+            return self.duration
+        spline, lo, hi = self._law.spline, 0.0, float(self._law.spline.x[-1])
+        while hi - lo > 1e-12 * max(hi, 1.0):
+            mid = 0.5 * (lo + hi)
+            if float(spline(mid)) < u:
+                lo = mid
+            else:
+                hi = mid
+        return 0.5 * (lo + hi) * self._law.scale
+
     def __repr__(self) -> str:
         return (
             f"Trajectory({len(self.waypoints)} waypoints, {self.length:.1f} m, {self.duration:.1f} s, "

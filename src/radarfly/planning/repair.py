@@ -1,0 +1,240 @@
+"""A replan's path: the remaining plan kept, repaired around the new threat, or searched again (issue 13).
+
+:func:`plan_path` is the search of one replan (:mod:`radarfly.planning.replan`), warm-started from the
+remaining plan (the junction point, then the vertices of the path being flown that are still ahead):
+
+1. **Kept.** The remaining plan is checked against the new picture (a
+   :class:`~radarfly.planning.timed.TimedChecker`); if it is still valid it is the answer.
+2. **Spliced** (:func:`splice`). The remaining plan is sampled every ``resolution``; each run of invalid
+   samples (where it crosses the new coverage) is cut out between two valid anchors a little before and
+   after it, and bridged by the shortest valid of a fan of detours: one via point, or two (a box), offset
+   sideways (both sides), upwards or up-and-sideways from the cut by 20 to 640 m (held inside the
+   bounds). All the candidate edges are checked in one vectorised call, so the first feasible path takes
+   a few ms; the still-valid vertices of the old plan are reused as they are. The spliced path is then
+   polished (:func:`~radarfly.planning.shortcut.polish`) for the rest of the budget.
+3. **Searched.** When no detour of the fan is valid (a maze, not a pop-up across the route), radarfly's
+   RRT* with its lattice warm start searches from the junction point for 70 % of the budget and the polish
+   has the rest (the replanner gives this a longer budget on its second attempt).
+
+:func:`initial_plan` is the take-off plan of a world with threats: against the radars known at t = 0.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from radarfly.errors import PlanningError
+from radarfly.planning.rrt_star import RRTStar, RRTStarOptions
+from radarfly.planning.shortcut import polish
+from radarfly.planning.timed import TimedChecker, known_radars, sub_world, timed_checker
+from radarfly.planning.validity import EdgeCost, densify, path_length
+from radarfly.world import World
+
+#: Offsets of the splice's detours from the cut, m.
+DETOUR_OFFSETS = (20.0, 40.0, 80.0, 120.0, 160.0, 240.0, 320.0, 480.0, 640.0)
+#: Anchors of a cut: this far (m of path) before and after the invalid run, then twice and four times it.
+ANCHOR_GAPS = (10.0, 40.0, 120.0)
+
+
+@dataclass
+class PathResult:
+    """A path from the junction point to the goal and how it was found."""
+
+    path: np.ndarray
+    """(K, 3) valid path, m."""
+    first_feasible_s: float
+    """Wall time to the first valid path, s."""
+    method: str
+    """``kept``, ``spliced`` or ``searched``."""
+    info: dict[str, Any] = field(default_factory=dict)
+    """Diagnostics (the search's iterations and tree)."""
+
+    @property
+    def kept(self) -> bool:
+        """Whether the remaining plan was kept as it is."""
+        return self.method == "kept"
+
+
+def search_options(scn: Any, budget_s: float) -> RRTStarOptions:
+    """RRT* settings of a replan: the scenario's ``[planner]`` with the replan's budget."""
+    cfg = scn.planner
+    return RRTStarOptions(
+        time_budget_s=budget_s,
+        max_iterations=cfg.max_iterations,
+        step_size=cfg.step_size,
+        goal_bias=cfg.goal_bias,
+        warm_start=bool(getattr(cfg, "warm_start", True)),
+    )
+
+
+def _detours(a: np.ndarray, b: np.ndarray, inner: np.ndarray) -> list[np.ndarray]:
+    """Candidate bridges ``a -> ... -> b`` (each (m, 3) with its ends), their via points kept in ``inner``.
+
+    Via points are offset from the cut sideways (either side), upwards, and up-and-sideways, by each of
+    :data:`DETOUR_OFFSETS`; a via point beyond the bounds is moved back onto them (a detour along a wall).
+    """
+    chord = b - a
+    length = float(np.linalg.norm(chord[:2]))
+    side = np.array([-chord[1], chord[0], 0.0]) / length if length > 1e-9 else np.array([0.0, 1.0, 0.0])
+    up = np.array([0.0, 0.0, 1.0])
+    dirs = [side, -side, up, (side + up) / np.sqrt(2.0), (up - side) / np.sqrt(2.0)]
+    mid = 0.5 * (a + b)
+    lo, hi = inner[:, 0], inner[:, 1]
+    out = []
+    for d in DETOUR_OFFSETS:
+        for n in dirs:
+            out.append(np.vstack([a, np.clip(mid + d * n, lo, hi), b]))
+            out.append(np.vstack([a, np.clip(a + d * n, lo, hi), np.clip(b + d * n, lo, hi), b]))
+    return out
+
+
+def _cut(path: np.ndarray, bad: np.ndarray, gap: float, resolution: float) -> list[tuple[int, int]]:
+    """Index pairs (valid anchor before, valid anchor after) around each invalid run of the samples."""
+    k = max(1, int(round(gap / resolution)))
+    runs = []
+    idx = np.flatnonzero(bad)
+    if idx.size == 0:
+        return []
+    starts = idx[np.r_[True, np.diff(idx) > k]]
+    ends = idx[np.r_[np.diff(idx) > k, True]]
+    for s, e in zip(starts.tolist(), ends.tolist(), strict=True):
+        i, j = max(0, s - k), min(len(path) - 1, e + k)
+        while i > 0 and bad[i]:
+            i -= 1
+        while j < len(path) - 1 and bad[j]:
+            j += 1
+        if bad[i] or bad[j]:
+            return []
+        if runs and i <= runs[-1][1]:
+            runs[-1] = (runs[-1][0], j)
+        else:
+            runs.append((i, j))
+    return runs
+
+
+def splice(checker: TimedChecker, remaining: np.ndarray) -> np.ndarray | None:
+    """The remaining plan with each invalid stretch bridged by a valid detour (module doc), or None."""
+    dense = densify(np.asarray(remaining, dtype=float), checker.resolution)
+    bad = checker.invalid(dense)
+    if not bad.any():
+        return dense
+    for gap in ANCHOR_GAPS:
+        runs = _cut(dense, bad, gap, checker.resolution)
+        if not runs:
+            continue
+        pieces, last, ok = [], 0, True
+        for i, j in runs:
+            cands = _detours(dense[i], dense[j], checker.inner_bounds)
+            a = np.vstack([c[:-1] for c in cands])
+            b = np.vstack([c[1:] for c in cands])
+            valid = checker.edges_valid(a, b)
+            owner = np.repeat(np.arange(len(cands)), [len(c) - 1 for c in cands])
+            good = np.bincount(owner[~valid], minlength=len(cands)) == 0
+            if not good.any():
+                ok = False
+                break
+            best = min(np.flatnonzero(good).tolist(), key=lambda m: path_length(cands[m]))
+            pieces += [dense[last:i], cands[best][:-1]]
+            last = j
+        if ok:
+            return np.vstack([*pieces, dense[last:]])
+    return None
+
+
+def plan_path(
+    checker: TimedChecker,
+    scn: Any,
+    goal: np.ndarray,
+    budget_s: float,
+    rng: np.random.Generator,
+    remaining: np.ndarray | None = None,
+) -> PathResult:
+    """A valid path from ``checker.start`` to ``goal`` within ``budget_s`` of wall time (module doc).
+
+    Raises
+    ------
+    PlanningError
+        When the start or the goal is invalid, or no path is found.
+    """
+    t0 = time.perf_counter()
+    end = t0 + budget_s
+    if not checker.is_valid(checker.start):
+        raise PlanningError("the replan's start is inside the new threat picture (the filter must hold)")
+    if not checker.is_valid(goal):
+        raise PlanningError("the goal is inside the new threat picture")
+    cost = EdgeCost(checker, scn.planner.exposure_weight)
+    if remaining is not None and len(remaining) >= 2:
+        if checker.path_valid(remaining):
+            return PathResult(np.asarray(remaining, float), time.perf_counter() - t0, "kept")
+        spliced = splice(checker, remaining)
+        if spliced is not None:
+            first = time.perf_counter() - t0
+            path = polish(spliced, checker, cost, min_segment=5.0, deadline=end)
+            return PathResult(path, first, "spliced")
+    planner = RRTStar(checker, cost, checker.start, goal, search_options(scn, budget_s), rng)
+    found = planner.solve(deadline=t0 + 0.7 * budget_s)
+    first = found.first_solution_time_s + (planner.t_start - t0)
+    if planner.polished is not None and planner.polished[0] <= found.cost + 1e-9:
+        path = planner.polished[1]
+    elif len(found.path) == 2:
+        path = found.path
+    else:
+        path = polish(found.path, checker, cost, min_segment=5.0, deadline=end)
+    info = {"iterations": found.iterations, "tree_nodes": len(found.tree), "tree": found.tree}
+    return PathResult(path, first, "searched", info)
+
+
+def initial_plan(scn: Any, world: World, seed: int, time_budget_s: float | None = None) -> tuple[Any, World]:
+    """The take-off plan of a world with threats: against the radars known at t = 0 only.
+
+    Returns ``(plan, still world)``: ``rf.plan`` on the still radars on at 0 when none of those moves;
+    else the time-indexed search (:class:`TimedChecker` from the start at t = 0) for the whole budget. A
+    radar that appears later is unknown to this plan (it is the replanner's).
+    """
+    from radarfly.planning.api import Plan
+    from radarfly.planning.api import plan as rf_plan
+    from radarfly.planning.problem import endpoints
+    from radarfly.planning.tree import Tree
+    from radarfly.planning.validity import REPORT_RESOLUTION
+
+    still, moving = known_radars(world, 0.0)
+    base = sub_world(world, still)
+    if not moving:
+        return rf_plan(scn, seed, time_budget_s, world=base), base
+    budget = float(scn.planner.time_budget_s if time_budget_s is None else time_budget_s)
+    start, goal = endpoints(scn, world)
+    t0 = time.perf_counter()
+    checker = timed_checker(world, scn, start=start, t0=0.0, still=base)
+    found = plan_path(checker, scn, goal, budget, np.random.default_rng(seed))
+    elapsed = time.perf_counter() - t0
+    cost = EdgeCost(checker, scn.planner.exposure_weight)
+    plan = Plan(
+        waypoints=found.path,
+        cost=cost.path(found.path),
+        length=path_length(found.path),
+        exposure=checker.path_exposure(found.path, REPORT_RESOLUTION),
+        planning_time_s=elapsed,
+        first_solution_time_s=found.first_feasible_s,
+        tree=found.info.get("tree", Tree.empty()),
+        raw_waypoints=found.path,
+        backend="rrtstar",
+        seed=int(seed),
+        iterations=int(found.info.get("iterations", 0)),
+        info={"timed": True, "movers": [world.radars[i].name for i in moving], "budget_s": budget},
+    )
+    return plan, base
+
+
+__all__ = [
+    "ANCHOR_GAPS",
+    "DETOUR_OFFSETS",
+    "PathResult",
+    "initial_plan",
+    "plan_path",
+    "search_options",
+    "splice",
+]

@@ -1,0 +1,371 @@
+"""Online replanning against threats that appear and move (issue 13): triggers, search, stitching, log.
+
+:class:`Replanner` rides along the closed loop (:func:`radarfly.sim.simulate` calls :meth:`Replanner.poll`
+at the times it asks for) and hands back a new reference when the plan changes. It exists only when the
+world has a radar that appears after take-off or moves (:func:`~radarfly.planning.timed.threats_present`):
+every other mission flies the planner's spline exactly as before.
+
+Triggers (the ``cause`` of each logged replan)
+    * ``appeared <names>``: a radar switched on (the check runs at the first control step at or after its
+      ``appears_at``: the vehicle learns of it from its warning receiver at once);
+    * ``mover <name>``: every :data:`CHECK_PERIOD_S`, the remaining reference is sampled (every
+      :data:`CHECK_SPACING_S`) and compared with each known moving radar's predicted position at the time
+      the vehicle gets there, with the growing margin (:func:`~radarfly.planning.timed.growth_margin`);
+    * ``watchdog``: every :data:`WATCHDOG_S` without a replan, the remaining plan is re-checked against the
+      whole current picture (still and moving radars, time-indexed); the plan is replaced only if it fails.
+
+A replan (:meth:`Replanner.replan`)
+    1. **Latency model.** Triggered at ``t_c`` (sim time), the new reference takes over at ``t_j = t_c +
+       latency_s`` (:data:`LATENCY_S`): the vehicle flies the old reference, through the safety filter,
+       meanwhile. The plan starts from the old reference's state at ``t_j`` (position, velocity,
+       acceleration): the state predicted one planning latency ahead. The search's wall time is measured
+       and logged (``latency_s`` of the event) but the simulation is synchronous: sim time does not advance
+       while it runs, so the flight is the same on a fast and a slow machine whenever the search fits its
+       wall budget (``latency_s`` x :data:`SEARCH_SHARE`); an event whose wall time exceeded ``latency_s``
+       is marked ``late``.
+    2. **Warm start.** The remaining plan (the junction point, then the current path's vertices ahead of
+       it) is checked first: if it is still valid it is kept (no new search); else radarfly's RRT* runs
+       from the junction point with the lattice warm start (first feasible path in a few ms) and the
+       polish for the rest of the budget. The known still radars' world (their stacked horizon tables) is
+       built once per set of radars and reused by every later replan.
+    3. **Time-indexed validity**: :class:`~radarfly.planning.timed.TimedChecker` (moving radars at their
+       predicted positions over the window of times the vehicle can reach each point, margin growing
+       with the horizon).
+    4. **Stitching**: the new path gets a straight run-up behind the junction point along the flown
+       velocity (``|v|^2 / a_max`` long) so that the new spline passes it near the flown speed, and the
+       two are blended C^2 (:class:`~radarfly.planning.stitch.StitchedTrajectory`).
+    5. **Log**: each event (time, cause, latency, first feasible, new remaining length, adopted or not)
+       goes to ``FlightResult.info["replans"]``; ``radarfly fly`` prints them.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from radarfly.errors import PlanningError
+from radarfly.planning.repair import plan_path
+from radarfly.planning.stitch import BLEND_S, StitchedTrajectory
+from radarfly.planning.timed import (
+    TimedChecker,
+    detected_at,
+    growth_margin,
+    known_radars,
+    sub_world,
+    timed_checker,
+)
+from radarfly.planning.trajectory import PLAN_SIMPLIFY, Trajectory, simplify_polyline
+from radarfly.planning.validity import path_length
+from radarfly.world import World
+
+#: Watchdog period: the remaining plan is re-checked this long after the last replan, s.
+WATCHDOG_S = 5.0
+#: Planning latency allowance, s: the junction is this long after the trigger (sim time), and the search's
+#: wall budget is :data:`SEARCH_SHARE` of it.
+LATENCY_S = 0.1
+#: Share of the latency allowance the search (and its polish) may take; the rest builds the spline.
+SEARCH_SHARE = 0.4
+#: The latency allowance of a second attempt, s, when the first finds no path in its budget (the RRT*
+#: needs more than the fast path's few tens of ms): its junction is this long after the trigger.
+FALLBACK_LATENCY_S = 0.5
+#: How often moving radars' predictions are compared with the remaining plan, s.
+CHECK_PERIOD_S = 0.5
+#: Spacing of the remaining reference's samples in that comparison, s.
+CHECK_SPACING_S = 0.5
+#: Shortest time between two replans for the same kind of cause, s.
+MIN_INTERVAL_S = 1.0
+
+
+@dataclass(frozen=True)
+class ReplanSettings:
+    """The replanner's settings (the module constants by default; docs/planner.md, "Replanning")."""
+
+    watchdog_s: float = WATCHDOG_S
+    """Watchdog period, s."""
+    latency_s: float = LATENCY_S
+    """Planning latency allowance (trigger to junction, sim time), s."""
+    check_period_s: float = CHECK_PERIOD_S
+    """Period of the moving radars' check, s."""
+    blend_s: float = BLEND_S
+    """Blend window of the junction, s."""
+    fallback_latency_s: float = FALLBACK_LATENCY_S
+    """Latency allowance of the second attempt when the first finds no path, s."""
+
+
+@dataclass
+class ReplanEvent:
+    """One replan of a flight (an entry of ``FlightResult.info["replans"]``)."""
+
+    t: float
+    """Trigger time, s (sim)."""
+    cause: str
+    """``appeared <names>``, ``mover <name>`` or ``watchdog``."""
+    latency_s: float
+    """Wall time of the replan (checks, search, spline), s."""
+    first_feasible_s: float
+    """Wall time to the first valid path, s (the remaining plan's check when it was kept)."""
+    length: float
+    """Length of the path from the junction to the goal, m."""
+    adopted: bool
+    """Whether a new reference took over (False: the remaining plan was still valid, or no path)."""
+    t_join: float
+    """Junction time, s (sim)."""
+    late: bool = False
+    """The wall time exceeded the latency allowance."""
+    note: str = ""
+    """What happened when nothing was adopted, or the check of the new reference."""
+
+
+def trajectory_from(scn: Any, path: np.ndarray, vel: np.ndarray) -> tuple[Trajectory, float]:
+    """The new spline through ``path`` with a run-up behind its start along ``vel``; (it, start's time).
+
+    The run-up (``|vel|^2 / a_max`` long, at least 2 m) is geometry only: the flight joins the spline at
+    ``path[0]``, whose time on it is returned.
+    """
+    cfg = scn.trajectory
+    path = np.asarray(path, dtype=float)
+    path = path[simplify_polyline(path, PLAN_SIMPLIFY)]
+    speed = float(np.linalg.norm(vel))
+    if speed > 0.3:
+        run = float(np.clip(speed * speed / float(cfg.a_max), 2.0, 200.0))
+        wp = np.vstack([path[0] - vel / speed * run, path])
+    else:
+        wp = path
+    traj = Trajectory.from_waypoints(wp, cfg.v_max, cfg.a_max, yaw=cfg.yaw, yaw_fixed=cfg.yaw_fixed)
+    offset = traj.knot_time(1) if len(wp) > len(path) else 0.0
+    return traj, offset
+
+
+def remaining_path(path: np.ndarray, point: np.ndarray) -> np.ndarray:
+    """``point`` followed by the vertices of ``path`` ahead of its nearest segment, (K, 3) m."""
+    p = np.asarray(path, dtype=float)
+    a, b = p[:-1], p[1:]
+    ab = b - a
+    den = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12)
+    s = np.clip(np.einsum("ij,ij->i", point - a, ab) / den, 0.0, 1.0)
+    d = np.linalg.norm(a + s[:, None] * ab - point, axis=1)
+    i = int(np.argmin(d))
+    rest = p[i + 1 :]
+    if len(rest) and np.linalg.norm(rest[0] - point) < 1e-6:
+        rest = rest[1:]
+    return np.vstack([point[None, :], rest]) if len(rest) else np.vstack([point, p[-1]])
+
+
+class Replanner:
+    """The online replanner of one flight (module docstring).
+
+    Parameters
+    ----------
+    scn
+        The scenario (planner, trajectory, mission settings).
+    world
+        The full world (every radar, bound): the replanner only uses the radars known at each time.
+    path
+        The plan being flown (its waypoints, start to goal), m.
+    reference
+        The reference being flown (the plan's spline).
+    settings
+        :class:`ReplanSettings`.
+    seed
+        Seed of the replans' generators (replan ``i`` draws from ``seed + 1 + i``).
+    extra_time, max_time
+        The flight lasts the reference + ``extra_time`` s, at most ``max_time`` s.
+    """
+
+    def __init__(
+        self,
+        scn: Any,
+        world: World,
+        path: np.ndarray,
+        reference: Any,
+        settings: ReplanSettings | None = None,
+        *,
+        seed: int = 0,
+        extra_time: float = 0.0,
+        max_time: float = float("inf"),
+    ) -> None:
+        self.scn = scn
+        self.world = world
+        self.settings = settings or ReplanSettings()
+        self.path = np.asarray(path, dtype=float)
+        self.reference = reference
+        self.seed = int(seed)
+        self.extra_time = float(extra_time)
+        self.max_time = float(max_time)
+        self.goal = self.path[-1].copy()
+        self.events: list[ReplanEvent] = []
+        self._known = {i for i, r in enumerate(world.radars) if bool(r.on_at(0.0))}
+        self._still_worlds: dict[tuple[int, ...], World] = {}
+        self._last = {"appeared": -np.inf, "mover": -np.inf, "watchdog": 0.0}
+        self._appear_times = sorted({float(r.appears_at) for r in world.radars if r.appears_at > 0.0})
+        self.next_check = self._next_after(0.0)
+
+    # ---- scheduling ------------------------------------------------------------------------------------
+
+    def _movers_known(self, t: float) -> bool:
+        return bool(known_radars(self.world, t)[1])
+
+    def _next_after(self, t: float) -> float:
+        """The next time the loop must call :meth:`poll`, s."""
+        cands = [self._last["watchdog"] + self.settings.watchdog_s]
+        cands += [a for a in self._appear_times if a > t]
+        if self._movers_known(t):
+            cands.append(t + self.settings.check_period_s)
+        return max(min(cands), t + 1e-9)
+
+    def duration(self) -> float:
+        """The flight's simulated time with the current reference, s."""
+        return min(float(self.reference.duration) + self.extra_time, self.max_time)
+
+    def poll(self, t: float) -> Any:
+        """Check the triggers at sim time ``t``; return the new reference if one took over, else None."""
+        cause = None
+        new = sorted(i for i, r in enumerate(self.world.radars) if i not in self._known and bool(r.on_at(t)))
+        if new:
+            self._known.update(new)
+            cause = "appeared " + ", ".join(self.world.radars[i].name for i in new)
+        elif t - self._last["mover"] >= MIN_INTERVAL_S and (hit := self._mover_conflict(t)):
+            cause = f"mover {hit}"
+        elif t - self._last["watchdog"] >= self.settings.watchdog_s - 1e-9:
+            cause = "watchdog"
+        out = None
+        if cause is not None:
+            out = self.replan(t, cause)
+        self.next_check = self._next_after(t)
+        return out
+
+    def _mover_conflict(self, t: float) -> str:
+        """Name of the first known mover whose predicted coverage meets the remaining reference ('' none)."""
+        _, moving = known_radars(self.world, t)
+        if not moving or t >= self.reference.duration:
+            return ""
+        ts = np.arange(t, float(self.reference.duration), CHECK_SPACING_S)
+        pts = self.reference.sample_many(ts)[0]
+        b = self.world.bounds
+        for i in moving:
+            r = self.world.radars[i]
+            xy = r.xy_at(ts, b)
+            az = self.world.terrain.height(xy[:, 0], xy[:, 1]) + r.mast
+            d = np.sqrt(np.sum((pts[:, :2] - xy) ** 2, axis=1) + (pts[:, 2] - az) ** 2)
+            reach = r.coverage_radius + float(self.scn.mission.margin) + growth_margin(r, ts - t)
+            if np.any(d <= reach):
+                return r.name
+        return ""
+
+    # ---- one replan ------------------------------------------------------------------------------------
+
+    def checker_at(
+        self, t_known: float, start: np.ndarray, t0: float, margin: float | None = None
+    ) -> TimedChecker:
+        """The time-indexed checker of the picture known at ``t_known``, from ``start`` at ``t0``.
+
+        ``margin`` overrides ``mission.margin`` (None: the mission's).
+        """
+        still, _ = known_radars(self.world, t_known)
+        key = tuple(still)
+        if key not in self._still_worlds:
+            self._still_worlds[key] = sub_world(self.world, still)
+        return timed_checker(
+            self.world, self.scn, start=start, t0=t0, still=self._still_worlds[key], margin=margin
+        )
+
+    def replan(self, t: float, cause: str) -> Any:
+        """Replan at sim time ``t`` for ``cause``; log the event; return the new reference or None."""
+        kind = cause.split()[0]
+        self._last[kind] = t
+        self._last["watchdog"] = t
+        s = self.settings
+        wall0 = time.perf_counter()
+        rng = np.random.default_rng(self.seed + 1 + len(self.events))
+        # the fast attempt, then a longer one from further ahead, then one that gives up the margin (the
+        # vehicle may already be within it of a radar that appeared close by); the filter holds meanwhile
+        reasons = []
+        for latency, margin in (
+            (s.latency_s, None),
+            (s.fallback_latency_s, None),
+            (s.fallback_latency_s, 0.0),
+        ):
+            t_j = t + latency
+            if t_j >= float(self.reference.duration):
+                return self._log(t, cause, wall0, 0.0, 0.0, False, t_j, "the reference has ended")
+            ref = self.reference.sample(t_j)
+            start = np.asarray(ref.pos, dtype=float)
+            checker = self.checker_at(t, start, t_j, margin)
+            remaining = remaining_path(self.path, start)
+            try:
+                found = plan_path(checker, self.scn, self.goal, SEARCH_SHARE * latency, rng, remaining)
+            except PlanningError as exc:
+                reasons.append(exc.reason)
+                continue
+            break
+        else:
+            return self._log(t, cause, wall0, 0.0, path_length(remaining), False, t_j, "; ".join(reasons))
+        if found.kept:
+            note = "the remaining plan is still valid"
+            length = path_length(found.path)
+            return self._log(t, cause, wall0, found.first_feasible_s, length, False, t_j, note)
+        traj, offset = trajectory_from(self.scn, found.path, np.asarray(ref.vel, dtype=float))
+        stitched = StitchedTrajectory(self.reference, traj, t_j, offset, s.blend_s)
+        check = self._check(stitched, t, t_j)
+        self.reference = stitched
+        self.path = np.asarray(found.path, dtype=float)
+        note = "; ".join([found.method, *([f"margin {margin:g} m"] if margin is not None else []), *reasons])
+        note = f"{note}; {check}" if check else note
+        return self._log(t, cause, wall0, found.first_feasible_s, path_length(found.path), True, t_j, note)
+
+    def _check(self, ref: Any, t_known: float, t_j: float) -> str:
+        """Check the stitched reference after ``t_j`` against the picture known at ``t_known``."""
+        still, moving = known_radars(self.world, t_known)
+        world = sub_world(self.world, still + moving) if (still or moving) else None
+        if world is None:
+            return ""
+        ts = np.arange(t_j, float(ref.duration), 0.1)
+        pts = ref.sample_many(ts)[0]
+        bad = detected_at(world, pts, ts)
+        return f"the new reference is detected at {int(bad.sum())} of {len(ts)} samples" if bad.any() else ""
+
+    def _log(
+        self,
+        t: float,
+        cause: str,
+        wall0: float,
+        first: float,
+        length: float,
+        adopted: bool,
+        t_j: float,
+        note: str,
+    ) -> Any:
+        latency = time.perf_counter() - wall0
+        ev = ReplanEvent(
+            t=t,
+            cause=cause,
+            latency_s=latency,
+            first_feasible_s=first,
+            length=length,
+            adopted=adopted,
+            t_join=t_j,
+            late=latency > self.settings.latency_s,
+            note=note,
+        )
+        self.events.append(ev)
+        return self.reference if adopted else None
+
+    def records(self) -> list[dict[str, Any]]:
+        """The events as plain dicts (``FlightResult.info["replans"]``)."""
+        return [asdict(e) for e in self.events]
+
+
+__all__ = [
+    "CHECK_PERIOD_S",
+    "LATENCY_S",
+    "SEARCH_SHARE",
+    "WATCHDOG_S",
+    "ReplanEvent",
+    "ReplanSettings",
+    "Replanner",
+    "remaining_path",
+    "trajectory_from",
+]
