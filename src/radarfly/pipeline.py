@@ -229,6 +229,28 @@ def prepare_mission(
     )
 
 
+def mission_plan(
+    scn: Scenario, seed: int | None = None, time_budget_s: float | None = None, *, world: Any = None
+) -> Any:
+    """The take-off plan of a mission (what ``radarfly fly`` plans): ``rf.plan``, or with threats.
+
+    With a radar that appears or moves, the plan against the radars known at t = 0 only
+    (:func:`radarfly.planning.repair.initial_plan`).
+    """
+    from radarfly.planning.timed import threats_present
+    from radarfly.world import World
+
+    world = World.from_scenario(scn) if world is None else world
+    seed = int(scn.seed if seed is None else seed)
+    if threats_present(world):
+        from radarfly.planning.repair import initial_plan
+
+        return initial_plan(scn, world, seed, time_budget_s)[0]
+    from radarfly.planning import plan as plan_mission
+
+    return plan_mission(scn, seed=seed, time_budget_s=time_budget_s, world=world)
+
+
 def _threat_mission(
     scn: Scenario, world: Any, seed: int, budget: float | None, plan: Any, trajectory: Any, replan: Any
 ) -> tuple[Any, Any, Any]:
@@ -383,5 +405,6 @@ __all__ = [
     "controller_settings",
     "fly",
     "fly_prepared",
+    "mission_plan",
     "prepare_mission",
 ]

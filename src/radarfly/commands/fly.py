@@ -81,13 +81,15 @@ def _run_mission(args: argparse.Namespace, scn: Any, controller: str, console: C
     import radarfly as rf
     from radarfly.commands._console import RunProgress
     from radarfly.mission import fly_mission, write_outputs
+    from radarfly.pipeline import mission_plan
 
     out = Path(args.out) if args.out else Path("out") / scn.name / f"{controller}-mission"
     world = rf.World.from_scenario(scn)
     budget = float(scn.planner.time_budget_s if args.budget is None else args.budget)
     with RunProgress(console) as bar:
         with bar.planning(scn.name, scn.planner.backend, budget):
-            plan = rf.plan(scn, seed=args.seed, time_budget_s=budget, world=world)  # PlanningError: exit 1
+            # rf.plan, or against the radars known at take-off when some appear or move (issue 13)
+            plan = mission_plan(scn, seed=args.seed, time_budget_s=budget, world=world)  # PlanningError: 1
         label = f"{controller} (est. {flight_estimate(console, scn, plan.length)})"
         mission = fly_mission(
             scn, controller, seed=args.seed, world=world, plan=plan, progress=bar.flight(label)
@@ -127,7 +129,9 @@ def flight_estimate(console: Console, scn: Any, path_length: float) -> str:
 
 
 def print_mission_summary(console: Console, mission: Any, out: Path, files: dict[str, Path]) -> None:
-    """One screen: where the outputs are, the key metrics, the warnings."""
+    """One screen: where the outputs are, the key metrics, the replans, the warnings."""
+    from radarfly.planning.replan import summary_lines as replan_lines
+
     r, m, plan, traj, scn = (
         mission.result,
         mission.result.metrics,
@@ -176,6 +180,8 @@ def print_mission_summary(console: Console, mission: Any, out: Path, files: dict
         f"{m['control_effort']:.4g} (hover = 1 per s); step time median "
         f"{m['step_time_median_us']:.0f} us, p99 {m['step_time_p99_us']:.0f} us",
     )
+    for line in replan_lines(r.info.get("replans", [])):  # the online replanner's log (issue 13)
+        grid.add_row("replan", escape(line))
     for w in mission.warnings:
         grid.add_row("[yellow]warning[/yellow]", escape(w))
     for n in mission.notes:

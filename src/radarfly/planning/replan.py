@@ -119,24 +119,66 @@ class ReplanEvent:
     """What happened when nothing was adopted, or the check of the new reference."""
 
 
-def trajectory_from(scn: Any, path: np.ndarray, vel: np.ndarray) -> tuple[Trajectory, float]:
-    """The new spline through ``path`` with a run-up behind its start along ``vel``; (it, start's time).
+def _leaves_safe_set(traj: Trajectory, t_from: float, world: World | None, scn: Any) -> bool:
+    """Whether the spline leaves the safe set after ``t_from`` (sampled every 0.1 s).
+
+    The bounds, the clearance, or a still radar's coverage + margin of ``world``.
+    """
+    if world is None:
+        return False
+    ts = np.arange(t_from, traj.duration + 0.1, 0.1)
+    p = traj.sample_many(ts)[0]
+    b = world.bounds
+    out = np.any((p < b[:, 0] - 1e-6) | (p > b[:, 1] + 1e-6), axis=1)
+    out |= world.clearance(p) < float(scn.mission.clearance)
+    return bool(out.any() or world.detected(p, margin=float(scn.mission.margin)).any())
+
+
+def trajectory_from(
+    scn: Any, path: np.ndarray, vel: np.ndarray, world: World | None = None
+) -> tuple[Trajectory, float, str]:
+    """The new spline through ``path`` with a run-up behind its start along ``vel``; (it, start's time, note).
 
     The run-up (``|vel|^2 / a_max`` long, at least 2 m) is geometry only: the flight joins the spline at
-    ``path[0]``, whose time on it is returned.
+    ``path[0]``, whose time on it is returned. The flown part is checked against ``world`` (the still
+    radars known, the bounds, the clearance); where it bulges out, the spline is refitted with more knots
+    (:meth:`Trajectory.from_waypoints` with the world), and if that fails it starts at rest at ``path[0]``
+    without a run-up (the note says which).
     """
     cfg = scn.trajectory
     path = np.asarray(path, dtype=float)
     path = path[simplify_polyline(path, PLAN_SIMPLIFY)]
     speed = float(np.linalg.norm(vel))
+    kw = {"yaw": cfg.yaw, "yaw_fixed": cfg.yaw_fixed}
+    attempts: list[tuple[np.ndarray, bool]] = []
     if speed > 0.3:
         run = float(np.clip(speed * speed / float(cfg.a_max), 2.0, 200.0))
-        wp = np.vstack([path[0] - vel / speed * run, path])
-    else:
-        wp = path
-    traj = Trajectory.from_waypoints(wp, cfg.v_max, cfg.a_max, yaw=cfg.yaw, yaw_fixed=cfg.yaw_fixed)
-    offset = traj.knot_time(1) if len(wp) > len(path) else 0.0
-    return traj, offset
+        attempts += [(np.vstack([path[0] - vel / speed * run, path]), False)]
+        attempts += [(attempts[0][0], True)]
+    attempts += [(path, True)]
+    first: tuple[Trajectory, float] | None = None
+    for wp, checked in attempts:
+        try:
+            traj = Trajectory.from_waypoints(
+                wp,
+                cfg.v_max,
+                cfg.a_max,
+                **kw,  # type: ignore[arg-type]
+                world=world if checked else None,
+                margin=scn.mission.margin,
+                clearance=scn.mission.clearance,
+            )
+        except PlanningError:
+            continue
+        knot = int(np.argmin(np.linalg.norm(traj.waypoints - path[0], axis=1)))
+        offset = traj.knot_time(knot)
+        if first is None:
+            first = (traj, offset)
+        if not _leaves_safe_set(traj, offset, world, scn):
+            note = "" if len(wp) > len(path) else "started at rest (no run-up)"
+            return traj, offset, ("refitted" if checked and not note else note)
+    assert first is not None, "the unchecked spline through a valid path always fits"
+    return first[0], first[1], "the spline leaves the safe set"
 
 
 def remaining_path(path: np.ndarray, point: np.ndarray) -> np.ndarray:
@@ -152,6 +194,33 @@ def remaining_path(path: np.ndarray, point: np.ndarray) -> np.ndarray:
     if len(rest) and np.linalg.norm(rest[0] - point) < 1e-6:
         rest = rest[1:]
     return np.vstack([point[None, :], rest]) if len(rest) else np.vstack([point, p[-1]])
+
+
+def describe(event: dict[str, Any]) -> str:
+    """One line for a logged replan (``FlightResult.info["replans"]`` entry): what ``radarfly fly`` prints."""
+    what = (
+        f"new path {event['length']:.0f} m, junction at {event['t_join']:.2f} s"
+        if event["adopted"]
+        else f"kept ({event['note']})"
+    )
+    late = " (late: over the latency allowance)" if event.get("late") else ""
+    return (
+        f"t = {event['t']:.2f} s, {event['cause']}: {what}; {1000 * event['latency_s']:.0f} ms"
+        f" (first path {1000 * event['first_feasible_s']:.0f} ms){late}"
+    )
+
+
+def summary_lines(events: list[dict[str, Any]]) -> list[str]:
+    """What ``radarfly fly`` prints of a flight's replans.
+
+    Each one triggered by a threat or adopted, and one line for the watchdog checks that kept the plan.
+    """
+    lines = [describe(e) for e in events if e["adopted"] or not e["cause"].startswith("watchdog")]
+    kept = [e for e in events if not e["adopted"] and e["cause"].startswith("watchdog")]
+    if kept:
+        worst = max(1000 * e["latency_s"] for e in kept)
+        lines.append(f"{len(kept)} watchdog checks kept the plan (longest {worst:.0f} ms)")
+    return lines
 
 
 class Replanner:
@@ -307,9 +376,12 @@ class Replanner:
             note = "the remaining plan is still valid"
             length = path_length(found.path)
             return self._log(t, cause, wall0, found.first_feasible_s, length, False, t_j, note)
-        traj, offset = trajectory_from(self.scn, found.path, np.asarray(ref.vel, dtype=float))
+        still = self._still_worlds[tuple(known_radars(self.world, t)[0])]
+        traj, offset, spline_note = trajectory_from(
+            self.scn, found.path, np.asarray(ref.vel, dtype=float), still
+        )
         stitched = StitchedTrajectory(self.reference, traj, t_j, offset, s.blend_s)
-        check = self._check(stitched, t, t_j)
+        check = "; ".join(x for x in (spline_note, self._check(stitched, t, t_j)) if x)
         self.reference = stitched
         self.path = np.asarray(found.path, dtype=float)
         note = "; ".join([found.method, *([f"margin {margin:g} m"] if margin is not None else []), *reasons])
@@ -366,6 +438,8 @@ __all__ = [
     "ReplanEvent",
     "ReplanSettings",
     "Replanner",
+    "describe",
+    "summary_lines",
     "remaining_path",
     "trajectory_from",
 ]
