@@ -10,7 +10,7 @@ from __future__ import annotations
 import multiprocessing
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
-from typing import TypeVar
+from typing import Any, TypeVar
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -24,6 +24,8 @@ def process_map(
     ordered: bool = True,
     progress: Callable[[int, int, T, R], None] | None = None,
     start_method: str | None = None,
+    initializer: Callable[..., Any] | None = None,
+    initargs: tuple[Any, ...] = (),
 ) -> Iterator[R]:
     """Yield ``fn(task)`` for every task, computed on ``workers`` local processes.
 
@@ -41,12 +43,18 @@ def process_map(
         Called after each result with ``(done, total, task, result)`` (``done`` counts from 1).
     start_method
         ``multiprocessing`` start method of the workers (None: the platform's default).
+    initializer, initargs
+        Called once in each worker process before its first task, ``initializer(*initargs)``: a way to
+        ship a large argument once per worker instead of once per task. With one worker it is called
+        here, before the tasks.
 
     Closing the iterator early (or an exception from ``fn``) cancels the tasks not yet started.
     """
     items = list(tasks)
     total = len(items)
     if workers <= 1:
+        if initializer is not None:
+            initializer(*initargs)
         for done, task in enumerate(items, 1):
             result = fn(task)
             if progress is not None:
@@ -54,7 +62,9 @@ def process_map(
             yield result
         return
     context = multiprocessing.get_context(start_method) if start_method else None
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+    with ProcessPoolExecutor(
+        max_workers=workers, mp_context=context, initializer=initializer, initargs=initargs
+    ) as pool:
         futures: dict[Future[R], T] = {pool.submit(fn, task): task for task in items}
         try:
             stream = iter(futures) if ordered else as_completed(futures)

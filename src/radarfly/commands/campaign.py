@@ -27,14 +27,20 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the campaign with a progress bar, then print the summary and write the plots."""
+    """Run the campaign with a progress bar, then print the summary and write the plots.
+
+    ``--dask``: the flights (and the tables each builds) run on that cluster.
+    """
     from radarfly.campaign import run_campaign, summarize
     from radarfly.errors import ScenarioError
+    from radarfly.world.table_build import connect_dask
 
     if args.n <= 0:
         raise ScenarioError("--n", f"must be a positive number of flights, got {args.n}")
     if args.workers <= 0:
         raise ScenarioError("--workers", f"must be >= 1, got {args.workers}")
+    if args.dask is not None:  # an unreachable scheduler: one line (ScenarioError --dask), before any flight
+        connect_dask(args.dask).close()
     console = Console()
     out = Path(args.out)
     with Progress(

@@ -50,10 +50,24 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--format", choices=("csv", "parquet"), default="csv", help="log file format")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--no-report", action="store_true", help="skip report.html")
+    p.add_argument(
+        "--dask",
+        default=None,
+        metavar="ADDRESS",
+        help="build the line-of-sight tables on this Dask scheduler",
+    )
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    """Fly (the tables on the ``--dask`` cluster when given) and write the outputs; 0 when it is ok."""
+    from radarfly.world.table_build import tables_on_dask
+
+    with tables_on_dask(args.dask):
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     """Fly and write the outputs; exit code 0 when the flight is ok, 1 when it failed."""
     from radarfly.commands._console import check_budget_and_seed
     from radarfly.scenario import load_scenario

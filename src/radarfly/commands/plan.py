@@ -40,10 +40,24 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="planner backend (default: the scenario's planner.backend)",
     )
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument(
+        "--dask",
+        default=None,
+        metavar="ADDRESS",
+        help="build the line-of-sight tables on this Dask scheduler",
+    )
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    """Plan (the tables on the ``--dask`` cluster when given), write the files, print the summary."""
+    from radarfly.world.table_build import tables_on_dask
+
+    with tables_on_dask(args.dask):
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     """Plan, write the files, print the summary; 0 on success (planning failures raise PlanningError)."""
     from radarfly.commands._console import check_budget_and_seed
     from radarfly.planning import plan

@@ -3,23 +3,34 @@
 :func:`build_tables` fills the :attr:`~radarfly.world.HorizonTable.slope` of every table not yet in memory:
 first from the disk cache (:mod:`radarfly.world.table_cache`), then by computing the rest, spread over
 local processes (:func:`radarfly.parallel.process_map`) or a Dask cluster (``dask=`` an address such as
-``"tcp://10.0.0.5:8786"`` or a ``distributed.Client``), and stores what it computed in the cache. The
-tables are shared out in groups of about equal cost (rays x range bins), one group per worker, so the
-terrain is sent to each worker once. Each table is computed by :func:`~radarfly.world.horizon.compute_slope`,
-vectorised over blocks of rays, so the result is the same whichever way it is built (tested).
+``"tcp://10.0.0.5:8786"`` or a ``distributed.Client``), and stores what it computed in the cache. Each table
+is computed by :func:`~radarfly.world.horizon.compute_slope`, vectorised over blocks of rays, so the result
+is the same whichever way it is built (tested).
+
+Local processes (docs/world.md, "Building the tables in parallel"): the terrain is shipped once per worker
+(the pool's initializer), the tables are dealt out largest first in :data:`TASKS_PER_WORKER` groups of about
+equal cost (rays x range bins) per worker, so a worker that finishes early takes the next group, and each
+worker writes its slopes straight into one shared-memory block and stores them in the disk cache itself:
+nothing but a few bytes per task goes back through the pool's pipes (pickling 45 MB of tables back had
+cost as much as the building). On a Dask cluster the terrain is scattered to every worker once and one
+group per worker thread comes back through the scheduler.
 """
 
 from __future__ import annotations
 
 import os
+import socket
 import time
 import weakref
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
+from multiprocessing import shared_memory
 from typing import Any
 
 import numpy as np
 
+from radarfly.errors import ScenarioError
 from radarfly.parallel import process_map
 from radarfly.world import table_cache
 from radarfly.world.horizon import HorizonTable, compute_slope
@@ -28,6 +39,8 @@ from radarfly.world.terrain import Terrain
 #: Below this many samples (rays x range bins) in all the tables to compute, local building stays in this
 #: process: starting worker processes costs more than it saves (about 0.1 s of samples on 2 cores).
 PARALLEL_MIN_SAMPLES = 2_000_000
+#: Groups of tables per local worker process (dealt out largest first, taken as workers free up).
+TASKS_PER_WORKER = 4
 
 
 @dataclass(frozen=True)
@@ -48,6 +61,9 @@ class TableBuildStats:
     """Processes or Dask tasks the computation was spread over (1: this process)."""
     seconds: float
     """Wall time of the whole call, s."""
+    worker_cpu_s: tuple[float, ...] = ()
+    """CPU time spent computing tables in each process that computed some (this one, each local worker
+    process or each Dask worker), s; empty when nothing was computed."""
 
 
 def build_tables(
@@ -65,7 +81,8 @@ def build_tables(
         :data:`PARALLEL_MIN_SAMPLES` samples to compute, else 1 (this process).
     dask
         None, a Dask scheduler address, or a ``distributed.Client``: compute on that cluster instead
-        (one task per worker thread, the terrain scattered to every worker once).
+        (:data:`TASKS_PER_WORKER` groups per worker thread, the terrain scattered to every worker once).
+        None with ``workers`` None inside a :func:`tables_on_dask` block: that block's cluster.
     """
     t0 = time.perf_counter()
     todo: list[HorizonTable] = []
@@ -82,19 +99,24 @@ def build_tables(
             todo.append(t)
     samples = int(sum(t.shape[0] * t.shape[1] for t in todo))
     used = 1
+    cpu: dict[str, float] = {}
+    if dask is None and workers is None and _DASK_STACK:
+        dask = _DASK_STACK[-1]
     for terrain, group in _by_terrain(todo):
+        stored = False
         if dask is not None:
-            slopes, used = _compute_dask(terrain, group, dask)
+            slopes, used = _compute_dask(terrain, group, dask, cpu)
         else:
             n = workers if workers is not None else (os.cpu_count() or 1)
             if workers is None and samples < PARALLEL_MIN_SAMPLES:
                 n = 1
             n = max(1, min(n, len(group)))
-            slopes = _compute_local(terrain, group, n)
+            slopes, stored = _compute_local(terrain, group, n, cpu)
             used = max(used, n)
         for t, s in zip(group, slopes, strict=True):
             t.set_slope(s)
-            table_cache.store(t.cache_key, s)
+            if not stored:
+                table_cache.store(t.cache_key, s)
     return TableBuildStats(
         tables=len(tables),
         in_memory=in_memory,
@@ -103,6 +125,7 @@ def build_tables(
         samples=samples,
         workers=used,
         seconds=time.perf_counter() - t0,
+        worker_cpu_s=tuple(cpu.values()),
     )
 
 
@@ -127,49 +150,147 @@ def _balanced(costs: Sequence[int], n: int) -> list[list[int]]:
     return [b for b in bins if b]
 
 
-def _compute_group(task: tuple[Terrain, list[_Spec]]) -> list[np.ndarray]:
-    """Worker: the slope tables of a group of antennas on one terrain."""
-    terrain, specs = task
+def _compute_group_on(specs: list[_Spec], terrain: Terrain) -> list[np.ndarray]:
+    """Dask worker: the slope tables of a group of antennas on one terrain."""
     return [compute_slope(terrain, a, az, r, lw) for a, az, r, lw in specs]
 
 
-def _compute_group_on(specs: list[_Spec], terrain: Terrain) -> list[np.ndarray]:
-    return _compute_group((terrain, specs))
-
-
-def _specs(group: list[HorizonTable], idx: list[int]) -> list[_Spec]:
+def _specs(group: list[HorizonTable], idx: Sequence[int]) -> list[_Spec]:
     return [(group[i].antenna, group[i].azimuths, group[i].ranges, group[i].lowering) for i in idx]
 
 
-def _compute_local(terrain: Terrain, group: list[HorizonTable], n: int) -> list[np.ndarray]:
-    parts = _balanced([t.shape[0] * t.shape[1] for t in group], n)
-    out: list[np.ndarray | None] = [None] * len(group)
-    tasks = [(terrain, _specs(group, idx)) for idx in parts]
-    for idx, slopes in zip(parts, process_map(_compute_group, tasks, workers=n), strict=True):
-        for i, s in zip(idx, slopes, strict=True):
-            out[i] = s
-    return [s for s in out if s is not None]
+def _compute_local(
+    terrain: Terrain, group: list[HorizonTable], n: int, cpu: dict[str, float]
+) -> tuple[list[np.ndarray], bool]:
+    """The group's slopes on ``n`` local processes (module docstring); and whether they are cached already.
+
+    ``cpu`` accumulates the CPU seconds each process (by pid) spent computing.
+    """
+    if n <= 1:
+        c0 = time.process_time()
+        slopes = _compute_group_on(_specs(group, range(len(group))), terrain)
+        cpu[_process_key()] = cpu.get(_process_key(), 0.0) + time.process_time() - c0
+        return slopes, False
+    sizes = [t.shape[0] * t.shape[1] for t in group]
+    offsets = np.cumsum([0, *sizes[:-1]]).tolist()
+    shm = shared_memory.SharedMemory(create=True, size=8 * max(1, sum(sizes)))
+    try:
+        specs = _specs(group, range(len(group)))
+        tasks = [
+            (shm.name, [(offsets[i], group[i].cache_key, specs[i]) for i in idx])
+            for idx in _balanced(sizes, min(len(group), n * TASKS_PER_WORKER))
+        ]
+        done = process_map(
+            _compute_into, tasks, workers=n, initializer=_set_worker_terrain, initargs=(terrain,)
+        )
+        for seconds, proc in done:
+            cpu[proc] = cpu.get(proc, 0.0) + seconds
+        block = np.ndarray((sum(sizes),), dtype=float, buffer=shm.buf).copy()  # one copy out of the block
+    finally:
+        shm.close()
+        shm.unlink()
+    return [block[o : o + s].reshape(t.shape) for o, s, t in zip(offsets, sizes, group, strict=True)], True
 
 
-def _compute_dask(terrain: Terrain, group: list[HorizonTable], dask: Any) -> tuple[list[np.ndarray], int]:
+#: The terrain of the tables a worker process builds, shipped once per worker (:func:`_set_worker_terrain`).
+_WORKER_TERRAIN: list[Terrain] = []
+
+
+def _set_worker_terrain(terrain: Terrain) -> None:
+    """Worker initializer: keep the terrain for every task of this process."""
+    _WORKER_TERRAIN[:] = [terrain]
+
+
+def _compute_into(task: tuple[str, list[tuple[int, str, _Spec]]]) -> tuple[float, str]:
+    """Worker: compute tables into the shared block and the disk cache; its CPU seconds and process."""
+    c0 = time.process_time()
+    name, items = task
+    shm = shared_memory.SharedMemory(name=name)
+    try:
+        for offset, key, (a, az, r, lw) in items:
+            slope = compute_slope(_WORKER_TERRAIN[0], a, az, r, lw)
+            np.ndarray(slope.shape, dtype=float, buffer=shm.buf, offset=8 * offset)[...] = slope
+            table_cache.store(key, slope)
+    finally:
+        shm.close()
+    return time.process_time() - c0, _process_key()
+
+
+def _compute_dask(
+    terrain: Terrain, group: list[HorizonTable], dask: Any, cpu: dict[str, float]
+) -> tuple[list[np.ndarray], int]:
     from distributed import Client  # optional: only when a cluster is given
 
-    client = dask if isinstance(dask, Client) else Client(dask)
+    client = dask if isinstance(dask, Client) else connect_dask(dask)
     try:
         threads = max(1, sum(client.nthreads().values()))
-        parts = _balanced([t.shape[0] * t.shape[1] for t in group], min(threads, len(group)))
-        [terrain_f] = client.scatter([terrain], broadcast=True)
-        futures = client.map(
-            _compute_group_on, [_specs(group, idx) for idx in parts], terrain=terrain_f, pure=False
+        parts = _balanced(
+            [t.shape[0] * t.shape[1] for t in group], min(threads * TASKS_PER_WORKER, len(group))
         )
+        [terrain_f] = client.scatter([terrain], broadcast=True)
+        futures = client.map(_dask_task, [_specs(group, idx) for idx in parts], terrain=terrain_f, pure=False)
         out: list[np.ndarray | None] = [None] * len(group)
-        for idx, slopes in zip(parts, client.gather(futures), strict=True):
+        for idx, (slopes, seconds, proc) in zip(parts, client.gather(futures), strict=True):
+            cpu[proc] = cpu.get(proc, 0.0) + seconds
             for i, s in zip(idx, slopes, strict=True):
                 out[i] = s
-        return [s for s in out if s is not None], len(parts)
+        return [s for s in out if s is not None], min(threads, len(parts))
     finally:
         if client is not dask:
             client.close()
+
+
+def _dask_task(specs: list[_Spec], terrain: Terrain) -> tuple[list[np.ndarray], float, str]:
+    """Dask worker: a group's slope tables, the CPU seconds they took and the process that computed them."""
+    c0 = time.process_time()
+    slopes = _compute_group_on(specs, terrain)
+    return slopes, time.process_time() - c0, _process_key()
+
+
+def _process_key() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+#: Dask connection timeout of :func:`connect_dask`, s.
+DASK_CONNECT_TIMEOUT_S = 10.0
+
+#: The clusters of the enclosing :func:`tables_on_dask` blocks (innermost last).
+_DASK_STACK: list[Any] = []
+
+
+def connect_dask(address: str) -> Any:
+    """A ``distributed.Client`` of the scheduler at ``address``; else :class:`ScenarioError` ``--dask``.
+
+    Waits at most :data:`DASK_CONNECT_TIMEOUT_S` for the scheduler; the error is one line.
+    """
+    try:
+        from distributed import Client
+    except ImportError as exc:
+        raise ScenarioError("--dask", "needs dask.distributed: pip install 'radarfly[dask]'") from exc
+    try:
+        return Client(address, timeout=DASK_CONNECT_TIMEOUT_S, set_as_default=False)
+    except (OSError, ValueError, TypeError, TimeoutError) as exc:
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ScenarioError("--dask", f"cannot reach a Dask scheduler at {address!r}: {reason}") from None
+
+
+@contextmanager
+def tables_on_dask(address: str | None) -> Iterator[Any]:
+    """Within the block, :func:`build_tables` computes on the Dask cluster at ``address`` (CLI ``--dask``).
+
+    Connects on entry (an unreachable address is :class:`ScenarioError` ``--dask`` at once, before any
+    work) and closes the client on exit; yields it. ``None``: nothing changes (yields None).
+    """
+    if address is None:
+        yield None
+        return
+    client = connect_dask(address)
+    _DASK_STACK.append(client)
+    try:
+        yield client
+    finally:
+        _DASK_STACK.remove(client)
+        client.close()
 
 
 #: Stacked tables per world and set of reaching radars (dropped with the world).
@@ -231,4 +352,13 @@ def stack_tables(world: Any, extra: float) -> tuple[dict[str, np.ndarray], Table
     return tables, stats
 
 
-__all__ = ["PARALLEL_MIN_SAMPLES", "TableBuildStats", "build_tables", "stack_tables"]
+__all__ = [
+    "DASK_CONNECT_TIMEOUT_S",
+    "PARALLEL_MIN_SAMPLES",
+    "TASKS_PER_WORKER",
+    "TableBuildStats",
+    "build_tables",
+    "connect_dask",
+    "stack_tables",
+    "tables_on_dask",
+]
