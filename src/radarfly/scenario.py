@@ -119,7 +119,10 @@ class PlannerConfig(_Model):
     ompl_planner: Literal["RRTstar", "InformedRRTstar"] = "InformedRRTstar"
     """OMPL planner when ``backend = "ompl"``."""
     exposure_weight: Annotated[float, Field(ge=0.0, le=1.0e9)] = 0.0
-    """Edge cost = length + exposure_weight x integral of exposure along the edge (m per unit exposure-m)."""
+    """Edge cost = length + exposure_weight x the penalty of ``cost``: m per exposure-m, or m per nat."""
+    cost: Literal["length", "exposure", "risk"] = "length"
+    """The penalty (docs/planner.md, "Cost"): none, the exposure integral along the edge (m), or the risk
+    -log P(unseen) of the edge's looks at ``trajectory.v_max`` (nats). A weight > 0 alone means "exposure"."""
     time_budget_s: Annotated[float, Field(gt=0.0, le=3600.0)] = 1.0
     """Wall-clock budget, s."""
     max_iterations: Annotated[int, Field(gt=0, le=10_000_000)] = 200_000
@@ -141,6 +144,16 @@ class PlannerConfig(_Model):
     shadow margin of 5 m plus its smooth-maximum gap)."""
     warm_start: bool = True
     """Seed RRT* with a coarse lattice search (a fast first solution); False: pure RRT* sampling."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _weight_alone_means_exposure(cls, data: Any) -> Any:
+        # the first round's meaning of exposure_weight > 0 (no cost given, or "length") is kept
+        if isinstance(data, dict) and data.get("cost", "length") == "length":
+            weight = data.get("exposure_weight", 0.0)
+            if isinstance(weight, int | float) and not isinstance(weight, bool) and weight > 0.0:
+                return {**data, "cost": "exposure"}
+        return data
 
 
 class TrajectoryConfig(_Model):

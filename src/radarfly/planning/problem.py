@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from radarfly.errors import PlanningError
+from radarfly.planning.risk import edge_cost
 from radarfly.planning.tree import Tree
 from radarfly.planning.validity import SMOOTHING_BUFFER, EdgeCost, ValidityChecker
 from radarfly.world import World
@@ -88,7 +89,7 @@ def make_problem(
     return Problem(
         world=world,
         checker=checker,
-        cost=EdgeCost(checker, scn.planner.exposure_weight),
+        cost=edge_cost(checker, scn),  # planner.cost: length / exposure / risk (planning/risk.py)
         start=start,
         goal=goal,
         scn=scn,

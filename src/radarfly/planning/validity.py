@@ -318,28 +318,40 @@ class ValidityChecker:
         terrain masks it (tested against ``world.exposure``); the masking test is this checker's fast one,
         without the buffer.
         """
+        out = self._radar_values_chunk(points, lambda k, d: self.radars[k].pd(d))
+        return 1.0 - np.prod(1.0 - out, axis=-1)
+
+    def radar_values(self, points: np.ndarray, value: Any) -> np.ndarray:
+        """``value(k, distances)`` of each radar k in reach and in sight of the points, 0 elsewhere: (N, K).
+
+        The kernel of :meth:`exposure` (``value`` = the radar's Pd) for any per-radar field of the slant
+        range, e.g. the risk rate of :mod:`radarfly.planning.risk`; chunked like :meth:`invalid`.
+        """
+        return self._chunked(points, lambda p: self._radar_values_chunk(p, value))
+
+    def _radar_values_chunk(self, points: np.ndarray, value: Any) -> np.ndarray:
         p = np.asarray(points, dtype=float).reshape(-1, 3)
         out = np.zeros((len(p), len(self.radars)))
         if len(p) == 0 or len(self.radars) == 0:
-            return 1.0 - np.prod(1.0 - out, axis=-1)
+            return out
         x, y, z = p[:, 0], p[:, 1], p[:, 2]
         dx = x[:, None] - self.antennas[None, :, 0]
         dy = y[:, None] - self.antennas[None, :, 1]
         dz = z[:, None] - self.antennas[None, :, 2]
         dist = self._range(dx, dy, dz, z)
         ground = self.terrain.height(x, y) if self.masking else None
-        for k, radar in enumerate(self.radars):
+        for k in range(len(self.radars)):
             idx = np.flatnonzero(dist[:, k] <= self.exposure_reach[k])
             if idx.size == 0:
                 continue
-            pd = radar.pd(dist[idx, k])
+            pd = value(k, dist[idx, k])
             if ground is not None:
                 ki = np.full(idx.size, k)
                 zs = self._lowered(z[idx], dx[idx, k], dy[idx, k])
                 seen = (z[idx] > ground[idx]) & self._line_of_sight(ki, dx[idx, k], dy[idx, k], zs, 0.0)
                 pd = np.where(seen, pd, 0.0)
             out[idx, k] = pd
-        return 1.0 - np.prod(1.0 - out, axis=-1)
+        return out
 
     # ---- edges ----------------------------------------------------------------------------------------
 
@@ -380,12 +392,18 @@ class ValidityChecker:
         self, a: np.ndarray, b: np.ndarray, resolution: float = EXPOSURE_RESOLUTION
     ) -> np.ndarray:
         """Integral of exposure along each segment (trapezoid rule), (M,), m (exposure is unitless)."""
+        return self.edge_integral(a, b, self.exposure, resolution)
+
+    def edge_integral(
+        self, a: np.ndarray, b: np.ndarray, field: Any, resolution: float = EXPOSURE_RESOLUTION
+    ) -> np.ndarray:
+        """Integral along each segment of a point field ``field(points (P, 3)) -> (P,)`` (trapezoid), (M,)."""
         a = np.asarray(a, dtype=float).reshape(-1, 3)
         b = np.asarray(b, dtype=float).reshape(-1, 3)
         if len(a) == 0:
             return np.zeros(0)
         s = sample_segments(a, b, resolution, include_start=True)
-        e = self.exposure(s.points)
+        e = field(s.points)
         length = np.linalg.norm(b - a, axis=1)
         # Trapezoid rule on the (possibly uneven) samples: each interval's mean value times its length.
         same = s.owner[1:] == s.owner[:-1]
@@ -442,19 +460,24 @@ def unit_ball_volume(dim: int) -> float:
 
 
 class EdgeCost:
-    """Edge cost ``length + exposure_weight x integral of exposure`` (m), vectorised.
+    """Edge cost ``length + exposure_weight x penalty`` (m; the penalty: the exposure integral), vectorised.
 
     Parameters
     ----------
     checker
         Provides the exposure integral along segments.
     exposure_weight
-        Metres of length one unit of exposure-metre is worth (``planner.exposure_weight``); 0: length only.
+        Metres of length one unit of the penalty is worth (``planner.exposure_weight``); 0: length only.
+    integral
+        The penalty of each edge (default :meth:`ValidityChecker.edge_exposure`; docs/planner.md, "Cost").
     """
 
-    def __init__(self, checker: ValidityChecker, exposure_weight: float) -> None:
+    def __init__(self, checker: ValidityChecker, exposure_weight: float, integral: Any = None) -> None:
         self.checker = checker
         self.weight = float(exposure_weight)
+        #: ``integral(a, b) -> (M,)``: the penalty the weight multiplies (default the exposure integral, m;
+        #: ``planner.cost = "risk"``: :class:`radarfly.planning.risk.RiskCost`'s -log P(unseen) per edge)
+        self.integral = checker.edge_exposure if integral is None else integral
 
     def __call__(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Cost of each segment ``a[i] -> b[i]``, (M,), m."""
@@ -463,7 +486,7 @@ class EdgeCost:
         length = np.linalg.norm(b - a, axis=1)
         if self.weight == 0.0 or len(a) == 0:
             return length
-        return length + self.weight * self.checker.edge_exposure(a, b)
+        return length + self.weight * self.integral(a, b)
 
     def path(self, waypoints: np.ndarray) -> float:
         """Cost of a polyline, m."""
