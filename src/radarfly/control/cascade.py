@@ -193,7 +193,11 @@ class LpvMpcItasmc:
         yaw_rate = float(ref.yaw_rate)
         # gyroscopic scheduling: the signed rotor-speed sum of the speeds the rotors turn at (last command)
         ms = state.motor_speeds
-        big_omega = self._big_omega if ms is None else float(ms[0] - ms[1] + ms[2] - ms[3])
+        if ms is None:
+            big_omega = self._big_omega
+        else:  # in floats (numpy scalars cost ~0.1 us an operation)
+            w1, w2, w3, w4 = ms.tolist()
+            big_omega = w1 - w2 + w3 - w4
         moments, qp = self.mpc.step(
             state, (self._phi_r, self._theta_r, yaw_r), thrust=u1, big_omega=big_omega, yaw_rate=yaw_rate
         )

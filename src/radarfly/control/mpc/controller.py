@@ -183,8 +183,9 @@ class AttitudeMPC(FastQP):
             rates = None
         else:
             flat: list[float] = []
-            for t_k in self._preview_times:
-                flat += (roll, pitch, psi - wrap(psi - (t_k * yaw_rate + yaw)))
+            pi, two_pi = math.pi, 2.0 * math.pi
+            for t_k in self._preview_times:  # wrap_angle inlined (the same expression): 4 calls a step
+                flat += (roll, pitch, psi - ((psi - (t_k * yaw_rate + yaw) + pi) % two_pi - pi))
             self._y_ref_flat[:] = flat
             rates = (0.0, 0.0, yaw_rate) if self._trim_target else None
         return self._assemble_at(state, self._y_ref, rates, thrust, big_omega)
@@ -233,7 +234,7 @@ class AttitudeMPC(FastQP):
         except Exception:  # noqa: BLE001 - a solver failure must never stop the flight
             self._dual_prev = None
             return None, 0, 0, 0
-        finite = math.isfinite(float(np.dot(x, x)))  # the whole of x: NaN data can leave du_0 finite
+        finite = math.isfinite(float(x.dot(x)))  # the whole of x: NaN data can leave du_0 finite
         if status < 1 or not finite:
             self._dual_prev = None
             return None, int(status) if finite else 0, int(info.get("iterations", 0)), 0

@@ -245,18 +245,20 @@ class FastQP(FastSetup):
         references on the angles of every step and, in the last block (the terminal cost), the reference
         rates and the trim moments ``u_ss`` (zero unless the reference turns).
         """
-        self._z0_b[...] = a_aug[:, -3:]
+        self._z0_b[...] = self._a_aug_b if a_aug is self._a_aug else a_aug[:, -3:]
         self._x0[...] = x0
+        # ndarray.dot(out=) throughout: the same BLAS call as np.dot without its dispatch (~0.2 us a call)
         for z_k, z_next in self._z_steps:
-            np.dot(a_aug, z_k, out=z_next)
-        gathered = self._z_buffer[self._gather_index]  # [Gamma, free response] (9N, 3N+1)
-        flat = gathered.reshape(-1)
+            a_aug.dot(z_k, out=z_next)
+        gathered = self._gathered  # [Gamma, free response] (9N, 3N+1), gathered into its buffer
+        self._z_buffer.take(self._gather_index, out=gathered, mode="clip")  # every index is in range
+        flat = self._gathered_flat
         flat[self._ref_flat] -= y_ref.reshape(-1)
         if target is not self._no_offset:  # the last block: the angles are in _ref_flat, target has 0 there
             flat[self._terminal_flat] -= target
-        np.dot(self._w_sqrt, gathered, out=self._ef_top)
-        np.dot(self._e_mat_t, self._e_mat, out=self._hess)
-        np.dot(self._e_mat_t, self._e0, out=self._lin)
+        self._w_sqrt.dot(gathered, out=self._ef_top)
+        self._e_mat_t.dot(self._e_mat, out=self._hess)
+        self._e_mat_t.dot(self._e0, out=self._lin)
 
     def _bounds(self, thrust: float) -> tuple[tuple[float, ...], tuple[float, ...], float]:
         """Write the bounds of ``A dU`` for thrust U1 (N); return the bounds of ``moment_rows @ u`` per row.
@@ -265,21 +267,23 @@ class FastQP(FastSetup):
         ``box``: ``input_bounds()`` of U2..U4. The rows bound ``T (u_prev + sum du)``, hence the offset
         ``T u_prev`` on every step of the horizon.
         """
-        offsets = self._offsets
-        np.dot(self._rows_tiled, self._u, out=offsets)
-        nd = self._n_du
+        # in floats (a numpy call costs more than these few products): T u_prev per moment row, tiled over N
+        u0, u1, u2 = self._u
+        offsets = [r0 * u0 + r1 * u1 + r2 * u2 for r0, r1, r2 in self._rows_floats]
+        nd, n = self._n_du, self.horizon
         if self._motors:
             a_min, a_max, four_ct, lo2, hi2, span = self._motor_set
             a = thrust / four_ct if math.isfinite(thrust) else 0.5 * (lo2 + hi2)
             a = a_min if a < a_min else (a_max if a > a_max else a)
             lo, hi = (lo2 - a) / span, (hi2 - a) / span
-            np.subtract(hi, offsets, out=self._bounds_upper[nd:])
-            np.subtract(lo, offsets, out=self._bounds_lower[nd:])
+            self._bounds_upper[nd:] = [hi - o for o in offsets] * n
+            self._bounds_lower[nd:] = [lo - o for o in offsets] * n
             rows = self._n_rows
             return (lo,) * rows, (hi,) * rows, four_ct * a
-        np.subtract(self._box_tiled, offsets, out=self._bounds_upper[nd:])
-        np.subtract(-self._box_tiled, offsets, out=self._bounds_lower[nd:])
-        return tuple(-v for v in self._box), self._box, thrust
+        box = self._box
+        self._bounds_upper[nd:] = [b - o for b, o in zip(box, offsets, strict=True)] * n
+        self._bounds_lower[nd:] = [-b - o for b, o in zip(box, offsets, strict=True)] * n
+        return tuple(-v for v in box), box, thrust
 
     def _qp_data(self, data: StepData) -> QPData:
         """A :class:`QPData` with copies of the buffers :meth:`_assemble` just wrote."""

@@ -175,9 +175,7 @@ class FastSetup:
         self._n_rows = rows.shape[0]
         self._motors = self.config.moment_constraint == "motors"
         self._box = tuple(float(v) for v in self.moment_bound)
-        self._box_tiled = np.tile(self.moment_bound, n)
-        self._rows_tiled = np.ascontiguousarray(np.tile(rows, (n, 1)))
-        self._offsets = np.zeros(self._rows_tiled.shape[0])
+        self._rows_floats = [tuple(float(v) for v in row) for row in rows]  # the rows T in floats
         # moment_set's constants: clamp range of a = U1/(4 ct), 4 ct, the squared-speed bounds, their span
         lo2, hi2 = self.params.omega_min**2, self.params.omega_max**2
         span = hi2 - lo2
@@ -218,6 +216,7 @@ class FastSetup:
         self._preview_times = (self.dt * np.arange(1, n + 1)).tolist()  # t_k = k Ts, s
         self._y_ref_flat = self._y_ref.reshape(-1)
         self._z0_b = self._z[0, :, :N_INPUT]
+        self._a_aug_b = self._a_aug[:, n_aug - N_INPUT :]  # B~ of the A~ buffer (a view)
         self._x0 = self._z[0, :, N_INPUT]
         row_blk, col_blk = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
         k_idx, j_idx = np.repeat(row_blk, n_aug, 0), np.repeat(col_blk, n_aug, 0)
@@ -229,6 +228,8 @@ class FastSetup:
         steps = np.arange(1, n + 1)[:, None]
         free_index = ((steps * n_aug + np.arange(n_aug)) * width + N_INPUT).reshape(-1, 1)
         self._gather_index = np.hstack([gamma_index, free_index])
+        self._gathered = np.zeros(self._gather_index.shape)
+        self._gathered_flat = self._gathered.reshape(-1)
         cols = 3 * n + 1
         # flat positions in the gathered (9N, 3N+1) matrix of the references (angles of every step) and of
         # the terminal target (the whole last block), both in the free-response column
@@ -273,18 +274,19 @@ class FastSetup:
             order = series_order_lookup(norm)
         powers, powers3 = self._powers, self._powers3
         powers[1] = x
-        for k in range(2, order + 1):  # X^k = X^(k-1) X (np.dot: a third of matmul's call overhead here)
-            np.dot(powers3[k - 1], powers3[1], out=powers3[k])
+        # X^k by doubling: [X^(k+1); ...; X^(k+m)] = [X; ...; X^m] X^k in one product of the stacked rows
+        # (the powers of X commute); ndarray.dot(out=) is np.dot's BLAS call without its dispatch
+        rows = self._powers_rows
+        k = 1
+        while k < order:
+            m_ = min(k, order - k)
+            rows[3 : 3 * m_ + 3].dot(powers3[k], out=rows[3 * k + 3 : 3 * (k + m_) + 3])
+            k += m_
         self._b_flat[:] = b_r
         # X^k B for k = 0..K in one product of the stacked powers (3(K+1), 3) with B
-        np.dot(
-            self._powers_rows[: 3 * order + 3],
-            self._b_r,
-            out=self._powers_rows[3 * order + 3 : 6 * order + 6],
-        )
+        rows[: 3 * order + 3].dot(self._b_r, out=rows[3 * order + 3 : 6 * order + 6])
         series = self._series[order if self._zoh else 0]
-        blocks = np.dot(series, powers[: 2 * order + 2])
-        self._a_aug_flat[self._a_flat_index] = blocks.reshape(-1)
+        self._a_aug_flat.put(self._a_flat_index, series.dot(powers[: 2 * order + 2]))
         return self._a_aug
 
     def _discrete_expm(self, m: Mat3, b_r: Mat3) -> np.ndarray:

@@ -204,7 +204,14 @@ def rate_model_floats(
         -dphi * sf * sec + dtheta * cf * sth * sec2,
     )
     wm = mat3_mul(w, m_body)
-    m_eta = mat3_mul(tuple(a + b for a, b in zip(wm, w_dot, strict=True)), w_inv)  # type: ignore[arg-type]
+    w0, w1, w2, w3, w4, w5, w6, w7, w8 = wm
+    m_eta = mat3_mul(
+        (
+            w0 + w_dot[0], w1 + w_dot[1], w2 + w_dot[2], w3 + w_dot[3], w4 + w_dot[4],
+            w5 + w_dot[5], w6 + w_dot[6], w7 + w_dot[7], w8 + w_dot[8],
+        ),
+        w_inv,
+    )  # fmt: skip
     b_eta = (w[0] * i0, w[1] * i1, w[2] * i2, 0.0, w[4] * i1, w[5] * i2, 0.0, w[7] * i1, w[8] * i2)
     return (dphi, dtheta, dpsi), m_eta, b_eta
 
