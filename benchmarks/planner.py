@@ -16,6 +16,10 @@ Figures are medians over the seeds of: path length (weight 0) or cost (weight > 
 exposure integral, time to the first solution. Writes section ``planner`` of docs/BENCHMARKS.md and the
 cost-vs-time plot docs/img/planner_cost_vs_time.png. Run ``python benchmarks/planner.py`` (``--quick``
 for a smoke run with fewer budgets and seeds, ``--no-write`` to only print).
+
+``--replanning`` runs only the replanning section (issue 13, section ``planner-replanning``): ridge's plan
+being flown, one pop-up across the rest of it at a time (:func:`replanning`), the online replanner's replan
+against a replan from scratch, in the same run.
 """
 
 from __future__ import annotations
@@ -235,11 +239,123 @@ def jacksboro(seeds) -> str:  # noqa: ANN001
     )
 
 
+def replanning(trials: int = 20) -> str:
+    """Replanning latency on ridge with one pop-up (issue 13): the replanner against a replan from scratch.
+
+    Ridge's plan and spline are flown; each trial puts one pop-up (range 60-100 m, mast 10 m) across the
+    reference 15-30 s ahead of a trigger time drawn along the flight, and replans at the trigger:
+
+    * ``replanner``: :meth:`Replanner.replan` (the remaining plan checked, spliced round the pop-up, polished;
+      the spline stitched and checked), its logged wall latency and first feasible path;
+    * ``from scratch``: a new checker for the new picture and radarfly's RRT* (lattice warm start) from the
+      same junction point without the remaining plan, for the replanner's second-attempt search budget
+      (:data:`FALLBACK_LATENCY_S` x :data:`SEARCH_SHARE`), then the same spline.
+
+    The pop-up's line-of-sight table is built before the timing (the simulation builds every radar's table
+    before the flight). Returns the section's markdown.
+    """
+    import os
+
+    from radarfly.planning.repair import plan_path
+    from radarfly.planning.replan import FALLBACK_LATENCY_S, SEARCH_SHARE, Replanner, trajectory_from
+    from radarfly.planning.timed import known_world, timed_checker
+    from radarfly.world import Radar, World
+
+    scn = rf.load_scenario(SCENARIO)
+    world = rf.World.from_scenario(scn)
+    plan = rf.plan(scn, seed=0, world=world)
+    traj = plan.trajectory(scn, world)
+    rng = np.random.default_rng(13)
+    rows: dict[str, list[tuple[float, float, float, bool]]] = {"replanner": [], "from scratch": []}
+    methods: dict[str, int] = defaultdict(int)
+    load0 = os.getloadavg()[0]
+    done = kept = 0
+    while done < trials:
+        t_c = float(rng.uniform(10.0, traj.duration - 60.0))
+        ahead = traj.sample(t_c + float(rng.uniform(15.0, 30.0)))
+        side = rng.normal(size=2)
+        xy = np.asarray(ahead.pos[:2]) + 20.0 * side / np.linalg.norm(side) * rng.uniform()
+        popup = Radar("P", float(xy[0]), float(xy[1]), float(rng.uniform(60.0, 100.0)), appears_at=t_c)
+        w = World(world.terrain, [*world.radars, popup], world.bounds)
+        w.prepare_tables()
+        start = traj.sample(t_c + 0.1).pos
+        if w.detected(np.vstack([start, plan.waypoints[-1]]), t_c + 0.1, margin=scn.mission.margin).any():
+            continue
+        # the replanner as it is in a flight: its take-off picture cached, then the pop-up appears
+        rp = Replanner(scn, w, plan.waypoints, traj, seed=done)
+        rp.checker_at(0.0, plan.waypoints[0], 0.0)
+        rp._known = {0, 1, 2, 3, 4}  # noqa: SLF001 - the pop-up is not known yet
+        rp.poll(t_c)
+        ev = rp.events[-1]
+        if not ev.adopted and ev.note.startswith("the remaining plan is still valid"):
+            kept += 1  # the terrain masks the pop-up from the rest of the plan: no replan needed
+            continue
+        rows["replanner"].append((ev.latency_s, ev.path_s, ev.first_feasible_s, ev.adopted))
+        methods[ev.note.split(";")[0] if ev.adopted else "no path"] += 1
+        # from scratch: a new checker, no remaining plan, the RRT* for the second attempt's budget
+        t0 = time.perf_counter()
+        ok, first, path_s = True, float("nan"), float("nan")
+        try:
+            ck = timed_checker(w, scn, start=start, t0=t_c + 0.1, still=known_world(w, t_c))
+            found = plan_path(ck, scn, plan.waypoints[-1], SEARCH_SHARE * FALLBACK_LATENCY_S, rng)
+            path_s = time.perf_counter() - t0
+            trajectory_from(scn, found.path, traj.sample(t_c + 0.1).vel, ck.world)
+            first = found.first_feasible_s
+        except PlanningError:
+            ok = False
+        rows["from scratch"].append((time.perf_counter() - t0, path_s, first, ok))
+        done += 1
+    load1 = os.getloadavg()[0]
+    lines = [
+        "## Replanning latency (ridge + one pop-up)",
+        "",
+        f"`python benchmarks/planner.py --replanning`. {trials} pop-ups (range 60-100 m) across ridge's plan "
+        "15-30 s ahead of the trigger, each replanned by the online replanner (remaining plan checked, spliced "
+        "round the pop-up, polished, spline stitched and checked: the whole replan) and from scratch (a new "
+        "checker, radarfly's RRT* with the lattice warm start from the same junction point, "
+        f"{SEARCH_SHARE * FALLBACK_LATENCY_S:.2f} s search budget, then the spline), in the same run. Load "
+        f"average {load0:.1f} -> {load1:.1f} on 2 cores (shared).",
+        "",
+        "Each cell: median / p95 over the trials, ms. *Path*: trigger to the final (polished) path; *with "
+        "spline*: the whole replan, the new spline's time law, stitching and check included; *first "
+        "feasible*: trigger to the first valid path.",
+        "",
+        "| replan | path | with spline | first feasible | path found |",
+        "|---|---|---|---|---|",
+    ]
+
+    def cell(values: list[float]) -> str:
+        v = np.array([x for x in values if np.isfinite(x)]) * 1000
+        return f"{np.median(v):.1f} / {np.percentile(v, 95):.1f}" if v.size else "-"
+
+    for name, r in rows.items():
+        ok = sum(x[3] for x in r)
+        lines.append(
+            f"| {name} | {cell([x[1] for x in r])} | {cell([x[0] for x in r])} | {cell([x[2] for x in r])} "
+            f"| {ok}/{len(r)} |"
+        )
+    lines += [
+        "",
+        "Targets (issue 13): p95 <= 100 ms and first feasible <= 30 ms for the replanner. How the replanner's "
+        "paths were found: " + ", ".join(f"{k} {v}" for k, v in sorted(methods.items())) + f". {kept} more "
+        "pop-ups drawn left the rest of the plan valid (the terrain masks it: nothing to replan) and are not "
+        "counted.",
+    ]
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="budgets 0.5 and 1 s, 2 seeds, weight 0 only")
     parser.add_argument("--no-write", action="store_true", help="print only; do not touch docs/")
+    parser.add_argument("--replanning", action="store_true", help="only the replanning section (issue 13)")
     args = parser.parse_args()
+    if args.replanning:
+        text = replanning(5 if args.quick else 20)
+        print("\n" + text)
+        if not args.no_write:
+            write_section("planner-replanning", text)
+        return
     budgets = BUDGETS[:2] if args.quick else BUDGETS
     seeds = SEEDS[:2] if args.quick else SEEDS
     weights = WEIGHTS[:1] if args.quick else WEIGHTS

@@ -34,8 +34,9 @@ from radarfly.planning.timed import TimedChecker, known_radars, sub_world, timed
 from radarfly.planning.validity import EdgeCost, densify, path_length
 from radarfly.world import World
 
-#: Offsets of the splice's detours from the cut, m.
-DETOUR_OFFSETS = (20.0, 40.0, 80.0, 120.0, 160.0, 240.0, 320.0, 480.0, 640.0)
+#: Offsets of the splice's detours from the cut, m, in the batches tried in turn (the first batch with a
+#: valid detour gives the answer: larger offsets make longer paths).
+DETOUR_OFFSETS = ((20.0, 40.0, 80.0), (120.0, 160.0, 240.0), (320.0, 480.0, 640.0))
 #: Anchors of a cut: this far (m of path) before and after the invalid run, then twice and four times it.
 ANCHOR_GAPS = (10.0, 40.0, 120.0)
 
@@ -71,11 +72,11 @@ def search_options(scn: Any, budget_s: float) -> RRTStarOptions:
     )
 
 
-def _detours(a: np.ndarray, b: np.ndarray, inner: np.ndarray) -> list[np.ndarray]:
+def _detours(a: np.ndarray, b: np.ndarray, inner: np.ndarray, offsets: tuple[float, ...]) -> list[np.ndarray]:
     """Candidate bridges ``a -> ... -> b`` (each (m, 3) with its ends), their via points kept in ``inner``.
 
     Via points are offset from the cut sideways (either side), upwards, and up-and-sideways, by each of
-    :data:`DETOUR_OFFSETS`; a via point beyond the bounds is moved back onto them (a detour along a wall).
+    ``offsets``; a via point beyond the bounds is moved back onto them (a detour along a wall).
     """
     chord = b - a
     length = float(np.linalg.norm(chord[:2]))
@@ -85,7 +86,7 @@ def _detours(a: np.ndarray, b: np.ndarray, inner: np.ndarray) -> list[np.ndarray
     mid = 0.5 * (a + b)
     lo, hi = inner[:, 0], inner[:, 1]
     out = []
-    for d in DETOUR_OFFSETS:
+    for d in offsets:
         for n in dirs:
             out.append(np.vstack([a, np.clip(mid + d * n, lo, hi), b]))
             out.append(np.vstack([a, np.clip(a + d * n, lo, hi), np.clip(b + d * n, lo, hi), b]))
@@ -116,32 +117,49 @@ def _cut(path: np.ndarray, bad: np.ndarray, gap: float, resolution: float) -> li
     return runs
 
 
+def _bridge(checker: TimedChecker, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+    """The shortest valid detour ``a -> ... -> b`` of the first batch of offsets that has one, or None."""
+    for offsets in DETOUR_OFFSETS:
+        cands = _detours(a, b, checker.inner_bounds, offsets)
+        valid = checker.edges_valid(np.vstack([c[:-1] for c in cands]), np.vstack([c[1:] for c in cands]))
+        owner = np.repeat(np.arange(len(cands)), [len(c) - 1 for c in cands])
+        good = np.flatnonzero(np.bincount(owner[~valid], minlength=len(cands)) == 0)
+        if good.size:
+            return cands[min(good.tolist(), key=lambda m: path_length(cands[m]))]
+    return None
+
+
+def _arc(path: np.ndarray) -> np.ndarray:
+    return np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))]
+
+
 def splice(checker: TimedChecker, remaining: np.ndarray) -> np.ndarray | None:
-    """The remaining plan with each invalid stretch bridged by a valid detour (module doc), or None."""
-    dense = densify(np.asarray(remaining, dtype=float), checker.resolution)
+    """The remaining plan with each invalid stretch bridged by a valid detour (module doc), or None.
+
+    Outside the cuts the path keeps the remaining plan's own vertices (not the check's samples), so the
+    polish that follows has as few vertices to work on as the old plan had.
+    """
+    rem = np.asarray(remaining, dtype=float)
+    dense = densify(rem, checker.resolution)
     bad = checker.invalid(dense)
     if not bad.any():
-        return dense
+        return rem
+    s_rem, s_dense = _arc(rem), _arc(dense)
     for gap in ANCHOR_GAPS:
         runs = _cut(dense, bad, gap, checker.resolution)
         if not runs:
             continue
-        pieces, last, ok = [], 0, True
+        pieces, last, ok = [], 0.0, True
         for i, j in runs:
-            cands = _detours(dense[i], dense[j], checker.inner_bounds)
-            a = np.vstack([c[:-1] for c in cands])
-            b = np.vstack([c[1:] for c in cands])
-            valid = checker.edges_valid(a, b)
-            owner = np.repeat(np.arange(len(cands)), [len(c) - 1 for c in cands])
-            good = np.bincount(owner[~valid], minlength=len(cands)) == 0
-            if not good.any():
+            bridge = _bridge(checker, dense[i], dense[j])
+            if bridge is None:
                 ok = False
                 break
-            best = min(np.flatnonzero(good).tolist(), key=lambda m: path_length(cands[m]))
-            pieces += [dense[last:i], cands[best][:-1]]
-            last = j
+            keep = (s_rem >= last) & (s_rem < s_dense[i] - 1e-9)
+            pieces += [rem[keep], bridge]  # the bridge from anchor a to anchor b, both included
+            last = s_dense[j]
         if ok:
-            return np.vstack([*pieces, dense[last:]])
+            return np.vstack([*pieces, rem[s_rem > last + 1e-9]])
     return None
 
 

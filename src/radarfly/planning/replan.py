@@ -107,6 +107,8 @@ class ReplanEvent:
     """Wall time of the replan (checks, search, spline), s."""
     first_feasible_s: float
     """Wall time to the first valid path, s (the remaining plan's check when it was kept)."""
+    path_s: float
+    """Wall time to the final (polished) path, s: ``latency_s`` less the spline, its stitching and check."""
     length: float
     """Length of the path from the junction to the goal, m."""
     adopted: bool
@@ -140,31 +142,30 @@ def trajectory_from(
     """The new spline through ``path`` with a run-up behind its start along ``vel``; (it, start's time, note).
 
     The run-up (``|vel|^2 / a_max`` long, at least 2 m) is geometry only: the flight joins the spline at
-    ``path[0]``, whose time on it is returned. The flown part is checked against ``world`` (the still
-    radars known, the bounds, the clearance); where it bulges out, the spline is refitted with more knots
-    (:meth:`Trajectory.from_waypoints` with the world), and if that fails it starts at rest at ``path[0]``
-    without a run-up (the note says which).
+    ``path[0]``, whose time on it is returned. The spline is checked against ``world`` (the still radars
+    known, the bounds, the clearance) and refitted with more knots where it bulges out
+    (:meth:`Trajectory.from_waypoints` with the world); if that fails it starts at rest at ``path[0]``
+    without a run-up (the note says so).
     """
     cfg = scn.trajectory
     path = np.asarray(path, dtype=float)
     path = path[simplify_polyline(path, PLAN_SIMPLIFY)]
     speed = float(np.linalg.norm(vel))
     kw = {"yaw": cfg.yaw, "yaw_fixed": cfg.yaw_fixed}
-    attempts: list[tuple[np.ndarray, bool]] = []
+    attempts: list[np.ndarray] = []
     if speed > 0.3:
         run = float(np.clip(speed * speed / float(cfg.a_max), 2.0, 200.0))
-        attempts += [(np.vstack([path[0] - vel / speed * run, path]), False)]
-        attempts += [(attempts[0][0], True)]
-    attempts += [(path, True)]
+        attempts.append(np.vstack([path[0] - vel / speed * run, path]))
+    attempts.append(path)
     first: tuple[Trajectory, float] | None = None
-    for wp, checked in attempts:
-        try:
+    for wp in attempts:
+        try:  # checked and refitted where it bulges (the run-up is checked too: it must not bulge out)
             traj = Trajectory.from_waypoints(
                 wp,
                 cfg.v_max,
                 cfg.a_max,
                 **kw,  # type: ignore[arg-type]
-                world=world if checked else None,
+                world=world,
                 margin=scn.mission.margin,
                 clearance=scn.mission.clearance,
             )
@@ -175,9 +176,10 @@ def trajectory_from(
         if first is None:
             first = (traj, offset)
         if not _leaves_safe_set(traj, offset, world, scn):
-            note = "" if len(wp) > len(path) else "started at rest (no run-up)"
-            return traj, offset, ("refitted" if checked and not note else note)
-    assert first is not None, "the unchecked spline through a valid path always fits"
+            return traj, offset, ("" if len(wp) > len(path) else "started at rest (no run-up)")
+    if first is None:
+        traj = Trajectory.from_waypoints(path, cfg.v_max, cfg.a_max, **kw)  # type: ignore[arg-type]
+        return traj, 0.0, "the spline leaves the safe set"
     return first[0], first[1], "the spline leaves the safe set"
 
 
@@ -352,6 +354,7 @@ class Replanner:
         # the fast attempt, then a longer one from further ahead, then one that gives up the margin (the
         # vehicle may already be within it of a radar that appeared close by); the filter holds meanwhile
         reasons = []
+        self._path_s = float("inf")
         for latency, margin in (
             (s.latency_s, None),
             (s.fallback_latency_s, None),
@@ -366,6 +369,7 @@ class Replanner:
             remaining = remaining_path(self.path, start)
             try:
                 found = plan_path(checker, self.scn, self.goal, SEARCH_SHARE * latency, rng, remaining)
+                self._path_s = time.perf_counter() - wall0
             except PlanningError as exc:
                 reasons.append(exc.reason)
                 continue
@@ -416,6 +420,7 @@ class Replanner:
             cause=cause,
             latency_s=latency,
             first_feasible_s=first,
+            path_s=min(self._path_s, latency),
             length=length,
             adopted=adopted,
             t_join=t_j,
