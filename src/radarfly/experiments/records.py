@@ -64,6 +64,8 @@ class PaperRun:
     """The tuned/untuned evaluation (:class:`radarfly.experiments.tuned.TunedRun`), or None: not flown."""
     agile: Any = None
     """The agile set (a list of :class:`radarfly.experiments.agile.AgileRecord`), or None: not flown."""
+    threats: Any = None
+    """The threat experiment (a list of :class:`radarfly.experiments.threats.ThreatRecord`), or None."""
 
     def select(
         self,

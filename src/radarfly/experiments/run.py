@@ -146,6 +146,7 @@ def run_paper(
     feedback: Feedback | None = None,
     tuned: bool = True,
     eval_seeds: int | None = None,
+    threats: bool = True,
 ) -> PaperRun:
     """Plan each layout once and fly every controller, condition, seed and CBF setting on it.
 
@@ -170,6 +171,9 @@ def run_paper(
         (:func:`radarfly.experiments.agile.run_agile`); reduced in ``quick`` mode.
     eval_seeds
         Seeds of the tuned evaluation (None: :data:`radarfly.experiments.tuned.EVAL_SEEDS`, quick: 2).
+    threats
+        Also fly the threat experiment (:func:`radarfly.experiments.threats.run_threats`: pop-ups and a
+        mover, four ways each; quick: the two flat layouts).
     """
     t0 = time.perf_counter()
     started = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
@@ -225,6 +229,9 @@ def run_paper(
     tuned_run = agile = None
     if tuned:
         tuned_run, agile = run_tuned_and_agile(quick, eval_seeds, jobs)
+    from radarfly.experiments.threats import run_threats
+
+    threat_run = run_threats(folder, quick) if threats else None
     return PaperRun(
         runs,
         [r for res in results[: len(groups)] for r in res],
@@ -239,6 +246,7 @@ def run_paper(
         commit,
         tuned_run,
         agile,
+        threat_run,
     )
 
 

@@ -59,6 +59,7 @@ from radarfly.experiments.text import (
 )
 from radarfly.provenance import commit_description
 from radarfly.report.paper_figures import write_figures
+from radarfly.report.threat_figures import threat_lines, write_threat_figures
 from radarfly.report.tuning_figures import tuning_lines, write_tuning_figures
 
 
@@ -360,6 +361,7 @@ def results_markdown(run: PaperRun, figures: dict[str, Path], md_dir: Path) -> s
         lines += ["", f"## The paper's Figures 7-11 (ridge, {CASCADE}, nominal, through the CBF)", ""]
         lines += [f"![{p.stem}]({_rel(p, md_dir)})" for p in ridge_figs]
     lines += ["", *tuning_lines(run, figures, md_dir)]  # tuned/untuned and agile sections (issue 12)
+    lines += ["", *threat_lines(run, figures, md_dir)]  # threats that appear and move (issue 13)
     lines += ["", "## Failures and warnings", ""]
     bad = [
         r
@@ -403,6 +405,7 @@ def write_results(run: PaperRun, md_path: str | Path, img_dir: str | Path | None
     img = Path(img_dir) if img_dir is not None else md.parent / "img"
     figures = write_figures(run, img)
     figures.update(write_tuning_figures(run, img))
+    figures.update(write_threat_figures(run, img))
     md.write_text(results_markdown(run, figures, md.parent))
     return [md, *figures.values()]
 

@@ -1,0 +1,60 @@
+"""The threat experiment of ``radarfly paper`` (issue 13, item 5) on a small case: a short pop-up layout
+flown the four ways, its table, its verdict and its timeline figure."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+
+from radarfly.experiments.threats import VARIANTS, both_needed, fly_threat_layout
+from radarfly.report.threat_figures import threat_lines, write_threat_figures
+from radarfly.scenario import Scenario
+
+
+def small_popup() -> Scenario:
+    return Scenario.from_dict(
+        {
+            "name": "small-popup",
+            "seed": 0,
+            "world": {"bounds": [[0, 320], [0, 200], [0, 90]]},
+            "terrain": {"kind": "flat", "elevation": 0.0},
+            "radars": [{"name": "P", "position": [170.0, 100.0], "range": 40.0, "appears_at": 2.0}],
+            "mission": {"start": [20, 100, 20], "goal": [300, 100, 20], "clearance": 10.0, "margin": 8.0},
+            "trajectory": {"v_max": 10.0, "a_max": 3.0},
+            "planner": {"time_budget_s": 0.3},
+            "controller": {"name": "pid"},  # the cheapest controller with the filter: a small case
+        }
+    )
+
+
+@pytest.fixture(scope="module")
+def records() -> list:
+    return fly_threat_layout("small pop-up", small_popup())
+
+
+def test_four_ways_and_the_verdict(records: list) -> None:
+    assert [r.variant for r in records] == [v for v, _, _ in VARIANTS]
+    by = {r.variant: r for r in records}
+    full, neither = by["replanning + filter"], by["neither"]
+    assert full.detected_steps == 0 and full.reached_goal and full.min_margin_m > 0.0
+    assert any(e["adopted"] and e["cause"] == "appeared P" for e in full.replans)
+    assert neither.detected_steps > 0 and not neither.replans
+    assert neither.min_margin_m < 0.0 and len(neither.detected_times) == neither.detected_steps
+    # the verdict is the table's: replanning + filter clean, every other way detected or short of the goal
+    expected = all(by[v].detected_steps > 0 or not by[v].reached_goal for v, _, _ in VARIANTS[1:])
+    assert both_needed(records) == {"small pop-up": expected}
+    assert full.appearances == [("P", 2.0)]
+
+
+def test_the_section_and_the_timeline(records: list, tmp_path: Path) -> None:
+    run = SimpleNamespace(threats=records)
+    figures = write_threat_figures(run, tmp_path)
+    assert figures["threats_timeline"].stat().st_size > 5_000
+    lines = threat_lines(run, figures, tmp_path)
+    rows = [ln for ln in lines if ln.startswith("| small pop-up |")]
+    assert len(rows) == 4
+    assert rows[-1].split("|")[3].strip() == str(records[-1].detected_steps)
+    assert any("paper_threats_timeline.png" in ln for ln in lines)
+    assert threat_lines(SimpleNamespace(threats=None), {}, tmp_path) == []
