@@ -11,6 +11,11 @@ exists; ``OUT/campaign.parquet`` is the consolidated table, rewritten at the end
 Failures are data: a planning failure, a NaN, a flyaway, a QP infeasibility, a terrain collision is a row
 with ``status`` and ``reason``; an exception inside a flight is caught in the worker and recorded as
 ``status = "error"`` with its type and message (counted as an unhandled exception: the target is zero).
+
+Threats (issue 13, ``CampaignSpec.threats`` / ``radarfly campaign --threats``): each flight also draws
+pop-ups near its route and movers that drive across it (:func:`draw_threats`), from the same seeded
+generator after every other draw (so the rest of the mission is the one drawn without threats). Each
+encounter is classified avoidable or unavoidable and scored apart (:mod:`radarfly.encounters`).
 """
 
 from __future__ import annotations
@@ -29,6 +34,8 @@ from typing import Any
 
 import numpy as np
 
+from radarfly.campaign_threats import draw_threats
+from radarfly.encounters import encounter_columns, encounters, filter_a_max
 from radarfly.errors import PlanningError, ScenarioError
 from radarfly.metrics import EXTRA_METRIC_NAMES, METRIC_NAMES
 from radarfly.parallel import process_map
@@ -68,6 +75,20 @@ class CampaignSpec:
     """Linear drag coefficient used with the wind, N s/m."""
     planner_iterations: int = 3000
     """RRT* sample budget of each flight (deterministic, unlike a time budget)."""
+    threats: bool = False
+    """Draw pop-ups and movers too (issue 13; :func:`draw_threats`)."""
+    n_popups: tuple[int, int] = (1, 2)
+    """Inclusive range of the number of pop-ups (with ``threats``)."""
+    n_movers: tuple[int, int] = (0, 1)
+    """Inclusive range of the number of moving radars (with ``threats``)."""
+    threat_range: tuple[float, float] = (60.0, 110.0)
+    """Coverage radius range of the pop-ups and movers, m."""
+    mover_speed: tuple[float, float] = (2.0, 5.0)
+    """Ground speed range of the movers, m/s."""
+    cruise_speed: float = 8.0
+    """Speed used to time a pop-up's appearance on the route, m/s (the default trajectory.v_max)."""
+    replan: bool = True
+    """Fly a mission with threats with the online replanner (False: the safety filter alone)."""
 
 
 def flight_rng(seed: int, index: int) -> np.random.Generator:
@@ -107,6 +128,9 @@ def random_scenario(
     }
     d["seed"] = int(rng.integers(0, 2**31 - 1))
     d["name"] = f"campaign-{seed}-{index}"
+    n_popups = n_movers = 0
+    if spec.threats:
+        n_popups, n_movers = draw_threats(rng, d, spec)
     params = {
         "n_radars": float(len(d["radars"])),
         "wind_speed": wind_speed,
@@ -116,6 +140,8 @@ def random_scenario(
         "noise_pos_std": noise,
         "flight_seed": float(d["seed"]),
     }
+    if spec.threats:
+        params.update(n_popups=float(n_popups), n_movers=float(n_movers))
     return d, params
 
 
@@ -188,8 +214,14 @@ def run_one(
             scn = Scenario.from_dict(d)
         except ScenarioError as exc:
             return _finish(row, "invalid_scenario", str(exc), t0)
-        result = pipeline.fly_prepared(pipeline.prepare_mission(scn, scn.seed), controller)
+        prep = pipeline.prepare_mission(scn, scn.seed, replan=None if spec is None or spec.replan else False)
+        result = pipeline.fly_prepared(prep, controller)
         row.update({k: _scalar(result.metrics.get(k)) for k in METRIC_KEYS})
+        if prep.world is not None and prep.world.has_timed_radars:
+            # the braking distance's deceleration: the filter's own horizontal limit on the flown controller
+            a_max = filter_a_max(prep.params, (prep.controller_config or {}).get("cbf"))
+            found = encounters(prep.world, result.log, margin=scn.mission.margin, a_max=a_max)
+            row.update(encounter_columns(found))
         status = getattr(result, "status", "ok")
         return _finish(row, "ok" if status == "ok" else "failed", "" if status == "ok" else str(status), t0)
     except PlanningError as exc:
@@ -376,7 +408,7 @@ def summarize(table: Any) -> dict[str, Any]:
         }
 
     flown = [r for r in rows if r.get("detected_steps") is not None]
-    return {
+    summary = {
         "flights": len(rows),
         "status": status,
         "detected_steps_total": int(sum(r["detected_steps"] or 0 for r in flown)),
@@ -388,4 +420,36 @@ def summarize(table: Any) -> dict[str, Any]:
         "rmse_pos_m": dist("rmse_pos_m"),
         "exposure_integral": dist("exposure_integral"),
         "detection_probability": dist("detection_probability"),
+    }
+    if any(r.get("encounters") is not None for r in rows):  # threats drawn: the encounters apart
+        summary["encounters"] = _encounter_summary(rows)
+    return summary
+
+
+def _encounter_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Encounter totals of a campaign with threats (:mod:`radarfly.encounters`).
+
+    The target is 0 detected steps in every avoidable one; the unavoidable ones are counted apart, with
+    their times to get out.
+    """
+    met = [r for r in rows if r.get("encounters") is not None]
+    n_all = int(sum(r["encounters"] for r in met))
+    n_unavoidable = int(sum(r["encounters_unavoidable"] for r in met))
+    exits = np.array(
+        [float(x) for r in met for x in (r.get("time_to_exit_s_list") or "").split()], dtype=float
+    )
+    return {
+        "flights": len(met),
+        "avoidable": n_all - n_unavoidable,
+        "avoidable_detected": int(sum(r["avoidable_encounters_detected"] for r in met)),
+        "avoidable_detected_steps": int(sum(r["avoidable_detected_steps"] for r in met)),
+        "unavoidable": n_unavoidable,
+        "unavoidable_detected_steps": int(sum(r["unavoidable_detected_steps"] for r in met)),
+        "time_to_exit_s": {
+            "median": float(np.median(exits)),
+            "p95": float(np.percentile(exits, 95)),
+            "max": float(exits.max()),
+        }
+        if exits.size
+        else {},
     }

@@ -19,6 +19,16 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--seed", type=int, default=0, help="campaign seed; flight i uses (seed, i)")
     p.add_argument("--template", default=None, help="scenario whose world is kept (default: random worlds)")
     p.add_argument("--controller", default="lpv-mpc-itasmc")
+    p.add_argument(
+        "--threats",
+        action="store_true",
+        help="also draw pop-ups and moving radars in each mission (issue 13; encounters scored apart)",
+    )
+    p.add_argument(
+        "--no-replan",
+        action="store_true",
+        help="with --threats: fly without the online replanner (the safety filter alone)",
+    )
     g = p.add_mutually_exclusive_group()
     g.add_argument("--workers", type=int, default=1, help="local worker processes")
     g.add_argument("--dask", default=None, metavar="ADDRESS", help="address of a running Dask scheduler")
@@ -31,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
 
     ``--dask``: the flights (and the tables each builds) run on that cluster.
     """
-    from radarfly.campaign import run_campaign, summarize
+    from radarfly.campaign import CampaignSpec, run_campaign, summarize
     from radarfly.errors import ScenarioError
     from radarfly.world.table_build import connect_dask
 
@@ -64,6 +74,7 @@ def run(args: argparse.Namespace) -> int:
             template=args.template,
             workers=args.workers,
             dask_address=args.dask,
+            spec=CampaignSpec(threats=True, replan=not args.no_replan) if args.threats else None,
             progress=progress,
         )
     summary = summarize(table)
@@ -83,6 +94,15 @@ def _print_summary(console: Console, s: dict[str, Any], out: Path) -> None:
     t.add_row("terrain collisions", str(s["terrain_collisions"]))
     t.add_row("unhandled exceptions", str(s["unhandled_exceptions"]))
     t.add_row("reached goal", str(s["reached_goal"]))
+    enc = s.get("encounters")
+    if enc:  # threats drawn (--threats): the avoidable ones are the target, the unavoidable ones apart
+        t.add_row(
+            "encounters avoidable / detected / detected steps",
+            f"{enc['avoidable']} / {enc['avoidable_detected']} / {enc['avoidable_detected_steps']}",
+        )
+        exits = enc["time_to_exit_s"]
+        spread = f"  time to get out median {exits['median']:.2f} s, max {exits['max']:.2f} s" if exits else ""
+        t.add_row("encounters unavoidable", f"{enc['unavoidable']}{spread}")
     for key in ("min_radar_margin_m", "rmse_pos_m", "exposure_integral"):
         d = s[key]
         if d:

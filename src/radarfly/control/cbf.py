@@ -148,7 +148,8 @@ class SafetyFilter(BarrierRows):
         Parameters
         ----------
         t
-            Time, s (diagnostics only).
+            Time, s: places the radars that appear or move (issue 13; :mod:`radarfly.control.cbf_threats`)
+            and steps the disturbance observer.
         pos, vel
             Measured position (m) and velocity (m/s), inertial frame, (3,).
         v_nom
@@ -170,20 +171,20 @@ class SafetyFilter(BarrierRows):
         vx, vy, vz = vel.tolist() if type(vel) is np.ndarray else (float(c) for c in vel)
         if self._observe:
             self._update_observer(t, vx, vy, vz)
-            out, info = self._filter(vn, x, y, z, vx, vy, vz)
+            out, info = self._filter(vn, x, y, z, vx, vy, vz, t)
             o0, o1, o2 = out.tolist()
             self._v_out = (o0, o1, o2)
             return out, info
-        return self._filter(vn, x, y, z, vx, vy, vz)
+        return self._filter(vn, x, y, z, vx, vy, vz, t)
 
     def _filter(
-        self, vn: np.ndarray, x: float, y: float, z: float, vx: float, vy: float, vz: float
+        self, vn: np.ndarray, x: float, y: float, z: float, vx: float, vy: float, vz: float, t: float = 0.0
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """:meth:`filter` once the arguments are floats (and the observer updated)."""
         a0, a1, a2 = vn.tolist()
         if not math.isfinite(x + y + z + vx + vy + vz + a0 + a1 + a2):
             return self._fallback(vn, math.nan, 0, 0)
-        rows, groups, min_barrier = self._rows(x, y, z, vx, vy, vz)
+        rows, groups, min_barrier = self._rows(x, y, z, vx, vy, vz, t)
         if not rows:
             return vn, _info(False, 0.0, False, 0, min_barrier, 0, True, 0)
         if self._satisfied(rows, a0, a1, a2) and self._in_limits(a0, a1, a2):

@@ -83,6 +83,9 @@ class CBFConfig:
     """Time constant of the observer's low-pass filter, s."""
     observer_bound: float = 4.9
     """Largest |d_hat| the observer reports, m/s^2 (0.5 g, the IT-ASMC's design bound)."""
+    time_varying: bool = True
+    """Carry a moving radar's velocity in its barrier's time derivative (issue 13; False: the ablation that
+    places the sphere where the radar is at each step, as if it stood still)."""
 
     def __post_init__(self) -> None:
         # every field checked (and ints made floats) when built, however it is built
@@ -139,7 +142,7 @@ RULES: dict[str, tuple[str, float, bool, float]] = {
 def check_value(key: str, value: Any) -> Any:
     """One validated config value (ScenarioError naming ``controller.cbf.<key>`` otherwise)."""
     field = f"controller.cbf.{key}"
-    if key in ("enabled", "terrain_masking", "disturbance_observer"):
+    if key in ("enabled", "terrain_masking", "disturbance_observer", "time_varying"):
         if not isinstance(value, bool):
             raise ScenarioError(field, f"must be true or false, got {value!r}")
         return value

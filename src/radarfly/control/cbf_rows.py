@@ -5,6 +5,10 @@ its QP from: the radar candidates (keep-out spheres, with their terrain shadows)
 and the speed limit, each turned into a row ``G . v >= lb`` of the exponential CBF
 ``h'' + (k1 + k2) h' + k1 k2 h >= 0`` robust to ``|e| <= accel_error_bound`` (see the module docstring of
 :mod:`radarfly.control.cbf` and docs/cbf.md). Rows that no admissible v can violate are dropped.
+
+Radars that appear or move (issue 13) are held apart, in :class:`~radarfly.control.cbf_threats.TimedRadars`
+(time-varying barriers, written at the filter's time ``t``); a world of still radars on from take-off has
+none, and its rows are the first round's, bit for bit.
 """
 
 from __future__ import annotations
@@ -25,7 +29,9 @@ from radarfly.control.cbf_barriers import (
     terrain_term,
 )
 from radarfly.control.cbf_config import CBFConfig, acceleration_limits
+from radarfly.control.cbf_threats import TimedRadars
 from radarfly.vehicle import VehicleParams
+from radarfly.world.threats import is_timed
 
 _WALL_NAMES = ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max")
 #: A radar as the filter holds it: (antenna position m, keep-out radius rho m, shadow surface or None).
@@ -100,15 +106,20 @@ class BarrierRows:
                 near = set(world.radars_reaching(extra).tolist())
             self.shadows = [
                 shadow_surface(r, world.terrain, world.bounds, float(d), cell=cell, floor=floor)
-                if k in near
+                if k in near and not r.is_moving  # a moving radar has no shadow barrier (cbf_threats)
                 else None
                 for k, (r, d) in enumerate(zip(radars, reach, strict=True))
             ]
+        #: the radars that appear or move: their rows are written at the filter's time (issue 13)
+        self.timed = TimedRadars(world, config, self.terrain_model)
+        still = [k for k, r in enumerate(radars) if not is_timed(r)]
+        self.timed.set_shadows([self.shadows[k] for k, r in enumerate(radars) if is_timed(r)])
+        self._antennas, self._radii = self._antennas[still], self._radii[still]
         self._radar_data: list[_Candidate] = [
-            ((float(a[0]), float(a[1]), float(a[2])), float(rho), surface)
-            for a, rho, surface in zip(self._antennas, self._radii, self.shadows, strict=True)
+            ((float(a[0]), float(a[1]), float(a[2])), float(rho), self.shadows[k])
+            for k, a, rho in zip(still, self._antennas, self._radii, strict=True)
         ]
-        self._names = [r.name for r in radars]
+        self._names = [radars[k].name for k in still]
         self._bounds_setup(np.asarray(world.bounds, dtype=float))
         lim = self.limits
         self._facets = [(float(cx), float(cy)) for cx, cy, _cz in lim.rows]
@@ -156,13 +167,14 @@ class BarrierRows:
 
     # ---- diagnostics --------------------------------------------------------------------------------
 
-    def barrier_terms(self, pos: np.ndarray, vel: np.ndarray) -> dict[str, Term]:
+    def barrier_terms(self, pos: np.ndarray, vel: np.ndarray, t: float = 0.0) -> dict[str, Term]:
         """Evaluate every barrier at position ``pos`` (m) and velocity ``vel`` (m/s), for plots and tests.
 
         Keys: each radar's name (its sphere, smooth-maxed with its shadow where it has one), ``"terrain"``,
         ``"x_min"``, ``"x_max"``, ``"y_min"``, ``"y_max"``, ``"z_min"``, ``"z_max"``. Values: ``(h m, Gx, Gy,
         Gz, h' m/s, p'^T Hess(h) p' m/s^2)``, so that ``h'' = G . a + c`` for the acceleration a.
-        Unlike :meth:`filter` this evaluates every radar, however far.
+        Unlike :meth:`filter` this evaluates every radar, however far; a radar that appears or moves at
+        time ``t`` (s): only once on, where it is then (:mod:`radarfly.control.cbf_threats`).
         """
         x, y, z = (float(c) for c in pos)
         vx, vy, vz = (float(c) for c in vel)
@@ -170,6 +182,8 @@ class BarrierRows:
             name: self._radar_term(radar, x, y, z, vx, vy, vz)
             for name, radar in zip(self._names, self._radar_data, strict=True)
         }
+        if self.timed:
+            out.update(self.timed.terms(float(t), self._radar_term, x, y, z, vx, vy, vz))
         out["terrain"] = terrain_term(self.terrain_model, self.config.clearance, x, y, z, vx, vy, vz)
         for (axis, sign, offset, _support), name in zip(self._walls, _WALL_NAMES, strict=True):
             grad = [0.0, 0.0, 0.0]
@@ -178,33 +192,40 @@ class BarrierRows:
         return out
 
     def constraint_rows(
-        self, pos: np.ndarray, vel: np.ndarray
+        self, pos: np.ndarray, vel: np.ndarray, t: float = 0.0
     ) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
         """Return the rows :meth:`filter` uses at (``pos`` m, ``vel`` m/s): ``G (n, 3) @ v >= lb (n,)``.
 
         Radar rows first, then the terrain row, then the bound and speed rows; the second value of the
         tuple returned is (number of radar rows, number of terrain rows). The limit polytope
         (:attr:`limits`) comes on top. With the disturbance observer the current estimate is folded into
-        the bounds: ``lb = lb(v + d_hat) - G . d_hat``.
+        the bounds: ``lb = lb(v + d_hat) - G . d_hat``. ``t`` (s): the time of the radars that appear or
+        move.
         """
         x, y, z = (float(c) for c in pos)
         vx, vy, vz = (float(c) for c in vel)
-        rows, groups, _ = self._rows(x, y, z, vx, vy, vz)
+        rows, groups, _ = self._rows(x, y, z, vx, vy, vz, float(t))
         data = np.array(rows, dtype=float).reshape(-1, 4)
         return data[:, :3].copy(), data[:, 3].copy(), groups
 
     # ---- rows ---------------------------------------------------------------------------------------
 
     def _rows(
-        self, x: float, y: float, z: float, vx: float, vy: float, vz: float
+        self, x: float, y: float, z: float, vx: float, vy: float, vz: float, t: float = 0.0
     ) -> tuple[list[float], tuple[int, int], float]:
         """Collect the rows that can bind, flat ``[Gx, Gy, Gz, lb, ...]``: radars, terrain, then bounds/speed.
 
         Returns the rows, (number of radar rows, number of terrain rows) and the least barrier value (m).
+        ``t`` (s) places the radars that appear or move (every one on at ``t`` is evaluated; its row is
+        kept when some admissible v can violate it, as for the others).
         """
         rows: list[float] = []
         speed = math.sqrt(vx * vx + vy * vy + vz * vz)
         min_radar = self._radar_rows(rows, x, y, z, vx, vy, vz, self.lookahead(speed, self._d_norm))
+        if self.timed:
+            for _name, term in self.timed.terms(t, self._radar_term, x, y, z, vx, vy, vz):
+                self._append(rows, term)
+                min_radar = min(min_radar, term[0])
         n_radar = len(rows) // 4
         min_terrain = self._terrain_row(rows, x, y, z, vx, vy, vz)
         n_terrain = len(rows) // 4 - n_radar

@@ -20,6 +20,8 @@ still radars on from take-off keeps its first-round code path bit for bit, whate
 
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
 from collections.abc import Sequence
 from typing import Any
 
@@ -31,6 +33,10 @@ from radarfly.world.radar import Radar
 
 #: Points per chunk of a timed query (bounded memory, as in :mod:`radarfly.world.world`).
 CHUNK = 65_536
+
+#: The last few moving-radar line-of-sight answers (:meth:`RadarAtTimes.sees`), oldest first.
+_SIGHT_CACHE: OrderedDict[tuple[Any, ...], np.ndarray] = OrderedDict()
+_SIGHT_CACHE_SIZE = 16
 
 
 def is_timed(radar: Radar) -> bool:
@@ -86,12 +92,40 @@ class RadarAtTimes:
             self.rng = radar.distance(p)
 
     def sees(self, idx: np.ndarray) -> np.ndarray:
-        """Line of sight to the points ``idx`` (bool, len(idx)); True everywhere without masking."""
+        """Line of sight to the points ``idx`` (bool, len(idx)); True everywhere without masking.
+
+        A moving radar's ray march is done once for every point on and within its exposure range, and kept
+        (:data:`_SIGHT_CACHE`, keyed by the radar and the points' and times' bytes): the flight's metrics,
+        its detection probability and its encounters ask the same log in turn.
+        """
         if not getattr(self.world, "terrain_masking", True):
             return np.ones(len(idx), dtype=bool)
-        p = self.p[idx]
         if self.antennas is None:
-            return np.asarray(self.radar.visible(p), dtype=bool)
+            return np.asarray(self.radar.visible(self.p[idx]), dtype=bool)
+        reach = self.on & (self.rng <= self.radar.exposure_range)
+        if reach[idx].all():
+            return self._reach_sight(reach)[idx]
+        return self._march(idx)
+
+    def _reach_sight(self, reach: np.ndarray) -> np.ndarray:
+        """Line of sight (n,) of a moving radar at the points ``reach`` (False elsewhere), cached."""
+        r, terrain = self.radar, self.world.terrain
+        digest = hashlib.blake2b(self.p.tobytes() + self.t.tobytes(), digest_size=16).digest()
+        key = (id(terrain), r.name, r.x, r.y, r.velocity, r.mast, r.appears_at, r.exposure_range, digest)
+        hit = _SIGHT_CACHE.get(key)
+        if hit is None:
+            hit = np.zeros(len(self.p), dtype=bool)
+            idx = np.flatnonzero(reach)
+            hit[idx] = self._march(idx)
+            _SIGHT_CACHE[key] = hit
+            while len(_SIGHT_CACHE) > _SIGHT_CACHE_SIZE:
+                _SIGHT_CACHE.popitem(last=False)
+        return hit
+
+    def _march(self, idx: np.ndarray) -> np.ndarray:
+        """The exact ray march from the moving antenna at each point's time to the points ``idx``."""
+        p = self.p[idx]
+        assert self.antennas is not None
         terrain = self.world.terrain
         above = p[:, 2] > terrain.height(p[:, 0], p[:, 1])
         if terrain.kind == "flat" or idx.size == 0:
@@ -143,13 +177,18 @@ def radar_margin(world: Any, points: ArrayLike, t: ArrayLike | None) -> np.ndarr
 
 
 def visible(world: Any, points: ArrayLike, t: ArrayLike | None) -> np.ndarray:
-    """Line of sight from each radar on at t, from its antenna at t (bool, (..., n_radars))."""
+    """Line of sight from each radar on at t, from its antenna at t (bool, (..., n_radars)).
+
+    Regardless of range for a still radar, as :meth:`World.visible`; a moving radar's (an exact ray march
+    per point) only within its exposure range, where it can detect or expose: False beyond.
+    """
 
     def kernel(p: np.ndarray, tt: np.ndarray) -> np.ndarray:
         out = np.zeros((len(p), len(world.radars)), dtype=bool)
         for k, r in enumerate(world.radars):
             c = RadarAtTimes(world, r, p, tt)
-            idx = np.flatnonzero(c.on)
+            # a moving radar is marched only within its exposure range (beyond it, Pd = 0 and not seen)
+            idx = np.flatnonzero(c.on & (c.rng <= r.exposure_range) if r.is_moving else c.on)
             out[idx, k] = c.sees(idx)
         return out
 
