@@ -2,16 +2,15 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-if TYPE_CHECKING:
-    from radarfly.campaign import CampaignSpec
 
-
-def draw_threats(rng: np.random.Generator, d: dict[str, Any], spec: CampaignSpec) -> tuple[int, int]:
+def draw_threats(rng: np.random.Generator, d: dict[str, Any], spec: Any) -> tuple[int, int]:
     """Append pop-ups and movers to the scenario dict ``d`` (its mission, bounds); return their numbers.
+
+    ``spec`` is the campaign's :class:`~radarfly.campaign.CampaignSpec` (its threat fields).
 
     * A pop-up stands at a point of the straight start -> goal line (40 % of its length in the middle),
       offset across it by up to 1.5 ranges, and appears when a vehicle at ``cruise_speed`` on the line would
