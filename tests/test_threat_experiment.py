@@ -58,3 +58,43 @@ def test_the_section_and_the_timeline(records: list, tmp_path: Path) -> None:
     assert rows[-1].split("|")[3].strip() == str(records[-1].detected_steps)
     assert any("paper_threats_timeline.png" in ln for ln in lines)
     assert threat_lines(SimpleNamespace(threats=None), {}, tmp_path) == []
+
+
+def test_the_3d_view_has_a_time_slider_with_the_radars_where_they_are() -> None:
+    import numpy as np
+    import plotly.graph_objects as go
+
+    from radarfly.report.threat_scene import add_threat_frames, frame_times
+    from radarfly.world import Radar, Terrain, World
+
+    still = Radar("S", 100.0, 100.0, 50.0)
+    mover = Radar("M", 300.0, 50.0, 60.0, mast=5.0, velocity=(0.0, 4.0), appears_at=3.0)
+    world = World(Terrain.flat(2.0), [still, mover], [[0, 400], [0, 300], [0, 100]])
+    t = np.arange(0.0, 20.0, 0.01)
+    pos = np.column_stack([10 * t, np.full_like(t, 150.0), np.full_like(t, 20.0)])
+    log = type("Log", (), {"t": t, "pos": pos, "__len__": lambda self: len(t)})()  # a FlightLog's fields
+    base = go.Figure(
+        [go.Scatter3d(x=[0], y=[0], z=[0], name="M"), go.Scatter3d(x=[1], y=[1], z=[1], name="S")]
+    )
+    fig = add_threat_frames(base, world, log)
+    times = frame_times(float(t[-1]))
+    assert len(fig.frames) == len(times) and list(fig.layout.sliders[0].steps[5].args[0]) == [
+        f"{times[5]:.1f}"
+    ]
+    assert (
+        fig.data[0].visible is False and fig.data[1].visible is not False
+    )  # the mover's static marker hidden
+    for frame, tf in zip(fig.frames, times, strict=True):
+        shell, marker, vehicle = frame.data
+        if tf < 3.0:
+            assert len(shell.x) == 0 and "silent" in marker.text[0]
+        else:  # the sphere of radius R round the antenna at (300, 50 + 4 t, ground + mast)
+            p = np.column_stack([shell.x, shell.y, shell.z])
+            centre = np.array([300.0, 50.0 + 4.0 * tf, 7.0])
+            np.testing.assert_allclose(np.linalg.norm(p - centre, axis=1), 60.0, atol=1e-9)
+            np.testing.assert_allclose([marker.x[0], marker.y[0], marker.z[0]], centre, atol=1e-9)
+        k = min(int(np.searchsorted(t, tf)), len(t) - 1)
+        np.testing.assert_allclose(vehicle.x[0], 10 * t[k])
+    # a world without such radars: the figure is left alone
+    plain = go.Figure([go.Scatter3d(x=[0], y=[0], z=[0], name="S")])
+    assert not add_threat_frames(plain, World(Terrain.flat(0.0), [still], world.bounds), log).frames

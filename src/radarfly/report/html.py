@@ -281,7 +281,9 @@ def scene_figure(
         },
         legend={"x": 0.0, "y": 1.0},
     )
-    return fig
+    from radarfly.report.threat_scene import add_threat_frames  # radars that appear and move (issue 13)
+
+    return add_threat_frames(fig, world, log)
 
 
 def series_figure(log: Any, *, margin: float | None = None, clearance: float | None = None) -> Any:
@@ -462,7 +464,7 @@ def write_report(
         title=html.escape(title),
         subtitle=html.escape(subtitle),
         warnings=warn_html,
-        scene=scene.to_html(full_html=False, include_plotlyjs=True, div_id="scene3d"),
+        scene=scene.to_html(full_html=False, include_plotlyjs=True, div_id="scene3d", auto_play=False),
         series=series.to_html(full_html=False, include_plotlyjs=False, div_id="series"),
         metrics=tables,
         figures=_figures_html(images),
