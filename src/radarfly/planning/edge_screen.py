@@ -9,8 +9,8 @@ took 200 s of a 60 s budget in one uninterruptible call. :func:`edges_valid` giv
 1. **Screens.** Each edge is first sampled at every :data:`SCREEN_STRIDES` ``[0]``-th of its own samples
    (512 m at 2 m), then the edges still alive at every ``[1]``-th (32 m). The screen's points are *exactly*
    some of the edge's own samples (the arithmetic of :func:`~radarfly.planning.validity.sample_segments`,
-   tested bit for bit), so an invalid screen point proves the edge invalid; a level is only used on edges
-   of at least twice its stride.
+   tested bit for bit), so an invalid screen point proves the edge invalid. Only edges of at least
+   :data:`SCREEN_MIN_SAMPLES` samples are screened.
 2. **Full check** of the survivors at the edge resolution (the checker's own ``edges_valid``), so a valid
    answer is the exact one.
 3. **Deadline.** The edges are taken in their order in groups (:data:`GROUP_PIECES` pieces), each stage
@@ -33,6 +33,9 @@ from radarfly.planning.validity import ValidityChecker
 
 #: Screening strides, in edge samples, coarsest first (512 m and 32 m at the default 2 m resolution).
 SCREEN_STRIDES = (256, 16)
+#: Samples of the shortest edge screened (1 km at 2 m): a shorter one is checked at once (a screen is one
+#: more checker call, whose fixed cost, ~1 ms on a DEM, outweighs what it saves on short edges).
+SCREEN_MIN_SAMPLES = 2 * SCREEN_STRIDES[0]
 #: (sample x radar) pairs per call of the checker between two reads of the clock: the checker computes
 #: every radar's distance to every sample, ~65 ns a pair here (5,000 samples with 200 radars: 0.07 s).
 PIECE_PAIRS = 1_000_000
@@ -115,6 +118,8 @@ def edges_valid(
         return out
     counts = _counts(a, b, checker.resolution)[0]
     piece = piece_samples(checker)
+    if counts.max() < SCREEN_MIN_SAMPLES and counts.sum() + len(a) <= piece:  # one call, as the checker
+        return out if _passed(deadline) else checker.edges_valid(a, b, check_start=check_start)
     for group in _pieces(counts + 1, GROUP_PIECES * piece):
         ok = _decide(checker, a[group], b[group], counts[group], deadline, check_start, piece)
         if ok is None:
@@ -136,7 +141,7 @@ def _decide(
     res = checker.resolution
     alive = np.ones(len(a), dtype=bool)
     for stride in SCREEN_STRIDES:
-        rows = np.flatnonzero(alive & (counts >= 2 * stride))
+        rows = np.flatnonzero(alive & (counts >= SCREEN_MIN_SAMPLES))
         for piece in _pieces((counts[rows] - 1) // stride + 1, size):
             if _passed(deadline):
                 return None

@@ -170,8 +170,8 @@ def _relax_sweep(
     """One red-black sweep of vertex moves towards the neighbours' chord; returns which vertices moved.
 
     Each vertex takes the largest step of :data:`_STEPS` whose two edges are valid (and, with an exposure
-    weight, lower its local cost). The steps are tried largest first and a smaller one only for the vertices
-    the larger did not suit, which picks the same step as trying all at once for a fraction of the checks.
+    weight, lower its local cost). The full step is tried first, the six others only for the vertices it
+    did not suit: the same step as trying all seven at once, for a fraction of the checks.
     A vertex whose edges are not decided by ``deadline`` stays where it is.
     """
     moved = np.zeros(len(p), dtype=bool)
@@ -194,21 +194,22 @@ def _relax_sweep(
             continue
         old = cost(a, v) + cost(v, b) if cost.weight > 0.0 else None
         todo = np.arange(len(idx))
-        for step in _STEPS:
-            if todo.size == 0:
+        for steps in (_STEPS[:1], _STEPS[1:]):  # the full step for all, the others where it failed
+            if todo.size == 0 or _deadline_passed(deadline):
                 break
-            ra, rb = a[todo], b[todo]
-            cand = v[todo] + step * delta[todo]
+            ns = len(steps)
+            cand = (v[todo][:, None, :] + steps[None, :, None] * delta[todo][:, None, :]).reshape(-1, 3)
+            ra, rb = np.repeat(a[todo], ns, axis=0), np.repeat(b[todo], ns, axis=0)
             both = edges_valid(checker, np.vstack([ra, cand]), np.vstack([cand, rb]), deadline=deadline)
             ok = both[: len(cand)] & both[len(cand) :]
             if old is not None:
                 sel = np.flatnonzero(ok)
-                ok[sel] = cost(ra[sel], cand[sel]) + cost(cand[sel], rb[sel]) < old[todo[sel]]
-            p[idx[todo[ok]]] = cand[ok]
-            moved[idx[todo[ok]]] = True
-            todo = todo[~ok]
-            if _deadline_passed(deadline):
-                break
+                ok[sel] = cost(ra[sel], cand[sel]) + cost(cand[sel], rb[sel]) < np.repeat(old[todo], ns)[sel]
+            ok = ok.reshape(-1, ns)
+            rows = np.flatnonzero(ok.any(axis=1))
+            p[idx[todo[rows]]] = cand.reshape(-1, ns, 3)[rows, np.argmax(ok[rows], axis=1)]
+            moved[idx[todo[rows]]] = True
+            todo = np.delete(todo, rows)
     return moved
 
 
