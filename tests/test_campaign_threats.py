@@ -107,3 +107,22 @@ def test_a_pop_up_that_appears_round_the_vehicle_is_unavoidable_and_timed_out():
     (e,) = encounters(world, fake_log(t, pos, vel), margin=10.0, a_max=6.0)
     assert e["unavoidable"] and e["distance_m"] == pytest.approx(20.0, abs=1e-9)
     assert e["time_to_exit_s"] == pytest.approx(80.0 / 10.0, abs=2 * dt)
+
+
+def test_the_flight_reports_a_pop_up_that_appears_on_top_of_the_vehicle():
+    d = {
+        "world": {"bounds": [[0.0, 400.0], [0.0, 200.0], [0.0, 120.0]]},
+        "terrain": {"kind": "flat"},
+        "radars": [{"name": "P", "position": [60.0, 100.0], "range": 50.0, "appears_at": 2.0}],
+        "mission": {"start": [50.0, 100.0, 20.0], "goal": [350.0, 100.0, 20.0]},
+        "planner": {"max_iterations": 300},
+    }
+    res = rf.fly(Scenario.from_dict(d), seed=1)
+    (e,) = res.info["encounters"]
+    assert e["radar"] == "P" and e["t0"] == 2.0 and e["unavoidable"]
+    assert e["distance_m"] < 50.0 and e["detected_steps"] > 0
+    det = res.log.detected
+    assert not det[res.log.t < 2.0].any() and det[res.log.t >= 2.0][0]  # on over the vehicle at 2 s
+    assert 0.0 < e["time_to_exit_s"] < 15.0  # the filter pushed it out (measured 3.1 s)
+    # (whether it then reaches the goal is the replanner's: measured not, the vehicle held west of the
+    # pop-up while the reference ran on through it)

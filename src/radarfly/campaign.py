@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from radarfly.campaign_threats import draw_threats
-from radarfly.encounters import encounter_columns, encounters, filter_a_max
+from radarfly.encounters import encounter_columns
 from radarfly.errors import PlanningError, ScenarioError
 from radarfly.metrics import EXTRA_METRIC_NAMES, METRIC_NAMES
 from radarfly.parallel import process_map
@@ -217,11 +217,8 @@ def run_one(
         prep = pipeline.prepare_mission(scn, scn.seed, replan=None if spec is None or spec.replan else False)
         result = pipeline.fly_prepared(prep, controller)
         row.update({k: _scalar(result.metrics.get(k)) for k in METRIC_KEYS})
-        if prep.world is not None and prep.world.has_timed_radars:
-            # the braking distance's deceleration: the filter's own horizontal limit on the flown controller
-            a_max = filter_a_max(prep.params, (prep.controller_config or {}).get("cbf"))
-            found = encounters(prep.world, result.log, margin=scn.mission.margin, a_max=a_max)
-            row.update(encounter_columns(found))
+        if "encounters" in result.info:  # a world with radars that appear or move (pipeline.fly_prepared)
+            row.update(encounter_columns(result.info["encounters"]))
         status = getattr(result, "status", "ok")
         return _finish(row, "ok" if status == "ok" else "failed", "" if status == "ok" else str(status), t0)
     except PlanningError as exc:

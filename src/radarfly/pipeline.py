@@ -279,7 +279,9 @@ def fly_prepared(
     """Fly a prepared mission with one controller (a registered name, None: the scenario's, or an object).
 
     The flight's random stream is ``numpy.random.default_rng(prep.seed)``; ``result.info`` gets ``plan``
-    (a mission), ``seed`` and ``safety_filter`` (whether the commands went through a CBF filter).
+    (a mission), ``seed`` and ``safety_filter`` (whether the commands went through a CBF filter); in a world
+    with radars that appear or move, ``encounters`` (:func:`radarfly.encounters.encounters`: each one
+    avoidable or not, its detected steps and the time to get out).
     """
     import radarfly.control as control
     from radarfly.disturbance import DisturbanceModel
@@ -328,6 +330,12 @@ def fly_prepared(
     if prep.is_mission:
         res.info["plan"] = prep.plan
     res.info["seed"] = prep.seed
+    if prep.world is not None and prep.world.has_timed_radars:  # issue 13: the flight reports its encounters
+        from radarfly.encounters import encounters, filter_a_max
+
+        a_max = filter_a_max(prep.params, (prep.controller_config or {}).get("cbf"))
+        margin = float(scn.mission.margin)
+        res.info["encounters"] = encounters(prep.world, res.log, margin=margin, a_max=a_max)
     return res
 
 
