@@ -202,9 +202,13 @@ class LpvMpcItasmc:
             state, (self._phi_r, self._theta_r, yaw_r), thrust=u1, big_omega=big_omega, yaw_rate=yaw_rate
         )
         m2, m3, m4 = moments.tolist()
+        # mix the thrust the MPC's motor set was taken at (U1 itself unless U1 leaves less than the reserve
+        # for the moments): attitude keeps priority, the moments are realised as the QP chose them and no
+        # motor is clipped by the mixer (docs/attitude_mpc.md, section 5)
+        u1_mixed = qp["thrust_used"]
         if lead.on:
-            lead.advance(u1)
-        w = self._motor_map(u1, m2, m3, m4)
+            lead.advance(u1_mixed)
+        w = self._motor_map(u1_mixed, m2, m3, m4)
         if delay.on:
             delay.record(w)
         self._big_omega = w[0] - w[1] + w[2] - w[3]

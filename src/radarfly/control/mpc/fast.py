@@ -273,13 +273,14 @@ class FastQP(FastSetup):
         nd, n = self._n_du, self.horizon
         if self._motors:
             a_min, a_max, four_ct, lo2, hi2, span = self._motor_set
-            a = thrust / four_ct if math.isfinite(thrust) else 0.5 * (lo2 + hi2)
-            a = a_min if a < a_min else (a_max if a > a_max else a)
+            a_raw = thrust / four_ct if math.isfinite(thrust) else 0.5 * (lo2 + hi2)
+            a = a_min if a_raw < a_min else (a_max if a_raw > a_max else a_raw)
             lo, hi = (lo2 - a) / span, (hi2 - a) / span
             self._bounds_upper[nd:] = [hi - o for o in offsets] * n
             self._bounds_lower[nd:] = [lo - o for o in offsets] * n
             rows = self._n_rows
-            return (lo,) * rows, (hi,) * rows, four_ct * a
+            # unclamped: the thrust itself (4 ct (U1 / 4 ct) can differ from U1 in its last bit)
+            return (lo,) * rows, (hi,) * rows, thrust if a == a_raw and math.isfinite(thrust) else four_ct * a
         box = self._box
         self._bounds_upper[nd:] = [b - o for b, o in zip(box, offsets, strict=True)] * n
         self._bounds_lower[nd:] = [-b - o for b, o in zip(box, offsets, strict=True)] * n

@@ -279,9 +279,11 @@ def moment_set(params: VehicleParams, thrust: float, reserve: float) -> tuple[fl
     """
     lo2, hi2 = params.omega_min**2, params.omega_max**2
     span = hi2 - lo2
-    a = thrust / (4.0 * params.ct) if math.isfinite(thrust) else 0.5 * (lo2 + hi2)
-    a = min(max(a, lo2 + reserve * span), hi2 - reserve * span)
-    return (lo2 - a) / span, (hi2 - a) / span, 4.0 * params.ct * a
+    a_raw = thrust / (4.0 * params.ct) if math.isfinite(thrust) else 0.5 * (lo2 + hi2)
+    a = min(max(a_raw, lo2 + reserve * span), hi2 - reserve * span)
+    # unclamped: the thrust itself (4 ct (U1 / 4 ct) can differ from U1 in its last bit)
+    used = thrust if a == a_raw and math.isfinite(thrust) else 4.0 * params.ct * a
+    return (lo2 - a) / span, (hi2 - a) / span, used
 
 
 def signed_rotor_sum(
