@@ -10,6 +10,8 @@ Run: ``.venv/bin/python benchmarks/world.py`` (writes the "world" section of doc
 
 from __future__ import annotations
 
+import dataclasses
+import os
 import sys
 import time
 from pathlib import Path
@@ -19,6 +21,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # for _report when run as a script
 
 from _report import time_call, write_section  # noqa: E402
+from radarfly.planning.risk import RiskCost  # noqa: E402
+from radarfly.planning.validity import ValidityChecker  # noqa: E402
 from radarfly.world import Radar, Terrain, World, line_of_sight  # noqa: E402
 
 N_POINTS = 100_000
@@ -92,9 +96,31 @@ def main() -> None:
     same = [r.visible(p) == line_of_sight(world.terrain, r.antenna, p) for r, p in pairs]
     los_agree = float(np.concatenate(same).mean())
 
+    # issue 16: the exact look of fluctuating radars (farther cut-off: 4.6 R) and the planner's risk rate
+    fluct = World(
+        world.terrain,
+        [dataclasses.replace(r, swerling=1, scan_period=2.0) for r in world.radars],
+        world.bounds,
+    )
+    for radar in fluct.radars:
+        _ = radar.horizon.slope if radar.horizon is not None else None
+    risks = {}
+    for name, w in (("today's radars", world), ("Swerling 1, scan 2 s", fluct)):
+        risk = RiskCost(ValidityChecker(w, clearance=0.0, margin=0.0), speed=8.0, continuous_period=0.01)
+        risk.rate(points[:100])  # the Swerling-0 table, built once
+        risks[name] = float(np.median(time_call(lambda risk=risk: risk.rate(points), repeats=REPEATS)))
+    t_exp_f = float(np.median(time_call(lambda: fluct.exposure(points), repeats=REPEATS)))
+    checker = ValidityChecker(world, clearance=0.0, margin=0.0)
+    t_exp_checker = float(np.median(time_call(lambda: checker.exposure(points), repeats=REPEATS)))
+    load = os.getloadavg()[0]
+
     rate = {
         "detected": N_POINTS / t_det,
         "exposure": N_POINTS / t_exp,
+        "exposure, Swerling 1 / scan 2 s (exact look, 4.6 R cut-off)": N_POINTS / t_exp_f,
+        "planner exposure (ValidityChecker.exposure)": N_POINTS / t_exp_checker,
+        "planner risk rate (RiskCost.rate), today's radars": N_POINTS / risks["today's radars"],
+        "planner risk rate, Swerling 1 / scan 2 s": N_POINTS / risks["Swerling 1, scan 2 s"],
         "detected, no masking": N_POINTS / t_open,
         "detected, exact ray march": N_EXACT / t_exact_sub,
     }
@@ -112,7 +138,10 @@ and the world were built in {build_s:.2f} s in total.
 |---|---|
 {rows}
 
-Target: >= 1e5 points/s for `detected` and `exposure`.
+Target: >= 1e5 points/s for `detected` and `exposure`, and (issue 16) for the risk cost. 1-min load
+average {load:.1f} at the end of the timed part (2 cores, shared): compare the ratios of this run. The
+risk rows evaluate the exact look model (the Swerling-0 table, or the Swerling-1 closed form) of every
+radar within its cut-off and in sight, as the planner's `cost = "risk"` does per sample.
 
 - `detected` by horizon tables vs by the exact ray march (same points, same run; both test line of sight
   only inside a coverage sphere): **{ratio:.0f}x faster**, agreeing on {100 * agree:.2f} % of the points.

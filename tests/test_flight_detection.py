@@ -179,3 +179,23 @@ def test_no_world_no_probability_and_point_look_none_at_defaults() -> None:
     assert detection_metrics(None, None) == none
     assert point_look(RADARS[0], DEFAULT_RCS) is None
     assert point_look(dataclasses.replace(RADARS[0], scan_period=1.0), DEFAULT_RCS) is not None
+
+
+def test_reference_attitude_tilts_the_thrust_axis_along_the_acceleration() -> None:
+    from radarfly.vehicle import rotation_matrix
+    from radarfly.world.flight_detection import reference_euler
+
+    rng = np.random.default_rng(3)
+    acc = rng.normal(0.0, 3.0, (50, 3))
+    yaw = rng.uniform(-3.0, 3.0, 50)
+    euler = reference_euler(acc, yaw)
+    for a, psi, e in zip(acc, yaw, euler, strict=True):
+        r = rotation_matrix(e)
+        thrust = (a + np.array([0.0, 0.0, 9.81])) / np.linalg.norm(a + np.array([0.0, 0.0, 9.81]))
+        np.testing.assert_allclose(r[:, 2], thrust, atol=1e-12)  # body z along the specific force
+        heading = np.array([np.cos(psi), np.sin(psi), 0.0])
+        assert abs(r[:, 1] @ heading) < 1e-12  # body x in the plane of the heading and the thrust axis
+        assert r[:, 0] @ heading > 0.0
+    np.testing.assert_allclose(
+        reference_euler(np.zeros((1, 3)), np.array([0.7])), [[0.0, 0.0, 0.7]], atol=1e-15
+    )

@@ -189,6 +189,13 @@ def print_mission_summary(console: Console, mission: Any, out: Path, files: dict
         f"exposure {m['exposure_integral']:.3g} s; CBF active {100 * m['cbf_active_fraction']:.1f} % "
         f"of steps, slack on {slack_steps}; QP infeasible {m['qp_infeasible_steps']}",
     )
+    names = [c.name or f"R{i + 1}" for i, c in enumerate(scn.radars)]
+    per_radar = zip(names, m.get("detection_probability_per_radar", []), strict=False)
+    grid.add_row(  # issue 16: the probability of being seen at least once (docs/detection.md)
+        "detection",
+        f"P(seen at least once) {m.get('detection_probability', 0.0):.3g}; per radar "
+        + ", ".join(f"{escape(n)} {p:.3g}" for n, p in per_radar),
+    )
     grid.add_row(
         "effort",
         f"{m['control_effort']:.4g} (hover = 1 per s); step time median "

@@ -66,6 +66,8 @@ class PaperRun:
     """The agile set (a list of :class:`radarfly.experiments.agile.AgileRecord`), or None: not flown."""
     threats: Any = None
     """The threat experiment (a list of :class:`radarfly.experiments.threats.ThreatRecord`), or None."""
+    exposure: Any = None
+    """The exposure field flown (a list of :class:`radarfly.experiments.exposure.ExposureRecord`), or None."""
 
     def select(
         self,

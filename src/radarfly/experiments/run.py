@@ -147,6 +147,7 @@ def run_paper(
     tuned: bool = True,
     eval_seeds: int | None = None,
     threats: bool = True,
+    exposure: bool = True,
 ) -> PaperRun:
     """Plan each layout once and fly every controller, condition, seed and CBF setting on it.
 
@@ -171,6 +172,9 @@ def run_paper(
         (:func:`radarfly.experiments.agile.run_agile`); reduced in ``quick`` mode.
     eval_seeds
         Seeds of the tuned evaluation (None: :data:`radarfly.experiments.tuned.EVAL_SEEDS`, quick: 2).
+    exposure
+        Also plan and fly the exposure field (:func:`radarfly.experiments.exposure.run_exposure`: ridge
+        and jacksboro at several exposure weights and on risk; quick: ridge, two weights, short flights).
     threats
         Also fly the threat experiment (:func:`radarfly.experiments.threats.run_threats`: pop-ups and a
         mover, four ways each; quick: the two flat layouts).
@@ -232,6 +236,9 @@ def run_paper(
     from radarfly.experiments.threats import run_threats
 
     threat_run = run_threats(folder, quick) if threats else None
+    from radarfly.experiments.exposure import run_exposure
+
+    exposure_run = run_exposure(folder, quick) if exposure else None
     return PaperRun(
         runs,
         [r for res in results[: len(groups)] for r in res],
@@ -247,6 +254,7 @@ def run_paper(
         tuned_run,
         agile,
         threat_run,
+        exposure=exposure_run,
     )
 
 

@@ -286,10 +286,14 @@ def scene_figure(
     return add_threat_frames(fig, world, log)
 
 
-def series_figure(log: Any, *, margin: float | None = None, clearance: float | None = None) -> Any:
+def series_figure(
+    log: Any, *, margin: float | None = None, clearance: float | None = None, detection: Any = None
+) -> Any:
     """Tracking error, barrier margins, CBF activity, exposure and inputs against time.
 
-    ``margin`` and ``clearance`` (m): the mission's required values, drawn as dashed lines.
+    ``margin`` and ``clearance`` (m): the mission's required values, drawn as dashed lines. ``detection``:
+    P(seen at least once) by each step (:func:`radarfly.world.flight_detection.detection_curve`), drawn
+    with the exposure.
     """
     import plotly.graph_objects as go
     from plotly.subplots import make_subplots
@@ -307,7 +311,7 @@ def series_figure(log: Any, *, margin: float | None = None, clearance: float | N
             "tracking error [m]",
             "barrier margins [m]",
             "CBF filter: active, slack [m/s^2]",
-            "exposure",
+            "exposure, P(seen at least once)",
             "thrust U1 [N]",
             "moments U2, U3, U4 [N m]",
         ),
@@ -348,6 +352,9 @@ def series_figure(log: Any, *, margin: float | None = None, clearance: float | N
     )
     fig.add_trace(go.Scatter(x=t, y=log.cbf_slack[sl], name="CBF slack", line={"color": "#d62728"}), 3, 1)
     fig.add_trace(go.Scatter(x=t, y=log.exposure[sl], name="exposure", line={"color": "orange"}), 4, 1)
+    if detection is not None:  # issue 16: the cumulative detection probability grows over the flight
+        p_seen = np.asarray(detection)[sl]
+        fig.add_trace(go.Scatter(x=t, y=p_seen, name="P(seen at least once)", line={"color": "purple"}), 4, 1)
     if np.any(log.detected):
         det = np.flatnonzero(log.detected)
         fig.add_trace(
@@ -450,7 +457,9 @@ def write_report(
     from radarfly import __version__
 
     scene = scene_figure(world, log, planned, start, goal)
-    series = series_figure(log, margin=margin, clearance=clearance)
+    from radarfly.world.flight_detection import detection_curve
+
+    series = series_figure(log, margin=margin, clearance=clearance, detection=detection_curve(world, log))
     if warnings:
         warn_html = "".join(f"<p class='warn'>warning: {html.escape(w)}</p>" for w in warnings)
     elif warnings is not None:

@@ -248,8 +248,11 @@ def result_figure(
     return path
 
 
-def safety_figure(scn: Any, log: FlightLog, path: Path, *, title: str = "") -> Path:
-    """Radar margin, terrain clearance, exposure and CBF activity/slack against time."""
+def safety_figure(scn: Any, log: FlightLog, path: Path, *, title: str = "", world: Any = None) -> Path:
+    """Radar margin, terrain clearance, exposure and CBF activity/slack against time.
+
+    With ``world``, the exposure panel also shows P(seen at least once) growing over the flight (issue 16).
+    """
     fig, axes = plt.subplots(4, 1, figsize=(8.0, 8.5), dpi=DPI, sharex=True)
     t = log.t
     margin, clearance = float(scn.mission.margin), float(scn.mission.clearance)
@@ -277,7 +280,12 @@ def safety_figure(scn: Any, log: FlightLog, path: Path, *, title: str = "") -> P
     if log.detected.any():
         axes[2].plot(t[log.detected], log.exposure[log.detected], "rx", ms=4, label="detected")
         axes[2].legend(loc="best", fontsize=7)
-    axes[2].set_ylabel("exposure")
+    if world is not None:
+        from radarfly.world.flight_detection import detection_curve
+
+        axes[2].plot(t, detection_curve(world, log), color="purple", lw=1.1, label="P(seen at least once)")
+        axes[2].legend(loc="best", fontsize=7)
+    axes[2].set_ylabel("exposure,\nP(seen at least once)")
     axes[2].set_ylim(-0.02, 1.02)
     axes[3].fill_between(
         t,
@@ -344,7 +352,11 @@ def mission_figures(
     files += flight_figures(log, out, label=label)
     files.append(
         safety_figure(
-            scn, log, out / MISSION_FIGURE_FILES[12], title=f"{prefix}safety margins, exposure and the CBF"
+            scn,
+            log,
+            out / MISSION_FIGURE_FILES[12],
+            title=f"{prefix}safety margins, exposure and the CBF",
+            world=world,
         )
     )
     return files

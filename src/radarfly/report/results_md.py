@@ -58,6 +58,7 @@ from radarfly.experiments.text import (
     span_x_text,
 )
 from radarfly.provenance import commit_description
+from radarfly.report.exposure_figures import exposure_lines, write_exposure_figures
 from radarfly.report.paper_figures import write_figures
 from radarfly.report.threat_figures import threat_lines, write_threat_figures
 from radarfly.report.tuning_figures import tuning_lines, write_tuning_figures
@@ -362,6 +363,7 @@ def results_markdown(run: PaperRun, figures: dict[str, Path], md_dir: Path) -> s
         lines += [f"![{p.stem}]({_rel(p, md_dir)})" for p in ridge_figs]
     lines += ["", *tuning_lines(run, figures, md_dir)]  # tuned/untuned and agile sections (issue 12)
     lines += ["", *threat_lines(run, figures, md_dir)]  # threats that appear and move (issue 13)
+    lines += ["", *exposure_lines(run, figures, md_dir)]  # the exposure field flown (issues 13, 16)
     lines += ["", "## Failures and warnings", ""]
     bad = [
         r
@@ -406,6 +408,7 @@ def write_results(run: PaperRun, md_path: str | Path, img_dir: str | Path | None
     figures = write_figures(run, img)
     figures.update(write_tuning_figures(run, img))
     figures.update(write_threat_figures(run, img))
+    figures.update(write_exposure_figures(run, img))
     md.write_text(results_markdown(run, figures, md.parent))
     return [md, *figures.values()]
 

@@ -116,6 +116,45 @@ def _antenna(world: Any, radar: Any, t: np.ndarray) -> np.ndarray:
     return np.column_stack([xy, z])
 
 
+def reference_euler(acc: np.ndarray, yaw: np.ndarray, g: float = 9.81) -> np.ndarray:
+    """Z-Y-X Euler angles (n, 3) of a vehicle that follows accelerations ``acc`` (n, 3) at yaw ``yaw`` (n,).
+
+    Differential flatness: the thrust axis is ``acc + g e_z``, the body x axis the yaw heading projected
+    normal to it (the attitude a perfect tracker flies).
+    """
+    zb = np.asarray(acc, dtype=float) + np.array([0.0, 0.0, g])
+    zb /= np.linalg.norm(zb, axis=1, keepdims=True)
+    heading = np.column_stack([np.cos(yaw), np.sin(yaw), np.zeros(len(zb))])
+    yb = np.cross(zb, heading)
+    yb /= np.linalg.norm(yb, axis=1, keepdims=True)
+    xb = np.cross(yb, zb)
+    return np.column_stack(
+        [
+            np.arctan2(yb[:, 2], zb[:, 2]),
+            -np.arcsin(np.clip(xb[:, 2], -1.0, 1.0)),
+            np.arctan2(xb[:, 1], xb[:, 0]),
+        ]
+    )
+
+
+def trajectory_detection(world: Any, trajectory: Any, dt: float = 0.01) -> FlightDetection:
+    """The looks along a reference (``duration``, ``sample_many``) flown perfectly, sampled every ``dt``.
+
+    The planner benchmarks' mission detection probability of a plan: its spline at its time law, with
+    the attitude of :func:`reference_euler`; a flight's own metric reads the flown log instead.
+    """
+    t = dt * np.arange(int(np.floor(float(trajectory.duration) / dt)) + 1)
+    pos, _vel, acc, yaw, _rate = trajectory.sample_many(t)
+    return flight_detection(world, t, pos, reference_euler(acc, yaw), dt)
+
+
+def detection_curve(world: Any, log: Any) -> np.ndarray | None:
+    """P(seen at least once by any radar) by each logged step (n,), for the figures; None without a world."""
+    if world is None or len(log.t) == 0:
+        return None
+    return flight_detection(world, log.t, log.pos, log.euler, float(log.dt)).over_time()[0]
+
+
 def detection_metrics(world: Any, log: Any) -> dict[str, Any]:
     """``detection_probability`` and ``detection_probability_per_radar`` of a log (0, [] without a world)."""
     if world is None:
@@ -128,4 +167,11 @@ def detection_metrics(world: Any, log: Any) -> dict[str, Any]:
     }
 
 
-__all__ = ["FlightDetection", "detection_metrics", "flight_detection"]
+__all__ = [
+    "FlightDetection",
+    "detection_curve",
+    "detection_metrics",
+    "flight_detection",
+    "reference_euler",
+    "trajectory_detection",
+]
