@@ -138,28 +138,14 @@ def cold_and_warm(side: float, n: int, r_lo: float, r_hi: float, **kw: Any) -> t
 
 
 def table_building(side: float, n: int, r_lo: float, r_hi: float, seed: int = 1) -> dict[str, float]:
-    """Seconds to build the world's tables (cache off) on 1 and 2 local processes and Dask workers."""
-    os.environ["RADARFLY_CACHE_DIR"] = "off"
-    import radarfly as rf
-    from radarfly.scenario import Scenario
+    """Best wall seconds to build the world's tables (cache off) on 1 and 2 local processes and Dask workers.
 
-    scn = Scenario.from_dict(scale_scenario(side, n, r_lo, r_hi, seed))
+    Measured by ``benchmarks/scale_tables.py`` (1 and 2 alternated in the same run; it writes its own
+    section with the CPU time of each worker and the parallel fraction).
+    """
+    from scale_tables import best, measure
 
-    def fresh() -> Any:
-        return rf.World.from_scenario(scn)
-
-    out: dict[str, float] = {}
-    for w in (1, 2):
-        out[f"local {w}"] = fresh().prepare_tables(workers=w).seconds
-    try:
-        from distributed import Client, LocalCluster
-    except ImportError:
-        return out
-    for w in (1, 2):
-        with LocalCluster(n_workers=w, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
-            with Client(cl) as client:
-                client.run(lambda: os.environ.__setitem__("RADARFLY_CACHE_DIR", "off"))
-                out[f"dask {w}"] = fresh().prepare_tables(dask=client).seconds
+    out = {name: best(runs) for name, runs in measure((side, n, r_lo, r_hi, seed)).items()}
     print(f"  table building: {out}", flush=True)
     return out
 

@@ -207,7 +207,7 @@ class HorizonTable:
             raise ValueError(f"slope of shape {slope.shape} for a table of shape {self.shape}")
         self.__dict__["slope"] = slope  # what cached_property itself does (works on a frozen dataclass)
 
-    @property
+    @cached_property
     def cache_key(self) -> str:
         """Key of the table in the disk cache: a hash of the terrain, the antenna, the layout, the Earth.
 
@@ -317,17 +317,24 @@ class HorizonTable:
 
 
 def compute_slope(
-    terrain: Terrain, antenna: np.ndarray, azimuths: np.ndarray, ranges: np.ndarray, lowering: float = 0.0
+    terrain: Terrain,
+    antenna: np.ndarray,
+    azimuths: np.ndarray,
+    ranges: np.ndarray,
+    lowering: float = 0.0,
+    *,
+    out: np.ndarray | None = None,
 ) -> np.ndarray:
     """Masking slope table (n_az, n_r) of the antenna's rays (the contents of :attr:`HorizonTable.slope`).
 
     Vectorised over blocks of rays (each block one array operation over rays x range bins, about
     :data:`_CHUNK` x 8 samples, so memory stays bounded for any table); a pure function of its
     arguments, so worker processes compute it for :func:`radarfly.world.table_build.build_tables`.
-    ``lowering``: :attr:`HorizonTable.lowering` (terrain heights lowered by ``lowering * r^2``).
+    ``lowering``: :attr:`HorizonTable.lowering` (terrain heights lowered by ``lowering * r^2``). ``out``:
+    a float64 array of shape (n_az, n_r) to fill and return (a worker's shared block) instead of a new one.
     """
     a = np.asarray(antenna, dtype=float).reshape(3)
-    slope = np.empty((len(azimuths), len(ranges)))
+    slope = np.empty((len(azimuths), len(ranges))) if out is None else out
     rows = max(1, _CHUNK * 8 // len(ranges))
     for k0 in range(0, len(azimuths), rows):
         slope[k0 : k0 + rows, 1:] = np.maximum.accumulate(

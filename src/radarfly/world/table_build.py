@@ -18,6 +18,8 @@ group per worker thread comes back through the scheduler.
 
 from __future__ import annotations
 
+import mmap
+import multiprocessing
 import os
 import socket
 import time
@@ -39,8 +41,9 @@ from radarfly.world.terrain import Terrain
 #: Below this many samples (rays x range bins) in all the tables to compute, local building stays in this
 #: process: starting worker processes costs more than it saves (about 0.1 s of samples on 2 cores).
 PARALLEL_MIN_SAMPLES = 2_000_000
-#: Groups of tables per local worker process (dealt out largest first, taken as workers free up).
-TASKS_PER_WORKER = 4
+#: Groups of tables per worker (of about equal cost, taken as workers free up): the last to finish is
+#: at most about 1/16 of a worker's share behind the others.
+TASKS_PER_WORKER = 16
 
 
 @dataclass(frozen=True)
@@ -164,7 +167,9 @@ def _compute_local(
 ) -> tuple[list[np.ndarray], bool]:
     """The group's slopes on ``n`` local processes (module docstring); and whether they are cached already.
 
-    ``cpu`` accumulates the CPU seconds each process (by pid) spent computing.
+    ``cpu`` accumulates the CPU seconds each process spent computing. The shared block is an anonymous
+    shared mapping inherited by the forked workers (the slopes are views of it: nothing is copied), or a
+    named shared-memory block under another start method (copied out, then removed).
     """
     if n <= 1:
         c0 = time.process_time()
@@ -173,46 +178,51 @@ def _compute_local(
         return slopes, False
     sizes = [t.shape[0] * t.shape[1] for t in group]
     offsets = np.cumsum([0, *sizes[:-1]]).tolist()
-    shm = shared_memory.SharedMemory(create=True, size=8 * max(1, sum(sizes)))
+    nbytes = 8 * max(1, sum(sizes))
+    fork = multiprocessing.get_start_method() == "fork"
+    shm = None if fork else shared_memory.SharedMemory(create=True, size=nbytes)
+    block: Any = mmap.mmap(-1, nbytes) if shm is None else shm.buf
     try:
         specs = _specs(group, range(len(group)))
         tasks = [
-            (shm.name, [(offsets[i], group[i].cache_key, specs[i]) for i in idx])
+            [(offsets[i], group[i].cache_key, specs[i]) for i in idx]
             for idx in _balanced(sizes, min(len(group), n * TASKS_PER_WORKER))
         ]
-        done = process_map(
-            _compute_into, tasks, workers=n, initializer=_set_worker_terrain, initargs=(terrain,)
-        )
-        for seconds, proc in done:
+        # under fork the mapping itself is inherited (initargs are not pickled then); else its name
+        state = (terrain, block if shm is None else shm.name)
+        for seconds, proc in process_map(
+            _compute_into, tasks, workers=n, initializer=_set_worker_state, initargs=state
+        ):
             cpu[proc] = cpu.get(proc, 0.0) + seconds
-        block = np.ndarray((sum(sizes),), dtype=float, buffer=shm.buf).copy()  # one copy out of the block
+        flat = np.frombuffer(block, dtype=float, count=sum(sizes))
+        if shm is not None:
+            flat = flat.copy()
     finally:
-        shm.close()
-        shm.unlink()
-    return [block[o : o + s].reshape(t.shape) for o, s, t in zip(offsets, sizes, group, strict=True)], True
+        if shm is not None:
+            del block
+            shm.close()
+            shm.unlink()
+    return [flat[o : o + s].reshape(t.shape) for o, s, t in zip(offsets, sizes, group, strict=True)], True
 
 
-#: The terrain of the tables a worker process builds, shipped once per worker (:func:`_set_worker_terrain`).
-_WORKER_TERRAIN: list[Terrain] = []
+#: A worker process's terrain and shared output block, set once by :func:`_set_worker_state`.
+_WORKER: dict[str, Any] = {}
 
 
-def _set_worker_terrain(terrain: Terrain) -> None:
-    """Worker initializer: keep the terrain for every task of this process."""
-    _WORKER_TERRAIN[:] = [terrain]
+def _set_worker_state(terrain: Terrain, block: Any) -> None:
+    """Worker initializer: keep the terrain and the output block (a mapping, or a block's name)."""
+    if isinstance(block, str):  # a named block: attach for this worker's life
+        _WORKER["shm"] = shared_memory.SharedMemory(name=block)
+        block = _WORKER["shm"].buf
+    _WORKER.update(terrain=terrain, block=block)
 
 
-def _compute_into(task: tuple[str, list[tuple[int, str, _Spec]]]) -> tuple[float, str]:
-    """Worker: compute tables into the shared block and the disk cache; its CPU seconds and process."""
+def _compute_into(items: list[tuple[int, str, _Spec]]) -> tuple[float, str]:
+    """Worker: compute tables straight into the shared block, store them in the disk cache; CPU s, process."""
     c0 = time.process_time()
-    name, items = task
-    shm = shared_memory.SharedMemory(name=name)
-    try:
-        for offset, key, (a, az, r, lw) in items:
-            slope = compute_slope(_WORKER_TERRAIN[0], a, az, r, lw)
-            np.ndarray(slope.shape, dtype=float, buffer=shm.buf, offset=8 * offset)[...] = slope
-            table_cache.store(key, slope)
-    finally:
-        shm.close()
+    for offset, key, (a, az, r, lw) in items:
+        out = np.ndarray((len(az), len(r)), dtype=float, buffer=_WORKER["block"], offset=8 * offset)
+        table_cache.store(key, compute_slope(_WORKER["terrain"], a, az, r, lw, out=out))
     return time.process_time() - c0, _process_key()
 
 

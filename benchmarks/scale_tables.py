@@ -1,0 +1,187 @@
+"""Table building of the theatre world on 1 vs 2 workers: local processes and a Dask LocalCluster.
+
+The 20 km world of ``benchmarks/scale.py`` (100 radars of 0.5-1.5 km, seed 3), its line-of-sight tables
+built with the cache off (:meth:`radarfly.World.prepare_tables`) on a fresh world each time, alternating
+1 and 2 workers for ``ROUNDS`` rounds in the same run so that both see the same load; the Dask clusters
+(processes, 1 thread per worker) are started before the timing and kept across the rounds.
+
+Reported per configuration: the best and median wall time, the CPU seconds each worker spent computing
+(``TableBuildStats.worker_cpu_s``) and this process's own CPU during the call (its serial part: forking,
+sending the tasks, copying the slopes out of the shared block). The machine is shared with other jobs, so
+besides the wall-time ratio the section gives the CPU-time bound: the speed-up 2 idle cores would give,
+``T1 / (max worker CPU + main CPU)``, T1 the 1-worker CPU, and the parallel fraction of Amdahl's law.
+
+Run: ``.venv/bin/python benchmarks/scale_tables.py`` (~1 min); writes the "scale_tables" section of
+docs/BENCHMARKS.md. ``benchmarks/scale.py`` calls :func:`measure` for its table-building line.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # for _report and scale when run as a script
+
+from _report import write_section  # noqa: E402
+
+ROUNDS = 5
+DASK_ROUNDS = 3
+WORLD = (20000.0, 100, 500.0, 1500.0, 3)  # side, radars, range low, range high, seed
+
+
+def _one(scn: Any, **kw: Any) -> dict[str, Any]:
+    import radarfly as rf
+
+    world = rf.World.from_scenario(scn)
+    c0 = time.process_time()
+    stats = world.prepare_tables(**kw)
+    main_cpu = time.process_time() - c0
+    cpu = list(stats.worker_cpu_s)
+    # the serial part: this process's CPU besides computing (with 1 worker it computes here itself)
+    serial = max(0.0, main_cpu - sum(cpu)) if kw.get("workers") == 1 else main_cpu
+    return {
+        "wall": stats.seconds,
+        "cpu": cpu,
+        "main_cpu": main_cpu,
+        "serial": serial,
+        "tables": stats.computed,
+        "samples": stats.samples,
+        "load": os.getloadavg()[0],
+    }
+
+
+def measure(
+    world: tuple[float, int, float, float, int] = WORLD, rounds: int = ROUNDS, dask: bool = True
+) -> dict[str, list[dict[str, Any]]]:
+    """Alternate 1 and 2 workers ``rounds`` times locally, then on Dask; the runs of each configuration."""
+    os.environ["RADARFLY_CACHE_DIR"] = "off"
+    from radarfly.scenario import Scenario
+    from scale import scale_scenario
+
+    scn = Scenario.from_dict(scale_scenario(*world))
+    runs: dict[str, list[dict[str, Any]]] = {"local 1": [], "local 2": []}
+    for _ in range(rounds):
+        for w in (1, 2):
+            runs[f"local {w}"].append(_one(scn, workers=w))
+    if not dask:
+        return runs
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        return runs
+    clusters = {
+        w: LocalCluster(n_workers=w, threads_per_worker=1, processes=True, dashboard_address=None)
+        for w in (1, 2)
+    }
+    try:
+        clients = {w: Client(c) for w, c in clusters.items()}
+        for c in clients.values():
+            c.run(lambda: os.environ.__setitem__("RADARFLY_CACHE_DIR", "off"))
+            _one(scn, dask=c)  # warm the workers (imports) outside the timing
+        for _ in range(min(rounds, DASK_ROUNDS)):
+            for w in (1, 2):
+                runs.setdefault(f"dask {w}", []).append(_one(scn, dask=clients[w]))
+        for c in clients.values():
+            c.close()
+    finally:
+        for c in clusters.values():
+            c.close()
+    return runs
+
+
+def best(runs: list[dict[str, Any]]) -> float:
+    return float(min(r["wall"] for r in runs))
+
+
+def cpu_bound(one: list[dict[str, Any]], two: list[dict[str, Any]]) -> tuple[float, float, float, float]:
+    """T1 (1-worker CPU), T2 (max worker CPU + serial CPU of 2), the bound T1/T2, Amdahl's fraction p.
+
+    Each the least of its rounds: the CPU seconds of the same work vary by +-25 % here with the other
+    jobs' contention (and the hypervisor's steal), the least contended round is the closest to the work.
+    """
+    t1 = float(min(sum(r["cpu"]) + r["serial"] for r in one))
+    t2 = float(min(max(r["cpu"]) + r["serial"] for r in two))
+    p = 2.0 * (1.0 - t2 / t1)
+    return t1, t2, t1 / t2, p
+
+
+def steal_ticks() -> tuple[int, int]:
+    """(steal, total) CPU ticks of the machine so far (/proc/stat; zeros elsewhere)."""
+    try:
+        fields = [int(v) for v in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
+    except (OSError, ValueError):
+        return 0, 0
+    return (fields[7] if len(fields) > 7 else 0), sum(fields)
+
+
+def report(
+    runs: dict[str, list[dict[str, Any]]], load0: float, load1: float, seconds: float, steal: float
+) -> str:
+    first = runs["local 1"][0]
+    rows = []
+    for name, rs in runs.items():
+        walls = [r["wall"] for r in rs]
+        cpus = "; ".join(" + ".join(f"{c:.2f}" for c in r["cpu"]) for r in rs)
+        rows.append(
+            f"| {name} | {min(walls):.2f} | {np.median(walls):.2f} | {cpus} | "
+            f"{np.median([r['serial'] for r in rs]):.2f} | {np.median([r['load'] for r in rs]):.1f} |"
+        )
+    lines = [
+        "## Table building: 1 vs 2 workers (`benchmarks/scale_tables.py`)",
+        "",
+        f"The 20 km theatre world of `benchmarks/scale.py` ({first['tables']} tables, "
+        f"{first['samples'] / 1e6:.1f} M rays x range bins, 8 Gaussian hills), cache off, a fresh world each "
+        f"time, 1 and 2 workers alternated {len(runs['local 1'])} times in the same run (Dask "
+        f"{len(runs.get('dask 1', []))} times). Load average "
+        f"{load0:.1f} at the start and {load1:.1f} at the end on 2 cores: other jobs share them, so the wall "
+        f"times measure the share of the cores we got more than our parallelism; the hypervisor stole "
+        f"{100 * steal:.0f} % of the CPU time. Whole run {seconds:.0f} s.",
+        "",
+        "| workers | best wall s | median wall s | CPU s per worker, each round | serial CPU s (main) | load |",
+        "|---|---|---|---|---|---|",
+        *rows,
+        "",
+    ]
+    out = []
+    for kind in ("local", "dask"):
+        if f"{kind} 2" not in runs:
+            continue
+        one, two = runs[f"{kind} 1"], runs[f"{kind} 2"]
+        t1, t2, bound, p = cpu_bound(one, two)
+        out.append(
+            f"- {kind}: wall speed-up (best of each) **{best(one) / best(two):.2f}x**; CPU-time bound "
+            f"**{bound:.2f}x** (T1 = {t1:.2f} CPU s of work on one worker, T2 = {t2:.2f} s = the busier of "
+            f"two workers + the serial part, each the least of its rounds), parallel fraction "
+            f"p = {p:.2f} (Amdahl: speed-up 1 / (1 - p/2))."
+        )
+    lines += out
+    lines += [
+        "",
+        "The target (issue 15) is >= 1.7x on 2 workers. Local processes: the terrain goes to each worker once "
+        "(the pool's initializer), the tables in 16 groups of equal cost per worker, and the slopes are written "
+        "into one shared mapping (the 45 MB of tables were pickled back through the pipes before, which cost "
+        "as much as the building: 1.04x in session 3); the serial part left is the fork and the tasks. The "
+        "CPU-time bound is what 2 idle cores give; the wall ratio is what this loaded machine gave. Dask "
+        "gathers the 45 MB of tables through the scheduler's TCP connection, and its worker CPU includes "
+        "the worker's own threads (serialising, heartbeats).",
+    ]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    load0, t0, (s0, n0) = os.getloadavg()[0], time.perf_counter(), steal_ticks()
+    runs = measure()
+    s1, n1 = steal_ticks()
+    steal = (s1 - s0) / max(1, n1 - n0)
+    md = report(runs, load0, os.getloadavg()[0], time.perf_counter() - t0, steal)
+    print(md)
+    write_section("scale_tables", md)
+
+
+if __name__ == "__main__":
+    main()
