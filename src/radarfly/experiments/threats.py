@@ -1,8 +1,9 @@
 """Threats that appear and move, flown four ways: where the replanner and the filter each decide (issue 13).
 
 Each layout (:func:`threat_layouts`) is a mission whose straight plan a threat crosses after take-off: a
-pop-up across the route on flat ground, a radar that switches on and drives across the route at 4 m/s,
-and a pop-up among ridge's five radars. Each is planned once (against the radars known at take-off) and
+pop-up across the route on flat ground (at t = 4 s, far ahead), the same pop-up close ahead (at t = 19 s,
+when the vehicle is ~25 m from its coverage), a radar that switches on and drives across the route at
+4 m/s, and a pop-up among ridge's five radars. Each is planned once (against the radars known at take-off) and
 flown by the scenario's controller four ways (:data:`VARIANTS`):
 
 * **replanning + filter** - the online replanner (:mod:`radarfly.planning.replan`) and the CBF filter;
@@ -34,6 +35,9 @@ VARIANTS: tuple[tuple[str, bool, bool], ...] = (
 
 #: When each layout's threat appears, s.
 APPEARS_AT_S = 4.0
+#: When the pop-up close ahead appears, s: the vehicle is then ~25 m from its coverage (+ margin 10 m) at
+#: 10 m/s, too close for the new spline alone (its blend starts on the old straight line).
+CLOSE_APPEARS_AT_S = 19.0
 
 
 @dataclass
@@ -78,44 +82,31 @@ def _flat(name: str, bounds: list[list[float]], radars: list[dict[str, Any]], st
 
 
 def threat_layouts(scenario_dir: Any = "scenarios", quick: bool = False) -> list[tuple[str, Any]]:
-    """``(name, scenario)`` of the layouts (module docstring); quick: the two flat ones."""
+    """``(name, scenario)`` of the layouts (module docstring); quick: the pop-up close ahead only."""
     from pathlib import Path
 
     from radarfly.scenario import Scenario, load_scenario
 
     t = APPEARS_AT_S
+
+    def popup(name: str, appears_at: float) -> Any:
+        radar = {"name": "P", "position": [250.0, 150.0], "range": 60.0, "appears_at": appears_at}
+        return _flat(name, [[0, 500], [0, 300], [0, 100]], [radar], [30, 150, 20], [470, 150, 20])
+
+    close = ("pop-up close ahead", popup("threat-popup-close", CLOSE_APPEARS_AT_S))
+    if quick:
+        return [close]
+    mover = {"name": "M", "position": [250.0, 100.0], "range": 60.0, "velocity": [0.0, 4.0], "appears_at": t}
     out = [
-        (
-            "pop-up across the route",
-            _flat(
-                "threat-popup",
-                [[0, 500], [0, 300], [0, 100]],
-                [{"name": "P", "position": [250.0, 150.0], "range": 60.0, "appears_at": t}],
-                [30, 150, 20],
-                [470, 150, 20],
-            ),
-        ),
+        ("pop-up across the route", popup("threat-popup", t)),
+        close,
         (
             "radar driving across at 4 m/s",
-            _flat(
-                "threat-mover",
-                [[0, 500], [0, 400], [0, 100]],
-                [
-                    {
-                        "name": "M",
-                        "position": [250.0, 100.0],
-                        "range": 60.0,
-                        "velocity": [0.0, 4.0],
-                        "appears_at": t,
-                    }
-                ],
-                [30, 200, 20],
-                [470, 200, 20],
-            ),
+            _flat("threat-mover", [[0, 500], [0, 400], [0, 100]], [mover], [30, 200, 20], [470, 200, 20]),
         ),
     ]
     ridge = Path(scenario_dir) / "ridge.toml"
-    if not quick and ridge.exists():
+    if ridge.exists():
         data = load_scenario(ridge).model_dump(exclude_none=True)
         data["name"] = "threat-ridge"
         data["radars"].append({"name": "P", "position": [780.0, 885.0], "range": 120.0, "appears_at": t})
@@ -131,6 +122,7 @@ def fly_threat_layout(name: str, scn: Any, variants: tuple[tuple[str, bool, bool
 
     prep = prepare_mission(scn, 0)
     world = prep.world
+    assert world is not None  # a mission always has its world
     appearances = [(r.name, float(r.appears_at)) for r in world.radars if r.appears_at > 0.0]
     out = []
     for label, replan, cbf in variants:
@@ -182,6 +174,7 @@ def both_needed(records: list[ThreatRecord]) -> dict[str, bool]:
 
 __all__ = [
     "APPEARS_AT_S",
+    "CLOSE_APPEARS_AT_S",
     "VARIANTS",
     "ThreatRecord",
     "both_needed",

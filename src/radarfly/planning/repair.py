@@ -96,7 +96,7 @@ def _detours(a: np.ndarray, b: np.ndarray, inner: np.ndarray, offsets: tuple[flo
 def _cut(path: np.ndarray, bad: np.ndarray, gap: float, resolution: float) -> list[tuple[int, int]]:
     """Index pairs (valid anchor before, valid anchor after) around each invalid run of the samples."""
     k = max(1, int(round(gap / resolution)))
-    runs = []
+    runs: list[tuple[int, int]] = []
     idx = np.flatnonzero(bad)
     if idx.size == 0:
         return []

@@ -60,7 +60,8 @@ def threats_present(world: Any) -> bool:
 
 def known_radars(world: Any, t: float) -> tuple[list[int], list[int]]:
     """Indices of the radars known at ``t`` (on at ``t``): ``(still, moving)``."""
-    still, moving = [], []
+    still: list[int] = []
+    moving: list[int] = []
     for i, r in enumerate(world.radars):
         if bool(r.on_at(t)):
             (moving if r.is_moving else still).append(i)

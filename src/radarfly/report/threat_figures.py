@@ -77,14 +77,14 @@ def threat_lines(run: Any, figures: dict[str, Path], md_dir: Path) -> list[str]:
     out = [
         "## Threats that appear and move: replanning and the filter",
         "",
-        "Each layout's plan is made against the radars known at take-off; the threat appears at "
-        f"t = {records[0].appearances[0][1]:g} s (a pop-up across the route; a radar that switches on and "
-        "drives across it at 4 m/s; a pop-up among ridge's five radars). Each is flown by the scenario's "
-        "controller four ways: the online replanner and the CBF filter, each alone, and neither. Detected "
-        "steps count the radars on at each step's time, where they are then (`world.detected(points, t)`); "
-        "the margin is the smallest distance outside the coverage of a radar on at the time (negative: "
-        "inside). Replans: the ones a threat caused or that replaced the reference (the watchdog's checks "
-        "that kept the plan are not counted).",
+        "Each layout's plan is made against the radars known at take-off; the threat appears after take-off"
+        " (a pop-up across the route far ahead, the same pop-up close ahead, a radar that switches on and "
+        "drives across the route at 4 m/s, a pop-up among ridge's five radars). Each is flown by the "
+        "scenario's controller four ways: the online replanner and the CBF filter, each alone, and neither."
+        " Detected steps count the radars on at each step's time, where they are then "
+        "(`world.detected(points, t)`); the margin is the smallest distance outside the coverage of a radar"
+        " on at the time (negative: inside). Replans: the ones a threat caused or that replaced the "
+        "reference (the watchdog's checks that kept the plan are not counted).",
         "",
         "| layout | flown with | detected steps | min margin [m] | goal reached | replans (adopted) | "
         "CBF active | flight [s] |",
