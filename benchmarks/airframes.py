@@ -53,11 +53,18 @@ def disturbance(p: VehicleParams) -> DisturbanceConfig:
     return DisturbanceConfig(wind=(3.0, 0.0, 0.0), drag=(d, d, d), mass_scale=1.2, noise_pos_std=0.01)
 
 
-#: What the table shows of the F450 (measured; see docs/model.md).
-NOTE = "The F450's cascade failure at its defaults: its yaw axis is slow (sqrt(Izz / U4_max) = 0.36 s, the reference's 0.12 s) against the attitude MPC's default horizon of 4 steps (40 ms), and a roll/pitch oscillation grows until the flight ends (nominal plant too). A horizon of 9 steps, about a quarter of that time constant, flies it within 3 cm at motor_tau 0 (last rows); the default horizon is not yet derived from the airframe (the MPC's settings are issue 12's item 2)."
+#: What the table shows of the F450 (measured; see docs/attitude_mpc.md, section "The horizon").
+NOTE = (
+    "The attitude MPC's horizon is derived from the airframe (`controller.mpc.horizon` unset): "
+    "N = max(4, ceil(0.4 T / dt)), T the slowest closed-loop time constant of the MPC's cost on the airframe, "
+    "(r/q)^(1/6) sqrt(I / U_max) of its slowest axis. The reference, Crazyflie and Hummingbird get 4; the "
+    "F450, whose yaw is slow (sqrt(Izz / U4_max) = 0.36 s, the reference's 0.12 s; T = 243 ms), gets 10. "
+    "The last rows fly the F450 at the former fixed default, N = 4: a roll/pitch oscillation grows until the "
+    "flight ends (nominal plant too)."
+)
 
 #: Rows flown with one setting changed (not the defaults): label, preset, controller table.
-EXTRA = [("f450, controller.mpc.horizon = 9", "f450", {"mpc": {"horizon": 9}})]
+EXTRA = [("f450, controller.mpc.horizon = 4 (former default)", "f450", {"mpc": {"horizon": 4}})]
 
 
 def flight(name: str, p: VehicleParams, seed: int, config: dict | None = None) -> tuple[float, str]:
