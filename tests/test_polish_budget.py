@@ -12,7 +12,7 @@ import pytest
 
 import radarfly as rf
 from radarfly.errors import PlanningError
-from radarfly.planning import edge_screen
+from radarfly.planning import edge_screen, radar_pairs
 from radarfly.planning.backends import polish_reserve
 from radarfly.planning.lattice import LazyLattice
 from radarfly.planning.problem import make_problem
@@ -105,6 +105,39 @@ def test_the_screened_check_is_the_checkers_answer(case: tuple[Scenario, rf.Worl
         assert np.array_equal(got, want)
     long = np.linalg.norm(b - a, axis=1) > 2 * 256 * checker.resolution
     assert want[long].any() and not want[long].all()  # both answers occur on the screened edges
+
+
+def test_the_radars_preselected_by_blocks_give_the_full_answers(
+    case: tuple[Scenario, rf.World, np.ndarray], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    scn, world, _ = case
+    checker = make_problem(scn, 0, None, world).checker
+    rng = np.random.default_rng(5)
+    a, b = _random_edges(rng, 40, 3000.0)
+    pts = sample_segments(a, b, 2.0, include_start=True).points  # samples in order along edges
+    spread = np.column_stack(
+        [rng.uniform(0, SIDE, 3000), rng.uniform(0, SIDE, 3000), rng.uniform(0, 300, 3000)]
+    )
+    # Points on the coverage spheres (reach - 1e-9 .. + 1e-9 m) in blocks: the boundary bit for bit.
+    k = rng.integers(0, len(world.radars), 2000)
+    u = rng.normal(size=(2000, 3))
+    u[:, 2] = np.abs(u[:, 2])
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    rim = checker.antennas[k] + u * (checker.reach[k] + rng.uniform(-1e-9, 1e-9, 2000))[:, None]
+    rim = rim[np.argsort(k, kind="stable")]
+    calls = []
+    real = radar_pairs.radar_pairs
+    monkeypatch.setattr(
+        "radarfly.planning.validity.radar_pairs", lambda *args: calls.append(real(*args)) or calls[-1]
+    )
+    for q in (pts, spread, rim):
+        fast = checker.invalid(q)
+        monkeypatch.setattr(radar_pairs, "MIN_RADARS", 10**9)  # the full (samples x radars) computation
+        full = checker.invalid(q)
+        monkeypatch.setattr(radar_pairs, "MIN_RADARS", 8)
+        assert np.array_equal(fast, full)
+        assert fast.any() and not fast.all()
+    assert any(c is not None for c in calls) and any(c is None for c in calls)  # both paths were taken
 
 
 def test_an_edge_not_decided_by_the_deadline_counts_as_invalid(

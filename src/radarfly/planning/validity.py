@@ -14,7 +14,7 @@ same arithmetic as :meth:`radarfly.world.World.detected` and :meth:`~radarfly.wo
 ``buffer = 0`` its answers are identical to theirs point for point (``tests/test_planner.py`` checks that
 on random points and on points within 1e-9 m of every sphere and masking surface). What it adds is speed
 for the planners' many small queries: one terrain evaluation shared by the clearance and masking tests, the
-distances to every antenna in one array operation, the line-of-sight test only for points inside an
+distances to the antennas near each block of samples (``radar_pairs``), the line-of-sight test only inside an
 inflated sphere and above the floor, and most of those decided by the envelope of the masking slope over
 azimuth instead of the full table lookup.
 """
@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from radarfly.planning.radar_pairs import radar_pairs
 from radarfly.world import World
 from radarfly.world.table_build import TableBuildStats, stack_tables
 
@@ -210,19 +211,23 @@ class ValidityChecker:
         bad |= (z - ground) < self._floor
         if len(self.radars) == 0:
             return bad
-        # |p - antenna| exactly as Radar.distance computes it (same operations, same order).
-        dx = x[:, None] - self.antennas[None, :, 0]
-        dy = y[:, None] - self.antennas[None, :, 1]
-        dz = z[:, None] - self.antennas[None, :, 2]
-        inside = (self._range(dx, dy, dz, z) <= self.reach[None, :]) & ~bad[:, None]
-        pi, ki = np.nonzero(inside)
+        # The pairs within reach: radars pre-selected by blocks of samples (planning/radar_pairs.py), or all.
+        near = radar_pairs(p, self.antennas, self.reach, bad) if self.earth.is_flat else None
+        if near is None:
+            # |p - antenna| exactly as Radar.distance computes it (same operations, same order).
+            dx = x[:, None] - self.antennas[None, :, 0]
+            dy = y[:, None] - self.antennas[None, :, 1]
+            dz = z[:, None] - self.antennas[None, :, 2]
+            pi, ki = np.nonzero((self._range(dx, dy, dz, z) <= self.reach[None, :]) & ~bad[:, None])
+            near = pi, ki, dx[pi, ki], dy[pi, ki]
+        pi, ki, dxp, dyp = near
         if pi.size == 0:
             return bad
         if self.masking:
             keep = z[pi] > ground[pi]
-            pi, ki = pi[keep], ki[keep]
-            zs = self._lowered(z[pi], dx[pi, ki], dy[pi, ki])
-            seen = self._line_of_sight(ki, dx[pi, ki], dy[pi, ki], zs, self.shadow_buffer)
+            pi, ki, dxp, dyp = pi[keep], ki[keep], dxp[keep], dyp[keep]
+            zs = self._lowered(z[pi], dxp, dyp)
+            seen = self._line_of_sight(ki, dxp, dyp, zs, self.shadow_buffer)
             bad[pi[seen]] = True
         else:
             bad[pi] = True
