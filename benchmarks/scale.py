@@ -6,13 +6,15 @@ R + 100 m of the start or the goal), the mission corner to corner at 20 m above 
 RRT* planner. Each case runs in a fresh child process (``python benchmarks/scale.py --case ...``) with its
 own empty table cache (cold), then once more on the same cache (warm); the child reports ``rf.plan``'s
 set-up time (``Plan.info["setup_s"]``: validity checkers and line-of-sight tables), its time to the first
-valid path (set-up included) and its peak resident memory (``ru_maxrss``, interpreter and imports included).
+valid path (set-up included), its planning time against the budget's bound (1.1x the budget plus the
+polish's share, issue 15) and its peak resident memory (``ru_maxrss``, interpreter and imports included).
 
 Sweeps: world size 1, 3, 10, 30 km with 50 radars of range 1.5-4.5 % of L; radar count 5, 50, 200, 1,000
 on 10 km with ranges 150-450 m. The set-up time's growth exponent is fitted on each sweep (log-log least
-squares). The targets: 20 km with 100 radars of 0.5-1.5 km (cold and warm), 50 km with 200 radars of
-0.5-1.5 km (cold, peak memory). Table building alone: local processes 1 vs 2 and a Dask LocalCluster of
-1 vs 2 workers on the 20 km world's tables (cache off).
+squares), and the first valid path's. The targets: 20 km with 100 radars of 0.5-1.5 km (cold and warm),
+50 km with 200 radars of 0.5-1.5 km (cold, peak memory; on its own 60 s budget and on the others' 10 s).
+Table building alone: local processes 1 vs 2 and a Dask LocalCluster of 1 vs 2 workers on the 20 km
+world's tables (cache off).
 
 Run: ``.venv/bin/python benchmarks/scale.py`` (~10 min here; writes docs/img/scale.png and the "scale"
 section of docs/BENCHMARKS.md). ``--quick`` runs smaller sweeps.
@@ -87,20 +89,26 @@ def run_case(side: float, n: int, r_lo: float, r_hi: float, seed: int, budget_s:
     """Plan once in this process (the child): set-up, first path, totals, peak memory."""
     import radarfly as rf
     from radarfly.errors import PlanningError
+    from radarfly.planning.backends import polish_reserve
     from radarfly.scenario import Scenario
 
     scn = Scenario.from_dict(scale_scenario(side, n, r_lo, r_hi, seed, budget_s))
     world = rf.World.from_scenario(scn)
-    out: dict[str, Any] = {"side": side, "radars": n}
+    out: dict[str, Any] = {"side": side, "radars": n, "budget_s": budget_s}
+    # The budget's bound (issue 15): the plan returns within 1.1x its budget plus the polish's share.
+    out["bound_s"] = 1.1 * budget_s + polish_reserve(budget_s)
     t0 = time.perf_counter()
     try:
         plan = rf.plan(scn, world=world)
         out.update(found=True, setup_s=plan.info["setup_s"], first_s=plan.first_solution_time_s)
+        out.update(planning_s=plan.planning_time_s, search_end_s=plan.info["search_end_s"])
+        # The first path's raw cost (its length: exposure weight 0) and the returned, polished length.
+        out.update(iterations=plan.iterations, length=plan.length, first_cost=float(plan.history[0][1]))
     except PlanningError as exc:
         m = re.search(r"set-up took ([0-9.]+) s", str(exc))
         out.update(found=False, setup_s=float(m.group(1)) if m else float("nan"), first_s=float("nan"))
         out["error"] = str(exc)[:160]
-    out["plan_s"] = time.perf_counter() - t0
+    out["plan_s"] = time.perf_counter() - t0  # rf.plan's wall time: planning_s and the result's metrics
     tables = [r.horizon for r in world.radars if r.horizon is not None and r.horizon.is_built]
     out["tables"] = len(tables)
     out["table_mib"] = sum(t.slope.nbytes for t in tables) / 2**20
@@ -161,20 +169,27 @@ def exponent(x: list[float], y: list[float]) -> float:
     return float(np.polyfit(lx, ly, 1)[0])
 
 
-def figure(size_rows: list[dict], count_rows: list[dict], k_size: float, k_count: float) -> None:
+def figure(
+    size_rows: list[dict], count_rows: list[dict], k_size: float, k_count: float, k_first: list[float]
+) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    for ax, rows, key, label, k in (
-        (axes[0], size_rows, "side", "world side, km", k_size),
-        (axes[1], count_rows, "radars", "radars", k_count),
+    for ax, rows, key, label, k, kf in (
+        (axes[0], size_rows, "side", "world side, km", k_size, k_first[0]),
+        (axes[1], count_rows, "radars", "radars", k_count, k_first[1]),
     ):
         x = [r[key] / (1000.0 if key == "side" else 1.0) for r in rows]
         ax.loglog(x, [r.get("setup_s", np.nan) for r in rows], "o-", label=f"set-up, cold (slope {k:.2f})")
-        ax.loglog(x, [r.get("first_s", np.nan) for r in rows], "s--", label="first valid path, cold")
+        ax.loglog(
+            x,
+            [r.get("first_s", np.nan) for r in rows],
+            "s--",
+            label=f"first valid path, cold (slope {kf:.2f})",
+        )
         ax.loglog(x, [r.get("warm_setup_s", np.nan) for r in rows], "^:", label="set-up, warm cache")
         ax2 = ax.twinx()
         ax2.semilogx(x, [r.get("peak_mib", np.nan) for r in rows], "k.-", alpha=0.4)
@@ -194,12 +209,31 @@ def fmt(v: Any, spec: str = ".2f") -> str:
     return "-" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, spec)
 
 
+def plan_time(r: dict) -> float | None:
+    """The plan's time against its budget: ``planning_s`` (set-up, search, polish), or rf.plan's wall."""
+    return r.get("planning_s", r.get("plan_s"))
+
+
+def within_bound(r: dict) -> str:
+    """Whether the plan returned within 1.1x its budget plus the polish's share ('set-up': the uninterrupted
+    cold table build alone took longer than the budget, and the plan ended right after it)."""
+    t, bound = plan_time(r), r.get("bound_s")
+    if t is None or bound is None:
+        return "-"
+    if t <= bound:
+        return "yes"
+    return "set-up" if r.get("setup_s", 0.0) >= r.get("budget_s", np.inf) else "**no**"
+
+
 def table_rows(rows: list[dict]) -> str:
     out = []
     for r in rows:
+        w = r.get("warm", {})
         out.append(
             f"| {r['side'] / 1000:g} km | {r['radars']} | {r.get('tables', '-')} | {fmt(r.get('setup_s'))} | "
             f"{fmt(r.get('first_s'))} | {fmt(r.get('warm_setup_s'))} | {fmt(r.get('warm_first_s'))} | "
+            f"{fmt(plan_time(r))} / {fmt(plan_time(w))} of {fmt(r.get('budget_s'), 'g')} | "
+            f"{within_bound(r)} / {within_bound(w)} | "
             f"{fmt(r.get('peak_mib'), '.0f')} | {fmt(r.get('table_mib'), '.1f')} | "
             f"{'yes' if r.get('found') else 'no'} |"
         )
@@ -208,7 +242,7 @@ def table_rows(rows: list[dict]) -> str:
 
 def merged(side: float, n: int, r_lo: float, r_hi: float, **kw: Any) -> dict:
     cold, warm = cold_and_warm(side, n, r_lo, r_hi, **kw)
-    return {**cold, "warm_setup_s": warm.get("setup_s"), "warm_first_s": warm.get("first_s")}
+    return {**cold, "warm_setup_s": warm.get("setup_s"), "warm_first_s": warm.get("first_s"), "warm": warm}
 
 
 def main(quick: bool = False) -> None:
@@ -224,14 +258,26 @@ def main(quick: bool = False) -> None:
     # Seed 3: the first seed whose 20 km world has a path within 4,000 samples (seeds 1, 2: none found).
     t20 = merged(20000.0, 100, 500.0, 1500.0, seed=3)
     t50 = merged(50000.0, 200, 500.0, 1500.0, seed=3, budget=60.0) if not quick else {}
+    # The same world on the 10 s budget of the other cases: the polish must keep its deadline there.
+    t50b = merged(50000.0, 200, 500.0, 1500.0, seed=3, budget=10.0) if not quick else {}
     build = table_building(20000.0, 100, 500.0, 1500.0, seed=3)
     k_size = exponent([r["side"] for r in size_rows], [r.get("setup_s", np.nan) for r in size_rows])
     k_count = exponent([r["radars"] for r in count_rows], [r.get("setup_s", np.nan) for r in count_rows])
-    figure(size_rows, count_rows, k_size, k_count)
+    k_first = [
+        exponent([r["side"] for r in size_rows], [r.get("first_s", np.nan) for r in size_rows]),
+        exponent([r["radars"] for r in count_rows], [r.get("first_s", np.nan) for r in count_rows]),
+    ]
+    figure(size_rows, count_rows, k_size, k_count, k_first)
+    runs = [x for r in (*size_rows, *count_rows, t20, t50, t50b) if r for x in (r, r.get("warm", {})) if x]
+    held = sum(within_bound(x) == "yes" for x in runs)
+    setup_only = sum(within_bound(x) == "set-up" for x in runs)
+    after = [x["plan_s"] - x["planning_s"] for x in runs if "planning_s" in x]
+    after_max = max(after) if after else float("nan")
     load1 = os.getloadavg()
     head = (
         "| world | radars | tables built | set-up cold s | first path cold s | set-up warm s | "
-        "first path warm s | peak MiB | tables MiB | path found |\n|---|---|---|---|---|---|---|---|---|---|"
+        "first path warm s | plan s cold / warm of budget | within bound cold / warm | peak MiB | tables MiB | "
+        "path found |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
     )
     local = build.get("local 1", np.nan) / build.get("local 2", np.nan)
     dask = build.get("dask 1", np.nan) / build.get("dask 2", np.nan) if "dask 2" in build else float("nan")
@@ -246,12 +292,20 @@ Set-up = `Plan.info["setup_s"]` (checkers and line-of-sight tables); first path 
 Load average {load0[0]:.1f} at the start and {load1[0]:.1f} at the end, on 2 cores: the machine is shared
 and loaded, so the absolute times are pessimistic; compare within the run. Whole run {time.perf_counter() - t_start:.0f} s.
 
-World size (50 radars, ranges 1.5-4.5 % of the side): set-up grows as **side^{k_size:.2f}**.
+Plan s = `Plan.planning_time_s` (set-up, search and polish: what the budget covers; rf.plan's wall time
+where it failed); "within bound" = at most 1.1x the budget plus the polish's share (`polish_reserve`:
+0.5 s for these budgets): **{held} of {len(runs)}** plans held it{f", {setup_only} ended right after a cold table build longer than the budget (the set-up is not interrupted)" if setup_only else ""}.
+`rf.plan` returns after re-checking the result and computing its cost and exposure at 1 m, outside the
+budget: at most {after_max:.2f} s more here.
+
+World size (50 radars, ranges 1.5-4.5 % of the side): set-up grows as **side^{k_size:.2f}**, the first
+valid path as **side^{k_first[0]:.2f}**.
 
 {head}
 {table_rows(size_rows)}
 
-Radar count (10 km, ranges 150-450 m): set-up grows as **count^{k_count:.2f}**.
+Radar count (10 km, ranges 150-450 m): set-up grows as **count^{k_count:.2f}**, the first valid path as
+**count^{k_first[1]:.2f}**.
 
 {head}
 {table_rows(count_rows)}
@@ -259,13 +313,16 @@ Radar count (10 km, ranges 150-450 m): set-up grows as **count^{k_count:.2f}**.
 Targets (ranges 0.5-1.5 km, seed 3):
 
 {head}
-{table_rows([r for r in (t20, t50) if r])}
+{table_rows([r for r in (t20, t50, t50b) if r])}
 
 - 20 km, 100 radars: first valid path cold {fmt(t20.get("first_s"))} s (target <= 10 s), warm
   {fmt(t20.get("warm_first_s"))} s (target <= 2 s); set-up cold {fmt(t20.get("setup_s"))} s, warm
   {fmt(t20.get("warm_setup_s"))} s.
 - 50 km, 200 radars: first valid path cold {fmt(t50.get("first_s"))} s (target <= 60 s), peak
-  {fmt(t50.get("peak_mib"), ".0f")} MiB (target <= 4096 MiB).
+  {fmt(t50.get("peak_mib"), ".0f")} MiB (target <= 4096 MiB); the plan {fmt(plan_time(t50))} s of its
+  {fmt(t50.get("budget_s"), "g")} s budget ({t50.get("iterations", "-")} samples), {fmt(t50.get("length"), ".0f")} m
+  (the first path: {fmt(t50.get("first_cost"), ".0f")} m). On a 10 s budget: first path {fmt(t50b.get("first_s"))} s,
+  plan {fmt(plan_time(t50b))} s, {fmt(t50b.get("length"), ".0f")} m (first {fmt(t50b.get("first_cost"), ".0f")} m).
 - Table building of the 20 km world ({t20.get("tables", "-")} tables, cache off): {bt}. Speed-up on 2 of
   1: local processes **{local:.2f}x**, Dask LocalCluster **{dask:.2f}x** (target >= 1.7x; 2 cores shared
   with the other jobs of the machine).
