@@ -137,7 +137,8 @@ def splice(checker: TimedChecker, remaining: np.ndarray) -> np.ndarray | None:
     """The remaining plan with each invalid stretch bridged by a valid detour (module doc), or None.
 
     Outside the cuts the path keeps the remaining plan's own vertices (not the check's samples), so the
-    polish that follows has as few vertices to work on as the old plan had.
+    polish that follows has as few vertices to work on as the old plan had. A remaining plan whose samples
+    (every ``resolution`` at most) are all valid is returned as it is (the same array).
     """
     rem = np.asarray(remaining, dtype=float)
     dense = densify(rem, checker.resolution)
@@ -186,9 +187,10 @@ def plan_path(
         raise PlanningError("the goal is inside the new threat picture")
     cost = EdgeCost(checker, scn.planner.exposure_weight)
     if remaining is not None and len(remaining) >= 2:
-        if checker.path_valid(remaining):
-            return PathResult(np.asarray(remaining, float), time.perf_counter() - t0, "kept")
-        spliced = splice(checker, remaining)
+        rem = np.asarray(remaining, dtype=float)
+        spliced = splice(checker, rem)  # one check of the remaining plan's samples decides "kept" too
+        if spliced is rem:
+            return PathResult(rem, time.perf_counter() - t0, "kept")
         if spliced is not None:
             first = time.perf_counter() - t0
             path = polish(spliced, checker, cost, min_segment=5.0, deadline=end)
