@@ -118,6 +118,13 @@ def test_failures_are_rows_not_crashes(tmp_path: Path, monkeypatch: pytest.Monke
     s = summarize(table)
     assert s["unhandled_exceptions"] == 1 and s["flights"] == 3
     assert s["status"]["ok"] == 2
+    # issue 16: the detection probabilities are tabulated (the per-radar list as its values, space-separated)
+    ok = [r for r in rows if r["status"] == "ok"]
+    for r in ok:
+        per = [float(v) for v in r["detection_probability_per_radar"].split()]
+        assert per and all(0.0 <= p <= 1.0 for p in per)
+        assert r["detection_probability"] == pytest.approx(1.0 - np.prod([1.0 - p for p in per]), abs=1e-5)
+    assert s["detection_probability"]["max"] == max(r["detection_probability"] for r in ok)
 
 
 def test_cli_campaign(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
