@@ -1,29 +1,40 @@
 """The agile set: flights that make the cascade's mechanisms act, flown by the three controllers.
 
 A figure-eight at an RMS speed of 9 m/s (:meth:`~radarfly.references.Figure8.for_speed`, 20 m half-width:
-6.0-12.7 m/s and up to ~8.3 m/s^2, beyond the 35 deg tilt limit's 6.9 m/s^2), 10 m position steps
-(:class:`~radarfly.references.Steps`) and a vertical climb at 95 % of the motors' limit
-(:meth:`~radarfly.references.Climb.at_motor_limit`), each at ``motor_tau`` 0 and 40 ms, on the nominal
-plant (deterministic; the controllers' model is the plant).
+6.0-12.7 m/s and up to ~8.3 m/s^2, beyond the 35 deg tilt limit's 6.9 m/s^2), 10 m position steps each
+with a quarter turn of the heading (:class:`TurningSteps`), a vertical climb at 95 % of the motors' limit
+(:meth:`~radarfly.references.Climb.at_motor_limit`) and the same climb with a 5 m sidestep at its start
+(:class:`ClimbSidestep`), each at ``motor_tau`` 0 and 40 ms, on the nominal plant (deterministic; the
+controllers' model is the plant).
+
+Why these and not plain steps and a plain climb: measured on the reference airframe (cascade, tuned gains),
+the attitude QP's motor rows were active on 0 % of the steps of the figure-eight, of plain 10 m steps and of
+the vertical climb. The attitude design asks at most half the moment for a tilt-sized error (peak |U2|, |U3|
+34-45 % of the bound there), and a vertical climb on the nominal plant needs no moment at all, so nothing
+reaches the motors' limits but the collective. A heading change is what the weakest axis (yaw) cannot follow
+within its bound (the rows then bind on 3-4 % of the steps), and a sideways move at full collective is what
+the motor set, which leaves the moments only the reserve above the clamped thrust, cannot give freely
+(26-32 % of the steps).
 
 Per flight (:class:`AgileRecord`): the status, the position RMSE and maximum error, the share of steps with
 a commanded motor speed on a bound (every controller: the baselines clip after the fact), and for the
 cascade, read from its ``Command.info``: the share of steps whose attitude QP had an active constraint
-(``qp_active > 0``; the increment bound ``du_max = 2 U_max`` can only be active on a full-range swing, so
-these are the motor-set rows) and the share of steps and the peak of ``max_i |s_i| / Phi``, whether the
-sliding variable leaves its boundary layer.
+(``qp_active > 0``: DAQP's nonzero multipliers; the increment bound ``du_max = 2 U_max`` can only be active
+on a full-range swing, so these are the motor-set rows) and the share of steps and the peak of
+``max_i |s_i| / Phi``, whether the sliding variable leaves its boundary layer.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from radarfly.experiments.definitions import CONTROLLERS
+from radarfly.interfaces import Reference
 from radarfly.references import Climb, Figure8, Steps
 from radarfly.tuning.objective import saturated_steps
 from radarfly.vehicle import VehicleParams
@@ -38,6 +49,42 @@ AGILE_STEP_M = 10.0
 AGILE_CLIMB_SHARE = 0.95
 #: Simulated seconds of each agile flight in quick mode.
 AGILE_QUICK_S = 2.0
+#: Heading change of each agile step, rad (a quarter turn), and the climb's sidestep, m.
+AGILE_STEP_TURN = math.pi / 2
+AGILE_SIDESTEP_M = 5.0
+
+
+@dataclass
+class TurningSteps(Steps):
+    """:class:`~radarfly.references.Steps` whose every jump also turns the yaw reference by ``turn`` rad."""
+
+    turn: float = AGILE_STEP_TURN
+    """Heading change at each jump, rad."""
+
+    def sample(self, t: float) -> Reference:
+        """The position of :class:`Steps` at ``t`` s, the yaw ``yaw + j turn`` after the j-th jump."""
+        j = min(max(int(math.floor(float(t) / self.hold)), 0), len(self.steps))
+        return Reference.hover(self._points[j].copy(), self.yaw + j * self.turn)
+
+
+@dataclass
+class ClimbSidestep(Climb):
+    """:class:`~radarfly.references.Climb` with a sidestep: the position reference jumps ``side`` m along x.
+
+    The jump is at the climb's start; the velocity and acceleration references are those of the climb.
+    """
+
+    side: float = field(default=AGILE_SIDESTEP_M)
+    """Sideways jump, m, at ``t_start``."""
+
+    def sample(self, t: float) -> Reference:
+        """The climb's reference at ``t`` s, moved by ``side`` along x from ``t_start`` on."""
+        ref = super().sample(t)
+        if float(t) < self.t_start:
+            return ref
+        pos = ref.pos.copy()
+        pos[0] += self.side
+        return dataclasses.replace(ref, pos=pos)
 
 
 def agile_references(params: VehicleParams, quick: bool = False) -> list[tuple[str, Any]]:
@@ -45,22 +92,19 @@ def agile_references(params: VehicleParams, quick: bool = False) -> list[tuple[s
     speed, size = AGILE_FIGURE8
     d = AGILE_STEP_M
     steps = ((d, 0.0, 0.0), (0.0, d, 0.0), (-d, 0.0, 0.0), (0.0, -d, 0.0))
+    quick_s = AGILE_QUICK_S if quick else None
+
+    def climb(cls: type[Climb]) -> Climb:
+        return cls.at_motor_limit(params, AGILE_CLIMB_SHARE, speed=12.0, coast_s=1.0, duration=quick_s or 6.0)
+
     return [
-        ("figure8 9 m/s", Figure8.for_speed(speed, size, duration=AGILE_QUICK_S if quick else 20.0)),
+        ("figure8 9 m/s", Figure8.for_speed(speed, size, duration=quick_s or 20.0)),
         (
-            "steps 10 m",
-            Steps(
-                steps=steps,
-                hold=AGILE_QUICK_S / 2 if quick else 5.0,
-                duration=AGILE_QUICK_S if quick else None,
-            ),
+            "steps 10 m, quarter turns",
+            TurningSteps(steps=steps, hold=AGILE_QUICK_S / 2 if quick else 5.0, duration=quick_s),
         ),
-        (
-            "climb at the motor limit",
-            Climb.at_motor_limit(
-                params, AGILE_CLIMB_SHARE, speed=12.0, coast_s=1.0, duration=AGILE_QUICK_S if quick else 6.0
-            ),
-        ),
+        ("climb at the motor limit", climb(Climb)),
+        (f"climb at the motor limit, {AGILE_SIDESTEP_M:g} m sidestep", climb(ClimbSidestep)),
     ]
 
 
@@ -176,14 +220,86 @@ def run_agile(
     return list(process_map(fly_agile, tasks, workers=jobs))
 
 
+def _pct(x: float) -> str:
+    return "-" if not math.isfinite(x) else f"{100.0 * x:.1f} %"
+
+
+def agile_lines(records: list[AgileRecord]) -> list[str]:
+    """The agile set's section of results.md: what it flies, the table, what it shows (motor lag too)."""
+    if not records:
+        return []
+    out = [
+        "## Agile set",
+        "",
+        "A figure-eight at 9 m/s RMS (6-12.7 m/s); 10 m position steps, each with a quarter turn of the "
+        "heading; a vertical climb at 95 % of the motors' limit; the same climb with a "
+        f"{AGILE_SIDESTEP_M:g} m sidestep at its start. On the nominal plant at `motor_tau` 0 and 40 ms, "
+        "each controller with its tuned gains. Saturation: share of steps with a commanded motor speed on "
+        "a bound (the baselines clip after the fact; the cascade's moments stay in the motor set of its "
+        "attitude QP, so a speed on a bound there is an active row). Cascade only: share of steps whose "
+        "attitude QP had an active constraint, and the share of steps and the peak of max |s_i| / Phi (the "
+        "sliding variable outside its boundary layer). Plain 10 m steps and the vertical climb bind no "
+        "row of the QP (0 % measured: the attitude design asks at most half the moment for a tilt-sized "
+        "error, and a vertical climb needs no moment); the heading turns and the sidestep at full "
+        "collective are what make them bind.",
+        "",
+        "| reference | motor_tau [ms] | controller | status | RMSE [m] | max error [m] | saturation | "
+        "QP constraint active | outside the layer | peak abs(s)/Phi |",
+        "|---|---:|---|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in records:
+        peak = "-" if not math.isfinite(r.s_over_phi) else f"{r.s_over_phi:.3g}"
+        out.append(
+            f"| {r.reference} | {1000 * r.motor_tau:g} | {r.controller} | {r.status} | {r.rmse:.3g} | "
+            f"{r.max_err:.3g} | {_pct(r.saturation)} | {_pct(r.qp_active)} | {_pct(r.outside_layer)} | "
+            f"{peak} |"
+        )
+    out += ["", *(f"- {line}" for line in agile_findings(records)), ""]
+    return out
+
+
+def agile_findings(records: list[AgileRecord]) -> list[str]:
+    """One sentence per reference: who flew at each lag, who tracked best, the cascade's mechanisms."""
+    out = []
+    for label in dict.fromkeys(r.reference for r in records):
+        parts = []
+        for tau in sorted({r.motor_tau for r in records if r.reference == label}):
+            rows = [r for r in records if r.reference == label and r.motor_tau == tau]
+            flew = [r for r in rows if r.status == "ok"]
+            lost = [r.controller for r in rows if r.status != "ok"]
+            text = f"at {1000 * tau:g} ms "
+            if flew:
+                best = min(flew, key=lambda r: r.rmse)
+                text += f"{best.controller} tracks best ({best.rmse:.3g} m RMSE)"
+            else:
+                text += "no controller flies it"
+            if lost:
+                text += f", {' and '.join(lost)} lost attitude or the flight"
+            casc = next((r for r in rows if math.isfinite(r.qp_active)), None)
+            if casc is not None:
+                text += (
+                    f"; the cascade's QP rows bind on {_pct(casc.qp_active)} of its steps, its sliding "
+                    f"variable is outside the layer on {_pct(casc.outside_layer)}"
+                )
+            parts.append(text)
+        out.append(f"{label}: " + "; ".join(parts) + ".")
+    return out
+
+
 __all__ = [
     "AGILE_CLIMB_SHARE",
     "AGILE_FIGURE8",
     "AGILE_QUICK_S",
+    "AGILE_SIDESTEP_M",
     "AGILE_STEP_M",
+    "AGILE_STEP_TURN",
     "AGILE_TAUS",
     "AgileRecord",
+    "ClimbSidestep",
     "Recording",
+    "TurningSteps",
+    "agile_findings",
+    "agile_lines",
     "agile_references",
     "fly_agile",
     "run_agile",

@@ -66,6 +66,34 @@ QUICK_SENSITIVITY = ("wind 3 m/s (drag)", "all (disturbed)")
 NEAR_M = 10.0
 
 
+#: The paper-rate variant of the tracking evaluation (:mod:`radarfly.experiments.tuned`): every controller
+#: at the teaching example's rates (``preset = "paper"``: attitude 10 Hz, position 2.5 Hz) and at one
+#: position bandwidth, :func:`paper_rate_bandwidth`.
+PAPER_RATE_VARIANT = "paper rate"
+
+
+def paper_rate_bandwidth(params: Any) -> float:
+    """The position bandwidth of the paper-rate variant, rad/s: the rates' own (``design_bandwidths``).
+
+    At 2.5 Hz the hold-delay rule binds: 0.5 rad/s on the reference airframe. PID and LQR take it by default;
+    the cascade is given it too (its ``paper`` preset otherwise flies the teaching example's poles -1, -2,
+    sqrt(2) rad/s, which made the comparison unequal: 1.41 against 0.5 rad/s).
+    """
+    from radarfly.control.config import CommonConfig, design_bandwidths
+
+    return design_bandwidths(params, CommonConfig.from_dict({"preset": "paper"}, params)).position
+
+
+def paper_rate_tables(params: Any) -> dict[str, dict[str, Any]]:
+    """``controller -> [controller] table`` of the paper-rate variant (equal position bandwidths)."""
+    w = paper_rate_bandwidth(params)
+    return {
+        CASCADE: {"preset": "paper", "position": {"bandwidth": w}},
+        "pid": {"preset": "paper", "pid": {"bandwidth_position": w}},
+        "lqr": {"preset": "paper", "lqr": {"bandwidth_position": w}},
+    }
+
+
 def entries() -> list[tuple[str, str, dict[str, Any]]]:
     """``(label, controller, config)`` of every flight of a condition.
 
@@ -82,10 +110,13 @@ __all__ = [
     "CONTROLLERS",
     "LAYOUTS",
     "NEAR_M",
+    "PAPER_RATE_VARIANT",
     "QUICK_DURATION_S",
     "QUICK_SENSITIVITY",
     "SENSITIVITY",
     "SENSITIVITY_LAYOUT",
     "Layout",
     "entries",
+    "paper_rate_bandwidth",
+    "paper_rate_tables",
 ]

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 from radarfly.experiments.definitions import NEAR_M
 from radarfly.experiments.records import FlightRecord
@@ -58,6 +59,13 @@ def rmse_text(spans: dict[str, list[float]]) -> str:
     return ", ".join(f"{c} {span_text(v)}" for c, v in spans.items() if v)
 
 
+def ci_text(iv: Any, scale: float = 1.0, digits: int = 3) -> str:
+    """``mean [lo, hi]`` of a bootstrap interval (``stats.Interval``) times ``scale``; ``-`` if empty."""
+    if iv is None or getattr(iv, "n", 1) == 0 or not math.isfinite(iv.mean):
+        return "-"
+    return f"{iv.mean * scale:.{digits}g} [{iv.lo * scale:.{digits}g}, {iv.hi * scale:.{digits}g}]"
+
+
 def cbf_context(records: Sequence[FlightRecord]) -> str:
     """Where the CBF acted in these flights: its active share and what it was near (step-weighted)."""
     total_t = sum(r.metrics["flight_time_s"] for r in records)
@@ -80,6 +88,7 @@ __all__ = [
     "SAME_RATIO_REL",
     "SAME_RMSE_REL",
     "cbf_context",
+    "ci_text",
     "cm_text",
     "m_text",
     "ratio_text",

@@ -9,6 +9,11 @@ statistic is a mean with its 95 % bootstrap interval over the seeds
 The Pareto sweep (in :func:`run_tuned`) flies each controller's tuned table with its position bandwidth (its
 first tuning knob) scaled by :data:`PARETO_FACTORS`: RMSE against control effort and noise jitter, the
 trade each controller's tuning parameter moves along (figure ``paper_pareto.png``).
+
+The paper-rate variant (:data:`radarfly.experiments.definitions.PAPER_RATE_VARIANT`) flies the same
+references and seeds with every controller at the teaching example's rates (10 / 2.5 Hz) and one position
+bandwidth (:func:`radarfly.experiments.definitions.paper_rate_tables`); :func:`paper_rate_lines` writes its
+section of docs/results.md.
 """
 
 from __future__ import annotations
@@ -19,8 +24,9 @@ from typing import Any
 import numpy as np
 
 from radarfly.compare import DISTURBED
-from radarfly.experiments.definitions import CASCADE, CONTROLLERS
+from radarfly.experiments.definitions import CASCADE, CONTROLLERS, PAPER_RATE_VARIANT, paper_rate_tables
 from radarfly.experiments.stats import Interval, bootstrap_ci
+from radarfly.experiments.text import ci_text
 from radarfly.references import Figure8, Helix, Hover, Step
 from radarfly.tuning.objective import effort, jitter, noise_only, refused, saturated_steps, tilt_deg
 from radarfly.vehicle import VehicleParams
@@ -155,6 +161,8 @@ class TunedRun:
     pareto: list[EvalRecord] = field(default_factory=list)
     seeds: int = EVAL_SEEDS
     duration_s: float = EVAL_S
+    paper_rate: list[EvalRecord] = field(default_factory=list)
+    """The paper-rate variant at equal position bandwidths (same references and seeds)."""
 
     def select(self, **match: Any) -> list[EvalRecord]:
         """Records whose fields equal every given value."""
@@ -214,7 +222,9 @@ def run_tuned(
     pareto = list(
         process_map(fly_eval, _tasks(sweep, 1 if quick else PARETO_SEEDS, duration, params), workers=jobs)
     )
-    return TunedRun(records, pareto, n, duration)
+    slow = {(name, PAPER_RATE_VARIANT): t for name, t in paper_rate_tables(params).items()}
+    paper_rate = list(process_map(fly_eval, _tasks(slow, n, duration, params), workers=jobs))
+    return TunedRun(records, pareto, n, duration, paper_rate)
 
 
 @dataclass(frozen=True)
@@ -280,6 +290,60 @@ def summaries(run: TunedRun) -> list[VariantSummary]:
     return out
 
 
+def paper_rate_summaries(run: TunedRun) -> list[VariantSummary]:
+    """The paper-rate variant of every controller flown (empty if not flown)."""
+    out = [summarise_variant(run.paper_rate, name, PAPER_RATE_VARIANT) for name in CONTROLLERS]
+    return [s for s in out if s is not None]
+
+
+def paper_rate_lines(run: TunedRun) -> list[str]:
+    """The results.md section of the paper-rate variant (empty if not flown): a table and its reading."""
+    rows = paper_rate_summaries(run)
+    if not rows:
+        return []
+    refs = [label for label, _ in held_out(run.duration_s)]
+    out = [
+        "## Paper rates at equal bandwidths",
+        "",
+        'Every controller at the teaching example\'s rates (`preset = "paper"`: attitude 10 Hz, position '
+        f"2.5 Hz) and at one position bandwidth, {rows[0].bandwidth:.3g} rad/s (the rates' own, which PID "
+        "and LQR take by default; the cascade's preset alone would fly the teaching example's sqrt(2) "
+        f"rad/s), on the held-out references and {run.seeds} disturbance seeds of the section above. RMSE "
+        "in cm (geometric mean over the references per seed), means with 95 % bootstrap intervals.",
+        "",
+        "| controller | position bandwidth [rad/s] | RMSE [cm] | effort | noise jitter | "
+        + " | ".join(f"{lab} [cm]" for lab in refs)
+        + " | failed |",
+        "|---|---:|---:|---:|---:|" + "---:|" * len(refs) + "---:|",
+    ]
+    for s in rows:
+        per = " | ".join(ci_text(s.by_reference.get(lab), 100.0) for lab in refs)
+        out.append(
+            f"| {s.controller} | {s.bandwidth:.3g} | {ci_text(s.rmse, 100.0)} | {ci_text(s.effort)} | "
+            f"{ci_text(s.jitter)} | {per} | {s.failed} |"
+        )
+    best = min(rows, key=lambda s: s.rmse.mean)
+    cascade = next((s for s in rows if s.controller == CASCADE), None)
+    out.append("")
+    if cascade is not None and best.controller != CASCADE:
+        sep = best.rmse.hi < cascade.rmse.lo
+        out.append(
+            f"- At the paper's rates {best.controller} tracks best ({best.rmse.mean * 100:.3g} cm against "
+            f"the cascade's {cascade.rmse.mean * 100:.3g} cm; intervals "
+            f"{'separated' if sep else 'overlapping'})."
+        )
+    elif cascade is not None:
+        others = [s for s in rows if s is not cascade]
+        sep = all(cascade.rmse.hi < s.rmse.lo for s in others)
+        out.append(
+            f"- At the paper's rates the cascade tracks best ({cascade.rmse.mean * 100:.3g} cm; "
+            + ", ".join(f"{s.controller} {s.rmse.mean * 100:.3g} cm" for s in others)
+            + f"; intervals {'separated' if sep else 'overlapping'})."
+        )
+    out.append("")
+    return out
+
+
 def pareto_points(run: TunedRun, controller: str) -> list[VariantSummary]:
     """The Pareto sweep of ``controller``, by increasing bandwidth."""
     variants = sorted({r.variant for r in run.pareto if r.controller == controller})
@@ -296,6 +360,8 @@ __all__ = [
     "VariantSummary",
     "fly_eval",
     "held_out",
+    "paper_rate_lines",
+    "paper_rate_summaries",
     "pareto_points",
     "pareto_table",
     "position_bandwidth",

@@ -7,7 +7,6 @@ jitter, each controller's sweep of its position bandwidth, its tuned and untuned
 
 from __future__ import annotations
 
-import math
 import os
 from pathlib import Path
 from typing import Any
@@ -18,6 +17,7 @@ matplotlib.use("Agg")  # headless: figures are files
 import matplotlib.pyplot as plt  # noqa: E402
 
 from radarfly.experiments.definitions import CONTROLLERS  # noqa: E402
+from radarfly.experiments.text import ci_text
 from radarfly.experiments.tuned import TunedRun, pareto_points, summaries  # noqa: E402
 
 
@@ -75,19 +75,13 @@ def _rel(path: Path, base: Path) -> str:
     return Path(os.path.relpath(path, base)).as_posix()
 
 
-def _ci(iv: Any, scale: float = 1.0, digits: int = 3) -> str:
-    if iv.n == 0 or not math.isfinite(iv.mean):
-        return "-"
-    return f"{iv.mean * scale:.{digits}g} [{iv.lo * scale:.{digits}g}, {iv.hi * scale:.{digits}g}]"
-
-
-def _pct(x: float) -> str:
-    return "-" if not math.isfinite(x) else f"{100.0 * x:.1f} %"
+_ci = ci_text  # the one interval format (experiments/text.py), also the paper-rate section's
 
 
 def tuning_lines(run: Any, figures: dict[str, Path], md_dir: Path) -> list[str]:
     """The sections "Tuned and untuned" and "Agile set" (empty when the run flew neither)."""
-    from radarfly.experiments.tuned import HOVER_S, held_out
+    from radarfly.experiments.agile import agile_lines
+    from radarfly.experiments.tuned import HOVER_S, held_out, paper_rate_lines
 
     out: list[str] = []
     tuned: TunedRun | None = getattr(run, "tuned", None)
@@ -123,30 +117,9 @@ def tuning_lines(run: Any, figures: dict[str, Path], md_dir: Path) -> list[str]:
         out.append("")
         if "pareto" in figures:
             out += [f"![RMSE against effort and jitter]({_rel(figures['pareto'], md_dir)})", ""]
-    agile = getattr(run, "agile", None)
-    if agile:
-        out += [
-            "## Agile set",
-            "",
-            "A figure-eight at 9 m/s RMS (6-12.7 m/s), 10 m position steps and a climb at 95 % of the "
-            "motors' limit, on the nominal plant at `motor_tau` 0 and 40 ms, each controller with its tuned "
-            "gains. Saturation: share of steps with a commanded motor speed on a bound (the baselines clip "
-            "after the fact). Cascade only: share of steps whose attitude QP had an active constraint, and "
-            "the share of steps and the peak of max |s_i| / Phi (the sliding variable outside its boundary "
-            "layer).",
-            "",
-            "| reference | motor_tau [ms] | controller | status | RMSE [m] | max error [m] | saturation | "
-            "QP constraint active | outside the layer | peak abs(s)/Phi |",
-            "|---|---:|---|---|---:|---:|---:|---:|---:|---:|",
-        ]
-        for r in agile:
-            peak = "-" if not math.isfinite(r.s_over_phi) else f"{r.s_over_phi:.3g}"
-            out.append(
-                f"| {r.reference} | {1000 * r.motor_tau:g} | {r.controller} | {r.status} | {r.rmse:.3g} | "
-                f"{r.max_err:.3g} | {_pct(r.saturation)} | {_pct(r.qp_active)} | {_pct(r.outside_layer)} | "
-                f"{peak} |"
-            )
-        out.append("")
+    if tuned is not None:
+        out += paper_rate_lines(tuned)  # the paper-rate variant at equal bandwidths (experiments/tuned.py)
+    out += agile_lines(getattr(run, "agile", None) or [])  # the agile set's section (experiments/agile.py)
     return out
 
 
