@@ -19,8 +19,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from radarfly.world.earth import FLAT, EarthModel, earth_model_for
 from radarfly.world import threats
+from radarfly.world.earth import FLAT, EarthModel, earth_model_for
 from radarfly.world.looks import point_look, rcs_from_config
 from radarfly.world.radar import Radar
 from radarfly.world.rcs import DEFAULT_RCS, AspectRCS
