@@ -202,13 +202,12 @@ class LpvMpcItasmc:
             state, (self._phi_r, self._theta_r, yaw_r), thrust=u1, big_omega=big_omega, yaw_rate=yaw_rate
         )
         m2, m3, m4 = moments.tolist()
-        # mix the thrust the MPC's motor set was taken at (U1 itself unless U1 leaves less than the reserve
-        # for the moments): attitude keeps priority, the moments are realised as the QP chose them and no
-        # motor is clipped by the mixer (docs/attitude_mpc.md, section 5)
-        u1_mixed = qp["thrust_used"]
+        # attitude priority: the moments are realised as the QP chose them (they lie in its motor set at
+        # qp["thrust_used"]); where U1 with them would clip a motor, the collective gives way, only as far as
+        # needed (docs/attitude_mpc.md, section 5)
+        w, u1_mixed = self._motor_map.priority(u1, m2, m3, m4)
         if lead.on:
             lead.advance(u1_mixed)
-        w = self._motor_map(u1_mixed, m2, m3, m4)
         if delay.on:
             delay.record(w)
         self._big_omega = w[0] - w[1] + w[2] - w[3]
@@ -246,6 +245,26 @@ class _MotorMap:
             w2 = r0 * u1 + r1 * u2 + r2 * u3 + r3 * u4
             out.append(sqrt(lo if w2 < lo else (hi if w2 > hi else w2)))
         return out
+
+    def priority(self, u1: float, u2: float, u3: float, u4: float) -> tuple[list[float], float]:
+        """Motor speeds with attitude priority, and the collective thrust they give (N).
+
+        ``U1`` itself when no motor leaves its range (then the same speeds as :meth:`__call__`); otherwise
+        the collective closest to U1 at which every squared speed ``r0_i U1' + d_i`` (``d_i`` the moments'
+        part) is in ``[omega_min^2, omega_max^2]``, so the moments are realised exactly; if no collective
+        holds them all (moments outside every motor set), the speeds are clipped as by :meth:`__call__`.
+        """
+        lo, hi = self.lo, self.hi
+        w2 = [r0 * u1 + r1 * u2 + r2 * u3 + r3 * u4 for r0, r1, r2, r3 in self.rows]  # as __call__
+        if min(w2) < lo or max(w2) > hi:
+            parts = [(r0, r1 * u2 + r2 * u3 + r3 * u4) for r0, r1, r2, r3 in self.rows]
+            floor = max((lo - d) / r0 for r0, d in parts)  # r0 = 1 / (4 ct) > 0 on every row
+            ceil = min((hi - d) / r0 for r0, d in parts)
+            if floor <= ceil:
+                u1 = floor if u1 < floor else (ceil if u1 > ceil else u1)
+                w2 = [r0 * u1 + d for r0, d in parts]
+        sqrt = math.sqrt
+        return [sqrt(lo if v < lo else (hi if v > hi else v)) for v in w2], u1
 
 
 def mpc_settings(params: VehicleParams, common: CommonConfig) -> MPCConfig:
