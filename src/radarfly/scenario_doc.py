@@ -41,6 +41,13 @@ Decisions named here:
   controller (`radarfly compare`, the paper's experiments), so a sub-table of another registered controller
   is allowed and checked by its owner's schema (`[controller.mpc]` is checked even when `pid` is named);
   a sub-table no registered controller owns is an unknown key. `make_controller` applies the same check.
+- `[controller] gains = "tuned"` selects a shipped gain preset (`radarfly/control/gains/`, one
+  `<preset>-<controller>.toml` per controller, as `radarfly tune --out` writes it): the preset's table for
+  the controller being built, with the scenario's own keys on top (an explicit key always wins), checked by
+  the controller's schema like any other table; one scenario flown by every controller gives each its own
+  tuned gains. `"design"` (the same as leaving the key out) flies the gains derived from the airframe. An
+  unknown preset, or one without gains for the controller, is a `controller.gains` error (docs/control.md,
+  section 11).
 - `[geo] origin = [lat_deg, lon_deg, alt_m]` places the local frame (x east, y north, z up) on the WGS84
   globe (docs/geo.md). With it, a radar may give `latlon = [lat, lon]` instead of `position`, and the
   mission `start_latlon` / `goal_latlon = [lat, lon, z above ground level]` instead of `start` / `goal`.
