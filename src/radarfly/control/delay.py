@@ -35,10 +35,13 @@ def lag_position_bandwidth(omega_pos: float, omega_att: float, params: VehiclePa
     The attitude loop of bandwidth ``omega_att`` behind a motor lag tau and a delay D responds with the
     time constant ``1/omega_att + tau + D`` at best (its effective bandwidth ``omega_eff`` the inverse);
     the position loop then keeps ``omega_pos <= omega_eff / LAG_SEPARATION``. The separation 3.3 is
-    measured, not derived: on the disturbed helix the cascade's position loop at 3.0 rad/s loses its
-    margin at tau = 40 ms (a 50-degree attitude limit cycle), 2.8 rad/s flies (1.85 cm), and at 80 ms
-    2.5 rad/s oscillates, 2.1 rad/s flies; ``omega_eff / 3.3`` is 2.85 and 2.06 rad/s there
-    (docs/control.md, section 12). The rule binds from tau ~ 25 ms on the reference airframe.
+    measured: on the disturbed helix the cascade's position loop at 3.0 rad/s loses its margin at
+    tau = 40 ms (a 50-degree attitude limit cycle), 2.8 rad/s flies (1.85 cm), and at 80 ms 2.5 rad/s
+    oscillates, 2.1 rad/s flies; ``omega_eff / 3.3`` is 2.85 and 2.06 rad/s there. A phase-margin model
+    accounts for it: a critically damped PD position loop behind one first-order lag ``1/omega_eff`` keeps
+    ``76.3 - atan(2.058 / f)`` degrees at separation f, 44.4 at 3.3 (45 at 3.38), and the measured boundary
+    is 43-44 degrees (docs/control.md, section 12). The rule binds from tau ~ 25 ms on the reference
+    airframe.
     """
     lag = float(params.motor_tau) + float(params.input_delay)
     if lag <= 0.0:
