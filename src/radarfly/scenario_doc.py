@@ -56,6 +56,9 @@ Decisions named here:
   giving both forms of one position is accepted only when they agree to 1 mm (a dumped scenario has both).
 
 - Threats that appear and move: `radars[].appears_at` (s) and `radars[].velocity = [vx, vy]` (m/s).
+  A start or goal inside a radar on at t = 0 stays an error; a radar that appears later may appear on top
+  of either (the flight reports it); a moving radar must start inside the world's x/y bounds, where it
+  stops (`radars[i].velocity` otherwise). docs/world.md, "Time in the world".
   Detection as a probability: `radars[].scan_period`, `swerling`, `rcs_reference` and
   `[vehicle] rcs = {front, side, top, bottom}` (docs/detection.md). Every one of them defaults to the
   first round's model (on from take-off, still, a continuous look at a steady target of the vehicle's
