@@ -257,7 +257,8 @@ def replanning(trials: int = 20) -> str:
     import os
 
     from radarfly.planning.repair import plan_path
-    from radarfly.planning.replan import FALLBACK_LATENCY_S, SEARCH_SHARE, Replanner, trajectory_from
+    from radarfly.planning.replan import FALLBACK_LATENCY_S, SEARCH_SHARE, Replanner
+    from radarfly.planning.stitch import trajectory_from
     from radarfly.planning.timed import known_world, timed_checker
     from radarfly.world import Radar, World
 
@@ -291,7 +292,8 @@ def replanning(trials: int = 20) -> str:
             kept += 1  # the terrain masks the pop-up from the rest of the plan: no replan needed
             continue
         rows["replanner"].append((ev.latency_s, ev.path_s, ev.first_feasible_s, ev.adopted))
-        methods[ev.note.split(";")[0] if ev.adopted else "no path"] += 1
+        method = ev.note.split(";")[0] + (", rejoined the flown reference" if "rejoined" in ev.note else "")
+        methods[method if ev.adopted else "no path"] += 1
         # from scratch: a new checker, no remaining plan, the RRT* for the second attempt's budget
         t0 = time.perf_counter()
         ok, first, path_s = True, float("nan"), float("nan")

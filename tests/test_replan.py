@@ -218,3 +218,39 @@ def test_flight_avoids_the_new_threat_and_reaches_the_goal(make):
             assert np.max(np.abs(x - y)) < 1e-5
     # not void: without the replanner and the filter the same flight is detected
     assert neither.metrics["detected_steps"] > 0 and _detected_steps(neither, world) > 0
+
+
+def test_a_local_detour_rejoins_the_flown_reference_delayed_and_c2():
+    from radarfly.planning.stitch import ShiftedReference, rejoin_reference
+
+    scn = popup_across()
+    old = Trajectory.from_waypoints(np.array([[0.0, 150, 20], [1200.0, 150, 20]]), 10.0, 3.0)
+    t_j = 20.0
+    p_j = old.sample(t_j).pos
+    # a detour round (400, 150) back onto the old line at x = 520, then the old line to its end
+    path = np.array(
+        [p_j, [330.0, 150, 20], [400.0, 220, 20], [470.0, 150, 20], [520.0, 150, 20], [1200, 150, 20]]
+    )
+    out = rejoin_reference(scn, old, path, 4, old.sample(t_j).vel, t_j, None, 2.0)
+    assert out is not None
+    ref, note = out
+    t_r = ref.junctions[-1]
+    assert ref.junctions[0] == t_j and t_r > t_j + 2.0 and "rejoined" in note
+    # after the second blend: the old reference, delayed by the detour's extra time
+    shifted = ref.new
+    assert isinstance(shifted, ShiftedReference) and shifted.shift > 0.0
+    ts = np.linspace(t_r + 2.0, ref.duration - 1.0, 9)
+    np.testing.assert_allclose(ref.sample_many(ts)[0], old.sample_many(ts - shifted.shift)[0], atol=1e-9)
+    # where the flight rejoins, the new spline and the delayed old reference meet (the guard's tolerance)
+    assert np.linalg.norm(ref.old.sample(t_r).pos - shifted.sample(t_r).pos) < 1.0
+    assert np.linalg.norm(ref.old.sample(t_r).vel - shifted.sample(t_r).vel) < 1.5
+    # both junctions C^2 (the blend's formula at its start equals the piece before it, to 1e-9)
+    for st in (ref, ref.old):
+        left = st.old.sample_many(np.array([st.t_join]))
+        for a, b in zip(st.blended(np.array([st.t_join])), left, strict=True):
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
+    # the detour itself is flown: the reference passes the via point's side of the line
+    assert ref.sample_many(np.linspace(t_j, t_r, 400))[0][:, 1].max() > 190.0
+    # where the two do not meet (a flown reference 20 m off the old line), no blend between them: None
+    far = Trajectory.from_waypoints(np.array([[0.0, 170, 20], [1200.0, 170, 20]]), 10.0, 3.0)
+    assert rejoin_reference(scn, far, path, 4, old.sample(t_j).vel, t_j, None, 2.0) is None

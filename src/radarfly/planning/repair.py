@@ -37,6 +37,9 @@ from radarfly.world import World
 #: Offsets of the splice's detours from the cut, m, in the batches tried in turn (the first batch with a
 #: valid detour gives the answer: larger offsets make longer paths).
 DETOUR_OFFSETS = ((20.0, 40.0, 80.0), (120.0, 160.0, 240.0), (320.0, 480.0, 640.0))
+#: The polish of a spliced path stops at the first old vertex this far past the last bridge (m of path);
+#: the old plan is kept from there (the replanner rejoins the flown reference there).
+REJOIN_GAP_M = 60.0
 #: Anchors of a cut: this far (m of path) before and after the invalid run, then twice and four times it.
 ANCHOR_GAPS = (10.0, 40.0, 120.0)
 
@@ -136,6 +139,14 @@ def _arc(path: np.ndarray) -> np.ndarray:
 def splice(checker: TimedChecker, remaining: np.ndarray) -> np.ndarray | None:
     """The remaining plan with each invalid stretch bridged by a valid detour (module doc), or None.
 
+    :func:`splice_with_end` without the index of the last bridge's end.
+    """
+    return splice_with_end(checker, remaining)[0]
+
+
+def splice_with_end(checker: TimedChecker, remaining: np.ndarray) -> tuple[np.ndarray | None, int]:
+    """The spliced remaining plan (or None) and the index in it of the last bridge's end (-1: none).
+
     Outside the cuts the path keeps the remaining plan's own vertices (not the check's samples), so the
     polish that follows has as few vertices to work on as the old plan had. A remaining plan whose samples
     (every ``resolution`` at most) are all valid is returned as it is (the same array).
@@ -144,7 +155,7 @@ def splice(checker: TimedChecker, remaining: np.ndarray) -> np.ndarray | None:
     dense = densify(rem, checker.resolution)
     bad = checker.invalid(dense)
     if not bad.any():
-        return rem
+        return rem, -1
     s_rem, s_dense = _arc(rem), _arc(dense)
     for gap in ANCHOR_GAPS:
         runs = _cut(dense, bad, gap, checker.resolution)
@@ -160,8 +171,9 @@ def splice(checker: TimedChecker, remaining: np.ndarray) -> np.ndarray | None:
             pieces += [rem[keep], bridge]  # the bridge from anchor a to anchor b, both included
             last = s_dense[j]
         if ok:
-            return np.vstack([*pieces, rem[s_rem > last + 1e-9]])
-    return None
+            end = sum(len(p) for p in pieces) - 1
+            return np.vstack([*pieces, rem[s_rem > last + 1e-9]]), end
+    return None, -1
 
 
 def plan_path(
@@ -188,13 +200,28 @@ def plan_path(
     cost = EdgeCost(checker, scn.planner.exposure_weight)
     if remaining is not None and len(remaining) >= 2:
         rem = np.asarray(remaining, dtype=float)
-        spliced = splice(checker, rem)  # one check of the remaining plan's samples decides "kept" too
+        spliced, b = splice_with_end(checker, rem)  # one check of the samples decides "kept" too
         if spliced is rem:
             return PathResult(rem, time.perf_counter() - t0, "kept")
         if spliced is not None:
             first = time.perf_counter() - t0
-            path = polish(spliced, checker, cost, min_segment=5.0, deadline=end)
-            return PathResult(path, first, "spliced")
+            # polish up to a point of the old plan REJOIN_GAP_M past the last bridge; the old plan is kept
+            # after it (a point put on the old leg there: the flown reference passes it)
+            s = _arc(spliced)
+            target = s[b] + REJOIN_GAP_M
+            m = int(np.searchsorted(s, target))
+            if m >= len(spliced):
+                path = polish(spliced, checker, cost, min_segment=5.0, deadline=end)
+                return PathResult(path, first, "spliced")
+            if s[m] - target > 1e-6:  # split the old leg at the rejoin point
+                w = (target - s[m - 1]) / (s[m] - s[m - 1])
+                point = spliced[m - 1] + w * (spliced[m] - spliced[m - 1])
+                spliced = np.vstack([spliced[:m], point[None, :], spliced[m:]])
+            head = polish(spliced[: m + 1], checker, cost, min_segment=5.0, deadline=end)
+            if not np.allclose(head[-1], spliced[m]):  # the polish keeps its ends: a guard only
+                return PathResult(spliced, first, "spliced")
+            path = np.vstack([head, spliced[m + 1 :]])
+            return PathResult(path, first, "spliced", {"rejoin": len(head) - 1})
     planner = RRTStar(checker, cost, checker.start, goal, search_options(scn, budget_s), rng)
     found = planner.solve(deadline=t0 + 0.7 * budget_s)
     first = found.first_solution_time_s + (planner.t_start - t0)
@@ -252,9 +279,11 @@ def initial_plan(scn: Any, world: World, seed: int, time_budget_s: float | None 
 __all__ = [
     "ANCHOR_GAPS",
     "DETOUR_OFFSETS",
+    "REJOIN_GAP_M",
     "PathResult",
     "initial_plan",
     "plan_path",
     "search_options",
     "splice",
+    "splice_with_end",
 ]

@@ -48,7 +48,7 @@ import numpy as np
 
 from radarfly.errors import PlanningError
 from radarfly.planning.repair import plan_path
-from radarfly.planning.stitch import BLEND_S, StitchedTrajectory
+from radarfly.planning.stitch import BLEND_S, StitchedTrajectory, rejoin_reference, trajectory_from
 from radarfly.planning.timed import (
     TimedChecker,
     detected_at,
@@ -57,7 +57,6 @@ from radarfly.planning.timed import (
     sub_world,
     timed_checker,
 )
-from radarfly.planning.trajectory import PLAN_SIMPLIFY, Trajectory, simplify_polyline
 from radarfly.planning.validity import path_length
 from radarfly.world import World
 
@@ -119,68 +118,6 @@ class ReplanEvent:
     """The wall time exceeded the latency allowance."""
     note: str = ""
     """What happened when nothing was adopted, or the check of the new reference."""
-
-
-def _leaves_safe_set(traj: Trajectory, t_from: float, world: World | None, scn: Any) -> bool:
-    """Whether the spline leaves the safe set after ``t_from`` (sampled every 0.1 s).
-
-    The bounds, the clearance, or a still radar's coverage + margin of ``world``.
-    """
-    if world is None:
-        return False
-    ts = np.arange(t_from, traj.duration + 0.1, 0.1)
-    p = traj.sample_many(ts)[0]
-    b = world.bounds
-    out = np.any((p < b[:, 0] - 1e-6) | (p > b[:, 1] + 1e-6), axis=1)
-    out |= world.clearance(p) < float(scn.mission.clearance)
-    return bool(out.any() or world.detected(p, margin=float(scn.mission.margin)).any())
-
-
-def trajectory_from(
-    scn: Any, path: np.ndarray, vel: np.ndarray, world: World | None = None
-) -> tuple[Trajectory, float, str]:
-    """The new spline through ``path`` with a run-up behind its start along ``vel``; (it, start's time, note).
-
-    The run-up (``|vel|^2 / a_max`` long, at least 2 m) is geometry only: the flight joins the spline at
-    ``path[0]``, whose time on it is returned. The spline is checked against ``world`` (the still radars
-    known, the bounds, the clearance) and refitted with more knots where it bulges out
-    (:meth:`Trajectory.from_waypoints` with the world); if that fails it starts at rest at ``path[0]``
-    without a run-up (the note says so).
-    """
-    cfg = scn.trajectory
-    path = np.asarray(path, dtype=float)
-    path = path[simplify_polyline(path, PLAN_SIMPLIFY)]
-    speed = float(np.linalg.norm(vel))
-    kw = {"yaw": cfg.yaw, "yaw_fixed": cfg.yaw_fixed}
-    attempts: list[np.ndarray] = []
-    if speed > 0.3:
-        run = float(np.clip(speed * speed / float(cfg.a_max), 2.0, 200.0))
-        attempts.append(np.vstack([path[0] - vel / speed * run, path]))
-    attempts.append(path)
-    first: tuple[Trajectory, float] | None = None
-    for wp in attempts:
-        try:  # checked and refitted where it bulges (the run-up is checked too: it must not bulge out)
-            traj = Trajectory.from_waypoints(
-                wp,
-                cfg.v_max,
-                cfg.a_max,
-                **kw,  # type: ignore[arg-type]
-                world=world,
-                margin=scn.mission.margin,
-                clearance=scn.mission.clearance,
-            )
-        except PlanningError:
-            continue
-        knot = int(np.argmin(np.linalg.norm(traj.waypoints - path[0], axis=1)))
-        offset = traj.knot_time(knot)
-        if first is None:
-            first = (traj, offset)
-        if not _leaves_safe_set(traj, offset, world, scn):
-            return traj, offset, ("" if len(wp) > len(path) else "started at rest (no run-up)")
-    if first is None:
-        traj = Trajectory.from_waypoints(path, cfg.v_max, cfg.a_max, **kw)  # type: ignore[arg-type]
-        return traj, 0.0, "the spline leaves the safe set"
-    return first[0], first[1], "the spline leaves the safe set"
 
 
 def remaining_path(path: np.ndarray, point: np.ndarray) -> np.ndarray:
@@ -381,10 +318,17 @@ class Replanner:
             length = path_length(found.path)
             return self._log(t, cause, wall0, found.first_feasible_s, length, False, t_j, note)
         still = self._still_worlds[tuple(known_radars(self.world, t)[0])]
-        traj, offset, spline_note = trajectory_from(
-            self.scn, found.path, np.asarray(ref.vel, dtype=float), still
-        )
-        stitched = StitchedTrajectory(self.reference, traj, t_j, offset, s.blend_s)
+        vel = np.asarray(ref.vel, dtype=float)
+        local = None
+        if "rejoin" in found.info:  # a local detour: the new spline up to the rejoin, then the old reference
+            local = rejoin_reference(
+                self.scn, self.reference, found.path, found.info["rejoin"], vel, t_j, still, s.blend_s
+            )
+        if local is not None:
+            stitched, spline_note = local
+        else:
+            traj, offset, spline_note = trajectory_from(self.scn, found.path, vel, still)
+            stitched = StitchedTrajectory(self.reference, traj, t_j, offset, s.blend_s)
         check = "; ".join(x for x in (spline_note, self._check(stitched, t, t_j)) if x)
         self.reference = stitched
         self.path = np.asarray(found.path, dtype=float)
@@ -446,5 +390,4 @@ __all__ = [
     "describe",
     "summary_lines",
     "remaining_path",
-    "trajectory_from",
 ]

@@ -19,11 +19,17 @@ A stitched trajectory can itself be the ``old`` of the next junction: :attr:`jun
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from radarfly.errors import PlanningError
 from radarfly.interfaces import Reference
+from radarfly.planning.trajectory import PLAN_SIMPLIFY, Trajectory, simplify_polyline
+from radarfly.planning.validity import densify
+
+if TYPE_CHECKING:
+    from radarfly.world import World
 
 #: Length of the blend window, s (long enough that the correction of a speed mismatch of 1 m/s asks for
 #: less than 1 m/s^2).
@@ -128,4 +134,173 @@ class StitchedTrajectory:
         return f"StitchedTrajectory({len(self.junctions)} junctions, {self.duration:.1f} s)"
 
 
-__all__ = ["BLEND_S", "StitchedTrajectory", "smoothstep5"]
+class ShiftedReference:
+    """A reference delayed by ``shift`` s: ``sample(t) = ref.sample(t - shift)``.
+
+    The replanner rejoins the flown reference after a local detour with it (the detour takes longer, so
+    the rest of the old reference is flown ``shift`` s later).
+    """
+
+    def __init__(self, ref: Any, shift: float) -> None:
+        self.ref = ref
+        self.shift = float(shift)
+        self.duration = float(ref.duration) + self.shift
+        self.waypoints = ref.waypoints
+        self.v_max = getattr(ref, "v_max", None)
+        self.a_max = getattr(ref, "a_max", None)
+
+    def sample_many(self, ts: np.ndarray) -> Samples:
+        """The delayed reference's samples (as :meth:`StitchedTrajectory.sample_many`)."""
+        return self.ref.sample_many(np.asarray(ts, dtype=float) - self.shift)  # type: ignore[no-any-return]
+
+    def sample(self, t: float) -> Reference:
+        """The delayed reference at ``t``, s."""
+        return self.ref.sample(float(t) - self.shift)  # type: ignore[no-any-return]
+
+
+def _leaves_safe_set(traj: Trajectory, t_from: float, world: World | None, scn: Any) -> bool:
+    """Whether the spline leaves the safe set after ``t_from`` (sampled every 0.1 s).
+
+    The bounds, the clearance, or a still radar's coverage + margin of ``world``.
+    """
+    if world is None:
+        return False
+    ts = np.arange(t_from, traj.duration + 0.1, 0.1)
+    p = traj.sample_many(ts)[0]
+    b = world.bounds
+    out = np.any((p < b[:, 0] - 1e-6) | (p > b[:, 1] + 1e-6), axis=1)
+    out |= world.clearance(p) < float(scn.mission.clearance)
+    return bool(out.any() or world.detected(p, margin=float(scn.mission.margin)).any())
+
+
+def trajectory_from(
+    scn: Any, path: np.ndarray, vel: np.ndarray, world: World | None = None, keep_from: int | None = None
+) -> tuple[Trajectory, float, str]:
+    """The new spline through ``path`` with a run-up behind its start along ``vel``; (it, start's time, note).
+
+    The run-up (``|vel|^2 / a_max`` long, at least 2 m) is geometry only: the flight joins the spline at
+    ``path[0]``, whose time on it is returned. The spline is checked against ``world`` (the still radars
+    known, the bounds, the clearance) and refitted with more knots where it bulges out
+    (:meth:`Trajectory.from_waypoints` with the world); if that fails it starts at rest at ``path[0]``
+    without a run-up (the note says so). ``keep_from``: the vertices from this index on are kept as they are
+    (not simplified: a densified run-out pins the spline to its line).
+    """
+    cfg = scn.trajectory
+    path = np.asarray(path, dtype=float)
+    if keep_from is None:
+        path = path[simplify_polyline(path, PLAN_SIMPLIFY)]
+    else:
+        head = path[: keep_from + 1]
+        path = np.vstack([head[simplify_polyline(head, PLAN_SIMPLIFY)], path[keep_from + 1 :]])
+    speed = float(np.linalg.norm(vel))
+    kw = {"yaw": cfg.yaw, "yaw_fixed": cfg.yaw_fixed}
+    attempts: list[np.ndarray] = []
+    if speed > 0.3:
+        run = float(np.clip(speed * speed / float(cfg.a_max), 2.0, 200.0))
+        attempts.append(np.vstack([path[0] - vel / speed * run, path]))
+    attempts.append(path)
+    first: tuple[Trajectory, float] | None = None
+    for wp in attempts:
+        try:  # checked and refitted where it bulges (the run-up is checked too: it must not bulge out)
+            traj = Trajectory.from_waypoints(
+                wp,
+                cfg.v_max,
+                cfg.a_max,
+                **kw,  # type: ignore[arg-type]
+                world=world,
+                margin=scn.mission.margin,
+                clearance=scn.mission.clearance,
+            )
+        except PlanningError:
+            continue
+        knot = int(np.argmin(np.linalg.norm(traj.waypoints - path[0], axis=1)))
+        offset = traj.knot_time(knot)
+        if first is None:
+            first = (traj, offset)
+        if not _leaves_safe_set(traj, offset, world, scn):
+            return traj, offset, ("" if len(wp) > len(path) else "started at rest (no run-up)")
+    if first is None:
+        traj = Trajectory.from_waypoints(path, cfg.v_max, cfg.a_max, **kw)  # type: ignore[arg-type]
+        return traj, 0.0, "the spline leaves the safe set"
+    return first[0], first[1], "the spline leaves the safe set"
+
+
+#: Knot spacing of a rejoin's run-out, m.
+RUNOUT_KNOT_M = 15.0
+#: The new spline and the flown reference must meet within this at the rejoin point (m, m/s), else the
+#: whole remaining path is splined (a blend between references apart would ask for a large acceleration).
+REJOIN_TOLERANCE_M, REJOIN_TOLERANCE_MPS = 1.0, 1.5
+
+
+def time_near(ref: Any, point: np.ndarray, t_lo: float, t_hi: float) -> float:
+    """The time in ``[t_lo, t_hi]`` at which ``ref`` passes closest to ``point`` (0.05 s grid, refined), s."""
+    ts = np.arange(t_lo, t_hi + 0.05, 0.05)
+    d = np.linalg.norm(ref.sample_many(ts)[0] - point, axis=1)
+    k = int(np.argmin(d))
+    fine = np.linspace(ts[max(k - 1, 0)], ts[min(k + 1, len(ts) - 1)], 41)
+    return float(fine[int(np.argmin(np.linalg.norm(ref.sample_many(fine)[0] - point, axis=1)))])
+
+
+def rejoin_reference(
+    scn: Any,
+    old: Any,
+    path: np.ndarray,
+    rejoin: int,
+    vel: np.ndarray,
+    t_j: float,
+    world: Any,
+    blend_s: float = BLEND_S,
+) -> tuple[StitchedTrajectory, str] | None:
+    """A local detour: the new spline from the junction to ``path[rejoin]``, then ``old`` delayed (or None).
+
+    ``path[rejoin:]`` is the old plan (the splice kept it), so the old reference passes ``path[rejoin]``;
+    the new spline runs through ``path[:rejoin + 1]`` and on along the old plan for a run-out (twice the
+    braking distance plus the blend, so it is still at speed through the second blend), and the flight
+    rejoins ``old``, delayed by the detour's extra time, with a second C^2 blend at the time the new spline
+    passes ``path[rejoin]``. The new spline's time law then covers the detour, not the whole remaining
+    path. None when the rest is too short for it or the junctions would overlap (the caller then splines
+    the whole path).
+    """
+    cfg = scn.trajectory
+    v, a = float(cfg.v_max), float(cfg.a_max)
+    runout = 2.0 * v * v / a + v * blend_s
+    tail = np.asarray(path[rejoin:], dtype=float)
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(tail, axis=0), axis=1))]
+    if len(tail) < 2 or s[-1] < runout + 2.0 * v * blend_s:
+        return None
+    rejoin_pt = np.asarray(path[rejoin], dtype=float)
+    t_old = time_near(old, rejoin_pt, t_j, float(old.duration))
+    a_old = old.sample(t_old)
+    if np.linalg.norm(a_old.pos - rejoin_pt) > REJOIN_TOLERANCE_M:
+        return None  # the flown reference does not pass the rejoin point (checked before any spline)
+    m = int(np.searchsorted(s, runout))
+    cut = tail[m - 1] + (tail[m] - tail[m - 1]) * (runout - s[m - 1]) / max(s[m] - s[m - 1], 1e-9)
+    # the run-out densified (every RUNOUT_KNOT_M): the spline is pinned to the old line from the rejoin on
+    run = densify(np.vstack([tail[:m], cut[None, :]]), RUNOUT_KNOT_M)
+    geometry = np.vstack([path[:rejoin], run])
+    traj, offset, note = trajectory_from(scn, geometry, vel, world, keep_from=rejoin)
+    tau = time_near(traj, rejoin_pt, offset, traj.duration)
+    t_r = t_j + (tau - offset)
+    if t_r < t_j + blend_s or t_r + blend_s > t_j + (traj.duration - offset):
+        return None
+    a_new = traj.sample(tau)
+    if (
+        np.linalg.norm(a_new.pos - a_old.pos) > REJOIN_TOLERANCE_M
+        or np.linalg.norm(a_new.vel - a_old.vel) > REJOIN_TOLERANCE_MPS
+    ):
+        return None  # the two references do not meet there: no blend between them
+    first = StitchedTrajectory(old, traj, t_j, offset, blend_s)
+    shifted = ShiftedReference(old, t_r - t_old)
+    out = StitchedTrajectory(first, shifted, t_r, offset=t_r, blend_s=blend_s)
+    return out, "; ".join(x for x in (note, f"rejoined the flown reference at {t_r:.1f} s") if x)
+
+
+__all__ = [
+    "BLEND_S",
+    "ShiftedReference",
+    "StitchedTrajectory",
+    "rejoin_reference",
+    "smoothstep5",
+    "time_near",
+    "trajectory_from",
+]
