@@ -127,6 +127,7 @@ def _plot(blocks: dict, budgets: tuple[float, ...], path: Path) -> None:
         for cost, style in zip(COSTS, ("o-", "s--", "^-"), strict=True):
             ax.plot(budgets, [_median(block["runs"][cost][b], "P") for b in budgets], style, label=cost)
         ax.set_xscale("log")
+        ax.minorticks_off()
         ax.set_xticks(list(budgets), [f"{b:g}" for b in budgets])
         ax.set_ylim(-0.02, 1.02)
         ax.set_xlabel("time budget [s]")

@@ -109,8 +109,8 @@ def run_exposure(scenario_dir: str | Path = "scenarios", quick: bool = False) ->
         scn = rf.load_scenario(Path(scenario_dir) / file)
         world = World.from_scenario(scn)
         scan_world = World.from_scenario(scanning(scn))
-        for w in (world, scan_world):  # the tables before the plans: their set-up counts in the budget
-            w.prepare_tables(extra=float(scn.mission.margin) + 5.0)
+        for each in (world, scan_world):  # the tables before the plans: their set-up counts in the budget
+            each.prepare_tables(extra=float(scn.mission.margin) + 5.0)
         for w in weights:
             out.append(fly_weight(name, scn, world, scan_world, {"exposure_weight": w}, duration))
         if not quick:
