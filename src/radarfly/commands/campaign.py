@@ -101,7 +101,9 @@ def _print_summary(console: Console, s: dict[str, Any], out: Path) -> None:
             f"{enc['avoidable']} / {enc['avoidable_detected']} / {enc['avoidable_detected_steps']}",
         )
         exits = enc["time_to_exit_s"]
-        spread = f"  time to get out median {exits['median']:.2f} s, max {exits['max']:.2f} s" if exits else ""
+        spread = (
+            f"  time to get out median {exits['median']:.2f} s, max {exits['max']:.2f} s" if exits else ""
+        )
         t.add_row("encounters unavoidable", f"{enc['unavoidable']}{spread}")
     for key in ("min_radar_margin_m", "rmse_pos_m", "exposure_integral", "detection_probability"):
         d = s[key]
