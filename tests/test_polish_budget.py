@@ -131,12 +131,14 @@ def test_the_radars_preselected_by_blocks_give_the_full_answers(
         "radarfly.planning.validity.radar_pairs", lambda *args: calls.append(real(*args)) or calls[-1]
     )
     for q in (pts, spread, rim):
-        fast = checker.invalid(q)
+        fast, fast_exposure = checker.invalid(q), checker.exposure(q)
         monkeypatch.setattr(radar_pairs, "MIN_RADARS", 10**9)  # the full (samples x radars) computation
-        full = checker.invalid(q)
+        full, full_exposure = checker.invalid(q), checker.exposure(q)
         monkeypatch.setattr(radar_pairs, "MIN_RADARS", 8)
         assert np.array_equal(fast, full)
         assert fast.any() and not fast.all()
+        assert np.array_equal(fast_exposure, full_exposure)  # the exposure kernel too (radar_groups)
+        assert (fast_exposure > 0).any()
     assert any(c is not None for c in calls) and any(c is None for c in calls)  # both paths were taken
 
 

@@ -19,6 +19,9 @@ samples spread over the whole world fill every box).
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from typing import Any
+
 import numpy as np
 
 #: Consecutive samples per block.
@@ -31,9 +34,10 @@ DENSE_SHARE = 0.5
 SLACK = 1e-3
 
 
-def radar_pairs(
-    p: np.ndarray, antennas: np.ndarray, reach: np.ndarray, bad: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+Pairs = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+def radar_pairs(p: np.ndarray, antennas: np.ndarray, reach: np.ndarray, bad: np.ndarray) -> Pairs | None:
     """The (sample, radar) pairs within reach, or None where the full computation is cheaper.
 
     Parameters
@@ -48,9 +52,9 @@ def radar_pairs(
     Returns
     -------
     tuple or None
-        ``(pi, ki, dx, dy)``: sample and radar index of each pair with ``|p - antenna| <= reach`` and a
-        sample not yet bad, and the pair's horizontal offsets from the antenna; None: use the full
-        computation.
+        ``(pi, ki, dx, dy, distance)``: sample and radar index of each pair with ``|p - antenna| <= reach``
+        and a sample not yet bad, the pair's horizontal offsets from the antenna and its distance; None: use
+        the full computation.
     """
     n, r = len(p), len(antennas)
     if r < MIN_RADARS or n < 2 * BLOCK:
@@ -73,5 +77,36 @@ def radar_pairs(
     dx = p[pi, 0] - antennas[ki, 0]
     dy = p[pi, 1] - antennas[ki, 1]
     dz = p[pi, 2] - antennas[ki, 2]
-    keep = (np.sqrt(dx * dx + dy * dy + dz * dz) <= reach[ki]) & ~bad[pi]
-    return pi[keep], ki[keep], dx[keep], dy[keep]
+    dist = np.sqrt(dx * dx + dy * dy + dz * dz)
+    keep = (dist <= reach[ki]) & ~bad[pi]
+    return pi[keep], ki[keep], dx[keep], dy[keep], dist[keep]
+
+
+def radar_groups(
+    p: np.ndarray, antennas: np.ndarray, reach: np.ndarray, flat: bool, full_range: Any
+) -> Iterator[tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+    """For each radar ``k`` with samples within ``reach[k]``: ``(k, idx, distance, dx, dy)`` of those samples.
+
+    ``idx`` ascending, as ``numpy.flatnonzero`` of the full (samples x radars) distances gives it (which is
+    used when :func:`radar_pairs` declines, or the Earth is not flat: ``full_range(dx, dy, dz, z)`` then
+    gives the distances of the (N, R) offsets).
+    """
+    near = radar_pairs(p, antennas, reach, np.zeros(len(p), dtype=bool)) if flat else None
+    if near is None:
+        x, y, z = p[:, 0], p[:, 1], p[:, 2]
+        dx = x[:, None] - antennas[None, :, 0]
+        dy = y[:, None] - antennas[None, :, 1]
+        dz = z[:, None] - antennas[None, :, 2]
+        dist = full_range(dx, dy, dz, z)
+        for k in range(len(antennas)):
+            idx = np.flatnonzero(dist[:, k] <= reach[k])
+            if idx.size:
+                yield k, idx, dist[idx, k], dx[idx, k], dy[idx, k]
+        return
+    pi, ki, dx, dy, dist = near
+    order = np.lexsort((pi, ki))
+    pi, ki, dx, dy, dist = pi[order], ki[order], dx[order], dy[order], dist[order]
+    cuts = np.flatnonzero(np.diff(ki)) + 1
+    for lo, hi in zip(np.r_[0, cuts], np.r_[cuts, len(ki)], strict=True):
+        if hi > lo:
+            yield int(ki[lo]), pi[lo:hi], dist[lo:hi], dx[lo:hi], dy[lo:hi]

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from radarfly.planning.radar_pairs import radar_pairs
+from radarfly.planning.radar_pairs import radar_groups, radar_pairs
 from radarfly.world import World
 from radarfly.world.table_build import TableBuildStats, stack_tables
 
@@ -213,14 +213,15 @@ class ValidityChecker:
             return bad
         # The pairs within reach: radars pre-selected by blocks of samples (planning/radar_pairs.py), or all.
         near = radar_pairs(p, self.antennas, self.reach, bad) if self.earth.is_flat else None
-        if near is None:
+        if near is not None:
+            pi, ki, dxp, dyp = near[:4]
+        else:
             # |p - antenna| exactly as Radar.distance computes it (same operations, same order).
             dx = x[:, None] - self.antennas[None, :, 0]
             dy = y[:, None] - self.antennas[None, :, 1]
             dz = z[:, None] - self.antennas[None, :, 2]
             pi, ki = np.nonzero((self._range(dx, dy, dz, z) <= self.reach[None, :]) & ~bad[:, None])
-            near = pi, ki, dx[pi, ki], dy[pi, ki]
-        pi, ki, dxp, dyp = near
+            dxp, dyp = dx[pi, ki], dy[pi, ki]
         if pi.size == 0:
             return bad
         if self.masking:
@@ -340,20 +341,15 @@ class ValidityChecker:
         if len(p) == 0 or len(self.radars) == 0:
             return out
         x, y, z = p[:, 0], p[:, 1], p[:, 2]
-        dx = x[:, None] - self.antennas[None, :, 0]
-        dy = y[:, None] - self.antennas[None, :, 1]
-        dz = z[:, None] - self.antennas[None, :, 2]
-        dist = self._range(dx, dy, dz, z)
         ground = self.terrain.height(x, y) if self.masking else None
-        for k in range(len(self.radars)):
-            idx = np.flatnonzero(dist[:, k] <= self.exposure_reach[k])
-            if idx.size == 0:
-                continue
-            pd = value(k, dist[idx, k])
+        # Each radar's samples in reach (radar_pairs.radar_groups: pre-selected by blocks, or all pairs).
+        flat = self.earth.is_flat
+        for k, idx, dist, dxk, dyk in radar_groups(p, self.antennas, self.exposure_reach, flat, self._range):
+            pd = value(k, dist)
             if ground is not None:
                 ki = np.full(idx.size, k)
-                zs = self._lowered(z[idx], dx[idx, k], dy[idx, k])
-                seen = (z[idx] > ground[idx]) & self._line_of_sight(ki, dx[idx, k], dy[idx, k], zs, 0.0)
+                zs = self._lowered(z[idx], dxk, dyk)
+                seen = (z[idx] > ground[idx]) & self._line_of_sight(ki, dxk, dyk, zs, 0.0)
                 pd = np.where(seen, pd, 0.0)
             out[idx, k] = pd
         return out
