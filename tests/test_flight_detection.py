@@ -16,6 +16,8 @@ from radarfly.world.looks import DEFAULT_CUTOFF_FACTOR, cutoff_pd, look_model, p
 from radarfly.world.radar import EXPOSURE_RANGE_FACTOR
 from radarfly.world.rcs import DEFAULT_RCS, AspectRCS
 
+# ridge's world and first three radars, as tests/test_world.py and tests/test_cbf.py write them: data,
+# alike on purpose (each test file states the world it checks)
 BOUNDS = [[0.0, 1000.0], [0.0, 1000.0], [0.0, 200.0]]
 HILLS = [(300.0, 600.0, 120.0, 120.0), (650.0, 350.0, 100.0, 100.0), (700.0, 750.0, 80.0, 90.0)]
 RADARS = [

@@ -64,6 +64,8 @@ def write_exposure_figures(run: Any, img_dir: str | Path) -> dict[str, Path]:
     return {"exposure_tradeoff": tradeoff_figure(records, img / "paper_exposure_tradeoff.png")}
 
 
+# the shape of every optional section of results.md (threat_figures.threat_lines, tuning_lines): alike on
+# purpose, each with its own records and text
 def exposure_lines(run: Any, figures: dict[str, Path], md_dir: Path) -> list[str]:
     """The section of ``results.md`` (empty when the experiment was not flown)."""
     records = getattr(run, "exposure", None)
