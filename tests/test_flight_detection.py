@@ -201,3 +201,23 @@ def test_reference_attitude_tilts_the_thrust_axis_along_the_acceleration() -> No
     np.testing.assert_allclose(
         reference_euler(np.zeros((1, 3)), np.array([0.7])), [[0.0, 0.0, 0.7]], atol=1e-15
     )
+
+
+def test_still_radars_shortcut_equals_the_worlds_timed_queries(world: World) -> None:
+    # the per-radar path (line of sight only within the cut-off) against the world's queries over all steps
+    class Timed(World):
+        has_timed_radars = True  # type: ignore[assignment]
+
+    radars = [dataclasses.replace(r, scan_period=s) for r, s in zip(RADARS, (0.0, 1.0, 3.0), strict=True)]
+    plain = World(world.terrain, radars, BOUNDS)
+    timed = Timed(world.terrain, plain.radars, BOUNDS)
+    n, dt = 3000, 0.05
+    t = dt * np.arange(n)
+    x, y = 50.0 + 6.0 * t, 80.0 + 5.0 * t  # 150 s diagonally across the hills, 30 m above the ground
+    pos = np.column_stack([x, y, world.terrain.height(x, y) + 30.0])
+    euler = np.column_stack([0.05 * np.sin(t), 0.03 * np.cos(t), 0.2 * t])
+    a = flight_detection(plain, t, pos, euler, dt)
+    b = flight_detection(timed, t, pos, euler, dt)
+    for pa, pb in zip(a.pd, b.pd, strict=True):
+        np.testing.assert_array_equal(pa, pb)
+    assert a.probabilities[0] > 0.01

@@ -90,17 +90,24 @@ def flight_detection(
     ok = np.all(np.isfinite(pos), axis=1) & np.all(np.isfinite(euler), axis=1)
     safe_pos = np.where(ok[:, None], pos, world.bounds[:, 0])  # a failed flight's last NaN sample: no look
     timed = bool(getattr(world, "has_timed_radars", False))
-    at = (safe_pos, t) if timed else (safe_pos,)
-    dist = np.asarray(world.radar_margin(*at), float) + np.array([r.coverage_radius for r in world.radars])
-    seen = np.asarray(world.visible(*at), bool)
+    if timed:  # the world's timed queries: each radar on at the look's time, where it stands then
+        dist = np.asarray(world.radar_margin(safe_pos, t), float)
+        dist += np.array([r.coverage_radius for r in world.radars])
+        seen = np.asarray(world.visible(safe_pos, t), bool)
     vehicle = getattr(world, "rcs", DEFAULT_RCS)
     index, pds = [], []
     for k, radar in enumerate(world.radars):
         idx = _look_samples(t, dt, float(radar.scan_period))
-        d = dist[idx, k]
-        counted = seen[idx, k] & ok[idx] & (d <= radar.exposure_range)  # +inf distance: the radar is off
-        antenna = _antenna(world, radar, t[idx])
-        rcs = vehicle.seen_from(antenna, safe_pos[idx], np.where(ok[idx, None], euler[idx], 0.0))
+        p = safe_pos[idx]
+        if timed:
+            d, sees = dist[idx, k], seen[idx, k]
+        else:  # still radars: line of sight only for the looks within the cut-off (as world.exposure)
+            d = np.asarray(radar.distance(p), float)
+            sees = d <= radar.exposure_range
+            if world.terrain_masking and sees.any():
+                sees[sees] = radar.visible(p[sees])
+        counted = sees & ok[idx] & (d <= radar.exposure_range)  # +inf distance: the radar is off
+        rcs = vehicle.seen_from(_antenna(world, radar, t[idx]), p, np.where(ok[idx, None], euler[idx], 0.0))
         pd = look_model(radar, vehicle).pd(np.where(counted, d, radar.coverage_radius), rcs, counted)
         index.append(idx)
         pds.append(np.asarray(pd, dtype=float))
