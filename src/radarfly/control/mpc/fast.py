@@ -253,7 +253,7 @@ class FastQP(FastSetup):
         gathered = self._gathered  # [Gamma, free response] (9N, 3N+1), gathered into its buffer
         self._z_buffer.take(self._gather_index, out=gathered, mode="clip")  # every index is in range
         flat = self._gathered_flat
-        flat[self._ref_flat] -= y_ref.reshape(-1)
+        flat[self._ref_flat] -= self._y_ref_flat if y_ref is self._y_ref else y_ref.reshape(-1)
         if target is not self._no_offset:  # the last block: the angles are in _ref_flat, target has 0 there
             flat[self._terminal_flat] -= target
         self._w_sqrt.dot(gathered, out=self._ef_top)
