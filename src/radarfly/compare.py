@@ -106,7 +106,10 @@ class Comparison:
         for e in self.entries:
             if e.result.info.get("plan") is not self.plan:
                 raise AssertionError(f"{e.label} flew another plan")
-            if e.result.reference is not self.trajectory:
+            ref = e.result.reference
+            while hasattr(ref, "old"):  # a replanned flight's stitched reference starts as the planned one
+                ref = ref.old
+            if ref is not self.trajectory:
                 raise AssertionError(f"{e.label} flew another trajectory")
             if e.result.info.get("seed") != self.seed:
                 raise AssertionError(f"{e.label} flew with seed {e.result.info.get('seed')}, not {self.seed}")

@@ -77,10 +77,13 @@ def run(args: argparse.Namespace) -> int:
     entries = parse_entries(controllers, ablations)  # validate names before planning
     console = Console()
     out = Path(args.out) if args.out else Path("out") / scn.name / "compare"
+    from radarfly.pipeline import mission_plan
+
     world = rf.World.from_scenario(scn)
     with RunProgress(console) as bar:
         with bar.planning(scn.name, scn.planner.backend, float(scn.planner.time_budget_s)):
-            plan = rf.plan(scn, seed=args.seed, world=world)
+            # rf.plan, or against the radars known at take-off when some appear or move (issue 13)
+            plan = mission_plan(scn, seed=args.seed, world=world)
         bar.overall(len(entries), "flights")
 
         flown = 0
