@@ -11,7 +11,12 @@ measured side by side in one run:
    ``AttitudeMPC.step`` (numpy build + DAQP) and through the same QP written in cvxpy and solved by OSQP
    (``benchmarks/mpc_qp.py``; parameters set per step, the problem compiled once), interleaved.
 
-3. the same flights with the motor model on (plant and controllers at ``motor_tau`` = 40 ms).
+3. the same flights with the motor model on (plant and controllers at ``motor_tau`` = 40 ms);
+4. a load-robust figure (``--replays R``, default 15): the (t, state, reference) of one 10 s helix flight are
+   replayed R times through a fresh controller, each step's time is the minimum over the replays (a step
+   slowed by the shared machine in one replay is not in another), and the figure is the median over the
+   steps; cascade and PID, with and without the motor model. The controller does the same work in every
+   replay (deterministic, reset between replays).
 
 Figures: medians over rounds of each round's median / 99th percentile, with the range over rounds; ratios
 of medians from the same run.
@@ -68,6 +73,40 @@ def fly_rounds(
     return out
 
 
+def replay_medians(replays: int, duration: float = 10.0) -> dict[str, float]:
+    """Per controller and motor_tau (0, LAG_TAU): the median over the steps of each step's minimum time
+    over ``replays`` replays of one recorded flight (us)."""
+    import time
+
+    helix = Helix(radius=5.0, speed=3.0, climb_rate=0.2, duration=duration)
+    out: dict[str, float] = {}
+    for tau in (0.0, LAG_TAU):
+        params = replace(VehicleParams(), motor_tau=tau)
+        for name in ("lpv-mpc-itasmc", "pid"):
+            ctrl = make_controller(name, params)
+            rec: list[tuple[float, Any, Any]] = []
+            inner = ctrl.step
+
+            def keep(t: float, s: Any, r: Any, inner: Any = inner, rec: Any = rec) -> Any:
+                rec.append((t, s, r))
+                return inner(t, s, r)
+
+            ctrl.step = keep  # type: ignore[method-assign]
+            simulate(ctrl, helix, params=params)
+            ctrl = make_controller(name, params)
+            times = np.full((replays, len(rec)), np.inf)
+            clock = time.perf_counter
+            for k in range(replays):
+                ctrl.reset()
+                step, row = ctrl.step, times[k]
+                for i, (t, s, r) in enumerate(rec):
+                    t0 = clock()
+                    step(t, s, r)
+                    row[i] = clock() - t0
+            out[f"{name}@{tau}"] = float(np.median(times.min(axis=0))) * 1e6
+    return out
+
+
 def record_mpc_inputs(n_steps: int) -> list[Any]:
     """The (state, reference horizon, thrust, Omega) the cascade passes to its MPC on the helix, n_steps."""
     from mpc_qp import StepInput
@@ -119,6 +158,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--rounds", type=int, default=5, help="interleaved flights per controller")
     parser.add_argument("--duration", type=float, default=60.0, help="helix length, s")
     parser.add_argument("--cvxpy-steps", type=int, default=1000, help="QPs replayed through cvxpy")
+    parser.add_argument("--replays", type=int, default=15, help="replays of the load-robust figure")
     parser.add_argument("--no-write", action="store_true", help="print only")
     args = parser.parse_args(argv)
 
@@ -128,6 +168,7 @@ def main(argv: list[str] | None = None) -> None:
     lag_med = float(np.median(lagged["lpv-mpc-itasmc"]["median"]))
     lag_pid = float(np.median(lagged["pid"]["median"]))
     cvx = cvxpy_comparison(args.cvxpy_steps, max(1, args.rounds - 1))
+    rep = replay_medians(args.replays)
     casc = flights["lpv-mpc-itasmc"]
     casc_med = float(np.median(casc["median"]))
     ratio = cvx["cvxpy_us"] / casc_med
@@ -174,6 +215,13 @@ def main(argv: list[str] | None = None) -> None:
         f"(target >= {TARGET_RTF:.0f}: {'met' if rtf >= TARGET_RTF else 'NOT met'}); "
         f"per round {min(casc['rtf']):.1f}-{max(casc['rtf']):.1f}",
     ]
+    c0, p0 = rep["lpv-mpc-itasmc@0.0"], rep["pid@0.0"]
+    c1, p1 = rep[f"lpv-mpc-itasmc@{LAG_TAU}"], rep[f"pid@{LAG_TAU}"]
+    lines.append(
+        f"- load-robust replay (10 s helix, per-step minimum over {args.replays} replays, median over the steps):"
+        f" cascade {c0:.1f} us ({c0 / p0:.2f}x pid {p0:.1f} us); with the motor model {c1:.1f} us "
+        f"({c1 / p1:.2f}x pid {p1:.1f} us)"
+    )
     load = os.getloadavg()
     lines.append(f"- load average during the run (1/5/15 min): {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f}")
     text = "## control_step: controller step time, cvxpy comparison, realtime factor\n\n" + "\n".join(lines)
