@@ -61,7 +61,9 @@ def open_page(html_path: Path, selector: str = "#scene3d", wait_for: Sequence[st
             page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
             page.on("pageerror", lambda e: errors.append(str(e)))
             page.on("request", lambda r: requests.append(r.url))
-            page.goto(html_path.resolve().as_uri())
+            # a report inlines plotly.js (~4.6 MB): parsing it in software takes 5-40 s on 2 loaded cores,
+            # past Playwright's 30 s default (measured: the same page 26-42 s at load 6-7)
+            page.goto(html_path.resolve().as_uri(), timeout=180_000)
             page.wait_for_selector(f"{selector} canvas", timeout=60_000)
             for extra in wait_for:
                 page.wait_for_selector(extra, timeout=60_000)
