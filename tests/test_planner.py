@@ -202,6 +202,15 @@ def test_walled_in_goal_raises_planning_error_within_budget():
         plan(scn, seed=0, world=world)
     assert time.perf_counter() - t0 < scn.planner.time_budget_s + 1.0
     assert "no valid path" in err.value.reason
+
+
+def test_walled_in_goal_is_diagnosed_as_enclosed():
+    # an iteration budget, not a time budget, ends this search: its trees (and so the diagnosis) are the
+    # same on any machine at any load (a 0.5 s search on 2 loaded cores drew too few samples to tell)
+    scn = walled_in_goal(time_budget_s=60.0, max_iterations=2000)
+    with pytest.raises(PlanningError) as err:
+        plan(scn, seed=0, world=World.from_scenario(scn))
+    assert "within the iteration budget" in err.value.reason
     assert "goal looks enclosed" in err.value.reason
 
 
