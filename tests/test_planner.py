@@ -237,9 +237,13 @@ def exposure_corridor(weight: float) -> Scenario:
 
 
 def test_exposure_weight_lowers_the_exposure():
+    # searches ended by an iteration budget (1,500 samples), not the clock: the same plans at any load
+    def searched(weight: float) -> Scenario:
+        return exposure_corridor(weight).with_updates(planner={"time_budget_s": 60.0, "max_iterations": 1500})
+
     world = World.from_scenario(exposure_corridor(0.0))
-    shortest = plan(exposure_corridor(0.0), seed=0, world=world)
-    careful = plan(exposure_corridor(3.0), seed=0, world=world)
+    shortest = plan(searched(0.0), seed=0, world=world)
+    careful = plan(searched(3.0), seed=0, world=world)
     assert len(shortest.waypoints) == 2  # the straight line is valid, hence optimal at weight 0
     assert careful.exposure < 0.8 * shortest.exposure
     assert careful.length > shortest.length
