@@ -126,3 +126,30 @@ def test_the_flight_reports_a_pop_up_that_appears_on_top_of_the_vehicle():
     assert 0.0 < e["time_to_exit_s"] < 15.0  # the filter pushed it out (measured 3.1 s)
     # (whether it then reaches the goal is the replanner's: measured not, the vehicle held west of the
     # pop-up while the reference ran on through it)
+
+
+def test_threats_are_aimed_at_the_route_given():
+    # an L-shaped route: east along y = 150 for 40 s at 10 m/s, then north along x = 550
+    def at(t: float) -> tuple[np.ndarray, np.ndarray]:
+        if t <= 40.0:
+            return np.array([150.0 + 10.0 * t, 150.0]), np.array([10.0, 0.0])
+        return np.array([550.0, 150.0 + 10.0 * (t - 40.0)]), np.array([0.0, 10.0])
+
+    route = (at, 80.0)
+    spec = CampaignSpec(threats=True, n_popups=(2, 2), n_movers=(1, 1))
+    pts = np.array([at(t)[0] for t in np.linspace(0.0, 80.0, 801)])
+    checked = 0
+    for i in range(8):
+        d, params = random_scenario(5, i, spec, None, route)
+        for r in d["radars"][int(params["n_radars"]) - int(params["n_popups"] + params["n_movers"]) :]:
+            xy, rr = np.array(r["position"]), r["range"]
+            if "appears_at" in r:  # within 0.8 ranges of the route, switched on while the vehicle flies it
+                assert np.min(np.linalg.norm(pts - xy, axis=1)) <= 0.8 * rr + 1e-6
+                assert 1.0 <= r["appears_at"] <= 0.7 * 80.0
+            else:  # on a straight course that crosses the route
+                v = np.array(r["velocity"]) / np.linalg.norm(r["velocity"])
+                s = np.clip((pts - xy) @ v, 0.0, None)
+                miss = np.linalg.norm(pts - (xy + s[:, None] * v), axis=1)
+                assert np.min(miss) < 1.0
+            checked += 1
+    assert checked >= 16

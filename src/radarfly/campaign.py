@@ -21,6 +21,7 @@ encounter is classified avoidable or unavoidable and scored apart (:mod:`radarfl
 from __future__ import annotations
 
 import copy
+import dataclasses
 import functools
 import math
 import os
@@ -34,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from radarfly.campaign_threats import draw_threats
+from radarfly.campaign_threats import Route, draw_threats, trajectory_route
 from radarfly.encounters import encounter_columns
 from radarfly.errors import PlanningError, ScenarioError
 from radarfly.metrics import EXTRA_METRIC_NAMES, METRIC_NAMES
@@ -89,6 +90,9 @@ class CampaignSpec:
     """Speed used to time a pop-up's appearance on the route, m/s (the default trajectory.v_max)."""
     replan: bool = True
     """Fly a mission with threats with the online replanner (False: the safety filter alone)."""
+    aim_at_plan: bool = True
+    """Aim the threats at the plan flown without them (one more plan per flight; False: at the straight
+    start -> goal line at ``cruise_speed``)."""
 
 
 def flight_rng(seed: int, index: int) -> np.random.Generator:
@@ -97,9 +101,17 @@ def flight_rng(seed: int, index: int) -> np.random.Generator:
 
 
 def random_scenario(
-    seed: int, index: int, spec: CampaignSpec | None = None, template: dict[str, Any] | None = None
+    seed: int,
+    index: int,
+    spec: CampaignSpec | None = None,
+    template: dict[str, Any] | None = None,
+    route: Route | None = None,
 ) -> tuple[dict[str, Any], dict[str, float]]:
-    """Draw flight ``index``'s scenario (as a dict) and the parameters that describe it (for the table)."""
+    """Draw flight ``index``'s scenario (as a dict) and the parameters that describe it (for the table).
+
+    With ``spec.threats`` the threats are aimed at ``route`` (:func:`~radarfly.campaign_threats.draw_threats`;
+    None: the straight line).
+    """
     spec = spec or CampaignSpec()
     rng = flight_rng(seed, index)
     if template is not None:
@@ -130,7 +142,7 @@ def random_scenario(
     d["name"] = f"campaign-{seed}-{index}"
     n_popups = n_movers = 0
     if spec.threats:
-        n_popups, n_movers = draw_threats(rng, d, spec)
+        n_popups, n_movers = draw_threats(rng, d, spec, route)
     params = {
         "n_radars": float(len(d["radars"])),
         "wind_speed": wind_speed,
@@ -209,6 +221,14 @@ def run_one(
     row: dict[str, Any] = {"index": int(index), "campaign_seed": int(seed), "controller": controller}
     try:
         d, params = random_scenario(seed, index, spec, template)
+        if spec is not None and spec.threats and spec.aim_at_plan:
+            # the same mission without its threats, planned: the threats are aimed at that route
+            plain = dataclasses.replace(spec, threats=False)
+            nominal = pipeline.prepare_mission(
+                Scenario.from_dict(random_scenario(seed, index, plain, template)[0])
+            )
+            route = trajectory_route(nominal.trajectory)
+            d, params = random_scenario(seed, index, spec, template, route)
         row.update(params)
         try:
             scn = Scenario.from_dict(d)
