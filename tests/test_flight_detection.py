@@ -136,12 +136,27 @@ def test_flight_probability_against_a_hand_computation(swerling: int, y: float) 
     assert set(np.flatnonzero(np.diff(curve) != 0.0) + 1) <= set(fd.look_index[0].tolist())
 
 
-def test_a_continuous_look_is_one_look_per_logged_step() -> None:
+def test_a_continuous_look_watches_every_step_as_one_correlated_look() -> None:
     radar = Radar("R", 500.0, 0.0, 250.0, mast=10.0, swerling=1)
     w = _flat_world(radar)
     t, pos, euler = _track(500, 0.02, y=500.0)
     fd = flight_detection(w, t, pos, euler, 0.02)
     np.testing.assert_array_equal(fd.look_index[0], np.arange(500))
+    assert fd.continuous == [True]
+    # P = the largest Pd met (a single threshold draw), not 1 - prod over 500 looks
+    p_all, (p_r,) = fd.probabilities
+    assert p_r == pytest.approx(float(np.max(fd.pd[0])), rel=1e-12) and p_all == pytest.approx(p_r, rel=1e-12)
+    independent = 1.0 - float(np.prod(1.0 - fd.pd[0]))
+    assert p_r < independent  # the lower bound of the independent-looks product
+    curve = fd.over_time()[0]
+    np.testing.assert_allclose(curve, np.maximum.accumulate(fd.pd[0]), rtol=1e-12, atol=1e-15)
+    # with a second, scanning radar the two combine as independent radars
+    scan = Radar("S", 300.0, 900.0, 250.0, mast=10.0, scan_period=1.0)
+    w2 = World(Terrain.flat(0.0), [radar, scan], BOUNDS)
+    fd2 = flight_detection(w2, t, pos, euler, 0.02)
+    p2, (pa, pb) = fd2.probabilities
+    assert pb == pytest.approx(1.0 - float(np.prod(1.0 - fd2.pd[1])), rel=1e-12)
+    assert p2 == pytest.approx(1.0 - (1.0 - pa) * (1.0 - pb), rel=1e-12)
 
 
 def test_a_masked_radar_adds_no_probability() -> None:

@@ -2,8 +2,9 @@
 
 One look of radar k at a point adds the risk ``-log(1 - Pd_k)`` (additive over looks and radars, so a path's
 total is ``-log`` of the probability that no radar ever sees the vehicle). The radar looks ``1 / T_k`` times
-a second (``scan_period`` T_k; a continuous look, T = 0, once per control step, the rate at which the
-flight's ``detection_probability`` counts them: :func:`continuous_look_period`), and the vehicle flies at
+a second (``scan_period`` T_k; a continuous look, T = 0, once per control step,
+:func:`continuous_look_period`: an additive upper bound, since a flight's ``detection_probability`` takes a
+continuous look as one correlated look, P = max Pd, which does not add along a path), and the vehicle flies at
 the trajectory's speed ``v`` (``trajectory.v_max``, the cruise speed of the time law), so the risk per metre
 of path is
 
@@ -43,7 +44,8 @@ def continuous_look_period(scn: Any) -> float:
     """The period of a continuous look (``scan_period = 0``) in ``scn``'s flights: the control step, s.
 
     A flight's log holds one sample per control step (``controller.dt``, or its preset's), and a continuous
-    look is one look per logged step (:mod:`radarfly.world.flight_detection`).
+    look watches every logged step (:mod:`radarfly.world.flight_detection`, where those looks are one
+    correlated look; here each counts, an upper bound of its risk).
     """
     cfg = scn.controller.model_dump()
     if cfg.get("dt") is not None:

@@ -2,17 +2,27 @@
 
 For each radar, in scenario order (docs/detection.md, "Along a flight"):
 
-* **looks** at ``0, T, 2T, ...`` up to the flight's last logged time for ``scan_period`` T > 0; for T = 0
-  (a continuous look, the first round's model) **one look per logged step** (the controller period
-  ``log.dt``). A look's state is the logged sample nearest its time (T > 0: within dt / 2);
+* **looks** at ``0, T, 2T, ...`` up to the flight's last logged time for ``scan_period`` T > 0, each one
+  independent of the others; for T = 0 (a continuous look, the first round's model) the radar watches
+  every logged step (the controller period ``log.dt``), and those looks are **one correlated look**: the
+  radar sees the vehicle at least once with probability ``max_k Pd_k`` (see below). A look's state is the
+  logged sample nearest its time (T > 0: within dt / 2);
 * **one look's Pd**: the radar's exact :func:`~radarfly.world.looks.look_model` (the Swerling-0 table or the
   Swerling 1 / 3 closed forms, never North) at the slant range, for the cross-section of the aspect the
   flown attitude presents to the antenna (:meth:`AspectRCS.seen_from` with the logged Euler angles);
 * **a masked look counts zero**: no line of sight (terrain), beyond the radar's exposure cut-off, or the
   radar not on yet (``appears_at``; the world's timed queries give the distance and the line of sight of a
   radar that appears or moves, at the look's time);
-* ``P_radar = 1 - prod_k (1 - Pd_k)`` and over the radars ``P = 1 - prod_i (1 - P_i)``
-  (:func:`~radarfly.world.detection.detection_probability`, in the log domain).
+* ``P_radar = 1 - prod_k (1 - Pd_k)`` for a scanning radar, ``P_radar = max_k Pd_k`` for a continuous
+  look, and over the radars ``P = 1 - prod_i (1 - P_i)`` (radars independent, in the log domain).
+
+Why a continuous look is one correlated look (docs/detection.md, "A continuous look"): 100 independent
+trials a second would make any flight near coverage "seen" almost surely (P = 1.0 on open, 8 m outside
+every sphere), a number that depends on the log's step and not on the radar. A radar that dwells on its
+target integrates the echoes of the dwell into one decision; the limit of full correlation is a single
+threshold draw, for which the chance of at least one detection is the largest Pd met along the flight:
+the first round's model, in which a point is detected once its Pd reaches ``pd_at_range``, made a
+probability. It is the lower bound of the independent-looks product, which a finite ``scan_period`` gives.
 
 The metrics ``detection_probability`` and ``detection_probability_per_radar`` (binding names) are
 :func:`detection_metrics`; :meth:`FlightDetection.over_time` is the curve the figures draw.
@@ -20,7 +30,7 @@ The metrics ``detection_probability`` and ``detection_probability_per_radar`` (b
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -42,11 +52,21 @@ class FlightDetection:
     """Per radar: Pd of each look (0 for a masked look)."""
     n_steps: int
     """Number of logged steps."""
+    continuous: list[bool] = field(default_factory=list)
+    """Per radar: True for a continuous look (one correlated look: P = max Pd); empty = all scanning."""
+
+    def _is_continuous(self, j: int) -> bool:
+        return bool(self.continuous[j]) if self.continuous else False
 
     @property
     def probabilities(self) -> tuple[float, list[float]]:
         """``(P over all radars, [P per radar])``."""
-        return detection_probability(self.pd)
+        # a continuous look enters the independent-looks product as its one look of Pd max_k Pd_k
+        looks = [
+            np.array([np.max(pd, initial=0.0)]) if self._is_continuous(j) else pd
+            for j, pd in enumerate(self.pd)
+        ]
+        return detection_probability(looks)
 
     def over_time(self) -> tuple[np.ndarray, np.ndarray]:
         """Probability of at least one detection by each logged step: over all radars (n,), per radar (n, K).
@@ -57,6 +77,11 @@ class FlightDetection:
         logs = np.zeros((self.n_steps, k))
         for j, (idx, pd) in enumerate(zip(self.look_index, self.pd, strict=True)):
             with np.errstate(divide="ignore"):
+                if self._is_continuous(j):  # the largest Pd so far (idx is every step, in order)
+                    step_max = np.zeros(self.n_steps)
+                    step_max[idx] = pd
+                    logs[:, j] = np.log1p(-np.maximum.accumulate(step_max))
+                    continue
                 step = np.zeros(self.n_steps)
                 np.add.at(step, idx, np.log1p(-pd))
             logs[:, j] = np.cumsum(step)
@@ -111,7 +136,7 @@ def flight_detection(
         pd = look_model(radar, vehicle).pd(np.where(counted, d, radar.coverage_radius), rcs, counted)
         index.append(idx)
         pds.append(np.asarray(pd, dtype=float))
-    return FlightDetection(names, index, pds, n)
+    return FlightDetection(names, index, pds, n, [float(r.scan_period) == 0.0 for r in world.radars])
 
 
 def _antenna(world: Any, radar: Any, t: np.ndarray) -> np.ndarray:
