@@ -138,3 +138,26 @@ def test_a_moving_radar_outside_the_bounds_is_refused_naming_its_velocity():
     assert info.value.field == "radars[5].velocity"
     # a still radar outside the bounds stays allowed (it never moves)
     Scenario.from_dict(_ridge_with({"position": [1200.0, 500.0], "range": 80.0}))
+
+
+def test_paper_records_count_masked_coverage_at_each_steps_time() -> None:
+    # a pop-up (on at 5 s) behind a 60 m hill from a point 100 m away, inside its 200 m coverage: masked
+    # coverage only from 5 s on, 5.0 s of a 10 s log (the record read the radars on at t = 0 before)
+    import types
+
+    from radarfly.experiments.records import masked_coverage_time
+
+    world = World(
+        Terrain.hills([(50.0, 0.0, 60.0, 10.0)]),
+        [Radar("P", 0.0, 0.0, 200.0, mast=5.0, appears_at=5.0)],
+        [[-300.0, 300.0], [-300.0, 300.0], [0.0, 200.0]],
+    )
+
+    class Log(types.SimpleNamespace):  # the members of a FlightLog the record reads
+        def __len__(self) -> int:
+            return len(self.t)
+
+    t = 0.1 * np.arange(100)
+    flown = Log(t=t, pos=np.tile([100.0, 0.0, 20.0], (100, 1)), dt=0.1)
+    assert not bool(world.visible(flown.pos[:1], 6.0)[0, 0])  # the hill masks it
+    assert masked_coverage_time(world, flown) == pytest.approx(5.0, abs=1e-9)

@@ -118,8 +118,10 @@ def masked_coverage_time(world: Any, log: Any) -> float:
     """:attr:`FlightRecord.in_masked_coverage_s` of a flight log."""
     if len(log) == 0 or not world.radars:
         return 0.0
-    inside = np.asarray(world.radar_margin(log.pos), float) < 0.0
-    seen = np.asarray(world.visible(log.pos), bool)
+    # each step at its own time: radars that appear or move are where they are then (a world whose radars
+    # all stand still from t = 0 ignores t)
+    inside = np.asarray(world.radar_margin(log.pos, log.t), float) < 0.0
+    seen = np.asarray(world.visible(log.pos, log.t), bool)
     return float(np.count_nonzero((inside & ~seen).any(axis=-1)) * log.dt)
 
 
