@@ -9,8 +9,8 @@ plant, seed 0 (:func:`radarfly.pipeline.prepare_mission` / ``fly_prepared``).
 Per plan (:class:`ExposureRecord`): the plan's length and exposure integral
 (``ValidityChecker.path_exposure``, 1 m samples, m), and the flight's outcome: detected steps, the flown
 exposure integral (s), and the mission detection probability twice: with the scenario's own continuous
-look (one look per control step, the flight's ``detection_probability``) and with every radar looking
-once per :data:`SCAN_PERIOD_S` (the risk variant's radars, the same log: ``detection_metrics``).
+look (one correlated look, the largest Pd met: the flight's ``detection_probability``) and with every
+radar looking once per :data:`SCAN_PERIOD_S` (the risk variant's radars, the same log: ``detection_metrics``).
 """
 
 from __future__ import annotations

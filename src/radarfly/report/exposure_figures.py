@@ -79,7 +79,7 @@ def exposure_lines(run: Any, figures: dict[str, Path], md_dir: Path) -> list[str
         f"looking once every {SCAN_PERIOD_S:g} s; benchmarks/risk.py), each plan flown once by "
         f"{CONTROLLER} through its CBF filter (nominal plant). Plan exposure: the integral along the "
         "waypoints (m). P(seen): the mission detection probability of the flight, with the scenario's "
-        f"continuous look (one look per control step) and with every radar looking"
+        f"continuous look (one correlated look: the largest Pd met) and with every radar looking"
         f" once per {SCAN_PERIOD_S:g} s.",
         "",
         "| layout | cost | weight | plan length [m] | plan exposure [m] | flight | detected steps | "
