@@ -376,8 +376,9 @@ def results_markdown(run: PaperRun, figures: dict[str, Path], md_dir: Path) -> s
     slack = [r for r in run.records if slack_steps(r)]
     if not bad and not slack:
         lines.append(
-            "None: every flight ran to its end and reached the goal, with no detection, no attitude-QP "
-            "infeasibility and no CBF slack."
+            "None among the layouts' flights and the sensitivity rows (the tuned, agile, threat and exposure "
+            "sections above report their own outcomes): every one ran to its end and reached the goal, with "
+            "no detection, no attitude-QP infeasibility and no CBF slack."
         )
     for r in bad:
         lines.append(
