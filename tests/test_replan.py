@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import radarfly as rf
+from radarfly.experiments.threats import flat_threat_scenario
 from radarfly.pipeline import fly_prepared, prepare_mission
 from radarfly.planning.repair import splice
 from radarfly.planning.stitch import StitchedTrajectory, smoothstep5
@@ -25,19 +26,8 @@ SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
 
 def flat(name: str, bounds: list, radars: list, start: list, goal: list, **extra: object) -> Scenario:
-    return Scenario.from_dict(
-        {
-            "name": name,
-            "seed": 0,
-            "world": {"bounds": bounds},
-            "terrain": {"kind": "flat", "elevation": 0.0},
-            "radars": radars,
-            "mission": {"start": start, "goal": goal, "clearance": 10.0, "margin": 10.0},
-            "trajectory": {"v_max": 10.0, "a_max": 3.0},
-            "planner": {"time_budget_s": 0.3},
-            **extra,
-        }
-    )
+    # the threat experiment's own layout builder, on a shorter planning budget
+    return flat_threat_scenario(name, bounds, radars, start, goal, time_budget_s=0.3, **extra)
 
 
 def popup_across() -> Scenario:

@@ -64,7 +64,17 @@ class ThreatRecord:
     """Times of the detected steps, s."""
 
 
-def _flat(name: str, bounds: list[list[float]], radars: list[dict[str, Any]], start: list, goal: list) -> Any:
+def flat_threat_scenario(
+    name: str,
+    bounds: list[list[float]],
+    radars: list[dict[str, Any]],
+    start: list,
+    goal: list,
+    *,
+    time_budget_s: float = 0.5,
+    **extra: Any,
+) -> Any:
+    """A threat layout on flat ground: 10 m clearance and margin, 10 m/s cruise; ``extra``: more tables."""
     from radarfly.scenario import Scenario
 
     return Scenario.from_dict(
@@ -76,7 +86,8 @@ def _flat(name: str, bounds: list[list[float]], radars: list[dict[str, Any]], st
             "radars": radars,
             "mission": {"start": start, "goal": goal, "clearance": 10.0, "margin": 10.0},
             "trajectory": {"v_max": 10.0, "a_max": 3.0},
-            "planner": {"time_budget_s": 0.5},
+            "planner": {"time_budget_s": time_budget_s},
+            **extra,
         }
     )
 
@@ -91,7 +102,8 @@ def threat_layouts(scenario_dir: Any = "scenarios", quick: bool = False) -> list
 
     def popup(name: str, appears_at: float) -> Any:
         radar = {"name": "P", "position": [250.0, 150.0], "range": 60.0, "appears_at": appears_at}
-        return _flat(name, [[0, 500], [0, 300], [0, 100]], [radar], [30, 150, 20], [470, 150, 20])
+        bounds: list[list[float]] = [[0.0, 500.0], [0.0, 300.0], [0.0, 100.0]]
+        return flat_threat_scenario(name, bounds, [radar], [30, 150, 20], [470, 150, 20])
 
     close = ("pop-up close ahead", popup("threat-popup-close", CLOSE_APPEARS_AT_S))
     if quick:
@@ -102,7 +114,9 @@ def threat_layouts(scenario_dir: Any = "scenarios", quick: bool = False) -> list
         close,
         (
             "radar driving across at 4 m/s",
-            _flat("threat-mover", [[0, 500], [0, 400], [0, 100]], [mover], [30, 200, 20], [470, 200, 20]),
+            flat_threat_scenario(
+                "threat-mover", [[0, 500], [0, 400], [0, 100]], [mover], [30, 200, 20], [470, 200, 20]
+            ),
         ),
     ]
     ridge = Path(scenario_dir) / "ridge.toml"

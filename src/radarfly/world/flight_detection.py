@@ -38,6 +38,7 @@ import numpy as np
 from radarfly.world.detection import detection_probability, look_times
 from radarfly.world.looks import look_model
 from radarfly.world.rcs import DEFAULT_RCS
+from radarfly.world.threats import antenna_at
 
 
 @dataclass(frozen=True)
@@ -132,20 +133,11 @@ def flight_detection(
             if world.terrain_masking and sees.any():
                 sees[sees] = radar.visible(p[sees])
         counted = sees & ok[idx] & (d <= radar.exposure_range)  # +inf distance: the radar is off
-        rcs = vehicle.seen_from(_antenna(world, radar, t[idx]), p, np.where(ok[idx, None], euler[idx], 0.0))
+        rcs = vehicle.seen_from(antenna_at(world, radar, t[idx]), p, np.where(ok[idx, None], euler[idx], 0.0))
         pd = look_model(radar, vehicle).pd(np.where(counted, d, radar.coverage_radius), rcs, counted)
         index.append(idx)
         pds.append(np.asarray(pd, dtype=float))
     return FlightDetection(names, index, pds, n, [float(r.scan_period) == 0.0 for r in world.radars])
-
-
-def _antenna(world: Any, radar: Any, t: np.ndarray) -> np.ndarray:
-    """Antenna position(s): fixed, or (a moving radar) where the station is at ``t``, terrain + mast."""
-    if not radar.is_moving:
-        return np.asarray(radar.antenna, dtype=float)
-    xy = radar.xy_at(t, world.bounds)
-    z = world.terrain.height(xy[:, 0], xy[:, 1]) + radar.mast
-    return np.column_stack([xy, z])
 
 
 def reference_euler(acc: np.ndarray, yaw: np.ndarray, g: float = 9.81) -> np.ndarray:
