@@ -42,8 +42,8 @@ def _one(scn: Any, **kw: Any) -> dict[str, Any]:
     stats = world.prepare_tables(**kw)
     main_cpu = time.process_time() - c0
     cpu = list(stats.worker_cpu_s)
-    # the serial part: this process's CPU besides computing (with 1 worker it computes here itself)
-    serial = max(0.0, main_cpu - sum(cpu)) if kw.get("workers") == 1 else main_cpu
+    # the serial part: this process's CPU besides computing its own share of the tables
+    serial = max(0.0, main_cpu - stats.main_cpu_s)
     return {
         "wall": stats.seconds,
         "cpu": cpu,

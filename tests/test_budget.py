@@ -19,6 +19,8 @@ from radarfly.planning.problem import make_problem
 from radarfly.planning.rrt_star import RRTStar, RRTStarOptions
 from radarfly.planning.validity import ValidityChecker, sample_segments
 from radarfly.world import World
+from radarfly.world.horizon import compute_slope
+from radarfly.world.table_build import TableBuildTimeout, build_tables
 
 RIDGE = Path(__file__).resolve().parents[1] / "scenarios" / "ridge.toml"
 
@@ -132,3 +134,73 @@ def test_radarfly_fly_warns_before_a_long_or_cut_flight() -> None:
     cut = Console(record=True, width=200)
     flight_estimate(cut, rf.load_scenario(RIDGE).with_updates(sim={"max_time_s": 60.0}), 1_300.0)
     assert "cut at sim.max_time_s = 60 s" in cut.export_text()
+
+
+@pytest.fixture
+def fine_blocks(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """An empty disk cache of its own, and tables computed in blocks of ~16k samples (about 1 ms each)."""
+    from radarfly.world import horizon, table_cache
+
+    monkeypatch.setenv(table_cache.CACHE_ENV, str(tmp_path / "cache"))
+    monkeypatch.setattr(horizon, "_CHUNK", 2048)
+    return tmp_path / "cache" / "horizon"
+
+
+def _cached(cache: Path) -> set[str]:
+    return {p.stem for p in cache.glob("*.npy")} if cache.is_dir() else set()
+
+
+def test_a_cold_setup_longer_than_the_budget_stops_at_it_and_keeps_its_tables(fine_blocks: Path) -> None:
+    from radarfly.planning.budget import SetupTimeoutError
+
+    scn = rf.load_scenario(RIDGE)  # 5 tables, about 0.25 CPU s to build: 2.5x the budget
+    world = World.from_scenario(scn)
+    budget = 0.1
+    t0 = time.perf_counter()
+    with pytest.raises(SetupTimeoutError) as info:
+        rf.plan(scn, seed=0, time_budget_s=budget, world=world)
+    elapsed = time.perf_counter() - t0
+    # the issue's bound (1.1 x the budget + the polish share), with 30 ms of scheduling slack
+    assert elapsed <= 1.1 * budget + polish_reserve(budget) + 0.03
+    err = info.value
+    assert isinstance(err, rf.PlanningError) and err.total == 5 and err.built < 5
+    assert err.budget_s == budget and budget <= err.setup_s <= elapsed
+    assert str(err) == (
+        f"set-up (line-of-sight tables) took {err.setup_s:.2f} s of the 0.1 s budget; {err.built} of 5 "
+        "radars built and cached: run again or raise planner.time_budget_s"
+    )
+    # exactly the tables built are in the cache, each the full table; a second run resumes from them
+    keys = {r.horizon.cache_key for r in world.radars if r.horizon is not None and r.horizon.is_built}
+    assert _cached(fine_blocks) == keys and len(keys) == err.built
+    again = World.from_scenario(scn).prepare_tables(workers=1)
+    assert (again.from_cache, again.computed) == (err.built, 5 - err.built)
+    for r in World.from_scenario(scn).radars:
+        t = r.horizon
+        assert t is not None
+        np.testing.assert_array_equal(t.slope, compute_slope(t.terrain, t.antenna, t.azimuths, t.ranges))
+
+
+def test_the_parallel_build_stops_at_its_deadline_too(fine_blocks: Path) -> None:
+    world = World.from_scenario(rf.load_scenario(RIDGE))
+    tables = [r.horizon for r in world.radars if r.horizon is not None]
+    t0 = time.perf_counter()
+    with pytest.raises(TableBuildTimeout) as info:
+        build_tables(tables, workers=2, deadline=t0 + 0.05)
+    assert time.perf_counter() - t0 <= 0.05 * 1.1 + 0.03
+    built = [t for t in tables if t.is_built]
+    assert info.value.built == len(built) < 5 and info.value.stats.tables == 5
+    assert _cached(fine_blocks) == {t.cache_key for t in built}  # stored by the process that built it
+    for t in built:
+        np.testing.assert_array_equal(t.slope, compute_slope(t.terrain, t.antenna, t.azimuths, t.ranges))
+
+
+def test_radarfly_plan_says_so_in_one_line(
+    fine_blocks: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from radarfly import cli
+
+    code = cli.main(["plan", str(RIDGE), "--budget", "0.1", "--no-figures", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip()
+    assert code == 1 and len(err.splitlines()) == 1 and "Traceback" not in err
+    assert err.startswith("radarfly: planning failed: set-up (line-of-sight tables) took ")
+    assert "of the 0.1 s budget;" in err and "of 5 radars built and cached" in err

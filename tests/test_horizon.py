@@ -161,3 +161,43 @@ def test_build_tables_on_a_dask_cluster_equals_serial(cache: Path) -> None:
     for r, s in zip(w.radars, serial, strict=True):
         assert r.horizon is not None
         np.testing.assert_array_equal(r.horizon.slope, s)
+
+
+def _checker_world() -> World:
+    radars = [Radar(f"R{i}", 250.0 + 150.0 * i, 300.0 + 90.0 * i, coverage_radius=120.0) for i in range(4)]
+    radars.append(Radar("far", 1900.0, 500.0, coverage_radius=80.0))  # out of reach: the 2 x 2 placeholder
+    return World(Terrain.hills(HILLS), radars, [[0, 1000], [0, 1000], [0, 200]])
+
+
+def test_the_stacked_tables_are_mapped_from_the_cache_bit_for_bit(cache: Path) -> None:
+    from radarfly.planning.validity import ValidityChecker
+
+    rng = np.random.default_rng(5)
+    p = rng.uniform([0, 0, 0], [1000, 1000, 200], (6000, 3))
+    cold = ValidityChecker(_checker_world(), clearance=5.0, margin=10.0)
+    assert cold.table_stats is not None and cold.table_stats.computed == 4
+    stacked = list(cache.glob("stack-*.npy"))
+    assert len(stacked) == 1  # the stacked slopes and envelopes, besides the 4 tables
+    warm_world = _checker_world()
+    warm = ValidityChecker(warm_world, clearance=5.0, margin=10.0)
+    assert warm.table_stats is not None
+    assert (warm.table_stats.from_cache, warm.table_stats.computed) == (4, 0)
+    assert not warm._tables["slope"].flags.writeable  # mapped read-only from the file, not read into memory
+    assert set(warm._tables) == set(cold._tables)
+    for name, arr in cold._tables.items():
+        np.testing.assert_array_equal(warm._tables[name], arr, err_msg=name)
+        assert warm._tables[name].dtype == arr.dtype
+    np.testing.assert_array_equal(warm.invalid(p), cold.invalid(p))
+    np.testing.assert_array_equal(warm.exposure(p), cold.exposure(p))
+    for r in warm_world.radars[:4]:  # each radar's table is a view of the mapping, equal to its own build
+        t = r.horizon
+        assert t is not None and t.is_built
+        np.testing.assert_array_equal(t.slope, compute_slope(t.terrain, t.antenna, t.azimuths, t.ranges))
+    assert not warm_world.radars[4].horizon.is_built
+    # A truncated stacked file is a miss: rebuilt from the tables (the same arrays) and stored again.
+    stacked[0].write_bytes(stacked[0].read_bytes()[:1000])
+    again = ValidityChecker(_checker_world(), clearance=5.0, margin=10.0)
+    assert again._tables["slope"].flags.writeable
+    for name, arr in cold._tables.items():
+        np.testing.assert_array_equal(again._tables[name], arr, err_msg=name)
+    assert stacked[0].stat().st_size > 1000

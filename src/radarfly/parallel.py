@@ -1,15 +1,23 @@
-"""One process pool for the experiments (``radarfly paper``) and the Monte Carlo campaigns.
+"""One process pool for the experiments (``radarfly paper``) and the Monte Carlo campaigns; shared tasks.
 
 :func:`process_map` maps a picklable function over tasks on local worker processes and yields the results
 in task order or as they complete, reporting each to an optional progress callback. With one worker it runs
 the tasks in this process, in order (nothing is pickled then).
+
+:func:`share_tasks` runs tasks 0..n-1 on this process *and* ``workers - 1`` child processes, each taking
+the next index from one shared counter as it frees up (no pool, no pipes, no pickled results: the tasks
+write their output somewhere shared), until the tasks run out or a deadline passes. The line-of-sight
+tables are built this way (:mod:`radarfly.world.table_build`).
 """
 
 from __future__ import annotations
 
 import multiprocessing
+import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from contextlib import nullcontext
+from dataclasses import dataclass
 from typing import Any, TypeVar
 
 T = TypeVar("T")
@@ -78,4 +86,142 @@ def process_map(
                 fut.cancel()
 
 
-__all__ = ["process_map"]
+@dataclass(frozen=True)
+class SharedRun:
+    """What :func:`share_tasks` did."""
+
+    done: tuple[bool, ...]
+    """Per task: whether it completed (False: the deadline came first)."""
+    cpu_s: tuple[float, ...]
+    """CPU seconds each process spent in the tasks: this process first, then each child."""
+    tasks: tuple[int, ...]
+    """Tasks each process completed, in the order of :attr:`cpu_s`."""
+
+
+def share_tasks(
+    fn: Callable[[int], bool],
+    n_tasks: int,
+    *,
+    workers: int,
+    deadline: float | None = None,
+    initializer: Callable[..., Any] | None = None,
+    initargs: tuple[Any, ...] = (),
+    start_method: str | None = None,
+) -> SharedRun:
+    """Run ``fn(i)`` for i in 0..n_tasks-1 on this process and ``workers - 1`` children, sharing them out.
+
+    Each process takes the next index from a shared counter when it is free, so the tasks are taken in
+    index order (put the costliest first) and a process that finishes early takes more. ``fn`` returns
+    True when its task is done, False when it stopped at the deadline (the process then stops). No result
+    comes back: ``fn`` writes its output where the caller reads it (shared memory, files).
+
+    Parameters
+    ----------
+    fn
+        The task; in the children a module-level function (under a start method other than ``fork`` it is
+        pickled, with ``initargs``). In this process it runs as given, without ``initializer``: the caller
+        sets up this process's state itself.
+    n_tasks
+        Number of tasks.
+    workers
+        Processes in all, this one included (1 or fewer: every task here, in order).
+    deadline
+        A ``time.perf_counter()`` value after which no process takes another task (None: none).
+    initializer, initargs
+        Called in each child before its first task, ``initializer(*initargs)``.
+    start_method
+        ``multiprocessing`` start method of the children (None: the platform's default).
+
+    A task a child did not complete (it failed or died) is run again here afterwards, unless the deadline
+    has passed; an exception in this process stops the children taking more tasks and propagates.
+    """
+    n_proc = max(1, min(int(workers), n_tasks))
+    ctx: Any = multiprocessing.get_context(start_method)
+    counter = ctx.Value("q", 0) if n_proc > 1 else _Counter()
+    flags = ctx.Array("b", n_tasks, lock=False) if n_proc > 1 else [0] * n_tasks  # 1: done
+    stats = ctx.Array("d", 2 * n_proc, lock=False) if n_proc > 1 else [0.0, 0.0]  # CPU s, tasks done
+    children = [
+        ctx.Process(
+            target=_share_child,
+            args=(fn, n_tasks, deadline, counter, flags, stats, k, initializer, initargs),
+            daemon=True,
+        )
+        for k in range(1, n_proc)
+    ]
+    for c in children:
+        c.start()
+    try:
+        _share_loop(fn, n_tasks, deadline, counter, flags, stats, 0)
+    except BaseException:
+        with counter.get_lock():
+            counter.value = n_tasks  # the children take no more tasks
+        raise
+    finally:
+        for c in children:
+            c.join()
+    for i in range(n_tasks):  # a task a child failed or died in: once more here (before the deadline)
+        if not flags[i] and (deadline is None or time.perf_counter() < deadline):
+            c0 = time.process_time()
+            if fn(i):
+                flags[i] = 1
+                stats[1] += 1.0
+            stats[0] += time.process_time() - c0
+    return SharedRun(
+        done=tuple(bool(f) for f in flags),
+        cpu_s=tuple(float(stats[2 * k]) for k in range(n_proc)),
+        tasks=tuple(int(stats[2 * k + 1]) for k in range(n_proc)),
+    )
+
+
+class _Counter:
+    """The shared counter's interface, for one process (no lock needed)."""
+
+    def __init__(self) -> None:
+        self.value = 0
+
+    def get_lock(self) -> nullcontext[None]:
+        return nullcontext()
+
+
+def _share_loop(
+    fn: Callable[[int], bool],
+    n_tasks: int,
+    deadline: float | None,
+    counter: Any,
+    flags: Any,
+    stats: Any,
+    k: int,
+) -> None:
+    """Take the next index and run it until the tasks run out, the deadline passes or a task stops early."""
+    c0 = time.process_time()
+    try:
+        while deadline is None or time.perf_counter() < deadline:
+            with counter.get_lock():
+                i = counter.value
+                counter.value = i + 1
+            if i >= n_tasks or not fn(i):
+                break
+            flags[i] = 1
+            stats[2 * k + 1] += 1.0
+    finally:
+        stats[2 * k] += time.process_time() - c0
+
+
+def _share_child(
+    fn: Callable[[int], bool],
+    n_tasks: int,
+    deadline: float | None,
+    counter: Any,
+    flags: Any,
+    stats: Any,
+    k: int,
+    initializer: Callable[..., Any] | None,
+    initargs: tuple[Any, ...],
+) -> None:
+    """A child of :func:`share_tasks`: its initializer, then its share of the tasks."""
+    if initializer is not None:
+        initializer(*initargs)
+    _share_loop(fn, n_tasks, deadline, counter, flags, stats, k)
+
+
+__all__ = ["SharedRun", "process_map", "share_tasks"]

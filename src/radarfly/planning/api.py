@@ -13,12 +13,14 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from radarfly.errors import PlanningError
+from radarfly.planning.budget import SetupTimeoutError
 from radarfly.planning.problem import BackendResult, Problem, make_problem
 from radarfly.planning.registry import planner_backend
 from radarfly.planning.trajectory import PLAN_SIMPLIFY, Trajectory
 from radarfly.planning.tree import Tree
 from radarfly.planning.validity import REPORT_RESOLUTION, path_length
 from radarfly.world import World
+from radarfly.world.table_build import TableBuildTimeout, tables_until
 
 if TYPE_CHECKING:
     from radarfly.scenario import Scenario
@@ -120,8 +122,9 @@ def plan(
         Wall-clock budget of everything after the world exists, s (None: ``scn.planner.time_budget_s``):
         the set-up (checker, line-of-sight tables), the search and the polish (which keeps its own share,
         :data:`~radarfly.planning.backends.POLISH_SHARE`). The ``rrtstar`` backend returns within 1.1x the
-        budget plus the polish; the set-up itself is not interrupted (a cold table build longer than the
-        budget ends the plan right after it, with a :class:`PlanningError` that says so).
+        budget plus the polish; a cold table build still running at the budget's end is stopped there (the
+        tables finished stay in the disk cache) and the plan fails with
+        :class:`~radarfly.planning.budget.SetupTimeoutError`.
     world
         A world built from ``scn`` to reuse (default: built here; its construction is not timed).
     backend
@@ -135,16 +138,23 @@ def plan(
     Raises
     ------
     PlanningError
-        When the start or goal is invalid, or no path is found within the budget (``reason`` says why).
+        When the start or goal is invalid, or no path is found within the budget (``reason`` says why);
+        :class:`~radarfly.planning.budget.SetupTimeoutError` (a subclass) when the set-up took the budget.
     ValueError
         When the backend name is not registered.
     """
     name = scn.planner.backend if backend is None else backend
     runner = planner_backend(name)
     world = World.from_scenario(scn) if world is None else world
-    # The budget starts here, once the world exists: the set-up (checker, line-of-sight tables) counts.
+    # The budget starts here, once the world exists: the set-up (checker, line-of-sight tables) counts,
+    # and a cold table build stops at the budget's end (what it built stays in the disk cache).
     t0 = time.perf_counter()
-    problem = make_problem(scn, seed, time_budget_s, world)
+    budget = scn.planner.time_budget_s if time_budget_s is None else float(time_budget_s)
+    try:
+        with tables_until(t0 + budget if budget > 0.0 else None):
+            problem = make_problem(scn, seed, time_budget_s, world)
+    except TableBuildTimeout as exc:
+        raise SetupTimeoutError(time.perf_counter() - t0, budget, exc.built, exc.stats.tables) from None
     setup = time.perf_counter() - t0
     if setup >= problem.budget_s:
         raise PlanningError(

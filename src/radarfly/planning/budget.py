@@ -1,10 +1,12 @@
-"""Keeping the planner's time budget where one call could take seconds: the straight line, the lattice.
+"""Keeping the planner's time budget where one call could take seconds: set-up, straight line, lattice.
 
-A straight start -> goal edge across a huge world (1,000 km at 2 m: 700,000 samples) takes seconds in one
-vectorised call, past any budget; :func:`straight_line_valid` checks it in pieces with the deadline
-checked between them. The warm-start lattice aims at 8,000 vertices, but a flat world (1,000 km x 200 m)
-keeps two layers and so holds 30x more: :func:`lattice_fits` says whether it can be built in the time left
-(docs/planner.md, "The time budget").
+A cold set-up (the line-of-sight tables) longer than the budget is stopped at the budget's end
+(:func:`radarfly.world.table_build.tables_until`), keeps what it built in the disk cache and fails with
+:class:`SetupTimeoutError`. A straight start -> goal edge across a huge world (1,000 km at 2 m: 700,000
+samples) takes seconds in one vectorised call, past any budget; :func:`straight_line_valid` checks it in
+pieces with the deadline checked between them. The warm-start lattice aims at 8,000 vertices, but a flat
+world (1,000 km x 200 m) keeps two layers and so holds 30x more: :func:`lattice_fits` says whether it can
+be built in the time left (docs/planner.md, "The time budget").
 """
 
 from __future__ import annotations
@@ -14,8 +16,10 @@ import time
 
 import numpy as np
 
+from radarfly.errors import PlanningError
 from radarfly.planning.lattice import lattice_axes
 from radarfly.planning.validity import ValidityChecker
+from radarfly.world import table_cache
 
 #: Samples per call of the straight-line check: 100 km at the 2 m edge resolution.
 STRAIGHT_PIECE_SAMPLES = 50_000
@@ -25,6 +29,25 @@ LATTICE_TARGET = 8_000
 #: 235,000-vertex lattice (1,000 km x 1,000 km x 200 m, 5 radars) and 6.5 us at a load average of 10 on
 #: 2 cores (the budget then overshot 1.7x); 10 us keeps it within the budget under that load.
 LATTICE_VERTEX_S = 1.0e-5
+
+
+class SetupTimeoutError(PlanningError):
+    """The set-up (the line-of-sight tables) took the whole budget: the plan stopped before its search.
+
+    Attributes: ``setup_s`` and ``budget_s`` (s), ``built`` and ``total`` (radars whose tables are built,
+    of those the mission needs; the built ones are in the disk cache when it is on, so the next run on
+    the same world resumes from them).
+    """
+
+    def __init__(self, setup_s: float, budget_s: float, built: int, total: int) -> None:
+        self.setup_s, self.budget_s, self.built, self.total = setup_s, budget_s, built, total
+        cached = "built and cached: run again or"
+        if table_cache.cache_dir() is None:
+            cached = "built (the disk cache is off, RADARFLY_CACHE_DIR):"
+        super().__init__(
+            f"set-up (line-of-sight tables) took {setup_s:.2f} s of the {budget_s:g} s budget; {built} of "
+            f"{total} radars {cached} raise planner.time_budget_s"
+        )
 
 
 def lattice_fits(checker: ValidityChecker, time_left: float) -> bool:

@@ -29,7 +29,8 @@ import numpy as np
 
 from radarfly.planning.radar_pairs import radar_groups, radar_pairs
 from radarfly.world import World
-from radarfly.world.table_build import TableBuildStats, stack_tables
+from radarfly.world.table_build import TableBuildStats
+from radarfly.world.table_stack import stack_tables
 
 #: Spacing of exposure samples along an edge for the planner's edge cost, m. Exposure is smooth except
 #: at shadow boundaries, so a coarser spacing than the validity check costs little accuracy; reported

@@ -9,6 +9,7 @@ per antenna.
 from __future__ import annotations
 
 import hashlib
+import time
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -324,6 +325,7 @@ def compute_slope(
     lowering: float = 0.0,
     *,
     out: np.ndarray | None = None,
+    deadline: float | None = None,
 ) -> np.ndarray:
     """Masking slope table (n_az, n_r) of the antenna's rays (the contents of :attr:`HorizonTable.slope`).
 
@@ -332,11 +334,14 @@ def compute_slope(
     arguments, so worker processes compute it for :func:`radarfly.world.table_build.build_tables`.
     ``lowering``: :attr:`HorizonTable.lowering` (terrain heights lowered by ``lowering * r^2``). ``out``:
     a float64 array of shape (n_az, n_r) to fill and return (a worker's shared block) instead of a new one.
+    ``deadline``: a ``time.perf_counter()`` value; :class:`TimeoutError` when it has passed before a block.
     """
     a = np.asarray(antenna, dtype=float).reshape(3)
     slope = np.empty((len(azimuths), len(ranges))) if out is None else out
     rows = max(1, _CHUNK * 8 // len(ranges))
     for k0 in range(0, len(azimuths), rows):
+        if deadline is not None and time.perf_counter() >= deadline:
+            raise TimeoutError("the table's deadline passed")
         slope[k0 : k0 + rows, 1:] = np.maximum.accumulate(
             _ray_slopes(terrain, a, ranges, azimuths[k0 : k0 + rows], lowering), axis=1
         )

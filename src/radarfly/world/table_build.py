@@ -7,13 +7,19 @@ local processes (:func:`radarfly.parallel.process_map`) or a Dask cluster (``das
 is computed by :func:`~radarfly.world.horizon.compute_slope`, vectorised over blocks of rays, so the result
 is the same whichever way it is built (tested).
 
-Local processes (docs/world.md, "Building the tables in parallel"): the terrain is shipped once per worker
-(the pool's initializer), the tables are dealt out largest first in :data:`TASKS_PER_WORKER` groups of about
-equal cost (rays x range bins) per worker, so a worker that finishes early takes the next group, and each
-worker writes its slopes straight into one shared-memory block and stores them in the disk cache itself:
-nothing but a few bytes per task goes back through the pool's pipes (pickling 45 MB of tables back had
-cost as much as the building). On a Dask cluster the terrain is scattered to every worker once and one
-group per worker thread comes back through the scheduler.
+Local processes (docs/world.md, "Building the tables in parallel"): this process and ``workers - 1``
+forked children (:func:`radarfly.parallel.share_tasks`) take the tables one at a time from a shared
+counter, costliest (rays x range bins) first, so the one that finishes early takes the next and all finish
+within about one small table of each other; the children inherit the terrain and the task list (nothing is
+pickled under ``fork``), and every process writes its slopes straight into one shared-memory block and
+stores them in the disk cache itself: nothing comes back through a pipe (pickling 45 MB of tables back had
+cost as much as the building) and this process does not idle while the children work. On a Dask cluster
+the terrain is scattered to every worker once and :data:`TASKS_PER_WORKER` groups per worker thread come
+back through the scheduler.
+
+A deadline (``deadline=``, or :func:`tables_until` around ``rf.plan``'s set-up) stops the local build
+between tables and between blocks of rays; what was finished stays in memory and in the disk cache, and
+:class:`TableBuildTimeout` reports how much (docs/planner.md, "The time budget").
 """
 
 from __future__ import annotations
@@ -23,17 +29,17 @@ import multiprocessing
 import os
 import socket
 import time
-import weakref
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass
 from multiprocessing import shared_memory
 from typing import Any
 
 import numpy as np
 
-from radarfly.errors import ScenarioError
-from radarfly.parallel import process_map
+from radarfly.errors import RadarflyError, ScenarioError
+from radarfly.parallel import share_tasks
 from radarfly.world import table_cache
 from radarfly.world.horizon import HorizonTable, compute_slope
 from radarfly.world.terrain import Terrain
@@ -41,8 +47,8 @@ from radarfly.world.terrain import Terrain
 #: Below this many samples (rays x range bins) in all the tables to compute, local building stays in this
 #: process: starting worker processes costs more than it saves (about 0.1 s of samples on 2 cores).
 PARALLEL_MIN_SAMPLES = 2_000_000
-#: Groups of tables per worker (of about equal cost, taken as workers free up): the last to finish is
-#: at most about 1/16 of a worker's share behind the others.
+#: Groups of tables per Dask worker thread (of about equal cost, taken as workers free up): the last to
+#: finish is at most about 1/16 of a worker's share behind the others.
 TASKS_PER_WORKER = 16
 
 
@@ -67,10 +73,16 @@ class TableBuildStats:
     worker_cpu_s: tuple[float, ...] = ()
     """CPU time spent computing tables in each process that computed some (this one, each local worker
     process or each Dask worker), s; empty when nothing was computed."""
+    main_cpu_s: float = 0.0
+    """The part of :attr:`worker_cpu_s` this process spent computing tables itself, s."""
 
 
 def build_tables(
-    tables: Sequence[HorizonTable], *, workers: int | None = None, dask: Any = None
+    tables: Sequence[HorizonTable],
+    *,
+    workers: int | None = None,
+    dask: Any = None,
+    deadline: float | None = None,
 ) -> TableBuildStats:
     """Make every table's slope available in memory: cached ones loaded, the others computed and cached.
 
@@ -80,14 +92,26 @@ def build_tables(
         Horizon tables, typically of the radars that can reach the mission volume
         (:meth:`radarfly.world.World.prepare_tables`).
     workers
-        Local processes; None: all cores (``os.cpu_count()``) when there are at least
+        Local processes, this one included; None: all cores (``os.cpu_count()``) when there are at least
         :data:`PARALLEL_MIN_SAMPLES` samples to compute, else 1 (this process).
     dask
         None, a Dask scheduler address, or a ``distributed.Client``: compute on that cluster instead
         (:data:`TASKS_PER_WORKER` groups per worker thread, the terrain scattered to every worker once).
         None with ``workers`` None inside a :func:`tables_on_dask` block: that block's cluster.
+    deadline
+        A ``time.perf_counter()`` value (None: the enclosing :func:`tables_until` block's, if any). Local
+        building stops there (between tables, and between blocks of rays within one); the tables finished
+        stay in memory and in the disk cache, and :class:`TableBuildTimeout` says how many. A Dask build is
+        not interrupted: its deadline is checked when it returns.
+
+    Raises
+    ------
+    TableBuildTimeout
+        When the deadline passed before every table was built.
     """
     t0 = time.perf_counter()
+    if deadline is None:
+        deadline = _DEADLINE.get()
     todo: list[HorizonTable] = []
     in_memory = from_cache = 0
     for t in tables:
@@ -105,8 +129,10 @@ def build_tables(
     cpu: dict[str, float] = {}
     if dask is None and workers is None and _DASK_STACK:
         dask = _DASK_STACK[-1]
+    computed = 0
     for terrain, group in _by_terrain(todo):
         stored = False
+        slopes: list[np.ndarray | None]
         if dask is not None:
             slopes, used = _compute_dask(terrain, group, dask, cpu)
         else:
@@ -114,22 +140,60 @@ def build_tables(
             if workers is None and samples < PARALLEL_MIN_SAMPLES:
                 n = 1
             n = max(1, min(n, len(group)))
-            slopes, stored = _compute_local(terrain, group, n, cpu)
+            slopes, stored = _compute_local(terrain, group, n, cpu, deadline)
             used = max(used, n)
         for t, s in zip(group, slopes, strict=True):
+            if s is None:
+                continue
             t.set_slope(s)
+            computed += 1
             if not stored:
                 table_cache.store(t.cache_key, s)
-    return TableBuildStats(
+    stats = TableBuildStats(
         tables=len(tables),
         in_memory=in_memory,
         from_cache=from_cache,
-        computed=len(todo),
+        computed=computed,
         samples=samples,
         workers=used,
         seconds=time.perf_counter() - t0,
         worker_cpu_s=tuple(cpu.values()),
+        main_cpu_s=cpu.get(_process_key(), 0.0),
     )
+    built = in_memory + from_cache + computed
+    if built < len(tables):
+        raise TableBuildTimeout(stats, built)
+    return stats
+
+
+class TableBuildTimeout(RadarflyError):
+    """The deadline of :func:`build_tables` passed before every table was built.
+
+    Attributes: ``stats`` (:class:`TableBuildStats` of the call), ``built`` (tables in memory now, of
+    ``stats.tables``; those computed are in the disk cache too, when it is on).
+    """
+
+    def __init__(self, stats: TableBuildStats, built: int) -> None:
+        self.stats = stats
+        self.built = built
+        super().__init__(
+            f"line-of-sight tables: the deadline passed after {stats.seconds:.2f} s with {built} of "
+            f"{stats.tables} built"
+        )
+
+
+#: The deadline of the enclosing :func:`tables_until` block (a ``time.perf_counter()`` value), or None.
+_DEADLINE: ContextVar[float | None] = ContextVar("radarfly_table_deadline", default=None)
+
+
+@contextmanager
+def tables_until(deadline: float | None) -> Iterator[None]:
+    """Within the block, :func:`build_tables` stops at ``deadline`` (``rf.plan``: the end of its budget)."""
+    token = _DEADLINE.set(deadline)
+    try:
+        yield
+    finally:
+        _DEADLINE.reset(token)
 
 
 _Spec = tuple[np.ndarray, np.ndarray, np.ndarray, float]  # antenna, azimuths, ranges, lowering
@@ -163,19 +227,28 @@ def _specs(group: list[HorizonTable], idx: Sequence[int]) -> list[_Spec]:
 
 
 def _compute_local(
-    terrain: Terrain, group: list[HorizonTable], n: int, cpu: dict[str, float]
-) -> tuple[list[np.ndarray], bool]:
+    terrain: Terrain, group: list[HorizonTable], n: int, cpu: dict[str, float], deadline: float | None
+) -> tuple[list[np.ndarray | None], bool]:
     """The group's slopes on ``n`` local processes (module docstring); and whether they are cached already.
 
-    ``cpu`` accumulates the CPU seconds each process spent computing. The shared block is an anonymous
-    shared mapping inherited by the forked workers (the slopes are views of it: nothing is copied), or a
-    named shared-memory block under another start method (copied out, then removed).
+    None for a table the deadline stopped. ``cpu`` accumulates the CPU seconds each process spent
+    computing. The shared block is an anonymous shared mapping inherited by the forked workers (the slopes
+    are views of it: nothing is copied), or a named shared-memory block under another start method (copied
+    out, then removed).
     """
     if n <= 1:
+        out: list[np.ndarray | None] = [None] * len(group)
         c0 = time.process_time()
-        slopes = _compute_group_on(_specs(group, range(len(group))), terrain)
-        cpu[_process_key()] = cpu.get(_process_key(), 0.0) + time.process_time() - c0
-        return slopes, False
+        try:
+            for i, (a, az, r, lw) in enumerate(_specs(group, range(len(group)))):
+                if deadline is not None and time.perf_counter() >= deadline:
+                    break
+                out[i] = compute_slope(terrain, a, az, r, lw, deadline=deadline)
+        except TimeoutError:
+            pass
+        finally:
+            cpu[_process_key()] = cpu.get(_process_key(), 0.0) + time.process_time() - c0
+        return out, False
     sizes = [t.shape[0] * t.shape[1] for t in group]
     offsets = np.cumsum([0, *sizes[:-1]]).tolist()
     nbytes = 8 * max(1, sum(sizes))
@@ -184,51 +257,65 @@ def _compute_local(
     block: Any = mmap.mmap(-1, nbytes) if shm is None else shm.buf
     try:
         specs = _specs(group, range(len(group)))
-        tasks = [
-            [(offsets[i], group[i].cache_key, specs[i]) for i in idx]
-            for idx in _balanced(sizes, min(len(group), n * TASKS_PER_WORKER))
-        ]
-        # under fork the mapping itself is inherited (initargs are not pickled then); else its name
-        state = (terrain, block if shm is None else shm.name)
-        for seconds, proc in process_map(
-            _compute_into, tasks, workers=n, initializer=_set_worker_state, initargs=state
-        ):
-            cpu[proc] = cpu.get(proc, 0.0) + seconds
+        order = sorted(range(len(group)), key=lambda i: -sizes[i])  # the costliest first
+        items = [(offsets[i], group[i].cache_key, specs[i]) for i in order]
+        # this process computes its share too, with its own state; under fork the children inherit it
+        _WORKER.update(terrain=terrain, block=block, items=items, deadline=deadline)
+        run = share_tasks(
+            _compute_into,
+            len(items),
+            workers=n,
+            deadline=deadline,
+            initializer=_set_worker_state,
+            initargs=(terrain, block if shm is None else shm.name, items, deadline),
+        )
+        for k, (seconds, done) in enumerate(zip(run.cpu_s, run.tasks, strict=True)):
+            if done:
+                key = _process_key() if k == 0 else f"{socket.gethostname()}:worker-{k}"
+                cpu[key] = cpu.get(key, 0.0) + seconds
         flat = np.frombuffer(block, dtype=float, count=sum(sizes))
         if shm is not None:
             flat = flat.copy()
     finally:
+        _WORKER.clear()
         if shm is not None:
             del block
             shm.close()
             shm.unlink()
-    return [flat[o : o + s].reshape(t.shape) for o, s, t in zip(offsets, sizes, group, strict=True)], True
+    built = {order[j] for j, d in enumerate(run.done) if d}
+    return [
+        flat[o : o + s].reshape(t.shape) if i in built else None
+        for i, (o, s, t) in enumerate(zip(offsets, sizes, group, strict=True))
+    ], True
 
 
-#: A worker process's terrain and shared output block, set once by :func:`_set_worker_state`.
+#: A worker process's terrain, shared output block, tasks and deadline (:func:`_set_worker_state`).
 _WORKER: dict[str, Any] = {}
 
 
-def _set_worker_state(terrain: Terrain, block: Any) -> None:
-    """Worker initializer: keep the terrain and the output block (a mapping, or a block's name)."""
+def _set_worker_state(terrain: Terrain, block: Any, items: list[Any], deadline: float | None) -> None:
+    """Worker initializer: keep the state (the block: a mapping, or a named block's name to attach)."""
     if isinstance(block, str):  # a named block: attach for this worker's life
         _WORKER["shm"] = shared_memory.SharedMemory(name=block)
         block = _WORKER["shm"].buf
-    _WORKER.update(terrain=terrain, block=block)
+    _WORKER.update(terrain=terrain, block=block, items=items, deadline=deadline)
 
 
-def _compute_into(items: list[tuple[int, str, _Spec]]) -> tuple[float, str]:
-    """Worker: compute tables straight into the shared block, store them in the disk cache; CPU s, process."""
-    c0 = time.process_time()
-    for offset, key, (a, az, r, lw) in items:
-        out = np.ndarray((len(az), len(r)), dtype=float, buffer=_WORKER["block"], offset=8 * offset)
-        table_cache.store(key, compute_slope(_WORKER["terrain"], a, az, r, lw, out=out))
-    return time.process_time() - c0, _process_key()
+def _compute_into(i: int) -> bool:
+    """Task ``i``: its table straight into the shared block, then into the disk cache; False if too late."""
+    offset, key, (a, az, r, lw) = _WORKER["items"][i]
+    out = np.ndarray((len(az), len(r)), dtype=float, buffer=_WORKER["block"], offset=8 * offset)
+    try:
+        compute_slope(_WORKER["terrain"], a, az, r, lw, out=out, deadline=_WORKER["deadline"])
+    except TimeoutError:
+        return False
+    table_cache.store(key, out)
+    return True
 
 
 def _compute_dask(
     terrain: Terrain, group: list[HorizonTable], dask: Any, cpu: dict[str, float]
-) -> tuple[list[np.ndarray], int]:
+) -> tuple[list[np.ndarray | None], int]:
     from distributed import Client  # optional: only when a cluster is given
 
     client = dask if isinstance(dask, Client) else connect_dask(dask)
@@ -244,7 +331,7 @@ def _compute_dask(
             cpu[proc] = cpu.get(proc, 0.0) + seconds
             for i, s in zip(idx, slopes, strict=True):
                 out[i] = s
-        return [s for s in out if s is not None], min(threads, len(parts))
+        return out, min(threads, len(parts))
     finally:
         if client is not dask:
             client.close()
@@ -303,72 +390,14 @@ def tables_on_dask(address: str | None) -> Iterator[Any]:
         client.close()
 
 
-#: Stacked tables per world and set of reaching radars (dropped with the world).
-_STACKED: weakref.WeakKeyDictionary[Any, dict[tuple[int, ...], dict[str, np.ndarray]]] = (
-    weakref.WeakKeyDictionary()
-)
-
-
-def stack_tables(world: Any, extra: float) -> tuple[dict[str, np.ndarray], TableBuildStats]:
-    """Concatenate the radars' horizon tables, with per-radar shape, spacing and antenna arrays.
-
-    The layout :class:`radarfly.planning.validity.ValidityChecker` indexes (its kernel's one gather).
-
-    Only the radars reaching the bounds (:meth:`World.radars_reaching`, ``extra`` m beyond the coverage
-    radius) have their tables built (from the disk cache, else in parallel: :meth:`World.prepare_tables`).
-    Each other radar gets a 2 x 2 table of slope -inf, i.e. it sees everything: it can only be asked
-    about points outside the bounds (which are invalid anyway), and there the answer errs towards
-    *seen*, the safe side.
-    """
-    for r in world.radars:
-        if r.horizon is None:
-            raise ValueError("the world's radars must be bound to its terrain (World binds them)")
-    stats = world.prepare_tables(extra=extra)
-    reaching = set(world.radars_reaching(extra).tolist())
-    key = tuple(sorted(reaching))
-    known = _STACKED.setdefault(world, {})
-    if key in known:  # a second checker on the same world (the planner makes two): no second copy
-        return known[key], stats
-    placeholder = np.full((2, 2), -np.inf)
-    slopes, steps = [], []
-    for k, r in enumerate(world.radars):
-        assert r.horizon is not None
-        slopes.append(r.horizon.slope if k in reaching else placeholder)
-        steps.append(r.horizon.range_step if k in reaching else 1.0)
-    shapes = np.array([s.shape for s in slopes], dtype=np.intp)
-    sizes = shapes[:, 0] * shapes[:, 1]
-    antennas = np.array([r.antenna for r in world.radars], dtype=float)
-    tables = {
-        "env_max": np.concatenate([s.max(axis=0) for s in slopes]),
-        "env_min": np.concatenate([s.min(axis=0) for s in slopes]),
-        "env_offset": np.cumsum(shapes[:, 1]) - shapes[:, 1],
-        "slope": np.concatenate([s.ravel() for s in slopes]),
-        "offset": np.cumsum(sizes) - sizes,
-        "n_az_i": shapes[:, 0],
-        "n_r_i": shapes[:, 1],
-        "n_az": shapes[:, 0].astype(float),
-        "n_r": shapes[:, 1].astype(float),
-        "range_step": np.array(steps, dtype=float),
-        "ax": antennas[:, 0].copy(),
-        "ay": antennas[:, 1].copy(),
-        "az_z": antennas[:, 2].copy(),
-    }
-    # The radars' tables become views of the stacked array: one copy of the tables in memory, not two.
-    for k, r in enumerate(world.radars):
-        if k in reaching and r.horizon is not None:
-            o, (n_az, n_r) = int(tables["offset"][k]), shapes[k]
-            r.horizon.set_slope(tables["slope"][o : o + n_az * n_r].reshape(n_az, n_r))
-    known[key] = tables
-    return tables, stats
-
-
 __all__ = [
     "DASK_CONNECT_TIMEOUT_S",
     "PARALLEL_MIN_SAMPLES",
     "TASKS_PER_WORKER",
     "TableBuildStats",
+    "TableBuildTimeout",
     "build_tables",
     "connect_dask",
-    "stack_tables",
     "tables_on_dask",
+    "tables_until",
 ]
