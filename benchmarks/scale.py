@@ -17,7 +17,8 @@ Table building alone: local processes 1 vs 2 and a Dask LocalCluster of 1 vs 2 w
 world's tables (cache off).
 
 Run: ``.venv/bin/python benchmarks/scale.py`` (~10 min here; writes docs/img/scale.png and the "scale"
-section of docs/BENCHMARKS.md). ``--quick`` runs smaller sweeps.
+section of docs/BENCHMARKS.md). ``--quick`` runs smaller sweeps. The bundled theatre's set-up from the disk
+cache is timed too, before (every table read, then stacked) and after the stacked file (mapped).
 """
 
 from __future__ import annotations
@@ -90,6 +91,7 @@ def run_case(side: float, n: int, r_lo: float, r_hi: float, seed: int, budget_s:
     import radarfly as rf
     from radarfly.errors import PlanningError
     from radarfly.planning.backends import polish_reserve
+    from radarfly.planning.budget import SetupTimeoutError
     from radarfly.scenario import Scenario
 
     scn = Scenario.from_dict(scale_scenario(side, n, r_lo, r_hi, seed, budget_s))
@@ -104,6 +106,9 @@ def run_case(side: float, n: int, r_lo: float, r_hi: float, seed: int, budget_s:
         out.update(planning_s=plan.planning_time_s, search_end_s=plan.info["search_end_s"])
         # The first path's raw cost (its length: exposure weight 0) and the returned, polished length.
         out.update(iterations=plan.iterations, length=plan.length, first_cost=float(plan.history[0][1]))
+    except SetupTimeoutError as exc:  # the cold table build stopped at the budget's end, its tables cached
+        out.update(found=False, setup_s=exc.setup_s, first_s=float("nan"), interrupted=[exc.built, exc.total])
+        out["error"] = str(exc)[:200]
     except PlanningError as exc:
         m = re.search(r"set-up took ([0-9.]+) s", str(exc))
         out.update(found=False, setup_s=float(m.group(1)) if m else float("nan"), first_s=float("nan"))
@@ -140,6 +145,60 @@ def cold_and_warm(side: float, n: int, r_lo: float, r_hi: float, **kw: Any) -> t
         warm = child(side, n, r_lo, r_hi, Path(tmp), **kw)
     print(f"  {side / 1000:g} km, {n} radars: cold {cold}\n    warm {warm}", flush=True)
     return cold, warm
+
+
+# ---- the bundled theatre: set-up from the disk cache, before and after the stacked file -------------
+
+THEATRE = ROOT / "scenarios" / "theatre.toml"
+
+
+def run_theatre(mode: str) -> dict[str, Any]:
+    """In a child: ``build`` the theatre's tables (no deadline), or plan it once and time the set-up.
+
+    ``before``: the set-up as it was before the stacked file (every table read from its own file, then
+    stacked; the stacked file is neither read nor written); ``warm``: as it is now (the stacked file
+    mapped when it is there, else written).
+    """
+    import radarfly as rf
+    from radarfly.errors import PlanningError
+    from radarfly.world import table_cache
+
+    scn = rf.load_scenario(THEATRE)
+    world = rf.World.from_scenario(scn)
+    if mode == "build":
+        stats = world.prepare_tables(extra=scn.mission.margin)
+        return {"mode": mode, "seconds": stats.seconds, "tables": stats.computed, "workers": stats.workers}
+    if mode == "before":
+        table_cache.load_stacked = lambda key, size: None  # type: ignore[assignment]
+        table_cache.store_stacked = lambda key, parts: False  # type: ignore[assignment]
+    out: dict[str, Any] = {"mode": mode}
+    try:
+        plan = rf.plan(scn, world=world)
+        out.update(
+            setup_s=plan.info["setup_s"], first_s=plan.first_solution_time_s, plan_s=plan.planning_time_s
+        )
+    except PlanningError as exc:
+        out["error"] = str(exc)[:200]
+    out["peak_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return out
+
+
+def theatre_setup() -> dict[str, dict[str, Any]]:
+    """The theatre's tables built once (own cache), then set-up before / first run now / warm now."""
+    out: dict[str, dict[str, Any]] = {}
+    with tempfile.TemporaryDirectory(prefix="radarfly-theatre-") as tmp:
+        env = {**os.environ, "RADARFLY_CACHE_DIR": tmp, "PYTHONPATH": str(ROOT / "src")}
+        for label, mode in (("build", "build"), ("before", "before"), ("first", "warm"), ("warm", "warm")):
+            done = subprocess.run(
+                [PY, __file__, "--theatre", mode], env=env, capture_output=True, text=True, check=False
+            )
+            lines = [ln for ln in done.stdout.splitlines() if ln.startswith("{")]
+            out[label] = dict(json.loads(lines[-1])) if lines else {"error": done.stderr[-300:]}
+            print(f"  theatre {label}: {out[label]}", flush=True)
+        out["stacked_mib"] = {
+            "size": sum(p.stat().st_size for p in Path(tmp).glob("horizon/stack-*")) / 2**20
+        }
+    return out
 
 
 # ---- table building alone: local processes and Dask -------------------------------------------------
@@ -215,13 +274,17 @@ def plan_time(r: dict) -> float | None:
 
 
 def within_bound(r: dict) -> str:
-    """Whether the plan returned within 1.1x its budget plus the polish's share ('set-up': the uninterrupted
-    cold table build alone took longer than the budget, and the plan ended right after it)."""
+    """Whether the plan returned within 1.1x its budget plus the polish's share ('yes, set-up stopped N/M':
+    the cold table build was stopped at the budget's end with N of M radars built and cached)."""
     t, bound = plan_time(r), r.get("bound_s")
     if t is None or bound is None:
         return "-"
     if t <= bound:
-        return "yes"
+        return (
+            f"yes, set-up stopped {r['interrupted'][0]}/{r['interrupted'][1]}"
+            if "interrupted" in r
+            else "yes"
+        )
     return "set-up" if r.get("setup_s", 0.0) >= r.get("budget_s", np.inf) else "**no**"
 
 
@@ -261,6 +324,8 @@ def main(quick: bool = False) -> None:
     # The same world on the 10 s budget of the other cases: the polish must keep its deadline there.
     t50b = merged(50000.0, 200, 500.0, 1500.0, seed=3, budget=10.0) if not quick else {}
     build = table_building(20000.0, 100, 500.0, 1500.0, seed=3)
+    print("theatre", flush=True)
+    th = theatre_setup()
     k_size = exponent([r["side"] for r in size_rows], [r.get("setup_s", np.nan) for r in size_rows])
     k_count = exponent([r["radars"] for r in count_rows], [r.get("setup_s", np.nan) for r in count_rows])
     k_first = [
@@ -269,7 +334,8 @@ def main(quick: bool = False) -> None:
     ]
     figure(size_rows, count_rows, k_size, k_count, k_first)
     runs = [x for r in (*size_rows, *count_rows, t20, t50, t50b) if r for x in (r, r.get("warm", {})) if x]
-    held = sum(within_bound(x) == "yes" for x in runs)
+    held = sum(within_bound(x).startswith("yes") for x in runs)
+    stopped = sum("interrupted" in x for x in runs)
     setup_only = sum(within_bound(x) == "set-up" for x in runs)
     after = [x["plan_s"] - x["planning_s"] for x in runs if "planning_s" in x]
     after_max = max(after) if after else float("nan")
@@ -294,7 +360,7 @@ and loaded, so the absolute times are pessimistic; compare within the run. Whole
 
 Plan s = `Plan.planning_time_s` (set-up, search and polish: what the budget covers; rf.plan's wall time
 where it failed); "within bound" = at most 1.1x the budget plus the polish's share (`polish_reserve`:
-0.5 s for these budgets): **{held} of {len(runs)}** plans held it{f", {setup_only} ended right after a cold table build longer than the budget (the set-up is not interrupted)" if setup_only else ""}.
+0.5 s for these budgets): **{held} of {len(runs)}** plans held it{f", {setup_only} ended right after a cold table build longer than the budget" if setup_only else ""}; {stopped} cold table build(s) were stopped at the budget's end (`SetupTimeoutError`, the tables built kept in the cache: the warm run resumes from them).
 `rf.plan` returns after re-checking the result and computing its cost and exposure at 1 m, outside the
 budget: at most {after_max:.2f} s more here.
 
@@ -327,13 +393,24 @@ Targets (ranges 0.5-1.5 km, seed 3):
   1: local processes **{local:.2f}x**, Dask LocalCluster **{dask:.2f}x** (target >= 1.7x; 2 cores shared
   with the other jobs of the machine).
 
+- The bundled theatre (`scenarios/theatre.toml`: 20 km DEM, 60 radars, 10 s budget), its own cache:
+  tables built cold (no deadline) in {fmt(th["build"].get("seconds"))} s on {th["build"].get("workers", "-")}
+  processes. Set-up from the disk cache as it was (each table read from its file, then stacked):
+  **{fmt(th["before"].get("setup_s"))} s**, first path {fmt(th["before"].get("first_s"))} s, peak
+  {fmt(th["before"].get("peak_mib"), ".0f")} MiB; the first warm start now (the same, then the stacked file
+  written, {fmt(th["stacked_mib"]["size"], ".0f")} MiB): {fmt(th["first"].get("setup_s"))} s; every warm start
+  after it (the stacked file memory-mapped): **{fmt(th["warm"].get("setup_s"), ".3f")} s**, first path
+  {fmt(th["warm"].get("first_s"))} s, peak {fmt(th["warm"].get("peak_mib"), ".0f")} MiB.
+
 ![scale](img/scale.png)"""
     print(md)
     write_section("scale", md)
 
 
 if __name__ == "__main__":
-    if len(sys.argv) > 1 and sys.argv[1] == "--case":
+    if len(sys.argv) > 2 and sys.argv[1] == "--theatre":
+        print(json.dumps(run_theatre(sys.argv[2])))
+    elif len(sys.argv) > 1 and sys.argv[1] == "--case":
         side, n, r_lo, r_hi, seed, budget = sys.argv[2:8]
         res = run_case(float(side), int(n), float(r_lo), float(r_hi), int(seed), float(budget))
         print(json.dumps(res))

@@ -7,9 +7,10 @@ built with the cache off (:meth:`radarfly.World.prepare_tables`) on a fresh worl
 
 Reported per configuration: the best and median wall time, the CPU seconds each worker spent computing
 (``TableBuildStats.worker_cpu_s``) and this process's own CPU during the call (its serial part: forking,
-sending the tasks, copying the slopes out of the shared block). The machine is shared with other jobs, so
-besides the wall-time ratio the section gives the CPU-time bound: the speed-up 2 idle cores would give,
-``T1 / (max worker CPU + main CPU)``, T1 the 1-worker CPU, and the parallel fraction of Amdahl's law.
+the counter; with 2 workers it also computes a share, which is not counted as serial). The machine is
+shared with other jobs, so besides the wall-time ratio the section gives the CPU-time bound: the speed-up
+2 idle cores would give, ``T1 / (max worker CPU + serial CPU)``, T1 the 1-worker CPU, and the parallel
+fraction of Amdahl's law.
 
 Run: ``.venv/bin/python benchmarks/scale_tables.py`` (~1 min); writes the "scale_tables" section of
 docs/BENCHMARKS.md. ``benchmarks/scale.py`` calls :func:`measure` for its table-building line.
@@ -162,13 +163,15 @@ def report(
     lines += out
     lines += [
         "",
-        "The target (issue 15) is >= 1.7x on 2 workers. Local processes: the terrain goes to each worker once "
-        "(the pool's initializer), the tables in 16 groups of equal cost per worker, and the slopes are written "
-        "into one shared mapping (the 45 MB of tables were pickled back through the pipes before, which cost "
-        "as much as the building: 1.04x in session 3); the serial part left is the fork and the tasks. The "
-        "CPU-time bound is what 2 idle cores give; the wall ratio is what this loaded machine gave. Dask "
-        "gathers the 45 MB of tables through the scheduler's TCP connection, and its worker CPU includes "
-        "the worker's own threads (serialising, heartbeats).",
+        "The target (issue 15) is >= 1.7x on 2 workers. Local processes (session 5, `parallel.share_tasks`): "
+        "the main process forks one child and both take the tables one at a time, costliest first, from a "
+        "shared counter; the main process builds its share instead of idling, nothing is pickled (the child "
+        "inherits the terrain and the tasks), and both write their slopes into one shared mapping and the "
+        "cache (session 4: a pool of 2 workers, 16 groups per worker, the main process idle: 1.68x quiet, "
+        "serial part 0.04-0.06 CPU s; session 3, the 45 MB of tables pickled back: 1.04x). The serial part "
+        "left is the fork and the counter. The CPU-time bound is what 2 idle cores give; the wall ratio is "
+        "what this machine gave at its load. Dask gathers the 45 MB of tables through the scheduler's TCP "
+        "connection, and its worker CPU includes the worker's own threads (serialising, heartbeats).",
     ]
     return "\n".join(lines)
 
