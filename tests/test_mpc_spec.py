@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass, replace
 from typing import Any
 
+import daqp
 import numpy as np
 import pytest
 
@@ -244,3 +245,72 @@ def test_a_non_diagonal_stage_weight_reaches_the_fast_path(monkeypatch: pytest.M
     monkeypatch.undo()
     uncoupled = fast_qp(rec, AttitudeMPC(P, cfg))
     assert np.max(np.abs(uncoupled.H - fast.H)) > 1e-2  # the coupling moved H: 0.12 on the roll-pitch terms
+
+
+def test_the_unconstrained_shortcut_is_daqps_solution_and_defers_when_a_row_binds(
+    flight: tuple[MPCConfig, list[Recorded], VehicleParams],
+) -> None:
+    """The per-step shortcut (AttitudeMPC._unconstrained): where the unconstrained minimiser of the step's QP
+    satisfies every row, its first move is DAQP's (cold start) to 1e-12 and DAQP's multipliers are all zero;
+    where DAQP keeps a row active, it defers to DAQP (None). On the recorded steps and on random variations
+    of them (previous moments, thrust and references drawn wide, so that every case occurs), against an
+    independent check of -H^-1 f on every row in numpy."""
+    cfg, seq, params = flight
+    mpc = AttitudeMPC(params, cfg)
+    rng = np.random.default_rng(3)
+    bound = params.input_bounds()[1][1:]
+    cases = []
+    for rec in seq[:: max(1, len(seq) // 20)]:
+        # up to 3x beyond the bounds: the first step must pull back, which the du bounds may not allow
+        wide = rng.choice([-1.0, 1.0], 3) * rng.uniform(0.9, 3.0, 3) * bound
+        far = tuple(float(v) for v in np.asarray(rec.euler_ref) + rng.uniform(-1.2, 1.2, 3))
+        thrust = rec.thrust * float(rng.uniform(0.3, 1.7))
+        cases += [rec, replace(rec, u_prev=wide, thrust=thrust), replace(rec, euler_ref=far)]
+    taken = deferred = binding = 0
+    for rec in cases:
+        mpc.reset(rec.u_prev, rec.acting)
+        rows = ramp_rows(rec, mpc.dt, mpc.horizon)
+        data = mpc._assemble(rec.state, rows, rec.thrust, rec.big_omega, rates_ref(rec))
+        qp = mpc._qp_data(data)
+        shortcut = mpc._unconstrained(data[2], data[3])
+        sense = np.zeros(qp.bounds_upper.shape[0], dtype=np.int32)
+        x, _, status, info = daqp.solve(qp.H, qp.f, qp.A, qp.bounds_upper, qp.bounds_lower, sense)
+        if status != 1:  # infeasible (a wide draw): no point satisfies every row, the shortcut's neither
+            assert status == -1 and shortcut is None
+            deferred += 1
+            continue
+        x_unc = -np.linalg.solve(qp.H, qp.f)
+        values = np.concatenate([x_unc, qp.A @ x_unc])
+        scale = max(float(np.max(np.abs(values))), 1e-3)
+        slack = min(float(np.min(qp.bounds_upper - values)), float(np.min(values - qp.bounds_lower)))
+        if np.any(info["lam"] != 0.0):  # a row binds at DAQP's optimum: the shortcut must not answer
+            assert shortcut is None
+            binding += 1
+        if shortcut is None:
+            assert slack < 1e-12 * scale  # a row violated (or met to round-off)
+            deferred += 1
+        else:
+            assert slack >= -1e-12 * scale
+            step_scale = max(float(np.max(np.abs(x[:3]))), 1e-3 * float(np.max(bound)))
+            np.testing.assert_allclose(shortcut, x[:3], rtol=0.0, atol=TOL * step_scale)
+            taken += 1
+    assert taken >= 3 and deferred >= 3 and binding >= 1, (taken, deferred, binding)
+
+
+def test_a_binding_step_goes_to_daqp_and_a_free_one_does_not() -> None:
+    """A saturating roll step from rest binds the motor rows: DAQP is called (iterations >= 1, active rows)
+    and the move is the spec's; a small step binds nothing: no DAQP call (0 iterations, 0 active), same
+    move as the spec's DAQP solution."""
+    for lagged in (False, True):
+        params = LAGGED if lagged else P
+        for roll_deg, binds in ((80.0, True), (0.5, False)):
+            mpc = AttitudeMPC(params)
+            ref = (math.radians(roll_deg), 0.0, 0.0)
+            rec = Recorded(QuadState(), ref, 0.0, params.hover_thrust, 0.0, np.zeros(3), np.zeros(3), 0)
+            expected = spec.solve(spec_qp(rec, mpc.config, params=params))[:3]
+            moments, info = mpc.step(QuadState(), ref, thrust=params.hover_thrust, big_omega=0.0)
+            assert info["qp_status"] == 1 and not info["fallback"]
+            assert (info["iterations"] >= 1 and info["active"] >= 1) if binds else info["iterations"] == 0
+            assert info["active"] == 0 or binds
+            scale = max(float(np.max(np.abs(expected))), 1e-6)
+            np.testing.assert_allclose(moments, expected, rtol=0.0, atol=TOL * scale)

@@ -27,6 +27,7 @@ from typing import Any
 
 import daqp
 import numpy as np
+from scipy.linalg.lapack import dposv as _dposv
 
 from radarfly.control.config import wrap_angle
 from radarfly.control.mpc.config import MPCConfig
@@ -148,7 +149,8 @@ class AttitudeMPC(FastQP):
         moments
             (U2, U3, U4), N m, inside the constraint set (or clipped into it when the QP failed).
         info
-            ``qp_status`` (DAQP exit flag; 0: exception or NaN), ``qp_status_text``, ``iterations``,
+            ``qp_status`` (DAQP exit flag; 0: exception or NaN), ``qp_status_text``, ``iterations`` (0: the
+            unconstrained optimum was feasible, DAQP not called),
             ``fallback`` (bool), ``solve_time_s`` (build + solve, s), ``big_omega`` (rad/s),
             ``thrust_used`` (N, see :func:`moment_set`), ``active`` (number of active constraints).
         """
@@ -192,7 +194,7 @@ class AttitudeMPC(FastQP):
 
     def _advance(self, data: StepData, t0: float) -> tuple[float, float, float]:
         """Solve the assembled QP, apply the first increment (or the fallback); set ``_info``."""
-        du, status, iterations, active = self._solve()
+        du, status, iterations, active = self._solve(data)
         if du is None:
             self.qp_infeasible_steps += 1
             u0, u1, u2 = self._fallback(self._qp_data(data)).tolist()
@@ -216,8 +218,47 @@ class AttitudeMPC(FastQP):
         }
         return self._u
 
-    def _solve(self) -> tuple[list[float] | None, int, int, int]:
+    def _solve(self, data: StepData) -> tuple[list[float] | None, int, int, int]:
+        """The QP's first move: (du_0 or None on failure, exit flag, iterations, active constraints).
+
+        The unconstrained minimiser first (:meth:`_unconstrained`): when it satisfies every constraint it is
+        the QP's solution (a strictly convex QP), and DAQP is not called (exit flag 1, 0 iterations, 0
+        active). Otherwise DAQP on the assembled QP.
+        """
+        du = self._unconstrained(data[2], data[3])
+        if du is not None:
+            self._dual_prev = None  # no active constraint: what DAQP's multipliers (all 0) would leave
+            return du, 1, 0, 0
+        return self._daqp(data[2], data[3])
+
+    def _unconstrained(self, lower: tuple[float, ...], upper: tuple[float, ...]) -> list[float] | None:
+        """``du_0`` of ``dU = -H^-1 f`` (Cholesky: LAPACK's dposv) if it meets every constraint, else None.
+
+        The check is :meth:`FastSetup._precompute_check`'s ``D z <= 0`` on every row of the QP (the du
+        bounds and the motor/box rows over the horizon) in one product. A strictly convex QP's unconstrained
+        minimiser that is feasible is its constrained minimiser, so the answer is DAQP's (which would find
+        no violated row and stop at the same point; tested equal). Not positive definite, non-finite, or a
+        row violated: None (DAQP decides).
+        """
+        _, x, info = _dposv(self._hess_view, self._lin)
+        if info != 0:
+            return None
+        z = self._check_z
+        self._check_du[:] = x  # x = H^-1 f = -dU (the check's dU columns are negated)
+        u0, u1, u2 = self._u
+        z[self._n_du :] = (u0, u1, u2, 1.0, upper[0], lower[0])
+        w = self._check.dot(z, out=self._check_w)
+        if not w.max() <= 0.0:  # also NaN
+            return None
+        d0, d1, d2 = x[:3].tolist()
+        return [-d0, -d1, -d2]
+
+    def _daqp(
+        self, lower: tuple[float, ...], upper: tuple[float, ...]
+    ) -> tuple[list[float] | None, int, int, int]:
         """DAQP on the assembled QP: (first move du_0 or None on failure, exit flag, iterations, active)."""
+        self._write_bounds(lower, upper)
+        self._hess[...] = self._hess_view  # DAQP reads H and f as contiguous buffers
         options: dict[str, Any] = {"iter_limit": self.config.max_iter}
         if self._dual_prev is not None:
             options["dual_start"] = self._dual_prev

@@ -224,8 +224,10 @@ class FastQP(FastSetup):
         if rates is not None:
             r0, r1, r2 = rates
             u_ss = self._trim(phi, theta, m, rates)
-            # with the motor lag the acting moments equal the command at trim
-            target = np.array((0.0, r0, 0.0, r1, 0.0, r2, *(u_ss * 2 if self._lag else u_ss)))
+            # with the motor lag the acting moments equal the command at trim; written into the terminal block
+            # of the reference buffer (its angles are the references', written over it by _condense)
+            target = self._terminal
+            target[:] = (0.0, r0, 0.0, r1, 0.0, r2, *(u_ss * 2 if self._lag else u_ss))
         d0, d1, d2 = eta_dot
         x0 = (
             (phi, d0, theta, d1, psi, d2, *self._acting, *self._u)
@@ -239,11 +241,12 @@ class FastQP(FastSetup):
     def _condense(
         self, x0: tuple[float, ...], a_aug: np.ndarray, y_ref: np.ndarray, target: np.ndarray
     ) -> None:
-        """Eq. (20) into ``_hess``, ``_lin`` from x~0 (``x0``, 9 floats) and A~ (``a_aug``).
+        """Eq. (20) into ``_hf`` (``H``, ``f``) from x~0 (``x0``, 9 floats) and A~ (``a_aug``).
 
         ``H = 2 (Gamma' W Gamma + R_bar)``, ``f = 2 Gamma' W (Phi x~0 - X_ref)``; ``X_ref`` has the output
         references on the angles of every step and, in the last block (the terminal cost), the reference
-        rates and the trim moments ``u_ss`` (zero unless the reference turns).
+        rates and the trim moments ``u_ss`` (zero unless the reference turns). ``target`` is the terminal
+        block of ``_x_ref`` (written by :meth:`_assemble_at`) or ``_no_offset``.
         """
         self._z0_b[...] = self._a_aug_b if a_aug is self._a_aug else a_aug[:, -3:]
         self._x0[...] = x0
@@ -252,45 +255,60 @@ class FastQP(FastSetup):
             a_aug.dot(z_k, out=z_next)
         gathered = self._gathered  # [Gamma, free response] (9N, 3N+1), gathered into its buffer
         self._z_buffer.take(self._gather_index, out=gathered, mode="clip")  # every index is in range
-        flat = self._gathered_flat
-        flat[self._ref_flat] -= self._y_ref_flat if y_ref is self._y_ref else y_ref.reshape(-1)
-        if target is not self._no_offset:  # the last block: the angles are in _ref_flat, target has 0 there
-            flat[self._terminal_flat] -= target
+        x_ref = (
+            self._x_ref
+        )  # X_ref: the target first (zeros on its angles), then the references on the angles
+        if target is self._no_offset:
+            if self._target_set:  # the last step's target is still in the buffer
+                self._terminal.fill(0.0)
+                self._target_set = False
+        else:
+            if target is not self._terminal:
+                self._terminal[:] = target
+            self._target_set = True
+        x_ref.put(self._ref_index, self._y_ref_flat if y_ref is self._y_ref else y_ref.reshape(-1))
+        free = self._free_col
+        np.subtract(free, x_ref, out=free)
         self._w_sqrt.dot(gathered, out=self._ef_top)
-        self._e_mat_t.dot(self._e_mat, out=self._hess)
-        self._e_mat_t.dot(self._e0, out=self._lin)
+        self._ef_t.dot(self._ef, out=self._hf)  # [[H, f], [f', .]] in one product
 
-    def _bounds(self, thrust: float) -> tuple[tuple[float, ...], tuple[float, ...], float]:
-        """Write the bounds of ``A dU`` for thrust U1 (N); return the bounds of ``moment_rows @ u`` per row.
+    def _write_bounds(self, lower: tuple[float, ...], upper: tuple[float, ...]) -> None:
+        """Write DAQP's bounds of ``A dU`` from the bounds of ``moment_rows @ u`` (:meth:`_bounds`).
 
-        ``motors``: the motor-speed set of :func:`moment_set` (inlined here), the same bound on every row;
-        ``box``: ``input_bounds()`` of U2..U4. The rows bound ``T (u_prev + sum du)``, hence the offset
-        ``T u_prev`` on every step of the horizon.
+        The rows bound ``T (u_prev + sum du)``, hence the offset ``T u_prev`` on every step of the horizon.
+        Only on the steps that need them (DAQP, a :class:`QPData`): the unconstrained step checks its rows
+        without them.
         """
         # in floats (a numpy call costs more than these few products): T u_prev per moment row, tiled over N
         u0, u1, u2 = self._u
         offsets = [r0 * u0 + r1 * u1 + r2 * u2 for r0, r1, r2 in self._rows_floats]
         nd, n = self._n_du, self.horizon
+        self._bounds_upper[nd:] = [b - o for b, o in zip(upper, offsets, strict=True)] * n
+        self._bounds_lower[nd:] = [b - o for b, o in zip(lower, offsets, strict=True)] * n
+
+    def _bounds(self, thrust: float) -> tuple[tuple[float, ...], tuple[float, ...], float]:
+        """The bounds of ``moment_rows @ u`` per row for thrust U1 (N), and the thrust they describe.
+
+        ``motors``: the motor-speed set of :func:`moment_set` (inlined here), the same bound on every row;
+        ``box``: ``input_bounds()`` of U2..U4. :meth:`_write_bounds` turns them into DAQP's bounds.
+        """
         if self._motors:
             a_min, a_max, four_ct, lo2, hi2, span = self._motor_set
             a_raw = thrust / four_ct if math.isfinite(thrust) else 0.5 * (lo2 + hi2)
             a = a_min if a_raw < a_min else (a_max if a_raw > a_max else a_raw)
             lo, hi = (lo2 - a) / span, (hi2 - a) / span
-            self._bounds_upper[nd:] = [hi - o for o in offsets] * n
-            self._bounds_lower[nd:] = [lo - o for o in offsets] * n
             rows = self._n_rows
             # unclamped: the thrust itself (4 ct (U1 / 4 ct) can differ from U1 in its last bit)
             return (lo,) * rows, (hi,) * rows, thrust if a == a_raw and math.isfinite(thrust) else four_ct * a
         box = self._box
-        self._bounds_upper[nd:] = [b - o for b, o in zip(box, offsets, strict=True)] * n
-        self._bounds_lower[nd:] = [-b - o for b, o in zip(box, offsets, strict=True)] * n
-        return tuple(-v for v in box), box, thrust
+        return self._box_lower, box, thrust
 
     def _qp_data(self, data: StepData) -> QPData:
         """A :class:`QPData` with copies of the buffers :meth:`_assemble` just wrote."""
         y_ref, target, lower, upper, thrust_used, big_omega = data
+        self._write_bounds(lower, upper)
         return QPData(
-            H=self._hess.copy(),
+            H=self._hess_view.copy(),
             f=self._lin.copy(),
             A=self._a_ineq,
             bounds_upper=self._bounds_upper.copy(),
@@ -298,13 +316,21 @@ class FastQP(FastSetup):
             a_aug=self._a_aug.copy(),
             x0=self._x0.copy(),
             y_ref=y_ref.copy(),
-            terminal_offset=target,
+            terminal_offset=self._offset_copy(target),
             moment_rows=self.moment_rows,
             moment_lower=np.array(lower),
             moment_upper=np.array(upper),
             thrust_used=thrust_used,
             big_omega=big_omega,
         )
+
+    def _offset_copy(self, target: np.ndarray) -> np.ndarray:
+        """The terminal offset without its angles (the buffer's terminal block holds the references there)."""
+        if target is not self._terminal:
+            return target
+        out = target.copy()
+        out[ANGLES] = 0.0
+        return out
 
 
 __all__ = ["FastQP", "StepData"]

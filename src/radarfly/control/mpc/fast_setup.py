@@ -158,11 +158,13 @@ class FastSetup:
         self._ef = np.zeros((n_w + n_du, n_du + 1))
         self._ef[n_w:, :n_du] = _psd_sqrt(self._r_bar2)
         self._ef_top = self._ef[:n_w]
-        self._e_mat = self._ef[:, :n_du]
-        self._e_mat_t = self._e_mat.T
-        self._e0 = self._ef[:, n_du]
+        self._ef_t = self._ef.T
+        # [E, e0]' [E, e0] = [[H, f], [f', e0' e0]] in one product: H its leading block (a view, copied into
+        # the contiguous _hess when DAQP or a QPData needs it), f its last row (contiguous)
+        self._hf = np.zeros((n_du + 1, n_du + 1))
+        self._hess_view = self._hf[:n_du, :n_du]
+        self._lin = self._hf[n_du, :n_du]
         self._hess = np.zeros((n_du, n_du))
-        self._lin = np.zeros(n_du)
         self._precompute_gathers()
         self._precompute_constraints()
 
@@ -175,6 +177,7 @@ class FastSetup:
         self._n_rows = rows.shape[0]
         self._motors = self.config.moment_constraint == "motors"
         self._box = tuple(float(v) for v in self.moment_bound)
+        self._box_lower = tuple(-v for v in self._box)
         self._rows_floats = [tuple(float(v) for v in row) for row in rows]  # the rows T in floats
         # moment_set's constants: clamp range of a = U1/(4 ct), 4 ct, the squared-speed bounds, their span
         lo2, hi2 = self.params.omega_min**2, self.params.omega_max**2
@@ -190,6 +193,7 @@ class FastSetup:
         self._bounds_upper = np.concatenate([np.tile(du_max, n), np.zeros(n * n_rows)])
         self._bounds_lower = -self._bounds_upper
         self._sense = np.zeros(3 * n + self._a_ineq.shape[0], dtype=np.int32)
+        self._precompute_check(du_max)
         shift = np.minimum(np.arange(n) + 1, n - 1)
         self._dual_shift = np.concatenate(
             [
@@ -197,6 +201,37 @@ class FastSetup:
                 3 * n + (n_rows * shift[:, None] + np.arange(n_rows)).ravel(),
             ]
         )
+
+    def _precompute_check(self, du_max: np.ndarray) -> None:
+        """The feasibility check of the unconstrained optimum: every row of the QP as ``D z <= 0``.
+
+        ``z = [-dU (3N); u_prev (3); 1; hi; lo]`` (``hi``, ``lo`` the motor-speed set's bounds of this step,
+        the same on every row; 0 for ``box``, whose bounds are constants in the ``1`` column). The rows:
+        ``dU - du_max``, ``-dU - du_max``, ``A dU + T u_prev - upper``, ``lower - A dU - T u_prev`` (the
+        bounds of :meth:`FastQP._write_bounds` with ``T u_prev`` moved to the left).
+        """
+        n, n_du, rows = self.horizon, self._n_du, self.moment_rows
+        m = self._a_ineq.shape[0]
+        tiled = np.kron(np.ones((n, 1)), rows)  # T u_prev on every step
+        d = np.zeros((2 * (n_du + m), n_du + 6))
+        eye, du = np.eye(n_du), np.tile(du_max, n)
+        d[:n_du, :n_du], d[n_du : 2 * n_du, :n_du] = eye, -eye
+        d[: 2 * n_du, n_du + 3] = -np.concatenate([du, du])
+        top = 2 * n_du
+        d[top : top + m, :n_du], d[top : top + m, n_du : n_du + 3] = self._a_ineq, tiled
+        d[top + m :, :n_du], d[top + m :, n_du : n_du + 3] = -self._a_ineq, -tiled
+        if self._motors:
+            d[top : top + m, n_du + 4] = -1.0
+            d[top + m :, n_du + 5] = 1.0
+        else:
+            box = np.tile(self.moment_bound, n)
+            d[top : top + m, n_du + 3] = -box
+            d[top + m :, n_du + 3] = -box
+        d[:, :n_du] *= -1.0  # z holds H^-1 f = -dU (dposv's solution, copied as it is)
+        self._check = d
+        self._check_z = np.zeros(n_du + 6)
+        self._check_du = self._check_z[:n_du]
+        self._check_w = np.zeros(d.shape[0])
 
     def _precompute_gathers(self) -> None:
         """One flat gather from the prediction buffer into ``[Gamma, free response]`` (9N, 3N + 1).
@@ -230,11 +265,13 @@ class FastSetup:
         self._gather_index = np.hstack([gamma_index, free_index])
         self._gathered = np.zeros(self._gather_index.shape)
         self._gathered_flat = self._gathered.reshape(-1)
-        cols = 3 * n + 1
-        # flat positions in the gathered (9N, 3N+1) matrix of the references (angles of every step) and of
-        # the terminal target (the whole last block), both in the free-response column
-        self._ref_flat = ((n_aug * np.arange(n)[:, None] + ANGLES[None, :]) * cols + 3 * n).ravel()
-        self._terminal_flat = (n_aug * (n - 1) + np.arange(n_aug)) * cols + 3 * n
+        # the free-response column (a strided view) and what is subtracted from it: the references on the
+        # angles of every step, the terminal target on the last block, 0 elsewhere (x - 0 is exact)
+        self._free_col = self._gathered[:, 3 * n]
+        self._x_ref = np.zeros(n_aug * n)
+        self._ref_index = (n_aug * np.arange(n)[:, None] + ANGLES[None, :]).ravel()
+        self._terminal = self._x_ref[n_aug * (n - 1) :]
+        self._target_set = False  # a terminal target is in _terminal (cleared when a step has none)
 
     # ---------------------------------------------------------------- model (sigma-dependent, per step)
 
