@@ -142,7 +142,7 @@ def fine_blocks(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     from radarfly.world import horizon, table_cache
 
     monkeypatch.setenv(table_cache.CACHE_ENV, str(tmp_path / "cache"))
-    monkeypatch.setattr(horizon, "_CHUNK", 2048)
+    monkeypatch.setattr(horizon, "_SLOPE_BLOCK", 16_384)
     return tmp_path / "cache" / "horizon"
 
 

@@ -201,3 +201,20 @@ def test_the_stacked_tables_are_mapped_from_the_cache_bit_for_bit(cache: Path) -
     for name, arr in cold._tables.items():
         np.testing.assert_array_equal(again._tables[name], arr, err_msg=name)
     assert stacked[0].stat().st_size > 1000
+
+
+@pytest.mark.parametrize("grid", [False, True])
+def test_the_slope_does_not_depend_on_the_block_of_rays(grid: bool, monkeypatch: pytest.MonkeyPatch) -> None:
+    from radarfly.world import horizon
+
+    terrain = Terrain.hills(HILLS)
+    if grid:  # a DEM sampled from the hills, 7 m cells: the grid-line crossings are sampled too
+        xs = np.arange(0.0, 1001.0, 7.0)
+        z = terrain.height(*np.meshgrid(xs, xs, indexing="xy"))
+        terrain = Terrain.from_grid(z, 7.0)
+        assert terrain.grid is not None
+    t = HorizonTable.build(terrain, (480.0, 520.0, 12.0), 400.0)
+    want = compute_slope(terrain, t.antenna, t.azimuths, t.ranges)  # blocks of 131,072 samples
+    for block in (524_288, 5_000, 1):  # 4x larger (session 4's), about 25 rays, one ray
+        monkeypatch.setattr(horizon, "_SLOPE_BLOCK", block)
+        np.testing.assert_array_equal(compute_slope(terrain, t.antenna, t.azimuths, t.ranges), want)

@@ -284,6 +284,7 @@ def test_scale_bounded_run(path: Path) -> None:
     import time
 
     from radarfly import estimates as est
+    from radarfly.planning.budget import SetupTimeoutError
     from radarfly.planning.registry import planner_backend
     from radarfly.world import World
 
@@ -299,6 +300,10 @@ def test_scale_bounded_run(path: Path) -> None:
     t0 = time.perf_counter()
     try:
         result = plan(scn, time_budget_s=SCALE_BUDGET_S, world=world)
+    except SetupTimeoutError as exc:  # the cold table build stopped at the budget: says how far it got
+        assert f"of the {SCALE_BUDGET_S:g} s budget;" in exc.reason and "radars built" in exc.reason, (
+            exc.reason
+        )
     except rf.PlanningError as exc:  # a clean failure that says what happened
         assert "within" in exc.reason and "set-up took" in exc.reason, exc.reason
     else:

@@ -34,6 +34,10 @@ GRID_INFO_FRACTION = 1.0 / 16.0
 
 #: Points evaluated together by the vectorised kernels (and ray-march samples per batch).
 _CHUNK = 65_536
+#: Samples (rays x range bins) of one block of :func:`compute_slope`. 131,072 (1 MB per work array, within
+#: the core's cache) builds a 4096 x 739 theatre table in 0.22 CPU s where 524,288 took 0.46 s; the same
+#: tables bit for bit (each ray is computed alone), and the deadline is read 4x more often.
+_SLOPE_BLOCK = 131_072
 _RAY_SAMPLES_PER_BATCH = 2_000_000
 
 
@@ -330,7 +334,7 @@ def compute_slope(
     """Masking slope table (n_az, n_r) of the antenna's rays (the contents of :attr:`HorizonTable.slope`).
 
     Vectorised over blocks of rays (each block one array operation over rays x range bins, about
-    :data:`_CHUNK` x 8 samples, so memory stays bounded for any table); a pure function of its
+    :data:`_SLOPE_BLOCK` samples, so memory stays bounded for any table); a pure function of its
     arguments, so worker processes compute it for :func:`radarfly.world.table_build.build_tables`.
     ``lowering``: :attr:`HorizonTable.lowering` (terrain heights lowered by ``lowering * r^2``). ``out``:
     a float64 array of shape (n_az, n_r) to fill and return (a worker's shared block) instead of a new one.
@@ -338,7 +342,7 @@ def compute_slope(
     """
     a = np.asarray(antenna, dtype=float).reshape(3)
     slope = np.empty((len(azimuths), len(ranges))) if out is None else out
-    rows = max(1, _CHUNK * 8 // len(ranges))
+    rows = max(1, _SLOPE_BLOCK // len(ranges))
     for k0 in range(0, len(azimuths), rows):
         if deadline is not None and time.perf_counter() >= deadline:
             raise TimeoutError("the table's deadline passed")
