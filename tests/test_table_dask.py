@@ -8,6 +8,9 @@ back through shared memory: the same tables, stored in the cache by the workers.
 
 from __future__ import annotations
 
+import mmap
+import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -84,3 +87,39 @@ def test_local_workers_share_out_the_tables_and_cache_them(cache: Path) -> None:
     ]
     again = tb.build_tables([t for t in fresh if t is not None], workers=2)
     assert again.from_cache == 7 and again.computed == 0
+
+
+_MAIN_PID = os.getpid()
+_BLOCK = mmap.mmap(-1, 8 * 64)  # shared with the forked children
+
+
+def _square_into_block(i: int) -> bool:
+    """A task of share_tasks: i^2 into the shared block; the child that takes task 5 dies instead."""
+    if i == 5 and os.getpid() != _MAIN_PID:
+        os._exit(3)
+    np.frombuffer(_BLOCK, dtype=float)[i] = float(i * i)
+    time.sleep(0.002)
+    return True
+
+
+def test_share_tasks_runs_every_task_once_and_redoes_a_dead_childs() -> None:
+    from radarfly.parallel import share_tasks
+
+    out = np.frombuffer(_BLOCK, dtype=float)
+    out[:] = -1.0
+    run = share_tasks(_square_into_block, 40, workers=2)
+    assert all(run.done) and len(run.done) == 40
+    np.testing.assert_array_equal(out[:40], np.arange(40.0) ** 2)
+    assert np.all(out[40:] == -1.0)
+    # this process took tasks too; task 5 was redone here after its child died (or taken here first)
+    assert len(run.tasks) == 2 and run.tasks[0] >= 1 and sum(run.tasks) <= 40
+
+
+def test_share_tasks_stops_at_the_deadline() -> None:
+    from radarfly.parallel import share_tasks
+
+    t0 = time.perf_counter()
+    run = share_tasks(_square_into_block, 64, workers=1, deadline=t0 + 0.02)  # 2 ms a task
+    assert time.perf_counter() - t0 < 0.02 + 0.03
+    n = sum(run.done)
+    assert 1 <= n < 64 and run.done == tuple(i < n for i in range(64))  # in order, up to the deadline

@@ -136,6 +136,8 @@ def share_tasks(
     has passed; an exception in this process stops the children taking more tasks and propagates.
     """
     n_proc = max(1, min(int(workers), n_tasks))
+    if multiprocessing.current_process().daemon:  # a daemonic process (a Dask worker) may have no children
+        n_proc = 1
     ctx: Any = multiprocessing.get_context(start_method)
     counter = ctx.Value("q", 0) if n_proc > 1 else _Counter()
     flags = ctx.Array("b", n_tasks, lock=False) if n_proc > 1 else [0] * n_tasks  # 1: done
@@ -219,9 +221,12 @@ def _share_child(
     initargs: tuple[Any, ...],
 ) -> None:
     """A child of :func:`share_tasks`: its initializer, then its share of the tasks."""
-    if initializer is not None:
-        initializer(*initargs)
-    _share_loop(fn, n_tasks, deadline, counter, flags, stats, k)
+    try:
+        if initializer is not None:
+            initializer(*initargs)
+        _share_loop(fn, n_tasks, deadline, counter, flags, stats, k)
+    except KeyboardInterrupt:  # Ctrl-C reaches the whole process group: the parent reports it, once
+        pass
 
 
 __all__ = ["SharedRun", "process_map", "share_tasks"]
