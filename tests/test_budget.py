@@ -192,6 +192,11 @@ def test_the_parallel_build_stops_at_its_deadline_too(fine_blocks: Path) -> None
     assert _cached(fine_blocks) == {t.cache_key for t in built}  # stored by the process that built it
     for t in built:
         np.testing.assert_array_equal(t.slope, compute_slope(t.terrain, t.antenna, t.azimuths, t.ranges))
+    # a deadline already passed: not even the cached tables are read
+    fresh = [r.horizon for r in World.from_scenario(rf.load_scenario(RIDGE)).radars if r.horizon is not None]
+    with pytest.raises(TableBuildTimeout) as late:
+        build_tables(fresh, deadline=time.perf_counter())
+    assert late.value.built == 0 and not any(t.is_built for t in fresh)
 
 
 def test_radarfly_plan_says_so_in_one_line(

@@ -101,8 +101,8 @@ def build_tables(
     deadline
         A ``time.perf_counter()`` value (None: the enclosing :func:`tables_until` block's, if any). Local
         building stops there (between tables, and between blocks of rays within one); the tables finished
-        stay in memory and in the disk cache, and :class:`TableBuildTimeout` says how many. A Dask build is
-        not interrupted: its deadline is checked when it returns.
+        stay in memory and in the disk cache, and :class:`TableBuildTimeout` says how many. Reading the
+        disk cache stops there too. A Dask build is not interrupted.
 
     Raises
     ------
@@ -118,6 +118,8 @@ def build_tables(
         if t.is_built:
             in_memory += 1
             continue
+        if deadline is not None and time.perf_counter() >= deadline:
+            continue  # neither read nor built: counted as not built below
         cached = table_cache.load(t.cache_key, t.shape)
         if cached is not None:
             t.set_slope(cached)
