@@ -202,7 +202,10 @@ def test_flight_avoids_the_new_threat_and_reaches_the_goal(make):
     assert adopted[0]["length"] > 0.0 and adopted[0]["latency_s"] > 0.0
     # the stitched reference flown is continuous at every junction
     ref = both.reference
-    for tj in ref.junctions:
+    # (a take-over from the vehicle's state is continuous with the vehicle, not the old reference: there the
+    # reference starts at the vehicle's state, tests/test_replan_held.py)
+    takeovers = {e["t_join"] for e in both.info["replans"] if e["adopted"] and e["from_vehicle"]}
+    for tj in (tj for tj in ref.junctions if tj not in takeovers):
         a, b = ref.sample_many(np.array([tj - 1e-7])), ref.sample_many(np.array([tj + 1e-7]))
         for x, y in zip(a[:3], b[:3], strict=True):
             assert np.max(np.abs(x - y)) < 1e-5

@@ -195,7 +195,7 @@ def simulate(
         time during the flight, and once at its end; None: no calls (the loop pays one test per step).
     replanner
         A :class:`radarfly.planning.replan.Replanner` (None: the reference is flown as given). The loop
-        calls its ``poll(t)`` at the control steps at or after its ``next_check``; a new reference it
+        calls its ``poll(t, state)`` at the control steps at or after its ``next_check``; a new reference it
         returns is flown from that step on (re-sampled from there), and the flight then lasts
         ``replanner.duration()`` (room for up to ``replanner.max_time`` is allocated); its events go to
         ``info["replans"]``.
@@ -297,8 +297,11 @@ def simulate(
         if k >= n_steps:
             break
         t = k * dt
+        if k:
+            state = QuadState.from_vector(np.asarray(x), None if motors is None else np.asarray(motors))
+        meas = measure(state) if measure is not None else state
         if t >= next_poll:  # a replan's reference is flown from this step on
-            new_ref = replanner.poll(t)
+            new_ref = replanner.poll(t, meas)  # the vehicle's state: the tracking trigger
             next_poll = replanner.next_check
             if new_ref is not None:
                 reference = new_ref
@@ -315,9 +318,6 @@ def simulate(
             if now >= next_report:
                 progress(t, duration)
                 next_report = now + PROGRESS_PERIOD_S
-        if k:
-            state = QuadState.from_vector(np.asarray(x), None if motors is None else np.asarray(motors))
-        meas = measure(state) if measure is not None else state
         if pre is None:
             ref: Reference = reference.sample(t)
         else:

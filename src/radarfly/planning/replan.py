@@ -13,6 +13,17 @@ Triggers (the ``cause`` of each logged replan)
       the vehicle gets there, with the growing margin (:func:`~radarfly.planning.timed.growth_margin`);
     * ``watchdog``: every :data:`WATCHDOG_S` without a replan, the remaining plan is re-checked against the
       whole current picture (still and moving radars, time-indexed); the plan is replaced only if it fails.
+    * ``tracking <e> m``: every :data:`CHECK_PERIOD_S`, the vehicle's distance from its reference is
+      compared with :func:`~radarfly.planning.takeover.tracking_bound` (the braking distance at cruise);
+      beyond it the safety filter is holding the vehicle back while the reference runs on, and the flight
+      is replanned from the vehicle's own state (position and velocity), whether the remaining plan is
+      still valid or not (a kept plan is re-timed from where the vehicle is).
+
+A replan of any cause starts from the vehicle's state instead of the reference's when the vehicle is
+beyond that bound (the event's ``from_vehicle``): the new reference starts at the vehicle's predicted
+position and velocity at the junction and blends C^2 into the new spline
+(:class:`~radarfly.planning.takeover.TakeOver`); it is continuous with the vehicle there, not with the old
+reference the vehicle was not on.
 
 A replan (:meth:`Replanner.replan`)
     1. **Latency model.** Triggered at ``t_c`` (sim time), the new reference takes over at ``t_j = t_c +
@@ -49,6 +60,7 @@ import numpy as np
 from radarfly.errors import PlanningError
 from radarfly.planning.repair import plan_path
 from radarfly.planning.stitch import BLEND_S, StitchedTrajectory, rejoin_reference, trajectory_from
+from radarfly.planning.takeover import TakeOver, VehicleTrack, start_margin, tracking_bound
 from radarfly.planning.timed import (
     TimedChecker,
     detected_at,
@@ -101,7 +113,7 @@ class ReplanEvent:
     t: float
     """Trigger time, s (sim)."""
     cause: str
-    """``appeared <names>``, ``mover <name>`` or ``watchdog``."""
+    """``appeared <names>``, ``mover <name>``, ``tracking <e> m`` or ``watchdog``."""
     latency_s: float
     """Wall time of the replan (checks, search, spline), s."""
     first_feasible_s: float
@@ -118,6 +130,10 @@ class ReplanEvent:
     """The wall time exceeded the latency allowance."""
     note: str = ""
     """What happened when nothing was adopted, or the check of the new reference."""
+    from_vehicle: bool = False
+    """The replan started from the vehicle's state (it was beyond the tracking bound), not the reference's."""
+    tracking_error_m: float = 0.0
+    """The vehicle's distance from its reference at the trigger, m (0 when the loop gave no state)."""
 
 
 def remaining_path(path: np.ndarray, point: np.ndarray) -> np.ndarray:
@@ -207,34 +223,47 @@ class Replanner:
         self.events: list[ReplanEvent] = []
         self._known = {i for i, r in enumerate(world.radars) if bool(r.on_at(0.0))}
         self._still_worlds: dict[tuple[int, ...], World] = {}
-        self._last = {"appeared": -np.inf, "mover": -np.inf, "watchdog": 0.0}
+        self._last = {"appeared": -np.inf, "mover": -np.inf, "tracking": -np.inf, "watchdog": 0.0}
+        self.tracking_bound = tracking_bound(scn)
+        # the vehicle's (position, velocity, yaw) at the last poll and its distance from the reference
+        self._vehicle: tuple[np.ndarray, np.ndarray, float] | None = None
+        self._error = 0.0
         self._appear_times = sorted({float(r.appears_at) for r in world.radars if r.appears_at > 0.0})
         self.next_check = self._next_after(0.0)
 
     # ---- scheduling ------------------------------------------------------------------------------------
 
-    def _movers_known(self, t: float) -> bool:
-        return bool(known_radars(self.world, t)[1])
-
     def _next_after(self, t: float) -> float:
         """The next time the loop must call :meth:`poll`, s."""
         cands = [self._last["watchdog"] + self.settings.watchdog_s]
         cands += [a for a in self._appear_times if a > t]
-        if self._movers_known(t):
-            cands.append(t + self.settings.check_period_s)
+        cands.append(t + self.settings.check_period_s)  # the movers' and the tracking error's check
         return max(min(cands), t + 1e-9)
 
     def duration(self) -> float:
         """The flight's simulated time with the current reference, s."""
         return min(float(self.reference.duration) + self.extra_time, self.max_time)
 
-    def poll(self, t: float) -> Any:
-        """Check the triggers at sim time ``t``; return the new reference if one took over, else None."""
+    def poll(self, t: float, state: Any = None) -> Any:
+        """Check the triggers at sim time ``t``; return the new reference if one took over, else None.
+
+        ``state``: the vehicle's (measured) state (``pos``, ``vel``, ``euler``), for the tracking-error
+        trigger and a replan from it; None: the reference's state stands for it.
+        """
         cause = None
+        self._error = 0.0
+        self._vehicle = None
+        if state is not None:
+            pos = np.asarray(state.pos, dtype=float)
+            self._vehicle = (pos, np.asarray(state.vel, dtype=float), float(np.asarray(state.euler)[2]))
+            self._error = float(np.linalg.norm(pos - np.asarray(self.reference.sample(t).pos, dtype=float)))
+        held = self._error > self.tracking_bound
         new = sorted(i for i, r in enumerate(self.world.radars) if i not in self._known and bool(r.on_at(t)))
         if new:
             self._known.update(new)
             cause = "appeared " + ", ".join(self.world.radars[i].name for i in new)
+        elif held and t - self._last["tracking"] >= MIN_INTERVAL_S:
+            cause = f"tracking {self._error:.0f} m"
         elif t - self._last["mover"] >= MIN_INTERVAL_S and (hit := self._mover_conflict(t)):
             cause = f"mover {hit}"
         elif t - self._last["watchdog"] >= self.settings.watchdog_s - 1e-9:
@@ -281,27 +310,41 @@ class Replanner:
         )
 
     def replan(self, t: float, cause: str) -> Any:
-        """Replan at sim time ``t`` for ``cause``; log the event; return the new reference or None."""
+        """Replan at sim time ``t`` for ``cause``; log the event; return the new reference or None.
+
+        From the vehicle's state when it is beyond the tracking bound (module doc), else the reference's.
+        """
         kind = cause.split()[0]
         self._last[kind] = t
         self._last["watchdog"] = t
         s = self.settings
         wall0 = time.perf_counter()
         rng = np.random.default_rng(self.seed + 1 + len(self.events))
-        # the fast attempt, then a longer one from further ahead, then one that gives up the margin (the
-        # vehicle may already be within it of a radar that appeared close by); the filter holds meanwhile
+        vehicle = self._vehicle if self._error > self.tracking_bound else None
+        # the fast attempt, then a longer one from further ahead, then at the margin the start still has (the
+        # filter holds the vehicle about the mission's margin out, inside the planner's buffers), then at no
+        # margin (the vehicle may already be within it of a radar that appeared close by); the filter holds
         reasons = []
         self._path_s = float("inf")
-        for latency, margin in (
+        attempts: tuple[tuple[float, float | str | None], ...] = (
             (s.latency_s, None),
             (s.fallback_latency_s, None),
+            (s.fallback_latency_s, "start"),
             (s.fallback_latency_s, 0.0),
-        ):
+        )
+        tried: set[float] = set()
+        for latency, want in attempts:
             t_j = t + latency
-            if t_j >= float(self.reference.duration):
+            if vehicle is None and t_j >= float(self.reference.duration):
                 return self._log(t, cause, wall0, 0.0, 0.0, False, t_j, "the reference has ended")
-            ref = self.reference.sample(t_j)
-            start = np.asarray(ref.pos, dtype=float)
+            if vehicle is None:
+                ref = self.reference.sample(t_j)
+                start, vel = np.asarray(ref.pos, dtype=float), np.asarray(ref.vel, dtype=float)
+            else:  # where the vehicle will be at the junction, at its present velocity
+                start, vel = vehicle[0] + latency * vehicle[1], vehicle[1]
+            margin = self._margin_for(want, t, start, t_j)
+            if margin is not None and margin in tried:
+                continue  # the same search again: skip it
             checker = self.checker_at(t, start, t_j, margin)
             remaining = remaining_path(self.path, start)
             try:
@@ -309,32 +352,49 @@ class Replanner:
                 self._path_s = time.perf_counter() - wall0
             except PlanningError as exc:
                 reasons.append(exc.reason)
+                if margin is not None:
+                    tried.add(margin)
                 continue
             break
         else:
             return self._log(t, cause, wall0, 0.0, path_length(remaining), False, t_j, "; ".join(reasons))
-        if found.kept:
+        if found.kept and vehicle is None:
             note = "the remaining plan is still valid"
             length = path_length(found.path)
             return self._log(t, cause, wall0, found.first_feasible_s, length, False, t_j, note)
         still = self._still_worlds[tuple(known_radars(self.world, t)[0])]
-        vel = np.asarray(ref.vel, dtype=float)
         local = None
-        if "rejoin" in found.info:  # a local detour: the new spline up to the rejoin, then the old reference
+        if vehicle is None and "rejoin" in found.info:  # a local detour, then the old reference
             local = rejoin_reference(
                 self.scn, self.reference, found.path, found.info["rejoin"], vel, t_j, still, s.blend_s
             )
+        stitched: Any
         if local is not None:
             stitched, spline_note = local
         else:
             traj, offset, spline_note = trajectory_from(self.scn, found.path, vel, still)
-            stitched = StitchedTrajectory(self.reference, traj, t_j, offset, s.blend_s)
+            if vehicle is None:
+                stitched = StitchedTrajectory(self.reference, traj, t_j, offset, s.blend_s)
+            else:  # continuous with the vehicle's state at the junction, not with the old reference
+                track = VehicleTrack(start, vel, vehicle[2], t_j)
+                stitched = TakeOver(self.reference, track, traj, t_j, offset, s.blend_s)
         check = "; ".join(x for x in (spline_note, self._check(stitched, t, t_j)) if x)
         self.reference = stitched
         self.path = np.asarray(found.path, dtype=float)
-        note = "; ".join([found.method, *([f"margin {margin:g} m"] if margin is not None else []), *reasons])
+        how = [found.method, *([f"margin {margin:g} m"] if margin is not None else [])]
+        if vehicle is not None:
+            how.append("from the vehicle's state")
+        note = "; ".join([*how, *reasons])
         note = f"{note}; {check}" if check else note
         return self._log(t, cause, wall0, found.first_feasible_s, path_length(found.path), True, t_j, note)
+
+    def _margin_for(self, want: float | str | None, t: float, start: np.ndarray, t_j: float) -> float | None:
+        """The margin of an attempt: None (the mission's), a number, or ``"start"`` (:func:`start_margin`)."""
+        if want != "start":
+            return None if want is None else float(want)
+        known = [i for i in self._known if bool(self.world.radars[i].on_at(t_j))]
+        buffer = float(self.checker_at(t, start, t_j).sphere_buffer)
+        return start_margin(self.world, sorted(known), start, t_j, float(self.scn.mission.margin), buffer)
 
     def _check(self, ref: Any, t_known: float, t_j: float) -> str:
         """Check the stitched reference after ``t_j`` against the picture known at ``t_known``."""
@@ -370,6 +430,8 @@ class Replanner:
             t_join=t_j,
             late=latency > self.settings.latency_s,
             note=note,
+            from_vehicle=self._error > self.tracking_bound,
+            tracking_error_m=self._error,
         )
         self.events.append(ev)
         return self.reference if adopted else None
