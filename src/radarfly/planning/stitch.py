@@ -210,6 +210,7 @@ def trajectory_from(
                 world=world,
                 margin=scn.mission.margin,
                 clearance=scn.mission.clearance,
+                time_spacing="coarse",
             )
         except PlanningError:
             continue
@@ -220,7 +221,13 @@ def trajectory_from(
         if not _leaves_safe_set(traj, offset, world, scn):
             return traj, offset, ("" if len(wp) > len(path) else "started at rest (no run-up)")
     if first is None:
-        traj = Trajectory.from_waypoints(path, cfg.v_max, cfg.a_max, **kw)  # type: ignore[arg-type]
+        traj = Trajectory.from_waypoints(
+            path,
+            cfg.v_max,
+            cfg.a_max,
+            **kw,  # type: ignore[arg-type]
+            time_spacing="coarse",
+        )
         return traj, 0.0, "the spline leaves the safe set"
     return first[0], first[1], "the spline leaves the safe set"
 

@@ -103,6 +103,7 @@ class Trajectory:
         clearance: float = 0.0,
         simplify: float = 0.0,
         max_refits: int = 12,
+        time_spacing: float | Literal["coarse"] | None = None,
     ) -> Trajectory:
         """Fit, re-check against ``world`` (optional) and time-parameterise a spline through ``waypoints``.
 
@@ -128,6 +129,9 @@ class Trajectory:
             reference, ripple. Dropped waypoints are the first ones put back where the spline bulges.
         max_refits
             Rounds of waypoint insertion at most.
+        time_spacing
+            The time law's grid (:func:`~radarfly.planning.time_law.time_law`): None, the plan's fine
+            0.25 m grid; ``"coarse"``, the replanner's (:func:`~radarfly.planning.time_law.coarse_spacing`).
 
         Raises
         ------
@@ -147,7 +151,7 @@ class Trajectory:
         if world is not None:
             geometry, keep, refits = _refit_until_clear(wp, keep, world, margin, clearance, max_refits)
         wp = geometry(geometry.x)
-        law = time_law(geometry, v_max, a_max)
+        law = time_law(geometry, v_max, a_max, time_spacing)
         return cls(geometry, law, wp, v_max=v_max, a_max=a_max, yaw=yaw, yaw_fixed=yaw_fixed, refits=refits)
 
     # ---- queries --------------------------------------------------------------------------------------
