@@ -236,6 +236,7 @@ class _MotorMap:
 
     def __init__(self, params: VehicleParams) -> None:
         self.rows = np.linalg.inv(mixer_matrix(params)).tolist()
+        self._flat = tuple(v for row in self.rows for v in row)  # the 16 entries, row-major (unrolled below)
         self.lo, self.hi = params.omega_min**2, params.omega_max**2
 
     def __call__(self, u1: float, u2: float, u3: float, u4: float) -> list[float]:
@@ -255,7 +256,16 @@ class _MotorMap:
         holds them all (moments outside every motor set), the speeds are clipped as by :meth:`__call__`.
         """
         lo, hi = self.lo, self.hi
-        w2 = [r0 * u1 + r1 * u2 + r2 * u3 + r3 * u4 for r0, r1, r2, r3 in self.rows]  # as __call__
+        a0, a1, a2, a3, b0, b1, b2, b3, c0, c1, c2, c3, d0, d1, d2, d3 = self._flat
+        # the rows of __call__ unrolled (the same products in the same order)
+        s0 = a0 * u1 + a1 * u2 + a2 * u3 + a3 * u4
+        s1 = b0 * u1 + b1 * u2 + b2 * u3 + b3 * u4
+        s2 = c0 * u1 + c1 * u2 + c2 * u3 + c3 * u4
+        s3 = d0 * u1 + d1 * u2 + d2 * u3 + d3 * u4
+        if lo <= s0 <= hi and lo <= s1 <= hi and lo <= s2 <= hi and lo <= s3 <= hi:  # the common case
+            sqrt = math.sqrt
+            return [sqrt(s0), sqrt(s1), sqrt(s2), sqrt(s3)], u1
+        w2 = [s0, s1, s2, s3]
         if min(w2) < lo or max(w2) > hi:
             parts = [(r0, r1 * u2 + r2 * u3 + r3 * u4) for r0, r1, r2, r3 in self.rows]
             floor = max((lo - d) / r0 for r0, d in parts)  # r0 = 1 / (4 ct) > 0 on every row

@@ -248,7 +248,7 @@ class AttitudeMPC(FastQP):
         u0, u1, u2 = self._u
         z[self._n_du :] = (u0, u1, u2, 1.0, upper[0], lower[0])
         w = self._check.dot(z, out=self._check_w)
-        if not w.max() <= 0.0:  # also NaN
+        if not w[w.argmax()] <= 0.0:  # the largest row (argmax: the first NaN if any, which fails too)
             return None
         d0, d1, d2 = x[:3].tolist()
         return [-d0, -d1, -d2]

@@ -18,13 +18,6 @@ from radarfly.control.mpc.model import ANGLES, N_STATE, RATES, Mat3, signed_roto
 from radarfly.control.mpc.qp import QPData
 from radarfly.vehicle import QuadState
 
-#: The terminal offset of a reference without rates: no rates, no trim moments (read-only, shared).
-_NO_OFFSET = np.zeros(9)
-_NO_OFFSET.flags.writeable = False
-_NO_OFFSET_LAG = np.zeros(12)
-_NO_OFFSET_LAG.flags.writeable = False
-
-
 #: What :meth:`FastQP.assemble` returns beside its buffers: (y_ref, terminal offset, moment-row lower
 #: and upper bounds, thrust_used, big_omega).
 StepData = tuple[np.ndarray, np.ndarray, tuple[float, ...], tuple[float, ...], float, float]
@@ -39,11 +32,6 @@ class FastQP(FastSetup):
     _acting: tuple[float, float, float]
     """With the motor lag: the estimated acting moments, N m (the lag model run on the commands, kept by
     :class:`radarfly.control.mpc.AttitudeMPC`); unused without lag."""
-
-    @property
-    def _no_offset(self) -> np.ndarray:
-        """The terminal offset of a reference without rates (read-only zeros of the layout's size)."""
-        return _NO_OFFSET if not self._lag else _NO_OFFSET_LAG
 
     def measured_state(self, state: QuadState) -> np.ndarray:
         """``x = [phi, phi', theta, theta', psi, psi']`` (rad, rad/s) from the measured QuadState."""
@@ -234,25 +222,24 @@ class FastQP(FastSetup):
             if self._lag
             else (phi, d0, theta, d1, psi, d2, *self._u)
         )
-        self._condense(x0, self._discrete(m, b_r), y_ref, target)
+        self._discrete(m, b_r)  # A~ and B~ of Z_0 in their buffers
+        self._condense(x0, y_ref, target)
         lower, upper, thrust_used = self._bounds(thrust)
         return y_ref, target, lower, upper, thrust_used, big_omega
 
-    def _condense(
-        self, x0: tuple[float, ...], a_aug: np.ndarray, y_ref: np.ndarray, target: np.ndarray
-    ) -> None:
-        """Eq. (20) into ``_hf`` (``H``, ``f``) from x~0 (``x0``, 9 floats) and A~ (``a_aug``).
+    def _condense(self, x0: tuple[float, ...], y_ref: np.ndarray, target: np.ndarray) -> None:
+        """Eq. (20) into ``_hf`` (``H``, ``f``) from x~0 (``x0``, 9 floats) and the A~ of :meth:`_discrete`.
 
         ``H = 2 (Gamma' W Gamma + R_bar)``, ``f = 2 Gamma' W (Phi x~0 - X_ref)``; ``X_ref`` has the output
         references on the angles of every step and, in the last block (the terminal cost), the reference
         rates and the trim moments ``u_ss`` (zero unless the reference turns). ``target`` is the terminal
         block of ``_x_ref`` (written by :meth:`_assemble_at`) or ``_no_offset``.
         """
-        self._z0_b[...] = self._a_aug_b if a_aug is self._a_aug else a_aug[:, -3:]
-        self._x0[...] = x0
+        self._x0[...] = x0  # Z_0 = [B~, x~0] (B~ put there by _discrete)
         # ndarray.dot(out=) throughout: the same BLAS call as np.dot without its dispatch (~0.2 us a call)
-        for z_k, z_next in self._z_steps:
-            a_aug.dot(z_k, out=z_next)
+        for src, power, out in self._pow_steps:  # A~^2..A~^N by doubling
+            src.dot(power, out=out)
+        self._pows_stacked.dot(self._z[0], out=self._z_next)  # Z_k = A~^k Z_0, k = 1..N
         gathered = self._gathered  # [Gamma, free response] (9N, 3N+1), gathered into its buffer
         self._z_buffer.take(self._gather_index, out=gathered, mode="clip")  # every index is in range
         x_ref = (

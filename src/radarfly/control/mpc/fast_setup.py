@@ -41,6 +41,9 @@ from radarfly.control.mpc.model import (
 from radarfly.control.mpc.spec import cost_weights
 from radarfly.vehicle import VehicleParams
 
+#: The series rows reordered so that B~'s two blocks (the last two rows) come first, by the row count.
+_B_FIRST = {4: [2, 3, 0, 1], 6: [4, 5, 0, 1, 2, 3]}
+
 
 class FastSetup:
     """The constant buffers of the fast path and the per-step ``A~(sigma)`` (base of :class:`AttitudeMPC`).
@@ -93,12 +96,12 @@ class FastSetup:
                     e = np.zeros((2, 2 * (order + 1)))
                     e[:, order + 1 :] = lag_rows[:, : order + 1]
                     s = np.vstack([s[:2], e, s[2:] - e])
-                self._series.append(s)
+                self._series.append(s[_B_FIRST[s.shape[0]]])
         else:  # forward Euler (17) on the powers (I, X): phi1 = h I, phi0 = I + X, phi2 = 0
             euler = [[h, 0.0, 0.0, 0.0], [1.0, 1.0, 0.0, 0.0], [0.0] * 4, [0.0, 0.0, h, 0.0]]
             if lag_rows is not None:  # Euler of the lagged model: the rates see the acting moment only
                 euler = euler[:2] + [[0.0] * 4, [0.0, 0.0, h, 0.0], [0.0] * 4, [0.0] * 4]
-            self._series.append(np.array(euler))
+            self._series.append(np.array(euler)[_B_FIRST[len(euler)]])
         ixx, iyy, izz = (float(v) for v in self.params.inertia)
         self._inv_inertia = (1.0 / ixx, 1.0 / iyy, 1.0 / izz)
         self._inertia = tuple(float(v) for v in self.params.inertia)
@@ -111,20 +114,48 @@ class FastSetup:
         self._powers_rows = self._powers.reshape(-1, 3)
         self._b_r = np.zeros((3, 3))
         self._b_flat = self._b_r.reshape(-1)
-        n_aug, lay = self.n_aug, self.layout
-        self._a_aug = np.eye(n_aug)  # the current step's A~ (the blocks below are overwritten per step)
+        n_aug, lay, n = self.n_aug, self.layout, self.horizon
+        # one buffer: the powers A~, A~^2, ..., A~^N (A~, the current step's, first), then the prediction
+        # Z_k = A~^k [B~, x~0] (n_aug x 4 each, k = 0..N) and a trailing 0 (the upper blocks of Gamma)
+        width = N_INPUT + 1
+        n_pow, z_size = n * n_aug * n_aug, (n + 1) * n_aug * width
+        self._model_buffer = np.zeros(n_pow + z_size + 1)
+        self._a_pows = self._model_buffer[:n_pow].reshape(n, n_aug, n_aug)
+        self._a_aug = self._a_pows[0]  # the blocks below are overwritten per step
+        self._a_aug[...] = np.eye(n_aug)
         self._a_aug_flat = self._a_aug.reshape(-1)
-        columns = [RATES, RATES] + ([lay.acting, lay.acting] if lay.acting is not None else [])
-        columns += [lay.inputs, lay.inputs]
-        self._a_flat_index = np.concatenate(
-            [
-                (rows[:, None] * n_aug + cols[None, :]).ravel()
-                for rows, cols in zip([ANGLES, RATES] * (len(columns) // 2), columns, strict=True)
-            ]
-        )
+        self._z_buffer = self._model_buffer[n_pow:]
+        self._z = self._z_buffer[:z_size].reshape(n + 1, n_aug, width)
+        self._z0_b = self._z[0, :, :N_INPUT]
+        self._a_aug_b = self._a_aug[:, n_aug - N_INPUT :]  # B~ of the A~ buffer (a view)
+        self._x0 = self._z[0, :, N_INPUT]
+        # A~^(k+1..k+m) = A~^(1..m) A~^k: the powers by doubling, one stacked product each, then all
+        # Z_1..Z_N = [A~; ...; A~^N] Z_0 in one product
+        self._pow_steps = []
+        have = 1
+        while have < n:
+            m = min(have, n - have)
+            src = self._a_pows[:m].reshape(m * n_aug, n_aug)
+            out = self._a_pows[have : have + m].reshape(m * n_aug, n_aug)
+            self._pow_steps.append((src, self._a_pows[have - 1], out))
+            have += m
+        self._pows_stacked = self._a_pows.reshape(n * n_aug, n_aug)
+        self._z_next = self._z[1:].reshape(n * n_aug, width)
+        # the sigma-dependent blocks (B~'s first: the series rows are in that order), their flat positions in
+        # A~; B~'s two blocks again at their place in Z_0 (np.put repeats the values: the first ones go there)
+        columns = [lay.inputs, lay.inputs, RATES, RATES]
+        columns += [lay.acting, lay.acting] if lay.acting is not None else []
+        blocks = list(zip([ANGLES, RATES] * (len(columns) // 2), columns, strict=True))
+        a_index = [(rows[:, None] * n_aug + cols[None, :]).ravel() for rows, cols in blocks]
+        z0_index = [
+            n_pow + (rows[:, None] * width + np.arange(N_INPUT)[None, :]).ravel() for rows in (ANGLES, RATES)
+        ]
+        self._a_flat_index = np.concatenate(a_index)
+        self._put_index = np.concatenate(a_index + z0_index)
         if lay.acting is not None:  # the lag block, sigma-independent: M_act+ = alpha M_act + (1-alpha) u
             self._a_aug[lay.acting, lay.acting] = self._lag_alpha
             self._a_aug[lay.acting, lay.inputs] = 1.0 - self._lag_alpha
+        self._z0_b[...] = self._a_aug_b  # the sigma-independent part of B~ (I on the inputs, the lag's)
 
     def _lag_series(self) -> np.ndarray:
         """The rows (2, K+1) of E_ang, E_rate on ``X^k B`` (:func:`lag_series_coefficients`); sets alpha.
@@ -243,16 +274,10 @@ class FastSetup:
         n = self.horizon
         n_aug = self.n_aug
         width = N_INPUT + 1
-        size = (n + 1) * n_aug * width
-        self._z_buffer = np.zeros(size + 1)  # the last element stays 0: the upper blocks of Gamma
-        self._z = self._z_buffer[:size].reshape(n + 1, n_aug, width)
-        self._z_steps = [(self._z[k], self._z[k + 1]) for k in range(n)]
+        size = (n + 1) * n_aug * width  # the z buffer (of _precompute_model) and its trailing 0
         self._y_ref = np.zeros((n, 3))  # the output references of the current step
         self._preview_times = (self.dt * np.arange(1, n + 1)).tolist()  # t_k = k Ts, s
         self._y_ref_flat = self._y_ref.reshape(-1)
-        self._z0_b = self._z[0, :, :N_INPUT]
-        self._a_aug_b = self._a_aug[:, n_aug - N_INPUT :]  # B~ of the A~ buffer (a view)
-        self._x0 = self._z[0, :, N_INPUT]
         row_blk, col_blk = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
         k_idx, j_idx = np.repeat(row_blk, n_aug, 0), np.repeat(col_blk, n_aug, 0)
         k_idx, j_idx = np.repeat(k_idx, N_INPUT, 1), np.repeat(j_idx, N_INPUT, 1)
@@ -272,6 +297,9 @@ class FastSetup:
         self._ref_index = (n_aug * np.arange(n)[:, None] + ANGLES[None, :]).ravel()
         self._terminal = self._x_ref[n_aug * (n - 1) :]
         self._target_set = False  # a terminal target is in _terminal (cleared when a step has none)
+        # the terminal offset of a reference without rates: no rates, no trim moments (read-only zeros)
+        self._no_offset = np.zeros(n_aug)
+        self._no_offset.flags.writeable = False
 
     # ---------------------------------------------------------------- model (sigma-dependent, per step)
 
@@ -323,7 +351,7 @@ class FastSetup:
         # X^k B for k = 0..K in one product of the stacked powers (3(K+1), 3) with B
         rows[: 3 * order + 3].dot(self._b_r, out=rows[3 * order + 3 : 6 * order + 6])
         series = self._series[order if self._zoh else 0]
-        self._a_aug_flat.put(self._a_flat_index, series.dot(powers[: 2 * order + 2]))
+        self._model_buffer.put(self._put_index, series.dot(powers[: 2 * order + 2]))  # into A~ and Z_0
         return self._a_aug
 
     def _discrete_expm(self, m: Mat3, b_r: Mat3) -> np.ndarray:
@@ -338,10 +366,11 @@ class FastSetup:
             a_d, b_d = discretise(*lagged_matrices(a, b, self.layout.tau), self.dt)
             self._a_aug[: a_d.shape[0], : a_d.shape[0]] = a_d
             self._a_aug[: a_d.shape[0], a_d.shape[0] :] = b_d
-            return self._a_aug
-        phi0, phi1, phi2 = phi_functions(np.array(m).reshape(3, 3), self.dt)
-        blocks = np.concatenate([phi1.ravel(), phi0.ravel(), (phi2 @ b_mat).ravel(), (phi1 @ b_mat).ravel()])
-        self._a_aug_flat[self._a_flat_index] = blocks
+        else:
+            phi0, phi1, phi2 = phi_functions(np.array(m).reshape(3, 3), self.dt)
+            blocks = [(phi2 @ b_mat).ravel(), (phi1 @ b_mat).ravel(), phi1.ravel(), phi0.ravel()]
+            self._a_aug_flat[self._a_flat_index] = np.concatenate(blocks)
+        self._z0_b[...] = self._a_aug_b
         return self._a_aug
 
 
