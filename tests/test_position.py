@@ -15,6 +15,7 @@ from radarfly.control.position import (
     InversionLimits,
     ITASMCGains,
     ITASMCState,
+    half_authority_lift,
     itasmc_step,
     sliding_surface,
     terminal_term,
@@ -150,6 +151,74 @@ def test_inversion_limits_tilt_lift_and_thrust() -> None:
     )  # more than the motors give
     assert lim_v and u1 <= hi[0] + 1e-12
     assert phi == 0.0 and theta == 0.0  # altitude first: no thrust left for tilting
+
+
+def _pitch_authority(p: VehicleParams, u1: float) -> float:
+    """Largest pitch moment at collective ``u1`` with ``u1`` held: one rotor up, its opposite down, per-rotor
+    thrust ``ct w^2`` within the motor bounds (an independent count, not the mixer)."""
+    f_min, f_max, f = p.ct * p.omega_min**2, p.ct * p.omega_max**2, u1 / 4.0
+    return 2.0 * p.arm * max(0.0, min(f - f_min, f_max - f))
+
+
+@pytest.mark.parametrize("omega_max_scale", [1.0, 0.7])  # thrust-to-weight 3.3 and 1.6 (fast side binds)
+def test_half_authority_lift_halves_the_pitch_authority(omega_max_scale: float) -> None:
+    p = dataclasses.replace(P, omega_max=P.omega_max * omega_max_scale)
+    lo, hi = p.input_bounds()
+    lift = half_authority_lift(p.mass, p.g, float(lo[0]), float(hi[0]))
+    assert 0.0 < lift < p.g
+    hover = _pitch_authority(p, p.mass * p.g)
+    assert _pitch_authority(p, p.mass * lift) == pytest.approx(0.5 * hover, rel=1e-12)
+    if omega_max_scale == 1.0:  # the slow side binds at hover: (g + U1_min / m) / 2
+        assert lift == pytest.approx(0.5 * (p.g + lo[0] / p.mass), rel=1e-12)
+    assert InversionLimits.from_params(p, 0.6, 0.1 * p.g).tilt_lift == lift
+
+
+def _acceleration(u1: float, phi: float, theta: float, yaw: float) -> np.ndarray:
+    """Eqs. (8)-(10), corrected: the inertial acceleration of thrust u1 at (phi, theta, yaw)."""
+    cf, sf, ct_, st, cy, sy = (
+        math.cos(phi),
+        math.sin(phi),
+        math.cos(theta),
+        math.sin(theta),
+        math.cos(yaw),
+        math.sin(yaw),
+    )
+    return np.array(
+        [
+            (cf * st * cy + sf * sy) * u1 / P.mass,
+            (cf * st * sy - sf * cy) * u1 / P.mass,
+            -P.g + cf * ct_ * u1 / P.mass,
+        ]
+    )
+
+
+def test_below_the_half_authority_lift_the_tilt_is_computed_against_it() -> None:
+    lim = InversionLimits.from_params(P, math.radians(35.0), 0.1 * P.g)
+    big_l, yaw = lim.tilt_lift, 0.7
+    for v in ((1.0, -0.5, -8.0), (-2.0, 1.5, -6.5), (0.3, 0.2, -8.5)):
+        lift = v[2] + P.g
+        assert lift < big_l
+        u1, phi, theta, lim_h, lim_v = thrust_and_attitude(v, yaw, lim)
+        assert lim_h and not lim_v
+        # closed form: the exact inversion of (v1, v2) lift / L, i.e. a tilt of atan(|v_h| / L)
+        tilt = math.acos(math.cos(phi) * math.cos(theta))
+        assert tilt == pytest.approx(math.atan(math.hypot(v[0], v[1]) / big_l), abs=1e-12)
+        # the vertical demand is met exactly, the horizontal one in its direction, scaled by lift / L
+        np.testing.assert_allclose(
+            _acceleration(u1, phi, theta, yaw), (v[0] * lift / big_l, v[1] * lift / big_l, v[2]), atol=1e-9
+        )
+    # continuous at L: just below and just above give the same references
+    lo_ = thrust_and_attitude((1.0, 2.0, big_l - P.g - 1e-9), yaw, lim)
+    hi_ = thrust_and_attitude((1.0, 2.0, big_l - P.g + 1e-9), yaw, lim)
+    np.testing.assert_allclose(lo_[:3], hi_[:3], rtol=0.0, atol=1e-8)
+    assert lo_[3] and not hi_[3]
+    # at the lift floor a 1 m/s^2 horizontal demand of either sign is a tilt of atan(1 / L), about 11 deg;
+    # against the floor itself (0.1 g) it was the 35 deg limit: the relay between the limits
+    for sign in (1.0, -1.0):
+        _, phi, theta, _, lim_v = thrust_and_attitude((sign, 0.0, -30.0), 0.0, lim)
+        assert lim_v and phi == 0.0 and theta == pytest.approx(sign * math.atan(1.0 / big_l), abs=1e-12)
+    old = dataclasses.replace(lim, tilt_lift=0.0)
+    assert thrust_and_attitude((1.0, 0.0, -30.0), 0.0, old)[2] == pytest.approx(math.radians(35.0))
 
 
 def _hover_error_under_force(config: dict, force_acc: float, duration: float = 12.0) -> np.ndarray:

@@ -401,13 +401,29 @@ class InversionLimits:
     """Smallest collective thrust the motors give, N."""
     u1_max: float
     """Largest collective thrust the motors give, N."""
+    tilt_lift: float = 0.0
+    """Below this ``v3 + g`` (m/s^2) the tilt is computed against it, not against ``v3 + g`` (0: never)."""
 
     @classmethod
     def from_params(cls, params: VehicleParams, tilt_max: float, min_lift_acc: float) -> InversionLimits:
-        """Limits from the airframe (motor bounds), the tilt limit (rad) and the lift floor (m/s^2)."""
+        """Limits from the airframe (motor bounds, :func:`half_authority_lift`), tilt limit, lift floor."""
         lo, hi = params.input_bounds()
         lift = max(min_lift_acc, 1.0e-3 * params.g)
-        return cls(params.mass, params.g, math.tan(tilt_max), lift, float(lo[0]), float(hi[0]))
+        u1_min, u1_max = float(lo[0]), float(hi[0])
+        tilt_lift = half_authority_lift(params.mass, params.g, u1_min, u1_max)
+        return cls(params.mass, params.g, math.tan(tilt_max), lift, u1_min, u1_max, tilt_lift)
+
+
+def half_authority_lift(mass: float, g: float, u1_min: float, u1_max: float) -> float:
+    """The vertical specific force (m/s^2) at which the roll/pitch authority is half the one at hover.
+
+    A roll or pitch moment speeds one rotor up and slows its opposite down, so at collective U1 its bound is
+    proportional to ``min(U1 - U1_min, U1_max - U1)``. Below hover the slow side shrinks:
+    ``m L - U1_min = A_hover / 2`` with ``A_hover = min(m g - U1_min, U1_max - m g)`` gives
+    ``L = (U1_min + A_hover / 2) / m`` (``(g + U1_min / m) / 2`` when the slow side binds at hover).
+    """
+    a_hover = min(mass * g - u1_min, u1_max - mass * g)
+    return (u1_min + 0.5 * max(a_hover, 0.0)) / mass
 
 
 def thrust_and_attitude(
@@ -423,6 +439,9 @@ def thrust_and_attitude(
     Limits, in priority order: ``v3 + g >= min_lift_acc``; the tilt (``cos phi cos theta`` is its cosine) is
     at most ``tilt_max`` and at most what ``U1_max`` allows while holding ``v3 + g`` (altitude first); the
     horizontal part of ``v`` is scaled down (direction kept) to meet them; U1 is clipped to the motor bounds.
+    Low lift: below ``L = tilt_lift`` the tilt is computed against L, i.e. the horizontal demand is scaled
+    by ``(v3 + g) / L`` (and ``limited_h`` set): the tilt reference's gain ``1 / (v3 + g)`` stops growing
+    where the roll/pitch authority falls below half its hover value (``docs/control.md`` section 4).
 
     Returns
     -------
@@ -444,12 +463,15 @@ def thrust_and_attitude(
         tan_max = min(tan_max, math.sqrt(ratio * ratio - 1.0))
     h = math.hypot(v1, v2)
     limited_h = False
-    hmax = lift * tan_max
+    tilt_lift = lift if lift >= lim.tilt_lift else lim.tilt_lift  # the lift the tilt is computed against
+    if tilt_lift > lift and h > 0.0:
+        limited_h = True  # the horizontal acceleration is h lift / tilt_lift, below the demand
+    hmax = tilt_lift * tan_max
     if h > hmax:
         scale = hmax / h
         v1, v2 = v1 * scale, v2 * scale
         limited_h = True
-    a, b = v1 / lift, v2 / lift
+    a, b = v1 / tilt_lift, v2 / tilt_lift
     cp, sp = math.cos(yaw), math.sin(yaw)
     theta = math.atan(a * cp + b * sp)
     phi = math.atan(math.cos(theta) * (a * sp - b * cp))
