@@ -64,21 +64,28 @@ LAG_CONDITIONS = [(f"tau {1000 * t:.0f} ms", t, 0.0) for t in (0.0, 0.02, 0.04, 
 FIGURE8 = Figure8.for_speed(3.0, 5.0, duration=2 * 2 * np.pi * 5.0 / 3.0)
 
 
-def lag_flight(name: str, ref: object, tau: float, delay: float, seed: int = 0) -> tuple[float, float, str]:
-    """(RMSE cm, max error cm, status) of one disturbed flight with the lag/delay in plant and model."""
+def lag_flight(
+    name: str, ref: object, tau: float, delay: float, seed: int = 0, gains: str = "design"
+) -> tuple[float, float, str]:
+    """(RMSE cm, max error cm, status) of one disturbed flight with the lag/delay in plant and model.
+
+    ``gains``: the gain preset (``design``: the derived design; ``tuned``: the shipped tuned presets).
+    """
     params = replace(P, motor_tau=tau, input_delay=delay)
     model = DisturbanceModel.from_config(DISTURBED, np.random.default_rng(seed))
-    res = simulate(make_controller(name, params), ref, params=params, disturbance=model)
+    ctrl = make_controller(name, params, config={"gains": gains})
+    res = simulate(ctrl, ref, params=params, disturbance=model)
     err = np.linalg.norm(res.log.pos - res.log.ref_pos, axis=1)
     return 100.0 * float(res.metrics["rmse_pos_m"]), 100.0 * float(err.max()), res.status
 
 
-def lag_study() -> str:
-    """The lag and delay study as a markdown section (one table per reference)."""
+def lag_study(gains: str = "design") -> str:
+    """The lag and delay study as a markdown section (one table per reference), with the preset ``gains``."""
+    flag = "" if gains == "design" else f" --gains {gains}"
     lines = [
         "## lag: motor lag and input delay (issue 12)",
         "",
-        "`python benchmarks/tracking.py --lag`. Plant and controller model share `motor_tau` and "
+        f"`python benchmarks/tracking.py --lag{flag}` (gain preset `{gains}`). Plant and controller model share `motor_tau` and "
         "`input_delay`; disturbance of the tracking section (3 m/s wind through 0.25 N s/m of drag, +20 % "
         "mass, 1 cm position noise), seed 0. Kept attitude: the flight ran to its end (no tilt beyond 90 deg; "
         "otherwise the status and the error up to it).",
@@ -95,7 +102,7 @@ def lag_study() -> str:
         lines.append("|---|---|---:|---:|---|")
         for label, tau, delay in LAG_CONDITIONS:
             for name in CONTROLLERS:
-                rmse, emax, status = lag_flight(name, ref, tau, delay)
+                rmse, emax, status = lag_flight(name, ref, tau, delay, gains=gains)
                 kept = "yes" if status == "ok" else f"no: {status}"
                 lines.append(f"| {label} | `{name}` | {rmse:.2f} | {emax:.2f} | {kept} |")
                 print(lines[-1], flush=True)
@@ -108,9 +115,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--lag", action="store_true", help="the motor-lag and input-delay study (section lag)"
     )
+    parser.add_argument(
+        "--gains", default="design", help="with --lag: the gain preset flown (design, tuned); default design"
+    )
     args = parser.parse_args(argv)
     if args.lag:
-        text = lag_study()
+        text = lag_study(args.gains)
         print(text)
         if not args.no_write:
             write_section("lag", text)
