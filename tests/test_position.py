@@ -221,6 +221,25 @@ def test_below_the_half_authority_lift_the_tilt_is_computed_against_it() -> None
     assert thrust_and_attitude((1.0, 0.0, -30.0), 0.0, old)[2] == pytest.approx(math.radians(35.0))
 
 
+def test_conditional_integration_stops_while_frozen_and_resumes() -> None:
+    # anti-windup of the error integral: z_{n+1} = z_n + e dt on a free axis (within its clamp), z held on a
+    # frozen one (the inversion limited that axis at the previous step, e.g. the low-lift rule's limited_h)
+    dt, e = 0.02, (0.05, -0.04, 0.03)
+    state = ITASMCState((0.01, -0.02, 0.0), (GAINS.k_min,) * 3, True)
+    z0 = state.z
+    for _ in range(10):
+        _, _, state = itasmc_step(e, (0.0,) * 3, (0.0,) * 3, state, GAINS, dt, freeze=(True, True, False))
+    assert state.z[:2] == z0[:2]
+    assert state.z[2] == pytest.approx(z0[2] + 10 * e[2] * dt, abs=1e-15)
+    for _ in range(5):  # released: the x/y integrals resume from where they were held
+        _, _, state = itasmc_step(e, (0.0,) * 3, (0.0,) * 3, state, GAINS, dt)
+    np.testing.assert_allclose(state.z[:2], np.add(z0[:2], np.multiply(e[:2], 5 * dt)), atol=1e-15)
+    # the low-lift rule raises the flag that freezes x and y, not z
+    lim = InversionLimits.from_params(P, math.radians(35.0), 0.1 * P.g)
+    _, _, _, lim_h, lim_v = thrust_and_attitude((0.5, 0.0, -7.0), 0.0, lim)
+    assert lim_h and not lim_v
+
+
 def _hover_error_under_force(config: dict, force_acc: float, duration: float = 12.0) -> np.ndarray:
     ctrl = make_controller("lpv-mpc-itasmc", P, config=config)
     ref = Hover(pos=(0.0, 0.0, 10.0), duration=duration)
