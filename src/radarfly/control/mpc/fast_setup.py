@@ -41,6 +41,8 @@ from radarfly.control.mpc.model import (
 from radarfly.control.mpc.spec import cost_weights
 from radarfly.vehicle import VehicleParams
 
+_SQRT3 = math.sqrt(3.0)
+
 #: The series rows reordered so that B~'s two blocks (the last two rows) come first, by the row count.
 _B_FIRST = {4: [2, 3, 0, 1], 6: [4, 5, 0, 1, 2, 3]}
 
@@ -114,6 +116,7 @@ class FastSetup:
         self._powers_rows = self._powers.reshape(-1, 3)
         self._b_r = np.zeros((3, 3))
         self._b_flat = self._b_r.reshape(-1)
+        self._discrete_plans()
         n_aug, lay, n = self.n_aug, self.layout, self.horizon
         # one buffer: the powers A~, A~^2, ..., A~^N (A~, the current step's, first), then the prediction
         # Z_k = A~^k [B~, x~0] (n_aug x 4 each, k = 0..N) and a trailing 0 (the upper blocks of Gamma)
@@ -333,26 +336,37 @@ class FastSetup:
         x = [v * h for v in m]
         order = 1
         if self._zoh:
-            norm = math.sqrt(3.0 * sum([v * v for v in x]))
+            norm = _SQRT3 * math.hypot(*x)  # sqrt(3) ||X||_F
             if not norm <= SERIES_NORM_LIMIT:  # also NaN: expm carries it into A~ (the QP then fails)
                 return self._discrete_expm(m, b_r)
             order = series_order_lookup(norm)
-        powers, powers3 = self._powers, self._powers3
-        powers[1] = x
+        x_steps, b_src, b_out, series, powers = self._plans[order]
+        self._powers[1] = x
         # X^k by doubling: [X^(k+1); ...; X^(k+m)] = [X; ...; X^m] X^k in one product of the stacked rows
         # (the powers of X commute); ndarray.dot(out=) is np.dot's BLAS call without its dispatch
-        rows = self._powers_rows
-        k = 1
-        while k < order:
-            m_ = min(k, order - k)
-            rows[3 : 3 * m_ + 3].dot(powers3[k], out=rows[3 * k + 3 : 3 * (k + m_) + 3])
-            k += m_
+        for src, power, out in x_steps:
+            src.dot(power, out=out)
         self._b_flat[:] = b_r
-        # X^k B for k = 0..K in one product of the stacked powers (3(K+1), 3) with B
-        rows[: 3 * order + 3].dot(self._b_r, out=rows[3 * order + 3 : 6 * order + 6])
-        series = self._series[order if self._zoh else 0]
-        self._model_buffer.put(self._put_index, series.dot(powers[: 2 * order + 2]))  # into A~ and Z_0
+        b_src.dot(self._b_r, out=b_out)  # X^k B for k = 0..K: the stacked powers (3(K+1), 3) times B
+        self._model_buffer.put(self._put_index, series.dot(powers))  # into A~ and Z_0
         return self._a_aug
+
+    def _discrete_plans(self) -> None:
+        """Per series order K, the views :meth:`_discrete` multiplies (no slicing per step).
+
+        ``(doubling steps (rows, X^k, out), X^0..X^K rows, X^0 B..X^K B rows, series, X^0..X^K B)``.
+        """
+        rows, powers3 = self._powers_rows, self._powers3
+        self._plans = []
+        for order in range(SERIES_MAX_ORDER + 1 if self._zoh else 2):
+            steps, k = [], 1
+            while k < order:
+                m = min(k, order - k)
+                steps.append((rows[3 : 3 * m + 3], powers3[k], rows[3 * k + 3 : 3 * (k + m) + 3]))
+                k += m
+            series = self._series[order if self._zoh else 0]
+            b_src, b_out = rows[: 3 * order + 3], rows[3 * order + 3 : 6 * order + 6]
+            self._plans.append((steps, b_src, b_out, series, self._powers[: 2 * order + 2]))
 
     def _discrete_expm(self, m: Mat3, b_r: Mat3) -> np.ndarray:
         """Large ``||M dt||``: the same blocks from scipy's expm (scaling and squaring)."""
