@@ -98,3 +98,44 @@ def test_the_3d_view_has_a_time_slider_with_the_radars_where_they_are() -> None:
     # a world without such radars: the figure is left alone
     plain = go.Figure([go.Scatter3d(x=[0], y=[0], z=[0], name="S")])
     assert not add_threat_frames(plain, World(Terrain.flat(0.0), [still], world.bounds), log).frames
+
+
+def _rec(layout: str, variant: str, detected: int, goal: bool):
+    from radarfly.experiments.threats import ThreatRecord
+
+    return ThreatRecord(layout, variant, True, True, "ok", goal, detected, 1.0, 50.0, 0.0)
+
+
+def test_the_claim_per_layout_follows_its_criterion(tmp_path: Path) -> None:
+    from radarfly.experiments.threats import CRITERION, claim_outcomes
+
+    names = [v for v, _, _ in VARIANTS]  # replanning + filter, replanning only, filter only, neither
+    table = {
+        "needed": [(0, True), (66, True), (0, False), (1185, True)],
+        "filter unneeded": [(0, True), (0, True), (0, False), (1185, True)],
+        "combination fails": [(0, False), (66, True), (0, False), (1185, True)],
+        "detected": [(3, True), (66, True), (0, False), (1185, True)],
+        "no threat": [(0, True), (0, True), (0, True), (0, True)],
+    }
+    recs = [_rec(lay, v, d, g) for lay, rows in table.items() for v, (d, g) in zip(names, rows, strict=True)]
+    got = claim_outcomes(recs)
+    assert {lay: ok for lay, (ok, _) in got.items()} == {
+        "needed": True,
+        "filter unneeded": False,
+        "combination fails": False,
+        "detected": False,
+        "no threat": False,
+    }
+    assert both_needed(recs) == {lay: ok for lay, (ok, _) in got.items()}
+    assert "replanning only: detected (66 steps)" in got["needed"][1]
+    assert "filter only: undetected, short of the goal" in got["needed"][1]
+    assert got["filter unneeded"][1] == "replanning only also undetected at the goal"
+    assert got["combination fails"][1] == "replanning + filter is undetected, short of the goal"
+    assert got["detected"][1] == "replanning + filter is detected (3 steps)"
+    assert "replanning only and filter only and neither" in got["no threat"][1]
+    # the section states the criterion and one line per layout
+    lines = threat_lines(SimpleNamespace(threats=recs), {}, tmp_path)
+    assert any(CRITERION in ln and "holds in 1 of 5" in ln for ln in lines)
+    per = [ln for ln in lines if ln.startswith("- ")]
+    assert len(per) == 5 and per[0].startswith("- needed: both needed (")
+    assert per[1].startswith("- filter unneeded: not borne out (")

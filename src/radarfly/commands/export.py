@@ -12,6 +12,11 @@ bounds, the clearance and detection with the mission's margin, refined until it 
 
 It needs a ``[geo]`` table (exit 2 with one line otherwise). Exit 1 when planning fails or the spline
 itself fails the leg test somewhere (one line naming the place).
+
+With radars that appear or move (issue 13) the exported route is the take-off plan (``radarfly fly``'s:
+the radars known at take-off, movers time-indexed); one line per pop-up or mover says whether the route
+meets it (:func:`radarfly.planning.picture.picture_lines`). ``--all-threats`` exports the plan against every
+radar as if on and standing from take-off (docs/planner.md).
 """
 
 from __future__ import annotations
@@ -41,6 +46,12 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument(
         "--budget", type=float, default=None, help="planning time budget, s (default: the scenario's)"
     )
+    p.add_argument(
+        "--all-threats",
+        action="store_true",
+        help="plan against every radar as if on and standing still from take-off (default: the radars"
+        " known at take-off, as radarfly fly; pop-ups are listed, not avoided)",
+    )
     p.set_defaults(func=run)
 
 
@@ -50,11 +61,15 @@ def run(args: argparse.Namespace) -> int:
     from radarfly.export import LegRefinementError
     from radarfly.export.planned import planned_route, require_geo, write_route
     from radarfly.pipeline import prepare_mission
+    from radarfly.planning.picture import picture_lines, static_picture
+    from radarfly.planning.timed import threats_present
     from radarfly.scenario import load_scenario
 
     check_budget_and_seed(args)
     scn = load_scenario(args.scenario)
     require_geo(scn)  # before planning: a plain scenario fails at once
+    if getattr(args, "all_threats", False):
+        scn = static_picture(scn)
     t0 = time.perf_counter()
     # the same call radarfly fly makes (its budget: the scenario's unless --budget)
     prep = prepare_mission(scn, seed=args.seed, time_budget_s=args.budget)
@@ -71,4 +86,7 @@ def run(args: argparse.Namespace) -> int:
         f"{out}: {len(planned.route)} waypoints ({args.format}), {scn.name} seed {prep.seed}; "
         f"planned in {t1 - t0:.2f} s, legs refined and written in {t2 - t1:.2f} s"
     )
+    if prep.world is not None and threats_present(prep.world):
+        for line in picture_lines(prep.world, prep.trajectory, float(scn.mission.margin)):
+            print(line)
     return 0

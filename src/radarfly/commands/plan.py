@@ -3,6 +3,12 @@
 Writes into ``DIR`` (default ``out/<scenario>/plan``): ``plan_top.png`` (the paper's Figure 4),
 ``plan_side.png`` (altitude along the path), ``waypoints.csv`` (the smoothed polyline) and
 ``trajectory.csv`` (the time-parameterised spline sampled at 10 Hz), and prints a summary.
+
+With radars that appear or move (issue 13) the plan is the take-off plan ``radarfly fly`` flies
+(:func:`radarfly.pipeline.mission_plan`: the radars on at take-off, movers time-indexed); the summary lists
+each pop-up the plan does not know of and each mover, with whether the planned trajectory meets it
+(:func:`radarfly.planning.picture.picture_lines`). ``--all-threats`` plans against every radar as if on and
+standing from take-off instead (docs/planner.md).
 """
 
 from __future__ import annotations
@@ -41,6 +47,12 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     )
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument(
+        "--all-threats",
+        action="store_true",
+        help="plan against every radar as if on and standing still from take-off (default: the radars"
+        " known at take-off, as radarfly fly; pop-ups are listed, not avoided)",
+    )
+    p.add_argument(
         "--dask",
         default=None,
         metavar="ADDRESS",
@@ -60,7 +72,9 @@ def run(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     """Plan, write the files, print the summary; 0 on success (planning failures raise PlanningError)."""
     from radarfly.commands._console import check_budget_and_seed
-    from radarfly.planning import plan
+    from radarfly.pipeline import mission_plan
+    from radarfly.planning.picture import static_picture
+    from radarfly.planning.timed import known_world, threats_present
     from radarfly.report.plan_files import write_trajectory_csv, write_waypoints_csv
     from radarfly.scenario import load_scenario
     from radarfly.world import World
@@ -69,9 +83,12 @@ def _run(args: argparse.Namespace) -> int:
     scn = load_scenario(args.scenario)
     if args.backend is not None:
         scn = scn.with_updates(planner={"backend": args.backend})
+    if getattr(args, "all_threats", False):
+        scn = static_picture(scn)
     world = World.from_scenario(scn)
-    result = plan(scn, seed=args.seed, time_budget_s=args.budget, world=world)
-    traj = result.trajectory(scn, world)
+    # the take-off plan radarfly fly flies (with timed radars: those known at take-off, module doc)
+    result = mission_plan(scn, seed=args.seed, time_budget_s=args.budget, world=world)
+    traj = result.trajectory(scn, known_world(world, 0.0) if threats_present(world) else world)
     out = Path(args.out) if args.out else Path("out") / scn.name / "plan"
     out.mkdir(parents=True, exist_ok=True)
     files = [
@@ -82,14 +99,24 @@ def _run(args: argparse.Namespace) -> int:
         from radarfly.report.plan_figures import plan_figures
 
         files += plan_figures(world, scn, result, traj, out)
-    print_summary(Console(), scn.name, result, traj, world, files)
+    print_summary(Console(), scn.name, result, traj, world, files, float(scn.mission.margin))
     return 0
 
 
 def print_summary(
-    console: Console, name: str, plan: Plan, traj: Trajectory, world: World, files: list[Path]
+    console: Console,
+    name: str,
+    plan: Plan,
+    traj: Trajectory,
+    world: World,
+    files: list[Path],
+    margin: float = 0.0,
 ) -> None:
-    """Print a short table of the plan and its trajectory."""
+    """Print a short table of the plan and its trajectory (and the timed radars, :mod:`planning.picture`)."""
+    from radarfly.planning.picture import picture_lines
+    from radarfly.planning.timed import threats_present
+
+    timed = threats_present(world)
     pts = traj.positions(1.0)
     ts = np.linspace(0.0, traj.duration, 20_001)
     _pos, vel, acc, _yaw, _rate = traj.sample_many(ts)
@@ -109,10 +136,26 @@ def print_summary(
             "max speed [m/s] / accel [m/s^2]",
             f"{np.linalg.norm(vel, axis=1).max():.2f} / {np.linalg.norm(acc, axis=1).max():.2f}",
         ),
-        ("detected samples (1 m)", f"{int(world.detected(pts).sum())}"),
+        _detected_row(world, traj, pts, timed),
         ("min terrain clearance [m]", f"{float(world.clearance(pts).min()):.1f}"),
     ]
     for k, v in rows:
         t.add_row(escape(k), v)
     console.print(t)
+    if timed:
+        for line in picture_lines(world, traj, margin):
+            console.print(escape(line))
     console.print("wrote " + ", ".join(str(f) for f in files))
+
+
+def _detected_row(world: World, traj: Trajectory, pts: np.ndarray, timed: bool) -> tuple[str, str]:
+    """The summary's detection row.
+
+    Every 1 m against the radars on at 0; with timed radars, every 0.1 s of the time law against the radars
+    on at each time, where they are then.
+    """
+    if not timed:
+        return ("detected samples (1 m)", f"{int(world.detected(pts).sum())}")
+    ts = np.arange(0.0, traj.duration + 0.1, 0.1)
+    got = world.detected(traj.sample_many(ts)[0], ts)
+    return ("detected samples (0.1 s, radars on at the time)", f"{int(np.sum(got))}")

@@ -174,24 +174,57 @@ def run_threats(scenario_dir: Any = "scenarios", quick: bool = False) -> list[Th
     return [rec for name, scn in threat_layouts(scenario_dir, quick) for rec in fly_threat_layout(name, scn)]
 
 
-def both_needed(records: list[ThreatRecord]) -> dict[str, bool]:
-    """Per layout: whether only replanning + filter is undetected *and* reaches the goal."""
-    out: dict[str, bool] = {}
+#: The criterion of the claim, as results.md states it.
+CRITERION = (
+    "both needed = only replanning + filter is undetected (0 detected steps) and reaches the goal: each of "
+    "the other three ways is detected or falls short of the goal"
+)
+
+
+def _outcome(r: ThreatRecord) -> str:
+    if r.detected_steps:
+        return f"detected ({r.detected_steps} steps)"
+    return "undetected, at the goal" if r.reached_goal else "undetected, short of the goal"
+
+
+def claim_outcomes(records: list[ThreatRecord]) -> dict[str, tuple[bool, str]]:
+    """Per layout: (both needed?, why), by :data:`CRITERION`.
+
+    The reason names each way's outcome that decides: the combination's own failure, or the other ways
+    that also succeed (what that makes unnecessary), or, when both are needed, what each alone does.
+    """
+    out: dict[str, tuple[bool, str]] = {}
     for lay in dict.fromkeys(r.layout for r in records):
         by = {r.variant: r for r in records if r.layout == lay}
         full = by.get(VARIANTS[0][0])
-        ok = full is not None and full.detected_steps == 0 and full.reached_goal
-        others = [by[v] for v, _, _ in VARIANTS[1:] if v in by]
-        out[lay] = bool(ok and all(r.detected_steps > 0 or not r.reached_goal for r in others))
+        if full is None:
+            out[lay] = (False, "replanning + filter was not flown")
+            continue
+        if full.detected_steps or not full.reached_goal:
+            out[lay] = (False, f"replanning + filter is {_outcome(full)}")
+            continue
+        also = [v for v, _, _ in VARIANTS[1:] if v in by and not by[v].detected_steps and by[v].reached_goal]
+        if also:
+            out[lay] = (False, f"{' and '.join(also)} also undetected at the goal")
+            continue
+        alone = "; ".join(f"{v}: {_outcome(by[v])}" for v, _, _ in VARIANTS[1:] if v in by)
+        out[lay] = (True, f"replanning + filter undetected at the goal; {alone}")
     return out
+
+
+def both_needed(records: list[ThreatRecord]) -> dict[str, bool]:
+    """Per layout: whether only replanning + filter is undetected *and* at the goal (:data:`CRITERION`)."""
+    return {lay: ok for lay, (ok, _) in claim_outcomes(records).items()}
 
 
 __all__ = [
     "APPEARS_AT_S",
     "CLOSE_APPEARS_AT_S",
+    "CRITERION",
     "VARIANTS",
     "ThreatRecord",
     "both_needed",
+    "claim_outcomes",
     "fly_threat_layout",
     "run_threats",
     "threat_layouts",

@@ -18,7 +18,7 @@ import matplotlib
 matplotlib.use("Agg")  # headless: figures are files
 import matplotlib.pyplot as plt  # noqa: E402
 
-from radarfly.experiments.threats import VARIANTS, both_needed  # noqa: E402
+from radarfly.experiments.threats import CRITERION, VARIANTS, claim_outcomes  # noqa: E402
 
 
 def timeline_figure(records: list[Any], path: Path) -> Path:
@@ -98,18 +98,16 @@ def threat_lines(run: Any, figures: dict[str, Path], md_dir: Path) -> list[str]:
             f"{'yes' if r.reached_goal else 'no'} | {len(caused)} ({adopted}) | "
             f"{100 * r.cbf_active_fraction:.1f} % | {r.flight_time_s:.1f} |"
         )
-    verdict = both_needed(records)
-    held = [lay for lay, ok in verdict.items() if ok]
+    verdict = claim_outcomes(records)
+    held = [lay for lay, (ok, _) in verdict.items() if ok]
     out += [
         "",
-        "Both needed (only replanning + filter is undetected and reaches the goal; each of the other three "
-        f"is detected or falls short): {len(held)} of {len(verdict)} layouts"
-        + (
-            f" ({', '.join(lay for lay, ok in verdict.items() if not ok)} not)"
-            if len(held) < len(verdict)
-            else ""
-        )
-        + ".",
+        f'The claim "both are needed", per layout ({CRITERION}): holds in {len(held)} of {len(verdict)}.',
+        "",
+        *(
+            f"- {lay}: {'both needed' if ok else 'not borne out'} ({why})."
+            for lay, (ok, why) in verdict.items()
+        ),
     ]
     if "threats_timeline" in figures:
         rel = Path(os.path.relpath(figures["threats_timeline"], md_dir)).as_posix()
