@@ -108,26 +108,22 @@ class TakeOver:
     def sample_many(self, ts: np.ndarray) -> Samples:
         """Samples at ``ts`` clamped to ``[0, duration]`` (as :meth:`StitchedTrajectory.sample_many`)."""
         t = np.clip(np.asarray(ts, dtype=float).reshape(-1), 0.0, self.duration)
-        n = len(t)
-        pos, vel, acc = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
-        yaw, rate = np.empty(n), np.empty(n)
         before = t < self.t_join
-        for sel, fn in ((before, self.old.sample_many), (~before, self.after.sample_many)):
-            if sel.any():
-                p, v, a, y, r = fn(t[sel])
-                pos[sel], vel[sel], acc[sel], yaw[sel], rate[sel] = p, v, a, y, r
-        return pos, vel, acc, yaw, rate
+        # both pieces at every time (each clamps or extrapolates outside its own part), then picked per time
+        old, after = self.old.sample_many(t), self.after.sample_many(t)
+        pick = [
+            np.where(before[:, None] if np.ndim(x) == 2 else before, x, y)
+            for x, y in zip(old, after, strict=True)
+        ]
+        return pick[0], pick[1], pick[2], pick[3], pick[4]
 
     def sample(self, t: float) -> Reference:
         """The reference at ``t`` (s)."""
         pos, vel, acc, yaw, rate = self.sample_many(np.array([float(t)]))
         return Reference(pos[0], vel[0], acc[0], float(yaw[0]), float(rate[0]))
 
-    def positions(self, spacing: float = 1.0) -> np.ndarray:
-        """Points of the whole reference about every ``spacing`` m, (N, 3) m."""
-        v = float(self.v_max or 1.0)
-        n = max(2, int(np.ceil(self.duration * v / max(spacing, 1e-3))) + 1)
-        return self.sample_many(np.linspace(0.0, self.duration, n))[0]
+    # the same sampling of the whole reference as a stitched one's (it reads duration, v_max, sample_many)
+    positions = StitchedTrajectory.positions
 
     def __repr__(self) -> str:
         return f"TakeOver({len(self.junctions)} junctions, {self.duration:.1f} s)"
