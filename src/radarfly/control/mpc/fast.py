@@ -240,11 +240,9 @@ class FastQP(FastSetup):
         for src, power, out in self._pow_steps:  # A~^2..A~^N by doubling
             src.dot(power, out=out)
         self._pows_stacked.dot(self._z[0], out=self._z_next)  # Z_k = A~^k Z_0, k = 1..N
-        gathered = self._gathered  # [Gamma, free response] (9N, 3N+1), gathered into its buffer
+        gathered = self._gathered  # the weighed rows of [Gamma, free response], gathered into its buffer
         self._z_buffer.take(self._gather_index, out=gathered, mode="clip")  # every index is in range
-        x_ref = (
-            self._x_ref
-        )  # X_ref: the target first (zeros on its angles), then the references on the angles
+        # X_ref: the target first (zeros on its angles), then the references on the angles
         if target is self._no_offset:
             if self._target_set:  # the last step's target is still in the buffer
                 self._terminal.fill(0.0)
@@ -253,6 +251,7 @@ class FastQP(FastSetup):
             if target is not self._terminal:
                 self._terminal[:] = target
             self._target_set = True
+        x_ref = self._x_ref
         x_ref.put(self._ref_index, self._y_ref_flat if y_ref is self._y_ref else y_ref.reshape(-1))
         free = self._free_col
         np.subtract(free, x_ref, out=free)

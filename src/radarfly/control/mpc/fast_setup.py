@@ -268,7 +268,7 @@ class FastSetup:
         self._check_w = np.zeros(d.shape[0])
 
     def _precompute_gathers(self) -> None:
-        """One flat gather from the prediction buffer into ``[Gamma, free response]`` (9N, 3N + 1).
+        """One flat gather from the prediction buffer into the weighed rows of ``[Gamma, free response]``.
 
         The buffer holds ``Z_k = A~^k [B~, x~0]``, k = 0..N (9 x 4 each), and one trailing 0 for the upper
         blocks of Gamma. Block (k, j) of Gamma (prediction k+1, increment j) is ``A~^(k-j) B~`` for k >= j,
@@ -290,15 +290,21 @@ class FastSetup:
         gamma_index = np.where(k_idx >= j_idx, flat, size)
         steps = np.arange(1, n + 1)[:, None]
         free_index = ((steps * n_aug + np.arange(n_aug)) * width + N_INPUT).reshape(-1, 1)
-        self._gather_index = np.hstack([gamma_index, free_index])
+        # only the rows of the prediction that the cost weighs: those with a weight (the angles of the stage
+        # steps) and the last block (the terminal cost); the columns of W^(1/2) dropped with the others are
+        # zero, so the product is the same
+        ref_rows = (n_aug * np.arange(n)[:, None] + ANGLES[None, :]).ravel()
+        weighed = np.flatnonzero(np.any(self._w_sqrt != 0.0, axis=0))
+        keep = np.union1d(np.union1d(weighed, ref_rows), n_aug * (n - 1) + np.arange(n_aug))
+        self._w_sqrt = np.ascontiguousarray(self._w_sqrt[:, keep])
+        self._gather_index = np.hstack([gamma_index, free_index])[keep]
         self._gathered = np.zeros(self._gather_index.shape)
-        self._gathered_flat = self._gathered.reshape(-1)
         # the free-response column (a strided view) and what is subtracted from it: the references on the
-        # angles of every step, the terminal target on the last block, 0 elsewhere (x - 0 is exact)
+        # angles of every step, the terminal target on the last block (the last rows), 0 elsewhere (exact)
         self._free_col = self._gathered[:, 3 * n]
-        self._x_ref = np.zeros(n_aug * n)
-        self._ref_index = (n_aug * np.arange(n)[:, None] + ANGLES[None, :]).ravel()
-        self._terminal = self._x_ref[n_aug * (n - 1) :]
+        self._x_ref = np.zeros(keep.shape[0])
+        self._ref_index = np.searchsorted(keep, ref_rows)
+        self._terminal = self._x_ref[keep.shape[0] - n_aug :]
         self._target_set = False  # a terminal target is in _terminal (cleared when a step has none)
         # the terminal offset of a reference without rates: no rates, no trim moments (read-only zeros)
         self._no_offset = np.zeros(n_aug)
