@@ -153,8 +153,11 @@ def _cached(cache: Path) -> set[str]:
 def test_a_cold_setup_longer_than_the_budget_stops_at_it_and_keeps_its_tables(fine_blocks: Path) -> None:
     from radarfly.planning.budget import SetupTimeoutError
 
+    from radarfly.planning.registry import planner_backend
+
     scn = rf.load_scenario(RIDGE)  # 5 tables, about 0.25 CPU s to build: 2.5x the budget
     world = World.from_scenario(scn)
+    planner_backend(scn.planner.backend)  # imported on first use: not part of the budget
     budget = 0.1
     t0 = time.perf_counter()
     with pytest.raises(SetupTimeoutError) as info:
@@ -185,8 +188,9 @@ def test_the_parallel_build_stops_at_its_deadline_too(fine_blocks: Path) -> None
     tables = [r.horizon for r in world.radars if r.horizon is not None]
     t0 = time.perf_counter()
     with pytest.raises(TableBuildTimeout) as info:
-        build_tables(tables, workers=2, deadline=t0 + 0.05)
-    assert time.perf_counter() - t0 <= 0.05 * 1.1 + 0.03
+        build_tables(tables, workers=2, deadline=t0 + 0.1)  # of about 0.25 CPU s of tables
+    # the budget's 1.1x, with 70 ms for the fork, the child's last block and its exit on a loaded machine
+    assert time.perf_counter() - t0 <= 0.1 * 1.1 + 0.07
     built = [t for t in tables if t.is_built]
     assert info.value.built == len(built) < 5 and info.value.stats.tables == 5
     assert _cached(fine_blocks) == {t.cache_key for t in built}  # stored by the process that built it

@@ -142,10 +142,11 @@ def share_tasks(
     counter = ctx.Value("q", 0) if n_proc > 1 else _Counter()
     flags = ctx.Array("b", n_tasks, lock=False) if n_proc > 1 else [0] * n_tasks  # 1: done
     stats = ctx.Array("d", 2 * n_proc, lock=False) if n_proc > 1 else [0.0, 0.0]  # CPU s, tasks done
+    ends = ctx.Array("b", n_proc, lock=False) if n_proc > 1 else [0]  # 1: that child is past its last task
     children = [
         ctx.Process(
             target=_share_child,
-            args=(fn, n_tasks, deadline, counter, flags, stats, k, initializer, initargs),
+            args=(fn, n_tasks, deadline, counter, flags, stats, ends, k, initializer, initargs),
             daemon=True,
         )
         for k in range(1, n_proc)
@@ -159,8 +160,7 @@ def share_tasks(
             counter.value = n_tasks  # the children take no more tasks
         raise
     finally:
-        for c in children:
-            c.join()
+        _wait_for(children, counter, ends)
     for i in range(n_tasks):  # a task a child failed or died in: once more here (before the deadline)
         if not flags[i] and (deadline is None or time.perf_counter() < deadline):
             c0 = time.process_time()
@@ -216,6 +216,7 @@ def _share_child(
     counter: Any,
     flags: Any,
     stats: Any,
+    ends: Any,
     k: int,
     initializer: Callable[..., Any] | None,
     initargs: tuple[Any, ...],
@@ -227,6 +228,25 @@ def _share_child(
         _share_loop(fn, n_tasks, deadline, counter, flags, stats, k)
     except KeyboardInterrupt:  # Ctrl-C reaches the whole process group: the parent reports it, once
         pass
+    finally:
+        with counter.get_lock():  # (the lock orders this after the task's writes)
+            ends[k] = 1
+
+
+def _wait_for(children: list[Any], counter: Any, ends: Any) -> None:
+    """Until every child is past its last task (or dead); they exit on their own.
+
+    Not ``join``: tearing down a forked process's address space takes ~10 ms, which the parent need not
+    wait for (multiprocessing reaps the exited children at the next start or at exit).
+    """
+    for k, c in enumerate(children, 1):
+        while True:
+            with counter.get_lock():
+                if ends[k]:
+                    break
+            if not c.is_alive():
+                break
+            time.sleep(0.0002)
 
 
 __all__ = ["SharedRun", "process_map", "share_tasks"]
