@@ -152,7 +152,6 @@ def _cached(cache: Path) -> set[str]:
 
 def test_a_cold_setup_longer_than_the_budget_stops_at_it_and_keeps_its_tables(fine_blocks: Path) -> None:
     from radarfly.planning.budget import SetupTimeoutError
-
     from radarfly.planning.registry import planner_backend
 
     scn = rf.load_scenario(RIDGE)  # 5 tables, about 0.25 CPU s to build: 2.5x the budget
