@@ -240,6 +240,31 @@ def jacksboro(seeds) -> str:  # noqa: ANN001
 
 
 def replanning(trials: int = 20) -> str:
+    """:func:`replanning_trials` with a fresh, empty table cache (a temporary directory).
+
+    So that every run is measured the same way, as a flight meets a pop-up: its tables are built before the
+    timing (as the simulation does), but the stacked tables of the new picture are not on disk yet (the
+    replan stacks them, and stores them: :func:`radarfly.world.table_stack.stack_tables`). With the user's
+    cache a second run would map the files the first one wrote.
+    """
+    import os
+    import tempfile
+
+    from radarfly.world.table_cache import CACHE_ENV
+
+    before = os.environ.get(CACHE_ENV)
+    with tempfile.TemporaryDirectory(prefix="radarfly-bench-") as tmp:
+        os.environ[CACHE_ENV] = tmp
+        try:
+            return replanning_trials(trials, cache_root=Path(tmp))
+        finally:
+            if before is None:
+                os.environ.pop(CACHE_ENV, None)
+            else:
+                os.environ[CACHE_ENV] = before
+
+
+def replanning_trials(trials: int = 20, repeats: int = 3, cache_root: Path | None = None) -> str:
     """Replanning latency on ridge with one pop-up (issue 13): the replanner against a replan from scratch.
 
     Ridge's plan and spline are flown; each trial puts one pop-up (range 60-100 m, mast 10 m) across the
@@ -251,26 +276,46 @@ def replanning(trials: int = 20) -> str:
       same junction point without the remaining plan, for the replanner's second-attempt search budget
       (:data:`FALLBACK_LATENCY_S` x :data:`SEARCH_SHARE`), then the same spline.
 
-    The pop-up's line-of-sight table is built before the timing (the simulation builds every radar's table
-    before the flight). Returns the section's markdown.
+    The replanner's logged first feasible path is timed from the start of the search (``plan_path``); the
+    checker of the new picture is built before it. The benchmark also times the search's start from the
+    trigger (``plan_path`` wrapped for the trial), so "from the trigger" includes that build. The pop-up's
+    line-of-sight table is built before the timing (the simulation builds every radar's table before the
+    flight). Each replan is run ``repeats`` times (a new replanner, the same seed: the same computation)
+    and each figure is the minimum over the repeats: the machine is shared, and the minimum is the figure
+    least disturbed by the other processes. With ``cache_root``, each repeat has its own empty cache
+    directory under it (the stacked tables of the new picture are not on disk: as in a flight). Returns the
+    section's markdown.
     """
     import os
 
+    import radarfly.planning.replan as replan_module
     from radarfly.planning.repair import plan_path
     from radarfly.planning.replan import FALLBACK_LATENCY_S, SEARCH_SHARE, Replanner
     from radarfly.planning.stitch import trajectory_from
     from radarfly.planning.timed import known_world, timed_checker
     from radarfly.world import Radar, World
+    from radarfly.world.table_cache import CACHE_ENV
 
     scn = rf.load_scenario(SCENARIO)
     world = rf.World.from_scenario(scn)
-    plan = rf.plan(scn, seed=0, world=world)
+    # the take-off plan on an iteration budget (the golden flights' 400 samples): the same plan, hence the
+    # same 20 trials, at any load (a time budget gave a different plan, and trials, on each run)
+    fixed = scn.with_updates(planner={"max_iterations": 400, "time_budget_s": 60.0})
+    plan = rf.plan(fixed, seed=0, world=world)
     traj = plan.trajectory(scn, world)
     rng = np.random.default_rng(13)
-    rows: dict[str, list[tuple[float, float, float, bool]]] = {"replanner": [], "from scratch": []}
+    # per trial: (latency, path, first feasible (search), first feasible (trigger), spline, found), minima
+    rows: dict[str, list[tuple[float, ...]]] = {"replanner": [], "from scratch": []}
     methods: dict[str, int] = defaultdict(int)
+    uptime0 = _uptime()
     load0 = os.getloadavg()[0]
     done = kept = 0
+    search_starts: list[float] = []
+
+    def timed_plan_path(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202 - plan_path's own
+        search_starts.append(time.perf_counter())
+        return plan_path(*args, **kwargs)
+
     while done < trials:
         t_c = float(rng.uniform(10.0, traj.duration - 60.0))
         ahead = traj.sample(t_c + float(rng.uniform(15.0, 30.0)))
@@ -282,32 +327,80 @@ def replanning(trials: int = 20) -> str:
         start = traj.sample(t_c + 0.1).pos
         if w.detected(np.vstack([start, plan.waypoints[-1]]), t_c + 0.1, margin=scn.mission.margin).any():
             continue
-        # the replanner as it is in a flight: its take-off picture cached, then the pop-up appears
-        rp = Replanner(scn, w, plan.waypoints, traj, seed=done)
-        rp.checker_at(0.0, plan.waypoints[0], 0.0)
-        rp._known = {0, 1, 2, 3, 4}  # noqa: SLF001 - the pop-up is not known yet
-        rp.poll(t_c)
-        ev = rp.events[-1]
+        runs, scratch = [], []
+        for rep in range(repeats):
+            if cache_root is not None:
+                os.environ[CACHE_ENV] = str(cache_root / f"trial{done}-{rep}")
+            # the replanner as it is in a flight: its take-off picture cached, then the pop-up appears
+            rp = Replanner(scn, w, plan.waypoints, traj, seed=done)
+            rp.checker_at(0.0, plan.waypoints[0], 0.0)
+            rp._known = {0, 1, 2, 3, 4}  # noqa: SLF001 - the pop-up is not known yet
+            search_starts.clear()
+            replan_module.plan_path = timed_plan_path  # type: ignore[assignment]
+            try:
+                t_poll, c_poll = time.perf_counter(), time.process_time()
+                rp.poll(t_c)
+                cpu = time.process_time() - c_poll
+            finally:
+                replan_module.plan_path = plan_path  # type: ignore[assignment]
+            ev = rp.events[-1]
+            # the first feasible path of the attempt that found one (the last search started)
+            trig = search_starts[-1] - t_poll + ev.first_feasible_s if search_starts else float("nan")
+            runs.append((ev, trig, cpu))
+            # from scratch: a new checker, no remaining plan, the RRT* for the second attempt's budget
+            t0, c0 = time.perf_counter(), time.process_time()
+            ok, first, path_s, first_trigger = True, float("nan"), float("nan"), float("nan")
+            try:
+                ck = timed_checker(w, scn, start=start, t0=t_c + 0.1, still=known_world(w, t_c))
+                t_search = time.perf_counter()
+                budget = SEARCH_SHARE * FALLBACK_LATENCY_S
+                found = plan_path(ck, scn, plan.waypoints[-1], budget, np.random.default_rng(1000 + done))
+                path_s = time.perf_counter() - t0
+                trajectory_from(scn, found.path, traj.sample(t_c + 0.1).vel, ck.world)
+                first = found.first_feasible_s
+                first_trigger = t_search - t0 + first
+            except PlanningError:
+                ok = False
+            scratch.append(
+                (time.perf_counter() - t0, path_s, first, first_trigger, ok, time.process_time() - c0)
+            )
+        ev = runs[0][0]
         if not ev.adopted and ev.note.startswith("the remaining plan is still valid"):
             kept += 1  # the terrain masks the pop-up from the rest of the plan: no replan needed
             continue
-        rows["replanner"].append((ev.latency_s, ev.path_s, ev.first_feasible_s, ev.adopted))
+        rows["replanner"].append(
+            (
+                min(e.latency_s for e, _, _ in runs),
+                min(e.path_s for e, _, _ in runs),
+                min(e.first_feasible_s for e, _, _ in runs),
+                min(x for _, x, _ in runs),
+                min(e.latency_s - e.path_s for e, _, _ in runs),
+                all(e.adopted for e, _, _ in runs),
+                min(c for _, _, c in runs),
+            )
+        )
         method = ev.note.split(";")[0] + (", rejoined the flown reference" if "rejoined" in ev.note else "")
         methods[method if ev.adopted else "no path"] += 1
-        # from scratch: a new checker, no remaining plan, the RRT* for the second attempt's budget
-        t0 = time.perf_counter()
-        ok, first, path_s = True, float("nan"), float("nan")
-        try:
-            ck = timed_checker(w, scn, start=start, t0=t_c + 0.1, still=known_world(w, t_c))
-            found = plan_path(ck, scn, plan.waypoints[-1], SEARCH_SHARE * FALLBACK_LATENCY_S, rng)
-            path_s = time.perf_counter() - t0
-            trajectory_from(scn, found.path, traj.sample(t_c + 0.1).vel, ck.world)
-            first = found.first_feasible_s
-        except PlanningError:
-            ok = False
-        rows["from scratch"].append((time.perf_counter() - t0, path_s, first, ok))
+        rows["from scratch"].append(
+            (
+                *(float(np.min([x[i] for x in scratch])) for i in range(4)),
+                float(np.min([x[0] - x[1] for x in scratch])),
+                all(x[4] for x in scratch),
+                float(np.min([x[5] for x in scratch])),
+            )
+        )
         done += 1
     load1 = os.getloadavg()[0]
+    uptime1 = _uptime()
+
+    def pct(values: list[float], q: float) -> float:
+        v = np.array([x for x in values if np.isfinite(x)])
+        return float(np.percentile(v, q)) if v.size else float("nan")
+
+    def cell(values: list[float]) -> str:
+        v = np.array([x for x in values if np.isfinite(x)]) * 1000
+        return f"{np.median(v):.1f} / {np.percentile(v, 95):.1f}" if v.size else "-"
+
     lines = [
         "## Replanning latency (ridge + one pop-up)",
         "",
@@ -316,34 +409,57 @@ def replanning(trials: int = 20) -> str:
         "round the pop-up, polished, spline stitched and checked: the whole replan) and from scratch (a new "
         "checker, radarfly's RRT* with the lattice warm start from the same junction point, "
         f"{SEARCH_SHARE * FALLBACK_LATENCY_S:.2f} s search budget, then the spline), in the same run. Load "
-        f"average {load0:.1f} -> {load1:.1f} on 2 cores (shared).",
+        f"average {load0:.1f} -> {load1:.1f} on 2 cores (shared); `uptime` before: `{uptime0}`, after: "
+        f"`{uptime1}`. The take-off plan is planned on 400 samples (the same plan and trials on every run); "
+        "the table cache is a fresh directory (the pop-up's tables are built before the timing, its stacked "
+        "tables are stacked and stored by the replan, as in a flight; the replan from scratch then maps "
+        "the stored file).",
         "",
-        "Each cell: median / p95 over the trials, ms. *Path*: trigger to the final (polished) path; *with "
-        "spline*: the whole replan, the new spline's time law, stitching and check included; *first "
-        "feasible*: trigger to the first valid path.",
+        f"Each cell: median / p95 over the trials of the minimum over {repeats} repeats of the same replan "
+        "(each with an empty table cache), ms. *Path*: trigger to the final (polished) path; *spline*: "
+        "the new spline (time law, world check), its stitching and the check of the stitched reference; *with "
+        "spline*: the whole replan (*CPU*: its process CPU time, which the other processes on the machine "
+        "disturb less than its wall time); *first feasible*: the first valid path, timed from the start of the "
+        "search as the replanner logs it, and from the trigger (the checker of the new picture is built "
+        "before the search: it stacks the known radars' tables and, since `world/table_stack.py`, stores "
+        "them in the disk cache).",
         "",
-        "| replan | path | with spline | first feasible | path found |",
-        "|---|---|---|---|---|",
+        "| replan | path | spline | with spline | with spline, CPU | first feasible (search) "
+        "| first feasible (trigger) | path found |",
+        "|---|---|---|---|---|---|---|---|",
     ]
-
-    def cell(values: list[float]) -> str:
-        v = np.array([x for x in values if np.isfinite(x)]) * 1000
-        return f"{np.median(v):.1f} / {np.percentile(v, 95):.1f}" if v.size else "-"
-
     for name, r in rows.items():
-        ok = sum(x[3] for x in r)
+        ok = int(sum(x[5] for x in r))
         lines.append(
-            f"| {name} | {cell([x[1] for x in r])} | {cell([x[0] for x in r])} | {cell([x[2] for x in r])} "
-            f"| {ok}/{len(r)} |"
+            f"| {name} | {cell([x[1] for x in r])} | {cell([x[4] for x in r])} "
+            f"| {cell([x[0] for x in r])} | {cell([x[6] for x in r])} | {cell([x[2] for x in r])} "
+            f"| {cell([x[3] for x in r])} | {ok}/{len(r)} |"
         )
+    mine, scratch = rows["replanner"], rows["from scratch"]
+    ratio_med = pct([x[0] for x in scratch], 50) / pct([x[0] for x in mine], 50)
+    ratio_p95 = pct([x[0] for x in scratch], 95) / pct([x[0] for x in mine], 95)
     lines += [
         "",
-        "Targets (issue 13): p95 <= 100 ms and first feasible <= 30 ms for the replanner. How the replanner's "
-        "paths were found: " + ", ".join(f"{k} {v}" for k, v in sorted(methods.items())) + f". {kept} more "
-        "pop-ups drawn left the rest of the plan valid (the terrain masks it: nothing to replan) and are not "
-        "counted.",
+        f"Same run: a replan from scratch takes {ratio_med:.2f}x the replanner's whole replan at the median, "
+        f"{ratio_p95:.2f}x at p95. Targets (issue 13): p95 <= 100 ms and first feasible <= 30 ms for the "
+        "replanner. The replanner's splines use the time law's coarse grid (`time_law.coarse_spacing`, 0.5 m; "
+        'docs/planner.md, "The trajectory"). How the replanner\'s paths were found: '
+        + ", ".join(f"{k} {v}" for k, v in sorted(methods.items()))
+        + f". {kept} more pop-ups drawn left the rest of the plan valid (the terrain masks it: nothing to "
+        "replan) and are not counted.",
     ]
     return "\n".join(lines)
+
+
+def _uptime() -> str:
+    """The machine's ``uptime`` line (its load), or '' where there is no such command."""
+    import subprocess
+
+    try:
+        out = subprocess.run(["uptime"], capture_output=True, text=True, timeout=5, check=False).stdout
+    except OSError:
+        return ""
+    return " ".join(out.split())
 
 
 def main() -> None:
