@@ -292,6 +292,7 @@ def replanning_trials(trials: int = 20, repeats: int = 3, cache_root: Path | Non
     from radarfly.planning.repair import plan_path
     from radarfly.planning.replan import FALLBACK_LATENCY_S, SEARCH_SHARE, Replanner
     from radarfly.planning.stitch import trajectory_from
+    from radarfly.planning.time_law import time_law
     from radarfly.planning.timed import known_world, timed_checker
     from radarfly.world import Radar, World
     from radarfly.world.table_cache import CACHE_ENV
@@ -311,6 +312,7 @@ def replanning_trials(trials: int = 20, repeats: int = 3, cache_root: Path | Non
     load0 = os.getloadavg()[0]
     done = kept = 0
     search_starts: list[float] = []
+    law_s: dict[str, list[float]] = {"fine": [], "coarse": []}
 
     def timed_plan_path(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202 - plan_path's own
         search_starts.append(time.perf_counter())
@@ -368,6 +370,12 @@ def replanning_trials(trials: int = 20, repeats: int = 3, cache_root: Path | Non
         if not ev.adopted and ev.note.startswith("the remaining plan is still valid"):
             kept += 1  # the terrain masks the pop-up from the rest of the plan: no replan needed
             continue
+        new_spline = _new_spline(rp.reference)
+        if new_spline is not None:  # its time law on the plan's fine grid and on the coarse one used
+            geometry = new_spline._geometry  # noqa: SLF001 - the spline the replan built
+            v_max, a_max = float(scn.trajectory.v_max), float(scn.trajectory.a_max)
+            for grid, key in ((None, "fine"), ("coarse", "coarse")):
+                law_s[key].append(min(_timed(time_law, geometry, v_max, a_max, grid) for _ in range(3)))
         rows["replanner"].append(
             (
                 min(e.latency_s for e, _, _ in runs),
@@ -443,12 +451,38 @@ def replanning_trials(trials: int = 20, repeats: int = 3, cache_root: Path | Non
         f"Same run: a replan from scratch takes {ratio_med:.2f}x the replanner's whole replan at the median, "
         f"{ratio_p95:.2f}x at p95. Targets (issue 13): p95 <= 100 ms and first feasible <= 30 ms for the "
         "replanner. The replanner's splines use the time law's coarse grid (`time_law.coarse_spacing`, 0.5 m; "
-        'docs/planner.md, "The trajectory"). How the replanner\'s paths were found: '
+        'docs/planner.md, "The trajectory"): the time law of this run\'s new splines takes '
+        f"{cell(law_s['coarse'])} ms on it, {cell(law_s['fine'])} ms on the plan's 0.25 m grid (min of 3). "
+        "How the replanner's paths were found: "
         + ", ".join(f"{k} {v}" for k, v in sorted(methods.items()))
         + f". {kept} more pop-ups drawn left the rest of the plan valid (the terrain masks it: nothing to "
         "replan) and are not counted.",
     ]
     return "\n".join(lines)
+
+
+def _new_spline(reference):  # noqa: ANN001, ANN202 - a stitched reference; its Trajectory or None
+    """The :class:`~radarfly.planning.trajectory.Trajectory` a replan built, inside its stitched reference."""
+    from radarfly.planning.trajectory import Trajectory
+
+    seen, todo = set(), [reference]
+    while todo:
+        ref = todo.pop()
+        if id(ref) in seen:
+            continue
+        seen.add(id(ref))
+        new = getattr(ref, "new", None)
+        if isinstance(new, Trajectory):
+            return new
+        todo += [x for x in (getattr(ref, "old", None), new, getattr(ref, "ref", None)) if x is not None]
+    return None
+
+
+def _timed(fn, *args) -> float:  # noqa: ANN001, ANN002 - a callable and its arguments
+    """Wall time of ``fn(*args)``, s."""
+    t0 = time.perf_counter()
+    fn(*args)
+    return time.perf_counter() - t0
 
 
 def _uptime() -> str:
