@@ -5,8 +5,11 @@ and off. Not a speed benchmark: each figure here is an RMSE or a fraction, deter
 Run ``python benchmarks/tracking.py`` (``--no-write``: print only). Writes section ``tracking`` of
 docs/BENCHMARKS.md. ``--lag``: the motor-lag and input-delay study instead (issue 12, item 5), section
 ``lag`` of docs/BENCHMARKS.md: the disturbed helix and a disturbed figure-eight at motor_tau 0-80 ms and with
-a 10 ms input delay, the three controllers, RMSE, max error and whether the vehicle kept attitude. The tests assert thresholds on the same flights (tests/test_cascade.py,
-tests/test_cbf_cascade.py); this script prints the numbers themselves.
+a 10 ms input delay, the three tuned controllers (the shipped ``tuned`` presets, as the issue asks; ``--gains
+design``: the untuned designs), RMSE, max error and whether the vehicle kept attitude. The presets store
+ratios to each controller's derived design, so the lag/delay derating applies to them (docs/control.md,
+section 11). The tests assert thresholds on the same flights (tests/test_cascade.py, tests/test_cbf_cascade.py,
+tests/test_relative_gains.py); this script prints the numbers themselves.
 """
 
 from __future__ import annotations
@@ -65,7 +68,7 @@ FIGURE8 = Figure8.for_speed(3.0, 5.0, duration=2 * 2 * np.pi * 5.0 / 3.0)
 
 
 def lag_flight(
-    name: str, ref: object, tau: float, delay: float, seed: int = 0, gains: str = "design"
+    name: str, ref: object, tau: float, delay: float, seed: int = 0, gains: str = "tuned"
 ) -> tuple[float, float, str]:
     """(RMSE cm, max error cm, status) of one disturbed flight with the lag/delay in plant and model.
 
@@ -79,9 +82,9 @@ def lag_flight(
     return 100.0 * float(res.metrics["rmse_pos_m"]), 100.0 * float(err.max()), res.status
 
 
-def lag_study(gains: str = "design") -> str:
+def lag_study(gains: str = "tuned") -> str:
     """The lag and delay study as a markdown section (one table per reference), with the preset ``gains``."""
-    flag = "" if gains == "design" else f" --gains {gains}"
+    flag = "" if gains == "tuned" else f" --gains {gains}"
     lines = [
         "## lag: motor lag and input delay (issue 12)",
         "",
@@ -116,7 +119,7 @@ def main(argv: list[str] | None = None) -> None:
         "--lag", action="store_true", help="the motor-lag and input-delay study (section lag)"
     )
     parser.add_argument(
-        "--gains", default="design", help="with --lag: the gain preset flown (design, tuned); default design"
+        "--gains", default="tuned", help="with --lag: the gain preset flown (tuned, design); default tuned"
     )
     args = parser.parse_args(argv)
     if args.lag:

@@ -36,7 +36,7 @@ def test_tune_is_deterministic_for_a_seed() -> None:
     # the written table is a [controller] table the controller's schema accepts and builds
     table = tomllib.loads(gains_toml(a))["controller"]
     assert table["name"] == "pid"
-    assert table["pid"]["bandwidth_position"] == pytest.approx(a.x[0], rel=1e-5)
+    assert table["pid"]["bandwidth_position_scale"] == pytest.approx(a.x[0], rel=1e-5)  # a ratio to the design
     make_controller("pid", VehicleParams(), config={k: v for k, v in table.items() if k != "name"})
 
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 from typing import Any
 
 from radarfly.control.gains import resolve_gains
+from radarfly.control.gains.relative import resolve_relative
 from radarfly.control.registry import (
     REGISTRY,
     ControllerFactory,
@@ -63,8 +64,9 @@ def validate_controller_config(
         (``controller.mpc.horizon``).
     """
     reg = _lookup(name)
-    table = resolve_gains(name, dict(config or {}))  # `gains = "<preset>"` expanded (control/gains)
     params = params or VehicleParams()
+    # `gains = "<preset>"` expanded, the cascade's ratios to its design resolved (control/gains)
+    table = resolve_relative(resolve_gains(name, dict(config or {})), params)
     checked = set()
     if reg.settings is not None:
         reg.settings.check(table, params)
@@ -101,7 +103,8 @@ def make_controller(
     """
     reg = _lookup(name)
     params = params or VehicleParams()
-    table = resolve_gains(name, dict(config or {}))  # `gains = "<preset>"` expanded (control/gains)
+    # `gains = "<preset>"` expanded, the cascade's ratios to its design resolved (control/gains)
+    table = resolve_relative(resolve_gains(name, dict(config or {})), params)
     validate_controller_config(name, table, params)
     return reg.factory(params, world, table)
 

@@ -319,10 +319,17 @@ def make_safety_filter(world: Any, params: VehicleParams, common: CommonConfig) 
     return SafetyFilter(world, params, cfg)
 
 
+#: The bandwidth keys of the baselines' sub-tables, each absolute (rad/s) or as ``<key>_scale``: a ratio to
+#: the controller's own derived design (after its lag/delay derating), so a tuned ratio keeps the airframe
+#: scaling and the derating (``radarfly tune`` writes ratios; docs/control.md, section 11).
+BANDWIDTH_KEYS = ("bandwidth_position", "bandwidth_attitude", "bandwidth_yaw")
+#: Largest bandwidth ratio accepted (the tuner's bounds are 0.5-3).
+MAX_BANDWIDTH_SCALE = 100.0
+_SCALED = frozenset(BANDWIDTH_KEYS) | {f"{k}_scale" for k in BANDWIDTH_KEYS}
 #: Keys of the baselines' sub-tables.
 BASELINE_KEYS: dict[str, frozenset[str]] = {
-    "pid": frozenset({"bandwidth_position", "bandwidth_attitude", "bandwidth_yaw"}),
-    "lqr": frozenset({"bandwidth_position", "bandwidth_attitude", "bandwidth_yaw", "integral"}),
+    "pid": _SCALED,
+    "lqr": _SCALED | {"integral"},
 }
 
 
@@ -338,6 +345,12 @@ class BaselineConfig:
     """Roll/pitch bandwidth, rad/s, in (0, 1e4]; None: derived."""
     bandwidth_yaw: float | None = None
     """Yaw bandwidth, rad/s, in (0, 1e4]; None: derived."""
+    bandwidth_position_scale: float | None = None
+    """Position bandwidth as a ratio to the derived one, in (0, 100]; ``bandwidth_position`` wins over it."""
+    bandwidth_attitude_scale: float | None = None
+    """Roll/pitch bandwidth as a ratio to the derived one; ``bandwidth_attitude`` wins over it."""
+    bandwidth_yaw_scale: float | None = None
+    """Yaw bandwidth as a ratio to the derived one; ``bandwidth_yaw`` wins over it."""
     integral: bool = True
     """``lqr`` only: integral states on x, y, z."""
 
@@ -349,9 +362,10 @@ class BaselineConfig:
             ("bandwidth_attitude", 1.0e4),
             ("bandwidth_yaw", 1.0e4),
         ):
-            value = getattr(self, key)
-            if value is not None:
-                object.__setattr__(self, key, number(value, f"{self.table}.{key}", lo=0.0, hi=hi))
+            for name, top in ((key, hi), (f"{key}_scale", MAX_BANDWIDTH_SCALE)):
+                value = getattr(self, name)
+                if value is not None:
+                    object.__setattr__(self, name, number(value, f"{self.table}.{name}", lo=0.0, hi=top))
         if not isinstance(self.integral, bool):
             raise ScenarioError(
                 f"controller.{self.table}.integral", f"must be true or false, got {self.integral!r}"
@@ -364,13 +378,15 @@ class BaselineConfig:
         return cls(table, **values)
 
     def bandwidths(self, derived: Bandwidths) -> tuple[float, float, float]:
-        """(position, attitude, yaw) bandwidths, rad/s: the overrides, else ``derived``'s."""
-        pos, att, yaw = self.bandwidth_position, self.bandwidth_attitude, self.bandwidth_yaw
-        return (
-            derived.position if pos is None else pos,
-            derived.attitude if att is None else att,
-            derived.yaw if yaw is None else yaw,
-        )
+        """(position, attitude, yaw) bandwidths, rad/s: each override, else its ratio times ``derived``'s.
+
+        Without either, ``derived``'s: the caller's own design (derated for lag/delay where it derates).
+        """
+        out = []
+        for key, base in zip(BANDWIDTH_KEYS, (derived.position, derived.attitude, derived.yaw), strict=True):
+            value, scale = getattr(self, key), getattr(self, f"{key}_scale")
+            out.append(value if value is not None else base if scale is None else scale * base)
+        return (out[0], out[1], out[2])
 
 
 def wrap_angle(a: float) -> float:

@@ -12,9 +12,11 @@ the attitude QP's motor rows were active on 0 % of the steps of the figure-eight
 the vertical climb. The attitude design asks at most half the moment for a tilt-sized error (peak |U2|, |U3|
 34-45 % of the bound there), and a vertical climb on the nominal plant needs no moment at all, so nothing
 reaches the motors' limits but the collective. A heading change is what the weakest axis (yaw) cannot follow
-within its bound (the rows then bind on 3-4 % of the steps), and a sideways move at full collective is what
-the motor set, which leaves the moments only the reserve above the clamped thrust, cannot give freely
-(26-32 % of the steps).
+within its bound, and a sideways move at full collective is what the motor set, which leaves the moments
+only the reserve above the clamped thrust, cannot give freely. The shares of steps with a binding row are
+measured by each run and reported in its results.md section (:func:`agile_lines`), not fixed here: they
+move with the position loop (the low-lift rule of 62c8664 took the sidestep climb's from about 30 % to a
+few %; docs/control.md, section 11).
 
 Per flight (:class:`AgileRecord`): the status, the position RMSE and maximum error, the share of steps with
 a commanded motor speed on a bound (every controller: the baselines clip after the fact), and for the
@@ -204,7 +206,8 @@ def run_agile(
     """Fly the agile set by every controller at every :data:`AGILE_TAUS` with the gain preset ``gains``.
 
     ``gains`` ``"design"`` flies the untuned designs; a controller without a preset of that name flies its
-    design (see :func:`radarfly.control.gains.available_gain_presets`).
+    design (see :func:`radarfly.control.gains.available_gain_presets`). The ``tuned`` presets are ratios to
+    each controller's derived design, so at 40 ms they fly derated like the design (docs/control.md, 11).
     """
     from radarfly.control.gains import available_gain_presets
     from radarfly.parallel import process_map

@@ -88,17 +88,20 @@ def _disturbance(keys: dict[str, Any], seed: int, index: int) -> Any:
 
 
 def position_bandwidth(controller: str, table: dict[str, Any], params: VehicleParams) -> float:
-    """The position bandwidth a table flies ``controller`` at, rad/s."""
-    from radarfly.control.config import BaselineConfig, CommonConfig, design_bandwidths
-    from radarfly.control.gains import resolve_gains
+    """The position bandwidth a table flies ``controller`` at, rad/s: read from the built controller.
 
-    t = resolve_gains(controller, dict(table))
-    common = CommonConfig.from_dict(t, params)
-    if controller == CASCADE:
-        bw = dict(t.get("position", {})).get("bandwidth")
-        return float(bw) if bw is not None else design_bandwidths(params, common).position
-    sub = dict(t.get(controller, {}))
-    return BaselineConfig.from_dict(controller, sub).bandwidths(design_bandwidths(params, common))[0]
+    So its ratios are resolved against the controller's own design (derated for lag/delay where it derates)
+    exactly as flown; NaN for a table the controller's schema refuses.
+    """
+    from radarfly.control import make_controller
+    from radarfly.errors import ScenarioError
+
+    try:
+        ctrl = make_controller(controller, params, config=dict(table))
+    except ScenarioError:
+        return float("nan")
+    bw = getattr(ctrl, "position_bandwidth", None)  # the cascade's; the baselines' (pos, att, yaw) otherwise
+    return float(bw) if bw is not None else float(getattr(ctrl, "bandwidths")[0])  # noqa: B009
 
 
 def fly_eval(task: tuple[str, str, dict[str, Any], str, Any, int, int, VehicleParams]) -> EvalRecord:
@@ -172,26 +175,23 @@ class TunedRun:
 def pareto_table(controller: str, factor: float, params: VehicleParams) -> dict[str, Any]:
     """The tuned table of ``controller`` with its position bandwidth scaled by ``factor``.
 
-    The cascade keeps its tuned boundary-layer ratio (``Phi`` scales with its design value at the new
-    bandwidth); the baselines keep their tuned attitude bandwidth.
+    The presets store ratios to the derived design (``docs/control.md``, section 11), so this scales the
+    position ratio (``position.bandwidth_scale``, ``<table>.bandwidth_position_scale``). The cascade keeps its
+    tuned boundary-layer ratio (``Phi`` follows its design value at the new bandwidth); the baselines keep
+    their tuned attitude ratio. ``params`` (the airframe) is not needed for ratios; kept for the callers.
     """
-    from radarfly.control.config import CommonConfig
     from radarfly.control.gains import resolve_gains
-    from radarfly.control.position import ITASMCGains
 
     tuned = resolve_gains(controller, dict(VARIANTS["tuned"]))
-    omega = position_bandwidth(controller, tuned, params)
-    new = factor * omega
-    if controller == CASCADE:
-        pos = dict(tuned.get("position", {}))
-        common = CommonConfig.from_dict(tuned, params)
-        if "boundary_layer" in pos:
-            phi0 = ITASMCGains.design(omega, params, common.tilt_max, common.outer_dt).phi
-            phi1 = ITASMCGains.design(new, params, common.tilt_max, common.outer_dt).phi
-            pos["boundary_layer"] = float(pos["boundary_layer"]) * phi1 / phi0
-        pos["bandwidth"] = new
-        return {**tuned, "position": pos}
-    return {**tuned, controller: {**dict(tuned.get(controller, {})), "bandwidth_position": new}}
+    cascade = controller == CASCADE
+    sub, key = ("position", "bandwidth_scale") if cascade else (controller, "bandwidth_position_scale")
+    values = dict(tuned.get(sub, {}))
+    absolute = "bandwidth" if cascade else "bandwidth_position"
+    if absolute in values:  # an absolute preset value (wins over a ratio): scale it
+        values[absolute] = factor * float(values[absolute])
+    else:
+        values[key] = factor * float(values.get(key, 1.0))
+    return {**tuned, sub: values}
 
 
 def run_tuned(

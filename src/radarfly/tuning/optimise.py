@@ -54,10 +54,20 @@ class TuneResult:
 
 
 def merged(base: dict[str, Any], tuned: dict[str, Any]) -> dict[str, Any]:
-    """``base`` with the tuned sub-tables merged in key by key."""
-    from radarfly.control.gains import merge_tables
+    """``base`` with the tuned sub-tables merged in key by key.
 
-    return merge_tables(base, tuned)
+    A tuned ratio (``position.bandwidth_scale``...) replaces the base's absolute key for it too, which would
+    otherwise win over the ratio (:data:`radarfly.tuning.space.ABSOLUTE_OF`).
+    """
+    from radarfly.control.gains import merge_tables
+    from radarfly.tuning.space import ABSOLUTE_OF
+
+    bare = dict(base)
+    for sub, keys in tuned.items():
+        if isinstance(keys, dict) and isinstance(bare.get(sub), dict):
+            drop = {ABSOLUTE_OF[k] for k in keys if k in ABSOLUTE_OF}
+            bare[sub] = {k: v for k, v in bare[sub].items() if k not in drop}
+    return merge_tables(bare, tuned)
 
 
 def tune(

@@ -4,14 +4,19 @@ A :class:`TuningSpace` maps a point ``x`` (one float per knob, inside its bounds
 controller's ``[controller]`` table; the table is then built and checked by the controller's own settings
 schema (:func:`radarfly.control.make_controller`), so the optimiser never sees a key the schema would refuse.
 
-The knobs (decisions, ``docs/control.md`` section "Tuning"):
+The knobs (decisions, ``docs/control.md`` section "Tuning") are ratios to the controller's derived design,
+and they are written as such, so a tuned table keeps the design's airframe scaling and its lag/delay derating
+(a point tuned at ``motor_tau = 0`` is derated like the design on a lagged airframe):
 
-* ``lpv-mpc-itasmc``: ``position.bandwidth`` (rad/s; the IT-ASMC gains follow it by their design rules), the
-  boundary-layer ratio ``Phi / Phi_design`` (``position.boundary_layer``; the IT-ASMC ratio that decides
-  how much of the law acts as sliding mode) and ``log10 q`` of the MPC's attitude weight (``mpc.q``, the
-  same on the three axes, against the increment weight ``r``: the attitude loop's bandwidth);
-* ``pid`` and ``lqr``: their position and attitude bandwidths (``<table>.bandwidth_position``,
-  ``<table>.bandwidth_attitude``).
+* ``lpv-mpc-itasmc``: ``position.bandwidth_scale`` (the position bandwidth over the derived one; the
+  IT-ASMC gains follow it by their design rules), ``position.boundary_layer_scale`` (``Phi / Phi_design``:
+  the IT-ASMC ratio that decides how much of the law acts as sliding mode; both resolved by
+  :func:`radarfly.control.gains.relative.resolve_relative`) and ``log10 q`` of the MPC's attitude weight
+  (``mpc.q``, the same on the three axes, against the increment weight ``r``: already a ratio, the attitude
+  loop's bandwidth follows the airframe's ``sqrt(U_max / I)``);
+* ``pid`` and ``lqr``: their position and attitude bandwidths over the derived ones
+  (``<table>.bandwidth_position_scale``, ``<table>.bandwidth_attitude_scale``,
+  :class:`radarfly.control.config.BaselineConfig`).
 
 Each knob's start (``default``) is the untuned design, so the optimiser's first candidate is the controller
 as it flies without tuning.
@@ -24,7 +29,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from radarfly.control.config import CommonConfig, design_bandwidths
 from radarfly.errors import ScenarioError
 from radarfly.vehicle import VehicleParams
 
@@ -69,43 +73,51 @@ def _clip(v: float, lo: float, hi: float) -> float:
     return min(max(v, lo), hi)
 
 
-def _cascade_space(params: VehicleParams, base: dict[str, Any]) -> TuningSpace:
-    from radarfly.control.position import ITASMCGains  # the cascade's own design rules
-
-    common = CommonConfig.from_dict(base, params)
-    bw = design_bandwidths(params, common)
+def _cascade_space(base: dict[str, Any]) -> TuningSpace:
     q0 = float(dict(base.get("mpc", {})).get("q", (10.0,) * 3)[0])
     knobs = (
-        Knob("position.bandwidth", 0.5 * bw.position, 2.0 * bw.position, bw.position),
-        Knob("boundary_layer ratio", 0.25, 4.0, 1.0),
+        Knob("position.bandwidth_scale", 0.5, 2.0, 1.0),
+        Knob("position.boundary_layer_scale", 0.25, 4.0, 1.0),
         Knob("log10 mpc.q", 0.0, 3.0, _clip(math.log10(q0), 0.0, 3.0)),
     )
 
     def to_table(x: tuple[float, ...]) -> dict[str, Any]:
-        omega, ratio, log_q = (float(v) for v in x)
-        phi = ITASMCGains.design(omega, params, common.tilt_max, common.outer_dt).phi
+        scale, ratio, log_q = (float(v) for v in x)
         q = round(10.0**log_q, 6)
         return {
-            "position": {"bandwidth": round(omega, 6), "boundary_layer": round(ratio * phi, 6)},
+            "position": {"bandwidth_scale": round(scale, 6), "boundary_layer_scale": round(ratio, 6)},
             "mpc": {"q": [q, q, q]},
         }
 
     return TuningSpace("lpv-mpc-itasmc", knobs, to_table)
 
 
-def _baseline_space(name: str, params: VehicleParams, base: dict[str, Any]) -> TuningSpace:
-    bw = design_bandwidths(params, CommonConfig.from_dict(base, params))
+def _baseline_space(name: str) -> TuningSpace:
     knobs = (
-        Knob(f"{name}.bandwidth_position", 0.5 * bw.position, 3.0 * bw.position, bw.position),
-        Knob(f"{name}.bandwidth_attitude", 0.5 * bw.attitude, 2.0 * bw.attitude, bw.attitude),
+        Knob(f"{name}.bandwidth_position_scale", 0.5, 3.0, 1.0),
+        Knob(f"{name}.bandwidth_attitude_scale", 0.5, 2.0, 1.0),
     )
 
     def to_table(x: tuple[float, ...]) -> dict[str, Any]:
         return {
-            name: {"bandwidth_position": round(float(x[0]), 6), "bandwidth_attitude": round(float(x[1]), 6)}
+            name: {
+                "bandwidth_position_scale": round(float(x[0]), 6),
+                "bandwidth_attitude_scale": round(float(x[1]), 6),
+            }
         }
 
     return TuningSpace(name, knobs, to_table)
+
+
+#: The absolute key each tuned ratio stands for: an absolute key of the base table would win over the knob
+#: (:func:`radarfly.control.gains.relative.resolve_relative`, ``BaselineConfig.bandwidths``), so
+#: :func:`radarfly.tuning.optimise.tune` drops it from the base before the tuned keys go on top.
+ABSOLUTE_OF = {
+    "bandwidth_scale": "bandwidth",
+    "boundary_layer_scale": "boundary_layer",
+    "bandwidth_position_scale": "bandwidth_position",
+    "bandwidth_attitude_scale": "bandwidth_attitude",
+}
 
 
 #: Controllers ``radarfly tune`` knows the design knobs of.
@@ -113,18 +125,21 @@ TUNABLE = ("lpv-mpc-itasmc", "pid", "lqr")
 
 
 def tuning_space(controller: str, params: VehicleParams, base: dict[str, Any] | None = None) -> TuningSpace:
-    """The knobs of ``controller`` on the airframe ``params`` at the rates of the ``base`` table.
+    """The knobs of ``controller`` for the airframe ``params`` and the ``base`` table (its ``mpc.q``).
+
+    The knobs are ratios to the derived design, so neither their bounds nor their start depend on the
+    airframe ``params`` (kept in the signature: the design they are ratios to is the airframe's).
 
     Raises ``ScenarioError("--controller")`` for a controller without a tuning space.
     """
     base = dict(base or {})
     if controller == "lpv-mpc-itasmc":
-        return _cascade_space(params, base)
+        return _cascade_space(base)
     if controller in ("pid", "lqr"):
-        return _baseline_space(controller, params, base)
+        return _baseline_space(controller)
     raise ScenarioError(
         "--controller", f"no tuning space for {controller!r}; expected one of {list(TUNABLE)}"
     )
 
 
-__all__ = ["TUNABLE", "Knob", "TuningSpace", "tuning_space"]
+__all__ = ["ABSOLUTE_OF", "TUNABLE", "Knob", "TuningSpace", "tuning_space"]
