@@ -16,7 +16,8 @@ measured side by side in one run:
    replayed R times through a fresh controller, each step's time is the minimum over the replays (a step
    slowed by the shared machine in one replay is not in another), and the figure is the median over the
    steps; cascade and PID, with and without the motor model. The controller does the same work in every
-   replay (deterministic, reset between replays).
+   replay (deterministic, reset between replays). One more replay counts the cascade's steps whose attitude
+   QP went to DAQP (the others took the unconstrained optimum, which met every constraint).
 
 Figures: medians over rounds of each round's median / 99th percentile, with the range over rounds; ratios
 of medians from the same run.
@@ -75,7 +76,8 @@ def fly_rounds(
 
 def replay_medians(replays: int, duration: float = 10.0) -> dict[str, float]:
     """Per controller and motor_tau (0, LAG_TAU): the median over the steps of each step's minimum time
-    over ``replays`` replays of one recorded flight (us)."""
+    over ``replays`` replays of one recorded flight (us); for the cascade also the share of its steps on
+    which the attitude QP went to DAQP (``daqp@tau``: the others took the unconstrained optimum, feasible)."""
     import time
 
     helix = Helix(radius=5.0, speed=3.0, climb_rate=0.2, duration=duration)
@@ -104,6 +106,19 @@ def replay_medians(replays: int, duration: float = 10.0) -> dict[str, float]:
                     step(t, s, r)
                     row[i] = clock() - t0
             out[f"{name}@{tau}"] = float(np.median(times.min(axis=0))) * 1e6
+            if name == "lpv-mpc-itasmc":  # one more replay, counting the steps that call DAQP
+                ctrl.reset()
+                mpc, calls = ctrl.mpc, [0]
+                solve = mpc._daqp
+
+                def counted(*a: Any, solve: Any = solve, calls: list[int] = calls) -> Any:
+                    calls[0] += 1
+                    return solve(*a)
+
+                mpc._daqp = counted  # type: ignore[method-assign]
+                for t, s, r in rec:
+                    ctrl.step(t, s, r)
+                out[f"daqp@{tau}"] = calls[0] / len(rec)
     return out
 
 
@@ -220,7 +235,9 @@ def main(argv: list[str] | None = None) -> None:
     lines.append(
         f"- load-robust replay (10 s helix, per-step minimum over {args.replays} replays, median over the steps):"
         f" cascade {c0:.1f} us ({c0 / p0:.2f}x pid {p0:.1f} us); with the motor model {c1:.1f} us "
-        f"({c1 / p1:.2f}x pid {p1:.1f} us)"
+        f"({c1 / p1:.2f}x pid {p1:.1f} us); the attitude QP went to DAQP on "
+        f"{100 * rep['daqp@0.0']:.1f} / {100 * rep[f'daqp@{LAG_TAU}']:.1f} % of the steps (the others: the "
+        "unconstrained optimum met every constraint, docs/attitude_mpc.md section 9)"
     )
     load = os.getloadavg()
     lines.append(f"- load average during the run (1/5/15 min): {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f}")

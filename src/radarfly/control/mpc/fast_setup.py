@@ -174,7 +174,8 @@ class FastSetup:
 
         ``H = E' E`` and ``f = E' e0`` with ``E = [sqrt(2) W^(1/2) Gamma; (2 R_bar)^(1/2)]`` and
         ``e0 = [sqrt(2) W^(1/2) (free response - reference); 0]``: the second block of E is constant, so the
-        per-step work is one product ``W^(1/2) [Gamma, free]`` into the top rows and two products with E'.
+        per-step work is one product ``W^(1/2) [Gamma, free]`` (its weighed rows) into the top rows and one
+        product ``[E, e0]' [E, e0]``, which holds H and f.
         """
         n = self.horizon
         # rows k = 1..N-1 pick sqrt(Q) y_k, the last block is P^(1/2) x~_N of the terminal cost
