@@ -48,6 +48,16 @@ Decisions named here:
   tuned gains. `"design"` (the same as leaving the key out) flies the gains derived from the airframe. An
   unknown preset, or one without gains for the controller, is a `controller.gains` error (docs/control.md,
   section 11).
+- Gains relative to the derived design (what `radarfly tune` writes and the `tuned` presets hold):
+  `[controller.position] bandwidth_scale` (the cascade's position bandwidth over the one it derives, after
+  the motor-lag/delay rule) and `boundary_layer_scale` (`Phi` over its design value at the bandwidth flown;
+  not with `law = "pd"`); `[controller.pid]` / `[controller.lqr]` `bandwidth_position_scale`,
+  `bandwidth_attitude_scale`, `bandwidth_yaw_scale` (over each baseline's own derived design: PID's is
+  derated for lag/delay, LQR's is not). The airframe scaling and the lag derating of the design apply on
+  top of the ratio. Each ratio is a number in (0, 100], else an error naming it
+  (`controller.position.bandwidth_scale`). The absolute key (`bandwidth`, `boundary_layer`,
+  `bandwidth_position`...) wins over its ratio when both are set, in a preset or a scenario
+  (docs/control.md, section 11).
 - `[geo] origin = [lat_deg, lon_deg, alt_m]` places the local frame (x east, y north, z up) on the WGS84
   globe (docs/geo.md). With it, a radar may give `latlon = [lat, lon]` instead of `position`, and the
   mission `start_latlon` / `goal_latlon = [lat, lon, z above ground level]` instead of `start` / `goal`.

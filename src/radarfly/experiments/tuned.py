@@ -91,17 +91,31 @@ def position_bandwidth(controller: str, table: dict[str, Any], params: VehiclePa
     """The position bandwidth a table flies ``controller`` at, rad/s: read from the built controller.
 
     So its ratios are resolved against the controller's own design (derated for lag/delay where it derates)
-    exactly as flown; NaN for a table the controller's schema refuses.
+    exactly as flown. A table the schema refuses (an LQR pair no Bryson weights reach) gives the bandwidth it
+    asks for: the controller's built from the table's position-bandwidth key alone (NaN if that fails too).
     """
     from radarfly.control import make_controller
+    from radarfly.control.gains import resolve_gains
     from radarfly.errors import ScenarioError
 
+    def built(t: dict[str, Any]) -> float:
+        ctrl = make_controller(controller, params, config=t)
+        bw = getattr(ctrl, "position_bandwidth", None)  # the cascade's; the baselines' (pos, att, yaw) else
+        return float(bw) if bw is not None else float(getattr(ctrl, "bandwidths")[0])  # noqa: B009
+
     try:
-        ctrl = make_controller(controller, params, config=dict(table))
+        return built(dict(table))
+    except ScenarioError:
+        pass
+    full = resolve_gains(controller, dict(table))
+    cascade = controller == CASCADE
+    sub = "position" if cascade else controller
+    keys = ("bandwidth", "bandwidth_scale") if cascade else ("bandwidth_position", "bandwidth_position_scale")
+    alone = {k: v for k, v in dict(full.get(sub, {})).items() if k in keys}
+    try:
+        return built({k: v for k, v in full.items() if k not in ("position", "pid", "lqr")} | {sub: alone})
     except ScenarioError:
         return float("nan")
-    bw = getattr(ctrl, "position_bandwidth", None)  # the cascade's; the baselines' (pos, att, yaw) otherwise
-    return float(bw) if bw is not None else float(getattr(ctrl, "bandwidths")[0])  # noqa: B009
 
 
 def fly_eval(task: tuple[str, str, dict[str, Any], str, Any, int, int, VehicleParams]) -> EvalRecord:
