@@ -243,11 +243,10 @@ class AttitudeMPC(FastQP):
         _, x, info = _dposv(self._hess_view, self._lin)
         if info != 0:
             return None
-        z = self._check_z
         self._check_du[:] = x  # x = H^-1 f = -dU (the check's dU columns are negated)
         u0, u1, u2 = self._u
-        z[self._n_du :] = (u0, u1, u2, 1.0, upper[0], lower[0])
-        w = self._check.dot(z, out=self._check_w)
+        self._check_tail[:] = (u0, u1, u2, 1.0, upper[0], lower[0])
+        w = self._check.dot(self._check_z, out=self._check_w)
         if not w[w.argmax()] <= 0.0:  # the largest row (argmax: the first NaN if any, which fails too)
             return None
         d0, d1, d2 = x[:3].tolist()

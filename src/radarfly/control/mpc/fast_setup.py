@@ -265,7 +265,7 @@ class FastSetup:
         d[:, :n_du] *= -1.0  # z holds H^-1 f = -dU (dposv's solution, copied as it is)
         self._check = d
         self._check_z = np.zeros(n_du + 6)
-        self._check_du = self._check_z[:n_du]
+        self._check_du, self._check_tail = self._check_z[:n_du], self._check_z[n_du:]
         self._check_w = np.zeros(d.shape[0])
 
     def _precompute_gathers(self) -> None:
