@@ -55,18 +55,19 @@ def _path(key: str) -> Path | None:
 def load(key: str, shape: tuple[int, ...]) -> np.ndarray | None:
     """The cached float64 array of ``key`` if present, readable and of ``shape``; else None.
 
-    Memory-mapped read-only: the pages are read when a query (or the stacking) first touches them.
+    Read into memory, not mapped: a mapping holds a file descriptor for its life, and a world of thousands
+    of radars would exhaust a common limit of 1,024 (the one stacked file per world is mapped instead).
     """
     path = _path(key)
     if path is None or not path.is_file():
         return None
     try:
-        arr = np.load(path, mmap_mode="r", allow_pickle=False)
+        arr = np.load(path, allow_pickle=False)
     except (OSError, ValueError, EOFError):
         return None
     if arr.shape != tuple(shape) or arr.dtype != np.float64:
         return None
-    return np.asarray(arr)
+    return arr
 
 
 def load_stacked(key: str, size: int) -> np.ndarray | None:
