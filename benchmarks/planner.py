@@ -456,7 +456,9 @@ def replanning_trials(trials: int = 20, repeats: int = 3, cache_root: Path | Non
         "How the replanner's paths were found: "
         + ", ".join(f"{k} {v}" for k, v in sorted(methods.items()))
         + f". {kept} more pop-ups drawn left the rest of the plan valid (the terrain masks it: nothing to "
-        "replan) and are not counted.",
+        "replan) and are not counted. Before/after session 5's time law, and where the first feasible path's "
+        "milliseconds go (most of the gap between its two columns is the checker storing the stacked tables): "
+        'docs/planner.md, "Online replanning", *Measured*.',
     ]
     return "\n".join(lines)
 
