@@ -144,3 +144,31 @@ def test_squared_speed_and_acceleration_match_the_vector_norms():
     a = np.linalg.norm(g(u, 2) * (ud * ud)[:, None] + g(u, 1) * udd[:, None], axis=1)
     np.testing.assert_allclose(np.sqrt(v2), v, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(np.sqrt(a2), a, rtol=1e-9, atol=1e-9)
+
+
+def test_the_replanners_spline_is_on_the_coarse_grid_and_within_the_limits():
+    from pathlib import Path
+
+    import radarfly as rf
+    from radarfly.planning.stitch import trajectory_from
+
+    scn = rf.load_scenario(Path(__file__).resolve().parents[1] / "scenarios" / "ridge.toml")
+    v_max, a_max = float(scn.trajectory.v_max), float(scn.trajectory.a_max)
+    vel = np.array([0.95 * v_max, 0.0, 0.0])  # flown at speed into the junction: a run-up is added
+    traj, offset, note = trajectory_from(scn, detour(), vel)
+    assert note == "" and offset > 0.0
+    law = traj._law
+    n = len(law.spline.x) - 32
+    assert n == int(np.ceil(traj._geometry.x[-1] / tl.coarse_spacing(traj._geometry.x[-1], v_max, a_max))) + 1
+    _, vel_s, acc_s, _, _ = traj.sample_many(np.linspace(0.0, traj.duration, 100_001))
+    assert np.linalg.norm(vel_s, axis=1).max() <= v_max
+    assert np.linalg.norm(acc_s, axis=1).max() <= a_max
+    # the junction point is passed near the flown speed (the run-up), as the stitching needs
+    assert abs(np.linalg.norm(traj.sample(offset).vel) - 0.95 * v_max) < 0.1 * v_max
+
+
+def test_a_bad_spacing_is_refused():
+    g = fit_geometry(ZIGZAG)
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="spacing"):
+            tl.time_law(g, 8.0, 2.0, bad)

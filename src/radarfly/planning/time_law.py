@@ -74,6 +74,8 @@ def time_law(
         n = max(1000, int(np.ceil(u_end / _DU)) + 1)
     else:
         du = coarse_spacing(u_end, v_max, a_max) if spacing == "coarse" else float(spacing)
+        if not du > 0.0:
+            raise ValueError(f"spacing must be > 0 m or 'coarse', got {spacing!r}")
         n = max(_MIN_POINTS, int(np.ceil(u_end / du)) + 1)
     u = np.linspace(0.0, u_end, n)
     d1, d2 = geometry(u, 1), geometry(u, 2)
