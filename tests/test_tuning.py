@@ -36,8 +36,13 @@ def test_tune_is_deterministic_for_a_seed() -> None:
     # the written table is a [controller] table the controller's schema accepts and builds
     table = tomllib.loads(gains_toml(a))["controller"]
     assert table["name"] == "pid"
-    assert table["pid"]["bandwidth_position_scale"] == pytest.approx(a.x[0], rel=1e-5)  # a ratio to the design
-    make_controller("pid", VehicleParams(), config={k: v for k, v in table.items() if k != "name"})
+    # the knobs are written as ratios to the derived design, and the built controller flies ratio x design
+    assert table["pid"]["bandwidth_position_scale"] == pytest.approx(a.x[0], rel=1e-5)
+    built = make_controller("pid", VehicleParams(), config={k: v for k, v in table.items() if k != "name"})
+    design = make_controller("pid", VehicleParams()).bandwidths
+    ratios = table["pid"]
+    assert built.bandwidths[0] == pytest.approx(ratios["bandwidth_position_scale"] * design[0], rel=1e-12)
+    assert built.bandwidths[1] == pytest.approx(ratios["bandwidth_attitude_scale"] * design[1], rel=1e-12)
 
 
 def test_bootstrap_interval_of_normal_data_matches_the_closed_form() -> None:
