@@ -2,7 +2,9 @@
 
 Tunes the controller's design knobs (:mod:`radarfly.tuning`) with a seeded differential evolution on the
 training set (a helix, a figure-eight and a step under the disturbed condition, plus a noise-only hover)
-under the limits every controller shares, shows the progress, and writes the best ``[controller]`` table.
+under the limits every controller shares, shows the progress, and writes the best ``[controller]`` table,
+its knobs as ratios to the controller's derived design (``position.bandwidth_scale``,
+``<table>.bandwidth_position_scale``...), so the design's lag derating and airframe scaling apply on top.
 The scenario, when given, supplies the airframe and the base ``[controller]`` table (rates, preset).
 """
 

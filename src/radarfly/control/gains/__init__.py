@@ -2,12 +2,15 @@
 
 Each preset is one TOML file per controller in this package, ``<preset>-<controller>.toml``, holding a
 ``[controller]`` table exactly as ``radarfly tune --out`` writes it (the ``tuned`` preset is that output for
-the cascade, ``pid`` and ``lqr``). :func:`resolve_gains` expands the key for the controller being built:
-the preset's sub-tables first, the scenario's own keys on top (an explicit key always wins), and the merged
-table is then checked by the controller's settings schema like any other. One scenario with
+the cascade, ``pid`` and ``lqr``: ratios to each controller's derived design, resolved by
+:mod:`radarfly.control.gains.relative` and :class:`radarfly.control.config.BaselineConfig`, so the design's
+lag derating and airframe scaling apply on top). :func:`resolve_gains` expands the key for the controller
+being built: the preset's sub-tables first, the scenario's own keys on top (an explicit key always wins),
+and the merged table is then checked by the controller's settings schema like any other. One scenario with
 ``gains = "tuned"`` flown by every controller (``radarfly compare``) gives each its own tuned gains.
 
-A leaf of the control layer (standard library only), so :mod:`radarfly.control` imports it without a cycle.
+A leaf of the control layer (standard library only), so :mod:`radarfly.control` imports it without a cycle
+(its submodule ``relative`` is not: it imports the cascade's design rule, and nothing here imports it).
 """
 
 from __future__ import annotations
