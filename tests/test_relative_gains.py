@@ -155,3 +155,19 @@ def test_tuned_cascade_at_40_ms_keeps_attitude_on_the_disturbed_helix() -> None:
     # (measured 40 deg at 8 s, 41 at 12 s; 8.6 cm over the full 30 s helix)
     _, rmse_old, tilt_old = fly(OLD_ABSOLUTE["lpv-mpc-itasmc"])
     assert tilt_old > 30.0 and rmse_old > 2.0 * rmse
+
+
+def test_tune_drops_the_base_tables_absolute_key_for_each_ratio_it_tunes() -> None:
+    from radarfly.tuning.optimise import merged
+
+    base = {"dt": 0.01, "position": {"bandwidth": 2.0, "k_max": 3.0}, "pid": {"bandwidth_position": 2.0}}
+    out = merged(base, {"position": {"bandwidth_scale": 1.2, "boundary_layer_scale": 0.9}})
+    # the absolute bandwidth would win over the tuned ratio: dropped; the other keys stay
+    assert out == {
+        "dt": 0.01,
+        "position": {"k_max": 3.0, "bandwidth_scale": 1.2, "boundary_layer_scale": 0.9},
+        "pid": {"bandwidth_position": 2.0},
+    }
+    out = merged(base, {"pid": {"bandwidth_position_scale": 0.8, "bandwidth_attitude_scale": 1.1}})
+    assert out["pid"] == {"bandwidth_position_scale": 0.8, "bandwidth_attitude_scale": 1.1}
+    assert out["position"] == base["position"]
