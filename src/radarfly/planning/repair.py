@@ -5,13 +5,16 @@ remaining plan (the junction point, then the vertices of the path being flown th
 
 1. **Kept.** The remaining plan is checked against the new picture (a
    :class:`~radarfly.planning.timed.TimedChecker`); if it is still valid it is the answer.
-2. **Spliced** (:func:`splice`). The remaining plan is sampled every ``resolution``; each run of invalid
-   samples (where it crosses the new coverage) is cut out between two valid anchors a little before and
-   after it, and bridged by the shortest valid of a fan of detours: one via point, or two (a box), offset
-   sideways (both sides), upwards or up-and-sideways from the cut by 20 to 640 m (held inside the
-   bounds). All the candidate edges are checked in one vectorised call, so the first feasible path takes
-   a few ms; the still-valid vertices of the old plan are reused as they are. The spliced path is then
-   polished (:func:`~radarfly.planning.shortcut.polish`) for the rest of the budget.
+2. **Spliced** (:func:`splice`). The remaining plan is sampled as the planners sample their edges
+   (:func:`nested_samples`: the points the take-off plan was validated on, so only the new threat makes
+   a sample of the old plan invalid; the junction's own edge, from the flown spline, with the smoothing
+   buffer's tolerance); each run of invalid samples (where it crosses the new coverage) is cut out between
+   two valid anchors a little before and after it, and bridged by the shortest valid of a fan of
+   detours: one via point, or two (a box), offset sideways (both sides), upwards or up-and-sideways from
+   the cut by 20 to 640 m (held inside the bounds). All the candidate edges are checked in one vectorised
+   call, so the first feasible path takes a few ms; the still-valid vertices of the old plan are reused
+   as they are. The spliced path is then polished (:func:`~radarfly.planning.shortcut.polish`) for the
+   rest of the budget.
 3. **Searched.** When no detour of the fan is valid (a maze, not a pop-up across the route), radarfly's
    RRT* with its lattice warm start searches from the junction point for 70 % of the budget and the polish
    has the rest (the replanner gives this a longer budget on its second attempt).
@@ -31,7 +34,7 @@ from radarfly.errors import PlanningError
 from radarfly.planning.rrt_star import RRTStar, RRTStarOptions
 from radarfly.planning.shortcut import polish
 from radarfly.planning.timed import TimedChecker, known_radars, sub_world, timed_checker
-from radarfly.planning.validity import EdgeCost, densify, path_length
+from radarfly.planning.validity import SMOOTHING_BUFFER, EdgeCost, path_length, sample_segments
 from radarfly.world import World
 
 #: Offsets of the splice's detours from the cut, m, in the batches tried in turn (the first batch with a
@@ -136,6 +139,34 @@ def _arc(path: np.ndarray) -> np.ndarray:
     return np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))]
 
 
+def nested_samples(path: np.ndarray, resolution: float) -> tuple[np.ndarray, np.ndarray]:
+    """The samples the planners check a polyline on, and the edge of each: ``(points (N, 3), edge (N,))``.
+
+    The first vertex, then each edge's :func:`~radarfly.planning.validity.sample_segments` (at multiples of
+    ``resolution`` from its start, and its end): the samples :meth:`ValidityChecker.edges_valid` and the
+    polish validated the plan's edges on, point for point (docs/planner.md, "A replan's path").
+    """
+    p = np.asarray(path, dtype=float)
+    es = sample_segments(p[:-1], p[1:], resolution)
+    return np.vstack([p[:1], es.points]), np.r_[0, es.owner]
+
+
+def _invalid_samples(checker: TimedChecker, rem: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The remaining plan's nested samples and which of them are invalid (the junction's edge tolerated).
+
+    The junction point is on the flown spline, which leaves the path by up to the smoothing buffer; its
+    edge to the old plan's next vertex (edge 0, and the junction itself) is judged with the buffers less
+    :data:`~radarfly.planning.validity.SMOOTHING_BUFFER` (:meth:`TimedChecker.loosened`), against the
+    same new picture: a sample the new threat covers is still invalid there.
+    """
+    dense, edge = nested_samples(rem, checker.resolution)
+    bad = checker.invalid(dense)
+    head = np.flatnonzero(bad & (edge == 0))
+    if head.size:
+        bad[head] = checker.loosened(SMOOTHING_BUFFER).invalid(dense[head])
+    return dense, bad
+
+
 def splice(checker: TimedChecker, remaining: np.ndarray) -> np.ndarray | None:
     """The remaining plan with each invalid stretch bridged by a valid detour (module doc), or None.
 
@@ -148,12 +179,13 @@ def splice_with_end(checker: TimedChecker, remaining: np.ndarray) -> tuple[np.nd
     """The spliced remaining plan (or None) and the index in it of the last bridge's end (-1: none).
 
     Outside the cuts the path keeps the remaining plan's own vertices (not the check's samples), so the
-    polish that follows has as few vertices to work on as the old plan had. A remaining plan whose samples
-    (every ``resolution`` at most) are all valid is returned as it is (the same array).
+    polish that follows has as few vertices to work on as the old plan had. The samples are the planners'
+    own (:func:`nested_samples`), so an edge of the old plan that the new threat does not reach is valid
+    as it was when it was planned; the junction's edge has the spline's tolerance (:func:`_invalid_samples`).
+    A remaining plan whose samples are all valid is returned as it is (the same array).
     """
     rem = np.asarray(remaining, dtype=float)
-    dense = densify(rem, checker.resolution)
-    bad = checker.invalid(dense)
+    dense, bad = _invalid_samples(checker, rem)
     if not bad.any():
         return rem, -1
     s_rem, s_dense = _arc(rem), _arc(dense)
@@ -193,7 +225,7 @@ def plan_path(
     """
     t0 = time.perf_counter()
     end = t0 + budget_s
-    if not checker.is_valid(checker.start):
+    if checker.loosened(SMOOTHING_BUFFER).invalid(checker.start[None, :])[0]:  # on the spline: as edge 0
         raise PlanningError("the replan's start is inside the new threat picture (the filter must hold)")
     if not checker.is_valid(goal):
         raise PlanningError("the goal is inside the new threat picture")
@@ -282,6 +314,7 @@ __all__ = [
     "REJOIN_GAP_M",
     "PathResult",
     "initial_plan",
+    "nested_samples",
     "plan_path",
     "search_options",
     "splice",

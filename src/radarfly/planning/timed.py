@@ -33,6 +33,7 @@ Time-indexed validity
 
 from __future__ import annotations
 
+import copy
 import inspect
 from collections.abc import Sequence
 from typing import Any
@@ -201,6 +202,23 @@ class TimedChecker(ValidityChecker):
             dist = np.sqrt(np.einsum("ij,ij->i", dh, dh) + (p[:, 2] - az) ** 2)
             reach = mover_reach(r, late - self.t0, self.margin + self.sphere_buffer)
             out |= dist <= reach
+        return out
+
+    def loosened(self, by: float) -> TimedChecker:
+        """A copy with every buffer ``by`` m smaller (at least 0): the same tables, picture and windows.
+
+        The replan's tolerance for the junction's own edge (:func:`radarfly.planning.repair.splice_with_end`):
+        a shallow copy (the stacked tables are shared, not rebuilt: they reach the full buffer, which is
+        beyond the smaller one) with the derived thresholds recomputed as ``ValidityChecker.__init__`` does
+        (``tests/test_replan_splice.py`` checks it against a checker built with the smaller buffers).
+        """
+        out = copy.copy(self)
+        out.buffer = max(0.0, self.buffer - by)
+        out.sphere_buffer = max(0.0, self.sphere_buffer - by)
+        out.shadow_buffer = max(0.0, self.shadow_buffer - by)
+        out._floor = self.clearance + out.buffer
+        out._inner = np.asarray(self.world.bounds, dtype=float) + np.array([out.buffer, -out.buffer])
+        out.reach = np.array([r.coverage_radius + self.margin + out.sphere_buffer for r in self.radars])
         return out
 
     def is_start_clear(self) -> bool:
