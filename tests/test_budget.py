@@ -138,11 +138,11 @@ def test_radarfly_fly_warns_before_a_long_or_cut_flight() -> None:
 
 @pytest.fixture
 def fine_blocks(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
-    """An empty disk cache of its own, and tables computed in blocks of ~16k samples (about 1 ms each)."""
+    """An empty disk cache of its own, and tables computed in blocks of 4,096 samples (about 1 ms each)."""
     from radarfly.world import horizon, table_cache
 
     monkeypatch.setenv(table_cache.CACHE_ENV, str(tmp_path / "cache"))
-    monkeypatch.setattr(horizon, "_SLOPE_BLOCK", 16_384)
+    monkeypatch.setattr(horizon, "_SLOPE_BLOCK", 4_096)
     return tmp_path / "cache" / "horizon"
 
 
@@ -154,10 +154,10 @@ def test_a_cold_setup_longer_than_the_budget_stops_at_it_and_keeps_its_tables(fi
     from radarfly.planning.budget import SetupTimeoutError
     from radarfly.planning.registry import planner_backend
 
-    scn = rf.load_scenario(RIDGE)  # 5 tables, about 0.25 CPU s to build: 2.5x the budget
+    scn = rf.load_scenario(RIDGE)  # 5 tables, about 0.12 CPU s to build: 4x the budget
     world = World.from_scenario(scn)
     planner_backend(scn.planner.backend)  # imported on first use: not part of the budget
-    budget = 0.1
+    budget = 0.03
     t0 = time.perf_counter()
     with pytest.raises(SetupTimeoutError) as info:
         rf.plan(scn, seed=0, time_budget_s=budget, world=world)
@@ -168,7 +168,7 @@ def test_a_cold_setup_longer_than_the_budget_stops_at_it_and_keeps_its_tables(fi
     assert isinstance(err, rf.PlanningError) and err.total == 5 and err.built < 5
     assert err.budget_s == budget and budget <= err.setup_s <= elapsed
     assert str(err) == (
-        f"set-up (line-of-sight tables) took {err.setup_s:.2f} s of the 0.1 s budget; {err.built} of 5 "
+        f"set-up (line-of-sight tables) took {err.setup_s:.2f} s of the 0.03 s budget; {err.built} of 5 "
         "radars built and cached: run again or raise planner.time_budget_s"
     )
     # exactly the tables built are in the cache, each the full table; a second run resumes from them
@@ -187,9 +187,9 @@ def test_the_parallel_build_stops_at_its_deadline_too(fine_blocks: Path) -> None
     tables = [r.horizon for r in world.radars if r.horizon is not None]
     t0 = time.perf_counter()
     with pytest.raises(TableBuildTimeout) as info:
-        build_tables(tables, workers=2, deadline=t0 + 0.1)  # of about 0.25 CPU s of tables
+        build_tables(tables, workers=2, deadline=t0 + 0.03)  # of about 0.12 CPU s of tables
     # the budget's 1.1x, with 70 ms for the fork, the child's last block and its exit on a loaded machine
-    assert time.perf_counter() - t0 <= 0.1 * 1.1 + 0.07
+    assert time.perf_counter() - t0 <= 0.03 * 1.1 + 0.07
     built = [t for t in tables if t.is_built]
     assert info.value.built == len(built) < 5 and info.value.stats.tables == 5
     assert _cached(fine_blocks) == {t.cache_key for t in built}  # stored by the process that built it
@@ -207,8 +207,8 @@ def test_radarfly_plan_says_so_in_one_line(
 ) -> None:
     from radarfly import cli
 
-    code = cli.main(["plan", str(RIDGE), "--budget", "0.1", "--no-figures", "--out", str(tmp_path / "o")])
+    code = cli.main(["plan", str(RIDGE), "--budget", "0.03", "--no-figures", "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err.strip()
     assert code == 1 and len(err.splitlines()) == 1 and "Traceback" not in err
     assert err.startswith("radarfly: planning failed: set-up (line-of-sight tables) took ")
-    assert "of the 0.1 s budget;" in err and "of 5 radars built and cached" in err
+    assert "of the 0.03 s budget;" in err and "of 5 radars built and cached" in err

@@ -214,7 +214,7 @@ def test_the_slope_does_not_depend_on_the_block_of_rays(grid: bool, monkeypatch:
         terrain = Terrain.from_grid(z, 7.0)
         assert terrain.grid is not None
     t = HorizonTable.build(terrain, (480.0, 520.0, 12.0), 400.0)
-    want = compute_slope(terrain, t.antenna, t.azimuths, t.ranges)  # blocks of 131,072 samples
-    for block in (524_288, 5_000, 1):  # 4x larger (session 4's), about 25 rays, one ray
+    want = compute_slope(terrain, t.antenna, t.azimuths, t.ranges)  # blocks of 32,768 samples
+    for block in (524_288, 131_072, 5_000, 1):  # session 4's, a larger one, about 25 rays, one ray
         monkeypatch.setattr(horizon, "_SLOPE_BLOCK", block)
         np.testing.assert_array_equal(compute_slope(terrain, t.antenna, t.azimuths, t.ranges), want)
