@@ -169,9 +169,17 @@ def _checker_world() -> World:
     return World(Terrain.hills(HILLS), radars, [[0, 1000], [0, 1000], [0, 200]])
 
 
-def test_the_stacked_tables_are_mapped_from_the_cache_bit_for_bit(cache: Path) -> None:
+def test_the_stacked_tables_are_mapped_from_the_cache_bit_for_bit(
+    cache: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     from radarfly.planning.validity import ValidityChecker
+    from radarfly.world import table_stack
 
+    ValidityChecker(_checker_world(), clearance=5.0, margin=10.0)
+    assert cache.is_dir() and not list(cache.glob("stack-*.npy"))  # small tables: no stacked file
+    for f in cache.glob("*.npy"):
+        f.unlink()
+    monkeypatch.setattr(table_stack, "STACK_FILE_MIN_BYTES", 0)
     rng = np.random.default_rng(5)
     p = rng.uniform([0, 0, 0], [1000, 1000, 200], (6000, 3))
     cold = ValidityChecker(_checker_world(), clearance=5.0, margin=10.0)

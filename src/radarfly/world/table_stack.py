@@ -29,6 +29,12 @@ _STACKED: weakref.WeakKeyDictionary[Any, dict[tuple[int, ...], dict[str, np.ndar
 #: The placeholder of a radar that cannot reach the bounds: a 2 x 2 table of slope -inf (it sees all).
 _PLACEHOLDER_SHAPE = (2, 2)
 
+#: Stacked slopes smaller than this (bytes) are neither stored as a stacked file nor looked for: reading
+#: their tables and stacking them again takes well under 0.1 s, while writing the file cost the replanner
+#: ~25 ms per new picture (each replan's radars are another key) and filled the cache with one file per
+#: picture. The theatre's 868 MB are far above it, the 20 km / 100-radar world's 45 MB above it too.
+STACK_FILE_MIN_BYTES = 32 * 2**20
+
 
 def stack_tables(world: Any, extra: float) -> tuple[dict[str, np.ndarray], TableBuildStats]:
     """Concatenate the radars' horizon tables, with per-radar shape, spacing and antenna arrays.
@@ -43,7 +49,8 @@ def stack_tables(world: Any, extra: float) -> tuple[dict[str, np.ndarray], Table
 
     The stacked slopes and envelopes come from the disk cache's stacked file when it is there (memory-
     mapped: nothing is read until a query needs it), else from the tables, and are then stored as that
-    file. Either way the arrays are the same, bit for bit (tested).
+    file (only when they are at least :data:`STACK_FILE_MIN_BYTES`). Either way the arrays are the same,
+    bit for bit (tested).
     """
     for r in world.radars:
         if r.horizon is None:
@@ -60,8 +67,9 @@ def stack_tables(world: Any, extra: float) -> tuple[dict[str, np.ndarray], Table
     ).reshape(-1, 2)
     sizes = shapes[:, 0] * shapes[:, 1]
     n_slope, n_env = int(sizes.sum()), int(shapes[:, 1].sum())
-    skey = _stack_key(world, reaching)
-    flat = table_cache.load_stacked(skey, n_slope + 2 * n_env)
+    stored = 8 * n_slope >= STACK_FILE_MIN_BYTES
+    skey = _stack_key(world, reaching) if stored else ""
+    flat = table_cache.load_stacked(skey, n_slope + 2 * n_env) if stored else None
     if flat is not None:
         in_memory = sum(world.radars[k].horizon.is_built for k in reaching)
         slope = flat[:n_slope]
@@ -82,7 +90,8 @@ def stack_tables(world: Any, extra: float) -> tuple[dict[str, np.ndarray], Table
         env_max = np.concatenate([s.max(axis=0) for s in slopes])
         env_min = np.concatenate([s.min(axis=0) for s in slopes])
         slope = np.concatenate([s.ravel() for s in slopes])
-        table_cache.store_stacked(skey, [slope, env_max, env_min])
+        if stored:
+            table_cache.store_stacked(skey, [slope, env_max, env_min])
     steps = [r.horizon.range_step if k in reaching else 1.0 for k, r in enumerate(world.radars)]
     antennas = np.array([r.antenna for r in world.radars], dtype=float).reshape(-1, 3)
     tables = {
@@ -123,4 +132,4 @@ def _with_seconds(stats: TableBuildStats, seconds: float) -> TableBuildStats:
     return TableBuildStats(**{**stats.__dict__, "seconds": seconds})
 
 
-__all__ = ["stack_tables"]
+__all__ = ["STACK_FILE_MIN_BYTES", "stack_tables"]
