@@ -48,6 +48,7 @@ def test_a_setup_that_eats_the_budget_says_so(monkeypatch: pytest.MonkeyPatch) -
     scn = rf.load_scenario(RIDGE)
     world = World.from_scenario(scn)
     real = api.make_problem
+    real(scn, 0, 1.0, world)  # the tables in memory: the set-up's other work eats the budget here
 
     def slow(*args: object, **kwargs: object) -> object:
         time.sleep(0.3)  # a cold table build, say
