@@ -17,6 +17,7 @@ import pytest
 import radarfly as rf
 from radarfly.planning.repair import ANCHOR_GAPS, _cut, _invalid_samples, nested_samples, splice_with_end
 from radarfly.planning.replan import remaining_path
+from radarfly.planning.stitch import REJOIN_SEARCH_M, REJOIN_TOLERANCE_M, _rejoin_point, time_near
 from radarfly.planning.timed import TimedChecker, known_world, timed_checker
 from radarfly.planning.validity import SMOOTHING_BUFFER, densify, path_length
 from radarfly.world import Radar, World
@@ -138,3 +139,25 @@ def test_the_junctions_tolerance_does_not_hide_a_new_radar_on_that_edge(ridge):
     assert np.all(bad[near])  # inside the new coverage + margin: invalid whatever the tolerance
     spliced, end = splice_with_end(ck, rem)
     assert spliced is not None and spliced is not rem and end > 0 and ck.path_valid(spliced)
+
+
+def test_the_rejoin_moves_on_to_where_the_flown_reference_passes(ridge):
+    _, _, plan, traj = ridge
+    w = densify(plan.waypoints, 5.0)  # the plan's legs, a point every <= 5 m (the polyline unchanged)
+    ts = np.arange(0.0, traj.duration, 0.05)
+    ref = traj.sample_many(ts)[0]
+    miss = np.array([np.min(np.linalg.norm(ref - p, axis=1)) for p in w])
+    # a point of the plan the spline passes more than the rejoin tolerance away (it cuts a corner there)
+    i = int(np.flatnonzero(miss > REJOIN_TOLERANCE_M)[0])
+    path, r = _rejoin_point(traj, w, i, 0.0)
+    q = path[r]
+    assert r > i and np.linalg.norm(traj.sample(time_near(traj, q, 0.0, traj.duration)).pos - q) <= 0.5
+    # q is on the old plan (inserted on a leg, or a vertex of it), at most REJOIN_SEARCH_M further on
+    inserted = len(path) == len(w) + 1
+    np.testing.assert_array_equal(np.delete(path, r, axis=0) if inserted else path, w)
+    assert path_length(path) == pytest.approx(path_length(w), abs=1e-9)
+    assert 0.0 < path_length(path[i : r + 1]) <= REJOIN_SEARCH_M + 1e-9
+    # a point the reference passes is kept as it is
+    j = int(np.flatnonzero(miss <= 0.25)[5])
+    p2, r2 = _rejoin_point(traj, w, j, 0.0)
+    assert p2 is w and r2 == j

@@ -245,9 +245,12 @@ def plan_path(
             if m >= len(spliced):
                 path = polish(spliced, checker, cost, min_segment=5.0, deadline=end)
                 return PathResult(path, first, "spliced")
-            if s[m] - target > 1e-6:  # split the old leg at the rejoin point
-                w = (target - s[m - 1]) / (s[m] - s[m - 1])
-                point = spliced[m - 1] + w * (spliced[m] - spliced[m - 1])
+            # split the old leg at the rejoin point, at a multiple of the resolution from the leg's start:
+            # both parts are then sampled at the leg's own samples (a later replan checks the same points)
+            res, leg = checker.resolution, s[m] - s[m - 1]
+            k = int(np.ceil((target - s[m - 1]) / res - 1e-9))
+            if k * res < leg - 1e-6:
+                point = spliced[m - 1] + (k * (res / leg)) * (spliced[m] - spliced[m - 1])
                 spliced = np.vstack([spliced[:m], point[None, :], spliced[m:]])
             head = polish(spliced[: m + 1], checker, cost, min_segment=5.0, deadline=end)
             if not np.allclose(head[-1], spliced[m]):  # the polish keeps its ends: a guard only

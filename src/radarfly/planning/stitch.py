@@ -237,6 +237,35 @@ RUNOUT_KNOT_M = 15.0
 #: The new spline and the flown reference must meet within this at the rejoin point (m, m/s), else the
 #: whole remaining path is splined (a blend between references apart would ask for a large acceleration).
 REJOIN_TOLERANCE_M, REJOIN_TOLERANCE_MPS = 1.0, 1.5
+#: Where the flown reference misses the rejoin point (it cuts a corner of the old plan there), the rejoin
+#: moves on along the old plan, in steps of ``REJOIN_STEP_M``, at most ``REJOIN_SEARCH_M`` (m of path).
+REJOIN_STEP_M, REJOIN_SEARCH_M = 5.0, 150.0
+
+
+def _rejoin_point(old: Any, path: np.ndarray, rejoin: int, t_j: float) -> tuple[np.ndarray, int]:
+    """``(path, rejoin)`` with the rejoin moved on along the old plan to where ``old`` passes close.
+
+    The first point of ``path[rejoin:]`` (every :data:`REJOIN_STEP_M`, up to :data:`REJOIN_SEARCH_M` on)
+    that the flown reference passes within half of :data:`REJOIN_TOLERANCE_M` (on its 0.05 s grid), else
+    the closest of them; inserted in the path (on the old leg) when it is not a vertex. The given point
+    when ``old`` passes it that close.
+    """
+    tail = np.asarray(path[rejoin:], dtype=float)
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(tail, axis=0), axis=1))]
+    along = np.arange(0.0, min(REJOIN_SEARCH_M, s[-1]) + 1e-9, REJOIN_STEP_M)
+    cand = np.column_stack([np.interp(along, s, tail[:, i]) for i in range(3)])
+    ts = np.arange(t_j, float(old.duration) + 0.05, 0.05)
+    ref = old.sample_many(ts)[0]
+    d = np.array([np.min(np.linalg.norm(ref - q, axis=1)) for q in cand])
+    close = np.flatnonzero(d <= 0.5 * REJOIN_TOLERANCE_M)
+    k = int(close[0]) if close.size else int(np.argmin(d))
+    if k == 0:
+        return path, rejoin
+    m = int(np.searchsorted(s, along[k] - 1e-9))  # the tail's vertex at or after the point
+    if s[m] - along[k] <= 1e-9:
+        return path, rejoin + m
+    head = np.vstack([path[: rejoin + m], cand[k][None, :]])
+    return np.vstack([head, path[rejoin + m :]]), rejoin + m
 
 
 def time_near(ref: Any, point: np.ndarray, t_lo: float, t_hi: float) -> float:
@@ -265,12 +294,14 @@ def rejoin_reference(
     braking distance plus the blend, so it is still at speed through the second blend), and the flight
     rejoins ``old``, delayed by the detour's extra time, with a second C^2 blend at the time the new spline
     passes ``path[rejoin]``. The new spline's time law then covers the detour, not the whole remaining
-    path. None when the rest is too short for it or the junctions would overlap (the caller then splines
-    the whole path).
+    path. Where the flown reference cuts a corner of the old plan at ``path[rejoin]``, the rejoin moves on
+    along the old plan to a point it passes (:func:`_rejoin_point`). None when the rest is too short for
+    it, the references do not meet or the junctions would overlap (the caller then splines the whole path).
     """
     cfg = scn.trajectory
     v, a = float(cfg.v_max), float(cfg.a_max)
     runout = 2.0 * v * v / a + v * blend_s
+    path, rejoin = _rejoin_point(old, np.asarray(path, dtype=float), rejoin, t_j)
     tail = np.asarray(path[rejoin:], dtype=float)
     s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(tail, axis=0), axis=1))]
     if len(tail) < 2 or s[-1] < runout + 2.0 * v * blend_s:
