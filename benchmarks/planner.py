@@ -27,7 +27,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from collections import defaultdict
+from collections import Counter, defaultdict
 from pathlib import Path
 
 import numpy as np
@@ -318,6 +318,23 @@ def replanning_trials(trials: int = 20, repeats: int = 3, cache_root: Path | Non
         search_starts.append(time.perf_counter())
         return plan_path(*args, **kwargs)
 
+    # the splice's bridges of a replan: the runs it cut (the last cut tried) and the bridges it built
+    repair_module = sys.modules[plan_path.__module__]
+    cut, bridge = repair_module._cut, repair_module._bridge  # noqa: SLF001 - counted, not changed
+    bridges = [0]
+
+    def counted_cut(*args):  # noqa: ANN002, ANN202 - _cut's own
+        bridges[0] = 0
+        return cut(*args)
+
+    def counted_bridge(*args):  # noqa: ANN002, ANN202 - _bridge's own
+        out = bridge(*args)
+        bridges[0] += out is not None
+        return out
+
+    bridge_counts: list[int] = []
+    spline_m: list[float] = []
+
     while done < trials:
         t_c = float(rng.uniform(10.0, traj.duration - 60.0))
         ahead = traj.sample(t_c + float(rng.uniform(15.0, 30.0)))
@@ -339,12 +356,16 @@ def replanning_trials(trials: int = 20, repeats: int = 3, cache_root: Path | Non
             rp._known = {0, 1, 2, 3, 4}  # noqa: SLF001 - the pop-up is not known yet
             search_starts.clear()
             replan_module.plan_path = timed_plan_path  # type: ignore[assignment]
+            repair_module._cut, repair_module._bridge = counted_cut, counted_bridge  # noqa: SLF001
+            bridges[0] = 0
             try:
                 t_poll, c_poll = time.perf_counter(), time.process_time()
                 rp.poll(t_c)
                 cpu = time.process_time() - c_poll
             finally:
                 replan_module.plan_path = plan_path  # type: ignore[assignment]
+                repair_module._cut, repair_module._bridge = cut, bridge  # noqa: SLF001
+            n_bridges = bridges[0]
             ev = rp.events[-1]
             # the first feasible path of the attempt that found one (the last search started)
             trig = search_starts[-1] - t_poll + ev.first_feasible_s if search_starts else float("nan")
@@ -368,10 +389,15 @@ def replanning_trials(trials: int = 20, repeats: int = 3, cache_root: Path | Non
             )
         ev = runs[0][0]
         if not ev.adopted and ev.note.startswith("the remaining plan is still valid"):
-            kept += 1  # the terrain masks the pop-up from the rest of the plan: no replan needed
+            kept += 1  # the pop-up does not reach the rest of the plan: no replan needed
             continue
         new_spline = _new_spline(rp.reference)
-        if new_spline is not None:  # its time law on the plan's fine grid and on the coarse one used
+        if ev.adopted and ev.note.startswith("spliced"):
+            bridge_counts.append(n_bridges)
+        if new_spline is not None:
+            spline_m.append(
+                new_spline.length
+            )  # its time law on the plan's fine grid and on the coarse one used
             geometry = new_spline._geometry  # noqa: SLF001 - the spline the replan built
             v_max, a_max = float(scn.trajectory.v_max), float(scn.trajectory.a_max)
             for grid, key in ((None, "fine"), ("coarse", "coarse")):
@@ -419,9 +445,9 @@ def replanning_trials(trials: int = 20, repeats: int = 3, cache_root: Path | Non
         f"{SEARCH_SHARE * FALLBACK_LATENCY_S:.2f} s search budget, then the spline), in the same run. Load "
         f"average {load0:.1f} -> {load1:.1f} on 2 cores (shared); `uptime` before: `{uptime0}`, after: "
         f"`{uptime1}`. The take-off plan is planned on 400 samples (the same plan and trials on every run); "
-        "the table cache is a fresh directory (the pop-up's tables are built before the timing, its stacked "
-        "tables are stacked and stored by the replan, as in a flight; the replan from scratch then maps "
-        "the stored file).",
+        "the table cache is a fresh directory (the pop-up's tables are built before the timing, as in a "
+        "flight; the replan stacks the new picture's tables, and stores the stack only when it is at least "
+        "`table_stack.STACK_FILE_MIN_BYTES`, never for ridge).",
         "",
         f"Each cell: median / p95 over the trials of the minimum over {repeats} repeats of the same replan "
         "(each with an empty table cache), ms. *Path*: trigger to the final (polished) path; *spline*: "
@@ -429,8 +455,7 @@ def replanning_trials(trials: int = 20, repeats: int = 3, cache_root: Path | Non
         "spline*: the whole replan (*CPU*: its process CPU time, which the other processes on the machine "
         "disturb less than its wall time); *first feasible*: the first valid path, timed from the start of the "
         "search as the replanner logs it, and from the trigger (the checker of the new picture is built "
-        "before the search: it stacks the known radars' tables and, since `world/table_stack.py`, stores "
-        "them in the disk cache).",
+        "before the search: it stacks the known radars' tables).",
         "",
         "| replan | path | spline | with spline | with spline, CPU | first feasible (search) "
         "| first feasible (trigger) | path found |",
@@ -455,10 +480,23 @@ def replanning_trials(trials: int = 20, repeats: int = 3, cache_root: Path | Non
         f"{cell(law_s['coarse'])} ms on it, {cell(law_s['fine'])} ms on the plan's 0.25 m grid (min of 3). "
         "How the replanner's paths were found: "
         + ", ".join(f"{k} {v}" for k, v in sorted(methods.items()))
-        + f". {kept} more pop-ups drawn left the rest of the plan valid (the terrain masks it: nothing to "
-        "replan) and are not counted. Before/after session 5's time law, and where the first feasible path's "
-        "milliseconds go (most of the gap between its two columns is the checker storing the stacked tables): "
-        'docs/planner.md, "Online replanning", *Measured*.',
+        + ". Bridges of the spliced replans (runs of invalid samples cut and bridged): "
+        + (
+            f"median {np.median(bridge_counts):.0f}, max {max(bridge_counts)}, "
+            + ", ".join(f"{v} replans with {k}" for k, v in sorted(Counter(bridge_counts).items()))
+            if bridge_counts
+            else "none"
+        )
+        + "; the new splines are "
+        + (
+            f"{np.median(spline_m):.0f} m long at the median, {max(spline_m):.0f} m at most"
+            if spline_m
+            else "-"
+        )
+        + f". {kept} more pop-ups drawn left the rest of the plan valid (out of its reach or masked by the "
+        "terrain, on the samples the plan was validated on: nothing to replan) and are not counted. "
+        "Before/after session 5's time law and the splice's samples, and where the first feasible path's "
+        'milliseconds go: docs/planner.md, "Online replanning", *Measured*.',
     ]
     return "\n".join(lines)
 
