@@ -251,12 +251,21 @@ def _rejoin_point(old: Any, path: np.ndarray, rejoin: int, t_j: float) -> tuple[
     when ``old`` passes it that close.
     """
     tail = np.asarray(path[rejoin:], dtype=float)
+    ts = np.arange(t_j, float(old.duration) + 0.05, 0.05)
+    ref = old.sample_many(ts)[0]
+    d0 = ref - tail[0]
+    if np.min(np.einsum("ij,ij->i", d0, d0)) <= (0.5 * REJOIN_TOLERANCE_M) ** 2:
+        return path, rejoin
     s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(tail, axis=0), axis=1))]
     along = np.arange(0.0, min(REJOIN_SEARCH_M, s[-1]) + 1e-9, REJOIN_STEP_M)
     cand = np.column_stack([np.interp(along, s, tail[:, i]) for i in range(3)])
-    ts = np.arange(t_j, float(old.duration) + 0.05, 0.05)
-    ref = old.sample_many(ts)[0]
-    d = np.array([np.min(np.linalg.norm(ref - q, axis=1)) for q in cand])
+    # |ref - q|^2 for every candidate and sample: |ref|^2 - 2 ref.q + |q|^2 (one matrix product)
+    d2 = (
+        np.einsum("ij,ij->i", ref, ref)[None, :]
+        - 2.0 * cand @ ref.T
+        + np.einsum("ij,ij->i", cand, cand)[:, None]
+    )
+    d = np.sqrt(np.maximum(d2.min(axis=1), 0.0))
     close = np.flatnonzero(d <= 0.5 * REJOIN_TOLERANCE_M)
     k = int(close[0]) if close.size else int(np.argmin(d))
     if k == 0:
