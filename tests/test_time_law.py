@@ -8,19 +8,7 @@ import pytest
 
 from radarfly.planning import time_law as tl
 from radarfly.planning.trajectory import Trajectory, fit_geometry
-
-ZIGZAG = np.array(
-    [
-        [0.0, 0.0, 10.0],
-        [60.0, 5.0, 12.0],
-        [80.0, 60.0, 30.0],
-        [150.0, 70.0, 25.0],
-        [155.0, 140.0, 15.0],
-        [260.0, 150.0, 40.0],
-        [262.0, 152.0, 40.0],
-        [300.0, 100.0, 20.0],
-    ]
-)
+from tests.test_trajectory import ZIGZAG  # the trajectory tests' zigzag path
 
 
 def detour() -> np.ndarray:
