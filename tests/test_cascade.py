@@ -18,7 +18,7 @@ from radarfly.disturbance import DisturbanceModel
 from radarfly.references import Helix
 from radarfly.scenario import DisturbanceConfig
 from radarfly.sim import simulate
-from radarfly.vehicle import VehicleParams, unmix
+from radarfly.vehicle import VehicleParams, mixer_matrix, unmix
 
 P0 = VehicleParams()
 HELIX = Helix(radius=5.0, speed=3.0, climb_rate=0.2, duration=30.0)
@@ -145,13 +145,38 @@ def test_step_outputs_and_info() -> None:
     assert ctrl.law_state.K == (ctrl.gains.k_init,) * 3
 
 
-def test_motor_map_equals_unmix() -> None:
+def test_motor_map_gives_unmix_or_the_moments_exactly_at_the_nearest_collective() -> None:
+    """Inside the motor range: unmix's speeds and U1 unchanged. Outside: the moments realised exactly at the
+    feasible collective nearest U1 (an independent scan of U1 over a fine grid), or unmix's clipping when
+    no collective holds the moments."""
     rng = np.random.default_rng(3)
     mm = _MotorMap(P0)
     lo, hi = P0.input_bounds()
-    for _ in range(200):
-        u = rng.uniform(1.3 * lo, 1.3 * hi)
-        np.testing.assert_allclose(mm(*u), unmix(u, P0), rtol=1e-12)
+    mix = mixer_matrix(P0)
+    w2_lo, w2_hi = P0.omega_min**2, P0.omega_max**2
+    grid = np.linspace(0.0, hi[0], 20_001)
+    seen = {"inside": 0, "shifted": 0, "clipped": 0}
+    for k in range(300):
+        u = rng.uniform(1.3 * lo, 1.3 * hi) * (1.0 if k % 3 else np.array([1.0, 0.3, 0.3, 0.3]))
+        w, u1 = mm.priority(*u)
+        w2_free = np.linalg.solve(mix, u)
+        if np.all((w2_free >= w2_lo) & (w2_free <= w2_hi)):
+            seen["inside"] += 1
+            assert u1 == u[0]
+            np.testing.assert_allclose(w, unmix(u, P0), rtol=1e-12)
+            continue
+        w2_grid = np.linalg.solve(mix, np.vstack([grid, np.tile(u[1:, None], (1, grid.size))]))
+        ok = np.all((w2_grid >= w2_lo - 1e-9) & (w2_grid <= w2_hi + 1e-9), axis=0)
+        if not ok.any():
+            seen["clipped"] += 1
+            assert u1 == u[0]
+            np.testing.assert_allclose(w, unmix(u, P0), rtol=1e-12)
+            continue
+        seen["shifted"] += 1
+        nearest = grid[ok][np.argmin(np.abs(grid[ok] - u[0]))]
+        assert abs(u1 - nearest) <= 2.0 * (grid[1] - grid[0])
+        np.testing.assert_allclose(mix @ np.square(w), [u1, *u[1:]], rtol=1e-9, atol=1e-12)
+    assert min(seen.values()) > 10  # every branch was exercised
 
 
 def test_paper_preset_has_the_teaching_rates_and_flies() -> None:

@@ -229,9 +229,10 @@ class LpvMpcItasmc:
 
 
 class _MotorMap:
-    """(U1, U2, U3, U4) -> clamped motor speeds through the inverse of :func:`radarfly.vehicle.mixer_matrix`.
+    """(U1, U2, U3, U4) -> motor speeds through the inverse of :func:`radarfly.vehicle.mixer_matrix`.
 
-    The same map as :func:`radarfly.vehicle.unmix` (tested equal), in plain floats: it runs every step.
+    :func:`radarfly.vehicle.unmix` with attitude priority (:meth:`priority`; equal to it where no motor
+    leaves its range, tested), in plain floats: it runs every step.
     """
 
     def __init__(self, params: VehicleParams) -> None:
@@ -239,25 +240,17 @@ class _MotorMap:
         self._flat = tuple(v for row in self.rows for v in row)  # the 16 entries, row-major (unrolled below)
         self.lo, self.hi = params.omega_min**2, params.omega_max**2
 
-    def __call__(self, u1: float, u2: float, u3: float, u4: float) -> list[float]:
-        lo, hi, sqrt = self.lo, self.hi, math.sqrt
-        out = []
-        for r0, r1, r2, r3 in self.rows:
-            w2 = r0 * u1 + r1 * u2 + r2 * u3 + r3 * u4
-            out.append(sqrt(lo if w2 < lo else (hi if w2 > hi else w2)))
-        return out
-
     def priority(self, u1: float, u2: float, u3: float, u4: float) -> tuple[list[float], float]:
         """Motor speeds with attitude priority, and the collective thrust they give (N).
 
-        ``U1`` itself when no motor leaves its range (then the same speeds as :meth:`__call__`); otherwise
+        ``U1`` itself when no motor leaves its range (then :func:`radarfly.vehicle.unmix`'s speeds); otherwise
         the collective closest to U1 at which every squared speed ``r0_i U1' + d_i`` (``d_i`` the moments'
         part) is in ``[omega_min^2, omega_max^2]``, so the moments are realised exactly; if no collective
-        holds them all (moments outside every motor set), the speeds are clipped as by :meth:`__call__`.
+        holds them all (moments outside every motor set), the speeds are clipped as by ``unmix``.
         """
         lo, hi = self.lo, self.hi
         a0, a1, a2, a3, b0, b1, b2, b3, c0, c1, c2, c3, d0, d1, d2, d3 = self._flat
-        # the rows of __call__ unrolled (the same products in the same order)
+        # the inverse mixer's rows unrolled (the products of ``unmix``'s solve, in plain floats)
         s0 = a0 * u1 + a1 * u2 + a2 * u3 + a3 * u4
         s1 = b0 * u1 + b1 * u2 + b2 * u3 + b3 * u4
         s2 = c0 * u1 + c1 * u2 + c2 * u3 + c3 * u4
@@ -265,14 +258,13 @@ class _MotorMap:
         if lo <= s0 <= hi and lo <= s1 <= hi and lo <= s2 <= hi and lo <= s3 <= hi:  # the common case
             sqrt = math.sqrt
             return [sqrt(s0), sqrt(s1), sqrt(s2), sqrt(s3)], u1
-        w2 = [s0, s1, s2, s3]
-        if min(w2) < lo or max(w2) > hi:
-            parts = [(r0, r1 * u2 + r2 * u3 + r3 * u4) for r0, r1, r2, r3 in self.rows]
-            floor = max((lo - d) / r0 for r0, d in parts)  # r0 = 1 / (4 ct) > 0 on every row
-            ceil = min((hi - d) / r0 for r0, d in parts)
-            if floor <= ceil:
-                u1 = floor if u1 < floor else (ceil if u1 > ceil else u1)
-                w2 = [r0 * u1 + d for r0, d in parts]
+        w2 = [s0, s1, s2, s3]  # some motor leaves its range
+        parts = [(r0, r1 * u2 + r2 * u3 + r3 * u4) for r0, r1, r2, r3 in self.rows]
+        floor = max((lo - d) / r0 for r0, d in parts)  # r0 = 1 / (4 ct) > 0 on every row
+        ceil = min((hi - d) / r0 for r0, d in parts)
+        if floor <= ceil:
+            u1 = floor if u1 < floor else (ceil if u1 > ceil else u1)
+            w2 = [r0 * u1 + d for r0, d in parts]
         sqrt = math.sqrt
         return [sqrt(lo if v < lo else (hi if v > hi else v)) for v in w2], u1
 

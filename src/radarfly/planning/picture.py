@@ -50,7 +50,7 @@ def picture_lines(world: Any, traj: Any, margin: float) -> list[str]:
     """One line per radar that appears after take-off or moves: what the take-off plan knows of it."""
     lines = []
     for i, r in enumerate(world.radars):
-        popup, moving = float(r.appears_at) > 0.0, bool(np.any(np.asarray(r.velocity) != 0.0))
+        popup, moving = float(r.appears_at) > 0.0, r.is_moving
         if not (popup or moving):
             continue
         t_hit, closest = first_conflict(world, i, traj, margin)
