@@ -6,7 +6,8 @@ Run ``python benchmarks/tracking.py`` (``--no-write``: print only). Writes secti
 docs/BENCHMARKS.md. ``--lag``: the motor-lag and input-delay study instead (issue 12, item 5), section
 ``lag`` of docs/BENCHMARKS.md: the disturbed helix and a disturbed figure-eight at motor_tau 0-80 ms and with
 a 10 ms input delay, the three tuned controllers (the shipped ``tuned`` presets, as the issue asks; ``--gains
-design``: the untuned designs), RMSE, max error and whether the vehicle kept attitude. The presets store
+design``: the untuned designs), RMSE, max error and whether the vehicle kept attitude. ``--sidestep``: the
+motor-limit climb with a sidestep swept over sidestep, climb share and motor_tau (section ``sidestep``). The presets store
 ratios to each controller's derived design, so the lag/delay derating applies to them (docs/control.md,
 section 11). The tests assert thresholds on the same flights (tests/test_cascade.py, tests/test_cbf_cascade.py,
 tests/test_relative_gains.py); this script prints the numbers themselves.
@@ -112,6 +113,66 @@ def lag_study(gains: str = "tuned") -> str:
     return "\n".join(lines)
 
 
+#: The sidestep sweep (docs/control.md, section 11): sidesteps (m), climb shares of the motors' limit, lags (s).
+SIDESTEPS_M = (0.0, 2.0, 5.0, 8.0)
+SIDESTEP_SHARES = (0.80, 0.95)
+SIDESTEP_TAUS = (0.0, 0.02, 0.04, 0.06)
+
+
+def sidestep_study() -> str:
+    """The motor-limit climb with a sidestep, swept (the cascade, design gains, nominal plant), as markdown."""
+    from radarfly.experiments.agile import ClimbSidestep
+
+    rows, kept, tilts, ends = [], 0, [], []
+    for tau in SIDESTEP_TAUS:
+        params = replace(P, motor_tau=tau)
+        for share in SIDESTEP_SHARES:
+            for side in SIDESTEPS_M:
+                ref = ClimbSidestep.at_motor_limit(
+                    params, share, speed=12.0, coast_s=1.0, duration=6.0, side=side
+                )
+                res = simulate(make_controller("lpv-mpc-itasmc", params), ref, params=params)
+                e = res.log.euler
+                tilt = float(
+                    np.degrees(np.arccos(np.clip(np.cos(e[:, 0]) * np.cos(e[:, 1]), -1.0, 1.0))).max()
+                )
+                end = float(np.linalg.norm(res.log.pos[-1] - ref.sample(res.log.t[-1]).pos))
+                ok = res.status == "ok"
+                kept += ok
+                if ok:
+                    tilts.append(tilt)
+                    ends.append(end)
+                rows.append(
+                    f"| {1000 * tau:.0f} | {100 * share:.0f} % | {side:g} | {'kept' if ok else res.status} | "
+                    f"{tilt:.1f} | {end:.3f} |"
+                )
+    n = len(rows)
+    summary = (
+        f"Kept attitude on **{kept} of {n}** flights; of those, largest tilt {min(tilts):.1f}-{max(tilts):.1f} deg "
+        f"(limit 35 deg), end point within {max(ends):.3f} m of the reference."
+        if tilts
+        else f"Kept attitude on 0 of {n} flights."
+    )
+    return "\n".join(
+        [
+            "## sidestep: the motor-limit climb with a sidestep, swept (issue 12)",
+            "",
+            "`python benchmarks/tracking.py --sidestep`. The agile set's climb at the motors' limit "
+            "(`Climb.at_motor_limit`, 12 m/s, 1 s coast, 6 s) with the position reference moved sideways at its "
+            "start (`experiments.agile.ClimbSidestep`), flown by the cascade with its design gains on the nominal "
+            "plant; plant and model share `motor_tau`. Tilt: the largest angle between the body z axis and the "
+            "vertical; end: the distance to the reference at the flight's last step. The low-lift rule "
+            "(docs/control.md, section 4) is what keeps attitude here.",
+            "",
+            summary,
+            "",
+            "| motor_tau [ms] | climb share | sidestep [m] | attitude | max tilt [deg] | end error [m] |",
+            "|---:|---:|---:|---|---:|---:|",
+            *rows,
+        ]
+    )
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--no-write", action="store_true", help="print only")
@@ -121,7 +182,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--gains", default="tuned", help="with --lag: the gain preset flown (tuned, design); default tuned"
     )
+    parser.add_argument("--sidestep", action="store_true", help="the sidestep-climb sweep (section sidestep)")
     args = parser.parse_args(argv)
+    if args.sidestep:
+        text = sidestep_study()
+        print(text)
+        if not args.no_write:
+            write_section("sidestep", text)
+        return
     if args.lag:
         text = lag_study(args.gains)
         print(text)
