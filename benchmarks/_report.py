@@ -7,7 +7,9 @@ replaces only its own section.
 
 from __future__ import annotations
 
+import json
 import re
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -18,6 +20,7 @@ from radarfly import provenance
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCH_MD = ROOT / "docs" / "BENCHMARKS.md"
+RESULTS_DIR = ROOT / "benchmarks" / "results"
 HEADER = (
     "# Benchmarks\n\n"
     "Produced by `make bench` (each script in `benchmarks/` rewrites its own section). Figures are medians "
@@ -62,3 +65,45 @@ def write_section(name: str, markdown: str) -> None:
         text = text.rstrip() + "\n\n" + block + "\n"
     BENCH_MD.write_text(text)
     print(f"wrote section '{name}' of {BENCH_MD}")
+
+
+def table(columns: list[str], rows: list[list[object]], title: str | None = None) -> dict[str, object]:
+    """One table of a results section: column headers and rows of plain values (numbers or strings)."""
+    return {"title": title, "columns": list(columns), "rows": [list(r) for r in rows]}
+
+
+def section(
+    id: str,
+    title: str,
+    what: str,
+    tables: list[dict[str, object]] | None = None,
+    figures: dict[str, object] | None = None,
+) -> dict[str, object]:
+    """One section of a results file.
+
+    ``what`` is at most a short paragraph: what is measured and against what. ``figures`` holds the named
+    headline numbers (a target's figure, a ratio) that the closing notes and targets quote.
+    """
+    return {"id": id, "title": title, "what": what, "tables": tables or [], "figures": figures or {}}
+
+
+def write_results(name: str, sections: list[dict[str, object]], command: str | None = None) -> Path:
+    """Write ``benchmarks/results/<name>.json``: the figures of one benchmark script with its provenance.
+
+    The file holds ``benchmark``, ``command`` (how to reproduce it), ``machine``, ``commit``, ``date`` and
+    ``sections`` (each made by :func:`section`). ``docs/BENCHMARKS.md`` is rendered from these files; nobody
+    edits a figure by hand.
+    """
+    RESULTS_DIR.mkdir(parents=True, exist_ok=True)
+    payload = {
+        "benchmark": name,
+        "command": command or "python " + " ".join(["benchmarks/" + Path(sys.argv[0]).name, *sys.argv[1:]]),
+        "machine": provenance.machine_description(memory=True),
+        "commit": provenance.commit_description(ROOT),
+        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+        "sections": sections,
+    }
+    path = RESULTS_DIR / f"{name}.json"
+    path.write_text(json.dumps(payload, indent=1, default=float) + "\n")
+    print(f"wrote {path}")
+    return path
