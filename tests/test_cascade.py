@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from radarfly.control import make_controller
-from radarfly.control.cascade import LpvMpcItasmc, _MotorMap
+from radarfly.control.cascade import CascadeTelemetry, LpvMpcItasmc, _MotorMap
 from radarfly.disturbance import DisturbanceModel
 from radarfly.references import Helix
 from radarfly.scenario import DisturbanceConfig
@@ -90,7 +90,7 @@ def test_fast_climb_under_mass_and_wind_keeps_the_sliding_mode() -> None:
     def recording_step(t: float, state: object, ref: object) -> object:
         cmd = inner(t, state, ref)  # type: ignore[arg-type]
         if t > 2.0:  # after the take-off transient
-            sliding.append(abs(cmd.info["sliding"][2]))
+            sliding.append(abs(cmd.info.sliding[2]))
         return cmd
 
     cascade.step = recording_step  # type: ignore[method-assign]
@@ -137,9 +137,13 @@ def test_step_outputs_and_info() -> None:
     assert lo[0] <= cmd.thrust <= hi[0]
     assert cmd.moments.shape == (3,) and cmd.motor_speeds.shape == (4,)
     np.testing.assert_allclose(cmd.motor_speeds, unmix(np.r_[cmd.thrust, cmd.moments], P0), rtol=1e-12)
-    for key in ("euler_ref", "v_des", "v_safe", "K", "sliding", "cbf_active", "cbf_slack", "qp_status"):
-        assert key in cmd.info
-    assert cmd.info["cbf_active"] is False and ctrl.safety_filter is None
+    info = cmd.info
+    assert isinstance(info, CascadeTelemetry)
+    # the yaw reference handed to the MPC is the reference's; without a filter the safe acceleration is the
+    # law's, and the adaptive gains are the law's state
+    assert info.euler_ref is not None and info.euler_ref[2] == pytest.approx(HELIX.sample(0.0).yaw)
+    assert info.v_safe == info.v_des and info.K == ctrl.law_state.K and info.qp_status == 1
+    assert info.cbf_active is False and info.cbf_slack == 0.0 and ctrl.safety_filter is None
     assert ctrl.qp_infeasible_steps == 0
     ctrl.reset()
     assert ctrl.law_state.K == (ctrl.gains.k_init,) * 3

@@ -25,7 +25,7 @@ def test_full_thrust_keeps_the_moments_the_qp_chose() -> None:
     cmd = ctrl.step(0.0, state, Reference(pos=np.zeros(3), acc=np.array([0.0, 0.0, 30.0])))
     u1_max = p.input_bounds()[1][0]
     assert cmd.thrust == u1_max  # the wanted thrust, saturated
-    assert cmd.info["qp_active"] > 0  # the motor set binds
+    assert cmd.info.qp_active > 0  # the motor set binds
     # the motor speeds realise exactly the QP's moments (no motor clipped by the mixer) at the thrust the
     # moment set was taken at, which is below U1_max by the reserve
     realised = mixer_matrix(p) @ (cmd.motor_speeds**2)

@@ -110,7 +110,7 @@ class _Scripted:
 
     def step(self, t: float, state: QuadState, ref: object) -> Command:
         w = self.step_w if t >= self.t_step - 1e-9 else self.hover
-        return Command(0.0, np.zeros(3), w.copy(), {})
+        return Command(0.0, np.zeros(3), w.copy())
 
 
 @pytest.mark.parametrize("tau", [0.0, TAU])

@@ -121,10 +121,10 @@ def test_agile_recording_flies_the_controller_unchanged_and_reads_its_info() -> 
     np.testing.assert_array_equal(bare.log.pos, wrapped.log.pos)
     assert len(rec.infos) == len(wrapped.log)
     # the record's layer statistics are max_i |s_i| / Phi of the logged sliding variables
-    ratio = np.array([max(abs(v) for v in i["sliding"]) for i in rec.infos]) / inner.gains.phi
+    ratio = np.array([max(abs(v) for v in i.sliding) for i in rec.infos]) / inner.gains.phi
     out = fly_agile(("climb", ref, "lpv-mpc-itasmc", {}, params, 0.0))
     assert out.rmse == pytest.approx(bare.metrics["rmse_pos_m"], rel=1e-12)
     assert out.s_over_phi == pytest.approx(ratio.max(), rel=1e-12)
     assert out.outside_layer == pytest.approx(np.mean(ratio > 1.0))
-    assert out.qp_active == pytest.approx(np.mean([i["qp_active"] > 0 for i in rec.infos]))
+    assert out.qp_active == pytest.approx(np.mean([i.qp_active > 0 for i in rec.infos]))
     assert math.isnan(fly_agile(("climb", ref, "pid", {}, params, 0.0)).qp_active)

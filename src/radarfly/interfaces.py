@@ -8,7 +8,7 @@ control both import this module and never each other.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -36,6 +36,28 @@ class Reference:
         return cls(np.asarray(pos, dtype=float), np.zeros(3), np.zeros(3), float(yaw), 0.0)
 
 
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Telemetry:
+    """What a controller reports about one step, for the log: the fields every controller can fill.
+
+    A controller with more to say subclasses it (:class:`radarfly.control.cascade.CascadeTelemetry`,
+    :class:`radarfly.control.baselines.PidTelemetry`); readers of those fields check the subclass.
+    """
+
+    euler_ref: tuple[float, float, float] | np.ndarray | None = None
+    """Attitude references (phi, theta, psi) handed to the attitude loop, rad (None: not reported)."""
+    cbf_active: bool = False
+    """Whether the CBF safety filter changed the desired acceleration at this step."""
+    cbf_slack: float = 0.0
+    """The safety filter's slack at this step (0 without a filter)."""
+    cbf_infeasible: bool = False
+    """Whether the safety filter's QP had no solution at this step."""
+
+
+#: The record of a controller that reports nothing.
+NO_TELEMETRY = Telemetry()
+
+
 @dataclass
 class Command:
     """What a controller asks of the vehicle at one step."""
@@ -46,8 +68,8 @@ class Command:
     """Body moments (U2, U3, U4) wanted, before motor saturation, N m."""
     motor_speeds: np.ndarray
     """Motor speeds (w1..w4) after mixing and clamping to [omega_min, omega_max], rad/s."""
-    info: dict[str, Any] = field(default_factory=dict)
-    """Diagnostics for the log (attitude references, desired acceleration, CBF slack, QP status...)."""
+    info: Telemetry = NO_TELEMETRY
+    """Diagnostics for the log: a :class:`Telemetry` record (attitude references, CBF slack...)."""
 
 
 @runtime_checkable
@@ -109,10 +131,12 @@ class TrajectoryLike(Protocol):
 
 
 __all__ = [
+    "NO_TELEMETRY",
     "Command",
     "Controller",
     "FlownController",
     "Reference",
     "SafetyFilterLike",
+    "Telemetry",
     "TrajectoryLike",
 ]

@@ -338,12 +338,10 @@ def simulate(
         speeds = cmd.motor_speeds
         c_w.append(speeds)
         cinfo = cmd.info
-        if cinfo:
-            c_er.append(cinfo.get("euler_ref", nan3))
-            if cinfo.get("cbf_active"):
-                cbf_rows.append((k, float(cinfo.get("cbf_slack", 0.0))))
-        else:
-            c_er.append(nan3)
+        er = cinfo.euler_ref
+        c_er.append(nan3 if er is None else er)
+        if cinfo.cbf_active:
+            cbf_rows.append((k, float(cinfo.cbf_slack)))
         w = speeds.tolist()
         for j in range(n_sub):  # the plant's own step (clamp, motor lag, integration), speeds held
             ext = external(t + j * h, h) if external is not None else no_input

@@ -26,11 +26,11 @@ See ``docs/control.md`` for the derivations and the resulting gains.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-# the shared control settings; the cascade imports the same names (one implementation, two users)
 from radarfly.control.config import (
     BaselineConfig,
     CommonConfig,
@@ -45,7 +45,7 @@ from radarfly.control.delay import DelayCompensated, lag_bandwidths
 from radarfly.control.lqr_design import checked_lqr_design
 from radarfly.control.position import InversionLimits, thrust_and_attitude
 from radarfly.control.registry import ControllerSettings, register_controller
-from radarfly.interfaces import Command, Reference
+from radarfly.interfaces import Command, Reference, Telemetry
 from radarfly.kinematics import euler_rates
 from radarfly.vehicle import QuadState, VehicleParams, unmix
 
@@ -92,9 +92,17 @@ class _Filtered:
         )
         return (float(v_safe[0]), float(v_safe[1]), float(v_safe[2]))
 
-    def _cbf_info(self) -> dict[str, Any]:
+    def _telemetry(self, euler_ref: np.ndarray) -> Telemetry:
         a, s, i = self._cbf
-        return {"cbf_active": a, "cbf_slack": s, "cbf_infeasible": i}
+        return Telemetry(euler_ref=euler_ref, cbf_active=a, cbf_slack=s, cbf_infeasible=i)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class PidTelemetry(Telemetry):
+    """What the PID baseline reports about one step (``Command.info`` of :class:`PIDController`)."""
+
+    v_des: np.ndarray | None = None
+    """Desired acceleration of the position PID, before the safety filter, m/s^2."""
 
 
 class PIDController(_Filtered):
@@ -203,7 +211,10 @@ class PIDController(_Filtered):
             self._zatt[i] = min(max(zi + e * self.dt, -self.att_int_max[i]), self.att_int_max[i])
         moments = np.array(m)
         speeds = unmix(np.array([u1, m[0], m[1], m[2]]), self.params)
-        info = {"euler_ref": np.array(ang_ref), "v_des": np.array(self._v), **self._cbf_info()}
+        a, s, i = self._cbf
+        info = PidTelemetry(
+            euler_ref=np.array(ang_ref), cbf_active=a, cbf_slack=s, cbf_infeasible=i, v_des=np.array(self._v)
+        )
         return Command(u1, moments, speeds, info)
 
 
@@ -322,8 +333,7 @@ class LQRController(_Filtered):
             self._acting = [c + (a - c) * al for c, a in zip((u1, u2, u3, u4), act, strict=True)]
         moments = np.array([u2, u3, u4])
         speeds = unmix(np.array([u1, u2, u3, u4]), p)
-        info = {"euler_ref": np.array([phi_c, theta_c, yaw_r]), **self._cbf_info()}
-        return Command(u1, moments, speeds, info)
+        return Command(u1, moments, speeds, self._telemetry(np.array([phi_c, theta_c, yaw_r])))
 
 
 def _factory(cls: type[PIDController] | type[LQRController]) -> Any:

@@ -15,11 +15,11 @@ With a world and ``cbf.enabled`` (default true) the desired acceleration ``v`` p
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-# the shared control settings; the baselines import the same names (one implementation, two users)
 from radarfly.control.config import (
     CommonConfig,
     cbf_config,
@@ -44,12 +44,32 @@ from radarfly.control.position import (
 )
 from radarfly.control.registry import ControllerSettings, register_controller
 from radarfly.errors import ScenarioError
-from radarfly.interfaces import Command, Reference
+from radarfly.interfaces import Command, Reference, Telemetry
 from radarfly.vehicle import QuadState, VehicleParams, mixer_matrix
 
 #: Position bandwidth of the ``paper`` preset: the IT-ASMC sliding dynamics get the teaching example's
 #: poles -1 and -2 (lambda = 3, k = 2), i.e. the geometric mean sqrt(2) rad/s.
 PAPER_POSITION_POLES = (1.0, 2.0)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class CascadeTelemetry(Telemetry):
+    """What the cascade reports about one step (``Command.info`` of :class:`LpvMpcItasmc`)."""
+
+    v_des: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Desired acceleration of the position law, before the safety filter, m/s^2."""
+    v_safe: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Desired acceleration after the safety filter (``v_des`` without one), m/s^2."""
+    sliding: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """IT-ASMC sliding variables s (x, y, z), m/s (zeros under the PD law)."""
+    K: tuple[float, float, float] = (0.0, 0.0, 0.0)  # noqa: N815 - the paper's symbol
+    """IT-ASMC adaptive switching gains, m/s^2."""
+    qp_status: int = 1
+    """The attitude QP's solver status (1: solved)."""
+    qp_fallback: bool = False
+    """Whether the attitude MPC fell back to its unconstrained law at this step."""
+    qp_active: int = 0
+    """Number of active attitude-QP constraints."""
 
 
 class LpvMpcItasmc:
@@ -212,19 +232,19 @@ class LpvMpcItasmc:
             delay.record(w)
         self._big_omega = w[0] - w[1] + w[2] - w[3]
         speeds = np.array(w)
-        info = {
-            "euler_ref": (self._phi_r, self._theta_r, yaw_r),
-            "v_des": self._v,
-            "v_safe": self._v_safe,
-            "sliding": self._s,
-            "K": self.law_state.K,
-            "cbf_active": self._cbf[0],
-            "cbf_slack": self._cbf[1],
-            "cbf_infeasible": self._cbf[2],
-            "qp_status": qp["qp_status"],
-            "qp_fallback": qp["fallback"],
-            "qp_active": qp["active"],  # active QP constraints (the agile set reports their share)
-        }
+        info = CascadeTelemetry(
+            euler_ref=(self._phi_r, self._theta_r, yaw_r),
+            cbf_active=self._cbf[0],
+            cbf_slack=self._cbf[1],
+            cbf_infeasible=self._cbf[2],
+            v_des=self._v,
+            v_safe=self._v_safe,
+            sliding=self._s,
+            K=self.law_state.K,
+            qp_status=qp["qp_status"],
+            qp_fallback=qp["fallback"],
+            qp_active=qp["active"],
+        )
         return Command(u1, moments, speeds, info)
 
 

@@ -35,11 +35,14 @@ from typing import Any
 
 import numpy as np
 
+from radarfly.control.cascade import CascadeTelemetry, LpvMpcItasmc
+from radarfly.control.position import ITASMCGains
 from radarfly.experiments.definitions import CONTROLLERS
-from radarfly.interfaces import Reference
+from radarfly.interfaces import Command, Controller, Reference, Telemetry
 from radarfly.references import Climb, Figure8, Steps
+from radarfly.sim import as_flown
 from radarfly.tuning.objective import saturated_steps
-from radarfly.vehicle import VehicleParams
+from radarfly.vehicle import QuadState, VehicleParams
 
 #: The motor time constants of the agile set, s.
 AGILE_TAUS = (0.0, 0.04)
@@ -113,27 +116,28 @@ def agile_references(params: VehicleParams, quick: bool = False) -> list[tuple[s
 class Recording:
     """A controller whose every ``Command.info`` is kept (``infos``), flown as the controller itself."""
 
-    def __init__(self, inner: Any) -> None:
-        self.inner = inner
-        self.name = getattr(inner, "name", type(inner).__name__)
-        self.dt = inner.dt
-        self.safety_filter = getattr(inner, "safety_filter", None)
-        self.infos: list[dict[str, Any]] = []
+    def __init__(self, inner: Controller) -> None:
+        flown = as_flown(inner)
+        self.inner = flown
+        self.name = flown.name
+        self.dt = flown.dt
+        self.safety_filter = flown.safety_filter
+        self.infos: list[Telemetry] = []
 
     @property
     def qp_infeasible_steps(self) -> int:
         """The inner controller's count."""
-        return int(getattr(self.inner, "qp_infeasible_steps", 0))
+        return self.inner.qp_infeasible_steps
 
     def reset(self) -> None:
         """Reset the inner controller and the record."""
         self.inner.reset()
         self.infos = []
 
-    def step(self, t: float, state: Any, ref: Any) -> Any:
+    def step(self, t: float, state: QuadState, ref: Reference) -> Command:
         """The inner step; its info kept."""
         cmd = self.inner.step(t, state, ref)
-        self.infos.append(cmd.info or {})
+        self.infos.append(cmd.info)
         return cmd
 
 
@@ -171,13 +175,13 @@ def fly_agile(
     inner = make_controller(name, p, config=table)
     ctrl = Recording(inner)
     res = simulate(ctrl, ref, params=p, controller_name=name)
-    infos = ctrl.infos[: len(res.log)]
+    infos = [i for i in ctrl.infos[: len(res.log)] if isinstance(i, CascadeTelemetry)]
     qp = outside = peak = math.nan
-    phi = getattr(getattr(inner, "gains", None), "phi", None)
-    if infos and "qp_active" in infos[0]:
-        qp = float(np.mean([float(i.get("qp_active", 0)) > 0 for i in infos]))
-    if infos and phi and "sliding" in infos[0]:
-        ratio = np.array([max(abs(float(v)) for v in i["sliding"]) for i in infos]) / float(phi)
+    if infos:
+        qp = float(np.mean([i.qp_active > 0 for i in infos]))
+    gains = inner.gains if isinstance(inner, LpvMpcItasmc) else None
+    if infos and isinstance(gains, ITASMCGains) and gains.phi:
+        ratio = np.array([max(abs(float(v)) for v in i.sliding) for i in infos]) / float(gains.phi)
         outside, peak = float(np.mean(ratio > 1.0)), float(np.max(ratio))
     sat = saturated_steps(res.log, p)
     # a record of the flight's metrics, field by field (EvalRecord in tuned.py has its own fields)
