@@ -2,7 +2,7 @@
 
 Usage: ``python scripts/house_metrics.py [ROOT] [--no-pylint] [--list KIND]``, where ROOT is a checkout
 (default: the one this script lives in) and KIND one of ``scn``, ``any``, ``anyin``, ``getattr``,
-``markers``, ``dup`` to list every occurrence of that figure.
+``markers``, ``likeness``, ``dup`` to list every occurrence of that figure.
 
 The figures, all over ``src/radarfly``:
 
@@ -14,6 +14,7 @@ The figures, all over ``src/radarfly``:
 * ``getattr(`` -- calls of the builtin ``getattr``;
 * history markers -- session or issue numbers, commit hashes, load averages, "first round", "as before",
   and citations of a design file that is not in the repository, found by regex in comments and strings;
+* likeness comments -- comments that only justify a likeness between two places ("alike in shape");
 * pylint duplicate-code pairs -- the R0801 messages of ``pylint --disable=all --enable=R0801
   --min-similarity-lines=6`` (pylint's defaults ignore comments, docstrings, imports and signatures).
 
@@ -38,18 +39,27 @@ TARGETS: dict[str, int] = {
     "other Any annotations": 80,
     "getattr( calls": 25,
     "history markers": 0,
+    "likeness comments": 0,
     "pylint R0801 pairs": 10,
 }
 
 #: History markers: phrases that tell how the code got here instead of what it does.
 MARKER_PATTERNS: tuple[tuple[str, re.Pattern[str]], ...] = (
     ("session number", re.compile(r"\bsessions?\s+\d+", re.I)),
-    ("issue number", re.compile(r"\bissues?\s+#?\d+", re.I)),
+    ("issue number", re.compile(r"\bissues?[\s-]+#?\d+", re.I)),
     ("load average", re.compile(r"\bload(\s+average)?\s+(of\s+)?\d|\bload\s+average", re.I)),
     ("first/second round", re.compile(r"\b(first|second|third)[\s-]+round", re.I)),
     ("as before", re.compile(r"\bas\s+before\b", re.I)),
     ("design file", re.compile(r"\bDESIGN\.md\b|\bdesign\s+notes?\b", re.I)),
     ("until then", re.compile(r"\buntil\s+then\b|\bonce\s+issue\b|\bwill\s+be\s+wired\b", re.I)),
+    ("today's", re.compile(r"\btoday'?s\b|\bthe\s+earlier\s+rule\b|\bwas\s+dropped\b", re.I)),
+)
+
+#: Comments that only justify a likeness between two places (a real copy is merged instead).
+LIKENESS_RE = re.compile(
+    r"alike in shape|one implementation, two users|kept in sync|share their shape on purpose"
+    r"|as in the cascade",
+    re.I,
 )
 
 #: A commit hash: 7 to 40 hex digits with at least one digit and one letter.
@@ -75,6 +85,7 @@ class Figures:
     contained_any: list[Occurrence] = field(default_factory=list)
     getattr_calls: list[Occurrence] = field(default_factory=list)
     markers: list[Occurrence] = field(default_factory=list)
+    likeness: list[Occurrence] = field(default_factory=list)
     dup_pairs: list[Occurrence] = field(default_factory=list)
     pylint_ran: bool = False
 
@@ -86,6 +97,7 @@ class Figures:
             "Any inside a container": len(self.contained_any),
             "getattr( calls": len(self.getattr_calls),
             "history markers": len(self.markers),
+            "likeness comments": len(self.likeness),
             "pylint R0801 pairs": len(self.dup_pairs) if self.pylint_ran else None,
         }
 
@@ -172,6 +184,8 @@ def _scan_text(rel: str, source: str, figs: Figures) -> None:
                 for m in pat.finditer(line):
                     what = f"{kind}: {m.group(0)!r} in {line.strip()[:90]}"
                     figs.markers.append(Occurrence(rel, lineno, what))
+            for m in LIKENESS_RE.finditer(line):
+                figs.likeness.append(Occurrence(rel, lineno, f"{m.group(0)!r} in {line.strip()[:90]}"))
             if tok.type == tokenize.STRING and _HEX_LITERAL.match(text.strip()):
                 continue  # a colour or other hex literal, not a commit
             for m in HASH_RE.finditer(line):
@@ -219,7 +233,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("root", nargs="?", type=Path, default=Path(__file__).resolve().parent.parent)
     ap.add_argument("--no-pylint", action="store_true", help="skip the duplicate-code check (about 15 s)")
-    kinds = ["scn", "any", "anyin", "getattr", "markers", "dup"]
+    kinds = ["scn", "any", "anyin", "getattr", "markers", "likeness", "dup"]
     ap.add_argument("--list", choices=kinds, action="append", default=[], help="list the occurrences")
     args = ap.parse_args(argv)
     figs = measure(args.root, pylint=not args.no_pylint)
@@ -229,6 +243,7 @@ def main(argv: list[str] | None = None) -> int:
         "anyin": figs.contained_any,
         "getattr": figs.getattr_calls,
         "markers": figs.markers,
+        "likeness": figs.likeness,
         "dup": figs.dup_pairs,
     }
     for kind in args.list:

@@ -1,7 +1,6 @@
 """radarfly: plan and fly radar-avoidant quadrotor missions in simulation.
 
-The public API (binding: the design notes of the first round, restated in README.md; the layers behind it in
-docs/architecture.md)::
+The public API (binding names, restated in README.md; the layers behind it in docs/architecture.md)::
 
     import radarfly as rf
     scn = rf.load_scenario("scenarios/ridge.toml")

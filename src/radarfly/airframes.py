@@ -10,7 +10,7 @@ from __future__ import annotations
 
 #: name -> the VehicleParams fields that the preset sets.
 PRESETS: dict[str, dict[str, float | str]] = {
-    # The teaching example's airframe (DESIGN.md "The reference airframe"): the defaults of VehicleParams.
+    # The teaching example's airframe: the defaults of VehicleParams.
     "reference": {},
     # Crazyflie 2.x (about 30 g, x frame): inertia from Landry (2015), rotor coefficients and speed range
     # after Foerster (2015), motor time constant as used by RotorPy (Folk et al. 2023).

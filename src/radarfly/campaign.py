@@ -12,7 +12,7 @@ Failures are data: a planning failure, a NaN, a flyaway, a QP infeasibility, a t
 with ``status`` and ``reason``; an exception inside a flight is caught in the worker and recorded as
 ``status = "error"`` with its type and message (counted as an unhandled exception: the target is zero).
 
-Threats (issue 13, ``CampaignSpec.threats`` / ``radarfly campaign --threats``): each flight also draws
+Threats (``CampaignSpec.threats`` / ``radarfly campaign --threats``): each flight also draws
 pop-ups near its route and movers that drive across it (:func:`draw_threats`), from the same seeded
 generator after every other draw (so the rest of the mission is the one drawn without threats). Each
 encounter is classified avoidable or unavoidable and scored apart (:mod:`radarfly.encounters`).
@@ -42,7 +42,7 @@ from radarfly.metrics import EXTRA_METRIC_NAMES, METRIC_NAMES
 from radarfly.parallel import process_map
 from radarfly.scenario import Scenario
 
-#: Metrics stored per flight (the FlightResult.metrics names of DESIGN.md).
+#: Metrics stored per flight (the FlightResult.metrics names).
 METRIC_KEYS = METRIC_NAMES + EXTRA_METRIC_NAMES
 
 
@@ -77,7 +77,7 @@ class CampaignSpec:
     planner_iterations: int = 3000
     """RRT* sample budget of each flight (deterministic, unlike a time budget)."""
     threats: bool = False
-    """Draw pop-ups and movers too (issue 13; :func:`draw_threats`)."""
+    """Draw pop-ups and movers too (:func:`draw_threats`)."""
     n_popups: tuple[int, int] = (1, 2)
     """Inclusive range of the number of pop-ups (with ``threats``)."""
     n_movers: tuple[int, int] = (0, 1)

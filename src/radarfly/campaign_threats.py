@@ -1,4 +1,4 @@
-"""Pop-ups and movers drawn for a campaign's missions (issue 13 item 7; :mod:`radarfly.campaign`)."""
+"""Pop-ups and movers drawn for a campaign's missions (:mod:`radarfly.campaign`)."""
 
 from __future__ import annotations
 

@@ -55,7 +55,7 @@ DISTURBED: dict[str, Any] = {
     "noise_rate_std": 0.005,
 }
 
-#: Metric columns of the comparison table, in order (DESIGN.md names).
+#: Metric columns of the comparison table, in order (binding names).
 COLUMNS = METRIC_NAMES + EXTRA_METRIC_NAMES
 
 #: ``progress(label)`` is called before each flight; it may return a ``(t, duration)`` flight callback.

@@ -1,4 +1,4 @@
-"""Encounters with radars that appear or move (issue 13 item 7): which could be avoided, and how they went.
+"""Encounters with radars that appear or move: which could be avoided, and how they went.
 
 An *encounter* is a radar that appears after take-off (``appears_at > 0``) or moves. At ``t0`` (its
 ``appears_at``; 0 for a mover on from take-off) the vehicle is at distance ``d`` from its antenna, flying at

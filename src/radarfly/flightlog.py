@@ -202,7 +202,7 @@ class FlightResult:
     log: FlightLog
     """Time series at the controller rate."""
     metrics: dict[str, Any]
-    """The DESIGN.md metrics (see :mod:`radarfly.metrics`)."""
+    """The metrics by binding name (see :mod:`radarfly.metrics`)."""
     status: str
     """``"ok"`` or the reason the flight stopped."""
     reference: Any

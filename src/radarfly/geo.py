@@ -1,6 +1,6 @@
 """The scenario on the globe: WGS84 <-> the local east-north-up frame, and the 4/3-Earth model.
 
-The local frame of a geographic scenario (issue 14, ``[geo] origin = [lat_deg, lon_deg, alt_m]``) is
+The local frame of a geographic scenario (``[geo] origin = [lat_deg, lon_deg, alt_m]``) is
 east-north-up (x east, y north, z up), a Cartesian frame whose x-y plane is **tangent to the WGS84
 ellipsoid** at the origin, lifted to the origin's altitude: local (0, 0, 0) is the origin, and local z is
 the coordinate along the ellipsoid normal at the origin, not a height along the curved Earth. A point at

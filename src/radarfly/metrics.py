@@ -1,4 +1,4 @@
-"""Flight metrics with the binding names of DESIGN.md, computed vectorised from a :class:`FlightLog`.
+"""Flight metrics with their binding names, computed vectorised from a :class:`FlightLog`.
 
 =========================  ================================================================================
 metric                     definition
@@ -43,7 +43,7 @@ if TYPE_CHECKING:
 #: Value of a margin/clearance metric that is unbounded (no world, or no radar in line of sight), m.
 UNBOUNDED_M = 1.0e6
 
-#: The metric names, in report order (binding: DESIGN.md).
+#: The metric names, in report order (binding names).
 METRIC_NAMES = (
     "rmse_pos_m",
     "max_err_pos_m",
@@ -61,8 +61,8 @@ METRIC_NAMES = (
     "reached_goal",
 )
 
-#: Further metrics radarfly reports beyond DESIGN.md's list (the detection probabilities of issue 16 are
-#: binding names of DESIGN.md's second round; :mod:`radarfly.world.flight_detection` computes them).
+#: Further metrics radarfly reports (the detection probabilities are binding names too;
+#: :mod:`radarfly.world.flight_detection` computes them).
 EXTRA_METRIC_NAMES = ("cbf_slack_steps", "detection_probability", "detection_probability_per_radar")
 
 
@@ -71,7 +71,7 @@ def world_series(world: Any, pos: np.ndarray, t: np.ndarray | None = None) -> di
 
     ``detected``, ``exposure``, ``margin`` (min over the radars in line of sight, +inf when none),
     ``clearance``; without a world: neutral values. ``t`` (the log's times) counts only the radars on at
-    each step, where they are then (issue 13); None: the radars on at 0 where they stand at 0. A world of
+    each step, where they are then; None: the radars on at 0 where they stand at 0. A world of
     still radars on from take-off gives the same values whatever ``t``.
     """
     n = len(pos)

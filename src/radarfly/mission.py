@@ -202,7 +202,7 @@ def metrics_document(mission: Mission) -> dict[str, Any]:
         "warnings": list(mission.warnings),
         "notes": list(mission.notes),
         "plan": plan_facts(mission.plan, mission.trajectory),
-        # the online replanner's log, when the mission had one (threats that appear or move, issue 13)
+        # the online replanner's log, when the mission had one (threats that appear or move)
         **({"replans": r.info["replans"]} if "replans" in r.info else {}),
     }
 

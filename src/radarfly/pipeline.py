@@ -22,12 +22,12 @@ Two kinds of flight (``prepare_mission(..., mission=...)``; by default ``rf.fly`
 
 Either way the duration is capped by ``sim.max_time_s``.
 
-Threats that appear and move (issue 13): when some radar of the world has ``appears_at > 0`` or a
+Threats that appear and move: when some radar of the world has ``appears_at > 0`` or a
 ``velocity``, a mission is planned against the radars known at take-off only
 (:func:`radarfly.planning.repair.initial_plan`) and flown with the online replanner
 (:class:`radarfly.planning.replan.Replanner`, ``PreparedMission.replan``; ``prepare_mission(...,
 replan=False)`` or :meth:`PreparedMission.with_replan` turns it off for the experiments). Every other
-mission is planned and flown exactly as before (no replanner exists).
+mission is planned once and flown without a replanner.
 """
 
 from __future__ import annotations
@@ -330,7 +330,7 @@ def fly_prepared(
     if prep.is_mission:
         res.info["plan"] = prep.plan
     res.info["seed"] = prep.seed
-    if prep.world is not None and prep.world.has_timed_radars:  # issue 13: the flight reports its encounters
+    if prep.world is not None and prep.world.has_timed_radars:  # the flight reports its encounters
         from radarfly.encounters import encounters, filter_a_max
 
         a_max = filter_a_max(prep.params, (prep.controller_config or {}).get("cbf"))
@@ -391,7 +391,7 @@ def fly(
     progress
         ``progress(t, duration)`` during the flight (see :func:`radarfly.sim.simulate`).
     """
-    # rf.fly's keywords (binding, DESIGN.md) pass through to prepare_mission by name: the two signatures (and
+    # rf.fly's keywords (binding) pass through to prepare_mission by name: the two signatures (and
     # mission.fly_mission's call) share their shape on purpose, there is one implementation behind them
     prep = prepare_mission(
         scn,

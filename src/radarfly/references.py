@@ -308,7 +308,6 @@ class Steps:
         return QuadState(pos=np.array(self.start, float), euler=np.array([0.0, 0.0, self.yaw]))
 
 
-# typed fields with docstrings (the project's dataclass style): alike in shape only
 @dataclass
 class Climb:
     """A vertical climb from hover: accelerate, coast, brake, hover (a trapezoidal speed profile).

@@ -148,7 +148,7 @@ class PlannerConfig(_Model):
     @model_validator(mode="before")
     @classmethod
     def _weight_alone_means_exposure(cls, data: Any) -> Any:
-        # the first round's meaning of exposure_weight > 0 (no cost given, or "length") is kept
+        # exposure_weight > 0 with no cost given (or "length") means the exposure cost
         if isinstance(data, dict) and data.get("cost", "length") == "length":
             weight = data.get("exposure_weight", 0.0)
             if isinstance(weight, int | float) and not isinstance(weight, bool) and weight > 0.0:

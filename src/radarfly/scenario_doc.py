@@ -71,7 +71,7 @@ Decisions named here:
   stops (`radars[i].velocity` otherwise). docs/world.md, "Time in the world".
   Detection as a probability: `radars[].scan_period`, `swerling`, `rcs_reference` and
   `[vehicle] rcs = {front, side, top, bottom}` (docs/detection.md). Every one of them defaults to the
-  first round's model (on from take-off, still, a continuous look at a steady target of the vehicle's
+  simplest model (on from take-off, still, a continuous look at a steady target of the vehicle's
   mean cross-section). The radar and cross-section tables live in `src/radarfly/scenario_radar.py`.
 
 Generated from `src/radarfly/scenario.py` by `python -m radarfly.scenario_doc`.
@@ -135,7 +135,6 @@ def _section(title: str, model: type[BaseModel]) -> str:
     return "\n".join(lines) + "\n"
 
 
-# (heading, model) pairs, one per scenario section: data, alike in shape line by line
 SECTIONS: list[tuple[str, type[BaseModel]]] = [
     ("(top level)", s.Scenario),
     ("world", s.WorldConfig),

@@ -1,10 +1,11 @@
 """The ``[[radars]]`` tables of a scenario and the vehicle's radar cross-section ``[vehicle.rcs]``.
 
-Every new field has a default that keeps the first round's model: a radar on from t = 0, standing still,
-looking continuously at a steady (Swerling 0) target whose cross-section is the one ``range`` was set for.
+Every field beyond the binding ones has a default that keeps the simplest model: a radar on from t = 0,
+standing still, looking continuously at a steady (Swerling 0) target whose cross-section is the one
+``range`` was set for.
 
-* Threats that appear and move (issue 13): ``appears_at`` and ``velocity``.
-* Detection as a probability (issue 16, docs/detection.md): ``scan_period``, ``swerling``,
+* Threats that appear and move: ``appears_at`` and ``velocity``.
+* Detection as a probability (docs/detection.md): ``scan_period``, ``swerling``,
   ``rcs_reference``, and ``[vehicle] rcs = {front, side, top, bottom}``.
 """
 
@@ -50,7 +51,7 @@ class RadarConfig(StrictModel):
     """[vx, vy] ground velocity from t = 0, m/s; the antenna stays at terrain height + mast under it, and
     the radar stops at the world's bounds."""
     scan_period: Annotated[float, Field(ge=0.0, le=3600.0)] = 0.0
-    """Time between two looks at the vehicle, s (0: a continuous look, the first round's model)."""
+    """Time between two looks at the vehicle, s (0: a continuous look)."""
     swerling: Literal[0, 1, 3] = 0
     """Fluctuation of the echo: 0 (steady target), 1 or 3 (docs/detection.md)."""
     rcs_reference: CrossSection | None = None

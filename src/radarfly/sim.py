@@ -231,7 +231,7 @@ def simulate(
             goal_tolerance=goal_tolerance,
             status=status,
         )
-        metrics.update(detection_metrics(world, lg))  # issue 16: P(seen at least once), all and per radar
+        metrics.update(detection_metrics(world, lg))  # P(seen at least once), all and per radar
         return FlightResult(lg, metrics, status, reference, controller_name, info)
 
     try:

@@ -37,7 +37,7 @@ _RPM_TO_RADS = 60.0 / (2.0 * math.pi)
 
 @dataclass(frozen=True)
 class VehicleParams:
-    """Physical parameters of the quadrotor; defaults are the reference airframe of DESIGN.md."""
+    """Physical parameters of the quadrotor; defaults are the reference airframe."""
 
     mass: float = 0.698
     """Mass, kg."""
@@ -178,7 +178,7 @@ ROTOR_LAYOUT: dict[str, tuple[tuple[float, float], ...]] = {
 
 
 def mixer_matrix(params: VehicleParams) -> np.ndarray:
-    """M with (U1, U2, U3, U4) = M (w1^2, w2^2, w3^2, w4^2), eq. (1) as corrected in DESIGN.md.
+    """M with (U1, U2, U3, U4) = M (w1^2, w2^2, w3^2, w4^2), eq. (1), corrected.
 
     Roll moment ``U2 = sum ct y_i w_i^2``, pitch ``U3 = -sum ct x_i w_i^2`` with the rotor positions of
     :data:`ROTOR_LAYOUT` times :attr:`VehicleParams.moment_arm`.
@@ -250,7 +250,7 @@ def derivative(
 ) -> list[float]:
     """Time derivative of the inertial state ``[pos, vel, euler, omega]`` (12 floats).
 
-    Computed through the body-frame equations (2)-(7) as corrected in DESIGN.md; drag acts on the
+    Computed through the body-frame equations (2)-(7), corrected; drag acts on the
     air-relative velocity ``vel - wind`` and, like the external force, is applied in the inertial frame.
     """
     consts = _plant_constants(params)

@@ -22,7 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument(
         "--threats",
         action="store_true",
-        help="also draw pop-ups and moving radars in each mission (issue 13; encounters scored apart)",
+        help="also draw pop-ups and moving radars in each mission (encounters scored apart)",
     )
     p.add_argument(
         "--no-replan",

@@ -19,7 +19,6 @@ from rich.table import Table
 from radarfly.errors import ScenarioError
 
 #: (header, metric, format) of the terminal table; the files hold every metric.
-# (header, metric, format) rows of the comparison table: a list of data, alike in shape line by line
 _TABLE = (
     ("RMSE [m]", "rmse_pos_m", "{:.3g}"),
     ("max error [m]", "max_err_pos_m", "{:.3g}"),
@@ -82,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
     world = rf.World.from_scenario(scn)
     with RunProgress(console) as bar:
         with bar.planning(scn.name, scn.planner.backend, float(scn.planner.time_budget_s)):
-            # rf.plan, or against the radars known at take-off when some appear or move (issue 13)
+            # rf.plan, or against the radars known at take-off when some appear or move
             plan = mission_plan(scn, seed=args.seed, world=world)
         bar.overall(len(entries), "flights")
 

@@ -13,7 +13,7 @@ bounds, the clearance and detection with the mission's margin, refined until it 
 It needs a ``[geo]`` table (exit 2 with one line otherwise). Exit 1 when planning fails or the spline
 itself fails the leg test somewhere (one line naming the place).
 
-With radars that appear or move (issue 13) the exported route is the take-off plan (``radarfly fly``'s:
+With radars that appear or move the exported route is the take-off plan (``radarfly fly``'s:
 the radars known at take-off, movers time-indexed); one line per pop-up or mover says whether the route
 meets it (:func:`radarfly.planning.picture.picture_lines`). ``--all-threats`` exports the plan against every
 radar as if on and standing from take-off (docs/planner.md).

@@ -102,7 +102,7 @@ def _run_mission(args: argparse.Namespace, scn: Any, controller: str, console: C
     budget = float(scn.planner.time_budget_s if args.budget is None else args.budget)
     with RunProgress(console) as bar:
         with bar.planning(scn.name, scn.planner.backend, budget):
-            # rf.plan, or against the radars known at take-off when some appear or move (issue 13)
+            # rf.plan, or against the radars known at take-off when some appear or move
             plan = mission_plan(scn, seed=args.seed, time_budget_s=budget, world=world)  # PlanningError: 1
         label = f"{controller} (est. {flight_estimate(console, scn, plan.length)})"
         mission = fly_mission(
@@ -191,7 +191,7 @@ def print_mission_summary(console: Console, mission: Any, out: Path, files: dict
     )
     names = [c.name or f"R{i + 1}" for i, c in enumerate(scn.radars)]
     per_radar = zip(names, m.get("detection_probability_per_radar", []), strict=False)
-    grid.add_row(  # issue 16: the probability of being seen at least once (docs/detection.md)
+    grid.add_row(  # the probability of being seen at least once (docs/detection.md)
         "detection",
         f"P(seen at least once) {m.get('detection_probability', 0.0):.3g}; per radar "
         + ", ".join(f"{escape(n)} {p:.3g}" for n, p in per_radar),
@@ -201,7 +201,7 @@ def print_mission_summary(console: Console, mission: Any, out: Path, files: dict
         f"{m['control_effort']:.4g} (hover = 1 per s); step time median "
         f"{m['step_time_median_us']:.0f} us, p99 {m['step_time_p99_us']:.0f} us",
     )
-    for line in replan_lines(r.info.get("replans", [])):  # the online replanner's log (issue 13)
+    for line in replan_lines(r.info.get("replans", [])):  # the online replanner's log
         grid.add_row("replan", escape(line))
     for w in mission.warnings:
         grid.add_row("[yellow]warning[/yellow]", escape(w))

@@ -4,7 +4,7 @@ Writes into ``DIR`` (default ``out/<scenario>/plan``): ``plan_top.png`` (the pap
 ``plan_side.png`` (altitude along the path), ``waypoints.csv`` (the smoothed polyline) and
 ``trajectory.csv`` (the time-parameterised spline sampled at 10 Hz), and prints a summary.
 
-With radars that appear or move (issue 13) the plan is the take-off plan ``radarfly fly`` flies
+With radars that appear or move the plan is the take-off plan ``radarfly fly`` flies
 (:func:`radarfly.pipeline.mission_plan`: the radars on at take-off, movers time-indexed); the summary lists
 each pop-up the plan does not know of and each mover, with whether the planned trajectory meets it
 (:func:`radarfly.planning.picture.picture_lines`). ``--all-threats`` plans against every radar as if on and

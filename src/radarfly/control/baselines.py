@@ -178,7 +178,7 @@ class PIDController(_Filtered):
         yaw = float(state.euler[2])
         v_safe = self._filter(t, state, (v[0], v[1], v[2]))
         u1, phi_r, theta_r, lim_h, lim_v = thrust_and_attitude(v_safe, yaw, self.limits)
-        held = self._cbf[0]  # anti-windup while the filter holds the vehicle back, as in the cascade
+        held = self._cbf[0]  # anti-windup: the integrals hold while the filter holds the vehicle back
         self._freeze = (lim_h or held, lim_h or held, lim_v or held)
         yaw_r = yaw + wrap_angle(float(ref.yaw) - yaw)
         self._held = (u1, phi_r, theta_r, yaw_r)

@@ -148,7 +148,7 @@ class SafetyFilter(BarrierRows):
         Parameters
         ----------
         t
-            Time, s: places the radars that appear or move (issue 13; :mod:`radarfly.control.cbf_threats`)
+            Time, s: places the radars that appear or move (:mod:`radarfly.control.cbf_threats`)
             and steps the disturbance observer.
         pos, vel
             Measured position (m) and velocity (m/s), inertial frame, (3,).

@@ -19,7 +19,6 @@ from radarfly.vehicle import VehicleParams
 _OPTIONAL = frozenset({"k1", "k2", "thrust_accel_min"})
 
 
-# typed fields with docstrings (the project's dataclass style): alike in shape only
 @dataclass(frozen=True)
 class CBFConfig:
     """Settings of the safety filter: the scenario's ``[controller.cbf]`` table plus the mission's margins."""
@@ -84,7 +83,7 @@ class CBFConfig:
     observer_bound: float = 4.9
     """Largest |d_hat| the observer reports, m/s^2 (0.5 g, the IT-ASMC's design bound)."""
     time_varying: bool = True
-    """Carry a moving radar's velocity in its barrier's time derivative (issue 13; False: the ablation that
+    """Carry a moving radar's velocity in its barrier's time derivative (False: the ablation that
     places the sphere where the radar is at each step, as if it stood still)."""
 
     def __post_init__(self) -> None:

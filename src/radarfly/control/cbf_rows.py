@@ -6,9 +6,9 @@ and the speed limit, each turned into a row ``G . v >= lb`` of the exponential C
 ``h'' + (k1 + k2) h' + k1 k2 h >= 0`` robust to ``|e| <= accel_error_bound`` (see the module docstring of
 :mod:`radarfly.control.cbf` and docs/cbf.md). Rows that no admissible v can violate are dropped.
 
-Radars that appear or move (issue 13) are held apart, in :class:`~radarfly.control.cbf_threats.TimedRadars`
+Radars that appear or move are held apart, in :class:`~radarfly.control.cbf_threats.TimedRadars`
 (time-varying barriers, written at the filter's time ``t``); a world of still radars on from take-off has
-none, and its rows are the first round's, bit for bit.
+none, and its rows do not depend on time.
 """
 
 from __future__ import annotations
@@ -110,7 +110,7 @@ class BarrierRows:
                 else None
                 for k, (r, d) in enumerate(zip(radars, reach, strict=True))
             ]
-        #: the radars that appear or move: their rows are written at the filter's time (issue 13)
+        #: the radars that appear or move: their rows are written at the filter's time
         self.timed = TimedRadars(world, config, self.terrain_model)
         still = [k for k, r in enumerate(radars) if not is_timed(r)]
         self.timed.set_shadows([self.shadows[k] for k, r in enumerate(radars) if is_timed(r)])

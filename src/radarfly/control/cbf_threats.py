@@ -1,4 +1,4 @@
-"""Radars that appear or move in the CBF safety filter (issue 13): time-varying barriers.
+"""Radars that appear or move in the CBF safety filter: time-varying barriers.
 
 The filter's barriers of :mod:`radarfly.control.cbf_rows` are functions of the position alone. A radar that
 appears (``appears_at > 0``) or moves (``velocity != 0``) makes its barrier a function of time too; this

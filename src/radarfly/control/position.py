@@ -6,7 +6,7 @@ desired acceleration to the collective thrust U1 and the roll/pitch references.
 After feedback linearisation each inertial axis is a double integrator with a matched disturbance,
 ``x'' = v + d`` (eq. (23)). Per axis, with the error ``e = x - x_ref`` and ``z = integral of e`` (eq. (25)):
 
-* sliding surface (eq. (26) as corrected in DESIGN.md)::
+* sliding surface (eq. (26), corrected)::
 
       s = e' + lambda e + k z + beta T_eps(e),     T_eps(e) = sgn(e) ((|e| + eps)^mu - eps^mu)
 
@@ -196,7 +196,6 @@ class ITASMCGains:
 
 #: ITASMCGains attribute -> (its ``[controller.position]`` key, whether 0 is excluded); each is a finite
 #: number in [0, 1e6] (z_max, derived, has no key: its field is named after the attribute).
-# (field, rule) per gain: data, alike in shape line by line
 _GAIN_RULES: dict[str, tuple[str, bool]] = {
     "lam": ("lambda", True),
     "k": ("k", True),

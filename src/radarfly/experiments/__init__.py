@@ -1,6 +1,6 @@
 """The experiment behind ``radarfly paper``: the paper's simulation section, made quantitative.
 
-Three radar layouts (``ridge``: DESIGN.md's hills and five radars; ``shadow``: a corridor whose only way
+Three radar layouts (``ridge``: the reference hills and five radars; ``shadow``: a corridor whose only way
 through is a radar's terrain shadow; ``jacksboro``: a real USGS DEM with four radars on its ridge), each
 planned once and flown by the three controllers (the paper's ``lpv-mpc-itasmc``, ``pid``, ``lqr``) under
 two conditions - ``nominal`` (the paper's plant) and ``disturbed`` (:data:`radarfly.compare.DISTURBED`:

@@ -15,8 +15,7 @@ reaches the motors' limits but the collective. A heading change is what the weak
 within its bound, and a sideways move at full collective is what the motor set, which leaves the moments
 only the reserve above the clamped thrust, cannot give freely. The shares of steps with a binding row are
 measured by each run and reported in its results.md section (:func:`agile_lines`), not fixed here: they
-move with the position loop (the low-lift rule of 62c8664 took the sidestep climb's from about 30 % to a
-few %; docs/control.md, section 11).
+move with the position loop (docs/control.md, section 11).
 
 Per flight (:class:`AgileRecord`): the status, the position RMSE and maximum error, the share of steps with
 a commanded motor speed on a bound (every controller: the baselines clip after the fact), and for the

@@ -22,7 +22,7 @@ class Layout:
 
 #: The layouts flown.
 LAYOUTS = (
-    Layout("ridge", "ridge.toml", "DESIGN.md's world: three hills, five radars, 1 km x 1 km"),
+    Layout("ridge", "ridge.toml", "the reference world: three hills, five radars, 1 km x 1 km"),
     Layout(
         "shadow",
         "shadow.toml",

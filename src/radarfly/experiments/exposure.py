@@ -1,4 +1,4 @@
-"""The exposure field flown (issue 13 item 6, issue 16): plans at several exposure weights and on risk.
+"""The exposure field flown: plans at several exposure weights and on risk.
 
 Ridge and jacksboro, each planned with its own budget and seed at ``planner.exposure_weight`` in
 :data:`WEIGHTS` (0: the shortest undetected path; > 0: ``cost = "exposure"``) and on risk

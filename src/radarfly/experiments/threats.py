@@ -1,4 +1,4 @@
-"""Threats that appear and move, flown four ways: where the replanner and the filter each decide (issue 13).
+"""Threats that appear and move, flown four ways: where the replanner and the filter each decide.
 
 Each layout (:func:`threat_layouts`) is a mission whose straight plan a threat crosses after take-off: a
 pop-up across the route on flat ground (at t = 4 s, far ahead), the same pop-up close ahead (at t = 19 s,

@@ -25,9 +25,9 @@ from radarfly.world import table_cache
 STRAIGHT_PIECE_SAMPLES = 50_000
 #: Vertices the warm-start lattice aims at (``LazyLattice``'s default ``target_points``).
 LATTICE_TARGET = 8_000
-#: Wall time per lattice vertex of building the lattice and its first search, s: measured 2.8 us on a
-#: 235,000-vertex lattice (1,000 km x 1,000 km x 200 m, 5 radars) and 6.5 us at a load average of 10 on
-#: 2 cores (the budget then overshot 1.7x); 10 us keeps it within the budget under that load.
+#: Wall time per lattice vertex of building the lattice and its first search, s: about 3 us on a
+#: 235,000-vertex lattice (1,000 km x 1,000 km x 200 m, 5 radars) on an idle core, more than twice that on a
+#: busy machine; 10 us keeps the warm start within the budget on a busy one.
 LATTICE_VERTEX_S = 1.0e-5
 
 

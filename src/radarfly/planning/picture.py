@@ -1,4 +1,4 @@
-"""The threat picture of a take-off plan, for ``radarfly plan`` and ``radarfly export`` (issue 13).
+"""The threat picture of a take-off plan, for ``radarfly plan`` and ``radarfly export``.
 
 Decision (docs/planner.md, "Plans and exports with threats that appear and move"): a mission analyst's
 plan is the plan the vehicle takes off with, the one ``radarfly fly`` flies
@@ -8,8 +8,7 @@ unknown before it switches on, so the plan does not avoid it; the analyst is tol
 timed radar (:func:`picture_lines`): when it appears, and whether the planned trajectory, flown on its time
 law, meets its coverage + margin once it is on (then the vehicle's replanner and filter have to act). The
 other reading, "avoid every radar the intelligence lists, from take-off", is the ``--all-threats`` flag:
-:func:`static_picture` turns every radar on at 0 where it stands at 0 (the plan of the sessions before
-issue 13).
+:func:`static_picture` turns every radar on at 0 where it stands at 0.
 """
 
 from __future__ import annotations

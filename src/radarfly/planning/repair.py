@@ -1,4 +1,4 @@
-"""A replan's path: the remaining plan kept, repaired around the new threat, or searched again (issue 13).
+"""A replan's path: the remaining plan kept, repaired around the new threat, or searched again.
 
 :func:`plan_path` is the search of one replan (:mod:`radarfly.planning.replan`), warm-started from the
 remaining plan (the junction point, then the vertices of the path being flown that are still ahead):

@@ -1,9 +1,9 @@
-"""Online replanning against threats that appear and move (issue 13): triggers, search, stitching, log.
+"""Online replanning against threats that appear and move: triggers, search, stitching, log.
 
 :class:`Replanner` rides along the closed loop (:func:`radarfly.sim.simulate` calls :meth:`Replanner.poll`
 at the times it asks for) and hands back a new reference when the plan changes. It exists only when the
 world has a radar that appears after take-off or moves (:func:`~radarfly.planning.timed.threats_present`):
-every other mission flies the planner's spline exactly as before.
+every other mission flies the planner's spline unchanged.
 
 Triggers (the ``cause`` of each logged replan)
     * ``appeared <names>``: a radar switched on (the check runs at the first control step at or after its

@@ -1,4 +1,4 @@
-"""The planner on risk (issue 16, ``planner.cost = "risk"``): ``-log P(unseen)`` integrated along the edges.
+"""The planner on risk (``planner.cost = "risk"``): ``-log P(unseen)`` integrated along the edges.
 
 One look of radar k at a point adds the risk ``-log(1 - Pd_k)`` (additive over looks and radars, so a path's
 total is ``-log`` of the probability that no radar ever sees the vehicle). The radar looks ``1 / T_k`` times
@@ -91,8 +91,8 @@ class RiskCost:
 def edge_cost(checker: ValidityChecker, scn: Any) -> EdgeCost:
     """The planner's edge cost for ``scn.planner.cost`` (docs/planner.md, "Cost").
 
-    ``"length"`` and ``"exposure"``: ``length + exposure_weight x`` the exposure integral (the first round's
-    cost; ``"length"`` always has weight 0: the scenario maps a weight alone to ``"exposure"``).
+    ``"length"`` and ``"exposure"``: ``length + exposure_weight x`` the exposure integral
+    (``"length"`` always has weight 0: the scenario maps a weight alone to ``"exposure"``).
     ``"risk"``: ``length + exposure_weight x`` :class:`RiskCost` (m per nat).
 
     Raises

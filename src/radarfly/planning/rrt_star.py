@@ -48,7 +48,6 @@ from radarfly.planning.validity import EdgeCost, ValidityChecker, unit_ball_volu
 _EPS = 1e-9
 
 
-# typed fields with docstrings (the project's dataclass style): alike in shape only
 @dataclass(frozen=True)
 class RRTStarOptions:
     """Settings of :class:`RRTStar` (the scenario's ``[planner]`` table supplies the first five)."""

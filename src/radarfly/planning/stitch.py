@@ -1,4 +1,4 @@
-"""Stitching a replanned trajectory onto the one being flown, C^2 at the junction (issue 13).
+"""Stitching a replanned trajectory onto the one being flown, C^2 at the junction.
 
 At the junction time ``t_j`` the flown reference ``old`` hands over to the new plan's trajectory ``new``
 (sampled at ``tau = offset + t - t_j``: ``offset`` is the time at which ``new`` passes the junction

@@ -1,4 +1,4 @@
-"""Replanning from the vehicle's own state when the safety filter holds it back (issue 13).
+"""Replanning from the vehicle's own state when the safety filter holds it back.
 
 The replanner (:mod:`radarfly.planning.replan`) normally starts a replan from the *reference's* state one
 latency ahead: the vehicle tracks its reference to a fraction of a metre, so that state predicts the

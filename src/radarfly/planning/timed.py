@@ -1,16 +1,16 @@
-"""Time-indexed validity: the threat picture at a time, and a checker for radars that move (issue 13).
+"""Time-indexed validity: the threat picture at a time, and a checker for radars that move.
 
 A radar with ``appears_at > 0`` is unknown to the vehicle before that time (the plan cannot know it); a
 radar with a ``velocity`` is somewhere else at each time (:class:`~radarfly.world.radar.Radar`'s
 ``on_at``, ``xy_at``, ``velocity_at``, ``stop_time``). This module gives the planner what it needs:
 
 * :func:`threats_present` - whether a world has any radar that appears later or moves (only then does
-  the replanner run, so the default missions fly exactly as before);
+  the replanner run);
 * :func:`known_world` - the world the vehicle knows at time ``t``: the *still* radars on at ``t``, as a
   :class:`~radarfly.world.World` sharing the terrain and the bound radars (their horizon tables);
 * :func:`detected_at` - detection at given times (one per point): the radars on at each point's time, at
-  their positions at that time. It is ``world.detected(points, t)`` when the world has it (issue 13, item
-  2); until then the radars' own kinematics, with a moving radar's line of sight not masked (the safe
+  their positions at that time. It is ``world.detected(points, t)`` when the world has it;
+  otherwise the radars' own kinematics, with a moving radar's line of sight not masked (the safe
   side: it sees whatever is in range);
 * :class:`TimedChecker` - the planners' :class:`~radarfly.planning.validity.ValidityChecker` with the
   known moving radars added as *time-indexed* constraints.

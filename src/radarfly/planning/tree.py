@@ -13,7 +13,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-# module constants with their docstrings (the project's style): alike in shape to validity.py's only
 _MIN_UNINDEXED = 256
 
 

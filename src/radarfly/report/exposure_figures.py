@@ -1,4 +1,4 @@
-"""The exposure field flown in ``docs/results.md`` (issue 13 item 6, issue 16): the figure, the section.
+"""The exposure field flown in ``docs/results.md``: the figure, the section.
 
 :func:`write_exposure_figures` draws ``paper_exposure_tradeoff.png``: per layout, the plan's exposure
 integral against its length (one point per exposure weight, the risk plan apart) above the flown mission
@@ -72,7 +72,7 @@ def exposure_lines(run: Any, figures: dict[str, Path], md_dir: Path) -> list[str
     if not records:
         return []
     lines = [
-        "## The exposure field flown (issue 13 item 6; risk: issue 16)",
+        "## The exposure field flown",
         "",
         "Ridge and jacksboro planned at several `planner.exposure_weight` values (0: the shortest undetected "
         'path; > 0: length + weight x the exposure integral) and on risk (`cost = "risk"`, the radars '

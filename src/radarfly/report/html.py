@@ -281,7 +281,7 @@ def scene_figure(
         },
         legend={"x": 0.0, "y": 1.0},
     )
-    from radarfly.report.threat_scene import add_threat_frames  # radars that appear and move (issue 13)
+    from radarfly.report.threat_scene import add_threat_frames  # radars that appear and move
 
     return add_threat_frames(fig, world, log)
 
@@ -352,7 +352,7 @@ def series_figure(
     )
     fig.add_trace(go.Scatter(x=t, y=log.cbf_slack[sl], name="CBF slack", line={"color": "#d62728"}), 3, 1)
     fig.add_trace(go.Scatter(x=t, y=log.exposure[sl], name="exposure", line={"color": "orange"}), 4, 1)
-    if detection is not None:  # issue 16: the cumulative detection probability grows over the flight
+    if detection is not None:  # the cumulative detection probability grows over the flight
         p_seen = np.asarray(detection)[sl]
         fig.add_trace(go.Scatter(x=t, y=p_seen, name="P(seen at least once)", line={"color": "purple"}), 4, 1)
     if np.any(log.detected):

@@ -251,7 +251,7 @@ def result_figure(
 def safety_figure(scn: Any, log: FlightLog, path: Path, *, title: str = "", world: Any = None) -> Path:
     """Radar margin, terrain clearance, exposure and CBF activity/slack against time.
 
-    With ``world``, the exposure panel also shows P(seen at least once) growing over the flight (issue 16).
+    With ``world``, the exposure panel also shows P(seen at least once) growing over the flight.
     """
     fig, axes = plt.subplots(4, 1, figsize=(8.0, 8.5), dpi=DPI, sharex=True)
     t = log.t

@@ -286,7 +286,7 @@ def results_markdown(run: PaperRun, figures: dict[str, Path], md_dir: Path) -> s
         "- **Conditions**: `nominal` = the paper's plant (no disturbance; deterministic, one flight); "
         f"`disturbed` = {disturbance_text(dist_scn)} (wind from the west; {run.seeds} seed"
         f"{'s' if run.seeds > 1 else ''}; every controller of a seed sees the same draws).",
-        "- **Metrics** (DESIGN.md names): RMSE and max of |p - p_ref| over the flight; detected steps "
+        "- **Metrics** (binding names): RMSE and max of |p - p_ref| over the flight; detected steps "
         "(`world.detected`, must be 0); smallest radar margin among radars in line of sight; "
         "exposure integral "
         "(s); control effort (integral of squared motor speeds / hover, 1 per second of hover); controller "
@@ -361,9 +361,9 @@ def results_markdown(run: PaperRun, figures: dict[str, Path], md_dir: Path) -> s
     if ridge_figs:
         lines += ["", f"## The paper's Figures 7-11 (ridge, {CASCADE}, nominal, through the CBF)", ""]
         lines += [f"![{p.stem}]({_rel(p, md_dir)})" for p in ridge_figs]
-    lines += ["", *tuning_lines(run, figures, md_dir)]  # tuned/untuned and agile sections (issue 12)
-    lines += ["", *threat_lines(run, figures, md_dir)]  # threats that appear and move (issue 13)
-    lines += ["", *exposure_lines(run, figures, md_dir)]  # the exposure field flown (issues 13, 16)
+    lines += ["", *tuning_lines(run, figures, md_dir)]  # tuned/untuned and agile sections
+    lines += ["", *threat_lines(run, figures, md_dir)]  # threats that appear and move
+    lines += ["", *exposure_lines(run, figures, md_dir)]  # the exposure field flown
     lines += ["", "## Failures and warnings", ""]
     bad = [
         r

@@ -1,7 +1,7 @@
 """Hillshaded terrain for the top views: matplotlib's ``LightSource`` on the terrain's height samples.
 
 The one hillshade of the project: the plan, mission, CBF-benchmark and top-view figures all call
-:func:`hillshade` (a hand-written Lambertian shading on ``Terrain`` was dropped for it, issue 11).
+:func:`hillshade`.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The threat experiment in ``docs/results.md``: the timeline figure and the section (issue 13, item 5).
+"""The threat experiment in ``docs/results.md``: the timeline figure and the section.
 
 :func:`write_threat_figures` draws ``paper_threats_timeline.png``: per layout, one row per way of flying
 it, with the threats' appearances (dashed lines), the replans (triangles: filled when a new reference took

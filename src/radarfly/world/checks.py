@@ -24,7 +24,7 @@ def check_scenario_world(scn: Any) -> None:
     Each endpoint must be inside ``world.bounds`` (x, y and the absolute z), at least ``mission.clearance``
     above the ground, and not detected by a radar on at t = 0 (coverage plus ``mission.margin``, in line
     of sight, the radar where it stands at 0). A radar that appears later may appear on top of either
-    endpoint (the flight reports it: issue 13). A moving radar must start inside ``world.bounds`` x/y (it
+    endpoint (the flight reports it). A moving radar must start inside ``world.bounds`` x/y (it
     stops at them): ``radars[i].velocity`` otherwise. ``scn`` is a validated :class:`radarfly.Scenario`
     (its terrain section already checked).
     """

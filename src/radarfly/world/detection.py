@@ -289,7 +289,7 @@ class LookModel:
     ``SNR(r, rcs) = snr_ref * (rcs / rcs_reference) * (range / r) ** 4``.
 
     ``north=True`` (Swerling 0 only, and only inside :func:`north_within_tolerance`): North's approximation
-    for both the calibration and the looks, bit for bit today's model (``Radar.snr`` / ``Radar.pd``) when
+    for both the calibration and the looks, bit for bit the default model (``Radar.snr`` / ``Radar.pd``) when
     ``rcs == rcs_reference``. Otherwise ``tabulated`` (default): Swerling 0 looks up a
     :class:`Swerling0Table` (within 5e-7 of the exact Pd, ~15x faster, built on first use in ~0.3 s);
     ``False`` evaluates the Marcum Q every time. The closed forms of cases 1 and 3 are always direct.
@@ -369,9 +369,9 @@ class LookModel:
 def look_times(duration: float, scan_period: float, dt: float) -> np.ndarray:
     """Times of a radar's looks over ``[0, duration]``: ``0, T, 2T, ...`` for ``scan_period`` T > 0.
 
-    ``scan_period = 0`` ("continuous look", today's model) means one look per simulation step ``dt``: a
+    ``scan_period = 0`` ("continuous look", the default) means one look per simulation step ``dt``: a
     cumulative probability over truly continuous independent looks is 1 for any Pd > 0, so "continuous" is
-    only meaningful at a finite look rate, and the step is the rate at which the simulation (and today's
+    only meaningful at a finite look rate, and the step is the rate at which the simulation (and
     ``detected_steps``) observes the vehicle. Such a probability depends on ``dt``; a finite ``scan_period``
     does not.
     """

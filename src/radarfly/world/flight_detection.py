@@ -1,9 +1,9 @@
-"""The probability that the radars detect the vehicle at least once along a flown track (issue 16).
+"""The probability that the radars detect the vehicle at least once along a flown track.
 
 For each radar, in scenario order (docs/detection.md, "Along a flight"):
 
 * **looks** at ``0, T, 2T, ...`` up to the flight's last logged time for ``scan_period`` T > 0, each one
-  independent of the others; for T = 0 (a continuous look, the first round's model) the radar watches
+  independent of the others; for T = 0 (a continuous look, the default) the radar watches
   every logged step (the controller period ``log.dt``), and those looks are **one correlated look**: the
   radar sees the vehicle at least once with probability ``max_k Pd_k`` (see below). A look's state is the
   logged sample nearest its time (T > 0: within dt / 2);
@@ -21,7 +21,7 @@ trials a second would make any flight near coverage "seen" almost surely (P = 1.
 every sphere), a number that depends on the log's step and not on the radar. A radar that dwells on its
 target integrates the echoes of the dwell into one decision; the limit of full correlation is a single
 threshold draw, for which the chance of at least one detection is the largest Pd met along the flight:
-the first round's model, in which a point is detected once its Pd reaches ``pd_at_range``, made a
+the deterministic model, in which a point is detected once its Pd reaches ``pd_at_range``, made a
 probability. It is the lower bound of the independent-looks product, which a finite ``scan_period`` gives.
 
 The metrics ``detection_probability`` and ``detection_probability_per_radar`` (binding names) are

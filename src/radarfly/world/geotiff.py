@@ -1,4 +1,4 @@
-"""A GeoTIFF in any CRS reprojected onto a regular grid of the local east-north-up frame (issue 14).
+"""A GeoTIFF in any CRS reprojected onto a regular grid of the local east-north-up frame.
 
 Used by :meth:`radarfly.world.Terrain.from_config` when ``[terrain] resolution`` is set (``kind = "dem"``,
 a ``.tif`` / ``.tiff`` with a CRS; needs rasterio and pyproj, extras ``dem`` and ``geo``):

@@ -37,7 +37,7 @@ _CHUNK = 65_536
 #: Samples (rays x range bins) of one block of :func:`compute_slope`: 32,768 (256 kB per work array, within
 #: the core's 1 MiB L2). Least CPU, or within 5 % of it, on the three kinds measured (min of 3-5 rounds,
 #: CPU s): the theatre's 3 largest DEM tables 0.47 (131,072: 0.50, 16,384: 0.58), Jacksboro's 0.086
-#: (0.088, 0.101), the 20 km hills world's 100 tables 0.70 (131,072: 0.83, 524,288 as before: 0.82,
+#: (0.088, 0.101), the 20 km hills world's 100 tables 0.70 (131,072: 0.83, 524,288: 0.82,
 #: 16,384: 0.55). The same tables bit for bit (each ray is computed alone); the deadline is read often.
 _SLOPE_BLOCK = 32_768
 _RAY_SAMPLES_PER_BATCH = 2_000_000
@@ -410,7 +410,6 @@ def _default_resolution(terrain: Terrain, max_range: float) -> tuple[float, floa
       finer than 1/512 of the reach) and 16 rays (:func:`_azimuth_bins`).
 
     The range step is then coarsened to keep <= :data:`MAX_RANGE_BINS` bins (each radar's range sets it).
-    On the bundled worlds (hills of sigma >= 45 m) this is the earlier rule, bit for bit.
     """
     feature = terrain.feature_size
     if terrain.grid is not None:

@@ -1,16 +1,16 @@
-"""Each radar's look model in a world (issue 16): its calibration bound to the vehicle's cross-section.
+"""Each radar's look model in a world: its calibration bound to the vehicle's cross-section.
 
 The calibration is :mod:`radarfly.world.detection`'s, the cross-section :mod:`radarfly.world.rcs`'s.
 
 Two uses, two models (docs/detection.md, "Wired in"):
 
 * **Point queries** (``world.exposure``, ``per_radar_pd``, the planner's exposure cost) have no attitude: a
-  point is seen with the vehicle's mean cross-section :attr:`AspectRCS.mean`. A radar whose issue-16 fields
+  point is seen with the vehicle's mean cross-section :attr:`AspectRCS.mean`. A radar whose detection fields
   are all at their defaults (``scan_period = 0``, ``swerling = 0``, no ``rcs_reference``) on a vehicle of the
-  default cross-section keeps today's model exactly (:meth:`Radar.pd`, North's approximation, cut off at
+  default cross-section keeps the default model exactly (:meth:`Radar.pd`, North's approximation, cut off at
   2.5 R): :func:`is_default_look`, and the world attaches no :class:`PointLook`. Any other radar gets a
   :class:`PointLook`: the exact (tabulated) Pd of its Swerling case at ``SNR_ref (mean / rcs_reference)
-  (R / r)^4``, cut off where it falls below today's Pd at 2.5 R (:func:`exposure_reach`).
+  (R / r)^4``, cut off where it falls below the default model's Pd at 2.5 R (:func:`exposure_reach`).
 * **Looks along a flight** (:mod:`radarfly.world.flight_detection`) and the planner's **risk**
   (:mod:`radarfly.planning.risk`): :func:`look_model`, always exact (the Swerling-0 table, never North:
   North overestimates small Pd by a large factor, which many looks accumulate), with the RCS of the flown
@@ -32,13 +32,14 @@ from numpy.typing import ArrayLike
 from radarfly.world.detection import LookModel, Swerling0Table, linear_to_db, pd_north, snr_required_north
 from radarfly.world.rcs import DEFAULT_RCS, AspectRCS
 
-#: Today's exposure cut-off, as a multiple of the coverage radius (``radar.EXPOSURE_RANGE_FACTOR``; repeated
-#: here because radar.py imports this module's type; a test checks the two agree).
+#: The default model's exposure cut-off, as a multiple of the coverage radius
+#: (``radar.EXPOSURE_RANGE_FACTOR``; repeated here because radar.py imports this module's type; a test
+#: checks the two agree).
 DEFAULT_CUTOFF_FACTOR = 2.5
 
 
 def is_default_look(radar: Any, rcs: AspectRCS) -> bool:
-    """Whether ``radar`` and the vehicle's ``rcs`` have every issue-16 field at its default (today's)."""
+    """Whether ``radar`` and the vehicle's ``rcs`` have every detection field at its default."""
     fields = radar.scan_period == 0.0 and radar.swerling == 0 and radar.rcs_reference is None
     return bool(fields and rcs == DEFAULT_RCS)
 
@@ -73,7 +74,7 @@ def look_model(radar: Any, rcs: AspectRCS) -> LookModel:
 
 
 def cutoff_pd(radar: Any) -> float:
-    """Today's Pd at its cut-off ``2.5 R`` (North, the radar's ``pd_at_range`` and ``pfa``).
+    """The default model's Pd at its cut-off ``2.5 R`` (North, the radar's ``pd_at_range`` and ``pfa``).
 
     6.7e-5 at the defaults. A look less likely than this is not counted by any model.
     """
@@ -82,7 +83,7 @@ def cutoff_pd(radar: Any) -> float:
 
 
 def exposure_reach(radar: Any, model: LookModel, rcs: AspectRCS) -> float:
-    """Exposure cut-off (m) of a radar with a new look (never less than today's 2.5 R).
+    """Exposure cut-off (m) of a radar with a new look (never less than the default 2.5 R).
 
     Where one look at the vehicle's largest aspect cross-section has :func:`cutoff_pd`. Fluctuating targets
     are seen much farther out (Swerling 1 at the defaults: 4.6 R instead of 2.5 R).
@@ -109,7 +110,7 @@ class PointLook:
 
 
 def point_look(radar: Any, rcs: AspectRCS) -> PointLook | None:
-    """The :class:`PointLook` of ``radar`` for the vehicle ``rcs``; None at the defaults (today's model)."""
+    """The :class:`PointLook` of ``radar`` for the vehicle ``rcs``; None at the defaults (the North model)."""
     if is_default_look(radar, rcs):
         return None
     model = look_model(radar, rcs)

@@ -118,8 +118,8 @@ class Radar:
     earth: EarthModel = field(default=FLAT, kw_only=True, repr=False, compare=False)
     """Earth curvature and refraction in the line of sight and range (set by :meth:`bind`; flat)."""
     point_look: PointLook | None = field(default=None, kw_only=True, repr=False, compare=False)
-    """Pd at a point and cut-off of a radar with a new look (issue 16: :mod:`radarfly.world.looks`, set by
-    the world); None: today's model (North's Pd, cut off at 2.5 R)."""
+    """Pd at a point and cut-off of a radar with a new look (:mod:`radarfly.world.looks`, set by
+    the world); None: the default model (North's Pd, cut off at 2.5 R)."""
 
     def __post_init__(self) -> None:
         checks = {
@@ -207,7 +207,7 @@ class Radar:
             raise ValueError(f"Radar {self.name!r} is not bound to a terrain: call radar.bind(terrain)")
         return np.array([self.x, self.y, self.antenna_z])
 
-    # ---- threats that appear and move (issue 13) ------------------------------------------------------
+    # ---- threats that appear and move -----------------------------------------------------------------
 
     @property
     def is_moving(self) -> bool:
@@ -280,7 +280,7 @@ class Radar:
     def pd(self, rng: ArrayLike) -> np.ndarray:
         """Return the free-space detection probability at slant range ``rng``, m: no masking, no cut-off.
 
-        Today's model (North) unless the world attached a :attr:`point_look` (issue 16: the exact Pd of the
+        North's approximation unless the world attached a :attr:`point_look` (the exact Pd of the
         radar's Swerling case for the vehicle's mean cross-section).
         """
         if self.point_look is not None:

@@ -22,7 +22,6 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 
-# typed fields with docstrings (the project's dataclass style): alike in shape only
 @dataclass(frozen=True)
 class AspectRCS:
     """RCS (m^2) seen from the front (+-x body), side (+-y), top (radar above) and bottom (radar below)."""

@@ -1,4 +1,4 @@
-"""Time in the world (issue 13): the world's per-point queries when radars appear or move.
+"""Time in the world: the world's per-point queries when radars appear or move.
 
 These answer :class:`~radarfly.world.World`'s queries for worlds with a radar that appears
 (``appears_at > 0``) or moves (``velocity != 0``).
@@ -15,7 +15,7 @@ on flat ground no march at all: every point above the ground is seen). Only the 
 marched (within ``R + margin`` for ``detected``, within the exposure range for the Pd).
 
 :class:`World` sends a query here only when one of its radars is timed (:func:`has_timed`), so a world of
-still radars on from take-off keeps its first-round code path bit for bit, whatever ``t``.
+still radars on from take-off keeps its time-free code path, whatever ``t``.
 """
 
 from __future__ import annotations

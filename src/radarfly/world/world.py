@@ -4,10 +4,10 @@ Every query takes points of shape (..., 3) (a single point (3,) too) in metres a
 leading shape (with a trailing radar axis for the per-radar queries). Points are processed in chunks so
 memory stays bounded for any number of points.
 
-Time (issue 13): ``detected``, ``exposure``, ``per_radar_pd``, ``radar_margin`` and ``visible`` take ``t``
+Time: ``detected``, ``exposure``, ``per_radar_pd``, ``radar_margin`` and ``visible`` take ``t``
 (s, a scalar or one per point; None: the radars on at 0, where they stand at 0) and count only the radars on
 at ``t``, at their positions at ``t``. A world with a radar that appears or moves answers them in
-:mod:`radarfly.world.threats`; any other world as before (``t`` changes nothing there).
+:mod:`radarfly.world.threats`; any other world ignores ``t``.
 """
 
 from __future__ import annotations
@@ -47,9 +47,9 @@ class World:
         Earth curvature and refraction in the line of sight and range (:mod:`radarfly.world.earth`);
         default a flat Earth (the paper's local worlds). Radars bound with another model are rebound.
     rcs
-        The vehicle's cross-section by aspect (issue 16; None: :data:`~radarfly.world.rcs.DEFAULT_RCS`).
-        Each radar gets its point look (:func:`radarfly.world.looks.point_look`): None, today's model, when
-        every issue-16 field is at its default.
+        The vehicle's cross-section by aspect (None: :data:`~radarfly.world.rcs.DEFAULT_RCS`).
+        Each radar gets its point look (:func:`radarfly.world.looks.point_look`): None, the default North
+        look, when every detection field is at its default.
 
     Attributes
     ----------
