@@ -130,13 +130,34 @@ class TrajectoryLike(Protocol):
         ...
 
 
+#: Many samples at once: positions (n, 3), velocities (n, 3), accelerations (n, 3), yaws (n,), yaw rates (n,).
+Samples = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+@runtime_checkable
+class ManySamples(Protocol):
+    """Anything that samples a reference at many times at once."""
+
+    def sample_many(self, ts: np.ndarray) -> Samples:
+        """Return the samples at the times ``ts`` (s), each clamped to ``[0, duration]``."""
+        ...
+
+
+@runtime_checkable
+class SampledTrajectoryLike(TrajectoryLike, ManySamples, Protocol):
+    """A reference that also samples many times at once (the planner's splines and the replanner's)."""
+
+
 __all__ = [
     "NO_TELEMETRY",
     "Command",
     "Controller",
     "FlownController",
+    "ManySamples",
     "Reference",
     "SafetyFilterLike",
+    "SampledTrajectoryLike",
+    "Samples",
     "Telemetry",
     "TrajectoryLike",
 ]

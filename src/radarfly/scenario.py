@@ -360,8 +360,11 @@ class Scenario(_Model):
         check_controller(scn)
         return scn
 
-    def with_updates(self, **sections: dict[str, Any]) -> Scenario:
-        """A copy with some sections' keys replaced, re-validated (e.g. ``disturbance={"wind": ...}``)."""
+    def with_updates(self, **sections: dict[str, Any] | list[dict[str, Any]]) -> Scenario:
+        """A copy with some sections' keys replaced, re-validated (e.g. ``disturbance={"wind": ...}``).
+
+        A table (dict) updates the section's keys; a list (``radars``) replaces the section.
+        """
         data = self.model_dump()
         for key, upd in sections.items():
             if isinstance(upd, dict) and isinstance(data.get(key), dict):

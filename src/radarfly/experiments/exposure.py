@@ -18,7 +18,11 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from radarfly.scenario import Scenario
+    from radarfly.world import World
 
 #: The exposure weights flown (m of length per exposure-metre).
 WEIGHTS = (0.0, 0.25, 1.0, 4.0)
@@ -58,14 +62,19 @@ class ExposureRecord:
     """The same flight with every radar looking once per :data:`SCAN_PERIOD_S`."""
 
 
-def scanning(scn: Any) -> Any:
+def scanning(scn: Scenario) -> Scenario:
     """``scn`` with every radar at ``scan_period = SCAN_PERIOD_S``."""
     radars = [{**r.model_dump(), "scan_period": SCAN_PERIOD_S} for r in scn.radars]
     return scn.with_updates(radars=radars)
 
 
 def fly_weight(
-    layout: str, scn: Any, world: Any, scan_world: Any, planner: dict[str, Any], duration: float | None
+    layout: str,
+    scn: Scenario,
+    world: World,
+    scan_world: World,
+    planner: dict[str, Any],
+    duration: float | None,
 ) -> ExposureRecord:
     """Plan ``scn`` with the ``planner`` overrides, fly the plan, measure it."""
     from radarfly.pipeline import fly_prepared, prepare_mission

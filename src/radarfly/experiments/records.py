@@ -3,11 +3,17 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from radarfly.experiments.definitions import NEAR_M, Layout
+
+if TYPE_CHECKING:
+    from radarfly.planning import Plan
+    from radarfly.scenario import Scenario
+    from radarfly.sim import FlightLog
+    from radarfly.world import World
 
 
 @dataclass
@@ -25,7 +31,7 @@ class FlightRecord:
     metrics: dict[str, Any]
     in_masked_coverage_s: float
     """Time spent inside some radar's coverage sphere while its line of sight was masked by terrain, s."""
-    log: Any = None
+    log: FlightLog | None = None
     rmse_axes: tuple[float, float, float] = (0.0, 0.0, 0.0)
     """Position RMSE per axis (x, y, z), m."""
     cbf_near: dict[str, float] = field(default_factory=dict)
@@ -39,8 +45,8 @@ class LayoutRun:
 
     layout: Layout
     scenario: Any
-    world: Any
-    plan: Any
+    world: World
+    plan: Plan
     trajectory: Any
 
 
@@ -92,7 +98,7 @@ class PaperRun:
         return out
 
 
-def cbf_near(world: Any, scn: Any, log: Any) -> dict[str, float]:
+def cbf_near(world: World, scn: Scenario, log: FlightLog) -> dict[str, float]:
     """:attr:`FlightRecord.cbf_near` of a flight log."""
     active = np.asarray(log.cbf_active, bool)
     n = int(active.sum())
@@ -106,7 +112,7 @@ def cbf_near(world: Any, scn: Any, log: Any) -> dict[str, float]:
     return {"ceiling": float(ceiling.mean()), "radar": float(radar.mean()), "terrain": float(terrain.mean())}
 
 
-def rmse_axes(log: Any) -> tuple[float, float, float]:
+def rmse_axes(log: FlightLog) -> tuple[float, float, float]:
     """Position RMSE of a flight log per axis (x, y, z), m."""
     if len(log) == 0:
         return (0.0, 0.0, 0.0)
@@ -114,7 +120,7 @@ def rmse_axes(log: Any) -> tuple[float, float, float]:
     return (float(r[0]), float(r[1]), float(r[2]))
 
 
-def masked_coverage_time(world: Any, log: Any) -> float:
+def masked_coverage_time(world: World, log: FlightLog) -> float:
     """:attr:`FlightRecord.in_masked_coverage_s` of a flight log."""
     if len(log) == 0 or not world.radars:
         return 0.0

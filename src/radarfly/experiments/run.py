@@ -14,7 +14,7 @@ from collections.abc import Callable, Sequence
 from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 from radarfly.compare import compare, with_disturbance
 from radarfly.experiments.definitions import (
@@ -37,6 +37,10 @@ from radarfly.experiments.records import (
 from radarfly.parallel import process_map
 from radarfly.pipeline import prepare_mission
 from radarfly.provenance import commit_description, machine_description
+
+if TYPE_CHECKING:
+    from radarfly.planning import Plan, Trajectory
+    from radarfly.world import World
 
 
 class Feedback(Protocol):
@@ -63,14 +67,16 @@ class FlightGroup:
     condition: str
     seed: int
     scenario: Any
-    plan: Any
-    trajectory: Any
+    plan: Plan
+    trajectory: Trajectory
     duration: float | None
     entries: tuple[tuple[str, str, dict[str, Any]], ...]
     keep_logs: bool
 
 
-def fly_group(group: FlightGroup, world: Any = None, feedback: Feedback | None = None) -> list[FlightRecord]:
+def fly_group(
+    group: FlightGroup, world: World | None = None, feedback: Feedback | None = None
+) -> list[FlightRecord]:
     """Fly every entry of ``group`` on its plan and trajectory and measure each flight.
 
     ``world`` None builds it from the scenario, as a worker process does.
@@ -133,6 +139,7 @@ def prepare_layout(lay: Layout, folder: Path, feedback: Feedback | None = None) 
     )
     with ctx:
         prep = prepare_mission(scn)
+    assert prep.world is not None  # a scenario mission always has its world
     return LayoutRun(lay, scn, prep.world, prep.plan, prep.trajectory)
 
 

@@ -21,9 +21,12 @@ and where the new spline strays.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from radarfly.scenario import Scenario
 
 #: The four ways each layout is flown: (label, replanner on, filter on).
 VARIANTS: tuple[tuple[str, bool, bool], ...] = (
@@ -130,7 +133,9 @@ def threat_layouts(scenario_dir: Any = "scenarios", quick: bool = False) -> list
     return out
 
 
-def fly_threat_layout(name: str, scn: Any, variants: tuple[tuple[str, bool, bool], ...] = VARIANTS) -> list:
+def fly_threat_layout(
+    name: str, scn: Scenario, variants: tuple[tuple[str, bool, bool], ...] = VARIANTS
+) -> list[ThreatRecord]:
     """Plan ``scn`` once and fly it each way of ``variants``; one :class:`ThreatRecord` per flight."""
     from radarfly.pipeline import fly_prepared, prepare_mission
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,13 +24,16 @@ from radarfly.export.geojson import geojson_dict
 from radarfly.export.planned import radar_sites
 from radarfly.export.route import Route
 
+if TYPE_CHECKING:
+    from radarfly.scenario import Scenario
+
 #: Least travel between two points of the track written to mission.geojson, m.
 TRACK_SPACING_M = 1.0
 #: The log's geographic column names.
 GEO_COLUMNS = ("lat_deg", "lon_deg", "alt_amsl_m")
 
 
-def geo_log_columns(scn: Any, pos: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
+def geo_log_columns(scn: Scenario, pos: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
     """The geographic columns of positions ``pos`` (n, 3) of a flight of ``scn`` ({} without [geo])."""
     if scn.geo is None:
         return {}

@@ -22,7 +22,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,6 +34,12 @@ from radarfly.export.legs import refine_legs
 from radarfly.export.plan import write_plan
 from radarfly.export.route import MissionOptions, RadarSite, Route
 from radarfly.export.waypoints import write_waypoints
+from radarfly.interfaces import ManySamples, TrajectoryLike
+
+if TYPE_CHECKING:
+
+    from radarfly.scenario import Scenario
+    from radarfly.world import World
 
 FloatArray = NDArray[np.float64]
 
@@ -43,7 +49,7 @@ FORMATS = ("waypoints", "plan", "kml", "geojson")
 DENSE_SPACING_M = 0.5
 
 
-def require_geo(scn: Any) -> Any:
+def require_geo(scn: Scenario) -> Any:
     """The scenario's :class:`~radarfly.geo.GeoFrame`; a :class:`ScenarioError` naming ``geo`` without one."""
     if scn.geo is None:
         raise ScenarioError(
@@ -52,7 +58,7 @@ def require_geo(scn: Any) -> Any:
     return scn.geo.frame()
 
 
-def dense_path(trajectory: Any, spacing: float = DENSE_SPACING_M) -> tuple[FloatArray, FloatArray]:
+def dense_path(trajectory: TrajectoryLike, spacing: float = DENSE_SPACING_M) -> tuple[FloatArray, FloatArray]:
     """Points (N, 3) and times (N,) of the spline, at most ``spacing`` m of arc length apart.
 
     The time step is ``spacing`` over the largest sampled speed (a first pass at 0.05 s finds it), so no
@@ -68,16 +74,17 @@ def dense_path(trajectory: Any, spacing: float = DENSE_SPACING_M) -> tuple[Float
     return np.asarray(pos, dtype=float), times
 
 
-def _sample(trajectory: Any, times: FloatArray) -> tuple[FloatArray, FloatArray]:
-    many = getattr(trajectory, "sample_many", None)
-    if many is not None:
-        pos, vel, *_ = many(times)
+def _sample(trajectory: TrajectoryLike, times: FloatArray) -> tuple[FloatArray, FloatArray]:
+    if isinstance(trajectory, ManySamples):
+        pos, vel, *_ = trajectory.sample_many(times)
         return np.asarray(pos, dtype=float), np.asarray(vel, dtype=float)
     refs = [trajectory.sample(float(t)) for t in times]
     return np.array([r.pos for r in refs], dtype=float), np.array([r.vel for r in refs], dtype=float)
 
 
-def leg_validity(world: Any, scn: Any, guard: float = 1.0) -> Callable[[FloatArray], NDArray[np.bool_]]:
+def leg_validity(
+    world: World, scn: Scenario, guard: float = 1.0
+) -> Callable[[FloatArray], NDArray[np.bool_]]:
     """The test every sample of a straight leg passes, vectorised: points (M, 3) -> bool (M,).
 
     A point passes when it is inside the world's bounds, at least ``mission.clearance + guard`` above the
@@ -146,7 +153,7 @@ def planned_route(
     return PlannedRoute(local, times[keep], route, radar_sites(world, frame), len(path))
 
 
-def radar_sites(world: Any, frame: Any) -> tuple[RadarSite, ...]:
+def radar_sites(world: World, frame: Any) -> tuple[RadarSite, ...]:
     """The world's radars on the globe: antenna (lat, lon, alt AMSL), coverage radius, Pd and Pfa."""
     sites = []
     for r in world.radars:

@@ -172,7 +172,7 @@ def plan(
 
 def _setup_detail(problem: Problem) -> str:
     """What the set-up did: the radars' line-of-sight tables (how many, how obtained)."""
-    stats = getattr(problem.checker, "table_stats", None)
+    stats = problem.checker.table_stats
     if stats is None:
         return f"line-of-sight tables of {len(problem.world.radars)} radars"
     return (

@@ -31,7 +31,7 @@ def rrtstar_options(problem: Problem) -> RRTStarOptions:
         max_iterations=cfg.max_iterations,
         step_size=cfg.step_size,
         goal_bias=cfg.goal_bias,
-        warm_start=bool(getattr(cfg, "warm_start", True)),
+        warm_start=cfg.warm_start,
     )
 
 

@@ -139,7 +139,7 @@ def solve_ompl(
         ou.RNG.setSeed(int(seed) + 1)  # OMPL treats seed 0 as "pick one"
         _SEEDED = True
     setup = build_setup(checker, cost, start, goal, step_size)
-    algo = getattr(og, planner)(setup["si"])
+    algo = {"RRTstar": og.RRTstar, "InformedRRTstar": og.InformedRRTstar}[planner](setup["si"])
     algo.setRange(float(step_size))
     algo.setGoalBias(float(goal_bias))
     algo.setProblemDefinition(setup["pdef"])

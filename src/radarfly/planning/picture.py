@@ -13,30 +13,39 @@ other reading, "avoid every radar the intelligence lists, from take-off", is the
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+from radarfly.interfaces import ManySamples, TrajectoryLike
+
+if TYPE_CHECKING:
+    from radarfly.scenario import Scenario
+    from radarfly.world import World
 
 #: Spacing of the trajectory's samples in :func:`picture_lines`, s.
 SAMPLE_S = 0.1
 
 
-def static_picture(scn: Any) -> Any:
+def static_picture(scn: Scenario) -> Scenario:
     """``scn`` with every radar on from take-off and standing where it is at t = 0 (``--all-threats``)."""
     radars = [r.model_copy(update={"appears_at": 0.0, "velocity": (0.0, 0.0)}) for r in scn.radars]
     out = scn.model_copy(update={"radars": radars})
-    out.source = getattr(scn, "source", None)
+    out.source = scn.source
     return out
 
 
-def first_conflict(world: Any, index: int, traj: Any, margin: float) -> tuple[float, float]:
+def first_conflict(world: World, index: int, traj: TrajectoryLike, margin: float) -> tuple[float, float]:
     """When the timed trajectory first meets radar ``index``'s coverage + ``margin`` while it is on.
 
     Returns (that time, s, or nan; the smallest distance outside its coverage while it is on, m, or inf
     when it is never on during the planned flight).
     """
     ts = np.arange(0.0, float(traj.duration) + SAMPLE_S, SAMPLE_S)
-    pts = traj.sample_many(ts)[0]
+    if isinstance(traj, ManySamples):
+        pts = traj.sample_many(ts)[0]
+    else:
+        pts = np.array([traj.sample(float(t)).pos for t in ts], dtype=float)
     m = np.asarray(world.radar_margin(pts, ts), dtype=float)[:, index]  # +inf while it is off
     on = np.isfinite(m)
     if not on.any():
@@ -45,7 +54,7 @@ def first_conflict(world: Any, index: int, traj: Any, margin: float) -> tuple[fl
     return (float(ts[hit[0]]) if hit.size else float("nan")), float(m[on].min())
 
 
-def picture_lines(world: Any, traj: Any, margin: float) -> list[str]:
+def picture_lines(world: World, traj: TrajectoryLike, margin: float) -> list[str]:
     """One line per radar that appears after take-off or moves: what the take-off plan knows of it."""
     lines = []
     for i, r in enumerate(world.radars):

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -36,6 +36,10 @@ from radarfly.planning.shortcut import polish
 from radarfly.planning.timed import TimedChecker, known_radars, sub_world, timed_checker
 from radarfly.planning.validity import SMOOTHING_BUFFER, EdgeCost, path_length, sample_segments
 from radarfly.world import World
+
+if TYPE_CHECKING:
+    from radarfly.planning.api import Plan
+    from radarfly.scenario import Scenario
 
 #: Offsets of the splice's detours from the cut, m, in the batches tried in turn (the first batch with a
 #: valid detour gives the answer: larger offsets make longer paths).
@@ -66,7 +70,7 @@ class PathResult:
         return self.method == "kept"
 
 
-def search_options(scn: Any, budget_s: float) -> RRTStarOptions:
+def search_options(scn: Scenario, budget_s: float) -> RRTStarOptions:
     """RRT* settings of a replan: the scenario's ``[planner]`` with the replan's budget."""
     cfg = scn.planner
     return RRTStarOptions(
@@ -74,7 +78,7 @@ def search_options(scn: Any, budget_s: float) -> RRTStarOptions:
         max_iterations=cfg.max_iterations,
         step_size=cfg.step_size,
         goal_bias=cfg.goal_bias,
-        warm_start=bool(getattr(cfg, "warm_start", True)),
+        warm_start=cfg.warm_start,
     )
 
 
@@ -210,7 +214,7 @@ def splice_with_end(checker: TimedChecker, remaining: np.ndarray) -> tuple[np.nd
 
 def plan_path(
     checker: TimedChecker,
-    scn: Any,
+    scn: Scenario,
     goal: np.ndarray,
     budget_s: float,
     rng: np.random.Generator,
@@ -270,7 +274,9 @@ def plan_path(
     return PathResult(path, first, "searched", info)
 
 
-def initial_plan(scn: Any, world: World, seed: int, time_budget_s: float | None = None) -> tuple[Any, World]:
+def initial_plan(
+    scn: Scenario, world: World, seed: int, time_budget_s: float | None = None
+) -> tuple[Plan, World]:
     """The take-off plan of a world with threats: against the radars known at t = 0 only.
 
     Returns ``(plan, still world)``: ``rf.plan`` on the still radars on at 0 when none of those moves;

@@ -53,7 +53,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -71,6 +71,9 @@ from radarfly.planning.timed import (
 )
 from radarfly.planning.validity import path_length
 from radarfly.world import World
+
+if TYPE_CHECKING:
+    from radarfly.scenario import Scenario
 
 #: Watchdog period: the remaining plan is re-checked this long after the last replan, s.
 WATCHDOG_S = 5.0
@@ -201,7 +204,7 @@ class Replanner:
 
     def __init__(
         self,
-        scn: Any,
+        scn: Scenario,
         world: World,
         path: np.ndarray,
         reference: Any,

@@ -24,14 +24,16 @@ the planner's risk is then a lower bound of the flight's. The flown probability 
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from radarfly.errors import ScenarioError
 from radarfly.planning.validity import EdgeCost, ValidityChecker
 from radarfly.world.looks import look_model
-from radarfly.world.rcs import DEFAULT_RCS
+
+if TYPE_CHECKING:
+    from radarfly.scenario import Scenario
 
 #: The controller period of a scenario that sets neither ``controller.dt`` nor ``controller.preset``, s
 #: (:data:`radarfly.control.config.PRESETS` ``"default"``; a test checks they agree).
@@ -40,7 +42,7 @@ DEFAULT_CONTROL_DT = 0.01
 PAPER_CONTROL_DT = 0.1
 
 
-def continuous_look_period(scn: Any) -> float:
+def continuous_look_period(scn: Scenario) -> float:
     """The period of a continuous look (``scan_period = 0``) in ``scn``'s flights: the control step, s.
 
     A flight's log holds one sample per control step (``controller.dt``, or its preset's), and a continuous
@@ -64,7 +66,7 @@ class RiskCost:
             raise ValueError("speed and continuous_period must be > 0")
         self.checker = checker
         world = checker.world
-        vehicle = getattr(world, "rcs", DEFAULT_RCS)
+        vehicle = world.rcs
         self.rcs = float(vehicle.mean)
         self.models = [look_model(r, vehicle) for r in world.radars]
         periods = [r.scan_period if r.scan_period > 0.0 else continuous_period for r in world.radars]
@@ -88,7 +90,7 @@ class RiskCost:
         return float(self(w[:-1], w[1:]).sum()) if len(w) > 1 else 0.0
 
 
-def edge_cost(checker: ValidityChecker, scn: Any) -> EdgeCost:
+def edge_cost(checker: ValidityChecker, scn: Scenario) -> EdgeCost:
     """The planner's edge cost for ``scn.planner.cost`` (docs/planner.md, "Cost").
 
     ``"length"`` and ``"exposure"``: ``length + exposure_weight x`` the exposure integral
@@ -101,7 +103,7 @@ def edge_cost(checker: ValidityChecker, scn: Any) -> EdgeCost:
         ``planner.cost = "risk"`` with ``backend = "grid"`` (the grid's graph weighs exposure only).
     """
     planner = scn.planner
-    if getattr(planner, "cost", "length") != "risk":
+    if planner.cost != "risk":
         return EdgeCost(checker, planner.exposure_weight)
     if planner.backend == "grid":
         msg = "'risk' needs backend 'rrtstar' or 'ompl' (the grid weighs exposure)"

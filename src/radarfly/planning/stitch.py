@@ -19,23 +19,55 @@ A stitched trajectory can itself be the ``old`` of the next junction: :attr:`jun
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
 from radarfly.errors import PlanningError
-from radarfly.interfaces import Reference
+from radarfly.interfaces import ManySamples, Reference, SampledTrajectoryLike, Samples
 from radarfly.planning.trajectory import PLAN_SIMPLIFY, Trajectory, simplify_polyline
 from radarfly.planning.validity import densify
 
 if TYPE_CHECKING:
+    from radarfly.scenario import Scenario
     from radarfly.world import World
+
+class PlannedReference(SampledTrajectoryLike, Protocol):
+    """A reference a replan splices onto or into: a planned spline, or a splice or shift of one."""
+
+    @property
+    def waypoints(self) -> np.ndarray:
+        """The plan's knots (K, 3), m."""
+        ...
+
+    @property
+    def v_max(self) -> float | None:
+        """The time law's speed limit, m/s (None: not known)."""
+        ...
+
+    @property
+    def a_max(self) -> float | None:
+        """The time law's acceleration limit, m/s^2 (None: not known)."""
+        ...
+
+
+@runtime_checkable
+class Spliced(Protocol):
+    """A reference the replanner has spliced: the times of its junctions."""
+
+    junctions: list[float]
+    """Junction times, s, oldest first."""
+
+
+def junctions_of(ref: object) -> list[float]:
+    """The junction times of ``ref`` (none for a reference the replanner has not spliced)."""
+    return list(ref.junctions) if isinstance(ref, Spliced) else []
+
 
 #: Length of the blend window, s (long enough that the correction of a speed mismatch of 1 m/s asks for
 #: less than 1 m/s^2).
 BLEND_S = 2.0
 
-Samples = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 
 def smoothstep5(s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -69,7 +101,14 @@ class StitchedTrajectory:
         The blend window, s.
     """
 
-    def __init__(self, old: Any, new: Any, t_join: float, offset: float = 0.0, blend_s: float = BLEND_S):
+    def __init__(
+        self,
+        old: ManySamples,
+        new: PlannedReference,
+        t_join: float,
+        offset: float = 0.0,
+        blend_s: float = BLEND_S,
+    ):
         if not blend_s > 0.0:
             raise ValueError(f"blend_s must be > 0, got {blend_s}")
         self.old = old
@@ -78,10 +117,10 @@ class StitchedTrajectory:
         self.offset = float(offset)
         self.blend_s = float(blend_s)
         self.duration = self.t_join + max(float(new.duration) - self.offset, self.blend_s)
-        self.junctions: list[float] = [*getattr(old, "junctions", []), self.t_join]
+        self.junctions: list[float] = [*junctions_of(old), self.t_join]
         self.waypoints = new.waypoints
-        self.v_max = getattr(new, "v_max", None)
-        self.a_max = getattr(new, "a_max", None)
+        self.v_max = new.v_max
+        self.a_max = new.a_max
 
     def sample(self, t: float) -> Reference:
         """The reference at ``t`` (s), clamped to ``[0, duration]``."""
@@ -141,24 +180,24 @@ class ShiftedReference:
     the rest of the old reference is flown ``shift`` s later).
     """
 
-    def __init__(self, ref: Any, shift: float) -> None:
+    def __init__(self, ref: PlannedReference, shift: float) -> None:
         self.ref = ref
         self.shift = float(shift)
         self.duration = float(ref.duration) + self.shift
         self.waypoints = ref.waypoints
-        self.v_max = getattr(ref, "v_max", None)
-        self.a_max = getattr(ref, "a_max", None)
+        self.v_max = ref.v_max
+        self.a_max = ref.a_max
 
     def sample_many(self, ts: np.ndarray) -> Samples:
         """The delayed reference's samples (as :meth:`StitchedTrajectory.sample_many`)."""
-        return self.ref.sample_many(np.asarray(ts, dtype=float) - self.shift)  # type: ignore[no-any-return]
+        return self.ref.sample_many(np.asarray(ts, dtype=float) - self.shift)
 
     def sample(self, t: float) -> Reference:
         """The delayed reference at ``t``, s."""
-        return self.ref.sample(float(t) - self.shift)  # type: ignore[no-any-return]
+        return self.ref.sample(float(t) - self.shift)
 
 
-def _leaves_safe_set(traj: Trajectory, t_from: float, world: World | None, scn: Any) -> bool:
+def _leaves_safe_set(traj: Trajectory, t_from: float, world: World | None, scn: Scenario) -> bool:
     """Whether the spline leaves the safe set after ``t_from`` (sampled every 0.1 s).
 
     The bounds, the clearance, or a still radar's coverage + margin of ``world``.
@@ -174,7 +213,7 @@ def _leaves_safe_set(traj: Trajectory, t_from: float, world: World | None, scn: 
 
 
 def trajectory_from(
-    scn: Any, path: np.ndarray, vel: np.ndarray, world: World | None = None, keep_from: int | None = None
+    scn: Scenario, path: np.ndarray, vel: np.ndarray, world: World | None = None, keep_from: int | None = None
 ) -> tuple[Trajectory, float, str]:
     """The new spline through ``path`` with a run-up behind its start along ``vel``; (it, start's time, note).
 
@@ -242,7 +281,9 @@ REJOIN_TOLERANCE_M, REJOIN_TOLERANCE_MPS = 1.0, 1.5
 REJOIN_STEP_M, REJOIN_SEARCH_M = 5.0, 150.0
 
 
-def _rejoin_point(old: Any, path: np.ndarray, rejoin: int, t_j: float) -> tuple[np.ndarray, int]:
+def _rejoin_point(
+    old: SampledTrajectoryLike, path: np.ndarray, rejoin: int, t_j: float
+) -> tuple[np.ndarray, int]:
     """``(path, rejoin)`` with the rejoin moved on along the old plan to where ``old`` passes close.
 
     The first point of ``path[rejoin:]`` (every :data:`REJOIN_STEP_M`, up to :data:`REJOIN_SEARCH_M` on)
@@ -277,7 +318,7 @@ def _rejoin_point(old: Any, path: np.ndarray, rejoin: int, t_j: float) -> tuple[
     return np.vstack([head, path[rejoin + m :]]), rejoin + m
 
 
-def time_near(ref: Any, point: np.ndarray, t_lo: float, t_hi: float) -> float:
+def time_near(ref: SampledTrajectoryLike, point: np.ndarray, t_lo: float, t_hi: float) -> float:
     """The time in ``[t_lo, t_hi]`` at which ``ref`` passes closest to ``point`` (0.05 s grid, refined), s."""
     ts = np.arange(t_lo, t_hi + 0.05, 0.05)
     d = np.linalg.norm(ref.sample_many(ts)[0] - point, axis=1)
@@ -287,13 +328,13 @@ def time_near(ref: Any, point: np.ndarray, t_lo: float, t_hi: float) -> float:
 
 
 def rejoin_reference(
-    scn: Any,
-    old: Any,
+    scn: Scenario,
+    old: PlannedReference,
     path: np.ndarray,
     rejoin: int,
     vel: np.ndarray,
     t_j: float,
-    world: Any,
+    world: World,
     blend_s: float = BLEND_S,
 ) -> tuple[StitchedTrajectory, str] | None:
     """A local detour: the new spline from the junction to ``path[rejoin]``, then ``old`` delayed (or None).

@@ -27,28 +27,31 @@ vehicle never gets there. This module gives the replanner what it needs then:
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from radarfly.interfaces import Reference
-from radarfly.planning.stitch import StitchedTrajectory
+from radarfly.interfaces import Reference, SampledTrajectoryLike, Samples
+from radarfly.planning.stitch import PlannedReference, StitchedTrajectory, junctions_of
+
+if TYPE_CHECKING:
+    from radarfly.scenario import Scenario
+    from radarfly.world import World
 
 #: What a start's margin is lowered by below its own distance to the nearest coverage, m (so that the
 #: start is strictly valid at the margin :func:`start_margin` returns, whatever the checker's rounding).
 START_MARGIN_SLACK_M = 0.5
 
-Samples = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 
-def tracking_bound(scn: Any) -> float:
+def tracking_bound(scn: Scenario) -> float:
     """The tracking error beyond which a replan starts from the vehicle's state, ``v_max^2 / (2 a_max)``."""
     v, a = float(scn.trajectory.v_max), float(scn.trajectory.a_max)
     return v * v / (2.0 * a)
 
 
 def start_margin(
-    world: Any, known: list[int], point: np.ndarray, t: float, margin: float, buffer: float
+    world: World, known: list[int], point: np.ndarray, t: float, margin: float, buffer: float
 ) -> float:
     """The largest margin (<= ``margin``) at which ``point`` clears the known radars' spheres at ``t``, m.
 
@@ -95,15 +98,23 @@ class TakeOver:
         As :class:`~radarfly.planning.stitch.StitchedTrajectory`'s.
     """
 
-    def __init__(self, old: Any, track: VehicleTrack, new: Any, t_join: float, offset: float, blend_s: float):
+    def __init__(
+        self,
+        old: SampledTrajectoryLike,
+        track: VehicleTrack,
+        new: PlannedReference,
+        t_join: float,
+        offset: float,
+        blend_s: float,
+    ):
         self.old = old
         self.t_join = float(t_join)
         self.after = StitchedTrajectory(track, new, self.t_join, offset, blend_s)
         self.duration = self.after.duration
-        self.junctions: list[float] = [*getattr(old, "junctions", []), self.t_join]
+        self.junctions: list[float] = [*junctions_of(old), self.t_join]
         self.waypoints = new.waypoints
-        self.v_max = getattr(new, "v_max", None)
-        self.a_max = getattr(new, "a_max", None)
+        self.v_max = new.v_max
+        self.a_max = new.a_max
 
     def sample_many(self, ts: np.ndarray) -> Samples:
         """Samples at ``ts`` clamped to ``[0, duration]`` (as :meth:`StitchedTrajectory.sample_many`)."""

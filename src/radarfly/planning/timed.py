@@ -9,9 +9,7 @@ radar with a ``velocity`` is somewhere else at each time (:class:`~radarfly.worl
 * :func:`known_world` - the world the vehicle knows at time ``t``: the *still* radars on at ``t``, as a
   :class:`~radarfly.world.World` sharing the terrain and the bound radars (their horizon tables);
 * :func:`detected_at` - detection at given times (one per point): the radars on at each point's time, at
-  their positions at that time. It is ``world.detected(points, t)`` when the world has it;
-  otherwise the radars' own kinematics, with a moving radar's line of sight not masked (the safe
-  side: it sees whatever is in range);
+  their positions at that time (``world.detected(points, t)``);
 * :class:`TimedChecker` - the planners' :class:`~radarfly.planning.validity.ValidityChecker` with the
   known moving radars added as *time-indexed* constraints.
 
@@ -34,9 +32,8 @@ Time-indexed validity
 from __future__ import annotations
 
 import copy
-import inspect
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -44,6 +41,9 @@ from numpy.typing import ArrayLike
 from radarfly.planning.validity import ValidityChecker
 from radarfly.world import World
 from radarfly.world.radar import Radar
+
+if TYPE_CHECKING:
+    from radarfly.scenario import Scenario
 
 #: A path is taken to be at most this many times the straight distance from the replan's start.
 DETOUR_FACTOR = 1.3
@@ -54,12 +54,12 @@ ARRIVAL_SLACK_S = 5.0
 MARGIN_GROWTH = 0.25
 
 
-def threats_present(world: Any) -> bool:
+def threats_present(world: World) -> bool:
     """Whether some radar of ``world`` appears after take-off or moves (the replanner's condition)."""
-    return any(r.appears_at > 0.0 or r.is_moving for r in getattr(world, "radars", ()))
+    return any(r.appears_at > 0.0 or r.is_moving for r in world.radars)
 
 
-def known_radars(world: Any, t: float) -> tuple[list[int], list[int]]:
+def known_radars(world: World, t: float) -> tuple[list[int], list[int]]:
     """Indices of the radars known at ``t`` (on at ``t``): ``(still, moving)``."""
     still: list[int] = []
     moving: list[int] = []
@@ -90,41 +90,15 @@ def growth_margin(radar: Radar, horizon: ArrayLike) -> np.ndarray:
     return MARGIN_GROWTH * speed * np.maximum(np.asarray(horizon, dtype=float), 0.0)
 
 
-def _world_has_time(world: Any) -> bool:
-    try:
-        return "t" in inspect.signature(world.detected).parameters
-    except (TypeError, ValueError):
-        return False
-
-
 def detected_at(world: World, points: ArrayLike, t: ArrayLike, margin: float = 0.0) -> np.ndarray:
     """Whether each point is detected at its time ``t`` (scalar or one per point), (N,) bool.
 
     Only the radars on at a point's time count, at their positions then; ``margin`` (m) inflates every
-    coverage sphere. Uses ``world.detected(points, t, margin)`` when the world has it; else
-    each radar's kinematics: a still radar with its horizon table, a moving one without masking.
+    coverage sphere: ``world.detected(points, t, margin)``.
     """
     p = np.asarray(points, dtype=float).reshape(-1, 3)
     tt = np.broadcast_to(np.asarray(t, dtype=float), (len(p),))
-    if _world_has_time(world):
-        return np.asarray(world.detected(p, t=tt, margin=margin), dtype=bool)
-    out = np.zeros(len(p), dtype=bool)
-    ground = world.terrain.height(p[:, 0], p[:, 1])
-    for r in world.radars:
-        on = r.on_at(tt) & ~out
-        if not on.any():
-            continue
-        if r.is_moving:
-            xy = r.xy_at(tt, world.bounds)
-            az = world.terrain.height(xy[:, 0], xy[:, 1]) + r.mast
-            d = np.sqrt((p[:, 0] - xy[:, 0]) ** 2 + (p[:, 1] - xy[:, 1]) ** 2 + (p[:, 2] - az) ** 2)
-            out |= on & (d <= r.coverage_radius + margin)
-            continue
-        inside = np.flatnonzero(on & (r.distance(p) <= r.coverage_radius + margin))
-        if inside.size:
-            seen = (p[inside, 2] > ground[inside]) & (r.visible(p[inside]) if world.terrain_masking else True)
-            out[inside] = seen
-    return out
+    return np.asarray(world.detected(p, t=tt, margin=margin), dtype=bool)
 
 
 def mover_reach(radar: Radar, horizon: ArrayLike, margin: float) -> np.ndarray:
@@ -228,7 +202,7 @@ class TimedChecker(ValidityChecker):
 
 def timed_checker(
     world: World,
-    scn: Any,
+    scn: Scenario,
     *,
     start: ArrayLike,
     t0: float,

@@ -10,9 +10,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from radarfly.world import Radar, World
 
 
 @dataclass(frozen=True)
@@ -40,7 +43,7 @@ class CoverageShell:
         return v[:-1] & nxt[:-1] & v[1:] & nxt[1:]
 
 
-def coverage_shell(world: Any, radar: Any, n_az: int = 48, n_el: int = 24) -> CoverageShell:
+def coverage_shell(world: World, radar: Radar, n_az: int = 48, n_el: int = 24) -> CoverageShell:
     """Sample ``radar``'s coverage sphere and mark the points it sees (elevation -45 deg to the zenith)."""
     ax, ay, az = (float(c) for c in radar.antenna)
     r = float(radar.coverage_radius)
@@ -54,7 +57,7 @@ def coverage_shell(world: Any, radar: Any, n_az: int = 48, n_el: int = 24) -> Co
     b = np.asarray(world.bounds, float)
     inside = np.all((flat >= b[:, 0]) & (flat <= b[:, 1]), axis=1)
     above = flat[:, 2] >= world.terrain.height(flat[:, 0], flat[:, 1])
-    seen = radar.visible(flat) if getattr(world, "terrain_masking", True) else np.ones(len(flat), bool)
+    seen = radar.visible(flat) if world.terrain_masking else np.ones(len(flat), bool)
     keep = (inside & above & seen).reshape(n_el, n_az)
     return CoverageShell(str(radar.name), pts, keep)
 

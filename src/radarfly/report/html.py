@@ -14,11 +14,15 @@ import html
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from radarfly.report.coverage import coverage_shell
+
+if TYPE_CHECKING:
+    from radarfly.sim import FlightLog
+    from radarfly.world import Radar, World
 
 #: Most samples per time-series trace (longer logs are decimated evenly; the page stays a few MB).
 MAX_SERIES_POINTS = 4000
@@ -70,7 +74,7 @@ def _decimate(n: int, most: int) -> slice:
     return slice(None, None, max(1, math.ceil(n / most)))
 
 
-def _terrain_surface(world: Any, n: int = 90) -> Any:
+def _terrain_surface(world: World, n: int = 90) -> Any:
     import plotly.graph_objects as go
 
     b = world.bounds
@@ -92,7 +96,7 @@ def _terrain_surface(world: Any, n: int = 90) -> Any:
     )
 
 
-def _coverage_mesh(world: Any, radar: Any, n_az: int = 48, n_el: int = 24) -> Any | None:
+def _coverage_mesh(world: World, radar: Radar, n_az: int = 48, n_el: int = 24) -> Any | None:
     """Mesh the part of ``radar``'s coverage sphere it sees (triangles whose three vertices are visible)."""
     shell = coverage_shell(world, radar, n_az=n_az, n_el=n_el)
     pts = shell.points.reshape(-1, 3)
@@ -139,7 +143,7 @@ def mesh_resolution(n_radars: int) -> tuple[int, int]:
     return max(12, int(48 * scale)), max(6, int(24 * scale))
 
 
-def _merged_radars(world: Any, n_az: int, n_el: int) -> list[Any]:
+def _merged_radars(world: World, n_az: int, n_el: int) -> list[Any]:
     """One mesh of every radar's visible coverage and one marker trace of all the antennas."""
     import plotly.graph_objects as go
 
@@ -209,7 +213,11 @@ def _path_trace(
 
 
 def scene_figure(
-    world: Any, log: Any, planned: np.ndarray | None, start: np.ndarray | None, goal: np.ndarray | None
+    world: World,
+    log: FlightLog,
+    planned: np.ndarray | None,
+    start: np.ndarray | None,
+    goal: np.ndarray | None,
 ) -> Any:
     """Build the 3-D plotly figure: terrain, visible coverage, planned and flown paths by exposure."""
     import plotly.graph_objects as go
@@ -287,7 +295,7 @@ def scene_figure(
 
 
 def series_figure(
-    log: Any, *, margin: float | None = None, clearance: float | None = None, detection: Any = None
+    log: FlightLog, *, margin: float | None = None, clearance: float | None = None, detection: Any = None
 ) -> Any:
     """Tracking error, barrier margins, CBF activity, exposure and inputs against time.
 
@@ -419,8 +427,8 @@ def _figures_html(images: Sequence[str | Path]) -> str:
 def write_report(
     path: str | Path,
     *,
-    world: Any,
-    log: Any,
+    world: World,
+    log: FlightLog,
     metrics: dict[str, Any],
     planned: np.ndarray | None = None,
     start: np.ndarray | None = None,

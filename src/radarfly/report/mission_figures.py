@@ -32,6 +32,9 @@ from radarfly.report.topview import draw_top_view  # noqa: E402
 
 if TYPE_CHECKING:
     from radarfly.flightlog import FlightLog
+    from radarfly.planning import Plan, Trajectory
+    from radarfly.scenario import Scenario
+    from radarfly.world import World
 
 #: File names of the mission figures, by the paper's numbering (12: ours).
 MISSION_FIGURE_FILES = {
@@ -54,7 +57,9 @@ def _finite(a: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(a), a, np.nan)
 
 
-def plan_figure(world: Any, scn: Any, plan: Any, traj: Any, path: Path, *, title: str = "") -> Path:
+def plan_figure(
+    world: World, scn: Scenario, plan: Plan, traj: Trajectory, path: Path, *, title: str = ""
+) -> Path:
     """Figure 4: the planner's top view of the search (tree, raw and smoothed paths) at ``path``."""
     from radarfly.report.plan_figures import top_view
 
@@ -71,7 +76,7 @@ def plan_figure(world: Any, scn: Any, plan: Any, traj: Any, path: Path, *, title
 
 
 def scene3d_figure(
-    world: Any, scn: Any, planned: np.ndarray, log: FlightLog | None, path: Path, *, title: str = ""
+    world: World, scn: Scenario, planned: np.ndarray, log: FlightLog | None, path: Path, *, title: str = ""
 ) -> Path:
     """Figure 5: terrain, visible coverage, planned (dashed) and flown (coloured by exposure) paths in 3-D."""
     from mpl_toolkits.mplot3d.art3d import Line3DCollection
@@ -152,8 +157,8 @@ def scene3d_figure(
 
 def draw_flown_top(
     ax: Any,
-    world: Any,
-    scn: Any,
+    world: World,
+    scn: Scenario,
     planned: np.ndarray,
     flights: Mapping[str, FlightLog],
     *,
@@ -191,8 +196,8 @@ def draw_flown_top(
 
 
 def result_figure(
-    world: Any,
-    scn: Any,
+    world: World,
+    scn: Scenario,
     planned: np.ndarray,
     flights: Mapping[str, FlightLog],
     path: Path,
@@ -248,7 +253,9 @@ def result_figure(
     return path
 
 
-def safety_figure(scn: Any, log: FlightLog, path: Path, *, title: str = "", world: Any = None) -> Path:
+def safety_figure(
+    scn: Scenario, log: FlightLog, path: Path, *, title: str = "", world: World | None = None
+) -> Path:
     """Radar margin, terrain clearance, exposure and CBF activity/slack against time.
 
     With ``world``, the exposure panel also shows P(seen at least once) growing over the flight.
@@ -314,7 +321,14 @@ def safety_figure(scn: Any, log: FlightLog, path: Path, *, title: str = "", worl
 
 
 def mission_figures(
-    world: Any, scn: Any, plan: Any, traj: Any, log: FlightLog, out_dir: str | Path, *, label: str = ""
+    world: World,
+    scn: Scenario,
+    plan: Plan,
+    traj: Trajectory,
+    log: FlightLog,
+    out_dir: str | Path,
+    *,
+    label: str = "",
 ) -> list[Path]:
     """Write figures 4-11 (and 12) for one mission into ``out_dir``; returns the PNG paths in order.
 

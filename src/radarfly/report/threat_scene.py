@@ -11,9 +11,13 @@ at t = 0 and on from take-off) are hidden; the still radars keep theirs.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from radarfly.sim import FlightLog
+    from radarfly.world import Radar, World
 
 #: Time between two frames of the 3-D view, s (at most :data:`MAX_FRAMES` frames).
 FRAME_STEP_S = 1.0
@@ -46,18 +50,18 @@ def frame_times(duration: float) -> np.ndarray:
     return np.arange(0.0, duration + 1e-9, step)
 
 
-def threat_state(world: Any, radar: Any, t: float) -> tuple[bool, np.ndarray]:
+def threat_state(world: World, radar: Radar, t: float) -> tuple[bool, np.ndarray]:
     """Whether ``radar`` is on at ``t`` and its antenna (3,) there, m."""
     xy = radar.xy_at(t, world.bounds)
     z = float(world.terrain.height(xy[0], xy[1])) + radar.mast
     return bool(radar.on_at(t)), np.array([xy[0], xy[1], z])
 
 
-def add_threat_frames(fig: Any, world: Any, log: Any) -> Any:
+def add_threat_frames(fig: Any, world: World, log: FlightLog) -> Any:
     """Add the time slider of the module docstring to ``fig`` (returned); unchanged without such radars."""
     import plotly.graph_objects as go
 
-    threats = [r for r in getattr(world, "radars", ()) if r.appears_at > 0.0 or r.is_moving]
+    threats = [r for r in world.radars if r.appears_at > 0.0 or r.is_moving]
     if not threats or log is None or len(log) < 2:
         return fig
     names = {r.name for r in threats}

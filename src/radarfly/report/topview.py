@@ -7,7 +7,7 @@ grey ("masked"). A 2-D picture of a 3-D field is a choice: the view at the altit
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -20,10 +20,14 @@ from matplotlib.patches import Circle, Patch  # noqa: E402
 
 from radarfly.report.shading import hillshade  # noqa: E402
 
+if TYPE_CHECKING:
+    from radarfly.scenario import Scenario
+    from radarfly.world import World
+
 
 def draw_top_view(
     ax: Axes,
-    world: Any,
+    world: World,
     *,
     agl: float = 20.0,
     start: np.ndarray | None = None,
@@ -96,7 +100,7 @@ def finish_map(
     )
 
 
-def top_view_figure(world: Any, scn: Any, path: str, *, title: str | None = None) -> None:
+def top_view_figure(world: World, scn: Scenario, path: str, *, title: str | None = None) -> None:
     """Write the scenario's top view as a PNG at ``path``."""
     start, goal = scn.start_goal_absolute()
     fig, ax = plt.subplots(figsize=(7.5, 7.0), dpi=120)
