@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from radarfly import provenance
+from radarfly.runtime import provenance
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCH_MD = ROOT / "docs" / "BENCHMARKS.md"
@@ -32,8 +32,8 @@ HEADER = (
 def machine_description() -> str:
     """One line: the machine, the commit and the time.
 
-    The machine is :func:`radarfly.provenance.machine_description` (with its RAM), the commit
-    :func:`radarfly.provenance.commit_description` (marked when the checkout has uncommitted changes): the
+    The machine is :func:`radarfly.runtime.provenance.machine_description` (with its RAM), the commit
+    :func:`radarfly.runtime.provenance.commit_description` (marked when the checkout has uncommitted changes): the
     same description as the header of ``docs/results.md``.
     """
     return (

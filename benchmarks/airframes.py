@@ -25,13 +25,13 @@ sys.path.insert(0, str(Path(__file__).parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from _report import write_section  # noqa: E402
-from radarfly.airframes import PRESET_NAMES  # noqa: E402
 from radarfly.control import make_controller  # noqa: E402
-from radarfly.disturbance import DisturbanceModel  # noqa: E402
-from radarfly.references import Helix  # noqa: E402
 from radarfly.scenario import DisturbanceConfig  # noqa: E402
 from radarfly.sim import simulate  # noqa: E402
+from radarfly.sim.disturbance import DisturbanceModel  # noqa: E402
+from radarfly.sim.references import Helix  # noqa: E402
 from radarfly.vehicle import VehicleParams  # noqa: E402
+from radarfly.vehicle.airframes import PRESET_NAMES  # noqa: E402
 
 CONTROLLERS = ("lpv-mpc-itasmc", "pid", "lqr")
 #: Radius of the helix in arm lengths, and its centripetal acceleration, m/s^2.

@@ -39,8 +39,8 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 from _report import write_section  # noqa: E402
 from radarfly.control import make_controller  # noqa: E402
-from radarfly.references import Helix  # noqa: E402
 from radarfly.sim import simulate  # noqa: E402
+from radarfly.sim.references import Helix  # noqa: E402
 from radarfly.vehicle import VehicleParams  # noqa: E402
 
 CONTROLLERS = ("lpv-mpc-itasmc", "pid", "lqr")

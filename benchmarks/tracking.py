@@ -27,10 +27,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from _report import write_section  # noqa: E402
 from radarfly.control import make_controller  # noqa: E402
-from radarfly.disturbance import DisturbanceModel  # noqa: E402
-from radarfly.references import Figure8, Helix  # noqa: E402
 from radarfly.scenario import DisturbanceConfig  # noqa: E402
 from radarfly.sim import simulate  # noqa: E402
+from radarfly.sim.disturbance import DisturbanceModel  # noqa: E402
+from radarfly.sim.references import Figure8, Helix  # noqa: E402
 from radarfly.vehicle import VehicleParams  # noqa: E402
 from radarfly.world import Radar, Terrain, World  # noqa: E402
 

@@ -81,7 +81,7 @@ def fly_case(
     if case == "mission":
         result = rf.fly(scn, controller=controller, seed=SEED, plan=plan, duration=DURATION_S)
     else:
-        from radarfly.references import builtin_reference
+        from radarfly.sim.references import builtin_reference
 
         ref = builtin_reference("helix", duration=DURATION_S, **HELIX)
         result = rf.fly(scn, controller=controller, seed=SEED, trajectory=ref, world=world)

@@ -19,7 +19,7 @@ from radarfly.experiments.agile import (
 )
 from radarfly.experiments.definitions import PAPER_RATE_VARIANT, paper_rate_bandwidth, paper_rate_tables
 from radarfly.experiments.tuned import EvalRecord, TunedRun, held_out, paper_rate_lines, position_bandwidth
-from radarfly.references import Climb
+from radarfly.sim.references import Climb
 from radarfly.vehicle import VehicleParams
 
 

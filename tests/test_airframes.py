@@ -13,7 +13,6 @@ import numpy as np
 import pytest
 
 import radarfly as rf
-from radarfly.airframes import PRESET_NAMES
 from radarfly.control import make_controller
 from radarfly.control.config import MIN_THRUST_MARGIN
 from radarfly.control.feasibility import feasibility, mission_feasibility
@@ -23,6 +22,7 @@ from radarfly.errors import ScenarioError
 from radarfly.interfaces import Reference
 from radarfly.scenario import DisturbanceConfig, vehicle_params
 from radarfly.vehicle import QuadState, VehicleParams, derivative, mix, mixer_matrix, unmix
+from radarfly.vehicle.airframes import PRESET_NAMES
 
 X = VehicleParams(frame="x")
 
@@ -246,7 +246,7 @@ def test_cli_check_says_whether_the_airframe_flies_the_trajectory_limits(tmp_pat
     )
     scn.write_text(text)
     proc = subprocess.run(
-        [sys.executable, "-m", "radarfly.cli", "check", str(scn), "--out", str(tmp_path / "o")],
+        [sys.executable, "-m", "radarfly.commands.cli", "check", str(scn), "--out", str(tmp_path / "o")],
         capture_output=True,
         text=True,
         env={"COLUMNS": "200", "PATH": "/usr/bin:/bin"},

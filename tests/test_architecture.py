@@ -213,11 +213,13 @@ def module_level_imports_of(module: str, path: Path, modules: set[str]) -> set[s
 
 
 def test_scenario_imports_the_world_layer_only_inside_functions() -> None:
-    # The scenario is the layer below the world: its world-dependent checks live in world/checks.py and are
-    # called from a function (Scenario.from_dict), so importing radarfly.scenario does not load the world.
+    # The scenario's world-dependent checks live in scenario/world_checks.py and are called from a function
+    # (Scenario.from_dict), so importing radarfly.scenario does not load the world.
     files = module_files()
-    top = module_level_imports_of("radarfly.scenario", files["radarfly.scenario"], set(files))
-    assert not {m for m in top if m.startswith("radarfly.world")}
+    inside = [m for m in files if m.split(".")[:2] == ["radarfly", "scenario"]]
+    for name in (m for m in inside if m != "radarfly.scenario.world_checks"):
+        top = module_level_imports_of(name, files[name], set(files))
+        assert not {m for m in top if m.startswith("radarfly.world")}, name
     code = (
         "import sys, radarfly.scenario\n"
         "print(sorted(m for m in sys.modules if m.startswith('radarfly.world')))\n"

@@ -477,8 +477,8 @@ def test_cascade_helix_is_tracked_without_turn_bias() -> None:
     # the cascade engineer's case: 30 s helix (r 5 m, 3 m/s, 0.2 m/s climb), nominal plant, reference
     # airframe; measured 0.0003 mm RMSE and 4e-7 rad of yaw error (zero target: 1.54 mm, 0.077 rad yaw lag)
     from radarfly.control import make_controller
-    from radarfly.references import Helix
     from radarfly.sim import simulate
+    from radarfly.sim.references import Helix
 
     res = simulate(make_controller("lpv-mpc-itasmc", P), Helix(duration=30.0), params=P)
     assert res.ok and res.metrics["rmse_pos_m"] < 1e-4

@@ -15,8 +15,8 @@ from radarfly.control.config import CommonConfig, design_bandwidths
 from radarfly.control.lqr_design import lqr_design
 from radarfly.control.lqr_design import zoh as _zoh
 from radarfly.errors import ScenarioError
-from radarfly.references import Helix, Step
 from radarfly.sim import simulate
+from radarfly.sim.references import Helix, Step
 from radarfly.vehicle import VehicleParams
 
 P = VehicleParams()

@@ -11,13 +11,13 @@ import pytest
 from rich.console import Console
 
 import radarfly as rf
-from radarfly import estimates as est
 from radarfly.planning import api
 from radarfly.planning.backends import polish_reserve
 from radarfly.planning.budget import STRAIGHT_PIECE_SAMPLES, straight_line_valid
 from radarfly.planning.problem import make_problem
 from radarfly.planning.rrt_star import RRTStar, RRTStarOptions
 from radarfly.planning.validity import ValidityChecker, sample_segments
+from radarfly.scenario import estimates as est
 from radarfly.world import World
 from radarfly.world.horizon import compute_slope
 from radarfly.world.table_build import TableBuildTimeout, build_tables
@@ -206,7 +206,7 @@ def test_the_parallel_build_stops_at_its_deadline_too(fine_blocks: Path) -> None
 def test_radarfly_plan_says_so_in_one_line(
     fine_blocks: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from radarfly import cli
+    from radarfly.commands import cli
 
     code = cli.main(["plan", str(RIDGE), "--budget", "0.03", "--no-figures", "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err.strip()

@@ -128,7 +128,7 @@ def test_failures_are_rows_not_crashes(tmp_path: Path, monkeypatch: pytest.Monke
 
 
 def test_cli_campaign(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    from radarfly.cli import main
+    from radarfly.commands.cli import main
 
     assert main(["campaign", "--n", "0", "--out", str(tmp_path)]) == 2
     assert "--n" in capsys.readouterr().err

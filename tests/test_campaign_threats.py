@@ -11,8 +11,8 @@ import pytest
 
 import radarfly as rf
 from radarfly.campaign import CampaignSpec, random_scenario
-from radarfly.encounters import encounter_columns, encounters, filter_a_max
 from radarfly.scenario import Scenario
+from radarfly.sim.encounters import encounter_columns, encounters, filter_a_max
 from radarfly.world import Radar, Terrain, World
 
 BOUNDS = [[0.0, 1000.0], [0.0, 1000.0], [0.0, 200.0]]

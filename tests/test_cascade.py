@@ -14,10 +14,10 @@ import pytest
 
 from radarfly.control import make_controller
 from radarfly.control.cascade import LpvMpcItasmc, _MotorMap
-from radarfly.disturbance import DisturbanceModel
-from radarfly.references import Helix
 from radarfly.scenario import DisturbanceConfig
 from radarfly.sim import simulate
+from radarfly.sim.disturbance import DisturbanceModel
+from radarfly.sim.references import Helix
 from radarfly.vehicle import VehicleParams, mixer_matrix, unmix
 
 P0 = VehicleParams()

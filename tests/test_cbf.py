@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from radarfly.control.cbf import SafetyFilter
-from radarfly.control.cbf_barriers import (
+from radarfly.control.cbf.barriers import (
     NO_SHADOW_Z,
     AccelerationLimits,
     GridSurface,
@@ -21,8 +21,8 @@ from radarfly.control.cbf_barriers import (
     smooth_max,
     terrain_surface,
 )
-from radarfly.control.cbf_config import CBFConfig, acceleration_limits
-from radarfly.control.cbf_qp import FilterQP
+from radarfly.control.cbf.config import CBFConfig, acceleration_limits
+from radarfly.control.cbf.qp import FilterQP
 from radarfly.errors import ScenarioError
 from radarfly.vehicle import VehicleParams
 from radarfly.world import Radar, Terrain, World
@@ -211,7 +211,7 @@ def test_upper_bound_never_undercuts_the_surface(ridge_world: World):
 
 
 def test_shadow_shortcut_equals_the_full_smooth_max(ridge_world: World, ridge_filter: SafetyFilter):
-    from radarfly.control.cbf_barriers import shadow_term, sphere_term
+    from radarfly.control.cbf.barriers import shadow_term, sphere_term
 
     rng = np.random.default_rng(12)
     k = ridge_filter.config.smooth_max_sharpness

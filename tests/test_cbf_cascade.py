@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 import radarfly as rf
-from radarfly.disturbance import DisturbanceModel
 from radarfly.interfaces import Reference
-from radarfly.references import Helix
 from radarfly.scenario import DisturbanceConfig
 from radarfly.sim import FlightResult, simulate
+from radarfly.sim.disturbance import DisturbanceModel
+from radarfly.sim.references import Helix
 from radarfly.vehicle import QuadState
 from radarfly.world import Radar, Terrain, World
 

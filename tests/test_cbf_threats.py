@@ -16,7 +16,7 @@ import pytest
 
 import radarfly as rf
 from radarfly.control.cbf import SafetyFilter
-from radarfly.control.cbf_config import CBFConfig
+from radarfly.control.cbf.config import CBFConfig
 from radarfly.interfaces import Reference
 from radarfly.sim import FlightResult, simulate
 from radarfly.vehicle import QuadState

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 import radarfly as rf
-from radarfly.cli import main
-from radarfly.compare import COLUMNS, DISTURBED, compare, with_disturbance, write_tables
+from radarfly.campaign.compare import COLUMNS, DISTURBED, compare, with_disturbance, write_tables
+from radarfly.commands.cli import main
 
 from .test_mission import SMALL_SCENARIO, write_scenario
 

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from radarfly.disturbance import DisturbanceModel
 from radarfly.scenario import DisturbanceConfig
+from radarfly.sim.disturbance import DisturbanceModel
 from radarfly.vehicle import QuadState, VehicleParams
 
 

@@ -14,11 +14,11 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from radarfly.geo import EARTH_RADIUS_M, tangent_plane_drop
 from radarfly.planning.validity import ValidityChecker
 from radarfly.scenario import Scenario
 from radarfly.world import HorizonTable, Radar, Terrain, World, line_of_sight
 from radarfly.world.earth import FLAT, EarthModel, earth_model_for
+from radarfly.world.geo import EARTH_RADIUS_M, tangent_plane_drop
 from radarfly.world.horizon import compute_slope
 from radarfly.world.table_build import build_tables
 

@@ -30,7 +30,7 @@ from radarfly.export import (
     write_plan,
     write_waypoints,
 )
-from radarfly.geo import GeoFrame
+from radarfly.world.geo import GeoFrame
 
 pyproj = pytest.importorskip("pyproj")
 

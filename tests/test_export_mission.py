@@ -14,12 +14,12 @@ from typing import Any
 import numpy as np
 import pytest
 
-from radarfly.cli import main
+from radarfly.commands.cli import main
 from radarfly.errors import PlanningError
-from radarfly.geo import geodetic_to_enu_closed_form
 from radarfly.pipeline import prepare_mission
 from radarfly.scenario import Scenario
 from radarfly.world import World
+from radarfly.world.geo import geodetic_to_enu_closed_form
 
 from .test_export import check_plan
 
@@ -152,8 +152,8 @@ def test_the_export_command_writes_a_valid_mission_and_refuses_a_plain_scenario(
 
 def test_a_geographic_flight_logs_lat_lon_alt_and_writes_mission_geojson(tmp_path: Path) -> None:
     from radarfly.export.flight import geo_log_columns
-    from radarfly.flightlog import FlightLog
-    from radarfly.mission import fly_mission, write_outputs
+    from radarfly.report.mission import fly_mission, write_outputs
+    from radarfly.sim.flightlog import FlightLog
 
     prep = _prepared("ridge")
     scn = prep.scenario

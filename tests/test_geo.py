@@ -1,4 +1,4 @@
-"""radarfly.geo: the local ENU frame through pyproj against the closed-form chain, and the 4/3-Earth model."""
+"""radarfly.world.geo: the local ENU frame via pyproj against the closed-form chain, the 4/3-Earth model."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from radarfly.geo import (
+from radarfly.world.geo import (
     EARTH_RADIUS_M,
     WGS84_A,
     WGS84_B,

@@ -17,7 +17,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import radarfly as rf
-from radarfly.cli import main
+from radarfly.commands.cli import main
 from radarfly.control import (
     ControllerSettings,
     available_controllers,
@@ -25,7 +25,7 @@ from radarfly.control import (
     register_controller,
     validate_controller_config,
 )
-from radarfly.control.cbf_config import CBFConfig
+from radarfly.control.cbf.config import CBFConfig
 from radarfly.control.config import BaselineConfig
 from radarfly.control.position import ITASMCGains
 from radarfly.control.registry import REGISTRY
@@ -255,7 +255,7 @@ def test_scale_refused_in_one_line_naming_field_and_estimate(
 
 
 def test_scale_refusals_state_their_estimates() -> None:
-    from radarfly import estimates as est
+    from radarfly.scenario import estimates as est
 
     def refusal(name: str) -> str:
         with pytest.raises(rf.ScenarioError) as info:
@@ -283,9 +283,9 @@ def test_scale_refusals_state_their_estimates() -> None:
 def test_scale_bounded_run(path: Path) -> None:
     import time
 
-    from radarfly import estimates as est
     from radarfly.planning.budget import SetupTimeoutError
     from radarfly.planning.registry import planner_backend
+    from radarfly.scenario import estimates as est
     from radarfly.world import World
 
     scn = rf.load_scenario(path)
@@ -316,7 +316,7 @@ def test_scale_bounded_run(path: Path) -> None:
 
 @pytest.mark.parametrize("path", SCALE_SLOW, ids=[p.stem for p in SCALE_SLOW])
 def test_scale_slow_cases_load_and_state_their_bound(path: Path) -> None:
-    from radarfly import estimates as est
+    from radarfly.scenario import estimates as est
     from radarfly.world import World
 
     scn = rf.load_scenario(path)

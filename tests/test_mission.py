@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 
 import radarfly as rf
-from radarfly.cli import main
-from radarfly.flightlog import FlightLog
-from radarfly.metrics import METRIC_NAMES
-from radarfly.mission import fly_mission, mission_warnings
-from radarfly.references import builtin_reference
+from radarfly.commands.cli import main
+from radarfly.report.mission import fly_mission, mission_warnings
 from radarfly.sim import simulate
+from radarfly.sim.flightlog import FlightLog
+from radarfly.sim.metrics import METRIC_NAMES
+from radarfly.sim.references import builtin_reference
 
 #: 300 m x 300 m, one hill between two radars, a 370 m mission (~60 s simulated, a few seconds of wall time).
 SMALL_SCENARIO: dict[str, Any] = {

@@ -18,11 +18,11 @@ from radarfly.control.delay import DelayPredictor
 from radarfly.control.lqr_design import lqr_design
 from radarfly.control.mpc import AttitudeMPC, spec
 from radarfly.control.mpc.discretise import lag_gammas
-from radarfly.disturbance import DisturbanceModel
 from radarfly.interfaces import Command
-from radarfly.references import Helix, Hover
 from radarfly.scenario import DisturbanceConfig
 from radarfly.sim import simulate
+from radarfly.sim.disturbance import DisturbanceModel
+from radarfly.sim.references import Helix, Hover
 from radarfly.vehicle import Quadrotor, QuadState, VehicleParams, unmix
 
 P = VehicleParams()

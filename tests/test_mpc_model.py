@@ -1,5 +1,5 @@
 """The LPV model, its discretisation and the kinematics of the MPC (radarfly.control.mpc.model / .discretise,
-radarfly.kinematics): against the plant, scipy's expm and closed-form integrals.
+radarfly.vehicle.kinematics): against the plant, scipy's expm and closed-form integrals.
 """
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ from radarfly.control.mpc import AttitudeMPC, MPCConfig
 from radarfly.control.mpc import discretise as disc
 from radarfly.control.mpc.discretise import discretise, phi_functions
 from radarfly.control.mpc.model import ANGLES, RATES, lpv_matrices, rate_model
-from radarfly.kinematics import euler_rates
 from radarfly.vehicle import VehicleParams, derivative, mix, rotation_matrix
+from radarfly.vehicle.kinematics import euler_rates
 
 P = VehicleParams()
 

@@ -20,10 +20,10 @@ import pytest
 
 from radarfly.control import make_controller
 from radarfly.control.mpc import AttitudeMPC, MPCConfig, QPData, spec
-from radarfly.disturbance import DisturbanceModel
-from radarfly.references import Helix
 from radarfly.scenario import DisturbanceConfig
 from radarfly.sim import simulate
+from radarfly.sim.disturbance import DisturbanceModel
+from radarfly.sim.references import Helix
 from radarfly.vehicle import QuadState, VehicleParams
 
 P = VehicleParams()

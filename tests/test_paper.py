@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from radarfly.cli import main
+from radarfly.commands.cli import main
 from radarfly.experiments import CONTROLLERS, LAYOUTS, QUICK_DURATION_S, QUICK_SENSITIVITY
 
 ROOT = Path(__file__).resolve().parents[1]

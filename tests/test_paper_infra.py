@@ -1,5 +1,5 @@
-"""The process pool (radarfly.parallel) and the machine/commit description (radarfly.provenance) that
-``radarfly paper``, the campaigns and the benchmarks share."""
+"""The process pool (radarfly.runtime.parallel) and the machine/commit description
+(radarfly.runtime.provenance) that ``radarfly paper``, the campaigns and the benchmarks share."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from radarfly.parallel import process_map
-from radarfly.provenance import DIRTY_MARKER, commit_description, machine_description
+from radarfly.runtime.parallel import process_map
+from radarfly.runtime.provenance import DIRTY_MARKER, commit_description, machine_description
 
 TASKS = [5, 3, 8, 1, 6, 2]
 

@@ -15,7 +15,6 @@ import pytest
 
 import radarfly as rf
 from radarfly.control import make_controller
-from radarfly.disturbance import DisturbanceModel
 from radarfly.interfaces import Command, Controller, FlownController, SafetyFilterLike
 from radarfly.pipeline import (
     CBF_SPEED_LIMIT_PER_V_MAX,
@@ -24,9 +23,10 @@ from radarfly.pipeline import (
     fly_prepared,
     prepare_mission,
 )
-from radarfly.references import Helix, Hover
 from radarfly.scenario import Scenario, vehicle_params
 from radarfly.sim import as_flown, simulate
+from radarfly.sim.disturbance import DisturbanceModel
+from radarfly.sim.references import Helix, Hover
 from radarfly.vehicle import QuadState
 from tests.test_mission import SMALL_SCENARIO
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from radarfly.cli import main
+from radarfly.commands.cli import main
 from radarfly.planning.picture import first_conflict, picture_lines, static_picture
 from radarfly.planning.timed import threats_present
 from radarfly.scenario import load_scenario

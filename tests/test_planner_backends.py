@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from radarfly.cli import main
+from radarfly.commands.cli import main
 from radarfly.errors import PlanningError
 from radarfly.planning import plan
 from radarfly.planning.lattice import LazyLattice, half_offsets

@@ -21,11 +21,11 @@ from radarfly.control.position import (
     terminal_term,
     thrust_and_attitude,
 )
-from radarfly.disturbance import DisturbanceModel
 from radarfly.errors import ScenarioError
-from radarfly.references import Hover
 from radarfly.scenario import DisturbanceConfig
 from radarfly.sim import simulate
+from radarfly.sim.disturbance import DisturbanceModel
+from radarfly.sim.references import Hover
 from radarfly.vehicle import VehicleParams
 
 P = VehicleParams()

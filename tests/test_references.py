@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from radarfly.references import Climb, Figure8, Steps, builtin_reference
+from radarfly.sim.references import Climb, Figure8, Steps, builtin_reference
 from radarfly.vehicle import VehicleParams
 
 

@@ -132,10 +132,10 @@ def test_a_bad_ratio_is_refused_naming_the_field(table: dict, field: str) -> Non
 
 
 def test_tuned_cascade_at_40_ms_keeps_attitude_on_the_disturbed_helix() -> None:
-    from radarfly.disturbance import DisturbanceModel
-    from radarfly.references import Helix
     from radarfly.scenario import DisturbanceConfig
     from radarfly.sim import simulate
+    from radarfly.sim.disturbance import DisturbanceModel
+    from radarfly.sim.references import Helix
 
     p = replace(VehicleParams(), motor_tau=0.04)
     ref = Helix(radius=5.0, speed=3.0, climb_rate=0.2, duration=8.0)

@@ -19,7 +19,7 @@ from radarfly.pipeline import fly_prepared, prepare_mission
 from radarfly.planning.replan import LATENCY_S, Replanner
 from radarfly.planning.takeover import start_margin, tracking_bound
 from radarfly.planning.timed import detected_at
-from radarfly.vehicle_state import QuadState
+from radarfly.vehicle.state import QuadState
 from radarfly.world import World
 
 BOUNDS = [[0.0, 500.0], [0.0, 300.0], [0.0, 100.0]]

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 import radarfly as rf
-from radarfly.mission import fly_mission, write_mission_report
-from radarfly.references import builtin_reference
 from radarfly.report.html import write_report
+from radarfly.report.mission import fly_mission, write_mission_report
+from radarfly.sim.references import builtin_reference
 
 from .browser import PageCheck, open_page
 from .test_mission import SMALL_SCENARIO

@@ -158,7 +158,7 @@ def test_cli_check_bad_file_one_line_exit_2(tmp_path: Path) -> None:
     d = RIDGE.read_text().replace("range = 220.0", "range = -220.0")
     bad.write_text(d)
     proc = subprocess.run(
-        [sys.executable, "-m", "radarfly.cli", "check", str(bad)], capture_output=True, text=True
+        [sys.executable, "-m", "radarfly.commands.cli", "check", str(bad)], capture_output=True, text=True
     )
     assert proc.returncode == 2
     lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
@@ -169,7 +169,7 @@ def test_cli_check_bad_file_one_line_exit_2(tmp_path: Path) -> None:
 def test_cli_check_writes_top_view(tmp_path: Path) -> None:
     out = tmp_path / "check"
     proc = subprocess.run(
-        [sys.executable, "-m", "radarfly.cli", "check", str(RIDGE), "--out", str(out)],
+        [sys.executable, "-m", "radarfly.commands.cli", "check", str(RIDGE), "--out", str(out)],
         capture_output=True,
         text=True,
     )
@@ -180,14 +180,14 @@ def test_cli_check_writes_top_view(tmp_path: Path) -> None:
 
 
 def test_every_field_documented_and_doc_current() -> None:
-    from radarfly import scenario_doc
+    from radarfly.scenario import doc as scenario_doc
 
     for title, model in scenario_doc.SECTIONS:
         for name, f in model.model_fields.items():
             if not f.exclude:
                 assert f.description, f"{title}.{name} has no docstring"
     assert (ROOT / "docs" / "scenario.md").read_text() == scenario_doc.render(), (
-        "docs/scenario.md is stale: run python -m radarfly.scenario_doc > docs/scenario.md"
+        "docs/scenario.md is stale: run python -m radarfly.scenario.doc > docs/scenario.md"
     )
 
 
@@ -209,7 +209,7 @@ def test_cli_check_bad_controller_setting_one_line_exit_2(tmp_path: Path) -> Non
     bad = tmp_path / "bad_controller.toml"
     bad.write_text(RIDGE.read_text() + '\n[controller]\nname = "pid"\n\n[controller.cbf]\nmargin = "10"\n')
     proc = subprocess.run(
-        [sys.executable, "-m", "radarfly.cli", "check", str(bad), "--out", str(tmp_path / "o")],
+        [sys.executable, "-m", "radarfly.commands.cli", "check", str(bad), "--out", str(tmp_path / "o")],
         capture_output=True,
         text=True,
     )

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from radarfly.errors import ScenarioError
-from radarfly.geo import geodetic_to_enu_closed_form
 from radarfly.scenario import Scenario
+from radarfly.world.geo import geodetic_to_enu_closed_form
 
 pytest.importorskip("pyproj")
 

@@ -11,16 +11,16 @@ import numpy as np
 import pytest
 
 import radarfly as rf
-from radarfly.cli import main
+from radarfly.commands.cli import main
 from radarfly.control import make_controller
-from radarfly.disturbance import DisturbanceModel
-from radarfly.flightlog import FlightLog
 from radarfly.interfaces import Command
-from radarfly.metrics import EXTRA_METRIC_NAMES, METRIC_NAMES, UNBOUNDED_M
 from radarfly.pipeline import fly
-from radarfly.references import Figure8, Helix, Hover, Step, builtin_reference
 from radarfly.scenario import DisturbanceConfig
 from radarfly.sim import simulate
+from radarfly.sim.disturbance import DisturbanceModel
+from radarfly.sim.flightlog import FlightLog
+from radarfly.sim.metrics import EXTRA_METRIC_NAMES, METRIC_NAMES, UNBOUNDED_M
+from radarfly.sim.references import Figure8, Helix, Hover, Step, builtin_reference
 from radarfly.vehicle import QuadState, VehicleParams
 
 P = VehicleParams()

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from radarfly import cli
+from radarfly.commands import cli
 from radarfly.scenario import load_scenario
 from radarfly.world import Radar, Terrain, World, table_cache
 from radarfly.world import table_build as tb
@@ -103,7 +103,7 @@ def _square_into_block(i: int) -> bool:
 
 
 def test_share_tasks_runs_every_task_once_and_redoes_a_dead_childs() -> None:
-    from radarfly.parallel import share_tasks
+    from radarfly.runtime.parallel import share_tasks
 
     out = np.frombuffer(_BLOCK, dtype=float)
     out[:] = -1.0
@@ -116,7 +116,7 @@ def test_share_tasks_runs_every_task_once_and_redoes_a_dead_childs() -> None:
 
 
 def test_share_tasks_stops_at_the_deadline() -> None:
-    from radarfly.parallel import share_tasks
+    from radarfly.runtime.parallel import share_tasks
 
     t0 = time.perf_counter()
     run = share_tasks(_square_into_block, 64, workers=1, deadline=t0 + 0.02)  # 2 ms a task

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 import radarfly as rf
-from radarfly.cli import main
+from radarfly.commands.cli import main
 from radarfly.world import World
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -109,8 +109,8 @@ def test_tuned_preset_ships_and_explicit_keys_win(controller: str) -> None:
 
 def test_agile_recording_flies_the_controller_unchanged_and_reads_its_info() -> None:
     from radarfly.experiments.agile import Recording, fly_agile
-    from radarfly.references import Climb
     from radarfly.sim import simulate
+    from radarfly.sim.references import Climb
 
     params = VehicleParams()
     ref = Climb.at_motor_limit(params, 0.95, speed=12.0, coast_s=0.2, duration=1.0)

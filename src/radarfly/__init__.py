@@ -37,8 +37,8 @@ _LAZY = {
     "make_controller": "radarfly.control",
     "register_controller": "radarfly.control",
     "fly": "radarfly.pipeline",
-    "FlightResult": "radarfly.flightlog",
-    "FlightLog": "radarfly.flightlog",
+    "FlightResult": "radarfly.sim.flightlog",
+    "FlightLog": "radarfly.sim.flightlog",
 }
 
 

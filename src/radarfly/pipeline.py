@@ -40,10 +40,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from radarfly.errors import FlightError
-from radarfly.flightlog import FlightResult
 from radarfly.interfaces import Controller, TrajectoryLike
 from radarfly.scenario import Scenario, vehicle_params
 from radarfly.sim import as_flown, simulate
+from radarfly.sim.flightlog import FlightResult
 from radarfly.vehicle import QuadState, VehicleParams
 
 if TYPE_CHECKING:
@@ -280,11 +280,11 @@ def fly_prepared(
 
     The flight's random stream is ``numpy.random.default_rng(prep.seed)``; ``result.info`` gets ``plan``
     (a mission), ``seed`` and ``safety_filter`` (whether the commands went through a CBF filter); in a world
-    with radars that appear or move, ``encounters`` (:func:`radarfly.encounters.encounters`: each one
+    with radars that appear or move, ``encounters`` (:func:`radarfly.sim.encounters.encounters`: each one
     avoidable or not, its detected steps and the time to get out).
     """
     import radarfly.control as control
-    from radarfly.disturbance import DisturbanceModel
+    from radarfly.sim.disturbance import DisturbanceModel
 
     scn = prep.scenario
     if isinstance(controller, str) or controller is None:
@@ -331,7 +331,7 @@ def fly_prepared(
         res.info["plan"] = prep.plan
     res.info["seed"] = prep.seed
     if prep.world is not None and prep.world.has_timed_radars:  # issue 13: the flight reports its encounters
-        from radarfly.encounters import encounters, filter_a_max
+        from radarfly.sim.encounters import encounters, filter_a_max
 
         a_max = filter_a_max(prep.params, (prep.controller_config or {}).get("cbf"))
         margin = float(scn.mission.margin)
@@ -369,7 +369,7 @@ def fly(
     seed
         Seed of the flight's random stream (disturbances, noise) and of the planner; None: ``scn.seed``.
     trajectory
-        A reference with ``duration``/``sample`` (e.g. :mod:`radarfly.references`); None: plan the mission
+        A reference with ``duration``/``sample`` (e.g. :mod:`radarfly.sim.references`); None: plan the mission
         with ``rf.plan`` and fly the planner's spline of the plan (``Plan.trajectory``).
     world
         The world for the CBF filter and the radar/terrain metrics; None: ``World.from_scenario(scn)`` for a

@@ -3,9 +3,9 @@
 Whether the airframe can fly the trajectory's ``v_max`` / ``a_max``: the tilt and thrust needed against
 those available (:func:`radarfly.control.feasibility.mission_feasibility`), one line each.
 
-The estimates (:func:`radarfly.estimates.estimate`): planning memory, the time to build the line-of-sight
-tables from cold and the flight's plant steps and wall time; an input beyond the machine's means is
-refused by the loader in one line naming the field and its estimate.
+The estimates (:func:`radarfly.scenario.estimates.estimate`): planning memory, the time to build the
+line-of-sight tables from cold and the flight's plant steps and wall time; an input beyond the machine's means
+is refused by the loader in one line naming the field and its estimate.
 
 Validation is :func:`radarfly.load_scenario`'s, the ``[controller]`` table included: it is checked against
 the controller the scenario names (its registered settings schema; a sub-table of another registered
@@ -23,8 +23,8 @@ from rich.console import Console
 from rich.table import Table
 
 from radarfly.control.feasibility import mission_feasibility
-from radarfly.estimates import estimate
 from radarfly.scenario import load_scenario, vehicle_params
+from radarfly.scenario.estimates import estimate
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -69,7 +69,8 @@ def run(args: argparse.Namespace) -> int:
     )
     for item, value in feas.lines():
         t.add_row(item, value)
-    # Estimates from stated per-unit costs (radarfly.estimates; docs/planner.md, "Estimates and refusals")
+    # Estimates from stated per-unit costs (radarfly.scenario.estimates; docs/planner.md, "Estimates and
+    # refusals")
     for item, value in estimate(scn, world).lines():
         t.add_row(item, value)
     console.print(t)

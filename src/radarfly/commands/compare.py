@@ -62,8 +62,14 @@ def _split(s: str) -> list[str]:
 def run(args: argparse.Namespace) -> int:
     """Plan once, fly each, tabulate; exit 1 when a flight failed."""
     import radarfly as rf
+    from radarfly.campaign.compare import (
+        compare,
+        overlay_figure,
+        parse_entries,
+        with_disturbance,
+        write_tables,
+    )
     from radarfly.commands._console import RunProgress
-    from radarfly.compare import compare, overlay_figure, parse_entries, with_disturbance, write_tables
     from radarfly.scenario import load_scenario
 
     scn = load_scenario(args.scenario)
@@ -143,7 +149,7 @@ def run(args: argparse.Namespace) -> int:
 
 def comparison_table(comp: object, title: str) -> Table:
     """Build the terminal table: the key metrics as rows, one column per entry (fits 80 columns)."""
-    from radarfly.metrics import UNBOUNDED_M
+    from radarfly.sim.metrics import UNBOUNDED_M
 
     entries = comp.entries  # type: ignore[attr-defined]
     t = Table(title=title)

@@ -1,7 +1,7 @@
 """``radarfly fly SCENARIO [--controller NAME] [--out DIR] [--trajectory helix|figure8|step|hover]``.
 
-Without ``--trajectory``: the mission (:mod:`radarfly.mission`) - plan, trajectory, closed loop through the
-CBF, metrics - and into ``DIR`` (default ``out/<scenario>/<controller>-mission``): ``log.csv`` (or
+Without ``--trajectory``: the mission (:mod:`radarfly.report.mission`) - plan, trajectory, closed loop
+through the CBF, metrics - and into ``DIR`` (default ``out/<scenario>/<controller>-mission``): ``log.csv`` (or
 ``log.parquet``), ``metrics.json``, ``waypoints.csv``, ``trajectory.csv``, the paper's Figures 4-11 and a
 safety figure as PNG, and ``report.html``. With ``--trajectory``: a built-in reference flown without a world
 (no plan, no CBF): log, metrics and Figures 7-11. Either way a one-screen summary ends the run.
@@ -94,8 +94,8 @@ def _run(args: argparse.Namespace) -> int:
 def _run_mission(args: argparse.Namespace, scn: Any, controller: str, console: Console) -> int:
     import radarfly as rf
     from radarfly.commands._console import RunProgress
-    from radarfly.mission import fly_mission, write_outputs
     from radarfly.pipeline import mission_plan
+    from radarfly.report.mission import fly_mission, write_outputs
 
     out = Path(args.out) if args.out else Path("out") / scn.name / f"{controller}-mission"
     world = rf.World.from_scenario(scn)
@@ -117,13 +117,13 @@ def _run_mission(args: argparse.Namespace, scn: Any, controller: str, console: C
 
 
 def flight_estimate(console: Console, scn: Any, path_length: float) -> str:
-    """Estimate the flight's wall time from the plan (:mod:`radarfly.estimates`), warn when it is long.
+    """Estimate the flight's wall time from the plan (:mod:`~radarfly.scenario.estimates`); warn if long.
 
     The simulated time is at least the path at ``trajectory.v_max`` + ``sim.extra_time_s`` (capped by
     ``sim.max_time_s``, with a warning when the cap cuts the flight short). Returns the estimate as text
     for the flight's progress bar.
     """
-    from radarfly import estimates as est
+    from radarfly.scenario import estimates as est
 
     trajectory = path_length / float(scn.trajectory.v_max)
     sim_time = est.flight_time(scn, trajectory)
@@ -220,7 +220,7 @@ def print_mission_summary(console: Console, mission: Any, out: Path, files: dict
 
 
 def _margin(v: float) -> str:
-    from radarfly.metrics import UNBOUNDED_M
+    from radarfly.sim.metrics import UNBOUNDED_M
 
     return "none in sight" if v >= UNBOUNDED_M else f"{v:.1f} m"
 
@@ -228,8 +228,8 @@ def _margin(v: float) -> str:
 def _run_reference(args: argparse.Namespace, scn: Any, controller: str, console: Console) -> int:
     from radarfly.commands._console import RunProgress
     from radarfly.pipeline import fly
-    from radarfly.references import builtin_reference
     from radarfly.report.flight_figures import flight_figures
+    from radarfly.sim.references import builtin_reference
 
     traj = builtin_reference(args.trajectory, args.duration)
     with RunProgress(console) as bar:

@@ -46,8 +46,8 @@ from radarfly.control.lqr_design import checked_lqr_design
 from radarfly.control.position import InversionLimits, thrust_and_attitude
 from radarfly.control.registry import ControllerSettings, register_controller
 from radarfly.interfaces import Command, Reference
-from radarfly.kinematics import euler_rates
 from radarfly.vehicle import QuadState, VehicleParams, unmix
+from radarfly.vehicle.kinematics import euler_rates
 
 
 def discrete_pid_gains(omega: float, period: float) -> tuple[float, float, float]:

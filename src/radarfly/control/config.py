@@ -20,7 +20,7 @@ key                meaning                                                      
                    bounded-speed approach instead of a saturated overshoot)               g tan(tilt)/w^2
 ``position``       sub-table of the cascade's FL + IT-ASMC law (``position.ITASMCGains``)
 ``mpc``            sub-table of the LPV-MPC attitude loop (``radarfly.control.mpc.MPCConfig``)
-``cbf``            sub-table of the CBF safety filter (``radarfly.control.cbf_config.CBFConfig``)
+``cbf``            sub-table of the CBF safety filter (``radarfly.control.cbf.config.CBFConfig``)
 ``pid``, ``lqr``   sub-tables of the baselines (:class:`BaselineConfig`)
 =================  ==============================================================================  =========
 
@@ -40,7 +40,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from radarfly.control.cbf_config import CBFConfig, acceleration_limits
+from radarfly.control.cbf.config import CBFConfig, acceleration_limits
 from radarfly.control.registry import owned_tables
 from radarfly.errors import ScenarioError
 from radarfly.vehicle import VehicleParams

@@ -2,12 +2,12 @@
 
 Three radar layouts (``ridge``: DESIGN.md's hills and five radars; ``shadow``: a corridor whose only way
 through is a radar's terrain shadow; ``jacksboro``: a real USGS DEM with four radars on its ridge), each
-planned once and flown by the three controllers (the paper's ``lpv-mpc-itasmc``, ``pid``, ``lqr``) under
-two conditions - ``nominal`` (the paper's plant) and ``disturbed`` (:data:`radarfly.compare.DISTURBED`:
+planned once and flown by the three controllers (the paper's ``lpv-mpc-itasmc``, ``pid``, ``lqr``) under two
+conditions - ``nominal`` (the paper's plant) and ``disturbed`` (:data:`radarfly.campaign.compare.DISTURBED`:
 wind and gusts through drag, +20 % mass and inertia, sensor noise; several seeds) - each twice: through the
 CBF safety filter (the mission as the paper flies it) and without it (the tracking law alone, so tracking is
-not confused with the filter's deliberate deviations). A sensitivity run on ``ridge`` applies each
-disturbance on its own.
+not confused with the filter's deliberate deviations). A sensitivity run on ``ridge`` applies each disturbance
+on its own.
 
 Modules: :mod:`~radarfly.experiments.definitions` (what is flown), :mod:`~radarfly.experiments.run`
 (:func:`run_paper`), :mod:`~radarfly.experiments.records` (one :class:`FlightRecord` per flight),

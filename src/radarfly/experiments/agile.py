@@ -1,9 +1,9 @@
 """The agile set: flights that make the cascade's mechanisms act, flown by the three controllers.
 
-A figure-eight at an RMS speed of 9 m/s (:meth:`~radarfly.references.Figure8.for_speed`, 20 m half-width:
+A figure-eight at an RMS speed of 9 m/s (:meth:`~radarfly.sim.references.Figure8.for_speed`, 20 m half-width:
 6.0-12.7 m/s and up to ~8.3 m/s^2, beyond the 35 deg tilt limit's 6.9 m/s^2), 10 m position steps each
 with a quarter turn of the heading (:class:`TurningSteps`), a vertical climb at 95 % of the motors' limit
-(:meth:`~radarfly.references.Climb.at_motor_limit`) and the same climb with a 5 m sidestep at its start
+(:meth:`~radarfly.sim.references.Climb.at_motor_limit`) and the same climb with a 5 m sidestep at its start
 (:class:`ClimbSidestep`), each at ``motor_tau`` 0 and 40 ms, on the nominal plant (deterministic; the
 controllers' model is the plant).
 
@@ -37,7 +37,7 @@ import numpy as np
 
 from radarfly.experiments.definitions import CONTROLLERS
 from radarfly.interfaces import Reference
-from radarfly.references import Climb, Figure8, Steps
+from radarfly.sim.references import Climb, Figure8, Steps
 from radarfly.tuning.objective import saturated_steps
 from radarfly.vehicle import VehicleParams
 
@@ -58,7 +58,7 @@ AGILE_SIDESTEP_M = 5.0
 
 @dataclass
 class TurningSteps(Steps):
-    """:class:`~radarfly.references.Steps` whose every jump also turns the yaw reference by ``turn`` rad."""
+    """:class:`~radarfly.sim.references.Steps` whose every jump also turns the yaw reference by ``turn``."""
 
     turn: float = AGILE_STEP_TURN
     """Heading change at each jump, rad."""
@@ -71,7 +71,7 @@ class TurningSteps(Steps):
 
 @dataclass
 class ClimbSidestep(Climb):
-    """:class:`~radarfly.references.Climb` with a sidestep: the position reference jumps ``side`` m along x.
+    """:class:`~radarfly.sim.references.Climb` with a sidestep: the position reference jumps ``side`` m in x.
 
     The jump is at the climb's start; the velocity and acceleration references are those of the climb.
     """
@@ -210,7 +210,7 @@ def run_agile(
     each controller's derived design, so at 40 ms they fly derated like the design (docs/control.md, 11).
     """
     from radarfly.control.gains import available_gain_presets
-    from radarfly.parallel import process_map
+    from radarfly.runtime.parallel import process_map
 
     params = params or VehicleParams()
     have = available_gain_presets().get(gains, [])

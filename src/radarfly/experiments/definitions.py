@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from radarfly.compare import DISTURBED, without_cbf
+from radarfly.campaign.compare import DISTURBED, without_cbf
 
 
 @dataclass(frozen=True)
@@ -34,7 +34,7 @@ LAYOUTS = (
 CONTROLLERS = ("lpv-mpc-itasmc", "pid", "lqr")
 #: The paper's controller.
 CASCADE = "lpv-mpc-itasmc"
-#: The two conditions of every layout: the paper's plant and :data:`radarfly.compare.DISTURBED`.
+#: The two conditions of every layout: the paper's plant and :data:`radarfly.campaign.compare.DISTURBED`.
 CONDITIONS = ("nominal", "disturbed")
 #: Each disturbance of :data:`DISTURBED` alone (sensitivity run, tracking only, on ``ridge``).
 SENSITIVITY: dict[str, dict[str, Any]] = {

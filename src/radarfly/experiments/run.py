@@ -2,8 +2,8 @@
 
 Each layout is prepared once by the mission pipeline (:func:`radarfly.pipeline.prepare_mission`); every
 flight of a layout flies that plan object and that trajectory object (through
-:func:`radarfly.compare.compare`, which prepares each group with them), every controller of a condition
-and seed the same disturbance draws (``compare`` asserts both).
+:func:`radarfly.campaign.compare.compare`, which prepares each group with them), every controller of a
+condition and seed the same disturbance draws (``compare`` asserts both).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
-from radarfly.compare import compare, with_disturbance
+from radarfly.campaign.compare import compare, with_disturbance
 from radarfly.experiments.definitions import (
     LAYOUTS,
     QUICK_DURATION_S,
@@ -34,9 +34,9 @@ from radarfly.experiments.records import (
     masked_coverage_time,
     rmse_axes,
 )
-from radarfly.parallel import process_map
 from radarfly.pipeline import prepare_mission
-from radarfly.provenance import commit_description, machine_description
+from radarfly.runtime.parallel import process_map
+from radarfly.runtime.provenance import commit_description, machine_description
 
 
 class Feedback(Protocol):

@@ -13,7 +13,7 @@ from typing import Any
 from radarfly.experiments.definitions import NEAR_M
 from radarfly.experiments.records import FlightRecord
 from radarfly.experiments.summary import cbf_active_time, near_share
-from radarfly.metrics import UNBOUNDED_M
+from radarfly.sim.metrics import UNBOUNDED_M
 
 #: Values closer than this (relative) print as one RMSE instead of a range.
 SAME_RMSE_REL = 0.05

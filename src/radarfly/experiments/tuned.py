@@ -1,7 +1,7 @@
 """Tuned against untuned: every controller with its shipped ``tuned`` gains and with its design gains.
 
 Flown on held-out references (:data:`HELD_OUT`: none of them is in the tuning's training set) under
-:data:`radarfly.compare.DISTURBED` with :data:`EVAL_SEEDS` randomised disturbance seeds (seed streams
+:data:`radarfly.campaign.compare.DISTURBED` with :data:`EVAL_SEEDS` randomised disturbance seeds (seed streams
 distinct from the training's), plus one noise-only hover per seed for the motor-speed jitter. Each
 statistic is a mean with its 95 % bootstrap interval over the seeds
 (:func:`radarfly.experiments.stats.bootstrap_ci`).
@@ -23,11 +23,11 @@ from typing import Any
 
 import numpy as np
 
-from radarfly.compare import DISTURBED
+from radarfly.campaign.compare import DISTURBED
 from radarfly.experiments.definitions import CASCADE, CONTROLLERS, PAPER_RATE_VARIANT, paper_rate_tables
 from radarfly.experiments.stats import Interval, bootstrap_ci
 from radarfly.experiments.text import ci_text
-from radarfly.references import Figure8, Helix, Hover, Step
+from radarfly.sim.references import Figure8, Helix, Hover, Step
 from radarfly.tuning.objective import effort, jitter, noise_only, refused, saturated_steps, tilt_deg
 from radarfly.vehicle import VehicleParams
 
@@ -80,8 +80,8 @@ class EvalRecord:
 
 
 def _disturbance(keys: dict[str, Any], seed: int, index: int) -> Any:
-    from radarfly.disturbance import DisturbanceModel
     from radarfly.scenario import DisturbanceConfig
+    from radarfly.sim.disturbance import DisturbanceModel
 
     rng = np.random.default_rng([EVAL_SEED_BASE + seed, index])
     return DisturbanceModel.from_config(DisturbanceConfig(**keys), rng)
@@ -213,7 +213,7 @@ def run_tuned(
 ) -> TunedRun:
     """Fly every controller tuned and untuned on the held-out references, then the Pareto sweep."""
     from radarfly.control.gains import available_gain_presets
-    from radarfly.parallel import process_map
+    from radarfly.runtime.parallel import process_map
 
     params = params or VehicleParams()
     n = (QUICK_EVAL_SEEDS if quick else EVAL_SEEDS) if seeds is None else int(seeds)

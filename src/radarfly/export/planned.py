@@ -11,7 +11,7 @@ spline ``radarfly fly`` flies for that seed) and
 3. gives each leg its planned mean speed (arc length of the spline between the two waypoints over the
    planned time between them);
 4. converts the waypoints and the radars' antennas to (lat, lon, altitude AMSL) with the scenario's
-   :class:`~radarfly.geo.GeoFrame`; home is the ground under the start.
+   :class:`~radarfly.world.geo.GeoFrame`; home is the ground under the start.
 
 :func:`write_route` writes one of :data:`FORMATS`. The command line is ``radarfly.commands.export``.
 """
@@ -44,7 +44,7 @@ DENSE_SPACING_M = 0.5
 
 
 def require_geo(scn: Any) -> Any:
-    """The scenario's :class:`~radarfly.geo.GeoFrame`; a :class:`ScenarioError` naming ``geo`` without one."""
+    """The scenario's :class:`~radarfly.world.geo.GeoFrame`; :class:`ScenarioError` naming ``geo`` if none."""
     if scn.geo is None:
         raise ScenarioError(
             "geo", "this needs a geographic scenario: add [geo] origin = [lat_deg, lon_deg, alt_m]"

@@ -225,7 +225,7 @@ def coverage_ring(radar: RadarSite, segments: int = 72) -> tuple[FloatArray, Flo
     horizontal extent of the coverage, ignoring terrain masking and the Earth's curvature (a footprint
     on the ground would be smaller by the antenna's height, sqrt(range^2 - h^2)).
     """
-    from radarfly.geo import require_pyproj
+    from radarfly.world.geo import require_pyproj
 
     if segments < 8:
         raise ValueError(f"a coverage ring needs at least 8 segments, got {segments}")

@@ -24,12 +24,12 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from radarfly.errors import PlanningError
-from radarfly.estimates import check_grid
 from radarfly.planning.lattice import neighbour_pairs
 from radarfly.planning.problem import BackendResult, Problem
 from radarfly.planning.shortcut import polish
 from radarfly.planning.tree import Tree
 from radarfly.planning.validity import EdgeCost, ValidityChecker, densify
+from radarfly.scenario.estimates import check_grid
 
 #: Finest subdivision of the reference polish, m.
 REF_MIN_SEGMENT = 2.5
@@ -187,8 +187,9 @@ def reference_path(
 def run_grid(problem: Problem, t0: float) -> BackendResult:
     """Run the ``grid`` backend of :func:`radarfly.planning.plan` (to the end: it ignores the budget).
 
-    A voxel grid that cannot fit in memory is refused first (:func:`radarfly.estimates.check_grid`, the
-    check ``load_scenario`` makes when the scenario names this backend; here for ``plan(backend="grid")``).
+    A voxel grid that cannot fit in memory is refused first (:func:`radarfly.scenario.estimates.check_grid`,
+    the check ``load_scenario`` makes when the scenario names this backend; here for
+    ``plan(backend="grid")``).
     """
     check_grid(problem.scn)
     cfg = problem.scn.planner

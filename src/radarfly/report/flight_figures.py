@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from radarfly.flightlog import FlightLog
+    from radarfly.sim.flightlog import FlightLog
 
 #: File names of the figures, in the paper's numbering.
 FIGURE_FILES = {
@@ -88,7 +88,7 @@ def flight_figures(log: FlightLog, out_dir: str | Path, *, label: str = "") -> l
     Parameters
     ----------
     log
-        A flight log (:class:`radarfly.flightlog.FlightLog`).
+        A flight log (:class:`radarfly.sim.flightlog.FlightLog`).
     out_dir
         Folder (created if needed).
     label

@@ -31,7 +31,7 @@ from radarfly.report.coverage import coverage_shell  # noqa: E402
 from radarfly.report.topview import draw_top_view  # noqa: E402
 
 if TYPE_CHECKING:
-    from radarfly.flightlog import FlightLog
+    from radarfly.sim.flightlog import FlightLog
 
 #: File names of the mission figures, by the paper's numbering (12: ours).
 MISSION_FIGURE_FILES = {

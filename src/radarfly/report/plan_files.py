@@ -1,4 +1,4 @@
-"""The plan's CSV files, written by ``radarfly plan`` and by a mission's outputs (:mod:`radarfly.mission`).
+"""The plan's CSV files, written by ``radarfly plan`` and by a mission's outputs (:mod:`.mission`).
 
 ``waypoints.csv``: the smoothed polyline; ``trajectory.csv``: the time-parameterised spline sampled every
 :data:`CSV_PERIOD` s. (Not the autopilot mission files of :mod:`radarfly.export`.)

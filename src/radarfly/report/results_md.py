@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from radarfly.compare import with_disturbance
+from radarfly.campaign.compare import with_disturbance
 from radarfly.control.position import DISTURBANCE_BOUND_G
 from radarfly.experiments.claims import (
     ALIKE_RMSE_RATIO_MAX,
@@ -57,11 +57,11 @@ from radarfly.experiments.text import (
     rmse_text,
     span_x_text,
 )
-from radarfly.provenance import commit_description
 from radarfly.report.exposure_figures import exposure_lines, write_exposure_figures
 from radarfly.report.paper_figures import write_figures
 from radarfly.report.threat_figures import threat_lines, write_threat_figures
 from radarfly.report.tuning_figures import tuning_lines, write_tuning_figures
+from radarfly.runtime.provenance import commit_description
 
 
 def _rel(path: Path, base: Path) -> str:
@@ -228,7 +228,7 @@ def _headline(run: PaperRun) -> list[str]:
 
 def results_markdown(run: PaperRun, figures: dict[str, Path], md_dir: Path) -> str:
     """Compose the text of ``results.md``."""
-    from radarfly.mission import disturbance_text
+    from radarfly.report.mission import disturbance_text
 
     dist_scn = with_disturbance(run.layouts[0].scenario).disturbance
     n_flights = len(run.records) + len(run.sensitivity)

@@ -1,8 +1,8 @@
 """The tuning objective: fly a candidate on a set of references and disturbance draws, under shared limits.
 
 One evaluation flies the candidate's ``[controller]`` table on every reference of a :class:`TrainingSet`
-under :data:`radarfly.compare.DISTURBED` (each flight its own seeded draw), plus one hover under the sensor
-noise alone, and measures (definitions in ``docs/control.md``, section "Tuning"):
+under :data:`radarfly.campaign.compare.DISTURBED` (each flight its own seeded draw), plus one hover under the
+sensor noise alone, and measures (definitions in ``docs/control.md``, section "Tuning"):
 
 * ``rmse``: the geometric mean over the references of the position RMSE, m (the quantity minimised; the
   geometric mean weighs a relative gain on each reference alike, so a step's large RMSE does not drown the
@@ -27,9 +27,9 @@ from typing import Any
 
 import numpy as np
 
-from radarfly.compare import DISTURBED
+from radarfly.campaign.compare import DISTURBED
 from radarfly.errors import ScenarioError
-from radarfly.references import Figure8, Helix, Hover, Step
+from radarfly.sim.references import Figure8, Helix, Hover, Step
 from radarfly.vehicle import VehicleParams
 
 #: Cost of a candidate whose flight failed, m (far above any flown RMSE).
@@ -134,8 +134,8 @@ def jitter(log: Any, params: VehicleParams) -> float:
 
 
 def _disturbance(keys: dict[str, Any], seed: int, index: int) -> Any:
-    from radarfly.disturbance import DisturbanceModel
     from radarfly.scenario import DisturbanceConfig
+    from radarfly.sim.disturbance import DisturbanceModel
 
     return DisturbanceModel.from_config(DisturbanceConfig(**keys), np.random.default_rng([seed, index]))
 

@@ -12,12 +12,13 @@ atmospheric refraction (docs/geo.md, "Earth curvature in the line of sight"). It
 Two conventions of the world's heights have a 4/3-Earth model (:meth:`EarthModel.standard`):
 
 * ``"level"``: z is the height above the curved Earth (analytic terrain, a DEM read in its own metres),
-  the radar engineer's flattened profile. ``lowering = 1 / (2 k R_e)`` (:func:`radarfly.geo.curvature_drop`:
-  5.9 m at 10 km) and the range is the chord between the two points over the sphere of radius R_e
-  (:func:`radarfly.geo.slant_range` with k = 1): the true distance in space.
+  the radar engineer's flattened profile. ``lowering = 1 / (2 k R_e)``
+  (:func:`radarfly.world.geo.curvature_drop`: 5.9 m at 10 km) and the range is the chord between the two
+  points over the sphere of radius R_e (:func:`radarfly.world.geo.slant_range` with k = 1): the true distance
+  in space.
 * ``"enu"``: z is the east-north-up coordinate of the tangent frame (a GeoTIFF reprojected onto the local
   frame, whose heights already fall by the tangent plane's drop): only refraction is left,
-  ``lowering = -(1 - 1/k) / (2 R_e)`` (minus :func:`radarfly.geo.refraction_lift`: heights *raised* by
+  ``lowering = -(1 - 1/k) / (2 R_e)`` (minus :func:`radarfly.world.geo.refraction_lift`: heights *raised* by
   1.96 m at 10 km), and the range is the Euclidean distance, which is true geometry there.
 
 In both the range is the straight-line (chord) distance between antenna and point; the refracted path is
@@ -33,7 +34,13 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
-from radarfly.geo import EARTH_RADIUS_M, STANDARD_REFRACTION_K, curvature_drop, refraction_lift, slant_range
+from radarfly.world.geo import (
+    EARTH_RADIUS_M,
+    STANDARD_REFRACTION_K,
+    curvature_drop,
+    refraction_lift,
+    slant_range,
+)
 
 
 @dataclass(frozen=True)

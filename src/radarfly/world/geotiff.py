@@ -57,9 +57,9 @@ def reproject_dem(cfg: Any) -> tuple[FloatArray, float, tuple[float, float]]:
 
     ``cfg``: the ``TerrainConfig`` (or a mapping) with ``file`` and ``resolution``; a scenario's terrain
     also carries its placement (the ``[geo]`` origin, the x-y extent to cover), set at load by
-    :func:`radarfly.scenario_geo.place_terrain`. Row i, column j is local (x0 + j cell, y0 + i cell).
+    :func:`radarfly.scenario.geo.place_terrain`. Row i, column j is local (x0 + j cell, y0 + i cell).
     """
-    from radarfly.geo import EARTH_RADIUS_M, GeoFrame, require_pyproj
+    from radarfly.world.geo import EARTH_RADIUS_M, GeoFrame, require_pyproj
 
     path = Path(str(_field(cfg, "file")))
     resolution = float(_field(cfg, "resolution"))

@@ -1,14 +1,14 @@
 """Building many horizon tables at once: from the disk cache, else in parallel over radars.
 
 :func:`build_tables` fills the :attr:`~radarfly.world.HorizonTable.slope` of every table not yet in memory:
-first from the disk cache (:mod:`radarfly.world.table_cache`), then by computing the rest, spread over
-local processes (:func:`radarfly.parallel.process_map`) or a Dask cluster (``dask=`` an address such as
+first from the disk cache (:mod:`radarfly.world.table_cache`), then by computing the rest, spread over local
+processes (:func:`radarfly.runtime.parallel.process_map`) or a Dask cluster (``dask=`` an address such as
 ``"tcp://10.0.0.5:8786"`` or a ``distributed.Client``), and stores what it computed in the cache. Each table
-is computed by :func:`~radarfly.world.horizon.compute_slope`, vectorised over blocks of rays, so the result
-is the same whichever way it is built (tested).
+is computed by :func:`~radarfly.world.horizon.compute_slope`, vectorised over blocks of rays, so the result is
+the same whichever way it is built (tested).
 
 Local processes (docs/world.md, "Building the tables in parallel"): this process and ``workers - 1``
-forked children (:func:`radarfly.parallel.share_tasks`) take the tables one at a time from a shared
+forked children (:func:`radarfly.runtime.parallel.share_tasks`) take the tables one at a time from a shared
 counter, costliest (rays x range bins) first, so the one that finishes early takes the next and all finish
 within about one small table of each other; the children inherit the terrain and the task list (nothing is
 pickled under ``fork``), and every process writes its slopes straight into one shared-memory block and
@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from radarfly.errors import RadarflyError, ScenarioError
-from radarfly.parallel import share_tasks
+from radarfly.runtime.parallel import share_tasks
 from radarfly.world import table_cache
 from radarfly.world.horizon import HorizonTable, compute_slope
 from radarfly.world.terrain import Terrain

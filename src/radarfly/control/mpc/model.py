@@ -1,9 +1,9 @@
 """The LPV attitude model of the inner loop: scheduled A(sigma), B(sigma), the motor-speed set of the moments.
 
 Eqs. (14)-(17) of the paper with exact Z-Y-X Euler kinematics (the Euler rates themselves come from
-:mod:`radarfly.kinematics`, shared with the plant), the state layout of eq. (18) and the motor-speed polytope
-of the moments at a given collective thrust. The discretisation is in :mod:`radarfly.control.mpc.discretise`.
-See ``docs/attitude_mpc.md``.
+:mod:`~radarfly.vehicle.kinematics`, shared with the plant), the state layout of eq. (18) and the motor-speed
+polytope of the moments at a given collective thrust. The discretisation is in
+:mod:`radarfly.control.mpc.discretise`. See ``docs/attitude_mpc.md``.
 """
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from radarfly.kinematics import euler_rates_from_trig
 from radarfly.vehicle import VehicleParams, squared_speeds
+from radarfly.vehicle.kinematics import euler_rates_from_trig
 
 #: Indices of the angles and of the Euler rates in the 6-state ``x`` (and in the 9-state augmented one).
 ANGLES = np.array([0, 2, 4])
@@ -184,7 +184,7 @@ def rate_model_floats(
         cth = math.copysign(1e-6, cth)
     sec = 1.0 / cth
     tth = sth * sec
-    # the Euler rates from the one kinematics of radarfly.kinematics; W below is the same map as a matrix
+    # the Euler rates from radarfly.vehicle.kinematics; W below is the same map as a matrix
     dphi, dtheta, dpsi = euler_rates_from_trig(sf, cf, sth, cth, p, q, r)
     i0, i1, i2 = inv_inertia
     if not exact:

@@ -15,7 +15,7 @@ with ``status`` and ``reason``; an exception inside a flight is caught in the wo
 Threats (issue 13, ``CampaignSpec.threats`` / ``radarfly campaign --threats``): each flight also draws
 pop-ups near its route and movers that drive across it (:func:`draw_threats`), from the same seeded
 generator after every other draw (so the rest of the mission is the one drawn without threats). Each
-encounter is classified avoidable or unavoidable and scored apart (:mod:`radarfly.encounters`).
+encounter is classified avoidable or unavoidable and scored apart (:mod:`radarfly.sim.encounters`).
 """
 
 from __future__ import annotations
@@ -35,12 +35,12 @@ from typing import Any
 
 import numpy as np
 
-from radarfly.campaign_threats import Route, draw_threats, trajectory_route
-from radarfly.encounters import encounter_columns
+from radarfly.campaign.threats import Route, draw_threats, trajectory_route
 from radarfly.errors import PlanningError, ScenarioError
-from radarfly.metrics import EXTRA_METRIC_NAMES, METRIC_NAMES
-from radarfly.parallel import process_map
+from radarfly.runtime.parallel import process_map
 from radarfly.scenario import Scenario
+from radarfly.sim.encounters import encounter_columns
+from radarfly.sim.metrics import EXTRA_METRIC_NAMES, METRIC_NAMES
 
 #: Metrics stored per flight (the FlightResult.metrics names of DESIGN.md).
 METRIC_KEYS = METRIC_NAMES + EXTRA_METRIC_NAMES
@@ -109,7 +109,7 @@ def random_scenario(
 ) -> tuple[dict[str, Any], dict[str, float]]:
     """Draw flight ``index``'s scenario (as a dict) and the parameters that describe it (for the table).
 
-    With ``spec.threats`` the threats are aimed at ``route`` (:func:`~radarfly.campaign_threats.draw_threats`;
+    With ``spec.threats`` the threats are aimed at ``route`` (:func:`~radarfly.campaign.threats.draw_threats`;
     None: the straight line).
     """
     spec = spec or CampaignSpec()
@@ -444,7 +444,7 @@ def summarize(table: Any) -> dict[str, Any]:
 
 
 def _encounter_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """Encounter totals of a campaign with threats (:mod:`radarfly.encounters`).
+    """Encounter totals of a campaign with threats (:mod:`radarfly.sim.encounters`).
 
     The target is 0 detected steps in every avoidable one; the unavoidable ones are counted apart, with
     their times to get out.

@@ -13,7 +13,7 @@ critical-damping double pole, ``k1 = k2 = rate``. The filtered trajectory of the
 the double integrator by an acceleration error e (attitude-loop lag, motor limits, wind): the rows require
 the condition for every ``|e| <= accel_error_bound``, a margin measured on the full cascade (docs/cbf.md).
 
-Barriers (:mod:`radarfly.control.cbf_barriers`):
+Barriers (:mod:`radarfly.control.cbf.barriers`):
 
 * per radar, the distance outside its coverage sphere grown by ``margin``; with terrain masking, combined by
   a conservative smooth maximum with the radar's *shadow* barrier (depth below its masking ray), so flying
@@ -36,9 +36,9 @@ from typing import Any
 
 import numpy as np
 
-from radarfly.control.cbf_config import CBFConfig
-from radarfly.control.cbf_qp import FilterQP
-from radarfly.control.cbf_rows import BarrierRows
+from radarfly.control.cbf.config import CBFConfig
+from radarfly.control.cbf.qp import FilterQP
+from radarfly.control.cbf.rows import BarrierRows
 from radarfly.vehicle import VehicleParams
 
 
@@ -46,12 +46,12 @@ class SafetyFilter(BarrierRows):
     """Exponential-CBF safety filter on the desired acceleration v (paper section 5.2).
 
     Build with :meth:`from_config`; call :meth:`filter` once per outer-loop step. The barriers and their
-    rows are :class:`~radarfly.control.cbf_rows.BarrierRows`' (the base class), the QP is :attr:`qp`
-    (:class:`~radarfly.control.cbf_qp.FilterQP`); this class adds the disturbance observer, the fast
+    rows are :class:`~radarfly.control.cbf.rows.BarrierRows`' (the base class), the QP is :attr:`qp`
+    (:class:`~radarfly.control.cbf.qp.FilterQP`); this class adds the disturbance observer, the fast
     paths, the counters and the fallback.
 
     Parameters and the barrier attributes (``config``, ``limits``, ``terrain_model``, ``masking``,
-    ``shadows``) are :class:`~radarfly.control.cbf_rows.BarrierRows`'.
+    ``shadows``) are :class:`~radarfly.control.cbf.rows.BarrierRows`'.
 
     Attributes
     ----------
@@ -148,7 +148,7 @@ class SafetyFilter(BarrierRows):
         Parameters
         ----------
         t
-            Time, s: places the radars that appear or move (issue 13; :mod:`radarfly.control.cbf_threats`)
+            Time, s: places the radars that appear or move (issue 13; :mod:`radarfly.control.cbf.threats`)
             and steps the disturbance observer.
         pos, vel
             Measured position (m) and velocity (m/s), inertial frame, (3,).

@@ -25,9 +25,9 @@ from typing import Literal
 
 import numpy as np
 
-from radarfly.airframes import preset_fields
-from radarfly.kinematics import euler_rates_from_trig
-from radarfly.vehicle_state import ExternalInput, QuadState  # public here too (their first home)
+from radarfly.vehicle.airframes import preset_fields
+from radarfly.vehicle.kinematics import euler_rates_from_trig
+from radarfly.vehicle.state import ExternalInput, QuadState  # public here too (their first home)
 
 #: Gravitational acceleration, m/s^2 (the teaching example's value; the paper writes 9.8).
 G = 9.81

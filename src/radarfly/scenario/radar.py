@@ -14,8 +14,8 @@ from typing import Annotated, Literal
 
 from pydantic import Field
 
-from radarfly.scenario_base import Length, NonNegLength, PositiveLength, StrictModel
-from radarfly.scenario_geo import Latitude, Longitude
+from radarfly.scenario.base import Length, NonNegLength, PositiveLength, StrictModel
+from radarfly.scenario.geo import Latitude, Longitude
 
 #: Largest speed of a moving radar, m/s (a fast road vehicle is ~40 m/s; more is a unit mistake).
 MAX_RADAR_SPEED = 100.0

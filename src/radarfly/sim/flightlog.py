@@ -3,7 +3,7 @@
 The log is the time series at the controller rate (CSV / Parquet); the result holds the log, the metrics
 and the status.
 
-Below both the simulator (:mod:`radarfly.sim`, which fills them) and the metrics (:mod:`radarfly.metrics`,
+Below both the simulator (:mod:`radarfly.sim`, which fills them) and the metrics (:mod:`radarfly.sim.metrics`,
 which read a log), so neither imports the other's layer back.
 """
 
@@ -202,7 +202,7 @@ class FlightResult:
     log: FlightLog
     """Time series at the controller rate."""
     metrics: dict[str, Any]
-    """The DESIGN.md metrics (see :mod:`radarfly.metrics`)."""
+    """The DESIGN.md metrics (see :mod:`radarfly.sim.metrics`)."""
     status: str
     """``"ok"`` or the reason the flight stopped."""
     reference: Any

@@ -1,7 +1,7 @@
 """The base model and the bounded number types that every scenario table shares.
 
 :class:`StrictModel`: unknown keys are errors, NaN/inf are errors, assignment re-validates, and each field's
-docstring is its documentation (``docs/scenario.md`` is generated from them by :mod:`radarfly.scenario_doc`).
+docstring is its documentation (``docs/scenario.md`` is generated from them by :mod:`radarfly.scenario.doc`).
 """
 
 from __future__ import annotations

@@ -32,7 +32,7 @@ def filter_a_max(params: Any, cbf: dict[str, Any] | None = None) -> float:
     ``g tan(tilt_max) cos(pi / tilt_facets)`` (the facets' inscribed cone; the CBF's settings ``cbf``, its
     defaults otherwise: 35 deg, 8 facets, 6.35 m/s^2 at g = 9.81).
     """
-    from radarfly.control.cbf_config import CBFConfig, acceleration_limits
+    from radarfly.control.cbf.config import CBFConfig, acceleration_limits
 
     limits = acceleration_limits(params, CBFConfig.from_dict(dict(cbf or {})))
     return float(limits.tan_eff * limits.g)

@@ -15,15 +15,15 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from radarfly.airframes import PRESET_NAMES
 from radarfly.errors import ScenarioError
-from radarfly.estimates import check_estimates
-from radarfly.scenario_base import Length, NonNegLength, PositiveLength, StrictModel
-from radarfly.scenario_geo import GeoConfig, Latitude, Longitude, place_terrain, resolve_latlon
-from radarfly.scenario_radar import RadarConfig, RCSConfig
+from radarfly.scenario.base import Length, NonNegLength, PositiveLength, StrictModel
+from radarfly.scenario.estimates import check_estimates
+from radarfly.scenario.geo import GeoConfig, Latitude, Longitude, place_terrain, resolve_latlon
+from radarfly.scenario.radar import RadarConfig, RCSConfig
 from radarfly.vehicle import VehicleParams
+from radarfly.vehicle.airframes import PRESET_NAMES
 
-# the shared base and number types (scenario_base.py); _Model is this module's name for the base
+# the shared base and number types (scenario/base.py); _Model is this module's name for the base
 _Model = StrictModel
 
 
@@ -321,7 +321,7 @@ class Scenario(_Model):
     @model_validator(mode="before")
     @classmethod
     def _latlon(cls, data: Any) -> Any:
-        # positions given in degrees become local x, y before any field is validated (scenario_geo.py)
+        # positions given in degrees become local x, y before any field is validated (scenario/geo.py)
         return resolve_latlon(data)
 
     @model_validator(mode="after")
@@ -354,7 +354,7 @@ class Scenario(_Model):
             check_scenario_alone(scn)
             # The endpoint checks build the world, a layer above this one: imported here, not at module
             # level, so radarfly.scenario is importable (and `import radarfly` cheap) without the world layer.
-            from radarfly.world.checks import check_scenario_world
+            from radarfly.scenario.world_checks import check_scenario_world
 
             check_scenario_world(scn)
         check_controller(scn)
@@ -421,8 +421,8 @@ def _to_scenario_error(exc: ValidationError) -> ScenarioError:
 def check_scenario_alone(scn: Scenario) -> None:
     """Cross-field checks that need no world: radar ranges, a flyable airframe, the estimates.
 
-    The estimates are :func:`radarfly.estimates.check_estimates`'s. A radar outside the flight area is
-    legitimate (it looks in from outside) and passes.
+    The estimates are :func:`radarfly.scenario.estimates.check_estimates`'s. A radar outside the flight
+    area is legitimate (it looks in from outside) and passes.
     """
     bounds = scn.world.as_array()
     for i, r in enumerate(scn.radars):
@@ -432,7 +432,7 @@ def check_scenario_alone(scn: Scenario) -> None:
             )
     vehicle_params(scn)  # raises ScenarioError("vehicle", ...) for an airframe that cannot fly
     # Inputs beyond the machine's means (a DEM or voxel grid that cannot fit, a flight of hours): refused
-    # here, before the world is built, naming the field and the estimate (radarfly.estimates).
+    # here, before the world is built, naming the field and the estimate (radarfly.scenario.estimates).
     check_estimates(scn)
 
 

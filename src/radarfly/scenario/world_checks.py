@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from radarfly.errors import ScenarioError
-from radarfly.estimates import check_world_estimates
+from radarfly.scenario.estimates import check_world_estimates
 from radarfly.world.world import World
 
 

@@ -1,7 +1,7 @@
 """The ``[geo]`` table of a scenario and its ``latlon`` positions, converted to local x, y at load.
 
 ``[geo] origin = [lat_deg, lon_deg, alt_m]`` places the scenario's local east-north-up frame on the WGS84
-globe (:class:`radarfly.geo.GeoFrame`, docs/geo.md). With it, a position may be given in degrees:
+globe (:class:`radarfly.world.geo.GeoFrame`, docs/geo.md). With it, a position may be given in degrees:
 
 * a radar: ``latlon = [lat, lon]`` instead of ``position = [x, y]``;
 * the mission: ``start_latlon = [lat, lon, z_agl]`` instead of ``start = [x, y, z_agl]`` (and
@@ -14,7 +14,7 @@ sees local metres. The ``latlon`` keys stay in the model as a record; both keys 
 when they agree to 1 mm (a dumped scenario holds both). Errors name the key: ``radars[1].latlon: needs a
 [geo] table ...`` (without ``[geo]``), ``mission.start_latlon: give start or start_latlon, not both``.
 
-This module imports pyproj (through :mod:`radarfly.geo`) only when a ``latlon`` is converted.
+This module imports pyproj (through :mod:`radarfly.world.geo`) only when a ``latlon`` is converted.
 """
 
 from __future__ import annotations
@@ -56,8 +56,8 @@ class GeoConfig(BaseModel):
     [geo], radars[].latlon and mission.start_latlon / goal_latlon may replace local x, y."""
 
     def frame(self) -> Any:
-        """The :class:`radarfly.geo.GeoFrame` of this origin (needs pyproj, the ``geo`` extra)."""
-        from radarfly.geo import GeoFrame
+        """The :class:`radarfly.world.geo.GeoFrame` of this origin (needs pyproj, the ``geo`` extra)."""
+        from radarfly.world.geo import GeoFrame
 
         return GeoFrame.from_origin(self.origin)
 

@@ -1,7 +1,7 @@
 """The state of the quadrotor and the disturbances acting on it: plain data, re-exported by radarfly.vehicle.
 
 Kept apart from the plant so that :mod:`radarfly.vehicle` (parameters, mixer, model, integrators) stays one
-readable module under the size limit; ``from radarfly.vehicle import QuadState`` keeps working.
+readable module under the size limit; ``from radarfly.vehicle.plant import QuadState`` keeps working.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Radars that appear or move in the CBF safety filter (issue 13): time-varying barriers.
 
-The filter's barriers of :mod:`radarfly.control.cbf_rows` are functions of the position alone. A radar that
+The filter's barriers of :mod:`radarfly.control.cbf.rows` are functions of the position alone. A radar that
 appears (``appears_at > 0``) or moves (``velocity != 0``) makes its barrier a function of time too; this
 module writes those (docs/cbf.md, "Time-varying barriers"):
 
@@ -26,8 +26,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from radarfly.control.cbf_barriers import GridSurface, Term, sphere_term
-from radarfly.control.cbf_config import CBFConfig
+from radarfly.control.cbf.barriers import GridSurface, Term, sphere_term
+from radarfly.control.cbf.config import CBFConfig
 from radarfly.world.radar import Radar
 from radarfly.world.threats import is_timed
 

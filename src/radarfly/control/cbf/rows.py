@@ -6,7 +6,7 @@ and the speed limit, each turned into a row ``G . v >= lb`` of the exponential C
 ``h'' + (k1 + k2) h' + k1 k2 h >= 0`` robust to ``|e| <= accel_error_bound`` (see the module docstring of
 :mod:`radarfly.control.cbf` and docs/cbf.md). Rows that no admissible v can violate are dropped.
 
-Radars that appear or move (issue 13) are held apart, in :class:`~radarfly.control.cbf_threats.TimedRadars`
+Radars that appear or move (issue 13) are held apart, in :class:`~radarfly.control.cbf.threats.TimedRadars`
 (time-varying barriers, written at the filter's time ``t``); a world of still radars on from take-off has
 none, and its rows are the first round's, bit for bit.
 """
@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from radarfly.control.cbf_barriers import (
+from radarfly.control.cbf.barriers import (
     GridSurface,
     Term,
     shadow_surface,
@@ -28,8 +28,8 @@ from radarfly.control.cbf_barriers import (
     terrain_surface,
     terrain_term,
 )
-from radarfly.control.cbf_config import CBFConfig, acceleration_limits
-from radarfly.control.cbf_threats import TimedRadars
+from radarfly.control.cbf.config import CBFConfig, acceleration_limits
+from radarfly.control.cbf.threats import TimedRadars
 from radarfly.vehicle import VehicleParams
 from radarfly.world.threats import is_timed
 
@@ -106,7 +106,7 @@ class BarrierRows:
                 near = set(world.radars_reaching(extra).tolist())
             self.shadows = [
                 shadow_surface(r, world.terrain, world.bounds, float(d), cell=cell, floor=floor)
-                if k in near and not r.is_moving  # a moving radar has no shadow barrier (cbf_threats)
+                if k in near and not r.is_moving  # a moving radar has no shadow barrier (cbf/threats.py)
                 else None
                 for k, (r, d) in enumerate(zip(radars, reach, strict=True))
             ]
@@ -174,7 +174,7 @@ class BarrierRows:
         ``"x_min"``, ``"x_max"``, ``"y_min"``, ``"y_max"``, ``"z_min"``, ``"z_max"``. Values: ``(h m, Gx, Gy,
         Gz, h' m/s, p'^T Hess(h) p' m/s^2)``, so that ``h'' = G . a + c`` for the acceleration a.
         Unlike :meth:`filter` this evaluates every radar, however far; a radar that appears or moves at
-        time ``t`` (s): only once on, where it is then (:mod:`radarfly.control.cbf_threats`).
+        time ``t`` (s): only once on, where it is then (:mod:`radarfly.control.cbf.threats`).
         """
         x, y, z = (float(c) for c in pos)
         vx, vy, vz = (float(c) for c in vel)

@@ -1,6 +1,6 @@
 """Generate ``docs/scenario.md`` from the pydantic models, so the reference never drifts from the code.
 
-Run ``python -m radarfly.scenario_doc > docs/scenario.md``; a test checks the file is current.
+Run ``python -m radarfly.scenario.doc > docs/scenario.md``; a test checks the file is current.
 """
 
 from __future__ import annotations
@@ -72,9 +72,9 @@ Decisions named here:
   Detection as a probability: `radars[].scan_period`, `swerling`, `rcs_reference` and
   `[vehicle] rcs = {front, side, top, bottom}` (docs/detection.md). Every one of them defaults to the
   first round's model (on from take-off, still, a continuous look at a steady target of the vehicle's
-  mean cross-section). The radar and cross-section tables live in `src/radarfly/scenario_radar.py`.
+  mean cross-section). The radar and cross-section tables live in `src/radarfly/scenario/radar.py`.
 
-Generated from `src/radarfly/scenario.py` by `python -m radarfly.scenario_doc`.
+Generated from `src/radarfly/scenario/model.py` by `python -m radarfly.scenario.doc`.
 """
 
 

@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass, fields
 from typing import Any
 
-from radarfly.control.cbf_barriers import AccelerationLimits
+from radarfly.control.cbf.barriers import AccelerationLimits
 from radarfly.errors import ScenarioError
 from radarfly.vehicle import VehicleParams
 

@@ -38,7 +38,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 if TYPE_CHECKING:
-    from radarfly.flightlog import FlightLog
+    from radarfly.sim.flightlog import FlightLog
 
 #: Value of a margin/clearance metric that is unbounded (no world, or no radar in line of sight), m.
 UNBOUNDED_M = 1.0e6

@@ -1,7 +1,7 @@
 """The closed loop: plant, controller and disturbances at their rates, filling the flight log.
 
 ``rf.fly`` (which prepares the mission, then calls :func:`simulate`) is :mod:`radarfly.pipeline`; the log
-and the result types are :mod:`radarfly.flightlog`.
+and the result types are :mod:`radarfly.sim.flightlog`.
 
 One controller step every ``ctrl.dt``; between two steps the plant is integrated over ``n_sub =
 round(ctrl.dt / plant_dt)`` sub-steps of ``ctrl.dt / n_sub`` (RK4 or Euler, :meth:`Quadrotor.step_lists`)
@@ -28,9 +28,9 @@ from typing import Any
 import numpy as np
 
 from radarfly.errors import FlightError
-from radarfly.flightlog import FlightLog, FlightResult
 from radarfly.interfaces import Controller, FlownController, Reference, SafetyFilterLike
-from radarfly.metrics import compute_metrics, world_series
+from radarfly.sim.flightlog import FlightLog, FlightResult
+from radarfly.sim.metrics import compute_metrics, world_series
 from radarfly.vehicle import ExternalInput, Quadrotor, QuadState, VehicleParams
 from radarfly.world.flight_detection import detection_metrics
 
@@ -177,7 +177,8 @@ def simulate(
     initial_state
         None: ``reference.initial_state(params)`` if it has one, else hovering at ``reference.sample(0)``.
     disturbance
-        A :class:`radarfly.disturbance.DisturbanceModel` (wind, gusts, force, plant mismatch, noise) or None.
+        A :class:`~radarfly.sim.disturbance.DisturbanceModel` (wind, gusts, force, plant mismatch, noise)
+        or None.
     plant_dt
         Plant integration step, s (rounded so a whole number of sub-steps fits in ``controller.dt``).
     integrator

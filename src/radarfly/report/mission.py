@@ -5,7 +5,7 @@ plan (``rf.plan``) -> trajectory (the planner's spline, ``Plan.trajectory``) -> 
 metrics -> warnings -> outputs::
 
     import radarfly as rf
-    from radarfly.mission import fly_mission, write_outputs
+    from radarfly.report.mission import fly_mission, write_outputs
     m = fly_mission(rf.load_scenario("scenarios/ridge.toml"), "lpv-mpc-itasmc", seed=0)
     files = write_outputs(m, "out/ridge")      # log.csv, metrics.json, fig04..fig12, report.html, ...
 
@@ -48,7 +48,7 @@ class Mission:
     trajectory: Any
     """The time-parameterised spline flown (:class:`~radarfly.planning.Trajectory`)."""
     result: Any
-    """The :class:`~radarfly.flightlog.FlightResult`."""
+    """The :class:`~radarfly.sim.flightlog.FlightResult`."""
     controller: str
     """Registered controller name."""
     seed: int

@@ -2,7 +2,7 @@
 
 ``minimise |v - target|^2`` subject to the limit polytope (hard) and the barrier rows ``G v >= lb``; when the
 rows are infeasible, one slack ``>= 0`` per group of rows (radar, terrain, bounds/speed) with a heavy
-weight each (:class:`~radarfly.control.cbf_config.CBFConfig`'s ``*_slack_weight``). The filter that builds
+weight each (:class:`~radarfly.control.cbf.config.CBFConfig`'s ``*_slack_weight``). The filter that builds
 the rows and keeps the counters is :class:`radarfly.control.cbf.SafetyFilter`.
 """
 
@@ -11,7 +11,7 @@ from __future__ import annotations
 import daqp
 import numpy as np
 
-from radarfly.control.cbf_barriers import AccelerationLimits
+from radarfly.control.cbf.barriers import AccelerationLimits
 
 INF = 1.0e30
 """DAQP's "no bound"."""

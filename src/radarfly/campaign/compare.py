@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from radarfly.errors import ScenarioError
-from radarfly.metrics import EXTRA_METRIC_NAMES, METRIC_NAMES
+from radarfly.sim.metrics import EXTRA_METRIC_NAMES, METRIC_NAMES
 
 #: Configuration overrides of each ablation of the paper's cascade.
 ABLATIONS: dict[str, dict[str, Any]] = {
@@ -73,7 +73,7 @@ class Entry:
     config: dict[str, Any]
     """Controller configuration overrides."""
     result: Any
-    """The :class:`~radarfly.flightlog.FlightResult`."""
+    """The :class:`~radarfly.sim.flightlog.FlightResult`."""
     cbf: bool = False
     """The flight went through the CBF safety filter."""
 
@@ -135,7 +135,7 @@ class Comparison:
                 "coverage; their error is the tracking law's alone)"
             )
         if self.scenario is not None:
-            from radarfly.mission import disturbance_text
+            from radarfly.report.mission import disturbance_text
 
             d = self.scenario.disturbance
             out.append(
@@ -209,8 +209,8 @@ def compare(
     entries
         ``(label, controller, config)`` rows instead of ``controllers`` and ``ablations``.
     """
-    from radarfly.mission import flew_with_cbf
     from radarfly.pipeline import fly_prepared, prepare_mission
+    from radarfly.report.mission import flew_with_cbf
 
     rows = list(entries) if entries is not None else parse_entries(controllers, ablations)
     prep = prepare_mission(
@@ -235,7 +235,7 @@ def _fmt(v: Any) -> str:
     if isinstance(v, float):
         if not math.isfinite(v):
             return str(v)
-        from radarfly.metrics import UNBOUNDED_M
+        from radarfly.sim.metrics import UNBOUNDED_M
 
         if v >= UNBOUNDED_M:
             return "none in sight"
