@@ -177,10 +177,13 @@ def test_square_law_detector_monte_carlo(swerling: int) -> None:
 # ---- North's approximation ----------------------------------------------------------------------------
 
 
-def test_north_is_todays_world_formula() -> None:
+def test_north_is_the_world_formula() -> None:
+    # one implementation: the radar's coverage model calls North's approximation of this module
+    assert pd_from_snr is pd_north
     snr = db_to_linear(SNR_DB_GRID)
-    for pfa in PFA_GRID:
-        np.testing.assert_array_equal(pd_north(snr, pfa), pd_from_snr(snr, pfa))
+    for pfa in PFA_GRID:  # the formula itself, against its closed form
+        expect = 0.5 * np.array([math.erfc(math.sqrt(-math.log(pfa)) - math.sqrt(v + 0.5)) for v in snr])
+        np.testing.assert_allclose(pd_north(snr, pfa), expect, rtol=1e-12, atol=1e-300)
 
 
 def test_north_within_001_in_its_region_and_not_beyond() -> None:
@@ -350,8 +353,8 @@ def test_input_validation() -> None:
 def test_north_look_model_is_todays_radar_bit_for_bit() -> None:
     from radarfly.world.radar import Radar, snr_for_pd
 
+    assert snr_for_pd is snr_required_north  # one implementation of the calibration
     for pd_at, pfa in ((0.9, 1e-6), (0.5, 1e-4), (0.99, 1e-3)):
-        assert snr_required_north(pd_at, pfa) == snr_for_pd(pd_at, pfa)
         radar = Radar("R", 0.0, 0.0, coverage_radius=220.0, pd_at_range=pd_at, pfa=pfa)
         model = LookModel(220.0, 0.0333, pd_at_range=pd_at, pfa=pfa, north=True)
         r = np.array([1.0, 50.0, 219.9, 220.0, 400.0, 550.0])

@@ -206,20 +206,3 @@ def _chain(pred: np.ndarray, source: int, target: int) -> np.ndarray:
     while out[-1] != source:
         out.append(int(pred[out[-1]]))
     return np.array(out[::-1], dtype=np.intp)
-
-
-def lazy_lattice_paths(
-    checker: ValidityChecker,
-    start: np.ndarray,
-    goal: np.ndarray,
-    deadline: float,
-    *,
-    alternatives: int = 0,
-    target_points: int = 8_000,
-) -> list[np.ndarray]:
-    """Find valid paths by a lazy coarse-lattice search; empty when the lattice has none.
-
-    See the module docstring and :meth:`LazyLattice.paths`.
-    """
-    lattice = LazyLattice(checker, target_points)
-    return lattice.paths(np.asarray(start, float), np.asarray(goal, float), deadline, alternatives)

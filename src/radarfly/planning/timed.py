@@ -221,9 +221,6 @@ class TimedChecker(ValidityChecker):
         out.reach = np.array([r.coverage_radius + self.margin + out.sphere_buffer for r in self.radars])
         return out
 
-    def is_start_clear(self) -> bool:
-        """Whether the start itself is valid (a radar may have appeared on top of the vehicle)."""
-        return self.is_valid(self.start)
 
 
 def timed_checker(

@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Literal, Protocol
+from typing import Any, Literal
 
 import numpy as np
 
@@ -26,17 +26,6 @@ from radarfly.interfaces import Reference
 from radarfly.vehicle import QuadState, VehicleParams
 
 YawMode = Literal["velocity", "fixed"]
-
-
-class ReferenceTrajectory(Protocol):
-    """What the simulator needs of a reference."""
-
-    duration: float
-    """Length of the reference, s."""
-
-    def sample(self, t: float) -> Reference:
-        """Return the reference at time ``t`` (s)."""
-        ...
 
 
 def trimmed_state(ref: Reference, params: VehicleParams) -> QuadState:

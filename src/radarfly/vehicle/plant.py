@@ -236,11 +236,6 @@ def unmix(inputs: np.ndarray, params: VehicleParams, *, clamp: bool = True) -> n
     return np.sqrt(w2)
 
 
-def clamp_motor_speeds(motor_speeds: np.ndarray, params: VehicleParams) -> np.ndarray:
-    """Clip motor speeds to [omega_min, omega_max], rad/s."""
-    return np.clip(np.asarray(motor_speeds, dtype=float), params.omega_min, params.omega_max)
-
-
 def derivative(
     x: np.ndarray | list[float],
     motor_speeds: np.ndarray | list[float],

@@ -12,7 +12,8 @@ Conventions (docs/detection.md):
   fluctuations: successive looks (scans) see independent draws, as the cumulative probability assumes.
 
 Nothing here knows scenarios or radars: :class:`LookModel` is the calibration ``range`` / ``pd_at_range`` /
-``rcs_reference`` the radar will hold once issue 16 is wired in.
+``rcs_reference`` a radar holds; :mod:`radarfly.world.radar` calibrates its coverage with :func:`pd_north` and
+:func:`snr_required_north` (there named ``pd_from_snr`` and ``snr_for_pd``).
 """
 
 from __future__ import annotations
@@ -106,10 +107,8 @@ def pd_swerling3(snr: ArrayLike, pfa: ArrayLike, *, db: bool = False) -> np.ndar
 def pd_north(snr: ArrayLike, pfa: ArrayLike, *, db: bool = False) -> np.ndarray:
     """North's approximation of the steady-target Pd: ``0.5 erfc(sqrt(-ln pfa) - sqrt(snr + 0.5))``.
 
-    Same formula as :func:`radarfly.world.radar.pd_from_snr` (today's world model, a test checks they agree);
-    kept here so this module does not import radar.py, which will import this one when issue 16 is wired in
-    (then pd_from_snr can become this function). Within 0.01 of the exact value only in the region of
-    :func:`north_within_tolerance`.
+    The radar's coverage model (``radarfly.world.pd_from_snr`` is this function). Within 0.01 of the exact
+    value only in the region of :func:`north_within_tolerance`.
     """
     s = _snr(snr, db)
     return 0.5 * erfc(np.sqrt(_threshold(pfa)) - np.sqrt(s + 0.5))
@@ -118,9 +117,8 @@ def pd_north(snr: ArrayLike, pfa: ArrayLike, *, db: bool = False) -> np.ndarray:
 def snr_required_north(pd: ArrayLike, pfa: float) -> np.ndarray:
     """Closed-form inverse of :func:`pd_north`: ``(sqrt(-ln pfa) - erfcinv(2 pd))^2 - 0.5``.
 
-    The same arithmetic as :func:`radarfly.world.radar.snr_for_pd` (a test checks they agree bit for bit;
-    kept here for the reason given in :func:`pd_north`), so a :class:`LookModel` with ``north=True``
-    reproduces today's calibration exactly.
+    The radar's calibration (``radarfly.world.snr_for_pd`` is this function), so a :class:`LookModel` with
+    ``north=True`` reproduces the coverage model's calibration exactly.
     """
     p = np.asarray(pd, dtype=float)
     root = np.sqrt(-np.log(pfa)) - erfcinv(2.0 * p)  # = sqrt(snr + 0.5)

@@ -22,8 +22,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.special import erfc, erfcinv
 
+from radarfly.world.detection import pd_north as pd_from_snr
+from radarfly.world.detection import snr_required_north as snr_for_pd
 from radarfly.world.earth import FLAT, EarthModel
 from radarfly.world.horizon import HorizonTable
 from radarfly.world.terrain import Terrain
@@ -34,43 +35,6 @@ if TYPE_CHECKING:
 #: Exposure is counted out to this multiple of the coverage radius and is zero beyond (the radar is not
 #: evaluated there at all): with the defaults pd_at_range = 0.9, pfa = 1e-6, Pd(2.5 R) = 7e-5.
 EXPOSURE_RANGE_FACTOR = 2.5
-
-
-# ---- detection probability ----------------------------------------------------------------------------
-
-
-def pd_from_snr(snr: ArrayLike, pfa: float) -> np.ndarray:
-    """Single-pulse Swerling-0 detection probability, North's approximation (Mahafza).
-
-    Parameters
-    ----------
-    snr
-        Signal-to-noise power ratio, linear (not dB), >= 0.
-    pfa
-        False-alarm probability, in (0, 1).
-
-    Returns
-    -------
-    numpy.ndarray
-        ``0.5 erfc(sqrt(-ln pfa) - sqrt(snr + 0.5))``, same shape as ``snr``.
-    """
-    return 0.5 * erfc(np.sqrt(-np.log(pfa)) - np.sqrt(np.asarray(snr, dtype=float) + 0.5))
-
-
-def snr_for_pd(pd: ArrayLike, pfa: float) -> np.ndarray:
-    """Exact inverse of :func:`pd_from_snr`: the linear SNR at which the detection probability is ``pd``.
-
-    Raises
-    ------
-    ValueError
-        If ``pd`` is outside (Pd(SNR=0), 1): no non-negative SNR gives it.
-    """
-    p = np.asarray(pd, dtype=float)
-    root = np.sqrt(-np.log(pfa)) - erfcinv(2.0 * p)  # = sqrt(snr + 0.5)
-    if np.any(~np.isfinite(root)) or np.any(root < np.sqrt(0.5)):
-        floor = float(pd_from_snr(0.0, pfa))
-        raise ValueError(f"pd must lie in ({floor:.3g}, 1) for pfa={pfa:g}, got {pd!r}")
-    return root * root - 0.5
 
 
 # ---- the radar ----------------------------------------------------------------------------------------
@@ -194,11 +158,6 @@ class Radar:
             lowering=earth.lowering,
         )
         return dataclasses.replace(self, antenna_z=z, horizon=table, terrain=terrain, earth=earth)
-
-    @property
-    def is_bound(self) -> bool:
-        """Whether :meth:`bind` has placed the radar on a terrain."""
-        return self.horizon is not None
 
     @property
     def antenna(self) -> np.ndarray:

@@ -14,7 +14,7 @@ import numpy as np
 
 from radarfly.control.config import wrap_angle
 from radarfly.control.mpc.fast_setup import FastSetup
-from radarfly.control.mpc.model import ANGLES, N_STATE, RATES, Mat3, signed_rotor_sum
+from radarfly.control.mpc.model import ANGLES, Mat3, signed_rotor_sum
 from radarfly.control.mpc.qp import QPData
 from radarfly.vehicle import QuadState
 
@@ -32,15 +32,6 @@ class FastQP(FastSetup):
     _acting: tuple[float, float, float]
     """With the motor lag: the estimated acting moments, N m (the lag model run on the commands, kept by
     :class:`radarfly.control.mpc.AttitudeMPC`); unused without lag."""
-
-    def measured_state(self, state: QuadState) -> np.ndarray:
-        """``x = [phi, phi', theta, theta', psi, psi']`` (rad, rad/s) from the measured QuadState."""
-        e = state.euler
-        p, q, r = state.omega.tolist()
-        eta_dot = self._model(float(e[0]), float(e[1]), p, q, r, 0.0)[0]
-        x = np.empty(N_STATE)
-        x[ANGLES], x[RATES] = e, eta_dot
-        return x
 
     def reference_horizon(self, euler_ref: np.ndarray, psi_now: float) -> np.ndarray:
         """Return the N output references (N, 3), rad, from one (held) or (M <= N, 3) (last one held).

@@ -76,22 +76,6 @@ def lagged_matrices(a: np.ndarray, b: np.ndarray, tau: float) -> tuple[np.ndarra
     return a_l, b_l
 
 
-def rate_coupling(body_rates: np.ndarray, big_omega: float, params: VehicleParams) -> np.ndarray:
-    """Return the body-frame coupling ``M_b(sigma)`` (3x3): ``omega' = M_b omega + I^-1 u``, eqs. (11)-(13).
-
-    Rows (p', q', r'), columns (p, q, r). The plant's ``p' = ((Iyy-Izz) q r - J q Omega + U2)/Ixx``,
-    ``q' = ((Izz-Ixx) p r + J p Omega + U3)/Iyy``, ``r' = ((Ixx-Iyy) p q + U4)/Izz`` factor as:
-
-    * ``M_b[0,1] = -J Omega / Ixx``, ``M_b[0,2] = q (Iyy-Izz)/Ixx``;
-    * ``M_b[1,0] = +J Omega / Iyy``, ``M_b[1,2] = p (Izz-Ixx)/Iyy``;
-    * ``M_b[2,0] = (q/2)(Ixx-Iyy)/Izz``, ``M_b[2,1] = (p/2)(Ixx-Iyy)/Izz`` (the p q product split evenly).
-
-    The gyroscopic signs come from the rotor torque ``-omega x (0, 0, J Omega)`` (rotors 1 and 3 spin about
-    +z_body): the paper's eq. (6)/(12) prints ``-J p Omega``, the physics (and the plant) has ``+``.
-    """
-    return rate_model(np.zeros(3), body_rates, big_omega, params, "small_angle")[1]
-
-
 def inertia_terms(params: VehicleParams) -> tuple[float, float, float, float, float]:
     """(J/Ixx, J/Iyy, (Iyy-Izz)/Ixx, (Izz-Ixx)/Iyy, (Ixx-Iyy)/(2 Izz)), the constants of M_b(sigma)."""
     ixx, iyy, izz, j = params.Ixx, params.Iyy, params.Izz, params.rotor_inertia
