@@ -31,9 +31,9 @@ from radarfly.report.coverage import coverage_shell  # noqa: E402
 from radarfly.report.topview import draw_top_view  # noqa: E402
 
 if TYPE_CHECKING:
-    from radarfly.flightlog import FlightLog
     from radarfly.planning import Plan, Trajectory
     from radarfly.scenario import Scenario
+    from radarfly.sim.flightlog import FlightLog
     from radarfly.world import World
 
 #: File names of the mission figures, by the paper's numbering (12: ours).
