@@ -3,14 +3,15 @@
 from __future__ import annotations
 
 import time
-import typing
 from typing import Any
 
 import numpy as np
 import pytest
 
 import radarfly as rf
+from radarfly import interfaces
 from radarfly.errors import PlanningError
+from radarfly.interfaces import planner_backend_names
 from radarfly.planning import available_planner_backends, plan, register_planner_backend, registry
 from radarfly.planning.backends import run_rrtstar
 from radarfly.planning.grid import run_grid
@@ -257,9 +258,11 @@ def test_exposure_weight_lowers_the_exposure():
 
 
 def test_the_built_in_backends_are_the_names_the_scenario_accepts():
-    names = set(typing.get_args(PlannerConfig.model_fields["backend"].annotation))
-    assert names == {"rrtstar", "grid", "ompl"}
-    assert names <= set(available_planner_backends())
+    names = set(planner_backend_names())
+    assert {"rrtstar", "grid", "ompl"} <= names
+    assert names == set(available_planner_backends())
+    for name in ("rrtstar", "grid", "ompl"):
+        assert PlannerConfig(backend=name).backend == name
     runners = {"rrtstar": run_rrtstar, "grid": run_grid, "ompl": run_ompl}
     for name, runner in runners.items():
         assert registry.planner_backend(name) is runner
@@ -270,6 +273,7 @@ def own_registry(monkeypatch):
     """The registry with the built-ins, restored after the test."""
     available_planner_backends()  # loads the built-ins into the real registry first
     monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
+    monkeypatch.setattr(interfaces, "_PLANNER_BACKEND_NAMES", set(interfaces._PLANNER_BACKEND_NAMES))
     return registry._REGISTRY
 
 
@@ -295,6 +299,31 @@ def test_plan_dispatches_to_a_registered_backend(own_registry):
     assert result.info["mine"] and result.info["point_checks"] > 0
     # the scenario's backend is used when none is given
     assert plan(scn, seed=0).backend == "rrtstar"
+
+
+def test_a_scenario_and_the_cli_choose_a_backend_registered_at_run_time(own_registry, tmp_path, capsys):
+    with pytest.raises(rf.ScenarioError, match=r"unknown planner backend 'straight'") as err:
+        scenario(planner={"backend": "straight"})
+    assert err.value.field == "planner.backend"
+    register_planner_backend("straight", straight_line)
+    scn = scenario(
+        radars=[{"position": [300.0, 380.0], "range": 40.0}],
+        terrain={"kind": "flat"},
+        mission={"start": [30.0, 30.0, 15.0], "goal": [570.0, 200.0, 15.0]},
+        planner={"backend": "straight"},
+    )
+    assert scn.planner.backend == "straight"
+    result = plan(scn, seed=0)  # the scenario's backend
+    assert result.backend == "straight" and result.info["mine"]
+    # the CLI's --backend choices are the registry's names, the new one among them
+    from radarfly.commands.cli import build_parser
+
+    parser = build_parser()
+    args = parser.parse_args(["plan", "x.toml", "--backend", "straight"])
+    assert args.backend == "straight"
+    with pytest.raises(SystemExit):
+        parser.parse_args(["plan", "x.toml", "--backend", "nope"])
+    assert "invalid choice: 'nope'" in capsys.readouterr().err
 
 
 def test_a_backend_path_that_breaks_a_constraint_is_refused(own_registry):

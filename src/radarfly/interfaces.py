@@ -130,6 +130,21 @@ class TrajectoryLike(Protocol):
         ...
 
 
+#: The names of the planner backends a scenario may choose (``planner.backend``): the built-ins, and every
+#: name :func:`radarfly.planning.register_planner_backend` adds (the runners live in the planning layer).
+_PLANNER_BACKEND_NAMES: set[str] = {"rrtstar", "grid", "ompl"}
+
+
+def planner_backend_names() -> list[str]:
+    """The planner backends a scenario file or the CLI may name, sorted (built-in and registered)."""
+    return sorted(_PLANNER_BACKEND_NAMES)
+
+
+def add_planner_backend_name(name: str) -> None:
+    """Let scenarios name the planner backend ``name`` (called by ``register_planner_backend``)."""
+    _PLANNER_BACKEND_NAMES.add(name)
+
+
 #: Many samples at once: positions (n, 3), velocities (n, 3), accelerations (n, 3), yaws (n,), yaw rates (n,).
 Samples = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
@@ -160,4 +175,6 @@ __all__ = [
     "Samples",
     "Telemetry",
     "TrajectoryLike",
+    "add_planner_backend_name",
+    "planner_backend_names",
 ]

@@ -22,6 +22,8 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from radarfly.interfaces import planner_backend_names
+
 if TYPE_CHECKING:
     from radarfly.planning.api import Plan
     from radarfly.planning.trajectory import Trajectory
@@ -41,7 +43,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     )
     p.add_argument(
         "--backend",
-        choices=("rrtstar", "ompl", "grid"),
+        choices=planner_backend_names(),
         default=None,
         help="planner backend (default: the scenario's planner.backend)",
     )

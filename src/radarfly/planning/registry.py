@@ -3,8 +3,9 @@
 A backend is a *runner* ``runner(problem, t0) -> BackendResult``: it searches the :class:`Problem`
 (constraints, cost, endpoints, settings, generator) until ``t0 + problem.budget_s`` (``t0`` a
 ``time.perf_counter()`` reading) and returns the path; :func:`radarfly.planning.plan` computes the metrics
-and re-checks the path. The built-ins ``"rrtstar"``, ``"grid"`` and ``"ompl"`` (the names the scenario's
-``planner.backend`` accepts) are registered on first use, so importing this module does not import them.
+and re-checks the path. The built-ins ``"rrtstar"``, ``"grid"`` and ``"ompl"`` are registered on first use,
+so importing this module does not import them. A scenario's ``planner.backend`` and ``radarfly plan
+--backend`` accept every name registered here (:func:`radarfly.interfaces.planner_backend_names`).
 
 This module imports the built-in runners (lazily); they import only :mod:`radarfly.planning.problem`, so
 registering never closes an import cycle.
@@ -14,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from radarfly.interfaces import add_planner_backend_name
 from radarfly.planning.problem import BackendResult, Problem
 
 PlannerBackend = Callable[[Problem, float], BackendResult]
@@ -29,6 +31,7 @@ def register_planner_backend(name: str, runner: PlannerBackend) -> None:
         raise TypeError(f"the runner of planner backend {name!r} must be callable, got {runner!r}")
     _load_builtin()
     _REGISTRY[name] = runner
+    add_planner_backend_name(name)
 
 
 def available_planner_backends() -> list[str]:

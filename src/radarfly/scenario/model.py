@@ -16,6 +16,7 @@ import numpy as np
 from pydantic import ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from radarfly.errors import ScenarioError
+from radarfly.interfaces import planner_backend_names
 from radarfly.scenario.base import Length, NonNegLength, PositiveLength, StrictModel
 from radarfly.scenario.estimates import check_estimates
 from radarfly.scenario.geo import GeoConfig, Latitude, Longitude, place_terrain, resolve_latlon
@@ -114,8 +115,9 @@ class MissionConfig(_Model):
 class PlannerConfig(_Model):
     """The global planner (exposure-field RRT* by default)."""
 
-    backend: Literal["rrtstar", "ompl", "grid"] = "rrtstar"
-    """radarfly's RRT*, OMPL (extra ``radarfly[ompl]``) or the grid reference (Dijkstra + taut string)."""
+    backend: str = "rrtstar"
+    """A registered planner backend: ``rrtstar`` (radarfly's RRT*), ``ompl`` (extra ``radarfly[ompl]``),
+    ``grid`` (the reference: Dijkstra + taut string), or a name given to ``register_planner_backend``."""
     ompl_planner: Literal["RRTstar", "InformedRRTstar"] = "InformedRRTstar"
     """OMPL planner when ``backend = "ompl"``."""
     exposure_weight: Annotated[float, Field(ge=0.0, le=1.0e9)] = 0.0
@@ -144,6 +146,14 @@ class PlannerConfig(_Model):
     shadow margin of 5 m plus its smooth-maximum gap)."""
     warm_start: bool = True
     """Seed RRT* with a coarse lattice search (a fast first solution); False: pure RRT* sampling."""
+
+    @field_validator("backend")
+    @classmethod
+    def _registered_backend(cls, name: str) -> str:
+        names = planner_backend_names()
+        if name not in names:
+            raise ValueError(f"unknown planner backend {name!r}; expected one of {names}")
+        return name
 
     @model_validator(mode="before")
     @classmethod
