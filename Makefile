@@ -35,7 +35,7 @@ golden: $(STAMP)
 	$(BIN)/python -m tests.golden
 
 lint: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks scripts
 	$(BIN)/mypy
 
 bench: $(STAMP)

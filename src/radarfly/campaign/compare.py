@@ -25,12 +25,18 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from radarfly.errors import ScenarioError
 from radarfly.sim.metrics import EXTRA_METRIC_NAMES, METRIC_NAMES
+
+if TYPE_CHECKING:
+    from radarfly.interfaces import TrajectoryLike
+    from radarfly.planning import Plan
+    from radarfly.scenario import Scenario
+    from radarfly.world import World
 
 #: Configuration overrides of each ablation of the paper's cascade.
 ABLATIONS: dict[str, dict[str, Any]] = {
@@ -82,12 +88,12 @@ class Entry:
 class Comparison:
     """The outcome of :func:`compare`."""
 
-    plan: Any
+    plan: Plan
     """The one plan every entry flew."""
-    trajectory: Any
+    trajectory: TrajectoryLike
     """The one trajectory object every entry flew."""
-    world: Any
-    scenario: Any = None
+    world: World | None
+    scenario: Scenario | None = None
     seed: int = 0
     """The one seed of every flight (planner and disturbances)."""
     entries: list[Entry] = field(default_factory=list)
@@ -146,7 +152,7 @@ class Comparison:
         return out
 
 
-def with_disturbance(scn: Any, disturbance: dict[str, Any] | None = None) -> Any:
+def with_disturbance(scn: Scenario, disturbance: dict[str, Any] | None = None) -> Any:
     """``scn`` with its ``[disturbance]`` section replaced by ``disturbance`` (default: :data:`DISTURBED`)."""
     return scn.with_updates(disturbance=dict(DISTURBED if disturbance is None else disturbance))
 
@@ -178,14 +184,14 @@ def parse_entries(
 
 
 def compare(
-    scn: Any,
+    scn: Scenario,
     controllers: Sequence[str] = ("lpv-mpc-itasmc", "pid", "lqr"),
     *,
     ablations: Sequence[str] = (),
     seed: int | None = None,
-    plan: Any = None,
-    world: Any = None,
-    trajectory: Any = None,
+    plan: Plan | None = None,
+    world: World | None = None,
+    trajectory: TrajectoryLike | None = None,
     duration: float | None = None,
     progress: ProgressHook | None = None,
     entries: Sequence[tuple[str, str, dict[str, Any]]] | None = None,

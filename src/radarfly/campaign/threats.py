@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from radarfly.interfaces import TrajectoryLike
 
 #: Where the vehicle is expected at time t: ``route(t) -> (xy (2,) m, velocity (2,) m/s)``, and for how long.
 Route = tuple[Callable[[float], tuple[np.ndarray, np.ndarray]], float]
@@ -20,7 +23,7 @@ def straight_route(d: dict[str, Any], speed: float) -> Route:
     return (lambda t: (a + u * speed * min(max(t, 0.0), length / speed), u * speed)), length / speed
 
 
-def trajectory_route(trajectory: Any) -> Route:
+def trajectory_route(trajectory: TrajectoryLike) -> Route:
     """The planned trajectory (``sample(t).pos / .vel``, ``duration``) as a :data:`Route`."""
 
     def at(t: float) -> tuple[np.ndarray, np.ndarray]:

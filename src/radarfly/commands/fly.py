@@ -17,13 +17,16 @@ import argparse
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
 from radarfly.errors import ScenarioError
+
+if TYPE_CHECKING:
+    from radarfly.scenario import Scenario
 
 _TRAJECTORIES = ("helix", "figure8", "step", "hover")
 
@@ -91,7 +94,7 @@ def _run(args: argparse.Namespace) -> int:
     return _run_mission(args, scn, controller, console)
 
 
-def _run_mission(args: argparse.Namespace, scn: Any, controller: str, console: Console) -> int:
+def _run_mission(args: argparse.Namespace, scn: Scenario, controller: str, console: Console) -> int:
     import radarfly as rf
     from radarfly.commands._console import RunProgress
     from radarfly.pipeline import mission_plan
@@ -116,7 +119,7 @@ def _run_mission(args: argparse.Namespace, scn: Any, controller: str, console: C
     return 0 if mission.ok else 1
 
 
-def flight_estimate(console: Console, scn: Any, path_length: float) -> str:
+def flight_estimate(console: Console, scn: Scenario, path_length: float) -> str:
     """Estimate the flight's wall time from the plan (:mod:`~radarfly.scenario.estimates`); warn if long.
 
     The simulated time is at least the path at ``trajectory.v_max`` + ``sim.extra_time_s`` (capped by
@@ -225,7 +228,7 @@ def _margin(v: float) -> str:
     return "none in sight" if v >= UNBOUNDED_M else f"{v:.1f} m"
 
 
-def _run_reference(args: argparse.Namespace, scn: Any, controller: str, console: Console) -> int:
+def _run_reference(args: argparse.Namespace, scn: Scenario, controller: str, console: Console) -> int:
     from radarfly.commands._console import RunProgress
     from radarfly.pipeline import fly
     from radarfly.report.flight_figures import flight_figures

@@ -19,11 +19,15 @@ sight (``World.radar_margin(p, t) <= 0`` and ``World.visible(p, t)``), as the fl
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from radarfly.world.threats import antenna_at, is_timed
+
+if TYPE_CHECKING:
+    from radarfly.sim import FlightLog
+    from radarfly.world import World
 
 
 def filter_a_max(params: Any, cbf: dict[str, Any] | None = None) -> float:
@@ -38,7 +42,7 @@ def filter_a_max(params: Any, cbf: dict[str, Any] | None = None) -> float:
     return float(limits.tan_eff * limits.g)
 
 
-def encounters(world: Any, log: Any, *, margin: float, a_max: float) -> list[dict[str, Any]]:
+def encounters(world: World, log: FlightLog, *, margin: float, a_max: float) -> list[dict[str, Any]]:
     """Classify each encounter of a flown ``log`` in ``world`` (see the module docstring).
 
     Returns one dict per timed radar the flight lived to see switch on: ``radar``, ``t0`` (s), ``distance_m``

@@ -39,6 +39,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from radarfly.sim.flightlog import FlightLog
+    from radarfly.world import World
 
 #: Value of a margin/clearance metric that is unbounded (no world, or no radar in line of sight), m.
 UNBOUNDED_M = 1.0e6
@@ -66,7 +67,7 @@ METRIC_NAMES = (
 EXTRA_METRIC_NAMES = ("cbf_slack_steps", "detection_probability", "detection_probability_per_radar")
 
 
-def world_series(world: Any, pos: np.ndarray, t: np.ndarray | None = None) -> dict[str, np.ndarray]:
+def world_series(world: World, pos: np.ndarray, t: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Compute the per-step world quantities for positions (n, 3) at times ``t`` (n,) s, vectorised.
 
     ``detected``, ``exposure``, ``margin`` (min over the radars in line of sight, +inf when none),

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -31,6 +31,9 @@ from radarfly.campaign.compare import DISTURBED
 from radarfly.errors import ScenarioError
 from radarfly.sim.references import Figure8, Helix, Hover, Step
 from radarfly.vehicle import VehicleParams
+
+if TYPE_CHECKING:
+    from radarfly.sim import FlightLog
 
 #: Cost of a candidate whose flight failed, m (far above any flown RMSE).
 FAILED_COST = 100.0
@@ -105,7 +108,7 @@ class Evaluation:
     """The first failure's status ('' when every flight flew)."""
 
 
-def tilt_deg(log: Any) -> float:
+def tilt_deg(log: FlightLog) -> float:
     """Largest true tilt of a flight log, deg."""
     e = np.asarray(log.euler)
     if e.size == 0:
@@ -114,20 +117,20 @@ def tilt_deg(log: Any) -> float:
     return float(np.degrees(np.max(np.arccos(c))))
 
 
-def saturated_steps(log: Any, params: VehicleParams) -> np.ndarray:
+def saturated_steps(log: FlightLog, params: VehicleParams) -> np.ndarray:
     """Per step: some commanded motor speed on ``omega_min`` or ``omega_max`` (relative tolerance 1e-9)."""
     w = np.asarray(log.motor_speeds)
     tol = 1e-9 * params.omega_max
     return np.any((w <= params.omega_min + tol) | (w >= params.omega_max - tol), axis=1)
 
 
-def effort(log: Any, params: VehicleParams) -> float:
+def effort(log: FlightLog, params: VehicleParams) -> float:
     """RMS of ``(w - w_hover) / w_hover`` over the motors and steps."""
     w = np.asarray(log.motor_speeds) / params.hover_speed
     return float(np.sqrt(np.mean((w - 1.0) ** 2))) if w.size else 0.0
 
 
-def jitter(log: Any, params: VehicleParams) -> float:
+def jitter(log: FlightLog, params: VehicleParams) -> float:
     """RMS of the step-to-step change of the commanded motor speeds, in hover speeds."""
     w = np.asarray(log.motor_speeds) / params.hover_speed
     return float(np.sqrt(np.mean(np.diff(w, axis=0) ** 2))) if len(w) > 1 else 0.0
