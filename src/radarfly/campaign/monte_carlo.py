@@ -239,7 +239,7 @@ def run_one(
         row.update({k: _scalar(result.metrics.get(k)) for k in METRIC_KEYS})
         if "encounters" in result.info:  # a world with radars that appear or move (pipeline.fly_prepared)
             row.update(encounter_columns(result.info["encounters"]))
-        status = getattr(result, "status", "ok")
+        status = result.status
         return _finish(row, "ok" if status == "ok" else "failed", "" if status == "ok" else str(status), t0)
     except PlanningError as exc:
         return _finish(row, "planning_failed", exc.reason, t0)

@@ -145,7 +145,7 @@ def check_budget_and_seed(args: Any) -> None:
 
     from radarfly.errors import ScenarioError
 
-    budget = getattr(args, "budget", None)
+    budget = args.budget
     if budget is not None and not (math.isfinite(budget) and 0.0 < budget <= 3600.0):
         raise ScenarioError("--budget", f"must be a number of seconds in (0, 3600], got {budget}")
     if args.seed is not None and args.seed < 0:

@@ -68,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
     check_budget_and_seed(args)
     scn = load_scenario(args.scenario)
     require_geo(scn)  # before planning: a plain scenario fails at once
-    if getattr(args, "all_threats", False):
+    if args.all_threats:
         scn = static_picture(scn)
     t0 = time.perf_counter()
     # the same call radarfly fly makes (its budget: the scenario's unless --budget)

@@ -85,7 +85,7 @@ def _run(args: argparse.Namespace) -> int:
     scn = load_scenario(args.scenario)
     if args.backend is not None:
         scn = scn.with_updates(planner={"backend": args.backend})
-    if getattr(args, "all_threats", False):
+    if args.all_threats:
         scn = static_picture(scn)
     world = World.from_scenario(scn)
     # the take-off plan radarfly fly flies (with timed radars: those known at take-off, module doc)

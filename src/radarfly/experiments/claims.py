@@ -300,7 +300,7 @@ def tuned_verdicts(tuned: Any) -> list[tuple[str, str, str]]:
 
 def tuned_advantage(run: PaperRun) -> Claim | None:
     """The claim of clear advantages over PID and LQR once every controller is tuned under the same limits."""
-    tuned = getattr(run, "tuned", None)
+    tuned = run.tuned
     if tuned is None:
         return None
     verdicts = tuned_verdicts(tuned)

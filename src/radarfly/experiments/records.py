@@ -10,6 +10,9 @@ import numpy as np
 from radarfly.experiments.definitions import NEAR_M, Layout
 
 if TYPE_CHECKING:
+    from radarfly.experiments.agile import AgileRecord
+    from radarfly.experiments.exposure import ExposureRecord
+    from radarfly.experiments.threats import ThreatRecord
     from radarfly.planning import Plan
     from radarfly.scenario import Scenario
     from radarfly.sim import FlightLog
@@ -68,11 +71,11 @@ class PaperRun:
     """The commit the run flew, described when it started (before it wrote any figure into the checkout)."""
     tuned: Any = None
     """The tuned/untuned evaluation (:class:`radarfly.experiments.tuned.TunedRun`), or None: not flown."""
-    agile: Any = None
+    agile: list[AgileRecord] | None = None
     """The agile set (a list of :class:`radarfly.experiments.agile.AgileRecord`), or None: not flown."""
-    threats: Any = None
+    threats: list[ThreatRecord] | None = None
     """The threat experiment (a list of :class:`radarfly.experiments.threats.ThreatRecord`), or None."""
-    exposure: Any = None
+    exposure: list[ExposureRecord] | None = None
     """The exposure field flown (a list of :class:`radarfly.experiments.exposure.ExposureRecord`), or None."""
 
     def select(

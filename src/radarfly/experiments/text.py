@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
 
 from radarfly.experiments.definitions import NEAR_M
 from radarfly.experiments.records import FlightRecord
+from radarfly.experiments.stats import Interval
 from radarfly.experiments.summary import cbf_active_time, near_share
 from radarfly.sim.metrics import UNBOUNDED_M
 
@@ -59,9 +59,9 @@ def rmse_text(spans: dict[str, list[float]]) -> str:
     return ", ".join(f"{c} {span_text(v)}" for c, v in spans.items() if v)
 
 
-def ci_text(iv: Any, scale: float = 1.0, digits: int = 3) -> str:
+def ci_text(iv: Interval | None, scale: float = 1.0, digits: int = 3) -> str:
     """``mean [lo, hi]`` of a bootstrap interval (``stats.Interval``) times ``scale``; ``-`` if empty."""
-    if iv is None or getattr(iv, "n", 1) == 0 or not math.isfinite(iv.mean):
+    if iv is None or iv.n == 0 or not math.isfinite(iv.mean):
         return "-"
     return f"{iv.mean * scale:.{digits}g} [{iv.lo * scale:.{digits}g}, {iv.hi * scale:.{digits}g}]"
 

@@ -19,11 +19,12 @@ section of docs/results.md.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from radarfly.campaign.compare import DISTURBED
+from radarfly.control.cascade import LpvMpcItasmc
 from radarfly.experiments.definitions import CASCADE, CONTROLLERS, PAPER_RATE_VARIANT, paper_rate_tables
 from radarfly.experiments.stats import Interval, bootstrap_ci
 from radarfly.experiments.text import ci_text
@@ -87,6 +88,14 @@ def _disturbance(keys: dict[str, Any], seed: int, index: int) -> Any:
     return DisturbanceModel.from_config(DisturbanceConfig(**keys), rng)
 
 
+@runtime_checkable
+class Designed(Protocol):
+    """A controller designed at stated bandwidths (the baselines)."""
+
+    bandwidths: tuple[float, float, float]
+    """Position, attitude and yaw bandwidths, rad/s."""
+
+
 def position_bandwidth(controller: str, table: dict[str, Any], params: VehicleParams) -> float:
     """The position bandwidth a table flies ``controller`` at, rad/s: read from the built controller.
 
@@ -100,8 +109,11 @@ def position_bandwidth(controller: str, table: dict[str, Any], params: VehiclePa
 
     def built(t: dict[str, Any]) -> float:
         ctrl = make_controller(controller, params, config=t)
-        bw = getattr(ctrl, "position_bandwidth", None)  # the cascade's; the baselines' (pos, att, yaw) else
-        return float(bw) if bw is not None else float(getattr(ctrl, "bandwidths")[0])  # noqa: B009
+        if isinstance(ctrl, LpvMpcItasmc):  # the cascade's own, after its lag rule
+            return float(ctrl.position_bandwidth)
+        if isinstance(ctrl, Designed):  # the baselines' (position, attitude, yaw)
+            return float(ctrl.bandwidths[0])
+        raise TypeError(f"controller {controller!r} reports no design bandwidth")
 
     try:
         return built(dict(table))

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -18,6 +18,9 @@ matplotlib.use("Agg")  # headless: figures are files
 import matplotlib.pyplot as plt  # noqa: E402
 
 from radarfly.experiments.exposure import CONTROLLER, SCAN_PERIOD_S  # noqa: E402
+
+if TYPE_CHECKING:
+    from radarfly.experiments.records import PaperRun
 
 
 def tradeoff_figure(records: list[Any], path: Path) -> Path:
@@ -54,9 +57,9 @@ def tradeoff_figure(records: list[Any], path: Path) -> Path:
     return path
 
 
-def write_exposure_figures(run: Any, img_dir: str | Path) -> dict[str, Path]:
+def write_exposure_figures(run: PaperRun, img_dir: str | Path) -> dict[str, Path]:
     """The experiment's figure into ``img_dir`` (nothing when it was not flown)."""
-    records = getattr(run, "exposure", None)
+    records = run.exposure
     if not records:
         return {}
     img = Path(img_dir)
@@ -66,9 +69,9 @@ def write_exposure_figures(run: Any, img_dir: str | Path) -> dict[str, Path]:
 
 # the shape of every optional section of results.md (threat_figures.threat_lines, tuning_lines): alike on
 # purpose, each with its own records and text
-def exposure_lines(run: Any, figures: dict[str, Path], md_dir: Path) -> list[str]:
+def exposure_lines(run: PaperRun, figures: dict[str, Path], md_dir: Path) -> list[str]:
     """The section of ``results.md`` (empty when the experiment was not flown)."""
-    records = getattr(run, "exposure", None)
+    records = run.exposure
     if not records:
         return []
     lines = [

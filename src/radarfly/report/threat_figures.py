@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -19,6 +19,9 @@ matplotlib.use("Agg")  # headless: figures are files
 import matplotlib.pyplot as plt  # noqa: E402
 
 from radarfly.experiments.threats import CRITERION, VARIANTS, claim_outcomes  # noqa: E402
+
+if TYPE_CHECKING:
+    from radarfly.experiments.records import PaperRun
 
 
 def timeline_figure(records: list[Any], path: Path) -> Path:
@@ -57,9 +60,9 @@ def timeline_figure(records: list[Any], path: Path) -> Path:
     return path
 
 
-def write_threat_figures(run: Any, img: Path) -> dict[str, Path]:
+def write_threat_figures(run: PaperRun, img: Path) -> dict[str, Path]:
     """The figures of the threat experiment of a :class:`~radarfly.experiments.records.PaperRun` (if any)."""
-    records = getattr(run, "threats", None)
+    records = run.threats
     if not records:
         return {}
     return {"threats_timeline": timeline_figure(records, img / "paper_threats_timeline.png")}
@@ -69,9 +72,9 @@ def _m(v: float) -> str:
     return "-" if not math.isfinite(v) else f"{v:.1f}"
 
 
-def threat_lines(run: Any, figures: dict[str, Path], md_dir: Path) -> list[str]:
+def threat_lines(run: PaperRun, figures: dict[str, Path], md_dir: Path) -> list[str]:
     """The section "Threats that appear and move" (empty when the run did not fly it)."""
-    records = getattr(run, "threats", None)
+    records = run.threats
     if not records:
         return []
     out = [

@@ -57,7 +57,7 @@ def threat_state(world: World, radar: Radar, t: float) -> tuple[bool, np.ndarray
     return bool(radar.on_at(t)), np.array([xy[0], xy[1], z])
 
 
-def add_threat_frames(fig: Any, world: World, log: FlightLog) -> Any:
+def add_threat_frames(fig: Any, world: World, log: FlightLog | None) -> Any:
     """Add the time slider of the module docstring to ``fig`` (returned); unchanged without such radars."""
     import plotly.graph_objects as go
 

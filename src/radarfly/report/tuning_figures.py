@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -19,6 +19,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 from radarfly.experiments.definitions import CONTROLLERS  # noqa: E402
 from radarfly.experiments.text import ci_text
 from radarfly.experiments.tuned import TunedRun, pareto_points, summaries  # noqa: E402
+
+if TYPE_CHECKING:
+    from radarfly.experiments.records import PaperRun
 
 
 def pareto_figure(run: TunedRun, path: Path) -> Path:
@@ -63,9 +66,9 @@ def pareto_figure(run: TunedRun, path: Path) -> Path:
     return path
 
 
-def write_tuning_figures(run: Any, img: Path) -> dict[str, Path]:
+def write_tuning_figures(run: PaperRun, img: Path) -> dict[str, Path]:
     """The figures of the tuned evaluation of a :class:`~radarfly.experiments.records.PaperRun` (if any)."""
-    tuned = getattr(run, "tuned", None)
+    tuned = run.tuned
     if tuned is None or not tuned.pareto:
         return {}
     return {"pareto": pareto_figure(tuned, img / "paper_pareto.png")}
@@ -78,13 +81,13 @@ def _rel(path: Path, base: Path) -> str:
 _ci = ci_text  # the one interval format (experiments/text.py), also the paper-rate section's
 
 
-def tuning_lines(run: Any, figures: dict[str, Path], md_dir: Path) -> list[str]:
+def tuning_lines(run: PaperRun, figures: dict[str, Path], md_dir: Path) -> list[str]:
     """The sections "Tuned and untuned" and "Agile set" (empty when the run flew neither)."""
     from radarfly.experiments.agile import agile_lines
     from radarfly.experiments.tuned import HOVER_S, held_out, paper_rate_lines
 
     out: list[str] = []
-    tuned: TunedRun | None = getattr(run, "tuned", None)
+    tuned: TunedRun | None = run.tuned
     if tuned is not None:
         refs = ", ".join(label for label, _ in held_out(tuned.duration_s))
         out += [
@@ -106,7 +109,7 @@ def tuning_lines(run: Any, figures: dict[str, Path], md_dir: Path) -> list[str]:
         ]
         for s in summaries(tuned):
             per = " | ".join(
-                _ci(s.by_reference.get(lab, _NAN), 100.0) for lab, _ in held_out(tuned.duration_s)
+                _ci(s.by_reference.get(lab), 100.0) for lab, _ in held_out(tuned.duration_s)
             )
             out.append(
                 f"| {s.controller} | {s.variant} | {s.bandwidth:.3g} | {_ci(s.rmse, 100.0)} | "
@@ -119,16 +122,8 @@ def tuning_lines(run: Any, figures: dict[str, Path], md_dir: Path) -> list[str]:
             out += [f"![RMSE against effort and jitter]({_rel(figures['pareto'], md_dir)})", ""]
     if tuned is not None:
         out += paper_rate_lines(tuned)  # the paper-rate variant at equal bandwidths (experiments/tuned.py)
-    out += agile_lines(getattr(run, "agile", None) or [])  # the agile set's section (experiments/agile.py)
+    out += agile_lines(run.agile or [])  # the agile set's section (experiments/agile.py)
     return out
-
-
-class _Nan:
-    n = 0
-    mean = lo = hi = float("nan")
-
-
-_NAN = _Nan()
 
 
 def tuned_findings(tuned: TunedRun) -> list[str]:

@@ -67,7 +67,7 @@ METRIC_NAMES = (
 EXTRA_METRIC_NAMES = ("cbf_slack_steps", "detection_probability", "detection_probability_per_radar")
 
 
-def world_series(world: World, pos: np.ndarray, t: np.ndarray | None = None) -> dict[str, np.ndarray]:
+def world_series(world: World | None, pos: np.ndarray, t: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Compute the per-step world quantities for positions (n, 3) at times ``t`` (n,) s, vectorised.
 
     ``detected``, ``exposure``, ``margin`` (min over the radars in line of sight, +inf when none),
@@ -83,8 +83,7 @@ def world_series(world: World, pos: np.ndarray, t: np.ndarray | None = None) -> 
             "margin": np.full(n, np.inf),
             "clearance": np.full(n, np.inf),
         }
-    # t only for a world whose radars depend on it (a duck-typed world of still radars need not take it)
-    at = (pos,) if t is None or not getattr(world, "has_timed_radars", False) else (pos, t)
+    at = (pos,) if t is None or not world.has_timed_radars else (pos, t)
     detected = np.asarray(world.detected(*at), bool)
     exposure = np.asarray(world.exposure(*at), float)
     margins = np.asarray(world.radar_margin(*at), float)

@@ -31,14 +31,16 @@ The metrics ``detection_probability`` and ``detection_probability_per_radar`` (b
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from radarfly.world.detection import detection_probability, look_times
 from radarfly.world.looks import look_model
-from radarfly.world.rcs import DEFAULT_RCS
 from radarfly.world.threats import antenna_at
+
+if TYPE_CHECKING:
+    from radarfly.world.world import World
 
 
 @dataclass(frozen=True)
@@ -99,7 +101,7 @@ def _look_samples(t: np.ndarray, dt: float, scan_period: float) -> np.ndarray:
 
 
 def flight_detection(
-    world: Any, t: np.ndarray, pos: np.ndarray, euler: np.ndarray, dt: float
+    world: World, t: np.ndarray, pos: np.ndarray, euler: np.ndarray, dt: float
 ) -> FlightDetection:
     """The looks of every radar of ``world`` along a logged track.
 
@@ -115,12 +117,12 @@ def flight_detection(
         return FlightDetection(names, empty, [np.zeros(0) for _ in names], n)
     ok = np.all(np.isfinite(pos), axis=1) & np.all(np.isfinite(euler), axis=1)
     safe_pos = np.where(ok[:, None], pos, world.bounds[:, 0])  # a failed flight's last NaN sample: no look
-    timed = bool(getattr(world, "has_timed_radars", False))
+    timed = world.has_timed_radars
     if timed:  # the world's timed queries: each radar on at the look's time, where it stands then
         dist = np.asarray(world.radar_margin(safe_pos, t), float)
         dist += np.array([r.coverage_radius for r in world.radars])
         seen = np.asarray(world.visible(safe_pos, t), bool)
-    vehicle = getattr(world, "rcs", DEFAULT_RCS)
+    vehicle = world.rcs
     index, pds = [], []
     for k, radar in enumerate(world.radars):
         idx = _look_samples(t, dt, float(radar.scan_period))
@@ -161,7 +163,7 @@ def reference_euler(acc: np.ndarray, yaw: np.ndarray, g: float = 9.81) -> np.nda
     )
 
 
-def trajectory_detection(world: Any, trajectory: Any, dt: float = 0.01) -> FlightDetection:
+def trajectory_detection(world: World, trajectory: Any, dt: float = 0.01) -> FlightDetection:
     """The looks along a reference (``duration``, ``sample_many``) flown perfectly, sampled every ``dt``.
 
     The planner benchmarks' mission detection probability of a plan: its spline at its time law, with
@@ -172,14 +174,14 @@ def trajectory_detection(world: Any, trajectory: Any, dt: float = 0.01) -> Fligh
     return flight_detection(world, t, pos, reference_euler(acc, yaw), dt)
 
 
-def detection_curve(world: Any, log: Any) -> np.ndarray | None:
+def detection_curve(world: World | None, log: Any) -> np.ndarray | None:
     """P(seen at least once by any radar) by each logged step (n,), for the figures; None without a world."""
     if world is None or len(log.t) == 0:
         return None
     return flight_detection(world, log.t, log.pos, log.euler, float(log.dt)).over_time()[0]
 
 
-def detection_metrics(world: Any, log: Any) -> dict[str, Any]:
+def detection_metrics(world: World | None, log: Any) -> dict[str, Any]:
     """``detection_probability`` and ``detection_probability_per_radar`` of a log (0, [] without a world)."""
     if world is None:
         return {"detection_probability": 0.0, "detection_probability_per_radar": []}

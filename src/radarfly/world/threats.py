@@ -98,7 +98,7 @@ class RadarAtTimes:
         (:data:`_SIGHT_CACHE`, keyed by the radar and the points' and times' bytes): the flight's metrics,
         its detection probability and its encounters ask the same log in turn.
         """
-        if not getattr(self.world, "terrain_masking", True):
+        if not self.world.terrain_masking:
             return np.ones(len(idx), dtype=bool)
         if self.antennas is None:
             return np.asarray(self.radar.visible(self.p[idx]), dtype=bool)
@@ -132,7 +132,7 @@ class RadarAtTimes:
             return above
         out = np.zeros(len(idx), dtype=bool)
         times = self.t[idx]
-        lowering = float(getattr(getattr(self.radar, "earth", None), "lowering", 0.0))
+        lowering = float(self.radar.earth.lowering)
         for when in np.unique(times[above]):
             sel = np.flatnonzero(above & (times == when))
             a = self.antennas[idx[sel[0]]]
@@ -143,8 +143,8 @@ class RadarAtTimes:
 
 def _slant_range(radar: Radar, antennas: np.ndarray, p: np.ndarray) -> np.ndarray:
     """Slant range from per-point antennas (n, 3) to points (n, 3), m (the radar's Earth model if curved)."""
-    earth = getattr(radar, "earth", None)
-    if earth is None or earth.is_flat:
+    earth = radar.earth
+    if earth.is_flat:
         return np.linalg.norm(p - antennas, axis=-1)
     dx, dy = p[:, 0] - antennas[:, 0], p[:, 1] - antennas[:, 1]
     return np.asarray(earth.slant_range(dx, dy, antennas[:, 2], p[:, 2]), dtype=float)

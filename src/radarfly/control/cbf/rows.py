@@ -14,7 +14,7 @@ none, and its rows do not depend on time.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -32,6 +32,9 @@ from radarfly.control.cbf.config import CBFConfig, acceleration_limits
 from radarfly.control.cbf.threats import TimedRadars
 from radarfly.vehicle import VehicleParams
 from radarfly.world.threats import is_timed
+
+if TYPE_CHECKING:
+    from radarfly.world.world import World
 
 _WALL_NAMES = ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max")
 #: A radar as the filter holds it: (antenna position m, keep-out radius rho m, shadow surface or None).
@@ -66,7 +69,7 @@ class BarrierRows:
         Per radar, its masking-ray height surface; None for a radar without a shadow (or masking off).
     """
 
-    def __init__(self, world: Any, params: VehicleParams, config: CBFConfig) -> None:
+    def __init__(self, world: World, params: VehicleParams, config: CBFConfig) -> None:
         self.config = config
         self.world = world
         self.params = params
@@ -80,7 +83,7 @@ class BarrierRows:
         radars = tuple(world.radars)
         self._antennas = np.array([r.antenna for r in radars], dtype=float).reshape(-1, 3)
         self._radii = np.array([r.coverage_radius for r in radars], dtype=float) + config.margin
-        self.masking = bool(config.terrain_masking and getattr(world, "terrain_masking", True) and radars)
+        self.masking = bool(config.terrain_masking and world.terrain_masking and radars)
         self._lse_gap = _LN2 / config.smooth_max_sharpness if self.masking else 0.0
         k1, k2 = self.k1, self.k2
         if config.lookahead == "auto":
