@@ -28,6 +28,7 @@ from radarfly.world.detection import (
     linear_to_db,
     log_miss_single_look,
     look_times,
+    north_pd,
     north_within_tolerance,
     pd_north,
     pd_single_look,
@@ -178,10 +179,11 @@ def test_square_law_detector_monte_carlo(swerling: int) -> None:
 
 
 def test_north_is_the_world_formula() -> None:
-    # one implementation: the radar's coverage model calls North's approximation of this module
-    assert pd_from_snr is pd_north
+    # one implementation: the radar's coverage model is North's approximation of this module, unchecked
+    assert pd_from_snr is north_pd
     snr = db_to_linear(SNR_DB_GRID)
     for pfa in PFA_GRID:  # the formula itself, against its closed form
+        np.testing.assert_array_equal(pd_north(snr, pfa), pd_from_snr(snr, pfa))
         expect = 0.5 * np.array([math.erfc(math.sqrt(-math.log(pfa)) - math.sqrt(v + 0.5)) for v in snr])
         np.testing.assert_allclose(pd_north(snr, pfa), expect, rtol=1e-12, atol=1e-300)
 

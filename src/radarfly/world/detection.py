@@ -13,7 +13,8 @@ Conventions (docs/detection.md):
 
 Nothing here knows scenarios or radars: :class:`LookModel` is the calibration ``range`` / ``pd_at_range`` /
 ``rcs_reference`` a radar holds; :mod:`radarfly.world.radar` calibrates its coverage with :func:`pd_north` and
-:func:`snr_required_north` (there named ``pd_from_snr`` and ``snr_for_pd``).
+:func:`snr_required_north` (there named ``pd_from_snr`` and ``snr_for_pd``; the first is :func:`north_pd`,
+:func:`pd_north` without its argument checks).
 """
 
 from __future__ import annotations
@@ -107,11 +108,21 @@ def pd_swerling3(snr: ArrayLike, pfa: ArrayLike, *, db: bool = False) -> np.ndar
 def pd_north(snr: ArrayLike, pfa: ArrayLike, *, db: bool = False) -> np.ndarray:
     """North's approximation of the steady-target Pd: ``0.5 erfc(sqrt(-ln pfa) - sqrt(snr + 0.5))``.
 
-    The radar's coverage model (``radarfly.world.pd_from_snr`` is this function). Within 0.01 of the exact
-    value only in the region of :func:`north_within_tolerance`.
+    Checks its arguments, then :func:`north_pd`. Within 0.01 of the exact value only in the region of
+    :func:`north_within_tolerance`.
     """
     s = _snr(snr, db)
-    return 0.5 * erfc(np.sqrt(_threshold(pfa)) - np.sqrt(s + 0.5))
+    _threshold(pfa)  # checks pfa
+    return north_pd(s, pfa)
+
+
+def north_pd(snr: ArrayLike, pfa: ArrayLike) -> np.ndarray:
+    """North's approximation without argument checks: ``snr`` linear and >= 0, ``pfa`` in (0, 1).
+
+    The radar's coverage model (``radarfly.world.pd_from_snr`` is this function), called in the planner's
+    and the world's inner loops with a ``pfa`` checked when the radar was built.
+    """
+    return 0.5 * erfc(np.sqrt(-np.log(pfa)) - np.sqrt(np.asarray(snr, dtype=float) + 0.5))
 
 
 def snr_required_north(pd: ArrayLike, pfa: float) -> np.ndarray:

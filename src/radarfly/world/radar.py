@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from radarfly.world.detection import pd_north as pd_from_snr
+from radarfly.world.detection import north_pd as pd_from_snr
 from radarfly.world.detection import snr_required_north as snr_for_pd
 from radarfly.world.earth import FLAT, EarthModel
 from radarfly.world.horizon import HorizonTable
