@@ -158,7 +158,7 @@ def test_a_geographic_flight_logs_lat_lon_alt_and_writes_mission_geojson(tmp_pat
     prep = _prepared("ridge")
     scn = prep.scenario
     mission = fly_mission(
-        scn, "pid", seed=0, world=prep.world, plan=prep.plan, duration=3.0
+        prepare_mission(scn, 0, world=prep.world, plan=prep.plan, duration=3.0), "pid"
     )  # a short flight
     files = write_outputs(mission, tmp_path, figures=False, report=False)
     header = (tmp_path / "log.csv").read_text().splitlines()[1].split(",")

@@ -14,6 +14,7 @@ import pytest
 
 import radarfly as rf
 from radarfly.commands.cli import main
+from radarfly.pipeline import prepare_mission
 from radarfly.report.mission import fly_mission, mission_warnings
 from radarfly.sim import simulate
 from radarfly.sim.flightlog import FlightLog
@@ -219,7 +220,8 @@ def test_flight_progress_is_reported_at_most_ten_times_a_second() -> None:
 def test_mission_warnings_name_detection_slack_and_goal() -> None:
     scn = rf.Scenario.from_dict(SMALL_SCENARIO)
     world = rf.World.from_scenario(scn)
-    mission = fly_mission(scn, "pid", world=world, duration=20.0)  # cut short: the goal is not reached
+    # cut short: the goal is not reached
+    mission = fly_mission(prepare_mission(scn, world=world, duration=20.0), "pid")
     warnings = mission_warnings(scn, mission.result)
     assert any("did not reach the goal" in w for w in warnings)
     log = mission.result.log

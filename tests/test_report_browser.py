@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import radarfly as rf
+from radarfly.pipeline import prepare_mission
 from radarfly.report.html import write_report
 from radarfly.report.mission import fly_mission, write_mission_report
 from radarfly.sim.references import builtin_reference
@@ -73,7 +74,7 @@ def _assert_rendered(page: PageCheck) -> None:
 @pytest.fixture(scope="module")
 def mission_report(tmp_path_factory: pytest.TempPathFactory) -> Path:
     scn = rf.Scenario.from_dict(SMALL_SCENARIO)
-    mission = fly_mission(scn, "lpv-mpc-itasmc", seed=0)
+    mission = fly_mission(prepare_mission(scn, seed=0), "lpv-mpc-itasmc")
     assert mission.ok and mission.result.metrics["detected_steps"] == 0
     out = tmp_path_factory.mktemp("mission_report") / "report.html"
     return write_mission_report(mission, out)

@@ -129,7 +129,6 @@ def controller_settings(
     return merged
 
 
-# its keywords are rf.fly's (binding) plus the pipeline's own: the two signatures share their shape on purpose
 def prepare_mission(
     scn: Scenario,
     seed: int | None = None,
@@ -339,7 +338,11 @@ def fly_prepared(
     return res
 
 
-# rf.fly (binding): its keywords are prepare_mission's plus the flight's own, alike in shape on purpose
+def flew_with_cbf(result: FlightResult) -> bool:
+    """Tell whether the flight went through a CBF safety filter (``result.info["safety_filter"]``)."""
+    return bool(result.info.get("safety_filter", False))
+
+
 def fly(
     scn: Scenario,
     controller: str | Controller | None = None,
@@ -391,8 +394,6 @@ def fly(
     progress
         ``progress(t, duration)`` during the flight (see :func:`radarfly.sim.simulate`).
     """
-    # rf.fly's keywords (binding, DESIGN.md) pass through to prepare_mission by name: the two signatures (and
-    # mission.fly_mission's call) share their shape on purpose, there is one implementation behind them
     prep = prepare_mission(
         scn,
         seed,
@@ -411,6 +412,7 @@ __all__ = [
     "CBF_SPEED_LIMIT_PER_V_MAX",
     "PreparedMission",
     "controller_settings",
+    "flew_with_cbf",
     "fly",
     "fly_prepared",
     "mission_plan",

@@ -135,7 +135,7 @@ class Comparison:
                 "coverage; their error is the tracking law's alone)"
             )
         if self.scenario is not None:
-            from radarfly.report.mission import disturbance_text
+            from radarfly.sim.disturbance import disturbance_text
 
             d = self.scenario.disturbance
             out.append(
@@ -209,8 +209,7 @@ def compare(
     entries
         ``(label, controller, config)`` rows instead of ``controllers`` and ``ablations``.
     """
-    from radarfly.pipeline import fly_prepared, prepare_mission
-    from radarfly.report.mission import flew_with_cbf
+    from radarfly.pipeline import flew_with_cbf, fly_prepared, prepare_mission
 
     rows = list(entries) if entries is not None else parse_entries(controllers, ablations)
     prep = prepare_mission(

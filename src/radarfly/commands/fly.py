@@ -94,7 +94,7 @@ def _run(args: argparse.Namespace) -> int:
 def _run_mission(args: argparse.Namespace, scn: Any, controller: str, console: Console) -> int:
     import radarfly as rf
     from radarfly.commands._console import RunProgress
-    from radarfly.pipeline import mission_plan
+    from radarfly.pipeline import mission_plan, prepare_mission
     from radarfly.report.mission import fly_mission, write_outputs
 
     out = Path(args.out) if args.out else Path("out") / scn.name / f"{controller}-mission"
@@ -105,9 +105,8 @@ def _run_mission(args: argparse.Namespace, scn: Any, controller: str, console: C
             # rf.plan, or against the radars known at take-off when some appear or move (issue 13)
             plan = mission_plan(scn, seed=args.seed, time_budget_s=budget, world=world)  # PlanningError: 1
         label = f"{controller} (est. {flight_estimate(console, scn, plan.length)})"
-        mission = fly_mission(
-            scn, controller, seed=args.seed, world=world, plan=plan, progress=bar.flight(label)
-        )
+        prep = prepare_mission(scn, args.seed, world=world, plan=plan)
+        mission = fly_mission(prep, controller, progress=bar.flight(label))
     with console.status("writing the log, figures and report..."):
         files = write_outputs(
             mission, out, log_format=args.format, figures=not args.no_figures, report=not args.no_report

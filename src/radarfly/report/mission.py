@@ -5,8 +5,10 @@ plan (``rf.plan``) -> trajectory (the planner's spline, ``Plan.trajectory``) -> 
 metrics -> warnings -> outputs::
 
     import radarfly as rf
+    from radarfly.pipeline import prepare_mission
     from radarfly.report.mission import fly_mission, write_outputs
-    m = fly_mission(rf.load_scenario("scenarios/ridge.toml"), "lpv-mpc-itasmc", seed=0)
+    prep = prepare_mission(rf.load_scenario("scenarios/ridge.toml"), seed=0)
+    m = fly_mission(prep, "lpv-mpc-itasmc")
     files = write_outputs(m, "out/ridge")      # log.csv, metrics.json, fig04..fig12, report.html, ...
 
 A planning failure raises :class:`radarfly.PlanningError` (nothing is flown). A flight that fails returns
@@ -23,6 +25,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from radarfly.pipeline import PreparedMission, flew_with_cbf, fly_prepared
+from radarfly.sim.disturbance import disturbance_text
 
 #: A margin or clearance this much under the mission's is reported (numerical noise is not).
 REPORT_TOLERANCE_M = 0.05
@@ -69,62 +74,38 @@ class Mission:
         return f"{self.scenario.name}: {self.controller}"
 
 
-def flew_with_cbf(result: Any) -> bool:
-    """Tell whether the flight went through a CBF safety filter (``result.info["safety_filter"]``)."""
-    return bool(result.info.get("safety_filter", False))
-
-
 def fly_mission(
-    scn: Any,
+    prepared: PreparedMission,
     controller: str | None = None,
-    seed: int | None = None,
     *,
-    world: Any = None,
-    plan: Any = None,
-    trajectory: Any = None,
-    config: dict[str, Any] | None = None,
-    time_budget_s: float | None = None,
-    duration: float | None = None,
     progress: Callable[[float, float], None] | None = None,
 ) -> Mission:
-    """Plan (unless ``plan`` is given), time the spline, fly it through the CBF and collect the warnings.
+    """Fly a prepared mission and collect what a reader must not miss (the warnings and notes).
+
+    The flight is :func:`~radarfly.pipeline.fly_prepared`'s, the one behind ``rf.fly``: ``rf.fly(scn,
+    controller, seed, **keywords)`` is ``fly_prepared(prepare_mission(scn, seed, **keywords), controller)``,
+    and a mission with its outputs is ``fly_mission(prepare_mission(scn, seed, **keywords), controller)``.
 
     Parameters
     ----------
-    scn
-        The validated scenario.
+    prepared
+        A planned mission (:func:`~radarfly.pipeline.prepare_mission`; its world, plan, trajectory, seed).
     controller
-        Registered name (None: ``scn.controller.name``).
-    seed
-        Planner and disturbance seed (None: ``scn.seed``).
-    world, plan, trajectory
-        Reuse what was already built for ``scn`` (None: build / plan / ``plan.trajectory(scn, world)``).
-    config
-        Controller settings merged over ``scn.controller``.
-    time_budget_s
-        Planner budget, s (None: the scenario's).
-    duration
-        Simulated time, s (None: the trajectory + ``sim.extra_time_s``).
+        Registered name (None: the scenario's ``controller.name``).
     progress
         ``progress(t, duration)`` during the flight.
-    """
-    from radarfly.pipeline import fly_prepared, prepare_mission
 
-    # the keywords of rf.fly's mission form, passed through by name (the same call shape as pipeline.fly's)
-    prep = prepare_mission(
-        scn,
-        seed,
-        world=world,
-        plan=plan,
-        trajectory=trajectory,
-        config=config,
-        time_budget_s=time_budget_s,
-        duration=duration,
-        mission=True,
-    )
+    Raises
+    ------
+    ValueError
+        If ``prepared`` is a reference flight (nothing planned): a mission's outputs draw its plan.
+    """
+    if not prepared.is_mission:
+        raise ValueError("fly_mission needs a planned mission (prepare_mission without a bare trajectory)")
+    scn = prepared.scenario
     name = controller or scn.controller.name
-    result = fly_prepared(prep, name, progress=progress)
-    mission = Mission(scn, prep.world, prep.plan, prep.trajectory, result, name, prep.seed)
+    result = fly_prepared(prepared, name, progress=progress)
+    mission = Mission(scn, prepared.world, prepared.plan, prepared.trajectory, result, name, prepared.seed)
     mission.warnings = mission_warnings(scn, result)
     if not flew_with_cbf(result):
         mission.notes.append(
@@ -308,16 +289,8 @@ def write_mission_report(mission: Mission, path: Path, *, images: list[Path] | N
     )
 
 
-def disturbance_text(d: Any) -> str:
-    """Format the non-default keys of a ``[disturbance]`` section as ``key = value`` pairs."""
-    default = type(d)()
-    return ", ".join(f"{k} = {v}" for k, v in d.model_dump().items() if v != getattr(default, k))
-
-
 __all__ = [
     "Mission",
-    "disturbance_text",
-    "flew_with_cbf",
     "fly_mission",
     "metrics_document",
     "mission_warnings",

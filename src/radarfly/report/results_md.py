@@ -228,7 +228,7 @@ def _headline(run: PaperRun) -> list[str]:
 
 def results_markdown(run: PaperRun, figures: dict[str, Path], md_dir: Path) -> str:
     """Compose the text of ``results.md``."""
-    from radarfly.report.mission import disturbance_text
+    from radarfly.sim.disturbance import disturbance_text
 
     dist_scn = with_disturbance(run.layouts[0].scenario).disturbance
     n_flights = len(run.records) + len(run.sensitivity)

@@ -73,3 +73,9 @@ class DisturbanceModel:
             omega=state.omega + c.noise_rate_std * n[9:12],
             motor_speeds=state.motor_speeds,
         )
+
+
+def disturbance_text(d: DisturbanceConfig) -> str:
+    """Format the non-default keys of a ``[disturbance]`` section as ``key = value`` pairs."""
+    default = type(d)()
+    return ", ".join(f"{k} = {v}" for k, v in d.model_dump().items() if v != getattr(default, k))
