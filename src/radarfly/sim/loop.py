@@ -15,6 +15,11 @@ normally): a non-finite state, a flyaway beyond the bounds + 100 m, a tilt beyon
 With ``input_delay > 0`` (the plant's :class:`VehicleParams`) every commanded motor speed reaches the
 motors ``round(input_delay / h)`` plant sub-steps later (``h`` the sub-step: the delay is quantised to it;
 ``info["input_delay_steps"]`` records the count); before t = input_delay the motors get the start's speeds.
+
+:func:`simulate` is a short loop over named parts: the plant between two control steps (``_Plant``: the
+sub-steps, the delay line ``_DelayLine``, the motor lag), the reference at each step (``_ReferenceFeed``)
+and the replanner's splice (``_Replanning``), the checks that end a flight (``_Guards``), the progress
+callback (``_Progress``) and the logger (``_Recorder``).
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from radarfly.errors import FlightError
-from radarfly.interfaces import Controller, FlownController, Reference, SafetyFilterLike
+from radarfly.interfaces import Command, Controller, FlownController, Reference, SafetyFilterLike
 from radarfly.sim.flightlog import FlightLog, FlightResult
 from radarfly.sim.metrics import compute_metrics, world_series
 from radarfly.vehicle import ExternalInput, Quadrotor, QuadState, VehicleParams
@@ -42,6 +47,9 @@ TERRAIN_CHECK_EVERY = 5
 PROGRESS_CHECK_MASK = 31
 #: ... and called at most once per this many seconds of wall time.
 PROGRESS_PERIOD_S = 0.1
+
+_NAN3 = (math.nan, math.nan, math.nan)
+_NO_INPUT = ExternalInput()
 
 
 class _Minimal:
@@ -108,39 +116,221 @@ def _world_columns(lg: FlightLog, world: Any, status: str) -> tuple[FlightLog, s
     return lg, status
 
 
-def _fill_log(
-    log: FlightLog,
-    dt: float,
-    xs: list[list[float]],
-    r_pos: list[np.ndarray],
-    r_vel: list[np.ndarray],
-    r_yaw: list[float],
-    c_er: list[Any],
-    c_u1: list[float],
-    c_m: list[np.ndarray],
-    c_w: list[np.ndarray],
-    c_st: list[float],
-    cbf_rows: list[tuple[int, float]],
-) -> None:
-    """Copy the rows the loop appended (states, references, commands, step times, CBF) into the log."""
-    n = len(xs)
-    states = np.array(xs)
-    log.t[:n] = dt * np.arange(n)
-    log.pos[:n] = states[:, 0:3]
-    log.vel[:n] = states[:, 3:6]
-    log.euler[:n] = states[:, 6:9]
-    log.omega[:n] = states[:, 9:12]
-    log.ref_pos[:n] = np.array(r_pos)
-    log.ref_vel[:n] = np.array(r_vel)
-    log.ref_yaw[:n] = r_yaw
-    log.euler_ref[:n] = np.array(c_er, dtype=float)
-    log.thrust[:n] = c_u1
-    log.moments[:n] = np.array(c_m)
-    log.motor_speeds[:n] = np.array(c_w)
-    log.step_time_s[:n] = c_st
-    for k, slack in cbf_rows:
-        log.cbf_active[k] = True
-        log.cbf_slack[k] = slack
+class _Recorder:
+    """The logger: the log's rows, appended as plain Python objects in the loop, copied in once at the end.
+
+    One row per control step: the true state before the step, the reference, the command and the controller's
+    step time; the command's telemetry gives the attitude reference and the CBF's activity and slack.
+    """
+
+    def __init__(self) -> None:
+        self.xs: list[list[float]] = []
+        self.r_pos: list[np.ndarray] = []
+        self.r_vel: list[np.ndarray] = []
+        self.r_yaw: list[float] = []
+        self.c_u1: list[float] = []
+        self.c_m: list[np.ndarray] = []
+        self.c_w: list[np.ndarray] = []
+        self.c_er: list[Any] = []
+        self.c_st: list[float] = []
+        self.cbf_rows: list[tuple[int, float]] = []
+
+    def __len__(self) -> int:
+        return len(self.xs)
+
+    def add(self, k: int, x: list[float], ref: Reference, cmd: Command, step_time: float) -> None:
+        """Append control step ``k``: state ``x`` (the plant's, before the step), ``ref``, ``cmd``."""
+        self.c_st.append(step_time)
+        self.xs.append(x)
+        self.r_pos.append(ref.pos)
+        self.r_vel.append(ref.vel)
+        self.r_yaw.append(ref.yaw)
+        self.c_u1.append(cmd.thrust)
+        self.c_m.append(cmd.moments)
+        self.c_w.append(cmd.motor_speeds)
+        cinfo = cmd.info
+        if cinfo:
+            self.c_er.append(cinfo.get("euler_ref", _NAN3))
+            if cinfo.get("cbf_active"):
+                self.cbf_rows.append((k, float(cinfo.get("cbf_slack", 0.0))))
+        else:
+            self.c_er.append(_NAN3)
+
+    def fill(self, log: FlightLog, dt: float) -> None:
+        """Copy the rows into the first ``len(self)`` rows of ``log`` (time ``dt`` apart)."""
+        n = len(self.xs)
+        states = np.array(self.xs)
+        log.t[:n] = dt * np.arange(n)
+        log.pos[:n] = states[:, 0:3]
+        log.vel[:n] = states[:, 3:6]
+        log.euler[:n] = states[:, 6:9]
+        log.omega[:n] = states[:, 9:12]
+        log.ref_pos[:n] = np.array(self.r_pos)
+        log.ref_vel[:n] = np.array(self.r_vel)
+        log.ref_yaw[:n] = self.r_yaw
+        log.euler_ref[:n] = np.array(self.c_er, dtype=float)
+        log.thrust[:n] = self.c_u1
+        log.moments[:n] = np.array(self.c_m)
+        log.motor_speeds[:n] = np.array(self.c_w)
+        log.step_time_s[:n] = self.c_st
+        for k, slack in self.cbf_rows:
+            log.cbf_active[k] = True
+            log.cbf_slack[k] = slack
+
+
+class _DelayLine:
+    """The transport delay: a command reaches the motors ``n`` plant sub-steps after it was issued.
+
+    A FIFO of ``n`` commands, filled with ``w0`` (the start's speeds: a hover's commands before t = 0).
+    """
+
+    def __init__(self, n: int, w0: list[float]) -> None:
+        self._fifo: deque[list[float]] = deque([w0] * n)
+
+    def __call__(self, w: list[float]) -> list[float]:
+        """Issue ``w``; return the command issued ``n`` sub-steps ago."""
+        self._fifo.append(w)
+        return self._fifo.popleft()
+
+
+class _Plant:
+    """The plant between two control steps: ``n_sub`` sub-steps of ``h`` with the commanded speeds held.
+
+    Each sub-step is :meth:`Quadrotor.step_lists` (clamp, motor lag, integration) under the disturbance's
+    external input at its time; the commands pass through the delay line (``input_delay > 0``) and, with
+    ``motor_tau > 0``, the actual rotor speeds are the motor lag's state (from the initial state's speeds,
+    else hovering).
+    """
+
+    def __init__(
+        self,
+        params: VehicleParams,
+        integrator: str,
+        initial: QuadState,
+        n_sub: int,
+        h: float,
+        disturbance: Any,
+    ) -> None:
+        self._step = Quadrotor(params, integrator).step_lists  # type: ignore[arg-type]
+        self.n_sub, self.h = n_sub, h
+        start = initial.motor_speeds
+        self.motors: list[float] | None = None
+        if params.motor_tau > 0.0:
+            self.motors = [params.hover_speed] * 4 if start is None else list(start)
+        # the delay quantised to the plant sub-step
+        self.n_delay = int(round(params.input_delay / h))
+        self._delay: _DelayLine | None = None
+        if self.n_delay:
+            w0 = [params.hover_speed] * 4 if start is None else [float(v) for v in start]
+            self._delay = _DelayLine(self.n_delay, w0)
+        self._external = disturbance.external if disturbance is not None else None
+        self.x: list[float] = initial.as_vector().tolist()
+
+    def state(self) -> QuadState:
+        """The true state now."""
+        motors = self.motors
+        return QuadState.from_vector(np.asarray(self.x), None if motors is None else np.asarray(motors))
+
+    def advance(self, t: float, w: list[float]) -> None:
+        """Hold the command ``w`` (rad/s) from ``t`` over one control period."""
+        x, motors, h, step, delay, external = (
+            self.x,
+            self.motors,
+            self.h,
+            self._step,
+            self._delay,
+            self._external,
+        )
+        for j in range(self.n_sub):
+            ext = external(t + j * h, h) if external is not None else _NO_INPUT
+            x, motors = step(x, w if delay is None else delay(w), h, ext, motors)
+        self.x, self.motors = x, motors
+
+
+class _ReferenceFeed:
+    """The reference at each control step: pre-sampled at once (a spline's ``sample_many``) or sampled.
+
+    :meth:`splice` flies a replan's reference from a step on; ``n_steps`` is the flight's length in steps.
+    """
+
+    def __init__(self, reference: Any, dt: float, n_steps: int) -> None:
+        self.reference, self.dt, self.n_steps = reference, dt, n_steps
+        self.presampled = hasattr(reference, "sample_many")
+        if self.presampled:  # every step at once (vectorised)
+            pre = reference.sample_many(dt * np.arange(n_steps))
+            self._pos, self._vel, self._acc = pre[0], pre[1], pre[2]
+            self._yaw, self._rate = pre[3].tolist(), pre[4].tolist()
+
+    def at(self, k: int, t: float) -> Reference:
+        """The reference of step ``k`` (time ``t`` = k dt)."""
+        if not self.presampled:
+            return self.reference.sample(t)  # type: ignore[no-any-return]
+        return Reference(self._pos[k], self._vel[k], self._acc[k], self._yaw[k], self._rate[k])
+
+    def splice(self, k: int, reference: Any, n_steps: int) -> None:
+        """Fly ``reference`` from step ``k`` on, for ``n_steps`` steps in all."""
+        self.reference, self.n_steps = reference, n_steps
+        if self.presampled:
+            part = reference.sample_many(self.dt * np.arange(k, n_steps))
+            self._pos = np.concatenate([self._pos[:k], part[0]])
+            self._vel = np.concatenate([self._vel[:k], part[1]])
+            self._acc = np.concatenate([self._acc[:k], part[2]])
+            self._yaw = self._yaw[:k] + part[3].tolist()
+            self._rate = self._rate[:k] + part[4].tolist()
+
+
+class _Replanning:
+    """The replanner's splice: polled at the control steps at or after its ``next_check``."""
+
+    def __init__(self, replanner: Any, dt: float, n_alloc: int) -> None:
+        self.replanner, self.dt, self.n_alloc = replanner, dt, n_alloc
+        self.next_poll = math.inf if replanner is None else replanner.next_check
+
+    def poll(self, k: int, t: float, meas: QuadState, feed: _ReferenceFeed) -> None:
+        """Ask the replanner at step ``k`` (the measured state: the tracking trigger); splice a new one."""
+        new_ref = self.replanner.poll(t, meas)
+        self.next_poll = self.replanner.next_check
+        if new_ref is not None:
+            n_steps = max(k + 1, min(self.n_alloc, int(round(self.replanner.duration() / self.dt))))
+            feed.splice(k, new_ref, n_steps)
+
+
+class _Progress:
+    """The progress callback, called at most every :data:`PROGRESS_PERIOD_S` of wall time."""
+
+    def __init__(self, callback: Callable[[float, float], None], duration: float, now: float) -> None:
+        self.callback, self.duration = callback, duration
+        self.next_report = now + PROGRESS_PERIOD_S
+
+    def tick(self, t: float) -> None:
+        now = time.perf_counter()
+        if now >= self.next_report:
+            self.callback(t, self.duration)
+            self.next_report = now + PROGRESS_PERIOD_S
+
+
+class _Guards:
+    """The checks that end a flight after a control step: non-finite state, flyaway, tilt, terrain."""
+
+    def __init__(self, bounds: np.ndarray, world: Any) -> None:
+        lo, hi = bounds.T
+        self.lo, self.hi = lo.tolist(), hi.tolist()
+        self.terrain = world.terrain if world is not None else None
+
+    def check(self, x: list[float], k: int, t_next: float) -> str | None:
+        """Why the flight stops at the state ``x`` after step ``k`` (time ``t_next``), or None."""
+        total = sum(x)
+        if total != total or total in (math.inf, -math.inf):
+            return f"non-finite state at t = {t_next:.2f} s"
+        lo, hi = self.lo, self.hi
+        if not (lo[0] <= x[0] <= hi[0] and lo[1] <= x[1] <= hi[1] and lo[2] <= x[2] <= hi[2]):
+            return f"flyaway: left the flight bounds + {FLYAWAY_MARGIN_M:.0f} m at t = {t_next:.2f} s"
+        if math.cos(x[6]) * math.cos(x[7]) <= 0.0:
+            return f"tilt beyond 90 deg at t = {t_next:.2f} s"
+        terrain = self.terrain
+        if terrain is not None and k % TERRAIN_CHECK_EVERY == 0 and x[2] < float(terrain.height(x[0], x[1])):
+            return f"terrain collision at t = {t_next:.2f} s"
+        return None
 
 
 def simulate(
@@ -221,7 +411,7 @@ def simulate(
         "safety_filter": ctrl.safety_filter is not None,
     }
 
-    def result(k_done: int, status: str, wall: float) -> FlightResult:
+    def result(k_done: int, status: str, wall: float, flown: Any) -> FlightResult:
         lg, status = _world_columns(log.truncated(k_done), world, status)
         metrics = compute_metrics(
             lg,
@@ -232,150 +422,62 @@ def simulate(
             goal_tolerance=goal_tolerance,
             status=status,
         )
-        metrics.update(detection_metrics(world, lg))  # issue 16: P(seen at least once), all and per radar
-        return FlightResult(lg, metrics, status, reference, controller_name, info)
+        metrics.update(detection_metrics(world, lg))  # P(seen at least once), all and per radar
+        return FlightResult(lg, metrics, status, flown, controller_name, info)
 
     try:
         plant_params = disturbance.plant_params(params) if disturbance is not None else params
     except ValueError as exc:
-        return result(0, f"plant cannot fly: {exc}", 0.0)
+        return result(0, f"plant cannot fly: {exc}", 0.0, reference)
     info["plant_params"] = plant_params
-    quad = Quadrotor(plant_params, integrator)  # type: ignore[arg-type]
-    step_plant = quad.step_lists
     if initial_state is None:
         initial_state = _initial_state(reference, params)
-    lo_b, hi_b = _flight_bounds(world, bounds, reference, duration).T
-    lo_b, hi_b = lo_b.tolist(), hi_b.tolist()
-    terrain = world.terrain if world is not None else None
-    lag = plant_params.motor_tau > 0.0
-    # actual rotor speeds (lag only): the initial state's, else hovering
-    motors: list[float] | None = None
-    if lag:
-        motors = (
-            [plant_params.hover_speed] * 4
-            if initial_state.motor_speeds is None
-            else list(initial_state.motor_speeds)
-        )
-    # the transport delay: the commanded speeds wait in a FIFO of round(input_delay / h) plant sub-steps (the
-    # delay quantised to the plant step), filled with the start's speeds (a hover's commands before t = 0)
-    n_delay = int(round(plant_params.input_delay / h))
-    fifo: deque[list[float]] | None = None
-    if n_delay:
-        start = initial_state.motor_speeds
-        w0 = [plant_params.hover_speed] * 4 if start is None else [float(v) for v in start]
-        fifo = deque([w0] * n_delay)
-    info["input_delay_steps"] = n_delay
-    no_input = ExternalInput()
+    plant = _Plant(plant_params, integrator, initial_state, n_sub, h, disturbance)
+    info["input_delay_steps"] = plant.n_delay
+    guards = _Guards(_flight_bounds(world, bounds, reference, duration), world)
     measure = disturbance.measure if disturbance is not None else None
-    external = disturbance.external if disturbance is not None else None
-
-    x = initial_state.as_vector().tolist()
-    state = initial_state
     ctrl.reset()
-    # the hot loop appends plain Python objects; the log arrays are filled once at the end
-    xs: list[list[float]] = []
-    r_pos: list[np.ndarray] = []
-    r_vel: list[np.ndarray] = []
-    r_yaw: list[float] = []
-    c_u1: list[float] = []
-    c_m: list[np.ndarray] = []
-    c_w: list[np.ndarray] = []
-    c_er: list[Any] = []
-    c_st: list[float] = []
-    cbf_rows: list[tuple[int, float]] = []
-    nan3 = (math.nan, math.nan, math.nan)
+    feed = _ReferenceFeed(reference, dt, n_steps)
+    replanning = _Replanning(replanner, dt, n_alloc)
+    rec = _Recorder()
     perf = time.perf_counter
     status = "ok"
     wall0 = perf()
-    next_report = wall0 + PROGRESS_PERIOD_S
-    pre = None
-    if hasattr(reference, "sample_many"):  # a spline trajectory: sample every step at once (vectorised)
-        pre = reference.sample_many(dt * np.arange(n_steps))
-        pre_pos, pre_vel, pre_acc = pre[0], pre[1], pre[2]
-        pre_yaw, pre_rate = pre[3].tolist(), pre[4].tolist()
-    next_poll = math.inf if replanner is None else replanner.next_check
+    ticker = None if progress is None else _Progress(progress, duration, wall0)
+    state = initial_state
     for k in range(n_alloc):
-        if k >= n_steps:
+        if k >= feed.n_steps:
             break
         t = k * dt
         if k:
-            state = QuadState.from_vector(np.asarray(x), None if motors is None else np.asarray(motors))
+            state = plant.state()
         meas = measure(state) if measure is not None else state
-        if t >= next_poll:  # a replan's reference is flown from this step on
-            new_ref = replanner.poll(t, meas)  # the vehicle's state: the tracking trigger
-            next_poll = replanner.next_check
-            if new_ref is not None:
-                reference = new_ref
-                n_steps = max(k + 1, min(n_alloc, int(round(replanner.duration() / dt))))
-                if pre is not None:
-                    part = reference.sample_many(dt * np.arange(k, n_steps))
-                    pre_pos = np.concatenate([pre_pos[:k], part[0]])
-                    pre_vel = np.concatenate([pre_vel[:k], part[1]])
-                    pre_acc = np.concatenate([pre_acc[:k], part[2]])
-                    pre_yaw = pre_yaw[:k] + part[3].tolist()
-                    pre_rate = pre_rate[:k] + part[4].tolist()
-        if progress is not None and not k & PROGRESS_CHECK_MASK:
-            now = perf()
-            if now >= next_report:
-                progress(t, duration)
-                next_report = now + PROGRESS_PERIOD_S
-        if pre is None:
-            ref: Reference = reference.sample(t)
-        else:
-            ref = Reference(pre_pos[k], pre_vel[k], pre_acc[k], pre_yaw[k], pre_rate[k])
+        if t >= replanning.next_poll:  # a replan's reference is flown from this step on
+            replanning.poll(k, t, meas, feed)
+        if ticker is not None and not k & PROGRESS_CHECK_MASK:
+            ticker.tick(t)
+        ref = feed.at(k, t)
         t0 = perf()
         try:
             cmd = ctrl.step(t, meas, ref)
         except Exception as exc:  # noqa: BLE001 - a failing controller ends the flight, it does not crash it
             status = f"controller error at t = {t:.2f} s: {type(exc).__name__}: {exc}"
             break
-        c_st.append(perf() - t0)
-        xs.append(x)
-        r_pos.append(ref.pos)
-        r_vel.append(ref.vel)
-        r_yaw.append(ref.yaw)
-        c_u1.append(cmd.thrust)
-        c_m.append(cmd.moments)
-        speeds = cmd.motor_speeds
-        c_w.append(speeds)
-        cinfo = cmd.info
-        if cinfo:
-            c_er.append(cinfo.get("euler_ref", nan3))
-            if cinfo.get("cbf_active"):
-                cbf_rows.append((k, float(cinfo.get("cbf_slack", 0.0))))
-        else:
-            c_er.append(nan3)
-        w = speeds.tolist()
-        for j in range(n_sub):  # the plant's own step (clamp, motor lag, integration), speeds held
-            ext = external(t + j * h, h) if external is not None else no_input
-            if fifo is None:
-                x, motors = step_plant(x, w, h, ext, motors)
-            else:  # the command issued n_delay sub-steps ago
-                fifo.append(w)
-                x, motors = step_plant(x, fifo.popleft(), h, ext, motors)
-        t_next = t + dt
-        total = sum(x)
-        if total != total or total in (math.inf, -math.inf):
-            status = f"non-finite state at t = {t_next:.2f} s"
-            break
-        if not (lo_b[0] <= x[0] <= hi_b[0] and lo_b[1] <= x[1] <= hi_b[1] and lo_b[2] <= x[2] <= hi_b[2]):
-            status = f"flyaway: left the flight bounds + {FLYAWAY_MARGIN_M:.0f} m at t = {t_next:.2f} s"
-            break
-        if math.cos(x[6]) * math.cos(x[7]) <= 0.0:
-            status = f"tilt beyond 90 deg at t = {t_next:.2f} s"
-            break
-        if terrain is not None and k % TERRAIN_CHECK_EVERY == 0 and x[2] < float(terrain.height(x[0], x[1])):
-            status = f"terrain collision at t = {t_next:.2f} s"
+        rec.add(k, plant.x, ref, cmd, perf() - t0)
+        plant.advance(t, cmd.motor_speeds.tolist())
+        stop = guards.check(plant.x, k, t + dt)
+        if stop is not None:
+            status = stop
             break
     wall = perf() - wall0
-    k_done = len(xs)
+    k_done = len(rec)
     if replanner is not None:
         info["replans"] = replanner.records()
     if progress is not None:
         progress(k_done * dt, duration)
     if k_done:
-        _fill_log(log, dt, xs, r_pos, r_vel, r_yaw, c_er, c_u1, c_m, c_w, c_st, cbf_rows)
-    return result(k_done, status, wall)
+        rec.fill(log, dt)
+    return result(k_done, status, wall, feed.reference)
 
 
 __all__ = ["FlightLog", "FlightResult", "as_flown", "simulate"]
