@@ -1,6 +1,6 @@
 """Radars that appear or move in the CBF safety filter (issue 13): time-varying barriers.
 
-The filter's barriers of :mod:`radarfly.control.cbf.rows` are functions of the position alone. A radar that
+The filter's barriers of :mod:`radarfly.control.cbf.filter` are functions of the position alone. A radar that
 appears (``appears_at > 0``) or moves (``velocity != 0``) makes its barrier a function of time too; this
 module writes those (docs/cbf.md, "Time-varying barriers"):
 
