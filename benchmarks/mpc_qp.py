@@ -104,7 +104,7 @@ def build_cvxpy_problem(mpc: AttitudeMPC, state: QuadState, ref: np.ndarray) -> 
     ``moment_upper``), so the problem is canonicalised once and each step only sets values
     (:func:`set_cvxpy_parameters`). ``state``/``ref`` give the first values (thrust at hover).
     """
-    n, rows = mpc.horizon, mpc.moment_rows.shape[0]
+    n, rows = mpc.horizon, mpc.fast.moment_rows.shape[0]
     a_aug = cp.Parameter((9, 9), name="a_aug")
     b_aug = cp.Parameter((9, 3), name="b_aug")
     x0 = cp.Parameter(9, name="x0")
@@ -121,7 +121,7 @@ def build_cvxpy_problem(mpc: AttitudeMPC, state: QuadState, ref: np.ndarray) -> 
     cost = cp.sum_squares(sqrt_terminal @ (x[:, n] - terminal_ref))
     for k in range(n):
         cons += [x[:, k + 1] == a_aug @ x[:, k] + b_aug @ du[:, k], cp.abs(du[:, k]) <= du_max]
-        cons += [mpc.moment_rows @ x[6:9, k + 1] <= upper, mpc.moment_rows @ x[6:9, k + 1] >= lower]
+        cons += [mpc.fast.moment_rows @ x[6:9, k + 1] <= upper, mpc.fast.moment_rows @ x[6:9, k + 1] >= lower]
         cost += cp.quad_form(du[:, k], mpc.du_weight)
         if k >= 1:
             cost += cp.sum_squares(cp.multiply(sqrt_q, x[ANGLES, k] - y_ref[k - 1]))

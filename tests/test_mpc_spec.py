@@ -224,10 +224,10 @@ def test_a_non_diagonal_stage_weight_reaches_the_fast_path(monkeypatch: pytest.M
         q = q + np.array([[0.0, 3.0, 0.0], [3.0, 0.0, 0.0], [0.0, 0.0, 0.0]])  # roll-pitch coupling
         return q, terminal, r
 
-    import radarfly.control.mpc.fast_setup as fast_setup
+    import radarfly.control.mpc.fast as fast
 
     monkeypatch.setattr(spec, "cost_weights", coupled)
-    monkeypatch.setattr(fast_setup, "cost_weights", coupled)
+    monkeypatch.setattr(fast, "cost_weights", coupled)
     cfg = replace(MPCConfig(), s=(20.0, 20.0, 20.0))
     rec = Recorded(
         QuadState(euler=[0.2, -0.1, 0.3], omega=[0.5, -0.3, 0.2]),
@@ -270,8 +270,8 @@ def test_the_unconstrained_shortcut_is_daqps_solution_and_defers_when_a_row_bind
     for rec in cases:
         mpc.reset(rec.u_prev, rec.acting)
         rows = ramp_rows(rec, mpc.dt, mpc.horizon)
-        data = mpc._assemble(rec.state, rows, rec.thrust, rec.big_omega, rates_ref(rec))
-        qp = mpc._qp_data(data)
+        data = mpc.fast._assemble(rec.state, rows, rec.thrust, rec.big_omega, rates_ref(rec))
+        qp = mpc.fast._qp_data(data)
         shortcut = mpc._unconstrained(data[2], data[3])
         sense = np.zeros(qp.bounds_upper.shape[0], dtype=np.int32)
         x, _, status, info = daqp.solve(qp.H, qp.f, qp.A, qp.bounds_upper, qp.bounds_lower, sense)

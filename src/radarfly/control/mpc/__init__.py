@@ -6,10 +6,10 @@
 * :mod:`~radarfly.control.mpc.spec`: the readable plain-numpy condensed QP of eqs. (18)-(20) and the one
   definition of the cost (19);
 * :mod:`~radarfly.control.mpc.qp`: :class:`QPData`, the QP both build;
-* :mod:`~radarfly.control.mpc.fast_setup`, :mod:`~radarfly.control.mpc.fast`: the fast per-step assembly of
-  the same QP in preallocated buffers (tested equal to the spec to 1e-12);
-* :mod:`~radarfly.control.mpc.controller`: :class:`AttitudeMPC`, DAQP, the fallback and the one public
-  :meth:`AttitudeMPC.step`.
+* :mod:`~radarfly.control.mpc.fast`: :class:`~radarfly.control.mpc.fast.FastQP`, the fast per-step assembly
+  of the same QP in preallocated buffers (tested equal to the spec to 1e-12);
+* :mod:`~radarfly.control.mpc.controller`: :class:`AttitudeMPC` (which owns a ``FastQP``), DAQP, the
+  fallback and the one public :meth:`AttitudeMPC.step`.
 
 See ``docs/attitude_mpc.md``.
 """

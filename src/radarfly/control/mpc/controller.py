@@ -14,8 +14,9 @@ input ``u = [U2, U3, U4]`` (body moments, N m), output ``y = [phi, theta, psi]``
    ``min 1/2 dU' H dU + f' dU  s.t.  du bounds, b_lower <= A dU <= b_upper``, solved by DAQP;
 5. only the first increment is applied (receding horizon).
 
-Steps 1-4 are :class:`radarfly.control.mpc.fast.FastQP` (readable twin: :mod:`radarfly.control.mpc.spec`);
-this module adds the solver, the fallback and the one public :meth:`AttitudeMPC.step`. The derivation, the
+Steps 1-4 are the controller's :class:`radarfly.control.mpc.fast.FastQP` (:attr:`AttitudeMPC.fast`;
+readable twin: :mod:`radarfly.control.mpc.spec`); this module adds the solver, the fallback and the one
+public :meth:`AttitudeMPC.step`. The derivation, the
 matrices and every deviation from the paper are in ``docs/attitude_mpc.md``.
 """
 
@@ -47,7 +48,7 @@ _DAQP_STATUS = {
 }
 
 
-class AttitudeMPC(FastQP):
+class AttitudeMPC:
     """LPV-MPC attitude controller (paper section 3.2): Euler references -> body moments (U2, U3, U4).
 
     Parameters
@@ -66,13 +67,57 @@ class AttitudeMPC(FastQP):
     qp_infeasible_steps
         Steps at which the QP failed and the clipped unconstrained solution was used.
     stage_weight, terminal_weight, du_weight
-        Q (3x3, outputs), terminal (9x9, augmented state) and R (3x3) of eq. (19), see :meth:`weights`.
+        Q (3x3, outputs), terminal (9x9, augmented state) and R (3x3) of eq. (19), see
+        :meth:`FastQP.weights`.
+    fast
+        The condensed QP's buffers and per-step assembly (:class:`~radarfly.control.mpc.fast.FastQP`).
     """
 
     def __init__(self, params: VehicleParams, config: MPCConfig | None = None) -> None:
-        super().__init__(params, config)
+        self.fast = FastQP(params, config)
+        fast = self.fast
+        self.params, self.config, self.dt, self.horizon = fast.params, fast.config, fast.dt, fast.horizon
+        self.layout, self.n_aug, self.moment_bound = fast.layout, fast.n_aug, fast.moment_bound
+        self.stage_weight, self.terminal_weight, self.du_weight = (
+            fast.stage_weight,
+            fast.terminal_weight,
+            fast.du_weight,
+        )
         self.qp_infeasible_steps = 0
         self.reset()
+
+    # the fast path's QP, asked of the controller (the tests and benchmarks inspect it)
+
+    def build_qp(
+        self,
+        state: QuadState,
+        euler_ref_horizon: np.ndarray,
+        thrust: float,
+        big_omega: float | None = None,
+        euler_rate_ref_horizon: np.ndarray | None = None,
+    ) -> QPData:
+        """The step's QP (20) as a :class:`QPData`: :meth:`FastQP.build_qp`."""
+        return self.fast.build_qp(state, euler_ref_horizon, thrust, big_omega, euler_rate_ref_horizon)
+
+    def augmented_model(self, euler: np.ndarray, body_rates: np.ndarray, big_omega: float) -> np.ndarray:
+        """``A~(sigma)`` of eq. (18): :meth:`FastQP.augmented_model`."""
+        return self.fast.augmented_model(euler, body_rates, big_omega)
+
+    def reference_horizon(self, euler_ref: np.ndarray, psi_now: float) -> np.ndarray:
+        """The reference rows for k = 1..N: :meth:`FastQP.reference_horizon`."""
+        return self.fast.reference_horizon(euler_ref, psi_now)
+
+    def reference_rates(
+        self, euler_ref_horizon: np.ndarray, euler_rate_ref_horizon: np.ndarray | None = None
+    ) -> np.ndarray:
+        """The reference Euler rates at step N: :meth:`FastQP.reference_rates`."""
+        return self.fast.reference_rates(euler_ref_horizon, euler_rate_ref_horizon)
+
+    def trim_input(
+        self, euler: np.ndarray, body_rates: np.ndarray, big_omega: float, euler_rates_ref: np.ndarray
+    ) -> np.ndarray:
+        """The moments that hold the reference rates: :meth:`FastQP.trim_input`."""
+        return self.fast.trim_input(euler, body_rates, big_omega, euler_rates_ref)
 
     def reset(self, moments: np.ndarray | None = None, acting: np.ndarray | None = None) -> None:
         """Forget the previous input (zero moments, or ``moments`` N m for a bumpless start) and warm data.
@@ -80,17 +125,17 @@ class AttitudeMPC(FastQP):
         ``acting``: with the motor lag, the acting moments (N m) to start from; None: ``moments`` (at rest).
         """
         u = (0.0, 0.0, 0.0) if moments is None else np.asarray(moments, dtype=float).reshape(3).tolist()
-        self._u = (float(u[0]), float(u[1]), float(u[2]))
-        m = self._u if acting is None else np.asarray(acting, dtype=float).reshape(3).tolist()
-        self._acting = (float(m[0]), float(m[1]), float(m[2]))
+        self.fast.u_prev = (float(u[0]), float(u[1]), float(u[2]))
+        m = self.fast.u_prev if acting is None else np.asarray(acting, dtype=float).reshape(3).tolist()
+        self.fast.acting = (float(m[0]), float(m[1]), float(m[2]))
         self._dual_prev: np.ndarray | None = None
         # the estimator of the acting moments: the plant's lag, exact over a step of held command
-        self._acting_alpha = math.exp(-self.dt / self.layout.tau) if self._lag else 0.0
+        self._acting_alpha = math.exp(-self.fast.dt / self.fast.layout.tau) if self.fast._lag else 0.0
 
     @property
     def previous_moments(self) -> np.ndarray:
         """The moments (U2, U3, U4) commanded at the last step, N m (last block of the augmented state)."""
-        return np.array(self._u)
+        return np.array(self.fast.u_prev)
 
     @property
     def acting_moments(self) -> np.ndarray:
@@ -100,7 +145,7 @@ class AttitudeMPC(FastQP):
         ``M_act+ = alpha M_act + (1 - alpha) u`` with ``alpha = e^{-dt/tau}`` (exact for a command held over
         the step).
         """
-        return np.array(self._acting if self._lag else self._u)
+        return np.array(self.fast.acting if self.fast._lag else self.fast.u_prev)
 
     # ---------------------------------------------------------------- the step
 
@@ -164,7 +209,7 @@ class AttitudeMPC(FastQP):
             data = self._ramp(state, roll, pitch, yaw, yaw_rate, float(thrust), big_omega)
         else:
             refs = euler_ref if euler_ref_horizon is None else euler_ref_horizon
-            data = self._assemble(state, refs, thrust, big_omega, euler_rate_ref_horizon)
+            data = self.fast._assemble(state, refs, thrust, big_omega, euler_rate_ref_horizon)
         return np.array(self._advance(data, t0)), self._info
 
     def _ramp(
@@ -181,31 +226,31 @@ class AttitudeMPC(FastQP):
         wrap = wrap_angle
         psi = float(state.euler[2])
         if yaw_rate == 0.0:
-            self._y_ref_flat[:] = [roll, pitch, psi - wrap(psi - yaw)] * self.horizon
+            self.fast._y_ref_flat[:] = [roll, pitch, psi - wrap(psi - yaw)] * self.fast.horizon
             rates = None
         else:
             flat: list[float] = []
             pi, two_pi = math.pi, 2.0 * math.pi
-            for t_k in self._preview_times:  # wrap_angle inlined (the same expression): 4 calls a step
+            for t_k in self.fast._preview_times:  # wrap_angle inlined (the same expression): 4 calls a step
                 flat += (roll, pitch, psi - ((psi - (t_k * yaw_rate + yaw) + pi) % two_pi - pi))
-            self._y_ref_flat[:] = flat
-            rates = (0.0, 0.0, yaw_rate) if self._trim_target else None
-        return self._assemble_at(state, self._y_ref, rates, thrust, big_omega)
+            self.fast._y_ref_flat[:] = flat
+            rates = (0.0, 0.0, yaw_rate) if self.fast._trim_target else None
+        return self.fast._assemble_at(state, self.fast._y_ref, rates, thrust, big_omega)
 
     def _advance(self, data: StepData, t0: float) -> tuple[float, float, float]:
         """Solve the assembled QP, apply the first increment (or the fallback); set ``_info``."""
         du, status, iterations, active = self._solve(data)
         if du is None:
             self.qp_infeasible_steps += 1
-            u0, u1, u2 = self._fallback(self._qp_data(data)).tolist()
+            u0, u1, u2 = self._fallback(self.fast._qp_data(data)).tolist()
         else:
-            u0, u1, u2 = self._u
+            u0, u1, u2 = self.fast.u_prev
             u0, u1, u2 = u0 + du[0], u1 + du[1], u2 + du[2]
-        self._u = (u0, u1, u2)
-        if self._lag:
+        self.fast.u_prev = (u0, u1, u2)
+        if self.fast._lag:
             al = self._acting_alpha
-            a0, a1, a2 = self._acting
-            self._acting = (u0 + (a0 - u0) * al, u1 + (a1 - u1) * al, u2 + (a2 - u2) * al)
+            a0, a1, a2 = self.fast.acting
+            self.fast.acting = (u0 + (a0 - u0) * al, u1 + (a1 - u1) * al, u2 + (a2 - u2) * al)
         self._info = {
             "qp_status": status,
             "qp_status_text": _DAQP_STATUS.get(status, "exception or non-finite data"),
@@ -216,7 +261,7 @@ class AttitudeMPC(FastQP):
             "thrust_used": data[4],
             "active": active,
         }
-        return self._u
+        return self.fast.u_prev
 
     def _solve(self, data: StepData) -> tuple[list[float] | None, int, int, int]:
         """The QP's first move: (du_0 or None on failure, exit flag, iterations, active constraints).
@@ -234,19 +279,19 @@ class AttitudeMPC(FastQP):
     def _unconstrained(self, lower: tuple[float, ...], upper: tuple[float, ...]) -> list[float] | None:
         """``du_0`` of ``dU = -H^-1 f`` (Cholesky: LAPACK's dposv) if it meets every constraint, else None.
 
-        The check is :meth:`FastSetup._precompute_check`'s ``D z <= 0`` on every row of the QP (the du
+        The check is :meth:`FastQP._precompute_check`'s ``D z <= 0`` on every row of the QP (the du
         bounds and the motor/box rows over the horizon) in one product. A strictly convex QP's unconstrained
         minimiser that is feasible is its constrained minimiser, so the answer is DAQP's (which would find
         no violated row and stop at the same point; tested equal). Not positive definite, non-finite, or a
         row violated: None (DAQP decides).
         """
-        _, x, info = _dposv(self._hess_view, self._lin)
+        _, x, info = _dposv(self.fast._hess_view, self.fast._lin)
         if info != 0:
             return None
-        self._check_du[:] = x  # x = H^-1 f = -dU (the check's dU columns are negated)
-        u0, u1, u2 = self._u
-        self._check_tail[:] = (u0, u1, u2, 1.0, upper[0], lower[0])
-        w = self._check.dot(self._check_z, out=self._check_w)
+        self.fast._check_du[:] = x  # x = H^-1 f = -dU (the check's dU columns are negated)
+        u0, u1, u2 = self.fast.u_prev
+        self.fast._check_tail[:] = (u0, u1, u2, 1.0, upper[0], lower[0])
+        w = self.fast._check.dot(self.fast._check_z, out=self.fast._check_w)
         if not w[w.argmax()] <= 0.0:  # the largest row (argmax: the first NaN if any, which fails too)
             return None
         d0, d1, d2 = x[:3].tolist()
@@ -256,19 +301,19 @@ class AttitudeMPC(FastQP):
         self, lower: tuple[float, ...], upper: tuple[float, ...]
     ) -> tuple[list[float] | None, int, int, int]:
         """DAQP on the assembled QP: (first move du_0 or None on failure, exit flag, iterations, active)."""
-        self._write_bounds(lower, upper)
-        self._hess[...] = self._hess_view  # DAQP reads H and f as contiguous buffers
-        options: dict[str, Any] = {"iter_limit": self.config.max_iter}
+        self.fast._write_bounds(lower, upper)
+        self.fast._hess[...] = self.fast._hess_view  # DAQP reads H and f as contiguous buffers
+        options: dict[str, Any] = {"iter_limit": self.fast.config.max_iter}
         if self._dual_prev is not None:
             options["dual_start"] = self._dual_prev
         try:
             x, _, status, info = daqp.solve(
-                self._hess,
-                self._lin,
-                self._a_ineq,
-                self._bounds_upper,
-                self._bounds_lower,
-                self._sense,
+                self.fast._hess,
+                self.fast._lin,
+                self.fast._a_ineq,
+                self.fast._bounds_upper,
+                self.fast._bounds_lower,
+                self.fast._sense,
                 **options,
             )
         except Exception:  # noqa: BLE001 - a solver failure must never stop the flight
@@ -281,7 +326,7 @@ class AttitudeMPC(FastQP):
         lam = info["lam"]
         active = int(np.count_nonzero(lam))
         # receding-horizon shift of the multipliers (step k+1's become step k's) as the next warm start
-        self._dual_prev = lam[self._dual_shift] if (self.config.warm_start and active) else None
+        self._dual_prev = lam[self.fast._dual_shift] if (self.fast.config.warm_start and active) else None
         return x[:3].tolist(), int(status), int(info["iterations"]), active
 
     def _fallback(self, qp: QPData) -> np.ndarray:
@@ -297,7 +342,7 @@ class AttitudeMPC(FastQP):
         if not np.all(np.isfinite(du)):
             du = np.zeros(3)
         du = np.clip(du, qp.du_lower[:3], qp.du_upper[:3])
-        u = np.clip(np.array(self._u) + du, -self.moment_bound, self.moment_bound)
+        u = np.clip(np.array(self.fast.u_prev) + du, -self.fast.moment_bound, self.fast.moment_bound)
         return self._into_moment_set(u, qp)
 
     def _into_moment_set(self, u: np.ndarray, qp: QPData) -> np.ndarray:
