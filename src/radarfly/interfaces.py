@@ -7,8 +7,9 @@ control both import this module and never each other.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -163,6 +164,214 @@ class SampledTrajectoryLike(TrajectoryLike, ManySamples, Protocol):
     """A reference that also samples many times at once (the planner's splines and the replanner's)."""
 
 
+# ---- what the layers below the scenario read of one ------------------------------------------------------
+# The world layer and the scenario package's own helpers (estimates, geo placement, world checks) run on a
+# validated radarfly.scenario.Scenario but sit below the module that defines it: they name it by these
+# protocols, which the scenario's sections satisfy.
+
+Span = tuple[float, float]
+
+
+class ScenarioWorld(Protocol):
+    """A scenario's ``[world]`` section."""
+
+    @property
+    def bounds(self) -> tuple[Span, Span, Span]:
+        """[x], [y], [z] ranges, m."""
+        ...
+
+    @property
+    def earth_curvature(self) -> bool | None:
+        """Earth curvature in the line of sight (None: on iff ``[geo]`` is present)."""
+        ...
+
+    def as_array(self) -> np.ndarray:
+        """The bounds as a (3, 2) array, m."""
+        ...
+
+
+class ScenarioTerrain(Protocol):
+    """A scenario's ``[terrain]`` section (the world layer builds the terrain from it)."""
+
+    @property
+    def kind(self) -> str:
+        """``flat``, ``hills`` or ``dem``."""
+        ...
+
+    @property
+    def file(self) -> str | None:
+        """The DEM file of a ``dem`` terrain."""
+        ...
+
+    @property
+    def resolution(self) -> float | None:
+        """A GeoTIFF's reprojection grid spacing, m (None: used as it is)."""
+        ...
+
+    _placement: Any
+    """Where a reprojected GeoTIFF is placed (set at load)."""
+
+
+class ScenarioMission(Protocol):
+    """A scenario's ``[mission]`` section."""
+
+    @property
+    def start(self) -> tuple[float, float, float]:
+        """[x, y, z above ground level], m."""
+        ...
+
+    @property
+    def goal(self) -> tuple[float, float, float]:
+        """[x, y, z above ground level], m."""
+        ...
+
+    @property
+    def clearance(self) -> float:
+        """Minimum height above the terrain, m."""
+        ...
+
+    @property
+    def margin(self) -> float:
+        """Distance kept outside every radar's coverage, m."""
+        ...
+
+
+class ScenarioPlanner(Protocol):
+    """A scenario's ``[planner]`` section: what the resource estimates read."""
+
+    @property
+    def backend(self) -> str:
+        """The planner backend's name."""
+        ...
+
+    @property
+    def grid_resolution(self) -> float:
+        """Voxel size of the ``grid`` backend, m."""
+        ...
+
+    @property
+    def edge_resolution(self) -> float:
+        """Spacing of validity checks along an edge, m."""
+        ...
+
+
+class ScenarioTrajectory(Protocol):
+    """A scenario's ``[trajectory]`` section."""
+
+    @property
+    def v_max(self) -> float:
+        """Speed limit of the time law, m/s."""
+        ...
+
+
+class ScenarioSim(Protocol):
+    """A scenario's ``[sim]`` section."""
+
+    @property
+    def plant_dt(self) -> float:
+        """The plant's integration step, s."""
+        ...
+
+    @property
+    def extra_time_s(self) -> float:
+        """Flight time after the trajectory's end, s."""
+        ...
+
+    @property
+    def max_time_s(self) -> float:
+        """Longest flight, s."""
+        ...
+
+
+class ScenarioRadar(Protocol):
+    """One ``[[radars]]`` table (the world layer builds the radar from it)."""
+
+    @property
+    def position(self) -> Span:
+        """[x, y] of the mast, m."""
+        ...
+
+
+class ScenarioGeo(Protocol):
+    """A scenario's ``[geo]`` section."""
+
+    @property
+    def origin(self) -> tuple[float, float, float]:
+        """[lat_deg, lon_deg, alt_m] of the local frame's origin."""
+        ...
+
+
+class ScenarioVehicle(Protocol):
+    """A scenario's ``[vehicle]`` section: the cross-section the radars see."""
+
+    @property
+    def rcs(self) -> object:
+        """The ``[vehicle.rcs]`` table (read by :func:`radarfly.world.looks.rcs_from_config`)."""
+        ...
+
+
+class ScenarioController(Protocol):
+    """A scenario's ``[controller]`` table."""
+
+    def model_dump(self) -> dict[str, Any]:
+        """The table as a dict."""
+        ...
+
+
+class ScenarioLike(Protocol):
+    """What the layers below :mod:`radarfly.scenario` read of a validated scenario."""
+
+    @property
+    def world(self) -> ScenarioWorld:
+        """``[world]``."""
+        ...
+
+    @property
+    def terrain(self) -> ScenarioTerrain:
+        """``[terrain]``."""
+        ...
+
+    @property
+    def radars(self) -> Sequence[ScenarioRadar]:
+        """``[[radars]]``."""
+        ...
+
+    @property
+    def mission(self) -> ScenarioMission:
+        """``[mission]``."""
+        ...
+
+    @property
+    def planner(self) -> ScenarioPlanner:
+        """``[planner]``."""
+        ...
+
+    @property
+    def trajectory(self) -> ScenarioTrajectory:
+        """``[trajectory]``."""
+        ...
+
+    @property
+    def sim(self) -> ScenarioSim:
+        """``[sim]``."""
+        ...
+
+    @property
+    def vehicle(self) -> ScenarioVehicle:
+        """``[vehicle]``."""
+        ...
+
+    @property
+    def controller(self) -> ScenarioController:
+        """``[controller]``."""
+        ...
+
+    @property
+    def geo(self) -> ScenarioGeo | None:
+        """``[geo]``, or None."""
+        ...
+
+
 __all__ = [
     "NO_TELEMETRY",
     "Command",
@@ -172,6 +381,7 @@ __all__ = [
     "Reference",
     "SafetyFilterLike",
     "SampledTrajectoryLike",
+    "ScenarioLike",
     "Samples",
     "Telemetry",
     "TrajectoryLike",

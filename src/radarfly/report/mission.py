@@ -22,12 +22,16 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from radarfly.pipeline import PreparedMission, flew_with_cbf, fly_prepared
 from radarfly.sim.disturbance import disturbance_text
+
+if TYPE_CHECKING:
+    from radarfly.scenario import Scenario
+    from radarfly.world import World
 
 #: A margin or clearance this much under the mission's is reported (numerical noise is not).
 REPORT_TOLERANCE_M = 0.05
@@ -46,7 +50,7 @@ class Mission:
 
     scenario: Any
     """The :class:`~radarfly.scenario.Scenario` flown."""
-    world: Any
+    world: World
     """Its :class:`~radarfly.world.World`."""
     plan: Any
     """The :class:`~radarfly.planning.Plan`."""
@@ -100,7 +104,7 @@ def fly_mission(
     ValueError
         If ``prepared`` is a reference flight (nothing planned): a mission's outputs draw its plan.
     """
-    if not prepared.is_mission:
+    if not prepared.is_mission or prepared.world is None:
         raise ValueError("fly_mission needs a planned mission (prepare_mission without a bare trajectory)")
     scn = prepared.scenario
     name = controller or scn.controller.name
@@ -114,7 +118,7 @@ def fly_mission(
     return mission
 
 
-def mission_warnings(scn: Any, result: Any) -> list[str]:
+def mission_warnings(scn: Scenario, result: Any) -> list[str]:
     """List the warnings of a flight: failure, detection, goal, QP infeasibility, CBF slack, margins."""
     m, log = result.metrics, result.log
     out: list[str] = []

@@ -20,11 +20,14 @@ import os
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from radarfly.errors import ScenarioError
+
+if TYPE_CHECKING:
+    from radarfly.interfaces import ScenarioLike
 
 #: Wall time of building one horizon-table cell (one azimuth x one range bin), s: 0.40-0.44 us measured
 #: on the ridge (hills) and Jacksboro (DEM) worlds, rounded up.
@@ -90,14 +93,14 @@ def human_seconds(s: float) -> str:
 # ---- counts the scenario fixes (no world needed) --------------------------------------------------------
 
 
-def grid_shape(scn: Any) -> tuple[int, int, int]:
+def grid_shape(scn: ScenarioLike) -> tuple[int, int, int]:
     """Voxels of the ``grid`` backend per axis: the bounds (shrunk by the planner's buffer) / resolution."""
     b = scn.world.as_array()
     res = float(scn.planner.grid_resolution)
     return tuple(int(math.floor((hi - lo) / res + 1e-9)) + 1 for lo, hi in b)  # type: ignore[return-value]
 
 
-def grid_bytes(scn: Any) -> float:
+def grid_bytes(scn: ScenarioLike) -> float:
     """Memory of the ``grid`` backend, B: the voxels and one chunk of edge checks."""
     nx, ny, nz = grid_shape(scn)
     voxels = float(nx) * ny * nz
@@ -111,7 +114,7 @@ def sample_bytes(n_radars: int) -> int:
     return SAMPLE_BYTES + SAMPLE_RADAR_BYTES * n_radars
 
 
-def longest_edge_bytes(scn: Any) -> float:
+def longest_edge_bytes(scn: ScenarioLike) -> float:
     """Memory of checking the longest edge a planner may try (the bounds' diagonal), B.
 
     The straight line from start to goal is the first edge every backend checks; a lattice edge or a
@@ -122,20 +125,20 @@ def longest_edge_bytes(scn: Any) -> float:
     return (diag / float(scn.planner.edge_resolution) + 1.0) * sample_bytes(len(scn.radars))
 
 
-def mission_distance(scn: Any) -> float:
+def mission_distance(scn: ScenarioLike) -> float:
     """Straight-line distance from start to goal, ignoring the terrain under them, m (a lower bound)."""
     s = np.asarray(scn.mission.start, dtype=float)
     g = np.asarray(scn.mission.goal, dtype=float)
     return float(np.linalg.norm(g[:2] - s[:2]))
 
 
-def control_dt(scn: Any) -> float:
+def control_dt(scn: ScenarioLike) -> float:
     """The controller's period, s (``controller.dt`` when set, else :data:`DEFAULT_CONTROL_DT`)."""
     dt = scn.controller.model_dump().get("dt")
     return float(dt) if isinstance(dt, int | float) and dt > 0 else DEFAULT_CONTROL_DT
 
 
-def flight_time(scn: Any, trajectory_s: float | None = None) -> float:
+def flight_time(scn: ScenarioLike, trajectory_s: float | None = None) -> float:
     """Simulated seconds of the mission's flight, capped by ``sim.max_time_s``.
 
     The trajectory's ``trajectory_s`` (default: a lower bound, the straight distance at ``trajectory.v_max``)
@@ -145,7 +148,7 @@ def flight_time(scn: Any, trajectory_s: float | None = None) -> float:
     return min(traj + float(scn.sim.extra_time_s), float(scn.sim.max_time_s))
 
 
-def plant_steps(scn: Any, sim_time_s: float | None = None) -> float:
+def plant_steps(scn: ScenarioLike, sim_time_s: float | None = None) -> float:
     """Plant sub-steps of a flight of ``sim_time_s`` (default :func:`flight_time`)."""
     t = flight_time(scn) if sim_time_s is None else sim_time_s
     ctrl = control_dt(scn)
@@ -153,7 +156,7 @@ def plant_steps(scn: Any, sim_time_s: float | None = None) -> float:
     return t / ctrl * n_sub
 
 
-def flight_wall_s(scn: Any, sim_time_s: float | None = None) -> float:
+def flight_wall_s(scn: ScenarioLike, sim_time_s: float | None = None) -> float:
     """Estimated wall time of a flight of ``sim_time_s`` simulated seconds (default :func:`flight_time`)."""
     t = flight_time(scn) if sim_time_s is None else sim_time_s
     return plant_steps(scn, t) * PLANT_STEP_S + t / control_dt(scn) * CONTROL_STEP_S
@@ -185,7 +188,7 @@ def dem_shape(path: str | Path) -> tuple[int, ...] | None:
         return None
 
 
-def check_grid(scn: Any) -> None:
+def check_grid(scn: ScenarioLike) -> None:
     """Refuse a ``grid`` backend whose voxels cannot fit in memory (naming ``planner.grid_resolution``)."""
     need, limit = grid_bytes(scn), memory_limit_bytes()
     if need > limit:
@@ -197,7 +200,7 @@ def check_grid(scn: Any) -> None:
         )
 
 
-def check_estimates(scn: Any) -> None:
+def check_estimates(scn: ScenarioLike) -> None:
     """Refuse, at load, the inputs that cannot run within the machine's means (no world needed).
 
     Raises :class:`ScenarioError` naming the field and giving the estimate: a DEM too large to load, a
@@ -249,7 +252,7 @@ def table_cells(world: Any) -> list[int]:
     return out
 
 
-def check_world_estimates(scn: Any, world: Any) -> None:
+def check_world_estimates(scn: ScenarioLike, world: Any) -> None:
     """Refuse a world whose line-of-sight tables cannot fit in memory (naming ``radars``)."""
     cells = table_cells(world)
     need = float(sum(cells)) * TABLE_CELL_BYTES
@@ -296,7 +299,7 @@ class Estimates:
         ]
 
 
-def estimate(scn: Any, world: Any) -> Estimates:
+def estimate(scn: ScenarioLike, world: Any) -> Estimates:
     """The estimates of a scenario on its (built) world."""
     cells = table_cells(world)
     grid = getattr(world.terrain, "grid", None)

@@ -19,11 +19,14 @@ This module imports pyproj (through :mod:`radarfly.world.geo`) only when a ``lat
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 from pydantic_core import PydanticCustomError, ValidationError
+
+if TYPE_CHECKING:
+    from radarfly.interfaces import ScenarioLike
 
 #: A WGS84 latitude of a position, degrees.
 Latitude = Annotated[float, Field(ge=-90.0, le=90.0)]
@@ -151,7 +154,7 @@ def resolve_latlon(data: Any) -> Any:
     return data
 
 
-def place_terrain(scn: Any) -> None:
+def place_terrain(scn: ScenarioLike) -> None:
     """Tell a reprojected GeoTIFF terrain (``terrain.resolution`` set) where the scenario is.
 
     Sets ``scn.terrain._placement``: the ``[geo]`` origin (None: the raster's centre) and the x-y extent

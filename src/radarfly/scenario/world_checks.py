@@ -9,7 +9,7 @@ two modules form no cycle.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -17,8 +17,11 @@ from radarfly.errors import ScenarioError
 from radarfly.scenario.estimates import check_world_estimates
 from radarfly.world.world import World
 
+if TYPE_CHECKING:
+    from radarfly.interfaces import ScenarioLike
 
-def check_scenario_world(scn: Any) -> None:
+
+def check_scenario_world(scn: ScenarioLike) -> None:
     """Check the mission's start and goal on the scenario's world; raise :class:`ScenarioError` if not valid.
 
     Each endpoint must be inside ``world.bounds`` (x, y and the absolute z), at least ``mission.clearance``

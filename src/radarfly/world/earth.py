@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -41,6 +41,9 @@ from radarfly.world.geo import (
     refraction_lift,
     slant_range,
 )
+
+if TYPE_CHECKING:
+    from radarfly.interfaces import ScenarioLike
 
 
 @dataclass(frozen=True)
@@ -108,7 +111,7 @@ class EarthModel:
 FLAT = EarthModel()
 
 
-def earth_model_for(scn: Any) -> EarthModel:
+def earth_model_for(scn: ScenarioLike) -> EarthModel:
     """The Earth model of a scenario: ``[world] earth_curvature`` (default: on iff ``[geo]`` is present).
 
     On, the 4/3-Earth model in the heights' convention of the terrain: ``enu`` for a GeoTIFF reprojected

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -26,6 +26,9 @@ from radarfly.world.radar import Radar
 from radarfly.world.rcs import DEFAULT_RCS, AspectRCS
 from radarfly.world.table_build import TableBuildStats, build_tables
 from radarfly.world.terrain import Terrain
+
+if TYPE_CHECKING:
+    from radarfly.interfaces import ScenarioLike
 
 _CHUNK = 65_536
 
@@ -94,7 +97,7 @@ class World:
         return dataclasses.replace(radar, point_look=look).bind(self.terrain, earth=self.earth)
 
     @classmethod
-    def from_scenario(cls, scn: Any, *, terrain_masking: bool = True) -> World:
+    def from_scenario(cls, scn: ScenarioLike, *, terrain_masking: bool = True) -> World:
         """Build from a validated :class:`~radarfly.scenario.Scenario` (its world, terrain, radars).
 
         The Earth model is :func:`~radarfly.world.earth.earth_model_for`: ``[world] earth_curvature``,
