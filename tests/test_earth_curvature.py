@@ -171,7 +171,7 @@ def test_tables_keys_and_parallel_build_carry_the_curvature(tmp_path: object) ->
 def test_the_scenario_switch_and_its_default() -> None:
     def scn(world: dict, geo: bool, terrain: dict | None = None) -> SimpleNamespace:
         return SimpleNamespace(
-            world=SimpleNamespace(**world),
+            world=SimpleNamespace(**{"earth_curvature": None, **world}),
             geo=SimpleNamespace(origin=(35.0, -83.0, 200.0)) if geo else None,
             terrain=SimpleNamespace(**(terrain or {"kind": "flat", "resolution": None})),
         )

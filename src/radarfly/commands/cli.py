@@ -25,6 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="radarfly", description="Plan and fly radar-avoidant quadrotor missions in simulation."
     )
     parser.add_argument("--version", action="version", version=f"radarfly {__version__}")
+    parser.set_defaults(func=None)  # each sub-command sets its own
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
         modname = f"radarfly.commands.{name}"
@@ -38,7 +39,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    if not getattr(args, "func", None):
+    if args.func is None:
         parser.print_help()
         return 2
     try:

@@ -349,7 +349,7 @@ def _settings(table: str) -> ControllerSettings:
 
     def check(config: dict[str, Any], params: VehicleParams) -> None:
         common = CommonConfig.from_dict(config, params)
-        cfg = BaselineConfig.from_dict(table, getattr(common, table))
+        cfg = BaselineConfig.from_dict(table, common.pid if table == "pid" else common.lqr)
         cbf_config(params, common)
         if table == "lqr":  # the weight fit must reach the bandwidths (cached: the constructor reuses it)
             derived = design_bandwidths(params, common)

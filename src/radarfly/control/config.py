@@ -382,10 +382,15 @@ class BaselineConfig:
 
         Without either, ``derived``'s: the caller's own design (derated for lag/delay where it derates).
         """
-        out = []
-        for key, base in zip(BANDWIDTH_KEYS, (derived.position, derived.attitude, derived.yaw), strict=True):
-            value, scale = getattr(self, key), getattr(self, f"{key}_scale")
-            out.append(value if value is not None else base if scale is None else scale * base)
+        pairs = (
+            (self.bandwidth_position, self.bandwidth_position_scale, derived.position),
+            (self.bandwidth_attitude, self.bandwidth_attitude_scale, derived.attitude),
+            (self.bandwidth_yaw, self.bandwidth_yaw_scale, derived.yaw),
+        )
+        out = [
+            value if value is not None else base if scale is None else scale * base
+            for value, scale, base in pairs
+        ]
         return (out[0], out[1], out[2])
 
 

@@ -57,8 +57,8 @@ class Route:
 
     def __post_init__(self) -> None:
         arrays = {}
-        for key in ("lat", "lon", "alt", "speed"):
-            value = np.asarray(getattr(self, key), dtype=float).reshape(-1)
+        for key, given in (("lat", self.lat), ("lon", self.lon), ("alt", self.alt), ("speed", self.speed)):
+            value = np.asarray(given, dtype=float).reshape(-1)
             object.__setattr__(self, key, value)
             arrays[key] = value
         n = arrays["lat"].size
@@ -124,8 +124,9 @@ class RadarSite:
     properties: dict[str, object] = field(default_factory=dict)  # extra fields for GeoJSON / KML
 
     def __post_init__(self) -> None:
-        for key in ("lat", "lon", "alt", "range_m"):
-            value = float(getattr(self, key))
+        given_values = (("lat", self.lat), ("lon", self.lon), ("alt", self.alt), ("range_m", self.range_m))
+        for key, given in given_values:
+            value = float(given)
             if not math.isfinite(value):
                 raise ValueError(f"radar {self.name!r} {key} must be finite, got {value}")
             object.__setattr__(self, key, value)

@@ -246,8 +246,8 @@ def check_estimates(scn: ScenarioLike) -> None:
 def table_cells(world: Any) -> list[int]:
     """Cells of each bound radar's horizon table (azimuths x range bins), from its layout (not built)."""
     out = []
-    for r in getattr(world, "radars", ()):
-        h = getattr(r, "horizon", None)
+    for r in world.radars:
+        h = r.horizon
         out.append(0 if h is None else len(h.azimuths) * len(h.ranges))
     return out
 
@@ -302,7 +302,7 @@ class Estimates:
 def estimate(scn: ScenarioLike, world: Any) -> Estimates:
     """The estimates of a scenario on its (built) world."""
     cells = table_cells(world)
-    grid = getattr(world.terrain, "grid", None)
+    grid = world.terrain.grid
     dem = float(grid[0].size) * 8.0 if grid is not None else 0.0
     mem = float(sum(cells)) * TABLE_CELL_BYTES + dem + longest_edge_bytes(scn)
     if scn.planner.backend == "grid":

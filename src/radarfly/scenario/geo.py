@@ -162,7 +162,7 @@ def place_terrain(scn: ScenarioLike) -> None:
     :func:`radarfly.world.geotiff.reproject_dem`. Called at load by the scenario's validator.
     """
     terrain = scn.terrain
-    if terrain.kind != "dem" or getattr(terrain, "resolution", None) is None:
+    if terrain.kind != "dem" or terrain.resolution is None:
         return
     bounds = scn.world.as_array()
     xs = [float(bounds[0, 0]), float(bounds[0, 1]), *(float(r.position[0]) for r in scn.radars)]

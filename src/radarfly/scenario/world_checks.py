@@ -42,8 +42,7 @@ def check_scenario_world(scn: ScenarioLike) -> None:
                 f"a moving radar must start inside world.bounds x/y; position [{radar.x}, {radar.y}] is not",
             ) from None
     check_world_estimates(scn, world)  # tables that cannot fit: refused before one is built
-    for key in ("start", "goal"):
-        x, y, agl = getattr(scn.mission, key)
+    for key, (x, y, agl) in (("start", scn.mission.start), ("goal", scn.mission.goal)):
         field = f"mission.{key}"
         if not (bounds[0, 0] <= x <= bounds[0, 1] and bounds[1, 0] <= y <= bounds[1, 1]):
             raise ScenarioError(field, f"[{x}, {y}] is outside world.bounds x/y")

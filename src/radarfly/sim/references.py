@@ -325,10 +325,15 @@ class Climb:
     """Yaw reference, rad."""
 
     def __post_init__(self) -> None:
-        for name in ("accel_up", "accel_down", "speed", "duration"):
-            _positive(getattr(self, name), name)
-        for name in ("coast_s", "t_start"):
-            _finite(getattr(self, name), name)
+        for name, v in (
+            ("accel_up", self.accel_up),
+            ("accel_down", self.accel_down),
+            ("speed", self.speed),
+            ("duration", self.duration),
+        ):
+            _positive(v, name)
+        for name, v in (("coast_s", self.coast_s), ("t_start", self.t_start)):
+            _finite(v, name)
 
     @classmethod
     def at_motor_limit(cls, params: VehicleParams, share: float = 0.95, **kwargs: Any) -> Climb:

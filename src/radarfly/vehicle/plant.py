@@ -69,8 +69,17 @@ class VehicleParams:
     """Rotor layout: ``"+"`` (rotor 1 on +x, the paper's) or ``"x"`` (rotor 1 at 45 degrees, front-left)."""
 
     def __post_init__(self) -> None:
-        for name in ("mass", "Ixx", "Iyy", "Izz", "ct", "cq", "arm", "omega_max"):
-            v = getattr(self, name)
+        positive = {
+            "mass": self.mass,
+            "Ixx": self.Ixx,
+            "Iyy": self.Iyy,
+            "Izz": self.Izz,
+            "ct": self.ct,
+            "cq": self.cq,
+            "arm": self.arm,
+            "omega_max": self.omega_max,
+        }
+        for name, v in positive.items():
             if not (math.isfinite(v) and v > 0.0):
                 raise ValueError(f"VehicleParams.{name} must be a finite number > 0, got {v!r}")
         if not (0.0 <= self.omega_min < self.omega_max):
@@ -78,8 +87,12 @@ class VehicleParams:
                 f"VehicleParams.omega_min must be in [0, omega_max), got {self.omega_min!r} "
                 f"(max {self.omega_max!r})"
             )
-        for name in ("rotor_inertia", "motor_tau", "input_delay"):
-            v = getattr(self, name)
+        non_negative = {
+            "rotor_inertia": self.rotor_inertia,
+            "motor_tau": self.motor_tau,
+            "input_delay": self.input_delay,
+        }
+        for name, v in non_negative.items():
             if not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"VehicleParams.{name} must be a finite number >= 0, got {v!r}")
         if self.frame not in ("+", "x"):

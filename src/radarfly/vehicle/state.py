@@ -27,8 +27,9 @@ class QuadState:
     """Actual rotor speeds (w1..w4), rad/s; only tracked when the plant has motor lag (else None)."""
 
     def __post_init__(self) -> None:
-        for name in ("pos", "vel", "euler", "omega"):
-            arr = np.asarray(getattr(self, name), dtype=float).reshape(-1)
+        vectors = (("pos", self.pos), ("vel", self.vel), ("euler", self.euler), ("omega", self.omega))
+        for name, value in vectors:
+            arr = np.asarray(value, dtype=float).reshape(-1)
             if arr.shape != (3,):
                 raise ValueError(f"QuadState.{name} must have 3 components, got shape {arr.shape}")
             setattr(self, name, arr)

@@ -117,13 +117,13 @@ def earth_model_for(scn: ScenarioLike) -> EarthModel:
     On, the 4/3-Earth model in the heights' convention of the terrain: ``enu`` for a GeoTIFF reprojected
     onto the local frame (``terrain.resolution`` set), ``level`` otherwise.
     """
-    flag = getattr(scn.world, "earth_curvature", None)
+    flag = scn.world.earth_curvature
     if flag is None:
-        flag = getattr(scn, "geo", None) is not None
+        flag = scn.geo is not None
     if not flag:
         return FLAT
     terrain = scn.terrain
-    reprojected = getattr(terrain, "kind", None) == "dem" and getattr(terrain, "resolution", None) is not None
+    reprojected = terrain.kind == "dem" and terrain.resolution is not None
     return EarthModel.standard("enu" if reprojected else "level")
 
 

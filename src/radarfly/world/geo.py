@@ -183,9 +183,11 @@ class GeoFrame:
             raise ValueError(f"[geo] origin latitude {self.lat_deg} is not in (-90, 90) degrees")
         if not -180.0 <= float(self.lon_deg) <= 360.0:
             raise ValueError(f"[geo] origin longitude {self.lon_deg} is not in [-180, 360] degrees")
-        for name in ("lat_deg", "lon_deg", "alt_m", "geoid_height_m"):
-            if not np.isfinite(float(getattr(self, name))):
-                raise ValueError(f"[geo] origin {name} must be finite, got {getattr(self, name)}")
+        values = {"lat_deg": self.lat_deg, "lon_deg": self.lon_deg, "alt_m": self.alt_m}
+        values["geoid_height_m"] = self.geoid_height_m
+        for name, v in values.items():
+            if not np.isfinite(float(v)):
+                raise ValueError(f"[geo] origin {name} must be finite, got {v}")
 
     @classmethod
     def from_origin(cls, origin: Sequence[float], geoid_height_m: float = 0.0) -> GeoFrame:

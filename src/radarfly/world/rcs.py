@@ -32,8 +32,8 @@ class AspectRCS:
     bottom: float = 0.05
 
     def __post_init__(self) -> None:
-        for name in ("front", "side", "top", "bottom"):
-            value = getattr(self, name)
+        aspects = (("front", self.front), ("side", self.side), ("top", self.top), ("bottom", self.bottom))
+        for name, value in aspects:
             if not (np.isfinite(value) and value > 0.0):
                 raise ValueError(f"rcs.{name} must be a finite value > 0 (m^2), got {value!r}")
 
