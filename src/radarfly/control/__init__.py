@@ -16,7 +16,7 @@ A sub-table no registered controller owns is an unknown key.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from radarfly.control.gains import resolve_gains
 from radarfly.control.gains.relative import resolve_relative
@@ -31,6 +31,9 @@ from radarfly.control.registry import (
 from radarfly.errors import ScenarioError
 from radarfly.interfaces import Command, Controller, Reference
 from radarfly.vehicle import VehicleParams
+
+if TYPE_CHECKING:
+    from radarfly.world.world import World
 
 
 def available_controllers() -> list[str]:
@@ -84,7 +87,7 @@ def validate_controller_config(
 def make_controller(
     name: str,
     params: VehicleParams | None = None,
-    world: Any = None,
+    world: World | None = None,
     config: dict[str, Any] | None = None,
 ) -> Controller:
     """Build the controller ``name`` for the vehicle ``params``.

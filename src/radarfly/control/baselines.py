@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -44,10 +44,14 @@ from radarfly.control.config import (
 from radarfly.control.delay import DelayCompensated, lag_bandwidths
 from radarfly.control.lqr_design import checked_lqr_design
 from radarfly.control.position import InversionLimits, thrust_and_attitude
-from radarfly.control.registry import ControllerSettings, register_controller
-from radarfly.interfaces import Command, Reference, Telemetry
+from radarfly.control.registry import ControllerFactory, ControllerSettings, register_controller
+from radarfly.interfaces import Command, Controller, Reference, Telemetry
 from radarfly.vehicle import QuadState, VehicleParams, unmix
 from radarfly.vehicle.kinematics import euler_rates
+
+if TYPE_CHECKING:
+    from radarfly.control.cbf.filter import SafetyFilter
+    from radarfly.world.world import World
 
 
 def discrete_pid_gains(omega: float, period: float) -> tuple[float, float, float]:
@@ -76,7 +80,7 @@ class _Filtered:
     comparison differs in the tracking law only, never in the safety layer.
     """
 
-    safety_filter: Any
+    safety_filter: SafetyFilter | None
     _cbf: tuple[bool, float, bool]
 
     def _filter(
@@ -120,7 +124,7 @@ class PIDController(_Filtered):
     name = "pid"
 
     def __init__(
-        self, params: VehicleParams, config: dict[str, Any] | None = None, world: Any = None
+        self, params: VehicleParams, config: dict[str, Any] | None = None, world: World | None = None
     ) -> None:
         common = CommonConfig.from_dict(config, params)
         derived = lag_bandwidths(design_bandwidths(params, common), params)  # = derived without lag/delay
@@ -240,7 +244,7 @@ class LQRController(_Filtered):
     name = "lqr"
 
     def __init__(
-        self, params: VehicleParams, config: dict[str, Any] | None = None, world: Any = None
+        self, params: VehicleParams, config: dict[str, Any] | None = None, world: World | None = None
     ) -> None:
         common = CommonConfig.from_dict(config, params)
         table = BaselineConfig.from_dict("lqr", common.lqr)
@@ -336,8 +340,8 @@ class LQRController(_Filtered):
         return Command(u1, moments, speeds, self._telemetry(np.array([phi_c, theta_c, yaw_r])))
 
 
-def _factory(cls: type[PIDController] | type[LQRController]) -> Any:
-    def make(params: VehicleParams, world: Any, config: dict[str, Any]) -> Any:
+def _factory(cls: type[PIDController] | type[LQRController]) -> ControllerFactory:
+    def make(params: VehicleParams, world: World | None, config: dict[str, Any]) -> Controller:
         ctrl = cls(params, config, world)  # with an input delay: on the state predicted over it
         return DelayCompensated(ctrl, params) if params.input_delay > 0.0 else ctrl
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -46,6 +46,9 @@ from radarfly.control.registry import ControllerSettings, register_controller
 from radarfly.errors import ScenarioError
 from radarfly.interfaces import Command, Reference, Telemetry
 from radarfly.vehicle import QuadState, VehicleParams, mixer_matrix
+
+if TYPE_CHECKING:
+    from radarfly.world.world import World
 
 #: Position bandwidth of the ``paper`` preset: the IT-ASMC sliding dynamics get the teaching example's
 #: poles -1 and -2 (lambda = 3, k = 2), i.e. the geometric mean sqrt(2) rad/s.
@@ -101,7 +104,7 @@ class LpvMpcItasmc:
     name = "lpv-mpc-itasmc"
 
     def __init__(
-        self, params: VehicleParams, world: Any = None, config: dict[str, Any] | None = None
+        self, params: VehicleParams, world: World | None = None, config: dict[str, Any] | None = None
     ) -> None:
         from radarfly.control.mpc import AttitudeMPC
 
@@ -338,7 +341,7 @@ def check_settings(config: dict[str, Any], params: VehicleParams) -> None:
     cbf_config(params, common)
 
 
-def _make(params: VehicleParams, world: Any, config: dict[str, Any]) -> LpvMpcItasmc:
+def _make(params: VehicleParams, world: World | None, config: dict[str, Any]) -> LpvMpcItasmc:
     return LpvMpcItasmc(params, world, config)
 
 

@@ -38,12 +38,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from radarfly.control.cbf.config import CBFConfig, acceleration_limits
 from radarfly.control.registry import owned_tables
 from radarfly.errors import ScenarioError
 from radarfly.vehicle import VehicleParams
+
+if TYPE_CHECKING:
+    from radarfly.control.cbf.filter import SafetyFilter
+    from radarfly.world.world import World
 
 #: Top-level keys every controller accepts (with the sub-tables of controllers registered from outside).
 COMMON_KEYS = frozenset(
@@ -305,7 +309,9 @@ def cbf_config(params: VehicleParams, common: CommonConfig) -> CBFConfig:
     return cfg
 
 
-def make_safety_filter(world: Any, params: VehicleParams, common: CommonConfig) -> Any:
+def make_safety_filter(
+    world: World | None, params: VehicleParams, common: CommonConfig
+) -> SafetyFilter | None:
     """Build the CBF safety filter every controller puts on its desired acceleration, or None.
 
     None without a world or with ``controller.cbf.enabled = false``; the table is validated either way

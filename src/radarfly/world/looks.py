@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -38,13 +38,48 @@ from radarfly.world.rcs import DEFAULT_RCS, AspectRCS
 DEFAULT_CUTOFF_FACTOR = 2.5
 
 
-def is_default_look(radar: Any, rcs: AspectRCS) -> bool:
+
+class LookedRadar(Protocol):
+    """What a look model reads of a radar (:class:`radarfly.world.radar.Radar` is one)."""
+
+    @property
+    def coverage_radius(self) -> float:
+        """Range at which Pd = ``pd_at_range``, m."""
+        ...
+
+    @property
+    def pd_at_range(self) -> float:
+        """Pd at the coverage radius."""
+        ...
+
+    @property
+    def pfa(self) -> float:
+        """False-alarm probability."""
+        ...
+
+    @property
+    def scan_period(self) -> float:
+        """Time between two looks, s (0: continuous)."""
+        ...
+
+    @property
+    def swerling(self) -> int:
+        """Swerling case 0, 1 or 3."""
+        ...
+
+    @property
+    def rcs_reference(self) -> float | None:
+        """The cross-section ``range`` was set for, m^2 (None: the vehicle's mean)."""
+        ...
+
+
+def is_default_look(radar: LookedRadar, rcs: AspectRCS) -> bool:
     """Whether ``radar`` and the vehicle's ``rcs`` have every detection field at its default."""
     fields = radar.scan_period == 0.0 and radar.swerling == 0 and radar.rcs_reference is None
     return bool(fields and rcs == DEFAULT_RCS)
 
 
-def reference_rcs(radar: Any, rcs: AspectRCS) -> float:
+def reference_rcs(radar: LookedRadar, rcs: AspectRCS) -> float:
     """The cross-section ``pd_at_range`` holds for at ``range``: ``rcs_reference``, default the mean RCS."""
     return float(rcs.mean if radar.rcs_reference is None else radar.rcs_reference)
 
@@ -54,7 +89,7 @@ def _table(pfa: float, anchor_db: float) -> Swerling0Table:
     return Swerling0Table(pfa, anchor_db=anchor_db)
 
 
-def look_model(radar: Any, rcs: AspectRCS) -> LookModel:
+def look_model(radar: LookedRadar, rcs: AspectRCS) -> LookModel:
     """The exact look model of ``radar`` for a vehicle of cross-section ``rcs`` (tabulated for Swerling 0).
 
     The Swerling-0 table (~0.3 s to build) is shared by every radar with the same ``pfa`` and
@@ -73,7 +108,7 @@ def look_model(radar: Any, rcs: AspectRCS) -> LookModel:
     return model
 
 
-def cutoff_pd(radar: Any) -> float:
+def cutoff_pd(radar: LookedRadar) -> float:
     """The default model's Pd at its cut-off ``2.5 R`` (North, the radar's ``pd_at_range`` and ``pfa``).
 
     6.7e-5 at the defaults. A look less likely than this is not counted by any model.
@@ -82,7 +117,7 @@ def cutoff_pd(radar: Any) -> float:
     return float(pd_north(snr, radar.pfa))
 
 
-def exposure_reach(radar: Any, model: LookModel, rcs: AspectRCS) -> float:
+def exposure_reach(radar: LookedRadar, model: LookModel, rcs: AspectRCS) -> float:
     """Exposure cut-off (m) of a radar with a new look (never less than the default 2.5 R).
 
     Where one look at the vehicle's largest aspect cross-section has :func:`cutoff_pd`. Fluctuating targets
@@ -109,7 +144,7 @@ class PointLook:
         return self.model.pd(distance, self.rcs)
 
 
-def point_look(radar: Any, rcs: AspectRCS) -> PointLook | None:
+def point_look(radar: LookedRadar, rcs: AspectRCS) -> PointLook | None:
     """The :class:`PointLook` of ``radar`` for the vehicle ``rcs``; None at the defaults (the North model)."""
     if is_default_look(radar, rcs):
         return None

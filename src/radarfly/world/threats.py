@@ -22,14 +22,15 @@ from __future__ import annotations
 
 import hashlib
 from collections import OrderedDict
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Callable, Sequence
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from radarfly.world.horizon import line_of_sight
 from radarfly.world.radar import Radar
+from radarfly.world.terrain import Terrain
 
 #: Points per chunk of a timed query (bounded memory, as in :mod:`radarfly.world.world`).
 CHUNK = 65_536
@@ -64,7 +65,36 @@ def times_for(points: ArrayLike, t: ArrayLike | None) -> tuple[np.ndarray, np.nd
     return flat, np.broadcast_to(tt, p.shape[:-1]).reshape(-1).astype(float)
 
 
-def antenna_at(world: Any, radar: Radar, t: ArrayLike) -> np.ndarray:
+
+#: A kernel of the timed queries: points (m, 3) and their times (m,) -> one row per point.
+Kernel = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+class TimedWorld(Protocol):
+    """What the timed queries read of a world (:class:`radarfly.world.World` is one)."""
+
+    @property
+    def terrain(self) -> Terrain:
+        """The terrain."""
+        ...
+
+    @property
+    def radars(self) -> Sequence[Radar]:
+        """The bound radars."""
+        ...
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """The (3, 2) flight bounds, m."""
+        ...
+
+    @property
+    def terrain_masking(self) -> bool:
+        """Whether the terrain hides what is behind it."""
+        ...
+
+
+def antenna_at(world: TimedWorld, radar: Radar, t: ArrayLike) -> np.ndarray:
     """Antenna position(s) of ``radar`` at time(s) ``t``, shape ``t.shape + (3,)``, m.
 
     The station's (x, y) at ``t`` (:meth:`Radar.xy_at`, stopped at ``world.bounds``), the antenna at terrain
@@ -81,7 +111,7 @@ def antenna_at(world: Any, radar: Radar, t: ArrayLike) -> np.ndarray:
 class RadarAtTimes:
     """One radar against points (n, 3) at times (n,): on flags, slant ranges and (lazily) line of sight."""
 
-    def __init__(self, world: Any, radar: Radar, p: np.ndarray, t: np.ndarray) -> None:
+    def __init__(self, world: TimedWorld, radar: Radar, p: np.ndarray, t: np.ndarray) -> None:
         self.world, self.radar, self.p, self.t = world, radar, p, t
         self.on = radar.on_at(t)
         self.antennas: np.ndarray | None = None  # per-point antennas (n, 3) of a moving radar
@@ -154,7 +184,7 @@ def _slant_range(radar: Radar, antennas: np.ndarray, p: np.ndarray) -> np.ndarra
 
 
 def _per_chunk(
-    points: ArrayLike, t: ArrayLike | None, n_cols: int | None, dtype: Any, kernel: Any
+    points: ArrayLike, t: ArrayLike | None, n_cols: int | None, dtype: type, kernel: Kernel
 ) -> np.ndarray:
     """Run ``kernel(p (m, 3), t (m,))`` chunk by chunk; output (...) or (..., n_cols)."""
     p = np.asarray(points, dtype=float)
@@ -166,7 +196,7 @@ def _per_chunk(
     return out.reshape(*p.shape[:-1], *cols)
 
 
-def radar_margin(world: Any, points: ArrayLike, t: ArrayLike | None) -> np.ndarray:
+def radar_margin(world: TimedWorld, points: ArrayLike, t: ArrayLike | None) -> np.ndarray:
     """``|p - antenna(t)| - R`` per radar (..., n_radars), m; +inf where the radar is not on at t."""
 
     def kernel(p: np.ndarray, tt: np.ndarray) -> np.ndarray:
@@ -176,7 +206,7 @@ def radar_margin(world: Any, points: ArrayLike, t: ArrayLike | None) -> np.ndarr
     return _per_chunk(points, t, len(world.radars), float, _or_empty(world, kernel, float))
 
 
-def visible(world: Any, points: ArrayLike, t: ArrayLike | None) -> np.ndarray:
+def visible(world: TimedWorld, points: ArrayLike, t: ArrayLike | None) -> np.ndarray:
     """Line of sight from each radar on at t, from its antenna at t (bool, (..., n_radars)).
 
     Regardless of range for a still radar, as :meth:`World.visible`; a moving radar's (an exact ray march
@@ -195,7 +225,7 @@ def visible(world: Any, points: ArrayLike, t: ArrayLike | None) -> np.ndarray:
     return _per_chunk(points, t, len(world.radars), bool, kernel)
 
 
-def per_radar_pd(world: Any, points: ArrayLike, t: ArrayLike | None) -> np.ndarray:
+def per_radar_pd(world: TimedWorld, points: ArrayLike, t: ArrayLike | None) -> np.ndarray:
     """Detection probability of each radar on at t (..., n_radars): the world's Pd from the antenna at t."""
 
     def kernel(p: np.ndarray, tt: np.ndarray) -> np.ndarray:
@@ -210,7 +240,7 @@ def per_radar_pd(world: Any, points: ArrayLike, t: ArrayLike | None) -> np.ndarr
     return _per_chunk(points, t, len(world.radars), float, kernel)
 
 
-def detected(world: Any, points: ArrayLike, t: ArrayLike | None, margin: float) -> np.ndarray:
+def detected(world: TimedWorld, points: ArrayLike, t: ArrayLike | None, margin: float) -> np.ndarray:
     """Inside the sphere R + ``margin`` of a radar on at t (antenna at t) and in its line of sight, (...)."""
 
     def kernel(p: np.ndarray, tt: np.ndarray) -> np.ndarray:
@@ -225,7 +255,7 @@ def detected(world: Any, points: ArrayLike, t: ArrayLike | None, margin: float) 
     return _per_chunk(points, t, None, bool, kernel)
 
 
-def _or_empty(world: Any, kernel: Any, dtype: Any) -> Any:
+def _or_empty(world: TimedWorld, kernel: Kernel, dtype: type) -> Kernel:
     """``kernel``, or a kernel of an empty radar axis for a world without radars."""
     if world.radars:
         return kernel
