@@ -36,6 +36,7 @@ if TYPE_CHECKING:
     from radarfly.interfaces import TrajectoryLike
     from radarfly.planning import Plan
     from radarfly.scenario import Scenario
+    from radarfly.sim.flightlog import FlightResult
     from radarfly.world import World
 
 #: Configuration overrides of each ablation of the paper's cascade.
@@ -78,7 +79,7 @@ class Entry:
     """Registered controller name."""
     config: dict[str, Any]
     """Controller configuration overrides."""
-    result: Any
+    result: FlightResult
     """The :class:`~radarfly.sim.flightlog.FlightResult`."""
     cbf: bool = False
     """The flight went through the CBF safety filter."""
@@ -152,7 +153,7 @@ class Comparison:
         return out
 
 
-def with_disturbance(scn: Scenario, disturbance: dict[str, Any] | None = None) -> Any:
+def with_disturbance(scn: Scenario, disturbance: dict[str, Any] | None = None) -> Scenario:
     """``scn`` with its ``[disturbance]`` section replaced by ``disturbance`` (default: :data:`DISTURBED`)."""
     return scn.with_updates(disturbance=dict(DISTURBED if disturbance is None else disturbance))
 

@@ -13,7 +13,7 @@ import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from types import TracebackType
-from typing import Any
+from typing import TYPE_CHECKING
 
 from rich.console import Console
 from rich.progress import (
@@ -27,6 +27,9 @@ from rich.progress import (
 )
 from rich.progress_bar import ProgressBar
 from rich.text import Text
+
+if TYPE_CHECKING:
+    import argparse
 
 #: A flight's bar is shown once it has run for this long (wall time), s.
 SHOW_FLIGHT_AFTER_S = 1.0
@@ -139,7 +142,7 @@ class RunProgress:
 __all__ = ["SHOW_FLIGHT_AFTER_S", "RunProgress"]
 
 
-def check_budget_and_seed(args: Any) -> None:
+def check_budget_and_seed(args: argparse.Namespace) -> None:
     """The ``--budget`` / ``--seed`` checks every planning command shares (one line and exit 2 when bad)."""
     import math
 

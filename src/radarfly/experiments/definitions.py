@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from radarfly.campaign.compare import DISTURBED, without_cbf
+
+if TYPE_CHECKING:
+    from radarfly.vehicle import VehicleParams
 
 
 @dataclass(frozen=True)
@@ -72,7 +75,7 @@ NEAR_M = 10.0
 PAPER_RATE_VARIANT = "paper rate"
 
 
-def paper_rate_bandwidth(params: Any) -> float:
+def paper_rate_bandwidth(params: VehicleParams) -> float:
     """The position bandwidth of the paper-rate variant, rad/s: the rates' own (``design_bandwidths``).
 
     At 2.5 Hz the hold-delay rule binds: 0.5 rad/s on the reference airframe. PID and LQR take it by default;
@@ -84,7 +87,7 @@ def paper_rate_bandwidth(params: Any) -> float:
     return design_bandwidths(params, CommonConfig.from_dict({"preset": "paper"}, params)).position
 
 
-def paper_rate_tables(params: Any) -> dict[str, dict[str, Any]]:
+def paper_rate_tables(params: VehicleParams) -> dict[str, dict[str, Any]]:
     """``controller -> [controller] table`` of the paper-rate variant (equal position bandwidths)."""
     w = paper_rate_bandwidth(params)
     return {

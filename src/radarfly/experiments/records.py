@@ -47,7 +47,7 @@ class LayoutRun:
     """A layout's scenario, world, plan and trajectory."""
 
     layout: Layout
-    scenario: Any
+    scenario: Scenario
     world: World
     plan: Plan
     trajectory: Any

@@ -40,6 +40,7 @@ from radarfly.runtime.provenance import commit_description, machine_description
 
 if TYPE_CHECKING:
     from radarfly.planning import Plan, Trajectory
+    from radarfly.scenario import Scenario
     from radarfly.world import World
 
 
@@ -66,7 +67,7 @@ class FlightGroup:
     layout: str
     condition: str
     seed: int
-    scenario: Any
+    scenario: Scenario
     plan: Plan
     trajectory: Trajectory
     duration: float | None

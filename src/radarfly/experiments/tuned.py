@@ -19,7 +19,7 @@ section of docs/results.md.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -31,6 +31,9 @@ from radarfly.experiments.text import ci_text
 from radarfly.sim.references import Figure8, Helix, Hover, Step
 from radarfly.tuning.objective import effort, jitter, noise_only, refused, saturated_steps, tilt_deg
 from radarfly.vehicle import VehicleParams
+
+if TYPE_CHECKING:
+    from radarfly.sim.disturbance import DisturbanceModel
 
 #: Randomised disturbance seeds of the evaluation (and of ``--quick``).
 EVAL_SEEDS = 20
@@ -80,7 +83,7 @@ class EvalRecord:
     """Position bandwidth of the flown table, rad/s (the Pareto sweep's parameter)."""
 
 
-def _disturbance(keys: dict[str, Any], seed: int, index: int) -> Any:
+def _disturbance(keys: dict[str, Any], seed: int, index: int) -> DisturbanceModel:
     from radarfly.scenario import DisturbanceConfig
     from radarfly.sim.disturbance import DisturbanceModel
 

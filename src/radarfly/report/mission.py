@@ -30,7 +30,9 @@ from radarfly.pipeline import PreparedMission, flew_with_cbf, fly_prepared
 from radarfly.sim.disturbance import disturbance_text
 
 if TYPE_CHECKING:
+    from radarfly.planning import Plan
     from radarfly.scenario import Scenario
+    from radarfly.sim.flightlog import FlightResult
     from radarfly.world import World
 
 #: A margin or clearance this much under the mission's is reported (numerical noise is not).
@@ -48,15 +50,15 @@ GEOJSON_FILE = "mission.geojson"
 class Mission:
     """A planned and flown mission."""
 
-    scenario: Any
+    scenario: Scenario
     """The :class:`~radarfly.scenario.Scenario` flown."""
     world: World
     """Its :class:`~radarfly.world.World`."""
-    plan: Any
+    plan: Plan
     """The :class:`~radarfly.planning.Plan`."""
     trajectory: Any
     """The time-parameterised spline flown (:class:`~radarfly.planning.Trajectory`)."""
-    result: Any
+    result: FlightResult
     """The :class:`~radarfly.sim.flightlog.FlightResult`."""
     controller: str
     """Registered controller name."""
@@ -118,7 +120,7 @@ def fly_mission(
     return mission
 
 
-def mission_warnings(scn: Scenario, result: Any) -> list[str]:
+def mission_warnings(scn: Scenario, result: FlightResult) -> list[str]:
     """List the warnings of a flight: failure, detection, goal, QP infeasibility, CBF slack, margins."""
     m, log = result.metrics, result.log
     out: list[str] = []

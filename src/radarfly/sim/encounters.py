@@ -27,10 +27,11 @@ from radarfly.world.threats import antenna_at, is_timed
 
 if TYPE_CHECKING:
     from radarfly.sim import FlightLog
+    from radarfly.vehicle import VehicleParams
     from radarfly.world import World
 
 
-def filter_a_max(params: Any, cbf: dict[str, Any] | None = None) -> float:
+def filter_a_max(params: VehicleParams, cbf: dict[str, Any] | None = None) -> float:
     """Largest horizontal acceleration of the safety filter's polytope at hover thrust, m/s^2.
 
     ``g tan(tilt_max) cos(pi / tilt_facets)`` (the facets' inscribed cone; the CBF's settings ``cbf``, its

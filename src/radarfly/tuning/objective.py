@@ -33,7 +33,10 @@ from radarfly.sim.references import Figure8, Helix, Hover, Step
 from radarfly.vehicle import VehicleParams
 
 if TYPE_CHECKING:
+    from radarfly.interfaces import TrajectoryLike
     from radarfly.sim import FlightLog
+    from radarfly.sim.disturbance import DisturbanceModel
+    from radarfly.sim.flightlog import FlightResult
 
 #: Cost of a candidate whose flight failed, m (far above any flown RMSE).
 FAILED_COST = 100.0
@@ -136,7 +139,7 @@ def jitter(log: FlightLog, params: VehicleParams) -> float:
     return float(np.sqrt(np.mean(np.diff(w, axis=0) ** 2))) if len(w) > 1 else 0.0
 
 
-def _disturbance(keys: dict[str, Any], seed: int, index: int) -> Any:
+def _disturbance(keys: dict[str, Any], seed: int, index: int) -> DisturbanceModel:
     from radarfly.scenario import DisturbanceConfig
     from radarfly.sim.disturbance import DisturbanceModel
 
@@ -144,8 +147,12 @@ def _disturbance(keys: dict[str, Any], seed: int, index: int) -> Any:
 
 
 def fly(
-    controller: str, table: dict[str, Any], params: VehicleParams, reference: Any, disturbance: Any
-) -> Any:
+    controller: str,
+    table: dict[str, Any],
+    params: VehicleParams,
+    reference: TrajectoryLike,
+    disturbance: DisturbanceModel | None,
+) -> FlightResult:
     """One flight of ``controller`` (built from ``table``) on ``reference``: the :class:`FlightResult`."""
     from radarfly.control import make_controller
     from radarfly.sim import simulate
