@@ -28,16 +28,29 @@ import math
 import time
 from collections import deque
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from radarfly.errors import FlightError
-from radarfly.interfaces import Command, Controller, FlownController, Reference, SafetyFilterLike
+from radarfly.interfaces import (
+    Command,
+    Controller,
+    FlownController,
+    ManySamples,
+    Reference,
+    SafetyFilterLike,
+)
 from radarfly.sim.flightlog import FlightLog, FlightResult
 from radarfly.sim.metrics import compute_metrics, world_series
 from radarfly.vehicle import ExternalInput, Quadrotor, QuadState, VehicleParams
 from radarfly.world.flight_detection import detection_metrics
+
+if TYPE_CHECKING:
+    from radarfly.interfaces import TrajectoryLike
+    from radarfly.planning.replan import Replanner
+    from radarfly.sim.disturbance import DisturbanceModel
+    from radarfly.world import World
 
 #: Margin added to the flight bounds before a flight counts as a flyaway, m.
 FLYAWAY_MARGIN_M = 100.0
@@ -77,7 +90,9 @@ def as_flown(ctrl: Controller) -> FlownController:
     return ctrl if isinstance(ctrl, FlownController) else _Minimal(ctrl)
 
 
-def _flight_bounds(world: Any, bounds: np.ndarray | None, reference: Any, duration: float) -> np.ndarray:
+def _flight_bounds(
+    world: World | None, bounds: np.ndarray | None, reference: TrajectoryLike, duration: float
+) -> np.ndarray:
     if bounds is not None:
         b = np.asarray(bounds, float)
     elif world is not None:
@@ -89,7 +104,7 @@ def _flight_bounds(world: Any, bounds: np.ndarray | None, reference: Any, durati
     return b + np.array([-FLYAWAY_MARGIN_M, FLYAWAY_MARGIN_M])
 
 
-def _initial_state(reference: Any, params: VehicleParams) -> QuadState:
+def _initial_state(reference: TrajectoryLike, params: VehicleParams) -> QuadState:
     """The reference's own start (``initial_state``, on it and trimmed) or hovering at ``sample(0)``."""
     if hasattr(reference, "initial_state"):
         return reference.initial_state(params)  # type: ignore[no-any-return]
@@ -97,7 +112,7 @@ def _initial_state(reference: Any, params: VehicleParams) -> QuadState:
     return QuadState(pos=np.array(r0.pos, float), euler=np.array([0.0, 0.0, float(r0.yaw)]))
 
 
-def _world_columns(lg: FlightLog, world: Any, status: str) -> tuple[FlightLog, str]:
+def _world_columns(lg: FlightLog, world: World | None, status: str) -> tuple[FlightLog, str]:
     """Fill the world columns of a log (vectorised); with a world, cut it at the first sample underground."""
     k_done = len(lg)
     ws = world_series(world, lg.pos, lg.t)  # each step at its own time (radars that appear or move)
@@ -207,7 +222,7 @@ class _Plant:
         initial: QuadState,
         n_sub: int,
         h: float,
-        disturbance: Any,
+        disturbance: DisturbanceModel | None,
     ) -> None:
         self._step = Quadrotor(params, integrator).step_lists  # type: ignore[arg-type]
         self.n_sub, self.h = n_sub, h
@@ -251,10 +266,10 @@ class _ReferenceFeed:
     :meth:`splice` flies a replan's reference from a step on; ``n_steps`` is the flight's length in steps.
     """
 
-    def __init__(self, reference: Any, dt: float, n_steps: int) -> None:
+    def __init__(self, reference: TrajectoryLike, dt: float, n_steps: int) -> None:
         self.reference, self.dt, self.n_steps = reference, dt, n_steps
-        self.presampled = hasattr(reference, "sample_many")
-        if self.presampled:  # every step at once (vectorised)
+        self.presampled = isinstance(reference, ManySamples)
+        if isinstance(reference, ManySamples):  # every step at once (vectorised)
             pre = reference.sample_many(dt * np.arange(n_steps))
             self._pos, self._vel, self._acc = pre[0], pre[1], pre[2]
             self._yaw, self._rate = pre[3].tolist(), pre[4].tolist()
@@ -265,10 +280,11 @@ class _ReferenceFeed:
             return self.reference.sample(t)  # type: ignore[no-any-return]
         return Reference(self._pos[k], self._vel[k], self._acc[k], self._yaw[k], self._rate[k])
 
-    def splice(self, k: int, reference: Any, n_steps: int) -> None:
+    def splice(self, k: int, reference: TrajectoryLike, n_steps: int) -> None:
         """Fly ``reference`` from step ``k`` on, for ``n_steps`` steps in all."""
         self.reference, self.n_steps = reference, n_steps
         if self.presampled:
+            assert isinstance(reference, ManySamples)  # a replan's reference is a spline or a splice of one
             part = reference.sample_many(self.dt * np.arange(k, n_steps))
             self._pos = np.concatenate([self._pos[:k], part[0]])
             self._vel = np.concatenate([self._vel[:k], part[1]])
@@ -280,16 +296,19 @@ class _ReferenceFeed:
 class _Replanning:
     """The replanner's splice: polled at the control steps at or after its ``next_check``."""
 
-    def __init__(self, replanner: Any, dt: float, n_alloc: int) -> None:
+    def __init__(self, replanner: Replanner | None, dt: float, n_alloc: int) -> None:
         self.replanner, self.dt, self.n_alloc = replanner, dt, n_alloc
         self.next_poll = math.inf if replanner is None else replanner.next_check
 
     def poll(self, k: int, t: float, meas: QuadState, feed: _ReferenceFeed) -> None:
         """Ask the replanner at step ``k`` (the measured state: the tracking trigger); splice a new one."""
-        new_ref = self.replanner.poll(t, meas)
-        self.next_poll = self.replanner.next_check
+        replanner = self.replanner
+        if replanner is None:  # never: without a replanner next_poll is infinite
+            return
+        new_ref = replanner.poll(t, meas)
+        self.next_poll = replanner.next_check
         if new_ref is not None:
-            n_steps = max(k + 1, min(self.n_alloc, int(round(self.replanner.duration() / self.dt))))
+            n_steps = max(k + 1, min(self.n_alloc, int(round(replanner.duration() / self.dt))))
             feed.splice(k, new_ref, n_steps)
 
 
@@ -310,7 +329,7 @@ class _Progress:
 class _Guards:
     """The checks that end a flight after a control step: non-finite state, flyaway, tilt, terrain."""
 
-    def __init__(self, bounds: np.ndarray, world: Any) -> None:
+    def __init__(self, bounds: np.ndarray, world: World | None) -> None:
         lo, hi = bounds.T
         self.lo, self.hi = lo.tolist(), hi.tolist()
         self.terrain = world.terrain if world is not None else None
@@ -333,21 +352,21 @@ class _Guards:
 
 def simulate(
     controller: Controller,
-    reference: Any,
+    reference: TrajectoryLike,
     *,
     params: VehicleParams,
     duration: float | None = None,
     initial_state: QuadState | None = None,
-    disturbance: Any = None,
+    disturbance: DisturbanceModel | None = None,
     plant_dt: float = 0.005,
     integrator: str = "rk4",
-    world: Any = None,
+    world: World | None = None,
     bounds: np.ndarray | None = None,
     goal: np.ndarray | None = None,
     goal_tolerance: float = 3.0,
     controller_name: str = "",
     progress: Callable[[float, float], None] | None = None,
-    replanner: Any = None,
+    replanner: Replanner | None = None,
 ) -> FlightResult:
     """Fly ``controller`` along ``reference`` on the plant and return the log, metrics and status.
 
