@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from radarfly.control.config import TIMESCALE_SEPARATION, Bandwidths
-from radarfly.interfaces import Command, Reference
+from radarfly.interfaces import Command, Controller, Reference
 from radarfly.vehicle import Quadrotor, QuadState, VehicleParams
 
 #: The predictor's integration step at most, s (RK4, as the plant's default).
@@ -87,7 +87,7 @@ class DelayCompensated:
     inner controller and records its motor speeds as in flight; every other attribute is the inner one's.
     """
 
-    def __init__(self, inner: Any, params: VehicleParams) -> None:
+    def __init__(self, inner: Controller, params: VehicleParams) -> None:
         self.inner = inner
         self.predictor = DelayPredictor(params, inner.dt)
 

@@ -58,8 +58,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from radarfly.errors import PlanningError
+from radarfly.interfaces import SampledTrajectoryLike
 from radarfly.planning.repair import plan_path
-from radarfly.planning.stitch import BLEND_S, StitchedTrajectory, rejoin_reference, trajectory_from
+from radarfly.planning.stitch import (
+    BLEND_S,
+    PlannedReference,
+    StitchedTrajectory,
+    rejoin_reference,
+    trajectory_from,
+)
 from radarfly.planning.takeover import TakeOver, VehicleTrack, start_margin, tracking_bound
 from radarfly.planning.timed import (
     TimedChecker,
@@ -74,6 +81,7 @@ from radarfly.world import World
 
 if TYPE_CHECKING:
     from radarfly.scenario import Scenario
+    from radarfly.vehicle import QuadState
 
 #: Watchdog period: the remaining plan is re-checked this long after the last replan, s.
 WATCHDOG_S = 5.0
@@ -247,7 +255,7 @@ class Replanner:
         """The flight's simulated time with the current reference, s."""
         return min(float(self.reference.duration) + self.extra_time, self.max_time)
 
-    def poll(self, t: float, state: Any = None) -> Any:
+    def poll(self, t: float, state: QuadState | None = None) -> PlannedReference | None:
         """Check the triggers at sim time ``t``; return the new reference if one took over, else None.
 
         ``state``: the vehicle's (measured) state (``pos``, ``vel``, ``euler``), for the tracking-error
@@ -312,7 +320,7 @@ class Replanner:
             self.world, self.scn, start=start, t0=t0, still=self._still_worlds[key], margin=margin
         )
 
-    def replan(self, t: float, cause: str) -> Any:
+    def replan(self, t: float, cause: str) -> PlannedReference | None:
         """Replan at sim time ``t`` for ``cause``; log the event; return the new reference or None.
 
         From the vehicle's state when it is beyond the tracking bound (module doc), else the reference's.
@@ -371,7 +379,7 @@ class Replanner:
             local = rejoin_reference(
                 self.scn, self.reference, found.path, found.info["rejoin"], vel, t_j, still, s.blend_s
             )
-        stitched: Any
+        stitched: PlannedReference
         if local is not None:
             stitched, spline_note = local
         else:
@@ -399,7 +407,7 @@ class Replanner:
         buffer = float(self.checker_at(t, start, t_j).sphere_buffer)
         return start_margin(self.world, sorted(known), start, t_j, float(self.scn.mission.margin), buffer)
 
-    def _check(self, ref: Any, t_known: float, t_j: float) -> str:
+    def _check(self, ref: SampledTrajectoryLike, t_known: float, t_j: float) -> str:
         """Check the stitched reference after ``t_j`` against the picture known at ``t_known``."""
         still, moving = known_radars(self.world, t_known)
         world = sub_world(self.world, still + moving) if (still or moving) else None
@@ -420,7 +428,7 @@ class Replanner:
         adopted: bool,
         t_j: float,
         note: str,
-    ) -> Any:
+    ) -> PlannedReference | None:
         latency = time.perf_counter() - wall0
         ev = ReplanEvent(
             t=t,

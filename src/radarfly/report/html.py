@@ -21,6 +21,8 @@ import numpy as np
 from radarfly.report.coverage import coverage_shell
 
 if TYPE_CHECKING:
+    import plotly.graph_objects as go
+
     from radarfly.sim import FlightLog
     from radarfly.world import Radar, World
 
@@ -74,7 +76,7 @@ def _decimate(n: int, most: int) -> slice:
     return slice(None, None, max(1, math.ceil(n / most)))
 
 
-def _terrain_surface(world: World, n: int = 90) -> Any:
+def _terrain_surface(world: World, n: int = 90) -> go.Surface:
     import plotly.graph_objects as go
 
     b = world.bounds
@@ -96,7 +98,7 @@ def _terrain_surface(world: World, n: int = 90) -> Any:
     )
 
 
-def _coverage_mesh(world: World, radar: Radar, n_az: int = 48, n_el: int = 24) -> Any | None:
+def _coverage_mesh(world: World, radar: Radar, n_az: int = 48, n_el: int = 24) -> go.Mesh3d | None:
     """Mesh the part of ``radar``'s coverage sphere it sees (triangles whose three vertices are visible)."""
     shell = coverage_shell(world, radar, n_az=n_az, n_el=n_el)
     pts = shell.points.reshape(-1, 3)
@@ -113,7 +115,7 @@ def _coverage_mesh(world: World, radar: Radar, n_az: int = 48, n_el: int = 24) -
     return _coverage_trace(pts, tri, f"{radar.name} coverage (visible)")
 
 
-def _coverage_trace(pts: np.ndarray, tri: np.ndarray, name: str) -> Any:
+def _coverage_trace(pts: np.ndarray, tri: np.ndarray, name: str) -> go.Mesh3d:
     """The plotly mesh of visible coverage: vertices ``pts`` (N, 3), triangles ``tri`` (M, 3) into them."""
     import plotly.graph_objects as go
 
@@ -182,7 +184,7 @@ def _merged_radars(world: World, n_az: int, n_el: int) -> list[Any]:
 
 def _path_trace(
     p: np.ndarray, e: np.ndarray, name: str, width: int, cmax: float, *, colorbar: bool, dash: str = "solid"
-) -> Any:
+) -> go.Scatter3d:
     import plotly.graph_objects as go
 
     marker: dict[str, Any] = {
@@ -218,7 +220,7 @@ def scene_figure(
     planned: np.ndarray | None,
     start: np.ndarray | None,
     goal: np.ndarray | None,
-) -> Any:
+) -> go.Figure:
     """Build the 3-D plotly figure: terrain, visible coverage, planned and flown paths by exposure."""
     import plotly.graph_objects as go
 
@@ -295,8 +297,12 @@ def scene_figure(
 
 
 def series_figure(
-    log: FlightLog, *, margin: float | None = None, clearance: float | None = None, detection: Any = None
-) -> Any:
+    log: FlightLog,
+    *,
+    margin: float | None = None,
+    clearance: float | None = None,
+    detection: np.ndarray | None = None,
+) -> go.Figure:
     """Tracking error, barrier margins, CBF activity, exposure and inputs against time.
 
     ``margin`` and ``clearance`` (m): the mission's required values, drawn as dashed lines. ``detection``:
@@ -388,7 +394,7 @@ def series_figure(
     return fig
 
 
-def _shown(v: Any) -> str:
+def _shown(v: object) -> str:
     if isinstance(v, bool):
         return "yes" if v else "no"
     if isinstance(v, float):

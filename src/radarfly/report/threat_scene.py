@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 if TYPE_CHECKING:
+    import plotly.graph_objects as go
+
     from radarfly.sim import FlightLog
     from radarfly.world import Radar, World
 
@@ -57,7 +59,7 @@ def threat_state(world: World, radar: Radar, t: float) -> tuple[bool, np.ndarray
     return bool(radar.on_at(t)), np.array([xy[0], xy[1], z])
 
 
-def add_threat_frames(fig: Any, world: World, log: FlightLog | None) -> Any:
+def add_threat_frames(fig: go.Figure, world: World, log: FlightLog | None) -> go.Figure:
     """Add the time slider of the module docstring to ``fig`` (returned); unchanged without such radars."""
     import plotly.graph_objects as go
 

@@ -31,7 +31,7 @@ The metrics ``detection_probability`` and ``detection_probability_per_radar`` (b
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -40,6 +40,7 @@ from radarfly.world.looks import look_model
 from radarfly.world.threats import antenna_at
 
 if TYPE_CHECKING:
+    from radarfly.interfaces import SampledTrajectoryLike
     from radarfly.world.world import World
 
 
@@ -163,7 +164,33 @@ def reference_euler(acc: np.ndarray, yaw: np.ndarray, g: float = 9.81) -> np.nda
     )
 
 
-def trajectory_detection(world: World, trajectory: Any, dt: float = 0.01) -> FlightDetection:
+class FlownTrack(Protocol):
+    """What the detection probability reads of a flight's log (:class:`radarfly.sim.FlightLog` is one)."""
+
+    @property
+    def t(self) -> np.ndarray:
+        """Times of the logged steps (n,), s."""
+        ...
+
+    @property
+    def pos(self) -> np.ndarray:
+        """Positions (n, 3), m."""
+        ...
+
+    @property
+    def euler(self) -> np.ndarray:
+        """Attitudes (n, 3), rad."""
+        ...
+
+    @property
+    def dt(self) -> float:
+        """The logging period, s."""
+        ...
+
+
+def trajectory_detection(
+    world: World, trajectory: SampledTrajectoryLike, dt: float = 0.01
+) -> FlightDetection:
     """The looks along a reference (``duration``, ``sample_many``) flown perfectly, sampled every ``dt``.
 
     The planner benchmarks' mission detection probability of a plan: its spline at its time law, with
@@ -174,14 +201,14 @@ def trajectory_detection(world: World, trajectory: Any, dt: float = 0.01) -> Fli
     return flight_detection(world, t, pos, reference_euler(acc, yaw), dt)
 
 
-def detection_curve(world: World | None, log: Any) -> np.ndarray | None:
+def detection_curve(world: World | None, log: FlownTrack) -> np.ndarray | None:
     """P(seen at least once by any radar) by each logged step (n,), for the figures; None without a world."""
     if world is None or len(log.t) == 0:
         return None
     return flight_detection(world, log.t, log.pos, log.euler, float(log.dt)).over_time()[0]
 
 
-def detection_metrics(world: World | None, log: Any) -> dict[str, Any]:
+def detection_metrics(world: World | None, log: FlownTrack) -> dict[str, Any]:
     """``detection_probability`` and ``detection_probability_per_radar`` of a log (0, [] without a world)."""
     if world is None:
         return {"detection_probability": 0.0, "detection_probability_per_radar": []}

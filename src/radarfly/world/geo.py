@@ -40,10 +40,14 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any
+from types import ModuleType
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    import pyproj
 
 #: WGS84 semi-major axis (m).
 WGS84_A = 6378137.0
@@ -150,7 +154,7 @@ def enu_to_geodetic_closed_form(
 # ------------------------------------------------------------------------------------------------------
 
 
-def require_pyproj() -> Any:
+def require_pyproj() -> ModuleType:
     """The pyproj module, or an ImportError that names the extra to install."""
     try:
         import pyproj
@@ -160,7 +164,7 @@ def require_pyproj() -> Any:
 
 
 @lru_cache(maxsize=32)
-def _transformer_for(pipeline: str) -> Any:
+def _transformer_for(pipeline: str) -> pyproj.Transformer:
     return require_pyproj().Transformer.from_pipeline(pipeline)
 
 
@@ -232,7 +236,7 @@ class GeoFrame:
             " +ellps=WGS84 +units=m +no_defs"
         )
 
-    def _transformer(self) -> Any:
+    def _transformer(self) -> pyproj.Transformer:
         return _transformer_for(self.pipeline)
 
     def to_local(self, lat_deg: ArrayLike, lon_deg: ArrayLike, alt_m: ArrayLike) -> FloatArray:

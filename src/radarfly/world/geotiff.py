@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -37,7 +38,7 @@ FloatArray = NDArray[np.float64]
 PAD_CELLS = 2
 
 
-def _rasterio() -> Any:
+def _rasterio() -> ModuleType:
     try:
         import rasterio
         import rasterio.warp  # noqa: F401 - the submodule used below
