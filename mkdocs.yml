@@ -1,0 +1,115 @@
+site_name: radarfly
+site_description: Plan and fly radar-avoidant quadrotor missions in simulation.
+docs_dir: docs
+site_dir: site
+strict: true
+# the offline plugin below needs file URLs, not directory URLs
+use_directory_urls: false
+
+theme:
+  name: material
+  font: false          # the system fonts: nothing is fetched from a font service
+  features:
+    - navigation.sections
+    - navigation.indexes
+    - navigation.top
+    - content.code.copy
+    - search.highlight
+  palette:
+    - scheme: default
+      toggle: { icon: material/brightness-7, name: Dark mode }
+    - scheme: slate
+      toggle: { icon: material/brightness-4, name: Light mode }
+
+plugins:
+  - search
+  - offline           # the built site works from file:// (search included), no server needed
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: [src]
+          options:
+            docstring_style: numpy
+            show_source: false
+            show_root_heading: true
+            show_root_full_path: false
+            show_symbol_type_heading: true
+            members_order: source
+            filters: ["!^_"]
+            merge_init_into_class: true
+            separate_signature: true
+            show_signature_annotations: true
+            signature_crossrefs: false
+
+hooks:
+  - scripts/mkdocs_mathjax.py
+
+markdown_extensions:
+  - admonition
+  - attr_list
+  - def_list
+  - footnotes
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.arithmatex:
+      generic: true
+  - pymdownx.details
+  - pymdownx.highlight
+  - pymdownx.inlinehilite
+  - pymdownx.superfences
+  - pymdownx.snippets:
+      base_path: ["."]
+      check_paths: true
+
+extra_javascript:
+  - javascripts/mathjax.js
+  - assets/mathjax/tex-svg.js
+
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
+
+nav:
+  - Home: index.md
+  - Getting started:
+      - Install: getting-started/install.md
+      - The first mission: getting-started/first-mission.md
+      - Reading the report: getting-started/report.md
+  - User guide:
+      - Scenario files: guide/scenarios.md
+      - Airframes and tuning: guide/airframes.md
+      - Controllers and baselines: guide/controllers.md
+      - Planning: guide/planning.md
+      - Threats and replanning: guide/threats.md
+      - Detection and risk: guide/detection.md
+      - Maps and export: guide/maps.md
+      - Campaigns and Dask: guide/campaigns.md
+      - Reproducing the paper: guide/paper.md
+  - Concepts:
+      - Architecture: architecture.md
+      - The model: concepts/model.md
+      - The world and radars: concepts/world.md
+      - The planner: concepts/planner.md
+      - IT-ASMC: concepts/itasmc.md
+      - The LPV-MPC: concepts/mpc.md
+      - The CBF filter: concepts/cbf.md
+      - Detection: concepts/detection.md
+  - API reference:
+      - reference/index.md
+      - Scenarios: reference/scenario.md
+      - World: reference/world.md
+      - Planning: reference/planning.md
+      - Vehicle: reference/vehicle.md
+      - Control: reference/control.md
+      - Flight: reference/flight.md
+      - Errors: reference/errors.md
+  - Scenario reference: scenario.md
+  - Benchmarks: BENCHMARKS.md
+  - Results: results.md
+  - Decisions: decisions/index.md
+  - Changelog: changelog.md
+  - Contributing: contributing.md
