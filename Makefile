@@ -40,7 +40,7 @@ lint: $(STAMP)
 
 # the documentation site, offline, into site/ (any warning fails the build)
 docs: $(STAMP)
-	$(BIN)/mkdocs build --strict --site-dir site
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
 
 bench: $(STAMP)
 	for b in benchmarks/[a-z]*.py; do $(BIN)/python $$b || exit 1; done
