@@ -40,7 +40,7 @@ MARKERS = {
     # a commit hash: 7-40 hex digits with at least one letter and one digit
     "commit hash": re.compile(r"\b(?=[0-9a-f]*[a-f])(?=[0-9a-f]*\d)[0-9a-f]{7,40}\b"),
     "load N": re.compile(r"\bload (?:average )?(?:of )?~?\d", re.I),
-    "first round": re.compile(r"\bfirst round", re.I),
+    "first round": re.compile(r"\bfirst round\b", re.I),
     "as before": re.compile(r"\bas before\b", re.I),
     "before/after": re.compile(r"\bbefore ?/ ?after\b", re.I),
 }
@@ -78,9 +78,25 @@ def hand_written() -> list[Path]:
     return [ROOT / "README.md"] + [p for p in doc_pages() if not _matches(_rel(p), GENERATED)]
 
 
+def words(text: str) -> int:
+    """The words of a text: its whitespace-separated tokens, as ``wc -w`` counts them."""
+    return len(text.split())
+
+
 def word_count(paths: list[Path]) -> dict[str, int]:
-    """Whitespace-separated tokens per file, keyed by the path relative to the repository."""
-    return {p.relative_to(ROOT).as_posix(): len(p.read_text(encoding="utf-8").split()) for p in paths}
+    """Words per file, keyed by the path relative to the repository."""
+    return {p.relative_to(ROOT).as_posix(): words(p.read_text(encoding="utf-8")) for p in paths}
+
+
+def line_markers(line: str, generated: bool = False) -> list[tuple[str, str]]:
+    """The history markers of one line, as (kind, text); ``generated``: the line is from a generated page."""
+    found = []
+    for kind, pattern in MARKERS.items():
+        for m in pattern.finditer(line):
+            if generated and kind == "commit hash" and _STAMP.search(line[: m.start()]):
+                continue  # a generated page's provenance stamp
+            found.append((kind, m.group(0)))
+    return found
 
 
 def markers() -> list[Marker]:
@@ -92,11 +108,7 @@ def markers() -> list[Marker]:
             continue
         generated = _matches(rel, GENERATED)
         for n, line in enumerate(page.read_text(encoding="utf-8").splitlines(), start=1):
-            for kind, pattern in MARKERS.items():
-                for m in pattern.finditer(line):
-                    if generated and kind == "commit hash" and _STAMP.search(line[: m.start()]):
-                        continue
-                    found.append(Marker(f"docs/{rel}", n, kind, m.group(0)))
+            found += [Marker(f"docs/{rel}", n, kind, text) for kind, text in line_markers(line, generated)]
     return found
 
 

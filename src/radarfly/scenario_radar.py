@@ -50,7 +50,7 @@ class RadarConfig(StrictModel):
     """[vx, vy] ground velocity from t = 0, m/s; the antenna stays at terrain height + mast under it, and
     the radar stops at the world's bounds."""
     scan_period: Annotated[float, Field(ge=0.0, le=3600.0)] = 0.0
-    """Time between two looks at the vehicle, s (0: a continuous look, the first round's model)."""
+    """Time between two looks at the vehicle, s (0: a continuous look, one correlated look)."""
     swerling: Literal[0, 1, 3] = 0
     """Fluctuation of the echo: 0 (steady target), 1 or 3 (docs/detection.md)."""
     rcs_reference: CrossSection | None = None

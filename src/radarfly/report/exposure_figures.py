@@ -72,7 +72,7 @@ def exposure_lines(run: Any, figures: dict[str, Path], md_dir: Path) -> list[str
     if not records:
         return []
     lines = [
-        "## The exposure field flown (issue 13 item 6; risk: issue 16)",
+        "## The exposure field flown",
         "",
         "Ridge and jacksboro planned at several `planner.exposure_weight` values (0: the shortest undetected "
         'path; > 0: length + weight x the exposure integral) and on risk (`cost = "risk"`, the radars '

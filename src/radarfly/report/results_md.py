@@ -220,7 +220,8 @@ def _headline(run: PaperRun) -> list[str]:
                 f" Mean RMSE through the CBF {cm_text(on_mean)}, of the tracking law alone "
                 f"{cm_text(off_mean)}: the "
                 "filter costs the disturbed flights little (its rows are written on v + d_hat, the "
-                "disturbance observer's estimate of the flown acceleration; docs/cbf.md)."
+                "disturbance observer's estimate of the flown acceleration; "
+                "[the CBF filter](concepts/cbf.md))."
             )
         out.append(text)
     return out
@@ -277,9 +278,10 @@ def results_markdown(run: PaperRun, figures: dict[str, Path], md_dir: Path) -> s
         "",
         "- **Controllers**: `lpv-mpc-itasmc` (the paper's cascade: FL + IT-ASMC, LPV-MPC attitude "
         "loop), `pid` "
-        "and `lqr` - same rates, limits, mixer and design bandwidths (docs/control.md).",
+        "and `lqr` - same rates, limits, mixer and design bandwidths ([controllers](guide/controllers.md)).",
         "- **CBF**: every controller's desired acceleration goes through the same CBF safety filter "
-        "(docs/cbf.md) - the mission as the paper flies it (`CBF on`). Each is flown again with the "
+        "([the CBF filter](concepts/cbf.md)) - the mission as the paper flies it (`CBF on`). "
+        "Each is flown again with the "
         "filter off "
         "(`CBF off`): the tracking law alone, because with the filter on the error against the planned "
         "reference includes the deviations the filter makes on purpose.",
@@ -361,9 +363,9 @@ def results_markdown(run: PaperRun, figures: dict[str, Path], md_dir: Path) -> s
     if ridge_figs:
         lines += ["", f"## The paper's Figures 7-11 (ridge, {CASCADE}, nominal, through the CBF)", ""]
         lines += [f"![{p.stem}]({_rel(p, md_dir)})" for p in ridge_figs]
-    lines += ["", *tuning_lines(run, figures, md_dir)]  # tuned/untuned and agile sections (issue 12)
-    lines += ["", *threat_lines(run, figures, md_dir)]  # threats that appear and move (issue 13)
-    lines += ["", *exposure_lines(run, figures, md_dir)]  # the exposure field flown (issues 13, 16)
+    lines += ["", *tuning_lines(run, figures, md_dir)]  # tuned/untuned and agile sections
+    lines += ["", *threat_lines(run, figures, md_dir)]  # threats that appear and move
+    lines += ["", *exposure_lines(run, figures, md_dir)]  # the exposure field flown
     lines += ["", "## Failures and warnings", ""]
     bad = [
         r

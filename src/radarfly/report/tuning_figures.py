@@ -97,7 +97,7 @@ def tuning_lines(run: Any, figures: dict[str, Path], md_dir: Path) -> list[str]:
             "the jitter. Means over the seeds with 95 % bootstrap intervals (2,000 resamples, seeded); RMSE "
             "in cm, per seed the geometric mean over the references (as in the tuning's objective); effort: "
             "RMS (w - w_hover) / w_hover; jitter: RMS step-to-step change of w / w_hover under sensor noise "
-            "alone (definitions: docs/control.md, Tuning).",
+            "alone (definitions: [airframes and tuning](guide/airframes.md)).",
             "",
             "| controller | gains | position bandwidth [rad/s] | RMSE [cm] | effort | noise jitter | "
             + " | ".join(f"{label} [cm]" for label, _ in held_out(tuned.duration_s))
