@@ -1,6 +1,6 @@
 """Generate ``docs/scenario.md`` from the pydantic models, so the reference never drifts from the code.
 
-Run ``python -m radarfly.scenario_doc > docs/scenario.md``; a test checks the file is current.
+Run ``python -m radarfly.scenario.doc > docs/scenario.md``; a test checks the file is current.
 """
 
 from __future__ import annotations
