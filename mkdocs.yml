@@ -107,6 +107,8 @@ nav:
       - Control: reference/control.md
       - Flight: reference/flight.md
       - Errors: reference/errors.md
+      - Models: reference/models.md
+      - Pipeline, campaigns, export: reference/tools.md
   - Scenario reference: scenario.md
   - Benchmarks: BENCHMARKS.md
   - Results: results.md
