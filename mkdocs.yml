@@ -67,6 +67,10 @@ extra_javascript:
   - javascripts/mathjax.js
   - assets/mathjax/tex-svg.js
 
+# decision records are reached from the table of decisions/index.md, not listed one by one in the nav
+not_in_nav: |
+  /decisions/0*.md
+
 validation:
   omitted_files: warn
   absolute_links: warn
@@ -112,26 +116,6 @@ nav:
   - Scenario reference: scenario.md
   - Benchmarks: BENCHMARKS.md
   - Results: results.md
-  - Decisions:
-      - decisions/index.md
-      - decisions/0001-tuned-gains-as-ratios.md
-      - decisions/0002-continuous-look.md
-      - decisions/0003-local-z-enu-up.md
-      - decisions/0004-north-and-marcum.md
-      - decisions/0005-nonsingular-surface.md
-      - decisions/0006-half-authority-tilt.md
-      - decisions/0007-unconstrained-first.md
-      - decisions/0008-horizon-tables.md
-      - decisions/0009-cbf-rows-and-shadows.md
-      - decisions/0010-replanner-splice.md
-      - decisions/0011-lattice-warm-start.md
-      - decisions/0012-lag-derating.md
-      - decisions/0013-safety-band.md
-      - decisions/0014-mpc-terminal-trim.md
-      - decisions/0015-cbf-disturbance-observer.md
-      - decisions/0016-disturbance-bound.md
-      - decisions/0017-moving-radars.md
-      - decisions/0018-mpc-horizon.md
-      - decisions/0019-documentation.md
+  - Decisions: decisions/index.md
   - Changelog: changelog.md
   - Contributing: contributing.md
