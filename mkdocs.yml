@@ -3,7 +3,7 @@ site_description: Plan and fly radar-avoidant quadrotor missions in simulation.
 docs_dir: docs
 site_dir: site
 strict: true
-# the offline plugin below needs file URLs, not directory URLs
+# file URLs, so the built site can be browsed from the file system
 use_directory_urls: false
 
 theme:
@@ -23,7 +23,6 @@ theme:
 
 plugins:
   - search
-  - offline           # the built site works from file:// (search included), no server needed
   - mkdocstrings:
       default_handler: python
       handlers:
@@ -62,6 +61,9 @@ markdown_extensions:
   - pymdownx.snippets:
       base_path: ["."]
       check_paths: true
+
+extra:
+  generator: false   # no footer link to the theme's site
 
 extra_javascript:
   - javascripts/mathjax.js
