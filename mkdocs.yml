@@ -85,6 +85,15 @@ nav:
       - Install: getting-started/install.md
       - The first mission: getting-started/first-mission.md
       - Reading the report: getting-started/report.md
+  # Tutorials (the pages the tests execute): uncomment each line as its page lands.
+  # - Tutorials:
+  #     - tutorials/first-mission.md
+  #     - tutorials/airframe.md
+  #     - tutorials/controller.md
+  #     - tutorials/popup.md
+  #     - tutorials/geotiff-export.md
+  #     - tutorials/dask-campaign.md
+  #     - tutorials/train-ppo.md
   - User guide:
       - Scenario files: guide/scenarios.md
       - Airframes and tuning: guide/airframes.md
@@ -95,6 +104,10 @@ nav:
       - Maps and export: guide/maps.md
       - Campaigns and Dask: guide/campaigns.md
       - Reproducing the paper: guide/paper.md
+      # - Reproducibility: guide/reproducibility.md
+      # - Risk-bounded missions: guide/risk.md
+      # - Learning environments: guide/learning.md
+      # - The planner page: guide/serve.md
   - Concepts:
       - Architecture: architecture.md
       - The model: concepts/model.md
