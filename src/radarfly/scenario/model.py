@@ -34,7 +34,7 @@ class WorldConfig(_Model):
     """[[xmin, xmax], [ymin, ymax], [zmin, zmax]], m (inertial frame, z up)."""
     earth_curvature: bool | None = None
     """4/3-Earth curvature and refraction in line of sight and range; default: on iff [geo]
-    ([maps](guide/maps.md))."""
+    (guide: Maps and export)."""
 
     @field_validator("bounds")
     @classmethod
@@ -82,7 +82,7 @@ class TerrainConfig(_Model):
     """Shift the DEM so its lowest (cropped) cell is at 0 m."""
     resolution: PositiveLength | None = None
     """GeoTIFF only: reproject it (bilinear, any CRS) onto a local grid of this spacing, m
-    ([maps](guide/maps.md))."""
+    (guide: Maps and export)."""
     _placement: Any = None  # the [geo] origin and the x-y extent to cover, set at load (place_terrain)
 
     @model_validator(mode="after")
@@ -123,7 +123,7 @@ class PlannerConfig(_Model):
     exposure_weight: Annotated[float, Field(ge=0.0, le=1.0e9)] = 0.0
     """Edge cost = length + exposure_weight x the penalty of ``cost``: m per exposure-m, or m per nat."""
     cost: Literal["length", "exposure", "risk"] = "length"
-    """The penalty ([planning](guide/planning.md)): none, the exposure integral along the edge (m), or the
+    """The penalty (guide: Planning): none, the exposure integral along the edge (m), or the
     risk -log P(unseen) of the edge's looks at ``trajectory.v_max`` (nats). A weight > 0 alone means
     "exposure"."""
     time_budget_s: Annotated[float, Field(gt=0.0, le=3600.0)] = 1.0
@@ -200,7 +200,7 @@ class VehicleConfig(_Model):
     input_delay: Annotated[float, Field(ge=0.0, le=1.0)] | None = None
     """Transport delay from command to motors, s (0: none)."""
     rcs: RCSConfig = Field(default_factory=RCSConfig)
-    """Radar cross-section by aspect, m^2 ([detection](concepts/detection.md)); the default is a small
+    """Radar cross-section by aspect, m^2 (concepts: Detection); the default is a small
     quadrotor at X band."""
     frame: Literal["+", "x"] | None = None
     """Rotor layout: "+" (rotor 1 on the body x axis) or "x" (rotors at 45 degrees to it)."""
@@ -312,13 +312,13 @@ class Scenario(_Model):
     vehicle: VehicleConfig = Field(default_factory=VehicleConfig)
     """Airframe overrides (default: the reference airframe)."""
     controller: ControllerConfig = Field(default_factory=ControllerConfig)
-    """The controller and its settings ([controllers](guide/controllers.md))."""
+    """The controller and its settings (guide: Controllers and baselines)."""
     disturbance: DisturbanceConfig = Field(default_factory=DisturbanceConfig)
     """Disturbances (default: none, the paper's nominal plant)."""
     sim: SimConfig = Field(default_factory=SimConfig)
     """The closed-loop simulation."""
     geo: GeoConfig | None = None
-    """The scenario on the globe (optional; [maps](guide/maps.md)): [geo] origin = [lat_deg, lon_deg,
+    """The scenario on the globe (optional; guide: Maps and export): [geo] origin = [lat_deg, lon_deg,
     alt_m]."""
     source: str | None = Field(default=None, exclude=True)
     """Path of the file this scenario came from (not a TOML key)."""

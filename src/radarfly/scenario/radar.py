@@ -52,7 +52,7 @@ class RadarConfig(StrictModel):
     scan_period: Annotated[float, Field(ge=0.0, le=3600.0)] = 0.0
     """Time between two looks at the vehicle, s (0: a continuous look, one correlated look)."""
     swerling: Literal[0, 1, 3] = 0
-    """Fluctuation of the echo: 0 (steady target), 1 or 3 ([detection](concepts/detection.md))."""
+    """Fluctuation of the echo: 0 (steady target), 1 or 3 (concepts: Detection)."""
     rcs_reference: CrossSection | None = None
     """Cross-section for which ``pd_at_range`` holds at ``range``, m^2 (default: the vehicle's mean RCS,
     so ``range`` keeps its meaning)."""
@@ -61,7 +61,7 @@ class RadarConfig(StrictModel):
 class RCSConfig(StrictModel):
     """The vehicle's radar cross-section by aspect, m^2, interpolated on the direction seen in the body.
 
-    The default is that of :class:`radarfly.world.rcs.AspectRCS` ([detection](concepts/detection.md) names
+    The default is that of :class:`radarfly.world.rcs.AspectRCS` (the Detection concept page names
     its source).
     """
 
