@@ -65,6 +65,9 @@ markdown_extensions:
 extra:
   generator: false   # no footer link to the theme's site
 
+extra_css:
+  - stylesheets/extra.css
+
 extra_javascript:
   - javascripts/mathjax.js
   - assets/mathjax/tex-svg.js
