@@ -220,7 +220,8 @@ def _headline(run: PaperRun) -> list[str]:
                 f" Mean RMSE through the CBF {cm_text(on_mean)}, of the tracking law alone "
                 f"{cm_text(off_mean)}: the "
                 "filter costs the disturbed flights little (its rows are written on v + d_hat, the "
-                "disturbance observer's estimate of the flown acceleration; docs/cbf.md)."
+                "disturbance observer's estimate of the flown acceleration; "
+                "[the CBF filter](concepts/cbf.md))."
             )
         out.append(text)
     return out
@@ -277,9 +278,10 @@ def results_markdown(run: PaperRun, figures: dict[str, Path], md_dir: Path) -> s
         "",
         "- **Controllers**: `lpv-mpc-itasmc` (the paper's cascade: FL + IT-ASMC, LPV-MPC attitude "
         "loop), `pid` "
-        "and `lqr` - same rates, limits, mixer and design bandwidths (docs/control.md).",
+        "and `lqr` - same rates, limits, mixer and design bandwidths ([controllers](guide/controllers.md)).",
         "- **CBF**: every controller's desired acceleration goes through the same CBF safety filter "
-        "(docs/cbf.md) - the mission as the paper flies it (`CBF on`). Each is flown again with the "
+        "([the CBF filter](concepts/cbf.md)) - the mission as the paper flies it (`CBF on`). "
+        "Each is flown again with the "
         "filter off "
         "(`CBF off`): the tracking law alone, because with the filter on the error against the planned "
         "reference includes the deviations the filter makes on purpose.",
