@@ -17,7 +17,7 @@ import argparse
 import json
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from rich.console import Console
 from rich.markup import escape
@@ -26,6 +26,7 @@ from rich.table import Table
 from radarfly.errors import ScenarioError
 
 if TYPE_CHECKING:
+    from radarfly.report.mission import Mission
     from radarfly.scenario import Scenario
 
 _TRAJECTORIES = ("helix", "figure8", "step", "hover")
@@ -144,7 +145,7 @@ def flight_estimate(console: Console, scn: Scenario, path_length: float) -> str:
     return f"{est.human_seconds(wall)} wall"
 
 
-def print_mission_summary(console: Console, mission: Any, out: Path, files: dict[str, Path]) -> None:
+def print_mission_summary(console: Console, mission: Mission, out: Path, files: dict[str, Path]) -> None:
     """One screen: where the outputs are, the key metrics, the replans, the warnings."""
     from radarfly.planning.replan import summary_lines as replan_lines
 

@@ -11,7 +11,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import partial
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -26,6 +26,9 @@ from radarfly.experiments.summary import (
     summarise,
 )
 from radarfly.experiments.text import cbf_context, cm_text, m_text, span_text
+
+if TYPE_CHECKING:
+    from radarfly.experiments.tuned import TunedRun
 
 #: Detected steps a flight through the CBF may have for "strict radar-evasion compliance".
 CLAIM_DETECTED_STEPS_MAX = 0
@@ -258,7 +261,7 @@ def _finite(pick: Callable[[list[float]], float], values: Sequence[float]) -> fl
     return pick(finite) if finite else math.nan
 
 
-def tuned_verdicts(tuned: Any) -> list[tuple[str, str, str]]:
+def tuned_verdicts(tuned: TunedRun) -> list[tuple[str, str, str]]:
     """``(baseline, verdict, sentence)`` per tuned baseline against the tuned cascade (held-out, disturbed).
 
     ``"baseline wins"`` when the baseline's 95 % interval of the mean RMSE lies wholly below the

@@ -26,6 +26,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 if TYPE_CHECKING:
+    from pathlib import Path
+
     from radarfly.scenario import Scenario
 
 #: The four ways each layout is flown: (label, replanner on, filter on).
@@ -76,7 +78,7 @@ def flat_threat_scenario(
     *,
     time_budget_s: float = 0.5,
     **extra: Any,
-) -> Any:
+) -> Scenario:
     """A threat layout on flat ground: 10 m clearance and margin, 10 m/s cruise; ``extra``: more tables."""
     from radarfly.scenario import Scenario
 
@@ -95,7 +97,7 @@ def flat_threat_scenario(
     )
 
 
-def threat_layouts(scenario_dir: Any = "scenarios", quick: bool = False) -> list[tuple[str, Any]]:
+def threat_layouts(scenario_dir: str | Path = "scenarios", quick: bool = False) -> list[tuple[str, Scenario]]:
     """``(name, scenario)`` of the layouts (module docstring); quick: the pop-up close ahead only."""
     from pathlib import Path
 
@@ -103,7 +105,7 @@ def threat_layouts(scenario_dir: Any = "scenarios", quick: bool = False) -> list
 
     t = APPEARS_AT_S
 
-    def popup(name: str, appears_at: float) -> Any:
+    def popup(name: str, appears_at: float) -> Scenario:
         radar = {"name": "P", "position": [250.0, 150.0], "range": 60.0, "appears_at": appears_at}
         bounds: list[list[float]] = [[0.0, 500.0], [0.0, 300.0], [0.0, 100.0]]
         return flat_threat_scenario(name, bounds, [radar], [30, 150, 20], [470, 150, 20])
@@ -174,7 +176,7 @@ def fly_threat_layout(
     return out
 
 
-def run_threats(scenario_dir: Any = "scenarios", quick: bool = False) -> list[ThreatRecord]:
+def run_threats(scenario_dir: str | Path = "scenarios", quick: bool = False) -> list[ThreatRecord]:
     """Fly every layout of :func:`threat_layouts` the four ways of :data:`VARIANTS`."""
     return [rec for name, scn in threat_layouts(scenario_dir, quick) for rec in fly_threat_layout(name, scn)]
 

@@ -22,7 +22,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -37,6 +37,10 @@ from radarfly.export.waypoints import write_waypoints
 from radarfly.interfaces import ManySamples, TrajectoryLike
 
 if TYPE_CHECKING:
+    from radarfly.pipeline import PreparedMission
+    from radarfly.world.geo import GeoFrame
+
+if TYPE_CHECKING:
 
     from radarfly.scenario import Scenario
     from radarfly.world import World
@@ -49,7 +53,7 @@ FORMATS = ("waypoints", "plan", "kml", "geojson")
 DENSE_SPACING_M = 0.5
 
 
-def require_geo(scn: Scenario) -> Any:
+def require_geo(scn: Scenario) -> GeoFrame:
     """The scenario's :class:`~radarfly.world.geo.GeoFrame`; :class:`ScenarioError` naming ``geo`` if none."""
     if scn.geo is None:
         raise ScenarioError(
@@ -126,7 +130,7 @@ class PlannedRoute:
 
 
 def planned_route(
-    prep: Any, *, max_spacing: float = 2.0, tolerance: float = 0.5, guard: float | None = None
+    prep: PreparedMission, *, max_spacing: float = 2.0, tolerance: float = 0.5, guard: float | None = None
 ) -> PlannedRoute:
     """The waypoints of ``prep``'s planned spline whose straight legs are valid (module docstring).
 
@@ -135,6 +139,8 @@ def planned_route(
     Raises :class:`~radarfly.export.LegRefinementError` where the spline itself fails the test.
     """
     scn, world = prep.scenario, prep.world
+    if world is None:
+        raise ValueError("planned_route needs a planned mission (its world), not a bare reference flight")
     frame = require_geo(scn)
     path, times = dense_path(prep.trajectory)
     valid = leg_validity(world, scn, max_spacing / 2.0 if guard is None else guard)
@@ -153,7 +159,7 @@ def planned_route(
     return PlannedRoute(local, times[keep], route, radar_sites(world, frame), len(path))
 
 
-def radar_sites(world: World, frame: Any) -> tuple[RadarSite, ...]:
+def radar_sites(world: World, frame: GeoFrame) -> tuple[RadarSite, ...]:
     """The world's radars on the globe: antenna (lat, lon, alt AMSL), coverage radius, Pd and Pfa."""
     sites = []
     for r in world.radars:

@@ -160,7 +160,7 @@ def mission_warnings(scn: Scenario, result: FlightResult) -> list[str]:
     return out
 
 
-def plan_facts(plan: Any, trajectory: Any) -> dict[str, Any]:
+def plan_facts(plan: Plan, trajectory: Any) -> dict[str, Any]:
     """Describe the plan and its trajectory in a few numbers (JSON-ready)."""
     return {
         "backend": plan.backend,

@@ -17,13 +17,16 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
 from radarfly.errors import ScenarioError
 from radarfly.interfaces import Reference
 from radarfly.vehicle import QuadState, VehicleParams
+
+if TYPE_CHECKING:
+    from radarfly.interfaces import TrajectoryLike
 
 YawMode = Literal["velocity", "fixed"]
 
@@ -390,7 +393,7 @@ BUILTIN: dict[str, Callable[..., Any]] = {
 }
 
 
-def builtin_reference(name: str, duration: float | None = None, **kwargs: Any) -> Any:
+def builtin_reference(name: str, duration: float | None = None, **kwargs: Any) -> TrajectoryLike:
     """Build a built-in reference by name (``helix``, ``figure8``, ``step``, ``hover``, ``steps``, ``climb``).
 
     ``duration`` None keeps the reference's default length.
