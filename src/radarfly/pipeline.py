@@ -47,6 +47,8 @@ from radarfly.sim.flightlog import FlightResult
 from radarfly.vehicle import QuadState, VehicleParams
 
 if TYPE_CHECKING:
+    from radarfly.planning import Plan
+    from radarfly.planning.replan import ReplanSettings
     from radarfly.world import World
 
 #: The CBF's default speed limit, as a multiple of the scenario's ``trajectory.v_max``.
@@ -84,7 +86,7 @@ class PreparedMission:
     duration: float
     """Simulated time, s: the trajectory (+ ``sim.extra_time_s`` for a mission) or the one asked for,
     capped by ``sim.max_time_s``."""
-    replan: Any = None
+    replan: ReplanSettings | None = None
     """The online replanner's :class:`~radarfly.planning.replan.ReplanSettings` (a mission in a world
     with threats that appear or move), or None: the trajectory is flown as it is."""
 
@@ -109,7 +111,7 @@ class PreparedMission:
 
 
 def controller_settings(
-    scn: Scenario, config: dict[str, Any] | None = None, world: Any = None
+    scn: Scenario, config: dict[str, Any] | None = None, world: World | None = None
 ) -> dict[str, Any]:
     """The controller settings of a flight: ``scn.controller`` (without ``name``) with ``config`` over it.
 
@@ -133,15 +135,15 @@ def prepare_mission(
     scn: Scenario,
     seed: int | None = None,
     *,
-    world: Any = None,
-    plan: Any = None,
-    trajectory: Any = None,
+    world: World | None = None,
+    plan: Plan | None = None,
+    trajectory: TrajectoryLike | None = None,
     config: dict[str, Any] | None = None,
     time_budget_s: float | None = None,
     duration: float | None = None,
     params: VehicleParams | None = None,
     mission: bool | None = None,
-    replan: Any = None,
+    replan: ReplanSettings | bool | None = None,
 ) -> PreparedMission:
     """Prepare a flight of ``scn`` with ``seed``: world, plan, trajectory, vehicle and controller settings.
 
@@ -211,6 +213,7 @@ def prepare_mission(
             trajectory = plan.trajectory(scn, world)
         _, goal = scn.start_goal_absolute()
         extra_time = float(scn.sim.extra_time_s)
+    assert trajectory is not None  # a mission's spline, or the reference flight's own (checked above)
     if duration is None:
         duration = float(trajectory.duration) + extra_time
     return PreparedMission(
@@ -229,8 +232,8 @@ def prepare_mission(
 
 
 def mission_plan(
-    scn: Scenario, seed: int | None = None, time_budget_s: float | None = None, *, world: Any = None
-) -> Any:
+    scn: Scenario, seed: int | None = None, time_budget_s: float | None = None, *, world: World | None = None
+) -> Plan:
     """The take-off plan of a mission (what ``radarfly fly`` plans): ``rf.plan``, or with threats.
 
     With a radar that appears or moves, the plan against the radars known at t = 0 only
@@ -251,8 +254,14 @@ def mission_plan(
 
 
 def _threat_mission(
-    scn: Scenario, world: Any, seed: int, budget: float | None, plan: Any, trajectory: Any, replan: Any
-) -> tuple[Any, Any, Any]:
+    scn: Scenario,
+    world: World,
+    seed: int,
+    budget: float | None,
+    plan: Plan | None,
+    trajectory: TrajectoryLike | None,
+    replan: ReplanSettings | bool | None,
+) -> tuple[Plan, TrajectoryLike, ReplanSettings | None]:
     """Plan, spline and replanner settings of a mission with threats that appear or move (module doc)."""
     from radarfly.planning.repair import initial_plan
     from radarfly.planning.replan import ReplanSettings
@@ -348,14 +357,14 @@ def fly(
     controller: str | Controller | None = None,
     seed: int | None = None,
     *,
-    trajectory: Any = None,
-    world: Any = None,
+    trajectory: TrajectoryLike | None = None,
+    world: World | None = None,
     config: dict[str, Any] | None = None,
     duration: float | None = None,
     params: VehicleParams | None = None,
     initial_state: QuadState | None = None,
     time_budget_s: float | None = None,
-    plan: Any = None,
+    plan: Plan | None = None,
     progress: Callable[[float, float], None] | None = None,
 ) -> FlightResult:
     """Fly a scenario: ``rf.fly(scn, controller="lpv-mpc-itasmc", seed=0) -> FlightResult``.
