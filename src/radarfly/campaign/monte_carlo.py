@@ -31,7 +31,7 @@ import traceback
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -41,6 +41,9 @@ from radarfly.runtime.parallel import process_map
 from radarfly.scenario import Scenario
 from radarfly.sim.encounters import encounter_columns
 from radarfly.sim.metrics import EXTRA_METRIC_NAMES, METRIC_NAMES
+
+if TYPE_CHECKING:
+    import pyarrow as pa
 
 #: Metrics stored per flight (the FlightResult.metrics names).
 METRIC_KEYS = METRIC_NAMES + EXTRA_METRIC_NAMES
@@ -299,7 +302,7 @@ def done_indices(out: Path) -> set[int]:
     return {int(p.stem.split("-")[1]) for p in folder.glob("flight-*.parquet")}
 
 
-def consolidate(out: Path) -> Any:
+def consolidate(out: Path) -> pa.Table:
     """Read every flight file into one pyarrow Table sorted by index and write ``OUT/campaign.parquet``."""
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -404,7 +407,7 @@ def _run_dask(
             client.close()
 
 
-def summarize(table: Any) -> dict[str, Any]:
+def summarize(table: pa.Table) -> dict[str, Any]:
     """Counts and distributions of a campaign table (for the summary and the benchmark)."""
     rows = table.to_pylist()
     status: dict[str, int] = {}

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -31,6 +31,8 @@ from radarfly.report.coverage import coverage_shell  # noqa: E402
 from radarfly.report.topview import draw_top_view  # noqa: E402
 
 if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
     from radarfly.planning import Plan, Trajectory
     from radarfly.scenario import Scenario
     from radarfly.sim.flightlog import FlightLog
@@ -156,14 +158,14 @@ def scene3d_figure(
 
 
 def draw_flown_top(
-    ax: Any,
+    ax: Axes,
     world: World,
     scn: Scenario,
     planned: np.ndarray,
     flights: Mapping[str, FlightLog],
     *,
     colour_by_exposure: bool = True,
-) -> Any:
+) -> LineCollection | None:
     """Draw the shared top view with the planned and each flown path; returns the colour-bar mappable.
 
     One flight is coloured by its exposure (``colour_by_exposure``); several get one colour each.

@@ -6,15 +6,18 @@ The one hillshade of the project: the plan, mission, CBF-benchmark and top-view 
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.colors import LightSource
 from numpy.typing import ArrayLike
 
+if TYPE_CHECKING:
+    from radarfly.world import Terrain
+
 
 def hillshade(
-    terrain: Any,
+    terrain: Terrain,
     bounds: ArrayLike,
     shape: tuple[int, int] = (256, 256),
     *,

@@ -24,12 +24,16 @@ derivatives (the sphere is placed where the radar is at each step, as if it stoo
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING
 
 from radarfly.control.cbf.barriers import GridSurface, Term, sphere_term
 from radarfly.control.cbf.config import CBFConfig
 from radarfly.world.radar import Radar
 from radarfly.world.threats import is_timed
+
+if TYPE_CHECKING:
+    from radarfly.control.cbf.barriers import FlatSurface, GridSurface
+    from radarfly.world.world import World
 
 #: How a still radar's barrier is evaluated: (candidate (antenna, rho, shadow), x, y, z, vx, vy, vz) -> Term.
 RadarTerm = Callable[..., Term]
@@ -48,7 +52,7 @@ class TimedRadars:
         The filter's terrain surface (``evaluate(x, y, vx, vy)`` and ``error``), under a moving antenna.
     """
 
-    def __init__(self, world: Any, config: CBFConfig, terrain_model: Any) -> None:
+    def __init__(self, world: World, config: CBFConfig, terrain_model: GridSurface | FlatSurface) -> None:
         self.terrain_model = terrain_model
         self.time_varying = bool(config.time_varying)
         bounds = world.bounds
