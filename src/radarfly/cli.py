@@ -1,4 +1,4 @@
-"""The ``radarfly`` command line: check, plan, fly, compare, paper, campaign, tune and export.
+"""The ``radarfly`` command line: check, plan, fly, compare, paper, campaign, tune, export and serve.
 
 Each sub-command lives in ``radarfly/commands/<name>.py`` with ``register(subparsers)`` (adds its parser and
 sets ``func``) so the commands can grow independently. User errors print one line and exit non-zero with no
@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from radarfly import __version__
 from radarfly.errors import PlanningError, RadarflyError, ScenarioError
 
-COMMANDS = ("check", "plan", "fly", "compare", "paper", "campaign", "tune", "export")
+COMMANDS = ("check", "plan", "fly", "compare", "paper", "campaign", "tune", "export", "serve")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -59,4 +59,66 @@ def coverage_shell(world: Any, radar: Any, n_az: int = 48, n_el: int = 24) -> Co
     return CoverageShell(str(radar.name), pts, keep)
 
 
-__all__ = ["CoverageShell", "coverage_shell"]
+#: Codes of :func:`coverage_slice`'s cells.
+CLEAR, MASKED, VISIBLE, UNDERGROUND = 0, 1, 2, 3
+
+
+def coverage_slice(world: Any, points: np.ndarray, t: float | None = None) -> np.ndarray:
+    """Classify points (..., 3) against the radars' coverage: the visible slice of the coverage spheres.
+
+    Each point gets one code: :data:`VISIBLE` (inside some radar's coverage sphere and in its line of
+    sight: ``world.detected``), :data:`MASKED` (inside a sphere, above the terrain, hidden from every radar
+    whose sphere holds it), :data:`UNDERGROUND` (at or below the terrain) or :data:`CLEAR`. On a grid of one
+    altitude this is the horizontal slice of the spheres at that height less what the terrain masks (not
+    a circle of the range). ``t`` (s): the radars on at ``t``, where they stand then (None: at 0).
+
+    The line of sight is the world's own (its horizon tables, ``world.detected``); the spheres are
+    ``radar.distance <= coverage_radius``, tested only in each still radar's bounding box.
+    """
+    p = np.asarray(points, dtype=float)
+    flat = p.reshape(-1, 3)
+    n = len(flat)
+    above = flat[:, 2] > world.terrain.height(flat[:, 0], flat[:, 1])
+    if getattr(world, "has_timed_radars", False):
+        margins = np.asarray(world.radar_margin(flat, t), float)
+        inside = np.any(margins <= 0.0, axis=-1) if margins.shape[-1] else np.zeros(n, bool)
+    else:
+        inside = np.zeros(n, bool)
+        for radar in world.radars:
+            a, r = np.asarray(radar.antenna, float), float(radar.coverage_radius)
+            box = np.flatnonzero(np.all(np.abs(flat - a) <= r, axis=1) & ~inside)
+            if box.size:
+                inside[box] = radar.distance(flat[box]) <= r
+    code = np.full(n, CLEAR, dtype=np.uint8)
+    code[~above] = UNDERGROUND
+    test = np.flatnonzero(inside & above)
+    if test.size:
+        seen = np.asarray(world.detected(flat[test]) if t is None else world.detected(flat[test], t), bool)
+        code[test] = np.where(seen, VISIBLE, MASKED)
+    return code.reshape(p.shape[:-1])
+
+
+def route_altitude(path: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Altitude (z, m) of the sample of ``path`` (n, 3) nearest in the horizontal plane to each (x, y).
+
+    The height at which a top view draws the coverage "at the flight's altitude along the route": near the
+    route it is the altitude the vehicle passes there.
+    """
+    from scipy.spatial import cKDTree
+
+    pts = np.asarray(path, float)
+    tree = cKDTree(pts[:, :2])
+    _, idx = tree.query(np.stack([np.ravel(x), np.ravel(y)], axis=1))
+    return pts[idx, 2].reshape(np.shape(x))
+
+
+__all__ = [
+    "CLEAR",
+    "MASKED",
+    "UNDERGROUND",
+    "VISIBLE",
+    "CoverageShell",
+    "coverage_shell",
+    "coverage_slice",
+    "route_altitude",
+]

@@ -208,10 +208,8 @@ def _path_trace(
     )
 
 
-def scene_figure(
-    world: Any, log: Any, planned: np.ndarray | None, start: np.ndarray | None, goal: np.ndarray | None
-) -> Any:
-    """Build the 3-D plotly figure: terrain, visible coverage, planned and flown paths by exposure."""
+def world_traces(world: Any) -> list[Any]:
+    """The plotly traces of the world: the terrain surface, each radar's visible coverage and its antenna."""
     import plotly.graph_objects as go
 
     traces: list[Any] = [_terrain_surface(world)]
@@ -234,6 +232,16 @@ def scene_figure(
                 showlegend=False,
             )
         )
+    return traces
+
+
+def scene_figure(
+    world: Any, log: Any, planned: np.ndarray | None, start: np.ndarray | None, goal: np.ndarray | None
+) -> Any:
+    """Build the 3-D plotly figure: terrain, visible coverage, planned and flown paths by exposure."""
+    import plotly.graph_objects as go
+
+    traces = world_traces(world)
     sl = _decimate(len(log), MAX_PATH_POINTS)
     p, e = log.pos[sl], np.asarray(log.exposure[sl], float)
     e_plan = (

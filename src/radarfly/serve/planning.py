@@ -1,0 +1,157 @@
+"""Plans for the page: ``radarfly fly``'s take-off plan, what the page shows of it, and its exports.
+
+A plan is :func:`radarfly.pipeline.prepare_mission`'s (the call ``radarfly fly`` and ``radarfly export``
+make: ``rf.plan`` for a world of still radars, the plan against the radars known at take-off otherwise) on
+the scenario the page sent, with the seed it sent. What the page shows of it:
+
+* the planner's spline (``Plan.trajectory``) sampled every :data:`SAMPLE_DT` s, and the waypoints;
+* its length (``Plan.length``), its minimum radar margin (:func:`radarfly.metrics.world_series`'s margin:
+  the smallest distance outside the coverage of any radar in line of sight, along the samples);
+* its P(seen): the probability that the radars detect a vehicle flying the spline at least once, total and
+  per radar, by :func:`radarfly.world.flight_detection.flight_detection` (the flight metric
+  ``detection_probability``'s own looks) on the samples, level and at the reference's yaw;
+* ``[mission] max_detection_probability`` when the scenario schema has it: the limit and whether the
+  route's P(seen) is within it.
+
+Plans are cached by the scenario's content and the seed, so the route the page exports is the one it drew.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import OrderedDict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from radarfly.serve.scenarios import content_key, scenario_json
+
+#: Spacing in time of the spline samples the page draws and P(seen) is computed on, s.
+SAMPLE_DT = 0.05
+#: Plans kept in memory.
+PLAN_CACHE_SIZE = 16
+#: Export formats and their file suffixes (the ``radarfly export`` writers).
+EXPORT_SUFFIX = {"plan": ".plan", "waypoints": ".waypoints", "kml": ".kml", "geojson": ".geojson"}
+
+
+def route_detection(world: Any, trajectory: Any, dt: float = SAMPLE_DT) -> tuple[float, list[float]]:
+    """P(seen at least once) of a vehicle flying ``trajectory`` level at its yaw: total, per radar."""
+    from radarfly.world.flight_detection import flight_detection
+
+    ts = np.arange(0.0, float(trajectory.duration) + 0.5 * dt, dt)
+    pos, _vel, _acc, yaw, _rate = trajectory.sample_many(ts)
+    euler = np.stack([np.zeros_like(yaw), np.zeros_like(yaw), yaw], axis=1)
+    total, per_radar = flight_detection(world, ts, pos, euler, dt).probabilities
+    return float(total) + 0.0, [float(p) + 0.0 for p in per_radar]  # no -0.0
+
+
+def detection_limit(scn: Any) -> float | None:
+    """``[mission] max_detection_probability`` where the schema has it (None: absent or no limit)."""
+    value = getattr(scn.mission, "max_detection_probability", None)
+    return None if value is None else float(value)
+
+
+class PlanCache:
+    """Prepared missions by (scenario content, seed), least recently used dropped."""
+
+    def __init__(self, size: int = PLAN_CACHE_SIZE) -> None:
+        self.size = size
+        self._items: OrderedDict[str, Any] = OrderedDict()
+        self._lock = threading.Lock()
+
+    @staticmethod
+    def key(scn: Any, seed: int) -> str:
+        """The cache key of a plan: the scenario's content and the seed."""
+        return content_key(scenario_json(scn), int(seed))
+
+    def get(self, scn: Any, seed: int) -> Any | None:
+        """The prepared mission of ``scn`` and ``seed`` if planned already."""
+        k = self.key(scn, seed)
+        with self._lock:
+            if k in self._items:
+                self._items.move_to_end(k)
+                return self._items[k]
+        return None
+
+    def put(self, scn: Any, seed: int, prep: Any) -> None:
+        """Keep a prepared mission."""
+        with self._lock:
+            self._items[self.key(scn, seed)] = prep
+            while len(self._items) > self.size:
+                self._items.popitem(last=False)
+
+
+def prepare(scn: Any, seed: int, world: Any, cache: PlanCache) -> Any:
+    """The prepared mission (plan, spline) of ``scn`` with ``seed`` in ``world``, from ``cache`` if there."""
+    from radarfly.pipeline import prepare_mission
+
+    prep = cache.get(scn, seed)
+    if prep is None:
+        prep = prepare_mission(scn, seed=seed, world=world)
+        cache.put(scn, seed, prep)
+    return prep
+
+
+def plan_summary(prep: Any) -> dict[str, Any]:
+    """What the page shows of a plan (module docstring), JSON-ready."""
+    from radarfly.metrics import world_series
+
+    world, traj, plan, scn = prep.world, prep.trajectory, prep.plan, prep.scenario
+    ts = np.arange(0.0, float(traj.duration) + 0.5 * SAMPLE_DT, SAMPLE_DT)
+    pos = traj.sample_many(ts)[0]
+    series = world_series(world, pos, ts)
+    total, per_radar = route_detection(world, traj)
+    limit = detection_limit(scn)
+    margin = float(np.min(series["margin"], initial=np.inf))
+    return {
+        "seed": int(prep.seed),
+        "backend": str(plan.backend),
+        "waypoints": np.round(plan.waypoints, 3).tolist(),
+        "samples": {"t": np.round(ts, 3).tolist(), "xyz": np.round(pos, 2).tolist()},
+        "length_m": float(plan.length),
+        "trajectory_length_m": float(traj.length),
+        "duration_s": float(traj.duration),
+        "planning_time_s": float(plan.planning_time_s),
+        "iterations": int(plan.iterations),
+        "min_margin_m": margin if np.isfinite(margin) else None,
+        "detected_samples": int(np.sum(series["detected"])),
+        "p_seen": total,
+        "p_seen_per_radar": per_radar,
+        "radar_names": [r.name for r in world.radars],
+        "max_detection_probability": limit,
+        "within_limit": None if limit is None else bool(total <= limit),
+    }
+
+
+def export_route(prep: Any, fmt: str, out_dir: Path) -> Path:
+    """Write the plan's route as ``fmt`` into ``out_dir`` (the ``radarfly export`` writers); its path.
+
+    Raises :class:`radarfly.ScenarioError` without ``[geo]`` and ``radarfly.commands.export.ExportError``
+    where the spline fails the straight-leg test.
+    """
+    from radarfly.commands.export import ExportError
+    from radarfly.export import LegRefinementError
+    from radarfly.export.planned import planned_route, require_geo, write_route
+
+    if fmt not in EXPORT_SUFFIX:
+        raise ValueError(f"unknown export format {fmt!r}; expected one of {sorted(EXPORT_SUFFIX)}")
+    require_geo(prep.scenario)
+    try:
+        planned = planned_route(prep)
+    except LegRefinementError as exc:
+        raise ExportError(f"export failed: {exc}") from None
+    out_dir.mkdir(parents=True, exist_ok=True)
+    return write_route(planned, fmt, out_dir / f"{prep.scenario.name}{EXPORT_SUFFIX[fmt]}")
+
+
+__all__ = [
+    "EXPORT_SUFFIX",
+    "SAMPLE_DT",
+    "PlanCache",
+    "detection_limit",
+    "export_route",
+    "plan_summary",
+    "prepare",
+    "route_detection",
+]

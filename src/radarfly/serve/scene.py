@@ -1,0 +1,67 @@
+"""The page's 3-D view: the report's plotly traces of the world with the planned route and the flown track."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+
+def _line(points: Any, name: str, colour: str, width: int, dash: str = "solid") -> Any:
+    import plotly.graph_objects as go
+
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    return go.Scatter3d(
+        x=p[:, 0],
+        y=p[:, 1],
+        z=p[:, 2],
+        mode="lines",
+        name=name,
+        line={"color": colour, "width": width, "dash": dash},
+    )
+
+
+def scene_json(world: Any, scn: Any, route: Any = None, track: Any = None) -> str:
+    """Plotly figure JSON: terrain, visible coverage shells (``report.html``'s), route, track, start, goal."""
+    import plotly.graph_objects as go
+
+    from radarfly.report.html import world_traces
+
+    traces = world_traces(world)
+    if route is not None and len(route):
+        traces.append(_line(route, "planned", "royalblue", 4, "dash"))
+    if track is not None and len(track):
+        pts = np.asarray([p for p in track if p is not None and None not in p], dtype=float)
+        if len(pts):
+            traces.append(_line(pts, "flown", "orangered", 6))
+    start, goal = scn.start_goal_absolute()
+    for pt, name, colour in ((start, "start", "limegreen"), (goal, "goal", "gold")):
+        traces.append(
+            go.Scatter3d(
+                x=[pt[0]],
+                y=[pt[1]],
+                z=[pt[2]],
+                mode="markers",
+                name=name,
+                marker={"size": 7, "color": colour, "line": {"color": "black", "width": 1}},
+            )
+        )
+    b = world.bounds
+    span = b[:, 1] - b[:, 0]
+    fig = go.Figure(traces)
+    fig.update_layout(
+        height=560,
+        margin={"l": 0, "r": 0, "t": 10, "b": 0},
+        scene={
+            "aspectmode": "manual",
+            "aspectratio": {"x": 1.0, "y": span[1] / span[0], "z": max(0.25, span[2] / span[0])},
+            "xaxis": {"title": {"text": "x [m]"}, "range": b[0].tolist()},
+            "yaxis": {"title": {"text": "y [m]"}, "range": b[1].tolist()},
+            "zaxis": {"title": {"text": "z [m]"}, "range": b[2].tolist()},
+        },
+        legend={"x": 0.0, "y": 1.0},
+    )
+    return str(fig.to_json())
+
+
+__all__ = ["scene_json"]
