@@ -54,6 +54,7 @@ def run(args: argparse.Namespace) -> int:
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     try:
         sock.bind((args.host, int(args.port)))
+        sock.listen(128)  # connections made once the URL is printed wait for the server
     except OSError as exc:
         sock.close()
         raise ServeError(f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}") from None
