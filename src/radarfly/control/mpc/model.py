@@ -1,9 +1,9 @@
 """The LPV attitude model of the inner loop: scheduled A(sigma), B(sigma), the motor-speed set of the moments.
 
 Eqs. (14)-(17) of the paper with exact Z-Y-X Euler kinematics (the Euler rates themselves come from
-:mod:`radarfly.kinematics`, shared with the plant), the state layout of eq. (18) and the motor-speed polytope
-of the moments at a given collective thrust. The discretisation is in :mod:`radarfly.control.mpc.discretise`.
-See ``docs/attitude_mpc.md``.
+:mod:`~radarfly.vehicle.kinematics`, shared with the plant), the state layout of eq. (18) and the motor-speed
+polytope of the moments at a given collective thrust. The discretisation is in
+:mod:`radarfly.control.mpc.discretise`. See ``docs/attitude_mpc.md``.
 """
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from radarfly.kinematics import euler_rates_from_trig
 from radarfly.vehicle import VehicleParams, squared_speeds
+from radarfly.vehicle.kinematics import euler_rates_from_trig
 
 #: Indices of the angles and of the Euler rates in the 6-state ``x`` (and in the 9-state augmented one).
 ANGLES = np.array([0, 2, 4])
@@ -74,22 +74,6 @@ def lagged_matrices(a: np.ndarray, b: np.ndarray, tau: float) -> tuple[np.ndarra
     b_l = np.zeros((N_AUG, N_INPUT))
     b_l[N_STATE:] = np.eye(N_INPUT) / tau
     return a_l, b_l
-
-
-def rate_coupling(body_rates: np.ndarray, big_omega: float, params: VehicleParams) -> np.ndarray:
-    """Return the body-frame coupling ``M_b(sigma)`` (3x3): ``omega' = M_b omega + I^-1 u``, eqs. (11)-(13).
-
-    Rows (p', q', r'), columns (p, q, r). The plant's ``p' = ((Iyy-Izz) q r - J q Omega + U2)/Ixx``,
-    ``q' = ((Izz-Ixx) p r + J p Omega + U3)/Iyy``, ``r' = ((Ixx-Iyy) p q + U4)/Izz`` factor as:
-
-    * ``M_b[0,1] = -J Omega / Ixx``, ``M_b[0,2] = q (Iyy-Izz)/Ixx``;
-    * ``M_b[1,0] = +J Omega / Iyy``, ``M_b[1,2] = p (Izz-Ixx)/Iyy``;
-    * ``M_b[2,0] = (q/2)(Ixx-Iyy)/Izz``, ``M_b[2,1] = (p/2)(Ixx-Iyy)/Izz`` (the p q product split evenly).
-
-    The gyroscopic signs come from the rotor torque ``-omega x (0, 0, J Omega)`` (rotors 1 and 3 spin about
-    +z_body): the paper's eq. (6)/(12) prints ``-J p Omega``, the physics (and the plant) has ``+``.
-    """
-    return rate_model(np.zeros(3), body_rates, big_omega, params, "small_angle")[1]
 
 
 def inertia_terms(params: VehicleParams) -> tuple[float, float, float, float, float]:
@@ -184,7 +168,7 @@ def rate_model_floats(
         cth = math.copysign(1e-6, cth)
     sec = 1.0 / cth
     tth = sth * sec
-    # the Euler rates from the one kinematics of radarfly.kinematics; W below is the same map as a matrix
+    # the Euler rates from radarfly.vehicle.kinematics; W below is the same map as a matrix
     dphi, dtheta, dpsi = euler_rates_from_trig(sf, cf, sth, cth, p, q, r)
     i0, i1, i2 = inv_inertia
     if not exact:
