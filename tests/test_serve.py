@@ -330,7 +330,7 @@ def _children(pid: int) -> list[int]:
 
 def test_ctrl_c_stops_the_server_and_leaves_no_process(tmp_path: Path) -> None:
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
-    cmd = [sys.executable, "-m", "radarfly.cli", "serve", str(RIDGE), "--out", str(tmp_path)]
+    cmd = [sys.executable, "-m", "radarfly.commands.cli", "serve", str(RIDGE), "--out", str(tmp_path)]
     proc = subprocess.Popen(
         cmd + ["--port", "0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
     )

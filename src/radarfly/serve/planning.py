@@ -5,7 +5,7 @@ make: ``rf.plan`` for a world of still radars, the plan against the radars known
 the scenario the page sent, with the seed it sent. What the page shows of it:
 
 * the planner's spline (``Plan.trajectory``) sampled every :data:`SAMPLE_DT` s, and the waypoints;
-* its length (``Plan.length``), its minimum radar margin (:func:`radarfly.metrics.world_series`'s margin:
+* its length (``Plan.length``), its minimum radar margin (:func:`radarfly.sim.metrics.world_series`'s margin:
   the smallest distance outside the coverage of any radar in line of sight, along the samples);
 * its P(seen): the probability that the radars detect a vehicle flying the spline at least once, total and
   per radar, by :func:`radarfly.world.flight_detection.flight_detection` (the flight metric
@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from radarfly.errors import RadarflyError
 from radarfly.serve.scenarios import content_key, scenario_json
 
 #: Spacing in time of the spline samples the page draws and P(seen) is computed on, s.
@@ -33,6 +34,10 @@ SAMPLE_DT = 0.05
 PLAN_CACHE_SIZE = 16
 #: Export formats and their file suffixes (the ``radarfly export`` writers).
 EXPORT_SUFFIX = {"plan": ".plan", "waypoints": ".waypoints", "kml": ".kml", "geojson": ".geojson"}
+
+
+class RouteExportError(RadarflyError):
+    """The planned spline fails the straight-leg test somewhere: no waypoints can fix it."""
 
 
 def route_detection(world: Any, trajectory: Any, dt: float = SAMPLE_DT) -> tuple[float, list[float]]:
@@ -95,7 +100,7 @@ def prepare(scn: Any, seed: int, world: Any, cache: PlanCache) -> Any:
 
 def plan_summary(prep: Any) -> dict[str, Any]:
     """What the page shows of a plan (module docstring), JSON-ready."""
-    from radarfly.metrics import world_series
+    from radarfly.sim.metrics import world_series
 
     world, traj, plan, scn = prep.world, prep.trajectory, prep.plan, prep.scenario
     ts = np.arange(0.0, float(traj.duration) + 0.5 * SAMPLE_DT, SAMPLE_DT)
@@ -127,10 +132,9 @@ def plan_summary(prep: Any) -> dict[str, Any]:
 def export_route(prep: Any, fmt: str, out_dir: Path) -> Path:
     """Write the plan's route as ``fmt`` into ``out_dir`` (the ``radarfly export`` writers); its path.
 
-    Raises :class:`radarfly.ScenarioError` without ``[geo]`` and ``radarfly.commands.export.ExportError``
-    where the spline fails the straight-leg test.
+    Raises :class:`radarfly.ScenarioError` without ``[geo]`` and :class:`RouteExportError` where the
+    spline fails the straight-leg test.
     """
-    from radarfly.commands.export import ExportError
     from radarfly.export import LegRefinementError
     from radarfly.export.planned import planned_route, require_geo, write_route
 
@@ -140,13 +144,14 @@ def export_route(prep: Any, fmt: str, out_dir: Path) -> Path:
     try:
         planned = planned_route(prep)
     except LegRefinementError as exc:
-        raise ExportError(f"export failed: {exc}") from None
+        raise RouteExportError(f"export failed: {exc}") from None
     out_dir.mkdir(parents=True, exist_ok=True)
     return write_route(planned, fmt, out_dir / f"{prep.scenario.name}{EXPORT_SUFFIX[fmt]}")
 
 
 __all__ = [
     "EXPORT_SUFFIX",
+    "RouteExportError",
     "SAMPLE_DT",
     "PlanCache",
     "detection_limit",
