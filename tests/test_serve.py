@@ -27,8 +27,8 @@ import numpy as np
 import pytest
 
 import radarfly as rf
-from radarfly.report.coverage import CLEAR, MASKED, UNDERGROUND, VISIBLE, coverage_slice
-from radarfly.serve.layers import coverage_layer, grid_axes, slice_points
+from radarfly.report.coverage import CLEAR, MASKED, UNDERGROUND, VISIBLE, coverage_grid, coverage_slice
+from radarfly.serve.layers import coverage_layer, grid_axes, grid_ground, slice_points
 from radarfly.serve.scenarios import scenario_json
 from radarfly.world.horizon import line_of_sight
 
@@ -98,6 +98,18 @@ def test_coverage_slice_is_the_sphere_less_the_masked_part() -> None:
     world_high = rf.World(world.terrain, world.radars, [[0, 1000], [0, 1000], [0, top + 10.0]])
     high = coverage_slice(world_high, slice_points(world_high, top, "z"))
     assert not np.any((high == VISIBLE) | (high == MASKED))
+
+
+@pytest.mark.parametrize("name", ["ridge", "ridge_geo", "theatre"])
+def test_coverage_grid_is_the_slice_of_the_grids_points(name: str) -> None:
+    world = rf.World.from_scenario(rf.load_scenario(ROOT / "scenarios" / f"{name}.toml"))
+    x, y, ground = grid_ground(world)
+    top = float(world.bounds[2, 1])
+    for z in (0.3 * top, 0.6 * top, 0.9 * top):
+        pts = slice_points(world, z, "z")
+        assert np.array_equal(coverage_grid(world, x, y, pts[..., 2], ground), coverage_slice(world, pts))
+    agl = slice_points(world, 30.0, "agl")
+    assert np.array_equal(coverage_grid(world, x, y, agl[..., 2], ground), coverage_slice(world, agl))
 
 
 @pytest.mark.parametrize("dz", [0.0, 40.0, 70.0])

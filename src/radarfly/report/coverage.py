@@ -98,6 +98,48 @@ def coverage_slice(world: Any, points: np.ndarray, t: float | None = None) -> np
     return code.reshape(p.shape[:-1])
 
 
+def coverage_grid(
+    world: Any, x: np.ndarray, y: np.ndarray, z: np.ndarray, ground: np.ndarray, t: float | None = None
+) -> np.ndarray:
+    """:func:`coverage_slice` of the grid ``x`` (nx,) by ``y`` (ny,) at heights ``z`` (ny, nx), faster.
+
+    ``ground`` (ny, nx) is the terrain's height at the grid. Each still radar is tested only in the window
+    of grid cells its sphere can reach, and its line of sight is its horizon table (the one
+    ``world.detected`` reads): the same codes as :func:`coverage_slice` on the grid's points, in a time that
+    grows with the cells the spheres cover rather than with cells x radars. A world whose radars appear or
+    move is answered by :func:`coverage_slice` itself.
+    """
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    z, ground = np.asarray(z, float), np.asarray(ground, float)
+    if getattr(world, "has_timed_radars", False):
+        gx, gy = np.meshgrid(x, y)
+        return coverage_slice(world, np.stack([gx, gy, z], axis=-1), t)
+    above = z > ground
+    inside = np.zeros(z.shape, bool)
+    seen = np.zeros(z.shape, bool)
+    masking = getattr(world, "terrain_masking", True)
+    for radar in world.radars:
+        a, r = np.asarray(radar.antenna, float), float(radar.coverage_radius)
+        i0, i1 = np.searchsorted(x, a[0] - r), np.searchsorted(x, a[0] + r, side="right")
+        j0, j1 = np.searchsorted(y, a[1] - r), np.searchsorted(y, a[1] + r, side="right")
+        if i0 >= i1 or j0 >= j1:
+            continue
+        win = (slice(j0, j1), slice(i0, i1))
+        gx, gy = np.meshgrid(x[i0:i1], y[j0:j1])
+        pts = np.stack([gx, gy, z[win]], axis=-1)
+        near = (radar.distance(pts.reshape(-1, 3)) <= r).reshape(gx.shape) & above[win]
+        inside[win] |= near
+        test = near & ~seen[win]
+        if test.any():
+            seen_win = seen[win]  # a view: filled in place
+            seen_win[test] = radar.horizon.visible(pts[test]) if masking else True
+    code = np.full(z.shape, CLEAR, dtype=np.uint8)
+    code[~above] = UNDERGROUND
+    code[inside & ~seen] = MASKED
+    code[seen] = VISIBLE
+    return code
+
+
 def route_altitude(path: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Altitude (z, m) of the sample of ``path`` (n, 3) nearest in the horizontal plane to each (x, y).
 
@@ -118,6 +160,7 @@ __all__ = [
     "UNDERGROUND",
     "VISIBLE",
     "CoverageShell",
+    "coverage_grid",
     "coverage_shell",
     "coverage_slice",
     "route_altitude",

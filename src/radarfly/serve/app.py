@@ -25,6 +25,8 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import threading
+from collections import OrderedDict
 from collections.abc import AsyncIterator
 from importlib import resources
 from pathlib import Path
@@ -42,6 +44,7 @@ from radarfly.serve.planning import PlanCache, export_route, plan_summary, prepa
 from radarfly.serve.scenarios import (
     Folders,
     WorldCache,
+    content_key,
     parse_scenario,
     parse_toml,
     scenario_json,
@@ -55,6 +58,8 @@ MAX_BODY_BYTES = 1_000_000
 STATIC_FILES = {"app.js": "text/javascript", "app.css": "text/css", "index.html": "text/html"}
 #: Controllers the page offers.
 CONTROLLERS = ("lpv-mpc-itasmc", "pid", "lqr")
+#: Validated scenarios kept by content (a slider's requests carry the same scenario each time).
+PARSED_CACHE_SIZE = 32
 #: Seconds between two progress events of a flight.
 EVENT_PERIOD_S = 0.25
 
@@ -120,18 +125,34 @@ class PlannerApp:
         self.plans = PlanCache()
         self.flights = FlightJobs()
         self.terrains: dict[str, Any] = {}
+        self._parsed: OrderedDict[str, Any] = OrderedDict()
+        self._parsed_lock = threading.Lock()
 
     def warm(self) -> None:
-        """Build the initial scenario's world and line-of-sight tables before the first request."""
-        self.worlds.get(self.initial)
+        """Build the initial scenario's world, its tables and its terrain picture before the first request."""
+        from radarfly.serve.layers import grid_ground, terrain_picture
+
+        world = self.worlds.get(self.initial)
+        grid_ground(world)
+        self.terrains = {world_key(self.initial): terrain_picture(world, self.initial)}
 
     # ---- helpers ------------------------------------------------------------------------------------
 
     def scenario(self, data: dict[str, Any]) -> Any:
-        """The request's scenario, validated (ScenarioError naming the field)."""
+        """The request's scenario, validated (ScenarioError naming the field); the last few are kept."""
         if "scenario" not in data:
             raise ScenarioError("<root>", "the request carries no scenario")
-        return parse_scenario(data["scenario"], self.folders)
+        key = content_key(data["scenario"])
+        with self._parsed_lock:
+            if key in self._parsed:
+                self._parsed.move_to_end(key)
+                return self._parsed[key]
+        scn = parse_scenario(data["scenario"], self.folders)  # a scenario is not changed once validated
+        with self._parsed_lock:
+            self._parsed[key] = scn
+            while len(self._parsed) > PARSED_CACHE_SIZE:
+                self._parsed.popitem(last=False)
+        return scn
 
     @staticmethod
     def seed(data: dict[str, Any], scn: Any) -> int:

@@ -15,11 +15,12 @@ from __future__ import annotations
 
 import base64
 import math
+import weakref
 from typing import Any
 
 import numpy as np
 
-from radarfly.report.coverage import coverage_slice
+from radarfly.report.coverage import coverage_grid
 
 #: Cells along the longer side of the layers' grid.
 GRID_CELLS = 240
@@ -106,6 +107,30 @@ def terrain_picture(world: Any, scn: Any) -> dict[str, Any]:
     }
 
 
+_GRIDS: weakref.WeakKeyDictionary[Any, tuple[np.ndarray, np.ndarray, np.ndarray]] = (
+    weakref.WeakKeyDictionary()
+)
+
+
+def grid_ground(world: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The layers' grid of ``world`` and the terrain's height there: ``x`` (nx,), ``y`` (ny,), (ny, nx)."""
+    if world not in _GRIDS:
+        x, y = grid_axes(world.bounds)
+        gx, gy = np.meshgrid(x, y)
+        _GRIDS[world] = (x, y, np.asarray(world.terrain.height(gx, gy), float))
+    return _GRIDS[world]
+
+
+def slice_heights(world: Any, altitude: float, mode: str) -> np.ndarray:
+    """Heights (ny, nx) of the grid at ``altitude``: absolute z (``mode="z"``) or above ground ("agl")."""
+    ground = grid_ground(world)[2]
+    if mode == "agl":
+        return ground + float(altitude)
+    if mode == "z":
+        return np.full(ground.shape, float(altitude))
+    raise ValueError(f"altitude mode must be 'z' or 'agl', got {mode!r}")
+
+
 def slice_points(world: Any, altitude: float, mode: str) -> np.ndarray:
     """The grid's points (ny, nx, 3) at ``altitude``: absolute z (``mode="z"``) or above ground ("agl")."""
     x, y = grid_axes(world.bounds)
@@ -121,8 +146,8 @@ def slice_points(world: Any, altitude: float, mode: str) -> np.ndarray:
 
 def coverage_layer(world: Any, altitude: float, mode: str = "z", t: float | None = None) -> dict[str, Any]:
     """Coverage codes of the grid at one altitude (``coverage_slice``'s codes, one byte a cell)."""
-    pts = slice_points(world, altitude, mode)
-    code = coverage_slice(world, pts, t)
+    x, y, ground = grid_ground(world)
+    code = coverage_grid(world, x, y, slice_heights(world, altitude, mode), ground, t)
     ny, nx = code.shape
     counts = np.bincount(code.ravel(), minlength=4)
     return {
@@ -172,6 +197,8 @@ __all__ = [
     "exposure_layer",
     "geo_lines",
     "grid_axes",
+    "grid_ground",
+    "slice_heights",
     "radars_at",
     "slice_points",
     "terrain_picture",
