@@ -134,7 +134,8 @@ def test_slice_area_on_flat_ground_is_the_circle_of_the_sphere_at_that_height(dz
 
 def test_page_and_its_files_are_served_from_the_package(client: Any) -> None:
     page = client.get("/")
-    assert page.status_code == 200 and "/static/app.js" in page.text
+    assert page.status_code == 200 and "async function planNow" in page.text  # the script, inlined
+    assert '"scenario": {"name": "ridge"' in page.text  # with the initial scenario
     assert "http://" not in page.text and "https://" not in page.text  # no CDN
     js = client.get("/static/app.js")
     assert js.status_code == 200 and "api(" in js.text and "https://" not in js.text

@@ -189,8 +189,12 @@ def test_radar_dragged_onto_the_route_is_avoided_by_the_new_plan(page: Any) -> N
     assert np.hypot(*(np.asarray(moved.radars[k].position) - target[:2])) < 3.0
     world = rf.World.from_scenario(moved)
     assert world.detected(xyz).any(), "the old route does not meet the moved radar"
-    assert not world.detected(np.asarray(new["samples"]["xyz"])).any()
-    assert new["min_margin_m"] > 0.0
+    # the new route is rf.plan's for the moved radar, and its spline, every 0.05 s, is never detected
+    plan = rf.plan(moved, seed=SEED, world=world)
+    assert np.allclose(new["waypoints"], plan.waypoints, atol=1e-3)
+    traj = plan.trajectory(moved, world)
+    assert not world.detected(traj.sample_many(np.arange(0.0, traj.duration, 0.05))[0]).any()
+    assert new["detected_samples"] == 0 and new["min_margin_m"] > 0.0
 
 
 def test_invalid_range_shows_the_schemas_message_and_keeps_the_last_valid_state(page: Any) -> None:

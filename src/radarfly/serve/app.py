@@ -35,7 +35,7 @@ from typing import Any
 from starlette.applications import Starlette
 from starlette.concurrency import run_in_threadpool
 from starlette.requests import Request
-from starlette.responses import FileResponse, JSONResponse, Response, StreamingResponse
+from starlette.responses import FileResponse, HTMLResponse, JSONResponse, Response, StreamingResponse
 from starlette.routing import Route
 
 from radarfly.errors import PlanningError, RadarflyError, ScenarioError
@@ -165,8 +165,25 @@ class PlannerApp:
     # ---- routes -------------------------------------------------------------------------------------
 
     async def index(self, request: Request) -> Response:
-        """The page."""
-        return self.static_file("index.html")
+        """The page, with its style, its script and the initial scenario and layers inlined.
+
+        One response holds everything the first paint needs: no further round trip before it.
+        """
+        return HTMLResponse(await run_in_threadpool(self._page), headers={"Cache-Control": "no-cache"})
+
+    def _page(self) -> str:
+        files = resources.files("radarfly.serve").joinpath("static")
+        initial = self._initial()
+        bounds = self.initial.world.bounds
+        altitude = float(round(0.75 * (bounds[2][0] + bounds[2][1])))
+        initial["view"] = self._view(
+            {"scenario": initial["scenario"], "altitude": altitude, "mode": "z", "terrain": True}
+        )
+        data = json.dumps(initial).replace("</", "<\\/")  # no "</script>" inside the script element
+        html = files.joinpath("index.html").read_text()
+        html = html.replace("/*APP_CSS*/", files.joinpath("app.css").read_text())
+        html = html.replace("/*INITIAL*/", data)
+        return html.replace("/*APP_JS*/", files.joinpath("app.js").read_text())
 
     def static_file(self, name: str) -> Response:
         """One of the page's files from the package."""
@@ -182,15 +199,16 @@ class PlannerApp:
             raise RequestError(404, f"no file {name!r}")
         return self.static_file(name)
 
+    def _initial(self) -> dict[str, Any]:
+        return {
+            "scenario": scenario_json(self.initial),
+            "source": Path(self.initial.source or "").name,
+            "controllers": list(CONTROLLERS),
+        }
+
     async def initial_scenario(self, request: Request) -> Response:
         """The scenario the server was started with and the controllers offered."""
-        return JSONResponse(
-            {
-                "scenario": scenario_json(self.initial),
-                "source": Path(self.initial.source or "").name,
-                "controllers": list(CONTROLLERS),
-            }
-        )
+        return JSONResponse(self._initial())
 
     async def validate(self, request: Request) -> Response:
         """The scenario validated by its schema (422 naming the field otherwise)."""

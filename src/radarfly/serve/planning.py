@@ -28,8 +28,10 @@ import numpy as np
 from radarfly.errors import RadarflyError
 from radarfly.serve.scenarios import content_key, scenario_json
 
-#: Spacing in time of the spline samples the page draws and P(seen) is computed on, s.
-SAMPLE_DT = 0.05
+#: Spacing in time of the spline samples P(seen) and the margin are computed on, s.
+SAMPLE_DT = 0.1
+#: Spacing in time of the spline samples the page draws, s.
+DRAW_DT = 0.5
 #: Plans kept in memory.
 PLAN_CACHE_SIZE = 16
 #: Export formats and their file suffixes (the ``radarfly export`` writers).
@@ -109,11 +111,13 @@ def plan_summary(prep: Any) -> dict[str, Any]:
     total, per_radar = route_detection(world, traj)
     limit = detection_limit(scn)
     margin = float(np.min(series["margin"], initial=np.inf))
+    draw = np.unique(np.append(np.arange(0.0, float(traj.duration), DRAW_DT), float(traj.duration)))
     return {
+        "scenario": scenario_json(scn),
         "seed": int(prep.seed),
         "backend": str(plan.backend),
         "waypoints": np.round(plan.waypoints, 3).tolist(),
-        "samples": {"t": np.round(ts, 3).tolist(), "xyz": np.round(pos, 2).tolist()},
+        "samples": {"t": np.round(draw, 3).tolist(), "xyz": np.round(traj.sample_many(draw)[0], 2).tolist()},
         "length_m": float(plan.length),
         "trajectory_length_m": float(traj.length),
         "duration_s": float(traj.duration),

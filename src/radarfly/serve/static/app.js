@@ -253,20 +253,7 @@ async function requestView(withTerrain) {
   S.viewBusy = true;
   const seq = ++S.viewSeq, t0 = performance.now();
   try {
-    const view = await api("/api/view", viewParams(withTerrain));
-    S.bounds = view.bounds;
-    if (view.terrain) setTerrain(view.terrain);
-    setOverlay(view);
-    S.radarsAt = view.radars;
-    draw();
-    S.viewShown = seq;
-    const t1 = performance.now();
-    T.coverage.push({ seq, altitude: view.altitude, mode: view.mode, ms: t1 - t0, at: t1 });
-    if (T.firstPaint === null && S.shadeCanvas) {
-      T.firstPaint = t1;
-      document.body.dataset.ready = "1";
-    }
-    document.body.dataset.viewSeq = String(seq);
+    applyView(await api("/api/view", viewParams(withTerrain)), seq, t0);
   } catch (e) {
     status(e.message, "error");
   } finally {
@@ -294,17 +281,26 @@ function showFieldError(e) {
   status(e.message, "error");
 }
 
-// Validate a candidate scenario; on success it becomes the page's scenario (returns true).
+// The sections a world is built from: an edit elsewhere (start, goal, seed, planner) keeps the layers.
+const worldPart = (scn) => JSON.stringify([scn.world, scn.terrain, scn.radars, scn.geo, scn.vehicle && scn.vehicle.rcs]);
+
+// Validate a candidate scenario; on success it becomes the page's scenario (returns true). An edit of the
+// mission with a plan shown re-plans at once: the plan request validates the scenario itself.
 async function commit(candidate, { replan = false } = {}) {
+  const layers = worldPart(candidate) !== worldPart(S.scenario);
+  if (replan && S.plan && $("autoplan").checked) {
+    const ok = await planNow(candidate);
+    if (ok && layers) requestView(false);
+    return ok;
+  }
   try {
     const res = await api("/api/validate", { scenario: candidate });
     clearErrors();
     S.scenario = res.scenario;
+    if (S.plan) { S.plan = null; S.flight = null; showPlan(null); }
     fillPanel();
     status("ok");
-    requestView(false);
-    if (replan && S.plan && $("autoplan").checked) planNow();
-    else if (S.plan) { S.plan = null; S.flight = null; showPlan(null); }
+    if (layers) requestView(false);
     return true;
   } catch (e) {
     showFieldError(e);  // the last valid scenario stays
@@ -463,12 +459,15 @@ function seedValue() {
   return Number.isInteger(v) ? v : $("seed").value;
 }
 
-async function planNow() {
+async function planNow(candidate) {
+  const scenario = candidate && candidate.world ? candidate : S.scenario;
   const t0 = performance.now();
   status("planning...", "busy");
   $("plan-btn").disabled = true;
   try {
-    const plan = await api("/api/plan", { scenario: S.scenario, seed: seedValue() });
+    const plan = await api("/api/plan", { scenario, seed: seedValue() });
+    S.scenario = plan.scenario;
+    clearErrors();
     S.plan = plan;
     S.flight = null;
     showPlan(plan);
@@ -477,11 +476,14 @@ async function planNow() {
     T.plans.push({ ms: t1 - t0, at: t1, planning_time_s: plan.planning_time_s });
     document.body.dataset.plans = String(T.plans.length);
     status(`planned in ${(t1 - t0).toFixed(0)} ms (planner ${plan.planning_time_s.toFixed(2)} s, ${plan.iterations} samples)`);
+    return true;
   } catch (e) {
+    if (e.field) { showFieldError(e); return false; }  // an invalid edit: the last valid scenario and plan stay
     S.plan = null;
     showPlan(null);
-    if (e.field) showFieldError(e); else status(e.message, "error");
+    status(e.message, "error");
     document.body.dataset.planError = e.message;
+    return false;
   } finally {
     $("plan-btn").disabled = false;
   }
@@ -658,17 +660,40 @@ async function loadFile(ev) {
 
 // ---- start ------------------------------------------------------------------------------------------
 
+function applyView(view, seq, t0) {
+  S.bounds = view.bounds;
+  if (view.terrain) setTerrain(view.terrain);
+  setOverlay(view);
+  S.radarsAt = view.radars;
+  draw();
+  S.viewShown = seq;
+  const t1 = performance.now();
+  T.coverage.push({ seq, altitude: view.altitude, mode: view.mode, ms: t1 - t0, at: t1 });
+  if (T.firstPaint === null && S.shadeCanvas) {
+    T.firstPaint = -1;
+    // after the frame holding the map is painted: the next task after the next animation frame
+    requestAnimationFrame(() => setTimeout(() => {
+      T.firstPaint = performance.now();
+      document.body.dataset.ready = "1";
+    }, 0));
+  }
+  document.body.dataset.viewSeq = String(seq);
+}
+
 async function init() {
   try {
-    const init = await api("/api/initial");
+    // the page arrives with its scenario and its first layers (no round trip before the first paint)
+    const embedded = document.getElementById("initial-data");
+    const init = embedded && embedded.textContent.trim().startsWith("{")
+      ? JSON.parse(embedded.textContent) : await api("/api/initial");
     S.scenario = init.scenario;
     S.bounds = init.scenario.world.bounds;
     for (const c of init.controllers) $("controller").add(new Option(c, c));
     $("seed").value = String(init.scenario.seed);
-    const b = S.bounds[2];
-    $("altitude").value = String(Math.round((b[0] + b[1]) * 0.75));
+    $("altitude").value = String(init.view ? init.view.altitude : Math.round(0.75 * (S.bounds[2][0] + S.bounds[2][1])));
+    if (init.view) applyView(init.view, ++S.viewSeq, performance.now());
     fillPanel();
-    await requestView(true);
+    if (!init.view) await requestView(true);
     status(`${init.source || init.scenario.name}: drag the start, the goal or a radar; Plan; Fly`);
   } catch (e) {
     status(e.message, "error");
@@ -686,7 +711,7 @@ async function init() {
   document.querySelectorAll("[data-path]").forEach((el) => el.addEventListener("change", () => onPathField(el)));
   $("add-radar").addEventListener("click", addRadar);
   $("del-radar").addEventListener("click", deleteRadar);
-  $("plan-btn").addEventListener("click", planNow);
+  $("plan-btn").addEventListener("click", () => planNow());
   $("fly-btn").addEventListener("click", flyNow);
   $("cancel-btn").addEventListener("click", cancelFlight);
   $("scene-btn").addEventListener("click", showScene);
