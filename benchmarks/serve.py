@@ -114,7 +114,13 @@ def plans_after_drags(browser: Any, url: str, goals: list[tuple[float, float]]) 
         page.wait_for_function(f"rf.T.plans.length > {n}", timeout=60_000)
         plan = page.evaluate(f"rf.T.plans[{n}]")
         drag_end = float(page.evaluate("rf.T.dragEnd"))
-        out.append({"ms": float(plan["at"]) - drag_end, "planning_time_s": float(plan["planning_time_s"])})
+        out.append(
+            {
+                "ms": float(plan["at"]) - drag_end,
+                "planning_time_s": float(plan["planning_time_s"]),
+                "server_s": float(page.evaluate("rf.S.plan.server_s")),
+            }
+        )
     page.close()
     return out
 
@@ -131,25 +137,24 @@ def main() -> None:
     ridge_path = ROOT / "scenarios" / "ridge.toml"
     budget = float(rf.load_scenario(ridge_path).planner.time_budget_s)
     load = os.getloadavg()[0]
-    ridge = Server(ridge_path)
-    theatre = Server(ROOT / "scenarios" / "theatre.toml")
-    try:
-        with sync_playwright() as pw:
-            browser = pw.chromium.launch(
-                executable_path="/usr/bin/chromium", args=CHROMIUM_ARGS, headless=True
-            )
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path="/usr/bin/chromium", args=CHROMIUM_ARGS, headless=True)
+        ridge = Server(ridge_path)  # one server at a time: a server warming its tables competes for the CPU
+        try:
             paint = first_paints(browser, ridge.url, args.repeats)
             alts = [float(z) for z in np.linspace(40.0, 190.0, 4 * args.repeats)]
             cov_ridge = coverage_redraws(browser, ridge.url, alts)
-            cov_theatre = coverage_redraws(
-                browser, theatre.url, [float(z) for z in np.linspace(100.0, 650.0, 2 * args.repeats)]
-            )
             goals = [(950.0 - 15.0 * i, 950.0 - 25.0 * (i % 3)) for i in range(1, args.repeats + 1)]
             drags = plans_after_drags(browser, ridge.url, goals)
-            browser.close()
-    finally:
-        ridge.stop()
-        theatre.stop()
+        finally:
+            ridge.stop()
+        theatre = Server(ROOT / "scenarios" / "theatre.toml")
+        try:
+            theatre_alts = [float(z) for z in np.linspace(100.0, 650.0, 2 * args.repeats)]
+            cov_theatre = coverage_redraws(browser, theatre.url, theatre_alts)
+        finally:
+            theatre.stop()
+        browser.close()
     tests_s = None
     if args.tests:
         t0 = time.perf_counter()
@@ -164,6 +169,9 @@ def main() -> None:
     load_end = os.getloadavg()[0]
     plan_ms = [d["ms"] for d in drags]
     over = [d["ms"] - 1e3 * budget for d in drags]
+    beyond_planner = [d["ms"] - 1e3 * d["planning_time_s"] for d in drags]
+    server_extra = [1e3 * (d["server_s"] - d["planning_time_s"]) for d in drags]
+    planner_ms = [1e3 * d["planning_time_s"] for d in drags]
     med = lambda v: float(np.median(v))  # noqa: E731
     p90 = lambda v: float(np.percentile(v, 90))  # noqa: E731
     rows = [
@@ -178,6 +186,21 @@ def main() -> None:
             f"<= {1e3 * budget + 300:.0f}",
         ],
         ["  of which beyond the planner's budget [ms]", med(over), p90(over), len(over), "<= 300"],
+        [
+            "  the planner's own time (rf.plan) [ms]",
+            med(planner_ms),
+            p90(planner_ms),
+            len(drags),
+            f"budget {1e3 * budget:.0f}",
+        ],
+        ["  beyond the planner's own time [ms]", med(beyond_planner), p90(beyond_planner), len(drags), "-"],
+        [
+            "  of which in the server (summary, JSON) [ms]",
+            med(server_extra),
+            p90(server_extra),
+            len(drags),
+            "-",
+        ],
     ]
     if tests_s is not None:
         rows.append(["browser tests, wall [s]", tests_s, tests_s, 1, "<= 90"])
@@ -187,6 +210,7 @@ def main() -> None:
         "coverage_redraw_theatre_ms": med(cov_theatre),
         "plan_after_drag_ms": med(plan_ms),
         "plan_after_drag_over_budget_ms": med(over),
+        "plan_after_drag_beyond_planner_ms": med(beyond_planner),
         "planner_budget_s": budget,
         "load_1min_start_end": [load, load_end],
     }

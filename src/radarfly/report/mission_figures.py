@@ -5,8 +5,9 @@
 * fig. 5 (``fig05_3d.png``): 3-D view - terrain surface, the visible part of each radar's coverage sphere
   (:mod:`radarfly.report.coverage`), the planned trajectory and the flown path coloured by exposure.
 * fig. 6 (``fig06_result.png``): the result after tracking - the shared top view
-  (:func:`radarfly.report.topview.draw_top_view`) with the planned and the flown paths, over the altitude
-  profile of the flight (terrain under the vehicle, clearance floor, reference and flown altitude).
+  (:func:`radarfly.report.topview.draw_top_view`, the coverage slice at the altitude flown along the path)
+  with the planned and the flown paths and each flight's detected steps beside its P(seen), over the
+  altitude profile of the flight (terrain under the vehicle, clearance floor, reference and flown altitude).
 * ``fig12_safety.png`` (not in the paper): radar margin, terrain clearance, exposure and the CBF's activity
   and slack against time - the evidence for "strict radar-evasion compliance".
 
@@ -164,7 +165,10 @@ def draw_flown_top(
     One flight is coloured by its exposure (``colour_by_exposure``); several get one colour each.
     """
     start, goal = scn.start_goal_absolute()
-    draw_top_view(ax, world, agl=float(scn.mission.start[2]), start=start, goal=goal)
+    logs = [log for log in flights.values() if len(log) >= 2]
+    # the coverage at the altitude flown along the path (the first flight's, else the plan's)
+    path = logs[0].pos[np.all(np.isfinite(logs[0].pos), axis=1)] if logs else planned
+    draw_top_view(ax, world, agl=float(scn.mission.start[2]), start=start, goal=goal, path=path)
     ax.plot(planned[:, 0], planned[:, 1], "--", color="royalblue", lw=1.6, label="planned", zorder=4)
     mappable = None
     for i, (label, log) in enumerate(flights.items()):
@@ -187,7 +191,29 @@ def draw_flown_top(
         else:
             ax.plot(xy[:, 0], xy[:, 1], color=f"C{i + 1}", lw=1.3, label=f"{label} flown", zorder=5)
     ax.legend(loc="upper left", fontsize=7, framealpha=0.85)
+    lines = [detection_line(world, label, log) for label, log in flights.items() if len(log) >= 2]
+    if lines:
+        ax.text(
+            0.99,
+            0.01,
+            "\n".join(lines),
+            transform=ax.transAxes,
+            ha="right",
+            va="bottom",
+            fontsize=7,
+            bbox={"facecolor": "white", "alpha": 0.85, "edgecolor": "0.6"},
+            zorder=6,
+        )
     return mappable
+
+
+def detection_line(world: Any, label: str, log: FlightLog) -> str:
+    """``<label>: N detected steps, P(seen) p`` of a flown log (P(seen): the flight's looks, all radars)."""
+    from radarfly.world.flight_detection import detection_metrics
+
+    steps = int(np.sum(log.detected))
+    p_seen = float(detection_metrics(world, log)["detection_probability"])
+    return f"{label}: {steps} detected steps, P(seen) {p_seen:.3g}"
 
 
 def result_figure(
@@ -364,6 +390,7 @@ def mission_figures(
 
 __all__ = [
     "MISSION_FIGURE_FILES",
+    "detection_line",
     "draw_flown_top",
     "mission_figures",
     "plan_figure",

@@ -26,6 +26,7 @@ import asyncio
 import contextlib
 import json
 import threading
+import time
 from collections import OrderedDict
 from collections.abc import AsyncIterator
 from importlib import resources
@@ -251,7 +252,14 @@ class PlannerApp:
     async def plan(self, request: Request) -> Response:
         """Plan (or reuse the cached plan) and summarise it."""
         data = await read_json(request)
-        return JSONResponse(await run_in_threadpool(lambda: plan_summary(self._prepare(data))))
+
+        def planned() -> dict[str, Any]:
+            t0 = time.perf_counter()
+            out = plan_summary(self._prepare(data))
+            out["server_s"] = time.perf_counter() - t0  # validation, plan (or the cached one), summary
+            return out
+
+        return JSONResponse(await run_in_threadpool(planned))
 
     async def fly(self, request: Request) -> Response:
         """Start a flight of the page's plan; its id."""
