@@ -102,15 +102,16 @@ def prepare(scn: Any, seed: int, world: Any, cache: PlanCache) -> Any:
 
 def plan_summary(prep: Any) -> dict[str, Any]:
     """What the page shows of a plan (module docstring), JSON-ready."""
-    from radarfly.sim.metrics import world_series
-
     world, traj, plan, scn = prep.world, prep.trajectory, prep.plan, prep.scenario
     ts = np.arange(0.0, float(traj.duration) + 0.5 * SAMPLE_DT, SAMPLE_DT)
     pos = traj.sample_many(ts)[0]
-    series = world_series(world, pos, ts)
+    at = (pos, ts) if world.has_timed_radars else (pos,)
+    # the flight metric's margin (sim.metrics.world_series): outside the spheres of the radars in sight
+    margins = np.where(world.visible(*at), world.radar_margin(*at), np.inf)
+    detected = world.detected(*at)
     total, per_radar = route_detection(world, traj)
     limit = detection_limit(scn)
-    margin = float(np.min(series["margin"], initial=np.inf))
+    margin = float(np.min(margins, initial=np.inf))
     draw = np.unique(np.append(np.arange(0.0, float(traj.duration), DRAW_DT), float(traj.duration)))
     return {
         "scenario": scenario_json(scn),
@@ -124,7 +125,7 @@ def plan_summary(prep: Any) -> dict[str, Any]:
         "planning_time_s": float(plan.planning_time_s),
         "iterations": int(plan.iterations),
         "min_margin_m": margin if np.isfinite(margin) else None,
-        "detected_samples": int(np.sum(series["detected"])),
+        "detected_samples": int(np.sum(detected)),
         "p_seen": total,
         "p_seen_per_radar": per_radar,
         "radar_names": [r.name for r in world.radars],
