@@ -39,6 +39,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("radarfly.pipeline", "radarfly"),
     ("radarfly.campaign", "radarfly.experiments", "radarfly.tuning", "radarfly.export"),
     ("radarfly.report",),
+    ("radarfly.serve",),
     ("radarfly.commands",),
 )
 
