@@ -190,7 +190,10 @@ def draw_flown_top(
             ax.plot([], [], color="orangered", lw=2.4, label=f"{label} flown (colour: exposure)")
         else:
             ax.plot(xy[:, 0], xy[:, 1], color=f"C{i + 1}", lw=1.3, label=f"{label} flown", zorder=5)
-    ax.legend(loc="upper left", fontsize=7, framealpha=0.85)
+    shades = list(ax.get_legend().legend_handles[:2])  # the top view's two coverage shades, named by it
+    ax.legend(
+        handles=shades + ax.get_legend_handles_labels()[0], loc="upper left", fontsize=7, framealpha=0.85
+    )
     lines = [detection_line(world, label, log) for label, log in flights.items() if len(log) >= 2]
     if lines:
         ax.text(
