@@ -8,6 +8,7 @@ failed flight; Ctrl-C on the real server.
 
 from __future__ import annotations
 
+import base64
 import copy
 import json
 import math
@@ -148,8 +149,6 @@ def test_view_layers_are_the_worlds_own(client: Any, ridge: dict[str, Any]) -> N
     r = client.post("/api/view", json={"scenario": ridge, "altitude": 150.0, "terrain": True})
     assert r.status_code == 200
     body = r.json()
-    import base64
-
     codes = np.frombuffer(base64.b64decode(body["coverage"]["codes"]), np.uint8)
     world = rf.World.from_scenario(rf.load_scenario(RIDGE))
     expect = coverage_layer(world, 150.0, "z")
@@ -382,3 +381,22 @@ def test_toml_upload_is_validated(client: Any) -> None:
     good = client.post("/api/load", json={"toml": RIDGE.read_text()}).json()["scenario"]
     assert good == scenario_json(rf.load_scenario(RIDGE))
     assert tomllib.loads(RIDGE.read_text())["name"] == good["name"]
+
+
+def test_view_at_a_time_moves_and_switches_the_radars(client: Any, ridge: dict[str, Any]) -> None:
+    data = copy.deepcopy(ridge)
+    data["radars"][1]["velocity"] = [3.0, -2.0]  # R2 moves
+    data["radars"][3]["appears_at"] = 40.0  # R4 pops up
+    scn = rf.Scenario.from_dict(copy.deepcopy(data))
+    world = rf.World.from_scenario(scn)
+    for t in (0.0, 30.0, 60.0):
+        body = client.post("/api/view", json={"scenario": data, "altitude": 100.0, "t": t}).json()
+        r2, r4 = body["radars"][1], body["radars"][3]
+        assert [r2["x"], r2["y"]] == pytest.approx(
+            world.radars[1].xy_at(np.asarray(t), world.bounds).tolist()
+        )
+        assert r4["on"] == (t >= 40.0) and r2["on"]
+        expect = coverage_slice(world, slice_points(world, 100.0, "z"), t)
+        assert np.array_equal(
+            np.frombuffer(base64.b64decode(body["coverage"]["codes"]), np.uint8), expect.ravel()
+        )
