@@ -10,6 +10,8 @@ the scenario the page sent, with the seed it sent. What the page shows of it:
 * its P(seen): the probability that the radars detect a vehicle flying the spline at least once, total and
   per radar, by :func:`radarfly.world.flight_detection.flight_detection` (the flight metric
   ``detection_probability``'s own looks) on the samples, level and at the reference's yaw;
+* with radars that appear or move, the plan knows the radars on at take-off (``radarfly fly``'s plan, which
+  the flight replans); its margin and P(seen) count every radar at its time, where it is then (``timed``);
 * ``[mission] max_detection_probability`` when the scenario schema has it: the limit and whether the
   route's P(seen) is within it.
 
@@ -129,6 +131,7 @@ def plan_summary(prep: Any) -> dict[str, Any]:
         "p_seen": total,
         "p_seen_per_radar": per_radar,
         "radar_names": [r.name for r in world.radars],
+        "timed": bool(world.has_timed_radars),
         "max_detection_probability": limit,
         "within_limit": None if limit is None else bool(total <= limit),
     }

@@ -496,6 +496,9 @@ function showPlan(p) {
   $("r-limit").textContent = !p || p.max_detection_probability === null ? "none"
     : `${p.max_detection_probability} (${p.within_limit ? "met" : "NOT met"})`;
   $("r-time").textContent = p ? `${p.planning_time_s.toFixed(2)} s` : "-";
+  $("r-note").textContent = p && p.timed
+    ? "The take-off plan knows the radars on at take-off (the flight replans); its margin and P(seen) " +
+      "count every radar at its time, where it is then." : "";
   const tab = $("r-radars");
   tab.innerHTML = "";
   if (!p) { draw(); return; }
