@@ -27,6 +27,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _report import ROOT, section, table, write_results  # noqa: E402
 
+# the launch flags of tests/test_serve_browser.py, repeated: a benchmark does not import the tests
 CHROMIUM_ARGS = [
     "--headless",
     "--no-sandbox",

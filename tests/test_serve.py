@@ -400,3 +400,21 @@ def test_view_at_a_time_moves_and_switches_the_radars(client: Any, ridge: dict[s
         assert np.array_equal(
             np.frombuffer(base64.b64decode(body["coverage"]["codes"]), np.uint8), expect.ravel()
         )
+
+
+def test_scene_holds_the_worlds_traces_and_the_route(client: Any, ridge: dict[str, Any]) -> None:
+    route = [[50.0, 50.0, 20.0], [500.0, 520.0, 190.0], [950.0, 950.0, 30.0]]
+    fig = client.post("/api/scene", json={"scenario": ridge, "route": route}).json()
+    names = [t.get("name") for t in fig["data"]]
+    assert "planned" in names and "start" in names and "goal" in names
+    assert sum(1 for t in fig["data"] if t["type"] == "surface") == 1  # the terrain
+    assert sum(1 for n in names if n and n.endswith("coverage (visible)")) == 5
+    planned = fig["data"][names.index("planned")]
+
+    def values(v: Any) -> np.ndarray:  # plotly's JSON packs arrays as {"dtype", "bdata" (base64)}
+        return (
+            np.frombuffer(base64.b64decode(v["bdata"]), v["dtype"]) if isinstance(v, dict) else np.asarray(v)
+        )
+
+    assert np.allclose(np.column_stack([values(planned[k]) for k in "xyz"]), route)
+    assert fig["layout"]["scene"]["zaxis"]["range"] == [0.0, 200.0]

@@ -235,6 +235,25 @@ def world_traces(world: Any) -> list[Any]:
     return traces
 
 
+def world_scene(fig: Any, world: Any, *, height: int) -> Any:
+    """Lay ``fig`` out as a 3-D view of ``world``: its bounds as the axes' ranges, true proportions."""
+    b = world.bounds
+    span = b[:, 1] - b[:, 0]
+    fig.update_layout(
+        height=height,
+        margin={"l": 0, "r": 0, "t": 10, "b": 0},
+        scene={
+            "aspectmode": "manual",
+            "aspectratio": {"x": 1.0, "y": span[1] / span[0], "z": max(0.25, span[2] / span[0])},
+            "xaxis": {"title": {"text": "x [m]"}, "range": b[0].tolist()},
+            "yaxis": {"title": {"text": "y [m]"}, "range": b[1].tolist()},
+            "zaxis": {"title": {"text": "z [m]"}, "range": b[2].tolist()},
+        },
+        legend={"x": 0.0, "y": 1.0},
+    )
+    return fig
+
+
 def scene_figure(
     world: Any, log: Any, planned: np.ndarray | None, start: np.ndarray | None, goal: np.ndarray | None
 ) -> Any:
@@ -274,21 +293,7 @@ def scene_figure(
                     marker={"size": 7, "color": colour, "line": {"color": "black", "width": 1}},
                 )
             )
-    fig = go.Figure(traces)
-    b = world.bounds
-    span = b[:, 1] - b[:, 0]
-    fig.update_layout(
-        height=720,
-        margin={"l": 0, "r": 0, "t": 10, "b": 0},
-        scene={
-            "aspectmode": "manual",
-            "aspectratio": {"x": 1.0, "y": span[1] / span[0], "z": max(0.25, span[2] / span[0])},
-            "xaxis": {"title": {"text": "x [m]"}, "range": b[0].tolist()},
-            "yaxis": {"title": {"text": "y [m]"}, "range": b[1].tolist()},
-            "zaxis": {"title": {"text": "z [m]"}, "range": b[2].tolist()},
-        },
-        legend={"x": 0.0, "y": 1.0},
-    )
+    fig = world_scene(go.Figure(traces), world, height=720)
     from radarfly.report.threat_scene import add_threat_frames  # radars that appear and move (issue 13)
 
     return add_threat_frames(fig, world, log)

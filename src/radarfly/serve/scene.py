@@ -25,7 +25,7 @@ def scene_json(world: Any, scn: Any, route: Any = None, track: Any = None) -> st
     """Plotly figure JSON: terrain, visible coverage shells (``report.html``'s), route, track, start, goal."""
     import plotly.graph_objects as go
 
-    from radarfly.report.html import world_traces
+    from radarfly.report.html import world_scene, world_traces
 
     traces = world_traces(world)
     if route is not None and len(route):
@@ -46,21 +46,7 @@ def scene_json(world: Any, scn: Any, route: Any = None, track: Any = None) -> st
                 marker={"size": 7, "color": colour, "line": {"color": "black", "width": 1}},
             )
         )
-    b = world.bounds
-    span = b[:, 1] - b[:, 0]
-    fig = go.Figure(traces)
-    fig.update_layout(
-        height=560,
-        margin={"l": 0, "r": 0, "t": 10, "b": 0},
-        scene={
-            "aspectmode": "manual",
-            "aspectratio": {"x": 1.0, "y": span[1] / span[0], "z": max(0.25, span[2] / span[0])},
-            "xaxis": {"title": {"text": "x [m]"}, "range": b[0].tolist()},
-            "yaxis": {"title": {"text": "y [m]"}, "range": b[1].tolist()},
-            "zaxis": {"title": {"text": "z [m]"}, "range": b[2].tolist()},
-        },
-        legend={"x": 0.0, "y": 1.0},
-    )
+    fig = world_scene(go.Figure(traces), world, height=560)
     return str(fig.to_json())
 
 
