@@ -418,3 +418,23 @@ def test_scene_holds_the_worlds_traces_and_the_route(client: Any, ridge: dict[st
 
     assert np.allclose(np.column_stack([values(planned[k]) for k in "xyz"]), route)
     assert fig["layout"]["scene"]["zaxis"]["range"] == [0.0, 200.0]
+
+
+def test_failed_plan_answers_its_one_line_reason(client: Any, ridge: dict[str, Any]) -> None:
+    data = copy.deepcopy(ridge)
+    data["planner"]["time_budget_s"] = 1e-4  # the set-up alone takes longer: rf.plan raises PlanningError
+    r = client.post("/api/plan", json={"scenario": data})
+    with pytest.raises(rf.PlanningError):
+        rf.plan(rf.Scenario.from_dict(copy.deepcopy(data)), seed=0)
+    message = r.json()["error"]["message"]
+    assert r.status_code == 409 and "\n" not in message
+    assert message.startswith("planning failed: ") and "budget" in message
+
+
+def test_a_streamed_body_over_the_limit_is_cut_off(client: Any) -> None:
+    def chunks() -> Any:
+        for _ in range(30):
+            yield b" " * 65_536  # 1.9 MB with no content-length: refused once 1 MB has arrived
+
+    r = client.post("/api/validate", content=chunks(), headers={"Content-Type": "application/json"})
+    assert r.status_code == 413 and "over 1,000,000 bytes" in r.json()["error"]["message"]
