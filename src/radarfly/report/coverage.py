@@ -9,6 +9,7 @@ viewer sees the shadows the plan may use.
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 from typing import Any
 
@@ -98,6 +99,38 @@ def coverage_slice(world: Any, points: np.ndarray, t: float | None = None) -> np
     return code.reshape(p.shape[:-1])
 
 
+_WINDOWS: weakref.WeakKeyDictionary[Any, dict[tuple[float, ...], list[Any]]] = weakref.WeakKeyDictionary()
+
+
+def _windows(world: Any, x: np.ndarray, y: np.ndarray) -> list[Any]:
+    """Per still radar: its window of the grid, the window's x and y, the radar, and its line of sight.
+
+    The line of sight is the masking ray's height over the window (the horizon table's
+    ``mask_height``, which does not depend on the altitude: computed once per world and grid) on a flat
+    Earth, the horizon table itself with the Earth's curvature, None without terrain masking.
+    """
+    key = (len(x), float(x[0]), float(x[-1]), len(y), float(y[0]), float(y[-1]))
+    per_world = _WINDOWS.setdefault(world, {})
+    if key in per_world:
+        return per_world[key]
+    out = []
+    masking = getattr(world, "terrain_masking", True)
+    for radar in world.radars:
+        a, r = np.asarray(radar.antenna, float), float(radar.coverage_radius)
+        i0, i1 = np.searchsorted(x, a[0] - r), np.searchsorted(x, a[0] + r, side="right")
+        j0, j1 = np.searchsorted(y, a[1] - r), np.searchsorted(y, a[1] + r, side="right")
+        if i0 >= i1 or j0 >= j1:
+            continue
+        gx, gy = np.meshgrid(x[i0:i1], y[j0:j1])
+        table = radar.horizon
+        ray: Any = None
+        if masking:
+            ray = table.mask_height(gx, gy) if not table.lowering else table
+        out.append(((slice(j0, j1), slice(i0, i1)), gx, gy, radar, ray))
+    per_world[key] = out
+    return out
+
+
 def coverage_grid(
     world: Any, x: np.ndarray, y: np.ndarray, z: np.ndarray, ground: np.ndarray, t: float | None = None
 ) -> np.ndarray:
@@ -105,8 +138,9 @@ def coverage_grid(
 
     ``ground`` (ny, nx) is the terrain's height at the grid. Each still radar is tested only in the window
     of grid cells its sphere can reach, and its line of sight is its horizon table (the one
-    ``world.detected`` reads): the same codes as :func:`coverage_slice` on the grid's points, in a time that
-    grows with the cells the spheres cover rather than with cells x radars. A world whose radars appear or
+    ``world.detected`` reads; on a flat Earth the masking ray's height over the window, kept per world and
+    grid): the same codes as :func:`coverage_slice` on the grid's points, in a time that grows with the
+    cells the spheres cover rather than with cells x radars. A world whose radars appear or
     move is answered by :func:`coverage_slice` itself.
     """
     x, y = np.asarray(x, float), np.asarray(y, float)
@@ -117,22 +151,21 @@ def coverage_grid(
     above = z > ground
     inside = np.zeros(z.shape, bool)
     seen = np.zeros(z.shape, bool)
-    masking = getattr(world, "terrain_masking", True)
-    for radar in world.radars:
-        a, r = np.asarray(radar.antenna, float), float(radar.coverage_radius)
-        i0, i1 = np.searchsorted(x, a[0] - r), np.searchsorted(x, a[0] + r, side="right")
-        j0, j1 = np.searchsorted(y, a[1] - r), np.searchsorted(y, a[1] + r, side="right")
-        if i0 >= i1 or j0 >= j1:
-            continue
-        win = (slice(j0, j1), slice(i0, i1))
-        gx, gy = np.meshgrid(x[i0:i1], y[j0:j1])
-        pts = np.stack([gx, gy, z[win]], axis=-1)
-        near = (radar.distance(pts.reshape(-1, 3)) <= r).reshape(gx.shape) & above[win]
+    for win, gx, gy, radar, ray in _windows(world, x, y):
+        zw = z[win]
+        near = (
+            radar.distance(np.stack([gx, gy, zw], axis=-1).reshape(-1, 3)) <= radar.coverage_radius
+        ).reshape(gx.shape) & above[win]
         inside[win] |= near
         test = near & ~seen[win]
         if test.any():
             seen_win = seen[win]  # a view: filled in place
-            seen_win[test] = radar.horizon.visible(pts[test]) if masking else True
+            if ray is None:  # no terrain masking
+                seen_win[test] = True
+            elif isinstance(ray, np.ndarray):  # the masking ray's height: HorizonTable.shadow_margin's test
+                seen_win[test] = zw[test] - ray[test] > 0.0
+            else:
+                seen_win[test] = ray.visible(np.stack([gx[test], gy[test], zw[test]], axis=-1))
     code = np.full(z.shape, CLEAR, dtype=np.uint8)
     code[~above] = UNDERGROUND
     code[inside & ~seen] = MASKED
