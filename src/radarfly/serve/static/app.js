@@ -693,7 +693,9 @@ async function init() {
     S.bounds = init.scenario.world.bounds;
     for (const c of init.controllers) $("controller").add(new Option(c, c));
     $("seed").value = String(init.scenario.seed);
-    $("altitude").value = String(init.view ? init.view.altitude : Math.round(0.75 * (S.bounds[2][0] + S.bounds[2][1])));
+    const alt = $("altitude");  // its range first: a value outside the range would be clamped
+    alt.min = String(S.bounds[2][0]); alt.max = String(S.bounds[2][1]);
+    alt.value = String(init.view ? init.view.altitude : Math.round(0.75 * (S.bounds[2][0] + S.bounds[2][1])));
     if (init.view) applyView(init.view, ++S.viewSeq, performance.now());
     fillPanel();
     if (!init.view) await requestView(true);
