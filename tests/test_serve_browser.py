@@ -216,6 +216,31 @@ def test_invalid_range_shows_the_schemas_message_and_keeps_the_last_valid_state(
     page.errors.clear()
 
 
+def test_radar_added_edited_and_deleted_in_the_side_panel(page: Any) -> None:
+    n = len(_scenario(page)["radars"])
+    page.click("#add-radar")
+    page.wait_for_function(f"rf.S.scenario.radars.length === {n + 1}", timeout=30_000)
+    edits = {"#f-appears_at": "20", "#f-vx": "1.5", "#f-vy": "-2", "#f-scan_period": "2", "#f-mast": "15"}
+    for sel, value in edits.items():
+        page.fill(sel, value)
+        page.press(sel, "Tab")
+        key = {"#f-vx": "velocity[0]", "#f-vy": "velocity[1]"}.get(sel, sel[3:])
+        page.wait_for_function(f"rf.S.scenario.radars[{n}].{key} === {float(value)}", timeout=30_000)
+    page.select_option("#f-swerling", "1")
+    page.wait_for_function(f"rf.S.scenario.radars[{n}].swerling === 1", timeout=30_000)
+    added = _scenario(page)["radars"][n]
+    assert (added["appears_at"], added["velocity"], added["scan_period"], added["mast"]) == (
+        20.0,
+        [1.5, -2.0],
+        2.0,
+        15.0,
+    )
+    rf.Scenario.from_dict(_scenario(page))  # the page's scenario is valid as it stands
+    page.click("#del-radar")
+    page.wait_for_function(f"rf.S.scenario.radars.length === {n}", timeout=30_000)
+    assert [r["name"] for r in _scenario(page)["radars"]] == ["R1", "R2", "R3", "R4", "R5"]
+
+
 def test_saved_toml_loads_to_the_pages_scenario(page: Any, tmp_path: Path) -> None:
     with page.expect_download() as got:
         page.click("#save-btn")
