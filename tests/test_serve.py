@@ -350,15 +350,34 @@ def test_ctrl_c_stops_the_server_and_leaves_no_process(tmp_path: Path) -> None:
         line = proc.stdout.readline() if proc.stdout else ""
         assert line.startswith("radarfly serve: http://127.0.0.1:"), line
         port = int(line.split(":")[3].split("/")[0])
-        with socket.create_connection(("127.0.0.1", port), timeout=5):
-            pass
+        import httpx
+
+        base = f"http://127.0.0.1:{port}"
+        scn = httpx.get(base + "/api/initial", timeout=60).json()["scenario"]
+        job = httpx.post(base + "/api/fly", json={"scenario": scn, "controller": "pid"}, timeout=120).json()
+        events: list[str] = []
+
+        def listen() -> None:  # an open event stream of a running flight while the server stops
+            try:
+                with httpx.stream("GET", f"{base}/api/fly/{job['id']}/events", timeout=60) as s:
+                    events.extend(line for line in s.iter_lines() if line.startswith("data"))
+            except httpx.HTTPError as exc:
+                events.append(repr(exc))
+
+        listener = threading.Thread(target=listen, daemon=True)
+        listener.start()
+        time.sleep(1.0)
         children = _children(proc.pid)
         proc.send_signal(signal.SIGINT)
         rc = proc.wait(timeout=15)
+        listener.join(timeout=5)
     finally:
         if proc.poll() is None:
             proc.kill()
+    stderr = proc.stderr.read() if proc.stderr else ""
     assert rc in (0, 130)  # 130: the conventional exit of a process stopped by SIGINT
+    assert "Traceback" not in stderr, stderr
+    assert events and events[-1].startswith("data"), events  # the stream ended, not cut
     assert not [c for c in children if Path(f"/proc/{c}").exists()]
     with pytest.raises(OSError):
         socket.create_connection(("127.0.0.1", port), timeout=1).close()

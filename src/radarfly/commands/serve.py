@@ -11,13 +11,27 @@ from __future__ import annotations
 import argparse
 import socket
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from radarfly.errors import RadarflyError
 
 
 class ServeError(RadarflyError):
     """The server cannot start (the port is taken, the extra is missing)."""
+
+
+def _server(config: Any, on_exit: Callable[[], None]) -> Any:
+    """A uvicorn server that first tells the application it is stopping (its event streams end at once)."""
+    import uvicorn
+
+    class Server(uvicorn.Server):
+        def handle_exit(self, sig: int, frame: Any) -> None:
+            on_exit()
+            super().handle_exit(sig, frame)
+
+    return Server(config)
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -62,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
     shown = f"[{args.host}]" if family == socket.AF_INET6 else args.host
     print(f"radarfly serve: http://{shown}:{port}/  (Ctrl-C stops)", flush=True)
     config = uvicorn.Config(app, log_level="warning", timeout_graceful_shutdown=2, lifespan="on")
-    server = uvicorn.Server(config)
+    server = _server(config, app.state.planner.stop)
     try:
         server.run(sockets=[sock])
     finally:

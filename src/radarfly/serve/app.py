@@ -126,8 +126,14 @@ class PlannerApp:
         self.plans = PlanCache()
         self.flights = FlightJobs()
         self.terrains: dict[str, Any] = {}
+        self.stopping = False
         self._parsed: OrderedDict[str, Any] = OrderedDict()
         self._parsed_lock = threading.Lock()
+
+    def stop(self) -> None:
+        """The server is stopping: end the event streams and cancel the flights (without waiting)."""
+        self.stopping = True
+        self.flights.cancel_all(wait=False)
 
     def warm(self) -> None:
         """Build the initial scenario's world, its tables and its terrain picture before the first request."""
@@ -285,7 +291,7 @@ class PlannerApp:
                 status = job.status()
                 final = status["state"] != "running"
                 yield f"event: {'end' if final else 'progress'}\ndata: {json.dumps(status)}\n\n"
-                if final or await request.is_disconnected():
+                if final or self.stopping or await request.is_disconnected():
                     return
                 await asyncio.sleep(EVENT_PERIOD_S)
 

@@ -147,13 +147,13 @@ class FlightJobs:
         with self._lock:
             return self._jobs.get(job_id)
 
-    def cancel_all(self) -> None:
-        """Cancel every running flight and wait for them briefly (the server's shutdown)."""
+    def cancel_all(self, wait: bool = True) -> None:
+        """Cancel every running flight and (``wait``) wait for them briefly (the server's shutdown)."""
         with self._lock:
             jobs = list(self._jobs.values())
         for job in jobs:
             job.cancel()
-        for job in jobs:
+        for job in jobs if wait else ():
             job.join(timeout=2.0)
 
 
