@@ -64,7 +64,9 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("out") / "serve"
     app = make_app(scenario, out)  # loads and validates the scenario, builds its tables
     family = socket.AF_INET6 if ":" in args.host else socket.AF_INET
-    sock = socket.socket(family, socket.SOCK_STREAM)
+    # proto IPPROTO_TCP: asyncio sets TCP_NODELAY only on such sockets (else each small response waits for
+    # the client's delayed ACK, ~40 ms)
+    sock = socket.socket(family, socket.SOCK_STREAM, socket.IPPROTO_TCP)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     try:
         sock.bind((args.host, int(args.port)))
