@@ -127,6 +127,7 @@ class PlannerApp:
         self.flights = FlightJobs()
         self.terrains: dict[str, Any] = {}
         self.stopping = False
+        self._page_html: str | None = None  # the page never changes while the server runs: built once
         self._parsed: OrderedDict[str, Any] = OrderedDict()
         self._parsed_lock = threading.Lock()
 
@@ -142,6 +143,7 @@ class PlannerApp:
         world = self.worlds.get(self.initial)
         grid_ground(world)
         self.terrains = {world_key(self.initial): terrain_picture(world, self.initial)}
+        self._page_html = self._page()
 
     # ---- helpers ------------------------------------------------------------------------------------
 
@@ -176,7 +178,9 @@ class PlannerApp:
 
         One response holds everything the first paint needs: no further round trip before it.
         """
-        return HTMLResponse(await run_in_threadpool(self._page), headers={"Cache-Control": "no-cache"})
+        if self._page_html is None:
+            self._page_html = await run_in_threadpool(self._page)
+        return HTMLResponse(self._page_html, headers={"Cache-Control": "no-cache"})
 
     def _page(self) -> str:
         files = resources.files("radarfly.serve").joinpath("static")

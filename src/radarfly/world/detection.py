@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -277,16 +277,22 @@ def snr_required(pd: ArrayLike, pfa: float, swerling: int = 0) -> np.ndarray:
     if swerling not in SWERLING_CASES:
         raise ValueError(f"swerling must be one of {SWERLING_CASES}, got {swerling!r}")
 
-    def one(target: float) -> float:
-        def f(x_db: float) -> float:
-            return float(pd_single_look(10.0 ** (x_db / 10.0), pfa, swerling)) - target
+    return np.vectorize(
+        lambda target: _snr_required_one(float(target), float(pfa), int(swerling)), otypes=[float]
+    )(p)
 
-        lo, hi = -40.0, 80.0
-        if f(lo) >= 0.0:  # pd within rounding of pfa: the SNR is ~0
-            return 0.0
-        return 10.0 ** (brentq(f, lo, hi, xtol=1e-12, rtol=1e-14, maxiter=200) / 10.0)
 
-    return np.vectorize(one, otypes=[float])(p)
+@lru_cache(maxsize=1024)
+def _snr_required_one(target: float, pfa: float, swerling: int) -> float:
+    """:func:`snr_required` of one Pd (Brent's method; kept: every look model of a radar asks again)."""
+
+    def f(x_db: float) -> float:
+        return float(pd_single_look(10.0 ** (x_db / 10.0), pfa, swerling)) - target
+
+    lo, hi = -40.0, 80.0
+    if f(lo) >= 0.0:  # pd within rounding of pfa: the SNR is ~0
+        return 0.0
+    return 10.0 ** (brentq(f, lo, hi, xtol=1e-12, rtol=1e-14, maxiter=200) / 10.0)
 
 
 @dataclass(frozen=True)
