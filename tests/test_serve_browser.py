@@ -241,6 +241,20 @@ def test_radar_added_edited_and_deleted_in_the_side_panel(page: Any) -> None:
     assert [r["name"] for r in _scenario(page)["radars"]] == ["R1", "R2", "R3", "R4", "R5"]
 
 
+def test_flight_streams_its_progress_and_is_cancelled_from_the_page(page: Any) -> None:
+    page.select_option("#controller", "pid")
+    page.click("#fly-btn")
+    # the progress bar moves with the server-sent events, then Cancel stops the flight
+    page.wait_for_function("document.getElementById('fly-progress').value > 0", timeout=60_000)
+    assert page.is_enabled("#cancel-btn")
+    page.click("#cancel-btn")
+    page.wait_for_function(
+        "document.getElementById('status').textContent === 'flight cancelled'", timeout=30_000
+    )
+    assert page.is_enabled("#fly-btn") and not page.is_enabled("#cancel-btn")
+    assert page.evaluate("rf.S.flight") is None  # nothing flown is shown
+
+
 def test_saved_toml_loads_to_the_pages_scenario(page: Any, tmp_path: Path) -> None:
     with page.expect_download() as got:
         page.click("#save-btn")
