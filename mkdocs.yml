@@ -110,7 +110,7 @@ nav:
       # - Reproducibility: guide/reproducibility.md
       # - Risk as a budget: guide/risk.md
       # - Learning environments: guide/learning.md
-      # - The planner page: guide/serve.md
+      - The planner page: guide/serve.md
   - Concepts:
       - Architecture: architecture.md
       - The model: concepts/model.md
