@@ -37,6 +37,7 @@ _LAZY = {
     "make_controller": "radarfly.control",
     "register_controller": "radarfly.control",
     "fly": "radarfly.pipeline",
+    "fly_many": "radarfly.pipeline",
     "FlightResult": "radarfly.sim.flightlog",
     "FlightLog": "radarfly.sim.flightlog",
 }

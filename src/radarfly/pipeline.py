@@ -33,8 +33,9 @@ mission is planned and flown exactly as before (no replanner exists).
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -282,6 +283,29 @@ def fly_prepared(
     with radars that appear or move, ``encounters`` (:func:`radarfly.sim.encounters.encounters`: each one
     avoidable or not, its detected steps and the time to get out).
     """
+    ctrl, dist, replanner = _flight_parts(prep, controller)
+    scn = prep.scenario
+    res = simulate(
+        ctrl,
+        prep.trajectory,
+        params=prep.params,
+        duration=prep.duration,
+        initial_state=initial_state,
+        disturbance=dist,
+        plant_dt=float(scn.sim.plant_dt),
+        integrator=scn.sim.integrator,
+        world=prep.world,
+        goal=prep.goal,
+        goal_tolerance=prep.goal_tolerance,
+        controller_name=str(ctrl.name),
+        progress=progress,
+        replanner=replanner,
+    )
+    return _finish(prep, res)
+
+
+def _flight_parts(prep: PreparedMission, controller: str | Controller | None) -> tuple[Any, Any, Any]:
+    """The controller (as flown), the disturbance model and the replanner of a flight of ``prep``."""
     import radarfly.control as control
     from radarfly.sim.disturbance import DisturbanceModel
 
@@ -310,22 +334,12 @@ def fly_prepared(
         )
     # a nominal disturbance section is the paper's plant: skip the model's per-step calls entirely
     dist = None if scn.disturbance.is_nominal() else DisturbanceModel.from_config(scn.disturbance, rng)
-    res = simulate(
-        ctrl,
-        prep.trajectory,
-        params=prep.params,
-        duration=prep.duration,
-        initial_state=initial_state,
-        disturbance=dist,
-        plant_dt=float(scn.sim.plant_dt),
-        integrator=scn.sim.integrator,
-        world=prep.world,
-        goal=prep.goal,
-        goal_tolerance=prep.goal_tolerance,
-        controller_name=str(ctrl.name),
-        progress=progress,
-        replanner=replanner,
-    )
+    return ctrl, dist, replanner
+
+
+def _finish(prep: PreparedMission, res: FlightResult) -> FlightResult:
+    """``res`` with what :func:`fly_prepared` adds: the plan, the seed and, with timed radars, encounters."""
+    scn = prep.scenario
     if prep.is_mission:
         res.info["plan"] = prep.plan
     res.info["seed"] = prep.seed
@@ -408,12 +422,109 @@ def fly(
     return fly_prepared(prep, controller, initial_state=initial_state, progress=progress)
 
 
+def fly_many(
+    missions: Sequence[Scenario | str | Path],
+    controller: str | Controller | None = "lpv-mpc-itasmc",
+    seeds: Sequence[int] | None = None,
+    batch: int = 64,
+    *,
+    trajectory: Any = None,
+    world: Any = None,
+    config: dict[str, Any] | None = None,
+    duration: float | None = None,
+    params: VehicleParams | None = None,
+    initial_state: QuadState | None = None,
+    time_budget_s: float | None = None,
+    plan: Any = None,
+) -> list[FlightResult]:
+    """Fly many missions in lockstep: ``rf.fly_many(missions, controller, seeds=[...], batch=64, **kw)``.
+
+    Each mission is prepared as :func:`fly` prepares it (``rf.fly``'s keywords apply to every mission) and
+    all are flown together by :func:`radarfly.sim.batch.simulate_many`, ``batch`` flights at a time. The
+    results come in input order, each equal to ``rf.fly(missions[i], controller, seeds[i], **kw)`` to 1e-9
+    on every logged array, with the same status and the same metrics other than the wall-time ones.
+
+    Parameters
+    ----------
+    missions
+        Scenarios (or paths to scenario files).
+    controller
+        A registered name (None: each scenario's ``controller.name``); a controller object is not accepted
+        (every flight needs its own).
+    seeds
+        One seed per mission (a list of the same length).
+    batch
+        Flights stepped together (an integer >= 1).
+    trajectory, world, config, duration, params, initial_state, time_budget_s, plan
+        As in :func:`fly`, for every mission.
+
+    Raises
+    ------
+    TypeError
+        ``seeds`` not a list of integers of the missions' length, or ``controller`` an object.
+    ValueError
+        ``batch`` not an integer >= 1.
+    """
+    from radarfly.scenario import load_scenario
+    from radarfly.sim.batch import FlightSpec, simulate_many
+
+    missions = list(missions)
+    if seeds is None or isinstance(seeds, (str, bytes)) or not hasattr(seeds, "__len__"):
+        raise TypeError(f"fly_many: seeds must be a list of {len(missions)} integers, got {seeds!r}")
+    seeds = list(seeds)
+    if len(seeds) != len(missions):
+        raise TypeError(f"fly_many: seeds has {len(seeds)} entries for {len(missions)} missions")
+    if not all(isinstance(s, (int, np.integer)) and not isinstance(s, bool) for s in seeds):
+        raise TypeError(f"fly_many: seeds must be integers, got {seeds!r}")
+    if not (controller is None or isinstance(controller, str)):
+        raise TypeError("fly_many: controller must be a registered name or None (each flight needs its own)")
+    if not (isinstance(batch, (int, np.integer)) and not isinstance(batch, bool) and batch >= 1):
+        raise ValueError(f"fly_many: batch must be an integer >= 1, got {batch!r}")
+    preps, specs = [], []
+    for scn, seed in zip(missions, seeds, strict=True):
+        if not isinstance(scn, Scenario):
+            scn = load_scenario(scn)
+        prep = prepare_mission(
+            scn,
+            int(seed),
+            world=world,
+            plan=plan,
+            trajectory=trajectory,
+            config=config,
+            time_budget_s=time_budget_s,
+            duration=duration,
+            params=params,
+        )
+        ctrl, dist, replanner = _flight_parts(prep, controller)
+        specs.append(
+            FlightSpec(
+                controller=ctrl,
+                reference=prep.trajectory,
+                params=prep.params,
+                duration=prep.duration,
+                initial_state=initial_state,
+                disturbance=dist,
+                plant_dt=float(scn.sim.plant_dt),
+                integrator=scn.sim.integrator,
+                world=prep.world,
+                goal=prep.goal,
+                goal_tolerance=prep.goal_tolerance,
+                controller_name=str(ctrl.name),
+                replanner=replanner,
+            )
+        )
+        preps.append(prep)
+    results = simulate_many(specs, batch=int(batch))
+    return [_finish(p, r) for p, r in zip(preps, results, strict=True)]
+
+
 __all__ = [
     "CBF_SPEED_LIMIT_PER_V_MAX",
     "PreparedMission",
     "controller_settings",
     "flew_with_cbf",
     "fly",
+    "fly_many",
     "fly_prepared",
     "mission_plan",
     "prepare_mission",

@@ -1,0 +1,602 @@
+"""Many flights in lockstep: the batched plant and the lockstep loop behind ``rf.fly_many``.
+
+The single-flight loop (:func:`radarfly.sim.simulate`) is the specification; this module flies the same
+flights together, one control step of every flight after another, with the plant stepped as arrays.
+
+* :class:`BatchPlant`: the quadrotor of B flights as arrays of shape (B, ...): the RK4 (or Euler)
+  sub-steps of :meth:`radarfly.vehicle.Quadrotor.step_lists`, the motor lag and the input delay line, with
+  the same floating-point operations in the same order, so each row equals the single plant's state. The
+  gusts of each flight are drawn from its own Generator in the order the single flight draws them (its
+  measurement noise of a control step, then the gusts of that step's sub-steps).
+* :func:`simulate_many`: the lockstep loop. Flights that share the control period, the sub-steps, the
+  integrator, the delay-line length and whether the motors lag fly in one group; each group in batches of
+  ``batch`` flights. A flight stops alone (its end, a guard, a controller exception) and drops out of the
+  arrays; the others fly on. When every controller of a batch has a batched form
+  (:func:`radarfly.control.batch.batched_controller`: PID and LQR without an input delay) the control step
+  is one array step; otherwise each flight's own controller object steps inside the lockstep (the
+  cascade: its array form is not built).
+
+Each flight's log, metrics and status equal :func:`~radarfly.sim.simulate`'s to 1e-9 (in practice
+bit-for-bit), except the wall-time figures: a batched control step's ``step_time_s`` is the batch's step
+time divided by the flights in it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import defaultdict
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from radarfly.errors import FlightError
+from radarfly.interfaces import Reference
+from radarfly.sim.flightlog import FlightLog, FlightResult
+from radarfly.sim.loop import (
+    FLYAWAY_MARGIN_M,
+    TERRAIN_CHECK_EVERY,
+    _flight_bounds,
+    _initial_state,
+    _Recorder,
+    _ReferenceFeed,
+    _Replanning,
+    _world_columns,
+    as_flown,
+)
+from radarfly.sim.metrics import compute_metrics
+from radarfly.vehicle import QuadState, VehicleParams
+from radarfly.world.flight_detection import detection_metrics
+
+#: Default number of flights stepped together.
+DEFAULT_BATCH = 64
+#: Rows of a batched control step buffered before they are copied into each flight's log.
+_CHUNK = 256
+
+
+def _plant_columns(params: Sequence[VehicleParams]) -> dict[str, np.ndarray]:
+    """The per-flight constants of the plant as (B, 1) columns (``_plant_constants`` of each flight)."""
+
+    def col(values: Sequence[float]) -> np.ndarray:
+        return np.array(values, dtype=float)[:, None]
+
+    return {
+        "m": col([p.mass for p in params]),
+        "g": col([p.g for p in params]),
+        "ct": col([p.ct for p in params]),
+        "ct_arm": col([p.ct * p.moment_arm for p in params]),
+        "cq": col([p.cq for p in params]),
+        "jtp": col([p.rotor_inertia for p in params]),
+        "ixx": col([p.Ixx for p in params]),
+        "iyy": col([p.Iyy for p in params]),
+        "izz": col([p.Izz for p in params]),
+        "xf": np.array([p.frame == "x" for p in params])[:, None],
+        "lo": col([p.omega_min for p in params]),
+        "hi": col([p.omega_max for p in params]),
+    }
+
+
+def motor_terms_batch(w: np.ndarray, c: dict[str, np.ndarray]) -> np.ndarray:
+    """(U1, U2, U3, U4, Omega) of the rotor speeds ``w`` (B, 4), as the single plant's motor terms."""
+    w1, w2, w3, w4 = w[:, 0:1], w[:, 1:2], w[:, 2:3], w[:, 3:4]
+    s1, s2, s3, s4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
+    ct_arm, xf = c["ct_arm"], c["xf"]
+    u2 = np.where(xf, ct_arm * (s1 + s2 - s3 - s4), ct_arm * (s2 - s4))
+    u3 = np.where(xf, ct_arm * (s2 + s3 - s1 - s4), ct_arm * (s3 - s1))
+    return np.hstack(
+        [c["ct"] * (s1 + s2 + s3 + s4), u2, u3, c["cq"] * (-s1 + s2 - s3 + s4), w1 - w2 + w3 - w4]
+    )
+
+
+def derivative_batch(x: np.ndarray, u: np.ndarray, c: dict[str, np.ndarray], ext: np.ndarray) -> np.ndarray:
+    """The state derivative of B flights (B, 12): :func:`radarfly.vehicle.derivative` row by row.
+
+    ``u`` the motor terms (B, 5) of :func:`motor_terms_batch`, ``ext`` (B, 9) the force, wind and drag.
+    The operations are the single plant's, in its order (the rows equal it to the last bit).
+    """
+    vx, vy, vz = x[:, 3:4], x[:, 4:5], x[:, 5:6]
+    phi, theta, psi = x[:, 6:7], x[:, 7:8], x[:, 8:9]
+    p, q, r = x[:, 9:10], x[:, 10:11], x[:, 11:12]
+    u1, u2, u3, u4, big_omega = u[:, 0:1], u[:, 1:2], u[:, 2:3], u[:, 3:4], u[:, 4:5]
+    m, g, jtp, ixx, iyy, izz = c["m"], c["g"], c["jtp"], c["ixx"], c["iyy"], c["izz"]
+    fx, fy, fz = ext[:, 0:1], ext[:, 1:2], ext[:, 2:3]
+    wx, wy, wz = ext[:, 3:4], ext[:, 4:5], ext[:, 5:6]
+    dx, dy, dz = ext[:, 6:7], ext[:, 7:8], ext[:, 8:9]
+
+    cf, sf = np.cos(phi), np.sin(phi)
+    cth, sth = np.cos(theta), np.sin(theta)
+    cp, sp = np.cos(psi), np.sin(psi)
+    r11, r12, r13 = cp * cth, cp * sth * sf - sp * cf, cp * sth * cf + sp * sf
+    r21, r22, r23 = sp * cth, sp * sth * sf + cp * cf, sp * sth * cf - cp * sf
+    r31, r32, r33 = -sth, cth * sf, cth * cf
+
+    ub = r11 * vx + r21 * vy + r31 * vz
+    vb = r12 * vx + r22 * vy + r32 * vz
+    wb = r13 * vx + r23 * vy + r33 * vz
+
+    fx = fx - dx * (vx - wx)
+    fy = fy - dy * (vy - wy)
+    fz = fz - dz * (vz - wz)
+    fbx = (r11 * fx + r21 * fy + r31 * fz) / m
+    fby = (r12 * fx + r22 * fy + r32 * fz) / m
+    fbz = (r13 * fx + r23 * fy + r33 * fz) / m
+
+    du = vb * r - wb * q + g * sth + fbx
+    dv = wb * p - ub * r - g * cth * sf + fby
+    dw = ub * q - vb * p - g * cth * cf + u1 / m + fbz
+    ax_b = du + (q * wb - r * vb)
+    ay_b = dv + (r * ub - p * wb)
+    az_b = dw + (p * vb - q * ub)
+    ax = r11 * ax_b + r12 * ay_b + r13 * az_b
+    ay = r21 * ax_b + r22 * ay_b + r23 * az_b
+    az = r31 * ax_b + r32 * ay_b + r33 * az_b
+
+    tan_theta = sth / cth  # euler_rates_from_trig, written out on the columns
+    yaw_part = sf * q + cf * r
+    dphi, dtheta, dpsi = p + yaw_part * tan_theta, cf * q - sf * r, yaw_part / cth
+
+    dp = ((iyy - izz) * q * r - jtp * q * big_omega + u2) / ixx
+    dq = ((izz - ixx) * p * r + jtp * p * big_omega + u3) / iyy
+    dr = ((ixx - iyy) * p * q + u4) / izz
+    return np.hstack([vx, vy, vz, ax, ay, az, dphi, dtheta, dpsi, dp, dq, dr])
+
+
+class _Gusts:
+    """The disturbance models of the rows: the external input of each sub-step as a (B, 9) array.
+
+    Rows without a model get zeros (:class:`~radarfly.vehicle.ExternalInput`'s defaults). The gusts of a
+    row advance as :meth:`DisturbanceModel.external` does, from the row's own Generator: the ``n_sub``
+    draws of a control step are taken at once (``standard_normal((n_sub, 3))`` reads the stream as
+    ``n_sub`` calls of ``standard_normal(3)`` do).
+    """
+
+    def __init__(self, models: Sequence[Any], h: float) -> None:
+        b = len(models)
+        self.models = list(models)
+        self.base = np.zeros((b, 9))  # force, wind (without the gust), drag
+        self.gust = np.zeros((b, 3))
+        a, c = np.zeros((b, 1)), np.zeros((b, 1))
+        self.gusty: list[int] = []
+        for i, mdl in enumerate(models):
+            if mdl is None:
+                continue
+            cfg = mdl.cfg
+            self.base[i] = [*cfg.force, *cfg.wind, *cfg.drag]
+            self.gust[i] = mdl.gust
+            if cfg.gust_std > 0.0:
+                ai = math.exp(-h / cfg.gust_tau)
+                a[i], c[i] = ai, cfg.gust_std * math.sqrt(1.0 - ai * ai)
+                self.gusty.append(i)
+        self.a, self.c = a, c
+
+    def keep(self, rows: np.ndarray) -> None:
+        """Keep only ``rows`` (in that order)."""
+        self.models = [self.models[i] for i in rows]
+        self.base, self.gust, self.a, self.c = self.base[rows], self.gust[rows], self.a[rows], self.c[rows]
+        pos = {int(r): j for j, r in enumerate(rows)}
+        self.gusty = [pos[i] for i in self.gusty if i in pos]
+
+    def draws(self, n_sub: int) -> np.ndarray | None:
+        """The normal draws of one control step's sub-steps, (G, n_sub, 3) for the gusty rows."""
+        if not self.gusty:
+            return None
+        return np.stack([self.models[i].rng.standard_normal((n_sub, 3)) for i in self.gusty])
+
+    def external(self, j: int, draws: np.ndarray | None) -> np.ndarray:
+        """The (B, 9) input of sub-step ``j`` (advancing the gusts with ``draws[:, j]``)."""
+        ext = self.base.copy()
+        if draws is not None:
+            g = self.gusty
+            self.gust[g] = self.a[g] * self.gust[g] + self.c[g] * draws[:, j]
+            ext[:, 3:6] += self.gust
+        return ext
+
+    def sync(self) -> None:
+        """Write the gusts back into the models (their state after the flights)."""
+        for i in self.gusty:
+            self.models[i].gust = self.gust[i].copy()
+
+
+class BatchPlant:
+    """The plant of B flights as arrays: ``n_sub`` sub-steps of ``h`` per control step, commands held.
+
+    Each row is :class:`radarfly.sim.loop._Plant` of one flight: the command passes through the delay line
+    (``n_delay`` sub-steps, the start's speeds before), is clamped to the motor bounds, lags (with
+    ``motor_tau > 0``: exact first-order lag, mid-step speed into the integrator) and drives RK4 or Euler
+    under the flight's disturbance. The flights share ``n_sub``, ``h``, the integrator, ``n_delay`` and
+    whether the motors lag (``simulate_many`` groups them so); their airframes and disturbances differ.
+
+    Parameters
+    ----------
+    params
+        The plants' parameters, one per flight.
+    integrator
+        ``"rk4"`` or ``"euler"``.
+    initial
+        The initial states (their ``motor_speeds`` start the lag and fill the delay line; None: hover).
+    n_sub, h
+        Sub-steps per control step and their length, s.
+    disturbances
+        One :class:`~radarfly.sim.disturbance.DisturbanceModel` or None per flight.
+    """
+
+    def __init__(
+        self,
+        params: Sequence[VehicleParams],
+        integrator: str,
+        initial: Sequence[QuadState],
+        n_sub: int,
+        h: float,
+        disturbances: Sequence[Any] | None = None,
+    ) -> None:
+        if integrator not in ("rk4", "euler"):
+            raise ValueError(f"integrator must be 'rk4' or 'euler', got {integrator!r}")
+        b = len(params)
+        if len(initial) != b:
+            raise ValueError(f"need one initial state per flight, got {len(initial)} for {b}")
+        lags = {p.motor_tau > 0.0 for p in params}
+        delays = {int(round(p.input_delay / h)) for p in params}
+        if len(lags) > 1 or len(delays) > 1:
+            raise ValueError("the flights of a batch must share motor lag on/off and the delay steps")
+        self.integrator, self.n_sub, self.h = integrator, n_sub, h
+        self.c = _plant_columns(params)
+        self.lag = lags.pop()
+        self.n_delay = delays.pop()
+        self.x = np.array([s.as_vector() for s in initial], dtype=float).reshape(b, 12)
+        starts = [
+            np.full(4, p.hover_speed) if s.motor_speeds is None else np.asarray(s.motor_speeds, float)
+            for p, s in zip(params, initial, strict=True)
+        ]
+        start = np.array(starts).reshape(b, 4)
+        self.motors: np.ndarray | None = start.copy() if self.lag else None
+        self.alpha = np.array([[math.exp(-h / p.motor_tau) if self.lag else 0.0] for p in params])
+        self._fifo = np.repeat(start[None], self.n_delay, axis=0) if self.n_delay else None
+        self._head = 0
+        self.gusts = _Gusts(disturbances if disturbances is not None else [None] * b, h)
+
+    def __len__(self) -> int:
+        return int(self.x.shape[0])
+
+    def keep(self, rows: np.ndarray) -> None:
+        """Keep only the flights of ``rows`` (indices into the current rows, in order)."""
+        self.x = self.x[rows]
+        self.c = {k: v[rows] for k, v in self.c.items()}
+        self.alpha = self.alpha[rows]
+        if self.motors is not None:
+            self.motors = self.motors[rows]
+        if self._fifo is not None:
+            self._fifo = self._fifo[:, rows]
+        self.gusts.keep(rows)
+
+    def state(self, i: int) -> QuadState:
+        """The true state of row ``i``."""
+        return QuadState.from_vector(self.x[i], None if self.motors is None else self.motors[i])
+
+    def _delayed(self, w: np.ndarray) -> np.ndarray:
+        fifo = self._fifo
+        if fifo is None:
+            return w
+        out = fifo[self._head].copy()
+        fifo[self._head] = w
+        self._head = (self._head + 1) % self.n_delay
+        return out
+
+    def sub_step(self, w: np.ndarray, ext: np.ndarray) -> None:
+        """One sub-step of every row with commands ``w`` (B, 4) and inputs ``ext`` (B, 9)."""
+        c, h = self.c, self.h
+        lo, hi = c["lo"], c["hi"]
+        cmd = np.where(w < lo, lo, np.where(w > hi, hi, w))  # NaN stays NaN, as the single plant's clamp
+        if self.motors is not None:
+            nxt = cmd + (self.motors - cmd) * self.alpha
+            speeds = 0.5 * (self.motors + nxt)
+            self.motors = nxt
+        else:
+            speeds = cmd
+        u = motor_terms_batch(speeds, c)
+        x, f = self.x, derivative_batch
+        if self.integrator == "euler":
+            self.x = x + h * f(x, u, c, ext)
+            return
+        h2 = 0.5 * h
+        k1 = f(x, u, c, ext)
+        k2 = f(x + h2 * k1, u, c, ext)
+        k3 = f(x + h2 * k2, u, c, ext)
+        k4 = f(x + h * k3, u, c, ext)
+        self.x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+    def advance(self, w: np.ndarray) -> None:
+        """Hold the commands ``w`` (B, 4), rad/s, over one control period (``n_sub`` sub-steps)."""
+        draws = self.gusts.draws(self.n_sub)
+        for j in range(self.n_sub):
+            self.sub_step(self._delayed(w), self.gusts.external(j, draws))
+
+
+@dataclass
+class FlightSpec:
+    """One flight of :func:`simulate_many`: the keywords of :func:`radarfly.sim.simulate`."""
+
+    controller: Any
+    reference: Any
+    params: VehicleParams
+    duration: float | None = None
+    initial_state: QuadState | None = None
+    disturbance: Any = None
+    plant_dt: float = 0.005
+    integrator: str = "rk4"
+    world: Any = None
+    bounds: np.ndarray | None = None
+    goal: np.ndarray | None = None
+    goal_tolerance: float = 3.0
+    controller_name: str = ""
+    replanner: Any = None
+
+
+class _Flight:
+    """One flight of the lockstep: what :func:`radarfly.sim.simulate` sets up before its loop."""
+
+    def __init__(self, spec: FlightSpec) -> None:
+        self.spec = spec
+        ctrl = self.ctrl = as_flown(spec.controller)
+        dt = self.dt = float(ctrl.dt)
+        duration = float(spec.reference.duration) if spec.duration is None else float(spec.duration)
+        if not (dt > 0.0 and math.isfinite(duration) and duration > 0.0):
+            raise FlightError(f"need controller dt > 0 and duration > 0, got dt={dt}, duration={duration}")
+        self.duration = duration
+        self.n_steps = max(1, int(round(duration / dt)))
+        self.n_sub = max(1, int(round(dt / spec.plant_dt)))
+        self.h = dt / self.n_sub
+        rp = spec.replanner
+        self.n_alloc = self.n_steps if rp is None else max(self.n_steps, int(round(rp.max_time / dt)))
+        self.log = FlightLog.empty(self.n_alloc, dt)
+        self.info: dict[str, Any] = {
+            "ctrl_dt": dt,
+            "plant_dt": self.h,
+            "n_sub": self.n_sub,
+            "safety_filter": ctrl.safety_filter is not None,
+        }
+        self.status = "ok"
+        self.done = False
+        self.k_done = 0
+        self.wall = 0.0
+        self.feed: _ReferenceFeed | None = None
+        self.flown = spec.reference
+        dist = spec.disturbance
+        try:
+            self.plant_params = dist.plant_params(spec.params) if dist is not None else spec.params
+        except ValueError as exc:
+            self.status, self.done = f"plant cannot fly: {exc}", True
+            return
+        self.info["plant_params"] = self.plant_params
+        self.initial = (
+            spec.initial_state
+            if spec.initial_state is not None
+            else _initial_state(spec.reference, spec.params)
+        )
+        self.info["input_delay_steps"] = int(round(self.plant_params.input_delay / self.h))
+        bounds = _flight_bounds(spec.world, spec.bounds, spec.reference, duration)
+        self.lo, self.hi = bounds[:, 0], bounds[:, 1]
+        self.terrain = spec.world.terrain if spec.world is not None else None
+        self.measure = dist.measure if dist is not None else None
+        ctrl.reset()
+        self.feed = _ReferenceFeed(spec.reference, dt, self.n_steps)
+        self.replanning = _Replanning(rp, dt, self.n_alloc)
+        self.rec = _Recorder()
+
+    def key(self) -> tuple[Any, ...]:
+        """The lockstep group: flights that can share a :class:`BatchPlant`."""
+        p = self.plant_params
+        return (
+            self.dt,
+            self.n_sub,
+            self.h,
+            self.spec.integrator,
+            self.info["input_delay_steps"],
+            p.motor_tau > 0,
+        )
+
+    def stop(self, status: str, k_done: int) -> None:
+        self.status, self.done, self.k_done = status, True, k_done
+
+    def result(self) -> FlightResult:
+        """The flight's :class:`FlightResult`, as :func:`radarfly.sim.simulate` builds it."""
+        spec = self.spec
+        if self.spec.replanner is not None and self.feed is not None:
+            self.info["replans"] = spec.replanner.records()
+        if self.feed is not None and len(self.rec):
+            self.rec.fill(self.log, self.dt)
+        lg, status = _world_columns(self.log.truncated(self.k_done), spec.world, self.status)
+        metrics = compute_metrics(
+            lg,
+            hover_speed=spec.params.hover_speed,
+            wall_time_s=self.wall,
+            qp_infeasible_steps=int(self.ctrl.qp_infeasible_steps),
+            goal=spec.goal,
+            goal_tolerance=spec.goal_tolerance,
+            status=status,
+        )
+        metrics.update(detection_metrics(spec.world, lg))
+        flown = self.feed.reference if self.feed is not None else self.flown
+        return FlightResult(lg, metrics, status, flown, spec.controller_name, self.info)
+
+
+def _guard(f: _Flight, x: np.ndarray, k: int, t_next: float) -> str | None:
+    """:class:`radarfly.sim.loop._Guards` on row ``x`` (the same tests, the same messages)."""
+    xs = x.tolist()
+    total = sum(xs)
+    if total != total or total in (math.inf, -math.inf):
+        return f"non-finite state at t = {t_next:.2f} s"
+    lo, hi = f.lo, f.hi
+    if not (lo[0] <= xs[0] <= hi[0] and lo[1] <= xs[1] <= hi[1] and lo[2] <= xs[2] <= hi[2]):
+        return f"flyaway: left the flight bounds + {FLYAWAY_MARGIN_M:.0f} m at t = {t_next:.2f} s"
+    if math.cos(xs[6]) * math.cos(xs[7]) <= 0.0:
+        return f"tilt beyond 90 deg at t = {t_next:.2f} s"
+    terrain = f.terrain
+    if terrain is not None and k % TERRAIN_CHECK_EVERY == 0 and xs[2] < float(terrain.height(xs[0], xs[1])):
+        return f"terrain collision at t = {t_next:.2f} s"
+    return None
+
+
+def _fly_batch(flights: list[_Flight]) -> None:
+    """Fly ``flights`` (one lockstep group) together; each ends with its status, rows and wall time."""
+    from radarfly.control.batch import batched_controller
+
+    f0 = flights[0]
+    dt = f0.dt
+    plant = BatchPlant(
+        [f.plant_params for f in flights],
+        f0.spec.integrator,
+        [f.initial for f in flights],
+        f0.n_sub,
+        f0.h,
+        [f.spec.disturbance for f in flights],
+    )
+    rows = list(flights)
+    batched = batched_controller([f.ctrl for f in flights])
+    perf = time.perf_counter
+    wall0 = perf()
+    n_max = max(f.n_alloc for f in flights)
+    with np.errstate(all="ignore"):  # a failing flight may go non-finite: its guard stops it alone
+        for k in range(n_max):
+            t = k * dt
+            ended = [i for i, f in enumerate(rows) if k >= f.feed.n_steps]  # type: ignore[union-attr]
+            for i in ended:
+                rows[i].stop(rows[i].status, k)
+            if ended:
+                keep = np.array([i for i in range(len(rows)) if i not in set(ended)], dtype=int)
+                rows, plant = _keep(rows, plant, keep, batched)
+            if not rows:
+                break
+            if batched is not None:
+                w, failed = _batched_step(rows, plant, batched, k, t)
+            else:
+                w, failed = _object_step(rows, plant, k, t)
+            if failed:
+                keep = np.array([i for i in range(len(rows)) if i not in failed], dtype=int)
+                w = w[keep]
+                rows, plant = _keep(rows, plant, keep, batched)
+                if not rows:
+                    break
+            plant.advance(w)
+            t_next = t + dt
+            x = plant.x
+            stopped = []
+            for i, f in enumerate(rows):
+                why = _guard(f, x[i], k, t_next)
+                if why is not None:
+                    f.stop(why, k + 1)
+                    stopped.append(i)
+            if stopped:
+                keep = np.array([i for i in range(len(rows)) if i not in set(stopped)], dtype=int)
+                rows, plant = _keep(rows, plant, keep, batched)
+                if not rows:
+                    break
+    plant.gusts.sync()
+    wall = perf() - wall0
+    for f in flights:
+        if not f.done:
+            f.stop(f.status, len(f.rec))
+        f.wall = wall / len(flights)
+        f.k_done = len(f.rec)
+
+
+def _keep(
+    rows: list[_Flight], plant: BatchPlant, keep: np.ndarray, batched: Any
+) -> tuple[list[_Flight], BatchPlant]:
+    plant.gusts.sync()
+    plant.keep(keep)
+    if batched is not None:
+        batched.keep(keep)
+    return [rows[i] for i in keep], plant
+
+
+def _measured(rows: list[_Flight], plant: BatchPlant, k: int) -> list[QuadState]:
+    """Each row's true state (the initial state itself at step 0) through its measurement noise."""
+    out = []
+    for i, f in enumerate(rows):
+        state = f.initial if k == 0 else plant.state(i)
+        out.append(f.measure(state) if f.measure is not None else state)
+    return out
+
+
+def _object_step(rows: list[_Flight], plant: BatchPlant, k: int, t: float) -> tuple[np.ndarray, set[int]]:
+    """Each flight's own controller object steps (the specification's step, inside the lockstep)."""
+    perf = time.perf_counter
+    w = np.empty((len(rows), 4))
+    failed: set[int] = set()
+    meas = _measured(rows, plant, k)
+    x = plant.x
+    for i, f in enumerate(rows):
+        feed = f.feed
+        assert feed is not None
+        m = meas[i]
+        if t >= f.replanning.next_poll:
+            f.replanning.poll(k, t, m, feed)
+        ref = feed.at(k, t)
+        t0 = perf()
+        try:
+            cmd = f.ctrl.step(t, m, ref)
+        except Exception as exc:  # noqa: BLE001 - a failing controller ends its flight only
+            f.stop(f"controller error at t = {t:.2f} s: {type(exc).__name__}: {exc}", k)
+            failed.add(i)
+            continue
+        f.rec.add(k, x[i].tolist(), ref, cmd, perf() - t0)
+        w[i] = cmd.motor_speeds
+    return w, failed
+
+
+def _batched_step(
+    rows: list[_Flight], plant: BatchPlant, batched: Any, k: int, t: float
+) -> tuple[np.ndarray, set[int]]:
+    """One array step of a batched controller; each flight's row goes to its recorder."""
+    meas = _measured(rows, plant, k)
+    refs: list[Reference] = []
+    for i, f in enumerate(rows):
+        feed = f.feed
+        assert feed is not None
+        if t >= f.replanning.next_poll:
+            f.replanning.poll(k, t, meas[i], feed)
+        refs.append(feed.at(k, t))
+    t0 = time.perf_counter()
+    out = batched.step(t, meas, refs)
+    share = (time.perf_counter() - t0) / len(rows)
+    x = plant.x
+    failed: set[int] = set()
+    for i, f in enumerate(rows):
+        err = out.errors.get(i)
+        if err is not None:
+            f.stop(f"controller error at t = {t:.2f} s: {type(err).__name__}: {err}", k)
+            failed.add(i)
+            continue
+        f.rec.add(k, x[i].tolist(), refs[i], out.command(i), share)
+    return out.speeds, failed
+
+
+def simulate_many(specs: Sequence[FlightSpec], *, batch: int = DEFAULT_BATCH) -> list[FlightResult]:
+    """Fly ``specs`` in lockstep (batches of ``batch``); the results in input order.
+
+    Each result equals ``simulate(**spec)`` to 1e-9 on every logged array, with the same status and
+    metrics other than the wall-time ones (module doc).
+    """
+    if not (isinstance(batch, int) and batch >= 1):
+        raise ValueError(f"batch must be an integer >= 1, got {batch!r}")
+    flights = [_Flight(s) for s in specs]
+    groups: dict[tuple[Any, ...], list[_Flight]] = defaultdict(list)
+    for f in flights:
+        if not f.done:
+            groups[f.key()].append(f)
+    for members in groups.values():
+        for j in range(0, len(members), batch):
+            _fly_batch(members[j : j + batch])
+    return [f.result() for f in flights]
+
+
+__all__ = [
+    "DEFAULT_BATCH",
+    "BatchPlant",
+    "FlightSpec",
+    "derivative_batch",
+    "motor_terms_batch",
+    "simulate_many",
+]

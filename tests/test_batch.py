@@ -1,0 +1,230 @@
+"""Many flights in lockstep (``rf.fly_many``, :mod:`radarfly.sim.batch`, :mod:`radarfly.control.batch`).
+
+The single-flight code is the specification: the batched plant is checked against ``Quadrotor.step`` on
+random states and inputs, the array PID and LQR against the single controllers step by step, and
+``fly_many`` against ``rf.fly`` flown one by one, with every disturbance on.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import radarfly as rf
+from radarfly.control import make_controller
+from radarfly.control.batch import BatchLQR, BatchPID, batched_controller
+from radarfly.interfaces import Command, Reference
+from radarfly.scenario import DisturbanceConfig
+from radarfly.sim.batch import BatchPlant, FlightSpec, simulate_many
+from radarfly.sim.references import Helix
+from radarfly.vehicle import ExternalInput, Quadrotor, QuadState, VehicleParams
+
+ROOT = Path(__file__).resolve().parents[1]
+#: Every disturbance on: wind, gusts, drag, a force, a mismatched plant, noise on every measured state.
+ALL_ON = {
+    "wind": [2.0, 0.5, 0.0],
+    "drag": [0.2, 0.2, 0.3],
+    "gust_std": 0.5,
+    "gust_tau": 0.7,
+    "force": [0.1, 0.0, -0.05],
+    "mass_scale": 1.1,
+    "inertia_scale": 0.9,
+    "noise_pos_std": 0.01,
+    "noise_vel_std": 0.02,
+    "noise_att_std": 0.002,
+    "noise_rate_std": 0.01,
+}
+COLUMNS = (
+    "t", "pos", "vel", "euler", "omega", "ref_pos", "ref_vel", "ref_yaw", "euler_ref", "thrust", "moments",
+    "motor_speeds", "cbf_active", "cbf_slack", "exposure", "detected", "radar_margin", "terrain_clearance",
+)  # fmt: skip
+WALL = {"wall_time_s", "realtime_factor", "step_time_median_us", "step_time_p99_us", "step_time_max_us"}
+
+
+def disturbed(scn: rf.Scenario, **extra: Any) -> rf.Scenario:
+    return scn.model_copy(update={"disturbance": DisturbanceConfig(**{**ALL_ON, **extra})})
+
+
+@pytest.fixture(scope="module")
+def open_scn() -> rf.Scenario:
+    return disturbed(rf.load_scenario(ROOT / "scenarios" / "open.toml"))
+
+
+def assert_equal_flights(a: rf.FlightResult, b: rf.FlightResult, tol: float = 1e-9) -> None:
+    assert a.status == b.status
+    assert len(a.log) == len(b.log) > 0
+    for c in COLUMNS:
+        x, y = getattr(a.log, c).astype(float), getattr(b.log, c).astype(float)
+        np.testing.assert_allclose(x, y, rtol=0.0, atol=tol, err_msg=c)
+    for k, v in b.metrics.items():
+        if k not in WALL and not k.startswith("step_time"):
+            assert a.metrics[k] == pytest.approx(v, rel=1e-9, abs=1e-9, nan_ok=True), k
+
+
+# --- the batched plant ------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("integrator", ["rk4", "euler"])
+@pytest.mark.parametrize("lag", [0.0, 0.03])
+def test_the_batched_plant_equals_quadrotor_step(integrator: str, lag: float) -> None:
+    rng = np.random.default_rng(5)
+    b, h = 7, 0.004
+    params = [
+        VehicleParams(motor_tau=lag, frame="x" if i % 2 else "+").scaled(1.0 + 0.1 * i, 1.0 - 0.05 * i)
+        for i in range(b)
+    ]
+    states = [
+        QuadState(
+            pos=rng.normal(0, 5, 3),
+            vel=rng.normal(0, 2, 3),
+            euler=rng.normal(0, 0.4, 3),
+            omega=rng.normal(0, 1, 3),
+            motor_speeds=rng.uniform(200, 800, 4) if lag else None,
+        )
+        for _ in range(b)
+    ]
+    plant = BatchPlant(params, integrator, states, 1, h)
+    ext = ExternalInput()
+    for _ in range(5):
+        w = rng.uniform(50.0, 1000.0, (b, 4))  # below and above the motor bounds too: the clamp
+        plant.sub_step(w, np.zeros((b, 9)))
+        for i in range(b):
+            states[i] = Quadrotor(params[i], integrator).step(states[i], w[i], h, ext)  # type: ignore[arg-type]
+            np.testing.assert_allclose(plant.x[i], states[i].as_vector(), rtol=0.0, atol=1e-12)
+            if lag:
+                np.testing.assert_allclose(plant.motors[i], states[i].motor_speeds, rtol=0, atol=1e-12)  # type: ignore[index]
+
+
+def test_the_batched_plant_takes_the_disturbance_as_the_single_one() -> None:
+    rng = np.random.default_rng(2)
+    p = VehicleParams()
+    s = QuadState(pos=np.zeros(3), vel=rng.normal(0, 2, 3), euler=rng.normal(0, 0.3, 3), omega=np.zeros(3))
+    ext = ExternalInput(force=(0.3, -0.2, 0.1), wind=(3.0, -1.0, 0.5), drag=(0.2, 0.25, 0.3))
+    plant = BatchPlant([p], "rk4", [s], 1, 0.005)
+    w = np.full((1, 4), p.hover_speed * 1.01)
+    plant.sub_step(w, np.array([[*ext.force, *ext.wind, *ext.drag]]))
+    nxt = Quadrotor(p).step(s, w[0], 0.005, ext)
+    np.testing.assert_allclose(plant.x[0], nxt.as_vector(), rtol=0.0, atol=1e-12)
+
+
+# --- the array PID and LQR --------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["pid", "lqr"])
+def test_array_baselines_equal_the_single_controllers_step_by_step(name: str) -> None:
+    rng = np.random.default_rng(11)
+    p = VehicleParams()
+    ctrls = [make_controller(name, p.scaled(1.0 + 0.05 * i)) for i in range(5)]
+    singles = [make_controller(name, p.scaled(1.0 + 0.05 * i)) for i in range(5)]
+    batch = batched_controller(ctrls)
+    assert isinstance(batch, BatchPID if name == "pid" else BatchLQR)
+    for k in range(12):
+        t = k * ctrls[0].dt
+        meas = [
+            QuadState(rng.normal(0, 3, 3), rng.normal(0, 2, 3), rng.normal(0, 0.3, 3), rng.normal(0, 1, 3))
+            for _ in ctrls
+        ]
+        refs = [
+            Reference(
+                rng.normal(0, 3, 3), rng.normal(0, 2, 3), rng.normal(0, 2, 3), rng.normal(), rng.normal()
+            )
+            for _ in ctrls
+        ]
+        out = batch.step(t, meas, refs)
+        for i, c in enumerate(singles):
+            cmd: Command = c.step(t, meas[i], refs[i])
+            got = out.command(i)
+            assert got.thrust == pytest.approx(cmd.thrust, rel=0.0, abs=1e-12)
+            np.testing.assert_allclose(got.moments, cmd.moments, rtol=0.0, atol=1e-12)
+            np.testing.assert_allclose(got.motor_speeds, cmd.motor_speeds, rtol=0.0, atol=1e-12)
+            np.testing.assert_allclose(got.info["euler_ref"], cmd.info["euler_ref"], rtol=0.0, atol=1e-12)
+
+
+def test_a_delay_compensated_baseline_has_no_array_form() -> None:
+    p = VehicleParams(input_delay=0.02)
+    assert batched_controller([make_controller("pid", p), make_controller("pid", p)]) is None
+
+
+# --- fly_many against rf.fly one by one -----------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["pid", "lqr", "lpv-mpc-itasmc"])
+def test_fly_many_equals_fly_on_a_disturbed_helix(name: str, open_scn: rf.Scenario) -> None:
+    helix = Helix(duration=2.0)
+    seeds = [0, 1, 2]
+    many = rf.fly_many([open_scn] * 3, name, seeds=seeds, batch=2, trajectory=helix)
+    for seed, res in zip(seeds, many, strict=True):
+        assert res.ok and res.info["seed"] == seed
+        assert_equal_flights(res, rf.fly(open_scn, name, seed, trajectory=helix))
+    assert not np.array_equal(many[0].log.pos, many[1].log.pos)  # the seeds differ: different gusts
+
+
+def test_flights_of_different_lengths_and_a_failing_one_stop_alone(open_scn: rf.Scenario) -> None:
+    short = open_scn.model_copy(update={"sim": open_scn.sim.model_copy(update={"max_time_s": 1.0})})
+    # noise far beyond what the controller can fly through: it tips over, the others fly on
+    wild = disturbed(open_scn, noise_att_std=1.0, noise_rate_std=10.0)
+    missions = [open_scn, short, wild, open_scn]
+    helix = Helix(duration=2.5)
+    many = rf.fly_many(missions, "pid", seeds=[3, 4, 5, 6], trajectory=helix)
+    ones = [rf.fly(m, "pid", s, trajectory=helix) for m, s in zip(missions, [3, 4, 5, 6], strict=True)]
+    assert [r.ok for r in many] == [True, True, False, True]
+    assert len(many[1].log) == 100 < len(many[0].log) == 250
+    assert len(many[2].log) < 250
+    for a, b in zip(many, ones, strict=True):
+        assert_equal_flights(a, b)
+
+
+class _Raises:
+    """A controller that raises at a set time (a minimal Controller: dt, reset, step)."""
+
+    def __init__(self, inner: Any, t_fail: float) -> None:
+        self.inner, self.dt, self.t_fail = inner, inner.dt, t_fail
+
+    def reset(self) -> None:
+        self.inner.reset()
+
+    def step(self, t: float, state: QuadState, ref: Reference) -> Command:
+        if t >= self.t_fail:
+            raise RuntimeError("boom")
+        return self.inner.step(t, state, ref)  # type: ignore[no-any-return]
+
+
+def test_a_controller_exception_ends_its_flight_only() -> None:
+    p = VehicleParams()
+    specs = [
+        FlightSpec(_Raises(make_controller("pid", p), t_fail), Helix(duration=1.0), p)
+        for t_fail in (0.5, 99.0)
+    ]
+    a, b = simulate_many(specs)
+    assert a.status == "controller error at t = 0.50 s: RuntimeError: boom" and len(a.log) == 50
+    assert b.ok and len(b.log) == 100
+    assert_equal_flights(b, rf.sim.simulate(make_controller("pid", p), Helix(duration=1.0), params=p))
+
+
+def test_fly_many_checks_its_arguments(open_scn: rf.Scenario) -> None:
+    with pytest.raises(TypeError, match="seeds"):
+        rf.fly_many([open_scn, open_scn], "pid", seeds=[0])
+    with pytest.raises(TypeError, match="seeds"):
+        rf.fly_many([open_scn], "pid")
+    with pytest.raises(ValueError, match="batch"):
+        rf.fly_many([open_scn], "pid", seeds=[0], batch=0)
+
+
+@pytest.fixture(scope="module")
+def ridge() -> tuple[rf.Scenario, Any, Any]:
+    scn = disturbed(rf.load_scenario(ROOT / "scenarios" / "ridge.toml"))
+    world = rf.World.from_scenario(scn)
+    return scn, world, rf.plan(scn, seed=0, world=world)
+
+
+@pytest.mark.parametrize("name", ["pid", "lqr", "lpv-mpc-itasmc"])
+def test_fly_many_equals_fly_on_a_planned_ridge_mission(name: str, ridge: tuple[Any, Any, Any]) -> None:
+    scn, world, plan = ridge
+    kw: dict[str, Any] = {"plan": plan, "world": world, "duration": 3.0}
+    many = rf.fly_many([scn, scn], name, seeds=[0, 1], **kw)
+    for seed, res in zip([0, 1], many, strict=True):
+        assert res.info["safety_filter"]  # the CBF filter of each flight is in the loop
+        assert_equal_flights(res, rf.fly(scn, name, seed, **kw))
