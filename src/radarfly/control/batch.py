@@ -167,16 +167,22 @@ class _BatchBase:
         self.unmix.keep(rows)
         self.pem, self.cbf = self.pem[rows], self.cbf[rows]
 
-    def _filter(
-        self, t: float, meas: Sequence[QuadState], v: np.ndarray, errors: dict[int, Exception]
-    ) -> None:
+    def step(self, t: float, meas: Sequence[QuadState], refs: Sequence[Reference]) -> BatchOutput:
+        """One control step of every row, from the measured states and the references as objects."""
+        return self.step_arrays(t, stack_states(meas), stack_references(refs))
+
+    def step_arrays(self, t: float, x: np.ndarray, ref: Sequence[np.ndarray]) -> BatchOutput:
+        """One control step: measured states ``x`` (B, 12), ``ref`` as :func:`stack_references` gives."""
+        raise NotImplementedError
+
+    def _filter(self, t: float, x: np.ndarray, v: np.ndarray, errors: dict[int, Exception]) -> None:
         """Each flight's own CBF filter on its row of ``v`` (in place), as ``_Filtered._filter``."""
         for i, c in enumerate(self.ctrls):
             sf = c.safety_filter
             if sf is None:
                 continue
             try:
-                v_safe, info = sf.filter(t, meas[i].pos, meas[i].vel, v[i].copy())
+                v_safe, info = sf.filter(t, x[i, 0:3].copy(), x[i, 3:6].copy(), v[i].copy())
             except Exception as exc:  # noqa: BLE001 - this flight fails, the batch flies on
                 errors[i] = exc
                 continue
@@ -195,17 +201,24 @@ class _BatchBase:
         return np.where(inside[:, None], err, err * f[:, None]), ~inside
 
 
-def _stack(meas: Sequence[QuadState], refs: Sequence[Reference]) -> tuple[np.ndarray, ...]:
-    pos = np.array([m.pos for m in meas])
-    vel = np.array([m.vel for m in meas])
-    euler = np.array([m.euler for m in meas])
-    omega = np.array([m.omega for m in meas])
-    rpos = np.array([r.pos for r in refs])
-    rvel = np.array([r.vel for r in refs])
-    racc = np.array([r.acc for r in refs])
-    ryaw = np.array([float(r.yaw) for r in refs])
-    rrate = np.array([float(r.yaw_rate) for r in refs])
-    return pos, vel, euler, omega, rpos, rvel, racc, ryaw, rrate
+def stack_states(meas: Sequence[QuadState]) -> np.ndarray:
+    """The measured states as one (B, 12) array."""
+    return np.array([m.as_vector() for m in meas]).reshape(len(meas), 12)
+
+
+def stack_references(refs: Sequence[Reference]) -> tuple[np.ndarray, ...]:
+    """The references as arrays: pos, vel, acc (B, 3), yaw, yaw rate (B,)."""
+    return (
+        np.array([r.pos for r in refs], dtype=float).reshape(len(refs), 3),
+        np.array([r.vel for r in refs], dtype=float).reshape(len(refs), 3),
+        np.array([r.acc for r in refs], dtype=float).reshape(len(refs), 3),
+        np.array([float(r.yaw) for r in refs]),
+        np.array([float(r.yaw_rate) for r in refs]),
+    )
+
+
+def _stack(x: np.ndarray, ref: Sequence[np.ndarray]) -> tuple[np.ndarray, ...]:
+    return (x[:, 0:3], x[:, 3:6], x[:, 6:9], x[:, 9:12], *ref)
 
 
 def _euler_rates(euler: np.ndarray, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -250,7 +263,7 @@ class BatchPID(_BatchBase):
             setattr(self, name, getattr(self, name)[rows])
         self.freeze, self.held, self.v = self.freeze[rows], self.held[rows], self.v[rows]
 
-    def _outer(self, t: float, meas: Sequence[QuadState], st: tuple[np.ndarray, ...], errors: Any) -> None:
+    def _outer(self, t: float, x: np.ndarray, st: tuple[np.ndarray, ...], errors: Any) -> None:
         pos, vel, euler, _, rpos, rvel, racc, ryaw, _ = st
         kp, kd, ki = self.pos_k[:, 0:1], self.pos_k[:, 1:2], self.pos_k[:, 2:3]
         dt_o = self.dt * self.outer_divisor
@@ -262,7 +275,7 @@ class BatchPID(_BatchBase):
         self.zpos = np.where(upd, _clip(self.zpos + e * dt_o, -m, m), self.zpos)
         yaw = euler[:, 2]
         v_safe = v.copy()
-        self._filter(t, meas, v_safe, errors)
+        self._filter(t, x, v_safe, errors)
         u1, phi_r, theta_r, lim_h, lim_v = thrust_and_attitude_batch(v_safe, yaw, self.limits)
         held = self.cbf[:, 0] != 0.0
         self.freeze = np.column_stack([lim_h | held, lim_h | held, lim_v | held])
@@ -270,12 +283,12 @@ class BatchPID(_BatchBase):
         self.held = np.column_stack([u1, phi_r, theta_r, yaw_r])
         self.v = v
 
-    def step(self, t: float, meas: Sequence[QuadState], refs: Sequence[Reference]) -> BatchOutput:
+    def step_arrays(self, t: float, x: np.ndarray, ref: Sequence[np.ndarray]) -> BatchOutput:
         """One control step of every row (:meth:`PIDController.step`)."""
-        st = _stack(meas, refs)
+        st = _stack(x, ref)
         errors: dict[int, Exception] = {}
         if self._k % self.outer_divisor == 0:
-            self._outer(t, meas, st, errors)
+            self._outer(t, x, st, errors)
         _, _, euler, omega, _, _, _, _, rrate = st
         u1, ang_ref = self.held[:, 0], self.held[:, 1:4]
         att = self.att_k
@@ -330,9 +343,9 @@ class BatchLQR(_BatchBase):
             setattr(self, name, getattr(self, name)[rows])
         self.freeze = self.freeze[rows]
 
-    def step(self, t: float, meas: Sequence[QuadState], refs: Sequence[Reference]) -> BatchOutput:
+    def step_arrays(self, t: float, x: np.ndarray, ref: Sequence[np.ndarray]) -> BatchOutput:
         """One control step of every row (:meth:`LQRController.step`)."""
-        pos, vel, euler, omega, rpos, rvel, racc, ryaw, rrate = _stack(meas, refs)
+        pos, vel, euler, omega, rpos, rvel, racc, ryaw, rrate = _stack(x, ref)
         errors: dict[int, Exception] = {}
         kx, ky, kz, kyaw = self.kx, self.ky, self.kz, self.kyaw
         yaw = euler[:, 2]
@@ -358,7 +371,7 @@ class BatchLQR(_BatchBase):
         v = np.column_stack(
             [racc[:, 0] + cy * dax - sy * day, racc[:, 1] + sy * dax + cy * day, racc[:, 2] + daz]
         )
-        self._filter(t, meas, v, errors)
+        self._filter(t, x, v, errors)
         u1, phi_c, theta_c, lim_h, lim_v = thrust_and_attitude_batch(v, yaw, self.limits)
         held = self.cbf[:, 0] != 0.0
         self.freeze = np.column_stack([lim_h | held, lim_h | held, lim_v | held])
@@ -379,4 +392,12 @@ class BatchLQR(_BatchBase):
         )
 
 
-__all__ = ["BatchLQR", "BatchOutput", "BatchPID", "batched_controller", "thrust_and_attitude_batch"]
+__all__ = [
+    "BatchLQR",
+    "BatchOutput",
+    "BatchPID",
+    "batched_controller",
+    "stack_references",
+    "stack_states",
+    "thrust_and_attitude_batch",
+]

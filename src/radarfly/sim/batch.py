@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from radarfly.control.batch import BatchOutput, batched_controller, stack_references
 from radarfly.errors import FlightError
 from radarfly.interfaces import Reference
 from radarfly.sim.flightlog import FlightLog, FlightResult
@@ -358,6 +359,8 @@ class _Flight:
         }
         self.status = "ok"
         self.done = False
+        self.arrays = False  # the log was filled by an array step (_ArrayLog), not by the recorder
+        self.noise: np.ndarray | None = None  # the (12,) noise standard deviations (None: no noise)
         self.k_done = 0
         self.wall = 0.0
         self.feed: _ReferenceFeed | None = None
@@ -379,6 +382,10 @@ class _Flight:
         self.lo, self.hi = bounds[:, 0], bounds[:, 1]
         self.terrain = spec.world.terrain if spec.world is not None else None
         self.measure = dist.measure if dist is not None else None
+        if dist is not None and dist.has_noise:
+            c = dist.cfg
+            stds = (c.noise_pos_std, c.noise_vel_std, c.noise_att_std, c.noise_rate_std)
+            self.noise = np.repeat(np.array(stds, dtype=float), 3)
         ctrl.reset()
         self.feed = _ReferenceFeed(spec.reference, dt, self.n_steps)
         self.replanning = _Replanning(rp, dt, self.n_alloc)
@@ -404,7 +411,7 @@ class _Flight:
         spec = self.spec
         if self.spec.replanner is not None and self.feed is not None:
             self.info["replans"] = spec.replanner.records()
-        if self.feed is not None and len(self.rec):
+        if self.feed is not None and len(self.rec) and not self.arrays:
             self.rec.fill(self.log, self.dt)
         lg, status = _world_columns(self.log.truncated(self.k_done), spec.world, self.status)
         metrics = compute_metrics(
@@ -440,8 +447,10 @@ def _guard(f: _Flight, x: np.ndarray, k: int, t_next: float) -> str | None:
 
 def _fly_batch(flights: list[_Flight]) -> None:
     """Fly ``flights`` (one lockstep group) together; each ends with its status, rows and wall time."""
-    from radarfly.control.batch import batched_controller
-
+    batched = batched_controller([f.ctrl for f in flights])
+    if batched is not None:
+        _fly_arrays(flights, batched)
+        return
     f0 = flights[0]
     dt = f0.dt
     plant = BatchPlant(
@@ -453,7 +462,6 @@ def _fly_batch(flights: list[_Flight]) -> None:
         [f.spec.disturbance for f in flights],
     )
     rows = list(flights)
-    batched = batched_controller([f.ctrl for f in flights])
     perf = time.perf_counter
     wall0 = perf()
     n_max = max(f.n_alloc for f in flights)
@@ -465,17 +473,14 @@ def _fly_batch(flights: list[_Flight]) -> None:
                 rows[i].stop(rows[i].status, k)
             if ended:
                 keep = np.array([i for i in range(len(rows)) if i not in set(ended)], dtype=int)
-                rows, plant = _keep(rows, plant, keep, batched)
+                rows, plant = _keep(rows, plant, keep)
             if not rows:
                 break
-            if batched is not None:
-                w, failed = _batched_step(rows, plant, batched, k, t)
-            else:
-                w, failed = _object_step(rows, plant, k, t)
+            w, failed = _object_step(rows, plant, k, t)
             if failed:
                 keep = np.array([i for i in range(len(rows)) if i not in failed], dtype=int)
                 w = w[keep]
-                rows, plant = _keep(rows, plant, keep, batched)
+                rows, plant = _keep(rows, plant, keep)
                 if not rows:
                     break
             plant.advance(w)
@@ -489,7 +494,7 @@ def _fly_batch(flights: list[_Flight]) -> None:
                     stopped.append(i)
             if stopped:
                 keep = np.array([i for i in range(len(rows)) if i not in set(stopped)], dtype=int)
-                rows, plant = _keep(rows, plant, keep, batched)
+                rows, plant = _keep(rows, plant, keep)
                 if not rows:
                     break
     plant.gusts.sync()
@@ -501,13 +506,9 @@ def _fly_batch(flights: list[_Flight]) -> None:
         f.k_done = len(f.rec)
 
 
-def _keep(
-    rows: list[_Flight], plant: BatchPlant, keep: np.ndarray, batched: Any
-) -> tuple[list[_Flight], BatchPlant]:
+def _keep(rows: list[_Flight], plant: BatchPlant, keep: np.ndarray) -> tuple[list[_Flight], BatchPlant]:
     plant.gusts.sync()
     plant.keep(keep)
-    if batched is not None:
-        batched.keep(keep)
     return [rows[i] for i in keep], plant
 
 
@@ -546,31 +547,203 @@ def _object_step(rows: list[_Flight], plant: BatchPlant, k: int, t: float) -> tu
     return w, failed
 
 
-def _batched_step(
-    rows: list[_Flight], plant: BatchPlant, batched: Any, k: int, t: float
-) -> tuple[np.ndarray, set[int]]:
-    """One array step of a batched controller; each flight's row goes to its recorder."""
-    meas = _measured(rows, plant, k)
-    refs: list[Reference] = []
-    for i, f in enumerate(rows):
+class _ArrayLog:
+    """The rows of the array steps of a batch, buffered for ``_CHUNK`` steps, then copied into the logs.
+
+    Column ``c`` of every buffer is flight ``c`` of the batch (fixed while flights drop out); a flight's
+    rows are the steps it flew, from 0 on.
+    """
+
+    def __init__(self, flights: Sequence[_Flight]) -> None:
+        c, g = _CHUNK, len(flights)
+        self.flights = list(flights)
+        self.k0 = 0
+        self.x = np.zeros((c, g, 12))
+        self.rpos, self.rvel, self.er = np.zeros((c, g, 3)), np.zeros((c, g, 3)), np.zeros((c, g, 3))
+        self.ryaw, self.u1, self.slack, self.st = (
+            np.zeros((c, g)),
+            np.zeros((c, g)),
+            np.zeros((c, g)),
+            np.zeros((c, g)),
+        )
+        self.m, self.w = np.zeros((c, g, 3)), np.zeros((c, g, 4))
+        self.active = np.zeros((c, g), dtype=bool)
+        self.n = np.zeros(g, dtype=int)  # rows recorded per flight
+
+    def add(
+        self, k: int, cols: np.ndarray, x: np.ndarray, ref: Sequence[np.ndarray], out: Any, share: float
+    ) -> None:
+        """Record step ``k`` of the flights ``cols``: true states ``x``, references, the array output."""
+        j = k - self.k0
+        self.x[j, cols] = x
+        self.rpos[j, cols], self.rvel[j, cols], self.ryaw[j, cols] = ref[0], ref[1], ref[3]
+        self.u1[j, cols], self.m[j, cols], self.w[j, cols] = out.u1, out.moments, out.speeds
+        self.er[j, cols] = out.euler_ref
+        active = out.cbf[:, 0] != 0.0
+        self.active[j, cols] = active
+        self.slack[j, cols] = np.where(active, out.cbf[:, 1], 0.0)
+        self.st[j, cols] = share
+        self.n[cols] = k + 1
+        if j == _CHUNK - 1:
+            self.flush()
+
+    def flush(self) -> None:
+        """Copy the buffered rows into each flight's log; the next chunk starts."""
+        k0 = self.k0
+        for c, f in enumerate(self.flights):
+            n = min(int(self.n[c]), k0 + _CHUNK) - k0
+            if n <= 0:
+                continue
+            lg, sl = f.log, slice(k0, k0 + n)
+            x = self.x[:n, c]
+            lg.t[sl] = f.dt * np.arange(k0, k0 + n)
+            lg.pos[sl], lg.vel[sl], lg.euler[sl], lg.omega[sl] = x[:, 0:3], x[:, 3:6], x[:, 6:9], x[:, 9:12]
+            lg.ref_pos[sl], lg.ref_vel[sl], lg.ref_yaw[sl] = (
+                self.rpos[:n, c],
+                self.rvel[:n, c],
+                self.ryaw[:n, c],
+            )
+            lg.euler_ref[sl], lg.thrust[sl] = self.er[:n, c], self.u1[:n, c]
+            lg.moments[sl], lg.motor_speeds[sl] = self.m[:n, c], self.w[:n, c]
+            lg.step_time_s[sl], lg.cbf_active[sl], lg.cbf_slack[sl] = (
+                self.st[:n, c],
+                self.active[:n, c],
+                self.slack[:n, c],
+            )
+        self.k0 += _CHUNK
+
+
+def _noisy(rows: list[_Flight], x: np.ndarray) -> np.ndarray:
+    """What the controllers see: ``x`` plus each flight's measurement noise, drawn from its own stream."""
+    noisy = [i for i, f in enumerate(rows) if f.noise is not None]
+    if not noisy:
+        return x
+    xm = x.copy()
+    draws = np.array([rows[i].spec.disturbance.rng.standard_normal(12) for i in noisy])
+    std = np.array([rows[i].noise for i in noisy])
+    xm[noisy] = x[noisy] + std * draws
+    return xm
+
+
+def _references(rows: list[_Flight], k: int, t: float) -> tuple[np.ndarray, ...]:
+    """The references of step ``k`` as arrays; a reference object shared by flights is sampled once."""
+    shared: dict[int, Reference] = {}
+    refs = []
+    for f in rows:
         feed = f.feed
         assert feed is not None
-        if t >= f.replanning.next_poll:
-            f.replanning.poll(k, t, meas[i], feed)
-        refs.append(feed.at(k, t))
-    t0 = time.perf_counter()
-    out = batched.step(t, meas, refs)
-    share = (time.perf_counter() - t0) / len(rows)
-    x = plant.x
-    failed: set[int] = set()
-    for i, f in enumerate(rows):
-        err = out.errors.get(i)
-        if err is not None:
-            f.stop(f"controller error at t = {t:.2f} s: {type(err).__name__}: {err}", k)
-            failed.add(i)
+        if feed.presampled:
+            refs.append(feed.at(k, t))
             continue
-        f.rec.add(k, x[i].tolist(), refs[i], out.command(i), share)
-    return out.speeds, failed
+        key = id(feed.reference)
+        ref = shared.get(key)
+        if ref is None:
+            ref = shared[key] = feed.at(k, t)
+        refs.append(ref)
+    return stack_references(refs)
+
+
+def _array_guards(rows: list[_Flight], x: np.ndarray, k: int, t_next: float) -> list[int]:
+    """:func:`_guard` on every row at once; the rows that stop (each stopped with its reason)."""
+    tot = x.sum(axis=1)
+    lo = np.array([f.lo for f in rows])
+    hi = np.array([f.hi for f in rows])
+    inside = ((lo <= x[:, 0:3]) & (x[:, 0:3] <= hi)).all(axis=1)
+    upright = np.cos(x[:, 6]) * np.cos(x[:, 7]) > 0.0
+    suspect = ~np.isfinite(tot) | ~inside | ~upright
+    if k % TERRAIN_CHECK_EVERY == 0:
+        for i, f in enumerate(rows):
+            if f.terrain is not None and x[i, 2] < float(f.terrain.height(x[i, 0], x[i, 1])):
+                suspect[i] = True
+    stopped = []
+    for i in np.flatnonzero(suspect):
+        why = _guard(rows[i], x[i], k, t_next)  # the single loop's messages, in its order
+        if why is not None:
+            rows[i].stop(why, k + 1)
+            stopped.append(int(i))
+    return stopped
+
+
+def _fly_arrays(flights: list[_Flight], batched: Any) -> None:
+    """Fly one batch with an array controller: every step of every flight as array operations."""
+    f0 = flights[0]
+    dt = f0.dt
+    plant = BatchPlant(
+        [f.plant_params for f in flights],
+        f0.spec.integrator,
+        [f.initial for f in flights],
+        f0.n_sub,
+        f0.h,
+        [f.spec.disturbance for f in flights],
+    )
+    rows = list(flights)
+    cols = np.arange(len(rows))
+    rec = _ArrayLog(flights)
+    perf = time.perf_counter
+    wall0 = perf()
+    replanning = any(f.spec.replanner is not None for f in flights)
+
+    def keep(idx: list[int] | np.ndarray) -> None:
+        nonlocal rows, cols
+        idx = np.asarray(idx, dtype=int)
+        plant.gusts.sync()
+        plant.keep(idx)
+        batched.keep(idx)
+        rows, cols = [rows[i] for i in idx], cols[idx]
+
+    with np.errstate(all="ignore"):
+        for k in range(max(f.n_alloc for f in flights)):
+            t = k * dt
+            ended = [i for i, f in enumerate(rows) if k >= f.feed.n_steps]  # type: ignore[union-attr]
+            if ended:
+                for i in ended:
+                    rows[i].stop(rows[i].status, k)
+                keep([i for i in range(len(rows)) if i not in set(ended)])
+            if not rows:
+                break
+            x = plant.x
+            xm = _noisy(rows, x)
+            if replanning:
+                for i, f in enumerate(rows):
+                    if t >= f.replanning.next_poll:
+                        m = QuadState.from_vector(xm[i], None if plant.motors is None else plant.motors[i])
+                        f.replanning.poll(k, t, f.initial if k == 0 else m, f.feed)  # type: ignore[arg-type]
+            ref = _references(rows, k, t)
+            t0 = perf()
+            out = batched.step_arrays(t, xm, ref)
+            share = (perf() - t0) / len(rows)
+            if out.errors:
+                for i, err in out.errors.items():
+                    rows[i].stop(f"controller error at t = {t:.2f} s: {type(err).__name__}: {err}", k)
+                ok = np.array([i not in out.errors for i in range(len(rows))])
+                rec.add(k, cols[ok], x[ok], [r[ok] for r in ref], _rows_of(out, ok), share)
+                keep(np.flatnonzero(ok))
+                if not rows:
+                    break
+                speeds = out.speeds[ok]
+            else:
+                rec.add(k, cols, x, ref, out, share)
+                speeds = out.speeds
+            plant.advance(speeds)
+            stopped = _array_guards(rows, plant.x, k, t + dt)
+            if stopped:
+                keep([i for i in range(len(rows)) if i not in set(stopped)])
+                if not rows:
+                    break
+    plant.gusts.sync()
+    rec.flush()
+    wall = perf() - wall0
+    for c, f in enumerate(flights):
+        if not f.done:
+            f.stop(f.status, int(rec.n[c]))
+        f.k_done = int(rec.n[c])
+        f.wall = wall / len(flights)
+        f.arrays = True
+
+
+def _rows_of(out: Any, ok: np.ndarray) -> Any:
+    """The rows ``ok`` of an array controller's output."""
+    return BatchOutput(out.u1[ok], out.moments[ok], out.speeds[ok], out.euler_ref[ok], out.cbf[ok], {})
 
 
 def simulate_many(specs: Sequence[FlightSpec], *, batch: int = DEFAULT_BATCH) -> list[FlightResult]:

@@ -1,0 +1,100 @@
+"""Many flights in lockstep (``rf.fly_many``) against the same flights flown one by one (``rf.fly``).
+
+For each controller: N disturbed helix flights (every disturbance on, seeds 0..N-1) flown by
+``rf.fly_many`` in one batch and by ``rf.fly`` one after another, in the same run; the throughput ratio is
+the one-by-one wall time over the lockstep's. The largest difference of the logged states between the two
+is reported beside it (the lockstep is equal to the single flight to 1e-9).
+
+    python benchmarks/batch.py                 # 64 flights of 10 s per controller
+    python benchmarks/batch.py --n 8 --duration 3 --controllers pid
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _report import section, table, write_results  # noqa: E402
+
+import radarfly as rf  # noqa: E402
+from radarfly.scenario import DisturbanceConfig  # noqa: E402
+from radarfly.sim.references import Helix  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+ALL_ON = {
+    "wind": [2.0, 0.5, 0.0],
+    "drag": [0.2, 0.2, 0.3],
+    "gust_std": 0.5,
+    "gust_tau": 0.7,
+    "force": [0.1, 0.0, -0.05],
+    "mass_scale": 1.1,
+    "inertia_scale": 0.9,
+    "noise_pos_std": 0.01,
+    "noise_vel_std": 0.02,
+    "noise_att_std": 0.002,
+    "noise_rate_std": 0.01,
+}
+STATE = ("pos", "vel", "euler", "omega", "motor_speeds")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=64, help="flights per controller (one batch)")
+    ap.add_argument("--duration", type=float, default=10.0, help="simulated seconds per flight")
+    ap.add_argument("--controllers", nargs="+", default=["pid", "lqr", "lpv-mpc-itasmc"])
+    ap.add_argument("--no-write", action="store_true", help="print only; do not write the results file")
+    args = ap.parse_args()
+    scn = rf.load_scenario(ROOT / "scenarios" / "open.toml")
+    scn = scn.model_copy(update={"disturbance": DisturbanceConfig(**ALL_ON)})
+    helix = Helix(duration=args.duration)
+    seeds = list(range(args.n))
+    rows, figures = [], {}
+    for name in args.controllers:
+        rf.fly(scn, name, 0, trajectory=Helix(duration=0.2))  # imports and caches outside the timing
+        t0 = time.perf_counter()
+        many = rf.fly_many([scn] * args.n, name, seeds=seeds, batch=args.n, trajectory=helix)
+        t_many = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        ones = [rf.fly(scn, name, s, trajectory=helix) for s in seeds]
+        t_ones = time.perf_counter() - t0
+        diff = max(
+            float(np.max(np.abs(getattr(a.log, c) - getattr(b.log, c))))
+            for a, b in zip(many, ones, strict=True)
+            for c in STATE
+        )
+        ok = sum(r.ok for r in many)
+        ratio = t_ones / t_many
+        sim_s = args.n * args.duration
+        rows.append([name, args.n, ok, round(t_ones, 2), round(t_many, 2), round(ratio, 1),
+                     round(sim_s / t_ones, 1), round(sim_s / t_many, 1), f"{diff:.1e}"])  # fmt: skip
+        figures[f"throughput_ratio_{name}"] = round(ratio, 2)
+        figures[f"max_state_difference_{name}"] = diff
+        print(
+            f"{name}: one by one {t_ones:.2f} s, lockstep {t_many:.2f} s, ratio {ratio:.1f}x, diff {diff:.1e}"
+        )
+    load = os.getloadavg()[0]
+    figures["load_1min"] = round(load, 2)
+    cols = ["controller", "flights", "ok", "one by one, s", "lockstep, s", "ratio", "RTF one by one",
+            "RTF lockstep", "max |state diff|"]  # fmt: skip
+    what = (
+        f"{args.n} disturbed helix flights of {args.duration:g} s (wind, gusts, drag, force, mismatched "
+        "plant, noise; seeds 0..N-1) per controller, flown by rf.fly_many in one batch against the same "
+        "flights flown by rf.fly one by one, in the same run; ratio = one-by-one wall time / lockstep wall "
+        "time (preparation included on both sides). RTF is the aggregate real-time factor. The cascade's "
+        "control step is each flight's own object inside the lockstep (its array form is not built); PID "
+        f"and LQR are stepped as arrays. 1-min load average at the end: {load:.2f}."
+    )
+    if not args.no_write:
+        write_results(
+            "batch", [section("batch", "Many flights in lockstep", what, [table(cols, rows)], figures)]
+        )
+
+
+if __name__ == "__main__":
+    main()
