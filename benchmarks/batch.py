@@ -20,9 +20,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _report import section, table, write_results  # noqa: E402
-
 import radarfly as rf  # noqa: E402
+from _report import section, table, write_results  # noqa: E402
 from radarfly.scenario import DisturbanceConfig  # noqa: E402
 from radarfly.sim.references import Helix  # noqa: E402
 

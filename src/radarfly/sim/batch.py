@@ -58,10 +58,10 @@ _CHUNK = 256
 
 
 def _plant_columns(params: Sequence[VehicleParams]) -> dict[str, np.ndarray]:
-    """The per-flight constants of the plant as (B, 1) columns (``_plant_constants`` of each flight)."""
+    """The per-flight constants of the plant as (B,) arrays (``_plant_constants`` of each flight)."""
 
     def col(values: Sequence[float]) -> np.ndarray:
-        return np.array(values, dtype=float)[:, None]
+        return np.array(values, dtype=float)
 
     return {
         "m": col([p.mass for p in params]),
@@ -73,44 +73,44 @@ def _plant_columns(params: Sequence[VehicleParams]) -> dict[str, np.ndarray]:
         "ixx": col([p.Ixx for p in params]),
         "iyy": col([p.Iyy for p in params]),
         "izz": col([p.Izz for p in params]),
-        "xf": np.array([p.frame == "x" for p in params])[:, None],
+        "xf": np.array([p.frame == "x" for p in params]),
         "lo": col([p.omega_min for p in params]),
         "hi": col([p.omega_max for p in params]),
     }
 
 
 def motor_terms_batch(w: np.ndarray, c: dict[str, np.ndarray]) -> np.ndarray:
-    """(U1, U2, U3, U4, Omega) of the rotor speeds ``w`` (B, 4), as the single plant's motor terms."""
-    w1, w2, w3, w4 = w[:, 0:1], w[:, 1:2], w[:, 2:3], w[:, 3:4]
+    """(U1, U2, U3, U4, Omega) (5, B) of the rotor speeds ``w`` (4, B), as the single plant's motor terms."""
+    w1, w2, w3, w4 = w
     s1, s2, s3, s4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
     ct_arm, xf = c["ct_arm"], c["xf"]
-    u2 = np.where(xf, ct_arm * (s1 + s2 - s3 - s4), ct_arm * (s2 - s4))
-    u3 = np.where(xf, ct_arm * (s2 + s3 - s1 - s4), ct_arm * (s3 - s1))
-    return np.hstack(
+    if xf.any():
+        u2 = np.where(xf, ct_arm * (s1 + s2 - s3 - s4), ct_arm * (s2 - s4))
+        u3 = np.where(xf, ct_arm * (s2 + s3 - s1 - s4), ct_arm * (s3 - s1))
+    else:
+        u2, u3 = ct_arm * (s2 - s4), ct_arm * (s3 - s1)
+    return np.array(
         [c["ct"] * (s1 + s2 + s3 + s4), u2, u3, c["cq"] * (-s1 + s2 - s3 + s4), w1 - w2 + w3 - w4]
     )
 
 
 def derivative_batch(x: np.ndarray, u: np.ndarray, c: dict[str, np.ndarray], ext: np.ndarray) -> np.ndarray:
-    """The state derivative of B flights (B, 12): :func:`radarfly.vehicle.derivative` row by row.
+    """The state derivative of B flights, (12, B): :func:`radarfly.vehicle.derivative` column by column.
 
-    ``u`` the motor terms (B, 5) of :func:`motor_terms_batch`, ``ext`` (B, 9) the force, wind and drag.
-    The operations are the single plant's, in its order (the rows equal it to the last bit).
+    ``x`` (12, B) the states, ``u`` (5, B) the motor terms of :func:`motor_terms_batch`, ``ext`` (9, B) the
+    force, wind and drag. The operations are the single plant's, in its order (equal to the last bit).
     """
-    vx, vy, vz = x[:, 3:4], x[:, 4:5], x[:, 5:6]
-    phi, theta, psi = x[:, 6:7], x[:, 7:8], x[:, 8:9]
-    p, q, r = x[:, 9:10], x[:, 10:11], x[:, 11:12]
-    u1, u2, u3, u4, big_omega = u[:, 0:1], u[:, 1:2], u[:, 2:3], u[:, 3:4], u[:, 4:5]
+    _, _, _, vx, vy, vz, phi, theta, psi, p, q, r = x
+    u1, u2, u3, u4, big_omega = u
     m, g, jtp, ixx, iyy, izz = c["m"], c["g"], c["jtp"], c["ixx"], c["iyy"], c["izz"]
-    fx, fy, fz = ext[:, 0:1], ext[:, 1:2], ext[:, 2:3]
-    wx, wy, wz = ext[:, 3:4], ext[:, 4:5], ext[:, 5:6]
-    dx, dy, dz = ext[:, 6:7], ext[:, 7:8], ext[:, 8:9]
+    fx, fy, fz, wx, wy, wz, dx, dy, dz = ext
 
     cf, sf = np.cos(phi), np.sin(phi)
     cth, sth = np.cos(theta), np.sin(theta)
     cp, sp = np.cos(psi), np.sin(psi)
-    r11, r12, r13 = cp * cth, cp * sth * sf - sp * cf, cp * sth * cf + sp * sf
-    r21, r22, r23 = sp * cth, sp * sth * sf + cp * cf, sp * sth * cf - cp * sf
+    cp_sth, sp_sth = cp * sth, sp * sth  # (cp sth) sf: the single plant's order of the products
+    r11, r12, r13 = cp * cth, cp_sth * sf - sp * cf, cp_sth * cf + sp * sf
+    r21, r22, r23 = sp * cth, sp_sth * sf + cp * cf, sp_sth * cf - cp * sf
     r31, r32, r33 = -sth, cth * sf, cth * cf
 
     ub = r11 * vx + r21 * vy + r31 * vz
@@ -134,14 +134,14 @@ def derivative_batch(x: np.ndarray, u: np.ndarray, c: dict[str, np.ndarray], ext
     ay = r21 * ax_b + r22 * ay_b + r23 * az_b
     az = r31 * ax_b + r32 * ay_b + r33 * az_b
 
-    tan_theta = sth / cth  # euler_rates_from_trig, written out on the columns
+    tan_theta = sth / cth  # euler_rates_from_trig, written out on the rows
     yaw_part = sf * q + cf * r
     dphi, dtheta, dpsi = p + yaw_part * tan_theta, cf * q - sf * r, yaw_part / cth
 
     dp = ((iyy - izz) * q * r - jtp * q * big_omega + u2) / ixx
     dq = ((izz - ixx) * p * r + jtp * p * big_omega + u3) / iyy
     dr = ((ixx - iyy) * p * q + u4) / izz
-    return np.hstack([vx, vy, vz, ax, ay, az, dphi, dtheta, dpsi, dp, dq, dr])
+    return np.array([vx, vy, vz, ax, ay, az, dphi, dtheta, dpsi, dp, dq, dr])
 
 
 class _Gusts:
@@ -171,11 +171,13 @@ class _Gusts:
                 a[i], c[i] = ai, cfg.gust_std * math.sqrt(1.0 - ai * ai)
                 self.gusty.append(i)
         self.a, self.c = a, c
+        self._base_t = np.ascontiguousarray(self.base.T)
 
     def keep(self, rows: np.ndarray) -> None:
         """Keep only ``rows`` (in that order)."""
         self.models = [self.models[i] for i in rows]
         self.base, self.gust, self.a, self.c = self.base[rows], self.gust[rows], self.a[rows], self.c[rows]
+        self._base_t = np.ascontiguousarray(self.base.T)
         pos = {int(r): j for j, r in enumerate(rows)}
         self.gusty = [pos[i] for i in self.gusty if i in pos]
 
@@ -186,12 +188,13 @@ class _Gusts:
         return np.stack([self.models[i].rng.standard_normal((n_sub, 3)) for i in self.gusty])
 
     def external(self, j: int, draws: np.ndarray | None) -> np.ndarray:
-        """The (B, 9) input of sub-step ``j`` (advancing the gusts with ``draws[:, j]``)."""
-        ext = self.base.copy()
-        if draws is not None:
-            g = self.gusty
-            self.gust[g] = self.a[g] * self.gust[g] + self.c[g] * draws[:, j]
-            ext[:, 3:6] += self.gust
+        """The (9, B) input of sub-step ``j`` (advancing the gusts with ``draws[:, j]``)."""
+        if draws is None:
+            return self._base_t
+        g = self.gusty
+        self.gust[g] = self.a[g] * self.gust[g] + self.c[g] * draws[:, j]
+        ext = self._base_t.copy()
+        ext[3:6] += self.gust.T
         return ext
 
     def sync(self) -> None:
@@ -245,35 +248,48 @@ class BatchPlant:
         self.c = _plant_columns(params)
         self.lag = lags.pop()
         self.n_delay = delays.pop()
-        self.x = np.array([s.as_vector() for s in initial], dtype=float).reshape(b, 12)
+        # stored transposed, (12, B) and (4, B): each state component is one contiguous row
+        self._xt = np.ascontiguousarray(
+            np.array([s.as_vector() for s in initial], dtype=float).reshape(b, 12).T
+        )
         starts = [
             np.full(4, p.hover_speed) if s.motor_speeds is None else np.asarray(s.motor_speeds, float)
             for p, s in zip(params, initial, strict=True)
         ]
-        start = np.array(starts).reshape(b, 4)
-        self.motors: np.ndarray | None = start.copy() if self.lag else None
-        self.alpha = np.array([[math.exp(-h / p.motor_tau) if self.lag else 0.0] for p in params])
+        start = np.ascontiguousarray(np.array(starts).reshape(b, 4).T)
+        self._mt: np.ndarray | None = start.copy() if self.lag else None
+        self.alpha = np.array([math.exp(-h / p.motor_tau) if self.lag else 0.0 for p in params])
         self._fifo = np.repeat(start[None], self.n_delay, axis=0) if self.n_delay else None
         self._head = 0
         self.gusts = _Gusts(disturbances if disturbances is not None else [None] * b, h)
 
+    @property
+    def x(self) -> np.ndarray:
+        """The true states, (B, 12) (a view)."""
+        return self._xt.T
+
+    @property
+    def motors(self) -> np.ndarray | None:
+        """The rotor speeds of the motor lag, (B, 4) (a view; None without lag)."""
+        return None if self._mt is None else self._mt.T
+
     def __len__(self) -> int:
-        return int(self.x.shape[0])
+        return int(self._xt.shape[1])
 
     def keep(self, rows: np.ndarray) -> None:
         """Keep only the flights of ``rows`` (indices into the current rows, in order)."""
-        self.x = self.x[rows]
+        self._xt = self._xt[:, rows]
         self.c = {k: v[rows] for k, v in self.c.items()}
         self.alpha = self.alpha[rows]
-        if self.motors is not None:
-            self.motors = self.motors[rows]
+        if self._mt is not None:
+            self._mt = self._mt[:, rows]
         if self._fifo is not None:
-            self._fifo = self._fifo[:, rows]
+            self._fifo = self._fifo[:, :, rows]
         self.gusts.keep(rows)
 
     def state(self, i: int) -> QuadState:
         """The true state of row ``i``."""
-        return QuadState.from_vector(self.x[i], None if self.motors is None else self.motors[i])
+        return QuadState.from_vector(self._xt[:, i], None if self._mt is None else self._mt[:, i])
 
     def _delayed(self, w: np.ndarray) -> np.ndarray:
         fifo = self._fifo
@@ -286,32 +302,36 @@ class BatchPlant:
 
     def sub_step(self, w: np.ndarray, ext: np.ndarray) -> None:
         """One sub-step of every row with commands ``w`` (B, 4) and inputs ``ext`` (B, 9)."""
+        self._sub_step(np.ascontiguousarray(w.T), np.ascontiguousarray(ext.T))
+
+    def _sub_step(self, w: np.ndarray, ext: np.ndarray) -> None:
         c, h = self.c, self.h
         lo, hi = c["lo"], c["hi"]
         cmd = np.where(w < lo, lo, np.where(w > hi, hi, w))  # NaN stays NaN, as the single plant's clamp
-        if self.motors is not None:
-            nxt = cmd + (self.motors - cmd) * self.alpha
-            speeds = 0.5 * (self.motors + nxt)
-            self.motors = nxt
+        if self._mt is not None:
+            nxt = cmd + (self._mt - cmd) * self.alpha
+            speeds = 0.5 * (self._mt + nxt)
+            self._mt = nxt
         else:
             speeds = cmd
         u = motor_terms_batch(speeds, c)
-        x, f = self.x, derivative_batch
+        x, f = self._xt, derivative_batch
         if self.integrator == "euler":
-            self.x = x + h * f(x, u, c, ext)
+            self._xt = x + h * f(x, u, c, ext)
             return
         h2 = 0.5 * h
         k1 = f(x, u, c, ext)
         k2 = f(x + h2 * k1, u, c, ext)
         k3 = f(x + h2 * k2, u, c, ext)
         k4 = f(x + h * k3, u, c, ext)
-        self.x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        self._xt = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
     def advance(self, w: np.ndarray) -> None:
         """Hold the commands ``w`` (B, 4), rad/s, over one control period (``n_sub`` sub-steps)."""
+        wt = np.ascontiguousarray(w.T)
         draws = self.gusts.draws(self.n_sub)
         for j in range(self.n_sub):
-            self.sub_step(self._delayed(w), self.gusts.external(j, draws))
+            self._sub_step(self._delayed(wt), self.gusts.external(j, draws))
 
 
 @dataclass
@@ -337,7 +357,9 @@ class FlightSpec:
 class _Flight:
     """One flight of the lockstep: what :func:`radarfly.sim.simulate` sets up before its loop."""
 
-    def __init__(self, spec: FlightSpec) -> None:
+    def __init__(
+        self, spec: FlightSpec, bounds_cache: dict[tuple[int, float], np.ndarray] | None = None
+    ) -> None:
         self.spec = spec
         ctrl = self.ctrl = as_flown(spec.controller)
         dt = self.dt = float(ctrl.dt)
@@ -378,7 +400,14 @@ class _Flight:
             else _initial_state(spec.reference, spec.params)
         )
         self.info["input_delay_steps"] = int(round(self.plant_params.input_delay / self.h))
-        bounds = _flight_bounds(spec.world, spec.bounds, spec.reference, duration)
+        if spec.world is None and spec.bounds is None and bounds_cache is not None:
+            # the reference's extent: one sampling per reference object (flights often share one)
+            key = (id(spec.reference), duration)
+            if key not in bounds_cache:
+                bounds_cache[key] = _flight_bounds(None, None, spec.reference, duration)
+            bounds = bounds_cache[key]
+        else:
+            bounds = _flight_bounds(spec.world, spec.bounds, spec.reference, duration)
         self.lo, self.hi = bounds[:, 0], bounds[:, 1]
         self.terrain = spec.world.terrain if spec.world is not None else None
         self.measure = dist.measure if dist is not None else None
@@ -656,11 +685,11 @@ def _array_guards(rows: list[_Flight], x: np.ndarray, k: int, t_next: float) -> 
             if f.terrain is not None and x[i, 2] < float(f.terrain.height(x[i, 0], x[i, 1])):
                 suspect[i] = True
     stopped = []
-    for i in np.flatnonzero(suspect):
+    for i in np.flatnonzero(suspect).tolist():
         why = _guard(rows[i], x[i], k, t_next)  # the single loop's messages, in its order
         if why is not None:
             rows[i].stop(why, k + 1)
-            stopped.append(int(i))
+            stopped.append(i)
     return stopped
 
 
@@ -754,7 +783,8 @@ def simulate_many(specs: Sequence[FlightSpec], *, batch: int = DEFAULT_BATCH) ->
     """
     if not (isinstance(batch, int) and batch >= 1):
         raise ValueError(f"batch must be an integer >= 1, got {batch!r}")
-    flights = [_Flight(s) for s in specs]
+    cache: dict[tuple[int, float], np.ndarray] = {}
+    flights = [_Flight(s, cache) for s in specs]
     groups: dict[tuple[Any, ...], list[_Flight]] = defaultdict(list)
     for f in flights:
         if not f.done:
