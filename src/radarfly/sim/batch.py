@@ -326,10 +326,15 @@ class BatchPlant:
         k4 = f(x + h * k3, u, c, ext)
         self._xt = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
-    def advance(self, w: np.ndarray) -> None:
-        """Hold the commands ``w`` (B, 4), rad/s, over one control period (``n_sub`` sub-steps)."""
+    def advance(self, w: np.ndarray, draws: np.ndarray | None = None) -> None:
+        """Hold the commands ``w`` (B, 4), rad/s, over one control period (``n_sub`` sub-steps).
+
+        ``draws``: the gusty rows' normal draws of the step, (G, n_sub, 3), if the caller took them from
+        the flights' streams (None: drawn here, one call per gusty flight).
+        """
         wt = np.ascontiguousarray(w.T)
-        draws = self.gusts.draws(self.n_sub)
+        if draws is None:
+            draws = self.gusts.draws(self.n_sub)
         for j in range(self.n_sub):
             self._sub_step(self._delayed(wt), self.gusts.external(j, draws))
 
@@ -383,6 +388,7 @@ class _Flight:
         self.done = False
         self.arrays = False  # the log was filled by an array step (_ArrayLog), not by the recorder
         self.noise: np.ndarray | None = None  # the (12,) noise standard deviations (None: no noise)
+        self.n_draws = 0
         self.k_done = 0
         self.wall = 0.0
         self.feed: _ReferenceFeed | None = None
@@ -415,6 +421,9 @@ class _Flight:
             c = dist.cfg
             stds = (c.noise_pos_std, c.noise_vel_std, c.noise_att_std, c.noise_rate_std)
             self.noise = np.repeat(np.array(stds, dtype=float), 3)
+        gusty = dist is not None and dist.cfg.gust_std > 0.0
+        # normal draws per control step: the noise, then the sub-steps' gusts
+        self.n_draws = (12 if self.noise is not None else 0) + (3 * self.n_sub if gusty else 0)
         ctrl.reset()
         self.feed = _ReferenceFeed(spec.reference, dt, self.n_steps)
         self.replanning = _Replanning(rp, dt, self.n_alloc)
@@ -642,16 +651,33 @@ class _ArrayLog:
         self.k0 += _CHUNK
 
 
-def _noisy(rows: list[_Flight], x: np.ndarray) -> np.ndarray:
-    """What the controllers see: ``x`` plus each flight's measurement noise, drawn from its own stream."""
-    noisy = [i for i, f in enumerate(rows) if f.noise is not None]
+def _noisy(rows: list[_Flight], x: np.ndarray, n_sub: int) -> tuple[np.ndarray, np.ndarray | None]:
+    """What the controllers see (``x`` plus each flight's noise) and the gust draws of the step.
+
+    One call per flight and control step on its own Generator: its 12 noise draws, then its ``n_sub``
+    gusts' 3 draws each, the order in which the single flight reads its stream (the measurement, then the
+    sub-steps). A Generator's ``standard_normal(n)`` reads the stream as ``n`` single draws do.
+    """
+    noisy, noise, gusts = [], [], []
+    for i, f in enumerate(rows):
+        n = f.n_draws
+        if not n:
+            continue
+        z = f.spec.disturbance.rng.standard_normal(n)
+        if f.noise is not None:
+            noisy.append(i)
+            noise.append(z[:12])
+            if n > 12:
+                gusts.append(z[12:])
+        else:
+            gusts.append(z)
+    gust_draws = np.array(gusts).reshape(len(gusts), n_sub, 3) if gusts else None
     if not noisy:
-        return x
+        return x, gust_draws
     xm = x.copy()
-    draws = np.array([rows[i].spec.disturbance.rng.standard_normal(12) for i in noisy])
     std = np.array([rows[i].noise for i in noisy])
-    xm[noisy] = x[noisy] + std * draws
-    return xm
+    xm[noisy] = x[noisy] + std * np.array(noise)
+    return xm, gust_draws
 
 
 def _references(rows: list[_Flight], k: int, t: float) -> tuple[np.ndarray, ...]:
@@ -731,7 +757,7 @@ def _fly_arrays(flights: list[_Flight], batched: Any) -> None:
             if not rows:
                 break
             x = plant.x
-            xm = _noisy(rows, x)
+            xm, gust_draws = _noisy(rows, x, plant.n_sub)
             if replanning:
                 for i, f in enumerate(rows):
                     if t >= f.replanning.next_poll:
@@ -753,7 +779,7 @@ def _fly_arrays(flights: list[_Flight], batched: Any) -> None:
             else:
                 rec.add(k, cols, x, ref, out, share)
                 speeds = out.speeds
-            plant.advance(speeds)
+            plant.advance(speeds, gust_draws)
             stopped = _array_guards(rows, plant.x, k, t + dt)
             if stopped:
                 keep([i for i in range(len(rows)) if i not in set(stopped)])
