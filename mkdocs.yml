@@ -106,6 +106,7 @@ nav:
       - Detection and risk: guide/detection.md
       - Maps and export: guide/maps.md
       - Campaigns and Dask: guide/campaigns.md
+      - Many flights in lockstep: guide/batch.md
       - Reproducing the paper: guide/paper.md
       # - Reproducibility: guide/reproducibility.md
       # - Risk as a budget: guide/risk.md

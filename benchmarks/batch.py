@@ -47,17 +47,22 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=64, help="flights per controller (one batch)")
     ap.add_argument("--duration", type=float, default=10.0, help="simulated seconds per flight")
     ap.add_argument("--controllers", nargs="+", default=["pid", "lqr", "lpv-mpc-itasmc"])
+    ap.add_argument("--scale-n", type=int, default=256, help="a larger batch, PID only (0: skip)")
+    ap.add_argument("--scale-duration", type=float, default=2.0, help="its flights' simulated seconds")
     ap.add_argument("--no-write", action="store_true", help="print only; do not write the results file")
     args = ap.parse_args()
     scn = rf.load_scenario(ROOT / "scenarios" / "open.toml")
     scn = scn.model_copy(update={"disturbance": DisturbanceConfig(**ALL_ON)})
-    helix = Helix(duration=args.duration)
-    seeds = list(range(args.n))
     rows, figures = [], {}
-    for name in args.controllers:
+    runs = [(name, args.n, args.duration) for name in args.controllers]
+    if args.scale_n:
+        runs.append(("pid", args.scale_n, args.scale_duration))
+    for name, n, duration in runs:
+        helix = Helix(duration=duration)
+        seeds = list(range(n))
         rf.fly(scn, name, 0, trajectory=Helix(duration=0.2))  # imports and caches outside the timing
         t0 = time.perf_counter()
-        many = rf.fly_many([scn] * args.n, name, seeds=seeds, batch=args.n, trajectory=helix)
+        many = rf.fly_many([scn] * n, name, seeds=seeds, batch=n, trajectory=helix)
         t_many = time.perf_counter() - t0
         t0 = time.perf_counter()
         ones = [rf.fly(scn, name, s, trajectory=helix) for s in seeds]
@@ -69,20 +74,22 @@ def main() -> None:
         )
         ok = sum(r.ok for r in many)
         ratio = t_ones / t_many
-        sim_s = args.n * args.duration
-        rows.append([name, args.n, ok, round(t_ones, 2), round(t_many, 2), round(ratio, 1),
+        sim_s = n * duration
+        rows.append([name, n, duration, ok, round(t_ones, 2), round(t_many, 2), round(ratio, 1),
                      round(sim_s / t_ones, 1), round(sim_s / t_many, 1), f"{diff:.1e}"])  # fmt: skip
-        figures[f"throughput_ratio_{name}"] = round(ratio, 2)
-        figures[f"max_state_difference_{name}"] = diff
+        tag = name if n == args.n else f"{name}_{n}"
+        figures[f"throughput_ratio_{tag}"] = round(ratio, 2)
+        figures[f"max_state_difference_{tag}"] = diff
         print(
             f"{name}: one by one {t_ones:.2f} s, lockstep {t_many:.2f} s, ratio {ratio:.1f}x, diff {diff:.1e}"
         )
     load = os.getloadavg()[0]
     figures["load_1min"] = round(load, 2)
-    cols = ["controller", "flights", "ok", "one by one, s", "lockstep, s", "ratio", "RTF one by one",
+    cols = ["controller", "flights", "flight, s", "ok", "one by one, s", "lockstep, s", "ratio", "RTF one by one",
             "RTF lockstep", "max |state diff|"]  # fmt: skip
     what = (
-        f"{args.n} disturbed helix flights of {args.duration:g} s (wind, gusts, drag, force, mismatched "
+        f"{args.n} disturbed helix flights of {args.duration:g} s (and {args.scale_n} of "
+        f"{args.scale_duration:g} s for PID, a larger batch) (wind, gusts, drag, force, mismatched "
         "plant, noise; seeds 0..N-1) per controller, flown by rf.fly_many in one batch against the same "
         "flights flown by rf.fly one by one, in the same run; ratio = one-by-one wall time / lockstep wall "
         "time (preparation included on both sides). RTF is the aggregate real-time factor. The cascade's "
