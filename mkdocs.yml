@@ -106,11 +106,12 @@ nav:
       - Detection and risk: guide/detection.md
       - Maps and export: guide/maps.md
       - Campaigns and Dask: guide/campaigns.md
+      - Many flights in lockstep: guide/batch.md
       - Reproducing the paper: guide/paper.md
       # - Reproducibility: guide/reproducibility.md
       # - Risk as a budget: guide/risk.md
       # - Learning environments: guide/learning.md
-      # - The planner page: guide/serve.md
+      - The planner page: guide/serve.md
   - Concepts:
       - Architecture: architecture.md
       - The model: concepts/model.md
