@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from radarfly.control.baselines import LQRController, PIDController, PidTelemetry
+from radarfly.control.position import InversionLimits
 from radarfly.interfaces import Command, Reference, Telemetry
 from radarfly.vehicle import QuadState
 
@@ -53,13 +54,14 @@ def _wrap(a: np.ndarray) -> np.ndarray:
 class _Limits:
     """:class:`~radarfly.control.position.InversionLimits` of B controllers, as (B,) arrays."""
 
-    def __init__(self, limits: Sequence[Any]) -> None:
-        def arr(name: str) -> np.ndarray:
-            return np.array([getattr(lim, name) for lim in limits], dtype=float)
-
-        self.mass, self.g, self.tan_tilt_max = arr("mass"), arr("g"), arr("tan_tilt_max")
-        self.min_lift_acc, self.u1_min, self.u1_max = arr("min_lift_acc"), arr("u1_min"), arr("u1_max")
-        self.tilt_lift = arr("tilt_lift")
+    def __init__(self, limits: Sequence[InversionLimits]) -> None:
+        rows = np.array(
+            [(m.mass, m.g, m.tan_tilt_max, m.min_lift_acc, m.u1_min, m.u1_max, m.tilt_lift) for m in limits],
+            dtype=float,
+        ).reshape(-1, 7)
+        self.mass, self.g, self.tan_tilt_max = rows[:, 0].copy(), rows[:, 1].copy(), rows[:, 2].copy()
+        self.min_lift_acc, self.u1_min, self.u1_max = rows[:, 3].copy(), rows[:, 4].copy(), rows[:, 5].copy()
+        self.tilt_lift = rows[:, 6].copy()
 
     def keep(self, rows: np.ndarray) -> None:
         for k, v in vars(self).items():
@@ -264,8 +266,9 @@ class BatchPID(_BatchBase):
     def keep(self, rows: np.ndarray) -> None:
         """Keep the flights of ``rows`` (in order)."""
         self._keep_common(rows)
-        for name in ("pos_k", "att_k", "inertia", "pos_int_max", "att_int_max", "sw", "zpos", "zatt"):
-            setattr(self, name, getattr(self, name)[rows])
+        self.pos_k, self.att_k, self.inertia = self.pos_k[rows], self.att_k[rows], self.inertia[rows]
+        self.pos_int_max, self.att_int_max = self.pos_int_max[rows], self.att_int_max[rows]
+        self.sw, self.zpos, self.zatt = self.sw[rows], self.zpos[rows], self.zatt[rows]
         self.freeze, self.held, self.v = self.freeze[rows], self.held[rows], self.v[rows]
 
     def _outer(self, t: float, x: np.ndarray, st: tuple[np.ndarray, ...], errors: Any) -> None:
@@ -344,8 +347,10 @@ class BatchLQR(_BatchBase):
     def keep(self, rows: np.ndarray) -> None:
         """Keep the flights of ``rows`` (in order)."""
         self._keep_common(rows)
-        for name in ("kx", "ky", "kz", "kyaw", "int_max", "g", "mass", "hover", "alpha", "acting", "z"):
-            setattr(self, name, getattr(self, name)[rows])
+        self.kx, self.ky, self.kz, self.kyaw = self.kx[rows], self.ky[rows], self.kz[rows], self.kyaw[rows]
+        self.int_max, self.g, self.mass = self.int_max[rows], self.g[rows], self.mass[rows]
+        self.hover, self.alpha = self.hover[rows], self.alpha[rows]
+        self.acting, self.z = self.acting[rows], self.z[rows]
         self.freeze = self.freeze[rows]
 
     def step_arrays(self, t: float, x: np.ndarray, ref: Sequence[np.ndarray]) -> BatchOutput:

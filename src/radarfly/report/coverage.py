@@ -67,7 +67,7 @@ def coverage_shell(world: World, radar: Radar, n_az: int = 48, n_el: int = 24) -
 CLEAR, MASKED, VISIBLE, UNDERGROUND = 0, 1, 2, 3
 
 
-def coverage_slice(world: Any, points: np.ndarray, t: float | None = None) -> np.ndarray:
+def coverage_slice(world: World, points: np.ndarray, t: float | None = None) -> np.ndarray:
     """Classify points (..., 3) against the radars' coverage: the visible slice of the coverage spheres.
 
     Each point gets one code: :data:`VISIBLE` (inside some radar's coverage sphere and in its line of
@@ -83,7 +83,7 @@ def coverage_slice(world: Any, points: np.ndarray, t: float | None = None) -> np
     flat = p.reshape(-1, 3)
     n = len(flat)
     above = flat[:, 2] > world.terrain.height(flat[:, 0], flat[:, 1])
-    if getattr(world, "has_timed_radars", False):
+    if world.has_timed_radars:
         margins = np.asarray(world.radar_margin(flat, t), float)
         inside = np.any(margins <= 0.0, axis=-1) if margins.shape[-1] else np.zeros(n, bool)
     else:
@@ -105,7 +105,7 @@ def coverage_slice(world: Any, points: np.ndarray, t: float | None = None) -> np
 _WINDOWS: weakref.WeakKeyDictionary[Any, dict[tuple[float, ...], list[Any]]] = weakref.WeakKeyDictionary()
 
 
-def _windows(world: Any, x: np.ndarray, y: np.ndarray) -> list[Any]:
+def _windows(world: World, x: np.ndarray, y: np.ndarray) -> list[Any]:
     """Per still radar: its window of the grid, the window's x and y, the radar, and its line of sight.
 
     The line of sight is the masking ray's height over the window (the horizon table's
@@ -117,7 +117,7 @@ def _windows(world: Any, x: np.ndarray, y: np.ndarray) -> list[Any]:
     if key in per_world:
         return per_world[key]
     out = []
-    masking = getattr(world, "terrain_masking", True)
+    masking = world.terrain_masking
     for radar in world.radars:
         a, r = np.asarray(radar.antenna, float), float(radar.coverage_radius)
         i0, i1 = np.searchsorted(x, a[0] - r), np.searchsorted(x, a[0] + r, side="right")
@@ -127,7 +127,7 @@ def _windows(world: Any, x: np.ndarray, y: np.ndarray) -> list[Any]:
         gx, gy = np.meshgrid(x[i0:i1], y[j0:j1])
         table = radar.horizon
         ray: Any = None
-        if masking:
+        if masking and table is not None:  # a world's radars are bound: each has its table
             ray = table.mask_height(gx, gy) if not table.lowering else table
         out.append(((slice(j0, j1), slice(i0, i1)), gx, gy, radar, ray))
     per_world[key] = out
@@ -135,7 +135,7 @@ def _windows(world: Any, x: np.ndarray, y: np.ndarray) -> list[Any]:
 
 
 def coverage_grid(
-    world: Any, x: np.ndarray, y: np.ndarray, z: np.ndarray, ground: np.ndarray, t: float | None = None
+    world: World, x: np.ndarray, y: np.ndarray, z: np.ndarray, ground: np.ndarray, t: float | None = None
 ) -> np.ndarray:
     """:func:`coverage_slice` of the grid ``x`` (nx,) by ``y`` (ny,) at heights ``z`` (ny, nx), faster.
 
@@ -148,7 +148,7 @@ def coverage_grid(
     """
     x, y = np.asarray(x, float), np.asarray(y, float)
     z, ground = np.asarray(z, float), np.asarray(ground, float)
-    if getattr(world, "has_timed_radars", False):
+    if world.has_timed_radars:
         gx, gy = np.meshgrid(x, y)
         return coverage_slice(world, np.stack([gx, gy, z], axis=-1), t)
     above = z > ground

@@ -31,7 +31,7 @@ from collections import OrderedDict
 from collections.abc import AsyncIterator
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from starlette.applications import Starlette
 from starlette.concurrency import run_in_threadpool
@@ -52,6 +52,9 @@ from radarfly.serve.scenarios import (
     scenario_toml,
     world_key,
 )
+
+if TYPE_CHECKING:
+    from radarfly.scenario import Scenario
 
 #: Largest request body, bytes (a scenario of a few hundred radars is ~100 kB).
 MAX_BODY_BYTES = 1_000_000
@@ -164,7 +167,7 @@ class PlannerApp:
         return scn
 
     @staticmethod
-    def seed(data: dict[str, Any], scn: Any) -> int:
+    def seed(data: dict[str, Any], scn: Scenario) -> int:
         """The request's planner seed (default: the scenario's)."""
         seed = data.get("seed", scn.seed)
         if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2**63:

@@ -114,7 +114,7 @@ def flight_summary(result: Any) -> dict[str, Any]:
         for e in result.info.get("replans", [])
     ]
     return {
-        "status": str(getattr(result, "status", "ok")),
+        "status": str(result.status),
         "t": np.round(log.t[idx], 3).tolist() if n else [],
         "xyz": [[None if not np.isfinite(v) else round(float(v), 2) for v in p] for p in pos],
         "metrics": {k: (float(v) if isinstance(v, np.floating) else v) for k, v in metrics.items()},

@@ -16,11 +16,15 @@ from __future__ import annotations
 import base64
 import math
 import weakref
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from radarfly.report.coverage import coverage_grid
+
+if TYPE_CHECKING:
+    from radarfly.scenario import Scenario
+    from radarfly.world import World
 
 #: Cells along the longer side of the layers' grid.
 GRID_CELLS = 240
@@ -50,7 +54,7 @@ def _nice_step(span: float, lines: int = 6) -> float:
     return float(next(m * mag for m in (1.0, 2.0, 5.0, 10.0) if m * mag >= raw))
 
 
-def geo_lines(scn: Any, bounds: np.ndarray) -> list[dict[str, Any]]:
+def geo_lines(scn: Scenario, bounds: np.ndarray) -> list[dict[str, Any]]:
     """Latitude and longitude lines over the bounds of a ``[geo]`` scenario (local x, y polylines, m)."""
     if scn.geo is None:
         return []
@@ -75,7 +79,7 @@ def geo_lines(scn: Any, bounds: np.ndarray) -> list[dict[str, Any]]:
     return out
 
 
-def terrain_picture(world: Any, scn: Any) -> dict[str, Any]:
+def terrain_picture(world: World, scn: Scenario) -> dict[str, Any]:
     """The terrain layer: hillshade bytes, contour polylines, height range and the lat/lon lines."""
     import contourpy
 
@@ -112,7 +116,7 @@ _GRIDS: weakref.WeakKeyDictionary[Any, tuple[np.ndarray, np.ndarray, np.ndarray]
 )
 
 
-def grid_ground(world: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def grid_ground(world: World) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The layers' grid of ``world`` and the terrain's height there: ``x`` (nx,), ``y`` (ny,), (ny, nx)."""
     if world not in _GRIDS:
         x, y = grid_axes(world.bounds)
@@ -121,7 +125,7 @@ def grid_ground(world: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return _GRIDS[world]
 
 
-def slice_heights(world: Any, altitude: float, mode: str) -> np.ndarray:
+def slice_heights(world: World, altitude: float, mode: str) -> np.ndarray:
     """Heights (ny, nx) of the grid at ``altitude``: absolute z (``mode="z"``) or above ground ("agl")."""
     ground = grid_ground(world)[2]
     if mode == "agl":
@@ -131,7 +135,7 @@ def slice_heights(world: Any, altitude: float, mode: str) -> np.ndarray:
     raise ValueError(f"altitude mode must be 'z' or 'agl', got {mode!r}")
 
 
-def slice_points(world: Any, altitude: float, mode: str) -> np.ndarray:
+def slice_points(world: World, altitude: float, mode: str) -> np.ndarray:
     """The grid's points (ny, nx, 3) at ``altitude``: absolute z (``mode="z"``) or above ground ("agl")."""
     x, y = grid_axes(world.bounds)
     gx, gy = np.meshgrid(x, y)
@@ -144,7 +148,7 @@ def slice_points(world: Any, altitude: float, mode: str) -> np.ndarray:
     return np.stack([gx, gy, gz], axis=-1)
 
 
-def coverage_layer(world: Any, altitude: float, mode: str = "z", t: float | None = None) -> dict[str, Any]:
+def coverage_layer(world: World, altitude: float, mode: str = "z", t: float | None = None) -> dict[str, Any]:
     """Coverage codes of the grid at one altitude (``coverage_slice``'s codes, one byte a cell)."""
     x, y, ground = grid_ground(world)
     code = coverage_grid(world, x, y, slice_heights(world, altitude, mode), ground, t)
@@ -159,7 +163,7 @@ def coverage_layer(world: Any, altitude: float, mode: str = "z", t: float | None
     }
 
 
-def exposure_layer(world: Any, altitude: float, mode: str = "z", t: float | None = None) -> dict[str, Any]:
+def exposure_layer(world: World, altitude: float, mode: str = "z", t: float | None = None) -> dict[str, Any]:
     """Exposure (0-1) of the grid at one altitude, quantised to 0-255; 0 under the terrain."""
     pts = slice_points(world, altitude, mode)
     flat = pts.reshape(-1, 3)
@@ -172,7 +176,7 @@ def exposure_layer(world: Any, altitude: float, mode: str = "z", t: float | None
     return {"nx": nx, "ny": ny, "exposure": b64(np.rint(e * 255.0)), "max": float(e.max(initial=0.0))}
 
 
-def radars_at(world: Any, t: float) -> list[dict[str, Any]]:
+def radars_at(world: World, t: float) -> list[dict[str, Any]]:
     """Each radar's station (x, y) and antenna height at ``t`` and whether it is on then."""
     from radarfly.world.threats import antenna_at
 

@@ -23,12 +23,16 @@ from __future__ import annotations
 import threading
 from collections import OrderedDict
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from radarfly.errors import RadarflyError
 from radarfly.serve.scenarios import content_key, scenario_json
+
+if TYPE_CHECKING:
+    from radarfly.scenario import Scenario
+    from radarfly.world import World
 
 #: Spacing in time of the spline samples P(seen) and the margin are computed on, s.
 SAMPLE_DT = 0.1
@@ -44,7 +48,7 @@ class RouteExportError(RadarflyError):
     """The planned spline fails the straight-leg test somewhere: no waypoints can fix it."""
 
 
-def route_detection(world: Any, trajectory: Any, dt: float = SAMPLE_DT) -> tuple[float, list[float]]:
+def route_detection(world: World, trajectory: Any, dt: float = SAMPLE_DT) -> tuple[float, list[float]]:
     """P(seen at least once) of a vehicle flying ``trajectory`` level at its yaw: total, per radar."""
     from radarfly.world.flight_detection import flight_detection
 
@@ -55,7 +59,7 @@ def route_detection(world: Any, trajectory: Any, dt: float = SAMPLE_DT) -> tuple
     return float(total) + 0.0, [float(p) + 0.0 for p in per_radar]  # no -0.0
 
 
-def detection_limit(scn: Any) -> float | None:
+def detection_limit(scn: Scenario) -> float | None:
     """``[mission] max_detection_probability`` where the schema has it (None: absent or no limit)."""
     value = getattr(scn.mission, "max_detection_probability", None)
     return None if value is None else float(value)
@@ -70,11 +74,11 @@ class PlanCache:
         self._lock = threading.Lock()
 
     @staticmethod
-    def key(scn: Any, seed: int) -> str:
+    def key(scn: Scenario, seed: int) -> str:
         """The cache key of a plan: the scenario's content and the seed."""
         return content_key(scenario_json(scn), int(seed))
 
-    def get(self, scn: Any, seed: int) -> Any | None:
+    def get(self, scn: Scenario, seed: int) -> Any | None:
         """The prepared mission of ``scn`` and ``seed`` if planned already."""
         k = self.key(scn, seed)
         with self._lock:
@@ -83,7 +87,7 @@ class PlanCache:
                 return self._items[k]
         return None
 
-    def put(self, scn: Any, seed: int, prep: Any) -> None:
+    def put(self, scn: Scenario, seed: int, prep: Any) -> None:
         """Keep a prepared mission."""
         with self._lock:
             self._items[self.key(scn, seed)] = prep
@@ -91,7 +95,7 @@ class PlanCache:
                 self._items.popitem(last=False)
 
 
-def prepare(scn: Any, seed: int, world: Any, cache: PlanCache) -> Any:
+def prepare(scn: Scenario, seed: int, world: World, cache: PlanCache) -> Any:
     """The prepared mission (plan, spline) of ``scn`` with ``seed`` in ``world``, from ``cache`` if there."""
     from radarfly.pipeline import prepare_mission
 

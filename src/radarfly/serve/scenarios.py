@@ -17,9 +17,12 @@ import threading
 import tomllib
 from collections import OrderedDict
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from radarfly.errors import ScenarioError
+
+if TYPE_CHECKING:
+    from radarfly.scenario import Scenario
 
 #: Most radars a scenario sent to the page's server may have (a larger one is refused with a message).
 MAX_RADARS = 500
@@ -43,7 +46,7 @@ class Folders:
         return any(p == d or d in p.parents for d in (self.scenario_dir, self.out_dir))
 
 
-def scenario_json(scn: Any) -> dict[str, Any]:
+def scenario_json(scn: Scenario) -> dict[str, Any]:
     """The scenario as the page holds it: its validated fields (defaults filled), JSON types, no None."""
     data: dict[str, Any] = scn.model_dump(mode="json", exclude_none=True)
     for section, keys in _LATLON_KEYS.items():
@@ -97,7 +100,7 @@ def _plain(value: Any) -> Any:
     return value
 
 
-def scenario_toml(scn: Any) -> str:
+def scenario_toml(scn: Scenario) -> str:
     """The scenario as a TOML document that :func:`radarfly.load_scenario` loads to the same scenario."""
     import tomli_w
 
@@ -115,7 +118,7 @@ def content_key(*parts: Any) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:32]
 
 
-def world_key(scn: Any) -> str:
+def world_key(scn: Scenario) -> str:
     """What a world depends on: terrain, radars, bounds, the vehicle's cross-section and the globe."""
     d = scenario_json(scn)
     return content_key(d["world"], d["terrain"], d["radars"], d.get("vehicle", {}).get("rcs"), d.get("geo"))
@@ -130,7 +133,7 @@ class WorldCache:
         self._lock = threading.Lock()
         self._building: dict[str, threading.Lock] = {}
 
-    def get(self, scn: Any) -> Any:
+    def get(self, scn: Scenario) -> Any:
         """The world of ``scn`` (built and its tables prepared on first use)."""
         from radarfly.world import World
 

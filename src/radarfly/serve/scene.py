@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from radarfly.scenario import Scenario
+    from radarfly.world import World
 
 
 def _line(points: Any, name: str, colour: str, width: int, dash: str = "solid") -> Any:
@@ -21,7 +25,7 @@ def _line(points: Any, name: str, colour: str, width: int, dash: str = "solid") 
     )
 
 
-def scene_json(world: Any, scn: Any, route: Any = None, track: Any = None) -> str:
+def scene_json(world: World, scn: Scenario, route: Any = None, track: Any = None) -> str:
     """Plotly figure JSON: terrain, visible coverage shells (``report.html``'s), route, track, start, goal."""
     import plotly.graph_objects as go
 
