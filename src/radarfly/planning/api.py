@@ -135,10 +135,17 @@ def plan(
     -------
     Plan
 
+    With ``[mission] max_detection_probability = p``, the shortest route found whose P(seen), its spline
+    flown at its time law, is at most ``p`` (:func:`~radarfly.planning.risk_budget.plan_within_limit`: up
+    to :data:`~radarfly.planning.risk_budget.MAX_SEARCHES` plans on the risk cost, each with
+    :data:`~radarfly.planning.risk_budget.SEARCH_SHARE` of the budget); ``info["p_seen"]`` is that P(seen),
+    the flight metric's own function on the spline (docs/guide/risk.md).
+
     Raises
     ------
     PlanningError
         When the start or goal is invalid, or no path is found within the budget (``reason`` says why);
+        with a detection limit, when no route found meets it (the least P(seen) reached and its length);
         :class:`~radarfly.planning.budget.SetupTimeoutError` (a subclass) when the set-up took the budget.
     ValueError
         When the backend name is not registered.
@@ -146,6 +153,13 @@ def plan(
     name = scn.planner.backend if backend is None else backend
     runner = planner_backend(name)
     world = World.from_scenario(scn) if world is None else world
+    if getattr(scn.mission, "max_detection_probability", None) is not None:  # risk as a budget
+        from radarfly.planning.risk_budget import plan_within_limit
+
+        total = scn.planner.time_budget_s if time_budget_s is None else float(time_budget_s)
+        return plan_within_limit(
+            scn, lambda v, b: plan(v, seed, b, world=world, backend=backend), world, float(total)
+        )
     # The budget starts here, once the world exists: the set-up (checker, line-of-sight tables) counts,
     # and a cold table build stops at the budget's end (what it built stays in the disk cache).
     t0 = time.perf_counter()

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import itertools
 import time
+from collections.abc import Callable
 
 import numpy as np
 from scipy.sparse import csr_matrix
@@ -83,13 +84,20 @@ class LazyLattice:
             query.block_corridor(path, 4.0 * self.spacing)
         return out
 
-    def search(self, start: np.ndarray, goal: np.ndarray, exposure_weight: float = 0.0) -> LatticeSearch:
+    def search(
+        self,
+        start: np.ndarray,
+        goal: np.ndarray,
+        exposure_weight: float = 0.0,
+        rate: Callable[[np.ndarray], np.ndarray] | None = None,
+    ) -> LatticeSearch:
         """Join the lattice graph to ``start`` and ``goal``, ready for repeated searches.
 
-        Each is joined to the valid vertices it sees within 1.5 spacings.
+        Each is joined to the valid vertices it sees within 1.5 spacings. ``rate``: the penalty per metre
+        of path at points (default the exposure; :meth:`radarfly.planning.risk.RiskCost.rate` on risk).
         """
         return LatticeSearch(
-            self, np.asarray(start, dtype=float), np.asarray(goal, dtype=float), exposure_weight
+            self, np.asarray(start, dtype=float), np.asarray(goal, dtype=float), exposure_weight, rate
         )
 
     def path(self, start: np.ndarray, goal: np.ndarray, deadline: float) -> np.ndarray | None:
@@ -108,15 +116,21 @@ class LazyLattice:
 class LatticeSearch:
     """The lattice graph of one start/goal pair, with the edge weights found so far (lazy checks).
 
-    Edge weights are lengths, times ``1 + exposure_weight x`` the mean exposure of the two ends when an
-    exposure weight is given (the planners' edge cost, its integral by the trapezoid rule).
+    Edge weights are lengths, times ``1 + exposure_weight x`` the mean penalty rate of the two ends when a
+    weight is given (the planners' edge cost, its integral by the trapezoid rule; the rate is the exposure,
+    or the risk per metre when the planner's cost is ``"risk"``).
 
     :meth:`shortest` gives the shortest valid lattice path; :meth:`block_corridor` then bars its
     neighbourhood so that the next call finds a path that goes another way.
     """
 
     def __init__(
-        self, lattice: LazyLattice, start: np.ndarray, goal: np.ndarray, exposure_weight: float = 0.0
+        self,
+        lattice: LazyLattice,
+        start: np.ndarray,
+        goal: np.ndarray,
+        exposure_weight: float = 0.0,
+        rate: Callable[[np.ndarray], np.ndarray] | None = None,
     ) -> None:
         self.lattice = lattice
         n = len(lattice.points)
@@ -132,7 +146,8 @@ class LatticeSearch:
             used = np.zeros(n + 2, dtype=bool)
             used[self.src] = used[self.dst] = True
             exposure = np.zeros(n + 2)
-            exposure[used] = lattice.checker.world.exposure(self.pts[used])
+            penalty = lattice.checker.world.exposure if rate is None else rate
+            exposure[used] = penalty(self.pts[used])
             self.weight *= 1.0 + exposure_weight * 0.5 * (exposure[self.src] + exposure[self.dst])
         self.checked = np.zeros(len(self.src), dtype=bool)
         self.checked[len(lattice.src) :] = True  # the attachment edges were checked by _visible_vertices

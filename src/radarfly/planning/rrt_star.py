@@ -193,7 +193,8 @@ class RRTStar:
             return tree, 1
         if self.opt.warm_start and lattice_fits(self.checker, deadline - time.perf_counter()):
             until = time.perf_counter() + self.opt.warm_start_share * (deadline - time.perf_counter())
-            self._lattice = LazyLattice(self.checker).search(self.start, self.goal, self.cost.weight)
+            rate = getattr(self.cost.integral, "rate", None)  # the risk per metre on planner.cost = "risk"
+            self._lattice = LazyLattice(self.checker).search(self.start, self.goal, self.cost.weight, rate)
             path = self._lattice.shortest(until)
             if path is not None:
                 self._lattice_paths = [path]

@@ -1,0 +1,294 @@
+"""Risk as a budget: the shortest route whose P(seen) stays within ``[mission] max_detection_probability``.
+
+The analyst sets a limit ``p`` on the probability that any radar sees the vehicle at least once along the
+route; :func:`plan_within_limit` returns the shortest route it finds whose spline, flown at its time law,
+meets it (docs/guide/risk.md; the method and its measured optimality gap: docs/decisions/0030).
+
+The method: a Lagrangian search over the weight of the planner's risk cost
+-----------------------------------------------------------------------------
+A route is a plan of ``planner.cost = "risk"`` at the weight ``lambda`` (m of length per nat of
+``-log P(unseen)``): the edge cost ``length + lambda x risk``, the Lagrangian of "shortest route with risk
+at most R". The search runs at most :data:`MAX_SEARCHES` plans, all on the same world (the radars'
+horizon tables built once) with the same seed:
+
+1. ``lambda = 0``, the shortest route; it is returned if it meets the target;
+2. ``lambda`` = that route's length (one nat worth the whole route), then, while the target is missed,
+   a larger weight: the log-log secant of the last two points (``log R`` against ``log lambda``) aimed at
+   the target, at least :data:`MIN_STEP` and at most :data:`MAX_STEP` times the last;
+3. once a weight meets the target and a smaller one does not, the log-space regula falsi between the
+   two (Illinois), until the bracket is narrower than :data:`BRACKET_RATIO` or the searches are spent;
+4. no weight meets it and a larger weight no longer lowers the risk (:data:`PLATEAU`): the least-risk
+   route has been reached and the limit cannot be met.
+
+Every route is judged on its **exact P(seen)**, never the planner's risk cost (a planning surrogate, see
+:mod:`radarfly.planning.risk`): :func:`route_detection` flies its spline perfectly at the sim's rate, the
+hover at the goal included, and counts the looks with
+:func:`radarfly.world.flight_detection.flight_detection`, the flight metric's own function. The target
+is the limit less a reserve, ``RESERVE x p``: a disturbed flight's looks fall at other times and places
+than the plan's, and the reserve keeps room for that (docs/guide/risk.md). The result is the shortest
+route that meets the target; when none does but one meets ``p`` itself, the shortest of those
+(``info["risk_reserve_met"] = False``); when none meets ``p``, :class:`~radarfly.errors.PlanningError`
+names the least P(seen) reached and that route's length.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from radarfly.errors import PlanningError
+from radarfly.planning.risk import continuous_look_period
+from radarfly.world.flight_detection import FlightDetection, flight_detection, reference_euler
+
+if TYPE_CHECKING:
+    from radarfly.planning.api import Plan
+    from radarfly.scenario import Scenario
+    from radarfly.world import World
+
+#: The planner aims at ``RESERVE x max_detection_probability``: room for a disturbed flight's looks.
+RESERVE = 0.9
+#: Most plans one constrained search runs (the length-only one included).
+MAX_SEARCHES = 5
+#: Each plan's share of the time budget (``MAX_SEARCHES x SEARCH_SHARE`` of it at most, plus the checks).
+SEARCH_SHARE = 0.9
+#: The search stops once the bracketing weights are closer than this ratio.
+BRACKET_RATIO = 1.5
+#: Smallest and largest factor between two successive weights while no weight meets the target.
+MIN_STEP, MAX_STEP = 3.0, 100.0
+#: The search for a weight that meets the target stops when a larger weight's risk (nats) is not below
+#: this fraction of the least risk of the smaller weights: the least-risk route has been reached.
+PLATEAU = 0.95
+#: Largest weight tried, m per nat (``planner.exposure_weight``'s own bound is 1e9).
+MAX_WEIGHT = 1.0e9
+
+
+@dataclass(frozen=True)
+class RouteRisk:
+    """The exact P(seen) of one route's spline flown perfectly."""
+
+    p_seen: float
+    """P(seen at least once by any radar)."""
+    per_radar: list[float]
+    """The same per radar, scenario order."""
+    detection: FlightDetection
+    """The looks (for the curve over time and the map of where the risk is taken)."""
+
+
+def flight_times(trajectory: Any, scn: Scenario) -> np.ndarray:
+    """The times a mission flight of ``trajectory`` logs, s: the simulator's (:func:`radarfly.sim.simulate`).
+
+    One sample every ``controller.dt`` for the spline + ``sim.extra_time_s`` (the hover at the goal),
+    at most ``sim.max_time_s``.
+    """
+    dt = continuous_look_period(scn)
+    duration = min(float(trajectory.duration) + float(scn.sim.extra_time_s), float(scn.sim.max_time_s))
+    return dt * np.arange(max(1, int(round(duration / dt))))
+
+
+def route_detection(world: World, trajectory: Any, scn: Scenario) -> RouteRisk:
+    """The looks along ``trajectory`` flown perfectly: the mission flight's log, sampled as the sim does.
+
+    The positions of the spline at :func:`flight_times` (the goal during the hover), the attitude a
+    perfect tracker flies (:func:`~radarfly.world.flight_detection.reference_euler`), and the flight
+    metric's own function (:func:`~radarfly.world.flight_detection.flight_detection`).
+    """
+    t = flight_times(trajectory, scn)
+    pos, _vel, acc, yaw, _rate = trajectory.sample_many(t)
+    found = flight_detection(world, t, pos, reference_euler(acc, yaw), continuous_look_period(scn))
+    p_all, per_radar = found.probabilities
+    return RouteRisk(p_all + 0.0, [p + 0.0 for p in per_radar], found)
+
+
+def remaining_limit(limit: float, p_so_far: float) -> float:
+    """The limit of the rest of a flight that has been seen with probability ``p_so_far``.
+
+    ``1 - (1 - limit) / (1 - p_so_far)``: the whole flight then stays within ``limit`` (the looks of the
+    rest independent of those flown). Zero or below when the flight has already spent its budget.
+    """
+    if p_so_far >= 1.0:
+        return -math.inf
+    return 1.0 - (1.0 - limit) / (1.0 - p_so_far)
+
+
+@dataclass
+class _Point:
+    weight: float
+    plan: Plan
+    risk: RouteRisk
+
+    @property
+    def nats(self) -> float:
+        return -math.log1p(-min(self.risk.p_seen, 1.0 - 1e-300))
+
+    def record(self, target: float) -> dict[str, Any]:
+        return {
+            "weight": self.weight,
+            "length": float(self.plan.length),
+            "p_seen": self.risk.p_seen,
+            "meets_target": self.risk.p_seen <= target,
+            "planning_time_s": float(self.plan.planning_time_s),
+        }
+
+
+def _variant(scn: Scenario, weight: float) -> Scenario:
+    planner = {"cost": "risk", "exposure_weight": weight} if weight > 0.0 else {"cost": "length"}
+    if weight == 0.0:
+        planner["exposure_weight"] = 0.0
+    return scn.with_updates(planner=planner, mission={"max_detection_probability": None})
+
+
+def _next_weight(points: list[_Point], target_nats: float) -> float:
+    """The next weight while none meets the target: the log-log secant, clamped (module doc)."""
+    last = points[-1]
+    if last.weight == 0.0:
+        return max(float(last.plan.length), 1.0)
+    prev = points[-2] if len(points) >= 2 and points[-2].weight > 0.0 else None
+    step = 10.0
+    if prev is not None and last.nats > 0.0 and prev.nats > 0.0 and target_nats > 0.0:
+        slope = (math.log(last.nats) - math.log(prev.nats)) / (math.log(last.weight) - math.log(prev.weight))
+        if slope < -1e-3:  # more weight, less risk: aim the secant at the target
+            step = math.exp(min((math.log(target_nats) - math.log(last.nats)) / slope, math.log(MAX_STEP)))
+    return float(min(last.weight * min(max(step, MIN_STEP), MAX_STEP), MAX_WEIGHT))
+
+
+def _plateau(points: list[_Point]) -> bool:
+    """More weight no longer lowers the risk: the last plan's within :data:`PLATEAU` of the least before."""
+    weighted = [p for p in points if p.weight > 0.0]
+    if len(weighted) < 2:
+        return False
+    return weighted[-1].nats >= PLATEAU * min(p.nats for p in weighted[:-1])
+
+
+def _between(lo: _Point, hi: _Point, target_nats: float, side: int) -> float:
+    """Regula falsi in (log weight, log nats) between ``lo`` (misses) and ``hi`` (meets); Illinois halving."""
+    a, b = math.log(lo.weight), math.log(hi.weight)
+    fa = math.log(max(lo.nats, 1e-300)) - math.log(target_nats)
+    fb = math.log(max(hi.nats, 1e-300)) - math.log(target_nats)
+    if side > 1:
+        fa *= 0.5 ** (side - 1)
+    elif side < -1:
+        fb *= 0.5 ** (-side - 1)
+    x = b - fb * (b - a) / (fb - fa) if fa != fb else 0.5 * (a + b)
+    # stay strictly inside the bracket: at least a tenth of its width from either end
+    x = min(max(x, a + 0.1 * (b - a)), b - 0.1 * (b - a))
+    return math.exp(x)
+
+
+def plan_within_limit(
+    scn: Scenario,
+    plan_one: Callable[[Scenario, float], Plan],
+    world: World,
+    budget_s: float,
+) -> Plan:
+    """The shortest route found whose exact P(seen) is at most ``scn.mission.max_detection_probability``.
+
+    ``plan_one(variant, budget)`` plans one variant of ``scn`` (the risk weight set, no limit) on
+    ``world`` with the search's seed. The returned plan's ``info`` gets ``p_seen``, ``p_seen_per_radar``,
+    ``max_detection_probability``, ``risk_target`` (``RESERVE x`` the limit), ``risk_reserve_met``,
+    ``risk_weight`` (the chosen weight) and ``risk_search`` (every plan tried: weight, length, P(seen));
+    its ``planning_time_s`` is the whole search's.
+
+    Raises
+    ------
+    PlanningError
+        No route within the limit: the least P(seen) reached, that route's length and weight.
+    """
+    limit = scn.mission.max_detection_probability
+    if limit is None:
+        raise ValueError("scn.mission.max_detection_probability is not set")
+    target = RESERVE * float(limit)
+    target_nats = -math.log1p(-target)
+    t0 = time.perf_counter()
+    points: list[_Point] = []
+
+    def run(weight: float) -> _Point | None:
+        variant = _variant(scn, weight)
+        try:
+            found = plan_one(variant, SEARCH_SHARE * budget_s)
+        except PlanningError:
+            if weight == 0.0:
+                raise  # no route at all
+            return None
+        point = _Point(weight, found, route_detection(world, found.trajectory(variant, world), variant))
+        points.append(point)
+        return point
+
+    first = run(0.0)
+    assert first is not None
+    lo: _Point | None = first if first.risk.p_seen > target else None
+    hi: _Point | None = None if lo is not None else first
+    weight = _next_weight(points, target_nats)
+    side = 0
+    while hi is not first and len(points) < MAX_SEARCHES:
+        point = run(weight)
+        if point is None:
+            break
+        if point.risk.p_seen <= target:
+            hi, side = point, (side - 1 if side < 0 else -1)
+        else:
+            lo, side = point, (side + 1 if side > 0 else 1)
+        if hi is None:
+            if weight >= MAX_WEIGHT or _plateau(points):
+                break
+            weight = _next_weight(points, target_nats)
+            continue
+        assert lo is not None
+        if lo.weight == 0.0:  # the shortest route misses, the first weight meets: a smaller weight
+            weight = hi.weight / MIN_STEP
+            continue
+        if hi.weight / lo.weight < BRACKET_RATIO:
+            break
+        weight = _between(lo, hi, target_nats, side)
+    return _result(scn, points, float(limit), target, time.perf_counter() - t0)
+
+
+def _result(scn: Scenario, points: list[_Point], limit: float, target: float, elapsed: float) -> Plan:
+    records = [p.record(target) for p in points]
+    within = [p for p in points if p.risk.p_seen <= target] or [p for p in points if p.risk.p_seen <= limit]
+    if not within:
+        least = min(points, key=lambda p: (p.risk.p_seen, p.plan.length))
+        raise PlanningError(
+            f"no route within mission.max_detection_probability = {limit:g}: the least P(seen) reached is "
+            f"{least.risk.p_seen:.3g} (route {least.plan.length:.0f} m, risk weight {least.weight:.3g} "
+            f"m/nat, {len(points)} plans)",
+            partial={"least": least.plan, "p_seen": least.risk.p_seen, "risk_search": records},
+        )
+    best = min(within, key=lambda p: p.plan.length)
+    info = dict(best.plan.info)
+    info.update(
+        p_seen=best.risk.p_seen,
+        p_seen_per_radar=best.risk.per_radar,
+        max_detection_probability=limit,
+        risk_target=target,
+        risk_reserve_met=bool(best.risk.p_seen <= target),
+        risk_weight=best.weight,
+        risk_search=records,
+        search_planning_time_s=float(best.plan.planning_time_s),
+    )
+    return dataclasses.replace(best.plan, planning_time_s=elapsed, info=info)
+
+
+def least_risk_weight(scn: Scenario) -> float:
+    """The weight of a least-risk plan: the planner's weight when it is on risk and at least 1e4, else 1e6."""
+    planner = scn.planner
+    if getattr(planner, "cost", "length") == "risk" and planner.exposure_weight >= 1e4:
+        return float(planner.exposure_weight)
+    return 1.0e6
+
+
+__all__ = [
+    "MAX_SEARCHES",
+    "RESERVE",
+    "SEARCH_SHARE",
+    "RouteRisk",
+    "least_risk_weight",
+    "plan_within_limit",
+    "remaining_limit",
+    "route_detection",
+]

@@ -1,0 +1,117 @@
+"""Risk as a budget: ``[mission] max_detection_probability``, the constrained search, its exact check against
+the flight metric on a perfect flight, the remaining budget of a replan, the infeasible limit on the CLI."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import radarfly as rf
+from radarfly import cli
+from radarfly.errors import PlanningError, ScenarioError
+from radarfly.flightlog import FlightLog
+from radarfly.planning.risk_budget import RESERVE, flight_times, remaining_limit
+from radarfly.scenario import Scenario
+from radarfly.world import World
+from radarfly.world.flight_detection import detection_metrics, reference_euler
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def small(**sections: Any) -> Scenario:
+    """Flat 800 x 400 m, one radar across the straight line (Swerling 1, a look every 2 s), a work budget."""
+    data: dict[str, Any] = {
+        "name": "risk-budget-small",
+        "world": {"bounds": [[0.0, 800.0], [0.0, 400.0], [0.0, 120.0]]},
+        "radars": [{"position": [400.0, 150.0], "range": 80.0, "scan_period": 2.0, "swerling": 1}],
+        "mission": {"start": [40.0, 200.0, 20.0], "goal": [760.0, 200.0, 20.0], "margin": 10.0},
+        "planner": {"time_budget_s": 1.0, "max_iterations": 100, "step_size": 40.0},
+    }
+    for key, value in sections.items():
+        data[key] = {**data.get(key, {}), **value} if isinstance(value, dict) else value
+    return Scenario.from_dict(data)
+
+
+def test_the_limit_field() -> None:
+    assert small().mission.max_detection_probability is None
+    assert small(mission={"max_detection_probability": 0.05}).mission.max_detection_probability == 0.05
+    for bad in (0.0, 1.0, -0.1, 1.5, "often"):
+        with pytest.raises(ScenarioError) as err:
+            small(mission={"max_detection_probability": bad})
+        assert err.value.field == "mission.max_detection_probability"
+
+
+def test_remaining_limit_keeps_the_whole_flight_within_the_limit() -> None:
+    assert remaining_limit(0.1, 0.0) == pytest.approx(0.1)
+    for limit, so_far in ((0.1, 0.05), (0.5, 0.2), (0.01, 0.009)):
+        rest = remaining_limit(limit, so_far)
+        # independent looks: P(seen over the whole flight) = 1 - (1 - P_so_far)(1 - P_rest) = the limit
+        assert 1.0 - (1.0 - so_far) * (1.0 - rest) == pytest.approx(limit, rel=1e-12)
+    assert remaining_limit(0.1, 0.2) < 0.0  # already spent
+    assert remaining_limit(0.1, 1.0) == -np.inf
+
+
+def perfect_flight_log(traj: Any, scn: Scenario) -> FlightLog:
+    """A perfect flight's log of ``traj``: its samples at the sim's times, the perfect tracker's attitude."""
+    t = flight_times(traj, scn)
+    pos, _vel, acc, yaw, _rate = traj.sample_many(t)
+    log = FlightLog.empty(len(t), float(scn.controller.model_dump().get("dt") or 0.01))
+    log.t[:] = t
+    log.pos[:] = pos
+    log.euler[:] = reference_euler(acc, yaw)
+    return log
+
+
+def test_constrained_plan_meets_the_limit_and_its_p_seen_is_the_flight_metric() -> None:
+    limit = 0.05
+    base = small()
+    world = World.from_scenario(base)
+    shortest = rf.plan(base, seed=0, world=world)
+    short_p = detection_metrics(world, perfect_flight_log(shortest.trajectory(base, world), base))
+    assert short_p["detection_probability"] > limit  # the shortest route skims the coverage
+    scn = small(mission={"max_detection_probability": limit})
+    plan = rf.plan(scn, seed=0, world=world)
+    info = plan.info
+    assert info["max_detection_probability"] == limit
+    assert info["risk_target"] == pytest.approx(RESERVE * limit)
+    assert info["p_seen"] <= info["risk_target"] and info["risk_reserve_met"]
+    assert len(info["risk_search"]) >= 2 and info["risk_search"][0]["weight"] == 0.0
+    assert plan.length > shortest.length
+    # the plan's P(seen) is the flight metric of a perfect flight of its trajectory, bit for bit
+    metric = detection_metrics(world, perfect_flight_log(plan.trajectory(scn, world), scn))
+    assert info["p_seen"] == metric["detection_probability"]
+    assert info["p_seen_per_radar"] == metric["detection_probability_per_radar"]
+    # the returned route is the shortest of the searched routes that meet the target
+    meeting = [r["length"] for r in info["risk_search"] if r["p_seen"] <= info["risk_target"]]
+    assert plan.length == pytest.approx(min(meeting))
+
+
+def test_an_infeasible_limit_raises_with_the_least_p_seen() -> None:
+    scn = small(mission={"max_detection_probability": 1e-9}, planner={"time_budget_s": 0.5})
+    with pytest.raises(PlanningError) as err:
+        rf.plan(scn, seed=0)
+    msg = err.value.reason
+    assert "mission.max_detection_probability = 1e-09" in msg and "least P(seen) reached" in msg
+    least = err.value.partial
+    assert isinstance(least, dict) and least["p_seen"] > 1e-9
+    assert f"{least['p_seen']:.3g}" in msg and f"route {least['least'].length:.0f} m" in msg
+
+
+def test_cli_infeasible_limit_on_ridge_is_one_line_and_exit_1(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    text = (ROOT / "scenarios" / "ridge_risk.toml").read_text()
+    text = text.replace("margin = 10.0 ", "max_detection_probability = 1e-9\nmargin = 10.0 ", 1)
+    path = tmp_path / "ridge_limit.toml"
+    path.write_text(text)
+    assert rf.load_scenario(path).mission.max_detection_probability == 1e-9
+    code = cli.main(["plan", str(path), "--no-figures", "--budget", "0.6", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 1
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and "Traceback" not in err
+    assert lines[0].startswith("radarfly: planning failed: no route within mission.max_detection_probability")
+    assert "least P(seen) reached" in lines[0]
