@@ -125,7 +125,7 @@ def fly_mission(
     name = controller or scn.controller.name
     result = fly_prepared(prep, name, progress=progress)
     mission = Mission(scn, prep.world, prep.plan, prep.trajectory, result, name, prep.seed)
-    mission.warnings = mission_warnings(scn, result)
+    mission.warnings = mission_warnings(scn, result, prep.plan)
     if not flew_with_cbf(result):
         mission.notes.append(
             f"{name} flew without a CBF safety filter: only the plan kept it out of radar coverage"
@@ -133,10 +133,21 @@ def fly_mission(
     return mission
 
 
-def mission_warnings(scn: Any, result: Any) -> list[str]:
-    """List the warnings of a flight: failure, detection, goal, QP infeasibility, CBF slack, margins."""
+def mission_warnings(scn: Any, result: Any, plan: Any = None) -> list[str]:
+    """List the warnings of a flight: failure, detection, goal, QP infeasibility, CBF slack, margins.
+
+    Also a flown P(seen) over ``mission.max_detection_probability`` (``plan``: the planned P(seen)).
+    """
     m, log = result.metrics, result.log
     out: list[str] = []
+    limit = getattr(scn.mission, "max_detection_probability", None)
+    if limit is not None:
+        from radarfly.planning.risk_budget import limit_verdict
+
+        planned = None if plan is None else plan.info.get("p_seen")
+        held, line = limit_verdict(float(limit), float(m.get("detection_probability", 0.0)), planned)
+        if not held:
+            out.append(line)
     if not result.ok:
         out.append(f"flight failed: {result.status}")
     n_det = int(m["detected_steps"])
@@ -173,6 +184,10 @@ def mission_warnings(scn: Any, result: Any) -> list[str]:
     return out
 
 
+#: The plan's risk facts (``Plan.info`` of a plan under ``mission.max_detection_probability``).
+PLAN_RISK_FACTS = ("max_detection_probability", "p_seen", "p_seen_per_radar", "risk_target", "risk_weight")
+
+
 def plan_facts(plan: Any, trajectory: Any) -> dict[str, Any]:
     """Describe the plan and its trajectory in a few numbers (JSON-ready)."""
     return {
@@ -187,6 +202,7 @@ def plan_facts(plan: Any, trajectory: Any) -> dict[str, Any]:
         "tree_nodes": len(plan.tree),
         "trajectory_length_m": float(trajectory.length),
         "trajectory_duration_s": float(trajectory.duration),
+        **{k: plan.info[k] for k in PLAN_RISK_FACTS if k in plan.info},
     }
 
 

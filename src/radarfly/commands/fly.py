@@ -196,6 +196,12 @@ def print_mission_summary(console: Console, mission: Any, out: Path, files: dict
         f"P(seen at least once) {m.get('detection_probability', 0.0):.3g}; per radar "
         + ", ".join(f"{escape(n)} {p:.3g}" for n, p in per_radar),
     )
+    limit = scn.mission.max_detection_probability
+    if limit is not None:  # risk as a budget: did the flown flight hold it?
+        from radarfly.planning.risk_budget import limit_verdict
+
+        held, line = limit_verdict(float(limit), float(m["detection_probability"]), plan.info.get("p_seen"))
+        grid.add_row("risk limit", ("[green]" if held else "[red]") + escape(line) + ("[/]"))
     grid.add_row(
         "effort",
         f"{m['control_effort']:.4g} (hover = 1 per s); step time median "

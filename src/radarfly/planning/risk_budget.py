@@ -116,6 +116,14 @@ def remaining_limit(limit: float, p_so_far: float) -> float:
     return 1.0 - (1.0 - limit) / (1.0 - p_so_far)
 
 
+def limit_verdict(limit: float, flown: float, planned: float | None = None) -> tuple[bool, str]:
+    """Whether a flight held the limit, and one line saying so (``radarfly fly``, ``report.html``)."""
+    held = bool(flown <= limit)
+    plan = "" if planned is None else f"; planned {planned:.3g}, aimed at {RESERVE * limit:.3g}"
+    word = "held" if held else "EXCEEDED"
+    return held, f"mission.max_detection_probability = {limit:g} {word}: flown P(seen) {flown:.3g}{plan}"
+
+
 @dataclass
 class _Point:
     weight: float
@@ -284,6 +292,7 @@ def least_risk_weight(scn: Scenario) -> float:
 
 __all__ = [
     "MAX_SEARCHES",
+    "limit_verdict",
     "RESERVE",
     "SEARCH_SHARE",
     "RouteRisk",

@@ -209,9 +209,18 @@ def _path_trace(
 
 
 def scene_figure(
-    world: Any, log: Any, planned: np.ndarray | None, start: np.ndarray | None, goal: np.ndarray | None
+    world: Any,
+    log: Any,
+    planned: np.ndarray | None,
+    start: np.ndarray | None,
+    goal: np.ndarray | None,
+    looks: Any = None,
 ) -> Any:
-    """Build the 3-D plotly figure: terrain, visible coverage, planned and flown paths by exposure."""
+    """Build the 3-D plotly figure: terrain, visible coverage, planned and flown paths by exposure.
+
+    ``looks`` (a :class:`~radarfly.world.flight_detection.FlightDetection`): a layer of the radars' looks
+    where the risk was taken (:func:`radarfly.report.risk_layer.looks_trace`).
+    """
     import plotly.graph_objects as go
 
     traces: list[Any] = [_terrain_surface(world)]
@@ -254,6 +263,12 @@ def scene_figure(
         )
     if len(p):
         traces.append(_path_trace(p, e, "flown (colour: exposure)", 7, cmax, colorbar=True))
+    if looks is not None:
+        from radarfly.report.risk_layer import looks_trace
+
+        layer = looks_trace(looks, log)
+        if layer is not None:
+            traces.append(layer)
     for pt, name, colour in ((start, "start", "limegreen"), (goal, "goal", "gold")):
         if pt is not None:
             traces.append(
@@ -287,13 +302,19 @@ def scene_figure(
 
 
 def series_figure(
-    log: Any, *, margin: float | None = None, clearance: float | None = None, detection: Any = None
+    log: Any,
+    *,
+    margin: float | None = None,
+    clearance: float | None = None,
+    detection: Any = None,
+    looks: Any = None,
 ) -> Any:
     """Tracking error, barrier margins, CBF activity, exposure and inputs against time.
 
     ``margin`` and ``clearance`` (m): the mission's required values, drawn as dashed lines. ``detection``:
     P(seen at least once) by each step (:func:`radarfly.world.flight_detection.detection_curve`), drawn
-    with the exposure.
+    with the exposure; ``looks`` (a :class:`~radarfly.world.flight_detection.FlightDetection`): the same
+    per radar, dotted.
     """
     import plotly.graph_objects as go
     from plotly.subplots import make_subplots
@@ -355,6 +376,11 @@ def series_figure(
     if detection is not None:  # issue 16: the cumulative detection probability grows over the flight
         p_seen = np.asarray(detection)[sl]
         fig.add_trace(go.Scatter(x=t, y=p_seen, name="P(seen at least once)", line={"color": "purple"}), 4, 1)
+    if looks is not None:
+        from radarfly.report.risk_layer import per_radar_traces
+
+        for trace in per_radar_traces(looks, t, sl):
+            fig.add_trace(trace, 4, 1)
     if np.any(log.detected):
         det = np.flatnonzero(log.detected)
         fig.add_trace(
@@ -455,11 +481,12 @@ def write_report(
         PNG files embedded in the page (base64), e.g. the paper's figures.
     """
     from radarfly import __version__
+    from radarfly.report.risk_layer import flight_looks
 
-    scene = scene_figure(world, log, planned, start, goal)
-    from radarfly.world.flight_detection import detection_curve
-
-    series = series_figure(log, margin=margin, clearance=clearance, detection=detection_curve(world, log))
+    looks = flight_looks(world, log)
+    scene = scene_figure(world, log, planned, start, goal, looks)
+    curve = None if looks is None else looks.over_time()[0]
+    series = series_figure(log, margin=margin, clearance=clearance, detection=curve, looks=looks)
     if warnings:
         warn_html = "".join(f"<p class='warn'>warning: {html.escape(w)}</p>" for w in warnings)
     elif warnings is not None:
