@@ -65,15 +65,28 @@ def perfect_flight_log(traj: Any, scn: Scenario) -> FlightLog:
     return log
 
 
-def test_constrained_plan_meets_the_limit_and_its_p_seen_is_the_flight_metric() -> None:
-    limit = 0.05
-    base = small()
-    world = World.from_scenario(base)
+LIMIT = 0.05
+#: the small world placed on the globe (for the export)
+ORIGIN = [35.96, -83.92, 270.0]
+
+
+@pytest.fixture(scope="module")
+def limited() -> tuple[Scenario, World, Any]:
+    """The small world under a 0.05 limit, its constrained plan."""
+    scn = small(mission={"max_detection_probability": LIMIT}, geo={"origin": ORIGIN})
+    world = World.from_scenario(scn)
+    return scn, world, rf.plan(scn, seed=0, world=world)
+
+
+def test_constrained_plan_meets_the_limit_and_its_p_seen_is_the_flight_metric(
+    limited: tuple[Scenario, World, Any],
+) -> None:
+    limit = LIMIT
+    scn, world, plan = limited
+    base = small(geo={"origin": ORIGIN})
     shortest = rf.plan(base, seed=0, world=world)
     short_p = detection_metrics(world, perfect_flight_log(shortest.trajectory(base, world), base))
     assert short_p["detection_probability"] > limit  # the shortest route skims the coverage
-    scn = small(mission={"max_detection_probability": limit})
-    plan = rf.plan(scn, seed=0, world=world)
     info = plan.info
     assert info["max_detection_probability"] == limit
     assert info["risk_target"] == pytest.approx(RESERVE * limit)
@@ -87,6 +100,33 @@ def test_constrained_plan_meets_the_limit_and_its_p_seen_is_the_flight_metric() 
     # the returned route is the shortest of the searched routes that meet the target
     meeting = [r["length"] for r in info["risk_search"] if r["p_seen"] <= info["risk_target"]]
     assert plan.length == pytest.approx(min(meeting))
+
+
+def test_export_writes_the_routes_p_seen_and_the_limit(
+    limited: tuple[Scenario, World, Any], tmp_path: Path
+) -> None:
+    import json
+    import xml.etree.ElementTree as ET
+
+    from radarfly.export.planned import planned_route, write_route
+    from radarfly.pipeline import prepare_mission
+
+    scn, world, plan = limited
+    planned = planned_route(prepare_mission(scn, seed=0, world=world, plan=plan))
+    p_seen = plan.info["p_seen"]
+    want = f"P(seen at least once) {p_seen:.3g}"
+    qgc = json.loads(write_route(planned, "plan", tmp_path / "m.plan").read_text())
+    assert qgc["risk"]["p_seen"] == p_seen and qgc["risk"]["max_detection_probability"] == LIMIT
+    assert qgc["risk"]["p_seen_per_radar"] == plan.info["p_seen_per_radar"]
+    assert want in qgc["description"] and "max_detection_probability = 0.05" in qgc["description"]
+    geo = json.loads(write_route(planned, "geojson", tmp_path / "m.geojson").read_text())
+    route = next(f for f in geo["features"] if f["properties"]["kind"] == "route")["properties"]
+    assert route["p_seen"] == p_seen and route["max_detection_probability"] == LIMIT
+    assert route["description"] == qgc["description"]
+    kml = ET.parse(write_route(planned, "kml", tmp_path / "m.kml")).getroot()
+    ns = {"k": "http://www.opengis.net/kml/2.2"}
+    first = kml.find("k:Document/k:Placemark", ns)
+    assert first is not None and first.findtext("k:description", namespaces=ns) == qgc["description"]
 
 
 def test_an_infeasible_limit_raises_with_the_least_p_seen() -> None:

@@ -4,7 +4,8 @@ A FeatureCollection of:
 
 * the route: a ``LineString`` of ``[lon, lat, alt]`` positions (RFC 7946 order: longitude first; the
   altitude AMSL in metres as the optional third element), ``properties`` ``kind`` "route", ``name`` and
-  ``leg_speed_m_s`` (the planned speed of each leg);
+  ``leg_speed_m_s`` (the planned speed of each leg), ``description`` (one line: the route's P(seen) and
+  the limit) and its numbers ``p_seen``, ``p_seen_per_radar``, ``max_detection_probability`` (null: none);
 * each radar: a ``Point`` ``[lon, lat, alt]`` at its antenna, ``properties`` ``kind`` "radar", ``name``,
   ``range_m``, ``antenna_alt_m`` and the radar's own extra properties;
 * each radar's coverage footprint: a ``Polygon`` whose one ring is the closed, counter-clockwise circle
@@ -39,6 +40,8 @@ def geojson_dict(route: Route, radars: Sequence[RadarSite] = (), *, segments: in
                 "kind": "route",
                 "name": route.name,
                 "leg_speed_m_s": [float(v) for v in route.speed[:-1]],
+                **({"description": route.description} if route.description else {}),
+                **(route.risk or {}),
             },
         }
     ]

@@ -3,7 +3,8 @@
 One ``Document`` holding:
 
 * the route: a ``Placemark`` with a ``LineString`` in ``altitudeMode`` ``absolute`` (altitude AMSL), its
-  ``coordinates`` the ``lon,lat,alt`` tuples of the waypoints separated by spaces (KML's order);
+  ``coordinates`` the ``lon,lat,alt`` tuples of the waypoints separated by spaces (KML's order), its
+  ``description`` the route's P(seen), per radar, and ``mission.max_detection_probability``;
 * each radar: a ``Placemark`` with a ``Point`` (``absolute``) at the antenna, its range in the
   ``description``;
 * each radar's coverage: a ``Placemark`` with a ``Polygon`` (``absolute``) whose ``outerBoundaryIs``
@@ -55,6 +56,8 @@ def kml_tree(route: Route, radars: Sequence[RadarSite] = (), *, segments: int = 
     _style(doc, "coverage", "ff00a5ff", "1", "4000a5ff")
     mark = _sub(doc, "Placemark")
     _sub(mark, "name", route.name)
+    if route.description:
+        _sub(mark, "description", route.description)
     _sub(mark, "styleUrl", "#route")
     line = _sub(mark, "LineString")
     _sub(line, "altitudeMode", "absolute")

@@ -14,6 +14,10 @@ Written from QGroundControl's "Plan File Format" documentation (dev guide, file_
   NAV_WAYPOINT also carries ``Altitude``, ``AltitudeMode`` and ``AMSLAltAboveTerrain`` (null) as
   QGroundControl itself writes them.
 
+radarfly adds two top-level keys ground stations ignore: ``description`` (the route's P(seen), per
+radar, and ``mission.max_detection_probability``) and ``risk`` (the same numbers: ``p_seen``,
+``p_seen_per_radar``, ``max_detection_probability``, null without a limit).
+
 The items are the same :func:`radarfly.export.route.mission_items` as the ``QGC WPL 110`` text, without
 its row 0 (home lives in ``plannedHomePosition``).
 """
@@ -74,7 +78,13 @@ def plan_dict(route: Route, options: MissionOptions | None = None) -> dict[str, 
         "vehicleType": MAV_TYPE_QUADROTOR,
         "version": 2,
     }
+    extra: dict[str, Any] = {}
+    if route.description:  # ground stations ignore keys they do not know
+        extra["description"] = route.description
+    if route.risk is not None:
+        extra["risk"] = dict(route.risk)
     return {
+        **extra,
         "fileType": "Plan",
         "geoFence": {"circles": [], "polygons": [], "version": 2},
         "groundStation": opt.ground_station,

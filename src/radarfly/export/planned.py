@@ -18,6 +18,7 @@ spline ``radarfly fly`` flies for that seed) and
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -143,7 +144,40 @@ def planned_route(
     route = Route.from_arrays(
         lat, lon, alt, speed, home=(float(hlat), float(hlon), float(halt)), name=scn.name
     )
+    risk = route_risk(prep)
+    route = dataclasses.replace(route, description=risk_description(risk, world), risk=risk)
     return PlannedRoute(local, times[keep], route, radar_sites(world, frame), len(path))
+
+
+def route_risk(prep: Any) -> dict[str, Any]:
+    """The planned spline's P(seen), per radar, and the limit (``plan.info``'s, else computed here).
+
+    :func:`radarfly.planning.risk_budget.route_detection`: the flight metric's looks along the spline flown
+    perfectly.
+    """
+    from radarfly.planning.risk_budget import route_detection
+
+    info = getattr(prep.plan, "info", {}) if prep.plan is not None else {}
+    if "p_seen" in info:
+        p_seen, per_radar = float(info["p_seen"]), [float(p) for p in info["p_seen_per_radar"]]
+    else:
+        found = route_detection(prep.world, prep.trajectory, prep.scenario)
+        p_seen, per_radar = found.p_seen, found.per_radar
+    limit = prep.scenario.mission.max_detection_probability
+    return {
+        "p_seen": p_seen,
+        "p_seen_per_radar": per_radar,
+        "max_detection_probability": None if limit is None else float(limit),
+    }
+
+
+def risk_description(risk: dict[str, Any], world: Any) -> str:
+    """One line: the route's P(seen), per radar, and the limit."""
+    names = [r.name for r in world.radars]
+    per = ", ".join(f"{n} {p:.3g}" for n, p in zip(names, risk["p_seen_per_radar"], strict=False))
+    limit = risk["max_detection_probability"]
+    bound = "no limit" if limit is None else f"limit mission.max_detection_probability = {limit:g}"
+    return f"P(seen at least once) {risk['p_seen']:.3g} ({per}); {bound}"
 
 
 def radar_sites(world: Any, frame: Any) -> tuple[RadarSite, ...]:

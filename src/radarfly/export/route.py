@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -54,6 +55,10 @@ class Route:
     speed: FloatArray
     home: tuple[float, float, float] | None = None
     name: str = "radarfly mission"
+    description: str = ""
+    """Free text for the formats' description fields (the route's P(seen) and the limit)."""
+    risk: dict[str, Any] | None = None
+    """The route's ``p_seen``, ``p_seen_per_radar`` and ``max_detection_probability`` (None: not given)."""
 
     def __post_init__(self) -> None:
         arrays = {}
