@@ -155,3 +155,56 @@ def test_cli_infeasible_limit_on_ridge_is_one_line_and_exit_1(
     assert len(lines) == 1 and "Traceback" not in err
     assert lines[0].startswith("radarfly: planning failed: no route within mission.max_detection_probability")
     assert "least P(seen) reached" in lines[0]
+
+
+def popup_under_limit(limit: float) -> Scenario:
+    """A scanning still radar beside the start, a scanning pop-up across the route at t = 4 s."""
+    from radarfly.experiments.threats import flat_threat_scenario
+
+    radars = [
+        {"name": "S", "position": [80.0, 230.0], "range": 40.0, "scan_period": 2.0, "swerling": 1},
+        {"name": "P", "position": [250.0, 150.0], "range": 60.0, "appears_at": 4.0, "scan_period": 2.0},
+    ]
+    return flat_threat_scenario(
+        "popup-limit",
+        [[0, 500], [0, 300], [0, 100]],
+        radars,
+        [30, 150, 20],
+        [470, 150, 20],
+        time_budget_s=0.3,
+        mission={
+            "start": [30, 150, 20],
+            "goal": [470, 150, 20],
+            "clearance": 10.0,
+            "margin": 10.0,
+            "max_detection_probability": limit,
+        },
+    )
+
+
+@pytest.mark.parametrize("limit", [0.999, 1e-6])
+def test_a_replan_plans_the_rest_within_the_remaining_budget(limit: float) -> None:
+    from radarfly.pipeline import prepare_mission
+    from radarfly.planning.replan import Replanner
+    from radarfly.planning.risk_budget import route_detection
+    from radarfly.planning.timed import sub_world
+
+    scn = popup_under_limit(limit)
+    # the take-off plan is unconstrained here (the limit is the replanner's under test)
+    free = scn.with_updates(mission={"max_detection_probability": None})
+    prep = prepare_mission(free, 0)
+    rep = Replanner(scn, prep.world, prep.plan.waypoints, prep.trajectory, seed=0)
+    new = rep.poll(4.0)
+    assert new is not None
+    event = rep.records()[-1]
+    assert event["adopted"] and event["cause"].startswith("appeared")
+    so_far, rest, budget = event["p_seen_so_far"], event["p_seen_rest"], event["rest_limit"]
+    assert so_far > 0.0  # the still radar has looked before the junction
+    assert budget == pytest.approx(remaining_limit(limit, so_far), rel=1e-12)
+    # the rest's P(seen) from the looks along the new reference: the whole flight's, less the part flown
+    whole = route_detection(sub_world(prep.world, [0, 1]), new, scn).p_seen
+    assert 1.0 - (1.0 - so_far) * (1.0 - rest) == pytest.approx(whole, rel=1e-9, abs=1e-12)
+    if limit > 0.5:  # room to spare: the whole flight within the limit
+        assert not event["risk_breach"] and whole <= limit
+    else:  # the flight has already spent more than the limit: the least-risk rest, the breach logged
+        assert budget < 0.0 and event["risk_breach"] and "risk budget breached" in event["note"]

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from radarfly.errors import PlanningError
+from radarfly.planning.risk import edge_cost
 from radarfly.planning.rrt_star import RRTStar, RRTStarOptions
 from radarfly.planning.shortcut import polish
 from radarfly.planning.timed import TimedChecker, known_radars, sub_world, timed_checker
@@ -229,7 +230,7 @@ def plan_path(
         raise PlanningError("the replan's start is inside the new threat picture (the filter must hold)")
     if not checker.is_valid(goal):
         raise PlanningError("the goal is inside the new threat picture")
-    cost = EdgeCost(checker, scn.planner.exposure_weight)
+    cost = edge_cost(checker, scn)  # the planner's cost: length, exposure or risk (planning/risk.py)
     if remaining is not None and len(remaining) >= 2:
         rem = np.asarray(remaining, dtype=float)
         spliced, b = splice_with_end(checker, rem)  # one check of the samples decides "kept" too

@@ -47,10 +47,17 @@ A replan (:meth:`Replanner.replan`)
        two are blended C^2 (:class:`~radarfly.planning.stitch.StitchedTrajectory`).
     5. **Log**: each event (time, cause, latency, first feasible, new remaining length, adopted or not)
        goes to ``FlightResult.info["replans"]``; ``radarfly fly`` prints them.
+    6. **Risk budget** (``[mission] max_detection_probability = p``): a new reference's looks, by the
+       radars known at the trigger (:func:`~radarfly.planning.risk_budget.route_detection`), give the
+       P(seen) before the junction (the reference flown so far) and of the rest; the rest's budget is
+       ``1 - (1 - p) / (1 - P_so_far)``. A rest over it is searched again on the risk cost (a least-risk
+       rest, :func:`~radarfly.planning.risk_budget.least_risk_weight`); the rest that meets the budget is
+       taken, else the one of least P(seen), and the event logs the breach (``risk_breach``, ``note``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -59,6 +66,7 @@ import numpy as np
 
 from radarfly.errors import PlanningError
 from radarfly.planning.repair import plan_path
+from radarfly.planning.risk_budget import flight_times, least_risk_weight, remaining_limit, route_detection
 from radarfly.planning.stitch import BLEND_S, StitchedTrajectory, rejoin_reference, trajectory_from
 from radarfly.planning.takeover import TakeOver, VehicleTrack, start_margin, tracking_bound
 from radarfly.planning.timed import (
@@ -106,6 +114,20 @@ class ReplanSettings:
     """Latency allowance of the second attempt when the first finds no path, s."""
 
 
+@dataclass(frozen=True)
+class RestBudget:
+    """What a flight has spent of its detection limit at a junction, and what the new rest takes."""
+
+    p_so_far: float
+    """P(seen) of the looks before the junction."""
+    p_rest: float
+    """P(seen) of the looks of the new rest (junction to the end of the flight)."""
+    limit: float
+    """The rest's budget (:func:`~radarfly.planning.risk_budget.remaining_limit`; <= 0: spent)."""
+    breach: bool = False
+    """The rest taken misses ``limit``."""
+
+
 @dataclass
 class ReplanEvent:
     """One replan of a flight (an entry of ``FlightResult.info["replans"]``)."""
@@ -134,6 +156,15 @@ class ReplanEvent:
     """The replan started from the vehicle's state (it was beyond the tracking bound), not the reference's."""
     tracking_error_m: float = 0.0
     """The vehicle's distance from its reference at the trigger, m (0 when the loop gave no state)."""
+    p_seen_so_far: float | None = None
+    """With ``mission.max_detection_probability``: P(seen) of the looks before the junction (the reference
+    flown so far), by the radars known at the trigger; None without a limit or a new reference."""
+    p_seen_rest: float | None = None
+    """P(seen) of the looks along the new reference from the junction on (the hover at the goal included)."""
+    rest_limit: float | None = None
+    """The rest's budget ``1 - (1 - p) / (1 - p_seen_so_far)`` (:func:`~.risk_budget.remaining_limit`)."""
+    risk_breach: bool = False
+    """No rest of the route met ``rest_limit``: the least-risk one was taken (``note`` says so)."""
 
 
 def remaining_path(path: np.ndarray, point: np.ndarray) -> np.ndarray:
@@ -159,9 +190,15 @@ def describe(event: dict[str, Any]) -> str:
         else f"kept ({event['note']})"
     )
     late = " (late: over the latency allowance)" if event.get("late") else ""
+    risk = ""
+    if event.get("p_seen_rest") is not None:
+        risk = (
+            f"; rest P(seen) {event['p_seen_rest']:.3g} of a budget {max(event['rest_limit'], 0.0):.3g}"
+            + (" (BREACHED: the least-risk rest)" if event.get("risk_breach") else "")
+        )
     return (
         f"t = {event['t']:.2f} s, {event['cause']}: {what}; {1000 * event['latency_s']:.0f} ms"
-        f" (first path {1000 * event['first_feasible_s']:.0f} ms){late}"
+        f" (first path {1000 * event['first_feasible_s']:.0f} ms){late}{risk}"
     )
 
 
@@ -221,6 +258,10 @@ class Replanner:
         self.max_time = float(max_time)
         self.goal = self.path[-1].copy()
         self.events: list[ReplanEvent] = []
+        #: ``mission.max_detection_probability`` (None: no limit): each new rest within what is left of it
+        limit = getattr(scn.mission, "max_detection_probability", None)
+        self.limit: float | None = None if limit is None else float(limit)
+        self._risk_scn: Any = None  # the scenario of a least-risk rest (built at the first need)
         self._known = {i for i, r in enumerate(world.radars) if bool(r.on_at(0.0))}
         self._still_worlds: dict[tuple[int, ...], World] = {}
         self._last = {"appeared": -np.inf, "mover": -np.inf, "tracking": -np.inf, "watchdog": 0.0}
@@ -363,30 +404,92 @@ class Replanner:
             length = path_length(found.path)
             return self._log(t, cause, wall0, found.first_feasible_s, length, False, t_j, note)
         still = self._still_worlds[tuple(known_radars(self.world, t)[0])]
-        local = None
-        if vehicle is None and "rejoin" in found.info:  # a local detour, then the old reference
-            local = rejoin_reference(
-                self.scn, self.reference, found.path, found.info["rejoin"], vel, t_j, still, s.blend_s
-            )
-        stitched: Any
-        if local is not None:
-            stitched, spline_note = local
-        else:
-            traj, offset, spline_note = trajectory_from(self.scn, found.path, vel, still)
-            if vehicle is None:
-                stitched = StitchedTrajectory(self.reference, traj, t_j, offset, s.blend_s)
-            else:  # continuous with the vehicle's state at the junction, not with the old reference
-                track = VehicleTrack(start, vel, vehicle[2], t_j)
-                stitched = TakeOver(self.reference, track, traj, t_j, offset, s.blend_s)
+        stitched, spline_note = self._stitch(found, vel, t_j, start, vehicle, still)
+        budget: RestBudget | None = None
+        if self.limit is not None:  # risk as a budget: the rest within what the flight has left
+            budget = self._rest_budget(stitched, t, t_j)
+            if budget.p_rest > budget.limit:
+                found, stitched, spline_note, budget = self._least_risk(
+                    checker, rng, found, stitched, spline_note, budget, (t, vel, t_j, start, vehicle, still)
+                )
         check = "; ".join(x for x in (spline_note, self._check(stitched, t, t_j)) if x)
         self.reference = stitched
         self.path = np.asarray(found.path, dtype=float)
         how = [found.method, *([f"margin {margin:g} m"] if margin is not None else [])]
         if vehicle is not None:
             how.append("from the vehicle's state")
+        if budget is not None and budget.breach:
+            how.append(
+                f"risk budget breached: the least-risk rest has P(seen) {budget.p_rest:.3g}, over its budget "
+                f"{max(budget.limit, 0.0):.3g}"
+            )
         note = "; ".join([*how, *reasons])
         note = f"{note}; {check}" if check else note
-        return self._log(t, cause, wall0, found.first_feasible_s, path_length(found.path), True, t_j, note)
+        out = self._log(t, cause, wall0, found.first_feasible_s, path_length(found.path), True, t_j, note)
+        if budget is not None:
+            ev = self.events[-1]
+            ev.p_seen_so_far, ev.p_seen_rest = budget.p_so_far, budget.p_rest
+            ev.rest_limit, ev.risk_breach = budget.limit, budget.breach
+        return out
+
+    def _stitch(
+        self, found: Any, vel: np.ndarray, t_j: float, start: np.ndarray, vehicle: Any, still: World
+    ) -> tuple[Any, str]:
+        """The new reference of a found path: a local detour back to the old reference, or a new spline."""
+        s = self.settings
+        if vehicle is None and "rejoin" in found.info:  # a local detour, then the old reference
+            local = rejoin_reference(
+                self.scn, self.reference, found.path, found.info["rejoin"], vel, t_j, still, s.blend_s
+            )
+            if local is not None:
+                return local
+        traj, offset, spline_note = trajectory_from(self.scn, found.path, vel, still)
+        if vehicle is None:
+            return StitchedTrajectory(self.reference, traj, t_j, offset, s.blend_s), spline_note
+        # continuous with the vehicle's state at the junction, not with the old reference
+        track = VehicleTrack(start, vel, vehicle[2], t_j)
+        return TakeOver(self.reference, track, traj, t_j, offset, s.blend_s), spline_note
+
+    def _rest_budget(self, reference: Any, t_known: float, t_j: float) -> RestBudget:
+        """P(seen) before and after ``t_j`` along ``reference`` by the radars known at ``t_known``."""
+        assert self.limit is not None
+        still, moving = known_radars(self.world, t_known)
+        world = sub_world(self.world, still + moving)
+        found = route_detection(world, reference, self.scn)
+        curve = found.detection.over_time()[0]
+        k = int(np.searchsorted(flight_times(reference, self.scn), t_j))  # the looks before the junction
+        so_far = float(curve[k - 1]) if k > 0 else 0.0
+        rest = 1.0 - (1.0 - found.p_seen) / (1.0 - so_far) if so_far < 1.0 else 0.0
+        return RestBudget(so_far, max(rest, 0.0), remaining_limit(self.limit, so_far))
+
+    def _least_risk(
+        self,
+        checker: TimedChecker,
+        rng: np.random.Generator,
+        found: Any,
+        stitched: Any,
+        spline_note: str,
+        budget: RestBudget,
+        where: tuple[float, np.ndarray, float, np.ndarray, Any, World],
+    ) -> tuple[Any, Any, str, RestBudget]:
+        """The rest misses its budget: search again on the risk cost (a least-risk rest).
+
+        Keep the rest that meets the budget, else the one of least P(seen) (``breach``).
+        """
+        t, vel, t_j, start, vehicle, still = where
+        if self._risk_scn is None:
+            weight = least_risk_weight(self.scn)
+            self._risk_scn = self.scn.with_updates(planner={"cost": "risk", "exposure_weight": weight})
+        budget_s = SEARCH_SHARE * self.settings.fallback_latency_s
+        try:
+            other = plan_path(checker, self._risk_scn, self.goal, budget_s, rng)
+        except PlanningError:
+            return found, stitched, spline_note, dataclasses.replace(budget, breach=True)
+        ref, note = self._stitch(other, vel, t_j, start, vehicle, still)
+        again = self._rest_budget(ref, t, t_j)
+        if again.p_rest < budget.p_rest:
+            found, stitched, spline_note, budget = other, ref, note, again
+        return found, stitched, spline_note, dataclasses.replace(budget, breach=budget.p_rest > budget.limit)
 
     def _margin_for(self, want: float | str | None, t: float, start: np.ndarray, t_j: float) -> float | None:
         """The margin of an attempt: None (the mission's), a number, or ``"start"`` (:func:`start_margin`)."""

@@ -70,12 +70,13 @@ def known_radars(world: Any, t: float) -> tuple[list[int], list[int]]:
 
 
 def sub_world(world: World, indices: Sequence[int]) -> World:
-    """The world with only the radars ``indices`` (the same terrain, bounds and bound radars)."""
+    """The world with only the radars ``indices`` (the same terrain, bounds, bound radars and vehicle RCS)."""
     return World(
         world.terrain,
         [world.radars[i] for i in indices],
         world.bounds,
         terrain_masking=world.terrain_masking,
+        rcs=getattr(world, "rcs", None),
     )
 
 
