@@ -56,7 +56,7 @@ RESERVE = 0.9
 #: Most plans one constrained search runs (the length-only one included).
 MAX_SEARCHES = 5
 #: Each plan's share of the time budget (``MAX_SEARCHES x SEARCH_SHARE`` of it at most, plus the checks).
-SEARCH_SHARE = 0.9
+SEARCH_SHARE = 0.8
 #: The search stops once the bracketing weights are closer than this ratio.
 BRACKET_RATIO = 1.5
 #: Smallest and largest factor between two successive weights while no weight meets the target.
