@@ -12,7 +12,7 @@ Section ``limit`` (the default), per world (ridge, jacksboro, the 20 km theatre)
 * **the constrained plans** at p = 0.5, 0.2, 0.05, 0.01: length, P(seen), plan time (and its ratio to the
   shortest route's plan of the same budget), the plans the search ran, the gap to the best sweep point
   that meets the same p;
-* **the flights**: each constrained plan flown with :data:`radarfly.compare.DISTURBED` (wind, gusts, mass,
+* **the flights**: each constrained plan flown with :data:`radarfly.campaign.compare.DISTURBED` (wind, gusts, mass,
   inertia, sensor noise) for ``--seeds`` seeds, its flown P(seen) (the flight metric) against p + 0.01.
 
 Section ``costs`` (``--costs``): the length-, exposure- and risk-optimal plans at each budget of the planner
@@ -41,7 +41,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # for _report when run
 
 import radarfly as rf  # noqa: E402
 from _report import ROOT, section, table, write_results  # noqa: E402
-from radarfly.compare import DISTURBED  # noqa: E402
+from radarfly.campaign.compare import DISTURBED  # noqa: E402
 from radarfly.errors import PlanningError  # noqa: E402
 from radarfly.pipeline import fly_prepared, prepare_mission  # noqa: E402
 from radarfly.planning.risk_budget import RESERVE, route_detection  # noqa: E402

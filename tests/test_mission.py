@@ -13,12 +13,13 @@ import numpy as np
 import pytest
 
 import radarfly as rf
-from radarfly.cli import main
-from radarfly.flightlog import FlightLog
-from radarfly.metrics import METRIC_NAMES
-from radarfly.mission import fly_mission, mission_warnings
-from radarfly.references import builtin_reference
+from radarfly.commands.cli import main
+from radarfly.pipeline import prepare_mission
+from radarfly.report.mission import fly_mission, mission_warnings
 from radarfly.sim import simulate
+from radarfly.sim.flightlog import FlightLog
+from radarfly.sim.metrics import METRIC_NAMES
+from radarfly.sim.references import builtin_reference
 
 #: 300 m x 300 m, one hill between two radars, a 370 m mission (~60 s simulated, a few seconds of wall time).
 SMALL_SCENARIO: dict[str, Any] = {
@@ -219,7 +220,8 @@ def test_flight_progress_is_reported_at_most_ten_times_a_second() -> None:
 def test_mission_warnings_name_detection_slack_and_goal() -> None:
     scn = rf.Scenario.from_dict(SMALL_SCENARIO)
     world = rf.World.from_scenario(scn)
-    mission = fly_mission(scn, "pid", world=world, duration=20.0)  # cut short: the goal is not reached
+    # cut short: the goal is not reached
+    mission = fly_mission(prepare_mission(scn, world=world, duration=20.0), "pid")
     warnings = mission_warnings(scn, mission.result)
     assert any("did not reach the goal" in w for w in warnings)
     log = mission.result.log

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 import radarfly as rf
-from radarfly import cli
+from radarfly.commands import cli
 from radarfly.errors import PlanningError, ScenarioError
-from radarfly.flightlog import FlightLog
+from radarfly.sim import FlightLog
 from radarfly.planning.risk_budget import RESERVE, flight_times, remaining_limit
 from radarfly.scenario import Scenario
 from radarfly.world import World
@@ -148,7 +148,7 @@ def test_cli_infeasible_limit_on_ridge_is_one_line_and_exit_1(
     path = tmp_path / "ridge_limit.toml"
     path.write_text(text)
     assert rf.load_scenario(path).mission.max_detection_probability == 1e-9
-    code = cli.main(["plan", str(path), "--no-figures", "--budget", "0.6", "--out", str(tmp_path / "o")])
+    code = cli.main(["plan", str(path), "--no-figures", "--budget", "1.5", "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err
     assert code == 1
     lines = [line for line in err.splitlines() if line.strip()]

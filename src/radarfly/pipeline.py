@@ -40,10 +40,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from radarfly.errors import FlightError
-from radarfly.flightlog import FlightResult
 from radarfly.interfaces import Controller, TrajectoryLike
 from radarfly.scenario import Scenario, vehicle_params
 from radarfly.sim import as_flown, simulate
+from radarfly.sim.flightlog import FlightResult
 from radarfly.vehicle import QuadState, VehicleParams
 
 if TYPE_CHECKING:
@@ -129,7 +129,6 @@ def controller_settings(
     return merged
 
 
-# its keywords are rf.fly's (binding) plus the pipeline's own: the two signatures share their shape on purpose
 def prepare_mission(
     scn: Scenario,
     seed: int | None = None,
@@ -280,11 +279,11 @@ def fly_prepared(
 
     The flight's random stream is ``numpy.random.default_rng(prep.seed)``; ``result.info`` gets ``plan``
     (a mission), ``seed`` and ``safety_filter`` (whether the commands went through a CBF filter); in a world
-    with radars that appear or move, ``encounters`` (:func:`radarfly.encounters.encounters`: each one
+    with radars that appear or move, ``encounters`` (:func:`radarfly.sim.encounters.encounters`: each one
     avoidable or not, its detected steps and the time to get out).
     """
     import radarfly.control as control
-    from radarfly.disturbance import DisturbanceModel
+    from radarfly.sim.disturbance import DisturbanceModel
 
     scn = prep.scenario
     if isinstance(controller, str) or controller is None:
@@ -331,7 +330,7 @@ def fly_prepared(
         res.info["plan"] = prep.plan
     res.info["seed"] = prep.seed
     if prep.world is not None and prep.world.has_timed_radars:  # issue 13: the flight reports its encounters
-        from radarfly.encounters import encounters, filter_a_max
+        from radarfly.sim.encounters import encounters, filter_a_max
 
         a_max = filter_a_max(prep.params, (prep.controller_config or {}).get("cbf"))
         margin = float(scn.mission.margin)
@@ -339,7 +338,11 @@ def fly_prepared(
     return res
 
 
-# rf.fly (binding): its keywords are prepare_mission's plus the flight's own, alike in shape on purpose
+def flew_with_cbf(result: FlightResult) -> bool:
+    """Tell whether the flight went through a CBF safety filter (``result.info["safety_filter"]``)."""
+    return bool(result.info.get("safety_filter", False))
+
+
 def fly(
     scn: Scenario,
     controller: str | Controller | None = None,
@@ -369,7 +372,7 @@ def fly(
     seed
         Seed of the flight's random stream (disturbances, noise) and of the planner; None: ``scn.seed``.
     trajectory
-        A reference with ``duration``/``sample`` (e.g. :mod:`radarfly.references`); None: plan the mission
+        A reference with ``duration``/``sample`` (e.g. :mod:`radarfly.sim.references`); None: plan the mission
         with ``rf.plan`` and fly the planner's spline of the plan (``Plan.trajectory``).
     world
         The world for the CBF filter and the radar/terrain metrics; None: ``World.from_scenario(scn)`` for a
@@ -391,8 +394,6 @@ def fly(
     progress
         ``progress(t, duration)`` during the flight (see :func:`radarfly.sim.simulate`).
     """
-    # rf.fly's keywords (binding, DESIGN.md) pass through to prepare_mission by name: the two signatures (and
-    # mission.fly_mission's call) share their shape on purpose, there is one implementation behind them
     prep = prepare_mission(
         scn,
         seed,
@@ -411,6 +412,7 @@ __all__ = [
     "CBF_SPEED_LIMIT_PER_V_MAX",
     "PreparedMission",
     "controller_settings",
+    "flew_with_cbf",
     "fly",
     "fly_prepared",
     "mission_plan",

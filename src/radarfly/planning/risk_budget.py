@@ -47,9 +47,11 @@ from radarfly.planning.risk import continuous_look_period
 from radarfly.world.flight_detection import FlightDetection, flight_detection, reference_euler
 
 if TYPE_CHECKING:
-    from radarfly.planning.api import Plan
     from radarfly.scenario import Scenario
     from radarfly.world import World
+
+#: A :class:`radarfly.planning.api.Plan` (not imported: ``api`` calls this module).
+Plan = Any
 
 #: The planner aims at ``RESERVE x max_detection_probability``: room for a disturbed flight's looks.
 RESERVE = 0.9
