@@ -103,7 +103,9 @@ def sweep(scn: rf.Scenario, world: World, budget: float) -> list[dict[str, float
             continue
         p = route_detection(world, plan.trajectory(s, world), s).p_seen
         out.append({"weight": w, "length": plan.length, "p_seen": p, "time_s": plan.planning_time_s})
-        print(f"  sweep {w:g}: {plan.length:.0f} m, P(seen) {p:.4g}, {plan.planning_time_s:.2f} s", flush=True)
+        print(
+            f"  sweep {w:g}: {plan.length:.0f} m, P(seen) {p:.4g}, {plan.planning_time_s:.2f} s", flush=True
+        )
     return out
 
 
@@ -222,8 +224,11 @@ def limit_section(blocks: dict[str, dict[str, Any]], seeds: int, load: tuple[flo
                  _fmt(p.get("time_s"), ".2f"), "yes" if p in b["front"] else ""]
                 for p in b["sweep"]]  # fmt: skip
         tables.append(
-            table(["weight [m/nat]", "length [m]", "P(seen)", "plan [s]", "on the front"], rows,
-                  f"{name}: the weight sweep (budget {b['budget_s']:g} s, seed {SEED})")  # fmt: skip
+            table(
+                ["weight [m/nat]", "length [m]", "P(seen)", "plan [s]", "on the front"],
+                rows,
+                f"{name}: the weight sweep (budget {b['budget_s']:g} s, seed {SEED})",
+            )  # fmt: skip
         )
         rows = []
         for r in b["plans"]:
@@ -248,9 +253,23 @@ def limit_section(blocks: dict[str, dict[str, Any]], seeds: int, load: tuple[flo
                          f"median {_fmt(float(np.median(flown)), '.4g')}, max {_fmt(max(flown), '.4g')}"
                          if flown else ""])  # fmt: skip
         tables.append(
-            table(["p", "length [m]", "P(seen)", "plan [s]", "x shortest's plan", "plans", "best sweep <= p [m]",
-                   "gap [%]", "off the front [%]", f"flown <= p + {FLOWN_TOLERANCE:g}", "flown P(seen)"], rows,
-                  f"{name}: the constrained plans (aim {RESERVE:g} p) and their disturbed flights")  # fmt: skip
+            table(
+                [
+                    "p",
+                    "length [m]",
+                    "P(seen)",
+                    "plan [s]",
+                    "x shortest's plan",
+                    "plans",
+                    "best sweep <= p [m]",
+                    "gap [%]",
+                    "off the front [%]",
+                    f"flown <= p + {FLOWN_TOLERANCE:g}",
+                    "flown P(seen)",
+                ],
+                rows,
+                f"{name}: the constrained plans (aim {RESERVE:g} p) and their disturbed flights",
+            )  # fmt: skip
         )
     figures.update(
         plans_returned=n_plans,
@@ -299,7 +318,9 @@ def costs_section(names: list[str], budgets: tuple[float, ...], seeds: tuple[int
         runs = {c: {b: [cost_run(scn, world, c, b, s) for s in seeds] for b in budgets} for c in COSTS}
         rows = [[c] + [f"{_median(runs[c][b], 'P'):.3g} ({_median(runs[c][b], 'length'):.0f} m)" for b in budgets]
                 for c in COSTS]  # fmt: skip
-        tables.append(table(["plan", *[f"{b:g} s" for b in budgets]], rows, f"{name}: median P(seen) (length)"))
+        tables.append(
+            table(["plan", *[f"{b:g} s" for b in budgets]], rows, f"{name}: median P(seen) (length)")
+        )
     what = (
         "The length-optimal (weight 0), exposure-optimal (weight 1) and risk-optimal (cost risk, weight "
         f"{RISK_WEIGHT:g} m/nat) plans at each budget x {len(seeds)} seeds: the median P(seen) of the spline "

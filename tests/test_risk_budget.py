@@ -12,9 +12,9 @@ import pytest
 import radarfly as rf
 from radarfly.commands import cli
 from radarfly.errors import PlanningError, ScenarioError
-from radarfly.sim import FlightLog
 from radarfly.planning.risk_budget import RESERVE, flight_times, remaining_limit
 from radarfly.scenario import Scenario
+from radarfly.sim import FlightLog
 from radarfly.world import World
 from radarfly.world.flight_detection import detection_metrics, reference_euler
 
