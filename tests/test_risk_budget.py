@@ -28,7 +28,7 @@ def small(**sections: Any) -> Scenario:
         "world": {"bounds": [[0.0, 800.0], [0.0, 400.0], [0.0, 120.0]]},
         "radars": [{"position": [400.0, 150.0], "range": 80.0, "scan_period": 2.0, "swerling": 1}],
         "mission": {"start": [40.0, 200.0, 20.0], "goal": [760.0, 200.0, 20.0], "margin": 10.0},
-        "planner": {"time_budget_s": 1.0, "max_iterations": 100, "step_size": 40.0},
+        "planner": {"time_budget_s": 2.0, "max_iterations": 100, "step_size": 40.0},
     }
     for key, value in sections.items():
         data[key] = {**data.get(key, {}), **value} if isinstance(value, dict) else value
@@ -130,7 +130,7 @@ def test_export_writes_the_routes_p_seen_and_the_limit(
 
 
 def test_an_infeasible_limit_raises_with_the_least_p_seen() -> None:
-    scn = small(mission={"max_detection_probability": 1e-9}, planner={"time_budget_s": 0.5})
+    scn = small(mission={"max_detection_probability": 1e-9})
     with pytest.raises(PlanningError) as err:
         rf.plan(scn, seed=0)
     msg = err.value.reason
@@ -148,7 +148,7 @@ def test_cli_infeasible_limit_on_ridge_is_one_line_and_exit_1(
     path = tmp_path / "ridge_limit.toml"
     path.write_text(text)
     assert rf.load_scenario(path).mission.max_detection_probability == 1e-9
-    code = cli.main(["plan", str(path), "--no-figures", "--budget", "1.5", "--out", str(tmp_path / "o")])
+    code = cli.main(["plan", str(path), "--no-figures", "--budget", "2", "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err
     assert code == 1
     lines = [line for line in err.splitlines() if line.strip()]

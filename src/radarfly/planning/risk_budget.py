@@ -12,7 +12,8 @@ at most R". The search runs at most :data:`MAX_SEARCHES` plans, all on the same 
 horizon tables built once) with the same seed:
 
 1. ``lambda = 0``, the shortest route; it is returned if it meets the target;
-2. ``lambda`` = that route's length (one nat worth the whole route), then, while the target is missed,
+2. ``lambda`` = that route's length (one nat worth the whole route; the straight line's when the shortest
+   route's plan failed), then, while the target is missed,
    a larger weight: the log-log secant of the last two points (``log R`` against ``log lambda``) aimed at
    the target, at least :data:`MIN_STEP` and at most :data:`MAX_STEP` times the last;
 3. once a weight meets the target and a smaller one does not, the log-space regula falsi between the
@@ -167,6 +168,12 @@ def _next_weight(points: list[_Point], target_nats: float) -> float:
     return float(min(last.weight * min(max(step, MIN_STEP), MAX_STEP), MAX_WEIGHT))
 
 
+def _scale(scn: Scenario) -> float:
+    """A first weight when the shortest route failed: the straight line's length, m per nat."""
+    (x0, y0, z0), (x1, y1, z1) = scn.mission.start, scn.mission.goal
+    return max(float(np.sqrt((x1 - x0) ** 2 + (y1 - y0) ** 2 + (z1 - z0) ** 2)), 1.0)
+
+
 def _plateau(points: list[_Point]) -> bool:
     """More weight no longer lowers the risk: the last plan's within :data:`PLATEAU` of the least before."""
     weighted = [p for p in points if p.weight > 0.0]
@@ -217,44 +224,47 @@ def plan_within_limit(
     t0 = time.perf_counter()
     points: list[_Point] = []
 
+    failures: list[PlanningError] = []
+
     def run(weight: float) -> _Point | None:
         variant = _variant(scn, weight)
         try:
             found = plan_one(variant, SEARCH_SHARE * budget_s)
-        except PlanningError:
-            if weight == 0.0:
-                raise  # no route at all
+        except PlanningError as exc:  # no path within the budget at this weight
+            failures.append(exc)
             return None
         point = _Point(weight, found, route_detection(world, found.trajectory(variant, world), variant))
         points.append(point)
         return point
 
-    first = run(0.0)
-    assert first is not None
-    lo: _Point | None = first if first.risk.p_seen > target else None
-    hi: _Point | None = None if lo is not None else first
-    weight = _next_weight(points, target_nats)
-    side = 0
-    while hi is not first and len(points) < MAX_SEARCHES:
+    lo: _Point | None = None
+    hi: _Point | None = None
+    weight, side = 0.0, 0
+    for attempt in range(MAX_SEARCHES):
         point = run(weight)
         if point is None:
+            if attempt == 0:  # the shortest route failed: start from the straight line's scale
+                weight = _scale(scn)
+                continue
             break
         if point.risk.p_seen <= target:
             hi, side = point, (side - 1 if side < 0 else -1)
+            if weight == 0.0:
+                break  # the shortest route meets the target
         else:
             lo, side = point, (side + 1 if side > 0 else 1)
         if hi is None:
             if weight >= MAX_WEIGHT or _plateau(points):
                 break
             weight = _next_weight(points, target_nats)
-            continue
-        assert lo is not None
-        if lo.weight == 0.0:  # the shortest route misses, the first weight meets: a smaller weight
+        elif lo is None or lo.weight == 0.0:  # no weight has missed yet, or only the shortest: a smaller one
             weight = hi.weight / MIN_STEP
-            continue
-        if hi.weight / lo.weight < BRACKET_RATIO:
+        elif hi.weight / lo.weight < BRACKET_RATIO:
             break
-        weight = _between(lo, hi, target_nats, side)
+        else:
+            weight = _between(lo, hi, target_nats, side)
+    if not points:
+        raise failures[0]
     return _result(scn, points, float(limit), target, time.perf_counter() - t0)
 
 
