@@ -148,9 +148,7 @@ class _Point:
 
 
 def _variant(scn: Scenario, weight: float) -> Scenario:
-    planner = {"cost": "risk", "exposure_weight": weight} if weight > 0.0 else {"cost": "length"}
-    if weight == 0.0:
-        planner["exposure_weight"] = 0.0
+    planner: dict[str, Any] = {"cost": "risk" if weight > 0.0 else "length", "exposure_weight": weight}
     return scn.with_updates(planner=planner, mission={"max_detection_probability": None})
 
 
