@@ -137,6 +137,7 @@ def print_summary(
             f"{np.linalg.norm(vel, axis=1).max():.2f} / {np.linalg.norm(acc, axis=1).max():.2f}",
         ),
         _detected_row(world, traj, pts, timed),
+        *_risk_rows(plan),
         ("min terrain clearance [m]", f"{float(world.clearance(pts).min()):.1f}"),
     ]
     for k, v in rows:
@@ -146,6 +147,22 @@ def print_summary(
         for line in picture_lines(world, traj, margin):
             console.print(escape(line))
     console.print("wrote " + ", ".join(str(f) for f in files))
+
+
+def _risk_rows(plan: Plan) -> list[tuple[str, str]]:
+    """The plan's P(seen) under ``mission.max_detection_probability`` (none without a limit)."""
+    info = plan.info
+    if "p_seen" not in info:
+        return []
+    per = ", ".join(f"{p:.3g}" for p in info["p_seen_per_radar"])
+    return [
+        (
+            f"P(seen) (limit {info['max_detection_probability']:g}, aimed at {info['risk_target']:.3g})",
+            f"{info['p_seen']:.3g}",
+        ),
+        ("P(seen) per radar", per),
+        ("risk weight [m/nat] (plans searched)", f"{info['risk_weight']:.3g} ({len(info['risk_search'])})"),
+    ]
 
 
 def _detected_row(world: World, traj: Trajectory, pts: np.ndarray, timed: bool) -> tuple[str, str]:
