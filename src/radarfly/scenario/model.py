@@ -112,7 +112,7 @@ class MissionConfig(_Model):
     goal_tolerance: PositiveLength = 3.0
     """Distance to the goal at the end of the flight that counts as reached, m."""
     max_detection_probability: Annotated[float, Field(gt=0.0, lt=1.0)] | None = None
-    """Largest P(seen at least once by any radar) of the route, in (0, 1); None: no limit (docs/guide/risk.md).
+    """Largest P(seen at least once by any radar) of the route, in (0, 1); None: no limit.
     ``rf.plan`` returns the shortest route it finds whose spline, flown at its time law, stays within it."""
 
 
