@@ -61,7 +61,7 @@ def route_detection(world: World, trajectory: Any, dt: float = SAMPLE_DT) -> tup
 
 def detection_limit(scn: Scenario) -> float | None:
     """``[mission] max_detection_probability`` where the schema has it (None: absent or no limit)."""
-    value = getattr(scn.mission, "max_detection_probability", None)
+    value = scn.mission.max_detection_probability
     return None if value is None else float(value)
 
 
