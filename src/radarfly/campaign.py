@@ -207,6 +207,31 @@ def _random_world(rng: np.random.Generator, spec: CampaignSpec) -> dict[str, Any
     }
 
 
+def campaign_mission(
+    seed: int,
+    index: int,
+    spec: CampaignSpec | None = None,
+    template: dict[str, Any] | None = None,
+) -> tuple[dict[str, Any], dict[str, float]]:
+    """Flight ``index``'s scenario dict and parameters as the campaign flies it (:func:`run_one`).
+
+    :func:`random_scenario`, with the threats of ``spec.threats`` aimed at the plan of the same mission
+    without them when ``spec.aim_at_plan`` (one more plan; :class:`radarfly.PlanningError` when it fails).
+    """
+    from radarfly import pipeline
+
+    d, params = random_scenario(seed, index, spec, template)
+    if spec is not None and spec.threats and spec.aim_at_plan:
+        # the same mission without its threats, planned: the threats are aimed at that route
+        plain = dataclasses.replace(spec, threats=False)
+        nominal = pipeline.prepare_mission(
+            Scenario.from_dict(random_scenario(seed, index, plain, template)[0])
+        )
+        route = trajectory_route(nominal.trajectory)
+        d, params = random_scenario(seed, index, spec, template, route)
+    return d, params
+
+
 def run_one(
     seed: int,
     index: int,
@@ -220,15 +245,7 @@ def run_one(
     t0 = time.perf_counter()
     row: dict[str, Any] = {"index": int(index), "campaign_seed": int(seed), "controller": controller}
     try:
-        d, params = random_scenario(seed, index, spec, template)
-        if spec is not None and spec.threats and spec.aim_at_plan:
-            # the same mission without its threats, planned: the threats are aimed at that route
-            plain = dataclasses.replace(spec, threats=False)
-            nominal = pipeline.prepare_mission(
-                Scenario.from_dict(random_scenario(seed, index, plain, template)[0])
-            )
-            route = trajectory_route(nominal.trajectory)
-            d, params = random_scenario(seed, index, spec, template, route)
+        d, params = campaign_mission(seed, index, spec, template)
         row.update(params)
         try:
             scn = Scenario.from_dict(d)

@@ -140,6 +140,13 @@ class LpvMpcItasmc:
     # ---------------------------------------------------------------- outer loop
 
     def _outer(self, t: float, state: QuadState, ref: Reference) -> None:
+        self.command_acceleration(t, state, self.position_command(state, ref))
+
+    def position_command(self, state: QuadState, ref: Reference) -> tuple[float, float, float]:
+        """The position law's desired acceleration (m/s^2) towards ``ref``; advances the law's state.
+
+        The first half of the position loop (its second half is :meth:`command_acceleration`).
+        """
         px, py, pz = state.pos.tolist()
         vx, vy, vz = state.vel.tolist()
         rx, ry, rz = ref.pos.tolist()
@@ -156,6 +163,15 @@ class LpvMpcItasmc:
             self._s = s
         else:
             v = pd_step(e, de, acc, self.gains)  # type: ignore[arg-type]
+        self._v = v
+        return v
+
+    def command_acceleration(self, t: float, state: QuadState, v: tuple[float, float, float]) -> None:
+        """Fly the desired acceleration ``v`` (m/s^2) until the next position-loop step.
+
+        The second half of the position loop: the CBF filter (with a world), the inversion to thrust and
+        roll/pitch references (held by the inner steps) and the anti-windup flags of the position law.
+        """
         self._v = v
         if self.safety_filter is not None:
             v_safe, info = self.safety_filter.filter(t, state.pos, state.vel, np.array(v))

@@ -30,12 +30,14 @@ The metrics ``detection_probability`` and ``detection_probability_per_radar`` (b
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from radarfly.world.detection import detection_probability, look_times
+from radarfly.world.horizon_stack import HorizonStack
 from radarfly.world.looks import look_model
 from radarfly.world.rcs import DEFAULT_RCS
 from radarfly.world.threats import antenna_at
@@ -127,17 +129,237 @@ def flight_detection(
         p = safe_pos[idx]
         if timed:
             d, sees = dist[idx, k], seen[idx, k]
-        else:  # still radars: line of sight only for the looks within the cut-off (as world.exposure)
-            d = np.asarray(radar.distance(p), float)
-            sees = d <= radar.exposure_range
-            if world.terrain_masking and sees.any():
-                sees[sees] = radar.visible(p[sees])
-        counted = sees & ok[idx] & (d <= radar.exposure_range)  # +inf distance: the radar is off
-        rcs = vehicle.seen_from(antenna_at(world, radar, t[idx]), p, np.where(ok[idx, None], euler[idx], 0.0))
-        pd = look_model(radar, vehicle).pd(np.where(counted, d, radar.coverage_radius), rcs, counted)
+        else:
+            d, sees = still_reach(world, radar, p)
+        model = look_model(radar, vehicle)
+        pds.append(look_pd(world, radar, model, vehicle, t[idx], p, euler[idx], ok[idx], d, sees))
         index.append(idx)
-        pds.append(np.asarray(pd, dtype=float))
     return FlightDetection(names, index, pds, n, [float(r.scan_period) == 0.0 for r in world.radars])
+
+
+def still_reach(world: Any, radar: Any, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Slant range (m) of a still radar to the points ``p`` (m, 3) and whether it sees them within reach.
+
+    Line of sight is tested only for the points within the cut-off (as ``world.exposure``).
+    """
+    d = np.asarray(radar.distance(p), float)
+    sees = d <= radar.exposure_range
+    if world.terrain_masking and sees.any():
+        sees[sees] = radar.visible(p[sees])
+    return d, sees
+
+
+def look_pd(
+    world: Any,
+    radar: Any,
+    model: Any,
+    vehicle: Any,
+    t: np.ndarray,
+    p: np.ndarray,
+    euler: np.ndarray,
+    ok: np.ndarray,
+    d: np.ndarray,
+    sees: np.ndarray,
+    rcs: np.ndarray | None = None,
+) -> np.ndarray:
+    """Pd of the looks of ``radar`` at the samples ``(t, p, euler)`` (0 for a masked or failed sample).
+
+    ``model`` is :func:`~radarfly.world.looks.look_model` of the radar for ``vehicle`` (the world's
+    :class:`AspectRCS`), ``ok`` marks the finite samples, ``d`` and ``sees`` the slant range (+inf: the radar
+    is off) and the line of sight; ``rcs`` the cross-section the antenna sees (None: computed here). The one
+    look model of :func:`flight_detection` and of :class:`DetectionTracker`.
+    """
+    counted = sees & ok & (d <= radar.exposure_range)  # +inf distance: the radar is off
+    if rcs is None:
+        rcs = vehicle.seen_from(antenna_at(world, radar, t), p, np.where(ok[:, None], euler, 0.0))
+    return np.asarray(model.pd(np.where(counted, d, radar.coverage_radius), rcs, counted), dtype=float)
+
+
+class DetectionTracker:
+    """The looks of :func:`flight_detection` taken sample by sample, as a flight is flown.
+
+    The samples are at ``0, dt, 2 dt, ...`` (:meth:`extend` appends them); after any number of them,
+    :attr:`probability` equals :func:`flight_detection`'s over the same track (``probabilities[0]``, the
+    metric ``detection_probability``) up to the order of a sum. A scanning radar's look at ``j T`` is taken
+    once the track's last time reaches it (:func:`~radarfly.world.detection.look_times`), at the sample
+    nearest it; a continuous radar looks at every sample and enters as the largest Pd so far.
+
+    :meth:`extend` returns each radar's Pd of the looks that fell in the call: the largest Pd of the new
+    samples for a continuous radar, ``1 - prod(1 - Pd)`` of its new looks for a scanning one. It also keeps
+    every radar's slant range, line of sight and one look's Pd at the last sample (:attr:`distance_now`,
+    :attr:`sees_now`, :attr:`pd_now`), whether a look fell there or not.
+    """
+
+    def __init__(self, world: Any, dt: float, capacity: int = 4096) -> None:
+        self.world = world
+        self.dt = float(dt)
+        self.radars = list(world.radars)
+        self.vehicle = getattr(world, "rcs", DEFAULT_RCS)
+        self.models = [look_model(r, self.vehicle) for r in self.radars]
+        self.periods = [float(r.scan_period) for r in self.radars]
+        self._all_continuous = all(period == 0.0 for period in self.periods)
+        self._continuous = np.array([period == 0.0 for period in self.periods], dtype=bool)
+        self.timed = bool(getattr(world, "has_timed_radars", False))
+        self.reach = np.array([float(r.exposure_range) for r in self.radars])
+        still_flat = not self.timed and all(getattr(r.earth, "is_flat", False) for r in self.radars)
+        self._antennas = np.array([r.antenna for r in self.radars]) if still_flat and self.radars else None
+        self._stack: HorizonStack | None = None
+        horizons: list[Any] = [getattr(r, "horizon", None) for r in self.radars]
+        if self._antennas is not None and all(h is not None and not h.lowering for h in horizons):
+            self._stack = HorizonStack(horizons)  # every radar's line of sight in one gather
+        k = len(self.radars)
+        self.t = np.zeros(capacity)
+        self.pos = np.zeros((capacity, 3))
+        self.euler = np.zeros((capacity, 3))
+        self.n = 0
+        self._max_pd = np.zeros(k)
+        self._log_miss = np.zeros(k)
+        self._n_looks = [0] * k
+        self.pd_now = np.zeros(k)
+        self.sees_now = np.zeros(k, dtype=bool)
+        self.distance_now = np.full(k, np.inf)
+
+    def _grow(self, need: int) -> None:
+        size = max(need, 2 * len(self.t))
+        for name in ("t", "pos", "euler"):
+            old = getattr(self, name)
+            new = np.zeros((size,) + old.shape[1:])
+            new[: self.n] = old[: self.n]
+            setattr(self, name, new)
+
+    def _distances(self, idx: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Slant ranges (m, K) and lines of sight (m, K) of every radar to the samples ``idx`` at ``p``."""
+        k = len(self.radars)
+        if self.timed:
+            tt = self.t[idx]
+            d = np.asarray(self.world.radar_margin(p, tt), float) + [r.coverage_radius for r in self.radars]
+            return d, np.asarray(self.world.visible(p, tt), bool)
+        if self._antennas is not None:  # still radars on a flat Earth: the ranges at once, LOS where in reach
+            d = np.linalg.norm(p[:, None, :] - self._antennas[None, :, :], axis=-1)
+            sees = d <= self.reach
+            if self.world.terrain_masking and self._stack is not None and sees.any():
+                above = p[:, 2] > self.world.terrain.height(p[:, 0], p[:, 1])
+                return d, sees & above[:, None] & self._stack.visible(p)
+            if self.world.terrain_masking and sees.any():  # an Earth's curvature in a table: one by one
+                for j in np.flatnonzero(sees.any(axis=0)):
+                    col = sees[:, j]
+                    col[col] = self.radars[j].visible(p[col])
+            return d, sees
+        d, sees = np.empty((len(idx), k)), np.empty((len(idx), k), dtype=bool)
+        for c, radar in enumerate(self.radars):
+            d[:, c], sees[:, c] = still_reach(self.world, radar, p)
+        return d, sees
+
+    def extend(self, pos: np.ndarray, euler: np.ndarray) -> np.ndarray:
+        """Append samples ``pos``, ``euler`` (m, 3) at the next times; return each radar's Pd of the call.
+
+        The returned array (K,) holds the Pd of the looks that fell in the call (class docstring).
+        """
+        pos = np.asarray(pos, dtype=float).reshape(-1, 3)
+        euler = np.asarray(euler, dtype=float).reshape(-1, 3)
+        m, n0 = len(pos), self.n
+        n1 = n0 + m
+        if n1 > len(self.t):
+            self._grow(n1)
+        self.t[n0:n1] = self.dt * np.arange(n0, n1)
+        self.pos[n0:n1] = pos
+        self.euler[n0:n1] = euler
+        self.n = n1
+        k = len(self.radars)
+        step = np.zeros(k)
+        if not k or not m:
+            return step
+        if self._all_continuous:  # every radar looks at every new sample
+            looks: list[np.ndarray] = []
+            idx = np.arange(n0, n1)
+        else:  # a scanning radar's new looks: j T up to the last time (look_times' count), nearest sample
+            t_last = float(self.t[n1 - 1])
+            looks = []
+            for j, period in enumerate(self.periods):
+                if period == 0.0:
+                    looks.append(np.arange(n0, n1))
+                    continue
+                count = int(math.floor(t_last / period * (1.0 + 1e-12))) + 1
+                times = np.arange(self._n_looks[j], count) * period
+                self._n_looks[j] = max(count, self._n_looks[j])
+                looks.append(np.clip(np.rint(times / self.dt).astype(np.intp), 0, n1 - 1))
+            idx = np.unique(np.concatenate([*looks, [n1 - 1]]))
+        p, eul = self.pos[idx], self.euler[idx]
+        ok = np.asarray(np.isfinite(p).all(axis=1) & np.isfinite(eul).all(axis=1))
+        all_ok = bool(ok.all())
+        safe = p if all_ok else np.where(ok[:, None], p, self.world.bounds[:, 0])
+        d, sees = self._distances(idx, safe)
+        pd = np.zeros((len(idx), k))
+        counted = sees & (d <= self.reach)
+        if not all_ok:
+            counted &= ok[:, None]
+        cols = np.flatnonzero(counted.any(axis=0)).tolist()
+        rcs = None
+        if self._antennas is not None and cols:  # still antennas: every radar's aspect in one call
+            att = eul if all_ok else np.where(ok[:, None], eul, 0.0)
+            rcs = self.vehicle.seen_from(self._antennas[cols, None, :], safe[None, :, :], att[None, :, :])
+        tt = self.t[idx]
+        for c, j in enumerate(cols):
+            pd[:, j] = look_pd(
+                self.world,
+                self.radars[j],
+                self.models[j],
+                self.vehicle,
+                tt,
+                safe,
+                eul,
+                ok,
+                d[:, j],
+                sees[:, j],
+                None if rcs is None else rcs[c],
+            )
+        self.pd_now = pd[-1]
+        self.sees_now = counted[-1]
+        self.distance_now = d[-1]
+        if self._all_continuous:
+            step = pd.max(axis=0)
+            np.maximum(self._max_pd, step, out=self._max_pd)
+            return step
+        row = {int(i): r for r, i in enumerate(idx)}
+        for j, look in enumerate(looks):
+            if not len(look):
+                continue
+            p_look = pd[[row[int(i)] for i in look], j]
+            if self.periods[j] == 0.0:
+                step[j] = float(np.max(p_look))
+                self._max_pd[j] = max(self._max_pd[j], step[j])
+            else:
+                with np.errstate(divide="ignore"):
+                    miss = np.log1p(-p_look)
+                self._log_miss[j] += float(np.sum(miss))
+                step[j] = float(-np.expm1(np.sum(miss)))
+        return step
+
+    def _logs(self) -> np.ndarray:
+        with np.errstate(divide="ignore"):
+            cont = np.log1p(-self._max_pd)
+        return np.where(self._continuous, cont, self._log_miss)
+
+    @property
+    def probability(self) -> float:
+        """P(seen at least once by any radar) over the samples so far (the metric's combination)."""
+        return float(-np.expm1(float(np.sum(self._logs())))) + 0.0
+
+    @property
+    def per_radar(self) -> list[float]:
+        """P(seen at least once) by each radar so far, scenario order."""
+        return [float(-np.expm1(v)) + 0.0 for v in self._logs()]
+
+    def track(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The samples so far: ``t`` (n,), ``pos`` and ``euler`` (n, 3) (copies)."""
+        n = self.n
+        return self.t[:n].copy(), self.pos[:n].copy(), self.euler[:n].copy()
+
+
+def combine_step(step_pd: np.ndarray) -> float:
+    """The per-step detection cost: the looks' Pd of one step combined over radars, ``1 - prod(1 - Pd)``."""
+    with np.errstate(divide="ignore"):
+        return float(-np.expm1(float(np.sum(np.log1p(-np.asarray(step_pd, dtype=float)))))) + 0.0
 
 
 def reference_euler(acc: np.ndarray, yaw: np.ndarray, g: float = 9.81) -> np.ndarray:
@@ -192,10 +414,14 @@ def detection_metrics(world: Any, log: Any) -> dict[str, Any]:
 
 
 __all__ = [
+    "DetectionTracker",
     "FlightDetection",
+    "combine_step",
     "detection_curve",
     "detection_metrics",
     "flight_detection",
+    "look_pd",
     "reference_euler",
+    "still_reach",
     "trajectory_detection",
 ]

@@ -265,6 +265,23 @@ class HorizonTable:
         d_r = np.where(beyond, 0.0, (row0 + wa * (row1 - row0)) / self.range_step)
         return value, d_az, d_r
 
+    def _slope(self, az: np.ndarray, rng: np.ndarray) -> np.ndarray:
+        """The value of :meth:`_interp` alone (the same operations: the same bits), for the LOS queries."""
+        n_az, n_r = self.slope.shape
+        fa = np.mod(az, 2.0 * np.pi) / (2.0 * np.pi / n_az)
+        k0 = np.floor(np.nan_to_num(fa)).astype(np.intp)
+        wa = fa - k0
+        k0 %= n_az
+        k1 = (k0 + 1) % n_az
+        fr = np.clip(rng / self.range_step, 0.0, n_r - 1)
+        j0 = np.minimum(np.nan_to_num(fr).astype(np.intp), n_r - 2)
+        wr = fr - j0
+        flat = self.slope.ravel()
+        i0, i1 = k0 * n_r + j0, k1 * n_r + j0
+        s0 = flat[i0] * (1.0 - wr) + flat[i0 + 1] * wr
+        s1 = flat[i1] * (1.0 - wr) + flat[i1 + 1] * wr
+        return s0 + wa * (s1 - s0)  # type: ignore[no-any-return]
+
     def _polar(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         dx, dy = x - self.antenna[0], y - self.antenna[1]
         return np.arctan2(dy, dx), np.hypot(dx, dy), dx, dy
@@ -284,8 +301,8 @@ class HorizonTable:
         """
         az, rng, dx, dy = self._polar(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
         if self.lowering:
-            return self.antenna[2] + rng * self._interp(az, rng)[0] + self.lowering * (dx * dx + dy * dy)
-        return self.antenna[2] + rng * self._interp(az, rng)[0]
+            return self.antenna[2] + rng * self._slope(az, rng) + self.lowering * (dx * dx + dy * dy)
+        return self.antenna[2] + rng * self._slope(az, rng)
 
     def shadow_margin(self, points: ArrayLike) -> np.ndarray:
         """Height of points above the masking ray, m (..., from (..., 3)): positive = in line of sight.
@@ -300,7 +317,7 @@ class HorizonTable:
         # the point lowered first, as the planner's checker does (same operations: the same bits)
         az, rng, dx, dy = self._polar(p[..., 0], p[..., 1])
         z = p[..., 2] - self.lowering * (dx * dx + dy * dy)
-        return z - (self.antenna[2] + rng * self._interp(az, rng)[0])
+        return z - (self.antenna[2] + rng * self._slope(az, rng))
 
     def shadow_margin_gradient(self, points: ArrayLike) -> np.ndarray:
         """Gradient of :meth:`shadow_margin` with respect to (x, y, z), (..., 3), m/m.

@@ -1,0 +1,449 @@
+"""``radarfly/RadarAvoid-v0``: radar-avoidant flight as a Gymnasium environment.
+
+One step is one period of the cascade's position loop (``controller.dt * outer_divisor``, 0.02 s at the
+defaults): the agent's action is held for ``outer_divisor`` inner steps of the attitude loop, each with
+the plant integrated over its sub-steps, exactly as :func:`radarfly.sim.simulate` flies the cascade
+(disturbances, measurement noise, motor lag, input delay included). ``docs/guide/learning.md`` describes
+the spaces, the reward, the cost and the ends of an episode.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from radarfly.control.cascade import LpvMpcItasmc
+from radarfly.envs import observation
+from radarfly.errors import PlanningError, ScenarioError
+from radarfly.interfaces import Reference
+from radarfly.vehicle import ExternalInput, Quadrotor, QuadState
+from radarfly.world.flight_detection import DetectionTracker, combine_step
+
+#: Vertical scale of the acceleration action, m/s^2 (the horizontal one is g tan(tilt_max)).
+ACC_VERTICAL_SCALE = 5.0
+#: Roll and pitch rate scale of the attitude action, rad/s.
+RATE_RP_SCALE = 3.0
+#: Yaw rate scale of the attitude action, rad/s.
+RATE_YAW_SCALE = 1.5
+#: Time limit without ``time_limit_s``: this many times the straight start-goal time at ``v_max``, + slack.
+TIME_LIMIT_FACTOR = 3.0
+#: The slack of the default time limit, s.
+TIME_LIMIT_SLACK_S = 20.0
+#: Random missions: draws of the mission generator tried before giving up (a draw whose plan fails).
+MISSION_TRIES = 20
+ACTIONS = ("acceleration", "attitude")
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    """The reward: ``progress * (d_before - d_after) - time * dt + goal [at the goal] - failure [crash]``."""
+
+    progress: float = 0.1
+    """Per metre of progress towards the goal (distance decrease), 1/m."""
+    time: float = 0.1
+    """Per second of flight, 1/s."""
+    goal: float = 10.0
+    """Bonus on reaching the goal."""
+    failure: float = 10.0
+    """Penalty on terrain contact, leaving the world or losing attitude."""
+
+
+class _Cascade(LpvMpcItasmc):
+    """The cascade whose position loop is the agent: its inner loops fly the action.
+
+    ``mode = "acceleration"``: the held desired acceleration ``v`` goes through
+    :meth:`LpvMpcItasmc.command_acceleration` (the CBF filter with a world, then the inversion);
+    ``"attitude"``: the held collective thrust and roll/pitch references go to the attitude loop directly.
+    """
+
+    mode = "acceleration"
+    v_cmd: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    attitude_cmd: tuple[float, float, float] = (0.0, 0.0, 0.0)  # U1 (N), phi_ref, theta_ref (rad)
+
+    def _outer(self, t: float, state: QuadState, ref: Reference) -> None:
+        if self.mode == "acceleration":
+            self.command_acceleration(t, state, self.v_cmd)
+        else:
+            self._thrust, self._phi_r, self._theta_r = self.attitude_cmd
+
+
+def _euler_rates(euler: np.ndarray, pqr: np.ndarray) -> np.ndarray:
+    """Z-Y-X Euler angle rates from body rates (the reference attitude's kinematics)."""
+    phi, theta = float(euler[0]), float(euler[1])
+    p, q, r = (float(v) for v in pqr)
+    sp, cp, ct, tt = math.sin(phi), math.cos(phi), math.cos(theta), math.tan(theta)
+    return np.array([p + (sp * q + cp * r) * tt, cp * q - sp * r, (sp * q + cp * r) / ct])
+
+
+class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
+    """Fly a quadrotor to its goal past radars that see it (``radarfly/RadarAvoid-v0``).
+
+    Parameters
+    ----------
+    scenario
+        A scenario file or :class:`~radarfly.scenario.Scenario` (the same mission every episode), or None:
+        a random mission per ``reset`` from the campaign's generator
+        (:func:`radarfly.campaign.campaign_mission`).
+    action
+        ``"acceleration"`` (desired acceleration, flown by the cascade's inner loops) or ``"attitude"``
+        (collective thrust and body rates, flown by the attitude loop).
+    shield
+        Pass each acceleration through the CBF safety filter (``action="acceleration"`` only).
+    threats
+        Random missions: draw pop-ups and movers too (the campaign's ``--threats``).
+    campaign_seed
+        Random missions: the campaign seed; mission ``i`` is the campaign's flight ``i``. ``reset`` draws
+        ``i`` from its seed unless ``options={"mission": i}`` names it.
+    spec
+        Random missions: a :class:`~radarfly.campaign.CampaignSpec` (None: the campaign's defaults).
+    n_radars, grid, grid_spacing
+        The observation's radar slots, terrain grid side and spacing (m).
+    time_limit_s
+        Truncation time, s; None: ``3 x`` the straight start-goal time at ``trajectory.v_max`` + 20 s, at
+        most ``sim.max_time_s``.
+    reward
+        The reward's weights.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": []}
+
+    def __init__(
+        self,
+        scenario: str | Path | Any = None,
+        action: str = "acceleration",
+        shield: bool = False,
+        *,
+        threats: bool = False,
+        campaign_seed: int = 0,
+        spec: Any = None,
+        n_radars: int = 4,
+        grid: int = 5,
+        grid_spacing: float = 25.0,
+        time_limit_s: float | None = None,
+        reward: RewardWeights | None = None,
+    ) -> None:
+        if action not in ACTIONS:
+            raise ValueError(f"action must be one of {ACTIONS}, got {action!r}")
+        if shield and action != "acceleration":
+            raise ValueError("shield=True needs action='acceleration' (the filter acts on accelerations)")
+        if n_radars < 0 or grid < 1 or grid % 2 == 0 or not grid_spacing > 0.0:
+            raise ValueError("need n_radars >= 0, an odd grid >= 1 and grid_spacing > 0")
+        if time_limit_s is not None and not time_limit_s > 0.0:
+            raise ValueError(f"time_limit_s must be > 0, got {time_limit_s!r}")
+        self.action_mode = action
+        self.shield = bool(shield)
+        self.threats = bool(threats)
+        self.campaign_seed = int(campaign_seed)
+        self.time_limit_s = time_limit_s
+        self.weights = reward or RewardWeights()
+        self.layout = observation.ObservationLayout(int(n_radars), int(grid), float(grid_spacing))
+        self._offsets = self.layout.grid_offsets()
+        self.campaign_spec: Any = None
+        if scenario is None:
+            from radarfly.campaign import CampaignSpec
+
+            base = spec if spec is not None else CampaignSpec()
+            self.campaign_spec = CampaignSpec(**{**base.__dict__, "threats": self.threats})
+            self._fixed = None
+        else:
+            import radarfly as rf
+
+            scn = scenario if hasattr(scenario, "mission") else rf.load_scenario(scenario)
+            self._fixed = (scn, rf.World.from_scenario(scn))
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self.layout.size,), np.float32)
+        n_act = 3 if action == "acceleration" else 4
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (n_act,), np.float32)
+        self._obs = np.zeros(self.layout.size, dtype=np.float32)
+        self.scenario: Any = None
+        self.world: Any = None
+        self.mission_index: int | None = None
+
+    # ---- the mission -----------------------------------------------------------------------------------
+
+    def _draw_mission(self, options: dict[str, Any]) -> tuple[Any, Any, int]:
+        """A scenario, its world and the flight's seed for this episode."""
+        import radarfly as rf
+
+        if self._fixed is not None:
+            scn, world = self._fixed
+            return scn, world, int(self.np_random.integers(2**31 - 1))
+        from radarfly.campaign import campaign_mission
+        from radarfly.scenario import Scenario
+
+        asked = options.get("mission")
+        for _ in range(1 if asked is not None else MISSION_TRIES):
+            index = int(asked) if asked is not None else int(self.np_random.integers(2**31 - 1))
+            try:
+                d, _params = campaign_mission(self.campaign_seed, index, self.campaign_spec)
+                scn = Scenario.from_dict(d)
+            except (PlanningError, ScenarioError):
+                if asked is not None:
+                    raise
+                continue
+            self.mission_index = index
+            return scn, rf.World.from_scenario(scn), int(scn.seed)  # the campaign flight's stream
+        raise PlanningError(f"no valid mission in {MISSION_TRIES} draws of the generator")
+
+    def _setup(self, scn: Any, world: Any, flight_seed: int) -> None:
+        from radarfly.disturbance import DisturbanceModel
+        from radarfly.pipeline import controller_settings
+        from radarfly.scenario import vehicle_params
+
+        self.scenario, self.world, self.flight_seed = scn, world, flight_seed
+        params = vehicle_params(scn)
+        self.params = params
+        config = controller_settings(scn, None, world)
+        ctrl = _Cascade(params, world if self.shield else None, config)
+        ctrl.mode = self.action_mode
+        self.ctrl = ctrl
+        self.dt = float(ctrl.dt)
+        self.n_inner = int(ctrl.outer_divisor)
+        self.step_dt = self.dt * self.n_inner
+        self.acc_scale = np.array([params.g * ctrl.limits.tan_tilt_max] * 2 + [ACC_VERTICAL_SCALE])
+        start, goal = scn.start_goal_absolute()
+        self.start, self.goal = start, goal
+        self.goal_tolerance = float(scn.mission.goal_tolerance)
+        self.yaw0 = math.atan2(goal[1] - start[1], goal[0] - start[0])
+        rng = np.random.default_rng(flight_seed)
+        self.disturbance = (
+            None if scn.disturbance.is_nominal() else DisturbanceModel.from_config(scn.disturbance, rng)
+        )
+        plant = self.disturbance.plant_params(params) if self.disturbance is not None else params
+        self.quad = Quadrotor(plant, scn.sim.integrator)  # type: ignore[arg-type]
+        self.n_sub = max(1, int(round(self.dt / float(scn.sim.plant_dt))))
+        self.h = self.dt / self.n_sub
+        self.motors = [plant.hover_speed] * 4 if plant.motor_tau > 0.0 else None
+        n_delay = int(round(plant.input_delay / self.h))
+        self.fifo = deque([[plant.hover_speed] * 4] * n_delay) if n_delay else None
+        b = np.asarray(world.bounds, float)
+        self.bounds = b
+        self.centre, self.half = b.mean(axis=1), 0.5 * (b[:, 1] - b[:, 0])
+        self.length = float(max(b[0, 1] - b[0, 0], b[1, 1] - b[1, 0]))
+        straight = float(np.linalg.norm(goal - start)) / float(scn.trajectory.v_max)
+        limit = self.time_limit_s
+        if limit is None:
+            limit = min(TIME_LIMIT_FACTOR * straight + TIME_LIMIT_SLACK_S, float(scn.sim.max_time_s))
+        self.max_steps = max(1, int(round(limit / self.step_dt)))
+        self.terrain = world.terrain
+        self.tracker = DetectionTracker(world, self.dt)
+
+    # ---- gymnasium -------------------------------------------------------------------------------------
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode: a new mission (random missions) or the scenario's, hovering at its start."""
+        super().reset(seed=seed)
+        scn, world, flight_seed = self._draw_mission(options or {})
+        self._setup(scn, world, flight_seed)
+        state = QuadState(pos=self.start.copy(), euler=np.array([0.0, 0.0, self.yaw0]))
+        self.x = state.as_vector().tolist()
+        self.state = state
+        self.meas = self.disturbance.measure(state) if self.disturbance is not None else state
+        self.ctrl.reset()
+        self.ctrl.v_cmd = (0.0, 0.0, 0.0)
+        self.euler_ref = np.array([0.0, 0.0, self.yaw0])
+        self.k = 0  # inner steps flown
+        self.steps = 0
+        self.status = ""
+        self.cost_sum = 0.0
+        step_pd = self.tracker.extend(self.start[None, :], state.euler[None, :])
+        cost = combine_step(step_pd)
+        self.cost_sum += cost
+        self.distance = float(np.linalg.norm(self.goal - self.start))
+        info = {"cost": cost, "p_seen": self.tracker.probability, "t": 0.0, "distance_to_goal": self.distance}
+        if self.mission_index is not None:
+            info["mission"] = self.mission_index
+        return self._observe(), info
+
+    def _apply_action(self, action: np.ndarray) -> None:
+        a = np.clip(np.asarray(action, dtype=float).reshape(-1), -1.0, 1.0)
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
+        if self.action_mode == "acceleration":
+            v = a * self.acc_scale
+            self.ctrl.v_cmd = (float(v[0]), float(v[1]), float(v[2]))
+            return
+        lim = self.ctrl.limits
+        u1 = min(max(self.params.hover_thrust * (1.0 + float(a[0])), lim.u1_min), lim.u1_max)
+        rates = a[1:] * np.array([RATE_RP_SCALE, RATE_RP_SCALE, RATE_YAW_SCALE])
+        e = self.euler_ref + self.step_dt * _euler_rates(self.euler_ref, rates)
+        tilt = math.atan(lim.tan_tilt_max)
+        e[0] = min(max(e[0], -tilt), tilt)
+        e[1] = min(max(e[1], -tilt), tilt)
+        self.euler_ref = e
+        self.yaw_rate_ref = float(rates[2])
+        self.ctrl.attitude_cmd = (u1, float(e[0]), float(e[1]))
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Hold ``action`` for one position-loop period: ``(obs, reward, terminated, truncated, info)``."""
+        if self.status:
+            raise RuntimeError("step() after the episode ended: call reset()")
+        self._apply_action(action)
+        if self.action_mode == "acceleration":
+            yaw, yaw_rate = self.yaw0, 0.0
+        else:
+            yaw, yaw_rate = float(self.euler_ref[2]), self.yaw_rate_ref
+        zero = np.zeros(3)
+        quad, ext_fn, h, fifo = self.quad, None, self.h, self.fifo
+        if self.disturbance is not None:
+            ext_fn = self.disturbance.external
+        no_input = ExternalInput()
+        x, motors = self.x, self.motors
+        pos_rows, eul_rows = [], []
+        failed = ""
+        for _ in range(self.n_inner):
+            t = self.k * self.dt
+            ref = Reference(self.meas.pos, zero, zero, yaw, yaw_rate)
+            cmd = self.ctrl.step(t, self.meas, ref)
+            w = cmd.motor_speeds.tolist()
+            for j in range(self.n_sub):
+                ext = ext_fn(t + j * h, h) if ext_fn is not None else no_input
+                if fifo is None:
+                    x, motors = quad.step_lists(x, w, h, ext, motors)
+                else:
+                    fifo.append(w)
+                    x, motors = quad.step_lists(x, fifo.popleft(), h, ext, motors)
+            self.k += 1
+            total = sum(x)
+            if total != total or total in (math.inf, -math.inf):
+                failed = "non_finite"
+                break
+            pos_rows.append(x[0:3])
+            eul_rows.append(x[6:9])
+            state = QuadState.from_vector(np.asarray(x), None if motors is None else np.asarray(motors))
+            self.meas = self.disturbance.measure(state) if self.disturbance is not None else state
+            self.state = state
+        self.x, self.motors = x, motors
+        self.steps += 1
+        cost = combine_step(self.tracker.extend(np.array(pos_rows), np.array(eul_rows))) if pos_rows else 0.0
+        self.cost_sum += cost
+        pos = self.state.pos
+        d_now = float(np.linalg.norm(self.goal - pos))
+        w = self.weights
+        reward = w.progress * (self.distance - d_now) - w.time * self.step_dt
+        self.distance = d_now
+        ground = self._ground(pos)
+        status = failed or self._status(pos, ground[0])
+        terminated = bool(status)
+        if status == "goal":
+            reward += w.goal
+        elif status:
+            reward -= w.failure
+        truncated = not terminated and self.steps >= self.max_steps
+        if truncated:
+            status = "time_limit"
+        self.status = status
+        info: dict[str, Any] = {
+            "cost": cost,
+            "p_seen": self.tracker.probability,
+            "t": self.k * self.dt,
+            "distance_to_goal": d_now,
+        }
+        if self.shield:
+            c = self.ctrl
+            info["shield"] = {
+                "active": bool(c._cbf[0]),
+                "slack": float(c._cbf[1]),
+                "infeasible": bool(c._cbf[2]),
+                "correction": np.subtract(c._v_safe, c._v),
+            }
+        if status:
+            info["status"] = status
+            info["reached_goal"] = status == "goal"
+        obs = self._observe(ground) if not failed else self._obs.copy()
+        return obs, float(reward), terminated, truncated, info
+
+    # ---- helpers ---------------------------------------------------------------------------------------
+
+    def _ground(self, pos: np.ndarray) -> np.ndarray:
+        """Terrain height under the vehicle, then at the observation's grid points, m."""
+        gx, gy = self._offsets
+        xs = np.concatenate([[pos[0]], pos[0] + gx])
+        ys = np.concatenate([[pos[1]], pos[1] + gy])
+        return np.asarray(self.terrain.height(xs, ys), dtype=float)
+
+    def _status(self, pos: np.ndarray, ground: float) -> str:
+        """Why the episode ends after this step ('' if it goes on)."""
+        if float(np.linalg.norm(self.goal - pos)) <= self.goal_tolerance:
+            return "goal"
+        if pos[2] <= ground:
+            return "terrain"
+        b = self.bounds
+        if not (b[0, 0] <= pos[0] <= b[0, 1] and b[1, 0] <= pos[1] <= b[1, 1] and pos[2] <= b[2, 1]):
+            return "out_of_bounds"
+        phi, theta = self.x[6], self.x[7]
+        if math.cos(phi) * math.cos(theta) <= 0.0:
+            return "attitude"
+        return ""
+
+    def _observe(self, ground: np.ndarray | None = None) -> np.ndarray:
+        m = self.meas
+        if ground is None:
+            ground = self._ground(m.pos)
+        tr = self.tracker
+        t = self.k * self.dt
+        slots = []
+        if self.layout.n_radars:
+            order = np.argsort(tr.distance_now, kind="stable")
+            for j in order[: self.layout.n_radars]:
+                if not math.isfinite(tr.distance_now[j]):
+                    break  # off (not yet on): absent
+                radar = self.world.radars[j]
+                if radar.is_moving:
+                    from radarfly.world.threats import antenna_at
+
+                    antenna = antenna_at(self.world, radar, np.array(t))
+                    vel = radar.velocity_at(np.array(t), self.bounds[:2])
+                else:
+                    antenna, vel = radar.antenna, np.zeros(2)
+                slots.append(
+                    (
+                        antenna,
+                        np.asarray(vel, float).reshape(2),
+                        radar.coverage_radius,
+                        float(tr.pd_now[j]),
+                        bool(tr.sees_now[j]),
+                    )
+                )
+        observation.build(
+            self.layout,
+            self._obs,
+            pos=m.pos,
+            vel=m.vel,
+            euler=m.euler,
+            omega=m.omega,
+            ground=ground,
+            goal=self.goal,
+            centre=self.centre,
+            half=self.half,
+            length=self.length,
+            radars=slots,
+        )
+        return self._obs.copy()
+
+    # ---- the flown track -------------------------------------------------------------------------------
+
+    def flight_log(self) -> Any:
+        """The episode's track as a :class:`~radarfly.flightlog.FlightLog` (``t``, ``pos``, ``euler``).
+
+        The true states at ``0, dt, 2 dt, ...`` (dt the inner period), the samples ``info["p_seen"]``
+        counts; :func:`radarfly.world.flight_detection.detection_metrics` of it is the flight metric.
+        """
+        from radarfly.flightlog import FlightLog
+
+        t, pos, euler = self.tracker.track()
+        log = FlightLog.empty(len(t), self.dt)
+        log.t[:] = t
+        log.pos[:] = pos
+        log.euler[:] = euler
+        return log
+
+
+__all__ = ["ACC_VERTICAL_SCALE", "RATE_RP_SCALE", "RATE_YAW_SCALE", "RadarAvoidEnv", "RewardWeights"]

@@ -1,0 +1,114 @@
+"""The observation of :class:`~radarfly.envs.RadarAvoidEnv`: its layout, scales and construction.
+
+One flat ``float32`` vector (a ``Box``), in this order (``docs/guide/learning.md`` has the table):
+
+* the vehicle (14): position in the world box scaled to [-1, 1], velocity / :data:`VEL_SCALE`, roll and pitch
+  (rad), sin and cos of yaw, body rates / :data:`RATE_SCALE`, height above the terrain / :data:`HEIGHT_SCALE`;
+* the goal (4): the vector to the goal / L and its length / L, L the world's horizontal size;
+* the ``k`` nearest radars that are on (9 each, nearest first): the vector to the antenna / L (3), the
+  ground velocity / :data:`VEL_SCALE` (2), the coverage radius / L, Pd of one look now, line of sight (0/1),
+  on (1); an empty slot (fewer than ``k`` radars on) is all zeros. A radar not yet on (``appears_at``) is
+  absent: the vehicle does not know it exists;
+* the terrain (``g * g``): heights on a ``g x g`` grid of spacing ``s`` centred under the vehicle (world
+  axes, row by row from south-west), relative to the vehicle's altitude, / :data:`HEIGHT_SCALE`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Velocity scale of the observation, m/s.
+VEL_SCALE = 10.0
+#: Body-rate scale of the observation, rad/s.
+RATE_SCALE = 5.0
+#: Height scale of the observation (height above terrain, terrain grid), m.
+HEIGHT_SCALE = 100.0
+#: Features of the vehicle, of the goal and of one radar slot.
+N_VEHICLE, N_GOAL, N_RADAR = 14, 4, 9
+
+
+@dataclass(frozen=True)
+class ObservationLayout:
+    """Where each part of the observation vector lies."""
+
+    n_radars: int = 4
+    """Radar slots ``k``."""
+    grid: int = 5
+    """Terrain grid side ``g`` (odd: the centre is under the vehicle)."""
+    spacing: float = 25.0
+    """Terrain grid spacing, m."""
+
+    @property
+    def size(self) -> int:
+        """Length of the observation vector."""
+        return N_VEHICLE + N_GOAL + N_RADAR * self.n_radars + self.grid * self.grid
+
+    @property
+    def radar_slice(self) -> slice:
+        """The radar slots, ``k * 9`` entries."""
+        a = N_VEHICLE + N_GOAL
+        return slice(a, a + N_RADAR * self.n_radars)
+
+    @property
+    def terrain_slice(self) -> slice:
+        """The terrain grid, ``g * g`` entries."""
+        a = self.radar_slice.stop
+        return slice(a, a + self.grid * self.grid)
+
+    def grid_offsets(self) -> tuple[np.ndarray, np.ndarray]:
+        """(x, y) offsets of the grid points from the vehicle, m, row by row from south-west."""
+        half = (self.grid - 1) / 2.0
+        ax = (np.arange(self.grid) - half) * self.spacing
+        gx, gy = np.meshgrid(ax, ax)
+        return gx.ravel(), gy.ravel()
+
+
+def build(
+    layout: ObservationLayout,
+    out: np.ndarray,
+    *,
+    pos: np.ndarray,
+    vel: np.ndarray,
+    euler: np.ndarray,
+    omega: np.ndarray,
+    ground: np.ndarray,
+    goal: np.ndarray,
+    centre: np.ndarray,
+    half: np.ndarray,
+    length: float,
+    radars: list[tuple[np.ndarray, np.ndarray, float, float, bool]],
+) -> np.ndarray:
+    """Fill ``out`` (float32, ``layout.size``) and return it.
+
+    ``ground`` holds the terrain height under the vehicle first, then at the grid points; ``radars`` the
+    slots to fill, nearest first: ``(antenna (3,), ground velocity (2,), coverage radius, Pd, sees)``.
+    """
+    out[:] = 0.0
+    out[0:3] = (pos - centre) / half
+    out[3:6] = vel / VEL_SCALE
+    out[6] = euler[0]
+    out[7] = euler[1]
+    out[8] = math.sin(float(euler[2]))
+    out[9] = math.cos(float(euler[2]))
+    out[10:13] = omega / RATE_SCALE
+    out[13] = (pos[2] - ground[0]) / HEIGHT_SCALE
+    to_goal = goal - pos
+    out[14:17] = to_goal / length
+    out[17] = float(np.linalg.norm(to_goal)) / length
+    a = layout.radar_slice.start
+    for antenna, velocity, radius, pd, sees in radars[: layout.n_radars]:
+        out[a : a + 3] = (antenna - pos) / length
+        out[a + 3 : a + 5] = velocity / VEL_SCALE
+        out[a + 5] = radius / length
+        out[a + 6] = pd
+        out[a + 7] = 1.0 if sees else 0.0
+        out[a + 8] = 1.0
+        a += N_RADAR
+    out[layout.terrain_slice] = (ground[1:] - pos[2]) / HEIGHT_SCALE
+    return out
+
+
+__all__ = ["HEIGHT_SCALE", "RATE_SCALE", "VEL_SCALE", "ObservationLayout", "build"]
