@@ -12,7 +12,9 @@ Conventions (docs/detection.md):
   fluctuations: successive looks (scans) see independent draws, as the cumulative probability assumes.
 
 Nothing here knows scenarios or radars: :class:`LookModel` is the calibration ``range`` / ``pd_at_range`` /
-``rcs_reference`` the radar will hold once issue 16 is wired in.
+``rcs_reference`` a radar holds; :mod:`radarfly.world.radar` calibrates its coverage with :func:`pd_north` and
+:func:`snr_required_north` (there named ``pd_from_snr`` and ``snr_for_pd``; the first is :func:`north_pd`,
+:func:`pd_north` without its argument checks).
 """
 
 from __future__ import annotations
@@ -106,21 +108,28 @@ def pd_swerling3(snr: ArrayLike, pfa: ArrayLike, *, db: bool = False) -> np.ndar
 def pd_north(snr: ArrayLike, pfa: ArrayLike, *, db: bool = False) -> np.ndarray:
     """North's approximation of the steady-target Pd: ``0.5 erfc(sqrt(-ln pfa) - sqrt(snr + 0.5))``.
 
-    Same formula as :func:`radarfly.world.radar.pd_from_snr` (today's world model, a test checks they agree);
-    kept here so this module does not import radar.py, which will import this one when issue 16 is wired in
-    (then pd_from_snr can become this function). Within 0.01 of the exact value only in the region of
+    Checks its arguments, then :func:`north_pd`. Within 0.01 of the exact value only in the region of
     :func:`north_within_tolerance`.
     """
     s = _snr(snr, db)
-    return 0.5 * erfc(np.sqrt(_threshold(pfa)) - np.sqrt(s + 0.5))
+    _threshold(pfa)  # checks pfa
+    return north_pd(s, pfa)
+
+
+def north_pd(snr: ArrayLike, pfa: ArrayLike) -> np.ndarray:
+    """North's approximation without argument checks: ``snr`` linear and >= 0, ``pfa`` in (0, 1).
+
+    The radar's coverage model (``radarfly.world.pd_from_snr`` is this function), called in the planner's
+    and the world's inner loops with a ``pfa`` checked when the radar was built.
+    """
+    return 0.5 * erfc(np.sqrt(-np.log(pfa)) - np.sqrt(np.asarray(snr, dtype=float) + 0.5))
 
 
 def snr_required_north(pd: ArrayLike, pfa: float) -> np.ndarray:
     """Closed-form inverse of :func:`pd_north`: ``(sqrt(-ln pfa) - erfcinv(2 pd))^2 - 0.5``.
 
-    The same arithmetic as :func:`radarfly.world.radar.snr_for_pd` (a test checks they agree bit for bit;
-    kept here for the reason given in :func:`pd_north`), so a :class:`LookModel` with ``north=True``
-    reproduces today's calibration exactly.
+    The radar's calibration (``radarfly.world.snr_for_pd`` is this function), so a :class:`LookModel` with
+    ``north=True`` reproduces the coverage model's calibration exactly.
     """
     p = np.asarray(pd, dtype=float)
     root = np.sqrt(-np.log(pfa)) - erfcinv(2.0 * p)  # = sqrt(snr + 0.5)
