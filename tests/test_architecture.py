@@ -37,7 +37,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("radarfly.planning",),
     ("radarfly.sim",),
     ("radarfly.pipeline", "radarfly"),
-    ("radarfly.campaign", "radarfly.experiments", "radarfly.tuning", "radarfly.export"),
+    ("radarfly.campaign", "radarfly.experiments", "radarfly.tuning", "radarfly.export", "radarfly.envs"),
     ("radarfly.report",),
     ("radarfly.commands",),
 )

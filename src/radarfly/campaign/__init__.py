@@ -10,6 +10,7 @@
 from radarfly.campaign.monte_carlo import (
     METRIC_KEYS,
     CampaignSpec,
+    campaign_mission,
     consolidate,
     done_indices,
     flight_rng,
@@ -23,6 +24,7 @@ from radarfly.campaign.monte_carlo import (
 __all__ = [
     "METRIC_KEYS",
     "CampaignSpec",
+    "campaign_mission",
     "consolidate",
     "done_indices",
     "flight_rng",

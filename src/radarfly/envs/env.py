@@ -2,7 +2,7 @@
 
 One step is one period of the cascade's position loop (``controller.dt * outer_divisor``, 0.02 s at the
 defaults): the agent's action is held for ``outer_divisor`` inner steps of the attitude loop, each with
-the plant integrated over its sub-steps, exactly as :func:`radarfly.sim.simulate` flies the cascade
+the plant integrated over its sub-steps, exactly as :func:`radarfly.sim.loop.simulate` flies the cascade
 (disturbances, measurement noise, motor lag, input delay included). ``docs/guide/learning.md`` describes
 the spaces, the reward, the cost and the ends of an episode.
 """
@@ -191,7 +191,7 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         raise PlanningError(f"no valid mission in {MISSION_TRIES} draws of the generator")
 
     def _setup(self, scn: Any, world: Any, flight_seed: int) -> None:
-        from radarfly.disturbance import DisturbanceModel
+        from radarfly.sim.disturbance import DisturbanceModel
         from radarfly.pipeline import controller_settings
         from radarfly.scenario import vehicle_params
 
@@ -431,12 +431,12 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
     # ---- the flown track -------------------------------------------------------------------------------
 
     def flight_log(self) -> Any:
-        """The episode's track as a :class:`~radarfly.flightlog.FlightLog` (``t``, ``pos``, ``euler``).
+        """The episode's track as a :class:`~radarfly.sim.flightlog.FlightLog` (``t``, ``pos``, ``euler``).
 
         The true states at ``0, dt, 2 dt, ...`` (dt the inner period), the samples ``info["p_seen"]``
         counts; :func:`radarfly.world.flight_detection.detection_metrics` of it is the flight metric.
         """
-        from radarfly.flightlog import FlightLog
+        from radarfly.sim.flightlog import FlightLog
 
         t, pos, euler = self.tracker.track()
         log = FlightLog.empty(len(t), self.dt)
