@@ -163,6 +163,7 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         self.scenario: Any = None
         self.world: Any = None
         self.mission_index: int | None = None
+        self._last: tuple[int, Any, Any] | None = None  # the last random mission drawn (index, scn, world)
 
     # ---- the mission -----------------------------------------------------------------------------------
 
@@ -179,6 +180,9 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         asked = options.get("mission")
         for _ in range(1 if asked is not None else MISSION_TRIES):
             index = int(asked) if asked is not None else int(self.np_random.integers(2**31 - 1))
+            if self._last is not None and self._last[0] == index:  # the same mission again: no new draw
+                self.mission_index = index
+                return self._last[1], self._last[2], int(self._last[1].seed)
             try:
                 d, _params = campaign_mission(self.campaign_seed, index, self.campaign_spec)
                 scn = Scenario.from_dict(d)
@@ -187,7 +191,9 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
                     raise
                 continue
             self.mission_index = index
-            return scn, rf.World.from_scenario(scn), int(scn.seed)  # the campaign flight's stream
+            world = rf.World.from_scenario(scn)
+            self._last = (index, scn, world)
+            return scn, world, int(scn.seed)  # the campaign flight's stream
         raise PlanningError(f"no valid mission in {MISSION_TRIES} draws of the generator")
 
     def _setup(self, scn: Any, world: Any, flight_seed: int) -> None:
@@ -322,15 +328,19 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
             self.state = state
         self.x, self.motors = x, motors
         self.steps += 1
-        cost = combine_step(self.tracker.extend(np.array(pos_rows), np.array(eul_rows))) if pos_rows else 0.0
-        self.cost_sum += cost
         pos = self.state.pos
+        m = len(pos_rows)
+        samples = np.array(pos_rows) if m else np.zeros((0, 3))
+        # one terrain evaluation: under the new samples, under the vehicle's estimate, at the grid points
+        heights = self._ground(self.meas.pos, samples)
+        cost = combine_step(self.tracker.extend(samples, np.array(eul_rows), heights[:m])) if m else 0.0
+        self.cost_sum += cost
+        ground = heights[m:]
         d_now = float(np.linalg.norm(self.goal - pos))
         w = self.weights
         reward = w.progress * (self.distance - d_now) - w.time * self.step_dt
         self.distance = d_now
-        ground = self._ground(pos)
-        status = failed or self._status(pos, ground[0])
+        status = failed or self._status(pos, float(heights[m - 1]) if m else -math.inf)
         terminated = bool(status)
         if status == "goal":
             reward += w.goal
@@ -362,12 +372,18 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
 
     # ---- helpers ---------------------------------------------------------------------------------------
 
-    def _ground(self, pos: np.ndarray) -> np.ndarray:
-        """Terrain height under the vehicle, then at the observation's grid points, m."""
+    def _ground(self, pos: np.ndarray, samples: np.ndarray | None = None) -> np.ndarray:
+        """Terrain heights, m: under ``samples`` (m, 3) first, then under ``pos``, then at its grid points."""
         gx, gy = self._offsets
-        xs = np.concatenate([[pos[0]], pos[0] + gx])
-        ys = np.concatenate([[pos[1]], pos[1] + gy])
-        return np.asarray(self.terrain.height(xs, ys), dtype=float)
+        head = 0 if samples is None else len(samples)
+        xy = np.empty((head + 1 + len(gx), 2))
+        if head:
+            xy[:head] = samples[:, :2]  # type: ignore[index]
+        xy[head:, 0] = pos[0]
+        xy[head:, 1] = pos[1]
+        xy[head + 1 :, 0] += gx
+        xy[head + 1 :, 1] += gy
+        return np.asarray(self.terrain.height(xy[:, 0], xy[:, 1]), dtype=float)
 
     def _status(self, pos: np.ndarray, ground: float) -> str:
         """Why the episode ends after this step ('' if it goes on)."""

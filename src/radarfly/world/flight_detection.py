@@ -227,8 +227,13 @@ class DetectionTracker:
             new[: self.n] = old[: self.n]
             setattr(self, name, new)
 
-    def _distances(self, idx: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Slant ranges (m, K) and lines of sight (m, K) of every radar to the samples ``idx`` at ``p``."""
+    def _distances(
+        self, idx: np.ndarray, p: np.ndarray, ground: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Slant ranges (m, K) and lines of sight (m, K) of every radar to the samples ``idx`` at ``p``.
+
+        ``ground``: the terrain height under ``p`` if the caller has it (None: evaluated here).
+        """
         k = len(self.radars)
         if self.timed:
             tt = self.t[idx]
@@ -238,7 +243,9 @@ class DetectionTracker:
             d = np.linalg.norm(p[:, None, :] - self._antennas[None, :, :], axis=-1)
             sees = d <= self.reach
             if self.world.terrain_masking and self._stack is not None and sees.any():
-                above = p[:, 2] > self.world.terrain.height(p[:, 0], p[:, 1])
+                if ground is None:
+                    ground = self.world.terrain.height(p[:, 0], p[:, 1])
+                above = p[:, 2] > ground
                 return d, sees & above[:, None] & self._stack.visible(p)
             if self.world.terrain_masking and sees.any():  # an Earth's curvature in a table: one by one
                 for j in np.flatnonzero(sees.any(axis=0)):
@@ -250,10 +257,12 @@ class DetectionTracker:
             d[:, c], sees[:, c] = still_reach(self.world, radar, p)
         return d, sees
 
-    def extend(self, pos: np.ndarray, euler: np.ndarray) -> np.ndarray:
+    def extend(self, pos: np.ndarray, euler: np.ndarray, ground: np.ndarray | None = None) -> np.ndarray:
         """Append samples ``pos``, ``euler`` (m, 3) at the next times; return each radar's Pd of the call.
 
         The returned array (K,) holds the Pd of the looks that fell in the call (class docstring).
+        ``ground`` (m,): the terrain height under the new samples, if the caller has it (saves one terrain
+        evaluation; the same values either way).
         """
         pos = np.asarray(pos, dtype=float).reshape(-1, 3)
         euler = np.asarray(euler, dtype=float).reshape(-1, 3)
@@ -288,7 +297,7 @@ class DetectionTracker:
         ok = np.asarray(np.isfinite(p).all(axis=1) & np.isfinite(eul).all(axis=1))
         all_ok = bool(ok.all())
         safe = p if all_ok else np.where(ok[:, None], p, self.world.bounds[:, 0])
-        d, sees = self._distances(idx, safe)
+        d, sees = self._distances(idx, safe, ground if self._all_continuous and all_ok else None)
         pd = np.zeros((len(idx), k))
         counted = sees & (d <= self.reach)
         if not all_ok:
