@@ -13,27 +13,31 @@ Two sections of ``benchmarks/results/env.json``:
   ``info["p_seen"]`` against ``detection_metrics`` of the flown track, and against the P(seen) that
   ``radarfly campaign --threats`` (``run_one``) reports for the same mission.
 
-    python benchmarks/env.py [--n 50] [--seed 13] [--speed-only] [--steps 3000]
+    python benchmarks/env.py [--n 50] [--seed 13] [--sections speed,baselines] [--steps 3000]
+
+A run of one section keeps the other's figures in ``env.json`` as they were.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
 import time
 from pathlib import Path
 
 import numpy as np
-from _report import section, table, write_results
 
 import radarfly as rf
 import radarfly.envs as envs
+from _report import section, table, write_results
 from radarfly import pipeline
 from radarfly.campaign import CampaignSpec, run_one
 from radarfly.world.flight_detection import detection_metrics
 
 ROOT = Path(__file__).resolve().parents[1]
 RIDGE = ROOT / "scenarios" / "ridge.toml"
+RESULTS = ROOT / "benchmarks" / "results"
 
 
 def _steps_per_s(env, policy, steps: int, repeats: int) -> float:
@@ -109,7 +113,7 @@ def speed(steps: int, repeats: int) -> dict:
     )
 
 
-def baselines(n: int, seed: int) -> dict:
+def baselines(n: int, seed: int, on_mission=None) -> dict:
     spec = CampaignSpec(threats=True)
     shielded = envs.RadarAvoidEnv(None, shield=True, threats=True, campaign_seed=seed)
     bare = envs.RadarAvoidEnv(None, threats=True, campaign_seed=seed)
@@ -129,15 +133,25 @@ def baselines(n: int, seed: int) -> dict:
                 metric = detection_metrics(u.world, u.flight_log())["detection_probability"]
                 metric_err.append(abs(metric - st.p_seen))
                 planned_p.append(st.p_seen)
+        t_c = time.perf_counter()
         row = run_one(seed, i, spec=spec)
+        t_c = time.perf_counter() - t_c
         campaign_p.append(float(row.get("detection_probability", np.nan)))
         campaign_goal.append(bool(row.get("reached_goal", False)))
         print(
             f"mission {i}: planned p_seen {planned_p[-1]:.4f} ({stats['PlannedPolicy (shield)'][-1].status}),"
             f" campaign {campaign_p[-1]:.4f} ({row['status']}), straight "
-            f"{stats['StraightPolicy'][-1].p_seen:.4f}",
+            f"{stats['StraightPolicy'][-1].p_seen:.4f}; campaign flight {t_c:.0f} s",
             flush=True,
         )
+        if on_mission is not None:
+            on_mission(
+                _baselines_section(stats, planned_p, campaign_p, campaign_goal, metric_err, i + 1, seed)
+            )
+    return _baselines_section(stats, planned_p, campaign_p, campaign_goal, metric_err, n, seed)
+
+
+def _baselines_section(stats, planned_p, campaign_p, campaign_goal, metric_err, n: int, seed: int) -> dict:
     rows = []
     figures: dict[str, float] = {}
     for name, sts in stats.items():
@@ -193,13 +207,28 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=13, help="campaign seed of the random missions")
     ap.add_argument("--steps", type=int, default=3000, help="steps per speed episode")
     ap.add_argument("--repeats", type=int, default=3, help="speed episodes per mode")
-    ap.add_argument("--speed-only", action="store_true", help="only the env-speed section")
+    ap.add_argument(
+        "--sections",
+        default="speed,baselines",
+        help="comma-separated: speed, baselines (others kept as they are)",
+    )
     args = ap.parse_args()
-    sections = [speed(args.steps, args.repeats)]
-    print(sections[0]["tables"][0]["rows"], flush=True)
-    if not args.speed_only:
-        sections.append(baselines(args.n, args.seed))
-    write_results("env", sections)
+    wanted = set(args.sections.split(","))
+    done = {}
+    if "speed" in wanted:
+        done["env-speed"] = speed(args.steps, args.repeats)
+        print(done["env-speed"]["tables"][0]["rows"], flush=True)
+    old = RESULTS / "env.json"
+    kept = {s["id"]: s for s in json.loads(old.read_text())["sections"]} if old.exists() else {}
+    order = ["env-speed", "env-baselines"]
+
+    def write(partial: dict | None = None) -> None:
+        merged = kept | done | ({partial["id"]: partial} if partial else {})
+        write_results("env", [merged[k] for k in order if k in merged])
+
+    if "baselines" in wanted:  # written after every mission: an interrupted run keeps what it measured
+        done["env-baselines"] = baselines(args.n, args.seed, on_mission=write)
+    write()
 
 
 if __name__ == "__main__":

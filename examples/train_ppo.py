@@ -56,11 +56,13 @@ class Decisions(gym.Wrapper):
         self._ret = self._cost = 0.0
 
     def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset the environment and the episode's sums."""
         obs, info = self.env.reset(**kwargs)
         self._ret, self._cost = 0.0, float(info["cost"])
         return obs, info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Hold ``action`` for ``repeat`` steps (or to the episode's end)."""
         total = cost = 0.0
         for _ in range(self.repeat):
             obs, reward, terminated, truncated, info = self.env.step(action)
@@ -95,6 +97,7 @@ def baseline(policy_name: str) -> dict[str, float]:
 
 
 def main() -> None:
+    """Train, evaluate, plot."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=10.0, help="training wall time")
     ap.add_argument("--repeat", type=int, default=5, help="env steps per decision")
@@ -137,7 +140,12 @@ def main() -> None:
             done = term or trunc
             if done:
                 break
-    final = {"return": ret, "cost": cost, "p_seen": float(info["p_seen"]), "goal": float(info["status"] == "goal")}
+    final = {
+        "return": ret,
+        "cost": cost,
+        "p_seen": float(info["p_seen"]),
+        "goal": float(info["status"] == "goal"),
+    }
     planned, straight = baseline("planned"), baseline("straight")
     summary = {
         "train_wall_s": train_s,
@@ -168,12 +176,17 @@ def plot(
 
     steps = np.array([e["env_steps"] for e in episodes])
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
-    for ax, key, label in ((axes[0], "return", "episode return"), (axes[1], "cost", "summed cost per episode")):
+    for ax, key, label in (
+        (axes[0], "return", "episode return"),
+        (axes[1], "cost", "summed cost per episode"),
+    ):
         y = np.array([e[key] for e in episodes])
         ax.plot(steps, y, ".", color="0.7", ms=3, label="PPO episodes")
         if len(y) >= 10:
             k = 10
-            ax.plot(steps[k - 1 :], np.convolve(y, np.ones(k) / k, "valid"), color="C0", label="PPO, mean of 10")
+            ax.plot(
+                steps[k - 1 :], np.convolve(y, np.ones(k) / k, "valid"), color="C0", label="PPO, mean of 10"
+            )
         ax.axhline(planned[key], color="C2", ls="--", label="PlannedPolicy (shield)")
         ax.axhline(straight[key], color="C3", ls=":", label="StraightPolicy")
         ax.set_xlabel("environment steps (0.02 s each)")
