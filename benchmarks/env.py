@@ -119,11 +119,12 @@ def baselines(n: int, seed: int, on_mission=None) -> dict:
     bare = envs.RadarAvoidEnv(None, threats=True, campaign_seed=seed)
     policies = {
         "PlannedPolicy (shield)": (shielded, envs.PlannedPolicy(shielded)),
+        "PlannedPolicy (shield, replan)": (shielded, envs.PlannedPolicy(shielded, replan=True)),
         "StraightPolicy": (bare, envs.StraightPolicy(bare)),
         "RandomPolicy": (bare, envs.RandomPolicy(bare, seed=seed)),
     }
     stats: dict[str, list] = {k: [] for k in policies}
-    metric_err, campaign_p, planned_p, campaign_goal = [], [], [], []
+    metric_err, campaign_p, campaign_goal = [], [], []
     for i in range(n):
         for name, (env, policy) in policies.items():
             st = envs.run_episode(env, policy, seed=i, options={"mission": i})
@@ -132,26 +133,25 @@ def baselines(n: int, seed: int, on_mission=None) -> dict:
                 u = env.unwrapped
                 metric = detection_metrics(u.world, u.flight_log())["detection_probability"]
                 metric_err.append(abs(metric - st.p_seen))
-                planned_p.append(st.p_seen)
         t_c = time.perf_counter()
         row = run_one(seed, i, spec=spec)
         t_c = time.perf_counter() - t_c
         campaign_p.append(float(row.get("detection_probability", np.nan)))
         campaign_goal.append(bool(row.get("reached_goal", False)))
+        once, again = stats["PlannedPolicy (shield)"][-1], stats["PlannedPolicy (shield, replan)"][-1]
         print(
-            f"mission {i}: planned p_seen {planned_p[-1]:.4f} ({stats['PlannedPolicy (shield)'][-1].status}),"
-            f" campaign {campaign_p[-1]:.4f} ({row['status']}), straight "
-            f"{stats['StraightPolicy'][-1].p_seen:.4f}; campaign flight {t_c:.0f} s",
+            f"mission {i}: planned p_seen {once.p_seen:.4f} ({once.status}), with replanning "
+            f"{again.p_seen:.4f} ({again.status}), campaign {campaign_p[-1]:.4f} ({row['status']}, "
+            f"goal {row.get('reached_goal')}), straight {stats['StraightPolicy'][-1].p_seen:.4f}; "
+            f"campaign flight {t_c:.0f} s",
             flush=True,
         )
         if on_mission is not None:
-            on_mission(
-                _baselines_section(stats, planned_p, campaign_p, campaign_goal, metric_err, i + 1, seed)
-            )
-    return _baselines_section(stats, planned_p, campaign_p, campaign_goal, metric_err, n, seed)
+            on_mission(_baselines_section(stats, campaign_p, campaign_goal, metric_err, i + 1, seed))
+    return _baselines_section(stats, campaign_p, campaign_goal, metric_err, n, seed)
 
 
-def _baselines_section(stats, planned_p, campaign_p, campaign_goal, metric_err, n: int, seed: int) -> dict:
+def _baselines_section(stats, campaign_p, campaign_goal, metric_err, n: int, seed: int) -> dict:
     rows = []
     figures: dict[str, float] = {}
     for name, sts in stats.items():
@@ -167,15 +167,20 @@ def _baselines_section(stats, planned_p, campaign_p, campaign_goal, metric_err, 
                 round(steps / wall),
             ]
         )
-    planned = stats["PlannedPolicy (shield)"]
-    figures["planned_goal_rate"] = sum(s.reached_goal for s in planned) / n
-    figures["planned_mean_p_seen"] = float(np.mean(planned_p))
+    for key, name in (
+        ("planned", "PlannedPolicy (shield)"),
+        ("planned_replan", "PlannedPolicy (shield, replan)"),
+    ):
+        planned_p = [s.p_seen for s in stats[name]]
+        figures[f"{key}_goal_rate"] = sum(s.reached_goal for s in stats[name]) / n
+        figures[f"{key}_mean_p_seen"] = float(np.mean(planned_p))
+        figures[f"{key}_missions_above_campaign"] = int(
+            sum(p > c + 1e-12 for p, c in zip(planned_p, campaign_p, strict=True))
+        )
     figures["campaign_mean_p_seen"] = float(np.nanmean(campaign_p))
     figures["campaign_goal_rate"] = sum(campaign_goal) / n
+    figures["n_missions"] = n
     figures["max_abs_p_seen_minus_metric"] = float(max(metric_err))
-    figures["missions_planned_above_campaign"] = int(
-        sum(p > c + 1e-12 for p, c in zip(planned_p, campaign_p, strict=True))
-    )
     rows.append(
         [
             "radarfly campaign --threats (same missions)",
@@ -188,9 +193,9 @@ def _baselines_section(stats, planned_p, campaign_p, campaign_goal, metric_err, 
     )
     what = (
         f"{n} random missions with threats (campaign seed {seed}, missions 0..{n - 1}), each flown by the "
-        "three baselines: mean return, mean summed per-step cost, mean final info['p_seen'], goal rate, env "
+        "baselines (PlannedPolicy without and with the online replanner): mean return, mean summed per-step cost, mean final info['p_seen'], goal rate, env "
         "steps per second; the last row is radarfly campaign's own flight of the same missions (replanning "
-        "and the CBF filter). PlannedPolicy's p_seen is checked against detection_metrics of its flown track."
+        "and the CBF filter). Each PlannedPolicy episode's p_seen is checked against detection_metrics of its flown track."
     )
     return section(
         "env-baselines",

@@ -197,9 +197,9 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         raise PlanningError(f"no valid mission in {MISSION_TRIES} draws of the generator")
 
     def _setup(self, scn: Any, world: Any, flight_seed: int) -> None:
-        from radarfly.sim.disturbance import DisturbanceModel
         from radarfly.pipeline import controller_settings
         from radarfly.scenario import vehicle_params
+        from radarfly.sim.disturbance import DisturbanceModel
 
         self.scenario, self.world, self.flight_seed = scn, world, flight_seed
         params = vehicle_params(scn)

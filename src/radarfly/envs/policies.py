@@ -42,19 +42,28 @@ class PlannedPolicy:
     controller's own gains and anti-windup, frozen while the environment's shield holds the vehicle)
     gives the desired acceleration towards the spline's reference at the step's time, scaled to the action.
 
+    With ``replan=True`` it also polls the pipeline's online replanner
+    (:class:`radarfly.planning.replan.Replanner`, as ``rf.fly`` does in a world with radars that appear or
+    move) at each step and follows the new reference it returns: the campaign's flight, step for step up
+    to the replanner's own wall-clock search budget (so not bit for bit reproducible).
+
     Parameters
     ----------
     env
         The environment (``action="acceleration"``), wrapped or not.
     max_iterations
         RRT* samples of a scenario file's plan (its ``time_budget_s`` is lifted so the count binds).
+    replan
+        Poll the online replanner (a world with radars that appear or move only).
     """
 
-    def __init__(self, env: Any, max_iterations: int = 3000) -> None:
+    def __init__(self, env: Any, max_iterations: int = 3000, replan: bool = False) -> None:
         self.env = env
         self.max_iterations = int(max_iterations)
+        self.replan = bool(replan)
         self.trajectory: Any = None
         self.plan: Any = None
+        self.replanner: Any = None
 
     def reset(self, obs: np.ndarray, info: dict[str, Any]) -> None:
         """Plan the episode's mission."""
@@ -72,11 +81,30 @@ class PlannedPolicy:
         self.plan, self.trajectory = prep.plan, prep.trajectory
         self.ctrl = LpvMpcItasmc(u.params, None, prep.controller_config)
         self.ctrl.reset()
+        self.replanner = None
+        if self.replan and u.world.has_timed_radars:
+            from radarfly.planning.replan import Replanner, ReplanSettings
+
+            self.replanner = Replanner(
+                scn,
+                u.world,
+                prep.plan.waypoints,
+                prep.trajectory,
+                ReplanSettings(),
+                seed=int(scn.seed),
+                extra_time=float(scn.sim.extra_time_s),
+                max_time=float(scn.sim.max_time_s),
+            )
 
     def __call__(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         """The cascade's desired acceleration at this step, as a normalised action."""
         u = _unwrapped(self.env)
         t = u.k * u.dt
+        rp = self.replanner
+        if rp is not None and t >= rp.next_check:
+            new = rp.poll(t, u.meas)
+            if new is not None:
+                self.trajectory = new
         self.ctrl._freeze = u.ctrl._freeze  # the flown inversion's and shield's anti-windup flags
         v = self.ctrl.position_command(u.meas, self.trajectory.sample(t))
         return np.clip(np.asarray(v) / u.acc_scale, -1.0, 1.0).astype(np.float32)
