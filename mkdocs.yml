@@ -89,14 +89,14 @@ nav:
       - The first mission: getting-started/first-mission.md
       - Reading the report: getting-started/report.md
   # Tutorials (the pages the tests execute): uncomment as the pages land.
-  # - Tutorials:
+  - Tutorials:
   #     - The first mission: tutorials/01-first-mission.md
   #     - Your own airframe, tuned: tutorials/02-your-airframe.md
   #     - Your own controller: tutorials/03-your-controller.md
   #     - A pop-up threat: tutorials/04-pop-up-threat.md
   #     - A GeoTIFF and QGroundControl: tutorials/05-geotiff-and-qgroundcontrol.md
   #     - A campaign on Dask: tutorials/06-campaign-on-dask.md
-  #     - Training PPO: tutorials/<the train-ppo page>.md
+      - Training PPO: tutorials/train-ppo.md
   - User guide:
       - Scenario files: guide/scenarios.md
       - Airframes and tuning: guide/airframes.md
@@ -110,7 +110,7 @@ nav:
       - Reproducing the paper: guide/paper.md
       # - Reproducibility: guide/reproducibility.md
       # - Risk as a budget: guide/risk.md
-      # - Learning environments: guide/learning.md
+      - Learning environments: guide/learning.md
       - The planner page: guide/serve.md
   - Concepts:
       - Architecture: architecture.md
