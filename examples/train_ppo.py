@@ -3,7 +3,8 @@
 The mission: a flat 120 m square, one radar (range 18 m) on the straight line from the start to the goal.
 The agent decides every ``--repeat`` environment steps (0.1 s at 5) in the acceleration action, and is
 trained on the environment's reward less ``--cost-weight`` x its detection cost (a fixed penalty, the
-simplest way to make a reward-maximiser care about the cost signal). Its learning curve (episode return and
+simplest way to make a reward-maximiser care about the cost signal), with observations and rewards
+normalised (``VecNormalize``). Its learning curve (episode return and
 summed cost against environment steps) is plotted against the same mission flown by PlannedPolicy (the
 paper's cascade along the planned spline, shield on) and the straight-to-goal policy.
 
@@ -109,6 +110,7 @@ def main() -> None:
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     torch.set_num_threads(1)  # a shared machine: one core
     scn = rf.Scenario.from_dict(MISSION)
@@ -122,17 +124,19 @@ def main() -> None:
         def _on_step(self) -> bool:
             return time.perf_counter() < self.deadline
 
-    model = PPO("MlpPolicy", env, n_steps=1024, batch_size=128, gamma=0.99, seed=args.seed, device="cpu")
-    t0 = time.perf_counter()
+    venv = VecNormalize(DummyVecEnv([lambda: env]), norm_obs=True, norm_reward=True)
+    model = PPO("MlpPolicy", venv, n_steps=256, batch_size=64, gamma=0.99, seed=args.seed, device="cpu")
+    t0, c0 = time.perf_counter(), time.process_time()
     model.learn(total_timesteps=10_000_000, callback=WallClock(60.0 * args.minutes))
-    train_s = time.perf_counter() - t0
+    train_s, train_cpu_s = time.perf_counter() - t0, time.process_time() - c0
+    venv.training = False  # evaluation: the observation normaliser frozen
 
     # the trained policy, deterministic, on the same mission
     eval_env = envs.RadarAvoidEnv(scn, time_limit_s=TIME_LIMIT_S)
     obs, info = eval_env.reset(seed=0)
     ret, cost, done = 0.0, float(info["cost"]), False
     while not done:
-        action, _ = model.predict(obs, deterministic=True)
+        action, _ = model.predict(venv.normalize_obs(obs), deterministic=True)
         for _ in range(args.repeat):
             obs, r, term, trunc, info = eval_env.step(action)
             ret += r
@@ -149,6 +153,7 @@ def main() -> None:
     planned, straight = baseline("planned"), baseline("straight")
     summary = {
         "train_wall_s": train_s,
+        "train_cpu_s": train_cpu_s,
         "env_steps": env.env_steps,
         "episodes": len(env.episodes),
         "ppo_final": final,
@@ -194,14 +199,14 @@ def plot(
         ax.grid(alpha=0.3)
     axes[0].legend(loc="lower right", fontsize=8)
     fig.suptitle(
-        f"PPO on a 120 m mission past one radar ({summary['train_wall_s'] / 60:.0f} min of one CPU core, "
-        f"cost weight {summary['cost_weight']})",
+        f"PPO on a 120 m mission past one radar ({summary['train_wall_s'] / 60:.0f} min wall, "
+        f"{summary['train_cpu_s'] / 60:.1f} min CPU; cost weight {summary['cost_weight']})",
         fontsize=10,
     )
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
-    out.with_suffix(".json").write_text(json.dumps(summary, indent=1) + "\n")
+    out.with_suffix(".json").write_text(json.dumps({**summary, "curve": episodes}, indent=1) + "\n")
     print(f"wrote {out}")
 
 
