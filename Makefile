@@ -38,8 +38,13 @@ lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/mypy
 
+# every benchmark writes benchmarks/results/<name>.json; docs/BENCHMARKS.md is rendered from them
 bench: $(STAMP)
-	for b in benchmarks/[a-z]*.py; do $(BIN)/python $$b || exit 1; done
+	for b in benchmarks/[a-z]*.py; do [ $$b = benchmarks/render.py ] || $(BIN)/python $$b || exit 1; done
+	$(BIN)/python benchmarks/tracking.py --lag
+	$(BIN)/python benchmarks/tracking.py --sidestep
+	$(BIN)/python benchmarks/planner.py --replanning
+	$(BIN)/python benchmarks/render.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache

@@ -1,14 +1,14 @@
-"""Shared helpers for the benchmark scripts: timing, machine description, docs/BENCHMARKS.md sections.
+"""Shared helpers for the benchmark scripts: timing, and their figures written as JSON.
 
-Every benchmark writes one section of ``docs/BENCHMARKS.md`` between markers
-``<!-- BEGIN name -->`` and ``<!-- END name -->`` so the scripts can run in any order and re-running one
-replaces only its own section.
+Every benchmark writes ``benchmarks/results/<name>.json`` with :func:`write_results` (sections made by
+:func:`section`, tables by :func:`table`); ``python benchmarks/render.py`` renders all of them into
+``docs/BENCHMARKS.md``.
 """
 
 from __future__ import annotations
 
 import json
-import re
+import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -19,27 +19,32 @@ import numpy as np
 from radarfly import provenance
 
 ROOT = Path(__file__).resolve().parents[1]
-BENCH_MD = ROOT / "docs" / "BENCHMARKS.md"
 RESULTS_DIR = ROOT / "benchmarks" / "results"
-HEADER = (
-    "# Benchmarks\n\n"
-    "Produced by `make bench` (each script in `benchmarks/` rewrites its own section). Figures are medians "
-    "over repeats, with ratios against a baseline measured in the same run; the machines are shared and "
-    "noisy, so compare ratios rather than absolute times across runs.\n\n"
-)
+#: What produces the figures: a change here (not yet committed) marks the commit of a result as dirty.
+CODE_PATHS = ("src", "benchmarks/*.py", "scenarios", "pyproject.toml")
 
 
-def machine_description() -> str:
-    """One line: the machine, the commit and the time.
+def commit_description() -> str:
+    """The short hash of ``HEAD``, marked when the code that produces the figures differs from it.
 
-    The machine is :func:`radarfly.provenance.machine_description` (with its RAM), the commit
-    :func:`radarfly.provenance.commit_description` (marked when the checkout has uncommitted changes): the
-    same description as the header of ``docs/results.md``.
+    As :func:`radarfly.provenance.commit_description`, but only :data:`CODE_PATHS` count: the result files,
+    the rendered page and the rest of the docs do not change a figure.
     """
-    return (
-        f"{provenance.machine_description(memory=True)}; commit {provenance.commit_description(ROOT)}; "
-        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}"
-    )
+    head = provenance.commit_description(ROOT).removesuffix(provenance.DIRTY_MARKER)
+    if head == "unknown":
+        return head
+    try:
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no", "--", *CODE_PATHS],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            cwd=ROOT,
+            check=False,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return head
+    return head + (provenance.DIRTY_MARKER if dirty else "")
 
 
 def time_call(fn: Callable[[], object], repeats: int = 7, number: int = 1) -> np.ndarray:
@@ -53,20 +58,6 @@ def time_call(fn: Callable[[], object], repeats: int = 7, number: int = 1) -> np
     return out
 
 
-def write_section(name: str, markdown: str) -> None:
-    """Replace (or append) the section ``name`` of docs/BENCHMARKS.md with ``markdown``."""
-    BENCH_MD.parent.mkdir(parents=True, exist_ok=True)
-    text = BENCH_MD.read_text() if BENCH_MD.exists() else HEADER
-    block = f"<!-- BEGIN {name} -->\n{markdown.rstrip()}\n\n_Machine: {machine_description()}_\n<!-- END {name} -->"
-    pattern = re.compile(rf"<!-- BEGIN {re.escape(name)} -->.*?<!-- END {re.escape(name)} -->", re.S)
-    if pattern.search(text):
-        text = pattern.sub(lambda _m: block, text)
-    else:
-        text = text.rstrip() + "\n\n" + block + "\n"
-    BENCH_MD.write_text(text)
-    print(f"wrote section '{name}' of {BENCH_MD}")
-
-
 def table(columns: list[str], rows: list[list[object]], title: str | None = None) -> dict[str, object]:
     """One table of a results section: column headers and rows of plain values (numbers or strings)."""
     return {"title": title, "columns": list(columns), "rows": [list(r) for r in rows]}
@@ -78,13 +69,19 @@ def section(
     what: str,
     tables: list[dict[str, object]] | None = None,
     figures: dict[str, object] | None = None,
+    images: list[str] | None = None,
 ) -> dict[str, object]:
     """One section of a results file.
 
     ``what`` is at most a short paragraph: what is measured and against what. ``figures`` holds the named
-    headline numbers (a target's figure, a ratio) that the closing notes and targets quote.
+    headline numbers (a target's figure, a ratio) that the closing notes and targets quote. ``images``:
+    paths relative to ``docs/`` of plots the script drew (shown below the figures).
     """
-    return {"id": id, "title": title, "what": what, "tables": tables or [], "figures": figures or {}}
+    out: dict[str, object] = {"id": id, "title": title, "what": what}
+    out.update(tables=tables or [], figures=figures or {})
+    if images:
+        out["images"] = list(images)
+    return out
 
 
 def write_results(name: str, sections: list[dict[str, object]], command: str | None = None) -> Path:
@@ -99,7 +96,7 @@ def write_results(name: str, sections: list[dict[str, object]], command: str | N
         "benchmark": name,
         "command": command or "python " + " ".join(["benchmarks/" + Path(sys.argv[0]).name, *sys.argv[1:]]),
         "machine": provenance.machine_description(memory=True),
-        "commit": provenance.commit_description(ROOT),
+        "commit": commit_description(),
         "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
         "sections": sections,
     }

@@ -1,14 +1,14 @@
 """The four airframe presets on the disturbed helix scaled to their size, every controller at its defaults.
 
 Not a speed benchmark: each figure is an RMSE, deterministic for its seed. The helix is scaled to the
-airframe: radius 30 arm lengths (the reference airframe's 0.171 m arm gives 5.1 m, the issue's 5 m helix),
+airframe: radius 30 arm lengths (the reference airframe's 0.171 m arm gives 5.1 m, about the 5 m helix),
 speed ``sqrt(1.8 m/s^2 x radius)`` (the reference helix's centripetal acceleration, 1.8 m/s^2), climb
-0.2 m/s per 3 m/s of speed, 30 s. The disturbance is the issue's, per unit mass: 3 m/s wind through drag
+0.2 m/s per 3 m/s of speed, 30 s. The disturbance is the disturbed helix's, per unit mass: 3 m/s wind through drag
 0.358 N s/m per kg (the reference's 0.25 N s/m on 0.698 kg), +20 % mass, 1 cm position noise. Each
 preset is flown with motor_tau = 0 (the paper's model) and with its own published motor time constant.
 
-Run ``python benchmarks/airframes.py`` (``--no-write``: print only; ``--seeds N``). Writes section
-``airframes`` of docs/BENCHMARKS.md.
+Run ``python benchmarks/airframes.py`` (``--no-write``: print only; ``--seeds N``). Writes
+``benchmarks/results/airframes.json``.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from _report import write_section  # noqa: E402
+from _report import section, table, write_results  # noqa: E402
 from radarfly.airframes import PRESET_NAMES  # noqa: E402
 from radarfly.control import make_controller  # noqa: E402
 from radarfly.disturbance import DisturbanceModel  # noqa: E402
@@ -48,23 +48,13 @@ def scaled_helix(p: VehicleParams) -> Helix:
 
 
 def disturbance(p: VehicleParams) -> DisturbanceConfig:
-    """The issue's disturbance per unit mass of the airframe."""
+    """The disturbed helix's disturbance per unit mass of the airframe."""
     d = DRAG_PER_KG * p.mass
     return DisturbanceConfig(wind=(3.0, 0.0, 0.0), drag=(d, d, d), mass_scale=1.2, noise_pos_std=0.01)
 
 
-#: What the table shows of the F450 (measured; see docs/attitude_mpc.md, section "The horizon").
-NOTE = (
-    "The attitude MPC's horizon is derived from the airframe (`controller.mpc.horizon` unset): "
-    "N = max(4, ceil(0.4 T / dt)), T the slowest closed-loop time constant of the MPC's cost on the airframe, "
-    "(r/q)^(1/6) sqrt(I / U_max) of its slowest axis. The reference, Crazyflie and Hummingbird get 4; the "
-    "F450, whose yaw is slow (sqrt(Izz / U4_max) = 0.36 s, the reference's 0.12 s; T = 243 ms), gets 10. "
-    "The last rows fly the F450 at the former fixed default, N = 4: a roll/pitch oscillation grows until the "
-    "flight ends (nominal plant too)."
-)
-
 #: Rows flown with one setting changed (not the defaults): label, preset, controller table.
-EXTRA = [("f450, controller.mpc.horizon = 4 (former default)", "f450", {"mpc": {"horizon": 4}})]
+EXTRA = [("f450, controller.mpc.horizon = 4", "f450", {"mpc": {"horizon": 4}})]
 
 
 def flight(name: str, p: VehicleParams, seed: int, config: dict | None = None) -> tuple[float, str]:
@@ -81,18 +71,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seeds", type=int, default=2, help="seeds 1..N (default 2)")
     args = parser.parse_args(argv)
     seeds = list(range(1, args.seeds + 1))
-    lines = [
-        "## airframes: the presets on the disturbed helix scaled to their size",
-        "",
-        __doc__.split("\n\n")[1].replace("\n", " "),
-        "",
-        f"RMSE [cm], seeds {seeds[0]}-{seeds[-1]} (worst of the seeds; a failed flight shows its status):",
-        "",
-        "| preset | frame, mass, TW | helix | motor_tau | "
-        + " | ".join(f"`{c}`" for c in CONTROLLERS)
-        + " |",
-        "|---|---|---|---:|" + "---|" * len(CONTROLLERS),
-    ]
+    columns = ["preset", "frame, mass, TW", "helix", "motor_tau [ms]", *(f"`{c}`" for c in CONTROLLERS)]
+    out_rows: list[list[object]] = []
     rows = [(preset, preset, None) for preset in PRESET_NAMES] + EXTRA
     for label, preset, config in rows:
         base = VehicleParams.preset(preset)
@@ -100,7 +80,7 @@ def main(argv: list[str] | None = None) -> None:
         h = scaled_helix(base)
         for tau in sorted({0.0, base.motor_tau}):
             p = replace(base, motor_tau=tau)
-            cells = []
+            cells: list[object] = []
             for c in CONTROLLERS:
                 if config is not None and c != "lpv-mpc-itasmc":
                     cells.append("(as above)")
@@ -108,17 +88,32 @@ def main(argv: list[str] | None = None) -> None:
                 runs = [flight(c, p, s, config) for s in seeds]
                 bad = [st for _, st in runs if st != "ok"]
                 worst = max(r for r, _ in runs)
-                cells.append(f"{worst:.2f}" if not bad else f"fails ({bad[0]})")
+                cells.append(round(worst, 2) if not bad else f"fails ({bad[0]})")
                 print(label, tau, c, [f"{r:.2f} {st}" for r, st in runs], flush=True)
-            lines.append(
-                f"| {label} | {base.frame}, {base.mass:g} kg, {tw:.1f} | R {h.radius:.2f} m, "
-                f"{h.speed:.2f} m/s | {1000 * tau:.1f} ms | " + " | ".join(cells) + " |"
+            out_rows.append(
+                [
+                    label,
+                    f"{base.frame}, {base.mass:g} kg, {tw:.1f}",
+                    f"R {h.radius:.2f} m, {h.speed:.2f} m/s",
+                    round(1000 * tau, 1),
+                    *cells,
+                ]
             )
-    lines += ["", NOTE]
-    md = "\n".join(lines) + "\n"
-    print(md)
+    what = (
+        "The bundled airframe presets on the disturbed helix scaled to their size (radius 30 arm lengths, "
+        "speed sqrt(1.8 m/s^2 x radius), 30 s; 3 m/s wind through drag per unit mass, +20 % mass, 1 cm "
+        "position noise), each controller at its defaults, flown with motor_tau = 0 and with the preset's "
+        f"own motor time constant: the worst position RMSE [cm] of seeds {seeds[0]}-{seeds[-1]} (a failed "
+        "flight shows its status). The last rows fly the F450 with the attitude MPC's horizon fixed at 4 "
+        "instead of the one derived from the airframe."
+    )
+    sec = section(
+        "airframes", "Airframe presets on the scaled helix", what, tables=[table(columns, out_rows)]
+    )
+    for r in out_rows:
+        print(r)
     if not args.no_write:
-        write_section("airframes", md)
+        write_results("airframes", [sec])
 
 
 if __name__ == "__main__":

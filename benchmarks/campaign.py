@@ -3,13 +3,13 @@ throughput with 1 and 2 local workers on the same flights.
 
     .venv/bin/python benchmarks/campaign.py [--n 200] [--n-throughput 40] [--repeats 2] [--throughput-only]
 
-Writes section "campaign" of docs/BENCHMARKS.md and docs/img/campaign_margins.png.
+Writes ``benchmarks/results/campaign.json`` (the safety counts), ``benchmarks/results/campaign_throughput.json``
+and docs/img/campaign_margins.png. ``--quick``: 40 missions and 12 throughput flights, 1 round.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import shutil
 import sys
 import tempfile
@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _report import ROOT, write_section  # noqa: E402
+from _report import ROOT, section, table, write_results  # noqa: E402
 from radarfly.campaign import CampaignSpec, run_campaign, summarize  # noqa: E402
 
 
@@ -44,12 +44,15 @@ def main() -> None:
     )
     ap.add_argument("--seed", type=int, default=2026)
     ap.add_argument("--repeats", type=int, default=2, help="alternating throughput rounds")
+    ap.add_argument("--quick", action="store_true", help="40 missions, 12 throughput flights, 1 round")
     ap.add_argument(
         "--throughput-only",
         action="store_true",
         help="measure only the 1- vs 2-worker throughput (section campaign_throughput)",
     )
     args = ap.parse_args()
+    if args.quick:
+        args.n, args.n_throughput, args.repeats = min(args.n, 40), min(args.n_throughput, 12), 1
     spec = CampaignSpec()
     if args.throughput_only:
         throughput(args.n_throughput, args.seed + 1, spec, args.repeats)
@@ -69,39 +72,56 @@ def main() -> None:
     _plot(margins, ROOT / "docs" / "img" / "campaign_margins.png")
     failures = [r for r in rows if r["status"] != "ok"]
     pct = np.percentile(margins, [0, 5, 50, 95, 100]) if margins.size else [np.nan] * 5
-    md = [
-        "## campaign: 200 random missions with disturbances",
-        "",
-        f"`python benchmarks/campaign.py` (campaign seed {args.seed}). Random worlds of {spec.size:.0f} m with "
-        f"{spec.n_radars[0]}-{spec.n_radars[1]} radars (range {spec.radar_range[0]:.0f}-{spec.radar_range[1]:.0f} m), "
-        f"{spec.n_hills[0]}-{spec.n_hills[1]} hills, wind up to {spec.wind_max} m/s through drag {spec.drag} N s/m, "
-        f"gusts up to {spec.gust_std_max} m/s, mass x{spec.mass_scale[0]}-{spec.mass_scale[1]}, inertia "
-        f"x{spec.inertia_scale[0]}-{spec.inertia_scale[1]}, position noise up to {spec.noise_pos_std_max * 100:.0f} cm; "
-        "controller `lpv-mpc-itasmc` with the CBF filter.",
-        "",
-        "| quantity | value |",
-        "|---|---:|",
-        f"| flights | {s['flights']} |",
-        f"| status | {', '.join(f'{k}: {v}' for k, v in s['status'].items())} |",
-        f"| detected steps (total) / flights detected | **{s['detected_steps_total']}** / {s['flights_detected']} |",
-        f"| terrain collisions | **{s['terrain_collisions']}** |",
-        f"| unhandled exceptions | **{s['unhandled_exceptions']}** |",
-        f"| reached goal | {s['reached_goal']} |",
-        f"| min radar margin [m]: min / p5 / median / p95 / max | {' / '.join(f'{v:.2f}' for v in pct)} |",
-        f"| min terrain clearance [m]: min / median | {clear.min():.2f} / {np.median(clear):.2f} |"
-        if clear.size
-        else "",
-        f"| wall time, 2 workers | {wall:.0f} s ({60 * s['flights'] / wall:.1f} flights/min) |",
-        "",
-        "Throughput with 1 and 2 workers: section `campaign_throughput`.",
-        "",
-        "![min radar margin per flight](img/campaign_margins.png)",
+    what = (
+        f"Safety of {s['flights']} random missions with disturbances on 2 workers (campaign seed {args.seed}): "
+        f"random worlds of {spec.size:.0f} m with {spec.n_radars[0]}-{spec.n_radars[1]} radars (range "
+        f"{spec.radar_range[0]:.0f}-{spec.radar_range[1]:.0f} m) and {spec.n_hills[0]}-{spec.n_hills[1]} "
+        f"hills, wind up to {spec.wind_max} m/s through drag {spec.drag} N s/m, gusts up to "
+        f"{spec.gust_std_max} m/s, mass x{spec.mass_scale[0]}-{spec.mass_scale[1]}, inertia "
+        f"x{spec.inertia_scale[0]}-{spec.inertia_scale[1]}, position noise up to "
+        f"{spec.noise_pos_std_max * 100:.0f} cm; the controller `lpv-mpc-itasmc` with the CBF filter. The "
+        "targets: no detected step, no terrain collision, no unhandled exception."
+    )
+    quantities: list[list[object]] = [
+        ["flights", s["flights"]],
+        ["status", ", ".join(f"{k}: {v}" for k, v in s["status"].items())],
+        ["detected steps (total)", s["detected_steps_total"]],
+        ["flights detected", s["flights_detected"]],
+        ["terrain collisions", s["terrain_collisions"]],
+        ["unhandled exceptions", s["unhandled_exceptions"]],
+        ["reached goal", s["reached_goal"]],
+        ["min radar margin [m]: min / p5 / median / p95 / max", " / ".join(f"{v:.2f}" for v in pct)],
     ]
+    if clear.size:
+        quantities.append(
+            ["min terrain clearance [m]: min / median", f"{clear.min():.2f} / {np.median(clear):.2f}"]
+        )
+    quantities.append(["wall time, 2 workers, s", round(wall)])
+    quantities.append(["flights / min, 2 workers", round(60 * s["flights"] / wall, 1)])
+    tables = [table(["quantity", "value"], quantities)]
     if failures:
-        md += ["", "Flights that did not end `ok`:", ""]
-        md += [f"- #{r['index']}: {r['status']}: {r['reason'][:160]}" for r in failures[:20]]
-    write_section("campaign", "\n".join(line for line in md if line is not None))
-    print("\n".join(md))
+        tables.append(
+            table(
+                ["flight", "status", "reason"],
+                [[r["index"], r["status"], r["reason"][:160]] for r in failures[:20]],
+                title="Flights that did not end ok",
+            )
+        )
+    sec = section(
+        "campaign",
+        f"Campaign: {s['flights']} random missions with disturbances",
+        what,
+        tables=tables,
+        figures={
+            "detected steps": s["detected_steps_total"],
+            "terrain collisions": s["terrain_collisions"],
+            "unhandled exceptions": s["unhandled_exceptions"],
+        },
+        images=["img/campaign_margins.png"],
+    )
+    write_results("campaign", [sec])
+    for q in quantities:
+        print(*q)
 
 
 def throughput(n: int, seed: int, spec: CampaignSpec, repeats: int = 3) -> None:
@@ -111,16 +131,25 @@ def throughput(n: int, seed: int, spec: CampaignSpec, repeats: int = 3) -> None:
         w1.append(timed_campaign(n, seed, 1, spec)[0])
         w2.append(timed_campaign(n, seed, 2, spec)[0])
     f1, f2 = 60.0 * n / float(np.median(w1)), 60.0 * n / float(np.median(w2))
-    load = os.getloadavg()
-    md = (
-        "## campaign_throughput: 1 vs 2 local workers\n\n"
-        f"`python benchmarks/campaign.py [--throughput-only]`: the same {n} flights, alternating 1-worker and "
-        f"2-worker runs, {repeats} of each, medians: 1 worker **{f1:.1f}** flights/min, 2 workers **{f2:.1f}** "
-        f"flights/min: **{f2 / f1:.2f}x** (target >= 1.7x). Load average at the end {load[0]:.2f} / "
-        f"{load[1]:.2f} / {load[2]:.2f} (1/5/15 min)."
+    what = (
+        f"Campaign throughput on 1 and 2 local workers: the same {n} random missions, 1-worker and "
+        f"2-worker runs alternated, {repeats} of each, median flights per minute. The target is a speed-up "
+        "of at least 1.7x on 2 workers."
     )
-    write_section("campaign_throughput", md)
-    print(md)
+    sec = section(
+        "campaign_throughput",
+        "Campaign throughput: 1 vs 2 local workers",
+        what,
+        tables=[
+            table(
+                ["workers", "wall s per round", "flights / min (median)"],
+                [[1, [round(w, 1) for w in w1], round(f1, 1)], [2, [round(w, 1) for w in w2], round(f2, 1)]],
+            )
+        ],
+        figures={"speed-up on 2 workers": round(f2 / f1, 2)},
+    )
+    write_results("campaign_throughput", [sec])
+    print(f"1 worker {f1:.1f} flights/min, 2 workers {f2:.1f}: {f2 / f1:.2f}x")
 
 
 def _plot(margins: np.ndarray, path: Path) -> None:

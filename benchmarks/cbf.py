@@ -1,8 +1,8 @@
 """CBF safety filter: microseconds per filter step (1, 10, 100 radars) and the robustness margin, measured.
 
 Run ``python benchmarks/cbf.py`` (``--quick`` for fewer flights; ``--figure`` only redraws
-``docs/img/cbf_shadow.png``, the terrain-masking figure of docs/cbf.md). Writes the section "cbf" of
-docs/BENCHMARKS.md:
+``docs/img/cbf_shadow.png``, the terrain-masking figure of docs/cbf.md). Writes
+``benchmarks/results/cbf.json``:
 
 1. **Step time.** Median and p99 wall time of ``SafetyFilter.filter`` over seeded random states, for worlds
    of 1, 10 and 100 radars, with the number of radars inside the look-ahead (evaluated) and in the QP, the
@@ -31,7 +31,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from _report import write_section  # noqa: E402
+from _report import section, table, write_results  # noqa: E402
 from radarfly import VehicleParams  # noqa: E402
 from radarfly.control.cbf import SafetyFilter  # noqa: E402
 from radarfly.report.shading import hillshade  # noqa: E402
@@ -119,7 +119,7 @@ def time_daqp_alone(filt: SafetyFilter, samples: Samples) -> float:
     return float(np.median(out) * 1e6) if out else float("nan")
 
 
-def step_time_table(n_samples: int) -> tuple[str, dict[str, float]]:
+def step_time_table(n_samples: int) -> tuple[dict[str, object], dict[str, float]]:
     rows, key = [], {}
     cases = [
         ("1 radar", 1, 1, False, True),
@@ -138,19 +138,32 @@ def step_time_table(n_samples: int) -> tuple[str, dict[str, float]]:
         res = time_filter(filt, samples)
         shadows = sum(s is not None for s in filt.shadows)
         rows.append(
-            f"| {label} | {res['evaluated']:.1f} | {res['in_qp']:.1f} | {shadows} | "
-            f"{res['qp_fraction']:.2f} | {res['median_us']:.1f} | {res['p99_us']:.1f} | "
-            f"{time_daqp_alone(filt, samples):.1f} |"
+            [
+                label,
+                round(res["evaluated"], 1),
+                round(res["in_qp"], 1),
+                shadows,
+                round(res["qp_fraction"], 2),
+                round(res["median_us"], 1),
+                round(res["p99_us"], 1),
+                round(time_daqp_alone(filt, samples), 1),
+            ]
         )
         key[label] = res["median_us"]
     fast = fast_path_time(n_samples)
-    table = (
-        "| world | radars evaluated | radar rows in QP | radars with a shadow | steps with a QP | median us "
-        "| p99 us | daqp.solve alone, median us |\n|---|---|---|---|---|---|---|---|\n" + "\n".join(rows)
-    )
-    table += f"\n\nNo row can bind (the exact fast path, v_nom returned bitwise): median {fast:.1f} us."
+    columns = [
+        "world",
+        "radars evaluated",
+        "radar rows in QP",
+        "radars with a shadow",
+        "steps with a QP",
+        "median us",
+        "p99 us",
+        "daqp.solve alone, median us",
+    ]
     key["fast path"] = fast
-    return table, key
+    title = f"Filter step time ({n_samples} seeded states per world, vehicle among the radars)"
+    return table(columns, rows, title=title), key
 
 
 def fast_path_time(n_samples: int) -> float:
@@ -240,7 +253,7 @@ def fly_encounters(
     }
 
 
-def robustness_tables(n: int) -> tuple[str, str, dict[str, float]]:
+def robustness_tables(n: int) -> tuple[dict[str, object], dict[str, object], dict[str, float]]:
     lag = []
     key: dict[str, float] = {}
     for label, wind_speed in (
@@ -251,26 +264,42 @@ def robustness_tables(n: int) -> tuple[str, str, dict[str, float]]:
         for observer in (True, False):
             r = fly_encounters(n, wind_speed, 1.5, observer)
             lag.append(
-                f"| {label} | {'on' if observer else 'off'} | {r['e_min']:+.3f} | {r['e_p1']:+.3f} | "
-                f"{r['e_p50']:+.3f} | {r['worst_h']:+.2f} | {r['detected']} |"
+                [
+                    label,
+                    "on" if observer else "off",
+                    round(r["e_min"], 3),
+                    round(r["e_p1"], 3),
+                    round(r["e_p50"], 3),
+                    round(r["worst_h"], 2),
+                    r["detected"],
+                ]
             )
             key[f"e_min_{label}_{'obs' if observer else 'noobs'}"] = r["e_min"]
-    lag_table = (
-        "| plant | observer | min e_n (m/s^2) | 1st percentile | median | least h (m) | detected steps |\n"
-        "|---|---|---|---|---|---|---|\n" + "\n".join(lag)
+    lag_table = table(
+        ["plant", "observer", "min e_n (m/s^2)", "1st percentile", "median", "least h (m)", "detected steps"],
+        lag,
+        title=f"Tracking error along the barrier normal ({n} encounters each, accel_error_bound 1.5 m/s^2)",
     )
     sweep = []
     for bound in (0.0, 0.5, 1.0, 1.5):
-        cells = []
+        cells: list[object] = []
         for observer in (True, False):
             r = fly_encounters(n, 3.0, bound, observer)
-            cells.append(f"{r['worst_h']:+.2f} | {r['detected']} | {r['radar_slack']:.2f}")
+            cells += [round(r["worst_h"], 2), r["detected"], round(r["radar_slack"], 2)]
             key[f"worst_h_eps{bound:.1f}_{'obs' if observer else 'noobs'}"] = r["worst_h"]
-        sweep.append(f"| {bound:.1f} | " + " | ".join(cells) + " |")
-    sweep_table = (
-        "| accel_error_bound (m/s^2) | least h outside the keep-out sphere (m), observer on | detected | "
-        "largest radar slack (m/s^2) | least h, observer off | detected | largest radar slack |\n"
-        "|---|---|---|---|---|---|---|\n" + "\n".join(sweep)
+        sweep.append([bound, *cells])
+    sweep_table = table(
+        [
+            "accel_error_bound (m/s^2)",
+            "least h outside the keep-out sphere (m), observer on",
+            "detected",
+            "largest radar slack (m/s^2)",
+            "least h, observer off",
+            "detected",
+            "largest radar slack",
+        ],
+        sweep,
+        title=f"Margin bought by accel_error_bound ({n} encounters, 3 m/s wind, drag 0.25 N s/m)",
     )
     return lag_table, sweep_table, key
 
@@ -399,20 +428,28 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     lag_table, sweep_table, key_r = robustness_tables(n_flights)
     print(lag_table)
     print(sweep_table)
-    md = (
-        "## CBF safety filter (`benchmarks/cbf.py`)\n\n"
-        f"### Filter step time ({n_samples} seeded states per world, vehicle among the radars)\n\n"
-        f"{step_table}\n\nTarget: median <= 30 us with 10 radars in range.\n\n"
-        f"### Tracking error of the cascade along the barrier normal ({n_flights} encounters each, "
-        "filter active steps)\n\n"
-        "e_n = (flown acceleration - the filter's model of it) . outward normal of the radar's sphere; the "
-        "model is v + d_hat with the disturbance observer (the default), v without it; negative pushes "
-        "towards the radar. Flown with `accel_error_bound` = 1.5 m/s^2 (the default).\n\n"
-        f"{lag_table}\n\n"
-        f"### Margin bought by `accel_error_bound` ({n_flights} encounters, 3 m/s wind, drag 0.25 N s/m)\n\n"
-        f"{sweep_table}\n"
+    what = (
+        "The CBF safety filter. Step time: median and p99 wall time of `SafetyFilter.filter` over seeded "
+        "random states in worlds of 1, 10 and 100 radars, with DAQP's own call on the same QPs for scale "
+        "(target: median <= 30 us with 10 radars in range). Tracking error: random encounters flown by the "
+        "cascade on the nonlinear plant; e_n = (flown acceleration - the filter's model of it, v + d_hat "
+        "with the disturbance observer, v without) along the radar sphere's outward normal, on the steps "
+        "where the filter acted (negative pushes towards the radar): what `accel_error_bound` must cover. "
+        "Margin: the same encounters in wind for several `accel_error_bound` (target: 0 detected steps)."
     )
-    write_section("cbf", md)
+    sec = section(
+        "cbf",
+        "CBF safety filter",
+        what,
+        tables=[step_table, lag_table, sweep_table],
+        figures={
+            "median step with 10 radars in range (100 radars), us": round(key["100 radars, 10 in range"], 1),
+            "no row can bind (the exact fast path, v_nom returned bitwise), median us": round(
+                key["fast path"], 1
+            ),
+        },
+    )
+    write_results("cbf", [sec])
     shadow_figure(figure)
     return {**key, **key_r}
 

@@ -21,13 +21,13 @@ measured side by side in one run:
 
 Figures: medians over rounds of each round's median / 99th percentile, with the range over rounds; ratios
 of medians from the same run.
-Writes section ``control_step`` of docs/BENCHMARKS.md.
+Writes ``benchmarks/results/control_step.json``.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
+import json
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -37,7 +37,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from _report import write_section  # noqa: E402
+from _report import section, table, write_results  # noqa: E402
 from radarfly.control import make_controller  # noqa: E402
 from radarfly.references import Helix  # noqa: E402
 from radarfly.sim import simulate  # noqa: E402
@@ -47,7 +47,7 @@ CONTROLLERS = ("lpv-mpc-itasmc", "pid", "lqr")
 TARGET_STEP_US = 100.0
 TARGET_CVXPY_RATIO = 20.0
 TARGET_RTF = 50.0
-#: The step-time target with the motor model on (issue 12) and the motor time constant it is measured at, s.
+#: The step-time target with the motor model on and the motor time constant it is measured at, s.
 TARGET_LAG_STEP_US = 80.0
 LAG_TAU = 0.04
 
@@ -168,7 +168,7 @@ def cvxpy_comparison(n_steps: int, rounds: int) -> dict[str, float]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Measure, print, and write section ``control_step`` of docs/BENCHMARKS.md."""
+    """Measure, print, and write ``benchmarks/results/control_step.json``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=5, help="interleaved flights per controller")
     parser.add_argument("--duration", type=float, default=60.0, help="helix length, s")
@@ -189,62 +189,78 @@ def main(argv: list[str] | None = None) -> None:
     ratio = cvx["cvxpy_us"] / casc_med
     rtf = float(np.median(casc["rtf"]))
 
-    lines = [
-        f"60 s helix (radius 5 m, 3 m/s, climb 0.2 m/s), nominal plant, RK4 at 5 ms; {args.rounds} "
-        "interleaved flights per controller; per-step wall time of `ctrl.step` as the simulator records it.",
-        "",
-        "| controller | step median [us] | step p99 [us] | realtime factor | RMSE [m] |",
-        "|---|---:|---:|---:|---:|",
-    ]
+    flight_rows = []
     for label, runs in (("", flights), (f", motor_tau {1000 * LAG_TAU:.0f} ms", lagged)):
         for name in CONTROLLERS:
             f = runs[name]
-            lines.append(
-                f"| `{name}`{label} | {np.median(f['median']):.1f} | {np.median(f['p99']):.1f} | "
-                f"{np.median(f['rtf']):.1f} | {np.median(f['rmse']):.4f} |"
+            flight_rows.append(
+                [
+                    f"`{name}`{label}",
+                    round(float(np.median(f["median"])), 1),
+                    round(float(np.median(f["p99"])), 1),
+                    round(float(np.median(f["rtf"])), 1),
+                    round(float(np.median(f["rmse"])), 4),
+                ]
             )
-    lines += [
-        "",
-        f"Same attitude QPs ({args.cvxpy_steps} steps of the cascade's flight), replayed side by side:",
-        "",
-        "| pipeline | step median [us] |",
-        "|---|---:|",
-        f"| `AttitudeMPC.step` (numpy build + DAQP) | {cvx['mpc_us']:.1f} |",
-        f"| cvxpy + OSQP (parametrised, compiled once; build + set + solve) | {cvx['cvxpy_us']:.1f} |",
-        "",
-        f"- `lpv-mpc-itasmc` full step (outer loop + MPC build + QP) median: **{casc_med:.1f} us** "
-        f"(target <= {TARGET_STEP_US:.0f}: {'met' if casc_med <= TARGET_STEP_US else 'NOT met'}); "
-        f"per-round medians {min(casc['median']):.1f}-{max(casc['median']):.1f} us; "
-        f"{casc_med / float(np.median(flights['pid']['median'])):.2f}x the `pid` step of the same run "
-        "(a figure that does not depend on the machine's speed of the moment)",
-        f"- with the motor model on (plant and model at motor_tau = {1000 * LAG_TAU:.0f} ms: the 12-state "
-        f"attitude model, the thrust lead): cascade step median **{lag_med:.1f} us** (target <= "
-        f"{TARGET_LAG_STEP_US:.0f}: {'met' if lag_med <= TARGET_LAG_STEP_US else 'NOT met'}), "
-        f"{lag_med / lag_pid:.2f}x the `pid` step of the same flights, {lag_med / casc_med:.2f}x the "
-        "cascade without it",
-        f"- cvxpy + OSQP / full cascade step: **{ratio:.1f}x** "
-        f"(target >= {TARGET_CVXPY_RATIO:.0f}: {'met' if ratio >= TARGET_CVXPY_RATIO else 'NOT met'}); "
-        f"cvxpy / MPC step alone: {cvx['cvxpy_us'] / cvx['mpc_us']:.1f}x; largest |first move difference| "
-        f"{cvx['max_diff']:.2e} N m (OSQP's tolerance)",
-        f"- realtime factor of the 60 s helix with the cascade: **{rtf:.1f}** "
-        f"(target >= {TARGET_RTF:.0f}: {'met' if rtf >= TARGET_RTF else 'NOT met'}); "
-        f"per round {min(casc['rtf']):.1f}-{max(casc['rtf']):.1f}",
-    ]
     c0, p0 = rep["lpv-mpc-itasmc@0.0"], rep["pid@0.0"]
     c1, p1 = rep[f"lpv-mpc-itasmc@{LAG_TAU}"], rep[f"pid@{LAG_TAU}"]
-    lines.append(
-        f"- load-robust replay (10 s helix, per-step minimum over {args.replays} replays, median over the steps):"
-        f" cascade {c0:.1f} us ({c0 / p0:.2f}x pid {p0:.1f} us); with the motor model {c1:.1f} us "
-        f"({c1 / p1:.2f}x pid {p1:.1f} us); the attitude QP went to DAQP on "
-        f"{100 * rep['daqp@0.0']:.1f} / {100 * rep[f'daqp@{LAG_TAU}']:.1f} % of the steps (the others: the "
-        "unconstrained optimum met every constraint, docs/attitude_mpc.md section 9)"
+    what = (
+        f"Per-step wall time of `ctrl.step` as the simulator records it on the {args.duration:g} s helix "
+        f"(radius 5 m, 3 m/s, climb 0.2 m/s; nominal plant, RK4 at 5 ms), {args.rounds} interleaved flights "
+        f"per controller, without and with the motor model (motor_tau {1000 * LAG_TAU:.0f} ms), against the "
+        "`pid` step of the same run; the realtime factor of the whole loop; the same attitude QPs "
+        f"({args.cvxpy_steps} steps of the cascade's flight) through cvxpy + OSQP. The load-robust figure "
+        f"replays one 10 s flight {args.replays} times and takes each step's minimum. Targets: cascade step "
+        f"<= {TARGET_STEP_US:.0f} us ({TARGET_LAG_STEP_US:.0f} us with the motor model), cvxpy / cascade >= "
+        f"{TARGET_CVXPY_RATIO:.0f}x, realtime factor >= {TARGET_RTF:.0f}."
     )
-    load = os.getloadavg()
-    lines.append(f"- load average during the run (1/5/15 min): {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f}")
-    text = "## control_step: controller step time, cvxpy comparison, realtime factor\n\n" + "\n".join(lines)
-    print(text)
+    sec = section(
+        "control_step",
+        "Controller step time, cvxpy comparison, realtime factor",
+        what,
+        tables=[
+            table(
+                ["controller", "step median us", "step p99 us", "realtime factor", "RMSE m"],
+                flight_rows,
+                title=f"{args.duration:g} s helix flights",
+            ),
+            table(
+                ["pipeline", "step median us"],
+                [
+                    ["`AttitudeMPC.step` (numpy build + DAQP)", round(cvx["mpc_us"], 1)],
+                    [
+                        "cvxpy + OSQP (parametrised, compiled once; build + set + solve)",
+                        round(cvx["cvxpy_us"], 1),
+                    ],
+                ],
+                title=f"The same attitude QPs ({args.cvxpy_steps} steps), replayed side by side",
+            ),
+        ],
+        figures={
+            "cascade full step (outer loop + MPC + QP), median us": round(casc_med, 1),
+            "cascade step, range of the per-round medians, us": [
+                round(min(casc["median"]), 1),
+                round(max(casc["median"]), 1),
+            ],
+            "cascade step / pid step": round(casc_med / float(np.median(flights["pid"]["median"])), 2),
+            f"cascade step with motor_tau {1000 * LAG_TAU:.0f} ms, median us": round(lag_med, 1),
+            "with the motor model: cascade step / pid step": round(lag_med / lag_pid, 2),
+            "with the motor model / without": round(lag_med / casc_med, 2),
+            "cvxpy + OSQP / cascade step": round(ratio, 1),
+            "cvxpy + OSQP / MPC step alone": round(cvx["cvxpy_us"] / cvx["mpc_us"], 1),
+            "largest first-move difference, N m": float(f"{cvx['max_diff']:.2e}"),
+            "realtime factor, cascade": round(rtf, 1),
+            "load-robust replay: cascade us (x pid)": f"{c0:.1f} ({c0 / p0:.2f}x)",
+            "load-robust replay with the motor model: cascade us (x pid)": f"{c1:.1f} ({c1 / p1:.2f}x)",
+            "steps whose attitude QP went to DAQP, % (without / with the motor model)": [
+                round(100 * rep["daqp@0.0"], 1),
+                round(100 * rep[f"daqp@{LAG_TAU}"], 1),
+            ],
+        },
+    )
+    print(json.dumps(sec, indent=1))
     if not args.no_write:
-        write_section("control_step", text)
+        write_results("control_step", [sec])
 
 
 if __name__ == "__main__":

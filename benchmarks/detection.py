@@ -1,12 +1,12 @@
 """Detection per look: Pd evaluations per second of the exact Swerling-0 path, the closed forms and North.
 
-Setup: 1e5 looks with SNR uniform in dB over [-5, 30] dB (the accuracy grid of issue 16), Pfa = 1e-6;
+Setup: 1e5 looks with SNR uniform in dB over [-5, 30] dB (the accuracy grid of the tests), Pfa = 1e-6;
 medians of 7 repeats. Also the full chain of one look as the world will run it (aspect RCS from attitude and
 geometry, SNR by the range equation, Pd), the additive risk ``-log(1 - Pd)``, the cumulative probability of
 1e5 looks, the calibration root-find, and the size of North's error where it counts for a cumulative
 probability (small Pd).
 
-Run: ``.venv/bin/python benchmarks/detection.py`` (writes the "detection" section of docs/BENCHMARKS.md).
+Run: ``.venv/bin/python benchmarks/detection.py`` (writes ``benchmarks/results/detection.json``).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # for _report when run as a script
 
-from _report import time_call, write_section  # noqa: E402
+from _report import section, table, time_call, write_results  # noqa: E402
 from radarfly.world.detection import (  # noqa: E402
     LookModel,
     Swerling0Table,
@@ -38,7 +38,7 @@ from radarfly.world.rcs import DEFAULT_RCS  # noqa: E402
 N = 100_000
 REPEATS = 15
 PFA = 1e-6
-TARGET = 1e5  # points/s that world.exposure and the risk cost must keep (issue 16)
+TARGET = 1e5  # points/s that world.exposure and the risk cost must keep
 EXACT = "Swerling 0 exact (Marcum Q, `ncx2.sf`)"
 RISK_EXACT = "risk -log(1 - Pd), Swerling 0 exact (`ncx2.cdf`)"
 RISK_TABLE = "risk -log(1 - Pd), Swerling 0 table"
@@ -56,7 +56,7 @@ def main() -> None:
     model = LookModel(range=220.0, rcs_reference=DEFAULT_RCS.mean, pfa=PFA, swerling=0)
     exact_model = LookModel(range=220.0, rcs_reference=DEFAULT_RCS.mean, pfa=PFA, swerling=0, tabulated=False)
     t0 = time.perf_counter()
-    table = Swerling0Table(PFA)
+    sw_table = Swerling0Table(PFA)
     t_table = time.perf_counter() - t0
     _ = model.table  # build it outside the timed calls
     antenna = np.array([500.0, 500.0, 10.0])
@@ -72,13 +72,13 @@ def main() -> None:
 
     rows = {
         EXACT: rate(lambda: pd_swerling0(snr, PFA)),
-        "Swerling 0 table (`Swerling0Table.pd`, within 5e-7)": rate(lambda: table.pd(snr)),
+        "Swerling 0 table (`Swerling0Table.pd`, within 5e-7)": rate(lambda: sw_table.pd(snr)),
         "Swerling 0 fast (North inside its region)": rate(lambda: pd_swerling0_fast(snr, PFA)),
         "North's approximation alone": rate(lambda: pd_north(snr, PFA)),
         "Swerling 1 closed form": rate(lambda: pd_swerling1(snr, PFA)),
         "Swerling 3 closed form": rate(lambda: pd_swerling3(snr, PFA)),
         RISK_EXACT: rate(lambda: log_miss_single_look(snr, PFA, 0)),
-        RISK_TABLE: rate(lambda: table.log_miss(snr)),
+        RISK_TABLE: rate(lambda: sw_table.log_miss(snr)),
         "risk -log(1 - Pd), Swerling 1": rate(lambda: log_miss_single_look(snr, PFA, 1)),
         "risk -log(1 - Pd), Swerling 3": rate(lambda: log_miss_single_look(snr, PFA, 3)),
         "aspect RCS alone (`AspectRCS.seen_from`)": rate(lambda: DEFAULT_RCS.seen_from(antenna, pos, euler)),
@@ -95,55 +95,63 @@ def main() -> None:
 
     exact_rate, risk_exact = rows[EXACT], rows[RISK_EXACT]
     chain_exact, chain_table = rows[CHAIN_EXACT], rows[CHAIN_TABLE]
-    lines = "\n".join(f"| {name} | {r:,.0f} | {r / exact_rate:.1f} |" for name, r in rows.items())
-
     # North where it matters for a cumulative probability: its relative error at small Pd.
     s_db = np.array([-5.0, 0.0, 3.0, 6.0, 9.0, 13.2])
     ex, no = pd_swerling0(db_to_linear(s_db), PFA), pd_north(db_to_linear(s_db), PFA)
-    north_rows = "\n".join(
-        f"| {d:g} | {e:.3g} | {n:.3g} | {n / e:.2f} |" for d, e, n in zip(s_db, ex, no, strict=True)
-    )
     looks = 600
     p_ex = float(cumulative_probability(np.full(looks, ex[1])))
     p_no = float(cumulative_probability(np.full(looks, no[1])))
 
-    def verdict(r: float, n_radars: int = 1) -> str:
-        return f"{r / n_radars:,.0f} points/s: " + ("meets" if r / n_radars >= TARGET else "misses") + " 1e5"
-
-    md = f"""## Detection per look (`benchmarks/detection.py`)
-
-{N:,} looks, SNR uniform in dB over [-5, 30] dB, Pfa = {PFA:g}; medians of {REPEATS} repeats. The "full
-look" row adds the default aspect RCS (random attitudes and positions around one radar), the range
-equation of a radar calibrated to Pd 0.9 at 220 m for `rcs_reference` = the mean RCS, and a random mask.
-
-| evaluation | looks / s | x exact Swerling 0 |
-|---|---|---|
-{lines}
-
-Target (issue 16): `world.exposure` and the risk cost keep >= 1e5 points/s. A point costs one look per
-radar in reach (before line of sight, which the world already pays for). Per look, with one radar:
-
-- exact Swerling-0 Pd: {verdict(exact_rate)}; exact risk: {verdict(risk_exact)};
-- full look (aspect RCS, range equation, Pd, mask) exact: {verdict(chain_exact)}; tabulated:
-  {verdict(chain_table)};
-- with 5 radars in reach of every point: exact full look {verdict(chain_exact, 5)}; tabulated
-  {verdict(chain_table, 5)}.
-
-The table (56,001 knots, built once per radar in {t_table:.2f} s) is the path to wire into the world.
-Cumulative probability of {N:,} looks (sum of log1p): {N / t_cum:,.0f} looks/s. Calibration (SNR for
-Pd 0.9 by Brent's method, once per radar): {1e3 * t_cal:.2f} ms.
-
-North's approximation against the exact steady-target Pd at Pfa {PFA:g} (its absolute error stays under
-0.01 for Pfa <= 5e-3, but not its relative error at small Pd):
-
-| SNR (dB) | exact Pd | North | ratio |
-|---|---|---|---|
-{north_rows}
-
-{looks} looks at 0 dB (e.g. a 6 s exposure at one look per 0.01 s step): cumulative probability
-{p_ex:.3f} exact, {p_no:.3f} by North. The cumulative metrics should use the exact path."""
-    print(md)
-    write_section("detection", md)
+    what = (
+        f"Detection probability evaluations per second: {N:,} looks, SNR uniform in dB over [-5, 30] dB, "
+        f"Pfa = {PFA:g}, medians of {REPEATS} repeats, each against the exact Swerling-0 Pd (Marcum Q) of "
+        "the same run. The full look adds the default aspect RCS (random attitudes and positions around one "
+        "radar), the range equation of a radar calibrated to Pd 0.9 at 220 m and a random mask. The target "
+        f"is {TARGET:g} points/s for the world's exposure and the risk cost (one look per radar in reach)."
+    )
+    main_sec = section(
+        "detection",
+        "Detection per look",
+        what,
+        tables=[
+            table(
+                ["evaluation", "looks / s", "x exact Swerling 0"],
+                [[name, round(r), round(r / exact_rate, 1)] for name, r in rows.items()],
+            )
+        ],
+        figures={
+            "exact Swerling-0 Pd, looks/s": round(exact_rate),
+            "exact risk, looks/s": round(risk_exact),
+            "full look, exact, points/s (1 radar)": round(chain_exact),
+            "full look, table, points/s (1 radar)": round(chain_table),
+            "full look, exact, points/s (5 radars in reach)": round(chain_exact / 5),
+            "full look, table, points/s (5 radars in reach)": round(chain_table / 5),
+            "Swerling-0 table (56,001 knots) built, s": round(t_table, 3),
+            f"cumulative probability of {N:,} looks, looks/s": round(N / t_cum),
+            "calibration (SNR for Pd 0.9, Brent), ms": round(1e3 * t_cal, 3),
+        },
+    )
+    north_sec = section(
+        "detection-north",
+        "North's approximation at small Pd",
+        f"North's approximation against the exact steady-target Pd at Pfa {PFA:g}: its absolute error stays "
+        "small, its relative error at small Pd does not, and a cumulative probability sums the small ones. "
+        f"The figures: {looks} looks at 0 dB (a 6 s exposure at one look per 0.01 s step).",
+        tables=[
+            table(
+                ["SNR (dB)", "exact Pd", "North", "ratio"],
+                [
+                    [float(d), float(f"{e:.3g}"), float(f"{n:.3g}"), round(float(n / e), 2)]
+                    for d, e, n in zip(s_db, ex, no, strict=True)
+                ],
+            )
+        ],
+        figures={
+            f"cumulative probability of {looks} looks at 0 dB, exact": round(p_ex, 3),
+            f"cumulative probability of {looks} looks at 0 dB, North": round(p_no, 3),
+        },
+    )
+    write_results("detection", [main_sec, north_sec])
 
 
 if __name__ == "__main__":

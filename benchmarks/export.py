@@ -6,12 +6,11 @@ and ``radarfly export`` do), then :func:`radarfly.export.planned.planned_route` 
 legs refined at 2 m against bounds, clearance and detection, conversion to WGS84) and the four writers are
 timed on it, median of 3 repeats each.
 
-Run: ``.venv/bin/python benchmarks/export.py`` (writes the "export" section of docs/BENCHMARKS.md).
+Run: ``.venv/bin/python benchmarks/export.py`` (writes ``benchmarks/results/export.json``).
 """
 
 from __future__ import annotations
 
-import os
 import sys
 import tempfile
 import time
@@ -21,7 +20,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # for _report when run as a script
 
-from _report import ROOT, time_call, write_section  # noqa: E402
+from _report import ROOT, section, table, time_call, write_results  # noqa: E402
 from radarfly.export.planned import FORMATS, planned_route, write_route  # noqa: E402
 from radarfly.pipeline import prepare_mission  # noqa: E402
 from radarfly.scenario import load_scenario  # noqa: E402
@@ -52,29 +51,43 @@ def main() -> None:
                 )
             )
             rows.append((seed, plan_s, first_s, route_s, write_s, len(planned.route), planned.dense_points))
-    table = "\n".join(
-        f"| {s} | {p:.2f} | {f:.3f} | {r:.3f} | {w:.3f} | {max(f, r) + w / len(FORMATS):.3f} | {n} | {d:,} |"
-        for s, p, f, r, w, n, d in rows
-    )
     beyond = [max(f, r) + w / len(FORMATS) for _s, _p, f, r, w, _n, _d in rows]
-    load = os.getloadavg()
-    md = f"""## Export (`benchmarks/export.py`)
-
-`radarfly export` of `scenarios/ridge_geo.toml` (ridge on the globe), planner budget
-{scn.planner.time_budget_s:g} s, seeds {SEEDS[0]}-{SEEDS[-1]}; medians of {REPEATS} repeats. "Route" is
-`planned_route` (the spline sampled every <= 0.5 m, straight legs refined at 2 m against bounds, clearance
-and detection with the margin, conversion to WGS84); "write, 4 formats" writes the waypoints, .plan, KML
-and GeoJSON files; "beyond planning" is the slower of the first and the median route + one format, what
-`radarfly export` adds to the plan. Load average at the end: {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f}
-(1 / 5 / 15 min, 2 cores).
-
-| seed | plan + world, s | route, first call, s | route, s | write, 4 formats, s | beyond planning, s | waypoints | dense points |
-|---|---|---|---|---|---|---|---|
-{table}
-
-Target: <= 2 s beyond planning. Measured: median {np.median(beyond):.3f} s, worst {max(beyond):.3f} s.
-"""
-    write_section("export", md)
+    what = (
+        f"`radarfly export` of `scenarios/ridge_geo.toml` (ridge on the globe), planner budget "
+        f"{scn.planner.time_budget_s:g} s, seeds {SEEDS[0]}-{SEEDS[-1]}, medians of {REPEATS} repeats: the "
+        "time it adds to the plan (target <= 2 s). Route: `planned_route` (the spline sampled every <= 0.5 m, "
+        "straight legs refined at 2 m against bounds, clearance and detection, conversion to WGS84); write: "
+        "the waypoints, .plan, KML and GeoJSON files; beyond planning: the slower of the first and the median "
+        "route, plus one format."
+    )
+    sec = section(
+        "export",
+        "Export",
+        what,
+        tables=[
+            table(
+                [
+                    "seed",
+                    "plan + world, s",
+                    "route, first call, s",
+                    "route, s",
+                    "write, 4 formats, s",
+                    "beyond planning, s",
+                    "waypoints",
+                    "dense points",
+                ],
+                [
+                    [s, round(p, 2), round(f, 3), round(r, 3), round(w, 3), round(b, 3), n, d]
+                    for (s, p, f, r, w, n, d), b in zip(rows, beyond, strict=True)
+                ],
+            )
+        ],
+        figures={
+            "beyond planning, median, s": round(float(np.median(beyond)), 3),
+            "beyond planning, worst, s": round(max(beyond), 3),
+        },
+    )
+    write_results("export", [sec])
 
 
 if __name__ == "__main__":

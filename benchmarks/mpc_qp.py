@@ -1,6 +1,6 @@
 """Attitude LPV-MPC: AttitudeMPC.step (numpy build + DAQP) against the same QP in cvxpy + OSQP.
 
-Helpers for other benchmarks (the lead's control-step benchmark imports them):
+Helpers for other benchmarks (``benchmarks/control_step.py`` imports them):
 
 * :func:`realistic_sequence` - states, attitude references, thrusts and rotor sums of a closed-loop
   flight of the MPC on the RK4 plant, references shaped like an outer loop's (smooth tilts up to
@@ -10,7 +10,7 @@ Helpers for other benchmarks (the lead's control-step benchmark imports them):
 * :func:`time_mpc_steps`, :func:`time_cvxpy_steps` - per-step wall times, s.
 
 Run ``python benchmarks/mpc_qp.py`` (``--steps N``): it replays the sequence through both, side by side,
-prints the figures and writes section ``mpc_qp`` of docs/BENCHMARKS.md.
+prints the figures and writes ``benchmarks/results/mpc_qp.json``.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from _report import write_section  # noqa: E402
+from _report import section, table, write_results  # noqa: E402
 from radarfly.control.mpc import AttitudeMPC, MPCConfig, QPData  # noqa: E402
 from radarfly.control.mpc.model import ANGLES  # noqa: E402
 from radarfly.vehicle import Quadrotor, QuadState, VehicleParams, unmix  # noqa: E402
@@ -225,11 +225,11 @@ def compare(mpc_cfg: MPCConfig, sequence: list[StepInput], rounds: int) -> Compa
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Measure, print and (unless ``--no-write``) write section ``mpc_qp`` of docs/BENCHMARKS.md."""
+    """Measure, print and (unless ``--no-write``) write ``benchmarks/results/mpc_qp.json``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=2000, help="controller calls in the sequence")
     parser.add_argument("--rounds", type=int, default=3, help="interleaved repetitions of both pipelines")
-    parser.add_argument("--no-write", action="store_true", help="print only, leave docs/BENCHMARKS.md alone")
+    parser.add_argument("--no-write", action="store_true", help="print only, write no results")
     args = parser.parse_args(argv)
     rows = []
     bound = VehicleParams().input_bounds()[1][1:]
@@ -245,8 +245,18 @@ def main(argv: list[str] | None = None) -> None:
         c_med, c_p99, c_p99_min = Comparison.figures(res.cvxpy)
         gap = float(np.max(np.abs(res.moments_daqp - res.moments_cvxpy) / bound))
         rows.append(
-            f"| {label} | {d_med:.1f} | {d_p99:.0f} / {d_p99_min:.0f} | {c_med:.0f} | {c_p99:.0f} / "
-            f"{c_p99_min:.0f} | {c_med / d_med:.0f}x | {active} / {len(sequence)} | {gap:.1e} |"
+            [
+                label,
+                round(d_med, 1),
+                round(d_p99),
+                round(d_p99_min),
+                round(c_med),
+                round(c_p99),
+                round(c_p99_min),
+                round(c_med / d_med, 1),
+                f"{active} / {len(sequence)}",
+                float(f"{gap:.1e}"),
+            ]
         )
         print(
             f"N = {label}: AttitudeMPC.step median {d_med:.1f} us, p99 {d_p99:.1f} us (per-step min "
@@ -254,28 +264,39 @@ def main(argv: list[str] | None = None) -> None:
             f"{c_p99_min:.0f}); ratio {c_med / d_med:.0f}x; steps with active constraints {active}; "
             f"max |moment gap| / bound {gap:.1e}"
         )
-    markdown = "\n".join(
-        [
-            "## Attitude LPV-MPC QP (`benchmarks/mpc_qp.py`)",
-            "",
-            f"{args.steps} consecutive 100 Hz calls along a closed-loop flight of the MPC on the RK4 "
-            "plant (smooth tilts, saturating +60 deg roll and -50 deg pitch steps, a yaw ramp through "
-            f"+-180 deg, U1 +-30 % around hover), replayed {args.rounds}x with the two pipelines interleaved "
-            "and GC off; median and p99 are the median over rounds of each round's figure, p99* is the p99 "
-            "of each step's minimum over the rounds (it filters preemptions on a shared machine). "
-            "`AttitudeMPC.step` = schedule + ZOH + condensing + DAQP (warm-started); cvxpy = the same QP "
-            "written non-condensed with "
-            "Parameters (compiled once), model data from `build_qp`, OSQP (cvxpy defaults, warm start).",
-            "",
-            "| horizon N | step median (us) | step p99 / p99* (us) | cvxpy+OSQP median (us) | "
-            "cvxpy p99 / p99* (us) | "
-            "ratio of medians | steps with active constraints | max moment gap / bound (OSQP accuracy) |",
-            "|---|---|---|---|---|---|---|---|",
-            *rows,
-        ]
+    what = (
+        f"`AttitudeMPC.step` (schedule, ZOH, condensing, warm-started DAQP) against the same QP written "
+        f"non-condensed in cvxpy with Parameters (compiled once) and solved by OSQP (cvxpy defaults, warm "
+        f"start), on {args.steps} consecutive 100 Hz calls along a closed-loop flight of the MPC on the RK4 "
+        "plant (smooth tilts, saturating +60 deg roll and -50 deg pitch steps, a yaw ramp through +-180 deg, "
+        f"U1 +-30 % around hover), replayed {args.rounds} times with the two interleaved and GC off. Median "
+        "and p99: the median over rounds of each round's figure; p99*: the p99 of each step's minimum over "
+        "the rounds (it filters preemptions on a shared machine)."
+    )
+    sec = section(
+        "mpc_qp",
+        "Attitude LPV-MPC QP",
+        what,
+        tables=[
+            table(
+                [
+                    "horizon N",
+                    "step median us",
+                    "step p99 us",
+                    "step p99* us",
+                    "cvxpy+OSQP median us",
+                    "cvxpy p99 us",
+                    "cvxpy p99* us",
+                    "ratio of medians",
+                    "steps with active constraints",
+                    "max moment gap / bound (OSQP accuracy)",
+                ],
+                rows,
+            )
+        ],
     )
     if not args.no_write:
-        write_section("mpc_qp", markdown)
+        write_results("mpc_qp", [sec])
 
 
 if __name__ == "__main__":

@@ -13,11 +13,11 @@ same edge cost):
 * ``REF``: the grid backend (Dijkstra on a 10 m 26-connected voxel graph, then the taut-string polish).
 
 Figures are medians over the seeds of: path length (weight 0) or cost (weight > 0) and its excess over REF,
-exposure integral, time to the first solution. Writes section ``planner`` of docs/BENCHMARKS.md and the
+exposure integral, time to the first solution. Writes ``benchmarks/results/planner.json`` and the
 cost-vs-time plot docs/img/planner_cost_vs_time.png. Run ``python benchmarks/planner.py`` (``--quick``
 for a smoke run with fewer budgets and seeds, ``--no-write`` to only print).
 
-``--replanning`` runs only the replanning section (issue 13, section ``planner-replanning``): ridge's plan
+``--replanning`` runs only the replanning benchmark (``benchmarks/results/planner_replanning.json``): ridge's plan
 being flown, one pop-up across the rest of it at a time (:func:`replanning`), the online replanner's replan
 against a replan from scratch, in the same run.
 """
@@ -25,9 +25,10 @@ against a replan from scratch, in the same run.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
-from collections import Counter, defaultdict
+from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
@@ -41,7 +42,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 import radarfly as rf  # noqa: E402
-from _report import ROOT, write_section  # noqa: E402
+from _report import ROOT, section, write_results
+from _report import table as make_table  # noqa: E402
 from radarfly.errors import PlanningError  # noqa: E402
 from radarfly.planning.problem import make_problem  # noqa: E402
 from radarfly.planning.shortcut import polish  # noqa: E402
@@ -173,27 +175,54 @@ def summary(runs: list[dict[str, float]], ref: dict[str, float], weight: float) 
     return out
 
 
-def table(block: dict, weight: float, budgets) -> str:  # noqa: ANN001
-    """Markdown table of one weight."""
+def table(block: dict, weight: float, budgets) -> dict[str, object]:  # noqa: ANN001
+    """The table of one weight: per planner and budget the median excess over REF and its figures."""
     ref = block["ref"]
     key = "length" if weight == 0.0 else "cost"
-    head = "| planner | first solution [ms] | " + " | ".join(f"{b:g} s" for b in budgets) + " |"
-    rows = [head, "|" + "---|" * (len(budgets) + 2)]
+    rows: list[list[object]] = []
     for name, per_budget in block["results"].items():
-        cells, firsts = [], []
         for b in budgets:
             s = summary(per_budget[b], ref, weight)
-            firsts.append(s["first_ms"])
-            cell = f"{s['excess']:+.2f} % ({s['value']:.0f} m, exp {s['exposure']:.0f})"
-            if s.get("polish_s") is not None:
-                cell += f", polish {s['polish_s']:.2f} s"
-            if s["failed"]:
-                cell += f", {s['failed']} failed"
-            cells.append(cell)
-        rows.append(f"| {name} | {np.nanmedian(firsts):.1f} | " + " | ".join(cells) + " |")
-    ref_cell = f"{ref[key]:.1f} m, exp {ref['exposure']:.0f} (in {ref['time_s']:.1f} s)"
-    rows.append("| REF (grid: 10 m voxels + polish) | - | " + " | ".join([ref_cell] * len(budgets)) + " |")
-    return "\n".join(rows)
+            rows.append(
+                [
+                    name,
+                    b,
+                    round(s["excess"], 2),
+                    round(s["value"], 1),
+                    round(s["exposure"]),
+                    round(s["first_ms"], 1),
+                    round(s["polish_s"], 2) if s.get("polish_s") is not None else None,
+                    s["failed"],
+                ]
+            )
+    rows.append(
+        [
+            "REF (grid: 10 m voxels + polish)",
+            None,
+            0.0,
+            round(ref[key], 1),
+            round(ref["exposure"]),
+            None,
+            None,
+            0,
+        ]
+    )
+    title = f"Exposure weight {weight:g}: " + (
+        "the shortest undetected path, excess in % of length"
+        if weight == 0
+        else "cost = length + weight x exposure, excess in % of cost"
+    )
+    columns = [
+        "planner",
+        "budget s",
+        "excess over REF %",
+        f"median {key} m",
+        "median exposure m",
+        "first solution ms",
+        "polish s",
+        "failed",
+    ]
+    return make_table(columns, rows, title=title)
 
 
 def plot(blocks: dict[float, dict], budgets, path: Path) -> None:  # noqa: ANN001
@@ -220,7 +249,7 @@ def plot(blocks: dict[float, dict], budgets, path: Path) -> None:  # noqa: ANN00
     plt.close(fig)
 
 
-def jacksboro(seeds) -> str:  # noqa: ANN001
+def jacksboro(seeds) -> dict[str, object]:  # noqa: ANN001
     """Plan the real-DEM scenario with its own budget: planning time, first solution, length."""
     t0 = time.perf_counter()
     scn = rf.load_scenario(ROOT / "scenarios" / "jacksboro.toml")
@@ -230,16 +259,22 @@ def jacksboro(seeds) -> str:  # noqa: ANN001
     total = [r.planning_time_s for r in runs]
     first = [1e3 * r.first_solution_time_s for r in runs]
     length = [r.length for r in runs]
-    return (
-        f"### jacksboro.toml (real DEM, 3.2 km x 3.2 km, budget {scn.planner.time_budget_s:g} s)\n\n"
-        f"Planning time median {np.median(total):.2f} s (max {np.max(total):.2f} s), first solution median "
-        f"{np.median(first):.1f} ms, length median {np.median(length):.0f} m over {len(runs)} seeds; "
-        f"loading the scenario and building its world (DEM, horizon tables) took {t_world:.2f} s once, "
-        "not included."
+    return make_table(
+        ["quantity", "value"],
+        [
+            ["budget s", scn.planner.time_budget_s],
+            ["planning time, median s", round(float(np.median(total)), 2)],
+            ["planning time, max s", round(float(np.max(total)), 2)],
+            ["first solution, median ms", round(float(np.median(first)), 1)],
+            ["length, median m", round(float(np.median(length)))],
+            ["seeds", len(runs)],
+            ["loading the scenario and building its world once (not included), s", round(t_world, 2)],
+        ],
+        title="jacksboro.toml (real DEM, 3.2 km x 3.2 km) with its own budget",
     )
 
 
-def replanning(trials: int = 20) -> str:
+def replanning(trials: int = 20) -> dict[str, object]:
     """:func:`replanning_trials` with a fresh, empty table cache (a temporary directory).
 
     So that every run is measured the same way, as a flight meets a pop-up: its tables are built before the
@@ -264,8 +299,10 @@ def replanning(trials: int = 20) -> str:
                 os.environ[CACHE_ENV] = before
 
 
-def replanning_trials(trials: int = 20, repeats: int = 3, cache_root: Path | None = None) -> str:
-    """Replanning latency on ridge with one pop-up (issue 13): the replanner against a replan from scratch.
+def replanning_trials(
+    trials: int = 20, repeats: int = 3, cache_root: Path | None = None
+) -> dict[str, object]:
+    """Replanning latency on ridge with one pop-up: the replanner against a replan from scratch.
 
     Ridge's plan and spline are flown; each trial puts one pop-up (range 60-100 m, mast 10 m) across the
     reference 15-30 s ahead of a trigger time drawn along the flight, and replans at the trigger:
@@ -284,7 +321,7 @@ def replanning_trials(trials: int = 20, repeats: int = 3, cache_root: Path | Non
     and each figure is the minimum over the repeats: the machine is shared, and the minimum is the figure
     least disturbed by the other processes. With ``cache_root``, each repeat has its own empty cache
     directory under it (the stacked tables of the new picture are not on disk: as in a flight). Returns the
-    section's markdown.
+    result section.
     """
     import os
 
@@ -308,8 +345,6 @@ def replanning_trials(trials: int = 20, repeats: int = 3, cache_root: Path | Non
     # per trial: (latency, path, first feasible (search), first feasible (trigger), spline, found), minima
     rows: dict[str, list[tuple[float, ...]]] = {"replanner": [], "from scratch": []}
     methods: dict[str, int] = defaultdict(int)
-    uptime0 = _uptime()
-    load0 = os.getloadavg()[0]
     done = kept = 0
     search_starts: list[float] = []
     law_s: dict[str, list[float]] = {"fine": [], "coarse": []}
@@ -424,8 +459,6 @@ def replanning_trials(trials: int = 20, repeats: int = 3, cache_root: Path | Non
             )
         )
         done += 1
-    load1 = os.getloadavg()[0]
-    uptime1 = _uptime()
 
     def pct(values: list[float], q: float) -> float:
         v = np.array([x for x in values if np.isfinite(x)])
@@ -435,70 +468,77 @@ def replanning_trials(trials: int = 20, repeats: int = 3, cache_root: Path | Non
         v = np.array([x for x in values if np.isfinite(x)]) * 1000
         return f"{np.median(v):.1f} / {np.percentile(v, 95):.1f}" if v.size else "-"
 
-    lines = [
-        "## Replanning latency (ridge + one pop-up)",
-        "",
-        f"`python benchmarks/planner.py --replanning`. {trials} pop-ups (range 60-100 m) across ridge's plan "
-        "15-30 s ahead of the trigger, each replanned by the online replanner (remaining plan checked, spliced "
-        "round the pop-up, polished, spline stitched and checked: the whole replan) and from scratch (a new "
-        "checker, radarfly's RRT* with the lattice warm start from the same junction point, "
-        f"{SEARCH_SHARE * FALLBACK_LATENCY_S:.2f} s search budget, then the spline), in the same run. Load "
-        f"average {load0:.1f} -> {load1:.1f} on 2 cores (shared); `uptime` before: `{uptime0}`, after: "
-        f"`{uptime1}`. The take-off plan is planned on 400 samples (the same plan and trials on every run); "
-        "the table cache is a fresh directory (the pop-up's tables are built before the timing, as in a "
-        "flight; the replan stacks the new picture's tables, and stores the stack only when it is at least "
-        "`table_stack.STACK_FILE_MIN_BYTES`, never for ridge).",
-        "",
-        f"Each cell: median / p95 over the trials of the minimum over {repeats} repeats of the same replan "
-        "(each with an empty table cache), ms. *Path*: trigger to the final (polished) path; *spline*: "
-        "the new spline (time law, world check), its stitching and the check of the stitched reference; *with "
-        "spline*: the whole replan (*CPU*: its process CPU time, which the other processes on the machine "
-        "disturb less than its wall time); *first feasible*: the first valid path, timed from the start of the "
-        "search as the replanner logs it, and from the trigger (the checker of the new picture is built "
-        "before the search: it stacks the known radars' tables).",
-        "",
-        "| replan | path | spline | with spline | with spline, CPU | first feasible (search) "
-        "| first feasible (trigger) | path found |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
+    rows_out: list[list[object]] = []
     for name, r in rows.items():
         ok = int(sum(x[5] for x in r))
-        lines.append(
-            f"| {name} | {cell([x[1] for x in r])} | {cell([x[4] for x in r])} "
-            f"| {cell([x[0] for x in r])} | {cell([x[6] for x in r])} | {cell([x[2] for x in r])} "
-            f"| {cell([x[3] for x in r])} | {ok}/{len(r)} |"
+        rows_out.append(
+            [
+                name,
+                cell([x[1] for x in r]),
+                cell([x[4] for x in r]),
+                cell([x[0] for x in r]),
+                cell([x[6] for x in r]),
+                cell([x[2] for x in r]),
+                cell([x[3] for x in r]),
+                f"{ok}/{len(r)}",
+            ]
         )
     mine, scratch = rows["replanner"], rows["from scratch"]
-    ratio_med = pct([x[0] for x in scratch], 50) / pct([x[0] for x in mine], 50)
-    ratio_p95 = pct([x[0] for x in scratch], 95) / pct([x[0] for x in mine], 95)
-    lines += [
-        "",
-        f"Same run: a replan from scratch takes {ratio_med:.2f}x the replanner's whole replan at the median, "
-        f"{ratio_p95:.2f}x at p95. Targets (issue 13): p95 <= 100 ms and first feasible <= 30 ms for the "
-        "replanner. The replanner's splines use the time law's coarse grid (`time_law.coarse_spacing`, 0.5 m; "
-        'docs/planner.md, "The trajectory"): the time law of this run\'s new splines takes '
-        f"{cell(law_s['coarse'])} ms on it, {cell(law_s['fine'])} ms on the plan's 0.25 m grid (min of 3). "
-        "How the replanner's paths were found: "
-        + ", ".join(f"{k} {v}" for k, v in sorted(methods.items()))
-        + ". Bridges of the spliced replans (runs of invalid samples cut and bridged): "
-        + (
-            f"median {np.median(bridge_counts):.0f}, max {max(bridge_counts)}, "
-            + ", ".join(f"{v} replans with {k}" for k, v in sorted(Counter(bridge_counts).items()))
-            if bridge_counts
-            else "none"
-        )
-        + "; the new splines are "
-        + (
-            f"{np.median(spline_m):.0f} m long at the median, {max(spline_m):.0f} m at most"
-            if spline_m
-            else "-"
-        )
-        + f". {kept} more pop-ups drawn left the rest of the plan valid (out of its reach or masked by the "
-        "terrain, on the samples the plan was validated on: nothing to replan) and are not counted. "
-        "Before/after session 5's time law and the splice's samples, and where the first feasible path's "
-        'milliseconds go: docs/planner.md, "Online replanning", *Measured*.',
-    ]
-    return "\n".join(lines)
+    what = (
+        f"Replanning latency on ridge with one pop-up: {trials} pop-ups (range 60-100 m) across the plan "
+        "15-30 s ahead of the trigger, each replanned by the online replanner (the remaining plan checked, "
+        "spliced round the pop-up, polished; the spline stitched and checked) against a replan from scratch "
+        "(a new checker, radarfly's RRT* with the lattice warm start from the same junction point, "
+        f"{SEARCH_SHARE * FALLBACK_LATENCY_S:.2f} s search budget, then the spline), in the same run. The "
+        "take-off plan is planned on 400 samples (the same trials on every run); the table cache is empty. "
+        f"Each cell: median / p95 over the trials of the minimum over {repeats} repeats, ms. Path: trigger to "
+        "the polished path; spline: the new spline, its stitching and checks; with spline: the whole replan "
+        "(CPU: its process time); first feasible: the first valid path from the start of the search, and "
+        "from the trigger. Targets: p95 <= 100 ms and first feasible <= 30 ms for the replanner."
+    )
+    figures: dict[str, object] = {
+        "from scratch / replanner, whole replan, median": round(
+            pct([x[0] for x in scratch], 50) / pct([x[0] for x in mine], 50), 2
+        ),
+        "from scratch / replanner, whole replan, p95": round(
+            pct([x[0] for x in scratch], 95) / pct([x[0] for x in mine], 95), 2
+        ),
+        "replanner, whole replan p95, ms": round(1000 * pct([x[0] for x in mine], 95), 1),
+        "replanner, first feasible (search) p95, ms": round(1000 * pct([x[2] for x in mine], 95), 1),
+        "time law of the new splines, coarse grid (median / p95 ms)": cell(law_s["coarse"]),
+        "time law of the new splines, the plan's 0.25 m grid (median / p95 ms)": cell(law_s["fine"]),
+        "how the replanner's paths were found": ", ".join(f"{k} {v}" for k, v in sorted(methods.items())),
+        "bridges of the spliced replans (median, max)": [
+            float(np.median(bridge_counts)) if bridge_counts else None,
+            max(bridge_counts) if bridge_counts else None,
+        ],
+        "new splines' length, median / max m": [
+            round(float(np.median(spline_m))) if spline_m else None,
+            round(max(spline_m)) if spline_m else None,
+        ],
+        "pop-ups drawn that left the rest of the plan valid (not counted)": kept,
+    }
+    return section(
+        "planner-replanning",
+        "Replanning latency (ridge and one pop-up)",
+        what,
+        tables=[
+            make_table(
+                [
+                    "replan",
+                    "path",
+                    "spline",
+                    "with spline",
+                    "with spline, CPU",
+                    "first feasible (search)",
+                    "first feasible (trigger)",
+                    "path found",
+                ],
+                rows_out,
+            )
+        ],
+        figures=figures,
+    )
 
 
 def _new_spline(reference):  # noqa: ANN001, ANN202 - a stitched reference; its Trajectory or None
@@ -525,28 +565,17 @@ def _timed(fn, *args) -> float:  # noqa: ANN001, ANN002 - a callable and its arg
     return time.perf_counter() - t0
 
 
-def _uptime() -> str:
-    """The machine's ``uptime`` line (its load), or '' where there is no such command."""
-    import subprocess
-
-    try:
-        out = subprocess.run(["uptime"], capture_output=True, text=True, timeout=5, check=False).stdout
-    except OSError:
-        return ""
-    return " ".join(out.split())
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="budgets 0.5 and 1 s, 2 seeds, weight 0 only")
-    parser.add_argument("--no-write", action="store_true", help="print only; do not touch docs/")
-    parser.add_argument("--replanning", action="store_true", help="only the replanning section (issue 13)")
+    parser.add_argument("--no-write", action="store_true", help="print only; write no results")
+    parser.add_argument("--replanning", action="store_true", help="only the replanning benchmark")
     args = parser.parse_args()
     if args.replanning:
-        text = replanning(5 if args.quick else 20)
-        print("\n" + text)
+        sec = replanning(5 if args.quick else 20)
+        print(json.dumps(sec, indent=1))
         if not args.no_write:
-            write_section("planner-replanning", text)
+            write_results("planner_replanning", [sec])
         return
     budgets = BUDGETS[:2] if args.quick else BUDGETS
     seeds = SEEDS[:2] if args.quick else SEEDS
@@ -554,36 +583,26 @@ def main() -> None:
     scn = rf.load_scenario(SCENARIO)
     world = rf.World.from_scenario(scn)
     blocks = {w: run_weight(scn, world, w, budgets, seeds) for w in weights}
-    md = [
-        "## Planner (ridge.toml)",
-        "",
-        "`python benchmarks/planner.py`. Same world, validity checker (bounds, clearance, margin, masking, "
-        "the 0.5 m smoothing buffer plus the 2 m safety band beyond every barrier and 6 m shadow depth "
-        "(docs/planner.md), edges checked every 2 m) and edge cost for every planner; medians over "
-        f"{len(seeds)} seeds. Each cell: median excess over REF, (median length or cost, median exposure "
-        "integral in m). OMPL rows are the planners' own paths for the whole budget; `+ polish` rows add "
-        "radarfly's shortcut + taut-string polish after the budget (its median time shown). First-solution "
-        "times are medians over all budgets and seeds.",
-        "",
-    ]
-    for w, block in blocks.items():
-        md += [
-            f"### Exposure weight {w:g}"
-            + (
-                " (shortest undetected path, % of length)"
-                if w == 0
-                else " (cost = length + weight x exposure, % of cost)"
-            ),
-            "",
-            table(block, w, budgets),
-            "",
-        ]
-    md += [jacksboro(seeds), "", f"![median excess over REF against the budget](img/{IMG.name})"]
-    text = "\n".join(md)
-    print("\n" + text)
+    what = (
+        "radarfly's RRT* on `scenarios/ridge.toml` against OMPL's RRTstar and InformedRRTstar and the grid "
+        "reference REF (Dijkstra on 10 m voxels, then the polish), all on the same world, validity checker "
+        "(edges checked every 2 m) and edge cost, at each time budget; medians over "
+        f"{len(seeds)} seeds of the length or cost and its excess over REF, the exposure integral and the "
+        "time to the first solution. OMPL rows are the planners' own paths for the whole budget; `+ polish` "
+        "rows add radarfly's polish after the budget (its time shown). Also jacksboro (a real DEM) with its "
+        "own budget."
+    )
+    sec = section(
+        "planner",
+        "Planner",
+        what,
+        tables=[*(table(block, w, budgets) for w, block in blocks.items()), jacksboro(seeds)],
+        images=[f"img/{IMG.name}"],
+    )
+    print(json.dumps(sec, indent=1))
     if not args.no_write:
         plot(blocks, budgets, IMG)
-        write_section("planner", text)
+        write_results("planner", [sec])
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """Mission detection probability of the length-, exposure- and risk-optimal plans at equal time budget.
 
-Issue 16: on ridge and jacksboro, with every radar a long-range surveillance radar that looks once per
+On ridge and jacksboro, with every radar a long-range surveillance radar that looks once per
 antenna turn (``scan_period = 10`` s, 6 rpm) at a steady target (``swerling = 0``, the exact Marcum Pd),
 plan three ways at each budget of the planner benchmark (0.5 / 1 / 2 / 5 s) x seeds:
 
@@ -15,13 +15,13 @@ law, the vehicle's RCS from the attitude a perfect tracker flies). The horizon t
 timed plans (the variant's cut-off is farther than today's, so its tables are new).
 
 Run: ``.venv/bin/python benchmarks/risk.py`` (``--quick``: budget 1 s, one seed; ``--no-write``: print
-only). Writes the "risk" section of docs/BENCHMARKS.md and docs/img/risk_benchmark.png.
+only). Writes ``benchmarks/results/risk.json`` and docs/img/risk_benchmark.png.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
+import json
 import sys
 import time
 from pathlib import Path
@@ -31,7 +31,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # for _report when run as a script
 
 import radarfly as rf  # noqa: E402
-from _report import ROOT, write_section  # noqa: E402
+from _report import ROOT, section, table, write_results  # noqa: E402
 from radarfly.errors import PlanningError  # noqa: E402
 from radarfly.world import World  # noqa: E402
 from radarfly.world.flight_detection import trajectory_detection  # noqa: E402
@@ -87,33 +87,29 @@ def _median(runs: list[dict[str, float]], key: str) -> float:
     return float(np.median(vals)) if vals else float("nan")
 
 
-def _table(name: str, block: dict, budgets: tuple[float, ...]) -> str:
-    head = "| plan | " + " | ".join(f"{b:g} s" for b in budgets) + " |"
-    rows = [head, "|" + "---|" * (len(budgets) + 1)]
-    for cost in COSTS:
-        cells = []
-        for b in budgets:
+def _table(name: str, block: dict, budgets: tuple[float, ...]) -> dict[str, object]:
+    rows = []
+    for b in budgets:
+        for cost in COSTS:
             runs = block["runs"][cost][b]
             failed = sum(1 for r in runs if "failed" in r)
-            cell = f"{_median(runs, 'P'):.3g} ({_median(runs, 'length'):.0f} m)"
-            cells.append(cell + (f", {failed} failed" if failed else ""))
-        rows.append(f"| {cost} | " + " | ".join(cells) + " |")
-    setup = f"horizon tables built or read from the disk cache in {block['setup_s']:.1f} s before the plans"
-    return f"**{name}** ({setup}; `n failed`: no path within the budget)\n\n" + "\n".join(rows)
+            rows.append([b, cost, float(f"{_median(runs, 'P'):.3g}"), round(_median(runs, "length")), failed])
+    return table(
+        ["budget s", "plan", "median detection probability", "median length m", "no path"],
+        rows,
+        title=f"{name} (horizon tables built or read from the cache in {block['setup_s']:.1f} s before the plans)",
+    )
 
 
-def _verdict(name: str, block: dict, budgets: tuple[float, ...]) -> str:
-    parts, ok = [], True
+def _verdict(block: dict, budgets: tuple[float, ...]) -> tuple[bool, list[float]]:
+    """Whether the risk-optimal plan is at most the others' at every budget, and by what factor each."""
+    ok, factors = True, []
     for b in budgets:
         p = {c: _median(block["runs"][c][b], "P") for c in COSTS}
         best_other = min(p["length"], p["exposure"])
         ok &= bool(p["risk"] <= best_other)
-        factor = best_other / p["risk"] if p["risk"] > 0.0 else float("inf")
-        parts.append(f"{b:g} s: {p['risk']:.3g} against {best_other:.3g} ({factor:.1f}x lower)")
-    return (
-        f"- {name}: risk-optimal <= length- and exposure-optimal at every budget: **{'yes' if ok else 'no'}**; "
-        + ("; ".join(parts))
-    )
+        factors.append(round(best_other / p["risk"], 1) if p["risk"] > 0.0 else float("inf"))
+    return ok, factors
 
 
 def _plot(blocks: dict, budgets: tuple[float, ...], path: Path) -> None:
@@ -147,34 +143,35 @@ def main() -> None:
     args = ap.parse_args()
     budgets = (1.0,) if args.quick else BUDGETS
     seeds = SEEDS[:1] if args.quick else SEEDS
-    load0 = os.getloadavg()[0]
     blocks = {name: scenario_block(name, budgets, seeds) for name in ("ridge", "jacksboro")}
-    load1 = os.getloadavg()[0]
     img = ROOT / "docs" / "img" / "risk_benchmark.png"
-    md = f"""## Mission detection probability by planner cost (`benchmarks/risk.py`)
-
-Issue 16. Ridge and jacksboro with every radar at `scan_period = {SCAN_PERIOD_S:g}` s (one look per turn of a
-6 rpm surveillance antenna) and `swerling = {SWERLING}` (steady target, exact Marcum Pd), the vehicle's
-default RCS table. At each budget x {len(seeds)} seeds: the length-optimal plan (`exposure_weight = 0`), the
-exposure-optimal one (`exposure_weight = 1`) and the risk-optimal one (`cost = "risk"`,
-`exposure_weight = {RISK_WEIGHT:g}` m per nat). Each cell: the median mission detection probability of the
-plan's spline flown perfectly (looks every {SCAN_PERIOD_S:g} s along the time law, the RCS from the attitude
-a perfect tracker flies; `trajectory_detection`) and the median plan length. Load average {load0:.1f} at
-the start, {load1:.1f} at the end (2 shared cores): the budgets are wall time on a loaded machine.
-
-{_table("ridge", blocks["ridge"], budgets)}
-
-{_table("jacksboro", blocks["jacksboro"], budgets)}
-
-{_verdict("ridge", blocks["ridge"], budgets)}
-{_verdict("jacksboro", blocks["jacksboro"], budgets)}
-
-![detection probability by cost](img/risk_benchmark.png)"""
-    print(md)
+    what = (
+        f"Mission detection probability of three plans at each time budget x {len(seeds)} seeds, ridge and "
+        f"jacksboro with every radar at `scan_period = {SCAN_PERIOD_S:g}` s (one look per turn of a 6 rpm "
+        f"surveillance antenna) and `swerling = {SWERLING}`: the length-optimal plan (`exposure_weight = 0`), "
+        'the exposure-optimal one (`exposure_weight = 1`) and the risk-optimal one (`cost = "risk"`, '
+        f"`exposure_weight = {RISK_WEIGHT:g}` m per nat). The probability is that of the plan's spline flown "
+        "perfectly (`trajectory_detection`: looks along the time law, the RCS from the attitude a perfect "
+        "tracker flies). The budgets are wall time."
+    )
+    figures: dict[str, object] = {}
+    for name, block in blocks.items():
+        ok, factors = _verdict(block, budgets)
+        figures[f"{name}: risk-optimal at most length- and exposure-optimal at every budget"] = ok
+        figures[f"{name}: times lower than the better of the two, per budget"] = factors
+    sec = section(
+        "risk",
+        "Mission detection probability by planner cost",
+        what,
+        tables=[_table(name, block, budgets) for name, block in blocks.items()],
+        figures=figures,
+        images=["img/risk_benchmark.png"],
+    )
+    print(json.dumps(sec, indent=1))
     if not args.no_write:
         img.parent.mkdir(parents=True, exist_ok=True)
         _plot(blocks, budgets, img)
-        write_section("risk", md)
+        write_results("risk", [sec])
 
 
 if __name__ == "__main__":

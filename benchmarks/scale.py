@@ -7,7 +7,7 @@ RRT* planner. Each case runs in a fresh child process (``python benchmarks/scale
 own empty table cache (cold), then once more on the same cache (warm); the child reports ``rf.plan``'s
 set-up time (``Plan.info["setup_s"]``: validity checkers and line-of-sight tables), its time to the first
 valid path (set-up included), its planning time against the budget's bound (1.1x the budget plus the
-polish's share, issue 15) and its peak resident memory (``ru_maxrss``, interpreter and imports included).
+polish's share) and its peak resident memory (``ru_maxrss``, interpreter and imports included).
 
 Sweeps: world size 1, 3, 10, 30 km with 50 radars of range 1.5-4.5 % of L; radar count 5, 50, 200, 1,000
 on 10 km with ranges 150-450 m. The set-up time's growth exponent is fitted on each sweep (log-log least
@@ -16,8 +16,8 @@ squares), and the first valid path's. The targets: 20 km with 100 radars of 0.5-
 Table building alone: local processes 1 vs 2 and a Dask LocalCluster of 1 vs 2 workers on the 20 km
 world's tables (cache off).
 
-Run: ``.venv/bin/python benchmarks/scale.py`` (~10 min here; writes docs/img/scale.png and the "scale"
-section of docs/BENCHMARKS.md). ``--quick`` runs smaller sweeps. The bundled theatre's set-up from the disk
+Run: ``.venv/bin/python benchmarks/scale.py`` (~10 min here; writes docs/img/scale.png and
+``benchmarks/results/scale.json``). ``--quick`` runs smaller sweeps and leaves out the 50 km cases. The bundled theatre's set-up from the disk
 cache is timed too, before (every table read, then stacked) and after the stacked file (mapped).
 """
 
@@ -38,7 +38,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # for _report when run as a script
 
-from _report import ROOT, write_section  # noqa: E402
+from _report import ROOT, section, table, write_results  # noqa: E402
 
 PY = sys.executable
 FIG = ROOT / "docs" / "img" / "scale.png"
@@ -97,7 +97,7 @@ def run_case(side: float, n: int, r_lo: float, r_hi: float, seed: int, budget_s:
     scn = Scenario.from_dict(scale_scenario(side, n, r_lo, r_hi, seed, budget_s))
     world = rf.World.from_scenario(scn)
     out: dict[str, Any] = {"side": side, "radars": n, "budget_s": budget_s}
-    # The budget's bound (issue 15): the plan returns within 1.1x its budget plus the polish's share.
+    # The budget's bound: the plan returns within 1.1x its budget plus the polish's share.
     out["bound_s"] = 1.1 * budget_s + polish_reserve(budget_s)
     t0 = time.perf_counter()
     try:
@@ -285,22 +285,51 @@ def within_bound(r: dict) -> str:
             if "interrupted" in r
             else "yes"
         )
-    return "set-up" if r.get("setup_s", 0.0) >= r.get("budget_s", np.inf) else "**no**"
+    return "set-up" if r.get("setup_s", 0.0) >= r.get("budget_s", np.inf) else "NO"
 
 
-def table_rows(rows: list[dict]) -> str:
-    out = []
+COLUMNS = [
+    "world",
+    "radars",
+    "tables built",
+    "set-up cold s",
+    "first path cold s",
+    "set-up warm s",
+    "first path warm s",
+    "plan s cold / warm of budget",
+    "within bound cold / warm",
+    "peak MiB",
+    "tables MiB",
+    "path found",
+]
+
+
+def num(v: Any, digits: int = 2) -> float | None:
+    """A figure rounded for the results file, None where there is none."""
+    return None if v is None or (isinstance(v, float) and not np.isfinite(v)) else round(float(v), digits)
+
+
+def table_rows(rows: list[dict]) -> list[list[object]]:
+    out: list[list[object]] = []
     for r in rows:
         w = r.get("warm", {})
         out.append(
-            f"| {r['side'] / 1000:g} km | {r['radars']} | {r.get('tables', '-')} | {fmt(r.get('setup_s'))} | "
-            f"{fmt(r.get('first_s'))} | {fmt(r.get('warm_setup_s'))} | {fmt(r.get('warm_first_s'))} | "
-            f"{fmt(plan_time(r))} / {fmt(plan_time(w))} of {fmt(r.get('budget_s'), 'g')} | "
-            f"{within_bound(r)} / {within_bound(w)} | "
-            f"{fmt(r.get('peak_mib'), '.0f')} | {fmt(r.get('table_mib'), '.1f')} | "
-            f"{'yes' if r.get('found') else 'no'} |"
+            [
+                f"{r['side'] / 1000:g} km",
+                r["radars"],
+                r.get("tables"),
+                num(r.get("setup_s")),
+                num(r.get("first_s")),
+                num(r.get("warm_setup_s")),
+                num(r.get("warm_first_s")),
+                f"{fmt(plan_time(r))} / {fmt(plan_time(w))} of {fmt(r.get('budget_s'), 'g')}",
+                f"{within_bound(r)} / {within_bound(w)}",
+                num(r.get("peak_mib"), 0),
+                num(r.get("table_mib"), 1),
+                bool(r.get("found")),
+            ]
         )
-    return "\n".join(out)
+    return out
 
 
 def merged(side: float, n: int, r_lo: float, r_hi: float, **kw: Any) -> dict:
@@ -309,7 +338,6 @@ def merged(side: float, n: int, r_lo: float, r_hi: float, **kw: Any) -> dict:
 
 
 def main(quick: bool = False) -> None:
-    load0 = os.getloadavg()
     t_start = time.perf_counter()
     sides = [1000.0, 3000.0, 10000.0] if quick else [1000.0, 3000.0, 10000.0, 30000.0]
     counts = [5, 50, 200] if quick else [5, 50, 200, 1000]
@@ -338,73 +366,65 @@ def main(quick: bool = False) -> None:
     stopped = sum("interrupted" in x for x in runs)
     setup_only = sum(within_bound(x) == "set-up" for x in runs)
     after = [x["plan_s"] - x["planning_s"] for x in runs if "planning_s" in x]
-    after_max = max(after) if after else float("nan")
-    load1 = os.getloadavg()
-    head = (
-        "| world | radars | tables built | set-up cold s | first path cold s | set-up warm s | "
-        "first path warm s | plan s cold / warm of budget | within bound cold / warm | peak MiB | tables MiB | "
-        "path found |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
-    )
     local = build.get("local 1", np.nan) / build.get("local 2", np.nan)
     dask = build.get("dask 1", np.nan) / build.get("dask 2", np.nan) if "dask 2" in build else float("nan")
-    bt = ", ".join(f"{k}: {v:.2f} s" for k, v in build.items())
-    md = f"""## Theatre scale (`benchmarks/scale.py`)
-
-Synthetic hilly worlds from a seed (8 Gaussian hills of 40-150 m, sigma 4-10 % of the side, ceiling 300 m,
-radars uniformly at random), mission corner to corner, the default RRT* (max_iterations 4000). Each case is
-a fresh process on an empty horizon-table cache (cold), then a second process on the same cache (warm).
-Set-up = `Plan.info["setup_s"]` (checkers and line-of-sight tables); first path = `first_solution_time_s`
-(set-up included); peak = the child's `ru_maxrss` (interpreter and imports, ~150 MiB, included).
-Load average {load0[0]:.1f} at the start and {load1[0]:.1f} at the end, on 2 cores: the machine is shared
-and loaded, so the absolute times are pessimistic; compare within the run. Whole run {time.perf_counter() - t_start:.0f} s.
-
-Plan s = `Plan.planning_time_s` (set-up, search and polish: what the budget covers; rf.plan's wall time
-where it failed); "within bound" = at most 1.1x the budget plus the polish's share (`polish_reserve`:
-0.5 s for these budgets): **{held} of {len(runs)}** plans held it{f", {setup_only} ended right after a cold table build longer than the budget" if setup_only else ""}; {stopped} cold table build(s) were stopped at the budget's end (`SetupTimeoutError`, the tables built kept in the cache: the warm run resumes from them).
-`rf.plan` returns after re-checking the result and computing its cost and exposure at 1 m, outside the
-budget: at most {after_max:.2f} s more here.
-
-World size (50 radars, ranges 1.5-4.5 % of the side): set-up grows as **side^{k_size:.2f}**, the first
-valid path as **side^{k_first[0]:.2f}**.
-
-{head}
-{table_rows(size_rows)}
-
-Radar count (10 km, ranges 150-450 m): set-up grows as **count^{k_count:.2f}**, the first valid path as
-**count^{k_first[1]:.2f}**.
-
-{head}
-{table_rows(count_rows)}
-
-Targets (ranges 0.5-1.5 km, seed 3):
-
-{head}
-{table_rows([r for r in (t20, t50, t50b) if r])}
-
-- 20 km, 100 radars: first valid path cold {fmt(t20.get("first_s"))} s (target <= 10 s), warm
-  {fmt(t20.get("warm_first_s"))} s (target <= 2 s); set-up cold {fmt(t20.get("setup_s"))} s, warm
-  {fmt(t20.get("warm_setup_s"))} s.
-- 50 km, 200 radars: first valid path cold {fmt(t50.get("first_s"))} s (target <= 60 s), peak
-  {fmt(t50.get("peak_mib"), ".0f")} MiB (target <= 4096 MiB); the plan {fmt(plan_time(t50))} s of its
-  {fmt(t50.get("budget_s"), "g")} s budget ({t50.get("iterations", "-")} samples), {fmt(t50.get("length"), ".0f")} m
-  (the first path: {fmt(t50.get("first_cost"), ".0f")} m). On a 10 s budget: first path {fmt(t50b.get("first_s"))} s,
-  plan {fmt(plan_time(t50b))} s, {fmt(t50b.get("length"), ".0f")} m (first {fmt(t50b.get("first_cost"), ".0f")} m).
-- Table building of the 20 km world ({t20.get("tables", "-")} tables, cache off): {bt}. Speed-up on 2 of
-  1: local processes **{local:.2f}x**, Dask LocalCluster **{dask:.2f}x** (target >= 1.7x; 2 cores shared
-  with the other jobs of the machine).
-
-- The bundled theatre (`scenarios/theatre.toml`: 20 km DEM, 60 radars, 10 s budget), its own cache:
-  tables built cold (no deadline) in {fmt(th["build"].get("seconds"))} s on {th["build"].get("workers", "-")}
-  processes. Set-up from the disk cache as it was (each table read from its file, then stacked):
-  **{fmt(th["before"].get("setup_s"))} s**, first path {fmt(th["before"].get("first_s"))} s, peak
-  {fmt(th["before"].get("peak_mib"), ".0f")} MiB; the first warm start now (the same, then the stacked file
-  written, {fmt(th["stacked_mib"]["size"], ".0f")} MiB): {fmt(th["first"].get("setup_s"))} s; every warm start
-  after it (the stacked file memory-mapped): **{fmt(th["warm"].get("setup_s"), ".3f")} s**, first path
-  {fmt(th["warm"].get("first_s"))} s, peak {fmt(th["warm"].get("peak_mib"), ".0f")} MiB.
-
-![scale](img/scale.png)"""
-    print(md)
-    write_section("scale", md)
+    what = (
+        "Planning time (set-up and search) and peak memory against world size and radar count on synthetic "
+        "hilly worlds from a seed (8 Gaussian hills of 40-150 m, ceiling 300 m, radars uniformly at random), "
+        "the mission corner to corner, the default RRT* (max_iterations 4000). Each case is a fresh process "
+        "on an empty horizon-table cache (cold), then a second one on the same cache (warm). Set-up: "
+        '`Plan.info["setup_s"]`; first path: `first_solution_time_s` (set-up included); plan s: '
+        "`Plan.planning_time_s`, within bound when at most 1.1x the budget plus the polish's share; peak: "
+        "the child's `ru_maxrss` (interpreter and imports included). Targets: 20 km with 100 radars, first "
+        "path <= 10 s cold and <= 2 s warm; 50 km with 200 radars, first path <= 60 s cold within 4 GiB."
+        + (" Quick mode (`--quick`): smaller sweeps, no 50 km case." if quick else "")
+    )
+    targets = [r for r in (t20, t50, t50b) if r]
+    figures: dict[str, object] = {
+        "set-up growth exponent with the world's side": round(k_size, 2),
+        "first valid path growth exponent with the side": round(k_first[0], 2),
+        "set-up growth exponent with the radar count": round(k_count, 2),
+        "first valid path growth exponent with the count": round(k_first[1], 2),
+        "plans within their bound": f"{held} of {len(runs)}",
+        "plans that ended right after a cold table build longer than the budget": setup_only,
+        "cold table builds stopped at the budget's end": stopped,
+        "rf.plan's time after the budget (re-check, cost, exposure), max s": num(
+            max(after) if after else None
+        ),
+        "20 km, 100 radars: first path cold, s": num(t20.get("first_s")),
+        "20 km, 100 radars: first path warm, s": num(t20.get("warm_first_s")),
+    }
+    if t50:
+        figures["50 km, 200 radars: first path cold, s"] = num(t50.get("first_s"))
+        figures["50 km, 200 radars: peak MiB"] = num(t50.get("peak_mib"), 0)
+    figures["table building of the 20 km world, s"] = ", ".join(f"{k}: {v:.2f}" for k, v in build.items())
+    figures["table building speed-up on 2 of 1, local processes"] = num(local)
+    figures["table building speed-up on 2 of 1, Dask LocalCluster"] = num(dask)
+    figures["theatre: tables built cold (no deadline), s"] = num(th["build"].get("seconds"))
+    figures["theatre: set-up from the cache, every table read then stacked, s"] = num(
+        th["before"].get("setup_s")
+    )
+    figures["theatre: first warm start (the stacked file written), s"] = num(th["first"].get("setup_s"))
+    figures["theatre: warm start, the stacked file mapped, s"] = num(th["warm"].get("setup_s"), 3)
+    figures["theatre: stacked file, MiB"] = num(th["stacked_mib"]["size"], 0)
+    figures["theatre: peak MiB, warm"] = num(th["warm"].get("peak_mib"), 0)
+    figures["whole run, s"] = round(time.perf_counter() - t_start)
+    sec = section(
+        "scale",
+        "Theatre scale",
+        what,
+        tables=[
+            table(
+                COLUMNS, table_rows(size_rows), title="World size (50 radars, ranges 1.5-4.5 % of the side)"
+            ),
+            table(COLUMNS, table_rows(count_rows), title="Radar count (10 km, ranges 150-450 m)"),
+            table(COLUMNS, table_rows(targets), title="Targets (ranges 0.5-1.5 km, seed 3)"),
+        ],
+        figures=figures,
+        images=["img/scale.png"],
+    )
+    print(json.dumps(sec, indent=1))
+    write_results("scale", [sec])
 
 
 if __name__ == "__main__":

@@ -12,12 +12,13 @@ shared with other jobs, so besides the wall-time ratio the section gives the CPU
 2 idle cores would give, ``T1 / (max worker CPU + serial CPU)``, T1 the 1-worker CPU, and the parallel
 fraction of Amdahl's law.
 
-Run: ``.venv/bin/python benchmarks/scale_tables.py`` (~1 min); writes the "scale_tables" section of
-docs/BENCHMARKS.md. ``benchmarks/scale.py`` calls :func:`measure` for its table-building line.
+Run: ``.venv/bin/python benchmarks/scale_tables.py`` (~1 min); writes
+``benchmarks/results/scale_tables.json``. ``benchmarks/scale.py`` calls :func:`measure` for its table-building line.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 import time
@@ -28,7 +29,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # for _report and scale when run as a script
 
-from _report import write_section  # noqa: E402
+from _report import section, table, write_results  # noqa: E402
 
 ROUNDS = 5
 DASK_ROUNDS = 3
@@ -52,7 +53,6 @@ def _one(scn: Any, **kw: Any) -> dict[str, Any]:
         "serial": serial,
         "tables": stats.computed,
         "samples": stats.samples,
-        "load": os.getloadavg()[0],
     }
 
 
@@ -120,70 +120,65 @@ def steal_ticks() -> tuple[int, int]:
     return (fields[7] if len(fields) > 7 else 0), sum(fields)
 
 
-def report(
-    runs: dict[str, list[dict[str, Any]]], load0: float, load1: float, seconds: float, steal: float
-) -> str:
+def report(runs: dict[str, list[dict[str, Any]]], seconds: float, steal: float) -> dict[str, object]:
+    """The section: per configuration the wall times and CPU seconds, and the speed-ups."""
     first = runs["local 1"][0]
     rows = []
     for name, rs in runs.items():
         walls = [r["wall"] for r in rs]
-        cpus = "; ".join(" + ".join(f"{c:.2f}" for c in r["cpu"]) for r in rs)
         rows.append(
-            f"| {name} | {min(walls):.2f} | {np.median(walls):.2f} | {cpus} | "
-            f"{np.median([r['serial'] for r in rs]):.2f} | {np.median([r['load'] for r in rs]):.1f} |"
+            [
+                name,
+                round(min(walls), 2),
+                round(float(np.median(walls)), 2),
+                "; ".join(" + ".join(f"{c:.2f}" for c in r["cpu"]) for r in rs),
+                round(float(np.median([r["serial"] for r in rs])), 2),
+            ]
         )
-    lines = [
-        "## Table building: 1 vs 2 workers (`benchmarks/scale_tables.py`)",
-        "",
-        f"The 20 km theatre world of `benchmarks/scale.py` ({first['tables']} tables, "
-        f"{first['samples'] / 1e6:.1f} M rays x range bins, 8 Gaussian hills), cache off, a fresh world each "
-        f"time, 1 and 2 workers alternated {len(runs['local 1'])} times in the same run (Dask "
-        f"{len(runs.get('dask 1', []))} times). Load average "
-        f"{load0:.1f} at the start and {load1:.1f} at the end on 2 cores: other jobs share them, so the wall "
-        f"times measure the share of the cores we got more than our parallelism; the hypervisor stole "
-        f"{100 * steal:.0f} % of the CPU time. Whole run {seconds:.0f} s.",
-        "",
-        "| workers | best wall s | median wall s | CPU s per worker, each round | serial CPU s (main) | load |",
-        "|---|---|---|---|---|---|",
-        *rows,
-        "",
-    ]
-    out = []
+    figures: dict[str, object] = {}
     for kind in ("local", "dask"):
         if f"{kind} 2" not in runs:
             continue
         one, two = runs[f"{kind} 1"], runs[f"{kind} 2"]
         t1, t2, bound, p = cpu_bound(one, two)
-        out.append(
-            f"- {kind}: wall speed-up (best of each) **{best(one) / best(two):.2f}x**; CPU-time bound "
-            f"**{bound:.2f}x** (T1 = {t1:.2f} CPU s of work on one worker, T2 = {t2:.2f} s = the busier of "
-            f"two workers + the serial part, each the least of its rounds), parallel fraction "
-            f"p = {p:.2f} (Amdahl: speed-up 1 / (1 - p/2))."
-        )
-    lines += out
-    lines += [
-        "",
-        "The target (issue 15) is >= 1.7x on 2 workers. Local processes (session 5, `parallel.share_tasks`): "
-        "the main process forks one child and both take the tables one at a time, costliest first, from a "
-        "shared counter; the main process builds its share instead of idling, nothing is pickled (the child "
-        "inherits the terrain and the tasks), and both write their slopes into one shared mapping and the "
-        "cache (session 4: a pool of 2 workers, 16 groups per worker, the main process idle: 1.68x quiet, "
-        "serial part 0.04-0.06 CPU s; session 3, the 45 MB of tables pickled back: 1.04x). The serial part "
-        "left is the fork and the counter. The CPU-time bound is what 2 idle cores give; the wall ratio is "
-        "what this machine gave at its load. Dask gathers the 45 MB of tables through the scheduler's TCP "
-        "connection, and its worker CPU includes the worker's own threads (serialising, heartbeats).",
-    ]
-    return "\n".join(lines)
+        figures[f"{kind}: wall speed-up on 2 workers (best of each)"] = round(best(one) / best(two), 2)
+        figures[f"{kind}: CPU-time bound T1 / T2"] = round(bound, 2)
+        figures[f"{kind}: T1, CPU s of work on one worker"] = round(t1, 2)
+        figures[f"{kind}: T2, the busier of two workers + the serial part, CPU s"] = round(t2, 2)
+        figures[f"{kind}: parallel fraction p (Amdahl: speed-up 1 / (1 - p/2))"] = round(p, 2)
+    figures["CPU time stolen by the hypervisor, %"] = round(100 * steal)
+    figures["whole run, s"] = round(seconds)
+    what = (
+        f"Building the line-of-sight tables of the 20 km theatre world of `benchmarks/scale.py` "
+        f"({first['tables']} tables, {first['samples'] / 1e6:.1f} M rays x range bins) with the cache off, a "
+        f"fresh world each time, on 1 and 2 workers alternated {len(runs['local 1'])} times in the same run "
+        f"(Dask LocalCluster {len(runs.get('dask 1', []))} times). The target is a speed-up of at least 1.7x "
+        "on 2 workers. Since the cores are shared, the CPU-time bound gives the speed-up 2 idle cores would "
+        "give: T1 (1-worker CPU) over T2 (the busier worker's CPU plus the serial part), each the least of "
+        "its rounds."
+    )
+    return section(
+        "scale_tables",
+        "Table building: 1 vs 2 workers",
+        what,
+        tables=[
+            table(
+                ["workers", "best wall s", "median wall s", "CPU s per worker, each round", "serial CPU s"],
+                rows,
+            )
+        ],
+        figures=figures,
+    )
 
 
 def main() -> None:
-    load0, t0, (s0, n0) = os.getloadavg()[0], time.perf_counter(), steal_ticks()
+    t0, (s0, n0) = time.perf_counter(), steal_ticks()
     runs = measure()
     s1, n1 = steal_ticks()
     steal = (s1 - s0) / max(1, n1 - n0)
-    md = report(runs, load0, os.getloadavg()[0], time.perf_counter() - t0, steal)
-    print(md)
-    write_section("scale_tables", md)
+    sec = report(runs, time.perf_counter() - t0, steal)
+    print(json.dumps(sec, indent=1))
+    write_results("scale_tables", [sec])
 
 
 if __name__ == "__main__":

@@ -1,13 +1,13 @@
-"""Tracking figures the docs quote: the issue's disturbed helix over seeds, the adaptation ablation, the fast
+"""Tracking figures the docs quote: the disturbed helix over seeds, the adaptation ablation, the fast
 climb under +20 % mass and wind, and level flight under the ceiling with the CBF's disturbance observer on
 and off. Not a speed benchmark: each figure here is an RMSE or a fraction, deterministic for its seed.
 
-Run ``python benchmarks/tracking.py`` (``--no-write``: print only). Writes section ``tracking`` of
-docs/BENCHMARKS.md. ``--lag``: the motor-lag and input-delay study instead (issue 12, item 5), section
-``lag`` of docs/BENCHMARKS.md: the disturbed helix and a disturbed figure-eight at motor_tau 0-80 ms and with
-a 10 ms input delay, the three tuned controllers (the shipped ``tuned`` presets, as the issue asks; ``--gains
-design``: the untuned designs), RMSE, max error and whether the vehicle kept attitude. ``--sidestep``: the
-motor-limit climb with a sidestep swept over sidestep, climb share and motor_tau (section ``sidestep``). The presets store
+Run ``python benchmarks/tracking.py`` (``--no-write``: print only). Writes
+``benchmarks/results/tracking.json``. ``--lag``: the motor-lag and input-delay study instead
+(``tracking_lag.json``): the disturbed helix and a disturbed figure-eight at motor_tau 0-80 ms and with
+a 10 ms input delay, the three tuned controllers (the shipped ``tuned`` presets; ``--gains design``: the
+untuned designs), RMSE, max error and whether the vehicle kept attitude. ``--sidestep``: the motor-limit
+climb with a sidestep swept over sidestep, climb share and motor_tau (``tracking_sidestep.json``). The presets store
 ratios to each controller's derived design, so the lag/delay derating applies to them (docs/control.md,
 section 11). The tests assert thresholds on the same flights (tests/test_cascade.py, tests/test_cbf_cascade.py,
 tests/test_relative_gains.py); this script prints the numbers themselves.
@@ -16,6 +16,7 @@ tests/test_relative_gains.py); this script prints the numbers themselves.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -25,7 +26,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from _report import write_section  # noqa: E402
+from _report import section, table, write_results  # noqa: E402
 from radarfly.control import make_controller  # noqa: E402
 from radarfly.disturbance import DisturbanceModel  # noqa: E402
 from radarfly.references import Figure8, Helix  # noqa: E402
@@ -36,7 +37,7 @@ from radarfly.world import Radar, Terrain, World  # noqa: E402
 
 P = VehicleParams()
 HELIX = Helix(radius=5.0, speed=3.0, climb_rate=0.2, duration=30.0)
-#: The issue's disturbed case (tests/test_cascade.py): 3 m/s wind through drag, +20 % mass, 1 cm noise.
+#: The disturbed case (tests/test_cascade.py): 3 m/s wind through drag, +20 % mass, 1 cm noise.
 DISTURBED = DisturbanceConfig(
     wind=(3.0, 0.0, 0.0), drag=(0.25, 0.25, 0.25), mass_scale=1.2, noise_pos_std=0.01
 )
@@ -83,34 +84,31 @@ def lag_flight(
     return 100.0 * float(res.metrics["rmse_pos_m"]), 100.0 * float(err.max()), res.status
 
 
-def lag_study(gains: str = "tuned") -> str:
-    """The lag and delay study as a markdown section (one table per reference), with the preset ``gains``."""
-    flag = "" if gains == "tuned" else f" --gains {gains}"
-    lines = [
-        "## lag: motor lag and input delay (issue 12)",
-        "",
-        f"`python benchmarks/tracking.py --lag{flag}` (gain preset `{gains}`). Plant and controller model share `motor_tau` and "
-        "`input_delay`; disturbance of the tracking section (3 m/s wind through 0.25 N s/m of drag, +20 % "
-        "mass, 1 cm position noise), seed 0. Kept attitude: the flight ran to its end (no tilt beyond 90 deg; "
-        "otherwise the status and the error up to it).",
-    ]
-    for title, ref in (("disturbed helix (radius 5 m, 3 m/s, 30 s)", HELIX), ("figure-eight", FIGURE8)):
+def lag_study(gains: str = "tuned") -> dict[str, object]:
+    """The lag and delay study as a section (one table per reference), with the preset ``gains``."""
+    tables = []
+    for ref in (HELIX, FIGURE8):
         if ref is FIGURE8:
             title = f"disturbed figure-eight (half-width 5 m, 3 m/s RMS, {FIGURE8.duration:.0f} s)"
-        lines += [
-            "",
-            f"{title}:",
-            "",
-            "| condition | controller | RMSE [cm] | max error [cm] | kept attitude |",
-        ]
-        lines.append("|---|---|---:|---:|---|")
+        else:
+            title = "disturbed helix (radius 5 m, 3 m/s, 30 s)"
+        rows: list[list[object]] = []
         for label, tau, delay in LAG_CONDITIONS:
             for name in CONTROLLERS:
                 rmse, emax, status = lag_flight(name, ref, tau, delay, gains=gains)
                 kept = "yes" if status == "ok" else f"no: {status}"
-                lines.append(f"| {label} | `{name}` | {rmse:.2f} | {emax:.2f} | {kept} |")
-                print(lines[-1], flush=True)
-    return "\n".join(lines)
+                rows.append([label, f"`{name}`", round(rmse, 2), round(emax, 2), kept])
+                print(rows[-1], flush=True)
+        tables.append(
+            table(["condition", "controller", "RMSE cm", "max error cm", "kept attitude"], rows, title)
+        )
+    what = (
+        f"Tracking with motor lag and input delay, gain preset `{gains}`: plant and controller model share "
+        "`motor_tau` and `input_delay`; the disturbance of the tracking section (3 m/s wind through 0.25 N s/m "
+        "of drag, +20 % mass, 1 cm position noise), seed 0. Kept attitude: the flight ran to its end (no "
+        "tilt beyond 90 deg; otherwise the status, and the error up to it)."
+    )
+    return section("lag", f"Motor lag and input delay (gains `{gains}`)", what, tables=tables)
 
 
 #: The sidestep sweep (docs/control.md, section 11): sidesteps (m), climb shares of the motors' limit, lags (s).
@@ -119,11 +117,12 @@ SIDESTEP_SHARES = (0.80, 0.95)
 SIDESTEP_TAUS = (0.0, 0.02, 0.04, 0.06)
 
 
-def sidestep_study() -> str:
-    """The motor-limit climb with a sidestep, swept (the cascade, design gains, nominal plant), as markdown."""
+def sidestep_study() -> dict[str, object]:
+    """The motor-limit climb with a sidestep, swept (the cascade, design gains, nominal plant), as a section."""
     from radarfly.experiments.agile import ClimbSidestep
 
-    rows, kept, tilts, ends = [], 0, [], []
+    rows: list[list[object]] = []
+    kept, tilts, ends = 0, [], []
     for tau in SIDESTEP_TAUS:
         params = replace(P, motor_tau=tau)
         for share in SIDESTEP_SHARES:
@@ -143,33 +142,37 @@ def sidestep_study() -> str:
                     tilts.append(tilt)
                     ends.append(end)
                 rows.append(
-                    f"| {1000 * tau:.0f} | {100 * share:.0f} % | {side:g} | {'kept' if ok else res.status} | "
-                    f"{tilt:.1f} | {end:.3f} |"
+                    [
+                        round(1000 * tau),
+                        round(100 * share),
+                        side,
+                        "kept" if ok else res.status,
+                        round(tilt, 1),
+                        round(end, 3),
+                    ]
                 )
-    n = len(rows)
-    summary = (
-        f"Kept attitude on **{kept} of {n}** flights; of those, largest tilt {min(tilts):.1f}-{max(tilts):.1f} deg "
-        f"(limit 35 deg), end point within {max(ends):.3f} m of the reference."
-        if tilts
-        else f"Kept attitude on 0 of {n} flights."
+    what = (
+        "The agile set's climb at the motors' limit (`Climb.at_motor_limit`, 12 m/s, 1 s coast, 6 s) with "
+        "the position reference moved sideways at its start (`experiments.agile.ClimbSidestep`), flown by "
+        "the cascade with its design gains on the nominal plant; plant and model share `motor_tau`. Tilt: "
+        "the largest angle between the body z axis and the vertical (limit 35 deg); end: the distance to "
+        "the reference at the flight's last step."
     )
-    return "\n".join(
-        [
-            "## sidestep: the motor-limit climb with a sidestep, swept (issue 12)",
-            "",
-            "`python benchmarks/tracking.py --sidestep`. The agile set's climb at the motors' limit "
-            "(`Climb.at_motor_limit`, 12 m/s, 1 s coast, 6 s) with the position reference moved sideways at its "
-            "start (`experiments.agile.ClimbSidestep`), flown by the cascade with its design gains on the nominal "
-            "plant; plant and model share `motor_tau`. Tilt: the largest angle between the body z axis and the "
-            "vertical; end: the distance to the reference at the flight's last step. The low-lift rule "
-            "(docs/control.md, section 4) is what keeps attitude here.",
-            "",
-            summary,
-            "",
-            "| motor_tau [ms] | climb share | sidestep [m] | attitude | max tilt [deg] | end error [m] |",
-            "|---:|---:|---:|---|---:|---:|",
-            *rows,
-        ]
+    figures: dict[str, object] = {"flights that kept attitude": f"{kept} of {len(rows)}"}
+    if tilts:
+        figures["largest tilt of those, deg"] = round(max(tilts), 1)
+        figures["largest end error of those, m"] = round(max(ends), 3)
+    return section(
+        "sidestep",
+        "The motor-limit climb with a sidestep",
+        what,
+        tables=[
+            table(
+                ["motor_tau ms", "climb share %", "sidestep m", "attitude", "max tilt deg", "end error m"],
+                rows,
+            )
+        ],
+        figures=figures,
     )
 
 
@@ -185,18 +188,16 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--sidestep", action="store_true", help="the sidestep-climb sweep (section sidestep)")
     args = parser.parse_args(argv)
     if args.sidestep:
-        text = sidestep_study()
-        print(text)
+        sec = sidestep_study()
+        print(json.dumps(sec, indent=1))
         if not args.no_write:
-            write_section("sidestep", text)
+            write_results("tracking_sidestep", [sec])
         return
     if args.lag:
-        text = lag_study(args.gains)
-        print(text)
+        sec = lag_study(args.gains)
         if not args.no_write:
-            write_section("lag", text)
+            write_results("tracking_lag" if args.gains == "tuned" else f"tracking_lag_{args.gains}", [sec])
         return
-    lines = ["## tracking: the RMSE figures the docs quote", ""]
 
     seeds = range(5)
     g = make_controller("lpv-mpc-itasmc", P).gains
@@ -207,18 +208,10 @@ def main(argv: list[str] | None = None) -> None:
         rmse_cm("lpv-mpc-itasmc", HELIX, DISTURBED, s, config=former)[0] for s in seeds
     ]
     ours = np.array(helix["lpv-mpc-itasmc"])
-    lines += [
-        "The issue's disturbed helix (radius 5 m, 3 m/s, climb 0.2 m/s; 3 m/s wind through 0.25 N s/m of drag, "
-        "+20 % mass, 1 cm position noise), seeds 0-4, RMSE [cm]:",
-        "",
-        "| controller | " + " | ".join(f"seed {s}" for s in seeds) + " | ratio to the cascade |",
-        "|---|" + "---:|" * (len(seeds) + 1),
-    ]
+    helix_rows = []
     for n in helix:
         r = np.array(helix[n]) / ours
-        lines.append(
-            f"| `{n}` | " + " | ".join(f"{v:.2f}" for v in helix[n]) + f" | {r.min():.2f}-{r.max():.2f} |"
-        )
+        helix_rows.append([f"`{n}`", *(round(v, 2) for v in helix[n]), f"{r.min():.2f}-{r.max():.2f}"])
 
     fixed = {"position": {"alpha": 0.0, "sigma": 0.0, "k_init": g.k_max}}
     noise = DisturbanceConfig(noise_pos_std=0.01)
@@ -231,12 +224,6 @@ def main(argv: list[str] | None = None) -> None:
         rmse_cm("lpv-mpc-itasmc", HELIX, noise, config=fixed)[0],
     )
     noise_pid, noise_lqr = rmse_cm("pid", HELIX, noise)[0], rmse_cm("lqr", HELIX, noise)[0]
-    lines += [
-        "",
-        f"Adaptation ablation (K held at K_max = {g.k_max:.2f} m/s^2), seed 0, RMSE [cm]: disturbed "
-        f"{fixed_d:.2f} (adaptive {adaptive_d:.2f}); 1 cm position noise alone {fixed_n:.2f} (adaptive "
-        f"{adaptive_n:.2f}, pid {noise_pid:.2f}, lqr {noise_lqr:.2f}).",
-    ]
 
     climb = Helix(radius=5.0, speed=3.0, climb_rate=5.0, duration=20.0)
     c_new, c_old = (
@@ -244,11 +231,6 @@ def main(argv: list[str] | None = None) -> None:
         rmse_cm("lpv-mpc-itasmc", climb, HEAVY_WIND, config=former)[0],
     )
     c_pid = rmse_cm("pid", climb, HEAVY_WIND)[0]
-    lines += [
-        "",
-        "Fast climb (helix climbing 5 m/s, 20 s; +20 % mass, 3 m/s wind through drag), seed 0, RMSE [cm]: "
-        f"cascade {c_new:.2f}, with the first design's K_max = 0.3 g {c_old:.2f}, pid {c_pid:.2f}.",
-    ]
 
     world = World(
         Terrain.flat(0.0), [Radar("far", 1900.0, 1900.0, 20.0)], [[0.0, 2000.0], [0.0, 2000.0], [0.0, 100.0]]
@@ -257,22 +239,62 @@ def main(argv: list[str] | None = None) -> None:
     from test_cbf_cascade import MISSION, line  # the test's reference and mission margins
 
     level = line([100.0, 100.0, 97.0], [6.0, 0.0, 0.0], 30.0)
-    row = []
+    level_rows = []
     for observer in (True, False):
         cfg = {"cbf": {**MISSION, "disturbance_observer": observer}}
         rm, active = rmse_cm("lpv-mpc-itasmc", level, HEAVY_WIND, config=cfg, world=world)
-        row.append(
-            f"observer {'on' if observer else 'off'}: RMSE {rm:.2f} cm, filter active {100 * active:.1f} %"
-        )
-    lines += [
-        "",
-        "Level flight 3 m under the ceiling at 6 m/s, 30 s, +20 % mass and 3 m/s wind, cascade through the CBF "
-        "filter: " + "; ".join(row) + ".",
-    ]
-    text = "\n".join(lines)
-    print(text)
+        level_rows.append(["on" if observer else "off", round(rm, 2), round(100 * active, 1)])
+
+    what = (
+        "Position RMSE [cm] of the controllers on the disturbed helix (radius 5 m, 3 m/s, climb 0.2 m/s; "
+        "3 m/s wind through 0.25 N s/m of drag, +20 % mass, 1 cm position noise), seeds 0-4, against the "
+        "cascade of the same seed; the cascade with K_max = 0.3 g; the adaptation held at K_max; a fast "
+        "climb (5 m/s, 20 s, +20 % mass, wind); level flight 3 m under the ceiling at 6 m/s through the CBF "
+        "filter with its disturbance observer on and off. Deterministic for its seed."
+    )
+    sec = section(
+        "tracking",
+        "Tracking on the disturbed helix",
+        what,
+        tables=[
+            table(
+                ["controller", *(f"seed {s}" for s in seeds), "ratio to the cascade"],
+                helix_rows,
+                title="Disturbed helix, RMSE cm",
+            ),
+            table(
+                ["case", "cascade", "K held at K_max", "pid", "lqr"],
+                [
+                    ["disturbed helix, seed 0", round(adaptive_d, 2), round(fixed_d, 2), None, None],
+                    [
+                        "1 cm position noise alone",
+                        round(adaptive_n, 2),
+                        round(fixed_n, 2),
+                        round(noise_pid, 2),
+                        round(noise_lqr, 2),
+                    ],
+                ],
+                title=f"Adaptation ablation (K held at K_max = {g.k_max:.2f} m/s^2), RMSE cm",
+            ),
+            table(
+                ["controller", "RMSE cm"],
+                [
+                    ["cascade", round(c_new, 2)],
+                    ["cascade, K_max = 0.3 g", round(c_old, 2)],
+                    ["pid", round(c_pid, 2)],
+                ],
+                title="Fast climb (helix climbing 5 m/s, 20 s; +20 % mass, 3 m/s wind through drag), seed 0",
+            ),
+            table(
+                ["disturbance observer", "RMSE cm", "filter active %"],
+                level_rows,
+                title="Level flight 3 m under the ceiling at 6 m/s, 30 s, +20 % mass and 3 m/s wind",
+            ),
+        ],
+    )
+    print(json.dumps(sec, indent=1))
     if not args.no_write:
-        write_section("tracking", text)
+        write_results("tracking", [sec])
 
 
 if __name__ == "__main__":

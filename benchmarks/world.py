@@ -5,13 +5,12 @@ radars with ranges 200-250 m, 1e5 random points from the ground to 120 m above i
 ``exposure`` use the radars' horizon tables; the baseline answers ``detected`` with the exact ray march
 (:func:`radarfly.world.line_of_sight`, samples every min(2 m, cell/4)) for the same radars, on a subset.
 
-Run: ``.venv/bin/python benchmarks/world.py`` (writes the "world" section of docs/BENCHMARKS.md).
+Run: ``.venv/bin/python benchmarks/world.py`` (writes ``benchmarks/results/world.json``).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import os
 import sys
 import time
 from pathlib import Path
@@ -20,7 +19,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # for _report when run as a script
 
-from _report import time_call, write_section  # noqa: E402
+from _report import section, table, time_call, write_results  # noqa: E402
 from radarfly.planning.risk import RiskCost  # noqa: E402
 from radarfly.planning.validity import ValidityChecker  # noqa: E402
 from radarfly.world import Radar, Terrain, World, line_of_sight  # noqa: E402
@@ -96,7 +95,7 @@ def main() -> None:
     same = [r.visible(p) == line_of_sight(world.terrain, r.antenna, p) for r, p in pairs]
     los_agree = float(np.concatenate(same).mean())
 
-    # issue 16: the exact look of fluctuating radars (farther cut-off: 4.6 R) and the planner's risk rate
+    # the exact look of fluctuating radars (farther cut-off: 4.6 R) and the planner's risk rate
     fluct = World(
         world.terrain,
         [dataclasses.replace(r, swerling=1, scan_period=2.0) for r in world.radars],
@@ -112,7 +111,6 @@ def main() -> None:
     t_exp_f = float(np.median(time_call(lambda: fluct.exposure(points), repeats=REPEATS)))
     checker = ValidityChecker(world, clearance=0.0, margin=0.0)
     t_exp_checker = float(np.median(time_call(lambda: checker.exposure(points), repeats=REPEATS)))
-    load = os.getloadavg()[0]
 
     rate = {
         "detected": N_POINTS / t_det,
@@ -126,30 +124,32 @@ def main() -> None:
     }
     ratio = t_exact_sub / t_fast_sub
     los_ratio = t_los_exact / t_los_table
-    rows = "\n".join(f"| `{name}` | {r:,.0f} |" for name, r in rate.items())
-    md = f"""## World queries (`benchmarks/world.py`)
-
-Synthetic 200 x 200 DEM (5 m cells, 1 km square), 5 radars with ranges 200-250 m, {N_POINTS:,} random
-points from the ground to 120 m above it; medians of {REPEATS} repeats. The exact ray march runs on
-{N_EXACT:,} of the points. Horizon tables ({table_shape[0]} azimuths x {table_shape[1]} ranges per radar)
-and the world were built in {build_s:.2f} s in total.
-
-| query | points / s |
-|---|---|
-{rows}
-
-Target: >= 1e5 points/s for `detected` and `exposure`, and (issue 16) for the risk cost. 1-min load
-average {load:.1f} at the end of the timed part (2 cores, shared): compare the ratios of this run. The
-risk rows evaluate the exact look model (the Swerling-0 table, or the Swerling-1 closed form) of every
-radar within its cut-off and in sight, as the planner's `cost = "risk"` does per sample.
-
-- `detected` by horizon tables vs by the exact ray march (same points, same run; both test line of sight
-  only inside a coverage sphere): **{ratio:.0f}x faster**, agreeing on {100 * agree:.2f} % of the points.
-- Line of sight alone, for the {n_pairs:,} (point, radar) pairs within 2.5 R (the exposure range):
-  tables {n_pairs / t_los_table:,.0f} pairs/s, ray march {n_pairs / t_los_exact:,.0f} pairs/s:
-  **{los_ratio:.0f}x faster**, agreeing on {100 * los_agree:.2f} % of the pairs."""
-    print(md)
-    write_section("world", md)
+    what = (
+        f"Points per second of the world's queries on a synthetic 200 x 200 DEM (5 m cells, 1 km square) "
+        f"with 5 radars of range 200-250 m, {N_POINTS:,} random points from the ground to 120 m above it, "
+        f"medians of {REPEATS} repeats; against `detected` answered by the exact ray march (on "
+        f"{N_EXACT:,} of the points) in the same run. The risk rows evaluate the exact look model of every "
+        'radar within its cut-off and in sight, as the planner\'s `cost = "risk"` does per sample.'
+    )
+    sec = section(
+        "world",
+        "World queries",
+        what,
+        tables=[table(["query", "points / s"], [[f"`{name}`", round(r)] for name, r in rate.items()])],
+        figures={
+            "horizon tables per radar (azimuths x ranges)": f"{table_shape[0]} x {table_shape[1]}",
+            "world and tables built, s": round(build_s, 2),
+            "`detected`, tables against the exact ray march: speed-up": round(ratio, 1),
+            "`detected`, points on which both agree, %": round(100 * agree, 2),
+            f"line of sight alone ({n_pairs:,} pairs within 2.5 R), tables, pairs/s": round(
+                n_pairs / t_los_table
+            ),
+            "line of sight alone, ray march, pairs/s": round(n_pairs / t_los_exact),
+            "line of sight alone: speed-up": round(los_ratio, 1),
+            "line of sight alone, pairs on which both agree, %": round(100 * los_agree, 2),
+        },
+    )
+    write_results("world", [sec])
 
 
 if __name__ == "__main__":
