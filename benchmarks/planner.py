@@ -189,7 +189,7 @@ def table(block: dict, weight: float, budgets) -> dict[str, object]:  # noqa: AN
                     b,
                     round(s["excess"], 2),
                     round(s["value"], 1),
-                    round(s["exposure"]),
+                    round(s["exposure"], 0),
                     round(s["first_ms"], 1),
                     round(s["polish_s"], 2) if s.get("polish_s") is not None else None,
                     s["failed"],

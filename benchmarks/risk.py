@@ -93,7 +93,9 @@ def _table(name: str, block: dict, budgets: tuple[float, ...]) -> dict[str, obje
         for cost in COSTS:
             runs = block["runs"][cost][b]
             failed = sum(1 for r in runs if "failed" in r)
-            rows.append([b, cost, float(f"{_median(runs, 'P'):.3g}"), round(_median(runs, "length")), failed])
+            rows.append(
+                [b, cost, float(f"{_median(runs, 'P'):.3g}"), round(_median(runs, "length"), 0), failed]
+            )
     return table(
         ["budget s", "plan", "median detection probability", "median length m", "no path"],
         rows,
@@ -108,7 +110,10 @@ def _verdict(block: dict, budgets: tuple[float, ...]) -> tuple[bool, list[float]
         p = {c: _median(block["runs"][c][b], "P") for c in COSTS}
         best_other = min(p["length"], p["exposure"])
         ok &= bool(p["risk"] <= best_other)
-        factors.append(round(best_other / p["risk"], 1) if p["risk"] > 0.0 else float("inf"))
+        if np.isnan(p["risk"]) or np.isnan(best_other):
+            factors.append(None)  # no plan at this budget
+        else:
+            factors.append(round(best_other / p["risk"], 1) if p["risk"] > 0.0 else float("inf"))
     return ok, factors
 
 
