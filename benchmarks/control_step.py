@@ -199,7 +199,7 @@ def main(argv: list[str] | None = None) -> None:
                     round(float(np.median(f["median"])), 1),
                     round(float(np.median(f["p99"])), 1),
                     round(float(np.median(f["rtf"])), 1),
-                    round(float(np.median(f["rmse"])), 4),
+                    round(1000 * float(np.median(f["rmse"])), 3),
                 ]
             )
     c0, p0 = rep["lpv-mpc-itasmc@0.0"], rep["pid@0.0"]
@@ -220,7 +220,7 @@ def main(argv: list[str] | None = None) -> None:
         what,
         tables=[
             table(
-                ["controller", "step median us", "step p99 us", "realtime factor", "RMSE m"],
+                ["controller", "step median us", "step p99 us", "realtime factor", "RMSE mm"],
                 flight_rows,
                 title=f"{args.duration:g} s helix flights",
             ),
