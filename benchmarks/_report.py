@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from radarfly import provenance
+from radarfly.runtime import provenance
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS_DIR = ROOT / "benchmarks" / "results"
@@ -27,8 +27,8 @@ CODE_PATHS = ("src", "benchmarks/*.py", "scenarios", "pyproject.toml")
 def commit_description() -> str:
     """The short hash of ``HEAD``, marked when the code that produces the figures differs from it.
 
-    As :func:`radarfly.provenance.commit_description`, but only :data:`CODE_PATHS` count: the result files,
-    the rendered page and the rest of the docs do not change a figure.
+    As :func:`radarfly.runtime.provenance.commit_description`, but only :data:`CODE_PATHS` count: the
+    result files, the rendered page and the rest of the docs do not change a figure.
     """
     head = provenance.commit_description(ROOT).removesuffix(provenance.DIRTY_MARKER)
     if head == "unknown":

@@ -77,8 +77,8 @@ Queries per second of the toy against its baseline.
 - agree, %: **100**
 - range: **1.5, 2.25**
 
-_Command: `python benchmarks/toy.py --quick`; machine: Toy CPU, 2 cores, 4 GiB RAM; Python 3.11.7, numpy 2.4.6; \
-commit abc1234; 2026-01-02 03:04 UTC._
+_Command: `python benchmarks/toy.py --quick`; machine: Toy CPU, 2 cores, 4 GiB RAM; \
+Python 3.11.7, numpy 2.4.6; commit abc1234; 2026-01-02 03:04 UTC._
 
 ## Second part, with: punctuation
 
@@ -86,8 +86,8 @@ Only an image.
 
 ![Second part, with: punctuation](img/toy.png)
 
-_Command: `python benchmarks/toy.py --quick`; machine: Toy CPU, 2 cores, 4 GiB RAM; Python 3.11.7, numpy 2.4.6; \
-commit abc1234; 2026-01-02 03:04 UTC._
+_Command: `python benchmarks/toy.py --quick`; machine: Toy CPU, 2 cores, 4 GiB RAM; \
+Python 3.11.7, numpy 2.4.6; commit abc1234; 2026-01-02 03:04 UTC._
 """
 
 

@@ -25,9 +25,9 @@ from typing import Literal
 
 import numpy as np
 
-from radarfly.airframes import preset_fields
-from radarfly.kinematics import euler_rates_from_trig
-from radarfly.vehicle_state import ExternalInput, QuadState  # public here too (their first home)
+from radarfly.vehicle.airframes import preset_fields
+from radarfly.vehicle.kinematics import euler_rates_from_trig
+from radarfly.vehicle.state import ExternalInput, QuadState  # public here too (their first home)
 
 #: Gravitational acceleration, m/s^2 (the teaching example's value; the paper writes 9.8).
 G = 9.81
@@ -234,11 +234,6 @@ def unmix(inputs: np.ndarray, params: VehicleParams, *, clamp: bool = True) -> n
     elif np.any(w2 < 0.0):
         raise ValueError(f"inputs {list(inputs)} need negative squared rotor speeds {w2.tolist()}")
     return np.sqrt(w2)
-
-
-def clamp_motor_speeds(motor_speeds: np.ndarray, params: VehicleParams) -> np.ndarray:
-    """Clip motor speeds to [omega_min, omega_max], rad/s."""
-    return np.clip(np.asarray(motor_speeds, dtype=float), params.omega_min, params.omega_max)
 
 
 def derivative(
