@@ -12,6 +12,7 @@ registering never closes an import cycle.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
 
 from radarfly.planning.problem import BackendResult, Problem
@@ -19,6 +20,8 @@ from radarfly.planning.problem import BackendResult, Problem
 PlannerBackend = Callable[[Problem, float], BackendResult]
 _REGISTRY: dict[str, PlannerBackend] = {}
 _BUILTIN_LOADED = False
+_LOADING = threading.local()  # set while this thread registers the built-ins (a re-entrant call returns)
+_LOCK = threading.Lock()
 
 
 def register_planner_backend(name: str, runner: PlannerBackend) -> None:
@@ -48,13 +51,21 @@ def planner_backend(name: str) -> PlannerBackend:
 
 def _load_builtin() -> None:
     # Imported on first use, not at module import: grid needs scipy.sparse, and a user who registers their
-    # own backend need not load the others. Set before registering so a re-entrant call does not recurse.
+    # own backend need not load the others. Threads (a Dask worker's, say) wait for the first one's
+    # registration; a re-entrant call from the registering thread returns at once.
     global _BUILTIN_LOADED
-    if _BUILTIN_LOADED:
+    if _BUILTIN_LOADED or getattr(_LOADING, "active", False):
         return
-    _BUILTIN_LOADED = True
-    from radarfly.planning.backends import run_rrtstar
-    from radarfly.planning.grid import run_grid
-    from radarfly.planning.ompl_backend import run_ompl  # needs ompl only when it runs
+    with _LOCK:
+        if _BUILTIN_LOADED:
+            return
+        _LOADING.active = True
+        try:
+            from radarfly.planning.backends import run_rrtstar
+            from radarfly.planning.grid import run_grid
+            from radarfly.planning.ompl_backend import run_ompl  # needs ompl only when it runs
 
-    _REGISTRY.update({"rrtstar": run_rrtstar, "grid": run_grid, "ompl": run_ompl})
+            _REGISTRY.update({"rrtstar": run_rrtstar, "grid": run_grid, "ompl": run_ompl})
+            _BUILTIN_LOADED = True
+        finally:
+            _LOADING.active = False
