@@ -55,11 +55,11 @@ def main() -> None:
         args.n, args.n_throughput, args.repeats = min(args.n, 40), min(args.n_throughput, 12), 1
     spec = CampaignSpec()
     if args.throughput_only:
-        throughput(args.n_throughput, args.seed + 1, spec, args.repeats)
+        throughput(args.n_throughput, args.seed + 1, spec, args.repeats, args.quick)
         return
 
     # throughput: the same flights with 1 and 2 workers, alternating (its own section)
-    throughput(args.n_throughput, args.seed + 1, spec, args.repeats)
+    throughput(args.n_throughput, args.seed + 1, spec, args.repeats, args.quick)
 
     # safety: n missions on 2 workers
     wall, table = timed_campaign(args.n, args.seed, 2, spec)
@@ -81,6 +81,7 @@ def main() -> None:
         f"x{spec.inertia_scale[0]}-{spec.inertia_scale[1]}, position noise up to "
         f"{spec.noise_pos_std_max * 100:.0f} cm; the controller `lpv-mpc-itasmc` with the CBF filter. The "
         "targets: no detected step, no terrain collision, no unhandled exception."
+        + (" Quick mode (`--quick`): 40 missions." if args.quick else "")
     )
     quantities: list[list[object]] = [
         ["flights", s["flights"]],
@@ -124,7 +125,7 @@ def main() -> None:
         print(*q)
 
 
-def throughput(n: int, seed: int, spec: CampaignSpec, repeats: int = 3) -> None:
+def throughput(n: int, seed: int, spec: CampaignSpec, repeats: int = 3, quick: bool = False) -> None:
     """Median flights/min over ``repeats`` alternating 1- and 2-worker runs of the same ``n`` flights."""
     w1, w2 = [], []
     for _ in range(repeats):
@@ -134,7 +135,7 @@ def throughput(n: int, seed: int, spec: CampaignSpec, repeats: int = 3) -> None:
     what = (
         f"Campaign throughput on 1 and 2 local workers: the same {n} random missions, 1-worker and "
         f"2-worker runs alternated, {repeats} of each, median flights per minute. The target is a speed-up "
-        "of at least 1.7x on 2 workers."
+        "of at least 1.7x on 2 workers." + (" Quick mode (`--quick`)." if quick else "")
     )
     sec = section(
         "campaign_throughput",

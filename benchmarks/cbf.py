@@ -436,6 +436,11 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         "with the disturbance observer, v without) along the radar sphere's outward normal, on the steps "
         "where the filter acted (negative pushes towards the radar): what `accel_error_bound` must cover. "
         "Margin: the same encounters in wind for several `accel_error_bound` (target: 0 detected steps)."
+        + (
+            f" Quick mode (`--quick`): {n_samples} states per world, {n_flights} encounters."
+            if args.quick
+            else ""
+        )
     )
     sec = section(
         "cbf",
