@@ -25,12 +25,14 @@ the diff before committing it).
 from __future__ import annotations
 
 import contextlib
+import importlib
 import io
 import os
 import re
 import shlex
 import sys
-from collections.abc import Iterator
+import tomllib
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -112,15 +114,16 @@ def output_matches(expected: list[str], actual: list[str], rel_tol: float) -> bo
         return not actual
     if expected[0].strip() == "...":
         return any(output_matches(expected[1:], actual[k:], rel_tol) for k in range(len(actual) + 1))
-    return bool(actual) and line_matches(expected[0], actual[0], rel_tol) and (
-        output_matches(expected[1:], actual[1:], rel_tol)
+    return (
+        bool(actual)
+        and line_matches(expected[0], actual[0], rel_tol)
+        and (output_matches(expected[1:], actual[1:], rel_tol))
     )
 
 
 def run_cli(command: str) -> tuple[int, str]:
     """Run one ``radarfly ...`` line through the command line's entry point; its exit code and output."""
-    from radarfly.cli import main
-
+    main = cli_entry_point()
     argv = shlex.split(command)
     assert argv and argv[0] == "radarfly", f"a console block may only run radarfly: {command!r}"
     out, err = io.StringIO(), io.StringIO()
@@ -130,6 +133,13 @@ def run_cli(command: str) -> tuple[int, str]:
         except SystemExit as exc:  # argparse's own errors
             code = int(exc.code or 0)
     return code, out.getvalue() + err.getvalue()
+
+
+def cli_entry_point() -> Callable[[list[str]], int]:
+    """The ``radarfly`` console script's function, as ``pyproject.toml`` declares it."""
+    scripts = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
+    module, _, name = scripts["radarfly"].partition(":")
+    return getattr(importlib.import_module(module), name)  # type: ignore[no-any-return]
 
 
 def console_steps(text: str) -> list[tuple[str, list[str]]]:
