@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 from types import ModuleType
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -26,7 +27,7 @@ def _module(name: str) -> ModuleType:
 render = _module("render")
 
 #: A result file made by hand: two sections, one with a titled table and figures, one with an image.
-HAND_MADE = {
+HAND_MADE: dict[str, Any] = {
     "benchmark": "toy",
     "command": "python benchmarks/toy.py --quick",
     "machine": "Toy CPU, 2 cores, 4 GiB RAM; Python 3.11.7, numpy 2.4.6",

@@ -35,6 +35,7 @@ import tomllib
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -210,11 +211,12 @@ def registries() -> Iterator[None]:
 
     rf.make_controller("pid", rf.VehicleParams())  # the built-ins are registered on first use: now
     planners.available_planner_backends()
-    saved = dict(controllers.REGISTRY), dict(planners._REGISTRY)  # noqa: SLF001
+    live: list[dict[str, Any]] = [controllers.REGISTRY, planners._REGISTRY]  # noqa: SLF001
+    saved = [dict(r) for r in live]
     yield
-    for live, kept in zip((controllers.REGISTRY, planners._REGISTRY), saved, strict=True):  # noqa: SLF001
-        live.clear()
-        live.update(kept)
+    for registry, kept in zip(live, saved, strict=True):
+        registry.clear()
+        registry.update(kept)
 
 
 @pytest.mark.parametrize("path", PAGES, ids=[p.stem for p in PAGES])
