@@ -1,7 +1,8 @@
 """Campaign benchmark: 200 random missions with disturbances (safety counts, margin distribution) and the
 throughput with 1 and 2 local workers on the same flights.
 
-    .venv/bin/python benchmarks/campaign.py [--n 200] [--n-throughput 40] [--repeats 2] [--throughput-only]
+    .venv/bin/python benchmarks/campaign.py [--n 200] [--n-throughput 40] [--repeats 2] [--quick]
+        [--throughput-only | --no-throughput]
 
 Writes ``benchmarks/results/campaign.json`` (the safety counts), ``benchmarks/results/campaign_throughput.json``
 and docs/img/campaign_margins.png. ``--quick``: 40 missions and 12 throughput flights, 1 round.
@@ -27,8 +28,8 @@ def timed_campaign(n: int, seed: int, workers: int, spec: CampaignSpec) -> tuple
     out = Path(tempfile.mkdtemp(prefix=f"rf-campaign-w{workers}-"))
     try:
         t0 = time.perf_counter()
-        table = run_campaign(n, seed, out, workers=workers, spec=spec)
-        return time.perf_counter() - t0, table
+        flights = run_campaign(n, seed, out, workers=workers, spec=spec)
+        return time.perf_counter() - t0, flights
     finally:
         shutil.rmtree(out, ignore_errors=True)
 
@@ -45,6 +46,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=2026)
     ap.add_argument("--repeats", type=int, default=2, help="alternating throughput rounds")
     ap.add_argument("--quick", action="store_true", help="40 missions, 12 throughput flights, 1 round")
+    ap.add_argument("--no-throughput", action="store_true", help="only the safety counts (campaign.json)")
     ap.add_argument(
         "--throughput-only",
         action="store_true",
@@ -58,13 +60,14 @@ def main() -> None:
         throughput(args.n_throughput, args.seed + 1, spec, args.repeats, args.quick)
         return
 
-    # throughput: the same flights with 1 and 2 workers, alternating (its own section)
-    throughput(args.n_throughput, args.seed + 1, spec, args.repeats, args.quick)
+    # throughput: the same flights with 1 and 2 workers, alternating (its own results file)
+    if not args.no_throughput:
+        throughput(args.n_throughput, args.seed + 1, spec, args.repeats, args.quick)
 
     # safety: n missions on 2 workers
-    wall, table = timed_campaign(args.n, args.seed, 2, spec)
-    s = summarize(table)
-    rows = table.to_pylist()
+    wall, flights = timed_campaign(args.n, args.seed, 2, spec)
+    s = summarize(flights)
+    rows = flights.to_pylist()
     margins = np.array([r["min_radar_margin_m"] for r in rows if r["min_radar_margin_m"] is not None], float)
     clear = np.array(
         [r["min_terrain_clearance_m"] for r in rows if r["min_terrain_clearance_m"] is not None], float
