@@ -17,7 +17,8 @@ Table building alone: local processes 1 vs 2 and a Dask LocalCluster of 1 vs 2 w
 world's tables (cache off).
 
 Run: ``.venv/bin/python benchmarks/scale.py`` (~10 min here; writes docs/img/scale.png and
-``benchmarks/results/scale.json``). ``--quick`` runs smaller sweeps and leaves out the 50 km cases. The bundled theatre's set-up from the disk
+``benchmarks/results/scale.json``). ``--quick`` runs smaller sweeps and leaves out the 50 km cases and
+the Dask table building (``benchmarks/scale_tables.py`` measures it). The bundled theatre's set-up from the disk
 cache is timed too, before (every table read, then stacked) and after the stacked file (mapped).
 """
 
@@ -204,7 +205,9 @@ def theatre_setup() -> dict[str, dict[str, Any]]:
 # ---- table building alone: local processes and Dask -------------------------------------------------
 
 
-def table_building(side: float, n: int, r_lo: float, r_hi: float, seed: int = 1) -> dict[str, float]:
+def table_building(
+    side: float, n: int, r_lo: float, r_hi: float, seed: int = 1, quick: bool = False
+) -> dict[str, float]:
     """Best wall seconds to build the world's tables (cache off) on 1 and 2 local processes and Dask workers.
 
     Measured by ``benchmarks/scale_tables.py`` (1 and 2 alternated in the same run; it writes its own
@@ -212,7 +215,8 @@ def table_building(side: float, n: int, r_lo: float, r_hi: float, seed: int = 1)
     """
     from scale_tables import best, measure
 
-    out = {name: best(runs) for name, runs in measure((side, n, r_lo, r_hi, seed)).items()}
+    runs = measure((side, n, r_lo, r_hi, seed), rounds=2 if quick else 5, dask=not quick)
+    out = {name: best(r) for name, r in runs.items()}
     print(f"  table building: {out}", flush=True)
     return out
 
@@ -351,7 +355,7 @@ def main(quick: bool = False) -> None:
     t50 = merged(50000.0, 200, 500.0, 1500.0, seed=3, budget=60.0) if not quick else {}
     # The same world on the 10 s budget of the other cases: the polish must keep its deadline there.
     t50b = merged(50000.0, 200, 500.0, 1500.0, seed=3, budget=10.0) if not quick else {}
-    build = table_building(20000.0, 100, 500.0, 1500.0, seed=3)
+    build = table_building(20000.0, 100, 500.0, 1500.0, seed=3, quick=quick)
     print("theatre", flush=True)
     th = theatre_setup()
     k_size = exponent([r["side"] for r in size_rows], [r.get("setup_s", np.nan) for r in size_rows])
@@ -377,7 +381,11 @@ def main(quick: bool = False) -> None:
         "`Plan.planning_time_s`, within bound when at most 1.1x the budget plus the polish's share; peak: "
         "the child's `ru_maxrss` (interpreter and imports included). Targets: 20 km with 100 radars, first "
         "path <= 10 s cold and <= 2 s warm; 50 km with 200 radars, first path <= 60 s cold within 4 GiB."
-        + (" Quick mode (`--quick`): smaller sweeps, no 50 km case." if quick else "")
+        + (
+            " Quick mode (`--quick`): smaller sweeps, no 50 km case, table building 2 rounds, no Dask."
+            if quick
+            else ""
+        )
     )
     targets = [r for r in (t20, t50, t50b) if r]
     figures: dict[str, object] = {
