@@ -178,8 +178,11 @@ def run_theatre(mode: str) -> dict[str, Any]:
         out.update(
             setup_s=plan.info["setup_s"], first_s=plan.first_solution_time_s, plan_s=plan.planning_time_s
         )
-    except PlanningError as exc:
+    except PlanningError as exc:  # the set-up took the budget: its time is in the message
         out["error"] = str(exc)[:200]
+        m = re.search(r"set-up took ([0-9.]+) s", str(exc))
+        if m:
+            out["setup_s"] = float(m.group(1))
     out["peak_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     return out
 
