@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-test
 
-.PHONY: demo test lint bench clean venv system-packages golden
+.PHONY: demo test lint bench clean venv system-packages golden docs
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -38,6 +38,10 @@ lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/mypy
 
+# the documentation site, offline, into site/ (any warning fails the build)
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
+
 # every benchmark writes benchmarks/results/<name>.json; docs/BENCHMARKS.md is rendered from them
 bench: $(STAMP)
 	for b in benchmarks/[a-z]*.py; do [ $$b = benchmarks/render.py ] || $(BIN)/python $$b || exit 1; done
@@ -47,4 +51,4 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/render.py
 
 clean:
-	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) out site .pytest_cache .mypy_cache .ruff_cache

@@ -9,6 +9,7 @@ viewer sees the shadows the plan may use.
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 from typing import Any
 
@@ -59,4 +60,141 @@ def coverage_shell(world: Any, radar: Any, n_az: int = 48, n_el: int = 24) -> Co
     return CoverageShell(str(radar.name), pts, keep)
 
 
-__all__ = ["CoverageShell", "coverage_shell"]
+#: Codes of :func:`coverage_slice`'s cells.
+CLEAR, MASKED, VISIBLE, UNDERGROUND = 0, 1, 2, 3
+
+
+def coverage_slice(world: Any, points: np.ndarray, t: float | None = None) -> np.ndarray:
+    """Classify points (..., 3) against the radars' coverage: the visible slice of the coverage spheres.
+
+    Each point gets one code: :data:`VISIBLE` (inside some radar's coverage sphere and in its line of
+    sight: ``world.detected``), :data:`MASKED` (inside a sphere, above the terrain, hidden from every radar
+    whose sphere holds it), :data:`UNDERGROUND` (at or below the terrain) or :data:`CLEAR`. On a grid of one
+    altitude this is the horizontal slice of the spheres at that height less what the terrain masks (not
+    a circle of the range). ``t`` (s): the radars on at ``t``, where they stand then (None: at 0).
+
+    The line of sight is the world's own (its horizon tables, ``world.detected``); the spheres are
+    ``radar.distance <= coverage_radius``, tested only in each still radar's bounding box.
+    """
+    p = np.asarray(points, dtype=float)
+    flat = p.reshape(-1, 3)
+    n = len(flat)
+    above = flat[:, 2] > world.terrain.height(flat[:, 0], flat[:, 1])
+    if getattr(world, "has_timed_radars", False):
+        margins = np.asarray(world.radar_margin(flat, t), float)
+        inside = np.any(margins <= 0.0, axis=-1) if margins.shape[-1] else np.zeros(n, bool)
+    else:
+        inside = np.zeros(n, bool)
+        for radar in world.radars:
+            a, r = np.asarray(radar.antenna, float), float(radar.coverage_radius)
+            box = np.flatnonzero(np.all(np.abs(flat - a) <= r, axis=1) & ~inside)
+            if box.size:
+                inside[box] = radar.distance(flat[box]) <= r
+    code = np.full(n, CLEAR, dtype=np.uint8)
+    code[~above] = UNDERGROUND
+    test = np.flatnonzero(inside & above)
+    if test.size:
+        seen = np.asarray(world.detected(flat[test]) if t is None else world.detected(flat[test], t), bool)
+        code[test] = np.where(seen, VISIBLE, MASKED)
+    return code.reshape(p.shape[:-1])
+
+
+_WINDOWS: weakref.WeakKeyDictionary[Any, dict[tuple[float, ...], list[Any]]] = weakref.WeakKeyDictionary()
+
+
+def _windows(world: Any, x: np.ndarray, y: np.ndarray) -> list[Any]:
+    """Per still radar: its window of the grid, the window's x and y, the radar, and its line of sight.
+
+    The line of sight is the masking ray's height over the window (the horizon table's
+    ``mask_height``, which does not depend on the altitude: computed once per world and grid) on a flat
+    Earth, the horizon table itself with the Earth's curvature, None without terrain masking.
+    """
+    key = (len(x), float(x[0]), float(x[-1]), len(y), float(y[0]), float(y[-1]))
+    per_world = _WINDOWS.setdefault(world, {})
+    if key in per_world:
+        return per_world[key]
+    out = []
+    masking = getattr(world, "terrain_masking", True)
+    for radar in world.radars:
+        a, r = np.asarray(radar.antenna, float), float(radar.coverage_radius)
+        i0, i1 = np.searchsorted(x, a[0] - r), np.searchsorted(x, a[0] + r, side="right")
+        j0, j1 = np.searchsorted(y, a[1] - r), np.searchsorted(y, a[1] + r, side="right")
+        if i0 >= i1 or j0 >= j1:
+            continue
+        gx, gy = np.meshgrid(x[i0:i1], y[j0:j1])
+        table = radar.horizon
+        ray: Any = None
+        if masking:
+            ray = table.mask_height(gx, gy) if not table.lowering else table
+        out.append(((slice(j0, j1), slice(i0, i1)), gx, gy, radar, ray))
+    per_world[key] = out
+    return out
+
+
+def coverage_grid(
+    world: Any, x: np.ndarray, y: np.ndarray, z: np.ndarray, ground: np.ndarray, t: float | None = None
+) -> np.ndarray:
+    """:func:`coverage_slice` of the grid ``x`` (nx,) by ``y`` (ny,) at heights ``z`` (ny, nx), faster.
+
+    ``ground`` (ny, nx) is the terrain's height at the grid. Each still radar is tested only in the window
+    of grid cells its sphere can reach, and its line of sight is its horizon table (the one
+    ``world.detected`` reads; on a flat Earth the masking ray's height over the window, kept per world and
+    grid): the same codes as :func:`coverage_slice` on the grid's points, in a time that grows with the
+    cells the spheres cover rather than with cells x radars. A world whose radars appear or
+    move is answered by :func:`coverage_slice` itself.
+    """
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    z, ground = np.asarray(z, float), np.asarray(ground, float)
+    if getattr(world, "has_timed_radars", False):
+        gx, gy = np.meshgrid(x, y)
+        return coverage_slice(world, np.stack([gx, gy, z], axis=-1), t)
+    above = z > ground
+    inside = np.zeros(z.shape, bool)
+    seen = np.zeros(z.shape, bool)
+    for win, gx, gy, radar, ray in _windows(world, x, y):
+        zw = z[win]
+        near = (
+            radar.distance(np.stack([gx, gy, zw], axis=-1).reshape(-1, 3)) <= radar.coverage_radius
+        ).reshape(gx.shape) & above[win]
+        inside[win] |= near
+        test = near & ~seen[win]
+        if test.any():
+            seen_win = seen[win]  # a view: filled in place
+            if ray is None:  # no terrain masking
+                seen_win[test] = True
+            elif isinstance(ray, np.ndarray):  # the masking ray's height: HorizonTable.shadow_margin's test
+                seen_win[test] = zw[test] - ray[test] > 0.0
+            else:
+                seen_win[test] = ray.visible(np.stack([gx[test], gy[test], zw[test]], axis=-1))
+    code = np.full(z.shape, CLEAR, dtype=np.uint8)
+    code[~above] = UNDERGROUND
+    code[inside & ~seen] = MASKED
+    code[seen] = VISIBLE
+    return code
+
+
+def route_altitude(path: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Altitude (z, m) of the sample of ``path`` (n, 3) nearest in the horizontal plane to each (x, y).
+
+    The height at which a top view draws the coverage "at the flight's altitude along the route": near the
+    route it is the altitude the vehicle passes there.
+    """
+    from scipy.spatial import cKDTree
+
+    pts = np.asarray(path, float)
+    tree = cKDTree(pts[:, :2])
+    _, idx = tree.query(np.stack([np.ravel(x), np.ravel(y)], axis=1))
+    return pts[idx, 2].reshape(np.shape(x))
+
+
+__all__ = [
+    "CLEAR",
+    "MASKED",
+    "UNDERGROUND",
+    "VISIBLE",
+    "CoverageShell",
+    "coverage_grid",
+    "coverage_shell",
+    "coverage_slice",
+    "route_altitude",
+]
