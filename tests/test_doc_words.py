@@ -71,11 +71,10 @@ def test_the_documentation_is_within_its_word_budget() -> None:
     assert total <= doc_words.MAX_WORDS
 
 
-#: Generated pages whose checked-in copy predates the clean text of their generator: the benchmark page
-#: until it is rendered from benchmarks/results/, the results page until ``radarfly paper`` regenerates it
-#: from a clean commit. The second test below fails as soon as one of them is clean, so the entry must then
-#: be removed: the allowance cannot outlive its reason.
-AWAITING_REGENERATION = ("docs/BENCHMARKS.md", "docs/results.md")
+#: Generated pages whose checked-in copy predates the clean text of their generator: the results page until
+#: ``radarfly paper`` regenerates it from a clean commit. The second test below fails as soon as one of them
+#: is clean, so the entry must then be removed: the allowance cannot outlive its reason.
+AWAITING_REGENERATION = ("docs/results.md",)
 
 
 def test_no_history_marker_is_left_in_docs() -> None:
