@@ -109,7 +109,7 @@ nav:
       - Many flights in lockstep: guide/batch.md
       - Reproducing the paper: guide/paper.md
       # - Reproducibility: guide/reproducibility.md
-      # - Risk as a budget: guide/risk.md
+      - Risk as a budget: guide/risk.md
       # - Learning environments: guide/learning.md
       - The planner page: guide/serve.md
   - Concepts:
