@@ -278,8 +278,6 @@ def limit_section(blocks: dict[str, dict[str, Any]], seeds: int, load: tuple[flo
         worst_time_ratio=worst_ratio,
         flight_sets=n_flown_sets,
         flight_sets_held_9_of_10=n_flown_ok,
-        load_start=load[0],
-        load_end=load[1],
     )
     what = (
         f"Each world with every radar scanning (one look per {SCAN_PERIOD_S:g} s, Swerling {SWERLING}). The front: "
@@ -287,9 +285,11 @@ def limit_section(blocks: dict[str, dict[str, Any]], seeds: int, load: tuple[flo
         f"rf.plan under max_detection_probability = p (aim {RESERVE:g} p), P(seen) the exact one of the spline "
         f"flown perfectly; the gap: length over the shortest sweep point with P(seen) <= p; the ratio: plan "
         f"time over the shortest route's plan of the same budget; each plan flown disturbed (compare.DISTURBED) "
-        f"with {seeds} seeds. Load average {load[0]:.1f} -> {load[1]:.1f} on 2 shared cores: times are wall time."
+        f"with {seeds} seeds. Times are wall time on the machine's shared cores."
     )
-    return section("limit", "Risk as a budget: length against P(seen)", what, tables, figures)
+    sec = section("limit", "Risk as a budget: length against P(seen)", what, tables, figures)
+    sec["load_average"] = {"start": load[0], "end": load[1]}  # kept in the file, not shown on the page
+    return sec
 
 
 # ---- section 'costs' ---------------------------------------------------------------------------------

@@ -2,7 +2,8 @@
 
 Words: every whitespace-separated token (code blocks included, as ``wc -w`` counts) of ``README.md`` and
 the Markdown files under ``docs/``, except the generated pages (``GENERATED``: the benchmark, results and
-scenario references, and the API reference stubs under ``docs/reference/``).
+scenario references, and the API reference stubs under ``docs/reference/``) and the fenced blocks of the
+tutorials (``EXECUTED``: code and output that ``tests/test_tutorials.py`` runs and checks, not prose).
 
 History markers: the patterns of ``MARKERS`` (session or issue numbers, ``#N`` references, commit hashes,
 load figures, "first round", "as before", "before/after") in every Markdown file under ``docs/``, the
@@ -29,6 +30,10 @@ MAX_WORDS = 30_000
 
 #: Pages written by a program, relative to docs/ (a directory ends with "/").
 GENERATED = ("BENCHMARKS.md", "results.md", "scenario.md", "reference/")
+
+#: Pages whose fenced blocks the tests execute (code under test, not counted as words), relative to docs/.
+EXECUTED = ("tutorials/",)
+_FENCED = re.compile(r"^```.*?^```[ \t]*$", re.S | re.M)
 
 #: Pages exempt from the marker count, relative to docs/.
 HISTORY_ALLOWED = ("decisions/", "changelog.md")
@@ -85,7 +90,13 @@ def words(text: str) -> int:
 
 def word_count(paths: list[Path]) -> dict[str, int]:
     """Words per file, keyed by the path relative to the repository."""
-    return {p.relative_to(ROOT).as_posix(): words(p.read_text(encoding="utf-8")) for p in paths}
+    out = {}
+    for p in paths:
+        text = p.read_text(encoding="utf-8")
+        if p.is_relative_to(DOCS) and _matches(_rel(p), EXECUTED):
+            text = _FENCED.sub("", text)
+        out[p.relative_to(ROOT).as_posix()] = words(text)
+    return out
 
 
 def line_markers(line: str, generated: bool = False) -> list[tuple[str, str]]:

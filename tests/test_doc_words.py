@@ -66,6 +66,15 @@ def test_words_are_whitespace_tokens_and_generated_pages_are_left_out() -> None:
     assert not any(p.startswith("docs/reference/") for p in counted)
 
 
+def test_the_tutorials_code_and_output_blocks_are_not_counted() -> None:
+    page = ROOT / "docs" / "tutorials" / "01-first-mission.md"
+    text = page.read_text(encoding="utf-8")
+    fenced = sum(doc_words.words(m.group(0)) for m in doc_words._FENCED.finditer(text))  # noqa: SLF001
+    assert fenced > 100
+    key = page.relative_to(ROOT).as_posix()
+    assert doc_words.word_count([page])[key] == doc_words.words(text) - fenced
+
+
 def test_the_documentation_is_within_its_word_budget() -> None:
     total = sum(doc_words.word_count(doc_words.hand_written()).values())
     assert total <= doc_words.MAX_WORDS
