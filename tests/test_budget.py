@@ -26,7 +26,7 @@ RIDGE = Path(__file__).resolve().parents[1] / "scenarios" / "ridge.toml"
 
 
 def test_the_polish_reserve_is_a_bounded_share() -> None:
-    assert polish_reserve(0.1) == 0.02  # floor
+    assert polish_reserve(0.05) == pytest.approx(0.005)  # a share of a small budget too: 10 %
     assert polish_reserve(1.0) == pytest.approx(0.1)  # 10 %
     assert polish_reserve(60.0) == 0.5  # ceiling
 
@@ -72,8 +72,11 @@ def test_no_sample_is_not_an_enclosed_goal() -> None:
     with pytest.raises(rf.PlanningError) as info:
         planner.solve(deadline=time.perf_counter())  # no time at all
     assert planner.iterations == 0
-    assert info.value.reason.startswith("no sample drawn within the time budget")
-    assert "enclosed" not in info.value.reason
+    reason = info.value.reason
+    # the flood fill connects start and goal, so the budget is blamed, with what a first path needs here:
+    # the lattice warm start finds one before any sample is drawn
+    assert "budget too small: 0 samples in" in reason and "walled in" not in reason
+    assert "a first path here needs about 0 samples" in reason and "lattice warm start found it" in reason
 
 
 def _long_flat(radar_x: float | None) -> World:

@@ -204,14 +204,23 @@ def test_walled_in_goal_raises_planning_error_within_budget():
     assert "no valid path" in err.value.reason
 
 
-def test_walled_in_goal_is_diagnosed_as_enclosed():
-    # an iteration budget, not a time budget, ends this search: its trees (and so the diagnosis) are the
-    # same on any machine at any load (a 0.5 s search on 2 loaded cores drew too few samples to tell)
-    scn = walled_in_goal(time_budget_s=60.0, max_iterations=2000)
+@pytest.mark.parametrize("end", ["goal", "start"])
+def test_a_walled_in_end_is_shown_by_the_flood_fill(end: str) -> None:
+    # the ring of radars closes the free space round one end up to the ceiling: the flood fill over the
+    # free space finds that end's component apart from the other's, whatever the budget
+    scn = walled_in_goal(max_samples=240)
+    if end == "start":
+        m = scn.mission
+        scn = scn.with_updates(mission={"start": list(m.goal), "goal": list(m.start)})
     with pytest.raises(PlanningError) as err:
         plan(scn, seed=0, world=World.from_scenario(scn))
-    assert "within the iteration budget" in err.value.reason
-    assert "goal looks enclosed" in err.value.reason
+    reason = err.value.reason
+    assert f"the {end} is walled in" in reason and "budget too small" not in reason
+    # its component: the free cells inside the ring, all within the ring's inner radius (170 - 150 - 10 m
+    # of gap at the ring's radius, so well under 170 m from the centre)
+    cells = int(reason.split("reaches ")[1].split(" cells")[0])
+    reach = float(reason.split("up to ")[1].split(" m away")[0])
+    assert 0 < cells and reach < 170.0
 
 
 def test_invalid_endpoint_is_reported_by_name():

@@ -192,7 +192,9 @@ def test_a_plan_returns_within_its_budget_and_the_polish_share(
             continue
         found += 1
         assert result.planning_time_s <= bound, (seed, result.planning_time_s, result.info)
-        assert result.info["search_end_s"] <= 1.1 * budget - polish_reserve(budget)
+        # the sampling stops at the reserve; an injection pending then is polished within the budget's end
+        # (it is the final polish: a search stopped by the clock after K samples is the K-sample work plan)
+        assert result.info["search_end_s"] <= 1.1 * budget
         assert world_valid(world, scn, result.waypoints)
     assert found >= 1
 

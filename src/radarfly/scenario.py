@@ -124,9 +124,21 @@ class PlannerConfig(_Model):
     """The penalty (docs/planner.md, "Cost"): none, the exposure integral along the edge (m), or the risk
     -log P(unseen) of the edge's looks at ``trajectory.v_max`` (nats). A weight > 0 alone means "exposure"."""
     time_budget_s: Annotated[float, Field(gt=0.0, le=3600.0)] = 1.0
-    """Wall-clock budget, s."""
+    """Wall-clock budget of the anytime mode (used when ``max_samples`` is not set), s: the search stops on
+    the clock, so the plan depends on the machine's load (docs/guide/reproducibility.md)."""
+    max_samples: Annotated[int, Field(gt=0, le=10_000_000)] | None = None
+    """A work budget: the search stops after this many samples, never on the clock, and the polish runs to
+    its end; the same scenario, seed and ``max_samples`` give the same plan, bit for bit, on any machine
+    under any load (None: the anytime mode, ``time_budget_s``)."""
+    max_wall_s: Annotated[float, Field(gt=0.0, le=1.0e5)] | None = None
+    """Wall-clock ceiling of a work budget, s (None: none): past it the plan fails with
+    ``BudgetCeilingError`` instead of returning a shorter search's plan."""
     max_iterations: Annotated[int, Field(gt=0, le=10_000_000)] = 200_000
-    """Sample budget."""
+    """Samples drawn at most in the anytime mode."""
+    replan_max_samples: Annotated[int, Field(gt=0, le=10_000_000)] | None = None
+    """A work budget for each search of the online replanner (threats that appear or move): it stops after
+    this many samples and polishes to the end, so a flight with threats is the same on any machine (None:
+    the wall-clock budget of ``LATENCY_S`` x ``SEARCH_SHARE``, 40 ms, docs/planner.md "Replanning")."""
     goal_bias: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.05
     """Probability of sampling the goal."""
     step_size: PositiveLength = 60.0

@@ -13,9 +13,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from radarfly.errors import PlanningError
-from radarfly.planning.budget import SetupTimeoutError
+from radarfly.planning.budget import SetupTimeoutError, resolve_budget
+from radarfly.planning.picture import static_picture
 from radarfly.planning.problem import BackendResult, Problem, make_problem
 from radarfly.planning.registry import planner_backend
+from radarfly.planning.timed import threats_present
 from radarfly.planning.trajectory import PLAN_SIMPLIFY, Trajectory
 from radarfly.planning.tree import Tree
 from radarfly.planning.validity import REPORT_RESOLUTION, path_length
@@ -107,6 +109,8 @@ def plan(
     *,
     world: World | None = None,
     backend: str | None = None,
+    max_samples: int | None = None,
+    all_threats: bool = False,
 ) -> Plan:
     """Plan a path from the mission's start to its goal that no radar detects.
 
@@ -116,10 +120,11 @@ def plan(
         The scenario; ``scn.planner`` chooses the backend (``"rrtstar"``, ``"ompl"``, ``"grid"``) and its
         settings, ``scn.mission`` the endpoints, clearance and margin.
     seed
-        Seed of the planner's ``numpy.random.Generator`` (None: ``scn.seed``); the same seed gives the same
-        path when the search is limited by ``planner.max_iterations`` rather than by time.
+        Seed of the planner's ``numpy.random.Generator`` (None: ``scn.seed``); with a work budget the same
+        seed gives the same plan, bit for bit, on any machine under any load.
     time_budget_s
-        Wall-clock budget of everything after the world exists, s (None: ``scn.planner.time_budget_s``):
+        The anytime mode: wall-clock budget of everything after the world exists, s (None: the scenario's
+        budget, ``planner.max_samples`` when set, else ``planner.time_budget_s``):
         the set-up (checker, line-of-sight tables), the search and the polish (which keeps its own share,
         :data:`~radarfly.planning.backends.POLISH_SHARE`). The ``rrtstar`` backend returns within 1.1x the
         budget plus the polish; a cold table build still running at the budget's end is stopped there (the
@@ -130,6 +135,17 @@ def plan(
     backend
         A backend name to use instead of ``scn.planner.backend``: a built-in or one registered with
         :func:`~radarfly.planning.registry.register_planner_backend`.
+    max_samples
+        A work budget (it wins over ``time_budget_s``): the search stops after this many samples, never on
+        the clock; ``planner.max_wall_s`` is its ceiling
+        (:class:`~radarfly.planning.budget.BudgetCeilingError`).
+        ``Plan.info["samples"]`` of an anytime plan, given here, replays it bit for bit when its
+        ``info["clock_cuts"]`` is empty (docs/guide/reproducibility.md).
+    all_threats
+        False (default): the take-off plan that :func:`radarfly.fly` flies, against the radars known at
+        t = 0 where they stand then (a pop-up is unknown to it, a moving radar is planned against on its
+        predicted track). True: every radar as if on from take-off and still at its t = 0 position, as
+        ``radarfly export --all-threats`` plans.
 
     Returns
     -------
@@ -145,18 +161,27 @@ def plan(
     """
     name = scn.planner.backend if backend is None else backend
     runner = planner_backend(name)
+    if all_threats:
+        scn = static_picture(scn)
+        world = None if world is None or not threats_present(world) else world
     world = World.from_scenario(scn) if world is None else world
+    if not all_threats and threats_present(world):  # the take-off picture: planning/repair.py
+        from radarfly.planning.repair import initial_plan
+
+        return initial_plan(scn, world, seed, time_budget_s, max_samples=max_samples, backend=backend)[0]
     # The budget starts here, once the world exists: the set-up (checker, line-of-sight tables) counts,
     # and a cold table build stops at the budget's end (what it built stays in the disk cache).
     t0 = time.perf_counter()
-    budget = scn.planner.time_budget_s if time_budget_s is None else float(time_budget_s)
+    wall = resolve_budget(scn.planner, time_budget_s, max_samples).wall_s
     try:
-        with tables_until(t0 + budget if budget > 0.0 else None):
-            problem = make_problem(scn, seed, time_budget_s, world)
+        with tables_until(t0 + wall if wall is not None and wall > 0.0 else None):
+            problem = make_problem(scn, seed, time_budget_s, world, max_samples)
     except TableBuildTimeout as exc:
-        raise SetupTimeoutError(time.perf_counter() - t0, budget, exc.built, exc.stats.tables) from None
+        raise SetupTimeoutError(
+            time.perf_counter() - t0, float(wall or 0.0), exc.built, exc.stats.tables
+        ) from None
     setup = time.perf_counter() - t0
-    if setup >= problem.budget_s:
+    if wall is not None and setup >= wall:
         raise PlanningError(
             f"no sample drawn within the budget: set-up took {setup:.2f} s of the {problem.budget_s:g} s "
             f"budget ({_setup_detail(problem)}); raise planner.time_budget_s (a second plan on the same "

@@ -2,18 +2,20 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
+from radarfly.planning.budget import Budget, BudgetCeilingError
 from radarfly.planning.problem import BackendResult, Problem
 from radarfly.planning.rrt_star import RRTStar, RRTStarOptions
-from radarfly.planning.shortcut import polish
+from radarfly.planning.shortcut import CLEANUP_S, polish
 
 #: Share of the budget kept for the final polish: ``clip(POLISH_SHARE x budget, POLISH_MIN_S,
 #: POLISH_MAX_S)`` s at the end of the budget, which the search leaves alone. The tree's best path already
 #: contains the polished injected chain, so the final polish mostly re-tightens a taut path.
 POLISH_SHARE = 0.1
-#: Shortest polish reserve, s.
-POLISH_MIN_S = 0.02
+#: Shortest polish reserve, s: none, the reserve is the share of any budget (a 50 ms budget keeps 5 ms).
+POLISH_MIN_S = 0.0
 #: Longest polish reserve, s.
 POLISH_MAX_S = 0.5
 
@@ -36,16 +38,27 @@ def rrtstar_options(problem: Problem) -> RRTStarOptions:
 
 
 def run_rrtstar(problem: Problem, t0: float) -> BackendResult:
-    """Search until the budget minus the polish reserve, then polish the best path until the budget.
+    """Search, then polish the best path: on a work budget to the end, else within the time budget.
 
-    ``t0`` is when :func:`~radarfly.planning.plan` started (before the set-up), so the set-up's time is
-    taken from the search's share, not added to the budget.
+    Anytime mode: the search runs until the budget minus the polish reserve and the polishes end at the
+    budget's end at the latest. ``t0`` is when :func:`~radarfly.planning.plan` started (before the set-up),
+    so the set-up's time is taken from the search's share, not added to the budget. Work mode
+    (``problem.budget.samples``): the search draws its samples and every polish runs to its end; no
+    decision reads the clock, and the ceiling (``planner.max_wall_s``) raises
+    :class:`~radarfly.planning.budget.BudgetCeilingError` when it passes.
     """
+    budget = problem.budget if problem.budget is not None else Budget(seconds=problem.budget_s)
     opts = rrtstar_options(problem)
-    reserve = polish_reserve(problem.budget_s)
-    end = t0 + problem.budget_s
+    planner_cuts: list[str] = []
+    if budget.is_work:
+        opts = dataclasses.replace(opts, max_samples=budget.samples)
+        reserve, end = 0.0, None
+        ceiling = None if budget.ceiling_s is None else t0 + budget.ceiling_s
+    else:
+        reserve = polish_reserve(problem.budget_s)
+        end, ceiling = t0 + problem.budget_s, None
     planner = RRTStar(problem.checker, problem.cost, problem.start, problem.goal, opts, problem.rng)
-    found = planner.solve(deadline=end - reserve)
+    found = planner.solve(deadline=None if end is None else end - reserve, polish_end=end, ceiling=ceiling)
     search_end = time.perf_counter() - t0
     if planner.polished is not None and planner.polished[0] <= found.cost + 1e-9:
         smooth = planner.polished[1]  # no better path since the last injection: it is already polished
@@ -54,7 +67,25 @@ def run_rrtstar(problem: Problem, t0: float) -> BackendResult:
         # a 50 km line into 5 m pieces would take longer than a small budget).
         smooth = found.path
     else:
-        smooth = polish(found.path, problem.checker, problem.cost, min_segment=opts.min_segment, deadline=end)
+        smooth = polish(
+            found.path,
+            problem.checker,
+            problem.cost,
+            min_segment=opts.min_segment,
+            deadline=end,
+            cleanup_s=min(CLEANUP_S, 0.1 * problem.budget_s),
+        )
+        if end is not None and time.perf_counter() >= end:
+            planner_cuts.append("final polish")
+    if ceiling is not None and time.perf_counter() >= ceiling:
+        raise BudgetCeilingError(
+            "the plan",
+            found.iterations,
+            int(budget.samples or 0),
+            float(budget.ceiling_s or 0.0),
+            time.perf_counter() - t0,
+        )
+    cuts = found.clock_cuts + planner_cuts
     return BackendResult(
         waypoints=smooth,
         raw_waypoints=found.path,
@@ -67,5 +98,8 @@ def run_rrtstar(problem: Problem, t0: float) -> BackendResult:
             "raw_cost": found.cost,
             "search_end_s": search_end,
             "polish_reserve_s": reserve,
+            "samples": found.iterations,
+            "budget": "work" if budget.is_work else "anytime",
+            "clock_cuts": cuts,
         },
     )

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -50,19 +51,21 @@ class SetupTimeoutError(PlanningError):
         )
 
 
-def lattice_fits(checker: ValidityChecker, time_left: float) -> bool:
-    """Whether the warm-start lattice can be built in ``time_left`` s.
+def lattice_fits(checker: ValidityChecker, time_left: float | None) -> bool:
+    """Whether the warm-start lattice can be built in ``time_left`` s (None: a work budget, always).
 
     Always True for a lattice of at most 4x its target size (every ordinary world: its cost there is a few
     tens of ms, and the warm start is the planner's default behaviour); a larger one must fit its estimate
     (:data:`LATTICE_VERTEX_S` per vertex).
     """
+    if time_left is None:
+        return True
     n = math.prod(len(a) for a in lattice_axes(checker.inner_bounds, LATTICE_TARGET))
     return n <= 4 * LATTICE_TARGET or n * LATTICE_VERTEX_S < time_left
 
 
 def straight_line_valid(
-    checker: ValidityChecker, start: np.ndarray, goal: np.ndarray, deadline: float
+    checker: ValidityChecker, start: np.ndarray, goal: np.ndarray, deadline: float | None
 ) -> bool:
     """Whether the straight edge ``start -> goal`` is valid; False when ``deadline`` passes first.
 
@@ -78,10 +81,90 @@ def straight_line_valid(
         return bool(checker.edges_valid(start[None, :], goal[None, :])[0])
     u = (goal - start) / length
     for k in range(math.ceil(length / piece)):
-        if time.perf_counter() >= deadline:
+        if deadline is not None and time.perf_counter() >= deadline:
             return False
         a = start + u * (k * piece)
         b = goal if (k + 1) * piece >= length else start + u * ((k + 1) * piece)
         if not checker.edges_valid(a[None, :], b[None, :])[0]:
             return False
     return True
+
+
+class BudgetCeilingError(PlanningError):
+    """A work budget's wall-clock ceiling passed before its samples were drawn.
+
+    A work budget (``planner.max_samples``) never returns a different plan because the machine is slow:
+    when ``planner.max_wall_s`` is set and passes first, the plan fails with this error instead.
+    Attributes: ``samples`` (drawn when it passed), ``max_samples``, ``ceiling_s`` and ``elapsed_s``.
+    """
+
+    def __init__(self, what: str, samples: int, max_samples: int, ceiling_s: float, elapsed_s: float) -> None:
+        self.samples, self.max_samples = samples, max_samples
+        self.ceiling_s, self.elapsed_s = ceiling_s, elapsed_s
+        super().__init__(
+            f"{what}: the wall-clock ceiling of {ceiling_s:g} s passed after {elapsed_s:.2f} s with "
+            f"{samples} of {max_samples} samples drawn; the work budget returns its plan or none, never a "
+            "shorter search's (raise max_wall_s, lower max_samples, or plan on a less loaded machine)"
+        )
+
+
+@dataclass(frozen=True)
+class Budget:
+    """How long a search runs: a work budget (samples) or the anytime wall-clock budget (seconds).
+
+    Attributes
+    ----------
+    seconds
+        Anytime mode: the wall-clock budget of the whole plan, s; the search stops on the clock.
+        Work mode: None.
+    samples
+        Work mode: the search stops after this many samples, never on the clock; every other phase (the
+        straight line, the lattice warm start, the polish) runs to its end. Anytime mode: None.
+    ceiling_s
+        Work mode only: a wall-clock ceiling, s (None: none); passing it raises
+        :class:`BudgetCeilingError` instead of returning a shorter search's plan.
+    """
+
+    seconds: float | None = None
+    samples: int | None = None
+    ceiling_s: float | None = None
+
+    def __post_init__(self) -> None:
+        if (self.seconds is None) == (self.samples is None):
+            raise ValueError("a budget is either seconds (anytime) or samples (work), not both or neither")
+        if self.seconds is not None and not self.seconds > 0.0:
+            raise ValueError(f"time_budget_s must be > 0, got {self.seconds}")
+        if self.samples is not None and not self.samples > 0:
+            raise ValueError(f"max_samples must be > 0, got {self.samples}")
+        if self.ceiling_s is not None and not self.ceiling_s > 0.0:
+            raise ValueError(f"max_wall_s must be > 0, got {self.ceiling_s}")
+
+    @property
+    def is_work(self) -> bool:
+        """True for a work budget (deterministic: no decision reads the clock)."""
+        return self.samples is not None
+
+    @property
+    def wall_s(self) -> float | None:
+        """The wall time the plan may take: the anytime budget, the work budget's ceiling, or None."""
+        return self.seconds if self.seconds is not None else self.ceiling_s
+
+    def describe(self) -> str:
+        """``"600 samples"`` or ``"0.5 s"``, for messages."""
+        return f"{self.samples} samples" if self.samples is not None else f"{self.seconds:g} s"
+
+
+def resolve_budget(cfg: object, time_budget_s: float | None = None, max_samples: int | None = None) -> Budget:
+    """The budget of one plan from a call's arguments and the scenario's ``[planner]`` table ``cfg``.
+
+    A call's ``max_samples`` wins, then a call's ``time_budget_s`` (the anytime mode), then the scenario's
+    ``max_samples``, then its ``time_budget_s``. A work budget takes ``cfg.max_wall_s`` as its ceiling.
+    """
+    ceiling = getattr(cfg, "max_wall_s", None)
+    if max_samples is not None:
+        return Budget(samples=int(max_samples), ceiling_s=ceiling)
+    if time_budget_s is not None:
+        return Budget(seconds=float(time_budget_s))
+    if getattr(cfg, "max_samples", None) is not None:
+        return Budget(samples=int(cfg.max_samples), ceiling_s=ceiling)  # type: ignore[attr-defined]
+    return Budget(seconds=float(cfg.time_budget_s))  # type: ignore[attr-defined]

@@ -14,8 +14,11 @@ bidirectional search takes over. Further paths that avoid the corridors of the p
 
 from __future__ import annotations
 
+import copy
 import itertools
 import time
+import weakref
+from typing import Any
 
 import numpy as np
 from scipy.sparse import csr_matrix
@@ -86,11 +89,18 @@ class LazyLattice:
     def search(self, start: np.ndarray, goal: np.ndarray, exposure_weight: float = 0.0) -> LatticeSearch:
         """Join the lattice graph to ``start`` and ``goal``, ready for repeated searches.
 
-        Each is joined to the valid vertices it sees within 1.5 spacings.
+        Each is joined to the valid vertices it sees within 1.5 spacings. The joined graph of one
+        (start, goal, weight) is kept (a few tens of KB) and a fresh copy handed out each time: a second
+        plan of the same mission on the same world starts from the same graph without rebuilding it.
         """
-        return LatticeSearch(
-            self, np.asarray(start, dtype=float), np.asarray(goal, dtype=float), exposure_weight
-        )
+        start, goal = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
+        key = (start.tobytes(), goal.tobytes(), float(exposure_weight))
+        cache: dict[Any, LatticeSearch] = self.__dict__.setdefault("_searches", {})
+        if key not in cache:
+            if len(cache) >= 8:
+                cache.clear()
+            cache[key] = LatticeSearch(self, start, goal, exposure_weight)
+        return cache[key].fresh(self)
 
     def path(self, start: np.ndarray, goal: np.ndarray, deadline: float) -> np.ndarray | None:
         """Find the shortest valid path start -> goal through the lattice, or None."""
@@ -170,6 +180,16 @@ class LatticeSearch:
             self.weight[edges[~ok]] = _BLOCKED
         return None
 
+    def fresh(self, lattice: LazyLattice) -> LatticeSearch:
+        """A copy with the pristine state (no edge checked by a search, none blocked) on ``lattice``."""
+        out = copy.copy(self)
+        out.lattice = lattice
+        out.weight = self.weight.copy()
+        out.checked = self.checked.copy()
+        out.blocked = self.blocked.copy()
+        out.graph = self.graph.copy()
+        return out
+
     def block_corridor(self, path: np.ndarray, radius: float) -> None:
         """Block the edges touching lattice vertices within ``radius`` (m) of the middle 80 % of ``path``."""
         seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
@@ -223,3 +243,39 @@ def lazy_lattice_paths(
     """
     lattice = LazyLattice(checker, target_points)
     return lattice.paths(np.asarray(start, float), np.asarray(goal, float), deadline, alternatives)
+
+
+#: Lattices built per world, by the checker settings they depend on (:func:`lattice_for`).
+_LATTICES: weakref.WeakKeyDictionary[Any, dict[Any, LazyLattice]] = weakref.WeakKeyDictionary()
+
+
+def lattice_for(checker: ValidityChecker, target_points: int = 8_000) -> LazyLattice:
+    """The lattice of ``checker``, built once per world and checker settings (a plain checker only).
+
+    The vertices' validity depends only on the world and the checker's clearance, margin, buffers and
+    resolution, so a second plan on the same world reuses the lattice (its searches start from a pristine
+    copy, :meth:`LazyLattice.search`): the same answers, without the 5-10 ms of building it. A subclass
+    (the replanner's time-indexed checker) gets a new lattice each time.
+    """
+    if type(checker) is not ValidityChecker:
+        return LazyLattice(checker, target_points)
+    key = (
+        checker.clearance,
+        checker.margin,
+        checker.resolution,
+        checker.buffer,
+        checker.sphere_buffer,
+        checker.shadow_buffer,
+        checker.inner_bounds.tobytes(),
+        int(target_points),
+    )
+    try:
+        per_world = _LATTICES.setdefault(checker.world, {})
+    except TypeError:  # a world that cannot be weakly referenced: no cache
+        return LazyLattice(checker, target_points)
+    if key not in per_world:
+        per_world[key] = LazyLattice(checker, target_points)
+    cached = per_world[key]
+    out = copy.copy(cached)  # the current checker (its counters), the same arrays and searches
+    out.checker = checker
+    return out

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from radarfly.errors import PlanningError
+from radarfly.planning.budget import Budget, resolve_budget
 from radarfly.planning.risk import edge_cost
 from radarfly.planning.tree import Tree
 from radarfly.planning.validity import SMOOTHING_BUFFER, EdgeCost, ValidityChecker
@@ -33,8 +34,12 @@ class Problem:
     goal: np.ndarray
     scn: Scenario
     budget_s: float
+    """The wall-clock budget (anytime mode), or a work budget's ceiling (else the scenario's time budget:
+    what a backend that only knows time gets), s."""
     seed: int
     rng: np.random.Generator
+    budget: Budget | None = None
+    """The plan's budget: work (samples) or anytime (seconds); None: anytime, ``budget_s``."""
 
 
 @dataclass
@@ -59,7 +64,11 @@ def endpoints(scn: Scenario, world: World) -> tuple[np.ndarray, np.ndarray]:
 
 
 def make_problem(
-    scn: Scenario, seed: int | None, time_budget_s: float | None, world: World | None
+    scn: Scenario,
+    seed: int | None,
+    time_budget_s: float | None,
+    world: World | None,
+    max_samples: int | None = None,
 ) -> Problem:
     """Assemble a :class:`Problem`; raise :class:`PlanningError` if the start or goal is invalid."""
     world = World.from_scenario(scn) if world is None else world
@@ -82,9 +91,8 @@ def make_problem(
             raise PlanningError(
                 f"the mission's {name} {np.round(p, 1).tolist()} is not valid: {_why(exact, p)}"
             )
-    budget = scn.planner.time_budget_s if time_budget_s is None else float(time_budget_s)
-    if not budget > 0.0:
-        raise ValueError(f"time_budget_s must be > 0, got {time_budget_s}")
+    plan_budget = resolve_budget(scn.planner, time_budget_s, max_samples)
+    budget = plan_budget.wall_s if plan_budget.wall_s is not None else float(scn.planner.time_budget_s)
     seed = scn.seed if seed is None else int(seed)
     return Problem(
         world=world,
@@ -96,6 +104,7 @@ def make_problem(
         budget_s=budget,
         seed=seed,
         rng=np.random.default_rng(seed),
+        budget=plan_budget,
     )
 
 

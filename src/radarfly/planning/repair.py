@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from radarfly.errors import PlanningError
+from radarfly.planning.budget import Budget, resolve_budget
 from radarfly.planning.rrt_star import RRTStar, RRTStarOptions
 from radarfly.planning.shortcut import polish
 from radarfly.planning.timed import TimedChecker, known_radars, sub_world, timed_checker
@@ -66,11 +67,12 @@ class PathResult:
         return self.method == "kept"
 
 
-def search_options(scn: Any, budget_s: float) -> RRTStarOptions:
+def search_options(scn: Any, budget_s: float, max_samples: int | None = None) -> RRTStarOptions:
     """RRT* settings of a replan: the scenario's ``[planner]`` with the replan's budget."""
     cfg = scn.planner
     return RRTStarOptions(
         time_budget_s=budget_s,
+        max_samples=max_samples,
         max_iterations=cfg.max_iterations,
         step_size=cfg.step_size,
         goal_bias=cfg.goal_bias,
@@ -212,19 +214,24 @@ def plan_path(
     checker: TimedChecker,
     scn: Any,
     goal: np.ndarray,
-    budget_s: float,
+    budget_s: float | Budget,
     rng: np.random.Generator,
     remaining: np.ndarray | None = None,
 ) -> PathResult:
     """A valid path from ``checker.start`` to ``goal`` within ``budget_s`` of wall time (module doc).
+
+    ``budget_s`` may be a :class:`~radarfly.planning.budget.Budget`: a work budget's search draws its
+    samples and every polish runs to its end (no decision reads the clock); its ceiling is not applied here.
 
     Raises
     ------
     PlanningError
         When the start or the goal is invalid, or no path is found.
     """
+    budget = budget_s if isinstance(budget_s, Budget) else Budget(seconds=float(budget_s))
     t0 = time.perf_counter()
-    end = t0 + budget_s
+    seconds = float(budget.seconds) if budget.seconds is not None else 0.0
+    end = None if budget.is_work else t0 + seconds
     if checker.loosened(SMOOTHING_BUFFER).invalid(checker.start[None, :])[0]:  # on the spline: as edge 0
         raise PlanningError("the replan's start is inside the new threat picture (the filter must hold)")
     if not checker.is_valid(goal):
@@ -257,8 +264,8 @@ def plan_path(
                 return PathResult(spliced, first, "spliced")
             path = np.vstack([head, spliced[m + 1 :]])
             return PathResult(path, first, "spliced", {"rejoin": len(head) - 1})
-    planner = RRTStar(checker, cost, checker.start, goal, search_options(scn, budget_s), rng)
-    found = planner.solve(deadline=t0 + 0.7 * budget_s)
+    planner = RRTStar(checker, cost, checker.start, goal, search_options(scn, seconds, budget.samples), rng)
+    found = planner.solve(deadline=None if end is None else t0 + 0.7 * seconds, polish_end=end)
     first = found.first_solution_time_s + (planner.t_start - t0)
     if planner.polished is not None and planner.polished[0] <= found.cost + 1e-9:
         path = planner.polished[1]
@@ -270,7 +277,15 @@ def plan_path(
     return PathResult(path, first, "searched", info)
 
 
-def initial_plan(scn: Any, world: World, seed: int, time_budget_s: float | None = None) -> tuple[Any, World]:
+def initial_plan(
+    scn: Any,
+    world: World,
+    seed: int | None,
+    time_budget_s: float | None = None,
+    *,
+    max_samples: int | None = None,
+    backend: str | None = None,
+) -> tuple[Any, World]:
     """The take-off plan of a world with threats: against the radars known at t = 0 only.
 
     Returns ``(plan, still world)``: ``rf.plan`` on the still radars on at 0 when none of those moves;
@@ -286,8 +301,12 @@ def initial_plan(scn: Any, world: World, seed: int, time_budget_s: float | None 
     still, moving = known_radars(world, 0.0)
     base = sub_world(world, still)
     if not moving:
-        return rf_plan(scn, seed, time_budget_s, world=base), base
-    budget = float(scn.planner.time_budget_s if time_budget_s is None else time_budget_s)
+        out = rf_plan(
+            scn, seed, time_budget_s, world=base, max_samples=max_samples, backend=backend, all_threats=True
+        )
+        return out, base
+    seed = int(scn.seed if seed is None else seed)
+    budget = resolve_budget(scn.planner, time_budget_s, max_samples)
     start, goal = endpoints(scn, world)
     t0 = time.perf_counter()
     checker = timed_checker(world, scn, start=start, t0=0.0, still=base)
@@ -306,7 +325,13 @@ def initial_plan(scn: Any, world: World, seed: int, time_budget_s: float | None 
         backend="rrtstar",
         seed=int(seed),
         iterations=int(found.info.get("iterations", 0)),
-        info={"timed": True, "movers": [world.radars[i].name for i in moving], "budget_s": budget},
+        info={
+            "timed": True,
+            "movers": [world.radars[i].name for i in moving],
+            "budget_s": budget.wall_s,
+            "budget": "work" if budget.is_work else "anytime",
+            "samples": int(found.info.get("iterations", 0)),
+        },
     )
     return plan, base
 

@@ -58,6 +58,7 @@ from typing import Any
 import numpy as np
 
 from radarfly.errors import PlanningError
+from radarfly.planning.budget import Budget
 from radarfly.planning.repair import plan_path
 from radarfly.planning.stitch import BLEND_S, StitchedTrajectory, rejoin_reference, trajectory_from
 from radarfly.planning.takeover import TakeOver, VehicleTrack, start_margin, tracking_bound
@@ -348,7 +349,7 @@ class Replanner:
             checker = self.checker_at(t, start, t_j, margin)
             remaining = remaining_path(self.path, start)
             try:
-                found = plan_path(checker, self.scn, self.goal, SEARCH_SHARE * latency, rng, remaining)
+                found = plan_path(checker, self.scn, self.goal, self.search_budget(latency), rng, remaining)
                 self._path_s = time.perf_counter() - wall0
             except PlanningError as exc:
                 reasons.append(exc.reason)
@@ -387,6 +388,18 @@ class Replanner:
         note = "; ".join([*how, *reasons])
         note = f"{note}; {check}" if check else note
         return self._log(t, cause, wall0, found.first_feasible_s, path_length(found.path), True, t_j, note)
+
+    def search_budget(self, latency: float) -> Budget:
+        """The budget of one replan search with a latency allowance of ``latency`` s.
+
+        ``planner.replan_max_samples`` set: a work budget of that many samples, scaled by ``latency /
+        settings.latency_s`` for the later, longer attempts (the flight is then the same on any machine);
+        else the wall-clock budget ``SEARCH_SHARE x latency``.
+        """
+        n = getattr(self.scn.planner, "replan_max_samples", None)
+        if n is None:
+            return Budget(seconds=SEARCH_SHARE * latency)
+        return Budget(samples=max(1, int(round(n * latency / self.settings.latency_s))))
 
     def _margin_for(self, want: float | str | None, t: float, start: np.ndarray, t_j: float) -> float | None:
         """The margin of an attempt: None (the mission's), a number, or ``"start"`` (:func:`start_margin`)."""

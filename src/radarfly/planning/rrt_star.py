@@ -38,10 +38,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from radarfly.errors import PlanningError
-from radarfly.planning.budget import lattice_fits, straight_line_valid
-from radarfly.planning.lattice import LatticeSearch, LazyLattice
+from radarfly.planning.budget import BudgetCeilingError, lattice_fits, straight_line_valid
+from radarfly.planning.diagnose import free_space_fill
+from radarfly.planning.lattice import LatticeSearch, lattice_for
 from radarfly.planning.sampling import Sampler
-from radarfly.planning.shortcut import polish
+from radarfly.planning.shortcut import CLEANUP_S, polish
 from radarfly.planning.tree import SearchTree, Tree, merge_trees
 from radarfly.planning.validity import EdgeCost, ValidityChecker, unit_ball_volume
 
@@ -56,7 +57,10 @@ class RRTStarOptions:
     time_budget_s: float = 1.0
     """Wall-clock budget of the search, s (the caller reserves time for the final polish within it)."""
     max_iterations: int = 200_000
-    """Samples drawn at most."""
+    """Samples drawn at most (anytime mode)."""
+    max_samples: int | None = None
+    """A work budget: the search stops after this many samples and never reads the clock to decide
+    anything (None: the anytime mode, limited by ``time_budget_s`` and ``max_iterations``)."""
     step_size: float = 60.0
     """Steering distance (longest RRT* edge), m."""
     goal_bias: float = 0.05
@@ -83,6 +87,10 @@ class RRTStarOptions:
     """Relative improvement of the best cost that triggers another injection."""
     min_segment: float = 5.0
     """Finest subdivision of the polish, m."""
+    candidate_segment: float = 40.0
+    """Finest subdivision of the lattice candidates' polish, m."""
+    candidate_sweeps: int = 2
+    """Relaxation sweeps per subdivision level of the lattice candidates' polish at most."""
 
 
 @dataclass
@@ -103,6 +111,9 @@ class RRTStarResult:
     """(seconds, best cost) at every improvement."""
     polish_time_s: float = 0.0
     """Longest single polish of an injection, s (a guide for the caller's final polish)."""
+    clock_cuts: list[str] = field(default_factory=list)
+    """Anytime mode: the phases other than the sampling that the clock cut short (empty: the plan is what
+    a work budget of ``iterations`` samples gives, bit for bit)."""
 
 
 class RRTStar:
@@ -147,19 +158,48 @@ class RRTStar:
         self._lattice_paths: list[np.ndarray] = []
         self.polished: tuple[float, np.ndarray] | None = None
         """(tree cost of the goal when injected, polished path) of the last injection."""
+        self.clock_cuts: list[str] = []
+        """Phases other than the sampling that the clock cut short (anytime mode only)."""
+        self._polish_end: float | None = None
+        self._ceiling: float | None = None
+        self.diagnose = True
+        """Whether a failure runs the diagnosis (:meth:`_failure_reason`); off in the diagnosis's rerun."""
+
+    @property
+    def is_work(self) -> bool:
+        """Whether the search runs on a work budget (``options.max_samples``)."""
+        return self.opt.max_samples is not None
+
+    @property
+    def sample_cap(self) -> int:
+        """Samples drawn at most: ``max_samples`` (work budget) or ``max_iterations``."""
+        return self.opt.max_samples if self.opt.max_samples is not None else self.opt.max_iterations
 
     # ---- driver ---------------------------------------------------------------------------------------
 
-    def solve(self, deadline: float | None = None) -> RRTStarResult:
+    def solve(
+        self, deadline: float | None = None, *, polish_end: float | None = None, ceiling: float | None = None
+    ) -> RRTStarResult:
         """Search until ``deadline`` (``time.perf_counter()``; default: now + budget) or the sample budget.
+
+        With a work budget (``options.max_samples``) ``deadline`` and ``polish_end`` are ignored: the search
+        draws its samples, every polish runs to its end, and ``ceiling`` (a ``time.perf_counter()`` value or
+        None) only stops it with :class:`~radarfly.planning.budget.BudgetCeilingError`. In the anytime mode
+        the polishes of the candidates and the injections are cut at ``polish_end`` at the latest (default:
+        ``deadline``); a cut is recorded in the result's ``clock_cuts``.
 
         Raises
         ------
         PlanningError
-            When no path is found within the budgets; the reason says which end seems enclosed.
+            When no path is found within the budgets; the reason says whether a flood fill over the free
+            space shows the start or the goal walled in, or how many samples a first path needs.
         """
         self.t_start = time.perf_counter()
-        deadline = self.t_start + self.opt.time_budget_s if deadline is None else deadline
+        if self.is_work:
+            deadline, self._polish_end, self._ceiling = None, None, ceiling
+        else:
+            deadline = self.t_start + self.opt.time_budget_s if deadline is None else deadline
+            self._polish_end = deadline if polish_end is None else max(polish_end, deadline)
         tree, goal = self._first_solution(deadline)
         first = time.perf_counter() - self.t_start
         self._record(tree.cost[goal])
@@ -174,10 +214,49 @@ class RRTStar:
             iterations=self.iterations,
             history=self.history,
             polish_time_s=self._polish_time,
+            clock_cuts=list(self.clock_cuts),
         )
 
-    def _out_of_budget(self, deadline: float) -> bool:
-        return time.perf_counter() >= deadline or self.iterations >= self.opt.max_iterations
+    def _out_of_budget(self, deadline: float | None) -> bool:
+        if self._ceiling is not None and time.perf_counter() >= self._ceiling:
+            raise BudgetCeilingError(
+                "the search",
+                self.iterations,
+                self.sample_cap,
+                self._ceiling - self.t_start,
+                time.perf_counter() - self.t_start,
+            )
+        if self.iterations >= self.sample_cap:
+            return True
+        return deadline is not None and time.perf_counter() >= deadline
+
+    def _batch_size(self) -> int:
+        """Samples of the next batch: a full batch, or what is left of the sample cap."""
+        return min(self.opt.batch_size, self.sample_cap - self.iterations)
+
+    def _polish(
+        self, path: np.ndarray, min_segment: float, until: float | None, what: str, sweeps: int = 60
+    ) -> np.ndarray:
+        """Polish ``path``: to its end with a work budget, else until ``until`` (a cut is recorded)."""
+        if self.is_work:
+            return polish(path, self.checker, self.cost, min_segment=min_segment, max_sweeps=sweeps)
+        assert until is not None
+        if time.perf_counter() >= until:
+            self.clock_cuts.append(what)
+            return path
+        cleanup = min(CLEANUP_S, 0.1 * self.opt.time_budget_s)  # past the deadline: a share of a small budget
+        out = polish(
+            path,
+            self.checker,
+            self.cost,
+            min_segment=min_segment,
+            deadline=until,
+            max_sweeps=sweeps,
+            cleanup_s=cleanup,
+        )
+        if time.perf_counter() >= until:
+            self.clock_cuts.append(what)
+        return out
 
     def _record(self, best: float) -> None:
         if not self.history or best < self.history[-1][1] - _EPS:
@@ -185,44 +264,57 @@ class RRTStar:
 
     # ---- phase 1: bidirectional connect ---------------------------------------------------------------
 
-    def _first_solution(self, deadline: float) -> tuple[SearchTree, int]:
+    def _first_solution(self, deadline: float | None) -> tuple[SearchTree, int]:
         s, g = self.start[None, :], self.goal[None, :]
         if straight_line_valid(self.checker, self.start, self.goal, deadline):
             tree = SearchTree(self.start)
             tree.add(g, np.array([0]), self.cost(s, g))
             return tree, 1
-        if self.opt.warm_start and lattice_fits(self.checker, deadline - time.perf_counter()):
-            until = time.perf_counter() + self.opt.warm_start_share * (deadline - time.perf_counter())
-            self._lattice = LazyLattice(self.checker).search(self.start, self.goal, self.cost.weight)
-            path = self._lattice.shortest(until)
+        if deadline is not None and time.perf_counter() >= deadline:
+            self.clock_cuts.append("straight line")
+        left = None if deadline is None else deadline - time.perf_counter()
+        if self.opt.warm_start and not lattice_fits(self.checker, left):
+            self.clock_cuts.append("lattice skipped")
+        elif self.opt.warm_start:
+            # The lattice may take up to warm_start_share of what is left of a small budget's search and at
+            # least its share of the search when the budget is large (its own cost is fixed, 10-20 ms).
+            until = None if left is None else time.perf_counter() + max(self.opt.warm_start_share, 0.9) * left
+            self._lattice = lattice_for(self.checker).search(self.start, self.goal, self.cost.weight)
+            path = self._lattice.shortest(math.inf if until is None else until)
+            if until is not None and path is None and time.perf_counter() >= until:
+                self.clock_cuts.append("lattice")
             if path is not None:
                 self._lattice_paths = [path]
                 return self._chain_tree(path)
             self._lattice = None
         return self._bidirectional(deadline)
 
-    def _seed_candidates(self, tree: SearchTree, goal: int, deadline: float) -> None:
+    def _seed_candidates(self, tree: SearchTree, goal: int) -> None:
         """Polish the lattice paths and hang them all in the tree.
 
         The first lattice path and up to ``alternatives`` of other homotopy classes: the goal then starts
-        from the best taut path of the classes the lattice sees. Each candidate gets an equal share of the
-        time left before ``deadline``.
+        from the best taut path of the classes the lattice sees. A fixed amount of work (each polish runs to
+        its end), cut only by the anytime mode's polish deadline.
         """
         if self._lattice is None:
             return
+        end = self._polish_end
         for i in range(self.opt.alternatives + 1):
-            now = time.perf_counter()
-            if now >= deadline:
+            if end is not None and time.perf_counter() >= end:
+                self.clock_cuts.append("candidates")
                 return
             if i > 0:
                 self._lattice.block_corridor(self._lattice_paths[-1], 4.0 * self._lattice.lattice.spacing)
-                path = self._lattice.shortest(deadline)
+                path = self._lattice.shortest(math.inf if end is None else end)
                 if path is None:
+                    if end is not None and time.perf_counter() >= end:
+                        self.clock_cuts.append("candidates")
                     return
                 self._lattice_paths.append(path)
-            share = now + (deadline - now) / (self.opt.alternatives + 1 - i)
             path = self._lattice_paths[-1]
-            tight = polish(path, self.checker, self.cost, min_segment=10.0, deadline=share)
+            tight = self._polish(
+                path, self.opt.candidate_segment, end, "candidate polish", self.opt.candidate_sweeps
+            )
             self._hang(tree, goal, tight)
 
     def _hang(self, tree: SearchTree, goal: int, path: np.ndarray) -> None:
@@ -250,13 +342,13 @@ class RRTStar:
         tree.add(pts, np.concatenate([[root], np.arange(first, first + len(pts) - 1)]), c)
         return tree.n - 1
 
-    def _bidirectional(self, deadline: float) -> tuple[SearchTree, int]:
+    def _bidirectional(self, deadline: float | None) -> tuple[SearchTree, int]:
         """Run the RRT-Connect-style search of the module docstring."""
         trees = [SearchTree(self.start), SearchTree(self.goal)]
         side = 0
         while not self._out_of_budget(deadline):
             grow, other = trees[side], trees[1 - side]
-            q = self.sampler.uniform(self.opt.batch_size)
+            q = self.sampler.uniform(self._batch_size())
             q[self.rng.uniform(size=len(q)) < self.opt.goal_bias] = other.pos[0]
             self.iterations += len(q)
             tips = self._extend(grow, q)
@@ -265,7 +357,7 @@ class RRTStar:
                 if hit is not None:
                     return self._join(trees, side, *hit)
             side = 1 - side
-        raise PlanningError(self._failure_reason(trees, deadline))
+        raise PlanningError(self._failure_reason() if self.diagnose else "no first path")
 
     def _extend(self, tree: SearchTree, q: np.ndarray) -> np.ndarray:
         """Grow ``tree`` from its nearest nodes towards ``q`` as far as valid; returns the new tip nodes."""
@@ -346,36 +438,25 @@ class RRTStar:
             return merge_trees(start_tree, goal_tree, tip, node, edge)
         return merge_trees(start_tree, goal_tree, node, tip, edge)
 
-    def _failure_reason(self, trees: list[SearchTree], deadline: float) -> str:
+    def _failure_reason(self) -> str:
+        """Why the first phase found no path: an end walled in (shown by a flood fill) or the budget.
+
+        The flood fill (:func:`~radarfly.planning.diagnose.free_space_fill`) runs after the budget; when it
+        connects the ends, a work-budget rerun of the first phase (:func:`first_path_samples`) measures
+        the samples and seconds a first path needs here.
+        """
         elapsed = time.perf_counter() - self.t_start
-        why = "time budget" if time.perf_counter() >= deadline else "iteration budget"
-        if self.iterations == 0:  # nothing was searched: no tree says anything about the ends
-            return (
-                f"no sample drawn within the {why}: the search had {elapsed:.2f} s after the set-up "
-                "(the straight line and the lattice took it)"
-            )
-        reach = []
-        for name, t, root in (("start", trees[0], self.start), ("goal", trees[1], self.goal)):
-            spread = float(np.max(np.linalg.norm(t.pos[: t.n] - root, axis=1))) if t.n > 1 else 0.0
-            reach.append((spread, name, t.n))
-        (s_small, name_small, n_small), (s_big, _name_big, _n_big) = sorted(reach)
-        hint = ""
-        # A heuristic, hence "looks": the enclosed end's tree stalls - it reaches less than half as far and
-        # holds less than half as many nodes as the other (one whose every extension fails stays at 1 node).
-        if (s_small < 0.5 * max(s_big, 1e-9) and n_small < 0.5 * _n_big) or n_small <= 1:
-            hint = (
-                f"; the {name_small} looks enclosed: its tree has {n_small} nodes reaching only "
-                f"{s_small:.0f} m from it (radar coverage + margin, terrain + clearance or the bounds "
-                "wall it in)"
-            )
-        return (
-            f"no valid path from start to goal within the {why} ({elapsed:.2f} s, {self.iterations} samples; "
-            f"trees of {trees[0].n} and {trees[1].n} nodes){hint}"
-        )
+        fill = free_space_fill(self.checker, self.start, self.goal)
+        end = fill.walled
+        if end is not None:
+            return f"no valid path from start to goal: {fill.describe(end)}"
+        drawn = f"{self.iterations} samples in {elapsed:.3f} s"
+        need = first_path_samples(self.checker, self.cost, self.start, self.goal, self.opt)
+        return f"no valid path from start to goal: budget too small: {drawn}; {need}"
 
     # ---- phase 2: RRT* --------------------------------------------------------------------------------
 
-    def _optimise(self, tree: SearchTree, goal: int, deadline: float) -> None:
+    def _optimise(self, tree: SearchTree, goal: int, deadline: float | None) -> None:
         volume = self.checker.free_volume(self.rng)
         gamma = (
             self.opt.rewire_factor
@@ -383,15 +464,19 @@ class RRTStar:
             * (4.0 / 3.0) ** (1.0 / 3.0)
             * (volume / unit_ball_volume(3)) ** (1 / 3)
         )
-        self._seed_candidates(tree, goal, time.perf_counter() + 0.4 * (deadline - time.perf_counter()))
+        self._seed_candidates(tree, goal)
         injected = np.inf
-        while not self._out_of_budget(deadline):
+        while True:
             best = float(tree.cost[goal])
+            # A pending injection comes before the stop test, so a search stopped by the clock after K
+            # samples has done what a work budget of K samples does (the replay of Plan.info["samples"]).
             if self.opt.inject and best < injected * (1.0 - self.opt.inject_gain):
-                injected = self._inject(tree, goal, deadline)
+                injected = self._inject(tree, goal)
                 self._record(tree.cost[goal])
                 continue
-            q = self.sampler.informed(self.opt.batch_size, best)
+            if self._out_of_budget(deadline):
+                return
+            q = self.sampler.informed(self._batch_size(), best)
             self.iterations += len(q)
             self._batch(tree, goal, q, gamma)
             self._record(tree.cost[goal])
@@ -471,16 +556,14 @@ class RRTStar:
                 if tree.cost[new] + edge[s] < tree.cost[j] - _EPS:
                     tree.set_parent(j, new, float(edge[s]))
 
-    def _inject(self, tree: SearchTree, goal: int, deadline: float) -> float:
+    def _inject(self, tree: SearchTree, goal: int) -> float:
         """Polish the best path and hang it in the tree as a chain that ends at the goal.
 
         Returns the best cost after; the polished path is kept as :attr:`polished`.
         """
         t = time.perf_counter()
         path = tree.pos[tree.path_to(goal)]
-        tight = polish(
-            path, self.checker, self.cost, min_segment=self.opt.min_segment, deadline=t + 0.3 * (deadline - t)
-        )
+        tight = self._polish(path, self.opt.min_segment, self._polish_end, "injection polish")
         self._polish_time = max(self._polish_time, time.perf_counter() - t)
         tight_cost = self.cost.path(tight)
         self._hang(tree, goal, tight)
@@ -495,3 +578,36 @@ def chain_points(a: np.ndarray, b: np.ndarray, spacing: float) -> np.ndarray:
     length = float(np.linalg.norm(d))
     k = np.arange(1, max(int(math.ceil(length / spacing - 1e-9)), 1))
     return np.vstack([a + np.outer(k * spacing / max(length, 1e-300), d), b[None, :]])
+
+
+#: Samples the diagnosis's rerun of the first phase draws at most (:func:`first_path_samples`).
+DIAGNOSIS_SAMPLES = 20_000
+
+
+def first_path_samples(
+    checker: ValidityChecker,
+    cost: EdgeCost,
+    start: np.ndarray,
+    goal: np.ndarray,
+    options: RRTStarOptions,
+    cap: int = DIAGNOSIS_SAMPLES,
+) -> str:
+    """Measure what a first path needs here: a work-budget rerun of the first phase (seed 0, ``cap``).
+
+    Returns the clause of the failure message: samples and seconds to the first path (the lattice warm
+    start's when it finds one: 0 samples), or that ``cap`` samples found none.
+    """
+    opts = RRTStarOptions(**{**options.__dict__, "max_samples": cap})
+    probe = RRTStar(checker, cost, start, goal, opts, np.random.default_rng(0))
+    probe.diagnose = False
+    probe.t_start = time.perf_counter()
+    how = f"measured by a rerun of the first phase on a work budget of {cap} samples, seed 0"
+    try:
+        probe._first_solution(None)
+    except PlanningError:
+        return f"a first path here needs more than {cap} samples ({how}: none found)"
+    took = time.perf_counter() - probe.t_start
+    via = "the lattice warm start" if probe._lattice is not None else "the bidirectional search"
+    return (
+        f"a first path here needs about {probe.iterations} samples and {took:.3f} s ({how}; {via} found it)"
+    )

@@ -222,6 +222,7 @@ def taut_string(
     deadline: float | None = None,
     tol: float = 1e-5,
     max_sweeps: int = 60,
+    cleanup_s: float = CLEANUP_S,
 ) -> np.ndarray:
     """Pull a valid polyline tight within its homotopy class (see the module docstring).
 
@@ -240,6 +241,8 @@ def taut_string(
         Relative cost decrease per sweep below which a subdivision level is finished.
     max_sweeps
         Sweeps per subdivision level at most.
+    cleanup_s
+        Seconds past ``deadline`` spent removing the vertices the subdivision left.
 
     Returns
     -------
@@ -256,7 +259,7 @@ def taut_string(
         for _ in range(max_sweeps):
             if _deadline_passed(deadline):
                 # Past the deadline: drop the redundant subdivision vertices for at most CLEANUP_S more.
-                return remove_vertices(p, checker, cost, time.perf_counter() + CLEANUP_S)
+                return remove_vertices(p, checker, cost, time.perf_counter() + cleanup_s)
             moved = _relax_sweep(p, checker, cost, active, deadline)
             # A vertex is worth another try if it or a neighbour moved.
             active = moved.copy()
@@ -279,15 +282,26 @@ def polish(
     *,
     min_segment: float = 5.0,
     deadline: float | None = None,
+    max_sweeps: int = 60,
+    cleanup_s: float = CLEANUP_S,
 ) -> np.ndarray:
     """:func:`shortcut`, :func:`taut_string` and, with an exposure weight, :func:`descend`.
 
-    The result is valid and no costlier than ``path``.
+    The result is valid and no costlier than ``path``. Without ``deadline`` it is a fixed amount of work
+    (``max_sweeps`` relaxation sweeps per subdivision level at most): the same path in, the same path out.
     """
     p = shortcut(path, checker, cost, deadline)
     if _deadline_passed(deadline):
         return p
-    p = taut_string(p, checker, cost, min_segment=min_segment, deadline=deadline)
+    p = taut_string(
+        p,
+        checker,
+        cost,
+        min_segment=min_segment,
+        deadline=deadline,
+        max_sweeps=max_sweeps,
+        cleanup_s=cleanup_s,
+    )
     if cost.weight > 0.0 and not _deadline_passed(deadline):
         p = descend(p, checker, cost, deadline=deadline)
     return p
