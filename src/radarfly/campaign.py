@@ -75,7 +75,7 @@ class CampaignSpec:
     drag: float = 0.25
     """Linear drag coefficient used with the wind, N s/m."""
     planner_iterations: int = 3000
-    """RRT* sample budget of each flight (deterministic, unlike a time budget)."""
+    """RRT* work budget of each flight (``planner.max_samples``: deterministic, unlike a time budget)."""
     threats: bool = False
     """Draw pop-ups and movers too (issue 13; :func:`draw_threats`)."""
     n_popups: tuple[int, int] = (1, 2)
@@ -117,11 +117,7 @@ def random_scenario(
     if template is not None:
         d = copy.deepcopy(template)
         d.pop("source", None)
-        d["planner"] = {
-            **d.get("planner", {}),
-            "time_budget_s": 600.0,
-            "max_iterations": spec.planner_iterations,
-        }
+        d["planner"] = {**d.get("planner", {}), "max_samples": spec.planner_iterations}
     else:
         d = _random_world(rng, spec)
     wind_speed = float(rng.uniform(0.0, spec.wind_max))
@@ -201,9 +197,9 @@ def _random_world(rng: np.random.Generator, spec: CampaignSpec) -> dict[str, Any
             "clearance": 10.0,
             "margin": 10.0,
         },
-        # An iteration budget, not a time budget: a flight must not depend on how loaded its worker is
-        # (the same campaign seed gives the same metrics on any machine, local or Dask).
-        "planner": {"time_budget_s": 600.0, "max_iterations": spec.planner_iterations},
+        # A work budget, not a time budget: a flight must not depend on how loaded its worker is (the same
+        # campaign seed gives the same rows on any machine, local or Dask; the replanner's too, by default).
+        "planner": {"max_samples": spec.planner_iterations},
     }
 
 

@@ -135,10 +135,11 @@ class PlannerConfig(_Model):
     ``BudgetCeilingError`` instead of returning a shorter search's plan."""
     max_iterations: Annotated[int, Field(gt=0, le=10_000_000)] = 200_000
     """Samples drawn at most in the anytime mode."""
-    replan_max_samples: Annotated[int, Field(gt=0, le=10_000_000)] | None = None
-    """A work budget for each search of the online replanner (threats that appear or move): it stops after
-    this many samples and polishes to the end, so a flight with threats is the same on any machine (None:
-    the wall-clock budget of ``LATENCY_S`` x ``SEARCH_SHARE``, 40 ms, docs/planner.md "Replanning")."""
+    replan_max_samples: Annotated[int, Field(gt=0, le=10_000_000)] | None = 240
+    """A work budget for each search of the online replanner (threats that appear or move): its first
+    attempt stops after this many samples (a later, longer attempt after this many x its longer latency
+    allowance / the first's) and polishes to the end, so a flight with threats is the same on any machine.
+    None: the wall-clock budget of the latency allowance x ``SEARCH_SHARE`` (40 ms), load-dependent."""
     goal_bias: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.05
     """Probability of sampling the goal."""
     step_size: PositiveLength = 60.0

@@ -101,10 +101,16 @@ class RunProgress:
     # ---- planning ----------------------------------------------------------------------------------
 
     @contextmanager
-    def planning(self, name: str, backend: str, budget_s: float) -> Iterator[None]:
-        """Show a bar over the planner's time budget while the block runs."""
+    def planning(
+        self, name: str, backend: str, budget_s: float | None, samples: int | None = None
+    ) -> Iterator[None]:
+        """Show a bar over the planner's time budget (a work budget of ``samples``: a pulse) while it runs."""
+        detail = f"budget {samples} samples" if samples is not None else f"budget {budget_s:g} s"
         task = self.progress.add_task(
-            f"planning {name} ({backend})", total=None, budget=budget_s, detail=f"budget {budget_s:g} s"
+            f"planning {name} ({backend})",
+            total=None,
+            budget=None if samples is not None else budget_s,
+            detail=detail,
         )
         try:
             yield
@@ -150,3 +156,11 @@ def check_budget_and_seed(args: Any) -> None:
         raise ScenarioError("--budget", f"must be a number of seconds in (0, 3600], got {budget}")
     if args.seed is not None and args.seed < 0:
         raise ScenarioError("--seed", f"must be >= 0, got {args.seed}")
+
+
+def plan_budget(scn: Any, budget_s: float | None = None) -> tuple[float | None, int | None]:
+    """``(seconds, samples)`` of the plan a command makes: ``--budget`` S, else the scenario's budget."""
+    from radarfly.planning.budget import resolve_budget
+
+    b = resolve_budget(scn.planner, budget_s)
+    return b.seconds, b.samples

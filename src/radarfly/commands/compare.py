@@ -62,7 +62,7 @@ def _split(s: str) -> list[str]:
 def run(args: argparse.Namespace) -> int:
     """Plan once, fly each, tabulate; exit 1 when a flight failed."""
     import radarfly as rf
-    from radarfly.commands._console import RunProgress
+    from radarfly.commands._console import RunProgress, plan_budget
     from radarfly.compare import compare, overlay_figure, parse_entries, with_disturbance, write_tables
     from radarfly.scenario import load_scenario
 
@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
 
     world = rf.World.from_scenario(scn)
     with RunProgress(console) as bar:
-        with bar.planning(scn.name, scn.planner.backend, float(scn.planner.time_budget_s)):
+        with bar.planning(scn.name, scn.planner.backend, *plan_budget(scn)):
             # rf.plan, or against the radars known at take-off when some appear or move (issue 13)
             plan = mission_plan(scn, seed=args.seed, world=world)
         bar.overall(len(entries), "flights")

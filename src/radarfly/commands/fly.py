@@ -93,17 +93,18 @@ def _run(args: argparse.Namespace) -> int:
 
 def _run_mission(args: argparse.Namespace, scn: Any, controller: str, console: Console) -> int:
     import radarfly as rf
-    from radarfly.commands._console import RunProgress
+    from radarfly.commands._console import RunProgress, plan_budget
     from radarfly.mission import fly_mission, write_outputs
     from radarfly.pipeline import mission_plan
 
     out = Path(args.out) if args.out else Path("out") / scn.name / f"{controller}-mission"
     world = rf.World.from_scenario(scn)
-    budget = float(scn.planner.time_budget_s if args.budget is None else args.budget)
     with RunProgress(console) as bar:
-        with bar.planning(scn.name, scn.planner.backend, budget):
+        with bar.planning(scn.name, scn.planner.backend, *plan_budget(scn, args.budget)):
             # rf.plan, or against the radars known at take-off when some appear or move (issue 13)
-            plan = mission_plan(scn, seed=args.seed, time_budget_s=budget, world=world)  # PlanningError: 1
+            plan = mission_plan(
+                scn, seed=args.seed, time_budget_s=args.budget, world=world
+            )  # PlanningError: 1
         label = f"{controller} (est. {flight_estimate(console, scn, plan.length)})"
         mission = fly_mission(
             scn, controller, seed=args.seed, world=world, plan=plan, progress=bar.flight(label)

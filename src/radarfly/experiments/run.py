@@ -36,13 +36,16 @@ from radarfly.experiments.records import (
 )
 from radarfly.parallel import process_map
 from radarfly.pipeline import prepare_mission
+from radarfly.planning.budget import resolve_budget
 from radarfly.provenance import commit_description, machine_description
 
 
 class Feedback(Protocol):
     """What :func:`run_paper` reports progress to (``radarfly.commands._console.RunProgress`` is one)."""
 
-    def planning(self, name: str, backend: str, budget_s: float) -> AbstractContextManager[None]:
+    def planning(
+        self, name: str, backend: str, budget_s: float | None, samples: int | None = None
+    ) -> AbstractContextManager[None]:
         """Context around one planning call."""
 
     def flight(self, label: str) -> Callable[[float, float], None]:
@@ -117,6 +120,12 @@ def fly_group(group: FlightGroup, world: Any = None, feedback: Feedback | None =
     return out
 
 
+def plan_budget(scn: Any) -> tuple[float | None, int | None]:
+    """``(seconds, samples)`` of a layout's plan: the scenario's budget (a work budget by default)."""
+    b = resolve_budget(scn.planner)
+    return b.seconds, b.samples
+
+
 def prepare_layout(lay: Layout, folder: Path, feedback: Feedback | None = None) -> LayoutRun:
     """Load a layout's scenario and prepare its mission once; every flight of the layout reuses it.
 
@@ -126,11 +135,7 @@ def prepare_layout(lay: Layout, folder: Path, feedback: Feedback | None = None) 
     import radarfly as rf
 
     scn = rf.load_scenario(folder / lay.file)
-    ctx = (
-        feedback.planning(lay.name, scn.planner.backend, float(scn.planner.time_budget_s))
-        if feedback
-        else nullcontext()
-    )
+    ctx = feedback.planning(lay.name, scn.planner.backend, *plan_budget(scn)) if feedback else nullcontext()
     with ctx:
         prep = prepare_mission(scn)
     return LayoutRun(lay, scn, prep.world, prep.plan, prep.trajectory)

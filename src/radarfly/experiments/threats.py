@@ -71,7 +71,7 @@ def flat_threat_scenario(
     start: list,
     goal: list,
     *,
-    time_budget_s: float = 0.5,
+    max_samples: int = 600,
     **extra: Any,
 ) -> Any:
     """A threat layout on flat ground: 10 m clearance and margin, 10 m/s cruise; ``extra``: more tables."""
@@ -86,7 +86,7 @@ def flat_threat_scenario(
             "radars": radars,
             "mission": {"start": start, "goal": goal, "clearance": 10.0, "margin": 10.0},
             "trajectory": {"v_max": 10.0, "a_max": 3.0},
-            "planner": {"time_budget_s": time_budget_s},
+            "planner": {"max_samples": max_samples},  # a work budget: the same plan on any machine
             **extra,
         }
     )

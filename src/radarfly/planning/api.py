@@ -163,7 +163,7 @@ def plan(
     runner = planner_backend(name)
     if all_threats:
         scn = static_picture(scn)
-        world = None if world is None or not threats_present(world) else world
+        world = None if world is not None and threats_present(world) else world  # rebuilt: all still
     world = World.from_scenario(scn) if world is None else world
     if not all_threats and threats_present(world):  # the take-off picture: planning/repair.py
         from radarfly.planning.repair import initial_plan

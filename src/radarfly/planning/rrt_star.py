@@ -87,6 +87,8 @@ class RRTStarOptions:
     """Relative improvement of the best cost that triggers another injection."""
     min_segment: float = 5.0
     """Finest subdivision of the polish, m."""
+    polish_sweeps: int = 60
+    """Relaxation sweeps per subdivision level of an injection's polish at most."""
     candidate_segment: float = 40.0
     """Finest subdivision of the lattice candidates' polish, m."""
     candidate_sweeps: int = 2
@@ -235,11 +237,24 @@ class RRTStar:
         return min(self.opt.batch_size, self.sample_cap - self.iterations)
 
     def _polish(
-        self, path: np.ndarray, min_segment: float, until: float | None, what: str, sweeps: int = 60
+        self,
+        path: np.ndarray,
+        min_segment: float,
+        until: float | None,
+        what: str,
+        sweeps: int = 60,
+        descend: int = 40,
     ) -> np.ndarray:
         """Polish ``path``: to its end with a work budget, else until ``until`` (a cut is recorded)."""
         if self.is_work:
-            return polish(path, self.checker, self.cost, min_segment=min_segment, max_sweeps=sweeps)
+            return polish(
+                path,
+                self.checker,
+                self.cost,
+                min_segment=min_segment,
+                max_sweeps=sweeps,
+                descend_sweeps=descend,
+            )
         assert until is not None
         if time.perf_counter() >= until:
             self.clock_cuts.append(what)
@@ -253,6 +268,7 @@ class RRTStar:
             deadline=until,
             max_sweeps=sweeps,
             cleanup_s=cleanup,
+            descend_sweeps=descend,
         )
         if time.perf_counter() >= until:
             self.clock_cuts.append(what)
@@ -312,8 +328,9 @@ class RRTStar:
                     return
                 self._lattice_paths.append(path)
             path = self._lattice_paths[-1]
+            # the candidates only seed the tree: a short taut string, no descent (the injections do that)
             tight = self._polish(
-                path, self.opt.candidate_segment, end, "candidate polish", self.opt.candidate_sweeps
+                path, self.opt.candidate_segment, end, "candidate polish", self.opt.candidate_sweeps, 0
             )
             self._hang(tree, goal, tight)
 
@@ -563,7 +580,9 @@ class RRTStar:
         """
         t = time.perf_counter()
         path = tree.pos[tree.path_to(goal)]
-        tight = self._polish(path, self.opt.min_segment, self._polish_end, "injection polish")
+        tight = self._polish(
+            path, self.opt.min_segment, self._polish_end, "injection polish", self.opt.polish_sweeps
+        )
         self._polish_time = max(self._polish_time, time.perf_counter() - t)
         tight_cost = self.cost.path(tight)
         self._hang(tree, goal, tight)

@@ -284,11 +284,13 @@ def polish(
     deadline: float | None = None,
     max_sweeps: int = 60,
     cleanup_s: float = CLEANUP_S,
+    descend_sweeps: int = 40,
 ) -> np.ndarray:
     """:func:`shortcut`, :func:`taut_string` and, with an exposure weight, :func:`descend`.
 
     The result is valid and no costlier than ``path``. Without ``deadline`` it is a fixed amount of work
-    (``max_sweeps`` relaxation sweeps per subdivision level at most): the same path in, the same path out.
+    (``max_sweeps`` relaxation sweeps per subdivision level, ``descend_sweeps`` descent sweeps at most; 0:
+    no descent): the same path in, the same path out.
     """
     p = shortcut(path, checker, cost, deadline)
     if _deadline_passed(deadline):
@@ -302,8 +304,8 @@ def polish(
         max_sweeps=max_sweeps,
         cleanup_s=cleanup_s,
     )
-    if cost.weight > 0.0 and not _deadline_passed(deadline):
-        p = descend(p, checker, cost, deadline=deadline)
+    if cost.weight > 0.0 and descend_sweeps > 0 and not _deadline_passed(deadline):
+        p = descend(p, checker, cost, deadline=deadline, max_sweeps=descend_sweeps)
     return p
 
 
