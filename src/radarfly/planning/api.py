@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from radarfly.errors import PlanningError
-from radarfly.planning.budget import SetupTimeoutError, resolve_budget
+from radarfly.planning.budget import BudgetCeilingError, SetupTimeoutError, resolve_budget
 from radarfly.planning.picture import static_picture
 from radarfly.planning.problem import BackendResult, Problem, make_problem
 from radarfly.planning.registry import planner_backend
@@ -189,6 +189,8 @@ def plan(
         )
     try:
         result = runner(problem, t0)
+    except BudgetCeilingError:
+        raise
     except PlanningError as exc:
         raise PlanningError(f"{exc.reason} [set-up took {setup:.2f} s]", partial=exc.partial) from None
     elapsed = time.perf_counter() - t0

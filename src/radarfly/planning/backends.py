@@ -58,7 +58,12 @@ def run_rrtstar(problem: Problem, t0: float) -> BackendResult:
         reserve = polish_reserve(problem.budget_s)
         end, ceiling = t0 + problem.budget_s, None
     planner = RRTStar(problem.checker, problem.cost, problem.start, problem.goal, opts, problem.rng)
-    found = planner.solve(deadline=None if end is None else end - reserve, polish_end=end, ceiling=ceiling)
+    found = planner.solve(
+        deadline=None if end is None else end - reserve,
+        polish_end=end,
+        ceiling=ceiling,
+        ceiling_s=float(budget.ceiling_s or 0.0),
+    )
     search_end = time.perf_counter() - t0
     if planner.polished is not None and planner.polished[0] <= found.cost + 1e-9:
         smooth = planner.polished[1]  # no better path since the last injection: it is already polished
@@ -67,12 +72,12 @@ def run_rrtstar(problem: Problem, t0: float) -> BackendResult:
         # a 50 km line into 5 m pieces would take longer than a small budget).
         smooth = found.path
     else:
-        smooth = polish(
+        smooth = polish(  # a work budget: to its end (the ceiling only stops it to raise below)
             found.path,
             problem.checker,
             problem.cost,
             min_segment=opts.min_segment,
-            deadline=end,
+            deadline=end if end is not None else ceiling,
             cleanup_s=min(CLEANUP_S, 0.1 * problem.budget_s),
         )
         if end is not None and time.perf_counter() >= end:

@@ -134,8 +134,8 @@ class Budget:
             raise ValueError("a budget is either seconds (anytime) or samples (work), not both or neither")
         if self.seconds is not None and not self.seconds > 0.0:
             raise ValueError(f"time_budget_s must be > 0, got {self.seconds}")
-        if self.samples is not None and not self.samples > 0:
-            raise ValueError(f"max_samples must be > 0, got {self.samples}")
+        if self.samples is not None and not self.samples >= 0:  # 0: the replay of a plan that drew none
+            raise ValueError(f"max_samples must be >= 0, got {self.samples}")
         if self.ceiling_s is not None and not self.ceiling_s > 0.0:
             raise ValueError(f"max_wall_s must be > 0, got {self.ceiling_s}")
 

@@ -164,6 +164,8 @@ class RRTStar:
         """Phases other than the sampling that the clock cut short (anytime mode only)."""
         self._polish_end: float | None = None
         self._ceiling: float | None = None
+        self.ceiling_s = 0.0
+        """A work budget's ceiling as the plan's setting, s (for messages)."""
         self.diagnose = True
         """Whether a failure runs the diagnosis (:meth:`_failure_reason`); off in the diagnosis's rerun."""
 
@@ -180,7 +182,12 @@ class RRTStar:
     # ---- driver ---------------------------------------------------------------------------------------
 
     def solve(
-        self, deadline: float | None = None, *, polish_end: float | None = None, ceiling: float | None = None
+        self,
+        deadline: float | None = None,
+        *,
+        polish_end: float | None = None,
+        ceiling: float | None = None,
+        ceiling_s: float = 0.0,
     ) -> RRTStarResult:
         """Search until ``deadline`` (``time.perf_counter()``; default: now + budget) or the sample budget.
 
@@ -199,6 +206,7 @@ class RRTStar:
         self.t_start = time.perf_counter()
         if self.is_work:
             deadline, self._polish_end, self._ceiling = None, None, ceiling
+            self.ceiling_s = ceiling_s
         else:
             deadline = self.t_start + self.opt.time_budget_s if deadline is None else deadline
             self._polish_end = deadline if polish_end is None else max(polish_end, deadline)
@@ -219,15 +227,19 @@ class RRTStar:
             clock_cuts=list(self.clock_cuts),
         )
 
-    def _out_of_budget(self, deadline: float | None) -> bool:
+    def check_ceiling(self, what: str = "the search") -> None:
+        """Raise :class:`~radarfly.planning.budget.BudgetCeilingError` when a work budget's ceiling passed."""
         if self._ceiling is not None and time.perf_counter() >= self._ceiling:
             raise BudgetCeilingError(
-                "the search",
+                what,
                 self.iterations,
                 self.sample_cap,
-                self._ceiling - self.t_start,
-                time.perf_counter() - self.t_start,
+                self.ceiling_s,
+                time.perf_counter() - self._ceiling + self.ceiling_s,
             )
+
+    def _out_of_budget(self, deadline: float | None) -> bool:
+        self.check_ceiling()
         if self.iterations >= self.sample_cap:
             return True
         return deadline is not None and time.perf_counter() >= deadline
@@ -246,15 +258,18 @@ class RRTStar:
         descend: int = 40,
     ) -> np.ndarray:
         """Polish ``path``: to its end with a work budget, else until ``until`` (a cut is recorded)."""
-        if self.is_work:
-            return polish(
+        if self.is_work:  # to its end; the ceiling only stops it to raise
+            out = polish(
                 path,
                 self.checker,
                 self.cost,
                 min_segment=min_segment,
+                deadline=self._ceiling,
                 max_sweeps=sweeps,
                 descend_sweeps=descend,
             )
+            self.check_ceiling(f"the {what}")
+            return out
         assert until is not None
         if time.perf_counter() >= until:
             self.clock_cuts.append(what)
@@ -296,7 +311,8 @@ class RRTStar:
             # least its share of the search when the budget is large (its own cost is fixed, 10-20 ms).
             until = None if left is None else time.perf_counter() + max(self.opt.warm_start_share, 0.9) * left
             self._lattice = lattice_for(self.checker).search(self.start, self.goal, self.cost.weight)
-            path = self._lattice.shortest(math.inf if until is None else until)
+            path = self._lattice.shortest(until if until is not None else self._ceiling or math.inf)
+            self.check_ceiling("the lattice warm start")
             if until is not None and path is None and time.perf_counter() >= until:
                 self.clock_cuts.append("lattice")
             if path is not None:
