@@ -13,6 +13,7 @@ import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -261,16 +262,19 @@ def results_markdown(run: PaperRun, figures: dict[str, Path], md_dir: Path) -> s
         "",
         "## Setup",
         "",
-        "- **Layouts** (planned once each by RRT* with the scenario's seed and time budget; every "
-        "flight of a "
-        "layout flies that same plan and trajectory object):",
+        "- **Layouts** (planned once each by RRT* with the scenario's seed and budget - a work budget of "
+        "`planner.max_samples` samples, so the same plan on any machine; every flight of a layout flies "
+        "that same plan and trajectory object; plan hash: the first 12 hex digits of the SHA-256 of the "
+        "waypoints' float64 bytes, the same on a rerun that planned the same):",
         "",
-        "| layout | what | radars | plan length [m] | trajectory [s] | plan exposure [m] | planning [s] |",
-        "|---|---|---:|---:|---:|---:|---:|",
+        "| layout | what | radars | budget | plan hash | plan length [m] | trajectory [s] "
+        "| plan exposure [m] | planning [s] |",
+        "|---|---|---:|---|---|---:|---:|---:|---:|",
     ]
     for lr in run.layouts:
         lines.append(
-            f"| {lr.layout.name} | {lr.layout.description} | {len(lr.world.radars)} | {lr.plan.length:.0f} "
+            f"| {lr.layout.name} | {lr.layout.description} | {len(lr.world.radars)} | {budget_text(lr.plan)} "
+            f"| `{plan_hash(lr.plan.waypoints)}` | {lr.plan.length:.0f} "
             f"| {lr.trajectory.duration:.1f} | {lr.plan.exposure:.1f} | {lr.plan.planning_time_s:.2f} |"
         )
     lines += [
@@ -394,8 +398,10 @@ def results_markdown(run: PaperRun, figures: dict[str, Path], md_dir: Path) -> s
     lines += [
         "",
         "How to reproduce: `radarfly paper` (add `--jobs 2` to use two processes; step times then "
-        "share the CPU). The planner is anytime and limited by its time budget, so a rerun on a busier "
-        "machine can find a slightly different path; the flights on a given plan are deterministic.",
+        "share the CPU). Every plan here stops on a work budget (`planner.max_samples`, the replanner's "
+        "`planner.replan_max_samples`), so a rerun on any machine, under any load and with any `--jobs`, "
+        "plans the same paths (the plan hashes above) and flies the same flights; only the wall times "
+        "(planning, step times, real-time factors, replan latencies) and the date differ.",
         "",
     ]
     return "\n".join(lines)
@@ -414,4 +420,28 @@ def write_results(run: PaperRun, md_path: str | Path, img_dir: str | Path | None
     return [md, *figures.values()]
 
 
-__all__ = ["K_MAX_DIAGNOSIS", "claims_table", "results_markdown", "write_results"]
+__all__ = [
+    "K_MAX_DIAGNOSIS",
+    "budget_text",
+    "claims_table",
+    "plan_hash",
+    "results_markdown",
+    "write_results",
+]
+
+
+def plan_hash(waypoints: Any) -> str:
+    """The first 12 hex digits of the SHA-256 of the waypoints' float64 bytes (C order)."""
+    import hashlib
+
+    data = np.ascontiguousarray(np.asarray(waypoints, dtype=np.float64)).tobytes()
+    return hashlib.sha256(data).hexdigest()[:12]
+
+
+def budget_text(plan: Any) -> str:
+    """``"600 samples"`` (a work budget) or ``"1 s (anytime)"`` from a plan's info."""
+    info = getattr(plan, "info", {}) or {}
+    if info.get("budget") == "work":
+        return f"{info.get('samples', plan.iterations)} samples"
+    seconds = info.get("budget_s")
+    return f"{seconds:g} s (anytime)" if seconds is not None else "-"
