@@ -140,3 +140,23 @@ def test_a_campaign_gives_the_same_rows_on_one_and_two_workers(tmp_path: Path) -
     assert [r["index"] for r in sorted(one, key=lambda r: r["index"])] == list(range(8))
     assert physics(one) == physics(two)
     assert all(r["status"] == "ok" for r in one), [r["reason"] for r in one]
+
+
+def test_plan_is_the_takeoff_plan_fly_flies_and_all_threats_plans_every_radar() -> None:
+    from radarfly.experiments.threats import threat_layouts
+    from radarfly.pipeline import prepare_mission
+    from radarfly.planning.picture import static_picture
+    from radarfly.planning.validity import densify
+
+    name, scn = threat_layouts(ROOT / "scenarios", quick=True)[0]  # a pop-up close ahead, at 9 s
+    takeoff = rf.plan(scn)
+    flown = prepare_mission(scn, scn.seed).plan
+    assert digest(takeoff.waypoints) == digest(flown.waypoints)
+    every = rf.plan(scn, all_threats=True)
+    static = rf.plan(static_picture(scn))
+    assert digest(every.waypoints) == digest(static.waypoints)
+    # the pop-up is unknown at take-off: the take-off plan is the straight line through its coverage;
+    # every radar on and still: the plan goes round it
+    on_world = World.from_scenario(static_picture(scn))
+    assert len(takeoff.waypoints) == 2 and on_world.detected(densify(takeoff.waypoints, 1.0)).any()
+    assert not on_world.detected(densify(every.waypoints, 1.0)).any() and every.length > takeoff.length

@@ -26,8 +26,8 @@ SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
 
 def flat(name: str, bounds: list, radars: list, start: list, goal: list, **extra: object) -> Scenario:
-    # the threat experiment's own layout builder, on a shorter planning budget
-    return flat_threat_scenario(name, bounds, radars, start, goal, time_budget_s=0.3, **extra)
+    # the threat experiment's own layout builder, on a smaller work budget
+    return flat_threat_scenario(name, bounds, radars, start, goal, max_samples=300, **extra)
 
 
 def popup_across() -> Scenario:

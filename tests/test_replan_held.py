@@ -27,7 +27,7 @@ BOUNDS = [[0.0, 500.0], [0.0, 300.0], [0.0, 100.0]]
 
 def popup(x: float, appears_at: float, name: str = "held") -> object:
     radar = {"name": "P", "position": [x, 150.0], "range": 60.0, "appears_at": appears_at}
-    return flat_threat_scenario(name, BOUNDS, [radar], [30, 150, 20], [470, 150, 20], time_budget_s=0.3)
+    return flat_threat_scenario(name, BOUNDS, [radar], [30, 150, 20], [470, 150, 20], max_samples=300)
 
 
 def close_ahead() -> object:

@@ -24,7 +24,7 @@ Either way the duration is capped by ``sim.max_time_s``.
 
 Threats that appear and move (issue 13): when some radar of the world has ``appears_at > 0`` or a
 ``velocity``, a mission is planned against the radars known at take-off only
-(:func:`radarfly.planning.repair.initial_plan`) and flown with the online replanner
+(``rf.plan``'s take-off picture) and flown with the online replanner
 (:class:`radarfly.planning.replan.Replanner`, ``PreparedMission.replan``; ``prepare_mission(...,
 replan=False)`` or :meth:`PreparedMission.with_replan` turns it off for the experiments). Every other
 mission is planned and flown exactly as before (no replanner exists).
@@ -231,20 +231,14 @@ def prepare_mission(
 def mission_plan(
     scn: Scenario, seed: int | None = None, time_budget_s: float | None = None, *, world: Any = None
 ) -> Any:
-    """The take-off plan of a mission (what ``radarfly fly`` plans): ``rf.plan``, or with threats.
+    """The take-off plan of a mission (what ``radarfly fly`` plans): ``rf.plan``.
 
-    With a radar that appears or moves, the plan against the radars known at t = 0 only
-    (:func:`radarfly.planning.repair.initial_plan`).
+    With a radar that appears or moves, that is the plan against the radars known at t = 0 only.
     """
-    from radarfly.planning.timed import threats_present
     from radarfly.world import World
 
     world = World.from_scenario(scn) if world is None else world
     seed = int(scn.seed if seed is None else seed)
-    if threats_present(world):
-        from radarfly.planning.repair import initial_plan
-
-        return initial_plan(scn, world, seed, time_budget_s)[0]
     from radarfly.planning import plan as plan_mission
 
     return plan_mission(scn, seed=seed, time_budget_s=time_budget_s, world=world)
@@ -254,13 +248,13 @@ def _threat_mission(
     scn: Scenario, world: Any, seed: int, budget: float | None, plan: Any, trajectory: Any, replan: Any
 ) -> tuple[Any, Any, Any]:
     """Plan, spline and replanner settings of a mission with threats that appear or move (module doc)."""
-    from radarfly.planning.repair import initial_plan
+    from radarfly.planning import plan as plan_mission
     from radarfly.planning.replan import ReplanSettings
     from radarfly.planning.timed import known_world
 
     still = known_world(world, 0.0)
-    if plan is None:
-        plan, still = initial_plan(scn, world, seed, budget)
+    if plan is None:  # the take-off picture: the radars known at t = 0
+        plan = plan_mission(scn, seed=seed, time_budget_s=budget, world=world)
     if trajectory is None:
         trajectory = plan.trajectory(scn, still)  # checked against the radars known at take-off
     if replan is False:

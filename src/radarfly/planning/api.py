@@ -17,7 +17,8 @@ from radarfly.planning.budget import BudgetCeilingError, SetupTimeoutError, reso
 from radarfly.planning.picture import static_picture
 from radarfly.planning.problem import BackendResult, Problem, make_problem
 from radarfly.planning.registry import planner_backend
-from radarfly.planning.timed import threats_present
+from radarfly.planning.repair import timed_takeoff
+from radarfly.planning.timed import known_radars, sub_world, threats_present
 from radarfly.planning.trajectory import PLAN_SIMPLIFY, Trajectory
 from radarfly.planning.tree import Tree
 from radarfly.planning.validity import REPORT_RESOLUTION, path_length
@@ -165,10 +166,8 @@ def plan(
         scn = static_picture(scn)
         world = None if world is not None and threats_present(world) else world  # rebuilt: all still
     world = World.from_scenario(scn) if world is None else world
-    if not all_threats and threats_present(world):  # the take-off picture: planning/repair.py
-        from radarfly.planning.repair import initial_plan
-
-        return initial_plan(scn, world, seed, time_budget_s, max_samples=max_samples, backend=backend)[0]
+    if not all_threats and threats_present(world):
+        return _takeoff_plan(scn, world, seed, time_budget_s, max_samples, backend)
     # The budget starts here, once the world exists: the set-up (checker, line-of-sight tables) counts,
     # and a cold table build stops at the budget's end (what it built stays in the disk cache).
     t0 = time.perf_counter()
@@ -195,6 +194,32 @@ def plan(
         raise PlanningError(f"{exc.reason} [set-up took {setup:.2f} s]", partial=exc.partial) from None
     elapsed = time.perf_counter() - t0
     return _finish(problem, result, name, elapsed, setup)
+
+
+# ---- the take-off picture (radars that appear or move): what rf.fly flies ---------------------------------
+
+
+def _takeoff_plan(
+    scn: Scenario,
+    world: World,
+    seed: int | None,
+    time_budget_s: float | None,
+    max_samples: int | None,
+    backend: str | None,
+) -> Plan:
+    """The plan against the radars known at t = 0, where they stand then (or on their predicted tracks).
+
+    The still radars on at take-off alone when none of them moves; else the time-indexed search
+    (:func:`~radarfly.planning.repair.timed_takeoff`). A radar that appears later is unknown to it.
+    """
+    still, moving = known_radars(world, 0.0)
+    base = sub_world(world, still)
+    if not moving:
+        return plan(
+            scn, seed, time_budget_s, world=base, backend=backend, max_samples=max_samples, all_threats=True
+        )
+    budget = resolve_budget(scn.planner, time_budget_s, max_samples)
+    return Plan(**timed_takeoff(scn, world, base, seed, budget))
 
 
 def _setup_detail(problem: Problem) -> str:

@@ -19,7 +19,7 @@ remaining plan (the junction point, then the vertices of the path being flown th
    RRT* with its lattice warm start searches from the junction point for 70 % of the budget and the polish
    has the rest (the replanner gives this a longer budget on its second attempt).
 
-:func:`initial_plan` is the take-off plan of a world with threats: against the radars known at t = 0.
+:func:`timed_takeoff` is the take-off path of a world with moving radars: against the radars known at t = 0.
 """
 
 from __future__ import annotations
@@ -31,10 +31,10 @@ from typing import Any
 import numpy as np
 
 from radarfly.errors import PlanningError
-from radarfly.planning.budget import Budget, resolve_budget
+from radarfly.planning.budget import Budget
 from radarfly.planning.rrt_star import RRTStar, RRTStarOptions
 from radarfly.planning.shortcut import polish
-from radarfly.planning.timed import TimedChecker, known_radars, sub_world, timed_checker
+from radarfly.planning.timed import TimedChecker, known_radars, timed_checker
 from radarfly.planning.validity import SMOOTHING_BUFFER, EdgeCost, path_length, sample_segments
 from radarfly.world import World
 
@@ -277,63 +277,45 @@ def plan_path(
     return PathResult(path, first, "searched", info)
 
 
-def initial_plan(
-    scn: Any,
-    world: World,
-    seed: int | None,
-    time_budget_s: float | None = None,
-    *,
-    max_samples: int | None = None,
-    backend: str | None = None,
-) -> tuple[Any, World]:
-    """The take-off plan of a world with threats: against the radars known at t = 0 only.
+def timed_takeoff(scn: Any, world: World, still: World, seed: int | None, budget: Budget) -> dict[str, Any]:
+    """The take-off path of a world whose radars known at t = 0 include a moving one, as Plan fields.
 
-    Returns ``(plan, still world)``: ``rf.plan`` on the still radars on at 0 when none of those moves;
-    else the time-indexed search (:class:`TimedChecker` from the start at t = 0) for the whole budget. A
-    radar that appears later is unknown to this plan (it is the replanner's).
+    The time-indexed search (:class:`TimedChecker` from the start at t = 0, the still radars of ``still``)
+    for the whole ``budget``; a radar that appears later is unknown to it (it is the replanner's).
+    :func:`radarfly.planning.plan` makes the :class:`~radarfly.planning.Plan` of these fields.
     """
-    from radarfly.planning.api import Plan
-    from radarfly.planning.api import plan as rf_plan
     from radarfly.planning.problem import endpoints
     from radarfly.planning.tree import Tree
     from radarfly.planning.validity import REPORT_RESOLUTION
 
-    still, moving = known_radars(world, 0.0)
-    base = sub_world(world, still)
-    if not moving:
-        out = rf_plan(
-            scn, seed, time_budget_s, world=base, max_samples=max_samples, backend=backend, all_threats=True
-        )
-        return out, base
+    moving = known_radars(world, 0.0)[1]
     seed = int(scn.seed if seed is None else seed)
-    budget = resolve_budget(scn.planner, time_budget_s, max_samples)
     start, goal = endpoints(scn, world)
     t0 = time.perf_counter()
-    checker = timed_checker(world, scn, start=start, t0=0.0, still=base)
+    checker = timed_checker(world, scn, start=start, t0=0.0, still=still)
     found = plan_path(checker, scn, goal, budget, np.random.default_rng(seed))
     elapsed = time.perf_counter() - t0
     cost = EdgeCost(checker, scn.planner.exposure_weight)
-    plan = Plan(
-        waypoints=found.path,
-        cost=cost.path(found.path),
-        length=path_length(found.path),
-        exposure=checker.path_exposure(found.path, REPORT_RESOLUTION),
-        planning_time_s=elapsed,
-        first_solution_time_s=found.first_feasible_s,
-        tree=found.info.get("tree", Tree.empty()),
-        raw_waypoints=found.path,
-        backend="rrtstar",
-        seed=int(seed),
-        iterations=int(found.info.get("iterations", 0)),
-        info={
+    return {
+        "waypoints": found.path,
+        "cost": cost.path(found.path),
+        "length": path_length(found.path),
+        "exposure": checker.path_exposure(found.path, REPORT_RESOLUTION),
+        "planning_time_s": elapsed,
+        "first_solution_time_s": found.first_feasible_s,
+        "tree": found.info.get("tree", Tree.empty()),
+        "raw_waypoints": found.path,
+        "backend": "rrtstar",
+        "seed": seed,
+        "iterations": int(found.info.get("iterations", 0)),
+        "info": {
             "timed": True,
             "movers": [world.radars[i].name for i in moving],
             "budget_s": budget.wall_s,
             "budget": "work" if budget.is_work else "anytime",
             "samples": int(found.info.get("iterations", 0)),
         },
-    )
-    return plan, base
+    }
 
 
 __all__ = [
@@ -341,10 +323,10 @@ __all__ = [
     "DETOUR_OFFSETS",
     "REJOIN_GAP_M",
     "PathResult",
-    "initial_plan",
     "nested_samples",
     "plan_path",
     "search_options",
     "splice",
     "splice_with_end",
+    "timed_takeoff",
 ]

@@ -222,7 +222,6 @@ class TimedChecker(ValidityChecker):
         return out
 
 
-
 def timed_checker(
     world: World,
     scn: Any,

@@ -57,12 +57,12 @@ def _finite(a: np.ndarray) -> np.ndarray:
 def plan_figure(world: Any, scn: Any, plan: Any, traj: Any, path: Path, *, title: str = "") -> Path:
     """Figure 4: the planner's top view of the search (tree, raw and smoothed paths) at ``path``."""
     from radarfly.report.plan_figures import top_view
+    from radarfly.report.plan_ids import budget_text
 
     fig, ax = plt.subplots(figsize=(8.0, 7.6), dpi=DPI)
     top_view(ax, world, scn, plan, traj)
     ax.set_title(
-        title
-        or f"{scn.name}: RRT* plan ({plan.backend}, seed {plan.seed}, {plan.planning_time_s:.2f} s) (fig. 4)"
+        title or f"{scn.name}: RRT* plan ({plan.backend}, seed {plan.seed}, {budget_text(plan)}) (fig. 4)"
     )
     fig.tight_layout()
     fig.savefig(path)

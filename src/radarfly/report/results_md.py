@@ -13,7 +13,6 @@ import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -60,6 +59,7 @@ from radarfly.experiments.text import (
 )
 from radarfly.report.exposure_figures import exposure_lines, write_exposure_figures
 from radarfly.report.paper_figures import write_figures
+from radarfly.report.plan_ids import budget_text, plan_hash
 from radarfly.report.threat_figures import threat_lines, write_threat_figures
 from radarfly.report.tuning_figures import tuning_lines, write_tuning_figures
 from radarfly.runtime.provenance import commit_description
@@ -422,26 +422,7 @@ def write_results(run: PaperRun, md_path: str | Path, img_dir: str | Path | None
 
 __all__ = [
     "K_MAX_DIAGNOSIS",
-    "budget_text",
     "claims_table",
-    "plan_hash",
     "results_markdown",
     "write_results",
 ]
-
-
-def plan_hash(waypoints: Any) -> str:
-    """The first 12 hex digits of the SHA-256 of the waypoints' float64 bytes (C order)."""
-    import hashlib
-
-    data = np.ascontiguousarray(np.asarray(waypoints, dtype=np.float64)).tobytes()
-    return hashlib.sha256(data).hexdigest()[:12]
-
-
-def budget_text(plan: Any) -> str:
-    """``"600 samples"`` (a work budget) or ``"1 s (anytime)"`` from a plan's info."""
-    info = getattr(plan, "info", {}) or {}
-    if info.get("budget") == "work":
-        return f"{info.get('samples', plan.iterations)} samples"
-    seconds = info.get("budget_s")
-    return f"{seconds:g} s (anytime)" if seconds is not None else "-"
