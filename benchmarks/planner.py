@@ -17,6 +17,10 @@ exposure integral, time to the first solution. Writes section ``planner`` of doc
 cost-vs-time plot docs/img/planner_cost_vs_time.png. Run ``python benchmarks/planner.py`` (``--quick``
 for a smoke run with fewer budgets and seeds, ``--no-write`` to only print).
 
+``--latency`` runs only the anytime mode's latency on ridge (20 seeds: first path median and p95 from the
+call, valid plans and length at 20, 50 and 100 ms) and the cost per sample on ridge and the theatre (work
+budgets, each phase timed), into ``benchmarks/results/planner-latency.json``.
+
 ``--replanning`` runs only the replanning section (issue 13, section ``planner-replanning``): ridge's plan
 being flown, one pop-up across the rest of it at a time (:func:`replanning`), the online replanner's replan
 against a replan from scratch, in the same run.
@@ -536,12 +540,191 @@ def _uptime() -> str:
     return " ".join(out.split())
 
 
+# ---- latency in the anytime mode, and the cost per sample (section planner-latency, planner-samples) ------
+
+#: Anytime budgets of the latency section, s.
+LATENCY_BUDGETS = (0.02, 0.05, 0.1)
+#: Work budgets of the samples section: (scenario file, samples).
+SAMPLE_RUNS = (("ridge.toml", 600), ("theatre.toml", 2000))
+
+
+def latency(n_seeds: int) -> dict[str, object]:
+    """First-path latency from the call and success/length at each anytime budget, ridge, world built.
+
+    One plan first builds the line-of-sight tables and the lattice (a world a session has planned on
+    before); then for each seed ``100 + k`` and each budget of :data:`LATENCY_BUDGETS` one ``rf.plan``.
+    """
+    import _report
+
+    scn = rf.load_scenario(SCENARIO)
+    world = rf.World.from_scenario(scn)
+    rf.plan(scn, seed=0, world=world, max_samples=24)
+    rows, figures = [], {}
+    first_all: list[float] = []
+    for budget in LATENCY_BUDGETS:
+        ok, lengths, firsts, walls = 0, [], [], []
+        for k in range(n_seeds):
+            t0 = time.perf_counter()
+            try:
+                p = rf.plan(scn, seed=100 + k, time_budget_s=budget, world=world)
+            except PlanningError:
+                walls.append(time.perf_counter() - t0)
+                continue
+            walls.append(time.perf_counter() - t0)
+            ok += 1
+            lengths.append(p.length)
+            firsts.append(p.first_solution_time_s)
+        first_all += firsts
+        med_len = float(np.median(lengths)) if lengths else float("nan")
+        rows.append(
+            [
+                f"{1e3 * budget:.0f} ms",
+                f"{ok}/{n_seeds}",
+                round(med_len, 1),
+                round(1e3 * float(np.median(firsts)), 1) if firsts else None,
+                round(1e3 * float(np.percentile(firsts, 95)), 1) if firsts else None,
+                round(1e3 * float(np.median(walls)), 1),
+            ]
+        )
+        figures[f"success_{1e3 * budget:.0f}ms"] = ok / n_seeds
+        figures[f"length_{1e3 * budget:.0f}ms_m"] = med_len
+    five = sum(1 for k in range(5) if _valid_50ms(scn, world, k))
+    figures["valid_50ms_seeds_100_104"] = f"{five}/5"
+    figures["first_path_median_ms"] = 1e3 * float(np.median(first_all)) if first_all else None
+    figures["first_path_p95_ms"] = 1e3 * float(np.percentile(first_all, 95)) if first_all else None
+    tab = _report.table(
+        [
+            "budget",
+            "valid plans",
+            "median length [m]",
+            "first path median [ms]",
+            "first path p95 [ms]",
+            "call median [ms]",
+        ],
+        rows,
+        f"ridge, world built, seeds 100-{99 + n_seeds}",
+    )
+    what = (
+        "rf.plan(ridge, seed=100+k, time_budget_s=B, world=world) on a world that has planned once (its "
+        "line-of-sight tables and lattice in memory): valid plans of the seeds, the median length of the "
+        "valid ones, and the time from the call to the first valid path (set-up included; median and p95 "
+        "over every valid plan of every budget), against the 20/50/100 ms budgets themselves."
+    )
+    return _report.section("planner-latency", "Planner latency (anytime mode)", what, [tab], figures)
+
+
+def _valid_50ms(scn, world, k: int) -> bool:  # noqa: ANN001
+    try:
+        rf.plan(scn, seed=100 + k, time_budget_s=0.05, world=world)
+    except PlanningError:
+        return False
+    return True
+
+
+def samples_per_second() -> dict[str, object]:
+    """Samples per second of the RRT* on a work budget, and where a plan's time goes, ridge and theatre.
+
+    The phases are timed by wrapping the planner's methods: the first solution (straight line, lattice),
+    the candidates' polish, the injections' polish, the sample batches (the per-sample cost: samples /
+    batch time), the final polish; each on a world that has planned once.
+    """
+    import _report
+    from radarfly.planning import backends, rrt_star
+
+    spent: dict[str, float] = defaultdict(float)
+
+    def timed(owner, name: str, label: str):  # noqa: ANN001, ANN202
+        original = getattr(owner, name)
+
+        def wrapper(*a, **k):  # noqa: ANN002, ANN003, ANN202
+            t0 = time.perf_counter()
+            try:
+                return original(*a, **k)
+            finally:
+                spent[label] += time.perf_counter() - t0
+
+        setattr(owner, name, wrapper)
+        return original
+
+    rows, figures = [], {}
+    for file, n in SAMPLE_RUNS:
+        scn = rf.load_scenario(ROOT / "scenarios" / file)
+        world = rf.World.from_scenario(scn)
+        rf.plan(scn, seed=0, world=world, max_samples=24)
+        saved = [
+            (rrt_star.RRTStar, "_first_solution", timed(rrt_star.RRTStar, "_first_solution", "first")),
+            (rrt_star.RRTStar, "_seed_candidates", timed(rrt_star.RRTStar, "_seed_candidates", "candidates")),
+            (rrt_star.RRTStar, "_inject", timed(rrt_star.RRTStar, "_inject", "injections")),
+            (rrt_star.RRTStar, "_batch", timed(rrt_star.RRTStar, "_batch", "batches")),
+            (backends, "polish", timed(backends, "polish", "final polish")),
+        ]
+        spent.clear()
+        t0 = time.perf_counter()
+        p = rf.plan(scn, seed=1, world=world, max_samples=n)
+        total = time.perf_counter() - t0
+        for owner, name, original in saved:
+            setattr(owner, name, original)
+        rate = p.iterations / spent["batches"] if spent["batches"] > 0 else float("nan")
+        rows.append(
+            [
+                scn.name,
+                p.iterations,
+                round(rate),
+                *(
+                    round(spent[k], 3)
+                    for k in ("first", "candidates", "injections", "batches", "final polish")
+                ),
+                round(total, 3),
+            ]
+        )
+        figures[f"samples_per_s_{scn.name}"] = rate
+        figures[f"plan_s_{scn.name}_{n}_samples"] = total
+    tab = _report.table(
+        [
+            "scenario",
+            "samples",
+            "samples/s (batches)",
+            "first path [s]",
+            "candidates' polish [s]",
+            "injections [s]",
+            "batches [s]",
+            "final polish [s]",
+            "plan [s]",
+        ],
+        rows,
+    )
+    what = (
+        "rf.plan on a work budget (ridge 600 samples, theatre 2000), world built: samples per second of the "
+        "sample batches alone (nearest, steer, neighbours, lazy edge checks, rewiring) and the seconds of "
+        "each phase of the plan; the phases other than the batches are a fixed amount of work per plan."
+    )
+    return _report.section("planner-samples", "Planner cost per sample", what, [tab], figures)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="budgets 0.5 and 1 s, 2 seeds, weight 0 only")
     parser.add_argument("--no-write", action="store_true", help="print only; do not touch docs/")
     parser.add_argument("--replanning", action="store_true", help="only the replanning section (issue 13)")
+    parser.add_argument(
+        "--latency",
+        action="store_true",
+        help="only the anytime latency (20 seeds; --quick 5) and samples-per-second sections",
+    )
     args = parser.parse_args()
+    if args.latency:
+        import _report
+
+        sections = [latency(5 if args.quick else 20), samples_per_second()]
+        for sec in sections:
+            print(sec["title"], sec["figures"])
+            for t in sec["tables"]:
+                print(t["columns"])
+                for r in t["rows"]:
+                    print(r)
+        if not args.no_write:
+            _report.write_results("planner-latency", sections)
+        return
     if args.replanning:
         text = replanning(5 if args.quick else 20)
         print("\n" + text)

@@ -24,8 +24,8 @@ from scipy import ndimage
 
 from radarfly.planning.validity import ValidityChecker
 
-#: Most cells of the flood fill's grid (the cell is coarsened until the grid fits): ~0.1-0.3 s of checks.
-MAX_CELLS = 250_000
+#: Most cells of the flood fill's grid (the cell is coarsened until the grid fits): tens of ms of checks.
+MAX_CELLS = 100_000
 
 
 @dataclass(frozen=True)
