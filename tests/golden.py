@@ -1,8 +1,8 @@
 """Golden flights: one seeded 20 s mission per controller, recorded so that a restructuring can prove that it
 changed nothing.
 
-The "mission" case plans the ridge mission with an iteration-capped planner (so the plan does not depend on
-the machine's speed: 400 samples, a budget far beyond what they need) and flies its first 20 s with every
+The "mission" case plans the ridge mission on a work budget of 400 samples (so the plan does not depend on
+the machine's speed or load) and flies its first 20 s with every
 disturbance on (wind through drag, gusts, +20 % mass, sensor noise) through the CBF filter. The stored log is
 decimated to every 20th controller step (0.2 s) and holds the states, the commands and the metrics that do not
 measure wall time. The "cbf" case flies a helix whose seaward side reaches into R1's coverage + margin, so the
@@ -59,7 +59,7 @@ DISTURBANCE = {
 def scenario() -> Any:
     """The ridge scenario with the deterministic planner settings and the disturbances of the golden cases."""
     scn = rf.load_scenario(ROOT / "scenarios" / "ridge.toml")
-    return scn.with_updates(planner={"max_iterations": 400, "time_budget_s": 60.0}, disturbance=DISTURBANCE)
+    return scn.with_updates(planner={"max_samples": 400}, disturbance=DISTURBANCE)
 
 
 #: The helix of the "cbf" case: its nearest point is ~224 m from R1's antenna (coverage 220 m + margin 10 m).
