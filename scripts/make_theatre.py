@@ -117,7 +117,7 @@ def scenario_text(seed: int, radars: list[dict[str, object]]) -> str:
         "goal_tolerance = 5.0",
         "",
         "[planner]",
-        "time_budget_s = 10.0",
+        "max_samples = 8000  # a work budget: the same plan on any machine",
         "step_size = 300.0",
         "",
         "[trajectory]",

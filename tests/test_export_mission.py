@@ -133,7 +133,9 @@ def test_the_export_command_writes_a_valid_mission_and_refuses_a_plain_scenario(
 ) -> None:
     geo = tmp_path / "ridge_geo.toml"  # the bundled file with the tests' budget
     geo.write_text(
-        (ROOT / "scenarios" / "ridge_geo.toml").read_text() + f"\n[planner]\ntime_budget_s = {BUDGET_S}\n"
+        (ROOT / "scenarios" / "ridge_geo.toml")
+        .read_text()
+        .replace("[planner]\n", f"[planner]\ntime_budget_s = {BUDGET_S}\n")
     )
     out = tmp_path / "m.waypoints"
     args = ["export", str(geo), "--out", str(out), "--seed", "0", "--budget", "2.0"]  # room for the set-up

@@ -298,6 +298,7 @@ def test_scale_bounded_run(path: Path) -> None:
     plan = rf.plan  # the planning modules are imported on first use: not part of any budget
     planner_backend(scn.planner.backend)
     t0 = time.perf_counter()
+    failed = False
     try:
         result = plan(scn, time_budget_s=SCALE_BUDGET_S, world=world)
     except SetupTimeoutError as exc:  # the cold table build stopped at the budget: says how far it got
@@ -305,13 +306,15 @@ def test_scale_bounded_run(path: Path) -> None:
             exc.reason
         )
     except rf.PlanningError as exc:  # a clean failure that says what happened
-        assert "within" in exc.reason and "set-up took" in exc.reason, exc.reason
+        assert "budget too small" in exc.reason and "set-up took" in exc.reason, exc.reason
+        failed = True
     else:
         assert result.info["setup_s"] <= result.planning_time_s
     wall = time.perf_counter() - t0
     # the budget holds: 1.1 x the budget + the pieces no deadline interrupts (one straight-line piece, the
     # metrics of the result), which stretch 3-4x when the 2 cores run several test jobs at once
-    assert wall <= 1.1 * SCALE_BUDGET_S + 0.75, wall
+    # a failure adds its diagnosis after the budget (the flood fill and a rerun of at most 0.3 s here)
+    assert wall <= 1.1 * SCALE_BUDGET_S + 0.75 + (1.0 if failed else 0.0), wall
 
 
 @pytest.mark.parametrize("path", SCALE_SLOW, ids=[p.stem for p in SCALE_SLOW])

@@ -25,7 +25,7 @@ from scipy import ndimage
 from radarfly.planning.validity import ValidityChecker
 
 #: Most cells of the flood fill's grid (the cell is coarsened until the grid fits): tens of ms of checks.
-MAX_CELLS = 100_000
+MAX_CELLS = 50_000
 
 
 @dataclass(frozen=True)
@@ -76,13 +76,33 @@ def fill_cell(checker: ValidityChecker, max_cells: int = MAX_CELLS) -> float:
     return max(float(checker.resolution), float((np.prod(extent) / max_cells) ** (1.0 / 3.0)))
 
 
+def fill_counts(extent: np.ndarray, finest: float, max_cells: int) -> list[int]:
+    """Cells along each axis: cubes of one size holding about ``max_cells``, at least 3 across a thin axis.
+
+    A thin axis (a flat, wide world's height) gets 3 cells and the others share the rest of the cells; no
+    cell is finer than ``finest`` (the checker's resolution).
+    """
+    extent = np.maximum(np.asarray(extent, dtype=float), 1e-9)
+    thin = np.zeros(len(extent), dtype=bool)
+    for _ in range(len(extent)):
+        free = ~thin
+        budget = max_cells / 3.0 ** int(thin.sum())
+        cell = max(finest, float((np.prod(extent[free]) / budget) ** (1.0 / max(int(free.sum()), 1))))
+        now_thin = free & (extent < 3.0 * cell)
+        if not now_thin.any():
+            break
+        thin |= now_thin
+    return [3 if t else max(3, int(np.ceil(e / cell))) for e, t in zip(extent, thin, strict=True)]
+
+
 def free_space_fill(
     checker: ValidityChecker, start: np.ndarray, goal: np.ndarray, max_cells: int = MAX_CELLS
 ) -> FreeSpaceFill:
     """Label the free space in cells and say whether it connects ``start`` and ``goal`` (module doc)."""
     b = checker.inner_bounds
-    cell = fill_cell(checker, max_cells)
-    axes = [np.arange(lo + 0.5 * cell, max(hi, lo + cell), cell) for lo, hi in b]
+    counts = fill_counts(b[:, 1] - b[:, 0], float(checker.resolution), max_cells)
+    axes = [lo + (np.arange(n) + 0.5) * ((hi - lo) / n) for (lo, hi), n in zip(b, counts, strict=True)]
+    cell = max(float(a[1] - a[0]) if len(a) > 1 else 0.0 for a in axes)
     shape = tuple(len(a) for a in axes)
     grids = np.meshgrid(*axes, indexing="ij")
     pts = np.column_stack([g.ravel() for g in grids])
@@ -112,4 +132,4 @@ def free_space_fill(
     return FreeSpaceFill(connected, cell, s_cells, g_cells, s_reach, g_reach)
 
 
-__all__ = ["MAX_CELLS", "FreeSpaceFill", "fill_cell", "free_space_fill"]
+__all__ = ["MAX_CELLS", "FreeSpaceFill", "fill_cell", "fill_counts", "free_space_fill"]

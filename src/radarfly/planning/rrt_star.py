@@ -31,6 +31,7 @@ edges keep their cost when it is re-rooted).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -484,7 +485,9 @@ class RRTStar:
         if end is not None:
             return f"no valid path from start to goal: {fill.describe(end)}"
         drawn = f"{self.iterations} samples in {elapsed:.3f} s"
-        need = first_path_samples(self.checker, self.cost, self.start, self.goal, self.opt)
+        # the rerun's allowance: the budget's length, between 0.1 and 1 s (a work budget: 1 s)
+        allow = 1.0 if self.is_work else min(max(self.opt.time_budget_s, 0.1), 1.0)
+        need = first_path_samples(self.checker, self.cost, self.start, self.goal, self.opt, allow)
         return f"no valid path from start to goal: budget too small: {drawn}; {need}"
 
     # ---- phase 2: RRT* --------------------------------------------------------------------------------
@@ -625,22 +628,25 @@ def first_path_samples(
     start: np.ndarray,
     goal: np.ndarray,
     options: RRTStarOptions,
+    seconds: float,
     cap: int = DIAGNOSIS_SAMPLES,
 ) -> str:
-    """Measure what a first path needs here: a work-budget rerun of the first phase (seed 0, ``cap``).
+    """Measure what a first path needs here: a rerun of the first phase (seed 0, ``cap`` samples at most).
 
-    Returns the clause of the failure message: samples and seconds to the first path (the lattice warm
-    start's when it finds one: 0 samples), or that ``cap`` samples found none.
+    The rerun has ``seconds`` of wall time at most (the diagnosis's allowance, so that a failure costs a
+    bounded time after its budget). Returns the clause of the failure message: samples and seconds to the
+    first path (the lattice warm start's when it finds one: 0 samples), or that none was found in them.
     """
-    opts = RRTStarOptions(**{**options.__dict__, "max_samples": cap})
+    opts = dataclasses.replace(options, max_samples=None, max_iterations=cap, time_budget_s=seconds)
     probe = RRTStar(checker, cost, start, goal, opts, np.random.default_rng(0))
     probe.diagnose = False
     probe.t_start = time.perf_counter()
-    how = f"measured by a rerun of the first phase on a work budget of {cap} samples, seed 0"
+    how = f"measured by a rerun of the first phase, seed 0, up to {cap} samples or {seconds:.2g} s"
     try:
-        probe._first_solution(None)
+        probe._first_solution(probe.t_start + seconds)
     except PlanningError:
-        return f"a first path here needs more than {cap} samples ({how}: none found)"
+        took = time.perf_counter() - probe.t_start
+        return f"a first path here needs more than {probe.iterations} samples and {took:.2f} s ({how}: none)"
     took = time.perf_counter() - probe.t_start
     via = "the lattice warm start" if probe._lattice is not None else "the bidirectional search"
     return (
