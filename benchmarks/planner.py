@@ -637,11 +637,12 @@ def samples_per_second() -> dict[str, object]:
         original = getattr(owner, name)
 
         def wrapper(*a, **k):  # noqa: ANN002, ANN003, ANN202
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             try:
                 return original(*a, **k)
             finally:
                 spent[label] += time.perf_counter() - t0
+                spent[label + " cpu"] += time.process_time() - c0
 
         setattr(owner, name, wrapper)
         return original
@@ -665,11 +666,13 @@ def samples_per_second() -> dict[str, object]:
         for owner, name, original in saved:
             setattr(owner, name, original)
         rate = p.iterations / spent["batches"] if spent["batches"] > 0 else float("nan")
+        cpu_rate = p.iterations / spent["batches cpu"] if spent["batches cpu"] > 0 else float("nan")
         rows.append(
             [
                 scn.name,
                 p.iterations,
                 round(rate),
+                round(cpu_rate),
                 *(
                     round(spent[k], 3)
                     for k in ("first", "candidates", "injections", "batches", "final polish")
@@ -678,12 +681,14 @@ def samples_per_second() -> dict[str, object]:
             ]
         )
         figures[f"samples_per_s_{scn.name}"] = rate
+        figures[f"samples_per_cpu_s_{scn.name}"] = cpu_rate
         figures[f"plan_s_{scn.name}_{n}_samples"] = total
     tab = _report.table(
         [
             "scenario",
             "samples",
             "samples/s (batches)",
+            "samples per CPU-s (batches)",
             "first path [s]",
             "candidates' polish [s]",
             "injections [s]",
@@ -694,9 +699,10 @@ def samples_per_second() -> dict[str, object]:
         rows,
     )
     what = (
-        "rf.plan on a work budget (ridge 600 samples, theatre 2000), world built: samples per second of the "
-        "sample batches alone (nearest, steer, neighbours, lazy edge checks, rewiring) and the seconds of "
-        "each phase of the plan; the phases other than the batches are a fixed amount of work per plan."
+        "rf.plan on a work budget (ridge 600 samples, theatre 2000), world built: samples per wall second "
+        "and per CPU second (the process's CPU time: what a quiet machine gives) of the sample batches alone "
+        "(nearest, steer, neighbours, lazy edge checks, rewiring) and the wall seconds of each phase of the "
+        "plan; the phases other than the batches are a fixed amount of work per plan."
     )
     return _report.section("planner-samples", "Planner cost per sample", what, [tab], figures)
 
