@@ -6,7 +6,7 @@ A cold set-up (the line-of-sight tables) longer than the budget is stopped at th
 samples) takes seconds in one vectorised call, past any budget; :func:`straight_line_valid` checks it in
 pieces with the deadline checked between them. The warm-start lattice aims at 8,000 vertices, but a flat
 world (1,000 km x 200 m) keeps two layers and so holds 30x more: :func:`lattice_fits` says whether it can
-be built in the time left (docs/planner.md, "The time budget").
+be built in the time left (docs/concepts/planner.md; work budgets: docs/guide/reproducibility.md).
 """
 
 from __future__ import annotations
