@@ -70,9 +70,10 @@ def run(args: argparse.Namespace) -> int:
         write_tables,
     )
     from radarfly.commands._console import RunProgress, plan_budget
+    from radarfly.planning.budget import with_work_budget
     from radarfly.scenario import load_scenario
 
-    scn = load_scenario(args.scenario)
+    scn = with_work_budget(load_scenario(args.scenario))  # a comparison plans the same on any machine
     if args.disturbed:
         scn = with_disturbance(scn)
     if args.seed is not None and args.seed < 0:

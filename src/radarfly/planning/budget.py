@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -168,3 +169,14 @@ def resolve_budget(cfg: object, time_budget_s: float | None = None, max_samples:
     if getattr(cfg, "max_samples", None) is not None:
         return Budget(samples=int(cfg.max_samples), ceiling_s=ceiling)  # type: ignore[attr-defined]
     return Budget(seconds=float(cfg.time_budget_s))  # type: ignore[attr-defined]
+
+
+#: The work budget the products (``radarfly compare``) give a scenario that sets no ``max_samples``.
+PRODUCT_MAX_SAMPLES = 600
+
+
+def with_work_budget(scn: Any) -> Any:
+    """``scn`` with ``planner.max_samples`` = :data:`PRODUCT_MAX_SAMPLES` when it sets none (else ``scn``)."""
+    if getattr(scn.planner, "max_samples", None) is not None:
+        return scn
+    return scn.with_updates(planner={"max_samples": PRODUCT_MAX_SAMPLES})
