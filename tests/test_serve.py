@@ -441,6 +441,7 @@ def test_scene_holds_the_worlds_traces_and_the_route(client: Any, ridge: dict[st
 
 def test_failed_plan_answers_its_one_line_reason(client: Any, ridge: dict[str, Any]) -> None:
     data = copy.deepcopy(ridge)
+    data["planner"].pop("max_samples", None)  # the anytime mode (ridge.toml carries a work budget)
     data["planner"]["time_budget_s"] = 1e-4  # the set-up alone takes longer: rf.plan raises PlanningError
     r = client.post("/api/plan", json={"scenario": data})
     with pytest.raises(rf.PlanningError):
