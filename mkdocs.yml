@@ -108,7 +108,7 @@ nav:
       - Campaigns and Dask: guide/campaigns.md
       - Many flights in lockstep: guide/batch.md
       - Reproducing the paper: guide/paper.md
-      # - Reproducibility: guide/reproducibility.md
+      - Reproducibility: guide/reproducibility.md
       - Risk as a budget: guide/risk.md
       # - Learning environments: guide/learning.md
       - The planner page: guide/serve.md
