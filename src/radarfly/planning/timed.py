@@ -223,7 +223,6 @@ class TimedChecker(ValidityChecker):
         return out
 
 
-
 def timed_checker(
     world: World,
     scn: Any,
