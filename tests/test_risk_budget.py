@@ -171,7 +171,6 @@ def popup_under_limit(limit: float) -> Scenario:
         radars,
         [30, 150, 20],
         [470, 150, 20],
-        time_budget_s=0.3,
         mission={
             "start": [30, 150, 20],
             "goal": [470, 150, 20],
