@@ -38,7 +38,7 @@ MISSION: dict[str, Any] = {
         "clearance": 8.0,
         "margin": 6.0,
     },
-    "planner": {"max_iterations": 1500, "time_budget_s": 600.0},
+    "planner": {"max_samples": 1500},
 }
 TIME_LIMIT_S = 40.0
 
@@ -92,7 +92,7 @@ def baseline(policy_name: str) -> dict[str, float]:
     scn = rf.Scenario.from_dict(MISSION)
     planned = policy_name == "planned"
     env = envs.RadarAvoidEnv(scn, shield=planned, time_limit_s=TIME_LIMIT_S)
-    policy = envs.PlannedPolicy(env, max_iterations=1500) if planned else envs.StraightPolicy(env)
+    policy = envs.PlannedPolicy(env, max_samples=1500) if planned else envs.StraightPolicy(env)
     st = envs.run_episode(env, policy, seed=0)
     return {"return": st.episode_return, "cost": st.cost, "p_seen": st.p_seen, "goal": float(st.reached_goal)}
 

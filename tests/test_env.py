@@ -50,7 +50,7 @@ def _scenario(*, popup: bool = False, disturbance: bool = False, start=(200.0, 2
         "radars": radars,
         "mission": {"start": [*start, 20.0], "goal": [500.0, 500.0, 20.0], "clearance": 10.0, "margin": 10.0},
         "vehicle": {"rcs": {"front": RCS, "side": RCS, "top": RCS, "bottom": RCS}},
-        "planner": {"max_iterations": 400, "time_budget_s": 600.0},
+        "planner": {"max_samples": 400},
     }
     if disturbance:
         d["disturbance"] = {
@@ -224,7 +224,7 @@ def test_planned_policy_reaches_the_goal_and_its_p_seen_is_the_metric():
         "trajectory": {"v_max": 12.0},
     }
     env = envs.RadarAvoidEnv(rf.Scenario.from_dict(d), shield=True)
-    stats = envs.run_episode(env, envs.PlannedPolicy(env, max_iterations=300), seed=0)
+    stats = envs.run_episode(env, envs.PlannedPolicy(env, max_samples=300), seed=0)
     assert stats.reached_goal and stats.status == "goal"
     u = env.unwrapped
     metric = detection_metrics(u.world, u.flight_log())["detection_probability"]

@@ -93,17 +93,18 @@ def _run(args: argparse.Namespace) -> int:
 
 def _run_mission(args: argparse.Namespace, scn: Any, controller: str, console: Console) -> int:
     import radarfly as rf
-    from radarfly.commands._console import RunProgress
+    from radarfly.commands._console import RunProgress, plan_budget
     from radarfly.pipeline import mission_plan, prepare_mission
     from radarfly.report.mission import fly_mission, write_outputs
 
     out = Path(args.out) if args.out else Path("out") / scn.name / f"{controller}-mission"
     world = rf.World.from_scenario(scn)
-    budget = float(scn.planner.time_budget_s if args.budget is None else args.budget)
     with RunProgress(console) as bar:
-        with bar.planning(scn.name, scn.planner.backend, budget):
+        with bar.planning(scn.name, scn.planner.backend, *plan_budget(scn, args.budget)):
             # rf.plan, or against the radars known at take-off when some appear or move (issue 13)
-            plan = mission_plan(scn, seed=args.seed, time_budget_s=budget, world=world)  # PlanningError: 1
+            plan = mission_plan(
+                scn, seed=args.seed, time_budget_s=args.budget, world=world
+            )  # PlanningError: 1
         label = f"{controller} (est. {flight_estimate(console, scn, plan.length)})"
         prep = prepare_mission(scn, args.seed, world=world, plan=plan)
         mission = fly_mission(prep, controller, progress=bar.flight(label))
@@ -195,6 +196,12 @@ def print_mission_summary(console: Console, mission: Any, out: Path, files: dict
         f"P(seen at least once) {m.get('detection_probability', 0.0):.3g}; per radar "
         + ", ".join(f"{escape(n)} {p:.3g}" for n, p in per_radar),
     )
+    limit = scn.mission.max_detection_probability
+    if limit is not None:  # risk as a budget: did the flown flight hold it?
+        from radarfly.planning.risk_budget import limit_verdict
+
+        held, line = limit_verdict(float(limit), float(m["detection_probability"]), plan.info.get("p_seen"))
+        grid.add_row("risk limit", ("[green]" if held else "[red]") + escape(line) + ("[/]"))
     grid.add_row(
         "effort",
         f"{m['control_effort']:.4g} (hover = 1 per s); step time median "

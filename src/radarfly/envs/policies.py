@@ -36,30 +36,29 @@ class PlannedPolicy:
     """The paper's cascade along the planned spline: plan once at ``reset``, then the position law.
 
     At ``reset`` the mission is planned as ``rf.fly`` plans it (the radars known at take-off,
-    :func:`radarfly.pipeline.prepare_mission` without the online replanner) with a work budget:
-    ``max_iterations`` RRT* samples and no binding clock (a random mission keeps the campaign's budget, so
-    its plan is the campaign flight's). Each step the cascade's position law (FL + IT-ASMC, the
+    :func:`radarfly.pipeline.prepare_mission` without the online replanner) on a work budget: the scenario's
+    ``[planner] max_samples``, or ``max_samples`` when it sets none (a random mission keeps the campaign's
+    budget, so its plan is the campaign flight's). Each step the cascade's position law (FL + IT-ASMC, the
     controller's own gains and anti-windup, frozen while the environment's shield holds the vehicle)
     gives the desired acceleration towards the spline's reference at the step's time, scaled to the action.
 
     With ``replan=True`` it also polls the pipeline's online replanner
     (:class:`radarfly.planning.replan.Replanner`, as ``rf.fly`` does in a world with radars that appear or
-    move) at each step and follows the new reference it returns: the campaign's flight, step for step up
-    to the replanner's own wall-clock search budget (so not bit for bit reproducible).
+    move) at each step and follows the new reference it returns, as the campaign's flight does.
 
     Parameters
     ----------
     env
         The environment (``action="acceleration"``), wrapped or not.
-    max_iterations
-        RRT* samples of a scenario file's plan (its ``time_budget_s`` is lifted so the count binds).
+    max_samples
+        The planner's work budget for a scenario that sets no ``[planner] max_samples``.
     replan
         Poll the online replanner (a world with radars that appear or move only).
     """
 
-    def __init__(self, env: Any, max_iterations: int = 3000, replan: bool = False) -> None:
+    def __init__(self, env: Any, max_samples: int = 3000, replan: bool = False) -> None:
         self.env = env
-        self.max_iterations = int(max_iterations)
+        self.max_samples = int(max_samples)
         self.replan = bool(replan)
         self.trajectory: Any = None
         self.plan: Any = None
@@ -72,10 +71,8 @@ class PlannedPolicy:
 
         u = _unwrapped(self.env)
         scn = u.scenario
-        if u.mission_index is None:  # a scenario file: a work budget instead of its clock
-            planner = scn.planner.model_copy(
-                update={"time_budget_s": 3600.0, "max_iterations": self.max_iterations}
-            )
+        if u.mission_index is None and scn.planner.max_samples is None:  # a work budget, not the clock
+            planner = scn.planner.model_copy(update={"max_samples": self.max_samples})
             scn = scn.model_copy(update={"planner": planner})
         prep = pipeline.prepare_mission(scn, int(scn.seed), world=u.world, replan=False)
         self.plan, self.trajectory = prep.plan, prep.trajectory
