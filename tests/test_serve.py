@@ -28,6 +28,7 @@ import numpy as np
 import pytest
 
 import radarfly as rf
+from radarfly.planning.risk_budget import RESERVE as RISK_RESERVE
 from radarfly.report.coverage import CLEAR, MASKED, UNDERGROUND, VISIBLE, coverage_grid, coverage_slice
 from radarfly.serve.layers import coverage_layer, grid_axes, grid_ground, slice_points
 from radarfly.serve.scenarios import scenario_json
@@ -223,6 +224,56 @@ def test_plan_equals_rf_plan_and_its_p_seen_the_radars_pd(client: Any, ridge: di
         1.0 - np.prod(1.0 - np.asarray(shown["p_seen_per_radar"])), abs=1e-9
     )
     assert shown["detected_samples"] == 0 and shown["min_margin_m"] > 0.0
+
+
+def test_page_p_seen_is_the_plans_and_the_flight_metric_on_a_perfect_flight(
+    client: Any, ridge: dict[str, Any]
+) -> None:
+    from radarfly.pipeline import prepare_mission
+    from radarfly.planning.risk_budget import route_detection
+    from radarfly.world.flight_detection import detection_metrics
+
+    from .test_risk_budget import LIMIT, perfect_flight_log, small
+
+    # ridge without a limit (the server computes it), the small world under a limit (rf.plan reports it)
+    for data, seed in (
+        (_fixed(ridge), 3),
+        (scenario_json(small(mission={"max_detection_probability": LIMIT}, planner=FIXED_BUDGET)), 0),
+    ):
+        r = client.post("/api/plan", json={"scenario": data, "seed": seed})
+        assert r.status_code == 200, r.text
+        shown = r.json()
+        scn = rf.Scenario.from_dict(copy.deepcopy(data))
+        world = rf.World.from_scenario(scn)
+        plan = rf.plan(scn, seed=seed, world=world)
+        traj = plan.trajectory(scn, world)
+        metric = detection_metrics(world, perfect_flight_log(traj, scn))
+        found = route_detection(world, traj, scn)
+        for want in (metric["detection_probability"], found.p_seen):
+            assert shown["p_seen"] == pytest.approx(want, abs=1e-12)
+        for want in (metric["detection_probability_per_radar"], found.per_radar):
+            assert np.allclose(shown["p_seen_per_radar"], want, rtol=0.0, atol=1e-12)
+        if scn.mission.max_detection_probability is not None:
+            assert shown["p_seen"] == plan.info["p_seen"] <= RISK_RESERVE * LIMIT
+            assert shown["within_limit"] is True and shown["max_detection_probability"] == LIMIT
+        else:
+            assert "p_seen" not in plan.info and shown["within_limit"] is None
+        assert 0.0 < shown["p_seen"] < 1.0  # a figure that tells the definitions apart
+    # a radar that pops up: the take-off plan was judged on the radar on at take-off only; the page counts
+    # both at their times (the flight metric's looks)
+    popup = small(mission={"max_detection_probability": LIMIT}, planner=FIXED_BUDGET)
+    data = scenario_json(popup)
+    data["radars"].append({"position": [600.0, 250.0], "range": 80.0, "appears_at": 20.0})
+    shown = client.post("/api/plan", json={"scenario": data, "seed": 0}).json()
+    scn = rf.Scenario.from_dict(copy.deepcopy(data))
+    prep = prepare_mission(scn, seed=0)
+    assert shown["timed"] and len(prep.plan.info["p_seen_per_radar"]) == 1
+    metric = detection_metrics(prep.world, perfect_flight_log(prep.trajectory, scn))
+    assert shown["p_seen"] == pytest.approx(metric["detection_probability"], abs=1e-12)
+    assert np.allclose(
+        shown["p_seen_per_radar"], metric["detection_probability_per_radar"], rtol=0.0, atol=1e-12
+    )
+    assert len(shown["p_seen_per_radar"]) == 2 and shown["p_seen_per_radar"][1] > 0.0
 
 
 def test_two_clients_at_once_get_their_own_answers(client: Any, ridge: dict[str, Any]) -> None:

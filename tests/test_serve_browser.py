@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 
 import radarfly as rf
-from radarfly.serve.planning import route_detection
+from radarfly.planning.risk_budget import route_detection
 from radarfly.serve.scenarios import scenario_json
 
 from .test_export import check_plan
@@ -167,7 +167,8 @@ def test_plan_shown_is_rf_plan_for_the_same_scenario_and_seed(page: Any) -> None
     world = rf.World.from_scenario(scn)
     plan = rf.plan(scn, seed=SEED, world=world)
     assert np.allclose(shown["waypoints"], plan.waypoints, atol=1e-3)
-    p_seen, per_radar = route_detection(world, plan.trajectory(scn, world))
+    found = route_detection(world, plan.trajectory(scn, world), scn)
+    p_seen, per_radar = found.p_seen, found.per_radar
     assert page.text_content("#r-pseen") == f"{p_seen:.4f}"
     assert page.text_content("#r-length") == f"{plan.length:.1f} m"
     cells = page.locator("#r-radars td").all_text_contents()

@@ -150,19 +150,14 @@ def planned_route(
 
 
 def route_risk(prep: Any) -> dict[str, Any]:
-    """The planned spline's P(seen), per radar, and the limit (``plan.info``'s, else computed here).
+    """The planned spline's P(seen), per radar, and the limit.
 
-    :func:`radarfly.planning.risk_budget.route_detection`: the flight metric's looks along the spline flown
-    perfectly.
+    :func:`radarfly.planning.risk_budget.plan_detection`: the flight metric's looks along the spline flown
+    perfectly (``plan.info``'s where the plan was judged on the world's radars).
     """
-    from radarfly.planning.risk_budget import route_detection
+    from radarfly.planning.risk_budget import plan_detection
 
-    info = getattr(prep.plan, "info", {}) if prep.plan is not None else {}
-    if "p_seen" in info:
-        p_seen, per_radar = float(info["p_seen"]), [float(p) for p in info["p_seen_per_radar"]]
-    else:
-        found = route_detection(prep.world, prep.trajectory, prep.scenario)
-        p_seen, per_radar = found.p_seen, found.per_radar
+    p_seen, per_radar = plan_detection(prep.world, prep.plan, prep.trajectory, prep.scenario)
     limit = prep.scenario.mission.max_detection_probability
     return {
         "p_seen": p_seen,

@@ -108,6 +108,24 @@ def route_detection(world: World, trajectory: Any, scn: Scenario) -> RouteRisk:
     return RouteRisk(p_all + 0.0, [p + 0.0 for p in per_radar], found)
 
 
+def plan_detection(
+    world: World, plan: Plan | None, trajectory: Any, scn: Scenario
+) -> tuple[float, list[float]]:
+    """The P(seen) of a plan's spline ``trajectory`` in ``world``: total and per radar (``world.radars``).
+
+    ``plan.info["p_seen"]`` where the plan was judged on these radars (a plan of ``rf.plan`` under
+    ``[mission] max_detection_probability`` in a world of still radars: :func:`plan_within_limit`'s
+    :func:`route_detection` of the same spline); else :func:`route_detection` here. With radars that appear
+    or move the take-off plan was judged on the radars known at take-off only: this counts every radar at
+    its time.
+    """
+    info = getattr(plan, "info", None) or {}
+    if "p_seen" in info and not world.has_timed_radars and len(info["p_seen_per_radar"]) == len(world.radars):
+        return float(info["p_seen"]), [float(p) for p in info["p_seen_per_radar"]]
+    found = route_detection(world, trajectory, scn)
+    return found.p_seen, found.per_radar
+
+
 def remaining_limit(limit: float, p_so_far: float) -> float:
     """The limit of the rest of a flight that has been seen with probability ``p_so_far``.
 
@@ -307,6 +325,7 @@ __all__ = [
     "SEARCH_SHARE",
     "RouteRisk",
     "least_risk_weight",
+    "plan_detection",
     "plan_within_limit",
     "remaining_limit",
     "route_detection",

@@ -8,8 +8,10 @@ the scenario the page sent, with the seed it sent. What the page shows of it:
 * its length (``Plan.length``), its minimum radar margin (:func:`radarfly.sim.metrics.world_series`'s margin:
   the smallest distance outside the coverage of any radar in line of sight, along the samples);
 * its P(seen): the probability that the radars detect a vehicle flying the spline at least once, total and
-  per radar, by :func:`radarfly.world.flight_detection.flight_detection` (the flight metric
-  ``detection_probability``'s own looks) on the samples, level and at the reference's yaw;
+  per radar, by :func:`radarfly.planning.risk_budget.plan_detection` -- the spline flown perfectly at the
+  sim's rate, the hover at the goal included, at the attitude a perfect tracker flies, its looks counted by
+  the flight metric ``detection_probability``'s own function; the same figure as ``rf.plan``'s
+  ``Plan.info["p_seen"]`` (read from there when the plan has it) and ``radarfly export``'s;
 * with radars that appear or move, the plan knows the radars on at take-off (``radarfly fly``'s plan, which
   the flight replans); its margin and P(seen) count every radar at its time, where it is then (``timed``);
 * ``[mission] max_detection_probability`` when the scenario schema has it: the limit and whether the
@@ -28,9 +30,10 @@ from typing import Any
 import numpy as np
 
 from radarfly.errors import RadarflyError
+from radarfly.planning.risk_budget import plan_detection
 from radarfly.serve.scenarios import content_key, scenario_json
 
-#: Spacing in time of the spline samples P(seen) and the margin are computed on, s.
+#: Spacing in time of the spline samples the margin is computed on, s.
 SAMPLE_DT = 0.1
 #: Spacing in time of the spline samples the page draws, s.
 DRAW_DT = 0.5
@@ -42,17 +45,6 @@ EXPORT_SUFFIX = {"plan": ".plan", "waypoints": ".waypoints", "kml": ".kml", "geo
 
 class RouteExportError(RadarflyError):
     """The planned spline fails the straight-leg test somewhere: no waypoints can fix it."""
-
-
-def route_detection(world: Any, trajectory: Any, dt: float = SAMPLE_DT) -> tuple[float, list[float]]:
-    """P(seen at least once) of a vehicle flying ``trajectory`` level at its yaw: total, per radar."""
-    from radarfly.world.flight_detection import flight_detection
-
-    ts = np.arange(0.0, float(trajectory.duration) + 0.5 * dt, dt)
-    pos, _vel, _acc, yaw, _rate = trajectory.sample_many(ts)
-    euler = np.stack([np.zeros_like(yaw), np.zeros_like(yaw), yaw], axis=1)
-    total, per_radar = flight_detection(world, ts, pos, euler, dt).probabilities
-    return float(total) + 0.0, [float(p) + 0.0 for p in per_radar]  # no -0.0
 
 
 def detection_limit(scn: Any) -> float | None:
@@ -111,7 +103,7 @@ def plan_summary(prep: Any) -> dict[str, Any]:
     # the flight metric's margin (sim.metrics.world_series): outside the spheres of the radars in sight
     margins = np.where(world.visible(*at), world.radar_margin(*at), np.inf)
     detected = world.detected(*at)
-    total, per_radar = route_detection(world, traj)
+    total, per_radar = plan_detection(world, plan, traj, scn)
     limit = detection_limit(scn)
     margin = float(np.min(margins, initial=np.inf))
     draw = np.unique(np.append(np.arange(0.0, float(traj.duration), DRAW_DT), float(traj.duration)))
@@ -166,5 +158,4 @@ __all__ = [
     "export_route",
     "plan_summary",
     "prepare",
-    "route_detection",
 ]
