@@ -6,8 +6,9 @@ seed; drag a radar onto the route, and the new plan avoids it; an invalid range 
 beside the field and the last valid scenario stays; Save gives a TOML that loads to the page's scenario;
 a [geo] scenario loaded from a file exports a .plan that parses as QGroundControl's format.
 
-The scenario is ridge with a sample budget (``planner.max_iterations``) and a time budget that never binds,
-so the page's plan and rf.plan's are the same path.
+The scenario is the bundled ridge, whose work budget (``planner.max_samples``) never stops on the clock, so
+the page's plan and rf.plan's are the same path; the page's P(seen) is checked against
+``risk_budget.route_detection`` of that path (the flight metric on a perfect flight).
 """
 
 from __future__ import annotations
@@ -44,7 +45,6 @@ CHROMIUM_ARGS = [
     "--disable-component-update",
     "--disable-sync",
 ]
-BUDGET = "\n[planner]\nmax_iterations = 600\ntime_budget_s = 60.0\n"
 SEED = 0
 
 
@@ -52,9 +52,10 @@ SEED = 0
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]:
     folder = tmp_path_factory.mktemp("serve_browser")
     scenario = folder / "ridge.toml"
-    scenario.write_text((ROOT / "scenarios" / "ridge.toml").read_text() + BUDGET)
+    # the bundled scenarios carry a work budget ([planner] max_samples): the same plan on any machine
+    scenario.write_text((ROOT / "scenarios" / "ridge.toml").read_text())
     geo = folder / "ridge_geo.toml"
-    geo.write_text((ROOT / "scenarios" / "ridge_geo.toml").read_text() + BUDGET)
+    geo.write_text((ROOT / "scenarios" / "ridge_geo.toml").read_text())
     out = folder / "out"
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
     cmd = [
