@@ -42,8 +42,13 @@ lint: $(STAMP)
 docs: $(STAMP)
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
 
+# every benchmark writes benchmarks/results/<name>.json; docs/BENCHMARKS.md is rendered from them
 bench: $(STAMP)
-	for b in benchmarks/[a-z]*.py; do $(BIN)/python $$b || exit 1; done
+	for b in benchmarks/[a-z]*.py; do [ $$b = benchmarks/render.py ] || $(BIN)/python $$b || exit 1; done
+	$(BIN)/python benchmarks/tracking.py --lag
+	$(BIN)/python benchmarks/tracking.py --sidestep
+	$(BIN)/python benchmarks/planner.py --replanning
+	$(BIN)/python benchmarks/render.py
 
 clean:
 	rm -rf $(VENV) out site .pytest_cache .mypy_cache .ruff_cache

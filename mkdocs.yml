@@ -88,14 +88,14 @@ nav:
       - Install: getting-started/install.md
       - The first mission: getting-started/first-mission.md
       - Reading the report: getting-started/report.md
-  # Tutorials (the pages the tests execute): uncomment as the pages land.
-  # - Tutorials:
-  #     - The first mission: tutorials/01-first-mission.md
-  #     - Your own airframe, tuned: tutorials/02-your-airframe.md
-  #     - Your own controller: tutorials/03-your-controller.md
-  #     - A pop-up threat: tutorials/04-pop-up-threat.md
-  #     - A GeoTIFF and QGroundControl: tutorials/05-geotiff-and-qgroundcontrol.md
-  #     - A campaign on Dask: tutorials/06-campaign-on-dask.md
+  # Tutorials (the pages the tests execute); uncomment the others as their pages land.
+  - Tutorials:
+      - The first mission: tutorials/01-first-mission.md
+      - Your own airframe, tuned: tutorials/02-your-airframe.md
+      - Your own controller: tutorials/03-your-controller.md
+      - A pop-up threat: tutorials/04-pop-up-threat.md
+      - A GeoTIFF and QGroundControl: tutorials/05-geotiff-and-qgroundcontrol.md
+      - A campaign on Dask: tutorials/06-campaign-on-dask.md
   #     - Training PPO: tutorials/<the train-ppo page>.md
   - User guide:
       - Scenario files: guide/scenarios.md

@@ -66,16 +66,24 @@ def test_words_are_whitespace_tokens_and_generated_pages_are_left_out() -> None:
     assert not any(p.startswith("docs/reference/") for p in counted)
 
 
+def test_the_tutorials_code_and_output_blocks_are_not_counted() -> None:
+    page = ROOT / "docs" / "tutorials" / "01-first-mission.md"
+    text = page.read_text(encoding="utf-8")
+    fenced = sum(doc_words.words(m.group(0)) for m in doc_words._FENCED.finditer(text))  # noqa: SLF001
+    assert fenced > 100
+    key = page.relative_to(ROOT).as_posix()
+    assert doc_words.word_count([page])[key] == doc_words.words(text) - fenced
+
+
 def test_the_documentation_is_within_its_word_budget() -> None:
     total = sum(doc_words.word_count(doc_words.hand_written()).values())
     assert total <= doc_words.MAX_WORDS
 
 
-#: Generated pages whose checked-in copy predates the clean text of their generator: the benchmark page
-#: until it is rendered from benchmarks/results/, the results page until ``radarfly paper`` regenerates it
-#: from a clean commit. The second test below fails as soon as one of them is clean, so the entry must then
-#: be removed: the allowance cannot outlive its reason.
-AWAITING_REGENERATION = ("docs/BENCHMARKS.md", "docs/results.md")
+#: Generated pages whose checked-in copy predates the clean text of their generator: the results page until
+#: ``radarfly paper`` regenerates it from a clean commit. The second test below fails as soon as one of them
+#: is clean, so the entry must then be removed: the allowance cannot outlive its reason.
+AWAITING_REGENERATION = ("docs/results.md",)
 
 
 def test_no_history_marker_is_left_in_docs() -> None:
