@@ -15,7 +15,6 @@ import numpy as np
 import pytest
 
 from radarfly.commands.cli import main
-from radarfly.errors import PlanningError
 from radarfly.pipeline import prepare_mission
 from radarfly.scenario import Scenario
 from radarfly.world import World
@@ -27,8 +26,9 @@ pytest.importorskip("pyproj")
 mavwp = pytest.importorskip("pymavlink.mavwp")
 
 ROOT = Path(__file__).resolve().parents[1]
-# a small planner budget: the legs, not the plan's quality, are under test
-BUDGET_S = 1.0
+#: the placed worlds' work budget (the legs, not the plan's quality, are under test): the same plan on any
+#: machine, whatever its load
+MAX_SAMPLES = 300
 
 #: where each world is placed: ridge at DESIGN.md's Knoxville origin; shadow in the southern hemisphere,
 #: near Sydney; jacksboro_geo is the bundled geographic Jacksboro (its real GeoTIFF reprojected, its own
@@ -45,7 +45,7 @@ def _placed(name: str) -> Scenario:
     data = tomllib.loads(path.read_text())
     data.setdefault("geo", {"origin": list(PLACES[name])})
     assert tuple(data["geo"]["origin"]) == PLACES[name]
-    data["planner"] = {**data.get("planner", {}), "time_budget_s": BUDGET_S}
+    data["planner"] = {**data.get("planner", {}), "max_samples": MAX_SAMPLES}
     return Scenario.from_dict(data, base_dir=path.parent)
 
 
@@ -53,13 +53,7 @@ def _placed(name: str) -> Scenario:
 def _prepared(name: str) -> Any:
     """The mission of the placed world, planned once for the tests that share it."""
     scn = _placed(name)
-    world = World.from_scenario(scn)
-    try:
-        return prepare_mission(scn, seed=0, world=world)
-    except PlanningError:
-        # the set-up of the line-of-sight tables counts in the budget and can eat it on a loaded machine;
-        # a second plan on the same world reuses them (the planner's own advice)
-        return prepare_mission(scn, seed=0, world=world)
+    return prepare_mission(scn, seed=0, world=World.from_scenario(scn))
 
 
 def _read_back(path: Path, origin: tuple[float, float, float]) -> tuple[np.ndarray, Any]:
@@ -131,14 +125,10 @@ def test_every_exported_leg_passes_an_independent_recheck_at_1_m(name: str, tmp_
 def test_the_export_command_writes_a_valid_mission_and_refuses_a_plain_scenario(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    geo = tmp_path / "ridge_geo.toml"  # the bundled file with the tests' budget
-    geo.write_text(
-        (ROOT / "scenarios" / "ridge_geo.toml")
-        .read_text()
-        .replace("[planner]\n", f"[planner]\ntime_budget_s = {BUDGET_S}\n")
-    )
+    geo = tmp_path / "ridge_geo.toml"  # the bundled file and its work budget
+    geo.write_text((ROOT / "scenarios" / "ridge_geo.toml").read_text())
     out = tmp_path / "m.waypoints"
-    args = ["export", str(geo), "--out", str(out), "--seed", "0", "--budget", "2.0"]  # room for the set-up
+    args = ["export", str(geo), "--out", str(out), "--seed", "0"]
     assert main([*args, "--format", "waypoints"]) == 0
     scn = Scenario.from_dict(tomllib.loads(geo.read_text()))
     assert scn.geo is not None
