@@ -78,7 +78,7 @@ class CampaignSpec:
     drag: float = 0.25
     """Linear drag coefficient used with the wind, N s/m."""
     planner_iterations: int = 3000
-    """RRT* sample budget of each flight (deterministic, unlike a time budget)."""
+    """RRT* work budget of each flight (``planner.max_samples``: deterministic, unlike a time budget)."""
     threats: bool = False
     """Draw pop-ups and movers too (:func:`draw_threats`)."""
     n_popups: tuple[int, int] = (1, 2)
@@ -120,11 +120,7 @@ def random_scenario(
     if template is not None:
         d = copy.deepcopy(template)
         d.pop("source", None)
-        d["planner"] = {
-            **d.get("planner", {}),
-            "time_budget_s": 600.0,
-            "max_iterations": spec.planner_iterations,
-        }
+        d["planner"] = {**d.get("planner", {}), "max_samples": spec.planner_iterations}
     else:
         d = _random_world(rng, spec)
     wind_speed = float(rng.uniform(0.0, spec.wind_max))
@@ -204,10 +200,35 @@ def _random_world(rng: np.random.Generator, spec: CampaignSpec) -> dict[str, Any
             "clearance": 10.0,
             "margin": 10.0,
         },
-        # An iteration budget, not a time budget: a flight must not depend on how loaded its worker is
-        # (the same campaign seed gives the same metrics on any machine, local or Dask).
-        "planner": {"time_budget_s": 600.0, "max_iterations": spec.planner_iterations},
+        # A work budget, not a time budget: a flight must not depend on how loaded its worker is (the same
+        # campaign seed gives the same rows on any machine, local or Dask; the replanner's too, by default).
+        "planner": {"max_samples": spec.planner_iterations},
     }
+
+
+def campaign_mission(
+    seed: int,
+    index: int,
+    spec: CampaignSpec | None = None,
+    template: dict[str, Any] | None = None,
+) -> tuple[dict[str, Any], dict[str, float]]:
+    """Flight ``index``'s scenario dict and parameters as the campaign flies it (:func:`run_one`).
+
+    :func:`random_scenario`, with the threats of ``spec.threats`` aimed at the plan of the same mission
+    without them when ``spec.aim_at_plan`` (one more plan; :class:`radarfly.PlanningError` when it fails).
+    """
+    from radarfly import pipeline
+
+    d, params = random_scenario(seed, index, spec, template)
+    if spec is not None and spec.threats and spec.aim_at_plan:
+        # the same mission without its threats, planned: the threats are aimed at that route
+        plain = dataclasses.replace(spec, threats=False)
+        nominal = pipeline.prepare_mission(
+            Scenario.from_dict(random_scenario(seed, index, plain, template)[0])
+        )
+        route = trajectory_route(nominal.trajectory)
+        d, params = random_scenario(seed, index, spec, template, route)
+    return d, params
 
 
 def run_one(
@@ -223,15 +244,7 @@ def run_one(
     t0 = time.perf_counter()
     row: dict[str, Any] = {"index": int(index), "campaign_seed": int(seed), "controller": controller}
     try:
-        d, params = random_scenario(seed, index, spec, template)
-        if spec is not None and spec.threats and spec.aim_at_plan:
-            # the same mission without its threats, planned: the threats are aimed at that route
-            plain = dataclasses.replace(spec, threats=False)
-            nominal = pipeline.prepare_mission(
-                Scenario.from_dict(random_scenario(seed, index, plain, template)[0])
-            )
-            route = trajectory_route(nominal.trajectory)
-            d, params = random_scenario(seed, index, spec, template, route)
+        d, params = campaign_mission(seed, index, spec, template)
         row.update(params)
         try:
             scn = Scenario.from_dict(d)

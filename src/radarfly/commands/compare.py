@@ -68,10 +68,11 @@ def run(args: argparse.Namespace) -> int:
         with_disturbance,
         write_tables,
     )
-    from radarfly.commands._console import RunProgress
+    from radarfly.commands._console import RunProgress, plan_budget
+    from radarfly.planning.budget import with_work_budget
     from radarfly.scenario import load_scenario
 
-    scn = load_scenario(args.scenario)
+    scn = with_work_budget(load_scenario(args.scenario))  # a comparison plans the same on any machine
     if args.disturbed:
         scn = with_disturbance(scn)
     if args.seed is not None and args.seed < 0:
@@ -86,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
 
     world = rf.World.from_scenario(scn)
     with RunProgress(console) as bar:
-        with bar.planning(scn.name, scn.planner.backend, float(scn.planner.time_budget_s)):
+        with bar.planning(scn.name, scn.planner.backend, *plan_budget(scn)):
             # rf.plan, or against the radars known at take-off when some appear or move
             plan = mission_plan(scn, seed=args.seed, world=world)
         bar.overall(len(entries), "flights")

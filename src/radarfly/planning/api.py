@@ -13,9 +13,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from radarfly.errors import PlanningError
-from radarfly.planning.budget import SetupTimeoutError
+from radarfly.planning.budget import BudgetCeilingError, SetupTimeoutError, resolve_budget
+from radarfly.planning.picture import static_picture
 from radarfly.planning.problem import BackendResult, Problem, make_problem
 from radarfly.planning.registry import planner_backend
+from radarfly.planning.repair import timed_takeoff
+from radarfly.planning.risk_budget import plan_within_limit
+from radarfly.planning.timed import known_radars, sub_world, threats_present
 from radarfly.planning.trajectory import PLAN_SIMPLIFY, Trajectory
 from radarfly.planning.tree import Tree
 from radarfly.planning.validity import REPORT_RESOLUTION, path_length
@@ -107,6 +111,8 @@ def plan(
     *,
     world: World | None = None,
     backend: str | None = None,
+    max_samples: int | None = None,
+    all_threats: bool = False,
 ) -> Plan:
     """Plan a path from the mission's start to its goal that no radar detects.
 
@@ -116,10 +122,11 @@ def plan(
         The scenario; ``scn.planner`` chooses the backend (``"rrtstar"``, ``"ompl"``, ``"grid"``) and its
         settings, ``scn.mission`` the endpoints, clearance and margin.
     seed
-        Seed of the planner's ``numpy.random.Generator`` (None: ``scn.seed``); the same seed gives the same
-        path when the search is limited by ``planner.max_iterations`` rather than by time.
+        Seed of the planner's ``numpy.random.Generator`` (None: ``scn.seed``); with a work budget the same
+        seed gives the same plan, bit for bit, on any machine under any load.
     time_budget_s
-        Wall-clock budget of everything after the world exists, s (None: ``scn.planner.time_budget_s``):
+        The anytime mode: wall-clock budget of everything after the world exists, s (None: the scenario's
+        budget, ``planner.max_samples`` when set, else ``planner.time_budget_s``):
         the set-up (checker, line-of-sight tables), the search and the polish (which keeps its own share,
         :data:`~radarfly.planning.backends.POLISH_SHARE`). The ``rrtstar`` backend returns within 1.1x the
         budget plus the polish; a cold table build still running at the budget's end is stopped there (the
@@ -130,6 +137,17 @@ def plan(
     backend
         A backend name to use instead of ``scn.planner.backend``: a built-in or one registered with
         :func:`~radarfly.planning.registry.register_planner_backend`.
+    max_samples
+        A work budget (it wins over ``time_budget_s``): the search stops after this many samples, never on
+        the clock; ``planner.max_wall_s`` is its ceiling
+        (:class:`~radarfly.planning.budget.BudgetCeilingError`).
+        ``Plan.info["samples"]`` of an anytime plan, given here, replays it bit for bit when its
+        ``info["clock_cuts"]`` is empty (docs/guide/reproducibility.md).
+    all_threats
+        False (default): the take-off plan that :func:`radarfly.fly` flies, against the radars known at
+        t = 0 where they stand then (a pop-up is unknown to it, a moving radar is planned against on its
+        predicted track). True: every radar as if on from take-off and still at its t = 0 position, as
+        ``radarfly export --all-threats`` plans.
 
     Returns
     -------
@@ -152,25 +170,27 @@ def plan(
     """
     name = scn.planner.backend if backend is None else backend
     runner = planner_backend(name)
+    if all_threats:
+        scn = static_picture(scn)
+        world = None if world is not None and threats_present(world) else world  # rebuilt: all still
     world = World.from_scenario(scn) if world is None else world
+    if not all_threats and threats_present(world):
+        return _takeoff_plan(scn, world, seed, time_budget_s, max_samples, backend)
     if scn.mission.max_detection_probability is not None:  # risk as a budget
-        from radarfly.planning.risk_budget import plan_within_limit
-
-        total = scn.planner.time_budget_s if time_budget_s is None else float(time_budget_s)
-        return plan_within_limit(
-            scn, lambda v, b: plan(v, seed, b, world=world, backend=backend), world, float(total)
-        )
+        return _plan_within_limit(scn, world, seed, time_budget_s, max_samples, backend)
     # The budget starts here, once the world exists: the set-up (checker, line-of-sight tables) counts,
     # and a cold table build stops at the budget's end (what it built stays in the disk cache).
     t0 = time.perf_counter()
-    budget = scn.planner.time_budget_s if time_budget_s is None else float(time_budget_s)
+    wall = resolve_budget(scn.planner, time_budget_s, max_samples).wall_s
     try:
-        with tables_until(t0 + budget if budget > 0.0 else None):
-            problem = make_problem(scn, seed, time_budget_s, world)
+        with tables_until(t0 + wall if wall is not None and wall > 0.0 else None):
+            problem = make_problem(scn, seed, time_budget_s, world, max_samples)
     except TableBuildTimeout as exc:
-        raise SetupTimeoutError(time.perf_counter() - t0, budget, exc.built, exc.stats.tables) from None
+        raise SetupTimeoutError(
+            time.perf_counter() - t0, float(wall or 0.0), exc.built, exc.stats.tables
+        ) from None
     setup = time.perf_counter() - t0
-    if setup >= problem.budget_s:
+    if wall is not None and setup >= wall:
         raise PlanningError(
             f"no sample drawn within the budget: set-up took {setup:.2f} s of the {problem.budget_s:g} s "
             f"budget ({_setup_detail(problem)}); raise planner.time_budget_s (a second plan on the same "
@@ -178,10 +198,67 @@ def plan(
         )
     try:
         result = runner(problem, t0)
+    except BudgetCeilingError:
+        raise
     except PlanningError as exc:
         raise PlanningError(f"{exc.reason} [set-up took {setup:.2f} s]", partial=exc.partial) from None
     elapsed = time.perf_counter() - t0
     return _finish(problem, result, name, elapsed, setup)
+
+
+# ---- the take-off picture (radars that appear or move): what rf.fly flies ---------------------------------
+
+
+def _takeoff_plan(
+    scn: Scenario,
+    world: World,
+    seed: int | None,
+    time_budget_s: float | None,
+    max_samples: int | None,
+    backend: str | None,
+) -> Plan:
+    """The plan against the radars known at t = 0, where they stand then (or on their predicted tracks).
+
+    The still radars on at take-off alone when none of them moves; else the time-indexed search
+    (:func:`~radarfly.planning.repair.timed_takeoff`). A radar that appears later is unknown to it.
+    """
+    still, moving = known_radars(world, 0.0)
+    base = sub_world(world, still)
+    if not moving:
+        return plan(
+            scn, seed, time_budget_s, world=base, backend=backend, max_samples=max_samples, all_threats=True
+        )
+    budget = resolve_budget(scn.planner, time_budget_s, max_samples)
+    return Plan(**timed_takeoff(scn, world, base, seed, budget))
+
+
+def _plan_within_limit(
+    scn: Scenario,
+    world: World,
+    seed: int | None,
+    time_budget_s: float | None,
+    max_samples: int | None,
+    backend: str | None,
+) -> Plan:
+    """The shortest route found within ``[mission] max_detection_probability`` (docs/guide/risk.md).
+
+    Under a work budget every plan of the search draws the same ``max_samples`` (the first, at weight 0,
+    is the unconstrained plan itself), so the search is as deterministic as one plan; in the anytime mode
+    each plan gets :data:`~radarfly.planning.risk_budget.SEARCH_SHARE` of the time budget.
+    """
+    budget = resolve_budget(scn.planner, time_budget_s, max_samples)
+    if budget.is_work:
+        return plan_within_limit(
+            scn,
+            lambda v, _share: plan(v, seed, world=world, backend=backend, max_samples=budget.samples),
+            world,
+            float(budget.ceiling_s or 0.0),
+        )
+    seconds = budget.seconds
+    assert seconds is not None  # a time budget (not a work budget) has its seconds
+    return plan_within_limit(
+        scn, lambda v, share: plan(v, seed, share, world=world, backend=backend), world, float(seconds)
+    )
 
 
 def _setup_detail(problem: Problem) -> str:

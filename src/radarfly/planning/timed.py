@@ -197,7 +197,6 @@ class TimedChecker(ValidityChecker):
         return out
 
 
-
 def timed_checker(
     world: World,
     scn: Scenario,
