@@ -42,7 +42,7 @@ def test_no_likeness_comments(figures):
 
 #: The getattr calls reached so far; the target is ``TARGETS["getattr( calls"]`` (25). Lower this as
 #: probes become typed attributes or protocols.
-GETATTR_CEILING = 32
+GETATTR_CEILING = 28
 
 
 def test_getattr_calls_do_not_grow(figures):

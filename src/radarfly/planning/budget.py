@@ -24,7 +24,7 @@ from radarfly.planning.validity import ValidityChecker
 from radarfly.world import table_cache
 
 if TYPE_CHECKING:
-    from radarfly.scenario import Scenario
+    from radarfly.scenario import PlannerConfig, Scenario
 
 #: Samples per call of the straight-line check: 100 km at the 2 m edge resolution.
 STRAIGHT_PIECE_SAMPLES = 50_000
@@ -158,20 +158,22 @@ class Budget:
         return f"{self.samples} samples" if self.samples is not None else f"{self.seconds:g} s"
 
 
-def resolve_budget(cfg: object, time_budget_s: float | None = None, max_samples: int | None = None) -> Budget:
+def resolve_budget(
+    cfg: PlannerConfig, time_budget_s: float | None = None, max_samples: int | None = None
+) -> Budget:
     """The budget of one plan from a call's arguments and the scenario's ``[planner]`` table ``cfg``.
 
     A call's ``max_samples`` wins, then a call's ``time_budget_s`` (the anytime mode), then the scenario's
     ``max_samples``, then its ``time_budget_s``. A work budget takes ``cfg.max_wall_s`` as its ceiling.
     """
-    ceiling = getattr(cfg, "max_wall_s", None)
+    ceiling = cfg.max_wall_s
     if max_samples is not None:
         return Budget(samples=int(max_samples), ceiling_s=ceiling)
     if time_budget_s is not None:
         return Budget(seconds=float(time_budget_s))
-    if getattr(cfg, "max_samples", None) is not None:
-        return Budget(samples=int(cfg.max_samples), ceiling_s=ceiling)  # type: ignore[attr-defined]
-    return Budget(seconds=float(cfg.time_budget_s))  # type: ignore[attr-defined]
+    if cfg.max_samples is not None:
+        return Budget(samples=int(cfg.max_samples), ceiling_s=ceiling)
+    return Budget(seconds=float(cfg.time_budget_s))
 
 
 #: The work budget the products (``radarfly compare``) give a scenario that sets no ``max_samples``.

@@ -510,7 +510,7 @@ class Replanner:
         settings.latency_s`` for the later, longer attempts (the flight is then the same on any machine);
         else the wall-clock budget ``SEARCH_SHARE x latency``.
         """
-        n = getattr(self.scn.planner, "replan_max_samples", None)
+        n = self.scn.planner.replan_max_samples
         if n is None:
             return Budget(seconds=SEARCH_SHARE * latency)
         return Budget(samples=max(1, int(round(n * latency / self.settings.latency_s))))

@@ -207,7 +207,7 @@ class DetectionTracker:
         still_flat = not self.timed and all(r.earth.is_flat for r in self.radars)
         self._antennas = np.array([r.antenna for r in self.radars]) if still_flat and self.radars else None
         self._stack: HorizonStack | None = None
-        horizons: list[Any] = [getattr(r, "horizon", None) for r in self.radars]
+        horizons: list[Any] = [r.horizon for r in self.radars]
         if self._antennas is not None and all(h is not None and not h.lowering for h in horizons):
             self._stack = HorizonStack(horizons)  # every radar's line of sight in one gather
         k = len(self.radars)
