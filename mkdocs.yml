@@ -86,7 +86,6 @@ nav:
   - Home: index.md
   - Getting started:
       - Install: getting-started/install.md
-      - The first mission: getting-started/first-mission.md
       - Reading the report: getting-started/report.md
   # Tutorials (the pages the tests execute); uncomment the others as their pages land.
   - Tutorials:
