@@ -95,7 +95,7 @@ nav:
       - A pop-up threat: tutorials/04-pop-up-threat.md
       - A GeoTIFF and QGroundControl: tutorials/05-geotiff-and-qgroundcontrol.md
       - A campaign on Dask: tutorials/06-campaign-on-dask.md
-  #     - Training PPO: tutorials/<the train-ppo page>.md
+      - Training PPO: tutorials/train-ppo.md
   - User guide:
       - Scenario files: guide/scenarios.md
       - Airframes and tuning: guide/airframes.md
@@ -109,7 +109,7 @@ nav:
       - Reproducing the paper: guide/paper.md
       - Reproducibility: guide/reproducibility.md
       - Risk as a budget: guide/risk.md
-      # - Learning environments: guide/learning.md
+      - Learning environments: guide/learning.md
       - The planner page: guide/serve.md
   - Concepts:
       - Architecture: architecture.md
