@@ -87,7 +87,7 @@ nav:
   - Getting started:
       - Install: getting-started/install.md
       - Reading the report: getting-started/report.md
-  # Tutorials (the pages the tests execute); uncomment the others as their pages land.
+  # Tutorials: the pages the tests execute (tests/test_tutorials.py).
   - Tutorials:
       - The first mission: tutorials/01-first-mission.md
       - Your own airframe, tuned: tutorials/02-your-airframe.md
@@ -95,7 +95,6 @@ nav:
       - A pop-up threat: tutorials/04-pop-up-threat.md
       - A GeoTIFF and QGroundControl: tutorials/05-geotiff-and-qgroundcontrol.md
       - A campaign on Dask: tutorials/06-campaign-on-dask.md
-      - Training PPO: tutorials/train-ppo.md
   - User guide:
       - Scenario files: guide/scenarios.md
       - Airframes and tuning: guide/airframes.md
@@ -110,6 +109,7 @@ nav:
       - Reproducibility: guide/reproducibility.md
       - Risk as a budget: guide/risk.md
       - Learning environments: guide/learning.md
+      - Training PPO: guide/train-ppo.md
       - The planner page: guide/serve.md
   - Concepts:
       - Architecture: architecture.md
