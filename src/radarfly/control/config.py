@@ -91,6 +91,11 @@ TIMESCALE_SEPARATION = 5.0
 HOLD_DELAY_FACTOR = 8.0
 
 
+#: The smallest non-zero size of a controller setting: below it no gain, weight or bandwidth means anything,
+#: and the designs built from it underflow (a gain of zero, a Riccati equation without a finite solution).
+SMALLEST_SETTING = 1.0e-12
+
+
 def number(
     value: Any, key: str, *, lo: float | None = None, hi: float | None = None, lo_open: bool = True
 ) -> float:
@@ -100,6 +105,10 @@ def number(
     v = float(value)
     if not math.isfinite(v):
         raise ScenarioError(f"controller.{key}", f"must be finite, got {value!r}")
+    if 0.0 < abs(v) < SMALLEST_SETTING:
+        raise ScenarioError(
+            f"controller.{key}", f"must be 0 or at least {SMALLEST_SETTING:g} in size, got {value!r}"
+        )
     if lo is not None and (v <= lo if lo_open else v < lo):
         raise ScenarioError(f"controller.{key}", f"must be {'>' if lo_open else '>='} {lo}, got {value!r}")
     if hi is not None and v > hi:

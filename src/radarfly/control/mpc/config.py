@@ -20,6 +20,8 @@ Vec3 = tuple[float, float, float]
 #: dt and scaling within these (tested at the corners).
 WEIGHT_MAX = 1.0e6
 WEIGHT_MIN_R = 1.0e-6
+#: Smallest non-zero tracking weight (q, s): below it the Riccati terminal cost has no finite solution.
+WEIGHT_MIN_QS = 1.0e-9
 
 
 @dataclass(frozen=True)
@@ -270,6 +272,8 @@ def _validate(cfg: MPCConfig) -> None:
             raise bad(key, f"must be 3 finite numbers {need} (roll, pitch, yaw), got {v!r}")
         # the weights are dimensionless (or the teaching example's O(10) raw numbers): beyond these bounds
         # the Riccati terminal cost of spec.cost_weights becomes ill-posed (r = 1e12 fails to solve)
+        if key in ("q", "s") and any(0.0 < c < WEIGHT_MIN_QS for c in v):
+            raise bad(key, f"weights must be 0 or at least {WEIGHT_MIN_QS:g} (roll, pitch, yaw), got {v!r}")
         if key != "du_max" and any(c > WEIGHT_MAX or (key == "r" and c < WEIGHT_MIN_R) for c in v):
             need = f"in [{WEIGHT_MIN_R:g}, {WEIGHT_MAX:g}]" if key == "r" else f"<= {WEIGHT_MAX:g}"
             raise bad(key, f"weights must be {need} (roll, pitch, yaw), got {v!r}")
