@@ -106,6 +106,8 @@ def line_markers(line: str, generated: bool = False) -> list[tuple[str, str]]:
         for m in pattern.finditer(line):
             if generated and kind == "commit hash" and _STAMP.search(line[: m.start()]):
                 continue  # a generated page's provenance stamp
+            if generated and kind == "commit hash" and line[m.start() - 1 : m.end() + 1] == f"`{m.group(0)}`":
+                continue  # a generated page's plan hash (docs/results.md's layouts table), not a commit
             found.append((kind, m.group(0)))
     return found
 

@@ -56,6 +56,9 @@ def test_a_provenance_stamp_counts_only_in_hand_written_pages() -> None:
     assert doc_words.line_markers(stamp, generated=False) == [("commit hash", "3d9f485")]
     # a hash elsewhere in a generated line still counts
     assert doc_words.line_markers("fixed in 3d9f485", generated=True) == [("commit hash", "3d9f485")]
+    # a plan hash in a generated table is a code span; in a hand-written page it still counts
+    assert doc_words.line_markers("| ridge | `d80d59c15ac4` |", generated=True) == []
+    assert doc_words.line_markers("| ridge | `d80d59c15ac4` |") == [("commit hash", "d80d59c15ac4")]
 
 
 def test_words_are_whitespace_tokens_and_generated_pages_are_left_out() -> None:
@@ -83,7 +86,7 @@ def test_the_documentation_is_within_its_word_budget() -> None:
 #: Generated pages whose checked-in copy predates the clean text of their generator: the results page until
 #: ``radarfly paper`` regenerates it from a clean commit. The second test below fails as soon as one of them
 #: is clean, so the entry must then be removed: the allowance cannot outlive its reason.
-AWAITING_REGENERATION = ("docs/results.md",)
+AWAITING_REGENERATION: tuple[str, ...] = ()
 
 
 def test_no_history_marker_is_left_in_docs() -> None:
