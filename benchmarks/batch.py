@@ -94,7 +94,7 @@ def main() -> None:
         "flights flown by rf.fly one by one, in the same run; ratio = one-by-one wall time / lockstep wall "
         "time (preparation included on both sides). RTF is the aggregate real-time factor. The cascade's "
         "control step is each flight's own object inside the lockstep (its array form is not built); PID "
-        f"and LQR are stepped as arrays. 1-min load average at the end: {load:.2f}."
+        "and LQR are stepped as arrays."
     )
     if not args.no_write:
         write_results(

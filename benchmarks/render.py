@@ -73,7 +73,8 @@ def render_section(result: Mapping[str, Any], sec: Mapping[str, Any]) -> list[st
     lines = [f"## {sec['title']}", "", str(sec["what"]).strip(), ""]
     for tab in sec.get("tables", []):
         lines += [*render_table(tab), ""]
-    figures: Mapping[str, Any] = sec.get("figures", {})
+    # a figure named load_* (the machine's load average while it ran) stays in the file, off the page
+    figures = {k: v for k, v in sec.get("figures", {}).items() if not str(k).startswith("load_")}
     if figures:
         lines += [f"- {name}: **{format_value(value)}**" for name, value in figures.items()]
         lines.append("")
