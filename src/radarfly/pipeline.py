@@ -44,6 +44,7 @@ from radarfly.errors import FlightError
 from radarfly.interfaces import Controller, TrajectoryLike
 from radarfly.scenario import Scenario, vehicle_params
 from radarfly.sim import as_flown, simulate
+from radarfly.sim.batch import FlightSpec, simulate_many
 from radarfly.sim.flightlog import FlightResult
 from radarfly.vehicle import QuadState, VehicleParams
 
@@ -286,11 +287,20 @@ def fly_prepared(
     with radars that appear or move, ``encounters`` (:func:`radarfly.sim.encounters.encounters`: each one
     avoidable or not, its detected steps and the time to get out).
     """
+    spec = _flight_spec(prep, controller, initial_state)
+    res = simulate(spec.controller, spec.reference, progress=progress, **spec.simulate_keywords())
+    return _finish(prep, res)
+
+
+def _flight_spec(
+    prep: PreparedMission, controller: str | Controller | None, initial_state: QuadState | None = None
+) -> FlightSpec:
+    """Everything :func:`radarfly.sim.simulate` needs to fly ``prep``: one spec for one flight or many."""
     ctrl, dist, replanner = _flight_parts(prep, controller)
     scn = prep.scenario
-    res = simulate(
-        ctrl,
-        prep.trajectory,
+    return FlightSpec(
+        controller=ctrl,
+        reference=prep.trajectory,
         params=prep.params,
         duration=prep.duration,
         initial_state=initial_state,
@@ -301,10 +311,8 @@ def fly_prepared(
         goal=prep.goal,
         goal_tolerance=prep.goal_tolerance,
         controller_name=str(ctrl.name),
-        progress=progress,
         replanner=replanner,
     )
-    return _finish(prep, res)
 
 
 def _flight_parts(prep: PreparedMission, controller: str | Controller | None) -> tuple[Any, Any, Any]:
@@ -469,7 +477,6 @@ def fly_many(
         ``batch`` not an integer >= 1.
     """
     from radarfly.scenario import load_scenario
-    from radarfly.sim.batch import FlightSpec, simulate_many
 
     missions = list(missions)
     if seeds is None or isinstance(seeds, (str, bytes)) or not hasattr(seeds, "__len__"):
@@ -498,24 +505,7 @@ def fly_many(
             duration=duration,
             params=params,
         )
-        ctrl, dist, replanner = _flight_parts(prep, controller)
-        specs.append(
-            FlightSpec(
-                controller=ctrl,
-                reference=prep.trajectory,
-                params=prep.params,
-                duration=prep.duration,
-                initial_state=initial_state,
-                disturbance=dist,
-                plant_dt=float(scn.sim.plant_dt),
-                integrator=scn.sim.integrator,
-                world=prep.world,
-                goal=prep.goal,
-                goal_tolerance=prep.goal_tolerance,
-                controller_name=str(ctrl.name),
-                replanner=replanner,
-            )
-        )
+        specs.append(_flight_spec(prep, controller, initial_state))
         preps.append(prep)
     results = simulate_many(specs, batch=int(batch))
     return [_finish(p, r) for p, r in zip(preps, results, strict=True)]

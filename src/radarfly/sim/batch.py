@@ -358,6 +358,12 @@ class FlightSpec:
     controller_name: str = ""
     replanner: Any = None
 
+    def simulate_keywords(self) -> dict[str, Any]:
+        """The keywords of :func:`radarfly.sim.simulate` in this spec (all but controller and reference)."""
+        out = dict(vars(self))
+        del out["controller"], out["reference"]
+        return out
+
 
 class _Flight:
     """One flight of the lockstep: what :func:`radarfly.sim.simulate` sets up before its loop."""
@@ -491,14 +497,7 @@ def _fly_batch(flights: list[_Flight]) -> None:
         return
     f0 = flights[0]
     dt = f0.dt
-    plant = BatchPlant(
-        [f.plant_params for f in flights],
-        f0.spec.integrator,
-        [f.initial for f in flights],
-        f0.n_sub,
-        f0.h,
-        [f.spec.disturbance for f in flights],
-    )
+    plant = _batch_plant(flights)
     rows = list(flights)
     perf = time.perf_counter
     wall0 = perf()
@@ -719,11 +718,11 @@ def _array_guards(rows: list[_Flight], x: np.ndarray, k: int, t_next: float) -> 
     return stopped
 
 
-def _fly_arrays(flights: list[_Flight], batched: Any) -> None:
-    """Fly one batch with an array controller: every step of every flight as array operations."""
+
+def _batch_plant(flights: list[_Flight]) -> BatchPlant:
+    """The array plant of one batch (its flights share integrator, sub-steps and sub-step length)."""
     f0 = flights[0]
-    dt = f0.dt
-    plant = BatchPlant(
+    return BatchPlant(
         [f.plant_params for f in flights],
         f0.spec.integrator,
         [f.initial for f in flights],
@@ -731,6 +730,12 @@ def _fly_arrays(flights: list[_Flight], batched: Any) -> None:
         f0.h,
         [f.spec.disturbance for f in flights],
     )
+
+def _fly_arrays(flights: list[_Flight], batched: Any) -> None:
+    """Fly one batch with an array controller: every step of every flight as array operations."""
+    f0 = flights[0]
+    dt = f0.dt
+    plant = _batch_plant(flights)
     rows = list(flights)
     cols = np.arange(len(rows))
     rec = _ArrayLog(flights)
