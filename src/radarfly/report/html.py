@@ -242,6 +242,24 @@ def world_traces(world: World) -> list[Any]:
     return traces
 
 
+def endpoint_markers(start: np.ndarray | None, goal: np.ndarray | None) -> list[go.Scatter3d]:
+    """The mission's start (green) and goal (gold) as 3-D markers; an endpoint that is None is left out."""
+    import plotly.graph_objects as go
+
+    return [
+        go.Scatter3d(
+            x=[pt[0]],
+            y=[pt[1]],
+            z=[pt[2]],
+            mode="markers",
+            name=name,
+            marker={"size": 7, "color": colour, "line": {"color": "black", "width": 1}},
+        )
+        for pt, name, colour in ((start, "start", "limegreen"), (goal, "goal", "gold"))
+        if pt is not None
+    ]
+
+
 def world_scene(fig: go.Figure, world: World, *, height: int) -> go.Figure:
     """Lay ``fig`` out as a 3-D view of ``world``: its bounds as the axes' ranges, true proportions."""
     b = world.bounds
@@ -303,18 +321,7 @@ def scene_figure(
         layer = looks_trace(looks, log)
         if layer is not None:
             traces.append(layer)
-    for pt, name, colour in ((start, "start", "limegreen"), (goal, "goal", "gold")):
-        if pt is not None:
-            traces.append(
-                go.Scatter3d(
-                    x=[pt[0]],
-                    y=[pt[1]],
-                    z=[pt[2]],
-                    mode="markers",
-                    name=name,
-                    marker={"size": 7, "color": colour, "line": {"color": "black", "width": 1}},
-                )
-            )
+    traces += endpoint_markers(start, goal)
     fig = world_scene(go.Figure(traces), world, height=720)
     from radarfly.report.threat_scene import add_threat_frames  # radars that appear and move
 

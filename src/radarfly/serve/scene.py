@@ -29,7 +29,7 @@ def scene_json(world: World, scn: Scenario, route: Any = None, track: Any = None
     """Plotly figure JSON: terrain, visible coverage shells (``report.html``'s), route, track, start, goal."""
     import plotly.graph_objects as go
 
-    from radarfly.report.html import world_scene, world_traces
+    from radarfly.report.html import endpoint_markers, world_scene, world_traces
 
     traces = world_traces(world)
     if route is not None and len(route):
@@ -39,17 +39,7 @@ def scene_json(world: World, scn: Scenario, route: Any = None, track: Any = None
         if len(pts):
             traces.append(_line(pts, "flown", "orangered", 6))
     start, goal = scn.start_goal_absolute()
-    for pt, name, colour in ((start, "start", "limegreen"), (goal, "goal", "gold")):
-        traces.append(
-            go.Scatter3d(
-                x=[pt[0]],
-                y=[pt[1]],
-                z=[pt[2]],
-                mode="markers",
-                name=name,
-                marker={"size": 7, "color": colour, "line": {"color": "black", "width": 1}},
-            )
-        )
+    traces += endpoint_markers(start, goal)
     fig = world_scene(go.Figure(traces), world, height=560)
     return str(fig.to_json())
 
