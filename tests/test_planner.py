@@ -16,7 +16,7 @@ from radarfly.planning import available_planner_backends, plan, register_planner
 from radarfly.planning.backends import run_rrtstar
 from radarfly.planning.grid import run_grid
 from radarfly.planning.ompl_backend import run_ompl
-from radarfly.planning.problem import BackendResult, Problem, make_problem
+from radarfly.planning.problem import BackendResult, Problem, endpoints, make_problem
 from radarfly.planning.tree import Tree
 from radarfly.planning.validity import SMOOTHING_BUFFER, ValidityChecker, sample_segments
 from radarfly.scenario import PlannerConfig, Scenario
@@ -230,6 +230,23 @@ def test_invalid_endpoint_is_reported_by_name():
     bad = scn.model_copy(update={"mission": scn.mission.model_copy(update={"goal": (180.0, 120.0, 15.0)})})
     with pytest.raises(PlanningError, match="goal .* detected by a radar"):
         plan(bad, seed=0, world=world)
+
+
+@pytest.mark.parametrize("end", ["start", "goal"])
+def test_an_endpoint_inside_the_safety_band_but_outside_coverage_is_planned_from(end: str) -> None:
+    # 2 m outside the first radar's coverage + margin (110 + 10 m): valid exactly, but within the
+    # planning checker's buffer (SMOOTHING_BUFFER + safety band), which the plan keeps to elsewhere
+    scn = scenario(radars=[{"position": [180.0, 120.0], "range": 110.0}], planner={"max_samples": 600})
+    point = (180.0 - 122.0, 120.0, 15.0)
+    scn = scn.model_copy(update={"mission": scn.mission.model_copy(update={end: point})})
+    world = World.from_scenario(scn)
+    at = endpoints(scn, world)[0 if end == "start" else 1]
+    band = SMOOTHING_BUFFER + scn.planner.safety_band
+    assert ValidityChecker(world, clearance=10.0, margin=10.0).is_valid(at)
+    assert not ValidityChecker(world, clearance=10.0, margin=10.0, buffer=band).is_valid(at)
+    p = plan(scn, seed=0, world=world)
+    assert np.array_equal(p.waypoints[0 if end == "start" else -1], at)
+    assert violations(world, scn, p.waypoints) == NO_VIOLATIONS
 
 
 def exposure_corridor(weight: float) -> Scenario:

@@ -22,7 +22,7 @@ from radarfly.planning.risk_budget import plan_within_limit
 from radarfly.planning.timed import known_radars, sub_world, threats_present
 from radarfly.planning.trajectory import PLAN_SIMPLIFY, Trajectory
 from radarfly.planning.tree import Tree
-from radarfly.planning.validity import REPORT_RESOLUTION, path_length
+from radarfly.planning.validity import REPORT_RESOLUTION, ValidityChecker, path_length, sample_segments
 from radarfly.world import World
 from radarfly.world.table_build import TableBuildTimeout, tables_until
 
@@ -272,9 +272,32 @@ def _setup_detail(problem: Problem) -> str:
     )
 
 
+def _path_valid(problem: Problem, wp: np.ndarray) -> bool:
+    """Whether a backend's path is valid on the planning checker, the ends of the route aside.
+
+    The mission's start and goal are checked exactly (coverage + margin) by ``make_problem``; the planning
+    checker's buffer (the safety band) is the planner's preference for the rest of the route. An endpoint
+    may lie within that band but outside the coverage, and then so must the path's first or last metres:
+    samples within the buffer plus one edge resolution of an endpoint are checked exactly.
+    """
+    checker = problem.checker
+    pts = sample_segments(wp[:-1], wp[1:], checker.resolution, include_start=True).points
+    bad = checker.invalid(pts)
+    if not bad.any():
+        return True
+    reach = max(checker.buffer, checker.sphere_buffer, checker.shadow_buffer) + checker.resolution
+    near = (np.linalg.norm(pts - problem.start, axis=1) <= reach) | (
+        np.linalg.norm(pts - problem.goal, axis=1) <= reach
+    )
+    if (bad & ~near).any():
+        return False
+    exact = ValidityChecker(problem.world, clearance=checker.clearance, margin=checker.margin)
+    return not bool(exact.invalid(pts[bad]).any())
+
+
 def _finish(problem: Problem, result: BackendResult, backend: str, elapsed: float, setup: float) -> Plan:
     wp = np.asarray(result.waypoints, dtype=float)
-    if not problem.checker.path_valid(wp):
+    if not _path_valid(problem, wp):
         raise PlanningError(
             f"{backend} returned a path that fails the validity check (a bug: please report it)"
         )
