@@ -490,7 +490,7 @@ def fly_many(
         raise TypeError("fly_many: controller must be a registered name or None (each flight needs its own)")
     if not (isinstance(batch, (int, np.integer)) and not isinstance(batch, bool) and batch >= 1):
         raise ValueError(f"fly_many: batch must be an integer >= 1, got {batch!r}")
-    preps, specs = [], []
+    preps: list[PreparedMission] = []
     for scn, seed in zip(missions, seeds, strict=True):
         if not isinstance(scn, Scenario):
             scn = load_scenario(scn)
@@ -505,8 +505,26 @@ def fly_many(
             duration=duration,
             params=params,
         )
-        specs.append(_flight_spec(prep, controller, initial_state))
         preps.append(prep)
+    return fly_prepared_many(preps, controller, batch=int(batch), initial_state=initial_state)
+
+
+def fly_prepared_many(
+    preps: Sequence[PreparedMission],
+    controller: str | None = None,
+    *,
+    batch: int = 64,
+    initial_state: QuadState | None = None,
+) -> list[FlightResult]:
+    """:func:`fly_prepared` of every prepared mission, flown in lockstep (``batch`` flights at a time).
+
+    Each result equals ``fly_prepared(prep, controller)`` to 1e-9 on every logged array, with the same
+    status, metrics (other than wall time) and ``info`` (plan, seed, encounters). A mission with the online
+    replanner replans alone: at its poll times the lockstep asks its own replanner with its own measured
+    state, in turn with the others, and splices the new reference into its own feed
+    (:func:`radarfly.sim.batch.simulate_many`).
+    """
+    specs = [_flight_spec(prep, controller, initial_state) for prep in preps]
     results = simulate_many(specs, batch=int(batch))
     return [_finish(p, r) for p, r in zip(preps, results, strict=True)]
 
@@ -519,6 +537,7 @@ __all__ = [
     "fly",
     "fly_many",
     "fly_prepared",
+    "fly_prepared_many",
     "mission_plan",
     "prepare_mission",
 ]
