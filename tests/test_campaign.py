@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -50,6 +51,26 @@ def test_local_processes_and_dask_give_identical_metrics(tmp_path: Path) -> None
     assert _physics(rows_l) == _physics(rows_d)
     assert all(r["status"] == "ok" for r in rows_l), [r["reason"] for r in rows_l]
     assert sum(r["detected_steps"] for r in rows_l) == 0
+
+
+#: SMALL with pop-ups and movers (smaller, so that they fit its world).
+THREATS = dataclasses.replace(SMALL, threats=True, threat_range=(40.0, 60.0))
+
+
+def test_batched_campaign_with_threats_gives_the_rows_flown_one_by_one(tmp_path: Path) -> None:
+    n = 4
+    alone = run_campaign(n, 0, tmp_path / "alone", spec=THREATS, batch=None).to_pylist()
+    one = run_campaign(n, 0, tmp_path / "w1", spec=THREATS).to_pylist()
+    two = run_campaign(n, 0, tmp_path / "w2", spec=THREATS, workers=2).to_pylist()
+    assert _physics(one) == _physics(alone)  # same detections, goals, P(seen), encounters, every metric
+    assert _physics(two) == _physics(alone)
+    flown = [r for r in alone if r["status"] == "ok"]
+    # not void: flights with threats that replanned, with and without a mover (the plan shared without one)
+    assert len(flown) >= 3 and all(r["encounters"] >= 1 for r in flown)
+    assert {r["n_movers"] for r in flown} == {0.0, 1.0}
+    assert all(r["reached_goal"] for r in flown) and all(
+        r["detection_probability"] is not None for r in flown
+    )
 
 
 def test_interrupted_campaign_resumes_without_rerunning(tmp_path: Path) -> None:
@@ -109,7 +130,12 @@ def test_failures_are_rows_not_crashes(tmp_path: Path, monkeypatch: pytest.Monke
             raise RuntimeError("injected failure")
         return real_fly(*args, **kwargs)
 
+    def broken_lockstep(*args: Any, **kwargs: Any) -> Any:
+        raise RuntimeError("lockstep failure")
+
     monkeypatch.setattr("radarfly.pipeline.fly_prepared", flaky_fly)
+    # a batch whose lockstep fails is flown again one flight at a time: only the failing flight is an error
+    monkeypatch.setattr("radarfly.pipeline.fly_prepared_many", broken_lockstep)
     table = run_campaign(3, 1, tmp_path / "f", spec=SMALL)
     rows = table.to_pylist()
     assert [r["status"] for r in rows].count("error") == 1

@@ -30,7 +30,9 @@ def _replans(result) -> list[dict]:
 def test_replanning_flights_in_lockstep_equal_their_single_flights(controller: str) -> None:
     preps = [prepare_mission(popup_across(), 0), prepare_mission(mover_across(), 1)]
     # neither replanner nor filter: it flies on into the pop-up
-    preps.append(prepare_mission(popup_across(), 2).with_replan(False).with_config({"cbf": {"enabled": False}}))
+    preps.append(
+        prepare_mission(popup_across(), 2).with_replan(False).with_config({"cbf": {"enabled": False}})
+    )
     alone = [fly_prepared(p, controller) for p in preps]
     together = fly_prepared_many(preps, controller, batch=len(preps))
     for a, b in zip(alone, together, strict=True):

@@ -128,3 +128,54 @@ def test_agile_recording_flies_the_controller_unchanged_and_reads_its_info() -> 
     assert out.outside_layer == pytest.approx(np.mean(ratio > 1.0))
     assert out.qp_active == pytest.approx(np.mean([i.qp_active > 0 for i in rec.infos]))
     assert math.isnan(fly_agile(("climb", ref, "pid", {}, params, 0.0)).qp_active)
+
+
+def test_replay_in_batches_returns_the_sequential_optimisers_own_run() -> None:
+    import scipy.optimize
+
+    from radarfly.tuning.replay import replay
+
+    def rosen(x: tuple[float, ...]) -> float:
+        return float(scipy.optimize.rosen(np.array(x)))
+
+    def solve(objective):
+        return scipy.optimize.differential_evolution(
+            lambda xv: objective(tuple(float(v) for v in xv)),
+            [(-2.0, 2.0)] * 3,
+            seed=np.random.default_rng(3),
+            maxiter=6,
+            popsize=4,
+            polish=False,
+            tol=0.0,
+            updating="immediate",
+        )
+
+    asked: list[tuple[float, ...]] = []
+    direct = solve(lambda x: asked.append(x) or rosen(x))
+    batches: list[int] = []
+
+    def many(xs):
+        batches.append(len(xs))
+        return [rosen(x) for x in xs]
+
+    order: list[tuple[float, ...]] = []
+    got, known = replay(solve, many, lambda v: v, 12, on_confirmed=lambda k, v: order.append(k))
+    assert got.x.tolist() == direct.x.tolist() and got.fun == direct.fun and got.nfev == direct.nfev
+    assert order == list(dict.fromkeys(asked))  # confirmed in the order the one-by-one run asked them
+    assert set(asked) <= set(known)
+    # batched: the 12 members of the first population in one call, fewer calls than candidates
+    assert batches[0] == 12 and len(batches) < len(set(asked))
+
+
+@pytest.mark.parametrize("controller", ["pid", "lpv-mpc-itasmc"])
+def test_tune_batched_gives_the_result_flown_one_by_one(controller: str) -> None:
+    training = TrainingSet.quick(duration=0.6)
+    alone = tune(controller, seed=2, budget=24, training=training, batch=None)
+    together = tune(controller, seed=2, budget=24, training=training)
+    assert together.x == alone.x and together.evaluations == alone.evaluations
+    assert [h[0] for h in together.history] == [h[0] for h in alone.history]
+    for (_, a), (_, b) in zip(alone.history, together.history, strict=True):
+        assert a.failed == b.failed
+        for name in ("cost", "rmse", "tilt_deg", "saturation", "effort", "jitter"):
+            assert getattr(b, name) == pytest.approx(getattr(a, name), rel=1e-9, abs=1e-12, nan_ok=True)
+    assert together.table == alone.table

@@ -28,7 +28,7 @@ import os
 import time
 import tomllib
 import traceback
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -45,8 +45,14 @@ from radarfly.sim.metrics import EXTRA_METRIC_NAMES, METRIC_NAMES
 if TYPE_CHECKING:
     import pyarrow as pa
 
+    from radarfly.pipeline import PreparedMission
+    from radarfly.planning import Plan
+    from radarfly.sim.flightlog import FlightResult
+
 #: Metrics stored per flight (the FlightResult.metrics names).
 METRIC_KEYS = METRIC_NAMES + EXTRA_METRIC_NAMES
+#: Missions a worker prepares and then flies together in lockstep (:func:`run_batch`).
+CAMPAIGN_BATCH = 16
 
 
 @dataclass(frozen=True)
@@ -217,18 +223,81 @@ def campaign_mission(
     :func:`random_scenario`, with the threats of ``spec.threats`` aimed at the plan of the same mission
     without them when ``spec.aim_at_plan`` (one more plan; :class:`radarfly.PlanningError` when it fails).
     """
+    d, params, _ = _campaign_mission(seed, index, spec, template)
+    return d, params
+
+
+def _campaign_mission(
+    seed: int,
+    index: int,
+    spec: CampaignSpec | None,
+    template: dict[str, Any] | None,
+) -> tuple[dict[str, Any], dict[str, float], Plan | None]:
+    """:func:`campaign_mission` and the plan without threats when it is also the flight's take-off plan.
+
+    That is so when no drawn threat moves and the mission without threats has no timed radar: the take-off
+    picture (``rf.plan``: the radars on at t = 0, standing still) is then that mission's world, with the
+    same seed and work budget, so the planner returns the same plan (None otherwise).
+    """
     from radarfly import pipeline
 
     d, params = random_scenario(seed, index, spec, template)
-    if spec is not None and spec.threats and spec.aim_at_plan:
-        # the same mission without its threats, planned: the threats are aimed at that route
-        plain = dataclasses.replace(spec, threats=False)
-        nominal = pipeline.prepare_mission(
-            Scenario.from_dict(random_scenario(seed, index, plain, template)[0])
-        )
-        route = trajectory_route(nominal.trajectory)
-        d, params = random_scenario(seed, index, spec, template, route)
-    return d, params
+    if spec is None or not (spec.threats and spec.aim_at_plan):
+        return d, params, None
+    # the same mission without its threats, planned: the threats are aimed at that route
+    plain = dataclasses.replace(spec, threats=False)
+    nominal = pipeline.prepare_mission(Scenario.from_dict(random_scenario(seed, index, plain, template)[0]))
+    route = trajectory_route(nominal.trajectory)
+    d, params = random_scenario(seed, index, spec, template, route)
+    assert nominal.world is not None  # a mission: planned in its world
+    still = not nominal.world.has_timed_radars and params.get("n_movers", 0.0) == 0.0
+    return d, params, nominal.plan if still else None
+
+
+def _prepare(
+    seed: int,
+    index: int,
+    controller: str,
+    template: dict[str, Any] | None,
+    spec: CampaignSpec | None,
+    share_plan: bool,
+) -> tuple[dict[str, Any], PreparedMission | None, float]:
+    """Flight ``index``'s row so far, its prepared mission and the wall time that took, s.
+
+    The mission is None when the row is finished already (a failure before the flight).
+    """
+    from radarfly import pipeline
+
+    t0 = time.perf_counter()
+    row: dict[str, Any] = {"index": int(index), "campaign_seed": int(seed), "controller": controller}
+    try:
+        d, params, plan = _campaign_mission(seed, index, spec, template)
+        row.update(params)
+        try:
+            scn = Scenario.from_dict(d)
+        except ScenarioError as exc:
+            return _finish(row, "invalid_scenario", str(exc), t0), None, 0.0
+        replan = None if spec is None or spec.replan else False
+        prep = pipeline.prepare_mission(scn, scn.seed, replan=replan, plan=plan if share_plan else None)
+    except PlanningError as exc:
+        return _finish(row, "planning_failed", exc.reason, t0), None, 0.0
+    except Exception as exc:  # noqa: BLE001 - failures are data: record, never crash the campaign
+        return _error(row, exc, t0), None, 0.0
+    return row, prep, time.perf_counter() - t0
+
+
+def _flown(row: dict[str, Any], result: FlightResult, t0: float) -> dict[str, Any]:
+    """The row of a flown mission (``t0``: when its wall time started)."""
+    row.update({k: _scalar(result.metrics.get(k)) for k in METRIC_KEYS})
+    if "encounters" in result.info:  # a world with radars that appear or move (pipeline.fly_prepared)
+        row.update(encounter_columns(result.info["encounters"]))
+    status = result.status
+    return _finish(row, "ok" if status == "ok" else "failed", "" if status == "ok" else str(status), t0)
+
+
+def _error(row: dict[str, Any], exc: Exception, t0: float) -> dict[str, Any]:
+    tb = traceback.format_exc(limit=3).strip().splitlines()[-1]
+    return _finish(row, "error", f"{type(exc).__name__}: {exc} [{tb}]", t0)
 
 
 def run_one(
@@ -238,30 +307,65 @@ def run_one(
     template: dict[str, Any] | None = None,
     spec: CampaignSpec | None = None,
 ) -> dict[str, Any]:
-    """Fly flight ``index``; always returns a row (failures included), never raises."""
+    """Fly flight ``index``; always returns a row (failures included), never raises.
+
+    Every plan made afresh and the flight alone (:func:`radarfly.pipeline.fly_prepared`): the
+    specification of :func:`run_batch`.
+    """
     from radarfly import pipeline
 
     t0 = time.perf_counter()
-    row: dict[str, Any] = {"index": int(index), "campaign_seed": int(seed), "controller": controller}
+    row, prep, _ = _prepare(seed, index, controller, template, spec, share_plan=False)
+    if prep is None:
+        return row
     try:
-        d, params = campaign_mission(seed, index, spec, template)
-        row.update(params)
-        try:
-            scn = Scenario.from_dict(d)
-        except ScenarioError as exc:
-            return _finish(row, "invalid_scenario", str(exc), t0)
-        prep = pipeline.prepare_mission(scn, scn.seed, replan=None if spec is None or spec.replan else False)
-        result = pipeline.fly_prepared(prep, controller)
-        row.update({k: _scalar(result.metrics.get(k)) for k in METRIC_KEYS})
-        if "encounters" in result.info:  # a world with radars that appear or move (pipeline.fly_prepared)
-            row.update(encounter_columns(result.info["encounters"]))
-        status = result.status
-        return _finish(row, "ok" if status == "ok" else "failed", "" if status == "ok" else str(status), t0)
-    except PlanningError as exc:
-        return _finish(row, "planning_failed", exc.reason, t0)
+        return _flown(row, pipeline.fly_prepared(prep, controller), t0)
     except Exception as exc:  # noqa: BLE001 - failures are data: record, never crash the campaign
-        tb = traceback.format_exc(limit=3).strip().splitlines()[-1]
-        return _finish(row, "error", f"{type(exc).__name__}: {exc} [{tb}]", t0)
+        return _error(row, exc, t0)
+
+
+def run_batch(
+    seed: int,
+    indices: Sequence[int],
+    controller: str = "lpv-mpc-itasmc",
+    template: dict[str, Any] | None = None,
+    spec: CampaignSpec | None = None,
+) -> list[dict[str, Any]]:
+    """The rows of the flights ``indices``, flown together in lockstep; equal to :func:`run_one`'s.
+
+    Each mission is prepared alone (its take-off plan reused from the plan the threats were aimed at when
+    it is the same plan, :func:`_campaign_mission`), then all are flown by
+    :func:`radarfly.pipeline.fly_prepared_many`. The rows equal :func:`run_one`'s but for ``wall_time_s``:
+    a row's preparation plus its share of the lockstep's time. An exception outside a flight's own
+    controller (which stops that flight alone) flies the batch again one flight at a time, as
+    :func:`run_one` does, so that its row is the error it would be there.
+    """
+    from radarfly import pipeline
+
+    rows: list[dict[str, Any]] = []
+    todo: list[tuple[dict[str, Any], PreparedMission, float]] = []
+    for index in indices:
+        row, prep, took = _prepare(seed, index, controller, template, spec, share_plan=True)
+        if prep is None:
+            rows.append(row)
+        else:
+            todo.append((row, prep, took))
+    t0 = time.perf_counter()
+    try:
+        results = pipeline.fly_prepared_many([p for _, p, _ in todo], controller, batch=max(1, len(todo)))
+    except Exception:  # noqa: BLE001 - one flight's failure must not take the others' rows with it
+        results = None
+    share = (time.perf_counter() - t0) / max(1, len(todo))
+    for j, (row, prep, took) in enumerate(todo):
+        start = time.perf_counter() - took
+        if results is None:
+            try:
+                rows.append(_flown(row, pipeline.fly_prepared(prep, controller), start))
+            except Exception as exc:  # noqa: BLE001 - failures are data, as in run_one
+                rows.append(_error(row, exc, start))
+            continue
+        rows.append(_flown(row, results[j], start - share))
+    return sorted(rows, key=lambda r: int(r["index"]))
 
 
 def _scalar(v: Any) -> Any:
@@ -341,23 +445,28 @@ def run_campaign(
     dask_client: Any = None,
     spec: CampaignSpec | None = None,
     progress: Callable[[int, int, dict[str, Any]], None] | None = None,
+    batch: int | None = CAMPAIGN_BATCH,
 ) -> Any:
     """Run (or resume) a campaign of ``n`` flights; returns the consolidated pyarrow Table.
 
     ``workers`` local processes (1: in this process), or a Dask cluster: an existing ``dask_client`` or the
-    scheduler at ``dask_address``.
+    scheduler at ``dask_address``. Each task is up to ``batch`` missions flown together (:func:`run_batch`;
+    fewer so that every worker gets one), its rows written when it ends; None: one mission per task
+    (:func:`run_one`). The rows are the same either way (``wall_time_s`` aside).
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     tmpl = _load_template(template)
     todo = [i for i in range(n) if i not in done_indices(out)]
     total, finished = n, n - len(todo)
-    if dask_client is not None or dask_address is not None:
-        rows = _run_dask(todo, seed, controller, tmpl, spec, dask_client, dask_address)
+    dask = dask_client is not None or dask_address is not None
+    tasks = _tasks(todo, batch, 2 if dask else workers)
+    if dask:
+        rows = _run_dask(tasks, seed, controller, tmpl, spec, dask_client, dask_address)
     elif workers > 1:
-        rows = _run_processes(todo, seed, controller, tmpl, spec, workers)
+        rows = _run_processes(tasks, seed, controller, tmpl, spec, workers)
     else:
-        rows = (run_one(seed, i, controller, tmpl, spec) for i in todo)
+        rows = (row for task in tasks for row in _run_task(task, seed, controller, tmpl, spec))
     try:
         for row in rows:
             write_row(out, row)
@@ -381,21 +490,48 @@ def _load_template(template: str | Path | None) -> dict[str, Any] | None:
     return data
 
 
+def _tasks(todo: list[int], batch: int | None, workers: int) -> list[int | list[int]]:
+    """The campaign's tasks: single indices (``batch`` None) or runs of up to ``batch`` indices.
+
+    A run is shorter when that gives every worker a task.
+    """
+    if batch is None:
+        return list(todo)
+    if not (isinstance(batch, int) and batch >= 1):
+        raise ValueError(f"batch must be an integer >= 1 or None, got {batch!r}")
+    size = max(1, min(batch, math.ceil(len(todo) / max(1, workers))))
+    return [todo[j : j + size] for j in range(0, len(todo), size)]
+
+
+def _run_task(
+    task: int | list[int],
+    seed: int,
+    controller: str,
+    template: dict[str, Any] | None,
+    spec: CampaignSpec | None,
+) -> list[dict[str, Any]]:
+    """The rows of one task: a single mission (:func:`run_one`) or a batch (:func:`run_batch`)."""
+    if isinstance(task, int):
+        return [run_one(seed, task, controller, template, spec)]
+    return run_batch(seed, task, controller, template, spec)
+
+
 def _run_processes(
-    todo: list[int],
+    tasks: list[int | list[int]],
     seed: int,
     controller: str,
     tmpl: dict[str, Any] | None,
     spec: CampaignSpec | None,
     workers: int,
 ) -> Iterable[dict[str, Any]]:
-    fly = functools.partial(run_one, seed, controller=controller, template=tmpl, spec=spec)
-    # as they complete (each row is written on arrival); closing the stream cancels the flights not started
-    return process_map(fly, todo, workers=workers, ordered=False)
+    fly = functools.partial(_run_task, seed=seed, controller=controller, template=tmpl, spec=spec)
+    # as they complete (each task's rows written on arrival); closing the stream cancels the tasks not started
+    for rows in process_map(fly, tasks, workers=workers, ordered=False):
+        yield from rows
 
 
 def _run_dask(
-    todo: list[int],
+    tasks: list[int | list[int]],
     seed: int,
     controller: str,
     tmpl: dict[str, Any] | None,
@@ -411,10 +547,10 @@ def _run_dask(
         client = Client(address, timeout="10s")
     try:
         futures = client.map(
-            run_one, [seed] * len(todo), todo, controller=controller, template=tmpl, spec=spec, pure=False
+            _run_task, tasks, seed=seed, controller=controller, template=tmpl, spec=spec, pure=False
         )
         for fut in dask_completed(futures):
-            yield fut.result()
+            yield from fut.result()
     finally:
         if own:
             client.close()

@@ -22,6 +22,7 @@ costs :data:`FAILED_COST` m.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -29,6 +30,7 @@ import numpy as np
 
 from radarfly.campaign.compare import DISTURBED
 from radarfly.errors import ScenarioError
+from radarfly.sim.batch import DEFAULT_BATCH, FlightSpec
 from radarfly.sim.references import Figure8, Helix, Hover, Step
 from radarfly.vehicle import VehicleParams
 
@@ -177,35 +179,39 @@ def noise_only(disturbance: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in disturbance.items() if k.startswith("noise")}
 
 
-def evaluate(
+def _flight_specs(
     controller: str, table: dict[str, Any], params: VehicleParams, training: TrainingSet
-) -> Evaluation:
-    """Fly ``table`` on the training set and return its measured :class:`Evaluation` (deterministic)."""
-    why = refused(controller, table, params)
-    if why:  # a point the schema refuses (e.g. an LQR pair no Bryson weights reach) is a failed candidate
-        return Evaluation(FAILED_COST, FAILED_COST, math.nan, math.nan, math.nan, math.nan, why)
-    rmses, tilts, sat, eff = [], [], [], []
-    failed = ""
-    for i, (_label, ref) in enumerate(training.references):
-        res = fly(controller, table, params, ref, _disturbance(training.disturbance, training.seed, i))
-        if not res.ok and not failed:
-            failed = res.status
-        rmses.append(float(res.metrics["rmse_pos_m"]))
-        tilts.append(tilt_deg(res.log))
-        sat.append(saturated_steps(res.log, params))
-        eff.append(effort(res.log, params))
-    hover = Hover(duration=training.hover_s)
-    noise = _disturbance(noise_only(training.disturbance), training.seed, len(training.references))
-    res = fly(controller, table, params, hover, noise)
-    if not res.ok and not failed:
-        failed = res.status
-    jit = jitter(res.log, params)
+) -> list[FlightSpec]:
+    """The flights of one evaluation: every training reference disturbed, then the noise-only hover."""
+    from radarfly.control import make_controller
+
+    refs = [ref for _label, ref in training.references] + [Hover(duration=training.hover_s)]
+    keys = [training.disturbance] * len(training.references) + [noise_only(training.disturbance)]
+    return [
+        FlightSpec(
+            controller=make_controller(controller, params, config=table),
+            reference=ref,
+            params=params,
+            disturbance=_disturbance(dist, training.seed, i),
+            controller_name=controller,
+        )
+        for i, (ref, dist) in enumerate(zip(refs, keys, strict=True))
+    ]
+
+
+def _score(results: Sequence[FlightResult], params: VehicleParams, training: TrainingSet) -> Evaluation:
+    """The :class:`Evaluation` of one candidate's flights (:func:`_flight_specs` order)."""
+    *flown, hover = results
+    failed = next((res.status for res in results if not res.ok), "")
+    rmses = [float(res.metrics["rmse_pos_m"]) for res in flown]
+    sat = [saturated_steps(res.log, params) for res in flown]
+    jit = jitter(hover.log, params)
     steps = np.concatenate(sat) if sat else np.zeros(0, bool)
     ev = dict(
         rmse=float(np.exp(np.mean(np.log(np.maximum(rmses, 1e-9))))),
-        tilt_deg=float(max(tilts)),
+        tilt_deg=float(max(tilt_deg(res.log) for res in flown)),
         saturation=float(np.mean(steps)) if steps.size else 0.0,
-        effort=float(np.mean(eff)),
+        effort=float(np.mean([effort(res.log, params) for res in flown])),
         jitter=jit,
     )
     if failed or not math.isfinite(ev["rmse"]):
@@ -225,6 +231,56 @@ def evaluate(
     return Evaluation(cost, ev["rmse"], ev["tilt_deg"], ev["saturation"], ev["effort"], jit)
 
 
+def _refused_evaluation(why: str) -> Evaluation:
+    """A point the schema refuses (e.g. an LQR pair no Bryson weights reach): a failed candidate."""
+    return Evaluation(FAILED_COST, FAILED_COST, math.nan, math.nan, math.nan, math.nan, why)
+
+
+def evaluate(
+    controller: str, table: dict[str, Any], params: VehicleParams, training: TrainingSet
+) -> Evaluation:
+    """Fly ``table`` on the training set and return its measured :class:`Evaluation` (deterministic).
+
+    The flights one by one (:func:`radarfly.sim.simulate`): the specification of :func:`evaluate_many`.
+    """
+    from radarfly.sim import simulate
+
+    why = refused(controller, table, params)
+    if why:
+        return _refused_evaluation(why)
+    results = [
+        simulate(s.controller, s.reference, **s.simulate_keywords())
+        for s in _flight_specs(controller, table, params, training)
+    ]
+    return _score(results, params, training)
+
+
+def evaluate_many(
+    controller: str,
+    tables: Sequence[dict[str, Any]],
+    params: VehicleParams,
+    training: TrainingSet,
+    batch: int = DEFAULT_BATCH,
+) -> list[Evaluation]:
+    """:func:`evaluate` of every table, their flights flown together in lockstep (``batch`` at a time).
+
+    Each candidate has its own controller (its own gains); the flights of all candidates go to one
+    :func:`radarfly.sim.batch.simulate_many` call, equal to flying them one by one.
+    """
+    from radarfly.sim.batch import simulate_many
+
+    whys = [refused(controller, table, params) for table in tables]
+    specs = [
+        _flight_specs(controller, table, params, training) if not why else []
+        for table, why in zip(tables, whys, strict=True)
+    ]
+    results = iter(simulate_many([s for group in specs for s in group], batch=batch))
+    return [
+        _refused_evaluation(why) if why else _score([next(results) for _ in group], params, training)
+        for why, group in zip(whys, specs, strict=True)
+    ]
+
+
 __all__ = [
     "FAILED_COST",
     "refused",
@@ -234,6 +290,7 @@ __all__ = [
     "TrainingSet",
     "effort",
     "evaluate",
+    "evaluate_many",
     "fly",
     "jitter",
     "noise_only",

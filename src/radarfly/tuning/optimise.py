@@ -11,7 +11,7 @@ population is ``popsize x dims`` and the generations ``budget // population - 1`
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,7 +19,9 @@ from typing import Any
 import numpy as np
 import scipy.optimize
 
-from radarfly.tuning.objective import Evaluation, TrainingSet, evaluate
+from radarfly.sim.batch import DEFAULT_BATCH
+from radarfly.tuning.objective import Evaluation, TrainingSet, evaluate, evaluate_many
+from radarfly.tuning.replay import replay
 from radarfly.tuning.space import TuningSpace, tuning_space
 from radarfly.vehicle import VehicleParams
 
@@ -79,6 +81,7 @@ def tune(
     budget: int = DEFAULT_BUDGET,
     training: TrainingSet | None = None,
     progress: Callable[[int, int, Evaluation, Evaluation], None] | None = None,
+    batch: int | None = DEFAULT_BATCH,
 ) -> TuneResult:
     """Tune ``controller``'s knobs (:func:`tuning_space`) on ``training`` with a seeded optimiser.
 
@@ -98,6 +101,10 @@ def tune(
         References, disturbances and limits (None: :class:`TrainingSet` defaults).
     progress
         Called as ``progress(done, budget, latest, best)`` after each candidate.
+    batch
+        Flights flown together in lockstep: the candidates of a phase (the initial population, a
+        generation) are evaluated together (:func:`radarfly.tuning.replay.replay`), with the result of
+        flying them one by one; None: one candidate and one flight at a time.
     """
     from radarfly.control.gains import resolve_gains
 
@@ -112,41 +119,59 @@ def tune(
     pop = POPSIZE * dims
     budget = max(int(budget), pop)
     maxiter = max(0, budget // pop - 1)
-    cache: dict[tuple[float, ...], Evaluation] = {}
     history: list[tuple[tuple[float, ...], Evaluation]] = []
     best: list[Evaluation] = []
+    total = (maxiter + 1) * pop
 
-    def run(x: tuple[float, ...]) -> Evaluation:
-        if x not in cache:
-            table = merged(base, space.to_table(x))
-            cache[x] = ev = evaluate(controller, table, params, training)
-            history.append((x, ev))
-            if not best or ev.cost < best[0].cost:
-                best[:] = [ev]
-            if progress is not None:
-                progress(len(history), (maxiter + 1) * pop, ev, best[0])
-        return cache[x]
+    def record(x: tuple[float, ...], ev: Evaluation) -> None:
+        history.append((x, ev))
+        if not best or ev.cost < best[0].cost:
+            best[:] = [ev]
+        if progress is not None:
+            progress(len(history), total, ev, best[0])
 
-    def cost(xv: np.ndarray) -> float:
-        return run(tuple(float(v) for v in xv)).cost
+    def solve(objective: Callable[[tuple[float, ...]], float]) -> None:
+        scipy.optimize.differential_evolution(
+            lambda xv: objective(tuple(float(v) for v in xv)),
+            space.bounds,
+            seed=np.random.default_rng(seed),
+            maxiter=maxiter,
+            popsize=POPSIZE,
+            init="latinhypercube",
+            x0=np.array(space.default),
+            polish=False,
+            tol=0.0,
+            atol=0.0,
+            updating="immediate",
+            workers=1,
+        )
 
-    x0 = np.array(space.default)
-    res = scipy.optimize.differential_evolution(
-        cost,
-        space.bounds,
-        seed=np.random.default_rng(seed),
-        maxiter=maxiter,
-        popsize=POPSIZE,
-        init="latinhypercube",
-        x0=x0,
-        polish=False,
-        tol=0.0,
-        atol=0.0,
-        updating="immediate",
-        workers=1,
-    )
-    x_best = min(history, key=lambda h: h[1].cost)[0] if history else tuple(float(v) for v in res.x)
-    untuned = run(space.default)
+    def tables(xs: Sequence[tuple[float, ...]]) -> list[dict[str, Any]]:
+        return [merged(base, space.to_table(x)) for x in xs]
+
+    cache: dict[tuple[float, ...], Evaluation] = {}
+    if batch is None:  # one candidate after another, each flight alone: the specification
+
+        def run(x: tuple[float, ...]) -> float:
+            if x not in cache:
+                cache[x] = evaluate(controller, tables([x])[0], params, training)
+                record(x, cache[x])
+            return cache[x].cost
+
+        solve(run)
+    else:
+        _, cache = replay(
+            solve,
+            lambda xs: evaluate_many(controller, tables(xs), params, training, batch=batch),
+            lambda ev: ev.cost,
+            pop,
+            on_confirmed=record,
+        )
+    if space.default not in {x for x, _ in history}:  # the untuned design is x0: asked in any run
+        cache.setdefault(space.default, evaluate(controller, tables([space.default])[0], params, training))
+        record(space.default, cache[space.default])
+    x_best = min(history, key=lambda h: h[1].cost)[0]
+    untuned = cache[space.default]
     return TuneResult(
         controller,
         space,
