@@ -179,3 +179,27 @@ def test_tune_batched_gives_the_result_flown_one_by_one(controller: str) -> None
         for name in ("cost", "rmse", "tilt_deg", "saturation", "effort", "jitter"):
             assert getattr(b, name) == pytest.approx(getattr(a, name), rel=1e-9, abs=1e-12, nan_ok=True)
     assert together.table == alone.table
+
+
+def test_seeded_evaluation_in_lockstep_equals_its_flights_one_by_one() -> None:
+    from radarfly.experiments.tuned import VARIANTS, _tasks, fly_eval, fly_evals
+
+    params = VehicleParams()
+    tables = {(name, "untuned"): VARIANTS["untuned"] for name in ("pid", "lqr", "lpv-mpc-itasmc")}
+    tables[("pid", "refused")] = {"pid": {"bandwidth_position_scale": -1.0}}  # the schema refuses it
+    tasks = _tasks(tables, 2, 0.6, params)  # 2 seeds x (3 references + the hover) per table
+    alone = [fly_eval(t) for t in tasks]
+    together = fly_evals(tasks)
+    assert len(together) == len(alone) == 32
+    for a, b in zip(alone, together, strict=True):
+        assert (a.controller, a.variant, a.reference, a.seed, a.status) == (
+            b.controller,
+            b.variant,
+            b.reference,
+            b.seed,
+            b.status,
+        )
+        for name in ("rmse", "max_err", "effort", "jitter", "tilt_deg", "saturation", "bandwidth"):
+            assert getattr(b, name) == pytest.approx(getattr(a, name), rel=1e-9, abs=1e-12, nan_ok=True)
+    assert sum(r.status.startswith("refused") for r in together) == 8
+    assert sum(r.status == "ok" for r in together) == 24

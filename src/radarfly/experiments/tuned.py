@@ -33,7 +33,9 @@ from radarfly.tuning.objective import effort, jitter, noise_only, refused, satur
 from radarfly.vehicle import VehicleParams
 
 if TYPE_CHECKING:
+    from radarfly.sim.batch import FlightSpec
     from radarfly.sim.disturbance import DisturbanceModel
+    from radarfly.sim.flightlog import FlightResult
 
 #: Randomised disturbance seeds of the evaluation (and of ``--quick``).
 EVAL_SEEDS = 20
@@ -133,26 +135,59 @@ def position_bandwidth(controller: str, table: dict[str, Any], params: VehiclePa
         return float("nan")
 
 
-def fly_eval(task: tuple[str, str, dict[str, Any], str, Any, int, int, VehicleParams]) -> EvalRecord:
+#: A task of the evaluation: ``(controller, variant, table, label, reference, seed, index, params)``.
+EvalTask = tuple[str, str, dict[str, Any], str, Any, int, int, VehicleParams]
+#: Flights of the evaluation flown together in lockstep (:func:`fly_evals`).
+EVAL_BATCH = 64
+
+
+def fly_eval(task: EvalTask) -> EvalRecord:
     """Fly one ``(controller, variant, table, label, reference, seed, index, params)`` task (workers)."""
-    from radarfly.control import make_controller
     from radarfly.sim import simulate
 
+    spec = _eval_spec(task)
+    if isinstance(spec, EvalRecord):
+        return spec
+    return _eval_record(task, simulate(spec.controller, spec.reference, **spec.simulate_keywords()))
+
+
+def fly_evals(tasks: list[EvalTask]) -> list[EvalRecord]:
+    """:func:`fly_eval` of every task, the flights flown together in lockstep (equal records)."""
+    from radarfly.sim.batch import simulate_many
+
+    specs = [_eval_spec(task) for task in tasks]
+    flown = [s for s in specs if not isinstance(s, EvalRecord)]
+    results = iter(simulate_many(flown, batch=EVAL_BATCH))
+    return [
+        s if isinstance(s, EvalRecord) else _eval_record(t, next(results))
+        for t, s in zip(tasks, specs, strict=True)
+    ]
+
+
+def _eval_spec(task: EvalTask) -> FlightSpec | EvalRecord:
+    """The flight of a task, or its record when the controller's schema refuses the table."""
+    from radarfly.control import make_controller
+    from radarfly.sim.batch import FlightSpec
+
     name, variant, table, label, ref, seed, index, params = task
-    bw = position_bandwidth(name, table, params)
     why = refused(name, table, params)
     if why:
         nan = float("nan")
+        bw = position_bandwidth(name, table, params)
         # a record of the flight's metrics, field by field (AgileRecord in agile.py has its own fields)
         return EvalRecord(name, variant, label, seed, why, nan, nan, nan, nan, nan, nan, bw)
     keys = noise_only(DISTURBED) if label == "hover" else dict(DISTURBED)
-    res = simulate(
-        make_controller(name, params, config=table),
-        ref,
+    return FlightSpec(
+        controller=make_controller(name, params, config=table),
+        reference=ref,
         params=params,
         disturbance=_disturbance(keys, seed, index),
         controller_name=name,
     )
+
+
+def _eval_record(task: EvalTask, res: FlightResult) -> EvalRecord:
+    name, variant, table, label, _ref, seed, _index, params = task
     sat = saturated_steps(res.log, params)
     return EvalRecord(
         name,
@@ -166,13 +201,22 @@ def fly_eval(task: tuple[str, str, dict[str, Any], str, Any, int, int, VehiclePa
         jitter(res.log, params),
         tilt_deg(res.log),
         float(np.mean(sat)) if sat.size else 0.0,
-        bw,
+        position_bandwidth(name, table, params),
     )
+
+
+def _fly_all(tasks: list[EvalTask], jobs: int) -> list[EvalRecord]:
+    """The records of ``tasks`` in order: runs of :data:`EVAL_BATCH` flown in lockstep on ``jobs`` workers."""
+    from radarfly.runtime.parallel import process_map
+
+    size = max(1, min(EVAL_BATCH, -(-len(tasks) // max(1, jobs))))
+    runs = [tasks[j : j + size] for j in range(0, len(tasks), size)]
+    return [r for records in process_map(fly_evals, runs, workers=jobs) for r in records]
 
 
 def _tasks(
     tables: dict[tuple[str, str], dict[str, Any]], seeds: int, duration: float, params: VehicleParams
-) -> list[tuple[str, str, dict[str, Any], str, Any, int, int, VehicleParams]]:
+) -> list[EvalTask]:
     refs = held_out(duration)
     out = []
     for (name, variant), table in tables.items():
@@ -228,7 +272,6 @@ def run_tuned(
 ) -> TunedRun:
     """Fly every controller tuned and untuned on the held-out references, then the Pareto sweep."""
     from radarfly.control.gains import available_gain_presets
-    from radarfly.runtime.parallel import process_map
 
     params = params or VehicleParams()
     n = (QUICK_EVAL_SEEDS if quick else EVAL_SEEDS) if seeds is None else int(seeds)
@@ -240,7 +283,7 @@ def run_tuned(
         for variant, table in VARIANTS.items()
         if variant != "tuned" or name in have
     }
-    records = list(process_map(fly_eval, _tasks(tables, n, duration, params), workers=jobs))
+    records = _fly_all(_tasks(tables, n, duration, params), jobs)
     factors = QUICK_PARETO_FACTORS if quick else PARETO_FACTORS
     sweep = {
         (name, f"pareto x{f:g}"): pareto_table(name, f, params)
@@ -248,11 +291,9 @@ def run_tuned(
         if name in have
         for f in factors
     }
-    pareto = list(
-        process_map(fly_eval, _tasks(sweep, 1 if quick else PARETO_SEEDS, duration, params), workers=jobs)
-    )
+    pareto = _fly_all(_tasks(sweep, 1 if quick else PARETO_SEEDS, duration, params), jobs)
     slow = {(name, PAPER_RATE_VARIANT): t for name, t in paper_rate_tables(params).items()}
-    paper_rate = list(process_map(fly_eval, _tasks(slow, n, duration, params), workers=jobs))
+    paper_rate = _fly_all(_tasks(slow, n, duration, params), jobs)
     return TunedRun(records, pareto, n, duration, paper_rate)
 
 
