@@ -3,14 +3,20 @@ throughput with 1 and 2 local workers on the same flights.
 
     .venv/bin/python benchmarks/campaign.py [--n 200] [--n-throughput 40] [--repeats 2] [--quick]
         [--throughput-only | --no-throughput]
+    .venv/bin/python benchmarks/campaign.py --lockstep-only [--n-lockstep 40]   # 200: the full target
 
 Writes ``benchmarks/results/campaign.json`` (the safety counts), ``benchmarks/results/campaign_throughput.json``
 and docs/img/campaign_margins.png. ``--quick``: 40 missions and 12 throughput flights, 1 round.
+
+``--lockstep-only`` writes ``benchmarks/results/campaign_lockstep.json``: the threat campaign
+(``radarfly campaign --n N --seed 13 --threats --workers 2``) flown one mission at a time (``batch=None``)
+and in lockstep batches (the default), in the same run, with its rows compared.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import sys
 import tempfile
@@ -22,13 +28,19 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from _report import ROOT, section, table, write_results  # noqa: E402
 from radarfly.campaign import CampaignSpec, run_campaign, summarize  # noqa: E402
+from radarfly.campaign.monte_carlo import CAMPAIGN_BATCH  # noqa: E402
+
+#: Row fields that are wall times (they differ between any two runs).
+TIMING = {"step_time_median_us", "step_time_p99_us", "realtime_factor", "wall_time_s"}
 
 
-def timed_campaign(n: int, seed: int, workers: int, spec: CampaignSpec) -> tuple[float, object]:
+def timed_campaign(
+    n: int, seed: int, workers: int, spec: CampaignSpec, batch: int | None = CAMPAIGN_BATCH
+) -> tuple[float, object]:
     out = Path(tempfile.mkdtemp(prefix=f"rf-campaign-w{workers}-"))
     try:
         t0 = time.perf_counter()
-        flights = run_campaign(n, seed, out, workers=workers, spec=spec)
+        flights = run_campaign(n, seed, out, workers=workers, spec=spec, batch=batch)
         return time.perf_counter() - t0, flights
     finally:
         shutil.rmtree(out, ignore_errors=True)
@@ -52,7 +64,16 @@ def main() -> None:
         action="store_true",
         help="measure only the 1- vs 2-worker throughput (section campaign_throughput)",
     )
+    ap.add_argument(
+        "--lockstep-only",
+        action="store_true",
+        help="the threat campaign one by one against in lockstep (section campaign_lockstep)",
+    )
+    ap.add_argument("--n-lockstep", type=int, default=40, help="missions of the lockstep pair (200: target)")
     args = ap.parse_args()
+    if args.lockstep_only:
+        lockstep(args.n_lockstep)
+        return
     if args.quick:
         args.n, args.n_throughput, args.repeats = min(args.n, 40), min(args.n_throughput, 12), 1
     spec = CampaignSpec()
@@ -154,6 +175,48 @@ def throughput(n: int, seed: int, spec: CampaignSpec, repeats: int = 3, quick: b
     )
     write_results("campaign_throughput", [sec])
     print(f"1 worker {f1:.1f} flights/min, 2 workers {f2:.1f}: {f2 / f1:.2f}x")
+
+
+def lockstep(n: int, seed: int = 13, workers: int = 2) -> None:
+    """The threat campaign one mission at a time against lockstep batches: wall times, ratio, rows equal."""
+    spec = CampaignSpec(threats=True)
+    load = os.getloadavg()[0]
+    w_one, one = timed_campaign(n, seed, workers, spec, batch=None)
+    w_many, many = timed_campaign(n, seed, workers, spec)
+    rows_one, rows_many = one.to_pylist(), many.to_pylist()  # type: ignore[attr-defined]
+
+    def physics(rows: list[dict[str, object]]) -> list[dict[str, object]]:
+        return [{k: v for k, v in r.items() if k not in TIMING} for r in rows]
+
+    same = physics(rows_one) == physics(rows_many)
+    s = summarize(one)  # type: ignore[arg-type]
+    ratio = w_one / w_many
+    what = (
+        f"The threat campaign `radarfly campaign --n {n} --seed {seed} --threats --workers {workers}` "
+        f"(controller `lpv-mpc-itasmc`, the online replanner), flown one mission per task (`batch=None`) "
+        f"and in lockstep batches of up to {CAMPAIGN_BATCH} missions per task (the default), in the same "
+        "run; ratio = one-by-one wall time / lockstep wall time. The rows are compared field by field "
+        "(wall times aside). The target is 4x on 200 missions."
+    )
+    rows = [
+        ["one by one", round(w_one, 1), round(60 * n / w_one, 1)],
+        ["lockstep", round(w_many, 1), round(60 * n / w_many, 1)],
+    ]
+    sec = section(
+        "campaign_lockstep",
+        f"Threat campaign: {n} missions one by one vs in lockstep",
+        what,
+        tables=[table(["path", "wall, s", "missions / min"], rows)],
+        figures={
+            "lockstep speed-up": round(ratio, 2),
+            "rows identical": same,
+            "reached goal": s["reached_goal"],
+            "detected steps": s["detected_steps_total"],
+            "1-min load at start": round(load, 2),
+        },
+    )
+    write_results("campaign_lockstep", [sec])
+    print(f"one by one {w_one:.1f} s, lockstep {w_many:.1f} s: {ratio:.2f}x; rows identical: {same}")
 
 
 def _plot(margins: np.ndarray, path: Path) -> None:

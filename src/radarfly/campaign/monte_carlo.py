@@ -52,7 +52,7 @@ if TYPE_CHECKING:
 #: Metrics stored per flight (the FlightResult.metrics names).
 METRIC_KEYS = METRIC_NAMES + EXTRA_METRIC_NAMES
 #: Missions a worker prepares and then flies together in lockstep (:func:`run_batch`).
-CAMPAIGN_BATCH = 16
+CAMPAIGN_BATCH = 32
 
 
 @dataclass(frozen=True)
@@ -493,14 +493,18 @@ def _load_template(template: str | Path | None) -> dict[str, Any] | None:
 def _tasks(todo: list[int], batch: int | None, workers: int) -> list[int | list[int]]:
     """The campaign's tasks: single indices (``batch`` None) or runs of up to ``batch`` indices.
 
-    A run is shorter when that gives every worker a task.
+    The runs are of equal length (within one) and their number a multiple of ``workers``, so that the
+    workers finish together.
     """
     if batch is None:
         return list(todo)
-    if not (isinstance(batch, int) and batch >= 1):
+    if not (isinstance(batch, int) and not isinstance(batch, bool) and batch >= 1):
         raise ValueError(f"batch must be an integer >= 1 or None, got {batch!r}")
-    size = max(1, min(batch, math.ceil(len(todo) / max(1, workers))))
-    return [todo[j : j + size] for j in range(0, len(todo), size)]
+    if not todo:
+        return []
+    workers = max(1, workers)
+    n_runs = min(len(todo), workers * math.ceil(math.ceil(len(todo) / batch) / workers))
+    return [[int(i) for i in run] for run in np.array_split(np.array(todo, dtype=int), n_runs) if len(run)]
 
 
 def _run_task(

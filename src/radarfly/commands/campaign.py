@@ -33,6 +33,12 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     g.add_argument("--workers", type=int, default=1, help="local worker processes")
     g.add_argument("--dask", default=None, metavar="ADDRESS", help="address of a running Dask scheduler")
     p.add_argument("--out", required=True, help="output folder (resumes what is there)")
+    p.add_argument(
+        "--batch",
+        type=int,
+        default=None,
+        help="missions a worker flies together in lockstep (default 32; 0: one at a time, same rows)",
+    )
     p.set_defaults(func=run)
 
 
@@ -42,6 +48,7 @@ def run(args: argparse.Namespace) -> int:
     ``--dask``: the flights (and the tables each builds) run on that cluster.
     """
     from radarfly.campaign import CampaignSpec, run_campaign, summarize
+    from radarfly.campaign.monte_carlo import CAMPAIGN_BATCH
     from radarfly.errors import ScenarioError
     from radarfly.world.table_build import connect_dask
 
@@ -49,6 +56,9 @@ def run(args: argparse.Namespace) -> int:
         raise ScenarioError("--n", f"must be a positive number of flights, got {args.n}")
     if args.workers <= 0:
         raise ScenarioError("--workers", f"must be >= 1, got {args.workers}")
+    if args.batch is not None and args.batch < 0:
+        raise ScenarioError("--batch", f"must be >= 0 (0: one mission at a time), got {args.batch}")
+    batch = CAMPAIGN_BATCH if args.batch is None else (args.batch or None)
     if args.dask is not None:  # an unreachable scheduler: one line (ScenarioError --dask), before any flight
         connect_dask(args.dask).close()
     console = Console()
@@ -76,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
             dask_address=args.dask,
             spec=CampaignSpec(threats=True, replan=not args.no_replan) if args.threats else None,
             progress=progress,
+            batch=batch,
         )
     summary = summarize(table)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))

@@ -27,6 +27,12 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "--budget", type=int, default=DEFAULT_BUDGET, help=f"candidate flights (default {DEFAULT_BUDGET})"
     )
     p.add_argument("--out", required=True, help="TOML file to write the [controller] table to")
+    p.add_argument(
+        "--batch",
+        type=int,
+        default=None,
+        help="flights flown together in lockstep (default 64; 0: one at a time, the same result)",
+    )
     p.set_defaults(func=run)
 
 
@@ -36,6 +42,7 @@ def run(args: argparse.Namespace) -> int:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
     from rich.table import Table
 
+    from radarfly.sim.batch import DEFAULT_BATCH
     from radarfly.tuning.objective import Evaluation
     from radarfly.tuning.optimise import tune, write_gains
     from radarfly.tuning.space import TUNABLE
@@ -47,6 +54,9 @@ def run(args: argparse.Namespace) -> int:
         raise ScenarioError("--seed", f"must be in [0, 2^32), got {args.seed}")
     if not 1 <= args.budget <= 100_000:
         raise ScenarioError("--budget", f"must be in [1, 100000], got {args.budget}")
+    if args.batch is not None and args.batch < 0:
+        raise ScenarioError("--batch", f"must be >= 0 (0: one flight at a time), got {args.batch}")
+    batch = DEFAULT_BATCH if args.batch is None else (args.batch or None)
     params, base, source = VehicleParams(), {}, "reference airframe, default [controller] table"
     if args.scenario:
         import radarfly as rf
@@ -74,7 +84,13 @@ def run(args: argparse.Namespace) -> int:
             )
 
         result = tune(
-            args.controller, params=params, base=base, seed=args.seed, budget=args.budget, progress=progress
+            args.controller,
+            params=params,
+            base=base,
+            seed=args.seed,
+            budget=args.budget,
+            progress=progress,
+            batch=batch,
         )
     t = Table(title=f"radarfly tune {args.controller} (seed {args.seed}, {result.evaluations} candidates)")
     for col in ("", "cost [m]", "RMSE [m]", "tilt [deg]", "saturation", "jitter", "effort"):
