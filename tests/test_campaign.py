@@ -59,9 +59,12 @@ THREATS = dataclasses.replace(SMALL, threats=True, threat_range=(40.0, 60.0))
 
 def test_batched_campaign_with_threats_gives_the_rows_flown_one_by_one(tmp_path: Path) -> None:
     n = 4
-    alone = run_campaign(n, 0, tmp_path / "alone", spec=THREATS, batch=None).to_pylist()
-    one = run_campaign(n, 0, tmp_path / "w1", spec=THREATS).to_pylist()
-    two = run_campaign(n, 0, tmp_path / "w2", spec=THREATS, workers=2).to_pylist()
+    # PID: an array form, so the batches fly in lockstep (the cascade's replanning flights in lockstep:
+    # tests/test_fly_many_replan.py)
+    kw = {"spec": THREATS, "controller": "pid"}
+    alone = run_campaign(n, 0, tmp_path / "alone", batch=None, **kw).to_pylist()
+    one = run_campaign(n, 0, tmp_path / "w1", **kw).to_pylist()
+    two = run_campaign(n, 0, tmp_path / "w2", workers=2, **kw).to_pylist()
     assert _physics(one) == _physics(alone)  # same detections, goals, P(seen), encounters, every metric
     assert _physics(two) == _physics(alone)
     flown = [r for r in alone if r["status"] == "ok"]
@@ -136,7 +139,7 @@ def test_failures_are_rows_not_crashes(tmp_path: Path, monkeypatch: pytest.Monke
     monkeypatch.setattr("radarfly.pipeline.fly_prepared", flaky_fly)
     # a batch whose lockstep fails is flown again one flight at a time: only the failing flight is an error
     monkeypatch.setattr("radarfly.pipeline.fly_prepared_many", broken_lockstep)
-    table = run_campaign(3, 1, tmp_path / "f", spec=SMALL)
+    table = run_campaign(3, 1, tmp_path / "f", spec=SMALL, controller="pid")
     rows = table.to_pylist()
     assert [r["status"] for r in rows].count("error") == 1
     err = next(r for r in rows if r["status"] == "error")
@@ -158,6 +161,11 @@ def test_cli_campaign(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> Non
 
     assert main(["campaign", "--n", "0", "--out", str(tmp_path)]) == 2
     assert "--n" in capsys.readouterr().err
+    assert main(["campaign", "--n", "2", "--batch", "-1", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "--batch" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert main(["tune", "--controller", "pid", "--batch", "-3", "--out", str(tmp_path / "g.toml")]) == 2
+    assert "--batch" in capsys.readouterr().err
     summary_min = np.inf
     code = main(["campaign", "--n", "2", "--seed", "4", "--out", str(tmp_path / "cli")])
     assert code == 0

@@ -509,6 +509,17 @@ def fly_many(
     return fly_prepared_many(preps, controller, batch=int(batch), initial_state=initial_state)
 
 
+def steps_as_arrays(prep: PreparedMission, controller: str | None = None) -> bool:
+    """Tell whether ``controller`` flown on ``prep`` has an array form in the lockstep.
+
+    :func:`radarfly.control.batch.batched_controller` of it (else the lockstep steps each flight's own
+    controller object and gains only the plant's share).
+    """
+    from radarfly.control.batch import batched_controller
+
+    return batched_controller([_flight_parts(prep, controller)[0]]) is not None
+
+
 def fly_prepared_many(
     preps: Sequence[PreparedMission],
     controller: str | None = None,
@@ -540,4 +551,5 @@ __all__ = [
     "fly_prepared_many",
     "mission_plan",
     "prepare_mission",
+    "steps_as_arrays",
 ]

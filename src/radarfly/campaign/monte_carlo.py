@@ -52,7 +52,7 @@ if TYPE_CHECKING:
 #: Metrics stored per flight (the FlightResult.metrics names).
 METRIC_KEYS = METRIC_NAMES + EXTRA_METRIC_NAMES
 #: Missions a worker prepares and then flies together in lockstep (:func:`run_batch`).
-CAMPAIGN_BATCH = 32
+CAMPAIGN_BATCH = 64
 
 
 @dataclass(frozen=True)
@@ -335,9 +335,10 @@ def run_batch(
 
     Each mission is prepared alone (its take-off plan reused from the plan the threats were aimed at when
     it is the same plan, :func:`_campaign_mission`), then all are flown by
-    :func:`radarfly.pipeline.fly_prepared_many`. The rows equal :func:`run_one`'s but for ``wall_time_s``:
-    a row's preparation plus its share of the lockstep's time. An exception outside a flight's own
-    controller (which stops that flight alone) flies the batch again one flight at a time, as
+    :func:`radarfly.pipeline.fly_prepared_many` when the controller has an array form
+    (:func:`radarfly.pipeline.steps_as_arrays`), else one by one. The rows equal :func:`run_one`'s but for
+    ``wall_time_s``: a row's preparation plus its share of the lockstep's time. An exception outside a
+    flight's own controller (which stops that flight alone) flies the batch again one flight at a time, as
     :func:`run_one` does, so that its row is the error it would be there.
     """
     from radarfly import pipeline
@@ -351,10 +352,13 @@ def run_batch(
         else:
             todo.append((row, prep, took))
     t0 = time.perf_counter()
-    try:
-        results = pipeline.fly_prepared_many([p for _, p, _ in todo], controller, batch=max(1, len(todo)))
-    except Exception:  # noqa: BLE001 - one flight's failure must not take the others' rows with it
-        results = None
+    results = None
+    # an array form steps the batch as arrays; objects in lockstep would gain only the plant's share
+    if todo and pipeline.steps_as_arrays(todo[0][1], controller):
+        try:
+            results = pipeline.fly_prepared_many([p for _, p, _ in todo], controller, batch=len(todo))
+        except Exception:  # noqa: BLE001 - one flight's failure must not take the others' rows with it
+            results = None
     share = (time.perf_counter() - t0) / max(1, len(todo))
     for j, (row, prep, took) in enumerate(todo):
         start = time.perf_counter() - took

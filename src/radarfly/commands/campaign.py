@@ -37,7 +37,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "--batch",
         type=int,
         default=None,
-        help="missions a worker flies together in lockstep (default 32; 0: one at a time, same rows)",
+        help="missions a worker flies together in lockstep (default 64; 0: one at a time, same rows)",
     )
     p.set_defaults(func=run)
 

@@ -104,7 +104,8 @@ def tune(
     batch
         Flights flown together in lockstep: the candidates of a phase (the initial population, a
         generation) are evaluated together (:func:`radarfly.tuning.replay.replay`), with the result of
-        flying them one by one; None: one candidate and one flight at a time.
+        flying them one by one, when the controller has an array form
+        (:func:`radarfly.control.batch.batched_controller`); None, or no array form: one at a time.
     """
     from radarfly.control.gains import resolve_gains
 
@@ -150,6 +151,10 @@ def tune(
         return [merged(base, space.to_table(x)) for x in xs]
 
     cache: dict[tuple[float, ...], Evaluation] = {}
+    if batch is not None and not _steps_as_arrays(controller, params, base):
+        batch = (
+            None  # objects in lockstep gain only the plant's share; the replay's wrong guesses cost flights
+        )
     if batch is None:  # one candidate after another, each flight alone: the specification
 
         def run(x: tuple[float, ...]) -> float:
@@ -183,6 +188,14 @@ def tune(
         int(seed),
         history,
     )
+
+
+def _steps_as_arrays(controller: str, params: VehicleParams, base: dict[str, Any]) -> bool:
+    """Tell whether ``controller`` with the ``base`` table has an array form in the lockstep."""
+    from radarfly.control import make_controller
+    from radarfly.control.batch import batched_controller
+
+    return batched_controller([make_controller(controller, params, config=base)]) is not None
 
 
 def _toml_value(v: Any) -> str:
