@@ -136,12 +136,16 @@ class BatchSafetyFilter:
         self.observe = np.array([f is not None and bool(f._observe) for f in self.filters], dtype=bool)
         scalars = [_scalars(f) for f in self.filters]
         cols = np.array(scalars, dtype=float).reshape(b, len(_SCALARS))
-        for k, name in enumerate(_SCALARS):
-            setattr(self, name, cols[:, k].copy())
+        (
+            self.k1, self.k2, self.robust, self.d_max, self.look_slope, self.look_offset, self.look_d,
+            self.wall_slope, self.wall_offset, self.clearance, self.shadow_margin, self.sharpness,
+            self.speed_rate, self.speed_limit, self.observer_tau, self.v3_min, self.v3_max, self.g,
+            self.tan_eff, self.stretch,
+        ) = (cols[:, k].copy() for k in range(len(_SCALARS)))  # fmt: skip
         self.ksum, self.kprod = self.k1 + self.k2, self.k1 * self.k2
         self.lift_lo, self.lift_hi = self.v3_min + self.g, self.v3_max + self.g
         self.box = np.zeros((b, 6))
-        self.wall_offset_ = np.zeros((b, 6))
+        self.wall_offsets = np.zeros((b, 6))
         self.wall_support = np.zeros((b, 6))
         self.facets = np.zeros((b, n_facets, 2))
         self.terrain = np.full(b, flat, dtype=np.int64)
@@ -179,7 +183,7 @@ class BatchSafetyFilter:
         bank = self.bank
         self.box[i] = f._box
         for w, (_axis, _sign, offset, support) in enumerate(f._walls):
-            self.wall_offset_[i, w], self.wall_support[i, w] = offset, support
+            self.wall_offsets[i, w], self.wall_support[i, w] = offset, support
         facets = np.array(f._facets, dtype=float).reshape(-1, 2)
         self.facets[i] = facets[np.minimum(np.arange(self.facets.shape[1]), len(facets) - 1)]
         self.terrain[i] = bank.add(f.terrain_model)
@@ -502,7 +506,7 @@ class BatchSafetyFilter:
         )
         min_h = dist.min(axis=1)
         skip = min_h >= self.wall_slope * speed + self.wall_offset + self.d_norm / self.kprod
-        h = _SIGNS * pa - self.wall_offset_
+        h = _SIGNS * pa - self.wall_offsets
         lb = (-self.ksum[:, None] * _SIGNS) * va - self.kprod[:, None] * h + self.robust[:, None]
         lb = lb - _SIGNS * self.d[:, _AXES]
         keep = (lb > self.wall_support) & ~skip[:, None]
