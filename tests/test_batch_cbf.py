@@ -21,6 +21,7 @@ from radarfly.control.cbf import SafetyFilter
 from radarfly.control.cbf.bank import SurfaceBank
 from radarfly.control.cbf.barriers import GridSurface, sphere_term
 from radarfly.control.cbf.batch import BatchFilterOutput, BatchSafetyFilter
+from radarfly.control.cbf.batch_kernel import AVAILABLE
 from radarfly.control.cbf.qp import FilterQP
 from radarfly.vehicle import VehicleParams
 from radarfly.world import Radar, Terrain, World
@@ -38,7 +39,10 @@ RADARS = [
 MISSION = {"margin": 10.0, "clearance": 10.0}
 DT = 0.05
 STEPS = 120
-KEYS = ("active", "slack", "infeasible", "n_rows", "min_barrier", "n_radars", "fast_path", "exitflag")
+#: Both paths of the batch: its numpy arrays and its compiled kernel (numba, the ``fast`` extra).
+PATHS = pytest.mark.parametrize(
+    "compiled", [False, pytest.param(True, marks=pytest.mark.skipif(not AVAILABLE, reason="numba absent"))]
+)
 
 
 @pytest.fixture(scope="module")
@@ -175,9 +179,10 @@ def assert_row_equal(out: BatchFilterOutput, j: int, ref: tuple[np.ndarray, dict
             assert have == pytest.approx(want, abs=1e-9), f"{where}: {key}"
 
 
-def replay(vehicles: list[Vehicle], batch: list[SafetyFilter | None]) -> dict[str, int]:
+def replay(vehicles: list[Vehicle], batch: list[SafetyFilter | None], compiled: bool) -> dict[str, int]:
     """Replay the recorded flights through one batch; drop each vehicle after its last step."""
-    bf = BatchSafetyFilter(batch)
+    bf = BatchSafetyFilter(batch, compiled=compiled)
+    assert bf.compiled == compiled
     rows = list(range(len(vehicles)))  # batch row -> vehicle
     seen = {"mixed_steps": 0, "solved": 0, "passed": 0}
     for k in range(STEPS):
@@ -219,13 +224,14 @@ def check_written_back(veh: Vehicle, filt: SafetyFilter | None) -> None:
     np.testing.assert_allclose(filt.disturbance_estimate, want_d, rtol=0.0, atol=1e-9)
 
 
-def test_batch_equals_each_single_filter_on_replayed_flights(ridge: World, plain: World):
+@PATHS
+def test_batch_equals_each_single_filter_on_replayed_flights(ridge: World, plain: World, compiled: bool):
     vehicles, refs, batch = fleet(ridge, plain)
     for veh, ref in zip(vehicles, refs, strict=True):
         fly(ref, veh)
         if ref is not None:
             REFERENCE_STATE[id(veh)] = (ref.stats, ref.disturbance_estimate)
-    seen = replay(vehicles, batch)
+    seen = replay(vehicles, batch, compiled)
     # the test is not void: QPs solved while other vehicles passed through at the same step
     assert seen["solved"] > 50 and seen["passed"] > 200 and seen["mixed_steps"] > 30, seen
     by = {i: sum(bool(info.get("active")) for _v, info in veh.outputs) for i, veh in enumerate(vehicles)}
@@ -237,7 +243,8 @@ def test_batch_equals_each_single_filter_on_replayed_flights(ridge: World, plain
     assert not any(pop[: int(1.0 / DT)]) and any(pop[int(1.0 / DT) : int(1.0 / DT) + 5])
 
 
-def test_shadows_are_credited_in_the_replayed_flights(ridge: World, plain: World):
+@PATHS
+def test_shadows_are_credited_in_the_replayed_flights(ridge: World, compiled: bool):
     """A vehicle flies inside a radar's sphere in its shadow: the smooth maximum, not the sphere, binds."""
     filt = SafetyFilter.from_config(ridge, PARAMS, MISSION)
     veh = Vehicle((655.0, 480.0, 25.0 + ridge.terrain.height(655, 480)), (650.0, 350.0, 5.0), steps=100)
@@ -250,12 +257,13 @@ def test_shadows_are_credited_in_the_replayed_flights(ridge: World, plain: World
             if surface is not None and terms[name][0] > sphere_term(antenna, rho, *p, *v)[0] + 1.0:
                 credited += 1
     assert credited > 10
-    bf = BatchSafetyFilter([twin(filt)])
+    bf = BatchSafetyFilter([twin(filt)], compiled=compiled)
     for k, (t, p, v, vn) in enumerate(veh.record):
         assert_row_equal(bf.filter(t, p[None], v[None], vn[None]), 0, veh.outputs[k], f"step {k}")
 
 
-def test_a_vehicle_whose_qp_fails_stops_alone_with_its_error(ridge: World, plain: World):
+@PATHS
+def test_a_vehicle_whose_qp_fails_stops_alone_with_its_error(ridge: World, plain: World, compiled: bool):
     vehicles, refs, batch = fleet(ridge, plain)
     vehicles, refs, batch = vehicles[:4], refs[:4], batch[:4]
 
@@ -270,7 +278,7 @@ def test_a_vehicle_whose_qp_fails_stops_alone_with_its_error(ridge: World, plain
         fly(ref, veh)
     stop = len(vehicles[0].outputs)
     assert 0 < stop < 60
-    bf = BatchSafetyFilter(batch)
+    bf = BatchSafetyFilter(batch, compiled=compiled)
     rows = [0, 1, 2, 3]
     for k in range(min(len(v.outputs) for v in vehicles[1:])):
         rec = [vehicles[i].record[k] for i in rows]
@@ -288,7 +296,8 @@ def test_a_vehicle_whose_qp_fails_stops_alone_with_its_error(ridge: World, plain
     assert rows == [1, 2, 3] and len(bf) == 3
 
 
-def test_solver_failure_falls_back_as_the_single_filter(ridge: World, plain: World):
+@PATHS
+def test_solver_failure_falls_back_as_the_single_filter(ridge: World, plain: World, compiled: bool):
     vehicles, refs, batch = fleet(ridge, plain)
     vehicles, refs, batch = vehicles[:3], refs[:3], batch[:3]
 
@@ -304,13 +313,14 @@ def test_solver_failure_falls_back_as_the_single_filter(ridge: World, plain: Wor
     for veh, ref in zip(vehicles, refs, strict=True):
         if ref is not None:
             REFERENCE_STATE[id(veh)] = (ref.stats, ref.disturbance_estimate)
-    replay(vehicles, batch)
+    replay(vehicles, batch, compiled)
 
 
-def test_non_finite_input_gives_the_single_filters_fallback(ridge: World):
+@PATHS
+def test_non_finite_input_gives_the_single_filters_fallback(ridge: World, compiled: bool):
     base = SafetyFilter.from_config(ridge, PARAMS, MISSION)
     refs, mine = [twin(base) for _ in range(3)], [twin(base) for _ in range(3)]
-    bf = BatchSafetyFilter(mine)
+    bf = BatchSafetyFilter(mine, compiled=compiled)
     rng = np.random.default_rng(3)
     for k in range(6):
         pos = np.column_stack([rng.uniform(200, 800, 3), rng.uniform(200, 800, 3), rng.uniform(60, 120, 3)])
@@ -328,7 +338,8 @@ def test_non_finite_input_gives_the_single_filters_fallback(ridge: World):
         )
 
 
-def test_synced_filters_continue_exactly_as_the_single_filter(ridge: World):
+@PATHS
+def test_synced_filters_continue_exactly_as_the_single_filter(ridge: World, compiled: bool):
     """After ``sync`` a vehicle's own filter picks up where the batch left it (observer, counters)."""
     base = SafetyFilter.from_config(ridge, PARAMS, MISSION)
     ref, mine = twin(base), twin(base)
@@ -336,7 +347,7 @@ def test_synced_filters_continue_exactly_as_the_single_filter(ridge: World):
         (800.0, 560.0, 60.0 + ridge.terrain.height(800, 560)), (500.0, 550.0, 80.0), d=(1.0, 0.5, 0.2)
     )
     fly(ref, veh)
-    bf = BatchSafetyFilter([mine])
+    bf = BatchSafetyFilter([mine], compiled=compiled)
     half = STEPS // 2
     for k in range(half):
         t, p, v, vn = veh.record[k]

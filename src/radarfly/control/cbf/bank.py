@@ -93,63 +93,59 @@ class SurfaceBank:
             return
         self._frozen = True
         meta = np.array(self._meta, dtype=float).reshape(-1, 15)
-        (
-            self._flat,
-            self._elev,
-            self._ox,
-            self._oy,
-            self._cell,
-            self._nx,
-            self._ny,
-            self.error,
-            self._out,
-            self._hx,
-            self._hy,
-            self._hr,
-            self._noff,
-            self._boff,
-            self._bcols,
-        ) = (meta[:, k] for k in range(15))
-        self._has_out = ~np.isnan(self._out)
-        self._has_hole = ~np.isnan(self._hr)
-        self._flat_mask = self._flat != 0.0
-        self._inv = 1.0 / self._cell
-        self._inode = self._noff.astype(np.int64)
-        self._iblock = self._boff.astype(np.int64)
-        self._inx = self._nx.astype(np.int64)
-        self._ibcols = self._bcols.astype(np.int64)
-        self._all_nodes = np.concatenate(self._nodes) if self._nodes else np.zeros(6)
+        #: per surface: (flat, elevation, ox, oy, cell, nx, ny, error, outside, hx, hy, hr, 1/cell, nx - 1,
+        #: ny - 1, has outside, has hole), one gather per call
+        self._table = np.column_stack(
+            [meta[:, :12], 1.0 / meta[:, 4], meta[:, 5] - 1.0, meta[:, 6] - 1.0, ~np.isnan(meta[:, 8]),
+             ~np.isnan(meta[:, 11])]
+        )  # fmt: skip
+        self.error = meta[:, 7].copy()
+        self._flat_mask = meta[:, 0] != 0.0
+        self._ints = np.column_stack([meta[:, 12], meta[:, 13], meta[:, 14], meta[:, 5], meta[:, 6]]).astype(
+            np.int64
+        )  # node offset, block offset, block columns, nx, ny
+        nodes = np.concatenate([*self._nodes, np.zeros(12)])  # the tail: what flat surfaces index
+        # row k of this view is nodes[k : k + 6]: a node and its right-hand neighbour (no copy)
+        self._pairs = np.lib.stride_tricks.as_strided(
+            nodes, shape=(nodes.size - 5, 6), strides=(nodes.itemsize, nodes.itemsize), writeable=False
+        )
+        self._nodes_flat = nodes
         self._all_blocks = np.concatenate(self._blocks) if self._blocks else np.zeros(1)
+
+    def kernel_data(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(per-surface table, per-surface integers, nodes, block maxima): the compiled kernel's view."""
+        self._freeze()
+        return self._table, self._ints, self._nodes_flat, self._all_blocks
 
     def errors(self, index: np.ndarray) -> np.ndarray:
         """Each surface's ``error`` (m)."""
         self._freeze()
         return self.error[index]
 
+    def flat(self, index: np.ndarray) -> np.ndarray:
+        """Whether each surface is a :class:`FlatSurface`."""
+        self._freeze()
+        return self._flat_mask[index]
+
     def _cells(
-        self, s: np.ndarray, x: np.ndarray, y: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Grid coordinates (u, w) of the points, clamped, and the cell (j, i) of each."""
-        nx, ny = self._nx[s], self._ny[s]
-        u = (x - self._ox[s]) / self._cell[s]
-        w = (y - self._oy[s]) / self._cell[s]
-        u = np.minimum(np.maximum(u, 0.0), nx - 1.0)
-        w = np.minimum(np.maximum(w, 0.0), ny - 1.0)
-        u = np.where(np.isfinite(u), u, 0.0)
-        w = np.where(np.isfinite(w), w, 0.0)
-        j = np.minimum(u.astype(np.int64), self._inx[s] - 2)
-        i = np.minimum(w.astype(np.int64), ny.astype(np.int64) - 2)
-        return u, w, j, i
+        self, m: np.ndarray, n: np.ndarray, x: np.ndarray, y: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Raw grid coordinates (u, w), clamped ones, and the cell (j, i) of each point."""
+        raw_u = (x - m[..., 2]) / m[..., 4]
+        raw_w = (y - m[..., 3]) / m[..., 4]
+        u = np.minimum(np.maximum(raw_u, 0.0), m[..., 13])
+        w = np.minimum(np.maximum(raw_w, 0.0), m[..., 14])
+        j = np.minimum(u.astype(np.int64), n[..., 3] - 2)
+        i = np.minimum(w.astype(np.int64), n[..., 4] - 2)
+        return raw_u, raw_w, u, w, j, i
 
     def upper_bound(self, s: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """:meth:`GridSurface.upper_bound` of surfaces ``s`` (grid surfaces only) at the points (x, y), m."""
         self._freeze()
-        _u, _w, j, i = self._cells(s, x, y)
-        at = self._iblock[s] + (i // BLOCK) * self._ibcols[s] + j // BLOCK
-        bound = self._all_blocks[at]
-        return np.where(
-            self._has_out[s], np.maximum(bound, np.where(self._has_out[s], self._out[s], 0.0)), bound
-        )
+        m, n = self._table[s], self._ints[s]
+        _ru, _rw, _u, _w, j, i = self._cells(m, n, x, y)
+        bound = self._all_blocks[n[..., 1] + (i // BLOCK) * n[..., 2] + j // BLOCK]
+        return np.where(m[..., 15] != 0.0, np.maximum(bound, m[..., 8]), bound)
 
     def evaluate(
         self, s: np.ndarray, x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray
@@ -159,35 +155,37 @@ class SurfaceBank:
         Returns value (m), slopes df/dx, df/dy (m/m) and ``v_xy^T Hess(f) v_xy`` (m/s^2), arrays like ``x``.
         """
         self._freeze()
-        flat = self._flat_mask[s]
-        u, w, j, i = self._cells(s, x, y)
+        m, n = self._table[s], self._ints[s]
+        raw_u, raw_w, u, w, j, i = self._cells(m, n, x, y)
         fu, fv = u - j, w - i
-        k = self._inode[s] + 3 * (i * self._inx[s] + j)
-        nodes = self._all_nodes
-        k2 = k + 3 * self._inx[s]
-        k = np.where(flat, 0, k)
-        k2 = np.where(flat, 0, k2)
-        h00, gx00, gy00, h01, gx01, gy01 = (nodes[k + m] for m in range(6))
-        h10, gx10, gy10, h11, gx11, gy11 = (nodes[k2 + m] for m in range(6))
+        k = n[..., 0] + 3 * (i * n[..., 3] + j)
+        near = self._pairs[np.stack([k, k + 3 * n[..., 3]])]  # (2, ..., 6): rows i and i + 1 of the cell
+        h00, gx00, gy00, h01, gx01, gy01 = np.moveaxis(near[0], -1, 0)
+        h10, gx10, gy10, h11, gx11, gy11 = np.moveaxis(near[1], -1, 0)
         value = h00 + fu * (h01 - h00) + fv * (h10 - h00 + fu * (h00 - h01 - h10 + h11))
         cx, cy = gx00 - gx01 - gx10 + gx11, gy00 - gy01 - gy10 + gy11
         gx = gx00 + fu * (gx01 - gx00) + fv * (gx10 - gx00 + fu * cx)
         gy = gy00 + fu * (gy01 - gy00) + fv * (gy10 - gy00 + fu * cy)
-        inv = self._inv[s]
+        inv = m[..., 12]
         jxx, jxy = (gx01 - gx00 + fv * cx) * inv, (gx10 - gx00 + fu * cx) * inv
         jyx, jyy = (gy01 - gy00 + fv * cy) * inv, (gy10 - gy00 + fu * cy) * inv
         curvature = vx * (jxx * vx + jxy * vy) + vy * (jyx * vx + jyy * vy)
-        # outside the grid, or in its hole: the surface's outside value with zero slopes
-        raw_u = (x - self._ox[s]) / self._cell[s]
-        raw_w = (y - self._oy[s]) / self._cell[s]
-        off = ~((raw_u >= 0.0) & (raw_u <= self._nx[s] - 1.0) & (raw_w >= 0.0) & (raw_w <= self._ny[s] - 1.0))
-        dx, dy, hr = x - self._hx[s], y - self._hy[s], self._hr[s]
-        in_hole = self._has_hole[s] & (dx * dx + dy * dy < hr * hr)
-        out = self._has_out[s] & (off | in_hole) & ~flat
-        zero = np.zeros_like(value)
-        value = np.where(out, self._out[s], np.where(flat, self._elev[s], value))
-        gone = out | flat
-        return value, np.where(gone, zero, gx), np.where(gone, zero, gy), np.where(gone, zero, curvature)
+        flat = m[..., 0] != 0.0
+        has_out = m[..., 15] != 0.0
+        gone = flat
+        if has_out.any():  # outside the grid, or in its hole: the outside value with zero slopes
+            off = ~((raw_u >= 0.0) & (raw_u <= m[..., 13]) & (raw_w >= 0.0) & (raw_w <= m[..., 14]))
+            dx, dy, hr = x - m[..., 9], y - m[..., 10], m[..., 11]
+            in_hole = (m[..., 16] != 0.0) & (dx * dx + dy * dy < hr * hr)
+            out = has_out & (off | in_hole)
+            value = np.where(out, m[..., 8], value)
+            gone = gone | out
+        if flat.any():
+            value = np.where(flat, m[..., 1], value)
+        if gone.any():
+            gx, gy = np.where(gone, 0.0, gx), np.where(gone, 0.0, gy)
+            curvature = np.where(gone, 0.0, curvature)
+        return value, gx, gy, curvature
 
 
 def _content_key(surface: GridSurface | FlatSurface) -> tuple[object, ...]:

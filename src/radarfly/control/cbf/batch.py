@@ -19,18 +19,23 @@ row); the surfaces (terrain models, shadows) of all vehicles sit in one
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
+from radarfly.control.cbf import batch_kernel as kernel
 from radarfly.control.cbf.bank import SurfaceBank
 from radarfly.control.cbf.barriers import FlatSurface
 from radarfly.control.cbf.filter import TOL, SafetyFilter
 
 _LN2 = math.log(2.0)
+#: A bound method of one vehicle's own :class:`SafetyFilter` that gives its (v, info).
+_Step = Callable[..., tuple[np.ndarray, dict[str, Any]]]
 _SIGNS = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
 _AXES = (0, 0, 1, 1, 2, 2)
+_WALL_G = np.zeros((6, 3))
+_WALL_G[np.arange(6), _AXES] = _SIGNS
 
 
 class BatchFilterOutput:
@@ -122,7 +127,11 @@ class BatchSafetyFilter:
     filter's, so its active/slack/infeasible counters are kept on the filter object itself.
     """
 
-    def __init__(self, filters: Sequence[SafetyFilter | None]) -> None:
+    def __init__(self, filters: Sequence[SafetyFilter | None], *, compiled: bool | None = None) -> None:
+        if compiled and not kernel.AVAILABLE:
+            raise ValueError("compiled=True needs numba (the 'fast' extra)")
+        #: whether the rows come from the compiled kernel (numba) or the numpy path
+        self.compiled = kernel.AVAILABLE if compiled is None else bool(compiled)
         self.filters = list(filters)
         b = len(self.filters)
         self.bank = SurfaceBank()
@@ -177,6 +186,26 @@ class BatchSafetyFilter:
         for i, f in enumerate(self.filters):
             if f is not None:
                 self._load(i, f)
+        # the radar block's columns: still radars, then timed ones; then the terrain's
+        self.r_rho = np.concatenate([self.rho, self.t_rho], axis=1)
+        self.r_shadow = np.concatenate([self.shadow, self.t_shadow], axis=1)
+        self.unit = np.concatenate([self.shadow < 0, np.zeros((b, n_timed + 1), dtype=bool)], axis=1)
+        self.terrain_error = self.bank.errors(self.terrain)
+        self.t_terrain = np.repeat(self.terrain[:, None], n_timed, axis=1)
+        # the same data in the compiled kernel's layout (batch_kernel.rows_kernel)
+        self.k_sc = np.ascontiguousarray(cols)
+        self.k_flags = np.column_stack([self.on, self.observe, self.time_varying, self.terrain]).astype(
+            np.int64
+        )
+        self.k_walls = np.column_stack([self.wall_offsets, self.wall_support])
+        self.k_still = np.concatenate([self.ant, self.rho[..., None]], axis=2)
+        self.k_still_i = np.stack([self.valid.astype(np.int64), self.shadow], axis=2)
+        self.k_timed = np.concatenate(
+            [np.stack([self.t_on, self.t_rho, self.t_stop], axis=2), self.t_xy, self.t_vel,
+             self.t_mast[..., None], self.t_ant, np.zeros((b, n_timed, 1))],
+            axis=2,
+        )  # fmt: skip
+        self.k_timed_i = np.stack([self.t_valid, self.t_moving, self.t_shadow], axis=2).astype(np.int64)
 
     def _load(self, i: int, f: SafetyFilter) -> None:
         """Fill row ``i`` from filter ``f``."""
@@ -263,35 +292,25 @@ class BatchSafetyFilter:
         self.steps += self.has
         if not self.on.any():
             return out
-        with np.errstate(all="ignore"):
-            self._observe(tt, vel)
-            s = (p[:, 0] + p[:, 1] + p[:, 2]) + vel[:, 0] + vel[:, 1] + vel[:, 2]
-            finite = np.isfinite(s + vn[:, 0] + vn[:, 1] + vn[:, 2])
-            work = self.on & finite
-            x = np.where(work[:, None], p, 0.0)
-            v = np.where(work[:, None], vel, 0.0)
-            g, lb, keep, min_barrier, n_head = self._rows(tt, x, v)
-        keep &= work[:, None]
-        n_rows = keep.sum(axis=1)
-        n_radar = keep[:, :n_head].sum(axis=1)
-        n_terrain = keep[:, n_head]
-        a0, a1, a2 = vn[:, 0:1], vn[:, 1:2], vn[:, 2:3]
-        with np.errstate(all="ignore"):
-            violated = keep & (g[..., 0] * a0 + g[..., 1] * a1 + g[..., 2] * a2 < lb - TOL)
-            passes = ~violated.any(axis=1) & self._in_limits(vn)
+        if self.compiled:
+            rows, keep, work, none, passes, min_barrier, n_rows, n_radar, n_terrain = self._kernel_rows(
+                tt, p, vel, vn
+            )
+        else:
+            rows, keep, work, none, passes, min_barrier, n_rows, n_radar, n_terrain = self._array_rows(
+                tt, p, vel, vn
+            )
         out.min_barrier = np.where(work, min_barrier, out.min_barrier)
-        none = work & (n_rows == 0)
         through = work & ~none & passes
         out.n_rows = np.where(through, n_rows, 0)
         out.n_radars = np.where(through, n_radar, 0)
         out.fast_path = ~self.has | ~self.on | none
         for i in np.flatnonzero(self.on & ~work).tolist():  # non-finite input: the filter's fallback
-            self._one(out, i, lambda f, i=i: f._fallback(vn[i].copy(), math.nan, 0, 0))
+            self._one(out, i, self._filter_of(i)._fallback, vn[i].copy(), math.nan, 0, 0)
         for i in np.flatnonzero(work & ~none & ~passes).tolist():
-            rows = np.column_stack([g[i][keep[i]], lb[i][keep[i]]]).ravel().tolist()
+            flat = rows[i][keep[i]].ravel().tolist()
             groups = (int(n_radar[i]), int(n_terrain[i]))
-            mb = float(min_barrier[i])
-            self._one(out, i, lambda f, i=i, r=rows, gr=groups, m=mb: f._solve(vn[i].copy(), r, gr, m))
+            self._one(out, i, self._filter_of(i)._solve, vn[i].copy(), flat, groups, float(min_barrier[i]))
         ok = self.observe & self.on
         if out.errors:
             ok[list(out.errors)] = False
@@ -299,12 +318,72 @@ class BatchSafetyFilter:
         self.has_vout |= ok
         return out
 
-    def _one(self, out: BatchFilterOutput, i: int, call: Any) -> None:
-        """Run vehicle ``i``'s own filter step ``call(filter)``; an exception is that vehicle's error."""
+    def _array_rows(
+        self, t: np.ndarray, p: np.ndarray, vel: np.ndarray, vn: np.ndarray
+    ) -> tuple[np.ndarray, ...]:
+        """The observer, the rows and the pass-through tests of every vehicle, as numpy arrays.
+
+        Returns (rows (B, M, 4), which are rows, finite and on, no row, v_nom passes, min barrier,
+        number of rows, of radar rows, of terrain rows).
+        """
+        with np.errstate(all="ignore"):
+            self._observe(t, vel)
+            s = (p[:, 0] + p[:, 1] + p[:, 2]) + vel[:, 0] + vel[:, 1] + vel[:, 2]
+            work = self.on & np.isfinite(s + vn[:, 0] + vn[:, 1] + vn[:, 2])
+            x = np.where(work[:, None], p, 0.0)
+            v = np.where(work[:, None], vel, 0.0)
+            g, lb, keep, min_barrier, n_head = self._rows(t, x, v)
+            keep &= work[:, None]
+            a0, a1, a2 = vn[:, 0:1], vn[:, 1:2], vn[:, 2:3]
+            violated = keep & (g[..., 0] * a0 + g[..., 1] * a1 + g[..., 2] * a2 < lb - TOL)
+            passes = ~violated.any(axis=1) & self._in_limits(vn)
+        n_rows = keep.sum(axis=1)
+        rows = np.concatenate([g, lb[..., None]], axis=2)
+        none = work & (n_rows == 0)
+        return (
+            rows,
+            keep,
+            work,
+            none,
+            passes,
+            min_barrier,
+            n_rows,
+            keep[:, :n_head].sum(axis=1),
+            keep[:, n_head],
+        )
+
+    def _kernel_rows(
+        self, t: np.ndarray, p: np.ndarray, vel: np.ndarray, vn: np.ndarray
+    ) -> tuple[np.ndarray, ...]:
+        """:meth:`_array_rows` by the compiled kernel (:func:`batch_kernel.rows_kernel`)."""
+        b = len(p)
+        n_cols = self.ant.shape[1] + self.t_on.shape[1] + 8
+        rows, keep, out = np.zeros((b, n_cols, 4)), np.zeros((b, n_cols), dtype=bool), np.zeros((b, 5))
+        st = np.column_stack([self.obs_prev, self.v_out, self.d_norm])
+        has = np.column_stack([self.has_prev, self.has_vout])
+        self.d = np.ascontiguousarray(self.d)
+        bank = self.bank
+        kernel.rows_kernel(
+            t, np.ascontiguousarray(p), np.ascontiguousarray(vel), np.ascontiguousarray(vn), self.k_sc,
+            self.k_flags, self.k_walls, self.facets, self.k_still, self.k_still_i, self.k_timed,
+            self.k_timed_i, *bank.kernel_data(), self.d, st, has, rows, keep, out,
+        )  # fmt: skip
+        self.obs_prev, self.d_norm, self.has_prev = st[:, 0:4], st[:, 7], has[:, 0]
+        status = out[:, 0]
+        work = (status != kernel.OFF) & (status != kernel.NON_FINITE)
+        none, passes = status == kernel.NO_ROWS, status == kernel.PASSES
+        n_rows, n_radar, n_terrain = out[:, 2].astype(np.int64), out[:, 3].astype(np.int64), out[:, 4] != 0.0
+        return rows, keep, work, none, passes, out[:, 1], n_rows, n_radar, n_terrain
+
+    def _filter_of(self, i: int) -> SafetyFilter:
         f = self.filters[i]
         assert f is not None
+        return f
+
+    def _one(self, out: BatchFilterOutput, i: int, step: _Step, *args: object) -> None:
+        """Run vehicle ``i``'s own filter ``step(*args)``; an exception is that vehicle's error."""
         try:
-            v, info = call(f)
+            v, info = step(*args)
         except Exception as exc:  # noqa: BLE001 - this vehicle fails, the batch flies on
             out.errors[i] = exc
             out.min_barrier[i], out.fast_path[i] = math.inf, False
@@ -362,119 +441,98 @@ class BatchSafetyFilter:
     def _rows(
         self, t: np.ndarray, p: np.ndarray, vel: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
-        """Every vehicle's rows: (B, M, 3) ``G``, (B, M) ``lb``, which are rows, min barrier, radar count."""
+        """Every vehicle's rows: (B, M, 3) ``G``, (B, M) ``lb``, which are rows, min barrier, radar count.
+
+        Columns: the still radars, the timed radars, the terrain (one block of barrier terms, whose rows
+        are ``SafetyFilter._append``'s), then the six walls and the speed limit.
+        """
         x, y, z = p[:, 0], p[:, 1], p[:, 2]
         vx, vy, vz = vel[:, 0], vel[:, 1], vel[:, 2]
         speed = np.sqrt(vx * vx + vy * vy + vz * vz)
         reach = self.look_slope * speed + self.look_offset + self.look_d * self.d_norm
-        parts = [self._still(p, vel, reach), self._timed(t, p, vel)]
-        n_head = sum(part[0].shape[1] for part in parts)
-        # the terrain
+        h, gx, gy, gz, hd, c, counted = self._radar_block(t, p, vel, reach)
+        n_head = h.shape[1]
+        # the terrain, one more column of the block
         height, tgx, tgy, curv = self.bank.evaluate(self.terrain, x, y, vx, vy)
-        h_ter = z - height - self.clearance - self.bank.errors(self.terrain)
-        ones = np.ones_like(x)
-        ter = self._term_rows(h_ter, -tgx, -tgy, ones, vz - tgx * vx - tgy * vy, -curv, unit=False)
-        parts.append(
-            (ter[0][:, None], ter[1][:, None], ter[2][:, None], h_ter[:, None], np.ones((len(x), 1), bool))
-        )
-        parts.append(self._walls(p, vel, speed))
-        parts.append(self._speed(vel, speed))
-        g = np.concatenate([part[0] for part in parts], axis=1)
-        lb = np.concatenate([part[1] for part in parts], axis=1)
-        keep = np.concatenate([part[2] for part in parts], axis=1)
-        h = np.concatenate([part[3] for part in parts], axis=1)
-        counted = np.concatenate([part[4] for part in parts], axis=1)
-        min_barrier = np.where(counted, h, math.inf).min(axis=1) if h.shape[1] else np.full(len(x), math.inf)
-        return g, lb, keep, min_barrier, n_head
-
-    def _term_rows(
-        self,
-        h: np.ndarray,
-        gx: np.ndarray,
-        gy: np.ndarray,
-        gz: np.ndarray,
-        hd: np.ndarray,
-        c: np.ndarray,
-        *,
-        unit: bool | np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The exponential-CBF rows of barrier terms (``SafetyFilter._append``): (G, lb, can bind).
-
-        ``unit``: where the gradient's norm is taken as 1 (the single filter's inlined sphere rows).
-        """
-        d = self.d
-        d0, d1, d2 = (_c(d[:, k], h) for k in range(3))
-        norm = np.where(unit, 1.0, np.sqrt(gx * gx + gy * gy + gz * gz))
-        lb = -_c(self.ksum, h) * hd - _c(self.kprod, h) * h - c + _c(self.robust, h) * norm
+        h_ter = z - height - self.clearance - self.terrain_error
+        h = np.column_stack([h, h_ter])
+        gx, gy = np.column_stack([gx, -tgx]), np.column_stack([gy, -tgy])
+        gz = np.column_stack([gz, np.ones_like(x)])
+        hd = np.column_stack([hd, vz - tgx * vx - tgy * vy])
+        c = np.column_stack([c, -curv])
+        d0, d1, d2 = self.d[:, 0:1], self.d[:, 1:2], self.d[:, 2:3]
+        norm = np.where(self.unit, 1.0, np.sqrt(gx * gx + gy * gy + gz * gz))
+        lb = -self.ksum[:, None] * hd - self.kprod[:, None] * h - c + self.robust[:, None] * norm
         lb = lb - (gx * d0 + gy * d1 + gz * d2)
-        return np.stack([gx, gy, gz], axis=-1), lb, self._support_holds(lb, gx, gy, gz)
+        keep = self._support_holds(lb, gx, gy, gz)
+        keep[:, :n_head] &= counted
+        min_radar = np.where(counted, h[:, :n_head], math.inf).min(axis=1) if n_head else math.inf
+        # the walls, floor and ceiling (SafetyFilter._bound_rows)
+        h_wall = _SIGNS * p[:, _AXES] - self.wall_offsets
+        min_wall = h_wall.min(axis=1)
+        skip = min_wall >= self.wall_slope * speed + self.wall_offset + self.d_norm / self.kprod
+        lb_wall = (-self.ksum[:, None] * _SIGNS) * vel[:, _AXES] - self.kprod[:, None] * h_wall
+        lb_wall = lb_wall + self.robust[:, None] - _SIGNS * self.d[:, _AXES]
+        keep_wall = (lb_wall > self.wall_support) & ~skip[:, None]
+        # the speed limit (SafetyFilter._speed_row)
+        lim = self.speed_limit
+        lb_speed = -0.5 * self.speed_rate * (lim * lim - speed * speed) + self.robust * speed
+        lb_speed = lb_speed + (vx * self.d[:, 0] + vy * self.d[:, 1] + vz * self.d[:, 2])
+        keep_speed = (speed > 0.0) & self._support_holds(lb_speed, -vx, -vy, -vz)
+        b = len(p)
+        g = np.concatenate(
+            [np.stack([gx, gy, gz], axis=-1), np.broadcast_to(_WALL_G, (b, 6, 3)), -vel[:, None, :]], axis=1
+        )
+        lb_all = np.column_stack([lb, lb_wall, lb_speed])
+        keep_all = np.column_stack([keep, keep_wall, keep_speed])
+        min_barrier = np.minimum(np.minimum(min_radar, h_ter), min_wall)
+        return g, lb_all, keep_all, min_barrier, n_head
 
-    def _radar_terms(
-        self,
-        ant: np.ndarray,
-        rho: np.ndarray,
-        shadow: np.ndarray,
-        p: np.ndarray,
-        vel: np.ndarray,
-        sphere_vel: np.ndarray,
-        evaluate: np.ndarray,
+    def _radar_block(
+        self, t: np.ndarray, p: np.ndarray, vel: np.ndarray, reach: np.ndarray
     ) -> tuple[np.ndarray, ...]:
-        """Radar barrier terms (B, N) at the antennas ``ant`` (B, N, 3) (``SafetyFilter._radar_term``).
+        """Barrier terms (B, R + T) of the still and the timed radars, and which are evaluated.
 
-        The sphere, smooth-maxed with the shadow where ``shadow >= 0`` and ``evaluate``; ``sphere_vel``
-        (B, N, 3) is the velocity the sphere sees. Returns (h, gx, gy, gz, hd, c, r2).
+        A still radar is evaluated within ``reach`` of its sphere (``SafetyFilter._radar_rows``), a timed
+        one once on (``TimedRadars.terms``); a radar with a shadow gets ``SafetyFilter._radar_term``'s
+        smooth maximum. Returns (h, gx, gy, gz, hd, c, evaluated).
         """
+        n_still = self.ant.shape[1]
+        ant, sv = self.ant, vel[:, None, :]
+        rel = curv = None
+        if self.t_on.shape[1]:
+            on = self.t_valid & (t[:, None] >= self.t_on)
+            t_ant, t_sv, rel, curv = self._timed_antennas(t, vel)
+            ant = np.concatenate([ant, t_ant], axis=1)
+            if rel.any():
+                sv = np.concatenate([np.broadcast_to(sv, self.ant.shape), t_sv], axis=1)
         dx = p[:, None, 0] - ant[..., 0]
         dy = p[:, None, 1] - ant[..., 1]
         dz = p[:, None, 2] - ant[..., 2]
         r2 = dx * dx + dy * dy + dz * dz
+        big = self.rho + reach[:, None]
+        near = self.valid & (r2[:, :n_still] < big * big)
+        counted = near if rel is None else np.concatenate([near, on], axis=1)
         r = np.where(r2 > 1e-18, np.sqrt(r2), 1e-9)
         inv = 1.0 / r
         gx, gy, gz = dx * inv, dy * inv, dz * inv
-        wx, wy, wz = sphere_vel[..., 0], sphere_vel[..., 1], sphere_vel[..., 2]
+        wx, wy, wz = sv[..., 0], sv[..., 1], sv[..., 2]
         hd = gx * wx + gy * wy + gz * wz
-        h = r - rho
+        h = r - self.r_rho
         c = (wx * wx + wy * wy + wz * wz - hd * hd) * inv
-        sel = np.nonzero(evaluate & (shadow >= 0))
+        if rel is not None and curv is not None and rel.any():  # h'' = n . (p'' - a'') + |w_perp|^2 / r
+            c[:, n_still:] = np.where(rel, c[:, n_still:] - gz[:, n_still:] * curv, c[:, n_still:])
+        sel = np.nonzero(counted & (self.r_shadow >= 0))
         if len(sel[0]):
-            h, gx, gy, gz, hd, c = (a.copy() for a in (h, gx, gy, gz, hd, c))
-            bi = sel[0]
-            s = shadow[sel]
-            x, y, zz = p[bi, 0], p[bi, 1], p[bi, 2]
-            vx, vy, vz = vel[bi, 0], vel[bi, 1], vel[bi, 2]
-            depth, k = self.shadow_margin[bi], self.sharpness[bi]
-            err = self.bank.errors(s)
-            hs = h[sel]
-            far = hs - (self.bank.upper_bound(s, x, y) - zz - depth - err) > 30.0 / k
-            zm, mgx, mgy, mc = self.bank.evaluate(s, x, y, vx, vy)
-            sm = _smooth_max(
-                (hs, gx[sel], gy[sel], gz[sel], hd[sel], c[sel]),
-                (zm - zz - depth - err, mgx, mgy, -np.ones_like(zm), mgx * vx + mgy * vy - vz, mc),
-                k,
-            )
-            h[sel] = np.where(far, hs - _LN2 / k, sm[0])
-            for arr, new in zip((gx, gy, gz, hd, c), sm[1:], strict=True):
-                arr[sel] = np.where(far, arr[sel], new)
-        return h, gx, gy, gz, hd, c, r2
+            self._shadowed(sel, p, vel, (h, gx, gy, gz, hd, c))
+        return h, gx, gy, gz, hd, c, counted
 
-    def _still(self, p: np.ndarray, vel: np.ndarray, reach: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Rows of the still radars (``SafetyFilter._radar_rows``)."""
-        rho = self.rho
-        big = rho + reach[:, None]
-        dx = p[:, None, :] - self.ant
-        r2 = dx[..., 0] * dx[..., 0] + dx[..., 1] * dx[..., 1] + dx[..., 2] * dx[..., 2]
-        near = self.valid & (r2 < big * big)
-        sv = np.broadcast_to(vel[:, None, :], self.ant.shape)
-        h, gx, gy, gz, hd, c, _ = self._radar_terms(self.ant, rho, self.shadow, p, vel, sv, near)
-        g, lb, binds = self._term_rows(h, gx, gy, gz, hd, c, unit=self.shadow < 0)
-        return g, lb, near & binds, h, near
+    def _timed_antennas(self, t: np.ndarray, vel: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The timed radars' antennas (B, T, 3) at ``t`` (``TimedRadars.antenna``).
 
-    def _timed(self, t: np.ndarray, p: np.ndarray, vel: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Rows of the radars that appear or move, on at ``t`` (``TimedRadars.terms``)."""
-        on = self.t_valid & (t[:, None] >= self.t_on)
-        if not self.t_valid.shape[1]:
-            empty = np.zeros((len(t), 0))
-            return np.zeros((len(t), 0, 3)), empty, empty.astype(bool), empty, empty.astype(bool)
+        Returns the antennas, the velocity their spheres see, which spheres see the radar's motion and the
+        antennas' vertical accelerations.
+        """
         moving = self.t_moving
         tt = np.minimum(np.maximum(t[:, None], 0.0), self.t_stop)
         ax = self.t_xy[..., 0] + self.t_vel[..., 0] * tt
@@ -482,50 +540,36 @@ class BatchSafetyFilter:
         going = t[:, None] < self.t_stop
         wx = np.where(going, self.t_vel[..., 0], 0.0)
         wy = np.where(going, self.t_vel[..., 1], 0.0)
-        terrain = np.broadcast_to(self.terrain[:, None], ax.shape)
-        height, tgx, tgy, curv = self.bank.evaluate(terrain, ax, ay, wx, wy)
-        mov_ant = np.stack([ax, ay, height + self.t_mast], axis=-1)
-        ant = np.where(moving[..., None], mov_ant, self.t_ant)
-        wz = tgx * wx + tgy * wy
+        height, tgx, tgy, curv = self.bank.evaluate(self.t_terrain, ax, ay, wx, wy)
+        ant = np.where(moving[..., None], np.stack([ax, ay, height + self.t_mast], axis=-1), self.t_ant)
         rel = moving & self.time_varying[:, None]
-        sv = vel[:, None, :] - np.where(rel[..., None], np.stack([wx, wy, wz], axis=-1), 0.0)
-        sv = np.where(rel[..., None], sv, vel[:, None, :])
-        h, gx, gy, gz, hd, c, _ = self._radar_terms(ant, self.t_rho, self.t_shadow, p, vel, sv, on & ~moving)
-        c = np.where(rel, c - gz * curv, c)
-        g, lb, binds = self._term_rows(h, gx, gy, gz, hd, c, unit=False)
-        return g, lb, on & binds, h, on
+        w = np.stack([wx, wy, tgx * wx + tgy * wy], axis=-1)
+        sv = np.where(rel[..., None], vel[:, None, :] - w, vel[:, None, :])
+        return ant, sv, rel, curv
 
-    def _walls(self, p: np.ndarray, vel: np.ndarray, speed: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Rows of the walls, floor and ceiling (``SafetyFilter._bound_rows``)."""
-        b = len(p)
-        pa, va = p[:, _AXES], vel[:, _AXES]
-        box = self.box
-        x, y, z = p[:, 0], p[:, 1], p[:, 2]
-        dist = np.column_stack(
-            [x - box[:, 0], box[:, 1] - x, y - box[:, 2], box[:, 3] - y, z - box[:, 4], box[:, 5] - z]
-        )
-        min_h = dist.min(axis=1)
-        skip = min_h >= self.wall_slope * speed + self.wall_offset + self.d_norm / self.kprod
-        h = _SIGNS * pa - self.wall_offsets
-        lb = (-self.ksum[:, None] * _SIGNS) * va - self.kprod[:, None] * h + self.robust[:, None]
-        lb = lb - _SIGNS * self.d[:, _AXES]
-        keep = (lb > self.wall_support) & ~skip[:, None]
-        g = np.zeros((b, 6, 3))
-        g[:, np.arange(6), _AXES] = _SIGNS
-        counted = np.zeros((b, 6), dtype=bool)
-        counted[:, 0] = True
-        return g, lb, keep, min_h[:, None] + np.zeros((b, 6)), counted
-
-    def _speed(self, vel: np.ndarray, speed: np.ndarray) -> tuple[np.ndarray, ...]:
-        """The speed-limit row (``SafetyFilter._speed_row``)."""
-        vx, vy, vz = vel[:, 0], vel[:, 1], vel[:, 2]
-        lim = self.speed_limit
-        lb = -0.5 * self.speed_rate * (lim * lim - speed * speed) + self.robust * speed
-        d = self.d
-        lb = lb + (vx * d[:, 0] + vy * d[:, 1] + vz * d[:, 2])
-        keep = (speed > 0.0) & self._support_holds(lb, -vx, -vy, -vz)
-        b = len(vel)
-        return (-vel)[:, None, :], lb[:, None], keep[:, None], np.zeros((b, 1)), np.zeros((b, 1), dtype=bool)
+    def _shadowed(
+        self,
+        sel: tuple[np.ndarray, ...],
+        p: np.ndarray,
+        vel: np.ndarray,
+        terms: tuple[np.ndarray, ...],
+    ) -> None:
+        """Smooth-max the sphere terms at ``sel`` with their shadows, in place (``_radar_term``)."""
+        h, gx, gy, gz, hd, c = terms
+        bi, s = sel[0], self.r_shadow[sel]
+        x, y, z = p[bi, 0], p[bi, 1], p[bi, 2]
+        vx, vy, vz = vel[bi, 0], vel[bi, 1], vel[bi, 2]
+        depth, k = self.shadow_margin[bi], self.sharpness[bi]
+        err = self.bank.errors(s)
+        hs = h[sel]
+        far = hs - (self.bank.upper_bound(s, x, y) - z - depth - err) > 30.0 / k
+        zm, mgx, mgy, mc = self.bank.evaluate(s, x, y, vx, vy)
+        sphere = (hs, gx[sel], gy[sel], gz[sel], hd[sel], c[sel])
+        shadow = (zm - z - depth - err, mgx, mgy, -np.ones_like(zm), mgx * vx + mgy * vy - vz, mc)
+        sm = _smooth_max(sphere, shadow, k)
+        h[sel] = np.where(far, hs - _LN2 / k, sm[0])
+        for arr, old, new in zip((gx, gy, gz, hd, c), sphere[1:], sm[1:], strict=True):
+            arr[sel] = np.where(far, old, new)
 
 
 #: Per-vehicle scalars read from each filter (and what a vehicle without one gets).
@@ -611,22 +655,14 @@ def _c(col: np.ndarray, like: np.ndarray) -> np.ndarray:
 def _smooth_max(
     a: tuple[np.ndarray, ...], b: tuple[np.ndarray, ...], k: np.ndarray
 ) -> tuple[np.ndarray, ...]:
-    """:func:`radarfly.control.cbf.barriers.smooth_max` on arrays (the same expressions)."""
+    """:func:`radarfly.control.cbf.barriers.smooth_max` on (h, Gx, Gy, Gz, hd, c) arrays, the same sums."""
     gap = a[0] - b[0]
-    kg = k * np.abs(gap)
-    top = np.where(gap >= 0.0, a[0], b[0])
-    h = top + (np.log1p(np.exp(-kg)) - _LN2) / k
-    wa = 0.5 * (1.0 + np.tanh(0.5 * k * gap))
+    h = np.where(gap >= 0.0, a[0], b[0]) + (np.log1p(np.exp(-(k * np.abs(gap)))) - _LN2) / k
+    wa = 0.5 * (1.0 + np.tanh(0.5 * k * gap))  # the softmax weight of a
     wb = 1.0 - wa
+    blend = [wa * ai + wb * bi for ai, bi in zip(a[1:], b[1:], strict=True)]  # G, hd and c blended
     dhd = a[4] - b[4]
-    return (
-        h,
-        wa * a[1] + wb * b[1],
-        wa * a[2] + wb * b[2],
-        wa * a[3] + wb * b[3],
-        wa * a[4] + wb * b[4],
-        wa * a[5] + wb * b[5] + k * wa * wb * dhd * dhd,
-    )
+    return (h, *blend[:4], blend[4] + k * wa * wb * dhd * dhd)
 
 
 __all__ = ["BatchFilterOutput", "BatchSafetyFilter"]
