@@ -207,6 +207,7 @@ def replay(vehicles: list[Vehicle], batch: list[SafetyFilter | None], compiled: 
         seen["solved"] += int(qp.sum())
         seen["passed"] += int((~out.active).sum())
         seen["mixed_steps"] += int(qp.any() and (~out.active).any())
+    seen["closed_form"] = bf.closed_form_solves
     bf.sync()  # the vehicles still flying: their state written back too
     for i in rows:
         check_written_back(vehicles[i], batch[i])
@@ -234,6 +235,8 @@ def test_batch_equals_each_single_filter_on_replayed_flights(ridge: World, plain
     seen = replay(vehicles, batch, compiled)
     # the test is not void: QPs solved while other vehicles passed through at the same step
     assert seen["solved"] > 50 and seen["passed"] > 200 and seen["mixed_steps"] > 30, seen
+    # the compiled kernel solves one-row QPs in closed form, the others go to DAQP: both happen
+    assert (0 < seen["closed_form"] < seen["solved"]) if compiled else seen["closed_form"] == 0, seen
     by = {i: sum(bool(info.get("active")) for _v, info in veh.outputs) for i, veh in enumerate(vehicles)}
     assert by[6] == 0 and by[8] == 0  # far away / no filter
     for i in (0, 1, 3, 4, 5, 7, 9, 10, 11):  # radars, the mover, the pop-up, the wall, the terrain
@@ -267,12 +270,15 @@ def test_a_vehicle_whose_qp_fails_stops_alone_with_its_error(ridge: World, plain
     vehicles, refs, batch = fleet(ridge, plain)
     vehicles, refs, batch = vehicles[:4], refs[:4], batch[:4]
 
-    def crash(*_args: object, **_kw: object) -> None:
-        raise RuntimeError("the solver crashed")
-
     ref0, mine0 = refs[0], batch[0]
     assert ref0 is not None and mine0 is not None
-    # vehicle 0's solver fails from its first QP on, in both its single and its batched filter
+
+    def crash(target: np.ndarray, rows: list[float], groups: tuple[int, int]) -> object:
+        if len(rows) > 4:  # a QP of two rows or more (one row may be solved in closed form, unseen)
+            raise RuntimeError("the solver crashed")
+        return FilterQP.solve(ref0.qp, target, rows, groups)
+
+    # vehicle 0's solver fails from its first QP of two rows on, in both its single and batched filter
     ref0.qp.solve, mine0.qp.solve = crash, crash  # type: ignore[method-assign]
     for veh, ref in zip(vehicles, refs, strict=True):
         fly(ref, veh)
@@ -301,8 +307,13 @@ def test_solver_failure_falls_back_as_the_single_filter(ridge: World, plain: Wor
     vehicles, refs, batch = fleet(ridge, plain)
     vehicles, refs, batch = vehicles[:3], refs[:3], batch[:3]
 
-    def failed(*_args: object, **_kw: object) -> tuple[None, int, None]:
-        return None, -3, None
+    real = refs[1]
+    assert real is not None
+
+    def failed(target: np.ndarray, rows: list[float], groups: tuple[int, int]) -> object:
+        if len(rows) > 4:  # both DAQP solves fail on QPs of two rows or more
+            return None, -3, None
+        return FilterQP.solve(real.qp, target, rows, groups)
 
     for f in (refs[1], batch[1]):
         assert f is not None

@@ -183,6 +183,9 @@ class BatchSafetyFilter:
         self.v_out = np.zeros((b, 3))
         self.has_vout = np.zeros(b, dtype=bool)
         self.steps = np.zeros(b, dtype=np.int64)
+        #: one-row QPs the compiled kernel solved in closed form (docs/decisions/0066)
+        self.closed_form_solves = 0
+        self._v_closed = np.zeros((b, 3))
         for i, f in enumerate(self.filters):
             if f is not None:
                 self._load(i, f)
@@ -292,19 +295,23 @@ class BatchSafetyFilter:
         self.steps += self.has
         if not self.on.any():
             return out
-        if self.compiled:
-            rows, keep, work, none, passes, min_barrier, n_rows, n_radar, n_terrain = self._kernel_rows(
-                tt, p, vel, vn
-            )
-        else:
-            rows, keep, work, none, passes, min_barrier, n_rows, n_radar, n_terrain = self._array_rows(
-                tt, p, vel, vn
-            )
+        rows_of = self._kernel_rows if self.compiled else self._array_rows
+        rows, keep, work, none, passes, min_barrier, n_rows, n_radar, n_terrain, closed = rows_of(
+            tt, p, vel, vn
+        )
         out.min_barrier = np.where(work, min_barrier, out.min_barrier)
-        through = work & ~none & passes
+        through = work & ~none & (passes | closed)
         out.n_rows = np.where(through, n_rows, 0)
         out.n_radars = np.where(through, n_radar, 0)
         out.fast_path = ~self.has | ~self.on | none
+        if closed.any():  # one-row QPs solved in closed form, reported as SafetyFilter._solve reports DAQP's
+            out.v = np.where(closed[:, None], self._v_closed, out.v)
+            out.active |= closed
+            out.exitflag[closed] = 1
+            for i in np.flatnonzero(closed).tolist():
+                self._filter_of(i).active_steps += 1
+            self.closed_form_solves += int(closed.sum())
+        passes = passes | closed
         for i in np.flatnonzero(self.on & ~work).tolist():  # non-finite input: the filter's fallback
             self._one(out, i, self._filter_of(i)._fallback, vn[i].copy(), math.nan, 0, 0)
         for i in np.flatnonzero(work & ~none & ~passes).tolist():
@@ -324,7 +331,7 @@ class BatchSafetyFilter:
         """The observer, the rows and the pass-through tests of every vehicle, as numpy arrays.
 
         Returns (rows (B, M, 4), which are rows, finite and on, no row, v_nom passes, min barrier,
-        number of rows, of radar rows, of terrain rows).
+        number of rows, of radar rows, of terrain rows, solved in closed form (none here)).
         """
         with np.errstate(all="ignore"):
             self._observe(t, vel)
@@ -340,25 +347,20 @@ class BatchSafetyFilter:
         n_rows = keep.sum(axis=1)
         rows = np.concatenate([g, lb[..., None]], axis=2)
         none = work & (n_rows == 0)
-        return (
-            rows,
-            keep,
-            work,
-            none,
-            passes,
-            min_barrier,
-            n_rows,
-            keep[:, :n_head].sum(axis=1),
-            keep[:, n_head],
-        )
+        n_radar, n_terrain = keep[:, :n_head].sum(axis=1), keep[:, n_head]
+        return rows, keep, work, none, passes, min_barrier, n_rows, n_radar, n_terrain, np.zeros_like(work)
 
     def _kernel_rows(
         self, t: np.ndarray, p: np.ndarray, vel: np.ndarray, vn: np.ndarray
     ) -> tuple[np.ndarray, ...]:
-        """:meth:`_array_rows` by the compiled kernel (:func:`batch_kernel.rows_kernel`)."""
+        """:meth:`_array_rows` by the compiled kernel (:func:`batch_kernel.rows_kernel`).
+
+        The last value is which vehicles' one-row QPs it solved in closed form (points in ``_v_closed``).
+        """
         b = len(p)
         n_cols = self.ant.shape[1] + self.t_on.shape[1] + 8
         rows, keep, out = np.zeros((b, n_cols, 4)), np.zeros((b, n_cols), dtype=bool), np.zeros((b, 5))
+        self._v_closed = np.zeros((b, 3))
         st = np.column_stack([self.obs_prev, self.v_out, self.d_norm])
         has = np.column_stack([self.has_prev, self.has_vout])
         self.d = np.ascontiguousarray(self.d)
@@ -366,14 +368,15 @@ class BatchSafetyFilter:
         kernel.rows_kernel(
             t, np.ascontiguousarray(p), np.ascontiguousarray(vel), np.ascontiguousarray(vn), self.k_sc,
             self.k_flags, self.k_walls, self.facets, self.k_still, self.k_still_i, self.k_timed,
-            self.k_timed_i, *bank.kernel_data(), self.d, st, has, rows, keep, out,
+            self.k_timed_i, *bank.kernel_data(), self.d, st, has, rows, keep, out, self._v_closed,
         )  # fmt: skip
         self.obs_prev, self.d_norm, self.has_prev = st[:, 0:4], st[:, 7], has[:, 0]
         status = out[:, 0]
         work = (status != kernel.OFF) & (status != kernel.NON_FINITE)
         none, passes = status == kernel.NO_ROWS, status == kernel.PASSES
         n_rows, n_radar, n_terrain = out[:, 2].astype(np.int64), out[:, 3].astype(np.int64), out[:, 4] != 0.0
-        return rows, keep, work, none, passes, out[:, 1], n_rows, n_radar, n_terrain
+        closed = status == kernel.CLOSED
+        return rows, keep, work, none, passes, out[:, 1], n_rows, n_radar, n_terrain, closed
 
     def _filter_of(self, i: int) -> SafetyFilter:
         f = self.filters[i]

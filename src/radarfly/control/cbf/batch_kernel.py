@@ -33,7 +33,9 @@ _F = TypeVar("_F", bound=Callable[..., object])
 
 #: Status of a vehicle after the kernel: filter off, non-finite input (the fallback), no row, v_nom
 #: passes every row and the limits, a QP to solve.
-OFF, NON_FINITE, NO_ROWS, PASSES, SOLVE = 0, 1, 2, 3, 4
+OFF, NON_FINITE, NO_ROWS, PASSES, SOLVE, CLOSED = 0, 1, 2, 3, 4, 5
+#: The closed form is taken only where its point is this far inside every limit (m/s^2).
+INSIDE = 1e-12
 _LN2 = math.log(2.0)
 _INF = math.inf
 
@@ -251,6 +253,7 @@ def rows_kernel(
     rows: np.ndarray,
     keep: np.ndarray,
     out: np.ndarray,
+    v_closed: np.ndarray,
 ) -> None:
     """Every vehicle's observer update, rows and decision (``SafetyFilter.filter`` up to the QP).
 
@@ -259,7 +262,8 @@ def rows_kernel(
     ``timed`` (T, 12) (appears_at, rho, stop time, x, y, vx, vy, mast, antenna (3), unused) with
     ``timed_i`` (T, 3) (valid, moving, shadow surface). Writes ``rows`` (B, M, 4) and ``keep`` (B, M) in
     the single filter's column order and ``out`` (B, 5): status, min barrier, rows, radar rows, terrain
-    rows; updates the observer state ``d``, ``st``, ``has`` in place.
+    rows; updates the observer state ``d``, ``st``, ``has`` in place. A QP of one row whose projection
+    lies inside the limits is solved here (status ``CLOSED``, the point in ``v_closed``).
     """
     n_still, n_timed = still.shape[1], timed.shape[1]
     col_ter = n_still + n_timed
@@ -386,8 +390,53 @@ def rows_kernel(
             out[i, 0] = NO_ROWS
         elif satisfied and _in_limits(sc, facets, i, a0, a1, a2):
             out[i, 0] = PASSES
+        elif n_rows == 1 and _one_row(sc, facets, rows, keep, v_closed, i, a0, a1, a2):
+            out[i, 0] = CLOSED
         else:
             out[i, 0] = SOLVE
+
+
+@_jit
+def _one_row(
+    sc: np.ndarray,
+    facets: np.ndarray,
+    rows: np.ndarray,
+    keep: np.ndarray,
+    v_closed: np.ndarray,
+    i: int,
+    a0: float,
+    a1: float,
+    a2: float,
+) -> bool:
+    """The QP ``min |v - target|^2, G . v >= lb, v in the limits`` of one row, in closed form, if it holds.
+
+    ``target`` is v_nom, clipped into the limits as ``SafetyFilter._solve`` clips it. The projection of
+    the target onto the half-space solves the QP without the limits; lying inside them, it solves the QP.
+    Returns False (the QP goes to DAQP) when it does not lie ``INSIDE`` the limits.
+    """
+    lo, hi, g, tan_eff = sc[i, 15], sc[i, 16], sc[i, 17], sc[i, 18]
+    if not _in_limits(sc, facets, i, a0, a1, a2):  # AccelerationLimits.clip
+        v3 = min(max(a2, lo), hi)
+        radius = tan_eff * (v3 + g)
+        vxy = math.hypot(a0, a1)
+        scale = 1.0 if vxy <= radius else radius / vxy
+        a0, a1, a2 = a0 * scale, a1 * scale, v3
+    m = 0
+    while not keep[i, m]:
+        m += 1
+    gx, gy, gz, lb = rows[i, m, 0], rows[i, m, 1], rows[i, m, 2], rows[i, m, 3]
+    gap = lb - (gx * a0 + gy * a1 + gz * a2)
+    if gap > 0.0:
+        s = gap / (gx * gx + gy * gy + gz * gz)
+        a0, a1, a2 = a0 + s * gx, a1 + s * gy, a2 + s * gz
+    if not lo + INSIDE <= a2 <= hi - INSIDE:
+        return False
+    rhs = tan_eff * g - INSIDE
+    for f in range(facets.shape[1]):
+        if not facets[i, f, 0] * a0 + facets[i, f, 1] * a1 - tan_eff * a2 <= rhs:
+            return False
+    v_closed[i, 0], v_closed[i, 1], v_closed[i, 2] = a0, a1, a2
+    return True
 
 
 @_jit
@@ -404,4 +453,4 @@ def _in_limits(sc: np.ndarray, facets: np.ndarray, i: int, a0: float, a1: float,
     return True
 
 
-__all__ = ["AVAILABLE", "NON_FINITE", "NO_ROWS", "OFF", "PASSES", "SOLVE", "rows_kernel"]
+__all__ = ["AVAILABLE", "CLOSED", "NON_FINITE", "NO_ROWS", "OFF", "PASSES", "SOLVE", "rows_kernel"]
