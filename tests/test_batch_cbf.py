@@ -269,37 +269,36 @@ def test_shadows_are_credited_in_the_replayed_flights(ridge: World, compiled: bo
 def test_a_vehicle_whose_qp_fails_stops_alone_with_its_error(ridge: World, plain: World, compiled: bool):
     vehicles, refs, batch = fleet(ridge, plain)
     vehicles, refs, batch = vehicles[:4], refs[:4], batch[:4]
-
-    ref0, mine0 = refs[0], batch[0]
-    assert ref0 is not None and mine0 is not None
+    ref1, mine1 = refs[1], batch[1]
+    assert ref1 is not None and mine1 is not None
 
     def crash(target: np.ndarray, rows: list[float], groups: tuple[int, int]) -> object:
-        if len(rows) > 4:  # a QP of two rows or more (one row may be solved in closed form, unseen)
+        if len(rows) > 8:  # a QP of three rows or more (one or two may be solved in closed form)
             raise RuntimeError("the solver crashed")
-        return FilterQP.solve(ref0.qp, target, rows, groups)
+        return FilterQP.solve(ref1.qp, target, rows, groups)
 
-    # vehicle 0's solver fails from its first QP of two rows on, in both its single and batched filter
-    ref0.qp.solve, mine0.qp.solve = crash, crash  # type: ignore[method-assign]
+    # vehicle 1's solver fails from its first QP of three rows on, in its single and its batched filter
+    ref1.qp.solve, mine1.qp.solve = crash, crash  # type: ignore[method-assign]
     for veh, ref in zip(vehicles, refs, strict=True):
         fly(ref, veh)
-    stop = len(vehicles[0].outputs)
-    assert 0 < stop < 60
+    stop = len(vehicles[1].outputs)
+    assert 0 < stop < vehicles[1].steps
     bf = BatchSafetyFilter(batch, compiled=compiled)
     rows = [0, 1, 2, 3]
-    for k in range(min(len(v.outputs) for v in vehicles[1:])):
+    for k in range(min(len(vehicles[i].outputs) for i in (0, 2, 3))):
         rec = [vehicles[i].record[k] for i in rows]
         out = bf.filter(rec[0][0], *(np.array([r[n] for r in rec]) for n in range(1, 4)))
         for j, i in enumerate(rows):
-            if i == 0 and k == stop:
+            if i == 1 and k == stop:
                 assert list(out.errors) == [j] and str(out.errors[j]) == "the solver crashed"
-                np.testing.assert_array_equal(out.v[j], vehicles[0].record[k][3])  # v_nom, untouched
+                np.testing.assert_array_equal(out.v[j], vehicles[1].record[k][3])  # v_nom, untouched
             else:
                 assert j not in out.errors
                 assert_row_equal(out, j, vehicles[i].outputs[k], f"step {k} vehicle {i}")
         if k == stop:  # the failed vehicle leaves; the others fly on
-            bf.keep([1, 2, 3])
-            rows = [1, 2, 3]
-    assert rows == [1, 2, 3] and len(bf) == 3
+            bf.keep([0, 2, 3])
+            rows = [0, 2, 3]
+    assert rows == [0, 2, 3] and len(bf) == 3
 
 
 @PATHS
@@ -311,7 +310,7 @@ def test_solver_failure_falls_back_as_the_single_filter(ridge: World, plain: Wor
     assert real is not None
 
     def failed(target: np.ndarray, rows: list[float], groups: tuple[int, int]) -> object:
-        if len(rows) > 4:  # both DAQP solves fail on QPs of two rows or more
+        if len(rows) > 8:  # both DAQP solves fail on QPs of three rows or more
             return None, -3, None
         return FilterQP.solve(real.qp, target, rows, groups)
 
@@ -398,3 +397,39 @@ def test_surface_bank_equals_the_grid_surfaces(ridge: World):
         np.testing.assert_allclose(
             ub, [s.upper_bound(a, b) for a, b in zip(x, y, strict=True)], rtol=0, atol=0
         )
+
+
+@pytest.mark.skipif(not AVAILABLE, reason="numba absent")
+def test_closed_form_equals_daqp_on_random_qps_of_one_and_two_rows(ridge: World):
+    """The kernel's closed form against DAQP (the single filter's QP) on seeded QPs, every active set."""
+    from radarfly.control.cbf.batch_kernel import _closed_form
+
+    filt = SafetyFilter.from_config(ridge, PARAMS, MISSION)
+    bf = BatchSafetyFilter([filt], compiled=True)
+    rng = np.random.default_rng(17)
+    sets: dict[str, int] = {"one": 0, "first": 0, "second": 0, "both": 0}
+    declined = 0
+    for _ in range(3000):
+        n = int(rng.integers(1, 3))
+        g = rng.normal(size=(n, 3))
+        target = rng.normal(size=3) * 3.0
+        lb = g @ target + rng.uniform(-1.0, 3.0, n)  # rows that the target violates, mostly
+        rows = np.zeros((1, 4, 4))
+        keep = np.zeros((1, 4), dtype=bool)
+        cols = rng.choice(4, n, replace=False)
+        cols.sort()
+        rows[0, cols, :3], rows[0, cols, 3], keep[0, cols] = g, lb, True
+        v_closed = np.zeros((1, 3))
+        if not _closed_form(bf.k_sc, bf.facets, rows, keep, v_closed, 0, *target.tolist()):
+            declined += 1
+            continue
+        flat = rows[0][keep[0]].ravel().tolist()
+        target_in = target if filt._in_limits(*target.tolist()) else filt.limits.clip(target)
+        v, flag, slacks = filt.qp.solve(target_in, flat, (n, 0))
+        assert v is not None and flag == 1 and slacks is None
+        np.testing.assert_allclose(v_closed[0], v, rtol=0.0, atol=1e-9)
+        active = np.abs(rows[0][keep[0], :3] @ v - rows[0][keep[0], 3]) < 1e-9
+        key = "one" if n == 1 else ("both" if active.all() else ("first" if active[0] else "second"))
+        sets[key] += 1
+    assert min(sets.values()) > 50, sets  # every active set was met and agreed
+    assert declined > 50  # and points outside the limits went to DAQP

@@ -262,8 +262,8 @@ def rows_kernel(
     ``timed`` (T, 12) (appears_at, rho, stop time, x, y, vx, vy, mast, antenna (3), unused) with
     ``timed_i`` (T, 3) (valid, moving, shadow surface). Writes ``rows`` (B, M, 4) and ``keep`` (B, M) in
     the single filter's column order and ``out`` (B, 5): status, min barrier, rows, radar rows, terrain
-    rows; updates the observer state ``d``, ``st``, ``has`` in place. A QP of one row whose projection
-    lies inside the limits is solved here (status ``CLOSED``, the point in ``v_closed``).
+    rows; updates the observer state ``d``, ``st``, ``has`` in place. A QP of one or two rows whose
+    solution lies inside the limits is solved here (status ``CLOSED``, the point in ``v_closed``).
     """
     n_still, n_timed = still.shape[1], timed.shape[1]
     col_ter = n_still + n_timed
@@ -390,14 +390,27 @@ def rows_kernel(
             out[i, 0] = NO_ROWS
         elif satisfied and _in_limits(sc, facets, i, a0, a1, a2):
             out[i, 0] = PASSES
-        elif n_rows == 1 and _one_row(sc, facets, rows, keep, v_closed, i, a0, a1, a2):
+        elif n_rows <= 2 and _closed_form(sc, facets, rows, keep, v_closed, i, a0, a1, a2):
             out[i, 0] = CLOSED
         else:
             out[i, 0] = SOLVE
 
 
 @_jit
-def _one_row(
+def _inside(sc: np.ndarray, facets: np.ndarray, i: int, a0: float, a1: float, a2: float) -> bool:
+    """Whether v = (a0, a1, a2) lies ``INSIDE`` every limit of vehicle ``i`` (the polytope's facets)."""
+    lo, hi, g, tan_eff = sc[i, 15], sc[i, 16], sc[i, 17], sc[i, 18]
+    if not lo + INSIDE <= a2 <= hi - INSIDE:
+        return False
+    rhs = tan_eff * g - INSIDE
+    for f in range(facets.shape[1]):
+        if not facets[i, f, 0] * a0 + facets[i, f, 1] * a1 - tan_eff * a2 <= rhs:
+            return False
+    return True
+
+
+@_jit
+def _closed_form(
     sc: np.ndarray,
     facets: np.ndarray,
     rows: np.ndarray,
@@ -408,11 +421,13 @@ def _one_row(
     a1: float,
     a2: float,
 ) -> bool:
-    """The QP ``min |v - target|^2, G . v >= lb, v in the limits`` of one row, in closed form, if it holds.
+    """The QP ``min |v - target|^2, G v >= lb, v in the limits`` of one or two rows, in closed form.
 
-    ``target`` is v_nom, clipped into the limits as ``SafetyFilter._solve`` clips it. The projection of
-    the target onto the half-space solves the QP without the limits; lying inside them, it solves the QP.
-    Returns False (the QP goes to DAQP) when it does not lie ``INSIDE`` the limits.
+    ``target`` is v_nom, clipped into the limits as ``SafetyFilter._solve`` clips it. Without the limits
+    the QP's solution is the target moved along the rows' normals, ``v = target + G^T lambda``, with the
+    rows of a set A met with equality, ``lambda >= 0`` on A and the rows off A satisfied (the KKT
+    conditions; for two rows A is one row, the other or both). That point lying inside the limits solves
+    the QP. Returns False (the QP goes to DAQP) when no such point is found inside the limits.
     """
     lo, hi, g, tan_eff = sc[i, 15], sc[i, 16], sc[i, 17], sc[i, 18]
     if not _in_limits(sc, facets, i, a0, a1, a2):  # AccelerationLimits.clip
@@ -421,22 +436,51 @@ def _one_row(
         vxy = math.hypot(a0, a1)
         scale = 1.0 if vxy <= radius else radius / vxy
         a0, a1, a2 = a0 * scale, a1 * scale, v3
-    m = 0
-    while not keep[i, m]:
-        m += 1
-    gx, gy, gz, lb = rows[i, m, 0], rows[i, m, 1], rows[i, m, 2], rows[i, m, 3]
-    gap = lb - (gx * a0 + gy * a1 + gz * a2)
-    if gap > 0.0:
-        s = gap / (gx * gx + gy * gy + gz * gz)
-        a0, a1, a2 = a0 + s * gx, a1 + s * gy, a2 + s * gz
-    if not lo + INSIDE <= a2 <= hi - INSIDE:
+    m1 = 0
+    while not keep[i, m1]:
+        m1 += 1
+    m2 = m1 + 1
+    while m2 < keep.shape[1] and not keep[i, m2]:
+        m2 += 1
+    two = m2 < keep.shape[1]
+    p0, p1, p2, lb1 = rows[i, m1, 0], rows[i, m1, 1], rows[i, m1, 2], rows[i, m1, 3]
+    gap1 = lb1 - (p0 * a0 + p1 * a1 + p2 * a2)
+    n11 = p0 * p0 + p1 * p1 + p2 * p2
+    s1 = gap1 / n11 if gap1 > 0.0 else 0.0
+    v0, v1, v2 = a0 + s1 * p0, a1 + s1 * p1, a2 + s1 * p2
+    if not two:
+        if _inside(sc, facets, i, v0, v1, v2):
+            v_closed[i, 0], v_closed[i, 1], v_closed[i, 2] = v0, v1, v2
+            return True
         return False
-    rhs = tan_eff * g - INSIDE
-    for f in range(facets.shape[1]):
-        if not facets[i, f, 0] * a0 + facets[i, f, 1] * a1 - tan_eff * a2 <= rhs:
-            return False
-    v_closed[i, 0], v_closed[i, 1], v_closed[i, 2] = a0, a1, a2
-    return True
+    q0, q1, q2, lb2 = rows[i, m2, 0], rows[i, m2, 1], rows[i, m2, 2], rows[i, m2, 3]
+    if q0 * v0 + q1 * v1 + q2 * v2 >= lb2:  # A = {row 1}
+        if _inside(sc, facets, i, v0, v1, v2):
+            v_closed[i, 0], v_closed[i, 1], v_closed[i, 2] = v0, v1, v2
+            return True
+        return False
+    gap2 = lb2 - (q0 * a0 + q1 * a1 + q2 * a2)
+    n22 = q0 * q0 + q1 * q1 + q2 * q2
+    s2 = gap2 / n22 if gap2 > 0.0 else 0.0
+    w0, w1, w2 = a0 + s2 * q0, a1 + s2 * q1, a2 + s2 * q2
+    if p0 * w0 + p1 * w1 + p2 * w2 >= lb1:  # A = {row 2}
+        if _inside(sc, facets, i, w0, w1, w2):
+            v_closed[i, 0], v_closed[i, 1], v_closed[i, 2] = w0, w1, w2
+            return True
+        return False
+    n12 = p0 * q0 + p1 * q1 + p2 * q2  # A = both rows: (G G^T) lambda = lb - G target
+    det = n11 * n22 - n12 * n12
+    if not det > 1e-9 * n11 * n22:  # nearly parallel rows: DAQP
+        return False
+    l1 = (n22 * gap1 - n12 * gap2) / det
+    l2 = (n11 * gap2 - n12 * gap1) / det
+    if l1 < 0.0 or l2 < 0.0:
+        return False
+    v0, v1, v2 = a0 + l1 * p0 + l2 * q0, a1 + l1 * p1 + l2 * q1, a2 + l1 * p2 + l2 * q2
+    if _inside(sc, facets, i, v0, v1, v2):
+        v_closed[i, 0], v_closed[i, 1], v_closed[i, 2] = v0, v1, v2
+        return True
+    return False
 
 
 @_jit
