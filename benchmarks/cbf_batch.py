@@ -9,10 +9,10 @@ Run ``python benchmarks/cbf_batch.py`` (``--quick`` for fewer steps). Writes
    through one :class:`BatchSafetyFilter`, alternating, in the same run. Median wall time per step of
    both, their ratio, and the share of vehicle-steps that solved a QP; for two fleets: cruising (most
    vehicles far from every barrier) and encounters (every vehicle aimed at a radar).
-2. **The QP of the active vehicles.** On the same replayed QPs: DAQP per vehicle (what the batch does,
-   through each vehicle's own ``FilterQP``) against a vectorised closed form for the QPs with one row (the
-   projection onto the half-space, valid where it lies in the limit polytope), with the share of QPs the
-   closed form would serve and its largest difference from DAQP there.
+2. **The QP of the active vehicles.** On the same replayed QPs: DAQP per QP through the filter's own
+   ``FilterQP``, the shares of QPs of one and two rows, the share the compiled kernel solves in closed
+   form (the KKT point of an active set of one or two rows, inside the limits) and its largest difference
+   from DAQP's solution.
 """
 
 from __future__ import annotations
@@ -146,65 +146,49 @@ def time_replay(base: SafetyFilter, records: list[Record], repeats: int) -> dict
 
 
 def qp_comparison(base: SafetyFilter, records: list[Record]) -> dict[str, float]:
-    """DAQP per vehicle against a vectorised one-row closed form, on the replayed steps' QPs."""
-    bf = BatchSafetyFilter([twin(base) for _ in range(N)])
-    qps: list[tuple[np.ndarray, np.ndarray, tuple[int, int]]] = []
-    per_step: list[list[int]] = []
-    for k in range(len(records[0])):
+    """DAQP per QP against the kernel's closed form (one or two rows), on the replayed steps' QPs."""
+    bf = BatchSafetyFilter([twin(base) for _ in range(N)], compiled=kernel.AVAILABLE)
+    qp = FilterQP(base.limits, base.qp.slack_weights)
+    perf = time.perf_counter
+    daqp_us: list[float] = []
+    n_rows: list[int] = []
+    closed, worst, steps = 0, 0.0, len(records[0])
+    for k in range(steps):
         t = records[0][k][0]
         pos = np.array([r[k][1] for r in records])
         vel = np.array([r[k][2] for r in records])
         vn = np.array([r[k][3] for r in records])
-        # the rows the batch hands to the QP, as the single filter writes them
-        mine = []
-        for i in np.flatnonzero(bf.filter(t, pos, vel, vn).exitflag > 0).tolist():
+        solved = np.flatnonzero(bf.filter(t, pos, vel, vn).exitflag > 0)
+        bf.sync()  # the observer's estimate into the filters: their rows are the batch's
+        for i in solved.tolist():
             f = bf.filters[i]
             assert f is not None
-            grad, lb, groups = f.constraint_rows(pos[i], vel[i], t)
+            grad, lb, groups = f.constraint_rows(pos[i], vel[i], t)  # the rows the single filter writes
             target = vn[i] if f._in_limits(*vn[i].tolist()) else f.limits.clip(vn[i])
-            qps.append((target, np.column_stack([grad, lb]), groups))
-            mine.append(len(qps) - 1)
-        per_step.append(mine)
-    qp = FilterQP(base.limits, base.qp.slack_weights)
-    perf = time.perf_counter
-    daqp_us, closed_us, n_one, n_valid, worst = [], [], 0, 0, 0.0
-    lim = base.limits
-    for mine in per_step:
-        if not mine:
-            continue
-        t0 = perf()
-        sols = [qp.solve(qps[j][0], qps[j][1].ravel().tolist(), qps[j][2])[0] for j in mine]
-        daqp_us.append((perf() - t0) * 1e6 / len(mine))
-        one = [j for j in mine if len(qps[j][1]) == 1]
-        n_one += len(one)
-        if not one:
-            continue
-        t0 = perf()
-        target = np.array([qps[j][0] for j in one])
-        row = np.array([qps[j][1][0] for j in one])
-        g, lb = row[:, :3], row[:, 3]
-        gap = lb - np.einsum("ij,ij->i", g, target)
-        v = target + (np.maximum(gap, 0.0) / np.einsum("ij,ij->i", g, g))[:, None] * g
-        inside = (
-            (v[:, 2] >= lim.v3_min)
-            & (v[:, 2] <= lim.v3_max)
-            & np.all(v @ lim.rows.T <= lim.rhs + 1e-12, axis=1)
-        )
-        closed_us.append((perf() - t0) * 1e6 / len(one))
-        n_valid += int(inside.sum())
-        for m, j in enumerate(one):
-            sol = sols[mine.index(j)]
-            if inside[m] and sol is not None:
-                worst = max(worst, float(np.max(np.abs(sol - v[m]))))
-    total = sum(len(m) for m in per_step)
+            flat = np.column_stack([grad, lb]).ravel().tolist()
+            t0 = perf()
+            v, _flag, _slacks = qp.solve(target, flat, groups)
+            daqp_us.append((perf() - t0) * 1e6)
+            n_rows.append(len(lb))
+            if kernel.AVAILABLE and 1 <= len(lb) <= 2 and v is not None:
+                rows = np.zeros((1, len(lb), 4))
+                rows[0, :, :3], rows[0, :, 3] = grad, lb
+                v_closed = np.zeros((1, 3))
+                keep = np.ones((1, len(lb)), dtype=bool)
+                if kernel._closed_form(bf.k_sc[i : i + 1], bf.facets[i : i + 1], rows, keep, v_closed, 0,
+                                       *vn[i].tolist()):  # fmt: skip
+                    closed += 1
+                    worst = max(worst, float(np.max(np.abs(v_closed[0] - v))))
+    total = len(n_rows)
+    counts = np.bincount(np.minimum(n_rows, 3), minlength=4) / max(total, 1)
     return {
         "qps": total,
+        "qp_per_step": total / steps,
         "daqp_us": float(np.median(daqp_us)) if daqp_us else float("nan"),
-        "closed_us": float(np.median(closed_us)) if closed_us else float("nan"),
-        "one_row_share": n_one / total if total else 0.0,
-        "closed_share": n_valid / total if total else 0.0,
+        "one_row_share": float(counts[1]),
+        "two_row_share": float(counts[2]),
+        "closed_share": closed / total if total else 0.0,
         "worst_diff": worst,
-        "qp_per_step": total / len(per_step),
     }
 
 
@@ -231,7 +215,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         )  # fmt: skip
         qp_rows.append(
             [label, qpc["qps"], round(qpc["qp_per_step"], 2), round(qpc["daqp_us"], 2),
-             round(qpc["closed_us"], 2), round(100 * qpc["one_row_share"], 1),
+             round(100 * qpc["one_row_share"], 1), round(100 * qpc["two_row_share"], 1),
              round(100 * qpc["closed_share"], 1), f"{qpc['worst_diff']:.1e}"]
         )  # fmt: skip
         print(rows[-1], qp_rows[-1])
@@ -243,19 +227,19 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         "Median wall time per step, replayed states, same run",
     )  # fmt: skip
     qp_table = table(
-        ["fleet", "QPs", "QPs per step", "DAQP per QP, us", "closed form per QP (1 row), us",
-         "QPs with 1 row, %", "closed form valid, %", "max |closed - DAQP|, m/s^2"],
+        ["fleet", "QPs", "QPs per step", "DAQP per QP (the filter's FilterQP), us", "QPs with 1 row, %",
+         "QPs with 2 rows, %", "solved in closed form, %", "max |closed form - DAQP|, m/s^2"],
         qp_rows,
-        "The active vehicles' QPs: DAQP one at a time against a vectorised one-row closed form",
+        "The active vehicles' QPs: DAQP one at a time against the kernel's closed form (1 or 2 rows)",
     )  # fmt: skip
     what = (
         f"The batched CBF filter (`BatchSafetyFilter`) on {N} vehicles against the same {N} single "
         "`SafetyFilter`s, stepped one after another, on the same replayed states and nominal commands in "
         "the same run (each goes first in turn): median wall time per step and the ratio, with the rows "
         "from the compiled kernel (numba) and from the numpy path. A world of "
-        "hills with terrain shadows, five still radars, a pop-up and a mover. The QP table times the QPs "
-        "of the active vehicles: DAQP per vehicle (what the batch does) against the closed-form "
-        "projection for one row, vectorised over the step's one-row QPs."
+        "hills with terrain shadows, five still radars, a pop-up and a mover. The QP table takes the QPs "
+        "of the active vehicles: DAQP's time per QP through the filter's `FilterQP`, and the share the "
+        "compiled kernel solves in closed form (KKT point of one or two rows inside the limits)."
         + (f" Quick mode: {steps} steps, one pass." if args.quick else "")
     )
     enc, cru = "encounters", "cruising (1 in 8 aimed at a radar)"

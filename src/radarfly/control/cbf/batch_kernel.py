@@ -43,7 +43,8 @@ _INF = math.inf
 def _jit(fn: _F) -> _F:
     if numba is None:  # pragma: no cover
         return fn
-    return numba.njit(cache=True)(fn)  # type: ignore[return-value]
+    # numpy's error model: a division by zero gives inf or nan (as in the arrays), never an exception
+    return numba.njit(cache=True, error_model="numpy")(fn)  # type: ignore[return-value]
 
 
 @_jit
@@ -437,8 +438,10 @@ def _closed_form(
         scale = 1.0 if vxy <= radius else radius / vxy
         a0, a1, a2 = a0 * scale, a1 * scale, v3
     m1 = 0
-    while not keep[i, m1]:
+    while m1 < keep.shape[1] and not keep[i, m1]:
         m1 += 1
+    if m1 == keep.shape[1]:  # no row
+        return False
     m2 = m1 + 1
     while m2 < keep.shape[1] and not keep[i, m2]:
         m2 += 1
@@ -446,6 +449,8 @@ def _closed_form(
     p0, p1, p2, lb1 = rows[i, m1, 0], rows[i, m1, 1], rows[i, m1, 2], rows[i, m1, 3]
     gap1 = lb1 - (p0 * a0 + p1 * a1 + p2 * a2)
     n11 = p0 * p0 + p1 * p1 + p2 * p2
+    if not n11 > 0.0:
+        return False
     s1 = gap1 / n11 if gap1 > 0.0 else 0.0
     v0, v1, v2 = a0 + s1 * p0, a1 + s1 * p1, a2 + s1 * p2
     if not two:
@@ -461,6 +466,8 @@ def _closed_form(
         return False
     gap2 = lb2 - (q0 * a0 + q1 * a1 + q2 * a2)
     n22 = q0 * q0 + q1 * q1 + q2 * q2
+    if not n22 > 0.0:
+        return False
     s2 = gap2 / n22 if gap2 > 0.0 else 0.0
     w0, w1, w2 = a0 + s2 * q0, a1 + s2 * q1, a2 + s2 * q2
     if p0 * w0 + p1 * w1 + p2 * w2 >= lb1:  # A = {row 2}
