@@ -6,9 +6,12 @@ of every vehicle as arrays with a leading batch axis -- the still radars' sphere
 radars that appear or move, the terrain, the walls and the speed limit, on ``v + d_hat`` with the
 disturbance observer stepped as arrays -- with the same floating-point operations in the same order as the
 single filter. A vehicle with no row that can bind, or whose ``v_nom`` satisfies its rows and the limits,
-gets ``v_nom`` back bitwise with no QP, as in the single filter. Only the others solve their QP, one at a
-time, by their own filter's QP (DAQP, the same data and the same slack relaxation and fallback), so the
-outputs equal the single filter's (tests/test_batch_cbf.py asserts 1e-9; docs/decisions/0065).
+gets ``v_nom`` back bitwise with no QP, as in the single filter. The rows come from a compiled kernel
+(:mod:`~radarfly.control.cbf.batch_kernel`, numba) when numba is installed, else from numpy arrays; the
+kernel also solves a QP of one or two rows in closed form where its solution lies inside the limits. The
+other QPs are solved one at a time by each vehicle's own filter (DAQP, the same data, slack relaxation and
+fallback), so the outputs equal the single filter's (tests/test_batch_cbf.py asserts 1e-9 on both paths;
+docs/decisions/0065).
 
 Rows are ordered as the single filter orders them: still radars in the world's order, timed radars, the
 terrain, the six walls, the speed limit. Radars are padded to the batch's largest count (padding is never a
@@ -183,7 +186,7 @@ class BatchSafetyFilter:
         self.v_out = np.zeros((b, 3))
         self.has_vout = np.zeros(b, dtype=bool)
         self.steps = np.zeros(b, dtype=np.int64)
-        #: one-row QPs the compiled kernel solved in closed form (docs/decisions/0066)
+        #: QPs of one or two rows the compiled kernel solved in closed form (docs/decisions/0065)
         self.closed_form_solves = 0
         self._v_closed = np.zeros((b, 3))
         for i, f in enumerate(self.filters):
