@@ -126,8 +126,9 @@ class BatchSafetyFilter:
     Notes
     -----
     The per-vehicle state lives in arrays while the batch flies; :meth:`sync` writes it back to the
-    filters (:meth:`keep` does so for the vehicles it drops). The QP of an active vehicle is its own
-    filter's, so its active/slack/infeasible counters are kept on the filter object itself.
+    filters (:meth:`keep` does so for the vehicles it drops). A QP that goes to DAQP is the vehicle's own
+    filter's and counts on the filter at once; the steps and the closed-form solves are added by
+    :meth:`sync`.
     """
 
     def __init__(self, filters: Sequence[SafetyFilter | None], *, compiled: bool | None = None) -> None:
@@ -188,6 +189,7 @@ class BatchSafetyFilter:
         self.steps = np.zeros(b, dtype=np.int64)
         #: QPs of one or two rows the compiled kernel solved in closed form (docs/decisions/0065)
         self.closed_form_solves = 0
+        self.closed_active = np.zeros(b, dtype=np.int64)
         self._v_closed = np.zeros((b, 3))
         for i, f in enumerate(self.filters):
             if f is not None:
@@ -261,6 +263,8 @@ class BatchSafetyFilter:
                 continue
             d0, d1, d2 = self.d[i].tolist()
             f._d, f._d_norm, f.steps = (d0, d1, d2), float(self.d_norm[i]), int(self.steps[i])
+            f.active_steps += int(self.closed_active[i])  # the QPs solved here, not by the filter
+            self.closed_active[i] = 0
             p = self.obs_prev[i].tolist()
             f._obs_prev = (p[0], p[1], p[2], p[3]) if self.has_prev[i] else None
             o = self.v_out[i].tolist()
@@ -311,8 +315,7 @@ class BatchSafetyFilter:
             out.v = np.where(closed[:, None], self._v_closed, out.v)
             out.active |= closed
             out.exitflag[closed] = 1
-            for i in np.flatnonzero(closed).tolist():
-                self._filter_of(i).active_steps += 1
+            self.closed_active += closed  # added to the filters' active_steps by sync
             self.closed_form_solves += int(closed.sum())
         passes = passes | closed
         for i in np.flatnonzero(self.on & ~work).tolist():  # non-finite input: the filter's fallback
