@@ -127,7 +127,9 @@ def fleet(
         Vehicle((500.0, 240.0, 60.0), (500.0, 550.0, 60.0), steps=100, d=(0.0, 0.5, 0.0)),  # R2, no observer
         Vehicle((655.0, 480.0, 25.0 + z(655, 480)), (650.0, 350.0, 5.0), steps=100),  # down onto a hill
         Vehicle((100.0, 620.0, 40.0 + z(100, 620)), (150.0, 800.0, 40.0), steps=95),  # into M, no dh/dt
+        Vehicle((480.0, 320.0, 60.0), (300.0, 300.0, 60.0), steps=50),  # plain world, filter disabled
     ]
+    off = SafetyFilter.from_config(plain, PARAMS, {**MISSION, "enabled": False})
     refs: list[SafetyFilter | None] = [
         base,
         twin(base),
@@ -141,6 +143,7 @@ def fleet(
         no_obs,
         twin(base),
         still,
+        off,
     ]
     batch: list[SafetyFilter | None] = [
         rebuilt,
@@ -155,6 +158,7 @@ def fleet(
         twin(no_obs),
         twin(base),
         twin(still),
+        twin(off),
     ]
     return vehicles, refs, batch
 
@@ -238,7 +242,7 @@ def test_batch_equals_each_single_filter_on_replayed_flights(ridge: World, plain
     # the compiled kernel solves one-row QPs in closed form, the others go to DAQP: both happen
     assert (0 < seen["closed_form"] < seen["solved"]) if compiled else seen["closed_form"] == 0, seen
     by = {i: sum(bool(info.get("active")) for _v, info in veh.outputs) for i, veh in enumerate(vehicles)}
-    assert by[6] == 0 and by[8] == 0  # far away / no filter
+    assert by[6] == 0 and by[8] == 0 and by[12] == 0  # far away / no filter / disabled
     for i in (0, 1, 3, 4, 5, 7, 9, 10, 11):  # radars, the mover, the pop-up, the wall, the terrain
         assert by[i] > 0, (i, by)
     # the pop-up: inactive before it appears, active right after
