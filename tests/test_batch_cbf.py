@@ -239,8 +239,8 @@ def test_batch_equals_each_single_filter_on_replayed_flights(ridge: World, plain
     seen = replay(vehicles, batch, compiled)
     # the test is not void: QPs solved while other vehicles passed through at the same step
     assert seen["solved"] > 50 and seen["passed"] > 200 and seen["mixed_steps"] > 30, seen
-    # the compiled kernel solves one-row QPs in closed form, the others go to DAQP: both happen
-    assert (0 < seen["closed_form"] < seen["solved"]) if compiled else seen["closed_form"] == 0, seen
+    # QPs of one or two rows are solved in closed form, the others by DAQP: both happen
+    assert 0 < seen["closed_form"] < seen["solved"], seen
     by = {i: sum(bool(info.get("active")) for _v, info in veh.outputs) for i, veh in enumerate(vehicles)}
     assert by[6] == 0 and by[8] == 0 and by[12] == 0  # far away / no filter / disabled
     for i in (0, 1, 3, 4, 5, 7, 9, 10, 11):  # radars, the mover, the pop-up, the wall, the terrain
@@ -405,7 +405,7 @@ def test_surface_bank_equals_the_grid_surfaces(ridge: World):
 
 @pytest.mark.skipif(not AVAILABLE, reason="numba absent")
 def test_closed_form_equals_daqp_on_random_qps_of_one_and_two_rows(ridge: World):
-    """The kernel's closed form against DAQP (the single filter's QP) on seeded QPs, every active set."""
+    """The closed form (kernel and numpy) against DAQP (the single filter's QP) on seeded QPs."""
     from radarfly.control.cbf.batch_kernel import _closed_form
 
     filt = SafetyFilter.from_config(ridge, PARAMS, MISSION)
@@ -424,9 +424,14 @@ def test_closed_form_equals_daqp_on_random_qps_of_one_and_two_rows(ridge: World)
         cols.sort()
         rows[0, cols, :3], rows[0, cols, 3], keep[0, cols] = g, lb, True
         v_closed = np.zeros((1, 3))
-        if not _closed_form(bf.k_sc, bf.facets, rows, keep, v_closed, 0, *target.tolist()):
+        took = _closed_form(bf.k_sc, bf.facets, rows, keep, v_closed, 0, *target.tolist())
+        # the numpy path takes the same QPs and the same points
+        in_limits = np.array([filt._in_limits(*target.tolist())])
+        assert bf._closed_form(rows, keep, target[None], np.ones(1, dtype=bool), in_limits)[0] == took
+        if not took:
             declined += 1
             continue
+        np.testing.assert_allclose(bf._v_closed[0], v_closed[0], rtol=0.0, atol=1e-12)
         flat = rows[0][keep[0]].ravel().tolist()
         target_in = target if filt._in_limits(*target.tolist()) else filt.limits.clip(target)
         v, flag, slacks = filt.qp.solve(target_in, flat, (n, 0))

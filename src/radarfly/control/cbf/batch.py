@@ -7,8 +7,8 @@ radars that appear or move, the terrain, the walls and the speed limit, on ``v +
 disturbance observer stepped as arrays -- with the same floating-point operations in the same order as the
 single filter. A vehicle with no row that can bind, or whose ``v_nom`` satisfies its rows and the limits,
 gets ``v_nom`` back bitwise with no QP, as in the single filter. The rows come from a compiled kernel
-(:mod:`~radarfly.control.cbf.batch_kernel`, numba) when numba is installed, else from numpy arrays; the
-kernel also solves a QP of one or two rows in closed form where its solution lies inside the limits. The
+(:mod:`~radarfly.control.cbf.batch_kernel`, numba) when numba is installed, else from numpy arrays; both
+solve a QP of one or two rows in closed form where its solution lies inside the limits. The
 other QPs are solved one at a time by each vehicle's own filter (DAQP, the same data, slack relaxation and
 fallback), so the outputs equal the single filter's (tests/test_batch_cbf.py asserts 1e-9 on both paths;
 docs/decisions/0065).
@@ -187,7 +187,7 @@ class BatchSafetyFilter:
         self.v_out = np.zeros((b, 3))
         self.has_vout = np.zeros(b, dtype=bool)
         self.steps = np.zeros(b, dtype=np.int64)
-        #: QPs of one or two rows the compiled kernel solved in closed form (docs/decisions/0065)
+        #: QPs of one or two rows solved in closed form (docs/decisions/0065)
         self.closed_form_solves = 0
         self.closed_active = np.zeros(b, dtype=np.int64)
         self._v_closed = np.zeros((b, 3))
@@ -337,7 +337,7 @@ class BatchSafetyFilter:
         """The observer, the rows and the pass-through tests of every vehicle, as numpy arrays.
 
         Returns (rows (B, M, 4), which are rows, finite and on, no row, v_nom passes, min barrier,
-        number of rows, of radar rows, of terrain rows, solved in closed form (none here)).
+        number of rows, of radar rows, of terrain rows, QP solved in closed form).
         """
         with np.errstate(all="ignore"):
             self._observe(t, vel)
@@ -349,19 +349,72 @@ class BatchSafetyFilter:
             keep &= work[:, None]
             a0, a1, a2 = vn[:, 0:1], vn[:, 1:2], vn[:, 2:3]
             violated = keep & (g[..., 0] * a0 + g[..., 1] * a1 + g[..., 2] * a2 < lb - TOL)
-            passes = ~violated.any(axis=1) & self._in_limits(vn)
-        n_rows = keep.sum(axis=1)
-        rows = np.concatenate([g, lb[..., None]], axis=2)
-        none = work & (n_rows == 0)
+            in_limits = self._in_limits(vn)
+            passes = ~violated.any(axis=1) & in_limits
+            n_rows = keep.sum(axis=1)
+            rows = np.concatenate([g, lb[..., None]], axis=2)
+            none = work & (n_rows == 0)
+            closed = self._closed_form(rows, keep, vn, work & ~none & ~passes & (n_rows <= 2), in_limits)
         n_radar, n_terrain = keep[:, :n_head].sum(axis=1), keep[:, n_head]
-        return rows, keep, work, none, passes, min_barrier, n_rows, n_radar, n_terrain, np.zeros_like(work)
+        return rows, keep, work, none, passes, min_barrier, n_rows, n_radar, n_terrain, closed
+
+    def _closed_form(
+        self, rows: np.ndarray, keep: np.ndarray, vn: np.ndarray, cand: np.ndarray, in_limits: np.ndarray
+    ) -> np.ndarray:
+        """:func:`batch_kernel._closed_form` of the vehicles ``cand`` (QPs of one or two rows), as arrays.
+
+        Returns which vehicles' QPs it solved; their points go into ``_v_closed``.
+        """
+        closed = np.zeros(len(vn), dtype=bool)
+        idx = np.flatnonzero(cand)
+        if not len(idx) or rows.shape[1] < 2:
+            return closed
+        with np.errstate(all="ignore"):  # a one-row QP leaves its second row empty: nan, never taken
+            lo, hi, g, tan_eff = self.v3_min[idx], self.v3_max[idx], self.g[idx], self.tan_eff[idx]
+            a = vn[idx]
+            v3 = np.minimum(np.maximum(a[:, 2], lo), hi)  # AccelerationLimits.clip
+            radius = tan_eff * (v3 + g)
+            vxy = np.hypot(a[:, 0], a[:, 1])
+            scale = np.where(vxy <= radius, 1.0, radius / np.where(vxy > 0.0, vxy, 1.0))
+            clipped = np.column_stack([a[:, 0] * scale, a[:, 1] * scale, v3])
+            t = np.where(in_limits[idx, None], a, clipped)
+            first = np.argsort(~keep[idx], axis=1, kind="stable")[:, :2]
+            r1, r2 = rows[idx, first[:, 0]], rows[idx, first[:, 1]]
+            two = keep[idx].sum(axis=1) == 2
+            p, lb1, q, lb2 = r1[:, :3], r1[:, 3], r2[:, :3], r2[:, 3]
+            gap1, n11 = lb1 - _dot(p, t), _dot(p, p)
+            gap2, n22 = lb2 - _dot(q, t), _dot(q, q)
+            v1 = t + np.where(gap1 > 0.0, gap1 / n11, 0.0)[:, None] * p
+            v2 = t + np.where(gap2 > 0.0, gap2 / n22, 0.0)[:, None] * q
+            n12 = _dot(p, q)
+            det = n11 * n22 - n12 * n12
+            l1 = (n22 * gap1 - n12 * gap2) / det
+            l2 = (n11 * gap2 - n12 * gap1) / det
+            both = t + l1[:, None] * p + l2[:, None] * q
+            use1 = ~two | (_dot(q, v1) >= lb2)  # the kernel's order of the active sets: {1}, {2}, {1, 2}
+            use2 = ~use1 & (_dot(p, v2) >= lb1)
+            use_both = ~use1 & ~use2 & (det > 1e-9 * n11 * n22) & (l1 >= 0.0) & (l2 >= 0.0)
+            v = np.where(use1[:, None], v1, np.where(use2[:, None], v2, both))
+            ok = (n11 > 0.0) & (use1 | ((n22 > 0.0) & (use2 | use_both))) & self._inside(v, idx)
+        closed[idx[ok]] = True
+        self._v_closed = np.zeros((len(vn), 3))
+        self._v_closed[idx[ok]] = v[ok]
+        return closed
+
+    def _inside(self, v: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        """:func:`batch_kernel._inside`: ``v`` (N, 3) strictly inside the limits of vehicles ``idx``."""
+        lo, hi, g, tan_eff = self.v3_min[idx], self.v3_max[idx], self.g[idx], self.tan_eff[idx]
+        inside = (lo + kernel.INSIDE <= v[:, 2]) & (v[:, 2] <= hi - kernel.INSIDE)
+        f = self.facets[idx]
+        lhs = f[..., 0] * v[:, 0:1] + f[..., 1] * v[:, 1:2] - tan_eff[:, None] * v[:, 2:3]
+        return inside & (lhs <= (tan_eff * g - kernel.INSIDE)[:, None]).all(axis=1)
 
     def _kernel_rows(
         self, t: np.ndarray, p: np.ndarray, vel: np.ndarray, vn: np.ndarray
     ) -> tuple[np.ndarray, ...]:
         """:meth:`_array_rows` by the compiled kernel (:func:`batch_kernel.rows_kernel`).
 
-        The last value is which vehicles' one-row QPs it solved in closed form (points in ``_v_closed``).
+        The last value is which vehicles' QPs it solved in closed form (points in ``_v_closed``).
         """
         b = len(p)
         n_cols = self.ant.shape[1] + self.t_on.shape[1] + 8
@@ -654,6 +707,11 @@ def _scalars(f: SafetyFilter | None) -> tuple[float, ...]:
         lim.tan_eff,
         f._stretch_tan,
     )
+
+
+def _dot(u: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Row-wise dot products of (N, 3) arrays, summed as the kernel sums them."""
+    return u[:, 0] * w[:, 0] + u[:, 1] * w[:, 1] + u[:, 2] * w[:, 2]
 
 
 def _c(col: np.ndarray, like: np.ndarray) -> np.ndarray:
