@@ -49,8 +49,10 @@ from radarfly.sim.flightlog import FlightResult
 from radarfly.vehicle import QuadState, VehicleParams
 
 if TYPE_CHECKING:
+    from radarfly.interfaces import FlownController
     from radarfly.planning import Plan
-    from radarfly.planning.replan import ReplanSettings
+    from radarfly.planning.replan import Replanner, ReplanSettings
+    from radarfly.sim.disturbance import DisturbanceModel
     from radarfly.world import World
 
 #: The CBF's default speed limit, as a multiple of the scenario's ``trajectory.v_max``.
@@ -234,8 +236,8 @@ def prepare_mission(
 
 
 def mission_plan(
-    scn: Scenario, seed: int | None = None, time_budget_s: float | None = None, *, world: Any = None
-) -> Any:
+    scn: Scenario, seed: int | None = None, time_budget_s: float | None = None, *, world: World | None = None
+) -> Plan:
     """The take-off plan of a mission (what ``radarfly fly`` plans): ``rf.plan``.
 
     With a radar that appears or moves, that is the plan against the radars known at t = 0 only.
@@ -315,7 +317,9 @@ def _flight_spec(
     )
 
 
-def _flight_parts(prep: PreparedMission, controller: str | Controller | None) -> tuple[Any, Any, Any]:
+def _flight_parts(
+    prep: PreparedMission, controller: str | Controller | None
+) -> tuple[FlownController, DisturbanceModel | None, Replanner | None]:
     """The controller (as flown), the disturbance model and the replanner of a flight of ``prep``."""
     import radarfly.control as control
     from radarfly.sim.disturbance import DisturbanceModel
@@ -330,7 +334,7 @@ def _flight_parts(prep: PreparedMission, controller: str | Controller | None) ->
         ctrl = as_flown(controller)
     rng = np.random.default_rng(prep.seed)
     replanner = None
-    if prep.replan is not None and prep.is_mission and prep.world is not None:
+    if prep.replan is not None and prep.plan is not None and prep.world is not None:
         from radarfly.planning.replan import Replanner
 
         replanner = Replanner(
@@ -439,14 +443,14 @@ def fly_many(
     seeds: Sequence[int] | None = None,
     batch: int = 64,
     *,
-    trajectory: Any = None,
-    world: Any = None,
+    trajectory: TrajectoryLike | None = None,
+    world: World | None = None,
     config: dict[str, Any] | None = None,
     duration: float | None = None,
     params: VehicleParams | None = None,
     initial_state: QuadState | None = None,
     time_budget_s: float | None = None,
-    plan: Any = None,
+    plan: Plan | None = None,
 ) -> list[FlightResult]:
     """Fly many missions in lockstep: ``rf.fly_many(missions, controller, seeds=[...], batch=64, **kw)``.
 

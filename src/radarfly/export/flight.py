@@ -15,22 +15,43 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from radarfly.export.geojson import geojson_dict
-from radarfly.export.planned import radar_sites
+from radarfly.export.planned import radar_sites, require_geo
 from radarfly.export.route import Route
 
 if TYPE_CHECKING:
+    from radarfly.interfaces import TrajectoryLike
+    from radarfly.planning import Plan
     from radarfly.scenario import Scenario
+    from radarfly.sim.flightlog import FlightResult
+    from radarfly.world import World
 
 #: Least travel between two points of the track written to mission.geojson, m.
 TRACK_SPACING_M = 1.0
 #: The log's geographic column names.
 GEO_COLUMNS = ("lat_deg", "lon_deg", "alt_amsl_m")
+
+
+class FlownMission(Protocol):
+    """What :func:`mission_geojson` reads of a flown mission (:class:`radarfly.report.mission.Mission`)."""
+
+    @property
+    def scenario(self) -> Scenario: ...
+    @property
+    def world(self) -> World: ...
+    @property
+    def plan(self) -> Plan: ...
+    @property
+    def trajectory(self) -> TrajectoryLike: ...
+    @property
+    def result(self) -> FlightResult: ...
+    @property
+    def controller(self) -> str: ...
 
 
 def geo_log_columns(scn: Scenario, pos: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
@@ -54,10 +75,10 @@ def _thinned(pos: NDArray[np.float64], spacing: float) -> NDArray[np.int64]:
     return np.asarray(keep, dtype=np.int64)
 
 
-def mission_geojson(mission: Any) -> dict[str, Any]:
+def mission_geojson(mission: FlownMission) -> dict[str, Any]:
     """The FeatureCollection of a flown geographic mission (module docstring)."""
     scn = mission.scenario
-    frame = scn.geo.frame()
+    frame = require_geo(scn)
     log = mission.result.log
     pos = np.asarray(log.pos, dtype=float)
     t = np.asarray(log.t, dtype=float)
@@ -84,7 +105,7 @@ def mission_geojson(mission: Any) -> dict[str, Any]:
     return doc
 
 
-def write_mission_geojson(mission: Any, path: str | Path) -> Path:
+def write_mission_geojson(mission: FlownMission, path: str | Path) -> Path:
     """Write :func:`mission_geojson` to ``path``; returns it."""
     out = Path(path)
     out.write_text(json.dumps(mission_geojson(mission), allow_nan=False) + "\n")

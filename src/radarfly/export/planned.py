@@ -157,12 +157,12 @@ def planned_route(
     route = Route.from_arrays(
         lat, lon, alt, speed, home=(float(hlat), float(hlon), float(halt)), name=scn.name
     )
-    risk = route_risk(prep)
+    risk = route_risk(prep, world)
     route = dataclasses.replace(route, description=risk_description(risk, world), risk=risk)
     return PlannedRoute(local, times[keep], route, radar_sites(world, frame), len(path))
 
 
-def route_risk(prep: Any) -> dict[str, Any]:
+def route_risk(prep: PreparedMission, world: World) -> dict[str, Any]:
     """The planned spline's P(seen), per radar, and the limit.
 
     :func:`radarfly.planning.risk_budget.plan_detection`: the flight metric's looks along the spline flown
@@ -170,7 +170,7 @@ def route_risk(prep: Any) -> dict[str, Any]:
     """
     from radarfly.planning.risk_budget import plan_detection
 
-    p_seen, per_radar = plan_detection(prep.world, prep.plan, prep.trajectory, prep.scenario)
+    p_seen, per_radar = plan_detection(world, prep.plan, prep.trajectory, prep.scenario)
     limit = prep.scenario.mission.max_detection_probability
     return {
         "p_seen": p_seen,

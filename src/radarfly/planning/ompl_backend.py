@@ -22,7 +22,8 @@ whatever the backend. Benchmarks report both.
 from __future__ import annotations
 
 import time
-from typing import Any
+from types import ModuleType
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -38,7 +39,19 @@ SEARCH_SHARE = 0.9
 _SEEDED = False
 
 
-def _import_ompl() -> tuple[Any, Any, Any]:
+class _State(Protocol):
+    """An OMPL ``RealVectorStateSpace`` state: its coordinates by index."""
+
+    def __getitem__(self, i: int) -> float: ...
+
+
+class _PlannerData(Protocol):
+    """What :func:`_tree` reads from an OMPL planner: its search graph."""
+
+    def getPlannerData(self, data: object) -> None: ...  # noqa: N802 - OMPL's name
+
+
+def _import_ompl() -> tuple[ModuleType, ModuleType, ModuleType]:
     try:
         from ompl import base as ob
         from ompl import geometric as og
@@ -51,7 +64,7 @@ def _import_ompl() -> tuple[Any, Any, Any]:
     return ob, og, ou
 
 
-def _xyz(state: Any) -> np.ndarray:
+def _xyz(state: _State) -> np.ndarray:
     return np.array([state[0], state[1], state[2]])
 
 
@@ -93,23 +106,23 @@ def build_setup(
     }
 
 
-def _motion_validator(ob: Any, si: Any, checker: ValidityChecker) -> Any:
+def _motion_validator(ob: ModuleType, si: object, checker: ValidityChecker) -> object:
     class _Motion(ob.MotionValidator):  # type: ignore[misc, name-defined]
-        def checkMotion(self, s1: Any, s2: Any) -> bool:  # noqa: N802 - OMPL's name
+        def checkMotion(self, s1: _State, s2: _State) -> bool:  # noqa: N802 - OMPL's name
             return bool(checker.edges_valid(_xyz(s1)[None, :], _xyz(s2)[None, :])[0])
 
     return _Motion(si)
 
 
-def _objective(ob: Any, si: Any, cost: EdgeCost) -> Any:
+def _objective(ob: ModuleType, si: object, cost: EdgeCost) -> object:
     if cost.weight == 0.0:
         return ob.PathLengthOptimizationObjective(si)
 
     class _Exposure(ob.StateCostIntegralObjective):  # type: ignore[misc, name-defined]
-        def motionCost(self, s1: Any, s2: Any) -> Any:  # noqa: N802 - OMPL's name
+        def motionCost(self, s1: _State, s2: _State) -> object:  # noqa: N802 - OMPL's name
             return ob.Cost(float(cost(_xyz(s1)[None, :], _xyz(s2)[None, :])[0]))
 
-        def stateCost(self, s: Any) -> Any:  # noqa: N802 - OMPL's name
+        def stateCost(self, s: _State) -> object:  # noqa: N802 - OMPL's name
             return ob.Cost(1.0)
 
     return _Exposure(si, True)
@@ -169,7 +182,7 @@ def solve_ompl(
     }
 
 
-def _tree(ob: Any, si: Any, algo: Any) -> Tree:
+def _tree(ob: ModuleType, si: object, algo: _PlannerData) -> Tree:
     data = ob.PlannerData(si)
     algo.getPlannerData(data)
     n = data.numVertices()

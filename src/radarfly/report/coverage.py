@@ -17,6 +17,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from radarfly.world import Radar, World
+    from radarfly.world.horizon import HorizonTable
 
 
 @dataclass(frozen=True)
@@ -126,7 +127,7 @@ def _windows(world: World, x: np.ndarray, y: np.ndarray) -> list[Any]:
             continue
         gx, gy = np.meshgrid(x[i0:i1], y[j0:j1])
         table = radar.horizon
-        ray: Any = None
+        ray: np.ndarray | HorizonTable | None = None
         if masking and table is not None:  # a world's radars are bound: each has its table
             ray = table.mask_height(gx, gy) if not table.lowering else table
         out.append(((slice(j0, j1), slice(i0, i1)), gx, gy, radar, ray))

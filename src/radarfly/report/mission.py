@@ -22,7 +22,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -30,7 +30,7 @@ from radarfly.pipeline import PreparedMission, flew_with_cbf, fly_prepared
 from radarfly.sim.disturbance import disturbance_text
 
 if TYPE_CHECKING:
-    from radarfly.planning import Plan
+    from radarfly.planning import Plan, Trajectory
     from radarfly.scenario import Scenario
     from radarfly.sim.flightlog import FlightResult
     from radarfly.world import World
@@ -56,7 +56,7 @@ class Mission:
     """Its :class:`~radarfly.world.World`."""
     plan: Plan
     """The :class:`~radarfly.planning.Plan`."""
-    trajectory: Any
+    trajectory: Trajectory
     """The time-parameterised spline flown (:class:`~radarfly.planning.Trajectory`)."""
     result: FlightResult
     """The :class:`~radarfly.sim.flightlog.FlightResult`."""
@@ -111,7 +111,8 @@ def fly_mission(
     scn = prepared.scenario
     name = controller or scn.controller.name
     result = fly_prepared(prepared, name, progress=progress)
-    mission = Mission(scn, prepared.world, prepared.plan, prepared.trajectory, result, name, prepared.seed)
+    trajectory = cast("Trajectory", prepared.trajectory)  # a mission flies its plan's spline
+    mission = Mission(scn, prepared.world, prepared.plan, trajectory, result, name, prepared.seed)
     mission.warnings = mission_warnings(scn, result, prepared.plan)
     if not flew_with_cbf(result):
         mission.notes.append(
@@ -175,7 +176,7 @@ def mission_warnings(scn: Scenario, result: FlightResult, plan: Plan | None = No
 PLAN_RISK_FACTS = ("max_detection_probability", "p_seen", "p_seen_per_radar", "risk_target", "risk_weight")
 
 
-def plan_facts(plan: Plan, trajectory: Any) -> dict[str, Any]:
+def plan_facts(plan: Plan, trajectory: Trajectory) -> dict[str, Any]:
     """Describe the plan and its trajectory in a few numbers (JSON-ready)."""
     return {
         "backend": plan.backend,

@@ -218,7 +218,7 @@ def draw_flown_top(
     return mappable
 
 
-def detection_line(world: Any, label: str, log: FlightLog) -> str:
+def detection_line(world: World | None, label: str, log: FlightLog) -> str:
     """``<label>: N detected steps, P(seen) p`` of a flown log (P(seen): the flight's looks, all radars)."""
     from radarfly.world.flight_detection import detection_metrics
 

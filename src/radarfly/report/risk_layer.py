@@ -7,17 +7,22 @@ look (one correlated look, P = its largest Pd) drawn once, at the step of that l
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from radarfly.world.flight_detection import FlightDetection, flight_detection
+from radarfly.world.flight_detection import FlightDetection, FlownTrack, flight_detection
+
+if TYPE_CHECKING:
+    import plotly.graph_objects as go
+
+    from radarfly.world import World
 
 #: Looks less likely than this are not drawn.
 MIN_DRAWN_PD = 1e-4
 
 
-def flight_looks(world: Any, log: Any) -> FlightDetection | None:
+def flight_looks(world: World | None, log: FlownTrack) -> FlightDetection | None:
     """The looks of every radar along a logged flight (None without a world or a log)."""
     if world is None or len(log.t) == 0 or not world.radars:
         return None
@@ -40,7 +45,7 @@ def drawn_looks(det: FlightDetection) -> list[tuple[str, np.ndarray, np.ndarray]
     return out
 
 
-def looks_trace(det: FlightDetection, log: Any) -> Any | None:
+def looks_trace(det: FlightDetection, log: FlownTrack) -> go.Scatter3d | None:
     """A 3-D marker layer of the looks that took the risk (colour and size: Pd); None when there is none."""
     import plotly.graph_objects as go
 

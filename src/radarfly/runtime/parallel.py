@@ -16,12 +16,32 @@ import multiprocessing
 import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
-from contextlib import nullcontext
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from multiprocessing.process import BaseProcess
+from typing import Any, Protocol, TypeVar
 
 T = TypeVar("T")
 R = TypeVar("R")
+N = TypeVar("N", int, float)
+
+
+class _SharedCounter(Protocol):
+    """The next task index, shared by the processes of :func:`share_tasks`, and its lock."""
+
+    value: int
+
+    def get_lock(self) -> AbstractContextManager[Any]: ...
+
+
+class _Slots(Protocol[N]):
+    """A shared array of numbers (a ``multiprocessing`` array, or a list in one process)."""
+
+    def __getitem__(self, i: int, /) -> N: ...
+
+    def __setitem__(self, i: int, value: N, /) -> None: ...
+
+    def __iter__(self) -> Iterator[N]: ...
 
 
 def process_map(
@@ -138,13 +158,15 @@ def share_tasks(
     n_proc = max(1, min(int(workers), n_tasks))
     if multiprocessing.current_process().daemon:  # a daemonic process (a Dask worker) may have no children
         n_proc = 1
-    ctx: Any = multiprocessing.get_context(start_method)
-    counter = ctx.Value("q", 0) if n_proc > 1 else _Counter()
-    flags = ctx.Array("b", n_tasks, lock=False) if n_proc > 1 else [0] * n_tasks  # 1: done
-    stats = ctx.Array("d", 2 * n_proc, lock=False) if n_proc > 1 else [0.0, 0.0]  # CPU s, tasks done
-    ends = ctx.Array("b", n_proc, lock=False) if n_proc > 1 else [0]  # 1: that child is past its last task
-    children = [
-        ctx.Process(
+    ctx = multiprocessing.get_context(start_method)
+    counter: _SharedCounter = ctx.Value("q", 0) if n_proc > 1 else _Counter()
+    flags: _Slots[int] = ctx.Array("b", n_tasks, lock=False) if n_proc > 1 else [0] * n_tasks  # 1: done
+    # CPU s, tasks done
+    stats: _Slots[float] = ctx.Array("d", 2 * n_proc, lock=False) if n_proc > 1 else [0.0, 0.0]
+    # 1: that child is past its last task
+    ends: _Slots[int] = ctx.Array("b", n_proc, lock=False) if n_proc > 1 else [0]
+    children: list[BaseProcess] = [
+        ctx.Process(  # type: ignore[attr-defined]  # typeshed's BaseContext lacks it; each context has it
             target=_share_child,
             args=(fn, n_tasks, deadline, counter, flags, stats, ends, k, initializer, initargs),
             daemon=True,
@@ -189,9 +211,9 @@ def _share_loop(
     fn: Callable[[int], bool],
     n_tasks: int,
     deadline: float | None,
-    counter: Any,
-    flags: Any,
-    stats: Any,
+    counter: _SharedCounter,
+    flags: _Slots[int],
+    stats: _Slots[float],
     k: int,
 ) -> None:
     """Take the next index and run it until the tasks run out, the deadline passes or a task stops early."""
@@ -213,10 +235,10 @@ def _share_child(
     fn: Callable[[int], bool],
     n_tasks: int,
     deadline: float | None,
-    counter: Any,
-    flags: Any,
-    stats: Any,
-    ends: Any,
+    counter: _SharedCounter,
+    flags: _Slots[int],
+    stats: _Slots[float],
+    ends: _Slots[int],
     k: int,
     initializer: Callable[..., Any] | None,
     initargs: tuple[Any, ...],
@@ -233,7 +255,7 @@ def _share_child(
             ends[k] = 1
 
 
-def _wait_for(children: list[Any], counter: Any, ends: Any) -> None:
+def _wait_for(children: list[BaseProcess], counter: _SharedCounter, ends: _Slots[int]) -> None:
     """Until every child is past its last task (or dead); they exit on their own.
 
     Not ``join``: tearing down a forked process's address space takes ~10 ms, which the parent need not

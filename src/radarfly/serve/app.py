@@ -28,7 +28,8 @@ import json
 import threading
 import time
 from collections import OrderedDict
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
+from contextlib import AbstractAsyncContextManager
 from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -54,6 +55,7 @@ from radarfly.serve.scenarios import (
 )
 
 if TYPE_CHECKING:
+    from radarfly.pipeline import PreparedMission
     from radarfly.scenario import Scenario
 
 #: Largest request body, bytes (a scenario of a few hundred radars is ~100 kB).
@@ -131,7 +133,7 @@ class PlannerApp:
         self.terrains: dict[str, Any] = {}
         self.stopping = False
         self._page_html: str | None = None  # the page never changes while the server runs: built once
-        self._parsed: OrderedDict[str, Any] = OrderedDict()
+        self._parsed: OrderedDict[str, Scenario] = OrderedDict()
         self._parsed_lock = threading.Lock()
 
     def stop(self) -> None:
@@ -150,7 +152,7 @@ class PlannerApp:
 
     # ---- helpers ------------------------------------------------------------------------------------
 
-    def scenario(self, data: dict[str, Any]) -> Any:
+    def scenario(self, data: dict[str, Any]) -> Scenario:
         """The request's scenario, validated (ScenarioError naming the field); the last few are kept."""
         if "scenario" not in data:
             raise ScenarioError("<root>", "the request carries no scenario")
@@ -258,7 +260,7 @@ class PlannerApp:
         data = await read_json(request)
         return JSONResponse(await run_in_threadpool(self._view, data))
 
-    def _prepare(self, data: dict[str, Any]) -> Any:
+    def _prepare(self, data: dict[str, Any]) -> PreparedMission:
         scn = self.scenario(data)
         return prepare(scn, self.seed(data, scn), self.worlds.get(scn), self.plans)
 
@@ -293,7 +295,7 @@ class PlannerApp:
         if job is None:
             raise RequestError(404, "no such flight")
 
-        async def events() -> Any:
+        async def events() -> AsyncIterator[str]:
             while True:
                 status = job.status()
                 final = status["state"] != "running"
@@ -381,7 +383,7 @@ async def _failure(request: Request, exc: Exception) -> Response:
     return _error(500, f"{type(exc).__name__}: {exc}".splitlines()[0])
 
 
-def _lifespan(state: PlannerApp) -> Any:
+def _lifespan(state: PlannerApp) -> Callable[[Starlette], AbstractAsyncContextManager[None]]:
     @contextlib.asynccontextmanager
     async def lifespan(app: Starlette) -> AsyncIterator[None]:
         yield

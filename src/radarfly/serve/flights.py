@@ -13,9 +13,13 @@ import secrets
 import threading
 import time
 from collections import OrderedDict
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from radarfly.pipeline import PreparedMission
+    from radarfly.sim.flightlog import FlightResult
 
 #: Most flights kept (finished ones are dropped first, oldest first).
 MAX_JOBS = 16
@@ -30,7 +34,7 @@ class FlightCancelled(Exception):
 class FlightJob:
     """One flight in a thread: its state (``running``, ``done``, ``failed``, ``cancelled``) and progress."""
 
-    def __init__(self, prep: Any, controller: str) -> None:
+    def __init__(self, prep: PreparedMission, controller: str) -> None:
         self.id = secrets.token_hex(8)
         self.prep = prep
         self.controller = controller
@@ -90,7 +94,7 @@ class FlightJob:
         return out
 
 
-def flight_summary(result: Any) -> dict[str, Any]:
+def flight_summary(result: FlightResult) -> dict[str, Any]:
     """The flown track (decimated), the metrics the page shows and the replans of the flight."""
     log, m = result.log, result.metrics
     n = len(log)
@@ -129,7 +133,7 @@ class FlightJobs:
         self._jobs: OrderedDict[str, FlightJob] = OrderedDict()
         self._lock = threading.Lock()
 
-    def start(self, prep: Any, controller: str) -> FlightJob:
+    def start(self, prep: PreparedMission, controller: str) -> FlightJob:
         """Start a flight; refuses (RuntimeError) when :data:`MAX_JOBS` are still running."""
         with self._lock:
             for jid in [j for j, job in self._jobs.items() if job.state != "running"]:

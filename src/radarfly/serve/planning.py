@@ -25,7 +25,7 @@ from __future__ import annotations
 import threading
 from collections import OrderedDict
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -34,6 +34,8 @@ from radarfly.planning.risk_budget import plan_detection
 from radarfly.serve.scenarios import content_key, scenario_json
 
 if TYPE_CHECKING:
+    from radarfly.pipeline import PreparedMission
+    from radarfly.planning.trajectory import Trajectory
     from radarfly.scenario import Scenario
     from radarfly.world import World
 
@@ -62,7 +64,7 @@ class PlanCache:
 
     def __init__(self, size: int = PLAN_CACHE_SIZE) -> None:
         self.size = size
-        self._items: OrderedDict[str, Any] = OrderedDict()
+        self._items: OrderedDict[str, PreparedMission] = OrderedDict()
         self._lock = threading.Lock()
 
     @staticmethod
@@ -70,7 +72,7 @@ class PlanCache:
         """The cache key of a plan: the scenario's content and the seed."""
         return content_key(scenario_json(scn), int(seed))
 
-    def get(self, scn: Scenario, seed: int) -> Any | None:
+    def get(self, scn: Scenario, seed: int) -> PreparedMission | None:
         """The prepared mission of ``scn`` and ``seed`` if planned already."""
         k = self.key(scn, seed)
         with self._lock:
@@ -79,7 +81,7 @@ class PlanCache:
                 return self._items[k]
         return None
 
-    def put(self, scn: Scenario, seed: int, prep: Any) -> None:
+    def put(self, scn: Scenario, seed: int, prep: PreparedMission) -> None:
         """Keep a prepared mission."""
         with self._lock:
             self._items[self.key(scn, seed)] = prep
@@ -87,7 +89,7 @@ class PlanCache:
                 self._items.popitem(last=False)
 
 
-def prepare(scn: Scenario, seed: int, world: World, cache: PlanCache) -> Any:
+def prepare(scn: Scenario, seed: int, world: World, cache: PlanCache) -> PreparedMission:
     """The prepared mission (plan, spline) of ``scn`` with ``seed`` in ``world``, from ``cache`` if there."""
     from radarfly.pipeline import prepare_mission
 
@@ -98,9 +100,12 @@ def prepare(scn: Scenario, seed: int, world: World, cache: PlanCache) -> Any:
     return prep
 
 
-def plan_summary(prep: Any) -> dict[str, Any]:
+def plan_summary(prep: PreparedMission) -> dict[str, Any]:
     """What the page shows of a plan (module docstring), JSON-ready."""
-    world, traj, plan, scn = prep.world, prep.trajectory, prep.plan, prep.scenario
+    world, plan, scn = prep.world, prep.plan, prep.scenario
+    if world is None or plan is None:
+        raise ValueError("plan_summary needs a planned mission: a world and a plan")
+    traj = cast("Trajectory", prep.trajectory)  # a planned mission flies its plan's spline
     ts = np.arange(0.0, float(traj.duration) + 0.5 * SAMPLE_DT, SAMPLE_DT)
     pos = traj.sample_many(ts)[0]
     at = (pos, ts) if world.has_timed_radars else (pos,)
@@ -133,7 +138,7 @@ def plan_summary(prep: Any) -> dict[str, Any]:
     }
 
 
-def export_route(prep: Any, fmt: str, out_dir: Path) -> Path:
+def export_route(prep: PreparedMission, fmt: str, out_dir: Path) -> Path:
     """Write the plan's route as ``fmt`` into ``out_dir`` (the ``radarfly export`` writers); its path.
 
     Raises :class:`radarfly.ScenarioError` without ``[geo]`` and :class:`RouteExportError` where the

@@ -23,6 +23,7 @@ from radarfly.errors import ScenarioError
 
 if TYPE_CHECKING:
     from radarfly.scenario import Scenario
+    from radarfly.world import World
 
 #: Most radars a scenario sent to the page's server may have (a larger one is refused with a message).
 MAX_RADARS = 500
@@ -57,7 +58,7 @@ def scenario_json(scn: Scenario) -> dict[str, Any]:
     return data
 
 
-def parse_scenario(data: Any, folders: Folders) -> Any:
+def parse_scenario(data: object, folders: Folders) -> Scenario:
     """Validate a scenario the page sent (a dict) with the scenario's schema.
 
     Raises
@@ -82,7 +83,7 @@ def parse_scenario(data: Any, folders: Folders) -> Any:
     return Scenario.from_dict(data, base_dir=folders.scenario_dir)
 
 
-def parse_toml(text: str, folders: Folders) -> Any:
+def parse_toml(text: str, folders: Folders) -> Scenario:
     """Validate an uploaded TOML document as a scenario (its relative paths: the scenario's folder)."""
     try:
         data = tomllib.loads(text)
@@ -91,7 +92,7 @@ def parse_toml(text: str, folders: Folders) -> Any:
     return parse_scenario(data, folders)
 
 
-def _plain(value: Any) -> Any:
+def _plain(value: object) -> object:
     """TOML has no null: drop None, recursively (a missing key means the default)."""
     if isinstance(value, dict):
         return {k: _plain(v) for k, v in value.items() if v is not None}
@@ -104,7 +105,7 @@ def scenario_toml(scn: Scenario) -> str:
     """The scenario as a TOML document that :func:`radarfly.load_scenario` loads to the same scenario."""
     import tomli_w
 
-    data = _plain(scenario_json(scn))
+    data = {k: _plain(v) for k, v in scenario_json(scn).items() if v is not None}
     controller = data.get("controller")
     if isinstance(controller, dict) and not any(k != "name" for k in controller):
         pass  # the controller table keeps its name only
@@ -112,7 +113,7 @@ def scenario_toml(scn: Scenario) -> str:
     return head + tomli_w.dumps(data)
 
 
-def content_key(*parts: Any) -> str:
+def content_key(*parts: object) -> str:
     """A stable digest of JSON-able parts (the cache keys)."""
     text = json.dumps(parts, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:32]
@@ -129,11 +130,11 @@ class WorldCache:
 
     def __init__(self, size: int = WORLD_CACHE_SIZE) -> None:
         self.size = size
-        self._worlds: OrderedDict[str, Any] = OrderedDict()
+        self._worlds: OrderedDict[str, World] = OrderedDict()
         self._lock = threading.Lock()
         self._building: dict[str, threading.Lock] = {}
 
-    def get(self, scn: Scenario) -> Any:
+    def get(self, scn: Scenario) -> World:
         """The world of ``scn`` (built and its tables prepared on first use)."""
         from radarfly.world import World
 

@@ -2,16 +2,20 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 if TYPE_CHECKING:
+    import plotly.graph_objects as go
+
     from radarfly.scenario import Scenario
     from radarfly.world import World
 
 
-def _line(points: Any, name: str, colour: str, width: int, dash: str = "solid") -> Any:
+def _line(points: ArrayLike, name: str, colour: str, width: int, dash: str = "solid") -> go.Scatter3d:
     import plotly.graph_objects as go
 
     p = np.asarray(points, dtype=float).reshape(-1, 3)
@@ -25,7 +29,12 @@ def _line(points: Any, name: str, colour: str, width: int, dash: str = "solid") 
     )
 
 
-def scene_json(world: World, scn: Scenario, route: Any = None, track: Any = None) -> str:
+def scene_json(
+    world: World,
+    scn: Scenario,
+    route: Sequence[Sequence[float]] | None = None,
+    track: Sequence[Sequence[float | None] | None] | None = None,
+) -> str:
     """Plotly figure JSON: terrain, visible coverage shells (``report.html``'s), route, track, start, goal."""
     import plotly.graph_objects as go
 
