@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, Protocol, TypedDict, runtime_checkable
 
 import numpy as np
 
@@ -190,7 +190,24 @@ class ScenarioWorld(Protocol):
         ...
 
 
-class ScenarioTerrain(Protocol):
+class TerrainPlacement(TypedDict):
+    """Where a reprojected GeoTIFF terrain is placed (set at load by the scenario)."""
+
+    origin: tuple[float, float, float] | None
+    """The ``[geo]`` origin [lat_deg, lon_deg, alt_m] (None: the raster's centre)."""
+    extent: tuple[float, float, float, float]
+    """The x-y extent the grid must cover (x_min, x_max, y_min, y_max), m."""
+
+
+class ConfigTable(Protocol):
+    """A validated scenario table: its fields as a dict."""
+
+    def model_dump(self) -> dict[str, Any]:
+        """The table as a dict."""
+        ...
+
+
+class ScenarioTerrain(ConfigTable, Protocol):
     """A scenario's ``[terrain]`` section (the world layer builds the terrain from it)."""
 
     @property
@@ -208,7 +225,7 @@ class ScenarioTerrain(Protocol):
         """A GeoTIFF's reprojection grid spacing, m (None: used as it is)."""
         ...
 
-    _placement: Any
+    _placement: TerrainPlacement | None
     """Where a reprojected GeoTIFF is placed (set at load)."""
 
 
@@ -283,7 +300,7 @@ class ScenarioSim(Protocol):
         ...
 
 
-class ScenarioRadar(Protocol):
+class ScenarioRadar(ConfigTable, Protocol):
     """One ``[[radars]]`` table (the world layer builds the radar from it)."""
 
     @property
@@ -305,17 +322,13 @@ class ScenarioVehicle(Protocol):
     """A scenario's ``[vehicle]`` section: the cross-section the radars see."""
 
     @property
-    def rcs(self) -> object:
+    def rcs(self) -> ConfigTable | None:
         """The ``[vehicle.rcs]`` table (read by :func:`radarfly.world.looks.rcs_from_config`)."""
         ...
 
 
-class ScenarioController(Protocol):
+class ScenarioController(ConfigTable, Protocol):
     """A scenario's ``[controller]`` table."""
-
-    def model_dump(self) -> dict[str, Any]:
-        """The table as a dict."""
-        ...
 
 
 class ScenarioLike(Protocol):

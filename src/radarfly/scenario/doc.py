@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import types
 import typing
-from typing import Any
 
 from pydantic import BaseModel
+from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
 
 from radarfly import scenario as s
@@ -27,7 +27,7 @@ than 0 (got -5.0)`; the command line prints that one line and exits with code 2.
 """
 
 
-def _type_name(tp: Any) -> str:
+def _type_name(tp: object) -> str:
     origin = typing.get_origin(tp)
     if origin is typing.Annotated:
         return _type_name(typing.get_args(tp)[0])
@@ -44,18 +44,18 @@ def _type_name(tp: Any) -> str:
     return getattr(tp, "__name__", str(tp)).replace("NoneType", "none")
 
 
-def _default(field: Any) -> str:
+def _default(field: FieldInfo) -> str:
     if field.is_required():
         return "**required**"
     if field.default_factory is not None:
-        v = field.default_factory()
+        v = field.get_default(call_default_factory=True)
         return "(table)" if isinstance(v, BaseModel) else f"`{v!r}`"
     if field.default is PydanticUndefined:
         return ""
     return f"`{field.default!r}`"
 
 
-def _constraints(field: Any) -> str:
+def _constraints(field: FieldInfo) -> str:
     parts = []
     for m in field.metadata:
         for key, sym in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<=")):

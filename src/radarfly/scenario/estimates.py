@@ -18,9 +18,10 @@ from __future__ import annotations
 import math
 import os
 import zipfile
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -243,7 +244,45 @@ def check_estimates(scn: ScenarioLike) -> None:
 # ---- estimates that need the world (its radars' table layouts) ------------------------------------------
 
 
-def table_cells(world: Any) -> list[int]:
+class _TableLayout(Protocol):
+    """A horizon table's layout (:class:`radarfly.world.horizon.HorizonTable`)."""
+
+    @property
+    def azimuths(self) -> np.ndarray: ...
+    @property
+    def ranges(self) -> np.ndarray: ...
+
+
+class _LaidOutRadar(Protocol):
+    """A bound radar (:class:`radarfly.world.Radar`): its horizon table's layout."""
+
+    @property
+    def horizon(self) -> _TableLayout | None: ...
+
+
+class _GriddedTerrain(Protocol):
+    """A terrain (:class:`radarfly.world.Terrain`): its elevation grid, if any."""
+
+    @property
+    def grid(self) -> tuple[np.ndarray, float, tuple[float, float]] | None: ...
+
+
+class EstimatedWorld(Protocol):
+    """What the estimates read of a built world (:class:`radarfly.world.World`)."""
+
+    @property
+    def radars(self) -> Sequence[_LaidOutRadar]:
+        """The world's radars, bound to its terrain."""
+        ...
+
+    @property
+    def terrain(self) -> _GriddedTerrain:
+        """The world's terrain."""
+        ...
+
+
+
+def table_cells(world: EstimatedWorld) -> list[int]:
     """Cells of each bound radar's horizon table (azimuths x range bins), from its layout (not built)."""
     out = []
     for r in world.radars:
@@ -252,7 +291,7 @@ def table_cells(world: Any) -> list[int]:
     return out
 
 
-def check_world_estimates(scn: ScenarioLike, world: Any) -> None:
+def check_world_estimates(scn: ScenarioLike, world: EstimatedWorld) -> None:
     """Refuse a world whose line-of-sight tables cannot fit in memory (naming ``radars``)."""
     cells = table_cells(world)
     need = float(sum(cells)) * TABLE_CELL_BYTES
@@ -299,7 +338,7 @@ class Estimates:
         ]
 
 
-def estimate(scn: ScenarioLike, world: Any) -> Estimates:
+def estimate(scn: ScenarioLike, world: EstimatedWorld) -> Estimates:
     """The estimates of a scenario on its (built) world."""
     cells = table_cells(world)
     grid = world.terrain.grid

@@ -65,15 +65,15 @@ class GeoConfig(BaseModel):
         return GeoFrame.from_origin(self.origin)
 
 
-def _error(loc: tuple[str | int, ...], message: str, value: Any) -> ValidationError:
+def _error(loc: tuple[str | int, ...], message: str, value: object) -> ValidationError:
     line = {"type": PydanticCustomError("geo_position", message), "loc": loc, "input": value}
     return ValidationError.from_exception_data("Scenario", [line])  # type: ignore[list-item]
 
 
-def _degrees(loc: tuple[str | int, ...], value: Any, n: int) -> list[float]:
+def _degrees(loc: tuple[str | int, ...], value: object, n: int) -> list[float]:
     """``value`` as ``n`` finite numbers, the first two a latitude and a longitude in range."""
     ok = isinstance(value, (list, tuple)) and len(value) == n
-    if ok:
+    if ok and isinstance(value, (list, tuple)):
         try:
             out = [float(v) for v in value]
         except (TypeError, ValueError):
@@ -88,7 +88,7 @@ def _degrees(loc: tuple[str | int, ...], value: Any, n: int) -> list[float]:
     return out
 
 
-def _agrees(given: Any, converted: list[float]) -> bool:
+def _agrees(given: object, converted: list[float]) -> bool:
     try:
         g = np.asarray(given, dtype=float)
     except (TypeError, ValueError):
@@ -109,7 +109,7 @@ def _origin(data: dict[str, Any]) -> GeoConfig | None:
         raise _error(("geo", *err["loc"]), err["msg"], err.get("input")) from None
 
 
-def resolve_latlon(data: Any) -> Any:
+def resolve_latlon(data: object) -> object:
     """Fill the local ``position`` / ``start`` / ``goal`` of the positions given in degrees (module doc).
 
     ``data``: the raw scenario table (returned unchanged when it is not a dict or has no ``latlon`` key).
@@ -167,5 +167,5 @@ def place_terrain(scn: ScenarioLike) -> None:
     bounds = scn.world.as_array()
     xs = [float(bounds[0, 0]), float(bounds[0, 1]), *(float(r.position[0]) for r in scn.radars)]
     ys = [float(bounds[1, 0]), float(bounds[1, 1]), *(float(r.position[1]) for r in scn.radars)]
-    origin = None if scn.geo is None else tuple(scn.geo.origin)
+    origin = None if scn.geo is None else scn.geo.origin
     terrain._placement = {"origin": origin, "extent": (min(xs), max(xs), min(ys), max(ys))}

@@ -16,7 +16,7 @@ import numpy as np
 from pydantic import ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from radarfly.errors import ScenarioError
-from radarfly.interfaces import planner_backend_names
+from radarfly.interfaces import TerrainPlacement, planner_backend_names
 from radarfly.scenario.base import Length, NonNegLength, PositiveLength, StrictModel
 from radarfly.scenario.estimates import check_estimates
 from radarfly.scenario.geo import GeoConfig, Latitude, Longitude, place_terrain, resolve_latlon
@@ -84,7 +84,8 @@ class TerrainConfig(_Model):
     resolution: PositiveLength | None = None
     """GeoTIFF only: reproject it (bilinear, any CRS) onto a local grid of this spacing, m
     (guide: Maps and export)."""
-    _placement: Any = None  # the [geo] origin and the x-y extent to cover, set at load (place_terrain)
+    # the [geo] origin and the x-y extent to cover, set at load (place_terrain)
+    _placement: TerrainPlacement | None = None
 
     @model_validator(mode="after")
     def _kind_fields(self) -> TerrainConfig:
@@ -176,7 +177,7 @@ class PlannerConfig(_Model):
 
     @model_validator(mode="before")
     @classmethod
-    def _weight_alone_means_exposure(cls, data: Any) -> Any:
+    def _weight_alone_means_exposure(cls, data: object) -> object:
         # exposure_weight > 0 with no cost given (or "length") means the exposure cost
         if isinstance(data, dict) and data.get("cost", "length") == "length":
             weight = data.get("exposure_weight", 0.0)
@@ -351,7 +352,7 @@ class Scenario(_Model):
 
     @model_validator(mode="before")
     @classmethod
-    def _latlon(cls, data: Any) -> Any:
+    def _latlon(cls, data: object) -> object:
         # positions given in degrees become local x, y before any field is validated (scenario/geo.py)
         return resolve_latlon(data)
 

@@ -43,6 +43,9 @@ from radarfly.world.threats import antenna_at
 
 if TYPE_CHECKING:
     from radarfly.interfaces import SampledTrajectoryLike
+    from radarfly.world.detection import LookModel
+    from radarfly.world.radar import Radar
+    from radarfly.world.rcs import AspectRCS
     from radarfly.world.world import World
 
 
@@ -140,7 +143,7 @@ def flight_detection(
     return FlightDetection(names, index, pds, n, [float(r.scan_period) == 0.0 for r in world.radars])
 
 
-def still_reach(world: Any, radar: Any, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def still_reach(world: World, radar: Radar, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Slant range (m) of a still radar to the points ``p`` (m, 3) and whether it sees them within reach.
 
     Line of sight is tested only for the points within the cut-off (as ``world.exposure``).
@@ -153,10 +156,10 @@ def still_reach(world: Any, radar: Any, p: np.ndarray) -> tuple[np.ndarray, np.n
 
 
 def look_pd(
-    world: Any,
-    radar: Any,
-    model: Any,
-    vehicle: Any,
+    world: World,
+    radar: Radar,
+    model: LookModel,
+    vehicle: AspectRCS,
     t: np.ndarray,
     p: np.ndarray,
     euler: np.ndarray,
@@ -178,6 +181,13 @@ def look_pd(
     return np.asarray(model.pd(np.where(counted, d, radar.coverage_radius), rcs, counted), dtype=float)
 
 
+def _grown(old: np.ndarray, size: int, n: int) -> np.ndarray:
+    """``old`` (rows first) in an array of ``size`` zero rows, its first ``n`` rows kept."""
+    new = np.zeros((size,) + old.shape[1:])
+    new[:n] = old[:n]
+    return new
+
+
 class DetectionTracker:
     """The looks of :func:`flight_detection` taken sample by sample, as a flight is flown.
 
@@ -193,7 +203,7 @@ class DetectionTracker:
     :attr:`sees_now`, :attr:`pd_now`), whether a look fell there or not.
     """
 
-    def __init__(self, world: Any, dt: float, capacity: int = 4096) -> None:
+    def __init__(self, world: World, dt: float, capacity: int = 4096) -> None:
         self.world = world
         self.dt = float(dt)
         self.radars = list(world.radars)
@@ -224,11 +234,7 @@ class DetectionTracker:
 
     def _grow(self, need: int) -> None:
         size = max(need, 2 * len(self.t))
-        for name in ("t", "pos", "euler"):
-            old = getattr(self, name)
-            new = np.zeros((size,) + old.shape[1:])
-            new[: self.n] = old[: self.n]
-            setattr(self, name, new)
+        self.t, self.pos, self.euler = (_grown(a, size, self.n) for a in (self.t, self.pos, self.euler))
 
     def _distances(
         self, idx: np.ndarray, p: np.ndarray, ground: np.ndarray | None = None

@@ -23,14 +23,18 @@ a ``.tif`` / ``.tiff`` with a CRS; needs rasterio and pyproj, extras ``dem`` and
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from pathlib import Path
 from types import ModuleType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from radarfly.errors import ScenarioError
+
+if TYPE_CHECKING:
+    from radarfly.interfaces import TerrainPlacement
 
 FloatArray = NDArray[np.float64]
 
@@ -49,26 +53,24 @@ def _rasterio() -> ModuleType:
     return rasterio
 
 
-def _field(cfg: Any, name: str, default: Any = None) -> Any:
-    return cfg.get(name, default) if isinstance(cfg, dict) else getattr(cfg, name, default)
-
-
-def reproject_dem(cfg: Any) -> tuple[FloatArray, float, tuple[float, float]]:
+def reproject_dem(
+    cfg: Mapping[str, Any], placement: TerrainPlacement | None = None
+) -> tuple[FloatArray, float, tuple[float, float]]:
     """``(elevation (ny, nx), cell m, origin (x, y) m)`` of the ``[terrain]`` GeoTIFF in the local frame.
 
-    ``cfg``: the ``TerrainConfig`` (or a mapping) with ``file`` and ``resolution``; a scenario's terrain
-    also carries its placement (the ``[geo]`` origin, the x-y extent to cover), set at load by
+    ``cfg``: the ``[terrain]`` table with ``file`` and ``resolution``; ``placement``: a scenario terrain's
+    placement (the ``[geo]`` origin, the x-y extent to cover), set at load by
     :func:`radarfly.scenario.geo.place_terrain`. Row i, column j is local (x0 + j cell, y0 + i cell).
     """
     from radarfly.world.geo import EARTH_RADIUS_M, GeoFrame, require_pyproj
 
-    path = Path(str(_field(cfg, "file")))
-    resolution = float(_field(cfg, "resolution"))
-    placement = _field(cfg, "_placement") or {}
-    origin, extent = placement.get("origin"), placement.get("extent")
+    path = Path(str(cfg.get("file")))
+    resolution = float(cfg["resolution"])
+    origin = None if placement is None else placement.get("origin")
+    extent = None if placement is None else placement.get("extent")
     geographic = origin is not None  # [geo] given: z = 0 is its altitude
     for key in ("crop", "cell_size"):
-        if _field(cfg, key) is not None:
+        if cfg.get(key) is not None:
             raise ScenarioError(
                 f"terrain.{key}", "does not apply to a reprojected GeoTIFF (resolution is set)"
             )
@@ -133,7 +135,7 @@ def reproject_dem(cfg: Any) -> tuple[FloatArray, float, tuple[float, float]]:
             _refuse_missing(missing, gx * scale, gy * scale, lat, lon, path.name)
         amsl = _nearest_fill(amsl, missing)
     z = frame.to_local(lat, lon, amsl)[..., 2]
-    if not geographic and bool(_field(cfg, "subtract_min", True)):
+    if not geographic and bool(cfg.get("subtract_min", True)):
         z = z - z.min()
     return np.ascontiguousarray(z), resolution, (x0 * scale, y0 * scale)
 

@@ -22,15 +22,19 @@ duck-typed here.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from radarfly.world.detection import LookModel, Swerling0Table, linear_to_db, pd_north, snr_required_north
 from radarfly.world.rcs import DEFAULT_RCS, AspectRCS
+
+if TYPE_CHECKING:
+    from radarfly.interfaces import ConfigTable
 
 #: The default model's exposure cut-off, as a multiple of the coverage radius
 #: (``radar.EXPOSURE_RANGE_FACTOR``; repeated here because radar.py imports this module's type; a test
@@ -152,11 +156,11 @@ def point_look(radar: LookedRadar, rcs: AspectRCS) -> PointLook | None:
     return PointLook(model, float(rcs.mean), exposure_reach(radar, model, rcs))
 
 
-def rcs_from_config(cfg: Any) -> AspectRCS:
+def rcs_from_config(cfg: Mapping[str, float] | ConfigTable | None) -> AspectRCS:
     """The vehicle's :class:`AspectRCS` from ``[vehicle] rcs`` (``RCSConfig``, mapping; None: default)."""
     if cfg is None:
         return DEFAULT_RCS
-    table = cfg if isinstance(cfg, dict) else cfg.model_dump()
+    table = cfg if isinstance(cfg, Mapping) else cfg.model_dump()
     return AspectRCS.from_mapping(table)
 
 

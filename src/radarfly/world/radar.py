@@ -30,6 +30,7 @@ from radarfly.world.horizon import HorizonTable
 from radarfly.world.terrain import Terrain
 
 if TYPE_CHECKING:
+    from radarfly.interfaces import ScenarioRadar
     from radarfly.world.looks import PointLook
 
 #: Exposure is counted out to this multiple of the coverage radius and is zero beyond (the radar is not
@@ -108,18 +109,17 @@ class Radar:
             )
 
     @classmethod
-    def from_config(cls, cfg: Any, index: int = 0) -> Radar:
+    def from_config(cls, cfg: Mapping[str, Any] | ScenarioRadar, index: int = 0) -> Radar:
         """Build from one ``[[radars]]`` entry (a ``RadarConfig`` or a mapping); unnamed: ``R<index+1>``."""
-
-        def get(key: str, default: Any = None) -> Any:
-            return cfg.get(key, default) if isinstance(cfg, Mapping) else getattr(cfg, key, default)
-
-        x, y = get("position")
+        table: Mapping[str, Any] = cfg if isinstance(cfg, Mapping) else cfg.model_dump()
+        get = table.get
+        x, y = table["position"]
+        rcs_reference = get("rcs_reference")
         return cls(
             name=get("name") or f"R{index + 1}",
             x=float(x),
             y=float(y),
-            coverage_radius=float(get("range")),
+            coverage_radius=float(table["range"]),
             mast=float(get("mast", 10.0)),
             pd_at_range=float(get("pd_at_range", 0.9)),
             pfa=float(get("pfa", 1e-6)),
@@ -127,7 +127,7 @@ class Radar:
             velocity=tuple(float(v) for v in get("velocity", (0.0, 0.0))),  # type: ignore[arg-type]
             scan_period=float(get("scan_period", 0.0)),
             swerling=int(get("swerling", 0)),
-            rcs_reference=None if get("rcs_reference") is None else float(get("rcs_reference")),
+            rcs_reference=None if rcs_reference is None else float(rcs_reference),
         )
 
     # ---- binding --------------------------------------------------------------------------------------

@@ -34,7 +34,7 @@ from contextlib import contextmanager
 from contextvars import ContextVar
 from dataclasses import dataclass
 from multiprocessing import shared_memory
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -43,6 +43,9 @@ from radarfly.runtime.parallel import share_tasks
 from radarfly.world import table_cache
 from radarfly.world.horizon import HorizonTable, compute_slope
 from radarfly.world.terrain import Terrain
+
+if TYPE_CHECKING:
+    from distributed import Client
 
 #: Below this many samples (rays x range bins) in all the tables to compute, local building stays in this
 #: process: starting worker processes costs more than it saves (about 0.1 s of samples on 2 cores).
@@ -81,7 +84,7 @@ def build_tables(
     tables: Sequence[HorizonTable],
     *,
     workers: int | None = None,
-    dask: Any = None,
+    dask: str | Client | None = None,
     deadline: float | None = None,
 ) -> TableBuildStats:
     """Make every table's slope available in memory: cached ones loaded, the others computed and cached.
@@ -256,7 +259,7 @@ def _compute_local(
     nbytes = 8 * max(1, sum(sizes))
     fork = multiprocessing.get_start_method() == "fork"
     shm = None if fork else shared_memory.SharedMemory(create=True, size=nbytes)
-    block: Any = mmap.mmap(-1, nbytes) if shm is None else shm.buf
+    block: mmap.mmap | memoryview = mmap.mmap(-1, nbytes) if shm is None else cast(memoryview, shm.buf)
     try:
         specs = _specs(group, range(len(group)))
         order = sorted(range(len(group)), key=lambda i: -sizes[i])  # the costliest first
@@ -275,7 +278,7 @@ def _compute_local(
             if done:
                 key = _process_key() if k == 0 else f"{socket.gethostname()}:worker-{k}"
                 cpu[key] = cpu.get(key, 0.0) + seconds
-        flat = np.frombuffer(block, dtype=float, count=sum(sizes))
+        flat = np.frombuffer(block, dtype=np.float64, count=sum(sizes))
         if shm is not None:
             flat = flat.copy()
     finally:
@@ -295,7 +298,9 @@ def _compute_local(
 _WORKER: dict[str, Any] = {}
 
 
-def _set_worker_state(terrain: Terrain, block: Any, items: list[Any], deadline: float | None) -> None:
+def _set_worker_state(
+    terrain: Terrain, block: mmap.mmap | memoryview | str, items: list[Any], deadline: float | None
+) -> None:
     """Worker initializer: keep the state (the block: a mapping, or a named block's name to attach)."""
     if isinstance(block, str):  # a named block: attach for this worker's life
         _WORKER["shm"] = shared_memory.SharedMemory(name=block)
@@ -316,7 +321,7 @@ def _compute_into(i: int) -> bool:
 
 
 def _compute_dask(
-    terrain: Terrain, group: list[HorizonTable], dask: Any, cpu: dict[str, float]
+    terrain: Terrain, group: list[HorizonTable], dask: str | Client, cpu: dict[str, float]
 ) -> tuple[list[np.ndarray | None], int]:
     from distributed import Client  # optional: only when a cluster is given
 
@@ -354,10 +359,10 @@ def _process_key() -> str:
 DASK_CONNECT_TIMEOUT_S = 10.0
 
 #: The clusters of the enclosing :func:`tables_on_dask` blocks (innermost last).
-_DASK_STACK: list[Any] = []
+_DASK_STACK: list[Client] = []
 
 
-def connect_dask(address: str) -> Any:
+def connect_dask(address: str) -> Client:
     """A ``distributed.Client`` of the scheduler at ``address``; else :class:`ScenarioError` ``--dask``.
 
     Waits at most :data:`DASK_CONNECT_TIMEOUT_S` for the scheduler; the error is one line.
@@ -374,7 +379,7 @@ def connect_dask(address: str) -> Any:
 
 
 @contextmanager
-def tables_on_dask(address: str | None) -> Iterator[Any]:
+def tables_on_dask(address: str | None) -> Iterator[Client | None]:
     """Within the block, :func:`build_tables` computes on the Dask cluster at ``address`` (CLI ``--dask``).
 
     Connects on entry (an unreachable address is :class:`ScenarioError` ``--dask`` at once, before any

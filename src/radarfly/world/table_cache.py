@@ -24,7 +24,7 @@ import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 
@@ -93,7 +93,7 @@ def store_stacked(key: str, parts: list[np.ndarray]) -> bool:
     return _write(path, lambda f: _write_parts(f, header, parts))
 
 
-def _write_parts(f: Any, header: dict[str, Any], parts: list[np.ndarray]) -> None:
+def _write_parts(f: BinaryIO, header: dict[str, Any], parts: list[np.ndarray]) -> None:
     np.lib.format.write_array_header_1_0(f, header)
     for p in parts:
         np.ascontiguousarray(p, dtype="<f8").tofile(f)
@@ -107,7 +107,7 @@ def store(key: str, arr: np.ndarray) -> bool:
     return _write(path, lambda f: np.save(f, np.ascontiguousarray(arr, dtype=np.float64), allow_pickle=False))
 
 
-def _write(path: Path, write: Callable[[Any], None]) -> bool:
+def _write(path: Path, write: Callable[[BinaryIO], None]) -> bool:
     """``write(file)`` into a temporary file next to ``path``, then rename it into place; False on OSError."""
     tmp = None
     try:

@@ -14,15 +14,19 @@ from __future__ import annotations
 import hashlib
 import time
 import weakref
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from radarfly.world import table_cache
 from radarfly.world.table_build import TableBuildStats
 
+if TYPE_CHECKING:
+    from radarfly.world.horizon import HorizonTable
+    from radarfly.world.world import World
+
 #: Stacked tables per world and set of reaching radars (dropped with the world).
-_STACKED: weakref.WeakKeyDictionary[Any, dict[tuple[int, ...], dict[str, np.ndarray]]] = (
+_STACKED: weakref.WeakKeyDictionary[World, dict[tuple[int, ...], dict[str, np.ndarray]]] = (
     weakref.WeakKeyDictionary()
 )
 
@@ -36,7 +40,7 @@ _PLACEHOLDER_SHAPE = (2, 2)
 STACK_FILE_MIN_BYTES = 32 * 2**20
 
 
-def stack_tables(world: Any, extra: float) -> tuple[dict[str, np.ndarray], TableBuildStats]:
+def stack_tables(world: World, extra: float) -> tuple[dict[str, np.ndarray], TableBuildStats]:
     """Concatenate the radars' horizon tables, with per-radar shape, spacing and antenna arrays.
 
     The layout :class:`radarfly.planning.validity.ValidityChecker` indexes (its kernel's one gather).
@@ -52,9 +56,11 @@ def stack_tables(world: Any, extra: float) -> tuple[dict[str, np.ndarray], Table
     file (only when they are at least :data:`STACK_FILE_MIN_BYTES`). Either way the arrays are the same,
     bit for bit (tested).
     """
+    horizons: list[HorizonTable] = []
     for r in world.radars:
         if r.horizon is None:
             raise ValueError("the world's radars must be bound to its terrain (World binds them)")
+        horizons.append(r.horizon)
     reaching = set(world.radars_reaching(extra).tolist())
     key = tuple(sorted(reaching))
     known = _STACKED.setdefault(world, {})
@@ -62,16 +68,16 @@ def stack_tables(world: Any, extra: float) -> tuple[dict[str, np.ndarray], Table
         return known[key], world.prepare_tables(extra=extra)
     t0 = time.perf_counter()
     shapes = np.array(
-        [r.horizon.shape if k in reaching else _PLACEHOLDER_SHAPE for k, r in enumerate(world.radars)],
+        [h.shape if k in reaching else _PLACEHOLDER_SHAPE for k, h in enumerate(horizons)],
         dtype=np.intp,
     ).reshape(-1, 2)
     sizes = shapes[:, 0] * shapes[:, 1]
     n_slope, n_env = int(sizes.sum()), int(shapes[:, 1].sum())
     stored = 8 * n_slope >= STACK_FILE_MIN_BYTES
-    skey = _stack_key(world, reaching) if stored else ""
+    skey = _stack_key(horizons, reaching) if stored else ""
     flat = table_cache.load_stacked(skey, n_slope + 2 * n_env) if stored else None
     if flat is not None:
-        in_memory = sum(world.radars[k].horizon.is_built for k in reaching)
+        in_memory = sum(horizons[k].is_built for k in reaching)
         slope = flat[:n_slope]
         env_max, env_min = flat[n_slope : n_slope + n_env].copy(), flat[n_slope + n_env :].copy()
         stats = TableBuildStats(
@@ -86,13 +92,13 @@ def stack_tables(world: Any, extra: float) -> tuple[dict[str, np.ndarray], Table
     else:
         stats = world.prepare_tables(extra=extra)
         placeholder = np.full(_PLACEHOLDER_SHAPE, -np.inf)
-        slopes = [r.horizon.slope if k in reaching else placeholder for k, r in enumerate(world.radars)]
+        slopes = [h.slope if k in reaching else placeholder for k, h in enumerate(horizons)]
         env_max = np.concatenate([s.max(axis=0) for s in slopes])
         env_min = np.concatenate([s.min(axis=0) for s in slopes])
         slope = np.concatenate([s.ravel() for s in slopes])
         if stored:
             table_cache.store_stacked(skey, [slope, env_max, env_min])
-    steps = [r.horizon.range_step if k in reaching else 1.0 for k, r in enumerate(world.radars)]
+    steps = [h.range_step if k in reaching else 1.0 for k, h in enumerate(horizons)]
     antennas = np.array([r.antenna for r in world.radars], dtype=float).reshape(-1, 3)
     tables = {
         "env_max": env_max,
@@ -112,18 +118,18 @@ def stack_tables(world: Any, extra: float) -> tuple[dict[str, np.ndarray], Table
     # The radars' tables become views of the stacked array: one copy of the tables in memory, not two.
     for k in reaching:
         o, (n_az, n_r) = int(tables["offset"][k]), shapes[k]
-        world.radars[k].horizon.set_slope(slope[o : o + n_az * n_r].reshape(n_az, n_r))
+        horizons[k].set_slope(slope[o : o + n_az * n_r].reshape(n_az, n_r))
     if flat is not None:
         stats = _with_seconds(stats, time.perf_counter() - t0)
     known[key] = tables
     return tables, stats
 
 
-def _stack_key(world: Any, reaching: set[int]) -> str:
+def _stack_key(horizons: list[HorizonTable], reaching: set[int]) -> str:
     """Key of the stacked file: the table key of each reaching radar, a placeholder mark for the others."""
     h = hashlib.blake2b(f"stack-v{table_cache.TABLE_FORMAT}".encode(), digest_size=20)
-    for k, r in enumerate(world.radars):
-        h.update(r.horizon.cache_key.encode() if k in reaching else b"-")
+    for k, table in enumerate(horizons):
+        h.update(table.cache_key.encode() if k in reaching else b"-")
         h.update(b";")
     return h.hexdigest()
 

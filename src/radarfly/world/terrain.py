@@ -13,12 +13,17 @@ import zipfile
 import zlib
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from radarfly.errors import ScenarioError
+
+if TYPE_CHECKING:
+    from radarfly.interfaces import ScenarioTerrain
+
+_T = TypeVar("_T")
 
 #: Spacing of DEM files below this is taken as angular (degrees), not metres: no elevation model has
 #: centimetre cells, and geographic rasters have spacings like 0.000833 deg (3 arc-seconds).
@@ -294,27 +299,30 @@ class Terrain:
         return cls("dem", _Grid(np.ascontiguousarray(z), cell, (0.0, 0.0)))
 
     @classmethod
-    def from_config(cls, cfg: Any) -> Terrain:
+    def from_config(cls, cfg: Mapping[str, Any] | ScenarioTerrain) -> Terrain:
         """Build from the scenario's ``[terrain]`` section (a ``TerrainConfig`` or a plain mapping)."""
-        kind = _get(cfg, "kind", "flat")
-        elevation = float(_get(cfg, "elevation", 0.0))
+        table = cfg if isinstance(cfg, Mapping) else cfg.model_dump()
+        kind = table.get("kind", "flat")
+        elevation = float(table.get("elevation", 0.0))
         if kind == "flat":
             return cls.flat(elevation)
         if kind == "hills":
             hills = [
-                (_get(h, "x"), _get(h, "y"), _get(h, "height"), _get(h, "sigma")) for h in _get(cfg, "hills")
+                (_get(h, "x"), _get(h, "y"), _get(h, "height"), _get(h, "sigma"))
+                for h in _get(table, "hills")
             ]
             return cls.hills(hills, base=elevation)
         if kind == "dem":
-            if _get(cfg, "resolution", None) is not None:  # a GeoTIFF reprojected onto the local frame
+            if table.get("resolution") is not None:  # a GeoTIFF reprojected onto the local frame
                 from radarfly.world.geotiff import reproject_dem
 
-                return cls("dem", _Grid(*reproject_dem(cfg)))
+                placement = table.get("_placement") if isinstance(cfg, Mapping) else cfg._placement
+                return cls("dem", _Grid(*reproject_dem(table, placement)))
             return cls.from_dem_file(
-                _get(cfg, "file"),
-                crop=_get(cfg, "crop", None),
-                cell_size=_get(cfg, "cell_size", None),
-                subtract_min=bool(_get(cfg, "subtract_min", True)),
+                _get(table, "file"),
+                crop=table.get("crop"),
+                cell_size=table.get("cell_size"),
+                subtract_min=bool(table.get("subtract_min", True)),
             )
         raise ScenarioError("terrain.kind", f"must be 'flat', 'hills' or 'dem', got {kind!r}")
 
@@ -394,12 +402,11 @@ class Terrain:
         return gx, gy, self.height(gx, gy)
 
 
-def _get(cfg: Any, name: str, default: Any = ...) -> Any:
-    """Read ``name`` from a pydantic model / object or a mapping; missing without default is an error."""
-    value = cfg.get(name, default) if isinstance(cfg, Mapping) else getattr(cfg, name, default)
-    if value is ...:
+def _get(cfg: Mapping[str, _T], name: str) -> _T:
+    """The required key ``name`` of a ``[terrain]`` table (ScenarioError naming it when missing)."""
+    if name not in cfg:
         raise ScenarioError(f"terrain.{name}", "required key is missing")
-    return value
+    return cfg[name]
 
 
 def _read_npz(path: Path) -> tuple[np.ndarray, float | None, bool]:

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -28,6 +28,8 @@ from radarfly.world.table_build import TableBuildStats, build_tables
 from radarfly.world.terrain import Terrain
 
 if TYPE_CHECKING:
+    from distributed import Client
+
     from radarfly.interfaces import ScenarioLike
 
 _CHUNK = 65_536
@@ -142,7 +144,7 @@ class World:
         return np.flatnonzero(np.linalg.norm(a - nearest, axis=1) <= reach)
 
     def prepare_tables(
-        self, *, extra: float = 0.0, workers: int | None = None, dask: Any = None
+        self, *, extra: float = 0.0, workers: int | None = None, dask: str | Client | None = None
     ) -> TableBuildStats:
         """Build (or load from the disk cache) the horizon tables of the radars reaching the bounds.
 
