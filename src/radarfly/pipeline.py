@@ -334,7 +334,7 @@ def _flight_parts(
         ctrl = as_flown(controller)
     rng = np.random.default_rng(prep.seed)
     replanner = None
-    if prep.replan is not None and prep.plan is not None and prep.world is not None:
+    if prep.replan is not None and prep.is_mission and prep.world is not None:
         from radarfly.planning.replan import Replanner
 
         replanner = Replanner(

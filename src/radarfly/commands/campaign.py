@@ -5,11 +5,14 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
+
+if TYPE_CHECKING:
+    import pyarrow as pa
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -115,7 +118,7 @@ def _print_summary(console: Console, s: dict[str, Any], out: Path) -> None:
     console.print(f"results: {out / 'campaign.parquet'}  plots: {out / 'distributions.png'}")
 
 
-def _plots(table: Any, out: Path) -> None:
+def _plots(table: pa.Table, out: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")

@@ -13,21 +13,25 @@ import socket
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from types import FrameType
+from typing import TYPE_CHECKING
 
 from radarfly.errors import RadarflyError
+
+if TYPE_CHECKING:
+    import uvicorn
 
 
 class ServeError(RadarflyError):
     """The server cannot start (the port is taken, the extra is missing)."""
 
 
-def _server(config: Any, on_exit: Callable[[], None]) -> Any:
+def _server(config: uvicorn.Config, on_exit: Callable[[], None]) -> uvicorn.Server:
     """A uvicorn server that first tells the application it is stopping (its event streams end at once)."""
     import uvicorn
 
     class Server(uvicorn.Server):
-        def handle_exit(self, sig: int, frame: Any) -> None:
+        def handle_exit(self, sig: int, frame: FrameType | None) -> None:
             on_exit()
             super().handle_exit(sig, frame)
 

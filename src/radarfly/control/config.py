@@ -97,7 +97,7 @@ SMALLEST_SETTING = 1.0e-12
 
 
 def number(
-    value: Any, key: str, *, lo: float | None = None, hi: float | None = None, lo_open: bool = True
+    value: object, key: str, *, lo: float | None = None, hi: float | None = None, lo_open: bool = True
 ) -> float:
     """Return ``value`` as a finite float within bounds, else raise ``ScenarioError("controller.<key>")``."""
     if isinstance(value, bool) or not isinstance(value, int | float):

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 from radarfly.control.config import CommonConfig
 from radarfly.control.gains import resolve_gains
@@ -101,8 +101,36 @@ def feasibility(
     )
 
 
+class DisturbanceTable(Protocol):
+    """What :func:`mission_feasibility` reads of a scenario's ``[disturbance]`` table."""
+
+    @property
+    def drag(self) -> tuple[float, float, float]:
+        """Linear drag coefficients, N s/m."""
+        ...
+
+    @property
+    def wind(self) -> tuple[float, float, float]:
+        """Constant wind velocity, m/s."""
+        ...
+
+    @property
+    def force(self) -> tuple[float, float, float]:
+        """Constant external force, N."""
+        ...
+
+    @property
+    def mass_scale(self) -> float:
+        """The plant's mass over the nominal mass."""
+        ...
+
+
 def mission_feasibility(
-    params: VehicleParams, controller: dict[str, Any], v_max: float, a_max: float, disturbance: Any
+    params: VehicleParams,
+    controller: dict[str, Any],
+    v_max: float,
+    a_max: float,
+    disturbance: DisturbanceTable,
 ) -> Feasibility:
     """:func:`feasibility` of a scenario's ``[controller]`` table (its tilt_max_deg) and trajectory limits.
 
@@ -117,8 +145,8 @@ def mission_feasibility(
         v_max,
         a_max,
         tilt,
-        drag=tuple(disturbance.drag),
-        wind=tuple(disturbance.wind),
-        force=tuple(disturbance.force),
+        drag=disturbance.drag,
+        wind=disturbance.wind,
+        force=disturbance.force,
         mass_scale=float(disturbance.mass_scale),
     )

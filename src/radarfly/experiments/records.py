@@ -13,7 +13,8 @@ if TYPE_CHECKING:
     from radarfly.experiments.agile import AgileRecord
     from radarfly.experiments.exposure import ExposureRecord
     from radarfly.experiments.threats import ThreatRecord
-    from radarfly.planning import Plan
+    from radarfly.experiments.tuned import TunedRun
+    from radarfly.planning import Plan, Trajectory
     from radarfly.scenario import Scenario
     from radarfly.sim import FlightLog
     from radarfly.world import World
@@ -50,7 +51,7 @@ class LayoutRun:
     scenario: Scenario
     world: World
     plan: Plan
-    trajectory: Any
+    trajectory: Trajectory
 
 
 @dataclass
@@ -69,7 +70,7 @@ class PaperRun:
     machine: str = ""
     commit: str = ""
     """The commit the run flew, described when it started (before it wrote any figure into the checkout)."""
-    tuned: Any = None
+    tuned: TunedRun | None = None
     """The tuned/untuned evaluation (:class:`radarfly.experiments.tuned.TunedRun`), or None: not flown."""
     agile: list[AgileRecord] | None = None
     """The agile set (a list of :class:`radarfly.experiments.agile.AgileRecord`), or None: not flown."""

@@ -14,7 +14,7 @@ from collections.abc import Callable, Sequence
 from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
 from radarfly.campaign.compare import compare, with_disturbance
 from radarfly.experiments.definitions import (
@@ -146,7 +146,8 @@ def prepare_layout(lay: Layout, folder: Path, feedback: Feedback | None = None) 
     with ctx:
         prep = prepare_mission(scn)
     assert prep.world is not None  # a scenario mission always has its world
-    return LayoutRun(lay, scn, prep.world, prep.plan, prep.trajectory)
+    trajectory = cast("Trajectory", prep.trajectory)  # a planned mission flies its plan's spline
+    return LayoutRun(lay, scn, prep.world, prep.plan, trajectory)
 
 
 def run_paper(

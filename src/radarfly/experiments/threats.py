@@ -77,7 +77,7 @@ def flat_threat_scenario(
     goal: list,
     *,
     max_samples: int = 600,
-    **extra: Any,
+    **extra: object,
 ) -> Scenario:
     """A threat layout on flat ground: 10 m clearance and margin, 10 m/s cruise; ``extra``: more tables."""
     from radarfly.scenario import Scenario

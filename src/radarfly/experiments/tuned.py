@@ -196,7 +196,7 @@ class TunedRun:
     paper_rate: list[EvalRecord] = field(default_factory=list)
     """The paper-rate variant at equal position bandwidths (same references and seeds)."""
 
-    def select(self, **match: Any) -> list[EvalRecord]:
+    def select(self, **match: object) -> list[EvalRecord]:
         """Records whose fields equal every given value."""
         return [r for r in self.records if all(getattr(r, k) == v for k, v in match.items())]
 

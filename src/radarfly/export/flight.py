@@ -41,17 +41,34 @@ class FlownMission(Protocol):
     """What :func:`mission_geojson` reads of a flown mission (:class:`radarfly.report.mission.Mission`)."""
 
     @property
-    def scenario(self) -> Scenario: ...
+    def scenario(self) -> Scenario:
+        """The scenario flown (with ``[geo]``)."""
+        ...
+
     @property
-    def world(self) -> World: ...
+    def world(self) -> World:
+        """Its world (the radars drawn)."""
+        ...
+
     @property
-    def plan(self) -> Plan: ...
+    def plan(self) -> Plan:
+        """The plan (its waypoints drawn)."""
+        ...
+
     @property
-    def trajectory(self) -> TrajectoryLike: ...
+    def trajectory(self) -> TrajectoryLike:
+        """The reference flown."""
+        ...
+
     @property
-    def result(self) -> FlightResult: ...
+    def result(self) -> FlightResult:
+        """The flight (its logged track)."""
+        ...
+
     @property
-    def controller(self) -> str: ...
+    def controller(self) -> str:
+        """The controller's registered name."""
+        ...
 
 
 def geo_log_columns(scn: Scenario, pos: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -180,7 +180,7 @@ def resolve_budget(
 PRODUCT_MAX_SAMPLES = 600
 
 
-def with_work_budget(scn: Scenario) -> Any:
+def with_work_budget(scn: Scenario) -> Scenario:
     """``scn`` with ``planner.max_samples`` = :data:`PRODUCT_MAX_SAMPLES` when it sets none (else ``scn``)."""
     if scn.planner.max_samples is not None:
         return scn

@@ -19,8 +19,7 @@ samples spread over the whole world fill every box).
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from typing import Any
+from collections.abc import Callable, Iterator
 
 import numpy as np
 
@@ -83,7 +82,11 @@ def radar_pairs(p: np.ndarray, antennas: np.ndarray, reach: np.ndarray, bad: np.
 
 
 def radar_groups(
-    p: np.ndarray, antennas: np.ndarray, reach: np.ndarray, flat: bool, full_range: Any
+    p: np.ndarray,
+    antennas: np.ndarray,
+    reach: np.ndarray,
+    flat: bool,
+    full_range: Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray],
 ) -> Iterator[tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
     """For each radar ``k`` with samples within ``reach[k]``: ``(k, idx, distance, dx, dy)`` of those samples.
 

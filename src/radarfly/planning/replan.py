@@ -60,14 +60,14 @@ from __future__ import annotations
 import dataclasses
 import time
 from dataclasses import asdict, dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
 from radarfly.errors import PlanningError
-from radarfly.interfaces import SampledTrajectoryLike
+from radarfly.interfaces import SampledTrajectoryLike, TrajectoryLike
 from radarfly.planning.budget import Budget
-from radarfly.planning.repair import plan_path
+from radarfly.planning.repair import PathResult, plan_path
 from radarfly.planning.risk_budget import flight_times, least_risk_weight, remaining_limit, route_detection
 from radarfly.planning.stitch import (
     BLEND_S,
@@ -91,6 +91,9 @@ from radarfly.world import World
 if TYPE_CHECKING:
     from radarfly.scenario import Scenario
     from radarfly.vehicle import QuadState
+
+#: The vehicle's (position, velocity, yaw) when a replan starts from its state.
+_VehicleAt = tuple[np.ndarray, np.ndarray, float]
 
 #: Watchdog period: the remaining plan is re-checked this long after the last replan, s.
 WATCHDOG_S = 5.0
@@ -239,7 +242,8 @@ class Replanner:
     path
         The plan being flown (its waypoints, start to goal), m.
     reference
-        The reference being flown (the plan's spline).
+        The reference being flown: the plan's spline (a :class:`~radarfly.planning.stitch.PlannedReference`,
+        as :func:`radarfly.pipeline.prepare_mission` makes it).
     settings
         :class:`ReplanSettings`.
     seed
@@ -253,7 +257,7 @@ class Replanner:
         scn: Scenario,
         world: World,
         path: np.ndarray,
-        reference: Any,
+        reference: TrajectoryLike,
         settings: ReplanSettings | None = None,
         *,
         seed: int = 0,
@@ -264,7 +268,7 @@ class Replanner:
         self.world = world
         self.settings = settings or ReplanSettings()
         self.path = np.asarray(path, dtype=float)
-        self.reference = reference
+        self.reference = cast("PlannedReference", reference)
         self.seed = int(seed)
         self.extra_time = float(extra_time)
         self.max_time = float(max_time)
@@ -273,13 +277,13 @@ class Replanner:
         #: ``mission.max_detection_probability`` (None: no limit): each new rest within what is left of it
         limit = scn.mission.max_detection_probability
         self.limit: float | None = None if limit is None else float(limit)
-        self._risk_scn: Any = None  # the scenario of a least-risk rest (built at the first need)
+        self._risk_scn: Scenario | None = None  # the scenario of a least-risk rest (built at the first need)
         self._known = {i for i, r in enumerate(world.radars) if bool(r.on_at(0.0))}
         self._still_worlds: dict[tuple[int, ...], World] = {}
         self._last = {"appeared": -np.inf, "mover": -np.inf, "tracking": -np.inf, "watchdog": 0.0}
         self.tracking_bound = tracking_bound(scn)
         # the vehicle's (position, velocity, yaw) at the last poll and its distance from the reference
-        self._vehicle: tuple[np.ndarray, np.ndarray, float] | None = None
+        self._vehicle: _VehicleAt | None = None
         self._error = 0.0
         self._appear_times = sorted({float(r.appears_at) for r in world.radars if r.appears_at > 0.0})
         self.next_check = self._next_after(0.0)
@@ -445,8 +449,14 @@ class Replanner:
         return out
 
     def _stitch(
-        self, found: Any, vel: np.ndarray, t_j: float, start: np.ndarray, vehicle: Any, still: World
-    ) -> tuple[Any, str]:
+        self,
+        found: PathResult,
+        vel: np.ndarray,
+        t_j: float,
+        start: np.ndarray,
+        vehicle: _VehicleAt | None,
+        still: World,
+    ) -> tuple[PlannedReference, str]:
         """The new reference of a found path: a local detour back to the old reference, or a new spline."""
         s = self.settings
         if vehicle is None and "rejoin" in found.info:  # a local detour, then the old reference
@@ -462,7 +472,7 @@ class Replanner:
         track = VehicleTrack(start, vel, vehicle[2], t_j)
         return TakeOver(self.reference, track, traj, t_j, offset, s.blend_s), spline_note
 
-    def _rest_budget(self, reference: Any, t_known: float, t_j: float) -> RestBudget:
+    def _rest_budget(self, reference: PlannedReference, t_known: float, t_j: float) -> RestBudget:
         """P(seen) before and after ``t_j`` along ``reference`` by the radars known at ``t_known``."""
         assert self.limit is not None
         still, moving = known_radars(self.world, t_known)
@@ -478,12 +488,12 @@ class Replanner:
         self,
         checker: TimedChecker,
         rng: np.random.Generator,
-        found: Any,
-        stitched: Any,
+        found: PathResult,
+        stitched: PlannedReference,
         spline_note: str,
         budget: RestBudget,
-        where: tuple[float, np.ndarray, float, np.ndarray, Any, World],
-    ) -> tuple[Any, Any, str, RestBudget]:
+        where: tuple[float, np.ndarray, float, np.ndarray, _VehicleAt | None, World],
+    ) -> tuple[PathResult, PlannedReference, str, RestBudget]:
         """The rest misses its budget: search again on the risk cost (a least-risk rest).
 
         Keep the rest that meets the budget, else the one of least P(seen) (``breach``).

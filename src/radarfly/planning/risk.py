@@ -109,7 +109,7 @@ def edge_cost(checker: ValidityChecker, scn: Scenario) -> EdgeCost:
         msg = "'risk' needs backend 'rrtstar' or 'ompl' (the grid weighs exposure)"
         raise ScenarioError("planner.cost", msg)
     risk = RiskCost(checker, float(scn.trajectory.v_max), continuous_look_period(scn))
-    return EdgeCost(checker, planner.exposure_weight, risk)
+    return EdgeCost(checker, planner.exposure_weight, risk, rate=risk.rate)
 
 
 __all__ = ["DEFAULT_CONTROL_DT", "PAPER_CONTROL_DT", "RiskCost", "continuous_look_period", "edge_cost"]

@@ -310,8 +310,9 @@ class RRTStar:
             # The lattice may take up to warm_start_share of what is left of a small budget's search and at
             # least its share of the search when the budget is large (its own cost is fixed, 10-20 ms).
             until = None if left is None else time.perf_counter() + max(self.opt.warm_start_share, 0.9) * left
-            rate = getattr(self.cost.integral, "rate", None)  # the risk per metre on planner.cost = "risk"
-            self._lattice = lattice_for(self.checker).search(self.start, self.goal, self.cost.weight, rate)
+            self._lattice = lattice_for(self.checker).search(
+                self.start, self.goal, self.cost.weight, self.cost.rate
+            )
             path = self._lattice.shortest(until if until is not None else self._ceiling or math.inf)
             self.check_ceiling("the lattice warm start")
             if until is not None and path is None and time.perf_counter() >= until:

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Required, TypedDict, Unpack
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -107,6 +107,17 @@ def mover_reach(radar: Radar, horizon: ArrayLike, margin: float) -> np.ndarray:
     return radar.coverage_radius + margin + growth_margin(radar, horizon)
 
 
+class CheckerSettings(TypedDict, total=False):
+    """The keywords of :class:`~radarfly.planning.validity.ValidityChecker` after the world."""
+
+    clearance: Required[float]
+    margin: Required[float]
+    resolution: float
+    buffer: float
+    sphere_buffer: float | None
+    shadow_buffer: float | None
+
+
 class TimedChecker(ValidityChecker):
     """A :class:`ValidityChecker` of the still radars + time-indexed constraints of moving ones.
 
@@ -137,7 +148,7 @@ class TimedChecker(ValidityChecker):
         t0: float,
         v_fast: float,
         full_bounds: ArrayLike | None = None,
-        **kwargs: Any,
+        **kwargs: Unpack[CheckerSettings],
     ) -> None:
         super().__init__(world, **kwargs)
         self.movers = tuple(movers)

@@ -22,8 +22,8 @@ azimuth instead of the full table lookup.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -31,6 +31,13 @@ from radarfly.planning.radar_pairs import radar_groups, radar_pairs
 from radarfly.world import World
 from radarfly.world.table_build import TableBuildStats
 from radarfly.world.table_stack import stack_tables
+
+#: A field of points: values (P,) at points (P, 3).
+PointField = Callable[[np.ndarray], np.ndarray]
+#: A per-edge field: values (M,) of the segments ``a[i] -> b[i]`` from (M, 3) and (M, 3).
+EdgeField = Callable[[np.ndarray, np.ndarray], np.ndarray]
+#: A per-radar field of the slant range: ``value(k, distances (n,)) -> (n,)`` for radar k.
+RadarValue = Callable[[int, np.ndarray], np.ndarray]
 
 #: Spacing of exposure samples along an edge for the planner's edge cost, m. Exposure is smooth except
 #: at shadow boundaries, so a coarser spacing than the validity check costs little accuracy; reported
@@ -195,7 +202,7 @@ class ValidityChecker:
         """
         return self._chunked(points, self._invalid_chunk)
 
-    def _chunked(self, points: np.ndarray, fn: Any) -> np.ndarray:
+    def _chunked(self, points: np.ndarray, fn: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
         """``fn`` over (N, 3) ``points`` in chunks of at most :data:`_PAIRS_PER_CHUNK` point-radar pairs."""
         p = np.asarray(points, dtype=float).reshape(-1, 3)
         step = max(1, _PAIRS_PER_CHUNK // max(1, len(self.radars)))
@@ -328,7 +335,7 @@ class ValidityChecker:
         out = self._radar_values_chunk(points, lambda k, d: self.radars[k].pd(d))
         return 1.0 - np.prod(1.0 - out, axis=-1)
 
-    def radar_values(self, points: np.ndarray, value: Any) -> np.ndarray:
+    def radar_values(self, points: np.ndarray, value: RadarValue) -> np.ndarray:
         """``value(k, distances)`` of each radar k in reach and in sight of the points, 0 elsewhere: (N, K).
 
         The kernel of :meth:`exposure` (``value`` = the radar's Pd) for any per-radar field of the slant
@@ -336,7 +343,7 @@ class ValidityChecker:
         """
         return self._chunked(points, lambda p: self._radar_values_chunk(p, value))
 
-    def _radar_values_chunk(self, points: np.ndarray, value: Any) -> np.ndarray:
+    def _radar_values_chunk(self, points: np.ndarray, value: RadarValue) -> np.ndarray:
         p = np.asarray(points, dtype=float).reshape(-1, 3)
         out = np.zeros((len(p), len(self.radars)))
         if len(p) == 0 or len(self.radars) == 0:
@@ -397,7 +404,7 @@ class ValidityChecker:
         return self.edge_integral(a, b, self.exposure, resolution)
 
     def edge_integral(
-        self, a: np.ndarray, b: np.ndarray, field: Any, resolution: float = EXPOSURE_RESOLUTION
+        self, a: np.ndarray, b: np.ndarray, field: PointField, resolution: float = EXPOSURE_RESOLUTION
     ) -> np.ndarray:
         """Integral along each segment of a point field ``field(points (P, 3)) -> (P,)`` (trapezoid), (M,)."""
         a = np.asarray(a, dtype=float).reshape(-1, 3)
@@ -472,10 +479,20 @@ class EdgeCost:
         Metres of length one unit of the penalty is worth (``planner.exposure_weight``); 0: length only.
     integral
         The penalty of each edge (default :meth:`ValidityChecker.edge_exposure`; docs/planner.md, "Cost").
+    rate
+        The penalty per metre of path at points, when ``integral`` is its line integral (the risk rate of
+        ``planner.cost = "risk"``); None: the exposure's (the lattice warm start prices it itself).
     """
 
-    def __init__(self, checker: ValidityChecker, exposure_weight: float, integral: Any = None) -> None:
+    def __init__(
+        self,
+        checker: ValidityChecker,
+        exposure_weight: float,
+        integral: EdgeField | None = None,
+        rate: PointField | None = None,
+    ) -> None:
         self.checker = checker
+        self.rate = rate
         self.weight = float(exposure_weight)
         #: ``integral(a, b) -> (M,)``: the penalty the weight multiplies (default the exposure integral, m;
         #: ``planner.cost = "risk"``: :class:`radarfly.planning.risk.RiskCost`'s -log P(unseen) per edge)

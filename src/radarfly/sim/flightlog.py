@@ -11,9 +11,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from radarfly.interfaces import TrajectoryLike
 
 _VEC3 = {
     "pos": ("x", "y", "z"),
@@ -205,7 +208,7 @@ class FlightResult:
     """The metrics by binding name (see :mod:`radarfly.sim.metrics`)."""
     status: str
     """``"ok"`` or the reason the flight stopped."""
-    reference: Any
+    reference: TrajectoryLike
     """The reference trajectory flown (``duration``, ``sample``)."""
     controller: str = ""
     """Name of the controller."""

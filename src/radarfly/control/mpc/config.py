@@ -112,7 +112,7 @@ class MPCConfig:
         for key in d:
             if key not in known:
                 raise ScenarioError(f"controller.mpc.{key}", f"unknown key; expected one of {sorted(known)}")
-        values = {key: _coerce(key, value) for key, value in d.items()}
+        values: dict[str, Any] = {key: _coerce(key, value) for key, value in d.items()}
         cfg = replace(base, **values)
         if params is not None:
             cfg.check_vehicle(params)
@@ -224,7 +224,7 @@ def derived_horizon(params: VehicleParams, cfg: MPCConfig) -> int:
     return min(100, max(HORIZON_MIN, math.ceil(HORIZON_SHARE * slowest / cfg.dt - 1e-9)))
 
 
-def _coerce(key: str, value: Any) -> Any:
+def _coerce(key: str, value: object) -> object:
     """Turn TOML values (lists) into the field types; bad types raise ScenarioError naming the key."""
     if key in ("q", "s", "r", "du_max"):
         if value is None and key in ("s", "du_max"):
