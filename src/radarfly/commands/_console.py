@@ -150,6 +150,24 @@ class RunProgress:
 __all__ = ["SHOW_FLIGHT_AFTER_S", "RunProgress"]
 
 
+def add_dask_option(p: argparse.ArgumentParser) -> None:
+    """The ``--dask ADDRESS`` option of the commands that build line-of-sight tables."""
+    p.add_argument(
+        "--dask",
+        default=None,
+        metavar="ADDRESS",
+        help="build the line-of-sight tables on this Dask scheduler",
+    )
+
+
+def run_on_dask_tables(run: Callable[[argparse.Namespace], int], args: argparse.Namespace) -> int:
+    """``run(args)`` with the line-of-sight tables built on the ``--dask`` cluster when one is given."""
+    from radarfly.world.table_build import tables_on_dask
+
+    with tables_on_dask(args.dask):
+        return run(args)
+
+
 def check_budget_and_seed(args: argparse.Namespace) -> None:
     """The ``--budget`` / ``--seed`` checks every planning command shares (one line and exit 2 when bad)."""
     import math

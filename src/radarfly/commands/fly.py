@@ -23,6 +23,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from radarfly.commands._console import add_dask_option, run_on_dask_tables
 from radarfly.errors import ScenarioError
 
 if TYPE_CHECKING:
@@ -54,21 +55,13 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--format", choices=("csv", "parquet"), default="csv", help="log file format")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--no-report", action="store_true", help="skip report.html")
-    p.add_argument(
-        "--dask",
-        default=None,
-        metavar="ADDRESS",
-        help="build the line-of-sight tables on this Dask scheduler",
-    )
+    add_dask_option(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Fly (the tables on the ``--dask`` cluster when given) and write the outputs; 0 when it is ok."""
-    from radarfly.world.table_build import tables_on_dask
-
-    with tables_on_dask(args.dask):
-        return _run(args)
+    return run_on_dask_tables(_run, args)
 
 
 def _run(args: argparse.Namespace) -> int:

@@ -22,6 +22,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from radarfly.commands._console import add_dask_option, run_on_dask_tables
 from radarfly.interfaces import planner_backend_names
 
 if TYPE_CHECKING:
@@ -54,21 +55,13 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="plan against every radar as if on and standing still from take-off (default: the radars"
         " known at take-off, as radarfly fly; pop-ups are listed, not avoided)",
     )
-    p.add_argument(
-        "--dask",
-        default=None,
-        metavar="ADDRESS",
-        help="build the line-of-sight tables on this Dask scheduler",
-    )
+    add_dask_option(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Plan (the tables on the ``--dask`` cluster when given), write the files, print the summary."""
-    from radarfly.world.table_build import tables_on_dask
-
-    with tables_on_dask(args.dask):
-        return _run(args)
+    return run_on_dask_tables(_run, args)
 
 
 def _run(args: argparse.Namespace) -> int:
