@@ -29,7 +29,7 @@ def test_no_scenario_typed_any(figures):
 
 #: The untyped (``Any``) annotations reached so far; the target is ``TARGETS["other Any annotations"]``
 #: (80). Lower this as annotations are typed; a change that adds one types it instead.
-ANY_CEILING = 193
+ANY_CEILING = 41
 
 
 def test_any_annotations_do_not_grow(figures):
@@ -42,7 +42,7 @@ def test_no_likeness_comments(figures):
 
 #: The getattr calls reached so far; the target is ``TARGETS["getattr( calls"]`` (25). Lower this as
 #: probes become typed attributes or protocols.
-GETATTR_CEILING = 28
+GETATTR_CEILING = 22
 
 
 def test_getattr_calls_do_not_grow(figures):

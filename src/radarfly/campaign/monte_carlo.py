@@ -44,6 +44,7 @@ from radarfly.sim.metrics import EXTRA_METRIC_NAMES, METRIC_NAMES
 
 if TYPE_CHECKING:
     import pyarrow as pa
+    from distributed import Client
 
 #: Metrics stored per flight (the FlightResult.metrics names).
 METRIC_KEYS = METRIC_NAMES + EXTRA_METRIC_NAMES
@@ -338,10 +339,10 @@ def run_campaign(
     template: str | Path | None = None,
     workers: int = 1,
     dask_address: str | None = None,
-    dask_client: Any = None,
+    dask_client: Client | None = None,
     spec: CampaignSpec | None = None,
     progress: Callable[[int, int, dict[str, Any]], None] | None = None,
-) -> Any:
+) -> pa.Table:
     """Run (or resume) a campaign of ``n`` flights; returns the consolidated pyarrow Table.
 
     ``workers`` local processes (1: in this process), or a Dask cluster: an existing ``dask_client`` or the

@@ -13,7 +13,6 @@ if TYPE_CHECKING:
     from radarfly.experiments.agile import AgileRecord
     from radarfly.experiments.exposure import ExposureRecord
     from radarfly.experiments.threats import ThreatRecord
-    from radarfly.experiments.tuned import TunedRun
     from radarfly.planning import Plan, Trajectory
     from radarfly.scenario import Scenario
     from radarfly.sim import FlightLog
@@ -70,7 +69,7 @@ class PaperRun:
     machine: str = ""
     commit: str = ""
     """The commit the run flew, described when it started (before it wrote any figure into the checkout)."""
-    tuned: TunedRun | None = None
+    tuned: Any = None
     """The tuned/untuned evaluation (:class:`radarfly.experiments.tuned.TunedRun`), or None: not flown."""
     agile: list[AgileRecord] | None = None
     """The agile set (a list of :class:`radarfly.experiments.agile.AgileRecord`), or None: not flown."""

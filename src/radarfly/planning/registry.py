@@ -22,7 +22,15 @@ from radarfly.planning.problem import BackendResult, Problem
 PlannerBackend = Callable[[Problem, float], BackendResult]
 _REGISTRY: dict[str, PlannerBackend] = {}
 _BUILTIN_LOADED = False
-_LOADING = threading.local()  # set while this thread registers the built-ins (a re-entrant call returns)
+
+
+class _Loading(threading.local):
+    """Per thread: whether this thread is registering the built-ins (a re-entrant call returns)."""
+
+    active = False
+
+
+_LOADING = _Loading()
 _LOCK = threading.Lock()
 
 
@@ -57,7 +65,7 @@ def _load_builtin() -> None:
     # own backend need not load the others. Threads (a Dask worker's, say) wait for the first one's
     # registration; a re-entrant call from the registering thread returns at once.
     global _BUILTIN_LOADED
-    if _BUILTIN_LOADED or getattr(_LOADING, "active", False):
+    if _BUILTIN_LOADED or _LOADING.active:
         return
     with _LOCK:
         if _BUILTIN_LOADED:

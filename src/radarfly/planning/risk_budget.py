@@ -48,6 +48,7 @@ from radarfly.planning.risk import continuous_look_period
 from radarfly.world.flight_detection import FlightDetection, flight_detection, reference_euler
 
 if TYPE_CHECKING:
+    from radarfly.interfaces import SampledTrajectoryLike, TrajectoryLike
     from radarfly.scenario import Scenario
     from radarfly.world import World
 
@@ -83,7 +84,7 @@ class RouteRisk:
     """The looks (for the curve over time and the map of where the risk is taken)."""
 
 
-def flight_times(trajectory: Any, scn: Scenario) -> np.ndarray:
+def flight_times(trajectory: TrajectoryLike, scn: Scenario) -> np.ndarray:
     """The times a mission flight of ``trajectory`` logs, s: the simulator's (:func:`radarfly.sim.simulate`).
 
     One sample every ``controller.dt`` for the spline + ``sim.extra_time_s`` (the hover at the goal),
@@ -94,7 +95,7 @@ def flight_times(trajectory: Any, scn: Scenario) -> np.ndarray:
     return dt * np.arange(max(1, int(round(duration / dt))))
 
 
-def route_detection(world: World, trajectory: Any, scn: Scenario) -> RouteRisk:
+def route_detection(world: World, trajectory: SampledTrajectoryLike, scn: Scenario) -> RouteRisk:
     """The looks along ``trajectory`` flown perfectly: the mission flight's log, sampled as the sim does.
 
     The positions of the spline at :func:`flight_times` (the goal during the hover), the attitude a

@@ -28,13 +28,13 @@ import time
 from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from radarfly.control.batch import BatchOutput, batched_controller, stack_references
 from radarfly.errors import FlightError
-from radarfly.interfaces import Reference
+from radarfly.interfaces import Controller, Reference, TrajectoryLike
 from radarfly.sim.flightlog import FlightLog, FlightResult
 from radarfly.sim.loop import (
     FLYAWAY_MARGIN_M,
@@ -50,6 +50,9 @@ from radarfly.sim.loop import (
 from radarfly.sim.metrics import compute_metrics
 from radarfly.vehicle import QuadState, VehicleParams
 from radarfly.world.flight_detection import detection_metrics
+
+if TYPE_CHECKING:
+    from radarfly.world import World
 
 #: Default number of flights stepped together.
 DEFAULT_BATCH = 64
@@ -343,15 +346,15 @@ class BatchPlant:
 class FlightSpec:
     """One flight of :func:`simulate_many`: the keywords of :func:`radarfly.sim.simulate`."""
 
-    controller: Any
-    reference: Any
+    controller: Controller
+    reference: TrajectoryLike
     params: VehicleParams
     duration: float | None = None
     initial_state: QuadState | None = None
     disturbance: Any = None
     plant_dt: float = 0.005
     integrator: str = "rk4"
-    world: Any = None
+    world: World | None = None
     bounds: np.ndarray | None = None
     goal: np.ndarray | None = None
     goal_tolerance: float = 3.0
@@ -801,7 +804,7 @@ def _fly_arrays(flights: list[_Flight], batched: Any) -> None:
         f.arrays = True
 
 
-def _rows_of(out: Any, ok: np.ndarray) -> Any:
+def _rows_of(out: BatchOutput, ok: np.ndarray) -> BatchOutput:
     """The rows ``ok`` of an array controller's output."""
     return BatchOutput(out.u1[ok], out.moments[ok], out.speeds[ok], out.euler_ref[ok], out.cbf[ok], {})
 

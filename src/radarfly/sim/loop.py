@@ -428,7 +428,7 @@ def simulate(
         "safety_filter": ctrl.safety_filter is not None,
     }
 
-    def result(k_done: int, status: str, wall: float, flown: Any) -> FlightResult:
+    def result(k_done: int, status: str, wall: float, flown: TrajectoryLike) -> FlightResult:
         lg, status = _world_columns(log.truncated(k_done), world, status)
         metrics = compute_metrics(
             lg,
