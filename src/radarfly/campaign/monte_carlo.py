@@ -44,6 +44,7 @@ from radarfly.sim.metrics import EXTRA_METRIC_NAMES, METRIC_NAMES
 
 if TYPE_CHECKING:
     import pyarrow as pa
+    from distributed import Client
 
     from radarfly.pipeline import PreparedMission
     from radarfly.planning import Plan
@@ -446,11 +447,11 @@ def run_campaign(
     template: str | Path | None = None,
     workers: int = 1,
     dask_address: str | None = None,
-    dask_client: Any = None,
+    dask_client: Client | None = None,
     spec: CampaignSpec | None = None,
     progress: Callable[[int, int, dict[str, Any]], None] | None = None,
     batch: int | None = CAMPAIGN_BATCH,
-) -> Any:
+) -> pa.Table:
     """Run (or resume) a campaign of ``n`` flights; returns the consolidated pyarrow Table.
 
     ``workers`` local processes (1: in this process), or a Dask cluster: an existing ``dask_client`` or the

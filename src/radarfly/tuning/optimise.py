@@ -198,7 +198,7 @@ def _steps_as_arrays(controller: str, params: VehicleParams, base: dict[str, Any
     return batched_controller([make_controller(controller, params, config=base)]) is not None
 
 
-def _toml_value(v: Any) -> str:
+def _toml_value(v: object) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, int | float):
