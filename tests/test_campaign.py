@@ -76,6 +76,14 @@ def test_batched_campaign_with_threats_gives_the_rows_flown_one_by_one(tmp_path:
     )
 
 
+def test_cascade_campaign_shares_plans_and_gives_the_rows_flown_one_by_one(tmp_path: Path) -> None:
+    # no array form: one mission per task, flown alone, the take-off plan shared where there is no mover
+    alone = run_campaign(3, 0, tmp_path / "alone", spec=THREATS, batch=None).to_pylist()
+    shared = run_campaign(3, 0, tmp_path / "shared", spec=THREATS).to_pylist()
+    assert _physics(shared) == _physics(alone)
+    assert [r["n_movers"] for r in alone] == [0.0, 1.0, 0.0] and all(r["status"] == "ok" for r in alone)
+
+
 def test_interrupted_campaign_resumes_without_rerunning(tmp_path: Path) -> None:
     out = tmp_path / "c"
 

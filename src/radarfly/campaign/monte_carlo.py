@@ -456,8 +456,9 @@ def run_campaign(
 
     ``workers`` local processes (1: in this process), or a Dask cluster: an existing ``dask_client`` or the
     scheduler at ``dask_address``. Each task is up to ``batch`` missions flown together (:func:`run_batch`;
-    fewer so that every worker gets one), its rows written when it ends; None: one mission per task
-    (:func:`run_one`). The rows are the same either way (``wall_time_s`` aside).
+    fewer so that every worker gets one), its rows written when it ends; one mission per task when the
+    controller has no array form (the cascade's objects gain nothing in lockstep); None: one mission per
+    task and every plan made afresh (:func:`run_one`). The rows are the same (``wall_time_s`` aside).
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -465,6 +466,9 @@ def run_campaign(
     todo = [i for i in range(n) if i not in done_indices(out)]
     total, finished = n, n - len(todo)
     dask = dask_client is not None or dask_address is not None
+    if batch is not None and not _has_array_form(controller):
+        _tasks(todo, batch, 1)  # checks batch
+        batch = 1  # no lockstep to gain: one mission per task (balanced over the workers), plans shared
     tasks = _tasks(todo, batch, 2 if dask else workers)
     if dask:
         rows = _run_dask(tasks, seed, controller, tmpl, spec, dask_client, dask_address)
@@ -493,6 +497,18 @@ def _load_template(template: str | Path | None) -> dict[str, Any] | None:
     if scn.terrain.kind == "dem":
         data["terrain"]["file"] = scn.terrain.file
     return data
+
+
+def _has_array_form(controller: str) -> bool:
+    """Tell whether ``controller`` steps as arrays in the lockstep (``control.batch.batched_controller``)."""
+    from radarfly.control import make_controller
+    from radarfly.control.batch import batched_controller
+    from radarfly.vehicle import VehicleParams
+
+    try:
+        return batched_controller([make_controller(controller, VehicleParams())]) is not None
+    except Exception:  # noqa: BLE001 - an unknown name: each flight records its own error row
+        return False
 
 
 def _tasks(todo: list[int], batch: int | None, workers: int) -> list[int | list[int]]:
