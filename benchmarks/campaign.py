@@ -193,14 +193,16 @@ def lockstep(n: int, seed: int = 13, workers: int = 2) -> None:
     ratio = w_one / w_many
     what = (
         f"The threat campaign `radarfly campaign --n {n} --seed {seed} --threats --workers {workers}` "
-        f"(controller `lpv-mpc-itasmc`, the online replanner), flown one mission per task (`batch=None`) "
-        f"and in lockstep batches of up to {CAMPAIGN_BATCH} missions per task (the default), in the same "
-        "run; ratio = one-by-one wall time / lockstep wall time. The rows are compared field by field "
-        "(wall times aside). The target is 4x on 200 missions."
+        f"(controller `lpv-mpc-itasmc`, the online replanner), flown one mission per task with every plan "
+        "made afresh (`batch=None`) and with the default (`--batch`: tasks of up to "
+        f"{CAMPAIGN_BATCH} missions in lockstep for a controller with an array form, else one mission per "
+        "task; the take-off plan shared with the aimed-at plan when no threat moves), in the same run; "
+        "ratio = one-by-one wall time / default wall time. The rows are compared field by field (wall "
+        "times aside). The target is 4x on 200 missions."
     )
     rows = [
         ["one by one", round(w_one, 1), round(60 * n / w_one, 1)],
-        ["lockstep", round(w_many, 1), round(60 * n / w_many, 1)],
+        ["default (--batch)", round(w_many, 1), round(60 * n / w_many, 1)],
     ]
     sec = section(
         "campaign_lockstep",
@@ -208,7 +210,7 @@ def lockstep(n: int, seed: int = 13, workers: int = 2) -> None:
         what,
         tables=[table(["path", "wall, s", "missions / min"], rows)],
         figures={
-            "lockstep speed-up": round(ratio, 2),
+            "speed-up": round(ratio, 2),
             "rows identical": same,
             "reached goal": s["reached_goal"],
             "detected steps": s["detected_steps_total"],
