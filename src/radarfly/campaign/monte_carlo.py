@@ -336,8 +336,8 @@ def run_batch(
 
     Each mission is prepared alone (its take-off plan reused from the plan the threats were aimed at when
     it is the same plan, :func:`_campaign_mission`), then all are flown by
-    :func:`radarfly.pipeline.fly_prepared_many` when the controller has an array form
-    (:func:`radarfly.pipeline.steps_as_arrays`), else one by one. The rows equal :func:`run_one`'s but for
+    :func:`radarfly.pipeline.fly_prepared_many` when the controller has an array form, else one by one.
+    The rows equal :func:`run_one`'s but for
     ``wall_time_s``: a row's preparation plus its share of the lockstep's time. An exception outside a
     flight's own controller (which stops that flight alone) flies the batch again one flight at a time, as
     :func:`run_one` does, so that its row is the error it would be there.
@@ -355,7 +355,7 @@ def run_batch(
     t0 = time.perf_counter()
     results = None
     # an array form steps the batch as arrays; objects in lockstep would gain only the plant's share
-    if todo and pipeline.steps_as_arrays(todo[0][1], controller):
+    if len(todo) > 1 and _has_array_form(controller):
         try:
             results = pipeline.fly_prepared_many([p for _, p, _ in todo], controller, batch=len(todo))
         except Exception:  # noqa: BLE001 - one flight's failure must not take the others' rows with it
