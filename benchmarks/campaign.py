@@ -218,7 +218,7 @@ def lockstep(n: int, seed: int = 13, workers: int = 2) -> None:
         },
     )
     write_results("campaign_lockstep", [sec])
-    print(f"one by one {w_one:.1f} s, lockstep {w_many:.1f} s: {ratio:.2f}x; rows identical: {same}")
+    print(f"one by one {w_one:.1f} s, default {w_many:.1f} s: {ratio:.2f}x; rows identical: {same}")
 
 
 def _plot(margins: np.ndarray, path: Path) -> None:
