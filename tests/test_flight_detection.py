@@ -11,7 +11,7 @@ import pytest
 
 from radarfly.world import Radar, Terrain, World, pd_from_snr, snr_for_pd
 from radarfly.world.detection import pd_swerling0, pd_swerling1, snr_required
-from radarfly.world.flight_detection import detection_metrics, flight_detection
+from radarfly.world.flight_detection import detection_metrics, flight_detection, scanned_detection
 from radarfly.world.looks import DEFAULT_CUTOFF_FACTOR, cutoff_pd, look_model, point_look
 from radarfly.world.radar import EXPOSURE_RANGE_FACTOR
 from radarfly.world.rcs import DEFAULT_RCS, AspectRCS
@@ -236,3 +236,34 @@ def test_still_radars_shortcut_equals_the_worlds_timed_queries(world: World) -> 
     for pa, pb in zip(a.pd, b.pd, strict=True):
         np.testing.assert_array_equal(pa, pb)
     assert a.probabilities[0] > 0.01
+
+
+def test_the_looks_samples_alone_give_the_whole_tracks_detection_bit_for_bit(world: World) -> None:
+    # every radar scanning, on the hills (masking), a curving climbing track with a varying attitude and
+    # one failed (NaN) sample: reading only the looks' samples gives the same looks and Pd bits
+    radars = [dataclasses.replace(r, scan_period=T) for r, T in zip(RADARS, (1.7, 3.0, 0.45), strict=True)]
+    w = World(world.terrain, radars, BOUNDS)
+    dt, n = 0.01, 9001
+    t = dt * np.arange(n)
+    pos = np.column_stack([100.0 + 8.0 * t, 500.0 + 300.0 * np.sin(t / 20.0), 40.0 + 1.2 * t])
+    euler = np.column_stack([0.1 * np.sin(t), 0.05 * np.cos(t / 3.0), t / 30.0])
+    pos[4500] = np.nan
+    whole = flight_detection(w, t, pos, euler, dt)
+    asked: list[np.ndarray] = []
+
+    def states(idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        asked.append(idx)
+        return pos[idx], euler[idx]
+
+    sparse = scanned_detection(w, n, dt, states)
+    assert sparse is not None and len(asked) == 1
+    assert len(asked[0]) < n // 20  # only the looks' samples were read
+    assert sparse.probabilities == whole.probabilities
+    assert any(0.01 < p < 0.999 for p in whole.probabilities[1])  # the case is not void
+    assert any(np.any(pd == 0.0) for pd in whole.pd) and any(np.any(pd > 0.0) for pd in whole.pd)
+    for a, b in zip(sparse.pd + sparse.look_index, whole.pd + whole.look_index, strict=True):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(sparse.over_time()[0], whole.over_time()[0])
+    # a continuous radar watches every sample: no shortcut
+    mixed = World(world.terrain, [*radars[:2], RADARS[2]], BOUNDS)
+    assert scanned_detection(mixed, n, dt, states) is None

@@ -45,7 +45,12 @@ import numpy as np
 
 from radarfly.errors import PlanningError
 from radarfly.planning.risk import continuous_look_period
-from radarfly.world.flight_detection import FlightDetection, flight_detection, reference_euler
+from radarfly.world.flight_detection import (
+    FlightDetection,
+    flight_detection,
+    reference_euler,
+    scanned_detection,
+)
 
 if TYPE_CHECKING:
     from radarfly.scenario import Scenario
@@ -99,11 +104,21 @@ def route_detection(world: World, trajectory: Any, scn: Scenario) -> RouteRisk:
 
     The positions of the spline at :func:`flight_times` (the goal during the hover), the attitude a
     perfect tracker flies (:func:`~radarfly.world.flight_detection.reference_euler`), and the flight
-    metric's own function (:func:`~radarfly.world.flight_detection.flight_detection`).
+    metric's own function (:func:`~radarfly.world.flight_detection.flight_detection`). When every radar
+    scans, the spline is evaluated at the looks' samples only
+    (:func:`~radarfly.world.flight_detection.scanned_detection`: the same bits).
     """
     t = flight_times(trajectory, scn)
-    pos, _vel, acc, yaw, _rate = trajectory.sample_many(t)
-    found = flight_detection(world, t, pos, reference_euler(acc, yaw), continuous_look_period(scn))
+    dt = continuous_look_period(scn)
+
+    def states(idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        pos, _vel, acc, yaw, _rate = trajectory.sample_many(t[idx])
+        return pos, reference_euler(acc, yaw)
+
+    found = scanned_detection(world, len(t), dt, states)  # every radar scanning: only the looks' samples
+    if found is None:
+        pos, euler = states(np.arange(len(t)))
+        found = flight_detection(world, t, pos, euler, dt)
     p_all, per_radar = found.probabilities
     return RouteRisk(p_all + 0.0, [p + 0.0 for p in per_radar], found)
 

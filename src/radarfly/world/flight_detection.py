@@ -31,6 +31,7 @@ The metrics ``detection_probability`` and ``detection_probability_per_radar`` (b
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -138,6 +139,39 @@ def flight_detection(
         pds.append(look_pd(world, radar, model, vehicle, t[idx], p, euler[idx], ok[idx], d, sees))
         index.append(idx)
     return FlightDetection(names, index, pds, n, [float(r.scan_period) == 0.0 for r in world.radars])
+
+
+def scanned_detection(
+    world: World, n: int, dt: float, states: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+) -> FlightDetection | None:
+    """:func:`flight_detection` of a track of ``n`` samples every ``dt`` s, reading only the looks' samples.
+
+    ``states(idx)`` gives the positions and attitudes (m, 3) of the samples ``idx`` (sorted, unique): a
+    spline is evaluated only where a radar looks, the same numbers as :func:`flight_detection` over the
+    whole track when ``states`` is pointwise (the same samples give the same bits). None when a radar
+    looks continuously or the world has timed radars (every sample counts there: call
+    :func:`flight_detection`).
+    """
+    names = [r.name for r in world.radars]
+    if n <= 0 or not world.radars:
+        return None
+    if world.has_timed_radars or any(float(r.scan_period) == 0.0 for r in world.radars):
+        return None
+    t = dt * np.arange(n)
+    index = [_look_samples(t, dt, float(r.scan_period)) for r in world.radars]
+    used = np.unique(np.concatenate(index))
+    pos, euler = (np.asarray(a, dtype=float) for a in states(used))
+    ok = np.all(np.isfinite(pos), axis=1) & np.all(np.isfinite(euler), axis=1)
+    safe_pos = np.where(ok[:, None], pos, world.bounds[:, 0])
+    vehicle = world.rcs
+    pds = []
+    for radar, idx in zip(world.radars, index, strict=True):
+        rows = np.searchsorted(used, idx)
+        p = safe_pos[rows]
+        d, sees = still_reach(world, radar, p)
+        model = look_model(radar, vehicle)
+        pds.append(look_pd(world, radar, model, vehicle, t[idx], p, euler[rows], ok[rows], d, sees))
+    return FlightDetection(names, index, pds, n, [False] * len(names))
 
 
 def still_reach(world: Any, radar: Any, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -460,6 +494,7 @@ __all__ = [
     "flight_detection",
     "look_pd",
     "reference_euler",
+    "scanned_detection",
     "still_reach",
     "trajectory_detection",
 ]
