@@ -12,7 +12,14 @@ import pytest
 import radarfly as rf
 from radarfly.commands import cli
 from radarfly.errors import PlanningError, ScenarioError
-from radarfly.planning.risk_budget import RESERVE, flight_times, remaining_limit
+from radarfly.planning.risk_budget import (
+    FINAL_SHARE,
+    MAX_SEARCHES,
+    PROBE_SHARE,
+    RESERVE,
+    flight_times,
+    remaining_limit,
+)
 from radarfly.scenario import Scenario
 from radarfly.sim import FlightLog
 from radarfly.world import World
@@ -100,6 +107,22 @@ def test_constrained_plan_meets_the_limit_and_its_p_seen_is_the_flight_metric(
     # the returned route is the shortest of the searched routes that meet the target
     meeting = [r["length"] for r in info["risk_search"] if r["p_seen"] <= info["risk_target"]]
     assert plan.length == pytest.approx(min(meeting))
+
+
+def test_a_work_budget_search_is_the_same_plan_twice_within_three_budgets_of_samples() -> None:
+    samples = 120
+    scn = small(mission={"max_detection_probability": LIMIT}, planner={"max_samples": samples})
+    world = World.from_scenario(scn)
+    a, b = rf.plan(scn, seed=3, world=world), rf.plan(scn, seed=3, world=world)
+    np.testing.assert_array_equal(a.waypoints, b.waypoints)
+    assert a.info["p_seen"] == b.info["p_seen"] <= RESERVE * LIMIT
+    search = a.info["risk_search"]
+    assert [r["share"] for r in search[:-1]] == [PROBE_SHARE] * (len(search) - 1)
+    assert search[-1]["share"] == FINAL_SHARE and search[-1]["weight"] == a.info["risk_weight"] > 0.0
+    # each plan drew its share of the samples: the probes 0.4, the final all of them; 3 budgets at most
+    assert [r["samples"] for r in search] == [round(r["share"] * samples) for r in search]
+    assert sum(r["samples"] for r in search) <= (MAX_SEARCHES * PROBE_SHARE + FINAL_SHARE) * samples
+    assert MAX_SEARCHES * PROBE_SHARE + FINAL_SHARE == pytest.approx(3.0)
 
 
 def test_export_writes_the_routes_p_seen_and_the_limit(

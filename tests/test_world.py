@@ -125,6 +125,24 @@ def test_queries_are_invariant_to_point_order_and_chunking(ridge_world):
     np.testing.assert_array_equal(pieces, det)
 
 
+def test_detected_by_the_kd_tree_equals_the_direct_test_on_the_spheres_skin(ridge_world):
+    # 60k points x 5 radars: the k-d tree's path; half the points a hair inside or outside a sphere
+    rng = np.random.default_rng(9)
+    n = 60_000
+    p = random_points(ridge_world, n, seed=8)
+    k = rng.integers(0, 5, n // 2)
+    u = rng.normal(size=(n // 2, 3))
+    u[:, 2] = np.abs(u[:, 2])
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    radius = np.array([r.coverage_radius for r in RIDGE_RADARS])[k] + 10.0
+    skin = radius * (1.0 + rng.choice([-1e-12, 0.0, 1e-12], n // 2))
+    p[: n // 2] = np.array([r.antenna for r in ridge_world.radars])[k] + skin[:, None] * u
+    expected = np.any((ridge_world.radar_margin(p) <= 10.0) & ridge_world.visible(p), axis=1)
+    got = ridge_world.detected(p, margin=10.0)
+    assert 0.1 < got.mean() < 0.9
+    np.testing.assert_array_equal(got, expected)
+
+
 def test_point_shapes(ridge_world):
     p = random_points(ridge_world, 12, seed=5)
     assert ridge_world.detected(p[0]).shape == ()

@@ -155,8 +155,8 @@ def plan(
 
     With ``[mission] max_detection_probability = p``, the shortest route found whose P(seen), its spline
     flown at its time law, is at most ``p`` (:func:`~radarfly.planning.risk_budget.plan_within_limit`: up
-    to :data:`~radarfly.planning.risk_budget.MAX_SEARCHES` plans on the risk cost, each with
-    :data:`~radarfly.planning.risk_budget.SEARCH_SHARE` of the budget); ``info["p_seen"]`` is that P(seen),
+    to :data:`~radarfly.planning.risk_budget.MAX_SEARCHES` plans on the risk cost and a final one, at most
+    3 budgets in all); ``info["p_seen"]`` is that P(seen),
     the flight metric's own function on the spline (docs/guide/risk.md).
 
     Raises
@@ -242,22 +242,24 @@ def _plan_within_limit(
 ) -> Plan:
     """The shortest route found within ``[mission] max_detection_probability`` (docs/guide/risk.md).
 
-    Under a work budget every plan of the search draws the same ``max_samples`` (the first, at weight 0,
-    is the unconstrained plan itself), so the search is as deterministic as one plan; in the anytime mode
-    each plan gets :data:`~radarfly.planning.risk_budget.SEARCH_SHARE` of the time budget.
+    Each plan gets its share of the budget (``risk_budget.PROBE_SHARE``, ``FINAL_SHARE``): of
+    ``max_samples`` under a work budget (the search is then as deterministic as one plan), else of the time
+    budget.
     """
     budget = resolve_budget(scn.planner, time_budget_s, max_samples)
     if budget.is_work:
+        samples = int(budget.samples or 0)
         return plan_within_limit(
             scn,
-            lambda v, _share: plan(v, seed, world=world, backend=backend, max_samples=budget.samples),
+            lambda v, share: plan(
+                v, seed, world=world, backend=backend, max_samples=max(1, int(round(share * samples)))
+            ),
             world,
-            float(budget.ceiling_s or 0.0),
         )
     seconds = budget.seconds
     assert seconds is not None  # a time budget (not a work budget) has its seconds
     return plan_within_limit(
-        scn, lambda v, share: plan(v, seed, share, world=world, backend=backend), world, float(seconds)
+        scn, lambda v, share: plan(v, seed, share * seconds, world=world, backend=backend), world
     )
 
 

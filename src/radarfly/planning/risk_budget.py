@@ -9,9 +9,10 @@ The method: a Lagrangian search over the weight of the planner's risk cost
 A route is a plan of ``planner.cost = "risk"`` at the weight ``lambda`` (m of length per nat of
 ``-log P(unseen)``): the edge cost ``length + lambda x risk``, the Lagrangian of "shortest route with risk
 at most R". The search runs at most :data:`MAX_SEARCHES` plans, all on the same world (the radars'
-horizon tables built once) with the same seed:
+horizon tables built once) with the same seed, each (a probe) on :data:`PROBE_SHARE` of the budget (of
+the time, or of a work budget's samples):
 
-1. ``lambda = 0``, the shortest route; it is returned if it meets the target;
+1. ``lambda = 0``, the shortest route; the search ends if it meets the target;
 2. ``lambda`` = that route's length (one nat worth the whole route; the straight line's when the shortest
    route's plan failed), then, while the target is missed,
    a larger weight: the log-log secant of the last two points (``log R`` against ``log lambda``) aimed at
@@ -19,7 +20,9 @@ horizon tables built once) with the same seed:
 3. once a weight meets the target and a smaller one does not, the log-space regula falsi between the
    two (Illinois), until the bracket is narrower than :data:`BRACKET_RATIO` or the searches are spent;
 4. no weight meets it and a larger weight no longer lowers the risk (:data:`PLATEAU`): the least-risk
-   route has been reached and the limit cannot be met.
+   route has been reached and the limit cannot be met;
+5. the final plan: the weight of the route the search would return (else of the least-risk route) planned
+   again on the whole budget (:data:`FINAL_SHARE`); it competes with the probes' routes.
 
 Every route is judged on its **exact P(seen)**, never the planner's risk cost (a planning surrogate, see
 :mod:`radarfly.planning.risk`): :func:`route_detection` flies its spline perfectly at the sim's rate, the
@@ -61,10 +64,13 @@ Plan = Any
 
 #: The planner aims at ``RESERVE x max_detection_probability``: room for a disturbed flight's looks.
 RESERVE = 0.9
-#: Most plans one constrained search runs (the length-only one included).
+#: Most plans the weight search runs (the length-only one included; the final plan not).
 MAX_SEARCHES = 5
-#: Each plan's share of the time budget (``MAX_SEARCHES x SEARCH_SHARE`` of it at most, plus the checks).
-SEARCH_SHARE = 0.8
+#: Each probe's share of the budget (seconds, or a work budget's samples): the probes steer the weight.
+PROBE_SHARE = 0.4
+#: The final plan's share: the chosen weight planned again on the whole budget. The search runs at most
+#: ``MAX_SEARCHES x PROBE_SHARE + FINAL_SHARE`` = 3 budgets of plans, plus the checks.
+FINAL_SHARE = 1.0
 #: The search stops once the bracketing weights are closer than this ratio.
 BRACKET_RATIO = 1.5
 #: Smallest and largest factor between two successive weights while no weight meets the target.
@@ -165,6 +171,7 @@ class _Point:
     weight: float
     plan: Plan
     risk: RouteRisk
+    share: float
 
     @property
     def nats(self) -> float:
@@ -176,6 +183,8 @@ class _Point:
             "length": float(self.plan.length),
             "p_seen": self.risk.p_seen,
             "meets_target": self.risk.p_seen <= target,
+            "share": self.share,
+            "samples": int(self.plan.iterations),
             "planning_time_s": float(self.plan.planning_time_s),
         }
 
@@ -232,15 +241,15 @@ def plan_within_limit(
     scn: Scenario,
     plan_one: Callable[[Scenario, float], Plan],
     world: World,
-    budget_s: float,
 ) -> Plan:
     """The shortest route found whose exact P(seen) is at most ``scn.mission.max_detection_probability``.
 
-    ``plan_one(variant, budget)`` plans one variant of ``scn`` (the risk weight set, no limit) on
-    ``world`` with the search's seed. The returned plan's ``info`` gets ``p_seen``, ``p_seen_per_radar``,
-    ``max_detection_probability``, ``risk_target`` (``RESERVE x`` the limit), ``risk_reserve_met``,
-    ``risk_weight`` (the chosen weight) and ``risk_search`` (every plan tried: weight, length, P(seen));
-    its ``planning_time_s`` is the whole search's.
+    ``plan_one(variant, share)`` plans one variant of ``scn`` (the risk weight set, no limit) on ``world``
+    with the search's seed and ``share`` of the budget (:data:`PROBE_SHARE`, :data:`FINAL_SHARE`). The
+    returned plan's ``info`` gets ``p_seen``, ``p_seen_per_radar``, ``max_detection_probability``,
+    ``risk_target`` (``RESERVE x`` the limit), ``risk_reserve_met``, ``risk_weight`` (the chosen weight)
+    and ``risk_search`` (every plan tried: weight, length, P(seen), share); its ``planning_time_s`` is the
+    whole search's.
 
     Raises
     ------
@@ -257,14 +266,15 @@ def plan_within_limit(
 
     failures: list[PlanningError] = []
 
-    def run(weight: float) -> _Point | None:
+    def run(weight: float, share: float) -> _Point | None:
         variant = _variant(scn, weight)
         try:
-            found = plan_one(variant, SEARCH_SHARE * budget_s)
+            found = plan_one(variant, share)
         except PlanningError as exc:  # no path within the budget at this weight
             failures.append(exc)
             return None
-        point = _Point(weight, found, route_detection(world, found.trajectory(variant, world), variant))
+        risk = route_detection(world, found.trajectory(variant, world), variant)
+        point = _Point(weight, found, risk, share)
         points.append(point)
         return point
 
@@ -272,7 +282,7 @@ def plan_within_limit(
     hi: _Point | None = None
     weight, side = 0.0, 0
     for attempt in range(MAX_SEARCHES):
-        point = run(weight)
+        point = run(weight, PROBE_SHARE)
         if point is None:
             if attempt == 0:  # the shortest route failed: start from the straight line's scale
                 weight = _scale(scn)
@@ -296,21 +306,32 @@ def plan_within_limit(
             weight = _between(lo, hi, target_nats, side)
     if not points:
         raise failures[0]
+    chosen = _chosen(points, target, float(limit))
+    if chosen.share < FINAL_SHARE:
+        run(chosen.weight, FINAL_SHARE)  # the chosen weight on the whole budget (step 5)
     return _result(scn, points, float(limit), target, time.perf_counter() - t0)
+
+
+def _chosen(points: list[_Point], target: float, limit: float) -> _Point:
+    """The shortest route meeting the target, else the limit, else the least-risk route."""
+    for bound in (target, limit):
+        within = [p for p in points if p.risk.p_seen <= bound]
+        if within:
+            return min(within, key=lambda p: p.plan.length)
+    return min(points, key=lambda p: (p.risk.p_seen, p.plan.length))
 
 
 def _result(scn: Scenario, points: list[_Point], limit: float, target: float, elapsed: float) -> Plan:
     records = [p.record(target) for p in points]
-    within = [p for p in points if p.risk.p_seen <= target] or [p for p in points if p.risk.p_seen <= limit]
-    if not within:
-        least = min(points, key=lambda p: (p.risk.p_seen, p.plan.length))
+    best = _chosen(points, target, limit)
+    if best.risk.p_seen > limit:
+        least = best
         raise PlanningError(
             f"no route within mission.max_detection_probability = {limit:g}: the least P(seen) reached is "
             f"{least.risk.p_seen:.3g} (route {least.plan.length:.0f} m, risk weight {least.weight:.3g} "
             f"m/nat, {len(points)} plans)",
             partial={"least": least.plan, "p_seen": least.risk.p_seen, "risk_search": records},
         )
-    best = min(within, key=lambda p: p.plan.length)
     info = dict(best.plan.info)
     info.update(
         p_seen=best.risk.p_seen,
@@ -334,10 +355,11 @@ def least_risk_weight(scn: Scenario) -> float:
 
 
 __all__ = [
+    "FINAL_SHARE",
     "MAX_SEARCHES",
+    "PROBE_SHARE",
     "limit_verdict",
     "RESERVE",
-    "SEARCH_SHARE",
     "RouteRisk",
     "least_risk_weight",
     "plan_detection",

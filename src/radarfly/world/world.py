@@ -274,10 +274,35 @@ class World:
     def _detected_chunk(self, p: np.ndarray, margin: float) -> np.ndarray:
         out: np.ndarray = np.zeros(len(p), dtype=bool)
         above = self._above_ground(p) if self.terrain_masking else np.ones(len(p), dtype=bool)
-        for radar in self.radars:
+        near = _sphere_candidates(self.radars, p, margin)
+        for k, radar in enumerate(self.radars):
             # Only points not yet detected and inside this radar's (inflated) sphere are tested for LOS.
-            inside = ~out & (radar.distance(p) <= radar.coverage_radius + margin)
-            idx = np.flatnonzero(inside)
+            if near is None:
+                idx = np.flatnonzero(~out & (radar.distance(p) <= radar.coverage_radius + margin))
+            else:  # the exact test on the k-d tree's candidates: the same points
+                cand = near[k][~out[near[k]]]
+                idx = cand[radar.distance(p[cand]) <= radar.coverage_radius + margin]
             if idx.size:
                 out[idx] = self._sees(radar, p[idx], above[idx])
         return out
+
+
+#: Radars x points above which :meth:`World.detected` finds each sphere's points with a k-d tree.
+_KD_WORK = 200_000
+
+
+def _sphere_candidates(radars: Sequence[Radar], p: np.ndarray, margin: float) -> list[np.ndarray] | None:
+    """Per radar, the points ``p`` that may lie within its coverage + ``margin`` (a superset), or None.
+
+    A k-d tree over the points, queried at each antenna with a radius a hair larger than the sphere's
+    (flat Earth only, and only when radars x points exceed :data:`_KD_WORK`: else the direct test is faster).
+    """
+    if len(radars) * len(p) < _KD_WORK or len(radars) < 4 or not all(r.earth.is_flat for r in radars):
+        return None
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(p)
+    antennas = np.array([r.antenna for r in radars])
+    radii = np.array([(r.coverage_radius + margin) * (1.0 + 1e-9) + 1e-6 for r in radars])
+    found = tree.query_ball_point(antennas, radii)
+    return [np.asarray(f, dtype=np.intp) for f in found]
