@@ -20,8 +20,8 @@ benchmark, their P(seen).
 
 Every plan of a world has the same seed and time budget (:data:`BUDGETS`); the radars' tables are built
 before the timed plans. Run: ``.venv/bin/python benchmarks/risk.py`` (``--worlds ridge jacksboro``,
-``--seeds 10``, ``--no-fly theatre``: plan only there, ``--quick``: ridge only, 3 seeds; ``--no-write``:
-print only). Writes
+``--seeds 10``, ``--no-fly theatre``: plan only there, ``--fly-tightest theatre``: fly only the plan of the
+least limit met there, ``--quick``: ridge only, 3 seeds; ``--no-write``: print only). Writes
 ``benchmarks/results/risk.json``.
 """
 
@@ -176,38 +176,47 @@ def fly_seeds(s: rf.Scenario, world: World, plan: Any, seeds: int) -> list[float
     return out
 
 
-def world_block(name: str, seeds: int) -> dict[str, Any]:
+def world_block(name: str, seeds: int, tightest_only: bool = False) -> dict[str, Any]:
+    """The sweep, the constrained plans and their flights (``tightest_only``: only the plan of the least
+    limit that returned one is flown)."""
     scn = variant(name)
     world, setup = _world(scn)
     budget = BUDGETS[name]
     print(f"{name}: tables {setup:.1f} s; budget {budget:g} s", flush=True)
     points = sweep(scn, world, budget)
     base = next((p for p in points if p["weight"] == 0.0 and "failed" not in p), None)
-    plans = []
+    plans, returned = [], []
     for limit in LIMITS:
         rec, got = constrained(scn, world, budget, limit)
         rec["sweep_best"] = best_within(points, limit)
         rec["sweep_best_reserve"] = best_within(points, RESERVE * limit)
         rec["time_ratio"] = rec["time_s"] / base["time_s"] if base else math.nan
+        rec["flown"] = []
         if got is not None:
             rec["gap"] = rec["length"] / rec["sweep_best"] - 1.0 if rec["sweep_best"] > 0 else math.nan
             on_front = best_within(points, rec["p_seen"])
             rec["front_gap"] = rec["length"] / on_front - 1.0 if on_front > 0 else math.nan
-            t0 = time.perf_counter()
-            rec["flown"] = fly_seeds(got[0], world, got[1], seeds) if seeds else []
-            rec["fly_s"] = time.perf_counter() - t0
-            held = sum(1 for f in rec["flown"] if f <= limit + FLOWN_TOLERANCE)
-            rec["held"] = held
+            returned.append((rec, got))
             print(
                 f"  p = {limit:g}: {rec['length']:.0f} m, P(seen) {rec['p_seen']:.4g}, "
-                f"{rec['time_s']:.1f} s ({rec['time_ratio']:.2f}x), gap {100 * rec['gap']:.1f} %, flown "
-                f"{held}/{len(rec['flown'])} within p + {FLOWN_TOLERANCE:g} "
-                f"(max {max(rec['flown'], default=math.nan):.4g}) in {rec['fly_s']:.0f} s",
+                f"{rec['time_s']:.1f} s ({rec['time_ratio']:.2f}x), gap {100 * rec['gap']:.1f} %",
                 flush=True,
             )
         else:
             print(f"  p = {limit:g}: {rec['message']} ({rec['time_s']:.1f} s)", flush=True)
         plans.append(rec)
+    for rec, got in returned[-1:] if tightest_only else returned:
+        if not seeds:
+            break
+        t0 = time.perf_counter()
+        rec["flown"] = fly_seeds(got[0], world, got[1], seeds)
+        rec["fly_s"] = time.perf_counter() - t0
+        rec["held"] = sum(1 for f in rec["flown"] if f <= rec["limit"] + FLOWN_TOLERANCE)
+        print(
+            f"  p = {rec['limit']:g} flown: {rec['held']}/{seeds} within p + {FLOWN_TOLERANCE:g} "
+            f"(max {max(rec['flown']):.4g}) in {rec['fly_s']:.0f} s ({rec['fly_s'] / seeds:.0f} s a flight)",
+            flush=True,
+        )
     return {"setup_s": setup, "budget_s": budget, "sweep": points, "front": front(points), "plans": plans}
 
 
@@ -250,8 +259,8 @@ def limit_section(blocks: dict[str, dict[str, Any]], seeds: int, load: tuple[flo
                          _fmt(r["time_s"], ".1f"), _fmt(r["time_ratio"], ".2f"), r["plans"],
                          _fmt(r["sweep_best"], ".0f"), _fmt(100 * r["gap"], "+.1f"), _fmt(100 * r["front_gap"], "+.1f"),
                          f"{r['held']}/{len(flown)}" if flown else "not flown",
-                         f"median {_fmt(float(np.median(flown)), '.4g')}, max {_fmt(max(flown), '.4g')}"
-                         if flown else ""])  # fmt: skip
+                         f"median {_fmt(float(np.median(flown)), '.4g')}, max {_fmt(max(flown), '.4g')}; "
+                         f"{r['fly_s'] / len(flown):.0f} s a flight" if flown else ""])  # fmt: skip
         tables.append(
             table(
                 [
@@ -285,7 +294,8 @@ def limit_section(blocks: dict[str, dict[str, Any]], seeds: int, load: tuple[flo
         f"rf.plan under max_detection_probability = p (aim {RESERVE:g} p), P(seen) the exact one of the spline "
         f"flown perfectly; the gap: length over the shortest sweep point with P(seen) <= p; the ratio: plan "
         f"time over the shortest route's plan of the same budget; each plan flown disturbed (compare.DISTURBED) "
-        f"with {seeds} seeds. Times are wall time on the machine's shared cores."
+        f"with {seeds} seeds ('not flown': the flights did not fit in the run; the seconds a flight are given "
+        f"where flown). Times are wall time on the machine's shared cores."
     )
     sec = section("limit", "Risk as a budget: length against P(seen)", what, tables, figures)
     sec["load_average"] = {"start": load[0], "end": load[1]}  # kept in the file, not shown on the page
@@ -336,6 +346,13 @@ def main() -> None:
     ap.add_argument(
         "--no-fly", nargs="*", default=[], choices=list(BUDGETS), help="worlds whose plans are not flown"
     )
+    ap.add_argument(
+        "--fly-tightest",
+        nargs="*",
+        default=[],
+        choices=list(BUDGETS),
+        help="worlds where only the plan of the least limit met is flown",
+    )
     ap.add_argument("--quick", action="store_true", help="ridge only, 3 seeds")
     ap.add_argument("--costs", action="store_true", help="also the 'costs' section")
     ap.add_argument("--no-write", action="store_true", help="print only")
@@ -343,7 +360,10 @@ def main() -> None:
     worlds = ["ridge"] if args.quick else args.worlds
     seeds = 3 if args.quick else args.seeds
     load0 = os.getloadavg()[0]
-    blocks = {name: world_block(name, 0 if name in args.no_fly else seeds) for name in worlds}
+    blocks = {
+        name: world_block(name, 0 if name in args.no_fly else seeds, name in args.fly_tightest)
+        for name in worlds
+    }
     sections = [limit_section(blocks, seeds, (load0, os.getloadavg()[0]))]
     if args.costs:
         sections.append(costs_section(["ridge", "jacksboro"], COST_BUDGETS, COST_SEEDS))
