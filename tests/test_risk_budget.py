@@ -163,15 +163,16 @@ def test_an_infeasible_limit_raises_with_the_least_p_seen() -> None:
     assert f"{least['p_seen']:.3g}" in msg and f"route {least['least'].length:.0f} m" in msg
 
 
+@pytest.mark.parametrize("command", ["plan", "fly"])
 def test_cli_infeasible_limit_on_ridge_is_one_line_and_exit_1(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    command: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     text = (ROOT / "scenarios" / "ridge_risk.toml").read_text()
     text = text.replace("margin = 10.0 ", "max_detection_probability = 1e-9\nmargin = 10.0 ", 1)
     path = tmp_path / "ridge_limit.toml"
     path.write_text(text)
     assert rf.load_scenario(path).mission.max_detection_probability == 1e-9
-    code = cli.main(["plan", str(path), "--no-figures", "--budget", "2", "--out", str(tmp_path / "o")])
+    code = cli.main([command, str(path), "--no-figures", "--budget", "1", "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err
     assert code == 1
     lines = [line for line in err.splitlines() if line.strip()]
