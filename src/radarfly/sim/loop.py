@@ -43,7 +43,7 @@ from radarfly.interfaces import (
 )
 from radarfly.sim.flightlog import FlightLog, FlightResult
 from radarfly.sim.metrics import compute_metrics, world_series
-from radarfly.vehicle import ExternalInput, Quadrotor, QuadState, VehicleParams
+from radarfly.vehicle import Quadrotor, QuadState, VehicleParams
 from radarfly.world.flight_detection import detection_metrics
 
 if TYPE_CHECKING:
@@ -62,7 +62,8 @@ PROGRESS_CHECK_MASK = 31
 PROGRESS_PERIOD_S = 0.1
 
 _NAN3 = (math.nan, math.nan, math.nan)
-_NO_INPUT = ExternalInput()
+#: The plant's disturbance floats (force, wind, drag) of no disturbance.
+_NO_TERMS = (0.0,) * 9
 
 
 class _Minimal:
@@ -209,8 +210,9 @@ class _DelayLine:
 class _Plant:
     """The plant between two control steps: ``n_sub`` sub-steps of ``h`` with the commanded speeds held.
 
-    Each sub-step is :meth:`Quadrotor.step_lists` (clamp, motor lag, integration) under the disturbance's
-    external input at its time; the commands pass through the delay line (``input_delay > 0``) and, with
+    Each sub-step is :meth:`Quadrotor.step_floats` (clamp, motor lag, integration) under the disturbance's
+    external input at its time (``DisturbanceModel.external_terms``); the commands pass through the delay
+    line (``input_delay > 0``) and, with
     ``motor_tau > 0``, the actual rotor speeds are the motor lag's state (from the initial state's speeds,
     else hovering).
     """
@@ -224,7 +226,7 @@ class _Plant:
         h: float,
         disturbance: DisturbanceModel | None,
     ) -> None:
-        self._step = Quadrotor(params, integrator).step_lists  # type: ignore[arg-type]
+        self._step = Quadrotor(params, integrator).step_floats  # type: ignore[arg-type]
         self.n_sub, self.h = n_sub, h
         start = initial.motor_speeds
         self.motors: list[float] | None = None
@@ -236,7 +238,7 @@ class _Plant:
         if self.n_delay:
             w0 = [params.hover_speed] * 4 if start is None else [float(v) for v in start]
             self._delay = _DelayLine(self.n_delay, w0)
-        self._external = disturbance.external if disturbance is not None else None
+        self._external = disturbance.external_terms if disturbance is not None else None
         self.x: list[float] = initial.as_vector().tolist()
 
     def state(self) -> QuadState:
@@ -255,7 +257,7 @@ class _Plant:
             self._external,
         )
         for j in range(self.n_sub):
-            ext = external(t + j * h, h) if external is not None else _NO_INPUT
+            ext = external(t + j * h, h) if external is not None else _NO_TERMS
             x, motors = step(x, w if delay is None else delay(w), h, ext, motors)
         self.x, self.motors = x, motors
 
@@ -453,6 +455,7 @@ def simulate(
     info["input_delay_steps"] = plant.n_delay
     guards = _Guards(_flight_bounds(world, bounds, reference, duration), world)
     measure = disturbance.measure if disturbance is not None else None
+    measure_vector = disturbance.measure_vector if disturbance is not None else None  # the same, on floats
     ctrl.reset()
     feed = _ReferenceFeed(reference, dt, n_steps)
     replanning = _Replanning(replanner, dt, n_alloc)
@@ -466,9 +469,12 @@ def simulate(
         if k >= feed.n_steps:
             break
         t = k * dt
-        if k:
-            state = plant.state()
-        meas = measure(state) if measure is not None else state
+        if not k:
+            meas = measure(state) if measure is not None else state
+        elif measure_vector is not None:  # measure(plant.state()) without the intermediate state
+            meas = measure_vector(plant.x, plant.motors)
+        else:
+            meas = plant.state()
         if t >= replanning.next_poll:  # a replan's reference is flown from this step on
             replanning.poll(k, t, meas, feed)
         if ticker is not None and not k & PROGRESS_CHECK_MASK:

@@ -301,6 +301,10 @@ def _motor_terms(
     )
 
 
+#: :func:`_external_terms` of no disturbance.
+_NO_TERMS = (0.0,) * 9
+
+
 def _external_terms(ext: ExternalInput) -> tuple[float, ...]:
     """The disturbance as 9 floats (force, wind, drag): constant over an integration step."""
     return (*ext.force, *ext.wind, *ext.drag)
@@ -381,6 +385,7 @@ class Quadrotor:
         self.params = params or VehicleParams()
         self.integrator = integrator
         self._lag_key, self._lag_alpha = (math.nan, math.nan), 0.0
+        self._consts = _plant_constants(self.params)
 
     def step(
         self,
@@ -413,19 +418,43 @@ class Quadrotor:
         the start (lag only; None: the clamped command). Returns the next state and, with lag, the actual
         speeds at the end (None without lag).
         """
+        return self.step_floats(
+            x, motor_speeds, dt, _NO_TERMS if ext is _NO_INPUT else _external_terms(ext), motors
+        )
+
+    def step_floats(
+        self,
+        x: list[float],
+        motor_speeds: list[float],
+        dt: float,
+        ext: tuple[float, ...] = (0.0,) * 9,
+        motors: list[float] | None = None,
+    ) -> tuple[list[float], list[float] | None]:
+        """:meth:`step_lists` with the disturbance as its 9 floats (force, wind, drag; N, m/s, N s/m)."""
         p = self.params
         lo, hi = p.omega_min, p.omega_max
-        cmd = [lo if v < lo else hi if v > hi else v for v in motor_speeds]  # NaN stays NaN, as np.clip
+        w1, w2, w3, w4 = motor_speeds  # clamped; NaN stays NaN, as np.clip
+        cmd = [
+            lo if w1 < lo else hi if w1 > hi else w1,
+            lo if w2 < lo else hi if w2 > hi else w2,
+            lo if w3 < lo else hi if w3 > hi else w3,
+            lo if w4 < lo else hi if w4 > hi else w4,
+        ]
         if p.motor_tau <= 0.0:
-            return self.step_vector(x, cmd, dt, ext), None
-        now = cmd if motors is None else motors
-        if (dt, p.motor_tau) != self._lag_key:  # exp(-dt / tau) once per step length, not per call
-            self._lag_key, self._lag_alpha = (dt, p.motor_tau), math.exp(-dt / p.motor_tau)
-        alpha = self._lag_alpha
-        nxt = [c + (m - c) * alpha for c, m in zip(cmd, now, strict=True)]
-        # mid-step speed: second-order accurate in dt
-        mid = [0.5 * (a + b) for a, b in zip(now, nxt, strict=True)]
-        return self.step_vector(x, mid, dt, ext), nxt
+            nxt = None
+        else:
+            now = cmd if motors is None else motors
+            if (dt, p.motor_tau) != self._lag_key:  # exp(-dt / tau) once per step length, not per call
+                self._lag_key, self._lag_alpha = (dt, p.motor_tau), math.exp(-dt / p.motor_tau)
+            alpha = self._lag_alpha
+            nxt = [c + (m - c) * alpha for c, m in zip(cmd, now, strict=True)]
+            # mid-step speed: second-order accurate in dt
+            cmd = [0.5 * (a + b) for a, b in zip(now, nxt, strict=True)]
+        consts = self._consts
+        if self.integrator == "euler":
+            k1 = _state_derivative(x, _motor_terms(cmd, consts), consts, ext)
+            return [a + dt * b for a, b in zip(x, k1, strict=True)], nxt
+        return _rk4(x, _motor_terms(cmd, consts), consts, ext, dt), nxt
 
     def step_vector(
         self, x: list[float], motor_speeds: list[float], dt: float, ext: ExternalInput = _NO_INPUT
@@ -443,7 +472,19 @@ class Quadrotor:
 def rk4_step(
     x: list[float], w: list[float], dt: float, *, params: VehicleParams, ext: ExternalInput = _NO_INPUT
 ) -> list[float]:
-    """One classical Runge-Kutta step of :func:`derivative` with inputs held over ``dt``."""
+    """One classical Runge-Kutta step of :func:`derivative` with inputs held over ``dt``.
+
+    :func:`rk4_reference` (the readable form) computed by the unrolled kernel ``_rk4``, equal to it bitwise
+    (tested): the same operations in the same order, without the per-stage lists.
+    """
+    consts = _plant_constants(params)
+    return _rk4(x, _motor_terms(w, consts), consts, _external_terms(ext), dt)
+
+
+def rk4_reference(
+    x: list[float], w: list[float], dt: float, *, params: VehicleParams, ext: ExternalInput = _NO_INPUT
+) -> list[float]:
+    """The readable RK4 step of :func:`derivative` (inputs held over ``dt``), as :func:`rk4_step` does it."""
     consts = _plant_constants(params)
     motor, dist = _motor_terms(w, consts), _external_terms(ext)
     f = _state_derivative
@@ -454,3 +495,88 @@ def rk4_step(
     k4 = f([a + dt * b for a, b in zip(x, k3, strict=True)], motor, consts, dist)
     s = dt / 6.0
     return [a + s * (b + 2.0 * c + 2.0 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)]
+
+
+def _rk4(
+    x: list[float],
+    motor: tuple[float, float, float, float, float],
+    consts: _PlantConstants,
+    ext: tuple[float, ...],
+    dt: float,
+) -> list[float]:
+    """:func:`rk4_reference` unrolled: the derivative of :func:`_state_derivative` on the 9 states it reads.
+
+    The derivative of the position is the velocity, so each stage evaluates ``_accelerations`` (the rest of
+    :func:`_state_derivative`, the same expressions in the same order) on (vel, euler, omega) only.
+    """
+    x0, x1, x2, x3, x4, x5, x6, x7, x8, x9, x10, x11 = x
+    u1, u2, u3, u4, big_omega = motor
+    m, g, _, _, _, jtp, ixx, iyy, izz, _ = consts
+    fx, fy, fz, wx, wy, wz, dx, dy, dz = ext
+    u1m = u1 / m
+    cos, sin = math.cos, math.sin
+
+    def accelerations(
+        vx: float, vy: float, vz: float, phi: float, theta: float, psi: float, p: float, q: float, r: float
+    ) -> tuple[float, float, float, float, float, float, float, float, float]:
+        cf, sf = cos(phi), sin(phi)
+        cth, sth = cos(theta), sin(theta)
+        cp, sp = cos(psi), sin(psi)
+        r11, r12, r13 = cp * cth, cp * sth * sf - sp * cf, cp * sth * cf + sp * sf
+        r21, r22, r23 = sp * cth, sp * sth * sf + cp * cf, sp * sth * cf - cp * sf
+        r31, r32, r33 = -sth, cth * sf, cth * cf
+        ub = r11 * vx + r21 * vy + r31 * vz
+        vb = r12 * vx + r22 * vy + r32 * vz
+        wb = r13 * vx + r23 * vy + r33 * vz
+        ex = fx - dx * (vx - wx)
+        ey = fy - dy * (vy - wy)
+        ez = fz - dz * (vz - wz)
+        fbx = (r11 * ex + r21 * ey + r31 * ez) / m
+        fby = (r12 * ex + r22 * ey + r32 * ez) / m
+        fbz = (r13 * ex + r23 * ey + r33 * ez) / m
+        ax_b = vb * r - wb * q + g * sth + fbx + (q * wb - r * vb)
+        ay_b = wb * p - ub * r - g * cth * sf + fby + (r * ub - p * wb)
+        az_b = ub * q - vb * p - g * cth * cf + u1m + fbz + (p * vb - q * ub)
+        yaw_part = sf * q + cf * r
+        return (
+            r11 * ax_b + r12 * ay_b + r13 * az_b,
+            r21 * ax_b + r22 * ay_b + r23 * az_b,
+            r31 * ax_b + r32 * ay_b + r33 * az_b,
+            p + yaw_part * (sth / cth),
+            cf * q - sf * r,
+            yaw_part / cth,
+            ((iyy - izz) * q * r - jtp * q * big_omega + u2) / ixx,
+            ((izz - ixx) * p * r + jtp * p * big_omega + u3) / iyy,
+            ((ixx - iyy) * p * q + u4) / izz,
+        )
+
+    h2 = 0.5 * dt
+    a3, a4, a5, a6, a7, a8, a9, a10, a11 = accelerations(x3, x4, x5, x6, x7, x8, x9, x10, x11)
+    b3, b4, b5, b6, b7, b8, b9, b10, b11 = accelerations(
+        x3 + h2 * a3, x4 + h2 * a4, x5 + h2 * a5, x6 + h2 * a6, x7 + h2 * a7, x8 + h2 * a8,
+        x9 + h2 * a9, x10 + h2 * a10, x11 + h2 * a11,
+    )  # fmt: skip
+    c3, c4, c5, c6, c7, c8, c9, c10, c11 = accelerations(
+        x3 + h2 * b3, x4 + h2 * b4, x5 + h2 * b5, x6 + h2 * b6, x7 + h2 * b7, x8 + h2 * b8,
+        x9 + h2 * b9, x10 + h2 * b10, x11 + h2 * b11,
+    )  # fmt: skip
+    d3, d4, d5, d6, d7, d8, d9, d10, d11 = accelerations(
+        x3 + dt * c3, x4 + dt * c4, x5 + dt * c5, x6 + dt * c6, x7 + dt * c7, x8 + dt * c8,
+        x9 + dt * c9, x10 + dt * c10, x11 + dt * c11,
+    )  # fmt: skip
+    # the position's stages are the velocities of the stages (k1 = x3.., k2 = x3 + h2 a3.., ...)
+    s = dt / 6.0
+    return [
+        x0 + s * (x3 + 2.0 * (x3 + h2 * a3) + 2.0 * (x3 + h2 * b3) + (x3 + dt * c3)),
+        x1 + s * (x4 + 2.0 * (x4 + h2 * a4) + 2.0 * (x4 + h2 * b4) + (x4 + dt * c4)),
+        x2 + s * (x5 + 2.0 * (x5 + h2 * a5) + 2.0 * (x5 + h2 * b5) + (x5 + dt * c5)),
+        x3 + s * (a3 + 2.0 * b3 + 2.0 * c3 + d3),
+        x4 + s * (a4 + 2.0 * b4 + 2.0 * c4 + d4),
+        x5 + s * (a5 + 2.0 * b5 + 2.0 * c5 + d5),
+        x6 + s * (a6 + 2.0 * b6 + 2.0 * c6 + d6),
+        x7 + s * (a7 + 2.0 * b7 + 2.0 * c7 + d7),
+        x8 + s * (a8 + 2.0 * b8 + 2.0 * c8 + d8),
+        x9 + s * (a9 + 2.0 * b9 + 2.0 * c9 + d9),
+        x10 + s * (a10 + 2.0 * b10 + 2.0 * c10 + d10),
+        x11 + s * (a11 + 2.0 * b11 + 2.0 * c11 + d11),
+    ]

@@ -1,0 +1,92 @@
+"""The per-step fast paths of a flight equal their readable specifications bitwise: the unrolled RK4 kernel
+(:func:`radarfly.vehicle.rk4_step`) against :func:`radarfly.vehicle.plant.rk4_reference`, and the
+disturbance's float forms (``external_terms``, ``measure_vector``) against ``external`` and ``measure``."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from radarfly.scenario import DisturbanceConfig
+from radarfly.sim.disturbance import DisturbanceModel
+from radarfly.vehicle import ExternalInput, Quadrotor, QuadState, VehicleParams, rk4_step
+from radarfly.vehicle.plant import rk4_reference
+
+#: Every disturbance on, one noise level zero (its components must pass through unchanged, as in numpy).
+ALL_ON = DisturbanceConfig(
+    wind=[2.0, 0.5, 0.0],
+    drag=[0.2, 0.2, 0.3],
+    gust_std=0.5,
+    gust_tau=0.7,
+    force=[0.1, 0.0, -0.05],
+    noise_pos_std=0.01,
+    noise_vel_std=0.02,
+    noise_att_std=0.0,
+    noise_rate_std=0.01,
+)
+
+
+def _random_case(
+    rng: np.random.Generator, p: VehicleParams
+) -> tuple[list[float], list[float], ExternalInput]:
+    x = (rng.normal(size=12) * [50, 50, 50, 5, 5, 5, 0.7, 0.7, 3, 3, 3, 3]).tolist()
+    w = (p.hover_speed * (1.0 + 0.3 * rng.normal(size=4))).tolist()
+    ext = ExternalInput(
+        tuple(rng.normal(size=3).tolist()), tuple(rng.normal(size=3).tolist()), tuple(rng.random(3).tolist())
+    )  # type: ignore[arg-type]
+    return x, w, ext
+
+
+@pytest.mark.parametrize("frame", ["+", "x"])
+def test_rk4_kernel_equals_the_readable_step_bitwise(frame: str) -> None:
+    rng = np.random.default_rng(7)
+    p = VehicleParams(frame=frame)  # type: ignore[arg-type]
+    for _ in range(500):
+        x, w, ext = _random_case(rng, p)
+        for dt in (0.005, 0.0025, 0.01):
+            assert rk4_step(x, w, dt, params=p, ext=ext) == rk4_reference(x, w, dt, params=p, ext=ext)
+
+
+@pytest.mark.parametrize("tau", [0.0, 0.03])
+def test_step_floats_equals_step_lists(tau: float) -> None:
+    rng = np.random.default_rng(8)
+    p = VehicleParams(motor_tau=tau)
+    quad = Quadrotor(p)
+    for _ in range(200):
+        x, w, ext = _random_case(rng, p)
+        motors = None if tau == 0.0 else (p.hover_speed * (1.0 + 0.1 * rng.normal(size=4))).tolist()
+        terms = (*ext.force, *ext.wind, *ext.drag)
+        assert quad.step_floats(x, w, 0.005, terms, motors) == quad.step_lists(x, w, 0.005, ext, motors)
+        # and step_lists is the readable RK4 on the clamped (or lagged mid-step) speeds
+        xn, _ = quad.step_lists(x, w, 0.005, ext, motors)
+        if tau == 0.0:
+            clamped = np.clip(w, p.omega_min, p.omega_max).tolist()
+            assert xn == rk4_reference(x, clamped, 0.005, params=p, ext=ext)
+
+
+def test_external_terms_are_external_bitwise() -> None:
+    spec = DisturbanceModel.from_config(ALL_ON, np.random.default_rng(3))
+    fast = DisturbanceModel.from_config(ALL_ON, np.random.default_rng(3))
+    for k in range(300):
+        h = 0.005 if k % 3 else 0.0025  # a change of step length too
+        e = spec.external(k * h, h)
+        assert fast.external_terms(k * h, h) == (*e.force, *e.wind, *e.drag)
+        assert fast.gust.tolist() == spec.gust.tolist()
+
+
+def test_measure_vector_is_measure_bitwise() -> None:
+    rng = np.random.default_rng(4)
+    spec = DisturbanceModel.from_config(ALL_ON, np.random.default_rng(5))
+    fast = DisturbanceModel.from_config(ALL_ON, np.random.default_rng(5))
+    for k in range(300):
+        x = rng.normal(size=12)
+        motors = None if k % 2 else rng.random(4) * 500.0
+        a = spec.measure(QuadState.from_vector(x, motors))
+        b = fast.measure_vector(x.tolist(), None if motors is None else motors.tolist())
+        assert a.as_vector().tolist() == b.as_vector().tolist()
+        assert (a.motor_speeds is None) == (b.motor_speeds is None)
+        if a.motor_speeds is not None:
+            assert a.motor_speeds.tolist() == b.motor_speeds.tolist()  # type: ignore[union-attr]
+    quiet = DisturbanceModel.from_config(DisturbanceConfig(), np.random.default_rng(0))
+    x = rng.normal(size=12)
+    assert quiet.measure_vector(x.tolist()).as_vector().tolist() == x.tolist()
