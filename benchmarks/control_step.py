@@ -22,13 +22,23 @@ measured side by side in one run:
 Figures: medians over rounds of each round's median / 99th percentile, with the range over rounds; ratios
 of medians from the same run.
 Writes ``benchmarks/results/control_step.json``.
+
+``--speed [--base COMMIT]``: the single flight's speed against a base commit's code in the same run
+(``control_step_speed.json``): the base's tree is exported (``git archive``) into a temporary directory and
+the same flights are flown there and here by two worker processes (``benchmarks/_speed_worker.py``), in
+interleaved rounds: a disturbed 20 s cascade helix, the ridge mission's first 60 s (its CBF filter on) and
+the agile set's motor-limit climb with its sidestep, whose control steps are split by whether the attitude
+QP had active constraints; each is also set against the bare ``daqp.solve`` of the same QPs, timed there.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import subprocess
 import sys
+import tempfile
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -167,6 +177,126 @@ def cvxpy_comparison(n_steps: int, rounds: int) -> dict[str, float]:
     return {"mpc_us": float(np.median(daqp_med)), "cvxpy_us": float(np.median(cvx_med)), "max_diff": max_diff}
 
 
+#: The commit ``--speed`` compares against by default: the single flight before its per-step fast paths.
+SPEED_BASE = "55ad712"
+#: The single-flight speed target: the cascade's real-time factor at least this many times the base's.
+TARGET_SPEEDUP = 2.5
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _worker(src: Path, helix_s: float, ridge_s: float) -> subprocess.Popen[str]:
+    """A speed worker on the radarfly of ``src``, prepared and waiting for rounds."""
+    env = {**os.environ, "PYTHONPATH": str(src)}
+    cmd = [sys.executable, str(ROOT / "benchmarks" / "_speed_worker.py"), str(ROOT / "scenarios")]
+    proc = subprocess.Popen(
+        [*cmd, str(helix_s), str(ridge_s)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env
+    )
+    assert proc.stdout is not None
+    ready = json.loads(proc.stdout.readline())
+    print(f"worker ready: {ready['ready']}", flush=True)
+    return proc
+
+
+def _round(proc: subprocess.Popen[str]) -> dict[str, Any]:
+    assert proc.stdin is not None and proc.stdout is not None
+    proc.stdin.write("round\n")
+    proc.stdin.flush()
+    return json.loads(proc.stdout.readline())  # type: ignore[no-any-return]
+
+
+def speed_rounds(base: str, rounds: int, helix_s: float, ridge_s: float) -> dict[str, list[dict[str, Any]]]:
+    """Interleaved rounds of the speed flights on the base commit's code and on this tree's."""
+    out: dict[str, list[dict[str, Any]]] = {"base": [], "head": []}
+    with tempfile.TemporaryDirectory(prefix="radarfly-base-") as tmp:
+        archive = subprocess.run(["git", "archive", base, "src"], cwd=ROOT, capture_output=True, check=True)
+        subprocess.run(["tar", "-x", "-C", tmp], input=archive.stdout, check=True)
+        procs = {
+            "base": _worker(Path(tmp) / "src", helix_s, ridge_s),
+            "head": _worker(ROOT / "src", helix_s, ridge_s),
+        }
+        try:
+            for k in range(rounds):
+                order = ("base", "head") if k % 2 == 0 else ("head", "base")
+                for side in order:
+                    out[side].append(_round(procs[side]))
+                b, h = out["base"][-1], out["head"][-1]
+                print(f"round {k + 1}: helix RTF {b['helix_rtf']:.1f} -> {h['helix_rtf']:.1f}, "
+                      f"ridge {b['ridge_rtf']:.1f} -> {h['ridge_rtf']:.1f}", flush=True)  # fmt: skip
+        finally:
+            for proc in procs.values():
+                proc.communicate("quit\n", timeout=60)
+    return out
+
+
+def speed_section(base: str, rounds: int, helix_s: float, ridge_s: float) -> dict[str, object]:
+    """The ``--speed`` section: real-time factors base vs this tree, step times against DAQP's bare solve."""
+    runs = speed_rounds(base, rounds, helix_s, ridge_s)
+
+    def med(side: str, key: str, i: int | None = None) -> float:
+        vals = [r[key] if i is None else r[key][i] for r in runs[side]]
+        return float(np.median(vals))
+
+    flights = (("helix", f"disturbed cascade helix, {helix_s:g} s"), ("ridge", f"ridge mission, first {ridge_s:g} s"),
+               ("sidestep", "agile motor-limit climb with sidestep, 6 s"))  # fmt: skip
+    rtf_rows, figures = [], {}
+    for key, label in flights:
+        b, h = med("base", f"{key}_rtf"), med("head", f"{key}_rtf")
+        rtf_rows.append([label, round(b, 1), round(h, 1), round(h / b, 2)])
+        figures[f"{key}: RTF base / this tree / ratio"] = [round(b, 1), round(h, 1), round(h / b, 2)]
+    step_rows = []
+    for side in ("base", "head"):
+        daqp_us = med(side, "daqp_us")
+        for key, label in (("sidestep_active", "sidestep, active QP constraints"),
+                           ("sidestep_free", "sidestep, no active constraint"), ("helix_steps", "helix (none active)")):  # fmt: skip
+            m, p99 = med(side, key, 0), med(side, key, 1)
+            n = int(runs[side][0][key][2])
+            step_rows.append(
+                [side, label, n, round(m, 1), round(p99, 1), round(m / daqp_us, 2), round(p99 / daqp_us, 2)]
+            )
+        step_rows.append([side, "bare daqp.solve of the same QPs", "", round(daqp_us, 1), "", 1.0, ""])
+    head = runs["head"]
+    daqp_h = med("head", "daqp_us")
+    figures["helix RTF ratio this tree / base (target >= 2.5)"] = round(
+        med("head", "helix_rtf") / med("base", "helix_rtf"), 2
+    )
+    figures["control step / bare DAQP, active constraints: median, p99"] = [
+        round(med("head", "sidestep_active", 0) / daqp_h, 2),
+        round(med("head", "sidestep_active", 1) / daqp_h, 2),
+    ]
+    figures["control step / bare DAQP, no active constraint: median, p99"] = [
+        round(med("head", "sidestep_free", 0) / daqp_h, 2),
+        round(med("head", "sidestep_free", 1) / daqp_h, 2),
+    ]
+    figures["bare DAQP solve, us (QP size n, rows)"] = f"{daqp_h:.1f} ({head[0]['qp_size']})"
+    figures["sidestep steps with active constraints, %"] = round(100 * head[0]["sidestep_active_share"], 1)
+    figures["position-loop periods per second, helix (2 control steps each)"] = round(
+        med("head", "helix_rtf") / (2 * 0.01), 0
+    )
+    figures["load_1min"] = round(os.getloadavg()[0], 2)  # fmt: skip
+    what = (
+        f"The single flight's speed, this tree against commit {base} (its src exported into a temporary "
+        f"directory), {rounds} interleaved rounds of the same flights in two worker processes; medians over "
+        "rounds. RTF: simulated s / wall s of the closed loop (rf.fly's realtime_factor). Step times: "
+        "ctrl.step as the simulator logs it, on the agile climb split by whether the attitude QP had "
+        "active constraints (DAQP called), as ratios to the median cold daqp.solve of the same QPs timed "
+        f"in the same run. Target: helix RTF >= {TARGET_SPEEDUP:g}x the base's."
+    )
+    return section(
+        "speed",
+        "Single-flight speed against the base code",
+        what,
+        tables=[
+            table(["flight", "RTF base", "RTF this tree", "ratio"], rtf_rows, title="Real-time factor"),
+            table(
+                ["code", "steps", "n", "median us", "p99 us", "median / DAQP", "p99 / DAQP"],
+                step_rows,
+                title="Cascade control step against the bare DAQP solve",
+            ),  # fmt: skip
+        ],
+        figures=figures,
+    )
+
+
 def main(argv: list[str] | None = None) -> None:
     """Measure, print, and write ``benchmarks/results/control_step.json``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -175,7 +305,17 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--cvxpy-steps", type=int, default=1000, help="QPs replayed through cvxpy")
     parser.add_argument("--replays", type=int, default=15, help="replays of the load-robust figure")
     parser.add_argument("--no-write", action="store_true", help="print only")
+    parser.add_argument("--speed", action="store_true", help="only the speed section against --base")
+    parser.add_argument("--base", default=SPEED_BASE, help="the commit --speed compares against")
+    parser.add_argument("--helix", type=float, default=20.0, help="--speed: the helix's simulated s")
+    parser.add_argument("--ridge", type=float, default=60.0, help="--speed: the ridge flight's simulated s")
     args = parser.parse_args(argv)
+    if args.speed:
+        sec = speed_section(args.base, args.rounds, args.helix, args.ridge)
+        print(json.dumps(sec, indent=1))
+        if not args.no_write:
+            write_results("control_step_speed", [sec])
+        return
 
     flights = fly_rounds(args.rounds, args.duration)
     # the motor model on (12-state attitude model, thrust lead): plant and model at motor_tau = LAG_TAU
