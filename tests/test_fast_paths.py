@@ -1,14 +1,18 @@
 """The per-step fast paths of a flight equal their readable specifications bitwise: the unrolled RK4 kernel
 (:func:`radarfly.vehicle.rk4_step`) against :func:`radarfly.vehicle.plant.rk4_reference`, and the
-disturbance's float forms (``external_terms``, ``measure_vector``) against ``external`` and ``measure``."""
+disturbance's float forms (``external_terms``, ``measure_vector``) against ``external`` and ``measure``, the
+helix's ``sample_many`` against its ``sample``, and the attitude QP's bounds against their definition."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+from radarfly.control.mpc.config import MPCConfig
+from radarfly.control.mpc.fast import FastQP
 from radarfly.scenario import DisturbanceConfig
 from radarfly.sim.disturbance import DisturbanceModel
+from radarfly.sim.references import Helix
 from radarfly.vehicle import ExternalInput, Quadrotor, QuadState, VehicleParams, rk4_step
 from radarfly.vehicle.plant import rk4_reference
 
@@ -90,3 +94,33 @@ def test_measure_vector_is_measure_bitwise() -> None:
     quiet = DisturbanceModel.from_config(DisturbanceConfig(), np.random.default_rng(0))
     x = rng.normal(size=12)
     assert quiet.measure_vector(x.tolist()).as_vector().tolist() == x.tolist()
+
+
+@pytest.mark.parametrize("yaw", ["velocity", "fixed"])
+def test_helix_sample_many_is_sample_bitwise(yaw: str) -> None:
+    helix = Helix(radius=7.0, speed=2.5, climb_rate=-0.3, phase=0.4, duration=9.0, yaw=yaw, yaw_fixed=0.2)  # type: ignore[arg-type]
+    ts = np.concatenate([[-1.0], np.linspace(0.0, 9.0, 901), [9.0, 12.0]])
+    pos, vel, acc, yaws, rates = helix.sample_many(ts)
+    for k, t in enumerate(ts.tolist()):
+        ref = helix.sample(t)
+        assert pos[k].tolist() == ref.pos.tolist()
+        assert vel[k].tolist() == ref.vel.tolist()
+        assert acc[k].tolist() == ref.acc.tolist()
+        assert (yaws[k], rates[k]) == (ref.yaw, ref.yaw_rate)
+
+
+@pytest.mark.parametrize("constraint", ["motors", "box"])
+def test_qp_bounds_are_the_rows_offset_by_the_previous_input(constraint: str) -> None:
+    # DAQP's bounds of A dU: per step of the horizon, the moment rows' bounds less T u_prev (in floats)
+    fast = FastQP(VehicleParams(), MPCConfig(moment_constraint=constraint))  # type: ignore[arg-type]
+    fast.u_prev = (0.011, -0.007, 0.0023)
+    lower, upper, _ = fast._bounds(6.5)
+    fast._write_bounds(lower, upper)
+    offsets = fast.moment_rows @ np.array(fast.u_prev)
+    n, nd = fast.horizon, 3 * fast.horizon
+    np.testing.assert_allclose(
+        fast._bounds_upper[nd:], np.tile(np.array(upper) - offsets, n), rtol=0, atol=1e-15
+    )
+    np.testing.assert_allclose(
+        fast._bounds_lower[nd:], np.tile(np.array(lower) - offsets, n), rtol=0, atol=1e-15
+    )

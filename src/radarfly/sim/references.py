@@ -26,7 +26,7 @@ from radarfly.interfaces import Reference
 from radarfly.vehicle import QuadState, VehicleParams
 
 if TYPE_CHECKING:
-    from radarfly.interfaces import TrajectoryLike
+    from radarfly.interfaces import Samples, TrajectoryLike
 
 YawMode = Literal["velocity", "fixed"]
 
@@ -130,6 +130,39 @@ class Helix:
         else:
             yaw, rate = self.yaw_fixed, 0.0
         return Reference(pos, vel, acc, yaw, rate)
+
+    def sample_many(self, ts: np.ndarray) -> Samples:
+        """:meth:`sample` at each time of ``ts`` (s): positions, velocities, accelerations (n, 3), yaw, rate.
+
+        The same expressions per time, in floats (equal to :meth:`sample` bitwise, tested), stacked once.
+        """
+        r, w, phase, climb, end = (
+            self.radius,
+            self.speed / self.radius,
+            self.phase,
+            self.climb_rate,
+            self.duration,
+        )
+        cx, cy, cz = self.centre
+        fixed = self.yaw != "velocity"
+        half_pi = 0.5 * math.pi
+        rows: list[tuple[float, ...]] = []
+        for t_raw in np.asarray(ts, dtype=float).reshape(-1).tolist():
+            t = min(max(t_raw, 0.0), end)
+            ang = w * t + phase
+            c, s = math.cos(ang), math.sin(ang)
+            moving = t < end
+            yaw, rate = (self.yaw_fixed, 0.0) if fixed else (ang + half_pi, w if moving else 0.0)
+            if moving:
+                rows.append((cx + r * c, cy + r * s, cz + climb * t, -r * w * s, r * w * c, climb,
+                             -r * w * w * c, -r * w * w * s, 0.0, yaw, rate))  # fmt: skip
+            else:
+                rows.append((cx + r * c, cy + r * s, cz + climb * t, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, yaw, rate))
+        data = np.array(rows, dtype=float).reshape(-1, 11)
+        pos, vel, acc, yaw_col, rate_col = (
+            data[:, a:b].copy() for a, b in ((0, 3), (3, 6), (6, 9), (9, 10), (10, 11))
+        )
+        return pos, vel, acc, yaw_col.reshape(-1), rate_col.reshape(-1)
 
     def initial_state(self, params: VehicleParams) -> QuadState:
         """On the helix at t = 0 with its velocity, trimmed attitude and yaw rate."""

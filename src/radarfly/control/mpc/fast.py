@@ -243,6 +243,8 @@ class FastQP:
         n_rows = rows.shape[0]
         self._bounds_upper = np.concatenate([np.tile(du_max, n), np.zeros(n * n_rows)])
         self._bounds_lower = -self._bounds_upper
+        self._upper_rows = self._bounds_upper[3 * n :].reshape(n, n_rows)
+        self._lower_rows = self._bounds_lower[3 * n :].reshape(n, n_rows)
         self._sense = np.zeros(3 * n + self._a_ineq.shape[0], dtype=np.int32)
         self._precompute_check(du_max)
         shift = np.minimum(np.arange(n) + 1, n - 1)
@@ -636,9 +638,9 @@ class FastQP:
         # in floats (a numpy call costs more than these few products): T u_prev per moment row, tiled over N
         u0, u1, u2 = self.u_prev
         offsets = [r0 * u0 + r1 * u1 + r2 * u2 for r0, r1, r2 in self._rows_floats]
-        nd, n = self._n_du, self.horizon
-        self._bounds_upper[nd:] = [b - o for b, o in zip(upper, offsets, strict=True)] * n
-        self._bounds_lower[nd:] = [b - o for b, o in zip(lower, offsets, strict=True)] * n
+        # one row per step of the horizon (views of the bounds' row blocks): the rows broadcast over N
+        self._upper_rows[:] = [b - o for b, o in zip(upper, offsets, strict=True)]
+        self._lower_rows[:] = [b - o for b, o in zip(lower, offsets, strict=True)]
 
     def _bounds(self, thrust: float) -> tuple[tuple[float, ...], tuple[float, ...], float]:
         """The bounds of ``moment_rows @ u`` per row for thrust U1 (N), and the thrust they describe.
