@@ -1,7 +1,8 @@
 """The per-step fast paths of a flight equal their readable specifications bitwise: the unrolled RK4 kernel
 (:func:`radarfly.vehicle.rk4_step`) against :func:`radarfly.vehicle.plant.rk4_reference`, and the
 disturbance's float forms (``external_terms``, ``measure_vector``) against ``external`` and ``measure``, the
-helix's ``sample_many`` against its ``sample``, and the attitude QP's bounds against their definition."""
+helix's ``sample_many`` against its ``sample``, the attitude QP's bounds against their definition and the
+hills' height at one point against their array evaluation."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ from radarfly.sim.disturbance import DisturbanceModel
 from radarfly.sim.references import Helix
 from radarfly.vehicle import ExternalInput, Quadrotor, QuadState, VehicleParams, rk4_step
 from radarfly.vehicle.plant import rk4_reference
+from radarfly.world.terrain import _Hills
 
 #: Every disturbance on, one noise level zero (its components must pass through unchanged, as in numpy).
 ALL_ON = DisturbanceConfig(
@@ -124,3 +126,23 @@ def test_qp_bounds_are_the_rows_offset_by_the_previous_input(constraint: str) ->
     np.testing.assert_allclose(
         fast._bounds_lower[nd:], np.tile(np.array(lower) - offsets, n), rtol=0, atol=1e-15
     )
+
+
+def test_hills_height_at_one_point_is_the_array_evaluation_bitwise() -> None:
+    rng = np.random.default_rng(11)
+    hills = np.column_stack(
+        [
+            rng.uniform(-500, 500, 7),
+            rng.uniform(-500, 500, 7),
+            rng.uniform(10, 90, 7),
+            rng.uniform(20, 200, 7),
+        ]
+    )
+    surface = _Hills(hills, 3.0)
+    pts = rng.uniform(-800, 800, (3000, 2))
+    many = surface.height(pts[:, 0], pts[:, 1])
+    for (x, y), h in zip(pts.tolist(), many.tolist(), strict=True):
+        assert float(surface.height(x, y)) == h  # type: ignore[arg-type]
+    # a hand value: one hill of 50 m, sigma 100 m, at 100 m from its top
+    one = _Hills(np.array([[0.0, 0.0, 50.0, 100.0]]), 2.0)
+    assert float(one.height(100.0, 0.0)) == pytest.approx(2.0 + 50.0 * np.exp(-0.5), rel=1e-15)  # type: ignore[arg-type]

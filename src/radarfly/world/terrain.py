@@ -69,6 +69,10 @@ class _Hills:
     def __init__(self, hills: np.ndarray, base: float) -> None:
         self.hills = hills  # (K, 4): x0, y0, height, sigma
         self.base = float(base)
+        # the columns and 2 sigma^2 per hill, for one point at a time (the simulator's terrain check)
+        cols = np.asarray(hills, dtype=float).reshape(-1, 4).T
+        self._x0, self._y0, self._h = cols[0].copy(), cols[1].copy(), cols[2].copy()
+        self._two_s2 = 2.0 * cols[3] * cols[3]
 
     def _bumps(
         self, x: np.ndarray, y: np.ndarray
@@ -82,6 +86,8 @@ class _Hills:
         # The operations of _bumps (same order, same rounding: bit for bit) in two reused buffers, which
         # halves the time of the large evaluations the horizon tables make.
         shape = np.broadcast(x, y).shape
+        if not shape:
+            return self._point_height(x, y)
         out = np.full(shape, self.base)
         t1, t2 = np.empty(shape), np.empty(shape)
         for x0, y0, h, s in self.hills:
@@ -96,6 +102,22 @@ class _Hills:
             t1 *= h
             out += t1
         return out
+
+    def _point_height(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
+        """:meth:`height` at one point: the same operations on all hills at once, summed in hill order."""
+        t1 = x - self._x0
+        t1 *= t1
+        t2 = y - self._y0
+        t2 *= t2
+        t1 += t2
+        t1 /= self._two_s2
+        np.negative(t1, out=t1)
+        np.exp(t1, out=t1)
+        t1 *= self._h
+        out = self.base
+        for bump in t1.tolist():
+            out += bump
+        return np.array(out)
 
     def gradient(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         shape = np.broadcast(x, y).shape
