@@ -1,8 +1,9 @@
-"""The per-step fast paths of a flight equal their readable specifications bitwise: the unrolled RK4 kernel
-(:func:`radarfly.vehicle.rk4_step`) against :func:`radarfly.vehicle.plant.rk4_reference`, and the
-disturbance's float forms (``external_terms``, ``measure_vector``) against ``external`` and ``measure``, the
-helix's ``sample_many`` against its ``sample``, the attitude QP's bounds against their definition and the
-hills' height at one point against their array evaluation."""
+"""The per-step fast paths of a flight equal their readable specifications: the unrolled RK4 kernel
+(:func:`radarfly.vehicle.rk4_step`) against :func:`radarfly.vehicle.plant.rk4_reference` to round-off (its
+inertial-frame Newton's law checked against the body-frame derivative); bitwise, the disturbance's float
+forms (``external_terms``, ``measure_vector``) against ``external`` and ``measure``, the helix's
+``sample_many`` against its ``sample`` and the hills' height at one point against their array evaluation;
+and the attitude QP's bounds against their definition."""
 
 from __future__ import annotations
 
@@ -14,7 +15,15 @@ from radarfly.control.mpc.fast import FastQP
 from radarfly.scenario import DisturbanceConfig
 from radarfly.sim.disturbance import DisturbanceModel
 from radarfly.sim.references import Helix
-from radarfly.vehicle import ExternalInput, Quadrotor, QuadState, VehicleParams, rk4_step
+from radarfly.vehicle import (
+    ExternalInput,
+    Quadrotor,
+    QuadState,
+    VehicleParams,
+    derivative,
+    rk4_step,
+    rotation_matrix,
+)
 from radarfly.vehicle.plant import rk4_reference
 from radarfly.world.terrain import _Hills
 
@@ -44,13 +53,31 @@ def _random_case(
 
 
 @pytest.mark.parametrize("frame", ["+", "x"])
-def test_rk4_kernel_equals_the_readable_step_bitwise(frame: str) -> None:
+def test_rk4_kernel_equals_the_readable_step(frame: str) -> None:
     rng = np.random.default_rng(7)
     p = VehicleParams(frame=frame)  # type: ignore[arg-type]
     for _ in range(500):
         x, w, ext = _random_case(rng, p)
         for dt in (0.005, 0.0025, 0.01):
-            assert rk4_step(x, w, dt, params=p, ext=ext) == rk4_reference(x, w, dt, params=p, ext=ext)
+            fast = rk4_step(x, w, dt, params=p, ext=ext)
+            np.testing.assert_allclose(
+                fast, rk4_reference(x, w, dt, params=p, ext=ext), rtol=1e-13, atol=1e-12
+            )
+
+
+def test_inertial_acceleration_is_newtons_law() -> None:
+    # the readable body-frame derivative gives vel' = R e3 U1/m - g e3 + (force - drag (vel - wind)) / m
+    rng = np.random.default_rng(9)
+    p = VehicleParams(frame="x")
+    for _ in range(300):
+        x, w, ext = _random_case(rng, p)
+        acc = np.array(derivative(x, w, params=p, ext=ext))[3:6]
+        u1 = p.ct * float(np.sum(np.square(w)))
+        force = np.array(ext.force) - np.array(ext.drag) * (np.array(x[3:6]) - np.array(ext.wind))
+        law = (
+            rotation_matrix(np.array(x[6:9]))[:, 2] * u1 / p.mass - np.array([0.0, 0.0, p.g]) + force / p.mass
+        )
+        np.testing.assert_allclose(acc, law, rtol=1e-12, atol=1e-12)
 
 
 @pytest.mark.parametrize("tau", [0.0, 0.03])
@@ -67,7 +94,9 @@ def test_step_floats_equals_step_lists(tau: float) -> None:
         xn, _ = quad.step_lists(x, w, 0.005, ext, motors)
         if tau == 0.0:
             clamped = np.clip(w, p.omega_min, p.omega_max).tolist()
-            assert xn == rk4_reference(x, clamped, 0.005, params=p, ext=ext)
+            np.testing.assert_allclose(
+                xn, rk4_reference(x, clamped, 0.005, params=p, ext=ext), rtol=1e-12, atol=1e-12
+            )
 
 
 def test_external_terms_are_external_bitwise() -> None:

@@ -12,8 +12,10 @@ The model is the paper's (section II), with the typos corrected as listed in ``d
 
 The integrated state is inertial ``[pos, vel, euler, omega]`` (the public :class:`QuadState`); the derivative
 is computed through the body-frame equations: ``vel' = R (v_b' + omega x v_b)``, ``v_b = R^T vel``, which is
-the same physics written where the paper writes it. Scalars are plain Python floats on purpose: for 12 states
-``math`` is several times faster than small numpy arrays, and the plant runs at hundreds of Hz.
+the same physics written where the paper writes it (:func:`rk4_step`'s kernel, the simulator's plant step,
+writes the translational part as Newton's law in the inertial frame: the same to round-off). Scalars are
+plain Python floats on purpose: for 12 states ``math`` is several times faster than small numpy arrays, and
+the plant runs at hundreds of Hz.
 """
 
 from __future__ import annotations
@@ -474,8 +476,8 @@ def rk4_step(
 ) -> list[float]:
     """One classical Runge-Kutta step of :func:`derivative` with inputs held over ``dt``.
 
-    :func:`rk4_reference` (the readable form) computed by the unrolled kernel ``_rk4``, equal to it bitwise
-    (tested): the same operations in the same order, without the per-stage lists.
+    :func:`rk4_reference` (the readable form) computed by the unrolled kernel ``_rk4``; equal to it to
+    round-off (tested to 1e-12): the kernel writes the translational part in the inertial frame.
     """
     consts = _plant_constants(params)
     return _rk4(x, _motor_terms(w, consts), consts, _external_terms(ext), dt)
@@ -504,10 +506,13 @@ def _rk4(
     ext: tuple[float, ...],
     dt: float,
 ) -> list[float]:
-    """:func:`rk4_reference` unrolled: the derivative of :func:`_state_derivative` on the 9 states it reads.
+    """:func:`rk4_reference` unrolled, each stage on the 9 states the derivative reads (vel, euler, omega).
 
-    The derivative of the position is the velocity, so each stage evaluates ``_accelerations`` (the rest of
-    :func:`_state_derivative`, the same expressions in the same order) on (vel, euler, omega) only.
+    The derivative of the position is the velocity. The velocity's is Newton's law in the inertial frame,
+    ``vel' = R e3 U1 / m - g e3 + (force - drag (vel - wind)) / m``: what the body-frame equations of
+    :func:`_state_derivative` give, ``R (v_b' + omega x v_b)``, once ``R R^T = I`` and the cancelling
+    ``omega x v_b`` terms are taken out (so only R's last column is needed). The Euler kinematics and the
+    rotational equations (5)-(7) are :func:`_state_derivative`'s expressions. The two agree to round-off.
     """
     x0, x1, x2, x3, x4, x5, x6, x7, x8, x9, x10, x11 = x
     u1, u2, u3, u4, big_omega = motor
@@ -522,26 +527,12 @@ def _rk4(
         cf, sf = cos(phi), sin(phi)
         cth, sth = cos(theta), sin(theta)
         cp, sp = cos(psi), sin(psi)
-        r11, r12, r13 = cp * cth, cp * sth * sf - sp * cf, cp * sth * cf + sp * sf
-        r21, r22, r23 = sp * cth, sp * sth * sf + cp * cf, sp * sth * cf - cp * sf
-        r31, r32, r33 = -sth, cth * sf, cth * cf
-        ub = r11 * vx + r21 * vy + r31 * vz
-        vb = r12 * vx + r22 * vy + r32 * vz
-        wb = r13 * vx + r23 * vy + r33 * vz
-        ex = fx - dx * (vx - wx)
-        ey = fy - dy * (vy - wy)
-        ez = fz - dz * (vz - wz)
-        fbx = (r11 * ex + r21 * ey + r31 * ez) / m
-        fby = (r12 * ex + r22 * ey + r32 * ez) / m
-        fbz = (r13 * ex + r23 * ey + r33 * ez) / m
-        ax_b = vb * r - wb * q + g * sth + fbx + (q * wb - r * vb)
-        ay_b = wb * p - ub * r - g * cth * sf + fby + (r * ub - p * wb)
-        az_b = ub * q - vb * p - g * cth * cf + u1m + fbz + (p * vb - q * ub)
+        # R e3 (the thrust's direction): R's last column
         yaw_part = sf * q + cf * r
         return (
-            r11 * ax_b + r12 * ay_b + r13 * az_b,
-            r21 * ax_b + r22 * ay_b + r23 * az_b,
-            r31 * ax_b + r32 * ay_b + r33 * az_b,
+            (cp * sth * cf + sp * sf) * u1m + (fx - dx * (vx - wx)) / m,
+            (sp * sth * cf - cp * sf) * u1m + (fy - dy * (vy - wy)) / m,
+            cth * cf * u1m - g + (fz - dz * (vz - wz)) / m,
             p + yaw_part * (sth / cth),
             cf * q - sf * r,
             yaw_part / cth,
