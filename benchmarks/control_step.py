@@ -228,6 +228,89 @@ def speed_rounds(base: str, rounds: int, helix_s: float, ridge_s: float) -> dict
     return out
 
 
+def step_parts() -> list[list[object]]:
+    """Where a control step's time goes on this tree: the pieces of the cascade's helix flight, each the
+    minimum over repeats of its mean time (us, robust to a shared machine), with its calls per step."""
+    import time
+    import timeit
+
+    import daqp
+
+    from radarfly.scenario import DisturbanceConfig
+    from radarfly.sim.disturbance import DisturbanceModel
+    from radarfly.vehicle import Quadrotor
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from _speed_worker import ALL_ON
+
+    params = VehicleParams()
+    ctrl = make_controller("lpv-mpc-itasmc", params)
+    rec: list[tuple[float, Any, Any]] = []
+    calls: list[tuple[Any, Any, dict[str, Any]]] = []
+    inner, mpc_step = ctrl.step, ctrl.mpc.step
+
+    def keep(t: float, s: Any, r: Any) -> Any:
+        rec.append((t, s, r))
+        return inner(t, s, r)
+
+    def keep_mpc(state: Any, ref: Any, **kw: Any) -> Any:
+        calls.append((state, ref, kw))
+        return mpc_step(state, ref, **kw)
+
+    ctrl.step, ctrl.mpc.step = keep, keep_mpc  # type: ignore[method-assign]
+    simulate(ctrl, Helix(duration=5.0), params=params)
+    ctrl.step, ctrl.mpc.step = inner, mpc_step  # type: ignore[method-assign]
+
+    def best(fn: Any, number: int = 100) -> float:  # short repeats: one is often left alone by the others
+        return min(timeit.repeat(fn, number=number, repeat=31)) / number * 1e6
+
+    times = np.full((15, len(rec)), np.inf)
+    clock = time.perf_counter
+    for k in range(15):
+        ctrl.reset()
+        for i, (t, s, r) in enumerate(rec):
+            t0 = clock()
+            ctrl.step(t, s, r)
+            times[k, i] = clock() - t0
+    per_step = times.min(axis=0) * 1e6
+    mpc, fast = ctrl.mpc, ctrl.mpc.fast
+    state, ref, kw = calls[len(calls) // 2]
+    roll, pitch, yaw = ref
+    args = (state, roll, pitch, yaw, kw["yaw_rate"], kw["thrust"], kw["big_omega"])
+    data = mpc._ramp(*args)
+    quad = Quadrotor(params)
+    x, w = state.as_vector().tolist(), [params.hover_speed] * 4
+    dist = DisturbanceModel.from_config(DisturbanceConfig(**ALL_ON), np.random.default_rng(0))
+    terms = dist.external_terms(0.0, 0.005)
+    mpc._daqp(data[2], data[3])  # DAQP's buffers of this step
+    qp = (
+        fast._hess.copy(),
+        fast._lin.copy(),
+        fast._a_ineq,
+        fast._bounds_upper.copy(),
+        fast._bounds_lower.copy(),
+    )
+    sense = fast._sense.copy()
+    small, four = np.zeros((9, 9)), [1.0, 2.0, 3.0, 4.0]
+    rows: list[list[object]] = []
+    pieces: list[tuple[str, float, float]] = [
+        ("cascade step with the position loop (replay)", float(np.median(per_step[0::2])), 0.5),
+        ("cascade step without it (replay)", float(np.median(per_step[1::2])), 0.5),
+        ("  MPC: model, ZOH, condensed QP (_ramp)", best(lambda: mpc._ramp(*args)), 1),
+        ("  MPC: unconstrained solve + row check", best(lambda: mpc._unconstrained(data[2], data[3])), 1),
+        ("  position loop (IT-ASMC + inversion)", best(lambda: ctrl._outer(0.0, state, rec[0][2])), 0.5),
+        ("plant sub-step, RK4 (step_floats)", best(lambda: quad.step_floats(x, w, 0.005, terms)), 2),
+        ("gust and wind (external_terms)", best(lambda: dist.external_terms(0.0, 0.005)), 2),
+        ("measurement noise + QuadState (measure_vector)", best(lambda: dist.measure_vector(x)), 1),
+        ("numpy: one 9x9 @ 9x9 ndarray.dot(out=)", best(lambda: small.dot(small, out=small)), 0),
+        ("numpy: np.array of 4 floats", best(lambda: np.array(four)), 0),
+        ("bare daqp.solve of one step's QP", best(lambda: daqp.solve(*qp, sense)), 0),
+    ]
+    for label, us, n in pieces:
+        rows.append([label, round(us, 2), n, round(us * n, 2) if n else ""])
+    return rows
+
+
 def speed_section(base: str, rounds: int, helix_s: float, ridge_s: float) -> dict[str, object]:
     """The ``--speed`` section: real-time factors base vs this tree, step times against DAQP's bare solve."""
     runs = speed_rounds(base, rounds, helix_s, ridge_s)
@@ -291,7 +374,12 @@ def speed_section(base: str, rounds: int, helix_s: float, ridge_s: float) -> dic
                 ["code", "steps", "n", "median us", "p99 us", "median / DAQP", "p99 / DAQP"],
                 step_rows,
                 title="Cascade control step against the bare DAQP solve",
-            ),  # fmt: skip
+            ),
+            table(
+                ["piece", "us per call", "calls per control step", "us per control step"],
+                step_parts(),
+                title="Where a control step's time goes (this tree, helix; best of 15 replays / 31 repeats)",
+            ),
         ],
         figures=figures,
     )
