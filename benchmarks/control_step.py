@@ -321,11 +321,18 @@ def speed_section(base: str, rounds: int, helix_s: float, ridge_s: float) -> dic
 
     flights = (("helix", f"disturbed cascade helix, {helix_s:g} s"), ("ridge", f"ridge mission, first {ridge_s:g} s"),
                ("sidestep", "agile motor-limit climb with sidestep, 6 s"))  # fmt: skip
+
+    def paired(
+        key: str,
+    ) -> float:  # the median of the rounds' ratios: each round's two flights ran back to back
+        pairs = zip(runs["head"], runs["base"], strict=True)
+        return float(np.median([h[key] / b[key] for h, b in pairs]))
+
     rtf_rows, figures = [], {}
     for key, label in flights:
-        b, h = med("base", f"{key}_rtf"), med("head", f"{key}_rtf")
-        rtf_rows.append([label, round(b, 1), round(h, 1), round(h / b, 2)])
-        figures[f"{key}: RTF base / this tree / ratio"] = [round(b, 1), round(h, 1), round(h / b, 2)]
+        b, h, ratio = med("base", f"{key}_rtf"), med("head", f"{key}_rtf"), paired(f"{key}_rtf")
+        rtf_rows.append([label, round(b, 1), round(h, 1), round(h / b, 2), round(ratio, 2)])
+        figures[f"{key}: RTF base / this tree / paired ratio"] = [round(b, 1), round(h, 1), round(ratio, 2)]
     step_rows = []
     for side in ("base", "head"):
         daqp_us = med(side, "daqp_us")
@@ -339,9 +346,7 @@ def speed_section(base: str, rounds: int, helix_s: float, ridge_s: float) -> dic
         step_rows.append([side, "bare daqp.solve of the same QPs", "", round(daqp_us, 1), "", 1.0, ""])
     head = runs["head"]
     daqp_h = med("head", "daqp_us")
-    figures["helix RTF ratio this tree / base (target >= 2.5)"] = round(
-        med("head", "helix_rtf") / med("base", "helix_rtf"), 2
-    )
+    figures["helix RTF ratio this tree / base, paired (target >= 2.5)"] = round(paired("helix_rtf"), 2)
     figures["control step / bare DAQP, active constraints: median, p99"] = [
         round(med("head", "sidestep_active", 0) / daqp_h, 2),
         round(med("head", "sidestep_active", 1) / daqp_h, 2),
@@ -359,7 +364,8 @@ def speed_section(base: str, rounds: int, helix_s: float, ridge_s: float) -> dic
     what = (
         f"The single flight's speed, this tree against commit {base} (its src exported into a temporary "
         f"directory), {rounds} interleaved rounds of the same flights in two worker processes; medians over "
-        "rounds. RTF: simulated s / wall s of the closed loop (rf.fly's realtime_factor). Step times: "
+        "rounds (and of each round's ratio, its two flights back to back). RTF: simulated s / wall s of "
+        "the closed loop (rf.fly's realtime_factor). Step times: "
         "ctrl.step as the simulator logs it, on the agile climb split by whether the attitude QP had "
         "active constraints (DAQP called), as ratios to the median cold daqp.solve of the same QPs timed "
         f"in the same run. Target: helix RTF >= {TARGET_SPEEDUP:g}x the base's."
@@ -369,7 +375,11 @@ def speed_section(base: str, rounds: int, helix_s: float, ridge_s: float) -> dic
         "Single-flight speed against the base code",
         what,
         tables=[
-            table(["flight", "RTF base", "RTF this tree", "ratio"], rtf_rows, title="Real-time factor"),
+            table(
+                ["flight", "RTF base", "RTF this tree", "ratio of medians", "median of round ratios"],
+                rtf_rows,
+                title="Real-time factor",
+            ),
             table(
                 ["code", "steps", "n", "median us", "p99 us", "median / DAQP", "p99 / DAQP"],
                 step_rows,
