@@ -178,8 +178,13 @@ class _BatchBase:
         """One control step of every row, from the measured states and the references as objects."""
         return self.step_arrays(t, stack_states(meas), stack_references(refs))
 
-    def step_arrays(self, t: float, x: np.ndarray, ref: Sequence[np.ndarray]) -> BatchOutput:
-        """One control step: measured states ``x`` (B, 12), ``ref`` as :func:`stack_references` gives."""
+    def step_arrays(
+        self, t: float, x: np.ndarray, ref: Sequence[np.ndarray], motors: np.ndarray | None = None
+    ) -> BatchOutput:
+        """One control step: measured states ``x`` (B, 12), ``ref`` as :func:`stack_references` gives.
+
+        ``motors`` (B, 4): the rotor speeds the measured states carry (NaN rows: none; None: none at all).
+        """
         raise NotImplementedError
 
     def _filter(self, t: float, x: np.ndarray, v: np.ndarray, errors: dict[int, Exception]) -> None:
@@ -291,8 +296,10 @@ class BatchPID(_BatchBase):
         self.held = np.column_stack([u1, phi_r, theta_r, yaw_r])
         self.v = v
 
-    def step_arrays(self, t: float, x: np.ndarray, ref: Sequence[np.ndarray]) -> BatchOutput:
-        """One control step of every row (:meth:`PIDController.step`)."""
+    def step_arrays(
+        self, t: float, x: np.ndarray, ref: Sequence[np.ndarray], motors: np.ndarray | None = None
+    ) -> BatchOutput:
+        """One control step of every row (:meth:`PIDController.step`; ``motors`` unused)."""
         st = _stack(x, ref)
         errors: dict[int, Exception] = {}
         if self._k % self.outer_divisor == 0:
@@ -353,8 +360,10 @@ class BatchLQR(_BatchBase):
         self.acting, self.z = self.acting[rows], self.z[rows]
         self.freeze = self.freeze[rows]
 
-    def step_arrays(self, t: float, x: np.ndarray, ref: Sequence[np.ndarray]) -> BatchOutput:
-        """One control step of every row (:meth:`LQRController.step`)."""
+    def step_arrays(
+        self, t: float, x: np.ndarray, ref: Sequence[np.ndarray], motors: np.ndarray | None = None
+    ) -> BatchOutput:
+        """One control step of every row (:meth:`LQRController.step`; ``motors`` unused)."""
         pos, vel, euler, omega, rpos, rvel, racc, ryaw, rrate = _stack(x, ref)
         errors: dict[int, Exception] = {}
         kx, ky, kz, kyaw = self.kx, self.ky, self.kz, self.kyaw

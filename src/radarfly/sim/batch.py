@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from radarfly.control.batch import BatchOutput, batched_controller, stack_references
+from radarfly.control.batch_cascade import batched_cascade
 from radarfly.errors import FlightError
 from radarfly.interfaces import Reference
 from radarfly.sim.flightlog import FlightLog, FlightResult
@@ -491,7 +492,10 @@ def _guard(f: _Flight, x: np.ndarray, k: int, t_next: float) -> str | None:
 
 def _fly_batch(flights: list[_Flight]) -> None:
     """Fly ``flights`` (one lockstep group) together; each ends with its status, rows and wall time."""
-    batched = batched_controller([f.ctrl for f in flights])
+    ctrls = [f.ctrl for f in flights]
+    batched = batched_controller(ctrls)
+    if batched is None:
+        batched = batched_cascade(ctrls)
     if batched is not None:
         _fly_arrays(flights, batched)
         return
@@ -769,8 +773,9 @@ def _fly_arrays(flights: list[_Flight], batched: Any) -> None:
                         m = QuadState.from_vector(xm[i], None if plant.motors is None else plant.motors[i])
                         f.replanning.poll(k, t, f.initial if k == 0 else m, f.feed)  # type: ignore[arg-type]
             ref = _references(rows, k, t)
+            motors = plant.motors if k else _initial_motors(rows)
             t0 = perf()
-            out = batched.step_arrays(t, xm, ref)
+            out = batched.step_arrays(t, xm, ref, motors)
             share = (perf() - t0) / len(rows)
             if out.errors:
                 for i, err in out.errors.items():
@@ -799,6 +804,12 @@ def _fly_arrays(flights: list[_Flight], batched: Any) -> None:
         f.k_done = int(rec.n[c])
         f.wall = wall / len(flights)
         f.arrays = True
+
+
+def _initial_motors(rows: list[_Flight]) -> np.ndarray:
+    """The rotor speeds the initial states carry, (B, 4) (NaN rows: none)."""
+    nan = np.full(4, np.nan)
+    return np.array([nan if f.initial.motor_speeds is None else f.initial.motor_speeds for f in rows])
 
 
 def _rows_of(out: Any, ok: np.ndarray) -> Any:

@@ -1,0 +1,307 @@
+"""The attitude MPC of B flights as arrays: the LPV model, its discretisation and the condensed QP (20).
+
+:class:`radarfly.control.mpc.AttitudeMPC` (with :class:`~radarfly.control.mpc.fast.FastQP`) is the
+specification. :class:`BatchAttitudeMPC` steps B such controllers with the cascade's reference form (roll
+and pitch held, the yaw previewed as a ramp): the scheduled model ``A~(sigma)`` of every row, the
+horizon's powers and the condensation into ``H``, ``f`` are stacked array products on the constants of the
+first controller (the batch's controllers must share them: :func:`shares_constants`). Every row's
+unconstrained optimum ``-H^-1 f`` is one batched solve and its feasibility one product with the check
+matrix of :meth:`FastQP._precompute_check`. A row whose optimum violates a constraint (or is not finite)
+is stepped by its own controller object, as the single flight steps it: its assembly, DAQP with its warm
+start, its fallback and its infeasibility count. The series order of a step is the largest the rows need
+(each row's own order is already exact to the unit roundoff), and a row beyond the series' norm limit
+takes its controller's expm. The results equal the single controllers' to roundoff (tested to 1e-9).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+from radarfly.control.mpc.controller import AttitudeMPC
+from radarfly.control.mpc.discretise import ORDER_LIMITS, SERIES_NORM_LIMIT
+from radarfly.control.mpc.model import N_INPUT
+from radarfly.vehicle import QuadState
+
+_SQRT3 = math.sqrt(3.0)
+
+
+def _constants(mpc: AttitudeMPC) -> tuple[object, ...]:
+    """What the batched step takes from the first controller: equal on every row of a batch."""
+    f = mpc.fast
+    return (
+        f.horizon, f.n_aug, f._lag, f.dt, f._zoh, f._exact, f._trim_target, f._motors, f._inertia_c,
+        f._inv_inertia, f._inertia, f._motor_set, f._box, mpc._acting_alpha, len(f._series),
+    )  # fmt: skip
+
+
+def shares_constants(mpcs: Sequence[AttitudeMPC]) -> bool:
+    """Whether the controllers share every constant of the batched step (the same model and QP)."""
+    f0 = mpcs[0].fast
+    c0 = _constants(mpcs[0])
+    for m in mpcs[1:]:
+        f = m.fast
+        if _constants(m) != c0:
+            return False
+        for a, b in ((f._w_sqrt, f0._w_sqrt), (f._check, f0._check), (f._ef, f0._ef)):
+            if a.shape != b.shape or not np.array_equal(a, b):
+                return False
+        if any(not np.array_equal(a, b) for a, b in zip(f._series, f0._series, strict=True)):
+            return False
+    return True
+
+
+def _mat3(a: list[np.ndarray], b: list[np.ndarray]) -> list[np.ndarray]:
+    """:func:`radarfly.control.mpc.model.mat3_mul` on rows (row-major lists of 9 arrays)."""
+    a0, a1, a2, a3, a4, a5, a6, a7, a8 = a
+    b0, b1, b2, b3, b4, b5, b6, b7, b8 = b
+    return [
+        a0 * b0 + a1 * b3 + a2 * b6, a0 * b1 + a1 * b4 + a2 * b7, a0 * b2 + a1 * b5 + a2 * b8,
+        a3 * b0 + a4 * b3 + a5 * b6, a3 * b1 + a4 * b4 + a5 * b7, a3 * b2 + a4 * b5 + a5 * b8,
+        a6 * b0 + a7 * b3 + a8 * b6, a6 * b1 + a7 * b4 + a8 * b7, a6 * b2 + a7 * b5 + a8 * b8,
+    ]  # fmt: skip
+
+
+class BatchAttitudeMPC:
+    """:class:`AttitudeMPC` of B flights (they share the model and QP constants), stepped as arrays.
+
+    Starts from each controller's current state (the previous and acting moments, the warm start).
+    """
+
+    def __init__(self, mpcs: Sequence[AttitudeMPC]) -> None:
+        if not shares_constants(mpcs):
+            raise ValueError("the attitude MPCs of a batch must share their model and QP constants")
+        self.mpcs = list(mpcs)
+        f = self._f = mpcs[0].fast
+        self.n, self.n_aug, self.lag = f.horizon, f.n_aug, f._lag
+        self.u_prev = np.array([m.fast.u_prev for m in mpcs], dtype=float).reshape(-1, 3)
+        self.acting = np.array([m.fast.acting for m in mpcs], dtype=float).reshape(-1, 3)
+        self.warm = np.array([m._dual_prev is not None for m in mpcs])
+        self.template = f._a_aug.copy()  # the sigma-independent entries of A~ (its blocks are overwritten)
+        self.times = np.array(f._preview_times)
+        self.order_limits = np.array(ORDER_LIMITS)
+        self.bottom = f._ef[f._ef_top.shape[0] :]
+        self.gather = f._gather_index
+        self.z_size = f._z_buffer.shape[0] - 1
+        self.a_index = f._a_flat_index
+        self.ref_index = f._ref_index
+        self.check_t = np.ascontiguousarray(f._check.T)
+        self.qp_rows = 0  # rows stepped by their own object (an active constraint), counted for the record
+
+    def keep(self, rows: np.ndarray) -> None:
+        """Keep the flights of ``rows`` (in order)."""
+        self.mpcs = [self.mpcs[i] for i in rows]
+        self.u_prev, self.acting, self.warm = self.u_prev[rows], self.acting[rows], self.warm[rows]
+
+    def _model(
+        self, phi: np.ndarray, theta: np.ndarray, p: np.ndarray, q: np.ndarray, r: np.ndarray, bo: np.ndarray
+    ) -> tuple[list[np.ndarray], list[np.ndarray], list[np.ndarray]]:
+        """:func:`radarfly.control.mpc.model.rate_model_floats` on rows: (eta', M, B) as lists of arrays."""
+        f = self._f
+        jx, jy, a1, a2, a3h = f._inertia_c
+        z = np.zeros_like(phi)
+        m_body = [z, -jx * bo, a1 * q, jy * bo, z, a2 * p, a3h * q, a3h * p, z]
+        sf, cf = np.sin(phi), np.cos(phi)
+        sth, cth = np.sin(theta), np.cos(theta)
+        cth = np.where(np.abs(cth) < 1e-6, np.copysign(1e-6, cth), cth)
+        sec = 1.0 / cth
+        tth = sth * sec
+        tan_theta = sth / cth
+        yaw_part = sf * q + cf * r
+        dphi, dtheta, dpsi = p + yaw_part * tan_theta, cf * q - sf * r, yaw_part / cth
+        i0, i1, i2 = f._inv_inertia
+        if not f._exact:
+            return [dphi, dtheta, dpsi], m_body, [z + i0, z, z, z, z + i1, z, z, z, z + i2]
+        w = [z + 1.0, sf * tth, cf * tth, z, cf, -sf, z, sf * sec, cf * sec]
+        w_inv = [z + 1.0, z, -sth, z, cf, sf * cth, z, -sf, cf * cth]
+        sec2 = sec * sec
+        w_dot = [
+            z, dphi * cf * tth + dtheta * sf * sec2, -dphi * sf * tth + dtheta * cf * sec2,
+            z, -dphi * sf, -dphi * cf,
+            z, dphi * cf * sec + dtheta * sf * sth * sec2, -dphi * sf * sec + dtheta * cf * sth * sec2,
+        ]  # fmt: skip
+        wm = _mat3(w, m_body)
+        m_eta = _mat3([wm[j] + w_dot[j] for j in range(9)], w_inv)
+        b_eta = [w[0] * i0, w[1] * i1, w[2] * i2, z, w[4] * i1, w[5] * i2, z, w[7] * i1, w[8] * i2]
+        return [dphi, dtheta, dpsi], m_eta, b_eta
+
+    def _trim(
+        self, phi: np.ndarray, theta: np.ndarray, m: list[np.ndarray], rates: tuple[np.ndarray, ...]
+    ) -> list[np.ndarray]:
+        """:meth:`FastQP._trim` on rows."""
+        f = self._f
+        r0, r1, r2 = rates
+        m00, m01, m02, m10, m11, m12, m20, m21, m22 = m
+        v0 = m00 * r0 + m01 * r1 + m02 * r2
+        v1 = m10 * r0 + m11 * r1 + m12 * r2
+        v2 = m20 * r0 + m21 * r1 + m22 * r2
+        if f._exact:
+            sf, cf, sth, cth = np.sin(phi), np.cos(phi), np.sin(theta), np.cos(theta)
+            cth = np.where(np.abs(cth) < 1e-6, np.copysign(1e-6, cth), cth)
+            v0, v1, v2 = v0 - sth * v2, cf * v1 + sf * cth * v2, cf * cth * v2 - sf * v1
+        ix, iy, iz = f._inertia
+        return [-ix * v0, -iy * v1, -iz * v2]
+
+    def _discrete(self, m: list[np.ndarray], b_r: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """``A~`` (B, n_aug, n_aug) of every row and the rows that took their controller's expm."""
+        f = self._f
+        nb = len(m[0])
+        x = np.stack(m, axis=1) * f.dt  # (B, 9)
+        bmat = np.stack(b_r, axis=1).reshape(nb, 3, 3)
+        big = np.zeros(nb, dtype=bool)
+        if f._zoh:
+            norm = _SQRT3 * np.sqrt(np.einsum("ij,ij->i", x, x))
+            big = ~(norm <= SERIES_NORM_LIMIT)
+            orders = np.searchsorted(self.order_limits, np.where(big, 0.0, norm), side="left")
+            order = int(orders.max()) if nb else 0
+            series = f._series[order]
+        else:
+            order, series = 1, f._series[0]
+        x3 = x.reshape(nb, 3, 3)
+        powers = np.empty((nb, 2 * (order + 1), 3, 3))
+        powers[:, 0] = np.eye(3)
+        if order >= 1:
+            powers[:, 1] = x3
+        for k in range(2, order + 1):
+            np.matmul(powers[:, k - 1], x3, out=powers[:, k])
+        np.matmul(powers[:, : order + 1], bmat[:, None], out=powers[:, order + 1 :])
+        vals = np.matmul(series, powers.reshape(nb, 2 * (order + 1), 9)).reshape(nb, -1)
+        a = np.repeat(self.template[None], nb, axis=0)
+        flat = a.reshape(nb, -1)
+        flat[:, self.a_index] = vals
+        for i in np.flatnonzero(big).tolist():  # beyond the series: the row's own controller (expm)
+            mi = tuple(float(v[i]) for v in m)
+            bi = tuple(float(v[i]) for v in b_r)
+            a[i] = self.mpcs[i].fast._discrete_expm(mi, bi)  # type: ignore[arg-type]
+        return a, big
+
+    def step(
+        self,
+        euler: np.ndarray,
+        omega: np.ndarray,
+        ref: tuple[np.ndarray, np.ndarray, np.ndarray],
+        yaw_rate: np.ndarray,
+        thrust: np.ndarray,
+        big_omega: np.ndarray,
+    ) -> np.ndarray:
+        """One step of every row (:meth:`AttitudeMPC.step` with ``yaw_rate``): the moments (B, 3), N m.
+
+        ``euler``, ``omega`` (B, 3) measured; ``ref`` the roll, pitch, yaw references (B,) each;
+        ``yaw_rate``, ``thrust``, ``big_omega`` (B,).
+        """
+        f = self._f
+        nb, n, n_aug = len(thrust), self.n, self.n_aug
+        phi, theta, psi = euler[:, 0], euler[:, 1], euler[:, 2]
+        roll, pitch, yaw = ref
+        eta, m, b_r = self._model(phi, theta, omega[:, 0], omega[:, 1], omega[:, 2], big_omega)
+        # the output references of the ramp (a held yaw where the rate is 0: the same expression)
+        pi, two_pi = math.pi, 2.0 * math.pi
+        ramp = self.times[None, :] * yaw_rate[:, None] + yaw[:, None]
+        yaw_k = psi[:, None] - (np.remainder(psi[:, None] - ramp + pi, two_pi) - pi)
+        held = yaw_rate == 0.0
+        if held.any():
+            yaw_0 = psi - (np.remainder(psi - yaw + pi, two_pi) - pi)
+            yaw_k = np.where(held[:, None], yaw_0[:, None], yaw_k)
+        y_ref = np.empty((nb, n, 3))
+        y_ref[:, :, 0], y_ref[:, :, 1], y_ref[:, :, 2] = roll[:, None], pitch[:, None], yaw_k
+        target = np.zeros((nb, n_aug))
+        turning = ~held if f._trim_target else np.zeros(nb, dtype=bool)
+        if turning.any():
+            z = np.zeros(nb)
+            u_ss = self._trim(phi, theta, m, (z, z, yaw_rate))
+            target[:, 5] = yaw_rate
+            target[:, 6:9] = np.column_stack(u_ss)
+            if self.lag:
+                target[:, 9:12] = target[:, 6:9]
+            target[~turning] = 0.0
+        a, big = self._discrete(m, b_r)
+        # Z_0 = [B~, x~0], Z_k = A~^k Z_0
+        x0 = np.concatenate([np.column_stack([phi, eta[0], theta, eta[1], psi, eta[2]])]
+                            + ([self.acting] if self.lag else []) + [self.u_prev], axis=1)  # fmt: skip
+        zs = np.empty((nb, n + 1, n_aug, N_INPUT + 1))
+        zs[:, 0, :, :N_INPUT] = a[:, :, n_aug - N_INPUT :]
+        zs[:, 0, :, N_INPUT] = x0
+        power = a
+        for k in range(1, n + 1):
+            zs[:, k] = np.matmul(power, zs[:, 0])
+            if k < n:
+                power = np.matmul(power, a)
+        buf = np.zeros((nb, self.z_size + 1))
+        buf[:, : self.z_size] = zs.reshape(nb, -1)
+        gathered = buf[:, self.gather]  # (B, kept rows, 3N + 1)
+        x_ref = np.zeros((nb, gathered.shape[1]))
+        x_ref[:, -n_aug:] = target
+        x_ref[:, self.ref_index] = y_ref.reshape(nb, -1)
+        gathered[:, :, 3 * n] -= x_ref
+        top = np.matmul(f._w_sqrt, gathered)
+        ef = np.concatenate([top, np.broadcast_to(self.bottom, (nb, *self.bottom.shape))], axis=1)
+        hf = np.matmul(ef.transpose(0, 2, 1), ef)
+        hess, lin = hf[:, : 3 * n, : 3 * n], hf[:, 3 * n, : 3 * n]
+        sol = self._solve(hess, lin)
+        # the check of FastQP._precompute_check: z = [H^-1 f; u_prev; 1; hi; lo]
+        lo, hi = self._bounds(thrust)
+        zc = np.concatenate([sol, self.u_prev, np.ones((nb, 1)), hi[:, None], lo[:, None]], axis=1)
+        worst = (zc @ self.check_t).max(axis=1) if nb else np.zeros(0)
+        free = (worst <= 0.0) & ~big
+        u = self.u_prev - sol[:, :3]
+        new_u = np.where(free[:, None], u, self.u_prev)
+        if self.lag:
+            al = self.mpcs[0]._acting_alpha if nb else 0.0
+            self.acting = np.where(free[:, None], new_u + (self.acting - new_u) * al, self.acting)
+        for i in np.flatnonzero(self.warm & free).tolist():  # no active constraint: no warm start left
+            self.mpcs[i]._dual_prev = None
+        self.warm &= ~free
+        self.u_prev = new_u
+        for i in np.flatnonzero(~free).tolist():
+            self._object_step(i, euler[i], omega[i], roll[i], pitch[i], yaw[i], yaw_rate[i], thrust[i],
+                              big_omega[i])  # fmt: skip
+        return self.u_prev.copy()
+
+    def _solve(self, hess: np.ndarray, lin: np.ndarray) -> np.ndarray:
+        """``H^-1 f`` of every row (NaN rows where the batch's solve fails: their objects decide)."""
+        try:
+            return np.linalg.solve(hess, lin[:, :, None])[:, :, 0]
+        except np.linalg.LinAlgError:
+            return np.full(lin.shape, np.nan)
+
+    def _bounds(self, thrust: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The motor-set bounds ``lo``, ``hi`` of the check (:meth:`FastQP._bounds`; zeros for ``box``)."""
+        f = self._f
+        if not f._motors:
+            return np.zeros(len(thrust)), np.zeros(len(thrust))
+        a_min, a_max, four_ct, lo2, hi2, span = f._motor_set
+        finite = np.isfinite(thrust)
+        a_raw = np.where(finite, thrust / four_ct, 0.5 * (lo2 + hi2))
+        a = np.where(a_raw < a_min, a_min, np.where(a_raw > a_max, a_max, a_raw))
+        return (lo2 - a) / span, (hi2 - a) / span
+
+    def _object_step(
+        self,
+        i: int,
+        euler: np.ndarray,
+        omega: np.ndarray,
+        roll: float,
+        pitch: float,
+        yaw: float,
+        yaw_rate: float,
+        thrust: float,
+        big_omega: float,
+    ) -> None:
+        """Row ``i`` stepped by its own controller (an active constraint: DAQP, as the single flight)."""
+        mpc = self.mpcs[i]
+        fast = mpc.fast
+        fast.u_prev = (float(self.u_prev[i, 0]), float(self.u_prev[i, 1]), float(self.u_prev[i, 2]))
+        fast.acting = (float(self.acting[i, 0]), float(self.acting[i, 1]), float(self.acting[i, 2]))
+        state = QuadState(np.zeros(3), np.zeros(3), euler.copy(), omega.copy())
+        data = mpc._ramp(state, float(roll), float(pitch), float(yaw), float(yaw_rate), float(thrust),
+                         float(big_omega))  # fmt: skip
+        self.u_prev[i] = mpc._advance(data, time.perf_counter())
+        self.acting[i] = fast.acting
+        self.warm[i] = mpc._dual_prev is not None
+        self.qp_rows += 1
+
+
+__all__ = ["BatchAttitudeMPC", "shares_constants"]
