@@ -17,7 +17,11 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
+# one BLAS thread on both sides: the QPs are small, and a threaded BLAS on the shared 2-core machine spends
+# milliseconds per call spinning (set before numpy is imported; an explicit setting is kept)
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import radarfly as rf  # noqa: E402
@@ -60,7 +64,9 @@ def main() -> None:
     for name, n, duration in runs:
         helix = Helix(duration=duration)
         seeds = list(range(n))
-        rf.fly(scn, name, 0, trajectory=Helix(duration=0.2))  # imports and caches outside the timing
+        # imports, caches and the compiled plant's load outside the timing
+        rf.fly(scn, name, 0, trajectory=Helix(duration=0.2))
+        rf.fly_many([scn] * 2, name, seeds=[0, 1], trajectory=Helix(duration=0.2))
         t0 = time.perf_counter()
         many = rf.fly_many([scn] * n, name, seeds=seeds, batch=n, trajectory=helix)
         t_many = time.perf_counter() - t0

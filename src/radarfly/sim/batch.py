@@ -32,10 +32,11 @@ from typing import Any
 
 import numpy as np
 
-from radarfly.control.batch import BatchOutput, batched_controller, stack_references
+from radarfly.control.batch import BatchOutput, batched_controller
 from radarfly.control.batch_cascade import batched_cascade
 from radarfly.errors import FlightError
-from radarfly.interfaces import Reference
+from radarfly.sim.batch_inputs import StepInputs
+from radarfly.sim.batch_plant import BatchPlant, derivative_batch, motor_terms_batch
 from radarfly.sim.flightlog import FlightLog, FlightResult
 from radarfly.sim.loop import (
     FLYAWAY_MARGIN_M,
@@ -56,288 +57,6 @@ from radarfly.world.flight_detection import detection_metrics
 DEFAULT_BATCH = 64
 #: Rows of a batched control step buffered before they are copied into each flight's log.
 _CHUNK = 256
-
-
-def _plant_columns(params: Sequence[VehicleParams]) -> dict[str, np.ndarray]:
-    """The per-flight constants of the plant as (B,) arrays (``_plant_constants`` of each flight)."""
-
-    def col(values: Sequence[float]) -> np.ndarray:
-        return np.array(values, dtype=float)
-
-    return {
-        "m": col([p.mass for p in params]),
-        "g": col([p.g for p in params]),
-        "ct": col([p.ct for p in params]),
-        "ct_arm": col([p.ct * p.moment_arm for p in params]),
-        "cq": col([p.cq for p in params]),
-        "jtp": col([p.rotor_inertia for p in params]),
-        "ixx": col([p.Ixx for p in params]),
-        "iyy": col([p.Iyy for p in params]),
-        "izz": col([p.Izz for p in params]),
-        "xf": np.array([p.frame == "x" for p in params]),
-        "lo": col([p.omega_min for p in params]),
-        "hi": col([p.omega_max for p in params]),
-    }
-
-
-def motor_terms_batch(w: np.ndarray, c: dict[str, np.ndarray]) -> np.ndarray:
-    """(U1, U2, U3, U4, Omega) (5, B) of the rotor speeds ``w`` (4, B), as the single plant's motor terms."""
-    w1, w2, w3, w4 = w
-    s1, s2, s3, s4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
-    ct_arm, xf = c["ct_arm"], c["xf"]
-    if xf.any():
-        u2 = np.where(xf, ct_arm * (s1 + s2 - s3 - s4), ct_arm * (s2 - s4))
-        u3 = np.where(xf, ct_arm * (s2 + s3 - s1 - s4), ct_arm * (s3 - s1))
-    else:
-        u2, u3 = ct_arm * (s2 - s4), ct_arm * (s3 - s1)
-    return np.array(
-        [c["ct"] * (s1 + s2 + s3 + s4), u2, u3, c["cq"] * (-s1 + s2 - s3 + s4), w1 - w2 + w3 - w4]
-    )
-
-
-def derivative_batch(x: np.ndarray, u: np.ndarray, c: dict[str, np.ndarray], ext: np.ndarray) -> np.ndarray:
-    """The state derivative of B flights, (12, B): :func:`radarfly.vehicle.derivative` column by column.
-
-    ``x`` (12, B) the states, ``u`` (5, B) the motor terms of :func:`motor_terms_batch`, ``ext`` (9, B) the
-    force, wind and drag. The operations are the single plant's, in its order (equal to the last bit).
-    """
-    _, _, _, vx, vy, vz, phi, theta, psi, p, q, r = x
-    u1, u2, u3, u4, big_omega = u
-    m, g, jtp, ixx, iyy, izz = c["m"], c["g"], c["jtp"], c["ixx"], c["iyy"], c["izz"]
-    fx, fy, fz, wx, wy, wz, dx, dy, dz = ext
-
-    cf, sf = np.cos(phi), np.sin(phi)
-    cth, sth = np.cos(theta), np.sin(theta)
-    cp, sp = np.cos(psi), np.sin(psi)
-    cp_sth, sp_sth = cp * sth, sp * sth  # (cp sth) sf: the single plant's order of the products
-    r11, r12, r13 = cp * cth, cp_sth * sf - sp * cf, cp_sth * cf + sp * sf
-    r21, r22, r23 = sp * cth, sp_sth * sf + cp * cf, sp_sth * cf - cp * sf
-    r31, r32, r33 = -sth, cth * sf, cth * cf
-
-    ub = r11 * vx + r21 * vy + r31 * vz
-    vb = r12 * vx + r22 * vy + r32 * vz
-    wb = r13 * vx + r23 * vy + r33 * vz
-
-    fx = fx - dx * (vx - wx)
-    fy = fy - dy * (vy - wy)
-    fz = fz - dz * (vz - wz)
-    fbx = (r11 * fx + r21 * fy + r31 * fz) / m
-    fby = (r12 * fx + r22 * fy + r32 * fz) / m
-    fbz = (r13 * fx + r23 * fy + r33 * fz) / m
-
-    du = vb * r - wb * q + g * sth + fbx
-    dv = wb * p - ub * r - g * cth * sf + fby
-    dw = ub * q - vb * p - g * cth * cf + u1 / m + fbz
-    ax_b = du + (q * wb - r * vb)
-    ay_b = dv + (r * ub - p * wb)
-    az_b = dw + (p * vb - q * ub)
-    ax = r11 * ax_b + r12 * ay_b + r13 * az_b
-    ay = r21 * ax_b + r22 * ay_b + r23 * az_b
-    az = r31 * ax_b + r32 * ay_b + r33 * az_b
-
-    tan_theta = sth / cth  # euler_rates_from_trig, written out on the rows
-    yaw_part = sf * q + cf * r
-    dphi, dtheta, dpsi = p + yaw_part * tan_theta, cf * q - sf * r, yaw_part / cth
-
-    dp = ((iyy - izz) * q * r - jtp * q * big_omega + u2) / ixx
-    dq = ((izz - ixx) * p * r + jtp * p * big_omega + u3) / iyy
-    dr = ((ixx - iyy) * p * q + u4) / izz
-    return np.array([vx, vy, vz, ax, ay, az, dphi, dtheta, dpsi, dp, dq, dr])
-
-
-class _Gusts:
-    """The disturbance models of the rows: the external input of each sub-step as a (B, 9) array.
-
-    Rows without a model get zeros (:class:`~radarfly.vehicle.ExternalInput`'s defaults). The gusts of a
-    row advance as :meth:`DisturbanceModel.external` does, from the row's own Generator: the ``n_sub``
-    draws of a control step are taken at once (``standard_normal((n_sub, 3))`` reads the stream as
-    ``n_sub`` calls of ``standard_normal(3)`` do).
-    """
-
-    def __init__(self, models: Sequence[Any], h: float) -> None:
-        b = len(models)
-        self.models = list(models)
-        self.base = np.zeros((b, 9))  # force, wind (without the gust), drag
-        self.gust = np.zeros((b, 3))
-        a, c = np.zeros((b, 1)), np.zeros((b, 1))
-        self.gusty: list[int] = []
-        for i, mdl in enumerate(models):
-            if mdl is None:
-                continue
-            cfg = mdl.cfg
-            self.base[i] = [*cfg.force, *cfg.wind, *cfg.drag]
-            self.gust[i] = mdl.gust
-            if cfg.gust_std > 0.0:
-                ai = math.exp(-h / cfg.gust_tau)
-                a[i], c[i] = ai, cfg.gust_std * math.sqrt(1.0 - ai * ai)
-                self.gusty.append(i)
-        self.a, self.c = a, c
-        self._base_t = np.ascontiguousarray(self.base.T)
-
-    def keep(self, rows: np.ndarray) -> None:
-        """Keep only ``rows`` (in that order)."""
-        self.models = [self.models[i] for i in rows]
-        self.base, self.gust, self.a, self.c = self.base[rows], self.gust[rows], self.a[rows], self.c[rows]
-        self._base_t = np.ascontiguousarray(self.base.T)
-        pos = {int(r): j for j, r in enumerate(rows)}
-        self.gusty = [pos[i] for i in self.gusty if i in pos]
-
-    def draws(self, n_sub: int) -> np.ndarray | None:
-        """The normal draws of one control step's sub-steps, (G, n_sub, 3) for the gusty rows."""
-        if not self.gusty:
-            return None
-        return np.stack([self.models[i].rng.standard_normal((n_sub, 3)) for i in self.gusty])
-
-    def external(self, j: int, draws: np.ndarray | None) -> np.ndarray:
-        """The (9, B) input of sub-step ``j`` (advancing the gusts with ``draws[:, j]``)."""
-        if draws is None:
-            return self._base_t
-        g = self.gusty
-        self.gust[g] = self.a[g] * self.gust[g] + self.c[g] * draws[:, j]
-        ext = self._base_t.copy()
-        ext[3:6] += self.gust.T
-        return ext
-
-    def sync(self) -> None:
-        """Write the gusts back into the models (their state after the flights)."""
-        for i in self.gusty:
-            self.models[i].gust = self.gust[i].copy()
-
-
-class BatchPlant:
-    """The plant of B flights as arrays: ``n_sub`` sub-steps of ``h`` per control step, commands held.
-
-    Each row is :class:`radarfly.sim.loop._Plant` of one flight: the command passes through the delay line
-    (``n_delay`` sub-steps, the start's speeds before), is clamped to the motor bounds, lags (with
-    ``motor_tau > 0``: exact first-order lag, mid-step speed into the integrator) and drives RK4 or Euler
-    under the flight's disturbance. The flights share ``n_sub``, ``h``, the integrator, ``n_delay`` and
-    whether the motors lag (``simulate_many`` groups them so); their airframes and disturbances differ.
-
-    Parameters
-    ----------
-    params
-        The plants' parameters, one per flight.
-    integrator
-        ``"rk4"`` or ``"euler"``.
-    initial
-        The initial states (their ``motor_speeds`` start the lag and fill the delay line; None: hover).
-    n_sub, h
-        Sub-steps per control step and their length, s.
-    disturbances
-        One :class:`~radarfly.sim.disturbance.DisturbanceModel` or None per flight.
-    """
-
-    def __init__(
-        self,
-        params: Sequence[VehicleParams],
-        integrator: str,
-        initial: Sequence[QuadState],
-        n_sub: int,
-        h: float,
-        disturbances: Sequence[Any] | None = None,
-    ) -> None:
-        if integrator not in ("rk4", "euler"):
-            raise ValueError(f"integrator must be 'rk4' or 'euler', got {integrator!r}")
-        b = len(params)
-        if len(initial) != b:
-            raise ValueError(f"need one initial state per flight, got {len(initial)} for {b}")
-        lags = {p.motor_tau > 0.0 for p in params}
-        delays = {int(round(p.input_delay / h)) for p in params}
-        if len(lags) > 1 or len(delays) > 1:
-            raise ValueError("the flights of a batch must share motor lag on/off and the delay steps")
-        self.integrator, self.n_sub, self.h = integrator, n_sub, h
-        self.c = _plant_columns(params)
-        self.lag = lags.pop()
-        self.n_delay = delays.pop()
-        # stored transposed, (12, B) and (4, B): each state component is one contiguous row
-        self._xt = np.ascontiguousarray(
-            np.array([s.as_vector() for s in initial], dtype=float).reshape(b, 12).T
-        )
-        starts = [
-            np.full(4, p.hover_speed) if s.motor_speeds is None else np.asarray(s.motor_speeds, float)
-            for p, s in zip(params, initial, strict=True)
-        ]
-        start = np.ascontiguousarray(np.array(starts).reshape(b, 4).T)
-        self._mt: np.ndarray | None = start.copy() if self.lag else None
-        self.alpha = np.array([math.exp(-h / p.motor_tau) if self.lag else 0.0 for p in params])
-        self._fifo = np.repeat(start[None], self.n_delay, axis=0) if self.n_delay else None
-        self._head = 0
-        self.gusts = _Gusts(disturbances if disturbances is not None else [None] * b, h)
-
-    @property
-    def x(self) -> np.ndarray:
-        """The true states, (B, 12) (a view)."""
-        return self._xt.T
-
-    @property
-    def motors(self) -> np.ndarray | None:
-        """The rotor speeds of the motor lag, (B, 4) (a view; None without lag)."""
-        return None if self._mt is None else self._mt.T
-
-    def __len__(self) -> int:
-        return int(self._xt.shape[1])
-
-    def keep(self, rows: np.ndarray) -> None:
-        """Keep only the flights of ``rows`` (indices into the current rows, in order)."""
-        self._xt = self._xt[:, rows]
-        self.c = {k: v[rows] for k, v in self.c.items()}
-        self.alpha = self.alpha[rows]
-        if self._mt is not None:
-            self._mt = self._mt[:, rows]
-        if self._fifo is not None:
-            self._fifo = self._fifo[:, :, rows]
-        self.gusts.keep(rows)
-
-    def state(self, i: int) -> QuadState:
-        """The true state of row ``i``."""
-        return QuadState.from_vector(self._xt[:, i], None if self._mt is None else self._mt[:, i])
-
-    def _delayed(self, w: np.ndarray) -> np.ndarray:
-        fifo = self._fifo
-        if fifo is None:
-            return w
-        out = fifo[self._head].copy()
-        fifo[self._head] = w
-        self._head = (self._head + 1) % self.n_delay
-        return out
-
-    def sub_step(self, w: np.ndarray, ext: np.ndarray) -> None:
-        """One sub-step of every row with commands ``w`` (B, 4) and inputs ``ext`` (B, 9)."""
-        self._sub_step(np.ascontiguousarray(w.T), np.ascontiguousarray(ext.T))
-
-    def _sub_step(self, w: np.ndarray, ext: np.ndarray) -> None:
-        c, h = self.c, self.h
-        lo, hi = c["lo"], c["hi"]
-        cmd = np.where(w < lo, lo, np.where(w > hi, hi, w))  # NaN stays NaN, as the single plant's clamp
-        if self._mt is not None:
-            nxt = cmd + (self._mt - cmd) * self.alpha
-            speeds = 0.5 * (self._mt + nxt)
-            self._mt = nxt
-        else:
-            speeds = cmd
-        u = motor_terms_batch(speeds, c)
-        x, f = self._xt, derivative_batch
-        if self.integrator == "euler":
-            self._xt = x + h * f(x, u, c, ext)
-            return
-        h2 = 0.5 * h
-        k1 = f(x, u, c, ext)
-        k2 = f(x + h2 * k1, u, c, ext)
-        k3 = f(x + h2 * k2, u, c, ext)
-        k4 = f(x + h * k3, u, c, ext)
-        self._xt = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-
-    def advance(self, w: np.ndarray, draws: np.ndarray | None = None) -> None:
-        """Hold the commands ``w`` (B, 4), rad/s, over one control period (``n_sub`` sub-steps).
-
-        ``draws``: the gusty rows' normal draws of the step, (G, n_sub, 3), if the caller took them from
-        the flights' streams (None: drawn here, one call per gusty flight).
-        """
-        wt = np.ascontiguousarray(w.T)
-        if draws is None:
-            draws = self.gusts.draws(self.n_sub)
-        for j in range(self.n_sub):
-            self._sub_step(self._delayed(wt), self.gusts.external(j, draws))
 
 
 @dataclass
@@ -683,29 +402,12 @@ def _noisy(rows: list[_Flight], x: np.ndarray, n_sub: int) -> tuple[np.ndarray, 
     return xm, gust_draws
 
 
-def _references(rows: list[_Flight], k: int, t: float) -> tuple[np.ndarray, ...]:
-    """The references of step ``k`` as arrays; a reference object shared by flights is sampled once."""
-    shared: dict[int, Reference] = {}
-    refs = []
-    for f in rows:
-        feed = f.feed
-        assert feed is not None
-        if feed.presampled:
-            refs.append(feed.at(k, t))
-            continue
-        key = id(feed.reference)
-        ref = shared.get(key)
-        if ref is None:
-            ref = shared[key] = feed.at(k, t)
-        refs.append(ref)
-    return stack_references(refs)
-
-
-def _array_guards(rows: list[_Flight], x: np.ndarray, k: int, t_next: float) -> list[int]:
-    """:func:`_guard` on every row at once; the rows that stop (each stopped with its reason)."""
+def _array_guards(
+    rows: list[_Flight], x: np.ndarray, k: int, t_next: float, bounds: tuple[np.ndarray, np.ndarray]
+) -> list[int]:
+    """:func:`_guard` on every row at once (``bounds``: the rows' lo, hi); the rows that stop."""
     tot = x.sum(axis=1)
-    lo = np.array([f.lo for f in rows])
-    hi = np.array([f.hi for f in rows])
+    lo, hi = bounds
     inside = ((lo <= x[:, 0:3]) & (x[:, 0:3] <= hi)).all(axis=1)
     upright = np.cos(x[:, 6]) * np.cos(x[:, 7]) > 0.0
     suspect = ~np.isfinite(tot) | ~inside | ~upright
@@ -746,14 +448,26 @@ def _fly_arrays(flights: list[_Flight], batched: Any) -> None:
     perf = time.perf_counter
     wall0 = perf()
     replanning = any(f.spec.replanner is not None for f in flights)
+    layouts = {(f.n_draws, f.noise is not None) for f in flights}
+    n_draws = f0.n_draws if len(layouts) == 1 else 0  # the drawn tables, or one draw per flight and step
+    inputs = StepInputs(
+        [f.feed for f in flights],  # type: ignore[misc]
+        [f.spec.disturbance.rng if f.n_draws else None for f in flights],
+        n_draws,
+    )
+    bounds = np.array([f.lo for f in flights]), np.array([f.hi for f in flights])
+    std = np.array([f.noise if f.noise is not None else np.zeros(12) for f in flights])
+    noisy = f0.noise is not None
 
     def keep(idx: list[int] | np.ndarray) -> None:
-        nonlocal rows, cols
+        nonlocal rows, cols, bounds, std
         idx = np.asarray(idx, dtype=int)
         plant.gusts.sync()
         plant.keep(idx)
         batched.keep(idx)
+        inputs.keep(idx)
         rows, cols = [rows[i] for i in idx], cols[idx]
+        bounds, std = (bounds[0][idx], bounds[1][idx]), std[idx]
 
     with np.errstate(all="ignore"):
         for k in range(max(f.n_alloc for f in flights)):
@@ -766,13 +480,20 @@ def _fly_arrays(flights: list[_Flight], batched: Any) -> None:
             if not rows:
                 break
             x = plant.x
-            xm, gust_draws = _noisy(rows, x, plant.n_sub)
+            if n_draws:
+                z = inputs.step_draws(k)
+                xm = x + std * z[:, :12] if noisy else x
+                rest = z[:, 12:] if noisy else z
+                gust_draws = rest.reshape(len(rows), plant.n_sub, 3) if rest.shape[1] else None
+            else:
+                xm, gust_draws = _noisy(rows, x, plant.n_sub)
             if replanning:
                 for i, f in enumerate(rows):
                     if t >= f.replanning.next_poll:
                         m = QuadState.from_vector(xm[i], None if plant.motors is None else plant.motors[i])
                         f.replanning.poll(k, t, f.initial if k == 0 else m, f.feed)  # type: ignore[arg-type]
-            ref = _references(rows, k, t)
+                        inputs.refresh(i, k)
+            ref = inputs.references(k, t)
             motors = plant.motors if k else _initial_motors(rows)
             t0 = perf()
             out = batched.step_arrays(t, xm, ref, motors)
@@ -786,16 +507,19 @@ def _fly_arrays(flights: list[_Flight], batched: Any) -> None:
                 if not rows:
                     break
                 speeds = out.speeds[ok]
+                if gust_draws is not None:
+                    gust_draws = gust_draws[ok]
             else:
                 rec.add(k, cols, x, ref, out, share)
                 speeds = out.speeds
             plant.advance(speeds, gust_draws)
-            stopped = _array_guards(rows, plant.x, k, t + dt)
+            stopped = _array_guards(rows, plant.x, k, t + dt, bounds)
             if stopped:
                 keep([i for i in range(len(rows)) if i not in set(stopped)])
                 if not rows:
                     break
     plant.gusts.sync()
+    inputs.close()
     rec.flush()
     wall = perf() - wall0
     for c, f in enumerate(flights):
