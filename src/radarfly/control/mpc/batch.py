@@ -21,6 +21,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from radarfly.control.mpc import batch_kernel
 from radarfly.control.mpc.controller import AttitudeMPC
 from radarfly.control.mpc.discretise import ORDER_LIMITS, SERIES_NORM_LIMIT
 from radarfly.control.mpc.model import N_INPUT
@@ -89,6 +90,14 @@ class BatchAttitudeMPC:
         self.a_index = f._a_flat_index
         self.ref_index = f._ref_index
         self.check_t = np.ascontiguousarray(f._check.T)
+        k_max = max(x.shape[1] for x in f._series)
+        self.series = np.zeros((len(f._series), f._series[0].shape[0], k_max))
+        for k, x in enumerate(f._series):
+            self.series[k, :, : x.shape[1]] = x
+        b3 = self.bottom[:, : 3 * self.n]
+        self.btb = np.ascontiguousarray(b3.T @ b3)  # the constant part of H (e0 is 0 on those rows)
+        self.compiled = batch_kernel.AVAILABLE
+        """Whether the unconstrained step runs compiled (:mod:`radarfly.control.mpc.batch_kernel`)."""
         self.qp_rows = 0  # rows stepped by their own object (an active constraint), counted for the record
 
     def keep(self, rows: np.ndarray) -> None:
@@ -217,10 +226,49 @@ class BatchAttitudeMPC:
             if self.lag:
                 target[:, 9:12] = target[:, 6:9]
             target[~turning] = 0.0
-        a, big = self._discrete(m, b_r)
-        # Z_0 = [B~, x~0], Z_k = A~^k Z_0
         x0 = np.concatenate([np.column_stack([phi, eta[0], theta, eta[1], psi, eta[2]])]
                             + ([self.acting] if self.lag else []) + [self.u_prev], axis=1)  # fmt: skip
+        lo, hi = self._bounds(thrust)
+        tail = np.concatenate([self.u_prev, np.ones((nb, 1)), hi[:, None], lo[:, None]], axis=1)
+        if self.compiled:
+            sol, worst, big = np.empty((nb, 3 * n)), np.empty(nb), np.zeros(nb, dtype=bool)
+            batch_kernel.condense_rows(
+                np.ascontiguousarray(np.stack(m, axis=1)), np.ascontiguousarray(np.stack(b_r, axis=1)),
+                x0, np.ascontiguousarray(y_ref.reshape(nb, -1)), target, tail, f.dt, f._zoh,
+                SERIES_NORM_LIMIT, self.order_limits, self.series, self.template, self.a_index, n,
+                self.gather, self.ref_index, f._w_sqrt, self.btb, f._check, sol, worst, big,
+            )  # fmt: skip
+        else:
+            sol, worst, big = self._condensed(m, b_r, x0, y_ref, target, tail)
+        free = (worst <= 0.0) & ~big
+        u = self.u_prev - sol[:, :3]
+        new_u = np.where(free[:, None], u, self.u_prev)
+        if self.lag:
+            al = self.mpcs[0]._acting_alpha if nb else 0.0
+            self.acting = np.where(free[:, None], new_u + (self.acting - new_u) * al, self.acting)
+        for i in np.flatnonzero(self.warm & free).tolist():  # no active constraint: no warm start left
+            self.mpcs[i]._dual_prev = None
+        self.warm &= ~free
+        self.u_prev = new_u
+        for i in np.flatnonzero(~free).tolist():
+            self._object_step(i, euler[i], omega[i], roll[i], pitch[i], yaw[i], yaw_rate[i], thrust[i],
+                              big_omega[i])  # fmt: skip
+        return self.u_prev.copy()
+
+    def _condensed(
+        self,
+        m: list[np.ndarray],
+        b_r: list[np.ndarray],
+        x0: np.ndarray,
+        y_ref: np.ndarray,
+        target: np.ndarray,
+        tail: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``H^-1 f`` of every row, its check's largest row and the rows that took expm (numpy arrays)."""
+        f = self._f
+        nb, n, n_aug = len(x0), self.n, self.n_aug
+        a, big = self._discrete(m, b_r)
+        # Z_0 = [B~, x~0], Z_k = A~^k Z_0
         zs = np.empty((nb, n + 1, n_aug, N_INPUT + 1))
         zs[:, 0, :, :N_INPUT] = a[:, :, n_aug - N_INPUT :]
         zs[:, 0, :, N_INPUT] = x0
@@ -242,23 +290,9 @@ class BatchAttitudeMPC:
         hess, lin = hf[:, : 3 * n, : 3 * n], hf[:, 3 * n, : 3 * n]
         sol = self._solve(hess, lin)
         # the check of FastQP._precompute_check: z = [H^-1 f; u_prev; 1; hi; lo]
-        lo, hi = self._bounds(thrust)
-        zc = np.concatenate([sol, self.u_prev, np.ones((nb, 1)), hi[:, None], lo[:, None]], axis=1)
+        zc = np.concatenate([sol, tail], axis=1)
         worst = (zc @ self.check_t).max(axis=1) if nb else np.zeros(0)
-        free = (worst <= 0.0) & ~big
-        u = self.u_prev - sol[:, :3]
-        new_u = np.where(free[:, None], u, self.u_prev)
-        if self.lag:
-            al = self.mpcs[0]._acting_alpha if nb else 0.0
-            self.acting = np.where(free[:, None], new_u + (self.acting - new_u) * al, self.acting)
-        for i in np.flatnonzero(self.warm & free).tolist():  # no active constraint: no warm start left
-            self.mpcs[i]._dual_prev = None
-        self.warm &= ~free
-        self.u_prev = new_u
-        for i in np.flatnonzero(~free).tolist():
-            self._object_step(i, euler[i], omega[i], roll[i], pitch[i], yaw[i], yaw_rate[i], thrust[i],
-                              big_omega[i])  # fmt: skip
-        return self.u_prev.copy()
+        return sol, worst, big
 
     def _solve(self, hess: np.ndarray, lin: np.ndarray) -> np.ndarray:
         """``H^-1 f`` of every row (NaN rows where the batch's solve fails: their objects decide)."""
