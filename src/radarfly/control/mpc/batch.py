@@ -96,6 +96,7 @@ class BatchAttitudeMPC:
             self.series[k, :, : x.shape[1]] = x
         b3 = self.bottom[:, : 3 * self.n]
         self.btb = np.ascontiguousarray(b3.T @ b3)  # the constant part of H (e0 is 0 on those rows)
+        self.consts = np.array([*f._inertia_c, *f._inv_inertia, *f._inertia], dtype=float)
         self.compiled = batch_kernel.AVAILABLE
         """Whether the unconstrained step runs compiled (:mod:`radarfly.control.mpc.batch_kernel`)."""
         self.qp_rows = 0  # rows stepped by their own object (an active constraint), counted for the record
@@ -201,8 +202,41 @@ class BatchAttitudeMPC:
         ``euler``, ``omega`` (B, 3) measured; ``ref`` the roll, pitch, yaw references (B,) each;
         ``yaw_rate``, ``thrust``, ``big_omega`` (B,).
         """
+        nb = len(thrust)
+        roll, pitch, yaw = ref
+        lo, hi = self._bounds(thrust)
+        if self.compiled:
+            sol, worst, big = self._compiled(euler, omega, ref, yaw_rate, big_omega, lo, hi)
+        else:
+            sol, worst, big = self._arrays(euler, omega, ref, yaw_rate, big_omega, lo, hi)
+        free = (worst <= 0.0) & ~big
+        u = self.u_prev - sol[:, :3]
+        new_u = np.where(free[:, None], u, self.u_prev)
+        if self.lag:
+            al = self.mpcs[0]._acting_alpha if nb else 0.0
+            self.acting = np.where(free[:, None], new_u + (self.acting - new_u) * al, self.acting)
+        for i in np.flatnonzero(self.warm & free).tolist():  # no active constraint: no warm start left
+            self.mpcs[i]._dual_prev = None
+        self.warm &= ~free
+        self.u_prev = new_u
+        for i in np.flatnonzero(~free).tolist():
+            self._object_step(i, euler[i], omega[i], roll[i], pitch[i], yaw[i], yaw_rate[i], thrust[i],
+                              big_omega[i])  # fmt: skip
+        return self.u_prev.copy()
+
+    def _arrays(
+        self,
+        euler: np.ndarray,
+        omega: np.ndarray,
+        ref: tuple[np.ndarray, np.ndarray, np.ndarray],
+        yaw_rate: np.ndarray,
+        big_omega: np.ndarray,
+        lo: np.ndarray,
+        hi: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The unconstrained step as numpy arrays: ``H^-1 f``, the check's largest row, the expm rows."""
         f = self._f
-        nb, n, n_aug = len(thrust), self.n, self.n_aug
+        nb, n, n_aug = len(yaw_rate), self.n, self.n_aug
         phi, theta, psi = euler[:, 0], euler[:, 1], euler[:, 2]
         roll, pitch, yaw = ref
         eta, m, b_r = self._model(phi, theta, omega[:, 0], omega[:, 1], omega[:, 2], big_omega)
@@ -228,32 +262,41 @@ class BatchAttitudeMPC:
             target[~turning] = 0.0
         x0 = np.concatenate([np.column_stack([phi, eta[0], theta, eta[1], psi, eta[2]])]
                             + ([self.acting] if self.lag else []) + [self.u_prev], axis=1)  # fmt: skip
-        lo, hi = self._bounds(thrust)
         tail = np.concatenate([self.u_prev, np.ones((nb, 1)), hi[:, None], lo[:, None]], axis=1)
-        if self.compiled:
-            sol, worst, big = np.empty((nb, 3 * n)), np.empty(nb), np.zeros(nb, dtype=bool)
-            batch_kernel.condense_rows(
-                np.ascontiguousarray(np.stack(m, axis=1)), np.ascontiguousarray(np.stack(b_r, axis=1)),
-                x0, np.ascontiguousarray(y_ref.reshape(nb, -1)), target, tail, f.dt, f._zoh,
-                SERIES_NORM_LIMIT, self.order_limits, self.series, self.template, self.a_index, n,
-                self.gather, self.ref_index, f._w_sqrt, self.btb, f._check, sol, worst, big,
-            )  # fmt: skip
-        else:
-            sol, worst, big = self._condensed(m, b_r, x0, y_ref, target, tail)
-        free = (worst <= 0.0) & ~big
-        u = self.u_prev - sol[:, :3]
-        new_u = np.where(free[:, None], u, self.u_prev)
-        if self.lag:
-            al = self.mpcs[0]._acting_alpha if nb else 0.0
-            self.acting = np.where(free[:, None], new_u + (self.acting - new_u) * al, self.acting)
-        for i in np.flatnonzero(self.warm & free).tolist():  # no active constraint: no warm start left
-            self.mpcs[i]._dual_prev = None
-        self.warm &= ~free
-        self.u_prev = new_u
-        for i in np.flatnonzero(~free).tolist():
-            self._object_step(i, euler[i], omega[i], roll[i], pitch[i], yaw[i], yaw_rate[i], thrust[i],
-                              big_omega[i])  # fmt: skip
-        return self.u_prev.copy()
+        return self._condensed(m, b_r, x0, y_ref, target, tail)
+
+    def _compiled(
+        self,
+        euler: np.ndarray,
+        omega: np.ndarray,
+        ref: tuple[np.ndarray, np.ndarray, np.ndarray],
+        yaw_rate: np.ndarray,
+        big_omega: np.ndarray,
+        lo: np.ndarray,
+        hi: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`_arrays` by the compiled loops of :mod:`radarfly.control.mpc.batch_kernel`."""
+        f = self._f
+        nb, n, n_aug = len(yaw_rate), self.n, self.n_aug
+        m, b_r = np.empty((nb, 9)), np.empty((nb, 9))
+        x0, y_ref, target, tail = (
+            np.empty((nb, n_aug)),
+            np.empty((nb, 3 * n)),
+            np.empty((nb, n_aug)),
+            np.empty((nb, 6)),
+        )
+        batch_kernel.row_inputs(
+            np.ascontiguousarray(euler), np.ascontiguousarray(omega), np.column_stack([*ref, yaw_rate]),
+            np.ascontiguousarray(big_omega, dtype=float), self.acting, self.u_prev, np.column_stack([lo, hi]),
+            self.consts, self.times, f._exact, f._trim_target, self.lag, m, b_r, x0, y_ref, target, tail,
+        )  # fmt: skip
+        sol, worst, big = np.empty((nb, 3 * n)), np.empty(nb), np.zeros(nb, dtype=bool)
+        batch_kernel.condense_rows(
+            m, b_r, x0, y_ref, target, tail, f.dt, f._zoh, SERIES_NORM_LIMIT, self.order_limits, self.series,
+            self.template, self.a_index, n, self.gather, self.ref_index, f._w_sqrt, self.btb, f._check, sol,
+            worst, big,
+        )  # fmt: skip
+        return sol, worst, big
 
     def _condensed(
         self,

@@ -182,9 +182,98 @@ def _rows(
         worst[i] = best
 
 
+def _inputs(
+    euler: np.ndarray, omega: np.ndarray, ref: np.ndarray, big_omega: np.ndarray, acting: np.ndarray,
+    u_prev: np.ndarray, bounds: np.ndarray, consts: np.ndarray, times: np.ndarray, exact: bool, trim: bool,
+    lag: bool, m: np.ndarray, b_r: np.ndarray, x0: np.ndarray, y_ref: np.ndarray, target: np.ndarray,
+    tail: np.ndarray,
+) -> None:  # fmt: skip
+    """The per-row inputs of :func:`_rows` (``BatchAttitudeMPC``'s model, ramp, target and tail).
+
+    ``ref`` (B, 4): roll, pitch, yaw references and the yaw rate; ``bounds`` (B, 2): the check's lo, hi;
+    ``consts``: the inertia terms (5), the inverse inertia (3) and the inertia (3).
+    """
+    jx, jy, a1, a2, a3h = consts[0], consts[1], consts[2], consts[3], consts[4]
+    i0, i1, i2 = consts[5], consts[6], consts[7]
+    ix, iy, iz = consts[8], consts[9], consts[10]
+    n = times.shape[0]
+    pi, two_pi = math.pi, 2.0 * math.pi
+    for i in range(euler.shape[0]):
+        phi, theta, psi = euler[i, 0], euler[i, 1], euler[i, 2]
+        p, q, r = omega[i, 0], omega[i, 1], omega[i, 2]
+        bo = big_omega[i]
+        mb = (0.0, -jx * bo, a1 * q, jy * bo, 0.0, a2 * p, a3h * q, a3h * p, 0.0)
+        sf, cf = math.sin(phi), math.cos(phi)
+        sth, cth = math.sin(theta), math.cos(theta)
+        if abs(cth) < 1e-6:
+            cth = math.copysign(1e-6, cth)
+        sec = 1.0 / cth
+        tth = sth * sec
+        tan_theta = sth / cth
+        yaw_part = sf * q + cf * r
+        dphi, dtheta, dpsi = p + yaw_part * tan_theta, cf * q - sf * r, yaw_part / cth
+        if exact:
+            w = (1.0, sf * tth, cf * tth, 0.0, cf, -sf, 0.0, sf * sec, cf * sec)
+            wi = (1.0, 0.0, -sth, 0.0, cf, sf * cth, 0.0, -sf, cf * cth)
+            sec2 = sec * sec
+            wd = (
+                0.0, dphi * cf * tth + dtheta * sf * sec2, -dphi * sf * tth + dtheta * cf * sec2,
+                0.0, -dphi * sf, -dphi * cf,
+                0.0, dphi * cf * sec + dtheta * sf * sth * sec2, -dphi * sf * sec + dtheta * cf * sth * sec2,
+            )  # fmt: skip
+            for rr in range(3):
+                for cc in range(3):
+                    acc = w[3 * rr] * mb[cc] + w[3 * rr + 1] * mb[3 + cc] + w[3 * rr + 2] * mb[6 + cc]
+                    b_r[i, 3 * rr + cc] = acc + wd[3 * rr + cc]  # (W M_b + W'), times W^-1 below
+            for rr in range(3):
+                t0, t1, t2 = b_r[i, 3 * rr], b_r[i, 3 * rr + 1], b_r[i, 3 * rr + 2]
+                for cc in range(3):
+                    m[i, 3 * rr + cc] = t0 * wi[cc] + t1 * wi[3 + cc] + t2 * wi[6 + cc]
+            b_r[i, 0], b_r[i, 1], b_r[i, 2] = w[0] * i0, w[1] * i1, w[2] * i2
+            b_r[i, 3], b_r[i, 4], b_r[i, 5] = 0.0, w[4] * i1, w[5] * i2
+            b_r[i, 6], b_r[i, 7], b_r[i, 8] = 0.0, w[7] * i1, w[8] * i2
+        else:
+            for e in range(9):
+                m[i, e] = mb[e]
+                b_r[i, e] = 0.0
+            b_r[i, 0], b_r[i, 4], b_r[i, 8] = i0, i1, i2
+        roll, pitch, yaw, rate = ref[i, 0], ref[i, 1], ref[i, 2], ref[i, 3]
+        for k in range(n):
+            y_ref[i, 3 * k], y_ref[i, 3 * k + 1] = roll, pitch
+            if rate == 0.0:
+                y_ref[i, 3 * k + 2] = psi - ((psi - yaw + pi) % two_pi - pi)
+            else:
+                y_ref[i, 3 * k + 2] = psi - ((psi - (times[k] * rate + yaw) + pi) % two_pi - pi)
+        for e in range(target.shape[1]):
+            target[i, e] = 0.0
+        if trim and rate != 0.0:
+            v0 = m[i, 2] * rate
+            v1 = m[i, 5] * rate
+            v2 = m[i, 8] * rate
+            v0 = m[i, 0] * 0.0 + m[i, 1] * 0.0 + v0
+            v1 = m[i, 3] * 0.0 + m[i, 4] * 0.0 + v1
+            v2 = m[i, 6] * 0.0 + m[i, 7] * 0.0 + v2
+            if exact:
+                v0, v1, v2 = v0 - sth * v2, cf * v1 + sf * cth * v2, cf * cth * v2 - sf * v1
+            target[i, 5] = rate
+            target[i, 6], target[i, 7], target[i, 8] = -ix * v0, -iy * v1, -iz * v2
+            if lag:
+                target[i, 9], target[i, 10], target[i, 11] = -ix * v0, -iy * v1, -iz * v2
+        x0[i, 0], x0[i, 1], x0[i, 2], x0[i, 3], x0[i, 4], x0[i, 5] = phi, dphi, theta, dtheta, psi, dpsi
+        o = 6
+        if lag:
+            x0[i, 6], x0[i, 7], x0[i, 8] = acting[i, 0], acting[i, 1], acting[i, 2]
+            o = 9
+        x0[i, o], x0[i, o + 1], x0[i, o + 2] = u_prev[i, 0], u_prev[i, 1], u_prev[i, 2]
+        tail[i, 0], tail[i, 1], tail[i, 2] = u_prev[i, 0], u_prev[i, 1], u_prev[i, 2]
+        tail[i, 3], tail[i, 4], tail[i, 5] = 1.0, bounds[i, 1], bounds[i, 0]
+
+
 if AVAILABLE:
     condense_rows = numba.njit(cache=True)(_rows)
+    row_inputs = numba.njit(cache=True)(_inputs)
 else:  # pragma: no cover
     condense_rows = _rows
+    row_inputs = _inputs
 
-__all__ = ["AVAILABLE", "condense_rows"]
+__all__ = ["AVAILABLE", "condense_rows", "row_inputs"]
