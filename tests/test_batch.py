@@ -15,10 +15,17 @@ import pytest
 
 import radarfly as rf
 from radarfly.control import make_controller
-from radarfly.control.batch import BatchLQR, BatchPID, batched_controller
+from radarfly.control.batch import BatchLQR, BatchPID, batched_controller, stack_references, stack_states
+from radarfly.control.batch_cascade import BatchCascade, batched_cascade
+from radarfly.control.mpc import batch_kernel as mpc_kernel
+from radarfly.control.mpc.batch import BatchAttitudeMPC
 from radarfly.interfaces import Command, Reference
 from radarfly.scenario import DisturbanceConfig
+from radarfly.sim import batch_kernel
 from radarfly.sim.batch import BatchPlant, FlightSpec, simulate_many
+from radarfly.sim.batch_inputs import StepInputs
+from radarfly.sim.disturbance import DisturbanceModel
+from radarfly.sim.loop import _ReferenceFeed
 from radarfly.sim.references import Helix
 from radarfly.vehicle import ExternalInput, Quadrotor, QuadState, VehicleParams
 
@@ -229,3 +236,143 @@ def test_fly_many_equals_fly_on_a_planned_ridge_mission(name: str, ridge: tuple[
     for seed, res in zip([0, 1], many, strict=True):
         assert res.info["safety_filter"]  # the CBF filter of each flight is in the loop
         assert_equal_flights(res, rf.fly(scn, name, seed, **kw))
+
+
+# --- the compiled loops against the numpy arrays -----------------------------------------------------------
+
+
+@pytest.mark.skipif(not batch_kernel.AVAILABLE, reason="numba (the 'fast' extra) is not installed")
+@pytest.mark.parametrize(("lag", "delay"), [(0.0, 0.0), (0.03, 0.015)])
+def test_the_compiled_plant_equals_the_array_plant(lag: float, delay: float) -> None:
+    rng = np.random.default_rng(8)
+    b = 5
+    params = [VehicleParams(motor_tau=lag, input_delay=delay, frame="x" if i % 2 else "+") for i in range(b)]
+    cfg = DisturbanceConfig(**ALL_ON)
+    states = [QuadState(pos=rng.normal(0, 3, 3), euler=rng.normal(0, 0.2, 3)) for _ in range(b)]
+    plants = []
+    for compiled in (True, False):
+        models = [DisturbanceModel.from_config(cfg, np.random.default_rng(i)) for i in range(b)]
+        plant = BatchPlant(
+            [m.plant_params(p) for m, p in zip(models, params, strict=True)], "rk4", states, 2, 0.005, models
+        )
+        plant.compiled = compiled
+        plants.append(plant)
+    for _ in range(30):
+        w = rng.uniform(300.0, 900.0, (b, 4))
+        for plant in plants:
+            plant.advance(w)
+    np.testing.assert_allclose(plants[0].x, plants[1].x, rtol=0.0, atol=1e-12)
+    np.testing.assert_allclose(plants[0].gusts.gust, plants[1].gusts.gust, rtol=0.0, atol=1e-15)
+    if lag:
+        np.testing.assert_allclose(plants[0].motors, plants[1].motors, rtol=0.0, atol=1e-12)  # type: ignore[arg-type]
+
+
+@pytest.mark.skipif(not mpc_kernel.AVAILABLE, reason="numba (the 'fast' extra) is not installed")
+@pytest.mark.parametrize("tau", [0.0, 0.03])
+def test_the_compiled_mpc_step_equals_the_array_step(tau: float) -> None:
+    rng = np.random.default_rng(3)
+    p = VehicleParams(motor_tau=tau)
+    fast, arrays = (
+        BatchAttitudeMPC([make_controller("lpv-mpc-itasmc", p).mpc for _ in range(6)]) for _ in "ab"
+    )
+    arrays.compiled = False
+    for _ in range(20):
+        e, w = rng.normal(0, 0.3, (6, 3)), rng.normal(0, 1, (6, 3))
+        ref = (rng.normal(0, 0.3, 6), rng.normal(0, 0.3, 6), rng.normal(0, 3, 6))
+        rate = np.where(rng.random(6) < 0.5, 0.0, rng.normal(0, 1, 6))
+        thrust, big_omega = p.hover_thrust * rng.uniform(0.5, 1.5, 6), rng.normal(0, 50, 6)
+        np.testing.assert_allclose(
+            fast.step(e, w, ref, rate, thrust, big_omega), arrays.step(e, w, ref, rate, thrust, big_omega),
+            rtol=0.0, atol=1e-12,
+        )  # fmt: skip
+    assert fast.qp_rows == arrays.qp_rows > 0  # the same rows had an active constraint (DAQP)
+
+
+# --- the cascade as arrays ---------------------------------------------------------------------------------
+
+
+def test_the_array_cascade_equals_the_single_cascade_step_by_step() -> None:
+    rng = np.random.default_rng(21)
+    p = VehicleParams(motor_tau=0.02)
+    ctrls = [make_controller("lpv-mpc-itasmc", p.scaled(1.0 + 0.05 * i)) for i in range(4)]
+    singles = [make_controller("lpv-mpc-itasmc", p.scaled(1.0 + 0.05 * i)) for i in range(4)]
+    batch = batched_cascade(ctrls)
+    assert isinstance(batch, BatchCascade)
+    for k in range(30):
+        t = k * ctrls[0].dt
+        meas = [
+            QuadState(rng.normal(0, 1, 3), rng.normal(0, 1, 3), rng.normal(0, 0.1, 3), rng.normal(0, 0.5, 3),
+                      rng.uniform(300, 700, 4) if k % 3 else None)
+            for _ in ctrls
+        ]  # fmt: skip
+        refs = [
+            Reference(
+                rng.normal(0, 1, 3), rng.normal(0, 1, 3), rng.normal(0, 1, 3), rng.normal(), 0.3 * (k & 1)
+            )
+            for _ in ctrls
+        ]
+        motors = np.array([np.full(4, np.nan) if m.motor_speeds is None else m.motor_speeds for m in meas])
+        out = batch.step_arrays(t, stack_states(meas), stack_references(refs), motors)
+        for i, c in enumerate(singles):
+            cmd = c.step(t, meas[i], refs[i])
+            got = out.command(i)
+            assert got.thrust == pytest.approx(cmd.thrust, rel=0.0, abs=1e-9)
+            np.testing.assert_allclose(got.moments, cmd.moments, rtol=0.0, atol=1e-9)
+            np.testing.assert_allclose(got.motor_speeds, cmd.motor_speeds, rtol=0.0, atol=1e-9)
+            np.testing.assert_allclose(got.info.euler_ref, cmd.info.euler_ref, rtol=0.0, atol=1e-9)
+    assert [c.qp_infeasible_steps for c in ctrls] == [c.qp_infeasible_steps for c in singles]
+
+
+def with_vehicle(scn: rf.Scenario, **vehicle: Any) -> rf.Scenario:
+    return scn.model_copy(update={"vehicle": scn.vehicle.model_copy(update=vehicle)})
+
+
+@pytest.mark.parametrize(
+    ("vehicle", "arrays"),
+    [({"motor_tau": 0.03}, True), ({"motor_tau": 0.03, "input_delay": 0.02}, False)],
+    ids=["motor-lag", "motor-lag-and-delay"],
+)
+def test_the_cascade_in_lockstep_equals_fly_with_lag_and_delay(
+    vehicle: dict[str, float], arrays: bool, open_scn: rf.Scenario
+) -> None:
+    scn = with_vehicle(open_scn, **vehicle)
+    helix = Helix(duration=2.0)
+    flights = [rf.fly(scn, "lpv-mpc-itasmc", s, trajectory=helix) for s in (0, 1)]
+    ctrls = [make_controller("lpv-mpc-itasmc", VehicleParams(**vehicle)) for _ in "ab"]
+    assert (batched_cascade(ctrls) is not None) is arrays  # the delay's predictor: each flight's object
+    many = rf.fly_many([scn, scn], "lpv-mpc-itasmc", seeds=[0, 1], trajectory=helix)
+    for a, b in zip(many, flights, strict=True):
+        assert a.ok
+        assert_equal_flights(a, b)
+
+
+def test_a_failing_cascade_flight_stops_alone(open_scn: rf.Scenario) -> None:
+    wild = disturbed(open_scn, noise_att_std=1.0, noise_rate_std=10.0)
+    short = open_scn.model_copy(update={"sim": open_scn.sim.model_copy(update={"max_time_s": 1.0})})
+    missions, seeds = [open_scn, wild, short], [3, 4, 5]
+    helix = Helix(duration=2.5)
+    many = rf.fly_many(missions, "lpv-mpc-itasmc", seeds=seeds, trajectory=helix)
+    ones = [rf.fly(m, "lpv-mpc-itasmc", s, trajectory=helix) for m, s in zip(missions, seeds, strict=True)]
+    assert [r.ok for r in many] == [True, False, True]
+    assert len(many[1].log) < 250 and len(many[2].log) == 100
+    for a, b in zip(many, ones, strict=True):
+        assert_equal_flights(a, b)
+
+
+def test_step_inputs_set_a_leaving_flights_stream_back_to_what_it_used() -> None:
+    feeds = [_ReferenceFeed(Helix(duration=3.0), 0.01, 300) for _ in range(2)]
+    rngs = [np.random.default_rng(1), np.random.default_rng(2)]
+    inputs = StepInputs(feeds, rngs, 18)
+    for k in range(5):
+        z = inputs.step_draws(k)
+        assert z.shape == (2, 18)
+    first = z[0].copy()
+    inputs.keep(np.array([1]))  # flight 0 leaves after 5 steps: its stream is where 5 x 18 draws leave it
+    ref = np.random.default_rng(1)
+    drawn = ref.standard_normal((5, 18))
+    np.testing.assert_array_equal(drawn[4], first)
+    assert rngs[0].standard_normal() == ref.standard_normal()
+    inputs.close()
+    ref2 = np.random.default_rng(2)
+    ref2.standard_normal((5, 18))
+    assert rngs[1].standard_normal() == ref2.standard_normal()

@@ -30,27 +30,30 @@ from radarfly.vehicle import QuadState
 _SQRT3 = math.sqrt(3.0)
 
 
-def _constants(mpc: AttitudeMPC) -> tuple[object, ...]:
-    """What the batched step takes from the first controller: equal on every row of a batch."""
+def _structure(mpc: AttitudeMPC) -> tuple[object, ...]:
+    """What the rows of a batch must share: the QP's shapes, index maps and discretisation series."""
     f = mpc.fast
     return (
-        f.horizon, f.n_aug, f._lag, f.dt, f._zoh, f._exact, f._trim_target, f._motors, f._inertia_c,
-        f._inv_inertia, f._inertia, f._motor_set, f._box, mpc._acting_alpha, len(f._series),
+        f.horizon, f.n_aug, f._lag, f.dt, f._zoh, f._exact, f._trim_target, f._motors, len(f._series),
+        f._w_sqrt.shape, f._check.shape, f._ef.shape, f.config.moment_constraint,
     )  # fmt: skip
 
 
 def shares_constants(mpcs: Sequence[AttitudeMPC]) -> bool:
-    """Whether the controllers share every constant of the batched step (the same model and QP)."""
+    """Whether the controllers share the structure of the batched step (their numbers may differ).
+
+    The same horizon, state layout, discretisation (and so the series of the phi-functions), cost
+    structure and constraint rows; the weights, the inertia, the motor set and the bounds are per row.
+    """
     f0 = mpcs[0].fast
-    c0 = _constants(mpcs[0])
+    s0 = _structure(mpcs[0])
     for m in mpcs[1:]:
         f = m.fast
-        if _constants(m) != c0:
+        if _structure(m) != s0:
             return False
-        for a, b in ((f._w_sqrt, f0._w_sqrt), (f._check, f0._check), (f._ef, f0._ef)):
-            if a.shape != b.shape or not np.array_equal(a, b):
-                return False
-        if any(not np.array_equal(a, b) for a, b in zip(f._series, f0._series, strict=True)):
+        pairs = [(f._gather_index, f0._gather_index), (f._ref_index, f0._ref_index), (f._a_aug, f0._a_aug)]
+        pairs += list(zip(f._series, f0._series, strict=True))
+        if any(not np.array_equal(a, b) for a, b in pairs):
             return False
     return True
 
@@ -84,19 +87,25 @@ class BatchAttitudeMPC:
         self.template = f._a_aug.copy()  # the sigma-independent entries of A~ (its blocks are overwritten)
         self.times = np.array(f._preview_times)
         self.order_limits = np.array(ORDER_LIMITS)
-        self.bottom = f._ef[f._ef_top.shape[0] :]
+        top = f._ef_top.shape[0]
+        self.bottom = np.array([m.fast._ef[top:] for m in mpcs])  # (B, 3N, 3N + 1)
+        self.w_sqrt = np.array([m.fast._w_sqrt for m in mpcs])
+        self.check = np.array([m.fast._check for m in mpcs])
+        self.motor_set = np.array([m.fast._motor_set for m in mpcs], dtype=float).reshape(-1, 6)
+        self.alpha = np.array([m._acting_alpha for m in mpcs], dtype=float)[:, None]
         self.gather = f._gather_index
         self.z_size = f._z_buffer.shape[0] - 1
         self.a_index = f._a_flat_index
         self.ref_index = f._ref_index
-        self.check_t = np.ascontiguousarray(f._check.T)
         k_max = max(x.shape[1] for x in f._series)
         self.series = np.zeros((len(f._series), f._series[0].shape[0], k_max))
         for k, x in enumerate(f._series):
             self.series[k, :, : x.shape[1]] = x
-        b3 = self.bottom[:, : 3 * self.n]
-        self.btb = np.ascontiguousarray(b3.T @ b3)  # the constant part of H (e0 is 0 on those rows)
-        self.consts = np.array([*f._inertia_c, *f._inv_inertia, *f._inertia], dtype=float)
+        b3 = self.bottom[:, :, : 3 * self.n]
+        self.btb = np.ascontiguousarray(np.matmul(b3.transpose(0, 2, 1), b3))  # H's constant part (e0 is 0)
+        self.consts = np.array(
+            [[*m.fast._inertia_c, *m.fast._inv_inertia, *m.fast._inertia] for m in mpcs], dtype=float
+        ).reshape(-1, 11)
         self.compiled = batch_kernel.AVAILABLE
         """Whether the unconstrained step runs compiled (:mod:`radarfly.control.mpc.batch_kernel`)."""
         self.qp_rows = 0  # rows stepped by their own object (an active constraint), counted for the record
@@ -105,13 +114,15 @@ class BatchAttitudeMPC:
         """Keep the flights of ``rows`` (in order)."""
         self.mpcs = [self.mpcs[i] for i in rows]
         self.u_prev, self.acting, self.warm = self.u_prev[rows], self.acting[rows], self.warm[rows]
+        for name in ("bottom", "w_sqrt", "check", "motor_set", "alpha", "btb", "consts"):
+            setattr(self, name, vars(self)[name][rows])
 
     def _model(
         self, phi: np.ndarray, theta: np.ndarray, p: np.ndarray, q: np.ndarray, r: np.ndarray, bo: np.ndarray
     ) -> tuple[list[np.ndarray], list[np.ndarray], list[np.ndarray]]:
         """:func:`radarfly.control.mpc.model.rate_model_floats` on rows: (eta', M, B) as lists of arrays."""
         f = self._f
-        jx, jy, a1, a2, a3h = f._inertia_c
+        jx, jy, a1, a2, a3h = self.consts[:, :5].T
         z = np.zeros_like(phi)
         m_body = [z, -jx * bo, a1 * q, jy * bo, z, a2 * p, a3h * q, a3h * p, z]
         sf, cf = np.sin(phi), np.cos(phi)
@@ -122,7 +133,7 @@ class BatchAttitudeMPC:
         tan_theta = sth / cth
         yaw_part = sf * q + cf * r
         dphi, dtheta, dpsi = p + yaw_part * tan_theta, cf * q - sf * r, yaw_part / cth
-        i0, i1, i2 = f._inv_inertia
+        i0, i1, i2 = self.consts[:, 5:8].T
         if not f._exact:
             return [dphi, dtheta, dpsi], m_body, [z + i0, z, z, z, z + i1, z, z, z, z + i2]
         w = [z + 1.0, sf * tth, cf * tth, z, cf, -sf, z, sf * sec, cf * sec]
@@ -152,7 +163,7 @@ class BatchAttitudeMPC:
             sf, cf, sth, cth = np.sin(phi), np.cos(phi), np.sin(theta), np.cos(theta)
             cth = np.where(np.abs(cth) < 1e-6, np.copysign(1e-6, cth), cth)
             v0, v1, v2 = v0 - sth * v2, cf * v1 + sf * cth * v2, cf * cth * v2 - sf * v1
-        ix, iy, iz = f._inertia
+        ix, iy, iz = self.consts[:, 8:11].T
         return [-ix * v0, -iy * v1, -iz * v2]
 
     def _discrete(self, m: list[np.ndarray], b_r: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -202,7 +213,6 @@ class BatchAttitudeMPC:
         ``euler``, ``omega`` (B, 3) measured; ``ref`` the roll, pitch, yaw references (B,) each;
         ``yaw_rate``, ``thrust``, ``big_omega`` (B,).
         """
-        nb = len(thrust)
         roll, pitch, yaw = ref
         lo, hi = self._bounds(thrust)
         if self.compiled:
@@ -213,8 +223,7 @@ class BatchAttitudeMPC:
         u = self.u_prev - sol[:, :3]
         new_u = np.where(free[:, None], u, self.u_prev)
         if self.lag:
-            al = self.mpcs[0]._acting_alpha if nb else 0.0
-            self.acting = np.where(free[:, None], new_u + (self.acting - new_u) * al, self.acting)
+            self.acting = np.where(free[:, None], new_u + (self.acting - new_u) * self.alpha, self.acting)
         for i in np.flatnonzero(self.warm & free).tolist():  # no active constraint: no warm start left
             self.mpcs[i]._dual_prev = None
         self.warm &= ~free
@@ -293,8 +302,8 @@ class BatchAttitudeMPC:
         sol, worst, big = np.empty((nb, 3 * n)), np.empty(nb), np.zeros(nb, dtype=bool)
         batch_kernel.condense_rows(
             m, b_r, x0, y_ref, target, tail, f.dt, f._zoh, SERIES_NORM_LIMIT, self.order_limits, self.series,
-            self.template, self.a_index, n, self.gather, self.ref_index, f._w_sqrt, self.btb, f._check, sol,
-            worst, big,
+            self.template, self.a_index, n, self.gather, self.ref_index, self.w_sqrt, self.btb, self.check,
+            sol, worst, big,
         )  # fmt: skip
         return sol, worst, big
 
@@ -308,7 +317,6 @@ class BatchAttitudeMPC:
         tail: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``H^-1 f`` of every row, its check's largest row and the rows that took expm (numpy arrays)."""
-        f = self._f
         nb, n, n_aug = len(x0), self.n, self.n_aug
         a, big = self._discrete(m, b_r)
         # Z_0 = [B~, x~0], Z_k = A~^k Z_0
@@ -327,14 +335,14 @@ class BatchAttitudeMPC:
         x_ref[:, -n_aug:] = target
         x_ref[:, self.ref_index] = y_ref.reshape(nb, -1)
         gathered[:, :, 3 * n] -= x_ref
-        top = np.matmul(f._w_sqrt, gathered)
-        ef = np.concatenate([top, np.broadcast_to(self.bottom, (nb, *self.bottom.shape))], axis=1)
+        top = np.matmul(self.w_sqrt, gathered)
+        ef = np.concatenate([top, self.bottom], axis=1)
         hf = np.matmul(ef.transpose(0, 2, 1), ef)
         hess, lin = hf[:, : 3 * n, : 3 * n], hf[:, 3 * n, : 3 * n]
         sol = self._solve(hess, lin)
         # the check of FastQP._precompute_check: z = [H^-1 f; u_prev; 1; hi; lo]
         zc = np.concatenate([sol, tail], axis=1)
-        worst = (zc @ self.check_t).max(axis=1) if nb else np.zeros(0)
+        worst = np.matmul(self.check, zc[:, :, None])[:, :, 0].max(axis=1) if nb else np.zeros(0)
         return sol, worst, big
 
     def _solve(self, hess: np.ndarray, lin: np.ndarray) -> np.ndarray:
@@ -349,7 +357,7 @@ class BatchAttitudeMPC:
         f = self._f
         if not f._motors:
             return np.zeros(len(thrust)), np.zeros(len(thrust))
-        a_min, a_max, four_ct, lo2, hi2, span = f._motor_set
+        a_min, a_max, four_ct, lo2, hi2, span = self.motor_set.T
         finite = np.isfinite(thrust)
         a_raw = np.where(finite, thrust / four_ct, 0.5 * (lo2 + hi2))
         a = np.where(a_raw < a_min, a_min, np.where(a_raw > a_max, a_max, a_raw))

@@ -33,14 +33,15 @@ def _rows(
 
     ``m``, ``b_r`` (B, 9) the rate model, ``x0`` (B, n_aug), ``y_ref`` (B, 3N), ``target`` (B, n_aug),
     ``tail`` (B, 6) the check's ``[u_prev, 1, hi, lo]``; ``series`` (K + 1, rows, 2 (K + 1)) the series
-    matrices per order, zero-padded; ``btb`` the constant ``R`` block of ``[E, e0]' [E, e0]``; ``big`` is
+    matrices per order, zero-padded; ``w_sqrt``, ``btb`` (the constant ``R`` block of ``[E, e0]' [E, e0]``)
+    and ``check`` per row (B, ...); ``big`` is
     set where the row needs expm (its outputs NaN). Plain loops: the matrices are a few dozen wide.
     """
     nb, n_aug = m.shape[0], template.shape[0]
     n_du = 3 * n
     z_size = (n + 1) * n_aug * 4
     rows, cols = gather.shape
-    n_w = w_sqrt.shape[0]
+    n_w = w_sqrt.shape[1]
     n_ser = series.shape[1]
     s3 = math.sqrt(3.0)
     pw = np.empty((series.shape[2], 9))
@@ -124,11 +125,11 @@ def _rows(
             for c in range(cols):
                 acc = 0.0
                 for q in range(rows):
-                    acc += w_sqrt[r, q] * g[q, c]
+                    acc += w_sqrt[i, r, q] * g[q, c]
                 top[r, c] = acc
         for r in range(n_du):
             for c in range(r, n_du):
-                acc = btb[r, c]
+                acc = btb[i, r, c]
                 for q in range(n_w):
                     acc += top[q, r] * top[q, c]
                 h[r, c] = acc
@@ -168,12 +169,12 @@ def _rows(
                 acc -= h[q, r] * sol[i, q]
             sol[i, r] = acc / h[r, r]
         best = -np.inf
-        for r in range(check.shape[0]):
+        for r in range(check.shape[1]):
             acc = 0.0
             for c in range(n_du):
-                acc += check[r, c] * sol[i, c]
+                acc += check[i, r, c] * sol[i, c]
             for c in range(6):
-                acc += check[r, n_du + c] * tail[i, c]
+                acc += check[i, r, n_du + c] * tail[i, c]
             if acc != acc:
                 best = np.nan
                 break
@@ -191,14 +192,14 @@ def _inputs(
     """The per-row inputs of :func:`_rows` (``BatchAttitudeMPC``'s model, ramp, target and tail).
 
     ``ref`` (B, 4): roll, pitch, yaw references and the yaw rate; ``bounds`` (B, 2): the check's lo, hi;
-    ``consts``: the inertia terms (5), the inverse inertia (3) and the inertia (3).
+    ``consts`` (B, 11): the inertia terms (5), the inverse inertia (3) and the inertia (3) of each row.
     """
-    jx, jy, a1, a2, a3h = consts[0], consts[1], consts[2], consts[3], consts[4]
-    i0, i1, i2 = consts[5], consts[6], consts[7]
-    ix, iy, iz = consts[8], consts[9], consts[10]
     n = times.shape[0]
     pi, two_pi = math.pi, 2.0 * math.pi
     for i in range(euler.shape[0]):
+        jx, jy, a1, a2, a3h = consts[i, 0], consts[i, 1], consts[i, 2], consts[i, 3], consts[i, 4]
+        i0, i1, i2 = consts[i, 5], consts[i, 6], consts[i, 7]
+        ix, iy, iz = consts[i, 8], consts[i, 9], consts[i, 10]
         phi, theta, psi = euler[i, 0], euler[i, 1], euler[i, 2]
         p, q, r = omega[i, 0], omega[i, 1], omega[i, 2]
         bo = big_omega[i]
