@@ -3,10 +3,10 @@
 :class:`PIDController` and :class:`LQRController` (:mod:`radarfly.control.baselines`) are the
 specification; :class:`BatchPID` and :class:`BatchLQR` hold the gains of B such controllers as (B, 1)
 columns and their states as (B, 3) arrays and step them with the same floating-point operations in the
-same order (tested equal to 1e-12 per step). The CBF safety filter, where a flight has one, is each
-flight's own :class:`~radarfly.control.cbf.SafetyFilter` object, called for that flight inside the array
-step. A controller behind an input-delay compensator, or any other controller, has no array form here:
-:func:`batched_controller` returns None and the lockstep steps each flight's own object.
+same order (tested equal to 1e-12 per step). The CBF safety filters of the flights that have one are
+stepped together by :class:`~radarfly.control.cbf.batch.BatchSafetyFilter`. A controller behind an
+input-delay compensator, or any other controller, has no array form here: :func:`batched_controller`
+returns None (the cascade's is :func:`radarfly.control.batch_cascade.batched_cascade`).
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from radarfly.control.baselines import LQRController, PIDController, PidTelemetry
+from radarfly.control.cbf.batch import BatchSafetyFilter
 from radarfly.control.position import InversionLimits
 from radarfly.interfaces import Command, Reference, Telemetry
 from radarfly.vehicle import QuadState
@@ -167,12 +168,21 @@ class _BatchBase:
         self.unmix = _Unmix([c.params for c in ctrls])
         self.pem = np.array([c.position_error_max for c in ctrls])
         self.cbf = np.zeros((len(ctrls), 3))  # active, slack, infeasible
+        filters = [c.safety_filter for c in ctrls]
+        self.filters = BatchSafetyFilter(filters) if any(f is not None for f in filters) else None
 
     def _keep_common(self, rows: np.ndarray) -> None:
         self.ctrls = [self.ctrls[i] for i in rows]
         self.limits.keep(rows)
         self.unmix.keep(rows)
         self.pem, self.cbf = self.pem[rows], self.cbf[rows]
+        if self.filters is not None:
+            self.filters.keep(rows)
+
+    def finish(self) -> None:
+        """Write the array state the flights' own objects report from back into them (the CBF filters)."""
+        if self.filters is not None:
+            self.filters.sync()
 
     def step(self, t: float, meas: Sequence[QuadState], refs: Sequence[Reference]) -> BatchOutput:
         """One control step of every row, from the measured states and the references as objects."""
@@ -188,22 +198,19 @@ class _BatchBase:
         raise NotImplementedError
 
     def _filter(self, t: float, x: np.ndarray, v: np.ndarray, errors: dict[int, Exception]) -> None:
-        """Each flight's own CBF filter on its row of ``v`` (in place), as ``_Filtered._filter``."""
-        for i, c in enumerate(self.ctrls):
-            sf = c.safety_filter
-            if sf is None:
-                continue
-            try:
-                v_safe, info = sf.filter(t, x[i, 0:3].copy(), x[i, 3:6].copy(), v[i].copy())
-            except Exception as exc:  # noqa: BLE001 - this flight fails, the batch flies on
-                errors[i] = exc
-                continue
-            self.cbf[i] = (
-                bool(info.get("active", False)),
-                float(info.get("slack", 0.0)),
-                bool(info.get("infeasible", False)),
-            )
-            v[i] = (float(v_safe[0]), float(v_safe[1]), float(v_safe[2]))
+        """The flights' CBF filters on the rows of ``v`` (in place), as ``_Filtered._filter``.
+
+        One :class:`~radarfly.control.cbf.batch.BatchSafetyFilter` call over the batch (equal to each
+        flight's own :class:`~radarfly.control.cbf.SafetyFilter`); a row whose filter raised is in
+        ``errors`` (its flight stops).
+        """
+        if self.filters is None:
+            return
+        out = self.filters.filter(t, x[:, 0:3], x[:, 3:6], v)
+        has = self.filters.has
+        v[has] = out.v[has]
+        self.cbf[has] = out.cbf[has]
+        errors.update(out.errors)
 
     def _clamped_error(self, err: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """:func:`radarfly.control.config.clamp_error` of each row against its limit."""

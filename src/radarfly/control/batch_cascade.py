@@ -5,9 +5,10 @@ gains of B such controllers as (B,) arrays and their states as (B, 3) arrays and
 floating-point operations in the same order: the position loop (IT-ASMC with its integrals and adaptive
 gains, or PD) on every ``outer_divisor``-th step, the CBF filter, the feedback-linearising inversion, the
 thrust lead of the motor lag, the LPV-MPC (:class:`radarfly.control.mpc.batch.BatchAttitudeMPC`) and the
-mixer with attitude priority. The CBF filter, where a flight has one, is each flight's own
-:class:`~radarfly.control.cbf.SafetyFilter`. A cascade with an input delay (its state predictor) or
-controllers whose MPC constants differ have no array form: :func:`batched_cascade` returns None.
+mixer with attitude priority. The flights' CBF filters are stepped together
+(:class:`~radarfly.control.cbf.batch.BatchSafetyFilter`). A cascade with an input delay (its state
+predictor) or cascades whose MPC structure differs (horizon, layout, discretisation) have no array form:
+:func:`batched_cascade` returns None and the lockstep steps each flight's own object.
 """
 
 from __future__ import annotations

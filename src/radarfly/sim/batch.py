@@ -520,6 +520,7 @@ def _fly_arrays(flights: list[_Flight], batched: Any) -> None:
                     break
     plant.gusts.sync()
     inputs.close()
+    batched.finish()
     rec.flush()
     wall = perf() - wall0
     for c, f in enumerate(flights):

@@ -11,6 +11,8 @@ False and the plant uses its numpy path.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import TypeVar
 
 import numpy as np
 
@@ -19,8 +21,16 @@ try:  # pragma: no cover - which branch runs depends on the environment
 
     AVAILABLE = True
 except ImportError:  # pragma: no cover
-    numba = None
+    numba = None  # type: ignore[assignment]
     AVAILABLE = False
+
+_F = TypeVar("_F", bound=Callable[..., object])
+
+
+def _jit(fn: _F) -> _F:
+    if numba is None:  # pragma: no cover
+        return fn
+    return numba.njit(cache=True)(fn)  # type: ignore[return-value]
 
 
 def _derivative(
@@ -150,11 +160,7 @@ def _advance_rows(
 #: The rows of the ``c`` argument of :func:`advance_rows`: the plant columns of ``_plant_columns``.
 COLUMNS = ("m", "g", "ct", "ct_arm", "cq", "jtp", "ixx", "iyy", "izz", "_", "lo", "hi")
 
-if AVAILABLE:
-    _derivative_jit = numba.njit(cache=True)(_derivative)
-    _derivative = _derivative_jit  # the compiled row is what the compiled loop calls
-    advance_rows = numba.njit(cache=True)(_advance_rows)
-else:  # pragma: no cover
-    advance_rows = _advance_rows
+_derivative = _jit(_derivative)  # the compiled row is what the compiled loop calls
+advance_rows = _jit(_advance_rows)
 
 __all__ = ["AVAILABLE", "COLUMNS", "advance_rows"]

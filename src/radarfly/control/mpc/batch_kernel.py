@@ -11,6 +11,8 @@ without numba :data:`AVAILABLE` is False and it runs instead.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import TypeVar
 
 import numpy as np
 
@@ -19,8 +21,16 @@ try:  # pragma: no cover - which branch runs depends on the environment
 
     AVAILABLE = True
 except ImportError:  # pragma: no cover
-    numba = None
+    numba = None  # type: ignore[assignment]
     AVAILABLE = False
+
+_F = TypeVar("_F", bound=Callable[..., object])
+
+
+def _jit(fn: _F) -> _F:
+    if numba is None:  # pragma: no cover
+        return fn
+    return numba.njit(cache=True)(fn)  # type: ignore[return-value]
 
 
 def _rows(
@@ -270,11 +280,7 @@ def _inputs(
         tail[i, 3], tail[i, 4], tail[i, 5] = 1.0, bounds[i, 1], bounds[i, 0]
 
 
-if AVAILABLE:
-    condense_rows = numba.njit(cache=True)(_rows)
-    row_inputs = numba.njit(cache=True)(_inputs)
-else:  # pragma: no cover
-    condense_rows = _rows
-    row_inputs = _inputs
+condense_rows = _jit(_rows)
+row_inputs = _jit(_inputs)
 
 __all__ = ["AVAILABLE", "condense_rows", "row_inputs"]
