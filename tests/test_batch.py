@@ -329,8 +329,12 @@ def with_vehicle(scn: rf.Scenario, **vehicle: Any) -> rf.Scenario:
 
 @pytest.mark.parametrize(
     ("vehicle", "arrays"),
-    [({"motor_tau": 0.03}, True), ({"motor_tau": 0.03, "input_delay": 0.02}, False)],
-    ids=["motor-lag", "motor-lag-and-delay"],
+    [
+        ({"motor_tau": 0.03}, True),
+        ({"motor_tau": 0.03, "input_delay": 0.02}, True),
+        ({"input_delay": 0.02}, True),
+    ],
+    ids=["motor-lag", "motor-lag-and-delay", "delay"],
 )
 def test_the_cascade_in_lockstep_equals_fly_with_lag_and_delay(
     vehicle: dict[str, float], arrays: bool, open_scn: rf.Scenario
@@ -339,7 +343,7 @@ def test_the_cascade_in_lockstep_equals_fly_with_lag_and_delay(
     helix = Helix(duration=2.0)
     flights = [rf.fly(scn, "lpv-mpc-itasmc", s, trajectory=helix) for s in (0, 1)]
     ctrls = [make_controller("lpv-mpc-itasmc", VehicleParams(**vehicle)) for _ in "ab"]
-    assert (batched_cascade(ctrls) is not None) is arrays  # the delay's predictor: each flight's object
+    assert (batched_cascade(ctrls) is not None) is arrays
     many = rf.fly_many([scn, scn], "lpv-mpc-itasmc", seeds=[0, 1], trajectory=helix)
     for a, b in zip(many, flights, strict=True):
         assert a.ok
@@ -376,3 +380,31 @@ def test_step_inputs_set_a_leaving_flights_stream_back_to_what_it_used() -> None
     ref2 = np.random.default_rng(2)
     ref2.standard_normal((5, 18))
     assert rngs[1].standard_normal() == ref2.standard_normal()
+
+
+def test_the_cascade_in_lockstep_equals_simulate_where_mpc_constraints_are_active() -> None:
+    from radarfly.experiments.agile import ClimbSidestep
+
+    p = VehicleParams()
+    refs = [
+        ClimbSidestep.at_motor_limit(p, 0.95, speed=12.0, coast_s=1.0, duration=6.0, side=side)
+        for side in (5.0, 8.0)
+    ]
+    mpcs: list[BatchAttitudeMPC] = []
+    specs = [FlightSpec(make_controller("lpv-mpc-itasmc", p), r, p) for r in refs]
+    import radarfly.control.mpc.batch as mpc_batch
+
+    init = mpc_batch.BatchAttitudeMPC.__init__
+
+    def spy(self: BatchAttitudeMPC, *a: Any) -> None:
+        init(self, *a)
+        mpcs.append(self)
+
+    mpc_batch.BatchAttitudeMPC.__init__ = spy  # type: ignore[method-assign]
+    try:
+        many = simulate_many(specs)
+    finally:
+        mpc_batch.BatchAttitudeMPC.__init__ = init  # type: ignore[method-assign]
+    assert sum(m.qp_rows for m in mpcs) > 0  # rows with an active constraint solved their QP with DAQP
+    for res, ref in zip(many, refs, strict=True):
+        assert_equal_flights(res, rf.sim.simulate(make_controller("lpv-mpc-itasmc", p), ref, params=p))

@@ -6,8 +6,9 @@ floating-point operations in the same order: the position loop (IT-ASMC with its
 gains, or PD) on every ``outer_divisor``-th step, the CBF filter, the feedback-linearising inversion, the
 thrust lead of the motor lag, the LPV-MPC (:class:`radarfly.control.mpc.batch.BatchAttitudeMPC`) and the
 mixer with attitude priority. The flights' CBF filters are stepped together
-(:class:`~radarfly.control.cbf.batch.BatchSafetyFilter`). A cascade with an input delay (its state
-predictor) or cascades whose MPC structure differs (horizon, layout, discretisation) have no array form:
+(:class:`~radarfly.control.cbf.batch.BatchSafetyFilter`). With an input delay each flight's own
+:class:`~radarfly.control.delay.DelayPredictor` predicts its state over the delay (per row), the rest is
+arrays. Cascades whose MPC structure differs (horizon, layout, discretisation) have no array form:
 :func:`batched_cascade` returns None and the lockstep steps each flight's own object.
 """
 
@@ -20,6 +21,7 @@ import numpy as np
 from radarfly.control.batch import BatchOutput, _BatchBase, _clip, _wrap, thrust_and_attitude_batch
 from radarfly.control.cascade import LpvMpcItasmc
 from radarfly.control.mpc.batch import BatchAttitudeMPC, shares_constants
+from radarfly.vehicle import QuadState
 
 
 def batched_cascade(controllers: Sequence[object]) -> BatchCascade | None:
@@ -27,9 +29,8 @@ def batched_cascade(controllers: Sequence[object]) -> BatchCascade | None:
     ctrls = [c for c in controllers if type(c) is LpvMpcItasmc]
     if not ctrls or len(ctrls) != len(controllers):
         return None
-    c0 = ctrls[0]
     shared = {(c.outer_divisor, c._itasmc, c.delay.on, c.thrust_lead.on, float(c.dt)) for c in ctrls}
-    if len(shared) != 1 or c0.delay.on or not shares_constants([c.mpc for c in ctrls]):
+    if len(shared) != 1 or not shares_constants([c.mpc for c in ctrls]):
         return None
     return BatchCascade(list(ctrls))
 
@@ -76,10 +77,12 @@ class BatchCascade(_BatchBase):
         self.mix_lo = np.array([c._motor_map.lo for c in ctrls])
         self.mix_hi = np.array([c._motor_map.hi for c in ctrls])
         self.mpc = BatchAttitudeMPC([c.mpc for c in ctrls])
+        self.delay_on = bool(c0.delay.on)
+        self.delay = np.array([c.delay.delay for c in ctrls])[:, None]
 
     _ROWS = (
         "outer_dt", "z", "k_gain", "freeze", "thrust", "ref_att", "big_omega", "has_filter", "lead_alpha",
-        "lead_beta", "lead_lo", "lead_hi", "lead_acting", "mix", "mix_lo", "mix_hi",
+        "lead_beta", "lead_lo", "lead_hi", "lead_acting", "mix", "mix_lo", "mix_hi", "delay",
     )  # fmt: skip
 
     def keep(self, rows: np.ndarray) -> None:
@@ -160,6 +163,19 @@ class BatchCascade(_BatchBase):
         clipped = np.where(w2 < lo[:, None], lo[:, None], np.where(w2 > hi[:, None], hi[:, None], w2))
         return np.sqrt(np.where(out[:, None], clipped, w2)), u1_out
 
+    def _predict(self, x: np.ndarray, motors: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
+        """Each row's state at t + input_delay by its controller's own :class:`DelayPredictor`."""
+        out = np.empty_like(x)
+        pm = np.full((len(x), 4), np.nan)
+        for i, c in enumerate(self.ctrls):
+            ms = None if motors is None or np.isnan(motors[i, 0]) else motors[i].copy()
+            s = QuadState.from_vector(x[i].copy(), ms)
+            pred = c.delay.predict(s)
+            out[i] = pred.as_vector()
+            if pred.motor_speeds is not None:
+                pm[i] = pred.motor_speeds
+        return out, pm
+
     def step_arrays(
         self, t: float, x: np.ndarray, ref: Sequence[np.ndarray], motors: np.ndarray | None = None
     ) -> BatchOutput:
@@ -169,6 +185,11 @@ class BatchCascade(_BatchBase):
         signed sum is used); None: none on any row.
         """
         rpos, rvel, racc, ryaw, rrate = ref
+        if self.delay_on:  # the state and reference at t + input_delay (each flight's own predictor)
+            x, motors = self._predict(x, motors)
+            d = self.delay
+            rpos = rpos + d * rvel + (0.5 * d * d) * racc
+            rvel, ryaw = rvel + d * racc, ryaw + d[:, 0] * rrate
         errors: dict[int, Exception] = {}
         if self._k % self.outer_divisor == 0:
             self._outer(t, x, rpos, rvel, racc, errors)
@@ -190,6 +211,9 @@ class BatchCascade(_BatchBase):
         if self.lead_on:
             self.lead_acting = u1_mixed + (self.lead_acting - u1_mixed) * self.lead_alpha
         self.big_omega = speeds[:, 0] - speeds[:, 1] + speeds[:, 2] - speeds[:, 3]
+        if self.delay_on:
+            for c, w in zip(self.ctrls, speeds.tolist(), strict=True):
+                c.delay.record(w)
         euler_ref = np.column_stack([phi_r, theta_r, yaw_r])
         return BatchOutput(u1.copy(), moments, speeds, euler_ref, self.cbf.copy(), errors)
 
