@@ -98,9 +98,10 @@ def main() -> None:
         f"{args.scale_duration:g} s for PID, a larger batch) (wind, gusts, drag, force, mismatched "
         "plant, noise; seeds 0..N-1) per controller, flown by rf.fly_many in one batch against the same "
         "flights flown by rf.fly one by one, in the same run; ratio = one-by-one wall time / lockstep wall "
-        "time (preparation included on both sides). RTF is the aggregate real-time factor. The cascade's "
-        "control step is each flight's own object inside the lockstep (its array form is not built); PID "
-        "and LQR are stepped as arrays."
+        "time (preparation included on both sides). RTF is the aggregate real-time factor. Every controller "
+        "is stepped as arrays (the cascade's vehicles with an active MPC constraint solve it with their "
+        "own DAQP); with numba the plant and the MPC's unconstrained step are compiled loops. One BLAS "
+        "thread on both sides."
     )
     if not args.no_write:
         write_results(

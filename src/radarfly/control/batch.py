@@ -320,18 +320,16 @@ class BatchPID(_BatchBase):
                 z0 = kp * (1.0 - self.sw[:, i]) * ang_ref[:, i] / ki
                 self.zatt[:, i] = _clip(z0, -self.att_int_max[:, i], self.att_int_max[:, i])
         self._k += 1
-        rates = _euler_rates(euler, omega)
-        zero = np.zeros(len(rrate))
-        rate_ref = (zero, zero, rrate)
-        m = np.empty((len(rrate), 3))
-        for i in range(3):
-            kp, kd, ki = att[:, i, 0], att[:, i, 1], att[:, i, 2]
-            e = ang_ref[:, i] - euler[:, i]
-            de = rate_ref[i] - rates[i]
-            zi = self.zatt[:, i]
-            e_p = self.sw[:, i] * ang_ref[:, i] - euler[:, i]
-            m[:, i] = self.inertia[:, i] * (kp * e_p + kd * de + ki * zi)
-            self.zatt[:, i] = _clip(zi + e * self.dt, -self.att_int_max[:, i], self.att_int_max[:, i])
+        rates = np.column_stack(_euler_rates(euler, omega))
+        rate_ref = np.zeros_like(rates)
+        rate_ref[:, 2] = rrate
+        kp, kd, ki = att[:, :, 0], att[:, :, 1], att[:, :, 2]  # the three axes at once, (B, 3) each
+        e = ang_ref - euler
+        de = rate_ref - rates
+        zi = self.zatt
+        e_p = self.sw * ang_ref - euler
+        m = self.inertia * (kp * e_p + kd * de + ki * zi)
+        self.zatt = _clip(zi + e * self.dt, -self.att_int_max, self.att_int_max)
         speeds = self.unmix(u1, m[:, 0], m[:, 1], m[:, 2])
         return BatchOutput(u1, m, speeds, ang_ref.copy(), self.cbf.copy(), errors, {"v_des": self.v})
 

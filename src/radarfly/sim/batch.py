@@ -458,6 +458,7 @@ def _fly_arrays(flights: list[_Flight], batched: Any) -> None:
     bounds = np.array([f.lo for f in flights]), np.array([f.hi for f in flights])
     std = np.array([f.noise if f.noise is not None else np.zeros(12) for f in flights])
     noisy = f0.noise is not None
+    next_end = min(f.feed.n_steps for f in flights)  # type: ignore[union-attr]
 
     def keep(idx: list[int] | np.ndarray) -> None:
         nonlocal rows, cols, bounds, std
@@ -472,11 +473,12 @@ def _fly_arrays(flights: list[_Flight], batched: Any) -> None:
     with np.errstate(all="ignore"):
         for k in range(max(f.n_alloc for f in flights)):
             t = k * dt
-            ended = [i for i, f in enumerate(rows) if k >= f.feed.n_steps]  # type: ignore[union-attr]
-            if ended:
+            if k >= next_end:  # some flight's reference ends at this step
+                ended = [i for i, f in enumerate(rows) if k >= f.feed.n_steps]  # type: ignore[union-attr]
                 for i in ended:
                     rows[i].stop(rows[i].status, k)
                 keep([i for i in range(len(rows)) if i not in set(ended)])
+                next_end = min((f.feed.n_steps for f in rows), default=0)  # type: ignore[union-attr]
             if not rows:
                 break
             x = plant.x
@@ -493,6 +495,7 @@ def _fly_arrays(flights: list[_Flight], batched: Any) -> None:
                         m = QuadState.from_vector(xm[i], None if plant.motors is None else plant.motors[i])
                         f.replanning.poll(k, t, f.initial if k == 0 else m, f.feed)  # type: ignore[arg-type]
                         inputs.refresh(i, k)
+                next_end = min(f.feed.n_steps for f in rows)  # type: ignore[union-attr]
             ref = inputs.references(k, t)
             motors = plant.motors if k else _initial_motors(rows)
             t0 = perf()

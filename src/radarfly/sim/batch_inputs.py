@@ -48,7 +48,7 @@ class StepInputs:
         self.draws = np.zeros((CHUNK, b, n_draws))
         self.states: list[object] = [None] * b  # each Generator's state at the chunk's start
         self.used = 0  # steps of the chunk's draws taken
-        self._groups_key: tuple[int, ...] = ()
+        self._groups_key: bool | None = None  # None: the groups are to be made (rows or references changed)
         self._groups: list[tuple[_ReferenceFeed, np.ndarray]] = []
 
     def keep(self, rows: np.ndarray) -> None:
@@ -61,6 +61,7 @@ class StepInputs:
         self.rngs = [self.rngs[i] for i in rows]
         self.states = [self.states[i] for i in rows]
         self.pre = self.pre[rows]
+        self._groups_key = None
         self.pos, self.vel, self.acc = self.pos[:, rows], self.vel[:, rows], self.acc[:, rows]
         self.yaw, self.rate, self.draws = self.yaw[:, rows], self.rate[:, rows], self.draws[:, rows]
 
@@ -106,6 +107,7 @@ class StepInputs:
 
     def refresh(self, i: int, k: int) -> None:
         """Row ``i``'s feed changed from step ``k`` on (a replan's splice): its table from there."""
+        self._groups_key = None
         if self.pre[i]:
             self._fill_row(i, k - self.k0)
 
@@ -123,13 +125,12 @@ class StepInputs:
 
     def _sampled_groups(self) -> list[tuple[_ReferenceFeed, np.ndarray]]:
         """The rows sampled per step, grouped by reference object: (a feed of the group, its rows)."""
-        key = tuple(id(f.reference) for f in self.feeds)
-        if self._groups_key != key:
+        if self._groups_key is None:
             groups: dict[int, list[int]] = {}
             for i in np.flatnonzero(~self.pre).tolist():
-                groups.setdefault(key[i], []).append(i)
+                groups.setdefault(id(self.feeds[i].reference), []).append(i)
             self._groups = [(self.feeds[rows[0]], np.array(rows)) for rows in groups.values()]
-            self._groups_key = key
+            self._groups_key = True
         return self._groups
 
     def step_draws(self, k: int) -> np.ndarray:
