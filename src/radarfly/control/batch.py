@@ -117,11 +117,18 @@ class _Unmix:
 
     def __call__(self, u1: np.ndarray, u2: np.ndarray, u3: np.ndarray, u4: np.ndarray) -> np.ndarray:
         a, d = u1 / self.ct4, u4 / self.cq4
-        bp, cp = u2 / self.plus_k, u3 / self.plus_k
-        plus = np.column_stack([a - cp - d, a + bp + d, a + cp - d, a - bp + d])
-        bx, cx = u2 / self.x_k, u3 / self.x_k
-        cross = np.column_stack([a + bx - cx - d, a + bx + cx + d, a - bx + cx - d, a - bx - cx + d])
-        w2 = np.where(self.xf[:, None], cross, plus)
+        n_x = int(self.xf.sum())
+        w2 = np.empty((len(a), 4))
+        if n_x < len(a):
+            bp, cp = u2 / self.plus_k, u3 / self.plus_k
+            w2[:, 0], w2[:, 1], w2[:, 2], w2[:, 3] = a - cp - d, a + bp + d, a + cp - d, a - bp + d
+        if n_x:
+            bx, cx = u2 / self.x_k, u3 / self.x_k
+            cross = (a + bx - cx - d, a + bx + cx + d, a - bx + cx - d, a - bx - cx + d)
+            if n_x == len(a):
+                w2[:, 0], w2[:, 1], w2[:, 2], w2[:, 3] = cross
+            else:
+                w2 = np.where(self.xf[:, None], np.column_stack(cross), w2)
         return np.sqrt(np.clip(w2, self.lo2, self.hi2))
 
 

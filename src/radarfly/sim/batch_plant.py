@@ -229,7 +229,10 @@ class BatchPlant:
         self._columns()
 
     def _columns(self) -> None:
-        """The plant columns as one (12, B) array for the compiled loop."""
+        """The plant columns as one (12, B) array and the gusty rows for the compiled loop."""
+        g = self.gusts
+        a, c_ = np.ascontiguousarray(g.a[:, 0]), np.ascontiguousarray(g.c[:, 0])
+        self._gust_rows = np.array(g.gusty, dtype=np.int64), a, c_
         c, b = self.c, len(self.c["m"])
         self._ck = np.ascontiguousarray(
             np.array([np.zeros(b) if k == "_" else c[k] for k in batch_kernel.COLUMNS], dtype=float)
@@ -320,12 +323,12 @@ class BatchPlant:
         g, b = self.gusts, len(self)
         mt = self._mt if self._mt is not None else np.zeros((4, b))
         fifo = self._fifo if self._fifo is not None else np.zeros((0, 4, b))
-        gusty = np.array(g.gusty, dtype=np.int64)
         dr = draws if draws is not None else np.zeros((0, self.n_sub, 3))
+        gusty, ga, gc = self._gust_rows
         self._head = batch_kernel.advance_rows(
             self._xt, mt, self._mt is not None, self.alpha, fifo, self._head, wt, self._ck, self.c["xf"],
-            g._base_t, g.gust, np.ascontiguousarray(g.a[:, 0]), np.ascontiguousarray(g.c[:, 0]), gusty,
-            np.ascontiguousarray(dr, dtype=float), self.n_sub, self.h, self.integrator == "rk4",
+            g._base_t, g.gust, ga, gc, gusty, np.ascontiguousarray(dr, dtype=float), self.n_sub, self.h,
+            self.integrator == "rk4",
         )  # fmt: skip
 
 
