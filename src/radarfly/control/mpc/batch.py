@@ -103,6 +103,7 @@ class BatchAttitudeMPC:
             self.series[k, :, : x.shape[1]] = x
         b3 = self.bottom[:, :, : 3 * self.n]
         self.btb = np.ascontiguousarray(np.matmul(b3.transpose(0, 2, 1), b3))  # H's constant part (e0 is 0)
+        self._patterns: dict[str, tuple[np.ndarray, np.ndarray, int]] = {}
         self.consts = np.array(
             [[*m.fast._inertia_c, *m.fast._inv_inertia, *m.fast._inertia] for m in mpcs], dtype=float
         ).reshape(-1, 11)
@@ -116,6 +117,7 @@ class BatchAttitudeMPC:
         self.u_prev, self.acting, self.warm = self.u_prev[rows], self.acting[rows], self.warm[rows]
         for name in ("bottom", "w_sqrt", "check", "motor_set", "alpha", "btb", "consts"):
             setattr(self, name, vars(self)[name][rows])
+        self._patterns = {}
 
     def _model(
         self, phi: np.ndarray, theta: np.ndarray, p: np.ndarray, q: np.ndarray, r: np.ndarray, bo: np.ndarray
@@ -302,10 +304,20 @@ class BatchAttitudeMPC:
         sol, worst, big = np.empty((nb, 3 * n)), np.empty(nb), np.zeros(nb, dtype=bool)
         batch_kernel.condense_rows(
             m, b_r, x0, y_ref, target, tail, f.dt, f._zoh, SERIES_NORM_LIMIT, self.order_limits, self.series,
-            self.template, self.a_index, n, self.gather, self.ref_index, self.w_sqrt, self.btb, self.check,
-            sol, worst, big,
+            self.template, self.a_index, n, self.gather, self.ref_index, *self._sparse("w_sqrt"), self.btb,
+            *self._sparse("check"), sol, worst, big,
         )  # fmt: skip
         return sol, worst, big
+
+    def _sparse(self, name: str) -> tuple[np.ndarray, np.ndarray, int]:
+        """The rows' matrix ``name`` (B, R, C) as its nonzero pattern (k, 2), values (B, k) and R (cached)."""
+        cached = self._patterns.get(name)
+        if cached is None:
+            mats = vars(self)[name]
+            pat = np.argwhere(np.any(mats != 0.0, axis=0)).astype(np.int64)  # row-major
+            vals = np.ascontiguousarray(mats[:, pat[:, 0], pat[:, 1]])
+            cached = self._patterns[name] = (pat, vals, int(mats.shape[1]))
+        return cached
 
     def _condensed(
         self,

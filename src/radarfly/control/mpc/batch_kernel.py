@@ -36,22 +36,23 @@ def _jit(fn: _F) -> _F:
 def _rows(
     m: np.ndarray, b_r: np.ndarray, x0: np.ndarray, y_ref: np.ndarray, target: np.ndarray, tail: np.ndarray,
     dt: float, zoh: bool, norm_limit: float, limits: np.ndarray, series: np.ndarray, template: np.ndarray,
-    a_index: np.ndarray, n: int, gather: np.ndarray, ref_index: np.ndarray, w_sqrt: np.ndarray,
-    btb: np.ndarray, check: np.ndarray, sol: np.ndarray, worst: np.ndarray, big: np.ndarray,
+    a_index: np.ndarray, n: int, gather: np.ndarray, ref_index: np.ndarray, w_pat: np.ndarray,
+    w_val: np.ndarray, n_w: int, btb: np.ndarray, c_pat: np.ndarray, c_val: np.ndarray, n_check: int,
+    sol: np.ndarray, worst: np.ndarray, big: np.ndarray,
 ) -> None:  # fmt: skip
     """Every row's ``H^-1 f`` into ``sol`` (B, 3N) and its check's largest row into ``worst`` (B,).
 
     ``m``, ``b_r`` (B, 9) the rate model, ``x0`` (B, n_aug), ``y_ref`` (B, 3N), ``target`` (B, n_aug),
     ``tail`` (B, 6) the check's ``[u_prev, 1, hi, lo]``; ``series`` (K + 1, rows, 2 (K + 1)) the series
-    matrices per order, zero-padded; ``w_sqrt``, ``btb`` (the constant ``R`` block of ``[E, e0]' [E, e0]``)
-    and ``check`` per row (B, ...); ``big`` is
+    matrices per order, zero-padded; ``W^(1/2)`` and the check matrix as their nonzero pattern ``(k, 2)``
+    (row, column; the union over the rows, row-major) and each row's values ``(B, k)``; ``btb`` (B, 3N,
+    3N) the constant ``R`` block of ``[E, e0]' [E, e0]``; ``big`` is
     set where the row needs expm (its outputs NaN). Plain loops: the matrices are a few dozen wide.
     """
     nb, n_aug = m.shape[0], template.shape[0]
     n_du = 3 * n
     z_size = (n + 1) * n_aug * 4
     rows, cols = gather.shape
-    n_w = w_sqrt.shape[1]
     n_ser = series.shape[1]
     s3 = math.sqrt(3.0)
     pw = np.empty((series.shape[2], 9))
@@ -63,6 +64,7 @@ def _rows(
     top = np.empty((n_w, cols))
     h = np.empty((n_du, n_du))
     f = np.empty(n_du)
+    w_row = np.empty(n_check)
     for i in range(nb):
         x = m[i] * dt
         order = 1
@@ -131,12 +133,11 @@ def _rows(
         for j in range(ref_index.shape[0]):
             g[ref_index[j], n_du] -= y_ref[i, j]
         # [E, e0] = [W^(1/2) [Gamma, free]; R^(1/2), 0]: H = top' top + R, f = top' e0
-        for r in range(n_w):
+        top[:, :] = 0.0
+        for j in range(w_pat.shape[0]):  # the nonzeros of W^(1/2), row-major: the dense sums' order
+            r, q, wv = w_pat[j, 0], w_pat[j, 1], w_val[i, j]
             for c in range(cols):
-                acc = 0.0
-                for q in range(rows):
-                    acc += w_sqrt[i, r, q] * g[q, c]
-                top[r, c] = acc
+                top[r, c] += wv * g[q, c]
         for r in range(n_du):
             for c in range(r, n_du):
                 acc = btb[i, r, c]
@@ -178,13 +179,14 @@ def _rows(
             for q in range(r + 1, n_du):
                 acc -= h[q, r] * sol[i, q]
             sol[i, r] = acc / h[r, r]
+        for r in range(n_check):
+            w_row[r] = 0.0
+        for j in range(c_pat.shape[0]):
+            r, c = c_pat[j, 0], c_pat[j, 1]
+            w_row[r] += c_val[i, j] * (sol[i, c] if c < n_du else tail[i, c - n_du])
         best = -np.inf
-        for r in range(check.shape[1]):
-            acc = 0.0
-            for c in range(n_du):
-                acc += check[i, r, c] * sol[i, c]
-            for c in range(6):
-                acc += check[i, r, n_du + c] * tail[i, c]
+        for r in range(n_check):
+            acc = w_row[r]
             if acc != acc:
                 best = np.nan
                 break
