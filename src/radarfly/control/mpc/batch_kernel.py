@@ -57,8 +57,6 @@ def _rows(
     s3 = math.sqrt(3.0)
     pw = np.empty((series.shape[2], 9))
     a = np.empty(n_aug * n_aug)
-    power = np.empty((n_aug, n_aug))
-    nxt = np.empty((n_aug, n_aug))
     buf = np.zeros(z_size + 1)
     g = np.empty((rows, cols))
     top = np.empty((n_w, cols))
@@ -108,23 +106,14 @@ def _rows(
             for c in range(3):
                 buf[4 * r + c] = a2[r, n_aug - 3 + c]
             buf[4 * r + 3] = x0[i, r]
-        power[:, :] = a2
-        for k in range(1, n + 1):
-            base = k * n_aug * 4
+        for k in range(1, n + 1):  # Z_k = A~ Z_(k-1) (the powers of A~ are not needed)
+            base, prev = k * n_aug * 4, (k - 1) * n_aug * 4
             for r in range(n_aug):
                 for c in range(4):
                     acc = 0.0
                     for q in range(n_aug):
-                        acc += power[r, q] * buf[4 * q + c]
+                        acc += a2[r, q] * buf[prev + 4 * q + c]
                     buf[base + 4 * r + c] = acc
-            if k < n:
-                for r in range(n_aug):
-                    for c in range(n_aug):
-                        acc = 0.0
-                        for q in range(n_aug):
-                            acc += power[r, q] * a2[q, c]
-                        nxt[r, c] = acc
-                power[:, :] = nxt
         for r in range(rows):
             for c in range(cols):
                 g[r, c] = buf[gather[r, c]]
