@@ -13,7 +13,7 @@ if TYPE_CHECKING:
     from radarfly.experiments.agile import AgileRecord
     from radarfly.experiments.exposure import ExposureRecord
     from radarfly.experiments.threats import ThreatRecord
-    from radarfly.planning import Plan
+    from radarfly.planning import Plan, Trajectory
     from radarfly.scenario import Scenario
     from radarfly.sim import FlightLog
     from radarfly.world import World
@@ -50,7 +50,7 @@ class LayoutRun:
     scenario: Scenario
     world: World
     plan: Plan
-    trajectory: Any
+    trajectory: Trajectory
 
 
 @dataclass

@@ -28,13 +28,14 @@ import time
 from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from radarfly.control.batch import BatchOutput, batched_controller
 from radarfly.control.batch_cascade import batched_cascade
 from radarfly.errors import FlightError
+from radarfly.interfaces import Controller, TrajectoryLike
 from radarfly.sim.batch_inputs import StepInputs
 from radarfly.sim.batch_plant import BatchPlant, derivative_batch, motor_terms_batch
 from radarfly.sim.flightlog import FlightLog, FlightResult
@@ -53,6 +54,9 @@ from radarfly.sim.metrics import compute_metrics
 from radarfly.vehicle import QuadState, VehicleParams
 from radarfly.world.flight_detection import detection_metrics
 
+if TYPE_CHECKING:
+    from radarfly.world import World
+
 #: Default number of flights stepped together.
 DEFAULT_BATCH = 64
 #: Rows of a batched control step buffered before they are copied into each flight's log.
@@ -63,15 +67,15 @@ _CHUNK = 256
 class FlightSpec:
     """One flight of :func:`simulate_many`: the keywords of :func:`radarfly.sim.simulate`."""
 
-    controller: Any
-    reference: Any
+    controller: Controller
+    reference: TrajectoryLike
     params: VehicleParams
     duration: float | None = None
     initial_state: QuadState | None = None
     disturbance: Any = None
     plant_dt: float = 0.005
     integrator: str = "rk4"
-    world: Any = None
+    world: World | None = None
     bounds: np.ndarray | None = None
     goal: np.ndarray | None = None
     goal_tolerance: float = 3.0
@@ -540,7 +544,7 @@ def _initial_motors(rows: list[_Flight]) -> np.ndarray:
     return np.array([nan if f.initial.motor_speeds is None else f.initial.motor_speeds for f in rows])
 
 
-def _rows_of(out: Any, ok: np.ndarray) -> Any:
+def _rows_of(out: BatchOutput, ok: np.ndarray) -> BatchOutput:
     """The rows ``ok`` of an array controller's output."""
     return BatchOutput(out.u1[ok], out.moments[ok], out.speeds[ok], out.euler_ref[ok], out.cbf[ok], {})
 
