@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import radarfly as rf
+from radarfly.control import batch_kernel as control_kernel
 from radarfly.control import make_controller
 from radarfly.control.batch import BatchLQR, BatchPID, batched_controller, stack_references, stack_states
 from radarfly.control.batch_cascade import BatchCascade, batched_cascade
@@ -408,3 +409,20 @@ def test_the_cascade_in_lockstep_equals_simulate_where_mpc_constraints_are_activ
     assert sum(m.qp_rows for m in mpcs) > 0  # rows with an active constraint solved their QP with DAQP
     for res, ref in zip(many, refs, strict=True):
         assert_equal_flights(res, rf.sim.simulate(make_controller("lpv-mpc-itasmc", p), ref, params=p))
+
+
+@pytest.mark.parametrize("compiled", [True, False] if control_kernel.AVAILABLE else [False])
+def test_the_array_inversion_equals_thrust_and_attitude(compiled: bool) -> None:
+    from radarfly.control.batch import _Limits, thrust_and_attitude_batch
+    from radarfly.control.position import InversionLimits, thrust_and_attitude
+
+    rng = np.random.default_rng(4)
+    params = [VehicleParams().scaled(s) for s in rng.uniform(0.8, 1.3, 40)]
+    limits = [InversionLimits.from_params(p, 0.6, 0.1 * p.g) for p in params]
+    v = rng.normal(0.0, 8.0, (40, 3))  # past the tilt, lift and thrust limits
+    yaw = rng.uniform(-4.0, 4.0, 40)
+    got = thrust_and_attitude_batch(v, yaw, _Limits(limits), compiled)
+    for i, lim in enumerate(limits):
+        want = thrust_and_attitude((float(v[i, 0]), float(v[i, 1]), float(v[i, 2])), float(yaw[i]), lim)
+        for a, b in zip(got, want, strict=True):
+            assert float(a[i]) == pytest.approx(float(b), rel=0.0, abs=1e-12)

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from radarfly.control import batch_kernel
 from radarfly.control.baselines import LQRController, PIDController, PidTelemetry
 from radarfly.control.cbf.batch import BatchSafetyFilter
 from radarfly.control.position import InversionLimits
@@ -63,16 +64,26 @@ class _Limits:
         self.mass, self.g, self.tan_tilt_max = rows[:, 0].copy(), rows[:, 1].copy(), rows[:, 2].copy()
         self.min_lift_acc, self.u1_min, self.u1_max = rows[:, 3].copy(), rows[:, 4].copy(), rows[:, 5].copy()
         self.tilt_lift = rows[:, 6].copy()
+        self.table = np.ascontiguousarray(rows)  # the seven columns in one (B, 7) array (compiled loop)
 
     def keep(self, rows: np.ndarray) -> None:
         for k, v in vars(self).items():
             setattr(self, k, v[rows])
+        self.table = np.ascontiguousarray(self.table)
 
 
 def thrust_and_attitude_batch(
-    v: np.ndarray, yaw: np.ndarray, lim: _Limits
+    v: np.ndarray, yaw: np.ndarray, lim: _Limits, compiled: bool = batch_kernel.AVAILABLE
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`radarfly.control.position.thrust_and_attitude` on B rows (``v`` (B, 3), ``yaw`` (B,))."""
+    """:func:`radarfly.control.position.thrust_and_attitude` on B rows (``v`` (B, 3), ``yaw`` (B,)).
+
+    ``compiled``: by :func:`radarfly.control.batch_kernel.rows_thrust_and_attitude` (numba), else arrays.
+    """
+    if compiled:
+        out, flags = np.empty((len(yaw), 3)), np.empty((len(yaw), 2), dtype=np.bool_)
+        vc, yc = np.ascontiguousarray(v, dtype=float), np.ascontiguousarray(yaw, dtype=float)
+        batch_kernel.rows_thrust_and_attitude(vc, yc, lim.table, out, flags)
+        return out[:, 0], out[:, 1], out[:, 2], flags[:, 0], flags[:, 1]
     v1, v2, v3 = v[:, 0], v[:, 1], v[:, 2]
     lift = v3 + lim.g
     limited_v = lift < lim.min_lift_acc
