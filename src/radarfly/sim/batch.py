@@ -36,6 +36,7 @@ from radarfly.control.batch import BatchOutput, batched_controller
 from radarfly.control.batch_cascade import batched_cascade
 from radarfly.errors import FlightError
 from radarfly.interfaces import Controller, TrajectoryLike
+from radarfly.sim import batch_kernel
 from radarfly.sim.batch_inputs import StepInputs
 from radarfly.sim.batch_plant import BatchPlant, derivative_batch, motor_terms_batch
 from radarfly.sim.flightlog import FlightLog, FlightResult
@@ -339,6 +340,8 @@ class _ArrayLog:
     ) -> None:
         """Record step ``k`` of the flights ``cols``: true states ``x``, references, the array output."""
         j = k - self.k0
+        if len(cols) == self.x.shape[1]:  # every flight of the batch: a slice, not a gather
+            cols = slice(None)  # type: ignore[assignment]
         self.x[j, cols] = x
         self.rpos[j, cols], self.rvel[j, cols], self.ryaw[j, cols] = ref[0], ref[1], ref[3]
         self.u1[j, cols], self.m[j, cols], self.w[j, cols] = out.u1, out.moments, out.speeds
@@ -410,11 +413,15 @@ def _array_guards(
     rows: list[_Flight], x: np.ndarray, k: int, t_next: float, bounds: tuple[np.ndarray, np.ndarray]
 ) -> list[int]:
     """:func:`_guard` on every row at once (``bounds``: the rows' lo, hi); the rows that stop."""
-    tot = x.sum(axis=1)
     lo, hi = bounds
-    inside = ((lo <= x[:, 0:3]) & (x[:, 0:3] <= hi)).all(axis=1)
-    upright = np.cos(x[:, 6]) * np.cos(x[:, 7]) > 0.0
-    suspect = ~np.isfinite(tot) | ~inside | ~upright
+    if batch_kernel.AVAILABLE:  # the same tests in one compiled pass over the rows
+        suspect = np.empty(len(x), dtype=np.bool_)
+        batch_kernel.suspects(np.ascontiguousarray(x.T), lo, hi, suspect)
+    else:
+        tot = x.sum(axis=1)
+        inside = ((lo <= x[:, 0:3]) & (x[:, 0:3] <= hi)).all(axis=1)
+        upright = np.cos(x[:, 6]) * np.cos(x[:, 7]) > 0.0
+        suspect = ~np.isfinite(tot) | ~inside | ~upright
     if k % TERRAIN_CHECK_EVERY == 0:
         for i, f in enumerate(rows):
             if f.terrain is not None and x[i, 2] < float(f.terrain.height(x[i, 0], x[i, 1])):
@@ -459,7 +466,7 @@ def _fly_arrays(flights: list[_Flight], batched: Any) -> None:
         [f.spec.disturbance.rng if f.n_draws else None for f in flights],
         n_draws,
     )
-    bounds = np.array([f.lo for f in flights]), np.array([f.hi for f in flights])
+    bounds = np.array([f.lo for f in flights], dtype=float), np.array([f.hi for f in flights], dtype=float)
     std = np.array([f.noise if f.noise is not None else np.zeros(12) for f in flights])
     noisy = f0.noise is not None
     next_end = min(f.feed.n_steps for f in flights)  # type: ignore[union-attr]

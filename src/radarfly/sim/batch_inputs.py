@@ -49,7 +49,7 @@ class StepInputs:
         self.states: list[object] = [None] * b  # each Generator's state at the chunk's start
         self.used = 0  # steps of the chunk's draws taken
         self._groups_key: bool | None = None  # None: the groups are to be made (rows or references changed)
-        self._groups: list[tuple[_ReferenceFeed, np.ndarray]] = []
+        self._groups: list[tuple[_ReferenceFeed, np.ndarray | slice]] = []
 
     def keep(self, rows: np.ndarray) -> None:
         """Keep the flights of ``rows`` (in order); the others' Generators are set back to what they used."""
@@ -123,13 +123,16 @@ class StepInputs:
                 self.yaw[j, idx], self.rate[j, idx] = float(ref.yaw), float(ref.yaw_rate)
         return self.pos[j], self.vel[j], self.acc[j], self.yaw[j], self.rate[j]
 
-    def _sampled_groups(self) -> list[tuple[_ReferenceFeed, np.ndarray]]:
+    def _sampled_groups(self) -> list[tuple[_ReferenceFeed, np.ndarray | slice]]:
         """The rows sampled per step, grouped by reference object: (a feed of the group, its rows)."""
         if self._groups_key is None:
             groups: dict[int, list[int]] = {}
             for i in np.flatnonzero(~self.pre).tolist():
                 groups.setdefault(id(self.feeds[i].reference), []).append(i)
-            self._groups = [(self.feeds[rows[0]], np.array(rows)) for rows in groups.values()]
+            every = len(groups) == 1 and len(self.feeds) == sum(len(r) for r in groups.values())
+            self._groups = [
+                (self.feeds[rows[0]], slice(None) if every else np.array(rows)) for rows in groups.values()
+            ]
             self._groups_key = True
         return self._groups
 

@@ -157,10 +157,26 @@ def _advance_rows(
     return head
 
 
+def _suspects(xt: np.ndarray, lo: np.ndarray, hi: np.ndarray, out: np.ndarray) -> None:
+    """Rows that may fail a guard: a non-finite state, a position outside ``[lo, hi]``, tilt past 90 deg."""
+    for i in range(xt.shape[1]):
+        total = 0.0
+        for a in range(12):
+            total += xt[a, i]
+        bad = not math.isfinite(total)
+        for a in range(3):
+            if not (lo[i, a] <= xt[a, i] <= hi[i, a]):
+                bad = True
+        if not math.cos(xt[6, i]) * math.cos(xt[7, i]) > 0.0:
+            bad = True
+        out[i] = bad
+
+
 #: The rows of the ``c`` argument of :func:`advance_rows`: the plant columns of ``_plant_columns``.
 COLUMNS = ("m", "g", "ct", "ct_arm", "cq", "jtp", "ixx", "iyy", "izz", "_", "lo", "hi")
 
 _derivative = _jit(_derivative)  # the compiled row is what the compiled loop calls
 advance_rows = _jit(_advance_rows)
+suspects = _jit(_suspects)
 
-__all__ = ["AVAILABLE", "COLUMNS", "advance_rows"]
+__all__ = ["AVAILABLE", "COLUMNS", "advance_rows", "suspects"]
