@@ -121,14 +121,18 @@ def test_the_batched_plant_takes_the_disturbance_as_the_single_one() -> None:
 # --- the array PID and LQR --------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", ["pid", "lqr"])
-def test_array_baselines_equal_the_single_controllers_step_by_step(name: str) -> None:
+@pytest.mark.parametrize(("name", "compiled"), [("pid", False), ("lqr", False), ("lqr", True)])
+def test_array_baselines_equal_the_single_controllers_step_by_step(name: str, compiled: bool) -> None:
+    if compiled and not control_kernel.AVAILABLE:
+        pytest.skip("numba (the 'fast' extra) is not installed")
     rng = np.random.default_rng(11)
-    p = VehicleParams()
+    p = VehicleParams(motor_tau=0.02 if compiled else 0.0)  # the compiled LQR with its lag terms
     ctrls = [make_controller(name, p.scaled(1.0 + 0.05 * i)) for i in range(5)]
     singles = [make_controller(name, p.scaled(1.0 + 0.05 * i)) for i in range(5)]
     batch = batched_controller(ctrls)
     assert isinstance(batch, BatchPID if name == "pid" else BatchLQR)
+    if isinstance(batch, BatchLQR):
+        batch.compiled = compiled
     for k in range(12):
         t = k * ctrls[0].dt
         meas = [

@@ -121,6 +121,9 @@ class _Unmix:
         self.xf = np.array([p.frame == "x" for p in params])
         self.lo2 = np.array([p.omega_min**2 for p in params])[:, None]
         self.hi2 = np.array([p.omega_max**2 for p in params])[:, None]
+        # the compiled mixer's columns: 4 ct, 4 cq, 2 ct arm, 4 ct moment arm, omega_min^2, omega_max^2
+        cols = [self.ct4, self.cq4, self.plus_k, self.x_k, self.lo2[:, 0], self.hi2[:, 0]]
+        self.table = np.column_stack(cols)
 
     def keep(self, rows: np.ndarray) -> None:
         for k, v in vars(self).items():
@@ -373,6 +376,8 @@ class BatchLQR(_BatchBase):
         self.acting = np.column_stack([self.hover, np.zeros((b, 3))])
         self.z = np.zeros((b, 3))
         self.freeze = np.zeros((b, 3), dtype=bool)
+        self.compiled = batch_kernel.AVAILABLE
+        """Whether the step runs the compiled loops (:mod:`radarfly.control.batch_kernel`), else arrays."""
 
     def keep(self, rows: np.ndarray) -> None:
         """Keep the flights of ``rows`` (in order)."""
@@ -387,6 +392,8 @@ class BatchLQR(_BatchBase):
         self, t: float, x: np.ndarray, ref: Sequence[np.ndarray], motors: np.ndarray | None = None
     ) -> BatchOutput:
         """One control step of every row (:meth:`LQRController.step`; ``motors`` unused)."""
+        if self.compiled:
+            return self._compiled(t, x, ref)
         pos, vel, euler, omega, rpos, rvel, racc, ryaw, rrate = _stack(x, ref)
         errors: dict[int, Exception] = {}
         kx, ky, kz, kyaw = self.kx, self.ky, self.kz, self.kyaw
@@ -433,6 +440,29 @@ class BatchLQR(_BatchBase):
             u1, moments, speeds, np.column_stack([phi_c, theta_c, yaw_r]), self.cbf.copy(), errors
         )
 
+
+    def _compiled(self, t: float, x: np.ndarray, ref: Sequence[np.ndarray]) -> BatchOutput:
+        """:meth:`step_arrays` by the compiled loops of :mod:`radarfly.control.batch_kernel`."""
+        rpos, rvel, racc, ryaw, rrate = ref
+        errors: dict[int, Exception] = {}
+        b = len(x)
+        v = np.empty((b, 3))
+        batch_kernel.lqr_law(
+            x, rpos, rvel, racc, self.pem, self.kx, self.ky, self.kz, self.int_max, self.g, self.mass,
+            self.hover, self.acting, self.z, self.freeze, self.integral, self.lag, self.dt, v,
+        )  # fmt: skip
+        self._filter(t, x, v, errors)
+        u1, phi_c, theta_c, lim_h, lim_v = thrust_and_attitude_batch(v, x[:, 8], self.limits)
+        held = self.cbf[:, 0] != 0.0
+        self.freeze = np.column_stack([lim_h | held, lim_h | held, lim_v | held])
+        moments, yaw_r, speeds = np.empty((b, 3)), np.empty(b), np.empty((b, 4))
+        batch_kernel.lqr_moments(
+            x, np.column_stack([u1, phi_c, theta_c]), ryaw, rrate, self.kx, self.ky, self.kyaw, self.acting,
+            np.ascontiguousarray(self.alpha[:, 0]), self.lag, self.unmix.table, self.unmix.xf, moments, yaw_r,
+            speeds,
+        )  # fmt: skip
+        euler_ref = np.column_stack([phi_c, theta_c, yaw_r])
+        return BatchOutput(u1, moments, speeds, euler_ref, self.cbf.copy(), errors)
 
 __all__ = [
     "BatchLQR",

@@ -73,6 +73,105 @@ def _rows(v: np.ndarray, yaw: np.ndarray, lim: np.ndarray, out: np.ndarray, flag
         flags[i, 0], flags[i, 1] = limited_h, limited_v
 
 
-rows_thrust_and_attitude = _jit(_rows)
+def _clip(x: float, lo: float, hi: float) -> float:
+    """``min(max(x, lo), hi)`` with numpy's clip semantics (NaN stays NaN)."""
+    y = lo if lo > x else x
+    return hi if hi < y else y
 
-__all__ = ["AVAILABLE", "rows_thrust_and_attitude"]
+
+def _lqr_law(
+    x: np.ndarray, rpos: np.ndarray, rvel: np.ndarray, racc: np.ndarray, pem: np.ndarray, kx: np.ndarray,
+    ky: np.ndarray, kz: np.ndarray, int_max: np.ndarray, g: np.ndarray, mass: np.ndarray, hover: np.ndarray,
+    acting: np.ndarray, z: np.ndarray, freeze: np.ndarray, integral: bool, lag: bool, dt: float,
+    v: np.ndarray,
+) -> None:  # fmt: skip
+    """The desired acceleration of :meth:`radarfly.control.batch.BatchLQR.step_arrays` into ``v`` (B, 3).
+
+    Advances the integrals ``z`` (B, 3) in place. The operations of the array form, row by row.
+    """
+    for i in range(x.shape[0]):
+        e0, e1, e2 = x[i, 0] - rpos[i, 0], x[i, 1] - rpos[i, 1], x[i, 2] - rpos[i, 2]
+        n = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+        clamped = not n <= pem[i]
+        if clamped:
+            f = pem[i] / n
+            e0, e1, e2 = e0 * f, e1 * f, e2 * f
+        ev0, ev1, ev2 = x[i, 3] - rvel[i, 0], x[i, 4] - rvel[i, 1], x[i, 5] - rvel[i, 2]
+        if integral:
+            if not (freeze[i, 0] or clamped):
+                z[i, 0] = _clip(z[i, 0] + e0 * dt, -int_max[i, 0], int_max[i, 0])
+            if not (freeze[i, 1] or clamped):
+                z[i, 1] = _clip(z[i, 1] + e1 * dt, -int_max[i, 1], int_max[i, 1])
+            if not (freeze[i, 2] or clamped):
+                z[i, 2] = _clip(z[i, 2] + e2 * dt, -int_max[i, 2], int_max[i, 2])
+        yaw = x[i, 8]
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        ex_h, ey_h = cy * e0 + sy * e1, -sy * e0 + cy * e1
+        vx_h, vy_h = cy * ev0 + sy * ev1, -sy * ev0 + cy * ev1
+        zx_h, zy_h = cy * z[i, 0] + sy * z[i, 1], -sy * z[i, 0] + cy * z[i, 1]
+        ix = kx[i, 4] * zx_h if integral else 0.0
+        iy = ky[i, 4] * zy_h if integral else 0.0
+        iz = kz[i, 2] * z[i, 2] if integral else 0.0
+        gi = g[i]
+        dax = -gi * (kx[i, 0] * ex_h + kx[i, 1] * vx_h + ix) / kx[i, 2]
+        day = -gi * (ky[i, 0] * ey_h + ky[i, 1] * vy_h + iy) / ky[i, 2]
+        lag_z = kz[i, kz.shape[1] - 1] * (acting[i, 0] - hover[i]) if lag else 0.0
+        daz = -(kz[i, 0] * e2 + kz[i, 1] * ev2 + iz + lag_z) / mass[i]
+        v[i, 0] = racc[i, 0] + cy * dax - sy * day
+        v[i, 1] = racc[i, 1] + sy * dax + cy * day
+        v[i, 2] = racc[i, 2] + daz
+
+
+def _lqr_moments(
+    x: np.ndarray, att: np.ndarray, ryaw: np.ndarray, rrate: np.ndarray, kx: np.ndarray, ky: np.ndarray,
+    kyaw: np.ndarray, acting: np.ndarray, alpha: np.ndarray, lag: bool, mix: np.ndarray, xf: np.ndarray,
+    moments: np.ndarray, yaw_r: np.ndarray, speeds: np.ndarray,
+) -> None:  # fmt: skip
+    """The attitude law, motor-lag terms and mixer of ``BatchLQR.step_arrays`` (``att``: U1, phi, theta).
+
+    ``mix`` (B, 6): 4 ct, 4 cq, 2 ct arm, 4 ct moment arm, omega_min^2, omega_max^2.
+    """
+    pi, two_pi = math.pi, 2.0 * math.pi
+    for i in range(x.shape[0]):
+        phi, theta, yaw = x[i, 6], x[i, 7], x[i, 8]
+        p, q, r = x[i, 9], x[i, 10], x[i, 11]
+        sf, cf, sth, cth = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
+        tan_theta = sth / cth
+        yaw_part = sf * q + cf * r
+        d0, d1, d2 = p + yaw_part * tan_theta, cf * q - sf * r, yaw_part / cth
+        u1 = att[i, 0]
+        u2 = -ky[i, 2] * (phi - att[i, 1]) - ky[i, 3] * d0
+        u3 = -kx[i, 2] * (theta - att[i, 2]) - kx[i, 3] * d1
+        yr = yaw + ((ryaw[i] - yaw + pi) % two_pi - pi)
+        u4 = -kyaw[i, 0] * (yaw - yr) - kyaw[i, 1] * (d2 - rrate[i])
+        if lag:
+            u2 = u2 - ky[i, ky.shape[1] - 1] * acting[i, 1]
+            u3 = u3 - kx[i, kx.shape[1] - 1] * acting[i, 2]
+            u4 = u4 - kyaw[i, kyaw.shape[1] - 1] * acting[i, 3]
+            al = alpha[i]
+            acting[i, 0] = u1 + (acting[i, 0] - u1) * al
+            acting[i, 1] = u2 + (acting[i, 1] - u2) * al
+            acting[i, 2] = u3 + (acting[i, 2] - u3) * al
+            acting[i, 3] = u4 + (acting[i, 3] - u4) * al
+        moments[i, 0], moments[i, 1], moments[i, 2] = u2, u3, u4
+        yaw_r[i] = yr
+        a, d = u1 / mix[i, 0], u4 / mix[i, 1]
+        if xf[i]:
+            bx, cx = u2 / mix[i, 3], u3 / mix[i, 3]
+            w0, w1, w2, w3 = a + bx - cx - d, a + bx + cx + d, a - bx + cx - d, a - bx - cx + d
+        else:
+            bp, cp = u2 / mix[i, 2], u3 / mix[i, 2]
+            w0, w1, w2, w3 = a - cp - d, a + bp + d, a + cp - d, a - bp + d
+        lo, hi = mix[i, 4], mix[i, 5]
+        speeds[i, 0] = math.sqrt(_clip(w0, lo, hi))
+        speeds[i, 1] = math.sqrt(_clip(w1, lo, hi))
+        speeds[i, 2] = math.sqrt(_clip(w2, lo, hi))
+        speeds[i, 3] = math.sqrt(_clip(w3, lo, hi))
+
+
+rows_thrust_and_attitude = _jit(_rows)
+_clip = _jit(_clip)
+lqr_law = _jit(_lqr_law)
+lqr_moments = _jit(_lqr_moments)
+
+__all__ = ["AVAILABLE", "lqr_law", "lqr_moments", "rows_thrust_and_attitude"]
