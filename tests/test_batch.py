@@ -121,7 +121,7 @@ def test_the_batched_plant_takes_the_disturbance_as_the_single_one() -> None:
 # --- the array PID and LQR --------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize(("name", "compiled"), [("pid", False), ("lqr", False), ("lqr", True)])
+@pytest.mark.parametrize(("name", "compiled"), [("pid", False), ("pid", True), ("lqr", False), ("lqr", True)])
 def test_array_baselines_equal_the_single_controllers_step_by_step(name: str, compiled: bool) -> None:
     if compiled and not control_kernel.AVAILABLE:
         pytest.skip("numba (the 'fast' extra) is not installed")
@@ -131,8 +131,7 @@ def test_array_baselines_equal_the_single_controllers_step_by_step(name: str, co
     singles = [make_controller(name, p.scaled(1.0 + 0.05 * i)) for i in range(5)]
     batch = batched_controller(ctrls)
     assert isinstance(batch, BatchPID if name == "pid" else BatchLQR)
-    if isinstance(batch, BatchLQR):
-        batch.compiled = compiled
+    batch.compiled = compiled
     for k in range(12):
         t = k * ctrls[0].dt
         meas = [

@@ -295,6 +295,8 @@ class BatchPID(_BatchBase):
         self.freeze = np.zeros((b, 3), dtype=bool)
         self.held = np.array([[c.params.hover_thrust, 0.0, 0.0, 0.0] for c in ctrls])
         self.v = np.zeros((b, 3))
+        self.compiled = batch_kernel.AVAILABLE
+        """Whether the step runs the compiled loops (:mod:`radarfly.control.batch_kernel`), else arrays."""
 
     def keep(self, rows: np.ndarray) -> None:
         """Keep the flights of ``rows`` (in order)."""
@@ -306,14 +308,21 @@ class BatchPID(_BatchBase):
 
     def _outer(self, t: float, x: np.ndarray, st: tuple[np.ndarray, ...], errors: Any) -> None:
         pos, vel, euler, _, rpos, rvel, racc, ryaw, _ = st
-        kp, kd, ki = self.pos_k[:, 0:1], self.pos_k[:, 1:2], self.pos_k[:, 2:3]
         dt_o = self.dt * self.outer_divisor
-        e, clamped = self._clamped_error(pos - rpos)
-        de = vel - rvel
-        v = racc - kd * de - kp * e - ki * self.zpos
-        upd = ~(self.freeze | clamped[:, None])
-        m = self.pos_int_max
-        self.zpos = np.where(upd, _clip(self.zpos + e * dt_o, -m, m), self.zpos)
+        if self.compiled:
+            v = np.empty((len(x), 3))
+            batch_kernel.pid_outer(
+                x, rpos, rvel, racc, self.pem, self.pos_k, self.zpos, self.freeze,
+                np.ascontiguousarray(self.pos_int_max[:, 0]), dt_o, v,
+            )  # fmt: skip
+        else:
+            kp, kd, ki = self.pos_k[:, 0:1], self.pos_k[:, 1:2], self.pos_k[:, 2:3]
+            e, clamped = self._clamped_error(pos - rpos)
+            de = vel - rvel
+            v = racc - kd * de - kp * e - ki * self.zpos
+            upd = ~(self.freeze | clamped[:, None])
+            m = self.pos_int_max
+            self.zpos = np.where(upd, _clip(self.zpos + e * dt_o, -m, m), self.zpos)
         yaw = euler[:, 2]
         v_safe = v.copy()
         self._filter(t, x, v_safe, errors)
@@ -341,6 +350,13 @@ class BatchPID(_BatchBase):
                 z0 = kp * (1.0 - self.sw[:, i]) * ang_ref[:, i] / ki
                 self.zatt[:, i] = _clip(z0, -self.att_int_max[:, i], self.att_int_max[:, i])
         self._k += 1
+        if self.compiled:
+            m, speeds = np.empty((len(x), 3)), np.empty((len(x), 4))
+            batch_kernel.pid_inner(
+                x, self.held, rrate, self.att_k, self.sw, self.inertia, self.att_int_max, self.zatt, self.dt,
+                self.unmix.table, self.unmix.xf, m, speeds,
+            )  # fmt: skip
+            return BatchOutput(u1, m, speeds, ang_ref.copy(), self.cbf.copy(), errors, {"v_des": self.v})
         rates = np.column_stack(_euler_rates(euler, omega))
         rate_ref = np.zeros_like(rates)
         rate_ref[:, 2] = rrate

@@ -169,9 +169,69 @@ def _lqr_moments(
         speeds[i, 3] = math.sqrt(_clip(w3, lo, hi))
 
 
+def _pid_outer(
+    x: np.ndarray, rpos: np.ndarray, rvel: np.ndarray, racc: np.ndarray, pem: np.ndarray, pos_k: np.ndarray,
+    zpos: np.ndarray, freeze: np.ndarray, int_max: np.ndarray, dt_o: float, v: np.ndarray,
+) -> None:  # fmt: skip
+    """The desired acceleration of ``BatchPID._outer`` into ``v`` (B, 3); advances ``zpos`` in place."""
+    for i in range(x.shape[0]):
+        e0, e1, e2 = x[i, 0] - rpos[i, 0], x[i, 1] - rpos[i, 1], x[i, 2] - rpos[i, 2]
+        n = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+        clamped = not n <= pem[i]
+        if clamped:
+            f = pem[i] / n
+            e0, e1, e2 = e0 * f, e1 * f, e2 * f
+        kp, kd, ki, m = pos_k[i, 0], pos_k[i, 1], pos_k[i, 2], int_max[i]
+        e = (e0, e1, e2)
+        for a in range(3):
+            de = x[i, 3 + a] - rvel[i, a]
+            v[i, a] = racc[i, a] - kd * de - kp * e[a] - ki * zpos[i, a]
+            if not (freeze[i, a] or clamped):
+                zpos[i, a] = _clip(zpos[i, a] + e[a] * dt_o, -m, m)
+
+
+def _pid_inner(
+    x: np.ndarray, held: np.ndarray, rrate: np.ndarray, att_k: np.ndarray, sw: np.ndarray,
+    inertia: np.ndarray, int_max: np.ndarray, zatt: np.ndarray, dt: float, mix: np.ndarray, xf: np.ndarray,
+    moments: np.ndarray, speeds: np.ndarray,
+) -> None:  # fmt: skip
+    """The attitude loop and mixer of ``BatchPID.step_arrays`` (``held``: U1 and the angle references)."""
+    for i in range(x.shape[0]):
+        phi, theta = x[i, 6], x[i, 7]
+        p, q, r = x[i, 9], x[i, 10], x[i, 11]
+        sf, cf, sth, cth = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
+        tan_theta = sth / cth
+        yaw_part = sf * q + cf * r
+        rates = (p + yaw_part * tan_theta, cf * q - sf * r, yaw_part / cth)
+        rate_ref = (0.0, 0.0, rrate[i])
+        for a in range(3):
+            ang = held[i, 1 + a]
+            e = ang - x[i, 6 + a]
+            de = rate_ref[a] - rates[a]
+            zi = zatt[i, a]
+            e_p = sw[i, a] * ang - x[i, 6 + a]
+            moments[i, a] = inertia[i, a] * (att_k[i, a, 0] * e_p + att_k[i, a, 1] * de + att_k[i, a, 2] * zi)
+            zatt[i, a] = _clip(zi + e * dt, -int_max[i, a], int_max[i, a])
+        u1, u2, u3, u4 = held[i, 0], moments[i, 0], moments[i, 1], moments[i, 2]
+        a0, d = u1 / mix[i, 0], u4 / mix[i, 1]
+        if xf[i]:
+            bx, cx = u2 / mix[i, 3], u3 / mix[i, 3]
+            w0, w1, w2, w3 = a0 + bx - cx - d, a0 + bx + cx + d, a0 - bx + cx - d, a0 - bx - cx + d
+        else:
+            bp, cp = u2 / mix[i, 2], u3 / mix[i, 2]
+            w0, w1, w2, w3 = a0 - cp - d, a0 + bp + d, a0 + cp - d, a0 - bp + d
+        lo, hi = mix[i, 4], mix[i, 5]
+        speeds[i, 0] = math.sqrt(_clip(w0, lo, hi))
+        speeds[i, 1] = math.sqrt(_clip(w1, lo, hi))
+        speeds[i, 2] = math.sqrt(_clip(w2, lo, hi))
+        speeds[i, 3] = math.sqrt(_clip(w3, lo, hi))
+
+
 rows_thrust_and_attitude = _jit(_rows)
 _clip = _jit(_clip)
 lqr_law = _jit(_lqr_law)
 lqr_moments = _jit(_lqr_moments)
+pid_outer = _jit(_pid_outer)
+pid_inner = _jit(_pid_inner)
 
-__all__ = ["AVAILABLE", "lqr_law", "lqr_moments", "rows_thrust_and_attitude"]
+__all__ = ["AVAILABLE", "lqr_law", "lqr_moments", "pid_inner", "pid_outer", "rows_thrust_and_attitude"]
