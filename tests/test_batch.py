@@ -295,13 +295,15 @@ def test_the_compiled_mpc_step_equals_the_array_step(tau: float) -> None:
 # --- the cascade as arrays ---------------------------------------------------------------------------------
 
 
-def test_the_array_cascade_equals_the_single_cascade_step_by_step() -> None:
+@pytest.mark.parametrize("compiled", [True, False] if control_kernel.AVAILABLE else [False])
+def test_the_array_cascade_equals_the_single_cascade_step_by_step(compiled: bool) -> None:
     rng = np.random.default_rng(21)
     p = VehicleParams(motor_tau=0.02)
     ctrls = [make_controller("lpv-mpc-itasmc", p.scaled(1.0 + 0.05 * i)) for i in range(4)]
     singles = [make_controller("lpv-mpc-itasmc", p.scaled(1.0 + 0.05 * i)) for i in range(4)]
     batch = batched_cascade(ctrls)
     assert isinstance(batch, BatchCascade)
+    batch.compiled = batch.mpc.compiled = compiled
     for k in range(30):
         t = k * ctrls[0].dt
         meas = [

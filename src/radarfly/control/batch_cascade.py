@@ -18,6 +18,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from radarfly.control import batch_kernel
 from radarfly.control.batch import BatchOutput, _BatchBase, _clip, _wrap, thrust_and_attitude_batch
 from radarfly.control.cascade import LpvMpcItasmc
 from radarfly.control.mpc.batch import BatchAttitudeMPC, shares_constants
@@ -77,6 +78,8 @@ class BatchCascade(_BatchBase):
         self.mix_lo = np.array([c._motor_map.lo for c in ctrls])
         self.mix_hi = np.array([c._motor_map.hi for c in ctrls])
         self.mpc = BatchAttitudeMPC([c.mpc for c in ctrls])
+        self.compiled = batch_kernel.AVAILABLE
+        """Whether the mixer runs compiled (:mod:`radarfly.control.batch_kernel`; the MPC has its own)."""
         self.delay_on = bool(c0.delay.on)
         self.delay = np.array([c.delay.delay for c in ctrls])[:, None]
 
@@ -141,6 +144,11 @@ class BatchCascade(_BatchBase):
 
     def _priority(self, u1: np.ndarray, m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`radarfly.control.cascade._MotorMap.priority` on rows: (speeds (B, 4), collective)."""
+        if self.compiled:
+            speeds, u1_out = np.empty((len(u1), 4)), np.empty(len(u1))
+            mc = np.ascontiguousarray(m)
+            batch_kernel.priority(u1, mc, self.mix, self.mix_lo, self.mix_hi, speeds, u1_out)
+            return speeds, u1_out
         r = self.mix
         u2, u3, u4 = m[:, 0], m[:, 1], m[:, 2]
         s = [r[:, j, 0] * u1 + r[:, j, 1] * u2 + r[:, j, 2] * u3 + r[:, j, 3] * u4 for j in range(4)]

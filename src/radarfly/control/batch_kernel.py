@@ -227,11 +227,52 @@ def _pid_inner(
         speeds[i, 3] = math.sqrt(_clip(w3, lo, hi))
 
 
+def _priority(
+    u1: np.ndarray, m: np.ndarray, mix: np.ndarray, lo: np.ndarray, hi: np.ndarray, speeds: np.ndarray,
+    u1_out: np.ndarray,
+) -> None:  # fmt: skip
+    """``_MotorMap.priority`` of :mod:`radarfly.control.cascade` row by row (``mix``: the inverse mixers)."""
+    for i in range(u1.shape[0]):
+        a, u2, u3, u4 = u1[i], m[i, 0], m[i, 1], m[i, 2]
+        lo_i, hi_i = lo[i], hi[i]
+        w2 = np.empty(4)
+        inside = True
+        for j in range(4):
+            w2[j] = mix[i, j, 0] * a + mix[i, j, 1] * u2 + mix[i, j, 2] * u3 + mix[i, j, 3] * u4
+            if not (lo_i <= w2[j] <= hi_i):
+                inside = False
+        if inside:
+            for j in range(4):
+                speeds[i, j] = math.sqrt(w2[j])
+            u1_out[i] = a
+            continue
+        floor, ceil = -np.inf, np.inf
+        d = np.empty(4)
+        for j in range(4):
+            d[j] = mix[i, j, 1] * u2 + mix[i, j, 2] * u3 + mix[i, j, 3] * u4
+            lo_j, hi_j = (lo_i - d[j]) / mix[i, j, 0], (hi_i - d[j]) / mix[i, j, 0]
+            if j == 0 or lo_j > floor:
+                floor = lo_j
+            if j == 0 or hi_j < ceil:
+                ceil = hi_j
+        if floor <= ceil:
+            a = floor if a < floor else (ceil if a > ceil else a)
+            for j in range(4):
+                w2[j] = mix[i, j, 0] * a + d[j]
+        for j in range(4):
+            v = w2[j]
+            speeds[i, j] = math.sqrt(lo_i if v < lo_i else (hi_i if v > hi_i else v))
+        u1_out[i] = a
+
+
 rows_thrust_and_attitude = _jit(_rows)
 _clip = _jit(_clip)
 lqr_law = _jit(_lqr_law)
 lqr_moments = _jit(_lqr_moments)
 pid_outer = _jit(_pid_outer)
 pid_inner = _jit(_pid_inner)
+priority = _jit(_priority)
 
-__all__ = ["AVAILABLE", "lqr_law", "lqr_moments", "pid_inner", "pid_outer", "rows_thrust_and_attitude"]
+__all__ = [
+    "AVAILABLE", "lqr_law", "lqr_moments", "pid_inner", "pid_outer", "priority", "rows_thrust_and_attitude",
+]  # fmt: skip
