@@ -55,6 +55,7 @@ class BatchCascade(_BatchBase):
         if self.itasmc:
             self.g = _gains(ctrls, _ITASMC)
             self.g["eps_mu"] = np.array([c.gains.eps**c.gains.mu for c in ctrls])[:, None]  # type: ignore[union-attr]
+            self.g_table = np.ascontiguousarray(np.hstack([self.g[n] for n in (*_ITASMC, "eps_mu")]))
             self.z = np.array([c.law_state.z for c in ctrls], dtype=float).reshape(-1, 3)
             self.k_gain = np.array([c.law_state.K for c in ctrls], dtype=float).reshape(-1, 3)
             self.started = bool(c0.law_state.started)
@@ -85,7 +86,7 @@ class BatchCascade(_BatchBase):
 
     _ROWS = (
         "outer_dt", "z", "k_gain", "freeze", "thrust", "ref_att", "big_omega", "has_filter", "lead_alpha",
-        "lead_beta", "lead_lo", "lead_hi", "lead_acting", "mix", "mix_lo", "mix_hi", "delay",
+        "lead_beta", "lead_lo", "lead_hi", "lead_acting", "mix", "mix_lo", "mix_hi", "delay", "g_table",
     )  # fmt: skip
 
     def keep(self, rows: np.ndarray) -> None:
@@ -131,9 +132,16 @@ class BatchCascade(_BatchBase):
     def _outer(self, t: float, x: np.ndarray, rpos: np.ndarray, rvel: np.ndarray, racc: np.ndarray,
                errors: dict[int, Exception]) -> None:  # fmt: skip
         """The position loop (:meth:`LpvMpcItasmc._outer`): law, filter, inversion, anti-windup flags."""
-        e, clamped = self._clamped_error(x[:, 0:3] - rpos)
-        de = x[:, 3:6] - rvel
-        v = self._law(e, de, racc, clamped)
+        if self.compiled and self.itasmc:
+            v = np.empty((len(x), 3))
+            batch_kernel.itasmc(
+                x, rpos, rvel, racc, self.pem, self.g_table, self.z, self.k_gain, self.started, self.freeze,
+                np.ascontiguousarray(self.outer_dt[:, 0]), v,
+            )  # fmt: skip
+            self.started = True
+        else:
+            e, clamped = self._clamped_error(x[:, 0:3] - rpos)
+            v = self._law(e, x[:, 3:6] - rvel, racc, clamped)
         if self.has_filter.any():
             self._filter(t, x, v, errors)
         u1, phi_r, theta_r, lim_h, lim_v = thrust_and_attitude_batch(v, x[:, 8], self.limits)

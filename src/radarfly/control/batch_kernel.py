@@ -265,6 +265,46 @@ def _priority(
         u1_out[i] = a
 
 
+def _itasmc(
+    x: np.ndarray, rpos: np.ndarray, rvel: np.ndarray, racc: np.ndarray, pem: np.ndarray, g: np.ndarray,
+    z: np.ndarray, k_gain: np.ndarray, started: bool, freeze: np.ndarray, dt: np.ndarray, v: np.ndarray,
+) -> None:  # fmt: skip
+    """:func:`radarfly.control.position.itasmc_step` after ``clamp_error``, row by row, into ``v`` (B, 3).
+
+    ``g`` (B, 12): lam, k, beta, mu, eps, phi, alpha, sigma, k_min, k_max, z_max, eps^mu. Advances the
+    integrals ``z`` and the gains ``k_gain`` (B, 3) in place.
+    """
+    for i in range(x.shape[0]):
+        e0, e1, e2 = x[i, 0] - rpos[i, 0], x[i, 1] - rpos[i, 1], x[i, 2] - rpos[i, 2]
+        n = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+        clamped = not n <= pem[i]
+        if clamped:
+            f = pem[i] / n
+            e0, e1, e2 = e0 * f, e1 * f, e2 * f
+        e = (e0, e1, e2)
+        lam, k, beta, mu, eps, phi = g[i, 0], g[i, 1], g[i, 2], g[i, 3], g[i, 4], g[i, 5]
+        alpha, sigma, k_min, k_max, z_max, eps_mu = g[i, 6], g[i, 7], g[i, 8], g[i, 9], g[i, 10], g[i, 11]
+        for ax in range(3):
+            ei, dei, ki = e[ax], x[i, 3 + ax] - rvel[i, ax], k_gain[i, ax]
+            a = (ei if ei >= 0.0 else -ei) + eps
+            pw = a**mu
+            slope = beta * mu * pw / a
+            term = beta * (pw - eps_mu)
+            if ei < 0.0:
+                term = -term
+            zi = z[i, ax] if started else _clip(-(dei + lam * ei + term) / k, -z_max, z_max)
+            s = dei + lam * ei + k * zi + term
+            v_eq = racc[i, ax] - lam * dei - k * ei - slope * dei
+            r = s / phi
+            sat = 1.0 if r > 1.0 else (-1.0 if r < -1.0 else r)
+            v[i, ax] = v_eq - ki * sat
+            if not (clamped or freeze[i, ax]):
+                zi = _clip(zi + ei * dt[i], -z_max, z_max)
+            z[i, ax] = zi
+            ki += (alpha * (s if s >= 0.0 else -s) - sigma * (ki - k_min)) * dt[i]
+            k_gain[i, ax] = k_min if ki < k_min else (k_max if ki > k_max else ki)
+
+
 rows_thrust_and_attitude = _jit(_rows)
 _clip = _jit(_clip)
 lqr_law = _jit(_lqr_law)
@@ -272,7 +312,9 @@ lqr_moments = _jit(_lqr_moments)
 pid_outer = _jit(_pid_outer)
 pid_inner = _jit(_pid_inner)
 priority = _jit(_priority)
+itasmc = _jit(_itasmc)
 
 __all__ = [
-    "AVAILABLE", "lqr_law", "lqr_moments", "pid_inner", "pid_outer", "priority", "rows_thrust_and_attitude",
+    "AVAILABLE", "itasmc", "lqr_law", "lqr_moments", "pid_inner", "pid_outer", "priority",
+    "rows_thrust_and_attitude",
 ]  # fmt: skip
