@@ -100,8 +100,8 @@ def main() -> None:
         "flights flown by rf.fly one by one, in the same run; ratio = one-by-one wall time / lockstep wall "
         "time (preparation included on both sides). RTF is the aggregate real-time factor. Every controller "
         "is stepped as arrays (the cascade's vehicles with an active MPC constraint solve it with their "
-        "own DAQP); with numba the plant and the MPC's unconstrained step are compiled loops. One BLAS "
-        "thread on both sides."
+        "own DAQP); with numba the plant, the control laws and the MPC's unconstrained step are compiled "
+        "loops. One BLAS thread on both sides."
     )
     if not args.no_write:
         write_results(
