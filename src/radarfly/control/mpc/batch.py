@@ -39,23 +39,22 @@ def _structure(mpc: AttitudeMPC) -> tuple[object, ...]:
     )  # fmt: skip
 
 
+def _signature(mpc: AttitudeMPC) -> bytes:
+    """The index maps and discretisation series of a controller's QP, as bytes (one comparison)."""
+    f = mpc.fast
+    parts = [f._gather_index, f._ref_index, f._a_flat_index, *f._series]
+    return b"".join(np.ascontiguousarray(a).tobytes() for a in parts)
+
+
 def shares_constants(mpcs: Sequence[AttitudeMPC]) -> bool:
     """Whether the controllers share the structure of the batched step (their numbers may differ).
 
-    The same horizon, state layout, discretisation (and so the series of the phi-functions), cost
-    structure and constraint rows; the weights, the inertia, the motor set and the bounds are per row.
+    The same horizon, state layout, discretisation (and so the series of the phi-functions and the motor
+    lag's block), cost structure and constraint rows; the weights, the inertia, the motor set and the
+    bounds are per row.
     """
-    f0 = mpcs[0].fast
-    s0 = _structure(mpcs[0])
-    for m in mpcs[1:]:
-        f = m.fast
-        if _structure(m) != s0:
-            return False
-        pairs = [(f._gather_index, f0._gather_index), (f._ref_index, f0._ref_index), (f._a_aug, f0._a_aug)]
-        pairs += list(zip(f._series, f0._series, strict=True))
-        if any(not np.array_equal(a, b) for a, b in pairs):
-            return False
-    return True
+    s0, b0 = _structure(mpcs[0]), _signature(mpcs[0])
+    return all(_structure(m) == s0 and _signature(m) == b0 for m in mpcs[1:])
 
 
 def _mat3(a: list[np.ndarray], b: list[np.ndarray]) -> list[np.ndarray]:
