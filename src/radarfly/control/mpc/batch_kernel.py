@@ -63,11 +63,16 @@ def _rows(
     h = np.empty((n_du, n_du))
     f = np.empty(n_du)
     w_row = np.empty(n_check)
+    x = np.empty(9)
+    top_t = np.empty((cols, n_w))  # top transposed: the products for H read it by rows
     for i in range(nb):
-        x = m[i] * dt
+        sq = 0.0
+        for e in range(9):
+            x[e] = m[i, e] * dt
+            sq += x[e] * x[e]
         order = 1
         if zoh:
-            norm = s3 * math.sqrt(np.sum(x * x))
+            norm = s3 * math.sqrt(sq)
             if not norm <= norm_limit:
                 big[i] = True
                 sol[i, :] = np.nan
@@ -127,16 +132,19 @@ def _rows(
             r, q, wv = w_pat[j, 0], w_pat[j, 1], w_val[i, j]
             for c in range(cols):
                 top[r, c] += wv * g[q, c]
+        for q in range(n_w):
+            for c in range(cols):
+                top_t[c, q] = top[q, c]
         for r in range(n_du):
             for c in range(r, n_du):
                 acc = btb[i, r, c]
                 for q in range(n_w):
-                    acc += top[q, r] * top[q, c]
+                    acc += top_t[r, q] * top_t[c, q]
                 h[r, c] = acc
                 h[c, r] = acc
             acc = 0.0
             for q in range(n_w):
-                acc += top[q, r] * top[q, n_du]
+                acc += top_t[r, q] * top_t[n_du, q]
             f[r] = acc
         # Cholesky H = L L' in place (lower triangle), then L L' s = f
         ok = True
