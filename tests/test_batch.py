@@ -431,3 +431,19 @@ def test_the_array_inversion_equals_thrust_and_attitude(compiled: bool) -> None:
         want = thrust_and_attitude((float(v[i, 0]), float(v[i, 1]), float(v[i, 2])), float(yaw[i]), lim)
         for a, b in zip(got, want, strict=True):
             assert float(a[i]) == pytest.approx(float(b), rel=0.0, abs=1e-12)
+
+
+def test_the_remembered_riccati_solution_is_scipys() -> None:
+    import scipy.linalg
+
+    from radarfly.control.mpc.spec import riccati
+
+    rng = np.random.default_rng(6)
+    a, b = np.eye(4) + 0.1 * rng.normal(size=(4, 4)), rng.normal(size=(4, 2))
+    q, r = np.eye(4), np.eye(2)
+    first, again = riccati(a, b, q, r), riccati(a, b, q, r)
+    np.testing.assert_array_equal(first, scipy.linalg.solve_discrete_are(a, b, q, r))
+    np.testing.assert_array_equal(first, again)
+    again[0, 0] = 1e9  # a copy: the remembered solution is not the caller's to change
+    np.testing.assert_array_equal(riccati(a, b, q, r), first)
+    assert not np.array_equal(riccati(a, b, 2.0 * q, r), first)

@@ -76,10 +76,29 @@ def cost_weights(
     c_out = lay.output
     if config.s is not None:
         return q, c_out.T @ np.diag(np.asarray(config.s, dtype=float)) @ c_out, r_mat
-    terminal = scipy.linalg.solve_discrete_are(
-        a_aug_level, a_aug_level[:, lay.inputs], c_out.T @ q @ c_out, r_mat
-    )
+    terminal = riccati(a_aug_level, a_aug_level[:, lay.inputs], c_out.T @ q @ c_out, r_mat)
     return q, 0.5 * (terminal + terminal.T), r_mat
+
+
+#: Solutions of :func:`riccati` by the bytes of their inputs (controllers of one airframe share them).
+_RICCATI: dict[bytes, np.ndarray] = {}
+_RICCATI_MAX = 256
+
+
+def riccati(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """The solution of scipy's ``solve_discrete_are(a, b, q, r)``, remembered for the inputs it has seen.
+
+    Returns a copy. The same inputs give the same solution bit for bit, so a campaign's controllers of one
+    airframe and settings solve it once (it is most of a cascade's construction).
+    """
+    arrays = [np.ascontiguousarray(x, dtype=float) for x in (a, b, q, r)]
+    key = repr([x.shape for x in arrays]).encode() + b"".join(x.tobytes() for x in arrays)
+    p = _RICCATI.get(key)
+    if p is None:
+        p = scipy.linalg.solve_discrete_are(*arrays)
+        if len(_RICCATI) < _RICCATI_MAX:
+            _RICCATI[key] = p
+    return np.array(p)
 
 
 def augmented_model(
@@ -279,6 +298,7 @@ __all__ = [
     "cost_weights",
     "prediction_matrices",
     "reference_trajectory",
+    "riccati",
     "solve",
     "stacked_weights",
     "trim_moments",
