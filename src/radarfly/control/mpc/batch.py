@@ -92,6 +92,7 @@ class BatchAttitudeMPC:
         self.check = np.array([m.fast._check for m in mpcs])
         self.motor_set = np.array([m.fast._motor_set for m in mpcs], dtype=float).reshape(-1, 6)
         self.alpha = np.array([m._acting_alpha for m in mpcs], dtype=float)[:, None]
+        self.alpha_flat = np.ascontiguousarray(self.alpha[:, 0])
         self.gather = f._gather_index
         self.z_size = f._z_buffer.shape[0] - 1
         self.a_index = f._a_flat_index
@@ -114,7 +115,7 @@ class BatchAttitudeMPC:
         """Keep the flights of ``rows`` (in order)."""
         self.mpcs = [self.mpcs[i] for i in rows]
         self.u_prev, self.acting, self.warm = self.u_prev[rows], self.acting[rows], self.warm[rows]
-        for name in ("bottom", "w_sqrt", "check", "motor_set", "alpha", "btb", "consts"):
+        for name in ("bottom", "w_sqrt", "check", "motor_set", "alpha", "alpha_flat", "btb", "consts"):
             setattr(self, name, vars(self)[name][rows])
         self._patterns = {}
 
@@ -215,20 +216,20 @@ class BatchAttitudeMPC:
         ``yaw_rate``, ``thrust``, ``big_omega`` (B,).
         """
         roll, pitch, yaw = ref
-        lo, hi = self._bounds(thrust)
         if self.compiled:
-            sol, worst, big = self._compiled(euler, omega, ref, yaw_rate, big_omega, lo, hi)
+            free = self._compiled(euler, omega, ref, yaw_rate, big_omega, thrust)
         else:
+            lo, hi = self._bounds(thrust)
             sol, worst, big = self._arrays(euler, omega, ref, yaw_rate, big_omega, lo, hi)
-        free = (worst <= 0.0) & ~big
-        u = self.u_prev - sol[:, :3]
-        new_u = np.where(free[:, None], u, self.u_prev)
-        if self.lag:
-            self.acting = np.where(free[:, None], new_u + (self.acting - new_u) * self.alpha, self.acting)
+            free = (worst <= 0.0) & ~big
+            u = self.u_prev - sol[:, :3]
+            new_u = np.where(free[:, None], u, self.u_prev)
+            if self.lag:
+                self.acting = np.where(free[:, None], new_u + (self.acting - new_u) * self.alpha, self.acting)
+            self.u_prev = new_u
         for i in np.flatnonzero(self.warm & free).tolist():  # no active constraint: no warm start left
             self.mpcs[i]._dual_prev = None
         self.warm &= ~free
-        self.u_prev = new_u
         for i in np.flatnonzero(~free).tolist():
             self._object_step(i, euler[i], omega[i], roll[i], pitch[i], yaw[i], yaw_rate[i], thrust[i],
                               big_omega[i])  # fmt: skip
@@ -282,31 +283,33 @@ class BatchAttitudeMPC:
         ref: tuple[np.ndarray, np.ndarray, np.ndarray],
         yaw_rate: np.ndarray,
         big_omega: np.ndarray,
-        lo: np.ndarray,
-        hi: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """:meth:`_arrays` by the compiled loops of :mod:`radarfly.control.mpc.batch_kernel`."""
+        thrust: np.ndarray,
+    ) -> np.ndarray:
+        """The unconstrained step by :mod:`radarfly.control.mpc.batch_kernel`; the rows it applied.
+
+        Where the optimum meets every constraint its first move is applied in place (``u_prev``,
+        ``acting``); the other rows are left to their objects.
+        """
         f = self._f
         nb, n, n_aug = len(yaw_rate), self.n, self.n_aug
         m, b_r = np.empty((nb, 9)), np.empty((nb, 9))
-        x0, y_ref, target, tail = (
-            np.empty((nb, n_aug)),
-            np.empty((nb, 3 * n)),
-            np.empty((nb, n_aug)),
-            np.empty((nb, 6)),
-        )
+        x0, target, tail = np.empty((nb, n_aug)), np.empty((nb, n_aug)), np.empty((nb, 6))
+        y_ref = np.empty((nb, 3 * n))
         batch_kernel.row_inputs(
             np.ascontiguousarray(euler), np.ascontiguousarray(omega), np.column_stack([*ref, yaw_rate]),
-            np.ascontiguousarray(big_omega, dtype=float), self.acting, self.u_prev, np.column_stack([lo, hi]),
-            self.consts, self.times, f._exact, f._trim_target, self.lag, m, b_r, x0, y_ref, target, tail,
+            np.ascontiguousarray(big_omega, dtype=float), self.acting, self.u_prev,
+            np.ascontiguousarray(thrust, dtype=float), self.motor_set, f._motors, self.consts, self.times,
+            f._exact, f._trim_target, self.lag, m, b_r, x0, y_ref, target, tail,
         )  # fmt: skip
         sol, worst, big = np.empty((nb, 3 * n)), np.empty(nb), np.zeros(nb, dtype=bool)
+        free = np.empty(nb, dtype=np.bool_)
         batch_kernel.condense_rows(
             m, b_r, x0, y_ref, target, tail, f.dt, f._zoh, SERIES_NORM_LIMIT, self.order_limits, self.series,
             self.template, self.a_index, n, self.gather, self.ref_index, *self._sparse("w_sqrt"), self.btb,
-            *self._sparse("check"), sol, worst, big,
+            *self._sparse("check"), sol, worst, big, self.u_prev, self.acting, self.alpha_flat, self.lag,
+            free,
         )  # fmt: skip
-        return sol, worst, big
+        return free
 
     def _sparse(self, name: str) -> tuple[np.ndarray, np.ndarray, int]:
         """The rows' matrix ``name`` (B, R, C) as its nonzero pattern (k, 2), values (B, k) and R (cached)."""

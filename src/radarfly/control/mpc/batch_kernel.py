@@ -38,7 +38,8 @@ def _rows(
     dt: float, zoh: bool, norm_limit: float, limits: np.ndarray, series: np.ndarray, template: np.ndarray,
     a_index: np.ndarray, n: int, gather: np.ndarray, ref_index: np.ndarray, w_pat: np.ndarray,
     w_val: np.ndarray, n_w: int, btb: np.ndarray, c_pat: np.ndarray, c_val: np.ndarray, n_check: int,
-    sol: np.ndarray, worst: np.ndarray, big: np.ndarray,
+    sol: np.ndarray, worst: np.ndarray, big: np.ndarray, u_prev: np.ndarray, acting: np.ndarray,
+    alpha: np.ndarray, lag: bool, free: np.ndarray,
 ) -> None:  # fmt: skip
     """Every row's ``H^-1 f`` into ``sol`` (B, 3N) and its check's largest row into ``worst`` (B,).
 
@@ -47,7 +48,9 @@ def _rows(
     matrices per order, zero-padded; ``W^(1/2)`` and the check matrix as their nonzero pattern ``(k, 2)``
     (row, column; the union over the rows, row-major) and each row's values ``(B, k)``; ``btb`` (B, 3N,
     3N) the constant ``R`` block of ``[E, e0]' [E, e0]``; ``big`` is
-    set where the row needs expm (its outputs NaN). Plain loops: the matrices are a few dozen wide.
+    set where the row needs expm (its outputs NaN). Where the optimum meets every constraint (``free``)
+    its first move is applied to ``u_prev`` and, with the lag, ``acting`` (in place). Plain loops: the
+    matrices are a few dozen wide.
     """
     nb, n_aug = m.shape[0], template.shape[0]
     n_du = 3 * n
@@ -77,6 +80,7 @@ def _rows(
                 big[i] = True
                 sol[i, :] = np.nan
                 worst[i] = np.nan
+                free[i] = False
                 continue
             order = int(np.searchsorted(limits, norm))
         k_pow = order + 1
@@ -165,6 +169,7 @@ def _rows(
         if not ok:
             sol[i, :] = np.nan
             worst[i] = np.nan
+            free[i] = False
             continue
         for r in range(n_du):
             acc = f[r]
@@ -190,17 +195,25 @@ def _rows(
             if acc > best:
                 best = acc
         worst[i] = best
+        free[i] = best <= 0.0
+        if best <= 0.0:  # the unconstrained optimum is the QP's: apply its first move
+            for ax in range(3):
+                u = u_prev[i, ax] - sol[i, ax]
+                u_prev[i, ax] = u
+                if lag:
+                    acting[i, ax] = u + (acting[i, ax] - u) * alpha[i]
 
 
 def _inputs(
     euler: np.ndarray, omega: np.ndarray, ref: np.ndarray, big_omega: np.ndarray, acting: np.ndarray,
-    u_prev: np.ndarray, bounds: np.ndarray, consts: np.ndarray, times: np.ndarray, exact: bool, trim: bool,
-    lag: bool, m: np.ndarray, b_r: np.ndarray, x0: np.ndarray, y_ref: np.ndarray, target: np.ndarray,
-    tail: np.ndarray,
+    u_prev: np.ndarray, thrust: np.ndarray, motor_set: np.ndarray, motors: bool, consts: np.ndarray,
+    times: np.ndarray, exact: bool, trim: bool, lag: bool, m: np.ndarray, b_r: np.ndarray, x0: np.ndarray,
+    y_ref: np.ndarray, target: np.ndarray, tail: np.ndarray,
 ) -> None:  # fmt: skip
     """The per-row inputs of :func:`_rows` (``BatchAttitudeMPC``'s model, ramp, target and tail).
 
-    ``ref`` (B, 4): roll, pitch, yaw references and the yaw rate; ``bounds`` (B, 2): the check's lo, hi;
+    ``ref`` (B, 4): roll, pitch, yaw references and the yaw rate; ``thrust`` (B,) and ``motor_set`` (B, 6)
+    give the check's motor-set bounds (``FastQP._bounds``; zeros for ``box``, ``motors`` False);
     ``consts`` (B, 11): the inertia terms (5), the inverse inertia (3) and the inertia (3) of each row.
     """
     n = times.shape[0]
@@ -276,7 +289,17 @@ def _inputs(
             o = 9
         x0[i, o], x0[i, o + 1], x0[i, o + 2] = u_prev[i, 0], u_prev[i, 1], u_prev[i, 2]
         tail[i, 0], tail[i, 1], tail[i, 2] = u_prev[i, 0], u_prev[i, 1], u_prev[i, 2]
-        tail[i, 3], tail[i, 4], tail[i, 5] = 1.0, bounds[i, 1], bounds[i, 0]
+        lo = hi = 0.0
+        if motors:
+            a_min, a_max, four_ct, lo2, hi2, span = (
+                motor_set[i, 0], motor_set[i, 1], motor_set[i, 2], motor_set[i, 3], motor_set[i, 4],
+                motor_set[i, 5],
+            )  # fmt: skip
+            th = thrust[i]
+            a_raw = th / four_ct if math.isfinite(th) else 0.5 * (lo2 + hi2)
+            a = a_min if a_raw < a_min else (a_max if a_raw > a_max else a_raw)
+            lo, hi = (lo2 - a) / span, (hi2 - a) / span
+        tail[i, 3], tail[i, 4], tail[i, 5] = 1.0, hi, lo
 
 
 condense_rows = _jit(_rows)
