@@ -53,6 +53,7 @@ def main() -> None:
     ap.add_argument("--controllers", nargs="+", default=["pid", "lqr", "lpv-mpc-itasmc"])
     ap.add_argument("--scale-n", type=int, default=256, help="a larger batch, PID only (0: skip)")
     ap.add_argument("--scale-duration", type=float, default=2.0, help="its flights' simulated seconds")
+    ap.add_argument("--repeats", type=int, default=3, help="lockstep runs per controller (median)")
     ap.add_argument("--no-write", action="store_true", help="print only; do not write the results file")
     args = ap.parse_args()
     scn = rf.load_scenario(ROOT / "scenarios" / "open.toml")
@@ -67,9 +68,12 @@ def main() -> None:
         # imports, caches and the compiled plant's load outside the timing
         rf.fly(scn, name, 0, trajectory=Helix(duration=0.2))
         rf.fly_many([scn] * 2, name, seeds=[0, 1], trajectory=Helix(duration=0.2))
-        t0 = time.perf_counter()
-        many = rf.fly_many([scn] * n, name, seeds=seeds, batch=n, trajectory=helix)
-        t_many = time.perf_counter() - t0
+        times = []
+        for _ in range(args.repeats):  # the lockstep is short: the median of a few runs
+            t0 = time.perf_counter()
+            many = rf.fly_many([scn] * n, name, seeds=seeds, batch=n, trajectory=helix)
+            times.append(time.perf_counter() - t0)
+        t_many = float(np.median(times))
         t0 = time.perf_counter()
         ones = [rf.fly(scn, name, s, trajectory=helix) for s in seeds]
         t_ones = time.perf_counter() - t0
@@ -98,10 +102,10 @@ def main() -> None:
         f"{args.scale_duration:g} s for PID, a larger batch) (wind, gusts, drag, force, mismatched "
         "plant, noise; seeds 0..N-1) per controller, flown by rf.fly_many in one batch against the same "
         "flights flown by rf.fly one by one, in the same run; ratio = one-by-one wall time / lockstep wall "
-        "time (preparation included on both sides). RTF is the aggregate real-time factor. Every controller "
-        "is stepped as arrays (the cascade's vehicles with an active MPC constraint solve it with their "
-        "own DAQP); with numba the plant, the control laws and the MPC's unconstrained step are compiled "
-        "loops. One BLAS thread on both sides."
+        "time (the median of three lockstep runs; preparation included on both sides). RTF is the "
+        "aggregate real-time factor. Every controller is stepped as arrays (the cascade's vehicles with "
+        "an active MPC constraint solve it with their own DAQP); with numba the plant, the control laws "
+        "and the MPC's unconstrained step are compiled loops. One BLAS thread on both sides."
     )
     if not args.no_write:
         write_results(

@@ -54,7 +54,8 @@ class BatchCascade(_BatchBase):
         self.itasmc = bool(c0._itasmc)
         if self.itasmc:
             self.g = _gains(ctrls, _ITASMC)
-            self.g["eps_mu"] = np.array([c.gains.eps**c.gains.mu for c in ctrls])[:, None]  # type: ignore[union-attr]
+            eps_mu = [vars(c.gains)["eps"] ** vars(c.gains)["mu"] for c in ctrls]
+            self.g["eps_mu"] = np.array(eps_mu, dtype=float)[:, None]
             self.g_table = np.ascontiguousarray(np.hstack([self.g[n] for n in (*_ITASMC, "eps_mu")]))
             self.z = np.array([c.law_state.z for c in ctrls], dtype=float).reshape(-1, 3)
             self.k_gain = np.array([c.law_state.K for c in ctrls], dtype=float).reshape(-1, 3)
