@@ -23,6 +23,7 @@ time divided by the flights in it.
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from collections import defaultdict
@@ -94,8 +95,12 @@ class _Flight:
     """One flight of the lockstep: what :func:`radarfly.sim.simulate` sets up before its loop."""
 
     def __init__(
-        self, spec: FlightSpec, bounds_cache: dict[tuple[int, float], np.ndarray] | None = None
+        self,
+        spec: FlightSpec,
+        bounds_cache: dict[tuple[int, float], np.ndarray] | None = None,
+        feeds: dict[tuple[int, float, int], _ReferenceFeed] | None = None,
     ) -> None:
+        self._feeds = feeds
         self.spec = spec
         ctrl = self.ctrl = as_flown(spec.controller)
         dt = self.dt = float(ctrl.dt)
@@ -156,7 +161,7 @@ class _Flight:
         # normal draws per control step: the noise, then the sub-steps' gusts
         self.n_draws = (12 if self.noise is not None else 0) + (3 * self.n_sub if gusty else 0)
         ctrl.reset()
-        self.feed = _ReferenceFeed(spec.reference, dt, self.n_steps)
+        self.feed = _feed(spec.reference, dt, self.n_steps, self._feeds)
         self.replanning = _Replanning(rp, dt, self.n_alloc)
         self.rec = _Recorder()
 
@@ -195,6 +200,24 @@ class _Flight:
         metrics.update(detection_metrics(spec.world, lg))
         flown = self.feed.reference if self.feed is not None else self.flown
         return FlightResult(lg, metrics, status, flown, spec.controller_name, self.info)
+
+
+def _feed(
+    reference: TrajectoryLike,
+    dt: float,
+    n_steps: int,
+    cache: dict[tuple[int, float, int], _ReferenceFeed] | None,
+) -> _ReferenceFeed:
+    """The flight's reference feed; flights of one reference object share its pre-sampled arrays.
+
+    A shallow copy per flight: a replan's splice gives that flight's feed new arrays, never changes them.
+    """
+    if cache is None:
+        return _ReferenceFeed(reference, dt, n_steps)
+    key = (id(reference), dt, n_steps)
+    if key not in cache:
+        cache[key] = _ReferenceFeed(reference, dt, n_steps)
+    return copy.copy(cache[key])
 
 
 def _guard(f: _Flight, x: np.ndarray, k: int, t_next: float) -> str | None:
@@ -565,7 +588,8 @@ def simulate_many(specs: Sequence[FlightSpec], *, batch: int = DEFAULT_BATCH) ->
     if not (isinstance(batch, int) and batch >= 1):
         raise ValueError(f"batch must be an integer >= 1, got {batch!r}")
     cache: dict[tuple[int, float], np.ndarray] = {}
-    flights = [_Flight(s, cache) for s in specs]
+    feeds: dict[tuple[int, float, int], _ReferenceFeed] = {}
+    flights = [_Flight(s, cache, feeds) for s in specs]
     groups: dict[tuple[Any, ...], list[_Flight]] = defaultdict(list)
     for f in flights:
         if not f.done:
