@@ -500,13 +500,15 @@ def _load_template(template: str | Path | None) -> dict[str, Any] | None:
 
 
 def _has_array_form(controller: str) -> bool:
-    """Tell whether ``controller`` steps as arrays in the lockstep (``control.batch.batched_controller``)."""
+    """Tell whether ``controller`` steps as arrays in the lockstep (PID, LQR, the cascade)."""
     from radarfly.control import make_controller
     from radarfly.control.batch import batched_controller
+    from radarfly.control.batch_cascade import batched_cascade
     from radarfly.vehicle import VehicleParams
 
     try:
-        return batched_controller([make_controller(controller, VehicleParams())]) is not None
+        ctrl = [make_controller(controller, VehicleParams())]
+        return batched_controller(ctrl) is not None or batched_cascade(ctrl) is not None
     except Exception:  # noqa: BLE001 - an unknown name: each flight records its own error row
         return False
 

@@ -3,10 +3,10 @@
 :class:`PIDController` and :class:`LQRController` (:mod:`radarfly.control.baselines`) are the
 specification; :class:`BatchPID` and :class:`BatchLQR` hold the gains of B such controllers as (B, 1)
 columns and their states as (B, 3) arrays and step them with the same floating-point operations in the
-same order (tested equal to 1e-12 per step). The CBF safety filter, where a flight has one, is each
-flight's own :class:`~radarfly.control.cbf.SafetyFilter` object, called for that flight inside the array
-step. A controller behind an input-delay compensator, or any other controller, has no array form here:
-:func:`batched_controller` returns None and the lockstep steps each flight's own object.
+same order (tested equal to 1e-12 per step). The CBF safety filters of the flights that have one are
+stepped together by :class:`~radarfly.control.cbf.batch.BatchSafetyFilter`. A controller behind an
+input-delay compensator, or any other controller, has no array form here: :func:`batched_controller`
+returns None (the cascade's is :func:`radarfly.control.batch_cascade.batched_cascade`).
 """
 
 from __future__ import annotations
@@ -17,7 +17,9 @@ from typing import Any
 
 import numpy as np
 
+from radarfly.control import batch_kernel
 from radarfly.control.baselines import LQRController, PIDController, PidTelemetry
+from radarfly.control.cbf.batch import BatchSafetyFilter
 from radarfly.control.position import InversionLimits
 from radarfly.interfaces import Command, Reference, Telemetry
 from radarfly.vehicle import QuadState
@@ -62,16 +64,26 @@ class _Limits:
         self.mass, self.g, self.tan_tilt_max = rows[:, 0].copy(), rows[:, 1].copy(), rows[:, 2].copy()
         self.min_lift_acc, self.u1_min, self.u1_max = rows[:, 3].copy(), rows[:, 4].copy(), rows[:, 5].copy()
         self.tilt_lift = rows[:, 6].copy()
+        self.table = np.ascontiguousarray(rows)  # the seven columns in one (B, 7) array (compiled loop)
 
     def keep(self, rows: np.ndarray) -> None:
         for k, v in vars(self).items():
             setattr(self, k, v[rows])
+        self.table = np.ascontiguousarray(self.table)
 
 
 def thrust_and_attitude_batch(
-    v: np.ndarray, yaw: np.ndarray, lim: _Limits
+    v: np.ndarray, yaw: np.ndarray, lim: _Limits, compiled: bool = batch_kernel.AVAILABLE
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`radarfly.control.position.thrust_and_attitude` on B rows (``v`` (B, 3), ``yaw`` (B,))."""
+    """:func:`radarfly.control.position.thrust_and_attitude` on B rows (``v`` (B, 3), ``yaw`` (B,)).
+
+    ``compiled``: by :func:`radarfly.control.batch_kernel.rows_thrust_and_attitude` (numba), else arrays.
+    """
+    if compiled:
+        out, flags = np.empty((len(yaw), 3)), np.empty((len(yaw), 2), dtype=np.bool_)
+        vc, yc = np.ascontiguousarray(v, dtype=float), np.ascontiguousarray(yaw, dtype=float)
+        batch_kernel.rows_thrust_and_attitude(vc, yc, lim.table, out, flags)
+        return out[:, 0], out[:, 1], out[:, 2], flags[:, 0], flags[:, 1]
     v1, v2, v3 = v[:, 0], v[:, 1], v[:, 2]
     lift = v3 + lim.g
     limited_v = lift < lim.min_lift_acc
@@ -109,6 +121,9 @@ class _Unmix:
         self.xf = np.array([p.frame == "x" for p in params])
         self.lo2 = np.array([p.omega_min**2 for p in params])[:, None]
         self.hi2 = np.array([p.omega_max**2 for p in params])[:, None]
+        # the compiled mixer's columns: 4 ct, 4 cq, 2 ct arm, 4 ct moment arm, omega_min^2, omega_max^2
+        cols = [self.ct4, self.cq4, self.plus_k, self.x_k, self.lo2[:, 0], self.hi2[:, 0]]
+        self.table = np.column_stack(cols)
 
     def keep(self, rows: np.ndarray) -> None:
         for k, v in vars(self).items():
@@ -116,11 +131,18 @@ class _Unmix:
 
     def __call__(self, u1: np.ndarray, u2: np.ndarray, u3: np.ndarray, u4: np.ndarray) -> np.ndarray:
         a, d = u1 / self.ct4, u4 / self.cq4
-        bp, cp = u2 / self.plus_k, u3 / self.plus_k
-        plus = np.column_stack([a - cp - d, a + bp + d, a + cp - d, a - bp + d])
-        bx, cx = u2 / self.x_k, u3 / self.x_k
-        cross = np.column_stack([a + bx - cx - d, a + bx + cx + d, a - bx + cx - d, a - bx - cx + d])
-        w2 = np.where(self.xf[:, None], cross, plus)
+        n_x = int(self.xf.sum())
+        w2 = np.empty((len(a), 4))
+        if n_x < len(a):
+            bp, cp = u2 / self.plus_k, u3 / self.plus_k
+            w2[:, 0], w2[:, 1], w2[:, 2], w2[:, 3] = a - cp - d, a + bp + d, a + cp - d, a - bp + d
+        if n_x:
+            bx, cx = u2 / self.x_k, u3 / self.x_k
+            cross = (a + bx - cx - d, a + bx + cx + d, a - bx + cx - d, a - bx - cx + d)
+            if n_x == len(a):
+                w2[:, 0], w2[:, 1], w2[:, 2], w2[:, 3] = cross
+            else:
+                w2 = np.where(self.xf[:, None], np.column_stack(cross), w2)
         return np.sqrt(np.clip(w2, self.lo2, self.hi2))
 
 
@@ -167,38 +189,49 @@ class _BatchBase:
         self.unmix = _Unmix([c.params for c in ctrls])
         self.pem = np.array([c.position_error_max for c in ctrls])
         self.cbf = np.zeros((len(ctrls), 3))  # active, slack, infeasible
+        filters = [c.safety_filter for c in ctrls]
+        self.filters = BatchSafetyFilter(filters) if any(f is not None for f in filters) else None
 
     def _keep_common(self, rows: np.ndarray) -> None:
         self.ctrls = [self.ctrls[i] for i in rows]
         self.limits.keep(rows)
         self.unmix.keep(rows)
         self.pem, self.cbf = self.pem[rows], self.cbf[rows]
+        if self.filters is not None:
+            self.filters.keep(rows)
+
+    def finish(self) -> None:
+        """Write the array state the flights' own objects report from back into them (the CBF filters)."""
+        if self.filters is not None:
+            self.filters.sync()
 
     def step(self, t: float, meas: Sequence[QuadState], refs: Sequence[Reference]) -> BatchOutput:
         """One control step of every row, from the measured states and the references as objects."""
         return self.step_arrays(t, stack_states(meas), stack_references(refs))
 
-    def step_arrays(self, t: float, x: np.ndarray, ref: Sequence[np.ndarray]) -> BatchOutput:
-        """One control step: measured states ``x`` (B, 12), ``ref`` as :func:`stack_references` gives."""
+    def step_arrays(
+        self, t: float, x: np.ndarray, ref: Sequence[np.ndarray], motors: np.ndarray | None = None
+    ) -> BatchOutput:
+        """One control step: measured states ``x`` (B, 12), ``ref`` as :func:`stack_references` gives.
+
+        ``motors`` (B, 4): the rotor speeds the measured states carry (NaN rows: none; None: none at all).
+        """
         raise NotImplementedError
 
     def _filter(self, t: float, x: np.ndarray, v: np.ndarray, errors: dict[int, Exception]) -> None:
-        """Each flight's own CBF filter on its row of ``v`` (in place), as ``_Filtered._filter``."""
-        for i, c in enumerate(self.ctrls):
-            sf = c.safety_filter
-            if sf is None:
-                continue
-            try:
-                v_safe, info = sf.filter(t, x[i, 0:3].copy(), x[i, 3:6].copy(), v[i].copy())
-            except Exception as exc:  # noqa: BLE001 - this flight fails, the batch flies on
-                errors[i] = exc
-                continue
-            self.cbf[i] = (
-                bool(info.get("active", False)),
-                float(info.get("slack", 0.0)),
-                bool(info.get("infeasible", False)),
-            )
-            v[i] = (float(v_safe[0]), float(v_safe[1]), float(v_safe[2]))
+        """The flights' CBF filters on the rows of ``v`` (in place), as ``_Filtered._filter``.
+
+        One :class:`~radarfly.control.cbf.batch.BatchSafetyFilter` call over the batch (equal to each
+        flight's own :class:`~radarfly.control.cbf.SafetyFilter`); a row whose filter raised is in
+        ``errors`` (its flight stops).
+        """
+        if self.filters is None:
+            return
+        out = self.filters.filter(t, x[:, 0:3], x[:, 3:6], v)
+        has = self.filters.has
+        v[has] = out.v[has]
+        self.cbf[has] = out.cbf[has]
+        errors.update(out.errors)
 
     def _clamped_error(self, err: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """:func:`radarfly.control.config.clamp_error` of each row against its limit."""
@@ -262,6 +295,8 @@ class BatchPID(_BatchBase):
         self.freeze = np.zeros((b, 3), dtype=bool)
         self.held = np.array([[c.params.hover_thrust, 0.0, 0.0, 0.0] for c in ctrls])
         self.v = np.zeros((b, 3))
+        self.compiled = batch_kernel.AVAILABLE
+        """Whether the step runs the compiled loops (:mod:`radarfly.control.batch_kernel`), else arrays."""
 
     def keep(self, rows: np.ndarray) -> None:
         """Keep the flights of ``rows`` (in order)."""
@@ -273,14 +308,21 @@ class BatchPID(_BatchBase):
 
     def _outer(self, t: float, x: np.ndarray, st: tuple[np.ndarray, ...], errors: Any) -> None:
         pos, vel, euler, _, rpos, rvel, racc, ryaw, _ = st
-        kp, kd, ki = self.pos_k[:, 0:1], self.pos_k[:, 1:2], self.pos_k[:, 2:3]
         dt_o = self.dt * self.outer_divisor
-        e, clamped = self._clamped_error(pos - rpos)
-        de = vel - rvel
-        v = racc - kd * de - kp * e - ki * self.zpos
-        upd = ~(self.freeze | clamped[:, None])
-        m = self.pos_int_max
-        self.zpos = np.where(upd, _clip(self.zpos + e * dt_o, -m, m), self.zpos)
+        if self.compiled:
+            v = np.empty((len(x), 3))
+            batch_kernel.pid_outer(
+                x, rpos, rvel, racc, self.pem, self.pos_k, self.zpos, self.freeze,
+                np.ascontiguousarray(self.pos_int_max[:, 0]), dt_o, v,
+            )  # fmt: skip
+        else:
+            kp, kd, ki = self.pos_k[:, 0:1], self.pos_k[:, 1:2], self.pos_k[:, 2:3]
+            e, clamped = self._clamped_error(pos - rpos)
+            de = vel - rvel
+            v = racc - kd * de - kp * e - ki * self.zpos
+            upd = ~(self.freeze | clamped[:, None])
+            m = self.pos_int_max
+            self.zpos = np.where(upd, _clip(self.zpos + e * dt_o, -m, m), self.zpos)
         yaw = euler[:, 2]
         v_safe = v.copy()
         self._filter(t, x, v_safe, errors)
@@ -291,8 +333,10 @@ class BatchPID(_BatchBase):
         self.held = np.column_stack([u1, phi_r, theta_r, yaw_r])
         self.v = v
 
-    def step_arrays(self, t: float, x: np.ndarray, ref: Sequence[np.ndarray]) -> BatchOutput:
-        """One control step of every row (:meth:`PIDController.step`)."""
+    def step_arrays(
+        self, t: float, x: np.ndarray, ref: Sequence[np.ndarray], motors: np.ndarray | None = None
+    ) -> BatchOutput:
+        """One control step of every row (:meth:`PIDController.step`; ``motors`` unused)."""
         st = _stack(x, ref)
         errors: dict[int, Exception] = {}
         if self._k % self.outer_divisor == 0:
@@ -306,18 +350,23 @@ class BatchPID(_BatchBase):
                 z0 = kp * (1.0 - self.sw[:, i]) * ang_ref[:, i] / ki
                 self.zatt[:, i] = _clip(z0, -self.att_int_max[:, i], self.att_int_max[:, i])
         self._k += 1
-        rates = _euler_rates(euler, omega)
-        zero = np.zeros(len(rrate))
-        rate_ref = (zero, zero, rrate)
-        m = np.empty((len(rrate), 3))
-        for i in range(3):
-            kp, kd, ki = att[:, i, 0], att[:, i, 1], att[:, i, 2]
-            e = ang_ref[:, i] - euler[:, i]
-            de = rate_ref[i] - rates[i]
-            zi = self.zatt[:, i]
-            e_p = self.sw[:, i] * ang_ref[:, i] - euler[:, i]
-            m[:, i] = self.inertia[:, i] * (kp * e_p + kd * de + ki * zi)
-            self.zatt[:, i] = _clip(zi + e * self.dt, -self.att_int_max[:, i], self.att_int_max[:, i])
+        if self.compiled:
+            m, speeds = np.empty((len(x), 3)), np.empty((len(x), 4))
+            batch_kernel.pid_inner(
+                x, self.held, rrate, self.att_k, self.sw, self.inertia, self.att_int_max, self.zatt, self.dt,
+                self.unmix.table, self.unmix.xf, m, speeds,
+            )  # fmt: skip
+            return BatchOutput(u1, m, speeds, ang_ref.copy(), self.cbf.copy(), errors, {"v_des": self.v})
+        rates = np.column_stack(_euler_rates(euler, omega))
+        rate_ref = np.zeros_like(rates)
+        rate_ref[:, 2] = rrate
+        kp, kd, ki = att[:, :, 0], att[:, :, 1], att[:, :, 2]  # the three axes at once, (B, 3) each
+        e = ang_ref - euler
+        de = rate_ref - rates
+        zi = self.zatt
+        e_p = self.sw * ang_ref - euler
+        m = self.inertia * (kp * e_p + kd * de + ki * zi)
+        self.zatt = _clip(zi + e * self.dt, -self.att_int_max, self.att_int_max)
         speeds = self.unmix(u1, m[:, 0], m[:, 1], m[:, 2])
         return BatchOutput(u1, m, speeds, ang_ref.copy(), self.cbf.copy(), errors, {"v_des": self.v})
 
@@ -343,6 +392,8 @@ class BatchLQR(_BatchBase):
         self.acting = np.column_stack([self.hover, np.zeros((b, 3))])
         self.z = np.zeros((b, 3))
         self.freeze = np.zeros((b, 3), dtype=bool)
+        self.compiled = batch_kernel.AVAILABLE
+        """Whether the step runs the compiled loops (:mod:`radarfly.control.batch_kernel`), else arrays."""
 
     def keep(self, rows: np.ndarray) -> None:
         """Keep the flights of ``rows`` (in order)."""
@@ -353,8 +404,12 @@ class BatchLQR(_BatchBase):
         self.acting, self.z = self.acting[rows], self.z[rows]
         self.freeze = self.freeze[rows]
 
-    def step_arrays(self, t: float, x: np.ndarray, ref: Sequence[np.ndarray]) -> BatchOutput:
-        """One control step of every row (:meth:`LQRController.step`)."""
+    def step_arrays(
+        self, t: float, x: np.ndarray, ref: Sequence[np.ndarray], motors: np.ndarray | None = None
+    ) -> BatchOutput:
+        """One control step of every row (:meth:`LQRController.step`; ``motors`` unused)."""
+        if self.compiled:
+            return self._compiled(t, x, ref)
         pos, vel, euler, omega, rpos, rvel, racc, ryaw, rrate = _stack(x, ref)
         errors: dict[int, Exception] = {}
         kx, ky, kz, kyaw = self.kx, self.ky, self.kz, self.kyaw
@@ -401,6 +456,29 @@ class BatchLQR(_BatchBase):
             u1, moments, speeds, np.column_stack([phi_c, theta_c, yaw_r]), self.cbf.copy(), errors
         )
 
+
+    def _compiled(self, t: float, x: np.ndarray, ref: Sequence[np.ndarray]) -> BatchOutput:
+        """:meth:`step_arrays` by the compiled loops of :mod:`radarfly.control.batch_kernel`."""
+        rpos, rvel, racc, ryaw, rrate = ref
+        errors: dict[int, Exception] = {}
+        b = len(x)
+        v = np.empty((b, 3))
+        batch_kernel.lqr_law(
+            x, rpos, rvel, racc, self.pem, self.kx, self.ky, self.kz, self.int_max, self.g, self.mass,
+            self.hover, self.acting, self.z, self.freeze, self.integral, self.lag, self.dt, v,
+        )  # fmt: skip
+        self._filter(t, x, v, errors)
+        u1, phi_c, theta_c, lim_h, lim_v = thrust_and_attitude_batch(v, x[:, 8], self.limits)
+        held = self.cbf[:, 0] != 0.0
+        self.freeze = np.column_stack([lim_h | held, lim_h | held, lim_v | held])
+        moments, yaw_r, speeds = np.empty((b, 3)), np.empty(b), np.empty((b, 4))
+        batch_kernel.lqr_moments(
+            x, np.column_stack([u1, phi_c, theta_c]), ryaw, rrate, self.kx, self.ky, self.kyaw, self.acting,
+            np.ascontiguousarray(self.alpha[:, 0]), self.lag, self.unmix.table, self.unmix.xf, moments, yaw_r,
+            speeds,
+        )  # fmt: skip
+        euler_ref = np.column_stack([phi_c, theta_c, yaw_r])
+        return BatchOutput(u1, moments, speeds, euler_ref, self.cbf.copy(), errors)
 
 __all__ = [
     "BatchLQR",
