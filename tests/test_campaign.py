@@ -13,6 +13,7 @@ import radarfly as rf
 from radarfly import campaign
 from radarfly.campaign import CampaignSpec, random_scenario, run_campaign, run_one, summarize
 from radarfly.scenario import Scenario
+from tests.test_fly_many_replan import assert_close
 
 #: Small, quick missions (seconds each) that still have radars, hills, wind, gusts, mismatch and noise.
 SMALL = CampaignSpec(
@@ -65,8 +66,9 @@ def test_batched_campaign_with_threats_gives_the_rows_flown_one_by_one(tmp_path:
     alone = run_campaign(n, 0, tmp_path / "alone", batch=None, **kw).to_pylist()
     one = run_campaign(n, 0, tmp_path / "w1", **kw).to_pylist()
     two = run_campaign(n, 0, tmp_path / "w2", workers=2, **kw).to_pylist()
-    assert _physics(one) == _physics(alone)  # same detections, goals, P(seen), encounters, every metric
-    assert _physics(two) == _physics(alone)
+    # same detections, goals, encounters (exactly), P(seen) and every other float to 1e-9
+    assert_close(_physics(one), _physics(alone))
+    assert_close(_physics(two), _physics(alone))
     flown = [r for r in alone if r["status"] == "ok"]
     # not void: flights with threats that replanned, with and without a mover (the plan shared without one)
     assert len(flown) >= 3 and all(r["encounters"] >= 1 for r in flown)
@@ -77,10 +79,10 @@ def test_batched_campaign_with_threats_gives_the_rows_flown_one_by_one(tmp_path:
 
 
 def test_cascade_campaign_shares_plans_and_gives_the_rows_flown_one_by_one(tmp_path: Path) -> None:
-    # no array form: one mission per task, flown alone, the take-off plan shared where there is no mover
+    # the cascade in lockstep (its array form), the take-off plan shared where no threat moves
     alone = run_campaign(3, 0, tmp_path / "alone", spec=THREATS, batch=None).to_pylist()
     shared = run_campaign(3, 0, tmp_path / "shared", spec=THREATS).to_pylist()
-    assert _physics(shared) == _physics(alone)
+    assert_close(_physics(shared), _physics(alone))
     assert [r["n_movers"] for r in alone] == [0.0, 1.0, 0.0] and all(r["status"] == "ok" for r in alone)
 
 

@@ -21,6 +21,22 @@ TIMING = {"step_time_median_us", "step_time_p99_us", "realtime_factor", "wall_ti
 WALL = {"latency_s", "first_feasible_s", "path_s"}
 
 
+def assert_close(got: object, want: object) -> None:
+    """``got == want`` with floats to 1e-9 (the lockstep's contract), everything else exactly."""
+    if isinstance(want, dict):
+        assert isinstance(got, dict) and got.keys() == want.keys()
+        for k in want:
+            assert_close(got[k], want[k])
+    elif isinstance(want, list | tuple):
+        assert isinstance(got, list | tuple) and len(got) == len(want)
+        for x, y in zip(got, want, strict=True):
+            assert_close(x, y)
+    elif isinstance(want, float) and not isinstance(want, bool):
+        assert got == pytest.approx(want, rel=1e-9, abs=1e-12, nan_ok=True)
+    else:
+        assert got == want
+
+
 def _replans(result) -> list[dict]:
     """The replan records without their wall-clock figures."""
     return [{k: v for k, v in e.items() if k not in WALL} for e in result.info["replans"]]
@@ -47,12 +63,13 @@ def test_replanning_flights_in_lockstep_equal_their_single_flights(controller: s
                 np.testing.assert_allclose(y, x, rtol=0.0, atol=1e-9, err_msg=name)
             else:
                 np.testing.assert_array_equal(y, x, err_msg=name)
-        assert {k: v for k, v in a.metrics.items() if k not in TIMING} == {
-            k: v for k, v in b.metrics.items() if k not in TIMING
-        }
-        assert a.info["encounters"] == b.info["encounters"]
+        assert_close(
+            {k: v for k, v in b.metrics.items() if k not in TIMING},
+            {k: v for k, v in a.metrics.items() if k not in TIMING},
+        )
+        assert_close(b.info["encounters"], a.info["encounters"])
     for a, b in zip(alone[:2], together[:2], strict=True):  # the two with a replanner
-        assert _replans(a) == _replans(b)
+        assert_close(_replans(b), _replans(a))
         # not void: each replanned (a new reference spliced in) and reached the goal undetected
         assert any(e["adopted"] for e in b.info["replans"])
         assert b.metrics["reached_goal"] and b.metrics["detected_steps"] == 0
