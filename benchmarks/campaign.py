@@ -188,7 +188,16 @@ def lockstep(n: int, seed: int = 13, workers: int = 2) -> None:
     def physics(rows: list[dict[str, object]]) -> list[dict[str, object]]:
         return [{k: v for k, v in r.items() if k not in TIMING} for r in rows]
 
-    same = physics(rows_one) == physics(rows_many)
+    worst, worst_key, same = 0.0, "", len(rows_one) == len(rows_many)
+    for ra, rb in zip(physics(rows_one), physics(rows_many), strict=False):
+        same = same and ra.keys() == rb.keys()
+        for k, va in ra.items():
+            vb = rb.get(k)
+            if isinstance(va, float) and isinstance(vb, float):
+                d = abs(va - vb) / max(abs(va), 1e-12)
+                worst, worst_key = (d, k) if d > worst else (worst, worst_key)
+            else:
+                same = same and va == vb  # statuses, detections, goals reached, encounters: exactly
     s = summarize(one)  # type: ignore[arg-type]
     ratio = w_one / w_many
     what = (
@@ -198,7 +207,8 @@ def lockstep(n: int, seed: int = 13, workers: int = 2) -> None:
         f"{CAMPAIGN_BATCH} missions in lockstep for a controller with an array form, else one mission per "
         "task; the take-off plan shared with the aimed-at plan when no threat moves), in the same run; "
         "ratio = one-by-one wall time / default wall time. The rows are compared field by field (wall "
-        "times aside). The target is 4x on 200 missions."
+        "times aside): statuses, detections, goals and encounters exactly, and the largest relative "
+        "difference of a float field. The target is 4x on 200 missions."
     )
     rows = [
         ["one by one", round(w_one, 1), round(60 * n / w_one, 1)],
@@ -211,14 +221,18 @@ def lockstep(n: int, seed: int = 13, workers: int = 2) -> None:
         tables=[table(["path", "wall, s", "missions / min"], rows)],
         figures={
             "speed-up": round(ratio, 2),
-            "rows identical": same,
+            "discrete fields equal (status, detections, goals, encounters)": same,
+            "max relative float difference": float(f"{worst:.1e}"),
+            "in field": worst_key,
             "reached goal": s["reached_goal"],
             "detected steps": s["detected_steps_total"],
             "1-min load at start": round(load, 2),
         },
     )
     write_results("campaign_lockstep", [sec])
-    print(f"one by one {w_one:.1f} s, default {w_many:.1f} s: {ratio:.2f}x; rows identical: {same}")
+    print(
+        f"one by one {w_one:.1f} s, default {w_many:.1f} s: {ratio:.2f}x; discrete equal: {same}; {worst:.1e} {worst_key}"
+    )
 
 
 def _plot(margins: np.ndarray, path: Path) -> None:
