@@ -218,7 +218,9 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         start, goal = scn.start_goal_absolute()
         self.start, self.goal = start, goal
         self.goal_tolerance = float(scn.mission.goal_tolerance)
-        self.yaw0 = math.atan2(goal[1] - start[1], goal[0] - start[0])
+        traj = scn.trajectory  # the scenario's yaw reference: its fixed yaw, else the start-goal bearing
+        fixed = traj.yaw == "fixed"
+        self.yaw0 = float(traj.yaw_fixed) if fixed else math.atan2(goal[1] - start[1], goal[0] - start[0])
         rng = np.random.default_rng(flight_seed)
         self.disturbance = (
             None if scn.disturbance.is_nominal() else DisturbanceModel.from_config(scn.disturbance, rng)
@@ -259,6 +261,8 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         self.ctrl.v_cmd = (0.0, 0.0, 0.0)
         self.euler_ref = np.array([0.0, 0.0, self.yaw0])
         self.k = 0  # inner steps flown
+        # (t, measured state) fed to each inner step of the last step (PlannedPolicy's replanner polls)
+        self.inner_inputs: list[tuple[float, QuadState]] = []
         self.steps = 0
         self.status = ""
         self.cost_sum = 0.0
@@ -272,13 +276,14 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._observe(), info
 
     def _apply_action(self, action: np.ndarray) -> None:
-        a = np.clip(np.asarray(action, dtype=float).reshape(-1), -1.0, 1.0)
+        a = np.asarray(action, dtype=float).reshape(-1)
         if a.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
-        if self.action_mode == "acceleration":
+        if self.action_mode == "acceleration":  # not clipped: the inversion limits tilt and lift
             v = a * self.acc_scale
             self.ctrl.v_cmd = (float(v[0]), float(v[1]), float(v[2]))
             return
+        a = np.clip(a, -1.0, 1.0)
         lim = self.ctrl.limits
         u1 = min(max(self.params.hover_thrust * (1.0 + float(a[0])), lim.u1_min), lim.u1_max)
         rates = a[1:] * np.array([RATE_RP_SCALE, RATE_RP_SCALE, RATE_YAW_SCALE])
@@ -306,9 +311,12 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         no_input = ExternalInput()
         x, motors = self.x, self.motors
         pos_rows, eul_rows = [], []
+        inputs: list[tuple[float, QuadState]] = []
+        self.inner_inputs = inputs
         failed = ""
         for _ in range(self.n_inner):
             t = self.k * self.dt
+            inputs.append((t, self.meas))
             ref = Reference(self.meas.pos, zero, zero, yaw, yaw_rate)
             cmd = self.ctrl.step(t, self.meas, ref)
             w = cmd.motor_speeds.tolist()

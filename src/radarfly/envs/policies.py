@@ -8,6 +8,7 @@ model's knowledge, not learners. :class:`RandomPolicy` draws uniform actions.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -56,7 +57,7 @@ class PlannedPolicy:
         Poll the online replanner (a world with radars that appear or move only).
     """
 
-    def __init__(self, env: Any, max_samples: int = 3000, replan: bool = False) -> None:
+    def __init__(self, env: Any, max_samples: int = 3000, replan: bool = True) -> None:
         self.env = env
         self.max_samples = int(max_samples)
         self.replan = bool(replan)
@@ -79,6 +80,7 @@ class PlannedPolicy:
         self.ctrl = LpvMpcItasmc(u.params, None, prep.controller_config)
         self.ctrl.reset()
         self.replanner = None
+        self._t_polled = -math.inf
         if self.replan and u.world.has_timed_radars:
             from radarfly.planning.replan import Replanner, ReplanSettings
 
@@ -94,17 +96,20 @@ class PlannedPolicy:
             )
 
     def __call__(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
-        """The cascade's desired acceleration at this step, as a normalised action."""
+        """The cascade's desired acceleration at this step, as a normalised action (float64)."""
         u = _unwrapped(self.env)
         t = u.k * u.dt
         rp = self.replanner
-        if rp is not None and t >= rp.next_check:
-            new = rp.poll(t, u.meas)
-            if new is not None:
-                self.trajectory = new
+        if rp is not None:  # polled at the inner steps flown since the last call and now, as rf.fly polls
+            for t_i, meas in [*u.inner_inputs, (t, u.meas)]:
+                if t_i > self._t_polled and t_i >= rp.next_check:
+                    new = rp.poll(t_i, meas)
+                    if new is not None:
+                        self.trajectory = new
+            self._t_polled = t
         self.ctrl._freeze = u.ctrl._freeze  # the flown inversion's and shield's anti-windup flags
         v = self.ctrl.position_command(u.meas, self.trajectory.sample(t))
-        return np.clip(np.asarray(v) / u.acc_scale, -1.0, 1.0).astype(np.float32)
+        return np.asarray(v) / u.acc_scale  # not clipped: the inversion limits it, as in rf.fly
 
 
 class StraightPolicy:
