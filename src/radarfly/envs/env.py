@@ -41,6 +41,8 @@ TIME_LIMIT_SLACK_S = 20.0
 #: Random missions: draws of the mission generator tried before giving up (a draw whose plan fails).
 MISSION_TRIES = 20
 ACTIONS = ("acceleration", "attitude")
+_ZERO3 = np.zeros(3)
+_NO_INPUT = ExternalInput()
 
 
 @dataclass(frozen=True)
@@ -229,6 +231,7 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         self.quad = Quadrotor(plant, scn.sim.integrator)  # type: ignore[arg-type]
         self.n_sub = max(1, int(round(self.dt / float(scn.sim.plant_dt))))
         self.h = self.dt / self.n_sub
+        self.plant_params = plant
         self.motors = [plant.hover_speed] * 4 if plant.motor_tau > 0.0 else None
         n_delay = int(round(plant.input_delay / self.h))
         self.fifo = deque([[plant.hover_speed] * 4] * n_delay) if n_delay else None
@@ -261,6 +264,7 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         self.ctrl.v_cmd = (0.0, 0.0, 0.0)
         self.euler_ref = np.array([0.0, 0.0, self.yaw0])
         self.k = 0  # inner steps flown
+        self.failed = ""
         # (t, measured state) fed to each inner step of the last step (PlannedPolicy's replanner polls)
         self.inner_inputs: list[tuple[float, QuadState]] = []
         self.steps = 0
@@ -297,47 +301,67 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Hold ``action`` for one position-loop period: ``(obs, reward, terminated, truncated, info)``."""
+        self.begin_step(action)
+        for _ in range(self.n_inner):
+            self.fly(self.command())
+            if self.failed:
+                break
+        return self.finish_step()
+
+    # ---- one step in parts (RadarAvoidVectorEnv flies the plant of many in lockstep between them) -------
+
+    def begin_step(self, action: np.ndarray) -> None:
+        """Take ``action`` for the step that follows."""
         if self.status:
             raise RuntimeError("step() after the episode ended: call reset()")
         self._apply_action(action)
         if self.action_mode == "acceleration":
-            yaw, yaw_rate = self.yaw0, 0.0
+            self._yaw, self._yaw_rate = self.yaw0, 0.0
         else:
-            yaw, yaw_rate = float(self.euler_ref[2]), self.yaw_rate_ref
-        zero = np.zeros(3)
-        quad, ext_fn, h, fifo = self.quad, None, self.h, self.fifo
-        if self.disturbance is not None:
-            ext_fn = self.disturbance.external
-        no_input = ExternalInput()
-        x, motors = self.x, self.motors
-        pos_rows, eul_rows = [], []
-        inputs: list[tuple[float, QuadState]] = []
-        self.inner_inputs = inputs
-        failed = ""
-        for _ in range(self.n_inner):
-            t = self.k * self.dt
-            inputs.append((t, self.meas))
-            ref = Reference(self.meas.pos, zero, zero, yaw, yaw_rate)
-            cmd = self.ctrl.step(t, self.meas, ref)
-            w = cmd.motor_speeds.tolist()
-            for j in range(self.n_sub):
-                ext = ext_fn(t + j * h, h) if ext_fn is not None else no_input
-                if fifo is None:
-                    x, motors = quad.step_lists(x, w, h, ext, motors)
-                else:
-                    fifo.append(w)
-                    x, motors = quad.step_lists(x, fifo.popleft(), h, ext, motors)
-            self.k += 1
-            total = sum(x)
-            if total != total or total in (math.inf, -math.inf):
-                failed = "non_finite"
-                break
-            pos_rows.append(x[0:3])
-            eul_rows.append(x[6:9])
-            state = QuadState.from_vector(np.asarray(x), None if motors is None else np.asarray(motors))
-            self.meas = self.disturbance.measure(state) if self.disturbance is not None else state
-            self.state = state
+            self._yaw, self._yaw_rate = float(self.euler_ref[2]), self.yaw_rate_ref
+        self._pos_rows: list[list[float]] = []
+        self._eul_rows: list[list[float]] = []
+        self.inner_inputs = []
+        self.failed = ""
+
+    def command(self) -> list[float]:
+        """The cascade's motor speeds (rad/s) for the next inner step, from the measured state."""
+        t = self.k * self.dt
+        self.inner_inputs.append((t, self.meas))
+        ref = Reference(self.meas.pos, _ZERO3, _ZERO3, self._yaw, self._yaw_rate)
+        return self.ctrl.step(t, self.meas, ref).motor_speeds.tolist()  # type: ignore[no-any-return]
+
+    def fly(self, w: list[float]) -> None:
+        """Hold ``w`` over one inner period on this environment's own plant, then :meth:`flown`."""
+        quad, h, fifo, x, motors = self.quad, self.h, self.fifo, self.x, self.motors
+        ext_fn = self.disturbance.external if self.disturbance is not None else None
+        t = self.k * self.dt
+        for j in range(self.n_sub):
+            ext = ext_fn(t + j * h, h) if ext_fn is not None else _NO_INPUT
+            if fifo is None:
+                x, motors = quad.step_lists(x, w, h, ext, motors)
+            else:
+                fifo.append(w)
+                x, motors = quad.step_lists(x, fifo.popleft(), h, ext, motors)
+        self.flown(x, motors)
+
+    def flown(self, x: list[float], motors: list[float] | None) -> None:
+        """Take the plant's state ``x`` (12) and rotor speeds after an inner period (sets :attr:`failed`)."""
         self.x, self.motors = x, motors
+        self.k += 1
+        total = sum(x)
+        if total != total or total in (math.inf, -math.inf):
+            self.failed = "non_finite"
+            return
+        self._pos_rows.append(x[0:3])
+        self._eul_rows.append(x[6:9])
+        state = QuadState.from_vector(np.asarray(x), None if motors is None else np.asarray(motors))
+        self.meas = self.disturbance.measure(state) if self.disturbance is not None else state
+        self.state = state
+
+    def finish_step(self) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """The step's ``(obs, reward, terminated, truncated, info)`` after its inner periods."""
+        failed, pos_rows, eul_rows = self.failed, self._pos_rows, self._eul_rows
         self.steps += 1
         pos = self.state.pos
         m = len(pos_rows)

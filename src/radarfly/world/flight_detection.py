@@ -39,6 +39,7 @@ import numpy as np
 from radarfly.world.detection import detection_probability, look_times
 from radarfly.world.horizon_stack import HorizonStack
 from radarfly.world.looks import look_model
+from radarfly.world.step_looks import step_looks
 from radarfly.world.threats import antenna_at
 
 if TYPE_CHECKING:
@@ -210,6 +211,7 @@ class DetectionTracker:
         horizons: list[Any] = [r.horizon for r in self.radars]
         if self._antennas is not None and all(h is not None and not h.lowering for h in horizons):
             self._stack = HorizonStack(horizons)  # every radar's line of sight in one gather
+        self._fast = step_looks(world, self.models, self.vehicle)
         k = len(self.radars)
         self.t = np.zeros(capacity)
         self.pos = np.zeros((capacity, 3))
@@ -260,6 +262,44 @@ class DetectionTracker:
             d[:, c], sees[:, c] = still_reach(self.world, radar, p)
         return d, sees
 
+    def _looks(
+        self,
+        idx: np.ndarray,
+        tt: np.ndarray,
+        safe: np.ndarray,
+        eul: np.ndarray,
+        ok: np.ndarray,
+        all_ok: bool,
+        ground: np.ndarray | None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Slant ranges, counted looks and their Pd (m, K) radar by radar (the general path)."""
+        k = len(self.radars)
+        d, sees = self._distances(idx, safe, ground if self._all_continuous and all_ok else None)
+        pd = np.zeros((len(idx), k))
+        counted = sees & (d <= self.reach)
+        if not all_ok:
+            counted &= ok[:, None]
+        cols = np.flatnonzero(counted.any(axis=0)).tolist()
+        rcs = None
+        if self._antennas is not None and cols:  # still antennas: every radar's aspect in one call
+            att = eul if all_ok else np.where(ok[:, None], eul, 0.0)
+            rcs = self.vehicle.seen_from(self._antennas[cols, None, :], safe[None, :, :], att[None, :, :])
+        for c, j in enumerate(cols):
+            pd[:, j] = look_pd(
+                self.world,
+                self.radars[j],
+                self.models[j],
+                self.vehicle,
+                tt,
+                safe,
+                eul,
+                ok,
+                d[:, j],
+                sees[:, j],
+                None if rcs is None else rcs[c],
+            )
+        return d, counted, pd
+
     def extend(self, pos: np.ndarray, euler: np.ndarray, ground: np.ndarray | None = None) -> np.ndarray:
         """Append samples ``pos``, ``euler`` (m, 3) at the next times; return each radar's Pd of the call.
 
@@ -300,31 +340,14 @@ class DetectionTracker:
         ok = np.asarray(np.isfinite(p).all(axis=1) & np.isfinite(eul).all(axis=1))
         all_ok = bool(ok.all())
         safe = p if all_ok else np.where(ok[:, None], p, self.world.bounds[:, 0])
-        d, sees = self._distances(idx, safe, ground if self._all_continuous and all_ok else None)
-        pd = np.zeros((len(idx), k))
-        counted = sees & (d <= self.reach)
-        if not all_ok:
-            counted &= ok[:, None]
-        cols = np.flatnonzero(counted.any(axis=0)).tolist()
-        rcs = None
-        if self._antennas is not None and cols:  # still antennas: every radar's aspect in one call
-            att = eul if all_ok else np.where(ok[:, None], eul, 0.0)
-            rcs = self.vehicle.seen_from(self._antennas[cols, None, :], safe[None, :, :], att[None, :, :])
         tt = self.t[idx]
-        for c, j in enumerate(cols):
-            pd[:, j] = look_pd(
-                self.world,
-                self.radars[j],
-                self.models[j],
-                self.vehicle,
-                tt,
-                safe,
-                eul,
-                ok,
-                d[:, j],
-                sees[:, j],
-                None if rcs is None else rcs[c],
-            )
+        fast = self._fast
+        if fast is not None and all_ok:  # every radar at once (radarfly.world.step_looks)
+            g = ground if ground is not None and int(idx[0]) >= n0 else None
+            d, counted, movers = fast.ranges(p, tt, None if g is None else g[idx - n0])
+            pd = fast.pd(p, eul, d, counted, movers)
+        else:
+            d, counted, pd = self._looks(idx, tt, safe, eul, ok, all_ok, ground)
         self.pd_now = pd[-1]
         self.sees_now = counted[-1]
         self.distance_now = d[-1]
