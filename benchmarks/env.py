@@ -7,13 +7,17 @@ Two sections of ``benchmarks/results/env.json``:
   shield, and the attitude action hovering; beside them, the same mission flown by ``rf.fly``'s closed
   loop (``pipeline.fly_prepared``, the cascade with and without its CBF filter), counted in position-loop
   periods per second: the rate of the simulation the environment steps, without observation or cost.
-* ``env-baselines``: PlannedPolicy (shield on), the straight-to-goal and the random policy on the same
-  ``--n`` random missions with threats (campaign seed ``--seed``, missions 0..n-1): mean return, mean
-  summed cost, mean final P(seen), goal rate, steps per second; each PlannedPolicy episode's
-  ``info["p_seen"]`` against ``detection_metrics`` of the flown track, and against the P(seen) that
-  ``radarfly campaign --threats`` (``run_one``) reports for the same mission.
+* ``env-vector``: ``--envs`` sub-environments on ``scenarios/ridge.toml`` under the same seeded random
+  actions, the native lockstep ``RadarAvoidVectorEnv`` against ``gymnasium.vector.SyncVectorEnv``:
+  sub-environment steps per second of each and their ratio.
+* ``env-baselines``: PlannedPolicy (shield on, the online replanner as in ``rf.fly``), the
+  straight-to-goal and the random policy on the same ``--n`` random missions with threats (campaign seed
+  ``--seed``, missions 0..n-1): mean return, mean summed cost, mean final P(seen), goal rate, steps per
+  second; each PlannedPolicy episode's ``info["p_seen"]`` against ``detection_metrics`` of the flown
+  track, its track against the campaign flight's log (the same cascade, ``run_one``'s
+  ``prepare_mission`` + ``fly_prepared``), and its P(seen) against the campaign's.
 
-    python benchmarks/env.py [--n 50] [--seed 13] [--sections speed,baselines] [--steps 3000]
+    python benchmarks/env.py [--n 50] [--seed 13] [--sections speed,vector,baselines] [--steps 3000]
 
 A run of one section keeps the other's figures in ``env.json`` as they were.
 """
@@ -32,8 +36,8 @@ import radarfly as rf
 import radarfly.envs as envs
 from _report import section, table, write_results
 from radarfly import pipeline
-from radarfly.campaign import CampaignSpec, run_one
-from radarfly.world.flight_detection import detection_metrics
+from radarfly.campaign import CampaignSpec
+from radarfly.world.flight_detection import detection_metrics, flight_detection
 
 ROOT = Path(__file__).resolve().parents[1]
 RIDGE = ROOT / "scenarios" / "ridge.toml"
@@ -113,45 +117,102 @@ def speed(steps: int, repeats: int) -> dict:
     )
 
 
+def vector(num_envs: int, steps: int, repeats: int) -> dict:
+    """Sub-environment steps per second: RadarAvoidVectorEnv (lockstep plants) against SyncVectorEnv."""
+    import gymnasium as gym
+
+    scn = rf.load_scenario(RIDGE)
+    actions = np.random.default_rng(0).uniform(-0.3, 0.3, (steps, num_envs, 3)).astype(np.float32)
+    makers = {
+        "SyncVectorEnv": lambda: gym.vector.SyncVectorEnv(
+            [lambda: envs.RadarAvoidEnv(scn) for _ in range(num_envs)]
+        ),
+        "RadarAvoidVectorEnv": lambda: envs.RadarAvoidVectorEnv(num_envs, scenario=scn),
+    }
+    rates: dict[str, list[float]] = {k: [] for k in makers}
+    for r in range(repeats):
+        for name, make in makers.items():
+            venv = make()
+            venv.reset(seed=r)
+            t0 = time.perf_counter()
+            for a in actions:
+                venv.step(a)
+            rates[name].append(steps * num_envs / (time.perf_counter() - t0))
+            venv.close()
+    sync, native = (statistics.median(rates[k]) for k in makers)
+    rows = [["SyncVectorEnv", round(sync), 1.0], ["RadarAvoidVectorEnv", round(native), round(native / sync, 2)]]
+    what = (
+        f"{num_envs} sub-environments on scenarios/ridge.toml, {steps} steps of the same seeded random "
+        f"actions (autoresets included), median of {repeats}: sub-environment steps per second of the native "
+        "lockstep vector env (one BatchPlant, cascades one by one) against SyncVectorEnv of RadarAvoidEnv."
+    )
+    figures = {"sync_steps_per_s": sync, "native_steps_per_s": native, "native_over_sync": native / sync}
+    figures["num_envs"] = num_envs
+    return section(
+        "env-vector",
+        "RadarAvoid-v0: native lockstep vector env against SyncVectorEnv",
+        what,
+        tables=[table(["vector env", "steps/s", "ratio"], rows)],
+        figures=figures,
+    )
+
+
+def _campaign_flight(seed: int, index: int, spec: CampaignSpec):
+    """The campaign's flight of mission ``index`` (``run_one``'s calls, keeping the log)."""
+    from radarfly.campaign import campaign_mission
+    from radarfly.scenario import Scenario
+
+    d, _ = campaign_mission(seed, index, spec)
+    scn = Scenario.from_dict(d)
+    prep = pipeline.prepare_mission(scn, scn.seed, replan=None if spec.replan else False)
+    return pipeline.fly_prepared(prep, "lpv-mpc-itasmc")
+
+
 def baselines(n: int, seed: int, on_mission=None) -> dict:
     spec = CampaignSpec(threats=True)
     shielded = envs.RadarAvoidEnv(None, shield=True, threats=True, campaign_seed=seed)
     bare = envs.RadarAvoidEnv(None, threats=True, campaign_seed=seed)
     policies = {
         "PlannedPolicy (shield)": (shielded, envs.PlannedPolicy(shielded)),
-        "PlannedPolicy (shield, replan)": (shielded, envs.PlannedPolicy(shielded, replan=True)),
         "StraightPolicy": (bare, envs.StraightPolicy(bare)),
         "RandomPolicy": (bare, envs.RandomPolicy(bare, seed=seed)),
     }
     stats: dict[str, list] = {k: [] for k in policies}
-    metric_err, campaign_p, campaign_goal = [], [], []
+    checks: dict[str, list] = {"metric_err": [], "track_err": [], "prefix_err": []}
+    campaign_p, campaign_goal = [], []
+    t_start = time.perf_counter()
     for i in range(n):
         for name, (env, policy) in policies.items():
             st = envs.run_episode(env, policy, seed=i, options={"mission": i})
             stats[name].append(st)
             if name.startswith("Planned"):
                 u = env.unwrapped
-                metric = detection_metrics(u.world, u.flight_log())["detection_probability"]
-                metric_err.append(abs(metric - st.p_seen))
-        t_c = time.perf_counter()
-        row = run_one(seed, i, spec=spec)
-        t_c = time.perf_counter() - t_c
-        campaign_p.append(float(row.get("detection_probability", np.nan)))
-        campaign_goal.append(bool(row.get("reached_goal", False)))
-        once, again = stats["PlannedPolicy (shield)"][-1], stats["PlannedPolicy (shield, replan)"][-1]
+                log = u.flight_log()
+                metric = detection_metrics(u.world, log)["detection_probability"]
+                checks["metric_err"].append(abs(metric - st.p_seen))
+        res = _campaign_flight(seed, i, spec)
+        campaign_p.append(float(res.metrics["detection_probability"]))
+        campaign_goal.append(bool(res.metrics["reached_goal"]))
+        # the env's flight against the campaign's: the same track up to the env's end (the goal)
+        k = min(len(log.t), len(res.log.t))
+        checks["track_err"].append(float(np.max(np.abs(res.log.pos[:k] - log.pos[:k]))))
+        lg = res.log
+        prefix = flight_detection(u.world, lg.t[:k], lg.pos[:k], lg.euler[:k], lg.dt).probabilities[0]
+        checks["prefix_err"].append(abs(prefix - stats["PlannedPolicy (shield)"][-1].p_seen))
+        planned = stats["PlannedPolicy (shield)"][-1]
         print(
-            f"mission {i}: planned p_seen {once.p_seen:.4f} ({once.status}), with replanning "
-            f"{again.p_seen:.4f} ({again.status}), campaign {campaign_p[-1]:.4f} ({row['status']}, "
-            f"goal {row.get('reached_goal')}), straight {stats['StraightPolicy'][-1].p_seen:.4f}; "
-            f"campaign flight {t_c:.0f} s",
+            f"mission {i}: planned p_seen {planned.p_seen:.4f} ({planned.status}), campaign "
+            f"{campaign_p[-1]:.4f} ({res.status}, goal {campaign_goal[-1]}), track diff "
+            f"{checks['track_err'][-1]:.1e} m, straight {stats['StraightPolicy'][-1].p_seen:.4f}; "
+            f"{time.perf_counter() - t_start:.0f} s so far",
             flush=True,
         )
         if on_mission is not None:
-            on_mission(_baselines_section(stats, campaign_p, campaign_goal, metric_err, i + 1, seed))
-    return _baselines_section(stats, campaign_p, campaign_goal, metric_err, n, seed)
+            on_mission(_baselines_section(stats, campaign_p, campaign_goal, checks, i + 1, seed))
+    return _baselines_section(stats, campaign_p, campaign_goal, checks, n, seed)
 
 
-def _baselines_section(stats, campaign_p, campaign_goal, metric_err, n: int, seed: int) -> dict:
+def _baselines_section(stats, campaign_p, campaign_goal, checks, n: int, seed: int) -> dict:
     rows = []
     figures: dict[str, float] = {}
     for name, sts in stats.items():
@@ -167,20 +228,18 @@ def _baselines_section(stats, campaign_p, campaign_goal, metric_err, n: int, see
                 round(steps / wall),
             ]
         )
-    for key, name in (
-        ("planned", "PlannedPolicy (shield)"),
-        ("planned_replan", "PlannedPolicy (shield, replan)"),
-    ):
-        planned_p = [s.p_seen for s in stats[name]]
-        figures[f"{key}_goal_rate"] = sum(s.reached_goal for s in stats[name]) / n
-        figures[f"{key}_mean_p_seen"] = float(np.mean(planned_p))
-        figures[f"{key}_missions_above_campaign"] = int(
-            sum(p > c + 1e-12 for p, c in zip(planned_p, campaign_p, strict=True))
-        )
-    figures["campaign_mean_p_seen"] = float(np.nanmean(campaign_p))
+    planned_p = [s.p_seen for s in stats["PlannedPolicy (shield)"]]
+    figures["planned_goal_rate"] = sum(s.reached_goal for s in stats["PlannedPolicy (shield)"]) / n
+    figures["planned_mean_p_seen"] = float(np.mean(planned_p))
+    figures["planned_missions_above_campaign"] = int(
+        sum(p > c + 1e-9 for p, c in zip(planned_p, campaign_p, strict=True))
+    )
+    figures["campaign_mean_p_seen"] = float(np.mean(campaign_p))
     figures["campaign_goal_rate"] = sum(campaign_goal) / n
     figures["n_missions"] = n
-    figures["max_abs_p_seen_minus_metric"] = float(max(metric_err))
+    figures["max_abs_p_seen_minus_metric"] = float(max(checks["metric_err"]))
+    figures["max_track_diff_m"] = float(max(checks["track_err"]))
+    figures["max_abs_p_seen_minus_campaign_prefix"] = float(max(checks["prefix_err"]))
     rows.append(
         [
             "radarfly campaign --threats (same missions)",
@@ -193,9 +252,11 @@ def _baselines_section(stats, campaign_p, campaign_goal, metric_err, n: int, see
     )
     what = (
         f"{n} random missions with threats (campaign seed {seed}, missions 0..{n - 1}), each flown by the "
-        "baselines (PlannedPolicy without and with the online replanner): mean return, mean summed per-step cost, mean final info['p_seen'], goal rate, env "
-        "steps per second; the last row is radarfly campaign's own flight of the same missions (replanning "
-        "and the CBF filter). Each PlannedPolicy episode's p_seen is checked against detection_metrics of its flown track."
+        "baselines: mean return, mean summed per-step cost, mean final info['p_seen'], goal rate, env steps "
+        "per second; the last row is radarfly campaign's own flight of the same missions (the cascade with its "
+        "CBF filter and online replanner, flown on after the goal to the reference's end). Each PlannedPolicy "
+        "episode's p_seen is checked against detection_metrics of its track, and its track against the "
+        "campaign flight's log up to the env's end."
     )
     return section(
         "env-baselines",
@@ -212,10 +273,11 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=13, help="campaign seed of the random missions")
     ap.add_argument("--steps", type=int, default=3000, help="steps per speed episode")
     ap.add_argument("--repeats", type=int, default=3, help="speed episodes per mode")
+    ap.add_argument("--envs", type=int, default=8, help="sub-environments of the vector section")
     ap.add_argument(
         "--sections",
-        default="speed,baselines",
-        help="comma-separated: speed, baselines (others kept as they are)",
+        default="speed,vector,baselines",
+        help="comma-separated: speed, vector, baselines (others kept as they are)",
     )
     args = ap.parse_args()
     wanted = set(args.sections.split(","))
@@ -225,7 +287,10 @@ def main() -> None:
         print(done["env-speed"]["tables"][0]["rows"], flush=True)
     old = RESULTS / "env.json"
     kept = {s["id"]: s for s in json.loads(old.read_text())["sections"]} if old.exists() else {}
-    order = ["env-speed", "env-baselines"]
+    if "vector" in wanted:
+        done["env-vector"] = vector(args.envs, min(args.steps, 500), args.repeats)
+        print(done["env-vector"]["tables"][0]["rows"], flush=True)
+    order = ["env-speed", "env-vector", "env-baselines"]
 
     def write(partial: dict | None = None) -> None:
         merged = kept | done | ({partial["id"]: partial} if partial else {})

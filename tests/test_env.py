@@ -269,3 +269,38 @@ def test_random_mission_is_the_campaign_flight():
     assert env.scenario.name == d["name"] and env.flight_seed == d["seed"]
     np.testing.assert_allclose(env.start[:2], d["mission"]["start"][:2])
     assert [r.name for r in env.world.radars] == [r["name"] for r in d["radars"]]
+
+
+@pytest.mark.parametrize("shield", [False, True])
+def test_native_vector_env_equals_sync_vector_env_with_autoreset(shield):
+    """RadarAvoidVectorEnv (plants in lockstep) against SyncVectorEnv, step by step, autoresets included."""
+    scn = _scenario(popup=True, disturbance=True)
+    kw = {"scenario": scn, "shield": shield, "time_limit_s": 2.5}  # 125-step episodes
+    n = 3
+    sync = gym.vector.SyncVectorEnv([lambda: envs.RadarAvoidEnv(**kw) for _ in range(n)])
+    native = envs.RadarAvoidVectorEnv(n, **kw)
+    actions = np.random.default_rng(2).uniform(-0.6, 0.6, (200, n, 3)).astype(np.float32)
+    actions[:, 1] = [0.2, -0.3, -20.0]  # the second vehicle dives (the least lift): terrain at ~2.4 s
+    statuses = set()
+    try:
+        (oa, ia), (ob, ib) = sync.reset(seed=7), native.reset(seed=7)
+        assert np.array_equal(oa, ob) and np.array_equal(ia["p_seen"], ib["p_seen"])
+        ends = 0
+        for a in actions:
+            oa, ra, ta, ua, ia = sync.step(a)
+            ob, rb, tb, ub, ib = native.step(a)
+            np.testing.assert_allclose(ob, oa, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(rb, ra, rtol=0, atol=1e-9)
+            assert np.array_equal(ta, tb) and np.array_equal(ua, ub)
+            np.testing.assert_allclose(ib["cost"], ia["cost"], rtol=0, atol=1e-9)
+            np.testing.assert_allclose(ib["p_seen"], ia["p_seen"], rtol=0, atol=1e-9)
+            ends += int(ta.sum() + ua.sum())
+            if "status" in ib:
+                statuses.update(ib["status"][ib["_status"]].tolist())
+        assert ends >= n  # staggered: the diver ends on the terrain (and resets) before the time limit
+        # without the shield the diver ends on the terrain and resets while the others fly on; the shield's
+        # clearance barrier holds it up
+        assert statuses == ({"time_limit"} if shield else {"terrain", "time_limit"})
+    finally:
+        sync.close()
+        native.close()

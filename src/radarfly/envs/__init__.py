@@ -24,6 +24,7 @@ from radarfly.envs.policies import (
     StraightPolicy,
     run_episode,
 )
+from radarfly.envs.vector import RadarAvoidVectorEnv
 
 #: The binding environment id.
 ENV_ID = "radarfly/RadarAvoid-v0"
@@ -37,6 +38,7 @@ __all__ = [
     "PlannedPolicy",
     "Policy",
     "RadarAvoidEnv",
+    "RadarAvoidVectorEnv",
     "RandomPolicy",
     "RewardWeights",
     "StraightPolicy",

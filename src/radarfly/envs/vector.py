@@ -1,0 +1,166 @@
+"""A native vector environment: ``n`` :class:`RadarAvoidEnv` s whose plants step in lockstep.
+
+Each sub-environment keeps its mission, cascade, observation, cost and reward (its own
+:class:`~radarfly.envs.RadarAvoidEnv`); their quadrotors are the rows of one
+:class:`~radarfly.sim.batch.BatchPlant`, which integrates all of them per inner period as arrays with the
+single plant's operations (gusts drawn from each row's own stream in the single flight's order). The
+cascades step one by one between the plant's periods (their array form is not used here). Episode for
+episode the result equals ``gymnasium.vector.SyncVectorEnv`` of the same environments, with the same
+(next-step) autoreset.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode
+from gymnasium.vector.utils import batch_space
+
+from radarfly.envs.env import RadarAvoidEnv
+from radarfly.sim.batch import BatchPlant
+from radarfly.vehicle import QuadState
+
+
+class RadarAvoidVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
+    """``num_envs`` copies of ``RadarAvoidEnv(**kwargs)`` flown in lockstep (module docstring).
+
+    Parameters
+    ----------
+    num_envs
+        The number of sub-environments.
+    **kwargs
+        The keywords of :class:`RadarAvoidEnv` (the same for every sub-environment).
+
+    Raises
+    ------
+    ValueError
+        At ``reset`` or an autoreset, when the missions' controller periods, plant sub-steps, integrators
+        or motor lags differ, or a vehicle has an input delay (use ``SyncVectorEnv`` then).
+    """
+
+    metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs: int, **kwargs: Any) -> None:
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        self.envs = [RadarAvoidEnv(**kwargs) for _ in range(num_envs)]
+        self.num_envs = num_envs
+        self.single_observation_space = self.envs[0].observation_space
+        self.single_action_space = self.envs[0].action_space
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self._autoreset = np.zeros(num_envs, dtype=bool)
+        self._plant: BatchPlant | None = None
+        self._rows: list[int] = []
+
+    def reset(
+        self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset every sub-environment (``seed + i`` for an int seed, as ``SyncVectorEnv``)."""
+        if seed is None:
+            seeds: list[int | None] = [None] * self.num_envs
+        elif isinstance(seed, int):
+            seeds = [seed + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"need {self.num_envs} seeds, got {len(seeds)}")
+        infos: dict[str, Any] = {}
+        obs = []
+        for i, (env, s) in enumerate(zip(self.envs, seeds, strict=True)):
+            o, info = env.reset(seed=s, options=options)
+            obs.append(o)
+            infos = self._add_info(infos, info, i)
+        self._autoreset[:] = False
+        self._plant = None
+        return np.stack(obs), infos
+
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Step every sub-environment; one that ended at the last step is reset instead (next-step mode)."""
+        n = self.num_envs
+        obs: list[np.ndarray | None] = [None] * n
+        rewards = np.zeros(n)
+        terminated = np.zeros(n, dtype=bool)
+        truncated = np.zeros(n, dtype=bool)
+        infos_each: list[dict[str, Any] | None] = [None] * n
+        rows = []
+        if self._autoreset.any() and self._plant is not None:  # a new episode: a new lockstep plant
+            self._plant.gusts.sync()
+            self._plant = None
+        for i, env in enumerate(self.envs):
+            if self._autoreset[i]:
+                obs[i], infos_each[i] = env.reset()
+            else:
+                env.begin_step(actions[i])
+                rows.append(i)
+        if rows:
+            self._fly(rows)
+            for i in rows:
+                obs[i], rewards[i], terminated[i], truncated[i], infos_each[i] = self.envs[i].finish_step()
+        infos: dict[str, Any] = {}
+        for i, info in enumerate(infos_each):
+            infos = self._add_info(infos, info or {}, i)
+        self._autoreset = terminated | truncated
+        return np.stack(obs), rewards, terminated, truncated, infos  # type: ignore[arg-type]
+
+    def _fly(self, rows: list[int]) -> None:
+        """The inner periods of one step of the sub-environments ``rows``, their plants in lockstep."""
+        plant = self._plant_for(rows)
+        flying = [self.envs[i] for i in rows]
+        n_inner = flying[0].n_inner
+        w = np.zeros((len(rows), 4))
+        with np.errstate(all="ignore"):  # a failed row may go non-finite: it is not commanded again
+            for _ in range(n_inner):
+                for r, env in enumerate(flying):
+                    if not env.failed:
+                        w[r] = env.command()
+                plant.advance(w)
+                x = plant.x.tolist()
+                motors = plant.motors
+                m = None if motors is None else motors.tolist()
+                for r, env in enumerate(flying):
+                    if not env.failed:
+                        env.flown(x[r], None if m is None else m[r])
+
+    def _plant_for(self, rows: list[int]) -> BatchPlant:
+        """The lockstep plant of ``rows``: the current one, or a new one from the rows' states."""
+        if self._plant is not None and rows == self._rows:
+            return self._plant
+        if self._plant is not None:
+            self._plant.gusts.sync()  # the gusts' state back into the rows' disturbance models
+        envs = [self.envs[i] for i in rows]
+        e0 = envs[0]
+        for env in envs:
+            if _lockstep_key(env) != _lockstep_key(e0):
+                raise ValueError("missions must share control period, sub-steps, integrator and motor lag")
+            if env.fifo is not None:
+                raise ValueError("a vehicle with an input delay: use gymnasium.vector.SyncVectorEnv")
+        initial = [
+            QuadState.from_vector(np.asarray(env.x), None if env.motors is None else np.asarray(env.motors))
+            for env in envs
+        ]
+        plant = BatchPlant(
+            [env.plant_params for env in envs],
+            e0.scenario.sim.integrator,
+            initial,
+            e0.n_sub,
+            e0.h,
+            [env.disturbance for env in envs],
+        )
+        self._plant, self._rows = plant, list(rows)
+        return plant
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Nothing to release (no processes, no files)."""
+
+
+def _lockstep_key(env: RadarAvoidEnv) -> tuple[Any, ...]:
+    """What the sub-environments of one lockstep plant must share."""
+    return (env.dt, env.n_inner, env.n_sub, env.h, env.scenario.sim.integrator, env.motors is None)
+
+
+__all__ = ["RadarAvoidVectorEnv"]
