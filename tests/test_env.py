@@ -18,7 +18,9 @@ RCS = 0.02  # an isotropic vehicle: the cross-section every aspect presents, m^2
 PFA = 1e-6
 
 
-def _scenario(*, popup: bool = False, disturbance: bool = False, start=(200.0, 200.0)) -> rf.Scenario:
+def _scenario(
+    *, popup: bool = False, disturbance: bool = False, start=(200.0, 200.0), scanning: bool = True
+) -> rf.Scenario:
     """A flat 600 m world, start within 110 m of a continuous and a scanning Swerling-1 radar (+ a pop-up)."""
     radars = [
         {"name": "C", "position": [265.0, 265.0], "range": 80.0, "swerling": 1, "rcs_reference": RCS},
@@ -31,6 +33,8 @@ def _scenario(*, popup: bool = False, disturbance: bool = False, start=(200.0, 2
             "scan_period": 0.13,
         },
     ]
+    if not scanning:
+        del radars[1]["scan_period"]
     if popup:
         radars.append(
             {
@@ -271,10 +275,13 @@ def test_random_mission_is_the_campaign_flight():
     assert [r.name for r in env.world.radars] == [r["name"] for r in d["radars"]]
 
 
-@pytest.mark.parametrize("shield", [False, True])
-def test_native_vector_env_equals_sync_vector_env_with_autoreset(shield):
-    """RadarAvoidVectorEnv (plants in lockstep) against SyncVectorEnv, step by step, autoresets included."""
-    scn = _scenario(popup=True, disturbance=True)
+@pytest.mark.parametrize(("shield", "scanning"), [(False, False), (True, True)])
+def test_native_vector_env_equals_sync_vector_env_with_autoreset(shield, scanning):
+    """RadarAvoidVectorEnv (plants in lockstep) against SyncVectorEnv, step by step, autoresets included.
+
+    Without a scanning radar the native env evaluates every vehicle's looks at once (one world).
+    """
+    scn = _scenario(popup=True, disturbance=True, scanning=scanning)
     kw = {"scenario": scn, "shield": shield, "time_limit_s": 2.5}  # 125-step episodes
     n = 3
     sync = gym.vector.SyncVectorEnv([lambda: envs.RadarAvoidEnv(**kw) for _ in range(n)])
@@ -285,6 +292,7 @@ def test_native_vector_env_equals_sync_vector_env_with_autoreset(shield):
     try:
         (oa, ia), (ob, ib) = sync.reset(seed=7), native.reset(seed=7)
         assert np.array_equal(oa, ob) and np.array_equal(ia["p_seen"], ib["p_seen"])
+        assert (native.envs[0].tracker.step_looks is None) == scanning
         ends = 0
         for a in actions:
             oa, ra, ta, ua, ia = sync.step(a)

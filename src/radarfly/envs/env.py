@@ -172,6 +172,11 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
 
     # ---- the mission -----------------------------------------------------------------------------------
 
+    def share_mission(self, other: RadarAvoidEnv) -> None:
+        """Fly ``other``'s scenario and world object (a scenario given), so both evaluate one world."""
+        if self._fixed is not None and other._fixed is not None:
+            self._fixed = other._fixed
+
     def _draw_mission(self, options: dict[str, Any]) -> tuple[Any, Any, int]:
         """A scenario, its world and the flight's seed for this episode."""
         import radarfly as rf
@@ -359,16 +364,45 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         self.meas = self.disturbance.measure(state) if self.disturbance is not None else state
         self.state = state
 
-    def finish_step(self) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        """The step's ``(obs, reward, terminated, truncated, info)`` after its inner periods."""
-        failed, pos_rows, eul_rows = self.failed, self._pos_rows, self._eul_rows
+    def step_samples(self) -> tuple[np.ndarray, np.ndarray]:
+        """The true positions and attitudes (m, 3) flown in this step, one per inner period."""
+        m = len(self._pos_rows)
+        if not m:
+            return np.zeros((0, 3)), np.zeros((0, 3))
+        return np.array(self._pos_rows), np.array(self._eul_rows)
+
+    def ground_points(self, samples: np.ndarray) -> np.ndarray:
+        """The (x, y) points (n, 2) of the step's terrain evaluation: ``samples``, the estimate, the grid."""
+        gx, gy = self._offsets
+        pos, head = self.meas.pos, len(samples)
+        xy = np.empty((head + 1 + len(gx), 2))
+        xy[:head] = samples[:, :2]
+        xy[head:, 0] = pos[0]
+        xy[head:, 1] = pos[1]
+        xy[head + 1 :, 0] += gx
+        xy[head + 1 :, 1] += gy
+        return xy
+
+    def finish_step(
+        self,
+        heights: np.ndarray | None = None,
+        looks: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """The step's ``(obs, reward, terminated, truncated, info)`` after its inner periods.
+
+        ``heights``: the terrain at :meth:`ground_points`, ``looks``: the looks of the step's samples
+        (``DetectionTracker.extend``), if the caller evaluated them (None: here).
+        """
+        failed = self.failed
         self.steps += 1
         pos = self.state.pos
-        m = len(pos_rows)
-        samples = np.array(pos_rows) if m else np.zeros((0, 3))
+        samples, eulers = self.step_samples()
+        m = len(samples)
         # one terrain evaluation: under the new samples, under the vehicle's estimate, at the grid points
-        heights = self._ground(self.meas.pos, samples)
-        cost = combine_step(self.tracker.extend(samples, np.array(eul_rows), heights[:m])) if m else 0.0
+        if heights is None:
+            xy = self.ground_points(samples)
+            heights = np.asarray(self.terrain.height(xy[:, 0], xy[:, 1]), dtype=float)
+        cost = combine_step(self.tracker.extend(samples, eulers, heights[:m], looks)) if m else 0.0
         self.cost_sum += cost
         ground = heights[m:]
         d_now = float(np.linalg.norm(self.goal - pos))

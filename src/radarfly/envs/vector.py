@@ -22,6 +22,9 @@ from radarfly.envs.env import RadarAvoidEnv
 from radarfly.sim.batch import BatchPlant
 from radarfly.vehicle import QuadState
 
+#: One step's looks of one sub-environment: slant ranges, counted pairs and Pd, (m, K) each.
+Looks = tuple[np.ndarray, np.ndarray, np.ndarray]
+
 
 class RadarAvoidVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarray]):
     """``num_envs`` copies of ``RadarAvoidEnv(**kwargs)`` flown in lockstep (module docstring).
@@ -42,10 +45,12 @@ class RadarAvoidVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarra
 
     metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.NEXT_STEP}
 
-    def __init__(self, num_envs: int, **kwargs: Any) -> None:
+    def __init__(self, num_envs: int, **kwargs: object) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
-        self.envs = [RadarAvoidEnv(**kwargs) for _ in range(num_envs)]
+        self.envs = [RadarAvoidEnv(**kwargs) for _ in range(num_envs)]  # type: ignore[arg-type]
+        for env in self.envs[1:]:  # one scenario: one world, so a step's looks are one evaluation
+            env.share_mission(self.envs[0])
         self.num_envs = num_envs
         self.single_observation_space = self.envs[0].observation_space
         self.single_action_space = self.envs[0].action_space
@@ -99,8 +104,12 @@ class RadarAvoidVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarra
                 rows.append(i)
         if rows:
             self._fly(rows)
-            for i in rows:
-                obs[i], rewards[i], terminated[i], truncated[i], infos_each[i] = self.envs[i].finish_step()
+            shared = self._shared(rows)
+            for r, i in enumerate(rows):
+                heights, looks = shared[r] if shared is not None else (None, None)
+                obs[i], rewards[i], terminated[i], truncated[i], infos_each[i] = self.envs[i].finish_step(
+                    heights, looks
+                )
         infos: dict[str, Any] = {}
         for i, info in enumerate(infos_each):
             infos = self._add_info(infos, info or {}, i)
@@ -125,6 +134,41 @@ class RadarAvoidVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarra
                 for r, env in enumerate(flying):
                     if not env.failed:
                         env.flown(x[r], None if m is None else m[r])
+
+    def _shared(self, rows: list[int]) -> list[tuple[np.ndarray, Looks | None]] | None:
+        """The terrain and the looks of the step's samples of ``rows``, evaluated at once (one world only).
+
+        None when the rows fly different worlds or one failed (each then evaluates its own).
+        """
+        flying = [self.envs[i] for i in rows]
+        world = flying[0].world
+        if any(env.world is not world or env.failed for env in flying):
+            return None
+        samples = [env.step_samples() for env in flying]
+        xy = [env.ground_points(pos) for env, (pos, _) in zip(flying, samples, strict=True)]
+        allxy = np.concatenate(xy)
+        heights = np.split(
+            np.asarray(world.terrain.height(allxy[:, 0], allxy[:, 1]), dtype=float),
+            np.cumsum([len(a) for a in xy])[:-1],
+        )
+        evaluator = flying[0].tracker.step_looks
+        if evaluator is None:
+            return [(h, None) for h in heights]
+        m = [len(pos) for pos, _ in samples]
+        p = np.concatenate([pos for pos, _ in samples])
+        e = np.concatenate([eul for _, eul in samples])
+        t = np.concatenate(
+            [
+                env.tracker.dt * np.arange(env.tracker.n, env.tracker.n + k)
+                for env, k in zip(flying, m, strict=True)
+            ]
+        )
+        g = np.concatenate([h[:k] for h, k in zip(heights, m, strict=True)])
+        d, counted, movers = evaluator.ranges(p, t, g)
+        pd = evaluator.pd(p, e, d, counted, movers)
+        cuts = np.cumsum(m)[:-1]
+        parts = zip(np.split(d, cuts), np.split(counted, cuts), np.split(pd, cuts), strict=True)
+        return [(h, looks) for h, looks in zip(heights, parts, strict=True)]
 
     def _plant_for(self, rows: list[int]) -> BatchPlant:
         """The lockstep plant of ``rows``: the current one, or a new one from the rows' states."""
@@ -154,11 +198,11 @@ class RadarAvoidVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarra
         self._plant, self._rows = plant, list(rows)
         return plant
 
-    def close_extras(self, **kwargs: Any) -> None:
+    def close_extras(self, **kwargs: object) -> None:
         """Nothing to release (no processes, no files)."""
 
 
-def _lockstep_key(env: RadarAvoidEnv) -> tuple[Any, ...]:
+def _lockstep_key(env: RadarAvoidEnv) -> tuple[float, int, int, float, str, bool]:
     """What the sub-environments of one lockstep plant must share."""
     return (env.dt, env.n_inner, env.n_sub, env.h, env.scenario.sim.integrator, env.motors is None)
 

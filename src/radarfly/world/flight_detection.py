@@ -39,7 +39,7 @@ import numpy as np
 from radarfly.world.detection import detection_probability, look_times
 from radarfly.world.horizon_stack import HorizonStack
 from radarfly.world.looks import look_model
-from radarfly.world.step_looks import step_looks
+from radarfly.world.step_looks import StepLooks, step_looks
 from radarfly.world.threats import antenna_at
 
 if TYPE_CHECKING:
@@ -300,12 +300,29 @@ class DetectionTracker:
             )
         return d, counted, pd
 
-    def extend(self, pos: np.ndarray, euler: np.ndarray, ground: np.ndarray | None = None) -> np.ndarray:
+    @property
+    def step_looks(self) -> StepLooks | None:
+        """The array evaluation of the looks when every radar looks continuously (else None).
+
+        Then a call's looks are at its new samples alone, so a caller may evaluate those of several
+        trackers of one world at once (:meth:`StepLooks.ranges`, :meth:`StepLooks.pd`) and hand each its
+        rows (``extend(..., evaluated=...)``).
+        """
+        return self._fast if self._all_continuous else None
+
+    def extend(
+        self,
+        pos: np.ndarray,
+        euler: np.ndarray,
+        ground: np.ndarray | None = None,
+        evaluated: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    ) -> np.ndarray:
         """Append samples ``pos``, ``euler`` (m, 3) at the next times; return each radar's Pd of the call.
 
         The returned array (K,) holds the Pd of the looks that fell in the call (class docstring).
         ``ground`` (m,): the terrain height under the new samples, if the caller has it (saves one terrain
-        evaluation; the same values either way).
+        evaluation; the same values either way). ``evaluated``: ``(slant ranges, counted, Pd)`` (m, K) of the
+        new samples from :attr:`step_looks`, if the caller evaluated them (finite samples only).
         """
         pos = np.asarray(pos, dtype=float).reshape(-1, 3)
         euler = np.asarray(euler, dtype=float).reshape(-1, 3)
@@ -342,7 +359,9 @@ class DetectionTracker:
         safe = p if all_ok else np.where(ok[:, None], p, self.world.bounds[:, 0])
         tt = self.t[idx]
         fast = self._fast
-        if fast is not None and all_ok:  # every radar at once (radarfly.world.step_looks)
+        if evaluated is not None and self._all_continuous and all_ok:
+            d, counted, pd = evaluated
+        elif fast is not None and all_ok:  # every radar at once (radarfly.world.step_looks)
             g = ground if ground is not None and int(idx[0]) >= n0 else None
             d, counted, movers = fast.ranges(p, tt, None if g is None else g[idx - n0])
             pd = fast.pd(p, eul, d, counted, movers)

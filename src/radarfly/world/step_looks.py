@@ -16,12 +16,17 @@ where it does not apply (a curved Earth, or masking without flat-Earth horizon t
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from radarfly.world.horizon_stack import HorizonStack
 from radarfly.world.threats import RadarAtTimes
+
+if TYPE_CHECKING:
+    from radarfly.world.detection import LookModel
+    from radarfly.world.rcs import AspectRCS
+    from radarfly.world.world import World
 
 _DB_PER_NEPER = 10.0 / math.log(10.0)  # as Swerling0Table's
 
@@ -29,7 +34,7 @@ _DB_PER_NEPER = 10.0 / math.log(10.0)  # as Swerling0Table's
 class _StackedTables:
     """The Swerling-0 tables of several look models as one: :meth:`Swerling0Table.pd` on pairs."""
 
-    def __init__(self, models: list[Any]) -> None:
+    def __init__(self, models: list[LookModel]) -> None:
         tables = [m.table for m in models]
         sizes = np.array([t.snr_db.size for t in tables], dtype=np.intp)
         self.offset = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.intp)
@@ -61,7 +66,7 @@ class StepLooks:
     (:func:`~radarfly.world.looks.look_model`) and the vehicle's :class:`~radarfly.world.rcs.AspectRCS`.
     """
 
-    def __init__(self, world: Any, models: list[Any], vehicle: Any) -> None:
+    def __init__(self, world: World, models: list[LookModel], vehicle: AspectRCS) -> None:
         radars = list(world.radars)
         self.world, self.models, self.vehicle = world, models, vehicle
         self.timed = bool(world.has_timed_radars)
@@ -142,7 +147,7 @@ class StepLooks:
         return pd
 
 
-def step_looks(world: Any, models: list[Any], vehicle: Any) -> StepLooks | None:
+def step_looks(world: World, models: list[LookModel], vehicle: AspectRCS) -> StepLooks | None:
     """A :class:`StepLooks` of ``world``, or None where it does not apply (module docstring)."""
     radars = list(world.radars)
     if not radars or not all(r.earth.is_flat for r in radars):
