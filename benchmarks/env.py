@@ -25,6 +25,7 @@ A run of one section keeps the other's figures in ``env.json`` as they were.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import statistics
 import time
@@ -168,20 +169,20 @@ def _campaign_flight(seed: int, index: int, spec: CampaignSpec):
     return pipeline.fly_prepared(prep, "lpv-mpc-itasmc")
 
 
-def baselines(n: int, seed: int, on_mission=None) -> dict:
+def baselines(n: int, seed: int, on_mission=None, start: int = 0, planned_only: bool = False) -> dict:
     spec = CampaignSpec(threats=True)
     shielded = envs.RadarAvoidEnv(None, shield=True, threats=True, campaign_seed=seed)
     bare = envs.RadarAvoidEnv(None, threats=True, campaign_seed=seed)
-    policies = {
-        "PlannedPolicy (shield)": (shielded, envs.PlannedPolicy(shielded)),
-        "StraightPolicy": (bare, envs.StraightPolicy(bare)),
-        "RandomPolicy": (bare, envs.RandomPolicy(bare, seed=seed)),
-    }
+    policies = {"PlannedPolicy (shield)": (shielded, envs.PlannedPolicy(shielded))}
+    if not planned_only:
+        policies["StraightPolicy"] = (bare, envs.StraightPolicy(bare))
+        policies["RandomPolicy"] = (bare, envs.RandomPolicy(bare, seed=seed))
+    records = RESULTS / f"env-baselines-{seed}-{start}.jsonl"
     stats: dict[str, list] = {k: [] for k in policies}
     checks: dict[str, list] = {"metric_err": [], "track_err": [], "prefix_err": []}
     campaign_p, campaign_goal = [], []
     t_start = time.perf_counter()
-    for i in range(n):
+    for i in range(start, n):
         for name, (env, policy) in policies.items():
             st = envs.run_episode(env, policy, seed=i, options={"mission": i})
             stats[name].append(st)
@@ -200,16 +201,21 @@ def baselines(n: int, seed: int, on_mission=None) -> dict:
         prefix = flight_detection(u.world, lg.t[:k], lg.pos[:k], lg.euler[:k], lg.dt).probabilities[0]
         checks["prefix_err"].append(abs(prefix - stats["PlannedPolicy (shield)"][-1].p_seen))
         planned = stats["PlannedPolicy (shield)"][-1]
+        with records.open("a") as fh:  # one line per mission: the runs of a split benchmark merge from these
+            row = {"mission": i, "campaign_p_seen": campaign_p[-1], "campaign_goal": campaign_goal[-1]}
+            row.update({k: v[-1] for k, v in checks.items()})
+            row.update({name: dataclasses.asdict(sts[-1]) for name, sts in stats.items()})
+            fh.write(json.dumps(row) + "\n")
         print(
             f"mission {i}: planned p_seen {planned.p_seen:.4f} ({planned.status}), campaign "
             f"{campaign_p[-1]:.4f} ({res.status}, goal {campaign_goal[-1]}), track diff "
-            f"{checks['track_err'][-1]:.1e} m, straight {stats['StraightPolicy'][-1].p_seen:.4f}; "
+            f"{checks['track_err'][-1]:.1e} m; "
             f"{time.perf_counter() - t_start:.0f} s so far",
             flush=True,
         )
         if on_mission is not None:
-            on_mission(_baselines_section(stats, campaign_p, campaign_goal, checks, i + 1, seed))
-    return _baselines_section(stats, campaign_p, campaign_goal, checks, n, seed)
+            on_mission(_baselines_section(stats, campaign_p, campaign_goal, checks, i + 1 - start, seed))
+    return _baselines_section(stats, campaign_p, campaign_goal, checks, n - start, seed)
 
 
 def _baselines_section(stats, campaign_p, campaign_goal, checks, n: int, seed: int) -> dict:
@@ -274,6 +280,8 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=3000, help="steps per speed episode")
     ap.add_argument("--repeats", type=int, default=3, help="speed episodes per mode")
     ap.add_argument("--envs", type=int, default=8, help="sub-environments of the vector section")
+    ap.add_argument("--start", type=int, default=0, help="first mission of the baselines section")
+    ap.add_argument("--planned-only", action="store_true", help="baselines: PlannedPolicy and the campaign")
     ap.add_argument(
         "--sections",
         default="speed,vector,baselines",
@@ -297,7 +305,7 @@ def main() -> None:
         write_results("env", [merged[k] for k in order if k in merged])
 
     if "baselines" in wanted:  # written after every mission: an interrupted run keeps what it measured
-        done["env-baselines"] = baselines(args.n, args.seed, on_mission=write)
+        done["env-baselines"] = baselines(args.n, args.seed, write, args.start, args.planned_only)
     write()
 
 

@@ -24,6 +24,7 @@ from radarfly.errors import PlanningError, ScenarioError
 from radarfly.interfaces import Reference
 from radarfly.vehicle import ExternalInput, Quadrotor, QuadState
 from radarfly.world.flight_detection import DetectionTracker, combine_step
+from radarfly.world.threats import antenna_at
 
 if TYPE_CHECKING:
     from radarfly.scenario import Scenario
@@ -251,6 +252,8 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         self.max_steps = max(1, int(round(limit / self.step_dt)))
         self.terrain = world.terrain
         self.tracker = DetectionTracker(world, self.dt)
+        self._antennas = np.array([r.antenna for r in world.radars], dtype=float).reshape(-1, 3)
+        self._radii = np.array([r.coverage_radius for r in world.radars], dtype=float)
 
     # ---- gymnasium -------------------------------------------------------------------------------------
 
@@ -473,30 +476,20 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         if ground is None:
             ground = self._ground(m.pos)
         tr = self.tracker
-        t = self.k * self.dt
-        slots = []
+        slots = None
         if self.layout.n_radars:
-            order = np.argsort(tr.distance_now, kind="stable")
-            for j in order[: self.layout.n_radars]:
-                if not math.isfinite(tr.distance_now[j]):
-                    break  # off (not yet on): absent
+            order = np.argsort(tr.distance_now, kind="stable")[: self.layout.n_radars]
+            order = order[np.isfinite(tr.distance_now[order])]  # a radar not yet on is absent
+            antenna, vel = self._antennas[order], np.zeros((len(order), 2))
+            t = np.array(self.k * self.dt)
+            for r, j in enumerate(order.tolist()):
                 radar = self.world.radars[j]
                 if radar.is_moving:
-                    from radarfly.world.threats import antenna_at
-
-                    antenna = antenna_at(self.world, radar, np.array(t))
-                    vel = radar.velocity_at(np.array(t), self.bounds[:2])
-                else:
-                    antenna, vel = radar.antenna, np.zeros(2)
-                slots.append(
-                    (
-                        antenna,
-                        np.asarray(vel, float).reshape(2),
-                        radar.coverage_radius,
-                        float(tr.pd_now[j]),
-                        bool(tr.sees_now[j]),
-                    )
-                )
+                    antenna[r] = antenna_at(self.world, radar, t)
+                    vel[r] = radar.velocity_at(t, self.bounds[:2])
+            slots = observation.RadarSlots(
+                antenna, vel, self._radii[order], tr.pd_now[order], tr.sees_now[order]
+            )
         observation.build(
             self.layout,
             self._obs,

@@ -79,12 +79,12 @@ def build(
     centre: np.ndarray,
     half: np.ndarray,
     length: float,
-    radars: list[tuple[np.ndarray, np.ndarray, float, float, bool]],
+    radars: RadarSlots | None = None,
 ) -> np.ndarray:
     """Fill ``out`` (float32, ``layout.size``) and return it.
 
     ``ground`` holds the terrain height under the vehicle first, then at the grid points; ``radars`` the
-    slots to fill, nearest first: ``(antenna (3,), ground velocity (2,), coverage radius, Pd, sees)``.
+    slots to fill, nearest first (at most ``layout.n_radars``; None: none).
     """
     out[:] = 0.0
     out[0:3] = (pos - centre) / half
@@ -98,17 +98,34 @@ def build(
     to_goal = goal - pos
     out[14:17] = to_goal / length
     out[17] = float(np.linalg.norm(to_goal)) / length
-    a = layout.radar_slice.start
-    for antenna, velocity, radius, pd, sees in radars[: layout.n_radars]:
-        out[a : a + 3] = (antenna - pos) / length
-        out[a + 3 : a + 5] = velocity / VEL_SCALE
-        out[a + 5] = radius / length
-        out[a + 6] = pd
-        out[a + 7] = 1.0 if sees else 0.0
-        out[a + 8] = 1.0
-        a += N_RADAR
+    if radars is not None and len(radars.radius):
+        n = min(len(radars.radius), layout.n_radars)
+        a = layout.radar_slice.start
+        block = out[a : a + N_RADAR * n].reshape(n, N_RADAR)
+        block[:, 0:3] = (radars.antenna[:n] - pos) / length
+        block[:, 3:5] = radars.velocity[:n] / VEL_SCALE
+        block[:, 5] = radars.radius[:n] / length
+        block[:, 6] = radars.pd[:n]
+        block[:, 7] = radars.sees[:n]
+        block[:, 8] = 1.0
     out[layout.terrain_slice] = (ground[1:] - pos[2]) / HEIGHT_SCALE
     return out
 
 
-__all__ = ["HEIGHT_SCALE", "RATE_SCALE", "VEL_SCALE", "ObservationLayout", "build"]
+@dataclass(frozen=True)
+class RadarSlots:
+    """The radar slots to fill, nearest first: one row per radar."""
+
+    antenna: np.ndarray
+    """Antenna positions (n, 3), m."""
+    velocity: np.ndarray
+    """Ground velocities (n, 2), m/s."""
+    radius: np.ndarray
+    """Coverage radii (n,), m."""
+    pd: np.ndarray
+    """Pd of one look now (n,)."""
+    sees: np.ndarray
+    """Line of sight within reach (n,), bool."""
+
+
+__all__ = ["HEIGHT_SCALE", "RATE_SCALE", "VEL_SCALE", "ObservationLayout", "RadarSlots", "build"]
