@@ -312,3 +312,45 @@ def test_native_vector_env_equals_sync_vector_env_with_autoreset(shield, scannin
     finally:
         sync.close()
         native.close()
+
+
+def test_planned_policy_flies_the_campaign_flight():
+    """With the shield on a campaign mission with a pop-up and a mover, PlannedPolicy's track is the
+    campaign flight's (rf.fly's cascade with its CBF filter and online replanner) up to the goal."""
+    from radarfly import pipeline
+    from radarfly.campaign import CampaignSpec, campaign_mission
+    from radarfly.scenario import Scenario
+
+    spec = CampaignSpec(
+        threats=True,
+        size=350.0,
+        n_radars=(2, 2),
+        radar_range=(50.0, 70.0),
+        planner_iterations=300,
+        n_hills=(1, 1),
+        hill_height=(20.0, 40.0),
+        threat_range=(40.0, 60.0),
+        n_movers=(1, 1),
+    )
+    env = envs.RadarAvoidEnv(None, shield=True, threats=True, campaign_seed=3, spec=spec)
+    policy = envs.PlannedPolicy(env)
+    stats = envs.run_episode(env, policy, seed=0, options={"mission": 0})
+    u = env.unwrapped
+    assert stats.reached_goal
+    assert any(r.is_moving for r in u.world.radars) and any(r.appears_at > 0 for r in u.world.radars)
+    d, _ = campaign_mission(3, 0, spec)  # the campaign's flight, as run_one flies it
+    scn = Scenario.from_dict(d)
+    res = pipeline.fly_prepared(pipeline.prepare_mission(scn, scn.seed), "lpv-mpc-itasmc")
+    log, flown = u.flight_log(), res.log
+    k = len(log.t)
+    assert len(flown.t) > k  # the campaign flies on after the goal, to the reference's end
+    np.testing.assert_allclose(log.pos, flown.pos[:k], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(log.euler, flown.euler[:k], rtol=0, atol=1e-9)
+    replans = [e["t"] for e in res.info["replans"]]
+    assert (
+        len(policy.replanner.events) >= 5
+        and [e.t for e in policy.replanner.events] == replans[: len(policy.replanner.events)]
+    )
+    prefix = flight_detection(u.world, flown.t[:k], flown.pos[:k], flown.euler[:k], flown.dt).probabilities[0]
+    assert 0.1 < stats.p_seen == pytest.approx(prefix, abs=1e-9)
+    assert stats.p_seen <= res.metrics["detection_probability"] + 1e-9
