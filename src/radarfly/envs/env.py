@@ -13,7 +13,7 @@ import math
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -58,6 +58,14 @@ class RewardWeights:
     """Bonus on reaching the goal."""
     failure: float = 10.0
     """Penalty on terrain contact, leaving the world or losing attitude."""
+
+
+class SampledReference(Protocol):
+    """What :attr:`RadarAvoidEnv.yaw_reference` is read for."""
+
+    def sample(self, t: float) -> Reference:
+        """The reference at ``t`` (s)."""
+        ...
 
 
 class _Cascade(LpvMpcItasmc):
@@ -273,6 +281,9 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         self.euler_ref = np.array([0.0, 0.0, self.yaw0])
         self.k = 0  # inner steps flown
         self.failed = ""
+        #: A reference whose yaw and yaw rate the inner steps fly instead of the held yaw (acceleration
+        #: mode; ``sample(t)`` as a trajectory's): PlannedPolicy's, so the yaw is rf.fly's. None after reset.
+        self.yaw_reference: SampledReference | None = None
         # (t, measured state) fed to each inner step of the last step (PlannedPolicy's replanner polls)
         self.inner_inputs: list[tuple[float, QuadState]] = []
         self.steps = 0
@@ -336,7 +347,11 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         """The cascade's motor speeds (rad/s) for the next inner step, from the measured state."""
         t = self.k * self.dt
         self.inner_inputs.append((t, self.meas))
-        ref = Reference(self.meas.pos, _ZERO3, _ZERO3, self._yaw, self._yaw_rate)
+        yaw, rate = self._yaw, self._yaw_rate
+        if self.yaw_reference is not None and self.action_mode == "acceleration":
+            r = self.yaw_reference.sample(t)
+            yaw, rate = r.yaw, r.yaw_rate
+        ref = Reference(self.meas.pos, _ZERO3, _ZERO3, yaw, rate)
         return self.ctrl.step(t, self.meas, ref).motor_speeds.tolist()  # type: ignore[no-any-return]
 
     def fly(self, w: list[float]) -> None:

@@ -77,6 +77,7 @@ class PlannedPolicy:
             scn = scn.model_copy(update={"planner": planner})
         prep = pipeline.prepare_mission(scn, int(scn.seed), world=u.world, replan=False)
         self.plan, self.trajectory = prep.plan, prep.trajectory
+        u.yaw_reference = self.trajectory  # the inner steps fly the reference's yaw, as in rf.fly
         self.ctrl = LpvMpcItasmc(u.params, None, prep.controller_config)
         self.ctrl.reset()
         self.replanner = None
@@ -105,7 +106,7 @@ class PlannedPolicy:
                 if t_i > self._t_polled and t_i >= rp.next_check:
                     new = rp.poll(t_i, meas)
                     if new is not None:
-                        self.trajectory = new
+                        self.trajectory = u.yaw_reference = new
             self._t_polled = t
         self.ctrl._freeze = u.ctrl._freeze  # the flown inversion's and shield's anti-windup flags
         v = self.ctrl.position_command(u.meas, self.trajectory.sample(t))
