@@ -22,13 +22,23 @@ measured side by side in one run:
 Figures: medians over rounds of each round's median / 99th percentile, with the range over rounds; ratios
 of medians from the same run.
 Writes ``benchmarks/results/control_step.json``.
+
+``--speed [--base COMMIT]``: the single flight's speed against a base commit's code in the same run
+(``control_step_speed.json``): the base's tree is exported (``git archive``) into a temporary directory and
+the same flights are flown there and here by two worker processes (``benchmarks/_speed_worker.py``), in
+interleaved rounds: a disturbed 20 s cascade helix, the ridge mission's first 60 s (its CBF filter on) and
+the agile set's motor-limit climb with its sidestep, whose control steps are split by whether the attitude
+QP had active constraints; each is also set against the bare ``daqp.solve`` of the same QPs, timed there.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import subprocess
 import sys
+import tempfile
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -167,6 +177,224 @@ def cvxpy_comparison(n_steps: int, rounds: int) -> dict[str, float]:
     return {"mpc_us": float(np.median(daqp_med)), "cvxpy_us": float(np.median(cvx_med)), "max_diff": max_diff}
 
 
+#: The commit ``--speed`` compares against by default: the single flight before its per-step fast paths.
+SPEED_BASE = "55ad712"
+#: The single-flight speed target: the cascade's real-time factor at least this many times the base's.
+TARGET_SPEEDUP = 2.5
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _worker(src: Path, helix_s: float, ridge_s: float) -> subprocess.Popen[str]:
+    """A speed worker on the radarfly of ``src``, prepared and waiting for rounds."""
+    env = {**os.environ, "PYTHONPATH": str(src)}
+    cmd = [sys.executable, str(ROOT / "benchmarks" / "_speed_worker.py"), str(ROOT / "scenarios")]
+    proc = subprocess.Popen(
+        [*cmd, str(helix_s), str(ridge_s)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env
+    )
+    assert proc.stdout is not None
+    ready = json.loads(proc.stdout.readline())
+    print(f"worker ready: {ready['ready']}", flush=True)
+    return proc
+
+
+def _round(proc: subprocess.Popen[str]) -> dict[str, Any]:
+    assert proc.stdin is not None and proc.stdout is not None
+    proc.stdin.write("round\n")
+    proc.stdin.flush()
+    return json.loads(proc.stdout.readline())  # type: ignore[no-any-return]
+
+
+def speed_rounds(base: str, rounds: int, helix_s: float, ridge_s: float) -> dict[str, list[dict[str, Any]]]:
+    """Interleaved rounds of the speed flights on the base commit's code and on this tree's."""
+    out: dict[str, list[dict[str, Any]]] = {"base": [], "head": []}
+    with tempfile.TemporaryDirectory(prefix="radarfly-base-") as tmp:
+        archive = subprocess.run(["git", "archive", base, "src"], cwd=ROOT, capture_output=True, check=True)
+        subprocess.run(["tar", "-x", "-C", tmp], input=archive.stdout, check=True)
+        procs = {
+            "base": _worker(Path(tmp) / "src", helix_s, ridge_s),
+            "head": _worker(ROOT / "src", helix_s, ridge_s),
+        }
+        try:
+            for k in range(rounds):
+                order = ("base", "head") if k % 2 == 0 else ("head", "base")
+                for side in order:
+                    out[side].append(_round(procs[side]))
+                b, h = out["base"][-1], out["head"][-1]
+                print(f"round {k + 1}: helix RTF {b['helix_rtf']:.1f} -> {h['helix_rtf']:.1f}, "
+                      f"ridge {b['ridge_rtf']:.1f} -> {h['ridge_rtf']:.1f}", flush=True)  # fmt: skip
+        finally:
+            for proc in procs.values():
+                proc.communicate("quit\n", timeout=60)
+    return out
+
+
+def step_parts() -> list[list[object]]:
+    """Where a control step's time goes on this tree: the pieces of the cascade's helix flight, each the
+    minimum over repeats of its mean time (us, robust to a shared machine), with its calls per step."""
+    import time
+    import timeit
+
+    import daqp
+
+    from radarfly.scenario import DisturbanceConfig
+    from radarfly.sim.disturbance import DisturbanceModel
+    from radarfly.vehicle import Quadrotor
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from _speed_worker import ALL_ON
+
+    params = VehicleParams()
+    ctrl = make_controller("lpv-mpc-itasmc", params)
+    rec: list[tuple[float, Any, Any]] = []
+    calls: list[tuple[Any, Any, dict[str, Any]]] = []
+    inner, mpc_step = ctrl.step, ctrl.mpc.step
+
+    def keep(t: float, s: Any, r: Any) -> Any:
+        rec.append((t, s, r))
+        return inner(t, s, r)
+
+    def keep_mpc(state: Any, ref: Any, **kw: Any) -> Any:
+        calls.append((state, ref, kw))
+        return mpc_step(state, ref, **kw)
+
+    ctrl.step, ctrl.mpc.step = keep, keep_mpc  # type: ignore[method-assign]
+    simulate(ctrl, Helix(duration=5.0), params=params)
+    ctrl.step, ctrl.mpc.step = inner, mpc_step  # type: ignore[method-assign]
+
+    def best(fn: Any, number: int = 100) -> float:  # short repeats: one is often left alone by the others
+        return min(timeit.repeat(fn, number=number, repeat=31)) / number * 1e6
+
+    times = np.full((15, len(rec)), np.inf)
+    clock = time.perf_counter
+    for k in range(15):
+        ctrl.reset()
+        for i, (t, s, r) in enumerate(rec):
+            t0 = clock()
+            ctrl.step(t, s, r)
+            times[k, i] = clock() - t0
+    per_step = times.min(axis=0) * 1e6
+    mpc, fast = ctrl.mpc, ctrl.mpc.fast
+    state, ref, kw = calls[len(calls) // 2]
+    roll, pitch, yaw = ref
+    args = (state, roll, pitch, yaw, kw["yaw_rate"], kw["thrust"], kw["big_omega"])
+    data = mpc._ramp(*args)
+    quad = Quadrotor(params)
+    x, w = state.as_vector().tolist(), [params.hover_speed] * 4
+    dist = DisturbanceModel.from_config(DisturbanceConfig(**ALL_ON), np.random.default_rng(0))
+    terms = dist.external_terms(0.0, 0.005)
+    mpc._daqp(data[2], data[3])  # DAQP's buffers of this step
+    qp = (
+        fast._hess.copy(),
+        fast._lin.copy(),
+        fast._a_ineq,
+        fast._bounds_upper.copy(),
+        fast._bounds_lower.copy(),
+    )
+    sense = fast._sense.copy()
+    small, four = np.zeros((9, 9)), [1.0, 2.0, 3.0, 4.0]
+    rows: list[list[object]] = []
+    pieces: list[tuple[str, float, float]] = [
+        ("cascade step with the position loop (replay)", float(np.median(per_step[0::2])), 0.5),
+        ("cascade step without it (replay)", float(np.median(per_step[1::2])), 0.5),
+        ("  MPC: model, ZOH, condensed QP (_ramp)", best(lambda: mpc._ramp(*args)), 1),
+        ("  MPC: unconstrained solve + row check", best(lambda: mpc._unconstrained(data[2], data[3])), 1),
+        ("  position loop (IT-ASMC + inversion)", best(lambda: ctrl._outer(0.0, state, rec[0][2])), 0.5),
+        ("plant sub-step, RK4 (step_floats)", best(lambda: quad.step_floats(x, w, 0.005, terms)), 2),
+        ("gust and wind (external_terms)", best(lambda: dist.external_terms(0.0, 0.005)), 2),
+        ("measurement noise + QuadState (measure_vector)", best(lambda: dist.measure_vector(x)), 1),
+        ("numpy: one 9x9 @ 9x9 ndarray.dot(out=)", best(lambda: small.dot(small, out=small)), 0),
+        ("numpy: np.array of 4 floats", best(lambda: np.array(four)), 0),
+        ("bare daqp.solve of one step's QP", best(lambda: daqp.solve(*qp, sense)), 0),
+    ]
+    for label, us, n in pieces:
+        rows.append([label, round(us, 2), n, round(us * n, 2) if n else ""])
+    return rows
+
+
+def speed_section(base: str, rounds: int, helix_s: float, ridge_s: float) -> dict[str, object]:
+    """The ``--speed`` section: real-time factors base vs this tree, step times against DAQP's bare solve."""
+    runs = speed_rounds(base, rounds, helix_s, ridge_s)
+
+    def med(side: str, key: str, i: int | None = None) -> float:
+        vals = [r[key] if i is None else r[key][i] for r in runs[side]]
+        return float(np.median(vals))
+
+    flights = (("helix", f"disturbed cascade helix, {helix_s:g} s"), ("ridge", f"ridge mission, first {ridge_s:g} s"),
+               ("sidestep", "agile motor-limit climb with sidestep, 6 s"))  # fmt: skip
+
+    def paired(
+        key: str,
+    ) -> float:  # the median of the rounds' ratios: each round's two flights ran back to back
+        pairs = zip(runs["head"], runs["base"], strict=True)
+        return float(np.median([h[key] / b[key] for h, b in pairs]))
+
+    rtf_rows, figures = [], {}
+    for key, label in flights:
+        b, h, ratio = med("base", f"{key}_rtf"), med("head", f"{key}_rtf"), paired(f"{key}_rtf")
+        rtf_rows.append([label, round(b, 1), round(h, 1), round(h / b, 2), round(ratio, 2)])
+        figures[f"{key}: RTF base / this tree / paired ratio"] = [round(b, 1), round(h, 1), round(ratio, 2)]
+    step_rows = []
+    for side in ("base", "head"):
+        daqp_us = med(side, "daqp_us")
+        for key, label in (("sidestep_active", "sidestep, active QP constraints"),
+                           ("sidestep_free", "sidestep, no active constraint"), ("helix_steps", "helix (none active)")):  # fmt: skip
+            m, p99 = med(side, key, 0), med(side, key, 1)
+            n = int(runs[side][0][key][2])
+            step_rows.append(
+                [side, label, n, round(m, 1), round(p99, 1), round(m / daqp_us, 2), round(p99 / daqp_us, 2)]
+            )
+        step_rows.append([side, "bare daqp.solve of the same QPs", "", round(daqp_us, 1), "", 1.0, ""])
+    head = runs["head"]
+    daqp_h = med("head", "daqp_us")
+    figures["helix RTF ratio this tree / base, paired (target >= 2.5)"] = round(paired("helix_rtf"), 2)
+    figures["control step / bare DAQP, active constraints: median, p99"] = [
+        round(med("head", "sidestep_active", 0) / daqp_h, 2),
+        round(med("head", "sidestep_active", 1) / daqp_h, 2),
+    ]
+    figures["control step / bare DAQP, no active constraint: median, p99"] = [
+        round(med("head", "sidestep_free", 0) / daqp_h, 2),
+        round(med("head", "sidestep_free", 1) / daqp_h, 2),
+    ]
+    figures["bare DAQP solve, us (QP size n, rows)"] = f"{daqp_h:.1f} ({head[0]['qp_size']})"
+    figures["sidestep steps with active constraints, %"] = round(100 * head[0]["sidestep_active_share"], 1)
+    figures["position-loop periods per second, helix (2 control steps each)"] = round(
+        med("head", "helix_rtf") / (2 * 0.01), 0
+    )
+    figures["load_1min"] = round(os.getloadavg()[0], 2)  # fmt: skip
+    what = (
+        f"The single flight's speed, this tree against commit {base} (its src exported into a temporary "
+        f"directory), {rounds} interleaved rounds of the same flights in two worker processes; medians over "
+        "rounds (and of each round's ratio, its two flights back to back). RTF: simulated s / wall s of "
+        "the closed loop (rf.fly's realtime_factor). Step times: "
+        "ctrl.step as the simulator logs it, on the agile climb split by whether the attitude QP had "
+        "active constraints (DAQP called), as ratios to the median cold daqp.solve of the same QPs timed "
+        f"in the same run. Target: helix RTF >= {TARGET_SPEEDUP:g}x the base's."
+    )
+    return section(
+        "speed",
+        "Single-flight speed against the base code",
+        what,
+        tables=[
+            table(
+                ["flight", "RTF base", "RTF this tree", "ratio of medians", "median of round ratios"],
+                rtf_rows,
+                title="Real-time factor",
+            ),
+            table(
+                ["code", "steps", "n", "median us", "p99 us", "median / DAQP", "p99 / DAQP"],
+                step_rows,
+                title="Cascade control step against the bare DAQP solve",
+            ),
+            table(
+                ["piece", "us per call", "calls per control step", "us per control step"],
+                step_parts(),
+                title="Where a control step's time goes (this tree, helix; best of 15 replays / 31 repeats)",
+            ),
+        ],
+        figures=figures,
+    )
+
+
 def main(argv: list[str] | None = None) -> None:
     """Measure, print, and write ``benchmarks/results/control_step.json``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -175,7 +403,17 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--cvxpy-steps", type=int, default=1000, help="QPs replayed through cvxpy")
     parser.add_argument("--replays", type=int, default=15, help="replays of the load-robust figure")
     parser.add_argument("--no-write", action="store_true", help="print only")
+    parser.add_argument("--speed", action="store_true", help="only the speed section against --base")
+    parser.add_argument("--base", default=SPEED_BASE, help="the commit --speed compares against")
+    parser.add_argument("--helix", type=float, default=20.0, help="--speed: the helix's simulated s")
+    parser.add_argument("--ridge", type=float, default=60.0, help="--speed: the ridge flight's simulated s")
     args = parser.parse_args(argv)
+    if args.speed:
+        sec = speed_section(args.base, args.rounds, args.helix, args.ridge)
+        print(json.dumps(sec, indent=1))
+        if not args.no_write:
+            write_results("control_step_speed", [sec])
+        return
 
     flights = fly_rounds(args.rounds, args.duration)
     # the motor model on (12-state attitude model, thrust lead): plant and model at motor_tau = LAG_TAU
