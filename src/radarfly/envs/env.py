@@ -13,7 +13,7 @@ import math
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -24,6 +24,7 @@ from radarfly.errors import PlanningError, ScenarioError
 from radarfly.interfaces import Reference
 from radarfly.vehicle import ExternalInput, Quadrotor, QuadState
 from radarfly.world.flight_detection import DetectionTracker, combine_step
+from radarfly.world.threats import antenna_at
 
 if TYPE_CHECKING:
     from radarfly.scenario import Scenario
@@ -41,6 +42,8 @@ TIME_LIMIT_SLACK_S = 20.0
 #: Random missions: draws of the mission generator tried before giving up (a draw whose plan fails).
 MISSION_TRIES = 20
 ACTIONS = ("acceleration", "attitude")
+_ZERO3 = np.zeros(3)
+_NO_INPUT = ExternalInput()
 
 
 @dataclass(frozen=True)
@@ -55,6 +58,14 @@ class RewardWeights:
     """Bonus on reaching the goal."""
     failure: float = 10.0
     """Penalty on terrain contact, leaving the world or losing attitude."""
+
+
+class SampledReference(Protocol):
+    """What :attr:`RadarAvoidEnv.yaw_reference` is read for."""
+
+    def sample(self, t: float) -> Reference:
+        """The reference at ``t`` (s)."""
+        ...
 
 
 class _Cascade(LpvMpcItasmc):
@@ -170,6 +181,11 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
 
     # ---- the mission -----------------------------------------------------------------------------------
 
+    def share_mission(self, other: RadarAvoidEnv) -> None:
+        """Fly ``other``'s scenario and world object (a scenario given), so both evaluate one world."""
+        if self._fixed is not None and other._fixed is not None:
+            self._fixed = other._fixed
+
     def _draw_mission(self, options: dict[str, Any]) -> tuple[Any, Any, int]:
         """A scenario, its world and the flight's seed for this episode."""
         import radarfly as rf
@@ -218,7 +234,9 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         start, goal = scn.start_goal_absolute()
         self.start, self.goal = start, goal
         self.goal_tolerance = float(scn.mission.goal_tolerance)
-        self.yaw0 = math.atan2(goal[1] - start[1], goal[0] - start[0])
+        traj = scn.trajectory  # the scenario's yaw reference: its fixed yaw, else the start-goal bearing
+        fixed = traj.yaw == "fixed"
+        self.yaw0 = float(traj.yaw_fixed) if fixed else math.atan2(goal[1] - start[1], goal[0] - start[0])
         rng = np.random.default_rng(flight_seed)
         self.disturbance = (
             None if scn.disturbance.is_nominal() else DisturbanceModel.from_config(scn.disturbance, rng)
@@ -227,6 +245,7 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         self.quad = Quadrotor(plant, scn.sim.integrator)  # type: ignore[arg-type]
         self.n_sub = max(1, int(round(self.dt / float(scn.sim.plant_dt))))
         self.h = self.dt / self.n_sub
+        self.plant_params = plant
         self.motors = [plant.hover_speed] * 4 if plant.motor_tau > 0.0 else None
         n_delay = int(round(plant.input_delay / self.h))
         self.fifo = deque([[plant.hover_speed] * 4] * n_delay) if n_delay else None
@@ -241,6 +260,8 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         self.max_steps = max(1, int(round(limit / self.step_dt)))
         self.terrain = world.terrain
         self.tracker = DetectionTracker(world, self.dt)
+        self._antennas = np.array([r.antenna for r in world.radars], dtype=float).reshape(-1, 3)
+        self._radii = np.array([r.coverage_radius for r in world.radars], dtype=float)
 
     # ---- gymnasium -------------------------------------------------------------------------------------
 
@@ -259,6 +280,12 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         self.ctrl.v_cmd = (0.0, 0.0, 0.0)
         self.euler_ref = np.array([0.0, 0.0, self.yaw0])
         self.k = 0  # inner steps flown
+        self.failed = ""
+        #: A reference whose yaw and yaw rate the inner steps fly instead of the held yaw (acceleration
+        #: mode; ``sample(t)`` as a trajectory's): PlannedPolicy's, so the yaw is rf.fly's. None after reset.
+        self.yaw_reference: SampledReference | None = None
+        # (t, measured state) fed to each inner step of the last step (PlannedPolicy's replanner polls)
+        self.inner_inputs: list[tuple[float, QuadState]] = []
         self.steps = 0
         self.status = ""
         self.cost_sum = 0.0
@@ -272,13 +299,14 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._observe(), info
 
     def _apply_action(self, action: np.ndarray) -> None:
-        a = np.clip(np.asarray(action, dtype=float).reshape(-1), -1.0, 1.0)
+        a = np.asarray(action, dtype=float).reshape(-1)
         if a.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
-        if self.action_mode == "acceleration":
+        if self.action_mode == "acceleration":  # not clipped: the inversion limits tilt and lift
             v = a * self.acc_scale
             self.ctrl.v_cmd = (float(v[0]), float(v[1]), float(v[2]))
             return
+        a = np.clip(a, -1.0, 1.0)
         lim = self.ctrl.limits
         u1 = min(max(self.params.hover_thrust * (1.0 + float(a[0])), lim.u1_min), lim.u1_max)
         rates = a[1:] * np.array([RATE_RP_SCALE, RATE_RP_SCALE, RATE_YAW_SCALE])
@@ -292,51 +320,107 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Hold ``action`` for one position-loop period: ``(obs, reward, terminated, truncated, info)``."""
+        self.begin_step(action)
+        for _ in range(self.n_inner):
+            self.fly(self.command())
+            if self.failed:
+                break
+        return self.finish_step()
+
+    # ---- one step in parts (RadarAvoidVectorEnv flies the plant of many in lockstep between them) -------
+
+    def begin_step(self, action: np.ndarray) -> None:
+        """Take ``action`` for the step that follows."""
         if self.status:
             raise RuntimeError("step() after the episode ended: call reset()")
         self._apply_action(action)
         if self.action_mode == "acceleration":
-            yaw, yaw_rate = self.yaw0, 0.0
+            self._yaw, self._yaw_rate = self.yaw0, 0.0
         else:
-            yaw, yaw_rate = float(self.euler_ref[2]), self.yaw_rate_ref
-        zero = np.zeros(3)
-        quad, ext_fn, h, fifo = self.quad, None, self.h, self.fifo
-        if self.disturbance is not None:
-            ext_fn = self.disturbance.external
-        no_input = ExternalInput()
-        x, motors = self.x, self.motors
-        pos_rows, eul_rows = [], []
-        failed = ""
-        for _ in range(self.n_inner):
-            t = self.k * self.dt
-            ref = Reference(self.meas.pos, zero, zero, yaw, yaw_rate)
-            cmd = self.ctrl.step(t, self.meas, ref)
-            w = cmd.motor_speeds.tolist()
-            for j in range(self.n_sub):
-                ext = ext_fn(t + j * h, h) if ext_fn is not None else no_input
-                if fifo is None:
-                    x, motors = quad.step_lists(x, w, h, ext, motors)
-                else:
-                    fifo.append(w)
-                    x, motors = quad.step_lists(x, fifo.popleft(), h, ext, motors)
-            self.k += 1
-            total = sum(x)
-            if total != total or total in (math.inf, -math.inf):
-                failed = "non_finite"
-                break
-            pos_rows.append(x[0:3])
-            eul_rows.append(x[6:9])
-            state = QuadState.from_vector(np.asarray(x), None if motors is None else np.asarray(motors))
-            self.meas = self.disturbance.measure(state) if self.disturbance is not None else state
-            self.state = state
+            self._yaw, self._yaw_rate = float(self.euler_ref[2]), self.yaw_rate_ref
+        self._pos_rows: list[list[float]] = []
+        self._eul_rows: list[list[float]] = []
+        self.inner_inputs = []
+        self.failed = ""
+
+    def command(self) -> list[float]:
+        """The cascade's motor speeds (rad/s) for the next inner step, from the measured state."""
+        t = self.k * self.dt
+        self.inner_inputs.append((t, self.meas))
+        yaw, rate = self._yaw, self._yaw_rate
+        if self.yaw_reference is not None and self.action_mode == "acceleration":
+            r = self.yaw_reference.sample(t)
+            yaw, rate = r.yaw, r.yaw_rate
+        ref = Reference(self.meas.pos, _ZERO3, _ZERO3, yaw, rate)
+        return self.ctrl.step(t, self.meas, ref).motor_speeds.tolist()  # type: ignore[no-any-return]
+
+    def fly(self, w: list[float]) -> None:
+        """Hold ``w`` over one inner period on this environment's own plant, then :meth:`flown`."""
+        quad, h, fifo, x, motors = self.quad, self.h, self.fifo, self.x, self.motors
+        ext_fn = self.disturbance.external if self.disturbance is not None else None
+        t = self.k * self.dt
+        for j in range(self.n_sub):
+            ext = ext_fn(t + j * h, h) if ext_fn is not None else _NO_INPUT
+            if fifo is None:
+                x, motors = quad.step_lists(x, w, h, ext, motors)
+            else:
+                fifo.append(w)
+                x, motors = quad.step_lists(x, fifo.popleft(), h, ext, motors)
+        self.flown(x, motors)
+
+    def flown(self, x: list[float], motors: list[float] | None) -> None:
+        """Take the plant's state ``x`` (12) and rotor speeds after an inner period (sets :attr:`failed`)."""
         self.x, self.motors = x, motors
+        self.k += 1
+        total = sum(x)
+        if total != total or total in (math.inf, -math.inf):
+            self.failed = "non_finite"
+            return
+        self._pos_rows.append(x[0:3])
+        self._eul_rows.append(x[6:9])
+        state = QuadState.from_vector(np.asarray(x), None if motors is None else np.asarray(motors))
+        self.meas = self.disturbance.measure(state) if self.disturbance is not None else state
+        self.state = state
+
+    def step_samples(self) -> tuple[np.ndarray, np.ndarray]:
+        """The true positions and attitudes (m, 3) flown in this step, one per inner period."""
+        m = len(self._pos_rows)
+        if not m:
+            return np.zeros((0, 3)), np.zeros((0, 3))
+        return np.array(self._pos_rows), np.array(self._eul_rows)
+
+    def ground_points(self, samples: np.ndarray) -> np.ndarray:
+        """The (x, y) points (n, 2) of the step's terrain evaluation: ``samples``, the estimate, the grid."""
+        gx, gy = self._offsets
+        pos, head = self.meas.pos, len(samples)
+        xy = np.empty((head + 1 + len(gx), 2))
+        xy[:head] = samples[:, :2]
+        xy[head:, 0] = pos[0]
+        xy[head:, 1] = pos[1]
+        xy[head + 1 :, 0] += gx
+        xy[head + 1 :, 1] += gy
+        return xy
+
+    def finish_step(
+        self,
+        heights: np.ndarray | None = None,
+        looks: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """The step's ``(obs, reward, terminated, truncated, info)`` after its inner periods.
+
+        ``heights``: the terrain at :meth:`ground_points`, ``looks``: the looks of the step's samples
+        (``DetectionTracker.extend``), if the caller evaluated them (None: here).
+        """
+        failed = self.failed
         self.steps += 1
         pos = self.state.pos
-        m = len(pos_rows)
-        samples = np.array(pos_rows) if m else np.zeros((0, 3))
+        samples, eulers = self.step_samples()
+        m = len(samples)
         # one terrain evaluation: under the new samples, under the vehicle's estimate, at the grid points
-        heights = self._ground(self.meas.pos, samples)
-        cost = combine_step(self.tracker.extend(samples, np.array(eul_rows), heights[:m])) if m else 0.0
+        if heights is None:
+            xy = self.ground_points(samples)
+            heights = np.asarray(self.terrain.height(xy[:, 0], xy[:, 1]), dtype=float)
+        cost = combine_step(self.tracker.extend(samples, eulers, heights[:m], looks)) if m else 0.0
         self.cost_sum += cost
         ground = heights[m:]
         d_now = float(np.linalg.norm(self.goal - pos))
@@ -407,30 +491,20 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         if ground is None:
             ground = self._ground(m.pos)
         tr = self.tracker
-        t = self.k * self.dt
-        slots = []
+        slots = None
         if self.layout.n_radars:
-            order = np.argsort(tr.distance_now, kind="stable")
-            for j in order[: self.layout.n_radars]:
-                if not math.isfinite(tr.distance_now[j]):
-                    break  # off (not yet on): absent
+            order = np.argsort(tr.distance_now, kind="stable")[: self.layout.n_radars]
+            order = order[np.isfinite(tr.distance_now[order])]  # a radar not yet on is absent
+            antenna, vel = self._antennas[order], np.zeros((len(order), 2))
+            t = np.array(self.k * self.dt)
+            for r, j in enumerate(order.tolist()):
                 radar = self.world.radars[j]
                 if radar.is_moving:
-                    from radarfly.world.threats import antenna_at
-
-                    antenna = antenna_at(self.world, radar, np.array(t))
-                    vel = radar.velocity_at(np.array(t), self.bounds[:2])
-                else:
-                    antenna, vel = radar.antenna, np.zeros(2)
-                slots.append(
-                    (
-                        antenna,
-                        np.asarray(vel, float).reshape(2),
-                        radar.coverage_radius,
-                        float(tr.pd_now[j]),
-                        bool(tr.sees_now[j]),
-                    )
-                )
+                    antenna[r] = antenna_at(self.world, radar, t)
+                    vel[r] = radar.velocity_at(t, self.bounds[:2])
+            slots = observation.RadarSlots(
+                antenna, vel, self._radii[order], tr.pd_now[order], tr.sees_now[order]
+            )
         observation.build(
             self.layout,
             self._obs,
