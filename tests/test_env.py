@@ -18,7 +18,9 @@ RCS = 0.02  # an isotropic vehicle: the cross-section every aspect presents, m^2
 PFA = 1e-6
 
 
-def _scenario(*, popup: bool = False, disturbance: bool = False, start=(200.0, 200.0)) -> rf.Scenario:
+def _scenario(
+    *, popup: bool = False, disturbance: bool = False, start=(200.0, 200.0), scanning: bool = True
+) -> rf.Scenario:
     """A flat 600 m world, start within 110 m of a continuous and a scanning Swerling-1 radar (+ a pop-up)."""
     radars = [
         {"name": "C", "position": [265.0, 265.0], "range": 80.0, "swerling": 1, "rcs_reference": RCS},
@@ -31,6 +33,8 @@ def _scenario(*, popup: bool = False, disturbance: bool = False, start=(200.0, 2
             "scan_period": 0.13,
         },
     ]
+    if not scanning:
+        del radars[1]["scan_period"]
     if popup:
         radars.append(
             {
@@ -269,3 +273,84 @@ def test_random_mission_is_the_campaign_flight():
     assert env.scenario.name == d["name"] and env.flight_seed == d["seed"]
     np.testing.assert_allclose(env.start[:2], d["mission"]["start"][:2])
     assert [r.name for r in env.world.radars] == [r["name"] for r in d["radars"]]
+
+
+@pytest.mark.parametrize(("shield", "scanning"), [(False, False), (True, True)])
+def test_native_vector_env_equals_sync_vector_env_with_autoreset(shield, scanning):
+    """RadarAvoidVectorEnv (plants in lockstep) against SyncVectorEnv, step by step, autoresets included.
+
+    Without a scanning radar the native env evaluates every vehicle's looks at once (one world).
+    """
+    scn = _scenario(popup=True, disturbance=True, scanning=scanning)
+    kw = {"scenario": scn, "shield": shield, "time_limit_s": 2.5}  # 125-step episodes
+    n = 3
+    sync = gym.vector.SyncVectorEnv([lambda: envs.RadarAvoidEnv(**kw) for _ in range(n)])
+    native = envs.RadarAvoidVectorEnv(n, **kw)
+    actions = np.random.default_rng(2).uniform(-0.6, 0.6, (200, n, 3)).astype(np.float32)
+    actions[:, 1] = [0.2, -0.3, -20.0]  # the second vehicle dives (the least lift): terrain at ~2.4 s
+    statuses = set()
+    try:
+        (oa, ia), (ob, ib) = sync.reset(seed=7), native.reset(seed=7)
+        assert np.array_equal(oa, ob) and np.array_equal(ia["p_seen"], ib["p_seen"])
+        assert (native.envs[0].tracker.step_looks is None) == scanning
+        ends = 0
+        for a in actions:
+            oa, ra, ta, ua, ia = sync.step(a)
+            ob, rb, tb, ub, ib = native.step(a)
+            np.testing.assert_allclose(ob, oa, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(rb, ra, rtol=0, atol=1e-9)
+            assert np.array_equal(ta, tb) and np.array_equal(ua, ub)
+            np.testing.assert_allclose(ib["cost"], ia["cost"], rtol=0, atol=1e-9)
+            np.testing.assert_allclose(ib["p_seen"], ia["p_seen"], rtol=0, atol=1e-9)
+            ends += int(ta.sum() + ua.sum())
+            if "status" in ib:
+                statuses.update(ib["status"][ib["_status"]].tolist())
+        assert ends >= n  # staggered: the diver ends on the terrain (and resets) before the time limit
+        # without the shield the diver ends on the terrain and resets while the others fly on; the shield's
+        # clearance barrier holds it up
+        assert statuses == ({"time_limit"} if shield else {"terrain", "time_limit"})
+    finally:
+        sync.close()
+        native.close()
+
+
+def test_planned_policy_flies_the_campaign_flight():
+    """With the shield on a campaign mission with a pop-up and a mover, PlannedPolicy's track is the
+    campaign flight's (rf.fly's cascade with its CBF filter and online replanner) up to the goal."""
+    from radarfly import pipeline
+    from radarfly.campaign import CampaignSpec, campaign_mission
+    from radarfly.scenario import Scenario
+
+    spec = CampaignSpec(
+        threats=True,
+        size=350.0,
+        n_radars=(2, 2),
+        radar_range=(50.0, 70.0),
+        planner_iterations=300,
+        n_hills=(1, 1),
+        hill_height=(20.0, 40.0),
+        threat_range=(40.0, 60.0),
+        n_movers=(1, 1),
+    )
+    env = envs.RadarAvoidEnv(None, shield=True, threats=True, campaign_seed=3, spec=spec)
+    policy = envs.PlannedPolicy(env)
+    stats = envs.run_episode(env, policy, seed=0, options={"mission": 0})
+    u = env.unwrapped
+    assert stats.reached_goal
+    assert any(r.is_moving for r in u.world.radars) and any(r.appears_at > 0 for r in u.world.radars)
+    d, _ = campaign_mission(3, 0, spec)  # the campaign's flight, as run_one flies it
+    scn = Scenario.from_dict(d)
+    res = pipeline.fly_prepared(pipeline.prepare_mission(scn, scn.seed), "lpv-mpc-itasmc")
+    log, flown = u.flight_log(), res.log
+    k = len(log.t)
+    assert len(flown.t) > k  # the campaign flies on after the goal, to the reference's end
+    np.testing.assert_allclose(log.pos, flown.pos[:k], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(log.euler, flown.euler[:k], rtol=0, atol=1e-9)
+    replans = [e["t"] for e in res.info["replans"]]
+    assert (
+        len(policy.replanner.events) >= 5
+        and [e.t for e in policy.replanner.events] == replans[: len(policy.replanner.events)]
+    )
+    prefix = flight_detection(u.world, flown.t[:k], flown.pos[:k], flown.euler[:k], flown.dt).probabilities[0]
+    assert 0.1 < stats.p_seen == pytest.approx(prefix, abs=1e-9)
+    assert stats.p_seen <= res.metrics["detection_probability"] + 1e-9
