@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -12,6 +13,7 @@ import radarfly as rf
 from radarfly import campaign
 from radarfly.campaign import CampaignSpec, random_scenario, run_campaign, run_one, summarize
 from radarfly.scenario import Scenario
+from tests.test_fly_many_replan import assert_close
 
 #: Small, quick missions (seconds each) that still have radars, hills, wind, gusts, mismatch and noise.
 SMALL = CampaignSpec(
@@ -50,6 +52,38 @@ def test_local_processes_and_dask_give_identical_metrics(tmp_path: Path) -> None
     assert _physics(rows_l) == _physics(rows_d)
     assert all(r["status"] == "ok" for r in rows_l), [r["reason"] for r in rows_l]
     assert sum(r["detected_steps"] for r in rows_l) == 0
+
+
+#: SMALL with pop-ups and movers (smaller, so that they fit its world).
+THREATS = dataclasses.replace(SMALL, threats=True, threat_range=(40.0, 60.0))
+
+
+def test_batched_campaign_with_threats_gives_the_rows_flown_one_by_one(tmp_path: Path) -> None:
+    n = 4
+    # PID: an array form, so the batches fly in lockstep (the cascade's replanning flights in lockstep:
+    # tests/test_fly_many_replan.py)
+    kw = {"spec": THREATS, "controller": "pid"}
+    alone = run_campaign(n, 0, tmp_path / "alone", batch=None, **kw).to_pylist()
+    one = run_campaign(n, 0, tmp_path / "w1", **kw).to_pylist()
+    two = run_campaign(n, 0, tmp_path / "w2", workers=2, **kw).to_pylist()
+    # same detections, goals, encounters (exactly), P(seen) and every other float to 1e-9
+    assert_close(_physics(one), _physics(alone))
+    assert_close(_physics(two), _physics(alone))
+    flown = [r for r in alone if r["status"] == "ok"]
+    # not void: flights with threats that replanned, with and without a mover (the plan shared without one)
+    assert len(flown) >= 3 and all(r["encounters"] >= 1 for r in flown)
+    assert {r["n_movers"] for r in flown} == {0.0, 1.0}
+    assert all(r["reached_goal"] for r in flown) and all(
+        r["detection_probability"] is not None for r in flown
+    )
+
+
+def test_cascade_campaign_shares_plans_and_gives_the_rows_flown_one_by_one(tmp_path: Path) -> None:
+    # the cascade in lockstep (its array form), the take-off plan shared where no threat moves
+    alone = run_campaign(3, 0, tmp_path / "alone", spec=THREATS, batch=None).to_pylist()
+    shared = run_campaign(3, 0, tmp_path / "shared", spec=THREATS).to_pylist()
+    assert_close(_physics(shared), _physics(alone))
+    assert [r["n_movers"] for r in alone] == [0.0, 1.0, 0.0] and all(r["status"] == "ok" for r in alone)
 
 
 def test_interrupted_campaign_resumes_without_rerunning(tmp_path: Path) -> None:
@@ -109,8 +143,13 @@ def test_failures_are_rows_not_crashes(tmp_path: Path, monkeypatch: pytest.Monke
             raise RuntimeError("injected failure")
         return real_fly(*args, **kwargs)
 
+    def broken_lockstep(*args: Any, **kwargs: Any) -> Any:
+        raise RuntimeError("lockstep failure")
+
     monkeypatch.setattr("radarfly.pipeline.fly_prepared", flaky_fly)
-    table = run_campaign(3, 1, tmp_path / "f", spec=SMALL)
+    # a batch whose lockstep fails is flown again one flight at a time: only the failing flight is an error
+    monkeypatch.setattr("radarfly.pipeline.fly_prepared_many", broken_lockstep)
+    table = run_campaign(3, 1, tmp_path / "f", spec=SMALL, controller="pid")
     rows = table.to_pylist()
     assert [r["status"] for r in rows].count("error") == 1
     err = next(r for r in rows if r["status"] == "error")
@@ -132,6 +171,11 @@ def test_cli_campaign(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> Non
 
     assert main(["campaign", "--n", "0", "--out", str(tmp_path)]) == 2
     assert "--n" in capsys.readouterr().err
+    assert main(["campaign", "--n", "2", "--batch", "-1", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "--batch" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert main(["tune", "--controller", "pid", "--batch", "-3", "--out", str(tmp_path / "g.toml")]) == 2
+    assert "--batch" in capsys.readouterr().err
     summary_min = np.inf
     code = main(["campaign", "--n", "2", "--seed", "4", "--out", str(tmp_path / "cli")])
     assert code == 0
