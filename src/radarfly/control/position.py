@@ -447,14 +447,28 @@ def thrust_and_attitude(
     u1, phi, theta, limited_h, limited_v
         Thrust (N), roll and pitch references (rad), and whether the horizontal / vertical demand was cut.
     """
-    v1, v2, v3 = v
-    lift = v3 + lim.g
+    return invert_acceleration(
+        v[0], v[1], v[2], yaw, lim.mass, lim.g, lim.tan_tilt_max, lim.min_lift_acc, lim.u1_min, lim.u1_max,
+        lim.tilt_lift,
+    )  # fmt: skip
+
+
+def invert_acceleration(
+    v1: float, v2: float, v3: float, yaw: float, mass: float, g: float, tan_tilt_max: float,
+    min_lift_acc: float, u1_min: float, u1_max: float, tilt_floor: float,
+) -> tuple[float, float, float, bool, bool]:  # fmt: skip
+    """:func:`thrust_and_attitude` on plain floats, the limits as numbers.
+
+    Math only, so that the lockstep's compiled kernel (:mod:`radarfly.control.batch_kernel`) compiles this
+    very function.
+    """
+    lift = v3 + g
     limited_v = False
-    if lift < lim.min_lift_acc:
-        lift = lim.min_lift_acc
+    if lift < min_lift_acc:
+        lift = min_lift_acc
         limited_v = True
-    tan_max = lim.tan_tilt_max
-    ratio = lim.u1_max / (lim.mass * lift)
+    tan_max = tan_tilt_max
+    ratio = u1_max / (mass * lift)
     if ratio <= 1.0:
         tan_max = 0.0
         limited_v = True
@@ -462,7 +476,7 @@ def thrust_and_attitude(
         tan_max = min(tan_max, math.sqrt(ratio * ratio - 1.0))
     h = math.hypot(v1, v2)
     limited_h = False
-    tilt_lift = lift if lift >= lim.tilt_lift else lim.tilt_lift  # the lift the tilt is computed against
+    tilt_lift = lift if lift >= tilt_floor else tilt_floor  # the lift the tilt is computed against
     if tilt_lift > lift and h > 0.0:
         limited_h = True  # the horizontal acceleration is h lift / tilt_lift, below the demand
     hmax = tilt_lift * tan_max
@@ -474,8 +488,8 @@ def thrust_and_attitude(
     cp, sp = math.cos(yaw), math.sin(yaw)
     theta = math.atan(a * cp + b * sp)
     phi = math.atan(math.cos(theta) * (a * sp - b * cp))
-    u1 = lim.mass * lift / (math.cos(phi) * math.cos(theta))
-    u1 = min(max(u1, lim.u1_min), lim.u1_max)
+    u1 = mass * lift / (math.cos(phi) * math.cos(theta))
+    u1 = min(max(u1, u1_min), u1_max)
     return u1, phi, theta, limited_h, limited_v
 
 

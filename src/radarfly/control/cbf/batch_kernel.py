@@ -13,23 +13,12 @@ and the batch uses its numpy path.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from typing import TypeVar
 
 import numpy as np
 
 from radarfly.control.cbf.barriers import BLOCK
 from radarfly.control.cbf.filter import TOL
-
-try:  # pragma: no cover - which branch runs depends on the environment
-    import numba
-
-    AVAILABLE = True
-except ImportError:  # pragma: no cover
-    numba = None  # type: ignore[assignment]
-    AVAILABLE = False
-
-_F = TypeVar("_F", bound=Callable[..., object])
+from radarfly.runtime.jit import AVAILABLE, F, jit
 
 #: Status of a vehicle after the kernel: filter off, non-finite input (the fallback), no row, v_nom
 #: passes every row and the limits, a QP to solve.
@@ -40,11 +29,9 @@ _LN2 = math.log(2.0)
 _INF = math.inf
 
 
-def _jit(fn: _F) -> _F:
-    if numba is None:  # pragma: no cover
-        return fn
+def _jit(fn: F) -> F:
     # numpy's error model: a division by zero gives inf or nan (as in the arrays), never an exception
-    return numba.njit(cache=True, error_model="numpy")(fn)  # type: ignore[return-value]
+    return jit(fn, error_model="numpy")
 
 
 @_jit

@@ -11,26 +11,11 @@ without numba :data:`AVAILABLE` is False and it runs instead.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from typing import TypeVar
 
 import numpy as np
 
-try:  # pragma: no cover - which branch runs depends on the environment
-    import numba
-
-    AVAILABLE = True
-except ImportError:  # pragma: no cover
-    numba = None  # type: ignore[assignment]
-    AVAILABLE = False
-
-_F = TypeVar("_F", bound=Callable[..., object])
-
-
-def _jit(fn: _F) -> _F:
-    if numba is None:  # pragma: no cover
-        return fn
-    return numba.njit(cache=True)(fn)  # type: ignore[return-value]
+from radarfly.runtime.jit import AVAILABLE
+from radarfly.runtime.jit import jit as _jit
 
 
 def _rows(
