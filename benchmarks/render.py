@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -101,9 +102,12 @@ def render(results: Iterable[Mapping[str, Any]]) -> str:
 
 
 def anchor(title: str) -> str:
-    """The heading's anchor as mkdocs (and GitHub) make it: lower case, punctuation dropped, '-' for spaces."""
-    kept = "".join(ch for ch in title.lower() if ch.isalnum() or ch in " -_")
-    return "-".join(kept.split())
+    """The heading's anchor as mkdocs makes it (Python-Markdown's ``toc.slugify``).
+
+    Lower case, punctuation dropped, and every run of spaces and hyphens one '-'.
+    """
+    kept = re.sub(r"[^\w\s-]", "", title).strip().lower()
+    return re.sub(r"[-\s]+", "-", kept)
 
 
 def load_results(directory: Path = RESULTS_DIR) -> list[dict[str, Any]]:

@@ -131,3 +131,12 @@ def test_the_committed_page_is_the_rendering_of_the_committed_results() -> None:
         "docs/BENCHMARKS.md differs from the rendering of benchmarks/results/*.json: "
         "run `python benchmarks/render.py` (never edit a figure by hand)"
     )
+
+
+def test_the_contents_links_are_the_anchors_mkdocs_makes() -> None:
+    from markdown.extensions.toc import slugify  # the slug mkdocs gives a heading (its toc extension)
+
+    titles = [s["title"] for r in render.load_results(ROOT / "benchmarks" / "results") for s in r["sections"]]
+    titles += ["radarfly tune --budget 48: one by one vs in lockstep", "A, b -- c (x 2)"]
+    for title in titles:
+        assert render.anchor(title) == slugify(title, "-"), title

@@ -17,8 +17,9 @@ from tests.test_replan import mover_across, popup_across
 
 #: Metrics that are wall times (they differ between any two runs).
 TIMING = {"step_time_median_us", "step_time_p99_us", "realtime_factor", "wall_time_s"}
-#: Replan record fields that are wall times.
-WALL = {"latency_s", "first_feasible_s", "path_s"}
+#: Replan record fields that are wall times, or follow from one (``late``: the wall time exceeded the
+#: latency allowance, which a loaded machine decides; it is reported, never acted on).
+WALL = {"latency_s", "first_feasible_s", "path_s", "late"}
 
 
 def assert_close(got: object, want: object) -> None:
