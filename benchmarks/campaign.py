@@ -226,7 +226,7 @@ def lockstep(n: int, seed: int = 13, workers: int = 2) -> None:
             "in field": worst_key,
             "reached goal": s["reached_goal"],
             "detected steps": s["detected_steps_total"],
-            "1-min load at start": round(load, 2),
+            "load_1min": round(load, 2),
         },
     )
     write_results("campaign_lockstep", [sec])

@@ -78,7 +78,7 @@ def main() -> None:
         )
         figures[f"{name} speed-up"] = round(ratio, 2)
         print(rows[-1], flush=True)
-    figures["1-min load at start"] = round(load, 2)
+    figures["load_1min"] = round(load, 2)
     what = (
         f"`radarfly tune --budget {args.budget} --seed {args.seed}` per controller: every candidate's four "
         "training flights one by one (`batch=None`) against each phase of the differential evolution "
