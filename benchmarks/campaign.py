@@ -35,15 +35,50 @@ TIMING = {"step_time_median_us", "step_time_p99_us", "realtime_factor", "wall_ti
 
 
 def timed_campaign(
-    n: int, seed: int, workers: int, spec: CampaignSpec, batch: int | None = CAMPAIGN_BATCH
+    n: int,
+    seed: int,
+    workers: int,
+    spec: CampaignSpec,
+    batch: int | None = CAMPAIGN_BATCH,
+    keep: Path | None = None,
 ) -> tuple[float, object]:
-    out = Path(tempfile.mkdtemp(prefix=f"rf-campaign-w{workers}-"))
+    """Wall time and table of a fresh campaign; its folder is ``keep`` (kept) or a temporary one."""
+    if keep is not None:
+        shutil.rmtree(keep, ignore_errors=True)
+    out = keep if keep is not None else Path(tempfile.mkdtemp(prefix=f"rf-campaign-w{workers}-"))
     try:
         t0 = time.perf_counter()
         flights = run_campaign(n, seed, out, workers=workers, spec=spec, batch=batch)
         return time.perf_counter() - t0, flights
     finally:
-        shutil.rmtree(out, ignore_errors=True)
+        if keep is None:
+            shutil.rmtree(out, ignore_errors=True)
+
+
+def row_differences(
+    rows_a: list[dict[str, object]], rows_b: list[dict[str, object]], tol: float = 1e-9
+) -> list[tuple[int, str, object, object]]:
+    """(mission index, field, value in a, value in b) of every field that differs (wall times aside).
+
+    Discrete fields (status, detections, goals, encounters) must be equal; a float field differs when its
+    relative difference exceeds ``tol``.
+    """
+    by_index = {int(r["index"]): r for r in rows_b}  # type: ignore[call-overload]
+    out: list[tuple[int, str, object, object]] = []
+    for ra in rows_a:
+        i = int(ra["index"])  # type: ignore[call-overload]
+        rb = by_index.get(i)
+        if rb is None:
+            out.append((i, "<row>", "present", "missing"))
+            continue
+        for k in sorted((set(ra) | set(rb)) - TIMING):
+            va, vb = ra.get(k), rb.get(k)
+            if isinstance(va, float) and isinstance(vb, float):
+                if abs(va - vb) > tol * max(abs(va), abs(vb), 1e-12):
+                    out.append((i, k, va, vb))
+            elif va != vb:
+                out.append((i, k, va, vb))
+    return out
 
 
 def main() -> None:
@@ -70,9 +105,10 @@ def main() -> None:
         help="the threat campaign one by one against in lockstep (section campaign_lockstep)",
     )
     ap.add_argument("--n-lockstep", type=int, default=40, help="missions of the lockstep pair (200: target)")
+    ap.add_argument("--keep", type=Path, default=None, help="keep the lockstep pair's campaign folders here")
     args = ap.parse_args()
     if args.lockstep_only:
-        lockstep(args.n_lockstep)
+        lockstep(args.n_lockstep, keep=args.keep)
         return
     if args.quick:
         args.n, args.n_throughput, args.repeats = min(args.n, 40), min(args.n_throughput, 12), 1
@@ -177,27 +213,27 @@ def throughput(n: int, seed: int, spec: CampaignSpec, repeats: int = 3, quick: b
     print(f"1 worker {f1:.1f} flights/min, 2 workers {f2:.1f}: {f2 / f1:.2f}x")
 
 
-def lockstep(n: int, seed: int = 13, workers: int = 2) -> None:
-    """The threat campaign one mission at a time against lockstep batches: wall times, ratio, rows equal."""
+def lockstep(n: int, seed: int = 13, workers: int = 2, keep: Path | None = None) -> None:
+    """The threat campaign one mission at a time against lockstep batches: wall times, ratio, rows equal.
+
+    ``keep``: keep both campaign folders there (``one/`` and ``default/``) to study a difference.
+    """
     spec = CampaignSpec(threats=True)
     load = os.getloadavg()[0]
-    w_one, one = timed_campaign(n, seed, workers, spec, batch=None)
-    w_many, many = timed_campaign(n, seed, workers, spec)
+    w_one, one = timed_campaign(n, seed, workers, spec, batch=None, keep=keep and keep / "one")
+    w_many, many = timed_campaign(n, seed, workers, spec, keep=keep and keep / "default")
     rows_one, rows_many = one.to_pylist(), many.to_pylist()  # type: ignore[attr-defined]
-
-    def physics(rows: list[dict[str, object]]) -> list[dict[str, object]]:
-        return [{k: v for k, v in r.items() if k not in TIMING} for r in rows]
-
-    worst, worst_key, same = 0.0, "", len(rows_one) == len(rows_many)
-    for ra, rb in zip(physics(rows_one), physics(rows_many), strict=False):
-        same = same and ra.keys() == rb.keys()
-        for k, va in ra.items():
-            vb = rb.get(k)
-            if isinstance(va, float) and isinstance(vb, float):
-                d = abs(va - vb) / max(abs(va), 1e-12)
-                worst, worst_key = (d, k) if d > worst else (worst, worst_key)
-            else:
-                same = same and va == vb  # statuses, detections, goals reached, encounters: exactly
+    diffs = row_differences(rows_one, rows_many)
+    for i, k, va, vb in diffs:
+        print(f"mission {i}: {k}: one by one {va!r}, default {vb!r}")
+    worst, worst_key = 0.0, ""
+    for _, k, va, vb in diffs:
+        if isinstance(va, float) and isinstance(vb, float):
+            d = abs(va - vb) / max(abs(va), 1e-12)
+            worst, worst_key = (d, k) if d > worst else (worst, worst_key)
+    discrete = [(i, k) for i, k, va, vb in diffs if not (isinstance(va, float) and isinstance(vb, float))]
+    same = len(rows_one) == len(rows_many) and not discrete
+    mismatched = sorted({i for i, *_ in diffs})
     s = summarize(one)  # type: ignore[arg-type]
     ratio = w_one / w_many
     what = (
@@ -207,21 +243,31 @@ def lockstep(n: int, seed: int = 13, workers: int = 2) -> None:
         f"{CAMPAIGN_BATCH} missions in lockstep for a controller with an array form, else one mission per "
         "task; the take-off plan shared with the aimed-at plan when no threat moves), in the same run; "
         "ratio = one-by-one wall time / default wall time. The rows are compared field by field (wall "
-        "times aside): statuses, detections, goals and encounters exactly, and the largest relative "
-        "difference of a float field. The target is 4x on 200 missions."
+        "times aside): statuses, detections, goals and encounters exactly, floats to 1e-9 relative; the "
+        "missions whose rows differ are listed by index. The target is 4x on 200 missions."
     )
     rows = [
         ["one by one", round(w_one, 1), round(60 * n / w_one, 1)],
         ["default (--batch)", round(w_many, 1), round(60 * n / w_many, 1)],
     ]
+    tables = [table(["path", "wall, s", "missions / min"], rows)]
+    if diffs:
+        tables.append(
+            table(
+                ["mission", "field", "one by one", "default"],
+                [[i, k, str(va), str(vb)] for i, k, va, vb in diffs[:40]],
+                title="Fields that differ",
+            )
+        )
     sec = section(
         "campaign_lockstep",
         f"Threat campaign: {n} missions one by one vs in lockstep",
         what,
-        tables=[table(["path", "wall, s", "missions / min"], rows)],
+        tables=tables,
         figures={
             "speed-up": round(ratio, 2),
             "discrete fields equal (status, detections, goals, encounters)": same,
+            "missions whose rows differ": mismatched,
             "max relative float difference": float(f"{worst:.1e}"),
             "in field": worst_key,
             "reached goal": s["reached_goal"],
@@ -231,7 +277,8 @@ def lockstep(n: int, seed: int = 13, workers: int = 2) -> None:
     )
     write_results("campaign_lockstep", [sec])
     print(
-        f"one by one {w_one:.1f} s, default {w_many:.1f} s: {ratio:.2f}x; discrete equal: {same}; {worst:.1e} {worst_key}"
+        f"one by one {w_one:.1f} s, default {w_many:.1f} s: {ratio:.2f}x; discrete equal: {same}; "
+        f"missions that differ: {mismatched}; {worst:.1e} {worst_key}"
     )
 
 

@@ -20,8 +20,11 @@ Triggers (the ``cause`` of each logged replan)
       still valid or not (a kept plan is re-timed from where the vehicle is).
 
 A replan of any cause starts from the vehicle's state instead of the reference's when the vehicle is
-beyond that bound (the event's ``from_vehicle``): the new reference starts at the vehicle's predicted
-position and velocity at the junction and blends C^2 into the new spline
+beyond that bound (the event's ``from_vehicle``). The replanner reads that state rounded to
+:data:`STATE_DECIMALS` (0.1 mm, 0.1 mm/s, 1e-5 rad): a search is not continuous in its start (its
+validity checks and polish accept or reject), so two flights whose states differ by roundoff (a flight
+alone and in lockstep) would otherwise replan onto paths metres apart. The new reference starts at the
+vehicle's predicted position and velocity at the junction and blends C^2 into the new spline
 (:class:`~radarfly.planning.takeover.TakeOver`); it is continuous with the vehicle there, not with the old
 reference the vehicle was not on.
 
@@ -111,6 +114,9 @@ CHECK_PERIOD_S = 0.5
 CHECK_SPACING_S = 0.5
 #: Shortest time between two replans for the same kind of cause, s.
 MIN_INTERVAL_S = 1.0
+#: Decimals the vehicle's measured position (m), velocity (m/s) and yaw (rad) are rounded to when the
+#: replanner reads them: far below the sensor noise, far above the roundoff between two equal flights.
+STATE_DECIMALS = (4, 4, 5)
 
 
 @dataclass(frozen=True)
@@ -310,9 +316,11 @@ class Replanner:
         cause = None
         self._error = 0.0
         self._vehicle = None
-        if state is not None:
-            pos = np.asarray(state.pos, dtype=float)
-            self._vehicle = (pos, np.asarray(state.vel, dtype=float), float(np.asarray(state.euler)[2]))
+        if state is not None:  # rounded: the trigger and the search's start are the same for equal flights
+            d_pos, d_vel, d_yaw = STATE_DECIMALS
+            pos = np.round(np.asarray(state.pos, dtype=float), d_pos)
+            vel = np.round(np.asarray(state.vel, dtype=float), d_vel)
+            self._vehicle = (pos, vel, round(float(np.asarray(state.euler)[2]), d_yaw))
             self._error = float(np.linalg.norm(pos - np.asarray(self.reference.sample(t).pos, dtype=float)))
         held = self._error > self.tracking_bound
         new = sorted(i for i, r in enumerate(self.world.radars) if i not in self._known and bool(r.on_at(t)))
@@ -582,6 +590,7 @@ __all__ = [
     "CHECK_PERIOD_S",
     "LATENCY_S",
     "SEARCH_SHARE",
+    "STATE_DECIMALS",
     "WATCHDOG_S",
     "ReplanEvent",
     "ReplanSettings",
