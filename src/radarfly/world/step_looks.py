@@ -11,6 +11,10 @@ It covers a flat Earth: still radars (pop-ups included) through one :class:`Hori
 through :class:`~radarfly.world.threats.RadarAtTimes`, and Swerling-0 tabulated look models through one
 stacked table (other look models are evaluated per radar on their pairs). :func:`step_looks` returns None
 where it does not apply (a curved Earth, or masking without flat-Earth horizon tables).
+
+With numba installed (the ``fast`` extra) and no moving radar, :meth:`StepLooks.ranges` and, with every
+look model tabulated, :meth:`StepLooks.pd` run as compiled loops over the pairs
+(:mod:`radarfly.world.step_looks_kernel`; the numpy path here is their specification, equal to roundoff).
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from radarfly.world import step_looks_kernel as kernel
 from radarfly.world.horizon_stack import HorizonStack
 from radarfly.world.threats import RadarAtTimes
 
@@ -85,6 +90,30 @@ class StepLooks:
         self.tabulated = np.array(tab, dtype=bool)
         self.table_index = np.cumsum(self.tabulated) - 1  # each tabulated radar's row in the stack
         self.tables = _StackedTables([m for m, t in zip(models, tab, strict=True) if t]) if any(tab) else None
+        self.compiled = kernel.AVAILABLE and not self.moving
+        """Whether :meth:`ranges` runs compiled (and :meth:`pd`, every look model tabulated)."""
+        self.compiled_pd = self.compiled and bool(self.tabulated.all())
+        if self.compiled:
+            self._kernel_tables()
+
+    def _kernel_tables(self) -> None:
+        """The constants of :mod:`radarfly.world.step_looks_kernel` as contiguous tables."""
+        cols = [self.antennas[:, 0], self.antennas[:, 1], self.antennas[:, 2], self.cover, self.reach]
+        self._radar_table = np.ascontiguousarray(np.column_stack([*cols, self.appears]))
+        st = self.stack
+        if st is None:
+            self._horizon_table, self._slopes = np.zeros((0, 8)), np.zeros(1)
+        else:
+            hor = [st.antenna[:, 0], st.antenna[:, 1], st.antenna[:, 2], st.range_step, st.daz, st.n_az, st.n_r]
+            self._horizon_table = np.ascontiguousarray(np.column_stack([*hor, st.offset]), dtype=float)
+            self._slopes = np.ascontiguousarray(st.flat)
+        v = self.vehicle
+        self._aspect = np.array([v.front, v.side, v.top, v.bottom, v.mean], dtype=float)
+        tb = self.tables
+        if self.compiled_pd and tb is not None:
+            look = [tb.snr_ref, tb.rcs_reference, tb.range, tb.db0, tb.step_db, tb.top, tb.offset]
+            self._look_table = np.ascontiguousarray(np.column_stack(look), dtype=float)
+            self._knots, self._slope = np.ascontiguousarray(tb.knots), np.ascontiguousarray(tb.slope)
 
     def ranges(
         self, p: np.ndarray, t: np.ndarray, ground: np.ndarray | None
@@ -94,8 +123,11 @@ class StepLooks:
         Also the moving radars at the samples' times (radar index -> :class:`RadarAtTimes`).
         ``ground``: the terrain height under ``p`` (None: evaluated here).
         """
-        d = np.linalg.norm(p[:, None, :] - self.antennas[None, :, :], axis=-1)
         movers: dict[int, RadarAtTimes] = {}
+        if self.compiled:
+            d, counted = self._ranges_compiled(p, t, ground)
+            return d, counted, movers
+        d = np.linalg.norm(p[:, None, :] - self.antennas[None, :, :], axis=-1)
         if self.timed:  # the world's timed queries: (|p - a| - R) + R, +inf while off
             for j in self.moving:
                 movers[j] = c = RadarAtTimes(self.world, self.radars[j], p, t)
@@ -116,6 +148,27 @@ class StepLooks:
                     counted[idx, j] = movers[j].sees(idx)
         return d, counted, movers
 
+    def _ranges_compiled(
+        self, p: np.ndarray, t: np.ndarray, ground: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`ranges` by :func:`~radarfly.world.step_looks_kernel.ranges_pairs` (still radars only)."""
+        pc = np.ascontiguousarray(p, dtype=float)
+        m = len(pc)
+        if not self.masking:
+            g = np.zeros(m)
+        elif ground is None:
+            g = np.asarray(self.world.terrain.height(pc[:, 0], pc[:, 1]), dtype=float).reshape(m)
+        else:
+            g = np.ascontiguousarray(ground, dtype=float).reshape(m)
+        d = np.empty((m, len(self.radars)))
+        counted = np.empty((m, len(self.radars)), dtype=np.bool_)
+        tc = np.ascontiguousarray(t, dtype=float).reshape(m)
+        kernel.ranges_pairs(
+            pc, tc, g, self._radar_table, self.timed, self.masking, self._horizon_table, self._slopes, d,
+            counted,
+        )  # fmt: skip
+        return d, counted
+
     def pd(
         self,
         p: np.ndarray,
@@ -125,6 +178,14 @@ class StepLooks:
         movers: dict[int, RadarAtTimes],
     ) -> np.ndarray:
         """One look's Pd (m, K) at the samples ``p``, ``euler`` (0 where a pair does not count)."""
+        if self.compiled_pd and not movers:
+            out = np.empty(d.shape)
+            kernel.pd_pairs(
+                np.ascontiguousarray(p, dtype=float), np.ascontiguousarray(euler, dtype=float),
+                np.ascontiguousarray(d), np.ascontiguousarray(counted), self.antennas, self._aspect,
+                self._look_table, self._knots, self._slope, out,
+            )  # fmt: skip
+            return out
         pd = np.zeros(d.shape)
         rows, cols = np.nonzero(counted)
         if not rows.size:
