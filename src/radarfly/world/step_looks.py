@@ -104,7 +104,8 @@ class StepLooks:
         if st is None:
             self._horizon_table, self._slopes = np.zeros((0, 8)), np.zeros(1)
         else:
-            hor = [st.antenna[:, 0], st.antenna[:, 1], st.antenna[:, 2], st.range_step, st.daz, st.n_az, st.n_r]
+            ant = st.antenna
+            hor = [ant[:, 0], ant[:, 1], ant[:, 2], st.range_step, st.daz, st.n_az, st.n_r]
             self._horizon_table = np.ascontiguousarray(np.column_stack([*hor, st.offset]), dtype=float)
             self._slopes = np.ascontiguousarray(st.flat)
         v = self.vehicle
