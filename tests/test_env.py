@@ -354,3 +354,34 @@ def test_planned_policy_flies_the_campaign_flight():
     prefix = flight_detection(u.world, flown.t[:k], flown.pos[:k], flown.euler[:k], flown.dt).probabilities[0]
     assert 0.1 < stats.p_seen == pytest.approx(prefix, abs=1e-9)
     assert stats.p_seen <= res.metrics["detection_probability"] + 1e-9
+
+
+@pytest.mark.parametrize("n_radars", [0, 2, 4, 7])
+def test_observation_fill_equals_build(n_radars):
+    """The compiled fill (radars picked in it) against build with the slots of a stable argsort."""
+    from radarfly.envs import observation as ob
+
+    rng = np.random.default_rng(n_radars)
+    layout = ob.ObservationLayout(n_radars, 5, 25.0)
+    k = 6
+    for trial in range(20):
+        state = rng.normal(size=12) * [300, 300, 50, 5, 5, 2, 0.3, 0.3, 3, 1, 1, 1]
+        ground = rng.uniform(0.0, 80.0, 26)
+        goal, centre, half = rng.uniform(0, 900, 3), np.array([500.0, 500.0, 100.0]), np.array([500.0] * 3)
+        dist = rng.uniform(10.0, 400.0, k)
+        dist[rng.random(k) < 0.3] = np.inf  # radars not yet on
+        if trial % 4 == 0:
+            dist[1] = dist[3]  # a tie: the lower index first
+        antenna, vel = rng.uniform(0, 1000, (k, 3)), rng.normal(size=(k, 2))
+        radius, pd, sees = rng.uniform(50, 250, k), rng.random(k), rng.random(k) < 0.5
+        got = np.zeros(layout.size, np.float32)
+        ob.fill(got, n_radars, state, ground, goal, centre, half, 1000.0, dist, antenna, vel, radius, pd, sees)
+        order = np.argsort(dist, kind="stable")[:n_radars]
+        order = order[np.isfinite(dist[order])]
+        slots = ob.RadarSlots(antenna[order], vel[order], radius[order], pd[order], sees[order])
+        want = ob.build(
+            layout, np.full(layout.size, 7.0, np.float32), pos=state[0:3], vel=state[3:6],
+            euler=state[6:9], omega=state[9:12], ground=ground, goal=goal, centre=centre, half=half,
+            length=1000.0, radars=slots,
+        )  # fmt: skip
+        assert got.tobytes() == want.tobytes()

@@ -41,6 +41,8 @@ TIME_LIMIT_FACTOR = 3.0
 TIME_LIMIT_SLACK_S = 20.0
 #: Random missions: draws of the mission generator tried before giving up (a draw whose plan fails).
 MISSION_TRIES = 20
+#: Inner steps of the yaw reference sampled at once (one ``sample_many`` call, read step by step).
+YAW_BLOCK = 256
 ACTIONS = ("acceleration", "attitude")
 _ZERO3 = np.zeros(3)
 _NO_INPUT = ExternalInput()
@@ -61,10 +63,12 @@ class RewardWeights:
 
 
 class SampledReference(Protocol):
-    """What :attr:`RadarAvoidEnv.yaw_reference` is read for."""
+    """What :attr:`RadarAvoidEnv.yaw_reference` is read for: its yaw and yaw rate at the inner steps."""
 
-    def sample(self, t: float) -> Reference:
-        """The reference at ``t`` (s)."""
+    def sample_many(
+        self, ts: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(pos, vel, acc, yaw, yaw_rate)`` at the times ``ts`` (s), element by element."""
         ...
 
 
@@ -262,6 +266,8 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         self.tracker = DetectionTracker(world, self.dt)
         self._antennas = np.array([r.antenna for r in world.radars], dtype=float).reshape(-1, 3)
         self._radii = np.array([r.coverage_radius for r in world.radars], dtype=float)
+        self._radar_vel = np.zeros((len(self._radii), 2))
+        self._moving = [j for j, r in enumerate(world.radars) if r.is_moving]
 
     # ---- gymnasium -------------------------------------------------------------------------------------
 
@@ -284,6 +290,7 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         #: A reference whose yaw and yaw rate the inner steps fly instead of the held yaw (acceleration
         #: mode; ``sample(t)`` as a trajectory's): PlannedPolicy's, so the yaw is rf.fly's. None after reset.
         self.yaw_reference: SampledReference | None = None
+        self._yaw_block: tuple[SampledReference, int, list[float], list[float]] | None = None
         # (t, measured state) fed to each inner step of the last step (PlannedPolicy's replanner polls)
         self.inner_inputs: list[tuple[float, QuadState]] = []
         self.steps = 0
@@ -349,10 +356,23 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         self.inner_inputs.append((t, self.meas))
         yaw, rate = self._yaw, self._yaw_rate
         if self.yaw_reference is not None and self.action_mode == "acceleration":
-            r = self.yaw_reference.sample(t)
-            yaw, rate = r.yaw, r.yaw_rate
+            yaw, rate = self._reference_yaw()
         ref = Reference(self.meas.pos, _ZERO3, _ZERO3, yaw, rate)
         return self.ctrl.step(t, self.meas, ref).motor_speeds.tolist()  # type: ignore[no-any-return]
+
+    def _reference_yaw(self) -> tuple[float, float]:
+        """:attr:`yaw_reference`'s yaw and yaw rate at the next inner step (sampled :data:`YAW_BLOCK` ahead).
+
+        The times are ``k dt`` as the step's own, and ``sample_many`` is element by element, so the values
+        are those of sampling each time alone.
+        """
+        ref, k, block = self.yaw_reference, self.k, self._yaw_block
+        assert ref is not None
+        if block is None or block[0] is not ref or not 0 <= k - block[1] < len(block[2]):
+            _, _, _, yaw, rate = ref.sample_many(self.dt * np.arange(k, k + YAW_BLOCK))
+            block = self._yaw_block = (ref, k, yaw.tolist(), rate.tolist())
+        i = k - block[1]
+        return block[2][i], block[3][i]
 
     def fly(self, w: list[float]) -> None:
         """Hold ``w`` over one inner period on this environment's own plant, then :meth:`flown`."""
@@ -491,19 +511,26 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         if ground is None:
             ground = self._ground(m.pos)
         tr = self.tracker
+        antenna, vel = self._antennas, self._radar_vel
+        if self._moving:  # where the moving radars are now, and their ground velocities
+            antenna, vel = antenna.copy(), vel.copy()
+            t = np.array(self.k * self.dt)
+            for j in self._moving:
+                radar = self.world.radars[j]
+                antenna[j] = antenna_at(self.world, radar, t)
+                vel[j] = radar.velocity_at(t, self.bounds[:2])
+        if observation.COMPILED:
+            observation.fill(
+                self._obs, self.layout.n_radars, m.as_vector(), ground, self.goal, self.centre, self.half,
+                self.length, tr.distance_now, antenna, vel, self._radii, tr.pd_now, tr.sees_now,
+            )  # fmt: skip
+            return self._obs.copy()
         slots = None
         if self.layout.n_radars:
             order = np.argsort(tr.distance_now, kind="stable")[: self.layout.n_radars]
             order = order[np.isfinite(tr.distance_now[order])]  # a radar not yet on is absent
-            antenna, vel = self._antennas[order], np.zeros((len(order), 2))
-            t = np.array(self.k * self.dt)
-            for r, j in enumerate(order.tolist()):
-                radar = self.world.radars[j]
-                if radar.is_moving:
-                    antenna[r] = antenna_at(self.world, radar, t)
-                    vel[r] = radar.velocity_at(t, self.bounds[:2])
             slots = observation.RadarSlots(
-                antenna, vel, self._radii[order], tr.pd_now[order], tr.sees_now[order]
+                antenna[order], vel[order], self._radii[order], tr.pd_now[order], tr.sees_now[order]
             )
         observation.build(
             self.layout,

@@ -11,6 +11,10 @@ One flat ``float32`` vector (a ``Box``), in this order (``docs/guide/learning.md
   absent: the vehicle does not know it exists;
 * the terrain (``g * g``): heights on a ``g x g`` grid of spacing ``s`` centred under the vehicle (world
   axes, row by row from south-west), relative to the vehicle's altitude, / :data:`HEIGHT_SCALE`.
+
+:func:`build` is the specification; :func:`fill` (what the environment calls each step) also picks the
+nearest radars and runs as one compiled loop where numba is installed (``runtime/jit.py``), with the same
+operations in the same order (tested equal).
 """
 
 from __future__ import annotations
@@ -19,6 +23,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from radarfly.runtime.jit import AVAILABLE, jit
 
 #: Velocity scale of the observation, m/s.
 VEL_SCALE = 10.0
@@ -112,6 +118,65 @@ def build(
     return out
 
 
+def _fill(
+    out: np.ndarray, n_radars: int, state: np.ndarray, ground: np.ndarray, goal: np.ndarray,
+    centre: np.ndarray, half: np.ndarray, length: float, distance: np.ndarray, antenna: np.ndarray,
+    velocity: np.ndarray, radius: np.ndarray, pd: np.ndarray, sees: np.ndarray,
+) -> None:  # fmt: skip
+    """:func:`build` from the state vector ``state`` (12: pos, vel, euler, body rates), radars chosen here.
+
+    The slots are the ``n_radars`` radars nearest by ``distance`` among those with a finite one (a stable
+    order: the lower index first on a tie), as ``np.argsort(distance, kind="stable")`` then the finite
+    ones; ``antenna`` (K, 3), ``velocity`` (K, 2), ``radius``, ``pd``, ``sees`` (K,) of every radar.
+    """
+    for i in range(out.shape[0]):
+        out[i] = 0.0
+    px, py, pz = state[0], state[1], state[2]
+    for i in range(3):
+        out[i] = (state[i] - centre[i]) / half[i]
+        out[3 + i] = state[3 + i] / VEL_SCALE
+        out[10 + i] = state[9 + i] / RATE_SCALE
+    out[6] = state[6]
+    out[7] = state[7]
+    out[8] = math.sin(state[8])
+    out[9] = math.cos(state[8])
+    out[13] = (pz - ground[0]) / HEIGHT_SCALE
+    gx, gy, gz = goal[0] - px, goal[1] - py, goal[2] - pz
+    out[14] = gx / length
+    out[15] = gy / length
+    out[16] = gz / length
+    out[17] = math.sqrt(gx * gx + gy * gy + gz * gz) / length
+    k = distance.shape[0]
+    used = np.zeros(k, dtype=np.bool_)
+    a = N_VEHICLE + N_GOAL
+    for slot in range(n_radars):
+        best = -1
+        for j in range(k):
+            if not used[j] and distance[j] < math.inf and (best < 0 or distance[j] < distance[best]):
+                best = j
+        if best < 0:
+            break
+        used[best] = True
+        b = a + N_RADAR * slot
+        out[b] = (antenna[best, 0] - px) / length
+        out[b + 1] = (antenna[best, 1] - py) / length
+        out[b + 2] = (antenna[best, 2] - pz) / length
+        out[b + 3] = velocity[best, 0] / VEL_SCALE
+        out[b + 4] = velocity[best, 1] / VEL_SCALE
+        out[b + 5] = radius[best] / length
+        out[b + 6] = pd[best]
+        out[b + 7] = 1.0 if sees[best] else 0.0
+        out[b + 8] = 1.0
+    t0 = a + N_RADAR * n_radars
+    for i in range(ground.shape[0] - 1):
+        out[t0 + i] = (ground[1 + i] - pz) / HEIGHT_SCALE
+
+
+fill = jit(_fill)
+#: Whether :func:`fill` runs compiled.
+COMPILED = AVAILABLE
+
+
 @dataclass(frozen=True)
 class RadarSlots:
     """The radar slots to fill, nearest first: one row per radar."""
@@ -128,4 +193,4 @@ class RadarSlots:
     """Line of sight within reach (n,), bool."""
 
 
-__all__ = ["HEIGHT_SCALE", "RATE_SCALE", "VEL_SCALE", "ObservationLayout", "RadarSlots", "build"]
+__all__ = ["HEIGHT_SCALE", "RATE_SCALE", "VEL_SCALE", "ObservationLayout", "RadarSlots", "build", "fill"]
