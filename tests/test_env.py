@@ -375,7 +375,8 @@ def test_observation_fill_equals_build(n_radars):
         antenna, vel = rng.uniform(0, 1000, (k, 3)), rng.normal(size=(k, 2))
         radius, pd, sees = rng.uniform(50, 250, k), rng.random(k), rng.random(k) < 0.5
         got = np.zeros(layout.size, np.float32)
-        ob.fill(got, n_radars, state, ground, goal, centre, half, 1000.0, dist, antenna, vel, radius, pd, sees)
+        args = (state, ground, goal, centre, half, 1000.0, dist, antenna, vel, radius, pd, sees)
+        ob.fill(got, n_radars, *args)
         order = np.argsort(dist, kind="stable")[:n_radars]
         order = order[np.isfinite(dist[order])]
         slots = ob.RadarSlots(antenna[order], vel[order], radius[order], pd[order], sees[order])
