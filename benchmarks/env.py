@@ -128,7 +128,8 @@ def vector(num_envs: int, steps: int, repeats: int) -> dict:
         "SyncVectorEnv": lambda: gym.vector.SyncVectorEnv(
             [lambda: envs.RadarAvoidEnv(scn) for _ in range(num_envs)]
         ),
-        "RadarAvoidVectorEnv": lambda: envs.RadarAvoidVectorEnv(num_envs, scenario=scn),
+        "RadarAvoidVectorEnv, cascades one by one": lambda: _native(num_envs, scn, False),
+        "RadarAvoidVectorEnv": lambda: _native(num_envs, scn, True),
     }
     rates: dict[str, list[float]] = {k: [] for k in makers}
     for r in range(repeats):
@@ -140,14 +141,17 @@ def vector(num_envs: int, steps: int, repeats: int) -> dict:
                 venv.step(a)
             rates[name].append(steps * num_envs / (time.perf_counter() - t0))
             venv.close()
-    sync, native = (statistics.median(rates[k]) for k in makers)
-    rows = [["SyncVectorEnv", round(sync), 1.0], ["RadarAvoidVectorEnv", round(native), round(native / sync, 2)]]
+    sync, single, native = (statistics.median(rates[k]) for k in makers)
+    rows = [[name, round(statistics.median(rates[name])), round(statistics.median(rates[name]) / sync, 2)]
+            for name in makers]  # fmt: skip
     what = (
         f"{num_envs} sub-environments on scenarios/ridge.toml, {steps} steps of the same seeded random "
         f"actions (autoresets included), median of {repeats}: sub-environment steps per second of the native "
-        "lockstep vector env (one BatchPlant, cascades one by one) against SyncVectorEnv of RadarAvoidEnv."
+        "lockstep vector env (one BatchPlant and one array cascade, ActionCascade; and with its cascades "
+        "stepped one by one) against SyncVectorEnv of RadarAvoidEnv."
     )
     figures = {"sync_steps_per_s": sync, "native_steps_per_s": native, "native_over_sync": native / sync}
+    figures["native_one_by_one_steps_per_s"] = single
     figures["num_envs"] = num_envs
     return section(
         "env-vector",
@@ -156,6 +160,12 @@ def vector(num_envs: int, steps: int, repeats: int) -> dict:
         tables=[table(["vector env", "steps/s", "ratio"], rows)],
         figures=figures,
     )
+
+
+def _native(num_envs: int, scn, lockstep_cascade: bool):
+    venv = envs.RadarAvoidVectorEnv(num_envs, scenario=scn)
+    venv.lockstep_cascade = lockstep_cascade
+    return venv
 
 
 def _campaign_flight(seed: int, index: int, spec: CampaignSpec):

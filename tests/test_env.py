@@ -275,20 +275,27 @@ def test_random_mission_is_the_campaign_flight():
     assert [r.name for r in env.world.radars] == [r["name"] for r in d["radars"]]
 
 
-@pytest.mark.parametrize(("shield", "scanning"), [(False, False), (True, True)])
-def test_native_vector_env_equals_sync_vector_env_with_autoreset(shield, scanning):
-    """RadarAvoidVectorEnv (plants in lockstep) against SyncVectorEnv, step by step, autoresets included.
+@pytest.mark.parametrize(
+    ("shield", "scanning", "action"),
+    [(False, False, "acceleration"), (True, True, "acceleration"), (False, False, "attitude")],
+)
+def test_native_vector_env_equals_sync_vector_env_with_autoreset(shield, scanning, action):
+    """RadarAvoidVectorEnv (plants and cascades in lockstep) against SyncVectorEnv, step by step.
 
-    Without a scanning radar the native env evaluates every vehicle's looks at once (one world).
+    Autoresets included. Without a scanning radar the native env evaluates every vehicle's looks at once
+    (one world).
     """
     scn = _scenario(popup=True, disturbance=True, scanning=scanning)
-    kw = {"scenario": scn, "shield": shield, "time_limit_s": 2.5}  # 125-step episodes
+    kw = {"scenario": scn, "shield": shield, "time_limit_s": 2.5, "action": action}  # 125-step episodes
     n = 3
     sync = gym.vector.SyncVectorEnv([lambda: envs.RadarAvoidEnv(**kw) for _ in range(n)])
     native = envs.RadarAvoidVectorEnv(n, **kw)
-    actions = np.random.default_rng(2).uniform(-0.6, 0.6, (200, n, 3)).astype(np.float32)
-    actions[:, 1] = [0.2, -0.3, -20.0]  # the second vehicle dives (the least lift): terrain at ~2.4 s
+    width = 3 if action == "acceleration" else 4
+    actions = np.random.default_rng(2).uniform(-0.6, 0.6, (200, n, width)).astype(np.float32)
+    # the second vehicle dives (the least lift): terrain at ~2.4 s (the least thrust: ~2 s)
+    actions[:, 1] = [0.2, -0.3, -20.0] if action == "acceleration" else [-1.0, 0.0, 0.0, 0.0]
     statuses = set()
+    lockstep = 0
     try:
         (oa, ia), (ob, ib) = sync.reset(seed=7), native.reset(seed=7)
         assert np.array_equal(oa, ob) and np.array_equal(ia["p_seen"], ib["p_seen"])
@@ -302,6 +309,12 @@ def test_native_vector_env_equals_sync_vector_env_with_autoreset(shield, scannin
             assert np.array_equal(ta, tb) and np.array_equal(ua, ub)
             np.testing.assert_allclose(ib["cost"], ia["cost"], rtol=0, atol=1e-9)
             np.testing.assert_allclose(ib["p_seen"], ia["p_seen"], rtol=0, atol=1e-9)
+            assert ("shield" in ia) == ("shield" in ib) and ("shield" in ia or not shield or ends)
+            if "shield" in ia:
+                sa, sb = ia["shield"], ib["shield"]
+                assert np.array_equal(sa["active"], sb["active"])
+                np.testing.assert_allclose(sb["correction"], sa["correction"], rtol=0, atol=1e-9)
+            lockstep += native._cascade is not None  # the cascades stepped as one array cascade
             ends += int(ta.sum() + ua.sum())
             if "status" in ib:
                 statuses.update(ib["status"][ib["_status"]].tolist())
@@ -309,6 +322,7 @@ def test_native_vector_env_equals_sync_vector_env_with_autoreset(shield, scannin
         # without the shield the diver ends on the terrain and resets while the others fly on; the shield's
         # clearance barrier holds it up
         assert statuses == ({"time_limit"} if shield else {"terrain", "time_limit"})
+        assert lockstep >= len(actions) - 2  # all but the steps at which every vehicle resets
     finally:
         sync.close()
         native.close()

@@ -354,11 +354,15 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         """The cascade's motor speeds (rad/s) for the next inner step, from the measured state."""
         t = self.k * self.dt
         self.inner_inputs.append((t, self.meas))
-        yaw, rate = self._yaw, self._yaw_rate
-        if self.yaw_reference is not None and self.action_mode == "acceleration":
-            yaw, rate = self._reference_yaw()
+        yaw, rate = self.inner_reference()
         ref = Reference(self.meas.pos, _ZERO3, _ZERO3, yaw, rate)
         return self.ctrl.step(t, self.meas, ref).motor_speeds.tolist()  # type: ignore[no-any-return]
+
+    def inner_reference(self) -> tuple[float, float]:
+        """The yaw (rad) and yaw rate (rad/s) the next inner step flies."""
+        if self.yaw_reference is not None and self.action_mode == "acceleration":
+            return self._reference_yaw()
+        return self._yaw, self._yaw_rate
 
     def _reference_yaw(self) -> tuple[float, float]:
         """:attr:`yaw_reference`'s yaw and yaw rate at the next inner step (sampled :data:`YAW_BLOCK` ahead).

@@ -3,10 +3,12 @@
 Each sub-environment keeps its mission, cascade, observation, cost and reward (its own
 :class:`~radarfly.envs.RadarAvoidEnv`); their quadrotors are the rows of one
 :class:`~radarfly.sim.batch.BatchPlant`, which integrates all of them per inner period as arrays with the
-single plant's operations (gusts drawn from each row's own stream in the single flight's order). The
-cascades step one by one between the plant's periods (their array form is not used here). Episode for
-episode the result equals ``gymnasium.vector.SyncVectorEnv`` of the same environments, with the same
-(next-step) autoreset.
+single plant's operations (gusts drawn from each row's own stream in the single flight's order). Their
+cascades are the rows of one :class:`~radarfly.envs.lockstep.ActionCascade` (the array cascade flying the
+held actions), rebuilt from the controllers' state when the rows change; cascades without one array form
+step one by one. Episode for episode the result equals ``gymnasium.vector.SyncVectorEnv`` of the same
+environments to roundoff (the array forms' operations are the single ones'), with the same (next-step)
+autoreset.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from radarfly.envs.env import RadarAvoidEnv
+from radarfly.envs.lockstep import ActionCascade
 from radarfly.sim.batch import BatchPlant
 from radarfly.vehicle import QuadState
 
@@ -59,6 +62,10 @@ class RadarAvoidVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarra
         self._autoreset = np.zeros(num_envs, dtype=bool)
         self._plant: BatchPlant | None = None
         self._rows: list[int] = []
+        self._cascade: ActionCascade | None = None
+        self._cascade_rows: list[int] = []
+        self.lockstep_cascade = True
+        """Step the cascades as one array cascade where they have one (False: one by one)."""
 
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
@@ -80,6 +87,7 @@ class RadarAvoidVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarra
             infos = self._add_info(infos, info, i)
         self._autoreset[:] = False
         self._plant = None
+        self._cascade = None  # the controllers were rebuilt by the resets
         return np.stack(obs), infos
 
     def step(
@@ -96,6 +104,9 @@ class RadarAvoidVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarra
         if self._autoreset.any() and self._plant is not None:  # a new episode: a new lockstep plant
             self._plant.gusts.sync()
             self._plant = None
+        if self._autoreset.any() and self._cascade is not None:  # and a new array cascade
+            self._cascade.write_back()
+            self._cascade = None
         for i, env in enumerate(self.envs):
             if self._autoreset[i]:
                 obs[i], infos_each[i] = env.reset()
@@ -120,13 +131,17 @@ class RadarAvoidVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarra
         """The inner periods of one step of the sub-environments ``rows``, their plants in lockstep."""
         plant = self._plant_for(rows)
         flying = [self.envs[i] for i in rows]
+        cascade = self._cascade_for(rows)
         n_inner = flying[0].n_inner
         w = np.zeros((len(rows), 4))
         with np.errstate(all="ignore"):  # a failed row may go non-finite: it is not commanded again
             for _ in range(n_inner):
-                for r, env in enumerate(flying):
-                    if not env.failed:
-                        w[r] = env.command()
+                if cascade is not None:
+                    w = self._commands(cascade, flying, w)
+                else:
+                    for r, env in enumerate(flying):
+                        if not env.failed:
+                            w[r] = env.command()
                 plant.advance(w)
                 x = plant.x.tolist()
                 motors = plant.motors
@@ -134,6 +149,56 @@ class RadarAvoidVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarra
                 for r, env in enumerate(flying):
                     if not env.failed:
                         env.flown(x[r], None if m is None else m[r])
+
+    @staticmethod
+    def _commands(cascade: ActionCascade, flying: list[RadarAvoidEnv], last: np.ndarray) -> np.ndarray:
+        """The motor speeds (B, 4) of every row's next inner step by the array cascade.
+
+        A failed row is stepped on its last finite measured state and keeps its last command.
+        """
+        b = len(flying)
+        if cascade._k % cascade.outer_divisor == 0:  # a step's first inner period: the held actions
+            if cascade.mode == "acceleration":
+                cascade.v_cmd = np.array([env.ctrl.v_cmd for env in flying], dtype=float).reshape(b, 3)
+            else:
+                cascade.attitude_cmd = np.array([env.ctrl.attitude_cmd for env in flying], dtype=float)
+        t = np.empty(b)
+        x = np.empty((b, 12))
+        yaw, rate = np.empty(b), np.empty(b)
+        motors: np.ndarray | None = None
+        for r, env in enumerate(flying):
+            t[r] = env.k * env.dt
+            env.inner_inputs.append((float(t[r]), env.meas))
+            x[r] = env.meas.as_vector()
+            yaw[r], rate[r] = env.inner_reference()
+            ms = env.meas.motor_speeds
+            if ms is not None:
+                if motors is None:
+                    motors = np.full((b, 4), np.nan)
+                motors[r] = ms
+        zero = np.zeros((b, 3))
+        out = cascade.step_arrays(t, x, (x[:, 0:3], zero, zero, yaw, rate), motors)  # type: ignore[arg-type]
+        if out.errors:
+            raise next(iter(out.errors.values()))
+        if cascade.outer_ran:
+            cascade.report()
+            cascade.outer_ran = False
+        failed = np.array([bool(env.failed) for env in flying])
+        return np.where(failed[:, None], last, out.speeds)
+
+    def _cascade_for(self, rows: list[int]) -> ActionCascade | None:
+        """The array cascade of ``rows`` (the current one, or a new one from their controllers), or None."""
+        if self._cascade is not None and rows == self._cascade_rows:
+            return self._cascade
+        if self._cascade is not None:
+            self._cascade.write_back()
+            self._cascade = None
+        ctrls = [self.envs[i].ctrl for i in rows]
+        if not self.lockstep_cascade or not ActionCascade.applies(ctrls):
+            return None
+        self._cascade = ActionCascade(ctrls, self.envs[rows[0]].action_mode)
+        self._cascade_rows = list(rows)
+        return self._cascade
 
     def _shared(self, rows: list[int]) -> list[tuple[np.ndarray, Looks | None]] | None:
         """The terrain and the looks of the step's samples of ``rows``, evaluated at once (one world only).
