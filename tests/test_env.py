@@ -400,3 +400,25 @@ def test_observation_fill_equals_build(n_radars):
             length=1000.0, radars=slots,
         )  # fmt: skip
         assert got.tobytes() == want.tobytes()
+
+
+def test_compiled_plant_flies_the_single_plant():
+    """The env's compiled one-row plant against Quadrotor.step_lists: the same episode to roundoff."""
+    from radarfly.sim import batch_kernel
+
+    if not batch_kernel.AVAILABLE:
+        pytest.skip("the compiled plant needs numba (fast extra)")
+    scn = _scenario(popup=True, disturbance=True)
+    actions = np.random.default_rng(5).uniform(-0.5, 0.5, (150, 3)).astype(np.float32)
+    runs = []
+    for compiled in (True, False):
+        env = envs.RadarAvoidEnv(scn, shield=True)
+        env.compiled_plant = compiled
+        runs.append(_fly(env, actions, seed=11))
+        assert (env._plant is not None) == compiled
+    assert len(runs[0]) == len(runs[1]) == 151
+    for a, b in zip(*runs, strict=True):
+        np.testing.assert_allclose(a[0], b[0], rtol=0, atol=1e-6)  # float32 observations
+        assert a[1] == pytest.approx(b[1], abs=1e-9) and a[4]["p_seen"] == pytest.approx(
+            b[4]["p_seen"], abs=1e-9
+        )

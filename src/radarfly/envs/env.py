@@ -22,6 +22,8 @@ from radarfly.control.cascade import LpvMpcItasmc
 from radarfly.envs import observation
 from radarfly.errors import PlanningError, ScenarioError
 from radarfly.interfaces import Reference
+from radarfly.sim import batch_kernel
+from radarfly.sim.batch import BatchPlant
 from radarfly.vehicle import ExternalInput, Quadrotor, QuadState
 from radarfly.world.flight_detection import DetectionTracker, combine_step
 from radarfly.world.threats import antenna_at
@@ -130,6 +132,10 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
     """
 
     metadata: dict[str, Any] = {"render_modes": []}
+    compiled_plant: bool = batch_kernel.AVAILABLE
+    """Integrate the plant by the compiled lockstep plant of one row (:class:`~radarfly.sim.batch.
+    BatchPlant`, equal to the single plant to roundoff) where numba is installed and the vehicle has no
+    input delay; else by :meth:`Quadrotor.step_lists`."""
 
     def __init__(
         self,
@@ -281,6 +287,13 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         state = QuadState(pos=self.start.copy(), euler=np.array([0.0, 0.0, self.yaw0]))
         self.x = state.as_vector().tolist()
         self.state = state
+        self._plant: BatchPlant | None = None
+        if self.compiled_plant and self.fifo is None:
+            start = QuadState(pos=state.pos, euler=state.euler, motor_speeds=None if self.motors is None
+                              else np.asarray(self.motors, dtype=float))  # fmt: skip
+            self._plant = BatchPlant(
+                [self.plant_params], scn.sim.integrator, [start], self.n_sub, self.h, [self.disturbance]
+            )
         self.meas = self.disturbance.measure(state) if self.disturbance is not None else state
         self.ctrl.reset()
         self.ctrl.v_cmd = (0.0, 0.0, 0.0)
@@ -380,6 +393,13 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def fly(self, w: list[float]) -> None:
         """Hold ``w`` over one inner period on this environment's own plant, then :meth:`flown`."""
+        plant = self._plant
+        if plant is not None:
+            with np.errstate(all="ignore"):  # a failure goes non-finite: flown() ends the episode
+                plant.advance(np.array([w], dtype=float))
+            m = plant.motors
+            self.flown(plant.x[0].tolist(), None if m is None else m[0].tolist())
+            return
         quad, h, fifo, x, motors = self.quad, self.h, self.fifo, self.x, self.motors
         ext_fn = self.disturbance.external if self.disturbance is not None else None
         t = self.k * self.dt

@@ -180,13 +180,13 @@ class StepLooks:
     ) -> np.ndarray:
         """One look's Pd (m, K) at the samples ``p``, ``euler`` (0 where a pair does not count)."""
         if self.compiled_pd and not movers:
-            out = np.empty(d.shape)
+            pd_all = np.empty(d.shape)
             kernel.pd_pairs(
                 np.ascontiguousarray(p, dtype=float), np.ascontiguousarray(euler, dtype=float),
                 np.ascontiguousarray(d), np.ascontiguousarray(counted), self.antennas, self._aspect,
-                self._look_table, self._knots, self._slope, out,
+                self._look_table, self._knots, self._slope, pd_all,
             )  # fmt: skip
-            return out
+            return pd_all
         pd = np.zeros(d.shape)
         rows, cols = np.nonzero(counted)
         if not rows.size:
