@@ -422,3 +422,22 @@ def test_compiled_plant_flies_the_single_plant():
         assert a[1] == pytest.approx(b[1], abs=1e-9) and a[4]["p_seen"] == pytest.approx(
             b[4]["p_seen"], abs=1e-9
         )
+
+
+def test_compiled_hills_equal_the_terrain_bit_for_bit():
+    from radarfly.envs.ground import ground_of
+    from radarfly.runtime.jit import AVAILABLE
+
+    scn = rf.load_scenario("scenarios/ridge.toml")
+    world = rf.World.from_scenario(scn)
+    xy = np.random.default_rng(3).uniform(-200.0, 1200.0, (5000, 2))
+    height = ground_of(scn.terrain, world.terrain, xy[:10])
+    assert (height is not None) == AVAILABLE
+    if height is not None:
+        assert height(xy).tobytes() == world.terrain.height(xy[:, 0], xy[:, 1]).tobytes()
+        env = envs.RadarAvoidEnv(scn)
+        env.reset(seed=0)
+        assert env._height is not None
+    assert (
+        ground_of(_scenario().terrain, rf.World.from_scenario(_scenario()).terrain, xy[:10]) is None
+    )  # flat

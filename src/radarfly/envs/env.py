@@ -20,6 +20,7 @@ import numpy as np
 
 from radarfly.control.cascade import LpvMpcItasmc
 from radarfly.envs import observation
+from radarfly.envs.ground import ground_of
 from radarfly.errors import PlanningError, ScenarioError
 from radarfly.interfaces import Reference
 from radarfly.sim import batch_kernel
@@ -91,6 +92,12 @@ class _Cascade(LpvMpcItasmc):
             self.command_acceleration(t, state, self.v_cmd)
         else:
             self._thrust, self._phi_r, self._theta_r = self.attitude_cmd
+
+
+def _distance(a: np.ndarray, b: np.ndarray) -> float:
+    """``|a - b|`` of two points (3,), m."""
+    x, y, z = (a - b).tolist()
+    return math.sqrt(x * x + y * y + z * z)
 
 
 def _euler_rates(euler: np.ndarray, pqr: np.ndarray) -> np.ndarray:
@@ -168,6 +175,8 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         self.weights = reward or RewardWeights()
         self.layout = observation.ObservationLayout(int(n_radars), int(grid), float(grid_spacing))
         self._offsets = self.layout.grid_offsets()
+        gx, gy = self._offsets
+        self._under = np.column_stack([np.r_[0.0, gx], np.r_[0.0, gy]])  # the estimate, then the grid
         self.campaign_spec: Any = None
         if scenario is None:
             from radarfly.campaign import CampaignSpec
@@ -269,6 +278,8 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
             limit = min(TIME_LIMIT_FACTOR * straight + TIME_LIMIT_SLACK_S, float(scn.sim.max_time_s))
         self.max_steps = max(1, int(round(limit / self.step_dt)))
         self.terrain = world.terrain
+        probe = np.array([start[:2], goal[:2], self.centre[:2], b[:2, 0], b[:2, 1]])
+        self._height = ground_of(scn.terrain, world.terrain, probe)  # the compiled hills, or None
         self.tracker = DetectionTracker(world, self.dt)
         self._antennas = np.array([r.antenna for r in world.radars], dtype=float).reshape(-1, 3)
         self._radii = np.array([r.coverage_radius for r in world.radars], dtype=float)
@@ -312,7 +323,7 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         step_pd = self.tracker.extend(self.start[None, :], state.euler[None, :])
         cost = combine_step(step_pd)
         self.cost_sum += cost
-        self.distance = float(np.linalg.norm(self.goal - self.start))
+        self.distance = _distance(self.goal, self.start)
         info = {"cost": cost, "p_seen": self.tracker.probability, "t": 0.0, "distance_to_goal": self.distance}
         if self.mission_index is not None:
             info["mission"] = self.mission_index
@@ -323,8 +334,8 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         if a.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
         if self.action_mode == "acceleration":  # not clipped: the inversion limits tilt and lift
-            v = a * self.acc_scale
-            self.ctrl.v_cmd = (float(v[0]), float(v[1]), float(v[2]))
+            v0, v1, v2 = (a * self.acc_scale).tolist()
+            self.ctrl.v_cmd = (v0, v1, v2)
             return
         a = np.clip(a, -1.0, 1.0)
         lim = self.ctrl.limits
@@ -435,14 +446,10 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def ground_points(self, samples: np.ndarray) -> np.ndarray:
         """The (x, y) points (n, 2) of the step's terrain evaluation: ``samples``, the estimate, the grid."""
-        gx, gy = self._offsets
-        pos, head = self.meas.pos, len(samples)
-        xy = np.empty((head + 1 + len(gx), 2))
+        head = len(samples)
+        xy = np.empty((head + len(self._under), 2))
         xy[:head] = samples[:, :2]
-        xy[head:, 0] = pos[0]
-        xy[head:, 1] = pos[1]
-        xy[head + 1 :, 0] += gx
-        xy[head + 1 :, 1] += gy
+        np.add(self._under, self.meas.pos[:2], out=xy[head:])
         return xy
 
     def finish_step(
@@ -462,16 +469,15 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         m = len(samples)
         # one terrain evaluation: under the new samples, under the vehicle's estimate, at the grid points
         if heights is None:
-            xy = self.ground_points(samples)
-            heights = np.asarray(self.terrain.height(xy[:, 0], xy[:, 1]), dtype=float)
+            heights = self.heights_at(self.ground_points(samples))
         cost = combine_step(self.tracker.extend(samples, eulers, heights[:m], looks)) if m else 0.0
         self.cost_sum += cost
         ground = heights[m:]
-        d_now = float(np.linalg.norm(self.goal - pos))
+        d_now = _distance(self.goal, pos)
         w = self.weights
         reward = w.progress * (self.distance - d_now) - w.time * self.step_dt
         self.distance = d_now
-        status = failed or self._status(pos, float(heights[m - 1]) if m else -math.inf)
+        status = failed or self._status(pos, float(heights[m - 1]) if m else -math.inf, d_now)
         terminated = bool(status)
         if status == "goal":
             reward += w.goal
@@ -514,11 +520,17 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         xy[head:, 1] = pos[1]
         xy[head + 1 :, 0] += gx
         xy[head + 1 :, 1] += gy
+        return self.heights_at(xy)
+
+    def heights_at(self, xy: np.ndarray) -> np.ndarray:
+        """The terrain height (n,) at the points ``xy`` (n, 2), m (the compiled hills where they apply)."""
+        if self._height is not None:
+            return self._height(xy)
         return np.asarray(self.terrain.height(xy[:, 0], xy[:, 1]), dtype=float)
 
-    def _status(self, pos: np.ndarray, ground: float) -> str:
-        """Why the episode ends after this step ('' if it goes on)."""
-        if float(np.linalg.norm(self.goal - pos)) <= self.goal_tolerance:
+    def _status(self, pos: np.ndarray, ground: float, distance: float) -> str:
+        """Why the episode ends after this step ('' if it goes on); ``distance``: to the goal, m."""
+        if distance <= self.goal_tolerance:
             return "goal"
         if pos[2] <= ground:
             return "terrain"

@@ -212,10 +212,7 @@ class RadarAvoidVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarra
         samples = [env.step_samples() for env in flying]
         xy = [env.ground_points(pos) for env, (pos, _) in zip(flying, samples, strict=True)]
         allxy = np.concatenate(xy)
-        heights = np.split(
-            np.asarray(world.terrain.height(allxy[:, 0], allxy[:, 1]), dtype=float),
-            np.cumsum([len(a) for a in xy])[:-1],
-        )
+        heights = np.split(flying[0].heights_at(allxy), np.cumsum([len(a) for a in xy])[:-1])
         evaluator = flying[0].tracker.step_looks
         if evaluator is None:
             return [(h, None) for h in heights]
