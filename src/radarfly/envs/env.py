@@ -299,6 +299,7 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         self.x = state.as_vector().tolist()
         self.state = state
         self._plant: BatchPlant | None = None
+        self._w_row = np.zeros((1, 4))
         if self.compiled_plant and self.fifo is None:
             start = QuadState(pos=state.pos, euler=state.euler, motor_speeds=None if self.motors is None
                               else np.asarray(self.motors, dtype=float))  # fmt: skip
@@ -406,8 +407,12 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         """Hold ``w`` over one inner period on this environment's own plant, then :meth:`flown`."""
         plant = self._plant
         if plant is not None:
-            with np.errstate(all="ignore"):  # a failure goes non-finite: flown() ends the episode
-                plant.advance(np.array([w], dtype=float))
+            self._w_row[0] = w
+            if plant.compiled:  # no numpy warnings in the compiled loop
+                plant.advance(self._w_row)
+            else:
+                with np.errstate(all="ignore"):  # a failure goes non-finite: flown() ends the episode
+                    plant.advance(self._w_row)
             m = plant.motors
             self.flown(plant.x[0].tolist(), None if m is None else m[0].tolist())
             return
