@@ -64,6 +64,8 @@ PROGRESS_PERIOD_S = 0.1
 _NAN3 = (math.nan, math.nan, math.nan)
 #: The plant's disturbance floats (force, wind, drag) of no disturbance.
 _NO_TERMS = (0.0,) * 9
+#: The compiled plant draws the disturbance's normals for this many control steps at a time.
+DRAW_BLOCK = 256
 
 
 class _Minimal:
@@ -262,6 +264,108 @@ class _Plant:
         self.x, self.motors = x, motors
 
 
+class _CompiledPlant:
+    """:class:`_Plant` and the measurement noise as compiled calls (:mod:`radarfly.sim.plant_kernel`).
+
+    The same operations in the same order (tested equal to the readable plant to 1e-9 on every logged
+    array). The disturbance's random stream is drawn in blocks of :data:`DRAW_BLOCK` steps, each step's
+    row in the readable loop's order: the 12 noise draws of its measurement, then 3 per sub-step for the
+    gusts. Taken by :func:`simulate` when numba is installed, the integrator is RK4 and there is no input
+    delay (:func:`compiled_plant`); the readable plant otherwise.
+    """
+
+    def __init__(
+        self, params: VehicleParams, initial: QuadState, n_sub: int, h: float, disturbance: DisturbanceModel | None
+    ) -> None:
+        from radarfly.sim import plant_kernel
+
+        self._advance, self._measure = plant_kernel.advance, plant_kernel.measure
+        self.n_delay = 0
+        lag = params.motor_tau > 0.0
+        start = initial.motor_speeds
+        speeds = [params.hover_speed] * 4 if start is None else [float(v) for v in start]
+        self._ma = np.array(speeds, dtype=float)
+        self.motors: list[float] | None = speeds if lag else None
+        self._xa = np.array(initial.as_vector(), dtype=float)
+        self.x: list[float] = self._xa.tolist()
+        ct = params.ct
+        self._pc = np.array(
+            [params.mass, params.g, ct, ct * params.moment_arm, params.cq, params.rotor_inertia, params.Ixx,
+             params.Iyy, params.Izz, float(params.frame == "x"), params.omega_min, params.omega_max,
+             float(lag), math.exp(-h / params.motor_tau) if lag else 0.0, h, float(n_sub)]
+        )  # fmt: skip
+        self._dist = np.zeros(plant_kernel.DIST_SIZE)
+        self._disturbance = disturbance
+        self._noise = np.zeros(12)
+        self._rng: np.random.Generator | None = None
+        n_noise = n_gust = 0
+        if disturbance is not None:
+            cfg = disturbance.cfg
+            self._dist[0:9] = (*cfg.force, *cfg.wind, *cfg.drag)
+            self._dist[9:12] = disturbance.gust
+            if cfg.gust_std > 0.0:  # external_terms' factors of the sub-step
+                a = math.exp(-h / cfg.gust_tau)
+                self._dist[12:15] = (a, cfg.gust_std * math.sqrt(1.0 - a * a), 1.0)
+                n_gust = 3 * n_sub
+            if disturbance.has_noise:
+                sp, sv, sa, sr = cfg.noise_pos_std, cfg.noise_vel_std, cfg.noise_att_std, cfg.noise_rate_std
+                self._noise[:] = [sp] * 3 + [sv] * 3 + [sa] * 3 + [sr] * 3
+                n_noise = 12
+            self._rng = disturbance.rng if n_noise + n_gust else None
+        self._n_noise, self._width = n_noise, n_noise + n_gust
+        self._block = np.zeros((0, self._width))
+        self._row = 0
+        self._draws = np.zeros(max(1, n_gust))
+        self._meas = np.empty(12)
+        self._first: QuadState | None = initial  # the first measurement keeps the initial state's speeds
+
+    def state(self) -> QuadState:
+        """The true state now."""
+        return QuadState.from_vector(self._xa, None if self.motors is None else self._ma.copy())
+
+    def _speeds(self) -> np.ndarray | None:
+        first = self._first
+        if first is not None:
+            self._first = None
+            return first.motor_speeds
+        return None if self.motors is None else self._ma.copy()
+
+    def measure(self) -> QuadState:
+        """What the controller sees now: the state with this step's noise (the step's row of draws)."""
+        if self._rng is not None:
+            if self._row >= self._block.shape[0]:
+                self._block, self._row = self._rng.standard_normal((DRAW_BLOCK, self._width)), 0
+            row = self._block[self._row]
+            self._row += 1
+            self._draws = row[self._n_noise :]
+            if self._n_noise:
+                self._measure(self._xa, self._noise, row, self._meas)
+                return QuadState.from_vector(self._meas, self._speeds())
+        if self._first is not None:  # as the readable loop: the initial state itself
+            first, self._first = self._first, None
+            return first
+        return self.state()
+
+    def advance(self, t: float, w: np.ndarray) -> None:
+        """Hold the command ``w`` (rad/s) from ``t`` over one control period."""
+        self._advance(self._xa, self._ma, np.asarray(w, dtype=float), self._pc, self._dist, self._draws)
+        self.x = self._xa.tolist()
+        if self.motors is not None:
+            self.motors = self._ma.tolist()
+
+    def finish(self) -> None:
+        """Leave the disturbance model's gust where the flight left it."""
+        if self._disturbance is not None:
+            self._disturbance.gust = self._dist[9:12].copy()
+
+
+def compiled_plant(integrator: str, params: VehicleParams, h: float) -> bool:
+    """Whether :func:`simulate` takes :class:`_CompiledPlant`: numba installed, RK4, no input delay."""
+    from radarfly.runtime.jit import AVAILABLE
+
+    return AVAILABLE and integrator == "rk4" and int(round(params.input_delay / h)) == 0
+
+
 class _ReferenceFeed:
     """The reference at each control step: pre-sampled at once (a spline's ``sample_many``) or sampled.
 
@@ -451,8 +555,14 @@ def simulate(
     info["plant_params"] = plant_params
     if initial_state is None:
         initial_state = _initial_state(reference, params)
-    plant = _Plant(plant_params, integrator, initial_state, n_sub, h, disturbance)
+    compiled = compiled_plant(integrator, plant_params, h)
+    plant: _Plant | _CompiledPlant = (
+        _CompiledPlant(plant_params, initial_state, n_sub, h, disturbance)
+        if compiled
+        else _Plant(plant_params, integrator, initial_state, n_sub, h, disturbance)
+    )
     info["input_delay_steps"] = plant.n_delay
+    info["compiled_plant"] = compiled
     guards = _Guards(_flight_bounds(world, bounds, reference, duration), world)
     measure = disturbance.measure if disturbance is not None else None
     measure_vector = disturbance.measure_vector if disturbance is not None else None  # the same, on floats
@@ -469,7 +579,9 @@ def simulate(
         if k >= feed.n_steps:
             break
         t = k * dt
-        if not k:
+        if compiled:
+            meas = plant.measure()  # type: ignore[union-attr]
+        elif not k:
             meas = measure(state) if measure is not None else state
         elif measure_vector is not None:  # measure(plant.state()) without the intermediate state
             meas = measure_vector(plant.x, plant.motors)
@@ -487,12 +599,14 @@ def simulate(
             status = f"controller error at t = {t:.2f} s: {type(exc).__name__}: {exc}"
             break
         rec.add(k, plant.x, ref, cmd, perf() - t0)
-        plant.advance(t, cmd.motor_speeds.tolist())
+        plant.advance(t, cmd.motor_speeds if compiled else cmd.motor_speeds.tolist())  # type: ignore[arg-type]
         stop = guards.check(plant.x, k, t + dt)
         if stop is not None:
             status = stop
             break
     wall = perf() - wall0
+    if compiled:
+        plant.finish()  # type: ignore[union-attr]
     k_done = len(rec)
     if replanner is not None:
         info["replans"] = replanner.records()
