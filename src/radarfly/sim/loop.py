@@ -275,7 +275,12 @@ class _CompiledPlant:
     """
 
     def __init__(
-        self, params: VehicleParams, initial: QuadState, n_sub: int, h: float, disturbance: DisturbanceModel | None
+        self,
+        params: VehicleParams,
+        initial: QuadState,
+        n_sub: int,
+        h: float,
+        disturbance: DisturbanceModel | None,
     ) -> None:
         from radarfly.sim import plant_kernel
 

@@ -63,8 +63,12 @@ def _advance(x: np.ndarray, motors: np.ndarray, w: np.ndarray, pc: np.ndarray, d
             n1 = c1 + (motors[1] - c1) * alpha
             n2 = c2 + (motors[2] - c2) * alpha
             n3 = c3 + (motors[3] - c3) * alpha
-            s0, s1, s2, s3 = 0.5 * (motors[0] + n0), 0.5 * (motors[1] + n1), 0.5 * (motors[2] + n2), \
-                0.5 * (motors[3] + n3)
+            s0, s1, s2, s3 = (
+                0.5 * (motors[0] + n0),
+                0.5 * (motors[1] + n1),
+                0.5 * (motors[2] + n2),
+                0.5 * (motors[3] + n3),
+            )
             motors[0], motors[1], motors[2], motors[3] = n0, n1, n2, n3
         q0, q1, q2, q3 = s0 * s0, s1 * s1, s2 * s2, s3 * s3  # _motor_terms
         u1 = ct * (q0 + q1 + q2 + q3)
