@@ -34,6 +34,8 @@ from radarfly.control.config import wrap_angle
 from radarfly.control.mpc.config import MPCConfig
 from radarfly.control.mpc.fast import FastQP, StepData
 from radarfly.control.mpc.qp import QPData
+from radarfly.control.mpc.single_kernel import AVAILABLE as _COMPILED
+from radarfly.control.mpc.single_kernel import SingleStep
 from radarfly.vehicle import QuadState, VehicleParams
 
 _DAQP_STATUS = {
@@ -85,6 +87,9 @@ class AttitudeMPC:
         )
         self.qp_infeasible_steps = 0
         self.reset()
+        self.compiled_step: SingleStep | None = SingleStep(fast, self._acting_alpha) if _COMPILED else None
+        """The compiled unconstrained step of the ramp reference (numba installed), or None: the readable
+        path only. Set it to None to fly the readable path."""
 
     # the fast path's QP, asked of the controller (the tests and benchmarks inspect it)
 
@@ -206,6 +211,11 @@ class AttitudeMPC:
                     "yaw_rate previews euler_ref as a ramp: give it or a reference horizon, not both"
                 )
             roll, pitch, yaw = euler_ref.tolist() if isinstance(euler_ref, np.ndarray) else euler_ref
+            single = self.compiled_step
+            if single is not None and big_omega is not None:
+                thrust = float(thrust)
+                if single(state.euler, state.omega, roll, pitch, yaw, yaw_rate, thrust, float(big_omega)):
+                    return np.array(self._free_step(t0, thrust, float(big_omega), single)), self._info
             data = self._ramp(state, roll, pitch, yaw, yaw_rate, float(thrust), big_omega)
         else:
             refs = euler_ref if euler_ref_horizon is None else euler_ref_horizon
@@ -236,6 +246,21 @@ class AttitudeMPC:
             self.fast._y_ref_flat[:] = flat
             rates = (0.0, 0.0, yaw_rate) if self.fast._trim_target else None
         return self.fast._assemble_at(state, self.fast._y_ref, rates, thrust, big_omega)
+
+    def _free_step(self, t0: float, thrust: float, big_omega: float, single: SingleStep) -> tuple[float, ...]:
+        """What :meth:`_advance` leaves after a compiled step whose unconstrained optimum was feasible."""
+        self._dual_prev = None
+        self._info = {
+            "qp_status": 1,
+            "qp_status_text": _DAQP_STATUS[1],
+            "iterations": 0,
+            "fallback": False,
+            "solve_time_s": time.perf_counter() - t0,
+            "big_omega": big_omega,
+            "thrust_used": single.thrust_used(thrust),
+            "active": 0,
+        }
+        return self.fast.u_prev
 
     def _advance(self, data: StepData, t0: float) -> tuple[float, float, float]:
         """Solve the assembled QP, apply the first increment (or the fallback); set ``_info``."""
