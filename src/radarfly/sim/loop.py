@@ -478,6 +478,7 @@ def simulate(
     controller_name: str = "",
     progress: Callable[[float, float], None] | None = None,
     replanner: Replanner | None = None,
+    compiled: bool = True,
 ) -> FlightResult:
     """Fly ``controller`` along ``reference`` on the plant and return the log, metrics and status.
 
@@ -518,6 +519,9 @@ def simulate(
         returns is flown from that step on (re-sampled from there), and the flight then lasts
         ``replanner.duration()`` (room for up to ``replanner.max_time`` is allocated); its events go to
         ``info["replans"]``.
+    compiled
+        Take the compiled plant (:class:`_CompiledPlant`) where :func:`compiled_plant` allows it; False: the
+        readable plant, its specification (``info["compiled_plant"]`` says which ran).
     """
     ctrl = as_flown(controller)
     dt = float(ctrl.dt)
@@ -560,7 +564,7 @@ def simulate(
     info["plant_params"] = plant_params
     if initial_state is None:
         initial_state = _initial_state(reference, params)
-    compiled = compiled_plant(integrator, plant_params, h)
+    compiled = compiled and compiled_plant(integrator, plant_params, h)
     plant: _Plant | _CompiledPlant = (
         _CompiledPlant(plant_params, initial_state, n_sub, h, disturbance)
         if compiled
