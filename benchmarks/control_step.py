@@ -29,6 +29,7 @@ the same flights are flown there and here by two worker processes (``benchmarks/
 interleaved rounds: a disturbed 20 s cascade helix, the ridge mission's first 60 s (its CBF filter on) and
 the agile set's motor-limit climb with its sidestep, whose control steps are split by whether the attitude
 QP had active constraints; each is also set against the bare ``daqp.solve`` of the same QPs, timed there.
+The same section flies the helix on this tree with each compiled path (plant, MPC step) on and off.
 """
 
 from __future__ import annotations
@@ -293,15 +294,42 @@ def step_parts() -> list[list[object]]:
     sense = fast._sense.copy()
     small, four = np.zeros((9, 9)), [1.0, 2.0, 3.0, 4.0]
     rows: list[list[object]] = []
+    single = mpc.compiled_step
+    plant_rows: list[tuple[str, float, float]] = []
+    if single is not None:  # the compiled paths rf.fly takes with numba
+        from radarfly.sim.loop import _CompiledPlant
+
+        euler, omega, yr = state.euler, state.omega, float(kw["yaw_rate"])
+        th, bo = float(kw["thrust"]), float(kw["big_omega"])
+        u_keep, a_keep = mpc.fast.u_prev, mpc.fast.acting
+
+        def compiled_mpc() -> None:
+            single(euler, omega, roll, pitch, yaw, yr, th, bo)
+            mpc.fast.u_prev, mpc.fast.acting = u_keep, a_keep
+
+        cplant = _CompiledPlant(params, state, 2, 0.005, dist)
+        w_arr = np.array(w)
+
+        def compiled_period() -> None:
+            cplant.measure()
+            cplant.advance(0.0, w_arr)
+            cplant._xa[:] = x
+
+        plant_rows = [
+            ("  MPC: compiled unconstrained step (SingleStep)", best(compiled_mpc), 1),
+            ("plant period compiled: noise + 2 RK4 sub-steps + gusts", best(compiled_period), 1),
+        ]
     pieces: list[tuple[str, float, float]] = [
         ("cascade step with the position loop (replay)", float(np.median(per_step[0::2])), 0.5),
         ("cascade step without it (replay)", float(np.median(per_step[1::2])), 0.5),
-        ("  MPC: model, ZOH, condensed QP (_ramp)", best(lambda: mpc._ramp(*args)), 1),
-        ("  MPC: unconstrained solve + row check", best(lambda: mpc._unconstrained(data[2], data[3])), 1),
+        ("  MPC readable: model, ZOH, condensed QP (_ramp)", best(lambda: mpc._ramp(*args)), 0),
+        ("  MPC readable: unconstrained solve + row check", best(lambda: mpc._unconstrained(data[2], data[3])), 0),
+        *plant_rows[:1],
         ("  position loop (IT-ASMC + inversion)", best(lambda: ctrl._outer(0.0, state, rec[0][2])), 0.5),
-        ("plant sub-step, RK4 (step_floats)", best(lambda: quad.step_floats(x, w, 0.005, terms)), 2),
-        ("gust and wind (external_terms)", best(lambda: dist.external_terms(0.0, 0.005)), 2),
-        ("measurement noise + QuadState (measure_vector)", best(lambda: dist.measure_vector(x)), 1),
+        ("plant sub-step readable, RK4 (step_floats)", best(lambda: quad.step_floats(x, w, 0.005, terms)), 0),
+        ("gust and wind readable (external_terms)", best(lambda: dist.external_terms(0.0, 0.005)), 0),
+        ("measurement noise + QuadState readable (measure_vector)", best(lambda: dist.measure_vector(x)), 0),
+        *plant_rows[1:],
         ("numpy: one 9x9 @ 9x9 ndarray.dot(out=)", best(lambda: small.dot(small, out=small)), 0),
         ("numpy: np.array of 4 floats", best(lambda: np.array(four)), 0),
         ("bare daqp.solve of one step's QP", best(lambda: daqp.solve(*qp, sense)), 0),
@@ -309,6 +337,40 @@ def step_parts() -> list[list[object]]:
     for label, us, n in pieces:
         rows.append([label, round(us, 2), n, round(us * n, 2) if n else ""])
     return rows
+
+
+def path_rounds(rounds: int, helix_s: float) -> dict[str, list[float]]:
+    """What each compiled path buys on this tree: the disturbed cascade helix's real-time factor with the
+    plant and the MPC step each readable or compiled, interleaved rounds (in this process)."""
+    from radarfly.scenario import DisturbanceConfig
+    from radarfly.sim.disturbance import DisturbanceModel
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from _speed_worker import ALL_ON
+
+    params = VehicleParams()
+    helix = Helix(duration=helix_s)
+    out: dict[str, list[float]] = {k: [] for k in PATHS}
+    for k in range(rounds + 1):  # the first round loads the compiled kernels: not counted
+        for key, (plant, mpc) in PATHS.items():
+            ctrl = make_controller("lpv-mpc-itasmc", params)
+            if not mpc:
+                ctrl.mpc.compiled_step = None
+            dist = DisturbanceModel.from_config(DisturbanceConfig(**ALL_ON), np.random.default_rng(0))
+            res = simulate(ctrl, helix if k else Helix(duration=0.5), params=params, disturbance=dist,
+                           compiled=plant)  # fmt: skip
+            if k:
+                out[key].append(float(res.metrics["realtime_factor"]))
+    return out
+
+
+#: The combinations :func:`path_rounds` flies: (compiled plant, compiled MPC step).
+PATHS = {
+    "readable plant and MPC": (False, False),
+    "compiled plant": (True, False),
+    "compiled MPC step": (False, True),
+    "both compiled (rf.fly)": (True, True),
+}
 
 
 def speed_section(base: str, rounds: int, helix_s: float, ridge_s: float) -> dict[str, object]:
@@ -360,6 +422,9 @@ def speed_section(base: str, rounds: int, helix_s: float, ridge_s: float) -> dic
     figures["position-loop periods per second, helix (2 control steps each)"] = round(
         med("head", "helix_rtf") / (2 * 0.01), 0
     )
+    paths = path_rounds(rounds, helix_s)
+    slow = float(np.median(paths["readable plant and MPC"]))
+    path_rows = [[k, round(float(np.median(v)), 1), round(float(np.median(v)) / slow, 2)] for k, v in paths.items()]
     figures["load_1min"] = round(os.getloadavg()[0], 2)  # fmt: skip
     what = (
         f"The single flight's speed, this tree against commit {base} (its src exported into a temporary "
@@ -368,7 +433,9 @@ def speed_section(base: str, rounds: int, helix_s: float, ridge_s: float) -> dic
         "the closed loop (rf.fly's realtime_factor). Step times: "
         "ctrl.step as the simulator logs it, on the agile climb split by whether the attitude QP had "
         "active constraints (DAQP called), as ratios to the median cold daqp.solve of the same QPs timed "
-        f"in the same run. Target: helix RTF >= {TARGET_SPEEDUP:g}x the base's."
+        "in the same run. What each compiled path buys: the helix flown on this tree with the plant and "
+        "the MPC step each readable or compiled (simulate(compiled=...), AttitudeMPC.compiled_step), "
+        f"interleaved in this process. Target: helix RTF >= {TARGET_SPEEDUP:g}x the base's."
     )
     return section(
         "speed",
@@ -384,6 +451,11 @@ def speed_section(base: str, rounds: int, helix_s: float, ridge_s: float) -> dic
                 ["code", "steps", "n", "median us", "p99 us", "median / DAQP", "p99 / DAQP"],
                 step_rows,
                 title="Cascade control step against the bare DAQP solve",
+            ),
+            table(
+                ["paths (this tree)", "helix RTF", "x readable"],
+                path_rows,
+                title=f"What each compiled path buys: the disturbed cascade helix, {helix_s:g} s",
             ),
             table(
                 ["piece", "us per call", "calls per control step", "us per control step"],
