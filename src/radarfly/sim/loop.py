@@ -293,12 +293,7 @@ class _CompiledPlant:
         self.motors: list[float] | None = speeds if lag else None
         self._xa = np.array(initial.as_vector(), dtype=float)
         self.x: list[float] = self._xa.tolist()
-        ct = params.ct
-        self._pc = np.array(
-            [params.mass, params.g, ct, ct * params.moment_arm, params.cq, params.rotor_inertia, params.Ixx,
-             params.Iyy, params.Izz, float(params.frame == "x"), params.omega_min, params.omega_max,
-             float(lag), math.exp(-h / params.motor_tau) if lag else 0.0, h, float(n_sub)]
-        )  # fmt: skip
+        self._pc = plant_kernel.plant_constants(params, h, n_sub)
         self._dist = np.zeros(plant_kernel.DIST_SIZE)
         self._disturbance = disturbance
         self._noise = np.zeros(12)
@@ -306,12 +301,8 @@ class _CompiledPlant:
         n_noise = n_gust = 0
         if disturbance is not None:
             cfg = disturbance.cfg
-            self._dist[0:9] = (*cfg.force, *cfg.wind, *cfg.drag)
-            self._dist[9:12] = disturbance.gust
-            if cfg.gust_std > 0.0:  # external_terms' factors of the sub-step
-                a = math.exp(-h / cfg.gust_tau)
-                self._dist[12:15] = (a, cfg.gust_std * math.sqrt(1.0 - a * a), 1.0)
-                n_gust = 3 * n_sub
+            self._dist = plant_kernel.disturbance_floats(cfg, disturbance.gust, h)
+            n_gust = 3 * n_sub if cfg.gust_std > 0.0 else 0
             if disturbance.has_noise:
                 sp, sv, sa, sr = cfg.noise_pos_std, cfg.noise_vel_std, cfg.noise_att_std, cfg.noise_rate_std
                 self._noise[:] = [sp] * 3 + [sv] * 3 + [sa] * 3 + [sr] * 3

@@ -19,6 +19,8 @@ import numpy as np
 
 from radarfly.runtime.jit import AVAILABLE
 from radarfly.runtime.jit import jit as _jit
+from radarfly.scenario import DisturbanceConfig
+from radarfly.vehicle import VehicleParams
 
 #: Layout of the plant's constants (:func:`plant_constants`).
 PLANT_FIELDS = (
@@ -124,8 +126,36 @@ def _measure(x: np.ndarray, std: np.ndarray, draws: np.ndarray, out: np.ndarray)
         out[e] = x[e] + std[e] * draws[e]
 
 
+def plant_constants(params: VehicleParams, h: float, n_sub: int) -> np.ndarray:
+    """The plant's constants for :func:`advance` (:data:`PLANT_FIELDS`): ``n_sub`` sub-steps of ``h`` s."""
+    lag = params.motor_tau > 0.0
+    ct = params.ct
+    return np.array(
+        [params.mass, params.g, ct, ct * params.moment_arm, params.cq, params.rotor_inertia, params.Ixx,
+         params.Iyy, params.Izz, float(params.frame == "x"), params.omega_min, params.omega_max, float(lag),
+         math.exp(-h / params.motor_tau) if lag else 0.0, h, float(n_sub)]
+    )  # fmt: skip
+
+
+def disturbance_floats(cfg: DisturbanceConfig, gust: np.ndarray, h: float) -> np.ndarray:
+    """The disturbance's floats for :func:`advance` (:data:`DIST_SIZE`) at the gust ``gust`` (3,), m/s.
+
+    Force, wind, drag, the gust, and ``external_terms``' factors ``a``, ``b`` of a sub-step of ``h`` s
+    with the flag of gusts on.
+    """
+    out = np.zeros(DIST_SIZE)
+    out[0:9] = (*cfg.force, *cfg.wind, *cfg.drag)
+    out[9:12] = gust
+    if cfg.gust_std > 0.0:
+        a = math.exp(-h / cfg.gust_tau)
+        out[12:15] = (a, cfg.gust_std * math.sqrt(1.0 - a * a), 1.0)
+    return out
+
+
 _acc = _jit(_acc)
 advance = _jit(_advance)
 measure = _jit(_measure)
 
-__all__ = ["AVAILABLE", "DIST_SIZE", "PLANT_FIELDS", "advance", "measure"]
+__all__ = [
+    "AVAILABLE", "DIST_SIZE", "PLANT_FIELDS", "advance", "disturbance_floats", "measure", "plant_constants",
+]  # fmt: skip
