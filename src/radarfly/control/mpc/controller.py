@@ -216,6 +216,9 @@ class AttitudeMPC:
                 thrust = float(thrust)
                 if single(state.euler, state.omega, roll, pitch, yaw, yaw_rate, thrust, float(big_omega)):
                     return np.array(self._free_step(t0, thrust, float(big_omega), single)), self._info
+                if single.constrained:  # the optimum violates a constraint: assemble the QP for DAQP
+                    data = self._ramp(state, roll, pitch, yaw, yaw_rate, thrust, big_omega)
+                    return np.array(self._advance(data, t0, constrained=True)), self._info
             data = self._ramp(state, roll, pitch, yaw, yaw_rate, float(thrust), big_omega)
         else:
             refs = euler_ref if euler_ref_horizon is None else euler_ref_horizon
@@ -262,9 +265,12 @@ class AttitudeMPC:
         }
         return self.fast.u_prev
 
-    def _advance(self, data: StepData, t0: float) -> tuple[float, float, float]:
-        """Solve the assembled QP, apply the first increment (or the fallback); set ``_info``."""
-        du, status, iterations, active = self._solve(data)
+    def _advance(self, data: StepData, t0: float, constrained: bool = False) -> tuple[float, float, float]:
+        """Solve the assembled QP, apply the first increment (or the fallback); set ``_info``.
+
+        ``constrained``: the compiled step found the unconstrained optimum infeasible; straight to DAQP.
+        """
+        du, status, iterations, active = self._daqp(data[2], data[3]) if constrained else self._solve(data)
         if du is None:
             self.qp_infeasible_steps += 1
             u0, u1, u2 = self._fallback(self.fast._qp_data(data)).tolist()

@@ -36,8 +36,8 @@ _HEADER = 24
 
 def _step(euler: np.ndarray, omega: np.ndarray, fc: np.ndarray, ic: np.ndarray, roll: float, pitch: float,
           yaw: float, rate: float, bo: float, thrust: float, u0: float, u1: float, u2: float, a0: float,
-          a1: float, a2: float) -> tuple[bool, float, float, float, float, float, float]:  # fmt: skip
-    """One row through ``row_inputs`` and ``condense_rows``: (feasible, u_prev, acting) after the step.
+          a1: float, a2: float) -> tuple[bool, bool, float, float, float, float, float, float]:  # fmt: skip
+    """One row through ``row_inputs`` and ``condense_rows``: (feasible, expm needed, u_prev, acting) after.
 
     ``fc`` the float constants (:data:`SCALAR_FIELDS`, then the arrays), ``ic`` the integer ones (a
     header of :data:`_HEADER` offsets and shapes, then the index arrays); see :class:`SingleStep`.
@@ -79,7 +79,7 @@ def _step(euler: np.ndarray, omega: np.ndarray, fc: np.ndarray, ic: np.ndarray, 
                                template, a_index, n, gather, ref_index, w_pat, w_val, int(fc[26]), btb,
                                c_pat, c_val, int(fc[27]), sol, worst, big, u_prev, acting, np.full(1, fc[19]),
                                lag, free)  # fmt: skip
-    return free[0], u_prev[0, 0], u_prev[0, 1], u_prev[0, 2], acting[0, 0], acting[0, 1], acting[0, 2]
+    return free[0], big[0], u_prev[0, 0], u_prev[0, 1], u_prev[0, 2], acting[0, 0], acting[0, 1], acting[0, 2]
 
 
 _step = _jit(_step)
@@ -97,11 +97,14 @@ class SingleStep:
     :meth:`__call__` takes the measured attitude and rates, the ramp reference, the thrust and the rotor
     sum; where the unconstrained optimum meets every constraint it applies the first move to the
     controller's ``u_prev`` (and ``acting``) and returns True; otherwise it changes nothing and returns
-    False.
+    False (:attr:`constrained` tells whether a constraint was violated).
     """
 
     def __init__(self, fast: FastQP, acting_alpha: float) -> None:
         self.fast = fast
+        self.constrained = False
+        """Whether the last call found the unconstrained optimum infeasible (not for want of expm): the
+        readable path then goes to DAQP without checking it again."""
         f = fast
         n = f.horizon
         top = f._ef_top.shape[0]
@@ -162,8 +165,25 @@ class SingleStep:
         f = self.fast
         u0, u1, u2 = f.u_prev
         a0, a1, a2 = f.acting
-        free, u0, u1, u2, a0, a1, a2 = _step(euler, omega, self._fc, self._ic, roll, pitch, yaw, yaw_rate,
-                                             big_omega, thrust, u0, u1, u2, a0, a1, a2)  # fmt: skip
+        free, big, u0, u1, u2, a0, a1, a2 = _step(
+            euler,
+            omega,
+            self._fc,
+            self._ic,
+            roll,
+            pitch,
+            yaw,
+            yaw_rate,
+            big_omega,
+            thrust,
+            u0,
+            u1,
+            u2,
+            a0,
+            a1,
+            a2,
+        )
+        self.constrained = not (free or big)
         if not free:
             return False
         f.u_prev = (u0, u1, u2)
