@@ -62,7 +62,9 @@ class Flights:
     def round(self) -> dict[str, Any]:
         """Fly each flight once: real-time factors, step times (us) split by active QP constraints."""
         out: dict[str, Any] = {}
+        cpu0 = time.process_time()
         res = rf.fly(self.helix_scn, CASCADE, 0, trajectory=self.helix)
+        out["helix_cpu_s"] = time.process_time() - cpu0  # the whole call's CPU time: robust to other load
         out["helix_rtf"] = float(res.metrics["realtime_factor"])
         out["helix_steps"] = _quantiles(res.log.step_time_s * 1e6)
         res = rf.fly(self.ridge_scn, CASCADE, 0, plan=self.ridge_plan, duration=self.ridge_s)

@@ -323,7 +323,11 @@ def step_parts() -> list[list[object]]:
         ("cascade step with the position loop (replay)", float(np.median(per_step[0::2])), 0.5),
         ("cascade step without it (replay)", float(np.median(per_step[1::2])), 0.5),
         ("  MPC readable: model, ZOH, condensed QP (_ramp)", best(lambda: mpc._ramp(*args)), 0),
-        ("  MPC readable: unconstrained solve + row check", best(lambda: mpc._unconstrained(data[2], data[3])), 0),
+        (
+            "  MPC readable: unconstrained solve + row check",
+            best(lambda: mpc._unconstrained(data[2], data[3])),
+            0,
+        ),
         *plant_rows[:1],
         ("  position loop (IT-ASMC + inversion)", best(lambda: ctrl._outer(0.0, state, rec[0][2])), 0.5),
         ("plant sub-step readable, RK4 (step_floats)", best(lambda: quad.step_floats(x, w, 0.005, terms)), 0),
@@ -409,6 +413,10 @@ def speed_section(base: str, rounds: int, helix_s: float, ridge_s: float) -> dic
     head = runs["head"]
     daqp_h = med("head", "daqp_us")
     figures["helix RTF ratio this tree / base, paired (target >= 2.5)"] = round(paired("helix_rtf"), 2)
+    # CPU time: what other processes take from the wall clock is not in it
+    figures["helix CPU time of the rf.fly call, base / this tree (paired)"] = round(
+        1.0 / paired("helix_cpu_s"), 2
+    )
     figures["control step / bare DAQP, active constraints: median, p99"] = [
         round(med("head", "sidestep_active", 0) / daqp_h, 2),
         round(med("head", "sidestep_active", 1) / daqp_h, 2),
@@ -424,13 +432,16 @@ def speed_section(base: str, rounds: int, helix_s: float, ridge_s: float) -> dic
     )
     paths = path_rounds(rounds, helix_s)
     slow = float(np.median(paths["readable plant and MPC"]))
-    path_rows = [[k, round(float(np.median(v)), 1), round(float(np.median(v)) / slow, 2)] for k, v in paths.items()]
+    path_rows = [
+        [k, round(float(np.median(v)), 1), round(float(np.median(v)) / slow, 2)] for k, v in paths.items()
+    ]
     figures["load_1min"] = round(os.getloadavg()[0], 2)  # fmt: skip
     what = (
         f"The single flight's speed, this tree against commit {base} (its src exported into a temporary "
         f"directory), {rounds} interleaved rounds of the same flights in two worker processes; medians over "
         "rounds (and of each round's ratio, its two flights back to back). RTF: simulated s / wall s of "
-        "the closed loop (rf.fly's realtime_factor). Step times: "
+        "the closed loop (rf.fly's realtime_factor); the helix's CPU time (the whole rf.fly call, "
+        "process_time: what other processes take is not in it) paired the same way. Step times: "
         "ctrl.step as the simulator logs it, on the agile climb split by whether the attitude QP had "
         "active constraints (DAQP called), as ratios to the median cold daqp.solve of the same QPs timed "
         "in the same run. What each compiled path buys: the helix flown on this tree with the plant and "
