@@ -275,20 +275,27 @@ def test_random_mission_is_the_campaign_flight():
     assert [r.name for r in env.world.radars] == [r["name"] for r in d["radars"]]
 
 
-@pytest.mark.parametrize(("shield", "scanning"), [(False, False), (True, True)])
-def test_native_vector_env_equals_sync_vector_env_with_autoreset(shield, scanning):
-    """RadarAvoidVectorEnv (plants in lockstep) against SyncVectorEnv, step by step, autoresets included.
+@pytest.mark.parametrize(
+    ("shield", "scanning", "action"),
+    [(False, False, "acceleration"), (True, True, "acceleration"), (False, False, "attitude")],
+)
+def test_native_vector_env_equals_sync_vector_env_with_autoreset(shield, scanning, action):
+    """RadarAvoidVectorEnv (plants and cascades in lockstep) against SyncVectorEnv, step by step.
 
-    Without a scanning radar the native env evaluates every vehicle's looks at once (one world).
+    Autoresets included. Without a scanning radar the native env evaluates every vehicle's looks at once
+    (one world).
     """
     scn = _scenario(popup=True, disturbance=True, scanning=scanning)
-    kw = {"scenario": scn, "shield": shield, "time_limit_s": 2.5}  # 125-step episodes
+    kw = {"scenario": scn, "shield": shield, "time_limit_s": 2.5, "action": action}  # 125-step episodes
     n = 3
     sync = gym.vector.SyncVectorEnv([lambda: envs.RadarAvoidEnv(**kw) for _ in range(n)])
     native = envs.RadarAvoidVectorEnv(n, **kw)
-    actions = np.random.default_rng(2).uniform(-0.6, 0.6, (200, n, 3)).astype(np.float32)
-    actions[:, 1] = [0.2, -0.3, -20.0]  # the second vehicle dives (the least lift): terrain at ~2.4 s
+    width = 3 if action == "acceleration" else 4
+    actions = np.random.default_rng(2).uniform(-0.6, 0.6, (200, n, width)).astype(np.float32)
+    # the second vehicle dives (the least lift): terrain at ~2.4 s (the least thrust: ~2 s)
+    actions[:, 1] = [0.2, -0.3, -20.0] if action == "acceleration" else [-1.0, 0.0, 0.0, 0.0]
     statuses = set()
+    lockstep = 0
     try:
         (oa, ia), (ob, ib) = sync.reset(seed=7), native.reset(seed=7)
         assert np.array_equal(oa, ob) and np.array_equal(ia["p_seen"], ib["p_seen"])
@@ -302,6 +309,12 @@ def test_native_vector_env_equals_sync_vector_env_with_autoreset(shield, scannin
             assert np.array_equal(ta, tb) and np.array_equal(ua, ub)
             np.testing.assert_allclose(ib["cost"], ia["cost"], rtol=0, atol=1e-9)
             np.testing.assert_allclose(ib["p_seen"], ia["p_seen"], rtol=0, atol=1e-9)
+            assert ("shield" in ia) == ("shield" in ib) and ("shield" in ia or not shield or ends)
+            if "shield" in ia:
+                sa, sb = ia["shield"], ib["shield"]
+                assert np.array_equal(sa["active"], sb["active"])
+                np.testing.assert_allclose(sb["correction"], sa["correction"], rtol=0, atol=1e-9)
+            lockstep += native._cascade is not None  # the cascades stepped as one array cascade
             ends += int(ta.sum() + ua.sum())
             if "status" in ib:
                 statuses.update(ib["status"][ib["_status"]].tolist())
@@ -309,6 +322,7 @@ def test_native_vector_env_equals_sync_vector_env_with_autoreset(shield, scannin
         # without the shield the diver ends on the terrain and resets while the others fly on; the shield's
         # clearance barrier holds it up
         assert statuses == ({"time_limit"} if shield else {"terrain", "time_limit"})
+        assert lockstep >= len(actions) - 2  # all but the steps at which every vehicle resets
     finally:
         sync.close()
         native.close()
@@ -354,3 +368,76 @@ def test_planned_policy_flies_the_campaign_flight():
     prefix = flight_detection(u.world, flown.t[:k], flown.pos[:k], flown.euler[:k], flown.dt).probabilities[0]
     assert 0.1 < stats.p_seen == pytest.approx(prefix, abs=1e-9)
     assert stats.p_seen <= res.metrics["detection_probability"] + 1e-9
+
+
+@pytest.mark.parametrize("n_radars", [0, 2, 4, 7])
+def test_observation_fill_equals_build(n_radars):
+    """The compiled fill (radars picked in it) against build with the slots of a stable argsort."""
+    from radarfly.envs import observation as ob
+
+    rng = np.random.default_rng(n_radars)
+    layout = ob.ObservationLayout(n_radars, 5, 25.0)
+    k = 6
+    for trial in range(20):
+        state = rng.normal(size=12) * [300, 300, 50, 5, 5, 2, 0.3, 0.3, 3, 1, 1, 1]
+        ground = rng.uniform(0.0, 80.0, 26)
+        goal, centre, half = rng.uniform(0, 900, 3), np.array([500.0, 500.0, 100.0]), np.array([500.0] * 3)
+        dist = rng.uniform(10.0, 400.0, k)
+        dist[rng.random(k) < 0.3] = np.inf  # radars not yet on
+        if trial % 4 == 0:
+            dist[1] = dist[3]  # a tie: the lower index first
+        antenna, vel = rng.uniform(0, 1000, (k, 3)), rng.normal(size=(k, 2))
+        radius, pd, sees = rng.uniform(50, 250, k), rng.random(k), rng.random(k) < 0.5
+        got = np.zeros(layout.size, np.float32)
+        args = (state, ground, goal, centre, half, 1000.0, dist, antenna, vel, radius, pd, sees)
+        ob.fill(got, n_radars, *args)
+        order = np.argsort(dist, kind="stable")[:n_radars]
+        order = order[np.isfinite(dist[order])]
+        slots = ob.RadarSlots(antenna[order], vel[order], radius[order], pd[order], sees[order])
+        want = ob.build(
+            layout, np.full(layout.size, 7.0, np.float32), pos=state[0:3], vel=state[3:6],
+            euler=state[6:9], omega=state[9:12], ground=ground, goal=goal, centre=centre, half=half,
+            length=1000.0, radars=slots,
+        )  # fmt: skip
+        assert got.tobytes() == want.tobytes()
+
+
+def test_compiled_plant_flies_the_single_plant():
+    """The env's compiled one-row plant against Quadrotor.step_lists: the same episode to roundoff."""
+    from radarfly.sim import batch_kernel
+
+    if not batch_kernel.AVAILABLE:
+        pytest.skip("the compiled plant needs numba (fast extra)")
+    scn = _scenario(popup=True, disturbance=True)
+    actions = np.random.default_rng(5).uniform(-0.5, 0.5, (150, 3)).astype(np.float32)
+    runs = []
+    for compiled in (True, False):
+        env = envs.RadarAvoidEnv(scn, shield=True)
+        env.compiled_plant = compiled
+        runs.append(_fly(env, actions, seed=11))
+        assert (env._plant is not None) == compiled
+    assert len(runs[0]) == len(runs[1]) == 151
+    for a, b in zip(*runs, strict=True):
+        np.testing.assert_allclose(a[0], b[0], rtol=0, atol=1e-6)  # float32 observations
+        assert a[1] == pytest.approx(b[1], abs=1e-9) and a[4]["p_seen"] == pytest.approx(
+            b[4]["p_seen"], abs=1e-9
+        )
+
+
+def test_compiled_hills_equal_the_terrain_bit_for_bit():
+    from radarfly.envs.ground import ground_of
+    from radarfly.runtime.jit import AVAILABLE
+
+    scn = rf.load_scenario("scenarios/ridge.toml")
+    world = rf.World.from_scenario(scn)
+    xy = np.random.default_rng(3).uniform(-200.0, 1200.0, (5000, 2))
+    height = ground_of(scn.terrain, world.terrain, xy[:10])
+    assert (height is not None) == AVAILABLE
+    if height is not None:
+        assert height(xy).tobytes() == world.terrain.height(xy[:, 0], xy[:, 1]).tobytes()
+        env = envs.RadarAvoidEnv(scn)
+        env.reset(seed=0)
+        assert env._height is not None
+    assert (
+        ground_of(_scenario().terrain, rf.World.from_scenario(_scenario()).terrain, xy[:10]) is None
+    )  # flat

@@ -20,8 +20,11 @@ import numpy as np
 
 from radarfly.control.cascade import LpvMpcItasmc
 from radarfly.envs import observation
+from radarfly.envs.ground import ground_of
 from radarfly.errors import PlanningError, ScenarioError
 from radarfly.interfaces import Reference
+from radarfly.sim import batch_kernel
+from radarfly.sim.batch import BatchPlant
 from radarfly.vehicle import ExternalInput, Quadrotor, QuadState
 from radarfly.world.flight_detection import DetectionTracker, combine_step
 from radarfly.world.threats import antenna_at
@@ -41,6 +44,8 @@ TIME_LIMIT_FACTOR = 3.0
 TIME_LIMIT_SLACK_S = 20.0
 #: Random missions: draws of the mission generator tried before giving up (a draw whose plan fails).
 MISSION_TRIES = 20
+#: Inner steps of the yaw reference sampled at once (one ``sample_many`` call, read step by step).
+YAW_BLOCK = 256
 ACTIONS = ("acceleration", "attitude")
 _ZERO3 = np.zeros(3)
 _NO_INPUT = ExternalInput()
@@ -61,10 +66,12 @@ class RewardWeights:
 
 
 class SampledReference(Protocol):
-    """What :attr:`RadarAvoidEnv.yaw_reference` is read for."""
+    """What :attr:`RadarAvoidEnv.yaw_reference` is read for: its yaw and yaw rate at the inner steps."""
 
-    def sample(self, t: float) -> Reference:
-        """The reference at ``t`` (s)."""
+    def sample_many(
+        self, ts: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(pos, vel, acc, yaw, yaw_rate)`` at the times ``ts`` (s), element by element."""
         ...
 
 
@@ -85,6 +92,12 @@ class _Cascade(LpvMpcItasmc):
             self.command_acceleration(t, state, self.v_cmd)
         else:
             self._thrust, self._phi_r, self._theta_r = self.attitude_cmd
+
+
+def _distance(a: np.ndarray, b: np.ndarray) -> float:
+    """``|a - b|`` of two points (3,), m."""
+    x, y, z = (a - b).tolist()
+    return math.sqrt(x * x + y * y + z * z)
 
 
 def _euler_rates(euler: np.ndarray, pqr: np.ndarray) -> np.ndarray:
@@ -126,6 +139,10 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
     """
 
     metadata: dict[str, Any] = {"render_modes": []}
+    compiled_plant: bool = batch_kernel.AVAILABLE
+    """Integrate the plant by the compiled lockstep plant of one row (:class:`~radarfly.sim.batch.
+    BatchPlant`, equal to the single plant to roundoff) where numba is installed and the vehicle has no
+    input delay; else by :meth:`Quadrotor.step_lists`."""
 
     def __init__(
         self,
@@ -158,6 +175,8 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         self.weights = reward or RewardWeights()
         self.layout = observation.ObservationLayout(int(n_radars), int(grid), float(grid_spacing))
         self._offsets = self.layout.grid_offsets()
+        gx, gy = self._offsets
+        self._under = np.column_stack([np.r_[0.0, gx], np.r_[0.0, gy]])  # the estimate, then the grid
         self.campaign_spec: Any = None
         if scenario is None:
             from radarfly.campaign import CampaignSpec
@@ -259,9 +278,13 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
             limit = min(TIME_LIMIT_FACTOR * straight + TIME_LIMIT_SLACK_S, float(scn.sim.max_time_s))
         self.max_steps = max(1, int(round(limit / self.step_dt)))
         self.terrain = world.terrain
+        probe = np.array([start[:2], goal[:2], self.centre[:2], b[:2, 0], b[:2, 1]])
+        self._height = ground_of(scn.terrain, world.terrain, probe)  # the compiled hills, or None
         self.tracker = DetectionTracker(world, self.dt)
         self._antennas = np.array([r.antenna for r in world.radars], dtype=float).reshape(-1, 3)
         self._radii = np.array([r.coverage_radius for r in world.radars], dtype=float)
+        self._radar_vel = np.zeros((len(self._radii), 2))
+        self._moving = [j for j, r in enumerate(world.radars) if r.is_moving]
 
     # ---- gymnasium -------------------------------------------------------------------------------------
 
@@ -275,6 +298,14 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         state = QuadState(pos=self.start.copy(), euler=np.array([0.0, 0.0, self.yaw0]))
         self.x = state.as_vector().tolist()
         self.state = state
+        self._plant: BatchPlant | None = None
+        self._w_row = np.zeros((1, 4))
+        if self.compiled_plant and self.fifo is None:
+            start = QuadState(pos=state.pos, euler=state.euler, motor_speeds=None if self.motors is None
+                              else np.asarray(self.motors, dtype=float))  # fmt: skip
+            self._plant = BatchPlant(
+                [self.plant_params], scn.sim.integrator, [start], self.n_sub, self.h, [self.disturbance]
+            )
         self.meas = self.disturbance.measure(state) if self.disturbance is not None else state
         self.ctrl.reset()
         self.ctrl.v_cmd = (0.0, 0.0, 0.0)
@@ -284,6 +315,7 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         #: A reference whose yaw and yaw rate the inner steps fly instead of the held yaw (acceleration
         #: mode; ``sample(t)`` as a trajectory's): PlannedPolicy's, so the yaw is rf.fly's. None after reset.
         self.yaw_reference: SampledReference | None = None
+        self._yaw_block: tuple[SampledReference, int, list[float], list[float]] | None = None
         # (t, measured state) fed to each inner step of the last step (PlannedPolicy's replanner polls)
         self.inner_inputs: list[tuple[float, QuadState]] = []
         self.steps = 0
@@ -292,7 +324,7 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         step_pd = self.tracker.extend(self.start[None, :], state.euler[None, :])
         cost = combine_step(step_pd)
         self.cost_sum += cost
-        self.distance = float(np.linalg.norm(self.goal - self.start))
+        self.distance = _distance(self.goal, self.start)
         info = {"cost": cost, "p_seen": self.tracker.probability, "t": 0.0, "distance_to_goal": self.distance}
         if self.mission_index is not None:
             info["mission"] = self.mission_index
@@ -303,8 +335,8 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         if a.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
         if self.action_mode == "acceleration":  # not clipped: the inversion limits tilt and lift
-            v = a * self.acc_scale
-            self.ctrl.v_cmd = (float(v[0]), float(v[1]), float(v[2]))
+            v0, v1, v2 = (a * self.acc_scale).tolist()
+            self.ctrl.v_cmd = (v0, v1, v2)
             return
         a = np.clip(a, -1.0, 1.0)
         lim = self.ctrl.limits
@@ -347,15 +379,43 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         """The cascade's motor speeds (rad/s) for the next inner step, from the measured state."""
         t = self.k * self.dt
         self.inner_inputs.append((t, self.meas))
-        yaw, rate = self._yaw, self._yaw_rate
-        if self.yaw_reference is not None and self.action_mode == "acceleration":
-            r = self.yaw_reference.sample(t)
-            yaw, rate = r.yaw, r.yaw_rate
+        yaw, rate = self.inner_reference()
         ref = Reference(self.meas.pos, _ZERO3, _ZERO3, yaw, rate)
         return self.ctrl.step(t, self.meas, ref).motor_speeds.tolist()  # type: ignore[no-any-return]
 
+    def inner_reference(self) -> tuple[float, float]:
+        """The yaw (rad) and yaw rate (rad/s) the next inner step flies."""
+        if self.yaw_reference is not None and self.action_mode == "acceleration":
+            return self._reference_yaw()
+        return self._yaw, self._yaw_rate
+
+    def _reference_yaw(self) -> tuple[float, float]:
+        """:attr:`yaw_reference`'s yaw and yaw rate at the next inner step (sampled :data:`YAW_BLOCK` ahead).
+
+        The times are ``k dt`` as the step's own, and ``sample_many`` is element by element, so the values
+        are those of sampling each time alone.
+        """
+        ref, k, block = self.yaw_reference, self.k, self._yaw_block
+        assert ref is not None
+        if block is None or block[0] is not ref or not 0 <= k - block[1] < len(block[2]):
+            _, _, _, yaw, rate = ref.sample_many(self.dt * np.arange(k, k + YAW_BLOCK))
+            block = self._yaw_block = (ref, k, yaw.tolist(), rate.tolist())
+        i = k - block[1]
+        return block[2][i], block[3][i]
+
     def fly(self, w: list[float]) -> None:
         """Hold ``w`` over one inner period on this environment's own plant, then :meth:`flown`."""
+        plant = self._plant
+        if plant is not None:
+            self._w_row[0] = w
+            if plant.compiled:  # no numpy warnings in the compiled loop
+                plant.advance(self._w_row)
+            else:
+                with np.errstate(all="ignore"):  # a failure goes non-finite: flown() ends the episode
+                    plant.advance(self._w_row)
+            m = plant.motors
+            self.flown(plant.x[0].tolist(), None if m is None else m[0].tolist())
+            return
         quad, h, fifo, x, motors = self.quad, self.h, self.fifo, self.x, self.motors
         ext_fn = self.disturbance.external if self.disturbance is not None else None
         t = self.k * self.dt
@@ -391,14 +451,10 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def ground_points(self, samples: np.ndarray) -> np.ndarray:
         """The (x, y) points (n, 2) of the step's terrain evaluation: ``samples``, the estimate, the grid."""
-        gx, gy = self._offsets
-        pos, head = self.meas.pos, len(samples)
-        xy = np.empty((head + 1 + len(gx), 2))
+        head = len(samples)
+        xy = np.empty((head + len(self._under), 2))
         xy[:head] = samples[:, :2]
-        xy[head:, 0] = pos[0]
-        xy[head:, 1] = pos[1]
-        xy[head + 1 :, 0] += gx
-        xy[head + 1 :, 1] += gy
+        np.add(self._under, self.meas.pos[:2], out=xy[head:])
         return xy
 
     def finish_step(
@@ -418,16 +474,15 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         m = len(samples)
         # one terrain evaluation: under the new samples, under the vehicle's estimate, at the grid points
         if heights is None:
-            xy = self.ground_points(samples)
-            heights = np.asarray(self.terrain.height(xy[:, 0], xy[:, 1]), dtype=float)
+            heights = self.heights_at(self.ground_points(samples))
         cost = combine_step(self.tracker.extend(samples, eulers, heights[:m], looks)) if m else 0.0
         self.cost_sum += cost
         ground = heights[m:]
-        d_now = float(np.linalg.norm(self.goal - pos))
+        d_now = _distance(self.goal, pos)
         w = self.weights
         reward = w.progress * (self.distance - d_now) - w.time * self.step_dt
         self.distance = d_now
-        status = failed or self._status(pos, float(heights[m - 1]) if m else -math.inf)
+        status = failed or self._status(pos, float(heights[m - 1]) if m else -math.inf, d_now)
         terminated = bool(status)
         if status == "goal":
             reward += w.goal
@@ -470,11 +525,17 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         xy[head:, 1] = pos[1]
         xy[head + 1 :, 0] += gx
         xy[head + 1 :, 1] += gy
+        return self.heights_at(xy)
+
+    def heights_at(self, xy: np.ndarray) -> np.ndarray:
+        """The terrain height (n,) at the points ``xy`` (n, 2), m (the compiled hills where they apply)."""
+        if self._height is not None:
+            return self._height(xy)
         return np.asarray(self.terrain.height(xy[:, 0], xy[:, 1]), dtype=float)
 
-    def _status(self, pos: np.ndarray, ground: float) -> str:
-        """Why the episode ends after this step ('' if it goes on)."""
-        if float(np.linalg.norm(self.goal - pos)) <= self.goal_tolerance:
+    def _status(self, pos: np.ndarray, ground: float, distance: float) -> str:
+        """Why the episode ends after this step ('' if it goes on); ``distance``: to the goal, m."""
+        if distance <= self.goal_tolerance:
             return "goal"
         if pos[2] <= ground:
             return "terrain"
@@ -491,19 +552,26 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         if ground is None:
             ground = self._ground(m.pos)
         tr = self.tracker
+        antenna, vel = self._antennas, self._radar_vel
+        if self._moving:  # where the moving radars are now, and their ground velocities
+            antenna, vel = antenna.copy(), vel.copy()
+            t = np.array(self.k * self.dt)
+            for j in self._moving:
+                radar = self.world.radars[j]
+                antenna[j] = antenna_at(self.world, radar, t)
+                vel[j] = radar.velocity_at(t, self.bounds[:2])
+        if observation.COMPILED:
+            observation.fill(
+                self._obs, self.layout.n_radars, m.as_vector(), ground, self.goal, self.centre, self.half,
+                self.length, tr.distance_now, antenna, vel, self._radii, tr.pd_now, tr.sees_now,
+            )  # fmt: skip
+            return self._obs.copy()
         slots = None
         if self.layout.n_radars:
             order = np.argsort(tr.distance_now, kind="stable")[: self.layout.n_radars]
             order = order[np.isfinite(tr.distance_now[order])]  # a radar not yet on is absent
-            antenna, vel = self._antennas[order], np.zeros((len(order), 2))
-            t = np.array(self.k * self.dt)
-            for r, j in enumerate(order.tolist()):
-                radar = self.world.radars[j]
-                if radar.is_moving:
-                    antenna[r] = antenna_at(self.world, radar, t)
-                    vel[r] = radar.velocity_at(t, self.bounds[:2])
             slots = observation.RadarSlots(
-                antenna, vel, self._radii[order], tr.pd_now[order], tr.sees_now[order]
+                antenna[order], vel[order], self._radii[order], tr.pd_now[order], tr.sees_now[order]
             )
         observation.build(
             self.layout,
