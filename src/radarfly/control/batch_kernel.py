@@ -8,9 +8,11 @@ False and :func:`radarfly.control.batch.thrust_and_attitude_batch` uses its nump
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
+from radarfly.control.mpc import batch_kernel as mpc_kernel
 from radarfly.control.position import invert_acceleration
 from radarfly.runtime.jit import AVAILABLE
 from radarfly.runtime.jit import jit as _jit
@@ -263,6 +265,131 @@ def _itasmc(
             k_gain[i, ax] = k_min if ki < k_min else (k_max if ki > k_max else ki)
 
 
+def _invert_rows(v: np.ndarray, x: np.ndarray, lim: np.ndarray, att: np.ndarray, freeze: np.ndarray) -> None:
+    """:func:`_rows` on ``v`` (B, 3) with the measured yaw ``x[:, 8]``: ``(U1, phi, theta)`` into ``att``.
+
+    The anti-windup flags of the baselines (no CBF filter) into ``freeze`` (B, 3): ``(lim_h, lim_h,
+    lim_v)``.
+    """
+    for i in range(v.shape[0]):
+        u1, phi, theta, limited_h, limited_v = _invert(
+            v[i, 0], v[i, 1], v[i, 2], x[i, 8], lim[i, 0], lim[i, 1], lim[i, 2], lim[i, 3], lim[i, 4],
+            lim[i, 5], lim[i, 6],
+        )  # fmt: skip
+        att[i, 0], att[i, 1], att[i, 2] = u1, phi, theta
+        freeze[i, 0], freeze[i, 1], freeze[i, 2] = limited_h, limited_h, limited_v
+
+
+def _pid_step(
+    k: int, divisor: int, x: np.ndarray, rpos: np.ndarray, rvel: np.ndarray, racc: np.ndarray,
+    ryaw: np.ndarray, rrate: np.ndarray, pem: np.ndarray, pos_k: np.ndarray, zpos: np.ndarray,
+    freeze: np.ndarray, pos_int_max: np.ndarray, dt_o: float, lim: np.ndarray, held: np.ndarray,
+    v: np.ndarray, att_k: np.ndarray, sw: np.ndarray, inertia: np.ndarray, att_int_max: np.ndarray,
+    zatt: np.ndarray, dt: float, mix: np.ndarray, xf: np.ndarray, att: np.ndarray, moments: np.ndarray,
+    speeds: np.ndarray,
+) -> None:  # fmt: skip
+    """One step ``k >= 1`` of ``BatchPID.step_arrays`` without CBF filters (its compiled path, in place).
+
+    The position loop on every ``divisor``-th step (the law, the inversion, the anti-windup flags and the
+    held ``(U1, phi, theta, yaw)`` references in ``held``), then the attitude loop and the mixer into
+    ``moments``, ``speeds``; ``att`` (B, 3) is scratch.
+    """
+    pi, two_pi = math.pi, 2.0 * math.pi
+    if k % divisor == 0:
+        pid_outer(x, rpos, rvel, racc, pem, pos_k, zpos, freeze, pos_int_max, dt_o, v)
+        invert_rows(v, x, lim, att, freeze)
+        for i in range(x.shape[0]):
+            yaw = x[i, 8]
+            held[i, 0], held[i, 1], held[i, 2] = att[i, 0], att[i, 1], att[i, 2]
+            held[i, 3] = yaw + ((ryaw[i] - yaw + pi) % two_pi - pi)
+    pid_inner(x, held, rrate, att_k, sw, inertia, att_int_max, zatt, dt, mix, xf, moments, speeds)
+
+
+def _lqr_step(
+    x: np.ndarray, rpos: np.ndarray, rvel: np.ndarray, racc: np.ndarray, ryaw: np.ndarray, rrate: np.ndarray,
+    pem: np.ndarray, kx: np.ndarray, ky: np.ndarray, kz: np.ndarray, kyaw: np.ndarray, int_max: np.ndarray,
+    g: np.ndarray, mass: np.ndarray, hover: np.ndarray, acting: np.ndarray, z: np.ndarray,
+    freeze: np.ndarray, integral: bool, lag: bool, alpha: np.ndarray, dt: float, lim: np.ndarray,
+    mix: np.ndarray, xf: np.ndarray, v: np.ndarray, att: np.ndarray, moments: np.ndarray, yaw_r: np.ndarray,
+    speeds: np.ndarray,
+) -> None:  # fmt: skip
+    """One step of ``BatchLQR.step_arrays`` without CBF filters (its compiled path, in place).
+
+    ``att`` (B, 3) receives ``(U1, phi, theta)``, ``yaw_r`` the yaw references; ``v`` is scratch.
+    """
+    lqr_law(x, rpos, rvel, racc, pem, kx, ky, kz, int_max, g, mass, hover, acting, z, freeze, integral, lag,
+            dt, v)  # fmt: skip
+    invert_rows(v, x, lim, att, freeze)
+    lqr_moments(x, att, ryaw, rrate, kx, ky, kyaw, acting, alpha, lag, mix, xf, moments, yaw_r, speeds)
+
+
+def _cascade_step(
+    k: int, divisor: int, x: np.ndarray, rpos: np.ndarray, rvel: np.ndarray, racc: np.ndarray,
+    ryaw: np.ndarray, rrate: np.ndarray, pem: np.ndarray, g_table: np.ndarray, z: np.ndarray,
+    k_gain: np.ndarray, freeze: np.ndarray, outer_dt: np.ndarray, lim: np.ndarray, thrust: np.ndarray,
+    ref_att: np.ndarray, lead: tuple[Any, ...], big_omega: np.ndarray, mt: np.ndarray, has_motors: bool,
+    mixer: tuple[np.ndarray, np.ndarray, np.ndarray], mpc: tuple[Any, ...], work: tuple[np.ndarray, ...],
+    u1: np.ndarray, yaw_r: np.ndarray, speeds: np.ndarray,
+) -> bool:  # fmt: skip
+    """One step ``k >= 1`` of ``BatchCascade.step_arrays`` (IT-ASMC, no filter, no delay), in place.
+
+    Returns False, with the batch's state partly advanced, where some row's unconstrained MPC optimum
+    violates a constraint (or needs expm): that step belongs to the step-by-step path, whose caller
+    restores the state first. ``lead``: the thrust lead's (on, alpha, beta, lo, hi, acting); ``mt`` (4, B):
+    the plant's rotor speeds (``has_motors``: the motors lag); ``mixer``: the attitude-priority mixer's
+    rows, lo, hi; ``mpc``: :func:`radarfly.control.mpc.batch_kernel.row_inputs`' and
+    :func:`~radarfly.control.mpc.batch_kernel.condense_rows`' constants and state (``BatchAttitudeMPC``);
+    ``work``: scratch arrays.
+    """
+    pi, two_pi = math.pi, 2.0 * math.pi
+    v, att, eul, om, ref, bo, u1_mixed = work
+    nb = x.shape[0]
+    if k % divisor == 0:
+        itasmc(x, rpos, rvel, racc, pem, g_table, z, k_gain, True, freeze, outer_dt, v)
+        invert_rows(v, x, lim, att, freeze)
+        for i in range(nb):
+            thrust[i], ref_att[i, 0], ref_att[i, 1] = att[i, 0], att[i, 1], att[i, 2]
+    lead_on, lead_alpha, lead_beta, lead_lo, lead_hi, lead_acting = lead
+    for i in range(nb):
+        u = thrust[i]
+        if lead_on:
+            cmd = (u - lead_beta[i] * lead_acting[i]) / (1.0 - lead_beta[i])
+            u = lead_lo[i] if cmd < lead_lo[i] else (lead_hi[i] if cmd > lead_hi[i] else cmd)
+        u1[i] = u
+        yaw = x[i, 8]
+        yaw_r[i] = yaw + ((ryaw[i] - yaw + pi) % two_pi - pi)
+        bo[i] = big_omega[i]
+        if has_motors and not math.isnan(mt[0, i]):
+            bo[i] = mt[0, i] - mt[1, i] + mt[2, i] - mt[3, i]
+        for a in range(3):
+            eul[i, a], om[i, a] = x[i, 6 + a], x[i, 9 + a]
+        ref[i, 0], ref[i, 1], ref[i, 2], ref[i, 3] = ref_att[i, 0], ref_att[i, 1], yaw_r[i], rrate[i]
+    (motor_set, motors, consts, times, exact, trim, lag, dt, zoh, norm_limit, limits, series, template,
+     a_index, n, gather, ref_index, w_pat, w_val, n_w, btb, c_pat, c_val, n_check, u_prev, acting, alpha, m,
+     b_r, x0, y_ref, target, tail, sol, worst, big, free) = mpc  # fmt: skip
+    mpc_kernel.row_inputs(
+        eul, om, ref, bo, acting, u_prev, u1, motor_set, motors, consts, times, exact, trim, lag, m, b_r, x0,
+        y_ref, target, tail,
+    )  # fmt: skip
+    for i in range(nb):
+        big[i] = False
+    mpc_kernel.condense_rows(
+        m, b_r, x0, y_ref, target, tail, dt, zoh, norm_limit, limits, series, template, a_index, n, gather,
+        ref_index, w_pat, w_val, n_w, btb, c_pat, c_val, n_check, sol, worst, big, u_prev, acting, alpha, lag,
+        free,
+    )  # fmt: skip
+    for i in range(nb):
+        if not free[i]:
+            return False
+    rows, lo, hi = mixer
+    priority(u1, u_prev, rows, lo, hi, speeds, u1_mixed)
+    for i in range(nb):
+        if lead_on:
+            lead_acting[i] = u1_mixed[i] + (lead_acting[i] - u1_mixed[i]) * lead_alpha[i]
+        big_omega[i] = speeds[i, 0] - speeds[i, 1] + speeds[i, 2] - speeds[i, 3]
+    return True
+
+
 _invert = _jit(invert_acceleration)  # the single flight's inversion, compiled
 rows_thrust_and_attitude = _jit(_rows)
 _clip = _jit(_clip)
@@ -272,8 +399,12 @@ pid_outer = _jit(_pid_outer)
 pid_inner = _jit(_pid_inner)
 priority = _jit(_priority)
 itasmc = _jit(_itasmc)
+invert_rows = _jit(_invert_rows)
+pid_step = _jit(_pid_step)
+lqr_step = _jit(_lqr_step)
+cascade_step = _jit(_cascade_step)
 
 __all__ = [
-    "AVAILABLE", "itasmc", "lqr_law", "lqr_moments", "pid_inner", "pid_outer", "priority",
-    "rows_thrust_and_attitude",
+    "AVAILABLE", "cascade_step", "invert_rows", "itasmc", "lqr_law", "lqr_moments", "lqr_step", "pid_inner",
+    "pid_outer", "pid_step", "priority", "rows_thrust_and_attitude",
 ]  # fmt: skip

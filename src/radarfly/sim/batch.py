@@ -37,7 +37,7 @@ from radarfly.control.batch import BatchOutput, batched_controller
 from radarfly.control.batch_cascade import batched_cascade
 from radarfly.errors import FlightError
 from radarfly.interfaces import Controller, TrajectoryLike
-from radarfly.sim import batch_kernel
+from radarfly.sim import batch_fused, batch_kernel
 from radarfly.sim.batch_inputs import StepInputs
 from radarfly.sim.batch_plant import BatchPlant, derivative_batch, motor_terms_batch
 from radarfly.sim.flightlog import FlightLog, FlightResult
@@ -458,7 +458,6 @@ def _array_guards(
     return stopped
 
 
-
 def _batch_plant(flights: list[_Flight]) -> BatchPlant:
     """The array plant of one batch (its flights share integrator, sub-steps and sub-step length)."""
     f0 = flights[0]
@@ -470,6 +469,7 @@ def _batch_plant(flights: list[_Flight]) -> BatchPlant:
         f0.h,
         [f.spec.disturbance for f in flights],
     )
+
 
 def _fly_arrays(flights: list[_Flight], batched: Any) -> None:
     """Fly one batch with an array controller: every step of every flight as array operations."""
@@ -504,8 +504,14 @@ def _fly_arrays(flights: list[_Flight], batched: Any) -> None:
         rows, cols = [rows[i] for i in idx], cols[idx]
         bounds, std = (bounds[0][idx], bounds[1][idx]), std[idx]
 
+    n_max = max(f.n_alloc for f in flights)
+    fused = batch_fused.fusable(batched, inputs, len(layouts) == 1, replanning)
+    terrain = any(f.terrain is not None for f in flights)
+    fuse_at, backoff = 1, 1  # the first step a compiled run may start at; its back-off after a QP step
+    k = -1
     with np.errstate(all="ignore"):
-        for k in range(max(f.n_alloc for f in flights)):
+        while k + 1 < n_max:
+            k += 1
             t = k * dt
             if k >= next_end:  # some flight's reference ends at this step
                 ended = [i for i, f in enumerate(rows) if k >= f.feed.n_steps]  # type: ignore[union-attr]
@@ -515,6 +521,26 @@ def _fly_arrays(flights: list[_Flight], batched: Any) -> None:
                 next_end = min((f.feed.n_steps for f in rows), default=0)  # type: ignore[union-attr]
             if not rows:
                 break
+            if fused and k >= fuse_at and batch_fused.ready(batched):  # steps k .. k_end - 1 compiled
+                k_end = min(n_max, next_end, inputs.table_end(k), rec.k0 + _CHUNK)
+                if terrain:  # the terrain's guard runs here, in Python, every TERRAIN_CHECK_EVERY steps
+                    k_end = min(k_end, k + (-k) % TERRAIN_CHECK_EVERY + 1)
+                done, undone = batch_fused.run(
+                    k, k_end, batched, plant, inputs, rec, cols, std, noisy, bounds
+                )
+                if undone:  # a step that needs a QP: the step-by-step path for a while
+                    backoff = 1 if done > backoff else min(2 * backoff, 64)
+                    fuse_at = k + done + backoff
+                if done:
+                    k += done - 1
+                    if k - rec.k0 == _CHUNK - 1:
+                        rec.flush()
+                    stopped = _array_guards(rows, plant.x, k, k * dt + dt, bounds)
+                    if stopped:
+                        keep([i for i in range(len(rows)) if i not in set(stopped)])
+                        if not rows:
+                            break
+                    continue
             x = plant.x
             if n_draws:
                 z = inputs.step_draws(k)

@@ -136,6 +136,12 @@ class StepInputs:
             self._groups_key = True
         return self._groups
 
+    def table_end(self, k: int) -> int:
+        """The first step past the tables that hold step ``k`` (filled now if ``k`` starts a chunk)."""
+        if k >= self.k0 + CHUNK:
+            self._fill(k)
+        return self.k0 + CHUNK
+
     def step_draws(self, k: int) -> np.ndarray:
         """The normal draws of step ``k`` (B, n_draws)."""
         if k >= self.k0 + CHUNK:

@@ -81,7 +81,7 @@ def _advance_rows(
     cmd = np.empty(4)
     ext = np.empty(9)
     k1, k2, k3, k4 = np.empty(12), np.empty(12), np.empty(12), np.empty(12)
-    xs = np.empty((12, 1))
+    xs, x0 = np.empty((12, 1)), np.empty((12, 1))
     h2 = 0.5 * h
     for j in range(n_sub):
         for gi in range(gusty.shape[0]):
@@ -124,7 +124,8 @@ def _advance_rows(
                 for a in range(12):
                     xt[a, i] = xs[a, 0] + h * k1[a]
                 continue
-            x0 = xs.copy()
+            for a in range(12):
+                x0[a, 0] = xs[a, 0]
             _derivative(x0, 0, u1, u2, u3, u4, bo, c[:, i : i + 1], ext, k1)
             for a in range(12):
                 xs[a, 0] = x0[a, 0] + h2 * k1[a]

@@ -52,7 +52,7 @@ def _rows(
     f = np.empty(n_du)
     w_row = np.empty(n_check)
     x = np.empty(9)
-    top_t = np.empty((cols, n_w))  # top transposed: the products for H read it by rows
+    acc9 = np.empty(9)
     for i in range(nb):
         sq = 0.0
         for e in range(9):
@@ -88,12 +88,15 @@ def _rows(
                     pw[k_pow + k, 3 * r + c] = acc
         sk = order if zoh else 0
         a[:] = template.ravel()
-        for r in range(n_ser):
+        for r in range(n_ser):  # each entry's sum over k in order; the nine entries side by side
             for e in range(9):
-                acc = 0.0
-                for k in range(2 * k_pow):
-                    acc += series[sk, r, k] * pw[k, e]
-                a[a_index[9 * r + e]] = acc
+                acc9[e] = 0.0
+            for k in range(2 * k_pow):
+                sv = series[sk, r, k]
+                for e in range(9):
+                    acc9[e] += sv * pw[k, e]
+            for e in range(9):
+                a[a_index[9 * r + e]] = acc9[e]
         a2 = a.reshape(n_aug, n_aug)
         # Z_0 = [B~, x~0], Z_k = A~^k Z_0 into the buffer
         for r in range(n_aug):
@@ -102,12 +105,16 @@ def _rows(
             buf[4 * r + 3] = x0[i, r]
         for k in range(1, n + 1):  # Z_k = A~ Z_(k-1) (the powers of A~ are not needed)
             base, prev = k * n_aug * 4, (k - 1) * n_aug * 4
-            for r in range(n_aug):
-                for c in range(4):
-                    acc = 0.0
-                    for q in range(n_aug):
-                        acc += a2[r, q] * buf[prev + 4 * q + c]
-                    buf[base + 4 * r + c] = acc
+            for r in range(n_aug):  # each sum over q in order; the four columns side by side
+                z0 = z1 = z2 = z3 = 0.0
+                for q in range(n_aug):
+                    av, o = a2[r, q], prev + 4 * q
+                    z0 += av * buf[o]
+                    z1 += av * buf[o + 1]
+                    z2 += av * buf[o + 2]
+                    z3 += av * buf[o + 3]
+                o = base + 4 * r
+                buf[o], buf[o + 1], buf[o + 2], buf[o + 3] = z0, z1, z2, z3
         for r in range(rows):
             for c in range(cols):
                 g[r, c] = buf[gather[r, c]]
@@ -121,20 +128,17 @@ def _rows(
             r, q, wv = w_pat[j, 0], w_pat[j, 1], w_val[i, j]
             for c in range(cols):
                 top[r, c] += wv * g[q, c]
-        for q in range(n_w):
-            for c in range(cols):
-                top_t[c, q] = top[q, c]
-        for r in range(n_du):
+        for r in range(n_du):  # each sum over q in order (from R's entry); a row's entries side by side
             for c in range(r, n_du):
-                acc = btb[i, r, c]
-                for q in range(n_w):
-                    acc += top_t[r, q] * top_t[c, q]
-                h[r, c] = acc
-                h[c, r] = acc
-            acc = 0.0
+                h[r, c] = btb[i, r, c]
+            f[r] = 0.0
             for q in range(n_w):
-                acc += top_t[r, q] * top_t[n_du, q]
-            f[r] = acc
+                tq = top[q, r]
+                for c in range(r, n_du):
+                    h[r, c] += tq * top[q, c]
+                f[r] += tq * top[q, n_du]
+            for c in range(r + 1, n_du):
+                h[c, r] = h[r, c]
         # Cholesky H = L L' in place (lower triangle), then L L' s = f
         ok = True
         for c in range(n_du):
@@ -146,11 +150,12 @@ def _rows(
                 break
             d = math.sqrt(d)
             h[c, c] = d
+            for q in range(c):  # each entry's sum over q in order; the column's entries side by side
+                hcq = h[c, q]
+                for r in range(c + 1, n_du):
+                    h[r, c] -= h[r, q] * hcq
             for r in range(c + 1, n_du):
-                acc = h[r, c]
-                for q in range(c):
-                    acc -= h[r, q] * h[c, q]
-                h[r, c] = acc / d
+                h[r, c] = h[r, c] / d
         if not ok:
             sol[i, :] = np.nan
             worst[i] = np.nan
