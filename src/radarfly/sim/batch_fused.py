@@ -1,15 +1,18 @@
-"""Runs of many lockstep steps in one compiled call (numba): the closed loop of PID and LQR batches.
+"""Runs of many lockstep steps in one compiled call (numba): the closed loop of PID, LQR and cascade.
 
 The step-by-step loop of :func:`radarfly.sim.batch._fly_arrays` is the specification. Where nothing in a
-step needs Python (the array PID or LQR without CBF filters, pre-sampled references, every flight's
+step needs Python (the array PID, LQR or cascade without CBF filters or input delay, every flight's
 normal draws laid out alike, no replanner), :func:`run` flies the steps ``k .. k_end - 1`` in one call of
 a compiled loop: per step each flight's measurement noise, the controller's compiled step
-(:func:`radarfly.control.batch_kernel.pid_step`, :func:`~radarfly.control.batch_kernel.lqr_step`), the
-row of the log buffer, the plant's control period (:func:`radarfly.sim.batch_kernel.advance_rows`) and the
-guards' screen (:func:`radarfly.sim.batch_kernel.suspects`), the same kernels with the same arrays, so the
-flights are those of the step-by-step loop to the bit. A run ends early after a step at which a row is
-suspect; the caller then applies the guards of that last step (their messages, the terrain) in Python.
-The step time logged for a flight in a run is the run's wall time over its steps and flights.
+(:func:`radarfly.control.batch_kernel.pid_step`, :func:`~radarfly.control.batch_kernel.lqr_step`,
+:func:`~radarfly.control.batch_kernel.cascade_step`), the row of the log buffer, the plant's control
+period (:func:`radarfly.sim.batch_kernel.advance_rows`) and the guards' screen
+(:func:`radarfly.sim.batch_kernel.suspects`), the same kernels with the same arrays, so the flights are
+those of the step-by-step loop to the bit. A run ends early after a step at which a row is suspect; the
+caller then applies the guards of that last step (their messages, the terrain) in Python. A cascade step
+at which some row's MPC needs its QP (or expm) is undone, from a copy of the state taken before it, and
+the run ends before it: the step-by-step loop flies it. The step time logged for a flight in a run is
+the run's wall time over its steps and flights.
 """
 
 from __future__ import annotations
@@ -211,10 +214,10 @@ run_cascade = _jit(_run_cascade)
 def fusable(batched: object, inputs: StepInputs, uniform_draws: bool, replanning: bool) -> bool:
     """Whether the batch's steps can run compiled (module docstring).
 
-    PID, LQR or the cascade (IT-ASMC, no input delay) with compiled steps, no CBF filter, pre-sampled
-    references, every flight's draws laid out alike and no replanner.
+    PID, LQR or the cascade (IT-ASMC, no input delay) with compiled steps, no CBF filter, every flight's
+    draws laid out alike and no replanner.
     """
-    if not AVAILABLE or replanning or not uniform_draws or not bool(inputs.pre.all()):
+    if not AVAILABLE or replanning or not uniform_draws:
         return False
     if isinstance(batched, BatchCascade):
         c = batched
@@ -312,6 +315,7 @@ def run(
         raise RuntimeError(f"the batch's controller stepped {batched._k} times before step {k}")
     _owned(batched)
     inputs.step_draws(k)  # the tables of step k (filled if k starts a chunk)
+    inputs.sample_ahead(k, k_end, batched.dt)  # references sampled per step: the run's steps at once
     j_in, j_log = k - inputs.k0, k - rec.k0
     m = k_end - k
     g = plant.gusts

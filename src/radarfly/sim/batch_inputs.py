@@ -117,11 +117,21 @@ class StepInputs:
             self._fill(k)
         j = k - self.k0
         if not self.pre.all():
-            for feed, idx in self._sampled_groups():  # one sample per reference object
-                ref: Reference = feed.at(k, t)
-                self.pos[j, idx], self.vel[j, idx], self.acc[j, idx] = ref.pos, ref.vel, ref.acc
-                self.yaw[j, idx], self.rate[j, idx] = float(ref.yaw), float(ref.yaw_rate)
+            self._sample(j, k, t)
         return self.pos[j], self.vel[j], self.acc[j], self.yaw[j], self.rate[j]
+
+    def sample_ahead(self, k: int, k_end: int, dt: float) -> None:
+        """The sampled references of steps ``k .. k_end - 1`` (times ``k dt``) into the current tables."""
+        if not self.pre.all():
+            for kk in range(k, k_end):
+                self._sample(kk - self.k0, kk, kk * dt)
+
+    def _sample(self, j: int, k: int, t: float) -> None:
+        """Row ``j`` of the tables for the references sampled per step: one sample per reference object."""
+        for feed, idx in self._sampled_groups():
+            ref: Reference = feed.at(k, t)
+            self.pos[j, idx], self.vel[j, idx], self.acc[j, idx] = ref.pos, ref.vel, ref.acc
+            self.yaw[j, idx], self.rate[j, idx] = float(ref.yaw), float(ref.yaw_rate)
 
     def _sampled_groups(self) -> list[tuple[_ReferenceFeed, np.ndarray | slice]]:
         """The rows sampled per step, grouped by reference object: (a feed of the group, its rows)."""
