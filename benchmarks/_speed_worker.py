@@ -17,6 +17,7 @@ import daqp
 import numpy as np
 
 import radarfly as rf
+from _disturbed import ALL_ON
 from radarfly.control import make_controller
 from radarfly.experiments.agile import AGILE_CLIMB_SHARE, AGILE_SIDESTEP_M, ClimbSidestep
 from radarfly.scenario import DisturbanceConfig
@@ -24,20 +25,6 @@ from radarfly.sim import simulate
 from radarfly.sim.references import Helix
 from radarfly.vehicle import VehicleParams
 
-#: Every disturbance on (the batch benchmark's set): wind through drag, gusts, force, mismatch, noise.
-ALL_ON = {
-    "wind": [2.0, 0.5, 0.0],
-    "drag": [0.2, 0.2, 0.3],
-    "gust_std": 0.5,
-    "gust_tau": 0.7,
-    "force": [0.1, 0.0, -0.05],
-    "mass_scale": 1.1,
-    "inertia_scale": 0.9,
-    "noise_pos_std": 0.01,
-    "noise_vel_std": 0.02,
-    "noise_att_std": 0.002,
-    "noise_rate_std": 0.01,
-}
 CASCADE = "lpv-mpc-itasmc"
 
 

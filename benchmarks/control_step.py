@@ -241,7 +241,7 @@ def step_parts() -> list[list[object]]:
     from radarfly.vehicle import Quadrotor
 
     sys.path.insert(0, str(ROOT / "benchmarks"))
-    from _speed_worker import ALL_ON
+    from _disturbed import ALL_ON
 
     params = VehicleParams()
     ctrl = make_controller("lpv-mpc-itasmc", params)

@@ -29,22 +29,9 @@ from radarfly.sim.disturbance import DisturbanceModel
 from radarfly.sim.loop import _ReferenceFeed
 from radarfly.sim.references import Helix
 from radarfly.vehicle import ExternalInput, Quadrotor, QuadState, VehicleParams
+from tests.disturbances import ALL_ON
 
 ROOT = Path(__file__).resolve().parents[1]
-#: Every disturbance on: wind, gusts, drag, a force, a mismatched plant, noise on every measured state.
-ALL_ON = {
-    "wind": [2.0, 0.5, 0.0],
-    "drag": [0.2, 0.2, 0.3],
-    "gust_std": 0.5,
-    "gust_tau": 0.7,
-    "force": [0.1, 0.0, -0.05],
-    "mass_scale": 1.1,
-    "inertia_scale": 0.9,
-    "noise_pos_std": 0.01,
-    "noise_vel_std": 0.02,
-    "noise_att_std": 0.002,
-    "noise_rate_std": 0.01,
-}
 COLUMNS = (
     "t", "pos", "vel", "euler", "omega", "ref_pos", "ref_vel", "ref_yaw", "euler_ref", "thrust", "moments",
     "motor_speeds", "cbf_active", "cbf_slack", "exposure", "detected", "radar_margin", "terrain_clearance",

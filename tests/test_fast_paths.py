@@ -26,19 +26,10 @@ from radarfly.vehicle import (
 )
 from radarfly.vehicle.plant import rk4_reference
 from radarfly.world.terrain import _Hills
+from tests.disturbances import ALL_ON as DISTURBANCES
 
 #: Every disturbance on, one noise level zero (its components must pass through unchanged, as in numpy).
-ALL_ON = DisturbanceConfig(
-    wind=[2.0, 0.5, 0.0],
-    drag=[0.2, 0.2, 0.3],
-    gust_std=0.5,
-    gust_tau=0.7,
-    force=[0.1, 0.0, -0.05],
-    noise_pos_std=0.01,
-    noise_vel_std=0.02,
-    noise_att_std=0.0,
-    noise_rate_std=0.01,
-)
+ALL_ON = DisturbanceConfig(**{**DISTURBANCES, "mass_scale": 1.0, "inertia_scale": 1.0, "noise_att_std": 0.0})
 
 
 def _random_case(
