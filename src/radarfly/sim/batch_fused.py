@@ -18,7 +18,7 @@ the run's wall time over its steps and flights.
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -31,12 +31,29 @@ from radarfly.runtime.jit import jit as _jit
 from radarfly.sim import batch_kernel as plant_kernel
 
 if TYPE_CHECKING:
-    from radarfly.sim.batch import _ArrayLog
     from radarfly.sim.batch_inputs import StepInputs
     from radarfly.sim.batch_plant import BatchPlant
 
 #: The array controllers whose steps run compiled here.
 Batched = BatchPID | BatchLQR | BatchCascade
+
+
+class LogBuffers(Protocol):
+    """The lockstep's log buffers (``radarfly.sim.batch._ArrayLog``): (chunk, flights, ...) arrays."""
+
+    k0: int
+    x: np.ndarray
+    rpos: np.ndarray
+    rvel: np.ndarray
+    ryaw: np.ndarray
+    u1: np.ndarray
+    m: np.ndarray
+    w: np.ndarray
+    er: np.ndarray
+    active: np.ndarray
+    slack: np.ndarray
+    st: np.ndarray
+    n: np.ndarray
 
 
 def _measure(
@@ -162,7 +179,7 @@ def _run_cascade(
 ) -> tuple[int, int, bool]:  # fmt: skip
     """Steps ``k0 .. k0 + m - 1`` of a cascade batch; (steps flown, the delay line's head, undone).
 
-    A step at which some row's MPC needs its QP (or expm) is undone (the state as before it) and the run
+    A step at which some row's MPC needs its QP (or expm) is undone (its state restored) and the run
     ends there: that step is flown by the step-by-step path.
     """
     nb = xt.shape[1]
@@ -269,11 +286,11 @@ def _controller(batched: Batched) -> tuple[tuple[Any, ...], Any]:
         )  # fmt: skip
         return args, run_pid
     q = batched
-    args = (
+    lqr_args: tuple[Any, ...] = (
         q.pem, q.kx, q.ky, q.kz, q.kyaw, q.int_max, q.g, q.mass, q.hover, q.acting, q.z, q.freeze, q.integral,
         q.lag, np.ascontiguousarray(q.alpha[:, 0]), q.dt, lim, mix, xf,
     )  # fmt: skip
-    return args, run_lqr
+    return lqr_args, run_lqr
 
 
 _STATE = {
@@ -298,7 +315,7 @@ def run(
     batched: Batched,
     plant: BatchPlant,
     inputs: StepInputs,
-    rec: _ArrayLog,
+    rec: LogBuffers,
     cols: np.ndarray,
     std: np.ndarray,
     noisy: bool,
@@ -346,4 +363,4 @@ def run(
     return int(done), bool(undone)
 
 
-__all__ = ["fusable", "ready", "run", "run_cascade", "run_lqr", "run_pid"]
+__all__ = ["LogBuffers", "fusable", "ready", "run", "run_cascade", "run_lqr", "run_pid"]
