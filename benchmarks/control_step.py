@@ -350,7 +350,7 @@ def path_rounds(rounds: int, helix_s: float) -> dict[str, list[float]]:
     from radarfly.sim.disturbance import DisturbanceModel
 
     sys.path.insert(0, str(ROOT / "benchmarks"))
-    from _speed_worker import ALL_ON
+    from _disturbed import ALL_ON
 
     params = VehicleParams()
     helix = Helix(duration=helix_s)
