@@ -236,7 +236,7 @@ def fusable(batched: object, inputs: StepInputs, uniform_draws: bool, replanning
     """
     if not AVAILABLE or replanning or not uniform_draws:
         return False
-    if isinstance(batched, BatchCascade):
+    if type(batched) is BatchCascade:  # exactly: a subclass may step otherwise
         c = batched
         return c.filters is None and c.compiled and c.itasmc and not c.delay_on and c.mpc.compiled
     if type(batched) not in (BatchPID, BatchLQR):
