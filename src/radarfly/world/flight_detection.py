@@ -42,6 +42,7 @@ from radarfly.world.horizon_stack import HorizonStack
 from radarfly.world.looks import look_model
 from radarfly.world.step_looks import StepLooks, step_looks
 from radarfly.world.threats import antenna_at
+from radarfly.world.tracker_kernel import extend_continuous
 
 if TYPE_CHECKING:
     from radarfly.interfaces import SampledTrajectoryLike
@@ -256,6 +257,9 @@ class DetectionTracker:
         if self._antennas is not None and all(h is not None and not h.lowering for h in horizons):
             self._stack = HorizonStack(horizons)  # every radar's line of sight in one gather
         self._fast = step_looks(world, self.models, self.vehicle)
+        self.compiled = bool(self._all_continuous and self._fast is not None and self._fast.compiled_pd)
+        """Whether :meth:`extend` runs as one compiled loop (:mod:`radarfly.world.tracker_kernel`): every
+        radar continuous and :class:`StepLooks` compiled for all; False takes the array path."""
         k = len(self.radars)
         self.t = np.zeros(capacity)
         self.pos = np.zeros((capacity, 3))
@@ -370,11 +374,19 @@ class DetectionTracker:
         n1 = n0 + m
         if n1 > len(self.t):
             self._grow(n1)
-        self.t[n0:n1] = self.dt * np.arange(n0, n1)
-        self.pos[n0:n1] = pos
-        self.euler[n0:n1] = euler
-        self.n = n1
         k = len(self.radars)
+        fast = self._fast
+        take_compiled = ground is not None or not self.world.terrain_masking  # the kernel needs the ground
+        if self.compiled and evaluated is None and m and take_compiled:
+            step = self._extend_compiled(pos, euler, ground, n0)
+            self.n = n1
+            if step is not None:
+                return step
+        else:
+            self.t[n0:n1] = self.dt * np.arange(n0, n1)
+            self.pos[n0:n1] = pos
+            self.euler[n0:n1] = euler
+            self.n = n1
         step = np.zeros(k)
         if not k or not m:
             return step
@@ -398,7 +410,6 @@ class DetectionTracker:
         all_ok = bool(ok.all())
         safe = p if all_ok else np.where(ok[:, None], p, self.world.bounds[:, 0])
         tt = self.t[idx]
-        fast = self._fast
         if evaluated is not None and self._all_continuous and all_ok:
             d, counted, pd = evaluated
         elif fast is not None and all_ok:  # every radar at once (radarfly.world.step_looks)
@@ -429,20 +440,51 @@ class DetectionTracker:
                 step[j] = float(-np.expm1(np.sum(miss)))
         return step
 
-    def _logs(self) -> np.ndarray:
-        with np.errstate(divide="ignore"):
-            cont = np.log1p(-self._max_pd)
-        return np.where(self._continuous, cont, self._log_miss)
+    def _extend_compiled(
+        self, pos: np.ndarray, euler: np.ndarray, ground: np.ndarray | None, n0: int
+    ) -> np.ndarray | None:
+        """:meth:`extend`'s samples appended and their looks taken by the compiled loop.
+
+        None if a sample is not finite (nothing evaluated: the array path takes the call).
+        """
+        fast = self._fast
+        assert fast is not None
+        m, k = len(pos), len(self.radars)
+        g = np.zeros(m) if ground is None else np.ascontiguousarray(ground, dtype=float).reshape(m)
+        d, pd = np.empty((m, k)), np.empty((m, k))
+        counted = np.empty((m, k), dtype=np.bool_)
+        step = np.empty(k)
+        ok = extend_continuous(
+            np.ascontiguousarray(pos), np.ascontiguousarray(euler), g, n0, self.dt, self.t, self.pos,
+            self.euler, fast._radar_table, fast.timed, fast.masking, fast._horizon_table, fast._slopes,
+            fast.antennas, fast._aspect, fast._look_table, fast._knots, fast._slope, d, counted, pd,
+            self._max_pd, step,
+        )  # fmt: skip
+        if not ok:
+            return None
+        self.pd_now, self.sees_now, self.distance_now = pd[-1], counted[-1], d[-1]
+        return step
+
+    def _logs(self) -> list[float]:
+        """Each radar's log P(not seen) so far: ``log(1 - max Pd)`` continuous, the looks' sum scanning."""
+        cont = self._continuous.tolist()
+        return [
+            _log1m(p) if c else lm
+            for p, c, lm in zip(self._max_pd.tolist(), cont, self._log_miss.tolist(), strict=True)
+        ]
 
     @property
     def probability(self) -> float:
         """P(seen at least once by any radar) over the samples so far (the metric's combination)."""
-        return float(-np.expm1(float(np.sum(self._logs())))) + 0.0
+        total = 0.0
+        for v in self._logs():  # in order from 0.0: np.sum's own order for fewer than 8 radars
+            total += v
+        return -math.expm1(total) + 0.0
 
     @property
     def per_radar(self) -> list[float]:
         """P(seen at least once) by each radar so far, scenario order."""
-        return [float(-np.expm1(v)) + 0.0 for v in self._logs()]
+        return [-math.expm1(v) + 0.0 for v in self._logs()]
 
     def track(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The samples so far: ``t`` (n,), ``pos`` and ``euler`` (n, 3) (copies)."""
@@ -450,10 +492,22 @@ class DetectionTracker:
         return self.t[:n].copy(), self.pos[:n].copy(), self.euler[:n].copy()
 
 
+def _log1m(p: float) -> float:
+    """``log(1 - p)`` as numpy's ``log1p(-p)``: -inf at 1, nan above (where ``math.log1p`` raises)."""
+    if p >= 1.0:
+        return -math.inf if p == 1.0 else math.nan
+    return math.log1p(-p)
+
+
 def combine_step(step_pd: np.ndarray) -> float:
-    """The per-step detection cost: the looks' Pd of one step combined over radars, ``1 - prod(1 - Pd)``."""
-    with np.errstate(divide="ignore"):
-        return float(-np.expm1(float(np.sum(np.log1p(-np.asarray(step_pd, dtype=float)))))) + 0.0
+    """The per-step detection cost: the looks' Pd of one step combined over radars, ``1 - prod(1 - Pd)``.
+
+    In the log domain (``-expm1(sum log1p(-Pd))``), on Python floats: a step has a handful of radars.
+    """
+    total = 0.0
+    for p in np.asarray(step_pd, dtype=float).ravel().tolist():
+        total += _log1m(p)
+    return -math.expm1(total) + 0.0
 
 
 def reference_euler(acc: np.ndarray, yaw: np.ndarray, g: float = 9.81) -> np.ndarray:
