@@ -438,6 +438,12 @@ def test_compiled_hills_equal_the_terrain_bit_for_bit():
         env = envs.RadarAvoidEnv(scn)
         env.reset(seed=0)
         assert env._height is not None
+        # a step's points at once (under 2 samples, then the estimate and its grid): the same bits
+        samples = np.column_stack([xy[:2], [50.0, 60.0]])
+        pos = np.array([*xy[2], 40.0])
+        stacked = np.vstack([samples[:, :2], env._under + pos[:2]])
+        expect = world.terrain.height(stacked[:, 0], stacked[:, 1])
+        assert height.at_step(samples, env._under, pos).tobytes() == expect.tobytes()
     assert (
         ground_of(_scenario().terrain, rf.World.from_scenario(_scenario()).terrain, xy[:10]) is None
     )  # flat

@@ -250,6 +250,7 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         self.n_inner = int(ctrl.outer_divisor)
         self.step_dt = self.dt * self.n_inner
         self.acc_scale = np.array([params.g * ctrl.limits.tan_tilt_max] * 2 + [ACC_VERTICAL_SCALE])
+        self._acc_scale: list[float] = self.acc_scale.tolist()
         start, goal = scn.start_goal_absolute()
         self.start, self.goal = start, goal
         self.goal_tolerance = float(scn.mission.goal_tolerance)
@@ -335,8 +336,9 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         if a.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
         if self.action_mode == "acceleration":  # not clipped: the inversion limits tilt and lift
-            v0, v1, v2 = (a * self.acc_scale).tolist()
-            self.ctrl.v_cmd = (v0, v1, v2)
+            a0, a1, a2 = a.tolist()
+            s0, s1, s2 = self._acc_scale
+            self.ctrl.v_cmd = (a0 * s0, a1 * s1, a2 * s2)
             return
         a = np.clip(a, -1.0, 1.0)
         lim = self.ctrl.limits
@@ -473,7 +475,9 @@ class RadarAvoidEnv(gym.Env[np.ndarray, np.ndarray]):
         samples, eulers = self.step_samples()
         m = len(samples)
         # one terrain evaluation: under the new samples, under the vehicle's estimate, at the grid points
-        if heights is None:
+        if heights is None and self._height is not None:  # the compiled hills at the step's points at once
+            heights = self._height.at_step(samples.reshape(-1, 3), self._under, self.meas.pos)
+        elif heights is None:
             heights = self.heights_at(self.ground_points(samples))
         cost = combine_step(self.tracker.extend(samples, eulers, heights[:m], looks)) if m else 0.0
         self.cost_sum += cost

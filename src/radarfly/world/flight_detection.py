@@ -476,8 +476,12 @@ class DetectionTracker:
     @property
     def probability(self) -> float:
         """P(seen at least once by any radar) over the samples so far (the metric's combination)."""
-        total = 0.0
-        for v in self._logs():  # in order from 0.0: np.sum's own order for fewer than 8 radars
+        total = 0.0  # summed in order from 0.0: np.sum's own order for fewer than 8 radars
+        if self._all_continuous:  # each radar's largest Pd so far (the env reads this every step)
+            for p in self._max_pd.tolist():
+                total += math.log1p(-p) if p < 1.0 else _log1m(p)
+            return -math.expm1(total) + 0.0
+        for v in self._logs():
             total += v
         return -math.expm1(total) + 0.0
 
