@@ -45,24 +45,30 @@ RIDGE = ROOT / "scenarios" / "ridge.toml"
 RESULTS = ROOT / "benchmarks" / "results"
 
 
-def _steps_per_s(env, policy, steps: int, repeats: int) -> float:
-    """Median over ``repeats`` of env steps per second over the first ``steps`` steps of an episode."""
-    rates = []
+def _steps_per_s(env, policy, steps: int, repeats: int) -> tuple[float, float]:
+    """Medians over ``repeats`` of env steps per second over an episode's first ``steps``: wall, CPU time.
+
+    The CPU-time rate is the process's own time (``time.process_time``), the one less sensitive to other
+    load on a shared machine.
+    """
+    rates, cpu_rates = [], []
     for r in range(repeats):
         obs, info = env.reset(seed=r)
         policy.reset(obs, info)
-        wall = 0.0
+        wall = cpu = 0.0
         n = 0
         for _ in range(steps):
             a = policy(obs, info)
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             obs, _rew, term, trunc, info = env.step(a)
             wall += time.perf_counter() - t0
+            cpu += time.process_time() - c0
             n += 1
             if term or trunc:
                 break
         rates.append(n / wall)
-    return statistics.median(rates)
+        cpu_rates.append(n / cpu)
+    return statistics.median(rates), statistics.median(cpu_rates)
 
 
 class _Hover:
@@ -80,31 +86,35 @@ def speed(steps: int, repeats: int) -> dict:
     rows, figures = [], {}
     for shield in (False, True):
         env = envs.RadarAvoidEnv(scn, shield=shield)
-        rate = _steps_per_s(env, envs.PlannedPolicy(env), steps, repeats)
+        rate, cpu_rate = _steps_per_s(env, envs.PlannedPolicy(env), steps, repeats)
         label = "acceleration, shield" if shield else "acceleration, no shield"
-        rows.append([label, round(rate), 1500 if shield else 3000])
+        rows.append([label, round(rate), round(cpu_rate), 1500 if shield else 3000])
         figures["steps_per_s_shield" if shield else "steps_per_s"] = rate
+        figures["cpu_steps_per_s_shield" if shield else "cpu_steps_per_s"] = cpu_rate
     env = envs.RadarAvoidEnv(scn, action="attitude")
-    rate = _steps_per_s(env, _Hover(), steps, repeats)
-    rows.append(["attitude (hover)", round(rate), ""])
+    rate, cpu_rate = _steps_per_s(env, _Hover(), steps, repeats)
+    rows.append(["attitude (hover)", round(rate), round(cpu_rate), ""])
     figures["steps_per_s_attitude"] = rate
+    figures["cpu_steps_per_s_attitude"] = cpu_rate
     # the closed loop the environment steps, as rf.fly flies it: position-loop periods per second
     prep = pipeline.prepare_mission(scn, 0)
     for cbf in (False, True):
         p = prep.with_config({"cbf": {"enabled": cbf}})
         duration = steps * 0.02
         p = pipeline.PreparedMission(**{**p.__dict__, "duration": duration})
-        rates = []
+        rates, cpu_rates = [], []
         for _ in range(repeats):
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             res = pipeline.fly_prepared(p, "lpv-mpc-itasmc")
             rates.append(len(res.log.t) / 2 / (time.perf_counter() - t0))
-        rate = statistics.median(rates)
-        rows.append([f"rf.fly closed loop, CBF {'on' if cbf else 'off'}", round(rate), ""])
+            cpu_rates.append(len(res.log.t) / 2 / (time.process_time() - c0))
+        rate, cpu_rate = statistics.median(rates), statistics.median(cpu_rates)
+        rows.append([f"rf.fly closed loop, CBF {'on' if cbf else 'off'}", round(rate), round(cpu_rate), ""])
         figures["fly_periods_per_s_cbf" if cbf else "fly_periods_per_s"] = rate
     figures["ratio_env_to_fly"] = figures["steps_per_s"] / figures["fly_periods_per_s"]
     what = (
-        f"Env steps per second (median of {repeats} episodes, first {steps} steps, policy time excluded) on "
+        f"Env steps per second (median of {repeats} episodes, first {steps} steps, policy time excluded; "
+        "wall clock and the process's CPU time) on "
         "scenarios/ridge.toml, against rf.fly's closed loop on the same mission counted in position-loop "
         "periods (0.02 s) per second: the simulation the environment steps, without its observation and "
         "per-step detection cost."
@@ -113,7 +123,7 @@ def speed(steps: int, repeats: int) -> dict:
         "env-speed",
         "RadarAvoid-v0: steps per second",
         what,
-        tables=[table(["mode", "steps/s", "target"], rows)],
+        tables=[table(["mode", "steps/s", "steps/s (CPU time)", "target"], rows)],
         figures=figures,
     )
 
