@@ -23,7 +23,7 @@ def _popup_ridge() -> rf.Scenario:
 
 
 def _track(world: rf.World, m: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Points -5 to 120 m above the terrain (some seen, some masked, some out), farthest from a radar first."""
+    """Points -5 to 120 m above the terrain (seen, masked, out of reach), the farthest from a radar first."""
     rng = np.random.default_rng(seed)
     b = world.bounds
     xy = np.column_stack([rng.uniform(b[0, 0], b[0, 1], m), rng.uniform(b[1, 0], b[1, 1], m)])
