@@ -1,12 +1,16 @@
 """``radarfly tune`` one candidate at a time against its phases flown in lockstep, in the same run.
 
 For each controller: :func:`radarfly.tuning.optimise.tune` with ``batch=None`` (every flight alone, the
-specification) and with the default batch (each phase of the differential evolution evaluated in one
-lockstep by replaying the optimiser, :mod:`radarfly.tuning.replay`), the same seed and budget; the ratio is
-the one-by-one wall time over the batched one, and the two results are compared (best point, history).
+specification) and with the default batch (each phase of the differential evolution evaluated in lockstep
+rounds by replaying the optimiser, :mod:`radarfly.tuning.replay`), the same seed and budget; the ratio is
+the one-by-one time over the batched one, and the two results are compared (best point, history, costs).
+Wall and CPU (process) time are both reported: on a shared machine the CPU time is the steadier figure.
+The compiled lockstep kernels are loaded (numba's cache) before the timings, once per process; that load
+is reported as its own row, and the ratio with it counted in too.
 
-    python benchmarks/tune.py                               # --budget 48, every tunable controller
+    python benchmarks/tune.py                               # --budget 48, PID and LQR
     python benchmarks/tune.py --budget 16 --controllers pid
+    python benchmarks/tune.py --controllers pid lqr lpv-mpc-itasmc
 """
 
 from __future__ import annotations
@@ -20,21 +24,22 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _report import section, table, write_results  # noqa: E402
 from radarfly.tuning import replay as replay_module  # noqa: E402
+from radarfly.tuning.objective import TrainingSet, evaluate_many  # noqa: E402
 from radarfly.tuning.optimise import tune  # noqa: E402
-from radarfly.tuning.space import TUNABLE  # noqa: E402
+from radarfly.vehicle import VehicleParams  # noqa: E402
 
 
 def _counted_replay() -> list[int]:
-    """Count the lockstep batches (candidates per batch) of the next batched tune."""
+    """Count the lockstep rounds (candidates per round) of the next batched tune."""
     sizes: list[int] = []
     real = replay_module.replay
 
-    def counting(solve, evaluate_many, cost, phase, on_confirmed=None):  # type: ignore[no-untyped-def]
+    def counting(solve, evaluate_many, cost, phase, on_confirmed=None, **keywords):  # type: ignore[no-untyped-def]
         def many(keys):  # type: ignore[no-untyped-def]
             sizes.append(len(keys))
             return evaluate_many(keys)
 
-        return real(solve, many, cost, phase, on_confirmed)
+        return real(solve, many, cost, phase, on_confirmed, **keywords)
 
     import radarfly.tuning.optimise as optimise
 
@@ -42,49 +47,69 @@ def _counted_replay() -> list[int]:
     return sizes
 
 
+def _timed(fn):  # type: ignore[no-untyped-def]
+    w0, c0 = time.perf_counter(), time.process_time()
+    out = fn()
+    return out, time.perf_counter() - w0, time.process_time() - c0
+
+
+def _load_kernels(names: list[str]) -> tuple[float, float]:
+    """Fly each controller's untuned design once in lockstep on a short training set: the kernels' load."""
+    short = TrainingSet.quick(duration=0.2)
+    _, wall, cpu = _timed(lambda: [evaluate_many(n, [{}], VehicleParams(), short) for n in names])
+    return wall, cpu
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--budget", type=int, default=48)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--controllers", nargs="+", default=list(TUNABLE))
+    ap.add_argument("--controllers", nargs="+", default=["pid", "lqr"])
     args = ap.parse_args()
     load = os.getloadavg()[0]
+    kernels_wall, kernels_cpu = _load_kernels(args.controllers)
     rows, figures = [], {}
     for name in args.controllers:
-        t0 = time.perf_counter()
-        alone = tune(name, seed=args.seed, budget=args.budget, batch=None)
-        t1 = time.perf_counter()
+        alone, a_wall, a_cpu = _timed(lambda n=name: tune(n, seed=args.seed, budget=args.budget, batch=None))
         sizes = _counted_replay()
-        together = tune(name, seed=args.seed, budget=args.budget)
-        t2 = time.perf_counter()
+        together, t_wall, t_cpu = _timed(lambda n=name: tune(n, seed=args.seed, budget=args.budget))
         same_x = together.x == alone.x and [h[0] for h in together.history] == [h[0] for h in alone.history]
         worst = max(
             abs(b.cost - a.cost) / max(abs(a.cost), 1e-12)
             for (_, a), (_, b) in zip(alone.history, together.history, strict=True)
         )
-        ratio = (t1 - t0) / (t2 - t1)
+        ratio_wall, ratio_cpu = a_wall / t_wall, a_cpu / t_cpu
+        ratio_cold = a_cpu / (t_cpu + kernels_cpu)
         rows.append(
             [
                 name,
                 alone.evaluations,
-                round(t1 - t0, 1),
-                round(t2 - t1, 1),
-                round(ratio, 2),
+                round(a_wall, 1),
+                round(t_wall, 1),
+                round(ratio_wall, 2),
+                round(a_cpu, 1),
+                round(t_cpu, 2),
+                round(ratio_cpu, 2),
+                round(ratio_cold, 2),
                 len(sizes),
                 sum(sizes),
                 same_x,
                 f"{worst:.1e}",
             ]
         )
-        figures[f"{name} speed-up"] = round(ratio, 2)
+        figures[f"{name} speed-up (CPU)"] = round(ratio_cpu, 2)
+        figures[f"{name} speed-up (wall)"] = round(ratio_wall, 2)
         print(rows[-1], flush=True)
+    figures["kernel load, s (CPU)"] = round(kernels_cpu, 2)
     figures["load_1min"] = round(load, 2)
     what = (
         f"`radarfly tune --budget {args.budget} --seed {args.seed}` per controller: every candidate's four "
         "training flights one by one (`batch=None`) against each phase of the differential evolution "
-        "(the first population, each generation) flown in lockstep by replaying the optimiser, in the same "
-        "run; ratio = one-by-one wall time / batched wall time. 'lockstep calls' and 'candidates flown' "
-        "count the replay's batches and the candidates they flew (a wrong guess flies a few twice over); "
+        "(the first population, each generation) flown in lockstep rounds by replaying the optimiser, in "
+        "the same run; ratio = one-by-one time / batched time, wall and CPU. The compiled kernels are "
+        f"loaded once before the timings ({kernels_cpu:.2f} s CPU in this run); 'ratio with load' counts "
+        "that load in the batched CPU time. 'rounds' and 'candidates flown' count the lockstep batches and "
+        "the candidates they flew (the replay's guesses fly some that the one-by-one run never asks); "
         "'same result' compares the best point and the candidates' order, 'max rel cost diff' the costs."
     )
     sec = section(
@@ -98,8 +123,12 @@ def main() -> None:
                     "candidates",
                     "one by one, s",
                     "lockstep, s",
-                    "ratio",
-                    "lockstep calls",
+                    "ratio (wall)",
+                    "one by one, CPU s",
+                    "lockstep, CPU s",
+                    "ratio (CPU)",
+                    "ratio with load (CPU)",
+                    "rounds",
                     "candidates flown",
                     "same result",
                     "max rel cost diff",

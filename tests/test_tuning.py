@@ -130,7 +130,7 @@ def test_agile_recording_flies_the_controller_unchanged_and_reads_its_info() -> 
     assert math.isnan(fly_agile(("climb", ref, "pid", {}, params, 0.0)).qp_active)
 
 
-def test_replay_in_batches_returns_the_sequential_optimisers_own_run() -> None:
+def _rosen_replay(spread: int, limit: int | None = None):
     import scipy.optimize
 
     from radarfly.tuning.replay import replay
@@ -159,19 +159,68 @@ def test_replay_in_batches_returns_the_sequential_optimisers_own_run() -> None:
         return [rosen(x) for x in xs]
 
     order: list[tuple[float, ...]] = []
-    got, known = replay(solve, many, lambda v: v, 12, on_confirmed=lambda k, v: order.append(k))
+    got, known = replay(
+        solve, many, lambda v: v, 12, on_confirmed=lambda k, v: order.append(k), spread=spread, limit=limit
+    )
     assert got.x.tolist() == direct.x.tolist() and got.fun == direct.fun and got.nfev == direct.nfev
     assert order == list(dict.fromkeys(asked))  # confirmed in the order the one-by-one run asked them
     assert set(asked) <= set(known)
+    assert all(known[x] == rosen(x) for x in asked)
     # batched: the 12 members of the first population in one call, fewer calls than candidates
     assert batches[0] == 12 and len(batches) < len(set(asked))
+    return batches, len(set(asked))
 
 
-@pytest.mark.parametrize("controller", ["pid", "lpv-mpc-itasmc"])
-def test_tune_batched_gives_the_result_flown_one_by_one(controller: str) -> None:
+def test_replay_in_batches_returns_the_sequential_optimisers_own_run() -> None:
+    alone, distinct = _rosen_replay(0)
+    # the all-rejected guess alone flies only asked candidates until a guess proves wrong
+    assert sum(alone) >= distinct
+    # following the "accepted" outcome of the unknown trials too: the same run in fewer, larger batches
+    wide, _ = _rosen_replay(12)
+    assert len(wide) < len(alone) and max(wide) > 12
+    capped, _ = _rosen_replay(12, limit=16)
+    assert max(capped) <= 16 and len(capped) <= len(alone)
+
+
+def test_tabled_reference_samples_as_the_reference_step_by_step() -> None:
+    from radarfly.sim.references import Figure8, Helix, Step
+    from radarfly.tuning.objective import Tabled
+
+    ts = 0.01 * np.arange(700)  # past the end of each: the held last point
+    params = VehicleParams()
+    for ref in (Helix(duration=5.0), Figure8(duration=6.0), Step(step=(0.5, 0.5, 0.25), duration=4.0)):
+        tab = Tabled(ref)
+        pos, vel, acc, yaw, rate = tab.sample_many(ts)
+        for k in (0, 1, 99, 100, 101, 399, 400, 599, 600, 699):
+            r = ref.sample(float(ts[k]))
+            assert pos[k].tolist() == r.pos.tolist() and vel[k].tolist() == r.vel.tolist()
+            assert acc[k].tolist() == r.acc.tolist()
+            assert yaw[k] == float(r.yaw) and rate[k] == float(r.yaw_rate)
+        assert tab.sample_many(ts)[0] is pos  # computed once per time grid, shared
+        with pytest.raises(ValueError):
+            pos[0, 0] = 1.0  # read-only: no flight can change another's reference
+        assert tab.duration == ref.duration
+        start, own = tab.initial_state(params), ref.initial_state(params)
+        assert start.pos.tolist() == own.pos.tolist() and start.euler.tolist() == own.euler.tolist()
+
+
+@pytest.mark.parametrize("controller", ["pid", "lqr", "lpv-mpc-itasmc"])
+def test_tune_batched_gives_the_result_flown_one_by_one(controller: str, monkeypatch) -> None:
+    import radarfly.tuning.optimise as optimise
+
     training = TrainingSet.quick(duration=0.6)
     alone = tune(controller, seed=2, budget=24, training=training, batch=None)
+    calls: list[int] = []
+    lockstep = optimise.evaluate_many
+
+    def counted(name, tables, *args, **kwargs):  # type: ignore[no-untyped-def]
+        calls.append(len(tables))
+        return lockstep(name, tables, *args, **kwargs)
+
+    monkeypatch.setattr(optimise, "evaluate_many", counted)
     together = tune(controller, seed=2, budget=24, training=training)
+    # flown in lockstep batches (the cascade too: its array form), fewer batches than candidates
+    assert calls and len(calls) < together.evaluations and sum(calls) >= together.evaluations
     assert together.x == alone.x and together.evaluations == alone.evaluations
     assert [h[0] for h in together.history] == [h[0] for h in alone.history]
     for (_, a), (_, b) in zip(alone.history, together.history, strict=True):

@@ -169,7 +169,29 @@ def lqr_design(
     ez = math.exp(scipy.optimize.brentq(z_res, math.log(1e-6), math.log(1e3)))
     kz = _dlqr(azd, bzd, z_weights(ez), np.array([[1.0 / du1**2]]))[0]
 
-    # yaw channel: psi' = r, r' = U4/Izz
+    eyaw, kyaw = _yaw_channel(params, dt, w_yaw, tau)
+    return {
+        "kx": kx,
+        "ky": ky,
+        "kz": kz,
+        "kyaw": kyaw,
+        "e_pos": e_pos,
+        "e_att": e_att,
+        "e_z": ez,
+        "e_yaw": eyaw,
+        "poles_x": poles_x,
+        "converged": int(sol[2]) == 1,
+    }
+
+
+@functools.lru_cache(maxsize=16)
+def _yaw_channel(params: VehicleParams, dt: float, w_yaw: float, tau: float) -> tuple[float, np.ndarray]:
+    """The yaw channel's Bryson allowance and gain row: psi' = r, r' = U4/Izz (fitted to ``w_yaw``).
+
+    Its own cache: the channel depends on the yaw bandwidth alone, which the tuning's knobs leave as it is.
+    """
+    lo, hi = params.input_bounds()
+    lag = [tau] if tau > 0.0 else []
     ayaw = np.zeros((2 + len(lag), 2 + len(lag)))
     ayaw[0, 1] = 1.0
     ayaw, byaw = _lagged(ayaw, np.zeros((2 + len(lag), 1)), 1, 1.0 / params.Izz, tau)
@@ -186,18 +208,8 @@ def lqr_design(
 
     eyaw = math.exp(scipy.optimize.brentq(yaw_res, math.log(1e-8), math.log(1e3)))
     kyaw = _dlqr(ayd_, byd_, yaw_weights(eyaw), r4)[0]
-    return {
-        "kx": kx,
-        "ky": ky,
-        "kz": kz,
-        "kyaw": kyaw,
-        "e_pos": e_pos,
-        "e_att": e_att,
-        "e_z": ez,
-        "e_yaw": eyaw,
-        "poles_x": poles_x,
-        "converged": int(sol[2]) == 1,
-    }
+    kyaw.setflags(write=False)  # shared by every design of this yaw bandwidth
+    return eyaw, kyaw
 
 
 __all__ = ["POLE_FIT_TOLERANCE", "checked_lqr_design", "lqr_design", "zoh"]

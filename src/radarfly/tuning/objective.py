@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -32,10 +32,10 @@ from radarfly.campaign.compare import DISTURBED
 from radarfly.errors import ScenarioError
 from radarfly.sim.batch import DEFAULT_BATCH, FlightSpec
 from radarfly.sim.references import Figure8, Helix, Hover, Step
-from radarfly.vehicle import VehicleParams
+from radarfly.vehicle import QuadState, VehicleParams
 
 if TYPE_CHECKING:
-    from radarfly.interfaces import TrajectoryLike
+    from radarfly.interfaces import Reference, Samples, TrajectoryLike
     from radarfly.sim import FlightLog
     from radarfly.sim.disturbance import DisturbanceModel
     from radarfly.sim.flightlog import FlightResult
@@ -179,23 +179,109 @@ def noise_only(disturbance: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in disturbance.items() if k.startswith("noise")}
 
 
-def _flight_specs(
-    controller: str, table: dict[str, Any], params: VehicleParams, training: TrainingSet
-) -> list[FlightSpec]:
-    """The flights of one evaluation: every training reference disturbed, then the noise-only hover."""
-    from radarfly.control import make_controller
+@runtime_checkable
+class Started(Protocol):
+    """A reference with its own start state (the simulator's ``initial_state``)."""
 
+    def initial_state(self, params: VehicleParams) -> QuadState:
+        """The vehicle's state at the start of a flight of this reference."""
+        ...
+
+
+class Tabled:
+    """A reference sampled once at a flight's control steps, its table shared by every flight of it.
+
+    ``sample(t)`` and ``initial_state`` are the reference's own; ``sample_many(ts)`` stacks
+    ``sample(float(t))`` at each time, so a flight fed from the table (the simulator pre-samples a
+    :class:`~radarfly.interfaces.ManySamples`) sees the values it would sample step by step, bit for bit,
+    for a reference whose samples are a function of the time alone (the training references). The tables
+    are read-only and kept per time grid: the candidates of a tuning run share them.
+    """
+
+    def __init__(self, reference: TrajectoryLike) -> None:
+        self.reference = reference
+        self._tables: dict[bytes, Samples] = {}
+
+    @property
+    def duration(self) -> float:
+        """The reference's duration, s."""
+        return float(self.reference.duration)
+
+    def sample(self, t: float) -> Reference:
+        """The reference at ``t``."""
+        return self.reference.sample(t)
+
+    def initial_state(self, params: VehicleParams) -> QuadState:
+        """The reference's own start, else hovering at ``sample(0)`` (as the simulator starts a flight)."""
+        if isinstance(self.reference, Started):
+            return self.reference.initial_state(params)
+        r0 = self.reference.sample(0.0)
+        return QuadState(pos=np.array(r0.pos, float), euler=np.array([0.0, 0.0, float(r0.yaw)]))
+
+    def sample_many(self, ts: np.ndarray) -> Samples:
+        """The samples at the times ``ts`` (computed once per grid; read-only arrays)."""
+        key = np.asarray(ts, dtype=float).tobytes()
+        if key not in self._tables:
+            refs = [self.reference.sample(float(t)) for t in np.asarray(ts, dtype=float)]
+            cols = (
+                np.array([r.pos for r in refs], dtype=float).reshape(-1, 3),
+                np.array([r.vel for r in refs], dtype=float).reshape(-1, 3),
+                np.array([r.acc for r in refs], dtype=float).reshape(-1, 3),
+                np.array([float(r.yaw) for r in refs]),
+                np.array([float(r.yaw_rate) for r in refs]),
+            )
+            for col in cols:
+                col.setflags(write=False)
+            self._tables[key] = cols
+        return self._tables[key]
+
+
+def _flights(training: TrainingSet) -> tuple[list[TrajectoryLike], list[dict[str, Any]]]:
+    """The references and ``[disturbance]`` keys of an evaluation's flights (the hover last)."""
     refs = [ref for _label, ref in training.references] + [Hover(duration=training.hover_s)]
     keys = [training.disturbance] * len(training.references) + [noise_only(training.disturbance)]
+    return refs, keys
+
+
+#: The tabled references of the last training sets evaluated in lockstep: ``id -> (set, references)``
+#: (the set is kept, so its id stays its own).
+_TABLED: dict[int, tuple[TrainingSet, list[TrajectoryLike]]] = {}
+
+
+def _tabled(training: TrainingSet) -> list[TrajectoryLike]:
+    """:func:`_flights`'s references as :class:`Tabled`, the same objects for every call on ``training``."""
+    if id(training) not in _TABLED:
+        while len(_TABLED) >= 4:
+            del _TABLED[next(iter(_TABLED))]
+        _TABLED[id(training)] = (training, [Tabled(ref) for ref in _flights(training)[0]])
+    return _TABLED[id(training)][1]
+
+
+def _flight_specs(
+    controller: str,
+    table: dict[str, Any],
+    params: VehicleParams,
+    training: TrainingSet,
+    references: Sequence[TrajectoryLike] | None = None,
+) -> list[FlightSpec]:
+    """The flights of one evaluation: every training reference disturbed, then the noise-only hover.
+
+    ``references`` replaces :func:`_flights`'s (the same references, e.g. :class:`Tabled`).
+    """
+    from radarfly.control import make_controller
+
+    refs, keys = _flights(training)
+    refs = list(references) if references is not None else refs
+    ctrls = [make_controller(controller, params, config=table) for _ in refs]
     return [
         FlightSpec(
-            controller=make_controller(controller, params, config=table),
+            controller=ctrl,
             reference=ref,
             params=params,
             disturbance=_disturbance(dist, training.seed, i),
             controller_name=controller,
         )
-        for i, (ref, dist) in enumerate(zip(refs, keys, strict=True))
+        for i, (ctrl, ref, dist) in enumerate(zip(ctrls, refs, keys, strict=True))
     ]
 
 
@@ -265,15 +351,22 @@ def evaluate_many(
     """:func:`evaluate` of every table, their flights flown together in lockstep (``batch`` at a time).
 
     Each candidate has its own controller (its own gains); the flights of all candidates go to one
-    :func:`radarfly.sim.batch.simulate_many` call, equal to flying them one by one.
+    :func:`radarfly.sim.batch.simulate_many` call, equal to flying them one by one. The references are
+    :class:`Tabled`: sampled once per training set, not once per flight and step.
     """
     from radarfly.sim.batch import simulate_many
 
-    whys = [refused(controller, table, params) for table in tables]
-    specs = [
-        _flight_specs(controller, table, params, training) if not why else []
-        for table, why in zip(tables, whys, strict=True)
-    ]
+    refs = _tabled(training)  # every candidate flies the same references: sampled once, shared
+    whys, specs = [], []
+    for table in tables:
+        try:  # the build checks the table against the schema (make_controller): no check of its own
+            group, why = _flight_specs(controller, table, params, training, refs), ""
+        except ScenarioError:
+            group, why = [], refused(controller, table, params)  # the reason worded as evaluate's
+            if not why:
+                raise
+        whys.append(why)
+        specs.append(group)
     results = iter(simulate_many([s for group in specs for s in group], batch=batch))
     return [
         _refused_evaluation(why) if why else _score([next(results) for _ in group], params, training)
@@ -287,6 +380,7 @@ __all__ = [
     "PENALTY",
     "Evaluation",
     "Limits",
+    "Tabled",
     "TrainingSet",
     "effort",
     "evaluate",

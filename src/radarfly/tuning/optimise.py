@@ -10,8 +10,9 @@ population is ``popsize x dims`` and the generations ``budget // population - 1`
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -29,6 +30,12 @@ from radarfly.vehicle import VehicleParams
 POPSIZE = 4
 #: Default number of candidate evaluations of ``radarfly tune``.
 DEFAULT_BUDGET = 48
+#: Unknown trials per lockstep round whose "accepted" outcome the replay follows too
+#: (:func:`radarfly.tuning.replay.replay`), per controller. A round costs about 25 candidates' flights in
+#: it (its steps' fixed cost), so guessing pays; an LQR candidate costs its weight fit too: fewer guesses.
+SPREAD = {"pid": 8, "lqr": 1, "lpv-mpc-itasmc": 12}
+#: The largest lockstep round, in populations.
+LIMIT_PER_PHASE = 2
 
 
 @dataclass(frozen=True)
@@ -72,6 +79,24 @@ def merged(base: dict[str, Any], tuned: dict[str, Any]) -> dict[str, Any]:
     return merge_tables(bare, tuned)
 
 
+@contextlib.contextmanager
+def one_blas_thread() -> Iterator[None]:
+    """BLAS on one thread inside the block (threadpoolctl, where installed; else as configured).
+
+    The tuning's linear algebra is small (the LQR design's Riccati solves on 6 x 6 pencils, the lockstep's
+    (B, 12) arrays): a second BLAS thread only adds its hand-over, which on a busy machine costs more than
+    the solve itself.
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - the `fast` extra installs it
+        yield
+        return
+    with threadpool_limits(limits=1, user_api="blas"):
+        yield
+
+
+@one_blas_thread()
 def tune(
     controller: str,
     *,
@@ -171,9 +196,14 @@ def tune(
             lambda ev: ev.cost,
             pop,
             on_confirmed=record,
+            spread=SPREAD.get(controller, 0),
+            limit=int(LIMIT_PER_PHASE * pop),
         )
-    if space.default not in {x for x, _ in history}:  # the untuned design is x0: asked in any run
-        cache.setdefault(space.default, evaluate(controller, tables([space.default])[0], params, training))
+    if space.default not in {x for x, _ in history}:  # x0, asked in any run, scaled back to within an ulp
+        untuned_table = tables([space.default])[0]
+        # the same table (the knobs are written rounded): its flights are those of that candidate
+        same = next((cache[x] for x, _ in history if tables([x])[0] == untuned_table), None)
+        cache[space.default] = same or evaluate(controller, untuned_table, params, training)
         record(space.default, cache[space.default])
     x_best = min(history, key=lambda h: h[1].cost)[0]
     untuned = cache[space.default]
@@ -194,8 +224,10 @@ def _steps_as_arrays(controller: str, params: VehicleParams, base: dict[str, Any
     """Tell whether ``controller`` with the ``base`` table has an array form in the lockstep."""
     from radarfly.control import make_controller
     from radarfly.control.batch import batched_controller
+    from radarfly.control.batch_cascade import batched_cascade
 
-    return batched_controller([make_controller(controller, params, config=base)]) is not None
+    ctrls = [make_controller(controller, params, config=base)]
+    return batched_controller(ctrls) is not None or batched_cascade(ctrls) is not None
 
 
 def _toml_value(v: object) -> str:

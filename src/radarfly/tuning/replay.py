@@ -3,18 +3,25 @@
 :func:`scipy.optimize.differential_evolution` with ``updating="immediate"`` asks for one candidate at a
 time and each answer can change the next candidate. :func:`replay` still evaluates them in batches, with
 the same result: it runs the optimiser from the start on the answers known so far; an unknown candidate
-is recorded and answered ``+inf`` (the guess "rejected", which leaves the population as it is), and the
-run is stopped once it asks for a candidate of a later phase (a phase: ``phase`` consecutive asks, the
-initial population or one generation). The recorded candidates are evaluated in one batch and the
-optimiser is run again. A run that asks only known candidates is the one-by-one run itself (the objective
-is deterministic), so its result is returned.
+is recorded and given a guessed answer, and the run is stopped once it asks for a candidate of a later
+phase (a phase: ``phase`` consecutive asks, the initial population or one generation). The recorded
+candidates are evaluated in one batch and the optimiser is run again. A run that asks only known
+candidates is the one-by-one run itself (the objective is deterministic), so its result is returned.
 
-Each run confirms at least one more answer. A guess that turns out wrong (the candidate was accepted and a
-later candidate depends on it) costs the evaluations of the candidates asked after it in that phase.
+Two guesses of a differential evolution's trial: ``+inf``, "rejected", which leaves the population as
+it is, and "accepted": the lowest answer of the run's asks so far rounded up by one ulp, which replaces
+the trial's member without making it the best. Every round runs the all-rejected guess and, with
+``spread`` > 0, also the runs that guess one of the first ``spread`` unknown asks accepted (the others
+rejected); the candidates of all these runs go to one batch (at most ``limit`` of them). A round then
+confirms the answers past one accepted trial that is not a new best, where the all-rejected guess alone
+stops at the first accepted trial. (Following "new best" guesses too flew about twice the candidates and
+saved no round on the tuning's objective.) A guess that turns out wrong costs the evaluations of the
+candidates asked after it in that phase.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Hashable, Sequence
 from typing import Generic, TypeVar
 
@@ -23,6 +30,9 @@ import numpy as np
 K = TypeVar("K", bound=Hashable)
 R = TypeVar("R")
 V = TypeVar("V")
+
+#: The guessed outcomes of an unknown ask.
+REJECTED, ACCEPTED = "rejected", "accepted"
 
 
 class _Stop(Exception):
@@ -35,6 +45,8 @@ def replay(
     cost: Callable[[V], float],
     phase: int,
     on_confirmed: Callable[[K, V], None] | None = None,
+    spread: int = 0,
+    limit: int | None = None,
 ) -> tuple[R, dict[K, V]]:
     """Run ``solve(objective)`` with its candidates evaluated ``evaluate_many`` at a time (module doc).
 
@@ -51,6 +63,10 @@ def replay(
     on_confirmed
         Called once per distinct key in the order the one-by-one run asks it, as soon as its answer and all
         the answers before it are known (progress reports).
+    spread
+        Unknown asks per round whose "accepted" outcome is followed too (0: all rejected).
+    limit
+        Largest batch of a round (None: no limit); the all-rejected run's candidates always go in.
 
     Returns
     -------
@@ -61,11 +77,7 @@ def replay(
     confirmed: set[K] = set()
     while True:
         run = _Run(known, cost, phase)
-        try:
-            with np.errstate(invalid="ignore", over="ignore"):  # +inf answers in a population's statistics
-                result = solve(run.objective)
-        except _Stop:
-            result = None
+        result = _run(solve, run)
         # the prefix of asks answered from known values is the one-by-one run's: report it
         for key in run.asked:
             if key not in known:
@@ -75,32 +87,65 @@ def replay(
                 on_confirmed(key, known[key])
         if not run.missing:
             return result, known  # type: ignore[return-value]
-        for key, value in zip(run.missing, evaluate_many(run.missing), strict=True):
+        batch = dict.fromkeys(run.missing)
+        cap = math.inf if limit is None else max(limit, len(batch))
+        for i in range(min(spread, len(run.missing))):
+            if len(batch) >= cap:
+                break
+            guess = _Run(known, cost, phase, (REJECTED,) * i + (ACCEPTED,))
+            _run(solve, guess)
+            for key in guess.missing:
+                if len(batch) < cap:
+                    batch.setdefault(key)
+        keys = list(batch)
+        for key, value in zip(keys, evaluate_many(keys), strict=True):
             known[key] = value
 
 
-class _Run(Generic[K, V]):
-    """One run of the optimiser: its asks, the unknown ones, and where to stop it."""
+def _run(solve: Callable[[Callable[[K], float]], R], run: _Run[K, V]) -> R | None:
+    """One run of the optimiser on ``run``'s answers: its result, or None when it was stopped."""
+    try:
+        with np.errstate(invalid="ignore", over="ignore"):  # guessed answers in a population's statistics
+            return solve(run.objective)
+    except _Stop:
+        return None
 
-    def __init__(self, known: dict[K, V], cost: Callable[[V], float], phase: int) -> None:
-        self.known, self.cost, self.phase = known, cost, phase
+
+class _Run(Generic[K, V]):
+    """One run of the optimiser: its asks, the unknown ones, their guesses, and where to stop it."""
+
+    def __init__(
+        self, known: dict[K, V], cost: Callable[[V], float], phase: int, guesses: tuple[str, ...] = ()
+    ) -> None:
+        self.known, self.cost, self.phase, self.guesses = known, cost, phase, guesses
         self.asked: list[K] = []
         self.missing: list[K] = []
         self.first_phase = -1
+        self.best = math.inf  # the lowest answer given so far (known or guessed)
 
     def objective(self, key: K) -> float:
-        """The known answer, or +inf for an unknown key (recorded); stop at a later phase's first ask."""
+        """The known answer, or a guess for an unknown key (recorded); stop at a later phase's first ask."""
         p = len(self.asked) // self.phase
         if self.missing and p > self.first_phase:
             raise _Stop
         self.asked.append(key)
         if key in self.known:
-            return self.cost(self.known[key])
-        if not self.missing:
-            self.first_phase = p
-        if key not in self.missing:
-            self.missing.append(key)
-        return float("inf")
+            value = self.cost(self.known[key])
+        else:
+            if not self.missing:
+                self.first_phase = p
+            if key not in self.missing:
+                self.missing.append(key)
+            value = self._guess(self.missing.index(key))
+        self.best = min(self.best, value)
+        return value
+
+    def _guess(self, index: int) -> float:
+        """The guessed answer of the ``index``-th unknown key of the run."""
+        outcome = self.guesses[index] if index < len(self.guesses) else REJECTED
+        if outcome == REJECTED or not math.isfinite(self.best):
+            return math.inf
+        return float(np.nextafter(self.best, math.inf))  # accepted: above the best, so not promoted
 
 
 __all__ = ["replay"]
