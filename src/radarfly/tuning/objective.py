@@ -21,6 +21,7 @@ costs :data:`FAILED_COST` m.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -257,6 +258,10 @@ def _tabled(training: TrainingSet) -> list[TrajectoryLike]:
     return _TABLED[id(training)][1]
 
 
+#: Controllers whose fresh build :func:`_flight_specs` copies for a candidate's further flights.
+COPIED = ("pid", "lqr")
+
+
 def _flight_specs(
     controller: str,
     table: dict[str, Any],
@@ -266,13 +271,20 @@ def _flight_specs(
 ) -> list[FlightSpec]:
     """The flights of one evaluation: every training reference disturbed, then the noise-only hover.
 
-    ``references`` replaces :func:`_flights`'s (the same references, e.g. :class:`Tabled`).
+    ``references`` replaces :func:`_flights`'s (the same references, e.g. :class:`Tabled`); then a
+    controller of :data:`COPIED` is built once and each further flight flies a deep copy of it (the copy of
+    a fresh PID or LQR controller flies as a second build does, without its schema check and set-up).
     """
     from radarfly.control import make_controller
 
     refs, keys = _flights(training)
-    refs = list(references) if references is not None else refs
-    ctrls = [make_controller(controller, params, config=table) for _ in refs]
+    if references is None or controller not in COPIED:
+        refs = list(references) if references is not None else refs
+        ctrls = [make_controller(controller, params, config=table) for _ in refs]
+    else:
+        refs = list(references)
+        first = make_controller(controller, params, config=table)
+        ctrls = [first] + [copy.deepcopy(first) for _ in refs[1:]]
     return [
         FlightSpec(
             controller=ctrl,
@@ -367,7 +379,13 @@ def evaluate_many(
                 raise
         whys.append(why)
         specs.append(group)
-    results = iter(simulate_many([s for group in specs for s in group], batch=batch))
+    # the disturbed flights in one lockstep, the noise-only hovers in another: each batch then draws its
+    # flights' noise (and gusts) as one table per chunk of steps (one draw layout per batch)
+    flights = [s for group in specs for s in group]
+    hover = {id(group[-1]) for group in specs if group}
+    hovers = iter(simulate_many([s for s in flights if id(s) in hover], batch=batch))
+    disturbed = iter(simulate_many([s for s in flights if id(s) not in hover], batch=batch))
+    results = iter([next(hovers if id(s) in hover else disturbed) for s in flights])
     return [
         _refused_evaluation(why) if why else _score([next(results) for _ in group], params, training)
         for why, group in zip(whys, specs, strict=True)
