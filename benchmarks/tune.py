@@ -5,8 +5,8 @@ specification) and with the default batch (each phase of the differential evolut
 rounds by replaying the optimiser, :mod:`radarfly.tuning.replay`), the same seed and budget; the ratio is
 the one-by-one time over the batched one, and the two results are compared (best point, history, costs).
 Wall and CPU (process) time are both reported: on a shared machine the CPU time is the steadier figure.
-The compiled lockstep kernels are loaded (numba's cache) before the timings, once per process; that load
-is reported as its own row, and the ratio with it counted in too.
+The compiled kernels (numba's cache) of both paths are loaded before the timings, once per process; the
+loads are reported as figures, and the ratio with each path's load counted in too.
 
     python benchmarks/tune.py                               # --budget 48, PID and LQR
     python benchmarks/tune.py --budget 16 --controllers pid
@@ -24,7 +24,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _report import section, table, write_results  # noqa: E402
 from radarfly.tuning import replay as replay_module  # noqa: E402
-from radarfly.tuning.objective import TrainingSet, evaluate_many  # noqa: E402
+from radarfly.tuning.objective import TrainingSet, evaluate, evaluate_many  # noqa: E402
 from radarfly.tuning.optimise import tune  # noqa: E402
 from radarfly.vehicle import VehicleParams  # noqa: E402
 
@@ -54,10 +54,12 @@ def _timed(fn):  # type: ignore[no-untyped-def]
 
 
 def _load_kernels(names: list[str]) -> tuple[float, float]:
-    """Fly each controller's untuned design once in lockstep on a short training set: the kernels' load."""
+    """Each controller's untuned design on a short training set, alone and in lockstep: the compiled
+    kernels' load (CPU s) of the single flight and of the lockstep."""
     short = TrainingSet.quick(duration=0.2)
-    _, wall, cpu = _timed(lambda: [evaluate_many(n, [{}], VehicleParams(), short) for n in names])
-    return wall, cpu
+    _, _, alone = _timed(lambda: [evaluate(n, {}, VehicleParams(), short) for n in names])
+    _, _, together = _timed(lambda: [evaluate_many(n, [{}], VehicleParams(), short) for n in names])
+    return alone, together
 
 
 def main() -> None:
@@ -67,7 +69,7 @@ def main() -> None:
     ap.add_argument("--controllers", nargs="+", default=["pid", "lqr"])
     args = ap.parse_args()
     load = os.getloadavg()[0]
-    kernels_wall, kernels_cpu = _load_kernels(args.controllers)
+    alone_load, kernels_cpu = _load_kernels(args.controllers)
     rows, figures = [], {}
     for name in args.controllers:
         alone, a_wall, a_cpu = _timed(lambda n=name: tune(n, seed=args.seed, budget=args.budget, batch=None))
@@ -79,7 +81,7 @@ def main() -> None:
             for (_, a), (_, b) in zip(alone.history, together.history, strict=True)
         )
         ratio_wall, ratio_cpu = a_wall / t_wall, a_cpu / t_cpu
-        ratio_cold = a_cpu / (t_cpu + kernels_cpu)
+        ratio_cold = (a_cpu + alone_load) / (t_cpu + kernels_cpu)
         rows.append(
             [
                 name,
@@ -100,15 +102,17 @@ def main() -> None:
         figures[f"{name} speed-up (CPU)"] = round(ratio_cpu, 2)
         figures[f"{name} speed-up (wall)"] = round(ratio_wall, 2)
         print(rows[-1], flush=True)
-    figures["kernel load, s (CPU)"] = round(kernels_cpu, 2)
+    figures["kernel load, lockstep, s (CPU)"] = round(kernels_cpu, 2)
+    figures["kernel load, single flight, s (CPU)"] = round(alone_load, 2)
     figures["load_1min"] = round(load, 2)
     what = (
         f"`radarfly tune --budget {args.budget} --seed {args.seed}` per controller: every candidate's four "
         "training flights one by one (`batch=None`) against each phase of the differential evolution "
         "(the first population, each generation) flown in lockstep rounds by replaying the optimiser, in "
-        "the same run; ratio = one-by-one time / batched time, wall and CPU. The compiled kernels are "
-        f"loaded once before the timings ({kernels_cpu:.2f} s CPU in this run); 'ratio with load' counts "
-        "that load in the batched CPU time. 'rounds' and 'candidates flown' count the lockstep batches and "
+        "the same run; ratio = one-by-one time / batched time, wall and CPU. The compiled kernels of both "
+        f"paths are loaded before the timings (single flight {alone_load:.2f} s, lockstep {kernels_cpu:.2f} s "
+        "CPU in this run); 'ratio with load' counts each path's load in its CPU time. 'rounds' and "
+        "'candidates flown' count the lockstep batches and "
         "the candidates they flew (the replay's guesses fly some that the one-by-one run never asks); "
         "'same result' compares the best point and the candidates' order, 'max rel cost diff' the costs."
     )

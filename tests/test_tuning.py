@@ -219,8 +219,10 @@ def test_tune_batched_gives_the_result_flown_one_by_one(controller: str, monkeyp
 
     monkeypatch.setattr(optimise, "evaluate_many", counted)
     together = tune(controller, seed=2, budget=24, training=training)
-    # flown in lockstep batches (the cascade too: its array form), fewer batches than candidates
-    assert calls and len(calls) < together.evaluations and sum(calls) >= together.evaluations
+    if controller == "lpv-mpc-itasmc":  # one by one: its single flight is the faster one (decision 0085)
+        assert calls == []
+    else:  # flown in lockstep batches, fewer batches than candidates
+        assert calls and len(calls) < together.evaluations and sum(calls) >= together.evaluations
     assert together.x == alone.x and together.evaluations == alone.evaluations
     assert [h[0] for h in together.history] == [h[0] for h in alone.history]
     for (_, a), (_, b) in zip(alone.history, together.history, strict=True):

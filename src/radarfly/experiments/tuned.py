@@ -156,11 +156,15 @@ def fly_evals(tasks: list[EvalTask]) -> list[EvalRecord]:
     from radarfly.sim.batch import simulate_many
 
     specs = [_eval_spec(task) for task in tasks]
-    flown = [s for s in specs if not isinstance(s, EvalRecord)]
-    results = iter(simulate_many(flown, batch=EVAL_BATCH))
+    # the noise-only hovers apart from the disturbed flights: one draw layout per lockstep call, so each
+    # draws its flights' noise and gusts as one table per chunk of steps
+    hover = [t[3] == "hover" for t in tasks]
+    flown = [(s, h) for s, h in zip(specs, hover, strict=True) if not isinstance(s, EvalRecord)]
+    hovers = iter(simulate_many([s for s, h in flown if h], batch=EVAL_BATCH))
+    disturbed = iter(simulate_many([s for s, h in flown if not h], batch=EVAL_BATCH))
     return [
-        s if isinstance(s, EvalRecord) else _eval_record(t, next(results))
-        for t, s in zip(tasks, specs, strict=True)
+        s if isinstance(s, EvalRecord) else _eval_record(t, next(hovers if h else disturbed))
+        for t, s, h in zip(tasks, specs, hover, strict=True)
     ]
 
 

@@ -30,12 +30,11 @@ from radarfly.vehicle import VehicleParams
 POPSIZE = 4
 #: Default number of candidate evaluations of ``radarfly tune``.
 DEFAULT_BUDGET = 48
-#: Unknown trials per lockstep round whose "accepted" outcome the replay follows too
-#: (:func:`radarfly.tuning.replay.replay`), per controller. A round costs about 25 candidates' flights in
-#: it (its steps' fixed cost), so guessing pays; an LQR candidate costs its weight fit too: fewer guesses.
-SPREAD = {"pid": 8, "lqr": 1, "lpv-mpc-itasmc": 12}
-#: The largest lockstep round, in populations.
-LIMIT_PER_PHASE = 2
+#: Per controller: the unknown trials per lockstep round whose "accepted" outcome the replay follows too,
+#: and the largest round, candidates (:func:`radarfly.tuning.replay.replay`). A PID round's fixed cost
+#: (its 1000 steps) is worth more candidates than a phase holds, so it guesses; an LQR candidate costs
+#: its weight fit (about 25 Riccati solves), so its rounds fly the next three unknown trials alone.
+ROUNDS: dict[str, tuple[int, int]] = {"pid": (8, 16), "lqr": (0, 3)}
 
 
 @dataclass(frozen=True)
@@ -196,8 +195,8 @@ def tune(
             lambda ev: ev.cost,
             pop,
             on_confirmed=record,
-            spread=SPREAD.get(controller, 0),
-            limit=int(LIMIT_PER_PHASE * pop),
+            spread=ROUNDS.get(controller, (0, pop))[0],
+            limit=ROUNDS.get(controller, (0, pop))[1],
         )
     if space.default not in {x for x, _ in history}:  # x0, asked in any run, scaled back to within an ulp
         untuned_table = tables([space.default])[0]
@@ -221,13 +220,15 @@ def tune(
 
 
 def _steps_as_arrays(controller: str, params: VehicleParams, base: dict[str, Any]) -> bool:
-    """Tell whether ``controller`` with the ``base`` table has an array form in the lockstep."""
+    """Tell whether ``controller`` with the ``base`` table has a baseline's array form in the lockstep.
+
+    The cascade's array form is not used: its single flight runs compiled, and its candidates flew slower
+    in lockstep (decision 0085).
+    """
     from radarfly.control import make_controller
     from radarfly.control.batch import batched_controller
-    from radarfly.control.batch_cascade import batched_cascade
 
-    ctrls = [make_controller(controller, params, config=base)]
-    return batched_controller(ctrls) is not None or batched_cascade(ctrls) is not None
+    return batched_controller([make_controller(controller, params, config=base)]) is not None
 
 
 def _toml_value(v: object) -> str:

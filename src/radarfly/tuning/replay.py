@@ -66,7 +66,8 @@ def replay(
     spread
         Unknown asks per round whose "accepted" outcome is followed too (0: all rejected).
     limit
-        Largest batch of a round (None: no limit); the all-rejected run's candidates always go in.
+        Largest batch of a round (None: no limit): the all-rejected run's first candidates, then the
+        guesses'.
 
     Returns
     -------
@@ -87,8 +88,8 @@ def replay(
                 on_confirmed(key, known[key])
         if not run.missing:
             return result, known  # type: ignore[return-value]
-        batch = dict.fromkeys(run.missing)
-        cap = math.inf if limit is None else max(limit, len(batch))
+        cap = math.inf if limit is None else max(1, limit)
+        batch = dict.fromkeys(run.missing[: int(min(cap, len(run.missing)))])
         for i in range(min(spread, len(run.missing))):
             if len(batch) >= cap:
                 break
