@@ -5,6 +5,8 @@ specification) and with the default batch (each phase of the differential evolut
 rounds by replaying the optimiser, :mod:`radarfly.tuning.replay`), the same seed and budget; the ratio is
 the one-by-one time over the batched one, and the two results are compared (best point, history, costs).
 Wall and CPU (process) time are both reported: on a shared machine the CPU time is the steadier figure.
+The LQR design's caches are emptied before each timed run, so the batched run reuses none of the
+one-by-one run's designs.
 The compiled kernels (numba's cache) of both paths are loaded before the timings, once per process; the
 loads are reported as figures, and the ratio with each path's load counted in too.
 
@@ -17,12 +19,14 @@ from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import sys
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _report import section, table, write_results  # noqa: E402
+from radarfly.control.lqr_design import _yaw_channel, lqr_design  # noqa: E402
 from radarfly.tuning import replay as replay_module  # noqa: E402
 from radarfly.tuning.objective import TrainingSet, evaluate, evaluate_many  # noqa: E402
 from radarfly.tuning.optimise import tune  # noqa: E402
@@ -30,7 +34,7 @@ from radarfly.vehicle import VehicleParams  # noqa: E402
 
 
 def _counted_replay() -> list[int]:
-    """Count the lockstep rounds (candidates per round) of the next batched tune."""
+    """Count the lockstep rounds (candidates per round) of the batched tunes (clear it before each)."""
     sizes: list[int] = []
     real = replay_module.replay
 
@@ -48,6 +52,9 @@ def _counted_replay() -> list[int]:
 
 
 def _timed(fn):  # type: ignore[no-untyped-def]
+    """``fn()``, its wall and CPU time; the LQR designs' caches emptied first (no run reuses another's)."""
+    lqr_design.cache_clear()
+    _yaw_channel.cache_clear()
     w0, c0 = time.perf_counter(), time.process_time()
     out = fn()
     return out, time.perf_counter() - w0, time.process_time() - c0
@@ -67,14 +74,23 @@ def main() -> None:
     ap.add_argument("--budget", type=int, default=48)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--controllers", nargs="+", default=["pid", "lqr"])
+    ap.add_argument("--repeat", type=int, default=3, help="runs of each path; the medians are reported")
     args = ap.parse_args()
     load = os.getloadavg()[0]
     alone_load, kernels_cpu = _load_kernels(args.controllers)
     rows, figures = [], {}
+    sizes = _counted_replay()
     for name in args.controllers:
-        alone, a_wall, a_cpu = _timed(lambda n=name: tune(n, seed=args.seed, budget=args.budget, batch=None))
-        sizes = _counted_replay()
-        together, t_wall, t_cpu = _timed(lambda n=name: tune(n, seed=args.seed, budget=args.budget))
+        a_walls, a_cpus, t_walls, t_cpus = [], [], [], []
+        for _ in range(args.repeat):  # alternated, so a change of the machine's load touches both
+            alone, a_wall, a_cpu = _timed(
+                lambda n=name: tune(n, seed=args.seed, budget=args.budget, batch=None)
+            )
+            sizes.clear()
+            together, t_wall, t_cpu = _timed(lambda n=name: tune(n, seed=args.seed, budget=args.budget))
+            a_walls.append(a_wall), a_cpus.append(a_cpu), t_walls.append(t_wall), t_cpus.append(t_cpu)
+        a_wall, a_cpu = statistics.median(a_walls), statistics.median(a_cpus)
+        t_wall, t_cpu = statistics.median(t_walls), statistics.median(t_cpus)
         same_x = together.x == alone.x and [h[0] for h in together.history] == [h[0] for h in alone.history]
         worst = max(
             abs(b.cost - a.cost) / max(abs(a.cost), 1e-12)
@@ -109,7 +125,8 @@ def main() -> None:
         f"`radarfly tune --budget {args.budget} --seed {args.seed}` per controller: every candidate's four "
         "training flights one by one (`batch=None`) against each phase of the differential evolution "
         "(the first population, each generation) flown in lockstep rounds by replaying the optimiser, in "
-        "the same run; ratio = one-by-one time / batched time, wall and CPU. The compiled kernels of both "
+        f"the same run, each {args.repeat} times (medians, the two paths alternated); ratio = one-by-one "
+        "time / batched time, wall and CPU. The compiled kernels of both "
         f"paths are loaded before the timings (single flight {alone_load:.2f} s, lockstep {kernels_cpu:.2f} s "
         "CPU in this run); 'ratio with load' counts each path's load in its CPU time. 'rounds' and "
         "'candidates flown' count the lockstep batches and "

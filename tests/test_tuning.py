@@ -254,3 +254,21 @@ def test_seeded_evaluation_in_lockstep_equals_its_flights_one_by_one() -> None:
             assert getattr(b, name) == pytest.approx(getattr(a, name), rel=1e-9, abs=1e-12, nan_ok=True)
     assert sum(r.status.startswith("refused") for r in together) == 8
     assert sum(r.status == "ok" for r in together) == 24
+
+
+def test_refused_tables_cost_the_failed_cost_alone_and_in_lockstep() -> None:
+    from radarfly.tuning.objective import FAILED_COST, evaluate, evaluate_many
+
+    params, training = VehicleParams(), TrainingSet.quick(duration=0.3)
+    cases = {
+        "lqr": [{"lqr": {"bandwidth_position_scale": 3.0, "bandwidth_attitude_scale": 0.5}}, {}],
+        "pid": [{"pid": {"bandwidth_position_scale": -1.0}}, {}],
+    }
+    for name, tables in cases.items():
+        alone = [evaluate(name, t, params, training) for t in tables]
+        together = evaluate_many(name, tables, params, training)
+        refused, flown = together
+        assert refused.failed == alone[0].failed and refused.failed.startswith("refused by the settings")
+        assert refused.cost == alone[0].cost == FAILED_COST
+        # the refused table takes no place in the lockstep: the next one flies as it does alone
+        assert flown.failed == "" and flown.cost == pytest.approx(alone[1].cost, rel=1e-9)

@@ -171,8 +171,13 @@ def refused(controller: str, table: dict[str, Any], params: VehicleParams) -> st
     try:
         validate_controller_config(controller, table, params)
     except ScenarioError as exc:
-        return f"refused by the settings schema: {exc}"
+        return _refusal(exc)
     return ""
+
+
+def _refusal(exc: ScenarioError) -> str:
+    """The ``failed`` text of a table the schema refuses."""
+    return f"refused by the settings schema: {exc}"
 
 
 def noise_only(disturbance: dict[str, Any]) -> dict[str, Any]:
@@ -373,10 +378,8 @@ def evaluate_many(
     for table in tables:
         try:  # the build checks the table against the schema (make_controller): no check of its own
             group, why = _flight_specs(controller, table, params, training, refs), ""
-        except ScenarioError:
-            group, why = [], refused(controller, table, params)  # the reason worded as evaluate's
-            if not why:
-                raise
+        except ScenarioError as exc:  # the check make_controller runs is refused's, on the same table
+            group, why = [], _refusal(exc)
         whys.append(why)
         specs.append(group)
     # the disturbed flights in one lockstep, the noise-only hovers in another: each batch then draws its
