@@ -222,8 +222,8 @@ def tune(
 def _steps_as_arrays(controller: str, params: VehicleParams, base: dict[str, Any]) -> bool:
     """Tell whether ``controller`` with the ``base`` table has a baseline's array form in the lockstep.
 
-    The cascade's array form is not used: its single flight runs compiled, and its candidates flew slower
-    in lockstep (decision 0085).
+    The cascade's array form is not used: its single flight runs compiled, and its candidates fly slower
+    in lockstep (a budget of 24: 7.0 s CPU one by one, 17.1 s in lockstep; decision 0085).
     """
     from radarfly.control import make_controller
     from radarfly.control.batch import batched_controller
