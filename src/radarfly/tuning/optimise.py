@@ -10,8 +10,9 @@ population is ``popsize x dims`` and the generations ``budget // population - 1`
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -29,6 +30,11 @@ from radarfly.vehicle import VehicleParams
 POPSIZE = 4
 #: Default number of candidate evaluations of ``radarfly tune``.
 DEFAULT_BUDGET = 48
+#: Per controller: the unknown trials per lockstep round whose "accepted" outcome the replay follows too,
+#: and the largest round, candidates (:func:`radarfly.tuning.replay.replay`). A PID round's fixed cost
+#: (its 1000 steps) is worth more candidates than a phase holds, so it guesses; an LQR candidate costs
+#: its weight fit (about 25 Riccati solves), so its rounds fly the next three unknown trials alone.
+ROUNDS: dict[str, tuple[int, int]] = {"pid": (8, 16), "lqr": (0, 3)}
 
 
 @dataclass(frozen=True)
@@ -72,6 +78,24 @@ def merged(base: dict[str, Any], tuned: dict[str, Any]) -> dict[str, Any]:
     return merge_tables(bare, tuned)
 
 
+@contextlib.contextmanager
+def one_blas_thread() -> Iterator[None]:
+    """BLAS on one thread inside the block (threadpoolctl, where installed; else as configured).
+
+    The tuning's linear algebra is small (the LQR design's Riccati solves on 6 x 6 pencils, the lockstep's
+    (B, 12) arrays): a second BLAS thread only adds its hand-over, which on a busy machine costs more than
+    the solve itself.
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - the `fast` extra installs it
+        yield
+        return
+    with threadpool_limits(limits=1, user_api="blas"):
+        yield
+
+
+@one_blas_thread()
 def tune(
     controller: str,
     *,
@@ -171,9 +195,14 @@ def tune(
             lambda ev: ev.cost,
             pop,
             on_confirmed=record,
+            spread=ROUNDS.get(controller, (0, pop))[0],
+            limit=ROUNDS.get(controller, (0, pop))[1],
         )
-    if space.default not in {x for x, _ in history}:  # the untuned design is x0: asked in any run
-        cache.setdefault(space.default, evaluate(controller, tables([space.default])[0], params, training))
+    if space.default not in {x for x, _ in history}:  # x0, asked in any run, scaled back to within an ulp
+        untuned_table = tables([space.default])[0]
+        # the same table (the knobs are written rounded): its flights are those of that candidate
+        same = next((cache[x] for x, _ in history if tables([x])[0] == untuned_table), None)
+        cache[space.default] = same or evaluate(controller, untuned_table, params, training)
         record(space.default, cache[space.default])
     x_best = min(history, key=lambda h: h[1].cost)[0]
     untuned = cache[space.default]
@@ -191,7 +220,11 @@ def tune(
 
 
 def _steps_as_arrays(controller: str, params: VehicleParams, base: dict[str, Any]) -> bool:
-    """Tell whether ``controller`` with the ``base`` table has an array form in the lockstep."""
+    """Tell whether ``controller`` with the ``base`` table has a baseline's array form in the lockstep.
+
+    The cascade's array form is not used: its single flight runs compiled, and its candidates fly slower
+    in lockstep (a budget of 24: 7.0 s CPU one by one, 17.1 s in lockstep; decision 0085).
+    """
     from radarfly.control import make_controller
     from radarfly.control.batch import batched_controller
 
