@@ -26,7 +26,8 @@ load. The radars' tables are built before the timed plans. A plan's seeds are fl
 
 Run: ``.venv/bin/python benchmarks/risk.py`` (``--worlds ridge jacksboro``, ``--seeds 10``, ``--no-fly
 theatre``: plan only there, ``--fly-tightest theatre``: fly only the plan of the least limit met there,
-``--quick``: ridge only, 3 seeds; ``--no-write``: print only). Writes ``benchmarks/results/risk.json``;
+``--quick``: ridge only, 3 seeds; ``--anytime ridge jacksboro``: only section 'anytime' there, the
+constrained plans' time on a wall-clock budget, into ``risk_anytime.json``; ``--no-write``: print only). Writes ``benchmarks/results/risk.json``;
 ``--merge`` keeps the worlds of that file that this run does not plan (their figures and provenance, kept
 per world in the file) and rebuilds the tables and headline figures from all of them, so the worlds can be
 run one at a time: ``--worlds theatre --merge``.
@@ -59,6 +60,8 @@ SWERLING = 0
 #: The work budget of every plan of a world, samples: the bundled scenario's ``planner.max_samples``
 #: (the constrained search: up to 5 probes of 0.4 of it and a final plan of all of it).
 SAMPLES = {"ridge": 600, "jacksboro": 2400, "theatre": 8000}
+#: The time budget of section 'anytime', s.
+ANYTIME_S = {"ridge": 1.0, "jacksboro": 3.0, "theatre": 10.0}
 #: Flights stepped together by :func:`radarfly.fly_many`.
 FLY_BATCH = 10
 #: The weight sweep of the front, m per nat (0: the shortest route).
@@ -230,17 +233,16 @@ def world_block(name: str, seeds: int, tightest_only: bool = False, batch: int =
             f"(max {max(rec['flown']):.4g}) in {rec['fly_s']:.0f} s ({rec['fly_s'] / seeds:.0f} s a flight)",
             flush=True,
         )
+    return {"setup_s": setup, "budget_samples": budget, "sweep": points, "plans": plans, "run": _run(load0)}
+
+
+def _run(load0: float) -> dict[str, Any]:
+    """The provenance of one world's figures: command, commit, date and the 1-min load at start and end."""
     return {
-        "setup_s": setup,
-        "budget_samples": budget,
-        "sweep": points,
-        "plans": plans,
-        "run": {
-            "command": " ".join(["python", "benchmarks/" + Path(sys.argv[0]).name, *sys.argv[1:]]),
-            "commit": commit_description(),
-            "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
-            "load_average": {"start": load0, "end": os.getloadavg()[0]},
-        },
+        "command": " ".join(["python", "benchmarks/" + Path(sys.argv[0]).name, *sys.argv[1:]]),
+        "commit": commit_description(),
+        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+        "load_average": {"start": load0, "end": os.getloadavg()[0]},
     }
 
 
@@ -352,6 +354,72 @@ def limit_section(blocks: dict[str, dict[str, Any]]) -> dict:
     return sec
 
 
+# ---- section 'anytime' -------------------------------------------------------------------------------
+
+
+def anytime_block(name: str) -> dict[str, Any]:
+    """The constrained plans on the anytime (wall-clock) budget :data:`ANYTIME_S`: their plan time against
+    the shortest route's plan of the same budget."""
+    scn = variant(name)
+    load0 = os.getloadavg()[0]
+    world, _ = _world(scn)
+    budget = ANYTIME_S[name]
+    try:
+        base = rf.plan(_weighted(scn, 0.0), seed=SEED, time_budget_s=budget, world=world).planning_time_s
+    except PlanningError:
+        base = math.nan
+    plans = []
+    for limit in LIMITS:
+        s = scn.with_updates(mission={"max_detection_probability": limit})
+        t0 = time.perf_counter()
+        try:
+            plan = rf.plan(s, seed=SEED, time_budget_s=budget, world=world)
+            rec = {"time_s": plan.planning_time_s, "p_seen": plan.info["p_seen"]}
+            rec["plans"] = len(plan.info["risk_search"])
+        except PlanningError as exc:
+            part = exc.partial if isinstance(exc.partial, dict) else {}
+            rec = {
+                "time_s": time.perf_counter() - t0,
+                "p_seen": math.nan,
+                "plans": len(part.get("risk_search", [])),
+            }
+        rec.update(limit=limit, ratio=rec["time_s"] / base)
+        print(f"  anytime {name} p = {limit:g}: {rec['time_s']:.1f} s ({rec['ratio']:.2f}x)", flush=True)
+        plans.append(rec)
+    return {"budget_s": budget, "base_s": base, "plans": plans, "run": _run(load0)}
+
+
+def anytime_section(blocks: dict[str, dict[str, Any]]) -> dict:
+    rows, worst = [], 0.0
+    for name, b in blocks.items():
+        for r in b["plans"]:
+            worst = max(worst, r["ratio"])
+            rows.append([name, f"{b['budget_s']:g}", _fmt(b["base_s"], ".2f"), f"{r['limit']:g}",
+                         _fmt(r["time_s"], ".1f"), _fmt(r["ratio"], ".2f"), r["plans"],
+                         _fmt(r["p_seen"], ".4g") if not math.isnan(r["p_seen"]) else "none"])  # fmt: skip
+    what = (
+        "The constrained plans of section 'limit' on the anytime (wall-clock) budget instead of the work "
+        "budget: rf.plan(time_budget_s=B) under max_detection_probability = p, its plan time over the "
+        "shortest route's plan of the same B (the search runs at most 5 probes of 0.4 B and a final plan of B). "
+        "Here the plans themselves depend on the machine's load; the ratio is the figure."
+    )
+    cols = [
+        "world",
+        "budget [s]",
+        "shortest's plan [s]",
+        "p",
+        "plan [s]",
+        "x shortest's plan",
+        "plans",
+        "P(seen)",
+    ]
+    tab = table(cols, rows, "the constrained plans on a time budget")
+    sec = section("anytime", "Risk as a budget: plan time on a time budget", what, [tab],
+                  {"worst_time_ratio": worst})  # fmt: skip
+    sec["worlds"] = blocks  # the raw figures with each world's command, commit and load (not shown)
+    return sec
+
+
 # ---- section 'costs' ---------------------------------------------------------------------------------
 
 
@@ -395,7 +463,7 @@ def _old_sections() -> list[dict[str, Any]]:
 
 
 def merged_blocks(blocks: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
-    """``blocks`` and, before them, the worlds of ``risk.json``'s 'limit' section that ``blocks`` lacks."""
+    """``blocks`` and the worlds of ``risk.json``'s 'limit' section that ``blocks`` lacks."""
     sec = next((s for s in _old_sections() if s["id"] == "limit"), {})
     kept = {k: v for k, v in sec.get("worlds", {}).items() if k not in blocks}
     print(f"kept from risk.json: {', '.join(kept) or 'nothing'}", flush=True)
@@ -423,6 +491,9 @@ def main() -> None:
     )
     ap.add_argument("--quick", action="store_true", help="ridge only, 3 seeds")
     ap.add_argument("--costs", action="store_true", help="also the 'costs' section")
+    ap.add_argument(
+        "--anytime", nargs="*", default=[], choices=list(SAMPLES), help="only section 'anytime', these worlds"
+    )
     ap.add_argument("--no-write", action="store_true", help="print only")
     args = ap.parse_args()
     worlds = ["ridge"] if args.quick else args.worlds
@@ -431,6 +502,12 @@ def main() -> None:
         name: world_block(name, 0 if name in args.no_fly else seeds, name in args.fly_tightest, args.batch)
         for name in worlds
     }
+    if args.anytime:  # its own file: its plans depend on the load, and it runs beside the rest
+        anytime = anytime_section({name: anytime_block(name) for name in args.anytime})
+        print(anytime["figures"])
+        if not args.no_write:
+            write_results("risk_anytime", [anytime])
+        return
     if args.merge:
         blocks = merged_blocks(blocks)
     sections = [limit_section(blocks)]
