@@ -45,24 +45,30 @@ RIDGE = ROOT / "scenarios" / "ridge.toml"
 RESULTS = ROOT / "benchmarks" / "results"
 
 
-def _steps_per_s(env, policy, steps: int, repeats: int) -> float:
-    """Median over ``repeats`` of env steps per second over the first ``steps`` steps of an episode."""
-    rates = []
+def _steps_per_s(env, policy, steps: int, repeats: int) -> tuple[float, float]:
+    """Medians over ``repeats`` of env steps per second over an episode's first ``steps``: wall, CPU time.
+
+    The CPU-time rate is the process's own time (``time.process_time``), the one less sensitive to other
+    load on a shared machine.
+    """
+    rates, cpu_rates = [], []
     for r in range(repeats):
         obs, info = env.reset(seed=r)
         policy.reset(obs, info)
-        wall = 0.0
+        wall = cpu = 0.0
         n = 0
         for _ in range(steps):
             a = policy(obs, info)
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             obs, _rew, term, trunc, info = env.step(a)
             wall += time.perf_counter() - t0
+            cpu += time.process_time() - c0
             n += 1
             if term or trunc:
                 break
         rates.append(n / wall)
-    return statistics.median(rates)
+        cpu_rates.append(n / cpu)
+    return statistics.median(rates), statistics.median(cpu_rates)
 
 
 class _Hover:
@@ -80,31 +86,35 @@ def speed(steps: int, repeats: int) -> dict:
     rows, figures = [], {}
     for shield in (False, True):
         env = envs.RadarAvoidEnv(scn, shield=shield)
-        rate = _steps_per_s(env, envs.PlannedPolicy(env), steps, repeats)
+        rate, cpu_rate = _steps_per_s(env, envs.PlannedPolicy(env), steps, repeats)
         label = "acceleration, shield" if shield else "acceleration, no shield"
-        rows.append([label, round(rate), 1500 if shield else 3000])
+        rows.append([label, round(rate), round(cpu_rate), 1500 if shield else 3000])
         figures["steps_per_s_shield" if shield else "steps_per_s"] = rate
+        figures["cpu_steps_per_s_shield" if shield else "cpu_steps_per_s"] = cpu_rate
     env = envs.RadarAvoidEnv(scn, action="attitude")
-    rate = _steps_per_s(env, _Hover(), steps, repeats)
-    rows.append(["attitude (hover)", round(rate), ""])
+    rate, cpu_rate = _steps_per_s(env, _Hover(), steps, repeats)
+    rows.append(["attitude (hover)", round(rate), round(cpu_rate), ""])
     figures["steps_per_s_attitude"] = rate
+    figures["cpu_steps_per_s_attitude"] = cpu_rate
     # the closed loop the environment steps, as rf.fly flies it: position-loop periods per second
     prep = pipeline.prepare_mission(scn, 0)
     for cbf in (False, True):
         p = prep.with_config({"cbf": {"enabled": cbf}})
         duration = steps * 0.02
         p = pipeline.PreparedMission(**{**p.__dict__, "duration": duration})
-        rates = []
+        rates, cpu_rates = [], []
         for _ in range(repeats):
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             res = pipeline.fly_prepared(p, "lpv-mpc-itasmc")
             rates.append(len(res.log.t) / 2 / (time.perf_counter() - t0))
-        rate = statistics.median(rates)
-        rows.append([f"rf.fly closed loop, CBF {'on' if cbf else 'off'}", round(rate), ""])
+            cpu_rates.append(len(res.log.t) / 2 / (time.process_time() - c0))
+        rate, cpu_rate = statistics.median(rates), statistics.median(cpu_rates)
+        rows.append([f"rf.fly closed loop, CBF {'on' if cbf else 'off'}", round(rate), round(cpu_rate), ""])
         figures["fly_periods_per_s_cbf" if cbf else "fly_periods_per_s"] = rate
     figures["ratio_env_to_fly"] = figures["steps_per_s"] / figures["fly_periods_per_s"]
     what = (
-        f"Env steps per second (median of {repeats} episodes, first {steps} steps, policy time excluded) on "
+        f"Env steps per second (median of {repeats} episodes, first {steps} steps, policy time excluded; "
+        "wall clock and the process's CPU time) on "
         "scenarios/ridge.toml, against rf.fly's closed loop on the same mission counted in position-loop "
         "periods (0.02 s) per second: the simulation the environment steps, without its observation and "
         "per-step detection cost."
@@ -113,7 +123,7 @@ def speed(steps: int, repeats: int) -> dict:
         "env-speed",
         "RadarAvoid-v0: steps per second",
         what,
-        tables=[table(["mode", "steps/s", "target"], rows)],
+        tables=[table(["mode", "steps/s", "steps/s (CPU time)", "target"], rows)],
         figures=figures,
     )
 
@@ -128,7 +138,8 @@ def vector(num_envs: int, steps: int, repeats: int) -> dict:
         "SyncVectorEnv": lambda: gym.vector.SyncVectorEnv(
             [lambda: envs.RadarAvoidEnv(scn) for _ in range(num_envs)]
         ),
-        "RadarAvoidVectorEnv": lambda: envs.RadarAvoidVectorEnv(num_envs, scenario=scn),
+        "RadarAvoidVectorEnv, cascades one by one": lambda: _native(num_envs, scn, False),
+        "RadarAvoidVectorEnv": lambda: _native(num_envs, scn, True),
     }
     rates: dict[str, list[float]] = {k: [] for k in makers}
     for r in range(repeats):
@@ -140,14 +151,17 @@ def vector(num_envs: int, steps: int, repeats: int) -> dict:
                 venv.step(a)
             rates[name].append(steps * num_envs / (time.perf_counter() - t0))
             venv.close()
-    sync, native = (statistics.median(rates[k]) for k in makers)
-    rows = [["SyncVectorEnv", round(sync), 1.0], ["RadarAvoidVectorEnv", round(native), round(native / sync, 2)]]
+    sync, single, native = (statistics.median(rates[k]) for k in makers)
+    rows = [[name, round(statistics.median(rates[name])), round(statistics.median(rates[name]) / sync, 2)]
+            for name in makers]  # fmt: skip
     what = (
         f"{num_envs} sub-environments on scenarios/ridge.toml, {steps} steps of the same seeded random "
         f"actions (autoresets included), median of {repeats}: sub-environment steps per second of the native "
-        "lockstep vector env (one BatchPlant, cascades one by one) against SyncVectorEnv of RadarAvoidEnv."
+        "lockstep vector env (one BatchPlant and one array cascade, ActionCascade; and with its cascades "
+        "stepped one by one) against SyncVectorEnv of RadarAvoidEnv."
     )
     figures = {"sync_steps_per_s": sync, "native_steps_per_s": native, "native_over_sync": native / sync}
+    figures["native_one_by_one_steps_per_s"] = single
     figures["num_envs"] = num_envs
     return section(
         "env-vector",
@@ -156,6 +170,12 @@ def vector(num_envs: int, steps: int, repeats: int) -> dict:
         tables=[table(["vector env", "steps/s", "ratio"], rows)],
         figures=figures,
     )
+
+
+def _native(num_envs: int, scn, lockstep_cascade: bool):
+    venv = envs.RadarAvoidVectorEnv(num_envs, scenario=scn)
+    venv.lockstep_cascade = lockstep_cascade
+    return venv
 
 
 def _campaign_flight(seed: int, index: int, spec: CampaignSpec):
