@@ -16,7 +16,7 @@ import pytest
 
 from radarfly.experiments.threats import flat_threat_scenario, threat_layouts
 from radarfly.pipeline import fly_prepared, prepare_mission
-from radarfly.planning.replan import LATENCY_S, Replanner
+from radarfly.planning.replan import LATENCY_S, STATE_DECIMALS, Replanner
 from radarfly.planning.takeover import start_margin, tracking_bound
 from radarfly.planning.timed import detected_at
 from radarfly.vehicle.state import QuadState
@@ -82,14 +82,18 @@ def test_a_held_vehicle_is_replanned_from_its_own_state_continuously():
     new = rp.poll(t, state)
     ev = rp.records()[-1]
     assert ev["cause"].startswith("tracking") and ev["from_vehicle"] and ev["adopted"], ev
-    assert ev["tracking_error_m"] == pytest.approx(30.0, abs=1e-9)
+    # the replanner reads the state rounded (STATE_DECIMALS): the error and the start are the rounded ones
+    read = np.round(pos, STATE_DECIMALS[0])
+    assert np.abs(read - pos).max() <= 0.5 * 10.0 ** -STATE_DECIMALS[0] + 1e-12
+    assert ev["tracking_error_m"] == pytest.approx(float(np.linalg.norm(read - p_ref)), abs=1e-12)
+    assert ev["tracking_error_m"] == pytest.approx(30.0, abs=1e-4)
     assert new is not None and new is rp.reference
     t_j = ev["t_join"]
     assert t_j == pytest.approx(t + LATENCY_S)
     # before the junction the old reference; at it the vehicle's predicted state (p + v (t_j - t), v, 0)
     np.testing.assert_allclose(new.sample(t - 0.5).pos, ref0.sample(t - 0.5).pos, atol=1e-12)
     at = new.sample_many(np.array([t_j]))
-    np.testing.assert_allclose(at[0][0], pos + (t_j - t) * vel, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(at[0][0], read + (t_j - t) * vel, rtol=0, atol=1e-9)
     np.testing.assert_allclose(at[1][0], vel, rtol=0, atol=1e-9)
     np.testing.assert_allclose(at[2][0], np.zeros(3), rtol=0, atol=1e-9)
     assert at[3][0] == pytest.approx(0.3, abs=1e-9)
@@ -99,7 +103,7 @@ def test_a_held_vehicle_is_replanned_from_its_own_state_continuously():
     assert np.linalg.norm(after[0][0] - at[0][0]) < 1e-4 and np.linalg.norm(after[1][0] - vel) < 1e-4
     # and ends at the goal, the new plan starting where the vehicle will be
     np.testing.assert_allclose(new.sample(new.duration).pos, scn.mission.goal, atol=0.5)
-    np.testing.assert_allclose(rp.path[0], pos + LATENCY_S * vel, atol=1e-9)
+    np.testing.assert_allclose(rp.path[0], read + LATENCY_S * vel, atol=1e-9)
     # within the bound no tracking replan: the same vehicle 1 m off its reference
     rp2 = Replanner(scn, prep.world, prep.plan.waypoints, ref0, prep.replan)
     rp2._known = {0}
@@ -107,7 +111,9 @@ def test_a_held_vehicle_is_replanned_from_its_own_state_continuously():
     rp2.poll(t, near)
     (ev2,) = rp2.records()  # the watchdog's check only (25 s since take-off), from the reference's state
     assert ev2["cause"] == "watchdog" and not ev2["from_vehicle"]
-    assert ev2["tracking_error_m"] == pytest.approx(1.0)
+    assert ev2["tracking_error_m"] == pytest.approx(
+        float(np.linalg.norm(np.round(near.pos, STATE_DECIMALS[0]) - p_ref)), abs=1e-12
+    )
 
 
 @pytest.mark.parametrize("make", [close_ahead, near_start], ids=["close-ahead", "near-start"])
