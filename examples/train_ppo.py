@@ -9,7 +9,7 @@ summed cost against environment steps) is plotted against the same mission flown
 paper's cascade along the planned spline, shield on) and the straight-to-goal policy.
 
     pip install "radarfly[rl]"          # stable-baselines3, torch (a CPU build is enough)
-    python examples/train_ppo.py [--minutes 10] [--out docs/img/train-ppo.png]
+    python examples/train_ppo.py [--decisions 60000] [--out docs/img/train-ppo.png]
 """
 
 from __future__ import annotations
@@ -100,7 +100,9 @@ def baseline(policy_name: str) -> dict[str, float]:
 def main() -> None:
     """Train, evaluate, plot."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--minutes", type=float, default=10.0, help="training wall time")
+    ap.add_argument(
+        "--decisions", type=int, default=60_000, help="training budget: agent decisions (PPO timesteps)"
+    )
     ap.add_argument("--repeat", type=int, default=5, help="env steps per decision")
     ap.add_argument("--cost-weight", type=float, default=0.05, help="reward penalty per unit of cost")
     ap.add_argument("--seed", type=int, default=0)
@@ -109,25 +111,16 @@ def main() -> None:
 
     import torch
     from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     torch.set_num_threads(1)  # a shared machine: one core
     scn = rf.Scenario.from_dict(MISSION)
     env = Decisions(envs.RadarAvoidEnv(scn, time_limit_s=TIME_LIMIT_S), args.repeat, args.cost_weight)
 
-    class WallClock(BaseCallback):
-        def __init__(self, seconds: float) -> None:
-            super().__init__()
-            self.deadline = time.perf_counter() + seconds
-
-        def _on_step(self) -> bool:
-            return time.perf_counter() < self.deadline
-
     venv = VecNormalize(DummyVecEnv([lambda: env]), norm_obs=True, norm_reward=True)
     model = PPO("MlpPolicy", venv, n_steps=256, batch_size=64, gamma=0.99, seed=args.seed, device="cpu")
     t0, c0 = time.perf_counter(), time.process_time()
-    model.learn(total_timesteps=10_000_000, callback=WallClock(60.0 * args.minutes))
+    model.learn(total_timesteps=args.decisions)  # a work budget: the curve does not depend on the load
     train_s, train_cpu_s = time.perf_counter() - t0, time.process_time() - c0
     venv.training = False  # evaluation: the observation normaliser frozen
 
@@ -161,6 +154,7 @@ def main() -> None:
         "straight": straight,
         "cost_weight": args.cost_weight,
         "repeat": args.repeat,
+        "decisions": args.decisions,
     }
     print(json.dumps(summary, indent=1))
     plot(env.episodes, planned, straight, summary, Path(args.out))
@@ -199,8 +193,8 @@ def plot(
         ax.grid(alpha=0.3)
     axes[0].legend(loc="lower right", fontsize=8)
     fig.suptitle(
-        f"PPO on a 120 m mission past one radar ({summary['train_wall_s'] / 60:.0f} min wall, "
-        f"{summary['train_cpu_s'] / 60:.1f} min CPU; cost weight {summary['cost_weight']})",
+        f"PPO on a 120 m mission past one radar ({summary['decisions']:,} decisions, "
+        f"{summary['env_steps']:,} env steps; cost weight {summary['cost_weight']})",
         fontsize=10,
     )
     fig.tight_layout()
