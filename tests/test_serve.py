@@ -337,12 +337,16 @@ def test_export_plan_parses_as_qgroundcontrol(client: Any) -> None:
     assert r.status_code == 422 and r.json()["error"]["field"] == "geo"
 
 
-def test_flight_cancels_and_a_failure_gives_its_reason(client: Any) -> None:
+def test_flight_cancels_and_a_failure_gives_its_reason(client: Any, monkeypatch: pytest.MonkeyPatch) -> None:
+    import radarfly.sim.loop as loop
+
+    # progress at every considered step, and the cancel sent at once: the flight stops within its first
+    # steps however fast this machine flies it (no race against the wall clock)
+    monkeypatch.setattr(loop, "PROGRESS_PERIOD_S", 0.0)
     small = scenario_json(rf.Scenario.from_dict(copy.deepcopy(SMALL_SCENARIO)))
     r = client.post("/api/fly", json={"scenario": small, "controller": "nope"})
     assert r.status_code == 400 and "unknown controller" in r.json()["error"]["message"]
     job = client.post("/api/fly", json={"scenario": small, "controller": "lpv-mpc-itasmc"}).json()
-    time.sleep(0.3)
     assert client.post(f"/api/fly/{job['id']}/cancel").status_code == 200
     events = []
     with client.stream("GET", f"/api/fly/{job['id']}/events") as s:
