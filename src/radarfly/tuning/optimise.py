@@ -83,7 +83,7 @@ def one_blas_thread() -> Iterator[None]:
     """BLAS on one thread inside the block (threadpoolctl, where installed; else as configured).
 
     The tuning's linear algebra is small (the LQR design's Riccati solves on 6 x 6 pencils, the lockstep's
-    (B, 12) arrays): a second BLAS thread only adds its hand-over, which on a busy machine costs more than
+    (B, 12) arrays): a second BLAS thread only adds its hand-over, which costs more than
     the solve itself.
     """
     try:
@@ -223,7 +223,7 @@ def _steps_as_arrays(controller: str, params: VehicleParams, base: dict[str, Any
     """Tell whether ``controller`` with the ``base`` table has a baseline's array form in the lockstep.
 
     The cascade's array form is not used: its single flight runs compiled, and its candidates fly slower
-    in lockstep (a budget of 24: 7.0 s CPU one by one, 17.1 s in lockstep; decision 0085).
+    in lockstep (decision 0085).
     """
     from radarfly.control import make_controller
     from radarfly.control.batch import batched_controller

@@ -5,8 +5,8 @@
 :meth:`AttitudeMPC._unconstrained` (``-H^-1 f`` and the feasibility check). :class:`SingleStep` runs the
 lockstep's compiled rows (:func:`radarfly.control.mpc.batch_kernel.row_inputs` and
 :func:`~radarfly.control.mpc.batch_kernel.condense_rows`, tested equal to the array form to 1e-12) on
-one row, behind a single compiled entry with few arguments (a numba call costs ~0.2 us per array
-argument: the constants are packed into one float and one integer array). Where the optimum violates a
+one row, behind a single compiled entry with few arguments (a numba call unboxes each array argument:
+the constants are packed into one float and one integer array). Where the optimum violates a
 constraint, or the model needs expm, nothing is applied and the controller takes its readable path
 (DAQP). Flights equal the readable path's to 1e-9 (tested).
 """
